@@ -1,0 +1,1 @@
+"""Ground station: plans the secure relay mission, estimates, controls and records it."""

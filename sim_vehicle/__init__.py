@@ -1,0 +1,1 @@
+"""Simulated ArduCopter-like vehicle speaking MAVLink 2 over UDP."""
