@@ -1,0 +1,353 @@
+"""Mission files (TOML) -> one frozen, validated :class:`Mission`.
+
+A mission file has one table per section; every key carries its unit. Unknown sections and keys,
+wrong types and impossible values are rejected with a :class:`MissionError` whose message names the
+dotted key, the value and what was expected. ``--set section.key=value`` overrides use the same
+names and the same checks.
+
+Frames: the paper's ``[x, y]`` is ``[north, east]`` in metres in a local NED frame whose origin is the
+geodetic point ``[origin]``. The vehicle's home is ``scene.start_m`` at ground level.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+class MissionError(ValueError):
+    """A mission file or override is invalid; the message is meant for the user."""
+
+
+# --------------------------------------------------------------------------------------------------
+# Field declarations: type + check + a human description of what is expected.
+
+_Check = Callable[[Any], bool]
+
+
+def _spec(
+    kind: str, check: _Check | None = None, expect: str = "", default: Any = dataclasses.MISSING
+):
+    meta = {"kind": kind, "check": check, "expect": expect}
+    if default is dataclasses.MISSING:
+        return field(metadata=meta)
+    if isinstance(default, list | tuple):
+        return field(default=tuple(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _positive(x: float) -> bool:
+    return x > 0 and math.isfinite(x)
+
+
+def _finite(x: float) -> bool:
+    return math.isfinite(x)
+
+
+def _pos(expect: str = "a finite number > 0", default: Any = dataclasses.MISSING):
+    return _spec("float", _positive, expect, default)
+
+
+def _num(
+    expect: str = "a finite number", check: _Check = _finite, default: Any = dataclasses.MISSING
+):
+    return _spec("float", check, expect, default)
+
+
+def _point(default: Any = dataclasses.MISSING):
+    return _spec("vec2", None, "[north, east] in metres: a list of 2 finite numbers", default)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MissionSection:
+    name: str = _spec(
+        "str", lambda s: bool(s.strip()) and "/" not in s, "a non-empty name without '/'", "mission"
+    )
+    duration_s: float = _pos("a duration in seconds > 0")
+    altitude_m: float = _pos("an altitude above home in metres > 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class OriginSection:
+    lat_deg: float = _num("a latitude in degrees within [-90, 90]", lambda x: -90 <= x <= 90)
+    lon_deg: float = _num("a longitude in degrees within [-180, 180]", lambda x: -180 <= x <= 180)
+    alt_m: float = _num(
+        "a ground altitude AMSL in metres within [-500, 9000]", lambda x: -500 <= x <= 9000
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class SceneSection:
+    bs_m: tuple[float, float] = _point()
+    bob_m: tuple[float, float] = _point()
+    eve_m: tuple[float, float] = _point()
+    start_m: tuple[float, float] = _point()
+    end_m: tuple[float, float] = _point()
+
+
+@dataclass(frozen=True, kw_only=True)
+class RadioSection:
+    ref_gain_db: float = _num(
+        "a channel gain at 1 m in dB (finite, < 0)", lambda x: math.isfinite(x) and x < 0
+    )
+    noise_dbm: float = _num("a noise power in dBm (finite)")
+    bs_power_w: float = _pos("a BS transmit power in watts > 0")
+    uav_avg_power_w: float = _pos("an average UAV transmit power in watts > 0")
+    uav_peak_power_w: float = _spec(
+        "float", lambda x: x > 0, "a peak UAV power in watts > 0 (inf = no peak limit)", math.inf
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlannerSection:
+    slot_s: float = _pos("a planning slot in seconds > 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleSection:
+    vmax_mps: float = _pos("a horizontal speed limit in m/s > 0")
+    accel_max_mps2: float = _pos("a horizontal acceleration limit in m/s^2 > 0", 5.0)
+    climb_mps: float = _pos("a climb/descent speed in m/s > 0", 5.0)
+    velocity_gain_per_s: float = _pos("the vehicle's velocity-loop gain in 1/s > 0", 2.0)
+    drag_per_s: float = _num("the vehicle's linear drag in 1/s >= 0", lambda x: 0 <= x < 100, 0.3)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlSection:
+    controller: str = _spec("str", lambda s: s in ("mpc", "pid"), "one of 'mpc', 'pid'", "mpc")
+    dt_s: float = _pos("a control period in seconds > 0", 0.1)
+    horizon: int = _spec(
+        "int", lambda n: 1 <= n <= 200, "an MPC horizon N1 in steps within [1, 200]", 20
+    )
+    r1_diag: tuple[float, ...] = _spec(
+        "vec",
+        lambda v: len(v) == 4 and all(x >= 0 for x in v),
+        "a list of 4 numbers >= 0",
+        (1.0, 1.0, 1.0, 1.0),
+    )
+    r2_diag: tuple[float, ...] = _spec(
+        "vec",
+        lambda v: len(v) == 2 and all(x > 0 for x in v),
+        "a list of 2 numbers > 0",
+        (1.0, 1.0),
+    )
+    offset_free: bool = _spec("bool", None, "true or false", True)
+    kp_per_s: float = _pos("a proportional gain in 1/s > 0 (pid controller)", 0.8)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WindSection:
+    speed_mps: float = _num(
+        "a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0
+    )
+    from_deg: float = _num(
+        "the direction the wind comes FROM, degrees within [0, 360]", lambda x: 0 <= x <= 360, 0.0
+    )
+    turbulence_mps: float = _num(
+        "a turbulence intensity in m/s within [0, 10]", lambda x: 0 <= x <= 10, 0.0
+    )
+    seed: int = _spec("int", lambda n: 0 <= n < 2**31, "an integer seed within [0, 2^31)", 0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SensorsSection:
+    gps_noise_m: float = _num(
+        "a GPS horizontal noise sigma in m within [0, 50]", lambda x: 0 <= x <= 50, 1.0
+    )
+    gps_rate_hz: float = _num("a GPS rate in Hz within (0, 50]", lambda x: 0 < x <= 50, 5.0)
+    gps_lag_s: float = _num("a GPS latency in s within [0, 1]", lambda x: 0 <= x <= 1, 0.1)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Mission:
+    """The whole mission, every section validated."""
+
+    mission: MissionSection
+    origin: OriginSection
+    scene: SceneSection
+    radio: RadioSection
+    planner: PlannerSection
+    vehicle: VehicleSection
+    control: ControlSection = field(default_factory=ControlSection)
+    wind: WindSection = field(default_factory=WindSection)
+    sensors: SensorsSection = field(default_factory=SensorsSection)
+    source: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.mission.name
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict (for summaries and recordings); inf is kept as a float."""
+        return {s.name: dataclasses.asdict(getattr(self, s.name)) for s in _sections()}
+
+
+def _sections() -> list[dataclasses.Field]:
+    return [f for f in dataclasses.fields(Mission) if f.name != "source"]
+
+
+# --------------------------------------------------------------------------------------------------
+# Loading
+
+
+def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
+    kind, check, expect = meta["kind"], meta["check"], meta["expect"]
+
+    def fail() -> MissionError:
+        return MissionError(f"{key} = {value!r}: expected {expect}")
+
+    def number(x: Any) -> float:
+        if isinstance(x, bool) or not isinstance(x, int | float):
+            raise fail()
+        return float(x)
+
+    if kind == "float":
+        out: Any = number(value)
+    elif kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail()
+        out = value
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            raise fail()
+        out = value
+    elif kind == "str":
+        if not isinstance(value, str):
+            raise fail()
+        out = value
+    elif kind in ("vec2", "vec"):
+        if not isinstance(value, list | tuple):
+            raise fail()
+        out = tuple(number(x) for x in value)
+        if not all(math.isfinite(x) for x in out) or (kind == "vec2" and len(out) != 2):
+            raise fail()
+    else:  # pragma: no cover - a declaration bug
+        raise AssertionError(kind)
+    if check is not None and not check(out):
+        raise fail()
+    return out
+
+
+def _build_section(cls: type, name: str, table: Any) -> Any:
+    if not isinstance(table, Mapping):
+        raise MissionError(f"[{name}] = {table!r}: expected a table of keys")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - set(fields))
+    if unknown:
+        raise MissionError(
+            f"{name}.{unknown[0]}: unknown key; expected one of {', '.join(sorted(fields))}"
+        )
+    kwargs = {}
+    for fname, f in fields.items():
+        if fname in table:
+            kwargs[fname] = _coerce(f"{name}.{fname}", table[fname], f.metadata)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise MissionError(f"{name}.{fname}: missing; expected {f.metadata['expect']}")
+    return cls(**kwargs)
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``section.key=value`` -> (section, key, value); the value is read as a TOML value, else text."""
+    if "=" not in text:
+        raise MissionError(
+            f"--set {text!r}: expected KEY=VALUE with a dotted key such as radio.bs_power_w=5"
+        )
+    dotted, raw = text.split("=", 1)
+    parts = dotted.strip().split(".")
+    if len(parts) != 2 or not all(parts):
+        raise MissionError(
+            f"--set {text!r}: expected a dotted key section.key, such as wind.speed_mps"
+        )
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts[0], parts[1], value
+
+
+def mission_from_dict(
+    data: Mapping[str, Any], overrides: Iterable[str] = (), *, source: str = ""
+) -> Mission:
+    """Validate a parsed mission table (plus ``--set`` overrides) into a :class:`Mission`."""
+    tables: dict[str, dict[str, Any]] = {}
+    sections = {f.name: f for f in _sections()}
+    for key, table in data.items():
+        if key not in sections:
+            raise MissionError(f"[{key}]: unknown section; expected one of {', '.join(sections)}")
+        if not isinstance(table, Mapping):
+            raise MissionError(f"[{key}] = {table!r}: expected a table of keys")
+        tables[key] = dict(table)
+    for text in overrides:
+        sec, key, value = parse_override(text)
+        if sec not in sections:
+            raise MissionError(
+                f"--set {text!r}: unknown section {sec!r}; expected one of {', '.join(sections)}"
+            )
+        tables.setdefault(sec, {})[key] = value
+    built = {}
+    for name, f in sections.items():
+        if name in tables:
+            built[name] = _build_section(_SECTION_TYPES[name], name, tables[name])
+        elif f.default_factory is dataclasses.MISSING:
+            raise MissionError(f"[{name}]: missing section")
+    mission = Mission(**built, source=source)
+    _check_scene(mission)
+    return mission
+
+
+_SECTION_TYPES: dict[str, type] = {
+    "mission": MissionSection,
+    "origin": OriginSection,
+    "scene": SceneSection,
+    "radio": RadioSection,
+    "planner": PlannerSection,
+    "vehicle": VehicleSection,
+    "control": ControlSection,
+    "wind": WindSection,
+    "sensors": SensorsSection,
+}
+
+
+def _check_scene(m: Mission) -> None:
+    """Cross-field checks: what no single key can say."""
+    n_slots = m.mission.duration_s / m.planner.slot_s
+    if abs(n_slots - round(n_slots)) > 1e-9 or round(n_slots) < 2:
+        raise MissionError(
+            f"planner.slot_s = {m.planner.slot_s!r}: expected a slot that divides mission.duration_s = "
+            f"{m.mission.duration_s!r} into at least 2 slots"
+        )
+    dx = math.dist(m.scene.start_m, m.scene.end_m)
+    # q_1 = start at t = 0 and q_N = end at t = (N - 1) * slot: N - 1 moves of at most vmax * slot.
+    t_fly = m.mission.duration_s - m.planner.slot_s
+    if dx > m.vehicle.vmax_mps * t_fly + 1e-9:
+        need = dx / m.vehicle.vmax_mps + m.planner.slot_s
+        raise MissionError(
+            f"mission.duration_s = {m.mission.duration_s!r}: the end is {dx:.1f} m from the start, "
+            f"expected at least {need:.2f} s at vehicle.vmax_mps = {m.vehicle.vmax_mps!r}"
+        )
+    if m.control.dt_s > m.planner.slot_s:
+        raise MissionError(
+            f"control.dt_s = {m.control.dt_s!r}: expected a control period <= planner.slot_s = {m.planner.slot_s!r}"
+        )
+
+
+def load_mission(path: str | Path, overrides: Iterable[str] = ()) -> Mission:
+    """Read and validate a mission file. Raises :class:`MissionError` with a user-facing message."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(f"mission file {str(p)!r}: not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise MissionError(f"mission file {str(p)!r}: cannot be read ({e})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise MissionError(f"mission file {str(p)!r}: not valid TOML ({e})") from None
+    data.setdefault("mission", {}).setdefault("name", p.stem)
+    return mission_from_dict(data, overrides, source=str(p))
