@@ -5,8 +5,8 @@ wrong types and impossible values are rejected with a :class:`MissionError` whos
 dotted key, the value and what was expected. ``--set section.key=value`` overrides use the same
 names and the same checks.
 
-Frames: the paper's ``[x, y]`` is ``[north, east]`` in metres in a local NED frame whose origin is the
-geodetic point ``[origin]``. The vehicle's home is ``scene.start_m`` at ground level.
+Frames: the paper's ``[x, y]`` is ``[north, east]`` in metres in a local NED frame whose origin is
+the geodetic point ``[origin]``. The vehicle's home is ``scene.start_m`` at ground level.
 """
 
 from __future__ import annotations
@@ -252,7 +252,7 @@ def _build_section(cls: type, name: str, table: Any) -> Any:
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
-    """``section.key=value`` -> (section, key, value); the value is read as a TOML value, else text."""
+    """``section.key=value`` -> (section, key, value); the value is read as TOML, else as text."""
     if "=" not in text:
         raise MissionError(
             f"--set {text!r}: expected KEY=VALUE with a dotted key such as radio.bs_power_w=5"
@@ -318,8 +318,8 @@ def _check_scene(m: Mission) -> None:
     n_slots = m.mission.duration_s / m.planner.slot_s
     if abs(n_slots - round(n_slots)) > 1e-9 or round(n_slots) < 2:
         raise MissionError(
-            f"planner.slot_s = {m.planner.slot_s!r}: expected a slot that divides mission.duration_s = "
-            f"{m.mission.duration_s!r} into at least 2 slots"
+            f"planner.slot_s = {m.planner.slot_s!r}: expected a slot that divides "
+            f"mission.duration_s = {m.mission.duration_s!r} into at least 2 slots"
         )
     dx = math.dist(m.scene.start_m, m.scene.end_m)
     # q_1 = start at t = 0 and q_N = end at t = (N - 1) * slot: N - 1 moves of at most vmax * slot.
@@ -332,7 +332,8 @@ def _check_scene(m: Mission) -> None:
         )
     if m.control.dt_s > m.planner.slot_s:
         raise MissionError(
-            f"control.dt_s = {m.control.dt_s!r}: expected a control period <= planner.slot_s = {m.planner.slot_s!r}"
+            f"control.dt_s = {m.control.dt_s!r}: expected a control period <= "
+            f"planner.slot_s = {m.planner.slot_s!r}"
         )
 
 
