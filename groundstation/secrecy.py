@@ -1,0 +1,156 @@
+"""Channel gains and achievable rates of the secure UAV relay (paper eqs. (1)-(6)), vectorised, pure.
+
+Frame: the paper's horizontal frame, ``[x, y] = [north, east]`` in metres, at a fixed UAV
+altitude ``H`` (metres above the ground nodes). All rates are in bps/Hz, per time slot.
+
+- ``gamma0_per_w``: ``rho0 / sigma^2`` in 1/W (reference channel gain over noise power).
+- Free-space LoS gains: ``h = rho0 / (H^2 + ||q - node||^2)``.
+- ``R_au = log2(1 + p0 gamma0 / d_au^2)`` (BS -> UAV), ``R_ub``, ``R_ue`` likewise with the UAV
+  power ``p_n`` towards Bob and Eve.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "Rates",
+    "avg_secrecy_bps_hz",
+    "gamma0_per_w",
+    "rates_bps_hz",
+    "secrecy_per_slot_bps_hz",
+    "sq_dist_m2",
+]
+
+
+class Rates(NamedTuple):
+    """Per-slot rates in bps/Hz, each of shape (N,)."""
+
+    r_au: NDArray[np.float64]
+    """BS -> UAV rate (the relay's receive rate)."""
+    r_ub: NDArray[np.float64]
+    """UAV -> Bob rate."""
+    r_ue: NDArray[np.float64]
+    """UAV -> Eve rate."""
+
+
+def gamma0_per_w(ref_gain_db: float, noise_dbm: float) -> float:
+    """Reference SNR per watt, ``rho0 / sigma^2`` in 1/W.
+
+    ``ref_gain_db`` is the channel power gain at 1 m (dB, e.g. -60), ``noise_dbm`` the receiver
+    noise power (dBm, e.g. -110). -60 dB and -110 dBm give 1e8 per watt.
+    """
+    for name, value in (("ref_gain_db", ref_gain_db), ("noise_dbm", noise_dbm)):
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{name}={value!r}: expected a finite number")
+    rho0 = 10.0 ** (ref_gain_db / 10.0)
+    sigma2_w = 10.0 ** ((noise_dbm - 30.0) / 10.0)
+    return rho0 / sigma2_w
+
+
+def _points(q_m: ArrayLike) -> NDArray[np.float64]:
+    q = np.asarray(q_m, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 2:
+        raise ValueError(f"q_m: shape {q.shape}: expected (N, 2) [north, east] metres")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q_m: contains non-finite values: expected finite metres")
+    return q
+
+
+def _node(name: str, node_m: ArrayLike) -> NDArray[np.float64]:
+    p = np.asarray(node_m, dtype=float)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"{name}={node_m!r}: expected a finite (north, east) pair in metres")
+    return p
+
+
+def sq_dist_m2(q_m: ArrayLike, node_m: ArrayLike, altitude_m: float) -> NDArray[np.float64]:
+    """Squared 3-D distance ``H^2 + ||q_n - node||^2`` in m^2, shape (N,)."""
+    q = _points(q_m)
+    p = _node("node_m", node_m)
+    d = q - p
+    return altitude_m * altitude_m + np.einsum("ij,ij->i", d, d)
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not isinstance(value, (int, float, np.floating)) or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}={value!r}: expected a finite number > 0")
+
+
+def rates_bps_hz(
+    q_m: ArrayLike,
+    *,
+    power_w: ArrayLike,
+    bs_power_w: float,
+    gamma0_per_w: float,
+    altitude_m: float,
+    bs_m: ArrayLike,
+    bob_m: ArrayLike,
+    eve_m: ArrayLike,
+) -> Rates:
+    """Rates of eqs. (4)-(6) per slot, in bps/Hz.
+
+    ``q_m`` is (N, 2) [north, east] m; ``power_w`` the UAV transmit power per slot, (N,) or a
+    scalar (W, >= 0); ``bs_power_w`` the BS power (W, same every slot); ``altitude_m`` the UAV
+    height H (m, > 0); ``bs_m``, ``bob_m``, ``eve_m`` ground positions (north, east) m.
+    """
+    q = _points(q_m)
+    _check_positive("bs_power_w", bs_power_w)
+    _check_positive("gamma0_per_w", gamma0_per_w)
+    _check_positive("altitude_m", altitude_m)
+    p = np.broadcast_to(np.asarray(power_w, dtype=float), (q.shape[0],))
+    if not np.all(np.isfinite(p)) or np.any(p < 0):
+        raise ValueError("power_w: expected finite values >= 0 W, one per slot or a scalar")
+    bs = _node("bs_m", bs_m)
+    bob = _node("bob_m", bob_m)
+    eve = _node("eve_m", eve_m)
+    h2 = altitude_m * altitude_m
+    d_au = h2 + np.sum((q - bs) ** 2, axis=1)
+    d_ub = h2 + np.sum((q - bob) ** 2, axis=1)
+    d_ue = h2 + np.sum((q - eve) ** 2, axis=1)
+    return Rates(
+        r_au=np.log2(1.0 + bs_power_w * gamma0_per_w / d_au),
+        r_ub=np.log2(1.0 + p * gamma0_per_w / d_ub),
+        r_ue=np.log2(1.0 + p * gamma0_per_w / d_ue),
+    )
+
+
+def secrecy_per_slot_bps_hz(rates: Rates, *, relay_limited: bool) -> NDArray[np.float64]:
+    """Per-slot secrecy rate ``max(R_ub - R_ue, 0)`` (or ``max(min(R_ub, R_au) - R_ue, 0)``)."""
+    r_b = np.minimum(rates.r_ub, rates.r_au) if relay_limited else rates.r_ub
+    return np.maximum(r_b - rates.r_ue, 0.0)
+
+
+def avg_secrecy_bps_hz(
+    q_m: ArrayLike,
+    power_w: ArrayLike,
+    *,
+    bs_power_w: float,
+    gamma0_per_w: float,
+    altitude_m: float,
+    bs_m: ArrayLike,
+    bob_m: ArrayLike,
+    eve_m: ArrayLike,
+    relay_limited: bool,
+) -> float:
+    """Average secrecy rate over the slots, bps/Hz.
+
+    ``relay_limited=False``: mean of ``max(R_ub - R_ue, 0)`` (the planner's objective as
+    reported; the plan itself satisfies ``R_ub <= R_au``). ``relay_limited=True``: mean of
+    ``max(min(R_ub, R_au) - R_ue, 0)``, what a flown trajectory actually delivers.
+    """
+    r = rates_bps_hz(
+        q_m,
+        power_w=power_w,
+        bs_power_w=bs_power_w,
+        gamma0_per_w=gamma0_per_w,
+        altitude_m=altitude_m,
+        bs_m=bs_m,
+        bob_m=bob_m,
+        eve_m=eve_m,
+    )
+    return float(np.mean(secrecy_per_slot_bps_hz(r, relay_limited=relay_limited)))
