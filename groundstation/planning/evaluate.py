@@ -1,0 +1,67 @@
+"""Exact evaluation of a plan: objective, reported secrecy rate and constraint violations."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from groundstation.planning.problem import PlanProblem
+from groundstation.secrecy import Rates, avg_secrecy_bps_hz, rates_bps_hz
+
+__all__ = ["avg_secrecy", "objective_bps_hz", "plan_rates", "violations"]
+
+
+def plan_rates(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> Rates:
+    """Exact rates (bps/Hz) of eqs. (4)-(6) for the plan."""
+    return rates_bps_hz(
+        q_m,
+        power_w=power_w,
+        bs_power_w=problem.bs_power_w,
+        gamma0_per_w=problem.gamma0_per_w,
+        altitude_m=problem.altitude_m,
+        bs_m=problem.bs_m,
+        bob_m=problem.bob_m,
+        eve_m=problem.eve_m,
+    )
+
+
+def objective_bps_hz(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> float:
+    """The planner's objective (13a) divided by N: mean of ``R_ub,n - R_ue,n`` (not clipped)."""
+    r = plan_rates(problem, q_m, power_w)
+    return float(np.mean(r.r_ub - r.r_ue))
+
+
+def avg_secrecy(
+    problem: PlanProblem, q_m: NDArray, power_w: NDArray, *, relay_limited: bool = False
+) -> float:
+    """Reported average secrecy rate, mean of ``max(R_ub - R_ue, 0)`` (bps/Hz)."""
+    return avg_secrecy_bps_hz(
+        q_m,
+        power_w,
+        bs_power_w=problem.bs_power_w,
+        gamma0_per_w=problem.gamma0_per_w,
+        altitude_m=problem.altitude_m,
+        bs_m=problem.bs_m,
+        bob_m=problem.bob_m,
+        eve_m=problem.eve_m,
+        relay_limited=relay_limited,
+    )
+
+
+def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str, float]:
+    """Largest violation of every exact constraint of (13), in the constraint's own unit
+    (m, W or bps/Hz); 0 means satisfied."""
+    q = np.asarray(q_m, dtype=float)
+    p = np.asarray(power_w, dtype=float)
+    r = plan_rates(problem, q, np.maximum(p, 0.0))
+    steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    return {
+        "start_m": float(np.linalg.norm(q[0] - np.asarray(problem.start_m))),
+        "end_m": float(np.linalg.norm(q[-1] - np.asarray(problem.end_m))),
+        "speed_m": float(max(np.max(steps) - problem.step_m, 0.0)),
+        "budget_w": float(max(np.sum(p) - problem.budget_w, 0.0)),
+        "nonneg_w": float(max(-np.min(p), 0.0)),
+        "peak_w": float(max(np.max(p) - problem.peak_power_w, 0.0)),
+        "causality_bps_hz": float(max(np.max(r.r_ub - r.r_au), 0.0)),
+        "shape": float(q.shape != (problem.n_slots, 2) or p.shape != (problem.n_slots,)),
+    }
