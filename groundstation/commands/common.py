@@ -1,0 +1,29 @@
+"""Helpers shared by the command modules: the mission arguments and the one-line user error."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_mission_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "mission",
+        type=Path,
+        metavar="MISSION",
+        help="mission file (TOML), e.g. missions/paper.toml",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a mission key by its dotted name, e.g. --set wind.speed_mps=5 (repeatable)",
+    )
+
+
+def fail(error: BaseException, code: int = 2) -> int:
+    """A user mistake: one clear line on stderr, no traceback."""
+    print(f"error: {error}", file=sys.stderr, flush=True)
+    return code

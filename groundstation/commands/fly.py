@@ -1,0 +1,408 @@
+"""``groundstation fly MISSION``: plan, start (or connect to) the vehicle, fly, record, summarise."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from .. import metrics
+from ..adapters import GpsPassthrough, ProportionalTracker
+from ..control.reference import resample_plan
+from ..flight import (
+    FlightAborted,
+    FlightConfig,
+    FlightLog,
+    FlightStatus,
+    Pacing,
+    Session,
+    fly_mission,
+    land_now,
+)
+from ..frames import LocalFrame
+from ..mission import Mission, MissionError, load_mission
+from .common import add_mission_arguments, fail
+
+NAME = "fly"
+HELP = "fly a mission end to end over MAVLink (starts sim-vehicle unless --connect is given)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_mission_arguments(p)
+    p.add_argument(
+        "--log-dir",
+        type=Path,
+        default=Path("logs"),
+        help="where the run directory <mission>-<UTC timestamp>/ is created (default: logs)",
+    )
+    p.add_argument(
+        "--connect",
+        metavar="ADDRESS",
+        help="fly a vehicle that is already running, e.g. udpin:0.0.0.0:14550 or tcp:127.0.0.1:5760 "
+        "(pymavlink address); default: start sim-vehicle as a child process",
+    )
+    p.add_argument(
+        "--clock",
+        choices=[c.value for c in Pacing],
+        default=None,
+        help="lockstep (deterministic, as fast as the machine allows; the default with the "
+        "child vehicle), realtime (the default with --connect) or speedup",
+    )
+    p.add_argument(
+        "--speedup",
+        type=float,
+        default=None,
+        metavar="K",
+        help="with --clock speedup: simulated seconds per wall second (default 10)",
+    )
+    p.add_argument(
+        "--plan",
+        type=Path,
+        metavar="PLAN.json",
+        help="fly a plan written by `groundstation plan` instead of planning now",
+    )
+    p.add_argument(
+        "--viewer", action="store_true", help="also stream the recording to a Rerun viewer"
+    )
+    p.add_argument("--quiet", action="store_true", help="print only the summary path and errors")
+
+
+@dataclass(frozen=True)
+class Plan:
+    time_s: np.ndarray
+    position_m: np.ndarray
+    power_w: np.ndarray
+    avg_secrecy_bps_hz: float
+    method: str
+
+
+def _plan(mission: Mission, plan_path: Path | None) -> Plan:
+    if plan_path is not None:
+        try:
+            d = json.loads(plan_path.read_text())
+            plan = Plan(
+                np.asarray(d["time_s"], float),
+                np.asarray(d["position_m"], float),
+                np.asarray(d["power_w"], float),
+                float(d["avg_secrecy_bps_hz"]),
+                str(d.get("method", "file")),
+            )
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise MissionError(
+                f"--plan {str(plan_path)!r}: not a readable PLAN.json ({e})"
+            ) from None
+        n = round(mission.mission.duration_s / mission.planner.slot_s)
+        if (
+            plan.position_m.shape != (n, 2)
+            or plan.time_s.shape != (n,)
+            or plan.power_w.shape != (n,)
+        ):
+            raise MissionError(
+                f"--plan {str(plan_path)!r}: holds {len(plan.time_s)} slots, expected {n} "
+                "for this mission (duration_s / slot_s)"
+            )
+        return plan
+    from ..planning import plan as run_planner
+    from ..planning import problem_from_mission
+
+    res = run_planner(problem_from_mission(mission))
+    return Plan(
+        np.asarray(res.time_s),
+        np.asarray(res.position_m),
+        np.asarray(res.power_w),
+        float(res.avg_secrecy_bps_hz),
+        f"{res.method}/{res.start}",
+    )
+
+
+def new_run_dir(log_dir: Path, name: str) -> Path:
+    """``log_dir/<name>-<UTC timestamp>``, created exclusively: an existing run is never touched."""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    for i in range(1000):
+        d = log_dir / (f"{name}-{stamp}" if i == 0 else f"{name}-{stamp}-{i}")
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{log_dir}: cannot create a fresh run directory for {name}")
+
+
+def vehicle_params(m: Mission) -> list[str]:
+    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names)."""
+    v, w, s = m.vehicle, m.wind, m.sensors
+    return [
+        f"SIM_WIND_SPD={w.speed_mps}",
+        f"SIM_WIND_DIR={w.from_deg}",
+        f"SIM_WIND_TURB={w.turbulence_mps}",
+        f"SIM_GPS1_NOISE={s.gps_noise_m}",
+        f"SIM_GPS1_HZ={s.gps_rate_hz}",
+        f"SIM_GPS1_LAG_MS={s.gps_lag_s * 1e3:g}",
+        f"PSC_VELXY_P={v.velocity_gain_per_s}",
+        f"SIM_DRAG_COEF={v.drag_per_s}",
+        f"WPNAV_SPEED={v.vmax_mps * 100:g}",
+        f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+    ]
+
+
+def spawn_vehicle(
+    m: Mission, frame: LocalFrame, *, port: int, pacing: Pacing, speedup: float, log_path: Path
+) -> subprocess.Popen:
+    home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
+    cmd = [
+        sys.executable,
+        "-m",
+        "sim_vehicle",
+        "--out",
+        f"127.0.0.1:{port}",
+        "--home",
+        f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
+        "--clock",
+        pacing.value,
+        "--seed",
+        str(m.wind.seed),
+    ]
+    if pacing is Pacing.SPEEDUP:
+        cmd += ["--speedup", f"{speedup:g}"]
+    for p in vehicle_params(m):
+        cmd += ["--param", p]
+    out = open(log_path, "w")  # noqa: SIM115 - handed to the child
+    # Its own session: a Ctrl-C in the terminal reaches the ground station, which lands the vehicle.
+    return subprocess.Popen(
+        cmd,
+        stdin=subprocess.DEVNULL,
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+
+
+def _reap(proc: subprocess.Popen | None) -> int | None:
+    if proc is None:
+        return None
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
+    os.replace(tmp, path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..link.mavlink_link import LinkError, MavlinkLink
+    from ..telemetry.rerun_sink import RerunSink
+
+    say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
+    try:
+        mission = load_mission(args.mission, args.set)
+        pacing = Pacing(args.clock or ("realtime" if args.connect else "lockstep"))
+        if args.speedup is not None and pacing is not Pacing.SPEEDUP:
+            raise MissionError(f"--speedup {args.speedup}: only applies with --clock speedup")
+        speedup = 1.0 if pacing is Pacing.REALTIME else (args.speedup or 10.0)
+        if pacing is Pacing.SPEEDUP and not (0 < speedup <= 1000):
+            raise MissionError(f"--speedup {speedup}: expected a factor in (0, 1000]")
+        if pacing is Pacing.LOCKSTEP and args.connect:
+            say(
+                "note: lockstep needs a vehicle that honours SIM_STEP (sim-vehicle --clock lockstep)"
+            )
+        t_plan = time.monotonic()
+        plan = _plan(mission, args.plan)
+    except (MissionError, ValueError) as e:
+        return fail(e)
+    say(
+        f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
+        f"({time.monotonic() - t_plan:.2f} s)"
+    )
+
+    frame = LocalFrame(
+        lat_deg=mission.origin.lat_deg, lon_deg=mission.origin.lon_deg, alt_m=mission.origin.alt_m
+    )
+    c = mission.control
+    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s)
+    cfg = FlightConfig(
+        pacing=pacing,
+        speedup=speedup,
+        dt_s=c.dt_s,
+        duration_s=mission.mission.duration_s,
+        altitude_m=mission.mission.altitude_m,
+        climb_mps=mission.vehicle.climb_mps,
+        vmax_mps=mission.vehicle.vmax_mps,
+    )
+    n_ticks = round(mission.mission.duration_s / c.dt_s)
+    estimator = GpsPassthrough(frame)
+    controller = ProportionalTracker(reference, kp_per_s=c.kp_per_s)
+
+    run_dir = new_run_dir(args.log_dir, mission.name)
+    try:
+        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0")
+    except LinkError as e:
+        return fail(e)
+    proc = None
+    if not args.connect:
+        proc = spawn_vehicle(
+            mission,
+            frame,
+            port=link.local_port,
+            pacing=pacing,
+            speedup=speedup,
+            log_path=run_dir / "vehicle.log",
+        )
+    sink = RerunSink(
+        run_dir / "recording.rrd",
+        recording_name=f"{mission.name} {run_dir.name}",
+        viewer=args.viewer,
+    )
+    sink.log_scene(
+        nodes_m={
+            "bs": mission.scene.bs_m,
+            "bob": mission.scene.bob_m,
+            "eve": mission.scene.eve_m,
+            "start": mission.scene.start_m,
+            "end": mission.scene.end_m,
+        },
+        altitude_m=mission.mission.altitude_m,
+        plan_time_s=plan.time_s,
+        plan_position_m=plan.position_m,
+        plan_power_w=plan.power_w,
+        mission_toml=Path(args.mission).read_text(),
+    )
+    log = FlightLog()
+    session = Session(link, cfg, frame, sink, estimator, log, say=say)
+    status, reason = FlightStatus.COMPLETED, ""
+    previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    wall0 = time.monotonic()
+    sim0 = None
+    try:
+        try:
+            session.pump(0.0)
+            fly_mission(session, controller, lambda k: reference.window(k, 0)[0], n_ticks, say=say)
+        except FlightAborted as e:
+            status, reason = e.status, e.reason
+            say(f"flight aborted: {reason}")
+            if status in (
+                FlightStatus.TIMEOUT,
+                FlightStatus.COMMAND_REJECTED,
+                FlightStatus.MODE_CHANGED,
+            ):
+                land_now(session, wall_timeout_s=30 if pacing is Pacing.LOCKSTEP else 150, say=say)
+        except KeyboardInterrupt:
+            status, reason = FlightStatus.INTERRUPTED, "interrupted by the user"
+            say("interrupted: landing the vehicle (interrupt again to leave it to its failsafe)")
+            try:
+                land_now(session, wall_timeout_s=30 if pacing is Pacing.LOCKSTEP else 150, say=say)
+            except KeyboardInterrupt:
+                pass
+        sim0 = log.t0_s
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        wall_s = time.monotonic() - wall0
+        sink.close()
+        link.close()
+        vehicle_rc = _reap(proc)
+    summary = _summary(
+        mission,
+        plan,
+        log,
+        cfg,
+        status=status,
+        reason=reason,
+        wall_s=wall_s,
+        sim_s=session.t_s,
+        run_dir=run_dir,
+        vehicle_rc=vehicle_rc,
+        link=link,
+    )
+    _write_json_atomic(run_dir / "summary.json", summary)
+    say(
+        f"{status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
+        f"{summary['avg_secrecy_planned_bps_hz']:.4f} / flown {summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
+        f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
+    )
+    print(run_dir / "summary.json", flush=True)
+    del sim0
+    if status is FlightStatus.COMPLETED:
+        return 0
+    return 130 if status is FlightStatus.INTERRUPTED else 1
+
+
+def _summary(
+    m: Mission,
+    plan: Plan,
+    log: FlightLog,
+    cfg: FlightConfig,
+    *,
+    status,
+    reason,
+    wall_s,
+    sim_s,
+    run_dir: Path,
+    vehicle_rc,
+    link,
+) -> dict:
+    in_mission = [i for i, t in enumerate(log.tick_t_s)]
+    truth = np.array([log.truth_m[i] for i in in_mission]).reshape(-1, 2)
+    ref = np.array([log.ref_m[i] for i in in_mission]).reshape(-1, 2)
+    est = np.array([log.est_m[i] for i in in_mission]).reshape(-1, 2)
+    flown = float("nan")
+    if log.t0_s is not None and len(log.truth_t_s) > 1:
+        flown = metrics.flown_secrecy_bps_hz(
+            truth_t_s=np.asarray(log.truth_t_s),
+            truth_m=np.asarray(log.truth_track_m),
+            slot_t_s=log.t0_s + plan.time_s,
+            power_w=plan.power_w,
+            radio=m.radio,
+            scene=m.scene,
+            altitude_m=m.mission.altitude_m,
+        )
+    return {
+        "mission": m.name,
+        "status": status.value,
+        "reason": reason,
+        "clock": cfg.pacing.value,
+        "duration_s": m.mission.duration_s,
+        "wall_s": round(wall_s, 3),
+        "sim_s": round(sim_s, 3),
+        "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
+        "setpoints_sent": log.setpoints_sent,
+        "telemetry_received": link.stats.received_total,
+        "tracking_rmse_m": metrics.tracking_rmse_m(truth, ref),
+        "tracking_mse_m2": metrics.tracking_mse_m2(truth, ref),
+        "estimate_rmse_m": metrics.tracking_rmse_m(est, truth),
+        "avg_secrecy_planned_bps_hz": metrics.planned_secrecy_bps_hz(
+            position_m=plan.position_m,
+            power_w=plan.power_w,
+            radio=m.radio,
+            scene=m.scene,
+            altitude_m=m.mission.altitude_m,
+        ),
+        "avg_secrecy_flown_bps_hz": flown,
+        "plan_method": plan.method,
+        "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
+        "landed": log.landed,
+        "disarmed": log.disarmed,
+        "mission_start_sim_s": log.t0_s,
+        "vehicle_exit_code": vehicle_rc,
+        "received_by_type": dict(sorted(link.stats.received.items())),
+        "events": log.events,
+        "recording": "recording.rrd",
+        "config": m.to_dict(),
+    }

@@ -1,0 +1,1 @@
+"""Figure reproductions: one module per figure family (HELP, add_arguments, run)."""

@@ -1,0 +1,480 @@
+"""The mission loop: link -> estimator -> controller -> link, with everything to the recording sink.
+
+The loop runs on the VEHICLE's clock: each control period it waits for the vehicle's time to advance
+by ``dt_s`` (lockstep: it grants that time with SIM_STEP and waits for the ACK; real time or
+speed-up: it waits for telemetry stamped that much later). So the same code flies a lockstep
+simulation in seconds, a free-running one, or a real autopilot.
+
+Sequence: heartbeat -> home and 3D fix -> GUIDED -> arm -> take off to the mission altitude -> stream
+velocity setpoints along the reference for the mission's duration -> LAND -> disarm. A lost vehicle
+(no heartbeat / no step ACK), a rejected command or a pilot taking the vehicle out of GUIDED aborts
+with a defined status; Ctrl-C lands the vehicle before leaving. Nothing here raises mid-air.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Protocol
+
+import numpy as np
+
+from .frames import LocalFrame
+from .link import codec
+
+
+class Pacing(Enum):
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
+    SPEEDUP = "speedup"
+
+
+class FlightStatus(Enum):
+    COMPLETED = "completed"
+    VEHICLE_LOST = "vehicle_lost"
+    COMMAND_REJECTED = "command_rejected"
+    MODE_CHANGED = "mode_changed"
+    TIMEOUT = "timeout"
+    INTERRUPTED = "interrupted"
+
+
+class FlightAborted(RuntimeError):
+    def __init__(self, status: FlightStatus, reason: str):
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
+
+
+# ------------------------------------------------------------------------------------------ seams
+@dataclass(frozen=True, kw_only=True)
+class StateEstimate:
+    """What the controller sees (mission NED frame, horizontal)."""
+
+    t_s: float
+    p_ned_m: np.ndarray  # (2,)
+    v_ned_mps: np.ndarray  # (2,)
+    drift_ned_mps: np.ndarray  # (2,) wind-induced drift the vehicle's velocity loop leaves
+    down_m: float
+    covariance: np.ndarray | None = None
+    status: str = "ok"
+
+
+class Estimator(Protocol):
+    def on_record(self, rec: codec.Telemetry) -> None: ...
+    def on_command(self, t_s: float, v_ned_mps: np.ndarray) -> None: ...
+    def estimate(self, t_s: float) -> StateEstimate | None: ...
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControlOutput:
+    v_ned_mps: np.ndarray  # (2,) horizontal velocity command
+    predicted_m: np.ndarray | None = None  # (n, 2) predicted positions, if the controller has them
+    status: str = "ok"
+    solve_s: float = 0.0
+
+
+class Controller(Protocol):
+    def command(self, k: int, estimate: StateEstimate) -> ControlOutput: ...
+
+
+class Sink(Protocol):
+    def scalar(self, entity: str, t_s: float, value: float) -> None: ...
+    def point(self, entity: str, t_s: float, p_ned_m) -> None: ...
+    def text(self, entity: str, t_s: float, text: str) -> None: ...
+    def path(self, entity: str, t_s: float, path_ned_m) -> None: ...
+    def maybe_flush(self, t_s: float) -> None: ...
+
+
+class Link(Protocol):  # what flight needs of link.mavlink_link.MavlinkLink
+    latest_t_s: float | None
+    last_heartbeat_wall_s: float | None
+
+    def poll(self, timeout_s: float = 0.0) -> list: ...
+    def send_heartbeat(self) -> None: ...
+    def set_mode(self, name: str) -> None: ...
+    def arm(self, arm: bool = True, *, force: bool = False) -> None: ...
+    def takeoff(self, altitude_m: float) -> None: ...
+    def land(self) -> None: ...
+    def sim_step(self, dt_s: float) -> None: ...
+    def send_velocity(self, t_s: float, v_ned_mps) -> None: ...
+    def command_long(self, command: int, *params: float) -> None: ...
+
+
+# ------------------------------------------------------------------------------------------ config
+@dataclass(frozen=True, kw_only=True)
+class FlightConfig:
+    pacing: Pacing
+    speedup: float = 1.0
+    dt_s: float = 0.1
+    duration_s: float = 60.0
+    altitude_m: float = 100.0
+    climb_mps: float = 5.0
+    vmax_mps: float = 30.0
+    altitude_gain_per_s: float = 0.8
+    heartbeat_timeout_s: float = (
+        3.0  # wall seconds without a vehicle heartbeat (MAVLink convention)
+    )
+    step_timeout_s: float = 2.0  # lockstep: wall seconds to wait for a SIM_STEP ACK
+    ack_timeout_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
+    connect_timeout_s: float = 20.0
+
+
+@dataclass
+class VehicleView:
+    """The latest of each kind of telemetry, in SI (mission frame where converted)."""
+
+    heartbeat: codec.Heartbeat | None = None
+    home: codec.Home | None = None
+    gps: codec.GpsFix | None = None
+    global_pos: codec.GlobalPosition | None = None
+    landed: codec.LandedState | None = None
+    truth_ned_m: np.ndarray | None = None
+    truth_v_ned_mps: np.ndarray | None = None
+    wind_ned_mps: np.ndarray | None = None
+    status_texts: list[str] = field(default_factory=list)
+
+
+@dataclass
+class FlightLog:
+    """What the summary is computed from (all on the vehicle clock, mission frame)."""
+
+    t0_s: float | None = None  # vehicle time at mission start (end of take-off)
+    tick_t_s: list[float] = field(default_factory=list)
+    ref_m: list[np.ndarray] = field(default_factory=list)
+    est_m: list[np.ndarray] = field(default_factory=list)
+    truth_m: list[np.ndarray] = field(default_factory=list)
+    cmd_mps: list[np.ndarray] = field(default_factory=list)
+    solve_s: list[float] = field(default_factory=list)
+    truth_t_s: list[float] = field(default_factory=list)
+    truth_track_m: list[np.ndarray] = field(default_factory=list)
+    setpoints_sent: int = 0
+    landed: bool = False
+    disarmed: bool = False
+    events: list[str] = field(default_factory=list)
+
+
+# ------------------------------------------------------------------------------------------ session
+class Session:
+    """The link, paced on the vehicle's clock, with the latest telemetry and keep-alive heartbeats."""
+
+    def __init__(
+        self,
+        link: Link,
+        cfg: FlightConfig,
+        frame: LocalFrame,
+        sink: Sink,
+        estimator: Estimator,
+        log: FlightLog,
+        *,
+        say: Callable[[str], None] = print,
+    ):
+        self.link, self.cfg, self.frame, self.sink, self.estimator, self.log = (
+            link,
+            cfg,
+            frame,
+            sink,
+            estimator,
+            log,
+        )
+        self.view = VehicleView()
+        self.t_s = 0.0  # the vehicle's clock as far as we know it
+        self._acks: dict[int, codec.CommandAck] = {}
+        self._hb_sim_s = -math.inf
+        self._hb_wall_s = -math.inf
+        self._say = say
+
+    # ---------------------------------------------------------------- receive
+    def pump(self, timeout_s: float = 0.0) -> None:
+        for rec in self.link.poll(timeout_s):
+            self._handle(rec)
+        if self.link.latest_t_s is not None and self.cfg.pacing is not Pacing.LOCKSTEP:
+            self.t_s = max(self.t_s, self.link.latest_t_s)
+        self._keepalive()
+
+    def _handle(self, rec) -> None:
+        v = self.view
+        t = self.link.latest_t_s if self.link.latest_t_s is not None else self.t_s
+        if isinstance(rec, codec.CommandAck):
+            self._acks[rec.command] = rec
+            return
+        self.estimator.on_record(rec)
+        if isinstance(rec, codec.Heartbeat):
+            if v.heartbeat is None or (rec.armed, rec.custom_mode) != (
+                v.heartbeat.armed,
+                v.heartbeat.custom_mode,
+            ):
+                self.sink.text(
+                    "vehicle/events",
+                    t,
+                    f"mode {rec.mode_name}, {'armed' if rec.armed else 'disarmed'}",
+                )
+            v.heartbeat = rec
+            self.sink.scalar("vehicle/armed", t, float(rec.armed))
+            self.sink.scalar("vehicle/custom_mode", t, float(rec.custom_mode))
+        elif isinstance(rec, codec.GlobalPosition):
+            v.global_pos = rec
+            self.sink.point(
+                "world/telemetry/global_position",
+                rec.t_s,
+                self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m),
+            )
+        elif isinstance(rec, codec.GpsFix):
+            v.gps = rec
+            self.sink.point(
+                "world/telemetry/gps_fix",
+                rec.t_s,
+                self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m),
+            )
+        elif isinstance(rec, codec.TrueState):
+            v.truth_ned_m = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+            v.truth_v_ned_mps = rec.v_ned_mps
+            self.sink.point("world/truth/position", t, v.truth_ned_m)
+            if self.log.t0_s is not None:
+                self.log.truth_t_s.append(t)
+                self.log.truth_track_m.append(v.truth_ned_m[:2].copy())
+        elif isinstance(rec, codec.TrueWind):
+            v.wind_ned_mps = rec.wind_ned_mps
+            self.sink.scalar("wind/true/north_mps", t, rec.wind_ned_mps[0])
+            self.sink.scalar("wind/true/east_mps", t, rec.wind_ned_mps[1])
+        elif isinstance(rec, codec.Home):
+            v.home = rec
+        elif isinstance(rec, codec.LandedState):
+            v.landed = rec
+        elif isinstance(rec, codec.StatusText):
+            v.status_texts.append(rec.text)
+            self.sink.text("vehicle/statustext", t, rec.text)
+
+    def _keepalive(self) -> None:
+        now = time.monotonic()
+        if self.t_s - self._hb_sim_s >= 1.0 or now - self._hb_wall_s >= 1.0:
+            self.link.send_heartbeat()
+            self._hb_sim_s, self._hb_wall_s = self.t_s, now
+        if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
+            if now - self.link.last_heartbeat_wall_s > self.cfg.heartbeat_timeout_s:
+                raise FlightAborted(
+                    FlightStatus.VEHICLE_LOST,
+                    f"no heartbeat from the vehicle for {self.cfg.heartbeat_timeout_s} s",
+                )
+
+    # ---------------------------------------------------------------- time
+    def advance(self, dt_s: float) -> None:
+        """Let the vehicle's clock run ``dt_s`` further, handling all telemetry meanwhile."""
+        target = self.t_s + dt_s
+        if self.cfg.pacing is Pacing.LOCKSTEP:
+            self._acks.pop(codec.SIM_STEP_COMMAND, None)
+            self.link.sim_step(dt_s)
+            deadline = time.monotonic() + self.cfg.step_timeout_s
+            while codec.SIM_STEP_COMMAND not in self._acks:
+                if time.monotonic() > deadline:
+                    raise FlightAborted(
+                        FlightStatus.VEHICLE_LOST,
+                        f"the vehicle did not acknowledge SIM_STEP within {self.cfg.step_timeout_s} s",
+                    )
+                self.pump(0.05)
+            ack = self._acks.pop(codec.SIM_STEP_COMMAND)
+            if ack.result != 0:
+                raise FlightAborted(
+                    FlightStatus.COMMAND_REJECTED,
+                    f"SIM_STEP rejected: {ack.result_name}"
+                    " (is the vehicle running with --clock lockstep?)",
+                )
+            self.t_s = target
+            self.pump(0.0)
+        else:
+            # Wait for telemetry stamped at or after the target; never longer than the period
+            # (scaled) plus slack, so a quiet link cannot stall the loop.
+            deadline = time.monotonic() + 2.0 * dt_s / self.cfg.speedup + 0.05
+            while (
+                self.link.latest_t_s is None or self.link.latest_t_s < target - 1e-6
+            ) and time.monotonic() < deadline:
+                self.pump(0.005)
+            self.t_s = max(
+                self.t_s,
+                target if self.link.latest_t_s is None else max(target, self.link.latest_t_s),
+            )
+
+    def wait_until(
+        self, cond: Callable[[], bool], *, sim_timeout_s: float, what: str, step_s: float = 0.1
+    ) -> None:
+        t_end = self.t_s + sim_timeout_s
+        while not cond():
+            if self.t_s > t_end:
+                raise FlightAborted(
+                    FlightStatus.TIMEOUT,
+                    f"timed out after {sim_timeout_s:.0f} s waiting for {what}",
+                )
+            self.advance(step_s)
+
+    def command(self, what: str, send: Callable[[], None], command_id: int) -> None:
+        """Send a command and wait for its ACK (3 tries); anything but ACCEPTED aborts."""
+        for _ in range(3):
+            self._acks.pop(command_id, None)
+            send()
+            deadline = time.monotonic() + self.cfg.ack_timeout_s
+            while time.monotonic() < deadline:
+                self.pump(0.01)
+                ack = self._acks.pop(command_id, None)
+                if ack is not None:
+                    if ack.result == 0:
+                        self.log.events.append(f"{what}: accepted")
+                        return
+                    if ack.result == 5:  # IN_PROGRESS: wait for the final ACK
+                        deadline = time.monotonic() + self.cfg.ack_timeout_s * 4
+                        continue
+                    hint = f" ({self.view.status_texts[-1]})" if self.view.status_texts else ""
+                    raise FlightAborted(
+                        FlightStatus.COMMAND_REJECTED, f"{what}: {ack.result_name}{hint}"
+                    )
+        raise FlightAborted(FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after 3 tries")
+
+
+# ------------------------------------------------------------------------------------------ mission
+def _rel_alt_m(view: VehicleView) -> float | None:
+    return None if view.global_pos is None else view.global_pos.rel_alt_m
+
+
+def _mode(view: VehicleView) -> str | None:
+    return None if view.heartbeat is None else view.heartbeat.mode_name
+
+
+def fly_mission(
+    session: Session,
+    controller: Controller,
+    reference_m: Callable[[int], np.ndarray],
+    n_ticks: int,
+    *,
+    say: Callable[[str], None] = print,
+) -> None:
+    """Fly the whole sequence; raises FlightAborted with a status on anything but success."""
+    s, cfg, log = session, session.cfg, session.log
+    deadline = time.monotonic() + cfg.connect_timeout_s
+    while s.view.heartbeat is None:
+        if time.monotonic() > deadline:
+            raise FlightAborted(
+                FlightStatus.VEHICLE_LOST,
+                f"no vehicle heartbeat within {cfg.connect_timeout_s:.0f} s",
+            )
+        s.pump(0.2)
+    say(f"vehicle: {_mode(s.view)}, {'armed' if s.view.heartbeat.armed else 'disarmed'}")
+    s.link.command_long(410)  # MAV_CMD_GET_HOME_POSITION, in case it is not streamed
+    s.wait_until(
+        lambda: (
+            s.view.home is not None
+            and s.view.gps is not None
+            and s.view.gps.fix_type >= 3
+            and s.view.global_pos is not None
+        ),
+        sim_timeout_s=30,
+        what="home and a 3D GPS fix",
+    )
+    s.command("mode GUIDED", lambda: s.link.set_mode("GUIDED"), 176)
+    s.wait_until(
+        lambda: _mode(s.view) == "GUIDED", sim_timeout_s=3.5, what="GUIDED in the heartbeat"
+    )
+    s.command("arm", lambda: s.link.arm(True), 400)
+    s.wait_until(lambda: s.view.heartbeat.armed, sim_timeout_s=3.5, what="armed in the heartbeat")
+    s.command(f"take off to {cfg.altitude_m:.0f} m", lambda: s.link.takeoff(cfg.altitude_m), 22)
+    say(f"taking off to {cfg.altitude_m:.0f} m")
+    s.wait_until(
+        lambda: (_rel_alt_m(s.view) or 0.0) >= cfg.altitude_m - 1.5,
+        sim_timeout_s=cfg.altitude_m / cfg.climb_mps * 4 + 20,
+        what="take-off altitude",
+    )
+    say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
+    log.t0_s = s.t_s
+    for k in range(n_ticks):
+        if _mode(s.view) != "GUIDED":
+            raise FlightAborted(
+                FlightStatus.MODE_CHANGED, f"the vehicle left GUIDED (now {_mode(s.view)})"
+            )
+        t = s.t_s
+        est = s.estimator.estimate(t)
+        ref = reference_m(k)
+        if est is None:
+            v_xy, out = np.zeros(2), None  # no estimate (yet or any more): hold
+        else:
+            out = controller.command(k, est)
+            v_xy = np.asarray(out.v_ned_mps, float)
+        speed = float(np.hypot(*v_xy))
+        if speed > cfg.vmax_mps:
+            v_xy = v_xy * (cfg.vmax_mps / speed)
+        down = -cfg.altitude_m if est is None else est.down_m
+        v_down = float(
+            np.clip(
+                cfg.altitude_gain_per_s * (-cfg.altitude_m - down), -cfg.climb_mps, cfg.climb_mps
+            )
+        )
+        v_cmd = np.array([v_xy[0], v_xy[1], v_down])
+        s.link.send_velocity(t, v_cmd)
+        s.estimator.on_command(t, v_cmd)
+        log.setpoints_sent += 1
+        _log_tick(s, k, t, ref, est, out, v_cmd)
+        s.advance(cfg.dt_s)
+    say("mission flown: landing")
+    s.command("LAND", s.link.land, 21)
+    s.wait_until(
+        lambda: s.view.landed is not None and s.view.landed.on_ground,
+        sim_timeout_s=cfg.altitude_m / 0.5 + 30,
+        what="touch-down",
+        step_s=0.5,
+    )
+    log.landed = True
+    if s.view.heartbeat.armed:
+        s.command("disarm", lambda: s.link.arm(False), 400)
+    s.wait_until(lambda: not s.view.heartbeat.armed, sim_timeout_s=15, what="disarmed")
+    log.disarmed = True
+
+
+def _log_tick(
+    s: Session,
+    k: int,
+    t: float,
+    ref,
+    est: StateEstimate | None,
+    out: ControlOutput | None,
+    v_cmd: np.ndarray,
+) -> None:
+    log, sink, alt = s.log, s.sink, s.cfg.altitude_m
+    log.tick_t_s.append(t)
+    log.ref_m.append(np.asarray(ref[:2], float))
+    log.cmd_mps.append(v_cmd)
+    truth = s.view.truth_ned_m
+    log.truth_m.append(np.full(2, np.nan) if truth is None else truth[:2].copy())
+    log.est_m.append(np.full(2, np.nan) if est is None else est.p_ned_m.copy())
+    log.solve_s.append(0.0 if out is None else out.solve_s)
+    sink.point("world/reference/position", t, [ref[0], ref[1], -alt])
+    if est is not None:
+        sink.point("world/estimate/position", t, [est.p_ned_m[0], est.p_ned_m[1], est.down_m])
+    for axis, value in zip(("north", "east", "down"), v_cmd, strict=True):
+        sink.scalar(f"control/setpoint/v_{axis}_mps", t, value)
+    if truth is not None:
+        sink.scalar("metrics/tracking_error_m", t, float(np.hypot(*(truth[:2] - ref[:2]))))
+    if out is not None and out.predicted_m is not None and k % 5 == 0:
+        pred = np.column_stack([out.predicted_m, np.full(len(out.predicted_m), -alt)])
+        sink.path("world/control/predicted_path", t, pred)
+    sink.maybe_flush(t)
+
+
+def land_now(
+    session: Session, *, wall_timeout_s: float, say: Callable[[str], None] = print
+) -> bool:
+    """Best effort after an interruption: command LAND and fly the vehicle down. True if landed."""
+    s = session
+    try:
+        s.command("LAND", s.link.land, 21)
+        deadline = time.monotonic() + wall_timeout_s
+        while not (s.view.landed is not None and s.view.landed.on_ground):
+            if time.monotonic() > deadline:
+                return False
+            s.advance(0.5)
+        s.log.landed = True
+        if s.view.heartbeat is not None and s.view.heartbeat.armed:
+            s.command("disarm", lambda: s.link.arm(False), 400)
+            s.log.disarmed = True
+        return True
+    except FlightAborted as e:
+        say(f"could not land the vehicle: {e.reason}")
+        return False
