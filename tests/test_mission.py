@@ -1,0 +1,108 @@
+"""The mission loader: every file in missions/ loads; bad input names the key, value and expectation."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from groundstation.mission import MissionError, load_mission, parse_override
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "missions" / "paper.toml"
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "missions").glob("*.toml")), ids=lambda p: p.name)
+def test_every_mission_file_loads(path):
+    m = load_mission(path)
+    assert m.mission.duration_s > 0
+
+
+def test_paper_scenario_matches_section_5():
+    m = load_mission(PAPER)
+    assert m.scene.bs_m == (100.0, 300.0)
+    assert m.scene.bob_m == (200.0, 0.0)
+    assert m.scene.eve_m == (400.0, 300.0)
+    assert m.scene.start_m == (500.0, 0.0)
+    assert m.scene.end_m == (100.0, 400.0)
+    assert (m.mission.altitude_m, m.vehicle.vmax_mps, m.mission.duration_s) == (100.0, 30.0, 60.0)
+    assert (m.radio.ref_gain_db, m.radio.noise_dbm) == (-60.0, -110.0)
+    assert (m.radio.bs_power_w, m.radio.uav_avg_power_w, m.planner.slot_s) == (10.0, 10.0, 0.5)
+    assert math.isinf(m.radio.uav_peak_power_w)
+    assert m.control.r1_diag == (1.0,) * 4 and m.control.r2_diag == (1.0,) * 2
+
+
+def test_overrides_apply_with_types():
+    m = load_mission(PAPER, ["radio.uav_avg_power_w=5", "wind.seed=7", "mission.name=other",
+                             "scene.bob_m=[210, 5]", "control.offset_free=false"])
+    assert m.radio.uav_avg_power_w == 5.0 and isinstance(m.radio.uav_avg_power_w, float)
+    assert m.wind.seed == 7 and m.name == "other" and m.scene.bob_m == (210.0, 5.0)
+    assert m.control.offset_free is False
+
+
+@pytest.mark.parametrize(
+    ("override", "fragments"),
+    [
+        ("radio.bs_power_w=-1", ["radio.bs_power_w", "-1", "> 0"]),
+        ("radio.bs_power_w=0", ["radio.bs_power_w", "0", "> 0"]),
+        ("radio.bs_power_w=nan", ["radio.bs_power_w", "nan"]),
+        ("radio.bs_power_w=\"ten\"", ["radio.bs_power_w", "'ten'", "watts"]),
+        ("radio.bogus=1", ["radio.bogus", "unknown key", "bs_power_w"]),
+        ("bogus.key=1", ["bogus", "unknown section"]),
+        ("wind.seed=1.5", ["wind.seed", "1.5", "integer"]),
+        ("wind.seed=true", ["wind.seed", "True", "integer"]),
+        ("control.horizon=0", ["control.horizon", "0", "[1, 200]"]),
+        ("control.controller=\"lqr\"", ["control.controller", "'lqr'", "'mpc'"]),
+        ("scene.bob_m=[1]", ["scene.bob_m", "[1]", "list of 2"]),
+        ("scene.bob_m=7", ["scene.bob_m", "7", "list of 2"]),
+        ("origin.lat_deg=91", ["origin.lat_deg", "91", "[-90, 90]"]),
+        ("planner.slot_s=0.7", ["planner.slot_s", "0.7", "divides"]),
+        ("mission.duration_s=10", ["mission.duration_s", "10", "at least 19.36 s"]),
+        ("control.dt_s=1.0", ["control.dt_s", "1.0", "<="]),
+        ("noequals", ["--set", "KEY=VALUE"]),
+        ("nodot=1", ["--set", "dotted"]),
+    ],
+)
+def test_bad_values_name_key_value_and_expectation(override, fragments):
+    with pytest.raises(MissionError) as err:
+        load_mission(PAPER, [override])
+    for frag in fragments:
+        assert frag in str(err.value), (frag, str(err.value))
+
+
+def test_missing_key_and_section(tmp_path):
+    text = PAPER.read_text().replace("bs_power_w = 10.0", "")
+    p = tmp_path / "m.toml"
+    p.write_text(text)
+    with pytest.raises(MissionError, match=r"radio\.bs_power_w: missing"):
+        load_mission(p)
+    p.write_text("\n".join(line for line in PAPER.read_text().splitlines() if not line.startswith("[")))
+    with pytest.raises(MissionError):
+        load_mission(p)
+
+
+def test_unreadable_files(tmp_path):
+    with pytest.raises(MissionError, match="not found"):
+        load_mission(tmp_path / "nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[mission\nduration_s = ")
+    with pytest.raises(MissionError, match="not valid TOML"):
+        load_mission(bad)
+
+
+def test_override_parsing():
+    assert parse_override("a.b=1") == ("a", "b", 1)
+    assert parse_override("a.b = 2.5") == ("a", "b", 2.5)
+    assert parse_override("a.b=hello") == ("a", "b", "hello")
+    assert parse_override("a.b=[1, 2]") == ("a", "b", [1, 2])
+
+
+def test_cli_reports_mission_errors_without_traceback(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "groundstation", "fly", str(PAPER), "--set", "radio.bs_power_w=-3",
+                        "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "radio.bs_power_w = -3" in r.stderr and "Traceback" not in r.stderr
+    assert list(tmp_path.iterdir()) == []  # nothing was written for a rejected mission
