@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize, minimize_scalar
 
 from groundstation.planning.evaluate import avg_secrecy
 from groundstation.planning.power import power_at_multiplier_w, water_fill_w
@@ -14,7 +14,10 @@ from groundstation.planning.problem import PlanProblem
 
 __all__ = [
     "Baseline",
+    "HoverBound",
     "hover_upper_bound",
+    "hover_value_map",
+    "scene_grid_m",
     "straight_equal_power",
     "straight_line_m",
     "straight_optimal_power",
@@ -28,6 +31,17 @@ class Baseline:
     position_m: NDArray[np.float64]
     power_w: NDArray[np.float64]
     avg_secrecy_bps_hz: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class HoverBound:
+    """The hover bound (bps/Hz), the best hover point (north, east) m, the budget's multiplier
+    ``lam`` (bps/Hz per W; 0 when the budget does not bind) and the hover power (W)."""
+
+    bound_bps_hz: float
+    point_m: tuple[float, float]
+    lam: float
+    power_w: float
 
 
 def straight_line_m(problem: PlanProblem) -> NDArray[np.float64]:
@@ -58,45 +72,64 @@ def hover_value_map(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Per-slot Lagrangian value ``max_p f(p; q) - lam p`` (bps/Hz) at positions q_m (K, 2),
     and the maximising power (W)."""
-    a, e, cap = problem.channel(q_m)
+    a, e, cap = problem.channel(np.atleast_2d(q_m))
     p = power_at_multiplier_w(a, e, cap, lam)
     return np.log2(1 + a * p) - np.log2(1 + e * p) - lam * p, p
 
 
-def _grid(problem: PlanProblem, spacing_m: float) -> NDArray[np.float64]:
+def scene_grid_m(problem: PlanProblem, spacing_m: float) -> NDArray[np.float64]:
+    """Grid (K, 2) m over the scene's bounding box grown by twice the altitude."""
     pts = np.array([problem.start_m, problem.end_m, problem.bs_m, problem.bob_m, problem.eve_m])
     lo = pts.min(axis=0) - 2 * problem.altitude_m
     hi = pts.max(axis=0) + 2 * problem.altitude_m
-    xs = np.arange(lo[0], hi[0] + spacing_m, spacing_m)
-    ys = np.arange(lo[1], hi[1] + spacing_m, spacing_m)
-    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    gx, gy = np.meshgrid(
+        np.arange(lo[0], hi[0] + spacing_m, spacing_m),
+        np.arange(lo[1], hi[1] + spacing_m, spacing_m),
+        indexing="ij",
+    )
     return np.column_stack([gx.ravel(), gy.ravel()])
 
 
-def hover_upper_bound(problem: PlanProblem, *, spacing_m: float = 2.0) -> tuple[float, Point2]:
-    """Upper bound on the average secrecy of ANY plan (any duration): the Lagrangian dual of
-    the budget, ``min_lam [lam P + max_q max_p (f(p; q) - lam p)]``, i.e. hovering for ever at the
-    best point with the best power. Maximised over a grid of ``spacing_m`` (the grid maximum is
-    within a grid cell of the true one; the bound is reported from the grid). Returns the
-    bound (bps/Hz) and the best hover point (north, east) m."""
-    grid = _grid(problem, spacing_m)
-
-    def dual(lam: float) -> float:
-        v, _ = hover_value_map(problem, lam, grid)
-        return lam * problem.avg_power_w + float(np.max(v))
-
-    a, e, _ = problem.channel(grid)
-    lam_hi = float(np.max(np.where(a > e, (a - e) / np.log(2), 0.0)))
-    res = minimize_scalar(
-        dual,
-        bounds=(0.0, max(lam_hi, 1e-12)),
-        method="bounded",
-        options={"xatol": 1e-12 * max(lam_hi, 1e-12)},
-    )
-    lam = float(res.x) if res.fun < dual(0.0) else 0.0
+def _max_value(problem: PlanProblem, lam: float, grid: NDArray) -> tuple[float, NDArray]:
     v, _ = hover_value_map(problem, lam, grid)
     k = int(np.argmax(v))
-    return lam * problem.avg_power_w + float(v[k]), (float(grid[k, 0]), float(grid[k, 1]))
+    res = minimize(
+        lambda x: -float(hover_value_map(problem, lam, x[None, :])[0][0]),
+        grid[k],
+        method="Nelder-Mead",
+        options={"xatol": 1e-6, "fatol": 1e-13},
+    )
+    if -res.fun > v[k]:
+        return float(-res.fun), np.asarray(res.x)
+    return float(v[k]), grid[k]
 
 
-Point2 = tuple[float, float]
+def hover_upper_bound(problem: PlanProblem, *, spacing_m: float = 10.0) -> HoverBound:
+    """Upper bound on the average secrecy rate of ANY plan of this scene (any duration):
+    the Lagrangian dual of the budget, ``min_lam [lam P + max_q max_p (f(p; q) - lam p)]``:
+    hovering for ever at the best point with the best power. The inner max over q is found on a
+    ``spacing_m`` grid and refined locally (Nelder-Mead); the outer min by bounded search."""
+    grid = scene_grid_m(problem, spacing_m)
+
+    def dual(lam: float) -> float:
+        return lam * problem.avg_power_w + _max_value(problem, lam, grid)[0]
+
+    a, e, _ = problem.channel(grid)
+    lam_hi = max(float(np.max(np.where(a > e, (a - e) / np.log(2), 0.0))), 1e-12)
+    d0 = dual(0.0)
+    lam, best = 0.0, d0
+    # the dual is convex in lam; it is minimised at 0 when the budget does not bind
+    if dual(1e-9 * lam_hi) < d0:
+        res = minimize_scalar(
+            dual, bounds=(0.0, lam_hi), method="bounded", options={"xatol": 1e-10 * lam_hi}
+        )
+        if res.fun < best:
+            lam, best = float(res.x), float(res.fun)
+    _, point = _max_value(problem, lam, grid)
+    _, p = hover_value_map(problem, lam, point[None, :])
+    return HoverBound(
+        bound_bps_hz=best,
+        point_m=(float(point[0]), float(point[1])),
+        lam=lam,
+        power_w=float(p[0]),
+    )

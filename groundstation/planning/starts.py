@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from groundstation.planning.baselines import scene_grid_m
 from groundstation.planning.problem import PlanProblem
 
-__all__ = ["hover_path_m", "hover_candidates_m"]
+__all__ = ["hover_candidates_m", "hover_path_m"]
 
 
 def _leg(a: NDArray, b: NDArray, step_m: float) -> NDArray[np.float64]:
@@ -38,19 +40,16 @@ def hover_path_m(problem: PlanProblem, hover_m: tuple[float, float]) -> NDArray[
 
 
 def hover_candidates_m(
-    problem: PlanProblem, value_fn, *, spacing_m: float = 10.0, count: int = 3
+    problem: PlanProblem,
+    value_fn: Callable[[NDArray], NDArray],
+    *,
+    spacing_m: float = 10.0,
+    count: int = 3,
+    separation_m: float = 60.0,
 ) -> list[tuple[float, float]]:
-    """Best distinct hover points by value_fn (K, 2) -> (K,) among the points reachable within
-    the duration, at least a few grid cells apart."""
-    pts = np.array([problem.start_m, problem.end_m, problem.bs_m, problem.bob_m, problem.eve_m])
-    lo = pts.min(axis=0) - 2 * problem.altitude_m
-    hi = pts.max(axis=0) + 2 * problem.altitude_m
-    gx, gy = np.meshgrid(
-        np.arange(lo[0], hi[0] + spacing_m, spacing_m),
-        np.arange(lo[1], hi[1] + spacing_m, spacing_m),
-        indexing="ij",
-    )
-    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    """The ``count`` best hover points by ``value_fn`` ((K, 2) m -> (K,)) among those the UAV
+    can visit within the duration, at least ``separation_m`` apart."""
+    grid = scene_grid_m(problem, spacing_m)
     reach = (problem.n_slots - 3) * problem.step_m
     d = np.linalg.norm(grid - problem.start_m, axis=1) + np.linalg.norm(
         grid - problem.end_m, axis=1
@@ -59,11 +58,10 @@ def hover_candidates_m(
     if len(grid) == 0:
         return []
     v = value_fn(grid)
-    order = np.argsort(-v)
     out: list[tuple[float, float]] = []
-    for k in order:
+    for k in np.argsort(-v):
         g = grid[k]
-        if all(math.dist(g, o) > 6 * spacing_m for o in out):
+        if all(math.dist(g, o) > separation_m for o in out):
             out.append((float(g[0]), float(g[1])))
         if len(out) >= count:
             break

@@ -1,0 +1,175 @@
+"""``plan(problem) -> PlanResult``: multi-start AO / joint solve, best plan kept.
+
+Pipeline (``method``):
+
+- ``"joint"`` (default, fast): from every start (hover paths at the best hover points, and the
+  straight line), the exact optimal power, then the joint IPOPT solve of (13), then the exact
+  power step again; keep the best.
+- ``"ao"``: the paper's alternating optimisation (section 3.2) from every start.
+- ``"ao+joint"``: the AO from every start, then the joint solve warm-started from each AO result.
+
+Every returned plan satisfies every exact constraint of (13) (checked before returning; a
+candidate that fails is discarded), and ``avg_secrecy_bps_hz`` is always re-evaluated exactly.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from groundstation.planning.alternating import alternating, optimal_power_w
+from groundstation.planning.baselines import (
+    hover_upper_bound,
+    hover_value_map,
+    straight_equal_power,
+    straight_line_m,
+    straight_optimal_power,
+)
+from groundstation.planning.evaluate import avg_secrecy, objective_bps_hz, violations
+from groundstation.planning.joint import joint_solve
+from groundstation.planning.problem import PlanProblem
+from groundstation.planning.starts import hover_candidates_m, hover_path_m
+
+__all__ = ["FEASIBILITY_TOL", "METHODS", "PlanResult", "plan"]
+
+METHODS = ("joint", "ao", "ao+joint")
+FEASIBILITY_TOL = 1e-6
+"""Largest violation (m, W or bps/Hz) of any exact constraint a returned plan may have."""
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanResult:
+    """A plan in the paper frame: ``time_s`` (N,) slot start times, ``position_m`` (N, 2)
+    [north, east] m at altitude ``problem.altitude_m``, ``power_w`` (N,) UAV power.
+
+    ``avg_secrecy_bps_hz`` is the exact mean of ``max(R_ub - R_ue, 0)``; ``objective_history``
+    the exact objective (mean of ``R_ub - R_ue``, bps/Hz) after each iteration of the winning
+    run (non-decreasing); ``method`` and ``start`` name the winner; ``baselines`` holds the
+    baselines' average secrecy (bps/Hz); ``status`` is ``"converged"`` or ``"not_converged"``
+    (the plan is feasible either way); ``solve_s`` the wall time of ``plan`` (s).
+    """
+
+    time_s: NDArray[np.float64]
+    position_m: NDArray[np.float64]
+    power_w: NDArray[np.float64]
+    avg_secrecy_bps_hz: float
+    objective_history: tuple[float, ...]
+    method: str
+    start: str
+    baselines: Mapping[str, float] = field(default_factory=dict)
+    status: str = "converged"
+    solve_s: float = float("nan")
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict with the documented PLAN.json keys."""
+        return {
+            "time_s": self.time_s.tolist(),
+            "position_m": self.position_m.tolist(),
+            "power_w": self.power_w.tolist(),
+            "avg_secrecy_bps_hz": self.avg_secrecy_bps_hz,
+            "objective_history": list(self.objective_history),
+            "method": self.method,
+            "start": self.start,
+            "baselines": dict(self.baselines),
+            "status": self.status,
+            "solve_s": self.solve_s,
+        }
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    q: NDArray
+    p: NDArray
+    history: tuple[float, ...]
+    method: str
+    start: str
+    converged: bool
+
+
+def _starts(problem: PlanProblem, lam: float, count: int) -> list[tuple[str, NDArray]]:
+    out: list[tuple[str, NDArray]] = []
+    pts = hover_candidates_m(problem, lambda g: hover_value_map(problem, lam, g)[0], count=count)
+    for pt in pts:
+        q = hover_path_m(problem, pt)
+        if q is not None:
+            out.append((f"hover({pt[0]:.0f},{pt[1]:.0f})", q))
+    out.append(("straight", straight_line_m(problem)))
+    return out
+
+
+def _feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
+    return max(violations(problem, q, p).values()) <= FEASIBILITY_TOL
+
+
+def _joint_from(problem: PlanProblem, c: _Candidate, method: str) -> _Candidate:
+    q, p, ok = joint_solve(problem, c.q, c.p)
+    p = optimal_power_w(problem, q)
+    f = objective_bps_hz(problem, q, p)
+    if not _feasible(problem, q, p) or f < c.history[-1]:
+        return c
+    return _Candidate(q, p, (*c.history, f), method, c.start, ok)
+
+
+def plan(
+    problem: PlanProblem,
+    *,
+    method: str = "joint",
+    n_hover_starts: int = 2,
+    progress: Progress | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+) -> PlanResult:
+    """Plan the trajectory and power that maximise the average secrecy rate.
+
+    ``method`` is one of METHODS; ``n_hover_starts`` the number of hover-point starts (plus the
+    straight line); ``progress(message)`` is called as the work goes on; ``clock`` (s) only
+    measures ``solve_s``.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method={method!r}: expected one of {', '.join(METHODS)}")
+    if n_hover_starts < 0:
+        raise ValueError(f"n_hover_starts={n_hover_starts!r}: expected an integer >= 0")
+    t0 = clock()
+    say = progress or (lambda _msg: None)
+    bound = hover_upper_bound(problem)
+    starts = _starts(problem, bound.lam, n_hover_starts)
+    cands: list[_Candidate] = []
+    for i, (name, q0) in enumerate(starts, 1):
+        say(f"start {i}/{len(starts)}: {name}")
+        if method == "joint":
+            p0 = optimal_power_w(problem, q0)
+            c = _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", name, False)
+            c = _joint_from(problem, c, "joint")
+        else:
+            ao = alternating(
+                problem, q0, progress=lambda it, f: say(f"  {name}: AO iteration {it}: {f:.6f}")
+            )
+            c = _Candidate(ao.position_m, ao.power_w, ao.history, "ao", name, ao.converged)
+            if method == "ao+joint":
+                c = _joint_from(problem, c, "ao+joint")
+        if _feasible(problem, c.q, c.p):
+            cands.append(c)
+            say(f"  {name}: {method} -> {avg_secrecy(problem, c.q, c.p):.6f} bps/Hz")
+    best = max(cands, key=lambda c: c.history[-1])
+    baselines = {
+        "straight_equal_power": straight_equal_power(problem).avg_secrecy_bps_hz,
+        "straight_optimal_power": straight_optimal_power(problem).avg_secrecy_bps_hz,
+        "hover_upper_bound": bound.bound_bps_hz,
+    }
+    return PlanResult(
+        time_s=problem.time_s,
+        position_m=best.q,
+        power_w=best.p,
+        avg_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p),
+        objective_history=best.history,
+        method=best.method,
+        start=best.start,
+        baselines=baselines,
+        status="converged" if best.converged else "not_converged",
+        solve_s=clock() - t0,
+    )
