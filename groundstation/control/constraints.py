@@ -1,0 +1,142 @@
+"""Constraints of the tracking QP: acceleration (|dv| per step) and speed (||v|| <= Vmax).
+
+Each disc is replaced by the regular polygon with an even number of vertices ON the circle, an
+inner approximation: a point satisfies ``|a_j' x| <= r cos(pi / sides)`` for the ``sides / 2``
+facet-normal pairs ``a_j = [cos(2 pi j / sides), sin(2 pi j / sides)]`` iff it lies in that
+polygon, and the polygon lies inside the disc of radius ``r``. Every point of the disc of radius
+``r cos(pi / sides)`` is inside the polygon. Speed and dv polygons may have different sides.
+
+The solver works on ``z = [dV; V]`` (4 N1,): the condensed inputs ``dV`` (2 N1,) and, only to keep
+the speed rows sparse, the lifted commands ``V = [v_0; ...; v_{N1-1}]`` tied to ``dV`` by
+``v_i - v_{i-1} - dv_i = 0`` (``v_{-1} = v_prev``). The cost stays the condensed one (``V`` has
+zero weight). Row blocks of ``A z`` (and what changes per step):
+
+1. ``2 N1`` lifting equalities; the first two rows have ``l = u = v_prev``, the rest 0.
+2. ``N1 speed_sides / 2`` speed rows ``|a_j' v_i| <= vmax_imposed`` (constant bounds).
+3. ``N1 accel_sides / 2`` dv rows ``|a_j' dv_i| <= dv_imposed`` (constant bounds).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+
+def polygon_normals(sides: int) -> np.ndarray:
+    """Facet normals (sides / 2, 2) of the inner regular polygon; opposite facets share a row."""
+    if sides < 4 or sides % 2:
+        raise ValueError(f"polygon_sides: got {sides!r}, expected an even integer >= 4")
+    angles = 2.0 * np.pi * np.arange(sides // 2) / sides
+    return np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def inner_radius(radius: float, sides: int) -> float:
+    """Facet distance ``radius cos(pi / sides)`` of the polygon inscribed in the disc."""
+    return float(radius * np.cos(np.pi / sides))
+
+
+@dataclass(frozen=True, kw_only=True)
+class LiftedConstraints:
+    """``l <= A z <= u`` for ``z = [dV; V]``; ``l``/``u`` are the templates, updated per step."""
+
+    a: sp.csc_matrix
+    l: np.ndarray
+    u: np.ndarray
+    speed_normals: np.ndarray
+    accel_normals: np.ndarray
+    vmax_facet_mps: float
+    dv_facet_mps: float
+    vmax_imposed_mps: float
+    dv_imposed_mps: float
+    horizon: int
+    check_matrix: np.ndarray
+    check_v_prev: np.ndarray
+    check_bound: np.ndarray
+
+    def bounds(self, v_prev_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (l, u) (fresh copies) for the current previous command ``v_prev_mps`` (2,).
+
+        Only the first two entries depend on the step: ``l[:2] = u[:2] = v_prev``.
+        """
+        l = self.l.copy()
+        u = self.u.copy()
+        l[:2] = v_prev_mps
+        u[:2] = v_prev_mps
+        return l, u
+
+    def violation(self, dv_plan: np.ndarray, v_prev_mps: np.ndarray) -> float:
+        """Largest excess (m/s, >= 0) of a plan (N1, 2) over the polygons (without margins).
+
+        The commands are recomputed from the plan alone, ``v_i = v_prev + sum_{j <= i} dv_j``
+        (one dense product: ``check_matrix`` maps dV to the facet values [a_j' v_i; a_j' dv_i]
+        without v_prev, ``check_v_prev`` adds v_prev's part).
+        """
+        dv = np.asarray(dv_plan, dtype=float).reshape(-1)
+        values = self.check_matrix @ dv + self.check_v_prev @ v_prev_mps
+        return float(max((np.abs(values) - self.check_bound).max(), 0.0))
+
+
+def build_lifted_constraints(
+    *,
+    horizon: int,
+    speed_sides: int,
+    accel_sides: int,
+    vmax_mps: float,
+    dv_max_mps: float,
+    vmax_margin_mps: float = 0.0,
+    dv_margin_mps: float = 0.0,
+) -> LiftedConstraints:
+    """Build the sparse constraint matrix of the module docstring for horizon N1.
+
+    ``vmax_mps`` and ``dv_max_mps`` are the disc radii; the polygons' facet distances are
+    ``inner_radius(radius, sides)``, and the bounds given to the solver are tightened further
+    by the margins (m/s), so that a solution within the solver's primal tolerance still lies
+    inside the polygons.
+    """
+    vmax_facet = inner_radius(vmax_mps, speed_sides)
+    dv_facet = inner_radius(dv_max_mps, accel_sides)
+    vmax_bound_mps = vmax_facet - vmax_margin_mps
+    dv_bound_mps = dv_facet - dv_margin_mps
+    if vmax_bound_mps <= 0.0 or dv_bound_mps <= 0.0:
+        raise ValueError(
+            f"constraint margins: speed facet {vmax_facet} m/s - margin {vmax_margin_mps} m/s and "
+            f"dv facet {dv_facet} m/s - margin {dv_margin_mps} m/s, expected both positive"
+        )
+    n = horizon
+    normals_v = polygon_normals(speed_sides)
+    normals_d = polygon_normals(accel_sides)
+    kv, kd = normals_v.shape[0], normals_d.shape[0]
+    eye_n2 = sp.identity(2 * n, format="csc")
+    shift = sp.kron(sp.eye(n, k=-1), sp.identity(2), format="csc")  # picks v_{i-1}
+    lift = sp.hstack([-eye_n2, eye_n2 - shift], format="csc")
+    facet_v = sp.kron(sp.identity(n), sp.csc_matrix(normals_v), format="csc")
+    facet_d = sp.kron(sp.identity(n), sp.csc_matrix(normals_d), format="csc")
+    speed = sp.hstack([sp.csc_matrix((n * kv, 2 * n)), facet_v], format="csc")
+    accel = sp.hstack([facet_d, sp.csc_matrix((n * kd, 2 * n))], format="csc")
+    a = sp.vstack([lift, speed, accel], format="csc")
+    l = np.concatenate(
+        [np.zeros(2 * n), np.full(n * kv, -vmax_bound_mps), np.full(n * kd, -dv_bound_mps)]
+    )
+    u = -l
+    u[: 2 * n] = 0.0
+    cumulative = np.kron(np.tril(np.ones((n, n))), np.eye(2))  # dV -> v_i - v_prev
+    check_matrix = np.vstack([facet_v.toarray() @ cumulative, facet_d.toarray()])
+    check_v_prev = np.vstack([np.tile(normals_v, (n, 1)), np.zeros((n * kd, 2))])
+    check_bound = np.concatenate([np.full(n * kv, vmax_facet), np.full(n * kd, dv_facet)])
+    return LiftedConstraints(
+        a=a,
+        l=l,
+        u=u,
+        speed_normals=normals_v,
+        accel_normals=normals_d,
+        vmax_facet_mps=vmax_facet,
+        dv_facet_mps=dv_facet,
+        vmax_imposed_mps=vmax_bound_mps,
+        dv_imposed_mps=dv_bound_mps,
+        horizon=n,
+        check_matrix=check_matrix,
+        check_v_prev=check_v_prev,
+        check_bound=check_bound,
+    )

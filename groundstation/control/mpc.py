@@ -1,0 +1,401 @@
+"""Linear tracking MPC of the paper (section 4) on OSQP, set up once and warm-started.
+
+Per step ``MpcController.solve(x_hat, ref_window, disturbance_mps)``:
+``x_hat = [q (2,); v_prev (2,)]`` (eq. 12; [north, east] m and the velocity command sent in the
+previous control period, m/s), ``ref_window`` the reference states (N1 + 1, 4) from
+``Reference.window(k, N1)``, ``disturbance_mps`` an optional known constant ground-velocity drift
+(m/s) for the offset-free variant. Only the linear term and the first two bounds are updated;
+the KKT factorisation is reused. The solver never raises on a bad solve: failures and timeouts
+return a flagged fallback (see ``MpcController.solve``). The controller is stateless apart from
+the solver's warm start, which ``reset()`` clears (call it when the reference is replaced).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from groundstation.control.condensed import CondensedQp, build_condensed_qp
+from groundstation.control.constraints import LiftedConstraints, build_lifted_constraints
+from groundstation.control.model import augmented_model, terminal_weight
+from groundstation.control.osqp_backend import OsqpWorkspace
+
+
+def _identity(n: int) -> tuple[tuple[float, ...], ...]:
+    return tuple(tuple(float(i == j) for j in range(n)) for i in range(n))
+
+
+def _weight(name: str, value, n: int, *, definite: bool) -> tuple[tuple[float, ...], ...]:
+    arr = np.array(value, dtype=float)
+    if arr.shape != (n, n) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: got {value!r}, expected a finite {n}x{n} matrix")
+    if not np.allclose(arr, arr.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(arr).max())):
+        raise ValueError(f"{name}: got {arr.tolist()}, expected a symmetric matrix")
+    lowest = float(np.linalg.eigvalsh(arr).min())
+    if (definite and lowest <= 0.0) or (not definite and lowest < -1e-12):
+        kind = "positive definite" if definite else "positive semidefinite"
+        raise ValueError(f"{name}: got {arr.tolist()} (min eigenvalue {lowest}), expected {kind}")
+    return tuple(tuple(float(x) for x in row) for row in arr)
+
+
+def _positive(name: str, value, *, integer: bool = False, minimum: float = 0.0) -> None:
+    if integer:
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"{name}: got {value!r}, expected an integer >= {minimum:g}")
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{name}: got {value!r}, expected a finite number > {minimum:g}")
+    if value <= minimum:
+        raise ValueError(f"{name}: got {value!r}, expected a finite number > {minimum:g}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MpcConfig:
+    """Tracking MPC settings (SI units). Validated at construction.
+
+    dt_s: control period (s). horizon: N1, predicted steps. r1 (4x4, PSD): weight on the state
+    error [q - p_ref; v_prev - v_ref]; r2 (2x2, PD): weight on dv. accel_max_mps2: bound on
+    ||dv|| / dt_s. vmax_mps: bound on the speed of every predicted command. polygon_sides: sides
+    of the inner polygon replacing both discs (even, >= 4; 16 loses at most 1.9 % of the radius).
+    time_limit_s: OSQP wall-time limit per solve (0 = none). max_iter, eps_abs, eps_rel,
+    check_termination, rho: OSQP settings. warm_start_shift: warm-start from the previous
+    solution shifted by one step (True) or from the previous solution as is (False).
+    """
+
+    dt_s: float = 0.1
+    horizon: int = 20
+    r1: tuple[tuple[float, ...], ...] = field(default_factory=lambda: _identity(4))
+    r2: tuple[tuple[float, ...], ...] = field(default_factory=lambda: _identity(2))
+    accel_max_mps2: float = 5.0
+    vmax_mps: float = 30.0
+    speed_polygon_sides: int = 16
+    accel_polygon_sides: int = 8
+    time_limit_s: float = 0.02
+    max_iter: int = 400
+    eps_abs: float = 1e-4
+    eps_rel: float = 1e-4
+    check_termination: int = 5
+    rho: float = 0.1
+    warm_start_shift: bool = True
+
+    def __post_init__(self) -> None:
+        _positive("dt_s", self.dt_s)
+        _positive("horizon", self.horizon, integer=True, minimum=1)
+        object.__setattr__(self, "r1", _weight("r1", self.r1, 4, definite=False))
+        object.__setattr__(self, "r2", _weight("r2", self.r2, 2, definite=True))
+        _positive("accel_max_mps2", self.accel_max_mps2)
+        _positive("vmax_mps", self.vmax_mps)
+        for name in ("speed_polygon_sides", "accel_polygon_sides"):
+            sides = getattr(self, name)
+            if isinstance(sides, bool) or not isinstance(sides, int) or sides < 4 or sides % 2:
+                raise ValueError(f"{name}: got {sides!r}, expected an even integer >= 4")
+        if (
+            isinstance(self.time_limit_s, bool)
+            or not isinstance(self.time_limit_s, (int, float))
+            or not math.isfinite(self.time_limit_s)
+            or self.time_limit_s < 0.0
+        ):
+            raise ValueError(
+                f"time_limit_s: got {self.time_limit_s!r}, expected a finite number >= 0 (0 = none)"
+            )
+        _positive("max_iter", self.max_iter, integer=True, minimum=1)
+        _positive("eps_abs", self.eps_abs)
+        _positive("eps_rel", self.eps_rel)
+        _positive("check_termination", self.check_termination, integer=True, minimum=1)
+        _positive("rho", self.rho)
+        if not isinstance(self.warm_start_shift, bool):
+            raise ValueError(f"warm_start_shift: got {self.warm_start_shift!r}, expected a bool")
+
+    @property
+    def r1_matrix(self) -> np.ndarray:
+        """R1 as a (4, 4) array."""
+        return np.array(self.r1)
+
+    @property
+    def r2_matrix(self) -> np.ndarray:
+        """R2 as a (2, 2) array."""
+        return np.array(self.r2)
+
+    @property
+    def dv_max_mps(self) -> float:
+        """Radius of the per-step velocity-increment disc, accel_max_mps2 * dt_s (m/s)."""
+        return self.accel_max_mps2 * self.dt_s
+
+
+class SolveStatus(enum.Enum):
+    """Outcome of one MPC step. Only SOLVED and SOLVED_INACCURATE use the solver's plan."""
+
+    SOLVED = "solved"
+    SOLVED_INACCURATE = "solved_inaccurate"
+    MAX_ITER = "max_iter"
+    TIME_LIMIT = "time_limit"
+    PRIMAL_INFEASIBLE = "primal_infeasible"
+    DUAL_INFEASIBLE = "dual_infeasible"
+    CONSTRAINT_VIOLATION = "constraint_violation"
+    NON_FINITE_INPUT = "non_finite_input"
+    SOLVER_ERROR = "solver_error"
+
+    @property
+    def usable(self) -> bool:
+        """True when the solver's plan is applied (subject to the exact constraint check)."""
+        return self in (SolveStatus.SOLVED, SolveStatus.SOLVED_INACCURATE)
+
+
+_OSQP_STATUS_BY_NAME = {
+    osqp.SolverStatus.OSQP_SOLVED: SolveStatus.SOLVED,
+    osqp.SolverStatus.OSQP_SOLVED_INACCURATE: SolveStatus.SOLVED_INACCURATE,
+    osqp.SolverStatus.OSQP_MAX_ITER_REACHED: SolveStatus.MAX_ITER,
+    osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED: SolveStatus.TIME_LIMIT,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE: SolveStatus.PRIMAL_INFEASIBLE,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE: SolveStatus.PRIMAL_INFEASIBLE,
+    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE: SolveStatus.DUAL_INFEASIBLE,
+    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE_INACCURATE: SolveStatus.DUAL_INFEASIBLE,
+}
+_OSQP_STATUS = {int(k.value): v for k, v in _OSQP_STATUS_BY_NAME.items()}
+
+
+def map_osqp_status(status_val) -> SolveStatus:
+    """SolveStatus for an OSQP status value; anything unexpected is SOLVER_ERROR."""
+    try:
+        return _OSQP_STATUS.get(int(status_val), SolveStatus.SOLVER_ERROR)
+    except (TypeError, ValueError):
+        return SolveStatus.SOLVER_ERROR
+
+
+@dataclass(frozen=True, kw_only=True)
+class MpcSolution:
+    """Result of one MPC step (SI units, [north, east] frame).
+
+    dv_mps (2,): increment to apply; v_cmd_mps (2,) = v_prev + dv_mps, the velocity setpoint to
+    send and the v_prev of the next step. dv_plan_mps (N1, 2): the whole plan (fallback: dv_mps
+    then zeros). predicted (N1 + 1, 4): states [q; v_prev] of eq. (27) along that plan. solve_s:
+    OSQP's own run time of this step (0 when the solver was not called). iterations: ADMM
+    iterations. fallback_used: True when the plan is not the solver's.
+    """
+
+    status: SolveStatus
+    dv_mps: np.ndarray
+    v_cmd_mps: np.ndarray
+    dv_plan_mps: np.ndarray
+    predicted: np.ndarray
+    solve_s: float
+    iterations: int
+    fallback_used: bool
+
+
+def osqp_settings(config: MpcConfig) -> dict:
+    """OSQP settings used by the controller (deterministic: fixed rho-adaptation interval)."""
+    return {
+        "verbose": False,
+        "eps_abs": config.eps_abs,
+        "eps_rel": config.eps_rel,
+        "max_iter": config.max_iter,
+        "time_limit": config.time_limit_s,
+        "check_termination": config.check_termination,
+        "rho": config.rho,
+        "adaptive_rho_interval": 25,
+        "polishing": False,
+        "warm_starting": True,
+    }
+
+
+def constraint_margins(config: MpcConfig) -> tuple[float, float]:
+    """Tightening (m/s) of the speed and dv facets that covers OSQP's primal tolerance.
+
+    OSQP stops when every row of ``A z`` is within ``eps_prim = eps_abs + eps_rel * scale`` of
+    its bounds (unscaled residuals), with ``scale = max(||A z||_inf, ||z||_inf)``, at most about
+    the speed bound. The exact command ``v_i = v_prev + sum_{j<=i} dv_j`` differs from the lifted
+    ``V_i`` by the sum of up to N1 lifting residuals (2-vectors, so a facet value by at most
+    ``sqrt(2) N1 eps_prim``), plus its own facet residual: margin ``(1 + sqrt(2) N1) eps_prim``
+    on speed and ``eps_prim`` on dv, with 10 % to spare.
+    """
+    eps_prim = config.eps_abs + config.eps_rel * max(config.vmax_mps, 1.0)
+    return (
+        1.1 * (1.0 + math.sqrt(2.0) * config.horizon) * eps_prim,
+        1.1 * eps_prim,
+    )
+
+
+def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
+    """Condensed QP, lifted constraints and OSQP matrices for ``config``.
+
+    Returns ``(qp, constraints, p_upper (csc), a (csc))``. Used once by the controller and, every
+    step, by the naive baseline of the benchmark.
+    """
+    a_hat, b_hat = augmented_model(config.dt_s)
+    if r3 is None:
+        r3 = terminal_weight(a_hat, b_hat, config.r1_matrix, config.r2_matrix)
+    qp = build_condensed_qp(
+        dt_s=config.dt_s, horizon=config.horizon, r1=config.r1_matrix, r2=config.r2_matrix, r3=r3
+    )
+    vmax_margin, dv_margin = constraint_margins(config)
+    cons = build_lifted_constraints(
+        horizon=config.horizon,
+        speed_sides=config.speed_polygon_sides,
+        accel_sides=config.accel_polygon_sides,
+        vmax_mps=config.vmax_mps,
+        dv_max_mps=config.dv_max_mps,
+        vmax_margin_mps=vmax_margin,
+        dv_margin_mps=dv_margin,
+    )
+    n_u = 2 * config.horizon
+    p = sp.block_diag([sp.csc_matrix(2.0 * qp.h), sp.csc_matrix((n_u, n_u))], format="csc")
+    return qp, cons, sp.triu(p, format="csc"), cons.a
+
+
+def _clip_norm(x: np.ndarray, radius: float) -> np.ndarray:
+    norm = float(np.hypot(x[0], x[1]))
+    return x * (radius / norm) if norm > radius else x
+
+
+class MpcController:
+    """The tracking MPC; builds everything once in ``__init__`` (R3, QP, OSQP workspace)."""
+
+    def __init__(self, config: MpcConfig, *, fast_osqp: bool = True) -> None:
+        if not isinstance(config, MpcConfig):
+            raise ValueError(f"config: got {type(config).__name__}, expected MpcConfig")
+        self.config = config
+        a_hat, b_hat = augmented_model(config.dt_s)
+        self.r3 = terminal_weight(a_hat, b_hat, config.r1_matrix, config.r2_matrix)
+        qp, cons, p_upper, a = build_problem(config, self.r3)
+        self.qp: CondensedQp = qp
+        self.constraints: LiftedConstraints = cons
+        n = config.horizon
+        self._n_u = 2 * n
+        self._q = np.zeros(4 * n)
+        self._l, self._u = cons.bounds(np.zeros(2))
+        self._solver = OsqpWorkspace(
+            p_upper, self._q, a, self._l, self._u, osqp_settings(config), fast=fast_osqp
+        )
+        kv, kd = cons.speed_normals.shape[0], cons.accel_normals.shape[0]
+        # Index maps that shift the primal [dV; V] and dual [lift; speed; accel] by one step.
+        self._shift_x = self._shift_index([(2 * n, 2), (2 * n, 2)])
+        self._shift_y = self._shift_index([(2 * n, 2), (n * kv, kv), (n * kd, kd)])
+        self._fallback_radius_dv = cons.dv_imposed_mps
+        self._fallback_radius_v = cons.vmax_imposed_mps
+
+    @staticmethod
+    def _shift_index(blocks: list[tuple[int, int]]) -> np.ndarray:
+        parts, start = [], 0
+        for size, width in blocks:
+            idx = np.arange(start + width, start + size)
+            parts.append(np.concatenate([idx, np.arange(start + size - width, start + size)]))
+            start += size
+        return np.concatenate(parts)
+
+    def reset(self) -> None:
+        """Forget the warm start (cold start next step); call when the reference changes."""
+        self._solver.warm_start(x=np.zeros(2 * self._n_u), y=np.zeros(self.constraints.a.shape[0]))
+
+    def _check_shapes(self, x_hat, ref_window, disturbance_mps):
+        x = np.asarray(x_hat, dtype=float)
+        ref = np.asarray(ref_window, dtype=float)
+        n = self.config.horizon
+        if x.shape != (4,):
+            raise ValueError(f"x_hat: got shape {x.shape}, expected (4,) = [q (2,); v_prev (2,)]")
+        if ref.shape != (n + 1, 4):
+            raise ValueError(
+                f"ref_window: got shape {ref.shape}, expected ({n + 1}, 4) = horizon + 1 rows"
+            )
+        d = None
+        if disturbance_mps is not None:
+            d = np.asarray(disturbance_mps, dtype=float)
+            if d.shape != (2,):
+                raise ValueError(f"disturbance_mps: got shape {d.shape}, expected (2,) or None")
+        return x, ref, d
+
+    def solve(self, x_hat, ref_window, disturbance_mps=None) -> MpcSolution:
+        """One MPC step. Raises ValueError only for wrong shapes (a caller bug).
+
+        Fallbacks (``fallback_used=True``): non-finite input -> braking (dv = -v_prev clipped to
+        the dv disc; v_cmd = 0 if v_prev itself is not finite); solver failure, timeout, or a
+        plan that fails the exact constraint check -> the unconstrained optimum's first step,
+        clipped to the dv disc and then to the speed disc (inscribed radii, so the polygons hold
+        whenever v_prev is inside them), followed by zeros. The warm start is cleared after a
+        fallback.
+        """
+        x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
+        if not (
+            np.all(np.isfinite(x))
+            and np.all(np.isfinite(ref))
+            and (d is None or np.all(np.isfinite(d)))
+        ):
+            return self._braking(x, d)
+        v_prev = x[2:]
+        self._q[: self._n_u] = self.qp.gradient(x, ref, d)
+        self._l[:2] = v_prev
+        self._u[:2] = v_prev
+        try:
+            self._solver.update(q=self._q, l=self._l, u=self._u)
+            res = self._solver.solve()
+            status = map_osqp_status(res.status_val)
+            iterations = res.iterations
+            solve_s = res.run_time_s
+        except Exception:  # noqa: BLE001 - a solver failure must never reach the flight loop
+            return self._unconstrained_fallback(x, ref, d, SolveStatus.SOLVER_ERROR, 0.0, 0)
+        if status.usable:
+            plan = res.x[: self._n_u].reshape(-1, 2)
+            if np.all(np.isfinite(plan)) and self.constraints.violation(plan, v_prev) <= 1e-12:
+                if self.config.warm_start_shift:
+                    self._solver.warm_start(x=res.x[self._shift_x], y=res.y[self._shift_y])
+                return MpcSolution(
+                    status=status,
+                    dv_mps=plan[0].copy(),
+                    v_cmd_mps=v_prev + plan[0],
+                    dv_plan_mps=plan.copy(),
+                    predicted=self.qp.predict(x, plan, d),
+                    solve_s=solve_s,
+                    iterations=iterations,
+                    fallback_used=False,
+                )
+            status = SolveStatus.CONSTRAINT_VIOLATION
+        return self._unconstrained_fallback(x, ref, d, status, solve_s, iterations)
+
+    def _plan_solution(self, x, d, dv, status, solve_s, iterations) -> MpcSolution:
+        plan = np.zeros((self.config.horizon, 2))
+        plan[0] = dv
+        return MpcSolution(
+            status=status,
+            dv_mps=dv,
+            v_cmd_mps=x[2:] + dv,
+            dv_plan_mps=plan,
+            predicted=self.qp.predict(x, plan, d),
+            solve_s=solve_s,
+            iterations=iterations,
+            fallback_used=True,
+        )
+
+    def _unconstrained_fallback(self, x, ref, d, status, solve_s, iterations) -> MpcSolution:
+        v_prev = x[2:]
+        dv = _clip_norm(self.qp.unconstrained(x, ref, d)[0], self._fallback_radius_dv)
+        v_cmd = _clip_norm(v_prev + dv, self._fallback_radius_v)
+        dv = _clip_norm(v_cmd - v_prev, self._fallback_radius_dv)
+        self.reset()
+        return self._plan_solution(x, d, dv, status, solve_s, iterations)
+
+    def _braking(self, x, d) -> MpcSolution:
+        v_prev = x[2:]
+        if d is not None and not np.all(np.isfinite(d)):
+            d = None
+        if np.all(np.isfinite(v_prev)):
+            dv = _clip_norm(-v_prev, self._fallback_radius_dv)
+            solution = self._plan_solution(x, d, dv, SolveStatus.NON_FINITE_INPUT, 0.0, 0)
+        else:
+            n = self.config.horizon
+            solution = MpcSolution(
+                status=SolveStatus.NON_FINITE_INPUT,
+                dv_mps=np.zeros(2),
+                v_cmd_mps=np.zeros(2),
+                dv_plan_mps=np.zeros((n, 2)),
+                predicted=np.full((n + 1, 4), np.nan),
+                solve_s=0.0,
+                iterations=0,
+                fallback_used=True,
+            )
+        self.reset()
+        return solution
