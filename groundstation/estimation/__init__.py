@@ -1,1 +1,19 @@
+"""State estimation: the drift EKF of the vehicle's horizontal state from noisy GPS telemetry."""
 
+from .config import EkfConfig
+from .ekf import DriftEkf, Estimate, EstimatorStatus, UpdateResult, UpdateStatus
+from .metrics import nees, rmse
+from .models import STATE_NAMES, GeodeticOrigin
+
+__all__ = [
+    "STATE_NAMES",
+    "DriftEkf",
+    "EkfConfig",
+    "Estimate",
+    "EstimatorStatus",
+    "GeodeticOrigin",
+    "UpdateResult",
+    "UpdateStatus",
+    "nees",
+    "rmse",
+]

@@ -1,0 +1,123 @@
+"""EKF configuration: the physical quantities the process and measurement noise derive from.
+
+Every field is SI with its unit in the name. Defaults match the simulated ArduCopter-like vehicle
+(onboard velocity loop without integrator, linear drag, steady wind + Dryden turbulence) and a
+GPS-grade receiver (1 m horizontal, 0.1 m/s velocity, 5 Hz).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from scipy.stats import chi2
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+        raise ValueError(f"EkfConfig.{name} = {value!r}: expected a finite number > 0")
+
+
+def _check_nonnegative(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"EkfConfig.{name} = {value!r}: expected a finite number >= 0")
+
+
+def _check_count(name: str, value: int) -> None:
+    if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+        raise ValueError(f"EkfConfig.{name} = {value!r}: expected an integer >= 1")
+
+
+@dataclass(frozen=True, kw_only=True)
+class EkfConfig:
+    """Physical model of the vehicle, the wind and the GPS, plus the filter's housekeeping.
+
+    Vehicle (horizontal, per axis, NED): ``a_cmd = Kp (v_cmd - v)`` clipped to ``|a_cmd| <= a_max``
+    (Euclidean norm over north/east), ``dv/dt = a_cmd - k_drag (v - w) + a_noise``.
+    Wind ``w = w_steady + w_turb``: the steady part is a slow random walk, the turbulence a
+    first-order Gauss-Markov process (Dryden longitudinal form) of standard deviation
+    ``turbulence_sigma_mps`` and correlation time ``turbulence_time_constant_s`` (= L / V).
+    Vertical: nearly-constant velocity driven by white acceleration noise.
+    """
+
+    velocity_loop_gain_1ps: float = 2.0  # Kp, PSC_VELXY_P [1/s]
+    drag_coefficient_1ps: float = 0.3  # k_drag [1/s]
+    accel_max_mps2: float = 9.80665  # |a_cmd| limit = g tan(ANGLE_MAX = 45 deg) [m/s^2]
+    accel_noise_density_mps2_rthz: float = 0.0  # white unmodelled horizontal acceleration
+    turbulence_sigma_mps: float = 0.5  # Dryden intensity per horizontal axis [m/s]
+    turbulence_time_constant_s: float = 30.0  # Dryden L_u / V: 150 m at 30 m AGL, 5 m/s [s]
+    steady_wind_walk_mps_rts: float = 0.01  # random walk of the mean wind [m/s/sqrt(s)]
+    wind_prior_sigma_mps: float = 5.0  # prior std of the steady wind per axis [m/s]
+    vertical_accel_noise_density_mps2_rthz: float = 0.3  # [m/s^2/sqrt(Hz)]
+    vertical_velocity_prior_sigma_mps: float = 1.0  # used when a fix carries no vertical velocity
+    horizontal_velocity_prior_sigma_mps: float = 5.0  # used when a fix carries no velocity
+    gps_horizontal_sigma_m: float = 1.0  # per axis
+    gps_vertical_sigma_m: float = 1.5
+    gps_velocity_sigma_mps: float = 0.1  # per axis
+    use_reported_eph: bool = False  # GPS_RAW_INT.eph is HDOP*100, not metres: off by default
+    gate_probability: float = 0.999  # chi-square innovation gate
+    degraded_timeout_s: float = 1.0  # no accepted fix for this long -> DEGRADED
+    init_min_fixes: int = 3  # accepted fixes before the status leaves INITIALISING
+    reinit_after_gated: int = 5  # consecutive gated fixes -> re-initialise from the latest fix
+    history_s: float = 2.0  # out-of-sequence window (late measurements and commands are replayed)
+    process_noise_scale: float = 1.0  # multiplies every process-noise density (tests use it)
+    _gate_thresholds: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "velocity_loop_gain_1ps",
+            "drag_coefficient_1ps",
+            "accel_max_mps2",
+            "turbulence_sigma_mps",
+            "turbulence_time_constant_s",
+            "wind_prior_sigma_mps",
+            "vertical_velocity_prior_sigma_mps",
+            "horizontal_velocity_prior_sigma_mps",
+            "gps_horizontal_sigma_m",
+            "gps_vertical_sigma_m",
+            "gps_velocity_sigma_mps",
+            "degraded_timeout_s",
+            "history_s",
+            "process_noise_scale",
+        ):
+            _check_positive(name, getattr(self, name))
+        for name in (
+            "accel_noise_density_mps2_rthz",
+            "steady_wind_walk_mps_rts",
+            "vertical_accel_noise_density_mps2_rthz",
+        ):
+            _check_nonnegative(name, getattr(self, name))
+        for name in ("init_min_fixes", "reinit_after_gated"):
+            _check_count(name, getattr(self, name))
+        if not isinstance(self.use_reported_eph, bool):
+            raise ValueError(
+                f"EkfConfig.use_reported_eph = {self.use_reported_eph!r}: expected a bool"
+            )
+        p = self.gate_probability
+        if not (isinstance(p, float) and 0.0 < p < 1.0):
+            raise ValueError(f"EkfConfig.gate_probability = {p!r}: expected a float in (0, 1)")
+        a = self.velocity_loop_gain_1ps + self.drag_coefficient_1ps
+        beta = 1.0 / self.turbulence_time_constant_s
+        if abs(a - beta) < 1e-3 * a:
+            raise ValueError(
+                f"EkfConfig.turbulence_time_constant_s = {self.turbulence_time_constant_s!r}: "
+                f"expected 1/tau to differ from Kp + k_drag = {a!r} 1/s (closed-form transition)"
+            )
+        thresholds = tuple(float(chi2.ppf(p, dof)) for dof in range(1, 7))
+        object.__setattr__(self, "_gate_thresholds", thresholds)
+
+    @property
+    def response_rate_1ps(self) -> float:
+        """a = Kp + k_drag: the rate at which the ground velocity converges [1/s]."""
+        return self.velocity_loop_gain_1ps + self.drag_coefficient_1ps
+
+    @property
+    def drift_gain(self) -> float:
+        """g = k_drag / (Kp + k_drag): drift d = g (w - v_cmd) per m/s of wind minus command."""
+        return self.drag_coefficient_1ps / self.response_rate_1ps
+
+    def gate_threshold(self, dof: int) -> float:
+        """Chi-square quantile at gate_probability for a measurement of ``dof`` components."""
+        if not 1 <= dof <= len(self._gate_thresholds):
+            raise ValueError(f"dof = {dof!r}: expected 1..{len(self._gate_thresholds)}")
+        return self._gate_thresholds[dof - 1]

@@ -1,0 +1,504 @@
+"""DriftEkf: the ground station's estimate of the vehicle's state from its noisy telemetry.
+
+A filterpy ``ExtendedKalmanFilter`` whose ``predict_x`` is overridden with the non-linear process
+model of ``models`` (the onboard velocity loop driven by the commands this ground station sent,
+with drag, wind drift and Dryden turbulence). Every time is the VEHICLE's sample time in seconds
+(GPS_RAW_INT.time_usec, the time a command takes effect): the filter keeps a short history of
+events (commands and fixes) with the state after each, so a late or out-of-order measurement or
+command is inserted at its time and the later events are replayed. Duplicated fixes (the same fix
+repeated by several messages) are recognised by their sample time or their values and ignored.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+import pymap3d
+from filterpy.kalman import ExtendedKalmanFilter
+
+from . import models
+from .config import EkfConfig
+from .models import N_STATE, GeodeticOrigin
+
+
+class EstimatorStatus(Enum):
+    INITIALISING = "initialising"  # no fix yet, or fewer than init_min_fixes since (re)start
+    OK = "ok"
+    DEGRADED = "degraded"  # no accepted fix for degraded_timeout_s: predicting only
+
+
+class UpdateStatus(Enum):
+    INITIALISED = "initialised"  # the fix (re)started the filter
+    ACCEPTED = "accepted"
+    GATED = "gated"  # rejected by the chi-square innovation gate
+    DUPLICATE = "duplicate"  # a fix already seen (same sample time or same values)
+    STALE = "stale"  # older than the history window: dropped
+
+
+@dataclass(frozen=True, kw_only=True)
+class UpdateResult:
+    """Outcome of one measurement. ``nis`` is y^T S^-1 y (NaN when no innovation was formed)."""
+
+    t_s: float
+    status: UpdateStatus
+    nis: float
+    dof: int
+    gate: float
+
+    @property
+    def accepted(self) -> bool:
+        return self.status in (UpdateStatus.ACCEPTED, UpdateStatus.INITIALISED)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Estimate:
+    """The state at vehicle time t_s, local NED frame at the mission origin, SI units.
+
+    Before the first fix every array is NaN and status is INITIALISING. ``covariance`` is the
+    full 10x10 covariance in the order of ``models.STATE_NAMES``.
+    """
+
+    t_s: float
+    p_ned_m: np.ndarray  # (2,) north, east
+    v_ned_mps: np.ndarray  # (2,)
+    drift_ned_mps: np.ndarray  # (2,) d = g (w - v_cmd): v -> v_cmd + d with the command held
+    wind_ned_mps: np.ndarray  # (2,) the air's velocity, d / g + v_cmd
+    p_down_m: float
+    v_down_mps: float
+    v_cmd_ned_mps: np.ndarray  # (2,) the command in force at t_s
+    covariance: np.ndarray  # (10, 10)
+    status: EstimatorStatus
+    nis: float  # NIS of the last fused fix (NaN if none)
+
+    @property
+    def state(self) -> np.ndarray:
+        """The full state vector in the order of models.STATE_NAMES."""
+        return np.concatenate(
+            [
+                self.p_ned_m,
+                self.v_ned_mps,
+                self.drift_ned_mps,
+                np.full(2, np.nan),
+                [self.p_down_m, self.v_down_mps],
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class _Snapshot:
+    """Everything the filter is, at one time; restored to replay out-of-sequence events."""
+
+    t_s: float
+    x: np.ndarray | None
+    P: np.ndarray | None
+    v_cmd: np.ndarray
+    n_fixes: int
+    n_gated: int
+    t_last_fix_s: float
+    nis: float
+
+
+@dataclass
+class _Event:
+    t_s: float
+    kind: str  # "cmd" or "fix"
+    payload: object
+    after: _Snapshot | None = None
+
+
+@dataclass(frozen=True)
+class _Fix:
+    t_us: int
+    z: np.ndarray  # scaled geodetic position, then velocity
+    geo_deg: tuple[float, float, float]
+    v_ned_mps: np.ndarray | None
+    R: np.ndarray
+
+
+class _ProcessEkf(ExtendedKalmanFilter):
+    """filterpy's EKF with the non-linear process model: predict_x propagates f and sets F."""
+
+    def __init__(self, cfg: EkfConfig) -> None:
+        super().__init__(dim_x=N_STATE, dim_z=3)
+        self._cfg = cfg
+
+    def predict_x(self, u=0) -> None:
+        v_cmd, dt_s, linear = u
+        self.x, self.F = models.propagate(self.x, v_cmd, dt_s, self._cfg, linear)
+
+
+def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
+    return z - z_pred  # longitude wrap is already inside models.geodetic_to_z
+
+
+def _finite(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ValueError(f"{name} = {value!r}: expected a finite number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {value!r}: expected a finite number")
+    return value
+
+
+def _vector(name: str, value, sizes: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 1 or arr.size not in sizes or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} = {value!r}: expected a finite vector of length {sizes}")
+    return arr
+
+
+class DriftEkf:
+    """EKF of horizontal position, velocity and wind drift (plus turbulence and altitude).
+
+    ``origin_*`` is the geodetic origin of the mission's local NED frame (WGS84, altitude MSL).
+    """
+
+    _CACHE_SIZE = 256
+
+    def __init__(
+        self,
+        config: EkfConfig,
+        origin_lat_deg: float,
+        origin_lon_deg: float,
+        origin_alt_m: float = 0.0,
+    ) -> None:
+        if not isinstance(config, EkfConfig):
+            raise ValueError(f"config = {config!r}: expected an EkfConfig")
+        self._cfg = config
+        self._origin = GeodeticOrigin(
+            lat_deg=origin_lat_deg, lon_deg=origin_lon_deg, alt_m=origin_alt_m
+        )
+        self._kf = _ProcessEkf(config)
+        self._cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._events: list[_Event] = []
+        self._times: list[float] = []
+        self._recent_fix_keys: deque[tuple] = deque(maxlen=32)
+        self._fix_times_us: set[int] = set()
+        self._state = _Snapshot(
+            t_s=-math.inf,
+            x=None,
+            P=None,
+            v_cmd=np.zeros(2),
+            n_fixes=0,
+            n_gated=0,
+            t_last_fix_s=-math.inf,
+            nis=math.nan,
+        )
+        self._base = self._state
+
+    @property
+    def config(self) -> EkfConfig:
+        return self._cfg
+
+    @property
+    def origin(self) -> GeodeticOrigin:
+        return self._origin
+
+    # ------------------------------------------------------------------ public measurements
+
+    def command(self, t_s: float, v_cmd_ned_mps) -> None:
+        """Record the velocity command the ground station sent, effective from vehicle time t_s.
+
+        Only the horizontal part enters the model (the vertical channel is nearly-constant
+        velocity). A command older than the history window is dropped.
+        """
+        t_s = _finite("t_s", t_s)
+        v = _vector("v_cmd_ned_mps", v_cmd_ned_mps, (2, 3))[:2].copy()
+        self._insert(_Event(t_s=t_s, kind="cmd", payload=v))
+
+    def update_gps(
+        self,
+        t_s: float,
+        lat_deg: float,
+        lon_deg: float,
+        alt_m: float,
+        v_ned_mps=None,
+        eph_m: float | None = None,
+    ) -> UpdateResult:
+        """Fuse a GPS fix taken at vehicle time t_s (WGS84 degrees, altitude MSL in metres).
+
+        ``v_ned_mps``: optional GPS velocity, (2,) north/east or (3,) with down. ``eph_m``: the
+        receiver's horizontal 1-sigma in metres, used only when config.use_reported_eph.
+        """
+        t_s = _finite("t_s", t_s)
+        lat = _finite("lat_deg", lat_deg)
+        lon = _finite("lon_deg", lon_deg)
+        alt = _finite("alt_m", alt_m)
+        if not -90.0 <= lat <= 90.0:
+            raise ValueError(f"lat_deg = {lat_deg!r}: expected a latitude in [-90, 90]")
+        if not -180.0 <= lon <= 180.0:
+            raise ValueError(f"lon_deg = {lon_deg!r}: expected a longitude in [-180, 180]")
+        vel = None if v_ned_mps is None else _vector("v_ned_mps", v_ned_mps, (2, 3))
+        n_vel = 0 if vel is None else vel.size
+        t_us = int(round(t_s * 1e6))
+        key = (round(lat, 9), round(lon, 9), round(alt, 4))
+        gate_dof = 3 + n_vel
+        if t_us in self._fix_times_us or key in self._recent_fix_keys:
+            return UpdateResult(
+                t_s=t_s, status=UpdateStatus.DUPLICATE, nis=math.nan, dof=gate_dof, gate=math.nan
+            )
+        sigma_h = self._cfg.gps_horizontal_sigma_m
+        if self._cfg.use_reported_eph and eph_m is not None:
+            sigma_h = _finite("eph_m", eph_m)
+            if sigma_h <= 0.0:
+                raise ValueError(f"eph_m = {eph_m!r}: expected a 1-sigma > 0 in metres")
+        z_pos = models.geodetic_to_z(math.radians(lat), math.radians(lon), alt, self._origin)
+        z = z_pos if vel is None else np.concatenate([z_pos, vel])
+        r = models.R(
+            sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel
+        )
+        fix = _Fix(t_us=t_us, z=z, geo_deg=(lat, lon, alt), v_ned_mps=vel, R=r)
+        result = self._insert(_Event(t_s=t_s, kind="fix", payload=fix))
+        if result.status is not UpdateStatus.STALE:
+            self._recent_fix_keys.append(key)
+        return result
+
+    # ----------------------------------------------------------------------------- estimate
+
+    def estimate(self, t_s: float) -> Estimate:
+        """The state predicted to vehicle time t_s (does not change the filter).
+
+        A t_s earlier than the filter's latest event is served from the history; earlier than
+        the history window, the oldest retained state is returned with its own t_s.
+        """
+        t_s = _finite("t_s", t_s)
+        snap = self._snapshot_at(t_s)
+        cfg = self._cfg
+        if snap.x is None:
+            nan2 = np.full(2, np.nan)
+            return Estimate(
+                t_s=t_s,
+                p_ned_m=nan2,
+                v_ned_mps=nan2.copy(),
+                drift_ned_mps=nan2.copy(),
+                wind_ned_mps=nan2.copy(),
+                p_down_m=math.nan,
+                v_down_mps=math.nan,
+                v_cmd_ned_mps=snap.v_cmd.copy(),
+                covariance=np.full((N_STATE, N_STATE), np.nan),
+                status=EstimatorStatus.INITIALISING,
+                nis=math.nan,
+            )
+        t_out = max(t_s, snap.t_s)
+        x, p = self._predicted(snap, t_out)
+        if snap.n_fixes < cfg.init_min_fixes:
+            status = EstimatorStatus.INITIALISING
+        elif t_out - snap.t_last_fix_s > cfg.degraded_timeout_s:
+            status = EstimatorStatus.DEGRADED
+        else:
+            status = EstimatorStatus.OK
+        return Estimate(
+            t_s=t_out,
+            p_ned_m=x[0:2].copy(),
+            v_ned_mps=x[2:4].copy(),
+            drift_ned_mps=x[4:6].copy(),
+            wind_ned_mps=models.wind_from_state(x, snap.v_cmd, cfg),
+            p_down_m=float(x[8]),
+            v_down_mps=float(x[9]),
+            v_cmd_ned_mps=snap.v_cmd.copy(),
+            covariance=p,
+            status=status,
+            nis=snap.nis,
+        )
+
+    # ------------------------------------------------------------------------------ internals
+
+    def _linear(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F, B, Q) of the unsaturated model for dt_s, cached by whole microseconds."""
+        key = int(round(dt_s * 1e6))
+        hit = self._cache.get(key)
+        if hit is None:
+            if len(self._cache) >= self._CACHE_SIZE:
+                self._cache.clear()
+            hit = (
+                models.transition_matrix(dt_s, self._cfg),
+                models.input_matrix(dt_s, self._cfg),
+                models.process_noise(dt_s, self._cfg),
+            )
+            self._cache[key] = hit
+        return hit
+
+    def _predict_kf(self, v_cmd: np.ndarray, dt_s: float) -> None:
+        """filterpy predict of self._kf over dt_s (no-op for dt_s <= 0)."""
+        if dt_s <= 0.0:
+            return
+        f_lin, b_lin, q = self._linear(dt_s)
+        self._kf.Q = q
+        self._kf.predict(u=(v_cmd, dt_s, (f_lin, b_lin)))
+
+    def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        kf = self._kf
+        saved = (kf.x, kf.P, kf.F, kf.Q)
+        kf.x, kf.P = snap.x.copy(), snap.P.copy()
+        self._predict_kf(snap.v_cmd, t_s - snap.t_s)
+        x, p = kf.x, 0.5 * (kf.P + kf.P.T)
+        kf.x, kf.P, kf.F, kf.Q = saved
+        return x, p
+
+    def _snapshot_at(self, t_s: float) -> _Snapshot:
+        if t_s >= self._state.t_s:
+            return self._state
+        i = bisect.bisect_right(self._times, t_s)
+        return self._events[i - 1].after if i > 0 else self._base
+
+    def _insert(self, event: _Event) -> UpdateResult | None:
+        if event.t_s < self._base.t_s:
+            return UpdateResult(
+                t_s=event.t_s, status=UpdateStatus.STALE, nis=math.nan, dof=0, gate=math.nan
+            )
+        i = bisect.bisect_right(self._times, event.t_s)
+        start = self._events[i - 1].after if i > 0 else self._base
+        self._events.insert(i, event)
+        self._times.insert(i, event.t_s)
+        if event.kind == "fix":
+            self._fix_times_us.add(event.payload.t_us)
+        self._state = start
+        result = None
+        for j in range(i, len(self._events)):
+            r = self._apply(self._events[j])
+            if j == i:
+                result = r
+        self._prune()
+        return result
+
+    def _prune(self) -> None:
+        horizon = self._state.t_s - self._cfg.history_s
+        n = 0
+        while n < len(self._events) - 1 and self._events[n].t_s < horizon:
+            n += 1
+        if n:
+            self._base = self._events[n - 1].after
+            for ev in self._events[:n]:
+                if ev.kind == "fix":
+                    self._fix_times_us.discard(ev.payload.t_us)
+            del self._events[:n]
+            del self._times[:n]
+
+    def _apply(self, event: _Event) -> UpdateResult | None:
+        """Advance self._state through one event; records the snapshot after it."""
+        s = self._state
+        result = None
+        if event.kind == "cmd":
+            v_new = event.payload
+            if s.x is None:
+                x, p = None, None
+            else:
+                self._kf.x, self._kf.P = s.x.copy(), s.P.copy()
+                self._predict_kf(s.v_cmd, event.t_s - s.t_s)
+                x = models.change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
+                p = self._kf.P
+            new = _Snapshot(
+                t_s=event.t_s,
+                x=x,
+                P=p,
+                v_cmd=v_new,
+                n_fixes=s.n_fixes,
+                n_gated=s.n_gated,
+                t_last_fix_s=s.t_last_fix_s,
+                nis=s.nis,
+            )
+        else:
+            new, result = self._apply_fix(s, event)
+        event.after = new
+        self._state = new
+        return result
+
+    def _apply_fix(self, s: _Snapshot, event: _Event) -> tuple[_Snapshot, UpdateResult]:
+        cfg = self._cfg
+        fix: _Fix = event.payload
+        dof = fix.z.size
+        gate = cfg.gate_threshold(dof)
+        if s.x is None:
+            return self._initialise(s, event, fix, gate)
+        kf = self._kf
+        kf.x, kf.P = s.x.copy(), s.P.copy()
+        self._predict_kf(s.v_cmd, event.t_s - s.t_s)
+        n_vel = dof - 3
+        z_pos, geo = models.h_position(kf.x, self._origin)
+        z_pred = np.concatenate([z_pos, kf.x[[2, 3, 9][:n_vel]]])
+        h_mat = np.vstack([models.H_position(geo, self._origin), models.velocity_rows(n_vel)])
+        y = fix.z - z_pred
+        s_mat = h_mat @ kf.P @ h_mat.T + fix.R
+        nis = float(y @ np.linalg.solve(s_mat, y))
+        if nis > gate:
+            if s.n_gated + 1 >= cfg.reinit_after_gated:
+                return self._initialise(s, event, fix, gate, nis=nis)
+            new = _Snapshot(
+                t_s=event.t_s,
+                x=kf.x.copy(),
+                P=kf.P.copy(),
+                v_cmd=s.v_cmd,
+                n_fixes=s.n_fixes,
+                n_gated=s.n_gated + 1,
+                t_last_fix_s=s.t_last_fix_s,
+                nis=s.nis,
+            )
+            return new, UpdateResult(
+                t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
+            )
+        kf.update(fix.z, lambda _x: h_mat, lambda _x: z_pred, R=fix.R, residual=_residual)
+        new = _Snapshot(
+            t_s=event.t_s,
+            x=kf.x.copy(),
+            P=0.5 * (kf.P + kf.P.T),
+            v_cmd=s.v_cmd,
+            n_fixes=s.n_fixes + 1,
+            n_gated=0,
+            t_last_fix_s=event.t_s,
+            nis=nis,
+        )
+        return new, UpdateResult(
+            t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
+        )
+
+    def _initialise(
+        self, s: _Snapshot, event: _Event, fix: _Fix, gate: float, nis: float = math.nan
+    ) -> tuple[_Snapshot, UpdateResult]:
+        """(Re)start from one fix: position and velocity from the fix, drift from the wind prior."""
+        cfg = self._cfg
+        o = self._origin
+        lat, lon, alt = fix.geo_deg
+        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, o.lat_deg, o.lon_deg, o.alt_m)
+        x = np.zeros(N_STATE)
+        p = np.zeros((N_STATE, N_STATE))
+        x[0], x[1], x[8] = float(n), float(e), float(d)
+        p[0, 0] = fix.R[0, 0]
+        p[1, 1] = fix.R[1, 1]
+        p[8, 8] = fix.R[2, 2]
+        sv = cfg.gps_velocity_sigma_mps
+        if fix.v_ned_mps is not None:
+            x[2:4] = fix.v_ned_mps[:2]
+            p[2, 2] = p[3, 3] = sv**2
+        else:
+            p[2, 2] = p[3, 3] = cfg.horizontal_velocity_prior_sigma_mps**2
+        if fix.v_ned_mps is not None and fix.v_ned_mps.size == 3:
+            x[9] = fix.v_ned_mps[2]
+            p[9, 9] = sv**2
+        else:
+            p[9, 9] = cfg.vertical_velocity_prior_sigma_mps**2
+        g = cfg.drift_gain
+        var_t = cfg.turbulence_sigma_mps**2
+        var_w = cfg.wind_prior_sigma_mps**2 + var_t
+        x[4:6] = -g * s.v_cmd  # E[w] = 0
+        for i_d, i_t in ((4, 6), (5, 7)):
+            p[i_d, i_d] = g * g * var_w
+            p[i_t, i_t] = var_t
+            p[i_d, i_t] = p[i_t, i_d] = g * var_t
+        new = _Snapshot(
+            t_s=event.t_s,
+            x=x,
+            P=p,
+            v_cmd=s.v_cmd,
+            n_fixes=1,
+            n_gated=0,
+            t_last_fix_s=event.t_s,
+            nis=nis,
+        )
+        return new, UpdateResult(
+            t_s=event.t_s, status=UpdateStatus.INITIALISED, nis=nis, dof=fix.z.size, gate=gate
+        )

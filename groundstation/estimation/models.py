@@ -1,0 +1,423 @@
+"""Process and measurement models of the drift EKF: f, F, Q, h, H, R as pure functions.
+
+State (n = 10), local NED frame at the mission origin, SI units::
+
+    0 p_n, 1 p_e      horizontal position [m]
+    2 v_n, 3 v_e      horizontal ground velocity [m/s]
+    4 d_n, 5 d_e      wind-induced drift [m/s]: d = g (w - v_cmd), g = k_drag / (Kp + k_drag)
+    6 t_n, 7 t_e      turbulent part of the wind (Dryden, first-order Gauss-Markov) [m/s]
+    8 p_d             down position [m]
+    9 v_d             down velocity [m/s]
+
+``d`` is the steady-state velocity error the onboard loop (no integrator) leaves: with the
+command held, ``v -> v_cmd + d``. In the unsaturated regime the horizontal dynamics per axis are
+linear, ``dv/dt = a (v_cmd + d - v)`` with ``a = Kp + k_drag``, and the closed-form transition
+below is exact; when ``|Kp (v_cmd - v)|`` exceeds ``a_max`` the norm-clipped loop is integrated
+with RK4 and its exact tangent (the derivative of the RK4 map).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymap3d
+from pymap3d.ellipsoid import Ellipsoid
+
+from .config import EkfConfig
+
+N_STATE = 10
+STATE_NAMES = ("p_n", "p_e", "v_n", "v_e", "d_n", "d_e", "t_n", "t_e", "p_d", "v_d")
+IDX_P = np.array([0, 1])
+IDX_V = np.array([2, 3])
+IDX_D = np.array([4, 5])
+IDX_T = np.array([6, 7])
+IDX_PD = 8
+IDX_VD = 9
+
+_WGS84 = Ellipsoid.from_name("wgs84")
+_A_M = float(_WGS84.semimajor_axis)
+_E2 = 1.0 - (float(_WGS84.semiminor_axis) / _A_M) ** 2
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
+_QUAD_SEGMENT_S = 0.25
+_RK4_STEP_S = 0.01
+_I2 = np.eye(2)
+
+
+# ----------------------------------------------------------------------------- process model
+
+
+def _phi_axis(s: np.ndarray, cfg: EkfConfig) -> np.ndarray:
+    """Closed-form transition of one horizontal axis [p, v, d, t] over times ``s`` -> (m, 4, 4)."""
+    a = cfg.response_rate_1ps
+    g = cfg.drift_gain
+    b = 1.0 / cfg.turbulence_time_constant_s
+    s = np.atleast_1d(np.asarray(s, float))
+    one_m_ea = -np.expm1(-a * s)  # 1 - e^{-a s}
+    one_m_eb = -np.expm1(-b * s)
+    ea = 1.0 - one_m_ea
+    eb = 1.0 - one_m_eb
+    ramp = s - one_m_ea / a  # integral of (1 - e^{-a s})
+    c = a * g / (a - b)
+    phi = np.zeros((s.size, 4, 4))
+    phi[:, 0, 0] = 1.0
+    phi[:, 0, 1] = one_m_ea / a
+    phi[:, 1, 1] = ea
+    phi[:, 0, 2] = ramp
+    phi[:, 1, 2] = one_m_ea
+    phi[:, 2, 2] = 1.0
+    phi[:, 0, 3] = -g * ramp + c * (one_m_eb / b - one_m_ea / a)
+    phi[:, 1, 3] = -g * one_m_ea + c * (eb - ea)
+    phi[:, 2, 3] = -g * one_m_eb
+    phi[:, 3, 3] = eb
+    return phi
+
+
+def _input_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Response of one axis [p, v, d, t] to a unit velocity command held for dt_s."""
+    a = cfg.response_rate_1ps
+    one_m_ea = -math.expm1(-a * dt_s)
+    return np.array([dt_s - one_m_ea / a, one_m_ea, 0.0, 0.0])
+
+
+def _noise_density_axis(cfg: EkfConfig) -> np.ndarray:
+    """G Qc G^T of one horizontal axis [p, v, d, t] [SI per second]."""
+    g = cfg.drift_gain
+    k = cfg.process_noise_scale
+    q_a = k * cfg.accel_noise_density_mps2_rthz**2
+    q_s = k * cfg.steady_wind_walk_mps_rts**2
+    q_t = k * 2.0 * cfg.turbulence_sigma_mps**2 / cfg.turbulence_time_constant_s
+    gq = np.zeros((4, 4))
+    gq[1, 1] = q_a
+    gq[2, 2] = g * g * (q_s + q_t)
+    gq[2, 3] = gq[3, 2] = g * q_t
+    gq[3, 3] = q_t
+    return gq
+
+
+def transition_matrix_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Exact 4x4 transition of one horizontal axis [p, v, d, t] in the unsaturated regime."""
+    return _phi_axis(np.array([dt_s]), cfg)[0]
+
+
+def process_noise_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Q_d = int_0^dt Phi(s) G Qc G^T Phi(s)^T ds of one horizontal axis (composite Gauss-Legendre)."""
+    n_seg = max(1, math.ceil(dt_s / _QUAD_SEGMENT_S))
+    h = dt_s / n_seg
+    starts = np.arange(n_seg) * h
+    s = (starts[:, None] + 0.5 * h * (_GL_NODES[None, :] + 1.0)).ravel()
+    w = np.tile(0.5 * h * _GL_WEIGHTS, n_seg)
+    phi = _phi_axis(s, cfg)
+    q = np.einsum("m,mij,jk,mlk->il", w, phi, _noise_density_axis(cfg), phi)
+    return 0.5 * (q + q.T)
+
+
+def transition_matrix(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Full 10x10 transition F in the unsaturated regime (axes interleaved, vertical NCV)."""
+    f = np.zeros((N_STATE, N_STATE))
+    f[:8, :8] = np.kron(transition_matrix_axis(dt_s, cfg), _I2)
+    f[8, 8] = f[9, 9] = 1.0
+    f[8, 9] = dt_s
+    return f
+
+
+def process_noise(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Full 10x10 discrete process noise Q for an interval of dt_s seconds."""
+    q = np.zeros((N_STATE, N_STATE))
+    q[:8, :8] = np.kron(process_noise_axis(dt_s, cfg), _I2)
+    qz = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
+    q[8, 8] = qz * dt_s**3 / 3.0
+    q[8, 9] = q[9, 8] = qz * dt_s**2 / 2.0
+    q[9, 9] = qz * dt_s
+    return q
+
+
+def accel_command_mps2(
+    v_ne_mps: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig
+) -> np.ndarray:
+    """The onboard loop's horizontal acceleration command Kp (v_cmd - v), norm-clipped to a_max."""
+    u = cfg.velocity_loop_gain_1ps * (v_cmd_ne_mps - v_ne_mps)
+    norm = math.hypot(u[0], u[1])
+    if norm > cfg.accel_max_mps2:
+        u = u * (cfg.accel_max_mps2 / norm)
+    return u
+
+
+def _is_saturated(v_ne_mps: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> bool:
+    du = v_cmd_ne_mps - v_ne_mps
+    return cfg.velocity_loop_gain_1ps * math.hypot(du[0], du[1]) > cfg.accel_max_mps2
+
+
+def _horizontal_rate(x8: np.ndarray, c: np.ndarray, cfg: EkfConfig) -> np.ndarray:
+    """Continuous-time derivative of the horizontal state [p, v, d, t] (interleaved)."""
+    a = cfg.response_rate_1ps
+    b = 1.0 / cfg.turbulence_time_constant_s
+    v = x8[2:4]
+    dx = np.empty(8)
+    dx[0:2] = v
+    dx[2:4] = accel_command_mps2(v, c, cfg) + cfg.drag_coefficient_1ps * (c - v) + a * x8[4:6]
+    dx[4:6] = -cfg.drift_gain * b * x8[6:8]
+    dx[6:8] = -b * x8[6:8]
+    return dx
+
+
+def _horizontal_jacobian(x8: np.ndarray, c: np.ndarray, cfg: EkfConfig) -> np.ndarray:
+    """Jacobian of _horizontal_rate with respect to the horizontal state."""
+    a = cfg.response_rate_1ps
+    b = 1.0 / cfg.turbulence_time_constant_s
+    kp = cfg.velocity_loop_gain_1ps
+    u = kp * (c - x8[2:4])
+    norm = math.hypot(u[0], u[1])
+    if norm > cfg.accel_max_mps2:
+        uh = u / norm
+        dsat_du = (cfg.accel_max_mps2 / norm) * (_I2 - np.outer(uh, uh))
+    else:
+        dsat_du = _I2
+    j = np.zeros((8, 8))
+    j[0:2, 2:4] = _I2
+    j[2:4, 2:4] = -kp * dsat_du - cfg.drag_coefficient_1ps * _I2
+    j[2:4, 4:6] = a * _I2
+    j[4:6, 6:8] = -cfg.drift_gain * b * _I2
+    j[6:8, 6:8] = -b * _I2
+    return j
+
+
+def _rk4_horizontal(x8: np.ndarray, c: np.ndarray, dt_s: float, cfg: EkfConfig):
+    """RK4 of the saturating horizontal dynamics with the exact tangent of the RK4 map."""
+    n = max(1, math.ceil(dt_s / _RK4_STEP_S))
+    h = dt_s / n
+    x = x8.copy()
+    phi = np.eye(8)
+    for _ in range(n):
+        k1 = _horizontal_rate(x, c, cfg)
+        j1 = _horizontal_jacobian(x, c, cfg)
+        x2 = x + 0.5 * h * k1
+        k2 = _horizontal_rate(x2, c, cfg)
+        j2 = _horizontal_jacobian(x2, c, cfg)
+        x3 = x + 0.5 * h * k2
+        k3 = _horizontal_rate(x3, c, cfg)
+        j3 = _horizontal_jacobian(x3, c, cfg)
+        x4 = x + h * k3
+        k4 = _horizontal_rate(x4, c, cfg)
+        j4 = _horizontal_jacobian(x4, c, cfg)
+        d1 = j1
+        d2 = j2 @ (np.eye(8) + 0.5 * h * d1)
+        d3 = j3 @ (np.eye(8) + 0.5 * h * d2)
+        d4 = j4 @ (np.eye(8) + h * d3)
+        phi = (np.eye(8) + (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4)) @ phi
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x, phi
+
+
+def propagate(
+    x: np.ndarray,
+    v_cmd_ne_mps: np.ndarray,
+    dt_s: float,
+    cfg: EkfConfig,
+    linear: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """x(t + dt) = f(x, v_cmd, dt) and its Jacobian F, with the command held over the interval.
+
+    ``linear`` optionally passes the precomputed (F, B) of the unsaturated regime (a cache). The
+    closed form is used when the loop is unsaturated at both ends of the interval (the velocity
+    error moves monotonically between them); otherwise the clipped loop is integrated by RK4.
+    """
+    c = np.asarray(v_cmd_ne_mps, float)[:2]
+    if linear is None:
+        linear = (transition_matrix(dt_s, cfg), input_matrix(dt_s, cfg))
+    f_lin, b_lin = linear
+    x_lin = f_lin @ x + b_lin @ c
+    if not (_is_saturated(x[2:4], c, cfg) or _is_saturated(x_lin[2:4], c, cfg)):
+        return x_lin, f_lin
+    x8, phi8 = _rk4_horizontal(x[:8], c, dt_s, cfg)
+    x_new = x_lin.copy()
+    x_new[:8] = x8
+    f_full = f_lin.copy()
+    f_full[:8, :8] = phi8
+    return x_new, f_full
+
+
+def input_matrix(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """10x2 response of the full state to a held horizontal velocity command (unsaturated)."""
+    b = np.zeros((N_STATE, 2))
+    b[:8, :] = np.kron(_input_axis(dt_s, cfg)[:, None], _I2)
+    return b
+
+
+def f(x: np.ndarray, v_cmd_ne_mps: np.ndarray, dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """The process model: state after dt_s seconds with the command held."""
+    return propagate(x, v_cmd_ne_mps, dt_s, cfg)[0]
+
+
+def F(x: np.ndarray, v_cmd_ne_mps: np.ndarray, dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Jacobian of f with respect to the state."""
+    return propagate(x, v_cmd_ne_mps, dt_s, cfg)[1]
+
+
+def Q(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Discrete process noise over dt_s (see process_noise)."""
+    return process_noise(dt_s, cfg)
+
+
+def change_command(
+    x: np.ndarray, v_cmd_old_ne_mps: np.ndarray, v_cmd_new_ne_mps: np.ndarray, cfg: EkfConfig
+) -> np.ndarray:
+    """Re-express the drift for a new command: d = g (w - v_cmd) jumps by -g (new - old).
+
+    The map is a translation, so the covariance is unchanged.
+    """
+    x = x.copy()
+    x[4:6] -= cfg.drift_gain * (np.asarray(v_cmd_new_ne_mps)[:2] - np.asarray(v_cmd_old_ne_mps)[:2])
+    return x
+
+
+def wind_from_state(x: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> np.ndarray:
+    """Total horizontal wind w = d / g + v_cmd [m/s, NED, velocity of the air]."""
+    return x[4:6] / cfg.drift_gain + np.asarray(v_cmd_ne_mps, float)[:2]
+
+
+# ------------------------------------------------------------------------- measurement model
+
+
+def _radii(lat_rad: float) -> tuple[float, float]:
+    """Meridian (M) and prime-vertical (N) radii of curvature of WGS84 at a latitude [m]."""
+    s2 = math.sin(lat_rad) ** 2
+    w = math.sqrt(1.0 - _E2 * s2)
+    return _A_M * (1.0 - _E2) / w**3, _A_M / w
+
+
+@dataclass(frozen=True, kw_only=True)
+class GeodeticOrigin:
+    """The mission origin: a WGS84 point, origin of the local NED frame.
+
+    GPS measurements are expressed as ``z = [(lat - lat0) s_lat, wrap(lon - lon0) s_lon, alt]``
+    with constant scales ``s_lat = M0 + h0`` and ``s_lon = (N0 + h0) cos(lat0)`` [m/rad], so
+    that the measurement is well conditioned; the model z = h(x) stays the exact, non-linear
+    NED -> geodetic conversion of pymap3d.
+    """
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+    lat_rad: float = field(init=False, repr=False)
+    lon_rad: float = field(init=False, repr=False)
+    scale_lat_m_per_rad: float = field(init=False, repr=False)
+    scale_lon_m_per_rad: float = field(init=False, repr=False)
+    ecef_from_ned: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("lat_deg", -89.0, 89.0), ("lon_deg", -180.0, 180.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"origin {name} = {v!r}: expected a finite number in [{lo}, {hi}]")
+        if not (isinstance(self.alt_m, int | float) and math.isfinite(self.alt_m)):
+            raise ValueError(f"origin alt_m = {self.alt_m!r}: expected a finite number")
+        lat, lon = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        m, n = _radii(lat)
+        set_ = object.__setattr__
+        set_(self, "lat_rad", lat)
+        set_(self, "lon_rad", lon)
+        set_(self, "scale_lat_m_per_rad", m + self.alt_m)
+        set_(self, "scale_lon_m_per_rad", (n + self.alt_m) * math.cos(lat))
+        set_(self, "ecef_from_ned", _ned_axes_in_ecef(lat, lon))
+
+
+def _ned_axes_in_ecef(lat_rad: float, lon_rad: float) -> np.ndarray:
+    """Columns: the north, east and down unit vectors at a geodetic point, in ECEF."""
+    sp, cp = math.sin(lat_rad), math.cos(lat_rad)
+    sl, cl = math.sin(lon_rad), math.cos(lon_rad)
+    return np.array(
+        [
+            [-sp * cl, -sl, -cp * cl],
+            [-sp * sl, cl, -cp * sl],
+            [cp, 0.0, -sp],
+        ]
+    )
+
+
+def _wrap_pi(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def geodetic_to_z(
+    lat_rad: float, lon_rad: float, alt_m: float, origin: GeodeticOrigin
+) -> np.ndarray:
+    """Scaled geodetic measurement vector [m, m, m] (see GeodeticOrigin); radians in."""
+    return np.array(
+        [
+            (lat_rad - origin.lat_rad) * origin.scale_lat_m_per_rad,
+            _wrap_pi(lon_rad - origin.lon_rad) * origin.scale_lon_m_per_rad,
+            alt_m,
+        ]
+    )
+
+
+def h_position(
+    x: np.ndarray, origin: GeodeticOrigin
+) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Predicted scaled geodetic fix of state x, and the geodetic point (lat_rad, lon_rad, alt_m)."""
+    lat, lon, alt = pymap3d.ned2geodetic(
+        float(x[0]),
+        float(x[1]),
+        float(x[IDX_PD]),
+        origin.lat_rad,
+        origin.lon_rad,
+        origin.alt_m,
+        _WGS84,
+        deg=False,
+    )
+    geo = (float(lat), float(lon), float(alt))
+    return geodetic_to_z(*geo, origin), geo
+
+
+def H_position(geo: tuple[float, float, float], origin: GeodeticOrigin) -> np.ndarray:
+    """3x10 Jacobian of h_position at the geodetic point ``geo`` = h's own (lat, lon, alt).
+
+    d(lat) = north . dX / (M + h), d(lon) = east . dX / ((N + h) cos lat), d(alt) = up . dX,
+    with dX = [north0, east0, down0] d(p_ned) the ECEF displacement.
+    """
+    lat, lon, alt = geo
+    m, n = _radii(lat)
+    axes = _ned_axes_in_ecef(lat, lon)  # columns north, east, down at the point
+    rows = np.empty((3, 3))
+    rows[0] = axes[:, 0] * (origin.scale_lat_m_per_rad / (m + alt))
+    rows[1] = axes[:, 1] * (origin.scale_lon_m_per_rad / ((n + alt) * math.cos(lat)))
+    rows[2] = -axes[:, 2]
+    jac = rows @ origin.ecef_from_ned
+    h = np.zeros((3, N_STATE))
+    h[:, 0] = jac[:, 0]
+    h[:, 1] = jac[:, 1]
+    h[:, IDX_PD] = jac[:, 2]
+    return h
+
+
+def h(x: np.ndarray, origin: GeodeticOrigin, n_velocity: int = 0) -> np.ndarray:
+    """Measurement model: scaled geodetic fix, then 0, 2 (n, e) or 3 (n, e, d) velocity terms."""
+    z_pos, _ = h_position(x, origin)
+    return np.concatenate([z_pos, velocity_rows(n_velocity) @ x])
+
+
+def H(x: np.ndarray, origin: GeodeticOrigin, n_velocity: int = 0) -> np.ndarray:
+    """Jacobian of h with respect to the state."""
+    _, geo = h_position(x, origin)
+    return np.vstack([H_position(geo, origin), velocity_rows(n_velocity)])
+
+
+def velocity_rows(n_velocity: int) -> np.ndarray:
+    """Rows of H for a GPS velocity of 0, 2 (north, east) or 3 (north, east, down) components."""
+    if n_velocity not in (0, 2, 3):
+        raise ValueError(f"n_velocity = {n_velocity!r}: expected 0, 2 or 3")
+    rows = np.zeros((n_velocity, N_STATE))
+    for i, col in enumerate((2, 3, IDX_VD)[:n_velocity]):
+        rows[i, col] = 1.0
+    return rows
+
+
+def R(
+    sigma_horizontal_m: float, sigma_vertical_m: float, sigma_velocity_mps: float, n_velocity: int
+) -> np.ndarray:
+    """Measurement noise of a fix: position (scaled geodetic ~ NED metres), then velocity."""
+    diag = [sigma_horizontal_m**2, sigma_horizontal_m**2, sigma_vertical_m**2]
+    diag += [sigma_velocity_mps**2] * n_velocity
+    return np.diag(diag)
