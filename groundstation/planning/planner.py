@@ -30,13 +30,16 @@ from groundstation.planning.baselines import (
     straight_optimal_power,
 )
 from groundstation.planning.evaluate import avg_secrecy, objective_bps_hz, violations
+from groundstation.planning.grid_dp import grid_dp_path_m
 from groundstation.planning.joint import joint_solve
 from groundstation.planning.problem import PlanProblem
 from groundstation.planning.starts import hover_candidates_m, hover_path_m
 
-__all__ = ["FEASIBILITY_TOL", "METHODS", "PlanResult", "plan"]
+__all__ = ["DEFAULT_STARTS", "FEASIBILITY_TOL", "METHODS", "START_KINDS", "PlanResult", "plan"]
 
 METHODS = ("joint", "ao", "ao+joint")
+START_KINDS = ("hover", "straight", "dp")
+DEFAULT_STARTS = ("hover", "straight")
 FEASIBILITY_TOL = 1e-6
 """Largest violation (m, W or bps/Hz) of any exact constraint a returned plan may have."""
 
@@ -92,14 +95,20 @@ class _Candidate:
     converged: bool
 
 
-def _starts(problem: PlanProblem, lam: float, count: int) -> list[tuple[str, NDArray]]:
+def _starts(
+    problem: PlanProblem, kinds: tuple[str, ...], lam: float, count: int
+) -> list[tuple[str, NDArray]]:
     out: list[tuple[str, NDArray]] = []
-    pts = hover_candidates_m(problem, lambda g: hover_value_map(problem, lam, g)[0], count=count)
-    for pt in pts:
-        q = hover_path_m(problem, pt)
-        if q is not None:
-            out.append((f"hover({pt[0]:.0f},{pt[1]:.0f})", q))
-    out.append(("straight", straight_line_m(problem)))
+    if "hover" in kinds:
+        value = lambda g: hover_value_map(problem, lam, g)[0]  # noqa: E731
+        for pt in hover_candidates_m(problem, value, count=count):
+            q = hover_path_m(problem, pt)
+            if q is not None:
+                out.append((f"hover({pt[0]:.0f},{pt[1]:.0f})", q))
+    if "dp" in kinds:
+        out.append(("grid_dp", grid_dp_path_m(problem, lam=lam)[0]))
+    if "straight" in kinds:
+        out.append(("straight", straight_line_m(problem)))
     return out
 
 
@@ -120,35 +129,42 @@ def plan(
     problem: PlanProblem,
     *,
     method: str = "joint",
+    starts: tuple[str, ...] = DEFAULT_STARTS,
     n_hover_starts: int = 2,
     progress: Progress | None = None,
     clock: Callable[[], float] = time.perf_counter,
 ) -> PlanResult:
     """Plan the trajectory and power that maximise the average secrecy rate.
 
-    ``method`` is one of METHODS; ``n_hover_starts`` the number of hover-point starts (plus the
-    straight line); ``progress(message)`` is called as the work goes on; ``clock`` (s) only
+    ``method`` is one of METHODS; ``starts`` a subset of START_KINDS: ``"hover"`` (fly to
+    each of the ``n_hover_starts`` best hover points, hover, fly on), ``"straight"`` and
+    ``"dp"`` (the grid-DP global path, slower); ``progress(message)`` is called as the work goes on; ``clock`` (s) only
     measures ``solve_s``.
     """
     if method not in METHODS:
         raise ValueError(f"method={method!r}: expected one of {', '.join(METHODS)}")
+    bad = [k for k in starts if k not in START_KINDS]
+    if bad or not starts:
+        raise ValueError(f"starts={starts!r}: expected a non-empty subset of {START_KINDS}")
     if n_hover_starts < 0:
         raise ValueError(f"n_hover_starts={n_hover_starts!r}: expected an integer >= 0")
     t0 = clock()
     say = progress or (lambda _msg: None)
     bound = hover_upper_bound(problem)
-    starts = _starts(problem, bound.lam, n_hover_starts)
+    runs = _starts(problem, tuple(starts), bound.lam, n_hover_starts)
     cands: list[_Candidate] = []
-    for i, (name, q0) in enumerate(starts, 1):
-        say(f"start {i}/{len(starts)}: {name}")
+    for i, (name, q0) in enumerate(runs, 1):
+        say(f"start {i}/{len(runs)}: {name}")
         if method == "joint":
             p0 = optimal_power_w(problem, q0)
             c = _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", name, False)
             c = _joint_from(problem, c, "joint")
         else:
-            ao = alternating(
-                problem, q0, progress=lambda it, f: say(f"  {name}: AO iteration {it}: {f:.6f}")
-            )
+
+            def ao_progress(it: int, f: float, name: str = name) -> None:
+                say(f"  {name}: AO iteration {it}: {f:.6f} bps/Hz")
+
+            ao = alternating(problem, q0, progress=ao_progress)
             c = _Candidate(ao.position_m, ao.power_w, ao.history, "ao", name, ao.converged)
             if method == "ao+joint":
                 c = _joint_from(problem, c, "ao+joint")

@@ -77,7 +77,7 @@ def power_sca_w(
     budget_w: float,
     *,
     p0_w: NDArray | None = None,
-    iterations: int = 50,
+    iterations: int = 200,
     tol: float = 1e-10,
 ) -> NDArray[np.float64]:
     """The paper's SCA (15)-(17): linearise ``-log2(1 + e p)`` at the current power and solve the
@@ -103,10 +103,12 @@ def power_sca_w(
         {"x": x, "p": ca.vertcat(pk, pa, pe), "f": f, "g": g},
         {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-12},
     )
-    p = np.full(n, min(budget_w / n, float(np.min(ub * scale)))) if p0_w is None else p0_w
+    p = np.zeros(n) if p0_w is None else np.asarray(p0_w, dtype=float)
     prev = -math.inf
     for _ in range(iterations):
-        sol = solver(x0=p / scale, lbx=0, ubx=ub, lbg=-np.inf, ubg=1.0, p=np.concatenate([p, a, e]))
+        sol = solver(
+            x0=p / scale, lbx=0, ubx=ub, lbg=-np.inf, ubg=1.0, p=np.concatenate([p / scale, a, e])
+        )
         p = np.clip(np.asarray(sol["x"]).ravel() * scale, 0.0, ub * scale)
         val = float(np.sum(np.log2(1 + a * p) - np.log2(1 + e * p)))
         if val - prev <= tol * max(1.0, abs(val)):

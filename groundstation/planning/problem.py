@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PlanError", "PlanProblem"]
+__all__ = ["PlanError", "PlanProblem", "problem_from_mission"]
 
 Point = tuple[float, float]
 
@@ -142,3 +143,25 @@ class PlanProblem:
         d_au = h2 + np.sum((q - np.asarray(self.bs_m)) ** 2, axis=1)
         cap = np.minimum(self.bs_power_w * d_ub / d_au, self.peak_power_w)
         return self.gamma0_per_w / d_ub, self.gamma0_per_w / d_ue, cap
+
+
+def problem_from_mission(mission: Any) -> PlanProblem:
+    """The planning problem of a loaded ``groundstation.mission.Mission``."""
+    from groundstation.secrecy import gamma0_per_w
+
+    scene, radio = mission.scene, mission.radio
+    return PlanProblem(
+        start_m=scene.start_m,
+        end_m=scene.end_m,
+        bs_m=scene.bs_m,
+        bob_m=scene.bob_m,
+        eve_m=scene.eve_m,
+        altitude_m=mission.mission.altitude_m,
+        duration_s=mission.mission.duration_s,
+        slot_s=mission.planner.slot_s,
+        vmax_mps=mission.vehicle.vmax_mps,
+        gamma0_per_w=gamma0_per_w(radio.ref_gain_db, radio.noise_dbm),
+        bs_power_w=radio.bs_power_w,
+        avg_power_w=radio.uav_avg_power_w,
+        peak_power_w=radio.uav_peak_power_w,
+    )
