@@ -195,7 +195,7 @@ def osqp_settings(config: MpcConfig) -> dict:
         "eps_abs": config.eps_abs,
         "eps_rel": config.eps_rel,
         "max_iter": config.max_iter,
-        "time_limit": config.time_limit_s,
+        "time_limit": config.time_limit_s if config.time_limit_s > 0.0 else 1e10,
         "check_termination": config.check_termination,
         "rho": config.rho,
         "adaptive_rho_interval": 25,
