@@ -1,0 +1,179 @@
+"""`sim-vehicle`: a simulated ArduCopter (GUIDED) speaking MAVLink 2 over UDP.
+
+The only wiring point of sim_vehicle: parses flags into a VehicleConfig and runs the server.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from sim_vehicle.clock import ClockMode
+from sim_vehicle.config import (
+    DEFAULT_OUTS,
+    VehicleConfig,
+    parse_home,
+    parse_hostport,
+    parse_param,
+)
+from sim_vehicle.params import PARAM_SPECS
+from sim_vehicle.simulation import PHYSICS_RATE_HZ
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        self.exit(2, f"sim-vehicle: error: {message}\n")
+
+
+def _param_help() -> str:
+    lines = [f"  {s.name:<17} {s.default:g} {s.unit:<6} {s.doc}" for s in PARAM_SPECS]
+    return "parameters (--param NAME=VALUE, PARAM_SET at run time):\n" + "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="sim-vehicle",
+        description=(
+            "Simulated multirotor behaving like ArduCopter SITL in GUIDED mode: MAVLink 2 over "
+            f"UDP, point mass with an onboard velocity loop at {PHYSICS_RATE_HZ} Hz, wind, noisy "
+            "GPS. Sends its streams from one UDP socket to every --out endpoint and to every "
+            "address that sends it a packet."
+        ),
+        epilog=_param_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--out",
+        action="append",
+        metavar="HOST:PORT",
+        help="send streams to this endpoint (repeatable; default 127.0.0.1:14550 and "
+        "127.0.0.1:14540, like udpout)",
+    )
+    p.add_argument(
+        "--bind",
+        default="127.0.0.1:0",
+        metavar="HOST:PORT",
+        help="local address of the vehicle's socket (default 127.0.0.1:0 = ephemeral port)",
+    )
+    p.add_argument(
+        "--home",
+        metavar="LAT,LON,ALT_AMSL_M,HEADING_DEG",
+        help="home/ground point (default: the paper's start point [500 N, 0 E] m from "
+        "-35.363261,149.165230, 584 m AMSL, heading 0)",
+    )
+    p.add_argument(
+        "--clock",
+        default="realtime",
+        metavar="realtime|lockstep|speedup",
+        help="realtime (default); lockstep: sim time advances only on COMMAND_LONG 31010 "
+        "(SIM_STEP, param1 = seconds, 0 < dt <= 1); speedup: sim time = K x wall time",
+    )
+    p.add_argument(
+        "--speedup", default="1", metavar="K", help="speed-up factor for --clock speedup"
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a parameter at boot (repeatable; list below)",
+    )
+    p.add_argument("--seed", default="0", metavar="N", help="random seed (default 0)")
+    p.add_argument("--sysid", default="1", metavar="N", help="MAVLink system id (default 1)")
+    p.add_argument(
+        "--lockstep-timeout",
+        default="2.0",
+        metavar="S",
+        help="wall seconds without SIM_STEP after which a lockstep vehicle runs in real time "
+        "(default 2.0)",
+    )
+    return p
+
+
+def _int(text: str, flag: str, lo: int, hi: int) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: expected an integer {lo}..{hi}") from None
+    if not lo <= v <= hi:
+        raise ValueError(f"{flag} {text!r}: expected an integer {lo}..{hi}")
+    return v
+
+
+def _float(text: str, flag: str, lo: float, hi: float) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: expected a number in [{lo:g}, {hi:g}]") from None
+    if not lo <= v <= hi:  # also rejects NaN
+        raise ValueError(f"{flag} {text!r}: expected a number in [{lo:g}, {hi:g}]")
+    return v
+
+
+def config_from_args(args: argparse.Namespace) -> VehicleConfig:
+    """Validated VehicleConfig; ValueError with a one-line message naming the flag."""
+    try:
+        clock = ClockMode(args.clock)
+    except ValueError:
+        raise ValueError(
+            f"--clock {args.clock!r}: expected one of realtime, lockstep, speedup"
+        ) from None
+    kw = {}
+    if args.home is not None:
+        kw["home"] = parse_home(args.home)
+    outs = tuple(parse_hostport(o, "--out") for o in args.out) if args.out else DEFAULT_OUTS
+    for host, port in outs:
+        if port == 0:
+            raise ValueError(f"--out {host}:{port}: expected a port 1..65535")
+    speedup = _float(args.speedup, "--speedup", 0.01, 1000.0)
+    return VehicleConfig(
+        outs=outs,
+        bind=parse_hostport(args.bind, "--bind"),
+        clock=clock,
+        speedup=speedup if clock == ClockMode.SPEEDUP else 1.0,
+        params=tuple(parse_param(p) for p in args.param),
+        seed=_int(args.seed, "--seed", 0, 2**63 - 1),
+        sysid=_int(args.sysid, "--sysid", 1, 255),
+        lockstep_timeout_s=_float(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
+        **kw,
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        cfg = config_from_args(args)
+    except ValueError as e:
+        print(f"sim-vehicle: error: {e}", file=sys.stderr)
+        return 2
+    from sim_vehicle.mavlink_server import VehicleServer
+
+    try:
+        server = VehicleServer(cfg)
+    except OSError as e:
+        print(f"sim-vehicle: error: --bind {args.bind}: {e.strerror}", file=sys.stderr)
+        return 2
+    stop = {"flag": False}
+
+    def _stop(signum, frame) -> None:
+        stop["flag"] = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    host, port = server.local_addr
+    outs = ", ".join(f"{h}:{p}" for h, p in cfg.outs)
+    print(
+        f"sim-vehicle: sysid {cfg.sysid} on udp {host}:{port} -> {outs}; clock {cfg.clock.value}",
+        flush=True,
+    )
+    try:
+        server.run(lambda: stop["flag"])
+    finally:
+        server.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

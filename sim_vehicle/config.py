@@ -1,0 +1,83 @@
+"""Command-line level configuration of one sim-vehicle process (validated, frozen)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from sim_vehicle.clock import ClockMode
+from sim_vehicle.geo import Home, paper_start_home
+from sim_vehicle.params import validate_param
+
+DEFAULT_OUTS: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+
+
+def parse_hostport(text: str, flag: str) -> tuple[str, int]:
+    """'HOST:PORT' -> (host, port); ValueError naming the flag otherwise (port 0 allowed)."""
+    host, sep, port_s = text.rpartition(":")
+    if not sep or not host:
+        raise ValueError(f"{flag} {text!r}: expected HOST:PORT, e.g. 127.0.0.1:14550")
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise ValueError(f"{flag} {text!r}: expected an integer port 0..65535") from None
+    if not 0 <= port <= 65535:
+        raise ValueError(f"{flag} {text!r}: expected an integer port 0..65535")
+    return host, port
+
+
+def parse_home(text: str) -> Home:
+    """'LAT,LON,ALT_AMSL_M,HEADING_DEG' -> Home."""
+    parts = text.split(",")
+    if len(parts) != 4:
+        raise ValueError(f"--home {text!r}: expected LAT,LON,ALT_AMSL_M,HEADING_DEG (4 numbers)")
+    try:
+        lat, lon, alt, hdg = (float(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"--home {text!r}: expected 4 comma-separated numbers") from None
+    try:
+        return Home(lat_deg=lat, lon_deg=lon, alt_amsl_m=alt, heading_deg=hdg)
+    except ValueError as e:
+        raise ValueError(f"--home {text!r}: {e}") from None
+
+
+def parse_param(text: str) -> tuple[str, float]:
+    """'NAME=VALUE' -> (NAME, value) validated against the parameter table."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise ValueError(f"--param {text!r}: expected NAME=VALUE, e.g. SIM_WIND_SPD=5")
+    try:
+        return name, validate_param(name, value)
+    except ValueError as e:
+        raise ValueError(f"--param {text!r}: {e}") from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleConfig:
+    """Everything a sim-vehicle process is started with."""
+
+    outs: tuple[tuple[str, int], ...] = DEFAULT_OUTS
+    bind: tuple[str, int] = ("127.0.0.1", 0)
+    home: Home = field(default_factory=paper_start_home)
+    clock: ClockMode = ClockMode.REALTIME
+    speedup: float = 1.0
+    params: tuple[tuple[str, float], ...] = ()
+    seed: int = 0
+    sysid: int = 1
+    lockstep_timeout_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.clock, ClockMode):
+            raise ValueError(f"VehicleConfig.clock={self.clock!r}: expected a ClockMode")
+        if not (math.isfinite(self.speedup) and 0.01 <= self.speedup <= 1000.0):
+            raise ValueError(f"--speedup {self.speedup!r}: expected a number in [0.01, 1000]")
+        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**63):
+            raise ValueError(f"--seed {self.seed!r}: expected an integer >= 0")
+        if not (isinstance(self.sysid, int) and 1 <= self.sysid <= 255):
+            raise ValueError(f"--sysid {self.sysid!r}: expected an integer 1..255")
+        if not (math.isfinite(self.lockstep_timeout_s) and 0.1 <= self.lockstep_timeout_s <= 3600):
+            raise ValueError(
+                f"--lockstep-timeout {self.lockstep_timeout_s!r}: expected seconds in [0.1, 3600]"
+            )
+        for name, value in self.params:
+            validate_param(name, value)

@@ -1,0 +1,578 @@
+"""The MAVLink side of the vehicle: one UDP socket, links, streams, commands, ACKs, parameters.
+
+The only module of sim_vehicle that imports pymavlink and sockets. Sim time comes from the
+Simulation's tick counter; wall time (time.monotonic) only paces REALTIME/SPEEDUP and the
+lockstep fall-back.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from sim_vehicle import codec
+from sim_vehicle import streams as S
+from sim_vehicle.autopilot import ACCEPTED, DENIED, FAILED, SEV_INFO, SEV_NOTICE, UNSUPPORTED
+from sim_vehicle.clock import ClockMode, FreeRunPacer, LockstepGate
+from sim_vehicle.config import VehicleConfig
+from sim_vehicle.modes import Mode
+from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
+from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
+from sim_vehicle.simulation import TICK_US, Simulation
+from sim_vehicle.wind import ned_to_wind_from
+
+MAV_CMD_SIM_STEP = 31010  # MAV_CMD_USER_1
+MAV_COMP_ID_AUTOPILOT1 = 1
+MAV_TYPE_GCS = 6
+MAX_CATCHUP_TICKS = 200
+SENSORS = 1 | 2 | 4 | 8 | 32 | 0x10000000  # gyro, accel, mag, baro, GPS, prearm check
+SENSOR_GPS = 32
+CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+)
+FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
+
+
+@dataclass
+class Link:
+    """One remote endpoint: its own sequence numbers and stream rates, like an ArduPilot channel."""
+
+    addr: tuple[str, int]
+    mav: mavlink.MAVLink
+    streams: S.StreamSchedule = field(default_factory=S.StreamSchedule)
+
+
+class VehicleServer:
+    """Runs one vehicle: call run(should_stop) or drive poll_once() yourself."""
+
+    def __init__(self, config: VehicleConfig) -> None:
+        self.cfg = config
+        self.params = ParamStore(dict(config.params))
+        if config.clock == ClockMode.SPEEDUP:
+            self.params.set("SIM_SPEEDUP", config.speedup)
+        self.sim = Simulation(
+            self.params, seed=config.seed, yaw_rad=math.radians(config.home.heading_deg)
+        )
+        self.home = config.home
+        self.sysid = config.sysid
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(config.bind)
+        self.sock.setblocking(False)
+        self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
+        self.parser.robust_parsing = True
+        self.links: dict[tuple[str, int], Link] = {}
+        for addr in config.outs:
+            self._link(addr)
+        self.clock = config.clock
+        self.pacer = FreeRunPacer(self.params["SIM_SPEEDUP"])
+        self.gate = LockstepGate(config.lockstep_timeout_s)
+        self._last_idle_hb_wall = -math.inf
+        self._step_target_us = 0
+        self.pacer.anchor(0, time.monotonic())
+
+    # ------------------------------------------------------------------ links and sending
+    @property
+    def local_addr(self) -> tuple[str, int]:
+        return self.sock.getsockname()
+
+    def _link(self, addr: tuple[str, int]) -> Link:
+        link = self.links.get(addr)
+        if link is None:
+            mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=MAV_COMP_ID_AUTOPILOT1)
+            link = Link(addr=addr, mav=mav)
+            now = self.sim.t_us
+            for m in S.STREAM_ORDER:
+                link.streams.set_interval(m, 0, now)
+            self.links[addr] = link
+        return link
+
+    def _send(self, link: Link, msg) -> None:
+        buf = msg.pack(link.mav)
+        try:
+            self.sock.sendto(buf, link.addr)
+        except OSError:
+            pass  # nobody listening (ICMP refused) or unreachable: UDP is fire and forget
+
+    def _send_all(self, msg) -> None:
+        for link in list(self.links.values()):
+            self._send(link, msg)
+
+    def statustext(self, severity: int, text: str) -> None:
+        self._send_all(self.parser.statustext_encode(severity, text.encode()[:50]))
+
+    def _flush_texts(self) -> None:
+        for t in self.sim.autopilot.drain_texts():
+            self.statustext(t.severity, t.text)
+
+    # ------------------------------------------------------------------ message builders
+    def _time_boot_ms(self) -> int:
+        return codec.s_to_ms(self.sim.t_s)
+
+    def build(self, msg_id: int):
+        """Build a telemetry message of this id from the current sim state (None if n/a)."""
+        sim, ap, st, e = self.sim, self.sim.autopilot, self.sim.state, self.parser
+        if msg_id == S.HEARTBEAT:
+            fl = ap.flavour
+            return e.heartbeat_encode(
+                fl.mav_type,
+                fl.autopilot,
+                fl.base_mode(ap.mode, ap.armed),
+                int(ap.mode),
+                fl.system_status(airborne=not st.landed, failsafe=ap.failsafe_gcs),
+                3,
+            )
+        if msg_id == S.SYS_STATUS:
+            health = SENSORS
+            fix = sim.latest_fix
+            if fix is None or sim.t_s - fix.t_available_s > 1.0:
+                health &= ~SENSOR_GPS
+            return e.sys_status_encode(
+                SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0
+            )
+        if msg_id == S.GPS_RAW_INT:
+            fix = sim.latest_fix
+            if fix is None:
+                return None
+            lat, lon, alt = self.home.ned_to_geodetic(fix.p_ned_m)
+            vn, ve = float(fix.v_ned_mps[0]), float(fix.v_ned_mps[1])
+            return e.gps_raw_int_encode(
+                codec.s_to_us(fix.t_sample_s),
+                fix.fix_type,
+                codec.deg_to_e7(lat),
+                codec.deg_to_e7(lon),
+                codec.m_to_mm(alt),
+                codec.m_to_cm(fix.pos_sigma_h_m),  # HDOP*100 with a 1 m UERE: sigma in cm
+                codec.m_to_cm(fix.pos_sigma_v_m),
+                codec.mps_to_cmps(math.hypot(vn, ve)),
+                codec.rad_to_cdeg_heading(math.atan2(ve, vn)),
+                fix.num_sats,
+                codec.m_to_mm(alt),
+                codec.m_to_mm(fix.pos_sigma_h_m),
+                codec.m_to_mm(fix.pos_sigma_v_m),
+                codec.m_to_mm(fix.vel_sigma_h_mps),
+                0,
+                0,
+            )
+        if msg_id in (S.GLOBAL_POSITION_INT, S.LOCAL_POSITION_NED):
+            fix = sim.latest_fix
+            if fix is None:
+                return None
+            p, v = fix.p_ned_m, fix.v_ned_mps
+            if msg_id == S.LOCAL_POSITION_NED:
+                return e.local_position_ned_encode(
+                    self._time_boot_ms(), *(float(x) for x in p), *(float(x) for x in v)
+                )
+            lat, lon, alt = self.home.ned_to_geodetic(p)
+            return e.global_position_int_encode(
+                self._time_boot_ms(),
+                codec.deg_to_e7(lat),
+                codec.deg_to_e7(lon),
+                codec.m_to_mm(alt),
+                codec.m_to_mm(-float(p[2])),
+                *(codec.mps_to_cmps(float(x)) for x in v),
+                codec.rad_to_cdeg_heading(st.yaw_rad),
+            )
+        if msg_id == S.ATTITUDE:
+            roll, pitch, yaw = st.attitude_rad()
+            return e.attitude_encode(
+                self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps
+            )
+        if msg_id == S.EXTENDED_SYS_STATE:
+            return e.extended_sys_state_encode(0, ap.landed_state(st))
+        if msg_id == S.HOME_POSITION:
+            h = self.home
+            return e.home_position_encode(
+                codec.deg_to_e7(h.lat_deg),
+                codec.deg_to_e7(h.lon_deg),
+                codec.m_to_mm(h.alt_amsl_m),
+                0.0,
+                0.0,
+                0.0,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                0.0,
+                codec.s_to_us(sim.t_s),
+            )
+        if msg_id == S.SIM_STATE:
+            roll, pitch, yaw = st.attitude_rad()
+            lat, lon, alt = self.home.ned_to_geodetic(st.p_ned_m)
+            q = _euler_to_quat(roll, pitch, yaw)
+            a = st.a_cmd_ned_mps2
+            return e.sim_state_encode(
+                *q,
+                roll,
+                pitch,
+                yaw,
+                float(a[0]),
+                float(a[1]),
+                float(a[2]) - 9.80665,
+                0.0,
+                0.0,
+                st.yaw_rate_radps,
+                lat,
+                lon,
+                alt,
+                0.0,
+                0.0,
+                *(float(x) for x in st.v_ned_mps),
+                codec.deg_to_e7(lat),
+                codec.deg_to_e7(lon),
+            )
+        if msg_id == S.POSITION_TARGET_LOCAL_NED:
+            t = ap.target_echo(st)
+            if t is None:
+                return None
+            return e.position_target_local_ned_encode(
+                self._time_boot_ms(),
+                1,
+                t.type_mask,
+                *(float(x) for x in t.p_ned_m),
+                *(float(x) for x in t.v_ned_mps),
+                0.0,
+                0.0,
+                0.0,
+                t.yaw_rad,
+                t.yaw_rate_radps,
+            )
+        if msg_id == S.WIND:
+            direction, speed, down = ned_to_wind_from(sim.wind_ned_mps)
+            return e.wind_encode(direction, speed, down)
+        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return e.autopilot_version_encode(
+                CAPABILITIES,
+                FLIGHT_SW_VERSION,
+                0,
+                0,
+                0,
+                [0] * 8,
+                [0] * 8,
+                [0] * 8,
+                0,
+                0,
+                self.sysid,
+            )
+        return None
+
+    # ------------------------------------------------------------------ time advance
+    def _tick_and_emit(self) -> None:
+        self.sim.tick()
+        self._flush_texts()
+        now = self.sim.t_us
+        gps_msg = None
+        for link in list(self.links.values()):
+            for m in link.streams.due(now):
+                msg = self.build(m)
+                if msg is not None:
+                    self._send(link, msg)
+            if self.sim.new_fixes and link.streams.gps_due(now, TICK_US):
+                if gps_msg is None:
+                    gps_msg = self.build(S.GPS_RAW_INT)
+                self._send(link, gps_msg)
+
+    def advance_to(self, t_target_us: int) -> None:
+        """Run physics ticks (emitting due streams) until sim time reaches t_target_us."""
+        while self.sim.t_us + TICK_US <= t_target_us:
+            self._tick_and_emit()
+
+    # ------------------------------------------------------------------ receiving
+    def _drain_socket(self) -> None:
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # ICMP port unreachable from a previous send
+                continue
+            try:
+                msgs = self.parser.parse_buffer(data) or []
+            except mavlink.MAVError:
+                continue
+            for msg in msgs:
+                if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
+                    continue
+                link = self._link(addr)
+                self.handle(msg, link)
+
+    def _for_us(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        return ts in (0, self.sysid)
+
+    def _ack(self, link: Link, msg, command: int, result: int) -> None:
+        self._send(
+            link,
+            self.parser.command_ack_encode(
+                command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+            ),
+        )
+
+    def handle(self, msg, link: Link) -> None:
+        """Handle one incoming message from link."""
+        t = msg.get_type()
+        sim, ap = self.sim, self.sim.autopilot
+        if t == "HEARTBEAT":
+            if msg.get_srcSystem() != self.sysid:
+                ap.gcs_heartbeat(sim.t_s)
+        elif t in ("COMMAND_LONG", "COMMAND_INT"):
+            if not self._for_us(msg):
+                return
+            if t == "COMMAND_LONG":
+                p = (
+                    msg.param1,
+                    msg.param2,
+                    msg.param3,
+                    msg.param4,
+                    msg.param5,
+                    msg.param6,
+                    msg.param7,
+                )
+            else:
+                p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+            self._command(msg, link, msg.command, p)
+        elif t == "SET_MODE":
+            if not self._for_us(msg):
+                return
+            if not msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                result = DENIED
+            else:
+                result = ap.set_mode(msg.custom_mode, sim.t_s, sim.state)
+            self._ack(link, msg, mavlink.MAVLINK_MSG_ID_SET_MODE, result)
+        elif t == "SET_POSITION_TARGET_LOCAL_NED":
+            if not self._for_us(msg):
+                return
+            req = SetpointRequest(
+                frame=msg.coordinate_frame,
+                type_mask=msg.type_mask,
+                x_m=msg.x,
+                y_m=msg.y,
+                z_m=msg.z,
+                vx_mps=msg.vx,
+                vy_mps=msg.vy,
+                vz_mps=msg.vz,
+                afx_mps2=msg.afx,
+                afy_mps2=msg.afy,
+                afz_mps2=msg.afz,
+                yaw_rad=msg.yaw,
+                yaw_rate_radps=msg.yaw_rate,
+            )
+            sp = decode_setpoint(req, p_ned_m=sim.state.p_ned_m, yaw_rad=sim.state.yaw_rad)
+            ap.setpoint(sp, sim.t_s, sim.state)
+        elif t == "PARAM_REQUEST_LIST":
+            if self._for_us(msg):
+                for i, name in enumerate(self.params.names()):
+                    self._send_param(link, name, i)
+        elif t == "PARAM_REQUEST_READ":
+            if self._for_us(msg):
+                self._param_read(link, msg)
+        elif t == "PARAM_SET":
+            if self._for_us(msg):
+                self._param_set(link, msg)
+        elif t == "REQUEST_DATA_STREAM":
+            if self._for_us(msg):
+                self._request_data_stream(link, msg)
+        elif t == "TIMESYNC":
+            if msg.tc1 == 0:
+                self._send(link, self.parser.timesync_encode(sim.t_us * 1000, msg.ts1))
+        self._flush_texts()
+
+    # ------------------------------------------------------------------ commands
+    def _command(self, msg, link: Link, cmd: int, p: tuple) -> None:
+        sim, ap = self.sim, self.sim.autopilot
+        now, st = sim.t_s, sim.state
+        result = UNSUPPORTED
+        after: Callable[[], None] | None = None
+        if cmd == MAV_CMD_SIM_STEP:
+            self._sim_step(msg, link, p[0])
+            return
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            arm = p[0] > 0.5
+            force = int(_nz(p[1])) in (2989, 21196)
+            result = ap.arm(arm, force, now, st)
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            if not int(_nz(p[0])) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                result = DENIED
+            else:
+                result = ap.set_mode(int(_nz(p[1])), now, st)
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+            result = ap.takeoff(float(_nz(p[6])), now, st)
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            result = ap.land(now, st)
+        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            result = ap.set_mode(int(Mode.RTL), now, st)
+        elif cmd == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
+            result = ap.set_mode(int(Mode.LOITER), now, st)
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_message_interval(link, int(_nz(p[0])), _nz(p[1]))
+        elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
+            mid = int(_nz(p[0]))
+            result = ACCEPTED
+
+            def after() -> None:
+                self._send(
+                    link, self.parser.message_interval_encode(mid, link.streams.interval_us(mid))
+                )
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            mid = int(_nz(p[0]))
+            if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION or mid in S.DEFAULT_INTERVALS_US:
+                out = self.build(mid)
+                result = ACCEPTED if out is not None else FAILED
+                if out is not None:
+                    after = lambda: self._send(link, out)  # noqa: E731
+            else:
+                result = DENIED
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            result = ACCEPTED
+            out = self.build(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            after = lambda: self._send(link, out)  # noqa: E731
+        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
+            result = ACCEPTED
+            out = self.build(S.HOME_POSITION)
+            after = lambda: self._send(link, out)  # noqa: E731
+        self._ack(link, msg, cmd, result)
+        if after is not None:
+            after()
+
+    def _set_message_interval(self, link: Link, mid: int, interval_us: float) -> int:
+        if mid not in S.DEFAULT_INTERVALS_US:
+            return DENIED
+        iv = -1 if interval_us < 0 else int(interval_us)
+        link.streams.set_interval(mid, iv, self.sim.t_us)
+        return ACCEPTED
+
+    def _request_data_stream(self, link: Link, msg) -> None:
+        group = S.DATA_STREAM_GROUPS.get(msg.req_stream_id, ())
+        for mid in group:
+            if msg.start_stop == 0 or msg.req_message_rate == 0:
+                link.streams.set_interval(mid, -1, self.sim.t_us)
+            else:
+                iv = codec.rate_hz_to_interval_us(msg.req_message_rate)
+                link.streams.set_interval(mid, iv, self.sim.t_us)
+
+    def _sim_step(self, msg, link: Link, dt_s: float) -> None:
+        if self.clock != ClockMode.LOCKSTEP and self.gate.first_step_wall_s is None:
+            self._ack(link, msg, MAV_CMD_SIM_STEP, DENIED)
+            return
+        if not (math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
+            self._ack(link, msg, MAV_CMD_SIM_STEP, DENIED)
+            return
+        if self.clock != ClockMode.LOCKSTEP:
+            self.clock = ClockMode.LOCKSTEP
+            self.statustext(SEV_NOTICE, "Lockstep resumed")
+        self.gate.stepped(time.monotonic())
+        self.sim.autopilot.gcs_heartbeat(self.sim.t_s)  # a stepping GCS is alive
+        self._step_target_us = max(self._step_target_us, self.sim.t_us) + codec.s_to_us(dt_s)
+        self.advance_to(self._step_target_us)
+        self._ack(link, msg, MAV_CMD_SIM_STEP, ACCEPTED)
+
+    # ------------------------------------------------------------------ parameters
+    def _send_param(self, link: Link, name: str, index: int) -> None:
+        spec = SPECS_BY_NAME[name]
+        self._send(
+            link,
+            self.parser.param_value_encode(
+                name.encode(), float(self.params[name]), spec.mav_type, len(self.params), index
+            ),
+        )
+
+    def _param_read(self, link: Link, msg) -> None:
+        if msg.param_index >= 0:
+            names = list(self.params.names())
+            if msg.param_index < len(names):
+                self._send_param(link, names[msg.param_index], msg.param_index)
+            return
+        name = _param_name(msg.param_id)
+        idx = self.params.index_of(name)
+        if idx >= 0:
+            self._send_param(link, name, idx)
+
+    def _param_set(self, link: Link, msg) -> None:
+        name = _param_name(msg.param_id)
+        idx = self.params.index_of(name)
+        if idx < 0:
+            self.statustext(4, f"Unknown parameter {name}")
+            return
+        try:
+            self.params.set(name, msg.param_value)
+        except ParamError as e:
+            self.statustext(4, str(e)[:50])
+        self.sim.params_changed()
+        if name == "SIM_SPEEDUP":
+            self.pacer.set_speedup(self.params["SIM_SPEEDUP"])
+            self.pacer.anchor(self.sim.t_us, time.monotonic())
+        # Echo the (possibly unchanged) value to every link, as ArduPilot does.
+        for lk in list(self.links.values()):
+            self._send_param(lk, name, idx)
+
+    # ------------------------------------------------------------------ main loop
+    def poll_once(self, max_wait_s: float = 0.05) -> None:
+        """Receive what is there, advance free-running time, handle lockstep idling."""
+        now = time.monotonic()
+        if self.clock == ClockMode.LOCKSTEP:
+            if self.gate.timed_out(now):
+                self.clock = ClockMode.REALTIME
+                self.pacer.set_speedup(1.0)
+                self.pacer.anchor(self.sim.t_us, now)
+                self.statustext(
+                    SEV_NOTICE, f"Lockstep: no SIM_STEP for {self.gate.timeout_s:g}s, realtime"
+                )
+            elif self.gate.idle(now) and now - self._last_idle_hb_wall >= 1.0:
+                self._last_idle_hb_wall = now
+                hb = self.build(S.HEARTBEAT)
+                self._send_all(hb)
+            wait = max_wait_s
+        else:
+            target = self.pacer.target_us(now)
+            n = (target - self.sim.t_us) // TICK_US
+            if n > MAX_CATCHUP_TICKS:  # overloaded: drop wall time rather than spiral
+                n = MAX_CATCHUP_TICKS
+                self.pacer.anchor(self.sim.t_us + n * TICK_US, now)
+            for _ in range(max(n, 0)):
+                self._tick_and_emit()
+            wait = min(max_wait_s, max(0.0, self.pacer.wall_at(self.sim.t_us + TICK_US) - now))
+        r, _, _ = select.select([self.sock], [], [], wait)
+        if r:
+            self._drain_socket()
+
+    def run(self, should_stop: Callable[[], bool]) -> None:
+        self.statustext(SEV_INFO, "sim_vehicle ArduCopter V4.5.7 (simulated)")
+        while not should_stop():
+            self.poll_once()
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _nz(x: float) -> float:
+    """NaN (PX4-style unused param) -> 0."""
+    return 0.0 if x is None or (isinstance(x, float) and math.isnan(x)) else x
+
+
+def _param_name(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode(errors="replace")
+    return raw.split("\x00", 1)[0].strip()
+
+
+def _euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+__all__ = ["VehicleServer", "MAV_CMD_SIM_STEP"]

@@ -1,0 +1,176 @@
+"""The vehicle's parameter table (ArduPilot names where they exist) and a validated store.
+
+Every parameter has a default, a type (INT32 or REAL32 on the wire), a range and a unit. The
+store is the only mutable holder of values; cores get frozen parameter objects built from it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_REAL32 = 9
+
+
+@dataclass(frozen=True, kw_only=True)
+class ParamSpec:
+    """One parameter: name (<= 16 chars), default, integer or real, inclusive range, unit, doc."""
+
+    name: str
+    default: float
+    is_int: bool
+    lo: float
+    hi: float
+    unit: str
+    doc: str
+
+    def __post_init__(self) -> None:
+        if not self.name or len(self.name) > 16 or not self.name.isascii():
+            raise ValueError(f"ParamSpec.name={self.name!r}: expected 1..16 ASCII characters")
+        if not self.lo <= self.default <= self.hi:
+            raise ValueError(
+                f"ParamSpec.default={self.default!r} for {self.name}: "
+                f"expected within [{self.lo}, {self.hi}]"
+            )
+
+    @property
+    def mav_type(self) -> int:
+        """MAV_PARAM_TYPE used on the wire."""
+        return MAV_PARAM_TYPE_INT32 if self.is_int else MAV_PARAM_TYPE_REAL32
+
+
+def _p(name, default, is_int, lo, hi, unit, doc) -> ParamSpec:
+    return ParamSpec(name=name, default=default, is_int=is_int, lo=lo, hi=hi, unit=unit, doc=doc)
+
+
+PARAM_SPECS: tuple[ParamSpec, ...] = (
+    # Position/velocity controller (ArduCopter AC_PosControl names).
+    _p("PSC_VELXY_P", 2.0, False, 0.0, 20.0, "1/s", "horizontal velocity loop P gain"),
+    _p(
+        "PSC_VELXY_I",
+        0.0,
+        False,
+        0.0,
+        20.0,
+        "1/s^2",
+        "horizontal velocity loop I gain (ArduCopter: 1.0; 0 here so steady wind leaves a drift)",
+    ),
+    _p("PSC_VELZ_P", 5.0, False, 0.0, 20.0, "1/s", "vertical velocity loop P gain"),
+    _p("PSC_POSXY_P", 1.0, False, 0.0, 10.0, "1/s", "horizontal position loop P gain"),
+    _p("PSC_POSZ_P", 1.0, False, 0.0, 10.0, "1/s", "vertical position loop P gain"),
+    _p(
+        "ANGLE_MAX",
+        4500,
+        True,
+        1000,
+        8000,
+        "cdeg",
+        "tilt limit; horizontal accel limit = g tan(ANGLE_MAX) (ArduCopter default 3000)",
+    ),
+    _p("WPNAV_SPEED", 1000.0, False, 20.0, 5000.0, "cm/s", "horizontal speed to position targets"),
+    _p("WPNAV_SPEED_UP", 500.0, False, 10.0, 2000.0, "cm/s", "maximum climb rate"),
+    _p("WPNAV_SPEED_DN", 300.0, False, 10.0, 1000.0, "cm/s", "maximum descent rate"),
+    _p("LAND_SPEED", 50.0, False, 30.0, 200.0, "cm/s", "final descent rate below 10 m"),
+    _p(
+        "LAND_SPEED_HIGH", 0.0, False, 0.0, 1000.0, "cm/s", "descent above 10 m (0: WPNAV_SPEED_DN)"
+    ),
+    _p("RTL_ALT_M", 15.0, False, 0.0, 300.0, "m", "RTL return altitude above home (0: current)"),
+    _p("GUID_TIMEOUT", 3.0, False, 0.1, 60.0, "s", "GUIDED velocity setpoint timeout"),
+    _p("DISARM_DELAY", 10, True, 0, 127, "s", "auto-disarm delay when landed (0: never)"),
+    _p("FS_GCS_ENABLE", 5, True, 0, 7, "", "GCS failsafe: 0 off, 1/3/6 RTL, 2/4/5/7 LAND"),
+    _p("FS_GCS_TIMEOUT", 5.0, False, 2.0, 120.0, "s", "GCS heartbeat loss timeout (sim time)"),
+    _p("SIM_SPEEDUP", 1.0, False, 0.01, 1000.0, "", "sim time / wall time in realtime|speedup"),
+    # Vehicle physics.
+    _p("SIM_DRAG_COEF", 0.3, False, 0.0, 5.0, "1/s", "linear drag per unit mass, relative to air"),
+    _p("SIM_VEL_MAX", 30.0, False, 1.0, 100.0, "m/s", "vehicle horizontal speed limit"),
+    _p("SIM_ACCZ_MAX", 5.0, False, 0.5, 30.0, "m/s^2", "vertical acceleration limit"),
+    _p("SIM_YAWRATE_MAX", 90.0, False, 1.0, 720.0, "deg/s", "yaw rate limit"),
+    # Wind.
+    _p("SIM_WIND_SPD", 0.0, False, 0.0, 50.0, "m/s", "steady wind speed"),
+    _p("SIM_WIND_DIR", 0.0, False, 0.0, 360.0, "deg", "direction the steady wind comes FROM"),
+    _p("SIM_WIND_SPDZ", 0.0, False, -10.0, 10.0, "m/s", "steady vertical wind, positive down"),
+    _p("SIM_WIND_TURB", 0.0, False, 0.0, 40.0, "m/s", "Dryden W20: wind speed at 6 m (0: off)"),
+    _p("SIM_WIND_TC", 0.0, False, 0.0, 600.0, "s", "time constant of steady wind changes"),
+    _p("SIM_GUST_RATE", 0.0, False, 0.0, 1.0, "1/s", "mean rate of random 1-cosine gusts"),
+    _p("SIM_GUST_AMP", 3.0, False, 0.0, 30.0, "m/s", "peak speed of random gusts"),
+    _p("SIM_GUST_DUR", 2.0, False, 0.1, 30.0, "s", "duration of random gusts"),
+    # GPS.
+    _p("SIM_GPS1_DISABLE", 0, True, 0, 1, "", "1: GPS produces no fixes"),
+    _p("SIM_GPS1_HZ", 5, True, 1, 50, "Hz", "GPS fix rate"),
+    _p("SIM_GPS1_LAG_MS", 100, True, 0, 2000, "ms", "GPS latency (sample to delivery)"),
+    _p("SIM_GPS1_NOISE", 1.0, False, 0.0, 100.0, "m", "horizontal position noise sigma per axis"),
+    _p("SIM_GPS1_NOISE_Z", 1.5, False, 0.0, 100.0, "m", "vertical position noise sigma"),
+    _p("SIM_GPS1_VNOISE", 0.1, False, 0.0, 10.0, "m/s", "horizontal velocity noise sigma/axis"),
+    _p("SIM_GPS1_VNOISEZ", 0.15, False, 0.0, 10.0, "m/s", "vertical velocity noise sigma"),
+    _p("SIM_GPS1_NUMSATS", 10, True, 0, 40, "", "satellites reported"),
+    _p("SIM_GPS1_DROP_P", 0.0, False, 0.0, 1.0, "", "probability per fix that an outage starts"),
+    _p("SIM_GPS1_DROP_S", 1.0, False, 0.0, 60.0, "s", "outage duration"),
+)
+
+SPECS_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in PARAM_SPECS}
+
+
+class ParamError(ValueError):
+    """Unknown parameter name or out-of-range value."""
+
+
+def validate_param(name: str, value: float) -> float:
+    """Return the value as stored (ints rounded), or raise ParamError naming name/value/range."""
+    spec = SPECS_BY_NAME.get(name)
+    if spec is None:
+        raise ParamError(f"parameter {name!r}: unknown name (see `sim-vehicle --help`)")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParamError(f"parameter {name}={value!r}: expected a number") from None
+    if not math.isfinite(v):
+        raise ParamError(f"parameter {name}={value!r}: expected a finite number")
+    if spec.is_int:
+        if abs(v - round(v)) > 1e-6:
+            raise ParamError(f"parameter {name}={value!r}: expected an integer")
+        v = float(round(v))
+    if not spec.lo <= v <= spec.hi:
+        raise ParamError(
+            f"parameter {name}={value!r}: expected {spec.lo:g}..{spec.hi:g} {spec.unit}".rstrip()
+        )
+    return v
+
+
+class ParamStore:
+    """Current parameter values (validated). Index order is PARAM_SPECS order."""
+
+    def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
+        self._values: dict[str, float] = {s.name: float(s.default) for s in PARAM_SPECS}
+        self.version = 0  # bumps on every change, so users can cache derived objects
+        for name, value in (overrides or {}).items():
+            self.set(name, value)
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def get(self, name: str) -> float:
+        """Value of a known parameter (KeyError for unknown names)."""
+        return self._values[name]
+
+    def set(self, name: str, value: float) -> float:
+        """Validate and set; returns the stored value. Raises ParamError."""
+        v = validate_param(name, value)
+        if self._values[name] != v:
+            self._values[name] = v
+            self.version += 1
+        return v
+
+    def names(self) -> Iterable[str]:
+        return (s.name for s in PARAM_SPECS)
+
+    def index_of(self, name: str) -> int:
+        """Index of a known name in PARAM_SPECS order; -1 if unknown."""
+        for i, s in enumerate(PARAM_SPECS):
+            if s.name == name:
+                return i
+        return -1
+
+    def __len__(self) -> int:
+        return len(PARAM_SPECS)

@@ -1,0 +1,142 @@
+"""GPS-grade sensor: white Gaussian position/velocity noise, fixed rate, latency, dropouts.
+
+Seeded: the numpy Generator is passed in. Time is passed in (s since boot, simulated). Fixes are
+sampled on the grid t = k / rate_hz from the true state at that instant and delivered lag_s later.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_vehicle.dynamics import VehicleState
+
+_EPS_S = 1e-9
+
+
+@dataclass(frozen=True, kw_only=True)
+class GpsParams:
+    """GPS noise sigmas (white Gaussian, per axis), rate, latency and dropouts.
+
+    pos_sigma_h_m (SIM_GPS1_NOISE), pos_sigma_v_m (SIM_GPS1_NOISE_Z), vel_sigma_h_mps
+    (SIM_GPS1_VNOISE), vel_sigma_v_mps (SIM_GPS1_VNOISEZ), rate_hz (SIM_GPS1_HZ), lag_s
+    (SIM_GPS1_LAG_MS / 1000), dropout_prob: chance per fix that an outage of dropout_s starts
+    (SIM_GPS1_DROP_P, SIM_GPS1_DROP_S), num_sats (SIM_GPS1_NUMSATS), enabled (not SIM_GPS1_DISABLE).
+    """
+
+    pos_sigma_h_m: float = 1.0
+    pos_sigma_v_m: float = 1.5
+    vel_sigma_h_mps: float = 0.1
+    vel_sigma_v_mps: float = 0.15
+    rate_hz: float = 5.0
+    lag_s: float = 0.1
+    dropout_prob: float = 0.0
+    dropout_s: float = 1.0
+    num_sats: int = 10
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (
+            ("pos_sigma_h_m", 0.0, 1e3),
+            ("pos_sigma_v_m", 0.0, 1e3),
+            ("vel_sigma_h_mps", 0.0, 1e2),
+            ("vel_sigma_v_mps", 0.0, 1e2),
+            ("lag_s", 0.0, 10.0),
+            ("dropout_prob", 0.0, 1.0),
+            ("dropout_s", 0.0, 3600.0),
+        ):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
+                raise ValueError(f"GpsParams.{name}={v!r}: expected a number in [{lo}, {hi}]")
+        if not (isinstance(self.rate_hz, int | float) and 0.1 <= self.rate_hz <= 100.0):
+            raise ValueError(f"GpsParams.rate_hz={self.rate_hz!r}: expected 0.1..100 Hz")
+        if not (isinstance(self.num_sats, int) and 0 <= self.num_sats <= 255):
+            raise ValueError(f"GpsParams.num_sats={self.num_sats!r}: expected an int 0..255")
+
+    @property
+    def cov_pos_ned_m2(self) -> np.ndarray:
+        """Diagonal position noise covariance (m^2), NED."""
+        return np.diag([self.pos_sigma_h_m**2, self.pos_sigma_h_m**2, self.pos_sigma_v_m**2])
+
+    @property
+    def cov_vel_ned_m2ps2(self) -> np.ndarray:
+        """Diagonal velocity noise covariance (m^2/s^2), NED."""
+        return np.diag([self.vel_sigma_h_mps**2, self.vel_sigma_h_mps**2, self.vel_sigma_v_mps**2])
+
+
+@dataclass(frozen=True, kw_only=True)
+class GpsFix:
+    """One fix: sampled at t_sample_s, delivered at t_available_s (s since boot, sim time).
+
+    p_ned_m / v_ned_mps: noisy NED position (from home) and velocity. fix_type 3 = 3D fix.
+    """
+
+    t_sample_s: float
+    t_available_s: float
+    p_ned_m: np.ndarray
+    v_ned_mps: np.ndarray
+    fix_type: int
+    num_sats: int
+    pos_sigma_h_m: float
+    pos_sigma_v_m: float
+    vel_sigma_h_mps: float
+
+
+class GpsSensor:
+    """Produces GpsFix objects from true states; call poll() at every physics tick."""
+
+    def __init__(self, params: GpsParams, rng: np.random.Generator) -> None:
+        self.params = params
+        self._rng = rng
+        self._k = 0  # index of the next sample on the grid k / rate_hz
+        self._pending: deque[GpsFix] = deque()
+        self._outage_until_s = -math.inf
+
+    def set_params(self, params: GpsParams) -> None:
+        """Change parameters at run time; the sample grid restarts at the next instant."""
+        if params.rate_hz != self.params.rate_hz:
+            self._k = -1  # re-anchored on next poll
+        self.params = params
+
+    def _next_sample_s(self, t_s: float) -> float:
+        if self._k < 0:
+            self._k = math.ceil(t_s * self.params.rate_hz - _EPS_S)
+        return self._k / self.params.rate_hz
+
+    def poll(self, t_s: float, state: VehicleState) -> list[GpsFix]:
+        """Sample if a grid instant has come (state must be the true state at t_s); return the
+        fixes whose delivery time has come, oldest first."""
+        p = self.params
+        due = False
+        while self._next_sample_s(t_s) <= t_s + _EPS_S:
+            self._k += 1  # grid instants passed since the last poll collapse into one sample
+            due = True
+        if due and p.enabled and t_s >= self._outage_until_s:
+            if p.dropout_prob > 0.0 and self._rng.random() < p.dropout_prob:
+                self._outage_until_s = t_s + p.dropout_s
+            else:
+                self._pending.append(self._sample(t_s, state))
+        out = []
+        while self._pending and self._pending[0].t_available_s <= t_s + _EPS_S:
+            out.append(self._pending.popleft())
+        return out
+
+    def _sample(self, t_s: float, state: VehicleState) -> GpsFix:
+        p = self.params
+        n = self._rng.standard_normal(6)
+        sp = np.array([p.pos_sigma_h_m, p.pos_sigma_h_m, p.pos_sigma_v_m])
+        sv = np.array([p.vel_sigma_h_mps, p.vel_sigma_h_mps, p.vel_sigma_v_mps])
+        return GpsFix(
+            t_sample_s=t_s,
+            t_available_s=t_s + p.lag_s,
+            p_ned_m=state.p_ned_m + sp * n[:3],
+            v_ned_mps=state.v_ned_mps + sv * n[3:],
+            fix_type=3,
+            num_sats=p.num_sats,
+            pos_sigma_h_m=p.pos_sigma_h_m,
+            pos_sigma_v_m=p.pos_sigma_v_m,
+            vel_sigma_h_mps=p.vel_sigma_h_mps,
+        )

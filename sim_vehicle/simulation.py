@@ -1,0 +1,142 @@
+"""The whole simulated vehicle without any I/O: autopilot + dynamics + wind + GPS at a fixed rate.
+
+Time is an integer tick count (PHYSICS_RATE_HZ) so that sim time is exact and reproducible.
+Other engineers can fly it in-process: build Simulation, call set_mode/arm/takeoff/setpoint via
+`autopilot`, and `tick()` it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim_vehicle.autopilot import Autopilot
+from sim_vehicle.dynamics import DynamicsParams, VehicleState, step
+from sim_vehicle.params import ParamStore
+from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
+from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
+
+PHYSICS_RATE_HZ = 100
+TICK_US = 1_000_000 // PHYSICS_RATE_HZ
+
+
+def dynamics_params_from(params: ParamStore) -> DynamicsParams:
+    """DynamicsParams from the parameter table."""
+    return DynamicsParams(
+        kp_xy_per_s=params["PSC_VELXY_P"],
+        ki_xy_per_s2=params["PSC_VELXY_I"],
+        kp_z_per_s=params["PSC_VELZ_P"],
+        k_drag_per_s=params["SIM_DRAG_COEF"],
+        angle_max_rad=math.radians(params["ANGLE_MAX"] / 100.0),
+        accel_z_max_mps2=params["SIM_ACCZ_MAX"],
+        v_xy_max_mps=params["SIM_VEL_MAX"],
+        v_up_max_mps=params["WPNAV_SPEED_UP"] / 100.0,
+        v_down_max_mps=params["WPNAV_SPEED_DN"] / 100.0,
+        yaw_rate_max_radps=math.radians(params["SIM_YAWRATE_MAX"]),
+    )
+
+
+def gps_params_from(params: ParamStore) -> GpsParams:
+    """GpsParams from the SIM_GPS1_* parameters."""
+    return GpsParams(
+        pos_sigma_h_m=params["SIM_GPS1_NOISE"],
+        pos_sigma_v_m=params["SIM_GPS1_NOISE_Z"],
+        vel_sigma_h_mps=params["SIM_GPS1_VNOISE"],
+        vel_sigma_v_mps=params["SIM_GPS1_VNOISEZ"],
+        rate_hz=float(params["SIM_GPS1_HZ"]),
+        lag_s=params["SIM_GPS1_LAG_MS"] / 1000.0,
+        dropout_prob=params["SIM_GPS1_DROP_P"],
+        dropout_s=params["SIM_GPS1_DROP_S"],
+        num_sats=int(params["SIM_GPS1_NUMSATS"]),
+        enabled=params["SIM_GPS1_DISABLE"] == 0,
+    )
+
+
+def steady_wind_from(params: ParamStore) -> SteadyWind:
+    return SteadyWind(
+        speed_mps=params["SIM_WIND_SPD"],
+        from_deg=params["SIM_WIND_DIR"],
+        speed_down_mps=params["SIM_WIND_SPDZ"],
+    )
+
+
+class Simulation:
+    """One vehicle. `params` is shared with the autopilot; call `params_changed()` after a set."""
+
+    def __init__(self, params: ParamStore, *, seed: int = 0, yaw_rad: float = 0.0) -> None:
+        self.params = params
+        ss = np.random.SeedSequence(seed)
+        rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
+        self.autopilot = Autopilot(params)
+        self.state = VehicleState.on_ground(yaw_rad=yaw_rad)
+        self.tick_count = 0
+        self.wind = CombinedWind(
+            steady=steady_wind_from(params),
+            turbulence=DrydenTurbulence(
+                w20_mps=params["SIM_WIND_TURB"], rng=rng_turb, mean_from_deg=params["SIM_WIND_DIR"]
+            ),
+            gusts=Gusts(
+                rate_hz=params["SIM_GUST_RATE"],
+                amp_mps=params["SIM_GUST_AMP"],
+                duration_s=params["SIM_GUST_DUR"],
+                rng=rng_gust,
+            ),
+            tc_s=params["SIM_WIND_TC"],
+        )
+        self.gps = GpsSensor(gps_params_from(params), rng_gps)
+        self.wind_ned_mps = np.zeros(3)
+        self.latest_fix: GpsFix | None = None
+        self.new_fixes: list[GpsFix] = []
+        self._version = -1
+        self.params_changed()
+
+    @property
+    def t_us(self) -> int:
+        """Sim time since boot, integer microseconds."""
+        return self.tick_count * TICK_US
+
+    @property
+    def t_s(self) -> float:
+        """Sim time since boot, s."""
+        return self.t_us * 1e-6
+
+    def params_changed(self) -> None:
+        """Rebuild derived parameter objects if the store changed."""
+        if self._version == self.params.version:
+            return
+        self._version = self.params.version
+        p = self.params
+        self.dyn_params = dynamics_params_from(p)
+        self.gps.set_params(gps_params_from(p))
+        self.wind.tc_s = p["SIM_WIND_TC"]
+        self.wind.set_steady(steady_wind_from(p))
+        self.wind.turbulence.w20_mps = p["SIM_WIND_TURB"]
+        g = self.wind.gusts
+        g.rate_hz, g.amp_mps, g.duration_s = (
+            p["SIM_GUST_RATE"],
+            p["SIM_GUST_AMP"],
+            p["SIM_GUST_DUR"],
+        )
+
+    def tick(self) -> None:
+        """Advance one physics step (1/PHYSICS_RATE_HZ s)."""
+        self.params_changed()
+        t = self.t_s
+        s = self.state
+        self.wind_ned_mps = self.wind.sample(t, s.p_ned_m, s.v_ned_mps)
+        c = self.autopilot.update(t, s)
+        self.state = step(
+            s,
+            c.v_cmd_ned_mps,
+            self.wind_ned_mps,
+            self.dyn_params,
+            TICK_US * 1e-6,
+            yaw_target_rad=c.yaw_target_rad,
+            yaw_rate_cmd_radps=c.yaw_rate_cmd_radps,
+            motors_on=c.motors_on,
+        )
+        self.tick_count += 1
+        self.new_fixes = self.gps.poll(self.t_s, self.state)
+        if self.new_fixes:
+            self.latest_fix = self.new_fixes[-1]

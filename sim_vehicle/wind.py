@@ -1,0 +1,303 @@
+"""Wind models: steady, Dryden turbulence (MIL-F-8785C, low altitude), discrete 1-cosine gusts.
+
+Every model has `sample(t_s, p_ned_m, v_ned_mps) -> wind_ned_mps` (NED, m/s, the air's velocity
+over ground). Stateful models (turbulence, random gusts) must be sampled at non-decreasing t_s and
+draw from the numpy Generator given at construction, so a seed reproduces the wind exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+FT_PER_M = 1.0 / 0.3048
+
+
+class WindModel(Protocol):
+    def sample(self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray) -> np.ndarray: ...
+
+
+def _finite(obj: object, name: str, lo: float = -math.inf, hi: float = math.inf) -> None:
+    v = getattr(obj, name)
+    if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
+        raise ValueError(
+            f"{type(obj).__name__}.{name}={v!r}: expected a finite number in [{lo}, {hi}]"
+        )
+
+
+def wind_from_to_ned(speed_mps: float, from_deg: float, speed_down_mps: float = 0.0) -> np.ndarray:
+    """Wind vector (NED m/s) from a speed and the direction it comes FROM (deg, 0 = north)."""
+    d = math.radians(from_deg)
+    return np.array([-speed_mps * math.cos(d), -speed_mps * math.sin(d), speed_down_mps])
+
+
+def ned_to_wind_from(wind_ned_mps: np.ndarray) -> tuple[float, float, float]:
+    """(direction it comes FROM deg in [0, 360), horizontal speed m/s, down speed m/s)."""
+    n, e, d = (float(x) for x in wind_ned_mps)
+    speed = math.hypot(n, e)
+    direction = math.degrees(math.atan2(-e, -n)) % 360.0 if speed > 0 else 0.0
+    return direction, speed, d
+
+
+@dataclass(frozen=True, kw_only=True)
+class SteadyWind:
+    """Constant wind: speed m/s, from_deg = direction it comes FROM, speed_down_mps vertical."""
+
+    speed_mps: float = 0.0
+    from_deg: float = 0.0
+    speed_down_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        _finite(self, "speed_mps", 0.0, 100.0)
+        _finite(self, "from_deg", -360.0, 360.0)
+        _finite(self, "speed_down_mps", -50.0, 50.0)
+
+    @property
+    def wind_ned_mps(self) -> np.ndarray:
+        return wind_from_to_ned(self.speed_mps, self.from_deg, self.speed_down_mps)
+
+    def sample(
+        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
+    ) -> np.ndarray:
+        return self.wind_ned_mps
+
+
+@dataclass(frozen=True, kw_only=True)
+class DrydenScales:
+    """MIL-F-8785C low-altitude intensities (m/s) and length scales (m) at one altitude."""
+
+    sigma_u_mps: float
+    sigma_v_mps: float
+    sigma_w_mps: float
+    l_u_m: float
+    l_v_m: float
+    l_w_m: float
+
+
+def dryden_low_altitude(alt_m: float, w20_mps: float) -> DrydenScales:
+    """MIL-F-8785C low altitude (10..1000 ft, clamped): L_w = h, L_u = L_v = h/(0.177+0.000823h)^1.2,
+    sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w/(0.177+0.000823h)^0.4 (h in ft)."""
+    h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
+    den = 0.177 + 0.000823 * h_ft
+    l_uv_ft = h_ft / den**1.2
+    sigma_w = 0.1 * w20_mps
+    sigma_uv = sigma_w / den**0.4
+    return DrydenScales(
+        sigma_u_mps=sigma_uv,
+        sigma_v_mps=sigma_uv,
+        sigma_w_mps=sigma_w,
+        l_u_m=l_uv_ft / FT_PER_M,
+        l_v_m=l_uv_ft / FT_PER_M,
+        l_w_m=h_ft / FT_PER_M,
+    )
+
+
+class DrydenTurbulence:
+    """Dryden turbulence, MIL-F-8785C low altitude, as exactly discretised shaping filters.
+
+    u (along the mean wind): first order, autocorrelation sigma_u^2 exp(-tau/T_u);
+    v (cross) and w (vertical): the Dryden second-order form (1 + sqrt(3) T s)/(1 + T s)^2, with
+    autocorrelation sigma^2 exp(-tau/T)(1 - tau/(2T)); T = L / V with V the airspeed through the
+    turbulence field (>= v_min_mps). Each filter's state is kept normalised to unit variance, so
+    the output standard deviation is sigma even when T changes with altitude or speed.
+    mean_from_deg orients u along the mean wind (the direction it comes FROM).
+    """
+
+    def __init__(
+        self,
+        *,
+        w20_mps: float,
+        rng: np.random.Generator,
+        mean_from_deg: float = 0.0,
+        v_min_mps: float = 1.0,
+        mean_wind_ned_mps: np.ndarray | None = None,
+    ) -> None:
+        if not (math.isfinite(w20_mps) and 0.0 <= w20_mps <= 100.0):
+            raise ValueError(f"DrydenTurbulence.w20_mps={w20_mps!r}: expected 0..100 m/s")
+        if not (math.isfinite(v_min_mps) and v_min_mps > 0.0):
+            raise ValueError(f"DrydenTurbulence.v_min_mps={v_min_mps!r}: expected > 0 m/s")
+        self.w20_mps = float(w20_mps)
+        self.mean_from_deg = float(mean_from_deg)
+        self.v_min_mps = float(v_min_mps)
+        self.mean_wind_ned_mps = (
+            np.zeros(3) if mean_wind_ned_mps is None else np.asarray(mean_wind_ned_mps, float)
+        )
+        self._rng = rng
+        # Normalised states: u scalar, v and w two-vectors; started in the stationary law.
+        self._xu = float(rng.standard_normal())
+        self._xv = rng.standard_normal(2)
+        self._xw = rng.standard_normal(2)
+        self._t_s: float | None = None
+
+    @staticmethod
+    def _first_order(x: float, r: float, n: float) -> float:
+        a = math.exp(-r)
+        return a * x + math.sqrt(max(0.0, 1.0 - a * a)) * n
+
+    @staticmethod
+    def _second_order(x: np.ndarray, r: float, n: np.ndarray) -> np.ndarray:
+        # Normalised critically damped filter: Phi = e^-r [[1+r, r], [-r, 1-r]], Q = I - Phi Phi^T.
+        e = math.exp(-r)
+        phi = e * np.array([[1.0 + r, r], [-r, 1.0 - r]])
+        q = np.eye(2) - phi @ phi.T
+        q = 0.5 * (q + q.T)
+        try:
+            chol = np.linalg.cholesky(q + 1e-15 * np.eye(2))
+        except np.linalg.LinAlgError:
+            chol = np.zeros((2, 2))
+        return phi @ x + chol @ n
+
+    def sample(
+        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Turbulence velocity (NED m/s) at t_s for a vehicle at p_ned_m moving at v_ned_mps."""
+        if self.w20_mps <= 0.0:
+            self._t_s = t_s
+            return np.zeros(3)
+        alt_m = max(-float(p_ned_m[2]), 0.0)
+        sc = dryden_low_altitude(alt_m, self.w20_mps)
+        v = np.zeros(3) if v_ned_mps is None else np.asarray(v_ned_mps, float)
+        airspeed = max(float(np.linalg.norm(v - self.mean_wind_ned_mps)), self.v_min_mps)
+        if self._t_s is not None:
+            dt = t_s - self._t_s
+            if dt < 0:
+                raise ValueError(f"DrydenTurbulence.sample t_s={t_s!r}: went back from {self._t_s}")
+            if dt > 0:
+                n = self._rng.standard_normal(5)
+                self._xu = self._first_order(self._xu, dt * airspeed / sc.l_u_m, float(n[0]))
+                self._xv = self._second_order(self._xv, dt * airspeed / sc.l_v_m, n[1:3])
+                self._xw = self._second_order(self._xw, dt * airspeed / sc.l_w_m, n[3:5])
+        self._t_s = t_s
+        u = sc.sigma_u_mps * self._xu
+        vv = sc.sigma_v_mps * 0.5 * (self._xv[0] + math.sqrt(3.0) * self._xv[1])
+        w = sc.sigma_w_mps * 0.5 * (self._xw[0] + math.sqrt(3.0) * self._xw[1])
+        # u along the direction the wind blows TO, v to its right, w down.
+        to = math.radians(self.mean_from_deg + 180.0)
+        c, s = math.cos(to), math.sin(to)
+        return np.array([c * u - s * vv, s * u + c * vv, w])
+
+
+@dataclass(frozen=True, kw_only=True)
+class GustEvent:
+    """A full 1-cosine gust: wind(t) = amp/2 (1 - cos(2 pi (t - start)/duration)) on [start, +dur]."""
+
+    start_s: float
+    duration_s: float
+    peak_ned_mps: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        _finite(self, "start_s", 0.0)
+        _finite(self, "duration_s", 1e-3, 1e4)
+        if len(self.peak_ned_mps) != 3 or not all(math.isfinite(x) for x in self.peak_ned_mps):
+            raise ValueError(f"GustEvent.peak_ned_mps={self.peak_ned_mps!r}: expected 3 floats")
+
+    def value(self, t_s: float) -> np.ndarray:
+        x = (t_s - self.start_s) / self.duration_s
+        if not 0.0 <= x <= 1.0:
+            return np.zeros(3)
+        return 0.5 * (1.0 - math.cos(2.0 * math.pi * x)) * np.asarray(self.peak_ned_mps)
+
+
+class Gusts:
+    """Discrete 1-cosine gusts: a fixed list of GustEvent plus optional random ones.
+
+    Random gusts arrive as a Poisson process (rate_hz), horizontal, uniform direction, peak
+    amp_mps, duration_s; generated lazily from rng as time advances.
+    """
+
+    def __init__(
+        self,
+        *,
+        events: tuple[GustEvent, ...] = (),
+        rate_hz: float = 0.0,
+        amp_mps: float = 0.0,
+        duration_s: float = 2.0,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        if not (math.isfinite(rate_hz) and 0.0 <= rate_hz <= 10.0):
+            raise ValueError(f"Gusts.rate_hz={rate_hz!r}: expected 0..10 1/s")
+        if rate_hz > 0.0 and rng is None:
+            raise ValueError("Gusts.rng=None: expected a numpy Generator when rate_hz > 0")
+        self.events = list(events)
+        self.rate_hz = float(rate_hz)
+        self.amp_mps = float(amp_mps)
+        self.duration_s = float(duration_s)
+        self._rng = rng
+        self._next_arrival_s: float | None = None
+
+    def _generate_until(self, t_s: float) -> None:
+        if self.rate_hz <= 0.0 or self._rng is None:
+            return
+        if self._next_arrival_s is None:
+            self._next_arrival_s = float(self._rng.exponential(1.0 / self.rate_hz))
+        while self._next_arrival_s <= t_s:
+            heading = float(self._rng.uniform(0.0, 2.0 * math.pi))
+            peak = (self.amp_mps * math.cos(heading), self.amp_mps * math.sin(heading), 0.0)
+            self.events.append(
+                GustEvent(
+                    start_s=self._next_arrival_s, duration_s=self.duration_s, peak_ned_mps=peak
+                )
+            )
+            self._next_arrival_s += float(self._rng.exponential(1.0 / self.rate_hz))
+        horizon = t_s - 10.0 * max(self.duration_s, 1.0)
+        self.events = [e for e in self.events if e.start_s + e.duration_s >= horizon]
+
+    def sample(
+        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
+    ) -> np.ndarray:
+        self._generate_until(t_s)
+        out = np.zeros(3)
+        for e in self.events:
+            out += e.value(t_s)
+        return out
+
+
+class CombinedWind:
+    """Sum of models; the steady part can change with a first-order lag of time constant tc_s."""
+
+    def __init__(
+        self,
+        *,
+        steady: SteadyWind,
+        turbulence: DrydenTurbulence | None = None,
+        gusts: Gusts | None = None,
+        tc_s: float = 0.0,
+    ) -> None:
+        self.steady = steady
+        self.turbulence = turbulence
+        self.gusts = gusts
+        self.tc_s = float(tc_s)
+        self._mean_ned_mps = steady.wind_ned_mps
+        self._t_s: float | None = None
+
+    def set_steady(self, steady: SteadyWind) -> None:
+        """New steady target; reached with time constant tc_s (instantly if tc_s == 0)."""
+        self.steady = steady
+        if self.tc_s <= 0.0:
+            self._mean_ned_mps = steady.wind_ned_mps
+
+    @property
+    def mean_ned_mps(self) -> np.ndarray:
+        return self._mean_ned_mps
+
+    def sample(
+        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
+    ) -> np.ndarray:
+        target = self.steady.wind_ned_mps
+        if self._t_s is not None and self.tc_s > 0.0:
+            a = math.exp(-max(t_s - self._t_s, 0.0) / self.tc_s)
+            self._mean_ned_mps = a * self._mean_ned_mps + (1.0 - a) * target
+        elif self.tc_s <= 0.0:
+            self._mean_ned_mps = target
+        self._t_s = t_s
+        out = self._mean_ned_mps.copy()
+        if self.turbulence is not None:
+            self.turbulence.mean_wind_ned_mps = self._mean_ned_mps
+            self.turbulence.mean_from_deg = self.steady.from_deg
+            out = out + self.turbulence.sample(t_s, p_ned_m, v_ned_mps)
+        if self.gusts is not None:
+            out = out + self.gusts.sample(t_s, p_ned_m, v_ned_mps)
+        return out
