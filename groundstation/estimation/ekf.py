@@ -419,7 +419,9 @@ class DriftEkf:
         kf.x, kf.P = s.x.copy(), s.P.copy()
         self._predict_kf(s.v_cmd, event.t_s - s.t_s)
         n_vel = dof - 3
-        z_pos, geo = models.h_position(kf.x, self._origin)
+        lat, lon, alt = fix.geo_deg
+        seed = (math.radians(lat), math.radians(lon), alt)
+        z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=seed)
         z_pred = np.concatenate([z_pos, kf.x[[2, 3, 9][:n_vel]]])
         h_mat = np.vstack([models.H_position(geo, self._origin), models.velocity_rows(n_vel)])
         y = fix.z - z_pred

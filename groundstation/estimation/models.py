@@ -305,6 +305,7 @@ class GeodeticOrigin:
     scale_lat_m_per_rad: float = field(init=False, repr=False)
     scale_lon_m_per_rad: float = field(init=False, repr=False)
     ecef_from_ned: np.ndarray = field(init=False, repr=False, compare=False)
+    ecef_m: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name, lo, hi in (("lat_deg", -89.0, 89.0), ("lon_deg", -180.0, 180.0)):
@@ -321,6 +322,8 @@ class GeodeticOrigin:
         set_(self, "scale_lat_m_per_rad", m + self.alt_m)
         set_(self, "scale_lon_m_per_rad", (n + self.alt_m) * math.cos(lat))
         set_(self, "ecef_from_ned", _ned_axes_in_ecef(lat, lon))
+        xyz = pymap3d.geodetic2ecef(lat, lon, self.alt_m, _WGS84, deg=False)
+        set_(self, "ecef_m", np.array(xyz, dtype=float))
 
 
 def _ned_axes_in_ecef(lat_rad: float, lon_rad: float) -> np.ndarray:
@@ -354,37 +357,73 @@ def geodetic_to_z(
 
 
 def h_position(
-    x: np.ndarray, origin: GeodeticOrigin
+    x: np.ndarray,
+    origin: GeodeticOrigin,
+    seed_geo: tuple[float, float, float] | None = None,
 ) -> tuple[np.ndarray, tuple[float, float, float]]:
-    """Predicted scaled geodetic fix of state x, and the geodetic point (lat_rad, lon_rad, alt_m)."""
-    lat, lon, alt = pymap3d.ned2geodetic(
-        float(x[0]),
-        float(x[1]),
-        float(x[IDX_PD]),
-        origin.lat_rad,
-        origin.lon_rad,
-        origin.alt_m,
-        _WGS84,
-        deg=False,
-    )
-    geo = (float(lat), float(lon), float(alt))
+    """Predicted scaled geodetic fix of state x, and the geodetic point (lat_rad, lon_rad, alt_m).
+
+    Without ``seed_geo``: pymap3d.ned2geodetic (exact, ~85 us: pymap3d's ECEF -> geodetic is
+    written for arrays). With ``seed_geo`` (a nearby geodetic point, e.g. the measured fix):
+    Newton inversion of pymap3d.geodetic2ned (fast, closed form) with the analytic Jacobian,
+    iterated until the NED residual is below NEWTON_TOL_M; quadratic convergence makes this one
+    or two steps from a fix within kilometres. Both give the same point to well under 1 mm.
+    """
+    p = np.array([float(x[0]), float(x[1]), float(x[IDX_PD])])
+    if seed_geo is None:
+        lat, lon, alt = pymap3d.ned2geodetic(
+            p[0], p[1], p[2], origin.lat_rad, origin.lon_rad, origin.alt_m, _WGS84, deg=False
+        )
+        geo = (float(lat), float(lon), float(alt))
+    else:
+        geo = _newton_ned2geodetic(p, origin, seed_geo)
     return geodetic_to_z(*geo, origin), geo
+
+
+NEWTON_TOL_M = 1e-4
+_NEWTON_MAX_ITER = 8
+
+
+def _newton_ned2geodetic(
+    p_ned_m: np.ndarray, origin: GeodeticOrigin, seed_geo: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Solve ned(lat, lon, alt) = p_ned_m for (lat_rad, lon_rad, alt_m) by Newton.
+
+    ned() is pymap3d.geodetic2ecef followed by the fixed rotation into the origin's NED axes
+    (what pymap3d.geodetic2ned computes, without recomputing the origin every call).
+    """
+    lat, lon, alt = seed_geo
+    rot = origin.ecef_from_ned.T
+    for _ in range(_NEWTON_MAX_ITER):
+        xyz = pymap3d.geodetic2ecef(lat, lon, alt, _WGS84, deg=False)
+        r = p_ned_m - rot @ (np.array(xyz, dtype=float) - origin.ecef_m)
+        if math.sqrt(r @ r) < NEWTON_TOL_M:
+            return lat, lon, alt
+        step = _geodetic_per_ned(lat, lon, alt, origin) @ r
+        lat, lon, alt = lat + float(step[0]), lon + float(step[1]), alt + float(step[2])
+    raise ArithmeticError(f"ned2geodetic Newton did not converge for p_ned_m = {p_ned_m!r}")
+
+
+def _geodetic_per_ned(lat: float, lon: float, alt: float, origin: GeodeticOrigin) -> np.ndarray:
+    """d(lat_rad, lon_rad, alt_m) / d(p_ned at the origin's frame) at a geodetic point."""
+    m, n = _radii(lat)
+    axes = _ned_axes_in_ecef(lat, lon)  # columns north, east, down at the point
+    rows = np.empty((3, 3))
+    rows[0] = axes[:, 0] / (m + alt)
+    rows[1] = axes[:, 1] / ((n + alt) * math.cos(lat))
+    rows[2] = -axes[:, 2]
+    return rows @ origin.ecef_from_ned
 
 
 def H_position(geo: tuple[float, float, float], origin: GeodeticOrigin) -> np.ndarray:
     """3x10 Jacobian of h_position at the geodetic point ``geo`` = h's own (lat, lon, alt).
 
     d(lat) = north . dX / (M + h), d(lon) = east . dX / ((N + h) cos lat), d(alt) = up . dX,
-    with dX = [north0, east0, down0] d(p_ned) the ECEF displacement.
+    with dX = [north0, east0, down0] d(p_ned) the ECEF displacement; rows scaled as z.
     """
-    lat, lon, alt = geo
-    m, n = _radii(lat)
-    axes = _ned_axes_in_ecef(lat, lon)  # columns north, east, down at the point
-    rows = np.empty((3, 3))
-    rows[0] = axes[:, 0] * (origin.scale_lat_m_per_rad / (m + alt))
-    rows[1] = axes[:, 1] * (origin.scale_lon_m_per_rad / ((n + alt) * math.cos(lat)))
-    rows[2] = -axes[:, 2]
-    jac = rows @ origin.ecef_from_ned
+    jac = _geodetic_per_ned(*geo, origin)
+    jac[0] *= origin.scale_lat_m_per_rad
+    jac[1] *= origin.scale_lon_m_per_rad
     h = np.zeros((3, N_STATE))
     h[:, 0] = jac[:, 0]
     h[:, 1] = jac[:, 1]

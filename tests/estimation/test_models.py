@@ -1,0 +1,183 @@
+"""Process and measurement models against independent computations (expm, Van Loan, FD, pymap3d)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymap3d
+import pytest
+import scipy.linalg as sl
+
+from groundstation.estimation import EkfConfig, models
+from groundstation.estimation.models import GeodeticOrigin
+
+CFG = EkfConfig(
+    turbulence_sigma_mps=1.2, turbulence_time_constant_s=20.0, accel_noise_density_mps2_rthz=0.2
+)
+ORIGIN = GeodeticOrigin(lat_deg=-35.363261, lon_deg=149.165230, alt_m=584.0)
+
+
+def _axis_a(cfg: EkfConfig) -> np.ndarray:
+    a, g, b = cfg.response_rate_1ps, cfg.drift_gain, 1.0 / cfg.turbulence_time_constant_s
+    return np.array([[0, 1, 0, 0], [0, -a, a, 0], [0, 0, 0, -g * b], [0, 0, 0, -b]], float)
+
+
+@pytest.mark.parametrize("dt_s", [0.01, 0.1, 0.2, 1.7, 6.0])
+def test_transition_equals_matrix_exponential(dt_s):
+    a = _axis_a(CFG)
+    np.testing.assert_allclose(
+        models.transition_matrix_axis(dt_s, CFG), sl.expm(a * dt_s), atol=1e-12
+    )
+    # the command response: augmented expm with the command as a constant input on v
+    aug = np.zeros((5, 5))
+    aug[:4, :4] = a
+    aug[1, 4] = CFG.response_rate_1ps
+    np.testing.assert_allclose(
+        models._input_axis(dt_s, CFG), sl.expm(aug * dt_s)[:4, 4], atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("dt_s", [0.05, 0.2, 1.0, 7.3])
+def test_process_noise_equals_van_loan(dt_s):
+    a = _axis_a(CFG)
+    gq = models._noise_density_axis(CFG)
+    m = sl.expm(np.block([[-a, gq], [np.zeros((4, 4)), a.T]]) * dt_s)
+    phi = m[4:, 4:].T
+    q_ref = phi @ m[:4, 4:]
+    q = models.process_noise_axis(dt_s, CFG)
+    np.testing.assert_allclose(q, q_ref, rtol=1e-8, atol=1e-14)
+    assert np.all(np.linalg.eigvalsh(models.process_noise(dt_s, CFG)) > 0.0)
+
+
+def test_noise_density_is_derived_from_physical_quantities():
+    """Dryden intensity sigma and correlation time tau give the Gauss-Markov PSD 2 sigma^2 / tau:
+    the stationary variance of the modelled turbulence equals sigma^2."""
+    q_long = models.process_noise_axis(400.0, CFG)  # >> tau: t forgets its initial value
+    assert q_long[3, 3] == pytest.approx(CFG.turbulence_sigma_mps**2, rel=1e-6)
+
+
+def _fd_jacobian(fun, x, eps=1e-6):
+    cols = []
+    for i in range(x.size):
+        dx = np.zeros_like(x)
+        dx[i] = eps
+        cols.append((fun(x + dx) - fun(x - dx)) / (2 * eps))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize(
+    "v_ne, c_ne",
+    [
+        ((1.0, -0.5), (2.0, 0.3)),  # unsaturated: closed form
+        ((0.0, 0.0), (12.0, -6.0)),  # saturated: |Kp (c - v)| = 26.8 > 9.8 m/s^2, RK4
+        ((8.0, 3.0), (-1.0, 2.0)),  # saturated braking
+    ],
+)
+def test_process_jacobian_equals_finite_differences(v_ne, c_ne):
+    rng = np.random.default_rng(1)
+    x = rng.normal(0.0, 1.0, models.N_STATE)
+    x[2:4] = v_ne
+    c = np.array(c_ne)
+    for dt_s in (0.1, 0.35):
+        jac = models.F(x, c, dt_s, CFG)
+        fd = _fd_jacobian(lambda xx, dt_s=dt_s: models.f(xx, c, dt_s, CFG), x)
+        np.testing.assert_allclose(jac, fd, atol=2e-7)
+
+
+def test_saturated_propagation_matches_fine_integration_of_the_loop():
+    """f against an independent fine Euler integration of a_cmd = clip(Kp (c - v)) - k (v - w)."""
+    x = np.zeros(models.N_STATE)
+    x[4:6] = CFG.drift_gain * (np.array([3.0, -1.0]) - 0.0)  # wind (3, -1), command 0
+    c = np.array([10.0, 4.0])
+    x = models.change_command(x, np.zeros(2), c, CFG)
+    w = models.wind_from_state(x, c, CFG)
+    p, v, dt = np.zeros(2), np.zeros(2), 1e-5
+    for _ in range(int(0.8 / dt)):
+        a = models.accel_command_mps2(v, c, CFG) - CFG.drag_coefficient_1ps * (v - w)
+        p, v = p + v * dt, v + a * dt
+    x1 = models.f(x, c, 0.8, CFG)
+    np.testing.assert_allclose(x1[0:2], p, atol=1e-3)
+    np.testing.assert_allclose(x1[2:4], v, atol=1e-3)
+
+
+def test_steady_state_velocity_is_command_plus_drift():
+    """Held command: v -> (Kp c + k w) / (Kp + k) (the simulator's closed form) = c + d."""
+    w, c = np.array([4.0, -2.0]), np.array([1.5, 0.5])
+    x = np.zeros(models.N_STATE)
+    x[4:6] = CFG.drift_gain * (w - c)
+    x1 = models.f(x, c, 30.0, CFG)
+    kp, k = CFG.velocity_loop_gain_1ps, CFG.drag_coefficient_1ps
+    np.testing.assert_allclose(x1[2:4], (kp * c + k * w) / (kp + k), atol=1e-9)
+
+
+def test_change_command_keeps_the_wind():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=models.N_STATE)
+    c0, c1 = np.array([1.0, 2.0]), np.array([-3.0, 0.5])
+    x1 = models.change_command(x, c0, c1, CFG)
+    np.testing.assert_allclose(
+        models.wind_from_state(x1, c1, CFG), models.wind_from_state(x, c0, CFG)
+    )
+
+
+@pytest.mark.parametrize(
+    "p_ned", [(0.0, 0.0, 0.0), (350.0, -1200.0, -40.0), (-8000.0, 5000.0, -300.0)]
+)
+def test_h_is_pymap3d_geodetic_conversion(p_ned):
+    x = np.zeros(models.N_STATE)
+    x[0], x[1], x[8] = p_ned
+    z, geo = models.h_position(x, ORIGIN)
+    lat, lon, alt = pymap3d.ned2geodetic(*p_ned, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+    np.testing.assert_allclose(geo, (math.radians(lat), math.radians(lon), alt), atol=1e-12)
+    # the Newton path from a seed 30 m away lands on the same point
+    seed = (geo[0] + 5e-6, geo[1] - 3e-6, geo[2] + 10.0)
+    z2, _ = models.h_position(x, ORIGIN, seed_geo=seed)
+    np.testing.assert_allclose(z2, z, atol=models.NEWTON_TOL_M)
+    # the scaled measurement of the true fix equals the prediction
+    zm = models.geodetic_to_z(math.radians(lat), math.radians(lon), alt, ORIGIN)
+    np.testing.assert_allclose(zm, z, atol=1e-6)
+
+
+@pytest.mark.parametrize("n_vel", [0, 2, 3])
+def test_measurement_jacobian_equals_finite_differences(n_vel):
+    x = np.zeros(models.N_STATE)
+    x[[0, 1, 8]] = (2500.0, -3100.0, -60.0)
+    x[[2, 3, 9]] = (4.0, 1.0, -0.2)
+    jac = models.H(x, ORIGIN, n_vel)
+    fd = _fd_jacobian(lambda xx: models.h(xx, ORIGIN, n_vel), x, eps=1e-2)
+    np.testing.assert_allclose(jac, fd, atol=1e-7)
+    # genuinely non-linear: the Jacobian 10 km away differs from the one at the origin
+    far = x.copy()
+    far[0] += 1e4
+    assert np.abs(models.H(far, ORIGIN, n_vel)[:3, :] - jac[:3, :]).max() > 1e-4
+
+
+def test_longitude_wraps_at_the_antimeridian():
+    o = GeodeticOrigin(lat_deg=10.0, lon_deg=179.9999, alt_m=0.0)
+    x = np.zeros(models.N_STATE)
+    x[1] = 50.0  # east, across the antimeridian
+    z, geo = models.h_position(x, o)
+    assert geo[1] < 0.0  # wrapped to -180..
+    assert z[1] == pytest.approx(50.0, abs=1e-3)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("velocity_loop_gain_1ps", 0.0),
+        ("gps_horizontal_sigma_m", -1.0),
+        ("turbulence_time_constant_s", math.nan),
+        ("gate_probability", 1.0),
+        ("init_min_fixes", 0),
+        ("turbulence_time_constant_s", 1.0 / 2.3),  # 1/tau == Kp + k_drag
+    ],
+)
+def test_config_rejects_bad_values_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        EkfConfig(**{field: value})
+
+
+def test_origin_rejects_bad_latitude():
+    with pytest.raises(ValueError, match="lat_deg"):
+        GeodeticOrigin(lat_deg=95.0, lon_deg=0.0)
