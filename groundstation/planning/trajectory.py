@@ -28,14 +28,14 @@ from numpy.typing import NDArray
 
 from groundstation.planning.problem import PlanProblem
 
-__all__ = ["trajectory_sca_step"]
+__all__ = ["surrogate_function", "surrogate_parameters", "trajectory_sca_step"]
 
 _L = 100.0  # position scale, m
 _SPEED_MARGIN = 1e-7
 
 
-@lru_cache(maxsize=16)
-def _solver(n: int) -> ca.Function:
+def _surrogate(n: int):
+    """Symbols and expressions of the convex surrogate (22) in scaled units."""
     q = ca.SX.sym("q", n, 2)
     th = ca.SX.sym("th", n)
     qr = ca.SX.sym("qr", n, 2)
@@ -56,12 +56,23 @@ def _solver(n: int) -> ca.Function:
     g_speed = ca.sum2(dq**2) / step2
     g_theta = th - lin_e
     g_caus = (beta * (h2 + ca.sum2((q - ones @ bs) ** 2)) - beta0 * (h2 + lin_b)) / (beta0 * h2)
-    nlp = {
-        "x": ca.vertcat(ca.reshape(q, -1, 1), th),
-        "p": ca.vertcat(ca.reshape(qr, -1, 1), beta, par),
-        "f": f,
-        "g": ca.vertcat(g_speed, g_theta, g_caus),
-    }
+    x = ca.vertcat(ca.reshape(q, -1, 1), th)
+    p = ca.vertcat(ca.reshape(qr, -1, 1), beta, par)
+    return x, p, f, ca.vertcat(g_speed, g_theta, g_caus)
+
+
+@lru_cache(maxsize=16)
+def surrogate_function(n: int) -> ca.Function:
+    """casadi Function ``(x, p) -> (f, g)`` of the surrogate: x = [q (column-major, scaled by
+    _L), theta (scaled by _L^2)], p = [q^r, beta, scene]; f = -(surrogate mean rate) in bps/Hz,
+    g = [speed (<= 1), theta - tangent (<= 0), causality (<= 0)]. Exposed for tests."""
+    x, p, f, g = _surrogate(n)
+    return ca.Function("surrogate", [x, p], [f, g])
+
+
+@lru_cache(maxsize=16)
+def _solver(n: int) -> ca.Function:
+    x, p, f, g = _surrogate(n)
     opts = {
         "ipopt.print_level": 0,
         "print_time": False,
@@ -71,19 +82,15 @@ def _solver(n: int) -> ca.Function:
         "ipopt.constr_viol_tol": 1e-10,
         "ipopt.bound_relax_factor": 0.0,
     }
-    return ca.nlpsol("traj_sca", "ipopt", nlp, opts)
+    return ca.nlpsol("traj_sca", "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
 
 
-def trajectory_sca_step(
-    problem: PlanProblem, q_ref_m: NDArray, power_w: NDArray
-) -> tuple[NDArray[np.float64], bool]:
-    """One SCA step of the trajectory sub-problem at the reference q_ref_m (N, 2) m, fixed
-    powers (N,) W. Returns the new trajectory (N, 2) m and IPOPT's success flag."""
+def surrogate_parameters(problem: PlanProblem, q_ref_m: NDArray, power_w: NDArray) -> NDArray:
+    """Parameter vector p of the surrogate for reference q_ref_m (N, 2) m and powers (N,) W."""
     n = problem.n_slots
     h = problem.altitude_m
     qr = np.asarray(q_ref_m, dtype=float) / _L
-    p = np.asarray(power_w, dtype=float)
-    beta = p * problem.gamma0_per_w / _L**2
+    beta = np.asarray(power_w, dtype=float) * problem.gamma0_per_w / _L**2
     par = np.array(
         [
             *(np.asarray(problem.bs_m) / _L),
@@ -95,6 +102,17 @@ def trajectory_sca_step(
             math.log(2.0) * n,
         ]
     )
+    return np.concatenate([qr.ravel(order="F"), beta, par])
+
+
+def trajectory_sca_step(
+    problem: PlanProblem, q_ref_m: NDArray, power_w: NDArray
+) -> tuple[NDArray[np.float64], bool]:
+    """One SCA step of the trajectory sub-problem at the reference q_ref_m (N, 2) m, fixed
+    powers (N,) W. Returns the new trajectory (N, 2) m and IPOPT's success flag."""
+    n = problem.n_slots
+    qr = np.asarray(q_ref_m, dtype=float) / _L
+    p = np.asarray(power_w, dtype=float)
     lbq = np.full((n, 2), -np.inf)
     ubq = np.full((n, 2), np.inf)
     for k, pt in ((0, problem.start_m), (n - 1, problem.end_m)):
@@ -109,7 +127,7 @@ def trajectory_sca_step(
     solver = _solver(n)
     sol = solver(
         x0=x0,
-        p=np.concatenate([qr.ravel(order="F"), beta, par]),
+        p=surrogate_parameters(problem, q_ref_m, p),
         lbx=lbx,
         ubx=ubx,
         lbg=-np.inf,
