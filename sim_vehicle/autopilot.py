@@ -92,6 +92,8 @@ class Autopilot:
         self._rtl_phase = RtlPhase.CLIMB
         self._rtl_alt_m = 0.0
         self._timed_out = False
+        self._v_out = np.zeros(3)  # last velocity command (for WPNAV_ACCEL shaping)
+        self._t_last_s: float | None = None
 
     # ---------------------------------------------------------------- outputs
     def drain_texts(self) -> list[StatusText]:
@@ -288,6 +290,7 @@ class Autopilot:
         self._check_landed(t_s, state)
         zero = np.zeros(3)
         if not self.armed:
+            self._v_out, self._t_last_s = np.zeros(3), t_s
             return Control(
                 v_cmd_ned_mps=zero, yaw_target_rad=None, yaw_rate_cmd_radps=None, motors_on=False
             )
@@ -302,9 +305,26 @@ class Autopilot:
         elif self.mode == Mode.RTL:
             v_cmd = self._rtl_velocity(state)
         # STABILIZE and BRAKE without pilot input: stop (zero velocity), hold altitude.
+        v_cmd = self._shape(v_cmd, t_s)
         return Control(
             v_cmd_ned_mps=v_cmd, yaw_target_rad=yaw_t, yaw_rate_cmd_radps=yaw_r, motors_on=True
         )
+
+    def _shape(self, v_cmd: np.ndarray, t_s: float) -> np.ndarray:
+        """Limit how fast autopilot navigation changes the horizontal velocity command
+        (WPNAV_ACCEL). GUIDED velocity setpoints pass unshaped: the GCS owns their dynamics."""
+        dt = 0.0 if self._t_last_s is None else t_s - self._t_last_s
+        self._t_last_s = t_s
+        direct = self.mode == Mode.GUIDED and self._guided == GuidedSub.VELOCITY
+        if not direct and dt > 0.0:
+            v_cmd = np.array(v_cmd, dtype=float)
+            dv = v_cmd[:2] - self._v_out[:2]
+            lim = self.params["WPNAV_ACCEL"] / 100.0 * dt
+            n = math.hypot(dv[0], dv[1])
+            if n > lim:
+                v_cmd[:2] = self._v_out[:2] + dv * (lim / n)
+        self._v_out = np.asarray(v_cmd, dtype=float)
+        return v_cmd
 
     def _guided_velocity(self, t_s: float, state: VehicleState) -> np.ndarray:
         sub = self._guided

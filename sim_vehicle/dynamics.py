@@ -63,7 +63,7 @@ class DynamicsParams:
 
     @property
     def accel_xy_max_mps2(self) -> float:
-        """Horizontal acceleration limit from the tilt limit, m/s^2."""
+        """Horizontal acceleration limit from the tilt limit, m/s^2: g tan(angle_max)."""
         return G_MPS2 * math.tan(self.angle_max_rad)
 
 

@@ -74,7 +74,9 @@ class Simulation:
         self.wind = CombinedWind(
             steady=steady_wind_from(params),
             turbulence=DrydenTurbulence(
-                w20_mps=params["SIM_WIND_TURB"], rng=rng_turb, mean_from_deg=params["SIM_WIND_DIR"]
+                sigma_w_mps=params["SIM_WIND_TURB"],
+                rng=rng_turb,
+                mean_from_deg=params["SIM_WIND_DIR"],
             ),
             gusts=Gusts(
                 rate_hz=params["SIM_GUST_RATE"],
@@ -111,7 +113,7 @@ class Simulation:
         self.gps.set_params(gps_params_from(p))
         self.wind.tc_s = p["SIM_WIND_TC"]
         self.wind.set_steady(steady_wind_from(p))
-        self.wind.turbulence.w20_mps = p["SIM_WIND_TURB"]
+        self.wind.turbulence.sigma_w_mps = p["SIM_WIND_TURB"]
         g = self.wind.gusts
         g.rate_hz, g.amp_mps, g.duration_s = (
             p["SIM_GUST_RATE"],

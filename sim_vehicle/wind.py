@@ -77,13 +77,14 @@ class DrydenScales:
     l_w_m: float
 
 
-def dryden_low_altitude(alt_m: float, w20_mps: float) -> DrydenScales:
-    """MIL-F-8785C low altitude (10..1000 ft, clamped): L_w = h, L_u = L_v = h/(0.177+0.000823h)^1.2,
-    sigma_w = 0.1 W20, sigma_u = sigma_v = sigma_w/(0.177+0.000823h)^0.4 (h in ft)."""
+def dryden_low_altitude(alt_m: float, sigma_w_mps: float) -> DrydenScales:
+    """MIL-F-8785C low altitude (h in ft, clamped to 10..1000): L_w = h,
+    L_u = L_v = h / (0.177 + 0.000823 h)^1.2, sigma_w = 0.1 W20 (given here as sigma_w_mps),
+    sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4."""
     h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
     den = 0.177 + 0.000823 * h_ft
     l_uv_ft = h_ft / den**1.2
-    sigma_w = 0.1 * w20_mps
+    sigma_w = sigma_w_mps
     sigma_uv = sigma_w / den**0.4
     return DrydenScales(
         sigma_u_mps=sigma_uv,
@@ -109,17 +110,19 @@ class DrydenTurbulence:
     def __init__(
         self,
         *,
-        w20_mps: float,
+        sigma_w_mps: float,
         rng: np.random.Generator,
         mean_from_deg: float = 0.0,
         v_min_mps: float = 1.0,
         mean_wind_ned_mps: np.ndarray | None = None,
     ) -> None:
-        if not (math.isfinite(w20_mps) and 0.0 <= w20_mps <= 100.0):
-            raise ValueError(f"DrydenTurbulence.w20_mps={w20_mps!r}: expected 0..100 m/s")
+        if not (math.isfinite(sigma_w_mps) and 0.0 <= sigma_w_mps <= 100.0):
+            raise ValueError(
+                f"DrydenTurbulence.sigma_w_mps={sigma_w_mps!r}: expected 0..100 m/s (= 0.1 W20)"
+            )
         if not (math.isfinite(v_min_mps) and v_min_mps > 0.0):
             raise ValueError(f"DrydenTurbulence.v_min_mps={v_min_mps!r}: expected > 0 m/s")
-        self.w20_mps = float(w20_mps)
+        self.sigma_w_mps = float(sigma_w_mps)
         self.mean_from_deg = float(mean_from_deg)
         self.v_min_mps = float(v_min_mps)
         self.mean_wind_ned_mps = (
@@ -154,11 +157,11 @@ class DrydenTurbulence:
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
     ) -> np.ndarray:
         """Turbulence velocity (NED m/s) at t_s for a vehicle at p_ned_m moving at v_ned_mps."""
-        if self.w20_mps <= 0.0:
+        if self.sigma_w_mps <= 0.0:
             self._t_s = t_s
             return np.zeros(3)
         alt_m = max(-float(p_ned_m[2]), 0.0)
-        sc = dryden_low_altitude(alt_m, self.w20_mps)
+        sc = dryden_low_altitude(alt_m, self.sigma_w_mps)
         v = np.zeros(3) if v_ned_mps is None else np.asarray(v_ned_mps, float)
         airspeed = max(float(np.linalg.norm(v - self.mean_wind_ned_mps)), self.v_min_mps)
         if self._t_s is not None:
