@@ -1,0 +1,61 @@
+"""Benchmark of the planner: wall time of a whole ``plan()`` (all starts) versus duration.
+
+Rows: ``duration_s``, ``n_slots``, ``median_s`` and ``p99_s`` over ``--repeats`` plans after one
+untimed warm-up plan (the first plan of a given N also builds the casadi NLPs: ``cold_s``), and
+the plan's ``avg_secrecy_bps_hz``, ``method`` and ``start``. Scenario: the mission file
+(default missions/paper.toml) with ``mission.duration_s`` overridden.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from groundstation.mission import load_mission
+from groundstation.planning import METHODS, plan, problem_from_mission
+
+HELP = "planner: median and p99 wall time of a whole plan (all starts) versus duration"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--mission", type=Path, default=Path("missions/paper.toml"), help="base scenario"
+    )
+    parser.add_argument(
+        "--durations",
+        default="60,100,150,200,300",
+        help="comma-separated durations in s (default 60,100,150,200,300)",
+    )
+    parser.add_argument("--repeats", type=int, default=5, help="timed plans per duration")
+    parser.add_argument("--method", choices=METHODS, default="joint")
+
+
+def run(args: argparse.Namespace) -> list[dict]:
+    rows = []
+    for d in (float(x) for x in args.durations.split(",")):
+        problem = problem_from_mission(load_mission(args.mission, [f"mission.duration_s={d}"]))
+        t0 = time.perf_counter()
+        r = plan(problem, method=args.method)
+        cold = time.perf_counter() - t0
+        times = []
+        for _ in range(max(1, args.repeats)):
+            t0 = time.perf_counter()
+            r = plan(problem, method=args.method)
+            times.append(time.perf_counter() - t0)
+        rows.append(
+            {
+                "duration_s": d,
+                "n_slots": problem.n_slots,
+                "median_s": float(np.median(times)),
+                "p99_s": float(np.percentile(times, 99)),
+                "cold_s": cold,
+                "repeats": len(times),
+                "avg_secrecy_bps_hz": r.avg_secrecy_bps_hz,
+                "method": r.method,
+                "start": r.start,
+            }
+        )
+    return rows

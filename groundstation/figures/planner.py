@@ -1,0 +1,170 @@
+"""The paper's Fig. 2 (trajectories for several durations) and Fig. 3 (average secrecy rate
+versus duration for 5 W and 10 W against straight flight), and the plot of one plan.
+
+``groundstation figures planner [--out-dir docs/figures]`` writes
+``fig2_trajectories.png`` and ``fig3_secrecy_vs_duration.png`` and prints the table of values
+(markdown) on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from groundstation.mission import MissionError, load_mission  # noqa: E402
+from groundstation.planning import PlanProblem, PlanResult, plan, problem_from_mission  # noqa: E402
+from groundstation.planning.evaluate import plan_rates  # noqa: E402
+
+HELP = "reproduce the paper's Fig. 2 and Fig. 3 (planner) as PNGs, print the table of values"
+
+_DURATIONS = (60.0, 70.0, 80.0, 90.0, 100.0)
+_POWERS = (5.0, 10.0)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out-dir", type=Path, default=Path("docs/figures"))
+    parser.add_argument(
+        "--mission", type=Path, default=Path("missions/paper.toml"), help="base scenario"
+    )
+    parser.add_argument("--no-ao", action="store_true", help="skip the paper's AO curve (faster)")
+
+
+def _scene(ax, problem: PlanProblem) -> None:
+    for name, pt, style in (
+        ("BS", problem.bs_m, "ks"),
+        ("Bob", problem.bob_m, "g^"),
+        ("Eve", problem.eve_m, "rv"),
+        ("start", problem.start_m, "bo"),
+        ("end", problem.end_m, "b*"),
+    ):
+        # paper frame: x = north, y = east; drawn with x to the right as in the paper
+        ax.plot(pt[0], pt[1], style, ms=9, label=name)
+    ax.set_xlabel("x = north (m)")
+    ax.set_ylabel("y = east (m)")
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)
+
+
+def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
+    """One plan: trajectory with the scene, and power and per-slot rates over time."""
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
+    q = result.position_m
+    ax0.plot(q[:, 0], q[:, 1], "-", color="tab:purple", lw=1.5, label="plan")
+    ax0.plot(q[:, 0], q[:, 1], ".", color="tab:purple", ms=3)
+    _scene(ax0, problem)
+    ax0.legend(fontsize=8)
+    ax0.set_title(f"{result.avg_secrecy_bps_hz:.3f} bps/Hz ({result.method}, {result.start})")
+    r = plan_rates(problem, q, result.power_w)
+    ax1.plot(result.time_s, r.r_ub - r.r_ue, label="secrecy R_ub - R_ue (bps/Hz)")
+    ax1.plot(result.time_s, r.r_au, "--", label="relay R_au (bps/Hz)")
+    ax1.set_xlabel("t (s)")
+    ax1b = ax1.twinx()
+    ax1b.semilogy(result.time_s, np.maximum(result.power_w, 1e-6), "k:", label="power (W)")
+    ax1b.set_ylabel("UAV power (W)")
+    h0, l0 = ax1.get_legend_handles_labels()
+    h1, l1 = ax1b.get_legend_handles_labels()
+    ax1.legend(h0 + h1, l0 + l1, loc="upper left", fontsize=8)
+    ax1.grid(True, alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        base = load_mission(args.mission)
+    except MissionError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+    def problem(duration_s: float, power_w: float) -> PlanProblem:
+        m = load_mission(
+            args.mission,
+            [f"mission.duration_s={duration_s}", f"radio.uav_avg_power_w={power_w}"],
+        )
+        return problem_from_mission(m)
+
+    rows = []
+    plans: dict[tuple[float, float], PlanResult] = {}
+    for power in _POWERS:
+        for d in _DURATIONS:
+            pr = problem(d, power)
+            r = plan(pr)
+            plans[(d, power)] = r
+            ao = None if args.no_ao else plan(pr, method="ao").avg_secrecy_bps_hz
+            rows.append((d, power, r, ao))
+            print(f"  T={d:.0f} s P={power:.0f} W: {r.avg_secrecy_bps_hz:.4f}", file=sys.stderr)
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+
+    # Fig. 2: trajectories for every duration at the mission's average power
+    p_fig2 = base.radio.uav_avg_power_w if base.radio.uav_avg_power_w in _POWERS else _POWERS[-1]
+    fig, ax = plt.subplots(figsize=(7, 6))
+    for d in _DURATIONS:
+        q = plans[(d, p_fig2)].position_m
+        ax.plot(q[:, 0], q[:, 1], "-", lw=1.5, label=f"T = {d:.0f} s")
+    _scene(ax, problem(_DURATIONS[0], p_fig2))
+    ax.legend(fontsize=8, ncols=2)
+    ax.set_title(f"Optimised trajectories, P = {p_fig2:.0f} W average")
+    fig.tight_layout()
+    fig.savefig(args.out_dir / "fig2_trajectories.png", dpi=130)
+    plt.close(fig)
+
+    # Fig. 3: average secrecy versus duration
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for power, color in zip(_POWERS, ("tab:blue", "tab:red"), strict=True):
+        sel = [row for row in rows if row[1] == power]
+        ds = [row[0] for row in sel]
+        ax.plot(
+            ds,
+            [row[2].avg_secrecy_bps_hz for row in sel],
+            "o-",
+            color=color,
+            label=f"proposed (joint), {power:.0f} W",
+        )
+        if not args.no_ao:
+            ax.plot(
+                ds, [row[3] for row in sel], "x--", color=color, label=f"paper AO, {power:.0f} W"
+            )
+        ax.plot(
+            ds,
+            [row[2].baselines["straight_equal_power"] for row in sel],
+            "s:",
+            color=color,
+            label=f"straight flight, {power:.0f} W",
+        )
+    ax.set_xlabel("duration T (s)")
+    ax.set_ylabel("average secrecy rate (bps/Hz)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Average secrecy rate versus duration")
+    fig.tight_layout()
+    fig.savefig(args.out_dir / "fig3_secrecy_vs_duration.png", dpi=130)
+    plt.close(fig)
+
+    print(
+        "| T (s) | P (W) | proposed | paper AO | straight, equal power | straight, opt. power"
+        " | hover bound | start |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for d, power, r, ao in rows:
+        b = r.baselines
+        ao_s = "-" if ao is None else f"{ao:.4f}"
+        print(
+            f"| {d:.0f} | {power:.0f} | {r.avg_secrecy_bps_hz:.4f} | {ao_s} | "
+            f"{b['straight_equal_power']:.4f} | {b['straight_optimal_power']:.4f} | "
+            f"{b['hover_upper_bound']:.4f} | {r.start} |"
+        )
+    print(
+        f"wrote {args.out_dir / 'fig2_trajectories.png'} and "
+        f"{args.out_dir / 'fig3_secrecy_vs_duration.png'}",
+        file=sys.stderr,
+    )
+    return 0
