@@ -1,0 +1,76 @@
+"""The plan command, the plan bench and the planner figures, through the real CLI."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+cli = pytest.importorskip("groundstation.cli")
+REPO = Path(__file__).resolve().parents[2]
+MISSION = str(REPO / "missions" / "paper.toml")
+
+
+def test_plan_command_writes_plan_json(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    png = tmp_path / "plan.png"
+    rc = cli.main(
+        ["plan", MISSION, "--set", "mission.duration_s=40", "--out", str(out), "--plot", str(png)]
+    )
+    assert rc == 0
+    d = json.loads(out.read_text())
+    for key in (
+        "time_s",
+        "position_m",
+        "power_w",
+        "avg_secrecy_bps_hz",
+        "objective_history",
+        "method",
+        "start",
+        "baselines",
+    ):
+        assert key in d
+    assert np.shape(d["position_m"]) == (80, 2) and len(d["power_w"]) == 80
+    assert d["position_m"][0] == [500.0, 0.0] and d["position_m"][-1] == [100.0, 400.0]
+    assert d["avg_secrecy_bps_hz"] > 10 * d["baselines"]["straight_equal_power"]
+    assert png.stat().st_size > 10_000
+    cap = capsys.readouterr()
+    assert "start 1/" in cap.err  # progress is shown
+    assert "average secrecy" in cap.out
+
+
+@pytest.mark.parametrize(
+    "override, needle",
+    [
+        ("mission.duration_s=60.2", "duration_s"),
+        ("mission.duration_s=10", "duration_s"),
+        ("radio.uav_avg_power_w=-1", "uav_avg_power_w"),
+    ],
+)
+def test_plan_command_bad_input_is_one_line_exit_2(tmp_path, capsys, override, needle):
+    rc = cli.main(["plan", MISSION, "--set", override, "--out", str(tmp_path / "p.json")])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0] and "Traceback" not in err[0]
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_bench_plan_rows(capsys):
+    rc = cli.main(
+        ["bench", "plan", "--json", "--mission", MISSION, "--durations", "30", "--repeats", "1"]
+    )
+    assert rc == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows[0]["duration_s"] == 30.0 and rows[0]["n_slots"] == 60
+    assert rows[0]["median_s"] > 0 and rows[0]["p99_s"] >= rows[0]["median_s"]
+
+
+def test_figures_planner(tmp_path, capsys):
+    rc = cli.main(
+        ["figures", "planner", "--out-dir", str(tmp_path), "--mission", MISSION, "--no-ao"]
+    )
+    assert rc == 0
+    for name in ("fig2_trajectories.png", "fig3_secrecy_vs_duration.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    table = capsys.readouterr().out
+    assert table.count("\n| ") >= 10
