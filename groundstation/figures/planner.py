@@ -19,7 +19,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from groundstation.mission import MissionError, load_mission  # noqa: E402
-from groundstation.planning import PlanProblem, PlanResult, plan, problem_from_mission  # noqa: E402
+from groundstation.planning import (  # noqa: E402
+    PlanError,
+    PlanProblem,
+    PlanResult,
+    plan,
+    problem_from_mission,
+)
 from groundstation.planning.evaluate import plan_rates  # noqa: E402
 
 HELP = "reproduce the paper's Fig. 2 and Fig. 3 (planner) as PNGs, print the table of values"
@@ -80,10 +86,14 @@ def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     try:
-        base = load_mission(args.mission)
-    except MissionError as e:
+        return _run(args)
+    except (MissionError, PlanError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    base = load_mission(args.mission)
 
     def problem(duration_s: float, power_w: float) -> PlanProblem:
         m = load_mission(
