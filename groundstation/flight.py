@@ -120,6 +120,8 @@ class FlightConfig:
     step_timeout_s: float = 2.0  # lockstep: wall seconds to wait for a SIM_STEP ACK
     ack_timeout_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
     connect_timeout_s: float = 20.0
+    settle_tol_m: float = 2.0  # after the mission: hold the end until this close (estimate) ...
+    settle_timeout_s: float = 30.0  # ... or this long
 
 
 @dataclass
@@ -150,6 +152,7 @@ class FlightLog:
     solve_s: list[float] = field(default_factory=list)
     truth_t_s: list[float] = field(default_factory=list)
     truth_track_m: list[np.ndarray] = field(default_factory=list)
+    n_mission_ticks: int = 0  # ticks within the mission's duration (the rest settle on the end)
     setpoints_sent: int = 0
     landed: bool = False
     disarmed: bool = False
@@ -232,6 +235,8 @@ class Session:
             v.truth_ned_m = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
             v.truth_v_ned_mps = rec.v_ned_mps
             self.sink.point("world/truth/position", t, v.truth_ned_m)
+            self.sink.scalar("truth/v_north_mps", t, rec.v_ned_mps[0])
+            self.sink.scalar("truth/v_east_mps", t, rec.v_ned_mps[1])
             if self.log.t0_s is not None:
                 self.log.truth_t_s.append(t)
                 self.log.truth_track_m.append(v.truth_ned_m[:2].copy())
@@ -385,7 +390,8 @@ def fly_mission(
     )
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
     log.t0_s = s.t_s
-    for k in range(n_ticks):
+    k = 0
+    while k < n_ticks or not _arrived(s, reference_m(k), cfg, k - n_ticks):
         if _mode(s.view) != "GUIDED":
             raise FlightAborted(
                 FlightStatus.MODE_CHANGED, f"the vehicle left GUIDED (now {_mode(s.view)})"
@@ -413,6 +419,8 @@ def fly_mission(
         log.setpoints_sent += 1
         _log_tick(s, k, t, ref, est, out, v_cmd)
         s.advance(cfg.dt_s)
+        k += 1
+    log.n_mission_ticks = n_ticks
     say("mission flown: landing")
     s.command("LAND", s.link.land, 21)
     s.wait_until(
@@ -426,6 +434,20 @@ def fly_mission(
         s.command("disarm", lambda: s.link.arm(False), 400)
     s.wait_until(lambda: not s.view.heartbeat.armed, sim_timeout_s=15, what="disarmed")
     log.disarmed = True
+
+
+def _arrived(s: Session, end_ref, cfg: FlightConfig, k_after: int) -> bool:
+    """After the mission's duration: settle on the end point (by the estimate, never the truth)."""
+    if k_after * cfg.dt_s >= cfg.settle_timeout_s:
+        s.log.events.append(
+            f"settle: not within {cfg.settle_tol_m} m of the end after {cfg.settle_timeout_s} s"
+        )
+        return True
+    est = s.estimator.estimate(s.t_s)
+    if est is None:
+        return False
+    close = float(np.hypot(*(est.p_ned_m - end_ref[:2]))) <= cfg.settle_tol_m
+    return close and float(np.hypot(*est.v_ned_mps)) <= 1.0
 
 
 def _log_tick(

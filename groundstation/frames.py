@@ -22,10 +22,14 @@ class LocalFrame:
 
     def to_ned(self, lat_deg, lon_deg, alt_m) -> np.ndarray:
         """Geodetic (deg, deg, m AMSL) -> NED metres; vectorised over equal-shaped inputs."""
-        n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m)
+        n, e, d = pymap3d.geodetic2ned(
+            lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m
+        )
         return np.stack([np.asarray(n, float), np.asarray(e, float), np.asarray(d, float)], axis=-1)
 
     def to_geodetic(self, n_m, e_m, d_m) -> np.ndarray:
         """NED metres -> geodetic [lat_deg, lon_deg, alt_m AMSL]; vectorised."""
         lat, lon, alt = pymap3d.ned2geodetic(n_m, e_m, d_m, self.lat_deg, self.lon_deg, self.alt_m)
-        return np.stack([np.asarray(lat, float), np.asarray(lon, float), np.asarray(alt, float)], axis=-1)
+        return np.stack(
+            [np.asarray(lat, float), np.asarray(lon, float), np.asarray(alt, float)], axis=-1
+        )

@@ -110,7 +110,10 @@ class PlannerSection:
 
 @dataclass(frozen=True, kw_only=True)
 class VehicleSection:
-    vmax_mps: float = _pos("a horizontal speed limit in m/s > 0")
+    vmax_mps: float = _pos("the planning speed limit Vmax in m/s > 0")
+    command_limit_mps: float = _pos(
+        "the vehicle's horizontal velocity-command limit in m/s > 0", 40.0
+    )
     accel_max_mps2: float = _pos("a horizontal acceleration limit in m/s^2 > 0", 5.0)
     climb_mps: float = _pos("a climb/descent speed in m/s > 0", 5.0)
     velocity_gain_per_s: float = _pos("the vehicle's velocity-loop gain in 1/s > 0", 2.0)
@@ -159,7 +162,9 @@ class SensorsSection:
     gps_noise_m: float = _num(
         "a GPS horizontal noise sigma in m within [0, 50]", lambda x: 0 <= x <= 50, 1.0
     )
-    gps_rate_hz: float = _num("a GPS rate in Hz within (0, 50]", lambda x: 0 < x <= 50, 5.0)
+    gps_rate_hz: int = _spec(
+        "int", lambda n: 1 <= n <= 50, "a GPS rate in whole Hz within [1, 50]", 5
+    )
     gps_lag_s: float = _num("a GPS latency in s within [0, 1]", lambda x: 0 <= x <= 1, 0.1)
 
 
@@ -329,6 +334,11 @@ def _check_scene(m: Mission) -> None:
         raise MissionError(
             f"mission.duration_s = {m.mission.duration_s!r}: the end is {dx:.1f} m from the start, "
             f"expected at least {need:.2f} s at vehicle.vmax_mps = {m.vehicle.vmax_mps!r}"
+        )
+    if m.vehicle.command_limit_mps < m.vehicle.vmax_mps:
+        raise MissionError(
+            f"vehicle.command_limit_mps = {m.vehicle.command_limit_mps!r}: expected at least "
+            f"vehicle.vmax_mps = {m.vehicle.vmax_mps!r} (drag and wind need a margin to fly Vmax)"
         )
     if m.control.dt_s > m.planner.slot_s:
         raise MissionError(

@@ -147,10 +147,10 @@ def vehicle_params(m: Mission) -> list[str]:
         f"SIM_WIND_TURB={w.turbulence_mps}",
         f"SIM_GPS1_NOISE={s.gps_noise_m}",
         f"SIM_GPS1_HZ={s.gps_rate_hz}",
-        f"SIM_GPS1_LAG_MS={s.gps_lag_s * 1e3:g}",
+        f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
         f"PSC_VELXY_P={v.velocity_gain_per_s}",
         f"SIM_DRAG_COEF={v.drag_per_s}",
-        f"WPNAV_SPEED={v.vmax_mps * 100:g}",
+        f"SIM_VEL_MAX={v.command_limit_mps}",
         f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
     ]
 
@@ -245,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
         duration_s=mission.mission.duration_s,
         altitude_m=mission.mission.altitude_m,
         climb_mps=mission.vehicle.climb_mps,
-        vmax_mps=mission.vehicle.vmax_mps,
+        vmax_mps=mission.vehicle.command_limit_mps,
     )
     n_ticks = round(mission.mission.duration_s / c.dt_s)
     estimator = GpsPassthrough(frame)
@@ -290,7 +290,6 @@ def run(args: argparse.Namespace) -> int:
     status, reason = FlightStatus.COMPLETED, ""
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     wall0 = time.monotonic()
-    sim0 = None
     try:
         try:
             session.pump(0.0)
@@ -311,7 +310,6 @@ def run(args: argparse.Namespace) -> int:
                 land_now(session, wall_timeout_s=30 if pacing is Pacing.LOCKSTEP else 150, say=say)
             except KeyboardInterrupt:
                 pass
-        sim0 = log.t0_s
     finally:
         signal.signal(signal.SIGTERM, previous)
         wall_s = time.monotonic() - wall0
@@ -338,7 +336,6 @@ def run(args: argparse.Namespace) -> int:
         f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
     )
     print(run_dir / "summary.json", flush=True)
-    del sim0
     if status is FlightStatus.COMPLETED:
         return 0
     return 130 if status is FlightStatus.INTERRUPTED else 1
@@ -358,10 +355,10 @@ def _summary(
     vehicle_rc,
     link,
 ) -> dict:
-    in_mission = [i for i, t in enumerate(log.tick_t_s)]
-    truth = np.array([log.truth_m[i] for i in in_mission]).reshape(-1, 2)
-    ref = np.array([log.ref_m[i] for i in in_mission]).reshape(-1, 2)
-    est = np.array([log.est_m[i] for i in in_mission]).reshape(-1, 2)
+    n = log.n_mission_ticks or len(log.tick_t_s)
+    truth = np.array(log.truth_m[:n]).reshape(-1, 2)
+    ref = np.array(log.ref_m[:n]).reshape(-1, 2)
+    est = np.array(log.est_m[:n]).reshape(-1, 2)
     flown = float("nan")
     if log.t0_s is not None and len(log.truth_t_s) > 1:
         flown = metrics.flown_secrecy_bps_hz(

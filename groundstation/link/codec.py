@@ -103,7 +103,9 @@ class GpsFix:
 class TrueState:
     """SIM_STATE: the simulator's truth, for metrics only (never for control)."""
 
-    t_s: float | None  # SIM_STATE carries no time: stamped by the receiver with the latest vehicle time
+    t_s: (
+        float | None
+    )  # SIM_STATE carries no time: stamped by the receiver with the latest vehicle time
     lat_deg: float
     lon_deg: float
     alt_msl_m: float
@@ -230,7 +232,9 @@ def decode(msg, latest_t_s: float | None) -> Telemetry | None:
             ),
         )
     if kind == "HOME_POSITION":
-        return Home(lat_deg=msg.latitude * 1e-7, lon_deg=msg.longitude * 1e-7, alt_msl_m=msg.altitude * 1e-3)
+        return Home(
+            lat_deg=msg.latitude * 1e-7, lon_deg=msg.longitude * 1e-7, alt_msl_m=msg.altitude * 1e-3
+        )
     if kind == "EXTENDED_SYS_STATE":
         return LandedState(t_s=latest_t_s, landed_state=int(msg.landed_state))
     if kind == "COMMAND_ACK":
