@@ -91,7 +91,7 @@ class GpsSensor:
     def __init__(self, params: GpsParams, rng: np.random.Generator) -> None:
         self.params = params
         self._rng = rng
-        self._k = 0  # index of the next sample on the grid k / rate_hz
+        self._k = -1  # index of the next sample on the grid k / rate_hz (-1: anchor at next poll)
         self._pending: deque[GpsFix] = deque()
         self._outage_until_s = -math.inf
 
