@@ -117,7 +117,8 @@ class Autopilot:
         if mode is None:
             self._say(SEV_WARNING, f"Flight mode change failed: unknown mode {number}")
             return DENIED
-        self._enter_mode(mode, t_s, state)
+        if mode != self.mode:  # like ArduCopter, re-selecting the current mode changes nothing
+            self._enter_mode(mode, t_s, state)
         return ACCEPTED
 
     def _enter_mode(self, mode: Mode, t_s: float, state: VehicleState) -> None:
