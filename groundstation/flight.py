@@ -80,12 +80,32 @@ class Controller(Protocol):
     def command(self, k: int, estimate: StateEstimate) -> ControlOutput: ...
 
 
+@dataclass(frozen=True, kw_only=True)
+class TickRecord:
+    """Everything the loop knew and decided at one control tick (mission NED frame, SI)."""
+
+    k: int
+    t_s: float  # vehicle clock
+    t_mission_s: float  # since the start of the mission (end of take-off)
+    in_mission: bool  # False while settling on the end point after the mission's duration
+    ref: np.ndarray  # (4,) reference [p_n, p_e, v_n, v_e]
+    estimate: StateEstimate | None
+    control: ControlOutput | None
+    v_cmd_ned_mps: np.ndarray  # (3,) the setpoint sent
+    altitude_m: float
+    truth_ned_m: np.ndarray | None  # latest SIM_STATE (metrics only)
+    truth_v_ned_mps: np.ndarray | None
+    wind_ned_mps: np.ndarray | None  # latest true wind (WIND), metrics only
+    link_received: int  # messages received so far
+    link_sent: int
+
+
 class Sink(Protocol):
-    def scalar(self, entity: str, t_s: float, value: float) -> None: ...
-    def point(self, entity: str, t_s: float, p_ned_m) -> None: ...
-    def text(self, entity: str, t_s: float, text: str) -> None: ...
-    def path(self, entity: str, t_s: float, path_ned_m) -> None: ...
-    def maybe_flush(self, t_s: float) -> None: ...
+    """Where the flight goes (the Rerun recording): it decides entity paths and batching."""
+
+    def on_record(self, t_s: float, rec: codec.Telemetry, p_ned_m: np.ndarray | None) -> None: ...
+    def on_tick(self, tick: TickRecord) -> None: ...
+    def on_event(self, t_s: float, text: str) -> None: ...
 
 
 class Link(Protocol):  # what flight needs of link.mavlink_link.MavlinkLink
@@ -204,53 +224,38 @@ class Session:
             self._acks[rec.command] = rec
             return
         self.estimator.on_record(rec)
+        p_ned = None
         if isinstance(rec, codec.Heartbeat):
             if v.heartbeat is None or (rec.armed, rec.custom_mode) != (
                 v.heartbeat.armed,
                 v.heartbeat.custom_mode,
             ):
-                self.sink.text(
-                    "vehicle/events",
-                    t,
-                    f"mode {rec.mode_name}, {'armed' if rec.armed else 'disarmed'}",
+                self.sink.on_event(
+                    t, f"mode {rec.mode_name}, {'armed' if rec.armed else 'disarmed'}"
                 )
             v.heartbeat = rec
-            self.sink.scalar("vehicle/armed", t, float(rec.armed))
-            self.sink.scalar("vehicle/custom_mode", t, float(rec.custom_mode))
         elif isinstance(rec, codec.GlobalPosition):
             v.global_pos = rec
-            self.sink.point(
-                "world/telemetry/global_position",
-                rec.t_s,
-                self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m),
-            )
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
         elif isinstance(rec, codec.GpsFix):
             v.gps = rec
-            self.sink.point(
-                "world/telemetry/gps_fix",
-                rec.t_s,
-                self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m),
-            )
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
         elif isinstance(rec, codec.TrueState):
-            v.truth_ned_m = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+            v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
             v.truth_v_ned_mps = rec.v_ned_mps
-            self.sink.point("world/truth/position", t, v.truth_ned_m)
-            self.sink.scalar("truth/v_north_mps", t, rec.v_ned_mps[0])
-            self.sink.scalar("truth/v_east_mps", t, rec.v_ned_mps[1])
             if self.log.t0_s is not None:
                 self.log.truth_t_s.append(t)
                 self.log.truth_track_m.append(v.truth_ned_m[:2].copy())
         elif isinstance(rec, codec.TrueWind):
             v.wind_ned_mps = rec.wind_ned_mps
-            self.sink.scalar("wind/true/north_mps", t, rec.wind_ned_mps[0])
-            self.sink.scalar("wind/true/east_mps", t, rec.wind_ned_mps[1])
         elif isinstance(rec, codec.Home):
             v.home = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
         elif isinstance(rec, codec.LandedState):
             v.landed = rec
         elif isinstance(rec, codec.StatusText):
             v.status_texts.append(rec.text)
-            self.sink.text("vehicle/statustext", t, rec.text)
+        self.sink.on_record(t, rec, p_ned)
 
     def _keepalive(self) -> None:
         now = time.monotonic()
@@ -417,7 +422,7 @@ def fly_mission(
         s.link.send_velocity(t, v_cmd)
         s.estimator.on_command(t, v_cmd)
         log.setpoints_sent += 1
-        _log_tick(s, k, t, ref, est, out, v_cmd)
+        _log_tick(s, k, n_ticks, t, ref, est, out, v_cmd)
         s.advance(cfg.dt_s)
         k += 1
     log.n_mission_ticks = n_ticks
@@ -453,31 +458,40 @@ def _arrived(s: Session, end_ref, cfg: FlightConfig, k_after: int) -> bool:
 def _log_tick(
     s: Session,
     k: int,
+    n_ticks: int,
     t: float,
     ref,
     est: StateEstimate | None,
     out: ControlOutput | None,
     v_cmd: np.ndarray,
 ) -> None:
-    log, sink, alt = s.log, s.sink, s.cfg.altitude_m
+    log, v = s.log, s.view
     log.tick_t_s.append(t)
     log.ref_m.append(np.asarray(ref[:2], float))
     log.cmd_mps.append(v_cmd)
-    truth = s.view.truth_ned_m
+    truth = v.truth_ned_m
     log.truth_m.append(np.full(2, np.nan) if truth is None else truth[:2].copy())
     log.est_m.append(np.full(2, np.nan) if est is None else est.p_ned_m.copy())
     log.solve_s.append(0.0 if out is None else out.solve_s)
-    sink.point("world/reference/position", t, [ref[0], ref[1], -alt])
-    if est is not None:
-        sink.point("world/estimate/position", t, [est.p_ned_m[0], est.p_ned_m[1], est.down_m])
-    for axis, value in zip(("north", "east", "down"), v_cmd, strict=True):
-        sink.scalar(f"control/setpoint/v_{axis}_mps", t, value)
-    if truth is not None:
-        sink.scalar("metrics/tracking_error_m", t, float(np.hypot(*(truth[:2] - ref[:2]))))
-    if out is not None and out.predicted_m is not None and k % 5 == 0:
-        pred = np.column_stack([out.predicted_m, np.full(len(out.predicted_m), -alt)])
-        sink.path("world/control/predicted_path", t, pred)
-    sink.maybe_flush(t)
+    stats = getattr(s.link, "stats", None)
+    s.sink.on_tick(
+        TickRecord(
+            k=k,
+            t_s=t,
+            t_mission_s=t - (log.t0_s or t),
+            in_mission=k < n_ticks,
+            ref=np.asarray(ref, float),
+            estimate=est,
+            control=out,
+            v_cmd_ned_mps=v_cmd,
+            altitude_m=s.cfg.altitude_m,
+            truth_ned_m=None if truth is None else truth.copy(),
+            truth_v_ned_mps=v.truth_v_ned_mps,
+            wind_ned_mps=v.wind_ned_mps,
+            link_received=0 if stats is None else stats.received_total,
+            link_sent=0 if stats is None else sum(stats.sent.values()),
+        )
+    )
 
 
 def land_now(

@@ -124,6 +124,12 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
     )
 
 
+def _ref_state(reference, k: int) -> np.ndarray:
+    """[p_n, p_e, v_n, v_e] of the reference at tick k (held at the end)."""
+    i = min(k, reference.n_samples - 1)
+    return np.concatenate([reference.p_m[i], reference.v_mps[i]])
+
+
 def new_run_dir(log_dir: Path, name: str) -> Path:
     """``log_dir/<name>-<UTC timestamp>``, created exclusively: an existing run is never touched."""
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
@@ -293,7 +299,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         try:
             session.pump(0.0)
-            fly_mission(session, controller, lambda k: reference.window(k, 0)[0], n_ticks, say=say)
+            fly_mission(session, controller, lambda k: _ref_state(reference, k), n_ticks, say=say)
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")

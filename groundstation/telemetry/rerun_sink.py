@@ -95,7 +95,49 @@ class RerunSink:
             "mission/toml", rr.TextDocument(mission_toml, media_type="text/plain"), static=True
         )
 
-    # ----------------------------------------------------------------- time series
+    # ----------------------------------------------------------------- the flight loop's seam
+    def on_record(self, t_s: float, rec, p_ned_m) -> None:
+        """One decoded telemetry record (``link.codec``), with its position in the mission frame."""
+        kind = type(rec).__name__
+        if kind == "Heartbeat":
+            self.scalar("vehicle/armed", t_s, float(rec.armed))
+            self.scalar("vehicle/custom_mode", t_s, float(rec.custom_mode))
+        elif kind == "GlobalPosition":
+            self.point("world/telemetry/global_position", rec.t_s, p_ned_m)
+        elif kind == "GpsFix":
+            self.point("world/telemetry/gps_fix", rec.t_s, p_ned_m)
+        elif kind == "TrueState":
+            self.point("world/truth/position", t_s, p_ned_m)
+            self.scalar("truth/v_north_mps", t_s, rec.v_ned_mps[0])
+            self.scalar("truth/v_east_mps", t_s, rec.v_ned_mps[1])
+        elif kind == "TrueWind":
+            self.scalar("wind/true/north_mps", t_s, rec.wind_ned_mps[0])
+            self.scalar("wind/true/east_mps", t_s, rec.wind_ned_mps[1])
+        elif kind == "StatusText":
+            self.text("vehicle/statustext", t_s, rec.text)
+
+    def on_event(self, t_s: float, text: str) -> None:
+        self.text("vehicle/events", t_s, text)
+
+    def on_tick(self, tick) -> None:
+        """One control tick (``flight.TickRecord``)."""
+        t, ref, alt = tick.t_s, tick.ref, tick.altitude_m
+        self.point("world/reference/position", t, [ref[0], ref[1], -alt])
+        est = tick.estimate
+        if est is not None:
+            self.point("world/estimate/position", t, [est.p_ned_m[0], est.p_ned_m[1], est.down_m])
+        for axis, value in zip(("north", "east", "down"), tick.v_cmd_ned_mps, strict=True):
+            self.scalar(f"control/setpoint/v_{axis}_mps", t, value)
+        if tick.truth_ned_m is not None:
+            err = float(np.hypot(tick.truth_ned_m[0] - ref[0], tick.truth_ned_m[1] - ref[1]))
+            self.scalar("metrics/tracking_error_m", t, err)
+        out = tick.control
+        if out is not None and out.predicted_m is not None and tick.k % 5 == 0:
+            pred = np.column_stack([out.predicted_m, np.full(len(out.predicted_m), -alt)])
+            self.path("world/control/predicted_path", t, pred)
+        self.maybe_flush(t)
+
+    # ----------------------------------------------------------------- buffered time series
     def scalar(self, entity: str, t_s: float, value: float) -> None:
         self._scalars[entity].append((t_s, time.time(), float(value)))
 
