@@ -96,8 +96,10 @@ class TickRecord:
     truth_ned_m: np.ndarray | None  # latest SIM_STATE (metrics only)
     truth_v_ned_mps: np.ndarray | None
     wind_ned_mps: np.ndarray | None  # latest true wind (WIND), metrics only
-    link_received: int  # messages received so far
-    link_sent: int
+    link_received: int  # messages received from the vehicle so far
+    link_sent: int  # messages sent so far
+    link_lost: int  # gaps in the vehicle's sequence numbers so far
+    wall_s: float  # time.monotonic() at the tick (for the loop's own timing)
 
 
 class Sink(Protocol):
@@ -490,6 +492,8 @@ def _log_tick(
             wind_ned_mps=v.wind_ned_mps,
             link_received=0 if stats is None else stats.received_total,
             link_sent=0 if stats is None else sum(stats.sent.values()),
+            link_lost=0 if stats is None else stats.lost,
+            wall_s=time.monotonic(),
         )
     )
 

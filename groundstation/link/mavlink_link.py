@@ -38,6 +38,7 @@ class LinkStats:
     received: Counter = field(default_factory=Counter)
     sent: Counter = field(default_factory=Counter)
     bad_frames: int = 0
+    lost: int = 0  # messages missing from the vehicle's sequence numbers (pymavlink's mav_loss)
 
     @property
     def received_total(self) -> int:
@@ -102,6 +103,7 @@ class MavlinkLink:
         if src != self.vehicle_sysid:
             return None
         self.stats.received[kind] += 1
+        self.stats.lost = int(getattr(self._conn, "mav_loss", 0))
         t_boot_ms = getattr(msg, "time_boot_ms", None)
         if t_boot_ms is not None:
             self.latest_t_s = t_boot_ms * 1e-3
