@@ -116,13 +116,27 @@ def _run(args: argparse.Namespace) -> int:
 
     # Fig. 2: trajectories for every duration at the mission's average power
     p_fig2 = base.radio.uav_avg_power_w if base.radio.uav_avg_power_w in _POWERS else _POWERS[-1]
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, (ax, axd) = plt.subplots(1, 2, figsize=(13, 6), width_ratios=(1.1, 1))
+    bob = np.asarray(base.scene.bob_m)
     for d in _DURATIONS:
-        q = plans[(d, p_fig2)].position_m
-        ax.plot(q[:, 0], q[:, 1], "-", lw=1.5, label=f"T = {d:.0f} s")
+        r = plans[(d, p_fig2)]
+        q = r.position_m
+        (line,) = ax.plot(q[:, 0], q[:, 1], "-", lw=1.5, label=f"T = {d:.0f} s")
+        ax.plot(q[::20, 0], q[::20, 1], ".", color=line.get_color(), ms=5)
+        axd.plot(
+            r.time_s,
+            np.linalg.norm(q - bob, axis=1),
+            color=line.get_color(),
+            label=f"T = {d:.0f} s",
+        )
     _scene(ax, problem(_DURATIONS[0], p_fig2))
     ax.legend(fontsize=8, ncols=2)
-    ax.set_title(f"Optimised trajectories, P = {p_fig2:.0f} W average")
+    ax.set_title(f"Optimised trajectories, P = {p_fig2:.0f} W average (dots every 10 s)")
+    axd.set_xlabel("t (s)")
+    axd.set_ylabel("horizontal distance to Bob (m)")
+    axd.set_title("The paths coincide; longer missions hover longer")
+    axd.grid(True, alpha=0.3)
+    axd.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(args.out_dir / "fig2_trajectories.png", dpi=130)
     plt.close(fig)
@@ -150,6 +164,12 @@ def _run(args: argparse.Namespace) -> int:
             color=color,
             label=f"straight flight, {power:.0f} W",
         )
+    ax.axhline(
+        rows[0][2].baselines["hover_upper_bound"],
+        color="gray",
+        ls="-.",
+        label="hover bound (any T)",
+    )
     ax.set_xlabel("duration T (s)")
     ax.set_ylabel("average secrecy rate (bps/Hz)")
     ax.grid(True, alpha=0.3)
