@@ -77,6 +77,25 @@ class LiftedConstraints:
         values = self.check_matrix @ dv + self.check_v_prev @ v_prev_mps
         return float(max((np.abs(values) - self.check_bound).max(), 0.0))
 
+    def feasible_scaling(self, dv_plan: np.ndarray, v_prev_mps: np.ndarray) -> float:
+        """Largest ``lam`` in [0, 1] such that the plan ``lam * dv_plan`` satisfies the polygons.
+
+        Scaling the increments keeps every dv inside its polygon (0 is inside) and moves every
+        command ``v_i`` along the segment towards ``v_prev`` (inside when ``v_prev`` is), so for
+        a feasible ``v_prev`` the result is feasible. Returns -1.0 when ``v_prev`` itself is
+        outside the speed polygon (no scaling helps). Used to remove the tiny excess that a
+        solution within the solver's tolerance may have.
+        """
+        dv = np.asarray(dv_plan, dtype=float).reshape(-1)
+        offset = self.check_v_prev @ v_prev_mps
+        slope = self.check_matrix @ dv
+        if np.any(np.abs(offset) > self.check_bound):
+            return -1.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            upper = np.where(slope > 0.0, (self.check_bound - offset) / slope, np.inf)
+            lower = np.where(slope < 0.0, (-self.check_bound - offset) / slope, np.inf)
+        return float(min(1.0, upper.min(), lower.min()))
+
 
 def build_lifted_constraints(
     *,

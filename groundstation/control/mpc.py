@@ -75,13 +75,16 @@ class MpcConfig:
     vmax_mps: float = 30.0
     speed_polygon_sides: int = 16
     accel_polygon_sides: int = 8
-    time_limit_s: float = 0.02
-    max_iter: int = 400
+    time_limit_s: float = 0.01
+    max_iter: int = 200
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
     check_termination: int = 5
     rho: float = 0.1
     warm_start_shift: bool = True
+    accept_feasible_iterate: bool = True
+    min_repair_scale: float = 0.9
+    margin_mode: str = "typical"
 
     def __post_init__(self) -> None:
         _positive("dt_s", self.dt_s)
@@ -108,8 +111,19 @@ class MpcConfig:
         _positive("eps_rel", self.eps_rel)
         _positive("check_termination", self.check_termination, integer=True, minimum=1)
         _positive("rho", self.rho)
-        if not isinstance(self.warm_start_shift, bool):
-            raise ValueError(f"warm_start_shift: got {self.warm_start_shift!r}, expected a bool")
+        if not (
+            isinstance(self.min_repair_scale, (int, float)) and 0.0 <= self.min_repair_scale <= 1.0
+        ):
+            raise ValueError(
+                f"min_repair_scale: got {self.min_repair_scale!r}, expected a number in [0, 1]"
+            )
+        if self.margin_mode not in ("typical", "worst_case"):
+            raise ValueError(
+                f"margin_mode: got {self.margin_mode!r}, expected 'typical' or 'worst_case'"
+            )
+        for name in ("warm_start_shift", "accept_feasible_iterate"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: got {getattr(self, name)!r}, expected a bool")
 
     @property
     def r1_matrix(self) -> np.ndarray:
@@ -215,10 +229,9 @@ def constraint_margins(config: MpcConfig) -> tuple[float, float]:
     on speed and ``eps_prim`` on dv, with 10 % to spare.
     """
     eps_prim = config.eps_abs + config.eps_rel * max(config.vmax_mps, 1.0)
-    return (
-        1.1 * (1.0 + math.sqrt(2.0) * config.horizon) * eps_prim,
-        1.1 * eps_prim,
-    )
+    if config.margin_mode == "worst_case":
+        return 1.1 * (1.0 + math.sqrt(2.0) * config.horizon) * eps_prim, 1.1 * eps_prim
+    return 2.2 * eps_prim, 1.1 * eps_prim
 
 
 def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
@@ -278,6 +291,10 @@ class MpcController:
         self._shift_y = self._shift_index([(2 * n, 2), (n * kv, kv), (n * kd, kd)])
         self._fallback_radius_dv = cons.dv_imposed_mps
         self._fallback_radius_v = cons.vmax_imposed_mps
+        # OSQP charges the setup (factorisation) time to the first solve's run time and time
+        # limit: solve the all-zero problem once here so that the first real step is not.
+        self._solver.solve()
+        self.reset()
 
     @staticmethod
     def _shift_index(blocks: list[tuple[int, int]]) -> np.ndarray:
@@ -338,21 +355,27 @@ class MpcController:
             solve_s = res.run_time_s
         except Exception:  # noqa: BLE001 - a solver failure must never reach the flight loop
             return self._unconstrained_fallback(x, ref, d, SolveStatus.SOLVER_ERROR, 0.0, 0)
+        plan = res.x[: self._n_u].reshape(-1, 2)
+        feasible = bool(np.all(np.isfinite(plan)))
+        if feasible and self.constraints.violation(plan, v_prev) > 0.0:
+            lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
+            plan = plan * lam if lam >= self.config.min_repair_scale else plan
+            feasible = self.constraints.violation(plan, v_prev) <= 0.0
+        early = status in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
+        if feasible and (status.usable or (early and self.config.accept_feasible_iterate)):
+            if self.config.warm_start_shift:
+                self._solver.warm_start(x=res.x[self._shift_x], y=res.y[self._shift_y])
+            return MpcSolution(
+                status=status,
+                dv_mps=plan[0].copy(),
+                v_cmd_mps=v_prev + plan[0],
+                dv_plan_mps=plan.copy(),
+                predicted=self.qp.predict(x, plan, d),
+                solve_s=solve_s,
+                iterations=iterations,
+                fallback_used=not status.usable,
+            )
         if status.usable:
-            plan = res.x[: self._n_u].reshape(-1, 2)
-            if np.all(np.isfinite(plan)) and self.constraints.violation(plan, v_prev) <= 1e-12:
-                if self.config.warm_start_shift:
-                    self._solver.warm_start(x=res.x[self._shift_x], y=res.y[self._shift_y])
-                return MpcSolution(
-                    status=status,
-                    dv_mps=plan[0].copy(),
-                    v_cmd_mps=v_prev + plan[0],
-                    dv_plan_mps=plan.copy(),
-                    predicted=self.qp.predict(x, plan, d),
-                    solve_s=solve_s,
-                    iterations=iterations,
-                    fallback_used=False,
-                )
             status = SolveStatus.CONSTRAINT_VIOLATION
         return self._unconstrained_fallback(x, ref, d, status, solve_s, iterations)
 

@@ -10,6 +10,8 @@ from groundstation.control.reference import resample_plan
 from groundstation.control.scenarios import paper_like_plan
 
 DT_S = 0.1
+# No wall-clock limit in these loops: the runs must not depend on the machine's load.
+NO_TIME_LIMIT = {"time_limit_s": 0.0}
 
 
 def _fly_kinematic(controller, ref, *, start_offset_m, drift_mps=None, tell_drift=False):
@@ -28,7 +30,7 @@ def _fly_kinematic(controller, ref, *, start_offset_m, drift_mps=None, tell_drif
 def test_kinematics_track_the_plan_within_centimetres_after_the_transient(horizon):
     t_plan, p_plan = paper_like_plan(duration_s=60.0)  # peak speed 28 m/s, peak accel 4.3 m/s^2
     ref = resample_plan(t_plan, p_plan, DT_S, interpolation="pchip")
-    c = MpcController(MpcConfig(horizon=horizon))
+    c = MpcController(MpcConfig(horizon=horizon, **NO_TIME_LIMIT))
     t, err = _fly_kinematic(c, ref, start_offset_m=np.array([3.0, -3.0]))
     assert err[0] > 1.0  # there is a transient
     assert err[t > 15.0].max() < 0.05
@@ -38,7 +40,7 @@ def test_kinematics_track_the_plan_within_centimetres_after_the_transient(horizo
 def test_a_known_constant_drift_leaves_no_offset_with_the_offset_free_variant():
     t_plan, p_plan = paper_like_plan(duration_s=60.0)
     ref = resample_plan(t_plan, p_plan, DT_S, interpolation="pchip")
-    c = MpcController(MpcConfig(horizon=10))
+    c = MpcController(MpcConfig(horizon=10, **NO_TIME_LIMIT))
     drift = np.array([0.8, -0.5])
     t, err_plain = _fly_kinematic(c, ref, start_offset_m=np.zeros(2), drift_mps=drift)
     c.reset()
@@ -66,7 +68,7 @@ def _fly_lag(controller, ref, wind_mps, disturbance):
 def test_lag_vehicle_in_a_crosswind_offset_free_removes_the_lag():
     t_plan, p_plan = paper_like_plan(duration_s=100.0)  # peak 17 m/s: reachable with drag
     ref = resample_plan(t_plan, p_plan, DT_S, interpolation="pchip")
-    c = MpcController(MpcConfig(horizon=10))
+    c = MpcController(MpcConfig(horizon=10, **NO_TIME_LIMIT))
     wind = np.array([0.0, 5.0])  # 5 m/s from the west, across the first leg
     t, plain = _fly_lag(c, ref, wind, lambda veh, v, v_cmd, w: None)
     c.reset()

@@ -119,7 +119,7 @@ def test_default_tolerances_are_close_to_the_exact_optimum():
 
 
 def test_fast_and_public_osqp_paths_agree_step_by_step():
-    config = MpcConfig(horizon=10, vmax_mps=4.0, accel_max_mps2=3.0)
+    config = MpcConfig(horizon=10, vmax_mps=4.0, accel_max_mps2=3.0, time_limit_s=0.0)
     fast, public = MpcController(config), MpcController(config, fast_osqp=False)
     assert fast._solver.fast and not public._solver.fast
     rng = np.random.default_rng(9)
@@ -153,7 +153,12 @@ def test_predicted_trajectory_is_the_plan_stepped_forward():
 )
 def test_iteration_and_time_limits_fall_back_to_the_clipped_unconstrained_step(overrides, expected):
     config = MpcConfig(
-        horizon=10, vmax_mps=3.0, accel_max_mps2=2.0, check_termination=1, **overrides
+        horizon=10,
+        vmax_mps=3.0,
+        accel_max_mps2=2.0,
+        check_termination=1,
+        accept_feasible_iterate=False,
+        **overrides,
     )
     c = MpcController(config)
     rng = np.random.default_rng(3)
@@ -174,8 +179,48 @@ def test_iteration_and_time_limits_fall_back_to_the_clipped_unconstrained_step(o
     assert c.constraints.violation(sol.dv_plan_mps, x_hat[2:]) == 0.0
 
 
+def test_a_feasible_early_iterate_is_used_and_flagged():
+    config = MpcConfig(
+        horizon=10,
+        vmax_mps=3.0,
+        accel_max_mps2=2.0,
+        max_iter=50,
+        check_termination=1,
+        time_limit_s=0.0,
+    )
+    c = MpcController(config)
+    rng = np.random.default_rng(8)
+    used = 0
+    for _ in range(20):
+        x_hat, ref = random_feasible_instance(rng, c)
+        c.reset()
+        sol = c.solve(x_hat, ref)
+        assert c.constraints.violation(sol.dv_plan_mps, x_hat[2:]) == 0.0
+        if sol.status is SolveStatus.MAX_ITER:
+            assert sol.fallback_used
+            used += bool(np.any(sol.dv_plan_mps[1:] != 0.0))  # the iterate, not the fallback
+    assert used >= 5
+
+
+def test_feasible_scaling_is_the_largest_feasible_shrink():
+    c = MpcController(MpcConfig(horizon=6, vmax_mps=3.0, accel_max_mps2=2.0))
+    cons = c.constraints
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        x_hat, _ = random_feasible_instance(rng, c)
+        plan = rng.normal(size=(6, 2)) * 0.5
+        lam = cons.feasible_scaling(plan, x_hat[2:])
+        assert 0.0 <= lam <= 1.0
+        assert cons.violation(lam * (1 - 1e-12) * plan, x_hat[2:]) == 0.0
+        if lam < 1.0:
+            assert cons.violation(lam * (1 + 1e-9) * plan, x_hat[2:]) > 0.0
+    assert cons.feasible_scaling(np.zeros((6, 2)), np.array([10.0, 0.0])) == -1.0
+
+
 def test_an_infeasible_start_is_reported_and_never_raises():
-    c = MpcController(MpcConfig(horizon=10, vmax_mps=3.0, accel_max_mps2=2.0, max_iter=4000))
+    c = MpcController(
+        MpcConfig(horizon=10, vmax_mps=3.0, accel_max_mps2=2.0, max_iter=4000, time_limit_s=0.0)
+    )
     ref = np.zeros((11, 4))
     x_hat = np.array([0.0, 0.0, 10.0, 0.0])  # 10 m/s, limit 3, only 0.2 m/s per step to shed
     sol = c.solve(x_hat, ref)

@@ -1,0 +1,130 @@
+"""Benchmark of the tracking MPC in a realistic closed loop, against a naive rebuild-every-step QP.
+
+The loop: the paper-like 60 s plan (fly, hover near Bob, fly on; 0.5 s slots, peak 28 m/s)
+resampled at 10 Hz by linear interpolation, flown by the lag vehicle of
+``groundstation.control.plant`` (kp 2 1/s, drag 0.3 1/s, 5 m/s^2) in a 5 m/s crosswind with
+seeded first-order turbulence; the controller sees the true position (no estimator here).
+
+Per step and horizon N1 it times ``MpcController.solve`` (update of the linear term and bounds,
+warm-started OSQP solve, constraint check, extraction of the command and the predicted path) on
+the wall clock and on the thread's CPU clock (the machine is shared: wall-clock tails include
+preemption by other processes, the CPU clock does not), and, on the same state, the naive
+baseline: build the condensed QP and its constraints from scratch, set up OSQP, solve, extract
+(same settings, R3 reused). Times in microseconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from groundstation.control.mpc import MpcConfig, MpcController, build_problem, osqp_settings
+from groundstation.control.osqp_backend import OsqpWorkspace
+from groundstation.control.plant import LagVehicle
+from groundstation.control.reference import resample_plan
+from groundstation.control.scenarios import paper_like_plan
+
+HELP = "tracking MPC: median and p99 per step (warm OSQP) vs naive rebuild, N1 in 5/10/20/30"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--horizons", type=int, nargs="+", default=[5, 10, 20, 30], help="horizons N1 to time"
+    )
+    parser.add_argument("--duration-s", type=float, default=60.0, help="plan duration (s)")
+    parser.add_argument("--wind-mps", type=float, default=5.0, help="steady crosswind (m/s)")
+    parser.add_argument("--turbulence-mps", type=float, default=1.0, help="turbulence std (m/s)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the turbulence")
+    parser.add_argument(
+        "--offset-free",
+        action="store_true",
+        help="feed the drift (true velocity minus command) to the MPC as a known disturbance",
+    )
+    parser.add_argument(
+        "--naive-every", type=int, default=1, help="time the naive baseline every K-th step"
+    )
+
+
+def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np.ndarray:
+    """Steady wind plus first-order Gauss-Markov turbulence (time constant 2 s), (n, 2) m/s."""
+    rng = np.random.default_rng(seed)
+    a = np.exp(-dt_s / 2.0)
+    w = np.zeros((n, 2))
+    g = np.zeros(2)
+    for k in range(n):
+        g = a * g + np.sqrt(1.0 - a * a) * std_mps * rng.normal(size=2)
+        w[k] = mean_mps + g
+    return w
+
+
+def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.ndarray:
+    """The baseline: the QP built and set up from scratch, solved cold; returns the command."""
+    qp, cons, p_upper, a = build_problem(config, r3)
+    n_u = 2 * config.horizon
+    q = np.zeros(2 * n_u)
+    q[:n_u] = qp.gradient(x_hat, ref_window, d)
+    l, u = cons.bounds(x_hat[2:])
+    res = OsqpWorkspace(p_upper, q, a, l, u, osqp_settings(config)).solve()
+    plan = res.x[:n_u].reshape(-1, 2)
+    qp.predict(x_hat, plan, d)
+    return x_hat[2:] + plan[0]
+
+
+def _row(horizon: int, args, ref, wind) -> dict:
+    config = MpcConfig(horizon=horizon)
+    controller = MpcController(config)
+    vehicle = LagVehicle()
+    p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
+    wall_us, cpu_us, naive_us, iterations, err = [], [], [], [], []
+    fallbacks = 0
+    for k in range(ref.n_samples - 1):
+        x_hat = np.concatenate([p, v_cmd])
+        window = ref.window(k, horizon)
+        d = v - v_cmd if args.offset_free else None
+        c0 = time.thread_time_ns()
+        t0 = time.perf_counter_ns()
+        sol = controller.solve(x_hat, window, d)
+        t1 = time.perf_counter_ns()
+        c1 = time.thread_time_ns()
+        wall_us.append((t1 - t0) * 1e-3)
+        cpu_us.append((c1 - c0) * 1e-3)
+        iterations.append(sol.iterations)
+        fallbacks += sol.fallback_used
+        if k % args.naive_every == 0:
+            t2 = time.perf_counter_ns()
+            _naive_step(config, controller.r3, x_hat, window, d)
+            naive_us.append((time.perf_counter_ns() - t2) * 1e-3)
+        v_cmd = sol.v_cmd_mps
+        p, v = vehicle.step(p, v, v_cmd, wind[k], config.dt_s)
+        err.append(float(np.linalg.norm(p - ref.p_m[k + 1])))
+    wall, cpu, naive = np.array(wall_us), np.array(cpu_us), np.array(naive_us)
+    return {
+        "horizon": horizon,
+        "median_us": float(np.median(wall)),
+        "p99_us": float(np.percentile(wall, 99)),
+        "cpu_median_us": float(np.median(cpu)),
+        "cpu_p99_us": float(np.percentile(cpu, 99)),
+        "naive_median_us": float(np.median(naive)),
+        "naive_p99_us": float(np.percentile(naive, 99)),
+        "speedup": float(np.median(naive) / np.median(wall)),
+        "iterations_median": float(np.median(iterations)),
+        "iterations_p99": float(np.percentile(iterations, 99)),
+        "fallbacks": int(fallbacks),
+        "steps": len(wall),
+        "tracking_rmse_m": float(np.sqrt(np.mean(np.square(err)))),
+    }
+
+
+def run(args: argparse.Namespace) -> list[dict]:
+    """One row per horizon (see the module docstring)."""
+    if args.naive_every < 1:
+        raise ValueError(f"--naive-every: got {args.naive_every!r}, expected an integer >= 1")
+    dt_s = MpcConfig().dt_s
+    t_plan, p_plan = paper_like_plan(duration_s=args.duration_s)
+    ref = resample_plan(t_plan, p_plan, dt_s)
+    wind = _wind_series(
+        ref.n_samples, dt_s, np.array([0.0, args.wind_mps]), args.turbulence_mps, args.seed
+    )
+    return [_row(h, args, ref, wind) for h in args.horizons]
