@@ -46,6 +46,15 @@ class EkfConfig:
     accel_noise_density_mps2_rthz: float = 0.0  # white unmodelled horizontal acceleration
     turbulence_sigma_mps: float = 0.5  # Dryden intensity per horizontal axis [m/s]
     turbulence_time_constant_s: float = 30.0  # Dryden L_u / V: 150 m at 30 m AGL, 5 m/s [s]
+    # If set, the correlation time is scheduled as L / V from the estimated airspeed
+    # V = |v - w_steady| (>= turbulence_min_airspeed_mps), as in the Dryden model; the fixed
+    # turbulence_time_constant_s is then unused.
+    turbulence_length_scale_m: float | None = 150.0  # Dryden L_u at 30 m AGL (MIL-F-8785C)
+    turbulence_min_airspeed_mps: float = 1.0
+    # The first-order model's driving PSD 2 sigma^2 / tau is scaled to the mean of the Dryden
+    # along-wind (first order, factor 1) and cross-wind (second order, factor 3/2) spectra at
+    # frequencies above 1/tau, where the filter works (horizontal axes see both).
+    turbulence_psd_factor: float = 1.25
     steady_wind_walk_mps_rts: float = 0.01  # random walk of the mean wind [m/s/sqrt(s)]
     wind_prior_sigma_mps: float = 5.0  # prior std of the steady wind per axis [m/s]
     vertical_accel_noise_density_mps2_rthz: float = 0.3  # [m/s^2/sqrt(Hz)]
@@ -79,6 +88,8 @@ class EkfConfig:
             "degraded_timeout_s",
             "history_s",
             "process_noise_scale",
+            "turbulence_min_airspeed_mps",
+            "turbulence_psd_factor",
         ):
             _check_positive(name, getattr(self, name))
         for name in (
@@ -87,6 +98,8 @@ class EkfConfig:
             "vertical_accel_noise_density_mps2_rthz",
         ):
             _check_nonnegative(name, getattr(self, name))
+        if self.turbulence_length_scale_m is not None:
+            _check_positive("turbulence_length_scale_m", self.turbulence_length_scale_m)
         for name in ("init_min_fixes", "reinit_after_gated"):
             _check_count(name, getattr(self, name))
         if not isinstance(self.use_reported_eph, bool):
@@ -105,6 +118,13 @@ class EkfConfig:
             )
         thresholds = tuple(float(chi2.ppf(p, dof)) for dof in range(1, 7))
         object.__setattr__(self, "_gate_thresholds", thresholds)
+
+    def turbulence_time_constant_at(self, airspeed_mps: float) -> float:
+        """Dryden correlation time L / V at an airspeed [s]; 1/tau kept <= (Kp + k_drag) / 2."""
+        if self.turbulence_length_scale_m is None:
+            return self.turbulence_time_constant_s
+        v = max(airspeed_mps, self.turbulence_min_airspeed_mps)
+        return max(self.turbulence_length_scale_m / v, 2.0 / self.response_rate_1ps)
 
     @property
     def response_rate_1ps(self) -> float:

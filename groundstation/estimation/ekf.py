@@ -14,7 +14,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
@@ -123,13 +123,12 @@ class _Fix:
 class _ProcessEkf(ExtendedKalmanFilter):
     """filterpy's EKF with the non-linear process model: predict_x propagates f and sets F."""
 
-    def __init__(self, cfg: EkfConfig) -> None:
+    def __init__(self) -> None:
         super().__init__(dim_x=N_STATE, dim_z=3)
-        self._cfg = cfg
 
     def predict_x(self, u=0) -> None:
-        v_cmd, dt_s, linear = u
-        self.x, self.F = models.propagate(self.x, v_cmd, dt_s, self._cfg, linear)
+        v_cmd, dt_s, linear, cfg = u
+        self.x, self.F = models.propagate(self.x, v_cmd, dt_s, cfg, linear)
 
 
 def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
@@ -173,8 +172,9 @@ class DriftEkf:
         self._origin = GeodeticOrigin(
             lat_deg=origin_lat_deg, lon_deg=origin_lon_deg, alt_m=origin_alt_m
         )
-        self._kf = _ProcessEkf(config)
-        self._cache: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._kf = _ProcessEkf()
+        self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._variants: dict[int, EkfConfig] = {}
         self._events: list[_Event] = []
         self._times: list[float] = []
         self._recent_fix_keys: deque[tuple] = deque(maxlen=32)
@@ -308,17 +308,37 @@ class DriftEkf:
 
     # ------------------------------------------------------------------------------ internals
 
-    def _linear(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    _AIRSPEED_BUCKET_MPS = 0.1
+
+    def _model_config(self, x: np.ndarray, v_cmd: np.ndarray) -> tuple[EkfConfig, int]:
+        """The config with the turbulence correlation time scheduled at the estimated airspeed
+        (bucketed to 0.1 m/s), and its bucket; the base config when not scheduled."""
+        cfg = self._cfg
+        if cfg.turbulence_length_scale_m is None:
+            return cfg, -1
+        w_steady = models.wind_from_state(x, v_cmd, cfg) - x[6:8]
+        airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
+        bucket = int(round(airspeed / self._AIRSPEED_BUCKET_MPS))
+        variant = self._variants.get(bucket)
+        if variant is None:
+            tau = cfg.turbulence_time_constant_at(bucket * self._AIRSPEED_BUCKET_MPS)
+            variant = replace(cfg, turbulence_time_constant_s=tau, turbulence_length_scale_m=None)
+            self._variants[bucket] = variant
+        return variant, bucket
+
+    def _linear(
+        self, dt_s: float, cfg: EkfConfig, bucket: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(F, B, Q) of the unsaturated model for dt_s, cached by whole microseconds."""
-        key = int(round(dt_s * 1e6))
+        key = (int(round(dt_s * 1e6)), bucket)
         hit = self._cache.get(key)
         if hit is None:
             if len(self._cache) >= self._CACHE_SIZE:
                 self._cache.clear()
             hit = (
-                models.transition_matrix(dt_s, self._cfg),
-                models.input_matrix(dt_s, self._cfg),
-                models.process_noise(dt_s, self._cfg),
+                models.transition_matrix(dt_s, cfg),
+                models.input_matrix(dt_s, cfg),
+                models.process_noise(dt_s, cfg),
             )
             self._cache[key] = hit
         return hit
@@ -327,9 +347,10 @@ class DriftEkf:
         """filterpy predict of self._kf over dt_s (no-op for dt_s <= 0)."""
         if dt_s <= 0.0:
             return
-        f_lin, b_lin, q = self._linear(dt_s)
+        cfg, bucket = self._model_config(self._kf.x, v_cmd)
+        f_lin, b_lin, q = self._linear(dt_s, cfg, bucket)
         self._kf.Q = q
-        self._kf.predict(u=(v_cmd, dt_s, (f_lin, b_lin)))
+        self._kf.predict(u=(v_cmd, dt_s, (f_lin, b_lin), cfg))
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         kf = self._kf

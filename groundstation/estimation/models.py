@@ -87,7 +87,13 @@ def _noise_density_axis(cfg: EkfConfig) -> np.ndarray:
     k = cfg.process_noise_scale
     q_a = k * cfg.accel_noise_density_mps2_rthz**2
     q_s = k * cfg.steady_wind_walk_mps_rts**2
-    q_t = k * 2.0 * cfg.turbulence_sigma_mps**2 / cfg.turbulence_time_constant_s
+    q_t = (
+        k
+        * cfg.turbulence_psd_factor
+        * 2.0
+        * cfg.turbulence_sigma_mps**2
+        / cfg.turbulence_time_constant_s
+    )
     gq = np.zeros((4, 4))
     gq[1, 1] = q_a
     gq[2, 2] = g * g * (q_s + q_t)

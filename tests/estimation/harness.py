@@ -48,10 +48,9 @@ class Scenario:
     physics_dt_s: float = 0.01
     command_period_s: float = 0.1
     alt_m: float = 30.0
-    w20_mps: float = 5.0  # Dryden W20 (light turbulence ~7.7 m/s)
+    sigma_w_mps: float = 0.5  # Dryden vertical intensity 0.1 W20 (horizontal ~1.7x at 30 m)
     steady_wind_sigma_mps: float = 3.0  # per axis, drawn per run (the filter's prior)
     steady_wind_ned_mps: tuple[float, float] | None = None  # fixed instead of drawn
-    nominal_airspeed_mps: float = 5.0  # V in the Dryden T = L / V the filter assumes
     gps: GpsParams = field(default_factory=GpsParams)
     dynamics: DynamicsParams = field(default_factory=DynamicsParams)
     commands: Callable[[float], np.ndarray] = sinus_commands
@@ -59,17 +58,21 @@ class Scenario:
 
 def config_for(sc: Scenario, **overrides) -> EkfConfig:
     """The EKF config derived from the scenario's physical quantities (nothing tuned)."""
-    scales = dryden_low_altitude(sc.alt_m, sc.w20_mps)
+    turbulence = {}
+    if sc.sigma_w_mps > 0.0:  # else the filter keeps its default (light) turbulence
+        scales = dryden_low_altitude(sc.alt_m, sc.sigma_w_mps)
+        turbulence = dict(
+            turbulence_sigma_mps=scales.sigma_u_mps, turbulence_length_scale_m=scales.l_u_m
+        )
     base = EkfConfig(
         velocity_loop_gain_1ps=sc.dynamics.kp_xy_per_s,
         drag_coefficient_1ps=sc.dynamics.k_drag_per_s,
         accel_max_mps2=sc.dynamics.accel_xy_max_mps2,
-        turbulence_sigma_mps=scales.sigma_u_mps,
-        turbulence_time_constant_s=scales.l_u_m / sc.nominal_airspeed_mps,
         wind_prior_sigma_mps=sc.steady_wind_sigma_mps,
         gps_horizontal_sigma_m=sc.gps.pos_sigma_h_m,
         gps_vertical_sigma_m=sc.gps.pos_sigma_v_m,
         gps_velocity_sigma_mps=sc.gps.vel_sigma_h_mps,
+        **turbulence,
     )
     return replace(base, **overrides)
 
@@ -97,9 +100,11 @@ def simulate(seed: int, sc: Scenario) -> Record:
     from_deg = math.degrees(math.atan2(-w_ne[1], -w_ne[0])) if speed > 0 else 0.0
     steady = SteadyWind(speed_mps=speed, from_deg=from_deg)
     turb = None
-    if sc.w20_mps > 0.0:
+    if sc.sigma_w_mps > 0.0:
         turb = DrydenTurbulence(
-            w20_mps=sc.w20_mps, rng=np.random.default_rng(seed + 10_000), mean_from_deg=from_deg
+            sigma_w_mps=sc.sigma_w_mps,
+            rng=np.random.default_rng(seed + 10_000),
+            mean_from_deg=from_deg,
         )
     wind = CombinedWind(steady=steady, turbulence=turb)
     gps = GpsSensor(sc.gps, np.random.default_rng(seed + 20_000))
@@ -142,7 +147,7 @@ def simulate(seed: int, sc: Scenario) -> Record:
 
 @dataclass(frozen=True)
 class Run:
-    """Filter output at each fix sample time that has a truth sample and an accepted update."""
+    """Filter output at each fix sample time after the first (accepted or gated fixes)."""
 
     t_s: np.ndarray  # (K,)
     err: np.ndarray  # (K, 6) [p_n, p_e, v_n, v_e, d_n, d_e] estimate - truth
@@ -167,7 +172,7 @@ def run_filter(rec: Record, cfg: EkfConfig) -> Run:
         if res.status.value == "gated":
             n_gated += 1
         i = truth_index.get(int(round(t * 1e6)))
-        if i is None or res.status.value != "accepted":
+        if i is None or res.status.value not in ("accepted", "gated"):
             continue
         est = ekf.estimate(t)
         x = np.concatenate([est.p_ned_m, est.v_ned_mps, est.drift_ned_mps])
@@ -188,4 +193,46 @@ def run_filter(rec: Record, cfg: EkfConfig) -> Run:
         nis_dof=dof,
         wind_err_ne_mps=np.array(werr),
         n_gated=n_gated,
+    )
+
+
+@dataclass(frozen=True)
+class Consistency:
+    """Bar-Shalom's ensemble test: at each step the NEES (NIS) averaged over the N runs is
+    chi-square(N n) / N distributed for a consistent filter; its two-sided 95 % band."""
+
+    n_runs: int
+    nees_mean: float  # time average of the ensemble-average NEES
+    nis_mean: float
+    nees_band: tuple[float, float]
+    nis_band: tuple[float, float]
+    nees_frac_in_band: float
+    nis_frac_in_band: float
+
+    def passes(self, min_fraction: float = 0.9) -> bool:
+        return self.nees_frac_in_band >= min_fraction and self.nis_frac_in_band >= min_fraction
+
+
+def consistency(runs: list[Run]) -> Consistency:
+    from scipy.stats import chi2
+
+    from groundstation.estimation import nees
+
+    n = len(runs)
+    k = min(len(r.t_s) for r in runs)
+    for r in runs:  # the same sample times in every run
+        np.testing.assert_allclose(r.t_s[:k], runs[0].t_s[:k])
+    e = np.stack([nees(r.err[:k], r.P[:k]) for r in runs]).mean(axis=0)
+    s = np.stack([r.nis[:k] for r in runs]).mean(axis=0)
+    dx, dz = runs[0].err.shape[1], runs[0].nis_dof
+    eb = tuple(float(v) for v in chi2.ppf([0.025, 0.975], n * dx) / n)
+    sb = tuple(float(v) for v in chi2.ppf([0.025, 0.975], n * dz) / n)
+    return Consistency(
+        n_runs=n,
+        nees_mean=float(e.mean()),
+        nis_mean=float(s.mean()),
+        nees_band=eb,
+        nis_band=sb,
+        nees_frac_in_band=float(np.mean((e >= eb[0]) & (e <= eb[1]))),
+        nis_frac_in_band=float(np.mean((s >= sb[0]) & (s <= sb[1]))),
     )

@@ -51,10 +51,11 @@ def test_process_noise_equals_van_loan(dt_s):
 
 
 def test_noise_density_is_derived_from_physical_quantities():
-    """Dryden intensity sigma and correlation time tau give the Gauss-Markov PSD 2 sigma^2 / tau:
-    the stationary variance of the modelled turbulence equals sigma^2."""
+    """Dryden intensity sigma and correlation time tau give the Gauss-Markov PSD
+    factor * 2 sigma^2 / tau: the stationary variance of the modelled turbulence is factor sigma^2."""
     q_long = models.process_noise_axis(400.0, CFG)  # >> tau: t forgets its initial value
-    assert q_long[3, 3] == pytest.approx(CFG.turbulence_sigma_mps**2, rel=1e-6)
+    expected = CFG.turbulence_psd_factor * CFG.turbulence_sigma_mps**2
+    assert q_long[3, 3] == pytest.approx(expected, rel=1e-6)
 
 
 def _fd_jacobian(fun, x, eps=1e-6):
