@@ -321,7 +321,7 @@ class VehicleServer:
         t = msg.get_type()
         sim, ap = self.sim, self.sim.autopilot
         if t == "HEARTBEAT":
-            if msg.get_srcSystem() != self.sysid:
+            if msg.get_srcSystem() != self.sysid and msg.type == MAV_TYPE_GCS:
                 ap.gcs_heartbeat(sim.t_s)
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if not self._for_us(msg):
@@ -469,7 +469,6 @@ class VehicleServer:
             self.clock = ClockMode.LOCKSTEP
             self.statustext(SEV_NOTICE, "Lockstep resumed")
         self.gate.stepped(time.monotonic())
-        self.sim.autopilot.gcs_heartbeat(self.sim.t_s)  # a stepping GCS is alive
         self._step_target_us = max(self._step_target_us, self.sim.t_us) + codec.s_to_us(dt_s)
         self.advance_to(self._step_target_us)
         self._ack(link, msg, MAV_CMD_SIM_STEP, ACCEPTED)
