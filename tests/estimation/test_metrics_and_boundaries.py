@@ -1,0 +1,63 @@
+"""Metric helpers against explicit formulas; the estimation core imports no I/O or simulator."""
+
+from __future__ import annotations
+
+import ast
+import pathlib
+
+import numpy as np
+import pytest
+
+from groundstation.bench import ekf as bench_ekf
+from groundstation.estimation import nees, rmse
+
+
+def test_nees_equals_explicit_inverse():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(7, 4, 4))
+    p = a @ np.swapaxes(a, 1, 2) + 0.1 * np.eye(4)
+    e = rng.normal(size=(7, 4))
+    ref = np.array([ei @ np.linalg.inv(pi) @ ei for ei, pi in zip(e, p, strict=True)])
+    np.testing.assert_allclose(nees(e, p), ref, rtol=1e-10)
+    assert nees(e[0], p[0]) == pytest.approx(ref[0], rel=1e-10)
+    with pytest.raises(ValueError, match="shape"):
+        nees(e, p[:, :3, :3])
+
+
+def test_rmse_equals_explicit_formula():
+    e = np.array([[3.0, 4.0], [0.0, 0.0], [1.0, 0.0]])
+    assert rmse(e) == pytest.approx(np.sqrt((25.0 + 0.0 + 1.0) / 3.0))
+    assert rmse(np.array([1.0, -1.0, 2.0])) == pytest.approx(np.sqrt(2.0))
+    with pytest.raises(ValueError, match="empty"):
+        rmse(np.zeros((0, 2)))
+
+
+FORBIDDEN = {"socket", "time", "rerun", "pymavlink", "sim_vehicle", "asyncio"}
+
+
+def test_estimation_core_imports_no_io_time_or_simulator():
+    root = pathlib.Path(__file__).resolve().parents[2] / "groundstation" / "estimation"
+    files = sorted(root.glob("*.py"))
+    assert files
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module or ""]
+            for n in names:
+                assert n.split(".")[0] not in FORBIDDEN, f"{path.name} imports {n}"
+
+
+def test_bench_rows_have_median_and_p99():
+    import argparse
+
+    p = argparse.ArgumentParser()
+    bench_ekf.add_arguments(p)
+    rows = bench_ekf.run(p.parse_args(["--fixes", "30", "--warmup", "5"]))
+    assert {r["name"] for r in rows} == {"in_order", "lagged"}
+    for r in rows:
+        assert r["n"] == 30
+        assert 0.0 < r["median_us"] <= r["p99_us"]
+    assert isinstance(bench_ekf.HELP, str) and bench_ekf.HELP
