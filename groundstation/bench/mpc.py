@@ -10,7 +10,9 @@ warm-started OSQP solve, constraint check, extraction of the command and the pre
 the wall clock and on the thread's CPU clock (the machine is shared: wall-clock tails include
 preemption by other processes, the CPU clock does not), and, on the same state, the naive
 baseline: build the condensed QP and its constraints from scratch, set up OSQP, solve, extract
-(same settings, R3 reused). Times in microseconds.
+(same settings, R3 reused). Times in microseconds. ``fallbacks`` counts steps whose command is
+not a converged solution (``early_stops`` of them: a feasible iterate at the iteration or time
+limit); ``tracking_rmse_m`` is the true position against the reference.
 """
 
 from __future__ import annotations
@@ -20,7 +22,13 @@ import time
 
 import numpy as np
 
-from groundstation.control.mpc import MpcConfig, MpcController, build_problem, osqp_settings
+from groundstation.control.mpc import (
+    MpcConfig,
+    MpcController,
+    SolveStatus,
+    build_problem,
+    osqp_settings,
+)
 from groundstation.control.osqp_backend import OsqpWorkspace
 from groundstation.control.plant import LagVehicle
 from groundstation.control.reference import resample_plan
@@ -78,7 +86,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
     vehicle = LagVehicle()
     p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
     wall_us, cpu_us, naive_us, iterations, err = [], [], [], [], []
-    fallbacks = 0
+    fallbacks = early = 0
     for k in range(ref.n_samples - 1):
         x_hat = np.concatenate([p, v_cmd])
         window = ref.window(k, horizon)
@@ -92,6 +100,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
         cpu_us.append((c1 - c0) * 1e-3)
         iterations.append(sol.iterations)
         fallbacks += sol.fallback_used
+        early += sol.status in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
         if k % args.naive_every == 0:
             t2 = time.perf_counter_ns()
             _naive_step(config, controller.r3, x_hat, window, d)
@@ -112,6 +121,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
         "iterations_median": float(np.median(iterations)),
         "iterations_p99": float(np.percentile(iterations, 99)),
         "fallbacks": int(fallbacks),
+        "early_stops": int(early),
         "steps": len(wall),
         "tracking_rmse_m": float(np.sqrt(np.mean(np.square(err)))),
     }

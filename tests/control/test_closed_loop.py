@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from groundstation.control.model import step
+from groundstation.control.model import augmented_model, step, terminal_weight
 from groundstation.control.mpc import MpcConfig, MpcController
 from groundstation.control.plant import LagVehicle
 from groundstation.control.reference import resample_plan
@@ -47,6 +47,12 @@ def test_a_known_constant_drift_leaves_no_offset_with_the_offset_free_variant():
     _, err_of = _fly_kinematic(c, ref, start_offset_m=np.zeros(2), drift_mps=drift, tell_drift=True)
     hover = (t > 24.0) & (t < 34.0)  # the plan hovers from 22 s to 38 s
     assert err_plain[hover].min() > 0.5  # the paper's MPC holds a steady offset
+    # ... which is the LQR equilibrium: K_q e + K_v (-d) = 0 with K from the Riccati solution
+    a_hat, b_hat = augmented_model(DT_S)
+    r3 = terminal_weight(a_hat, b_hat, np.eye(4), np.eye(2))
+    gain = np.linalg.solve(np.eye(2) + b_hat.T @ r3 @ b_hat, b_hat.T @ r3 @ a_hat)
+    offset = np.linalg.solve(gain[:, :2], gain[:, 2:] @ drift)
+    assert err_plain[(t > 30.0) & (t < 34.0)] == pytest.approx(np.linalg.norm(offset), abs=1e-3)
     assert err_of[hover].max() < 1e-3
     assert err_of[t > 15.0].max() < 0.05
 

@@ -5,6 +5,7 @@ import numpy as np
 import osqp
 import pytest
 
+from groundstation.control.model import augmented_model
 from groundstation.control.mpc import (
     MpcConfig,
     MpcController,
@@ -70,6 +71,21 @@ def test_unconstrained_solution_equals_the_closed_form():
         closed = -np.linalg.solve(c.qp.h, c.qp.gradient(x_hat, ref)) / 2.0
         np.testing.assert_allclose(sol.dv_plan_mps.reshape(-1), closed, atol=1e-6)
         np.testing.assert_allclose(sol.v_cmd_mps, x_hat[2:] + closed[:2], atol=1e-6)
+
+
+@pytest.mark.parametrize("horizon", [1, 5, 20])
+def test_unconstrained_first_move_is_the_lqr_gain_thanks_to_r3(horizon):
+    """With R3 from (24), the horizon-N1 cost-to-go is exact: dv_0 = -K e_0 for any N1."""
+    c = MpcController(MpcConfig(horizon=horizon))
+    a_hat, b_hat = augmented_model(0.1)
+    gain = np.linalg.solve(np.eye(2) + b_hat.T @ c.r3 @ b_hat, b_hat.T @ c.r3 @ a_hat)
+    rng = np.random.default_rng(horizon)
+    for _ in range(5):
+        hover = np.concatenate([rng.normal(size=2) * 10, np.zeros(2)])  # an equilibrium
+        ref = np.tile(hover, (horizon + 1, 1))
+        x_hat = hover + rng.normal(size=4)
+        dv0 = c.qp.unconstrained(x_hat, ref)[0]
+        np.testing.assert_allclose(dv0, -gain @ (x_hat - hover), atol=1e-9)
 
 
 @pytest.mark.parametrize("with_drift", [False, True])

@@ -1,0 +1,19 @@
+"""Smoke test of the MPC benchmark's rows (speed itself is measured by the bench, not here)."""
+
+import argparse
+
+from groundstation.bench import mpc as bench_mpc
+
+
+def test_bench_rows_have_the_documented_keys():
+    parser = argparse.ArgumentParser()
+    bench_mpc.add_arguments(parser)
+    args = parser.parse_args(["--horizons", "5", "--duration-s", "6", "--naive-every", "5"])
+    rows = bench_mpc.run(args)
+    assert [r["horizon"] for r in rows] == [5]
+    row = rows[0]
+    for key in ("median_us", "p99_us", "naive_median_us", "cpu_median_us", "tracking_rmse_m"):
+        assert row[key] > 0.0
+    assert row["p99_us"] >= row["median_us"]
+    assert row["steps"] == 60
+    assert isinstance(bench_mpc.HELP, str) and bench_mpc.HELP
