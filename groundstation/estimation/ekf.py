@@ -445,16 +445,16 @@ class DriftEkf:
         z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=seed)
         z_pred = np.concatenate([z_pos, kf.x[[2, 3, 9][:n_vel]]])
         h_mat = np.vstack([models.H_position(geo, self._origin), models.velocity_rows(n_vel)])
-        y = fix.z - z_pred
-        s_mat = h_mat @ kf.P @ h_mat.T + fix.R
-        nis = float(y @ np.linalg.solve(s_mat, y))
-        if nis > gate:
+        x_prior, p_prior = kf.x, kf.P
+        kf.update(fix.z, lambda _x: h_mat, lambda _x: z_pred, R=fix.R, residual=_residual)
+        nis = float(kf.y @ kf.SI @ kf.y)  # filterpy's innovation and inverse S
+        if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)
             new = _Snapshot(
                 t_s=event.t_s,
-                x=kf.x.copy(),
-                P=kf.P.copy(),
+                x=x_prior,
+                P=p_prior,
                 v_cmd=s.v_cmd,
                 n_fixes=s.n_fixes,
                 n_gated=s.n_gated + 1,
@@ -464,7 +464,6 @@ class DriftEkf:
             return new, UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
-        kf.update(fix.z, lambda _x: h_mat, lambda _x: z_pred, R=fix.R, residual=_residual)
         new = _Snapshot(
             t_s=event.t_s,
             x=kf.x.copy(),
