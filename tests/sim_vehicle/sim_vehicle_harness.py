@@ -39,6 +39,7 @@ class Gcs:
         )
         self.mav: mavlink.MAVLink = self.conn.mav
         self.received: list = []
+        self.target_system = 1
 
     def recv(self, timeout_s: float = 0.5):
         msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
@@ -62,7 +63,7 @@ class Gcs:
         """COMMAND_LONG; returns (ack, messages received before the ack)."""
         p = list(params) + [0.0] * (7 - len(params))
         start = len(self.received)
-        self.mav.command_long_send(1, 1, cmd, 0, *p)
+        self.mav.command_long_send(self.target_system, 1, cmd, 0, *p)
         ack = self.wait("COMMAND_ACK", timeout_s, cond=lambda m: m.command == cmd)
         return ack, self.received[start:-1] if ack is not None else self.received[start:]
 
