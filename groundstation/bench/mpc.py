@@ -69,13 +69,11 @@ def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np
 
 def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.ndarray:
     """The baseline: the QP built and set up from scratch, solved cold; returns the command."""
-    qp, cons, p_upper, a = build_problem(config, r3)
-    n_u = 2 * config.horizon
-    q = np.zeros(2 * n_u)
-    q[:n_u] = qp.gradient(x_hat, ref_window, d)
+    qp, form, cons, p_upper, a = build_problem(config, r3)
     l, u = cons.bounds(x_hat[2:])
+    q = form.gradient(x_hat, ref_window, d)
     res = OsqpWorkspace(p_upper, q, a, l, u, osqp_settings(config)).solve()
-    plan = res.x[:n_u].reshape(-1, 2)
+    plan = form.increments(res.x, x_hat[2:])
     qp.predict(x_hat, plan, d)
     return x_hat[2:] + plan[0]
 

@@ -133,3 +133,56 @@ def build_condensed_qp(
         lin_d=lin_ref @ (w_unit + s_v),
         unc_gain=unc_gain,
     )
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommandForm:
+    """The condensed QP written in the commanded velocities ``V`` (2N1,) instead of ``dV``.
+
+    ``dV = D V - E0 v_prev`` (``D``: block difference, ``E0``: v_prev into the first block), so
+    ``J = V' (D' H D) V + (D' E' - 2 D' H E0 v_prev)' V + const``. The Hessian ``D' H D`` is far
+    better conditioned than ``H`` (about 4 against 500 for N1 = 20, R1 = R2 = I), which is what
+    a first-order solver needs; the optimum is the same point of the paper's QP.
+
+    ``hessian`` (2N1, 2N1) = ``D' H D``; ``lin_x`` (2N1, 4), ``lin_ref`` (2N1, 4N1+4),
+    ``lin_d`` (2N1, 2): the linear term is ``lin_x x_hat - lin_ref Q_ref + lin_d d``.
+    """
+
+    horizon: int
+    difference: np.ndarray
+    hessian: np.ndarray
+    lin_x: np.ndarray
+    lin_ref: np.ndarray
+    lin_d: np.ndarray
+
+    def gradient(
+        self, x_hat: np.ndarray, q_ref: np.ndarray, disturbance_mps: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Linear term (2N1,) of the cost in V (the counterpart of ``E'``)."""
+        g = self.lin_x @ x_hat - self.lin_ref @ np.asarray(q_ref).reshape(-1)
+        if disturbance_mps is not None:
+            g = g + self.lin_d @ disturbance_mps
+        return g
+
+    def increments(self, commands: np.ndarray, v_prev_mps: np.ndarray) -> np.ndarray:
+        """``dV`` as a plan (N1, 2) from the commands ``V`` (2N1,) and ``v_prev`` (2,)."""
+        v = np.asarray(commands, dtype=float).reshape(self.horizon, 2)
+        return np.diff(np.vstack([v_prev_mps, v]), axis=0)
+
+
+def command_form(qp: CondensedQp) -> CommandForm:
+    """Rewrite ``qp`` in the commanded velocities (see ``CommandForm``)."""
+    n2 = 2 * qp.horizon
+    diff = np.eye(n2) - np.eye(n2, k=-2)
+    e0_v = np.zeros((n2, STATE_DIM))  # E0 v_prev = e0_v x_hat
+    e0_v[0:2, 2:4] = np.eye(2)
+    dt = diff.T
+    hessian = dt @ qp.h @ diff
+    return CommandForm(
+        horizon=qp.horizon,
+        difference=diff,
+        hessian=0.5 * (hessian + hessian.T),
+        lin_x=dt @ qp.lin_x - 2.0 * dt @ qp.h @ e0_v,
+        lin_ref=dt @ qp.lin_ref,
+        lin_d=dt @ qp.lin_d,
+    )

@@ -6,14 +6,14 @@ facet-normal pairs ``a_j = [cos(2 pi j / sides), sin(2 pi j / sides)]`` iff it l
 polygon, and the polygon lies inside the disc of radius ``r``. Every point of the disc of radius
 ``r cos(pi / sides)`` is inside the polygon. Speed and dv polygons may have different sides.
 
-The solver works on ``z = [dV; V]`` (4 N1,): the condensed inputs ``dV`` (2 N1,) and, only to keep
-the speed rows sparse, the lifted commands ``V = [v_0; ...; v_{N1-1}]`` tied to ``dV`` by
-``v_i - v_{i-1} - dv_i = 0`` (``v_{-1} = v_prev``). The cost stays the condensed one (``V`` has
-zero weight). Row blocks of ``A z`` (and what changes per step):
+The solver's variables are the commanded velocities ``V = [v_0; ...; v_{N1-1}]`` (2 N1,), an
+invertible change of variables of the condensed inputs: ``dV = D V - E0 v_prev`` with ``D`` the
+block difference operator and ``E0`` placing ``v_prev`` in the first block (see
+``condensed.CommandForm``). Every constraint row then touches one or two blocks:
 
-1. ``2 N1`` lifting equalities; the first two rows have ``l = u = v_prev``, the rest 0.
-2. ``N1 speed_sides / 2`` speed rows ``|a_j' v_i| <= vmax_imposed`` (constant bounds).
-3. ``N1 accel_sides / 2`` dv rows ``|a_j' dv_i| <= dv_imposed`` (constant bounds).
+1. ``N1 speed_sides / 2`` speed rows ``|a_j' v_i| <= vmax_imposed`` (constant bounds).
+2. ``N1 accel_sides / 2`` dv rows ``|a_j' (v_i - v_{i-1})| <= dv_imposed``; only the rows of
+   ``i = 0`` depend on the step: ``|a_j' v_0 - a_j' v_prev| <= dv_imposed``.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ def inner_radius(radius: float, sides: int) -> float:
 
 
 @dataclass(frozen=True, kw_only=True)
-class LiftedConstraints:
-    """``l <= A z <= u`` for ``z = [dV; V]``; ``l``/``u`` are the templates, updated per step."""
+class CommandConstraints:
+    """``l <= A V <= u`` on the commands ``V``; ``l``/``u`` are the templates for v_prev = 0."""
 
     a: sp.csc_matrix
     l: np.ndarray
@@ -55,16 +55,25 @@ class LiftedConstraints:
     check_v_prev: np.ndarray
     check_bound: np.ndarray
 
-    def bounds(self, v_prev_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds (l, u) (fresh copies) for the current previous command ``v_prev_mps`` (2,).
+    @property
+    def first_dv_rows(self) -> slice:
+        """Rows whose bounds move with v_prev: the dv facets of the first step."""
+        start = self.horizon * self.speed_normals.shape[0]
+        return slice(start, start + self.accel_normals.shape[0])
 
-        Only the first two entries depend on the step: ``l[:2] = u[:2] = v_prev``.
-        """
+    def bounds(self, v_prev_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (l, u) (fresh copies) for the current previous command ``v_prev_mps`` (2,)."""
         l = self.l.copy()
         u = self.u.copy()
-        l[:2] = v_prev_mps
-        u[:2] = v_prev_mps
+        self.shift_bounds(l, u, v_prev_mps)
         return l, u
+
+    def shift_bounds(self, l: np.ndarray, u: np.ndarray, v_prev_mps: np.ndarray) -> None:
+        """Write the v_prev-dependent entries of (l, u) in place (the rest is left as is)."""
+        rows = self.first_dv_rows
+        offset = self.accel_normals @ v_prev_mps
+        l[rows] = offset - self.dv_imposed_mps
+        u[rows] = offset + self.dv_imposed_mps
 
     def violation(self, dv_plan: np.ndarray, v_prev_mps: np.ndarray) -> float:
         """Largest excess (m/s, >= 0) of a plan (N1, 2) over the polygons (without margins).
@@ -97,7 +106,7 @@ class LiftedConstraints:
         return float(min(1.0, upper.min(), lower.min()))
 
 
-def build_lifted_constraints(
+def build_command_constraints(
     *,
     horizon: int,
     speed_sides: int,
@@ -106,7 +115,7 @@ def build_lifted_constraints(
     dv_max_mps: float,
     vmax_margin_mps: float = 0.0,
     dv_margin_mps: float = 0.0,
-) -> LiftedConstraints:
+) -> CommandConstraints:
     """Build the sparse constraint matrix of the module docstring for horizon N1.
 
     ``vmax_mps`` and ``dv_max_mps`` are the disc radii; the polygons' facet distances are
@@ -127,24 +136,19 @@ def build_lifted_constraints(
     normals_v = polygon_normals(speed_sides)
     normals_d = polygon_normals(accel_sides)
     kv, kd = normals_v.shape[0], normals_d.shape[0]
-    eye_n2 = sp.identity(2 * n, format="csc")
-    shift = sp.kron(sp.eye(n, k=-1), sp.identity(2), format="csc")  # picks v_{i-1}
-    lift = sp.hstack([-eye_n2, eye_n2 - shift], format="csc")
-    facet_v = sp.kron(sp.identity(n), sp.csc_matrix(normals_v), format="csc")
-    facet_d = sp.kron(sp.identity(n), sp.csc_matrix(normals_d), format="csc")
-    speed = sp.hstack([sp.csc_matrix((n * kv, 2 * n)), facet_v], format="csc")
-    accel = sp.hstack([facet_d, sp.csc_matrix((n * kd, 2 * n))], format="csc")
-    a = sp.vstack([lift, speed, accel], format="csc")
-    l = np.concatenate(
-        [np.zeros(2 * n), np.full(n * kv, -vmax_bound_mps), np.full(n * kd, -dv_bound_mps)]
-    )
+    difference = sp.identity(2 * n, format="csc") - sp.eye(2 * n, k=-2, format="csc")
+    speed = sp.kron(sp.identity(n), sp.csc_matrix(normals_v), format="csc")
+    accel = sp.kron(sp.identity(n), sp.csc_matrix(normals_d), format="csc") @ difference
+    a = sp.vstack([speed, accel], format="csc")
+    l = np.concatenate([np.full(n * kv, -vmax_bound_mps), np.full(n * kd, -dv_bound_mps)])
     u = -l
-    u[: 2 * n] = 0.0
+    facet_v = speed
+    facet_d = sp.kron(sp.identity(n), sp.csc_matrix(normals_d), format="csc")
     cumulative = np.kron(np.tril(np.ones((n, n))), np.eye(2))  # dV -> v_i - v_prev
     check_matrix = np.vstack([facet_v.toarray() @ cumulative, facet_d.toarray()])
     check_v_prev = np.vstack([np.tile(normals_v, (n, 1)), np.zeros((n * kd, 2))])
     check_bound = np.concatenate([np.full(n * kv, vmax_facet), np.full(n * kd, dv_facet)])
-    return LiftedConstraints(
+    return CommandConstraints(
         a=a,
         l=l,
         u=u,

@@ -20,8 +20,13 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from groundstation.control.condensed import CondensedQp, build_condensed_qp
-from groundstation.control.constraints import LiftedConstraints, build_lifted_constraints
+from groundstation.control.condensed import (
+    CommandForm,
+    CondensedQp,
+    build_condensed_qp,
+    command_form,
+)
+from groundstation.control.constraints import CommandConstraints, build_command_constraints
 from groundstation.control.model import augmented_model, terminal_weight
 from groundstation.control.osqp_backend import OsqpWorkspace
 
@@ -84,7 +89,6 @@ class MpcConfig:
     warm_start_shift: bool = True
     accept_feasible_iterate: bool = True
     min_repair_scale: float = 0.9
-    margin_mode: str = "typical"
 
     def __post_init__(self) -> None:
         _positive("dt_s", self.dt_s)
@@ -116,10 +120,6 @@ class MpcConfig:
         ):
             raise ValueError(
                 f"min_repair_scale: got {self.min_repair_scale!r}, expected a number in [0, 1]"
-            )
-        if self.margin_mode not in ("typical", "worst_case"):
-            raise ValueError(
-                f"margin_mode: got {self.margin_mode!r}, expected 'typical' or 'worst_case'"
             )
         for name in ("warm_start_shift", "accept_feasible_iterate"):
             if not isinstance(getattr(self, name), bool):
@@ -173,6 +173,19 @@ _OSQP_STATUS_BY_NAME = {
 _OSQP_STATUS = {int(k.value): v for k, v in _OSQP_STATUS_BY_NAME.items()}
 
 
+# After these the solver's iterate is meaningless (diverged or broken): start cold next step.
+# After an iteration/time limit or a small violation the iterate is kept: the next step's warm
+# start continues from it, so a hard stretch converges over a few steps instead of restarting.
+_RESET_AFTER = frozenset(
+    {
+        SolveStatus.PRIMAL_INFEASIBLE,
+        SolveStatus.DUAL_INFEASIBLE,
+        SolveStatus.SOLVER_ERROR,
+        SolveStatus.NON_FINITE_INPUT,
+    }
+)
+
+
 def map_osqp_status(status_val) -> SolveStatus:
     """SolveStatus for an OSQP status value; anything unexpected is SOLVER_ERROR."""
     try:
@@ -221,24 +234,21 @@ def osqp_settings(config: MpcConfig) -> dict:
 def constraint_margins(config: MpcConfig) -> tuple[float, float]:
     """Tightening (m/s) of the speed and dv facets that covers OSQP's primal tolerance.
 
-    OSQP stops when every row of ``A z`` is within ``eps_prim = eps_abs + eps_rel * scale`` of
-    its bounds (unscaled residuals), with ``scale = max(||A z||_inf, ||z||_inf)``, at most about
-    the speed bound. The exact command ``v_i = v_prev + sum_{j<=i} dv_j`` differs from the lifted
-    ``V_i`` by the sum of up to N1 lifting residuals (2-vectors, so a facet value by at most
-    ``sqrt(2) N1 eps_prim``), plus its own facet residual: margin ``(1 + sqrt(2) N1) eps_prim``
-    on speed and ``eps_prim`` on dv, with 10 % to spare.
+    OSQP stops when every row of ``A V`` is within ``eps_prim = eps_abs + eps_rel * scale`` of
+    its bounds (unscaled residuals), ``scale = max(||A V||_inf, ||z||_inf)``, about the speed
+    bound. Each facet is one row of ``A V``, so a margin of ``eps_prim`` (10 % to spare) keeps a
+    converged solution inside the exact polygons; the exact check and ``feasible_scaling``
+    handle what is left (rounding, inaccurate solves).
     """
     eps_prim = config.eps_abs + config.eps_rel * max(config.vmax_mps, 1.0)
-    if config.margin_mode == "worst_case":
-        return 1.1 * (1.0 + math.sqrt(2.0) * config.horizon) * eps_prim, 1.1 * eps_prim
-    return 2.2 * eps_prim, 1.1 * eps_prim
+    return 1.1 * eps_prim, 1.1 * eps_prim
 
 
 def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
-    """Condensed QP, lifted constraints and OSQP matrices for ``config``.
+    """Condensed QP, its command form, the constraints and the OSQP matrices for ``config``.
 
-    Returns ``(qp, constraints, p_upper (csc), a (csc))``. Used once by the controller and, every
-    step, by the naive baseline of the benchmark.
+    Returns ``(qp, form, constraints, p_upper (csc), a (csc))``. Used once by the controller
+    and, every step, by the naive baseline of the benchmark.
     """
     a_hat, b_hat = augmented_model(config.dt_s)
     if r3 is None:
@@ -246,8 +256,9 @@ def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
     qp = build_condensed_qp(
         dt_s=config.dt_s, horizon=config.horizon, r1=config.r1_matrix, r2=config.r2_matrix, r3=r3
     )
+    form = command_form(qp)
     vmax_margin, dv_margin = constraint_margins(config)
-    cons = build_lifted_constraints(
+    cons = build_command_constraints(
         horizon=config.horizon,
         speed_sides=config.speed_polygon_sides,
         accel_sides=config.accel_polygon_sides,
@@ -256,9 +267,8 @@ def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
         vmax_margin_mps=vmax_margin,
         dv_margin_mps=dv_margin,
     )
-    n_u = 2 * config.horizon
-    p = sp.block_diag([sp.csc_matrix(2.0 * qp.h), sp.csc_matrix((n_u, n_u))], format="csc")
-    return qp, cons, sp.triu(p, format="csc"), cons.a
+    p_upper = sp.triu(sp.csc_matrix(2.0 * form.hessian), format="csc")
+    return qp, form, cons, p_upper, cons.a
 
 
 def _clip_norm(x: np.ndarray, radius: float) -> np.ndarray:
@@ -275,20 +285,21 @@ class MpcController:
         self.config = config
         a_hat, b_hat = augmented_model(config.dt_s)
         self.r3 = terminal_weight(a_hat, b_hat, config.r1_matrix, config.r2_matrix)
-        qp, cons, p_upper, a = build_problem(config, self.r3)
+        qp, form, cons, p_upper, a = build_problem(config, self.r3)
         self.qp: CondensedQp = qp
-        self.constraints: LiftedConstraints = cons
+        self.form: CommandForm = form
+        self.constraints: CommandConstraints = cons
         n = config.horizon
         self._n_u = 2 * n
-        self._q = np.zeros(4 * n)
+        self._q = np.zeros(2 * n)
         self._l, self._u = cons.bounds(np.zeros(2))
         self._solver = OsqpWorkspace(
             p_upper, self._q, a, self._l, self._u, osqp_settings(config), fast=fast_osqp
         )
         kv, kd = cons.speed_normals.shape[0], cons.accel_normals.shape[0]
-        # Index maps that shift the primal [dV; V] and dual [lift; speed; accel] by one step.
-        self._shift_x = self._shift_index([(2 * n, 2), (2 * n, 2)])
-        self._shift_y = self._shift_index([(2 * n, 2), (n * kv, kv), (n * kd, kd)])
+        # Index maps that shift the primal V and the dual [speed; accel] by one step.
+        self._shift_x = self._shift_index([(2 * n, 2)])
+        self._shift_y = self._shift_index([(n * kv, kv), (n * kd, kd)])
         self._fallback_radius_dv = cons.dv_imposed_mps
         self._fallback_radius_v = cons.vmax_imposed_mps
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
@@ -307,7 +318,7 @@ class MpcController:
 
     def reset(self) -> None:
         """Forget the warm start (cold start next step); call when the reference changes."""
-        self._solver.warm_start(x=np.zeros(2 * self._n_u), y=np.zeros(self.constraints.a.shape[0]))
+        self._solver.warm_start(x=np.zeros(self._n_u), y=np.zeros(self.constraints.a.shape[0]))
 
     def _check_shapes(self, x_hat, ref_window, disturbance_mps):
         x = np.asarray(x_hat, dtype=float)
@@ -344,9 +355,8 @@ class MpcController:
         ):
             return self._braking(x, d)
         v_prev = x[2:]
-        self._q[: self._n_u] = self.qp.gradient(x, ref, d)
-        self._l[:2] = v_prev
-        self._u[:2] = v_prev
+        self._q[:] = self.form.gradient(x, ref, d)
+        self.constraints.shift_bounds(self._l, self._u, v_prev)
         try:
             self._solver.update(q=self._q, l=self._l, u=self._u)
             res = self._solver.solve()
@@ -355,7 +365,7 @@ class MpcController:
             solve_s = res.run_time_s
         except Exception:  # noqa: BLE001 - a solver failure must never reach the flight loop
             return self._unconstrained_fallback(x, ref, d, SolveStatus.SOLVER_ERROR, 0.0, 0)
-        plan = res.x[: self._n_u].reshape(-1, 2)
+        plan = self.form.increments(res.x, v_prev)
         feasible = bool(np.all(np.isfinite(plan)))
         if feasible and self.constraints.violation(plan, v_prev) > 0.0:
             lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
@@ -398,7 +408,8 @@ class MpcController:
         dv = _clip_norm(self.qp.unconstrained(x, ref, d)[0], self._fallback_radius_dv)
         v_cmd = _clip_norm(v_prev + dv, self._fallback_radius_v)
         dv = _clip_norm(v_cmd - v_prev, self._fallback_radius_dv)
-        self.reset()
+        if status in _RESET_AFTER:
+            self.reset()
         return self._plan_solution(x, d, dv, status, solve_s, iterations)
 
     def _braking(self, x, d) -> MpcSolution:

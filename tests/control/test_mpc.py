@@ -12,6 +12,9 @@ from groundstation.control.mpc import (
     SolveStatus,
     map_osqp_status,
 )
+from groundstation.control.plant import LagVehicle
+from groundstation.control.reference import resample_plan
+from groundstation.control.scenarios import paper_like_plan
 from tests.control.conftest import random_feasible_instance
 
 
@@ -196,25 +199,22 @@ def test_iteration_and_time_limits_fall_back_to_the_clipped_unconstrained_step(o
 
 
 def test_a_feasible_early_iterate_is_used_and_flagged():
-    config = MpcConfig(
-        horizon=10,
-        vmax_mps=3.0,
-        accel_max_mps2=2.0,
-        max_iter=50,
-        check_termination=1,
-        time_limit_s=0.0,
-    )
+    """A closed loop with a tight iteration budget: early iterates are used, all plans feasible."""
+    config = MpcConfig(horizon=10, max_iter=30, check_termination=1, time_limit_s=0.0)
     c = MpcController(config)
-    rng = np.random.default_rng(8)
+    t_plan, p_plan = paper_like_plan(duration_s=20.0, hover_fraction=0.0, end_m=(300.0, 100.0))
+    ref = resample_plan(t_plan, p_plan, 0.1)
+    vehicle = LagVehicle()
+    p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
     used = 0
-    for _ in range(20):
-        x_hat, ref = random_feasible_instance(rng, c)
-        c.reset()
-        sol = c.solve(x_hat, ref)
-        assert c.constraints.violation(sol.dv_plan_mps, x_hat[2:]) == 0.0
+    for k in range(ref.n_samples - 1):
+        sol = c.solve(np.concatenate([p, v_cmd]), ref.window(k, 10))
+        assert c.constraints.violation(sol.dv_plan_mps, v_cmd) == 0.0
         if sol.status is SolveStatus.MAX_ITER:
             assert sol.fallback_used
             used += bool(np.any(sol.dv_plan_mps[1:] != 0.0))  # the iterate, not the fallback
+        v_cmd = sol.v_cmd_mps
+        p, v = vehicle.step(p, v, v_cmd, np.zeros(2), 0.1)
     assert used >= 5
 
 
