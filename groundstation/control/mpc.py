@@ -225,7 +225,7 @@ def osqp_settings(config: MpcConfig) -> dict:
         "time_limit": config.time_limit_s if config.time_limit_s > 0.0 else 1e10,
         "check_termination": config.check_termination,
         "rho": config.rho,
-        "adaptive_rho_interval": 25,
+        "adaptive_rho_interval": 10,
         "polishing": False,
         "warm_starting": True,
     }
