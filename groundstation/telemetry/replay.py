@@ -1,16 +1,28 @@
-"""Read a flight recording (.rrd) back into numpy arrays: the basis of ``replay`` and ``compare``.
+"""Read a flight recording (.rrd) back, and recompute every figure of ``summary.json`` from it.
 
 A :class:`Recording` maps entity paths (without the leading ``/``) to :class:`Series`: the
-``sim_time`` stamps (s) and the values of the entity's main component (scalars -> (K,), points ->
-(K, 3), texts -> list of str), sorted by time. Static entities have ``t_s`` of length 0.
+``sim_time`` stamps (s, the vehicle clock) and the values of the entity's main component
+(scalars -> (K,), points -> (K, 3), texts -> list of str), sorted by time (stable: rows logged at
+the same instant keep their logging order). Static entities have ``t_s`` of length 0; their
+components are in :attr:`Recording.static`. :attr:`Recording.archetypes` names the archetypes
+logged on each entity (``AnyValues`` for untyped components).
+
+Reading streams the file chunk by chunk and tolerates a truncated tail, so the recording of a
+flight that was killed reads up to its last flushed chunk.
 """
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .. import metrics
+from ..estimation.metrics import nees as nees_fn
+from . import APPLICATION_ID
 
 _MAIN_COMPONENTS = (
     "Scalars:scalars",
@@ -40,6 +52,9 @@ class Recording:
     path: Path
     application_id: str
     series: dict[str, Series]
+    static: dict[str, dict] = field(default_factory=dict)
+    archetypes: dict[str, set[str]] = field(default_factory=dict)
+    complete: bool = True  # False when the tail could not be decoded (a killed flight)
 
     def __getitem__(self, entity: str) -> Series:
         try:
@@ -48,11 +63,19 @@ class Recording:
             raise KeyError(f"{self.path}: no entity {entity!r} in the recording") from None
 
     def __contains__(self, entity: str) -> bool:
-        return entity in self.series
+        return entity in self.series or entity in self.static
+
+    def last_sim_time_s(self) -> float:
+        ends = [s.t_s[-1] for s in self.series.values() if len(s.t_s)]
+        return float(max(ends)) if ends else math.nan
 
 
-def load(path: str | Path, *, application_id: str | None = None) -> Recording:
-    """Read every chunk of the first recording in ``path``; tolerant of a truncated tail."""
+def load(path: str | Path, *, application_id: str | None = APPLICATION_ID) -> Recording:
+    """Read every chunk of the first recording in ``path``; tolerant of a truncated tail.
+
+    Raises :class:`RecordingError` (one line naming the file) for a missing, corrupt or foreign
+    file; ``application_id=None`` accepts any application's recording.
+    """
     import rerun.chunk as rrc  # the only rerun import of this module, kept local
 
     p = Path(path)
@@ -62,33 +85,50 @@ def load(path: str | Path, *, application_id: str | None = None) -> Recording:
         reader = rrc.RrdReader(str(p))
         entries = reader.recordings()
     except Exception as e:  # noqa: BLE001 - rerun raises its own types for corrupt files
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         raise RecordingError(
-            f"recording {str(p)!r}: not a readable Rerun .rrd file ({e})"
+            f"recording {str(p)!r}: not a readable Rerun .rrd file ({msg})"
         ) from None
     if not entries:
         raise RecordingError(f"recording {str(p)!r}: holds no recording")
     app = entries[0].application_id
     if application_id is not None and app != application_id:
         raise RecordingError(
-            f"recording {str(p)!r}: application {app!r}, expected {application_id!r}"
+            f"recording {str(p)!r}: a recording of application {app!r}, not of this ground "
+            f"station ({application_id!r})"
         )
     raw: dict[str, list[tuple[np.ndarray, list, str]]] = {}
+    static: dict[str, dict] = {}
+    archetypes: dict[str, set[str]] = {}
+    complete = True
     try:
-        for chunk in reader.store().stream():
+        for chunk in reader.stream(store=entries[0]):
             rb = chunk.to_record_batch()
             names = rb.schema.names
+            entity = chunk.entity_path.lstrip("/")
+            data = [n for n in names if n not in ("sim_time", "wall_time", "log_time", "tick")]
+            data = [n for n in data if not n.startswith("rerun.controls")]
+            kinds = archetypes.setdefault(entity, set())
+            for n in data:
+                kinds.add(n.split(":", 1)[0] if ":" in n else "AnyValues")
+            if chunk.is_static:
+                if rb.num_rows:
+                    row = {n: rb.column(n)[rb.num_rows - 1].as_py() for n in data}
+                    static.setdefault(entity, {}).update(row)
+                if not any(c in names for c in _MAIN_COMPONENTS):
+                    continue
             comp = next((c for c in _MAIN_COMPONENTS if c in names), None)
             if comp is None:
                 continue
-            entity = chunk.entity_path.lstrip("/")
             if "sim_time" in names:
                 t = rb.column("sim_time").cast("int64").to_numpy(zero_copy_only=False) * 1e-9
             else:
                 t = np.zeros(0) if chunk.is_static else np.full(rb.num_rows, np.nan)
             vals = rb.column(comp).to_pylist()
             raw.setdefault(entity, []).append((t, vals, comp))
-    except Exception as e:  # noqa: BLE001
-        if not raw:
+    except Exception as e:  # noqa: BLE001 - a truncated tail: keep what was read
+        complete = False
+        if not raw and not static:
             raise RecordingError(f"recording {str(p)!r}: cannot be decoded ({e})") from None
     series = {}
     for entity, parts in raw.items():
@@ -101,7 +141,14 @@ def load(path: str | Path, *, application_id: str | None = None) -> Recording:
             t = t[order]
             vals = [vals[i] for i in order]
         series[entity] = Series(t_s=t, values=vals, component=parts[0][2])
-    return Recording(path=p, application_id=app, series=series)
+    return Recording(
+        path=p,
+        application_id=app,
+        series=series,
+        static=static,
+        archetypes=archetypes,
+        complete=complete,
+    )
 
 
 def _unwrap(x, comp: str):
@@ -109,3 +156,197 @@ def _unwrap(x, comp: str):
     if comp in ("Scalars:scalars", "Points3D:positions", "TextLog:text", "TextDocument:text"):
         return x[0] if isinstance(x, list) and len(x) == 1 else x
     return x
+
+
+# ------------------------------------------------------------------------------------------ metrics
+def _one(v):
+    return v[0] if isinstance(v, list) and len(v) == 1 else v
+
+
+def mission_of(rec: Recording):
+    """The flown :class:`~groundstation.mission.Mission`, rebuilt from ``mission/config``."""
+    from ..mission import MissionError, mission_from_dict
+
+    try:
+        text = _one(rec.static["mission/config"]["TextDocument:text"])
+        return mission_from_dict(json.loads(text))
+    except (KeyError, ValueError, TypeError, MissionError) as e:
+        raise RecordingError(
+            f"recording {str(rec.path)!r}: no usable mission/config ({e}); "
+            "was it written by `groundstation fly`?"
+        ) from None
+
+
+def _arr(rec: Recording, entity: str) -> np.ndarray:
+    return rec[entity].array() if entity in rec.series else np.zeros(0)
+
+
+def _nan_mean(x) -> float:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)) if len(x) else math.nan
+
+
+def _round(x, nd: int):
+    return None if x is None else (x if not math.isfinite(x) else round(float(x), nd))
+
+
+def flight_metrics(rec: Recording) -> dict:
+    """Every figure of ``summary.json``, from the recording alone (definitions: ``metrics``).
+
+    Tracking over the mission's ticks (``tick/in_mission``): true vs reference position; the
+    estimate vs the truth (``estimate_rmse_m``); with a logged covariance also ``ekf_rmse_m`` and
+    the mean 2-D position NEES (NaN without one); planned and flown average secrecy (bps/Hz);
+    link counters, loss, rates per message type (Hz of vehicle time) and telemetry age (s);
+    timing (wall and vehicle seconds, the sink's own cost).
+    """
+    m = mission_of(rec)
+    slots = rec.static.get("plan/slots")
+    if slots is None:
+        raise RecordingError(f"recording {str(rec.path)!r}: no plan/slots")
+    plan_t = np.asarray(slots["time_s"], float)
+    plan_p = np.column_stack(
+        [np.asarray(slots["north_m"], float), np.asarray(slots["east_m"], float)]
+    )
+    plan_w = np.asarray(slots["power_w"], float)
+    alt = m.mission.altitude_m
+
+    in_mission = _arr(rec, "tick/in_mission") > 0.5
+    n_ticks = len(in_mission)
+    sel = in_mission if np.any(in_mission) else np.ones(n_ticks, bool)
+    truth = np.column_stack([_arr(rec, "tick/truth_north_m"), _arr(rec, "tick/truth_east_m")])[sel]
+    ref = np.column_stack([_arr(rec, "reference/north_m"), _arr(rec, "reference/east_m")])[sel]
+    est = np.column_stack([_arr(rec, "estimate/north_m"), _arr(rec, "estimate/east_m")])[sel]
+
+    ekf_rmse = ekf_nees = math.nan
+    if len(_arr(rec, "estimate/cov_nn_m2")) == n_ticks:
+        c = np.stack(
+            [
+                _arr(rec, "estimate/cov_nn_m2"),
+                _arr(rec, "estimate/cov_ne_m2"),
+                _arr(rec, "estimate/cov_ne_m2"),
+                _arr(rec, "estimate/cov_ee_m2"),
+            ],
+            axis=1,
+        ).reshape(-1, 2, 2)[sel]
+        err = est - truth
+        ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(c.reshape(-1, 4)), axis=1)
+        ok &= (c[:, 0, 0] > 0) & (c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2 > 0)
+        if np.any(ok):
+            ekf_rmse = metrics.tracking_rmse_m(est[ok], truth[ok])
+            ekf_nees = float(np.mean(nees_fn(err[ok], c[ok])))
+
+    t0 = math.nan
+    if "mission/t0_s" in rec.series and len(rec["mission/t0_s"].values):
+        t0 = float(rec["mission/t0_s"].values[0])
+    flown = math.nan
+    if math.isfinite(t0) and "truth/north_m" in rec.series:
+        tt = rec["truth/north_m"].t_s
+        after = tt >= rec["mission/t0_s"].t_s[0]
+        track = np.column_stack([_arr(rec, "truth/north_m"), _arr(rec, "truth/east_m")])[after]
+        if len(track) > 1:
+            flown = metrics.flown_secrecy_bps_hz(
+                truth_t_s=tt[after],
+                truth_m=track,
+                slot_t_s=t0 + plan_t,
+                power_w=plan_w,
+                radio=m.radio,
+                scene=m.scene,
+                altitude_m=alt,
+            )
+    planned = metrics.planned_secrecy_bps_hz(
+        position_m=plan_p, power_w=plan_w, radio=m.radio, scene=m.scene, altitude_m=alt
+    )
+
+    out = {
+        "tracking_rmse_m": metrics.tracking_rmse_m(truth, ref),
+        "tracking_mse_m2": metrics.tracking_mse_m2(truth, ref),
+        "estimate_rmse_m": metrics.tracking_rmse_m(est, truth),
+        "ekf_rmse_m": ekf_rmse,
+        "ekf_nees_mean": ekf_nees,
+        "avg_secrecy_planned_bps_hz": planned,
+        "avg_secrecy_flown_bps_hz": flown,
+        "mission_start_sim_s": t0 if math.isfinite(t0) else None,
+        "mission_ticks": int(np.sum(in_mission)),
+        "setpoints_sent": n_ticks,
+    }
+    out.update(_link_metrics(rec))
+    out.update(_timing(rec))
+    return out
+
+
+def _link_metrics(rec: Recording) -> dict:
+    final = rec.static.get("link/final")
+    if final is not None:
+        received = int(_one(final["received_total"]))
+        sent = int(_one(final["sent_total"]))
+        lost = int(_one(final["lost"]))
+        by_type = json.loads(_one(final["received_by_type"]))
+    else:  # a killed flight: the last tick's counters
+        last = lambda e: int(_arr(rec, e)[-1]) if len(_arr(rec, e)) else 0  # noqa: E731
+        received, sent, lost = (
+            last("link/received_total"),
+            last("link/sent_total"),
+            last("link/lost_total"),
+        )
+        by_type = {}
+    span = rec.last_sim_time_s()
+    first = [s.t_s[0] for s in rec.series.values() if len(s.t_s) and np.isfinite(s.t_s[0])]
+    span = span - min(first) if first and math.isfinite(span) else math.nan
+    rates = {
+        k: (round(v / span, 3) if span and math.isfinite(span) and span > 0 else None)
+        for k, v in sorted(by_type.items())
+    }
+    age = _arr(rec, "link/telemetry_age_s")
+    age = age[np.isfinite(age)]
+    return {
+        "telemetry_received": received,
+        "link_sent": sent,
+        "link_lost": lost,
+        "link_loss_ratio": (lost / (received + lost)) if received + lost else 0.0,
+        "received_by_type": dict(sorted(by_type.items())),
+        "link_rate_hz_by_type": rates,
+        "telemetry_age_median_s": float(np.median(age)) if len(age) else math.nan,
+        "telemetry_age_p99_s": float(np.quantile(age, 0.99)) if len(age) else math.nan,
+    }
+
+
+def _timing(rec: Recording) -> dict:
+    o = rec.static.get("recording/outcome")
+    wall = _arr(rec, "tick/wall_s")
+    ticks_t = rec["tick/k"].t_s if "tick/k" in rec.series else np.zeros(0)
+    loop_wall = float(wall[-1] - wall[0]) if len(wall) > 1 else math.nan
+    loop_sim = float(ticks_t[-1] - ticks_t[0]) if len(ticks_t) > 1 else math.nan
+    period = np.diff(wall)
+    out = {
+        "loop_wall_s": _round(loop_wall, 6),
+        "loop_sim_s": _round(loop_sim, 6),
+        "loop_period_median_ms": _round(float(np.median(period)) * 1e3, 6) if len(period) else None,
+        "loop_period_p99_ms": _round(float(np.quantile(period, 0.99)) * 1e3, 6)
+        if len(period)
+        else None,
+        "recording_complete": o is not None,
+    }
+    if o is not None:
+        wall_s, sim_s = float(_one(o["wall_s"])), float(_one(o["sim_s"]))
+        cost = float(_one(o["sink_cost_s"]))
+        out.update(
+            {
+                "status": _one(o.get("status", "")) or "",
+                "reason": _one(o.get("reason", "")) or "",
+                "wall_s": _round(wall_s, 3),
+                "sim_s": _round(sim_s, 3),
+                "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
+                "recording_cost_s": _round(cost, 6),
+                "recording_cost_fraction": _round(cost / wall_s, 6) if wall_s > 0 else None,
+            }
+        )
+    else:
+        out.update(
+            {
+                "status": "incomplete",
+                "reason": "the recording has no outcome (the flight was killed?)",
+                "sim_s": _round(rec.last_sim_time_s(), 3),
+            }
+        )
+    return out

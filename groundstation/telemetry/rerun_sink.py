@@ -2,52 +2,262 @@
 
 The flight loop hands the sink plain numbers (SI, mission NED frame); the sink decides entity paths
 and archetypes. Everything time-varying is on the ``sim_time`` timeline (the vehicle's clock, s since
-its boot) and on ``wall_time``. The schema is documented in docs/recording.md.
+its boot) and on ``wall_time``; control ticks are also on the ``tick`` sequence. The schema is
+documented in docs/recording.md (and :data:`SCHEMA`, which the schema test checks).
 
 Logging is batched: rows are buffered per entity and sent with ``send_columns`` every
-``flush_every_s`` of simulated time, so a flight costs a few columnar sends rather than thousands of
-``log`` calls; the file sink streams to disk as it goes, so a killed flight leaves what was flushed.
+``flush_every_s`` of simulated time (or ``flush_every_wall_s`` of wall time, whichever comes first),
+so a flight costs a few columnar sends rather than thousands of ``log`` calls; the file sink streams
+to disk as it goes, so a killed flight leaves what was flushed. Every figure of ``summary.json`` is
+recomputed from the recording (``replay.flight_metrics``), so its inputs are logged as float64
+Scalars (points are float32 and are for display only).
 """
 
 from __future__ import annotations
 
+import json
+import math
+import os
+import shutil
+import socket
 import time
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
+
+from . import slots
 
 APPLICATION_ID = "secure_relay_sitl"
+SCHEMA_VERSION = 1
+VIEWER_PORT = 9876
+
+# Documented entity paths -> archetype (the schema test checks every one exists with this type).
+SCHEMA: dict[str, str] = {
+    "world": "ViewCoordinates",
+    "world/scene/bs": "Points3D",
+    "world/scene/bob": "Points3D",
+    "world/scene/eve": "Points3D",
+    "world/scene/start": "Points3D",
+    "world/scene/end": "Points3D",
+    "world/plan/path": "LineStrips3D",
+    "world/truth/position": "Points3D",
+    "world/telemetry/global_position": "Points3D",
+    "world/telemetry/gps_fix": "Points3D",
+    "world/reference/position": "Points3D",
+    "world/estimate/position": "Points3D",
+    "world/estimate/covariance_2sigma": "LineStrips3D",
+    "world/control/predicted_path": "LineStrips3D",
+    "mission/toml": "TextDocument",
+    "mission/config": "TextDocument",
+    "mission/info": "AnyValues",
+    "plan/slots": "AnyValues",
+    "mission/t0_s": "Scalars",
+    "plan/power_w": "Scalars",
+    "secrecy/planned_bps_hz": "Scalars",
+    "secrecy/flown_bps_hz": "Scalars",
+    "truth/north_m": "Scalars",
+    "truth/east_m": "Scalars",
+    "truth/down_m": "Scalars",
+    "truth/v_north_mps": "Scalars",
+    "truth/v_east_mps": "Scalars",
+    "wind/true/north_mps": "Scalars",
+    "wind/true/east_mps": "Scalars",
+    "wind/estimated/north_mps": "Scalars",
+    "wind/estimated/east_mps": "Scalars",
+    "telemetry/global_position/rel_alt_m": "Scalars",
+    "telemetry/gps/fix_type": "Scalars",
+    "telemetry/gps/satellites": "Scalars",
+    "tick/k": "Scalars",
+    "tick/in_mission": "Scalars",
+    "tick/wall_s": "Scalars",
+    "tick/truth_north_m": "Scalars",
+    "tick/truth_east_m": "Scalars",
+    "reference/north_m": "Scalars",
+    "reference/east_m": "Scalars",
+    "reference/v_north_mps": "Scalars",
+    "reference/v_east_mps": "Scalars",
+    "estimate/north_m": "Scalars",
+    "estimate/east_m": "Scalars",
+    "estimate/down_m": "Scalars",
+    "estimate/v_north_mps": "Scalars",
+    "estimate/v_east_mps": "Scalars",
+    "estimate/cov_nn_m2": "Scalars",
+    "estimate/cov_ne_m2": "Scalars",
+    "estimate/cov_ee_m2": "Scalars",
+    "control/setpoint/v_north_mps": "Scalars",
+    "control/setpoint/v_east_mps": "Scalars",
+    "control/setpoint/v_down_mps": "Scalars",
+    "control/solve_s": "Scalars",
+    "control/status": "TextLog",
+    "metrics/tracking_error_m": "Scalars",
+    "metrics/estimate_error_m": "Scalars",
+    "metrics/nees": "Scalars",
+    "link/received_total": "Scalars",
+    "link/sent_total": "Scalars",
+    "link/lost_total": "Scalars",
+    "link/telemetry_age_s": "Scalars",
+    "link/final": "AnyValues",
+    "vehicle/armed": "Scalars",
+    "vehicle/custom_mode": "Scalars",
+    "vehicle/landed_state": "Scalars",
+    "vehicle/events": "TextLog",
+    "vehicle/statustext": "TextLog",
+    "recording/outcome": "AnyValues",
+}
+# Present only when the flight produced them (no estimate yet, no covariance, no MPC path, ...).
+OPTIONAL = {
+    "world/estimate/covariance_2sigma",
+    "world/control/predicted_path",
+    "control/status",
+    "vehicle/statustext",
+    "vehicle/landed_state",
+    "telemetry/gps/satellites",
+    "link/telemetry_age_s",
+}
 
 
 def _ned3(p) -> list[float]:
     return [float(p[0]), float(p[1]), float(p[2]) if len(p) > 2 else 0.0]
 
 
+def default_blueprint() -> rrb.Blueprint:
+    """Top-down map and 3D view of the scene, time series of tracking, secrecy, estimator, link."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(
+                    name="Map (top-down)",
+                    origin="/world",
+                    eye_controls=rrb.EyeControls3D(
+                        kind=rrb.Eye3DKind.Orbital,
+                        position=[300.0, 200.0, -1500.0],  # above the scene (NED: up is -z)
+                        look_target=[300.0, 200.0, 0.0],
+                        eye_up=[1.0, 0.0, 0.0],  # north up
+                    ),
+                ),
+                rrb.Spatial3DView(name="3D", origin="/world"),
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(
+                    name="Tracking error (m)",
+                    origin="/",
+                    contents=["/metrics/tracking_error_m", "/metrics/estimate_error_m"],
+                ),
+                rrb.TimeSeriesView(
+                    name="Secrecy rate (bps/Hz): planned vs flown",
+                    origin="/secrecy",
+                ),
+                rrb.TimeSeriesView(
+                    name="Estimator health",
+                    origin="/",
+                    contents=[
+                        "/metrics/nees",
+                        "/estimate/cov_nn_m2",
+                        "/estimate/cov_ee_m2",
+                        "/wind/**",
+                    ],
+                ),
+                rrb.TimeSeriesView(
+                    name="Link and vehicle",
+                    origin="/",
+                    contents=["/link/**", "/vehicle/armed", "/vehicle/custom_mode"],
+                ),
+                rrb.TextLogView(name="Events", origin="/vehicle"),
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="sim_time"),
+        collapse_panels=False,
+    )
+
+
+def _viewer_listening(port: int) -> bool:
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=0.2):
+            return True
+    except OSError:
+        return False
+
+
+def _viewer_sink(say) -> object | None:
+    """A gRPC sink to a running viewer, or to one spawned now; None (and one line) if neither."""
+    url = f"rerun+http://127.0.0.1:{VIEWER_PORT}/proxy"
+    if _viewer_listening(VIEWER_PORT):
+        say(f"viewer: streaming to the viewer at 127.0.0.1:{VIEWER_PORT}")
+        return rr.GrpcSink(url)
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        say(
+            "viewer: no display (DISPLAY/WAYLAND_DISPLAY unset) and no viewer listening on "
+            f"127.0.0.1:{VIEWER_PORT}: saving the recording only"
+        )
+        return None
+    if shutil.which("rerun") is None:
+        say("viewer: the `rerun` viewer executable is not on PATH: saving the recording only")
+        return None
+    try:
+        rr.spawn(port=VIEWER_PORT, connect=False)
+    except Exception as e:  # noqa: BLE001 - whatever the spawn fails with, the flight goes on
+        say(f"viewer: could not start the Rerun viewer ({e}): saving the recording only")
+        return None
+    say(f"viewer: spawned a Rerun viewer on port {VIEWER_PORT}")
+    return rr.GrpcSink(url)
+
+
 class RerunSink:
-    """Writes one ``.rrd`` recording while flying; never overwrites an existing file."""
+    """Writes one ``.rrd`` recording while flying; never overwrites an existing file.
+
+    ``mission`` (a :class:`groundstation.mission.Mission`) lets the sink compute the secrecy rate
+    along the flight; ``cost_s`` accumulates the wall time spent inside the sink (its own cost).
+    """
 
     def __init__(
-        self, path: Path, *, recording_name: str, viewer: bool = False, flush_every_s: float = 1.0
+        self,
+        path: Path,
+        *,
+        recording_name: str,
+        viewer: bool = False,
+        flush_every_s: float = 1.0,
+        flush_every_wall_s: float = 0.25,
+        say=print,
     ):
         path = Path(path)
         if path.exists():
             raise FileExistsError(
                 f"recording {str(path)!r} exists: a recording is never overwritten"
             )
-        self.path = path
+        path.touch(exist_ok=False)  # claim the name (exclusive) before rerun opens it
+        self.rrd_path = path  # (not .path: that is the line-path logger)
         self._rec = rr.RecordingStream(APPLICATION_ID, make_default=False)
-        self._rec.send_recording_name(recording_name)
-        self._rec.save(str(path))
+        sinks = [rr.FileSink(str(path))]
+        self.viewer = False
         if viewer:
-            self._rec.spawn(connect=True)  # also stream live to a (spawned) viewer
+            grpc = _viewer_sink(say)
+            if grpc is not None:
+                sinks.append(grpc)
+                self.viewer = True
+        self._rec.set_sinks(*sinks, default_blueprint=default_blueprint())
+        self._rec.send_recording_name(recording_name)
         self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
-        self._scalars: dict[str, list[tuple[float, float, float]]] = defaultdict(list)
-        self._points: dict[str, list[tuple[float, float, list[float]]]] = defaultdict(list)
+        self._scalars: dict[str, list[tuple]] = defaultdict(list)
+        self._points: dict[str, list[tuple]] = defaultdict(list)
         self._flush_every_s = flush_every_s
-        self._last_flush_t_s = -np.inf
-        self._wall0 = time.time()
+        self._flush_every_wall_s = flush_every_wall_s
+        self._last_flush_t_s = -math.inf
+        self._last_flush_wall_s = time.monotonic()
+        self._mission = None
+        self._plan_t_s = self._plan_power_w = None
+        self._t0_s: float | None = None
+        self._slot_t_s: np.ndarray | None = None
+        self._next_slot = 0
+        self._truth_t: list[float] = []
+        self._truth_ne: list[tuple[float, float]] = []
+        self._last_status: str | None = None
+        self._received_by_kind: dict[str, int] = defaultdict(int)
+        self.cost_s = 0.0
+        self.ticks = 0
         self.closed = False
 
     # ----------------------------------------------------------------- static scene
@@ -60,8 +270,18 @@ class RerunSink:
         plan_position_m,
         plan_power_w,
         mission_toml: str,
+        mission=None,
+        n_ticks: int | None = None,
+        dt_s: float | None = None,
+        plan_method: str = "",
+        plan_avg_secrecy_bps_hz: float = math.nan,
     ) -> None:
-        """Ground nodes, the planned path at altitude, the planned power, the mission text."""
+        """Ground nodes, the planned path at altitude and its power, the mission text and config.
+
+        ``plan_*`` are relative to the mission start (s), mission NED metres, watts. The exact
+        float64 plan and mission go in ``plan/slots`` and ``mission/config`` (JSON) for replay.
+        """
+        t_cpu = time.perf_counter()
         colors = {
             "bs": [80, 80, 255],
             "bob": [40, 200, 40],
@@ -80,117 +300,324 @@ class RerunSink:
                 ),
                 static=True,
             )
-        path = np.column_stack(
-            [np.asarray(plan_position_m), np.full(len(plan_position_m), -altitude_m)]
-        )
+        pos = np.asarray(plan_position_m, float).reshape(-1, 2)
+        path = np.column_stack([pos, np.full(len(pos), -altitude_m)])
         self._rec.log(
             "world/plan/path", rr.LineStrips3D([path], colors=[[255, 200, 0]]), static=True
         )
-        self._rec.send_columns(
-            "plan/power_w",
-            indexes=[rr.TimeColumn("sim_time", duration=np.asarray(plan_time_s, float))],
-            columns=rr.Scalars.columns(scalars=np.asarray(plan_power_w, float)),
+        self._plan_t_s = np.asarray(plan_time_s, float).reshape(-1)
+        self._plan_power_w = np.asarray(plan_power_w, float).reshape(-1)
+        self._plan_pos_m = pos
+        self._rec.log(
+            "plan/slots",
+            rr.AnyValues(
+                time_s=self._plan_t_s,
+                north_m=pos[:, 0].copy(),
+                east_m=pos[:, 1].copy(),
+                power_w=self._plan_power_w,
+                method=plan_method,
+                avg_secrecy_bps_hz=np.array([plan_avg_secrecy_bps_hz], float),
+            ),
+            static=True,
         )
         self._rec.log(
             "mission/toml", rr.TextDocument(mission_toml, media_type="text/plain"), static=True
         )
+        self._mission = mission
+        self._altitude_m = float(altitude_m)
+        config = {} if mission is None else mission.to_dict()
+        self._rec.log(
+            "mission/config",
+            rr.TextDocument(json.dumps(config, allow_nan=True), media_type="text/plain"),
+            static=True,
+        )
+        self._rec.log(
+            "mission/info",
+            rr.AnyValues(
+                schema_version=np.array([SCHEMA_VERSION], np.int64),
+                n_ticks=np.array([-1 if n_ticks is None else n_ticks], np.int64),
+                dt_s=np.array([math.nan if dt_s is None else dt_s], float),
+                altitude_m=np.array([altitude_m], float),
+            ),
+            static=True,
+        )
+        self.cost_s += time.perf_counter() - t_cpu
 
     # ----------------------------------------------------------------- the flight loop's seam
     def on_record(self, t_s: float, rec, p_ned_m) -> None:
         """One decoded telemetry record (``link.codec``), with its position in the mission frame."""
+        t_cpu = time.perf_counter()
         kind = type(rec).__name__
+        self._received_by_kind[kind] += 1
         if kind == "Heartbeat":
             self.scalar("vehicle/armed", t_s, float(rec.armed))
             self.scalar("vehicle/custom_mode", t_s, float(rec.custom_mode))
         elif kind == "GlobalPosition":
             self.point("world/telemetry/global_position", rec.t_s, p_ned_m)
+            self.scalar("telemetry/global_position/rel_alt_m", rec.t_s, rec.rel_alt_m)
+            self.scalar("link/telemetry_age_s", t_s, t_s - rec.t_s)
         elif kind == "GpsFix":
             self.point("world/telemetry/gps_fix", rec.t_s, p_ned_m)
+            self.scalar("telemetry/gps/fix_type", rec.t_s, rec.fix_type)
+            if rec.satellites is not None:
+                self.scalar("telemetry/gps/satellites", rec.t_s, rec.satellites)
         elif kind == "TrueState":
             self.point("world/truth/position", t_s, p_ned_m)
+            self.scalar("truth/north_m", t_s, p_ned_m[0])
+            self.scalar("truth/east_m", t_s, p_ned_m[1])
+            self.scalar("truth/down_m", t_s, p_ned_m[2])
             self.scalar("truth/v_north_mps", t_s, rec.v_ned_mps[0])
             self.scalar("truth/v_east_mps", t_s, rec.v_ned_mps[1])
+            if self._t0_s is not None:
+                self._truth_t.append(t_s)
+                self._truth_ne.append((float(p_ned_m[0]), float(p_ned_m[1])))
         elif kind == "TrueWind":
             self.scalar("wind/true/north_mps", t_s, rec.wind_ned_mps[0])
             self.scalar("wind/true/east_mps", t_s, rec.wind_ned_mps[1])
+        elif kind == "LandedState":
+            self.scalar("vehicle/landed_state", t_s, rec.landed_state)
         elif kind == "StatusText":
             self.text("vehicle/statustext", t_s, rec.text)
+        self.cost_s += time.perf_counter() - t_cpu
 
     def on_event(self, t_s: float, text: str) -> None:
+        t_cpu = time.perf_counter()
         self.text("vehicle/events", t_s, text)
+        self.cost_s += time.perf_counter() - t_cpu
 
     def on_tick(self, tick) -> None:
         """One control tick (``flight.TickRecord``)."""
-        t, ref, alt = tick.t_s, tick.ref, tick.altitude_m
-        self.point("world/reference/position", t, [ref[0], ref[1], -alt])
+        t_cpu = time.perf_counter()
+        t, ref, alt, k = tick.t_s, tick.ref, tick.altitude_m, tick.k
+        self.ticks += 1
+        if self._t0_s is None:
+            self._start_mission(t - tick.t_mission_s)
+        s = self.scalar
+        s("tick/k", t, k, k)
+        s("tick/in_mission", t, float(tick.in_mission), k)
+        s("tick/wall_s", t, tick.wall_s, k)
+        for name, i in (("north_m", 0), ("east_m", 1), ("v_north_mps", 2), ("v_east_mps", 3)):
+            s(f"reference/{name}", t, ref[i], k)
+        self.point("world/reference/position", t, [ref[0], ref[1], -alt], k)
+        truth = tick.truth_ned_m
+        tn, te = (math.nan, math.nan) if truth is None else (float(truth[0]), float(truth[1]))
+        s("tick/truth_north_m", t, tn, k)
+        s("tick/truth_east_m", t, te, k)
+        s("metrics/tracking_error_m", t, math.hypot(tn - ref[0], te - ref[1]), k)
         est = tick.estimate
-        if est is not None:
-            self.point("world/estimate/position", t, [est.p_ned_m[0], est.p_ned_m[1], est.down_m])
+        if est is None:
+            en = ee = ed = vn = ve = dn = de = math.nan
+        else:
+            en, ee = float(est.p_ned_m[0]), float(est.p_ned_m[1])
+            ed = float(est.down_m)
+            vn, ve = float(est.v_ned_mps[0]), float(est.v_ned_mps[1])
+            drift = est.drift_ned_mps
+            dn, de = (math.nan, math.nan) if drift is None else (float(drift[0]), float(drift[1]))
+            self.point("world/estimate/position", t, [en, ee, ed], k)
+        for name, v in (
+            ("estimate/north_m", en),
+            ("estimate/east_m", ee),
+            ("estimate/down_m", ed),
+            ("estimate/v_north_mps", vn),
+            ("estimate/v_east_mps", ve),
+            ("wind/estimated/north_mps", dn),
+            ("wind/estimated/east_mps", de),
+        ):
+            s(name, t, v, k)
+        s("metrics/estimate_error_m", t, math.hypot(en - tn, ee - te), k)
+        cov = None if est is None else est.covariance
+        # Logged every tick (NaN without a covariance) so replay lines them up with the ticks.
+        c = np.full((2, 2), np.nan) if cov is None else np.asarray(cov, float)[:2, :2]
+        # p_n, p_e lead the EKF state (estimation.models.STATE_NAMES).
+        s("estimate/cov_nn_m2", t, c[0, 0], k)
+        s("estimate/cov_ne_m2", t, c[0, 1], k)
+        s("estimate/cov_ee_m2", t, c[1, 1], k)
+        e = np.array([en - tn, ee - te])
+        nees = math.nan
+        if np.all(np.isfinite(e)) and np.all(np.isfinite(c)):
+            det = c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0]
+            if det > 0 and c[0, 0] > 0:
+                nees = float(e @ np.linalg.solve(c, e))
+        s("metrics/nees", t, nees, k)
+        if cov is not None and k % 5 == 0:
+            ell = slots.covariance_ellipse_ne([en, ee], c)
+            if ell is not None:
+                self.path(
+                    "world/estimate/covariance_2sigma",
+                    t,
+                    np.column_stack([ell, np.full(len(ell), ed)]),
+                    k,
+                )
         for axis, value in zip(("north", "east", "down"), tick.v_cmd_ned_mps, strict=True):
-            self.scalar(f"control/setpoint/v_{axis}_mps", t, value)
-        if tick.truth_ned_m is not None:
-            err = float(np.hypot(tick.truth_ned_m[0] - ref[0], tick.truth_ned_m[1] - ref[1]))
-            self.scalar("metrics/tracking_error_m", t, err)
+            s(f"control/setpoint/v_{axis}_mps", t, value, k)
         out = tick.control
-        if out is not None and out.predicted_m is not None and tick.k % 5 == 0:
-            pred = np.column_stack([out.predicted_m, np.full(len(out.predicted_m), -alt)])
-            self.path("world/control/predicted_path", t, pred)
+        if out is not None:
+            s("control/solve_s", t, out.solve_s, k)
+            if out.status != self._last_status:
+                self.text("control/status", t, str(out.status))
+                self._last_status = out.status
+            if out.predicted_m is not None and k % 5 == 0:
+                pm = np.asarray(out.predicted_m, float).reshape(-1, 2)
+                self.path(
+                    "world/control/predicted_path",
+                    t,
+                    np.column_stack([pm, np.full(len(pm), -alt)]),
+                    k,
+                )
+        s("link/received_total", t, tick.link_received, k)
+        s("link/sent_total", t, tick.link_sent, k)
+        s("link/lost_total", t, tick.link_lost, k)
         self.maybe_flush(t)
+        self.cost_s += time.perf_counter() - t_cpu
+
+    def _start_mission(self, t0_s: float) -> None:
+        """Mission start (end of take-off): the t0, the plan on the sim_time timeline."""
+        self._t0_s = float(t0_s)
+        self.scalar("mission/t0_s", t0_s, t0_s)
+        if self._plan_t_s is None:
+            return
+        self._slot_t_s = self._t0_s + self._plan_t_s
+        for ti, pw in zip(self._slot_t_s, self._plan_power_w, strict=True):
+            self.scalar("plan/power_w", ti, pw)
+        if self._mission is not None:
+            planned = slots.secrecy_per_slot_bps_hz(
+                self._plan_pos_m,
+                self._plan_power_w,
+                radio=self._mission.radio,
+                scene=self._mission.scene,
+                altitude_m=self._altitude_m,
+            )
+            for ti, r in zip(self._slot_t_s, planned, strict=True):
+                self.scalar("secrecy/planned_bps_hz", ti, r)
+
+    def _flown_slots(self) -> None:
+        """Secrecy of the slots the true track now covers (true position, planned power)."""
+        if self._mission is None or self._slot_t_s is None or len(self._truth_t) < 2:
+            return
+        from ..metrics import positions_at
+
+        t_last = self._truth_t[-1]
+        i0 = self._next_slot
+        i1 = int(np.searchsorted(self._slot_t_s, t_last, side="right"))
+        if i1 <= i0:
+            return
+        q = positions_at(self._slot_t_s[i0:i1], self._truth_t, np.asarray(self._truth_ne))
+        rates = slots.secrecy_per_slot_bps_hz(
+            q,
+            self._plan_power_w[i0:i1],
+            radio=self._mission.radio,
+            scene=self._mission.scene,
+            altitude_m=self._altitude_m,
+        )
+        for ti, r in zip(self._slot_t_s[i0:i1], rates, strict=True):
+            self.scalar("secrecy/flown_bps_hz", ti, r)
+        self._next_slot = i1
 
     # ----------------------------------------------------------------- buffered time series
-    def scalar(self, entity: str, t_s: float, value: float) -> None:
-        self._scalars[entity].append((t_s, time.time(), float(value)))
+    def scalar(self, entity: str, t_s: float, value: float, k: int = -1) -> None:
+        """Buffer one float64 sample at ``t_s`` (sim_time, s); ``k`` >= 0 also puts it on ``tick``."""
+        self._scalars[entity].append((t_s, time.time(), float(value), k))
 
-    def point(self, entity: str, t_s: float, p_ned_m) -> None:
-        self._points[entity].append((t_s, time.time(), _ned3(p_ned_m)))
+    def point(self, entity: str, t_s: float, p_ned_m, k: int = -1) -> None:
+        """Buffer one 3D point (mission NED, m; float32 in the recording: display only)."""
+        self._points[entity].append((t_s, time.time(), _ned3(p_ned_m), k))
+
+    def _set_time(self, t_s: float, k: int = -1) -> None:
+        self._rec.reset_time()
+        self._rec.set_time("sim_time", duration=t_s)
+        self._rec.set_time("wall_time", timestamp=time.time())
+        if k >= 0:
+            self._rec.set_time("tick", sequence=k)
 
     def text(self, entity: str, t_s: float, text: str) -> None:
         """Events (mode changes, status texts) are rare: logged at once."""
-        self._rec.set_time("sim_time", duration=t_s)
+        self._set_time(t_s)
         self._rec.log(entity, rr.TextLog(text))
 
-    def path(self, entity: str, t_s: float, path_ned_m) -> None:
-        """A whole predicted path at one instant (rare enough to log at once)."""
-        self._rec.set_time("sim_time", duration=t_s)
+    def path(self, entity: str, t_s: float, path_ned_m, k: int = -1) -> None:
+        """A whole path (predicted path, covariance ellipse) at one instant: logged at once."""
+        self._set_time(t_s, k)
         self._rec.log(entity, rr.LineStrips3D([np.asarray(path_ned_m, float)]))
 
     def maybe_flush(self, t_s: float) -> None:
-        if t_s - self._last_flush_t_s >= self._flush_every_s:
+        now = time.monotonic()
+        if (
+            t_s - self._last_flush_t_s >= self._flush_every_s
+            or now - self._last_flush_wall_s >= self._flush_every_wall_s
+        ):
             self.flush()
             self._last_flush_t_s = t_s
+            self._last_flush_wall_s = now
+
+    @staticmethod
+    def _indexes(rows) -> list:
+        t = np.fromiter((r[0] for r in rows), float, len(rows))
+        w = np.fromiter((r[1] for r in rows), float, len(rows))
+        idx = [rr.TimeColumn("sim_time", duration=t), rr.TimeColumn("wall_time", timestamp=w)]
+        if rows[0][3] >= 0:
+            idx.append(rr.TimeColumn("tick", sequence=np.fromiter((r[3] for r in rows), np.int64)))
+        return idx
 
     def flush(self) -> None:
+        """Send every buffered row (columnar), then let the file sink write it."""
+        self._flown_slots()
         for entity, rows in self._scalars.items():
             if rows:
-                t, w, v = (np.asarray(c) for c in zip(*rows, strict=True))
+                v = np.fromiter((r[2] for r in rows), float, len(rows))
                 self._rec.send_columns(
-                    entity,
-                    indexes=[
-                        rr.TimeColumn("sim_time", duration=t),
-                        rr.TimeColumn("wall_time", timestamp=w),
-                    ],
-                    columns=rr.Scalars.columns(scalars=v),
+                    entity, indexes=self._indexes(rows), columns=rr.Scalars.columns(scalars=v)
                 )
                 rows.clear()
         for entity, rows in self._points.items():
             if rows:
-                t = np.array([r[0] for r in rows])
-                w = np.array([r[1] for r in rows])
                 xyz = np.array([r[2] for r in rows])
                 self._rec.send_columns(
                     entity,
-                    indexes=[
-                        rr.TimeColumn("sim_time", duration=t),
-                        rr.TimeColumn("wall_time", timestamp=w),
-                    ],
+                    indexes=self._indexes(rows),
                     columns=rr.Points3D.columns(positions=xyz),
                 )
                 rows.clear()
 
-    def close(self) -> None:
+    def close(
+        self,
+        *,
+        link_stats=None,
+        status: str = "",
+        reason: str = "",
+        wall_s: float = math.nan,
+        sim_s: float = math.nan,
+    ) -> None:
+        """Flush, log the link's final counters and the flight's outcome, close the file."""
         if self.closed:
             return
+        t_cpu = time.perf_counter()
         self.flush()
-        self._rec.flush()
+        if link_stats is not None:
+            self._rec.log(
+                "link/final",
+                rr.AnyValues(
+                    received_total=np.array([link_stats.received_total], np.int64),
+                    sent_total=np.array([sum(link_stats.sent.values())], np.int64),
+                    lost=np.array([link_stats.lost], np.int64),
+                    bad_frames=np.array([getattr(link_stats, "bad_frames", 0)], np.int64),
+                    received_by_type=json.dumps(dict(sorted(link_stats.received.items()))),
+                    sent_by_type=json.dumps(dict(sorted(link_stats.sent.items()))),
+                ),
+                static=True,
+            )
+        self.cost_s += time.perf_counter() - t_cpu
+        self._rec.log(
+            "recording/outcome",
+            rr.AnyValues(
+                status=status,
+                reason=reason,
+                wall_s=np.array([wall_s], float),
+                sim_s=np.array([sim_s], float),
+                sink_cost_s=np.array([self.cost_s], float),
+                ticks=np.array([self.ticks], np.int64),
+            ),
+            static=True,
+        )
+        self._rec.flush(timeout_sec=10.0)
         self._rec.disconnect()
         self.closed = True
