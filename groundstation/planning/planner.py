@@ -40,6 +40,8 @@ __all__ = ["DEFAULT_STARTS", "FEASIBILITY_TOL", "METHODS", "START_KINDS", "PlanR
 METHODS = ("joint", "ao", "ao+joint")
 START_KINDS = ("hover", "straight", "dp")
 DEFAULT_STARTS = ("hover", "straight")
+STRAIGHT_JOINT_ITER = 100
+"""IPOPT iteration budget of the joint solve from the straight-line start (300 otherwise)."""
 FEASIBILITY_TOL = 1e-6
 """Largest violation (m, W or bps/Hz) of any exact constraint a returned plan may have."""
 
@@ -116,8 +118,10 @@ def _feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
     return max(violations(problem, q, p).values()) <= FEASIBILITY_TOL
 
 
-def _joint_from(problem: PlanProblem, c: _Candidate, method: str) -> _Candidate:
-    q, p, ok = joint_solve(problem, c.q, c.p)
+def _joint_from(
+    problem: PlanProblem, c: _Candidate, method: str, max_iter: int = 300
+) -> _Candidate:
+    q, p, ok = joint_solve(problem, c.q, c.p, max_iter=max_iter)
     p = optimal_power_w(problem, q)
     f = objective_bps_hz(problem, q, p)
     if not _feasible(problem, q, p) or f < c.history[-1]:
@@ -158,7 +162,9 @@ def plan(
         if method == "joint":
             p0 = optimal_power_w(problem, q0)
             c = _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", name, False)
-            c = _joint_from(problem, c, "joint")
+            # the straight line is a poor start for the joint solve (it rarely converges); it
+            # gets a smaller iteration budget so that all starts fit the time target
+            c = _joint_from(problem, c, "joint", STRAIGHT_JOINT_ITER if name == "straight" else 300)
         else:
 
             def ao_progress(it: int, f: float, name: str = name) -> None:
