@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .control.mpc import MpcConfig, MpcController
+from .estimation import DriftEkf, EkfConfig, EstimatorStatus
 from .flight import ControlOutput, StateEstimate
 from .frames import LocalFrame
 from .link import codec
@@ -61,3 +63,100 @@ class ProportionalTracker:
         p_ref, v_ref = self.reference.p_m[i], self.reference.v_mps[i]
         v = v_ref + self.kp_per_s * (p_ref - est.p_ned_m)
         return ControlOutput(v_ned_mps=v)
+
+
+class EkfEstimator:
+    """The drift EKF (``estimation.DriftEkf``) fed with GPS_RAW_INT fixes at their sample time and
+    with the velocity commands the ground station sent.
+
+    GPS_RAW_INT is fused (one message per fix, stamped with the fix's sample time); the 10 Hz
+    GLOBAL_POSITION_INT / LOCAL_POSITION_NED repeat the latest fix and would add nothing but
+    duplicates. Returns None until the filter has initialised; ``status`` is "degraded" when fixes
+    stop coming (the flight loop holds, then lands).
+    """
+
+    def __init__(self, frame: LocalFrame, config: EkfConfig):
+        self.ekf = DriftEkf(config, frame.lat_deg, frame.lon_deg, frame.alt_m)
+        self.last_update = None
+        self.counts: dict[str, int] = {}
+
+    def on_record(self, rec) -> None:
+        if isinstance(rec, codec.GpsFix) and rec.fix_type >= 3:
+            res = self.ekf.update_gps(
+                rec.t_s, rec.lat_deg, rec.lon_deg, rec.alt_msl_m, v_ned_mps=rec.v_ned_mps
+            )
+            self.last_update = res
+            self.counts[res.status.value] = self.counts.get(res.status.value, 0) + 1
+
+    def on_command(self, t_s: float, v_ned_mps) -> None:
+        self.ekf.command(t_s, np.asarray(v_ned_mps, float)[:2])
+
+    def estimate(self, t_s: float) -> StateEstimate | None:
+        e = self.ekf.estimate(t_s)
+        if e.status is EstimatorStatus.INITIALISING or not np.all(np.isfinite(e.p_ned_m)):
+            return None
+        return StateEstimate(
+            t_s=e.t_s,
+            p_ned_m=e.p_ned_m,
+            v_ned_mps=e.v_ned_mps,
+            drift_ned_mps=e.drift_ned_mps,
+            down_m=e.p_down_m,
+            covariance=e.covariance[:6, :6],
+            status="degraded" if e.status is EstimatorStatus.DEGRADED else "ok",
+            nis=e.nis,
+        )
+
+
+class MpcTracker:
+    """The paper's tracking MPC (``control.MpcController``) on the reference, fed by the estimate.
+
+    The MPC state is ``[q; v_prev]`` (eq. 12): q from the estimate, v_prev the horizontal command
+    this tracker sent last. With ``offset_free`` the estimated wind drift enters the prediction as
+    a known velocity disturbance (q_{k+1} = q_k + dt (v_k + d)).
+    """
+
+    def __init__(self, reference, config: MpcConfig, *, offset_free: bool):
+        self.reference = reference
+        self.mpc = MpcController(config)
+        self.horizon = config.horizon
+        self.offset_free = offset_free
+        self.v_prev = np.zeros(2)
+
+    def command(self, k: int, est: StateEstimate) -> ControlOutput:
+        x_hat = np.concatenate([est.p_ned_m, self.v_prev])
+        d = (
+            est.drift_ned_mps
+            if self.offset_free and np.all(np.isfinite(est.drift_ned_mps))
+            else None
+        )
+        sol = self.mpc.solve(x_hat, self.reference.window(k, self.horizon), d)
+        self.v_prev = np.asarray(sol.v_cmd_mps, float)
+        return ControlOutput(
+            v_ned_mps=self.v_prev.copy(),
+            predicted_m=np.asarray(sol.predicted[:, :2]),
+            status=sol.status.value + (" (fallback)" if sol.fallback_used else ""),
+            solve_s=sol.solve_s,
+        )
+
+
+def ekf_config_for(mission) -> EkfConfig:
+    """The EKF's physical model from the mission: the vehicle's velocity loop and drag, the
+    expected turbulence intensity and the GPS noise (the process noise follows from these)."""
+    return EkfConfig(
+        velocity_loop_gain_1ps=mission.vehicle.velocity_gain_per_s,
+        drag_coefficient_1ps=mission.vehicle.drag_per_s,
+        turbulence_sigma_mps=max(mission.wind.turbulence_mps, 0.1),
+        gps_horizontal_sigma_m=max(mission.sensors.gps_noise_m, 0.05),
+    )
+
+
+def mpc_config_for(mission) -> MpcConfig:
+    c, v = mission.control, mission.vehicle
+    return MpcConfig(
+        dt_s=c.dt_s,
+        horizon=c.horizon,
+        r1=tuple(tuple(float(c.r1_diag[i]) if i == j else 0.0 for j in range(4)) for i in range(4)),
+        r2=tuple(tuple(float(c.r2_diag[i]) if i == j else 0.0 for j in range(2)) for i in range(2)),
+        accel_max_mps2=v.accel_max_mps2,
+        vmax_mps=v.command_limit_mps,
+    )

@@ -39,6 +39,8 @@ class FlightStatus(Enum):
     MODE_CHANGED = "mode_changed"
     TIMEOUT = "timeout"
     INTERRUPTED = "interrupted"
+    ESTIMATOR_DEGRADED = "estimator_degraded"
+    INTERNAL_ERROR = "internal_error"
 
 
 class FlightAborted(RuntimeError):
@@ -58,8 +60,9 @@ class StateEstimate:
     v_ned_mps: np.ndarray  # (2,)
     drift_ned_mps: np.ndarray  # (2,) wind-induced drift the vehicle's velocity loop leaves
     down_m: float
-    covariance: np.ndarray | None = None
-    status: str = "ok"
+    covariance: np.ndarray | None = None  # of [p_n, p_e, v_n, v_e, d_n, d_e] where estimated
+    status: str = "ok"  # "ok" or "degraded" (fixes stopped: the loop holds, then lands)
+    nis: float = float("nan")  # normalised innovation squared of the last fused fix
 
 
 class Estimator(Protocol):
@@ -142,6 +145,7 @@ class FlightConfig:
     step_timeout_s: float = 2.0  # lockstep: wall seconds to wait for a SIM_STEP ACK
     ack_timeout_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
     connect_timeout_s: float = 20.0
+    degraded_hold_s: float = 5.0  # hold this long without a usable estimate, then land
     settle_tol_m: float = 2.0  # after the mission: hold the end until this close (estimate) ...
     settle_timeout_s: float = 30.0  # ... or this long
 
@@ -398,6 +402,7 @@ def fly_mission(
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
     log.t0_s = s.t_s
     k = 0
+    degraded_since: float | None = None
     while k < n_ticks or not _arrived(s, reference_m(k), cfg, k - n_ticks):
         if _mode(s.view) != "GUIDED":
             raise FlightAborted(
@@ -406,9 +411,19 @@ def fly_mission(
         t = s.t_s
         est = s.estimator.estimate(t)
         ref = reference_m(k)
-        if est is None:
-            v_xy, out = np.zeros(2), None  # no estimate (yet or any more): hold
+        if est is None or est.status == "degraded":
+            # No trustworthy estimate: stop and hold (zero velocity); land if it lasts.
+            degraded_since = t if degraded_since is None else degraded_since
+            if t - degraded_since > cfg.degraded_hold_s:
+                raise FlightAborted(
+                    FlightStatus.ESTIMATOR_DEGRADED,
+                    f"no usable position estimate for {cfg.degraded_hold_s:.0f} s",
+                )
+            if est is not None and len(log.events) < 200 and t == degraded_since:
+                log.events.append(f"t={t:.1f} s: estimator degraded, holding")
+            v_xy, out = np.zeros(2), None
         else:
+            degraded_since = None
             out = controller.command(k, est)
             v_xy = np.asarray(out.v_ned_mps, float)
         speed = float(np.hypot(*v_xy))

@@ -144,6 +144,12 @@ class ControlSection:
 
 
 @dataclass(frozen=True, kw_only=True)
+class EstimationSection:
+    method: str = _spec("str", lambda s: s in ("ekf", "raw"), "one of 'ekf', 'raw'", "ekf")
+    degraded_hold_s: float = _pos("seconds to hold without fixes before landing > 0", 5.0)
+
+
+@dataclass(frozen=True, kw_only=True)
 class WindSection:
     speed_mps: float = _num(
         "a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0
@@ -179,6 +185,7 @@ class Mission:
     planner: PlannerSection
     vehicle: VehicleSection
     control: ControlSection = field(default_factory=ControlSection)
+    estimation: EstimationSection = field(default_factory=EstimationSection)
     wind: WindSection = field(default_factory=WindSection)
     sensors: SensorsSection = field(default_factory=SensorsSection)
     source: str = ""
@@ -313,6 +320,7 @@ _SECTION_TYPES: dict[str, type] = {
     "planner": PlannerSection,
     "vehicle": VehicleSection,
     "control": ControlSection,
+    "estimation": EstimationSection,
     "wind": WindSection,
     "sensors": SensorsSection,
 }

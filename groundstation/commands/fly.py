@@ -9,14 +9,21 @@ import signal
 import subprocess
 import sys
 import time
+import traceback
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from .. import metrics
-from ..adapters import GpsPassthrough, ProportionalTracker
+from ..adapters import (
+    EkfEstimator,
+    GpsPassthrough,
+    MpcTracker,
+    ProportionalTracker,
+    ekf_config_for,
+    mpc_config_for,
+)
 from ..control.reference import resample_plan
 from ..flight import (
     FlightAborted,
@@ -252,10 +259,17 @@ def run(args: argparse.Namespace) -> int:
         altitude_m=mission.mission.altitude_m,
         climb_mps=mission.vehicle.climb_mps,
         vmax_mps=mission.vehicle.command_limit_mps,
+        degraded_hold_s=mission.estimation.degraded_hold_s,
     )
     n_ticks = round(mission.mission.duration_s / c.dt_s)
-    estimator = GpsPassthrough(frame)
-    controller = ProportionalTracker(reference, kp_per_s=c.kp_per_s)
+    if mission.estimation.method == "ekf":
+        estimator = EkfEstimator(frame, ekf_config_for(mission))
+    else:
+        estimator = GpsPassthrough(frame)
+    if c.controller == "mpc":
+        controller = MpcTracker(reference, mpc_config_for(mission), offset_free=c.offset_free)
+    else:
+        controller = ProportionalTracker(reference, kp_per_s=c.kp_per_s)
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     try:
@@ -276,6 +290,7 @@ def run(args: argparse.Namespace) -> int:
         run_dir / "recording.rrd",
         recording_name=f"{mission.name} {run_dir.name}",
         viewer=args.viewer,
+        say=say if not args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True)),
     )
     sink.log_scene(
         nodes_m={
@@ -290,12 +305,18 @@ def run(args: argparse.Namespace) -> int:
         plan_position_m=plan.position_m,
         plan_power_w=plan.power_w,
         mission_toml=Path(args.mission).read_text(),
+        mission=mission,
+        n_ticks=n_ticks,
+        dt_s=cfg.dt_s,
+        plan_method=plan.method,
+        plan_avg_secrecy_bps_hz=plan.avg_secrecy_bps_hz,
     )
     log = FlightLog()
     session = Session(link, cfg, frame, sink, estimator, log, say=say)
     status, reason = FlightStatus.COMPLETED, ""
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     wall0 = time.monotonic()
+    land_wall_s = 30.0 if pacing is Pacing.LOCKSTEP else 150.0 / speedup
     try:
         try:
             session.pump(0.0)
@@ -303,23 +324,40 @@ def run(args: argparse.Namespace) -> int:
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
+            # A pilot who took the vehicle out of GUIDED keeps it; a lost vehicle lands itself.
             if status in (
                 FlightStatus.TIMEOUT,
                 FlightStatus.COMMAND_REJECTED,
-                FlightStatus.MODE_CHANGED,
+                FlightStatus.ESTIMATOR_DEGRADED,
             ):
-                land_now(session, wall_timeout_s=30 if pacing is Pacing.LOCKSTEP else 150, say=say)
+                land_now(session, wall_timeout_s=land_wall_s, say=say)
         except KeyboardInterrupt:
             status, reason = FlightStatus.INTERRUPTED, "interrupted by the user"
             say("interrupted: landing the vehicle (interrupt again to leave it to its failsafe)")
             try:
-                land_now(session, wall_timeout_s=30 if pacing is Pacing.LOCKSTEP else 150, say=say)
+                land_now(session, wall_timeout_s=land_wall_s, say=say)
             except KeyboardInterrupt:
+                pass
+        except Exception as e:  # a bug of ours: land the vehicle first, then report it
+            status, reason = FlightStatus.INTERNAL_ERROR, f"{type(e).__name__}: {e}"
+            (run_dir / "error.txt").write_text(traceback.format_exc())
+            say(
+                f"internal error ({reason}); landing the vehicle. Traceback: {run_dir / 'error.txt'}"
+            )
+            try:
+                land_now(session, wall_timeout_s=land_wall_s, say=say)
+            except Exception:  # noqa: BLE001 - already failing; the vehicle's failsafe lands it
                 pass
     finally:
         signal.signal(signal.SIGTERM, previous)
         wall_s = time.monotonic() - wall0
-        sink.close()
+        sink.close(
+            link_stats=link.stats,
+            status=status.value,
+            reason=reason,
+            wall_s=wall_s,
+            sim_s=session.t_s,
+        )
         link.close()
         vehicle_rc = _reap(proc)
     summary = _summary(
@@ -361,22 +399,11 @@ def _summary(
     vehicle_rc,
     link,
 ) -> dict:
-    n = log.n_mission_ticks or len(log.tick_t_s)
-    truth = np.array(log.truth_m[:n]).reshape(-1, 2)
-    ref = np.array(log.ref_m[:n]).reshape(-1, 2)
-    est = np.array(log.est_m[:n]).reshape(-1, 2)
-    flown = float("nan")
-    if log.t0_s is not None and len(log.truth_t_s) > 1:
-        flown = metrics.flown_secrecy_bps_hz(
-            truth_t_s=np.asarray(log.truth_t_s),
-            truth_m=np.asarray(log.truth_track_m),
-            slot_t_s=log.t0_s + plan.time_s,
-            power_w=plan.power_w,
-            radio=m.radio,
-            scene=m.scene,
-            altitude_m=m.mission.altitude_m,
-        )
-    return {
+    """summary.json: every figure is recomputed FROM THE RECORDING (``replay.flight_metrics``)."""
+    from ..telemetry.replay import flight_metrics, load
+
+    figures = flight_metrics(load(run_dir / "recording.rrd"))
+    out = {
         "mission": m.name,
         "status": status.value,
         "reason": reason,
@@ -385,27 +412,14 @@ def _summary(
         "wall_s": round(wall_s, 3),
         "sim_s": round(sim_s, 3),
         "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
-        "setpoints_sent": log.setpoints_sent,
-        "telemetry_received": link.stats.received_total,
-        "tracking_rmse_m": metrics.tracking_rmse_m(truth, ref),
-        "tracking_mse_m2": metrics.tracking_mse_m2(truth, ref),
-        "estimate_rmse_m": metrics.tracking_rmse_m(est, truth),
-        "avg_secrecy_planned_bps_hz": metrics.planned_secrecy_bps_hz(
-            position_m=plan.position_m,
-            power_w=plan.power_w,
-            radio=m.radio,
-            scene=m.scene,
-            altitude_m=m.mission.altitude_m,
-        ),
-        "avg_secrecy_flown_bps_hz": flown,
         "plan_method": plan.method,
         "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
         "landed": log.landed,
         "disarmed": log.disarmed,
-        "mission_start_sim_s": log.t0_s,
         "vehicle_exit_code": vehicle_rc,
-        "received_by_type": dict(sorted(link.stats.received.items())),
         "events": log.events,
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }
+    out.update(figures)
+    return out
