@@ -177,8 +177,12 @@ def mission_of(rec: Recording):
         ) from None
 
 
-def _arr(rec: Recording, entity: str) -> np.ndarray:
-    return rec[entity].array() if entity in rec.series else np.zeros(0)
+def _arr(rec: Recording, entity: str, width: int | None = None) -> np.ndarray:
+    """The entity's values as float64, (K,) or (K, width); empty if it is not recorded."""
+    if entity not in rec.series or not rec[entity].values:
+        return np.zeros((0,) if width is None else (0, width))
+    a = rec[entity].array()
+    return a if width is None else a.reshape(-1, width)
 
 
 def _nan_mean(x) -> float:
@@ -214,21 +218,14 @@ def flight_metrics(rec: Recording) -> dict:
     in_mission = _arr(rec, "tick/in_mission") > 0.5
     n_ticks = len(in_mission)
     sel = in_mission if np.any(in_mission) else np.ones(n_ticks, bool)
-    truth = np.column_stack([_arr(rec, "tick/truth_north_m"), _arr(rec, "tick/truth_east_m")])[sel]
-    ref = np.column_stack([_arr(rec, "reference/north_m"), _arr(rec, "reference/east_m")])[sel]
-    est = np.column_stack([_arr(rec, "estimate/north_m"), _arr(rec, "estimate/east_m")])[sel]
+    truth = _arr(rec, "tick/truth_ne_m", 2)[sel]
+    ref = _arr(rec, "reference/position_ne_m", 2)[sel]
+    est = _arr(rec, "estimate/position_ned_m", 3)[sel, :2]
 
     ekf_rmse = ekf_nees = math.nan
-    if len(_arr(rec, "estimate/cov_nn_m2")) == n_ticks:
-        c = np.stack(
-            [
-                _arr(rec, "estimate/cov_nn_m2"),
-                _arr(rec, "estimate/cov_ne_m2"),
-                _arr(rec, "estimate/cov_ne_m2"),
-                _arr(rec, "estimate/cov_ee_m2"),
-            ],
-            axis=1,
-        ).reshape(-1, 2, 2)[sel]
+    cov3 = _arr(rec, "estimate/covariance_ne_m2", 3)
+    if len(cov3) == n_ticks:
+        c = cov3[:, [0, 1, 1, 2]].reshape(-1, 2, 2)[sel]
         err = est - truth
         ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(c.reshape(-1, 4)), axis=1)
         ok &= (c[:, 0, 0] > 0) & (c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2 > 0)
@@ -240,10 +237,10 @@ def flight_metrics(rec: Recording) -> dict:
     if "mission/t0_s" in rec.series and len(rec["mission/t0_s"].values):
         t0 = float(rec["mission/t0_s"].values[0])
     flown = math.nan
-    if math.isfinite(t0) and "truth/north_m" in rec.series:
-        tt = rec["truth/north_m"].t_s
+    if math.isfinite(t0) and "truth/position_ned_m" in rec.series:
+        tt = rec["truth/position_ned_m"].t_s
         after = tt >= rec["mission/t0_s"].t_s[0]
-        track = np.column_stack([_arr(rec, "truth/north_m"), _arr(rec, "truth/east_m")])[after]
+        track = _arr(rec, "truth/position_ned_m", 3)[after, :2]
         if len(track) > 1:
             flown = metrics.flown_secrecy_bps_hz(
                 truth_t_s=tt[after],
@@ -283,12 +280,8 @@ def _link_metrics(rec: Recording) -> dict:
         lost = int(_one(final["lost"]))
         by_type = json.loads(_one(final["received_by_type"]))
     else:  # a killed flight: the last tick's counters
-        last = lambda e: int(_arr(rec, e)[-1]) if len(_arr(rec, e)) else 0  # noqa: E731
-        received, sent, lost = (
-            last("link/received_total"),
-            last("link/sent_total"),
-            last("link/lost_total"),
-        )
+        counters = _arr(rec, "link/counters", 3)
+        received, sent, lost = (int(x) for x in counters[-1]) if len(counters) else (0, 0, 0)
         by_type = {}
     span = rec.last_sim_time_s()
     first = [s.t_s[0] for s in rec.series.values() if len(s.t_s) and np.isfinite(s.t_s[0])]

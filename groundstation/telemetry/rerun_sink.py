@@ -36,6 +36,7 @@ VIEWER_PORT = 9876
 
 # Documented entity paths -> archetype (the schema test checks every one exists with this type).
 SCHEMA: dict[str, str] = {
+    # static
     "world": "ViewCoordinates",
     "world/scene/bs": "Points3D",
     "world/scene/bob": "Points3D",
@@ -43,79 +44,81 @@ SCHEMA: dict[str, str] = {
     "world/scene/start": "Points3D",
     "world/scene/end": "Points3D",
     "world/plan/path": "LineStrips3D",
-    "world/truth/position": "Points3D",
-    "world/telemetry/global_position": "Points3D",
-    "world/telemetry/gps_fix": "Points3D",
-    "world/reference/position": "Points3D",
-    "world/estimate/position": "Points3D",
-    "world/estimate/covariance_2sigma": "LineStrips3D",
-    "world/control/predicted_path": "LineStrips3D",
     "mission/toml": "TextDocument",
     "mission/config": "TextDocument",
     "mission/info": "AnyValues",
     "plan/slots": "AnyValues",
+    # mission start and the plan on sim_time
     "mission/t0_s": "Scalars",
     "plan/power_w": "Scalars",
     "secrecy/planned_bps_hz": "Scalars",
     "secrecy/flown_bps_hz": "Scalars",
-    "truth/north_m": "Scalars",
-    "truth/east_m": "Scalars",
-    "truth/down_m": "Scalars",
-    "truth/v_north_mps": "Scalars",
-    "truth/v_east_mps": "Scalars",
-    "wind/true/north_mps": "Scalars",
-    "wind/true/east_mps": "Scalars",
-    "wind/estimated/north_mps": "Scalars",
-    "wind/estimated/east_mps": "Scalars",
+    # telemetry records
+    "world/truth/position": "Points3D",
+    "world/telemetry/global_position": "Points3D",
+    "world/telemetry/gps_fix": "Points3D",
+    "truth/position_ned_m": "Scalars",
+    "truth/velocity_ned_mps": "Scalars",
+    "wind/true_ned_mps": "Scalars",
     "telemetry/global_position/rel_alt_m": "Scalars",
-    "telemetry/gps/fix_type": "Scalars",
-    "telemetry/gps/satellites": "Scalars",
-    "tick/k": "Scalars",
-    "tick/in_mission": "Scalars",
-    "tick/wall_s": "Scalars",
-    "tick/truth_north_m": "Scalars",
-    "tick/truth_east_m": "Scalars",
-    "reference/north_m": "Scalars",
-    "reference/east_m": "Scalars",
-    "reference/v_north_mps": "Scalars",
-    "reference/v_east_mps": "Scalars",
-    "estimate/north_m": "Scalars",
-    "estimate/east_m": "Scalars",
-    "estimate/down_m": "Scalars",
-    "estimate/v_north_mps": "Scalars",
-    "estimate/v_east_mps": "Scalars",
-    "estimate/cov_nn_m2": "Scalars",
-    "estimate/cov_ne_m2": "Scalars",
-    "estimate/cov_ee_m2": "Scalars",
-    "control/setpoint/v_north_mps": "Scalars",
-    "control/setpoint/v_east_mps": "Scalars",
-    "control/setpoint/v_down_mps": "Scalars",
-    "control/solve_s": "Scalars",
-    "control/status": "TextLog",
-    "metrics/tracking_error_m": "Scalars",
-    "metrics/estimate_error_m": "Scalars",
-    "metrics/nees": "Scalars",
-    "link/received_total": "Scalars",
-    "link/sent_total": "Scalars",
-    "link/lost_total": "Scalars",
+    "telemetry/gps/fix_type_satellites": "Scalars",
     "link/telemetry_age_s": "Scalars",
-    "link/final": "AnyValues",
     "vehicle/armed": "Scalars",
     "vehicle/custom_mode": "Scalars",
     "vehicle/landed_state": "Scalars",
     "vehicle/events": "TextLog",
     "vehicle/statustext": "TextLog",
+    # control ticks (also on the `tick` timeline)
+    "tick/k": "Scalars",
+    "tick/in_mission": "Scalars",
+    "tick/wall_s": "Scalars",
+    "tick/truth_ne_m": "Scalars",
+    "reference/position_ne_m": "Scalars",
+    "reference/velocity_ne_mps": "Scalars",
+    "estimate/position_ned_m": "Scalars",
+    "estimate/velocity_ne_mps": "Scalars",
+    "estimate/covariance_ne_m2": "Scalars",
+    "wind/estimated_ne_mps": "Scalars",
+    "metrics/tracking_error_m": "Scalars",
+    "metrics/estimate_error_m": "Scalars",
+    "metrics/nees": "Scalars",
+    "control/setpoint/v_north_mps": "Scalars",
+    "control/setpoint/v_east_mps": "Scalars",
+    "control/setpoint/v_down_mps": "Scalars",
+    "control/solve_s": "Scalars",
+    "control/status": "TextLog",
+    "link/counters": "Scalars",
+    "world/reference/position": "Points3D",
+    "world/estimate/position": "Points3D",
+    "world/estimate/covariance_2sigma": "LineStrips3D",
+    "world/control/predicted_path": "LineStrips3D",
+    # at close
+    "link/final": "AnyValues",
     "recording/outcome": "AnyValues",
 }
-# Present only when the flight produced them (no estimate yet, no covariance, no MPC path, ...).
+# Present only when the flight produced them (no covariance, no MPC path, no status text, ...).
 OPTIONAL = {
     "world/estimate/covariance_2sigma",
     "world/control/predicted_path",
     "control/status",
     "vehicle/statustext",
     "vehicle/landed_state",
-    "telemetry/gps/satellites",
     "link/telemetry_age_s",
+}
+# Names of the instances of the multi-valued series (shown as the plot's legend).
+SERIES_NAMES: dict[str, list[str]] = {
+    "truth/position_ned_m": ["north", "east", "down"],
+    "truth/velocity_ned_mps": ["north", "east", "down"],
+    "wind/true_ned_mps": ["north", "east", "down"],
+    "telemetry/gps/fix_type_satellites": ["fix_type", "satellites"],
+    "tick/truth_ne_m": ["north", "east"],
+    "reference/position_ne_m": ["north", "east"],
+    "reference/velocity_ne_mps": ["north", "east"],
+    "estimate/position_ned_m": ["north", "east", "down"],
+    "estimate/velocity_ne_mps": ["north", "east"],
+    "estimate/covariance_ne_m2": ["nn", "ne", "ee"],
+    "wind/estimated_ne_mps": ["north", "east"],
+    "link/counters": ["received", "sent", "lost"],
 }
 
 
@@ -155,15 +158,19 @@ def default_blueprint() -> rrb.Blueprint:
                     origin="/",
                     contents=[
                         "/metrics/nees",
-                        "/estimate/cov_nn_m2",
-                        "/estimate/cov_ee_m2",
+                        "/estimate/covariance_ne_m2",
                         "/wind/**",
                     ],
                 ),
                 rrb.TimeSeriesView(
                     name="Link and vehicle",
                     origin="/",
-                    contents=["/link/**", "/vehicle/armed", "/vehicle/custom_mode"],
+                    contents=[
+                        "/link/counters",
+                        "/link/telemetry_age_s",
+                        "/vehicle/armed",
+                        "/vehicle/custom_mode",
+                    ],
                 ),
                 rrb.TextLogView(name="Events", origin="/vehicle"),
             ),
@@ -220,7 +227,7 @@ class RerunSink:
         recording_name: str,
         viewer: bool = False,
         flush_every_s: float = 1.0,
-        flush_every_wall_s: float = 0.25,
+        flush_every_wall_s: float = 0.2,
         say=print,
     ):
         path = Path(path)
@@ -241,8 +248,13 @@ class RerunSink:
         self._rec.set_sinks(*sinks, default_blueprint=default_blueprint())
         self._rec.send_recording_name(recording_name)
         self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
+        for entity, names in SERIES_NAMES.items():
+            self._rec.log(entity, rr.SeriesLines(names=names), static=True)
         self._scalars: dict[str, list[tuple]] = defaultdict(list)
         self._points: dict[str, list[tuple]] = defaultdict(list)
+        self._paths: dict[str, list[tuple]] = defaultdict(list)
+        self._tick_index: list[tuple[float, float, int]] = []
+        self._tick_vals: dict[str, list] = defaultdict(list)
         self._flush_every_s = flush_every_s
         self._flush_every_wall_s = flush_every_wall_s
         self._last_flush_t_s = -math.inf
@@ -255,7 +267,6 @@ class RerunSink:
         self._truth_t: list[float] = []
         self._truth_ne: list[tuple[float, float]] = []
         self._last_status: str | None = None
-        self._received_by_kind: dict[str, int] = defaultdict(int)
         self.cost_s = 0.0
         self.ticks = 0
         self.closed = False
@@ -348,7 +359,6 @@ class RerunSink:
         """One decoded telemetry record (``link.codec``), with its position in the mission frame."""
         t_cpu = time.perf_counter()
         kind = type(rec).__name__
-        self._received_by_kind[kind] += 1
         if kind == "Heartbeat":
             self.scalar("vehicle/armed", t_s, float(rec.armed))
             self.scalar("vehicle/custom_mode", t_s, float(rec.custom_mode))
@@ -358,22 +368,17 @@ class RerunSink:
             self.scalar("link/telemetry_age_s", t_s, t_s - rec.t_s)
         elif kind == "GpsFix":
             self.point("world/telemetry/gps_fix", rec.t_s, p_ned_m)
-            self.scalar("telemetry/gps/fix_type", rec.t_s, rec.fix_type)
-            if rec.satellites is not None:
-                self.scalar("telemetry/gps/satellites", rec.t_s, rec.satellites)
+            sats = math.nan if rec.satellites is None else rec.satellites
+            self.scalar("telemetry/gps/fix_type_satellites", rec.t_s, (rec.fix_type, sats))
         elif kind == "TrueState":
             self.point("world/truth/position", t_s, p_ned_m)
-            self.scalar("truth/north_m", t_s, p_ned_m[0])
-            self.scalar("truth/east_m", t_s, p_ned_m[1])
-            self.scalar("truth/down_m", t_s, p_ned_m[2])
-            self.scalar("truth/v_north_mps", t_s, rec.v_ned_mps[0])
-            self.scalar("truth/v_east_mps", t_s, rec.v_ned_mps[1])
+            self.scalar("truth/position_ned_m", t_s, p_ned_m)
+            self.scalar("truth/velocity_ned_mps", t_s, rec.v_ned_mps)
             if self._t0_s is not None:
                 self._truth_t.append(t_s)
                 self._truth_ne.append((float(p_ned_m[0]), float(p_ned_m[1])))
         elif kind == "TrueWind":
-            self.scalar("wind/true/north_mps", t_s, rec.wind_ned_mps[0])
-            self.scalar("wind/true/east_mps", t_s, rec.wind_ned_mps[1])
+            self.scalar("wind/true_ned_mps", t_s, rec.wind_ned_mps)
         elif kind == "LandedState":
             self.scalar("vehicle/landed_state", t_s, rec.landed_state)
         elif kind == "StatusText":
@@ -386,24 +391,16 @@ class RerunSink:
         self.cost_s += time.perf_counter() - t_cpu
 
     def on_tick(self, tick) -> None:
-        """One control tick (``flight.TickRecord``)."""
+        """One control tick (``flight.TickRecord``): one row of every ``tick``-aligned series."""
         t_cpu = time.perf_counter()
         t, ref, alt, k = tick.t_s, tick.ref, tick.altitude_m, tick.k
         self.ticks += 1
         if self._t0_s is None:
             self._start_mission(t - tick.t_mission_s)
-        s = self.scalar
-        s("tick/k", t, k, k)
-        s("tick/in_mission", t, float(tick.in_mission), k)
-        s("tick/wall_s", t, tick.wall_s, k)
-        for name, i in (("north_m", 0), ("east_m", 1), ("v_north_mps", 2), ("v_east_mps", 3)):
-            s(f"reference/{name}", t, ref[i], k)
-        self.point("world/reference/position", t, [ref[0], ref[1], -alt], k)
+        self._tick_index.append((t, time.time(), k))
+        v = self._tick_vals
         truth = tick.truth_ned_m
         tn, te = (math.nan, math.nan) if truth is None else (float(truth[0]), float(truth[1]))
-        s("tick/truth_north_m", t, tn, k)
-        s("tick/truth_east_m", t, te, k)
-        s("metrics/tracking_error_m", t, math.hypot(tn - ref[0], te - ref[1]), k)
         est = tick.estimate
         if est is None:
             en = ee = ed = vn = ve = dn = de = math.nan
@@ -414,31 +411,36 @@ class RerunSink:
             drift = est.drift_ned_mps
             dn, de = (math.nan, math.nan) if drift is None else (float(drift[0]), float(drift[1]))
             self.point("world/estimate/position", t, [en, ee, ed], k)
-        for name, v in (
-            ("estimate/north_m", en),
-            ("estimate/east_m", ee),
-            ("estimate/down_m", ed),
-            ("estimate/v_north_mps", vn),
-            ("estimate/v_east_mps", ve),
-            ("wind/estimated/north_mps", dn),
-            ("wind/estimated/east_mps", de),
-        ):
-            s(name, t, v, k)
-        s("metrics/estimate_error_m", t, math.hypot(en - tn, ee - te), k)
         cov = None if est is None else est.covariance
-        # Logged every tick (NaN without a covariance) so replay lines them up with the ticks.
-        c = np.full((2, 2), np.nan) if cov is None else np.asarray(cov, float)[:2, :2]
+        # NaN without a covariance, so every tick series has one row per tick.
         # p_n, p_e lead the EKF state (estimation.models.STATE_NAMES).
-        s("estimate/cov_nn_m2", t, c[0, 0], k)
-        s("estimate/cov_ne_m2", t, c[0, 1], k)
-        s("estimate/cov_ee_m2", t, c[1, 1], k)
-        e = np.array([en - tn, ee - te])
+        c = np.full((2, 2), np.nan) if cov is None else np.asarray(cov, float)[:2, :2]
         nees = math.nan
-        if np.all(np.isfinite(e)) and np.all(np.isfinite(c)):
-            det = c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0]
-            if det > 0 and c[0, 0] > 0:
+        if math.isfinite(en + ee + tn + te) and np.all(np.isfinite(c)):
+            if c[0, 0] > 0 and c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0] > 0:
+                e = np.array([en - tn, ee - te])
                 nees = float(e @ np.linalg.solve(c, e))
-        s("metrics/nees", t, nees, k)
+        out = tick.control
+        vc = tick.v_cmd_ned_mps
+        v["tick/k"].append(k)
+        v["tick/in_mission"].append(float(tick.in_mission))
+        v["tick/wall_s"].append(tick.wall_s)
+        v["tick/truth_ne_m"].append((tn, te))
+        v["reference/position_ne_m"].append((ref[0], ref[1]))
+        v["reference/velocity_ne_mps"].append((ref[2], ref[3]))
+        v["estimate/position_ned_m"].append((en, ee, ed))
+        v["estimate/velocity_ne_mps"].append((vn, ve))
+        v["estimate/covariance_ne_m2"].append((c[0, 0], c[0, 1], c[1, 1]))
+        v["wind/estimated_ne_mps"].append((dn, de))
+        v["metrics/tracking_error_m"].append(math.hypot(tn - ref[0], te - ref[1]))
+        v["metrics/estimate_error_m"].append(math.hypot(en - tn, ee - te))
+        v["metrics/nees"].append(nees)
+        v["control/setpoint/v_north_mps"].append(vc[0])
+        v["control/setpoint/v_east_mps"].append(vc[1])
+        v["control/setpoint/v_down_mps"].append(vc[2])
+        v["control/solve_s"].append(math.nan if out is None else out.solve_s)
+        v["link/counters"].append((tick.link_received, tick.link_sent, tick.link_lost))
+        self.point("world/reference/position", t, [ref[0], ref[1], -alt], k)
         if cov is not None and k % 5 == 0:
             ell = slots.covariance_ellipse_ne([en, ee], c)
             if ell is not None:
@@ -448,11 +450,7 @@ class RerunSink:
                     np.column_stack([ell, np.full(len(ell), ed)]),
                     k,
                 )
-        for axis, value in zip(("north", "east", "down"), tick.v_cmd_ned_mps, strict=True):
-            s(f"control/setpoint/v_{axis}_mps", t, value, k)
-        out = tick.control
         if out is not None:
-            s("control/solve_s", t, out.solve_s, k)
             if out.status != self._last_status:
                 self.text("control/status", t, str(out.status))
                 self._last_status = out.status
@@ -464,9 +462,6 @@ class RerunSink:
                     np.column_stack([pm, np.full(len(pm), -alt)]),
                     k,
                 )
-        s("link/received_total", t, tick.link_received, k)
-        s("link/sent_total", t, tick.link_sent, k)
-        s("link/lost_total", t, tick.link_lost, k)
         self.maybe_flush(t)
         self.cost_s += time.perf_counter() - t_cpu
 
@@ -514,30 +509,24 @@ class RerunSink:
         self._next_slot = i1
 
     # ----------------------------------------------------------------- buffered time series
-    def scalar(self, entity: str, t_s: float, value: float, k: int = -1) -> None:
-        """Buffer one float64 sample at ``t_s`` (sim_time, s); ``k`` >= 0 also puts it on ``tick``."""
-        self._scalars[entity].append((t_s, time.time(), float(value), k))
+    def scalar(self, entity: str, t_s: float, value) -> None:
+        """Buffer one float64 sample (a number, or a short vector of the same units) at ``t_s``."""
+        self._scalars[entity].append((t_s, time.time(), value))
 
     def point(self, entity: str, t_s: float, p_ned_m, k: int = -1) -> None:
         """Buffer one 3D point (mission NED, m; float32 in the recording: display only)."""
         self._points[entity].append((t_s, time.time(), _ned3(p_ned_m), k))
 
-    def _set_time(self, t_s: float, k: int = -1) -> None:
-        self._rec.reset_time()
-        self._rec.set_time("sim_time", duration=t_s)
-        self._rec.set_time("wall_time", timestamp=time.time())
-        if k >= 0:
-            self._rec.set_time("tick", sequence=k)
+    def path(self, entity: str, t_s: float, path_ned_m, k: int = -1) -> None:
+        """Buffer a whole path (predicted path, covariance ellipse) at one instant, (n, 3) NED m."""
+        self._paths[entity].append((t_s, time.time(), np.asarray(path_ned_m, float), k))
 
     def text(self, entity: str, t_s: float, text: str) -> None:
         """Events (mode changes, status texts) are rare: logged at once."""
-        self._set_time(t_s)
+        self._rec.reset_time()
+        self._rec.set_time("sim_time", duration=t_s)
+        self._rec.set_time("wall_time", timestamp=time.time())
         self._rec.log(entity, rr.TextLog(text))
-
-    def path(self, entity: str, t_s: float, path_ned_m, k: int = -1) -> None:
-        """A whole path (predicted path, covariance ellipse) at one instant: logged at once."""
-        self._set_time(t_s, k)
-        self._rec.log(entity, rr.LineStrips3D([np.asarray(path_ned_m, float)]))
 
     def maybe_flush(self, t_s: float) -> None:
         now = time.monotonic()
@@ -551,19 +540,38 @@ class RerunSink:
 
     @staticmethod
     def _indexes(rows) -> list:
-        t = np.fromiter((r[0] for r in rows), float, len(rows))
-        w = np.fromiter((r[1] for r in rows), float, len(rows))
-        idx = [rr.TimeColumn("sim_time", duration=t), rr.TimeColumn("wall_time", timestamp=w)]
-        if rows[0][3] >= 0:
-            idx.append(rr.TimeColumn("tick", sequence=np.fromiter((r[3] for r in rows), np.int64)))
+        n = len(rows)
+        idx = [
+            rr.TimeColumn("sim_time", duration=np.fromiter((r[0] for r in rows), float, n)),
+            rr.TimeColumn("wall_time", timestamp=np.fromiter((r[1] for r in rows), float, n)),
+        ]
+        if len(rows[0]) > 3 and rows[0][3] >= 0:
+            idx.append(rr.TimeColumn("tick", sequence=np.fromiter((r[3] for r in rows), int, n)))
         return idx
 
     def flush(self) -> None:
-        """Send every buffered row (columnar), then let the file sink write it."""
+        """Send every buffered row (columnar, one send per entity), then let the file sink write."""
         self._flown_slots()
+        if self._tick_index:
+            n = len(self._tick_index)
+            idx = [
+                rr.TimeColumn("sim_time", duration=np.array([r[0] for r in self._tick_index])),
+                rr.TimeColumn("wall_time", timestamp=np.array([r[1] for r in self._tick_index])),
+                rr.TimeColumn("tick", sequence=np.array([r[2] for r in self._tick_index])),
+            ]
+            for entity, vals in self._tick_vals.items():
+                if len(vals) != n:  # a programming error: every tick series has one row per tick
+                    raise RuntimeError(f"{entity}: {len(vals)} rows for {n} ticks")
+                self._rec.send_columns(
+                    entity,
+                    indexes=idx,
+                    columns=rr.Scalars.columns(scalars=np.asarray(vals, float)),
+                )
+                vals.clear()
+            self._tick_index.clear()
         for entity, rows in self._scalars.items():
             if rows:
-                v = np.fromiter((r[2] for r in rows), float, len(rows))
+                v = np.asarray([r[2] for r in rows], float)
                 self._rec.send_columns(
                     entity, indexes=self._indexes(rows), columns=rr.Scalars.columns(scalars=v)
                 )
@@ -575,6 +583,14 @@ class RerunSink:
                     entity,
                     indexes=self._indexes(rows),
                     columns=rr.Points3D.columns(positions=xyz),
+                )
+                rows.clear()
+        for entity, rows in self._paths.items():
+            if rows:
+                self._rec.send_columns(
+                    entity,
+                    indexes=self._indexes(rows),
+                    columns=rr.LineStrips3D.columns(strips=[r[2] for r in rows]),
                 )
                 rows.clear()
 
