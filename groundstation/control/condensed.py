@@ -167,7 +167,10 @@ class CommandForm:
     def increments(self, commands: np.ndarray, v_prev_mps: np.ndarray) -> np.ndarray:
         """``dV`` as a plan (N1, 2) from the commands ``V`` (2N1,) and ``v_prev`` (2,)."""
         v = np.asarray(commands, dtype=float).reshape(self.horizon, 2)
-        return np.diff(np.vstack([v_prev_mps, v]), axis=0)
+        dv = v.copy()
+        dv[0] -= v_prev_mps
+        dv[1:] -= v[:-1]
+        return dv
 
 
 def command_form(qp: CondensedQp) -> CommandForm:

@@ -349,9 +349,7 @@ class MpcController:
         """
         x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
         if not (
-            np.all(np.isfinite(x))
-            and np.all(np.isfinite(ref))
-            and (d is None or np.all(np.isfinite(d)))
+            np.isfinite(x).all() and np.isfinite(ref).all() and (d is None or np.isfinite(d).all())
         ):
             return self._braking(x, d)
         v_prev = x[2:]
@@ -366,7 +364,7 @@ class MpcController:
         except Exception:  # noqa: BLE001 - a solver failure must never reach the flight loop
             return self._unconstrained_fallback(x, ref, d, SolveStatus.SOLVER_ERROR, 0.0, 0)
         plan = self.form.increments(res.x, v_prev)
-        feasible = bool(np.all(np.isfinite(plan)))
+        feasible = bool(np.isfinite(plan).all())
         if feasible and self.constraints.violation(plan, v_prev) > 0.0:
             lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
             plan = plan * lam if lam >= self.config.min_repair_scale else plan

@@ -9,7 +9,7 @@ Bounds passed in must already lie within +-OSQP_INFTY (1e30).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import osqp
@@ -17,9 +17,11 @@ import osqp
 _FAST_METHODS = ("update_data_vec", "solve", "warm_start", "info", "solution")
 
 
-@dataclass(frozen=True, kw_only=True)
-class OsqpResult:
-    """One solve: OSQP status value, iterations, OSQP's own run time (s), primal and dual."""
+class OsqpResult(NamedTuple):
+    """One solve: OSQP status value, iterations, OSQP's own run time (s), primal and dual.
+
+    A NamedTuple (immutable, and cheaper to build than a frozen dataclass in the hot path).
+    """
 
     status_val: int
     iterations: int
