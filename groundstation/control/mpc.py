@@ -81,7 +81,7 @@ class MpcConfig:
     speed_polygon_sides: int = 16
     accel_polygon_sides: int = 8
     time_limit_s: float = 0.01
-    max_iter: int = 200
+    max_iter: int = 100
     eps_abs: float = 1e-4
     eps_rel: float = 1e-4
     check_termination: int = 5
