@@ -42,6 +42,7 @@ class Series:
     t_s: np.ndarray
     values: list = field(default_factory=list)
     component: str = ""
+    wall_s: np.ndarray | None = None  # wall_time stamps (s since the Unix epoch), NaN if none
 
     def array(self) -> np.ndarray:
         return np.asarray(self.values, dtype=float)
@@ -97,7 +98,7 @@ def load(path: str | Path, *, application_id: str | None = APPLICATION_ID) -> Re
             f"recording {str(p)!r}: a recording of application {app!r}, not of this ground "
             f"station ({application_id!r})"
         )
-    raw: dict[str, list[tuple[np.ndarray, list, str]]] = {}
+    raw: dict[str, list[tuple[np.ndarray, list, str, np.ndarray]]] = {}
     static: dict[str, dict] = {}
     archetypes: dict[str, set[str]] = {}
     complete = True
@@ -124,8 +125,12 @@ def load(path: str | Path, *, application_id: str | None = APPLICATION_ID) -> Re
                 t = rb.column("sim_time").cast("int64").to_numpy(zero_copy_only=False) * 1e-9
             else:
                 t = np.zeros(0) if chunk.is_static else np.full(rb.num_rows, np.nan)
+            if "wall_time" in names:
+                w = rb.column("wall_time").cast("int64").to_numpy(zero_copy_only=False) * 1e-9
+            else:
+                w = np.full(rb.num_rows, np.nan)
             vals = rb.column(comp).to_pylist()
-            raw.setdefault(entity, []).append((t, vals, comp))
+            raw.setdefault(entity, []).append((t, vals, comp, w))
     except Exception as e:  # noqa: BLE001 - a truncated tail: keep what was read
         complete = False
         if not raw and not static:
@@ -133,14 +138,15 @@ def load(path: str | Path, *, application_id: str | None = APPLICATION_ID) -> Re
     series = {}
     for entity, parts in raw.items():
         t = np.concatenate([x[0] for x in parts])
+        w = np.concatenate([x[3] for x in parts])
         vals: list = []
-        for _, v, comp in parts:
+        for _, v, comp, _w in parts:
             vals.extend(_unwrap(x, comp) for x in v)
         if len(t) == len(vals) and len(t):
             order = np.argsort(t, kind="stable")
-            t = t[order]
+            t, w = t[order], w[order]
             vals = [vals[i] for i in order]
-        series[entity] = Series(t_s=t, values=vals, component=parts[0][2])
+        series[entity] = Series(t_s=t, values=vals, component=parts[0][2], wall_s=w)
     return Recording(
         path=p,
         application_id=app,
@@ -195,6 +201,9 @@ def _round(x, nd: int):
     return None if x is None else (x if not math.isfinite(x) else round(float(x), nd))
 
 
+SCHEMA_VERSION = 2  # of rerun_sink's recordings (mission/info.schema_version)
+
+
 def flight_metrics(rec: Recording) -> dict:
     """Every figure of ``summary.json``, from the recording alone (definitions: ``metrics``).
 
@@ -204,6 +213,13 @@ def flight_metrics(rec: Recording) -> dict:
     link counters, loss, rates per message type (Hz of vehicle time) and telemetry age (s);
     timing (wall and vehicle seconds, the sink's own cost).
     """
+    info = rec.static.get("mission/info", {})
+    version = _one(info.get("schema_version"))
+    if version != SCHEMA_VERSION:
+        raise RecordingError(
+            f"recording {str(rec.path)!r}: recording schema {version!r}, expected "
+            f"{SCHEMA_VERSION} (written by another version of the ground station)"
+        )
     m = mission_of(rec)
     slots = rec.static.get("plan/slots")
     if slots is None:
@@ -218,6 +234,12 @@ def flight_metrics(rec: Recording) -> dict:
     in_mission = _arr(rec, "tick/in_mission") > 0.5
     n_ticks = len(in_mission)
     sel = in_mission if np.any(in_mission) else np.ones(n_ticks, bool)
+    for e in ("tick/truth_ne_m", "reference/position_ne_m", "estimate/position_ned_m"):
+        if len(_arr(rec, e)) and len(rec[e].t_s) != n_ticks:
+            raise RecordingError(
+                f"recording {str(rec.path)!r}: {e} has {len(rec[e].t_s)} rows for {n_ticks} "
+                "ticks: expected one per tick"
+            )
     truth = _arr(rec, "tick/truth_ne_m", 2)[sel]
     ref = _arr(rec, "reference/position_ne_m", 2)[sel]
     est = _arr(rec, "estimate/position_ned_m", 3)[sel, :2]

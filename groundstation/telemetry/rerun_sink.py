@@ -28,10 +28,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from . import slots
+from . import APPLICATION_ID, slots
+from .replay import SCHEMA_VERSION
 
-APPLICATION_ID = "secure_relay_sitl"
-SCHEMA_VERSION = 1
 VIEWER_PORT = 9876
 
 # Documented entity paths -> archetype (the schema test checks every one exists with this type).
@@ -211,6 +210,25 @@ def _viewer_sink(say) -> object | None:
         return None
     say(f"viewer: spawned a Rerun viewer on port {VIEWER_PORT}")
     return rr.GrpcSink(url)
+
+
+def open_viewer(path: Path) -> str:
+    """Open the Rerun viewer on a saved recording (a detached process); the line to print."""
+    import subprocess
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return "viewer: no display (DISPLAY/WAYLAND_DISPLAY unset): cannot open the viewer here"
+    exe = shutil.which("rerun")
+    if exe is None:
+        return "viewer: the `rerun` viewer executable is not on PATH"
+    subprocess.Popen(
+        [exe, str(path)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    return f"viewer: opened {path}"
 
 
 class RerunSink:
