@@ -33,6 +33,7 @@ MAV_TYPE_GCS = 6
 MAX_CATCHUP_TICKS = 200
 SENSORS = 1 | 2 | 4 | 8 | 32 | 0x10000000  # gyro, accel, mag, baro, GPS, prearm check
 SENSOR_GPS = 32
+SENSOR_GEOFENCE = 1 << 20  # healthy (no breach) though not present, as ArduPilot reports it
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
@@ -132,7 +133,7 @@ class VehicleServer:
                 3,
             )
         if msg_id == S.SYS_STATUS:
-            health = SENSORS
+            health = SENSORS | SENSOR_GEOFENCE
             fix = sim.latest_fix
             if fix is None or sim.t_s - fix.t_available_s > 1.0:
                 health &= ~SENSOR_GPS

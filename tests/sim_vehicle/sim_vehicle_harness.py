@@ -78,6 +78,50 @@ class Gcs:
         self.conn.close()
 
 
+class Observer:
+    """Records everything the vehicle sends to one UDP port, in a background thread."""
+
+    def __init__(self, port: int) -> None:
+        import threading
+
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", port))
+        self.sock.settimeout(0.1)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.log: list[tuple[float, object]] = []  # (wall time, message)
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop:
+            try:
+                data = self.sock.recv(65535)
+            except (TimeoutError, OSError):
+                continue
+            now = time.monotonic()
+            for m in self.parser.parse_buffer(data) or []:
+                self.log.append((now, m))
+
+    def since(self, wall_s: float, mtype: str) -> list:
+        return [m for t, m in list(self.log) if t >= wall_s and m.get_type() == mtype]
+
+    def wait(self, mtype: str, timeout_s: float, cond=lambda m: True, since_s: float = 0.0):
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            for m in self.since(since_s, mtype):
+                if cond(m):
+                    return m
+            time.sleep(0.05)
+        return None
+
+    def close(self) -> None:
+        self._stop = True
+        self._thread.join(1.0)
+        self.sock.close()
+
+
 @contextmanager
 def running_vehicle(*extra: str, clock: str = "lockstep"):
     """Start sim-vehicle (python -m sim_vehicle) sending to a free port; yield (proc, Gcs)."""
