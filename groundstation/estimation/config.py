@@ -69,6 +69,7 @@ class EkfConfig:
     init_min_fixes: int = 3  # accepted fixes before the status leaves INITIALISING
     reinit_after_gated: int = 5  # consecutive gated fixes -> re-initialise from the latest fix
     history_s: float = 2.0  # out-of-sequence window (late measurements and commands are replayed)
+    clock_reset_s: float = 10.0  # a fix this much older than the window: vehicle rebooted, restart
     process_noise_scale: float = 1.0  # multiplies every process-noise density (tests use it)
     _gate_thresholds: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
@@ -87,6 +88,7 @@ class EkfConfig:
             "gps_velocity_sigma_mps",
             "degraded_timeout_s",
             "history_s",
+            "clock_reset_s",
             "process_noise_scale",
             "turbulence_min_airspeed_mps",
             "turbulence_psd_factor",

@@ -127,8 +127,9 @@ class _ProcessEkf(ExtendedKalmanFilter):
         super().__init__(dim_x=N_STATE, dim_z=3)
 
     def predict_x(self, u=0) -> None:
+        """Non-linear propagation; sets F and Q, which filterpy's predict then uses for P."""
         v_cmd, dt_s, linear, cfg = u
-        self.x, self.F = models.propagate(self.x, v_cmd, dt_s, cfg, linear)
+        self.x, self.F, self.Q = models.propagate(self.x, v_cmd, dt_s, cfg, linear)
 
 
 def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
@@ -179,11 +180,19 @@ class DriftEkf:
         self._times: list[float] = []
         self._recent_fix_keys: deque[tuple] = deque(maxlen=32)
         self._fix_times_us: set[int] = set()
+        self._restart(np.zeros(2))
+
+    def _restart(self, v_cmd: np.ndarray) -> None:
+        """Forget everything but the command in force: waiting for a first fix."""
+        self._events.clear()
+        self._times.clear()
+        self._fix_times_us.clear()
+        self._recent_fix_keys.clear()
         self._state = _Snapshot(
             t_s=-math.inf,
             x=None,
             P=None,
-            v_cmd=np.zeros(2),
+            v_cmd=v_cmd,
             n_fixes=0,
             n_gated=0,
             t_last_fix_s=-math.inf,
@@ -348,9 +357,7 @@ class DriftEkf:
         if dt_s <= 0.0:
             return
         cfg, bucket = self._model_config(self._kf.x, v_cmd)
-        f_lin, b_lin, q = self._linear(dt_s, cfg, bucket)
-        self._kf.Q = q
-        self._kf.predict(u=(v_cmd, dt_s, (f_lin, b_lin), cfg))
+        self._kf.predict(u=(v_cmd, dt_s, self._linear(dt_s, cfg, bucket), cfg))
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         kf = self._kf
@@ -368,6 +375,8 @@ class DriftEkf:
         return self._events[i - 1].after if i > 0 else self._base
 
     def _insert(self, event: _Event) -> UpdateResult | None:
+        if event.kind == "fix" and event.t_s < self._base.t_s - self._cfg.clock_reset_s:
+            self._restart(self._state.v_cmd)  # the vehicle's clock went back: it rebooted
         if event.t_s < self._base.t_s:
             return UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.STALE, nis=math.nan, dof=0, gate=math.nan

@@ -190,11 +190,17 @@ def _horizontal_jacobian(x8: np.ndarray, c: np.ndarray, cfg: EkfConfig) -> np.nd
 
 
 def _rk4_horizontal(x8: np.ndarray, c: np.ndarray, dt_s: float, cfg: EkfConfig):
-    """RK4 of the saturating horizontal dynamics with the exact tangent of the RK4 map."""
+    """RK4 of the saturating horizontal dynamics with the exact tangent of the RK4 map.
+
+    Returns (x, Phi, Q): Q = int Phi(t, s) G Qc G^T Phi(t, s)^T ds along the clipped trajectory,
+    accumulated step by step with the trapezoidal rule on each step's tangent.
+    """
     n = max(1, math.ceil(dt_s / _RK4_STEP_S))
     h = dt_s / n
     x = x8.copy()
     phi = np.eye(8)
+    q = np.zeros((8, 8))
+    gq = np.kron(_noise_density_axis(cfg), _I2)
     for _ in range(n):
         k1 = _horizontal_rate(x, c, cfg)
         j1 = _horizontal_jacobian(x, c, cfg)
@@ -211,9 +217,11 @@ def _rk4_horizontal(x8: np.ndarray, c: np.ndarray, dt_s: float, cfg: EkfConfig):
         d2 = j2 @ (np.eye(8) + 0.5 * h * d1)
         d3 = j3 @ (np.eye(8) + 0.5 * h * d2)
         d4 = j4 @ (np.eye(8) + h * d3)
-        phi = (np.eye(8) + (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4)) @ phi
+        step = np.eye(8) + (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        phi = step @ phi
+        q = step @ q @ step.T + (0.5 * h) * (step @ gq @ step.T + gq)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x, phi
+    return x, phi, 0.5 * (q + q.T)
 
 
 def propagate(
@@ -221,27 +229,30 @@ def propagate(
     v_cmd_ne_mps: np.ndarray,
     dt_s: float,
     cfg: EkfConfig,
-    linear: tuple[np.ndarray, np.ndarray] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """x(t + dt) = f(x, v_cmd, dt) and its Jacobian F, with the command held over the interval.
+    linear: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(f, F, Q): the state after dt_s with the command held, its Jacobian and the process noise.
 
-    ``linear`` optionally passes the precomputed (F, B) of the unsaturated regime (a cache). The
-    closed form is used when the loop is unsaturated at both ends of the interval (the velocity
-    error moves monotonically between them); otherwise the clipped loop is integrated by RK4.
+    ``linear`` optionally passes the precomputed (F, B, Q) of the unsaturated regime (a cache).
+    The closed form is used when the loop is unsaturated at both ends of the interval (the
+    velocity error moves monotonically between them); otherwise the clipped loop is integrated
+    by RK4 and Q is integrated along that trajectory (weaker damping while clipped: more noise).
     """
     c = np.asarray(v_cmd_ne_mps, float)[:2]
     if linear is None:
-        linear = (transition_matrix(dt_s, cfg), input_matrix(dt_s, cfg))
-    f_lin, b_lin = linear
+        linear = (transition_matrix(dt_s, cfg), input_matrix(dt_s, cfg), process_noise(dt_s, cfg))
+    f_lin, b_lin, q_lin = linear
     x_lin = f_lin @ x + b_lin @ c
     if not (_is_saturated(x[2:4], c, cfg) or _is_saturated(x_lin[2:4], c, cfg)):
-        return x_lin, f_lin
-    x8, phi8 = _rk4_horizontal(x[:8], c, dt_s, cfg)
+        return x_lin, f_lin, q_lin
+    x8, phi8, q8 = _rk4_horizontal(x[:8], c, dt_s, cfg)
     x_new = x_lin.copy()
     x_new[:8] = x8
     f_full = f_lin.copy()
     f_full[:8, :8] = phi8
-    return x_new, f_full
+    q_full = q_lin.copy()
+    q_full[:8, :8] = q8
+    return x_new, f_full, q_full
 
 
 def input_matrix(dt_s: float, cfg: EkfConfig) -> np.ndarray:

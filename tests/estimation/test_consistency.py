@@ -80,3 +80,19 @@ def test_drift_under_5_mps_steady_wind_within_0p5_within_20_s(seed):
     assert drift_err.max() <= 0.5
     # the wind itself (drift / g, 7.7x the drift error) within 20 % of its 5 m/s
     assert wind_err.max() <= 1.0
+
+
+def test_consistent_through_saturating_steps():
+    """Step commands of 10 m/s (|Kp dv| = 20 > a_max = 9.8 m/s^2: the clipped, RK4 path):
+    20 runs, the same ensemble check with the 20-run bands."""
+    legs = [
+        np.array([0.0, 0.0]),
+        np.array([10.0, 0.0]),
+        np.array([10.0, 8.0]),
+        np.array([-6.0, 0.0]),
+    ]
+    sc = Scenario(duration_s=30.0, commands=lambda t: legs[int(t // 7.5) % 4])
+    runs = [run_filter(simulate(300 + seed, sc), config_for(sc)) for seed in range(20)]
+    c = consistency(runs)
+    print(c)
+    assert c.passes(0.9), c

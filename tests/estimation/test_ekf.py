@@ -201,3 +201,17 @@ def test_covariance_stays_symmetric_positive_definite(events, t_query):
             p = est.covariance
             np.testing.assert_array_equal(p, p.T)
             assert np.linalg.eigvalsh(p).min() > 0.0
+
+
+def test_vehicle_clock_reset_restarts_the_filter():
+    """time_boot goes back (the vehicle rebooted): the filter restarts instead of calling every
+    later fix stale."""
+    ekf = DriftEkf(EkfConfig(clock_reset_s=10.0), *ORIGIN)
+    late = [(t + 100.0, *rest) for t, *rest in _fixes(10)]
+    _feed(ekf, late)
+    assert ekf.estimate(late[-1][0]).status is EstimatorStatus.OK
+    fresh = _fixes(5, seed=9)
+    res = [ekf.update_gps(t, lat, lon, alt, v_ned_mps=v) for t, lat, lon, alt, v in fresh]
+    assert res[0].status is UpdateStatus.INITIALISED
+    assert all(r.status is UpdateStatus.ACCEPTED for r in res[1:])
+    assert ekf.estimate(fresh[-1][0]).status is EstimatorStatus.OK

@@ -86,6 +86,15 @@ def test_process_jacobian_equals_finite_differences(v_ne, c_ne):
         np.testing.assert_allclose(jac, fd, atol=2e-7)
 
 
+def test_trajectory_noise_integral_equals_closed_form_when_unsaturated():
+    """The step-wise Q of the clipped path, run on an unsaturated trajectory, equals Van Loan's."""
+    x8 = np.zeros(8)
+    x8[2:4] = (1.0, 0.5)
+    _, phi, q = models._rk4_horizontal(x8, np.array([1.5, 0.0]), 0.4, CFG)
+    np.testing.assert_allclose(phi, models.transition_matrix(0.4, CFG)[:8, :8], atol=1e-9)
+    np.testing.assert_allclose(q, models.process_noise(0.4, CFG)[:8, :8], rtol=1e-3, atol=1e-9)
+
+
 def test_saturated_propagation_matches_fine_integration_of_the_loop():
     """f against an independent fine Euler integration of a_cmd = clip(Kp (c - v)) - k (v - w)."""
     x = np.zeros(models.N_STATE)
