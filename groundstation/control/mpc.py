@@ -4,8 +4,9 @@ Per step ``MpcController.solve(x_hat, ref_window, disturbance_mps)``:
 ``x_hat = [q (2,); v_prev (2,)]`` (eq. 12; [north, east] m and the velocity command sent in the
 previous control period, m/s), ``ref_window`` the reference states (N1 + 1, 4) from
 ``Reference.window(k, N1)``, ``disturbance_mps`` an optional known constant ground-velocity drift
-(m/s) for the offset-free variant. Only the linear term and the first two bounds are updated;
-the KKT factorisation is reused. The solver never raises on a bad solve: failures and timeouts
+(m/s) for the offset-free variant. OSQP solves the QP in the commanded velocities (see
+``condensed.CommandForm``); per step only the linear term and the bounds of the first step's dv
+facets are updated, and the KKT factorisation is reused. The solver never raises on a bad solve: failures and timeouts
 return a flagged fallback (see ``MpcController.solve``). The controller is stateless apart from
 the solver's warm start, which ``reset()`` clears (call it when the reference is replaced).
 """
@@ -65,11 +66,15 @@ class MpcConfig:
 
     dt_s: control period (s). horizon: N1, predicted steps. r1 (4x4, PSD): weight on the state
     error [q - p_ref; v_prev - v_ref]; r2 (2x2, PD): weight on dv. accel_max_mps2: bound on
-    ||dv|| / dt_s. vmax_mps: bound on the speed of every predicted command. polygon_sides: sides
-    of the inner polygon replacing both discs (even, >= 4; 16 loses at most 1.9 % of the radius).
+    ||dv|| / dt_s. vmax_mps: bound on the speed of every predicted command.
+    speed_polygon_sides / accel_polygon_sides: sides of the inner polygons replacing the speed and
+    dv discs (even, >= 4; 16 loses at most 1.9 % of the radius, 8 at most 7.6 %).
     time_limit_s: OSQP wall-time limit per solve (0 = none). max_iter, eps_abs, eps_rel,
     check_termination, rho: OSQP settings. warm_start_shift: warm-start from the previous
     solution shifted by one step (True) or from the previous solution as is (False).
+    accept_feasible_iterate: at an iteration/time limit, use the last iterate if it passes the
+    exact constraint check (flagged as a fallback). min_repair_scale: smallest shrink factor of
+    ``feasible_scaling`` accepted to remove a tolerance-sized excess; below it, the fallback.
     """
 
     dt_s: float = 0.1
@@ -344,8 +349,9 @@ class MpcController:
         the dv disc; v_cmd = 0 if v_prev itself is not finite); solver failure, timeout, or a
         plan that fails the exact constraint check -> the unconstrained optimum's first step,
         clipped to the dv disc and then to the speed disc (inscribed radii, so the polygons hold
-        whenever v_prev is inside them), followed by zeros. The warm start is cleared after a
-        fallback.
+        whenever v_prev is inside them), followed by zeros. At an iteration or time limit the
+        last iterate is used instead when it passes the exact check (``accept_feasible_iterate``).
+        The warm start is cleared after non-finite input, solver errors and infeasibility.
         """
         x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
         if not (
