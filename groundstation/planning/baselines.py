@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize, minimize_scalar
+from scipy.optimize import minimize_scalar
 
 from groundstation.planning.evaluate import avg_secrecy
 from groundstation.planning.power import power_at_multiplier_w, water_fill_w
@@ -91,25 +91,37 @@ def scene_grid_m(problem: PlanProblem, spacing_m: float) -> NDArray[np.float64]:
 
 
 def _max_value(problem: PlanProblem, lam: float, grid: NDArray) -> tuple[float, NDArray]:
+    """Max over q of the per-slot Lagrangian value: the two best grid points, each refined by
+    three levels of zoomed 41 x 41 grids (robust to the kinks where the power cap switches)."""
     v, _ = hover_value_map(problem, lam, grid)
-    k = int(np.argmax(v))
-    res = minimize(
-        lambda x: -float(hover_value_map(problem, lam, x[None, :])[0][0]),
-        grid[k],
-        method="Nelder-Mead",
-        options={"xatol": 1e-6, "fatol": 1e-13},
-    )
-    if -res.fun > v[k]:
-        return float(-res.fun), np.asarray(res.x)
-    return float(v[k]), grid[k]
+    best_v, best_q = float(np.max(v)), grid[int(np.argmax(v))]
+    spacing = float(np.max(np.abs(np.diff(grid[:2], axis=0)))) or 1.0
+    u = np.linspace(-1.0, 1.0, 41)
+    du = np.stack(np.meshgrid(u, u, indexing="ij"), axis=-1).reshape(-1, 2)
+    for k in np.argsort(-v)[:2]:
+        x, half = grid[k], spacing
+        for _ in range(4):
+            pts = x + half * du
+            vz, _ = hover_value_map(problem, lam, pts)
+            j = int(np.argmax(vz))
+            x, half = pts[j], half / 10.0
+            if vz[j] > best_v:
+                best_v, best_q = float(vz[j]), x
+    return best_v, best_q
 
 
-def hover_upper_bound(problem: PlanProblem, *, spacing_m: float = 10.0) -> HoverBound:
+def hover_upper_bound(
+    problem: PlanProblem, *, spacing_m: float = 10.0, extra_points_m: NDArray | None = None
+) -> HoverBound:
     """Upper bound on the average secrecy rate of ANY plan of this scene (any duration):
     the Lagrangian dual of the budget, ``min_lam [lam P + max_q max_p (f(p; q) - lam p)]``:
     hovering for ever at the best point with the best power. The inner max over q is found on a
-    ``spacing_m`` grid and refined locally (Nelder-Mead); the outer min by bounded search."""
+    ``spacing_m`` grid (plus ``extra_points_m`` (K, 2) m, e.g. a plan's positions) and refined
+    locally (zoomed grids); the outer min by bounded search. Numerically the inner max is a
+    (very good) lower estimate of the supremum, so the bound is exact only up to it."""
     grid = scene_grid_m(problem, spacing_m)
+    if extra_points_m is not None:
+        grid = np.vstack([grid, np.asarray(extra_points_m, dtype=float).reshape(-1, 2)])
 
     def dual(lam: float) -> float:
         return lam * problem.avg_power_w + _max_value(problem, lam, grid)[0]

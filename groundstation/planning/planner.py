@@ -181,7 +181,12 @@ def plan(
     baselines = {
         "straight_equal_power": straight_equal_power(problem).avg_secrecy_bps_hz,
         "straight_optimal_power": straight_optimal_power(problem).avg_secrecy_bps_hz,
-        "hover_upper_bound": bound.bound_bps_hz,
+        # the plan's own points join the candidates of the bound's inner max over q
+        "hover_upper_bound": max(
+            bound.bound_bps_hz,
+            bound.lam * problem.avg_power_w
+            + float(np.max(hover_value_map(problem, bound.lam, best.q)[0])),
+        ),
     }
     return PlanResult(
         time_s=problem.time_s,

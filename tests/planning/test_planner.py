@@ -2,9 +2,12 @@
 polished by the joint solve, and random multi-starts; every exact constraint to 1e-6."""
 
 import json
+import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from groundstation.planning import FEASIBILITY_TOL, PlanProblem, plan
 from groundstation.planning.alternating import optimal_power_w
@@ -98,3 +101,35 @@ def test_result_is_json_ready_and_progress_reported(paper60):
 def test_bad_options(paper60, kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         plan(paper60, **kwargs)
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    pts=st.lists(st.tuples(st.floats(-300, 300), st.floats(-300, 300)), min_size=5, max_size=5),
+    power=st.sampled_from([0.01, 1.0, 10.0]),
+    peak=st.sampled_from([math.inf, 0.5]),
+)
+def test_random_scenes_give_feasible_plans(pts, power, peak):
+    start, end, bs, bob, eve = pts
+    d_min = math.dist(start, end) / 30.0 + 0.5
+    duration = max(10.0, math.ceil(d_min * 2 + 1) / 2 + 5.0)
+    pr = PlanProblem(
+        start_m=start,
+        end_m=end,
+        bs_m=bs,
+        bob_m=bob,
+        eve_m=eve,
+        altitude_m=100.0,
+        duration_s=duration,
+        slot_s=0.5,
+        vmax_mps=30.0,
+        gamma0_per_w=1e8,
+        bs_power_w=10.0,
+        avg_power_w=power,
+        peak_power_w=peak,
+    )
+    r = plan(pr)
+    assert max(violations(pr, r.position_m, r.power_w).values()) <= FEASIBILITY_TOL
+    assert r.avg_secrecy_bps_hz >= r.baselines["straight_optimal_power"] - 1e-9
+    assert r.avg_secrecy_bps_hz <= r.baselines["hover_upper_bound"] + 1e-6
+    assert np.all(np.diff(r.objective_history) >= 0)
