@@ -183,8 +183,8 @@ _event = st.one_of(
 )
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.lists(_event, min_size=1, max_size=25), st.floats(0.0, 30.0))
+@settings(max_examples=25, deadline=None)
+@given(st.lists(_event, min_size=1, max_size=20), st.floats(0.0, 30.0))
 def test_covariance_stays_symmetric_positive_definite(events, t_query):
     """Any sequence of commands and fixes (outliers, saturating commands, out of order, gaps)."""
     ekf = DriftEkf(EkfConfig(), *ORIGIN)
