@@ -150,9 +150,13 @@ def ekf_config_for(mission) -> EkfConfig:
     )
 
 
-def mpc_config_for(mission) -> MpcConfig:
+def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
+    """The MPC's settings from the mission. ``deterministic`` (lockstep) drops OSQP's wall-time
+    limit, so that a loaded machine cannot change the flight."""
     c, v = mission.control, mission.vehicle
+    extra = {"time_limit_s": 0.0} if deterministic else {}
     return MpcConfig(
+        **extra,
         dt_s=c.dt_s,
         horizon=c.horizon,
         r1=tuple(tuple(float(c.r1_diag[i]) if i == j else 0.0 for j in range(4)) for i in range(4)),

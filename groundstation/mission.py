@@ -140,6 +140,9 @@ class ControlSection:
         (1.0, 1.0),
     )
     offset_free: bool = _spec("bool", None, "true or false", True)
+    interpolation: str = _spec(
+        "str", lambda s: s in ("linear", "pchip"), "one of 'linear', 'pchip'", "pchip"
+    )
     kp_per_s: float = _pos("a proportional gain in 1/s > 0 (pid controller)", 0.8)
 
 

@@ -250,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
         lat_deg=mission.origin.lat_deg, lon_deg=mission.origin.lon_deg, alt_m=mission.origin.alt_m
     )
     c = mission.control
-    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s)
+    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
     cfg = FlightConfig(
         pacing=pacing,
         speedup=speedup,
@@ -267,7 +267,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         estimator = GpsPassthrough(frame)
     if c.controller == "mpc":
-        controller = MpcTracker(reference, mpc_config_for(mission), offset_free=c.offset_free)
+        controller = MpcTracker(
+            reference,
+            mpc_config_for(mission, deterministic=pacing is Pacing.LOCKSTEP),
+            offset_free=c.offset_free,
+        )
     else:
         controller = ProportionalTracker(reference, kp_per_s=c.kp_per_s)
 
