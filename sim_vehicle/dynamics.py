@@ -68,8 +68,8 @@ class DynamicsParams:
 
 
 def _vec3(obj: object, name: str) -> None:
-    v = np.asarray(getattr(obj, name), dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    v = np.array(getattr(obj, name), dtype=float)  # a private copy, then frozen
+    if v.shape != (3,) or not math.isfinite(float(v.sum())):  # NaN/inf make the sum non-finite
         raise ValueError(
             f"{type(obj).__name__}.{name}={getattr(obj, name)!r}: expected 3 finite floats"
         )

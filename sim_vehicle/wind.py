@@ -131,8 +131,8 @@ class DrydenTurbulence:
         self._rng = rng
         # Normalised states: u scalar, v and w two-vectors; started in the stationary law.
         self._xu = float(rng.standard_normal())
-        self._xv = rng.standard_normal(2)
-        self._xw = rng.standard_normal(2)
+        self._xv = tuple(float(z) for z in rng.standard_normal(2))
+        self._xw = tuple(float(z) for z in rng.standard_normal(2))
         self._t_s: float | None = None
 
     @staticmethod
@@ -141,17 +141,21 @@ class DrydenTurbulence:
         return a * x + math.sqrt(max(0.0, 1.0 - a * a)) * n
 
     @staticmethod
-    def _second_order(x: np.ndarray, r: float, n: np.ndarray) -> np.ndarray:
-        # Normalised critically damped filter: Phi = e^-r [[1+r, r], [-r, 1-r]], Q = I - Phi Phi^T.
+    def _second_order(
+        x: tuple[float, float], r: float, n1: float, n2: float
+    ) -> tuple[float, float]:
+        # Normalised critically damped filter: Phi = e^-r [[1+r, r], [-r, 1-r]], Q = I - Phi Phi^T,
+        # noise = chol(Q) n with the 2x2 Cholesky factor written out.
         e = math.exp(-r)
-        phi = e * np.array([[1.0 + r, r], [-r, 1.0 - r]])
-        q = np.eye(2) - phi @ phi.T
-        q = 0.5 * (q + q.T)
-        try:
-            chol = np.linalg.cholesky(q + 1e-15 * np.eye(2))
-        except np.linalg.LinAlgError:
-            chol = np.zeros((2, 2))
-        return phi @ x + chol @ n
+        a, b, c, d = e * (1.0 + r), e * r, -e * r, e * (1.0 - r)
+        q11 = 1.0 - (a * a + b * b)
+        q12 = -(a * c + b * d)
+        q22 = 1.0 - (c * c + d * d)
+        l11 = math.sqrt(max(q11, 0.0))
+        l21 = q12 / l11 if l11 > 1e-12 else 0.0
+        l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
+        x1, x2 = x
+        return a * x1 + b * x2 + l11 * n1, c * x1 + d * x2 + l21 * n1 + l22 * n2
 
     def sample(
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
@@ -171,8 +175,9 @@ class DrydenTurbulence:
             if dt > 0:
                 n = self._rng.standard_normal(5)
                 self._xu = self._first_order(self._xu, dt * airspeed / sc.l_u_m, float(n[0]))
-                self._xv = self._second_order(self._xv, dt * airspeed / sc.l_v_m, n[1:3])
-                self._xw = self._second_order(self._xw, dt * airspeed / sc.l_w_m, n[3:5])
+                n1, n2, n3, n4 = (float(z) for z in n[1:])
+                self._xv = self._second_order(self._xv, dt * airspeed / sc.l_v_m, n1, n2)
+                self._xw = self._second_order(self._xw, dt * airspeed / sc.l_w_m, n3, n4)
         self._t_s = t_s
         u = sc.sigma_u_mps * self._xu
         vv = sc.sigma_v_mps * 0.5 * (self._xv[0] + math.sqrt(3.0) * self._xv[1])
