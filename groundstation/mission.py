@@ -140,6 +140,12 @@ class ControlSection:
         (1.0, 1.0),
     )
     offset_free: bool = _spec("bool", None, "true or false", True)
+    model: str = _spec(
+        "str",
+        lambda s: s in ("paper", "lag"),
+        "one of 'paper' (the paper's kinematic MPC), 'lag' (with the vehicle's velocity response)",
+        "paper",
+    )
     interpolation: str = _spec(
         "str", lambda s: s in ("linear", "pchip"), "one of 'linear', 'pchip'", "pchip"
     )
