@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,7 +84,9 @@ def load(path: str | Path, *, application_id: str | None = APPLICATION_ID) -> Re
     if not p.is_file():
         raise RecordingError(f"recording {str(p)!r}: not found")
     try:
-        reader = rrc.RrdReader(str(p))
+        with warnings.catch_warnings():  # a killed flight's file has no footer: that is expected
+            warnings.simplefilter("ignore")
+            reader = rrc.RrdReader(str(p))
         entries = reader.recordings()
     except Exception as e:  # noqa: BLE001 - rerun raises its own types for corrupt files
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__

@@ -392,9 +392,8 @@ class RerunSink:
             self.point("world/truth/position", t_s, p_ned_m)
             self.scalar("truth/position_ned_m", t_s, p_ned_m)
             self.scalar("truth/velocity_ned_mps", t_s, rec.v_ned_mps)
-            if self._t0_s is not None:
-                self._truth_t.append(t_s)
-                self._truth_ne.append((float(p_ned_m[0]), float(p_ned_m[1])))
+            self._truth_t.append(t_s)
+            self._truth_ne.append((float(p_ned_m[0]), float(p_ned_m[1])))
         elif kind == "TrueWind":
             self.scalar("wind/true_ned_mps", t_s, rec.wind_ned_mps)
         elif kind == "LandedState":
@@ -514,7 +513,12 @@ class RerunSink:
         i1 = int(np.searchsorted(self._slot_t_s, t_last, side="right"))
         if i1 <= i0:
             return
-        q = positions_at(self._slot_t_s[i0:i1], self._truth_t, np.asarray(self._truth_ne))
+        # The track from the mission start on, as replay takes it (flown_secrecy's definition).
+        # Times as the recording holds them (integer ns on sim_time), so that a record stamped
+        # 23.5 s belongs to a mission that started at 23.500000000000064 s, as on replay.
+        tt = np.round(np.asarray(self._truth_t) * 1e9).astype(np.int64) * 1e-9
+        after = tt >= round(self._t0_s * 1e9) * 1e-9
+        q = positions_at(self._slot_t_s[i0:i1], tt[after], np.asarray(self._truth_ne)[after])
         rates = slots.secrecy_per_slot_bps_hz(
             q,
             self._plan_power_w[i0:i1],

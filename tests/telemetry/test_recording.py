@@ -1,0 +1,165 @@
+"""The recording of a real lockstep flight: replay == summary, the schema, independent checks."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+
+from groundstation.telemetry import replay
+from groundstation.telemetry.rerun_sink import OPTIONAL, SCHEMA, RerunSink
+
+from .conftest import ROOT, groundstation
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+@pytest.fixture(scope="module")
+def rec(flight):
+    return replay.load(flight[0] / "recording.rrd")
+
+
+def test_replay_json_reproduces_summary_exactly(flight):
+    run_dir, summary = flight
+    r = groundstation("replay", str(run_dir / "recording.rrd"), "--json")
+    assert r.returncode == 0, r.stderr
+    figures = json.loads(r.stdout)
+    for key in (
+        "tracking_rmse_m",
+        "tracking_mse_m2",
+        "avg_secrecy_planned_bps_hz",
+        "avg_secrecy_flown_bps_hz",
+        "estimate_rmse_m",
+        "ekf_rmse_m",
+        "ekf_nees_mean",
+        "telemetry_received",
+        "setpoints_sent",
+        "wall_s",
+        "sim_s",
+        "link_loss_ratio",
+        "received_by_type",
+    ):
+        assert key in figures, key
+    for key, value in figures.items():
+        assert key in summary, key
+        assert _same(summary[key], value), (key, summary[key], value)
+    assert figures["status"] == "completed" and figures["recording_complete"] is True
+
+
+def test_schema_every_documented_entity_has_its_archetype(rec):
+    for entity, archetype in SCHEMA.items():
+        if entity in OPTIONAL and entity not in rec.archetypes:
+            continue
+        assert entity in rec.archetypes, entity
+        assert archetype in rec.archetypes[entity], (entity, rec.archetypes[entity])
+
+
+def test_docs_list_exactly_the_schema():
+    text = (ROOT / "docs" / "recording.md").read_text()
+    rows = re.findall(r"^\| `([^`]+)` \| (\w+) \|", text, flags=re.M)
+    assert dict(rows) == SCHEMA
+    assert len(rows) == len(SCHEMA)
+
+
+def test_timelines_and_tick_alignment(rec, flight):
+    _, summary = flight
+    n = summary["setpoints_sent"]
+    for entity in ("tick/k", "tick/truth_ne_m", "reference/position_ne_m", "metrics/nees"):
+        assert len(rec[entity].t_s) == n, entity
+        assert np.all(np.isfinite(rec[entity].wall_s)), entity
+    k = rec["tick/k"].array()
+    assert np.array_equal(k, np.arange(n))
+    assert np.all(np.diff(rec["tick/k"].t_s) > 0)
+    assert int(rec["tick/in_mission"].array().sum()) == round(60.0 / 0.1)
+    t0 = rec["mission/t0_s"]
+    assert len(t0.values) == 1 and abs(t0.t_s[0] - t0.values[0]) < 1e-6
+    assert abs(rec["tick/k"].t_s[0] - t0.values[0]) < 1e-6  # the first tick starts the mission
+
+
+def test_tracking_rmse_against_an_independent_sum(rec, flight):
+    _, summary = flight
+    sel = rec["tick/in_mission"].array() > 0.5
+    d = rec["tick/truth_ne_m"].array()[sel] - rec["reference/position_ne_m"].array()[sel]
+    ok = np.all(np.isfinite(d), axis=1)
+    total = sum(float(x) ** 2 + float(y) ** 2 for x, y in d[ok])
+    assert summary["tracking_rmse_m"] == pytest.approx(math.sqrt(total / ok.sum()), rel=1e-12)
+    # the display series agrees with the exact one
+    err = rec["metrics/tracking_error_m"].array()[sel]
+    assert np.allclose(err[ok], np.hypot(d[ok, 0], d[ok, 1]), rtol=0, atol=1e-9)
+
+
+def test_per_slot_secrecy_series_average_to_the_summary(rec, flight):
+    """The sink's live per-slot series (its own code path) vs the metrics on the replayed track."""
+    _, summary = flight
+    n_slots = len(rec.static["plan/slots"]["time_s"])
+    planned = rec["secrecy/planned_bps_hz"].array()
+    flown = rec["secrecy/flown_bps_hz"].array()
+    assert len(planned) == n_slots and len(flown) == n_slots
+    assert np.mean(planned) == pytest.approx(summary["avg_secrecy_planned_bps_hz"], rel=1e-12)
+    assert np.sum(np.nan_to_num(flown)) / n_slots == pytest.approx(
+        summary["avg_secrecy_flown_bps_hz"], rel=1e-9
+    )
+    assert summary["avg_secrecy_flown_bps_hz"] <= summary["avg_secrecy_planned_bps_hz"] + 0.5
+
+
+def test_figure_inputs_are_float64(rec):
+    truth = rec["truth/position_ned_m"].array()
+    assert truth.shape[1] == 3 and truth[:, 2].min() < -95.0
+    assert np.any(truth != truth.astype(np.float32).astype(float))  # not float32-rounded
+    assert rec["plan/power_w"].array().dtype == np.float64
+
+
+def test_nees_matches_estimation_metrics(rec):
+    from groundstation.estimation.metrics import nees
+
+    cov = rec["estimate/covariance_ne_m2"].array()
+    ok = np.all(np.isfinite(cov), axis=1)
+    if not ok.any():
+        pytest.skip("this flight's estimator logs no covariance")
+    e = rec["estimate/position_ned_m"].array()[:, :2] - rec["tick/truth_ne_m"].array()
+    P = cov[:, [0, 1, 1, 2]].reshape(-1, 2, 2)
+    good = ok & np.all(np.isfinite(e), axis=1)
+    assert np.allclose(rec["metrics/nees"].array()[good], nees(e[good], P[good]), rtol=1e-9)
+
+
+def test_blueprint_is_saved_with_the_recording(flight):
+    import rerun.chunk as rrc
+
+    reader = rrc.RrdReader(str(flight[0] / "recording.rrd"))
+    assert reader.blueprints(), "no blueprint store in the recording"
+    entities = {c.entity_path for c in reader.stream(store=reader.blueprints()[0])}
+    assert any("view" in e.lower() or "container" in e.lower() for e in entities), entities
+
+
+def test_link_statistics(rec, flight):
+    _, s = flight
+    assert s["telemetry_received"] == sum(s["received_by_type"].values())
+    assert s["link_rate_hz_by_type"]["SIM_STATE"] == pytest.approx(10.0, rel=0.05)
+    counters = rec["link/counters"].array()
+    assert np.all(np.diff(counters[:, 0]) >= 0) and counters[-1, 0] <= s["telemetry_received"]
+
+
+def test_a_recording_is_never_overwritten(flight, tmp_path):
+    path = flight[0] / "recording.rrd"
+    before = path.stat().st_size
+    with pytest.raises(FileExistsError, match="never overwritten"):
+        RerunSink(path, recording_name="x")
+    assert path.stat().st_size == before
+
+
+def test_compare_writes_a_table_and_an_overlay(flight, tmp_path):
+    path = flight[0] / "recording.rrd"
+    out = tmp_path / "overlay.png"
+    r = groundstation("compare", str(path), str(path), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "tracking_rmse_m" in r.stdout and "avg_secrecy_flown_bps_hz" in r.stdout
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    again = groundstation("compare", str(path), str(path), "--out", str(out))
+    assert again.returncode == 2 and "exists" in again.stderr
