@@ -22,7 +22,7 @@ EXTENDED_SYS_STATE = 245
 DEFAULT_INTERVALS_US: dict[int, int] = {
     HEARTBEAT: 1_000_000,
     SYS_STATUS: 500_000,
-    GPS_RAW_INT: 200_000,  # at most one per fix
+    GPS_RAW_INT: 200_000,  # by default one per fix whatever the GPS rate
     GLOBAL_POSITION_INT: 100_000,
     LOCAL_POSITION_NED: 100_000,
     ATTITUDE: 100_000,
@@ -54,6 +54,7 @@ class StreamSchedule:
         self.intervals_us: dict[int, int] = dict(DEFAULT_INTERVALS_US)
         self._next_due_us: dict[int, int] = {m: 0 for m in STREAM_ORDER}
         self.last_sent_us: dict[int, int] = {}
+        self._explicit: set[int] = set()  # ids whose interval a client has set
 
     def set_interval(self, msg_id: int, interval_us: int, now_us: int) -> None:
         """interval_us: > 0 interval, 0 default, -1 stop. Raises ValueError for unknown ids."""
@@ -61,10 +62,13 @@ class StreamSchedule:
             raise ValueError(f"message id {msg_id}: not a stream this vehicle sends")
         if interval_us == 0:
             iv = DEFAULT_INTERVALS_US[msg_id]
+            self._explicit.discard(msg_id)
         elif interval_us < 0:
             iv = -1
         else:
             iv = min(max(int(interval_us), MIN_INTERVAL_US), MAX_INTERVAL_US)
+        if interval_us != 0:
+            self._explicit.add(msg_id)
         self.intervals_us[msg_id] = iv
         if iv > 0:  # on the grid of multiples of the interval, strictly after now
             self._next_due_us[msg_id] = (now_us // iv + 1) * iv
@@ -87,10 +91,14 @@ class StreamSchedule:
         return out
 
     def gps_due(self, now_us: int, tick_us: int) -> bool:
-        """True if a newly delivered fix should go out as GPS_RAW_INT now."""
+        """True if a newly delivered fix should go out as GPS_RAW_INT now: every fix by
+        default; at most one per interval once a client has set one."""
         iv = self.intervals_us[GPS_RAW_INT]
         if iv <= 0:
             return False
+        if GPS_RAW_INT not in self._explicit:
+            self.last_sent_us[GPS_RAW_INT] = now_us
+            return True
         last = self.last_sent_us.get(GPS_RAW_INT)
         if last is not None and now_us - last < iv - tick_us // 2:
             return False

@@ -192,3 +192,13 @@ def test_realtime_vehicle_denies_sim_step():
         b = gcs.wait("HEARTBEAT", 2.0)
         c = gcs.wait("SIM_STATE", 2.0)
         assert a is not None and b is not None and c is not None
+
+
+def test_gps_raw_int_one_per_fix_at_any_rate():
+    with running_vehicle("--param", "SIM_GPS1_HZ=10", "--param", "SIM_GPS1_LAG_MS=0") as (_, gcs):
+        msgs = gcs.step(1.0)
+        raw = _of(msgs, "GPS_RAW_INT")
+        assert len(raw) == 10
+        assert [r.time_usec for r in raw] == [100_000 * k for k in range(1, 11)]
+        gcs.command(A.MAV_CMD_SET_MESSAGE_INTERVAL, A.MAVLINK_MSG_ID_GPS_RAW_INT, 500_000)
+        assert len(_of(gcs.step(1.0), "GPS_RAW_INT")) == 2
