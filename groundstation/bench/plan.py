@@ -1,7 +1,8 @@
 """Benchmark of the planner: wall time of a whole ``plan()`` (all starts) versus duration.
 
 Rows: ``duration_s``, ``n_slots``, ``median_s`` and ``p99_s`` over ``--repeats`` plans after one
-untimed warm-up plan (the first plan of a given N also builds the casadi NLPs: ``cold_s``), and
+untimed warm-up plan (the first plan of a given N also builds the casadi NLPs: ``cold_s``),
+``median_cpu_s`` (CPU time of this process: less sensitive to other load on the machine), and
 the plan's ``avg_secrecy_bps_hz``, ``method`` and ``start``. Scenario: the mission file
 (default missions/paper.toml) with ``mission.duration_s`` overridden.
 """
@@ -40,17 +41,19 @@ def run(args: argparse.Namespace) -> list[dict]:
         t0 = time.perf_counter()
         r = plan(problem, method=args.method)
         cold = time.perf_counter() - t0
-        times = []
+        times, cpu = [], []
         for _ in range(max(1, args.repeats)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r = plan(problem, method=args.method)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         rows.append(
             {
                 "duration_s": d,
                 "n_slots": problem.n_slots,
                 "median_s": float(np.median(times)),
                 "p99_s": float(np.percentile(times, 99)),
+                "median_cpu_s": float(np.median(cpu)),
                 "cold_s": cold,
                 "repeats": len(times),
                 "avg_secrecy_bps_hz": r.avg_secrecy_bps_hz,
