@@ -348,6 +348,7 @@ def _timing(rec: Recording) -> dict:
     if o is not None:
         wall_s, sim_s = float(_one(o["wall_s"])), float(_one(o["sim_s"]))
         cost = float(_one(o["sink_cost_s"]))
+        loop_cost = float(_one(o.get("sink_loop_cost_s", math.nan)))
         out.update(
             {
                 "status": _one(o.get("status", "")) or "",
@@ -357,6 +358,9 @@ def _timing(rec: Recording) -> dict:
                 "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
                 "recording_cost_s": _round(cost, 6),
                 "recording_cost_fraction": _round(cost / wall_s, 6) if wall_s > 0 else None,
+                "recording_loop_cost_fraction": _round(loop_cost / loop_wall, 6)
+                if loop_wall > 0
+                else None,
             }
         )
     else:

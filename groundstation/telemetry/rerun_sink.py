@@ -285,9 +285,16 @@ class RerunSink:
         self._truth_t: list[float] = []
         self._truth_ne: list[tuple[float, float]] = []
         self._last_status: str | None = None
-        self.cost_s = 0.0
+        self.cost_s = 0.0  # wall s spent inside the sink, all of the flight
+        self.loop_cost_s = 0.0  # ... of which from the first control tick on
         self.ticks = 0
+        self.flush_count = 0
         self.closed = False
+
+    def _charge(self, dt_s: float) -> None:
+        self.cost_s += dt_s
+        if self.ticks:
+            self.loop_cost_s += dt_s
 
     # ----------------------------------------------------------------- static scene
     def log_scene(
@@ -370,7 +377,7 @@ class RerunSink:
             ),
             static=True,
         )
-        self.cost_s += time.perf_counter() - t_cpu
+        self._charge(time.perf_counter() - t_cpu)
 
     # ----------------------------------------------------------------- the flight loop's seam
     def on_record(self, t_s: float, rec, p_ned_m) -> None:
@@ -400,12 +407,12 @@ class RerunSink:
             self.scalar("vehicle/landed_state", t_s, rec.landed_state)
         elif kind == "StatusText":
             self.text("vehicle/statustext", t_s, rec.text)
-        self.cost_s += time.perf_counter() - t_cpu
+        self._charge(time.perf_counter() - t_cpu)
 
     def on_event(self, t_s: float, text: str) -> None:
         t_cpu = time.perf_counter()
         self.text("vehicle/events", t_s, text)
-        self.cost_s += time.perf_counter() - t_cpu
+        self._charge(time.perf_counter() - t_cpu)
 
     def on_tick(self, tick) -> None:
         """One control tick (``flight.TickRecord``): one row of every ``tick``-aligned series."""
@@ -480,7 +487,7 @@ class RerunSink:
                     k,
                 )
         self.maybe_flush(t)
-        self.cost_s += time.perf_counter() - t_cpu
+        self._charge(time.perf_counter() - t_cpu)
 
     def _start_mission(self, t0_s: float) -> None:
         """Mission start (end of take-off): the t0, the plan on the sim_time timeline."""
@@ -573,6 +580,7 @@ class RerunSink:
 
     def flush(self) -> None:
         """Send every buffered row (columnar, one send per entity), then let the file sink write."""
+        self.flush_count += 1
         self._flown_slots()
         if self._tick_index:
             n = len(self._tick_index)
@@ -643,7 +651,7 @@ class RerunSink:
                 ),
                 static=True,
             )
-        self.cost_s += time.perf_counter() - t_cpu
+        self._charge(time.perf_counter() - t_cpu)
         self._rec.log(
             "recording/outcome",
             rr.AnyValues(
@@ -652,6 +660,7 @@ class RerunSink:
                 wall_s=np.array([wall_s], float),
                 sim_s=np.array([sim_s], float),
                 sink_cost_s=np.array([self.cost_s], float),
+                sink_loop_cost_s=np.array([self.loop_cost_s], float),
                 ticks=np.array([self.ticks], np.int64),
             ),
             static=True,
