@@ -444,17 +444,34 @@ def fly_mission(
         k += 1
     log.n_mission_ticks = n_ticks
     say("mission flown: landing")
+    land_and_disarm(s)
+
+
+def land_and_disarm(s: Session, *, wall_deadline: float | None = None) -> None:
+    """LAND, wait for touch-down, disarm (or let the vehicle's auto-disarm do it), on the vehicle
+    clock; ``wall_deadline`` (time.monotonic()) bounds it in wall time too."""
+    cfg, log = s.cfg, s.log
+
+    def until(cond, sim_timeout_s: float, what: str) -> None:
+        t_end = s.t_s + sim_timeout_s
+        while not cond():
+            if s.t_s > t_end or (wall_deadline is not None and time.monotonic() > wall_deadline):
+                raise FlightAborted(FlightStatus.TIMEOUT, f"timed out waiting for {what}")
+            s.advance(0.5)
+
     s.command("LAND", s.link.land, 21)
-    s.wait_until(
+    until(
         lambda: s.view.landed is not None and s.view.landed.on_ground,
-        sim_timeout_s=cfg.altitude_m / 0.5 + 30,
-        what="touch-down",
-        step_s=0.5,
+        cfg.altitude_m / 0.5 + 30,
+        "touch-down",
     )
     log.landed = True
     if s.view.heartbeat.armed:
-        s.command("disarm", lambda: s.link.arm(False), 400)
-    s.wait_until(lambda: not s.view.heartbeat.armed, sim_timeout_s=15, what="disarmed")
+        try:
+            s.command("disarm", lambda: s.link.arm(False), 400)
+        except FlightAborted as e:  # e.g. DENIED while the vehicle settles: it auto-disarms
+            log.events.append(f"disarm: {e.reason}; waiting for the auto-disarm")
+    until(lambda: not s.view.heartbeat.armed, 15, "disarmed")
     log.disarmed = True
 
 
@@ -516,19 +533,9 @@ def _log_tick(
 def land_now(
     session: Session, *, wall_timeout_s: float, say: Callable[[str], None] = print
 ) -> bool:
-    """Best effort after an interruption: command LAND and fly the vehicle down. True if landed."""
-    s = session
+    """Best effort after an interruption: land and disarm within ``wall_timeout_s``. True if done."""
     try:
-        s.command("LAND", s.link.land, 21)
-        deadline = time.monotonic() + wall_timeout_s
-        while not (s.view.landed is not None and s.view.landed.on_ground):
-            if time.monotonic() > deadline:
-                return False
-            s.advance(0.5)
-        s.log.landed = True
-        if s.view.heartbeat is not None and s.view.heartbeat.armed:
-            s.command("disarm", lambda: s.link.arm(False), 400)
-            s.log.disarmed = True
+        land_and_disarm(session, wall_deadline=time.monotonic() + wall_timeout_s)
         return True
     except FlightAborted as e:
         say(f"could not land the vehicle: {e.reason}")

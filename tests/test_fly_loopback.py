@@ -21,10 +21,24 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "missions" / "paper.toml"
 
 
-def fly(tmp_path: Path, *extra: str, timeout: float = 240) -> tuple[subprocess.CompletedProcess, Path]:
+def fly(
+    tmp_path: Path, *extra: str, timeout: float = 240
+) -> tuple[subprocess.CompletedProcess, Path]:
     r = subprocess.run(
-        [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--log-dir", str(tmp_path), *extra],
-        capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(PAPER),
+            "--log-dir",
+            str(tmp_path),
+            *extra,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
     )
     runs = sorted(p for p in tmp_path.iterdir() if p.is_dir())
     assert runs, r.stdout + r.stderr
@@ -46,8 +60,17 @@ def test_mission_completes_lands_and_disarms(paper_flight):
     assert s["vehicle_exit_code"] == 0
     assert s["setpoints_sent"] >= round(60.0 / 0.1)  # the mission, then settling on the end
     assert s["telemetry_received"] > 1000
-    for key in ("mission", "duration_s", "wall_s", "speedup", "setpoints_sent", "telemetry_received",
-                "tracking_rmse_m", "avg_secrecy_planned_bps_hz", "avg_secrecy_flown_bps_hz"):
+    for key in (
+        "mission",
+        "duration_s",
+        "wall_s",
+        "speedup",
+        "setpoints_sent",
+        "telemetry_received",
+        "tracking_rmse_m",
+        "avg_secrecy_planned_bps_hz",
+        "avg_secrecy_flown_bps_hz",
+    ):
         assert key in s
     assert s["mission"] == "paper" and s["duration_s"] == 60.0
 
@@ -61,8 +84,14 @@ def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
 def test_recording_reads_back_and_agrees_with_summary(paper_flight):
     _, run_dir, s = paper_flight
     rec = load(run_dir / "recording.rrd")
-    for entity in ("world/truth/position", "world/telemetry/global_position", "world/reference/position",
-                   "control/setpoint/v_north_mps", "world/plan/path", "world/scene/eve"):
+    for entity in (
+        "world/truth/position",
+        "world/telemetry/global_position",
+        "world/reference/position",
+        "control/setpoint/v_north_mps",
+        "world/plan/path",
+        "world/scene/eve",
+    ):
         assert entity in rec, entity
     ref = rec["world/reference/position"]
     assert len(ref.t_s) == s["setpoints_sent"]

@@ -36,8 +36,16 @@ def test_paper_scenario_matches_section_5():
 
 
 def test_overrides_apply_with_types():
-    m = load_mission(PAPER, ["radio.uav_avg_power_w=5", "wind.seed=7", "mission.name=other",
-                             "scene.bob_m=[210, 5]", "control.offset_free=false"])
+    m = load_mission(
+        PAPER,
+        [
+            "radio.uav_avg_power_w=5",
+            "wind.seed=7",
+            "mission.name=other",
+            "scene.bob_m=[210, 5]",
+            "control.offset_free=false",
+        ],
+    )
     assert m.radio.uav_avg_power_w == 5.0 and isinstance(m.radio.uav_avg_power_w, float)
     assert m.wind.seed == 7 and m.name == "other" and m.scene.bob_m == (210.0, 5.0)
     assert m.control.offset_free is False
@@ -49,13 +57,13 @@ def test_overrides_apply_with_types():
         ("radio.bs_power_w=-1", ["radio.bs_power_w", "-1", "> 0"]),
         ("radio.bs_power_w=0", ["radio.bs_power_w", "0", "> 0"]),
         ("radio.bs_power_w=nan", ["radio.bs_power_w", "nan"]),
-        ("radio.bs_power_w=\"ten\"", ["radio.bs_power_w", "'ten'", "watts"]),
+        ('radio.bs_power_w="ten"', ["radio.bs_power_w", "'ten'", "watts"]),
         ("radio.bogus=1", ["radio.bogus", "unknown key", "bs_power_w"]),
         ("bogus.key=1", ["bogus", "unknown section"]),
         ("wind.seed=1.5", ["wind.seed", "1.5", "integer"]),
         ("wind.seed=true", ["wind.seed", "True", "integer"]),
         ("control.horizon=0", ["control.horizon", "0", "[1, 200]"]),
-        ("control.controller=\"lqr\"", ["control.controller", "'lqr'", "'mpc'"]),
+        ('control.controller="lqr"', ["control.controller", "'lqr'", "'mpc'"]),
         ("scene.bob_m=[1]", ["scene.bob_m", "[1]", "list of 2"]),
         ("scene.bob_m=7", ["scene.bob_m", "7", "list of 2"]),
         ("origin.lat_deg=91", ["origin.lat_deg", "91", "[-90, 90]"]),
@@ -79,7 +87,9 @@ def test_missing_key_and_section(tmp_path):
     p.write_text(text)
     with pytest.raises(MissionError, match=r"radio\.bs_power_w: missing"):
         load_mission(p)
-    p.write_text("\n".join(line for line in PAPER.read_text().splitlines() if not line.startswith("[")))
+    p.write_text(
+        "\n".join(line for line in PAPER.read_text().splitlines() if not line.startswith("["))
+    )
     with pytest.raises(MissionError):
         load_mission(p)
 
@@ -101,8 +111,22 @@ def test_override_parsing():
 
 
 def test_cli_reports_mission_errors_without_traceback(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "groundstation", "fly", str(PAPER), "--set", "radio.bs_power_w=-3",
-                        "--log-dir", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(PAPER),
+            "--set",
+            "radio.bs_power_w=-3",
+            "--log-dir",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2
     assert "radio.bs_power_w = -3" in r.stderr and "Traceback" not in r.stderr
     assert list(tmp_path.iterdir()) == []  # nothing was written for a rejected mission

@@ -1,0 +1,96 @@
+"""Spine robustness over real processes: Ctrl-C lands the vehicle first; a vehicle that dies is noticed.
+
+Each test starts `groundstation fly` (lockstep, with its sim-vehicle child), waits until the mission
+is being flown, then interrupts one side, and checks what users rely on: the exit code, the status
+in summary.json, the vehicle's state, the child reaped and the recording readable.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from groundstation.telemetry.replay import load
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "missions" / "paper.toml"
+
+
+def start_flight(tmp_path: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(PAPER),
+            "--log-dir",
+            str(tmp_path),
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+    )
+
+
+def wait_for_line(proc: subprocess.Popen, fragment: str, timeout_s: float = 120) -> list[str]:
+    seen, deadline = [], time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        seen.append(line)
+        if fragment in line:
+            return seen
+    raise AssertionError(f"never saw {fragment!r}: {''.join(seen)}")
+
+
+def children_of(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True)
+    return [int(x) for x in out.stdout.split()]
+
+
+def only_run(tmp_path: Path) -> Path:
+    runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+    assert len(runs) == 1, runs
+    return runs[0]
+
+
+def test_ctrl_c_mid_mission_lands_disarms_and_closes_the_recording(tmp_path):
+    proc = start_flight(tmp_path)
+    wait_for_line(proc, "flying the mission")
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out
+    run_dir = only_run(tmp_path)
+    s = json.loads((run_dir / "summary.json").read_text())
+    assert s["status"] == "interrupted"
+    assert s["landed"] and s["disarmed"], s
+    assert s["vehicle_exit_code"] == 0  # the child was reaped
+    assert s["setpoints_sent"] < 600  # it really was mid-mission
+    rec = load(run_dir / "recording.rrd")
+    assert len(rec["world/truth/position"].t_s) > 100
+
+
+def test_vehicle_killed_mid_mission_is_noticed(tmp_path):
+    proc = start_flight(tmp_path)
+    wait_for_line(proc, "flying the mission")
+    children = children_of(proc.pid)
+    assert children, "no sim-vehicle child found"
+    for pid in children:
+        os.kill(pid, signal.SIGKILL)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 1, out
+    s = json.loads((only_run(tmp_path) / "summary.json").read_text())
+    assert s["status"] == "vehicle_lost", s
+    assert "SIM_STEP" in s["reason"] or "heartbeat" in s["reason"]
+    assert s["vehicle_exit_code"] == -signal.SIGKILL
+    load(only_run(tmp_path) / "recording.rrd")  # still readable
