@@ -287,6 +287,7 @@ class RerunSink:
         self._last_status: str | None = None
         self.cost_s = 0.0  # wall s spent inside the sink, all of the flight
         self.loop_cost_s = 0.0  # ... of which from the first control tick on
+        self._loop_cost_at_last_tick_s = 0.0  # ... up to the last tick (the loop's own cost)
         self.ticks = 0
         self.flush_count = 0
         self.closed = False
@@ -488,6 +489,7 @@ class RerunSink:
                 )
         self.maybe_flush(t)
         self._charge(time.perf_counter() - t_cpu)
+        self._loop_cost_at_last_tick_s = self.loop_cost_s
 
     def _start_mission(self, t0_s: float) -> None:
         """Mission start (end of take-off): the t0, the plan on the sim_time timeline."""
@@ -660,7 +662,7 @@ class RerunSink:
                 wall_s=np.array([wall_s], float),
                 sim_s=np.array([sim_s], float),
                 sink_cost_s=np.array([self.cost_s], float),
-                sink_loop_cost_s=np.array([self.loop_cost_s], float),
+                sink_loop_cost_s=np.array([self._loop_cost_at_last_tick_s], float),
                 ticks=np.array([self.ticks], np.int64),
             ),
             static=True,
