@@ -16,6 +16,7 @@ from sim_vehicle.config import (
     parse_home,
     parse_hostport,
     parse_param,
+    parse_signing_key,
 )
 from sim_vehicle.params import PARAM_SPECS
 from sim_vehicle.simulation import PHYSICS_RATE_HZ
@@ -88,6 +89,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="wall seconds without SIM_STEP after which a lockstep vehicle runs in real time "
         "(default 2.0)",
     )
+    p.add_argument(
+        "--signing-key",
+        metavar="KEY",
+        help="MAVLink 2 signing: 64 hex digits, or a passphrase hashed with sha256 (MAVProxy's "
+        "convention). The vehicle then signs what it sends and ignores unsigned or badly signed "
+        "messages (except RADIO_STATUS). Default: no signing",
+    )
     return p
 
 
@@ -136,6 +144,7 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
         seed=_int(args.seed, "--seed", 0, 2**63 - 1),
         sysid=_int(args.sysid, "--sysid", 1, 255),
         lockstep_timeout_s=_float(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
+        signing_key=None if args.signing_key is None else parse_signing_key(args.signing_key),
         **kw,
     )
 
@@ -150,6 +159,7 @@ _VALUE_FLAGS = (
     "--seed",
     "--sysid",
     "--lockstep-timeout",
+    "--signing-key",
 )
 
 

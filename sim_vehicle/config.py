@@ -41,6 +41,21 @@ def parse_home(text: str) -> Home:
         raise ValueError(f"--home {text!r}: {e}") from None
 
 
+def parse_signing_key(text: str) -> bytes:
+    """64 hex digits -> that 32-byte key; anything else is a passphrase -> sha256(passphrase),
+    as MAVProxy's `signing setup PASSPHRASE` does."""
+    import hashlib
+
+    if not text:
+        raise ValueError("--signing-key '': expected 64 hex digits or a non-empty passphrase")
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode()).digest()
+
+
 def parse_param(text: str) -> tuple[str, float]:
     """'NAME=VALUE' -> (NAME, value) validated against the parameter table."""
     name, sep, value = text.partition("=")
@@ -65,8 +80,13 @@ class VehicleConfig:
     seed: int = 0
     sysid: int = 1
     lockstep_timeout_s: float = 2.0
+    signing_key: bytes | None = field(default=None, repr=False)  # 32 bytes; never logged
 
     def __post_init__(self) -> None:
+        if self.signing_key is not None and (
+            not isinstance(self.signing_key, bytes) or len(self.signing_key) != 32
+        ):
+            raise ValueError("--signing-key: expected a 32-byte key")
         if not isinstance(self.clock, ClockMode):
             raise ValueError(f"VehicleConfig.clock={self.clock!r}: expected a ClockMode")
         if not (math.isfinite(self.speedup) and 0.01 <= self.speedup <= 1000.0):

@@ -71,6 +71,15 @@ class VehicleServer:
         self.sock.setblocking(False)
         self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
         self.parser.robust_parsing = True
+        self._link_ids = 0
+        if config.signing_key is not None:
+            sg = self.parser.signing
+            sg.secret_key = config.signing_key
+            sg.sign_outgoing = False
+            sg.timestamp = _signing_timestamp()
+            sg.allow_unsigned_callback = lambda mav, msg_id: (
+                msg_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS
+            )
         self.links: dict[tuple[str, int], Link] = {}
         for addr in config.outs:
             self._link(addr)
@@ -90,6 +99,12 @@ class VehicleServer:
         link = self.links.get(addr)
         if link is None:
             mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=MAV_COMP_ID_AUTOPILOT1)
+            if self.cfg.signing_key is not None:
+                mav.signing.secret_key = self.cfg.signing_key
+                mav.signing.sign_outgoing = True
+                mav.signing.link_id = self._link_ids & 0xFF
+                mav.signing.timestamp = _signing_timestamp()
+                self._link_ids += 1
             link = Link(addr=addr, mav=mav)
             now = self.sim.t_us
             for m in S.STREAM_ORDER:
@@ -300,6 +315,8 @@ class VehicleServer:
             except mavlink.MAVError:
                 continue
             for msg in msgs:
+                if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
+                    continue
                 if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
                     continue
                 link = self._link(addr)
@@ -550,6 +567,11 @@ class VehicleServer:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def _signing_timestamp() -> int:
+    """MAVLink 2 signing timestamp: 10 us units since 2015-01-01 (wall clock, as required)."""
+    return int(max(time.time() - 1420070400, 0) * 100_000)
 
 
 def _nz(x: float) -> float:
