@@ -41,7 +41,7 @@ def test_rates_vector_and_scalar_power_agree():
     q = np.array([[500.0, 0.0], [300.0, 200.0], [100.0, 400.0]])
     a = rates_bps_hz(q, power_w=2.0, **SCENE)
     b = rates_bps_hz(q, power_w=np.full(3, 2.0), **SCENE)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         np.testing.assert_allclose(x, y)
     # hand value at the start [500, 0]: d_ub^2 = 1e4 + 300^2 = 1e5, d_ue^2 = 1e4 + 100^2 + 300^2
     assert a.r_ub[0] == pytest.approx(math.log2(1 + 2e8 / 1e5))

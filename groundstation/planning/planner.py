@@ -177,6 +177,12 @@ def plan(
         if _feasible(problem, c.q, c.p):
             cands.append(c)
             say(f"  {name}: {method} -> {avg_secrecy(problem, c.q, c.p):.6f} bps/Hz")
+    if not cands:  # cannot happen with feasible starts; keep a defined, feasible answer anyway
+        q0 = straight_line_m(problem)
+        p0 = optimal_power_w(problem, q0)
+        cands.append(
+            _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", "straight", False)
+        )
     best = max(cands, key=lambda c: c.history[-1])
     baselines = {
         "straight_equal_power": straight_equal_power(problem).avg_secrecy_bps_hz,

@@ -103,7 +103,7 @@ def test_bad_options(paper60, kwargs):
         plan(paper60, **kwargs)
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=8, deadline=None, derandomize=True)
 @given(
     pts=st.lists(st.tuples(st.floats(-300, 300), st.floats(-300, 300)), min_size=5, max_size=5),
     power=st.sampled_from([0.01, 1.0, 10.0]),

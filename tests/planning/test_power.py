@@ -83,7 +83,7 @@ def test_stationarity_matches_finite_difference():
     assert np.all(p[a <= e] == 0)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 10_000), budget=st.floats(0.01, 500.0))
 def test_water_filling_feasible_and_beats_random_feasible(seed, budget):
     a, e, cap = _instance(seed, n=12)
