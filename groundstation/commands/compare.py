@@ -85,7 +85,12 @@ def overlay_png(ra, rb, names: tuple[str, str], out: Path) -> None:
     for rec, name, color in ((ra, names[0], "tab:blue"), (rb, names[1], "tab:orange")):
         if "truth/position_ned_m" in rec.series:
             p = rec["truth/position_ned_m"].array().reshape(-1, 3)
-            ax[0].plot(p[:, 1], p[:, 0], color=color, label=f"{name} truth")
+            ax[0].plot(
+                p[:, 1],
+                p[:, 0],
+                color=color,
+                label=f"{name} truth" + (" (plan dotted)" if name == "A" else ""),
+            )
         if "metrics/tracking_error_m" in rec.series:
             s = rec["metrics/tracking_error_m"]
             t0 = s.t_s[0] if len(s.t_s) else 0.0
@@ -121,10 +126,8 @@ def run(args: argparse.Namespace) -> int:
         fa, fb = flight_metrics(ra), flight_metrics(rb)
     except RecordingError as e:
         return fail(e)
-    names = (
-        f"A:{args.a.parent.name or args.a.name}"[:16],
-        f"B:{args.b.parent.name or args.b.name}"[:16],
-    )
+    names = ("A", "B")
+    print(f"A: {args.a}\nB: {args.b}")
     print(table(fa, fb, names))
     out = args.out or args.a.parent / "compare.png"
     if out.exists():
