@@ -1,0 +1,471 @@
+"""The paper's Fig. 4 (reference against flown path, T = 60 and 100 s) and Fig. 5 (CDF of the
+per-run tracking MSE over wind seeds, N1 in {5, 10, 20}, T = 60 s), FROM RECORDED FLIGHTS, and the
+beyond-the-paper tables (offset-free disturbance, the lag model) on the same seeds.
+
+``groundstation figures mpc [--out-dir docs/figures] [--seeds 50] [--jobs 2]`` flies every run as
+a subprocess ``python -m groundstation fly missions/paper.toml --plan PLAN --set ... --log-dir DIR
+--quiet`` (lockstep, the loopback simulator), ``--jobs`` at a time, then reads each run's
+recording back with ``replay.load`` + ``replay.flight_metrics``; nothing is re-simulated here.
+The plan of each duration is computed once (``groundstation plan``) so that every run flies the
+same reference. ``--runs-dir DIR`` keeps the runs and skips those already flown (resume).
+
+Writes ``fig4_paths.png``, ``fig5_mse_cdf.png`` and ``fig5_beyond_cdf.png``, and prints the
+tables (markdown) on stdout; ``--groups`` selects what to fly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+HELP = (
+    "fly the paper's Fig. 4 / Fig. 5 MPC runs (and the beyond-the-paper variants) in lockstep, "
+    "plot them from the recordings, print the tables"
+)
+
+HORIZONS = (5, 10, 20)
+GROUPS = ("fig5", "fig4", "crosswind", "lag")
+PAPER_MPC = ("control.model=paper", "control.offset_free=false")
+CROSSWIND = ("wind.speed_mps=5", "wind.turbulence_mps=1")
+DISTURBANCE_ENV = "GROUNDSTATION_MPC_DISTURBANCE"
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSpec:
+    """One flight: a unique key (its directory name), the duration, the ``--set`` overrides and
+    the disturbance signal (environment knob of ``adapters.mpc_config_for``; None = default)."""
+
+    key: str
+    group: str
+    variant: str
+    seed: int
+    horizon: int
+    duration_s: float
+    sets: tuple[str, ...]
+    disturbance: str | None = None
+
+
+def _variants() -> dict[str, tuple[tuple[str, ...], str | None, str]]:
+    """Variant name -> (overrides, disturbance, description)."""
+    return {
+        "paper": (PAPER_MPC, None, "paper model, no disturbance (the paper's MPC)"),
+        "paper+drift": (
+            ("control.model=paper", "control.offset_free=true"),
+            "drift",
+            "paper model, offset-free with the EKF's drift d",
+        ),
+        "paper+observed": (
+            ("control.model=paper", "control.offset_free=true"),
+            "observed",
+            "paper model, offset-free with v_hat - v_cmd",
+        ),
+        "lag": (
+            ("control.model=lag", "control.offset_free=false"),
+            None,
+            "lag model (Kp, drag), no wind",
+        ),
+        "lag+wind": (
+            ("control.model=lag", "control.offset_free=true"),
+            None,
+            "lag model, offset-free with the EKF's wind",
+        ),
+    }
+
+
+def run_specs(groups, seeds) -> list[RunSpec]:
+    """Every flight of the selected groups (shared runs are listed once, by key)."""
+    var = _variants()
+    out: dict[str, RunSpec] = {}
+
+    def add(group, variant, seed, horizon, duration, extra=()):
+        sets, dist, _ = var[variant]
+        key = f"{variant}-T{duration:g}-N{horizon}-w{'x' if extra else 'p'}-s{seed:03d}"
+        all_sets = (
+            *sets,
+            *extra,
+            f"control.horizon={horizon}",
+            f"wind.seed={seed}",
+            f"mission.duration_s={duration:g}",
+        )
+        out.setdefault(
+            key,
+            RunSpec(
+                key=key,
+                group=group,
+                variant=variant,
+                seed=seed,
+                horizon=horizon,
+                duration_s=duration,
+                sets=all_sets,
+                disturbance=dist,
+            ),
+        )
+
+    for g in groups:
+        if g == "fig5":
+            for n in HORIZONS:
+                for s in seeds:
+                    add(g, "paper", s, n, 60.0)
+        elif g == "fig4":
+            for t in (60.0, 100.0):
+                add(g, "paper", seeds[0], 20, t)
+        elif g == "crosswind":
+            for v in ("paper", "paper+drift", "paper+observed", "lag+wind"):
+                for s in seeds:
+                    add(g, v, s, 20, 60.0, CROSSWIND)
+        elif g == "lag":
+            for v in ("paper", "lag", "lag+wind", "paper+observed"):
+                for s in seeds:
+                    add(g, v, s, 20, 60.0)
+    return list(out.values())
+
+
+# ------------------------------------------------------------------------------------ flying
+def _plan_file(mission: Path, duration_s: float, work: Path) -> Path:
+    path = work / f"plan-T{duration_s:g}.json"
+    if not path.is_file():
+        cmd = [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "plan",
+            str(mission),
+            "--set",
+            f"mission.duration_s={duration_s:g}",
+            "--out",
+            str(path),
+            "--quiet",
+        ]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return path
+
+
+def fly_one(spec: RunSpec, mission: Path, plan: Path, runs_dir: Path) -> Path:
+    """Fly ``spec`` (or find it flown already); returns the run's recording path."""
+    run_dir = runs_dir / spec.key
+    done = run_dir / "done.json"
+    if done.is_file():
+        rec = Path(json.loads(done.read_text())["recording"])
+        if rec.is_file():
+            return rec
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "groundstation", "fly", str(mission), "--plan", str(plan)]
+    for s in spec.sets:
+        cmd += ["--set", s]
+    cmd += ["--log-dir", str(run_dir), "--quiet"]
+    env = {k: v for k, v in os.environ.items() if k != DISTURBANCE_ENV}
+    if spec.disturbance is not None:
+        env[DISTURBANCE_ENV] = spec.disturbance
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    lines = [ln for ln in res.stdout.splitlines() if ln.strip().endswith("summary.json")]
+    if not lines:
+        raise RuntimeError(
+            f"{spec.key}: fly exited {res.returncode} without a summary ({res.stderr.strip()[-400:]})"
+        )
+    rec = Path(lines[-1].strip()).parent / "recording.rrd"
+    done.write_text(json.dumps({"recording": str(rec), "returncode": res.returncode}))
+    return rec
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunResult:
+    spec: RunSpec
+    mse_m2: float
+    secrecy_flown_bps_hz: float
+    secrecy_planned_bps_hz: float
+    status: str
+    truth_m: np.ndarray  # (K, 2) true [north, east] over the mission's ticks
+    reference_m: np.ndarray  # (K, 2)
+
+
+def read_run(spec: RunSpec, recording: Path) -> RunResult:
+    """Every number of a run from its recording (``replay.load`` + ``replay.flight_metrics``)."""
+    from groundstation.telemetry.replay import flight_metrics, load
+
+    rec = load(recording)
+    m = flight_metrics(rec)
+    inm = rec["tick/in_mission"].array() > 0.5
+    truth = rec["tick/truth_ne_m"].array().reshape(-1, 2)[inm]
+    ref = rec["reference/position_ne_m"].array().reshape(-1, 2)[inm]
+    return RunResult(
+        spec=spec,
+        mse_m2=float(m["tracking_mse_m2"]),
+        secrecy_flown_bps_hz=float(m["avg_secrecy_flown_bps_hz"]),
+        secrecy_planned_bps_hz=float(m["avg_secrecy_planned_bps_hz"]),
+        status=str(m["status"]),
+        truth_m=truth,
+        reference_m=ref,
+    )
+
+
+def fly_all(specs, *, mission: Path, runs_dir: Path, jobs: int, say=print) -> list[RunResult]:
+    """Fly (``jobs`` at a time) and read every run; failed runs are reported and left out."""
+    plans = {t: _plan_file(mission, t, runs_dir) for t in sorted({s.duration_s for s in specs})}
+    t0 = time.monotonic()
+    results: list[RunResult] = []
+    done = 0
+
+    def work(spec):
+        return read_run(spec, fly_one(spec, mission, plans[spec.duration_s], runs_dir))
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [(s, pool.submit(work, s)) for s in specs]
+        for spec, fut in futures:
+            try:
+                r = fut.result()
+                results.append(r)
+            except Exception as e:  # noqa: BLE001 - one failed run must not lose the others
+                say(f"  {spec.key}: FAILED ({e})")
+                continue
+            done += 1
+            if done % 10 == 0 or done == len(specs):
+                say(f"  {done}/{len(specs)} runs ({time.monotonic() - t0:.0f} s)")
+    return results
+
+
+# ------------------------------------------------------------------------------------ tables
+def _pct(x, q):
+    return float(np.percentile(x, q)) if len(x) else math.nan
+
+
+def summary_rows(results, select, key) -> list[dict]:
+    """Rows per ``key(run)`` over the runs where ``select(run)``: MSE percentiles (m^2) and the
+    flown secrecy (bps/Hz)."""
+    sel: dict[str, list[RunResult]] = {}
+    for r in results:
+        if select(r):
+            sel.setdefault(key(r), []).append(r)
+    rows = []
+    for k, rs in sel.items():
+        mse = np.array([r.mse_m2 for r in rs])
+        sec = np.array([r.secrecy_flown_bps_hz for r in rs])
+        rows.append(
+            {
+                "key": k,
+                "runs": len(rs),
+                "completed": sum(r.status == "completed" for r in rs),
+                "mse_p10": _pct(mse, 10),
+                "mse_median": _pct(mse, 50),
+                "mse_p90": _pct(mse, 90),
+                "mse_mean": float(np.mean(mse)),
+                "rmse_median": math.sqrt(_pct(mse, 50)),
+                "secrecy_mean": float(np.nanmean(sec)),
+                "secrecy_p10": _pct(sec, 10),
+                "planned": rs[0].secrecy_planned_bps_hz,
+            }
+        )
+    return rows
+
+
+def _markdown(rows, head: str) -> str:
+    out = [
+        f"| {head} | runs | MSE p10 (m^2) | MSE median | MSE p90 | MSE mean | RMSE median (m) "
+        "| flown secrecy mean (bps/Hz) | flown p10 | planned |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['key']} | {r['completed']}/{r['runs']} | {r['mse_p10']:.2f} | "
+            f"{r['mse_median']:.2f} | {r['mse_p90']:.2f} | {r['mse_mean']:.2f} | "
+            f"{r['rmse_median']:.2f} | {r['secrecy_mean']:.4f} | {r['secrecy_p10']:.4f} | "
+            f"{r['planned']:.4f} |"
+        )
+    return "\n".join(out)
+
+
+def _is_fig5(r: RunResult) -> bool:
+    """A Fig. 5 run: the paper's MPC, T = 60 s, the mission's own wind."""
+    return r.spec.variant == "paper" and r.spec.duration_s == 60.0 and "-wp-" in r.spec.key
+
+
+# ------------------------------------------------------------------------------------ figures
+def _fig4(results, out: Path, mission_path: Path) -> None:
+    from groundstation.mission import load_mission
+
+    m = load_mission(mission_path)
+    runs = sorted(
+        (r for r in results if r.spec.variant == "paper" and r.spec.horizon == 20),
+        key=lambda r: (r.spec.duration_s, r.spec.seed),
+    )
+    picks = {}
+    for r in runs:
+        picks.setdefault(r.spec.duration_s, r)
+    if not picks:
+        return
+    fig, axes = plt.subplots(1, len(picks), figsize=(6.5 * len(picks), 6), squeeze=False)
+    for ax, (t, r) in zip(axes[0], sorted(picks.items()), strict=True):
+        ax.plot(
+            r.reference_m[:, 0],
+            r.reference_m[:, 1],
+            "-",
+            color="tab:purple",
+            lw=2.5,
+            alpha=0.6,
+            label="reference",
+        )
+        ax.plot(r.truth_m[:, 0], r.truth_m[:, 1], "--", color="k", lw=1.2, label="flown (truth)")
+        for name, pt, style in (
+            ("BS", m.scene.bs_m, "ks"),
+            ("Bob", m.scene.bob_m, "g^"),
+            ("Eve", m.scene.eve_m, "rv"),
+        ):
+            ax.plot(pt[0], pt[1], style, ms=9, label=name)
+        ax.set_title(
+            f"T = {t:.0f} s, N1 = 20, seed {r.spec.seed}: MSE {r.mse_m2:.1f} m^2\n"
+            f"secrecy planned {r.secrecy_planned_bps_hz:.3f} / flown "
+            f"{r.secrecy_flown_bps_hz:.3f} bps/Hz"
+        )
+        ax.set_xlabel("x = north (m)")
+        ax.set_ylabel("y = east (m)")
+        ax.set_aspect("equal")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Fig. 4: the paper's MPC, reference against flown path (lockstep loopback)")
+    fig.tight_layout()
+    fig.savefig(out / "fig4_paths.png", dpi=120)
+    plt.close(fig)
+
+
+def _cdf(ax, values, label, **kw):
+    x = np.sort(np.asarray(values, float))
+    ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=label, **kw)
+
+
+def _fig5(results, out: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for n in HORIZONS:
+        mse = [r.mse_m2 for r in results if _is_fig5(r) and r.spec.horizon == n]
+        if mse:
+            _cdf(ax, mse, f"N1 = {n} ({len(mse)} seeds, median {np.median(mse):.1f} m^2)")
+    ax.set_xlabel("per-run tracking MSE (m^2)")
+    ax.set_ylabel("CDF")
+    ax.set_title("Fig. 5: the paper's MPC, T = 60 s, wind seeds (lockstep loopback)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "fig5_mse_cdf.png", dpi=120)
+    plt.close(fig)
+
+
+def _fig5_beyond(results, out: Path) -> None:
+    groups = [
+        (g, t)
+        for g, t in (
+            ("crosswind", "5 m/s crosswind, 1 m/s turbulence"),
+            ("lag", "the paper's wind (3 m/s, 0.5 m/s)"),
+        )
+    ]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
+    for ax, (g, title) in zip(axes, groups, strict=True):
+        by: dict[str, list[float]] = {}
+        for r in results:
+            if r.spec.group == g or (g == "lag" and _is_fig5(r) and r.spec.horizon == 20):
+                by.setdefault(r.spec.variant, []).append(r.mse_m2)
+        for v, mse in sorted(by.items()):
+            _cdf(ax, mse, f"{v} (median {np.median(mse):.1f} m^2)")
+        ax.set_xscale("log")
+        ax.set_xlabel("per-run tracking MSE (m^2, log)")
+        ax.set_ylabel("CDF")
+        ax.set_title(f"N1 = 20, T = 60 s, {title}")
+        ax.grid(True, alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle("Beyond the paper: offset-free disturbance and the lag model (same seeds)")
+    fig.tight_layout()
+    fig.savefig(out / "fig5_beyond_cdf.png", dpi=120)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------ command
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out-dir", type=Path, default=Path("docs/figures"))
+    parser.add_argument("--mission", type=Path, default=Path("missions/paper.toml"))
+    parser.add_argument("--seeds", type=int, default=50, help="wind seeds 0..S-1 (default 50)")
+    parser.add_argument("--jobs", type=int, default=2, help="flights in parallel (default 2)")
+    parser.add_argument(
+        "--groups",
+        default=",".join(GROUPS),
+        help=f"comma list among {','.join(GROUPS)} (default: all)",
+    )
+    parser.add_argument(
+        "--runs-dir",
+        type=Path,
+        default=None,
+        help="keep the runs here and skip those already flown (default: a temporary directory)",
+    )
+    parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    groups = tuple(g.strip() for g in args.groups.split(",") if g.strip())
+    bad = [g for g in groups if g not in GROUPS]
+    if bad or not groups:
+        print(
+            f"error: --groups {args.groups!r}: expected a comma list of {GROUPS}", file=sys.stderr
+        )
+        return 2
+    if args.seeds < 1 or args.jobs < 1:
+        print(f"error: --seeds {args.seeds} / --jobs {args.jobs}: expected >= 1", file=sys.stderr)
+        return 2
+    seeds = list(range(args.seeds))
+    specs = run_specs(groups, seeds)
+    say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    tmp = None
+    if args.runs_dir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="figures-mpc-")
+        runs_dir = Path(tmp.name)
+    else:
+        runs_dir = args.runs_dir
+        runs_dir.mkdir(parents=True, exist_ok=True)
+    say(f"{len(specs)} flights, {args.jobs} at a time, in {runs_dir}")
+    try:
+        results = fly_all(specs, mission=args.mission, runs_dir=runs_dir, jobs=args.jobs, say=say)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    tables = {}
+    if "fig5" in groups:
+        rows = summary_rows(results, _is_fig5, lambda r: f"N1 = {r.spec.horizon}")
+        rows.sort(key=lambda r: int(r["key"].split("=")[1]))
+        tables["fig5"] = rows
+        print("### Fig. 5: the paper's MPC, T = 60 s, the paper's wind\n")
+        print(_markdown(rows, "N1") + "\n")
+        _fig5(results, args.out_dir)
+    if "fig4" in groups or "fig5" in groups:
+        _fig4(results, args.out_dir, args.mission)
+    for g, title in (
+        ("crosswind", "5 m/s crosswind + 1 m/s turbulence, N1 = 20, T = 60 s"),
+        ("lag", "the paper's wind, N1 = 20, T = 60 s"),
+    ):
+        if g in groups:
+            rows = summary_rows(
+                results,
+                lambda r, g=g: (
+                    r.spec.group == g or (g == "lag" and _is_fig5(r) and r.spec.horizon == 20)
+                ),
+                lambda r: r.spec.variant,
+            )
+            rows.sort(key=lambda r: r["key"])
+            tables[g] = rows
+            print(f"### {title}\n")
+            print(_markdown(rows, "variant") + "\n")
+    if "crosswind" in groups or "lag" in groups:
+        _fig5_beyond(results, args.out_dir)
+    if args.json is not None:
+        args.json.write_text(json.dumps(tables, indent=2) + "\n")
+    return 0
