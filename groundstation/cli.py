@@ -86,7 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:  # commands that fly handle it themselves (they land first)
+        print("interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ from ..flight import (
 )
 from ..frames import LocalFrame
 from ..mission import Mission, MissionError, load_mission
-from .common import add_mission_arguments, fail
+from .common import add_mission_arguments, deferred_interrupt, fail
 
 NAME = "fly"
 HELP = "fly a mission end to end over MAVLink (starts sim-vehicle unless --connect is given)"
@@ -121,7 +121,8 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
     from ..planning import plan as run_planner
     from ..planning import problem_from_mission
 
-    res = run_planner(problem_from_mission(mission))
+    with deferred_interrupt():
+        res = run_planner(problem_from_mission(mission))
     return Plan(
         np.asarray(res.time_s),
         np.asarray(res.position_m),

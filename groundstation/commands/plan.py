@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..mission import MissionError, load_mission
 from ..planning import DEFAULT_STARTS, METHODS, START_KINDS, PlanError, plan, problem_from_mission
-from .common import add_mission_arguments, fail
+from .common import add_mission_arguments, deferred_interrupt, fail
 
 NAME = "plan"
 HELP = "plan the secure trajectory and power schedule of a mission and write PLAN.json"
@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    result = plan(problem, method=args.method, starts=starts, progress=progress)
+    with deferred_interrupt():
+        result = plan(problem, method=args.method, starts=starts, progress=progress)
     out = {
         **result.to_dict(),
         "mission": mission.name,
