@@ -139,13 +139,24 @@ class MpcTracker:
         )
 
 
+def dryden_horizontal(altitude_m: float, sigma_w_mps: float) -> tuple[float, float]:
+    """MIL-F-8785C low-altitude turbulence: horizontal intensity (m/s) and length scale (m) at
+    ``altitude_m`` from the vertical intensity ``sigma_w_mps`` (what SIM_WIND_TURB sets).
+    sigma_u = sigma_w / (0.177 + 0.000823 h)^0.4, L_u = h / (0.177 + 0.000823 h)^1.2, h in ft."""
+    h_ft = max(altitude_m, 3.0) / 0.3048
+    den = 0.177 + 0.000823 * h_ft
+    return sigma_w_mps / den**0.4, h_ft / den**1.2 * 0.3048
+
+
 def ekf_config_for(mission) -> EkfConfig:
     """The EKF's physical model from the mission: the vehicle's velocity loop and drag, the
-    expected turbulence intensity and the GPS noise (the process noise follows from these)."""
+    expected turbulence at the flight altitude and the GPS noise (the process noise follows)."""
+    sigma_u, length_m = dryden_horizontal(mission.mission.altitude_m, mission.wind.turbulence_mps)
     return EkfConfig(
         velocity_loop_gain_1ps=mission.vehicle.velocity_gain_per_s,
         drag_coefficient_1ps=mission.vehicle.drag_per_s,
-        turbulence_sigma_mps=max(mission.wind.turbulence_mps, 0.1),
+        turbulence_sigma_mps=max(sigma_u, 0.05),
+        turbulence_length_scale_m=length_m,
         gps_horizontal_sigma_m=max(mission.sensors.gps_noise_m, 0.05),
     )
 
