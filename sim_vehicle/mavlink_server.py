@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import select
 import socket
+import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -31,6 +32,9 @@ MAV_CMD_SIM_STEP = 31010  # MAV_CMD_USER_1
 MAV_COMP_ID_AUTOPILOT1 = 1
 MAV_TYPE_GCS = 6
 MAX_CATCHUP_TICKS = 200
+FTP_OP_NAK = 129
+FTP_ERR_UNKNOWN_COMMAND = 7
+FTP_ERR_FILE_NOT_FOUND = 10
 SENSORS = 1 | 2 | 4 | 8 | 32 | 0x10000000  # gyro, accel, mag, baro, GPS, prearm check
 SENSOR_GPS = 32
 SENSOR_GEOFENCE = 1 << 20  # healthy (no breach) though not present, as ArduPilot reports it
@@ -398,6 +402,9 @@ class VehicleServer:
         elif t == "REQUEST_DATA_STREAM":
             if self._for_us(msg):
                 self._request_data_stream(link, msg)
+        elif t == "FILE_TRANSFER_PROTOCOL":
+            if msg.target_system in (0, self.sysid):
+                self._ftp_nak(link, msg)
         elif t == "TIMESYNC":
             if msg.tc1 == 0:
                 self._send(link, self.parser.timesync_encode(sim.t_us * 1000, msg.ts1))
@@ -490,6 +497,22 @@ class VehicleServer:
         self._step_target_us = max(self._step_target_us, self.sim.t_us) + codec.s_to_us(dt_s)
         self.advance_to(self._step_target_us)
         self._ack(link, msg, MAV_CMD_SIM_STEP, ACCEPTED)
+
+    def _ftp_nak(self, link: Link, msg) -> None:
+        """No MAVFTP server: NAK every request (FileNotFound for opens) so that clients such as
+        MAVProxy fall back to PARAM_REQUEST_LIST at once instead of after their timeout."""
+        raw = bytes(msg.payload)
+        seq, session, opcode = struct.unpack_from("<HBB", raw, 0)
+        err = FTP_ERR_FILE_NOT_FOUND if opcode in (4, 5, 6, 7) else FTP_ERR_UNKNOWN_COMMAND
+        hdr = struct.pack("<HBBBBBBI", (seq + 1) & 0xFFFF, session, FTP_OP_NAK, 1, opcode, 0, 0, 0)
+        data = hdr + bytes([err])
+        payload = list(data) + [0] * (251 - len(data))
+        self._send(
+            link,
+            self.parser.file_transfer_protocol_encode(
+                0, msg.get_srcSystem(), msg.get_srcComponent(), payload
+            ),
+        )
 
     # ------------------------------------------------------------------ parameters
     def _send_param(self, link: Link, name: str, index: int) -> None:

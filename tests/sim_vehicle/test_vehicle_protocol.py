@@ -202,3 +202,15 @@ def test_gps_raw_int_one_per_fix_at_any_rate():
         assert [r.time_usec for r in raw] == [100_000 * k for k in range(1, 11)]
         gcs.command(A.MAV_CMD_SET_MESSAGE_INTERVAL, A.MAVLINK_MSG_ID_GPS_RAW_INT, 500_000)
         assert len(_of(gcs.step(1.0), "GPS_RAW_INT")) == 2
+
+
+def test_mavftp_requests_are_nakked(vehicle):
+    import struct
+
+    _, gcs = vehicle
+    req = struct.pack("<HBBBBBBI", 41, 0, 4, 5, 0, 0, 0, 0) + b"@PARAM/param.pck"
+    gcs.mav.file_transfer_protocol_send(0, 1, 1, list(req) + [0] * (251 - len(req)))
+    m = gcs.wait("FILE_TRANSFER_PROTOCOL", 2.0)
+    seq, _, opcode, size, req_opcode = struct.unpack_from("<HBBBB", bytes(m.payload), 0)
+    assert (seq, opcode, size, req_opcode, m.payload[12]) == (42, 129, 1, 4, 10)
+    assert (m.target_system, m.target_component) == (255, 190)
