@@ -32,6 +32,7 @@ MAV_CMD_SIM_STEP = 31010  # MAV_CMD_USER_1
 MAV_COMP_ID_AUTOPILOT1 = 1
 MAV_TYPE_GCS = 6
 MAX_CATCHUP_TICKS = 200
+GPS_STALE_S = 1.0  # a fix older than this: GPS unhealthy, no position messages
 FTP_OP_NAK = 129
 FTP_ERR_UNKNOWN_COMMAND = 7
 FTP_ERR_FILE_NOT_FOUND = 10
@@ -154,7 +155,7 @@ class VehicleServer:
         if msg_id == S.SYS_STATUS:
             health = SENSORS | SENSOR_GEOFENCE
             fix = sim.latest_fix
-            if fix is None or sim.t_s - fix.t_available_s > 1.0:
+            if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
                 health &= ~SENSOR_GPS
             return e.sys_status_encode(
                 SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0
@@ -185,8 +186,8 @@ class VehicleServer:
             )
         if msg_id in (S.GLOBAL_POSITION_INT, S.LOCAL_POSITION_NED):
             fix = sim.latest_fix
-            if fix is None:
-                return None
+            if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
+                return None  # no estimator: no position without a recent fix
             p, v = fix.p_ned_m, fix.v_ned_mps
             if msg_id == S.LOCAL_POSITION_NED:
                 return e.local_position_ned_encode(

@@ -214,3 +214,20 @@ def test_mavftp_requests_are_nakked(vehicle):
     seq, _, opcode, size, req_opcode = struct.unpack_from("<HBBBB", bytes(m.payload), 0)
     assert (seq, opcode, size, req_opcode, m.payload[12]) == (42, 129, 1, 4, 10)
     assert (m.target_system, m.target_component) == (255, 190)
+
+
+def test_gps_loss_stops_position_messages_and_clears_health(vehicle):
+    _, gcs = vehicle
+    gcs.mav.param_set_send(1, 1, b"SIM_GPS1_DISABLE", 1, A.MAV_PARAM_TYPE_INT32)
+    gcs.wait("PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "SIM_GPS1_DISABLE")
+    gcs.step(1.0)
+    msgs = gcs.step(1.0)
+    assert _of(msgs, "GLOBAL_POSITION_INT") == _of(msgs, "LOCAL_POSITION_NED") == []
+    assert _of(msgs, "GPS_RAW_INT") == []
+    assert not _of(msgs, "SYS_STATUS")[-1].onboard_control_sensors_health & 32
+    assert len(_of(msgs, "SIM_STATE")) == 10  # the truth keeps flowing
+    gcs.mav.param_set_send(1, 1, b"SIM_GPS1_DISABLE", 0, A.MAV_PARAM_TYPE_INT32)
+    gcs.wait("PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "SIM_GPS1_DISABLE")
+    msgs = gcs.step(1.0)
+    assert len(_of(msgs, "GLOBAL_POSITION_INT")) >= 8
+    assert _of(msgs, "SYS_STATUS")[-1].onboard_control_sensors_health & 32
