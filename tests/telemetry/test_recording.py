@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 import math
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -136,6 +139,18 @@ def test_blueprint_is_saved_with_the_recording(flight):
     assert reader.blueprints(), "no blueprint store in the recording"
     entities = {c.entity_path for c in reader.stream(store=reader.blueprints()[0])}
     assert any("view" in e.lower() or "container" in e.lower() for e in entities), entities
+
+
+def test_rerun_verifies_the_file_and_its_blueprint(flight):
+    """Rerun's own verifier (the viewer's loader) accepts every store of the file."""
+    exe = Path(sys.executable).with_name("rerun")
+    if not exe.exists():
+        pytest.skip("the rerun CLI is not installed beside this interpreter")
+    r = subprocess.run(
+        [str(exe), "rrd", "verify", str(flight[0] / "recording.rrd")],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0 and "verified without error" in r.stdout + r.stderr, r.stderr
 
 
 def test_link_statistics(rec, flight):
