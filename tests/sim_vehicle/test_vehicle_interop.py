@@ -134,9 +134,11 @@ def test_mavsdk_offboard_square():
     obs = Observer(port_obs)
     veh = _vehicle(port, port_obs)
     legs: list[tuple[float, float]] = []
+    drones: list = []
 
     async def fly() -> None:
         drone = mavsdk.System(port=free_udp_port())
+        drones.append(drone)
         await drone.connect(system_address=f"udpin://127.0.0.1:{port}")
         async for s in drone.core.connection_state():
             if s.is_connected:
@@ -177,5 +179,10 @@ def test_mavsdk_offboard_square():
         assert hb is not None and not hb.base_mode & 128
         assert 4 in {m.custom_mode for m in obs.since(0.0, "HEARTBEAT")}  # offboard = GUIDED
     finally:
+        for drone in drones:  # reap the bundled mavsdk_server (MAVSDK only kills it)
+            server = getattr(drone, "_server_process", None)
+            if isinstance(server, subprocess.Popen):
+                server.kill()
+                server.wait(5)
         assert _stop(veh) == 0
         obs.close()
