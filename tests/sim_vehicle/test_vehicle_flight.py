@@ -175,3 +175,19 @@ def test_auto_disarm_after_disarm_delay_and_force_disarm():
         assert ack.result == ACCEPTED
         msgs = gcs.step(1.0)
         assert _of(msgs, "SIM_STATE")[-1].vd > 5.0
+
+
+def test_ground_station_dies_in_lockstep_vehicle_lands_by_itself():
+    import time
+
+    args = ("--lockstep-timeout", "0.3", "--param", "FS_GCS_TIMEOUT=2", "--param", "LAND_SPEED=200")
+    with running_vehicle(*args) as (_, gcs):
+        takeoff(gcs, 5.0, 3)
+        t0 = time.monotonic()  # from now on: no SIM_STEP, no HEARTBEAT (a crashed GCS)
+        hb = gcs.wait(
+            "HEARTBEAT", 20.0, cond=lambda m: m.custom_mode == LAND and not m.base_mode & 128
+        )
+        assert hb is not None, "the vehicle did not land and disarm by itself"
+        texts = [m.text for m in _of(gcs.received, "STATUSTEXT")]
+        assert any("realtime" in t for t in texts) and any("GCS Failsafe" in t for t in texts)
+        assert time.monotonic() - t0 < 15.0
