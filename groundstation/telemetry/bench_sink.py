@@ -46,6 +46,7 @@ def run(n_ticks: int = 3000, seed: int = 0) -> dict:
         t0 = 10.0
         for k in range(n_ticks):
             t = t0 + 0.1 * k
+            f0 = sink.flush_count
             w0 = time.perf_counter()
             p = np.array([200.0 + k * 0.1, 100.0, -100.0])
             sink.on_record(
@@ -91,7 +92,6 @@ def run(n_ticks: int = 3000, seed: int = 0) -> dict:
             out = ControlOutput(
                 v_ned_mps=np.ones(2), predicted_m=rng.normal(size=(20, 2)), solve_s=1e-3
             )
-            f0 = sink.flush_count
             sink.on_tick(
                 TickRecord(
                     k=k, t_s=t, t_mission_s=t - t0, in_mission=True, ref=np.r_[p[:2], 1.0, 1.0],

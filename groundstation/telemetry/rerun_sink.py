@@ -6,7 +6,8 @@ its boot) and on ``wall_time``; control ticks are also on the ``tick`` sequence.
 documented in docs/recording.md (and :data:`SCHEMA`, which the schema test checks).
 
 Logging is batched: rows are buffered per entity and sent with ``send_columns`` every
-``flush_every_s`` of simulated time (or ``flush_every_wall_s`` of wall time, whichever comes first),
+``flush_every_wall_s`` of wall time (0.2 s) or ``flush_every_s`` of simulated time (5 s), whichever
+comes first,
 so a flight costs a few columnar sends rather than thousands of ``log`` calls; the file sink streams
 to disk as it goes, so a killed flight leaves what was flushed. Every figure of ``summary.json`` is
 recomputed from the recording (``replay.flight_metrics``), so its inputs are logged as float64
@@ -244,7 +245,7 @@ class RerunSink:
         *,
         recording_name: str,
         viewer: bool = False,
-        flush_every_s: float = 1.0,
+        flush_every_s: float = 5.0,
         flush_every_wall_s: float = 0.2,
         say=print,
     ):
@@ -408,6 +409,7 @@ class RerunSink:
             self.scalar("vehicle/landed_state", t_s, rec.landed_state)
         elif kind == "StatusText":
             self.text("vehicle/statustext", t_s, rec.text)
+        self.maybe_flush(t_s)  # take-off and landing have no ticks: records flush too
         self._charge(time.perf_counter() - t_cpu)
 
     def on_event(self, t_s: float, text: str) -> None:
