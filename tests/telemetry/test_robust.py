@@ -45,6 +45,13 @@ def test_bad_files_give_one_clear_line_and_exit_2(tmp_path, kind, capsys):
         assert "someone_else" in lines[0]
 
 
+SPEEDUP = 5.0
+
+
+def _has_wall(series) -> bool:
+    return series.wall_s is not None and bool(np.isfinite(series.wall_s).any())
+
+
 def _children(pid: int) -> list[int]:
     try:
         return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
@@ -54,7 +61,7 @@ def _children(pid: int) -> list[int]:
 
 def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
     cmd = [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--log-dir", str(tmp_path),
-           "--clock", "realtime", "--set", "mission.altitude_m=20", "--quiet"]  # fmt: skip
+           "--clock", "speedup", "--speedup", str(SPEEDUP), "--set", "mission.altitude_m=20", "--quiet"]  # fmt: skip
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )
@@ -74,7 +81,7 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
                     pass
             time.sleep(0.5)
         assert rrd is not None and proc.poll() is None, "the flight did not reach its mission"
-        time.sleep(3.0)
+        time.sleep(2.0)
         t_kill = time.time()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
@@ -88,10 +95,11 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
                 pass
     rec = replay.load(rrd)
     ticks = rec["tick/k"]
-    # Real time: the vehicle's clock runs at the wall clock's rate, so the sim time lost is the
-    # wall time between the last row written and the kill.
-    lost_s = t_kill - float(np.nanmax(ticks.wall_s))
-    assert 0.0 <= lost_s <= 1.0, lost_s
+    # The vehicle's clock runs SPEEDUP times the wall clock, so the simulated time lost is the
+    # wall time between the last row written (any entity) and the kill, times SPEEDUP.
+    last_wall = max(float(np.nanmax(x.wall_s)) for x in rec.series.values() if _has_wall(x))
+    lost_sim_s = (t_kill - last_wall) * SPEEDUP
+    assert 0.0 <= lost_sim_s <= 1.0, lost_sim_s
     assert rec.last_sim_time_s() >= ticks.t_s[-1]
     figures = replay.flight_metrics(rec)  # still computes the figures of what was flown
     assert figures["status"] == "incomplete" and figures["recording_complete"] is False
