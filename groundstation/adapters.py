@@ -7,6 +7,8 @@ thin classes feed them the decoded telemetry and turn their results into ``State
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .control.mpc import MpcConfig, MpcController
@@ -108,11 +110,19 @@ class EkfEstimator:
 
 
 class MpcTracker:
-    """The paper's tracking MPC (``control.MpcController``) on the reference, fed by the estimate.
+    """The tracking MPC (``control.MpcController``) on the reference, fed by the estimate.
 
-    The MPC state is ``[q; v_prev]`` (eq. 12): q from the estimate, v_prev the horizontal command
-    this tracker sent last. With ``offset_free`` the estimated wind drift enters the prediction as
-    a known velocity disturbance (q_{k+1} = q_k + dt (v_k + d)).
+    ``config.model == "paper"``: the paper's MPC, state ``[q; v_prev]`` (eq. 12), q from the
+    estimate, v_prev the horizontal command this tracker sent last. With ``offset_free`` a
+    velocity disturbance d enters the prediction (q_{k+1} = q_k + dt (v_k + d)); which one is
+    ``config.disturbance``: "observed" (default) ``d = v_hat - v_prev``, the estimated ground
+    velocity minus the last command, which also absorbs the velocity loop's lag and drag
+    shortfall; or "drift", the EKF's wind drift ``d = g (w - v_cmd)``.
+
+    ``config.model == "lag"`` (beyond the paper): state ``[q; v_hat; v_prev]`` with the
+    vehicle's velocity response in the prediction; the reference is the ground velocity at each
+    sample (``Reference.ground_window``). With ``offset_free`` the EKF's wind
+    ``w = d / g + v_prev`` is the known disturbance, otherwise still air.
     """
 
     def __init__(self, reference, config: MpcConfig, *, offset_free: bool):
@@ -120,16 +130,34 @@ class MpcTracker:
         self.mpc = MpcController(config)
         self.horizon = config.horizon
         self.offset_free = offset_free
+        self.lag = config.model == "lag"
+        self.observed = config.disturbance == "observed"
+        kp, k = config.velocity_gain_per_s, config.drag_per_s
+        self._drift_gain = k / (kp + k)  # the EKF's g: d = g (w - v_cmd)
         self.v_prev = np.zeros(2)
+        self._x = np.zeros(6 if self.lag else 4)
+
+    def _disturbance(self, est: StateEstimate) -> np.ndarray | None:
+        if not self.offset_free:
+            return None
+        if self.lag:
+            d = est.drift_ned_mps
+            if self._drift_gain <= 0.0 or not np.all(np.isfinite(d)):
+                return None
+            return d / self._drift_gain + self.v_prev
+        d = est.v_ned_mps - self.v_prev if self.observed else est.drift_ned_mps
+        return d if np.all(np.isfinite(d)) else None
 
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
-        x_hat = np.concatenate([est.p_ned_m, self.v_prev])
-        d = (
-            est.drift_ned_mps
-            if self.offset_free and np.all(np.isfinite(est.drift_ned_mps))
-            else None
-        )
-        sol = self.mpc.solve(x_hat, self.reference.window(k, self.horizon), d)
+        x = self._x
+        x[:2] = est.p_ned_m
+        if self.lag:
+            x[2:4] = est.v_ned_mps
+            ref = self.reference.ground_window(k, self.horizon)
+        else:
+            ref = self.reference.window(k, self.horizon)
+        x[-2:] = self.v_prev
+        sol = self.mpc.solve(x, ref, self._disturbance(est))
         self.v_prev = np.asarray(sol.v_cmd_mps, float)
         return ControlOutput(
             v_ned_mps=self.v_prev.copy(),
@@ -163,11 +191,27 @@ def ekf_config_for(mission) -> EkfConfig:
 
 def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     """The MPC's settings from the mission. ``deterministic`` (lockstep) drops OSQP's wall-time
-    limit, so that a loaded machine cannot change the flight."""
+    limit, so that a loaded machine cannot change the flight. ``control.model`` selects the
+    prediction model (with the vehicle's velocity gain and drag for "lag"); the offset-free
+    disturbance signal is ``control.disturbance`` once the mission has that key, until then the
+    environment variable GROUNDSTATION_MPC_DISTURBANCE ("observed", the default, or "drift")."""
     c, v = mission.control, mission.vehicle
     extra = {"time_limit_s": 0.0} if deterministic else {}
+    # control.disturbance is not a mission key (yet): the environment selects it for experiments.
+    disturbance = getattr(c, "disturbance", None) or os.environ.get(
+        "GROUNDSTATION_MPC_DISTURBANCE", "observed"
+    )
     return MpcConfig(
         **extra,
+        model=c.model,
+        velocity_gain_per_s=v.velocity_gain_per_s,
+        drag_per_s=v.drag_per_s,
+        disturbance=disturbance,
+        # lag model: the velocity loop's demand Kp (u - v) may reach 1.5x the acceleration limit
+        # (the vehicle clips it at its tilt limit, the feedback absorbs the difference); measured
+        # better than a demand bound at the limit itself (docs/control.md). 16-sided polygons.
+        demand_max_mps2=1.5 * v.accel_max_mps2,
+        accel_polygon_sides=16 if c.model == "lag" else 8,
         dt_s=c.dt_s,
         horizon=c.horizon,
         r1=tuple(tuple(float(c.r1_diag[i]) if i == j else 0.0 for j in range(4)) for i in range(4)),

@@ -27,9 +27,21 @@ from groundstation.control.condensed import (
     build_condensed_qp,
     command_form,
 )
-from groundstation.control.constraints import CommandConstraints, build_command_constraints
-from groundstation.control.model import augmented_model, terminal_weight
+from groundstation.control.constraints import (
+    CommandConstraints,
+    build_command_constraints,
+    inner_radius,
+)
+from groundstation.control.model import (
+    PredictionModel,
+    lag_prediction_model,
+    paper_prediction_model,
+    terminal_weight,
+)
 from groundstation.control.osqp_backend import OsqpWorkspace
+
+MODELS = ("paper", "lag")
+DISTURBANCES = ("drift", "observed")
 
 
 def _identity(n: int) -> tuple[tuple[float, ...], ...]:
@@ -75,6 +87,15 @@ class MpcConfig:
     accept_feasible_iterate: at an iteration/time limit, use the last iterate if it passes the
     exact constraint check (flagged as a fallback). min_repair_scale: smallest shrink factor of
     ``feasible_scaling`` accepted to remove a tolerance-sized excess; below it, the fallback.
+
+    Beyond the paper: model "paper" (eq. 12, state [q; v_prev]) or "lag" (the vehicle's
+    first-order velocity response with gain velocity_gain_per_s and drag drag_per_s, 1/s; state
+    [q; v; v_prev], r1 then weighs the ground velocity v - v_ref; see ``model.lag_model``).
+    disturbance: which estimate the flight adapter (``adapters.MpcTracker``) feeds as the
+    paper model's drift d when offset-free: "drift" (the EKF's d) or "observed" (v_hat - v_cmd).
+    The lag model's disturbance is always the EKF's wind. demand_max_mps2 (lag model only):
+    bound on the acceleration the velocity loop is asked for, Kp (u - v), on every predicted
+    step (see ``AccelerationRows``).
     """
 
     dt_s: float = 0.1
@@ -94,6 +115,11 @@ class MpcConfig:
     warm_start_shift: bool = True
     accept_feasible_iterate: bool = True
     min_repair_scale: float = 0.9
+    model: str = "paper"
+    velocity_gain_per_s: float = 2.0
+    drag_per_s: float = 0.3
+    disturbance: str = "observed"
+    demand_max_mps2: float = 12.0
 
     def __post_init__(self) -> None:
         _positive("dt_s", self.dt_s)
@@ -126,6 +152,21 @@ class MpcConfig:
             raise ValueError(
                 f"min_repair_scale: got {self.min_repair_scale!r}, expected a number in [0, 1]"
             )
+        if self.model not in MODELS:
+            raise ValueError(f"model: got {self.model!r}, expected one of {MODELS}")
+        if self.disturbance not in DISTURBANCES:
+            raise ValueError(
+                f"disturbance: got {self.disturbance!r}, expected one of {DISTURBANCES}"
+            )
+        _positive("velocity_gain_per_s", self.velocity_gain_per_s)
+        _positive("demand_max_mps2", self.demand_max_mps2)
+        if not (
+            isinstance(self.drag_per_s, (int, float))
+            and not isinstance(self.drag_per_s, bool)
+            and math.isfinite(self.drag_per_s)
+            and self.drag_per_s >= 0.0
+        ):
+            raise ValueError(f"drag_per_s: got {self.drag_per_s!r}, expected a finite number >= 0")
         for name in ("warm_start_shift", "accept_feasible_iterate"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: got {getattr(self, name)!r}, expected a bool")
@@ -140,9 +181,25 @@ class MpcConfig:
         """R2 as a (2, 2) array."""
         return np.array(self.r2)
 
+    def prediction_model(self) -> PredictionModel:
+        """The prediction model selected by ``model``."""
+        if self.model == "lag":
+            return lag_prediction_model(self.dt_s, self.velocity_gain_per_s, self.drag_per_s)
+        return paper_prediction_model(self.dt_s)
+
+    @property
+    def state_dim(self) -> int:
+        """Size of ``x_hat``: 4 for "paper" ([q; v_prev]), 6 for "lag" ([q; v; v_prev])."""
+        return 6 if self.model == "lag" else 4
+
     @property
     def dv_max_mps(self) -> float:
-        """Radius of the per-step velocity-increment disc, accel_max_mps2 * dt_s (m/s)."""
+        """Radius of the per-step command-increment disc (m/s): accel_max_mps2 * dt_s for the
+        paper's model; for the lag model demand_max_mps2 / velocity_gain_per_s (a command step that
+        alone asks the velocity loop for the whole demand limit; the limit itself is on the
+        predicted demand, see ``acceleration_rows``)."""
+        if self.model == "lag":
+            return self.demand_max_mps2 / self.velocity_gain_per_s
         return self.accel_max_mps2 * self.dt_s
 
 
@@ -249,17 +306,73 @@ def constraint_margins(config: MpcConfig) -> tuple[float, float]:
     return 1.1 * eps_prim, 1.1 * eps_prim
 
 
+def terminal_weight_for(config: MpcConfig, model: PredictionModel | None = None) -> np.ndarray:
+    """R3 of eq. (24) for the configured model (r1 zero-padded to the model's state)."""
+    model = config.prediction_model() if model is None else model
+    nx = model.state_dim
+    r1 = np.zeros((nx, nx))
+    r1[:4, :4] = config.r1_matrix
+    return terminal_weight(model.a, model.b, r1, config.r2_matrix)
+
+
+@dataclass(frozen=True, kw_only=True)
+class AccelerationRows:
+    """Lag model only: ``|a_j' acc_k| <= bound`` on the acceleration the velocity loop demands,
+    ``acc_k = Kp (u_k - v_k)`` (m/s^2, before drag), at every predicted step k, ``a_j`` the dv
+    polygon's normals: the vehicle clips this demand at its tilt limit, so with accel_max_mps2
+    below that limit the prediction stays in the vehicle's unsaturated (linear) regime.
+
+    ``acc = a_u U + a_z z + a_w w`` is affine in the commands U (2N1,), the state z and the wind
+    w; the rows given to OSQP are ``normals_stack @ a_u`` (``a``) with bounds
+    ``+-bound - (c_z z + c_w w)``. These rows keep the model honest; they are not a safety
+    limit and are not re-checked exactly (the speed and dv polygons are).
+    """
+
+    a: np.ndarray
+    c_z: np.ndarray
+    c_w: np.ndarray
+    bound: float
+
+
+def acceleration_rows(
+    config: MpcConfig, qp: CondensedQp, form: CommandForm, normals: np.ndarray, margin: float
+) -> AccelerationRows:
+    """The lag model's acceleration rows (``AccelerationRows``) for this QP."""
+    n, nx = qp.horizon, qp.state_dim
+    kp = config.velocity_gain_per_s
+    sel_v = np.zeros((2 * n, nx * (n + 1)))  # v_k of the predicted state k = 0..N1-1
+    for i in range(n):
+        sel_v[2 * i : 2 * i + 2, i * nx + 2 : i * nx + 4] = np.eye(2)
+    e0 = np.zeros((2 * n, nx))
+    e0[0:2, qp.command_start : qp.command_start + 2] = np.eye(2)
+    # Q = (M - F E0) z + F D U + W w
+    v_u = sel_v @ qp.f @ form.difference
+    v_z = sel_v @ (qp.m - qp.f @ e0)
+    v_w = sel_v @ qp.w
+    a_u = kp * (np.eye(2 * n) - v_u)
+    a_z = -kp * v_z
+    a_w = -kp * v_w
+    stack = np.kron(np.eye(n), normals)
+    bound = inner_radius(config.demand_max_mps2, config.accel_polygon_sides) - margin
+    return AccelerationRows(a=stack @ a_u, c_z=stack @ a_z, c_w=stack @ a_w, bound=bound)
+
+
 def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
     """Condensed QP, its command form, the constraints and the OSQP matrices for ``config``.
 
     Returns ``(qp, form, constraints, p_upper (csc), a (csc))``. Used once by the controller
     and, every step, by the naive baseline of the benchmark.
     """
-    a_hat, b_hat = augmented_model(config.dt_s)
+    model = config.prediction_model()
     if r3 is None:
-        r3 = terminal_weight(a_hat, b_hat, config.r1_matrix, config.r2_matrix)
+        r3 = terminal_weight_for(config, model)
     qp = build_condensed_qp(
-        dt_s=config.dt_s, horizon=config.horizon, r1=config.r1_matrix, r2=config.r2_matrix, r3=r3
+        dt_s=config.dt_s,
+        horizon=config.horizon,
+        r1=config.r1_matrix,
+        r2=config.r2_matrix,
+        r3=r3,
+        model=model,
     )
     form = command_form(qp)
     vmax_margin, dv_margin = constraint_margins(config)
@@ -273,7 +386,11 @@ def build_problem(config: MpcConfig, r3: np.ndarray | None = None):
         dv_margin_mps=dv_margin,
     )
     p_upper = sp.triu(sp.csc_matrix(2.0 * form.hessian), format="csc")
-    return qp, form, cons, p_upper, cons.a
+    if config.model != "lag":
+        return qp, form, cons, p_upper, cons.a
+    acc = acceleration_rows(config, qp, form, cons.accel_normals, dv_margin * 10.0)
+    a = sp.vstack([cons.a, sp.csc_matrix(acc.a)], format="csc")
+    return qp, form, cons, p_upper, a
 
 
 def _clip_norm(x: np.ndarray, radius: float) -> np.ndarray:
@@ -288,23 +405,34 @@ class MpcController:
         if not isinstance(config, MpcConfig):
             raise ValueError(f"config: got {type(config).__name__}, expected MpcConfig")
         self.config = config
-        a_hat, b_hat = augmented_model(config.dt_s)
-        self.r3 = terminal_weight(a_hat, b_hat, config.r1_matrix, config.r2_matrix)
+        self.r3 = terminal_weight_for(config)
         qp, form, cons, p_upper, a = build_problem(config, self.r3)
         self.qp: CondensedQp = qp
         self.form: CommandForm = form
         self.constraints: CommandConstraints = cons
+        self._nx, self._c0 = qp.state_dim, qp.command_start
         n = config.horizon
         self._n_u = 2 * n
         self._q = np.zeros(2 * n)
         self._l, self._u = cons.bounds(np.zeros(2))
+        kv, kd = cons.speed_normals.shape[0], cons.accel_normals.shape[0]
+        dual_blocks = [(n * kv, kv), (n * kd, kd)]
+        self._acc: AccelerationRows | None = None
+        if config.model == "lag":
+            margin = constraint_margins(config)[1] * 10.0
+            self._acc = acceleration_rows(config, qp, form, cons.accel_normals, margin)
+            n_rows = cons.a.shape[0]
+            self._acc_rows = slice(n_rows, n_rows + n * kd)
+            self._l = np.concatenate([self._l, np.full(n * kd, -self._acc.bound)])
+            self._u = np.concatenate([self._u, np.full(n * kd, self._acc.bound)])
+            dual_blocks.append((n * kd, kd))
+        self._n_rows = a.shape[0]
         self._solver = OsqpWorkspace(
             p_upper, self._q, a, self._l, self._u, osqp_settings(config), fast=fast_osqp
         )
-        kv, kd = cons.speed_normals.shape[0], cons.accel_normals.shape[0]
-        # Index maps that shift the primal V and the dual [speed; accel] by one step.
+        # Index maps that shift the primal V and the dual [speed; dv (; acceleration)] by one step.
         self._shift_x = self._shift_index([(2 * n, 2)])
-        self._shift_y = self._shift_index([(n * kv, kv), (n * kd, kd)])
+        self._shift_y = self._shift_index(dual_blocks)
         self._fallback_radius_dv = cons.dv_imposed_mps
         self._fallback_radius_v = cons.vmax_imposed_mps
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
@@ -323,14 +451,16 @@ class MpcController:
 
     def reset(self) -> None:
         """Forget the warm start (cold start next step); call when the reference changes."""
-        self._solver.warm_start(x=np.zeros(self._n_u), y=np.zeros(self.constraints.a.shape[0]))
+        self._solver.warm_start(x=np.zeros(self._n_u), y=np.zeros(self._n_rows))
 
     def _check_shapes(self, x_hat, ref_window, disturbance_mps):
         x = np.asarray(x_hat, dtype=float)
         ref = np.asarray(ref_window, dtype=float)
         n = self.config.horizon
-        if x.shape != (4,):
-            raise ValueError(f"x_hat: got shape {x.shape}, expected (4,) = [q (2,); v_prev (2,)]")
+        nx = self._nx
+        if x.shape != (nx,):
+            what = "[q (2,); v (2,); v_prev (2,)]" if nx == 6 else "[q (2,); v_prev (2,)]"
+            raise ValueError(f"x_hat: got shape {x.shape}, expected ({nx},) = {what}")
         if ref.shape != (n + 1, 4):
             raise ValueError(
                 f"ref_window: got shape {ref.shape}, expected ({n + 1}, 4) = horizon + 1 rows"
@@ -358,9 +488,15 @@ class MpcController:
             np.isfinite(x).all() and np.isfinite(ref).all() and (d is None or np.isfinite(d).all())
         ):
             return self._braking(x, d)
-        v_prev = x[2:]
+        v_prev = x[self._c0 : self._c0 + 2]
         self._q[:] = self.form.gradient(x, ref, d)
         self.constraints.shift_bounds(self._l, self._u, v_prev)
+        if self._acc is not None:
+            c = self._acc.c_z @ x
+            if d is not None:
+                c += self._acc.c_w @ d
+            self._l[self._acc_rows] = -self._acc.bound - c
+            self._u[self._acc_rows] = self._acc.bound - c
         try:
             self._solver.update(q=self._q, l=self._l, u=self._u)
             res = self._solver.solve()
@@ -399,7 +535,7 @@ class MpcController:
         return MpcSolution(
             status=status,
             dv_mps=dv,
-            v_cmd_mps=x[2:] + dv,
+            v_cmd_mps=x[self._c0 : self._c0 + 2] + dv,
             dv_plan_mps=plan,
             predicted=self.qp.predict(x, plan, d),
             solve_s=solve_s,
@@ -408,7 +544,7 @@ class MpcController:
         )
 
     def _unconstrained_fallback(self, x, ref, d, status, solve_s, iterations) -> MpcSolution:
-        v_prev = x[2:]
+        v_prev = x[self._c0 : self._c0 + 2]
         dv = _clip_norm(self.qp.unconstrained(x, ref, d)[0], self._fallback_radius_dv)
         v_cmd = _clip_norm(v_prev + dv, self._fallback_radius_v)
         dv = _clip_norm(v_cmd - v_prev, self._fallback_radius_dv)
@@ -417,7 +553,7 @@ class MpcController:
         return self._plan_solution(x, d, dv, status, solve_s, iterations)
 
     def _braking(self, x, d) -> MpcSolution:
-        v_prev = x[2:]
+        v_prev = x[self._c0 : self._c0 + 2]
         if d is not None and not np.all(np.isfinite(d)):
             d = None
         if np.all(np.isfinite(v_prev)):
@@ -430,7 +566,7 @@ class MpcController:
                 dv_mps=np.zeros(2),
                 v_cmd_mps=np.zeros(2),
                 dv_plan_mps=np.zeros((n, 2)),
-                predicted=np.full((n + 1, 4), np.nan),
+                predicted=np.full((n + 1, self._nx), np.nan),
                 solve_s=0.0,
                 iterations=0,
                 fallback_used=True,

@@ -86,6 +86,21 @@ class Reference:
         idx_v = np.clip(np.arange(k - 1, k + n), 0, last)
         return np.hstack([self.p_m[idx_p], self.v_mps[idx_v]])
 
+    def ground_window(self, k: int, n: int) -> np.ndarray:
+        """Reference (n + 1, 4) for samples k..k+n in the lag model's convention (beyond the
+        paper): row i is ``[p_{k+i}; g_{k+i}]`` with ``g_j = (v_{j-1} + v_j) / 2`` the ground
+        velocity AT sample j (central difference; ``g_0 = v_0``); at and past the last sample the
+        held point's ``v_last`` (0 for a resampled plan)."""
+        if k < 0 or n < 0:
+            raise ValueError(f"ground_window: got k={k!r}, n={n!r}, expected both >= 0")
+        last = self.n_samples - 1
+        idx = np.minimum(np.arange(k, k + n + 1), last)
+        prev = np.maximum(idx - 1, 0)
+        g = 0.5 * (self.v_mps[prev] + self.v_mps[idx])
+        if last > 0:
+            g[idx == last] = self.v_mps[last]  # the held end point: 0 for a resampled plan
+        return np.hstack([self.p_m[idx], g])
+
 
 def resample_plan(time_s, position_m, dt_s: float, *, interpolation: str = "linear") -> Reference:
     """Resample a plan (positions at slot times) at the control period ``dt_s``.
