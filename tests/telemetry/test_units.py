@@ -1,0 +1,81 @@
+"""Units without a flight: per-slot secrecy, covariance ellipses, a flight that never started."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from groundstation import metrics
+from groundstation.mission import load_mission
+from groundstation.telemetry import replay, slots
+from groundstation.telemetry.rerun_sink import RerunSink
+
+from .conftest import PAPER
+
+MISSION = load_mission(PAPER)
+
+
+def test_per_slot_secrecy_averages_to_the_planned_metric():
+    rng = np.random.default_rng(3)
+    q = rng.uniform(0, 500, size=(40, 2))
+    p = rng.uniform(0, 20, size=40)
+    per_slot = slots.secrecy_per_slot_bps_hz(
+        q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
+    )
+    avg = metrics.planned_secrecy_bps_hz(
+        position_m=q, power_w=p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
+    )
+    assert np.mean(per_slot) == pytest.approx(avg, rel=1e-12)
+    q[3] = np.nan
+    out = slots.secrecy_per_slot_bps_hz(
+        q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
+    )
+    assert math.isnan(out[3]) and np.all(np.isfinite(np.delete(out, 3)))
+    with pytest.raises(ValueError, match="power_w"):
+        slots.secrecy_per_slot_bps_hz(
+            q, p[:3], radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
+        )
+
+
+def test_covariance_ellipse_is_the_two_sigma_contour():
+    P = np.array([[4.0, 1.5], [1.5, 2.0]])
+    c = np.array([10.0, -5.0])
+    ell = slots.covariance_ellipse_ne(c, P)
+    d = ell - c
+    m2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(P), d)  # Mahalanobis^2 of each point
+    assert np.allclose(m2, 4.0, rtol=1e-12)
+    assert np.allclose(ell[0], ell[-1])  # closed
+    assert slots.covariance_ellipse_ne(c, np.full((2, 2), np.nan)) is None
+    assert slots.covariance_ellipse_ne(c, np.array([[1.0, 2.0], [2.0, 1.0]])) is None
+
+
+def test_a_flight_that_never_reached_its_mission_still_has_figures(tmp_path):
+    sink = RerunSink(tmp_path / "r.rrd", recording_name="never started", say=lambda _m: None)
+    sink.log_scene(
+        nodes_m={"bs": MISSION.scene.bs_m},
+        altitude_m=100.0,
+        plan_time_s=np.arange(3) * 0.5,
+        plan_position_m=np.array([[200.0, 0.0]] * 3),
+        plan_power_w=np.ones(3),
+        mission_toml="",
+        mission=MISSION,
+        n_ticks=600,
+        dt_s=0.1,
+    )
+    sink.close(status="vehicle_lost", reason="no heartbeat", wall_s=20.0, sim_s=0.0)
+    f = replay.flight_metrics(replay.load(tmp_path / "r.rrd"))
+    assert f["status"] == "vehicle_lost" and f["reason"] == "no heartbeat"
+    assert f["setpoints_sent"] == 0 and f["mission_ticks"] == 0
+    assert math.isnan(f["tracking_rmse_m"]) and math.isnan(f["avg_secrecy_flown_bps_hz"])
+    assert f["avg_secrecy_planned_bps_hz"] == pytest.approx(
+        metrics.planned_secrecy_bps_hz(
+            position_m=np.array([[200.0, 0.0]] * 3),
+            power_w=np.ones(3),
+            radio=MISSION.radio,
+            scene=MISSION.scene,
+            altitude_m=100.0,
+        ),
+        rel=1e-15,
+    )
