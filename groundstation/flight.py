@@ -214,6 +214,8 @@ class Session:
         self._hb_sim_s = -math.inf
         self._hb_wall_s = -math.inf
         self._say = say
+        self._interrupts = 0
+        self._interrupts_seen = 0
 
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
@@ -276,8 +278,18 @@ class Session:
                 )
 
     # ---------------------------------------------------------------- time
+    def request_interrupt(self) -> None:
+        """From a signal handler: stop at the next step (see ``check_interrupt``)."""
+        self._interrupts += 1
+
+    def check_interrupt(self) -> None:
+        if self._interrupts > self._interrupts_seen:
+            self._interrupts_seen = self._interrupts
+            raise FlightAborted(FlightStatus.INTERRUPTED, "interrupted by the user")
+
     def advance(self, dt_s: float) -> None:
         """Let the vehicle's clock run ``dt_s`` further, handling all telemetry meanwhile."""
+        self.check_interrupt()
         target = self.t_s + dt_s
         if self.cfg.pacing is Pacing.LOCKSTEP:
             self._acks.pop(codec.SIM_STEP_COMMAND, None)
@@ -373,6 +385,7 @@ def fly_mission(
                 FlightStatus.VEHICLE_LOST,
                 f"no vehicle heartbeat within {cfg.connect_timeout_s:.0f} s",
             )
+        s.check_interrupt()
         s.pump(0.2)
     say(f"vehicle: {_mode(s.view)}, {'armed' if s.view.heartbeat.armed else 'disarmed'}")
     s.link.command_long(410)  # MAV_CMD_GET_HOME_POSITION, in case it is not streamed

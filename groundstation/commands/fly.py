@@ -319,7 +319,13 @@ def run(args: argparse.Namespace) -> int:
     log = FlightLog()
     session = Session(link, cfg, frame, sink, estimator, log, say=say)
     status, reason = FlightStatus.COMPLETED, ""
-    previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    # Ctrl-C / SIGTERM only set a flag: the loop acts on it at its next step, at a safe point
+    # (never half-way through a recording flush), and lands the vehicle. A second one while
+    # landing leaves the vehicle to its own failsafe.
+    previous = {
+        sig: signal.signal(sig, lambda *_: session.request_interrupt())
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     wall0 = time.monotonic()
     land_wall_s = 30.0 if pacing is Pacing.LOCKSTEP else 150.0 / speedup
     try:
@@ -329,20 +335,16 @@ def run(args: argparse.Namespace) -> int:
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
+            if status is FlightStatus.INTERRUPTED:
+                say("landing the vehicle (interrupt again to leave it to its failsafe)")
             # A pilot who took the vehicle out of GUIDED keeps it; a lost vehicle lands itself.
             if status in (
                 FlightStatus.TIMEOUT,
                 FlightStatus.COMMAND_REJECTED,
                 FlightStatus.ESTIMATOR_DEGRADED,
+                FlightStatus.INTERRUPTED,
             ):
                 land_now(session, wall_timeout_s=land_wall_s, say=say)
-        except KeyboardInterrupt:
-            status, reason = FlightStatus.INTERRUPTED, "interrupted by the user"
-            say("interrupted: landing the vehicle (interrupt again to leave it to its failsafe)")
-            try:
-                land_now(session, wall_timeout_s=land_wall_s, say=say)
-            except KeyboardInterrupt:
-                pass
         except Exception as e:  # a bug of ours: land the vehicle first, then report it
             status, reason = FlightStatus.INTERNAL_ERROR, f"{type(e).__name__}: {e}"
             (run_dir / "error.txt").write_text(traceback.format_exc())
@@ -354,7 +356,8 @@ def run(args: argparse.Namespace) -> int:
             except Exception:  # noqa: BLE001 - already failing; the vehicle's failsafe lands it
                 pass
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         wall_s = time.monotonic() - wall0
         sink.close(
             link_stats=link.stats,
