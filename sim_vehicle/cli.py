@@ -6,6 +6,7 @@ The only wiring point of sim_vehicle: parses flags into a VehicleConfig and runs
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 
@@ -88,6 +89,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="wall seconds without SIM_STEP after which a lockstep vehicle runs in real time "
         "(default 2.0)",
+    )
+    p.add_argument(
+        "--exit-with-parent",
+        action="store_true",
+        help="exit once the process that started this one is gone and the vehicle is disarmed on "
+        "the ground (after its failsafe has landed it); `groundstation fly` starts its vehicle so",
     )
     p.add_argument(
         "--signing-key",
@@ -206,8 +213,16 @@ def main(argv: list[str] | None = None) -> int:
         f"sim-vehicle: sysid {cfg.sysid} on udp {host}:{port} -> {outs}; clock {cfg.clock.value}",
         flush=True,
     )
+    parent_pid = os.getppid()
+
+    def _orphaned_and_safe() -> bool:
+        """The parent is gone (we were re-parented) and the vehicle is disarmed on the ground."""
+        if not args.exit_with_parent or os.getppid() == parent_pid:
+            return False
+        return not server.sim.autopilot.armed and server.sim.state.landed
+
     try:
-        server.run(lambda: stop["flag"])
+        server.run(lambda: stop["flag"] or _orphaned_and_safe())
     finally:
         server.close()
     return 0

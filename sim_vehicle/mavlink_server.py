@@ -129,7 +129,9 @@ class VehicleServer:
             self._send(link, msg)
 
     def statustext(self, severity: int, text: str) -> None:
+        """Send a STATUSTEXT to every endpoint and print it (the vehicle's console log)."""
         self._send_all(self.parser.statustext_encode(severity, text.encode()[:50]))
+        print(f"[{self.sim.t_s:9.2f} s] {text}", flush=True)
 
     def _flush_texts(self) -> None:
         for t in self.sim.autopilot.drain_texts():

@@ -94,3 +94,29 @@ def test_vehicle_killed_mid_mission_is_noticed(tmp_path):
     assert "SIM_STEP" in s["reason"] or "heartbeat" in s["reason"]
     assert s["vehicle_exit_code"] == -signal.SIGKILL
     load(only_run(tmp_path) / "recording.rrd")  # still readable
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "\nState:\tZ" not in state  # an orphan's zombie waits for init to reap it
+
+
+def test_ground_station_killed_the_vehicle_fails_safe_lands_and_exits(tmp_path):
+    """SIGKILL the ground station mid-mission: the lockstep vehicle falls back to real time, its
+    GCS failsafe lands it, it auto-disarms, and it exits instead of lingering as an orphan."""
+    proc = start_flight(tmp_path, "--set", "mission.altitude_m=15")
+    wait_for_line(proc, "flying the mission")
+    children = children_of(proc.pid)
+    assert len(children) == 1
+    proc.kill()
+    proc.wait()
+    deadline = time.monotonic() + 90
+    while _alive(children[0]) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not _alive(children[0]), "the orphaned vehicle is still running"
+    log = (only_run(tmp_path) / "vehicle.log").read_text()
+    assert "realtime" in log.lower(), log  # the lockstep fallback was announced
+    assert "land" in log.lower() and "disarm" in log.lower(), log

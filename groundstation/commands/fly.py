@@ -185,6 +185,7 @@ def spawn_vehicle(
         pacing.value,
         "--seed",
         str(m.wind.seed),
+        "--exit-with-parent",
     ]
     if pacing is Pacing.SPEEDUP:
         cmd += ["--speedup", f"{speedup:g}"]
