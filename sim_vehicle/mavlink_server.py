@@ -119,6 +119,9 @@ class VehicleServer:
 
     def _send(self, link: Link, msg) -> None:
         buf = msg.pack(link.mav)
+        # pack() does not advance the sequence number (MAVLink.send() would): receivers count
+        # gaps in it as lost messages.
+        link.mav.seq = (link.mav.seq + 1) % 256
         try:
             self.sock.sendto(buf, link.addr)
         except OSError:
