@@ -83,7 +83,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
     controller = MpcController(config)
     vehicle = LagVehicle()
     p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
-    wall_us, cpu_us, naive_us, iterations, err = [], [], [], [], []
+    wall_us, cpu_us, naive_us, iterations, err, osqp_us = [], [], [], [], [], []
     fallbacks = early = 0
     for k in range(ref.n_samples - 1):
         x_hat = np.concatenate([p, v_cmd])
@@ -97,6 +97,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
         wall_us.append((t1 - t0) * 1e-3)
         cpu_us.append((c1 - c0) * 1e-3)
         iterations.append(sol.iterations)
+        osqp_us.append(sol.solve_s * 1e6)
         fallbacks += sol.fallback_used
         early += sol.status in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
         if k % args.naive_every == 0:
@@ -107,12 +108,16 @@ def _row(horizon: int, args, ref, wind) -> dict:
         p, v = vehicle.step(p, v, v_cmd, wind[k], config.dt_s)
         err.append(float(np.linalg.norm(p - ref.p_m[k + 1])))
     wall, cpu, naive = np.array(wall_us), np.array(cpu_us), np.array(naive_us)
+    outside = wall - np.array(osqp_us)  # everything but OSQP's own solve: the Python around it
     return {
         "horizon": horizon,
         "median_us": float(np.median(wall)),
         "p99_us": float(np.percentile(wall, 99)),
         "cpu_median_us": float(np.median(cpu)),
         "cpu_p99_us": float(np.percentile(cpu, 99)),
+        "osqp_median_us": float(np.median(osqp_us)),
+        "overhead_median_us": float(np.median(outside)),
+        "overhead_p99_us": float(np.percentile(outside, 99)),
         "naive_median_us": float(np.median(naive)),
         "naive_p99_us": float(np.percentile(naive, 99)),
         "speedup": float(np.median(naive) / np.median(wall)),

@@ -16,6 +16,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import osqp
@@ -256,13 +257,14 @@ def map_osqp_status(status_val) -> SolveStatus:
         return SolveStatus.SOLVER_ERROR
 
 
-@dataclass(frozen=True, kw_only=True)
-class MpcSolution:
-    """Result of one MPC step (SI units, [north, east] frame).
+class MpcSolution(NamedTuple):
+    """Result of one MPC step (SI units, [north, east] frame); immutable (a NamedTuple: cheaper
+    to build than a frozen dataclass in the hot path).
 
     dv_mps (2,): increment to apply; v_cmd_mps (2,) = v_prev + dv_mps, the velocity setpoint to
     send and the v_prev of the next step. dv_plan_mps (N1, 2): the whole plan (fallback: dv_mps
-    then zeros). predicted (N1 + 1, 4): states [q; v_prev] of eq. (27) along that plan. solve_s:
+    then zeros). predicted (N1 + 1, nx): states of eq. (27) along that plan ([q; v_prev], or
+    [q; v; v_prev] for the lag model). solve_s:
     OSQP's own run time of this step (0 when the solver was not called). iterations: ADMM
     iterations. fallback_used: True when the plan is not the solver's.
     """
@@ -435,6 +437,30 @@ class MpcController:
         self._shift_y = self._shift_index(dual_blocks)
         self._fallback_radius_dv = cons.dv_imposed_mps
         self._fallback_radius_v = cons.vmax_imposed_mps
+        # Hot path: one input buffer [x_hat; ref (row-major); d] and one matrix per product.
+        nref = 4 * (n + 1)
+        self._ref_shape = (n + 1, 4)
+        self._sl_x = slice(0, self._nx)
+        self._sl_ref = slice(self._nx, self._nx + nref)
+        self._sl_d = slice(self._nx + nref, self._nx + nref + 2)
+        self._buf = np.zeros(self._nx + nref + 2)
+        self._grad = np.ascontiguousarray(np.hstack([form.lin_x, -form.lin_ref, form.lin_d]))
+        # exact check on the commands V: facet values = check_matrix (D V - E0 v_prev) + ...
+        e0 = np.zeros((2 * n, 2))
+        e0[0:2] = np.eye(2)
+        self._check_v = np.ascontiguousarray(cons.check_matrix @ form.difference)
+        self._check_p = np.ascontiguousarray(cons.check_v_prev - cons.check_matrix @ e0)
+        self._check_bound = cons.check_bound
+        # predicted states from [x_hat; V; d]: Q = (M - F E0x) x + F D V + W d
+        e0x = np.zeros((2 * n, self._nx))
+        e0x[0:2, self._c0 : self._c0 + 2] = np.eye(2)
+        self._pred = np.ascontiguousarray(
+            np.hstack([qp.m - qp.f @ e0x, qp.f @ form.difference, qp.w])
+        )
+        self._pbuf = np.zeros(self._nx + 2 * n + 2)
+        self._dv_rows = cons.first_dv_rows
+        self._dv_normals = cons.accel_normals
+        self._dv_r = cons.dv_imposed_mps
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
         # limit: solve the all-zero problem once here so that the first real step is not.
         self._solver.solve()
@@ -482,15 +508,39 @@ class MpcController:
         whenever v_prev is inside them), followed by zeros. At an iteration or time limit the
         last iterate is used instead when it passes the exact check (``accept_feasible_iterate``).
         The warm start is cleared after non-finite input, solver errors and infeasibility.
+
+        Hot path: the inputs are copied into one preallocated buffer (shapes are compared, not
+        converted), a single reduction detects non-finite input, and the gradient, the exact
+        check and the prediction are one precomputed matrix-vector product each.
         """
-        x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
-        if not (
-            np.isfinite(x).all() and np.isfinite(ref).all() and (d is None or np.isfinite(d).all())
-        ):
-            return self._braking(x, d)
-        v_prev = x[self._c0 : self._c0 + 2]
-        self._q[:] = self.form.gradient(x, ref, d)
-        self.constraints.shift_bounds(self._l, self._u, v_prev)
+        buf = self._buf
+        try:
+            if ref_window.shape != self._ref_shape or x_hat.shape != (self._nx,):
+                raise ValueError
+            buf[self._sl_x] = x_hat
+            buf[self._sl_ref] = ref_window.reshape(-1)
+            if disturbance_mps is None:
+                buf[self._sl_d] = 0.0
+                d = None
+            else:
+                if disturbance_mps.shape != (2,):
+                    raise ValueError
+                buf[self._sl_d] = disturbance_mps
+                d = buf[self._sl_d].copy()
+        except (ValueError, AttributeError, TypeError):
+            x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
+            return self.solve(x, ref, d)  # well-formed now (arrays of the right shapes)
+        total = float(np.add.reduce(buf))
+        if total - total != 0.0:  # NaN or inf somewhere in the input
+            x = np.array(x_hat, dtype=float)
+            return self._braking(x, None if d is None or not np.isfinite(d).all() else d)
+        x = buf[self._sl_x].copy()
+        c0 = self._c0
+        v_prev = x[c0 : c0 + 2]
+        np.dot(self._grad, buf, out=self._q)
+        offset = self._dv_normals @ v_prev
+        self._l[self._dv_rows] = offset - self._dv_r
+        self._u[self._dv_rows] = offset + self._dv_r
         if self._acc is not None:
             c = self._acc.c_z @ x
             if d is not None:
@@ -500,34 +550,54 @@ class MpcController:
         try:
             self._solver.update(q=self._q, l=self._l, u=self._u)
             res = self._solver.solve()
-            status = map_osqp_status(res.status_val)
-            iterations = res.iterations
-            solve_s = res.run_time_s
+            status = _OSQP_STATUS.get(res.status_val, SolveStatus.SOLVER_ERROR)
         except Exception:  # noqa: BLE001 - a solver failure must never reach the flight loop
+            ref = buf[self._sl_ref].reshape(self._ref_shape).copy()
             return self._unconstrained_fallback(x, ref, d, SolveStatus.SOLVER_ERROR, 0.0, 0)
-        plan = self.form.increments(res.x, v_prev)
-        feasible = bool(np.isfinite(plan).all())
-        if feasible and self.constraints.violation(plan, v_prev) > 0.0:
-            lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
-            plan = plan * lam if lam >= self.config.min_repair_scale else plan
-            feasible = self.constraints.violation(plan, v_prev) <= 0.0
-        early = status in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
-        if feasible and (status.usable or (early and self.config.accept_feasible_iterate)):
-            if self.config.warm_start_shift:
-                self._solver.warm_start(x=res.x[self._shift_x], y=res.y[self._shift_y])
+        v = res.x
+        values = self._check_v @ v + self._check_p @ v_prev
+        excess = float((np.abs(values) - self._check_bound).max())
+        if excess > 0.0 or excess != excess:  # outside a polygon, or NaN
+            plan = self.form.increments(v, v_prev)
+            feasible = bool(np.isfinite(plan).all())
+            if feasible:
+                lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
+                plan = plan * lam if lam >= self.config.min_repair_scale else plan
+                feasible = self.constraints.violation(plan, v_prev) <= 0.0
+        else:
+            plan, feasible = None, True
+        usable = status is SolveStatus.SOLVED or status is SolveStatus.SOLVED_INACCURATE
+        early = status is SolveStatus.MAX_ITER or status is SolveStatus.TIME_LIMIT
+        if feasible and (usable or (early and self.config.accept_feasible_iterate)):
+            pbuf = self._pbuf
+            pbuf[self._sl_x] = x
+            n2 = self._n_u
+            if plan is None:
+                pbuf[self._nx : self._nx + n2] = v
+                plan = v.reshape(-1, 2).copy()
+                plan[1:] -= plan[:-1].copy()
+                plan[0] -= v_prev
+            else:  # repaired: the commands of the scaled plan
+                pbuf[self._nx : self._nx + n2] = (v_prev + np.cumsum(plan, axis=0)).reshape(-1)
+            pbuf[self._nx + n2 :] = buf[self._sl_d]
+            predicted = (self._pred @ pbuf).reshape(-1, self._nx)
+            if self.config.warm_start_shift:  # last: res.x / res.y may be OSQP's own memory
+                self._solver.warm_start(x=v[self._shift_x], y=res.y[self._shift_y])
+            dv0 = plan[0].copy()
             return MpcSolution(
-                status=status,
-                dv_mps=plan[0].copy(),
-                v_cmd_mps=v_prev + plan[0],
-                dv_plan_mps=plan.copy(),
-                predicted=self.qp.predict(x, plan, d),
-                solve_s=solve_s,
-                iterations=iterations,
-                fallback_used=not status.usable,
+                status,
+                dv0,
+                v_prev + dv0,
+                plan,
+                predicted,
+                res.run_time_s,
+                res.iterations,
+                not usable,
             )
-        if status.usable:
+        if usable:
             status = SolveStatus.CONSTRAINT_VIOLATION
-        return self._unconstrained_fallback(x, ref, d, status, solve_s, iterations)
+        ref = buf[self._sl_ref].reshape(self._ref_shape).copy()
+        return self._unconstrained_fallback(x, ref, d, status, res.run_time_s, res.iterations)
 
     def _plan_solution(self, x, d, dv, status, solve_s, iterations) -> MpcSolution:
         plan = np.zeros((self.config.horizon, 2))
