@@ -8,10 +8,10 @@ from sim_vehicle_harness import running_vehicle
 
 def test_sequence_numbers_advance_and_nothing_is_lost():
     with running_vehicle() as (_proc, gcs):
-        msgs = []
+        first = len(gcs.received)
         for _ in range(20):
-            msgs += gcs.step(0.1)
-        seqs = [m.get_seq() for m in msgs]
+            gcs.step(0.1)
+        seqs = [m.get_seq() for m in gcs.received[first:]]  # everything, the ACKs included
         assert len(seqs) > 50
         steps = {(b - a) % 256 for a, b in zip(seqs, seqs[1:], strict=False)}
         assert steps == {1}, steps
