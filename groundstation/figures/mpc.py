@@ -43,6 +43,14 @@ GROUPS = ("fig5", "fig4", "crosswind", "lag")
 PAPER_MPC = ("control.model=paper", "control.offset_free=false")
 CROSSWIND = ("wind.speed_mps=5", "wind.turbulence_mps=1")
 DISTURBANCE_ENV = "GROUNDSTATION_MPC_DISTURBANCE"
+LATE_S = 15.0  # the first dash (30 m/s from a standstill) is over by then
+
+
+def m_dt(rec) -> float:
+    """The control period of a recording (s), from its mission."""
+    from groundstation.telemetry.replay import mission_of
+
+    return mission_of(rec).control.dt_s
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -186,6 +194,7 @@ def fly_one(spec: RunSpec, mission: Path, plan: Path, runs_dir: Path) -> Path:
 class RunResult:
     spec: RunSpec
     mse_m2: float
+    mse_late_m2: float  # over the mission's ticks from LATE_S on (after the first dash)
     secrecy_flown_bps_hz: float
     secrecy_planned_bps_hz: float
     status: str
@@ -202,9 +211,12 @@ def read_run(spec: RunSpec, recording: Path) -> RunResult:
     inm = rec["tick/in_mission"].array() > 0.5
     truth = rec["tick/truth_ne_m"].array().reshape(-1, 2)[inm]
     ref = rec["reference/position_ne_m"].array().reshape(-1, 2)[inm]
+    err2 = np.sum((truth - ref) ** 2, axis=1)
+    late = err2[round(LATE_S / m_dt(rec)) :]
     return RunResult(
         spec=spec,
         mse_m2=float(m["tracking_mse_m2"]),
+        mse_late_m2=float(np.mean(late)) if len(late) else math.nan,
         secrecy_flown_bps_hz=float(m["avg_secrecy_flown_bps_hz"]),
         secrecy_planned_bps_hz=float(m["avg_secrecy_planned_bps_hz"]),
         status=str(m["status"]),
@@ -253,6 +265,7 @@ def summary_rows(results, select, key) -> list[dict]:
     rows = []
     for k, rs in sel.items():
         mse = np.array([r.mse_m2 for r in rs])
+        late = np.array([r.mse_late_m2 for r in rs])
         sec = np.array([r.secrecy_flown_bps_hz for r in rs])
         rows.append(
             {
@@ -264,6 +277,8 @@ def summary_rows(results, select, key) -> list[dict]:
                 "mse_p90": _pct(mse, 90),
                 "mse_mean": float(np.mean(mse)),
                 "rmse_median": math.sqrt(_pct(mse, 50)),
+                "late_median": _pct(late, 50),
+                "late_p90": _pct(late, 90),
                 "secrecy_mean": float(np.nanmean(sec)),
                 "secrecy_p10": _pct(sec, 10),
                 "planned": rs[0].secrecy_planned_bps_hz,
@@ -275,14 +290,16 @@ def summary_rows(results, select, key) -> list[dict]:
 def _markdown(rows, head: str) -> str:
     out = [
         f"| {head} | runs | MSE p10 (m^2) | MSE median | MSE p90 | MSE mean | RMSE median (m) "
-        "| flown secrecy mean (bps/Hz) | flown p10 | planned |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| MSE after {LATE_S:.0f} s median | p90 | flown secrecy mean (bps/Hz) | flown p10 "
+        "| planned |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         out.append(
             f"| {r['key']} | {r['completed']}/{r['runs']} | {r['mse_p10']:.2f} | "
             f"{r['mse_median']:.2f} | {r['mse_p90']:.2f} | {r['mse_mean']:.2f} | "
-            f"{r['rmse_median']:.2f} | {r['secrecy_mean']:.4f} | {r['secrecy_p10']:.4f} | "
+            f"{r['rmse_median']:.2f} | {r['late_median']:.2f} | {r['late_p90']:.2f} | "
+            f"{r['secrecy_mean']:.4f} | {r['secrecy_p10']:.4f} | "
             f"{r['planned']:.4f} |"
         )
     return "\n".join(out)

@@ -47,6 +47,7 @@ def _result(variant, seed, mse, secrecy):
     return RunResult(
         spec=spec,
         mse_m2=mse,
+        mse_late_m2=mse / 2,
         secrecy_flown_bps_hz=secrecy,
         secrecy_planned_bps_hz=3.0,
         status="completed",
@@ -67,3 +68,4 @@ def test_summary_rows_are_the_percentiles_of_the_selected_runs():
     assert row["mse_p10"] == pytest.approx(np.percentile(mse, 10))
     assert row["mse_p90"] == pytest.approx(np.percentile(mse, 90))
     assert row["secrecy_mean"] == pytest.approx(np.mean(sec))
+    assert row["late_median"] == pytest.approx(np.median(mse / 2))
