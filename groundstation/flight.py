@@ -210,6 +210,7 @@ class Session:
         )
         self.view = VehicleView()
         self.t_s = 0.0  # the vehicle's clock as far as we know it
+        self.t_first_s: float | None = None  # the vehicle's clock when we first heard it
         self._acks: dict[int, codec.CommandAck] = {}
         self._hb_sim_s = -math.inf
         self._hb_wall_s = -math.inf
@@ -221,9 +222,17 @@ class Session:
     def pump(self, timeout_s: float = 0.0) -> None:
         for rec in self.link.poll(timeout_s):
             self._handle(rec)
-        if self.link.latest_t_s is not None and self.cfg.pacing is not Pacing.LOCKSTEP:
-            self.t_s = max(self.t_s, self.link.latest_t_s)
+        if self.link.latest_t_s is not None:
+            if self.t_first_s is None:
+                self.t_first_s = self.link.latest_t_s
+            if self.cfg.pacing is not Pacing.LOCKSTEP:
+                self.t_s = max(self.t_s, self.link.latest_t_s)
         self._keepalive()
+
+    @property
+    def sim_elapsed_s(self) -> float:
+        """Vehicle time flown through since we first heard it (it may have booted long before)."""
+        return 0.0 if self.t_first_s is None else self.t_s - self.t_first_s
 
     def _handle(self, rec) -> None:
         v = self.view

@@ -365,7 +365,7 @@ def run(args: argparse.Namespace) -> int:
             status=status.value,
             reason=reason,
             wall_s=wall_s,
-            sim_s=session.t_s,
+            sim_s=session.sim_elapsed_s,
         )
         link.close()
         vehicle_rc = _reap(proc)
@@ -377,7 +377,7 @@ def run(args: argparse.Namespace) -> int:
         status=status,
         reason=reason,
         wall_s=wall_s,
-        sim_s=session.t_s,
+        sim_s=session.sim_elapsed_s,
         run_dir=run_dir,
         vehicle_rc=vehicle_rc,
         link=link,

@@ -1,0 +1,75 @@
+"""`fly --connect` against a vehicle that is already running, in the free-running clock.
+
+This is the path a real autopilot takes: the ground station does not start or step the vehicle;
+it paces itself on the vehicle's telemetry time. The vehicle runs at 10x real time to keep it short.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
+    port = free_udp_port()
+    vehicle = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sim_vehicle",
+            "--out",
+            f"127.0.0.1:{port}",
+            "--clock",
+            "speedup",
+            "--speedup",
+            "10",
+            "--param",
+            "SIM_VEL_MAX=40",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "groundstation",
+                "fly",
+                str(ROOT / "missions" / "paper.toml"),
+                "--connect",
+                f"udpin:127.0.0.1:{port}",
+                "--clock",
+                "speedup",
+                "--speedup",
+                "10",
+                "--log-dir",
+                str(tmp_path),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=ROOT,
+        )
+        assert r.returncode == 0, r.stdout + r.stderr
+        (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+        s = json.loads((run_dir / "summary.json").read_text())
+        assert s["status"] == "completed" and s["landed"] and s["disarmed"]
+        assert s["clock"] == "speedup"
+        assert 5 < s["speedup"] < 12  # paced by the vehicle's clock, not faster, not stalled
+        assert s["tracking_rmse_m"] < 80
+        assert vehicle.poll() is None  # a vehicle we did not start is left running
+    finally:
+        vehicle.terminate()
+        vehicle.wait(10)
