@@ -73,6 +73,9 @@ def _fd_jacobian(fun, x, eps=1e-6):
         ((1.0, -0.5), (2.0, 0.3)),  # unsaturated: closed form
         ((0.0, 0.0), (12.0, -6.0)),  # saturated: |Kp (c - v)| = 26.8 > 9.8 m/s^2, RK4
         ((8.0, 3.0), (-1.0, 2.0)),  # saturated braking
+        ((5.2, 0.0), (0.0, 0.0)),  # leaves the clip within 0.1 s: the switch is located
+        ((0.0, 0.0), (6.0, 0.0)),  # leaves the clip between 0.1 and 0.35 s
+        ((4.0, 0.0), (0.0, 0.3)),  # unsaturated at the start, enters the clip (strong drift)
     ],
 )
 def test_process_jacobian_equals_finite_differences(v_ne, c_ne):
@@ -86,13 +89,27 @@ def test_process_jacobian_equals_finite_differences(v_ne, c_ne):
         np.testing.assert_allclose(jac, fd, atol=2e-7)
 
 
-def test_trajectory_noise_integral_equals_closed_form_when_unsaturated():
-    """The step-wise Q of the clipped path, run on an unsaturated trajectory, equals Van Loan's."""
+@pytest.mark.parametrize(
+    "step_s, atol_phi, rtol_q",
+    [
+        (0.01, 1e-9, 1e-3),
+        # RK4 at (a h) = 0.23: transition error ~ (a h)^4 / 120 per step, measured 1.0e-5
+        (models.CLIP_STEP_S, 3e-5, 1e-3),
+    ],
+)
+def test_trajectory_noise_integral_equals_closed_form_when_unsaturated(step_s, atol_phi, rtol_q):
+    """The step-wise RK4 tangent and corrected-trapezoid Q of the clipped path, run on an
+    unsaturated trajectory (the linear branch), equal the closed form and Van Loan's integral."""
+    m = models._clip_model(CFG)
     x8 = np.zeros(8)
     x8[2:4] = (1.0, 0.5)
-    _, phi, q = models._rk4_horizontal(x8, np.array([1.5, 0.0]), 0.4, CFG)
-    np.testing.assert_allclose(phi, models.transition_matrix(0.4, CFG)[:8, :8], atol=1e-9)
-    np.testing.assert_allclose(q, models.process_noise(0.4, CFG)[:8, :8], rtol=1e-3, atol=1e-9)
+    c = np.array([1.5, 0.0])
+    phi, q = np.eye(8), np.zeros((8, 8))
+    n = round(0.4 / step_s)
+    for _ in range(n):
+        x8, phi, q = models._rk4_accumulate(x8, c, 0.4 / n, m, False, phi, q)
+    np.testing.assert_allclose(phi, models.transition_matrix(0.4, CFG)[:8, :8], atol=atol_phi)
+    np.testing.assert_allclose(q, models.process_noise(0.4, CFG)[:8, :8], rtol=rtol_q, atol=1e-9)
 
 
 def test_saturated_propagation_matches_fine_integration_of_the_loop():
