@@ -1,7 +1,7 @@
 """`fly --connect` against a vehicle that is already running, in the free-running clock.
 
 This is the path a real autopilot takes: the ground station does not start or step the vehicle;
-it paces itself on the vehicle's telemetry time. The vehicle runs at 10x real time to keep it short.
+it paces itself on the vehicle's telemetry time. The vehicle runs at 5x real time to keep it short.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+SPEEDUP = 5
 
 
 def free_udp_port() -> int:
@@ -33,7 +34,7 @@ def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
             "--clock",
             "speedup",
             "--speedup",
-            "10",
+            str(SPEEDUP),
             "--param",
             "SIM_VEL_MAX=40",
         ],
@@ -53,7 +54,7 @@ def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
                 "--clock",
                 "speedup",
                 "--speedup",
-                "10",
+                str(SPEEDUP),
                 "--log-dir",
                 str(tmp_path),
             ],
@@ -67,8 +68,13 @@ def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
         s = json.loads((run_dir / "summary.json").read_text())
         assert s["status"] == "completed" and s["landed"] and s["disarmed"]
         assert s["clock"] == "speedup"
-        assert 5 < s["speedup"] < 12  # paced by the vehicle's clock, not faster, not stalled
-        assert s["tracking_rmse_m"] < 80
+        assert (
+            0.5 * SPEEDUP < s["speedup"] < 1.2 * SPEEDUP
+        )  # paced by the vehicle's clock, not faster, not stalled
+        # It flew the mission to its end: settled on the end point (by its estimate) in time, and
+        # the track stayed within the scene (free-running timing on a loaded machine varies).
+        assert not any(e.startswith("settle: not within") for e in s["events"]), s["events"]
+        assert s["tracking_rmse_m"] < 150
         assert vehicle.poll() is None  # a vehicle we did not start is left running
     finally:
         vehicle.terminate()

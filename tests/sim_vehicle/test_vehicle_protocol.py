@@ -220,7 +220,10 @@ def test_gps_loss_stops_position_messages_and_clears_health(vehicle):
     _, gcs = vehicle
     gcs.mav.param_set_send(1, 1, b"SIM_GPS1_DISABLE", 1, A.MAV_PARAM_TYPE_INT32)
     gcs.wait("PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "SIM_GPS1_DISABLE")
+    # The last fix can still be in flight (GPS lag) when the GPS is disabled, and position
+    # messages stop once the latest fix is more than 1 s old: look from 1.5 s after the loss on.
     gcs.step(1.0)
+    gcs.step(0.5)
     msgs = gcs.step(1.0)
     assert _of(msgs, "GLOBAL_POSITION_INT") == _of(msgs, "LOCAL_POSITION_NED") == []
     assert _of(msgs, "GPS_RAW_INT") == []
