@@ -95,8 +95,10 @@ def _variants() -> dict[str, tuple[tuple[str, ...], str | None, str]]:
     }
 
 
-def run_specs(groups, seeds) -> list[RunSpec]:
-    """Every flight of the selected groups (shared runs are listed once, by key)."""
+def run_specs(groups, seeds, beyond_seeds=None) -> list[RunSpec]:
+    """Every flight of the selected groups (shared runs are listed once, by key). ``seeds`` for
+    Fig. 4/5, ``beyond_seeds`` (default: the same) for the crosswind and lag groups."""
+    beyond_seeds = seeds if beyond_seeds is None else beyond_seeds
     var = _variants()
     out: dict[str, RunSpec] = {}
 
@@ -134,11 +136,11 @@ def run_specs(groups, seeds) -> list[RunSpec]:
                 add(g, "paper", seeds[0], 20, t)
         elif g == "crosswind":
             for v in ("paper", "paper+drift", "paper+observed", "lag+wind"):
-                for s in seeds:
+                for s in beyond_seeds:
                     add(g, v, s, 20, 60.0, CROSSWIND)
         elif g == "lag":
             for v in ("paper", "lag", "lag+wind", "paper+observed"):
-                for s in seeds:
+                for s in beyond_seeds:
                     add(g, v, s, 20, 60.0)
     return list(out.values())
 
@@ -412,6 +414,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out-dir", type=Path, default=Path("docs/figures"))
     parser.add_argument("--mission", type=Path, default=Path("missions/paper.toml"))
     parser.add_argument("--seeds", type=int, default=50, help="wind seeds 0..S-1 (default 50)")
+    parser.add_argument(
+        "--beyond-seeds",
+        type=int,
+        default=None,
+        help="wind seeds 0..S-1 of the crosswind and lag groups (default: --seeds)",
+    )
     parser.add_argument("--jobs", type=int, default=2, help="flights in parallel (default 2)")
     parser.add_argument(
         "--groups",
@@ -439,7 +447,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: --seeds {args.seeds} / --jobs {args.jobs}: expected >= 1", file=sys.stderr)
         return 2
     seeds = list(range(args.seeds))
-    specs = run_specs(groups, seeds)
+    beyond = None if args.beyond_seeds is None else list(range(max(args.beyond_seeds, 1)))
+    specs = run_specs(groups, seeds, beyond)
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     tmp = None
     if args.runs_dir is None:
