@@ -381,7 +381,12 @@ def _fig5(results, out: Path) -> None:
     plt.close(fig)
 
 
-def _fig5_beyond(results, out: Path) -> None:
+def _lag_baseline(r: RunResult, seeds) -> bool:
+    """The paper's MPC at N1 = 20 in the mission's wind, on the lag table's seeds."""
+    return _is_fig5(r) and r.spec.horizon == 20 and r.spec.seed in seeds
+
+
+def _fig5_beyond(results, out: Path, seeds) -> None:
     groups = [
         (g, t)
         for g, t in (
@@ -393,7 +398,7 @@ def _fig5_beyond(results, out: Path) -> None:
     for ax, (g, title) in zip(axes, groups, strict=True):
         by: dict[str, list[float]] = {}
         for r in results:
-            if r.spec.group == g or (g == "lag" and _is_fig5(r) and r.spec.horizon == 20):
+            if r.spec.group == g or (g == "lag" and _lag_baseline(r, seeds)):
                 by.setdefault(r.spec.variant, []).append(r.mse_m2)
         for v, mse in sorted(by.items()):
             _cdf(ax, mse, f"{v} (median {np.median(mse):.1f} m^2)")
@@ -449,6 +454,7 @@ def run(args: argparse.Namespace) -> int:
     seeds = list(range(args.seeds))
     beyond = None if args.beyond_seeds is None else list(range(max(args.beyond_seeds, 1)))
     specs = run_specs(groups, seeds, beyond)
+    beyond_set = set(seeds if beyond is None else beyond)
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     tmp = None
     if args.runs_dir is None:
@@ -481,9 +487,7 @@ def run(args: argparse.Namespace) -> int:
         if g in groups:
             rows = summary_rows(
                 results,
-                lambda r, g=g: (
-                    r.spec.group == g or (g == "lag" and _is_fig5(r) and r.spec.horizon == 20)
-                ),
+                lambda r, g=g: r.spec.group == g or (g == "lag" and _lag_baseline(r, beyond_set)),
                 lambda r: r.spec.variant,
             )
             rows.sort(key=lambda r: r["key"])
@@ -491,7 +495,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"### {title}\n")
             print(_markdown(rows, "variant") + "\n")
     if "crosswind" in groups or "lag" in groups:
-        _fig5_beyond(results, args.out_dir)
+        _fig5_beyond(results, args.out_dir, beyond_set)
     if args.json is not None:
         args.json.write_text(json.dumps(tables, indent=2) + "\n")
     return 0
