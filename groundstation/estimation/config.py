@@ -7,10 +7,18 @@ GPS-grade receiver (1 m horizontal, 0.1 m/s velocity, 5 Hz).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
 from scipy.stats import chi2
+
+
+@functools.lru_cache(maxsize=64)
+def _gate_thresholds(probability: float) -> tuple[float, ...]:
+    """Chi-square quantiles at ``probability`` for 1..6 dof (cached: chi2.ppf costs ~1 ms and
+    the filter derives a config per airspeed bucket)."""
+    return tuple(float(chi2.ppf(probability, dof)) for dof in range(1, 7))
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -118,8 +126,7 @@ class EkfConfig:
                 f"EkfConfig.turbulence_time_constant_s = {self.turbulence_time_constant_s!r}: "
                 f"expected 1/tau to differ from Kp + k_drag = {a!r} 1/s (closed-form transition)"
             )
-        thresholds = tuple(float(chi2.ppf(p, dof)) for dof in range(1, 7))
-        object.__setattr__(self, "_gate_thresholds", thresholds)
+        object.__setattr__(self, "_gate_thresholds", _gate_thresholds(p))
 
     def turbulence_time_constant_at(self, airspeed_mps: float) -> float:
         """Dryden correlation time L / V at an airspeed [s]; 1/tau kept <= (Kp + k_drag) / 2."""

@@ -131,6 +131,31 @@ class _ProcessEkf(ExtendedKalmanFilter):
         v_cmd, dt_s, linear, cfg = u
         self.x, self.F, self.Q = models.propagate(self.x, v_cmd, dt_s, cfg, linear)
 
+    def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
+        """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
+
+        filterpy inverts S with scipy (input checks, ~30 us) and deep-copies z; here one numpy
+        solve gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P symmetric) and the NIS
+        y^T S^-1 y (``self.nis``). ``self.SI`` is not formed (None). R must be given.
+        """
+        h_mat = HJacobian(self.x, *args)
+        p = self.P
+        hp = h_mat @ p
+        self.S = hp @ h_mat.T + R
+        y = residual(z, Hx(self.x, *hx_args))
+        sol = np.linalg.solve(self.S, np.column_stack([hp, y]))
+        k = sol[:, :-1].T
+        si_y = sol[:, -1]
+        self.y, self.K, self.SI = y, k, None
+        self.nis = float(y @ si_y)
+        self.x = self.x + p @ (h_mat.T @ si_y)
+        i_kh = self._I - k @ h_mat
+        self.P = i_kh @ p @ i_kh.T + k @ R @ k.T
+        self._log_likelihood = self._likelihood = self._mahalanobis = None
+        self.z = np.array(z, dtype=float)
+        self.x_post = self.x
+        self.P_post = self.P
+
 
 def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
     return z - z_pred  # longitude wrap is already inside models.geodetic_to_z
@@ -456,7 +481,7 @@ class DriftEkf:
         h_mat = np.vstack([models.H_position(geo, self._origin), models.velocity_rows(n_vel)])
         x_prior, p_prior = kf.x, kf.P
         kf.update(fix.z, lambda _x: h_mat, lambda _x: z_pred, R=fix.R, residual=_residual)
-        nis = float(kf.y @ kf.SI @ kf.y)  # filterpy's innovation and inverse S
+        nis = kf.nis
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)

@@ -39,7 +39,8 @@ IDX_VD = 9
 
 _WGS84 = Ellipsoid.from_name("wgs84")
 _A_M = float(_WGS84.semimajor_axis)
-_E2 = 1.0 - (float(_WGS84.semiminor_axis) / _A_M) ** 2
+_B_M = float(_WGS84.semiminor_axis)
+_E2 = 1.0 - (_B_M / _A_M) ** 2
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
 _QUAD_SEGMENT_S = 0.25
 _I2 = np.eye(2)
@@ -563,20 +564,28 @@ NEWTON_TOL_M = 1e-4
 _NEWTON_MAX_ITER = 8
 
 
+def geodetic2ecef(lat_rad: float, lon_rad: float, alt_m: float) -> tuple[float, float, float]:
+    """WGS84 geodetic -> ECEF [m]: pymap3d.geodetic2ecef's formula on floats (no array
+    handling: ~1 us instead of ~5 us; a test checks both agree)."""
+    cl, sl = math.cos(lat_rad), math.sin(lat_rad)
+    n = _A_M * _A_M / math.hypot(_A_M * cl, _B_M * sl)
+    r = (n + alt_m) * cl
+    return r * math.cos(lon_rad), r * math.sin(lon_rad), (n * (_B_M / _A_M) ** 2 + alt_m) * sl
+
+
 def _newton_ned2geodetic(
     p_ned_m: np.ndarray, origin: GeodeticOrigin, seed_geo: tuple[float, float, float]
 ) -> tuple[float, float, float]:
     """Solve ned(lat, lon, alt) = p_ned_m for (lat_rad, lon_rad, alt_m) by Newton.
 
-    ned() is pymap3d.geodetic2ecef followed by the fixed rotation into the origin's NED axes
+    ned() is geodetic2ecef (pymap3d's formula) followed by the fixed rotation into the origin's NED axes
     (what pymap3d.geodetic2ned computes, without recomputing the origin every call).
     """
     lat, lon, alt = seed_geo
     rot = origin.ecef_from_ned.T
     for _ in range(_NEWTON_MAX_ITER):
-        xyz = pymap3d.geodetic2ecef(lat, lon, alt, _WGS84, deg=False)
-        r = p_ned_m - rot @ (np.array(xyz, dtype=float) - origin.ecef_m)
-        if math.sqrt(r @ r) < NEWTON_TOL_M:
+        r = p_ned_m - rot @ (np.array(geodetic2ecef(lat, lon, alt)) - origin.ecef_m)
+        if r @ r < NEWTON_TOL_M * NEWTON_TOL_M:
             return lat, lon, alt
         step = _geodetic_per_ned(lat, lon, alt, origin) @ r
         lat, lon, alt = lat + float(step[0]), lon + float(step[1]), alt + float(step[2])

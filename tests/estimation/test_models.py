@@ -166,6 +166,15 @@ def test_h_is_pymap3d_geodetic_conversion(p_ned):
     np.testing.assert_allclose(zm, z, atol=1e-6)
 
 
+@pytest.mark.parametrize(
+    "lat_deg, lon_deg, alt_m", [(-35.36, 149.17, 584.0), (0.0, -179.9, -50.0), (71.0, 25.0, 9e3)]
+)
+def test_geodetic2ecef_is_pymap3d(lat_deg, lon_deg, alt_m):
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    ref = pymap3d.geodetic2ecef(lat, lon, alt_m, deg=False)
+    np.testing.assert_allclose(models.geodetic2ecef(lat, lon, alt_m), ref, rtol=0, atol=1e-8)
+
+
 @pytest.mark.parametrize("n_vel", [0, 2, 3])
 def test_measurement_jacobian_equals_finite_differences(n_vel):
     x = np.zeros(models.N_STATE)
