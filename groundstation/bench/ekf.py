@@ -3,7 +3,8 @@
 Rows: ``in_order`` (the fix arrives after the previous one: one predict, one update) and
 ``lagged`` (the fix arrives after the 10 Hz command that followed its sample time, as with
 the simulator's 100 ms GPS lag: the command is replayed after the update). Times are per fix,
-in microseconds, over ``--fixes`` fixes after ``--warmup`` ones.
+in microseconds, over ``--fixes`` fixes after ``--warmup`` ones: wall (perf_counter) and the
+thread's CPU time (thread_time, less sensitive to other processes on a loaded machine).
 """
 
 from __future__ import annotations
@@ -44,22 +45,28 @@ def _fixes(n: int, seed: int) -> list[tuple[float, float, float, float, np.ndarr
 def _time_row(name: str, lag: bool, fixes, warmup: int) -> dict:
     ekf = DriftEkf(EkfConfig(), *_ORIGIN)
     v_cmd = np.array([5.0, 0.0])
-    times_us = []
+    times_us, cpu_us = [], []
     ekf.command(0.0, v_cmd)
     for i, (t, lat, lon, alt, v) in enumerate(fixes):
         if lag:
             ekf.command(t + 0.1, v_cmd)
+        c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
         ekf.update_gps(t, lat, lon, alt, v_ned_mps=v)
         dt_ns = time.perf_counter_ns() - t0
+        dc_ns = time.thread_time_ns() - c0
         if i >= warmup:
             times_us.append(dt_ns * 1e-3)
+            cpu_us.append(dc_ns * 1e-3)
     arr = np.array(times_us)
+    cpu = np.array(cpu_us)
     return {
         "name": name,
         "median_us": float(np.median(arr)),
         "p99_us": float(np.percentile(arr, 99)),
         "mean_us": float(arr.mean()),
+        "cpu_median_us": float(np.median(cpu)),
+        "cpu_p99_us": float(np.percentile(cpu, 99)),
         "n": int(arr.size),
     }
 

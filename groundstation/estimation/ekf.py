@@ -20,6 +20,7 @@ from enum import Enum
 import numpy as np
 import pymap3d
 from filterpy.kalman import ExtendedKalmanFilter
+from scipy.linalg.lapack import dposv as _dposv
 
 from . import models
 from .config import EkfConfig
@@ -116,8 +117,12 @@ class _Fix:
     t_us: int
     z: np.ndarray  # scaled geodetic position, then velocity
     geo_deg: tuple[float, float, float]
+    geo_rad: tuple[float, float, float]  # lat, lon in radians, alt in metres
     v_ned_mps: np.ndarray | None
     R: np.ndarray
+
+
+_VELOCITY_ROWS = {n: models.velocity_rows(n) for n in (0, 2, 3)}
 
 
 class _ProcessEkf(ExtendedKalmanFilter):
@@ -134,8 +139,9 @@ class _ProcessEkf(ExtendedKalmanFilter):
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
         """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
 
-        filterpy inverts S with scipy (input checks, ~30 us) and deep-copies z; here one numpy
-        solve gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P symmetric) and the NIS
+        filterpy inverts S with scipy (input checks, ~30 us) and deep-copies z; here one
+        Cholesky solve (LAPACK dposv) gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P symmetric)
+        and the NIS
         y^T S^-1 y (``self.nis``). ``self.SI`` is not formed (None). R must be given.
         """
         h_mat = HJacobian(self.x, *args)
@@ -143,7 +149,12 @@ class _ProcessEkf(ExtendedKalmanFilter):
         hp = h_mat @ p
         self.S = hp @ h_mat.T + R
         y = residual(z, Hx(self.x, *hx_args))
-        sol = np.linalg.solve(self.S, np.column_stack([hp, y]))
+        rhs = np.empty((y.size, p.shape[0] + 1))
+        rhs[:, :-1] = hp
+        rhs[:, -1] = y
+        _, sol, info = _dposv(self.S, rhs)  # Cholesky solve (S is SPD); LAPACK, no checks
+        if info != 0:  # not positive definite numerically: LU (raises if singular)
+            sol = np.linalg.solve(self.S, rhs)
         k = sol[:, :-1].T
         si_y = sol[:, -1]
         self.y, self.K, self.SI = y, k, None
@@ -172,7 +183,7 @@ def _finite(name: str, value) -> float:
 
 def _vector(name: str, value, sizes: tuple[int, ...]) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
-    if arr.ndim != 1 or arr.size not in sizes or not np.all(np.isfinite(arr)):
+    if arr.ndim != 1 or arr.size not in sizes or not math.isfinite(arr.sum()):
         raise ValueError(f"{name} = {value!r}: expected a finite vector of length {sizes}")
     return arr
 
@@ -201,6 +212,7 @@ class DriftEkf:
         self._kf = _ProcessEkf()
         self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._variants: dict[int, EkfConfig] = {}
+        self._r_cache: dict[tuple[float, int], np.ndarray] = {}
         self._events: list[_Event] = []
         self._times: list[float] = []
         self._recent_fix_keys: deque[tuple] = deque(maxlen=32)
@@ -281,12 +293,17 @@ class DriftEkf:
             sigma_h = _finite("eph_m", eph_m)
             if sigma_h <= 0.0:
                 raise ValueError(f"eph_m = {eph_m!r}: expected a 1-sigma > 0 in metres")
-        z_pos = models.geodetic_to_z(math.radians(lat), math.radians(lon), alt, self._origin)
+        geo_rad = (math.radians(lat), math.radians(lon), alt)
+        z_pos = models.geodetic_to_z(*geo_rad, self._origin)
         z = z_pos if vel is None else np.concatenate([z_pos, vel])
-        r = models.R(
-            sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel
-        )
-        fix = _Fix(t_us=t_us, z=z, geo_deg=(lat, lon, alt), v_ned_mps=vel, R=r)
+        r = self._r_cache.get((sigma_h, n_vel))
+        if r is None:
+            r = models.R(
+                sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel
+            )
+            if len(self._r_cache) < self._CACHE_SIZE:
+                self._r_cache[(sigma_h, n_vel)] = r
+        fix = _Fix(t_us=t_us, z=z, geo_deg=(lat, lon, alt), geo_rad=geo_rad, v_ned_mps=vel, R=r)
         result = self._insert(_Event(t_s=t_s, kind="fix", payload=fix))
         if result.status is not UpdateStatus.STALE:
             self._recent_fix_keys.append(key)
@@ -387,7 +404,7 @@ class DriftEkf:
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         kf = self._kf
         saved = (kf.x, kf.P, kf.F, kf.Q)
-        kf.x, kf.P = snap.x.copy(), snap.P.copy()
+        kf.x, kf.P = snap.x, snap.P  # not modified in place
         self._predict_kf(snap.v_cmd, t_s - snap.t_s)
         x, p = kf.x, 0.5 * (kf.P + kf.P.T)
         kf.x, kf.P, kf.F, kf.Q = saved
@@ -443,7 +460,7 @@ class DriftEkf:
             if s.x is None:
                 x, p = None, None
             else:
-                self._kf.x, self._kf.P = s.x.copy(), s.P.copy()
+                self._kf.x, self._kf.P = s.x, s.P  # not modified in place
                 self._predict_kf(s.v_cmd, event.t_s - s.t_s)
                 x = models.change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
                 p = self._kf.P
@@ -471,14 +488,16 @@ class DriftEkf:
         if s.x is None:
             return self._initialise(s, event, fix, gate)
         kf = self._kf
-        kf.x, kf.P = s.x.copy(), s.P.copy()
+        kf.x, kf.P = s.x, s.P  # never modified in place: every step makes new arrays
         self._predict_kf(s.v_cmd, event.t_s - s.t_s)
         n_vel = dof - 3
-        lat, lon, alt = fix.geo_deg
-        seed = (math.radians(lat), math.radians(lon), alt)
-        z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=seed)
-        z_pred = np.concatenate([z_pos, kf.x[[2, 3, 9][:n_vel]]])
-        h_mat = np.vstack([models.H_position(geo, self._origin), models.velocity_rows(n_vel)])
+        z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
+        h_mat = np.empty((dof, N_STATE))
+        h_mat[:3] = models.H_position(geo, self._origin)
+        h_mat[3:] = _VELOCITY_ROWS[n_vel]
+        z_pred = np.empty(dof)
+        z_pred[:3] = z_pos
+        z_pred[3:] = _VELOCITY_ROWS[n_vel] @ kf.x
         x_prior, p_prior = kf.x, kf.P
         kf.update(fix.z, lambda _x: h_mat, lambda _x: z_pred, R=fix.R, residual=_residual)
         nis = kf.nis

@@ -593,13 +593,25 @@ def _newton_ned2geodetic(
 
 
 def _geodetic_per_ned(lat: float, lon: float, alt: float, origin: GeodeticOrigin) -> np.ndarray:
-    """d(lat_rad, lon_rad, alt_m) / d(p_ned at the origin's frame) at a geodetic point."""
-    m, n = _radii(lat)
-    axes = _ned_axes_in_ecef(lat, lon)  # columns north, east, down at the point
-    rows = np.empty((3, 3))
-    rows[0] = axes[:, 0] / (m + alt)
-    rows[1] = axes[:, 1] / ((n + alt) * math.cos(lat))
-    rows[2] = -axes[:, 2]
+    """d(lat_rad, lon_rad, alt_m) / d(p_ned at the origin's frame) at a geodetic point.
+
+    Rows: north / (M + h), east / ((N + h) cos lat) and up at the point (ECEF), times the
+    origin's NED axes.
+    """
+    sp, cp = math.sin(lat), math.cos(lat)
+    sl, cl = math.sin(lon), math.cos(lon)
+    w = math.sqrt(1.0 - _E2 * sp * sp)
+    n = _A_M / w
+    m = n * (1.0 - _E2) / (w * w)
+    kn = 1.0 / (m + alt)
+    ke = 1.0 / ((n + alt) * cp)
+    rows = np.array(
+        [
+            [-sp * cl * kn, -sp * sl * kn, cp * kn],
+            [-sl * ke, cl * ke, 0.0],
+            [cp * cl, cp * sl, sp],
+        ]
+    )
     return rows @ origin.ecef_from_ned
 
 
