@@ -386,11 +386,7 @@ class DriftEkf:
         if hit is None:
             if len(self._cache) >= self._CACHE_SIZE:
                 self._cache.clear()
-            hit = (
-                models.transition_matrix(dt_s, cfg),
-                models.input_matrix(dt_s, cfg),
-                models.process_noise(dt_s, cfg),
-            )
+            hit = models.linear_model(dt_s, cfg)
             self._cache[key] = hit
         return hit
 

@@ -108,36 +108,71 @@ def transition_matrix_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
     return _phi_axis(np.array([dt_s]), cfg)[0]
 
 
-def process_noise_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
-    """Q_d = int_0^dt Phi(s) G Qc G^T Phi(s)^T ds of one horizontal axis (composite Gauss-Legendre)."""
+def _quadrature(dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of the composite 6-point Gauss-Legendre rule on [0, dt_s]."""
     n_seg = max(1, math.ceil(dt_s / _QUAD_SEGMENT_S))
     h = dt_s / n_seg
     starts = np.arange(n_seg) * h
     s = (starts[:, None] + 0.5 * h * (_GL_NODES[None, :] + 1.0)).ravel()
-    w = np.tile(0.5 * h * _GL_WEIGHTS, n_seg)
-    phi = _phi_axis(s, cfg)
-    q = np.einsum("m,mij,jk,mlk->il", w, phi, _noise_density_axis(cfg), phi)
+    return s, np.tile(0.5 * h * _GL_WEIGHTS, n_seg)
+
+
+def _noise_integral(phi: np.ndarray, w: np.ndarray, cfg: EkfConfig) -> np.ndarray:
+    """sum_m w_m Phi_m G Qc G^T Phi_m^T of one axis, from the transitions at the nodes."""
+    a = (phi @ _noise_density_axis(cfg)) * w[:, None, None]
+    q = a.transpose(1, 0, 2).reshape(4, -1) @ phi.transpose(1, 0, 2).reshape(4, -1).T
     return 0.5 * (q + q.T)
+
+
+def process_noise_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
+    """Q_d = int_0^dt Phi(s) G Qc G^T Phi(s)^T ds of one horizontal axis (composite Gauss-Legendre)."""
+    s, w = _quadrature(dt_s)
+    return _noise_integral(_phi_axis(s, cfg), w, cfg)
+
+
+def _interleave(a4: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Write a per-axis (4, k) block into out[:8, :2k] for both axes: np.kron(a4, I2)."""
+    k = a4.shape[1]
+    out[0:8:2, 0 : 2 * k : 2] = a4
+    out[1:8:2, 1 : 2 * k : 2] = a4
+    return out
+
+
+def _vertical(f: np.ndarray | None, q: np.ndarray | None, dt_s: float, cfg: EkfConfig) -> None:
+    """Fill the vertical nearly-constant-velocity block of F and/or Q (rows/cols 8, 9)."""
+    if f is not None:
+        f[8, 8] = f[9, 9] = 1.0
+        f[8, 9] = dt_s
+    if q is not None:
+        qz = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
+        q[8, 8] = qz * dt_s**3 / 3.0
+        q[8, 9] = q[9, 8] = qz * dt_s**2 / 2.0
+        q[9, 9] = qz * dt_s
 
 
 def transition_matrix(dt_s: float, cfg: EkfConfig) -> np.ndarray:
     """Full 10x10 transition F in the unsaturated regime (axes interleaved, vertical NCV)."""
-    f = np.zeros((N_STATE, N_STATE))
-    f[:8, :8] = np.kron(transition_matrix_axis(dt_s, cfg), _I2)
-    f[8, 8] = f[9, 9] = 1.0
-    f[8, 9] = dt_s
+    f = _interleave(transition_matrix_axis(dt_s, cfg), np.zeros((N_STATE, N_STATE)))
+    _vertical(f, None, dt_s, cfg)
     return f
 
 
 def process_noise(dt_s: float, cfg: EkfConfig) -> np.ndarray:
     """Full 10x10 discrete process noise Q for an interval of dt_s seconds."""
-    q = np.zeros((N_STATE, N_STATE))
-    q[:8, :8] = np.kron(process_noise_axis(dt_s, cfg), _I2)
-    qz = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
-    q[8, 8] = qz * dt_s**3 / 3.0
-    q[8, 9] = q[9, 8] = qz * dt_s**2 / 2.0
-    q[9, 9] = qz * dt_s
+    q = _interleave(process_noise_axis(dt_s, cfg), np.zeros((N_STATE, N_STATE)))
+    _vertical(None, q, dt_s, cfg)
     return q
+
+
+def linear_model(dt_s: float, cfg: EkfConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(F, B, Q) of the unsaturated model over dt_s: transition_matrix, input_matrix and
+    process_noise in one pass (one evaluation of the closed form at dt_s and the nodes)."""
+    s, w = _quadrature(dt_s)
+    phi = _phi_axis(np.concatenate([[dt_s], s]), cfg)
+    f = _interleave(phi[0], np.zeros((N_STATE, N_STATE)))
+    q = _interleave(_noise_integral(phi[1:], w, cfg), np.zeros((N_STATE, N_STATE)))
+    _vertical(f, q, dt_s, cfg)
+    return f, input_matrix(dt_s, cfg), q
 
 
 def accel_command_mps2(
@@ -365,11 +400,11 @@ def clipped_flow(
         if rem <= 1e-12:
             break
         if not clipped:
-            f_r = transition_matrix(rem, cfg)[:8, :8]
-            x_r = f_r @ x + input_matrix(rem, cfg)[:8] @ c
+            f_r, b_r, q_r = linear_model(rem, cfg)
+            f_r = f_r[:8, :8]
+            x_r = f_r @ x + b_r[:8] @ c
             if _clip_margin(x_r, c, m) <= 0.0:
-                q_r = process_noise(rem, cfg)[:8, :8]
-                x, phi, q = x_r, f_r @ phi, f_r @ q @ f_r.T + q_r
+                x, phi, q = x_r, f_r @ phi, f_r @ q @ f_r.T + q_r[:8, :8]
                 break
         h = rem / max(1, math.ceil(rem / step_s - 1e-9))  # equal steps <= step_s
         x1 = _rk4_state(x, c, h, m, clipped)
@@ -403,7 +438,7 @@ def propagate(
     """
     c = np.asarray(v_cmd_ne_mps, float)[:2]
     if linear is None:
-        linear = (transition_matrix(dt_s, cfg), input_matrix(dt_s, cfg), process_noise(dt_s, cfg))
+        linear = linear_model(dt_s, cfg)
     f_lin, b_lin, q_lin = linear
     x_lin = f_lin @ x + b_lin @ c
     if not (_is_saturated(x[2:4], c, cfg) or _is_saturated(x_lin[2:4], c, cfg)):
@@ -420,9 +455,7 @@ def propagate(
 
 def input_matrix(dt_s: float, cfg: EkfConfig) -> np.ndarray:
     """10x2 response of the full state to a held horizontal velocity command (unsaturated)."""
-    b = np.zeros((N_STATE, 2))
-    b[:8, :] = np.kron(_input_axis(dt_s, cfg)[:, None], _I2)
-    return b
+    return _interleave(_input_axis(dt_s, cfg)[:, None], np.zeros((N_STATE, 2)))
 
 
 def f(x: np.ndarray, v_cmd_ne_mps: np.ndarray, dt_s: float, cfg: EkfConfig) -> np.ndarray:

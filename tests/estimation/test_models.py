@@ -217,3 +217,17 @@ def test_config_rejects_bad_values_naming_the_field(field, value):
 def test_origin_rejects_bad_latitude():
     with pytest.raises(ValueError, match="lat_deg"):
         GeodeticOrigin(lat_deg=95.0, lon_deg=0.0)
+
+
+@pytest.mark.parametrize("dt_s", [0.013, 0.1, 0.6])
+def test_linear_model_is_the_three_closed_forms_in_one_pass(dt_s):
+    f, b, q = models.linear_model(dt_s, CFG)
+    np.testing.assert_allclose(f, models.transition_matrix(dt_s, CFG), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(b, models.input_matrix(dt_s, CFG), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(q, models.process_noise(dt_s, CFG), rtol=1e-13, atol=0)
+    # axes interleaved as np.kron(per_axis, I2), the vertical NCV block in rows/cols 8-9
+    np.testing.assert_allclose(
+        f[:8, :8], np.kron(models.transition_matrix_axis(dt_s, CFG), np.eye(2))
+    )
+    np.testing.assert_allclose(q[:8, :8], np.kron(models.process_noise_axis(dt_s, CFG), np.eye(2)))
+    assert f[8, 9] == dt_s and f[8, 8] == f[9, 9] == 1.0
