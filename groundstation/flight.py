@@ -167,17 +167,9 @@ class VehicleView:
 
 @dataclass
 class FlightLog:
-    """What the summary is computed from (all on the vehicle clock, mission frame)."""
+    """What the flight itself must remember; every figure comes from the recording instead."""
 
     t0_s: float | None = None  # vehicle time at mission start (end of take-off)
-    tick_t_s: list[float] = field(default_factory=list)
-    ref_m: list[np.ndarray] = field(default_factory=list)
-    est_m: list[np.ndarray] = field(default_factory=list)
-    truth_m: list[np.ndarray] = field(default_factory=list)
-    cmd_mps: list[np.ndarray] = field(default_factory=list)
-    solve_s: list[float] = field(default_factory=list)
-    truth_t_s: list[float] = field(default_factory=list)
-    truth_track_m: list[np.ndarray] = field(default_factory=list)
     n_mission_ticks: int = 0  # ticks within the mission's duration (the rest settle on the end)
     setpoints_sent: int = 0
     landed: bool = False
@@ -260,9 +252,6 @@ class Session:
         elif isinstance(rec, codec.TrueState):
             v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
             v.truth_v_ned_mps = rec.v_ned_mps
-            if self.log.t0_s is not None:
-                self.log.truth_t_s.append(t)
-                self.log.truth_track_m.append(v.truth_ned_m[:2].copy())
         elif isinstance(rec, codec.TrueWind):
             v.wind_ned_mps = rec.wind_ned_mps
         elif isinstance(rec, codec.Home):
@@ -522,13 +511,7 @@ def _log_tick(
     v_cmd: np.ndarray,
 ) -> None:
     log, v = s.log, s.view
-    log.tick_t_s.append(t)
-    log.ref_m.append(np.asarray(ref[:2], float))
-    log.cmd_mps.append(v_cmd)
     truth = v.truth_ned_m
-    log.truth_m.append(np.full(2, np.nan) if truth is None else truth[:2].copy())
-    log.est_m.append(np.full(2, np.nan) if est is None else est.p_ned_m.copy())
-    log.solve_s.append(0.0 if out is None else out.solve_s)
     stats = getattr(s.link, "stats", None)
     s.sink.on_tick(
         TickRecord(
