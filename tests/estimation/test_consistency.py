@@ -86,7 +86,8 @@ def test_drift_under_5_mps_steady_wind_within_0p5_within_20_s(seed):
     strict=True,
     reason="known gap: through 10-16 m/s steps the ensemble NEES is ~6.6-6.7 (81 % in band over"
     " 20 runs, 72 % over 50); NIS stays consistent. Not the sim's Euler step (same at 2 ms), not"
-    " the clipped-path Q; suspected: the first-order turbulence model at high airspeed.",
+    " the clipped-path Q, not the clipped-path integration (cut at the clip boundary: unchanged);"
+    " suspected: the first-order turbulence model at high airspeed.",
 )
 def test_consistent_through_saturating_steps():
     """Step commands of 10 m/s (|Kp dv| = 20 > a_max = 9.8 m/s^2: the clipped, RK4 path):
