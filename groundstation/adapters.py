@@ -115,9 +115,10 @@ class MpcTracker:
     ``config.model == "paper"``: the paper's MPC, state ``[q; v_prev]`` (eq. 12), q from the
     estimate, v_prev the horizontal command this tracker sent last. With ``offset_free`` a
     velocity disturbance d enters the prediction (q_{k+1} = q_k + dt (v_k + d)); which one is
-    ``config.disturbance``: "observed" (default) ``d = v_hat - v_prev``, the estimated ground
-    velocity minus the last command, which also absorbs the velocity loop's lag and drag
-    shortfall; or "drift", the EKF's wind drift ``d = g (w - v_cmd)``.
+    ``config.disturbance``: "drift" (default), the EKF's wind drift ``d = g (w - v_cmd)``, or
+    "observed", ``d = v_hat - v_prev``, the estimated ground velocity minus the last command.
+    In lockstep flights neither beats the plain paper MPC, and "observed" is clearly worse
+    (docs/control.md); the lag model below is what removes the wind offset.
 
     ``config.model == "lag"`` (beyond the paper): state ``[q; v_hat; v_prev]`` with the
     vehicle's velocity response in the prediction; the reference is the ground velocity at each
@@ -194,12 +195,12 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     limit, so that a loaded machine cannot change the flight. ``control.model`` selects the
     prediction model (with the vehicle's velocity gain and drag for "lag"); the offset-free
     disturbance signal is ``control.disturbance`` once the mission has that key, until then the
-    environment variable GROUNDSTATION_MPC_DISTURBANCE ("observed", the default, or "drift")."""
+    environment variable GROUNDSTATION_MPC_DISTURBANCE ("drift", the default, or "observed")."""
     c, v = mission.control, mission.vehicle
     extra = {"time_limit_s": 0.0} if deterministic else {}
     # control.disturbance is not a mission key (yet): the environment selects it for experiments.
     disturbance = getattr(c, "disturbance", None) or os.environ.get(
-        "GROUNDSTATION_MPC_DISTURBANCE", "observed"
+        "GROUNDSTATION_MPC_DISTURBANCE", "drift"
     )
     return MpcConfig(
         **extra,

@@ -93,7 +93,8 @@ class MpcConfig:
     first-order velocity response with gain velocity_gain_per_s and drag drag_per_s, 1/s; state
     [q; v; v_prev], r1 then weighs the ground velocity v - v_ref; see ``model.lag_model``).
     disturbance: which estimate the flight adapter (``adapters.MpcTracker``) feeds as the
-    paper model's drift d when offset-free: "drift" (the EKF's d) or "observed" (v_hat - v_cmd).
+    paper model's drift d when offset-free: "drift" (the EKF's d, the default: in flights it
+    does less harm than "observed", see docs/control.md) or "observed" (v_hat - v_cmd).
     The lag model's disturbance is always the EKF's wind. demand_max_mps2 (lag model only):
     bound on the acceleration the velocity loop is asked for, Kp (u - v), on every predicted
     step (see ``AccelerationRows``).
@@ -119,7 +120,7 @@ class MpcConfig:
     model: str = "paper"
     velocity_gain_per_s: float = 2.0
     drag_per_s: float = 0.3
-    disturbance: str = "observed"
+    disturbance: str = "drift"
     demand_max_mps2: float = 12.0
 
     def __post_init__(self) -> None:

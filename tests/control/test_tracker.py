@@ -1,0 +1,82 @@
+"""adapters.MpcTracker / mpc_config_for: what the flight loop's MPC is fed."""
+
+import numpy as np
+import pytest
+
+from groundstation.adapters import MpcTracker, mpc_config_for
+from groundstation.control.mpc import MpcConfig
+from groundstation.control.reference import resample_plan
+from groundstation.flight import StateEstimate
+from groundstation.mission import load_mission
+
+EST = StateEstimate(
+    t_s=1.0,
+    p_ned_m=np.array([3.0, -1.0]),
+    v_ned_mps=np.array([4.0, 0.5]),
+    drift_ned_mps=np.array([-0.6, 0.39]),
+    down_m=-100.0,
+)
+
+
+def _tracker(monkeypatch, *, model, offset_free, disturbance="drift"):
+    ref = resample_plan(np.array([0.0, 1.0, 2.0]), np.array([[0, 0], [5, 0], [10, 0.0]]), 0.1)
+    cfg = MpcConfig(horizon=5, model=model, disturbance=disturbance)
+    tr = MpcTracker(ref, cfg, offset_free=offset_free)
+    seen = []
+    real = tr.mpc.solve
+
+    def spy(x, window, d):
+        seen.append((np.array(x), np.array(window), None if d is None else np.array(d)))
+        return real(x, window, d)
+
+    monkeypatch.setattr(tr.mpc, "solve", spy)
+    return tr, ref, seen
+
+
+@pytest.mark.parametrize(
+    ("model", "offset_free", "disturbance"),
+    [
+        ("paper", False, "drift"),
+        ("paper", True, "drift"),
+        ("paper", True, "observed"),
+        ("lag", False, "drift"),
+        ("lag", True, "drift"),
+    ],
+)
+def test_tracker_feeds_the_documented_state_reference_and_disturbance(
+    monkeypatch, model, offset_free, disturbance
+):
+    tr, ref, seen = _tracker(
+        monkeypatch, model=model, offset_free=offset_free, disturbance=disturbance
+    )
+    out1 = tr.command(0, EST)
+    tr.command(1, EST)
+    x, window, d = seen[1]
+    v_prev = out1.v_ned_mps
+    g = 0.3 / 2.3
+    if model == "paper":
+        assert x == pytest.approx(np.concatenate([EST.p_ned_m, v_prev]))
+        assert window == pytest.approx(ref.window(1, 5))
+        want = None
+        if offset_free:
+            want = EST.drift_ned_mps if disturbance == "drift" else EST.v_ned_mps - v_prev
+    else:
+        assert x == pytest.approx(np.concatenate([EST.p_ned_m, EST.v_ned_mps, v_prev]))
+        assert window == pytest.approx(ref.ground_window(1, 5))
+        want = EST.drift_ned_mps / g + v_prev if offset_free else None  # the EKF's wind
+    if want is None:
+        assert d is None
+    else:
+        assert d == pytest.approx(want)
+
+
+def test_mpc_config_for_reads_the_model_and_the_vehicle(monkeypatch):
+    m = load_mission("missions/paper.toml", ["control.model=lag", "vehicle.drag_per_s=0.4"])
+    monkeypatch.delenv("GROUNDSTATION_MPC_DISTURBANCE", raising=False)
+    cfg = mpc_config_for(m, deterministic=True)
+    assert cfg.model == "lag" and cfg.drag_per_s == 0.4 and cfg.time_limit_s == 0.0
+    assert cfg.velocity_gain_per_s == m.vehicle.velocity_gain_per_s
+    assert cfg.demand_max_mps2 == pytest.approx(1.5 * m.vehicle.accel_max_mps2)
+    assert cfg.disturbance == "drift"
+    monkeypatch.setenv("GROUNDSTATION_MPC_DISTURBANCE", "observed")
+    assert mpc_config_for(m).disturbance == "observed"
