@@ -53,6 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--naive-every", type=int, default=1, help="time the naive baseline every K-th step"
     )
+    parser.add_argument(
+        "--model",
+        choices=("paper", "lag"),
+        default="paper",
+        help="prediction model (lag: state [q; v; v_prev], demand rows up to 12 m/s^2; no naive "
+        "baseline, its naive_* fields are NaN; --offset-free feeds the true wind)",
+    )
 
 
 def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np.ndarray:
@@ -79,16 +86,27 @@ def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.n
 
 
 def _row(horizon: int, args, ref, wind) -> dict:
-    config = MpcConfig(horizon=horizon)
+    lag = getattr(args, "model", "paper") == "lag"
+    if lag:  # as adapters.mpc_config_for sets it up for missions/paper.toml (1.5 x 8 m/s^2)
+        config = MpcConfig(
+            horizon=horizon, model="lag", demand_max_mps2=12.0, accel_polygon_sides=16
+        )
+    else:
+        config = MpcConfig(horizon=horizon)
     controller = MpcController(config)
     vehicle = LagVehicle()
     p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
     wall_us, cpu_us, naive_us, iterations, err, osqp_us = [], [], [], [], [], []
     fallbacks = early = 0
     for k in range(ref.n_samples - 1):
-        x_hat = np.concatenate([p, v_cmd])
-        window = ref.window(k, horizon)
-        d = v - v_cmd if args.offset_free else None
+        if lag:
+            x_hat = np.concatenate([p, v, v_cmd])
+            window = ref.ground_window(k, horizon)
+            d = wind[k] if args.offset_free else None
+        else:
+            x_hat = np.concatenate([p, v_cmd])
+            window = ref.window(k, horizon)
+            d = v - v_cmd if args.offset_free else None
         c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
         sol = controller.solve(x_hat, window, d)
@@ -100,7 +118,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
         osqp_us.append(sol.solve_s * 1e6)
         fallbacks += sol.fallback_used
         early += sol.status in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
-        if k % args.naive_every == 0:
+        if k % args.naive_every == 0 and not lag:
             t2 = time.perf_counter_ns()
             _naive_step(config, controller.r3, x_hat, window, d)
             naive_us.append((time.perf_counter_ns() - t2) * 1e-3)
@@ -118,9 +136,9 @@ def _row(horizon: int, args, ref, wind) -> dict:
         "osqp_median_us": float(np.median(osqp_us)),
         "overhead_median_us": float(np.median(outside)),
         "overhead_p99_us": float(np.percentile(outside, 99)),
-        "naive_median_us": float(np.median(naive)),
-        "naive_p99_us": float(np.percentile(naive, 99)),
-        "speedup": float(np.median(naive) / np.median(wall)),
+        "naive_median_us": float(np.median(naive)) if len(naive) else float("nan"),
+        "naive_p99_us": float(np.percentile(naive, 99)) if len(naive) else float("nan"),
+        "speedup": float(np.median(naive) / np.median(wall)) if len(naive) else float("nan"),
         "iterations_median": float(np.median(iterations)),
         "iterations_p99": float(np.percentile(iterations, 99)),
         "fallbacks": int(fallbacks),

@@ -17,3 +17,12 @@ def test_bench_rows_have_the_documented_keys():
     assert row["p99_us"] >= row["median_us"]
     assert row["steps"] == 60
     assert isinstance(bench_mpc.HELP, str) and bench_mpc.HELP
+
+
+def test_bench_flies_the_lag_model_too():
+    parser = argparse.ArgumentParser()
+    bench_mpc.add_arguments(parser)
+    args = parser.parse_args(["--horizons", "5", "--duration-s", "6", "--model", "lag"])
+    (row,) = bench_mpc.run(args)
+    assert row["median_us"] > 0.0 and row["steps"] == 60
+    assert row["naive_median_us"] != row["naive_median_us"]  # NaN: no naive baseline for lag
