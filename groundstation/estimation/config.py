@@ -66,6 +66,10 @@ class EkfConfig:
     steady_wind_walk_mps_rts: float = 0.01  # random walk of the mean wind [m/s/sqrt(s)]
     wind_prior_sigma_mps: float = 5.0  # prior std of the steady wind per axis [m/s]
     vertical_accel_noise_density_mps2_rthz: float = 0.3  # [m/s^2/sqrt(Hz)]
+    # Vertical loop (used when the ground station sends vertical commands):
+    # a_z = clip(Kp_z (v_cmd_d - v_d), +-vertical_accel_max_mps2) - k_drag v_d
+    vertical_loop_gain_1ps: float = 5.0  # Kp_z, PSC_VELZ_P [1/s]
+    vertical_accel_max_mps2: float = 5.0  # SIM_ACCZ_MAX [m/s^2]
     vertical_velocity_prior_sigma_mps: float = 1.0  # used when a fix carries no vertical velocity
     horizontal_velocity_prior_sigma_mps: float = 5.0  # used when a fix carries no velocity
     gps_horizontal_sigma_m: float = 1.0  # per axis
@@ -100,6 +104,8 @@ class EkfConfig:
             "process_noise_scale",
             "turbulence_min_airspeed_mps",
             "turbulence_psd_factor",
+            "vertical_loop_gain_1ps",
+            "vertical_accel_max_mps2",
         ):
             _check_positive(name, getattr(self, name))
         for name in (

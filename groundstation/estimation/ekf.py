@@ -98,6 +98,8 @@ class _Snapshot:
     x: np.ndarray | None
     P: np.ndarray | None
     v_cmd: np.ndarray
+    v_cmd_d: float | None  # vertical command [m/s, down], None: none sent (NCV vertical)
+    commanded: bool  # a command has been received since the (re)start
     n_fixes: int
     n_gated: int
     t_last_fix_s: float
@@ -133,8 +135,8 @@ class _ProcessEkf(ExtendedKalmanFilter):
 
     def predict_x(self, u=0) -> None:
         """Non-linear propagation; sets F and Q, which filterpy's predict then uses for P."""
-        v_cmd, dt_s, linear, cfg = u
-        self.x, self.F, self.Q = models.propagate(self.x, v_cmd, dt_s, cfg, linear)
+        v_cmd, v_cmd_d, dt_s, linear, cfg = u
+        self.x, self.F, self.Q = models.propagate(self.x, v_cmd, dt_s, cfg, linear, v_cmd_d)
 
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
         """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
@@ -170,6 +172,22 @@ class _ProcessEkf(ExtendedKalmanFilter):
 
 def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
     return z - z_pred  # longitude wrap is already inside models.geodetic_to_z
+
+
+def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd: np.ndarray, cfg: EkfConfig) -> None:
+    """Drift and turbulence (x[4:8]) from the wind prior, in place: E[w] = 0, so d = -g v_cmd;
+    their covariance the prior's, uncorrelated with position, velocity and altitude."""
+    g = cfg.drift_gain
+    var_t = cfg.turbulence_sigma_mps**2
+    var_w = cfg.wind_prior_sigma_mps**2 + var_t
+    x[4:6] = -g * v_cmd
+    x[6:8] = 0.0
+    p[4:8, :] = 0.0
+    p[:, 4:8] = 0.0
+    for i_d, i_t in ((4, 6), (5, 7)):
+        p[i_d, i_d] = g * g * var_w
+        p[i_t, i_t] = var_t
+        p[i_d, i_t] = p[i_t, i_d] = g * var_t
 
 
 def _finite(name: str, value) -> float:
@@ -219,7 +237,9 @@ class DriftEkf:
         self._fix_times_us: set[int] = set()
         self._restart(np.zeros(2))
 
-    def _restart(self, v_cmd: np.ndarray) -> None:
+    def _restart(
+        self, v_cmd: np.ndarray, v_cmd_d: float | None = None, commanded: bool = False
+    ) -> None:
         """Forget everything but the command in force: waiting for a first fix."""
         self._events.clear()
         self._times.clear()
@@ -230,6 +250,8 @@ class DriftEkf:
             x=None,
             P=None,
             v_cmd=v_cmd,
+            v_cmd_d=v_cmd_d,
+            commanded=commanded,
             n_fixes=0,
             n_gated=0,
             t_last_fix_s=-math.inf,
@@ -250,12 +272,14 @@ class DriftEkf:
     def command(self, t_s: float, v_cmd_ned_mps) -> None:
         """Record the velocity command the ground station sent, effective from vehicle time t_s.
 
-        Only the horizontal part enters the model (the vertical channel is nearly-constant
-        velocity). A command older than the history window is dropped.
+        (2,) north/east, or (3,) with the down component: then the vertical channel follows the
+        vehicle's vertical loop (models.vertical_flow) from this command on; without one it is
+        nearly-constant velocity. A command older than the history window is dropped.
         """
         t_s = _finite("t_s", t_s)
-        v = _vector("v_cmd_ned_mps", v_cmd_ned_mps, (2, 3))[:2].copy()
-        self._insert(_Event(t_s=t_s, kind="cmd", payload=v))
+        v = _vector("v_cmd_ned_mps", v_cmd_ned_mps, (2, 3))
+        v_d = float(v[2]) if v.size == 3 else None
+        self._insert(_Event(t_s=t_s, kind="cmd", payload=(v[:2].copy(), v_d)))
 
     def update_gps(
         self,
@@ -390,18 +414,18 @@ class DriftEkf:
             self._cache[key] = hit
         return hit
 
-    def _predict_kf(self, v_cmd: np.ndarray, dt_s: float) -> None:
+    def _predict_kf(self, v_cmd: np.ndarray, v_cmd_d: float | None, dt_s: float) -> None:
         """filterpy predict of self._kf over dt_s (no-op for dt_s <= 0)."""
         if dt_s <= 0.0:
             return
         cfg, bucket = self._model_config(self._kf.x, v_cmd)
-        self._kf.predict(u=(v_cmd, dt_s, self._linear(dt_s, cfg, bucket), cfg))
+        self._kf.predict(u=(v_cmd, v_cmd_d, dt_s, self._linear(dt_s, cfg, bucket), cfg))
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         kf = self._kf
         saved = (kf.x, kf.P, kf.F, kf.Q)
         kf.x, kf.P = snap.x, snap.P  # not modified in place
-        self._predict_kf(snap.v_cmd, t_s - snap.t_s)
+        self._predict_kf(snap.v_cmd, snap.v_cmd_d, t_s - snap.t_s)
         x, p = kf.x, 0.5 * (kf.P + kf.P.T)
         kf.x, kf.P, kf.F, kf.Q = saved
         return x, p
@@ -414,7 +438,8 @@ class DriftEkf:
 
     def _insert(self, event: _Event) -> UpdateResult | None:
         if event.kind == "fix" and event.t_s < self._base.t_s - self._cfg.clock_reset_s:
-            self._restart(self._state.v_cmd)  # the vehicle's clock went back: it rebooted
+            s = self._state  # the vehicle's clock went back: it rebooted
+            self._restart(s.v_cmd, s.v_cmd_d, s.commanded)
         if event.t_s < self._base.t_s:
             return UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.STALE, nis=math.nan, dof=0, gate=math.nan
@@ -452,19 +477,27 @@ class DriftEkf:
         s = self._state
         result = None
         if event.kind == "cmd":
-            v_new = event.payload
+            v_new, v_new_d = event.payload
             if s.x is None:
                 x, p = None, None
             else:
                 self._kf.x, self._kf.P = s.x, s.P  # not modified in place
-                self._predict_kf(s.v_cmd, event.t_s - s.t_s)
-                x = models.change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
-                p = self._kf.P
+                self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
+                if s.commanded:
+                    x = models.change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
+                    p = self._kf.P
+                else:  # the first command: the vehicle was not flying our velocity loop
+                    # (e.g. its own take-off controller holding position against the wind),
+                    # so what the filter learnt of the drift is void: back to the wind prior
+                    x, p = self._kf.x.copy(), self._kf.P.copy()
+                    _set_wind_prior(x, p, v_new, self._cfg)
             new = _Snapshot(
                 t_s=event.t_s,
                 x=x,
                 P=p,
                 v_cmd=v_new,
+                v_cmd_d=v_new_d,
+                commanded=True,
                 n_fixes=s.n_fixes,
                 n_gated=s.n_gated,
                 t_last_fix_s=s.t_last_fix_s,
@@ -485,7 +518,7 @@ class DriftEkf:
             return self._initialise(s, event, fix, gate)
         kf = self._kf
         kf.x, kf.P = s.x, s.P  # never modified in place: every step makes new arrays
-        self._predict_kf(s.v_cmd, event.t_s - s.t_s)
+        self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
         n_vel = dof - 3
         z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
         h_mat = np.empty((dof, N_STATE))
@@ -505,6 +538,8 @@ class DriftEkf:
                 x=x_prior,
                 P=p_prior,
                 v_cmd=s.v_cmd,
+                v_cmd_d=s.v_cmd_d,
+                commanded=s.commanded,
                 n_fixes=s.n_fixes,
                 n_gated=s.n_gated + 1,
                 t_last_fix_s=s.t_last_fix_s,
@@ -518,6 +553,8 @@ class DriftEkf:
             x=kf.x.copy(),
             P=0.5 * (kf.P + kf.P.T),
             v_cmd=s.v_cmd,
+            v_cmd_d=s.v_cmd_d,
+            commanded=s.commanded,
             n_fixes=s.n_fixes + 1,
             n_gated=0,
             t_last_fix_s=event.t_s,
@@ -552,19 +589,14 @@ class DriftEkf:
             p[9, 9] = sv**2
         else:
             p[9, 9] = cfg.vertical_velocity_prior_sigma_mps**2
-        g = cfg.drift_gain
-        var_t = cfg.turbulence_sigma_mps**2
-        var_w = cfg.wind_prior_sigma_mps**2 + var_t
-        x[4:6] = -g * s.v_cmd  # E[w] = 0
-        for i_d, i_t in ((4, 6), (5, 7)):
-            p[i_d, i_d] = g * g * var_w
-            p[i_t, i_t] = var_t
-            p[i_d, i_t] = p[i_t, i_d] = g * var_t
+        _set_wind_prior(x, p, s.v_cmd, cfg)
         new = _Snapshot(
             t_s=event.t_s,
             x=x,
             P=p,
             v_cmd=s.v_cmd,
+            v_cmd_d=s.v_cmd_d,
+            commanded=s.commanded,
             n_fixes=1,
             n_gated=0,
             t_last_fix_s=event.t_s,

@@ -428,8 +428,12 @@ def propagate(
     dt_s: float,
     cfg: EkfConfig,
     linear: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    v_cmd_d_mps: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(f, F, Q): the state after dt_s with the command held, its Jacobian and the process noise.
+
+    ``v_cmd_d_mps``: the vertical velocity command, if the ground station sends one; then the
+    vertical channel is the command-driven loop of vertical_flow, else nearly-constant velocity.
 
     ``linear`` optionally passes the precomputed (F, B, Q) of the unsaturated regime (a cache).
     The closed form is used when the loop is unsaturated at both ends of the interval (the
@@ -441,16 +445,18 @@ def propagate(
         linear = linear_model(dt_s, cfg)
     f_lin, b_lin, q_lin = linear
     x_lin = f_lin @ x + b_lin @ c
-    if not (_is_saturated(x[2:4], c, cfg) or _is_saturated(x_lin[2:4], c, cfg)):
+    clipped = _is_saturated(x[2:4], c, cfg) or _is_saturated(x_lin[2:4], c, cfg)
+    if not clipped and v_cmd_d_mps is None:
         return x_lin, f_lin, q_lin
-    x8, phi8, q8 = clipped_flow(x[:8], c, dt_s, cfg)
-    x_new = x_lin.copy()
-    x_new[:8] = x8
-    f_full = f_lin.copy()
-    f_full[:8, :8] = phi8
-    q_full = q_lin.copy()
-    q_full[:8, :8] = q8
-    return x_new, f_full, q_full
+    f_full, q_full = f_lin.copy(), q_lin.copy()
+    if clipped:
+        x8, f_full[:8, :8], q_full[:8, :8] = clipped_flow(x[:8], c, dt_s, cfg)
+        x_lin[:8] = x8
+    if v_cmd_d_mps is not None:
+        x_lin[8:10], f_full[8:10, 8:10], q_full[8:10, 8:10] = vertical_flow(
+            x[8], x[9], v_cmd_d_mps, dt_s, cfg
+        )
+    return x_lin, f_full, q_full
 
 
 def input_matrix(dt_s: float, cfg: EkfConfig) -> np.ndarray:
@@ -488,6 +494,71 @@ def change_command(
 def wind_from_state(x: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> np.ndarray:
     """Total horizontal wind w = d / g + v_cmd [m/s, NED, velocity of the air]."""
     return x[4:6] / cfg.drift_gain + np.asarray(v_cmd_ne_mps, float)[:2]
+
+
+# ---------------------------------------------------------------- vertical, command-driven
+
+
+def _vertical_piece(
+    p0: float, v0: float, t: float, rate: float, v_inf: float, q_a: float
+) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Exact solution of p' = v, v' = rate (v_inf - v) + white noise (PSD q_a) over t seconds:
+    (p, v, Phi (2x2), Q (2x2))."""
+    e = math.exp(-rate * t)
+    one_m_e = -math.expm1(-rate * t)
+    one_m_e2 = -math.expm1(-2.0 * rate * t)
+    r = one_m_e / rate
+    p = p0 + v_inf * t + (v0 - v_inf) * r
+    v = v_inf + (v0 - v_inf) * e
+    phi = np.array([[1.0, r], [0.0, e]])
+    i_vv = one_m_e2 / (2.0 * rate)  # int e^{-2 rate s} ds
+    i_pv = (r - i_vv) / rate  # int (1 - e^{-rate s}) / rate * e^{-rate s} ds
+    i_pp = (t - 2.0 * r + i_vv) / (rate * rate)
+    q = q_a * np.array([[i_pp, i_pv], [i_pv, i_vv]])
+    return p, v, phi, q
+
+
+def vertical_flow(
+    p_d_m: float, v_d_mps: float, v_cmd_d_mps: float, dt_s: float, cfg: EkfConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """([p_d, v_d], Phi, Q) of the vertical loop a_z = clip(Kp_z (c - v), +-a_z_max) - k v.
+
+    Both regimes are linear with a constant input, so each piece is solved exactly: clipped,
+    v' = s a_z_max - k v; unclipped, v' = Kp_z c - (Kp_z + k) v. The switch times (where
+    |Kp_z (c - v)| = a_z_max) are solved in closed form, and the vector field is continuous
+    there, so Phi is the product of the pieces' transitions. Q: white acceleration noise
+    (vertical_accel_noise_density_mps2_rthz), exact per piece. Vertical wind is not modelled.
+    """
+    kz, k = cfg.vertical_loop_gain_1ps, cfg.drag_coefficient_1ps
+    a_max = cfg.vertical_accel_max_mps2
+    q_a = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
+    c = float(v_cmd_d_mps)
+    p, v, rem = float(p_d_m), float(v_d_mps), float(dt_s)
+    phi, q = np.eye(2), np.zeros((2, 2))
+    clipped = abs(kz * (c - v)) > a_max
+    for i in range(4):  # clipped -> linear, or (|c| beyond the clipped steady state) the reverse
+        if clipped:
+            sign = math.copysign(1.0, c - v)
+            rate, v_inf = k, sign * a_max / k
+            v_sw = c - sign * a_max / kz  # where |Kp_z (c - v)| = a_max
+        else:
+            rate, v_inf = kz + k, kz * c / (kz + k)
+            v_sw = None  # |c - v| decreases monotonically towards |c - v_inf| ...
+            if kz * abs(c - v_inf) > a_max:  # ... which may itself be clipped
+                v_sw = c - math.copysign(1.0, c - v_inf) * a_max / kz
+        t_piece = rem
+        if v_sw is not None and i < 3 and v != v_inf:
+            ratio = (v_sw - v_inf) / (v - v_inf)
+            if 0.0 < ratio < 1.0:
+                t_piece = min(rem, -math.log(ratio) / rate)
+        p, v, f_p, q_p = _vertical_piece(p, v, t_piece, rate, v_inf, q_a)
+        phi = f_p @ phi
+        q = f_p @ q @ f_p.T + q_p
+        rem -= t_piece
+        if rem <= 1e-12:
+            break
+        clipped = not clipped
+    return np.array([p, v]), phi, 0.5 * (q + q.T)
 
 
 # ------------------------------------------------------------------------- measurement model

@@ -109,3 +109,79 @@ def test_clipped_flow_is_much_better_than_ignoring_the_clip():
     f_lin = models.transition_matrix(0.35, CFG)[:8, :8]
     x_lin = f_lin @ x0 + models.input_matrix(0.35, CFG)[:8] @ c
     assert np.abs(x_lin[2:4] - x_ref[2:4]).max() > 0.5
+
+
+def _vertical_reference(p0: float, v0: float, c: float, dt_s: float, cfg: EkfConfig):
+    """DOP853 of p' = v, v' = clip(Kp_z (c - v)) - k v with the Lyapunov ODE for Q, split at
+    the clip boundary by an event."""
+    kz, k, a_max = cfg.vertical_loop_gain_1ps, cfg.drag_coefficient_1ps, cfg.vertical_accel_max_mps2
+    q_a = cfg.vertical_accel_noise_density_mps2_rthz**2
+
+    def rhs(_t, y):
+        v = y[1]
+        u = kz * (c - v)
+        clipped = abs(u) > a_max
+        jac = np.array([[0.0, 1.0], [0.0, -k if clipped else -kz - k]])
+        q = y[2:].reshape(2, 2)
+        dq = jac @ q + q @ jac.T + np.diag([0.0, q_a])
+        return np.concatenate([[v, np.clip(u, -a_max, a_max) - k * v], dq.ravel()])
+
+    def margin(_t, y):
+        return abs(kz * (c - y[1])) - a_max
+
+    margin.terminal = True
+    t, y, n_sw = 0.0, np.array([p0, v0, 0.0, 0.0, 0.0, 0.0]), 0
+    while t < dt_s - 1e-12:
+        sol = solve_ivp(rhs, (t, dt_s), y, method="DOP853", rtol=1e-12, atol=1e-13, events=margin)
+        t, y = sol.t[-1], sol.y[:, -1]
+        if sol.status == 1:
+            n_sw += 1
+            y = solve_ivp(rhs, (t, t + 1e-9), y, method="RK45", rtol=1e-12, atol=1e-13).y[:, -1]
+            t += 1e-9
+    return y[:2], y[2:].reshape(2, 2), n_sw
+
+
+@pytest.mark.parametrize(
+    "v0, c, n_switch",
+    [
+        (-4.9, 0.0, 1),  # the end of the climb: clipped deceleration, then the linear loop
+        (0.5, -3.0, 1),  # a climb command from near hover
+        (0.2, 0.0, 0),  # linear throughout
+    ],
+)
+@pytest.mark.parametrize("dt_s", [0.1, 0.5, 2.0])
+def test_vertical_flow_matches_a_fine_reference_integration(v0, c, n_switch, dt_s):
+    x_ref, q_ref, n = _vertical_reference(-100.0, v0, c, dt_s, CFG)
+    x, phi, q = models.vertical_flow(-100.0, v0, c, dt_s, CFG)
+    if dt_s >= 2.0:
+        assert n == n_switch  # the cases cross the boundary as claimed
+    np.testing.assert_allclose(x, x_ref, atol=1e-9)  # exact pieces: only rounding
+    np.testing.assert_allclose(q, q_ref, rtol=1e-7, atol=1e-12)
+    # Phi against central differences of the flow
+    eps = 1e-6
+    fd = np.stack(
+        [
+            (
+                models.vertical_flow(-100.0 + eps * e[0], v0 + eps * e[1], c, dt_s, CFG)[0]
+                - models.vertical_flow(-100.0 - eps * e[0], v0 - eps * e[1], c, dt_s, CFG)[0]
+            )
+            / (2 * eps)
+            for e in np.eye(2)
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(phi, fd, atol=1e-7)
+
+
+def test_propagate_uses_the_vertical_command_only_when_given():
+    x = np.zeros(models.N_STATE)
+    x[8], x[9] = -100.0, -4.9
+    ncv = models.propagate(x, np.zeros(2), 1.0, CFG)[0]
+    assert ncv[9] == pytest.approx(-4.9) and ncv[8] == pytest.approx(-104.9)
+    x1, f1, q1 = models.propagate(x, np.zeros(2), 1.0, CFG, v_cmd_d_mps=0.0)
+    v_ref = models.vertical_flow(-100.0, -4.9, 0.0, 1.0, CFG)
+    np.testing.assert_allclose(x1[8:10], v_ref[0])
+    np.testing.assert_allclose(f1[8:10, 8:10], v_ref[1])
+    np.testing.assert_allclose(q1[8:10, 8:10], v_ref[2])
+    assert abs(x1[9]) < 0.5  # the loop has stopped the climb within 1 s
+    np.testing.assert_allclose(x1[:8], ncv[:8])  # horizontal untouched

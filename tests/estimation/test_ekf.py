@@ -215,3 +215,71 @@ def test_vehicle_clock_reset_restarts_the_filter():
     assert res[0].status is UpdateStatus.INITIALISED
     assert all(r.status is UpdateStatus.ACCEPTED for r in res[1:])
     assert ekf.estimate(fresh[-1][0]).status is EstimatorStatus.OK
+
+
+def test_first_command_resets_the_drift_to_the_wind_prior():
+    """Fixes before any command (the vehicle on its own take-off controller): the drift learnt
+    then is void; the first command puts drift and turbulence back to the wind prior, later
+    commands only translate the drift (covariance unchanged)."""
+    cfg = EkfConfig()
+    ekf = DriftEkf(cfg, *ORIGIN)
+    for t, lat, lon, alt, v in _fixes(40, v=(0.0, 0.0)):
+        ekf.update_gps(t, lat, lon, alt, v_ned_mps=v)
+    t_last = _fixes(40, v=(0.0, 0.0))[-1][0]
+    before = ekf.estimate(t_last + 0.1).covariance
+    g = cfg.drift_gain
+    var_w = cfg.wind_prior_sigma_mps**2 + cfg.turbulence_sigma_mps**2
+    assert before[4, 4] < 0.5 * g * g * var_w  # it did learn something
+    c = np.array([3.0, -1.0])
+    ekf.command(t_last + 0.1, c)
+    est = ekf.estimate(t_last + 0.1)
+    np.testing.assert_allclose(est.drift_ned_mps, -g * c)
+    np.testing.assert_allclose(est.covariance[4, 4], g * g * var_w)
+    np.testing.assert_allclose(est.covariance[6, 6], cfg.turbulence_sigma_mps**2)
+    np.testing.assert_allclose(est.covariance[4, :4], 0.0)
+    np.testing.assert_allclose(est.covariance[:4, :4], before[:4, :4])  # p, v kept
+    ekf.command(t_last + 0.2, c + 1.0)
+    est2 = ekf.estimate(t_last + 0.2)
+    # no second reset: the v-d correlation the 0.1 s of prediction built is kept
+    assert abs(est2.covariance[2, 4]) > 1e-4
+    np.testing.assert_allclose(est2.drift_ned_mps - est.drift_ned_mps, -g, atol=1e-6)
+
+
+def _climb_then_stop(vertical_commands: bool) -> tuple[list, float]:
+    """Truth from sim_vehicle.dynamics: climb at 4.5 m/s for 10 s, then command 0 (the loop
+    stops the climb at its 5 m/s^2 clip); 5 Hz GPS with 100 ms lag. Returns the update
+    results after the stop and the largest altitude error there."""
+    from sim_vehicle.dynamics import DynamicsParams, VehicleState, step
+    from sim_vehicle.sensors import GpsParams, GpsSensor
+
+    dyn = DynamicsParams()
+    gps = GpsSensor(GpsParams(), np.random.default_rng(5))
+    cfg = EkfConfig(
+        vertical_loop_gain_1ps=dyn.kp_z_per_s, vertical_accel_max_mps2=dyn.accel_z_max_mps2
+    )
+    ekf = DriftEkf(cfg, *ORIGIN)
+    state = VehicleState(p_ned_m=np.array([0.0, 0.0, -30.0]), landed=False)
+    results, err = [], 0.0
+    for k in range(1601):
+        t = 0.01 * k
+        c = np.array([0.0, 0.0, -4.5 if t < 10.0 else 0.0])
+        if k % 10 == 0:
+            ekf.command(t, c if vertical_commands else c[:2])
+        for fix in gps.poll(t, state):
+            res = ekf.update_gps(fix.t_sample_s, *_geo(fix.p_ned_m), v_ned_mps=fix.v_ned_mps[:2])
+            if fix.t_sample_s > 10.0:
+                results.append(res)
+        if t > 10.0 and k % 20 == 0:
+            err = max(err, abs(ekf.estimate(t).p_down_m - state.p_ned_m[2]))
+        state = step(state, c, np.zeros(3), dyn, 0.01)
+    return results, err
+
+
+def test_vertical_commands_follow_the_end_of_a_climb():
+    """With the vertical command the filter predicts the stop; nearly-constant velocity
+    (2-D commands) overshoots by metres and gates fixes (the flight's t = 24 s event)."""
+    res3, err3 = _climb_then_stop(vertical_commands=True)
+    res2, err2 = _climb_then_stop(vertical_commands=False)
+    assert all(r.status is UpdateStatus.ACCEPTED for r in res3)
+    assert err3 < 1.5  # within ~1 sigma of the 1.5 m vertical GPS noise
+    assert err2 > 2.0 * err3
