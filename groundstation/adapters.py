@@ -7,8 +7,6 @@ thin classes feed them the decoded telemetry and turn their results into ``State
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from .control.mpc import MpcConfig, MpcController
@@ -65,6 +63,9 @@ class ProportionalTracker:
         p_ref, v_ref = self.reference.p_m[i], self.reference.v_mps[i]
         v = v_ref + self.kp_per_s * (p_ref - est.p_ned_m)
         return ControlOutput(v_ned_mps=v)
+
+    def sent(self, v_ned_mps) -> None:
+        pass  # stateless
 
 
 class EkfEstimator:
@@ -136,6 +137,7 @@ class MpcTracker:
         kp, k = config.velocity_gain_per_s, config.drag_per_s
         self._drift_gain = k / (kp + k)  # the EKF's g: d = g (w - v_cmd)
         self.v_prev = np.zeros(2)
+        self._resync = False
         self._x = np.zeros(6 if self.lag else 4)
 
     def _disturbance(self, est: StateEstimate) -> np.ndarray | None:
@@ -149,7 +151,17 @@ class MpcTracker:
         d = est.v_ned_mps - self.v_prev if self.observed else est.drift_ned_mps
         return d if np.all(np.isfinite(d)) else None
 
+    def sent(self, v_ned_mps) -> None:
+        """The horizontal command the loop actually sent. If it is not this tracker's (the loop
+        held at zero, or clipped it), the next step starts from the vehicle's estimated velocity:
+        the command history no longer describes what the vehicle is doing."""
+        v = np.asarray(v_ned_mps, float)[:2]
+        self._resync = not np.allclose(v, self.v_prev, atol=1e-9)
+
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
+        if self._resync and np.all(np.isfinite(est.v_ned_mps)):
+            self.v_prev = np.asarray(est.v_ned_mps, float).copy()
+        self._resync = False
         x = self._x
         x[:2] = est.p_ned_m
         if self.lag:
@@ -194,20 +206,15 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     """The MPC's settings from the mission. ``deterministic`` (lockstep) drops OSQP's wall-time
     limit, so that a loaded machine cannot change the flight. ``control.model`` selects the
     prediction model (with the vehicle's velocity gain and drag for "lag"); the offset-free
-    disturbance signal is ``control.disturbance`` once the mission has that key, until then the
-    environment variable GROUNDSTATION_MPC_DISTURBANCE ("drift", the default, or "observed")."""
+    disturbance signal is ``control.disturbance`` ("drift", the default, or "observed")."""
     c, v = mission.control, mission.vehicle
     extra = {"time_limit_s": 0.0} if deterministic else {}
-    # control.disturbance is not a mission key (yet): the environment selects it for experiments.
-    disturbance = getattr(c, "disturbance", None) or os.environ.get(
-        "GROUNDSTATION_MPC_DISTURBANCE", "drift"
-    )
     return MpcConfig(
         **extra,
         model=c.model,
         velocity_gain_per_s=v.velocity_gain_per_s,
         drag_per_s=v.drag_per_s,
-        disturbance=disturbance,
+        disturbance=c.disturbance,
         # lag model: the velocity loop's demand Kp (u - v) may reach 1.5x the acceleration limit
         # (the vehicle clips it at its tilt limit, the feedback absorbs the difference); measured
         # better than a demand bound at the limit itself (docs/control.md). 16-sided polygons.

@@ -81,6 +81,7 @@ class ControlOutput:
 
 class Controller(Protocol):
     def command(self, k: int, estimate: StateEstimate) -> ControlOutput: ...
+    def sent(self, v_ned_mps: np.ndarray) -> None: ...  # what was actually sent (clipped, held)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -449,6 +450,7 @@ def fly_mission(
         v_cmd = np.array([v_xy[0], v_xy[1], v_down])
         s.link.send_velocity(t, v_cmd)
         s.estimator.on_command(t, v_cmd)
+        controller.sent(v_cmd)
         log.setpoints_sent += 1
         _log_tick(s, k, n_ticks, t, ref, est, out, v_cmd)
         s.advance(cfg.dt_s)

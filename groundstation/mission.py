@@ -146,6 +146,12 @@ class ControlSection:
         "one of 'paper' (the paper's kinematic MPC), 'lag' (with the vehicle's velocity response)",
         "paper",
     )
+    disturbance: str = _spec(
+        "str",
+        lambda s: s in ("drift", "observed"),
+        "one of 'drift' (the EKF's wind drift), 'observed' (estimated velocity minus command)",
+        "drift",
+    )
     interpolation: str = _spec(
         "str", lambda s: s in ("linear", "pchip"), "one of 'linear', 'pchip'", "pchip"
     )

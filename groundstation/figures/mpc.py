@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
@@ -42,7 +41,6 @@ HORIZONS = (5, 10, 20)
 GROUPS = ("fig5", "fig4", "crosswind", "lag")
 PAPER_MPC = ("control.model=paper", "control.offset_free=false")
 CROSSWIND = ("wind.speed_mps=5", "wind.turbulence_mps=1")
-DISTURBANCE_ENV = "GROUNDSTATION_MPC_DISTURBANCE"
 LATE_S = 15.0  # the first dash (30 m/s from a standstill) is over by then
 
 
@@ -56,7 +54,7 @@ def m_dt(rec) -> float:
 @dataclass(frozen=True, kw_only=True)
 class RunSpec:
     """One flight: a unique key (its directory name), the duration, the ``--set`` overrides and
-    the disturbance signal (environment knob of ``adapters.mpc_config_for``; None = default)."""
+    the disturbance signal (``control.disturbance``; None = the mission's)."""
 
     key: str
     group: str
@@ -178,10 +176,9 @@ def fly_one(spec: RunSpec, mission: Path, plan: Path, runs_dir: Path) -> Path:
     for s in spec.sets:
         cmd += ["--set", s]
     cmd += ["--log-dir", str(run_dir), "--quiet"]
-    env = {k: v for k, v in os.environ.items() if k != DISTURBANCE_ENV}
     if spec.disturbance is not None:
-        env[DISTURBANCE_ENV] = spec.disturbance
-    res = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        cmd += ["--set", f"control.disturbance={spec.disturbance}"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
     lines = [ln for ln in res.stdout.splitlines() if ln.strip().endswith("summary.json")]
     if not lines:
         raise RuntimeError(

@@ -72,11 +72,23 @@ def test_tracker_feeds_the_documented_state_reference_and_disturbance(
 
 def test_mpc_config_for_reads_the_model_and_the_vehicle(monkeypatch):
     m = load_mission("missions/paper.toml", ["control.model=lag", "vehicle.drag_per_s=0.4"])
-    monkeypatch.delenv("GROUNDSTATION_MPC_DISTURBANCE", raising=False)
     cfg = mpc_config_for(m, deterministic=True)
     assert cfg.model == "lag" and cfg.drag_per_s == 0.4 and cfg.time_limit_s == 0.0
     assert cfg.velocity_gain_per_s == m.vehicle.velocity_gain_per_s
     assert cfg.demand_max_mps2 == pytest.approx(1.5 * m.vehicle.accel_max_mps2)
     assert cfg.disturbance == "drift"
-    monkeypatch.setenv("GROUNDSTATION_MPC_DISTURBANCE", "observed")
-    assert mpc_config_for(m).disturbance == "observed"
+    m2 = load_mission("missions/paper.toml", ["control.disturbance=observed"])
+    assert mpc_config_for(m2).disturbance == "observed"
+
+
+def test_after_a_held_or_clipped_command_the_tracker_restarts_from_the_estimated_velocity(
+    monkeypatch,
+):
+    tr, _, seen = _tracker(monkeypatch, model="paper", offset_free=False)
+    out = tr.command(0, EST)
+    tr.sent(np.r_[out.v_ned_mps, 0.0])  # sent as computed: the history holds
+    tr.command(1, EST)
+    assert seen[1][0][2:] == pytest.approx(out.v_ned_mps)
+    tr.sent(np.zeros(3))  # the loop held at zero instead
+    tr.command(2, EST)
+    assert seen[2][0][2:] == pytest.approx(EST.v_ned_mps)
