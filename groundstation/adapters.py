@@ -37,6 +37,9 @@ class GpsPassthrough:
     def on_command(self, t_s: float, v_ned_mps) -> None:
         pass
 
+    def on_autopilot(self, t_s: float) -> None:
+        pass
+
     def estimate(self, t_s: float) -> StateEstimate | None:
         if self._last is None or self._p is None:
             return None
@@ -92,7 +95,13 @@ class EkfEstimator:
             self.counts[res.status.value] = self.counts.get(res.status.value, 0) + 1
 
     def on_command(self, t_s: float, v_ned_mps) -> None:
-        self.ekf.command(t_s, np.asarray(v_ned_mps, float)[:2])
+        """All three components: the filter's vertical channel follows the vertical command."""
+        self.ekf.command(t_s, np.asarray(v_ned_mps, float))
+
+    def on_autopilot(self, t_s: float) -> None:
+        """The autopilot flies from now on (LAND): no horizontal velocity, vertical unknown (a
+        2-D command puts the filter's vertical channel back on its constant-velocity model)."""
+        self.ekf.command(t_s, np.zeros(2))
 
     def estimate(self, t_s: float) -> StateEstimate | None:
         e = self.ekf.estimate(t_s)

@@ -68,6 +68,7 @@ class StateEstimate:
 class Estimator(Protocol):
     def on_record(self, rec: codec.Telemetry) -> None: ...
     def on_command(self, t_s: float, v_ned_mps: np.ndarray) -> None: ...
+    def on_autopilot(self, t_s: float) -> None: ...  # the autopilot flies itself from t_s (LAND)
     def estimate(self, t_s: float) -> StateEstimate | None: ...
 
 
@@ -473,6 +474,7 @@ def land_and_disarm(s: Session, *, wall_deadline: float | None = None) -> None:
             s.advance(0.5)
 
     s.command("LAND", s.link.land, 21)
+    s.estimator.on_autopilot(s.t_s)
     until(
         lambda: s.view.landed is not None and s.view.landed.on_ground,
         cfg.altitude_m / 0.5 + 30,
