@@ -7,9 +7,11 @@ thin classes feed them the decoded telemetry and turn their results into ``State
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 
-from .control.mpc import MpcConfig, MpcController
+from .control.mpc import MpcConfig, MpcController, SolveStatus
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
 from .flight import ControlOutput, StateEstimate
 from .frames import LocalFrame
@@ -180,6 +182,10 @@ class MpcTracker:
             ref = self.reference.window(k, self.horizon)
         x[-2:] = self.v_prev
         sol = self.mpc.solve(x, ref, self._disturbance(est))
+        if sol.status is SolveStatus.INTERRUPTED:
+            # OSQP installs its own SIGINT handler during a solve and swallows Ctrl-C: pass it
+            # on, so the flight loop's handler sees it (and lands the vehicle).
+            signal.raise_signal(signal.SIGINT)
         self.v_prev = np.asarray(sol.v_cmd_mps, float)
         return ControlOutput(
             v_ned_mps=self.v_prev.copy(),

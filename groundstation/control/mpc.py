@@ -217,6 +217,9 @@ class SolveStatus(enum.Enum):
     CONSTRAINT_VIOLATION = "constraint_violation"
     NON_FINITE_INPUT = "non_finite_input"
     SOLVER_ERROR = "solver_error"
+    INTERRUPTED = (
+        "interrupted"  # OSQP caught a SIGINT (Ctrl-C) and stopped: the caller passes it on
+    )
 
     @property
     def usable(self) -> bool:
@@ -233,6 +236,7 @@ _OSQP_STATUS_BY_NAME = {
     osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE: SolveStatus.PRIMAL_INFEASIBLE,
     osqp.SolverStatus.OSQP_DUAL_INFEASIBLE: SolveStatus.DUAL_INFEASIBLE,
     osqp.SolverStatus.OSQP_DUAL_INFEASIBLE_INACCURATE: SolveStatus.DUAL_INFEASIBLE,
+    osqp.SolverStatus.OSQP_SIGINT: SolveStatus.INTERRUPTED,
 }
 _OSQP_STATUS = {int(k.value): v for k, v in _OSQP_STATUS_BY_NAME.items()}
 
