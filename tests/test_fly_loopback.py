@@ -108,3 +108,23 @@ def test_a_run_never_overwrites_another(paper_flight, tmp_path):
     a = new_run_dir(tmp_path, "paper")
     b = new_run_dir(tmp_path, "paper")
     assert a != b and a.is_dir() and b.is_dir()
+
+
+@pytest.mark.parametrize(
+    "mission",
+    sorted(p for p in (ROOT / "missions").glob("*.toml") if p.name != "paper.toml"),
+    ids=lambda p: p.name,
+)
+def test_every_other_mission_file_flies(mission, tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "fly", str(mission), "--log-dir", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        cwd=ROOT,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    s = json.loads((run_dir / "summary.json").read_text())
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"]
+    assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"]
