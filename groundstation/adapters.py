@@ -21,20 +21,19 @@ from .link import codec
 class GpsPassthrough:
     """No filtering: the latest reported position and velocity (GLOBAL_POSITION_INT).
 
-    The baseline estimator, and the fallback used with ``--estimator raw``.
+    The baseline estimator (``estimation.method = "raw"``).
     """
 
-    def __init__(self, frame: LocalFrame, *, stale_after_s: float = 1.0):
-        self.frame = frame
+    def __init__(self, *, stale_after_s: float = 1.0):
         self.stale_after_s = stale_after_s
         self._last: codec.GlobalPosition | None = None
         self._p: np.ndarray | None = None
 
-    def on_record(self, rec) -> None:
+    def on_record(self, rec, p_ned_m) -> None:
         if isinstance(rec, codec.GlobalPosition):
             if self._last is None or rec.t_s >= self._last.t_s:
                 self._last = rec
-                self._p = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+                self._p = p_ned_m  # converted once, by the flight loop
 
     def on_command(self, t_s: float, v_ned_mps) -> None:
         pass
@@ -85,16 +84,12 @@ class EkfEstimator:
 
     def __init__(self, frame: LocalFrame, config: EkfConfig):
         self.ekf = DriftEkf(config, frame.lat_deg, frame.lon_deg, frame.alt_m)
-        self.last_update = None
-        self.counts: dict[str, int] = {}
 
-    def on_record(self, rec) -> None:
+    def on_record(self, rec, p_ned_m) -> None:
         if isinstance(rec, codec.GpsFix) and rec.fix_type >= 3:
-            res = self.ekf.update_gps(
+            self.ekf.update_gps(
                 rec.t_s, rec.lat_deg, rec.lon_deg, rec.alt_msl_m, v_ned_mps=rec.v_ned_mps
             )
-            self.last_update = res
-            self.counts[res.status.value] = self.counts.get(res.status.value, 0) + 1
 
     def on_command(self, t_s: float, v_ned_mps) -> None:
         """All three components: the filter's vertical channel follows the vertical command."""

@@ -19,21 +19,14 @@ from . import bench as bench_pkg
 from . import commands as commands_pkg
 from . import figures as figures_pkg
 
-_COMMANDS = ("fly", "plan", "replay", "compare", "sweep")
+_COMMANDS = ("fly", "plan", "replay", "compare")
 
 
 def _modules(pkg: ModuleType, names: tuple[str, ...] | None = None) -> dict[str, ModuleType]:
     found = names or tuple(
         sorted(m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_"))
     )
-    out = {}
-    for name in found:
-        try:
-            out[name] = importlib.import_module(f"{pkg.__name__}.{name}")
-        except ModuleNotFoundError as e:
-            if e.name != f"{pkg.__name__}.{name}":
-                raise
-    return out
+    return {name: importlib.import_module(f"{pkg.__name__}.{name}") for name in found}
 
 
 def _json_default(x):

@@ -66,7 +66,7 @@ class StateEstimate:
 
 
 class Estimator(Protocol):
-    def on_record(self, rec: codec.Telemetry) -> None: ...
+    def on_record(self, rec: codec.Telemetry, p_ned_m: np.ndarray | None) -> None: ...
     def on_command(self, t_s: float, v_ned_mps: np.ndarray) -> None: ...
     def on_autopilot(self, t_s: float) -> None: ...  # the autopilot flies itself from t_s (LAND)
     def estimate(self, t_s: float) -> StateEstimate | None: ...
@@ -136,7 +136,6 @@ class FlightConfig:
     pacing: Pacing
     speedup: float = 1.0
     dt_s: float = 0.1
-    duration_s: float = 60.0
     altitude_m: float = 100.0
     climb_mps: float = 5.0
     vmax_mps: float = 30.0
@@ -172,8 +171,6 @@ class FlightLog:
     """What the flight itself must remember; every figure comes from the recording instead."""
 
     t0_s: float | None = None  # vehicle time at mission start (end of take-off)
-    n_mission_ticks: int = 0  # ticks within the mission's duration (the rest settle on the end)
-    setpoints_sent: int = 0
     landed: bool = False
     disarmed: bool = False
     events: list[str] = field(default_factory=list)
@@ -191,24 +188,15 @@ class Session:
         sink: Sink,
         estimator: Estimator,
         log: FlightLog,
-        *,
-        say: Callable[[str], None] = print,
     ):
-        self.link, self.cfg, self.frame, self.sink, self.estimator, self.log = (
-            link,
-            cfg,
-            frame,
-            sink,
-            estimator,
-            log,
-        )
+        self.link, self.cfg, self.frame = link, cfg, frame
+        self.sink, self.estimator, self.log = sink, estimator, log
         self.view = VehicleView()
         self.t_s = 0.0  # the vehicle's clock as far as we know it
         self.t_first_s: float | None = None  # the vehicle's clock when we first heard it
         self._acks: dict[int, codec.CommandAck] = {}
         self._hb_sim_s = -math.inf
         self._hb_wall_s = -math.inf
-        self._say = say
         self._interrupts = 0
         self._interrupts_seen = 0
 
@@ -234,7 +222,6 @@ class Session:
         if isinstance(rec, codec.CommandAck):
             self._acks[rec.command] = rec
             return
-        self.estimator.on_record(rec)
         p_ned = None
         if isinstance(rec, codec.Heartbeat):
             if v.heartbeat is None or (rec.armed, rec.custom_mode) != (
@@ -263,6 +250,7 @@ class Session:
             v.landed = rec
         elif isinstance(rec, codec.StatusText):
             v.status_texts.append(rec.text)
+        self.estimator.on_record(rec, p_ned)
         self.sink.on_record(t, rec, p_ned)
 
     def _keepalive(self) -> None:
@@ -452,11 +440,9 @@ def fly_mission(
         s.link.send_velocity(t, v_cmd)
         s.estimator.on_command(t, v_cmd)
         controller.sent(v_cmd)
-        log.setpoints_sent += 1
         _log_tick(s, k, n_ticks, t, ref, est, out, v_cmd)
         s.advance(cfg.dt_s)
         k += 1
-    log.n_mission_ticks = n_ticks
     say("mission flown: landing")
     land_and_disarm(s)
 

@@ -257,7 +257,6 @@ def run(args: argparse.Namespace) -> int:
         pacing=pacing,
         speedup=speedup,
         dt_s=c.dt_s,
-        duration_s=mission.mission.duration_s,
         altitude_m=mission.mission.altitude_m,
         climb_mps=mission.vehicle.climb_mps,
         vmax_mps=mission.vehicle.command_limit_mps,
@@ -267,7 +266,7 @@ def run(args: argparse.Namespace) -> int:
     if mission.estimation.method == "ekf":
         estimator = EkfEstimator(frame, ekf_config_for(mission))
     else:
-        estimator = GpsPassthrough(frame)
+        estimator = GpsPassthrough()
     if c.controller == "mpc":
         controller = MpcTracker(
             reference,
@@ -318,7 +317,7 @@ def run(args: argparse.Namespace) -> int:
         plan_avg_secrecy_bps_hz=plan.avg_secrecy_bps_hz,
     )
     log = FlightLog()
-    session = Session(link, cfg, frame, sink, estimator, log, say=say)
+    session = Session(link, cfg, frame, sink, estimator, log)
     status, reason = FlightStatus.COMPLETED, ""
     # Ctrl-C / SIGTERM only set a flag: the loop acts on it at its next step, at a safe point
     # (never half-way through a recording flush), and lands the vehicle. A second one while
@@ -380,7 +379,6 @@ def run(args: argparse.Namespace) -> int:
         sim_s=session.sim_elapsed_s,
         run_dir=run_dir,
         vehicle_rc=vehicle_rc,
-        link=link,
     )
     _write_json_atomic(run_dir / "summary.json", summary)
     say(
@@ -406,7 +404,6 @@ def _summary(
     sim_s,
     run_dir: Path,
     vehicle_rc,
-    link,
 ) -> dict:
     """summary.json: every figure is recomputed FROM THE RECORDING (``replay.flight_metrics``)."""
     from ..telemetry.replay import flight_metrics, load
