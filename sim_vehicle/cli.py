@@ -156,27 +156,13 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
     )
 
 
-_VALUE_FLAGS = (
-    "--out",
-    "--bind",
-    "--home",
-    "--clock",
-    "--speedup",
-    "--param",
-    "--seed",
-    "--sysid",
-    "--lockstep-timeout",
-    "--signing-key",
-)
-
-
-def _glue_values(argv: list[str]) -> list[str]:
+def _glue_values(argv: list[str], value_flags: frozenset[str]) -> list[str]:
     """'--home -35.3,149.1,584,0' -> '--home=-35.3,...' so argparse does not see a flag."""
     out: list[str] = []
     i = 0
     while i < len(argv):
         a = argv[i]
-        if a in _VALUE_FLAGS and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+        if a in value_flags and i + 1 < len(argv) and argv[i + 1].startswith("-"):
             out.append(f"{a}={argv[i + 1]}")
             i += 2
             continue
@@ -187,7 +173,12 @@ def _glue_values(argv: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(_glue_values(list(sys.argv[1:] if argv is None else argv)))
+    value_flags = frozenset(  # every flag that takes a value, from the parser itself
+        opt for action in parser._actions if action.nargs != 0 for opt in action.option_strings
+    )
+    args = parser.parse_args(
+        _glue_values(list(sys.argv[1:] if argv is None else argv), value_flags)
+    )
     try:
         cfg = config_from_args(args)
     except ValueError as e:

@@ -11,17 +11,7 @@ import time
 import pytest
 from sim_vehicle_harness import SIM_STEP, Gcs, free_udp_port, mavlink, running_vehicle
 
-FLAGS = (
-    "--out",
-    "--bind",
-    "--home",
-    "--clock",
-    "--speedup",
-    "--param",
-    "--seed",
-    "--sysid",
-    "--lockstep-timeout",
-)
+from sim_vehicle.cli import build_parser
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
@@ -33,8 +23,12 @@ def _run(*args: str) -> subprocess.CompletedProcess:
 def test_help_documents_every_flag_and_parameter():
     r = _run("--help")
     assert r.returncode == 0
-    for flag in FLAGS:
-        assert flag in r.stdout
+    actions = [a for a in build_parser()._actions if a.option_strings]
+    assert len(actions) >= 12
+    for action in actions:  # every flag the parser has, documented with a help text
+        assert action.help and action.help.strip(), action.option_strings
+        for flag in action.option_strings:
+            assert flag in r.stdout, flag
     for name in ("SIM_WIND_SPD", "SIM_GPS1_NOISE", "GUID_TIMEOUT", "PSC_VELXY_P", "FS_GCS_ENABLE"):
         assert name in r.stdout
 
