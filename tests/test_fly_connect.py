@@ -6,13 +6,12 @@ it paces itself on the vehicle's telemetry time. The vehicle runs at 5x real tim
 
 from __future__ import annotations
 
-import json
 import socket
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from flying import fly
+
 SPEEDUP = 5
 
 
@@ -42,35 +41,21 @@ def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
         stderr=subprocess.DEVNULL,
     )
     try:
-        r = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "groundstation",
-                "fly",
-                str(ROOT / "missions" / "paper.toml"),
-                "--connect",
-                f"udpin:127.0.0.1:{port}",
-                "--clock",
-                "speedup",
-                "--speedup",
-                str(SPEEDUP),
-                "--log-dir",
-                str(tmp_path),
-            ],
-            capture_output=True,
-            text=True,
+        r, _, s = fly(
+            tmp_path,
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--clock",
+            "speedup",
+            "--speedup",
+            str(SPEEDUP),
             timeout=300,
-            cwd=ROOT,
         )
         assert r.returncode == 0, r.stdout + r.stderr
-        (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
-        s = json.loads((run_dir / "summary.json").read_text())
         assert s["status"] == "completed" and s["landed"] and s["disarmed"]
         assert s["clock"] == "speedup"
-        assert (
-            0.5 * SPEEDUP < s["speedup"] < 1.2 * SPEEDUP
-        )  # paced by the vehicle's clock, not faster, not stalled
+        # paced by the vehicle's clock: not faster, not stalled
+        assert 0.5 * SPEEDUP < s["speedup"] < 1.2 * SPEEDUP
         # It flew the mission to its end: settled on the end point (by its estimate) in time, and
         # the track stayed within the scene (free-running timing on a loaded machine varies).
         assert not any(e.startswith("settle: not within") for e in s["events"]), s["events"]

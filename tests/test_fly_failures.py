@@ -7,32 +7,20 @@ in summary.json, the vehicle's state, the child reaped and the recording readabl
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
-from groundstation.telemetry.replay import load
+from flying import ROOT, fly_command, only_run, summary
 
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "missions" / "paper.toml"
+from groundstation.telemetry.replay import load
 
 
 def start_flight(tmp_path: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "groundstation",
-            "fly",
-            str(PAPER),
-            "--log-dir",
-            str(tmp_path),
-            *extra,
-        ],
+        fly_command(tmp_path, *extra),
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
@@ -57,12 +45,6 @@ def children_of(pid: int) -> list[int]:
     return [int(x) for x in out.stdout.split()]
 
 
-def only_run(tmp_path: Path) -> Path:
-    runs = [p for p in tmp_path.iterdir() if p.is_dir()]
-    assert len(runs) == 1, runs
-    return runs[0]
-
-
 def test_ctrl_c_mid_mission_lands_disarms_and_closes_the_recording(tmp_path):
     proc = start_flight(tmp_path)
     wait_for_line(proc, "flying the mission")
@@ -71,7 +53,7 @@ def test_ctrl_c_mid_mission_lands_disarms_and_closes_the_recording(tmp_path):
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, out
     run_dir = only_run(tmp_path)
-    s = json.loads((run_dir / "summary.json").read_text())
+    s = summary(run_dir)
     assert s["status"] == "interrupted"
     assert s["landed"] and s["disarmed"], s
     assert s["vehicle_exit_code"] == 0  # the child was reaped
@@ -89,7 +71,7 @@ def test_vehicle_killed_mid_mission_is_noticed(tmp_path):
         os.kill(pid, signal.SIGKILL)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 1, out
-    s = json.loads((only_run(tmp_path) / "summary.json").read_text())
+    s = summary(only_run(tmp_path))
     assert s["status"] == "vehicle_lost", s
     assert "SIM_STEP" in s["reason"] or "heartbeat" in s["reason"]
     assert s["vehicle_exit_code"] == -signal.SIGKILL

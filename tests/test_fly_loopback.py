@@ -7,49 +7,16 @@ agrees with the summary, and the tracking error is bounded.
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from flying import ROOT, fly
 
 from groundstation.telemetry.replay import load
-
-ROOT = Path(__file__).resolve().parents[1]
-PAPER = ROOT / "missions" / "paper.toml"
-
-
-def fly(
-    tmp_path: Path, *extra: str, timeout: float = 240
-) -> tuple[subprocess.CompletedProcess, Path]:
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "groundstation",
-            "fly",
-            str(PAPER),
-            "--log-dir",
-            str(tmp_path),
-            *extra,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        cwd=ROOT,
-    )
-    runs = sorted(p for p in tmp_path.iterdir() if p.is_dir())
-    assert runs, r.stdout + r.stderr
-    return r, runs[-1]
 
 
 @pytest.fixture(scope="module")
 def paper_flight(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("fly")
-    r, run_dir = fly(tmp)
-    return r, run_dir, json.loads((run_dir / "summary.json").read_text())
+    return fly(tmp_path_factory.mktemp("fly"))
 
 
 def test_mission_completes_lands_and_disarms(paper_flight):
@@ -101,8 +68,7 @@ def test_recording_reads_back_and_agrees_with_summary(paper_flight):
     assert truth[:, 2].min() < -95.0  # it really flew at altitude (NED: down is negative)
 
 
-def test_a_run_never_overwrites_another(paper_flight, tmp_path):
-    _, run_dir, _ = paper_flight
+def test_a_run_never_overwrites_another(tmp_path):
     from groundstation.commands.fly import new_run_dir
 
     a = new_run_dir(tmp_path, "paper")
@@ -116,15 +82,7 @@ def test_a_run_never_overwrites_another(paper_flight, tmp_path):
     ids=lambda p: p.name,
 )
 def test_every_other_mission_file_flies(mission, tmp_path):
-    r = subprocess.run(
-        [sys.executable, "-m", "groundstation", "fly", str(mission), "--log-dir", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=240,
-        cwd=ROOT,
-    )
+    r, _, s = fly(tmp_path, mission=mission)
     assert r.returncode == 0, r.stdout + r.stderr
-    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
-    s = json.loads((run_dir / "summary.json").read_text())
     assert s["status"] == "completed" and s["landed"] and s["disarmed"]
     assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"]
