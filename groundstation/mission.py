@@ -106,6 +106,20 @@ class RadioSection:
 @dataclass(frozen=True, kw_only=True)
 class PlannerSection:
     slot_s: float = _pos("a planning slot in seconds > 0")
+    model: str = _spec(
+        "str",
+        lambda s: s in ("accel", "thrust"),
+        "one of 'accel' (|dv/dt| <= accel_max), 'thrust' (|dv/dt + drag (v - wind)| <= accel_max)",
+        "thrust",
+    )
+    # None: vehicle.accel_max_mps2 (resolved in _check_planner); inf: the paper's plan unchanged
+    accel_max_mps2: float | None = _spec(
+        "float",
+        lambda x: x > 0,
+        "the planner's acceleration bound in m/s^2 > 0 (inf = none: the paper's plan)",
+        None,
+    )
+    end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -323,6 +337,7 @@ def mission_from_dict(
         elif f.default_factory is dataclasses.MISSING:
             raise MissionError(f"[{name}]: missing section")
     mission = Mission(**built, source=source)
+    mission = _check_planner(mission)
     _check_scene(mission)
     return mission
 
@@ -339,6 +354,23 @@ _SECTION_TYPES: dict[str, type] = {
     "wind": WindSection,
     "sensors": SensorsSection,
 }
+
+
+def _check_planner(m: Mission) -> Mission:
+    """``planner.accel_max_mps2`` defaults to ``vehicle.accel_max_mps2``; with the thrust model
+    the bound must exceed the thrust that holds a hover against the steady wind."""
+    pl = m.planner
+    if pl.accel_max_mps2 is None:
+        pl = dataclasses.replace(pl, accel_max_mps2=m.vehicle.accel_max_mps2)
+        m = dataclasses.replace(m, planner=pl)
+    hover = m.vehicle.drag_per_s * m.wind.speed_mps
+    if pl.model == "thrust" and pl.accel_max_mps2 <= hover:
+        raise MissionError(
+            f"planner.accel_max_mps2 = {pl.accel_max_mps2!r}: expected more than "
+            f"vehicle.drag_per_s * wind.speed_mps = {hover:.6g} m/s^2 with planner.model = "
+            "'thrust' (the thrust that holds a hover against the wind)"
+        )
+    return m
 
 
 def _check_scene(m: Mission) -> None:

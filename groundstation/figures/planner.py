@@ -32,6 +32,7 @@ HELP = "reproduce the paper's Fig. 2 and Fig. 3 (planner) as PNGs, print the tab
 
 _DURATIONS = (60.0, 70.0, 80.0, 90.0, 100.0)
 _POWERS = (5.0, 10.0)
+_PAPER = "planner.accel_max_mps2=inf"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -93,12 +94,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    base = load_mission(args.mission)
+    # the paper's problem: no vehicle limits (planner.accel_max_mps2 = inf)
+    base = load_mission(args.mission, [_PAPER])
 
     def problem(duration_s: float, power_w: float) -> PlanProblem:
         m = load_mission(
             args.mission,
-            [f"mission.duration_s={duration_s}", f"radio.uav_avg_power_w={power_w}"],
+            [_PAPER, f"mission.duration_s={duration_s}", f"radio.uav_avg_power_w={power_w}"],
         )
         return problem_from_mission(m)
 

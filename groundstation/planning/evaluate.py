@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from groundstation.planning.dynamics import specific_force_mps2
 from groundstation.planning.problem import PlanProblem
 from groundstation.secrecy import Rates, avg_secrecy_bps_hz, rates_bps_hz
 
@@ -49,12 +50,23 @@ def avg_secrecy(
 
 
 def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str, float]:
-    """Largest violation of every exact constraint of (13), in the constraint's own unit
-    (m, W or bps/Hz); 0 means satisfied."""
+    """Largest violation of every exact constraint of (13) and of the vehicle's limits from
+    rest (``dynamics.py``), in the constraint's own unit (m, W, bps/Hz or m/s^2); 0 means
+    satisfied."""
     q = np.asarray(q_m, dtype=float)
     p = np.asarray(power_w, dtype=float)
     r = plan_rates(problem, q, np.maximum(p, 0.0))
     steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    force = 0.0
+    if problem.dynamic and q.shape == (problem.n_slots, 2):
+        f = specific_force_mps2(
+            q,
+            problem.slot_s,
+            end_at_rest=problem.end_at_rest,
+            drag_per_s=problem.force_drag_per_s,
+            wind_ne_mps=problem.force_wind_ne_mps,
+        )
+        force = float(max(np.max(np.linalg.norm(f, axis=1)) - problem.accel_max_mps2, 0.0))
     return {
         "start_m": float(np.linalg.norm(q[0] - np.asarray(problem.start_m))),
         "end_m": float(np.linalg.norm(q[-1] - np.asarray(problem.end_m))),
@@ -63,5 +75,6 @@ def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str
         "nonneg_w": float(max(-np.min(p), 0.0)),
         "peak_w": float(max(np.max(p) - problem.peak_power_w, 0.0)),
         "causality_bps_hz": float(max(np.max(r.r_ub - r.r_au), 0.0)),
+        "force_mps2": force,  # the model's |a_n| or |a_n + k (v_mean - w)| over accel_max
         "shape": float(q.shape != (problem.n_slots, 2) or p.shape != (problem.n_slots,)),
     }

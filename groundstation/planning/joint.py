@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from groundstation.planning.feasibility import MARGIN, N_DYN_PARAMS, dynamic_params, dynamic_rows
 from groundstation.planning.problem import PlanProblem
 
 __all__ = ["joint_solve"]
@@ -24,11 +25,13 @@ _L = 100.0  # position scale, m
 _SPEED_MARGIN = 1e-7  # relative margin on the squared step so IPOPT's tolerance stays inside
 
 
-@lru_cache(maxsize=16)
-def _solver(n: int, max_iter: int) -> ca.Function:
+@lru_cache(maxsize=32)
+def _solver(n: int, max_iter: int, rows: str) -> ca.Function:
+    """``rows``: "none" (the paper's problem), "free" or "rest" (the vehicle's limits from rest,
+    end free or at rest; ``dynamics.py``)."""
     q = ca.SX.sym("q", n, 2)  # scaled positions
     p = ca.SX.sym("p", n)  # scaled powers
-    par = ca.SX.sym("par", 12)
+    par = ca.SX.sym("par", 12 + (N_DYN_PARAMS if rows != "none" else 0))
     bs, bob, eve = par[0:2].T, par[2:4].T, par[4:6].T
     h2, g0, p0, step2, pscale, scale_obj = (par[i] for i in range(6, 12))
     ones = ca.DM.ones(n, 1)
@@ -41,12 +44,10 @@ def _solver(n: int, max_iter: int) -> ca.Function:
     g_speed = ca.sum2(dq**2) / step2  # <= 1 - margin
     g_caus = (pw * d_au - p0 * d_ub) / (p0 * h2)  # <= 0
     g_budget = ca.sum1(p) / n  # <= 1 (avg power scale)
-    nlp = {
-        "x": ca.vertcat(ca.reshape(q, -1, 1), p),
-        "p": par,
-        "f": f,
-        "g": ca.vertcat(g_speed, g_caus, g_budget),
-    }
+    g = [g_speed, g_caus, g_budget]
+    if rows != "none":  # ||F_n / accel_max||^2 <= 1 - margin
+        g.append(dynamic_rows(q, par[12:], end_at_rest=rows == "rest"))
+    nlp = {"x": ca.vertcat(ca.reshape(q, -1, 1), p), "p": par, "f": f, "g": ca.vertcat(*g)}
     opts = {
         "ipopt.print_level": 0,
         "print_time": False,
@@ -89,6 +90,10 @@ def joint_solve(
             math.log(2.0) * n,
         ]
     )
+    rows = "none"
+    if problem.dynamic:
+        rows = "rest" if problem.end_at_rest else "free"
+        par = np.concatenate([par, dynamic_params(problem)])
     lbq = np.full((n, 2), -np.inf)
     ubq = np.full((n, 2), np.inf)
     for k, pt in ((0, problem.start_m), (n - 1, problem.end_m)):
@@ -99,8 +104,11 @@ def joint_solve(
     q0[0] = np.asarray(problem.start_m) / _L
     q0[-1] = np.asarray(problem.end_m) / _L
     x0 = np.concatenate([q0.ravel(order="F"), np.clip(np.asarray(power_w) / ps, 0, ubx[2 * n :])])
-    ubg = np.concatenate([np.full(n - 1, 1.0 - _SPEED_MARGIN), np.zeros(n), [1.0]])
-    solver = _solver(n, max_iter)
+    ubg = [np.full(n - 1, 1.0 - _SPEED_MARGIN), np.zeros(n), [1.0]]
+    if rows != "none":
+        ubg.append(np.full(n - 1 + int(rows == "rest"), 1.0 - MARGIN))
+    ubg = np.concatenate(ubg)
+    solver = _solver(n, max_iter, rows)
     sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=-np.inf, ubg=ubg)
     x = np.asarray(sol["x"]).ravel()
     q = x[: 2 * n].reshape((n, 2), order="F") * _L

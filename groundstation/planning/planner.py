@@ -30,8 +30,10 @@ from groundstation.planning.baselines import (
     straight_optimal_power,
 )
 from groundstation.planning.evaluate import avg_secrecy, objective_bps_hz, violations
+from groundstation.planning.feasibility import project_m, reaching_path_m
 from groundstation.planning.grid_dp import grid_dp_path_m
 from groundstation.planning.joint import joint_solve
+from groundstation.planning.legs import hover_start_m, straight_start_m
 from groundstation.planning.problem import PlanProblem
 from groundstation.planning.starts import hover_candidates_m, hover_path_m
 
@@ -41,7 +43,10 @@ METHODS = ("joint", "ao", "ao+joint")
 START_KINDS = ("hover", "straight", "dp")
 DEFAULT_STARTS = ("hover", "straight")
 STRAIGHT_JOINT_ITER = 100
-"""IPOPT iteration budget of the joint solve from the straight-line start (300 otherwise)."""
+"""IPOPT iteration budget of the joint solve from the straight-line start (JOINT_ITER otherwise;
+with the vehicle's limits the straight start is kept as it is, a feasible baseline: the joint
+solve from it never converged in 300 iterations and never won)."""
+JOINT_ITER = 300
 FEASIBILITY_TOL = 1e-6
 """Largest violation (m, W or bps/Hz) of any exact constraint a returned plan may have."""
 
@@ -101,16 +106,26 @@ def _starts(
     problem: PlanProblem, kinds: tuple[str, ...], lam: float, count: int
 ) -> list[tuple[str, NDArray]]:
     out: list[tuple[str, NDArray]] = []
+    # with the vehicle's limits every start is built feasible: hover paths from straight legs
+    # flown from rest (legs.py), the others projected onto the feasible set (feasibility.py)
+    dyn = problem.dynamic
     if "hover" in kinds:
         value = lambda g: hover_value_map(problem, lam, g)[0]  # noqa: E731
         for pt in hover_candidates_m(problem, value, count=count):
-            q = hover_path_m(problem, pt)
+            q = hover_start_m(problem, pt) if dyn else hover_path_m(problem, pt)
             if q is not None:
                 out.append((f"hover({pt[0]:.0f},{pt[1]:.0f})", q))
+    straight = straight_start_m(problem) if dyn else straight_line_m(problem)
+    if straight is None:  # the wind across the line: only a curve reaches the end in time
+        q = reaching_path_m(problem)
+        straight = project_m(problem, q, initial_m=q)[0]
     if "dp" in kinds:
-        out.append(("grid_dp", grid_dp_path_m(problem, lam=lam)[0]))
-    if "straight" in kinds:
-        out.append(("straight", straight_line_m(problem)))
+        q = grid_dp_path_m(problem, lam=lam)[0]
+        if dyn and straight is not None:
+            q = project_m(problem, q, initial_m=straight)[0]
+        out.append(("grid_dp", q))
+    if "straight" in kinds and straight is not None:
+        out.append(("straight", straight))
     return out
 
 
@@ -164,7 +179,9 @@ def plan(
             c = _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", name, False)
             # the straight line is a poor start for the joint solve (it rarely converges); it
             # gets a smaller iteration budget so that all starts fit the time target
-            c = _joint_from(problem, c, "joint", STRAIGHT_JOINT_ITER if name == "straight" else 300)
+            if name != "straight" or not problem.dynamic:  # with limits: a feasible baseline
+                it = STRAIGHT_JOINT_ITER if name == "straight" else JOINT_ITER
+                c = _joint_from(problem, c, "joint", it)
         else:
 
             def ao_progress(it: int, f: float, name: str = name) -> None:

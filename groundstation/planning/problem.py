@@ -11,6 +11,10 @@ Conventions (the paper's gaps filled):
   ``(1/N) sum p_n <= avg_power_w`` and the optional peak ``p_n <= peak_power_w`` (``inf``: none).
 - Information causality ``R_ub,n <= R_au,n`` (13b), equivalently
   ``p_n <= p0 (H^2 + ||q_n - bob||^2) / (H^2 + ||q_n - bs||^2)``.
+- Beyond the paper (issue 10), the vehicle's limits (``dynamics.py``): from rest (``v_0 = 0``),
+  optionally arriving at rest (``end_at_rest``), per slot ``model = "accel"``
+  (``|a_n| <= accel_max_mps2``) or ``"thrust"`` (``|a_n + drag_per_s (v_mean - wind)| <=
+  accel_max_mps2``). ``accel_max_mps2 = inf`` (the default) is the paper's problem unchanged.
 """
 
 from __future__ import annotations
@@ -22,13 +26,22 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PlanError", "PlanProblem", "problem_from_mission"]
+__all__ = ["PlanError", "PlanProblem", "TooShortError", "problem_from_mission"]
 
 Point = tuple[float, float]
 
 
 class PlanError(ValueError):
     """Bad planning input; the message names the field, the value and what was expected."""
+
+
+class TooShortError(PlanError):
+    """The end cannot be reached within the duration; ``shortest_s`` is the shortest feasible
+    duration (a whole number of slots)."""
+
+    def __init__(self, message: str, shortest_s: float):
+        super().__init__(message)
+        self.shortest_s = shortest_s
 
 
 def _point(name: str, value: object) -> Point:
@@ -68,9 +81,14 @@ class PlanProblem:
     bs_power_w: float
     avg_power_w: float
     peak_power_w: float = math.inf
+    model: str = "accel"
+    accel_max_mps2: float = math.inf
+    end_at_rest: bool = False
+    drag_per_s: float = 0.0
+    wind_ne_mps: Point = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("start_m", "end_m", "bs_m", "bob_m", "eve_m"):
+        for name in ("start_m", "end_m", "bs_m", "bob_m", "eve_m", "wind_ne_mps"):
             object.__setattr__(self, name, _point(name, getattr(self, name)))
         units = {
             "altitude_m": "m",
@@ -92,6 +110,7 @@ class PlanProblem:
                 f"peak_power_w={self.peak_power_w!r}: expected a number > 0 W (inf for no limit)"
             )
         object.__setattr__(self, "peak_power_w", peak)
+        self._check_dynamics()
         ratio = self.duration_s / self.slot_s
         n = round(ratio)
         if abs(ratio - n) > 1e-9 * max(1.0, ratio) or n < 2:
@@ -103,11 +122,87 @@ class PlanProblem:
         reach = (n - 1) * self.step_m
         if dist > reach * (1.0 - 1e-9):
             n_min = math.ceil(dist / self.step_m / (1.0 - 1e-9)) + 1
-            raise PlanError(
+            raise TooShortError(
                 f"duration_s={self.duration_s!r}: the end {self.end_m} is {dist:.1f} m from the "
                 f"start, more than vmax_mps * slot_s * (N - 1) = {reach:.1f} m; expected "
-                f"duration_s >= {n_min * self.slot_s:.6g} s (the shortest feasible duration)"
+                f"duration_s >= {n_min * self.slot_s:.6g} s (the shortest feasible duration)",
+                n_min * self.slot_s,
             )
+        if self.dynamic:
+            self._check_reachable(n, n_min=math.ceil(dist / self.step_m / (1.0 - 1e-9)) + 1)
+
+    def _check_dynamics(self) -> None:
+        from groundstation.planning.dynamics import MODELS
+
+        if self.model not in MODELS:
+            raise PlanError(f"model={self.model!r}: expected one of {', '.join(MODELS)}")
+        try:
+            a = float(self.accel_max_mps2)
+        except (TypeError, ValueError):
+            a = math.nan
+        if math.isnan(a) or a <= 0:
+            raise PlanError(
+                f"accel_max_mps2={self.accel_max_mps2!r}: expected a number > 0 m/s^2 "
+                "(inf for no limit)"
+            )
+        object.__setattr__(self, "accel_max_mps2", a)
+        if not isinstance(self.end_at_rest, bool):
+            raise PlanError(f"end_at_rest={self.end_at_rest!r}: expected true or false")
+        try:
+            k = float(self.drag_per_s)
+        except (TypeError, ValueError):
+            k = math.nan
+        if not (math.isfinite(k) and k >= 0):
+            raise PlanError(f"drag_per_s={self.drag_per_s!r}: expected a finite number >= 0 1/s")
+        object.__setattr__(self, "drag_per_s", k)
+        hover = self.force_drag_per_s * math.hypot(*self.force_wind_ne_mps)
+        if hover >= a:
+            raise PlanError(
+                f"accel_max_mps2={a!r}: expected more than drag_per_s * |wind_ne_mps| = "
+                f"{hover:.6g} m/s^2 (the thrust that holds a hover against the wind)"
+            )
+
+    def _check_reachable(self, n: int, *, n_min: int) -> None:
+        """A straight profile (an LP, legs.py) proves the end reachable; without one, the
+        "accel" model's shortest duration is the straight leg's (any path projected on the
+        line start -> end meets the same 1-D bounds), the "thrust" model's the convex
+        reachability solve's (feasibility.py), as the wind across the line may favour a curve."""
+        from groundstation.planning.feasibility import GAP_TOL_M, end_gap_m, shortest_n_slots
+        from groundstation.planning.legs import fewest_moves, straight_start_m
+
+        if straight_start_m(self) is not None:
+            return
+        if self.force_drag_per_s == 0.0:
+            moves = fewest_moves(
+                self, self.start_m, self.end_m, end_at_rest=self.end_at_rest, limit=10**7
+            )
+            n_short = n + 1 if moves is None else max(moves + 1, n + 1)
+        elif end_gap_m(self) <= GAP_TOL_M:
+            return
+        else:
+            n_short = shortest_n_slots(self, max(n_min, n + 1))
+        raise TooShortError(
+            f"duration_s={self.duration_s!r}: the end {self.end_m} cannot be reached from rest "
+            f"with model={self.model!r}, accel_max_mps2={self.accel_max_mps2!r}, "
+            f"end_at_rest={self.end_at_rest!r}, vmax_mps={self.vmax_mps!r}; expected "
+            f"duration_s >= {n_short * self.slot_s:.6g} s (the shortest feasible duration)",
+            n_short * self.slot_s,
+        )
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether the vehicle's acceleration model constrains the plan (finite accel_max)."""
+        return math.isfinite(self.accel_max_mps2)
+
+    @property
+    def force_drag_per_s(self) -> float:
+        """The drag of the model's force rows: ``drag_per_s`` for "thrust", 0 for "accel"."""
+        return self.drag_per_s if self.model == "thrust" else 0.0
+
+    @property
+    def force_wind_ne_mps(self) -> Point:
+        """The wind of the model's force rows: ``wind_ne_mps`` for "thrust", 0 for "accel"."""
+        return self.wind_ne_mps if self.model == "thrust" else (0.0, 0.0)
 
     @property
     def n_slots(self) -> int:
@@ -146,10 +241,33 @@ class PlanProblem:
 
 
 def problem_from_mission(mission: Any) -> PlanProblem:
-    """The planning problem of a loaded ``groundstation.mission.Mission``."""
+    """The planning problem of a loaded ``groundstation.mission.Mission``; a mission too short
+    for its limits raises ``TooShortError`` naming the mission keys."""
+    pl = mission.planner
+    try:
+        return _problem(mission)
+    except TooShortError as e:
+        raise TooShortError(
+            f"mission.duration_s = {mission.mission.duration_s!r}: too short to reach the end "
+            f"from rest with planner.model = {pl.model!r}, planner.accel_max_mps2 = "
+            f"{pl.accel_max_mps2!r}, planner.end_at_rest = {str(pl.end_at_rest).lower()}, "
+            f"vehicle.vmax_mps = {mission.vehicle.vmax_mps!r}; expected mission.duration_s >= "
+            f"{e.shortest_s:.6g} s (the shortest feasible duration)",
+            e.shortest_s,
+        ) from None
+
+
+def wind_ne_mps(speed_mps: float, from_deg: float) -> Point:
+    """The steady wind as a (north, east) velocity (m/s): ``from_deg`` is where it comes FROM
+    (270: a westerly, blowing towards the east)."""
+    rad = math.radians(from_deg)
+    return (-speed_mps * math.cos(rad), -speed_mps * math.sin(rad))
+
+
+def _problem(mission: Any) -> PlanProblem:
     from groundstation.secrecy import gamma0_per_w
 
-    scene, radio = mission.scene, mission.radio
+    scene, radio, pl = mission.scene, mission.radio, mission.planner
     return PlanProblem(
         start_m=scene.start_m,
         end_m=scene.end_m,
@@ -164,4 +282,9 @@ def problem_from_mission(mission: Any) -> PlanProblem:
         bs_power_w=radio.bs_power_w,
         avg_power_w=radio.uav_avg_power_w,
         peak_power_w=radio.uav_peak_power_w,
+        model=pl.model,
+        accel_max_mps2=pl.accel_max_mps2,
+        end_at_rest=pl.end_at_rest,
+        drag_per_s=mission.vehicle.drag_per_s,
+        wind_ne_mps=wind_ne_mps(mission.wind.speed_mps, mission.wind.from_deg),
     )
