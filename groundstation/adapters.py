@@ -7,6 +7,7 @@ thin classes feed them the decoded telemetry and turn their results into ``State
 
 from __future__ import annotations
 
+import math
 import signal
 
 import numpy as np
@@ -219,6 +220,9 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     disturbance signal is ``control.disturbance`` ("drift", the default, or "observed")."""
     c, v = mission.control, mission.vehicle
     extra = {"time_limit_s": 0.0} if deterministic else {}
+    # the planner's bound when it has one (issue 10: the MPC flies the plan's own limit)
+    accel = mission.planner.accel_max_mps2
+    accel = accel if math.isfinite(accel) else v.accel_max_mps2
     return MpcConfig(
         **extra,
         model=c.model,
@@ -228,12 +232,12 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
         # lag model: the velocity loop's demand Kp (u - v) may reach 1.5x the acceleration limit
         # (the vehicle clips it at its tilt limit, the feedback absorbs the difference); measured
         # better than a demand bound at the limit itself (docs/control.md). 16-sided polygons.
-        demand_max_mps2=1.5 * v.accel_max_mps2,
+        demand_max_mps2=1.5 * accel,
         accel_polygon_sides=16 if c.model == "lag" else 8,
         dt_s=c.dt_s,
         horizon=c.horizon,
         r1=tuple(tuple(float(c.r1_diag[i]) if i == j else 0.0 for j in range(4)) for i in range(4)),
         r2=tuple(tuple(float(c.r2_diag[i]) if i == j else 0.0 for j in range(2)) for i in range(2)),
-        accel_max_mps2=v.accel_max_mps2,
+        accel_max_mps2=accel,
         vmax_mps=v.command_limit_mps,
     )

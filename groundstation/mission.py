@@ -119,7 +119,9 @@ class PlannerSection:
         "the planner's acceleration bound in m/s^2 > 0 (inf = none: the paper's plan)",
         None,
     )
-    end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", True)
+    # false: the paper's (13e) fixes the end point only; arriving at rest costs 2.7 % of the
+    # flown secrecy (docs/control.md) and the vehicle stops after the mission anyway
+    end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", False)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -167,7 +169,10 @@ class ControlSection:
         "drift",
     )
     interpolation: str = _spec(
-        "str", lambda s: s in ("linear", "pchip"), "one of 'linear', 'pchip'", "pchip"
+        "str",
+        lambda s: s in ("linear", "pchip", "slot_average"),
+        "one of 'linear', 'pchip', 'slot_average'",
+        "pchip",
     )
     kp_per_s: float = _pos("a proportional gain in 1/s > 0 (pid controller)", 0.8)
 

@@ -44,8 +44,10 @@ def test_mission_completes_lands_and_disarms(paper_flight):
 
 def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
     _, _, s = paper_flight
-    assert s["tracking_rmse_m"] < 60.0, s["tracking_rmse_m"]
-    assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"] > 0
+    # issue 10: the default plan is within the vehicle's limits, so flown = planned (measured
+    # 0.95 m and 99.88 %, docs/control.md; the bounds are the issue's)
+    assert s["tracking_rmse_m"] <= 1.5, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.99 * s["avg_secrecy_planned_bps_hz"] > 0
 
 
 def test_recording_reads_back_and_agrees_with_summary(paper_flight):
@@ -86,3 +88,6 @@ def test_every_other_mission_file_flies(mission, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"]
     assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"]
+    if mission.name == "paper-crosswind.toml":  # issue 10 (measured 1.90 m, 99.64 %)
+        assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
+        assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * s["avg_secrecy_planned_bps_hz"]

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
 
-from groundstation.mission import MissionError, load_mission, parse_override
+from groundstation.mission import MissionError, load_mission, mission_from_dict, parse_override
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "missions" / "paper.toml"
@@ -130,3 +131,34 @@ def test_cli_reports_mission_errors_without_traceback(tmp_path):
     assert r.returncode == 2
     assert "radio.bs_power_w = -3" in r.stderr and "Traceback" not in r.stderr
     assert list(tmp_path.iterdir()) == []  # nothing was written for a rejected mission
+
+
+def test_planner_limits_default_and_overrides():
+    m = load_mission(PAPER, ["planner.accel_max_mps2=inf"])
+    assert math.isinf(m.planner.accel_max_mps2)
+    # without the key, the planner's bound is the vehicle's
+    base = tomllib.loads(PAPER.read_text())
+    del base["planner"]["accel_max_mps2"], base["planner"]["model"], base["planner"]["end_at_rest"]
+    m = mission_from_dict(base, ["vehicle.accel_max_mps2=7.5"])
+    assert m.planner.accel_max_mps2 == 7.5
+    assert m.planner.model == "thrust" and m.planner.end_at_rest is False
+    m = load_mission(PAPER, ["planner.model=accel", "planner.end_at_rest=true"])
+    assert (m.planner.model, m.planner.end_at_rest) == ("accel", True)
+
+
+@pytest.mark.parametrize(
+    ("override", "fragments"),
+    [
+        ("planner.model=jerk", ["planner.model", "'jerk'", "'accel'", "'thrust'"]),
+        ("planner.accel_max_mps2=0", ["planner.accel_max_mps2", "> 0"]),
+        ("planner.accel_max_mps2=-inf", ["planner.accel_max_mps2", "> 0"]),
+        ("planner.end_at_rest=1", ["planner.end_at_rest", "true or false"]),
+        # 0.3 1/s drag in a 3 m/s wind takes 0.9 m/s^2 just to hover
+        ("planner.accel_max_mps2=0.85", ["planner.accel_max_mps2", "0.85", "hover"]),
+    ],
+)
+def test_bad_planner_limits(override, fragments):
+    with pytest.raises(MissionError) as e:
+        load_mission(PAPER, [override])
+    for f in fragments:
+        assert f in str(e.value), str(e.value)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-_INTERPOLATIONS = ("linear", "pchip")
+_INTERPOLATIONS = ("linear", "pchip", "slot_average")
 
 
 def _as_array(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
@@ -102,6 +102,31 @@ class Reference:
         return np.hstack([self.p_m[idx], g])
 
 
+def _slot_average(t_plan: np.ndarray, p_plan: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The plan's piecewise-linear path averaged over one slot h centred on each time:
+    ``p(t) = (1/h) int_{t-h/2}^{t+h/2} q_lin(s) ds``, with the vehicle at rest at the start
+    before ``t_1`` and at the end after ``t_N`` (both held). Its velocity is the slot
+    velocities ``v_n`` averaged over one slot: continuous, piecewise linear, equal to ``v_n``
+    at the slot midpoints; its acceleration is the plan's own ``a_n = (v_n - v_{n-1}) / h`` on
+    ``[t_n - h/2, t_n + h/2]`` (with ``v_0 = 0`` and ``v_N = 0``). It passes within
+    ``h^2 |a_n| / 8`` of each slot point."""
+    h = float(t_plan[1] - t_plan[0])
+    tau = np.concatenate([[t_plan[0] - h], t_plan, [t_plan[-1] + h]])
+    q = np.vstack([p_plan[:1], p_plan, p_plan[-1:]])
+    dtau = np.diff(tau)[:, None]
+    cum = np.vstack([np.zeros((1, 2)), np.cumsum(0.5 * (q[1:] + q[:-1]) * dtau, axis=0)])
+
+    def integral(x: np.ndarray) -> np.ndarray:  # int_{tau_0}^{x} q_lin (held beyond the knots)
+        xc = np.clip(x, tau[0], tau[-1])
+        j = np.clip(np.searchsorted(tau, xc, side="right") - 1, 0, len(tau) - 2)
+        s = (xc - tau[j])[:, None]
+        slope = (q[j + 1] - q[j]) / dtau[j]
+        inside = cum[j] + q[j] * s + 0.5 * slope * s * s
+        return inside + (x - xc)[:, None] * np.where((x > tau[-1])[:, None], q[-1], q[0])
+
+    return (integral(t + h / 2) - integral(t - h / 2)) / h
+
+
 def resample_plan(time_s, position_m, dt_s: float, *, interpolation: str = "linear") -> Reference:
     """Resample a plan (positions at slot times) at the control period ``dt_s``.
 
@@ -110,6 +135,12 @@ def resample_plan(time_s, position_m, dt_s: float, *, interpolation: str = "line
     last; positions between slots are interpolated (``"linear"``: the paper's constant velocity
     per slot; ``"pchip"``: shape-preserving cubic per axis, continuous velocity) and held at the
     end point after it. Velocities are ``(p_{k+1} - p_k) / dt_s``, 0 at the last sample.
+
+    ``"slot_average"`` (for plans within the vehicle's limits, issue 10; uniform slots): the
+    path averaged over one slot (``_slot_average``), whose acceleration between samples is a
+    mean of the plan's own accelerations ``a_n``, so it never exceeds the plan's bound (linear
+    interpolation jumps the velocity at every slot, pchip overshoots it near a hover). The
+    samples run half a slot past the plan's end, where it reaches the end point at rest.
     """
     if not (np.isfinite(dt_s) and dt_s > 0.0):
         raise ValueError(f"dt_s: got {dt_s!r}, expected a finite positive control period in s")
@@ -123,11 +154,18 @@ def resample_plan(time_s, position_m, dt_s: float, *, interpolation: str = "line
         )
     if np.any(np.diff(t_plan) <= 0.0):
         raise ValueError("time_s: got non-increasing times, expected strictly increasing")
-    span = t_plan[-1] - t_plan[0]
+    smooth = interpolation == "slot_average" and t_plan.shape[0] >= 2
+    if smooth:
+        steps = np.diff(t_plan)
+        if not np.allclose(steps, steps[0], rtol=1e-9, atol=1e-12):
+            raise ValueError("time_s: got uneven slots, expected uniform ones for slot_average")
+    span = t_plan[-1] - t_plan[0] + (0.5 * (t_plan[1] - t_plan[0]) if smooth else 0.0)
     n_steps = int(np.ceil(span / dt_s - 1e-9)) if span > 0.0 else 0
     t = t_plan[0] + dt_s * np.arange(n_steps + 1)
-    t_clamped = np.minimum(t, t_plan[-1])
-    if interpolation == "pchip" and t_plan.shape[0] >= 2:
+    t_clamped = np.minimum(t, t_plan[0] + span)
+    if smooth:
+        p = _slot_average(t_plan, p_plan, t_clamped)
+    elif interpolation == "pchip" and t_plan.shape[0] >= 2:
         p = PchipInterpolator(t_plan, p_plan, axis=0, extrapolate=False)(t_clamped)
     else:
         p = np.column_stack([np.interp(t_clamped, t_plan, p_plan[:, i]) for i in range(2)])

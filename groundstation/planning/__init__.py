@@ -8,7 +8,12 @@ from groundstation.planning.planner import (
     PlanResult,
     plan,
 )
-from groundstation.planning.problem import PlanError, PlanProblem, problem_from_mission
+from groundstation.planning.problem import (
+    PlanError,
+    PlanProblem,
+    TooShortError,
+    problem_from_mission,
+)
 
 __all__ = [
     "DEFAULT_STARTS",
@@ -18,6 +23,7 @@ __all__ = [
     "PlanError",
     "PlanProblem",
     "PlanResult",
+    "TooShortError",
     "plan",
     "problem_from_mission",
 ]

@@ -51,7 +51,7 @@ def avg_secrecy(
 
 def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str, float]:
     """Largest violation of every exact constraint of (13) and of the vehicle's limits from
-    rest (``dynamics.py``), in the constraint's own unit (m, W, bps/Hz or m/s^2); 0 means
+    rest (``dynamics.py``), in the constraint's own unit (m, m/s, W, bps/Hz or m/s^2); 0 means
     satisfied."""
     q = np.asarray(q_m, dtype=float)
     p = np.asarray(power_w, dtype=float)
@@ -70,7 +70,7 @@ def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str
     return {
         "start_m": float(np.linalg.norm(q[0] - np.asarray(problem.start_m))),
         "end_m": float(np.linalg.norm(q[-1] - np.asarray(problem.end_m))),
-        "speed_m": float(max(np.max(steps) - problem.step_m, 0.0)),
+        "speed_mps": float(max(np.max(steps) / problem.slot_s - problem.vmax_mps, 0.0)),
         "budget_w": float(max(np.sum(p) - problem.budget_w, 0.0)),
         "nonneg_w": float(max(-np.min(p), 0.0)),
         "peak_w": float(max(np.max(p) - problem.peak_power_w, 0.0)),

@@ -16,13 +16,17 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from groundstation.planning.feasibility import MARGIN, N_DYN_PARAMS, dynamic_params, dynamic_rows
+from groundstation.planning.feasibility import N_DYN_PARAMS, dynamic_params, dynamic_rows
 from groundstation.planning.problem import PlanProblem
 
 __all__ = ["joint_solve"]
 
 _L = 100.0  # position scale, m
 _SPEED_MARGIN = 1e-7  # relative margin on the squared step so IPOPT's tolerance stays inside
+DYNAMIC_MARGIN = 1e-5
+"""With the vehicle's limits: relative margin on the squared speed and force bounds (5e-6 of the
+bound, 0.00015 m/s at 30 m/s). IPOPT often stops at its iteration limit there, and an iterate
+that close to convergence is then still inside the true bounds."""
 
 
 @lru_cache(maxsize=32)
@@ -63,7 +67,13 @@ def _solver(n: int, max_iter: int, rows: str) -> ca.Function:
         "ipopt.warm_start_slack_bound_push": 1e-9,
         "ipopt.bound_relax_factor": 0.0,
     }
+    if rows != "none":
+        opts.update(DYNAMIC_OPTS)
     return ca.nlpsol("joint", "ipopt", nlp, opts)
+
+
+DYNAMIC_OPTS: dict[str, object] = {}
+"""IPOPT options that differ with the vehicle's limits (see docs/planning.md)."""
 
 
 def joint_solve(
@@ -104,9 +114,10 @@ def joint_solve(
     q0[0] = np.asarray(problem.start_m) / _L
     q0[-1] = np.asarray(problem.end_m) / _L
     x0 = np.concatenate([q0.ravel(order="F"), np.clip(np.asarray(power_w) / ps, 0, ubx[2 * n :])])
-    ubg = [np.full(n - 1, 1.0 - _SPEED_MARGIN), np.zeros(n), [1.0]]
+    margin = _SPEED_MARGIN if rows == "none" else DYNAMIC_MARGIN
+    ubg = [np.full(n - 1, 1.0 - margin), np.zeros(n), [1.0]]
     if rows != "none":
-        ubg.append(np.full(n - 1 + int(rows == "rest"), 1.0 - MARGIN))
+        ubg.append(np.full(n - 1 + int(rows == "rest"), 1.0 - margin))
     ubg = np.concatenate(ubg)
     solver = _solver(n, max_iter, rows)
     sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=-np.inf, ubg=ubg)

@@ -14,6 +14,7 @@ candidate that fails is discarded), and ``avg_secrecy_bps_hz`` is always re-eval
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -75,6 +76,9 @@ class PlanResult:
     baselines: Mapping[str, float] = field(default_factory=dict)
     status: str = "converged"
     solve_s: float = float("nan")
+    model: str = "accel"
+    accel_max_mps2: float = float("inf")
+    end_at_rest: bool = False
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the documented PLAN.json keys."""
@@ -89,6 +93,10 @@ class PlanResult:
             "baselines": dict(self.baselines),
             "status": self.status,
             "solve_s": self.solve_s,
+            # the vehicle's limits the plan meets; accel_max_mps2 null = none (the paper's plan)
+            "model": self.model,
+            "accel_max_mps2": self.accel_max_mps2 if math.isfinite(self.accel_max_mps2) else None,
+            "end_at_rest": self.end_at_rest,
         }
 
 
@@ -133,11 +141,30 @@ def _feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
     return max(violations(problem, q, p).values()) <= FEASIBILITY_TOL
 
 
+def _pull_back(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
+    """With the vehicle's limits, a path that breaks them slightly (IPOPT stopped at its
+    iteration limit) moved towards the feasible start ``q_ok`` just enough to meet them: the
+    speed, force and end-point constraints are convex in the positions, so every mix
+    ``(1 - s) q + s q_ok`` with s large enough is feasible (bisection on s)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        qm = (1 - mid) * q + mid * q_ok
+        if _feasible(problem, qm, optimal_power_w(problem, qm)):
+            hi = mid
+        else:
+            lo = mid
+    return (1 - hi) * q + hi * q_ok
+
+
 def _joint_from(
     problem: PlanProblem, c: _Candidate, method: str, max_iter: int = 300
 ) -> _Candidate:
     q, p, ok = joint_solve(problem, c.q, c.p, max_iter=max_iter)
     p = optimal_power_w(problem, q)
+    if problem.dynamic and not _feasible(problem, q, p) and _feasible(problem, c.q, c.p):
+        q = _pull_back(problem, q, c.q)
+        p = optimal_power_w(problem, q)
     f = objective_bps_hz(problem, q, p)
     if not _feasible(problem, q, p) or f < c.history[-1]:
         return c
@@ -149,14 +176,15 @@ def plan(
     *,
     method: str = "joint",
     starts: tuple[str, ...] = DEFAULT_STARTS,
-    n_hover_starts: int = 2,
+    n_hover_starts: int | None = None,
     progress: Progress | None = None,
     clock: Callable[[], float] = time.perf_counter,
 ) -> PlanResult:
     """Plan the trajectory and power that maximise the average secrecy rate.
 
     ``method`` is one of METHODS; ``starts`` a subset of START_KINDS: ``"hover"`` (fly to
-    each of the ``n_hover_starts`` best hover points, hover, fly on), ``"straight"`` and
+    each of the ``n_hover_starts`` best hover points, hover, fly on; default 2, or 1 with the
+    vehicle's limits), ``"straight"`` and
     ``"dp"`` (the grid-DP global path, slower); ``progress(message)`` is called as the work goes on; ``clock`` (s) only
     measures ``solve_s``.
     """
@@ -165,6 +193,10 @@ def plan(
     bad = [k for k in starts if k not in START_KINDS]
     if bad or not starts:
         raise ValueError(f"starts={starts!r}: expected a non-empty subset of {START_KINDS}")
+    if n_hover_starts is None:
+        # with the vehicle's limits one joint solve takes ~300 IPOPT iterations (0.45 s CPU at
+        # N = 120) and the second-best hover start has never found a better plan (docs/planning.md)
+        n_hover_starts = 1 if problem.dynamic else 2
     if n_hover_starts < 0:
         raise ValueError(f"n_hover_starts={n_hover_starts!r}: expected an integer >= 0")
     t0 = clock()
@@ -222,4 +254,7 @@ def plan(
         baselines=baselines,
         status="converged" if best.converged else "not_converged",
         solve_s=clock() - t0,
+        model=problem.model,
+        accel_max_mps2=problem.accel_max_mps2,
+        end_at_rest=problem.end_at_rest,
     )

@@ -101,3 +101,55 @@ def test_reference_rejects_uneven_times_and_is_read_only():
         ref.p_m[0, 0] = 1.0
     with pytest.raises(ValueError, match="window"):
         ref.window(-1, 3)
+
+
+def _feasible_plan(model: str, accel: float):
+    """A plan within the vehicle's limits from rest (fly to a hover point, hover, leave)."""
+    from groundstation.planning.legs import hover_start_m
+    from tests.planning.conftest import paper_problem
+
+    pr = paper_problem(60.0, 10.0, model=model, accel_max_mps2=accel, end_at_rest=True,
+                       drag_per_s=0.3, wind_ne_mps=(0.0, 3.0))
+    q = hover_start_m(pr, (190.0, -20.0))
+    return pr.time_s, q
+
+
+def _plan_accelerations(q, h):
+    v = np.diff(np.vstack([q[:1], q, q[-1:]]), axis=0) / h  # v_0 = 0, v_N = 0
+    return v, np.diff(v, axis=0) / h
+
+
+@pytest.mark.parametrize("dt_s", [0.1, 0.05])
+def test_slot_average_never_accelerates_above_the_plan(dt_s):
+    t, q = _feasible_plan("accel", 5.0)
+    _, a_plan = _plan_accelerations(q, 0.5)
+    assert np.max(np.linalg.norm(a_plan, axis=1)) <= 5.0 + 1e-6  # the plan itself
+    ref = resample_plan(t, q, dt_s, interpolation="slot_average")
+    a_ref = np.diff(ref.v_mps, axis=0) / dt_s  # differentiate the sampled reference
+    assert np.max(np.linalg.norm(a_ref, axis=1)) <= 5.0 + 1e-6
+    # pchip through the same slot points does not (so this check can fail): x2.8 measured
+    pchip = resample_plan(t, q, dt_s, interpolation="pchip")
+    assert np.max(np.linalg.norm(np.diff(pchip.v_mps, axis=0) / dt_s, axis=1)) > 1.5 * 5.0
+    # it stays within h^2 |a| / 8 of every slot point and ends at the end point, at rest
+    k = np.round((t - t[0]) / dt_s).astype(int)
+    assert np.max(np.linalg.norm(ref.p_m[k] - q, axis=1)) <= 0.5**2 * 5.0 / 8 + 1e-9
+    np.testing.assert_allclose(ref.p_m[-1], q[-1], atol=1e-9)
+    assert np.linalg.norm(ref.v_mps[-2]) < 0.1 * 5.0 * 0.5
+    assert ref.t_s[-1] >= t[-1] + 0.25 - 1e-9
+    np.testing.assert_allclose(ref.p_m[:-1] + dt_s * ref.v_mps[:-1], ref.p_m[1:], atol=1e-9)
+
+
+def test_slot_average_keeps_the_thrust_bound_up_to_the_drag_across_a_slot():
+    """The thrust model's force at the sampled reference: a + k (v - w) with v varying within
+    the slot's velocity ramp, so within k h |a_n| / 2 of the plan's bound (docs/control.md)."""
+    h, k, w, amax = 0.5, 0.3, np.array([0.0, 3.0]), 8.0
+    t, q = _feasible_plan("thrust", amax)
+    v, a = _plan_accelerations(q, h)
+    f_plan = a + k * (0.5 * (v[1:] + v[:-1]) - w)
+    assert np.max(np.linalg.norm(f_plan, axis=1)) <= amax + 1e-6
+    dt = 0.1
+    ref = resample_plan(t, q, dt, interpolation="slot_average")
+    a_ref = np.diff(ref.v_mps[:-1], axis=0) / dt
+    f_ref = a_ref + k * (0.5 * (ref.v_mps[1:-1] + ref.v_mps[:-2]) - w)
+    bound = amax + k * h * np.max(np.linalg.norm(a, axis=1)) / 2
+    assert np.max(np.linalg.norm(f_ref, axis=1)) <= bound + 1e-6

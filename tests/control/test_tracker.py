@@ -75,7 +75,11 @@ def test_mpc_config_for_reads_the_model_and_the_vehicle(monkeypatch):
     cfg = mpc_config_for(m, deterministic=True)
     assert cfg.model == "lag" and cfg.drag_per_s == 0.4 and cfg.time_limit_s == 0.0
     assert cfg.velocity_gain_per_s == m.vehicle.velocity_gain_per_s
-    assert cfg.demand_max_mps2 == pytest.approx(1.5 * m.vehicle.accel_max_mps2)
+    # the MPC flies the planner's bound (issue 10); without one (inf), the vehicle's
+    assert cfg.accel_max_mps2 == m.planner.accel_max_mps2 == 9.0
+    assert cfg.demand_max_mps2 == pytest.approx(1.5 * m.planner.accel_max_mps2)
+    m_inf = load_mission("missions/paper.toml", ["planner.accel_max_mps2=inf"])
+    assert mpc_config_for(m_inf).accel_max_mps2 == m_inf.vehicle.accel_max_mps2 == 8.0
     assert cfg.disturbance == "drift"
     m2 = load_mission("missions/paper.toml", ["control.disturbance=observed"])
     assert mpc_config_for(m2).disturbance == "observed"

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-cli = pytest.importorskip("groundstation.cli")
+from groundstation import cli
+
 REPO = Path(__file__).resolve().parents[2]
 MISSION = str(REPO / "missions" / "paper.toml")
 
@@ -74,3 +75,31 @@ def test_figures_planner(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 10_000
     table = capsys.readouterr().out
     assert table.count("\n| ") >= 10
+
+
+def test_plan_json_carries_the_vehicle_limits(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    sets = ["planner.model=accel", "planner.accel_max_mps2=5", "planner.end_at_rest=true"]
+    args = [a for s in sets for a in ("--set", s)]
+    assert cli.main(["plan", MISSION, *args, "--out", str(out), "--quiet"]) == 0
+    d = json.loads(out.read_text())
+    assert (d["model"], d["accel_max_mps2"], d["end_at_rest"]) == ("accel", 5.0, True)
+    q = np.asarray(d["position_m"])
+    v = np.diff(np.vstack([q[:1], q, q[-1:]]), axis=0) / 0.5  # v_0 = 0 and v_N = 0
+    assert np.max(np.linalg.norm(np.diff(v, axis=0) / 0.5, axis=1)) <= 5.0 + 1e-6
+    assert cli.main(["plan", MISSION, "--set", "planner.accel_max_mps2=inf", "--out", str(out),
+                     "--quiet"]) == 0
+    assert json.loads(out.read_text())["accel_max_mps2"] is None  # no limit: the paper's plan
+
+
+def test_too_short_for_the_limits_is_one_line_naming_keys_and_shortest_duration(tmp_path, capsys):
+    sets = ["planner.accel_max_mps2=2.5", "planner.end_at_rest=true"]  # thrust, 3 m/s wind
+    args = [a for s in sets for a in ("--set", s)]
+    rc = cli.main(["plan", MISSION, *args, "--out", str(tmp_path / "p.json")])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    for key in ("mission.duration_s", "planner.model", "planner.accel_max_mps2",
+                "planner.end_at_rest", ">= 61 s"):
+        assert key in err[0], err[0]
+    assert not (tmp_path / "p.json").exists()

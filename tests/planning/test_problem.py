@@ -4,6 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from groundstation.mission import load_mission
 from groundstation.planning import PlanError, PlanProblem, problem_from_mission
 from tests.planning.conftest import PAPER, paper_problem
 
@@ -71,11 +72,34 @@ def test_channel_cap_matches_causality(paper60):
 
 
 def test_problem_from_mission():
-    mission = pytest.importorskip("groundstation.mission")
-    m = mission.load_mission(REPO / "missions" / "paper.toml")
+    m = load_mission(REPO / "missions" / "paper.toml")
     pr = problem_from_mission(m)
     assert pr.n_slots == 120
     assert pr.gamma0_per_w == pytest.approx(1e8)
     for k in ("start_m", "end_m", "bs_m", "bob_m", "eve_m"):
         assert getattr(pr, k) == PAPER[k]
     assert pr.avg_power_w == m.radio.uav_avg_power_w
+
+
+def test_problem_from_mission_carries_the_vehicle_limits():
+    m = load_mission(REPO / "missions" / "paper.toml")
+    pr = problem_from_mission(m)
+    assert (pr.model, pr.end_at_rest) == (m.planner.model, m.planner.end_at_rest)
+    assert pr.accel_max_mps2 == m.planner.accel_max_mps2 and pr.dynamic
+    assert pr.drag_per_s == m.vehicle.drag_per_s == 0.3
+    # [wind] speed_mps = 3 from 270 deg: blowing towards the east
+    np.testing.assert_allclose(pr.wind_ne_mps, (0.0, 3.0), atol=1e-12)
+    inf = problem_from_mission(load_mission(REPO / "missions" / "paper.toml",
+                                            ["planner.accel_max_mps2=inf"]))
+    assert not inf.dynamic
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("model", "jerk"), ("accel_max_mps2", 0.0), ("accel_max_mps2", float("nan")),
+     ("end_at_rest", "yes"), ("drag_per_s", -1.0), ("wind_ne_mps", (1.0,))],
+)
+def test_bad_limits_name_the_field(field, value):
+    with pytest.raises(PlanError, match=field):
+        PlanProblem(**{**PAPER, "duration_s": 60.0, "avg_power_w": 5.0, "accel_max_mps2": 8.0,
+                       field: value})
