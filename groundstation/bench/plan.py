@@ -3,8 +3,10 @@
 Rows: ``duration_s``, ``n_slots``, ``median_s`` and ``p99_s`` over ``--repeats`` plans after one
 untimed warm-up plan (the first plan of a given N also builds the casadi NLPs: ``cold_s``),
 ``median_cpu_s`` (CPU time of this process: less sensitive to other load on the machine), and
-the plan's ``avg_secrecy_bps_hz``, ``method`` and ``start``. Scenario: the mission file
-(default missions/paper.toml) with ``mission.duration_s`` overridden.
+the plan's ``avg_secrecy_bps_hz``, ``method``, ``start`` and the vehicle limits it met
+(``model``, ``accel_max_mps2``, ``end_at_rest``). Scenario: the mission file (default
+missions/paper.toml: within the vehicle's limits) with ``--set`` overrides (e.g.
+``planner.accel_max_mps2=inf``: the paper's problem) and ``mission.duration_s`` overridden.
 """
 
 from __future__ import annotations
@@ -32,12 +34,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--repeats", type=int, default=5, help="timed plans per duration")
     parser.add_argument("--method", choices=METHODS, default="joint")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="mission override, e.g. planner.accel_max_mps2=inf (repeatable)",
+    )
 
 
 def run(args: argparse.Namespace) -> list[dict]:
     rows = []
     for d in (float(x) for x in args.durations.split(",")):
-        problem = problem_from_mission(load_mission(args.mission, [f"mission.duration_s={d}"]))
+        mission = load_mission(args.mission, [*args.set, f"mission.duration_s={d}"])
+        problem = problem_from_mission(mission)
         t0 = time.perf_counter()
         r = plan(problem, method=args.method)
         cold = time.perf_counter() - t0
@@ -59,6 +69,9 @@ def run(args: argparse.Namespace) -> list[dict]:
                 "avg_secrecy_bps_hz": r.avg_secrecy_bps_hz,
                 "method": r.method,
                 "start": r.start,
+                "model": problem.model,
+                "accel_max_mps2": problem.accel_max_mps2 if problem.dynamic else None,
+                "end_at_rest": problem.end_at_rest,
             }
         )
     return rows

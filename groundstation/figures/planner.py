@@ -2,8 +2,11 @@
 versus duration for 5 W and 10 W against straight flight), and the plot of one plan.
 
 ``groundstation figures planner [--out-dir docs/figures]`` writes
-``fig2_trajectories.png`` and ``fig3_secrecy_vs_duration.png`` and prints the table of values
-(markdown) on stdout.
+``fig2_trajectories.png`` and ``fig3_secrecy_vs_duration.png`` (the paper's problem: no vehicle
+limits, ``planner.accel_max_mps2 = inf``) and, beyond the paper (issue 10),
+``fig3_cost_of_feasibility.png``: the planned secrecy against the vehicle's acceleration bound
+for both models, T = 60 and 100 s, end free and at rest; it prints the tables (markdown) on
+stdout.
 """
 
 from __future__ import annotations
@@ -33,6 +36,8 @@ HELP = "reproduce the paper's Fig. 2 and Fig. 3 (planner) as PNGs, print the tab
 _DURATIONS = (60.0, 70.0, 80.0, 90.0, 100.0)
 _POWERS = (5.0, 10.0)
 _PAPER = "planner.accel_max_mps2=inf"
+_ACCELS = (2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 9.8, 12.0, 15.0)
+_FEASIBILITY_DURATIONS = (60.0, 100.0)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,6 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mission", type=Path, default=Path("missions/paper.toml"), help="base scenario"
     )
     parser.add_argument("--no-ao", action="store_true", help="skip the paper's AO curve (faster)")
+    parser.add_argument(
+        "--accels",
+        default=",".join(str(a) for a in _ACCELS),
+        help="comma-separated planner.accel_max_mps2 values of the cost-of-feasibility figure",
+    )
 
 
 def _scene(ax, problem: PlanProblem) -> None:
@@ -194,9 +204,71 @@ def _run(args: argparse.Namespace) -> int:
             f"{b['straight_equal_power']:.4f} | {b['straight_optimal_power']:.4f} | "
             f"{b['hover_upper_bound']:.4f} | {r.start} |"
         )
+    accels = tuple(float(a) for a in args.accels.split(",") if a.strip())
+    _cost_of_feasibility(args, accels, args.out_dir / "fig3_cost_of_feasibility.png")
     print(
-        f"wrote {args.out_dir / 'fig2_trajectories.png'} and "
-        f"{args.out_dir / 'fig3_secrecy_vs_duration.png'}",
+        f"wrote {args.out_dir / 'fig2_trajectories.png'}, "
+        f"{args.out_dir / 'fig3_secrecy_vs_duration.png'} and "
+        f"{args.out_dir / 'fig3_cost_of_feasibility.png'}",
         file=sys.stderr,
     )
     return 0
+
+
+def _cost_of_feasibility(args: argparse.Namespace, accels: tuple[float, ...], path: Path) -> None:
+    """Planned secrecy against planner.accel_max_mps2 (the mission's wind and drag)."""
+    from groundstation.planning import TooShortError
+
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    table = []
+    colors = {60.0: "tab:blue", 100.0: "tab:red"}
+    for d in _FEASIBILITY_DURATIONS:
+        free = plan(
+            problem_from_mission(load_mission(args.mission, [_PAPER, f"mission.duration_s={d}"]))
+        ).avg_secrecy_bps_hz
+        ax.axhline(free, color=colors[d], lw=0.8, ls=":", label=f"T = {d:.0f} s, no limit (paper)")
+        for model, marker in (("thrust", "o"), ("accel", "x")):
+            for rest, ls in ((False, "-"), (True, "--")):
+                xs, ys = [], []
+                for a in accels:
+                    sets = [
+                        f"mission.duration_s={d}",
+                        f"planner.model={model}",
+                        f"planner.accel_max_mps2={a}",
+                        f"planner.end_at_rest={str(rest).lower()}",
+                    ]
+                    try:
+                        pr = problem_from_mission(load_mission(args.mission, sets))
+                    except TooShortError:
+                        table.append((d, model, rest, a, None, free))
+                        continue
+                    v = plan(pr).avg_secrecy_bps_hz
+                    xs.append(a)
+                    ys.append(v)
+                    table.append((d, model, rest, a, v, free))
+                    print(f"  T={d:.0f} {model} A={a:g} rest={rest}: {v:.4f}", file=sys.stderr)
+                ax.plot(
+                    xs,
+                    ys,
+                    marker=marker,
+                    ls=ls,
+                    color=colors[d],
+                    ms=4,
+                    label=f"T = {d:.0f} s, {model}, {'at rest' if rest else 'end free'}",
+                )
+    ax.set_xlabel("planner.accel_max_mps2 (m/s^2)")
+    ax.set_ylabel("planned average secrecy (bps/Hz)")
+    ax.set_title("The cost of feasibility: plans from rest within the vehicle's limits")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncols=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    print("\n| T (s) | model | end | accel_max (m/s^2) | planned | % of no limit |")
+    print("|---|---|---|---|---|---|")
+    for d, model, rest, a, v, free in table:
+        end = "at rest" if rest else "free"
+        if v is None:
+            print(f"| {d:.0f} | {model} | {end} | {a:g} | too short | - |")
+        else:
+            print(f"| {d:.0f} | {model} | {end} | {a:g} | {v:.4f} | {100 * v / free:.1f} |")

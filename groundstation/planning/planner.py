@@ -48,6 +48,8 @@ STRAIGHT_JOINT_ITER = 100
 with the vehicle's limits the straight start is kept as it is, a feasible baseline: the joint
 solve from it never converged in 300 iterations and never won)."""
 JOINT_ITER = 300
+JOINT_ITER_DYNAMIC = 500
+"""With the vehicle's limits IPOPT needs 200-430 iterations at N = 120 (docs/planning.md)."""
 FEASIBILITY_TOL = 1e-6
 """Largest violation (m, W or bps/Hz) of any exact constraint a returned plan may have."""
 
@@ -212,7 +214,8 @@ def plan(
             # the straight line is a poor start for the joint solve (it rarely converges); it
             # gets a smaller iteration budget so that all starts fit the time target
             if name != "straight" or not problem.dynamic:  # with limits: a feasible baseline
-                it = STRAIGHT_JOINT_ITER if name == "straight" else JOINT_ITER
+                it = JOINT_ITER_DYNAMIC if problem.dynamic else JOINT_ITER
+                it = STRAIGHT_JOINT_ITER if name == "straight" else it
                 c = _joint_from(problem, c, "joint", it)
         else:
 

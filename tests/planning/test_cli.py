@@ -68,13 +68,19 @@ def test_bench_plan_rows(capsys):
 
 def test_figures_planner(tmp_path, capsys):
     rc = cli.main(
-        ["figures", "planner", "--out-dir", str(tmp_path), "--mission", MISSION, "--no-ao"]
+        ["figures", "planner", "--out-dir", str(tmp_path), "--mission", MISSION, "--no-ao",
+         "--accels", "2.5,8"]
     )
     assert rc == 0
-    for name in ("fig2_trajectories.png", "fig3_secrecy_vs_duration.png"):
+    names = ("fig2_trajectories.png", "fig3_secrecy_vs_duration.png",
+             "fig3_cost_of_feasibility.png")
+    for name in names:
         assert (tmp_path / name).stat().st_size > 10_000
     table = capsys.readouterr().out
-    assert table.count("\n| ") >= 10
+    assert table.count("\n| ") >= 10 + 16
+    # the paper's figures keep the paper's problem (no vehicle limits): 2.9398 bps/Hz at 60 s
+    assert "| 60 | 10 | 2.9398 |" in table
+    assert "| 60 | thrust | at rest | 2.5 | too short | - |" in table
 
 
 def test_plan_json_carries_the_vehicle_limits(tmp_path, capsys):
