@@ -23,17 +23,34 @@ __all__ = ["MODELS", "extended_positions_m", "slot_velocities_mps", "specific_fo
 MODELS = ("accel", "thrust")
 
 
-def extended_positions_m(q_m: NDArray, *, end_at_rest: bool) -> NDArray[np.float64]:
-    """``[q_1; q_1..q_N; (q_N)]``: the hover before the start (``v_0 = 0``) and, with
-    ``end_at_rest``, the hover after the end (``v_N = 0``) as repeated points."""
+def extended_positions_m(
+    q_m: NDArray,
+    *,
+    end_at_rest: bool,
+    slot_s: float = 1.0,
+    start_velocity_ne_mps: tuple[float, float] = (0.0, 0.0),
+) -> NDArray[np.float64]:
+    """``[q_0; q_1..q_N; (q_N)]`` with ``q_0 = q_1 - slot_s v_0``: the hover before the start
+    (``v_0 = 0``, or the velocity a replan starts from) and, with ``end_at_rest``, the hover
+    after the end (``v_N = 0``) as a repeated point."""
     q = np.asarray(q_m, dtype=float)
-    parts = [q[:1], q] + ([q[-1:]] if end_at_rest else [])
+    q0 = q[:1] - slot_s * np.asarray(start_velocity_ne_mps, dtype=float)
+    parts = [q0, q] + ([q[-1:]] if end_at_rest else [])
     return np.vstack(parts)
 
 
-def slot_velocities_mps(q_m: NDArray, slot_s: float, *, end_at_rest: bool) -> NDArray[np.float64]:
+def slot_velocities_mps(
+    q_m: NDArray,
+    slot_s: float,
+    *,
+    end_at_rest: bool,
+    start_velocity_ne_mps: tuple[float, float] = (0.0, 0.0),
+) -> NDArray[np.float64]:
     """``v_0..v_{N-1}`` (and ``v_N`` with ``end_at_rest``), shape (N, 2) or (N + 1, 2), m/s."""
-    return np.diff(extended_positions_m(q_m, end_at_rest=end_at_rest), axis=0) / slot_s
+    ext = extended_positions_m(
+        q_m, end_at_rest=end_at_rest, slot_s=slot_s, start_velocity_ne_mps=start_velocity_ne_mps
+    )
+    return np.diff(ext, axis=0) / slot_s
 
 
 def specific_force_mps2(
@@ -43,10 +60,14 @@ def specific_force_mps2(
     end_at_rest: bool,
     drag_per_s: float = 0.0,
     wind_ne_mps: tuple[float, float] = (0.0, 0.0),
+    start_velocity_ne_mps: tuple[float, float] = (0.0, 0.0),
 ) -> NDArray[np.float64]:
     """Per slot n = 1..N-1 (..N with ``end_at_rest``): ``a_n + k ((v_n + v_{n-1}) / 2 - w)``,
-    shape (N - 1, 2) or (N, 2) in m/s^2. With ``drag_per_s = 0`` it is ``a_n`` ("accel" model)."""
-    v = slot_velocities_mps(q_m, slot_s, end_at_rest=end_at_rest)
+    shape (N - 1, 2) or (N, 2) in m/s^2. With ``drag_per_s = 0`` it is ``a_n`` ("accel" model).
+    ``start_velocity_ne_mps``: ``v_0`` (0: from rest; a replan starts from the estimate)."""
+    v = slot_velocities_mps(
+        q_m, slot_s, end_at_rest=end_at_rest, start_velocity_ne_mps=start_velocity_ne_mps
+    )
     a = np.diff(v, axis=0) / slot_s
     if drag_per_s == 0.0:
         return a

@@ -37,21 +37,23 @@ __all__ = [
 _L = 100.0  # position scale, m
 MARGIN = 1e-7
 """Relative margin on the squared bounds, so that IPOPT's tolerance stays inside them."""
-N_DYN_PARAMS = 4
+N_DYN_PARAMS = 6
 
 
 def dynamic_params(problem: PlanProblem) -> np.ndarray:
-    """``[c2, c1, c0_n, c0_e]`` of the scaled force rows: ``F / A = c2 D2 q~ + c1 (q~_{j+2} -
-    q~_j) - c0`` with ``q~ = q / _L`` (``c1 = c0 = 0`` for the "accel" model)."""
+    """``[c2, c1, c0_n, c0_e, d_n, d_e]`` of the scaled force rows: ``F / A = c2 D2 q~ + c1
+    (q~_{j+2} - q~_j) - c0`` with ``q~ = q / _L`` (``c1 = c0 = 0`` for the "accel" model) over
+    the extended positions, whose first point is ``q~_1 + d``, ``d = -slot v_0 / _L``."""
     h, a = problem.slot_s, problem.accel_max_mps2
     k = problem.force_drag_per_s
     w = np.asarray(problem.force_wind_ne_mps, dtype=float)
-    return np.array([_L / (h * h * a), k * _L / (2 * h * a), *(k * w / a)])
+    d = -h * np.asarray(problem.start_velocity_ne_mps, dtype=float) / _L
+    return np.array([_L / (h * h * a), k * _L / (2 * h * a), *(k * w / a), *d])
 
 
 def dynamic_rows(q: ca.SX, par: ca.SX, *, end_at_rest: bool) -> ca.SX:
     """``||F_n / accel_max||^2`` (<= 1) per slot, symbolic in the scaled positions q (N, 2)."""
-    ext = [q[0, :], q] + ([q[-1, :]] if end_at_rest else [])
+    ext = [q[0, :] + par[4:6].T, q] + ([q[-1, :]] if end_at_rest else [])
     qe = ca.vertcat(*ext)
     m = qe.shape[0]
     d2 = qe[2:, :] - 2 * qe[1 : m - 1, :] + qe[: m - 2, :]
@@ -70,9 +72,10 @@ _OPTS = {
     "ipopt.print_level": 0,
     "print_time": False,
     "ipopt.sb": "yes",
-    "ipopt.max_iter": 200,
-    "ipopt.tol": 1e-10,
+    "ipopt.max_iter": 300,
+    "ipopt.tol": 1e-9,
     "ipopt.constr_viol_tol": 1e-10,
+    "ipopt.mu_strategy": "adaptive",
     "ipopt.bound_relax_factor": 0.0,
 }
 
@@ -92,7 +95,7 @@ def _projection_solver(n: int, end_at_rest: bool) -> ca.Function:
     q = ca.SX.sym("q", n, 2)
     target = ca.SX.sym("target", n, 2)
     par = ca.SX.sym("par", 1 + N_DYN_PARAMS)  # step2, dynamic params
-    f = ca.sum1(ca.sum2((q - target) ** 2)) / n
+    f = ca.sum1(ca.sum2((q - target) ** 2))
     g = ca.vertcat(_speed_rows(q, par[0]), dynamic_rows(q, par[1:], end_at_rest=end_at_rest))
     nlp = {
         "x": ca.reshape(q, -1, 1),
@@ -132,7 +135,10 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
     lbq = np.full((n, 2), -np.inf)
     ubq = np.full((n, 2), np.inf)
     lbq[0] = ubq[0] = s
-    x0 = np.repeat(s[None, :], n, axis=0)  # hovering at the start: feasible (checked before)
+    # from rest: hovering at the start (feasible, checked before); else coasting to a stop
+    v0 = np.asarray(problem.start_velocity_ne_mps, dtype=float) / _L
+    decay = np.exp(-np.arange(n) * problem.slot_s / 2.0)[:, None]
+    x0 = s + np.cumsum(problem.slot_s * v0 * decay, axis=0) - problem.slot_s * v0
     ubg = np.full(_n_rows(n, problem.end_at_rest), 1.0 - MARGIN)
     sol = _gap_solver(n, problem.end_at_rest)(
         x0=x0.ravel(order="F"),
@@ -156,6 +162,8 @@ def shortest_n_slots(problem: PlanProblem, n_low: int) -> int:
     not grow with N, since the vehicle may wait at the start)."""
     lo, hi = n_low, max(n_low, 2)
     while end_gap_m(problem, hi) > GAP_TOL_M:
+        if hi > 64 * max(n_low, 2):
+            raise ValueError(f"the end is not reached within {hi} slots")
         lo, hi = hi + 1, 2 * hi
     while lo < hi:
         mid = (lo + hi) // 2

@@ -48,8 +48,9 @@ STRAIGHT_JOINT_ITER = 100
 with the vehicle's limits the straight start is kept as it is, a feasible baseline: the joint
 solve from it never converged in 300 iterations and never won)."""
 JOINT_ITER = 300
-JOINT_ITER_DYNAMIC = 500
-"""With the vehicle's limits IPOPT needs 200-430 iterations at N = 120 (docs/planning.md)."""
+JOINT_ITER_DYNAMIC = 300
+"""With the vehicle's limits IPOPT needs 200-530 iterations at N = 120 to converge fully; after
+300 the plan (projected onto the limits) is within 4e-4 bps/Hz of it (docs/planning.md)."""
 FEASIBILITY_TOL = 1e-6
 """Largest violation (m, W or bps/Hz) of any exact constraint a returned plan may have."""
 
@@ -136,6 +137,8 @@ def _starts(
         out.append(("grid_dp", q))
     if "straight" in kinds and straight is not None:
         out.append(("straight", straight))
+    if dyn and not problem.from_rest:  # the legs start from rest: project onto the limits
+        out = [(name, project_m(problem, q, initial_m=q)[0]) for name, q in out]
     return out
 
 
@@ -164,8 +167,14 @@ def _joint_from(
 ) -> _Candidate:
     q, p, ok = joint_solve(problem, c.q, c.p, max_iter=max_iter)
     p = optimal_power_w(problem, q)
-    if problem.dynamic and not _feasible(problem, q, p) and _feasible(problem, c.q, c.p):
-        q = _pull_back(problem, q, c.q)
+    if problem.dynamic and not _feasible(problem, q, p):
+        # IPOPT stopped at its iteration limit just outside the limits: the closest feasible
+        # path (a convex projection, ~20 iterations, moves it by centimetres), else pull back
+        qp, _ = project_m(problem, q, initial_m=q)
+        if _feasible(problem, qp, optimal_power_w(problem, qp)):
+            q = qp
+        elif _feasible(problem, c.q, c.p):
+            q = _pull_back(problem, q, c.q)
         p = optimal_power_w(problem, q)
     f = objective_bps_hz(problem, q, p)
     if not _feasible(problem, q, p) or f < c.history[-1]:

@@ -15,6 +15,7 @@ Conventions (the paper's gaps filled):
   optionally arriving at rest (``end_at_rest``), per slot ``model = "accel"``
   (``|a_n| <= accel_max_mps2``) or ``"thrust"`` (``|a_n + drag_per_s (v_mean - wind)| <=
   accel_max_mps2``). ``accel_max_mps2 = inf`` (the default) is the paper's problem unchanged.
+  ``start_velocity_ne_mps`` replaces ``v_0 = 0`` when replanning from a moving vehicle.
 """
 
 from __future__ import annotations
@@ -86,9 +87,11 @@ class PlanProblem:
     end_at_rest: bool = False
     drag_per_s: float = 0.0
     wind_ne_mps: Point = (0.0, 0.0)
+    start_velocity_ne_mps: Point = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("start_m", "end_m", "bs_m", "bob_m", "eve_m", "wind_ne_mps"):
+        names = ("start_m", "end_m", "bs_m", "bob_m", "eve_m", "wind_ne_mps")
+        for name in (*names, "start_velocity_ne_mps"):
             object.__setattr__(self, name, _point(name, getattr(self, name)))
         units = {
             "altitude_m": "m",
@@ -170,9 +173,11 @@ class PlanProblem:
         from groundstation.planning.feasibility import GAP_TOL_M, end_gap_m, shortest_n_slots
         from groundstation.planning.legs import fewest_moves, straight_start_m
 
+        if not self.from_rest:  # a replan from a moving state: replan.py checks its candidates
+            return
         if straight_start_m(self) is not None:
             return
-        if self.force_drag_per_s == 0.0:
+        elif self.force_drag_per_s == 0.0:
             moves = fewest_moves(
                 self, self.start_m, self.end_m, end_at_rest=self.end_at_rest, limit=10**7
             )
@@ -188,6 +193,11 @@ class PlanProblem:
             f"duration_s >= {n_short * self.slot_s:.6g} s (the shortest feasible duration)",
             n_short * self.slot_s,
         )
+
+    @property
+    def from_rest(self) -> bool:
+        """Whether the plan starts from a hover (``v_0 = 0``; a replan may start moving)."""
+        return not any(self.start_velocity_ne_mps)
 
     @property
     def dynamic(self) -> bool:

@@ -38,7 +38,7 @@ def worst_violation(pr: PlanProblem, q, p) -> dict[str, float]:
         "budget": max(0.0, sum(p) / n - pr.avg_power_w),
         "causality": 0.0,
     }
-    v = [(0.0, 0.0)]  # v_0 = 0: hovering at the start
+    v = [tuple(pr.start_velocity_ne_mps)]  # v_0 = 0: hovering at the start (a replan: moving)
     for i in range(n - 1):
         vn = ((q[i + 1][0] - q[i][0]) / h, (q[i + 1][1] - q[i][1]) / h)
         out["speed"] = max(out["speed"], math.hypot(*vn) - pr.vmax_mps)
