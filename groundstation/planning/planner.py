@@ -122,10 +122,13 @@ def _starts(
     dyn = problem.dynamic
     if "hover" in kinds:
         value = lambda g: hover_value_map(problem, lam, g)[0]  # noqa: E731
-        for pt in hover_candidates_m(problem, value, count=count):
+        # with limits fewer hover points fit in the duration: the best `count` of those that do
+        found = 0
+        for pt in hover_candidates_m(problem, value, count=count if not dyn else 12 * count):
             q = hover_start_m(problem, pt) if dyn else hover_path_m(problem, pt)
-            if q is not None:
+            if q is not None and found < count:
                 out.append((f"hover({pt[0]:.0f},{pt[1]:.0f})", q))
+                found += 1
     straight = straight_start_m(problem) if dyn else straight_line_m(problem)
     if straight is None:  # the wind across the line: only a curve reaches the end in time
         q = reaching_path_m(problem)
@@ -222,9 +225,12 @@ def plan(
             c = _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", name, False)
             # the straight line is a poor start for the joint solve (it rarely converges); it
             # gets a smaller iteration budget so that all starts fit the time target
-            if name != "straight" or not problem.dynamic:  # with limits: a feasible baseline
+            # with limits the straight start is a feasible baseline, solved only when no hover
+            # path fits in the duration (a mission near its shortest duration)
+            alone = not any(n.startswith("hover") for n, _ in runs)
+            if name != "straight" or not problem.dynamic or alone:
                 it = JOINT_ITER_DYNAMIC if problem.dynamic else JOINT_ITER
-                it = STRAIGHT_JOINT_ITER if name == "straight" else it
+                it = STRAIGHT_JOINT_ITER if name == "straight" and not alone else it
                 c = _joint_from(problem, c, "joint", it)
         else:
 
