@@ -84,9 +84,16 @@ class EkfEstimator:
 
     def __init__(self, frame: LocalFrame, config: EkfConfig):
         self.ekf = DriftEkf(config, frame.lat_deg, frame.lon_deg, frame.alt_m)
+        self._last_fix: tuple[float, float, float] | None = None
 
     def on_record(self, rec, p_ned_m) -> None:
         if isinstance(rec, codec.GpsFix) and rec.fix_type >= 3:
+            # ArduPilot streams GPS_RAW_INT at the requested rate, not once per fix: the same
+            # fix (same sample time and position) can arrive twice. Fuse it once.
+            key = (rec.t_s, rec.lat_deg, rec.lon_deg)
+            if key == self._last_fix:
+                return
+            self._last_fix = key
             self.ekf.update_gps(
                 rec.t_s, rec.lat_deg, rec.lon_deg, rec.alt_msl_m, v_ned_mps=rec.v_ned_mps
             )

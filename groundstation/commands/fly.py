@@ -3,40 +3,30 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
-import signal
-import subprocess
 import sys
 import time
-import traceback
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from ..adapters import (
-    EkfEstimator,
-    GpsPassthrough,
-    MpcTracker,
-    ProportionalTracker,
-    ekf_config_for,
-    mpc_config_for,
-)
 from ..control.reference import resample_plan
-from ..flight import (
-    FlightAborted,
-    FlightConfig,
-    FlightLog,
-    FlightStatus,
-    Pacing,
-    Session,
-    fly_mission,
-    land_now,
-)
+from ..flight import FlightConfig, FlightLog, FlightStatus, Pacing, Session
 from ..frames import LocalFrame
 from ..mission import Mission, MissionError, load_mission
+from ..wiring import (
+    CONTROLLERS,
+    ESTIMATORS,
+    SINKS,
+    Outcome,
+    VehicleProcess,
+    flight_config,
+    fly_session,
+)
 from .common import add_mission_arguments, deferred_interrupt, fail
 
 NAME = "fly"
@@ -152,159 +142,29 @@ def new_run_dir(log_dir: Path, name: str) -> Path:
     raise FileExistsError(f"{log_dir}: cannot create a fresh run directory for {name}")
 
 
-def vehicle_params(m: Mission) -> list[str]:
-    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names)."""
-    v, w, s = m.vehicle, m.wind, m.sensors
-    return [
-        f"SIM_WIND_SPD={w.speed_mps}",
-        f"SIM_WIND_DIR={w.from_deg}",
-        f"SIM_WIND_TURB={w.turbulence_mps}",
-        f"SIM_GPS1_NOISE={s.gps_noise_m}",
-        f"SIM_GPS1_HZ={s.gps_rate_hz}",
-        f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
-        f"PSC_VELXY_P={v.velocity_gain_per_s}",
-        f"SIM_DRAG_COEF={v.drag_per_s}",
-        f"SIM_VEL_MAX={v.command_limit_mps}",
-        f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
-    ]
-
-
-def spawn_vehicle(
-    m: Mission, frame: LocalFrame, *, port: int, pacing: Pacing, speedup: float, log_path: Path
-) -> subprocess.Popen:
-    home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
-    cmd = [
-        sys.executable,
-        "-m",
-        "sim_vehicle",
-        "--out",
-        f"127.0.0.1:{port}",
-        "--home",
-        f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
-        "--clock",
-        pacing.value,
-        "--seed",
-        str(m.wind.seed),
-        "--exit-with-parent",
-    ]
-    if pacing is Pacing.SPEEDUP:
-        cmd += ["--speedup", f"{speedup:g}"]
-    for p in vehicle_params(m):
-        cmd += ["--param", p]
-    out = open(log_path, "w")  # noqa: SIM115 - handed to the child
-    # Its own session: a Ctrl-C in the terminal reaches the ground station, which lands the vehicle.
-    return subprocess.Popen(
-        cmd,
-        stdin=subprocess.DEVNULL,
-        stdout=out,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )
-
-
-def _reap(proc: subprocess.Popen | None) -> int | None:
-    if proc is None:
-        return None
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
-
-
 def _write_json_atomic(path: Path, data: dict) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
     os.replace(tmp, path)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..link.mavlink_link import LinkError, MavlinkLink
-    from ..telemetry.rerun_sink import RerunSink
+def _pacing(args, say) -> tuple[Pacing, float]:
+    pacing = Pacing(args.clock or ("realtime" if args.connect else "lockstep"))
+    if args.speedup is not None and pacing is not Pacing.SPEEDUP:
+        raise MissionError(f"--speedup {args.speedup}: only applies with --clock speedup")
+    speedup = 1.0 if pacing is Pacing.REALTIME else (args.speedup or 10.0)
+    if pacing is Pacing.SPEEDUP and not (0 < speedup <= 1000):
+        raise MissionError(f"--speedup {speedup}: expected a factor in (0, 1000]")
+    if pacing is Pacing.LOCKSTEP and args.connect:
+        say("note: lockstep needs a vehicle that honours SIM_STEP (sim-vehicle --clock lockstep)")
+    return pacing, speedup
 
-    say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
-    try:
-        mission = load_mission(args.mission, args.set)
-        pacing = Pacing(args.clock or ("realtime" if args.connect else "lockstep"))
-        if args.speedup is not None and pacing is not Pacing.SPEEDUP:
-            raise MissionError(f"--speedup {args.speedup}: only applies with --clock speedup")
-        speedup = 1.0 if pacing is Pacing.REALTIME else (args.speedup or 10.0)
-        if pacing is Pacing.SPEEDUP and not (0 < speedup <= 1000):
-            raise MissionError(f"--speedup {speedup}: expected a factor in (0, 1000]")
-        if pacing is Pacing.LOCKSTEP and args.connect:
-            say(
-                "note: lockstep needs a vehicle that honours SIM_STEP (sim-vehicle --clock lockstep)"
-            )
-        t_plan = time.monotonic()
-        plan = _plan(mission, args.plan)
-    except (MissionError, ValueError) as e:
-        return fail(e)
-    say(
-        f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
-        f"({time.monotonic() - t_plan:.2f} s)"
-    )
 
-    frame = LocalFrame(
-        lat_deg=mission.origin.lat_deg, lon_deg=mission.origin.lon_deg, alt_m=mission.origin.alt_m
-    )
-    c = mission.control
-    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
-    cfg = FlightConfig(
-        pacing=pacing,
-        speedup=speedup,
-        dt_s=c.dt_s,
-        altitude_m=mission.mission.altitude_m,
-        climb_mps=mission.vehicle.climb_mps,
-        vmax_mps=mission.vehicle.command_limit_mps,
-        degraded_hold_s=mission.estimation.degraded_hold_s,
-    )
-    n_ticks = round(mission.mission.duration_s / c.dt_s)
-    if mission.estimation.method == "ekf":
-        estimator = EkfEstimator(frame, ekf_config_for(mission))
-    else:
-        estimator = GpsPassthrough()
-    if c.controller == "mpc":
-        controller = MpcTracker(
-            reference,
-            mpc_config_for(mission, deterministic=pacing is Pacing.LOCKSTEP),
-            offset_free=c.offset_free,
-        )
-    else:
-        controller = ProportionalTracker(reference, kp_per_s=c.kp_per_s)
-
-    run_dir = new_run_dir(args.log_dir, mission.name)
-    try:
-        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0")
-    except LinkError as e:
-        return fail(e)
-    proc = None
-    if not args.connect:
-        proc = spawn_vehicle(
-            mission,
-            frame,
-            port=link.local_port,
-            pacing=pacing,
-            speedup=speedup,
-            log_path=run_dir / "vehicle.log",
-        )
-    sink = RerunSink(
-        run_dir / "recording.rrd",
-        recording_name=f"{mission.name} {run_dir.name}",
-        viewer=args.viewer,
-        say=say if not args.quiet else (lambda msg: print(msg, file=sys.stderr, flush=True)),
-    )
+def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
+    sc = mission.scene
     sink.log_scene(
-        nodes_m={
-            "bs": mission.scene.bs_m,
-            "bob": mission.scene.bob_m,
-            "eve": mission.scene.eve_m,
-            "start": mission.scene.start_m,
-            "end": mission.scene.end_m,
-        },
+        nodes_m={"bs": sc.bs_m, "bob": sc.bob_m, "eve": sc.eve_m, "start": sc.start_m,
+                 "end": sc.end_m},
         altitude_m=mission.mission.altitude_m,
         plan_time_s=plan.time_s,
         plan_position_m=plan.position_m,
@@ -312,84 +172,69 @@ def run(args: argparse.Namespace) -> int:
         mission_toml=Path(args.mission).read_text(),
         mission=mission,
         n_ticks=n_ticks,
-        dt_s=cfg.dt_s,
+        dt_s=mission.control.dt_s,
         plan_method=plan.method,
         plan_avg_secrecy_bps_hz=plan.avg_secrecy_bps_hz,
-    )
-    log = FlightLog()
-    session = Session(link, cfg, frame, sink, estimator, log)
-    status, reason = FlightStatus.COMPLETED, ""
-    # Ctrl-C / SIGTERM only set a flag: the loop acts on it at its next step, at a safe point
-    # (never half-way through a recording flush), and lands the vehicle. A second one while
-    # landing leaves the vehicle to its own failsafe.
-    previous = {
-        sig: signal.signal(sig, lambda *_: session.request_interrupt())
-        for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    wall0 = time.monotonic()
-    land_wall_s = 30.0 if pacing is Pacing.LOCKSTEP else 150.0 / speedup
+    )  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..link.mavlink_link import LinkError, MavlinkLink
+
+    say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
     try:
-        try:
-            session.pump(0.0)
-            fly_mission(session, controller, lambda k: _ref_state(reference, k), n_ticks, say=say)
-        except FlightAborted as e:
-            status, reason = e.status, e.reason
-            say(f"flight aborted: {reason}")
-            if status is FlightStatus.INTERRUPTED:
-                say("landing the vehicle (interrupt again to leave it to its failsafe)")
-            # A pilot who took the vehicle out of GUIDED keeps it; a lost vehicle lands itself.
-            if status in (
-                FlightStatus.TIMEOUT,
-                FlightStatus.COMMAND_REJECTED,
-                FlightStatus.ESTIMATOR_DEGRADED,
-                FlightStatus.INTERRUPTED,
-            ):
-                land_now(session, wall_timeout_s=land_wall_s, say=say)
-        except Exception as e:  # a bug of ours: land the vehicle first, then report it
-            status, reason = FlightStatus.INTERNAL_ERROR, f"{type(e).__name__}: {e}"
-            (run_dir / "error.txt").write_text(traceback.format_exc())
-            say(
-                f"internal error ({reason}); landing the vehicle. Traceback: {run_dir / 'error.txt'}"
-            )
-            try:
-                land_now(session, wall_timeout_s=land_wall_s, say=say)
-            except Exception:  # noqa: BLE001 - already failing; the vehicle's failsafe lands it
-                pass
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        wall_s = time.monotonic() - wall0
-        sink.close(
-            link_stats=link.stats,
-            status=status.value,
-            reason=reason,
-            wall_s=wall_s,
-            sim_s=session.sim_elapsed_s,
-        )
-        link.close()
-        vehicle_rc = _reap(proc)
-    summary = _summary(
-        mission,
-        plan,
-        log,
-        cfg,
-        status=status,
-        reason=reason,
-        wall_s=wall_s,
-        sim_s=session.sim_elapsed_s,
-        run_dir=run_dir,
-        vehicle_rc=vehicle_rc,
-    )
+        mission = load_mission(args.mission, args.set)
+        pacing, speedup = _pacing(args, say)
+        t_plan = time.monotonic()
+        plan = _plan(mission, args.plan)
+    except (MissionError, ValueError) as e:
+        return fail(e)
+    say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
+        f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
+
+    o = mission.origin
+    frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
+    c = mission.control
+    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
+    cfg = flight_config(mission, pacing, speedup)
+    n_ticks = round(mission.mission.duration_s / c.dt_s)
+    estimator = ESTIMATORS[mission.estimation.method](mission, frame)
+    controller = CONTROLLERS[c.controller](mission, reference, pacing)
+
+    run_dir = new_run_dir(args.log_dir, mission.name)
+    try:
+        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0")
+    except LinkError as e:
+        return fail(e)
+    vehicle = VehicleProcess(mission, frame, port=link.local_port, pacing=pacing,
+                             speedup=speedup, log_path=run_dir / "vehicle.log")  # fmt: skip
+    sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
+                          viewer=args.viewer, say=sink_say)  # fmt: skip
+    _log_scene(sink, mission, plan, args, n_ticks)
+    log = FlightLog()
+    session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
+    out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
+    with contextlib.ExitStack() as stack:  # unwinds: recording closed, link closed, child reaped
+        if not args.connect:
+            stack.enter_context(vehicle)
+        stack.callback(link.close)
+        stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
+                       reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s))  # fmt: skip
+        out = fly_session(session, controller, lambda k: _ref_state(reference, k), n_ticks,
+                          run_dir=run_dir, say=say)  # fmt: skip
+    summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
+                       wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
+                       vehicle_rc=vehicle.exit_code)  # fmt: skip
     _write_json_atomic(run_dir / "summary.json", summary)
     say(
-        f"{status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
-        f"{summary['avg_secrecy_planned_bps_hz']:.4f} / flown {summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
+        f"{out.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
+        f"{summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
+        f"{summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
         f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
     )
     print(run_dir / "summary.json", flush=True)
-    if status is FlightStatus.COMPLETED:
-        return 0
-    return 130 if status is FlightStatus.INTERRUPTED else 1
+    return out.status.exit_code
 
 
 def _summary(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
@@ -31,17 +32,104 @@ MAV_FRAME_LOCAL_NED = 1
 TYPE_MASK_VELOCITY_ONLY = 0b1101_1100_0111  # 3527
 MAV_LANDED_STATE_ON_GROUND = 1
 MAV_LANDED_STATE_IN_AIR = 2
+FORCE_ARM_MAGIC = 2989  # COMPONENT_ARM_DISARM param2: arm despite failing checks
+FORCE_DISARM_MAGIC = 21196  # ... disarm even in the air
 SIM_STEP_COMMAND = 31010  # MAV_CMD_USER_1: lockstep "advance simulated time by param1 seconds"
 
-ACK_RESULTS = {
-    0: "ACCEPTED",
-    1: "TEMPORARILY_REJECTED",
-    2: "DENIED",
-    3: "UNSUPPORTED",
-    4: "FAILED",
-    5: "IN_PROGRESS",
-    6: "CANCELLED",
+
+class Cmd(IntEnum):
+    """MAV_CMD numbers the ground station sends (common.xml)."""
+
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    DO_SET_MODE = 176
+    COMPONENT_ARM_DISARM = 400
+    GET_HOME_POSITION = 410
+    SET_MESSAGE_INTERVAL = 511
+    REQUEST_MESSAGE = 512
+    SIM_STEP = SIM_STEP_COMMAND
+
+
+class AckResult(IntEnum):
+    """MAV_RESULT of a COMMAND_ACK."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
+    IN_PROGRESS = 5
+    CANCELLED = 6
+
+
+ACK_RESULTS = {r.value: r.name for r in AckResult}
+
+
+class MsgId(IntEnum):
+    """Message ids the ground station asks the vehicle to stream (common / ardupilotmega)."""
+
+    HEARTBEAT = 0
+    SYS_STATUS = 1
+    GPS_RAW_INT = 24
+    ATTITUDE = 30
+    LOCAL_POSITION_NED = 32
+    GLOBAL_POSITION_INT = 33
+    SIM_STATE = 108
+    SIMSTATE = 164  # ArduPilot SITL's truth (ardupilotmega)
+    WIND = 168  # ardupilotmega
+    EKF_STATUS_REPORT = 193  # ardupilotmega
+    HOME_POSITION = 242
+    EXTENDED_SYS_STATE = 245
+
+
+class DataStream(IntEnum):
+    """MAV_DATA_STREAM groups for REQUEST_DATA_STREAM (the fallback; ArduPilot's grouping)."""
+
+    ALL = 0
+    EXTENDED_STATUS = 2  # SYS_STATUS, GPS_RAW_INT, ...
+    POSITION = 6  # GLOBAL_POSITION_INT, LOCAL_POSITION_NED
+    EXTRA1 = 10  # ATTITUDE, SIMSTATE
+    EXTRA2 = 11
+    EXTRA3 = 12  # WIND, EKF_STATUS_REPORT, ...
+
+
+# The group each stream belongs to on ArduPilot (REQUEST_DATA_STREAM fallback).
+STREAM_GROUP: dict[MsgId, DataStream] = {
+    MsgId.SYS_STATUS: DataStream.EXTENDED_STATUS,
+    MsgId.GPS_RAW_INT: DataStream.EXTENDED_STATUS,
+    MsgId.EXTENDED_SYS_STATE: DataStream.EXTENDED_STATUS,
+    MsgId.GLOBAL_POSITION_INT: DataStream.POSITION,
+    MsgId.LOCAL_POSITION_NED: DataStream.POSITION,
+    MsgId.ATTITUDE: DataStream.EXTRA1,
+    MsgId.SIMSTATE: DataStream.EXTRA1,
+    MsgId.SIM_STATE: DataStream.EXTRA1,
+    MsgId.WIND: DataStream.EXTRA3,
+    MsgId.EKF_STATUS_REPORT: DataStream.EXTRA3,
+    MsgId.HOME_POSITION: DataStream.EXTRA3,
 }
+
+# SYS_STATUS onboard_control_sensors_* bits the ground station reads.
+MAV_SYS_STATUS_SENSOR_GPS = 0x20
+MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+
+# EKF_STATUS_REPORT flags (ardupilotmega EKF_STATUS_FLAGS).
+EKF_ATTITUDE = 1
+EKF_VELOCITY_HORIZ = 2
+EKF_VELOCITY_VERT = 4
+EKF_POS_HORIZ_REL = 8
+EKF_POS_HORIZ_ABS = 16
+EKF_POS_VERT_ABS = 32
+EKF_CONST_POS_MODE = 128
+EKF_UNINITIALIZED = 1024
+EKF_GPS_GLITCHING = 32768
+# What "the EKF uses GPS" means for a GUIDED velocity flight: attitude, velocities and an absolute
+# horizontal and vertical position, not in constant-position mode (no GPS yet), no glitch.
+EKF_FLIGHT_READY = (
+    EKF_ATTITUDE | EKF_VELOCITY_HORIZ | EKF_VELOCITY_VERT | EKF_POS_HORIZ_ABS | EKF_POS_VERT_ABS
+)
+
+# MAV_PARAM_TYPE: REAL32 is what every numeric parameter may be sent as (ArduPilot casts).
+MAV_PARAM_TYPE_REAL32 = 9
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -151,6 +239,48 @@ class StatusText:
     text: str
 
 
+@dataclass(frozen=True, kw_only=True)
+class SysStatus:
+    """SYS_STATUS: which sensors are present, enabled and healthy (MAV_SYS_STATUS_SENSOR bits)."""
+
+    t_s: float | None
+    present: int
+    enabled: int
+    health: int
+
+    @property
+    def prearm_reported(self) -> bool:
+        return bool(self.present & MAV_SYS_STATUS_PREARM_CHECK)
+
+    @property
+    def prearm_ok(self) -> bool:
+        """The vehicle's own pre-arm checks pass (True if it does not report them)."""
+        return not self.prearm_reported or bool(self.health & MAV_SYS_STATUS_PREARM_CHECK)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EkfStatus:
+    """EKF_STATUS_REPORT (ArduPilot): the onboard estimator's solution flags."""
+
+    t_s: float | None
+    flags: int
+
+    @property
+    def uses_gps(self) -> bool:
+        f = self.flags
+        return f & EKF_FLIGHT_READY == EKF_FLIGHT_READY and not f & (
+            EKF_CONST_POS_MODE | EKF_UNINITIALIZED | EKF_GPS_GLITCHING
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class ParamValue:
+    name: str
+    value: float
+    index: int
+    count: int
+
+
 Telemetry = (
     Heartbeat
     | GlobalPosition
@@ -162,16 +292,36 @@ Telemetry = (
     | LandedState
     | CommandAck
     | StatusText
+    | SysStatus
+    | EkfStatus
+    | ParamValue
 )
+
+BOOT_MS_WRAP = 1 << 32  # time_boot_ms is a uint32: it wraps after 49.7 days
+
+
+def unwrap_boot_ms(raw_ms: int, previous_s: float | None) -> float:
+    """``time_boot_ms`` -> seconds since boot, continuous across the uint32 wrap-around: the
+    result is the value congruent to ``raw_ms`` (mod 2^32 ms) nearest to ``previous_s``."""
+    if previous_s is None:
+        return raw_ms * 1e-3
+    prev_ms = round(previous_s * 1e3)
+    wraps = (prev_ms - raw_ms + BOOT_MS_WRAP // 2) // BOOT_MS_WRAP
+    return (raw_ms + max(wraps, 0) * BOOT_MS_WRAP) * 1e-3
 
 
 def _opt(value: int, invalid: int, scale: float) -> float | None:
     return None if value == invalid else value * scale
 
 
-def decode(msg, latest_t_s: float | None) -> Telemetry | None:
-    """A pymavlink message -> an SI record, or None for messages the ground station does not use."""
+def decode(msg, latest_t_s: float | None, *, boot_s: float | None = None) -> Telemetry | None:
+    """A pymavlink message -> an SI record, or None for messages the ground station does not use.
+
+    ``latest_t_s`` stamps messages without a time of their own; ``boot_s`` is this message's
+    ``time_boot_ms`` already unwrapped (``unwrap_boot_ms``), else ``time_boot_ms`` as sent."""
     kind = msg.get_type()
+    if boot_s is None and hasattr(msg, "time_boot_ms"):
+        boot_s = msg.time_boot_ms * 1e-3
     if kind == "HEARTBEAT":
         return Heartbeat(
             t_s=latest_t_s,
@@ -184,7 +334,7 @@ def decode(msg, latest_t_s: float | None) -> Telemetry | None:
         )
     if kind == "GLOBAL_POSITION_INT":
         return GlobalPosition(
-            t_s=msg.time_boot_ms * 1e-3,
+            t_s=boot_s,
             lat_deg=msg.lat * 1e-7,
             lon_deg=msg.lon * 1e-7,
             alt_msl_m=msg.alt * 1e-3,
@@ -194,7 +344,7 @@ def decode(msg, latest_t_s: float | None) -> Telemetry | None:
         )
     if kind == "LOCAL_POSITION_NED":
         return LocalPosition(
-            t_s=msg.time_boot_ms * 1e-3,
+            t_s=boot_s,
             p_ned_m=np.array([msg.x, msg.y, msg.z], float),
             v_ned_mps=np.array([msg.vx, msg.vy, msg.vz], float),
         )
@@ -221,6 +371,35 @@ def decode(msg, latest_t_s: float | None) -> Telemetry | None:
             lon_deg=float(lon),
             alt_msl_m=float(msg.alt),
             v_ned_mps=np.array([msg.vn, msg.ve, msg.vd], float),
+        )
+    if kind == "SIMSTATE":
+        # ArduPilot SITL's truth: lat/lng in degE7, no altitude and no velocity (NaN here; the
+        # flight loop takes the altitude from GLOBAL_POSITION_INT).
+        return TrueState(
+            t_s=latest_t_s,
+            lat_deg=msg.lat * 1e-7,
+            lon_deg=msg.lng * 1e-7,
+            alt_msl_m=math.nan,
+            v_ned_mps=np.full(3, math.nan),
+        )
+    if kind == "SYS_STATUS":
+        return SysStatus(
+            t_s=latest_t_s,
+            present=int(msg.onboard_control_sensors_present),
+            enabled=int(msg.onboard_control_sensors_enabled),
+            health=int(msg.onboard_control_sensors_health),
+        )
+    if kind == "EKF_STATUS_REPORT":
+        return EkfStatus(t_s=latest_t_s, flags=int(msg.flags))
+    if kind == "PARAM_VALUE":
+        name = msg.param_id
+        if isinstance(name, bytes):
+            name = name.decode("ascii", "replace")
+        return ParamValue(
+            name=name.rstrip("\x00"),
+            value=float(msg.param_value),
+            index=int(msg.param_index),
+            count=int(msg.param_count),
         )
     if kind == "WIND":
         # direction: where the wind comes FROM, deg; the air moves towards direction + 180.

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import os
 import time
-from collections import Counter
-from dataclasses import dataclass, field
 
 os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing; must precede the pymavlink import
 
@@ -22,6 +20,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
 from . import codec  # noqa: E402
+from .stats import LinkStats  # noqa: E402
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER  # 190
@@ -29,20 +28,6 @@ GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER  # 190
 
 class LinkError(OSError):
     """The link cannot be opened (bad address, port in use, ...)."""
-
-
-@dataclass
-class LinkStats:
-    """Counters of what crossed the link (receive side counts decoded MAVLink messages)."""
-
-    received: Counter = field(default_factory=Counter)
-    sent: Counter = field(default_factory=Counter)
-    bad_frames: int = 0
-    lost: int = 0  # messages missing from the vehicle's sequence numbers (pymavlink's mav_loss)
-
-    @property
-    def received_total(self) -> int:
-        return sum(self.received.values())
 
 
 class MavlinkLink:
@@ -105,13 +90,15 @@ class MavlinkLink:
         self.stats.received[kind] += 1
         self.stats.lost = int(getattr(self._conn, "mav_loss", 0))
         t_boot_ms = getattr(msg, "time_boot_ms", None)
+        boot_s = None
         if t_boot_ms is not None:
-            self.latest_t_s = t_boot_ms * 1e-3
+            boot_s = codec.unwrap_boot_ms(int(t_boot_ms), self.latest_t_s)
+            self.latest_t_s = boot_s
         if kind == "HEARTBEAT":
             if msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
                 return None
             self.last_heartbeat_wall_s = time.monotonic()
-        return codec.decode(msg, self.latest_t_s)
+        return codec.decode(msg, self.latest_t_s, boot_s=boot_s)
 
     # ---------------------------------------------------------------- send
     def _target(self) -> tuple[int, int]:
@@ -128,23 +115,48 @@ class MavlinkLink:
         self._conn.mav.command_long_send(*self._target(), command, confirmation, *p)
         self.stats.sent["COMMAND_LONG"] += 1
 
+    def request_message_interval(self, msg_id: int, interval_s: float) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: stream ``msg_id`` every ``interval_s`` (-1 stops it)."""
+        interval_us = -1.0 if interval_s < 0 else interval_s * 1e6
+        self.command_long(codec.Cmd.SET_MESSAGE_INTERVAL, msg_id, interval_us)
+
+    def request_data_stream(self, stream_id: int, rate_hz: float) -> None:
+        """REQUEST_DATA_STREAM (what MAVProxy's --streamrate sends): a whole group at a rate."""
+        self._conn.mav.request_data_stream_send(
+            *self._target(), stream_id, max(1, round(rate_hz)), 1
+        )
+        self.stats.sent["REQUEST_DATA_STREAM"] += 1
+
+    def request_home(self) -> None:
+        self.command_long(codec.Cmd.GET_HOME_POSITION)
+
+    def param_read(self, name: str) -> None:
+        self._conn.mav.param_request_read_send(*self._target(), name.encode("ascii"), -1)
+        self.stats.sent["PARAM_REQUEST_READ"] += 1
+
+    def param_set(self, name: str, value: float) -> None:
+        self._conn.mav.param_set_send(
+            *self._target(), name.encode("ascii"), float(value), codec.MAV_PARAM_TYPE_REAL32
+        )
+        self.stats.sent["PARAM_SET"] += 1
+
     def set_mode(self, name: str) -> None:
         """DO_SET_MODE with ArduCopter's custom mode number."""
         self.command_long(
-            mavlink2.MAV_CMD_DO_SET_MODE,
+            codec.Cmd.DO_SET_MODE,
             codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
             codec.COPTER_MODES[name],
         )
 
     def arm(self, arm: bool = True, *, force: bool = False) -> None:
-        magic = (2989 if arm else 21196) if force else 0
-        self.command_long(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1 if arm else 0, magic)
+        magic = (codec.FORCE_ARM_MAGIC if arm else codec.FORCE_DISARM_MAGIC) if force else 0
+        self.command_long(codec.Cmd.COMPONENT_ARM_DISARM, 1 if arm else 0, magic)
 
     def takeoff(self, altitude_m: float) -> None:
-        self.command_long(mavlink2.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m)
+        self.command_long(codec.Cmd.NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m)
 
     def land(self) -> None:
-        self.command_long(mavlink2.MAV_CMD_NAV_LAND)
+        self.command_long(codec.Cmd.NAV_LAND)
 
     def sim_step(self, dt_s: float) -> None:
         """Lockstep only: ask the simulated vehicle to advance its clock by ``dt_s``."""

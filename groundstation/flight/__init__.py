@@ -1,0 +1,54 @@
+"""The flight: a pure tick policy and named pre-flight steps over a Link protocol.
+
+- ``seams``: the types the loop exchanges (estimate, control output, tick record, statuses) and
+  the protocols it is driven through (Estimator, Controller, Sink, Link).
+- ``config``: FlightConfig and the streams it asks for.
+- ``policy``: one control tick, pure (hold timer, speed clip, altitude loop, abort decisions).
+- ``session``: the link paced on the vehicle's clock; the wall clock is injected.
+- ``preflight``: connect, streams, home, ready, mode, arm, take-off.
+- ``loop``: the mission, settling, landing.
+The wiring (which estimator, controller and sink; the vehicle child process) is ``groundstation.
+wiring``.
+"""
+
+from .config import FlightConfig, StreamRequest, default_streams
+from .loop import fly_mission, land_and_disarm, land_now
+from .policy import TickDecision, TickPolicy, settled
+from .seams import (
+    Controller,
+    ControlOutput,
+    Estimator,
+    FlightAborted,
+    FlightStatus,
+    Link,
+    Pacing,
+    Sink,
+    StateEstimate,
+    TickRecord,
+)
+from .session import FlightLog, Session, VehicleView
+
+__all__ = [
+    "ControlOutput",
+    "Controller",
+    "Estimator",
+    "FlightAborted",
+    "FlightConfig",
+    "FlightLog",
+    "FlightStatus",
+    "Link",
+    "Pacing",
+    "Session",
+    "Sink",
+    "StateEstimate",
+    "StreamRequest",
+    "TickDecision",
+    "TickPolicy",
+    "TickRecord",
+    "VehicleView",
+    "default_streams",
+    "fly_mission",
+    "land_and_disarm",
+    "land_now",
+    "settled",
+]

@@ -1,0 +1,62 @@
+"""The flight's settings (all SI; times on the vehicle's clock unless named ``_wall_``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..link import codec
+from .seams import Pacing
+
+
+@dataclass(frozen=True, kw_only=True)
+class StreamRequest:
+    """One message the ground station asks the vehicle to stream (SET_MESSAGE_INTERVAL)."""
+
+    msg_id: codec.MsgId
+    interval_s: float
+    required: bool  # the flight cannot go on without it (re-requested while silent)
+
+
+def default_streams(gps_interval_s: float = 0.2) -> tuple[StreamRequest, ...]:
+    """What the loop uses, at the rates sim_vehicle streams them by default (so asking changes
+    nothing there); GPS_RAW_INT at the GPS rate (one message per fix). The truth (SIM_STATE,
+    SIMSTATE) and WIND are for the metrics only; EKF_STATUS_REPORT for readiness."""
+    m = codec.MsgId
+    return (
+        StreamRequest(msg_id=m.GLOBAL_POSITION_INT, interval_s=0.1, required=True),
+        StreamRequest(msg_id=m.GPS_RAW_INT, interval_s=gps_interval_s, required=True),
+        StreamRequest(msg_id=m.SYS_STATUS, interval_s=0.5, required=True),
+        StreamRequest(msg_id=m.EXTENDED_SYS_STATE, interval_s=1.0, required=True),
+        StreamRequest(msg_id=m.HOME_POSITION, interval_s=1.0, required=False),
+        StreamRequest(msg_id=m.EKF_STATUS_REPORT, interval_s=0.5, required=False),
+        StreamRequest(msg_id=m.SIM_STATE, interval_s=0.1, required=False),
+        StreamRequest(msg_id=m.SIMSTATE, interval_s=0.1, required=False),
+        StreamRequest(msg_id=m.WIND, interval_s=1.0, required=False),
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightConfig:
+    pacing: Pacing
+    speedup: float = 1.0
+    dt_s: float = 0.1
+    altitude_m: float = 100.0
+    climb_mps: float = 5.0
+    vmax_mps: float = 30.0
+    altitude_gain_per_s: float = 0.8
+    heartbeat_timeout_wall_s: float = 3.0  # without a vehicle heartbeat (MAVLink convention)
+    step_timeout_wall_s: float = 2.0  # lockstep: to wait for a SIM_STEP ACK
+    ack_timeout_wall_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
+    connect_timeout_wall_s: float = 20.0  # for the first heartbeat
+    # Cold start of ArduCopter SITL (wiped parameters): 3D fix ~12 s, pre-arm ~27 s, EKF on GPS
+    # and home ~42 s of vehicle time (../shared/ardupilot-sitl/README.md): room for 3x that.
+    ready_timeout_s: float = 120.0
+    progress_every_s: float = 10.0  # a "waiting for ...: N s" line this often
+    # ArduCopter switches itself to STABILIZE at "ArduPilot Ready" (~2.4 s after boot), which
+    # overrides an earlier GUIDED: no mode change before this much uptime or that text.
+    boot_settle_s: float = 0.0
+    stream_silence_s: float = 3.0  # a required stream this quiet is requested again
+    streams: tuple[StreamRequest, ...] = default_streams()
+    degraded_hold_s: float = 5.0  # hold this long without a usable estimate, then land
+    settle_tol_m: float = 2.0  # after the mission: hold the end until this close (estimate) ...
+    settle_timeout_s: float = 30.0  # ... or this long

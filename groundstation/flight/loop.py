@@ -1,0 +1,149 @@
+"""The mission: the pre-flight steps, then one setpoint per control period along the reference
+(``policy.TickPolicy``), settling on the end point, LAND and disarm.
+
+The loop runs on the VEHICLE's clock (``Session.advance``): lockstep grants time with SIM_STEP,
+real time or speed-up waits for telemetry stamped that much later. So the same code flies a
+lockstep simulation in seconds, a free-running one, or a real autopilot. Nothing here raises
+mid-air except FlightAborted, with a status (``seams.FlightStatus``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..link import codec
+from . import preflight
+from .config import FlightConfig
+from .policy import TickDecision, TickPolicy, settled
+from .seams import Controller, FlightAborted, FlightStatus, StateEstimate, TickRecord
+from .session import Session
+
+Say = Callable[[str], None]
+
+
+def fly_mission(
+    session: Session,
+    controller: Controller,
+    reference_m: Callable[[int], np.ndarray],
+    n_ticks: int,
+    *,
+    say: Say = print,
+) -> None:
+    """Fly the whole sequence; raises FlightAborted with a status on anything but success."""
+    s, cfg, log = session, session.cfg, session.log
+    preflight.run(s, say)
+    say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
+    log.t0_s = s.t_s
+    s.event("mission start")
+    policy = TickPolicy(cfg)
+    k = 0
+    while k < n_ticks or not _arrived(s, reference_m(k), cfg, k - n_ticks):
+        if k == n_ticks:
+            s.event("mission end: settling on the end point")
+        t = s.t_s
+        est = s.estimator.estimate(t)
+        ref = reference_m(k)
+        d = policy.decide(
+            t_s=t, mode=s.view.mode, estimate=est, command=lambda e, k=k: controller.command(k, e)
+        )
+        if d.abort is not None:
+            raise FlightAborted(*d.abort)
+        if d.hold_started:
+            s.event("hold: no usable estimate (zero velocity)")
+            if est is not None and len(log.events) < 200:
+                log.events.append(f"t={t:.1f} s: estimator degraded, holding")
+        s.link.send_velocity(t, d.v_cmd_ned_mps)
+        s.estimator.on_command(t, d.v_cmd_ned_mps)
+        controller.sent(d.v_cmd_ned_mps)
+        _log_tick(s, k, n_ticks, t, ref, est, d)
+        s.advance(cfg.dt_s)
+        k += 1
+    say("mission flown: landing")
+    s.event("landing")
+    land_and_disarm(s)
+
+
+def land_and_disarm(s: Session, *, wall_deadline: float | None = None) -> None:
+    """LAND, wait for touch-down, disarm (or let the vehicle's auto-disarm do it), on the vehicle
+    clock; ``wall_deadline`` (of the session's clock) bounds it in wall time too."""
+    cfg, log = s.cfg, s.log
+
+    def until(cond, sim_timeout_s: float, what: str) -> None:
+        t_end = s.t_s + sim_timeout_s
+        while not cond():
+            if s.t_s > t_end or (wall_deadline is not None and s.clock() > wall_deadline):
+                raise FlightAborted(FlightStatus.TIMEOUT, f"timed out waiting for {what}")
+            s.advance(0.5)
+
+    s.command("LAND", s.link.land, codec.Cmd.NAV_LAND)
+    s.estimator.on_autopilot(s.t_s)
+    until(
+        lambda: s.view.landed is not None and s.view.landed.on_ground,
+        cfg.altitude_m / 0.5 + 30,
+        "touch-down",
+    )
+    log.landed = True
+    if s.view.heartbeat.armed:
+        try:
+            s.command("disarm", lambda: s.link.arm(False), codec.Cmd.COMPONENT_ARM_DISARM)
+        except FlightAborted as e:  # e.g. DENIED while the vehicle settles: it auto-disarms
+            log.events.append(f"disarm: {e.reason}; waiting for the auto-disarm")
+    until(lambda: not s.view.heartbeat.armed, 15, "disarmed")
+    log.disarmed = True
+
+
+def land_now(session: Session, *, wall_timeout_s: float, say: Say = print) -> bool:
+    """Best effort after an abort: land and disarm within ``wall_timeout_s``. True if done."""
+    try:
+        land_and_disarm(session, wall_deadline=session.clock() + wall_timeout_s)
+        return True
+    except FlightAborted as e:
+        say(f"could not land the vehicle: {e.reason}")
+        return False
+
+
+def _arrived(s: Session, end_ref, cfg: FlightConfig, k_after: int) -> bool:
+    done, timed_out = settled(
+        ticks_after=k_after, cfg=cfg, estimate=s.estimator.estimate(s.t_s), end_ref=end_ref
+    )
+    if timed_out:
+        s.log.events.append(
+            f"settle: not within {cfg.settle_tol_m} m of the end after {cfg.settle_timeout_s} s"
+        )
+    return done
+
+
+def _log_tick(
+    s: Session,
+    k: int,
+    n_ticks: int,
+    t: float,
+    ref,
+    est: StateEstimate | None,
+    d: TickDecision,
+) -> None:
+    log, v, stats = s.log, s.view, s.link.stats
+    truth = v.truth_ned_m
+    s.sink.on_tick(
+        TickRecord(
+            k=k,
+            t_s=t,
+            t_mission_s=t - (log.t0_s or t),
+            in_mission=k < n_ticks,
+            ref=np.asarray(ref, float),
+            estimate=est,
+            control=d.control,
+            v_cmd_ned_mps=d.v_cmd_ned_mps,
+            altitude_m=s.cfg.altitude_m,
+            truth_ned_m=None if truth is None else truth.copy(),
+            truth_v_ned_mps=v.truth_v_ned_mps,
+            wind_ned_mps=v.wind_ned_mps,
+            link_received=stats.received_total,
+            link_sent=stats.sent_total,
+            link_lost=stats.lost,
+            wall_s=s.clock(),
+            held=d.held,
+        )
+    )

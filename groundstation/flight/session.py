@@ -1,0 +1,306 @@
+"""The link, paced on the vehicle's clock, with the latest telemetry and keep-alive heartbeats.
+
+The wall clock is injected (``clock``: a monotonic seconds function): it bounds waits for ACKs,
+SIM_STEP and heartbeats; everything else runs on the vehicle's time (``t_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..frames import LocalFrame
+from ..link import codec
+from .config import FlightConfig, StreamRequest
+from .seams import Estimator, FlightAborted, FlightStatus, Link, Pacing, Sink
+
+Clock = Callable[[], float]
+
+
+@dataclass
+class VehicleView:
+    """The latest of each kind of telemetry, in SI (mission frame where converted)."""
+
+    heartbeat: codec.Heartbeat | None = None
+    home: codec.Home | None = None
+    gps: codec.GpsFix | None = None
+    global_pos: codec.GlobalPosition | None = None
+    landed: codec.LandedState | None = None
+    sys_status: codec.SysStatus | None = None
+    ekf: codec.EkfStatus | None = None
+    truth_ned_m: np.ndarray | None = None
+    truth_v_ned_mps: np.ndarray | None = None
+    wind_ned_mps: np.ndarray | None = None
+    status_texts: list[str] = field(default_factory=list)
+    params: dict[str, float] = field(default_factory=dict)
+    last_seen_s: dict[str, float] = field(default_factory=dict)  # record type -> vehicle time
+
+    @property
+    def mode(self) -> str | None:
+        return None if self.heartbeat is None else self.heartbeat.mode_name
+
+    @property
+    def rel_alt_m(self) -> float | None:
+        return None if self.global_pos is None else self.global_pos.rel_alt_m
+
+
+@dataclass
+class FlightLog:
+    """What the flight itself must remember; every figure comes from the recording instead."""
+
+    t0_s: float | None = None  # vehicle time at mission start (end of take-off)
+    landed: bool = False
+    disarmed: bool = False
+    events: list[str] = field(default_factory=list)
+    streams: dict[str, str] = field(default_factory=dict)  # message -> how it was obtained
+    ready_s: float | None = None  # vehicle time since first heard when it was ready to arm
+
+
+# The record type that each requested stream produces (for the silence watch).
+_RECORD_OF: dict[codec.MsgId, type] = {
+    codec.MsgId.GLOBAL_POSITION_INT: codec.GlobalPosition,
+    codec.MsgId.GPS_RAW_INT: codec.GpsFix,
+    codec.MsgId.SYS_STATUS: codec.SysStatus,
+    codec.MsgId.EXTENDED_SYS_STATE: codec.LandedState,
+    codec.MsgId.HOME_POSITION: codec.Home,
+    codec.MsgId.EKF_STATUS_REPORT: codec.EkfStatus,
+}
+
+
+class Session:
+    """One flight's conversation with the vehicle."""
+
+    def __init__(
+        self,
+        link: Link,
+        cfg: FlightConfig,
+        frame: LocalFrame,
+        sink: Sink,
+        estimator: Estimator,
+        log: FlightLog,
+        *,
+        clock: Clock,
+    ):
+        self.link, self.cfg, self.frame = link, cfg, frame
+        self.sink, self.estimator, self.log = sink, estimator, log
+        self.clock = clock
+        self.view = VehicleView()
+        self.t_s = 0.0  # the vehicle's clock as far as we know it
+        self.t_first_s: float | None = None  # the vehicle's clock when we first heard it
+        self._acks: dict[int, codec.CommandAck] = {}
+        self._hb_sim_s = -math.inf
+        self._hb_wall_s = -math.inf
+        self._interrupts = 0
+        self._interrupts_seen = 0
+        self._watched: list[StreamRequest] = []  # required streams re-requested while silent
+        self._last_request_s: dict[int, float] = {}
+
+    # ---------------------------------------------------------------- receive
+    def pump(self, timeout_s: float = 0.0) -> None:
+        for rec in self.link.poll(timeout_s):
+            self._handle(rec)
+        if self.link.latest_t_s is not None:
+            if self.t_first_s is None:
+                self.t_first_s = self.link.latest_t_s
+            if self.cfg.pacing is not Pacing.LOCKSTEP:
+                self.t_s = max(self.t_s, self.link.latest_t_s)
+        self._keepalive()
+        self._rewatch()
+
+    @property
+    def sim_elapsed_s(self) -> float:
+        """Vehicle time flown through since we first heard it (it may have booted long before)."""
+        return 0.0 if self.t_first_s is None else self.t_s - self.t_first_s
+
+    def event(self, text: str) -> None:
+        self.sink.on_event(self.t_s, text)
+
+    def _handle(self, rec) -> None:
+        v = self.view
+        t = self.link.latest_t_s if self.link.latest_t_s is not None else self.t_s
+        if isinstance(rec, codec.CommandAck):
+            self._acks[rec.command] = rec
+            return
+        v.last_seen_s[type(rec).__name__] = self.t_s
+        p_ned = None
+        if isinstance(rec, codec.Heartbeat):
+            if v.heartbeat is None or (rec.armed, rec.custom_mode) != (
+                v.heartbeat.armed,
+                v.heartbeat.custom_mode,
+            ):
+                self.sink.on_event(
+                    t, f"mode {rec.mode_name}, {'armed' if rec.armed else 'disarmed'}"
+                )
+            v.heartbeat = rec
+        elif isinstance(rec, codec.GlobalPosition):
+            v.global_pos = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif isinstance(rec, codec.GpsFix):
+            v.gps = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif isinstance(rec, codec.TrueState):
+            alt = rec.alt_msl_m
+            if not math.isfinite(alt):  # SIMSTATE has no altitude: the vehicle's own
+                alt = v.global_pos.alt_msl_m if v.global_pos is not None else self.frame.alt_m
+            v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, alt)
+            v.truth_v_ned_mps = rec.v_ned_mps
+        elif isinstance(rec, codec.TrueWind):
+            v.wind_ned_mps = rec.wind_ned_mps
+        elif isinstance(rec, codec.Home):
+            v.home = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif isinstance(rec, codec.LandedState):
+            v.landed = rec
+        elif isinstance(rec, codec.StatusText):
+            v.status_texts.append(rec.text)
+        elif isinstance(rec, codec.SysStatus):
+            v.sys_status = rec
+        elif isinstance(rec, codec.EkfStatus):
+            v.ekf = rec
+        elif isinstance(rec, codec.ParamValue):
+            v.params[rec.name] = rec.value
+        self.estimator.on_record(rec, p_ned)
+        self.sink.on_record(t, rec, p_ned)
+
+    def _keepalive(self) -> None:
+        now = self.clock()
+        if self.t_s - self._hb_sim_s >= 1.0 or now - self._hb_wall_s >= 1.0:
+            self.link.send_heartbeat()
+            self._hb_sim_s, self._hb_wall_s = self.t_s, now
+        if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
+            if now - self.link.last_heartbeat_wall_s > self.cfg.heartbeat_timeout_wall_s:
+                raise FlightAborted(
+                    FlightStatus.VEHICLE_LOST,
+                    f"no heartbeat from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
+                )
+
+    # ---------------------------------------------------------------- streams
+    def watch_streams(self, streams: list[StreamRequest]) -> None:
+        """From now on, re-request each of ``streams`` while it stays silent."""
+        self._watched = list(streams)
+        for s in streams:
+            self._last_request_s[s.msg_id] = self.t_s
+
+    def request_stream(self, s: StreamRequest) -> None:
+        self.link.request_message_interval(s.msg_id, s.interval_s)
+        group = codec.STREAM_GROUP.get(s.msg_id)
+        if group is not None:
+            self.link.request_data_stream(group, 1.0 / s.interval_s)
+        self._last_request_s[s.msg_id] = self.t_s
+
+    def _rewatch(self) -> None:
+        for s in self._watched:
+            rec_type = _RECORD_OF.get(s.msg_id)
+            if rec_type is None:
+                continue
+            seen = self.view.last_seen_s.get(rec_type.__name__, -math.inf)
+            quiet = self.cfg.stream_silence_s + 2 * s.interval_s
+            last_req = self._last_request_s.get(s.msg_id, -math.inf)
+            if self.t_s - seen > quiet and self.t_s - last_req > quiet:
+                self.event(f"stream {s.msg_id.name} silent: requested again")
+                self.request_stream(s)
+
+    # ---------------------------------------------------------------- time
+    def request_interrupt(self) -> None:
+        """From a signal handler: stop at the next step (see ``check_interrupt``)."""
+        self._interrupts += 1
+
+    def check_interrupt(self) -> None:
+        if self._interrupts > self._interrupts_seen:
+            self._interrupts_seen = self._interrupts
+            raise FlightAborted(FlightStatus.INTERRUPTED, "interrupted by the user")
+
+    def advance(self, dt_s: float) -> None:
+        """Let the vehicle's clock run ``dt_s`` further, handling all telemetry meanwhile."""
+        self.check_interrupt()
+        target = self.t_s + dt_s
+        if self.cfg.pacing is Pacing.LOCKSTEP:
+            self._acks.pop(codec.Cmd.SIM_STEP, None)
+            self.link.sim_step(dt_s)
+            deadline = self.clock() + self.cfg.step_timeout_wall_s
+            while codec.Cmd.SIM_STEP not in self._acks:
+                if self.clock() > deadline:
+                    raise FlightAborted(
+                        FlightStatus.VEHICLE_LOST,
+                        "the vehicle did not acknowledge SIM_STEP within "
+                        f"{self.cfg.step_timeout_wall_s} s",
+                    )
+                self.pump(0.05)
+            ack = self._acks.pop(codec.Cmd.SIM_STEP)
+            if ack.result != codec.AckResult.ACCEPTED:
+                raise FlightAborted(
+                    FlightStatus.COMMAND_REJECTED,
+                    f"SIM_STEP rejected: {ack.result_name}"
+                    " (is the vehicle running with --clock lockstep?)",
+                )
+            self.t_s = target
+            self.pump(0.0)
+        else:
+            # Wait for telemetry stamped at or after the target; never longer than the period
+            # (scaled) plus slack, so a quiet link cannot stall the loop.
+            deadline = self.clock() + 2.0 * dt_s / self.cfg.speedup + 0.05
+            while (
+                self.link.latest_t_s is None or self.link.latest_t_s < target - 1e-6
+            ) and self.clock() < deadline:
+                self.pump(0.005)
+            self.t_s = max(
+                self.t_s,
+                target if self.link.latest_t_s is None else max(target, self.link.latest_t_s),
+            )
+
+    def wait_until(
+        self,
+        cond: Callable[[], bool],
+        *,
+        sim_timeout_s: float,
+        what: str | Callable[[], str],
+        step_s: float = 0.1,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
+        """Advance until ``cond()``; TIMEOUT after ``sim_timeout_s`` of vehicle time. With ``say``,
+        a progress line "waiting for WHAT: N s" every ``progress_every_s``."""
+        t_start = self.t_s
+        t_end = t_start + sim_timeout_s
+        next_say = t_start + self.cfg.progress_every_s
+        while not cond():
+            text = what() if callable(what) else what
+            if self.t_s > t_end:
+                raise FlightAborted(
+                    FlightStatus.TIMEOUT,
+                    f"timed out after {sim_timeout_s:.0f} s waiting for {text}",
+                )
+            if say is not None and self.t_s >= next_say:
+                say(f"waiting for {text}: {self.t_s - t_start:.0f} s")
+                next_say += self.cfg.progress_every_s
+            self.advance(step_s)
+
+    def command_result(self, send: Callable[[], None], command_id: int) -> codec.CommandAck | None:
+        """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came."""
+        self._acks.pop(command_id, None)
+        send()
+        deadline = self.clock() + self.cfg.ack_timeout_wall_s
+        while self.clock() < deadline:
+            self.pump(0.01)
+            ack = self._acks.pop(command_id, None)
+            if ack is not None:
+                if ack.result == codec.AckResult.IN_PROGRESS:
+                    deadline = self.clock() + self.cfg.ack_timeout_wall_s * 4
+                    continue
+                return ack
+        return None
+
+    def command(self, what: str, send: Callable[[], None], command_id: int) -> None:
+        """Send a command and wait for its ACK (3 tries); anything but ACCEPTED aborts."""
+        for _ in range(3):
+            ack = self.command_result(send, command_id)
+            if ack is None:
+                continue
+            if ack.result == codec.AckResult.ACCEPTED:
+                self.log.events.append(f"{what}: accepted")
+                return
+            hint = f" ({self.view.status_texts[-1]})" if self.view.status_texts else ""
+            raise FlightAborted(FlightStatus.COMMAND_REJECTED, f"{what}: {ack.result_name}{hint}")
+        raise FlightAborted(FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after 3 tries")

@@ -1,0 +1,24 @@
+"""What crossed the link: counters every Link implementation keeps (no pymavlink here)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+
+@dataclass
+class LinkStats:
+    """Counters of what crossed the link (receive side counts decoded MAVLink messages)."""
+
+    received: Counter = field(default_factory=Counter)
+    sent: Counter = field(default_factory=Counter)
+    bad_frames: int = 0
+    lost: int = 0  # messages missing from the vehicle's sequence numbers (pymavlink's mav_loss)
+
+    @property
+    def received_total(self) -> int:
+        return sum(self.received.values())
+
+    @property
+    def sent_total(self) -> int:
+        return sum(self.sent.values())

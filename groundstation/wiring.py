@@ -1,0 +1,232 @@
+"""The fly command's wiring: which estimator, controller and sink a mission names; the vehicle
+child process; signals; which outcomes land the vehicle. The one place that knows every part.
+
+Registries are keyed by the mission's names (``estimation.method``, ``control.controller``) so a
+new implementation is one entry here, nothing in the loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from .adapters import (
+    EkfEstimator,
+    GpsPassthrough,
+    MpcTracker,
+    ProportionalTracker,
+    ekf_config_for,
+    mpc_config_for,
+)
+from .flight import (
+    Controller,
+    Estimator,
+    FlightAborted,
+    FlightConfig,
+    FlightStatus,
+    Pacing,
+    Session,
+    fly_mission,
+    land_now,
+)
+from .frames import LocalFrame
+from .mission import Mission
+
+Say = Callable[[str], None]
+
+# estimation.method -> (mission, frame) -> Estimator
+ESTIMATORS: dict[str, Callable[[Mission, LocalFrame], Estimator]] = {
+    "ekf": lambda m, frame: EkfEstimator(frame, ekf_config_for(m)),
+    "raw": lambda m, frame: GpsPassthrough(),
+}
+
+# control.controller -> (mission, reference, pacing) -> Controller
+CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {
+    "mpc": lambda m, ref, pacing: MpcTracker(
+        ref,
+        mpc_config_for(m, deterministic=pacing is Pacing.LOCKSTEP),
+        offset_free=m.control.offset_free,
+    ),
+    "pid": lambda m, ref, pacing: ProportionalTracker(ref, kp_per_s=m.control.kp_per_s),
+}
+
+
+def _rerun_sink(path: Path, name: str, *, viewer: bool, say: Say):
+    from .telemetry.rerun_sink import RerunSink
+
+    return RerunSink(path, recording_name=name, viewer=viewer, say=say)
+
+
+# sink name -> (path, recording name, viewer=, say=) -> Sink with log_scene() and close()
+SINKS: dict[str, Callable[..., object]] = {"rerun": _rerun_sink}
+
+
+def flight_config(m: Mission, pacing: Pacing, speedup: float) -> FlightConfig:
+    from .flight import default_streams
+
+    return FlightConfig(
+        pacing=pacing,
+        speedup=speedup,
+        dt_s=m.control.dt_s,
+        altitude_m=m.mission.altitude_m,
+        climb_mps=m.vehicle.climb_mps,
+        vmax_mps=m.vehicle.command_limit_mps,
+        degraded_hold_s=m.estimation.degraded_hold_s,
+        streams=default_streams(gps_interval_s=1.0 / m.sensors.gps_rate_hz),
+    )
+
+
+# ------------------------------------------------------------------------------ the vehicle child
+def vehicle_params(m: Mission) -> list[str]:
+    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names)."""
+    v, w, s = m.vehicle, m.wind, m.sensors
+    return [
+        f"SIM_WIND_SPD={w.speed_mps}",
+        f"SIM_WIND_DIR={w.from_deg}",
+        f"SIM_WIND_TURB={w.turbulence_mps}",
+        f"SIM_GPS1_NOISE={s.gps_noise_m}",
+        f"SIM_GPS1_HZ={s.gps_rate_hz}",
+        f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
+        f"PSC_VELXY_P={v.velocity_gain_per_s}",
+        f"SIM_DRAG_COEF={v.drag_per_s}",
+        f"SIM_VEL_MAX={v.command_limit_mps}",
+        f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+    ]
+
+
+class VehicleProcess:
+    """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
+    (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
+
+    def __init__(
+        self,
+        m: Mission,
+        frame: LocalFrame,
+        *,
+        port: int,
+        pacing: Pacing,
+        speedup: float,
+        log_path: Path,
+    ):
+        home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
+        self.cmd = [
+            sys.executable, "-m", "sim_vehicle",
+            "--out", f"127.0.0.1:{port}",
+            "--home", f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
+            "--clock", pacing.value,
+            "--seed", str(m.wind.seed),
+            "--exit-with-parent",
+        ]  # fmt: skip
+        if pacing is Pacing.SPEEDUP:
+            self.cmd += ["--speedup", f"{speedup:g}"]
+        for p in vehicle_params(m):
+            self.cmd += ["--param", p]
+        self.log_path = log_path
+        self.proc: subprocess.Popen | None = None
+        self.exit_code: int | None = None
+
+    def __enter__(self) -> VehicleProcess:
+        out = open(self.log_path, "w")  # noqa: SIM115 - handed to the child
+        # Its own session: a Ctrl-C in the terminal reaches the ground station, which lands it.
+        self.proc = subprocess.Popen(
+            self.cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        out.close()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.exit_code = self.reap()
+
+    def reap(self) -> int | None:
+        proc = self.proc
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+
+@contextlib.contextmanager
+def interrupts_to(session: Session):
+    """SIGINT/SIGTERM only set a flag the loop acts on at its next step, at a safe point (never
+    half-way through a recording flush), and lands the vehicle. A second one while landing
+    leaves the vehicle to its own failsafe."""
+    previous = {
+        sig: signal.signal(sig, lambda *_: session.request_interrupt())
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@dataclass
+class Outcome:
+    status: FlightStatus
+    reason: str
+    wall_s: float
+
+
+def fly_session(
+    session: Session,
+    controller: Controller,
+    reference_m,
+    n_ticks: int,
+    *,
+    run_dir: Path,
+    say: Say,
+    clock: Callable[[], float] = time.monotonic,
+) -> Outcome:
+    """Fly; on an abort whose status says so (``FlightStatus.lands_vehicle``) land the vehicle;
+    a bug of ours is written to run_dir/error.txt after landing."""
+    cfg = session.cfg
+    land_wall_s = 30.0 if cfg.pacing is Pacing.LOCKSTEP else 150.0 / cfg.speedup
+    status, reason = FlightStatus.COMPLETED, ""
+    wall0 = clock()
+    with interrupts_to(session):
+        try:
+            session.pump(0.0)
+            fly_mission(session, controller, reference_m, n_ticks, say=say)
+        except FlightAborted as e:
+            status, reason = e.status, e.reason
+            say(f"flight aborted: {reason}")
+            session.event(f"abort: {status.value}: {reason}")
+            if status is FlightStatus.INTERRUPTED:
+                say("landing the vehicle (interrupt again to leave it to its failsafe)")
+        except Exception as e:  # a bug of ours: land the vehicle first, then report it
+            status, reason = FlightStatus.INTERNAL_ERROR, f"{type(e).__name__}: {e}"
+            (run_dir / "error.txt").write_text(traceback.format_exc())
+            say(
+                f"internal error ({reason}); landing the vehicle. Traceback: {run_dir / 'error.txt'}"
+            )
+            with contextlib.suppress(Exception):
+                session.event(f"abort: {status.value}: {reason}")
+        if status.lands_vehicle:
+            try:
+                land_now(session, wall_timeout_s=land_wall_s, say=say)
+            except FlightAborted as e:  # interrupted again: the vehicle's failsafe lands it
+                say(f"not landed: {e.reason}")
+            except Exception:  # noqa: BLE001 - already failing; the vehicle's failsafe lands it
+                if status is not FlightStatus.INTERNAL_ERROR:
+                    raise
+    return Outcome(status, reason, clock() - wall0)
