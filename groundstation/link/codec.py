@@ -59,7 +59,9 @@ class AckResult(IntEnum):
     UNSUPPORTED = 3
     FAILED = 4
     IN_PROGRESS = 5
-    CANCELLED = 6
+    CANCELLED = 6  # common.xml; missing from older pymavlink dialects
+    COMMAND_LONG_ONLY = 7
+    COMMAND_INT_ONLY = 8
 
 
 ACK_RESULTS = {r.value: r.name for r in AckResult}

@@ -1,0 +1,101 @@
+"""MavlinkLink over a real UDP socket on loopback, against a peer made of pymavlink alone."""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mav2
+
+from groundstation.link import codec
+from groundstation.link.mavlink_link import LinkError, MavlinkLink
+
+
+@pytest.fixture
+def pair():
+    link = MavlinkLink("udpin:127.0.0.1:0")
+    peer = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{link.local_port}", source_system=1, source_component=1
+    )
+    yield link, peer
+    link.close()
+    peer.close()
+
+
+def poll_until(link, n, timeout_s=2.0):
+    out, deadline = [], time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < deadline:
+        out += link.poll(0.05)
+    return out
+
+
+def recv(peer, kind, timeout_s=2.0):
+    msg = peer.recv_match(type=kind, blocking=True, timeout=timeout_s)
+    assert msg is not None, f"no {kind}"
+    return msg
+
+
+def test_only_the_vehicle_is_heard_and_its_clock_unwraps(pair):
+    link, peer = pair
+    other_gcs = mav2.MAVLink(None, srcSystem=200, srcComponent=190)
+    peer.write(
+        other_gcs.heartbeat_encode(6, mav2.MAV_AUTOPILOT_INVALID, 0, 0, 4, 3).pack(other_gcs)
+    )
+    peer.mav.heartbeat_send(2, 3, 1, 0, 3)
+    other_vehicle = mav2.MAVLink(None, srcSystem=7, srcComponent=1)
+    peer.write(other_vehicle.global_position_int_encode(1, 0, 0, 0, 0, 0, 0, 0, 0)
+               .pack(other_vehicle))  # fmt: skip
+    wrap = 2**32
+    peer.mav.global_position_int_send(wrap - 50, 10, 20, 30, 40, 0, 0, 0, 0)
+    peer.mav.global_position_int_send(30, 10, 20, 30, 40, 0, 0, 0, 0)
+    recs = poll_until(link, 3)
+    assert [type(r).__name__ for r in recs] == ["Heartbeat", "GlobalPosition", "GlobalPosition"]
+    assert link.vehicle_sysid == 1
+    assert recs[1].t_s == pytest.approx((wrap - 50) * 1e-3)
+    assert recs[2].t_s == pytest.approx((wrap + 30) * 1e-3)  # continuous across the wrap
+    assert link.latest_t_s == pytest.approx((wrap + 30) * 1e-3)
+    assert link.stats.received == {"HEARTBEAT": 1, "GLOBAL_POSITION_INT": 2}
+    assert link.last_heartbeat_wall_s is not None
+
+
+def test_what_the_link_sends_is_what_the_spec_says(pair):
+    link, peer = pair
+    peer.mav.heartbeat_send(2, 3, 1, 0, 3)
+    poll_until(link, 1)
+    link.set_mode("GUIDED")
+    m = recv(peer, "COMMAND_LONG")
+    assert (m.command, m.param1, m.param2) == (mav2.MAV_CMD_DO_SET_MODE, 1, 4)
+    assert (m.target_system, m.target_component) == (1, 1)
+    assert (m.get_srcSystem(), m.get_srcComponent()) == (255, 190)
+    link.arm(True, force=True)
+    m = recv(peer, "COMMAND_LONG")
+    assert (m.command, m.param1, m.param2) == (mav2.MAV_CMD_COMPONENT_ARM_DISARM, 1, 2989)
+    link.takeoff(42.0)
+    m = recv(peer, "COMMAND_LONG")
+    assert (m.command, m.param7) == (mav2.MAV_CMD_NAV_TAKEOFF, 42.0)
+    link.request_message_interval(mav2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 0.1)
+    m = recv(peer, "COMMAND_LONG")
+    assert (m.command, m.param1, m.param2) == (mav2.MAV_CMD_SET_MESSAGE_INTERVAL, 33, 100000)
+    link.request_data_stream(codec.DataStream.POSITION, 10)
+    m = recv(peer, "REQUEST_DATA_STREAM")
+    assert (m.req_stream_id, m.req_message_rate, m.start_stop) == (6, 10, 1)
+    link.param_read("WPNAV_ACCEL")
+    m = recv(peer, "PARAM_REQUEST_READ")
+    assert (m.param_id, m.param_index) == ("WPNAV_ACCEL", -1)
+    link.param_set("ANGLE_MAX", 4500)
+    m = recv(peer, "PARAM_SET")
+    assert (m.param_id, m.param_value, m.param_type) == ("ANGLE_MAX", 4500.0, 9)
+    link.send_velocity(3.25, (1.0, -2.0, 0.5))
+    m = recv(peer, "SET_POSITION_TARGET_LOCAL_NED")
+    assert (m.coordinate_frame, m.type_mask, m.time_boot_ms) == (1, 3527, 3250)
+    assert (m.vx, m.vy, m.vz) == (1.0, -2.0, 0.5)
+    assert link.stats.sent["COMMAND_LONG"] == 4
+
+
+def test_a_bad_address_is_a_link_error_naming_it():
+    with pytest.raises(LinkError, match="--connect 'udpin:999.1.1.1:1'"):
+        MavlinkLink("udpin:999.1.1.1:1")
