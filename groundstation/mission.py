@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -190,6 +191,39 @@ class SensorsSection:
 
 
 @dataclass(frozen=True, kw_only=True)
+class AutopilotParamsSection:
+    """``[autopilot_params]``: parameters the ground station sets on the vehicle before the
+    flight (PARAM_SET, read back to verify) and restores after it, e.g. ``WPNAV_ACCEL = 500``.
+    ArduPilot's names and units; empty by default."""
+
+    values: tuple[tuple[str, float], ...] = ()
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self.values)
+
+
+_PARAM_NAME = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
+
+
+def _build_autopilot_params(table: Mapping[str, Any]) -> AutopilotParamsSection:
+    values = []
+    for name, value in table.items():
+        if not _PARAM_NAME.fullmatch(name):
+            raise MissionError(
+                f"autopilot_params.{name}: expected a parameter name of up to 16 upper-case "
+                "letters, digits and underscores (ArduPilot's, e.g. WPNAV_ACCEL)"
+            )
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            raise MissionError(f"autopilot_params.{name} = {value!r}: expected a finite number")
+        values.append((name, float(value)))
+    return AutopilotParamsSection(values=tuple(sorted(values)))
+
+
+@dataclass(frozen=True, kw_only=True)
 class Mission:
     """The whole mission, every section validated."""
 
@@ -203,6 +237,7 @@ class Mission:
     estimation: EstimationSection = field(default_factory=EstimationSection)
     wind: WindSection = field(default_factory=WindSection)
     sensors: SensorsSection = field(default_factory=SensorsSection)
+    autopilot_params: AutopilotParamsSection = field(default_factory=AutopilotParamsSection)
     source: str = ""
 
     @property
@@ -211,7 +246,9 @@ class Mission:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (for summaries and recordings); inf is kept as a float."""
-        return {s.name: dataclasses.asdict(getattr(self, s.name)) for s in _sections()}
+        out = {s.name: dataclasses.asdict(getattr(self, s.name)) for s in _sections()}
+        out["autopilot_params"] = self.autopilot_params.as_dict()  # NAME = value, as in the file
+        return out
 
 
 def _sections() -> list[dataclasses.Field]:
@@ -318,7 +355,9 @@ def mission_from_dict(
         tables.setdefault(sec, {})[key] = value
     built = {}
     for name, f in sections.items():
-        if name in tables:
+        if name == "autopilot_params" and name in tables:
+            built[name] = _build_autopilot_params(tables[name])
+        elif name in tables:
             built[name] = _build_section(_SECTION_TYPES[name], name, tables[name])
         elif f.default_factory is dataclasses.MISSING:
             raise MissionError(f"[{name}]: missing section")

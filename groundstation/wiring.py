@@ -36,6 +36,7 @@ from .flight import (
     Session,
     fly_mission,
     land_now,
+    restore_params,
 )
 from .frames import LocalFrame
 from .mission import Mission
@@ -69,10 +70,28 @@ def _rerun_sink(path: Path, name: str, *, viewer: bool, say: Say):
 SINKS: dict[str, Callable[..., object]] = {"rerun": _rerun_sink}
 
 
+def envelope_for(m: Mission):
+    """The mission's demands on the vehicle, each with the key that sets it."""
+    from .flight import Envelope
+
+    accel = ("vehicle.accel_max_mps2", m.vehicle.accel_max_mps2)
+    planner_accel = getattr(m.planner, "accel_max_mps2", None)  # the feasible planner's limit
+    if planner_accel is not None and planner_accel > accel[1]:
+        accel = ("planner.accel_max_mps2", planner_accel)
+    return Envelope(
+        accel_mps2=accel,
+        climb_mps=("vehicle.climb_mps", m.vehicle.climb_mps),
+        dt_s=("control.dt_s", m.control.dt_s),
+    )
+
+
 def flight_config(m: Mission, pacing: Pacing, speedup: float) -> FlightConfig:
     from .flight import default_streams
 
     return FlightConfig(
+        autopilot_params=m.autopilot_params.values,
+        envelope=envelope_for(m),
+        start_ne_m=(float(m.scene.start_m[0]), float(m.scene.start_m[1])),
         pacing=pacing,
         speedup=speedup,
         dt_s=m.control.dt_s,
@@ -229,4 +248,7 @@ def fly_session(
             except Exception:  # noqa: BLE001 - already failing; the vehicle's failsafe lands it
                 if status is not FlightStatus.INTERNAL_ERROR:
                     raise
+        if status is not FlightStatus.VEHICLE_LOST:
+            with contextlib.suppress(Exception):
+                restore_params(session, say=say)
     return Outcome(status, reason, clock() - wall0)

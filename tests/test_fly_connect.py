@@ -49,13 +49,21 @@ def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
             "speedup",
             "--speedup",
             str(SPEEDUP),
+            # sim_vehicle's WPNAV_ACCEL is ArduCopter's 250 cm/s^2: the mission's 8 m/s^2 would
+            # be refused; the ground station sets it for the flight and restores it after.
+            "--set",
+            "autopilot_params.WPNAV_ACCEL=800",
             timeout=300,
         )
         assert r.returncode == 0, r.stdout + r.stderr
         assert s["status"] == "completed" and s["landed"] and s["disarmed"]
         assert s["clock"] == "speedup"
-        # paced by the vehicle's clock: not faster, not stalled
-        assert 0.5 * SPEEDUP < s["speedup"] < 1.2 * SPEEDUP
+        # paced by the vehicle's clock: never faster than the vehicle (a loaded machine may make
+        # both slower, so no lower bound in wall time); one setpoint per 0.1 s of vehicle time
+        assert s["speedup"] < 1.2 * SPEEDUP
+        assert s["mission_ticks"] == 600
+        assert "param WPNAV_ACCEL: 250 -> 800" in s["events"]
+        assert "param WPNAV_ACCEL: restored 250" in s["events"]
         # It flew the mission to its end: settled on the end point (by its estimate) in time, and
         # the track stayed within the scene (free-running timing on a loaded machine varies).
         assert not any(e.startswith("settle: not within") for e in s["events"]), s["events"]

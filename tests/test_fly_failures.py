@@ -48,8 +48,7 @@ def children_of(pid: int) -> list[int]:
 def test_ctrl_c_mid_mission_lands_disarms_and_closes_the_recording(tmp_path):
     proc = start_flight(tmp_path)
     wait_for_line(proc, "flying the mission")
-    time.sleep(0.5)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)  # at once: however fast or loaded the machine, mid-mission
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130, out
     run_dir = only_run(tmp_path)

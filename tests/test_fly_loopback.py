@@ -14,9 +14,12 @@ from flying import ROOT, fly
 from groundstation.telemetry.replay import load
 
 
-@pytest.fixture(scope="module")
-def paper_flight(tmp_path_factory):
-    return fly(tmp_path_factory.mktemp("fly"))
+# Measured on this machine (lockstep, deterministic: the same on every run), missions/paper.toml:
+# tracking RMSE 33.35 m, flown 2.7243 of 2.9398 bps/Hz planned (0.927), EKF RMSE 0.226 m,
+# 612 setpoints. The bounds are those figures plus a stated margin (10 % of the RMSE, 0.01 of
+# the secrecy ratio), so a regression of that size fails.
+RMSE_M = 33.35
+FLOWN_RATIO = 0.927
 
 
 def test_mission_completes_lands_and_disarms(paper_flight):
@@ -44,8 +47,40 @@ def test_mission_completes_lands_and_disarms(paper_flight):
 
 def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
     _, _, s = paper_flight
-    assert s["tracking_rmse_m"] < 60.0, s["tracking_rmse_m"]
-    assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"] > 0
+    assert s["tracking_rmse_m"] <= 1.10 * RMSE_M, s["tracking_rmse_m"]
+    planned, flown = s["avg_secrecy_planned_bps_hz"], s["avg_secrecy_flown_bps_hz"]
+    assert planned > 0 and FLOWN_RATIO - 0.01 <= flown / planned <= 1.0 + 1e-9, (flown, planned)
+    assert s["ekf_rmse_m"] <= 0.3  # 0.226 m measured, GPS sigma 1 m
+
+
+# Figures of a flight that depend only on the mission and the seed (not on wall time).
+DETERMINISTIC = (
+    "status", "tracking_rmse_m", "ekf_rmse_m", "ekf_nees_mean", "avg_secrecy_planned_bps_hz",
+    "avg_secrecy_flown_bps_hz", "mission_start_sim_s", "mission_ticks", "setpoints_sent",
+    "sim_s", "landed", "disarmed", "events",
+)  # fmt: skip
+
+
+def test_the_same_mission_and_seed_give_the_same_flight(paper_flight, tmp_path):
+    """Lockstep is deterministic: a second flight reproduces every figure exactly. (Before the
+    flight-core refactor, `fly missions/paper.toml` gave the same tracking, EKF and secrecy
+    figures to the last digit as after it; docs/architecture.md records both.)"""
+    _, _, first = paper_flight
+    r, _, again = fly(tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert {k: again[k] for k in DETERMINISTIC} == {k: first[k] for k in DETERMINISTIC}
+
+
+def test_raw_gps_and_the_proportional_tracker_fly_the_mission(tmp_path):
+    """GpsPassthrough (estimation.method = "raw") and ProportionalTracker (control.controller =
+    "pid"), flown once. Measured: tracking RMSE 40.76 m, flown 2.696 bps/Hz (0.917 of planned)."""
+    r, _, s = fly(tmp_path, "--set", "estimation.method=raw", "--set", "control.controller=pid")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"]
+    assert s["tracking_rmse_m"] <= 1.10 * 40.76, s["tracking_rmse_m"]
+    ratio = s["avg_secrecy_flown_bps_hz"] / s["avg_secrecy_planned_bps_hz"]
+    assert ratio >= 0.917 - 0.01, ratio
+    assert s["ekf_rmse_m"] != s["ekf_rmse_m"]  # NaN: no EKF ran (GpsPassthrough has no covariance)
 
 
 def test_recording_reads_back_and_agrees_with_summary(paper_flight):
@@ -76,6 +111,7 @@ def test_a_run_never_overwrites_another(tmp_path):
     assert a != b and a.is_dir() and b.is_dir()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "mission",
     sorted(p for p in (ROOT / "missions").glob("*.toml") if p.name != "paper.toml"),
@@ -85,4 +121,5 @@ def test_every_other_mission_file_flies(mission, tmp_path):
     r, _, s = fly(tmp_path, mission=mission)
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"]
-    assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"]
+    # measured: paper-crosswind 0.922 of planned; 0.01 margin
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.91 * s["avg_secrecy_planned_bps_hz"]

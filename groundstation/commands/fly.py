@@ -198,8 +198,11 @@ def run(args: argparse.Namespace) -> int:
     reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
     cfg = flight_config(mission, pacing, speedup)
     n_ticks = round(mission.mission.duration_s / c.dt_s)
-    estimator = ESTIMATORS[mission.estimation.method](mission, frame)
-    controller = CONTROLLERS[c.controller](mission, reference, pacing)
+    try:  # a mission the loader accepts but a core's own checks refuse: still one line
+        estimator = ESTIMATORS[mission.estimation.method](mission, frame)
+        controller = CONTROLLERS[c.controller](mission, reference, pacing)
+    except ValueError as e:
+        return fail(e)
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     try:
@@ -269,6 +272,9 @@ def _summary(
         "disarmed": log.disarmed,
         "vehicle_exit_code": vehicle_rc,
         "events": log.events,
+        "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
+        "streams": log.streams,
+        "vehicle_limits": log.vehicle_limits,
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }

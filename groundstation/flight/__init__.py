@@ -12,7 +12,8 @@ wiring``.
 """
 
 from .config import FlightConfig, StreamRequest, default_streams
-from .loop import fly_mission, land_and_disarm, land_now
+from .limits import Envelope
+from .loop import fly_mission, land_and_disarm, land_now, restore_params
 from .policy import TickDecision, TickPolicy, settled
 from .seams import (
     Controller,
@@ -31,6 +32,7 @@ from .session import FlightLog, Session, VehicleView
 __all__ = [
     "ControlOutput",
     "Controller",
+    "Envelope",
     "Estimator",
     "FlightAborted",
     "FlightConfig",
@@ -50,5 +52,6 @@ __all__ = [
     "fly_mission",
     "land_and_disarm",
     "land_now",
+    "restore_params",
     "settled",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..link import codec
+from .limits import Envelope
 from .seams import Pacing
 
 
@@ -54,9 +55,13 @@ class FlightConfig:
     progress_every_s: float = 10.0  # a "waiting for ...: N s" line this often
     # ArduCopter switches itself to STABILIZE at "ArduPilot Ready" (~2.4 s after boot), which
     # overrides an earlier GUIDED: no mode change before this much uptime or that text.
-    boot_settle_s: float = 0.0
+    boot_settle_s: float = 3.0
     stream_silence_s: float = 3.0  # a required stream this quiet is requested again
     streams: tuple[StreamRequest, ...] = default_streams()
+    autopilot_params: tuple[tuple[str, float], ...] = ()  # set before, restored after
+    envelope: Envelope | None = None  # the mission's demands, checked against the vehicle
+    start_ne_m: tuple[float, float] = (0.0, 0.0)  # where the plan starts (the expected home)
+    home_tolerance_m: float = 20.0  # a home farther than this from it is reported
     degraded_hold_s: float = 5.0  # hold this long without a usable estimate, then land
     settle_tol_m: float = 2.0  # after the mission: hold the end until this close (estimate) ...
     settle_timeout_s: float = 30.0  # ... or this long

@@ -14,8 +14,10 @@ from collections.abc import Callable
 import numpy as np
 
 from ..link import codec
+from . import params as prm
 from . import preflight
 from .config import FlightConfig
+from .limits import touchdown_timeout_s
 from .policy import TickDecision, TickPolicy, settled
 from .seams import Controller, FlightAborted, FlightStatus, StateEstimate, TickRecord
 from .session import Session
@@ -81,7 +83,7 @@ def land_and_disarm(s: Session, *, wall_deadline: float | None = None) -> None:
     s.estimator.on_autopilot(s.t_s)
     until(
         lambda: s.view.landed is not None and s.view.landed.on_ground,
-        cfg.altitude_m / 0.5 + 30,
+        touchdown_timeout_s(cfg.altitude_m, log.vehicle_limits),
         "touch-down",
     )
     log.landed = True
@@ -102,6 +104,17 @@ def land_now(session: Session, *, wall_timeout_s: float, say: Say = print) -> bo
     except FlightAborted as e:
         say(f"could not land the vehicle: {e.reason}")
         return False
+
+
+def restore_params(session: Session, *, say: Say = print) -> None:
+    """Put back what ``[autopilot_params]`` changed (best effort: a failure is reported)."""
+    if not session.log.params_before:
+        return
+    try:
+        prm.restore(session, session.log.params_before)
+        session.log.params_before = {}
+    except FlightAborted as e:
+        say(f"could not restore the vehicle's parameters: {e.reason}")
 
 
 def _arrived(s: Session, end_ref, cfg: FlightConfig, k_after: int) -> bool:

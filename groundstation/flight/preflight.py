@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from ..link import codec
+from . import limits as lim
+from . import params as prm
 from .seams import FlightAborted, FlightStatus
 from .session import Session
 
@@ -56,6 +58,24 @@ def streams(s: Session, say: Say) -> None:
     s.watch_streams([r for r in s.cfg.streams if r.required])
 
 
+def params(s: Session, say: Say) -> None:
+    """Set the mission's ``[autopilot_params]`` (verified; restored after the flight)."""
+    table = dict(s.cfg.autopilot_params)
+    if table:
+        s.log.params_before = prm.apply(s, table)
+        say("autopilot parameters: " + ", ".join(f"{n} = {v:g}" for n, v in table.items()))
+
+
+def limits(s: Session, say: Say) -> None:
+    """Read the limits that shape GUIDED velocity control; refuse a mission that exceeds them."""
+    s.log.vehicle_limits = prm.read(s, lim.LIMIT_PARAMS)
+    if s.cfg.envelope is None:
+        return
+    lines = lim.refusals(s.cfg.envelope, s.log.vehicle_limits)
+    if lines:
+        raise FlightAborted(FlightStatus.REFUSED, lines[0])
+
+
 def _asked(s: Session, msg: codec.MsgId) -> bool:
     return s.log.streams.get(msg.name, "").startswith("interval")
 
@@ -93,6 +113,17 @@ def home(s: Session, say: Say) -> None:
         return "home" + (f" ({lacking[0]})" if lacking else "")
 
     s.wait_until(has_home, sim_timeout_s=s.cfg.ready_timeout_s, what=what, say=say)
+    h = s.view.home
+    p = s.frame.to_ned(h.lat_deg, h.lon_deg, h.alt_msl_m)
+    off_m = float(((p[0] - s.cfg.start_ne_m[0]) ** 2 + (p[1] - s.cfg.start_ne_m[1]) ** 2) ** 0.5)
+    if off_m > s.cfg.home_tolerance_m:
+        text = (
+            f"warning: the vehicle's home is {off_m:.0f} m from the mission's scene.start_m: "
+            "it flies the plan from where it is"
+        )
+        say(text)
+        s.event(text)
+        s.log.events.append(text)
 
 
 def ready(s: Session, say: Say) -> None:
@@ -157,6 +188,8 @@ def takeoff(s: Session, say: Say) -> None:
 STEPS: tuple[tuple[str, Callable[[Session, Say], None]], ...] = (
     ("connect", connect),
     ("streams", streams),
+    ("params", params),
+    ("limits", limits),
     ("home", home),
     ("ready", ready),
     ("mode", mode),

@@ -28,6 +28,7 @@ class FlightStatus(Enum):
     INTERRUPTED = "interrupted"
     ESTIMATOR_DEGRADED = "estimator_degraded"
     INTERNAL_ERROR = "internal_error"
+    REFUSED = "refused"  # the mission asks for more than the vehicle's limits: not flown
 
     @property
     def lands_vehicle(self) -> bool:
@@ -38,7 +39,8 @@ class FlightStatus(Enum):
 
     @property
     def exit_code(self) -> int:
-        return {FlightStatus.COMPLETED: 0, FlightStatus.INTERRUPTED: 130}.get(self, 1)
+        codes = {FlightStatus.COMPLETED: 0, FlightStatus.INTERRUPTED: 130, FlightStatus.REFUSED: 2}
+        return codes.get(self, 1)
 
 
 _LANDS = frozenset(

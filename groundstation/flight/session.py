@@ -57,6 +57,8 @@ class FlightLog:
     events: list[str] = field(default_factory=list)
     streams: dict[str, str] = field(default_factory=dict)  # message -> how it was obtained
     ready_s: float | None = None  # vehicle time since first heard when it was ready to arm
+    vehicle_limits: dict[str, float] = field(default_factory=dict)  # as read from the vehicle
+    params_before: dict[str, float] = field(default_factory=dict)  # what to restore
 
 
 # The record type that each requested stream produces (for the silence watch).
@@ -95,6 +97,7 @@ class Session:
         self._hb_wall_s = -math.inf
         self._interrupts = 0
         self._interrupts_seen = 0
+        self._full_truth = False  # a SIM_STATE (with altitude and velocity) has arrived
         self._watched: list[StreamRequest] = []  # required streams re-requested while silent
         self._last_request_s: dict[int, float] = {}
 
@@ -143,7 +146,11 @@ class Session:
             p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
         elif isinstance(rec, codec.TrueState):
             alt = rec.alt_msl_m
-            if not math.isfinite(alt):  # SIMSTATE has no altitude: the vehicle's own
+            if math.isfinite(alt):
+                self._full_truth = True
+            elif self._full_truth:
+                return  # SIMSTATE beside SIM_STATE (ArduPilot SITL sends both): keep the full one
+            else:  # SIMSTATE alone has no altitude: the vehicle's own
                 alt = v.global_pos.alt_msl_m if v.global_pos is not None else self.frame.alt_m
             v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, alt)
             v.truth_v_ned_mps = rec.v_ned_mps

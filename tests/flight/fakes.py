@@ -42,6 +42,7 @@ class FakeLink:
         self.v_cmd = np.zeros(3)
         self.climb_to_m: float | None = None
         self.sent: list[tuple[str, tuple]] = []  # every call, in order
+        self.sent_at_s: list[float] = []  # ... and the vehicle time it came at
         self._queue: deque = deque()
         # ---- knobs
         self.heartbeats = True  # False: silent from the start (connect fails)
@@ -58,7 +59,12 @@ class FakeLink:
         self.streaming: set[int] = set(codec.MsgId)  # what it sends (REQUEST_DATA_STREAM adds)
         self.prearm_ok_at_s = 0.0
         self.status_on_reject = "PreArm: fake check failed"
-        self.params: dict[str, float] = {}
+        # ArduCopter's defaults for the limits the ground station reads
+        self.params: dict[str, float] = {
+            "WPNAV_ACCEL": 250.0, "ANGLE_MAX": 3000.0, "PSC_JERK_XY": 5.0, "GUID_TIMEOUT": 3.0,
+            "WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0, "LAND_SPEED": 50.0,
+        }  # fmt: skip
+        self.param_set_refused: set[str] = set()  # PARAM_SET echoes the old value
 
     # ---------------------------------------------------------------- Link: receive
     def poll(self, timeout_s: float = 0.0) -> list:
@@ -78,6 +84,7 @@ class FakeLink:
     # ---------------------------------------------------------------- Link: send
     def _note(self, what: str, *args) -> None:
         self.sent.append((what, args))
+        self.sent_at_s.append(self.t_s)
         self.stats.sent[what] += 1
 
     def _reply(self, command: int, default: int = ACCEPTED) -> int | None:
@@ -145,7 +152,8 @@ class FakeLink:
     def param_set(self, name: str, value: float) -> None:
         self._note("param_set", name, value)
         if name in self.params:
-            self.params[name] = float(value)
+            if name not in self.param_set_refused:
+                self.params[name] = float(value)
             self._queue.append(self._param(name))
 
     def sim_step(self, dt_s: float) -> None:
@@ -247,6 +255,9 @@ class FakeLink:
                     t_s=t, lat_deg=lat, lon_deg=lon, alt_msl_m=alt, v_ned_mps=self.v_cmd.copy()
                 )
             )
+
+    def first_sent_at_s(self, kind: str) -> float:
+        return self.sent_at_s[self.sent_kinds().index(kind)]
 
     def sent_kinds(self) -> list[str]:
         return [k for k, _ in self.sent]

@@ -57,7 +57,17 @@ def test_completed_flies_the_reference_lands_and_disarms(tmp_path):
     steps = [e for e in ev if e.startswith("pre-flight:")]
     assert steps == [
         f"pre-flight: {n} done"
-        for n in ("connect", "streams", "home", "ready", "mode", "arm", "take-off")
+        for n in (
+            "connect",
+            "streams",
+            "params",
+            "limits",
+            "home",
+            "ready",
+            "mode",
+            "arm",
+            "take-off",
+        )  # fmt: skip
     ]
     assert ev.index("mission start") < ev.index("mission end: settling on the end point")
     assert ev.index("mission end: settling on the end point") < ev.index("landing")

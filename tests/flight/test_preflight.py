@@ -1,0 +1,127 @@
+"""The pre-flight steps against a FakeLink: streams and their fallback, parameters set, verified
+and restored, the limits refusal, readiness with progress lines, and the boot mode change."""
+
+from __future__ import annotations
+
+import pytest
+from fakes import FakeLink
+from test_statuses import Flight
+
+from groundstation.flight import Envelope, FlightStatus
+from groundstation.link import codec
+
+ENVELOPE = Envelope(
+    accel_mps2=("vehicle.accel_max_mps2", 4.0),
+    climb_mps=("vehicle.climb_mps", 2.5),
+    dt_s=("control.dt_s", 0.1),
+)
+
+
+def test_a_mission_above_the_vehicles_acceleration_is_refused_before_arming(tmp_path):
+    f = Flight(tmp_path, envelope=ENVELOPE)  # 4 m/s^2 against WPNAV_ACCEL = 250
+    out = f.fly()
+    assert out.status is FlightStatus.REFUSED and out.status.exit_code == 2
+    assert out.reason == (
+        "vehicle.accel_max_mps2 = 4: above the vehicle's WPNAV_ACCEL = 250 cm/s^2 (2.5 m/s^2); "
+        "lower it or set autopilot_params.WPNAV_ACCEL"
+    )
+    assert "arm" not in f.link.sent_kinds() and "land" not in f.link.sent_kinds()
+
+
+def test_the_tilt_limit_and_climb_and_timeout_are_checked_too(tmp_path):
+    f = Flight(
+        tmp_path,
+        envelope=ENVELOPE,
+        autopilot_params=(("WPNAV_ACCEL", 500.0),),  # acceleration now allowed by WPNAV ...
+    )
+    out = f.fly()  # ... but g tan(30 deg) = 5.66 m/s^2 > 4: passes; so make the tilt bind
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    f = Flight(tmp_path, envelope=ENVELOPE, autopilot_params=(("WPNAV_ACCEL", 500.0),
+                                                             ("ANGLE_MAX", 1500.0)))  # fmt: skip
+    out = f.fly()
+    assert out.status is FlightStatus.REFUSED
+    assert out.reason.startswith("vehicle.accel_max_mps2 = 4: above g tan(ANGLE_MAX) = 2.63 m/s^2")
+    assert f.link.params["ANGLE_MAX"] == 3000.0  # restored after the refusal
+
+
+def test_autopilot_params_are_set_verified_recorded_and_restored(tmp_path):
+    f = Flight(tmp_path, autopilot_params=(("ANGLE_MAX", 4500.0), ("WPNAV_ACCEL", 500.0)))
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED
+    ev = f.sink.texts()
+    assert "param ANGLE_MAX: 3000 -> 4500" in ev and "param WPNAV_ACCEL: 250 -> 500" in ev
+    assert ev.index("param WPNAV_ACCEL: 250 -> 500") < ev.index("pre-flight: arm done")
+    assert ev.index("param WPNAV_ACCEL: restored 250") > ev.index("landing")
+    assert f.link.params["WPNAV_ACCEL"] == 250.0 and f.link.params["ANGLE_MAX"] == 3000.0
+    assert f.log.vehicle_limits["WPNAV_ACCEL"] == 500.0  # the limits read after setting
+
+
+def test_a_parameter_the_vehicle_does_not_take_is_a_rejected_command(tmp_path):
+    f = Flight(tmp_path, autopilot_params=(("WPNAV_ACCEL", 500.0),))
+    f.link.param_set_refused = {"WPNAV_ACCEL"}
+    out = f.fly()
+    assert out.status is FlightStatus.COMMAND_REJECTED
+    assert out.reason == "autopilot_params.WPNAV_ACCEL = 500: the vehicle kept 250"
+    f = Flight(tmp_path, autopilot_params=(("NO_SUCH_PARAM", 1.0),))
+    out = f.fly()
+    assert out.reason == "autopilot_params.NO_SUCH_PARAM: the vehicle has no such parameter"
+
+
+def test_streams_fall_back_to_request_data_stream_when_intervals_are_refused(tmp_path):
+    f = Flight(tmp_path)
+    f.link.interval_result = codec.AckResult.UNSUPPORTED
+    f.link.streaming = set()  # nothing until asked, as ArduCopter on its SERIAL0
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    groups = {a[0] for k, a in f.link.sent if k == "data_stream"}
+    assert groups == {codec.DataStream.EXTENDED_STATUS, codec.DataStream.POSITION}
+    assert f.log.streams["GLOBAL_POSITION_INT"] == "data stream group"
+    assert f.log.streams["SIM_STATE"] == "not available"
+    assert any(ln.startswith("streams: REQUEST_DATA_STREAM for GLOBAL_POSITION_INT") for ln in
+               f.lines)  # fmt: skip
+
+
+def test_a_silent_stream_is_requested_again(tmp_path):
+    f = Flight(tmp_path)
+    link: FakeLink = f.link
+    inner = link.request_message_interval
+
+    def forgetful(msg_id, interval_s):  # accepts GLOBAL_POSITION_INT the first time, sends none
+        inner(msg_id, interval_s)
+        if msg_id == codec.MsgId.GLOBAL_POSITION_INT and link.t_s == 0.0:
+            link.streaming.discard(int(msg_id))
+
+    link.request_message_interval = forgetful
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    assert "stream GLOBAL_POSITION_INT silent: requested again" in f.sink.texts()
+    again = [t for (k, a), t in zip(link.sent, link.sent_at_s, strict=True)
+             if k == "interval" and a[0] == codec.MsgId.GLOBAL_POSITION_INT]  # fmt: skip
+    assert len(again) == 2 and again[1] == pytest.approx(3.3, abs=0.15)  # silence 3 s + 2 x 0.1
+
+
+def test_ready_waits_for_the_ekf_and_the_prearm_checks_with_progress_lines(tmp_path):
+    f = Flight(tmp_path)
+    f.link.ekf_flags = codec.EKF_ATTITUDE | codec.EKF_CONST_POS_MODE  # no GPS yet
+    f.link.ekf_ready_at_s = 23.0
+    f.link.prearm_ok_at_s = 31.0
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    waits = [ln for ln in f.lines if ln.startswith("waiting for")]
+    assert waits == [
+        "waiting for the EKF to use GPS: 10 s",
+        "waiting for the EKF to use GPS: 20 s",
+        "waiting for the pre-arm checks: 30 s",
+    ]
+    assert f.log.ready_s == pytest.approx(31.0, abs=0.15)
+    assert f.link.first_sent_at_s("arm") >= 31.0
+
+
+def test_guided_waits_for_the_boot_mode_change_to_be_over(tmp_path):
+    f = Flight(tmp_path)  # ready at once: the uptime rule holds GUIDED back until 3 s
+    assert f.fly().status is FlightStatus.COMPLETED
+    assert f.link.first_sent_at_s("set_mode") == pytest.approx(3.0, abs=0.11)
+    f = Flight(tmp_path)
+    f.link._queue.append(codec.StatusText(severity=6, text="ArduPilot Ready"))
+    assert f.fly().status is FlightStatus.COMPLETED
+    assert f.link.first_sent_at_s("set_mode") < 0.5  # it said so: no wait
