@@ -13,7 +13,6 @@ from flying import ROOT, fly
 
 from groundstation.telemetry.replay import load
 
-
 # Measured on this machine (lockstep, deterministic: the same on every run), missions/paper.toml:
 # tracking RMSE 33.35 m, flown 2.7243 of 2.9398 bps/Hz planned (0.927), EKF RMSE 0.226 m,
 # 612 setpoints. The bounds are those figures plus a stated margin (10 % of the RMSE, 0.01 of

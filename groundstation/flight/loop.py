@@ -61,7 +61,9 @@ def fly_mission(
         controller.sent(d.v_cmd_ned_mps)
         _log_tick(s, k, n_ticks, t, ref, est, d)
         s.advance(cfg.dt_s)
-        k += 1
+        # The tick follows the vehicle's clock: a loop that fell behind a free-running vehicle
+        # skips ticks instead of flying an ever later reference (in lockstep: exactly k + 1).
+        k = max(k + 1, round((s.t_s - log.t0_s) / cfg.dt_s))
     say("mission flown: landing")
     s.event("landing")
     land_and_disarm(s)

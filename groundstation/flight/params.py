@@ -15,40 +15,57 @@ def _same(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6)
 
 
-def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 3) -> dict[str, float]:
-    """The values of ``names`` the vehicle has (a name it does not know is left out)."""
-    want = [n for n in names]
+PARAM_WAIT_WALL_S = 1.0  # per try: MAVProxy's own parameter download may share the link
+
+
+def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 4) -> dict[str, float]:
+    """The values of ``names`` the vehicle has. A name it does not know is left out: it says so
+    (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or stays silent through two tries."""
+    want = list(names)
     for n in want:
         s.view.params.pop(n, None)
+    n_texts = len(s.view.status_texts)
+    unknown: set[str] = set()
+    silent_tries = 0
     for _ in range(tries):
-        missing = [n for n in want if n not in s.view.params]
-        if not missing:
+        missing = [n for n in want if n not in s.view.params and n not in unknown]
+        if not missing or silent_tries >= 2:
             break
         for n in missing:
             s.link.param_read(n)
-        deadline = s.clock() + s.cfg.ack_timeout_wall_s
-        while s.clock() < deadline and any(n not in s.view.params for n in missing):
+        deadline = s.clock() + PARAM_WAIT_WALL_S
+        got_any = False
+        while s.clock() < deadline:
             s.pump(0.01)
+            for text in s.view.status_texts[n_texts:]:
+                unknown |= {n for n in missing if text == f"Unknown parameter {n}"}
+            left = [n for n in missing if n not in s.view.params and n not in unknown]
+            got_any = got_any or len(left) < len(missing)
+            if not left:
+                break
+        silent_tries = 0 if got_any else silent_tries + 1
     return {n: s.view.params[n] for n in want if n in s.view.params}
 
 
-def set_verified(s: Session, name: str, value: float, *, tries: int = 3) -> None:
-    """PARAM_SET, then wait for the vehicle's PARAM_VALUE echo to show ``value``."""
+def set_verified(s: Session, name: str, value: float, *, tries: int = 4) -> None:
+    """PARAM_SET, then wait for a PARAM_VALUE showing ``value``. Others may be reading the
+    parameters at the same time (MAVProxy fetches all of them when it starts), so a PARAM_VALUE
+    with the old value does not end the wait; only the deadline of the last try does."""
+    got = None
     for _ in range(tries):
         s.view.params.pop(name, None)
         s.link.param_set(name, value)
-        deadline = s.clock() + s.cfg.ack_timeout_wall_s
-        while s.clock() < deadline and name not in s.view.params:
+        deadline = s.clock() + PARAM_WAIT_WALL_S
+        while s.clock() < deadline:
             s.pump(0.01)
-        if name in s.view.params:
-            break
-    got = s.view.params.get(name)
-    if got is None or not _same(got, value):
-        raise FlightAborted(
-            FlightStatus.COMMAND_REJECTED,
-            f"autopilot_params.{name} = {value:g}: the vehicle "
-            + ("did not answer" if got is None else f"kept {got:g}"),
-        )
+            got = s.view.params.get(name, got)
+            if got is not None and _same(got, value):
+                return
+    raise FlightAborted(
+        FlightStatus.COMMAND_REJECTED,
+        f"autopilot_params.{name} = {value:g}: the vehicle "
+        + ("did not answer" if got is None else f"kept {got:g}"),
+    )
 
 
 def apply(s: Session, table: dict[str, float]) -> dict[str, float]:

@@ -1,0 +1,120 @@
+"""Fly missions/arducopter.toml against the real ArduCopter SITL, on a direct TCP link and through
+MAVProxy, at SITL speed-up 10 (the vehicle's clock; the ground station paces itself on it).
+
+The SITL binary comes from the environment variable ARDUPILOT_SITL, else
+../shared/ardupilot-sitl/arducopter relative to the repository root; without it the tests skip
+and say why. ArduPilot's SITL build: README "Flying ArduPilot SITL". Ports: instance
+ARDUPILOT_SITL_INSTANCE (default 4: TCP 5800) and the next one for the MAVProxy test.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from flying import ROOT, fly
+
+SITL = Path(
+    os.environ.get("ARDUPILOT_SITL", ROOT.parent / "shared" / "ardupilot-sitl" / "arducopter")
+)
+INSTANCE = int(os.environ.get("ARDUPILOT_SITL_INSTANCE", "4"))
+MISSION = ROOT / "missions" / "arducopter.toml"
+CMAC = "-35.363261,149.165230,584,353"  # SITL's default home = the mission's scene.start_m
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not (SITL.is_file() and os.access(SITL, os.X_OK)),
+        reason=f"no ArduCopter SITL at {SITL} (set ARDUPILOT_SITL; README: Flying ArduPilot SITL)",
+    ),
+]
+
+
+def _defaults() -> list[str]:
+    parm = SITL.parent / "copter.parm"  # ArduPilot's Tools/autotest/default_params/copter.parm
+    return ["--defaults", str(parm)] if parm.is_file() else []
+
+
+@pytest.fixture
+def sitl(tmp_path):
+    """A fresh ArduCopter SITL (wiped parameters) at 10x; yields its SERIAL0 TCP port."""
+
+    def start(instance: int) -> int:
+        port = 5760 + 10 * instance
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                pytest.skip(f"tcp:127.0.0.1:{port} is in use (another SITL instance {instance})")
+        work = tmp_path / f"sitl{instance}"
+        work.mkdir()
+        log = open(work / "sitl.log", "w")  # noqa: SIM115 - closed with the process
+        proc = subprocess.Popen(
+            [str(SITL), "--model", "+", "--speedup", "10", *_defaults(), f"-I{instance}",
+             "--home", CMAC, "-w"],
+            cwd=work, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        procs.append((proc, log))
+        return port
+
+    procs: list = []
+    yield start
+    for proc, log in procs:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+def _check(r, s):
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
+    # the pre-flight waited for the real vehicle: EKF on GPS (about 23-28 s after a cold start)
+    assert 10 < s["ready_s"] < 60, s["ready_s"]
+    assert s["streams"]["GLOBAL_POSITION_INT"].startswith("interval")
+    assert "param WPNAV_ACCEL: 250 -> 500" in s["events"]
+    assert "param WPNAV_ACCEL: restored 250" in s["events"]
+    assert s["vehicle_limits"]["WPNAV_ACCEL"] == 500.0
+    # Measured on TCP at 10x, three runs on this 2-core machine under load (load average 5-9):
+    # tracking RMSE 4.2 / 5.5 / 6.2 m, flown 0.969 / 0.955 / 0.952 of planned. The plan starts at
+    # 8 m/s from hover (the planner has no acceleration limit yet), which ArduCopter cannot fly.
+    # Bounds: the worst measured + 30 % (RMSE) and - 0.02 (secrecy ratio).
+    assert s["tracking_rmse_m"] < 8.0, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.93 * s["avg_secrecy_planned_bps_hz"]
+
+
+def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
+    port = sitl(INSTANCE)
+    r, _, s = fly(tmp_path / "logs", "--connect", f"tcp:127.0.0.1:{port}", mission=MISSION,
+                  timeout=240)  # fmt: skip
+    _check(r, s)
+
+
+@pytest.mark.skipif(shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)
+                                 + os.pathsep + os.environ.get("PATH", "")) is None,
+                    reason="MAVProxy is not installed (pip install '.[interop]')")  # fmt: skip
+def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
+    port = sitl(INSTANCE + 1)
+    udp = 14660 + INSTANCE
+    mavproxy = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent) + os.pathsep
+                            + os.environ.get("PATH", ""))  # fmt: skip
+    work = tmp_path / "mavproxy"
+    work.mkdir()
+    proxy = subprocess.Popen(
+        [mavproxy, f"--master=tcp:127.0.0.1:{port}", f"--out=udp:127.0.0.1:{udp}",
+         "--streamrate=10", "--non-interactive", "--daemon"],
+        cwd=work, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        r, _, s = fly(tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{udp}", mission=MISSION,
+                      timeout=240)  # fmt: skip
+    finally:
+        proxy.terminate()
+        proxy.wait(10)
+    _check(r, s)
