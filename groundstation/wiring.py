@@ -85,10 +85,13 @@ def envelope_for(m: Mission):
     )
 
 
-def flight_config(m: Mission, pacing: Pacing, speedup: float) -> FlightConfig:
+def flight_config(m: Mission, pacing: Pacing, speedup: float, *, remote: bool) -> FlightConfig:
+    """``remote``: a vehicle we did not start (``--connect``), maybe behind a proxy such as
+    MAVProxy, which on a loaded machine delays messages by seconds: wait longer for each ACK."""
     from .flight import default_streams
 
     return FlightConfig(
+        ack_timeout_wall_s=1.5 if remote else 0.5,
         autopilot_params=m.autopilot_params.values,
         envelope=envelope_for(m),
         start_ne_m=(float(m.scene.start_m[0]), float(m.scene.start_m[1])),

@@ -196,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
     frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
     c = mission.control
     reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
-    cfg = flight_config(mission, pacing, speedup)
+    cfg = flight_config(mission, pacing, speedup, remote=bool(args.connect))
     n_ticks = round(mission.mission.duration_s / c.dt_s)
     try:  # a mission the loader accepts but a core's own checks refuse: still one line
         estimator = ESTIMATORS[mission.estimation.method](mission, frame)
