@@ -11,6 +11,7 @@ import signal
 
 import numpy as np
 
+from .control.arducopter import mpc_overrides as arducopter_mpc_overrides
 from .control.mpc import MpcConfig, MpcController, SolveStatus
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
 from .flight import ControlOutput, StateEstimate
@@ -218,18 +219,23 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     prediction model (with the vehicle's velocity gain and drag for "lag"); the offset-free
     disturbance signal is ``control.disturbance`` ("drift", the default, or "observed")."""
     c, v = mission.control, mission.vehicle
-    extra = {"time_limit_s": 0.0} if deterministic else {}
-    return MpcConfig(
-        **extra,
-        model=c.model,
-        velocity_gain_per_s=v.velocity_gain_per_s,
-        drag_per_s=v.drag_per_s,
-        disturbance=c.disturbance,
+    extra: dict = {"time_limit_s": 0.0} if deterministic else {}
+    model = {
+        "model": c.model,
+        "velocity_gain_per_s": v.velocity_gain_per_s,
+        "drag_per_s": v.drag_per_s,
         # lag model: the velocity loop's demand Kp (u - v) may reach 1.5x the acceleration limit
         # (the vehicle clips it at its tilt limit, the feedback absorbs the difference); measured
-        # better than a demand bound at the limit itself (docs/control.md). 16-sided polygons.
-        demand_max_mps2=1.5 * v.accel_max_mps2,
-        accel_polygon_sides=16 if c.model == "lag" else 8,
+        # better than a demand bound at the limit itself (docs/control.md).
+        "demand_max_mps2": 1.5 * v.accel_max_mps2,
+    }
+    if c.model == "arducopter":  # the lag model with ArduCopter's shaper (control/arducopter.py)
+        model = arducopter_mpc_overrides(v.accel_max_mps2, c.jerk_mps3)
+    return MpcConfig(
+        **extra,
+        **model,
+        disturbance=c.disturbance,
+        accel_polygon_sides=16 if model["model"] == "lag" else 8,
         dt_s=c.dt_s,
         horizon=c.horizon,
         r1=tuple(tuple(float(c.r1_diag[i]) if i == j else 0.0 for j in range(4)) for i in range(4)),

@@ -142,9 +142,13 @@ class ControlSection:
     offset_free: bool = _spec("bool", None, "true or false", True)
     model: str = _spec(
         "str",
-        lambda s: s in ("paper", "lag"),
-        "one of 'paper' (the paper's kinematic MPC), 'lag' (with the vehicle's velocity response)",
+        lambda s: s in ("paper", "lag", "arducopter"),
+        "one of 'paper' (the paper's kinematic MPC), 'lag' (with the vehicle's velocity response),"
+        " 'arducopter' (ArduCopter's GUIDED shaping: gain jerk_mps3 / vehicle.accel_max_mps2)",
         "paper",
+    )
+    jerk_mps3: float = _pos(
+        "the vehicle's horizontal jerk limit in m/s^3 > 0 (PSC_JERK_XY; model 'arducopter')", 5.0
     )
     disturbance: str = _spec(
         "str",
