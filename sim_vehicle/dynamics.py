@@ -32,10 +32,10 @@ def _check_pos(obj: object, name: str, allow_zero: bool = False) -> None:
 class DynamicsParams:
     """Gains and limits. Defaults match the parameter table (params.py)."""
 
-    kp_xy_per_s: float = 2.0  # PSC_VELXY_P
+    velocity_gain_per_s: float = 2.0  # PSC_VELXY_P
     ki_xy_per_s2: float = 0.0  # PSC_VELXY_I
     kp_z_per_s: float = 5.0  # PSC_VELZ_P
-    k_drag_per_s: float = 0.3  # SIM_DRAG_COEF
+    drag_per_s: float = 0.3  # SIM_DRAG_COEF
     angle_max_rad: float = math.radians(45.0)  # ANGLE_MAX
     accel_z_max_mps2: float = 5.0  # SIM_ACCZ_MAX
     v_xy_max_mps: float = 30.0  # SIM_VEL_MAX
@@ -45,7 +45,7 @@ class DynamicsParams:
     kp_yaw_per_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("ki_xy_per_s2", "k_drag_per_s", "kp_xy_per_s", "kp_z_per_s"):
+        for name in ("ki_xy_per_s2", "drag_per_s", "velocity_gain_per_s", "kp_z_per_s"):
             _check_pos(self, name, allow_zero=True)
         for name in (
             "accel_z_max_mps2",
@@ -190,7 +190,7 @@ def step(
         err = v_cmd - v
         err[2] = 0.0
         integ = integ + err * dt_s
-        a_cmd = params.kp_xy_per_s * err + params.ki_xy_per_s2 * integ
+        a_cmd = params.velocity_gain_per_s * err + params.ki_xy_per_s2 * integ
         a_max = params.accel_xy_max_mps2
         a_h = math.hypot(a_cmd[0], a_cmd[1])
         if a_h > a_max:
@@ -199,11 +199,11 @@ def step(
                 integ = state.v_err_int_ned_m
         az = params.kp_z_per_s * (v_cmd[2] - v[2])
         a_cmd[2] = min(max(az, -params.accel_z_max_mps2), params.accel_z_max_mps2)
-        a = a_cmd - params.k_drag_per_s * (v - wind)
+        a = a_cmd - params.drag_per_s * (v - wind)
     else:
         a_cmd = zero
         integ = zero
-        a = np.array([0.0, 0.0, G_MPS2]) - params.k_drag_per_s * (v - wind)
+        a = np.array([0.0, 0.0, G_MPS2]) - params.drag_per_s * (v - wind)
 
     v_new = v + a * dt_s
     p_new = state.p_ned_m + v_new * dt_s
@@ -227,7 +227,7 @@ def steady_velocity_ned_mps(
     """Closed-form steady horizontal velocity without saturation and Ki = 0 (vertical: own gain)."""
     vc = clamp_velocity_command(v_cmd_ned_mps, params)
     w = np.asarray(wind_ned_mps, dtype=float)
-    k = params.k_drag_per_s
-    out = (params.kp_xy_per_s * vc + k * w) / (params.kp_xy_per_s + k)
+    k = params.drag_per_s
+    out = (params.velocity_gain_per_s * vc + k * w) / (params.velocity_gain_per_s + k)
     out[2] = (params.kp_z_per_s * vc[2] + k * w[2]) / (params.kp_z_per_s + k)
     return out

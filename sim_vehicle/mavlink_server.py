@@ -19,7 +19,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from sim_vehicle import codec
 from sim_vehicle import streams as S
-from sim_vehicle.autopilot import ACCEPTED, DENIED, FAILED, SEV_INFO, SEV_NOTICE, UNSUPPORTED
+from sim_vehicle.autopilot import (
+    ACCEPTED,
+    DENIED,
+    FAILED,
+    FORCE_ARM_MAGIC,
+    FORCE_DISARM_MAGIC,
+    SEV_INFO,
+    SEV_NOTICE,
+    UNSUPPORTED,
+)
 from sim_vehicle.clock import ClockMode, FreeRunPacer, LockstepGate
 from sim_vehicle.config import VehicleConfig
 from sim_vehicle.modes import Mode
@@ -427,7 +436,7 @@ class VehicleServer:
             return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             arm = p[0] > 0.5
-            force = int(_nz(p[1])) in (2989, 21196)
+            force = int(_nz(p[1])) in (FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC)
             result = ap.arm(arm, force, now, st)
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not int(_nz(p[0])) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:

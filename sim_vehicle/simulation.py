@@ -24,10 +24,10 @@ TICK_US = 1_000_000 // PHYSICS_RATE_HZ
 def dynamics_params_from(params: ParamStore) -> DynamicsParams:
     """DynamicsParams from the parameter table."""
     return DynamicsParams(
-        kp_xy_per_s=params["PSC_VELXY_P"],
+        velocity_gain_per_s=params["PSC_VELXY_P"],
         ki_xy_per_s2=params["PSC_VELXY_I"],
         kp_z_per_s=params["PSC_VELZ_P"],
-        k_drag_per_s=params["SIM_DRAG_COEF"],
+        drag_per_s=params["SIM_DRAG_COEF"],
         angle_max_rad=math.radians(params["ANGLE_MAX"] / 100.0),
         accel_z_max_mps2=params["SIM_ACCZ_MAX"],
         v_xy_max_mps=params["SIM_VEL_MAX"],

@@ -9,15 +9,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
 FT_PER_M = 1.0 / 0.3048
-
-
-class WindModel(Protocol):
-    def sample(self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray) -> np.ndarray: ...
 
 
 def _finite(obj: object, name: str, lo: float = -math.inf, hi: float = math.inf) -> None:

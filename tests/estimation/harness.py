@@ -65,8 +65,8 @@ def config_for(sc: Scenario, **overrides) -> EkfConfig:
             turbulence_sigma_mps=scales.sigma_u_mps, turbulence_length_scale_m=scales.l_u_m
         )
     base = EkfConfig(
-        velocity_loop_gain_1ps=sc.dynamics.kp_xy_per_s,
-        drag_coefficient_1ps=sc.dynamics.k_drag_per_s,
+        velocity_loop_gain_1ps=sc.dynamics.velocity_gain_per_s,
+        drag_coefficient_1ps=sc.dynamics.drag_per_s,
         accel_max_mps2=sc.dynamics.accel_xy_max_mps2,
         wind_prior_sigma_mps=sc.steady_wind_sigma_mps,
         gps_horizontal_sigma_m=sc.gps.pos_sigma_h_m,
@@ -108,7 +108,7 @@ def simulate(seed: int, sc: Scenario) -> Record:
         )
     wind = CombinedWind(steady=steady, turbulence=turb)
     gps = GpsSensor(sc.gps, np.random.default_rng(seed + 20_000))
-    g = sc.dynamics.k_drag_per_s / (sc.dynamics.kp_xy_per_s + sc.dynamics.k_drag_per_s)
+    g = sc.dynamics.drag_per_s / (sc.dynamics.velocity_gain_per_s + sc.dynamics.drag_per_s)
     state = VehicleState(p_ned_m=np.array([0.0, 0.0, -sc.alt_m]), landed=False)
     n_steps = int(round(sc.duration_s / sc.physics_dt_s))
     cmd_every = int(round(sc.command_period_s / sc.physics_dt_s))

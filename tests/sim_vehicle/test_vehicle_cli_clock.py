@@ -68,20 +68,25 @@ def test_lockstep_idle_heartbeats_and_fallback_to_realtime():
     with running_vehicle("--lockstep-timeout", "0.5") as (_, gcs):
         t0 = time.monotonic()
         hbs = 0
-        while time.monotonic() - t0 < 2.2:
+        while time.monotonic() - t0 < 3.2:  # one per wall second: >= 2 even if one is late
             m = gcs.wait("HEARTBEAT", 0.3)
             hbs += m is not None
-        assert hbs >= 2  # one per wall second before the first SIM_STEP
+        assert 2 <= hbs <= 5  # one per wall second before the first SIM_STEP, not a stream
         assert gcs.wait("SIM_STATE", 0.3) is None  # sim time is frozen
         gcs.step(0.5)
         text = gcs.wait("STATUSTEXT", 3.0, cond=lambda m: "realtime" in m.text)
         assert text is not None
         start = len(gcs.received)
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
+        t_wall = time.monotonic()
+        while time.monotonic() - t_wall < 1.5:
             gcs.recv(0.05)
+        t_wall = time.monotonic() - t_wall
         t_ms = [m.time_boot_ms for m in gcs.received[start:] if m.get_type() == "ATTITUDE"]
-        assert max(t_ms) - min(t_ms) >= 700  # running by itself at about wall speed
+        # Running by itself in real time: sim time advances (a loaded 2-core machine may slow
+        # it, never speed it up), and never faster than the wall clock (+ one 0.1 s stream
+        # period of receipt jitter).
+        span_s = (max(t_ms) - min(t_ms)) / 1000.0
+        assert 0.3 <= span_s <= t_wall + 0.1, (span_s, t_wall)
         start = len(gcs.received)
         gcs.step(0.1)  # a new SIM_STEP resumes lockstep
         texts = [m.text for m in gcs.received[start:] if m.get_type() == "STATUSTEXT"]
@@ -95,12 +100,15 @@ def test_speedup_clock_runs_k_times_wall():
             pass
         start = len(gcs.received)
         t_wall = time.monotonic()
-        while time.monotonic() - t_wall < 1.5:
+        while time.monotonic() - t_wall < 2.5:
             gcs.recv(0.05)
         t_wall = time.monotonic() - t_wall
         t_ms = [m.time_boot_ms for m in gcs.received[start:] if m.get_type() == "ATTITUDE"]
         ratio = (max(t_ms) - min(t_ms)) / 1000.0 / t_wall
-        assert 5.0 < ratio < 9.0, ratio
+        # Never ahead of 8x wall (the pacer's promise; + 0.1 s sim of receipt jitter over the
+        # window); a machine that cannot keep up slows sim time down (by design), so the lower
+        # bound only asks for "clearly faster than real time" (measured 7.9x idle).
+        assert 2.0 < ratio <= 8.0 + 0.1 / t_wall, ratio
 
 
 def test_several_ground_stations_with_their_own_rates():

@@ -34,7 +34,7 @@ def airborne(v=(0.0, 0.0, 0.0)):
     kd=st.floats(0.0, 1.0),
 )
 def test_steady_velocity_matches_closed_form(vn, ve, wn, we, kp, kd):
-    p = DynamicsParams(kp_xy_per_s=kp, k_drag_per_s=kd)
+    p = DynamicsParams(velocity_gain_per_s=kp, drag_per_s=kd)
     s = fly(airborne(), (vn, ve, 0.0), (wn, we, 0.0), p, 12.0 / (kp + kd) + 1.0)
     expected = (kp * np.array([vn, ve]) + kd * np.array([wn, we])) / (kp + kd)
     assert np.allclose(s.v_ned_mps[:2], expected, atol=1e-3)
@@ -42,8 +42,8 @@ def test_steady_velocity_matches_closed_form(vn, ve, wn, we, kp, kd):
 
 def test_transient_is_first_order_with_rate_kp_plus_kdrag():
     p = DynamicsParams()
-    lam = p.kp_xy_per_s + p.k_drag_per_s
-    v_inf = p.kp_xy_per_s * 4.0 / lam
+    lam = p.velocity_gain_per_s + p.drag_per_s
+    v_inf = p.velocity_gain_per_s * 4.0 / lam
     s = airborne()
     for k in range(1, 201):
         s = step(s, np.array([4.0, 0.0, 0.0]), np.zeros(3), p, DT)
@@ -58,7 +58,7 @@ def test_integrator_removes_the_wind_drift():
 
 
 def test_tilt_limits_horizontal_acceleration():
-    p = DynamicsParams(angle_max_rad=math.radians(30.0), k_drag_per_s=0.0)
+    p = DynamicsParams(angle_max_rad=math.radians(30.0), drag_per_s=0.0)
     s = step(airborne(), np.array([30.0, 0.0, 0.0]), np.zeros(3), p, DT)
     a = s.v_ned_mps[0] / DT
     assert a == pytest.approx(G_MPS2 * math.tan(math.radians(30.0)), rel=1e-9)
@@ -67,7 +67,7 @@ def test_tilt_limits_horizontal_acceleration():
 
 
 def test_commands_are_clamped_to_vehicle_limits():
-    p = DynamicsParams(v_xy_max_mps=10.0, v_up_max_mps=2.0, v_down_max_mps=1.0, k_drag_per_s=0.0)
+    p = DynamicsParams(v_xy_max_mps=10.0, v_up_max_mps=2.0, v_down_max_mps=1.0, drag_per_s=0.0)
     s = fly(airborne(), (30.0, 40.0, -9.0), np.zeros(3), p, 20.0)
     assert np.allclose(s.v_ned_mps, [6.0, 8.0, -2.0], atol=1e-3)
 
@@ -107,8 +107,8 @@ def test_bad_inputs_are_rejected_with_names():
         step(airborne(), np.zeros(3), np.zeros(3), DynamicsParams(), 0.0)
     with pytest.raises(ValueError, match="p_ned_m"):
         VehicleState(p_ned_m=np.array([0.0, np.nan, 0.0]))
-    with pytest.raises(ValueError, match="k_drag_per_s"):
-        DynamicsParams(k_drag_per_s=-1.0)
+    with pytest.raises(ValueError, match="drag_per_s"):
+        DynamicsParams(drag_per_s=-1.0)
     with pytest.raises(ValueError, match="angle_max_rad"):
         DynamicsParams(angle_max_rad=2.0)
 
