@@ -86,6 +86,16 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         "LAND_SPEED_HIGH", 0.0, False, 0.0, 1000.0, "cm/s", "descent above 10 m (0: WPNAV_SPEED_DN)"
     ),
     _p("RTL_ALT_M", 15.0, False, 0.0, 300.0, "m", "RTL return altitude above home (0: current)"),
+    _p("PSC_JERK_XY", 5.0, False, 0.1, 100.0, "m/s^3", "horizontal jerk limit (SIM_GUID_SHAPE)"),
+    _p(
+        "SIM_GUID_SHAPE",
+        0,
+        True,
+        0,
+        1,
+        "",
+        "1: shape horizontal velocity commands as ArduCopter (WPNAV_ACCEL, PSC_JERK_XY); 0: not",
+    ),
     _p("GUID_TIMEOUT", 3.0, False, 0.1, 60.0, "s", "GUIDED velocity setpoint timeout"),
     _p("DISARM_DELAY", 10, True, 0, 127, "s", "auto-disarm delay when landed (0: never)"),
     _p("FS_GCS_ENABLE", 5, True, 0, 7, "", "GCS failsafe: 0 off, 1/3/6 RTL, 2/4/5/7 LAND"),

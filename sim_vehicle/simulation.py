@@ -14,6 +14,7 @@ import numpy as np
 from sim_vehicle.autopilot import Autopilot
 from sim_vehicle.dynamics import DynamicsParams, VehicleState, step
 from sim_vehicle.params import ParamStore
+from sim_vehicle.shaping import shape_horizontal
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
 
@@ -70,6 +71,8 @@ class Simulation:
         rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
         self.autopilot = Autopilot(params)
         self.state = VehicleState.on_ground(yaw_rad=yaw_rad)
+        self._v_target = np.zeros(2)  # SIM_GUID_SHAPE: shaped target velocity and acceleration
+        self._a_target = np.zeros(2)
         self.tick_count = 0
         self.wind = CombinedWind(
             steady=steady_wind_from(params),
@@ -121,6 +124,26 @@ class Simulation:
             p["SIM_GUST_DUR"],
         )
 
+    def _shaped(self, v_cmd_ned_mps: np.ndarray, s: VehicleState, motors_on: bool) -> np.ndarray:
+        """SIM_GUID_SHAPE = 1: the horizontal command through ArduCopter's shaper; the velocity
+        loop is given target + acceleration / Kp, so that Kp (cmd - v) = a_t + Kp (v_t - v)."""
+        p = self.params
+        if p["SIM_GUID_SHAPE"] < 1 or s.landed or not motors_on:
+            self._v_target = s.v_ned_mps[:2].copy()
+            self._a_target = np.zeros(2)
+            return v_cmd_ned_mps
+        self._v_target, self._a_target = shape_horizontal(
+            self._v_target,
+            self._a_target,
+            np.asarray(v_cmd_ned_mps, float)[:2],
+            p["WPNAV_ACCEL"] / 100.0,
+            p["PSC_JERK_XY"],
+            TICK_US * 1e-6,
+        )
+        out = np.array(v_cmd_ned_mps, dtype=float)
+        out[:2] = self._v_target + self._a_target / max(self.dyn_params.velocity_gain_per_s, 1e-6)
+        return out
+
     def tick(self) -> None:
         """Advance one physics step (1/PHYSICS_RATE_HZ s)."""
         self.params_changed()
@@ -128,9 +151,10 @@ class Simulation:
         s = self.state
         self.wind_ned_mps = self.wind.sample(t, s.p_ned_m, s.v_ned_mps)
         c = self.autopilot.update(t, s)
+        v_cmd = self._shaped(c.v_cmd_ned_mps, s, c.motors_on)
         self.state = step(
             s,
-            c.v_cmd_ned_mps,
+            v_cmd,
             self.wind_ned_mps,
             self.dyn_params,
             TICK_US * 1e-6,
