@@ -97,6 +97,20 @@ def build_parser() -> argparse.ArgumentParser:
         "the ground (after its failsafe has landed it); `groundstation fly` starts its vehicle so",
     )
     p.add_argument(
+        "--streams",
+        default="unasked",
+        metavar="unasked|requested",
+        help="unasked (default): every stream at its default rate from boot; requested: only "
+        "HEARTBEAT until a client asks (SET_MESSAGE_INTERVAL, REQUEST_DATA_STREAM), as ArduCopter",
+    )
+    p.add_argument(
+        "--boot",
+        default="instant",
+        metavar="instant|arducopter",
+        help="instant (default): position and home from t = 0; arducopter: ArduCopter's measured "
+        "cold start (home at 20 s, EKF using GPS and armable at 41.6 s of sim time)",
+    )
+    p.add_argument(
         "--signing-key",
         metavar="KEY",
         help="MAVLink 2 signing: 64 hex digits, or a passphrase hashed with sha256 (MAVProxy's "
@@ -152,6 +166,8 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
         sysid=_int(args.sysid, "--sysid", 1, 255),
         lockstep_timeout_s=_float(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
         signing_key=None if args.signing_key is None else parse_signing_key(args.signing_key),
+        streams=args.streams,
+        boot=args.boot,
         **kw,
     )
 

@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from sim_vehicle.boot import BootTimeline
 from sim_vehicle.clock import ClockMode
 from sim_vehicle.geo import Home, paper_start_home
 from sim_vehicle.params import validate_param
 
+STREAM_POLICIES = ("unasked", "requested")
 DEFAULT_OUTS: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
 
 
@@ -81,6 +83,10 @@ class VehicleConfig:
     sysid: int = 1
     lockstep_timeout_s: float = 2.0
     signing_key: bytes | None = field(default=None, repr=False)  # 32 bytes; never logged
+    # ArduCopter-like behaviours a ground station can notice (docs/vehicle.md); the defaults
+    # keep what ground stations that do not request streams rely on.
+    streams: str = "unasked"  # "requested": nothing but HEARTBEAT until a client asks
+    boot: str = "instant"  # "arducopter": the measured cold-start timeline (boot.py)
 
     def __post_init__(self) -> None:
         if self.signing_key is not None and (
@@ -101,3 +107,8 @@ class VehicleConfig:
             )
         for name, value in self.params:
             validate_param(name, value)
+        if self.streams not in STREAM_POLICIES:
+            raise ValueError(
+                f"--streams {self.streams!r}: expected one of {', '.join(STREAM_POLICIES)}"
+            )
+        BootTimeline.named(self.boot)  # raises with the flag's name

@@ -25,10 +25,12 @@ from sim_vehicle.autopilot import (
     FAILED,
     FORCE_ARM_MAGIC,
     FORCE_DISARM_MAGIC,
+    SEV_CRITICAL,
     SEV_INFO,
     SEV_NOTICE,
     UNSUPPORTED,
 )
+from sim_vehicle.boot import BootTimeline
 from sim_vehicle.clock import ClockMode, FreeRunPacer, LockstepGate
 from sim_vehicle.config import VehicleConfig
 from sim_vehicle.modes import Mode
@@ -47,6 +49,7 @@ FTP_ERR_UNKNOWN_COMMAND = 7
 FTP_ERR_FILE_NOT_FOUND = 10
 SENSORS = 1 | 2 | 4 | 8 | 32 | 0x10000000  # gyro, accel, mag, baro, GPS, prearm check
 SENSOR_GPS = 32
+SENSOR_PREARM = 0x10000000
 SENSOR_GEOFENCE = 1 << 20  # healthy (no breach) though not present, as ArduPilot reports it
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -79,6 +82,8 @@ class VehicleServer:
             self.params, seed=config.seed, yaw_rad=math.radians(config.home.heading_deg)
         )
         self.home = config.home
+        self.boot = BootTimeline.named(config.boot)
+        self._home_announced = self.boot.origin_set(0.0)
         self.sysid = config.sysid
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(config.bind)
@@ -121,8 +126,9 @@ class VehicleServer:
                 self._link_ids += 1
             link = Link(addr=addr, mav=mav)
             now = self.sim.t_us
+            requested = self.cfg.streams == "requested"  # ArduCopter: nothing until asked
             for m in S.STREAM_ORDER:
-                link.streams.set_interval(m, 0, now)
+                link.streams.set_interval(m, -1 if requested and m != S.HEARTBEAT else 0, now)
             self.links[addr] = link
         return link
 
@@ -171,12 +177,14 @@ class VehicleServer:
             fix = sim.latest_fix
             if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
                 health &= ~SENSOR_GPS
+            if not self.boot.ekf_ready(sim.t_s):
+                health &= ~SENSOR_PREARM
             return e.sys_status_encode(
                 SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0
             )
         if msg_id == S.GPS_RAW_INT:
             fix = sim.latest_fix
-            if fix is None:
+            if fix is None or not self.boot.gps_ok(sim.t_s):
                 return None
             lat, lon, alt = self.home.ned_to_geodetic(fix.p_ned_m)
             vn, ve = float(fix.v_ned_mps[0]), float(fix.v_ned_mps[1])
@@ -202,6 +210,8 @@ class VehicleServer:
             fix = sim.latest_fix
             if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
                 return None  # no estimator: no position without a recent fix
+            if not self.boot.origin_set(sim.t_s):
+                return None  # no EKF origin yet
             p, v = fix.p_ned_m, fix.v_ned_mps
             if msg_id == S.LOCAL_POSITION_NED:
                 return e.local_position_ned_encode(
@@ -225,6 +235,8 @@ class VehicleServer:
         if msg_id == S.EXTENDED_SYS_STATE:
             return e.extended_sys_state_encode(0, ap.landed_state(st))
         if msg_id == S.HOME_POSITION:
+            if not self.boot.origin_set(sim.t_s):
+                return None
             h = self.home
             return e.home_position_encode(
                 codec.deg_to_e7(h.lat_deg),
@@ -301,8 +313,14 @@ class VehicleServer:
 
     # ------------------------------------------------------------------ time advance
     def _tick_and_emit(self) -> None:
+        t0 = self.sim.t_s
         self.sim.tick()
         self._flush_texts()
+        for text in self.boot.events(t0, self.sim.t_s):
+            self.statustext(SEV_INFO, text)
+        if not self._home_announced and self.boot.origin_set(self.sim.t_s):
+            self._home_announced = True  # ArduPilot sends HOME_POSITION once home is set
+            self._send_all(self.build(S.HOME_POSITION))
         now = self.sim.t_us
         gps_msg = None
         for link in list(self.links.values()):
@@ -310,7 +328,11 @@ class VehicleServer:
                 msg = self.build(m)
                 if msg is not None:
                     self._send(link, msg)
-            if self.sim.new_fixes and link.streams.gps_due(now, TICK_US):
+            if (
+                self.sim.new_fixes
+                and self.boot.gps_ok(self.sim.t_s)
+                and link.streams.gps_due(now, TICK_US)
+            ):
                 if gps_msg is None:
                     gps_msg = self.build(S.GPS_RAW_INT)
                 self._send(link, gps_msg)
@@ -437,7 +459,11 @@ class VehicleServer:
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             arm = p[0] > 0.5
             force = int(_nz(p[1])) in (FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC)
-            result = ap.arm(arm, force, now, st)
+            if arm and not force and not ap.armed and not self.boot.ekf_ready(now):
+                result = FAILED
+                self.statustext(SEV_CRITICAL, "PreArm: Need Position Estimate")
+            else:
+                result = ap.arm(arm, force, now, st)
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not int(_nz(p[0])) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 result = DENIED
@@ -475,9 +501,10 @@ class VehicleServer:
             out = self.build(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
             after = lambda: self._send(link, out)  # noqa: E731
         elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
-            result = ACCEPTED
             out = self.build(S.HOME_POSITION)
-            after = lambda: self._send(link, out)  # noqa: E731
+            result = FAILED if out is None else ACCEPTED  # ArduCopter: FAILED until home is set
+            if out is not None:
+                after = lambda: self._send(link, out)  # noqa: E731
         self._ack(link, msg, cmd, result)
         if after is not None:
             after()

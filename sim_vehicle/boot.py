@@ -1,0 +1,49 @@
+"""When the simulated vehicle becomes usable after boot (pure; sim time in s).
+
+``instant`` (the default): GPS, origin, home and the position estimate exist from t = 0, as
+sim_vehicle always did. ``arducopter``: the cold-start timeline measured on ArduPilot SITL with
+`run-arducopter -w` (tools/arducopter_steps.py, tests/data/arducopter/*.json, docs/vehicle.md):
+3D fix about 12 s after the connection, "EKF3 IMU0 origin set" and home at 20.0 s, "EKF3 IMU0 is
+using GPS" at 41.6 s. Before the origin there is no position (no GLOBAL_POSITION_INT,
+LOCAL_POSITION_NED or HOME_POSITION; GET_HOME_POSITION -> FAILED); before the EKF uses GPS,
+SYS_STATUS shows the pre-arm check unhealthy and arming fails ("PreArm: Need Position Estimate").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+BOOT_MODES = ("instant", "arducopter")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BootTimeline:
+    gps_fix_s: float = 0.0
+    origin_s: float = 0.0
+    ekf_gps_s: float = 0.0
+
+    @classmethod
+    def named(cls, name: str) -> BootTimeline:
+        if name == "instant":
+            return cls()
+        if name == "arducopter":
+            return cls(gps_fix_s=12.0, origin_s=20.0, ekf_gps_s=41.6)
+        raise ValueError(f"--boot {name!r}: expected one of {', '.join(BOOT_MODES)}")
+
+    def gps_ok(self, t_s: float) -> bool:
+        return t_s >= self.gps_fix_s
+
+    def origin_set(self, t_s: float) -> bool:
+        return t_s >= self.origin_s
+
+    def ekf_ready(self, t_s: float) -> bool:
+        return t_s >= self.ekf_gps_s
+
+    def events(self, t0_s: float, t1_s: float) -> list[str]:
+        """STATUSTEXTs of the boot events in (t0, t1] (ArduPilot's wording), in order."""
+        out = []
+        if self.origin_s > 0.0 and t0_s < self.origin_s <= t1_s:
+            out.append("EKF3 IMU0 origin set")
+        if self.ekf_gps_s > 0.0 and t0_s < self.ekf_gps_s <= t1_s:
+            out.append("EKF3 IMU0 is using GPS")
+        return out
