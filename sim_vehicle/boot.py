@@ -3,6 +3,8 @@
 ``instant`` (the default): GPS, origin, home and the position estimate exist from t = 0, as
 sim_vehicle always did. ``arducopter``: the cold-start timeline measured on ArduPilot SITL with
 `run-arducopter -w` (tools/arducopter_steps.py, tests/data/arducopter/*.json, docs/vehicle.md):
+"ArduPilot Ready" at 2.4 s, when it switches itself to STABILIZE (a GUIDED
+accepted before is overridden: measured, GUIDED ACKed at 0.4 s, STABILIZE at 2.36 s), a
 3D fix about 12 s after the connection, "EKF3 IMU0 origin set" and home at 20.0 s, "EKF3 IMU0 is
 using GPS" at 41.6 s. Before the origin there is no position (no GLOBAL_POSITION_INT,
 LOCAL_POSITION_NED or HOME_POSITION; GET_HOME_POSITION -> FAILED); before the EKF uses GPS,
@@ -14,10 +16,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 BOOT_MODES = ("instant", "arducopter")
+READY_TEXT = "ArduPilot Ready"  # the boot-mode change (STABILIZE) happens with it
 
 
 @dataclass(frozen=True, kw_only=True)
 class BootTimeline:
+    ready_s: float = 0.0
     gps_fix_s: float = 0.0
     origin_s: float = 0.0
     ekf_gps_s: float = 0.0
@@ -27,7 +31,7 @@ class BootTimeline:
         if name == "instant":
             return cls()
         if name == "arducopter":
-            return cls(gps_fix_s=12.0, origin_s=20.0, ekf_gps_s=41.6)
+            return cls(ready_s=2.4, gps_fix_s=12.0, origin_s=20.0, ekf_gps_s=41.6)
         raise ValueError(f"--boot {name!r}: expected one of {', '.join(BOOT_MODES)}")
 
     def gps_ok(self, t_s: float) -> bool:
@@ -42,6 +46,8 @@ class BootTimeline:
     def events(self, t0_s: float, t1_s: float) -> list[str]:
         """STATUSTEXTs of the boot events in (t0, t1] (ArduPilot's wording), in order."""
         out = []
+        if self.ready_s > 0.0 and t0_s < self.ready_s <= t1_s:
+            out.append(READY_TEXT)
         if self.origin_s > 0.0 and t0_s < self.origin_s <= t1_s:
             out.append("EKF3 IMU0 origin set")
         if self.ekf_gps_s > 0.0 and t0_s < self.ekf_gps_s <= t1_s:

@@ -30,7 +30,7 @@ from sim_vehicle.autopilot import (
     SEV_NOTICE,
     UNSUPPORTED,
 )
-from sim_vehicle.boot import BootTimeline
+from sim_vehicle.boot import READY_TEXT, BootTimeline
 from sim_vehicle.clock import ClockMode, FreeRunPacer, LockstepGate
 from sim_vehicle.config import VehicleConfig
 from sim_vehicle.modes import Mode
@@ -318,6 +318,9 @@ class VehicleServer:
         self._flush_texts()
         for text in self.boot.events(t0, self.sim.t_s):
             self.statustext(SEV_INFO, text)
+            if text == READY_TEXT and not self.sim.autopilot.armed:  # ArduCopter's boot mode
+                self.sim.autopilot.set_mode(int(Mode.STABILIZE), self.sim.t_s, self.sim.state)
+                self._flush_texts()
         if not self._home_announced and self.boot.origin_set(self.sim.t_s):
             self._home_announced = True  # ArduPilot sends HOME_POSITION once home is set
             self._send_all(self.build(S.HOME_POSITION))

@@ -37,10 +37,16 @@ def test_default_streams_unchanged():
 
 def test_arducopter_boot_timeline():
     with running_vehicle("--boot", "arducopter") as (_, gcs):
+        ack, _ = gcs.command(176, 1, GUIDED)  # accepted, then overridden at "ArduPilot Ready"
+        assert ack.result == 0
+        got = gcs.step(1.0)
+        assert [m.custom_mode for m in got if m.get_type() == "HEARTBEAT"][-1] == GUIDED
+        got += gcs.step(1.0) + gcs.step(1.0)
+        assert "ArduPilot Ready" in [m.text for m in got if m.get_type() == "STATUSTEXT"]
+        assert [m.custom_mode for m in got if m.get_type() == "HEARTBEAT"][-1] == 0  # STABILIZE
         ack, _ = gcs.command(176, 1, GUIDED)
         assert ack.result == 0
-        got = []
-        for _ in range(10):
+        for _ in range(7):
             got += gcs.step(1.0)
         assert not {"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HOME_POSITION"} & _types(got)
         assert all(not m.onboard_control_sensors_health & PREARM
