@@ -1,15 +1,62 @@
-"""The mission's local NED frame and its geodetic origin: the one place for these conversions.
+"""The mission's local NED frame and its geodetic origin: the one place for geodesy (WGS-84).
 
 The paper's ``[x, y]`` is ``[north, east]``; altitude ``H`` above home is ``down = -H`` (home is at
-ground level, the origin's altitude). Conversions use pymap3d (WGS-84), never hand-written formulas.
+ground level, the origin's altitude).
+
+Arrays are converted by pymap3d (``LocalFrame.to_ned``, ``to_geodetic``). The EKF converts one
+point per GPS fix, where pymap3d's array handling costs more than the arithmetic (one call on
+floats, measured on this 2-core machine: ``ned2geodetic`` 83 us, ``geodetic2ned`` 6.4 us,
+``geodetic2ecef`` 2.8 us). For it the frame has a float path built on pymap3d's own formulas:
+``geodetic_to_ecef_m`` (pymap3d.geodetic2ecef's formula, 0.37 us), the origin's fixed NED
+rotation (``ned_of_geodetic_rad``, geodetic -> NED in 1.6 us) and its Newton inversion seeded at
+a nearby point (``to_geodetic_near_rad``, 3.1 us). tests/test_frames.py checks every one of them
+against pymap3d.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 import pymap3d
+from pymap3d.ellipsoid import Ellipsoid
+
+WGS84 = Ellipsoid.from_name("wgs84")
+_A_M = float(WGS84.semimajor_axis)
+_B_M = float(WGS84.semiminor_axis)
+_E2 = 1.0 - (_B_M / _A_M) ** 2  # first eccentricity squared
+
+NEWTON_TOL_M = 1e-4  # to_geodetic_near_rad stops when the NED residual is below this
+_NEWTON_MAX_ITER = 8
+
+
+def geodetic_to_ecef_m(lat_rad: float, lon_rad: float, alt_m: float) -> tuple[float, float, float]:
+    """WGS-84 geodetic -> ECEF [m]: pymap3d.geodetic2ecef's formula on floats."""
+    cl, sl = math.cos(lat_rad), math.sin(lat_rad)
+    n = _A_M * _A_M / math.hypot(_A_M * cl, _B_M * sl)
+    r = (n + alt_m) * cl
+    return r * math.cos(lon_rad), r * math.sin(lon_rad), (n * (_B_M / _A_M) ** 2 + alt_m) * sl
+
+
+def radii_of_curvature_m(lat_rad: float) -> tuple[float, float]:
+    """Meridian (M) and prime-vertical (N) radii of curvature of WGS-84 at a latitude [m]."""
+    s2 = math.sin(lat_rad) ** 2
+    w = math.sqrt(1.0 - _E2 * s2)
+    return _A_M * (1.0 - _E2) / w**3, _A_M / w
+
+
+def ned_axes_in_ecef(lat_rad: float, lon_rad: float) -> np.ndarray:
+    """Columns: the north, east and down unit vectors at a geodetic point, in ECEF."""
+    sp, cp = math.sin(lat_rad), math.cos(lat_rad)
+    sl, cl = math.sin(lon_rad), math.cos(lon_rad)
+    return np.array(
+        [
+            [-sp * cl, -sl, -cp * cl],
+            [-sp * sl, cl, -cp * sl],
+            [cp, 0.0, -sp],
+        ]
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -19,6 +66,21 @@ class LocalFrame:
     lat_deg: float
     lon_deg: float
     alt_m: float
+    lat_rad: float = field(init=False, repr=False, compare=False)
+    lon_rad: float = field(init=False, repr=False, compare=False)
+    ecef_m: np.ndarray = field(init=False, repr=False, compare=False)  # the origin, ECEF
+    ecef_from_ned: np.ndarray = field(init=False, repr=False, compare=False)  # its NED axes
+
+    def __post_init__(self) -> None:
+        lat, lon = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        set_ = object.__setattr__
+        set_(self, "lat_rad", lat)
+        set_(self, "lon_rad", lon)
+        set_(self, "ecef_from_ned", ned_axes_in_ecef(lat, lon))
+        xyz = pymap3d.geodetic2ecef(lat, lon, self.alt_m, WGS84, deg=False)
+        set_(self, "ecef_m", np.array(xyz, dtype=float))
+
+    # ------------------------------------------------------------- arrays (pymap3d, degrees)
 
     def to_ned(self, lat_deg, lon_deg, alt_m) -> np.ndarray:
         """Geodetic (deg, deg, m AMSL) -> NED metres; vectorised over equal-shaped inputs."""
@@ -33,3 +95,65 @@ class LocalFrame:
         return np.stack(
             [np.asarray(lat, float), np.asarray(lon, float), np.asarray(alt, float)], axis=-1
         )
+
+    # ------------------------------------------------- one point (floats, radians, the EKF's)
+
+    def to_geodetic_rad(self, p_ned_m) -> tuple[float, float, float]:
+        """NED metres -> (lat_rad, lon_rad, alt_m): pymap3d.ned2geodetic, exact (~85 us)."""
+        lat, lon, alt = pymap3d.ned2geodetic(
+            float(p_ned_m[0]),
+            float(p_ned_m[1]),
+            float(p_ned_m[2]),
+            self.lat_rad,
+            self.lon_rad,
+            self.alt_m,
+            WGS84,
+            deg=False,
+        )
+        return float(lat), float(lon), float(alt)
+
+    def ned_of_geodetic_rad(self, lat_rad: float, lon_rad: float, alt_m: float) -> np.ndarray:
+        """(lat_rad, lon_rad, alt_m) -> NED metres: what pymap3d.geodetic2ned computes, with the
+        origin's ECEF point and axes computed once."""
+        ecef_m = np.array(geodetic_to_ecef_m(lat_rad, lon_rad, alt_m))
+        return self.ecef_from_ned.T @ (ecef_m - self.ecef_m)
+
+    def to_geodetic_near_rad(
+        self, p_ned_m: np.ndarray, seed_geo: tuple[float, float, float]
+    ) -> tuple[float, float, float]:
+        """Solve ned_of_geodetic_rad(lat, lon, alt) = p_ned_m by Newton from a nearby point.
+
+        ``seed_geo`` (lat_rad, lon_rad, alt_m), e.g. the measured fix. Iterated until the NED
+        residual is below NEWTON_TOL_M; quadratic convergence makes this one or two steps from a
+        seed within kilometres.
+        """
+        lat, lon, alt = seed_geo
+        for _ in range(_NEWTON_MAX_ITER):
+            r = p_ned_m - self.ned_of_geodetic_rad(lat, lon, alt)
+            if r @ r < NEWTON_TOL_M * NEWTON_TOL_M:
+                return lat, lon, alt
+            step = self.geodetic_rad_per_ned(lat, lon, alt) @ r
+            lat, lon, alt = lat + float(step[0]), lon + float(step[1]), alt + float(step[2])
+        raise ArithmeticError(f"ned2geodetic Newton did not converge for p_ned_m = {p_ned_m!r}")
+
+    def geodetic_rad_per_ned(self, lat_rad: float, lon_rad: float, alt_m: float) -> np.ndarray:
+        """d(lat_rad, lon_rad, alt_m) / d(p_ned_m in this frame) at a geodetic point (3x3).
+
+        Rows: north / (M + h), east / ((N + h) cos lat) and up at the point (ECEF), times the
+        origin's NED axes.
+        """
+        sp, cp = math.sin(lat_rad), math.cos(lat_rad)
+        sl, cl = math.sin(lon_rad), math.cos(lon_rad)
+        w = math.sqrt(1.0 - _E2 * sp * sp)
+        n = _A_M / w
+        m = n * (1.0 - _E2) / (w * w)
+        kn = 1.0 / (m + alt_m)
+        ke = 1.0 / ((n + alt_m) * cp)
+        rows = np.array(
+            [
+                [-sp * cl * kn, -sp * sl * kn, cp * kn],
+                [-sl * ke, cl * ke, 0.0],
+                [cp * cl, cp * sl, sp],
+            ]
+        )
+        return rows @ self.ecef_from_ned

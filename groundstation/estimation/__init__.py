@@ -2,8 +2,9 @@
 
 from .config import EkfConfig
 from .ekf import DriftEkf, Estimate, EstimatorStatus, UpdateResult, UpdateStatus
+from .measurement import GeodeticOrigin
 from .metrics import nees, rmse
-from .models import STATE_NAMES, GeodeticOrigin
+from .state import STATE_NAMES
 
 __all__ = [
     "STATE_NAMES",

@@ -1,7 +1,7 @@
 """DriftEkf: the ground station's estimate of the vehicle's state from its noisy telemetry.
 
 A filterpy ``ExtendedKalmanFilter`` whose ``predict_x`` is overridden with the non-linear process
-model of ``models`` (the onboard velocity loop driven by the commands this ground station sent,
+model of ``process`` (the onboard velocity loop driven by the commands this ground station sent,
 with drag, wind drift and Dryden turbulence). Every time is the VEHICLE's sample time in seconds
 (GPS_RAW_INT.time_usec, the time a command takes effect): the filter keeps a short history of
 events (commands and fixes) with the state after each, so a late or out-of-order measurement or
@@ -18,13 +18,14 @@ from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
-import pymap3d
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.linalg.lapack import dposv as _dposv
 
-from . import models
 from .config import EkfConfig
-from .models import N_STATE, GeodeticOrigin
+from .linear import linear_model
+from .measurement import GeodeticOrigin, H_position, R, geodetic_to_z, h_position, velocity_rows
+from .process import propagate
+from .state import N_STATE, change_command, wind_from_state
 
 
 class EstimatorStatus(Enum):
@@ -61,7 +62,7 @@ class Estimate:
     """The state at vehicle time t_s, local NED frame at the mission origin, SI units.
 
     Before the first fix every array is NaN and status is INITIALISING. ``covariance`` is the
-    full 10x10 covariance in the order of ``models.STATE_NAMES``.
+    full 10x10 covariance in the order of ``state.STATE_NAMES``.
     """
 
     t_s: float
@@ -78,7 +79,7 @@ class Estimate:
 
     @property
     def state(self) -> np.ndarray:
-        """The full state vector in the order of models.STATE_NAMES."""
+        """The full state vector in the order of state.STATE_NAMES."""
         return np.concatenate(
             [
                 self.p_ned_m,
@@ -124,7 +125,7 @@ class _Fix:
     R: np.ndarray
 
 
-_VELOCITY_ROWS = {n: models.velocity_rows(n) for n in (0, 2, 3)}
+_VELOCITY_ROWS = {n: velocity_rows(n) for n in (0, 2, 3)}
 
 
 class _ProcessEkf(ExtendedKalmanFilter):
@@ -136,7 +137,7 @@ class _ProcessEkf(ExtendedKalmanFilter):
     def predict_x(self, u=0) -> None:
         """Non-linear propagation; sets F and Q, which filterpy's predict then uses for P."""
         v_cmd, v_cmd_d, dt_s, linear, cfg = u
-        self.x, self.F, self.Q = models.propagate(self.x, v_cmd, dt_s, cfg, linear, v_cmd_d)
+        self.x, self.F, self.Q = propagate(self.x, v_cmd, dt_s, cfg, linear, v_cmd_d)
 
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
         """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
@@ -171,7 +172,7 @@ class _ProcessEkf(ExtendedKalmanFilter):
 
 
 def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
-    return z - z_pred  # longitude wrap is already inside models.geodetic_to_z
+    return z - z_pred  # longitude wrap is already inside geodetic_to_z
 
 
 def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd: np.ndarray, cfg: EkfConfig) -> None:
@@ -273,7 +274,7 @@ class DriftEkf:
         """Record the velocity command the ground station sent, effective from vehicle time t_s.
 
         (2,) north/east, or (3,) with the down component: then the vertical channel follows the
-        vehicle's vertical loop (models.vertical_flow) from this command on; without one it is
+        vehicle's vertical loop (vertical.vertical_flow) from this command on; without one it is
         nearly-constant velocity. A command older than the history window is dropped.
         """
         t_s = _finite("t_s", t_s)
@@ -318,13 +319,11 @@ class DriftEkf:
             if sigma_h <= 0.0:
                 raise ValueError(f"eph_m = {eph_m!r}: expected a 1-sigma > 0 in metres")
         geo_rad = (math.radians(lat), math.radians(lon), alt)
-        z_pos = models.geodetic_to_z(*geo_rad, self._origin)
+        z_pos = geodetic_to_z(*geo_rad, self._origin)
         z = z_pos if vel is None else np.concatenate([z_pos, vel])
         r = self._r_cache.get((sigma_h, n_vel))
         if r is None:
-            r = models.R(
-                sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel
-            )
+            r = R(sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel)
             if len(self._r_cache) < self._CACHE_SIZE:
                 self._r_cache[(sigma_h, n_vel)] = r
         fix = _Fix(t_us=t_us, z=z, geo_deg=(lat, lon, alt), geo_rad=geo_rad, v_ned_mps=vel, R=r)
@@ -372,7 +371,7 @@ class DriftEkf:
             p_ned_m=x[0:2].copy(),
             v_ned_mps=x[2:4].copy(),
             drift_ned_mps=x[4:6].copy(),
-            wind_ned_mps=models.wind_from_state(x, snap.v_cmd, cfg),
+            wind_ned_mps=wind_from_state(x, snap.v_cmd, cfg),
             p_down_m=float(x[8]),
             v_down_mps=float(x[9]),
             v_cmd_ned_mps=snap.v_cmd.copy(),
@@ -391,7 +390,7 @@ class DriftEkf:
         cfg = self._cfg
         if cfg.turbulence_length_scale_m is None:
             return cfg, -1
-        w_steady = models.wind_from_state(x, v_cmd, cfg) - x[6:8]
+        w_steady = wind_from_state(x, v_cmd, cfg) - x[6:8]
         airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
         bucket = int(round(airspeed / self._AIRSPEED_BUCKET_MPS))
         variant = self._variants.get(bucket)
@@ -410,7 +409,7 @@ class DriftEkf:
         if hit is None:
             if len(self._cache) >= self._CACHE_SIZE:
                 self._cache.clear()
-            hit = models.linear_model(dt_s, cfg)
+            hit = linear_model(dt_s, cfg)
             self._cache[key] = hit
         return hit
 
@@ -484,7 +483,7 @@ class DriftEkf:
                 self._kf.x, self._kf.P = s.x, s.P  # not modified in place
                 self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
                 if s.commanded:
-                    x = models.change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
+                    x = change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
                     p = self._kf.P
                 else:  # the first command: the vehicle was not flying our velocity loop
                     # (e.g. its own take-off controller holding position against the wind),
@@ -520,9 +519,9 @@ class DriftEkf:
         kf.x, kf.P = s.x, s.P  # never modified in place: every step makes new arrays
         self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
         n_vel = dof - 3
-        z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
+        z_pos, geo = h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
         h_mat = np.empty((dof, N_STATE))
-        h_mat[:3] = models.H_position(geo, self._origin)
+        h_mat[:3] = H_position(geo, self._origin)
         h_mat[3:] = _VELOCITY_ROWS[n_vel]
         z_pred = np.empty(dof)
         z_pred[:3] = z_pos
@@ -571,7 +570,7 @@ class DriftEkf:
         cfg = self._cfg
         o = self._origin
         lat, lon, alt = fix.geo_deg
-        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, o.lat_deg, o.lon_deg, o.alt_m)
+        n, e, d = o.to_ned(lat, lon, alt)
         x = np.zeros(N_STATE)
         p = np.zeros((N_STATE, N_STATE))
         x[0], x[1], x[8] = float(n), float(e), float(d)

@@ -1,4 +1,4 @@
-"""The clipped-loop prediction (models.clipped_flow) against an independent fine integration.
+"""The clipped-loop prediction (clipped.clipped_flow) against an independent fine integration.
 
 Reference: scipy's DOP853 at rtol 1e-12 on the continuous model, split at the clipping boundary
 by an event (so the kink of the norm clip never sits inside a reference step), with the
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from groundstation.estimation import EkfConfig, models
+from groundstation.estimation import EkfConfig, clipped, linear, process, state, vertical
 
 CFG = EkfConfig(
     turbulence_sigma_mps=1.2, turbulence_time_constant_s=20.0, accel_noise_density_mps2_rthz=0.2
@@ -24,7 +24,7 @@ def _rate(x: np.ndarray, c: np.ndarray, cfg: EkfConfig) -> np.ndarray:
     k, a_max = cfg.drag_coefficient_1ps, cfg.accel_max_mps2
     b = 1.0 / cfg.turbulence_time_constant_s
     v = x[2:4]
-    a_cmd = models.accel_command_mps2(v, c, cfg)
+    a_cmd = clipped.accel_command_mps2(v, c, cfg)
     assert np.linalg.norm(a_cmd) <= a_max * (1 + 1e-12)
     # k (c + d / g - v) = -k (v - w_steady - t) with d = g (w - c): the drag on the airspeed
     dv = a_cmd + k * (c + x[4:6] / cfg.drift_gain - v)
@@ -32,7 +32,7 @@ def _rate(x: np.ndarray, c: np.ndarray, cfg: EkfConfig) -> np.ndarray:
 
 
 def _reference(x0: np.ndarray, c: np.ndarray, dt_s: float, cfg: EkfConfig):
-    gq = np.kron(models._noise_density_axis(cfg), np.eye(2))
+    gq = np.kron(linear.noise_density_axis(cfg), np.eye(2))
 
     def margin(_t, y):
         u = cfg.velocity_loop_gain_1ps * (c - y[2:4])
@@ -80,7 +80,7 @@ def test_clipped_flow_matches_a_fine_reference_integration(v0, c, dt_s):
     x0[2:4] = v0
     c = np.asarray(c, float)
     x_ref, q_ref, _ = _reference(x0, c, dt_s, CFG)
-    x, _, q = models.clipped_flow(x0, c, dt_s, CFG)
+    x, _, q = clipped.clipped_flow(x0, c, dt_s, CFG)
     # RK4 at CLIP_STEP_S = 100 ms with the boundary located: measured <= 1.0e-6 m, 4.6e-6 m/s
     # (the former 10 ms RK4 that stepped over the kink: 1.5e-5 m/s); bound 1e-5, i.e. 1e-5 of
     # the GPS position sigma and 1e-4 of its velocity sigma
@@ -106,8 +106,8 @@ def test_clipped_flow_is_much_better_than_ignoring_the_clip():
     x0 = np.zeros(8)
     c = np.array([12.0, -6.0])
     x_ref, _, _ = _reference(x0, c, 0.35, CFG)
-    f_lin = models.transition_matrix(0.35, CFG)[:8, :8]
-    x_lin = f_lin @ x0 + models.input_matrix(0.35, CFG)[:8] @ c
+    f_lin = linear.transition_matrix(0.35, CFG)[:8, :8]
+    x_lin = f_lin @ x0 + linear.input_matrix(0.35, CFG)[:8] @ c
     assert np.abs(x_lin[2:4] - x_ref[2:4]).max() > 0.5
 
 
@@ -152,7 +152,7 @@ def _vertical_reference(p0: float, v0: float, c: float, dt_s: float, cfg: EkfCon
 @pytest.mark.parametrize("dt_s", [0.1, 0.5, 2.0])
 def test_vertical_flow_matches_a_fine_reference_integration(v0, c, n_switch, dt_s):
     x_ref, q_ref, n = _vertical_reference(-100.0, v0, c, dt_s, CFG)
-    x, phi, q = models.vertical_flow(-100.0, v0, c, dt_s, CFG)
+    x, phi, q = vertical.vertical_flow(-100.0, v0, c, dt_s, CFG)
     if dt_s >= 2.0:
         assert n == n_switch  # the cases cross the boundary as claimed
     np.testing.assert_allclose(x, x_ref, atol=1e-9)  # exact pieces: only rounding
@@ -162,8 +162,8 @@ def test_vertical_flow_matches_a_fine_reference_integration(v0, c, n_switch, dt_
     fd = np.stack(
         [
             (
-                models.vertical_flow(-100.0 + eps * e[0], v0 + eps * e[1], c, dt_s, CFG)[0]
-                - models.vertical_flow(-100.0 - eps * e[0], v0 - eps * e[1], c, dt_s, CFG)[0]
+                vertical.vertical_flow(-100.0 + eps * e[0], v0 + eps * e[1], c, dt_s, CFG)[0]
+                - vertical.vertical_flow(-100.0 - eps * e[0], v0 - eps * e[1], c, dt_s, CFG)[0]
             )
             / (2 * eps)
             for e in np.eye(2)
@@ -174,12 +174,12 @@ def test_vertical_flow_matches_a_fine_reference_integration(v0, c, n_switch, dt_
 
 
 def test_propagate_uses_the_vertical_command_only_when_given():
-    x = np.zeros(models.N_STATE)
+    x = np.zeros(state.N_STATE)
     x[8], x[9] = -100.0, -4.9
-    ncv = models.propagate(x, np.zeros(2), 1.0, CFG)[0]
+    ncv = process.propagate(x, np.zeros(2), 1.0, CFG)[0]
     assert ncv[9] == pytest.approx(-4.9) and ncv[8] == pytest.approx(-104.9)
-    x1, f1, q1 = models.propagate(x, np.zeros(2), 1.0, CFG, v_cmd_d_mps=0.0)
-    v_ref = models.vertical_flow(-100.0, -4.9, 0.0, 1.0, CFG)
+    x1, f1, q1 = process.propagate(x, np.zeros(2), 1.0, CFG, v_cmd_d_mps=0.0)
+    v_ref = vertical.vertical_flow(-100.0, -4.9, 0.0, 1.0, CFG)
     np.testing.assert_allclose(x1[8:10], v_ref[0])
     np.testing.assert_allclose(f1[8:10, 8:10], v_ref[1])
     np.testing.assert_allclose(q1[8:10, 8:10], v_ref[2])

@@ -9,8 +9,9 @@ import pymap3d
 import pytest
 import scipy.linalg as sl
 
-from groundstation.estimation import EkfConfig, models
-from groundstation.estimation.models import GeodeticOrigin
+from groundstation import frames
+from groundstation.estimation import EkfConfig, clipped, linear, measurement, process, state
+from groundstation.estimation.measurement import GeodeticOrigin
 
 CFG = EkfConfig(
     turbulence_sigma_mps=1.2, turbulence_time_constant_s=20.0, accel_noise_density_mps2_rthz=0.2
@@ -27,33 +28,33 @@ def _axis_a(cfg: EkfConfig) -> np.ndarray:
 def test_transition_equals_matrix_exponential(dt_s):
     a = _axis_a(CFG)
     np.testing.assert_allclose(
-        models.transition_matrix_axis(dt_s, CFG), sl.expm(a * dt_s), atol=1e-12
+        linear.transition_matrix_axis(dt_s, CFG), sl.expm(a * dt_s), atol=1e-12
     )
     # the command response: augmented expm with the command as a constant input on v
     aug = np.zeros((5, 5))
     aug[:4, :4] = a
     aug[1, 4] = CFG.response_rate_1ps
     np.testing.assert_allclose(
-        models._input_axis(dt_s, CFG), sl.expm(aug * dt_s)[:4, 4], atol=1e-12
+        linear._input_axis(dt_s, CFG), sl.expm(aug * dt_s)[:4, 4], atol=1e-12
     )
 
 
 @pytest.mark.parametrize("dt_s", [0.05, 0.2, 1.0, 7.3])
 def test_process_noise_equals_van_loan(dt_s):
     a = _axis_a(CFG)
-    gq = models._noise_density_axis(CFG)
+    gq = linear.noise_density_axis(CFG)
     m = sl.expm(np.block([[-a, gq], [np.zeros((4, 4)), a.T]]) * dt_s)
     phi = m[4:, 4:].T
     q_ref = phi @ m[:4, 4:]
-    q = models.process_noise_axis(dt_s, CFG)
+    q = linear.process_noise_axis(dt_s, CFG)
     np.testing.assert_allclose(q, q_ref, rtol=1e-8, atol=1e-14)
-    assert np.all(np.linalg.eigvalsh(models.process_noise(dt_s, CFG)) > 0.0)
+    assert np.all(np.linalg.eigvalsh(linear.process_noise(dt_s, CFG)) > 0.0)
 
 
 def test_noise_density_is_derived_from_physical_quantities():
     """Dryden intensity sigma and correlation time tau give the Gauss-Markov PSD
     factor * 2 sigma^2 / tau: the stationary variance of the modelled turbulence is factor sigma^2."""
-    q_long = models.process_noise_axis(400.0, CFG)  # >> tau: t forgets its initial value
+    q_long = linear.process_noise_axis(400.0, CFG)  # >> tau: t forgets its initial value
     expected = CFG.turbulence_psd_factor * CFG.turbulence_sigma_mps**2
     assert q_long[3, 3] == pytest.approx(expected, rel=1e-6)
 
@@ -80,12 +81,12 @@ def _fd_jacobian(fun, x, eps=1e-6):
 )
 def test_process_jacobian_equals_finite_differences(v_ne, c_ne):
     rng = np.random.default_rng(1)
-    x = rng.normal(0.0, 1.0, models.N_STATE)
+    x = rng.normal(0.0, 1.0, state.N_STATE)
     x[2:4] = v_ne
     c = np.array(c_ne)
     for dt_s in (0.1, 0.35):
-        jac = models.F(x, c, dt_s, CFG)
-        fd = _fd_jacobian(lambda xx, dt_s=dt_s: models.f(xx, c, dt_s, CFG), x)
+        jac = process.F(x, c, dt_s, CFG)
+        fd = _fd_jacobian(lambda xx, dt_s=dt_s: process.f(xx, c, dt_s, CFG), x)
         np.testing.assert_allclose(jac, fd, atol=2e-7)
 
 
@@ -94,36 +95,36 @@ def test_process_jacobian_equals_finite_differences(v_ne, c_ne):
     [
         (0.01, 1e-9, 1e-3),
         # RK4 at (a h) = 0.23: transition error ~ (a h)^4 / 120 per step, measured 1.0e-5
-        (models.CLIP_STEP_S, 3e-5, 1e-3),
+        (clipped.CLIP_STEP_S, 3e-5, 1e-3),
     ],
 )
 def test_trajectory_noise_integral_equals_closed_form_when_unsaturated(step_s, atol_phi, rtol_q):
     """The step-wise RK4 tangent and corrected-trapezoid Q of the clipped path, run on an
     unsaturated trajectory (the linear branch), equal the closed form and Van Loan's integral."""
-    m = models._clip_model(CFG)
+    m = clipped._clip_model(CFG)
     x8 = np.zeros(8)
     x8[2:4] = (1.0, 0.5)
     c = np.array([1.5, 0.0])
     phi, q = np.eye(8), np.zeros((8, 8))
     n = round(0.4 / step_s)
     for _ in range(n):
-        x8, phi, q = models._rk4_accumulate(x8, c, 0.4 / n, m, False, phi, q)
-    np.testing.assert_allclose(phi, models.transition_matrix(0.4, CFG)[:8, :8], atol=atol_phi)
-    np.testing.assert_allclose(q, models.process_noise(0.4, CFG)[:8, :8], rtol=rtol_q, atol=1e-9)
+        x8, phi, q = clipped._rk4_accumulate(x8, c, 0.4 / n, m, False, phi, q)
+    np.testing.assert_allclose(phi, linear.transition_matrix(0.4, CFG)[:8, :8], atol=atol_phi)
+    np.testing.assert_allclose(q, linear.process_noise(0.4, CFG)[:8, :8], rtol=rtol_q, atol=1e-9)
 
 
 def test_saturated_propagation_matches_fine_integration_of_the_loop():
     """f against an independent fine Euler integration of a_cmd = clip(Kp (c - v)) - k (v - w)."""
-    x = np.zeros(models.N_STATE)
+    x = np.zeros(state.N_STATE)
     x[4:6] = CFG.drift_gain * (np.array([3.0, -1.0]) - 0.0)  # wind (3, -1), command 0
     c = np.array([10.0, 4.0])
-    x = models.change_command(x, np.zeros(2), c, CFG)
-    w = models.wind_from_state(x, c, CFG)
+    x = state.change_command(x, np.zeros(2), c, CFG)
+    w = state.wind_from_state(x, c, CFG)
     p, v, dt = np.zeros(2), np.zeros(2), 1e-5
     for _ in range(int(0.8 / dt)):
-        a = models.accel_command_mps2(v, c, CFG) - CFG.drag_coefficient_1ps * (v - w)
+        a = clipped.accel_command_mps2(v, c, CFG) - CFG.drag_coefficient_1ps * (v - w)
         p, v = p + v * dt, v + a * dt
-    x1 = models.f(x, c, 0.8, CFG)
+    x1 = process.f(x, c, 0.8, CFG)
     np.testing.assert_allclose(x1[0:2], p, atol=1e-3)
     np.testing.assert_allclose(x1[2:4], v, atol=1e-3)
 
@@ -131,20 +132,20 @@ def test_saturated_propagation_matches_fine_integration_of_the_loop():
 def test_steady_state_velocity_is_command_plus_drift():
     """Held command: v -> (Kp c + k w) / (Kp + k) (the simulator's closed form) = c + d."""
     w, c = np.array([4.0, -2.0]), np.array([1.5, 0.5])
-    x = np.zeros(models.N_STATE)
+    x = np.zeros(state.N_STATE)
     x[4:6] = CFG.drift_gain * (w - c)
-    x1 = models.f(x, c, 30.0, CFG)
+    x1 = process.f(x, c, 30.0, CFG)
     kp, k = CFG.velocity_loop_gain_1ps, CFG.drag_coefficient_1ps
     np.testing.assert_allclose(x1[2:4], (kp * c + k * w) / (kp + k), atol=1e-9)
 
 
 def test_change_command_keeps_the_wind():
     rng = np.random.default_rng(2)
-    x = rng.normal(size=models.N_STATE)
+    x = rng.normal(size=state.N_STATE)
     c0, c1 = np.array([1.0, 2.0]), np.array([-3.0, 0.5])
-    x1 = models.change_command(x, c0, c1, CFG)
+    x1 = state.change_command(x, c0, c1, CFG)
     np.testing.assert_allclose(
-        models.wind_from_state(x1, c1, CFG), models.wind_from_state(x, c0, CFG)
+        state.wind_from_state(x1, c1, CFG), state.wind_from_state(x, c0, CFG)
     )
 
 
@@ -152,48 +153,39 @@ def test_change_command_keeps_the_wind():
     "p_ned", [(0.0, 0.0, 0.0), (350.0, -1200.0, -40.0), (-8000.0, 5000.0, -300.0)]
 )
 def test_h_is_pymap3d_geodetic_conversion(p_ned):
-    x = np.zeros(models.N_STATE)
+    x = np.zeros(state.N_STATE)
     x[0], x[1], x[8] = p_ned
-    z, geo = models.h_position(x, ORIGIN)
+    z, geo = measurement.h_position(x, ORIGIN)
     lat, lon, alt = pymap3d.ned2geodetic(*p_ned, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
     np.testing.assert_allclose(geo, (math.radians(lat), math.radians(lon), alt), atol=1e-12)
     # the Newton path from a seed 30 m away lands on the same point
     seed = (geo[0] + 5e-6, geo[1] - 3e-6, geo[2] + 10.0)
-    z2, _ = models.h_position(x, ORIGIN, seed_geo=seed)
-    np.testing.assert_allclose(z2, z, atol=models.NEWTON_TOL_M)
+    z2, _ = measurement.h_position(x, ORIGIN, seed_geo=seed)
+    np.testing.assert_allclose(z2, z, atol=frames.NEWTON_TOL_M)
     # the scaled measurement of the true fix equals the prediction
-    zm = models.geodetic_to_z(math.radians(lat), math.radians(lon), alt, ORIGIN)
+    zm = measurement.geodetic_to_z(math.radians(lat), math.radians(lon), alt, ORIGIN)
     np.testing.assert_allclose(zm, z, atol=1e-6)
-
-
-@pytest.mark.parametrize(
-    "lat_deg, lon_deg, alt_m", [(-35.36, 149.17, 584.0), (0.0, -179.9, -50.0), (71.0, 25.0, 9e3)]
-)
-def test_geodetic2ecef_is_pymap3d(lat_deg, lon_deg, alt_m):
-    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    ref = pymap3d.geodetic2ecef(lat, lon, alt_m, deg=False)
-    np.testing.assert_allclose(models.geodetic2ecef(lat, lon, alt_m), ref, rtol=0, atol=1e-8)
 
 
 @pytest.mark.parametrize("n_vel", [0, 2, 3])
 def test_measurement_jacobian_equals_finite_differences(n_vel):
-    x = np.zeros(models.N_STATE)
+    x = np.zeros(state.N_STATE)
     x[[0, 1, 8]] = (2500.0, -3100.0, -60.0)
     x[[2, 3, 9]] = (4.0, 1.0, -0.2)
-    jac = models.H(x, ORIGIN, n_vel)
-    fd = _fd_jacobian(lambda xx: models.h(xx, ORIGIN, n_vel), x, eps=1e-2)
+    jac = measurement.H(x, ORIGIN, n_vel)
+    fd = _fd_jacobian(lambda xx: measurement.h(xx, ORIGIN, n_vel), x, eps=1e-2)
     np.testing.assert_allclose(jac, fd, atol=1e-7)
     # genuinely non-linear: the Jacobian 10 km away differs from the one at the origin
     far = x.copy()
     far[0] += 1e4
-    assert np.abs(models.H(far, ORIGIN, n_vel)[:3, :] - jac[:3, :]).max() > 1e-4
+    assert np.abs(measurement.H(far, ORIGIN, n_vel)[:3, :] - jac[:3, :]).max() > 1e-4
 
 
 def test_longitude_wraps_at_the_antimeridian():
     o = GeodeticOrigin(lat_deg=10.0, lon_deg=179.9999, alt_m=0.0)
-    x = np.zeros(models.N_STATE)
+    x = np.zeros(state.N_STATE)
     x[1] = 50.0  # east, across the antimeridian
-    z, geo = models.h_position(x, o)
+    z, geo = measurement.h_position(x, o)
     assert geo[1] < 0.0  # wrapped to -180..
     assert z[1] == pytest.approx(50.0, abs=1e-3)
 
@@ -221,13 +213,13 @@ def test_origin_rejects_bad_latitude():
 
 @pytest.mark.parametrize("dt_s", [0.013, 0.1, 0.6])
 def test_linear_model_is_the_three_closed_forms_in_one_pass(dt_s):
-    f, b, q = models.linear_model(dt_s, CFG)
-    np.testing.assert_allclose(f, models.transition_matrix(dt_s, CFG), rtol=1e-14, atol=0)
-    np.testing.assert_allclose(b, models.input_matrix(dt_s, CFG), rtol=1e-14, atol=0)
-    np.testing.assert_allclose(q, models.process_noise(dt_s, CFG), rtol=1e-13, atol=0)
+    f, b, q = linear.linear_model(dt_s, CFG)
+    np.testing.assert_allclose(f, linear.transition_matrix(dt_s, CFG), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(b, linear.input_matrix(dt_s, CFG), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(q, linear.process_noise(dt_s, CFG), rtol=1e-13, atol=0)
     # axes interleaved as np.kron(per_axis, I2), the vertical NCV block in rows/cols 8-9
     np.testing.assert_allclose(
-        f[:8, :8], np.kron(models.transition_matrix_axis(dt_s, CFG), np.eye(2))
+        f[:8, :8], np.kron(linear.transition_matrix_axis(dt_s, CFG), np.eye(2))
     )
-    np.testing.assert_allclose(q[:8, :8], np.kron(models.process_noise_axis(dt_s, CFG), np.eye(2)))
+    np.testing.assert_allclose(q[:8, :8], np.kron(linear.process_noise_axis(dt_s, CFG), np.eye(2)))
     assert f[8, 9] == dt_s and f[8, 8] == f[9, 9] == 1.0

@@ -1,0 +1,124 @@
+"""The GPS measurement model of the drift EKF: h, H, R and the scaled geodetic measurement.
+
+The geodesy itself (WGS-84, NED <-> geodetic, its Jacobian) is ``groundstation.frames``'s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..frames import LocalFrame, radii_of_curvature_m
+from .state import N_STATE
+
+
+@dataclass(frozen=True, kw_only=True)
+class GeodeticOrigin(LocalFrame):
+    """The EKF's origin: the mission's LocalFrame (validated) with the measurement's scales.
+
+    GPS measurements are expressed as ``z = [(lat - lat0) s_lat, wrap(lon - lon0) s_lon, alt]``
+    with constant scales ``s_lat = M0 + h0`` and ``s_lon = (N0 + h0) cos(lat0)`` [m/rad], so
+    that the measurement is well conditioned; the model z = h(x) stays the exact, non-linear
+    NED -> geodetic conversion (``LocalFrame``'s).
+    """
+
+    alt_m: float = 0.0
+    scale_lat_m_per_rad: float = field(init=False, repr=False)
+    scale_lon_m_per_rad: float = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name, lo, hi in (("lat_deg", -89.0, 89.0), ("lon_deg", -180.0, 180.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"origin {name} = {v!r}: expected a finite number in [{lo}, {hi}]")
+        if not (isinstance(self.alt_m, int | float) and math.isfinite(self.alt_m)):
+            raise ValueError(f"origin alt_m = {self.alt_m!r}: expected a finite number")
+        super().__post_init__()
+        m, n = radii_of_curvature_m(self.lat_rad)
+        object.__setattr__(self, "scale_lat_m_per_rad", m + self.alt_m)
+        object.__setattr__(self, "scale_lon_m_per_rad", (n + self.alt_m) * math.cos(self.lat_rad))
+
+
+def _wrap_pi(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def geodetic_to_z(
+    lat_rad: float, lon_rad: float, alt_m: float, origin: GeodeticOrigin
+) -> np.ndarray:
+    """Scaled geodetic measurement vector [m, m, m] (see GeodeticOrigin); radians in."""
+    return np.array(
+        [
+            (lat_rad - origin.lat_rad) * origin.scale_lat_m_per_rad,
+            _wrap_pi(lon_rad - origin.lon_rad) * origin.scale_lon_m_per_rad,
+            alt_m,
+        ]
+    )
+
+
+def h_position(
+    x: np.ndarray,
+    origin: GeodeticOrigin,
+    seed_geo: tuple[float, float, float] | None = None,
+) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Predicted scaled geodetic fix of state x, and the geodetic point (lat_rad, lon_rad, alt_m).
+
+    Without ``seed_geo``: pymap3d.ned2geodetic (exact, ~85 us). With ``seed_geo`` (a nearby
+    geodetic point, e.g. the measured fix): the frame's Newton inversion (~3 us, to
+    frames.NEWTON_TOL_M). Both give the same point to well under 1 mm.
+    """
+    p = np.array([float(x[0]), float(x[1]), float(x[8])])
+    if seed_geo is None:
+        geo = origin.to_geodetic_rad(p)
+    else:
+        geo = origin.to_geodetic_near_rad(p, seed_geo)
+    return geodetic_to_z(*geo, origin), geo
+
+
+def H_position(geo: tuple[float, float, float], origin: GeodeticOrigin) -> np.ndarray:
+    """3x10 Jacobian of h_position at the geodetic point ``geo`` = h's own (lat, lon, alt).
+
+    d(lat) = north . dX / (M + h), d(lon) = east . dX / ((N + h) cos lat), d(alt) = up . dX,
+    with dX = [north0, east0, down0] d(p_ned) the ECEF displacement; rows scaled as z.
+    """
+    jac = origin.geodetic_rad_per_ned(*geo)
+    jac[0] *= origin.scale_lat_m_per_rad
+    jac[1] *= origin.scale_lon_m_per_rad
+    h = np.zeros((3, N_STATE))
+    h[:, 0] = jac[:, 0]
+    h[:, 1] = jac[:, 1]
+    h[:, 8] = jac[:, 2]
+    return h
+
+
+def h(x: np.ndarray, origin: GeodeticOrigin, n_velocity: int = 0) -> np.ndarray:
+    """Measurement model: scaled geodetic fix, then 0, 2 (n, e) or 3 (n, e, d) velocity terms."""
+    z_pos, _ = h_position(x, origin)
+    return np.concatenate([z_pos, velocity_rows(n_velocity) @ x])
+
+
+def H(x: np.ndarray, origin: GeodeticOrigin, n_velocity: int = 0) -> np.ndarray:
+    """Jacobian of h with respect to the state."""
+    _, geo = h_position(x, origin)
+    return np.vstack([H_position(geo, origin), velocity_rows(n_velocity)])
+
+
+def velocity_rows(n_velocity: int) -> np.ndarray:
+    """Rows of H for a GPS velocity of 0, 2 (north, east) or 3 (north, east, down) components."""
+    if n_velocity not in (0, 2, 3):
+        raise ValueError(f"n_velocity = {n_velocity!r}: expected 0, 2 or 3")
+    rows = np.zeros((n_velocity, N_STATE))
+    for i, col in enumerate((2, 3, 9)[:n_velocity]):
+        rows[i, col] = 1.0
+    return rows
+
+
+def R(
+    sigma_horizontal_m: float, sigma_vertical_m: float, sigma_velocity_mps: float, n_velocity: int
+) -> np.ndarray:
+    """Measurement noise of a fix: position (scaled geodetic ~ NED metres), then velocity."""
+    diag = [sigma_horizontal_m**2, sigma_horizontal_m**2, sigma_vertical_m**2]
+    diag += [sigma_velocity_mps**2] * n_velocity
+    return np.diag(diag)
