@@ -39,7 +39,7 @@ def accel_command_mps2(
     v_ne_mps: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig
 ) -> np.ndarray:
     """The onboard loop's horizontal acceleration command Kp (v_cmd - v), norm-clipped to a_max."""
-    u = cfg.velocity_loop_gain_1ps * (v_cmd_ne_mps - v_ne_mps)
+    u = cfg.velocity_gain_per_s * (v_cmd_ne_mps - v_ne_mps)
     norm = math.hypot(u[0], u[1])
     if norm > cfg.accel_max_mps2:
         u = u * (cfg.accel_max_mps2 / norm)
@@ -48,34 +48,34 @@ def accel_command_mps2(
 
 def is_saturated(v_ne_mps: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> bool:
     du = v_cmd_ne_mps - v_ne_mps
-    return cfg.velocity_loop_gain_1ps * math.hypot(du[0], du[1]) > cfg.accel_max_mps2
+    return cfg.velocity_gain_per_s * math.hypot(du[0], du[1]) > cfg.accel_max_mps2
 
 
 @dataclass(frozen=True)
 class _ClipModel:
     """Constants of the clipped horizontal loop for one config (see clipped_flow)."""
 
-    kp: float  # velocity loop gain [1/s]
-    k_drag: float  # [1/s]
-    a_max: float  # [m/s^2]
+    velocity_gain_per_s: float  # Kp
+    drag_per_s: float  # k_drag
+    accel_max_mps2: float  # a_max
     a0: np.ndarray  # (8, 8) d(rate)/dx without the loop term Kp sat(.) (v-v block -k_drag I)
     gq: np.ndarray  # (8, 8) G Qc G^T, axes interleaved
 
 
 @functools.lru_cache(maxsize=1024)
 def _clip_model(cfg: EkfConfig) -> _ClipModel:
-    a = cfg.response_rate_1ps
+    a = cfg.response_rate_per_s
     b = 1.0 / cfg.turbulence_time_constant_s
     a0 = np.zeros((8, 8))
     a0[0:2, 2:4] = _I2
-    a0[2:4, 2:4] = -cfg.drag_coefficient_1ps * _I2
+    a0[2:4, 2:4] = -cfg.drag_per_s * _I2
     a0[2:4, 4:6] = a * _I2
     a0[4:6, 6:8] = -cfg.drift_gain * b * _I2
     a0[6:8, 6:8] = -b * _I2
     return _ClipModel(
-        kp=cfg.velocity_loop_gain_1ps,
-        k_drag=cfg.drag_coefficient_1ps,
-        a_max=cfg.accel_max_mps2,
+        velocity_gain_per_s=cfg.velocity_gain_per_s,
+        drag_per_s=cfg.drag_per_s,
+        accel_max_mps2=cfg.accel_max_mps2,
         a0=a0,
         gq=np.kron(noise_density_axis(cfg), _I2),
     )
@@ -83,7 +83,7 @@ def _clip_model(cfg: EkfConfig) -> _ClipModel:
 
 def _clip_margin(x8: np.ndarray, c: np.ndarray, m: _ClipModel) -> float:
     """|Kp (c - v)| - a_max [m/s^2]: > 0 while the loop is clipped."""
-    return m.kp * math.hypot(c[0] - x8[2], c[1] - x8[3]) - m.a_max
+    return m.velocity_gain_per_s * math.hypot(c[0] - x8[2], c[1] - x8[3]) - m.accel_max_mps2
 
 
 def _clip_rate(x8: np.ndarray, c: np.ndarray, m: _ClipModel, clipped: bool) -> np.ndarray:
@@ -92,16 +92,16 @@ def _clip_rate(x8: np.ndarray, c: np.ndarray, m: _ClipModel, clipped: bool) -> n
     ``clipped`` selects the branch (|a_cmd| = a_max, or the linear loop) whatever the state:
     each piece of clipped_flow integrates one smooth vector field, extended past the boundary.
     """
-    u0 = m.kp * (c[0] - x8[2])
-    u1 = m.kp * (c[1] - x8[3])
+    u0 = m.velocity_gain_per_s * (c[0] - x8[2])
+    u1 = m.velocity_gain_per_s * (c[1] - x8[3])
     if clipped:
         norm = math.hypot(u0, u1)
-        s = m.a_max / norm
+        s = m.accel_max_mps2 / norm
         u0 *= s
         u1 *= s
     dx = m.a0 @ x8
-    dx[2] += u0 + m.k_drag * c[0]
-    dx[3] += u1 + m.k_drag * c[1]
+    dx[2] += u0 + m.drag_per_s * c[0]
+    dx[3] += u1 + m.drag_per_s * c[1]
     return dx
 
 
@@ -109,14 +109,14 @@ def _clip_rate_jacobian(
     x8: np.ndarray, c: np.ndarray, m: _ClipModel, clipped: bool
 ) -> tuple[np.ndarray, np.ndarray]:
     """(_clip_rate, its 8x8 Jacobian) in one regime: only the v-v block depends on the state."""
-    u0 = m.kp * (c[0] - x8[2])
-    u1 = m.kp * (c[1] - x8[3])
+    u0 = m.velocity_gain_per_s * (c[0] - x8[2])
+    u1 = m.velocity_gain_per_s * (c[1] - x8[3])
     jac = m.a0.copy()
     if clipped:
         norm = math.hypot(u0, u1)
-        s = m.a_max / norm
+        s = m.accel_max_mps2 / norm
         e0, e1 = u0 / norm, u1 / norm
-        ks = m.kp * s
+        ks = m.velocity_gain_per_s * s
         jac[2, 2] -= ks * (1.0 - e0 * e0)
         jac[2, 3] += ks * e0 * e1
         jac[3, 2] += ks * e0 * e1
@@ -124,11 +124,11 @@ def _clip_rate_jacobian(
         u0 *= s
         u1 *= s
     else:
-        jac[2, 2] -= m.kp
-        jac[3, 3] -= m.kp
+        jac[2, 2] -= m.velocity_gain_per_s
+        jac[3, 3] -= m.velocity_gain_per_s
     dx = m.a0 @ x8
-    dx[2] += u0 + m.k_drag * c[0]
-    dx[3] += u1 + m.k_drag * c[1]
+    dx[2] += u0 + m.drag_per_s * c[0]
+    dx[3] += u1 + m.drag_per_s * c[1]
     return dx, jac
 
 
@@ -220,7 +220,7 @@ def _rk4_accumulate(
     if switch:
         du = c - x1[2:4]
         grad = np.zeros(8)
-        grad[2:4] = -m.kp * du / math.hypot(du[0], du[1])  # d|Kp (c - v)| / dv
+        grad[2:4] = -m.velocity_gain_per_s * du / math.hypot(du[0], du[1])  # d|Kp (c - v)| / dv
         dh_dx = -(grad @ step) / (grad @ dx_dh)
         step = step + np.outer(dx_dh - _clip_rate(x1, c, m, not clipped), dh_dx)
     hq = 0.5 * h * m.gq

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 from scipy.stats import chi2
 
@@ -48,8 +48,8 @@ class EkfConfig:
     Vertical: nearly-constant velocity driven by white acceleration noise.
     """
 
-    velocity_loop_gain_1ps: float = 2.0  # Kp, PSC_VELXY_P [1/s]
-    drag_coefficient_1ps: float = 0.3  # k_drag [1/s]
+    velocity_gain_per_s: float = 2.0  # Kp, PSC_VELXY_P [1/s]
+    drag_per_s: float = 0.3  # k_drag [1/s]
     accel_max_mps2: float = 9.80665  # |a_cmd| limit = g tan(ANGLE_MAX = 45 deg) [m/s^2]
     accel_noise_density_mps2_rthz: float = 0.0  # white unmodelled horizontal acceleration
     turbulence_sigma_mps: float = 0.5  # Dryden intensity per horizontal axis [m/s]
@@ -68,7 +68,7 @@ class EkfConfig:
     vertical_accel_noise_density_mps2_rthz: float = 0.3  # [m/s^2/sqrt(Hz)]
     # Vertical loop (used when the ground station sends vertical commands):
     # a_z = clip(Kp_z (v_cmd_d - v_d), +-vertical_accel_max_mps2) - k_drag v_d
-    vertical_loop_gain_1ps: float = 5.0  # Kp_z, PSC_VELZ_P [1/s]
+    vertical_velocity_gain_per_s: float = 5.0  # Kp_z, PSC_VELZ_P [1/s]
     vertical_accel_max_mps2: float = 5.0  # SIM_ACCZ_MAX [m/s^2]
     vertical_velocity_prior_sigma_mps: float = 1.0  # used when a fix carries no vertical velocity
     horizontal_velocity_prior_sigma_mps: float = 5.0  # used when a fix carries no velocity
@@ -84,11 +84,21 @@ class EkfConfig:
     clock_reset_s: float = 10.0  # a fix this much older than the window: vehicle rebooted, restart
     process_noise_scale: float = 1.0  # multiplies every process-noise density (tests use it)
     _gate_thresholds: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    # Transitional (issue 11): the former names of velocity_gain_per_s and drag_per_s, still
+    # passed by groundstation/adapters.py (ekf_config_for). Remove once it passes the new names.
+    velocity_loop_gain_1ps: InitVar[float | None] = None
+    drag_coefficient_1ps: InitVar[float | None] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(
+        self, velocity_loop_gain_1ps: float | None, drag_coefficient_1ps: float | None
+    ) -> None:
+        if velocity_loop_gain_1ps is not None:
+            object.__setattr__(self, "velocity_gain_per_s", velocity_loop_gain_1ps)
+        if drag_coefficient_1ps is not None:
+            object.__setattr__(self, "drag_per_s", drag_coefficient_1ps)
         for name in (
-            "velocity_loop_gain_1ps",
-            "drag_coefficient_1ps",
+            "velocity_gain_per_s",
+            "drag_per_s",
             "accel_max_mps2",
             "turbulence_sigma_mps",
             "turbulence_time_constant_s",
@@ -104,7 +114,7 @@ class EkfConfig:
             "process_noise_scale",
             "turbulence_min_airspeed_mps",
             "turbulence_psd_factor",
-            "vertical_loop_gain_1ps",
+            "vertical_velocity_gain_per_s",
             "vertical_accel_max_mps2",
         ):
             _check_positive(name, getattr(self, name))
@@ -125,7 +135,7 @@ class EkfConfig:
         p = self.gate_probability
         if not (isinstance(p, float) and 0.0 < p < 1.0):
             raise ValueError(f"EkfConfig.gate_probability = {p!r}: expected a float in (0, 1)")
-        a = self.velocity_loop_gain_1ps + self.drag_coefficient_1ps
+        a = self.velocity_gain_per_s + self.drag_per_s
         beta = 1.0 / self.turbulence_time_constant_s
         if abs(a - beta) < 1e-3 * a:
             raise ValueError(
@@ -139,17 +149,17 @@ class EkfConfig:
         if self.turbulence_length_scale_m is None:
             return self.turbulence_time_constant_s
         v = max(airspeed_mps, self.turbulence_min_airspeed_mps)
-        return max(self.turbulence_length_scale_m / v, 2.0 / self.response_rate_1ps)
+        return max(self.turbulence_length_scale_m / v, 2.0 / self.response_rate_per_s)
 
     @property
-    def response_rate_1ps(self) -> float:
+    def response_rate_per_s(self) -> float:
         """a = Kp + k_drag: the rate at which the ground velocity converges [1/s]."""
-        return self.velocity_loop_gain_1ps + self.drag_coefficient_1ps
+        return self.velocity_gain_per_s + self.drag_per_s
 
     @property
     def drift_gain(self) -> float:
         """g = k_drag / (Kp + k_drag): drift d = g (w - v_cmd) per m/s of wind minus command."""
-        return self.drag_coefficient_1ps / self.response_rate_1ps
+        return self.drag_per_s / self.response_rate_per_s
 
     def gate_threshold(self, dof: int) -> float:
         """Chi-square quantile at gate_probability for a measurement of ``dof`` components."""

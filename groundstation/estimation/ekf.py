@@ -66,13 +66,13 @@ class Estimate:
     """
 
     t_s: float
-    p_ned_m: np.ndarray  # (2,) north, east
-    v_ned_mps: np.ndarray  # (2,)
-    drift_ned_mps: np.ndarray  # (2,) d = g (w - v_cmd): v -> v_cmd + d with the command held
-    wind_ned_mps: np.ndarray  # (2,) the air's velocity, d / g + v_cmd
+    p_ne_m: np.ndarray  # (2,) north, east
+    v_ne_mps: np.ndarray  # (2,)
+    drift_ne_mps: np.ndarray  # (2,) d = g (w - v_cmd): v -> v_cmd + d with the command held
+    wind_ne_mps: np.ndarray  # (2,) the air's velocity, d / g + v_cmd
     p_down_m: float
     v_down_mps: float
-    v_cmd_ned_mps: np.ndarray  # (2,) the command in force at t_s
+    v_cmd_ne_mps: np.ndarray  # (2,) the command in force at t_s
     covariance: np.ndarray  # (10, 10)
     status: EstimatorStatus
     nis: float  # NIS of the last fused fix (NaN if none)
@@ -82,13 +82,27 @@ class Estimate:
         """The full state vector in the order of state.STATE_NAMES."""
         return np.concatenate(
             [
-                self.p_ned_m,
-                self.v_ned_mps,
-                self.drift_ned_mps,
+                self.p_ne_m,
+                self.v_ne_mps,
+                self.drift_ne_mps,
                 np.full(2, np.nan),
                 [self.p_down_m, self.v_down_mps],
             ]
         )
+
+    # Transitional (issue 11): the former names of the 2-vectors, still read by
+    # groundstation/adapters.py (EkfEstimator.estimate). Remove once it reads the _ne_ names.
+    @property
+    def p_ned_m(self) -> np.ndarray:
+        return self.p_ne_m
+
+    @property
+    def v_ned_mps(self) -> np.ndarray:
+        return self.v_ne_mps
+
+    @property
+    def drift_ned_mps(self) -> np.ndarray:
+        return self.drift_ne_mps
 
 
 @dataclass(frozen=True)
@@ -98,8 +112,8 @@ class _Snapshot:
     t_s: float
     x: np.ndarray | None
     P: np.ndarray | None
-    v_cmd: np.ndarray
-    v_cmd_d: float | None  # vertical command [m/s, down], None: none sent (NCV vertical)
+    v_cmd_ne_mps: np.ndarray
+    v_cmd_d_mps: float | None  # vertical command [m/s, down], None: none sent (NCV vertical)
     commanded: bool  # a command has been received since the (re)start
     n_fixes: int
     n_gated: int
@@ -136,8 +150,8 @@ class _ProcessEkf(ExtendedKalmanFilter):
 
     def predict_x(self, u=0) -> None:
         """Non-linear propagation; sets F and Q, which filterpy's predict then uses for P."""
-        v_cmd, v_cmd_d, dt_s, linear, cfg = u
-        self.x, self.F, self.Q = propagate(self.x, v_cmd, dt_s, cfg, linear, v_cmd_d)
+        v_cmd_ne_mps, v_cmd_d_mps, dt_s, linear, cfg = u
+        self.x, self.F, self.Q = propagate(self.x, v_cmd_ne_mps, dt_s, cfg, linear, v_cmd_d_mps)
 
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
         """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
@@ -175,13 +189,13 @@ def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
     return z - z_pred  # longitude wrap is already inside geodetic_to_z
 
 
-def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd: np.ndarray, cfg: EkfConfig) -> None:
+def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> None:
     """Drift and turbulence (x[4:8]) from the wind prior, in place: E[w] = 0, so d = -g v_cmd;
     their covariance the prior's, uncorrelated with position, velocity and altitude."""
     g = cfg.drift_gain
     var_t = cfg.turbulence_sigma_mps**2
     var_w = cfg.wind_prior_sigma_mps**2 + var_t
-    x[4:6] = -g * v_cmd
+    x[4:6] = -g * v_cmd_ne_mps
     x[6:8] = 0.0
     p[4:8, :] = 0.0
     p[:, 4:8] = 0.0
@@ -239,7 +253,7 @@ class DriftEkf:
         self._restart(np.zeros(2))
 
     def _restart(
-        self, v_cmd: np.ndarray, v_cmd_d: float | None = None, commanded: bool = False
+        self, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None = None, commanded: bool = False
     ) -> None:
         """Forget everything but the command in force: waiting for a first fix."""
         self._events.clear()
@@ -250,8 +264,8 @@ class DriftEkf:
             t_s=-math.inf,
             x=None,
             P=None,
-            v_cmd=v_cmd,
-            v_cmd_d=v_cmd_d,
+            v_cmd_ne_mps=v_cmd_ne_mps,
+            v_cmd_d_mps=v_cmd_d_mps,
             commanded=commanded,
             n_fixes=0,
             n_gated=0,
@@ -347,13 +361,13 @@ class DriftEkf:
             nan2 = np.full(2, np.nan)
             return Estimate(
                 t_s=t_s,
-                p_ned_m=nan2,
-                v_ned_mps=nan2.copy(),
-                drift_ned_mps=nan2.copy(),
-                wind_ned_mps=nan2.copy(),
+                p_ne_m=nan2,
+                v_ne_mps=nan2.copy(),
+                drift_ne_mps=nan2.copy(),
+                wind_ne_mps=nan2.copy(),
                 p_down_m=math.nan,
                 v_down_mps=math.nan,
-                v_cmd_ned_mps=snap.v_cmd.copy(),
+                v_cmd_ne_mps=snap.v_cmd_ne_mps.copy(),
                 covariance=np.full((N_STATE, N_STATE), np.nan),
                 status=EstimatorStatus.INITIALISING,
                 nis=math.nan,
@@ -368,13 +382,13 @@ class DriftEkf:
             status = EstimatorStatus.OK
         return Estimate(
             t_s=t_out,
-            p_ned_m=x[0:2].copy(),
-            v_ned_mps=x[2:4].copy(),
-            drift_ned_mps=x[4:6].copy(),
-            wind_ned_mps=wind_from_state(x, snap.v_cmd, cfg),
+            p_ne_m=x[0:2].copy(),
+            v_ne_mps=x[2:4].copy(),
+            drift_ne_mps=x[4:6].copy(),
+            wind_ne_mps=wind_from_state(x, snap.v_cmd_ne_mps, cfg),
             p_down_m=float(x[8]),
             v_down_mps=float(x[9]),
-            v_cmd_ned_mps=snap.v_cmd.copy(),
+            v_cmd_ne_mps=snap.v_cmd_ne_mps.copy(),
             covariance=p,
             status=status,
             nis=snap.nis,
@@ -384,13 +398,13 @@ class DriftEkf:
 
     _AIRSPEED_BUCKET_MPS = 0.1
 
-    def _model_config(self, x: np.ndarray, v_cmd: np.ndarray) -> tuple[EkfConfig, int]:
+    def _model_config(self, x: np.ndarray, v_cmd_ne_mps: np.ndarray) -> tuple[EkfConfig, int]:
         """The config with the turbulence correlation time scheduled at the estimated airspeed
         (bucketed to 0.1 m/s), and its bucket; the base config when not scheduled."""
         cfg = self._cfg
         if cfg.turbulence_length_scale_m is None:
             return cfg, -1
-        w_steady = wind_from_state(x, v_cmd, cfg) - x[6:8]
+        w_steady = wind_from_state(x, v_cmd_ne_mps, cfg) - x[6:8]
         airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
         bucket = int(round(airspeed / self._AIRSPEED_BUCKET_MPS))
         variant = self._variants.get(bucket)
@@ -413,18 +427,18 @@ class DriftEkf:
             self._cache[key] = hit
         return hit
 
-    def _predict_kf(self, v_cmd: np.ndarray, v_cmd_d: float | None, dt_s: float) -> None:
+    def _predict_kf(self, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None, dt_s: float) -> None:
         """filterpy predict of self._kf over dt_s (no-op for dt_s <= 0)."""
         if dt_s <= 0.0:
             return
-        cfg, bucket = self._model_config(self._kf.x, v_cmd)
-        self._kf.predict(u=(v_cmd, v_cmd_d, dt_s, self._linear(dt_s, cfg, bucket), cfg))
+        cfg, bucket = self._model_config(self._kf.x, v_cmd_ne_mps)
+        self._kf.predict(u=(v_cmd_ne_mps, v_cmd_d_mps, dt_s, self._linear(dt_s, cfg, bucket), cfg))
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         kf = self._kf
         saved = (kf.x, kf.P, kf.F, kf.Q)
         kf.x, kf.P = snap.x, snap.P  # not modified in place
-        self._predict_kf(snap.v_cmd, snap.v_cmd_d, t_s - snap.t_s)
+        self._predict_kf(snap.v_cmd_ne_mps, snap.v_cmd_d_mps, t_s - snap.t_s)
         x, p = kf.x, 0.5 * (kf.P + kf.P.T)
         kf.x, kf.P, kf.F, kf.Q = saved
         return x, p
@@ -438,7 +452,7 @@ class DriftEkf:
     def _insert(self, event: _Event) -> UpdateResult | None:
         if event.kind == "fix" and event.t_s < self._base.t_s - self._cfg.clock_reset_s:
             s = self._state  # the vehicle's clock went back: it rebooted
-            self._restart(s.v_cmd, s.v_cmd_d, s.commanded)
+            self._restart(s.v_cmd_ne_mps, s.v_cmd_d_mps, s.commanded)
         if event.t_s < self._base.t_s:
             return UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.STALE, nis=math.nan, dof=0, gate=math.nan
@@ -476,26 +490,26 @@ class DriftEkf:
         s = self._state
         result = None
         if event.kind == "cmd":
-            v_new, v_new_d = event.payload
+            v_new_ne_mps, v_new_d_mps = event.payload
             if s.x is None:
                 x, p = None, None
             else:
                 self._kf.x, self._kf.P = s.x, s.P  # not modified in place
-                self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
+                self._predict_kf(s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
                 if s.commanded:
-                    x = change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
+                    x = change_command(self._kf.x, s.v_cmd_ne_mps, v_new_ne_mps, self._cfg)
                     p = self._kf.P
                 else:  # the first command: the vehicle was not flying our velocity loop
                     # (e.g. its own take-off controller holding position against the wind),
                     # so what the filter learnt of the drift is void: back to the wind prior
                     x, p = self._kf.x.copy(), self._kf.P.copy()
-                    _set_wind_prior(x, p, v_new, self._cfg)
+                    _set_wind_prior(x, p, v_new_ne_mps, self._cfg)
             new = _Snapshot(
                 t_s=event.t_s,
                 x=x,
                 P=p,
-                v_cmd=v_new,
-                v_cmd_d=v_new_d,
+                v_cmd_ne_mps=v_new_ne_mps,
+                v_cmd_d_mps=v_new_d_mps,
                 commanded=True,
                 n_fixes=s.n_fixes,
                 n_gated=s.n_gated,
@@ -517,7 +531,7 @@ class DriftEkf:
             return self._initialise(s, event, fix, gate)
         kf = self._kf
         kf.x, kf.P = s.x, s.P  # never modified in place: every step makes new arrays
-        self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
+        self._predict_kf(s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
         n_vel = dof - 3
         z_pos, geo = h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
         h_mat = np.empty((dof, N_STATE))
@@ -536,8 +550,8 @@ class DriftEkf:
                 t_s=event.t_s,
                 x=x_prior,
                 P=p_prior,
-                v_cmd=s.v_cmd,
-                v_cmd_d=s.v_cmd_d,
+                v_cmd_ne_mps=s.v_cmd_ne_mps,
+                v_cmd_d_mps=s.v_cmd_d_mps,
                 commanded=s.commanded,
                 n_fixes=s.n_fixes,
                 n_gated=s.n_gated + 1,
@@ -551,8 +565,8 @@ class DriftEkf:
             t_s=event.t_s,
             x=kf.x.copy(),
             P=0.5 * (kf.P + kf.P.T),
-            v_cmd=s.v_cmd,
-            v_cmd_d=s.v_cmd_d,
+            v_cmd_ne_mps=s.v_cmd_ne_mps,
+            v_cmd_d_mps=s.v_cmd_d_mps,
             commanded=s.commanded,
             n_fixes=s.n_fixes + 1,
             n_gated=0,
@@ -588,13 +602,13 @@ class DriftEkf:
             p[9, 9] = sv**2
         else:
             p[9, 9] = cfg.vertical_velocity_prior_sigma_mps**2
-        _set_wind_prior(x, p, s.v_cmd, cfg)
+        _set_wind_prior(x, p, s.v_cmd_ne_mps, cfg)
         new = _Snapshot(
             t_s=event.t_s,
             x=x,
             P=p,
-            v_cmd=s.v_cmd,
-            v_cmd_d=s.v_cmd_d,
+            v_cmd_ne_mps=s.v_cmd_ne_mps,
+            v_cmd_d_mps=s.v_cmd_d_mps,
             commanded=s.commanded,
             n_fixes=1,
             n_gated=0,

@@ -26,7 +26,7 @@ _QUAD_SEGMENT_S = 0.25
 
 def _phi_axis(s: np.ndarray, cfg: EkfConfig) -> np.ndarray:
     """Closed-form transition of one horizontal axis [p, v, d, t] over times ``s`` -> (m, 4, 4)."""
-    a = cfg.response_rate_1ps
+    a = cfg.response_rate_per_s
     g = cfg.drift_gain
     b = 1.0 / cfg.turbulence_time_constant_s
     s = np.atleast_1d(np.asarray(s, float))
@@ -52,7 +52,7 @@ def _phi_axis(s: np.ndarray, cfg: EkfConfig) -> np.ndarray:
 
 def _input_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
     """Response of one axis [p, v, d, t] to a unit velocity command held for dt_s."""
-    a = cfg.response_rate_1ps
+    a = cfg.response_rate_per_s
     one_m_ea = -math.expm1(-a * dt_s)
     return np.array([dt_s - one_m_ea / a, one_m_ea, 0.0, 0.0])
 

@@ -52,7 +52,7 @@ def vertical_flow(
     there, so Phi is the product of the pieces' transitions. Q: white acceleration noise
     (vertical_accel_noise_density_mps2_rthz), exact per piece. Vertical wind is not modelled.
     """
-    kz, k = cfg.vertical_loop_gain_1ps, cfg.drag_coefficient_1ps
+    kz, k = cfg.vertical_velocity_gain_per_s, cfg.drag_per_s
     a_max = cfg.vertical_accel_max_mps2
     q_a = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
     c = float(v_cmd_d_mps)

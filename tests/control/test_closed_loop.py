@@ -58,7 +58,7 @@ def test_a_known_constant_drift_leaves_no_offset_with_the_offset_free_variant():
 
 
 def _fly_lag(controller, ref, wind_mps, disturbance):
-    vehicle = LagVehicle(kp_1ps=2.0, k_drag_1ps=0.3, accel_max_mps2=5.0)
+    vehicle = LagVehicle(velocity_gain_per_s=2.0, drag_per_s=0.3, accel_max_mps2=5.0)
     n = controller.config.horizon
     p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
     err = np.empty(ref.n_samples - 1)

@@ -164,7 +164,7 @@ def _fly(c, ref, vehicle, wind, *, lag, tell_wind):
 def test_lag_model_tracks_the_velocity_loop_far_better_than_the_paper_model():
     t_plan, p_plan = paper_like_plan(duration_s=100.0)  # peak 17 m/s
     ref = resample_plan(t_plan, p_plan, DT_S, interpolation="pchip")
-    veh = LagVehicle(kp_1ps=KP, k_drag_1ps=KD, accel_max_mps2=9.8, clip_demand=True)
+    veh = LagVehicle(velocity_gain_per_s=KP, drag_per_s=KD, accel_max_mps2=9.8, clip_demand=True)
     wind = np.array([0.0, 5.0])
     common = dict(horizon=10, vmax_mps=40.0, accel_max_mps2=8.0, time_limit_s=0.0)
     paper = MpcController(MpcConfig(**common))

@@ -50,7 +50,7 @@ class Scenario:
     alt_m: float = 30.0
     sigma_w_mps: float = 0.5  # Dryden vertical intensity 0.1 W20 (horizontal ~1.7x at 30 m)
     steady_wind_sigma_mps: float = 3.0  # per axis, drawn per run (the filter's prior)
-    steady_wind_ned_mps: tuple[float, float] | None = None  # fixed instead of drawn
+    steady_wind_ne_mps: tuple[float, float] | None = None  # fixed instead of drawn
     gps: GpsParams = field(default_factory=GpsParams)
     dynamics: DynamicsParams = field(default_factory=DynamicsParams)
     commands: Callable[[float], np.ndarray] = sinus_commands
@@ -65,8 +65,8 @@ def config_for(sc: Scenario, **overrides) -> EkfConfig:
             turbulence_sigma_mps=scales.sigma_u_mps, turbulence_length_scale_m=scales.l_u_m
         )
     base = EkfConfig(
-        velocity_loop_gain_1ps=sc.dynamics.kp_xy_per_s,
-        drag_coefficient_1ps=sc.dynamics.k_drag_per_s,
+        velocity_gain_per_s=sc.dynamics.kp_xy_per_s,
+        drag_per_s=sc.dynamics.k_drag_per_s,
         accel_max_mps2=sc.dynamics.accel_xy_max_mps2,
         wind_prior_sigma_mps=sc.steady_wind_sigma_mps,
         gps_horizontal_sigma_m=sc.gps.pos_sigma_h_m,
@@ -92,10 +92,10 @@ class Record:
 
 def simulate(seed: int, sc: Scenario) -> Record:
     rng = np.random.default_rng(seed)
-    if sc.steady_wind_ned_mps is None:
+    if sc.steady_wind_ne_mps is None:
         w_ne = rng.normal(0.0, sc.steady_wind_sigma_mps, 2)
     else:
-        w_ne = np.asarray(sc.steady_wind_ned_mps, float)
+        w_ne = np.asarray(sc.steady_wind_ne_mps, float)
     speed = float(math.hypot(*w_ne))
     from_deg = math.degrees(math.atan2(-w_ne[1], -w_ne[0])) if speed > 0 else 0.0
     steady = SteadyWind(speed_mps=speed, from_deg=from_deg)
@@ -175,7 +175,7 @@ def run_filter(rec: Record, cfg: EkfConfig) -> Run:
         if i is None or res.status.value not in ("accepted", "gated"):
             continue
         est = ekf.estimate(t)
-        x = np.concatenate([est.p_ned_m, est.v_ned_mps, est.drift_ned_mps])
+        x = np.concatenate([est.p_ne_m, est.v_ne_mps, est.drift_ne_mps])
         truth = np.concatenate(
             [rec.truth_p_ne_m[i], rec.truth_v_ne_mps[i], rec.truth_drift_ne_mps[i]]
         )
@@ -183,7 +183,7 @@ def run_filter(rec: Record, cfg: EkfConfig) -> Run:
         errs.append(x - truth)
         ps.append(est.covariance[:6, :6])
         niss.append(res.nis)
-        werr.append(est.wind_ned_mps - rec.truth_wind_ne_mps[i])
+        werr.append(est.wind_ne_mps - rec.truth_wind_ne_mps[i])
         dof = res.dof
     return Run(
         t_s=np.array(ts),

@@ -21,7 +21,7 @@ CFG = EkfConfig(
 
 def _rate(x: np.ndarray, c: np.ndarray, cfg: EkfConfig) -> np.ndarray:
     """Continuous horizontal dynamics [p, v, d, t] written from the EkfConfig docstring."""
-    k, a_max = cfg.drag_coefficient_1ps, cfg.accel_max_mps2
+    k, a_max = cfg.drag_per_s, cfg.accel_max_mps2
     b = 1.0 / cfg.turbulence_time_constant_s
     v = x[2:4]
     a_cmd = clipped.accel_command_mps2(v, c, cfg)
@@ -35,7 +35,7 @@ def _reference(x0: np.ndarray, c: np.ndarray, dt_s: float, cfg: EkfConfig):
     gq = np.kron(linear.noise_density_axis(cfg), np.eye(2))
 
     def margin(_t, y):
-        u = cfg.velocity_loop_gain_1ps * (c - y[2:4])
+        u = cfg.velocity_gain_per_s * (c - y[2:4])
         return np.linalg.norm(u) - cfg.accel_max_mps2
 
     margin.terminal = True
@@ -114,7 +114,7 @@ def test_clipped_flow_is_much_better_than_ignoring_the_clip():
 def _vertical_reference(p0: float, v0: float, c: float, dt_s: float, cfg: EkfConfig):
     """DOP853 of p' = v, v' = clip(Kp_z (c - v)) - k v with the Lyapunov ODE for Q, split at
     the clip boundary by an event."""
-    kz, k, a_max = cfg.vertical_loop_gain_1ps, cfg.drag_coefficient_1ps, cfg.vertical_accel_max_mps2
+    kz, k, a_max = cfg.vertical_velocity_gain_per_s, cfg.drag_per_s, cfg.vertical_accel_max_mps2
     q_a = cfg.vertical_accel_noise_density_mps2_rthz**2
 
     def rhs(_t, y):

@@ -42,7 +42,7 @@ def test_position_rmse_is_below_half_the_gps_sigma_in_steady_flight():
     """Constant 5 m/s command, steady 3 m/s wind with light Dryden turbulence; after 10 s."""
     sc = Scenario(
         duration_s=40.0,
-        steady_wind_ned_mps=(2.0, -2.2),
+        steady_wind_ne_mps=(2.0, -2.2),
         commands=lambda t: np.array([5.0, 0.0]),
     )
     errs, gps_errs = [], []
@@ -66,7 +66,7 @@ def test_drift_under_5_mps_steady_wind_within_0p5_within_20_s(seed):
     sc = Scenario(
         duration_s=45.0,
         sigma_w_mps=0.0,
-        steady_wind_ned_mps=(-5.0 / np.sqrt(2), -5.0 / np.sqrt(2)),
+        steady_wind_ne_mps=(-5.0 / np.sqrt(2), -5.0 / np.sqrt(2)),
         commands=lambda t: legs[int(t // 15.0) % 3],
     )
     rec = simulate(200 + seed, sc)

@@ -41,7 +41,7 @@ def _feed(ekf, fixes, v_cmd=(3.0, -1.0)):
 def test_initialises_from_first_fix_then_ok():
     ekf = DriftEkf(EkfConfig(), *ORIGIN)
     assert ekf.estimate(0.0).status is EstimatorStatus.INITIALISING
-    assert np.all(np.isnan(ekf.estimate(0.0).p_ned_m))
+    assert np.all(np.isnan(ekf.estimate(0.0).p_ne_m))
     fixes = _fixes(10)
     res = _feed(ekf, fixes)
     assert res[0].status is UpdateStatus.INITIALISED
@@ -51,12 +51,12 @@ def test_initialises_from_first_fix_then_ok():
     _feed(ekf1, fixes[:1])
     est1 = ekf1.estimate(fixes[0][0])
     n, e, _ = pymap3d.geodetic2ned(*fixes[0][1:4], *ORIGIN)
-    np.testing.assert_allclose(est1.p_ned_m, [n, e], atol=1e-6)
+    np.testing.assert_allclose(est1.p_ne_m, [n, e], atol=1e-6)
     assert est1.status is EstimatorStatus.INITIALISING  # fewer than init_min_fixes
     est = ekf.estimate(fixes[-1][0])
     assert est.status is EstimatorStatus.OK
     truth = np.array([3.0, -1.0]) * fixes[-1][0]
-    assert np.linalg.norm(est.p_ned_m - truth) < 1.5
+    assert np.linalg.norm(est.p_ne_m - truth) < 1.5
     assert est.covariance.shape == (10, 10)
     assert math.isfinite(est.nis)
 
@@ -87,7 +87,7 @@ def test_duplicates_are_ignored_by_time_and_by_value():
     # the same fix repeated by a 10 Hz message stamped later (GLOBAL_POSITION_INT)
     assert ekf.update_gps(t + 0.1, lat, lon, alt, v_ned_mps=v).status is UpdateStatus.DUPLICATE
     after = ekf.estimate(fixes[-1][0])
-    np.testing.assert_array_equal(before.p_ned_m, after.p_ned_m)
+    np.testing.assert_array_equal(before.p_ne_m, after.p_ne_m)
     np.testing.assert_array_equal(before.covariance, after.covariance)
 
 
@@ -100,7 +100,7 @@ def test_outlier_is_gated_and_persistent_jump_reinitialises():
     jump = _geo(pymap3d.geodetic2ned(lat, lon, alt, *ORIGIN) + np.array([40.0, 0.0, 0.0]))
     r = ekf.update_gps(t, *jump, v_ned_mps=v)
     assert r.status is UpdateStatus.GATED and r.nis > r.gate
-    assert np.linalg.norm(ekf.estimate(t).p_ned_m - np.array([3.0, -1.0]) * t) < 2.0
+    assert np.linalg.norm(ekf.estimate(t).p_ne_m - np.array([3.0, -1.0]) * t) < 2.0
     # a GPS that really moved by 40 m: after 3 gated fixes the filter restarts on it
     statuses = []
     for t, lat, lon, alt, v in fixes[9:12]:
@@ -130,8 +130,8 @@ def test_out_of_order_equals_in_order():
 
     a, b = run(in_order), run(lagged)
     assert lagged != in_order
-    np.testing.assert_allclose(b.p_ned_m, a.p_ned_m, atol=1e-9)
-    np.testing.assert_allclose(b.drift_ned_mps, a.drift_ned_mps, atol=1e-9)
+    np.testing.assert_allclose(b.p_ne_m, a.p_ne_m, atol=1e-9)
+    np.testing.assert_allclose(b.drift_ne_mps, a.drift_ne_mps, atol=1e-9)
     np.testing.assert_allclose(b.covariance, a.covariance, atol=1e-12)
 
 
@@ -152,7 +152,7 @@ def test_estimate_in_the_past_comes_from_history():
         ekf.update_gps(t, lat, lon, alt, v_ned_mps=v)
         snaps.append(ekf.estimate(t))
     past = ekf.estimate(fixes[7][0])
-    np.testing.assert_allclose(past.p_ned_m, snaps[7].p_ned_m)
+    np.testing.assert_allclose(past.p_ne_m, snaps[7].p_ne_m)
 
 
 @pytest.mark.parametrize(
@@ -233,7 +233,7 @@ def test_first_command_resets_the_drift_to_the_wind_prior():
     c = np.array([3.0, -1.0])
     ekf.command(t_last + 0.1, c)
     est = ekf.estimate(t_last + 0.1)
-    np.testing.assert_allclose(est.drift_ned_mps, -g * c)
+    np.testing.assert_allclose(est.drift_ne_mps, -g * c)
     np.testing.assert_allclose(est.covariance[4, 4], g * g * var_w)
     np.testing.assert_allclose(est.covariance[6, 6], cfg.turbulence_sigma_mps**2)
     np.testing.assert_allclose(est.covariance[4, :4], 0.0)
@@ -242,7 +242,7 @@ def test_first_command_resets_the_drift_to_the_wind_prior():
     est2 = ekf.estimate(t_last + 0.2)
     # no second reset: the v-d correlation the 0.1 s of prediction built is kept
     assert abs(est2.covariance[2, 4]) > 1e-4
-    np.testing.assert_allclose(est2.drift_ned_mps - est.drift_ned_mps, -g, atol=1e-6)
+    np.testing.assert_allclose(est2.drift_ne_mps - est.drift_ne_mps, -g, atol=1e-6)
 
 
 def _climb_then_stop(vertical_commands: bool) -> tuple[list, float]:
@@ -255,7 +255,7 @@ def _climb_then_stop(vertical_commands: bool) -> tuple[list, float]:
     dyn = DynamicsParams()
     gps = GpsSensor(GpsParams(), np.random.default_rng(5))
     cfg = EkfConfig(
-        vertical_loop_gain_1ps=dyn.kp_z_per_s, vertical_accel_max_mps2=dyn.accel_z_max_mps2
+        vertical_velocity_gain_per_s=dyn.kp_z_per_s, vertical_accel_max_mps2=dyn.accel_z_max_mps2
     )
     ekf = DriftEkf(cfg, *ORIGIN)
     state = VehicleState(p_ned_m=np.array([0.0, 0.0, -30.0]), landed=False)

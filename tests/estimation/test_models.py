@@ -20,7 +20,7 @@ ORIGIN = GeodeticOrigin(lat_deg=-35.363261, lon_deg=149.165230, alt_m=584.0)
 
 
 def _axis_a(cfg: EkfConfig) -> np.ndarray:
-    a, g, b = cfg.response_rate_1ps, cfg.drift_gain, 1.0 / cfg.turbulence_time_constant_s
+    a, g, b = cfg.response_rate_per_s, cfg.drift_gain, 1.0 / cfg.turbulence_time_constant_s
     return np.array([[0, 1, 0, 0], [0, -a, a, 0], [0, 0, 0, -g * b], [0, 0, 0, -b]], float)
 
 
@@ -33,7 +33,7 @@ def test_transition_equals_matrix_exponential(dt_s):
     # the command response: augmented expm with the command as a constant input on v
     aug = np.zeros((5, 5))
     aug[:4, :4] = a
-    aug[1, 4] = CFG.response_rate_1ps
+    aug[1, 4] = CFG.response_rate_per_s
     np.testing.assert_allclose(
         linear._input_axis(dt_s, CFG), sl.expm(aug * dt_s)[:4, 4], atol=1e-12
     )
@@ -122,7 +122,7 @@ def test_saturated_propagation_matches_fine_integration_of_the_loop():
     w = state.wind_from_state(x, c, CFG)
     p, v, dt = np.zeros(2), np.zeros(2), 1e-5
     for _ in range(int(0.8 / dt)):
-        a = clipped.accel_command_mps2(v, c, CFG) - CFG.drag_coefficient_1ps * (v - w)
+        a = clipped.accel_command_mps2(v, c, CFG) - CFG.drag_per_s * (v - w)
         p, v = p + v * dt, v + a * dt
     x1 = process.f(x, c, 0.8, CFG)
     np.testing.assert_allclose(x1[0:2], p, atol=1e-3)
@@ -135,7 +135,7 @@ def test_steady_state_velocity_is_command_plus_drift():
     x = np.zeros(state.N_STATE)
     x[4:6] = CFG.drift_gain * (w - c)
     x1 = process.f(x, c, 30.0, CFG)
-    kp, k = CFG.velocity_loop_gain_1ps, CFG.drag_coefficient_1ps
+    kp, k = CFG.velocity_gain_per_s, CFG.drag_per_s
     np.testing.assert_allclose(x1[2:4], (kp * c + k * w) / (kp + k), atol=1e-9)
 
 
@@ -193,7 +193,7 @@ def test_longitude_wraps_at_the_antimeridian():
 @pytest.mark.parametrize(
     "field, value",
     [
-        ("velocity_loop_gain_1ps", 0.0),
+        ("velocity_gain_per_s", 0.0),
         ("gps_horizontal_sigma_m", -1.0),
         ("turbulence_time_constant_s", math.nan),
         ("gate_probability", 1.0),
