@@ -226,6 +226,11 @@ class SolveStatus(enum.Enum):
         """True when the solver's plan is applied (subject to the exact constraint check)."""
         return self in (SolveStatus.SOLVED, SolveStatus.SOLVED_INACCURATE)
 
+    @property
+    def stopped_early(self) -> bool:
+        """True when OSQP stopped at a limit (its iterate may still be feasible)."""
+        return self in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
+
 
 _OSQP_STATUS_BY_NAME = {
     osqp.SolverStatus.OSQP_SOLVED: SolveStatus.SOLVED,
@@ -571,8 +576,8 @@ class MpcController:
                 feasible = self.constraints.violation(plan, v_prev) <= 0.0
         else:
             plan, feasible = None, True
-        usable = status is SolveStatus.SOLVED or status is SolveStatus.SOLVED_INACCURATE
-        early = status is SolveStatus.MAX_ITER or status is SolveStatus.TIME_LIMIT
+        usable = status.usable
+        early = status.stopped_early
         if feasible and (usable or (early and self.config.accept_feasible_iterate)):
             pbuf = self._pbuf
             pbuf[self._sl_x] = x
