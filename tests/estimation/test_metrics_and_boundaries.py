@@ -1,9 +1,6 @@
-"""Metric helpers against explicit formulas; the estimation core imports no I/O or simulator."""
+"""Metric helpers against explicit formulas; the EKF benchmark rows (import rules: tests/test_imports.py)."""
 
 from __future__ import annotations
-
-import ast
-import pathlib
 
 import numpy as np
 import pytest
@@ -30,24 +27,6 @@ def test_rmse_equals_explicit_formula():
     assert rmse(np.array([1.0, -1.0, 2.0])) == pytest.approx(np.sqrt(2.0))
     with pytest.raises(ValueError, match="empty"):
         rmse(np.zeros((0, 2)))
-
-
-FORBIDDEN = {"socket", "time", "rerun", "pymavlink", "sim_vehicle", "asyncio"}
-
-
-def test_estimation_core_imports_no_io_time_or_simulator():
-    root = pathlib.Path(__file__).resolve().parents[2] / "groundstation" / "estimation"
-    files = sorted(root.glob("*.py"))
-    assert files
-    for path in files:
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module or ""]
-            for n in names:
-                assert n.split(".")[0] not in FORBIDDEN, f"{path.name} imports {n}"
 
 
 def test_bench_rows_have_median_and_p99():

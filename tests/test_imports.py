@@ -1,0 +1,221 @@
+"""The ground station's import rules, read from the source with ast (relative imports resolved).
+
+- only groundstation/link/ imports pymavlink;
+- only groundstation/telemetry/ imports rerun;
+- the numerical cores (planning, control, estimation, secrecy, metrics, frames) import no
+  sockets, clocks (time), rerun, pymavlink, subprocess or the simulator, neither themselves nor
+  through any groundstation module they import (the closure is followed), and none of the I/O
+  layers (link, telemetry, flight, commands, adapters, cli).
+
+Every import counts, also one inside a function (a lazy import is still a dependency).
+sim_vehicle's own rules are tests/sim_vehicle/test_vehicle_imports.py.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import groundstation
+
+PKG = Path(groundstation.__file__).parent
+ROOT = PKG.parent
+
+CORES = ("planning", "control", "estimation", "secrecy", "metrics", "frames")
+IO_LAYERS = ("link", "telemetry", "flight", "commands", "adapters", "cli", "__main__")
+FORBIDDEN_IN_CORES = {
+    "socket",
+    "select",
+    "selectors",
+    "socketserver",
+    "asyncio",
+    "time",
+    "subprocess",
+    "rerun",
+    "pymavlink",
+    "sim_vehicle",
+}
+
+
+def module_name(path: Path) -> str:
+    """Dotted module name of a file under ROOT (a package's __init__ is the package)."""
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def imports_of(source: str, module: str, is_package: bool = False) -> list[tuple[int, str]]:
+    """(line, absolute dotted name) of every import in ``source``, relative ones resolved.
+
+    ``from X import a`` yields X and X.a (a may be a submodule); ``from . import a`` in package
+    P yields P and P.a.
+    """
+    package = module if is_package else module.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base_parts = package.split(".")
+                if node.level - 1 >= len(base_parts):
+                    raise ValueError(f"{module}:{node.lineno}: relative import beyond the top")
+                base = ".".join(base_parts[: len(base_parts) - (node.level - 1)])
+                base = f"{base}.{node.module}" if node.module else base
+            else:
+                base = node.module
+            out.append((node.lineno, base))
+            out += [(node.lineno, f"{base}.{alias.name}") for alias in node.names]
+    return out
+
+
+def _all_modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sorted(PKG.rglob("*.py"))}
+
+
+MODULES = _all_modules()
+
+
+def _direct(name: str) -> list[tuple[int, str]]:
+    path = MODULES[name]
+    return imports_of(path.read_text(), name, path.name == "__init__.py")
+
+
+def _internal(imported: str) -> str | None:
+    """The groundstation module an imported name is (or is in), or None for an external one."""
+    while imported:
+        if imported in MODULES:
+            return imported
+        imported = imported.rpartition(".")[0]
+    return None
+
+
+def _in(name: str, areas) -> bool:
+    return any(
+        name == f"groundstation.{a}" or name.startswith(f"groundstation.{a}.") for a in areas
+    )
+
+
+def _users_of(external: str) -> set[str]:
+    """Modules that import ``external`` (or a submodule of it), with the line: 'module:line'."""
+    users = set()
+    for name in MODULES:
+        for line, imported in _direct(name):
+            if imported.split(".")[0] == external:
+                users.add(f"{name}:{line}")
+    return users
+
+
+def _closure(start: str) -> dict[str, list[str]]:
+    """Every groundstation module reachable from ``start`` -> one import chain to it."""
+    chains = {start: [start]}
+    todo = [start]
+    while todo:
+        name = todo.pop()
+        for line, imported in _direct(name):
+            target = _internal(imported)
+            if target is None or target in chains:
+                continue
+            # importing groundstation.a.b runs groundstation.a's __init__ too
+            parents = [target.rsplit(".", k)[0] for k in range(target.count("."), 0, -1)]
+            for mod in [*parents, target]:
+                if mod in MODULES and mod not in chains:
+                    chains[mod] = [*chains[name][:-1], f"{name}:{line}", mod]
+                    todo.append(mod)
+    return chains
+
+
+# ------------------------------------------------------------------------------------ the rules
+
+
+def test_resolver_resolves_relative_and_absolute_imports():
+    src = (
+        "import time\n"
+        "from . import state\n"
+        "from .config import EkfConfig\n"
+        "from ..link import codec\n"
+        "from ...x import y\n"
+        "def f():\n"
+        "    import rerun.chunk as rrc\n"
+    )
+    with pytest.raises(ValueError, match="beyond the top"):
+        imports_of(src, "groundstation.estimation.ekf")
+    got = imports_of(src.replace("from ...x import y\n", ""), "groundstation.estimation.ekf")
+    names = {n for _, n in got}
+    assert {
+        "time",
+        "groundstation.estimation.state",
+        "groundstation.estimation.config.EkfConfig",
+        "groundstation.link.codec",
+        "rerun.chunk",
+    } <= names
+    assert (7 - 1, "rerun.chunk") in got  # lines are the file's (the function's import too)
+    pkg = {n for _, n in imports_of("from . import ekf\n", "groundstation.estimation", True)}
+    assert pkg == {"groundstation.estimation", "groundstation.estimation.ekf"}
+
+
+def test_every_core_and_layer_exists():
+    """The rules name real modules: a renamed package must not make them vacuous."""
+    for area in (*CORES, *IO_LAYERS):
+        assert any(_in(name, [area]) for name in MODULES), area
+
+
+def test_only_link_imports_pymavlink():
+    users = _users_of("pymavlink")
+    assert users, "no module imports pymavlink: the rule would check nothing"
+    outside = {u for u in users if not _in(u.partition(":")[0], ["link"])}
+    assert not outside, f"pymavlink imported outside groundstation/link/: {sorted(outside)}"
+
+
+def test_only_telemetry_imports_rerun():
+    users = _users_of("rerun")
+    assert users, "no module imports rerun: the rule would check nothing"
+    outside = {u for u in users if not _in(u.partition(":")[0], ["telemetry"])}
+    assert not outside, f"rerun imported outside groundstation/telemetry/: {sorted(outside)}"
+
+
+CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))
+# Violations on main when this test was written: reported, not fixed here (other owners' files).
+KNOWN_VIOLATIONS = {
+    "groundstation.planning.planner": "planning/planner.py:17 imports time for the default "
+    "clock (time.perf_counter) of the start budget: a core takes its clock injected",
+}
+
+
+def _core_param(name: str):
+    if name in KNOWN_VIOLATIONS:
+        return pytest.param(
+            name, marks=pytest.mark.xfail(strict=True, reason=KNOWN_VIOLATIONS[name])
+        )
+    return name
+
+
+def _forbidden(mod: str) -> list[str]:
+    return [
+        f"{mod}:{line} imports {imported}"
+        for line, imported in _direct(mod)
+        if imported.split(".")[0] in FORBIDDEN_IN_CORES
+    ]
+
+
+@pytest.mark.parametrize("core", [_core_param(n) for n in CORE_MODULES])
+def test_core_imports_no_sockets_clocks_rerun_pymavlink_subprocess(core):
+    bad = _forbidden(core)
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("core", CORE_MODULES)
+def test_core_reaches_no_io_layer_and_no_impure_helper(core):
+    """Through groundstation imports, a core reaches only pure modules (cores are checked
+    themselves above; here the I/O layers and any other module they pull in)."""
+    bad = []
+    for mod, chain in _closure(core).items():
+        via = " -> ".join(chain)
+        if _in(mod, IO_LAYERS):
+            bad.append(f"{via}: an I/O layer")
+        elif not _in(mod, CORES):
+            bad += [f"{via}: {b}" for b in _forbidden(mod)]
+    assert not bad, "\n".join(bad)
