@@ -1,5 +1,6 @@
 """The ground station's import rules, read from the source with ast (relative imports resolved).
 
+- groundstation never imports sim_vehicle (tests/sim_vehicle checks the other direction);
 - only groundstation/link/ imports pymavlink;
 - only groundstation/telemetry/ imports rerun;
 - the numerical cores (planning, control, estimation, secrecy, metrics, frames) import no
@@ -175,6 +176,11 @@ def test_only_telemetry_imports_rerun():
     assert users, "no module imports rerun: the rule would check nothing"
     outside = {u for u in users if not _in(u.partition(":")[0], ["telemetry"])}
     assert not outside, f"rerun imported outside groundstation/telemetry/: {sorted(outside)}"
+
+
+def test_groundstation_never_imports_sim_vehicle():
+    """The vehicle is a separate process (tests/sim_vehicle checks the other direction)."""
+    assert not _users_of("sim_vehicle"), sorted(_users_of("sim_vehicle"))
 
 
 CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))

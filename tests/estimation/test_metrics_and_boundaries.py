@@ -1,4 +1,4 @@
-"""Metric helpers against explicit formulas; the EKF benchmark rows (import rules: tests/test_imports.py)."""
+"""Metric helpers against explicit formulas; the EKF benchmark rows."""
 
 from __future__ import annotations
 
