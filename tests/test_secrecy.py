@@ -88,3 +88,43 @@ def test_rates_bad_input(kwargs, field):
 def test_rates_bad_shape():
     with pytest.raises(ValueError, match="q_m"):
         rates_bps_hz([0.0, 0.0], power_w=1.0, **SCENE)
+
+
+def _hand_secrecy(q, p):
+    """max(min(R_ub, R_au) - R_ue, 0) of one slot from the paper's formulas, by hand."""
+    h2 = 100.0**2
+
+    def rate(power_w, node):
+        d2 = h2 + (q[0] - node[0]) ** 2 + (q[1] - node[1]) ** 2
+        return math.log2(1.0 + power_w * 1e8 / d2)
+
+    r_au, r_ub, r_ue = rate(10.0, (100, 300)), rate(p, (200, 0)), rate(p, (400, 300))
+    return max(min(r_ub, r_au) - r_ue, 0.0)
+
+
+def test_flown_and_per_slot_secrecy_by_hand():
+    from types import SimpleNamespace
+
+    from groundstation import metrics
+
+    radio = SimpleNamespace(ref_gain_db=-60.0, noise_dbm=-110.0, bs_power_w=10.0)
+    scene = SimpleNamespace(bs_m=(100.0, 300.0), bob_m=(200.0, 0.0), eve_m=(400.0, 300.0))
+    q = np.array([[200.0, 0.0], [150.0, 120.0], [np.nan, 0.0], [420.0, 310.0]])
+    p = np.array([1.0, 10.0, 5.0, 20.0])
+    per = metrics.slot_secrecy_bps_hz(q, p, radio=radio, scene=scene, altitude_m=100.0)
+    want = [_hand_secrecy(qi, pi) for qi, pi in zip(q[[0, 1, 3]], p[[0, 1, 3]], strict=True)]
+    np.testing.assert_allclose(per[[0, 1, 3]], want, rtol=1e-14)  # measured: equal
+    assert math.isnan(per[2]) and want[2] == 0.0  # over Eve: nothing is secret
+    # flown: the track sampled at the slot times; the unknown slot (before the track) counts 0
+    flown = metrics.flown_secrecy_bps_hz(
+        truth_t_s=[1.0, 3.0, 4.0],
+        truth_m=q[[0, 1, 3]],
+        slot_t_s=[0.0, 1.0, 3.0, 4.0],
+        power_w=[7.0, *p[[0, 1, 3]]],
+        radio=radio,
+        scene=scene,
+        altitude_m=100.0,
+    )
+    assert flown == pytest.approx(sum(want) / 4, rel=1e-14)
+    with pytest.raises(ValueError, match="power_w"):
+        metrics.slot_secrecy_bps_hz(q, p[:2], radio=radio, scene=scene, altitude_m=100.0)
