@@ -23,7 +23,6 @@ __all__ = [
     "gamma0_per_w",
     "rates_bps_hz",
     "secrecy_per_slot_bps_hz",
-    "sq_dist_m2",
 ]
 
 
@@ -66,14 +65,6 @@ def _node(name: str, node_m: ArrayLike) -> NDArray[np.float64]:
     if p.shape != (2,) or not np.all(np.isfinite(p)):
         raise ValueError(f"{name}={node_m!r}: expected a finite (north, east) pair in metres")
     return p
-
-
-def sq_dist_m2(q_m: ArrayLike, node_m: ArrayLike, altitude_m: float) -> NDArray[np.float64]:
-    """Squared 3-D distance ``H^2 + ||q_n - node||^2`` in m^2, shape (N,)."""
-    q = _points(q_m)
-    p = _node("node_m", node_m)
-    d = q - p
-    return altitude_m * altitude_m + np.einsum("ij,ij->i", d, d)
 
 
 def _check_positive(name: str, value: float) -> None:

@@ -1,4 +1,5 @@
-"""The process model of the drift EKF: f, F, Q over an interval with the command held.
+"""The process model of the drift EKF: f and F over an interval with the command held (Q:
+``propagate``, or ``linear.process_noise`` in the unsaturated regime).
 
 ``propagate`` picks the closed form (``linear``) when the horizontal loop is unsaturated at both
 ends of the interval, else the clipped flow (``clipped``); the vertical channel is ``vertical``'s.
@@ -10,7 +11,7 @@ import numpy as np
 
 from .clipped import clipped_flow, is_saturated
 from .config import EkfConfig
-from .linear import linear_model, process_noise
+from .linear import linear_model
 from .vertical import vertical_flow
 
 
@@ -59,8 +60,3 @@ def f(x: np.ndarray, v_cmd_ne_mps: np.ndarray, dt_s: float, cfg: EkfConfig) -> n
 def F(x: np.ndarray, v_cmd_ne_mps: np.ndarray, dt_s: float, cfg: EkfConfig) -> np.ndarray:
     """Jacobian of f with respect to the state."""
     return propagate(x, v_cmd_ne_mps, dt_s, cfg)[1]
-
-
-def Q(dt_s: float, cfg: EkfConfig) -> np.ndarray:
-    """Discrete process noise over dt_s (see process_noise)."""
-    return process_noise(dt_s, cfg)
