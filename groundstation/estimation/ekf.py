@@ -120,6 +120,26 @@ class _Snapshot:
     t_last_fix_s: float
     nis: float
 
+    def commanded_at(self, t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps) -> _Snapshot:
+        """After a command at t_s (x, P: the state there)."""
+        return _Snapshot(
+            t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps, True, self.n_fixes, self.n_gated,
+            self.t_last_fix_s, self.nis,
+        )  # fmt: skip
+
+    def fused_at(self, t_s, x, P, n_fixes: int, nis: float) -> _Snapshot:
+        """After a fix at t_s was fused (or (re)started the filter: n_fixes = 1)."""
+        return _Snapshot(
+            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, n_fixes, 0, t_s, nis
+        )
+
+    def gated_at(self, t_s, x, P) -> _Snapshot:
+        """After a fix at t_s was gated: the prior (x, P) kept, one more gated fix in a row."""
+        return _Snapshot(
+            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, self.n_fixes,
+            self.n_gated + 1, self.t_last_fix_s, self.nis,
+        )  # fmt: skip
+
 
 @dataclass
 class _Event:
@@ -504,18 +524,7 @@ class DriftEkf:
                     # so what the filter learnt of the drift is void: back to the wind prior
                     x, p = self._kf.x.copy(), self._kf.P.copy()
                     _set_wind_prior(x, p, v_new_ne_mps, self._cfg)
-            new = _Snapshot(
-                t_s=event.t_s,
-                x=x,
-                P=p,
-                v_cmd_ne_mps=v_new_ne_mps,
-                v_cmd_d_mps=v_new_d_mps,
-                commanded=True,
-                n_fixes=s.n_fixes,
-                n_gated=s.n_gated,
-                t_last_fix_s=s.t_last_fix_s,
-                nis=s.nis,
-            )
+            new = s.commanded_at(event.t_s, x, p, v_new_ne_mps, v_new_d_mps)
         else:
             new, result = self._apply_fix(s, event)
         event.after = new
@@ -546,33 +555,10 @@ class DriftEkf:
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)
-            new = _Snapshot(
-                t_s=event.t_s,
-                x=x_prior,
-                P=p_prior,
-                v_cmd_ne_mps=s.v_cmd_ne_mps,
-                v_cmd_d_mps=s.v_cmd_d_mps,
-                commanded=s.commanded,
-                n_fixes=s.n_fixes,
-                n_gated=s.n_gated + 1,
-                t_last_fix_s=s.t_last_fix_s,
-                nis=s.nis,
-            )
-            return new, UpdateResult(
+            return s.gated_at(event.t_s, x_prior, p_prior), UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
-        new = _Snapshot(
-            t_s=event.t_s,
-            x=kf.x.copy(),
-            P=0.5 * (kf.P + kf.P.T),
-            v_cmd_ne_mps=s.v_cmd_ne_mps,
-            v_cmd_d_mps=s.v_cmd_d_mps,
-            commanded=s.commanded,
-            n_fixes=s.n_fixes + 1,
-            n_gated=0,
-            t_last_fix_s=event.t_s,
-            nis=nis,
-        )
+        new = s.fused_at(event.t_s, kf.x.copy(), 0.5 * (kf.P + kf.P.T), s.n_fixes + 1, nis)
         return new, UpdateResult(
             t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
         )
@@ -603,18 +589,6 @@ class DriftEkf:
         else:
             p[9, 9] = cfg.vertical_velocity_prior_sigma_mps**2
         _set_wind_prior(x, p, s.v_cmd_ne_mps, cfg)
-        new = _Snapshot(
-            t_s=event.t_s,
-            x=x,
-            P=p,
-            v_cmd_ne_mps=s.v_cmd_ne_mps,
-            v_cmd_d_mps=s.v_cmd_d_mps,
-            commanded=s.commanded,
-            n_fixes=1,
-            n_gated=0,
-            t_last_fix_s=event.t_s,
-            nis=nis,
-        )
-        return new, UpdateResult(
+        return s.fused_at(event.t_s, x, p, 1, nis), UpdateResult(
             t_s=event.t_s, status=UpdateStatus.INITIALISED, nis=nis, dof=fix.z.size, gate=gate
         )
