@@ -14,13 +14,14 @@ import math
 import time
 
 import numpy as np
-import pymap3d
 
 from groundstation.estimation import DriftEkf, EkfConfig
+from groundstation.frames import LocalFrame
 
 HELP = "drift EKF: median and p99 of one predict + update (GPS fix with velocity)"
 
 _ORIGIN = (-35.363261, 149.165230, 584.0)
+_FRAME = LocalFrame(lat_deg=_ORIGIN[0], lon_deg=_ORIGIN[1], alt_m=_ORIGIN[2])
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,7 +37,7 @@ def _fixes(n: int, seed: int) -> list[tuple[float, float, float, float, np.ndarr
     for k in range(n):
         t = 0.2 * k
         p = np.array([5.0 * t, 0.0, -30.0]) + rng.normal(0.0, [1.0, 1.0, 1.5])
-        lat, lon, alt = pymap3d.ned2geodetic(p[0], p[1], p[2], *_ORIGIN)
+        lat, lon, alt = _FRAME.to_geodetic(p[0], p[1], p[2])
         v = np.array([5.0, 0.0]) + rng.normal(0.0, 0.1, 2)
         out.append((t, float(lat), float(lon), float(alt), v))
     return out
