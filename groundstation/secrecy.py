@@ -51,12 +51,12 @@ def gamma0_per_w(ref_gain_db: float, noise_dbm: float) -> float:
     return rho0 / sigma2_w
 
 
-def _points(q_m: ArrayLike) -> NDArray[np.float64]:
-    q = np.asarray(q_m, dtype=float)
+def _points(q_ne_m: ArrayLike) -> NDArray[np.float64]:
+    q = np.asarray(q_ne_m, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2:
-        raise ValueError(f"q_m: shape {q.shape}: expected (N, 2) [north, east] metres")
+        raise ValueError(f"q_ne_m: shape {q.shape}: expected (N, 2) [north, east] metres")
     if not np.all(np.isfinite(q)):
-        raise ValueError("q_m: contains non-finite values: expected finite metres")
+        raise ValueError("q_ne_m: contains non-finite values: expected finite metres")
     return q
 
 
@@ -73,7 +73,7 @@ def _check_positive(name: str, value: float) -> None:
 
 
 def rates_bps_hz(
-    q_m: ArrayLike,
+    q_ne_m: ArrayLike,
     *,
     power_w: ArrayLike,
     bs_power_w: float,
@@ -85,11 +85,11 @@ def rates_bps_hz(
 ) -> Rates:
     """Rates of eqs. (4)-(6) per slot, in bps/Hz.
 
-    ``q_m`` is (N, 2) [north, east] m; ``power_w`` the UAV transmit power per slot, (N,) or a
+    ``q_ne_m`` is (N, 2) [north, east] m; ``power_w`` the UAV transmit power per slot, (N,) or a
     scalar (W, >= 0); ``bs_power_w`` the BS power (W, same every slot); ``altitude_m`` the UAV
     height H (m, > 0); ``bs_m``, ``bob_m``, ``eve_m`` ground positions (north, east) m.
     """
-    q = _points(q_m)
+    q = _points(q_ne_m)
     _check_positive("bs_power_w", bs_power_w)
     _check_positive("gamma0_per_w", gamma0_per_w)
     _check_positive("altitude_m", altitude_m)
@@ -117,7 +117,7 @@ def secrecy_per_slot_bps_hz(rates: Rates, *, relay_limited: bool) -> NDArray[np.
 
 
 def avg_secrecy_bps_hz(
-    q_m: ArrayLike,
+    q_ne_m: ArrayLike,
     power_w: ArrayLike,
     *,
     bs_power_w: float,
@@ -135,7 +135,7 @@ def avg_secrecy_bps_hz(
     ``max(min(R_ub, R_au) - R_ue, 0)``, what a flown trajectory actually delivers.
     """
     r = rates_bps_hz(
-        q_m,
+        q_ne_m,
         power_w=power_w,
         bs_power_w=bs_power_w,
         gamma0_per_w=gamma0_per_w,

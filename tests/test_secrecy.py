@@ -86,7 +86,7 @@ def test_rates_bad_input(kwargs, field):
 
 
 def test_rates_bad_shape():
-    with pytest.raises(ValueError, match="q_m"):
+    with pytest.raises(ValueError, match="q_ne_m"):
         rates_bps_hz([0.0, 0.0], power_w=1.0, **SCENE)
 
 
