@@ -8,6 +8,7 @@ new implementation is one entry here, nothing in the loop.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import subprocess
@@ -76,7 +77,8 @@ def envelope_for(m: Mission):
 
     accel = ("vehicle.accel_max_mps2", m.vehicle.accel_max_mps2)
     planner_accel = getattr(m.planner, "accel_max_mps2", None)  # the feasible planner's limit
-    if planner_accel is not None and planner_accel > accel[1]:
+    # None: the vehicle's; inf: the paper's unlimited plan (the vehicle key is what binds then)
+    if planner_accel is not None and math.isfinite(planner_accel) and planner_accel > accel[1]:
         accel = ("planner.accel_max_mps2", planner_accel)
     return Envelope(
         accel_mps2=accel,

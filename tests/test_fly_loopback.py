@@ -13,12 +13,12 @@ from flying import ROOT, fly
 
 from groundstation.telemetry.replay import load
 
-# Measured on this machine (lockstep, deterministic: the same on every run), missions/paper.toml:
-# tracking RMSE 33.35 m, flown 2.7243 of 2.9398 bps/Hz planned (0.927), EKF RMSE 0.226 m,
-# 612 setpoints. The bounds are those figures plus a stated margin (10 % of the RMSE, 0.01 of
-# the secrecy ratio), so a regression of that size fails.
-RMSE_M = 33.35
-FLOWN_RATIO = 0.927
+# Measured (lockstep, deterministic: the same on every run), missions/paper.toml with the
+# feasible planner (planner.model = "thrust"): tracking RMSE 0.344 m, flown 2.6032 of 2.6044
+# bps/Hz planned (0.9995), EKF RMSE 0.223 m, 600 setpoints. Bounds: those figures plus a stated
+# margin (20 % of the RMSE, 0.005 of the secrecy ratio), so a regression of that size fails.
+RMSE_M = 0.344
+FLOWN_RATIO = 0.9995
 
 
 def test_mission_completes_lands_and_disarms(paper_flight):
@@ -46,9 +46,9 @@ def test_mission_completes_lands_and_disarms(paper_flight):
 
 def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
     _, _, s = paper_flight
-    assert s["tracking_rmse_m"] <= 1.10 * RMSE_M, s["tracking_rmse_m"]
+    assert s["tracking_rmse_m"] <= 1.20 * RMSE_M, s["tracking_rmse_m"]
     planned, flown = s["avg_secrecy_planned_bps_hz"], s["avg_secrecy_flown_bps_hz"]
-    assert planned > 0 and FLOWN_RATIO - 0.01 <= flown / planned <= 1.0 + 1e-9, (flown, planned)
+    assert planned > 0 and FLOWN_RATIO - 0.005 <= flown / planned <= 1.0 + 1e-9, (flown, planned)
     assert s["ekf_rmse_m"] <= 0.3  # 0.226 m measured, GPS sigma 1 m
 
 
@@ -72,13 +72,13 @@ def test_the_same_mission_and_seed_give_the_same_flight(paper_flight, tmp_path):
 
 def test_raw_gps_and_the_proportional_tracker_fly_the_mission(tmp_path):
     """GpsPassthrough (estimation.method = "raw") and ProportionalTracker (control.controller =
-    "pid"), flown once. Measured: tracking RMSE 40.76 m, flown 2.696 bps/Hz (0.917 of planned)."""
+    "pid"), flown once. Measured: tracking RMSE 2.95 m, flown 0.9951 of planned."""
     r, _, s = fly(tmp_path, "--set", "estimation.method=raw", "--set", "control.controller=pid")
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"]
-    assert s["tracking_rmse_m"] <= 1.10 * 40.76, s["tracking_rmse_m"]
+    assert s["tracking_rmse_m"] <= 1.20 * 2.95, s["tracking_rmse_m"]
     ratio = s["avg_secrecy_flown_bps_hz"] / s["avg_secrecy_planned_bps_hz"]
-    assert ratio >= 0.917 - 0.01, ratio
+    assert ratio >= 0.9951 - 0.005, ratio
     assert s["ekf_rmse_m"] != s["ekf_rmse_m"]  # NaN: no EKF ran (GpsPassthrough has no covariance)
 
 
@@ -120,5 +120,7 @@ def test_every_other_mission_file_flies(mission, tmp_path):
     r, _, s = fly(tmp_path, mission=mission)
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"]
-    # measured: paper-crosswind 0.922 of planned; 0.01 margin
-    assert s["avg_secrecy_flown_bps_hz"] >= 0.91 * s["avg_secrecy_planned_bps_hz"]
+    # measured: paper-crosswind 0.9994 of planned (RMSE 0.434 m), arducopter (on sim-vehicle)
+    # 0.9962 (RMSE 0.70 m); margin 0.005
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.991 * s["avg_secrecy_planned_bps_hz"]
+    assert s["tracking_rmse_m"] <= 1.0
