@@ -121,9 +121,11 @@ class MavlinkLink:
         self.command_long(codec.Cmd.SET_MESSAGE_INTERVAL, msg_id, interval_us)
 
     def request_data_stream(self, stream_id: int, rate_hz: float) -> None:
-        """REQUEST_DATA_STREAM (what MAVProxy's --streamrate sends): a whole group at a rate."""
+        """REQUEST_DATA_STREAM (what MAVProxy's --streamrate sends): a whole group at a rate;
+        ``rate_hz`` 0 stops the group."""
+        on = rate_hz > 0
         self._conn.mav.request_data_stream_send(
-            *self._target(), stream_id, max(1, round(rate_hz)), 1
+            *self._target(), stream_id, max(1, round(rate_hz)) if on else 0, 1 if on else 0
         )
         self.stats.sent["REQUEST_DATA_STREAM"] += 1
 
