@@ -18,20 +18,10 @@ from .config import EkfConfig
 from .linear import linear_model, noise_density_axis
 
 CLIP_STEP_S = 0.1  # RK4 step on clipped pieces [s]; error bound tested in test_clipped.py
-
-
-SWITCH_TOL_MPS2 = 1e-9
-
-
+SWITCH_TOL_MPS2 = 1e-9  # the clip boundary is located to this margin [m/s^2]
 _SWITCH_MAX_ITER = 60
-
-
 _MAX_PIECES = 100_000
-
-
 _I2 = np.eye(2)
-
-
 _I8 = np.eye(8)
 
 
@@ -232,9 +222,14 @@ def _rk4_accumulate(
 
 
 def clipped_flow(
-    x8: np.ndarray, c: np.ndarray, dt_s: float, cfg: EkfConfig, step_s: float = CLIP_STEP_S
+    x8: np.ndarray,
+    v_cmd_ne_mps: np.ndarray,
+    dt_s: float,
+    cfg: EkfConfig,
+    step_s: float = CLIP_STEP_S,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(x, Phi, Q) of the horizontal state over dt_s with the norm-clipped loop.
+    """(x, Phi, Q) of the horizontal state x8 (state rows 0..7) over dt_s with the command
+    c = v_cmd_ne_mps held and the norm-clipped loop.
 
     The interval is cut where |Kp (c - v)| crosses a_max (found to SWITCH_TOL_MPS2 on the RK4
     map): clipped pieces are integrated by RK4 (steps <= step_s) with the exact tangent of the
@@ -243,6 +238,7 @@ def clipped_flow(
     the product of the pieces' tangents. Q = int Phi(t, s) G Qc G^T Phi(t, s)^T ds: trapezoidal
     on each RK4 step, closed form (Gauss-Legendre) on the unclipped remainder.
     """
+    c = v_cmd_ne_mps
     m = _clip_model(cfg)
     x = np.array(x8, dtype=float)
     phi = _I8

@@ -19,9 +19,7 @@ from .state import N_STATE
 from .vertical import ncv_block
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
-
-
-_QUAD_SEGMENT_S = 0.25
+_QUAD_SEGMENT_S = 0.25  # composite Gauss-Legendre: one 6-point rule per segment of this length
 
 
 def _phi_axis(s: np.ndarray, cfg: EkfConfig) -> np.ndarray:
