@@ -6,7 +6,7 @@
 - the numerical cores (planning, control, estimation, secrecy, metrics, frames) import no
   sockets, clocks (time), rerun, pymavlink, subprocess or the simulator, neither themselves nor
   through any groundstation module they import (the closure is followed), and none of the I/O
-  layers (link, telemetry, flight, commands, adapters, cli).
+  layers (link, telemetry, flight, commands, adapters, wiring, cli).
 
 Every import counts, also one inside a function (a lazy import is still a dependency).
 sim_vehicle's own rules are tests/sim_vehicle/test_vehicle_imports.py.
@@ -25,7 +25,7 @@ PKG = Path(groundstation.__file__).parent
 ROOT = PKG.parent
 
 CORES = ("planning", "control", "estimation", "secrecy", "metrics", "frames")
-IO_LAYERS = ("link", "telemetry", "flight", "commands", "adapters", "cli", "__main__")
+IO_LAYERS = ("link", "telemetry", "flight", "commands", "adapters", "wiring", "cli", "__main__")
 FORBIDDEN_IN_CORES = {
     "socket",
     "select",
