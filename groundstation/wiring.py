@@ -76,12 +76,16 @@ def envelope_for(m: Mission):
     from .flight import Envelope
 
     accel = ("vehicle.accel_max_mps2", m.vehicle.accel_max_mps2)
-    planner_accel = getattr(m.planner, "accel_max_mps2", None)  # the feasible planner's limit
-    # None: the vehicle's; inf: the paper's unlimited plan (the vehicle key is what binds then)
-    if planner_accel is not None and math.isfinite(planner_accel) and planner_accel > accel[1]:
-        accel = ("planner.accel_max_mps2", planner_accel)
+    planner_accel = m.planner.accel_max_mps2  # the feasible planner's limit
+    # inf: the paper's unlimited plan (the vehicle key is what binds then)
+    specific_force = False
+    if math.isfinite(planner_accel):
+        specific_force = m.planner.model == "thrust"
+        if specific_force or planner_accel > accel[1]:
+            accel = ("planner.accel_max_mps2", planner_accel)
     return Envelope(
         accel_mps2=accel,
+        accel_is_specific_force=specific_force,
         climb_mps=("vehicle.climb_mps", m.vehicle.climb_mps),
         dt_s=("control.dt_s", m.control.dt_s),
     )

@@ -30,6 +30,10 @@ class Envelope:
     """The mission's demands, each with the key that sets it."""
 
     accel_mps2: tuple[str, float]  # e.g. ("vehicle.accel_max_mps2", 8.0)
+    # True for planner.model = "thrust": the bound is on the specific force |a + k_drag (v - w)|,
+    # which the tilt limit caps (g tan(ANGLE_MAX)); WPNAV_ACCEL caps the kinematic acceleration of
+    # ArduCopter's GUIDED shaping, which those rows do not bound (there, plan with "accel").
+    accel_is_specific_force: bool = False
     climb_mps: tuple[str, float]
     dt_s: tuple[str, float]
 
@@ -38,7 +42,8 @@ def refusals(env: Envelope, params: dict[str, float]) -> list[str]:
     """One line per limit the mission exceeds (empty: flyable)."""
     out = []
     key, accel = env.accel_mps2
-    if "WPNAV_ACCEL" in params and accel > params["WPNAV_ACCEL"] / 100.0 + 1e-9:
+    wpnav_binds = not env.accel_is_specific_force
+    if wpnav_binds and "WPNAV_ACCEL" in params and accel > params["WPNAV_ACCEL"] / 100.0 + 1e-9:
         p = params["WPNAV_ACCEL"]
         out.append(
             f"{key} = {accel:g}: above the vehicle's WPNAV_ACCEL = {p:g} cm/s^2 "
