@@ -359,15 +359,20 @@ def run(args: argparse.Namespace) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         wall_s = time.monotonic() - wall0
+        vehicle_rc = _reap(proc)  # before closing the recording: its exit code is recorded
         sink.close(
             link_stats=link.stats,
             status=status.value,
             reason=reason,
             wall_s=wall_s,
             sim_s=session.sim_elapsed_s,
+            clock=cfg.pacing.value,
+            landed=log.landed,
+            disarmed=log.disarmed,
+            events=log.events,
+            vehicle_exit_code=vehicle_rc,
         )
         link.close()
-        vehicle_rc = _reap(proc)
     summary = _summary(
         mission,
         plan,

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 from .common import fail
 
 NAME = "replay"
-HELP = "recompute a flight's summary figures from its recording alone (--json, --view)"
+HELP = "recompute a flight's summary figures from its recording alone (--json, --view, --web)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -18,7 +19,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--json", action="store_true", help="print the figures as JSON (as in summary.json)"
     )
-    p.add_argument("--view", action="store_true", help="also open the Rerun viewer on the file")
+    p.add_argument(
+        "--view",
+        action="store_true",
+        help="also open the native Rerun viewer on the file (needs a display; exit 1 if it "
+        "cannot open)",
+    )
+    p.add_argument(
+        "--web",
+        action="store_true",
+        help="also serve the file in Rerun's web viewer on 127.0.0.1 and print the URL to open "
+        "in a browser (headless machines, ssh); runs until Ctrl-C",
+    )
 
 
 def _fmt(v) -> str:
@@ -52,9 +64,44 @@ def run(args: argparse.Namespace) -> int:
         for k, v in figures.items():
             print(f"{k:<{width}}  {_fmt(v)}")
     if args.view:
-        from ..telemetry.rerun_sink import open_viewer
+        from ..telemetry.viewer import open_native
 
-        msg = open_viewer(args.recording)
-        if msg:
-            print(msg)
+        result = open_native(args.recording)
+        print(result.message, file=sys.stdout if result.opened else sys.stderr)
+        if not result.opened:
+            return 1
+    if args.web:
+        return _serve(args.recording)
+    return 0
+
+
+def _serve(path: Path) -> int:
+    """Serve the recording in the web viewer on 127.0.0.1 until Ctrl-C; print the URL."""
+    import signal
+    import subprocess
+
+    from ..telemetry.viewer import serve_web
+
+    try:
+        proc, url = serve_web(path)
+    except RuntimeError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    print(f"web viewer: {url}", flush=True)
+    print("(serving on 127.0.0.1 only; over ssh: ssh -L PORT:127.0.0.1:PORT for both ports "
+          "of the URL; Ctrl-C stops)", flush=True)  # fmt: skip
+    previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    try:
+        proc.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
     return 0

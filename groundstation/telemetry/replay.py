@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics
-from ..estimation.metrics import nees as nees_fn
 from . import APPLICATION_ID
 
 _MAIN_COMPONENTS = (
@@ -194,12 +193,6 @@ def _arr(rec: Recording, entity: str, width: int | None = None) -> np.ndarray:
     return a if width is None else a.reshape(-1, width)
 
 
-def _nan_mean(x) -> float:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(np.mean(x)) if len(x) else math.nan
-
-
 def _round(x, nd: int):
     return None if x is None else (x if not math.isfinite(x) else round(float(x), nd))
 
@@ -250,21 +243,19 @@ def flight_metrics(rec: Recording) -> dict:
     ekf_rmse = ekf_nees = math.nan
     cov3 = _arr(rec, "estimate/covariance_ne_m2", 3)
     if len(cov3) == n_ticks:
-        c = cov3[:, [0, 1, 1, 2]].reshape(-1, 2, 2)[sel]
-        err = est - truth
-        ok = np.all(np.isfinite(err), axis=1) & np.all(np.isfinite(c.reshape(-1, 4)), axis=1)
-        ok &= (c[:, 0, 0] > 0) & (c[:, 0, 0] * c[:, 1, 1] - c[:, 0, 1] ** 2 > 0)
+        nees = metrics.position_nees(est - truth, cov3[sel])  # the sink's metrics/nees, exactly
+        ok = np.isfinite(nees)
         if np.any(ok):
             ekf_rmse = metrics.tracking_rmse_m(est[ok], truth[ok])
-            ekf_nees = float(np.mean(nees_fn(err[ok], c[ok])))
+            ekf_nees = float(np.mean(nees[ok]))
 
     t0 = math.nan
-    if "mission/t0_s" in rec.series and len(rec["mission/t0_s"].values):
-        t0 = float(rec["mission/t0_s"].values[0])
+    if "mission/t0_s" in rec.series and len(rec["mission/t0_s"].t_s):
+        t0 = float(rec["mission/t0_s"].t_s[0])  # as the sink took it (integer ns of sim_time)
     flown = math.nan
     if math.isfinite(t0) and "truth/position_ned_m" in rec.series:
         tt = rec["truth/position_ned_m"].t_s
-        after = tt >= rec["mission/t0_s"].t_s[0]
+        after = tt >= t0
         track = _arr(rec, "truth/position_ned_m", 3)[after, :2]
         if len(track) > 1:
             flown = metrics.flown_secrecy_bps_hz(
@@ -294,7 +285,32 @@ def flight_metrics(rec: Recording) -> dict:
     }
     out.update(_link_metrics(rec))
     out.update(_timing(rec))
+    out.update(_flight(rec, m, slots))
     return out
+
+
+def _flight(rec: Recording, m, slots: dict) -> dict:
+    """The keys of summary.json that are not series: the mission, the plan, the outcome."""
+    o = rec.static.get("recording/outcome") or {}
+
+    def js(key):
+        v = _one(o.get(key)) if key in o else None
+        return json.loads(v) if isinstance(v, str) else None
+
+    avg = _one(slots.get("avg_secrecy_bps_hz"))
+    return {
+        "mission": m.name,
+        "clock": _one(o.get("clock")) if "clock" in o else None,
+        "duration_s": m.mission.duration_s,
+        "plan_method": _one(slots.get("method")),
+        "plan_avg_secrecy_bps_hz": None if avg is None else float(avg),
+        "landed": js("landed"),
+        "disarmed": js("disarmed"),
+        "vehicle_exit_code": js("vehicle_exit_code"),
+        "events": js("events") if "events" in o else [],
+        "recording": rec.path.name,
+        "config": m.to_dict(),
+    }
 
 
 def _link_metrics(rec: Recording) -> dict:

@@ -1,17 +1,21 @@
-"""Rerun recording of a flight: the only module of the ground station that imports rerun.
+"""Rerun recording of a flight: the module of the ground station that writes recordings.
 
 The flight loop hands the sink plain numbers (SI, mission NED frame); the sink decides entity paths
 and archetypes. Everything time-varying is on the ``sim_time`` timeline (the vehicle's clock, s since
 its boot) and on ``wall_time``; control ticks are also on the ``tick`` sequence. The schema is
-documented in docs/recording.md (and :data:`SCHEMA`, which the schema test checks).
+documented in docs/recording.md (and :data:`SCHEMA`, which the schema test checks); what the
+viewer shows first is :mod:`.blueprint`.
+
+Times are kept as the recording stores them, integer nanoseconds of ``sim_time``, from the moment
+they enter the sink: the live secrecy and NEES series are computed by the same functions
+(:mod:`groundstation.metrics`) on the same numbers as replay, so they agree exactly.
 
 Logging is batched: rows are buffered per entity and sent with ``send_columns`` every
 ``flush_every_wall_s`` of wall time (0.2 s) or ``flush_every_s`` of simulated time (5 s), whichever
-comes first,
-so a flight costs a few columnar sends rather than thousands of ``log`` calls; the file sink streams
-to disk as it goes, so a killed flight leaves what was flushed. Every figure of ``summary.json`` is
-recomputed from the recording (``replay.flight_metrics``), so its inputs are logged as float64
-Scalars (points are float32 and are for display only).
+comes first, so a flight costs a few columnar sends rather than thousands of ``log`` calls; the
+file sink streams to disk as it goes, so a killed flight leaves what was flushed. Every figure of
+``summary.json`` is recomputed from the recording (``replay.flight_metrics``), so its inputs are
+logged as float64 Scalars (points are float32 and are for display only).
 """
 
 from __future__ import annotations
@@ -19,18 +23,19 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import socket
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 
-from . import APPLICATION_ID, slots
+from .. import metrics
+from ..link import codec
+from . import APPLICATION_ID, blueprint, slots
 from .replay import SCHEMA_VERSION
+from .viewer import find_rerun, has_display
 
 VIEWER_PORT = 9876
 
@@ -44,12 +49,20 @@ SCHEMA: dict[str, str] = {
     "world/scene/start": "Points3D",
     "world/scene/end": "Points3D",
     "world/plan/path": "LineStrips3D",
+    "map/scene/bs": "Points2D",
+    "map/scene/bob": "Points2D",
+    "map/scene/eve": "Points2D",
+    "map/scene/start": "Points2D",
+    "map/scene/end": "Points2D",
+    "map/plan/path": "LineStrips2D",
+    "map/legend": "LineStrips2D",
     "mission/toml": "TextDocument",
     "mission/config": "TextDocument",
     "mission/info": "AnyValues",
     "plan/slots": "AnyValues",
-    # mission start and the plan on sim_time
+    # mission start and the plan on sim_time (each slot logged when the flight reaches it)
     "mission/t0_s": "Scalars",
+    "mission/phase": "TextLog",
     "plan/power_w": "Scalars",
     "secrecy/planned_bps_hz": "Scalars",
     "secrecy/flown_bps_hz": "Scalars",
@@ -57,6 +70,7 @@ SCHEMA: dict[str, str] = {
     "world/truth/position": "Points3D",
     "world/telemetry/global_position": "Points3D",
     "world/telemetry/gps_fix": "Points3D",
+    "map/gps/fixes": "Points2D",
     "truth/position_ned_m": "Scalars",
     "truth/velocity_ned_mps": "Scalars",
     "wind/true_ned_mps": "Scalars",
@@ -78,6 +92,7 @@ SCHEMA: dict[str, str] = {
     "estimate/position_ned_m": "Scalars",
     "estimate/velocity_ne_mps": "Scalars",
     "estimate/covariance_ne_m2": "Scalars",
+    "estimate/position_sigma_ne_m": "Scalars",
     "wind/estimated_ne_mps": "Scalars",
     "metrics/tracking_error_m": "Scalars",
     "metrics/estimate_error_m": "Scalars",
@@ -88,10 +103,19 @@ SCHEMA: dict[str, str] = {
     "control/solve_s": "Scalars",
     "control/status": "TextLog",
     "link/counters": "Scalars",
+    "link/rate_hz": "Scalars",
     "world/reference/position": "Points3D",
     "world/estimate/position": "Points3D",
     "world/estimate/covariance_2sigma": "LineStrips3D",
     "world/control/predicted_path": "LineStrips3D",
+    "map/truth/trail": "LineStrips2D",
+    "map/truth/position": "Points2D",
+    "map/truth/path": "LineStrips2D",
+    "map/estimate/trail": "LineStrips2D",
+    "map/estimate/position": "Points2D",
+    "map/estimate/covariance_2sigma": "LineStrips2D",
+    "map/reference/position": "Points2D",
+    "map/control/predicted_path": "LineStrips2D",
     # at close
     "link/final": "AnyValues",
     "recording/outcome": "AnyValues",
@@ -100,85 +124,25 @@ SCHEMA: dict[str, str] = {
 OPTIONAL = {
     "world/estimate/covariance_2sigma",
     "world/control/predicted_path",
+    "map/estimate/covariance_2sigma",
+    "map/control/predicted_path",
+    "map/truth/path",
     "control/status",
     "vehicle/statustext",
     "vehicle/landed_state",
     "link/telemetry_age_s",
 }
-# Names of the instances of the multi-valued series (shown as the plot's legend).
-SERIES_NAMES: dict[str, list[str]] = {
-    "truth/position_ned_m": ["north", "east", "down"],
-    "truth/velocity_ned_mps": ["north", "east", "down"],
-    "wind/true_ned_mps": ["north", "east", "down"],
-    "telemetry/gps/fix_type_satellites": ["fix_type", "satellites"],
-    "tick/truth_ne_m": ["north", "east"],
-    "reference/position_ne_m": ["north", "east"],
-    "reference/velocity_ne_mps": ["north", "east"],
-    "estimate/position_ned_m": ["north", "east", "down"],
-    "estimate/velocity_ne_mps": ["north", "east"],
-    "estimate/covariance_ne_m2": ["nn", "ne", "ee"],
-    "wind/estimated_ne_mps": ["north", "east"],
-    "link/counters": ["received", "sent", "lost"],
-}
+RATE_WINDOW_S = 1.0  # link/rate_hz: counter differences over the last second of ticks
+SETTLE_MARGIN_S = 5.0  # the plots' window: the mission, plus this much on either side
+
+
+def _ns(t_s: float) -> int:
+    """A time on ``sim_time`` as the recording stores it (integer nanoseconds)."""
+    return round(float(t_s) * 1e9)
 
 
 def _ned3(p) -> list[float]:
     return [float(p[0]), float(p[1]), float(p[2]) if len(p) > 2 else 0.0]
-
-
-def default_blueprint() -> rrb.Blueprint:
-    """Top-down map and 3D view of the scene, time series of tracking, secrecy, estimator, link."""
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(
-                    name="Map (top-down)",
-                    origin="/world",
-                    eye_controls=rrb.EyeControls3D(
-                        kind=rrb.Eye3DKind.Orbital,
-                        position=[300.0, 200.0, -1500.0],  # above the scene (NED: up is -z)
-                        look_target=[300.0, 200.0, 0.0],
-                        eye_up=[1.0, 0.0, 0.0],  # north up
-                    ),
-                ),
-                rrb.Spatial3DView(name="3D", origin="/world"),
-            ),
-            rrb.Vertical(
-                rrb.TimeSeriesView(
-                    name="Tracking error (m)",
-                    origin="/",
-                    contents=["/metrics/tracking_error_m", "/metrics/estimate_error_m"],
-                ),
-                rrb.TimeSeriesView(
-                    name="Secrecy rate (bps/Hz): planned vs flown",
-                    origin="/secrecy",
-                ),
-                rrb.TimeSeriesView(
-                    name="Estimator health",
-                    origin="/",
-                    contents=[
-                        "/metrics/nees",
-                        "/estimate/covariance_ne_m2",
-                        "/wind/**",
-                    ],
-                ),
-                rrb.TimeSeriesView(
-                    name="Link and vehicle",
-                    origin="/",
-                    contents=[
-                        "/link/counters",
-                        "/link/telemetry_age_s",
-                        "/vehicle/armed",
-                        "/vehicle/custom_mode",
-                    ],
-                ),
-                rrb.TextLogView(name="Events", origin="/vehicle"),
-            ),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline="sim_time"),
-        collapse_panels=False,
-    )
 
 
 def _viewer_listening(port: int) -> bool:
@@ -195,41 +159,24 @@ def _viewer_sink(say) -> object | None:
     if _viewer_listening(VIEWER_PORT):
         say(f"viewer: streaming to the viewer at 127.0.0.1:{VIEWER_PORT}")
         return rr.GrpcSink(url)
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    if not has_display():
         say(
             "viewer: no display (DISPLAY/WAYLAND_DISPLAY unset) and no viewer listening on "
-            f"127.0.0.1:{VIEWER_PORT}: saving the recording only"
+            f"127.0.0.1:{VIEWER_PORT}: saving the recording only (replay it with "
+            "`groundstation replay RECORDING --web`)"
         )
         return None
-    if shutil.which("rerun") is None:
-        say("viewer: the `rerun` viewer executable is not on PATH: saving the recording only")
+    exe = find_rerun()
+    if exe is None:
+        say("viewer: the rerun viewer is not installed: saving the recording only")
         return None
     try:
-        rr.spawn(port=VIEWER_PORT, connect=False)
+        rr.spawn(port=VIEWER_PORT, connect=False, executable_path=exe)
     except Exception as e:  # noqa: BLE001 - whatever the spawn fails with, the flight goes on
         say(f"viewer: could not start the Rerun viewer ({e}): saving the recording only")
         return None
     say(f"viewer: spawned a Rerun viewer on port {VIEWER_PORT}")
     return rr.GrpcSink(url)
-
-
-def open_viewer(path: Path) -> str:
-    """Open the Rerun viewer on a saved recording (a detached process); the line to print."""
-    import subprocess
-
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        return "viewer: no display (DISPLAY/WAYLAND_DISPLAY unset): cannot open the viewer here"
-    exe = shutil.which("rerun")
-    if exe is None:
-        return "viewer: the `rerun` viewer executable is not on PATH"
-    subprocess.Popen(
-        [exe, str(path)],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    return f"viewer: opened {path}"
 
 
 class RerunSink:
@@ -264,28 +211,39 @@ class RerunSink:
             if grpc is not None:
                 sinks.append(grpc)
                 self.viewer = True
-        self._rec.set_sinks(*sinks, default_blueprint=default_blueprint())
+        self._rec.set_sinks(*sinks)
         self._rec.send_recording_name(recording_name)
         self._rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_DOWN, static=True)
-        for entity, names in SERIES_NAMES.items():
-            self._rec.log(entity, rr.SeriesLines(names=names), static=True)
-        self._scalars: dict[str, list[tuple]] = defaultdict(list)
-        self._points: dict[str, list[tuple]] = defaultdict(list)
-        self._paths: dict[str, list[tuple]] = defaultdict(list)
-        self._tick_index: list[tuple[float, float, int]] = []
+        for entity, style in blueprint.series_styles():
+            self._rec.log(entity, style, static=True)
+        for entity, style in blueprint.entity_styles():
+            self._rec.log(entity, style, static=True)
+        # entity -> rows (t_ns, wall_s, k, value); kind decides the archetype at flush
+        self._rows: dict[tuple[str, str], list[tuple]] = defaultdict(list)
+        self._tick_index: list[tuple[int, float, int]] = []
         self._tick_vals: dict[str, list] = defaultdict(list)
         self._flush_every_s = flush_every_s
         self._flush_every_wall_s = flush_every_wall_s
         self._last_flush_t_s = -math.inf
         self._last_flush_wall_s = time.monotonic()
         self._mission = None
-        self._plan_t_s = self._plan_power_w = None
-        self._t0_s: float | None = None
+        self._plan_t_s = self._plan_power_w = self._plan_pos_m = None
+        self._planned_bps_hz: np.ndarray | None = None
+        self._altitude_m = math.nan
+        self._duration_s = math.nan
+        self._bounds_en_m = None
+        self._eye = None
+        self._t0_ns: int | None = None
         self._slot_t_s: np.ndarray | None = None
-        self._next_slot = 0
-        self._truth_t: list[float] = []
+        self._next_flown_slot = 0
+        self._next_planned_slot = 0
+        self._truth_t: list[float] = []  # s, from integer ns (as replay reads them)
         self._truth_ne: list[tuple[float, float]] = []
+        self._last_tick_t_s = -math.inf
+        self._in_mission = False
         self._last_status: str | None = None
+        self._prev_map: dict[str, list[float]] = {}  # trail entity -> last map point
+        self._counters: deque = deque()  # (t_s, received, sent, lost) of the last second
         self.cost_s = 0.0  # wall s spent inside the sink, all of the flight
         self.loop_cost_s = 0.0  # ... of which from the first control tick on
         self._loop_cost_at_last_tick_s = 0.0  # ... up to the last tick (the loop's own cost)
@@ -320,28 +278,41 @@ class RerunSink:
         float64 plan and mission go in ``plan/slots`` and ``mission/config`` (JSON) for replay.
         """
         t_cpu = time.perf_counter()
-        colors = {
-            "bs": [80, 80, 255],
-            "bob": [40, 200, 40],
-            "eve": [230, 40, 40],
-            "start": [200, 200, 200],
-            "end": [120, 120, 120],
-        }
         for name, (n, e) in nodes_m.items():
+            label, colour = blueprint.NODE_STYLE.get(name, (name, blueprint.DARK))
             self._rec.log(
                 f"world/scene/{name}",
-                rr.Points3D(
-                    [[n, e, 0.0]],
-                    radii=4.0,
-                    colors=[colors.get(name, [255, 255, 255])],
-                    labels=[name],
+                rr.Points3D([[n, e, 0.0]], radii=4.0, colors=[colour], labels=[label]),
+                static=True,
+            )
+            self._rec.log(
+                f"map/scene/{name}",
+                rr.Points2D(
+                    [blueprint.en_of(n, e)],
+                    radii=blueprint.ui(5.0 if name in ("bs", "bob", "eve") else 3.5),
+                    colors=[colour],
+                    labels=[label],
+                    show_labels=True,
+                    draw_order=30.0,
                 ),
                 static=True,
             )
         pos = np.asarray(plan_position_m, float).reshape(-1, 2)
         path = np.column_stack([pos, np.full(len(pos), -altitude_m)])
         self._rec.log(
-            "world/plan/path", rr.LineStrips3D([path], colors=[[255, 200, 0]]), static=True
+            "world/plan/path",
+            rr.LineStrips3D([path], colors=[blueprint.ORANGE], radii=blueprint.ui(2.0)),
+            static=True,
+        )
+        self._rec.log(
+            "map/plan/path",
+            rr.LineStrips2D(
+                [[blueprint.en_of(n, e) for n, e in pos]],
+                colors=[blueprint.ORANGE],
+                radii=blueprint.ui(2.0),
+                draw_order=10.0,
+            ),
+            static=True,
         )
         self._plan_t_s = np.asarray(plan_time_s, float).reshape(-1)
         self._plan_power_w = np.asarray(plan_power_w, float).reshape(-1)
@@ -363,6 +334,8 @@ class RerunSink:
         )
         self._mission = mission
         self._altitude_m = float(altitude_m)
+        if n_ticks is not None and dt_s is not None:
+            self._duration_s = n_ticks * dt_s
         config = {} if mission is None else mission.to_dict()
         self._rec.log(
             "mission/config",
@@ -379,40 +352,115 @@ class RerunSink:
             ),
             static=True,
         )
+        if mission is not None:
+            self._planned_bps_hz = metrics.secrecy_per_slot_bps_hz(
+                pos, self._plan_power_w, radio=mission.radio, scene=mission.scene,
+                altitude_m=self._altitude_m,
+            )  # fmt: skip
+        self._fit_views(nodes_m, pos, altitude_m)
+        self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
         self._charge(time.perf_counter() - t_cpu)
+
+    def _fit_views(self, nodes_m, plan_m, altitude_m: float) -> None:
+        """The map's bounds (every node and the plan, 12 % margin, a legend strip) and 3D eye."""
+        pts = np.vstack([np.asarray(list(nodes_m.values()), float).reshape(-1, 2), plan_m])
+        n0, e0 = pts.min(axis=0)
+        n1, e1 = pts.max(axis=0)
+        span = max(n1 - n0, e1 - e0, 50.0)
+        m = 0.12 * span
+        n0, n1, e0, e1 = n0 - m, n1 + m, e0 - m, e1 + m
+        # The legend: short strips in a column left of the scene, from the top (north); a label
+        # is centred on its strip, so the strips sit a label's half-width inside the column.
+        legend_w = 0.34 * span
+        x0 = e0 - legend_w
+        step = 0.055 * span
+        strips, colours, labels, radii = [], [], [], []
+        for i, (label, colour, width) in enumerate(blueprint.LEGEND):
+            y = -(n1 - (i + 0.6) * step)
+            strips.append([[x0 + 0.12 * span, y], [x0 + 0.22 * span, y]])
+            colours.append(colour)
+            labels.append(label)
+            radii.append(width)
+        self._rec.log(
+            "map/legend",
+            rr.LineStrips2D(
+                strips, colors=colours, labels=labels, radii=rr.Radius.ui_points(radii),
+                show_labels=True,
+            ),
+            static=True,
+        )  # fmt: skip
+        self._bounds_en_m = ((x0, e1), (n0, n1))
+        c = [(n0 + n1) / 2, (e0 + e1) / 2, -altitude_m / 2]
+        # from the south-west, above: every node and the flight level in frame
+        self._eye = ([c[0] - 1.1 * span, c[1] - 0.9 * span, -0.9 * span - altitude_m], c)
+
+    def blueprint(self):
+        """The blueprint for what is known now (scene bounds; the mission window once started)."""
+        window = None
+        if self._t0_ns is not None:
+            t0 = self._t0_ns * 1e-9
+            end = t0 + (self._duration_s if math.isfinite(self._duration_s) else 60.0)
+            if self._last_tick_t_s > end:
+                end = self._last_tick_t_s  # the settling on the end point is part of the story
+            window = (t0 - SETTLE_MARGIN_S, end + SETTLE_MARGIN_S)
+        return blueprint.default_blueprint(
+            bounds_en_m=self._bounds_en_m, window_s=window, eye=self._eye
+        )
 
     # ----------------------------------------------------------------- the flight loop's seam
     def on_record(self, t_s: float, rec, p_ned_m) -> None:
         """One decoded telemetry record (``link.codec``), with its position in the mission frame."""
         t_cpu = time.perf_counter()
-        kind = type(rec).__name__
-        if kind == "Heartbeat":
-            self.scalar("vehicle/armed", t_s, float(rec.armed))
-            self.scalar("vehicle/custom_mode", t_s, float(rec.custom_mode))
-        elif kind == "GlobalPosition":
-            self.point("world/telemetry/global_position", rec.t_s, p_ned_m)
-            self.scalar("telemetry/global_position/rel_alt_m", rec.t_s, rec.rel_alt_m)
-            self.scalar("link/telemetry_age_s", t_s, t_s - rec.t_s)
-        elif kind == "GpsFix":
-            self.point("world/telemetry/gps_fix", rec.t_s, p_ned_m)
-            sats = math.nan if rec.satellites is None else rec.satellites
-            self.scalar("telemetry/gps/fix_type_satellites", rec.t_s, (rec.fix_type, sats))
-        elif kind == "TrueState":
-            self.point("world/truth/position", t_s, p_ned_m)
-            self.scalar("truth/position_ned_m", t_s, p_ned_m)
-            self.scalar("truth/velocity_ned_mps", t_s, rec.v_ned_mps)
-            self._truth_t.append(t_s)
-            self._truth_ne.append((float(p_ned_m[0]), float(p_ned_m[1])))
-        elif kind == "TrueWind":
-            self.scalar("wind/true_ned_mps", t_s, rec.wind_ned_mps)
-        elif kind == "LandedState":
-            self.scalar("vehicle/landed_state", t_s, rec.landed_state)
-        elif kind == "StatusText":
-            self.text("vehicle/statustext", t_s, rec.text)
+        handler = self._RECORDS.get(type(rec))
+        if handler is not None:
+            handler(self, t_s, rec, p_ned_m)
         self.maybe_flush(t_s)  # take-off and landing have no ticks: records flush too
         self._charge(time.perf_counter() - t_cpu)
 
+    def _heartbeat(self, t_s, rec: codec.Heartbeat, _p) -> None:
+        self.scalar("vehicle/armed", t_s, float(rec.armed))
+        self.scalar("vehicle/custom_mode", t_s, float(rec.custom_mode))
+
+    def _global_position(self, t_s, rec: codec.GlobalPosition, p_ned_m) -> None:
+        self.point("world/telemetry/global_position", rec.t_s, p_ned_m)
+        self.scalar("telemetry/global_position/rel_alt_m", rec.t_s, rec.rel_alt_m)
+        self.scalar("link/telemetry_age_s", t_s, t_s - rec.t_s)
+
+    def _gps_fix(self, t_s, rec: codec.GpsFix, p_ned_m) -> None:
+        self.point("world/telemetry/gps_fix", rec.t_s, p_ned_m)
+        if p_ned_m is not None:
+            self.point2("map/gps/fixes", rec.t_s, p_ned_m)
+        sats = math.nan if rec.satellites is None else rec.satellites
+        self.scalar("telemetry/gps/fix_type_satellites", rec.t_s, (rec.fix_type, sats))
+
+    def _true_state(self, t_s, rec: codec.TrueState, p_ned_m) -> None:
+        self.point("world/truth/position", t_s, p_ned_m)
+        self.scalar("truth/position_ned_m", t_s, p_ned_m)
+        self.scalar("truth/velocity_ned_mps", t_s, rec.v_ned_mps)
+        self._truth_t.append(_ns(t_s) * 1e-9)
+        self._truth_ne.append((float(p_ned_m[0]), float(p_ned_m[1])))
+
+    def _true_wind(self, t_s, rec: codec.TrueWind, _p) -> None:
+        self.scalar("wind/true_ned_mps", t_s, rec.wind_ned_mps)
+
+    def _landed_state(self, t_s, rec: codec.LandedState, _p) -> None:
+        self.scalar("vehicle/landed_state", t_s, rec.landed_state)
+
+    def _status_text(self, t_s, rec: codec.StatusText, _p) -> None:
+        self.text("vehicle/statustext", t_s, rec.text)
+
+    _RECORDS = {
+        codec.Heartbeat: _heartbeat,
+        codec.GlobalPosition: _global_position,
+        codec.GpsFix: _gps_fix,
+        codec.TrueState: _true_state,
+        codec.TrueWind: _true_wind,
+        codec.LandedState: _landed_state,
+        codec.StatusText: _status_text,
+    }
+
     def on_event(self, t_s: float, text: str) -> None:
+        """A flight event (mode change, hold, abort, parameter change): the Events view."""
         t_cpu = time.perf_counter()
         self.text("vehicle/events", t_s, text)
         self._charge(time.perf_counter() - t_cpu)
@@ -422,9 +470,13 @@ class RerunSink:
         t_cpu = time.perf_counter()
         t, ref, alt, k = tick.t_s, tick.ref, tick.altitude_m, tick.k
         self.ticks += 1
-        if self._t0_s is None:
+        if self._t0_ns is None:
             self._start_mission(t - tick.t_mission_s)
-        self._tick_index.append((t, time.time(), k))
+        if self._in_mission and not tick.in_mission:
+            self.text("mission/phase", t, "mission end: duration reached, settling on the end")
+        self._in_mission = bool(tick.in_mission)
+        self._last_tick_t_s = t
+        self._tick_index.append((_ns(t), time.time(), k))
         v = self._tick_vals
         truth = tick.truth_ned_m
         tn, te = (math.nan, math.nan) if truth is None else (float(truth[0]), float(truth[1]))
@@ -442,11 +494,8 @@ class RerunSink:
         # NaN without a covariance, so every tick series has one row per tick.
         # p_n, p_e lead the EKF state (estimation.models.STATE_NAMES).
         c = np.full((2, 2), np.nan) if cov is None else np.asarray(cov, float)[:2, :2]
-        nees = math.nan
-        if math.isfinite(en + ee + tn + te) and np.all(np.isfinite(c)):
-            if c[0, 0] > 0 and c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0] > 0:
-                e = np.array([en - tn, ee - te])
-                nees = float(e @ np.linalg.solve(c, e))
+        c3 = (c[0, 0], c[0, 1], c[1, 1])
+        nees = float(metrics.position_nees([en - tn, ee - te], c3)[0])
         out = tick.control
         vc = tick.v_cmd_ned_mps
         v["tick/k"].append(k)
@@ -457,7 +506,10 @@ class RerunSink:
         v["reference/velocity_ne_mps"].append((ref[2], ref[3]))
         v["estimate/position_ned_m"].append((en, ee, ed))
         v["estimate/velocity_ne_mps"].append((vn, ve))
-        v["estimate/covariance_ne_m2"].append((c[0, 0], c[0, 1], c[1, 1]))
+        v["estimate/covariance_ne_m2"].append(c3)
+        v["estimate/position_sigma_ne_m"].append(
+            tuple(math.sqrt(x) if x >= 0 else math.nan for x in (c3[0], c3[2]))
+        )
         v["wind/estimated_ne_mps"].append((dn, de))
         v["metrics/tracking_error_m"].append(math.hypot(tn - ref[0], te - ref[1]))
         v["metrics/estimate_error_m"].append(math.hypot(en - tn, ee - te))
@@ -467,7 +519,13 @@ class RerunSink:
         v["control/setpoint/v_down_mps"].append(vc[2])
         v["control/solve_s"].append(math.nan if out is None else out.solve_s)
         v["link/counters"].append((tick.link_received, tick.link_sent, tick.link_lost))
+        v["link/rate_hz"].append(self._rates(t, tick))
         self.point("world/reference/position", t, [ref[0], ref[1], -alt], k)
+        self.point2("map/reference/position", t, ref[:2], k)
+        if truth is not None:
+            self.trail("map/truth/trail", "map/truth/position", t, truth, k)
+        if est is not None:
+            self.trail("map/estimate/trail", "map/estimate/position", t, [en, ee], k)
         if cov is not None and k % 5 == 0:
             ell = slots.covariance_ellipse_ne([en, ee], c)
             if ell is not None:
@@ -477,6 +535,7 @@ class RerunSink:
                     np.column_stack([ell, np.full(len(ell), ed)]),
                     k,
                 )
+                self.path2("map/estimate/covariance_2sigma", t, ell, k)
         if out is not None:
             if out.status != self._last_status:
                 self.text("control/status", t, str(out.status))
@@ -489,75 +548,112 @@ class RerunSink:
                     np.column_stack([pm, np.full(len(pm), -alt)]),
                     k,
                 )
+                self.path2("map/control/predicted_path", t, pm, k)
         self.maybe_flush(t)
         self._charge(time.perf_counter() - t_cpu)
         self._loop_cost_at_last_tick_s = self.loop_cost_s
 
+    def _rates(self, t_s: float, tick) -> tuple[float, float, float]:
+        """Messages per second of vehicle time over the last :data:`RATE_WINDOW_S` of ticks."""
+        now = (t_s, tick.link_received, tick.link_sent, tick.link_lost)
+        self._counters.append(now)
+        while len(self._counters) > 2 and t_s - self._counters[1][0] >= RATE_WINDOW_S:
+            self._counters.popleft()
+        first = self._counters[0]
+        dt = t_s - first[0]
+        if dt <= 0:
+            return (math.nan, math.nan, math.nan)
+        return tuple((now[i] - first[i]) / dt for i in (1, 2, 3))
+
     def _start_mission(self, t0_s: float) -> None:
-        """Mission start (end of take-off): the t0, the plan on the sim_time timeline."""
-        self._t0_s = float(t0_s)
-        self.scalar("mission/t0_s", t0_s, t0_s)
-        if self._plan_t_s is None:
-            return
-        self._slot_t_s = self._t0_s + self._plan_t_s
-        for ti, pw in zip(self._slot_t_s, self._plan_power_w, strict=True):
-            self.scalar("plan/power_w", ti, pw)
-        if self._mission is not None:
-            planned = slots.secrecy_per_slot_bps_hz(
-                self._plan_pos_m,
-                self._plan_power_w,
-                radio=self._mission.radio,
-                scene=self._mission.scene,
-                altitude_m=self._altitude_m,
-            )
-            for ti, r in zip(self._slot_t_s, planned, strict=True):
-                self.scalar("secrecy/planned_bps_hz", ti, r)
+        """Mission start (end of take-off): t0, the slot times, the mission window's blueprint."""
+        self._t0_ns = _ns(t0_s)
+        t0 = self._t0_ns * 1e-9
+        self.scalar("mission/t0_s", t0, t0)
+        self.text("mission/phase", t0, "mission start: take-off done, following the plan")
+        if self._plan_t_s is not None:
+            self._slot_t_s = t0 + self._plan_t_s
+        self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
 
-    def _flown_slots(self) -> None:
-        """Secrecy of the slots the true track now covers (true position, planned power)."""
-        if self._mission is None or self._slot_t_s is None or len(self._truth_t) < 2:
-            return
-        from ..metrics import positions_at
+    def _reached_slots(self, t_end_s: float, *, final: bool = False) -> None:
+        """Log the planned and flown secrecy of the slots the flight has now reached.
 
-        t_last = self._truth_t[-1]
-        i0 = self._next_slot
-        i1 = int(np.searchsorted(self._slot_t_s, t_last, side="right"))
-        if i1 <= i0:
+        Planned: the slots up to the last tick (nothing is logged in the future of the data).
+        Flown: the slots the true track now covers (:func:`metrics.flown_secrecy_per_slot_bps_hz`
+        on the track from the mission start on, as replay computes it). ``final``: every slot's
+        plan, at close.
+        """
+        if self._slot_t_s is None:
             return
-        # The track from the mission start on, as replay takes it (flown_secrecy's definition).
-        # Times as the recording holds them (integer ns on sim_time), so that a record stamped
-        # 23.5 s belongs to a mission that started at 23.500000000000064 s, as on replay.
-        tt = np.round(np.asarray(self._truth_t) * 1e9).astype(np.int64) * 1e-9
-        after = tt >= round(self._t0_s * 1e9) * 1e-9
-        q = positions_at(self._slot_t_s[i0:i1], tt[after], np.asarray(self._truth_ne)[after])
-        rates = slots.secrecy_per_slot_bps_hz(
-            q,
-            self._plan_power_w[i0:i1],
+        st = self._slot_t_s
+        i0 = self._next_planned_slot
+        i1 = len(st) if final else int(np.searchsorted(st, t_end_s, side="right"))
+        for i in range(i0, i1):
+            self.scalar("plan/power_w", st[i], self._plan_power_w[i])
+            if self._planned_bps_hz is not None:
+                self.scalar("secrecy/planned_bps_hz", st[i], self._planned_bps_hz[i])
+        self._next_planned_slot = max(i0, i1)
+        if self._mission is None or len(self._truth_t) < 2:
+            return
+        j0 = self._next_flown_slot
+        j1 = int(np.searchsorted(st, self._truth_t[-1], side="right"))
+        if j1 <= j0:
+            return
+        tt = np.asarray(self._truth_t)
+        after = tt >= self._t0_ns * 1e-9
+        rates = metrics.flown_secrecy_per_slot_bps_hz(
+            truth_t_s=tt[after],
+            truth_m=np.asarray(self._truth_ne)[after],
+            slot_t_s=st[j0:j1],
+            power_w=self._plan_power_w[j0:j1],
             radio=self._mission.radio,
             scene=self._mission.scene,
             altitude_m=self._altitude_m,
         )
-        for ti, r in zip(self._slot_t_s[i0:i1], rates, strict=True):
+        for ti, r in zip(st[j0:j1], rates, strict=True):
             self.scalar("secrecy/flown_bps_hz", ti, r)
-        self._next_slot = i1
+        self._next_flown_slot = j1
 
     # ----------------------------------------------------------------- buffered time series
     def scalar(self, entity: str, t_s: float, value) -> None:
         """Buffer one float64 sample (a number, or a short vector of the same units) at ``t_s``."""
-        self._scalars[entity].append((t_s, time.time(), value))
+        self._rows[(entity, "scalar")].append((_ns(t_s), time.time(), -1, value))
 
     def point(self, entity: str, t_s: float, p_ned_m, k: int = -1) -> None:
         """Buffer one 3D point (mission NED, m; float32 in the recording: display only)."""
-        self._points[entity].append((t_s, time.time(), _ned3(p_ned_m), k))
+        self._rows[(entity, "points3")].append((_ns(t_s), time.time(), k, _ned3(p_ned_m)))
+
+    def point2(self, entity: str, t_s: float, p_ned_m, k: int = -1) -> None:
+        """Buffer one map point (from NED m: x east, y -north)."""
+        self._rows[(entity, "points2")].append(
+            (_ns(t_s), time.time(), k, blueprint.en_of(p_ned_m[0], p_ned_m[1]))
+        )
+
+    def trail(self, trail_entity: str, point_entity: str, t_s: float, p_ned_m, k: int) -> None:
+        """The map's current position, and one segment of its trail (from the previous tick)."""
+        xy = blueprint.en_of(p_ned_m[0], p_ned_m[1])
+        prev = self._prev_map.get(trail_entity, xy)
+        self._prev_map[trail_entity] = xy
+        self._rows[(point_entity, "points2")].append((_ns(t_s), time.time(), k, xy))
+        self._rows[(trail_entity, "strips2")].append((_ns(t_s), time.time(), k, [prev, xy]))
 
     def path(self, entity: str, t_s: float, path_ned_m, k: int = -1) -> None:
         """Buffer a whole path (predicted path, covariance ellipse) at one instant, (n, 3) NED m."""
-        self._paths[entity].append((t_s, time.time(), np.asarray(path_ned_m, float), k))
+        self._rows[(entity, "strips3")].append(
+            (_ns(t_s), time.time(), k, np.asarray(path_ned_m, float))
+        )
+
+    def path2(self, entity: str, t_s: float, path_ne_m, k: int = -1) -> None:
+        """Buffer a map path at one instant, from (n, 2) NED m."""
+        p = np.asarray(path_ne_m, float).reshape(-1, 2)
+        self._rows[(entity, "strips2")].append(
+            (_ns(t_s), time.time(), k, np.column_stack([p[:, 1], -p[:, 0]]))
+        )
 
     def text(self, entity: str, t_s: float, text: str) -> None:
         """Events (mode changes, status texts) are rare: logged at once."""
         self._rec.reset_time()
-        self._rec.set_time("sim_time", duration=t_s)
+        self._rec.set_time("sim_time", duration=np.timedelta64(_ns(t_s), "ns"))
         self._rec.set_time("wall_time", timestamp=time.time())
         self._rec.log(entity, rr.TextLog(text))
 
@@ -575,21 +671,34 @@ class RerunSink:
     def _indexes(rows) -> list:
         n = len(rows)
         idx = [
-            rr.TimeColumn("sim_time", duration=np.fromiter((r[0] for r in rows), float, n)),
+            rr.TimeColumn(
+                "sim_time", duration=np.fromiter((r[0] for r in rows), np.int64, n).view("m8[ns]")
+            ),
             rr.TimeColumn("wall_time", timestamp=np.fromiter((r[1] for r in rows), float, n)),
         ]
-        if len(rows[0]) > 3 and rows[0][3] >= 0:
-            idx.append(rr.TimeColumn("tick", sequence=np.fromiter((r[3] for r in rows), int, n)))
+        if rows[0][2] >= 0:
+            idx.append(rr.TimeColumn("tick", sequence=np.fromiter((r[2] for r in rows), int, n)))
         return idx
+
+    _COLUMNS = {
+        "scalar": lambda v: rr.Scalars.columns(scalars=np.asarray(v, float)),
+        "points3": lambda v: rr.Points3D.columns(positions=np.asarray(v, float)),
+        "points2": lambda v: rr.Points2D.columns(positions=np.asarray(v, float)),
+        "strips3": lambda v: rr.LineStrips3D.columns(strips=v),
+        "strips2": lambda v: rr.LineStrips2D.columns(strips=v),
+    }
 
     def flush(self) -> None:
         """Send every buffered row (columnar, one send per entity), then let the file sink write."""
         self.flush_count += 1
-        self._flown_slots()
+        self._reached_slots(self._last_tick_t_s)
         if self._tick_index:
             n = len(self._tick_index)
             idx = [
-                rr.TimeColumn("sim_time", duration=np.array([r[0] for r in self._tick_index])),
+                rr.TimeColumn(
+                    "sim_time",
+                    duration=np.array([r[0] for r in self._tick_index], np.int64).view("m8[ns]"),
+                ),
                 rr.TimeColumn("wall_time", timestamp=np.array([r[1] for r in self._tick_index])),
                 rr.TimeColumn("tick", sequence=np.array([r[2] for r in self._tick_index])),
             ]
@@ -603,28 +712,12 @@ class RerunSink:
                 )
                 vals.clear()
             self._tick_index.clear()
-        for entity, rows in self._scalars.items():
-            if rows:
-                v = np.asarray([r[2] for r in rows], float)
-                self._rec.send_columns(
-                    entity, indexes=self._indexes(rows), columns=rr.Scalars.columns(scalars=v)
-                )
-                rows.clear()
-        for entity, rows in self._points.items():
-            if rows:
-                xyz = np.array([r[2] for r in rows])
-                self._rec.send_columns(
-                    entity,
-                    indexes=self._indexes(rows),
-                    columns=rr.Points3D.columns(positions=xyz),
-                )
-                rows.clear()
-        for entity, rows in self._paths.items():
+        for (entity, kind), rows in self._rows.items():
             if rows:
                 self._rec.send_columns(
                     entity,
                     indexes=self._indexes(rows),
-                    columns=rr.LineStrips3D.columns(strips=[r[2] for r in rows]),
+                    columns=self._COLUMNS[kind]([r[3] for r in rows]),
                 )
                 rows.clear()
 
@@ -636,11 +729,22 @@ class RerunSink:
         reason: str = "",
         wall_s: float = math.nan,
         sim_s: float = math.nan,
+        clock: str = "",
+        landed: bool | None = None,
+        disarmed: bool | None = None,
+        events: list[str] | None = None,
+        vehicle_exit_code: int | None = None,
     ) -> None:
-        """Flush, log the link's final counters and the flight's outcome, close the file."""
+        """Flush, log the link's final counters and the flight's outcome, close the file.
+
+        The outcome holds what summary.json reports beyond the recorded series (``clock``, the
+        landing, the loop's own event list, the vehicle process's exit code) so that replay
+        reproduces every key of summary.json.
+        """
         if self.closed:
             return
         t_cpu = time.perf_counter()
+        self._reached_slots(self._last_tick_t_s, final=True)
         self.flush()
         if link_stats is not None:
             self._rec.log(
@@ -666,9 +770,23 @@ class RerunSink:
                 sink_cost_s=np.array([self.cost_s], float),
                 sink_loop_cost_s=np.array([self._loop_cost_at_last_tick_s], float),
                 ticks=np.array([self.ticks], np.int64),
+                clock=clock,
+                # JSON: null when unknown (a flight that never got that far, or not given)
+                landed=json.dumps(landed),
+                disarmed=json.dumps(disarmed),
+                events=json.dumps(list(events or [])),
+                vehicle_exit_code=json.dumps(vehicle_exit_code),
             ),
             static=True,
         )
+        if len(self._truth_ne) > 1:  # the whole flown path, thin: visible at any time cursor
+            self._rec.log(
+                "map/truth/path",
+                rr.LineStrips2D([[blueprint.en_of(n, e) for n, e in self._truth_ne]]),
+                static=True,
+            )
+        if self._t0_ns is not None:  # the final mission window, settling included
+            self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
         self._rec.flush(timeout_sec=10.0)
         self._rec.disconnect()
         self.closed = True

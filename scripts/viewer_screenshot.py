@@ -1,0 +1,281 @@
+#!/usr/bin/env python3
+"""Serve a flight recording in Rerun's web viewer and screenshot it with headless Chromium.
+
+    python scripts/viewer_screenshot.py RECORDING.rrd OUT.png [--when SIM_S] [--zoom N]
+                                        [--wait-s 30] [--size 1600x1000] [--json]
+
+What it does, with nothing but what is installed (no download at run time):
+
+1. serves the recording with the web viewer that rerun-sdk ships (``groundstation replay
+   --web``'s own server: ``rerun --serve-web`` bound to 127.0.0.1 on free ports);
+2. starts Debian's ``chromium`` headless with software rendering (``--headless=new
+   --use-angle=swiftshader --enable-unsafe-swiftshader``) and drives it over the DevTools
+   protocol on a pipe (``--remote-debugging-pipe``: JSON messages on file descriptors 3 and 4,
+   so no websocket client is needed);
+3. opens the viewer URL (with ``#when=sim_time@<SIM_S>s`` to place the time cursor), waits
+   ``--wait-s`` seconds of real time (the viewer is WebAssembly rendered on the CPU: 20-40 s),
+   optionally scrolls the mouse wheel ``--zoom`` notches over the centre of the map, and saves a
+   PNG of the page;
+4. prints (``--json``) the pixel statistics that :func:`rendered` judges the screenshot by.
+
+Exit status 0 when the screenshot shows a rendered recording (see :func:`rendered`), 1 when it
+does not (the splash screen, a blank page), 2 on bad arguments or a missing chromium.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+CHROMIUM_FLAGS = (
+    "--headless=new",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--no-sandbox",  # root in a container has no user namespace for the sandbox
+    "--no-first-run",
+    "--no-default-browser-check",
+    "--disable-gpu-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--mute-audio",
+    "--hide-scrollbars",
+    "--remote-debugging-pipe",
+)
+
+
+def find_chromium() -> str | None:
+    """Debian's ``chromium`` (or another Chromium on PATH); None when there is none."""
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        exe = shutil.which(name)
+        if exe:
+            return exe
+    return None
+
+
+class Cdp:
+    """A minimal DevTools protocol client over ``--remote-debugging-pipe`` (fd 3 in, fd 4 out)."""
+
+    def __init__(self, exe: str, size: tuple[int, int], user_dir: str):
+        to_browser_r, self._to_browser = os.pipe()
+        self._from_browser, from_browser_w = os.pipe()
+        # Chromium reads commands on fd 3 and writes answers on fd 4: a shell puts the pipe
+        # ends there (exec: the shell is replaced by chromium, the pid stays ours).
+        cmd = [exe, *CHROMIUM_FLAGS, f"--window-size={size[0]},{size[1]}",
+               f"--user-data-dir={user_dir}", "about:blank"]  # fmt: skip
+        self.proc = subprocess.Popen(
+            ["/bin/sh", "-c", f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w}', "sh", *cmd],
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            pass_fds=(to_browser_r, from_browser_w), start_new_session=True,
+        )  # fmt: skip
+        os.close(to_browser_r)
+        os.close(from_browser_w)
+        self._buf = b""
+        self._id = 0
+        self.session: str | None = None
+
+    def _read_message(self, deadline: float) -> dict:
+        while b"\0" not in self._buf:
+            if time.monotonic() > deadline:
+                raise TimeoutError("no answer from chromium over the DevTools pipe")
+            chunk = os.read(self._from_browser, 1 << 20)
+            if not chunk:
+                raise ConnectionError("chromium closed the DevTools pipe (did it crash?)")
+            self._buf += chunk
+        msg, self._buf = self._buf.split(b"\0", 1)
+        return json.loads(msg)
+
+    def call(self, method: str, params: dict | None = None, *, timeout_s: float = 60.0,
+             browser: bool = False) -> dict:  # fmt: skip
+        self._id += 1
+        msg = {"id": self._id, "method": method, "params": params or {}}
+        if self.session and not browser:
+            msg["sessionId"] = self.session
+        os.write(self._to_browser, json.dumps(msg).encode() + b"\0")
+        deadline = time.monotonic() + timeout_s
+        while True:
+            answer = self._read_message(deadline)
+            if answer.get("id") == self._id:
+                if "error" in answer:
+                    raise RuntimeError(f"{method}: {answer['error']}")
+                return answer.get("result", {})
+
+    def attach_page(self) -> None:
+        targets = self.call("Target.getTargets", browser=True)["targetInfos"]
+        page = next(t for t in targets if t["type"] == "page")
+        self.session = self.call(
+            "Target.attachToTarget", {"targetId": page["targetId"], "flatten": True}, browser=True
+        )["sessionId"]
+
+    def close(self) -> None:
+        try:
+            self.call("Browser.close", browser=True, timeout_s=5)
+        except Exception:  # noqa: BLE001 - closing anyway
+            pass
+        try:
+            self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        for fd in (self._to_browser, self._from_browser):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), zoom: int = 0,
+               zoom_at: tuple[float, float] | None = None) -> Path:  # fmt: skip
+    """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, save a PNG to ``out``."""
+    exe = find_chromium()
+    if exe is None:
+        raise FileNotFoundError("chromium is not installed (apt-get install -y chromium)")
+    with tempfile.TemporaryDirectory(prefix="viewer-chromium-") as user_dir:
+        cdp = Cdp(exe, size, user_dir)
+        try:
+            cdp.attach_page()
+            cdp.call("Page.enable")
+            cdp.call("Emulation.setDeviceMetricsOverride",
+                     {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False})  # fmt: skip
+            cdp.call("Page.navigate", {"url": url})
+            time.sleep(wait_s)
+            if zoom:
+                x, y = zoom_at or (size[0] * 0.3, size[1] * 0.3)
+                cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y})
+                for _ in range(abs(zoom)):
+                    cdp.call("Input.dispatchMouseEvent",
+                             {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0,
+                              "deltaY": -120 if zoom > 0 else 120})  # fmt: skip
+                    time.sleep(0.3)
+                time.sleep(min(10.0, wait_s / 2))
+            png = cdp.call("Page.captureScreenshot", {"format": "png"}, timeout_s=120)["data"]
+        finally:
+            cdp.close()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_bytes(base64.b64decode(png))
+    return out
+
+
+# ------------------------------------------------------------------------------- the judgement
+def pixel_stats(png: Path) -> dict:
+    """Per-region statistics of a screenshot: distinct colours and the share of non-background.
+
+    Regions are fractions of the page: the map (left 60 %, below the top bar and above the time
+    panel) and the plots column (right 40 %).
+    """
+    import numpy as np
+    from PIL import Image
+
+    img = np.asarray(Image.open(png).convert("RGB"), dtype=np.int16)
+    h, w, _ = img.shape
+    bg = np.median(img.reshape(-1, 3), axis=0)  # the viewer's dark panel colour dominates
+
+    def region(x0, x1, y0, y1) -> dict:
+        r = img[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)].reshape(-1, 3)
+        far = np.abs(r - bg).sum(axis=1) > 60
+        colours = {tuple(int(c) // 16 for c in px) for px in r[:: max(1, len(r) // 20000)]}
+        saturated = (r.max(axis=1) - r.min(axis=1)) > 80  # coloured, not grey UI
+        return {
+            "non_background": round(float(far.mean()), 4),
+            "saturated": round(float(saturated.mean()), 4),
+            "colours": len(colours),
+        }
+
+    return {
+        "size": [w, h],
+        "background_rgb": [int(x) for x in bg],
+        "page": region(0, 1, 0, 1),
+        "map": region(0.02, 0.58, 0.08, 0.55),
+        "plots": region(0.62, 0.99, 0.08, 0.80),
+    }
+
+
+def rendered(stats: dict) -> tuple[bool, str]:
+    """Whether a screenshot shows the recording rendered, and why (measured thresholds).
+
+    The splash/welcome screen and a blank page have almost no saturated pixels outside the logo
+    and one background colour; a rendered recording has the coloured trails, nodes and plot lines
+    in the map and in the plots column. Thresholds: the measured values of the three screenshots
+    in docs/recording.md, halved, and at least 10x those of a blank page and of the welcome screen
+    (see tests/telemetry/test_browser.py for the measured figures).
+    """
+    m, p = stats["map"], stats["plots"]
+    if m["saturated"] < 0.002:
+        return False, f"map: {m['saturated']:.4f} of pixels coloured (< 0.002: no trails drawn)"
+    if p["saturated"] < 0.002:
+        return False, f"plots: {p['saturated']:.4f} of pixels coloured (< 0.002: no series drawn)"
+    if m["colours"] < 12 or p["colours"] < 12:
+        return False, f"too few distinct colours (map {m['colours']}, plots {p['colours']})"
+    return True, "map and plots drawn"
+
+
+# ------------------------------------------------------------------------------------ the server
+def serve(recording: Path):
+    """The web viewer on 127.0.0.1 for ``recording``: (process, viewer URL). Caller kills it."""
+    from groundstation.telemetry.viewer import serve_web
+
+    return serve_web(recording)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("recording", type=Path)
+    p.add_argument("out", type=Path)
+    p.add_argument("--when", type=float, default=None, help="time cursor, s of sim_time")
+    p.add_argument("--zoom", type=int, default=0, help="mouse-wheel notches over the map")
+    p.add_argument("--zoom-at", type=str, default=None, help="X,Y page pixel to zoom at")
+    p.add_argument("--wait-s", type=float, default=30.0)
+    p.add_argument("--size", type=str, default="1600x1000")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    if find_chromium() is None:
+        print("error: chromium is not installed (apt-get install -y chromium)", file=sys.stderr)
+        return 2
+    try:
+        size = tuple(int(x) for x in args.size.split("x"))
+        zoom_at = tuple(float(x) for x in args.zoom_at.split(",")) if args.zoom_at else None
+    except ValueError:
+        print(f"error: --size {args.size!r} / --zoom-at: expected WxH / X,Y", file=sys.stderr)
+        return 2
+    proc, url = serve(args.recording)
+    try:
+        if args.when is not None:
+            url += f"#when=sim_time@{args.when:.3f}s"
+        screenshot(url, args.out, wait_s=args.wait_s, size=size, zoom=args.zoom, zoom_at=zoom_at)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    stats = pixel_stats(args.out)
+    ok, why = rendered(stats)
+    if args.json:
+        print(json.dumps({"png": str(args.out), "url": url, "rendered": ok, "why": why, **stats}))
+    else:
+        print(f"{args.out}: {'rendered' if ok else 'NOT rendered'} ({why})")
+    return 0 if ok else 1
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+if __name__ == "__main__":
+    sys.exit(main())
