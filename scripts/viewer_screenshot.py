@@ -12,10 +12,10 @@ What it does, with nothing but what is installed (no download at run time):
    --use-angle=swiftshader --enable-unsafe-swiftshader``) and drives it over the DevTools
    protocol on a pipe (``--remote-debugging-pipe``: JSON messages on file descriptors 3 and 4,
    so no websocket client is needed);
-3. opens the viewer URL (with ``#when=sim_time@<SIM_S>s`` to place the time cursor), waits
-   ``--wait-s`` seconds of real time (the viewer is WebAssembly rendered on the CPU: 20-40 s),
-   optionally scrolls the mouse wheel ``--zoom`` notches over the centre of the map, and saves a
-   PNG of the page;
+3. opens the viewer URL, waits ``--wait-s`` seconds of real time (the viewer is WebAssembly
+   rendered on the CPU: 20-40 s), optionally clicks the time bar at ``--when`` (moves the time
+   cursor; the viewer opens at the end of the data) and scrolls the mouse wheel ``--zoom``
+   notches over the map, and saves a PNG of the page;
 4. prints (``--json``) the pixel statistics that :func:`rendered` judges the screenshot by.
 
 Exit status 0 when the screenshot shows a rendered recording (see :func:`rendered`), 1 when it
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import fcntl
 import json
 import os
 import shutil
@@ -72,12 +73,17 @@ class Cdp:
     def __init__(self, exe: str, size: tuple[int, int], user_dir: str):
         to_browser_r, self._to_browser = os.pipe()
         self._from_browser, from_browser_w = os.pipe()
+        # The child's ends above fd 9, so that putting them on 3 and 4 overwrites neither.
+        ends = [fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (to_browser_r, from_browser_w)]
+        os.close(to_browser_r)
+        os.close(from_browser_w)
+        to_browser_r, from_browser_w = ends
         # Chromium reads commands on fd 3 and writes answers on fd 4: a shell puts the pipe
-        # ends there (exec: the shell is replaced by chromium, the pid stays ours).
+        # ends there (bash: dash takes no fd above 9; exec: the shell is replaced by chromium, the pid stays ours).
         cmd = [exe, *CHROMIUM_FLAGS, f"--window-size={size[0]},{size[1]}",
                f"--user-data-dir={user_dir}", "about:blank"]  # fmt: skip
         self.proc = subprocess.Popen(
-            ["/bin/sh", "-c", f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w}', "sh", *cmd],
+            ["/bin/bash", "-c", f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w}', "bash", *cmd],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
             pass_fds=(to_browser_r, from_browser_w), start_new_session=True,
         )  # fmt: skip
@@ -137,9 +143,19 @@ class Cdp:
                 pass
 
 
+# The collapsed time panel's bar on a 1600-px-wide page (measured on the screenshots): it spans
+# the recording's whole sim_time range, from x0 to x1, at height y; it scales with the width.
+TIME_BAR_1600 = (294.0, 1392.0, 986.0)
+
+
 def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), zoom: int = 0,
-               zoom_at: tuple[float, float] | None = None) -> Path:  # fmt: skip
-    """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, save a PNG to ``out``."""
+               zoom_at: tuple[float, float] | None = None,
+               when_fraction: float | None = None) -> Path:  # fmt: skip
+    """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, save a PNG to ``out``.
+
+    ``when_fraction``: click the time bar at this fraction of the recording's time range (moves
+    the time cursor there); ``zoom``: mouse-wheel notches in (> 0) or out at ``zoom_at``.
+    """
     exe = find_chromium()
     if exe is None:
         raise FileNotFoundError("chromium is not installed (apt-get install -y chromium)")
@@ -152,15 +168,23 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                      {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False})  # fmt: skip
             cdp.call("Page.navigate", {"url": url})
             time.sleep(wait_s)
+            if when_fraction is not None:
+                x0, x1, y = (v * size[0] / 1600 for v in TIME_BAR_1600)
+                y = size[1] - (1000 - TIME_BAR_1600[2]) * size[0] / 1600
+                x = x0 + min(max(when_fraction, 0.0), 1.0) * (x1 - x0)
+                for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
+                    cdp.call("Input.dispatchMouseEvent",
+                             {"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1})  # fmt: skip
+                time.sleep(5.0)
             if zoom:
-                x, y = zoom_at or (size[0] * 0.3, size[1] * 0.3)
+                x, y = zoom_at or (size[0] * 0.3, size[1] * 0.4)
                 cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y})
                 for _ in range(abs(zoom)):
                     cdp.call("Input.dispatchMouseEvent",
                              {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0,
                               "deltaY": -120 if zoom > 0 else 120})  # fmt: skip
                     time.sleep(0.3)
-                time.sleep(min(10.0, wait_s / 2))
+                time.sleep(5.0)
             png = cdp.call("Page.captureScreenshot", {"format": "png"}, timeout_s=120)["data"]
         finally:
             cdp.close()
@@ -224,7 +248,7 @@ def rendered(stats: dict) -> tuple[bool, str]:
 
 # ------------------------------------------------------------------------------------ the server
 def serve(recording: Path):
-    """The web viewer on 127.0.0.1 for ``recording``: (process, viewer URL). Caller kills it."""
+    """The web viewer on 127.0.0.1 for ``recording`` (``replay --web``'s); the caller stops it."""
     from groundstation.telemetry.viewer import serve_web
 
     return serve_web(recording)
@@ -250,18 +274,18 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         print(f"error: --size {args.size!r} / --zoom-at: expected WxH / X,Y", file=sys.stderr)
         return 2
-    proc, url = serve(args.recording)
+    fraction = None
+    if args.when is not None:
+        from groundstation.telemetry.replay import load
+
+        fraction = args.when / load(args.recording).last_sim_time_s()
+    server = serve(args.recording)
+    url = server.url
     try:
-        if args.when is not None:
-            url += f"#when=sim_time@{args.when:.3f}s"
-        screenshot(url, args.out, wait_s=args.wait_s, size=size, zoom=args.zoom, zoom_at=zoom_at)
+        screenshot(url, args.out, wait_s=args.wait_s, size=size, zoom=args.zoom, zoom_at=zoom_at,
+                   when_fraction=fraction)  # fmt: skip
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        server.stop()
     stats = pixel_stats(args.out)
     ok, why = rendered(stats)
     if args.json:

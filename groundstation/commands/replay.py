@@ -78,30 +78,30 @@ def run(args: argparse.Namespace) -> int:
 def _serve(path: Path) -> int:
     """Serve the recording in the web viewer on 127.0.0.1 until Ctrl-C; print the URL."""
     import signal
-    import subprocess
 
     from ..telemetry.viewer import serve_web
 
     try:
-        proc, url = serve_web(path)
+        server = serve_web(path)
     except RuntimeError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    print(f"web viewer: {url}", flush=True)
-    print("(serving on 127.0.0.1 only; over ssh: ssh -L PORT:127.0.0.1:PORT for both ports "
-          "of the URL; Ctrl-C stops)", flush=True)  # fmt: skip
-    previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    print(f"web viewer: {server.url}", flush=True)
+    print(
+        "(on 127.0.0.1 only: from another machine, forward both ports of the URL with ssh -L; "
+        "Ctrl-C stops)",
+        flush=True,
+    )
+
+    def _stop(*_):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _stop)
     try:
-        proc.wait()
+        server.proc.wait()
     except KeyboardInterrupt:
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        server.stop()
     return 0

@@ -5,7 +5,7 @@ scene) with a tab for the 3D view; the event log below it. Right: one plot per f
 quantities, each in one unit: position errors (m), secrecy (bps/Hz), then tabs for the estimator
 (NEES, position sigma in m, wind in m/s) and for the vehicle and the link (velocity in m/s,
 message rates in Hz, telemetry age in s, armed/mode/landed). The time panel is on ``sim_time``
-with the mission window selected (play loops over it), and the plots show that window.
+with the mission window selected, and the plots show that window.
 
 The map's trails grow with the time cursor: the trail entities have a visible time range from
 the start to the cursor; the current position, the reference and the MPC prediction are
@@ -36,8 +36,8 @@ NODE_STYLE = {  # name -> (label, colour)
 }
 LEGEND = (  # map legend rows: (label, colour, width in UI points)
     ("planned path", ORANGE, 2.5),
-    ("flown path, true (to the cursor)", BLUE, 2.5),
-    ("estimated path, EKF (to the cursor)", MAGENTA, 1.5),
+    ("flown path, true (to the cursor)", BLUE, 3.5),
+    ("estimated path, EKF (to the cursor)", MAGENTA, 1.0),
     ("GPS fixes (last 10 s)", GREY_BLUE, 1.5),
     ("MPC prediction", CYAN, 2.5),
     ("whole flight, true (thin)", BLUE + [110], 1.0),
@@ -45,9 +45,9 @@ LEGEND = (  # map legend rows: (label, colour, width in UI points)
 # Static styles of the map and 3D entities whose positions are logged over time (the rows carry
 # positions only): entity -> archetype keyword arguments (radii in UI points).
 STYLES = {
-    "map/truth/trail": ("strips2", {"colors": [BLUE], "radii": 2.5, "draw_order": 22.0}),
+    "map/truth/trail": ("strips2", {"colors": [BLUE], "radii": 3.5, "draw_order": 22.0}),
     "map/truth/path": ("strips2", {"colors": [BLUE + [110]], "radii": 1.0, "draw_order": 12.0}),
-    "map/estimate/trail": ("strips2", {"colors": [MAGENTA], "radii": 1.5, "draw_order": 24.0}),
+    "map/estimate/trail": ("strips2", {"colors": [MAGENTA], "radii": 1.0, "draw_order": 24.0}),
     "map/estimate/covariance_2sigma": (
         "strips2", {"colors": [MAGENTA + [140]], "radii": 0.8, "draw_order": 25.0},
     ),
@@ -268,7 +268,6 @@ def default_blueprint(
         time_panel = rrb.TimePanel(
             timeline="sim_time",
             state="collapsed",
-            loop_mode="selection",
             time_selection=rrb.components.AbsoluteTimeRange(
                 min=round(w[0] * 1e9), max=round(w[1] * 1e9)
             ),

@@ -371,13 +371,13 @@ class RerunSink:
         n0, n1, e0, e1 = n0 - m, n1 + m, e0 - m, e1 + m
         # The legend: short strips in a column left of the scene, from the top (north); a label
         # is centred on its strip, so the strips sit a label's half-width inside the column.
-        legend_w = 0.34 * span
+        legend_w = 0.44 * span
         x0 = e0 - legend_w
         step = 0.055 * span
         strips, colours, labels, radii = [], [], [], []
         for i, (label, colour, width) in enumerate(blueprint.LEGEND):
             y = -(n1 - (i + 0.6) * step)
-            strips.append([[x0 + 0.12 * span, y], [x0 + 0.22 * span, y]])
+            strips.append([[x0 + 0.17 * span, y], [x0 + 0.27 * span, y]])
             colours.append(colour)
             labels.append(label)
             radii.append(width)

@@ -124,37 +124,81 @@ def web_url(web_port: int, grpc_port: int) -> str:
     return f"http://127.0.0.1:{web_port}/?url={urllib.parse.quote(source, safe='')}"
 
 
+def optimized_copy(path: Path, exe: str) -> Path | None:
+    """A compacted copy of the recording (``rerun rrd optimize``) in a temporary file, or None.
+
+    A flight's file holds one small chunk per entity and flush (~1500 for the paper mission); the
+    web viewer, rendering on the CPU, needs ~60 s to ingest those and ~25 s for the ~280 chunks
+    of the compacted copy (measured with headless Chromium on this 2-core machine). The copy is
+    equivalent (same rows) and the recording itself is left as written. The caller deletes it.
+    """
+    fd, tmp = tempfile.mkstemp(prefix="replay-web-", suffix=".rrd")
+    with os.fdopen(fd, "wb") as out:
+        r = subprocess.run(
+            [exe, "rrd", "optimize", str(path)], stdout=out, stderr=subprocess.DEVNULL,
+            timeout=120, check=False,
+        )  # fmt: skip
+    if r.returncode != 0 or os.path.getsize(tmp) == 0:
+        os.unlink(tmp)
+        return None
+    return Path(tmp)
+
+
+@dataclass
+class WebServer:
+    """A running ``rerun --serve-web``: its process, the URL to open; :meth:`stop` ends both."""
+
+    proc: subprocess.Popen
+    url: str
+    copy: Path | None = None  # the compacted copy it serves, deleted at stop
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.copy is not None:
+            self.copy.unlink(missing_ok=True)
+
+
 def serve_web(
-    path: Path, *, web_port: int = 0, grpc_port: int = 0, timeout_s: float = SERVE_TIMEOUT_S
-) -> tuple[subprocess.Popen, str]:
-    """Serve ``path`` in the bundled web viewer on 127.0.0.1: (the server process, the URL).
+    path: Path, *, web_port: int = 0, grpc_port: int = 0, timeout_s: float = SERVE_TIMEOUT_S,
+    optimize: bool = True,
+) -> WebServer:
+    """Serve ``path`` in the bundled web viewer on 127.0.0.1; the caller :meth:`~WebServer.stop`\ s it.
 
     ``rerun --serve-web`` loads the file into its gRPC proxy and hosts the viewer's page; the
-    page connects back to the proxy. Ports 0 pick free ones. The caller stops the process.
-    Raises RuntimeError (one line) when the server does not come up.
+    page connects back to the proxy. Ports 0 pick free ones. ``optimize`` serves a compacted
+    copy (:func:`optimized_copy`). Raises RuntimeError (one line) when the server does not
+    come up.
     """
+    if not Path(path).is_file():
+        raise RuntimeError(f"recording {str(path)!r}: not found")
     exe = find_rerun()
     if exe is None:
         raise RuntimeError("the rerun viewer is not installed (pip install rerun-sdk)")
+    copy = optimized_copy(path, exe) if optimize else None
     web_port = web_port or _free_port()
     grpc_port = grpc_port or _free_port()
     err = tempfile.TemporaryFile()
     proc = subprocess.Popen(
         [exe, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
-         "--port", str(grpc_port), str(path)],
+         "--port", str(grpc_port), str(copy or path)],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err,
         env={**os.environ, "RERUN_ANALYTICS": "0"},
     )  # fmt: skip
+    server = WebServer(proc, web_url(web_port, grpc_port), copy)
     deadline = time.monotonic() + timeout_s
     while not (_listening(web_port) and _listening(grpc_port)):
         if proc.poll() is not None or time.monotonic() > deadline:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            server.stop()
             err.seek(0)
             lines = [x for x in err.read().decode(errors="replace").splitlines() if x.strip()]
             why = _plain(lines[-1]) if lines else f"exit code {proc.returncode}"
             raise RuntimeError(f"the web viewer did not start on 127.0.0.1:{web_port} ({why})")
         time.sleep(0.05)
     err.close()
-    return proc, web_url(web_port, grpc_port)
+    return server
