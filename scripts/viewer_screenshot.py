@@ -30,6 +30,7 @@ import fcntl
 import json
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -136,6 +137,10 @@ class Cdp:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait()
+        try:  # chromium's helper processes: its own process group (start_new_session)
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
         for fd in (self._to_browser, self._from_browser):
             try:
                 os.close(fd)
@@ -159,7 +164,7 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
     exe = find_chromium()
     if exe is None:
         raise FileNotFoundError("chromium is not installed (apt-get install -y chromium)")
-    with tempfile.TemporaryDirectory(prefix="viewer-chromium-") as user_dir:
+    with tempfile.TemporaryDirectory(prefix="viewer-chromium-", ignore_cleanup_errors=True) as user_dir:
         cdp = Cdp(exe, size, user_dir)
         try:
             cdp.attach_page()
@@ -182,8 +187,10 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                 for _ in range(abs(zoom)):
                     cdp.call("Input.dispatchMouseEvent",
                              {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0,
-                              "deltaY": -120 if zoom > 0 else 120})  # fmt: skip
+                              "deltaY": -50 if zoom > 0 else 50})  # fmt: skip
                     time.sleep(0.3)
+                # the pointer off the map: no hover tooltip in the picture
+                cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": 5, "y": size[1] * 0.75})
                 time.sleep(5.0)
             png = cdp.call("Page.captureScreenshot", {"format": "png"}, timeout_s=120)["data"]
         finally:

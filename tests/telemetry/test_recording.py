@@ -30,30 +30,18 @@ def rec(flight):
 
 
 def test_replay_json_reproduces_summary_exactly(flight):
+    """Every key of summary.json, from the recording alone, equal (not close)."""
     run_dir, summary = flight
     r = groundstation("replay", str(run_dir / "recording.rrd"), "--json")
     assert r.returncode == 0, r.stderr
     figures = json.loads(r.stdout)
-    for key in (
-        "tracking_rmse_m",
-        "tracking_mse_m2",
-        "avg_secrecy_planned_bps_hz",
-        "avg_secrecy_flown_bps_hz",
-        "estimate_rmse_m",
-        "ekf_rmse_m",
-        "ekf_nees_mean",
-        "telemetry_received",
-        "setpoints_sent",
-        "wall_s",
-        "sim_s",
-        "link_loss_ratio",
-        "received_by_type",
-    ):
-        assert key in figures, key
-    for key, value in figures.items():
-        assert key in summary, key
-        assert _same(summary[key], value), (key, summary[key], value)
+    assert set(figures) == set(summary), set(figures) ^ set(summary)
+    for key, value in summary.items():
+        assert _same(figures[key], value), (key, value, figures[key])
     assert figures["status"] == "completed" and figures["recording_complete"] is True
+    assert figures["vehicle_exit_code"] == 0 and figures["clock"] == "lockstep"
+    assert figures["duration_s"] == 60.0 and figures["landed"] is True
+    assert math.isfinite(figures["plan_avg_secrecy_bps_hz"])
 
 
 def test_schema_every_documented_entity_has_its_archetype(rec):
@@ -99,17 +87,29 @@ def test_tracking_rmse_against_an_independent_sum(rec, flight):
 
 
 def test_per_slot_secrecy_series_average_to_the_summary(rec, flight):
-    """The sink's live per-slot series (its own code path) vs the metrics on the replayed track."""
+    """The sink's live per-slot series: the same function on the same numbers as replay."""
+    from groundstation import metrics
+
     _, summary = flight
     n_slots = len(rec.static["plan/slots"]["time_s"])
     planned = rec["secrecy/planned_bps_hz"].array()
     flown = rec["secrecy/flown_bps_hz"].array()
-    assert len(planned) == n_slots and len(flown) == n_slots
-    assert np.mean(planned) == pytest.approx(summary["avg_secrecy_planned_bps_hz"], rel=1e-12)
-    assert np.sum(np.nan_to_num(flown)) / n_slots == pytest.approx(
-        summary["avg_secrecy_flown_bps_hz"], rel=1e-9
-    )
-    assert summary["avg_secrecy_flown_bps_hz"] <= summary["avg_secrecy_planned_bps_hz"] + 0.5
+    assert len(planned) == n_slots and len(flown) <= n_slots
+    assert metrics.average_secrecy_bps_hz(planned) == summary["avg_secrecy_planned_bps_hz"]
+    padded = np.r_[flown, np.full(n_slots - len(flown), np.nan)]
+    assert metrics.average_secrecy_bps_hz(padded) == summary["avg_secrecy_flown_bps_hz"]
+    # measured: 2.7254 flown vs 2.9398 planned bps/Hz (the 33 m lag costs secrecy)
+    assert summary["avg_secrecy_flown_bps_hz"] < summary["avg_secrecy_planned_bps_hz"]
+
+
+def test_nothing_is_logged_in_the_future_of_the_ticks(rec):
+    """The plan's slots are written when the flight reaches them, not all at mission start."""
+    tick_t, tick_wall = rec["tick/k"].t_s, rec["tick/k"].wall_s
+    for entity in ("plan/power_w", "secrecy/planned_bps_hz", "secrecy/flown_bps_hz"):
+        s = rec[entity]
+        i = np.searchsorted(tick_t, s.t_s, side="right") - 1  # the last tick at or before the slot
+        ok = i >= 0
+        assert np.all(s.wall_s[ok] >= tick_wall[i[ok]]), entity  # written after that tick
 
 
 def test_figure_inputs_are_float64(rec):
@@ -124,8 +124,9 @@ def test_nees_matches_estimation_metrics(rec):
 
     cov = rec["estimate/covariance_ne_m2"].array()
     ok = np.all(np.isfinite(cov), axis=1)
-    if not ok.any():
-        pytest.skip("this flight's estimator logs no covariance")
+    in_mission = rec["tick/in_mission"].array() > 0.5
+    # the default mission flies the EKF: a covariance at every tick of the mission
+    assert ok[in_mission].all(), f"{np.sum(~ok[in_mission])} mission ticks without a covariance"
     e = rec["estimate/position_ned_m"].array()[:, :2] - rec["tick/truth_ne_m"].array()
     P = cov[:, [0, 1, 1, 2]].reshape(-1, 2, 2)
     good = ok & np.all(np.isfinite(e), axis=1)

@@ -95,11 +95,21 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
                 pass
     rec = replay.load(rrd)
     ticks = rec["tick/k"]
-    # The vehicle's clock runs SPEEDUP times the wall clock, so the simulated time lost is the
-    # wall time between the last row written (any entity) and the kill, times SPEEDUP.
+    # What the kill lost, in the sink's own terms: the sink flushes every 0.2 s of wall time
+    # (or 5 s of simulated time), so the rows not on disk are those of the last flush interval
+    # plus the writer's latency. In wall time: the kill vs the wall stamp of the last row written
+    # (any entity). Bound: 0.2 s + 0.8 s of margin for the writer thread and the scheduling of a
+    # loaded 2-core machine (measured here: 0.15-0.35 s).
     last_wall = max(float(np.nanmax(x.wall_s)) for x in rec.series.values() if _has_wall(x))
-    lost_sim_s = (t_kill - last_wall) * SPEEDUP
-    assert 0.0 <= lost_sim_s <= 1.0, lost_sim_s
+    lost_wall_s = t_kill - last_wall
+    assert 0.0 <= lost_wall_s <= 0.2 + 0.8, lost_wall_s
+    # In simulated time, with the speed-up the vehicle actually ran at over the last ticks (not
+    # the nominal one, which a loaded machine does not reach): the same bound times that rate,
+    # and never more than the 5 s simulated-time flush period.
+    w, t = ticks.wall_s[-20:], ticks.t_s[-20:]
+    rate = (t[-1] - t[0]) / (w[-1] - w[0])
+    assert 0.0 < rate <= SPEEDUP * 1.2, rate
+    assert lost_wall_s * rate <= min((0.2 + 0.8) * rate, 5.0), (lost_wall_s, rate)
     assert rec.last_sim_time_s() >= ticks.t_s[-1]
     figures = replay.flight_metrics(rec)  # still computes the figures of what was flown
     assert figures["status"] == "incomplete" and figures["recording_complete"] is False

@@ -21,20 +21,33 @@ def test_per_slot_secrecy_averages_to_the_planned_metric():
     rng = np.random.default_rng(3)
     q = rng.uniform(0, 500, size=(40, 2))
     p = rng.uniform(0, 20, size=40)
-    per_slot = slots.secrecy_per_slot_bps_hz(
+    per_slot = metrics.secrecy_per_slot_bps_hz(
         q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     avg = metrics.planned_secrecy_bps_hz(
         position_m=q, power_w=p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     assert np.mean(per_slot) == pytest.approx(avg, rel=1e-12)
+    # the average of an independent sum, slot by slot, over secrecy.rates_bps_hz
+    from groundstation import secrecy
+
+    total = 0.0
+    for qi, pi in zip(q, p, strict=True):
+        r = secrecy.rates_bps_hz(
+            qi[None], power_w=pi, bs_power_w=MISSION.radio.bs_power_w,
+            gamma0_per_w=secrecy.gamma0_per_w(MISSION.radio.ref_gain_db, MISSION.radio.noise_dbm),
+            altitude_m=100.0, bs_m=MISSION.scene.bs_m, bob_m=MISSION.scene.bob_m,
+            eve_m=MISSION.scene.eve_m,
+        )  # fmt: skip
+        total += max(min(float(r.r_ub[0]), float(r.r_au[0])) - float(r.r_ue[0]), 0.0)
+    assert avg == pytest.approx(total / len(q), rel=1e-12)
     q[3] = np.nan
-    out = slots.secrecy_per_slot_bps_hz(
+    out = metrics.secrecy_per_slot_bps_hz(
         q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     assert math.isnan(out[3]) and np.all(np.isfinite(np.delete(out, 3)))
     with pytest.raises(ValueError, match="power_w"):
-        slots.secrecy_per_slot_bps_hz(
+        metrics.secrecy_per_slot_bps_hz(
             q, p[:3], radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
         )
 
@@ -79,3 +92,29 @@ def test_a_flight_that_never_reached_its_mission_still_has_figures(tmp_path):
         ),
         rel=1e-15,
     )
+
+
+def test_flown_secrecy_counts_unknown_slots_as_zero_and_interpolates():
+    """Slot times outside the track are unknown (0 in the average); inside, linear in time."""
+    slot_t = np.array([0.0, 1.0, 2.0, 3.0])
+    track_t = np.array([0.5, 2.5])
+    track = np.array([[100.0, 0.0], [300.0, 200.0]])
+    kw = dict(radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0)
+    per = metrics.flown_secrecy_per_slot_bps_hz(
+        truth_t_s=track_t, truth_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
+    )
+    assert np.isnan(per[0]) and np.isnan(per[3])
+    mid = metrics.secrecy_per_slot_bps_hz([[150.0, 50.0], [250.0, 150.0]], np.ones(2), **kw)
+    assert np.allclose(per[1:3], mid, rtol=1e-12)
+    avg = metrics.flown_secrecy_bps_hz(
+        truth_t_s=track_t, truth_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
+    )
+    assert avg == pytest.approx((mid[0] + mid[1]) / 4, rel=1e-12)
+
+
+def test_position_nees_against_a_hand_computed_value():
+    # e = (1, 2), P = [[4, 1], [1, 2]]: P^-1 = [[2, -1], [-1, 4]] / 7, e^T P^-1 e = (2 - 4 + 16) / 7
+    out = metrics.position_nees([[1.0, 2.0], [1.0, np.nan], [1.0, 2.0]],
+                                [[4.0, 1.0, 2.0], [4.0, 1.0, 2.0], [1.0, 2.0, 1.0]])  # fmt: skip
+    assert out[0] == pytest.approx(14.0 / 7.0, rel=1e-12)
+    assert np.isnan(out[1]) and np.isnan(out[2])  # unknown error; not positive definite
