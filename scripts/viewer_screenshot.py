@@ -186,11 +186,11 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                 cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y})
                 for _ in range(abs(zoom)):
                     cdp.call("Input.dispatchMouseEvent",
-                             {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0,
-                              "deltaY": -50 if zoom > 0 else 50})  # fmt: skip
+                             {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0, "modifiers": 2,
+                              "deltaY": -50 if zoom > 0 else 50})  # fmt: skip (Ctrl: zoom, not pan)
                     time.sleep(0.3)
                 # the pointer off the map: no hover tooltip in the picture
-                cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": 5, "y": size[1] * 0.75})
+                cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": 5, "y": 5})
                 time.sleep(5.0)
             png = cdp.call("Page.captureScreenshot", {"format": "png"}, timeout_s=120)["data"]
         finally:

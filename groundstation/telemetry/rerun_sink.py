@@ -221,6 +221,7 @@ class RerunSink:
         # entity -> rows (t_ns, wall_s, k, value); kind decides the archetype at flush
         self._rows: dict[tuple[str, str], list[tuple]] = defaultdict(list)
         self._tick_index: list[tuple[int, float, int]] = []
+        self._nees_inputs: list[tuple[float, float]] = []  # estimate - truth, per buffered tick
         self._tick_vals: dict[str, list] = defaultdict(list)
         self._flush_every_s = flush_every_s
         self._flush_every_wall_s = flush_every_wall_s
@@ -495,7 +496,7 @@ class RerunSink:
         # p_n, p_e lead the EKF state (estimation.models.STATE_NAMES).
         c = np.full((2, 2), np.nan) if cov is None else np.asarray(cov, float)[:2, :2]
         c3 = (c[0, 0], c[0, 1], c[1, 1])
-        nees = float(metrics.position_nees([en - tn, ee - te], c3)[0])
+        self._nees_inputs.append((en - tn, ee - te))  # metrics/nees: computed per flush
         out = tick.control
         vc = tick.v_cmd_ned_mps
         v["tick/k"].append(k)
@@ -513,7 +514,6 @@ class RerunSink:
         v["wind/estimated_ne_mps"].append((dn, de))
         v["metrics/tracking_error_m"].append(math.hypot(tn - ref[0], te - ref[1]))
         v["metrics/estimate_error_m"].append(math.hypot(en - tn, ee - te))
-        v["metrics/nees"].append(nees)
         v["control/setpoint/v_north_mps"].append(vc[0])
         v["control/setpoint/v_east_mps"].append(vc[1])
         v["control/setpoint/v_down_mps"].append(vc[2])
@@ -694,6 +694,11 @@ class RerunSink:
         self._reached_slots(self._last_tick_t_s)
         if self._tick_index:
             n = len(self._tick_index)
+            # one vectorised call for the batch: the function replay uses for ekf_nees_mean
+            self._tick_vals["metrics/nees"] = list(
+                metrics.position_nees(self._nees_inputs, self._tick_vals["estimate/covariance_ne_m2"])
+            )
+            self._nees_inputs.clear()
             idx = [
                 rr.TimeColumn(
                     "sim_time",

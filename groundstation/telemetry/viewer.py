@@ -168,7 +168,7 @@ def serve_web(
     path: Path, *, web_port: int = 0, grpc_port: int = 0, timeout_s: float = SERVE_TIMEOUT_S,
     optimize: bool = True,
 ) -> WebServer:
-    """Serve ``path`` in the bundled web viewer on 127.0.0.1; the caller :meth:`~WebServer.stop`\ s it.
+    """Serve ``path`` in the bundled web viewer on 127.0.0.1; the caller stops it (``.stop()``).
 
     ``rerun --serve-web`` loads the file into its gRPC proxy and hosts the viewer's page; the
     page connects back to the proxy. Ports 0 pick free ones. ``optimize`` serves a compacted

@@ -1,4 +1,4 @@
-"""Benchmark of the recording's own cost: ``python -m groundstation.telemetry.bench_sink``.
+"""Benchmark of the recording's own cost: ``groundstation bench sink [--ticks N] [--json]``.
 
 Feeds the sink synthetic control ticks and telemetry at the paper mission's rates (10 Hz ticks
 with an EKF covariance and an MPC predicted path; SIM_STATE and GLOBAL_POSITION_INT at 10 Hz,
@@ -17,15 +17,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..flight import ControlOutput, StateEstimate, TickRecord
-from ..link import codec
-from ..mission import load_mission
-from .rerun_sink import RerunSink
+from groundstation.flight import ControlOutput, StateEstimate, TickRecord
+from groundstation.link import codec
+from groundstation.mission import load_mission
+from groundstation.telemetry.rerun_sink import RerunSink
 
 ROOT = Path(__file__).resolve().parents[2]
+HELP = "the recording sink: median and p99 wall time per tick and per flush (synthetic flight)"
 
 
-def run(n_ticks: int = 3000, seed: int = 0) -> dict:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--ticks", type=int, default=3000, help="synthetic control ticks")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic data")
+
+
+def run(args: argparse.Namespace) -> list[dict]:
+    """One row: the per-tick and per-flush figures (ms) of :func:`measure`."""
+    return [measure(args.ticks, args.seed)]
+
+
+def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     m = load_mission(ROOT / "missions" / "paper.toml")
     with tempfile.TemporaryDirectory() as d:
@@ -116,15 +127,3 @@ def run(n_ticks: int = 3000, seed: int = 0) -> dict:
         "amortised_ms_per_tick": float(np.mean(a)),
         "sink_cost_s": sink.cost_s,
     }
-
-
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--ticks", type=int, default=3000)
-    args = p.parse_args()
-    for k, v in run(args.ticks).items():
-        print(f"{k:<24} {v:.4g}" if isinstance(v, float) else f"{k:<24} {v}")
-
-
-if __name__ == "__main__":
-    main()
