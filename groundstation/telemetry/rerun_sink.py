@@ -354,7 +354,7 @@ class RerunSink:
             static=True,
         )
         if mission is not None:
-            self._planned_bps_hz = metrics.secrecy_per_slot_bps_hz(
+            self._planned_bps_hz = metrics.slot_secrecy_bps_hz(
                 pos, self._plan_power_w, radio=mission.radio, scene=mission.scene,
                 altitude_m=self._altitude_m,
             )  # fmt: skip

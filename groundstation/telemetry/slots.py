@@ -1,7 +1,7 @@
 """Display geometry of the recording, pure (no rerun): the covariance ellipse on the map.
 
 Frames: mission NED, horizontal ``[north, east]`` metres. (The per-slot secrecy series are
-:func:`groundstation.metrics.secrecy_per_slot_bps_hz`.)
+:func:`groundstation.metrics.slot_secrecy_bps_hz`.)
 """
 
 from __future__ import annotations

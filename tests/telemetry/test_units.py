@@ -21,7 +21,7 @@ def test_per_slot_secrecy_averages_to_the_planned_metric():
     rng = np.random.default_rng(3)
     q = rng.uniform(0, 500, size=(40, 2))
     p = rng.uniform(0, 20, size=40)
-    per_slot = metrics.secrecy_per_slot_bps_hz(
+    per_slot = metrics.slot_secrecy_bps_hz(
         q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     avg = metrics.planned_secrecy_bps_hz(
@@ -42,12 +42,12 @@ def test_per_slot_secrecy_averages_to_the_planned_metric():
         total += max(min(float(r.r_ub[0]), float(r.r_au[0])) - float(r.r_ue[0]), 0.0)
     assert avg == pytest.approx(total / len(q), rel=1e-12)
     q[3] = np.nan
-    out = metrics.secrecy_per_slot_bps_hz(
+    out = metrics.slot_secrecy_bps_hz(
         q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     assert math.isnan(out[3]) and np.all(np.isfinite(np.delete(out, 3)))
     with pytest.raises(ValueError, match="power_w"):
-        metrics.secrecy_per_slot_bps_hz(
+        metrics.slot_secrecy_bps_hz(
             q, p[:3], radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
         )
 
@@ -104,7 +104,7 @@ def test_flown_secrecy_counts_unknown_slots_as_zero_and_interpolates():
         truth_t_s=track_t, truth_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
     )
     assert np.isnan(per[0]) and np.isnan(per[3])
-    mid = metrics.secrecy_per_slot_bps_hz([[150.0, 50.0], [250.0, 150.0]], np.ones(2), **kw)
+    mid = metrics.slot_secrecy_bps_hz([[150.0, 50.0], [250.0, 150.0]], np.ones(2), **kw)
     assert np.allclose(per[1:3], mid, rtol=1e-12)
     avg = metrics.flown_secrecy_bps_hz(
         truth_t_s=track_t, truth_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
