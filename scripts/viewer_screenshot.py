@@ -164,7 +164,9 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
     exe = find_chromium()
     if exe is None:
         raise FileNotFoundError("chromium is not installed (apt-get install -y chromium)")
-    with tempfile.TemporaryDirectory(prefix="viewer-chromium-", ignore_cleanup_errors=True) as user_dir:
+    with tempfile.TemporaryDirectory(
+        prefix="viewer-chromium-", ignore_cleanup_errors=True
+    ) as user_dir:
         cdp = Cdp(exe, size, user_dir)
         try:
             cdp.attach_page()
@@ -186,9 +188,17 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                 x, y = zoom_at or (size[0] * 0.3, size[1] * 0.4)
                 cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y})
                 for _ in range(abs(zoom)):
-                    cdp.call("Input.dispatchMouseEvent",
-                             {"type": "mouseWheel", "x": x, "y": y, "deltaX": 0, "modifiers": 2,
-                              "deltaY": -50 if zoom > 0 else 50})  # fmt: skip (Ctrl: zoom, not pan)
+                    cdp.call(
+                        "Input.dispatchMouseEvent",
+                        {
+                            "type": "mouseWheel",
+                            "x": x,
+                            "y": y,
+                            "deltaX": 0,
+                            "modifiers": 2,
+                            "deltaY": -50 if zoom > 0 else 50,
+                        },
+                    )  # fmt: skip (Ctrl: zoom, not pan)
                     time.sleep(0.3)
                 # the pointer off the map: no hover tooltip in the picture
                 cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": 5, "y": 5})

@@ -247,8 +247,11 @@ def default_blueprint(
         rrb.Tabs(
             _plot(
                 "Velocity (m/s)",
-                ["/truth/velocity_ned_mps", "/control/setpoint/v_north_mps",
-                 "/control/setpoint/v_east_mps"],
+                [
+                    "/truth/velocity_ned_mps",
+                    "/control/setpoint/v_north_mps",
+                    "/control/setpoint/v_east_mps",
+                ],
                 window=w,
             ),  # fmt: skip
             _plot("Link message rates (Hz)", ["/link/rate_hz"], window=w),

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import socket
 import time
 from collections import defaultdict, deque
@@ -696,7 +695,9 @@ class RerunSink:
             n = len(self._tick_index)
             # one vectorised call for the batch: the function replay uses for ekf_nees_mean
             self._tick_vals["metrics/nees"] = list(
-                metrics.position_nees(self._nees_inputs, self._tick_vals["estimate/covariance_ne_m2"])
+                metrics.position_nees(
+                    self._nees_inputs, self._tick_vals["estimate/covariance_ne_m2"]
+                )
             )
             self._nees_inputs.clear()
             idx = [

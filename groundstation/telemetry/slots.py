@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def covariance_ellipse_ne(p_ne_m, cov_ne_m2, *, n_sigma: float = 2.0, n_points: int = 33):
     """Closed ``n_sigma`` ellipse of a 2x2 horizontal covariance (m^2) around ``p_ne_m``, (n_points, 2).
 

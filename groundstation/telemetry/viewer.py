@@ -68,7 +68,9 @@ def open_native(path: Path, *, settle_s: float = VIEW_SETTLE_S, environ=None) ->
         )
     exe = find_rerun()
     if exe is None:
-        return ViewResult(False, "viewer: the rerun viewer is not installed (pip install rerun-sdk)")
+        return ViewResult(
+            False, "viewer: the rerun viewer is not installed (pip install rerun-sdk)"
+        )
     err = tempfile.TemporaryFile()
     proc = subprocess.Popen(
         [exe, str(path)],
@@ -165,8 +167,13 @@ class WebServer:
 
 
 def serve_web(
-    path: Path, *, web_port: int = 0, grpc_port: int = 0, timeout_s: float = SERVE_TIMEOUT_S,
-    optimize: bool = True, blueprint: Path | None = None,
+    path: Path,
+    *,
+    web_port: int = 0,
+    grpc_port: int = 0,
+    timeout_s: float = SERVE_TIMEOUT_S,
+    optimize: bool = True,
+    blueprint: Path | None = None,
 ) -> WebServer:
     """Serve ``path`` in the bundled web viewer on 127.0.0.1; the caller stops it (``.stop()``).
 

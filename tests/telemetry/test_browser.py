@@ -15,7 +15,9 @@ import pytest
 
 from .conftest import ROOT
 
-spec = importlib.util.spec_from_file_location("viewer_screenshot", ROOT / "scripts" / "viewer_screenshot.py")
+spec = importlib.util.spec_from_file_location(
+    "viewer_screenshot", ROOT / "scripts" / "viewer_screenshot.py"
+)
 shot = importlib.util.module_from_spec(spec)
 sys.modules["viewer_screenshot"] = shot
 spec.loader.exec_module(shot)

@@ -1,16 +1,24 @@
-"""--viewer: streams to a listening viewer (a gRPC server here), fails soft without one."""
+"""Viewers: --viewer streams to a listening viewer (a gRPC server here) and fails soft without
+one; ``replay --view`` tells no display / a dead viewer / an opened one apart; ``--web`` serves."""
 
 from __future__ import annotations
 
+import os
+import shutil
+import signal
 import socket
 import subprocess
 import sys
 import time
+import urllib.request
+from pathlib import Path
 
 import pytest
 
-from groundstation.telemetry import replay, rerun_sink
+from groundstation.telemetry import replay, rerun_sink, viewer
 from groundstation.telemetry.rerun_sink import RerunSink
+
+from .conftest import ROOT
 
 
 def _free_port() -> int:
@@ -63,16 +71,6 @@ def test_streams_to_a_listening_viewer(tmp_path, monkeypatch):
 
 
 # ------------------------------------------------------------------ replay --view and --web
-import os  # noqa: E402
-import shutil  # noqa: E402
-import signal  # noqa: E402
-import urllib.request  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from groundstation.telemetry import viewer  # noqa: E402
-
-from .conftest import ROOT  # noqa: E402
-
 GROUNDSTATION = Path(sys.executable).with_name("groundstation")  # the console script, by path
 
 
@@ -111,7 +109,7 @@ def test_view_without_a_display_suggests_web(small_recording):
 
 def test_view_tells_a_dead_viewer(small_recording):
     """A DISPLAY with no X server behind it: the viewer starts, dies at once, and we say so."""
-    display = ":%d" % (200 + os.getpid() % 50)
+    display = f":{200 + os.getpid() % 50}"
     assert not Path(f"/tmp/.X11-unix/X{display[1:]}").exists()
     r = _replay(str(small_recording), "--view", env=_bare_env(DISPLAY=display))
     assert r.returncode == 1, r.stdout + r.stderr
@@ -119,7 +117,9 @@ def test_view_tells_a_dead_viewer(small_recording):
     assert "opened" not in r.stdout + r.stderr and "not on PATH" not in r.stderr
 
 
-@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install -y xvfb)")
+@pytest.mark.skipif(
+    shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install -y xvfb)"
+)
 def test_view_opens_the_viewer_on_a_display(small_recording, tmp_path):
     """A real X server (Xvfb, software rendering): the viewer stays up and we say opened."""
     n = 150 + os.getpid() % 50
