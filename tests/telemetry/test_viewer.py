@@ -89,8 +89,23 @@ def _bare_env(**extra) -> dict:
 
 @pytest.fixture(scope="module")
 def small_recording(tmp_path_factory):
+    """A recording replay reads (scene, plan, outcome) without a flight."""
+    import numpy as np
+
+    from groundstation.mission import load_mission
+
+    from .conftest import PAPER
+
+    m = load_mission(PAPER)
     path = tmp_path_factory.mktemp("view") / "r.rrd"
-    _tick_free_sink(path)
+    sink = RerunSink(path, recording_name="view test", say=lambda _m: None)
+    sink.log_scene(
+        nodes_m={"bs": m.scene.bs_m, "bob": m.scene.bob_m, "eve": m.scene.eve_m},
+        altitude_m=100.0, plan_time_s=np.arange(3) * 0.5,
+        plan_position_m=np.array([[200.0, 0.0]] * 3), plan_power_w=np.ones(3),
+        mission_toml="", mission=m, n_ticks=600, dt_s=0.1,
+    )  # fmt: skip
+    sink.close(status="completed", wall_s=1.0, sim_s=0.0)
     return path
 
 
