@@ -35,8 +35,8 @@ NODE_STYLE = {  # name -> (label, colour)
     "end": ("end", DARK),
 }
 LEGEND = (  # map legend rows: (label, colour, width in UI points)
-    ("planned path", ORANGE, 2.5),
-    ("flown path, true (to the cursor)", BLUE, 3.5),
+    ("planned path", ORANGE, 1.8),
+    ("flown path, true (to the cursor)", BLUE, 4.0),
     ("estimated path, EKF (to the cursor)", MAGENTA, 1.0),
     ("GPS fixes (last 10 s)", GREY_BLUE, 1.5),
     ("MPC prediction", CYAN, 2.5),
@@ -45,7 +45,8 @@ LEGEND = (  # map legend rows: (label, colour, width in UI points)
 # Static styles of the map and 3D entities whose positions are logged over time (the rows carry
 # positions only): entity -> archetype keyword arguments (radii in UI points).
 STYLES = {
-    "map/truth/trail": ("strips2", {"colors": [BLUE], "radii": 3.5, "draw_order": 22.0}),
+    # layered so that all three show where they coincide: flown (wide) under planned under estimate
+    "map/truth/trail": ("strips2", {"colors": [BLUE], "radii": 4.0, "draw_order": 22.0}),
     "map/truth/path": ("strips2", {"colors": [BLUE + [110]], "radii": 1.0, "draw_order": 12.0}),
     "map/estimate/trail": ("strips2", {"colors": [MAGENTA], "radii": 1.0, "draw_order": 24.0}),
     "map/estimate/covariance_2sigma": (
@@ -104,7 +105,7 @@ SERIES: dict[str, tuple[list[str], list[list[int]], list[bool] | None]] = {
     "metrics/tracking_error_m": (["tracking error |true - reference|"], [BLUE], None),
     "metrics/estimate_error_m": (["estimate error |estimate - true|"], [MAGENTA], None),
     "secrecy/planned_bps_hz": (["planned"], [ORANGE], None),
-    "secrecy/flown_bps_hz": (["flown (true position)"], [BLUE], None),
+    "secrecy/flown_bps_hz": (["flown (true position)"], [BLUE], None),  # wide: under planned
     "metrics/nees": (["NEES (2-D position; 2 expected)"], [MAGENTA], None),
     "estimate/position_sigma_ne_m": (
         ["sigma north (EKF)", "sigma east (EKF)"], [MAGENTA, [120, 0, 110]], None,
@@ -147,10 +148,13 @@ SERIES: dict[str, tuple[list[str], list[list[int]], list[bool] | None]] = {
 }  # fmt: skip
 
 
+WIDTHS = {"secrecy/flown_bps_hz": 4.0, "metrics/tracking_error_m": 2.0}  # px; others 1.5
+
+
 def series_styles():
     """(entity, rr.SeriesLines) to log statically once per recording."""
     for entity, (names, colors, visible) in SERIES.items():
-        kw = {"names": names, "colors": colors, "widths": [1.5] * len(names)}
+        kw = {"names": names, "colors": colors, "widths": [WIDTHS.get(entity, 1.5)] * len(names)}
         if visible is not None:
             kw["visible_series"] = visible
         yield entity, rr.SeriesLines(**kw)

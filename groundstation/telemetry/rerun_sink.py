@@ -309,8 +309,8 @@ class RerunSink:
             rr.LineStrips2D(
                 [[blueprint.en_of(n, e) for n, e in pos]],
                 colors=[blueprint.ORANGE],
-                radii=blueprint.ui(2.0),
-                draw_order=10.0,
+                radii=blueprint.ui(1.8),
+                draw_order=23.0,  # over the flown trail (22), under the estimate (24)
             ),
             static=True,
         )
