@@ -99,7 +99,7 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
     # (or 5 s of simulated time), so the rows not on disk are those of the last flush interval
     # plus the writer's latency. In wall time: the kill vs the wall stamp of the last row written
     # (any entity). Bound: 0.2 s + 0.8 s of margin for the writer thread and the scheduling of a
-    # loaded 2-core machine (measured here: 0.15-0.35 s).
+    # loaded 2-core machine (measured here, load average 8: 0.13 s).
     last_wall = max(float(np.nanmax(x.wall_s)) for x in rec.series.values() if _has_wall(x))
     lost_wall_s = t_kill - last_wall
     assert 0.0 <= lost_wall_s <= 0.2 + 0.8, lost_wall_s
@@ -110,6 +110,7 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
     rate = (t[-1] - t[0]) / (w[-1] - w[0])
     assert 0.0 < rate <= SPEEDUP * 1.2, rate
     assert lost_wall_s * rate <= min((0.2 + 0.8) * rate, 5.0), (lost_wall_s, rate)
+    print(f"lost {lost_wall_s:.3f} s of wall time, {lost_wall_s * rate:.2f} s simulated at {rate:.2f}x")
     assert rec.last_sim_time_s() >= ticks.t_s[-1]
     figures = replay.flight_metrics(rec)  # still computes the figures of what was flown
     assert figures["status"] == "incomplete" and figures["recording_complete"] is False
