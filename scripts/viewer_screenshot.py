@@ -245,22 +245,33 @@ def pixel_stats(png: Path) -> dict:
     }
 
 
-def rendered(stats: dict) -> tuple[bool, str]:
-    """Whether a screenshot shows the recording rendered, and why (measured thresholds).
+SATURATED_MIN = 0.005  # share of coloured pixels in the map and in the plots region
+PLOT_COLOURS_MIN = 25  # distinct colours (16 levels per channel) in the plots region
 
-    The splash/welcome screen and a blank page have almost no saturated pixels outside the logo
-    and one background colour; a rendered recording has the coloured trails, nodes and plot lines
-    in the map and in the plots column. Thresholds: the measured values of the three screenshots
-    in docs/recording.md, halved, and at least 10x those of a blank page and of the welcome screen
-    (see tests/telemetry/test_browser.py for the measured figures).
+
+def rendered(stats: dict) -> tuple[bool, str]:
+    """Whether a screenshot shows the recording rendered, and why.
+
+    Measured (1600x1000, light theme; ``pixel_stats``): the paper flight's default, mid-mission
+    and zoomed views have 0.9-1.4 % saturated pixels in the map region and 2.5 % in the plots
+    region, with 160 colours there; the viewer's welcome screen (the same page without the
+    recording) 0.23 % in the map region (its blue "Welcome" item), 0 % and 19 colours in the plots
+    region; a blank page 0 % and 1 colour. Thresholds between: 0.5 % in each region and 25
+    colours in the plots.
     """
     m, p = stats["map"], stats["plots"]
-    if m["saturated"] < 0.002:
-        return False, f"map: {m['saturated']:.4f} of pixels coloured (< 0.002: no trails drawn)"
-    if p["saturated"] < 0.002:
-        return False, f"plots: {p['saturated']:.4f} of pixels coloured (< 0.002: no series drawn)"
-    if m["colours"] < 12 or p["colours"] < 12:
-        return False, f"too few distinct colours (map {m['colours']}, plots {p['colours']})"
+    if m["saturated"] < SATURATED_MIN:
+        return (
+            False,
+            f"map: {m['saturated']:.4f} of pixels coloured (< {SATURATED_MIN}: no trails drawn)",
+        )
+    if p["saturated"] < SATURATED_MIN:
+        return (
+            False,
+            f"plots: {p['saturated']:.4f} of pixels coloured (< {SATURATED_MIN}: no series drawn)",
+        )
+    if p["colours"] < PLOT_COLOURS_MIN:
+        return False, f"plots: {p['colours']} colours (< {PLOT_COLOURS_MIN}: no series drawn)"
     return True, "map and plots drawn"
 
 

@@ -44,8 +44,9 @@ def test_the_flight_is_rendered(flight, tmp_path):
     stats = json.loads(r.stdout)
     assert stats["rendered"] is True, stats
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # trails, nodes and plot lines: coloured pixels well above the thresholds of `rendered`
-    assert stats["map"]["saturated"] > 0.004 and stats["plots"]["saturated"] > 0.004, stats
+    # trails, nodes and plot lines: measured 1.35 % and 2.5 % coloured, the threshold 0.5 %
+    assert stats["map"]["saturated"] > 2 * shot.SATURATED_MIN, stats
+    assert stats["plots"]["saturated"] > 2 * shot.SATURATED_MIN, stats
 
 
 def test_the_welcome_screen_is_not_judged_rendered(flight, tmp_path):

@@ -110,7 +110,9 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
     rate = (t[-1] - t[0]) / (w[-1] - w[0])
     assert 0.0 < rate <= SPEEDUP * 1.2, rate
     assert lost_wall_s * rate <= min((0.2 + 0.8) * rate, 5.0), (lost_wall_s, rate)
-    print(f"lost {lost_wall_s:.3f} s of wall time, {lost_wall_s * rate:.2f} s simulated at {rate:.2f}x")
+    print(
+        f"lost {lost_wall_s:.3f} s of wall time, {lost_wall_s * rate:.2f} s simulated at {rate:.2f}x"
+    )
     assert rec.last_sim_time_s() >= ticks.t_s[-1]
     figures = replay.flight_metrics(rec)  # still computes the figures of what was flown
     assert figures["status"] == "incomplete" and figures["recording_complete"] is False
