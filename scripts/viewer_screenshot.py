@@ -155,9 +155,11 @@ TIME_BAR_1600 = (294.0, 1392.0, 986.0)
 
 def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), zoom: int = 0,
                zoom_at: tuple[float, float] | None = None,
-               when_fraction: float | None = None) -> Path:  # fmt: skip
+               when_fraction: float | None = None,
+               clicks: list[tuple[float, float]] = ()) -> Path:  # fmt: skip
     """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, save a PNG to ``out``.
 
+    ``clicks``: page pixels to click first (a view's tab: the 3D view's is at 423,50);
     ``when_fraction``: click the time bar at this fraction of the recording's time range (moves
     the time cursor there); ``zoom``: mouse-wheel notches in (> 0) or out at ``zoom_at``.
     """
@@ -175,6 +177,11 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                      {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False})  # fmt: skip
             cdp.call("Page.navigate", {"url": url})
             time.sleep(wait_s)
+            for cx, cy in clicks:  # e.g. a view's tab
+                for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
+                    cdp.call("Input.dispatchMouseEvent",
+                             {"type": kind, "x": cx, "y": cy, "button": "left", "clickCount": 1})  # fmt: skip
+                time.sleep(4.0)
             if when_fraction is not None:
                 x0, x1, y = (v * size[0] / 1600 for v in TIME_BAR_1600)
                 y = size[1] - (1000 - TIME_BAR_1600[2]) * size[0] / 1600
@@ -313,6 +320,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frame", type=str, default=None, metavar="N,E,HALF",
                    help="frame the map on a square of half-side HALF m around (north N, east E) m "
                         "(a blueprint served with the recording: deterministic zoom)")  # fmt: skip
+    p.add_argument(
+        "--click",
+        type=str,
+        action="append",
+        default=[],
+        metavar="X,Y",
+        help="click this page pixel after loading (repeatable; 3D tab: 423,50)",
+    )
     p.add_argument("--wait-s", type=float, default=30.0)
     p.add_argument("--size", type=str, default="1600x1000")
     p.add_argument("--json", action="store_true")
@@ -323,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         size = tuple(int(x) for x in args.size.split("x"))
         zoom_at = tuple(float(x) for x in args.zoom_at.split(",")) if args.zoom_at else None
+        clicks = [tuple(float(x) for x in c.split(",")) for c in args.click]
     except ValueError:
         print(f"error: --size {args.size!r} / --zoom-at: expected WxH / X,Y", file=sys.stderr)
         return 2
@@ -343,7 +359,7 @@ def main(argv: list[str] | None = None) -> int:
     url = server.url
     try:
         screenshot(url, args.out, wait_s=args.wait_s, size=size, zoom=args.zoom, zoom_at=zoom_at,
-                   when_fraction=fraction)  # fmt: skip
+                   when_fraction=fraction, clicks=clicks)  # fmt: skip
     finally:
         server.stop()
     stats = pixel_stats(args.out)
