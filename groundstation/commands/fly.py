@@ -223,8 +223,7 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
                        reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
-                       clock=cfg.pacing.value, landed=log.landed, disarmed=log.disarmed,
-                       events=log.events, vehicle_exit_code=vehicle.exit_code))  # fmt: skip
+                       flight=_flight_facts(log, cfg, vehicle.exit_code)))  # fmt: skip
         if not args.connect:
             stack.enter_context(vehicle)
         stack.callback(link.close)
@@ -242,6 +241,20 @@ def run(args: argparse.Namespace) -> int:
     )
     print(run_dir / "summary.json", flush=True)
     return out.status.exit_code
+
+
+def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc) -> dict:
+    """The keys of summary.json that only the loop knows; recorded at close (replay reads them)."""
+    return {
+        "clock": cfg.pacing.value,
+        "landed": log.landed,
+        "disarmed": log.disarmed,
+        "vehicle_exit_code": vehicle_rc,
+        "events": log.events,
+        "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
+        "streams": log.streams,
+        "vehicle_limits": log.vehicle_limits,
+    }
 
 
 def _summary(
@@ -265,20 +278,13 @@ def _summary(
         "mission": m.name,
         "status": status.value,
         "reason": reason,
-        "clock": cfg.pacing.value,
         "duration_s": m.mission.duration_s,
         "wall_s": round(wall_s, 3),
         "sim_s": round(sim_s, 3),
         "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
         "plan_method": plan.method,
         "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-        "landed": log.landed,
-        "disarmed": log.disarmed,
-        "vehicle_exit_code": vehicle_rc,
-        "events": log.events,
-        "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
-        "streams": log.streams,
-        "vehicle_limits": log.vehicle_limits,
+        **_flight_facts(log, cfg, vehicle_rc),
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }

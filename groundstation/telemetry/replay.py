@@ -290,27 +290,21 @@ def flight_metrics(rec: Recording) -> dict:
 
 
 def _flight(rec: Recording, m, slots: dict) -> dict:
-    """The keys of summary.json that are not series: the mission, the plan, the outcome."""
+    """The keys of summary.json that are not series: the mission, the plan, the loop's facts."""
     o = rec.static.get("recording/outcome") or {}
-
-    def js(key):
-        v = _one(o.get(key)) if key in o else None
-        return json.loads(v) if isinstance(v, str) else None
-
     avg = _one(slots.get("avg_secrecy_bps_hz"))
-    return {
+    out = {
         "mission": m.name,
-        "clock": _one(o.get("clock")) if "clock" in o else None,
         "duration_s": m.mission.duration_s,
         "plan_method": _one(slots.get("method")),
         "plan_avg_secrecy_bps_hz": None if avg is None else float(avg),
-        "landed": js("landed"),
-        "disarmed": js("disarmed"),
-        "vehicle_exit_code": js("vehicle_exit_code"),
-        "events": js("events") if "events" in o else [],
         "recording": rec.path.name,
         "config": m.to_dict(),
     }
+    facts = _one(o.get("flight")) if "flight" in o else None
+    if isinstance(facts, str):  # what the loop knew (clock, landing, events, exit code, ...)
+        out.update(json.loads(facts))
+    return out
 
 
 def _link_metrics(rec: Recording) -> dict:

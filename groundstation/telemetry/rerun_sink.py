@@ -735,17 +735,13 @@ class RerunSink:
         reason: str = "",
         wall_s: float = math.nan,
         sim_s: float = math.nan,
-        clock: str = "",
-        landed: bool | None = None,
-        disarmed: bool | None = None,
-        events: list[str] | None = None,
-        vehicle_exit_code: int | None = None,
+        flight: dict | None = None,
     ) -> None:
         """Flush, log the link's final counters and the flight's outcome, close the file.
 
-        The outcome holds what summary.json reports beyond the recorded series (``clock``, the
-        landing, the loop's own event list, the vehicle process's exit code) so that replay
-        reproduces every key of summary.json.
+        ``flight``: what summary.json reports beyond the recorded series, as the loop knows it
+        (the clock, the landing, its own event list, the vehicle process's exit code, ...): kept
+        as JSON in the outcome, so that replay reproduces every key of summary.json.
         """
         if self.closed:
             return
@@ -776,12 +772,7 @@ class RerunSink:
                 sink_cost_s=np.array([self.cost_s], float),
                 sink_loop_cost_s=np.array([self._loop_cost_at_last_tick_s], float),
                 ticks=np.array([self.ticks], np.int64),
-                clock=clock,
-                # JSON: null when unknown (a flight that never got that far, or not given)
-                landed=json.dumps(landed),
-                disarmed=json.dumps(disarmed),
-                events=json.dumps(list(events or [])),
-                vehicle_exit_code=json.dumps(vehicle_exit_code),
+                flight=json.dumps(flight or {}, allow_nan=True),
             ),
             static=True,
         )
