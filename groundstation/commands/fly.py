@@ -218,12 +218,15 @@ def run(args: argparse.Namespace) -> int:
     log = FlightLog()
     session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
     out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
-    with contextlib.ExitStack() as stack:  # unwinds: recording closed, link closed, child reaped
+    # Unwinds: link closed, child reaped, then the recording closed with the child's exit code
+    # and the flight's outcome (replay reproduces every key of summary.json from it).
+    with contextlib.ExitStack() as stack:
+        stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
+                       reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
+                       flight=_flight_facts(log, cfg, vehicle.exit_code)))  # fmt: skip
         if not args.connect:
             stack.enter_context(vehicle)
         stack.callback(link.close)
-        stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
-                       reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s))  # fmt: skip
         out = fly_session(session, controller, lambda k: _ref_state(reference, k), n_ticks,
                           run_dir=run_dir, say=say)  # fmt: skip
     summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
@@ -238,6 +241,20 @@ def run(args: argparse.Namespace) -> int:
     )
     print(run_dir / "summary.json", flush=True)
     return out.status.exit_code
+
+
+def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc) -> dict:
+    """The keys of summary.json that only the loop knows; recorded at close (replay reads them)."""
+    return {
+        "clock": cfg.pacing.value,
+        "landed": log.landed,
+        "disarmed": log.disarmed,
+        "vehicle_exit_code": vehicle_rc,
+        "events": log.events,
+        "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
+        "streams": log.streams,
+        "vehicle_limits": log.vehicle_limits,
+    }
 
 
 def _summary(
@@ -261,20 +278,13 @@ def _summary(
         "mission": m.name,
         "status": status.value,
         "reason": reason,
-        "clock": cfg.pacing.value,
         "duration_s": m.mission.duration_s,
         "wall_s": round(wall_s, 3),
         "sim_s": round(sim_s, 3),
         "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
         "plan_method": plan.method,
         "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-        "landed": log.landed,
-        "disarmed": log.disarmed,
-        "vehicle_exit_code": vehicle_rc,
-        "events": log.events,
-        "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
-        "streams": log.streams,
-        "vehicle_limits": log.vehicle_limits,
+        **_flight_facts(log, cfg, vehicle_rc),
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }
