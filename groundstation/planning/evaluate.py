@@ -65,6 +65,7 @@ def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str
             end_at_rest=problem.end_at_rest,
             drag_per_s=problem.force_drag_per_s,
             wind_ne_mps=problem.force_wind_ne_mps,
+            initial_velocity_ne_mps=problem.initial_velocity_ne_mps,
         )
         force = float(max(np.max(np.linalg.norm(f, axis=1)) - problem.accel_max_mps2, 0.0))
     return {

@@ -37,21 +37,23 @@ __all__ = [
 _L = 100.0  # position scale, m
 MARGIN = 1e-7
 """Relative margin on the squared bounds, so that IPOPT's tolerance stays inside them."""
-N_DYN_PARAMS = 4
+N_DYN_PARAMS = 6
 
 
 def dynamic_params(problem: PlanProblem) -> np.ndarray:
-    """``[c2, c1, c0_n, c0_e]`` of the scaled force rows: ``F / A = c2 D2 q~ + c1 (q~_{j+2} -
-    q~_j) - c0`` with ``q~ = q / _L`` (``c1 = c0 = 0`` for the "accel" model)."""
+    """``[c2, c1, c0_n, c0_e, s_n, s_e]`` of the scaled force rows: ``F / A = c2 D2 q~ + c1
+    (q~_{j+2} - q~_j) - c0`` with ``q~ = q / _L`` (``c1 = c0 = 0`` for the "accel" model) and
+    the point before the start ``q~_0 = q~_1 - s``, ``s = v_0 slot_s / _L`` (0: from rest)."""
     h, a = problem.slot_s, problem.accel_max_mps2
     k = problem.force_drag_per_s
     w = np.asarray(problem.force_wind_ne_mps, dtype=float)
-    return np.array([_L / (h * h * a), k * _L / (2 * h * a), *(k * w / a)])
+    s = np.asarray(problem.initial_velocity_ne_mps, dtype=float) * h / _L
+    return np.array([_L / (h * h * a), k * _L / (2 * h * a), *(k * w / a), *s])
 
 
 def dynamic_rows(q: ca.SX, par: ca.SX, *, end_at_rest: bool) -> ca.SX:
     """``||F_n / accel_max||^2`` (<= 1) per slot, symbolic in the scaled positions q (N, 2)."""
-    ext = [q[0, :], q] + ([q[-1, :]] if end_at_rest else [])
+    ext = [q[0, :] - par[4:6].T, q] + ([q[-1, :]] if end_at_rest else [])
     qe = ca.vertcat(*ext)
     m = qe.shape[0]
     d2 = qe[2:, :] - 2 * qe[1 : m - 1, :] + qe[: m - 2, :]

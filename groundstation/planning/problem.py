@@ -15,6 +15,8 @@ Conventions (the paper's gaps filled):
   optionally arriving at rest (``end_at_rest``), per slot ``model = "accel"``
   (``|a_n| <= accel_max_mps2``) or ``"thrust"`` (``|a_n + drag_per_s (v_mean - wind)| <=
   accel_max_mps2``). ``accel_max_mps2 = inf`` (the default) is the paper's problem unchanged.
+- Replanning in flight (``replan.py``): ``initial_velocity_ne_mps`` replaces ``v_0 = 0`` by the
+  vehicle's velocity at the start (north, east) m/s; the default ``(0, 0)`` is "from rest".
 """
 
 from __future__ import annotations
@@ -86,9 +88,11 @@ class PlanProblem:
     end_at_rest: bool = False
     drag_per_s: float = 0.0
     wind_ne_mps: Point = (0.0, 0.0)
+    initial_velocity_ne_mps: Point = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("start_m", "end_m", "bs_m", "bob_m", "eve_m", "wind_ne_mps"):
+        names = ("start_m", "end_m", "bs_m", "bob_m", "eve_m", "wind_ne_mps")
+        for name in (*names, "initial_velocity_ne_mps"):
             object.__setattr__(self, name, _point(name, getattr(self, name)))
         units = {
             "altitude_m": "m",
@@ -170,9 +174,13 @@ class PlanProblem:
         from groundstation.planning.feasibility import GAP_TOL_M, end_gap_m, shortest_n_slots
         from groundstation.planning.legs import fewest_moves, straight_start_m
 
-        if straight_start_m(self) is not None:
+        if self.initial_velocity_ne_mps != (0.0, 0.0):  # legs.py profiles start from rest
+            if end_gap_m(self) <= GAP_TOL_M:
+                return
+            n_short = shortest_n_slots(self, max(n_min, n + 1))
+        elif straight_start_m(self) is not None:
             return
-        if self.force_drag_per_s == 0.0:
+        elif self.force_drag_per_s == 0.0:
             moves = fewest_moves(
                 self, self.start_m, self.end_m, end_at_rest=self.end_at_rest, limit=10**7
             )
