@@ -63,6 +63,10 @@ class ProportionalTracker:
         self.reference = reference
         self.kp_per_s = kp_per_s
 
+    def set_reference(self, reference) -> None:
+        """Fly another reference from the next command on (a replan spliced in)."""
+        self.reference = reference
+
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
         i = min(k, self.reference.n_samples - 1)
         p_ref, v_ref = self.reference.p_m[i], self.reference.v_mps[i]
@@ -164,6 +168,12 @@ class MpcTracker:
             return d / self._drift_gain + self.v_prev
         d = est.v_ned_mps - self.v_prev if self.observed else est.drift_ned_mps
         return d if np.all(np.isfinite(d)) else None
+
+    def set_reference(self, reference) -> None:
+        """Fly another reference from the next command on (a replan spliced in); the solver's
+        warm start belongs to the old one (``MpcController.reset``)."""
+        self.reference = reference
+        self.mpc.reset()
 
     def sent(self, v_ned_mps) -> None:
         """The horizontal command the loop actually sent. If it is not this tracker's (the loop

@@ -120,6 +120,11 @@ class PlannerSection:
         None,
     )
     end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", True)
+    # replanning in flight (docs/planning.md "Replanning in flight"); "on"/"off" or true/false
+    replan: bool = _spec("switch", None, "'on' or 'off' (or true/false): replan in flight", False)
+    replan_period_s: float = _num(
+        "a replanning period in seconds within [1, 600]", lambda x: 1 <= x <= 600, 5.0
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -261,6 +266,10 @@ def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
         if not isinstance(value, bool):
             raise fail()
         out = value
+    elif kind == "switch":  # a bool, also written "on" / "off"
+        out = {"on": True, "off": False}.get(value, value) if isinstance(value, str) else value
+        if not isinstance(out, bool):
+            raise fail()
     elif kind == "str":
         if not isinstance(value, str):
             raise fail()
@@ -398,6 +407,12 @@ def _check_scene(m: Mission) -> None:
         raise MissionError(
             f"vehicle.command_limit_mps = {m.vehicle.command_limit_mps!r}: expected at least "
             f"vehicle.vmax_mps = {m.vehicle.vmax_mps!r} (drag and wind need a margin to fly Vmax)"
+        )
+    ratio = m.planner.slot_s / m.control.dt_s
+    if m.planner.replan and abs(ratio - round(ratio)) > 1e-9:
+        raise MissionError(
+            f"planner.slot_s = {m.planner.slot_s!r}: expected a whole multiple of control.dt_s = "
+            f"{m.control.dt_s!r} with planner.replan = 'on' (a new plan is spliced in at a tick)"
         )
     if m.control.dt_s > m.planner.slot_s:
         raise MissionError(

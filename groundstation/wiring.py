@@ -59,6 +59,37 @@ CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {
 }
 
 
+def replanner_for(m: Mission, plan, controller: Controller, session: Session, pacing: Pacing):
+    """The flight's replanner (``planner.replan = "on"``), or None. Lockstep waits for each result
+    at its splice tick (deterministic); real time splices it when it is ready."""
+    if not m.planner.replan:
+        return None
+    from .flight.replanning import Replanner
+    from .planning import problem_from_mission
+
+    sink = session.sink
+    on_plan = getattr(sink, "on_plan", None)
+
+    def event(text: str) -> None:
+        session.event(text)
+        if len(session.log.events) < 200:
+            session.log.events.append(f"t={session.t_s:.1f} s: {text}")
+
+    return Replanner(
+        problem_from_mission(m),
+        plan.position_m,
+        plan.power_w,
+        controller=controller,
+        dt_s=m.control.dt_s,
+        interpolation=m.control.interpolation,
+        period_s=m.planner.replan_period_s,
+        wait=pacing is Pacing.LOCKSTEP,
+        event=event,
+        on_plan=None if on_plan is None else (lambda j, q, w: on_plan(session.t_s, j, q, w)),
+        clock=time.perf_counter,
+    )
+
+
 def _rerun_sink(path: Path, name: str, *, viewer: bool, say: Say):
     from .telemetry.rerun_sink import RerunSink
 
@@ -196,6 +227,7 @@ def fly_session(
     run_dir: Path,
     say: Say,
     clock: Callable[[], float] = time.monotonic,
+    replanner=None,
 ) -> Outcome:
     """Fly; on an abort whose status says so (``FlightStatus.lands_vehicle``) land the vehicle;
     a bug of ours is written to run_dir/error.txt after landing."""
@@ -206,7 +238,7 @@ def fly_session(
     with interrupts_to(session):
         try:
             session.pump(0.0)
-            fly_mission(session, controller, reference_m, n_ticks, say=say)
+            fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
@@ -221,6 +253,9 @@ def fly_session(
             )
             with contextlib.suppress(Exception):
                 session.event(f"abort: {status.value}: {reason}")
+        finally:
+            if replanner is not None:  # a replan still running is dropped
+                replanner.close()
         if status.lands_vehicle:
             try:
                 land_now(session, wall_timeout_s=land_wall_s, say=say)

@@ -26,6 +26,7 @@ from ..wiring import (
     VehicleProcess,
     flight_config,
     fly_session,
+    replanner_for,
 )
 from .common import add_mission_arguments, deferred_interrupt, fail
 
@@ -214,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
     _log_scene(sink, mission, plan, args, n_ticks)
     log = FlightLog()
     session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
+    replanner = replanner_for(mission, plan, controller, session, pacing)
     out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
     with contextlib.ExitStack() as stack:  # unwinds: recording closed, link closed, child reaped
         if not args.connect:
@@ -221,11 +223,16 @@ def run(args: argparse.Namespace) -> int:
         stack.callback(link.close)
         stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
                        reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s))  # fmt: skip
-        out = fly_session(session, controller, lambda k: _ref_state(reference, k), n_ticks,
-                          run_dir=run_dir, say=say)  # fmt: skip
+        # the controller's reference: a replan splices a new one in (flight.replanning)
+        out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
+                          n_ticks, run_dir=run_dir, say=say, replanner=replanner)  # fmt: skip
+    if replanner is not None:
+        _write_json_atomic(run_dir / "flown_plan.json", _flown_plan(plan, replanner))
     summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
                        wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
                        vehicle_rc=vehicle.exit_code)  # fmt: skip
+    if replanner is not None:
+        summary.update(_replan_summary(mission, plan, replanner, run_dir))
     _write_json_atomic(run_dir / "summary.json", summary)
     say(
         f"{out.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
@@ -235,6 +242,55 @@ def run(args: argparse.Namespace) -> int:
     )
     print(run_dir / "summary.json", flush=True)
     return out.status.exit_code
+
+
+def _flown_plan(plan: Plan, replanner) -> dict:
+    """flown_plan.json: the plan actually flown (the mission's plan with every applied replan
+    spliced in) and each replan's outcome."""
+    return {
+        "time_s": plan.time_s.tolist(),
+        "position_m": replanner.position_m.tolist(),
+        "power_w": replanner.power_w.tolist(),
+        "replans": [
+            {
+                "from_slot": r.from_slot,
+                "accepted": r.accepted,
+                "reason": r.reason,
+                "old_bps_hz": r.old_bps_hz,
+                "new_bps_hz": r.new_bps_hz,
+                "solve_s": r.solve_s,
+            }
+            for r in replanner.results
+        ],
+    }
+
+
+def _replan_summary(m: Mission, plan: Plan, replanner, run_dir: Path) -> dict:
+    """With replanning: the replans, and the flown secrecy with the power actually flown (the
+    spliced plan's; ``avg_secrecy_flown_bps_hz`` from the recording uses the first plan's power
+    until the recording carries the replans)."""
+    from .. import metrics
+    from ..telemetry.replay import load
+
+    rec = load(run_dir / "recording.rrd")
+    flown = float("nan")
+    if "mission/t0_s" in rec.series and "truth/position_ned_m" in rec.series:
+        t0 = float(rec["mission/t0_s"].values[0])
+        tt = rec["truth/position_ned_m"].t_s
+        after = tt >= rec["mission/t0_s"].t_s[0]
+        track = rec["truth/position_ned_m"].array()[after, :2]
+        if len(track) > 1:
+            flown = metrics.flown_secrecy_bps_hz(
+                truth_t_s=tt[after], truth_m=track, slot_t_s=t0 + plan.time_s,
+                power_w=replanner.power_w, radio=m.radio, scene=m.scene,
+                altitude_m=m.mission.altitude_m,
+            )  # fmt: skip
+    return {
+        "replans_requested": len(replanner.results),
+        "replans_applied": len(replanner.applied),
+        "avg_secrecy_flown_replanned_bps_hz": flown,
+        "flown_plan": "flown_plan.json",
+    }
 
 
 def _summary(

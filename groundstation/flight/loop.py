@@ -30,8 +30,10 @@ def fly_mission(
     n_ticks: int,
     *,
     say: Say = print,
+    replanner=None,
 ) -> None:
-    """Fly the whole sequence; raises FlightAborted with a status on anything but success."""
+    """Fly the whole sequence; raises FlightAborted with a status on anything but success.
+    ``replanner`` (``replanning.Replanner``): called once per mission tick after the command."""
     s, cfg, log = session, session.cfg, session.log
     preflight.run(s, say)
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
@@ -58,6 +60,8 @@ def fly_mission(
         s.estimator.on_command(t, d.v_cmd_ned_mps)
         controller.sent(d.v_cmd_ned_mps)
         _log_tick(s, k, n_ticks, t, ref, est, d)
+        if replanner is not None and k < n_ticks:
+            replanner.on_tick(k, est, d.control)
         s.advance(cfg.dt_s)
         k += 1
     say("mission flown: landing")

@@ -126,6 +126,11 @@ class Sink(Protocol):
     def on_tick(self, tick: TickRecord) -> None: ...
     def on_event(self, t_s: float, text: str) -> None: ...
 
+    def on_plan(self, t_s: float, from_slot: int, position_m: np.ndarray, power_w) -> None:
+        """A replan was spliced in (``flight.replanning``): from slot ``from_slot`` on, the plan
+        flown is ``position_m`` (M, 2) mission NED m and ``power_w`` (M,) W. Optional: the
+        loop's replanner only calls it on a sink that has it."""
+
 
 class Link(Protocol):
     """What the flight needs of a vehicle link (``link.mavlink_link.MavlinkLink``; the tests'

@@ -27,7 +27,6 @@ slots k..N-1 divided by N), so they add to the flown part's.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -65,7 +64,8 @@ class ReplanResult:
     ``from_slot..N-1`` (the new remainder if ``accepted``, else the old one unchanged);
     ``old_bps_hz`` the old remainder scored from the state, ``new_bps_hz`` the new one (NaN if
     there is none), both mission averages of the remaining slots; ``reason`` says why it was
-    kept or what won; ``solve_s`` the wall time; ``converged`` whether IPOPT reported success."""
+    kept or what won; ``solve_s`` the wall time; ``converged`` whether IPOPT reported success;
+    ``initial_velocity_ne_mps`` the remainder's ``v_0`` (the state's velocity, clipped to vmax)."""
 
     from_slot: int
     position_m: NDArray[np.float64]
@@ -76,6 +76,7 @@ class ReplanResult:
     new_bps_hz: float
     solve_s: float
     converged: bool = False
+    initial_velocity_ne_mps: tuple[float, float] = (0.0, 0.0)
 
     @property
     def gain_bps_hz(self) -> float:
@@ -165,23 +166,27 @@ def replan(
     *,
     max_iter: int = REPLAN_ITER,
     min_gain_bps_hz: float = 0.0,
-    clock: Callable[[], float] = time.perf_counter,
+    clock: Callable[[], float] | None = None,
 ) -> ReplanResult:
     """Replan slots ``from_slot..N-1`` of the plan (``plan_position_m`` (N, 2), ``plan_power_w``
     (N,)) from the state at slot ``from_slot``; never raises on a failed replan (the result
     then keeps the old remainder, ``accepted=False``). ``min_gain_bps_hz``: the mission-average
-    gain over the old remainder a new plan needs to be accepted."""
+    gain over the old remainder a new plan needs to be accepted; ``clock`` (s, injected: the
+    core reads no clock) only measures ``solve_s`` (NaN without one)."""
+    clock = clock or (lambda: math.nan)
     t0 = clock()
     q_all = np.asarray(plan_position_m, dtype=float)
     p_all = np.asarray(plan_power_w, dtype=float)
     n = problem.n_slots
     k = int(from_slot)
     q_old, p_old = q_all[k:].copy(), p_all[k:].copy()
+    v0 = tuple(float(x) for x in np.asarray(v_ne_mps, dtype=float))
 
     def keep(reason: str, old: float = math.nan, new: float = math.nan, ok: bool = False):
         return ReplanResult(
             from_slot=k, position_m=q_old, power_w=p_old, accepted=False, reason=reason,
             old_bps_hz=old, new_bps_hz=new, solve_s=clock() - t0, converged=ok,
+            initial_velocity_ne_mps=v0,
         )  # fmt: skip
 
     if n - k < MIN_SLOTS:
@@ -190,6 +195,7 @@ def replan(
         rem = remainder_problem(problem, k, p_ne_m, v_ne_mps, float(np.sum(p_all[:k])))
     except PlanError as e:
         return keep(f"no remaining problem: {e}")
+    v0 = rem.initial_velocity_ne_mps
     q_proj, old = old_from_state(rem, q_old, n_total=n, p_old_w=p_old)
     if q_proj is None:
         return keep("no feasible path near the old plan from this state")
@@ -210,4 +216,5 @@ def replan(
         from_slot=k, position_m=q, power_w=p, accepted=True,
         reason=f"{'converged' if ok else 'iteration cap'}, gain {new - old:+.4f} bps/Hz",
         old_bps_hz=old, new_bps_hz=new, solve_s=clock() - t0, converged=ok,
+        initial_velocity_ne_mps=v0,
     )  # fmt: skip
