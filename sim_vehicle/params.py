@@ -134,6 +134,8 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _p("SIM_GPS1_NUMSATS", 10, True, 0, 40, "", "satellites reported"),
     _p("SIM_GPS1_DROP_P", 0.0, False, 0.0, 1.0, "", "probability per fix that an outage starts"),
     _p("SIM_GPS1_DROP_S", 1.0, False, 0.0, 60.0, "s", "outage duration"),
+    _p("SIM_GPS1_OUT_T", 0.0, False, 0.0, 1e6, "s", "scheduled outage start, sim time since boot"),
+    _p("SIM_GPS1_OUT_S", 0.0, False, 0.0, 600.0, "s", "scheduled outage duration (0: none)"),
 )
 
 SPECS_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in PARAM_SPECS}

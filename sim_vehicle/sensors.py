@@ -24,7 +24,8 @@ class GpsParams:
     pos_sigma_h_m (SIM_GPS1_NOISE), pos_sigma_v_m (SIM_GPS1_NOISE_Z), vel_sigma_h_mps
     (SIM_GPS1_VNOISE), vel_sigma_v_mps (SIM_GPS1_VNOISEZ), rate_hz (SIM_GPS1_HZ), lag_s
     (SIM_GPS1_LAG_MS / 1000), dropout_prob: chance per fix that an outage of dropout_s starts
-    (SIM_GPS1_DROP_P, SIM_GPS1_DROP_S), num_sats (SIM_GPS1_NUMSATS), enabled (not SIM_GPS1_DISABLE).
+    (SIM_GPS1_DROP_P, SIM_GPS1_DROP_S), one scheduled outage: no fix sampled in
+    [outage_start_s, outage_start_s + outage_s) (SIM_GPS1_OUT_T, SIM_GPS1_OUT_S; 0 s: none), num_sats (SIM_GPS1_NUMSATS), enabled (not SIM_GPS1_DISABLE).
     """
 
     pos_sigma_h_m: float = 1.0
@@ -35,6 +36,8 @@ class GpsParams:
     lag_s: float = 0.1
     dropout_prob: float = 0.0
     dropout_s: float = 1.0
+    outage_start_s: float = 0.0
+    outage_s: float = 0.0
     num_sats: int = 10
     enabled: bool = True
 
@@ -47,6 +50,8 @@ class GpsParams:
             ("lag_s", 0.0, 10.0),
             ("dropout_prob", 0.0, 1.0),
             ("dropout_s", 0.0, 3600.0),
+            ("outage_start_s", 0.0, 1e7),
+            ("outage_s", 0.0, 3600.0),
         ):
             v = getattr(self, name)
             if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
@@ -114,7 +119,8 @@ class GpsSensor:
         while self._next_sample_s(t_s) <= t_s + _EPS_S:
             self._k += 1  # grid instants passed since the last poll collapse into one sample
             due = True
-        if due and p.enabled and t_s >= self._outage_until_s:
+        scheduled = p.outage_start_s <= t_s < p.outage_start_s + p.outage_s
+        if due and p.enabled and t_s >= self._outage_until_s and not scheduled:
             if p.dropout_prob > 0.0 and self._rng.random() < p.dropout_prob:
                 self._outage_until_s = t_s + p.dropout_s
             else:

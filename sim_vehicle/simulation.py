@@ -49,6 +49,8 @@ def gps_params_from(params: ParamStore) -> GpsParams:
         lag_s=params["SIM_GPS1_LAG_MS"] / 1000.0,
         dropout_prob=params["SIM_GPS1_DROP_P"],
         dropout_s=params["SIM_GPS1_DROP_S"],
+        outage_start_s=params["SIM_GPS1_OUT_T"],
+        outage_s=params["SIM_GPS1_OUT_S"],
         num_sats=int(params["SIM_GPS1_NUMSATS"]),
         enabled=params["SIM_GPS1_DISABLE"] == 0,
     )

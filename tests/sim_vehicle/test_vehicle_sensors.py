@@ -63,6 +63,16 @@ def test_dropouts_remove_fixes_for_their_duration():
     assert len(t) / 2000.0 == pytest.approx((1 - p) / ((1 - p) + 5 * p), rel=0.05)
 
 
+def test_scheduled_outage_removes_exactly_the_fixes_sampled_in_its_window():
+    fixes, _ = run(GpsParams(outage_start_s=3.0, outage_s=5.0), 12.0)
+    t = np.array([f.t_sample_s for _, f in fixes])
+    inside = (t >= 3.0 - 1e-9) & (t < 8.0 - 1e-9)
+    assert not np.any(inside)
+    ref = np.array([f.t_sample_s for _, f in run(GpsParams(), 12.0)[0]])
+    expected = ref[(ref < 3.0 - 1e-9) | (ref >= 8.0 - 1e-9)]
+    assert np.allclose(t, expected, atol=1e-9)  # every fix outside the window still comes
+
+
 def test_disabled_gps_and_reproducibility():
     assert run(GpsParams(enabled=False), 5.0)[0] == []
     a, _ = run(GpsParams(), 5.0, seed=4)
