@@ -8,6 +8,7 @@ new implementation is one entry here, nothing in the loop.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import subprocess
@@ -87,6 +88,7 @@ def replanner_for(m: Mission, plan, controller: Controller, session: Session, pa
         event=event,
         on_plan=None if on_plan is None else (lambda j, q, w: on_plan(session.t_s, j, q, w)),
         clock=time.perf_counter,
+        catch_up_accel_mps2=max(m.vehicle.accel_max_mps2, TILT_ACCEL_MPS2),
     )
 
 
@@ -133,6 +135,13 @@ def vehicle_params(m: Mission) -> list[str]:
     ]
 
 
+TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))
+"""g tan(ANGLE_MAX) at ArduCopter's (and sim_vehicle's) default ANGLE_MAX = 45 deg: the most a
+vehicle chasing its reference accelerates; a replan must beat the old plan flown with it."""
+LOCKSTEP_TIMEOUT_REPLAN_S = 10.0
+"""The child vehicle's wall-time lockstep timeout when the mission replans (its default: 2 s)."""
+
+
 class VehicleProcess:
     """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
     (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
@@ -158,6 +167,10 @@ class VehicleProcess:
         ]  # fmt: skip
         if pacing is Pacing.SPEEDUP:
             self.cmd += ["--speedup", f"{speedup:g}"]
+        if pacing is Pacing.LOCKSTEP and m.planner.replan:
+            # the loop may wait for a replan at its splice tick (flight.replanning): longer than
+            # the vehicle's default 2 s without SIM_STEP before it falls back to real time
+            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
         for p in vehicle_params(m):
             self.cmd += ["--param", p]
         self.log_path = log_path

@@ -1,8 +1,9 @@
 """Replanning in flight (``planner.replan = "on"``): the loop calls ``Replanner.on_tick`` once per
 control tick, after the tick's command; the numerical work is ``planning.replan.replan``.
 
-- Every ``period_s`` of mission time (the first at ``period_s``), from a usable estimate, a replan
-  of slots ``j..N-1`` starts in a background thread; ``j`` is the first slot at or after the
+- At most every ``period_s`` of mission time (the first at ``period_s``), from a usable estimate
+  and only when the vehicle is off its plan (``DEVIATION_M`` from the reference, or a hold since
+  the last request), a replan of slots ``j..N-1`` starts in a background thread; ``j`` is the first slot at or after the
   request plus ``latency_s``, so the result has ``latency_s`` of simulated time to arrive. The
   loop keeps flying the current reference meanwhile. The state the replan starts from is the
   controller's own prediction at the slot time (``ControlOutput.predicted_m``, the MPC's
@@ -21,9 +22,9 @@ control tick, after the tick's command; the numerical work is ``planning.replan.
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import wait as futures_wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,15 @@ REPLAN_LATENCY_S = 1.0
 """Simulated time from a replan request to its splice (s): above the replan's solve time
 (median 0.3 s, p99 0.7 s wall on this 2-core machine under load, docs/planning.md), so that in
 real time the result is nearly always ready at its slot."""
+DEVIATION_M = 10.0
+"""A replan is asked for only when the vehicle is off its plan: its estimate more than this far
+from the reference, or a hold (no usable estimate) since the last request. On the plan, the
+vehicle's own margin above the plan's bound catches up a lag better than a replan within that
+bound would (measured, docs/planning.md)."""
+WAIT_WALL_S = 8.0
+"""Longest wall-time wait for a result in lockstep (below the child vehicle's lockstep timeout
+when replanning, ``wiring.LOCKSTEP_TIMEOUT_REPLAN_S``); a result later than that is dropped
+(an event says so): the flight goes on, no longer reproducible."""
 _LEAD_SLOTS = 2
 """Points prepended to a remainder before resampling it (along its initial velocity), so that
 the interpolation at the splice sees the vehicle's motion, not a hover."""
@@ -93,7 +103,8 @@ class Replanner:
     """Periodic replanning for one flight (see the module docstring). ``controller`` has a
     ``reference`` and ``set_reference(reference)``; ``event(text)`` records an event at the
     current vehicle time; ``on_plan(from_slot, position_m, power_w)`` (optional) records the
-    flown plan; ``clock`` (s) times the solves."""
+    flown plan; ``clock`` (s) times the solves; ``catch_up_accel_mps2`` the vehicle's real bound
+    the old plan is scored with (``planning.replan.replan``)."""
 
     def __init__(
         self,
@@ -110,6 +121,8 @@ class Replanner:
         on_plan: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
         clock: Callable[[], float] | None = None,
         latency_s: float = REPLAN_LATENCY_S,
+        deviation_m: float = DEVIATION_M,
+        catch_up_accel_mps2: float | None = None,
         solve: Callable[..., ReplanResult] = replan,
     ):
         ratio = problem.slot_s / dt_s
@@ -123,6 +136,9 @@ class Replanner:
         self.controller = controller
         self.dt_s, self.interpolation = dt_s, interpolation
         self.period_s, self.latency_s, self.wait = period_s, latency_s, wait
+        self.deviation_m = deviation_m
+        self.catch_up_accel_mps2 = catch_up_accel_mps2
+        self._held = False  # a hold since the last request
         self.event, self.on_plan, self.clock, self.solve = event, on_plan, clock, solve
         self.ticks_per_slot = round(ratio)
         self.next_request_s = period_s
@@ -130,7 +146,6 @@ class Replanner:
         self.results: list[ReplanResult] = []
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
         self._pending: tuple[int, Future] | None = None  # (splice tick, result)
-        self._lock = threading.Lock()
 
     # ------------------------------------------------------------------------------ per tick
     def on_tick(
@@ -142,14 +157,29 @@ class Replanner:
         """After tick k's command: splice a result due at tick k + 1, then maybe request one."""
         if self._pending is not None:
             tick, fut = self._pending
-            if k + 1 >= tick and (self.wait or fut.done()):
+            if k + 1 >= tick and self.wait and not fut.done():
+                futures_wait([fut], timeout=WAIT_WALL_S)
+                if not fut.done():
+                    self._pending = None
+                    self.event(f"replan dropped: not ready within {WAIT_WALL_S:g} s wall")
+            if self._pending is not None and k + 1 >= tick and fut.done():
                 self._pending = None
-                self._apply(max(tick, k + 1), fut.result())
+                try:
+                    res = fut.result()
+                except Exception as e:  # noqa: BLE001 - a failed replan keeps the current plan
+                    self.event(f"replan failed: {type(e).__name__}: {e}")
+                else:
+                    self._apply(max(tick, k + 1), res)
+        usable = estimate is not None and estimate.status == "ok"
+        self._held = self._held or not usable
         t_mission = k * self.dt_s
-        if self._pending is None and t_mission >= self.next_request_s - 1e-9:
-            if self._request(k, estimate, control):
-                while self.next_request_s <= t_mission + 1e-9:
-                    self.next_request_s += self.period_s
+        if self._pending is None and usable and t_mission >= self.next_request_s - 1e-9:
+            ref = self.controller.reference
+            p_ref = ref.p_m[min(k, ref.n_samples - 1)]
+            off = float(np.hypot(*(np.asarray(estimate.p_ned_m, float) - p_ref)))
+            if (self._held or off > self.deviation_m) and self._request(k, estimate, control):
+                self._held = False
+                self.next_request_s = t_mission + self.period_s
 
     def close(self) -> None:
         """Stop: a running replan is left to finish in its thread, its result dropped."""
@@ -157,9 +187,7 @@ class Replanner:
         self._pool.shutdown(wait=False, cancel_futures=True)
 
     # ------------------------------------------------------------------------------ internals
-    def _request(self, k: int, est: StateEstimate | None, control: ControlOutput | None) -> bool:
-        if est is None or est.status != "ok":
-            return False  # held (no usable estimate): ask again at the next usable tick
+    def _request(self, k: int, est: StateEstimate, control: ControlOutput | None) -> bool:
         h = self.problem.slot_s
         slot = math.ceil((k * self.dt_s + self.latency_s) / h - 1e-9)
         if slot > self.problem.n_slots - MIN_SLOTS:
@@ -168,7 +196,9 @@ class Replanner:
         tick = slot * self.ticks_per_slot
         p, v = self._state_at(k, tick, est, control)
         args = (self.problem, self.position_m.copy(), self.power_w.copy(), slot, p, v)
-        fut = self._pool.submit(self.solve, *args, clock=self.clock)
+        fut = self._pool.submit(
+            self.solve, *args, clock=self.clock, catch_up_accel_mps2=self.catch_up_accel_mps2
+        )
         self._pending = (tick, fut)
         return True
 

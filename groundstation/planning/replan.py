@@ -18,7 +18,10 @@ estimated state at ``t_k`` (position and velocity, north/east) and plans slots `
   slightly outside the limits is pulled back towards the feasible projection (convex
   constraints: bisection on the mix);
 - the new remainder is accepted only if every exact constraint holds to ``FEASIBILITY_TOL`` and
-  it beats ``old_bps_hz`` by ``min_gain_bps_hz``; otherwise the old plan is kept.
+  it beats ``old_bps_hz`` by ``min_gain_bps_hz``; otherwise the old plan is kept. The remainder
+  may be planned with the vehicle's real bound (``catch_up_accel_mps2``, e.g. its tilt limit,
+  above the plan's margin): chasing a reference ahead of it, the vehicle uses that margin, and
+  a replan within the plan's bound locks the lag in and flies worse (measured).
 
 Secrecy figures here are MISSION averages of the remaining slots' contributions (the sum over
 slots k..N-1 divided by N), so they add to the flown part's.
@@ -166,12 +169,15 @@ def replan(
     *,
     max_iter: int = REPLAN_ITER,
     min_gain_bps_hz: float = 0.0,
+    catch_up_accel_mps2: float | None = None,
     clock: Callable[[], float] | None = None,
 ) -> ReplanResult:
     """Replan slots ``from_slot..N-1`` of the plan (``plan_position_m`` (N, 2), ``plan_power_w``
     (N,)) from the state at slot ``from_slot``; never raises on a failed replan (the result
     then keeps the old remainder, ``accepted=False``). ``min_gain_bps_hz``: the mission-average
-    gain over the old remainder a new plan needs to be accepted; ``clock`` (s, injected: the
+    gain over the old remainder a new plan needs to be accepted. ``catch_up_accel_mps2``: the
+    bound (same model) of the remainder, new and old, if above the plan's: what the vehicle
+    really has when it chases a reference ahead of it (its tilt limit). ``clock`` (s, injected: the
     core reads no clock) only measures ``solve_s`` (NaN without one)."""
     clock = clock or (lambda: math.nan)
     t0 = clock()
@@ -193,12 +199,15 @@ def replan(
         return keep(f"only {n - k} slots left (< {MIN_SLOTS})")
     try:
         rem = remainder_problem(problem, k, p_ne_m, v_ne_mps, float(np.sum(p_all[:k])))
+        if catch_up_accel_mps2 is not None and catch_up_accel_mps2 > rem.accel_max_mps2:
+            rem = replace(rem, accel_max_mps2=float(catch_up_accel_mps2))
     except PlanError as e:
         return keep(f"no remaining problem: {e}")
     v0 = rem.initial_velocity_ne_mps
     q_proj, old = old_from_state(rem, q_old, n_total=n, p_old_w=p_old)
     if q_proj is None:
         return keep("no feasible path near the old plan from this state")
+
     p_ws = optimal_power_w(rem, q_proj)
     q, _p, ok = joint_solve(rem, q_proj, p_ws, max_iter=max_iter)
     p = optimal_power_w(rem, q)
