@@ -259,6 +259,10 @@ def _flown_plan(plan: Plan, replanner) -> dict:
                 "old_bps_hz": r.old_bps_hz,
                 "new_bps_hz": r.new_bps_hz,
                 "solve_s": r.solve_s,
+                # the remainder's own problem: from this state, with this bound
+                "start_m": [float(x) for x in r.position_m[0]],
+                "initial_velocity_ne_mps": list(r.initial_velocity_ne_mps),
+                "accel_max_mps2": r.accel_max_mps2,
             }
             for r in replanner.results
         ],

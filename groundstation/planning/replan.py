@@ -80,6 +80,7 @@ class ReplanResult:
     solve_s: float
     converged: bool = False
     initial_velocity_ne_mps: tuple[float, float] = (0.0, 0.0)
+    accel_max_mps2: float = math.inf  # the remainder's bound (the plan's, or the catch-up one)
 
     @property
     def gain_bps_hz(self) -> float:
@@ -187,12 +188,13 @@ def replan(
     k = int(from_slot)
     q_old, p_old = q_all[k:].copy(), p_all[k:].copy()
     v0 = tuple(float(x) for x in np.asarray(v_ne_mps, dtype=float))
+    accel = problem.accel_max_mps2
 
     def keep(reason: str, old: float = math.nan, new: float = math.nan, ok: bool = False):
         return ReplanResult(
             from_slot=k, position_m=q_old, power_w=p_old, accepted=False, reason=reason,
             old_bps_hz=old, new_bps_hz=new, solve_s=clock() - t0, converged=ok,
-            initial_velocity_ne_mps=v0,
+            initial_velocity_ne_mps=v0, accel_max_mps2=accel,
         )  # fmt: skip
 
     if n - k < MIN_SLOTS:
@@ -203,7 +205,7 @@ def replan(
             rem = replace(rem, accel_max_mps2=float(catch_up_accel_mps2))
     except PlanError as e:
         return keep(f"no remaining problem: {e}")
-    v0 = rem.initial_velocity_ne_mps
+    v0, accel = rem.initial_velocity_ne_mps, rem.accel_max_mps2
     q_proj, old = old_from_state(rem, q_old, n_total=n, p_old_w=p_old)
     if q_proj is None:
         return keep("no feasible path near the old plan from this state")
@@ -225,5 +227,5 @@ def replan(
         from_slot=k, position_m=q, power_w=p, accepted=True,
         reason=f"{'converged' if ok else 'iteration cap'}, gain {new - old:+.4f} bps/Hz",
         old_bps_hz=old, new_bps_hz=new, solve_s=clock() - t0, converged=ok,
-        initial_velocity_ne_mps=v0,
+        initial_velocity_ne_mps=v0, accel_max_mps2=accel,
     )  # fmt: skip
