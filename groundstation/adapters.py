@@ -12,6 +12,7 @@ import signal
 
 import numpy as np
 
+from .control.arducopter import mpc_overrides as arducopter_mpc_overrides
 from .control.mpc import MpcConfig, MpcController, SolveStatus
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
 from .flight import ControlOutput, StateEstimate
@@ -63,6 +64,10 @@ class ProportionalTracker:
         self.reference = reference
         self.kp_per_s = kp_per_s
 
+    def set_reference(self, reference) -> None:
+        """Fly another reference from the next command on (a replan spliced in)."""
+        self.reference = reference
+
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
         i = min(k, self.reference.n_samples - 1)
         p_ref, v_ref = self.reference.p_m[i], self.reference.v_mps[i]
@@ -85,9 +90,16 @@ class EkfEstimator:
 
     def __init__(self, frame: LocalFrame, config: EkfConfig):
         self.ekf = DriftEkf(config, frame.lat_deg, frame.lon_deg, frame.alt_m)
+        self._last_fix: tuple[float, float, float] | None = None
 
     def on_record(self, rec, p_ned_m) -> None:
         if isinstance(rec, codec.GpsFix) and rec.fix_type >= 3:
+            # ArduPilot streams GPS_RAW_INT at the requested rate, not once per fix: the same
+            # fix (same sample time and position) can arrive twice. Fuse it once.
+            key = (rec.t_s, rec.lat_deg, rec.lon_deg)
+            if key == self._last_fix:
+                return
+            self._last_fix = key
             self.ekf.update_gps(
                 rec.t_s, rec.lat_deg, rec.lon_deg, rec.alt_msl_m, v_ned_mps=rec.v_ned_mps
             )
@@ -158,6 +170,12 @@ class MpcTracker:
         d = est.v_ned_mps - self.v_prev if self.observed else est.drift_ned_mps
         return d if np.all(np.isfinite(d)) else None
 
+    def set_reference(self, reference) -> None:
+        """Fly another reference from the next command on (a replan spliced in); the solver's
+        warm start belongs to the old one (``MpcController.reset``)."""
+        self.reference = reference
+        self.mpc.reset()
+
     def sent(self, v_ned_mps) -> None:
         """The horizontal command the loop actually sent. If it is not this tracker's (the loop
         held at zero, or clipped it), the next step starts from the vehicle's estimated velocity:
@@ -219,21 +237,26 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     prediction model (with the vehicle's velocity gain and drag for "lag"); the offset-free
     disturbance signal is ``control.disturbance`` ("drift", the default, or "observed")."""
     c, v = mission.control, mission.vehicle
-    extra = {"time_limit_s": 0.0} if deterministic else {}
+    extra: dict = {"time_limit_s": 0.0} if deterministic else {}
     # the planner's bound when it has one (issue 10: the MPC flies the plan's own limit)
     accel = mission.planner.accel_max_mps2
     accel = accel if math.isfinite(accel) else v.accel_max_mps2
-    return MpcConfig(
-        **extra,
-        model=c.model,
-        velocity_gain_per_s=v.velocity_gain_per_s,
-        drag_per_s=v.drag_per_s,
-        disturbance=c.disturbance,
+    model = {
+        "model": c.model,
+        "velocity_gain_per_s": v.velocity_gain_per_s,
+        "drag_per_s": v.drag_per_s,
         # lag model: the velocity loop's demand Kp (u - v) may reach 1.5x the acceleration limit
         # (the vehicle clips it at its tilt limit, the feedback absorbs the difference); measured
-        # better than a demand bound at the limit itself (docs/control.md). 16-sided polygons.
-        demand_max_mps2=1.5 * accel,
-        accel_polygon_sides=16 if c.model == "lag" else 8,
+        # better than a demand bound at the limit itself (docs/control.md).
+        "demand_max_mps2": 1.5 * accel,
+    }
+    if c.model == "arducopter":  # the lag model with ArduCopter's shaper (control/arducopter.py)
+        model = arducopter_mpc_overrides(v.accel_max_mps2, c.jerk_mps3)
+    return MpcConfig(
+        **extra,
+        **model,
+        disturbance=c.disturbance,
+        accel_polygon_sides=16 if model["model"] == "lag" else 8,
         dt_s=c.dt_s,
         horizon=c.horizon,
         r1=tuple(tuple(float(c.r1_diag[i]) if i == j else 0.0 for j in range(4)) for i in range(4)),

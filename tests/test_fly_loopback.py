@@ -13,10 +13,9 @@ from flying import ROOT, fly
 
 from groundstation.telemetry.replay import load
 
-
-@pytest.fixture(scope="module")
-def paper_flight(tmp_path_factory):
-    return fly(tmp_path_factory.mktemp("fly"))
+# Measured (lockstep, deterministic: the same on every run), missions/paper.toml with the
+# feasible planner's defaults: see the bounds in each test (the issue's, or the measured figure
+# plus a stated margin, so a regression of that size fails).
 
 
 def test_mission_completes_lands_and_disarms(paper_flight):
@@ -45,9 +44,41 @@ def test_mission_completes_lands_and_disarms(paper_flight):
 def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
     _, _, s = paper_flight
     # issue 10: the default plan is within the vehicle's limits, so flown = planned (measured
-    # 0.95 m and 99.88 %, docs/control.md; the bounds are the issue's)
+    # 0.85 m and 99.89 %, docs/control.md; the bounds are the issue's)
     assert s["tracking_rmse_m"] <= 1.5, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.99 * s["avg_secrecy_planned_bps_hz"] > 0
+    assert s["ekf_rmse_m"] <= 0.3  # 0.226 m measured, GPS sigma 1 m
+
+
+# Figures of a flight that depend only on the mission and the seed (not on wall time).
+DETERMINISTIC = (
+    "status", "tracking_rmse_m", "ekf_rmse_m", "ekf_nees_mean", "avg_secrecy_planned_bps_hz",
+    "avg_secrecy_flown_bps_hz", "mission_start_sim_s", "mission_ticks", "setpoints_sent",
+    "sim_s", "landed", "disarmed", "events",
+)  # fmt: skip
+
+
+def test_the_same_mission_and_seed_give_the_same_flight(paper_flight, tmp_path):
+    """Lockstep is deterministic: a second flight reproduces every figure exactly. (Before the
+    flight-core refactor, `fly missions/paper.toml` gave the same tracking, EKF and secrecy
+    figures to the last digit as after it; docs/architecture.md records both.)"""
+    _, _, first = paper_flight
+    r, _, again = fly(tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert {k: again[k] for k in DETERMINISTIC} == {k: first[k] for k in DETERMINISTIC}
+
+
+def test_raw_gps_and_the_proportional_tracker_fly_the_mission(tmp_path):
+    """GpsPassthrough (estimation.method = "raw") and ProportionalTracker (control.controller =
+    "pid"), flown once. Measured with the feasible default plan (thrust model, 9 m/s^2): tracking RMSE 5.38 m, flown
+    0.9896 of planned."""
+    r, _, s = fly(tmp_path, "--set", "estimation.method=raw", "--set", "control.controller=pid")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"]
+    assert s["tracking_rmse_m"] <= 1.20 * 5.38, s["tracking_rmse_m"]
+    ratio = s["avg_secrecy_flown_bps_hz"] / s["avg_secrecy_planned_bps_hz"]
+    assert ratio >= 0.9896 - 0.005, ratio
+    assert s["ekf_rmse_m"] != s["ekf_rmse_m"]  # NaN: no EKF ran (GpsPassthrough has no covariance)
 
 
 def test_recording_reads_back_and_agrees_with_summary(paper_flight):
@@ -78,6 +109,7 @@ def test_a_run_never_overwrites_another(tmp_path):
     assert a != b and a.is_dir() and b.is_dir()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "mission",
     sorted(p for p in (ROOT / "missions").glob("*.toml") if p.name != "paper.toml"),
@@ -87,7 +119,6 @@ def test_every_other_mission_file_flies(mission, tmp_path):
     r, _, s = fly(tmp_path, mission=mission)
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"]
-    assert s["avg_secrecy_flown_bps_hz"] > 0.8 * s["avg_secrecy_planned_bps_hz"]
-    if mission.name == "paper-crosswind.toml":  # issue 10 (measured 1.90 m, 99.64 %)
-        assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
-        assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * s["avg_secrecy_planned_bps_hz"]
+    # issue 10's bounds; measured: paper-crosswind and arducopter (on sim-vehicle) in docs
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * s["avg_secrecy_planned_bps_hz"]
+    assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]

@@ -1,7 +1,7 @@
 """DriftEkf: the ground station's estimate of the vehicle's state from its noisy telemetry.
 
 A filterpy ``ExtendedKalmanFilter`` whose ``predict_x`` is overridden with the non-linear process
-model of ``models`` (the onboard velocity loop driven by the commands this ground station sent,
+model of ``process`` (the onboard velocity loop driven by the commands this ground station sent,
 with drag, wind drift and Dryden turbulence). Every time is the VEHICLE's sample time in seconds
 (GPS_RAW_INT.time_usec, the time a command takes effect): the filter keeps a short history of
 events (commands and fixes) with the state after each, so a late or out-of-order measurement or
@@ -18,13 +18,14 @@ from dataclasses import dataclass, replace
 from enum import Enum
 
 import numpy as np
-import pymap3d
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.linalg.lapack import dposv as _dposv
 
-from . import models
 from .config import EkfConfig
-from .models import N_STATE, GeodeticOrigin
+from .linear import linear_model
+from .measurement import GeodeticOrigin, H_position, R, geodetic_to_z, h_position, velocity_rows
+from .process import propagate
+from .state import N_STATE, change_command, wind_from_state
 
 
 class EstimatorStatus(Enum):
@@ -61,33 +62,47 @@ class Estimate:
     """The state at vehicle time t_s, local NED frame at the mission origin, SI units.
 
     Before the first fix every array is NaN and status is INITIALISING. ``covariance`` is the
-    full 10x10 covariance in the order of ``models.STATE_NAMES``.
+    full 10x10 covariance in the order of ``state.STATE_NAMES``.
     """
 
     t_s: float
-    p_ned_m: np.ndarray  # (2,) north, east
-    v_ned_mps: np.ndarray  # (2,)
-    drift_ned_mps: np.ndarray  # (2,) d = g (w - v_cmd): v -> v_cmd + d with the command held
-    wind_ned_mps: np.ndarray  # (2,) the air's velocity, d / g + v_cmd
+    p_ne_m: np.ndarray  # (2,) north, east
+    v_ne_mps: np.ndarray  # (2,)
+    drift_ne_mps: np.ndarray  # (2,) d = g (w - v_cmd): v -> v_cmd + d with the command held
+    wind_ne_mps: np.ndarray  # (2,) the air's velocity, d / g + v_cmd
     p_down_m: float
     v_down_mps: float
-    v_cmd_ned_mps: np.ndarray  # (2,) the command in force at t_s
+    v_cmd_ne_mps: np.ndarray  # (2,) the command in force at t_s
     covariance: np.ndarray  # (10, 10)
     status: EstimatorStatus
     nis: float  # NIS of the last fused fix (NaN if none)
 
     @property
     def state(self) -> np.ndarray:
-        """The full state vector in the order of models.STATE_NAMES."""
+        """The full state vector in the order of state.STATE_NAMES."""
         return np.concatenate(
             [
-                self.p_ned_m,
-                self.v_ned_mps,
-                self.drift_ned_mps,
+                self.p_ne_m,
+                self.v_ne_mps,
+                self.drift_ne_mps,
                 np.full(2, np.nan),
                 [self.p_down_m, self.v_down_mps],
             ]
         )
+
+    # Transitional (issue 11): the former names of the 2-vectors, still read by
+    # groundstation/adapters.py (EkfEstimator.estimate). Remove once it reads the _ne_ names.
+    @property
+    def p_ned_m(self) -> np.ndarray:
+        return self.p_ne_m
+
+    @property
+    def v_ned_mps(self) -> np.ndarray:
+        return self.v_ne_mps
+
+    @property
+    def drift_ned_mps(self) -> np.ndarray:
+        return self.drift_ne_mps
 
 
 @dataclass(frozen=True)
@@ -97,13 +112,33 @@ class _Snapshot:
     t_s: float
     x: np.ndarray | None
     P: np.ndarray | None
-    v_cmd: np.ndarray
-    v_cmd_d: float | None  # vertical command [m/s, down], None: none sent (NCV vertical)
+    v_cmd_ne_mps: np.ndarray
+    v_cmd_d_mps: float | None  # vertical command [m/s, down], None: none sent (NCV vertical)
     commanded: bool  # a command has been received since the (re)start
     n_fixes: int
     n_gated: int
     t_last_fix_s: float
     nis: float
+
+    def commanded_at(self, t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps) -> _Snapshot:
+        """After a command at t_s (x, P: the state there)."""
+        return _Snapshot(
+            t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps, True, self.n_fixes, self.n_gated,
+            self.t_last_fix_s, self.nis,
+        )  # fmt: skip
+
+    def fused_at(self, t_s, x, P, n_fixes: int, nis: float) -> _Snapshot:
+        """After a fix at t_s was fused (or (re)started the filter: n_fixes = 1)."""
+        return _Snapshot(
+            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, n_fixes, 0, t_s, nis
+        )
+
+    def gated_at(self, t_s, x, P) -> _Snapshot:
+        """After a fix at t_s was gated: the prior (x, P) kept, one more gated fix in a row."""
+        return _Snapshot(
+            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, self.n_fixes,
+            self.n_gated + 1, self.t_last_fix_s, self.nis,
+        )  # fmt: skip
 
 
 @dataclass
@@ -124,7 +159,7 @@ class _Fix:
     R: np.ndarray
 
 
-_VELOCITY_ROWS = {n: models.velocity_rows(n) for n in (0, 2, 3)}
+_VELOCITY_ROWS = {n: velocity_rows(n) for n in (0, 2, 3)}
 
 
 class _ProcessEkf(ExtendedKalmanFilter):
@@ -135,8 +170,8 @@ class _ProcessEkf(ExtendedKalmanFilter):
 
     def predict_x(self, u=0) -> None:
         """Non-linear propagation; sets F and Q, which filterpy's predict then uses for P."""
-        v_cmd, v_cmd_d, dt_s, linear, cfg = u
-        self.x, self.F, self.Q = models.propagate(self.x, v_cmd, dt_s, cfg, linear, v_cmd_d)
+        v_cmd_ne_mps, v_cmd_d_mps, dt_s, linear, cfg = u
+        self.x, self.F, self.Q = propagate(self.x, v_cmd_ne_mps, dt_s, cfg, linear, v_cmd_d_mps)
 
     def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
         """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
@@ -171,16 +206,16 @@ class _ProcessEkf(ExtendedKalmanFilter):
 
 
 def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
-    return z - z_pred  # longitude wrap is already inside models.geodetic_to_z
+    return z - z_pred  # longitude wrap is already inside geodetic_to_z
 
 
-def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd: np.ndarray, cfg: EkfConfig) -> None:
+def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> None:
     """Drift and turbulence (x[4:8]) from the wind prior, in place: E[w] = 0, so d = -g v_cmd;
     their covariance the prior's, uncorrelated with position, velocity and altitude."""
     g = cfg.drift_gain
     var_t = cfg.turbulence_sigma_mps**2
     var_w = cfg.wind_prior_sigma_mps**2 + var_t
-    x[4:6] = -g * v_cmd
+    x[4:6] = -g * v_cmd_ne_mps
     x[6:8] = 0.0
     p[4:8, :] = 0.0
     p[:, 4:8] = 0.0
@@ -238,7 +273,7 @@ class DriftEkf:
         self._restart(np.zeros(2))
 
     def _restart(
-        self, v_cmd: np.ndarray, v_cmd_d: float | None = None, commanded: bool = False
+        self, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None = None, commanded: bool = False
     ) -> None:
         """Forget everything but the command in force: waiting for a first fix."""
         self._events.clear()
@@ -249,8 +284,8 @@ class DriftEkf:
             t_s=-math.inf,
             x=None,
             P=None,
-            v_cmd=v_cmd,
-            v_cmd_d=v_cmd_d,
+            v_cmd_ne_mps=v_cmd_ne_mps,
+            v_cmd_d_mps=v_cmd_d_mps,
             commanded=commanded,
             n_fixes=0,
             n_gated=0,
@@ -273,7 +308,7 @@ class DriftEkf:
         """Record the velocity command the ground station sent, effective from vehicle time t_s.
 
         (2,) north/east, or (3,) with the down component: then the vertical channel follows the
-        vehicle's vertical loop (models.vertical_flow) from this command on; without one it is
+        vehicle's vertical loop (vertical.vertical_flow) from this command on; without one it is
         nearly-constant velocity. A command older than the history window is dropped.
         """
         t_s = _finite("t_s", t_s)
@@ -318,13 +353,11 @@ class DriftEkf:
             if sigma_h <= 0.0:
                 raise ValueError(f"eph_m = {eph_m!r}: expected a 1-sigma > 0 in metres")
         geo_rad = (math.radians(lat), math.radians(lon), alt)
-        z_pos = models.geodetic_to_z(*geo_rad, self._origin)
+        z_pos = geodetic_to_z(*geo_rad, self._origin)
         z = z_pos if vel is None else np.concatenate([z_pos, vel])
         r = self._r_cache.get((sigma_h, n_vel))
         if r is None:
-            r = models.R(
-                sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel
-            )
+            r = R(sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel)
             if len(self._r_cache) < self._CACHE_SIZE:
                 self._r_cache[(sigma_h, n_vel)] = r
         fix = _Fix(t_us=t_us, z=z, geo_deg=(lat, lon, alt), geo_rad=geo_rad, v_ned_mps=vel, R=r)
@@ -348,13 +381,13 @@ class DriftEkf:
             nan2 = np.full(2, np.nan)
             return Estimate(
                 t_s=t_s,
-                p_ned_m=nan2,
-                v_ned_mps=nan2.copy(),
-                drift_ned_mps=nan2.copy(),
-                wind_ned_mps=nan2.copy(),
+                p_ne_m=nan2,
+                v_ne_mps=nan2.copy(),
+                drift_ne_mps=nan2.copy(),
+                wind_ne_mps=nan2.copy(),
                 p_down_m=math.nan,
                 v_down_mps=math.nan,
-                v_cmd_ned_mps=snap.v_cmd.copy(),
+                v_cmd_ne_mps=snap.v_cmd_ne_mps.copy(),
                 covariance=np.full((N_STATE, N_STATE), np.nan),
                 status=EstimatorStatus.INITIALISING,
                 nis=math.nan,
@@ -369,13 +402,13 @@ class DriftEkf:
             status = EstimatorStatus.OK
         return Estimate(
             t_s=t_out,
-            p_ned_m=x[0:2].copy(),
-            v_ned_mps=x[2:4].copy(),
-            drift_ned_mps=x[4:6].copy(),
-            wind_ned_mps=models.wind_from_state(x, snap.v_cmd, cfg),
+            p_ne_m=x[0:2].copy(),
+            v_ne_mps=x[2:4].copy(),
+            drift_ne_mps=x[4:6].copy(),
+            wind_ne_mps=wind_from_state(x, snap.v_cmd_ne_mps, cfg),
             p_down_m=float(x[8]),
             v_down_mps=float(x[9]),
-            v_cmd_ned_mps=snap.v_cmd.copy(),
+            v_cmd_ne_mps=snap.v_cmd_ne_mps.copy(),
             covariance=p,
             status=status,
             nis=snap.nis,
@@ -385,13 +418,13 @@ class DriftEkf:
 
     _AIRSPEED_BUCKET_MPS = 0.1
 
-    def _model_config(self, x: np.ndarray, v_cmd: np.ndarray) -> tuple[EkfConfig, int]:
+    def _model_config(self, x: np.ndarray, v_cmd_ne_mps: np.ndarray) -> tuple[EkfConfig, int]:
         """The config with the turbulence correlation time scheduled at the estimated airspeed
         (bucketed to 0.1 m/s), and its bucket; the base config when not scheduled."""
         cfg = self._cfg
         if cfg.turbulence_length_scale_m is None:
             return cfg, -1
-        w_steady = models.wind_from_state(x, v_cmd, cfg) - x[6:8]
+        w_steady = wind_from_state(x, v_cmd_ne_mps, cfg) - x[6:8]
         airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
         bucket = int(round(airspeed / self._AIRSPEED_BUCKET_MPS))
         variant = self._variants.get(bucket)
@@ -410,22 +443,22 @@ class DriftEkf:
         if hit is None:
             if len(self._cache) >= self._CACHE_SIZE:
                 self._cache.clear()
-            hit = models.linear_model(dt_s, cfg)
+            hit = linear_model(dt_s, cfg)
             self._cache[key] = hit
         return hit
 
-    def _predict_kf(self, v_cmd: np.ndarray, v_cmd_d: float | None, dt_s: float) -> None:
+    def _predict_kf(self, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None, dt_s: float) -> None:
         """filterpy predict of self._kf over dt_s (no-op for dt_s <= 0)."""
         if dt_s <= 0.0:
             return
-        cfg, bucket = self._model_config(self._kf.x, v_cmd)
-        self._kf.predict(u=(v_cmd, v_cmd_d, dt_s, self._linear(dt_s, cfg, bucket), cfg))
+        cfg, bucket = self._model_config(self._kf.x, v_cmd_ne_mps)
+        self._kf.predict(u=(v_cmd_ne_mps, v_cmd_d_mps, dt_s, self._linear(dt_s, cfg, bucket), cfg))
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         kf = self._kf
         saved = (kf.x, kf.P, kf.F, kf.Q)
         kf.x, kf.P = snap.x, snap.P  # not modified in place
-        self._predict_kf(snap.v_cmd, snap.v_cmd_d, t_s - snap.t_s)
+        self._predict_kf(snap.v_cmd_ne_mps, snap.v_cmd_d_mps, t_s - snap.t_s)
         x, p = kf.x, 0.5 * (kf.P + kf.P.T)
         kf.x, kf.P, kf.F, kf.Q = saved
         return x, p
@@ -439,7 +472,7 @@ class DriftEkf:
     def _insert(self, event: _Event) -> UpdateResult | None:
         if event.kind == "fix" and event.t_s < self._base.t_s - self._cfg.clock_reset_s:
             s = self._state  # the vehicle's clock went back: it rebooted
-            self._restart(s.v_cmd, s.v_cmd_d, s.commanded)
+            self._restart(s.v_cmd_ne_mps, s.v_cmd_d_mps, s.commanded)
         if event.t_s < self._base.t_s:
             return UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.STALE, nis=math.nan, dof=0, gate=math.nan
@@ -477,32 +510,21 @@ class DriftEkf:
         s = self._state
         result = None
         if event.kind == "cmd":
-            v_new, v_new_d = event.payload
+            v_new_ne_mps, v_new_d_mps = event.payload
             if s.x is None:
                 x, p = None, None
             else:
                 self._kf.x, self._kf.P = s.x, s.P  # not modified in place
-                self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
+                self._predict_kf(s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
                 if s.commanded:
-                    x = models.change_command(self._kf.x, s.v_cmd, v_new, self._cfg)
+                    x = change_command(self._kf.x, s.v_cmd_ne_mps, v_new_ne_mps, self._cfg)
                     p = self._kf.P
                 else:  # the first command: the vehicle was not flying our velocity loop
                     # (e.g. its own take-off controller holding position against the wind),
                     # so what the filter learnt of the drift is void: back to the wind prior
                     x, p = self._kf.x.copy(), self._kf.P.copy()
-                    _set_wind_prior(x, p, v_new, self._cfg)
-            new = _Snapshot(
-                t_s=event.t_s,
-                x=x,
-                P=p,
-                v_cmd=v_new,
-                v_cmd_d=v_new_d,
-                commanded=True,
-                n_fixes=s.n_fixes,
-                n_gated=s.n_gated,
-                t_last_fix_s=s.t_last_fix_s,
-                nis=s.nis,
-            )
+                    _set_wind_prior(x, p, v_new_ne_mps, self._cfg)
+            new = s.commanded_at(event.t_s, x, p, v_new_ne_mps, v_new_d_mps)
         else:
             new, result = self._apply_fix(s, event)
         event.after = new
@@ -518,11 +540,11 @@ class DriftEkf:
             return self._initialise(s, event, fix, gate)
         kf = self._kf
         kf.x, kf.P = s.x, s.P  # never modified in place: every step makes new arrays
-        self._predict_kf(s.v_cmd, s.v_cmd_d, event.t_s - s.t_s)
+        self._predict_kf(s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
         n_vel = dof - 3
-        z_pos, geo = models.h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
+        z_pos, geo = h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
         h_mat = np.empty((dof, N_STATE))
-        h_mat[:3] = models.H_position(geo, self._origin)
+        h_mat[:3] = H_position(geo, self._origin)
         h_mat[3:] = _VELOCITY_ROWS[n_vel]
         z_pred = np.empty(dof)
         z_pred[:3] = z_pos
@@ -533,33 +555,10 @@ class DriftEkf:
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)
-            new = _Snapshot(
-                t_s=event.t_s,
-                x=x_prior,
-                P=p_prior,
-                v_cmd=s.v_cmd,
-                v_cmd_d=s.v_cmd_d,
-                commanded=s.commanded,
-                n_fixes=s.n_fixes,
-                n_gated=s.n_gated + 1,
-                t_last_fix_s=s.t_last_fix_s,
-                nis=s.nis,
-            )
-            return new, UpdateResult(
+            return s.gated_at(event.t_s, x_prior, p_prior), UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
-        new = _Snapshot(
-            t_s=event.t_s,
-            x=kf.x.copy(),
-            P=0.5 * (kf.P + kf.P.T),
-            v_cmd=s.v_cmd,
-            v_cmd_d=s.v_cmd_d,
-            commanded=s.commanded,
-            n_fixes=s.n_fixes + 1,
-            n_gated=0,
-            t_last_fix_s=event.t_s,
-            nis=nis,
-        )
+        new = s.fused_at(event.t_s, kf.x.copy(), 0.5 * (kf.P + kf.P.T), s.n_fixes + 1, nis)
         return new, UpdateResult(
             t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
         )
@@ -571,7 +570,7 @@ class DriftEkf:
         cfg = self._cfg
         o = self._origin
         lat, lon, alt = fix.geo_deg
-        n, e, d = pymap3d.geodetic2ned(lat, lon, alt, o.lat_deg, o.lon_deg, o.alt_m)
+        n, e, d = o.to_ned(lat, lon, alt)
         x = np.zeros(N_STATE)
         p = np.zeros((N_STATE, N_STATE))
         x[0], x[1], x[8] = float(n), float(e), float(d)
@@ -589,19 +588,7 @@ class DriftEkf:
             p[9, 9] = sv**2
         else:
             p[9, 9] = cfg.vertical_velocity_prior_sigma_mps**2
-        _set_wind_prior(x, p, s.v_cmd, cfg)
-        new = _Snapshot(
-            t_s=event.t_s,
-            x=x,
-            P=p,
-            v_cmd=s.v_cmd,
-            v_cmd_d=s.v_cmd_d,
-            commanded=s.commanded,
-            n_fixes=1,
-            n_gated=0,
-            t_last_fix_s=event.t_s,
-            nis=nis,
-        )
-        return new, UpdateResult(
+        _set_wind_prior(x, p, s.v_cmd_ne_mps, cfg)
+        return s.fused_at(event.t_s, x, p, 1, nis), UpdateResult(
             t_s=event.t_s, status=UpdateStatus.INITIALISED, nis=nis, dof=fix.z.size, gate=gate
         )

@@ -140,7 +140,8 @@ def _starts(
         out.append(("grid_dp", q))
     if "straight" in kinds and straight is not None:
         out.append(("straight", straight))
-    if dyn and not problem.from_rest:  # the legs start from rest: project onto the limits
+    moving = problem.initial_velocity_ne_mps != (0.0, 0.0)
+    if dyn and moving:  # the legs start from rest: project onto the limits
         out = [(name, project_m(problem, q, initial_m=q)[0]) for name, q in out]
     return out
 

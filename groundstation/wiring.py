@@ -1,0 +1,310 @@
+"""The fly command's wiring: which estimator, controller and sink a mission names; the vehicle
+child process; signals; which outcomes land the vehicle. The one place that knows every part.
+
+Registries are keyed by the mission's names (``estimation.method``, ``control.controller``) so a
+new implementation is one entry here, nothing in the loop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from .adapters import (
+    EkfEstimator,
+    GpsPassthrough,
+    MpcTracker,
+    ProportionalTracker,
+    ekf_config_for,
+    mpc_config_for,
+)
+from .flight import (
+    Controller,
+    Estimator,
+    FlightAborted,
+    FlightConfig,
+    FlightStatus,
+    Pacing,
+    Session,
+    fly_mission,
+    land_now,
+    restore_params,
+)
+from .frames import LocalFrame
+from .mission import Mission
+
+Say = Callable[[str], None]
+
+# estimation.method -> (mission, frame) -> Estimator
+ESTIMATORS: dict[str, Callable[[Mission, LocalFrame], Estimator]] = {
+    "ekf": lambda m, frame: EkfEstimator(frame, ekf_config_for(m)),
+    "raw": lambda m, frame: GpsPassthrough(),
+}
+
+# control.controller -> (mission, reference, pacing) -> Controller
+CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {
+    "mpc": lambda m, ref, pacing: MpcTracker(
+        ref,
+        mpc_config_for(m, deterministic=pacing is Pacing.LOCKSTEP),
+        offset_free=m.control.offset_free,
+    ),
+    "pid": lambda m, ref, pacing: ProportionalTracker(ref, kp_per_s=m.control.kp_per_s),
+}
+
+
+def replanner_for(m: Mission, plan, controller: Controller, session: Session, pacing: Pacing):
+    """The flight's replanner (``planner.replan = "on"``), or None. Lockstep waits for each result
+    at its splice tick (deterministic); real time splices it when it is ready."""
+    if not m.planner.replan:
+        return None
+    from .flight.replanning import Replanner
+    from .planning import problem_from_mission
+
+    sink = session.sink
+    on_plan = getattr(sink, "on_plan", None)
+
+    def event(text: str) -> None:
+        session.event(text)
+        if len(session.log.events) < 200:
+            session.log.events.append(f"t={session.t_s:.1f} s: {text}")
+
+    return Replanner(
+        problem_from_mission(m),
+        plan.position_m,
+        plan.power_w,
+        controller=controller,
+        dt_s=m.control.dt_s,
+        interpolation=m.control.interpolation,
+        period_s=m.planner.replan_period_s,
+        wait=pacing is Pacing.LOCKSTEP,
+        event=event,
+        on_plan=None if on_plan is None else (lambda j, q, w: on_plan(session.t_s, j, q, w)),
+        clock=time.perf_counter,
+        catch_up_accel_mps2=max(m.vehicle.accel_max_mps2, TILT_ACCEL_MPS2),
+    )
+
+
+def _rerun_sink(path: Path, name: str, *, viewer: bool, say: Say):
+    from .telemetry.rerun_sink import RerunSink
+
+    return RerunSink(path, recording_name=name, viewer=viewer, say=say)
+
+
+# sink name -> (path, recording name, viewer=, say=) -> Sink with log_scene() and close()
+SINKS: dict[str, Callable[..., object]] = {"rerun": _rerun_sink}
+
+
+def envelope_for(m: Mission):
+    """The mission's demands on the vehicle, each with the key that sets it."""
+    from .flight import Envelope
+
+    accel = ("vehicle.accel_max_mps2", m.vehicle.accel_max_mps2)
+    planner_accel = m.planner.accel_max_mps2  # the feasible planner's limit
+    # inf: the paper's unlimited plan (the vehicle key is what binds then)
+    specific_force = False
+    if math.isfinite(planner_accel):
+        specific_force = m.planner.model == "thrust"
+        if specific_force or planner_accel > accel[1]:
+            accel = ("planner.accel_max_mps2", planner_accel)
+    return Envelope(
+        accel_mps2=accel,
+        accel_is_specific_force=specific_force,
+        climb_mps=("vehicle.climb_mps", m.vehicle.climb_mps),
+        dt_s=("control.dt_s", m.control.dt_s),
+    )
+
+
+def flight_config(m: Mission, pacing: Pacing, speedup: float, *, remote: bool) -> FlightConfig:
+    """``remote``: a vehicle we did not start (``--connect``), maybe behind a proxy such as
+    MAVProxy, which on a loaded machine delays messages by seconds: wait longer for each ACK."""
+    from .flight import default_streams
+
+    return FlightConfig(
+        ack_timeout_wall_s=1.5 if remote else 0.5,
+        autopilot_params=m.autopilot_params.values,
+        envelope=envelope_for(m),
+        start_ne_m=(float(m.scene.start_m[0]), float(m.scene.start_m[1])),
+        pacing=pacing,
+        speedup=speedup,
+        dt_s=m.control.dt_s,
+        altitude_m=m.mission.altitude_m,
+        climb_mps=m.vehicle.climb_mps,
+        vmax_mps=m.vehicle.command_limit_mps,
+        degraded_hold_s=m.estimation.degraded_hold_s,
+        streams=default_streams(gps_interval_s=1.0 / m.sensors.gps_rate_hz),
+    )
+
+
+# ------------------------------------------------------------------------------ the vehicle child
+def vehicle_params(m: Mission) -> list[str]:
+    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names)."""
+    v, w, s = m.vehicle, m.wind, m.sensors
+    return [
+        f"SIM_WIND_SPD={w.speed_mps}",
+        f"SIM_WIND_DIR={w.from_deg}",
+        f"SIM_WIND_TURB={w.turbulence_mps}",
+        f"SIM_GPS1_NOISE={s.gps_noise_m}",
+        f"SIM_GPS1_HZ={s.gps_rate_hz}",
+        f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
+        f"PSC_VELXY_P={v.velocity_gain_per_s}",
+        f"SIM_DRAG_COEF={v.drag_per_s}",
+        f"SIM_VEL_MAX={v.command_limit_mps}",
+        f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+    ]
+
+
+TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))
+"""g tan(ANGLE_MAX) at ArduCopter's (and sim_vehicle's) default ANGLE_MAX = 45 deg: the most a
+vehicle chasing its reference accelerates; a replan must beat the old plan flown with it."""
+LOCKSTEP_TIMEOUT_REPLAN_S = 10.0
+"""The child vehicle's wall-time lockstep timeout when the mission replans (its default: 2 s)."""
+
+
+class VehicleProcess:
+    """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
+    (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
+
+    def __init__(
+        self,
+        m: Mission,
+        frame: LocalFrame,
+        *,
+        port: int,
+        pacing: Pacing,
+        speedup: float,
+        log_path: Path,
+    ):
+        home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
+        self.cmd = [
+            sys.executable, "-m", "sim_vehicle",
+            "--out", f"127.0.0.1:{port}",
+            "--home", f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
+            "--clock", pacing.value,
+            "--seed", str(m.wind.seed),
+            "--exit-with-parent",
+        ]  # fmt: skip
+        if pacing is Pacing.SPEEDUP:
+            self.cmd += ["--speedup", f"{speedup:g}"]
+        if pacing is Pacing.LOCKSTEP and m.planner.replan:
+            # the loop may wait for a replan at its splice tick (flight.replanning): longer than
+            # the vehicle's default 2 s without SIM_STEP before it falls back to real time
+            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
+        for p in vehicle_params(m):
+            self.cmd += ["--param", p]
+        self.log_path = log_path
+        self.proc: subprocess.Popen | None = None
+        self.exit_code: int | None = None
+
+    def __enter__(self) -> VehicleProcess:
+        out = open(self.log_path, "w")  # noqa: SIM115 - handed to the child
+        # Its own session: a Ctrl-C in the terminal reaches the ground station, which lands it.
+        self.proc = subprocess.Popen(
+            self.cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        out.close()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.exit_code = self.reap()
+
+    def reap(self) -> int | None:
+        proc = self.proc
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        return proc.returncode
+
+
+@contextlib.contextmanager
+def interrupts_to(session: Session):
+    """SIGINT/SIGTERM only set a flag the loop acts on at its next step, at a safe point (never
+    half-way through a recording flush), and lands the vehicle. A second one while landing
+    leaves the vehicle to its own failsafe."""
+    previous = {
+        sig: signal.signal(sig, lambda *_: session.request_interrupt())
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@dataclass
+class Outcome:
+    status: FlightStatus
+    reason: str
+    wall_s: float
+
+
+def fly_session(
+    session: Session,
+    controller: Controller,
+    reference_m,
+    n_ticks: int,
+    *,
+    run_dir: Path,
+    say: Say,
+    clock: Callable[[], float] = time.monotonic,
+    replanner=None,
+) -> Outcome:
+    """Fly; on an abort whose status says so (``FlightStatus.lands_vehicle``) land the vehicle;
+    a bug of ours is written to run_dir/error.txt after landing."""
+    cfg = session.cfg
+    land_wall_s = 30.0 if cfg.pacing is Pacing.LOCKSTEP else 150.0 / cfg.speedup
+    status, reason = FlightStatus.COMPLETED, ""
+    wall0 = clock()
+    with interrupts_to(session):
+        try:
+            session.pump(0.0)
+            fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
+        except FlightAborted as e:
+            status, reason = e.status, e.reason
+            say(f"flight aborted: {reason}")
+            session.event(f"abort: {status.value}: {reason}")
+            if status is FlightStatus.INTERRUPTED:
+                say("landing the vehicle (interrupt again to leave it to its failsafe)")
+        except Exception as e:  # a bug of ours: land the vehicle first, then report it
+            status, reason = FlightStatus.INTERNAL_ERROR, f"{type(e).__name__}: {e}"
+            (run_dir / "error.txt").write_text(traceback.format_exc())
+            say(
+                f"internal error ({reason}); landing the vehicle. Traceback: {run_dir / 'error.txt'}"
+            )
+            with contextlib.suppress(Exception):
+                session.event(f"abort: {status.value}: {reason}")
+        finally:
+            if replanner is not None:  # a replan still running is dropped
+                replanner.close()
+        if status.lands_vehicle:
+            try:
+                land_now(session, wall_timeout_s=land_wall_s, say=say)
+            except FlightAborted as e:  # interrupted again: the vehicle's failsafe lands it
+                say(f"not landed: {e.reason}")
+            except Exception:  # noqa: BLE001 - already failing; the vehicle's failsafe lands it
+                if status is not FlightStatus.INTERNAL_ERROR:
+                    raise
+        if status is not FlightStatus.VEHICLE_LOST:
+            with contextlib.suppress(Exception):
+                restore_params(session, say=say)
+    return Outcome(status, reason, clock() - wall0)
