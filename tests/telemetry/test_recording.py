@@ -103,13 +103,21 @@ def test_per_slot_secrecy_series_average_to_the_summary(rec, flight):
 
 
 def test_nothing_is_logged_in_the_future_of_the_ticks(rec):
-    """The plan's slots are written when the flight reaches them, not all at mission start."""
-    tick_t, tick_wall = rec["tick/k"].t_s, rec["tick/k"].wall_s
-    for entity in ("plan/power_w", "secrecy/planned_bps_hz", "secrecy/flown_bps_hz"):
-        s = rec[entity]
-        i = np.searchsorted(tick_t, s.t_s, side="right") - 1  # the last tick at or before the slot
-        ok = i >= 0
-        assert np.all(s.wall_s[ok] >= tick_wall[i[ok]]), entity  # written after that tick
+    """The plan's slots are written when the flight reaches them, not all at mission start.
+
+    A planned slot is written once a tick at or after its time exists, a flown slot once a true
+    position at or after it does (the track covers it): some such row was written before it.
+    """
+    for entity, after in (
+        ("plan/power_w", "tick/k"),
+        ("secrecy/planned_bps_hz", "tick/k"),
+        ("secrecy/flown_bps_hz", "truth/position_ned_m"),
+    ):
+        s, ref = rec[entity], rec[after]
+        first_wall_from = np.minimum.accumulate(ref.wall_s[::-1])[::-1]  # min wall of rows j..
+        j = np.searchsorted(ref.t_s, s.t_s, side="left")  # the first row at or after the slot
+        ok = j < len(ref.t_s)  # (slots past the flight's end: the plan's tail, written at close)
+        assert np.all(s.wall_s[ok] >= first_wall_from[j[ok]]), entity
 
 
 def test_figure_inputs_are_float64(rec):
