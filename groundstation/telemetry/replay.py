@@ -199,6 +199,32 @@ def _round(x, nd: int):
 
 SCHEMA_VERSION = 2  # of rerun_sink's recordings (mission/info.schema_version)
 
+# The entities with exactly one row per control tick (rerun_sink's tick batch).
+TICK_ENTITIES = (
+    "tick/k", "tick/in_mission", "tick/wall_s", "tick/truth_ne_m", "reference/position_ne_m",
+    "reference/velocity_ne_mps", "estimate/position_ned_m", "estimate/velocity_ne_mps",
+    "estimate/covariance_ne_m2", "estimate/position_sigma_ne_m", "wind/estimated_ne_mps",
+    "metrics/tracking_error_m", "metrics/estimate_error_m", "metrics/nees",
+    "control/setpoint/v_north_mps", "control/setpoint/v_east_mps", "control/setpoint/v_down_mps",
+    "control/solve_s", "link/counters", "link/rate_hz",
+)  # fmt: skip
+
+
+def _trim_ticks(rec: Recording) -> None:
+    """A killed flight's file may end inside a flush (some tick entities written, not all):
+    keep the ticks every tick entity holds, so that the figures are those of whole ticks."""
+    held = [e for e in TICK_ENTITIES if e in rec.series]
+    if not held:
+        return
+    n = min(len(rec.series[e].t_s) for e in held)
+    for e in held:
+        x = rec.series[e]
+        if len(x.t_s) > n:
+            w = None if x.wall_s is None else x.wall_s[:n]
+            rec.series[e] = Series(
+                t_s=x.t_s[:n], values=x.values[:n], component=x.component, wall_s=w
+            )
+
 
 def flight_metrics(rec: Recording) -> dict:
     """Every figure of ``summary.json``, from the recording alone (definitions: ``metrics``).
@@ -217,6 +243,8 @@ def flight_metrics(rec: Recording) -> dict:
             f"{SCHEMA_VERSION} (written by another version of the ground station)"
         )
     m = mission_of(rec)
+    if not rec.complete:
+        _trim_ticks(rec)
     slots = rec.static.get("plan/slots")
     if slots is None:
         raise RecordingError(f"recording {str(rec.path)!r}: no plan/slots")

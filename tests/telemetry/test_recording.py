@@ -62,7 +62,7 @@ def test_docs_list_exactly_the_schema():
 def test_timelines_and_tick_alignment(rec, flight):
     _, summary = flight
     n = summary["setpoints_sent"]
-    for entity in ("tick/k", "tick/truth_ne_m", "reference/position_ne_m", "metrics/nees"):
+    for entity in replay.TICK_ENTITIES:  # (what replay trims a killed flight's file to)
         assert len(rec[entity].t_s) == n, entity
         assert np.all(np.isfinite(rec[entity].wall_s)), entity
     k = rec["tick/k"].array()

@@ -118,3 +118,20 @@ def test_position_nees_against_a_hand_computed_value():
                                 [[4.0, 1.0, 2.0], [4.0, 1.0, 2.0], [1.0, 2.0, 1.0]])  # fmt: skip
     assert out[0] == pytest.approx(14.0 / 7.0, rel=1e-12)
     assert np.isnan(out[1]) and np.isnan(out[2])  # unknown error; not positive definite
+
+
+def test_a_file_cut_inside_a_flush_keeps_whole_ticks():
+    """A SIGKILL during a flush leaves some tick entities one batch longer than others."""
+    from pathlib import Path
+
+    long = replay.Series(t_s=np.arange(10.0), values=list(range(10)), wall_s=np.arange(10.0))
+    short = replay.Series(t_s=np.arange(7.0), values=list(range(7)), wall_s=np.arange(7.0))
+    other = replay.Series(t_s=np.arange(12.0), values=list(range(12)))  # not a tick entity
+    rec = replay.Recording(
+        path=Path("x.rrd"), application_id="a", complete=False,
+        series={"tick/k": long, "tick/in_mission": short, "truth/position_ned_m": other},
+    )  # fmt: skip
+    replay._trim_ticks(rec)
+    assert len(rec["tick/k"].t_s) == 7 and rec["tick/k"].values == list(range(7))
+    assert len(rec["tick/k"].wall_s) == 7
+    assert len(rec["truth/position_ned_m"].t_s) == 12
