@@ -120,7 +120,14 @@ class PlannerSection:
         "the planner's acceleration bound in m/s^2 > 0 (inf = none: the paper's plan)",
         None,
     )
-    end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", True)
+    # false: the paper's (13e) fixes the end point only; arriving at rest costs 2.7 % of the
+    # flown secrecy (docs/control.md) and the vehicle stops after the mission anyway
+    end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", False)
+    # replanning in flight (docs/planning.md "Replanning in flight"); "on"/"off" or true/false
+    replan: bool = _spec("switch", None, "'on' or 'off' (or true/false): replan in flight", False)
+    replan_period_s: float = _num(
+        "a replanning period in seconds within [1, 600]", lambda x: 1 <= x <= 600, 5.0
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -172,7 +179,10 @@ class ControlSection:
         "drift",
     )
     interpolation: str = _spec(
-        "str", lambda s: s in ("linear", "pchip"), "one of 'linear', 'pchip'", "pchip"
+        "str",
+        lambda s: s in ("linear", "pchip", "slot_average"),
+        "one of 'linear', 'pchip', 'slot_average'",
+        "pchip",
     )
     kp_per_s: float = _pos("a proportional gain in 1/s > 0 (pid controller)", 0.8)
 
@@ -298,6 +308,10 @@ def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
         if not isinstance(value, bool):
             raise fail()
         out = value
+    elif kind == "switch":  # a bool, also written "on" / "off"
+        out = {"on": True, "off": False}.get(value, value) if isinstance(value, str) else value
+        if not isinstance(out, bool):
+            raise fail()
     elif kind == "str":
         if not isinstance(value, str):
             raise fail()
@@ -437,6 +451,12 @@ def _check_scene(m: Mission) -> None:
         raise MissionError(
             f"vehicle.command_limit_mps = {m.vehicle.command_limit_mps!r}: expected at least "
             f"vehicle.vmax_mps = {m.vehicle.vmax_mps!r} (drag and wind need a margin to fly Vmax)"
+        )
+    ratio = m.planner.slot_s / m.control.dt_s
+    if m.planner.replan and abs(ratio - round(ratio)) > 1e-9:
+        raise MissionError(
+            f"planner.slot_s = {m.planner.slot_s!r}: expected a whole multiple of control.dt_s = "
+            f"{m.control.dt_s!r} with planner.replan = 'on' (a new plan is spliced in at a tick)"
         )
     if m.control.dt_s > m.planner.slot_s:
         raise MissionError(

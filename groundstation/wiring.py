@@ -61,6 +61,38 @@ CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {
 }
 
 
+def replanner_for(m: Mission, plan, controller: Controller, session: Session, pacing: Pacing):
+    """The flight's replanner (``planner.replan = "on"``), or None. Lockstep waits for each result
+    at its splice tick (deterministic); real time splices it when it is ready."""
+    if not m.planner.replan:
+        return None
+    from .flight.replanning import Replanner
+    from .planning import problem_from_mission
+
+    sink = session.sink
+    on_plan = getattr(sink, "on_plan", None)
+
+    def event(text: str) -> None:
+        session.event(text)
+        if len(session.log.events) < 200:
+            session.log.events.append(f"t={session.t_s:.1f} s: {text}")
+
+    return Replanner(
+        problem_from_mission(m),
+        plan.position_m,
+        plan.power_w,
+        controller=controller,
+        dt_s=m.control.dt_s,
+        interpolation=m.control.interpolation,
+        period_s=m.planner.replan_period_s,
+        wait=pacing is Pacing.LOCKSTEP,
+        event=event,
+        on_plan=None if on_plan is None else (lambda j, q, w: on_plan(session.t_s, j, q, w)),
+        clock=time.perf_counter,
+        catch_up_accel_mps2=max(m.vehicle.accel_max_mps2, TILT_ACCEL_MPS2),
+    )
+
+
 def _rerun_sink(path: Path, name: str, *, viewer: bool, say: Say):
     from .telemetry.rerun_sink import RerunSink
 
@@ -76,12 +108,16 @@ def envelope_for(m: Mission):
     from .flight import Envelope
 
     accel = ("vehicle.accel_max_mps2", m.vehicle.accel_max_mps2)
-    planner_accel = getattr(m.planner, "accel_max_mps2", None)  # the feasible planner's limit
-    # None: the vehicle's; inf: the paper's unlimited plan (the vehicle key is what binds then)
-    if planner_accel is not None and math.isfinite(planner_accel) and planner_accel > accel[1]:
-        accel = ("planner.accel_max_mps2", planner_accel)
+    planner_accel = m.planner.accel_max_mps2  # the feasible planner's limit
+    # inf: the paper's unlimited plan (the vehicle key is what binds then)
+    specific_force = False
+    if math.isfinite(planner_accel):
+        specific_force = m.planner.model == "thrust"
+        if specific_force or planner_accel > accel[1]:
+            accel = ("planner.accel_max_mps2", planner_accel)
     return Envelope(
         accel_mps2=accel,
+        accel_is_specific_force=specific_force,
         climb_mps=("vehicle.climb_mps", m.vehicle.climb_mps),
         dt_s=("control.dt_s", m.control.dt_s),
     )
@@ -126,6 +162,13 @@ def vehicle_params(m: Mission) -> list[str]:
     ]
 
 
+TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))
+"""g tan(ANGLE_MAX) at ArduCopter's (and sim_vehicle's) default ANGLE_MAX = 45 deg: the most a
+vehicle chasing its reference accelerates; a replan must beat the old plan flown with it."""
+LOCKSTEP_TIMEOUT_REPLAN_S = 10.0
+"""The child vehicle's wall-time lockstep timeout when the mission replans (its default: 2 s)."""
+
+
 class VehicleProcess:
     """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
     (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
@@ -151,6 +194,10 @@ class VehicleProcess:
         ]  # fmt: skip
         if pacing is Pacing.SPEEDUP:
             self.cmd += ["--speedup", f"{speedup:g}"]
+        if pacing is Pacing.LOCKSTEP and m.planner.replan:
+            # the loop may wait for a replan at its splice tick (flight.replanning): longer than
+            # the vehicle's default 2 s without SIM_STEP before it falls back to real time
+            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
         for p in vehicle_params(m):
             self.cmd += ["--param", p]
         self.log_path = log_path
@@ -220,6 +267,7 @@ def fly_session(
     run_dir: Path,
     say: Say,
     clock: Callable[[], float] = time.monotonic,
+    replanner=None,
 ) -> Outcome:
     """Fly; on an abort whose status says so (``FlightStatus.lands_vehicle``) land the vehicle;
     a bug of ours is written to run_dir/error.txt after landing."""
@@ -230,7 +278,7 @@ def fly_session(
     with interrupts_to(session):
         try:
             session.pump(0.0)
-            fly_mission(session, controller, reference_m, n_ticks, say=say)
+            fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
@@ -245,6 +293,9 @@ def fly_session(
             )
             with contextlib.suppress(Exception):
                 session.event(f"abort: {status.value}: {reason}")
+        finally:
+            if replanner is not None:  # a replan still running is dropped
+                replanner.close()
         if status.lands_vehicle:
             try:
                 land_now(session, wall_timeout_s=land_wall_s, say=say)
