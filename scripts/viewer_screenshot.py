@@ -283,31 +283,11 @@ def rendered(stats: dict) -> tuple[bool, str]:
 
 
 # ------------------------------------------------------------------------------------ the server
-def serve(recording: Path, blueprint: Path | None = None):
+def serve(recording: Path):
     """The web viewer on 127.0.0.1 for ``recording`` (``replay --web``'s); the caller stops it."""
     from groundstation.telemetry.viewer import serve_web
 
-    return serve_web(recording, blueprint=blueprint)
-
-
-def zoomed_blueprint(recording: Path, north_m: float, east_m: float, half_m: float, out: Path):
-    """The recording's default blueprint with the map framed on a square around a point (.rbl)."""
-    import numpy as np
-
-    from groundstation.telemetry import APPLICATION_ID
-    from groundstation.telemetry.blueprint import default_blueprint
-    from groundstation.telemetry.replay import load
-    from groundstation.telemetry.rerun_sink import SETTLE_MARGIN_S
-
-    rec = load(recording)
-    t0 = float(rec["mission/t0_s"].t_s[0])
-    end = float(np.max(rec["tick/k"].t_s))
-    bp = default_blueprint(
-        bounds_en_m=((east_m - half_m, east_m + half_m), (north_m - half_m, north_m + half_m)),
-        window_s=(t0 - SETTLE_MARGIN_S, end + SETTLE_MARGIN_S),
-    )
-    bp.save(APPLICATION_ID, str(out))
-    return out
+    return serve_web(recording)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -317,9 +297,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--when", type=float, default=None, help="time cursor, s of sim_time")
     p.add_argument("--zoom", type=int, default=0, help="mouse-wheel notches over the map")
     p.add_argument("--zoom-at", type=str, default=None, help="X,Y page pixel to zoom at")
-    p.add_argument("--frame", type=str, default=None, metavar="N,E,HALF",
-                   help="frame the map on a square of half-side HALF m around (north N, east E) m "
-                        "(a blueprint served with the recording: deterministic zoom)")  # fmt: skip
     p.add_argument(
         "--click",
         type=str,
@@ -347,15 +324,7 @@ def main(argv: list[str] | None = None) -> int:
         from groundstation.telemetry.replay import load
 
         fraction = args.when / load(args.recording).last_sim_time_s()
-    rbl = None
-    if args.frame:
-        try:
-            n, e, half = (float(x) for x in args.frame.split(","))
-        except ValueError:
-            print(f"error: --frame {args.frame!r}: expected N,E,HALF in metres", file=sys.stderr)
-            return 2
-        rbl = zoomed_blueprint(args.recording, n, e, half, Path(tempfile.mkdtemp()) / "zoom.rbl")
-    server = serve(args.recording, rbl)
+    server = serve(args.recording)
     url = server.url
     try:
         screenshot(url, args.out, wait_s=args.wait_s, size=size, zoom=args.zoom, zoom_at=zoom_at,

@@ -173,14 +173,12 @@ def serve_web(
     grpc_port: int = 0,
     timeout_s: float = SERVE_TIMEOUT_S,
     optimize: bool = True,
-    blueprint: Path | None = None,
 ) -> WebServer:
     """Serve ``path`` in the bundled web viewer on 127.0.0.1; the caller stops it (``.stop()``).
 
     ``rerun --serve-web`` loads the file into its gRPC proxy and hosts the viewer's page; the
     page connects back to the proxy. Ports 0 pick free ones. ``optimize`` serves a compacted
-    copy (:func:`optimized_copy`); ``blueprint`` an .rbl file to open it with instead of its
-    own (e.g. another framing of the map). Raises RuntimeError (one line) when the server does not
+    copy (:func:`optimized_copy`). Raises RuntimeError (one line) when the server does not
     come up.
     """
     if not Path(path).is_file():
@@ -194,9 +192,8 @@ def serve_web(
     err = tempfile.TemporaryFile()
     proc = subprocess.Popen(
         [exe, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
-         "--port", str(grpc_port), str(copy or path), *([str(blueprint)] if blueprint else [])],
+         "--port", str(grpc_port), str(copy or path)],
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err,
-        env={**os.environ, "RERUN_ANALYTICS": "0"},
     )  # fmt: skip
     server = WebServer(proc, web_url(web_port, grpc_port), copy)
     deadline = time.monotonic() + timeout_s
