@@ -94,6 +94,7 @@ def flight_config(m: Mission, pacing: Pacing, speedup: float, *, remote: bool) -
 
     return FlightConfig(
         ack_timeout_wall_s=1.5 if remote else 0.5,
+        quiet_other_streams=remote,
         autopilot_params=m.autopilot_params.values,
         envelope=envelope_for(m),
         start_ne_m=(float(m.scene.start_m[0]), float(m.scene.start_m[1])),

@@ -121,6 +121,10 @@ def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
             proxy.kill()
             proxy.wait()
     _check(r, s)
-    # No tracking bound here: with --streamrate=10 MAVProxy relays every group (about 3000
-    # messages/s with SITL at 10x) and on this loaded 2-core machine delays telemetry by up to
-    # 10 s (measured telemetry_age_p99_s 3.7-10.4): tracking RMSE 5.0 and 66 m in two runs.
+    assert s["streams"]["stopped"]  # MAVProxy's groups the loop does not use, stopped one by one
+    # Through MAVProxy --streamrate=10 every group arrives (about 3000 messages/s at 10x); before
+    # the ground station stopped the ones it does not use it measured RMSE 66.5 / 5.0 m (telemetry
+    # up to 10 s late on this loaded machine); after: 2.92 / 2.40 m, flown 0.983 / 0.984.
+    # Bounds: the worst + 35 % and - 0.02.
+    assert s["tracking_rmse_m"] <= 4.0, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.96 * s["avg_secrecy_planned_bps_hz"]

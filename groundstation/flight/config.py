@@ -58,6 +58,9 @@ class FlightConfig:
     boot_settle_s: float = 3.0
     stream_silence_s: float = 3.0  # a required stream this quiet is requested again
     streams: tuple[StreamRequest, ...] = default_streams()
+    # Stop, one by one (SET_MESSAGE_INTERVAL -1), the streams arriving that the loop does not use:
+    # through MAVProxy --streamrate=10 they are ~3000 messages/s with SITL at 10x.
+    quiet_other_streams: bool = False
     autopilot_params: tuple[tuple[str, float], ...] = ()  # set before, restored after
     envelope: Envelope | None = None  # the mission's demands, checked against the vehicle
     start_ne_m: tuple[float, float] = (0.0, 0.0)  # where the plan starts (the expected home)

@@ -56,6 +56,25 @@ def streams(s: Session, say: Say) -> None:
     if fallback:
         say(f"streams: REQUEST_DATA_STREAM for {', '.join(fallback)}")
     s.watch_streams([r for r in s.cfg.streams if r.required])
+    if s.cfg.quiet_other_streams:
+        _quiet_others(s)
+
+
+# Never stopped: the link's own traffic, not streams.
+_KEEP_IDS = {0, 22, 77, 111, 253}  # HEARTBEAT, PARAM_VALUE, COMMAND_ACK, TIMESYNC, STATUSTEXT
+
+
+def _quiet_others(s: Session, listen_wall_s: float = 1.0) -> None:
+    wanted = {int(r.msg_id) for r in s.cfg.streams} | _KEEP_IDS
+    deadline = s.clock() + listen_wall_s
+    while s.clock() < deadline:
+        s.pump(0.02)
+    others = sorted(set(s.link.stats.received_ids) - wanted)
+    for msg_id in others:
+        s.link.request_message_interval(msg_id, -1)
+    if others:
+        s.event(f"streams: stopped {len(others)} the loop does not use (ids {others})")
+        s.log.streams["stopped"] = ", ".join(str(i) for i in others)
 
 
 def params(s: Session, say: Say) -> None:

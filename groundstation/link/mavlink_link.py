@@ -88,6 +88,7 @@ class MavlinkLink:
         if src != self.vehicle_sysid:
             return None
         self.stats.received[kind] += 1
+        self.stats.received_ids[msg.get_msgId()] += 1
         self.stats.lost = int(getattr(self._conn, "mav_loss", 0))
         t_boot_ms = getattr(msg, "time_boot_ms", None)
         boot_s = None

@@ -11,6 +11,7 @@ class LinkStats:
     """Counters of what crossed the link (receive side counts decoded MAVLink messages)."""
 
     received: Counter = field(default_factory=Counter)
+    received_ids: Counter = field(default_factory=Counter)  # the same, by message id
     sent: Counter = field(default_factory=Counter)
     bad_frames: int = 0
     lost: int = 0  # messages missing from the vehicle's sequence numbers (pymavlink's mav_loss)
