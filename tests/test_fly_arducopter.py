@@ -76,7 +76,7 @@ def _check(r, s):
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
     # the pre-flight waited for the real vehicle: no 3D fix before about 12 s of its time; EKF on
-    # GPS 15-98 s after the first heartbeat here (later when MAVProxy connects first), within
+    # GPS 15-135 s after the first heartbeat here (later when MAVProxy connects first), within
     # the 180 s ready timeout
     assert 10 < s["ready_s"] < 180, s["ready_s"]
     assert s["streams"]["GLOBAL_POSITION_INT"].startswith("interval")
@@ -126,8 +126,8 @@ def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
     assert s["streams"]["stopped"]  # MAVProxy's groups the loop does not use, stopped one by one
     # Through MAVProxy --streamrate=10 every group arrives (about 3000 messages/s at 10x); before
     # the ground station stopped the ones it does not use it measured RMSE 66.5 / 5.0 m (telemetry
-    # up to 10 s late on this loaded machine); after, four runs: 2.92 / 2.40 / 2.54 / 8.07 m,
-    # flown 0.983 / 0.984 / 0.980 / 0.941 (the last: the loop starved of CPU, 377 setpoints for
-    # 600 mission ticks). Bounds: the worst + 30 % and - 0.02.
+    # up to 10 s late on this loaded machine); after, five runs: 2.92 / 2.40 / 2.54 / 8.07 / 5.73 m,
+    # flown 0.983 / 0.984 / 0.980 / 0.941 / 0.955 (the 8.07: the loop starved of CPU, 377
+    # setpoints for 600 mission ticks; load average 8-10). Bounds: the worst + 30 % and - 0.02.
     assert s["tracking_rmse_m"] <= 10.5, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.92 * s["avg_secrecy_planned_bps_hz"]

@@ -50,7 +50,7 @@ class FlightConfig:
     ack_timeout_wall_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
     connect_timeout_wall_s: float = 20.0  # for the first heartbeat
     # Cold start of ArduCopter SITL (wiped parameters): 3D fix ~12 s, pre-arm ~27 s, EKF on GPS
-    # and home ~42 s of vehicle time (../shared/ardupilot-sitl/README.md); measured 15-98 s here
+    # and home ~42 s of vehicle time (../shared/ardupilot-sitl/README.md); measured 15-135 s here
     ready_timeout_s: float = 180.0
     progress_every_s: float = 10.0  # a "waiting for ...: N s" line this often
     # ArduCopter switches itself to STABILIZE at "ArduPilot Ready" (~2.4 s after boot), which

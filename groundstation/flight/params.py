@@ -15,12 +15,16 @@ def _same(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6)
 
 
-PARAM_WAIT_WALL_S = 1.0  # per try: MAVProxy's own parameter download may share the link
+def _wait_s(s: Session) -> float:
+    """Per try: twice the ACK wait (1 s with the child vehicle, 3 s with --connect, where a
+    proxy's own parameter download or a telemetry backlog may share the link)."""
+    return 2.0 * s.cfg.ack_timeout_wall_s
 
 
-def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 4) -> dict[str, float]:
+def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 8) -> dict[str, float]:
     """The values of ``names`` the vehicle has. A name it does not know is left out: it says so
-    (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or stays silent through two tries."""
+    (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or sends no PARAM_VALUE at all through
+    two tries (any PARAM_VALUE, e.g. of MAVProxy's own download, means a busy channel: try on)."""
     want = list(names)
     for n in want:
         s.view.params.pop(n, None)
@@ -33,21 +37,26 @@ def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 4) -> d
             break
         for n in missing:
             s.link.param_read(n)
-        deadline = s.clock() + PARAM_WAIT_WALL_S
+        deadline = s.clock() + _wait_s(s)
+        seen_before = s.link.stats.received["PARAM_VALUE"]
         got_any = False
         while s.clock() < deadline:
             s.pump(0.01)
             for text in s.view.status_texts[n_texts:]:
                 unknown |= {n for n in missing if text == f"Unknown parameter {n}"}
             left = [n for n in missing if n not in s.view.params and n not in unknown]
-            got_any = got_any or len(left) < len(missing)
+            got_any = (
+                got_any
+                or len(left) < len(missing)
+                or s.link.stats.received["PARAM_VALUE"] > seen_before
+            )
             if not left:
                 break
         silent_tries = 0 if got_any else silent_tries + 1
     return {n: s.view.params[n] for n in want if n in s.view.params}
 
 
-def set_verified(s: Session, name: str, value: float, *, tries: int = 4) -> None:
+def set_verified(s: Session, name: str, value: float, *, tries: int = 6) -> None:
     """PARAM_SET, then wait for a PARAM_VALUE showing ``value``. Others may be reading the
     parameters at the same time (MAVProxy fetches all of them when it starts), so a PARAM_VALUE
     with the old value does not end the wait; only the deadline of the last try does."""
@@ -55,7 +64,7 @@ def set_verified(s: Session, name: str, value: float, *, tries: int = 4) -> None
     for _ in range(tries):
         s.view.params.pop(name, None)
         s.link.param_set(name, value)
-        deadline = s.clock() + PARAM_WAIT_WALL_S
+        deadline = s.clock() + _wait_s(s)
         while s.clock() < deadline:
             s.pump(0.01)
             got = s.view.params.get(name, got)
