@@ -75,8 +75,10 @@ def sitl(tmp_path):
 def _check(r, s):
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
-    # the pre-flight waited for the real vehicle: EKF on GPS (18-32 s after a cold start here)
-    assert 10 < s["ready_s"] < 60, s["ready_s"]
+    # the pre-flight waited for the real vehicle: no 3D fix before about 12 s of its time; EKF on
+    # GPS 15-135 s after the first heartbeat here (later when MAVProxy connects first), within
+    # the 180 s ready timeout
+    assert 10 < s["ready_s"] < 180, s["ready_s"]
     assert s["streams"]["GLOBAL_POSITION_INT"].startswith("interval")
     assert "param WPNAV_ACCEL: 250 -> 500" in s["events"]
     assert "param WPNAV_ACCEL: restored 250" in s["events"]
@@ -89,7 +91,7 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
                   timeout=240)  # fmt: skip
     _check(r, s)
     # Issue 12's targets. Measured over TCP at 10x on this 2-core machine under load (load
-    # average 7-9): RMSE 1.60 / 1.80 m, flown 0.990 / 0.988 of planned (flight 14-15 s wall,
+    # average 7-9): RMSE 1.60 / 1.80 / 1.63 m, flown 0.990 / 0.988 / 0.990 of planned (flight 14-15 s wall,
     # the whole command 26-28 s).
     assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
@@ -121,6 +123,11 @@ def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
             proxy.kill()
             proxy.wait()
     _check(r, s)
-    # No tracking bound here: with --streamrate=10 MAVProxy relays every group (about 3000
-    # messages/s with SITL at 10x) and on this loaded 2-core machine delays telemetry by up to
-    # 10 s (measured telemetry_age_p99_s 3.7-10.4): tracking RMSE 5.0 and 66 m in two runs.
+    assert s["streams"]["stopped"]  # MAVProxy's groups the loop does not use, stopped one by one
+    # Through MAVProxy --streamrate=10 every group arrives (about 3000 messages/s at 10x); before
+    # the ground station stopped the ones it does not use it measured RMSE 66.5 / 5.0 m (telemetry
+    # up to 10 s late on this loaded machine); after, five runs: 2.92 / 2.40 / 2.54 / 8.07 / 5.73 m,
+    # flown 0.983 / 0.984 / 0.980 / 0.941 / 0.955 (the 8.07: the loop starved of CPU, 377
+    # setpoints for 600 mission ticks; load average 8-10). Bounds: the worst + 30 % and - 0.02.
+    assert s["tracking_rmse_m"] <= 10.5, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.92 * s["avg_secrecy_planned_bps_hz"]
