@@ -113,7 +113,7 @@ def test_linear_prediction_equals_an_ode_solve_of_the_shaper_linear_regime():
     for _ in range(15):
         du = rng.normal(size=2) * 0.3
         u = z[4:] + du
-        sol = solve_ivp(lambda _t, s: np.concatenate([s[2:], k * (u - s[2:])]), (0, dt),
+        sol = solve_ivp(lambda _t, s, u=u: np.concatenate([s[2:], k * (u - s[2:])]), (0, dt),
                         z[:4], rtol=1e-11, atol=1e-12)
         z = m.a @ z + m.b @ du
         assert np.allclose(z[:4], sol.y[:, -1], atol=1e-8)

@@ -1,8 +1,7 @@
-"""One lockstep flight of the paper mission per test session, shared by the telemetry tests."""
+"""The session's one lockstep flight of the paper mission, as the telemetry tests read it."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -24,10 +23,9 @@ def groundstation(*args: str, timeout: float = 120) -> subprocess.CompletedProce
 
 
 @pytest.fixture(scope="session")
-def flight(tmp_path_factory):
-    """(run_dir, summary dict) of one completed lockstep flight of missions/paper.toml."""
-    tmp = tmp_path_factory.mktemp("telemetry_fly")
-    r = groundstation("fly", str(PAPER), "--log-dir", str(tmp), "--quiet", timeout=240)
-    runs = sorted(p for p in tmp.iterdir() if p.is_dir())
-    assert r.returncode == 0 and runs, r.stdout + r.stderr
-    return runs[-1], json.loads((runs[-1] / "summary.json").read_text())
+def flight(paper_flight):
+    """(run_dir, summary dict) of the session's one lockstep flight of missions/paper.toml
+    (tests/conftest.py's ``paper_flight``, shared with the loopback tests)."""
+    r, run_dir, summary = paper_flight
+    assert r.returncode == 0, r.stdout + r.stderr
+    return run_dir, summary
