@@ -226,7 +226,7 @@ def default_blueprint(
         overrides=world_trails,
     )
     events = rrb.TextLogView(
-        name="Events", origin="/", contents=["/mission/phase", "/vehicle/**", "/control/status"]
+        name="Events", origin="/", contents=["/vehicle/**", "/control/status"]
     )
     w = window_s
     right = rrb.Vertical(

@@ -61,7 +61,6 @@ SCHEMA: dict[str, str] = {
     "plan/slots": "AnyValues",
     # mission start and the plan on sim_time (each slot logged when the flight reaches it)
     "mission/t0_s": "Scalars",
-    "mission/phase": "TextLog",
     "plan/power_w": "Scalars",
     "secrecy/planned_bps_hz": "Scalars",
     "secrecy/flown_bps_hz": "Scalars",
@@ -240,7 +239,6 @@ class RerunSink:
         self._truth_t: list[float] = []  # s, from integer ns (as replay reads them)
         self._truth_ne: list[tuple[float, float]] = []
         self._last_tick_t_s = -math.inf
-        self._in_mission = False
         self._last_status: str | None = None
         self._prev_map: dict[str, list[float]] = {}  # trail entity -> last map point
         self._counters: deque = deque()  # (t_s, received, sent, lost) of the last second
@@ -472,9 +470,6 @@ class RerunSink:
         self.ticks += 1
         if self._t0_ns is None:
             self._start_mission(t - tick.t_mission_s)
-        if self._in_mission and not tick.in_mission:
-            self.text("mission/phase", t, "mission end: duration reached, settling on the end")
-        self._in_mission = bool(tick.in_mission)
         self._last_tick_t_s = t
         self._tick_index.append((_ns(t), time.time(), k))
         v = self._tick_vals
@@ -569,7 +564,6 @@ class RerunSink:
         self._t0_ns = _ns(t0_s)
         t0 = self._t0_ns * 1e-9
         self.scalar("mission/t0_s", t0, t0)
-        self.text("mission/phase", t0, "mission start: take-off done, following the plan")
         if self._plan_t_s is not None:
             self._slot_t_s = t0 + self._plan_t_s
         self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
