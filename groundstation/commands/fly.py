@@ -108,6 +108,7 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
                 f"--plan {str(plan_path)!r}: holds {len(plan.time_s)} slots, expected {n} "
                 "for this mission (duration_s / slot_s)"
             )
+        _check_plan_within_limits(mission, plan, plan_path)
         return plan
     from ..planning import plan as run_planner
     from ..planning import problem_from_mission
@@ -121,6 +122,35 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
         float(res.avg_secrecy_bps_hz),
         f"{res.method}/{res.start}",
     )
+
+
+def _check_plan_within_limits(mission: Mission, plan: Plan, plan_path: Path) -> None:
+    """A plan file flies only within the mission's own limits (speed, the planner's acceleration
+    model and bound from rest, end points, power): the MPC, the reference and the vehicle checks
+    all use the mission's numbers. Checked on the plan itself, not on the labels it carries."""
+    from ..planning import problem_from_mission
+    from ..planning.evaluate import violations
+    from ..planning.planner import FEASIBILITY_TOL
+
+    worst = {
+        k: v
+        for k, v in violations(problem_from_mission(mission), plan.position_m, plan.power_w).items()
+        if v > FEASIBILITY_TOL
+    }
+    if worst:
+        pl = mission.planner
+        what = ", ".join(f"{k} by {v:.3g}" for k, v in worst.items())
+        hint = (
+            " (a plan of the paper's problem: --set planner.accel_max_mps2=inf)"
+            if "force_mps2" in worst
+            else ""
+        )
+        raise MissionError(
+            f"--plan {str(plan_path)!r}: violates this mission's limits ({what}) with "
+            f"planner.model = {pl.model!r}, planner.accel_max_mps2 = {pl.accel_max_mps2:g}, "
+            f"planner.end_at_rest = {str(pl.end_at_rest).lower()}; expected a plan within them"
+            f"{hint}"
+        )
 
 
 def _ref_state(reference, k: int) -> np.ndarray:

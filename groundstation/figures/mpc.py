@@ -10,7 +10,11 @@ The plan of each duration is computed once (``groundstation plan``) so that ever
 same reference. ``--runs-dir DIR`` keeps the runs and skips those already flown (resume).
 
 Writes ``fig4_paths.png``, ``fig5_mse_cdf.png`` and ``fig5_beyond_cdf.png``, and prints the
-tables (markdown) on stdout; ``--groups`` selects what to fly.
+tables (markdown) on stdout; ``--groups`` selects what to fly. The paper's groups fly the paper's
+plan (``planner.accel_max_mps2 = inf``: no acceleration limit, as in the paper); the ``feasible``
+group flies the mission's default controller on both the paper's plan and the mission's own
+dynamically feasible plan (issue 10), T = 60 and 100 s, and writes ``fig4_feasible_paths.png``
+and ``fig5_feasible_cdf.png``.
 """
 
 from __future__ import annotations
@@ -38,7 +42,9 @@ HELP = (
 )
 
 HORIZONS = (5, 10, 20)
-GROUPS = ("fig5", "fig4", "crosswind", "lag")
+GROUPS = ("fig5", "fig4", "crosswind", "lag", "feasible")
+PLANS = ("paper", "feasible")  # the paper's plan (no acceleration limit) or the mission's own
+PAPER_PLAN = ("planner.accel_max_mps2=inf",)
 PAPER_MPC = ("control.model=paper", "control.offset_free=false")
 CROSSWIND = ("wind.speed_mps=5", "wind.turbulence_mps=1")
 LATE_S = 15.0  # the first dash (30 m/s from a standstill) is over by then
@@ -64,6 +70,7 @@ class RunSpec:
     duration_s: float
     sets: tuple[str, ...]
     disturbance: str | None = None
+    plan: str = "paper"  # PLANS
 
 
 def _variants() -> dict[str, tuple[tuple[str, ...], str | None, str]]:
@@ -90,6 +97,7 @@ def _variants() -> dict[str, tuple[tuple[str, ...], str | None, str]]:
             None,
             "lag model, offset-free with the EKF's wind",
         ),
+        "default": ((), None, "the mission's own controller (lag MPC + EKF wind in paper.toml)"),
     }
 
 
@@ -100,10 +108,12 @@ def run_specs(groups, seeds, beyond_seeds=None) -> list[RunSpec]:
     var = _variants()
     out: dict[str, RunSpec] = {}
 
-    def add(group, variant, seed, horizon, duration, extra=()):
+    def add(group, variant, seed, horizon, duration, extra=(), plan="paper"):
         sets, dist, _ = var[variant]
         key = f"{variant}-T{duration:g}-N{horizon}-w{'x' if extra else 'p'}-s{seed:03d}"
+        key += "" if plan == "paper" else f"-{plan}"
         all_sets = (
+            *(PAPER_PLAN if plan == "paper" else ()),
             *sets,
             *extra,
             f"control.horizon={horizon}",
@@ -121,6 +131,7 @@ def run_specs(groups, seeds, beyond_seeds=None) -> list[RunSpec]:
                 duration_s=duration,
                 sets=all_sets,
                 disturbance=dist,
+                plan=plan,
             ),
         )
 
@@ -140,12 +151,17 @@ def run_specs(groups, seeds, beyond_seeds=None) -> list[RunSpec]:
             for v in ("paper", "lag", "lag+wind", "paper+observed"):
                 for s in beyond_seeds:
                     add(g, v, s, 20, 60.0)
+        elif g == "feasible":
+            for plan in PLANS:
+                for s in beyond_seeds:
+                    add(g, "default", s, 20, 60.0, plan=plan)
+                add(g, "default", beyond_seeds[0], 20, 100.0, plan=plan)
     return list(out.values())
 
 
 # ------------------------------------------------------------------------------------ flying
-def _plan_file(mission: Path, duration_s: float, work: Path) -> Path:
-    path = work / f"plan-T{duration_s:g}.json"
+def _plan_file(mission: Path, duration_s: float, plan: str, work: Path) -> Path:
+    path = work / f"plan-{plan}-T{duration_s:g}.json"
     if not path.is_file():
         cmd = [
             sys.executable,
@@ -155,6 +171,7 @@ def _plan_file(mission: Path, duration_s: float, work: Path) -> Path:
             str(mission),
             "--set",
             f"mission.duration_s={duration_s:g}",
+            *(("--set", PAPER_PLAN[0]) if plan == "paper" else ()),
             "--out",
             str(path),
             "--quiet",
@@ -226,13 +243,16 @@ def read_run(spec: RunSpec, recording: Path) -> RunResult:
 
 def fly_all(specs, *, mission: Path, runs_dir: Path, jobs: int, say=print) -> list[RunResult]:
     """Fly (``jobs`` at a time) and read every run; failed runs are reported and left out."""
-    plans = {t: _plan_file(mission, t, runs_dir) for t in sorted({s.duration_s for s in specs})}
+    plans = {
+        (t, p): _plan_file(mission, t, p, runs_dir)
+        for t, p in {(s.duration_s, s.plan) for s in specs}
+    }
     t0 = time.monotonic()
     results: list[RunResult] = []
     done = 0
 
     def work(spec):
-        return read_run(spec, fly_one(spec, mission, plans[spec.duration_s], runs_dir))
+        return read_run(spec, fly_one(spec, mission, plans[spec.duration_s, spec.plan], runs_dir))
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [(s, pool.submit(work, s)) for s in specs]
@@ -309,7 +329,41 @@ def _is_fig5(r: RunResult) -> bool:
     return r.spec.variant == "paper" and r.spec.duration_s == 60.0 and "-wp-" in r.spec.key
 
 
+def _plan_label(plan: str) -> str:
+    return "the paper's plan" if plan == "paper" else "the feasible plan"
+
+
 # ------------------------------------------------------------------------------------ figures
+def _draw_paths(ax, r: RunResult, m, title: str) -> None:
+    """One Fig. 4 panel: the reference against the flown path, with the ground nodes."""
+    ax.plot(
+        r.reference_m[:, 0],
+        r.reference_m[:, 1],
+        "-",
+        color="tab:purple",
+        lw=2.5,
+        alpha=0.6,
+        label="reference",
+    )
+    ax.plot(r.truth_m[:, 0], r.truth_m[:, 1], "--", color="k", lw=1.2, label="flown (truth)")
+    for name, pt, style in (
+        ("BS", m.scene.bs_m, "ks"),
+        ("Bob", m.scene.bob_m, "g^"),
+        ("Eve", m.scene.eve_m, "rv"),
+    ):
+        ax.plot(pt[0], pt[1], style, ms=9, label=name)
+    ax.set_title(
+        f"{title}: MSE {r.mse_m2:.1f} m^2\n"
+        f"secrecy planned {r.secrecy_planned_bps_hz:.3f} / flown "
+        f"{r.secrecy_flown_bps_hz:.3f} bps/Hz"
+    )
+    ax.set_xlabel("x = north (m)")
+    ax.set_ylabel("y = east (m)")
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def _fig4(results, out: Path, mission_path: Path) -> None:
     from groundstation.mission import load_mission
 
@@ -325,35 +379,74 @@ def _fig4(results, out: Path, mission_path: Path) -> None:
         return
     fig, axes = plt.subplots(1, len(picks), figsize=(6.5 * len(picks), 6), squeeze=False)
     for ax, (t, r) in zip(axes[0], sorted(picks.items()), strict=True):
-        ax.plot(
-            r.reference_m[:, 0],
-            r.reference_m[:, 1],
-            "-",
-            color="tab:purple",
-            lw=2.5,
-            alpha=0.6,
-            label="reference",
-        )
-        ax.plot(r.truth_m[:, 0], r.truth_m[:, 1], "--", color="k", lw=1.2, label="flown (truth)")
-        for name, pt, style in (
-            ("BS", m.scene.bs_m, "ks"),
-            ("Bob", m.scene.bob_m, "g^"),
-            ("Eve", m.scene.eve_m, "rv"),
-        ):
-            ax.plot(pt[0], pt[1], style, ms=9, label=name)
-        ax.set_title(
-            f"T = {t:.0f} s, N1 = 20, seed {r.spec.seed}: MSE {r.mse_m2:.1f} m^2\n"
-            f"secrecy planned {r.secrecy_planned_bps_hz:.3f} / flown "
-            f"{r.secrecy_flown_bps_hz:.3f} bps/Hz"
-        )
-        ax.set_xlabel("x = north (m)")
-        ax.set_ylabel("y = east (m)")
-        ax.set_aspect("equal")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
+        _draw_paths(ax, r, m, f"T = {t:.0f} s, N1 = 20, seed {r.spec.seed}")
     fig.suptitle("Fig. 4: the paper's MPC, reference against flown path (lockstep loopback)")
     fig.tight_layout()
     fig.savefig(out / "fig4_paths.png", dpi=120)
+    plt.close(fig)
+
+
+def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
+    """Fig. 4 with the mission's own controller: the paper's plan (top) against the feasible
+    plan (bottom), T = 60 and 100 s."""
+    from groundstation.mission import load_mission
+
+    m = load_mission(mission_path)
+    picks = {}
+    for r in sorted(results, key=lambda r: r.spec.seed):
+        if r.spec.group == "feasible":
+            picks.setdefault((r.spec.plan, r.spec.duration_s), r)
+    durations = sorted({t for _, t in picks})
+    if not picks:
+        return
+    fig, axes = plt.subplots(
+        len(PLANS), len(durations), figsize=(6.5 * len(durations), 12), squeeze=False
+    )
+    for i, plan in enumerate(PLANS):
+        for j, t in enumerate(durations):
+            r = picks.get((plan, t))
+            if r is None:
+                axes[i][j].set_axis_off()
+                continue
+            _draw_paths(axes[i][j], r, m, f"{_plan_label(plan)}, T = {t:.0f} s")
+    fig.suptitle(
+        "Fig. 4 flown with the feasible plan: the paper's plan (top, no acceleration limit) and "
+        "the mission's feasible plan (bottom), the mission's controller, lockstep loopback"
+    )
+    fig.tight_layout()
+    fig.savefig(out / "fig4_feasible_paths.png", dpi=110)
+    plt.close(fig)
+
+
+def _fig5_feasible(results, out: Path) -> None:
+    """The per-run tracking MSE and flown secrecy over wind seeds, both plans, T = 60 s."""
+    fig, (ax_mse, ax_sec) = plt.subplots(1, 2, figsize=(13, 5))
+    for plan in PLANS:
+        rs = [
+            r for r in results
+            if r.spec.group == "feasible" and r.spec.plan == plan and r.spec.duration_s == 60.0
+        ]  # fmt: skip
+        if not rs:
+            continue
+        mse = [r.mse_m2 for r in rs]
+        sec = [r.secrecy_flown_bps_hz for r in rs]
+        _cdf(ax_mse, mse, f"{_plan_label(plan)} ({len(rs)} seeds, median {np.median(mse):.2f} m^2)")
+        _cdf(
+            ax_sec,
+            sec,
+            f"{_plan_label(plan)}: planned {rs[0].secrecy_planned_bps_hz:.3f}, "
+            f"flown median {np.median(sec):.3f} bps/Hz",
+        )
+    ax_mse.set_xscale("log")
+    ax_mse.set_xlabel("per-run tracking MSE (m^2, log)")
+    ax_sec.set_xlabel("per-run flown secrecy (bps/Hz)")
+    for ax in (ax_mse, ax_sec):
+        ax.set_ylabel("CDF")
+        ax.grid(True, alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle("The paper's plan against the feasible plan: N1 = 20, T = 60 s, wind seeds")
+    fig.tight_layout()
+    fig.savefig(out / "fig5_feasible_cdf.png", dpi=120)
     plt.close(fig)
 
 
@@ -493,6 +586,17 @@ def run(args: argparse.Namespace) -> int:
             print(_markdown(rows, "variant") + "\n")
     if "crosswind" in groups or "lag" in groups:
         _fig5_beyond(results, args.out_dir, beyond_set)
+    if "feasible" in groups:
+        rows = summary_rows(
+            results,
+            lambda r: r.spec.group == "feasible" and r.spec.duration_s == 60.0,
+            lambda r: _plan_label(r.spec.plan),
+        )
+        tables["feasible"] = rows
+        print("### The paper's plan against the feasible plan, N1 = 20, T = 60 s\n")
+        print(_markdown(rows, "plan") + "\n")
+        _fig4_feasible(results, args.out_dir, args.mission)
+        _fig5_feasible(results, args.out_dir)
     if args.json is not None:
         args.json.write_text(json.dumps(tables, indent=2) + "\n")
     return 0

@@ -69,3 +69,20 @@ def test_summary_rows_are_the_percentiles_of_the_selected_runs():
     assert row["mse_p90"] == pytest.approx(np.percentile(mse, 90))
     assert row["secrecy_mean"] == pytest.approx(np.mean(sec))
     assert row["late_median"] == pytest.approx(np.median(mse / 2))
+
+
+def test_the_papers_groups_fly_the_papers_plan_and_the_feasible_group_both():
+    """The paper's figures keep the paper's problem (no acceleration limit) although the
+    mission's default plan is now the feasible one; the feasible group flies each seed on both."""
+    specs = run_specs(("fig5", "fig4", "crosswind", "lag", "feasible"), [0, 1])
+    for s in specs:
+        paper_plan = "planner.accel_max_mps2=inf" in s.sets
+        assert paper_plan == (s.plan == "paper"), s.key
+    feas = [s for s in specs if s.group == "feasible"]
+    assert {(s.plan, s.duration_s) for s in feas} == {
+        ("paper", 60.0), ("paper", 100.0), ("feasible", 60.0), ("feasible", 100.0)
+    }  # fmt: skip
+    assert len([s for s in feas if s.duration_s == 60.0]) == 4  # 2 seeds x 2 plans
+    assert all(s.variant == "default" and not any(x.startswith("control.") for x in s.sets
+               if not x.startswith("control.horizon")) for s in feas)  # fmt: skip
+    assert len({s.key for s in specs}) == len(specs)
