@@ -1,0 +1,40 @@
+"""`fly --plan PLAN.json`: a plan file flies only within the mission's own limits (issue 10)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from flying import PAPER, ROOT, fly
+
+
+def _plan(tmp_path, *sets: str):
+    out = tmp_path / "plan.json"
+    args = [sys.executable, "-m", "groundstation", "plan", str(PAPER), "--out", str(out), "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    r = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return out
+
+
+def test_the_papers_plan_is_refused_by_the_feasible_mission_and_flies_on_the_papers(tmp_path):
+    plan = _plan(tmp_path, "planner.accel_max_mps2=inf")  # the paper's problem: no limit
+    assert json.loads(plan.read_text())["accel_max_mps2"] is None  # JSON's spelling of inf
+    logs = tmp_path / "logs"
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--plan", str(plan),
+         "--log-dir", str(logs), "--quiet"],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stdout + r.stderr
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and "Traceback" not in line, line
+    assert "violates this mission's limits (force_mps2 by" in line
+    assert "planner.accel_max_mps2 = 9" in line and "planner.accel_max_mps2=inf" in line
+    assert not logs.exists() or not any(logs.iterdir())  # nothing half-written
+    # the same file on the paper's problem flies
+    r, _, s = fly(logs, "--plan", str(plan), "--set", "planner.accel_max_mps2=inf", "--quiet")
+    assert r.returncode == 0 and s["status"] == "completed", r.stdout + r.stderr
+    assert abs(s["avg_secrecy_planned_bps_hz"] - 2.9398) < 1e-3
