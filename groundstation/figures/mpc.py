@@ -410,8 +410,8 @@ def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
                 continue
             _draw_paths(axes[i][j], r, m, f"{_plan_label(plan)}, T = {t:.0f} s")
     fig.suptitle(
-        "Fig. 4 flown with the feasible plan: the paper's plan (top, no acceleration limit) and "
-        "the mission's feasible plan (bottom), the mission's controller, lockstep loopback"
+        "Fig. 4 flown: the paper's plan (top, no acceleration limit) against the mission's\n"
+        "feasible plan (bottom); the mission's controller (lag MPC + EKF), lockstep loopback"
     )
     fig.tight_layout()
     fig.savefig(out / "fig4_feasible_paths.png", dpi=110)
