@@ -165,7 +165,7 @@ def vehicle_params(m: Mission) -> list[str]:
 TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))
 """g tan(ANGLE_MAX) at ArduCopter's (and sim_vehicle's) default ANGLE_MAX = 45 deg: the most a
 vehicle chasing its reference accelerates; a replan must beat the old plan flown with it."""
-LOCKSTEP_TIMEOUT_REPLAN_S = 10.0
+LOCKSTEP_TIMEOUT_REPLAN_S = 30.0
 """The child vehicle's wall-time lockstep timeout when the mission replans (its default: 2 s)."""
 
 

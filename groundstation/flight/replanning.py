@@ -34,7 +34,7 @@ from ..planning.problem import PlanProblem
 from ..planning.replan import MIN_SLOTS, ReplanResult, replan
 from .seams import ControlOutput, StateEstimate
 
-__all__ = ["REPLAN_LATENCY_S", "AppliedReplan", "Replanner", "splice_reference"]
+__all__ = ["MIN_GAIN_BPS_HZ", "REPLAN_LATENCY_S", "AppliedReplan", "Replanner", "splice_reference"]
 
 REPLAN_LATENCY_S = 1.0
 """Simulated time from a replan request to its splice (s): above the replan's solve time
@@ -45,10 +45,15 @@ DEVIATION_M = 10.0
 from the reference, or a hold (no usable estimate) since the last request. On the plan, the
 vehicle's own margin above the plan's bound catches up a lag better than a replan within that
 bound would (measured, docs/planning.md)."""
-WAIT_WALL_S = 8.0
+MIN_GAIN_BPS_HZ = 0.005
+"""Predicted gain of the mission's average secrecy a new plan needs to be spliced in. Smaller
+predicted gains flew worse than no replan (a splice costs a transient, and the prediction
+assumes the new plan flown exactly): measured, docs/planning.md."""
+WAIT_WALL_S = 25.0
 """Longest wall-time wait for a result in lockstep (below the child vehicle's lockstep timeout
 when replanning, ``wiring.LOCKSTEP_TIMEOUT_REPLAN_S``); a result later than that is dropped
-(an event says so): the flight goes on, no longer reproducible."""
+(an event says so): the flight goes on, no longer reproducible. A replan takes ~0.5 s of CPU,
+but up to 8 s of wall time was measured on this 2-core machine shared by 5 jobs."""
 _LEAD_SLOTS = 2
 """Points prepended to a remainder before resampling it (along its initial velocity), so that
 the interpolation at the splice sees the vehicle's motion, not a hover."""
@@ -123,6 +128,7 @@ class Replanner:
         latency_s: float = REPLAN_LATENCY_S,
         deviation_m: float = DEVIATION_M,
         catch_up_accel_mps2: float | None = None,
+        min_gain_bps_hz: float = MIN_GAIN_BPS_HZ,
         solve: Callable[..., ReplanResult] = replan,
     ):
         ratio = problem.slot_s / dt_s
@@ -138,6 +144,7 @@ class Replanner:
         self.period_s, self.latency_s, self.wait = period_s, latency_s, wait
         self.deviation_m = deviation_m
         self.catch_up_accel_mps2 = catch_up_accel_mps2
+        self.min_gain_bps_hz = min_gain_bps_hz
         self._held = False  # a hold since the last request
         self.event, self.on_plan, self.clock, self.solve = event, on_plan, clock, solve
         self.ticks_per_slot = round(ratio)
@@ -197,7 +204,8 @@ class Replanner:
         p, v = self._state_at(k, tick, est, control)
         args = (self.problem, self.position_m.copy(), self.power_w.copy(), slot, p, v)
         fut = self._pool.submit(
-            self.solve, *args, clock=self.clock, catch_up_accel_mps2=self.catch_up_accel_mps2
+            self.solve, *args, clock=self.clock, catch_up_accel_mps2=self.catch_up_accel_mps2,
+            min_gain_bps_hz=self.min_gain_bps_hz,
         )
         self._pending = (tick, fut)
         return True
