@@ -134,7 +134,7 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
     lbq = np.full((n, 2), -np.inf)
     ubq = np.full((n, 2), np.inf)
     lbq[0] = ubq[0] = s
-    x0 = np.repeat(s[None, :], n, axis=0)  # hovering at the start: feasible (checked before)
+    x0 = _coasting_m(problem, n) / _L  # hovering at the start (from rest): feasible
     ubg = np.full(_n_rows(n, problem.end_at_rest), 1.0 - MARGIN)
     sol = _gap_solver(n, problem.end_at_rest)(
         x0=x0.ravel(order="F"),
@@ -146,6 +146,21 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
     )
     q = np.asarray(sol["x"]).reshape((n, 2), order="F")
     return float(np.linalg.norm(q[-1] - np.asarray(problem.end_m) / _L) * _L), q * _L
+
+
+def _coasting_m(problem: PlanProblem, n: int) -> NDArray[np.float64]:
+    """(n, 2) m from the start with zero force in every slot (``F_j = 0``): from rest, the hover
+    at the start; from a velocity ``v_0`` (a replan in flight), drifting with the drag towards
+    the wind (the "accel" model: on at ``v_0``). Feasible while the speed stays within vmax."""
+    h, k = problem.slot_s, problem.force_drag_per_s
+    w = np.asarray(problem.force_wind_ne_mps, dtype=float)
+    v = np.asarray(problem.initial_velocity_ne_mps, dtype=float)
+    q = np.empty((n, 2))
+    q[0] = problem.start_m
+    for j in range(1, n):
+        v = (v * (1 / h - k / 2) + k * w) / (1 / h + k / 2)
+        q[j] = q[j - 1] + h * v
+    return q
 
 
 GAP_TOL_M = 1e-4

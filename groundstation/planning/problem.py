@@ -177,7 +177,12 @@ class PlanProblem:
         if self.initial_velocity_ne_mps != (0.0, 0.0):  # legs.py profiles start from rest
             if end_gap_m(self) <= GAP_TOL_M:
                 return
-            n_short = shortest_n_slots(self, max(n_min, n + 1))
+            raise TooShortError(  # no search for the shortest: a replan only needs a yes/no
+                f"duration_s={self.duration_s!r}: the end {self.end_m} cannot be reached from "
+                f"{self.start_m} at {self.initial_velocity_ne_mps} m/s with model={self.model!r}, "
+                f"accel_max_mps2={self.accel_max_mps2!r}, end_at_rest={self.end_at_rest!r}",
+                math.nan,
+            )
         elif straight_start_m(self) is not None:
             return
         elif self.force_drag_per_s == 0.0:
