@@ -150,11 +150,14 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
 
 def _coasting_m(problem: PlanProblem, n: int) -> NDArray[np.float64]:
     """(n, 2) m from the start with zero force in every slot (``F_j = 0``): from rest, the hover
-    at the start; from a velocity ``v_0`` (a replan in flight), drifting with the drag towards
-    the wind (the "accel" model: on at ``v_0``). Feasible while the speed stays within vmax."""
+    at the start (held: the hover's force, drag against the wind, is within the bound); from a
+    velocity ``v_0`` (a replan in flight), drifting with the drag towards the wind (the "accel"
+    model: on at ``v_0``). Feasible while the speed stays within vmax."""
     h, k = problem.slot_s, problem.force_drag_per_s
     w = np.asarray(problem.force_wind_ne_mps, dtype=float)
     v = np.asarray(problem.initial_velocity_ne_mps, dtype=float)
+    if not np.any(v):  # from rest: the hover (as before initial velocities existed)
+        return np.repeat(np.asarray(problem.start_m, dtype=float)[None, :], n, axis=0)
     q = np.empty((n, 2))
     q[0] = problem.start_m
     for j in range(1, n):

@@ -103,7 +103,7 @@ def test_replan_from_a_lagging_state_is_feasible_continuous_and_no_worse(
     qn, pn = res.position_m, res.power_w
     assert qn.shape == (n - from_slot, 2) and pn.shape == (n - from_slot,)
     # continuity: the remainder starts at the state, with the state's velocity before it
-    assert np.array_equal(qn[0], state_p)
+    assert np.allclose(qn[0], state_p, rtol=0, atol=1e-9)  # (a pull-back mix: to an ulp)
     assert np.allclose(res.initial_velocity_ne_mps, state_v, atol=0, rtol=0)
     bound = problem.accel_max_mps2 if catch_up is None else catch_up
     assert res.accel_max_mps2 == bound
