@@ -21,7 +21,9 @@ from groundstation.planning.evaluate import violations
 from groundstation.planning.replan import remainder_problem
 from groundstation.wiring import VehicleProcess
 from tests.flying import PAPER, ROOT, only_run
-from tools.replan_sweep import TAKEOFF_S, free_udp_port
+from tools.replan_sweep import free_udp_port
+
+TAKEOFF_S = 26.9  # boot to mission start in lockstep (measured)
 
 TOL = 1e-6
 
@@ -44,8 +46,11 @@ def test_splice_keeps_the_past_and_resamples_the_remainder(interpolation):
 
 
 def test_fly_with_replanning_through_a_gps_outage(tmp_path):
-    seed, t_out = 3, 4.0  # an outage while flying to the hover point
-    sets = [f"wind.seed={seed}", "planner.replan=on", "estimation.degraded_hold_s=10"]
+    # an outage while flying to the hover point (mission start at 26.9 s of sim time, measured)
+    # with a plan at 8 m/s^2 arriving at rest, where replans won 0.01-0.04 bps/Hz (docs/planning.md)
+    seed, t_out = 3, 6.0
+    sets = [f"wind.seed={seed}", "planner.replan=on", "estimation.degraded_hold_s=10",
+            "planner.accel_max_mps2=8", "planner.end_at_rest=true"]  # fmt: skip
     m = load_mission(PAPER, sets)
     o = m.origin
     frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
