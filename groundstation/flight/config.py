@@ -50,14 +50,17 @@ class FlightConfig:
     ack_timeout_wall_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
     connect_timeout_wall_s: float = 20.0  # for the first heartbeat
     # Cold start of ArduCopter SITL (wiped parameters): 3D fix ~12 s, pre-arm ~27 s, EKF on GPS
-    # and home ~42 s of vehicle time (../shared/ardupilot-sitl/README.md): room for 3x that.
-    ready_timeout_s: float = 120.0
+    # and home ~42 s of vehicle time (../shared/ardupilot-sitl/README.md); measured 15-135 s here
+    ready_timeout_s: float = 180.0
     progress_every_s: float = 10.0  # a "waiting for ...: N s" line this often
     # ArduCopter switches itself to STABILIZE at "ArduPilot Ready" (~2.4 s after boot), which
     # overrides an earlier GUIDED: no mode change before this much uptime or that text.
     boot_settle_s: float = 3.0
     stream_silence_s: float = 3.0  # a required stream this quiet is requested again
     streams: tuple[StreamRequest, ...] = default_streams()
+    # Stop, one by one (SET_MESSAGE_INTERVAL -1), the streams arriving that the loop does not use:
+    # through MAVProxy --streamrate=10 they are ~3000 messages/s with SITL at 10x.
+    quiet_other_streams: bool = False
     autopilot_params: tuple[tuple[str, float], ...] = ()  # set before, restored after
     envelope: Envelope | None = None  # the mission's demands, checked against the vehicle
     start_ne_m: tuple[float, float] = (0.0, 0.0)  # where the plan starts (the expected home)

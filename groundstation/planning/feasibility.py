@@ -72,12 +72,9 @@ _OPTS = {
     "ipopt.print_level": 0,
     "print_time": False,
     "ipopt.sb": "yes",
-    "ipopt.max_iter": 300,
-    "ipopt.tol": 1e-9,
+    "ipopt.max_iter": 200,
+    "ipopt.tol": 1e-10,
     "ipopt.constr_viol_tol": 1e-10,
-    # adaptive: with the default monotone barrier the projection of a near-feasible path hit
-    # 200 iterations without converging; adaptive converges in ~20 (docs/planning.md)
-    "ipopt.mu_strategy": "adaptive",
     "ipopt.bound_relax_factor": 0.0,
 }
 
@@ -97,7 +94,7 @@ def _projection_solver(n: int, end_at_rest: bool) -> ca.Function:
     q = ca.SX.sym("q", n, 2)
     target = ca.SX.sym("target", n, 2)
     par = ca.SX.sym("par", 1 + N_DYN_PARAMS)  # step2, dynamic params
-    f = ca.sum1(ca.sum2((q - target) ** 2))
+    f = ca.sum1(ca.sum2((q - target) ** 2)) / n
     g = ca.vertcat(_speed_rows(q, par[0]), dynamic_rows(q, par[1:], end_at_rest=end_at_rest))
     nlp = {
         "x": ca.reshape(q, -1, 1),
@@ -137,10 +134,7 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
     lbq = np.full((n, 2), -np.inf)
     ubq = np.full((n, 2), np.inf)
     lbq[0] = ubq[0] = s
-    # from rest: hovering at the start (feasible, checked before); moving: coasting to a stop
-    v0 = np.asarray(problem.initial_velocity_ne_mps, dtype=float) / _L
-    decay = np.exp(-np.arange(n) * problem.slot_s / 2.0)[:, None]
-    x0 = s + np.cumsum(problem.slot_s * v0 * decay, axis=0) - problem.slot_s * v0
+    x0 = _coasting_m(problem, n) / _L  # hovering at the start (from rest): feasible
     ubg = np.full(_n_rows(n, problem.end_at_rest), 1.0 - MARGIN)
     sol = _gap_solver(n, problem.end_at_rest)(
         x0=x0.ravel(order="F"),
@@ -154,6 +148,24 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
     return float(np.linalg.norm(q[-1] - np.asarray(problem.end_m) / _L) * _L), q * _L
 
 
+def _coasting_m(problem: PlanProblem, n: int) -> NDArray[np.float64]:
+    """(n, 2) m from the start with zero force in every slot (``F_j = 0``): from rest, the hover
+    at the start (held: the hover's force, drag against the wind, is within the bound); from a
+    velocity ``v_0`` (a replan in flight), drifting with the drag towards the wind (the "accel"
+    model: on at ``v_0``). Feasible while the speed stays within vmax."""
+    h, k = problem.slot_s, problem.force_drag_per_s
+    w = np.asarray(problem.force_wind_ne_mps, dtype=float)
+    v = np.asarray(problem.initial_velocity_ne_mps, dtype=float)
+    if not np.any(v):  # from rest: the hover (as before initial velocities existed)
+        return np.repeat(np.asarray(problem.start_m, dtype=float)[None, :], n, axis=0)
+    q = np.empty((n, 2))
+    q[0] = problem.start_m
+    for j in range(1, n):
+        v = (v * (1 / h - k / 2) + k * w) / (1 / h + k / 2)
+        q[j] = q[j - 1] + h * v
+    return q
+
+
 GAP_TOL_M = 1e-4
 """A path ending within this distance of the end counts as reaching it (the joint solve then
 closes the gap with the end fixed)."""
@@ -164,10 +176,6 @@ def shortest_n_slots(problem: PlanProblem, n_low: int) -> int:
     not grow with N, since the vehicle may wait at the start)."""
     lo, hi = n_low, max(n_low, 2)
     while end_gap_m(problem, hi) > GAP_TOL_M:
-        if hi > 64 * max(n_low, 2):  # never reached (or the solve failed): do not loop forever
-            from groundstation.planning.problem import PlanError
-
-            raise PlanError(f"duration_s: the end is not reached within {hi} slots")
         lo, hi = hi + 1, 2 * hi
     while lo < hi:
         mid = (lo + hi) // 2
