@@ -185,10 +185,7 @@ def test_groundstation_never_imports_sim_vehicle():
 
 CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))
 # Violations on main when this test was written: reported, not fixed here (other owners' files).
-KNOWN_VIOLATIONS = {
-    "groundstation.planning.planner": "planning/planner.py:17 imports time for the default "
-    "clock (time.perf_counter) of the start budget: a core takes its clock injected",
-}
+KNOWN_VIOLATIONS: dict[str, str] = {}
 
 
 def _core_param(name: str):

@@ -49,12 +49,12 @@ def run(args: argparse.Namespace) -> list[dict]:
         mission = load_mission(args.mission, [*args.set, f"mission.duration_s={d}"])
         problem = problem_from_mission(mission)
         t0 = time.perf_counter()
-        r = plan(problem, method=args.method)
+        r = plan(problem, method=args.method, clock=time.perf_counter)
         cold = time.perf_counter() - t0
         times, cpu = [], []
         for _ in range(max(1, args.repeats)):
             t0, c0 = time.perf_counter(), time.process_time()
-            r = plan(problem, method=args.method)
+            r = plan(problem, method=args.method, clock=time.perf_counter)
             times.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
         rows.append(

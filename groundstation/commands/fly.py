@@ -114,7 +114,7 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
     from ..planning import problem_from_mission
 
     with deferred_interrupt():
-        res = run_planner(problem_from_mission(mission))
+        res = run_planner(problem_from_mission(mission), clock=time.perf_counter)
     return Plan(
         np.asarray(res.time_s),
         np.asarray(res.position_m),

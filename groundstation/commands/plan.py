@@ -12,6 +12,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from pathlib import Path
 
 from ..mission import MissionError, load_mission
@@ -62,7 +63,9 @@ def run(args: argparse.Namespace) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     with deferred_interrupt():
-        result = plan(problem, method=args.method, starts=starts, progress=progress)
+        result = plan(
+            problem, method=args.method, starts=starts, progress=progress, clock=time.perf_counter
+        )
     out = {
         **result.to_dict(),
         "mission": mission.name,

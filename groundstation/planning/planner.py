@@ -15,7 +15,6 @@ candidate that fails is discarded), and ``avg_secrecy_bps_hz`` is always re-eval
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -193,7 +192,7 @@ def plan(
     starts: tuple[str, ...] = DEFAULT_STARTS,
     n_hover_starts: int | None = None,
     progress: Progress | None = None,
-    clock: Callable[[], float] = time.perf_counter,
+    clock: Callable[[], float] | None = None,
 ) -> PlanResult:
     """Plan the trajectory and power that maximise the average secrecy rate.
 
@@ -214,6 +213,7 @@ def plan(
         n_hover_starts = 1 if problem.dynamic else 2
     if n_hover_starts < 0:
         raise ValueError(f"n_hover_starts={n_hover_starts!r}: expected an integer >= 0")
+    clock = clock or (lambda: math.nan)  # injected: the core reads no clock
     t0 = clock()
     say = progress or (lambda _msg: None)
     bound = hover_upper_bound(problem)
