@@ -12,6 +12,7 @@ import signal
 
 import numpy as np
 
+from .control.arducopter import FITTED_DELAY_S, FITTED_LAG_S
 from .control.arducopter import mpc_overrides as arducopter_mpc_overrides
 from .control.mpc import MpcConfig, MpcController, SolveStatus
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
@@ -218,16 +219,47 @@ def dryden_horizontal(altitude_m: float, sigma_w_mps: float) -> tuple[float, flo
     return sigma_w_mps / den**0.4, h_ft / den**1.2 * 0.3048
 
 
+# control.model = "arducopter": the EKF's unmodelled horizontal acceleration (white, per axis).
+# The linear model (gain jerk / accel, no drag) leaves ArduCopter's jerk limit and square-root
+# regime out; fitted on a recorded SITL flight of missions/arducopter.toml so that the velocity
+# NEES and the NIS sit near their dof (docs/estimation.md, "EKF on ArduCopter").
+ARDUCOPTER_ACCEL_NOISE_MPS2_RTHZ = 1.0
+
+
 def ekf_config_for(mission) -> EkfConfig:
     """The EKF's physical model from the mission: the vehicle's velocity loop and drag, the
-    expected turbulence at the flight altitude and the GPS noise (the process noise follows)."""
+    expected turbulence at the flight altitude and the GPS noise (the process noise follows).
+
+    ``control.model = "arducopter"``: the vehicle's response the MPC predicts with
+    (``control.arducopter.mpc_overrides``: gain PSC_JERK_XY / WPNAV_ACCEL, no drag: its integrator
+    leaves no offset), clipped at ``vehicle.accel_max_mps2`` (the shaper's linear regime), the
+    commands taking effect after the identified delay + lag, and unmodelled acceleration noise
+    for the shaping the linear model leaves out. ``estimation.gps_stamp = "received"``: fixes
+    fused ``sensors.gps_lag_s`` before their time stamp.
+    """
     sigma_u, length_m = dryden_horizontal(mission.mission.altitude_m, mission.wind.turbulence_mps)
+    lag_s = mission.sensors.gps_lag_s if mission.estimation.gps_stamp == "received" else 0.0
+    common = {
+        "turbulence_sigma_mps": max(sigma_u, 0.05),
+        "turbulence_length_scale_m": length_m,
+        "gps_horizontal_sigma_m": max(mission.sensors.gps_noise_m, 0.05),
+        "gps_stamp_lag_s": lag_s,
+    }
+    if mission.control.model == "arducopter":
+        v, c = mission.vehicle, mission.control
+        shaper = arducopter_mpc_overrides(v.accel_max_mps2, c.jerk_mps3)
+        return EkfConfig(
+            velocity_gain_per_s=shaper["velocity_gain_per_s"],
+            drag_per_s=shaper["drag_per_s"],
+            accel_max_mps2=shaper["demand_max_mps2"],
+            command_delay_s=FITTED_DELAY_S + FITTED_LAG_S,
+            accel_noise_density_mps2_rthz=ARDUCOPTER_ACCEL_NOISE_MPS2_RTHZ,
+            **common,
+        )
     return EkfConfig(
         velocity_loop_gain_1ps=mission.vehicle.velocity_gain_per_s,
         drag_coefficient_1ps=mission.vehicle.drag_per_s,
-        turbulence_sigma_mps=max(sigma_u, 0.05),
-        turbulence_length_scale_m=length_m,
-        gps_horizontal_sigma_m=max(mission.sensors.gps_noise_m, 0.05),
+        **common,
     )
 
 

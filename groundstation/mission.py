@@ -191,6 +191,16 @@ class ControlSection:
 class EstimationSection:
     method: str = _spec("str", lambda s: s in ("ekf", "raw"), "one of 'ekf', 'raw'", "ekf")
     degraded_hold_s: float = _pos("seconds to hold without fixes before landing > 0", 5.0)
+    # What GPS_RAW_INT.time_usec means: "sample", the fix's sample time (sim_vehicle); "received",
+    # when the autopilot received the fix, sensors.gps_lag_s after its sample (ArduPilot: it
+    # sends AP_GPS's last_fix_time_ms). The EKF fuses each fix at its sample time.
+    gps_stamp: str = _spec(
+        "str",
+        lambda s: s in ("sample", "received"),
+        "one of 'sample' (GPS_RAW_INT.time_usec is the fix's sample time, sim_vehicle), "
+        "'received' (the time the autopilot received it, sensors.gps_lag_s later: ArduPilot)",
+        "sample",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

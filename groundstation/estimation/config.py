@@ -49,7 +49,10 @@ class EkfConfig:
     """
 
     velocity_gain_per_s: float = 2.0  # Kp, PSC_VELXY_P [1/s]
-    drag_per_s: float = 0.3  # k_drag [1/s]
+    # k_drag [1/s]. 0: a vehicle whose velocity loop integrates the offset away (ArduCopter,
+    # PSC_VELXY_I > 0): no drift state (g = 0), v -> v_cmd with the command held; wind and
+    # turbulence then do not enter the model (their states stay at the prior, unobserved).
+    drag_per_s: float = 0.3
     accel_max_mps2: float = 9.80665  # |a_cmd| limit = g tan(ANGLE_MAX = 45 deg) [m/s^2]
     accel_noise_density_mps2_rthz: float = 0.0  # white unmodelled horizontal acceleration
     turbulence_sigma_mps: float = 0.5  # Dryden intensity per horizontal axis [m/s]
@@ -75,6 +78,15 @@ class EkfConfig:
     gps_horizontal_sigma_m: float = 1.0  # per axis
     gps_vertical_sigma_m: float = 1.5
     gps_velocity_sigma_mps: float = 0.1  # per axis
+    # Time from a fix's sample to the time stamp it carries [s]: 0 when GPS_RAW_INT.time_usec is
+    # the sample time (sim_vehicle's wire contract); the GPS lag when it is the time the
+    # autopilot received the fix (ArduPilot: AP_GPS::send_mavlink_gps_raw sends
+    # last_fix_time_ms). The filter fuses each fix at t_s - gps_stamp_lag_s.
+    gps_stamp_lag_s: float = 0.0
+    # Time from a command's stamp (when the ground station sent it, vehicle clock) to when the
+    # vehicle's velocity starts following it [s]: 0 for sim_vehicle (it acts on the next 10 ms
+    # tick); ArduCopter's identified delay + lag (control/arducopter.py) for ArduCopter.
+    command_delay_s: float = 0.0
     use_reported_eph: bool = False  # GPS_RAW_INT.eph is HDOP*100, not metres: off by default
     gate_probability: float = 0.999  # chi-square innovation gate
     degraded_timeout_s: float = 1.0  # no accepted fix for this long -> DEGRADED
@@ -98,7 +110,6 @@ class EkfConfig:
             object.__setattr__(self, "drag_per_s", drag_coefficient_1ps)
         for name in (
             "velocity_gain_per_s",
-            "drag_per_s",
             "accel_max_mps2",
             "turbulence_sigma_mps",
             "turbulence_time_constant_s",
@@ -119,6 +130,9 @@ class EkfConfig:
         ):
             _check_positive(name, getattr(self, name))
         for name in (
+            "drag_per_s",
+            "gps_stamp_lag_s",
+            "command_delay_s",
             "accel_noise_density_mps2_rthz",
             "steady_wind_walk_mps_rts",
             "vertical_accel_noise_density_mps2_rthz",
@@ -158,7 +172,8 @@ class EkfConfig:
 
     @property
     def drift_gain(self) -> float:
-        """g = k_drag / (Kp + k_drag): drift d = g (w - v_cmd) per m/s of wind minus command."""
+        """g = k_drag / (Kp + k_drag): drift d = g (w - v_cmd) per m/s of wind minus command
+        (0 without drag: no drift)."""
         return self.drag_per_s / self.response_rate_per_s
 
     def gate_threshold(self, dof: int) -> float:

@@ -309,9 +309,10 @@ class DriftEkf:
 
         (2,) north/east, or (3,) with the down component: then the vertical channel follows the
         vehicle's vertical loop (vertical.vertical_flow) from this command on; without one it is
-        nearly-constant velocity. A command older than the history window is dropped.
+        nearly-constant velocity. A command older than the history window is dropped. It takes
+        effect at t_s + config.command_delay_s.
         """
-        t_s = _finite("t_s", t_s)
+        t_s = _finite("t_s", t_s) + self._cfg.command_delay_s
         v = _vector("v_cmd_ned_mps", v_cmd_ned_mps, (2, 3))
         v_d = float(v[2]) if v.size == 3 else None
         self._insert(_Event(t_s=t_s, kind="cmd", payload=(v[:2].copy(), v_d)))
@@ -329,8 +330,10 @@ class DriftEkf:
 
         ``v_ned_mps``: optional GPS velocity, (2,) north/east or (3,) with down. ``eph_m``: the
         receiver's horizontal 1-sigma in metres, used only when config.use_reported_eph.
+        ``t_s`` is the fix's time stamp: the fix is fused at t_s - config.gps_stamp_lag_s, its
+        sample time (the result's t_s).
         """
-        t_s = _finite("t_s", t_s)
+        t_s = _finite("t_s", t_s) - self._cfg.gps_stamp_lag_s
         lat = _finite("lat_deg", lat_deg)
         lon = _finite("lon_deg", lon_deg)
         alt = _finite("alt_m", alt_m)
@@ -424,8 +427,11 @@ class DriftEkf:
         cfg = self._cfg
         if cfg.turbulence_length_scale_m is None:
             return cfg, -1
-        w_steady = wind_from_state(x, v_cmd_ne_mps, cfg) - x[6:8]
-        airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
+        if cfg.drift_gain == 0.0:  # no drift, no wind estimate: the air taken as still
+            airspeed = math.hypot(x[2], x[3])
+        else:
+            w_steady = wind_from_state(x, v_cmd_ne_mps, cfg) - x[6:8]
+            airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
         bucket = int(round(airspeed / self._AIRSPEED_BUCKET_MPS))
         variant = self._variants.get(bucket)
         if variant is None:

@@ -37,5 +37,9 @@ def change_command(
 
 
 def wind_from_state(x: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> np.ndarray:
-    """Total horizontal wind w = d / g + v_cmd [m/s, NED, velocity of the air]."""
-    return x[4:6] / cfg.drift_gain + np.asarray(v_cmd_ne_mps, float)[:2]
+    """Total horizontal wind w = d / g + v_cmd [m/s, NED, velocity of the air]; NaN when g = 0
+    (no drag: the wind leaves no drift to observe it by)."""
+    g = cfg.drift_gain
+    if g == 0.0:
+        return np.full(2, np.nan)
+    return x[4:6] / g + np.asarray(v_cmd_ne_mps, float)[:2]

@@ -41,6 +41,16 @@ def _vertical_piece(
     return p, v, phi, q
 
 
+def _vertical_constant_accel(
+    p0: float, v0: float, t: float, a: float, q_a: float
+) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """p' = v, v' = a + white noise (PSD q_a) over t seconds (the clipped loop without drag):
+    (p, v, Phi (2x2), Q (2x2))."""
+    phi = np.array([[1.0, t], [0.0, 1.0]])
+    q = q_a * np.array([[t**3 / 3.0, t**2 / 2.0], [t**2 / 2.0, t]])
+    return p0 + v0 * t + 0.5 * a * t * t, v0 + a * t, phi, q
+
+
 def vertical_flow(
     p_d_m: float, v_d_mps: float, v_cmd_d_mps: float, dt_s: float, cfg: EkfConfig
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -62,7 +72,7 @@ def vertical_flow(
     for i in range(4):  # clipped -> linear, or (|c| beyond the clipped steady state) the reverse
         if clipped:
             sign = math.copysign(1.0, c - v)
-            rate, v_inf = k, sign * a_max / k
+            rate, v_inf = k, (sign * a_max / k if k > 0.0 else math.inf)
             v_sw = c - sign * a_max / kz  # where |Kp_z (c - v)| = a_max
         else:
             rate, v_inf = kz + k, kz * c / (kz + k)
@@ -70,11 +80,17 @@ def vertical_flow(
             if kz * abs(c - v_inf) > a_max:  # ... which may itself be clipped
                 v_sw = c - math.copysign(1.0, c - v_inf) * a_max / kz
         t_piece = rem
-        if v_sw is not None and i < 3 and v != v_inf:
-            ratio = (v_sw - v_inf) / (v - v_inf)
-            if 0.0 < ratio < 1.0:
-                t_piece = min(rem, -math.log(ratio) / rate)
-        p, v, f_p, q_p = _vertical_piece(p, v, t_piece, rate, v_inf, q_a)
+        if clipped and k == 0.0:  # no drag: constant acceleration s a_max until v = v_sw
+            t_sw = (v_sw - v) / (sign * a_max)
+            if i < 3 and t_sw > 0.0:
+                t_piece = min(rem, t_sw)
+            p, v, f_p, q_p = _vertical_constant_accel(p, v, t_piece, sign * a_max, q_a)
+        else:
+            if v_sw is not None and i < 3 and v != v_inf:
+                ratio = (v_sw - v_inf) / (v - v_inf)
+                if 0.0 < ratio < 1.0:
+                    t_piece = min(rem, -math.log(ratio) / rate)
+            p, v, f_p, q_p = _vertical_piece(p, v, t_piece, rate, v_inf, q_a)
         phi = f_p @ phi
         q = f_p @ q @ f_p.T + q_p
         rem -= t_piece
