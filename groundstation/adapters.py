@@ -254,6 +254,7 @@ def ekf_config_for(mission) -> EkfConfig:
             accel_max_mps2=shaper["demand_max_mps2"],
             command_delay_s=FITTED_DELAY_S + FITTED_LAG_S,
             accel_noise_density_mps2_rthz=ARDUCOPTER_ACCEL_NOISE_MPS2_RTHZ,
+            duplicate_by_value=False,  # ArduPilot: a repeated fix repeats its stamp too
             **common,
         )
     return EkfConfig(

@@ -87,6 +87,10 @@ class EkfConfig:
     # vehicle's velocity starts following it [s]: 0 for sim_vehicle (it acts on the next 10 ms
     # tick); ArduCopter's identified delay + lag (control/arducopter.py) for ArduCopter.
     command_delay_s: float = 0.0
+    # A fix with the same values as one of the last 32 is a repeat (sim_vehicle's noisy GPS never
+    # gives the same fix twice). False for a noise-free GPS (ArduPilot SITL, SIM_GPS1_NOISE 0):
+    # a hovering vehicle reports the same position in every fix; only the time stamp tells.
+    duplicate_by_value: bool = True
     use_reported_eph: bool = False  # GPS_RAW_INT.eph is HDOP*100, not metres: off by default
     gate_probability: float = 0.999  # chi-square innovation gate
     degraded_timeout_s: float = 1.0  # no accepted fix for this long -> DEGRADED
@@ -142,6 +146,10 @@ class EkfConfig:
             _check_positive("turbulence_length_scale_m", self.turbulence_length_scale_m)
         for name in ("init_min_fixes", "reinit_after_gated"):
             _check_count(name, getattr(self, name))
+        if not isinstance(self.duplicate_by_value, bool):
+            raise ValueError(
+                f"EkfConfig.duplicate_by_value = {self.duplicate_by_value!r}: expected a bool"
+            )
         if not isinstance(self.use_reported_eph, bool):
             raise ValueError(
                 f"EkfConfig.use_reported_eph = {self.use_reported_eph!r}: expected a bool"

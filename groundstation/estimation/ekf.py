@@ -346,7 +346,8 @@ class DriftEkf:
         t_us = int(round(t_s * 1e6))
         key = (round(lat, 9), round(lon, 9), round(alt, 4))
         gate_dof = 3 + n_vel
-        if t_us in self._fix_times_us or key in self._recent_fix_keys:
+        by_value = self._cfg.duplicate_by_value and key in self._recent_fix_keys
+        if t_us in self._fix_times_us or by_value:
             return UpdateResult(
                 t_s=t_s, status=UpdateStatus.DUPLICATE, nis=math.nan, dof=gate_dof, gate=math.nan
             )
