@@ -140,6 +140,16 @@ class VehicleSection:
     climb_mps: float = _pos("a climb/descent speed in m/s > 0", 5.0)
     velocity_gain_per_s: float = _pos("the vehicle's velocity-loop gain in 1/s > 0", 2.0)
     drag_per_s: float = _num("the vehicle's linear drag in 1/s >= 0", lambda x: 0 <= x < 100, 0.3)
+    # How the simulated vehicle (the child sim-vehicle, not --connect) behaves: "sim_vehicle", its
+    # defaults; "arducopter", like ArduCopter SITL where a ground station notices (wiring.py:
+    # --streams requested, --boot arducopter, GUIDED shaping SIM_GUID_SHAPE with PSC_JERK_XY =
+    # control.jerk_mps3, PSC_VELXY_P 2 / I 1, ANGLE_MAX 3000, WPNAV_SPEED_UP/DN; docs/vehicle.md).
+    flavour: str = _spec(
+        "str",
+        lambda s: s in ("sim_vehicle", "arducopter"),
+        "one of 'sim_vehicle' (its defaults), 'arducopter' (the child behaves like ArduCopter SITL)",
+        "sim_vehicle",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -147,8 +147,34 @@ def flight_config(m: Mission, pacing: Pacing, speedup: float, *, remote: bool) -
 
 # ------------------------------------------------------------------------------ the vehicle child
 def vehicle_params(m: Mission) -> list[str]:
-    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names)."""
+    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names).
+
+    ``vehicle.flavour = "arducopter"``: ArduCopter's GUIDED shaping and velocity PID and its
+    stock limits (the velocity_gain_per_s / drag_per_s of the mission describe the response the
+    ground station models, jerk / accel for ArduCopter, not the child's PID).
+    ``estimation.gps_stamp = "received"``: GPS_RAW_INT stamped on delivery, as ArduPilot does."""
     v, w, s = m.vehicle, m.wind, m.sensors
+    stamp = [f"SIM_GPS1_STAMP={int(m.estimation.gps_stamp == 'received')}"]
+    if v.flavour == "arducopter":
+        return [
+            f"SIM_WIND_SPD={w.speed_mps}",
+            f"SIM_WIND_DIR={w.from_deg}",
+            f"SIM_WIND_TURB={w.turbulence_mps}",
+            f"SIM_GPS1_NOISE={s.gps_noise_m}",
+            f"SIM_GPS1_HZ={s.gps_rate_hz}",
+            f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
+            *stamp,
+            "SIM_GUID_SHAPE=1",
+            f"PSC_JERK_XY={m.control.jerk_mps3:g}",
+            "PSC_VELXY_P=2",  # ArduCopter's PID (copter.parm defaults)
+            "PSC_VELXY_I=1",
+            "ANGLE_MAX=3000",
+            f"SIM_DRAG_COEF={v.drag_per_s}",
+            f"SIM_VEL_MAX={v.command_limit_mps}",
+            f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+            f"WPNAV_SPEED_UP={v.climb_mps * 100:g}",
+            "WPNAV_SPEED_DN=150",
+        ]
     return [
         f"SIM_WIND_SPD={w.speed_mps}",
         f"SIM_WIND_DIR={w.from_deg}",
@@ -160,6 +186,7 @@ def vehicle_params(m: Mission) -> list[str]:
         f"SIM_DRAG_COEF={v.drag_per_s}",
         f"SIM_VEL_MAX={v.command_limit_mps}",
         f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+        *(stamp if m.estimation.gps_stamp == "received" else []),
     ]
 
 
@@ -195,6 +222,8 @@ class VehicleProcess:
         ]  # fmt: skip
         if pacing is Pacing.SPEEDUP:
             self.cmd += ["--speedup", f"{speedup:g}"]
+        if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)
+            self.cmd += ["--streams", "requested", "--boot", "arducopter"]
         if pacing is Pacing.LOCKSTEP and m.planner.replan:
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
             # the vehicle's default 2 s without SIM_STEP before it falls back to real time

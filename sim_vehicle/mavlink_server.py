@@ -188,8 +188,9 @@ class VehicleServer:
                 return None
             lat, lon, alt = self.home.ned_to_geodetic(fix.p_ned_m)
             vn, ve = float(fix.v_ned_mps[0]), float(fix.v_ned_mps[1])
+            stamp_s = fix.t_available_s if self.params["SIM_GPS1_STAMP"] else fix.t_sample_s
             return e.gps_raw_int_encode(
-                codec.s_to_us(fix.t_sample_s),
+                codec.s_to_us(stamp_s),
                 fix.fix_type,
                 codec.deg_to_e7(lat),
                 codec.deg_to_e7(lon),

@@ -127,6 +127,8 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _p("SIM_GPS1_DISABLE", 0, True, 0, 1, "", "1: GPS produces no fixes"),
     _p("SIM_GPS1_HZ", 5.0, False, 0.1, 50.0, "Hz", "GPS fix rate"),
     _p("SIM_GPS1_LAG_MS", 100, True, 0, 2000, "ms", "GPS latency (sample to delivery)"),
+    _p("SIM_GPS1_STAMP", 0, True, 0, 1, "",
+       "GPS_RAW_INT.time_usec: 0 the fix's sample time, 1 its delivery (as ArduPilot)"),
     _p("SIM_GPS1_NOISE", 1.0, False, 0.0, 100.0, "m", "horizontal position noise sigma per axis"),
     _p("SIM_GPS1_NOISE_Z", 1.5, False, 0.0, 100.0, "m", "vertical position noise sigma"),
     _p("SIM_GPS1_VNOISE", 0.1, False, 0.0, 10.0, "m/s", "horizontal velocity noise sigma/axis"),
