@@ -91,10 +91,16 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
                   timeout=240)  # fmt: skip
     _check(r, s)
     # Issue 12's targets. Measured over TCP at 10x on this 2-core machine under load (load
-    # average 7-9): RMSE 1.60 / 1.80 / 1.63 m, flown 0.990 / 0.988 / 0.990 of planned (flight 14-15 s wall,
-    # the whole command 26-28 s).
+    # average 7-9): with estimation.method "raw", RMSE 1.60 / 1.80 / 1.63 m, flown 0.990 / 0.988 /
+    # 0.990 of planned (flight 14-15 s wall, the whole command 26-28 s); with "ekf" (the
+    # mission's now; load 9-11) RMSE 2.15 / 1.90 / 1.92 m, flown 0.986 / 0.988 / 0.986, and "raw"
+    # in the same hour 2.17 / 2.16 / 3.18 m, 0.986 / 0.987 / 0.981.
     assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
+    # our EKF on ArduPilot's telemetry: 0.091 / 0.102 / 0.088 m against SIMSTATE, position NEES
+    # 1.0-1.5, never degraded (before: NEES 27.8, 16 holds); bounds: worst x 3, 2x the 2 dof
+    assert s["ekf_rmse_m"] <= 0.3 and s["ekf_nees_mean"] <= 4.0, (s["ekf_rmse_m"], s["ekf_nees_mean"])
+    assert not [e for e in s["events"] if "degraded" in e], s["events"]
 
 
 @pytest.mark.skipif(shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)
