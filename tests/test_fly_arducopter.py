@@ -99,7 +99,10 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
     assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
     # our EKF on ArduPilot's telemetry: 0.091 / 0.102 / 0.088 m against SIMSTATE, position NEES
     # 1.0-1.5, never degraded (before: NEES 27.8, 16 holds); bounds: worst x 3, 2x the 2 dof
-    assert s["ekf_rmse_m"] <= 0.3 and s["ekf_nees_mean"] <= 4.0, (s["ekf_rmse_m"], s["ekf_nees_mean"])
+    assert s["ekf_rmse_m"] <= 0.3 and s["ekf_nees_mean"] <= 4.0, (
+        s["ekf_rmse_m"],
+        s["ekf_nees_mean"],
+    )
     assert not [e for e in s["events"] if "degraded" in e], s["events"]
 
 

@@ -10,10 +10,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import scipy.linalg as sl
-from tests.estimation.test_clipped import _vertical_reference
 
 from groundstation.estimation import DriftEkf, EkfConfig, linear, vertical
 from groundstation.frames import LocalFrame
+from tests.estimation.test_clipped import _vertical_reference
 
 # the EKF config ekf_config_for gives missions/arducopter.toml, less the adapter
 CFG = EkfConfig(
