@@ -14,7 +14,7 @@ from ..link import codec
 from . import limits as lim
 from . import params as prm
 from .seams import FlightAborted, FlightStatus
-from .session import Session
+from .session import Session, group_rate_hz
 
 Say = Callable[[str], None]
 
@@ -38,6 +38,7 @@ def streams(s: Session, say: Say) -> None:
     not answer, REQUEST_DATA_STREAM for its group. Required streams are re-requested later
     whenever they fall silent (``Session.watch_streams``)."""
     fallback: list[str] = []
+    groups: dict = {}  # data stream group -> the required requests it must carry
     for req in s.cfg.streams:
         ack = s.command_result(
             lambda req=req: s.link.request_message_interval(req.msg_id, req.interval_s),
@@ -51,8 +52,12 @@ def streams(s: Session, say: Say) -> None:
         if req.required:
             group = codec.STREAM_GROUP.get(req.msg_id)
             if group is not None:
-                s.link.request_data_stream(group, 1.0 / req.interval_s)
+                groups.setdefault(group, []).append(req)
             fallback.append(name)
+    # One request per group, at the fastest rate any of its messages needs: a group request
+    # resets the rate of every message in the group (ArduCopter SITL and sim_vehicle alike).
+    for group, reqs in groups.items():
+        s.link.request_data_stream(group, group_rate_hz(group, reqs))
     if fallback:
         say(f"streams: REQUEST_DATA_STREAM for {', '.join(fallback)}")
     s.watch_streams([r for r in s.cfg.streams if r.required])

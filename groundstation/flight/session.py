@@ -72,6 +72,11 @@ _RECORD_OF: dict[codec.MsgId, type] = {
 }
 
 
+def group_rate_hz(group, requests) -> float:
+    """The fastest rate (Hz) any of ``requests`` in data stream ``group`` needs."""
+    return max(1.0 / r.interval_s for r in requests if codec.STREAM_GROUP.get(r.msg_id) == group)
+
+
 class Session:
     """One flight's conversation with the vehicle."""
 
@@ -192,10 +197,14 @@ class Session:
             self._last_request_s[s.msg_id] = self.t_s
 
     def request_stream(self, s: StreamRequest) -> None:
+        """Ask again for a stream: SET_MESSAGE_INTERVAL, and its data stream group only where the
+        vehicle refused the interval (pre-flight's fallback). A group request resets the rate of
+        EVERY message in the group (measured on ArduCopter SITL and sim_vehicle), so it asks at
+        the fastest rate any watched message of that group needs."""
         self.link.request_message_interval(s.msg_id, s.interval_s)
         group = codec.STREAM_GROUP.get(s.msg_id)
-        if group is not None:
-            self.link.request_data_stream(group, 1.0 / s.interval_s)
+        if group is not None and self.log.streams.get(s.msg_id.name) == "data stream group":
+            self.link.request_data_stream(group, group_rate_hz(group, [*self._watched, s]))
         self._last_request_s[s.msg_id] = self.t_s
 
     def _rewatch(self) -> None:

@@ -73,8 +73,14 @@ def test_streams_fall_back_to_request_data_stream_when_intervals_are_refused(tmp
     f.link.streaming = set()  # nothing until asked, as ArduCopter on its SERIAL0
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
-    groups = {a[0] for k, a in f.link.sent if k == "data_stream"}
-    assert groups == {codec.DataStream.EXTENDED_STATUS, codec.DataStream.POSITION}
+    requests = [a for k, a in f.link.sent if k == "data_stream"]
+    assert {a[0] for a in requests} == {codec.DataStream.EXTENDED_STATUS, codec.DataStream.POSITION}
+    # A group request resets every message of the group: one per group, at the fastest rate its
+    # messages need (GPS_RAW_INT at 5 Hz, not SYS_STATUS's 2 Hz or EXTENDED_SYS_STATE's 1 Hz).
+    pre = requests[:2]
+    assert sorted((int(g), r) for g, r in pre) == sorted(
+        [(int(codec.DataStream.EXTENDED_STATUS), 5.0), (int(codec.DataStream.POSITION), 10.0)]
+    )
     assert f.log.streams["GLOBAL_POSITION_INT"] == "data stream group"
     assert f.log.streams["SIM_STATE"] == "not available"
     assert any(ln.startswith("streams: REQUEST_DATA_STREAM for GLOBAL_POSITION_INT") for ln in
