@@ -6,8 +6,7 @@ the same mission, ``planner.replan = off`` and ``on``, against a ``sim-vehicle``
 starts itself (``fly --connect``) with the mission's parameters plus random gusts
 (SIM_GUST_RATE/_AMP/_DUR) and one scheduled GPS outage (SIM_GPS1_OUT_T/_OUT_S) at a mission time
 drawn per seed. Two flights at a time at most. The flown secrecy is that of the plan actually
-flown: ``avg_secrecy_flown_replanned_bps_hz`` with replanning (the spliced plan's power),
-``avg_secrecy_flown_bps_hz`` without.
+flown: ``avg_secrecy_flown_bps_hz`` (the recording carries the spliced plan).
 
     .venv/bin/python tools/replan_sweep.py --seeds 20 --out-dir /tmp/replan_sweep --json out.json
 """
@@ -68,7 +67,7 @@ def fly_one(
     if len(runs) != 1 or not (runs[0] / "summary.json").exists():
         raise RuntimeError(f"seed {seed} replan={replan}: no summary\n{r.stdout}\n{r.stderr}")
     s = json.loads((runs[0] / "summary.json").read_text())
-    flown = s.get("avg_secrecy_flown_replanned_bps_hz", s["avg_secrecy_flown_bps_hz"])
+    flown = s["avg_secrecy_flown_bps_hz"]
     return {
         "seed": seed,
         "replan": replan,

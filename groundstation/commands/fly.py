@@ -255,7 +255,7 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
                        reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
-                       flight=_flight_facts(log, cfg, vehicle.exit_code)))  # fmt: skip
+                       flight=_flight_facts(log, cfg, vehicle.exit_code, replanner)))  # fmt: skip
         if not args.connect:
             stack.enter_context(vehicle)
         stack.callback(link.close)
@@ -266,9 +266,7 @@ def run(args: argparse.Namespace) -> int:
         _write_json_atomic(run_dir / "flown_plan.json", _flown_plan(plan, replanner))
     summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
                        wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
-                       vehicle_rc=vehicle.exit_code)  # fmt: skip
-    if replanner is not None:
-        summary.update(_replan_summary(mission, plan, replanner, run_dir))
+                       vehicle_rc=vehicle.exit_code, replanner=replanner)  # fmt: skip
     _write_json_atomic(run_dir / "summary.json", summary)
     say(
         f"{out.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
@@ -280,9 +278,17 @@ def run(args: argparse.Namespace) -> int:
     return out.status.exit_code
 
 
-def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc) -> dict:
-    """The keys of summary.json that only the loop knows; recorded at close (replay reads them)."""
+def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None) -> dict:
+    """The keys of summary.json that only the loop knows; recorded at close (replay reads them).
+    With replanning also the replans (the recording's ``plan/slots`` is the spliced plan, so the
+    flown secrecy already uses the power actually flown)."""
+    replans = {} if replanner is None else {
+        "replans_requested": len(replanner.results),
+        "replans_applied": len(replanner.applied),
+        "flown_plan": "flown_plan.json",
+    }  # fmt: skip
     return {
+        **replans,
         "clock": cfg.pacing.value,
         "landed": log.landed,
         "disarmed": log.disarmed,
@@ -319,34 +325,6 @@ def _flown_plan(plan: Plan, replanner) -> dict:
     }
 
 
-def _replan_summary(m: Mission, plan: Plan, replanner, run_dir: Path) -> dict:
-    """With replanning: the replans, and the flown secrecy with the power actually flown (the
-    spliced plan's; ``avg_secrecy_flown_bps_hz`` from the recording uses the first plan's power
-    until the recording carries the replans)."""
-    from .. import metrics
-    from ..telemetry.replay import load
-
-    rec = load(run_dir / "recording.rrd")
-    flown = float("nan")
-    if "mission/t0_s" in rec.series and "truth/position_ned_m" in rec.series:
-        t0 = float(rec["mission/t0_s"].values[0])
-        tt = rec["truth/position_ned_m"].t_s
-        after = tt >= rec["mission/t0_s"].t_s[0]
-        track = rec["truth/position_ned_m"].array()[after, :2]
-        if len(track) > 1:
-            flown = metrics.flown_secrecy_bps_hz(
-                truth_t_s=tt[after], truth_m=track, slot_t_s=t0 + plan.time_s,
-                power_w=replanner.power_w, radio=m.radio, scene=m.scene,
-                altitude_m=m.mission.altitude_m,
-            )  # fmt: skip
-    return {
-        "replans_requested": len(replanner.results),
-        "replans_applied": len(replanner.applied),
-        "avg_secrecy_flown_replanned_bps_hz": flown,
-        "flown_plan": "flown_plan.json",
-    }
-
-
 def _summary(
     m: Mission,
     plan: Plan,
@@ -359,6 +337,7 @@ def _summary(
     sim_s,
     run_dir: Path,
     vehicle_rc,
+    replanner=None,
 ) -> dict:
     """summary.json: every figure is recomputed FROM THE RECORDING (``replay.flight_metrics``)."""
     from ..telemetry.replay import flight_metrics, load
@@ -374,7 +353,7 @@ def _summary(
         "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
         "plan_method": plan.method,
         "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-        **_flight_facts(log, cfg, vehicle_rc),
+        **_flight_facts(log, cfg, vehicle_rc, replanner),
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }

@@ -53,6 +53,8 @@ STYLES = {
         "strips2", {"colors": [MAGENTA + [140]], "radii": 0.8, "draw_order": 25.0},
     ),
     "map/control/predicted_path": ("strips2", {"colors": [CYAN], "radii": 2.5, "draw_order": 26.0}),
+    # the remainder of an applied in-flight replan (dashed look: the plan's orange, translucent)
+    "map/plan/replan": ("strips2", {"colors": [ORANGE + [170]], "radii": 3.0, "draw_order": 21.0}),
     "map/gps/fixes": ("points2", {"colors": [GREY_BLUE], "radii": 1.5, "draw_order": 15.0}),
     "map/reference/position": (
         "points2", {"colors": [ORANGE], "radii": 5.0, "labels": ["reference (plan)"],
@@ -72,6 +74,7 @@ STYLES = {
     "world/telemetry/gps_fix": ("points3", {"colors": [GREY_BLUE], "radii": 1.0}),
     "world/telemetry/global_position": ("points3", {"colors": [[150, 150, 150]], "radii": 1.0}),
     "world/control/predicted_path": ("strips3", {"colors": [CYAN], "radii": 2.0}),
+    "world/plan/replan": ("strips3", {"colors": [ORANGE + [170]], "radii": 2.0}),
     "world/estimate/covariance_2sigma": ("strips3", {"colors": [MAGENTA], "radii": 0.8}),
 }  # fmt: skip
 TRAILS = ("/map/truth/trail", "/map/estimate/trail")

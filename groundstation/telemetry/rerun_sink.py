@@ -114,6 +114,8 @@ SCHEMA: dict[str, str] = {
     "map/estimate/covariance_2sigma": "LineStrips2D",
     "map/reference/position": "Points2D",
     "map/control/predicted_path": "LineStrips2D",
+    "map/plan/replan": "LineStrips2D",
+    "world/plan/replan": "LineStrips3D",
     # at close
     "link/final": "AnyValues",
     "recording/outcome": "AnyValues",
@@ -124,6 +126,8 @@ OPTIONAL = {
     "world/control/predicted_path",
     "map/estimate/covariance_2sigma",
     "map/control/predicted_path",
+    "map/plan/replan",  # only when a replan was applied
+    "world/plan/replan",
     "map/truth/path",
     "control/status",
     "vehicle/statustext",
@@ -228,6 +232,7 @@ class RerunSink:
         self._mission = None
         self._plan_t_s = self._plan_power_w = self._plan_pos_m = None
         self._planned_bps_hz: np.ndarray | None = None
+        self.replans = 0  # applied in-flight replans (on_plan)
         self._altitude_m = math.nan
         self._duration_s = math.nan
         self._bounds_en_m = None
@@ -315,18 +320,8 @@ class RerunSink:
         self._plan_t_s = np.asarray(plan_time_s, float).reshape(-1)
         self._plan_power_w = np.asarray(plan_power_w, float).reshape(-1)
         self._plan_pos_m = pos
-        self._rec.log(
-            "plan/slots",
-            rr.AnyValues(
-                time_s=self._plan_t_s,
-                north_m=pos[:, 0].copy(),
-                east_m=pos[:, 1].copy(),
-                power_w=self._plan_power_w,
-                method=plan_method,
-                avg_secrecy_bps_hz=np.array([plan_avg_secrecy_bps_hz], float),
-            ),
-            static=True,
-        )
+        self._plan_label = (plan_method, float(plan_avg_secrecy_bps_hz))
+        self._log_plan_slots()
         self._rec.log(
             "mission/toml", rr.TextDocument(mission_toml, media_type="text/plain"), static=True
         )
@@ -350,13 +345,60 @@ class RerunSink:
             ),
             static=True,
         )
-        if mission is not None:
-            self._planned_bps_hz = metrics.slot_secrecy_bps_hz(
-                pos, self._plan_power_w, radio=mission.radio, scene=mission.scene,
-                altitude_m=self._altitude_m,
-            )  # fmt: skip
+        self._update_planned_secrecy()
         self._fit_views(nodes_m, pos, altitude_m)
         self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
+        self._charge(time.perf_counter() - t_cpu)
+
+    def _log_plan_slots(self) -> None:
+        """The exact float64 plan flown (static ``plan/slots``, what replay computes with); logged
+        again when a replan is spliced in, so the recording holds the plan actually flown."""
+        pos = self._plan_pos_m
+        method, avg = self._plan_label
+        self._rec.log(
+            "plan/slots",
+            rr.AnyValues(
+                time_s=self._plan_t_s,
+                north_m=pos[:, 0].copy(),
+                east_m=pos[:, 1].copy(),
+                power_w=self._plan_power_w,
+                method=method,
+                avg_secrecy_bps_hz=np.array([avg], float),
+                replans=np.array([self.replans], np.int64),
+            ),
+            static=True,
+        )
+
+    def _update_planned_secrecy(self) -> None:
+        if self._mission is not None:
+            self._planned_bps_hz = metrics.slot_secrecy_bps_hz(
+                self._plan_pos_m, self._plan_power_w, radio=self._mission.radio,
+                scene=self._mission.scene, altitude_m=self._altitude_m,
+            )  # fmt: skip
+
+    def on_plan(self, t_s: float, from_slot: int, position_m, power_w) -> None:
+        """A replan spliced in (``flight.replanning``): from slot ``from_slot`` on the plan flown
+        is ``position_m`` (M, 2) mission NED m with ``power_w`` (M,) W. ``plan/slots`` is logged
+        again with the spliced plan (so replay's flown secrecy uses the power actually flown), the
+        per-slot planned secrecy follows it from there, and the new remainder is drawn at ``t_s``
+        (``map/plan/replan``, ``world/plan/replan``). ``plan_avg_secrecy_bps_hz`` stays the
+        original plan's promise."""
+        if self._plan_pos_m is None:
+            return
+        t_cpu = time.perf_counter()
+        j = int(from_slot)
+        pos, w = self._plan_pos_m.copy(), self._plan_power_w.copy()
+        pos[j:] = np.asarray(position_m, float).reshape(-1, 2)
+        w[j:] = np.asarray(power_w, float).reshape(-1)
+        self._plan_pos_m, self._plan_power_w = pos, w
+        self.replans += 1
+        self._log_plan_slots()
+        self._update_planned_secrecy()
+        rem = pos[j:]
+        self.path2("map/plan/replan", t_s, rem)
+        self.path(
+            "world/plan/replan", t_s, np.column_stack([rem, np.full(len(rem), -self._altitude_m)])
+        )
         self._charge(time.perf_counter() - t_cpu)
 
     def _fit_views(self, nodes_m, plan_m, altitude_m: float) -> None:

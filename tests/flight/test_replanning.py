@@ -92,4 +92,10 @@ def test_fly_with_replanning_through_a_gps_outage(tmp_path):
         assert np.array_equal(q[k], np.array(x["start_m"]))
         if end == len(q):
             assert max(violations(rem, q[k:], p[k:]).values()) <= TOL
-    assert s["avg_secrecy_flown_replanned_bps_hz"] > 0
+    # the recording carries the plan actually flown: replay's flown secrecy uses its power
+    from groundstation.telemetry.replay import load
+
+    slots = load(run / "recording.rrd").static["plan/slots"]
+    assert np.array_equal(np.asarray(slots["power_w"], float), p)
+    assert np.array_equal(np.column_stack([slots["north_m"], slots["east_m"]]), q)
+    assert s["avg_secrecy_flown_bps_hz"] > 0
