@@ -50,9 +50,9 @@ class GpsPassthrough:
         stale = t_s - self._last.t_s > self.stale_after_s
         return StateEstimate(
             t_s=self._last.t_s,
-            p_ned_m=self._p[:2].copy(),
-            v_ned_mps=self._last.v_ned_mps[:2].copy(),
-            drift_ned_mps=np.zeros(2),
+            p_ne_m=self._p[:2].copy(),
+            v_ne_mps=self._last.v_ned_mps[:2].copy(),
+            drift_ne_mps=np.zeros(2),
             down_m=float(self._p[2]),
             status="degraded" if stale else "ok",
         )
@@ -72,8 +72,8 @@ class ProportionalTracker:
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
         i = min(k, self.reference.n_samples - 1)
         p_ref, v_ref = self.reference.p_m[i], self.reference.v_mps[i]
-        v = v_ref + self.kp_per_s * (p_ref - est.p_ned_m)
-        return ControlOutput(v_ned_mps=v)
+        v = v_ref + self.kp_per_s * (p_ref - est.p_ne_m)
+        return ControlOutput(v_cmd_ne_mps=v)
 
     def sent(self, v_ned_mps) -> None:
         pass  # stateless
@@ -116,13 +116,13 @@ class EkfEstimator:
 
     def estimate(self, t_s: float) -> StateEstimate | None:
         e = self.ekf.estimate(t_s)
-        if e.status is EstimatorStatus.INITIALISING or not np.all(np.isfinite(e.p_ned_m)):
+        if e.status is EstimatorStatus.INITIALISING or not np.all(np.isfinite(e.p_ne_m)):
             return None
         return StateEstimate(
             t_s=e.t_s,
-            p_ned_m=e.p_ned_m,
-            v_ned_mps=e.v_ned_mps,
-            drift_ned_mps=e.drift_ned_mps,
+            p_ne_m=e.p_ne_m,
+            v_ne_mps=e.v_ne_mps,
+            drift_ne_mps=e.drift_ne_mps,
             down_m=e.p_down_m,
             covariance=e.covariance[:6, :6],
             status="degraded" if e.status is EstimatorStatus.DEGRADED else "ok",
@@ -164,11 +164,11 @@ class MpcTracker:
         if not self.offset_free:
             return None
         if self.lag:
-            d = est.drift_ned_mps
+            d = est.drift_ne_mps
             if self._drift_gain <= 0.0 or not np.all(np.isfinite(d)):
                 return None
             return d / self._drift_gain + self.v_prev
-        d = est.v_ned_mps - self.v_prev if self.observed else est.drift_ned_mps
+        d = est.v_ne_mps - self.v_prev if self.observed else est.drift_ne_mps
         return d if np.all(np.isfinite(d)) else None
 
     def set_reference(self, reference) -> None:
@@ -185,13 +185,13 @@ class MpcTracker:
         self._resync = not np.allclose(v, self.v_prev, atol=1e-9)
 
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
-        if self._resync and np.all(np.isfinite(est.v_ned_mps)):
-            self.v_prev = np.asarray(est.v_ned_mps, float).copy()
+        if self._resync and np.all(np.isfinite(est.v_ne_mps)):
+            self.v_prev = np.asarray(est.v_ne_mps, float).copy()
         self._resync = False
         x = self._x
-        x[:2] = est.p_ned_m
+        x[:2] = est.p_ne_m
         if self.lag:
-            x[2:4] = est.v_ned_mps
+            x[2:4] = est.v_ne_mps
             ref = self.reference.ground_window(k, self.horizon)
         else:
             ref = self.reference.window(k, self.horizon)
@@ -203,7 +203,7 @@ class MpcTracker:
             signal.raise_signal(signal.SIGINT)
         self.v_prev = np.asarray(sol.v_cmd_mps, float)
         return ControlOutput(
-            v_ned_mps=self.v_prev.copy(),
+            v_cmd_ne_mps=self.v_prev.copy(),
             predicted_m=np.asarray(sol.predicted[:, :2]),
             status=sol.status.value + (" (fallback)" if sol.fallback_used else ""),
             solve_s=sol.solve_s,
@@ -258,8 +258,8 @@ def ekf_config_for(mission) -> EkfConfig:
             **common,
         )
     return EkfConfig(
-        velocity_loop_gain_1ps=mission.vehicle.velocity_gain_per_s,
-        drag_coefficient_1ps=mission.vehicle.drag_per_s,
+        velocity_gain_per_s=mission.vehicle.velocity_gain_per_s,
+        drag_per_s=mission.vehicle.drag_per_s,
         **common,
     )
 

@@ -90,7 +90,7 @@ def slot_secrecy_bps_hz(q_ne_m, power_w, *, radio, scene, altitude_m: float) -> 
 
 
 def flown_secrecy_per_slot_bps_hz(
-    *, truth_t_s, truth_m, slot_t_s, power_w, radio, scene, altitude_m
+    *, truth_t_s, truth_ne_m, slot_t_s, power_w, radio, scene, altitude_m
 ) -> np.ndarray:
     """Secrecy of each slot at the TRUE position (interpolated at the slot time), planned power.
 
@@ -98,7 +98,7 @@ def flown_secrecy_per_slot_bps_hz(
     (``slot_secrecy_bps_hz``). NaN for a slot outside the recorded track (``truth_*`` is the
     track from the mission start on).
     """
-    q = positions_at(slot_t_s, truth_t_s, truth_m)
+    q = positions_at(slot_t_s, truth_t_s, truth_ne_m)
     return slot_secrecy_bps_hz(q, power_w, radio=radio, scene=scene, altitude_m=altitude_m)
 
 
@@ -116,10 +116,10 @@ def flown_secrecy_bps_hz(**kw) -> float:
     return average_secrecy_bps_hz(flown_secrecy_per_slot_bps_hz(**kw))
 
 
-def planned_secrecy_bps_hz(*, position_m, power_w, radio, scene, altitude_m) -> float:
+def planned_secrecy_bps_hz(*, position_ne_m, power_w, radio, scene, altitude_m) -> float:
     """The same relay-limited average secrecy rate, at the planned positions."""
     return secrecy.avg_secrecy_bps_hz(
-        np.asarray(position_m, float),
+        np.asarray(position_ne_m, float),
         np.asarray(power_w, float),
         relay_limited=True,
         **_link_budget(radio, scene, altitude_m),

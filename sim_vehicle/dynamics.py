@@ -34,7 +34,7 @@ class DynamicsParams:
 
     velocity_gain_per_s: float = 2.0  # PSC_VELXY_P
     ki_xy_per_s2: float = 0.0  # PSC_VELXY_I
-    kp_z_per_s: float = 5.0  # PSC_VELZ_P
+    vertical_velocity_gain_per_s: float = 5.0  # PSC_VELZ_P
     drag_per_s: float = 0.3  # SIM_DRAG_COEF
     angle_max_rad: float = math.radians(45.0)  # ANGLE_MAX
     accel_z_max_mps2: float = 5.0  # SIM_ACCZ_MAX
@@ -45,7 +45,7 @@ class DynamicsParams:
     kp_yaw_per_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("ki_xy_per_s2", "drag_per_s", "velocity_gain_per_s", "kp_z_per_s"):
+        for name in ("ki_xy_per_s2", "drag_per_s", "velocity_gain_per_s", "vertical_velocity_gain_per_s"):
             _check_pos(self, name, allow_zero=True)
         for name in (
             "accel_z_max_mps2",
@@ -197,7 +197,7 @@ def step(
             a_cmd[:2] *= a_max / a_h
             if params.ki_xy_per_s2 > 0.0:  # anti-windup: do not integrate while saturated
                 integ = state.v_err_int_ned_m
-        az = params.kp_z_per_s * (v_cmd[2] - v[2])
+        az = params.vertical_velocity_gain_per_s * (v_cmd[2] - v[2])
         a_cmd[2] = min(max(az, -params.accel_z_max_mps2), params.accel_z_max_mps2)
         a = a_cmd - params.drag_per_s * (v - wind)
     else:
@@ -229,5 +229,6 @@ def steady_velocity_ned_mps(
     w = np.asarray(wind_ned_mps, dtype=float)
     k = params.drag_per_s
     out = (params.velocity_gain_per_s * vc + k * w) / (params.velocity_gain_per_s + k)
-    out[2] = (params.kp_z_per_s * vc[2] + k * w[2]) / (params.kp_z_per_s + k)
+    g_z = params.vertical_velocity_gain_per_s
+    out[2] = (g_z * vc[2] + k * w[2]) / (g_z + k)
     return out

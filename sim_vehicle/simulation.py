@@ -27,7 +27,7 @@ def dynamics_params_from(params: ParamStore) -> DynamicsParams:
     return DynamicsParams(
         velocity_gain_per_s=params["PSC_VELXY_P"],
         ki_xy_per_s2=params["PSC_VELXY_I"],
-        kp_z_per_s=params["PSC_VELZ_P"],
+        vertical_velocity_gain_per_s=params["PSC_VELZ_P"],
         drag_per_s=params["SIM_DRAG_COEF"],
         angle_max_rad=math.radians(params["ANGLE_MAX"] / 100.0),
         accel_z_max_mps2=params["SIM_ACCZ_MAX"],

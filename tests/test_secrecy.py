@@ -118,7 +118,7 @@ def test_flown_and_per_slot_secrecy_by_hand():
     # flown: the track sampled at the slot times; the unknown slot (before the track) counts 0
     flown = metrics.flown_secrecy_bps_hz(
         truth_t_s=[1.0, 3.0, 4.0],
-        truth_m=q[[0, 1, 3]],
+        truth_ne_m=q[[0, 1, 3]],
         slot_t_s=[0.0, 1.0, 3.0, 4.0],
         power_w=[7.0, *p[[0, 1, 3]]],
         radio=radio,

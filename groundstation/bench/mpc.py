@@ -25,7 +25,6 @@ import numpy as np
 from groundstation.control.mpc import (
     MpcConfig,
     MpcController,
-    SolveStatus,
     build_problem,
     osqp_settings,
 )
@@ -117,7 +116,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
         iterations.append(sol.iterations)
         osqp_us.append(sol.solve_s * 1e6)
         fallbacks += sol.fallback_used
-        early += sol.status in (SolveStatus.MAX_ITER, SolveStatus.TIME_LIMIT)
+        early += sol.status.stopped_early
         if k % args.naive_every == 0 and not lag:
             t2 = time.perf_counter_ns()
             _naive_step(config, controller.r3, x_hat, window, d)

@@ -94,14 +94,14 @@ def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
                 sink.on_record(t, codec.TrueWind(t_s=t, wind_ned_mps=np.ones(3)), None)
             est = StateEstimate(
                 t_s=t,
-                p_ned_m=p[:2] + rng.normal(size=2),
-                v_ned_mps=np.ones(2),
-                drift_ned_mps=np.zeros(2),
+                p_ne_m=p[:2] + rng.normal(size=2),
+                v_ne_mps=np.ones(2),
+                drift_ne_mps=np.zeros(2),
                 down_m=-100.0,
                 covariance=np.eye(10),
             )
             out = ControlOutput(
-                v_ned_mps=np.ones(2), predicted_m=rng.normal(size=(20, 2)), solve_s=1e-3
+                v_cmd_ne_mps=np.ones(2), predicted_m=rng.normal(size=(20, 2)), solve_s=1e-3
             )
             sink.on_tick(
                 TickRecord(

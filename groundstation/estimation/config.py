@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import InitVar, dataclass, field
+from dataclasses import dataclass, field
 
 from scipy.stats import chi2
 
@@ -100,18 +100,8 @@ class EkfConfig:
     clock_reset_s: float = 10.0  # a fix this much older than the window: vehicle rebooted, restart
     process_noise_scale: float = 1.0  # multiplies every process-noise density (tests use it)
     _gate_thresholds: tuple[float, ...] = field(init=False, repr=False, compare=False)
-    # Transitional (issue 11): the former names of velocity_gain_per_s and drag_per_s, still
-    # passed by groundstation/adapters.py (ekf_config_for). Remove once it passes the new names.
-    velocity_loop_gain_1ps: InitVar[float | None] = None
-    drag_coefficient_1ps: InitVar[float | None] = None
 
-    def __post_init__(
-        self, velocity_loop_gain_1ps: float | None, drag_coefficient_1ps: float | None
-    ) -> None:
-        if velocity_loop_gain_1ps is not None:
-            object.__setattr__(self, "velocity_gain_per_s", velocity_loop_gain_1ps)
-        if drag_coefficient_1ps is not None:
-            object.__setattr__(self, "drag_per_s", drag_coefficient_1ps)
+    def __post_init__(self) -> None:
         for name in (
             "velocity_gain_per_s",
             "accel_max_mps2",

@@ -90,19 +90,6 @@ class Estimate:
             ]
         )
 
-    # Transitional (issue 11): the former names of the 2-vectors, still read by
-    # groundstation/adapters.py (EkfEstimator.estimate). Remove once it reads the _ne_ names.
-    @property
-    def p_ned_m(self) -> np.ndarray:
-        return self.p_ne_m
-
-    @property
-    def v_ned_mps(self) -> np.ndarray:
-        return self.v_ne_mps
-
-    @property
-    def drift_ned_mps(self) -> np.ndarray:
-        return self.drift_ne_mps
 
 
 @dataclass(frozen=True)

@@ -236,7 +236,7 @@ def read_run(spec: RunSpec, recording: Path) -> RunResult:
         secrecy_flown_bps_hz=float(m["avg_secrecy_flown_bps_hz"]),
         secrecy_planned_bps_hz=float(m["avg_secrecy_planned_bps_hz"]),
         status=str(m["status"]),
-        truth_m=truth,
+        truth_ne_m=truth,
         reference_m=ref,
     )
 

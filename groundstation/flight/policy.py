@@ -59,7 +59,7 @@ class TickPolicy:
         else:
             self.degraded_since_s = None
             out = command(estimate)
-            v_xy = np.asarray(out.v_ned_mps, float)
+            v_xy = np.asarray(out.v_cmd_ne_mps, float)
         speed = float(np.hypot(*v_xy))
         if speed > cfg.vmax_mps:
             v_xy = v_xy * (cfg.vmax_mps / speed)
@@ -99,5 +99,5 @@ def settled(
         return True, True
     if estimate is None:
         return False, False
-    close = float(np.hypot(*(estimate.p_ned_m - end_ref[:2]))) <= cfg.settle_tol_m
-    return close and float(np.hypot(*estimate.v_ned_mps)) <= 1.0, False
+    close = float(np.hypot(*(estimate.p_ne_m - end_ref[:2]))) <= cfg.settle_tol_m
+    return close and float(np.hypot(*estimate.v_ne_mps)) <= 1.0, False

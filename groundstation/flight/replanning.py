@@ -183,7 +183,7 @@ class Replanner:
         if self._pending is None and usable and t_mission >= self.next_request_s - 1e-9:
             ref = self.controller.reference
             p_ref = ref.p_m[min(k, ref.n_samples - 1)]
-            off = float(np.hypot(*(np.asarray(estimate.p_ned_m, float) - p_ref)))
+            off = float(np.hypot(*(np.asarray(estimate.p_ne_m, float) - p_ref)))
             if (self._held or off > self.deviation_m) and self._request(k, estimate, control):
                 self._held = False
                 self.next_request_s = t_mission + self.period_s
@@ -220,8 +220,8 @@ class Replanner:
             pred = np.asarray(pred, float)
             return pred[i].copy(), (pred[i] - pred[j]) / self.problem.slot_s
         lead = tick * self.dt_s - (k * self.dt_s)
-        v = np.asarray(est.v_ned_mps, float)
-        return np.asarray(est.p_ned_m, float) + lead * v, v.copy()
+        v = np.asarray(est.v_ne_mps, float)
+        return np.asarray(est.p_ne_m, float) + lead * v, v.copy()
 
     def _apply(self, tick: int, res: ReplanResult) -> None:
         self.results.append(res)

@@ -66,9 +66,9 @@ class StateEstimate:
     """What the controller sees (mission NED frame, horizontal)."""
 
     t_s: float
-    p_ned_m: np.ndarray  # (2,)
-    v_ned_mps: np.ndarray  # (2,)
-    drift_ned_mps: np.ndarray  # (2,) wind-induced drift the vehicle's velocity loop leaves
+    p_ne_m: np.ndarray  # (2,) north, east
+    v_ne_mps: np.ndarray  # (2,)
+    drift_ne_mps: np.ndarray  # (2,) wind-induced drift the vehicle's velocity loop leaves
     down_m: float
     covariance: np.ndarray | None = None  # of [p_n, p_e, v_n, v_e, d_n, d_e] where estimated
     status: str = "ok"  # "ok" or "degraded" (fixes stopped: the loop holds, then lands)
@@ -84,7 +84,7 @@ class Estimator(Protocol):
 
 @dataclass(frozen=True, kw_only=True)
 class ControlOutput:
-    v_ned_mps: np.ndarray  # (2,) horizontal velocity command
+    v_cmd_ne_mps: np.ndarray  # (2,) horizontal velocity command, north/east
     predicted_m: np.ndarray | None = None  # (n, 2) predicted positions, if the controller has them
     status: str = "ok"
     solve_s: float = 0.0

@@ -288,7 +288,7 @@ def flight_metrics(rec: Recording) -> dict:
         if len(track) > 1:
             flown = metrics.flown_secrecy_bps_hz(
                 truth_t_s=tt[after],
-                truth_m=track,
+                truth_ne_m=track,
                 slot_t_s=t0 + plan_t,
                 power_w=plan_w,
                 radio=m.radio,
@@ -296,7 +296,7 @@ def flight_metrics(rec: Recording) -> dict:
                 altitude_m=alt,
             )
     planned = metrics.planned_secrecy_bps_hz(
-        position_m=plan_p, power_w=plan_w, radio=m.radio, scene=m.scene, altitude_m=alt
+        position_ne_m=plan_p, power_w=plan_w, radio=m.radio, scene=m.scene, altitude_m=alt
     )
 
     out = {

@@ -521,10 +521,10 @@ class RerunSink:
         if est is None:
             en = ee = ed = vn = ve = dn = de = math.nan
         else:
-            en, ee = float(est.p_ned_m[0]), float(est.p_ned_m[1])
+            en, ee = float(est.p_ne_m[0]), float(est.p_ne_m[1])
             ed = float(est.down_m)
-            vn, ve = float(est.v_ned_mps[0]), float(est.v_ned_mps[1])
-            drift = est.drift_ned_mps
+            vn, ve = float(est.v_ne_mps[0]), float(est.v_ne_mps[1])
+            drift = est.drift_ne_mps
             dn, de = (math.nan, math.nan) if drift is None else (float(drift[0]), float(drift[1]))
             self.point("world/estimate/position", t, [en, ee, ed], k)
         cov = None if est is None else est.covariance
@@ -638,7 +638,7 @@ class RerunSink:
         after = tt >= self._t0_ns * 1e-9
         rates = metrics.flown_secrecy_per_slot_bps_hz(
             truth_t_s=tt[after],
-            truth_m=np.asarray(self._truth_ne)[after],
+            truth_ne_m=np.asarray(self._truth_ne)[after],
             slot_t_s=st[j0:j1],
             power_w=self._plan_power_w[j0:j1],
             radio=self._mission.radio,

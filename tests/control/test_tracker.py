@@ -11,9 +11,9 @@ from groundstation.mission import load_mission
 
 EST = StateEstimate(
     t_s=1.0,
-    p_ned_m=np.array([3.0, -1.0]),
-    v_ned_mps=np.array([4.0, 0.5]),
-    drift_ned_mps=np.array([-0.6, 0.39]),
+    p_ne_m=np.array([3.0, -1.0]),
+    v_ne_mps=np.array([4.0, 0.5]),
+    drift_ne_mps=np.array([-0.6, 0.39]),
     down_m=-100.0,
 )
 
@@ -52,18 +52,18 @@ def test_tracker_feeds_the_documented_state_reference_and_disturbance(
     out1 = tr.command(0, EST)
     tr.command(1, EST)
     x, window, d = seen[1]
-    v_prev = out1.v_ned_mps
+    v_prev = out1.v_cmd_ne_mps
     g = 0.3 / 2.3
     if model == "paper":
-        assert x == pytest.approx(np.concatenate([EST.p_ned_m, v_prev]))
+        assert x == pytest.approx(np.concatenate([EST.p_ne_m, v_prev]))
         assert window == pytest.approx(ref.window(1, 5))
         want = None
         if offset_free:
-            want = EST.drift_ned_mps if disturbance == "drift" else EST.v_ned_mps - v_prev
+            want = EST.drift_ne_mps if disturbance == "drift" else EST.v_ne_mps - v_prev
     else:
-        assert x == pytest.approx(np.concatenate([EST.p_ned_m, EST.v_ned_mps, v_prev]))
+        assert x == pytest.approx(np.concatenate([EST.p_ne_m, EST.v_ne_mps, v_prev]))
         assert window == pytest.approx(ref.ground_window(1, 5))
-        want = EST.drift_ned_mps / g + v_prev if offset_free else None  # the EKF's wind
+        want = EST.drift_ne_mps / g + v_prev if offset_free else None  # the EKF's wind
     if want is None:
         assert d is None
     else:
@@ -90,9 +90,9 @@ def test_after_a_held_or_clipped_command_the_tracker_restarts_from_the_estimated
 ):
     tr, _, seen = _tracker(monkeypatch, model="paper", offset_free=False)
     out = tr.command(0, EST)
-    tr.sent(np.r_[out.v_ned_mps, 0.0])  # sent as computed: the history holds
+    tr.sent(np.r_[out.v_cmd_ne_mps, 0.0])  # sent as computed: the history holds
     tr.command(1, EST)
-    assert seen[1][0][2:] == pytest.approx(out.v_ned_mps)
+    assert seen[1][0][2:] == pytest.approx(out.v_cmd_ne_mps)
     tr.sent(np.zeros(3))  # the loop held at zero instead
     tr.command(2, EST)
-    assert seen[2][0][2:] == pytest.approx(EST.v_ned_mps)
+    assert seen[2][0][2:] == pytest.approx(EST.v_ne_mps)

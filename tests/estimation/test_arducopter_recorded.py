@@ -66,7 +66,7 @@ def _replay(cfg: EkfConfig) -> dict:
         p_t = np.array([np.interp(t, t_true, p_true[:, i]) for i in range(2)])
         v_t = np.array([np.interp(t, sv[:, 0], sv[:, i]) for i in (1, 2)])
         cov = est.ekf.estimate(t).covariance
-        ep, ev = e.p_ned_m - p_t, e.v_ned_mps - v_t
+        ep, ev = e.p_ne_m - p_t, e.v_ne_mps - v_t
         nees_p.append(ep @ np.linalg.solve(cov[:2, :2], ep))
         nees_v.append(ev @ np.linalg.solve(cov[2:4, 2:4], ev))
         err.append(float(ep @ ep))

@@ -255,7 +255,7 @@ def _climb_then_stop(vertical_commands: bool) -> tuple[list, float]:
     dyn = DynamicsParams()
     gps = GpsSensor(GpsParams(), np.random.default_rng(5))
     cfg = EkfConfig(
-        vertical_velocity_gain_per_s=dyn.kp_z_per_s, vertical_accel_max_mps2=dyn.accel_z_max_mps2
+        vertical_velocity_gain_per_s=dyn.vertical_velocity_gain_per_s, vertical_accel_max_mps2=dyn.accel_z_max_mps2
     )
     ekf = DriftEkf(cfg, *ORIGIN)
     state = VehicleState(p_ned_m=np.array([0.0, 0.0, -30.0]), landed=False)
@@ -284,17 +284,3 @@ def test_vertical_commands_follow_the_end_of_a_climb():
     assert err3 < 1.5  # within ~1 sigma of the 1.5 m vertical GPS noise
     assert err2 > 2.0 * err3
 
-
-def test_transitional_names_still_reach_the_new_fields():
-    """adapters.py still passes/reads the former names (issue 11): they must mean the new ones.
-    Delete with the aliases once it uses velocity_gain_per_s, drag_per_s and the _ne_ names."""
-    cfg = EkfConfig(velocity_loop_gain_1ps=2.5, drag_coefficient_1ps=0.4)
-    assert (cfg.velocity_gain_per_s, cfg.drag_per_s) == (2.5, 0.4)
-    assert cfg == EkfConfig(velocity_gain_per_s=2.5, drag_per_s=0.4)
-    ekf = DriftEkf(cfg, *ORIGIN)
-    fixes = _fixes(5)
-    _feed(ekf, fixes)
-    est = ekf.estimate(fixes[-1][0])
-    assert est.status is EstimatorStatus.OK
-    assert est.p_ned_m is est.p_ne_m and est.v_ned_mps is est.v_ne_mps
-    assert est.drift_ned_mps is est.drift_ne_mps

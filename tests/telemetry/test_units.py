@@ -25,7 +25,7 @@ def test_per_slot_secrecy_averages_to_the_planned_metric():
         q, p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     avg = metrics.planned_secrecy_bps_hz(
-        position_m=q, power_w=p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
+        position_ne_m=q, power_w=p, radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0
     )
     assert np.mean(per_slot) == pytest.approx(avg, rel=1e-12)
     # the average of an independent sum, slot by slot, over secrecy.rates_bps_hz
@@ -84,7 +84,7 @@ def test_a_flight_that_never_reached_its_mission_still_has_figures(tmp_path):
     assert math.isnan(f["tracking_rmse_m"]) and math.isnan(f["avg_secrecy_flown_bps_hz"])
     assert f["avg_secrecy_planned_bps_hz"] == pytest.approx(
         metrics.planned_secrecy_bps_hz(
-            position_m=np.array([[200.0, 0.0]] * 3),
+            position_ne_m=np.array([[200.0, 0.0]] * 3),
             power_w=np.ones(3),
             radio=MISSION.radio,
             scene=MISSION.scene,
@@ -101,13 +101,13 @@ def test_flown_secrecy_counts_unknown_slots_as_zero_and_interpolates():
     track = np.array([[100.0, 0.0], [300.0, 200.0]])
     kw = dict(radio=MISSION.radio, scene=MISSION.scene, altitude_m=100.0)
     per = metrics.flown_secrecy_per_slot_bps_hz(
-        truth_t_s=track_t, truth_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
+        truth_t_s=track_t, truth_ne_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
     )
     assert np.isnan(per[0]) and np.isnan(per[3])
     mid = metrics.slot_secrecy_bps_hz([[150.0, 50.0], [250.0, 150.0]], np.ones(2), **kw)
     assert np.allclose(per[1:3], mid, rtol=1e-12)
     avg = metrics.flown_secrecy_bps_hz(
-        truth_t_s=track_t, truth_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
+        truth_t_s=track_t, truth_ne_m=track, slot_t_s=slot_t, power_w=np.ones(4), **kw
     )
     assert avg == pytest.approx((mid[0] + mid[1]) / 4, rel=1e-12)
 
