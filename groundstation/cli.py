@@ -1,4 +1,5 @@
-"""Command line: ``groundstation <command> ...``; the only wiring point.
+"""Command line: ``groundstation <command> ...``, each command in its own module, imported only
+when it is the one run (the start-up reads the help texts from the sources).
 
 Commands live in ``groundstation/commands/<name>.py`` (``NAME``, ``HELP``, ``add_arguments``,
 ``run``); ``bench`` and ``figures`` dispatch to ``groundstation/bench/<target>.py`` and
@@ -8,11 +9,14 @@ Commands live in ``groundstation/commands/<name>.py`` (``NAME``, ``HELP``, ``add
 from __future__ import annotations
 
 import argparse
+import ast
 import importlib
+import importlib.util
 import json
 import math
 import pkgutil
 import sys
+from pathlib import Path
 from types import ModuleType
 
 from . import bench as bench_pkg
@@ -22,11 +26,34 @@ from . import figures as figures_pkg
 _COMMANDS = ("fly", "plan", "replay", "compare")
 
 
-def _modules(pkg: ModuleType, names: tuple[str, ...] | None = None) -> dict[str, ModuleType]:
-    found = names or tuple(
+def _names(pkg: ModuleType, names: tuple[str, ...] | None = None) -> tuple[str, ...]:
+    return names or tuple(
         sorted(m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_"))
     )
-    return {name: importlib.import_module(f"{pkg.__name__}.{name}") for name in found}
+
+
+def _help_of(pkg: ModuleType, name: str) -> str:
+    """A module's ``HELP``, read from its source without importing it: ``groundstation --help``
+    and every other command's start-up import nothing heavy (numpy, scipy, casadi, rerun, ...);
+    only the chosen command's module is imported."""
+    spec = importlib.util.find_spec(f"{pkg.__name__}.{name}")
+    tree = ast.parse(Path(spec.origin).read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(
+            isinstance(t, ast.Name) and t.id == "HELP" for t in node.targets
+        ):
+            return str(ast.literal_eval(node.value))
+    return ""
+
+
+def _chosen(argv: list[str]) -> list[str]:
+    """The positional words of ``argv`` before the first option: the command (and target)."""
+    words = []
+    for a in argv:
+        if a.startswith("-"):
+            break
+        words.append(a)
+    return words
 
 
 def _json_default(x):
@@ -52,33 +79,49 @@ def _run_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The whole command line; only the modules of the command ``argv`` names are imported (all
+    of them with ``argv=None``)."""
+    words = None if argv is None else _chosen(argv)
+
+    def wanted(*path: str) -> bool:
+        return words is None or words[: len(path)] == list(path)
+
     parser = argparse.ArgumentParser(prog="groundstation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, mod in _modules(commands_pkg, _COMMANDS).items():
-        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
-        mod.add_arguments(p)
-        p.set_defaults(func=mod.run)
-    bench = sub.add_parser("bench", help="benchmarks that print median and p99 timings")
-    bsub = bench.add_subparsers(dest="target", required=True, metavar="TARGET")
-    for name, mod in _modules(bench_pkg).items():
-        p = bsub.add_parser(name, help=mod.HELP, description=mod.HELP)
-        p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
-        mod.add_arguments(p)
-        p.set_defaults(func=_run_bench, bench_module=mod)
-    figs = sub.add_parser(
-        "figures", help="reproduce the paper's figures as PNGs under docs/figures/"
-    )
-    fsub = figs.add_subparsers(dest="figure", required=True, metavar="NAME")
-    for name, mod in _modules(figures_pkg).items():
-        p = fsub.add_parser(name, help=mod.HELP, description=mod.HELP)
-        mod.add_arguments(p)
-        p.set_defaults(func=mod.run)
+    for name in _COMMANDS:
+        help_ = _help_of(commands_pkg, name)
+        p = sub.add_parser(name, help=help_, description=help_)
+        if wanted(name):
+            mod = importlib.import_module(f"{commands_pkg.__name__}.{name}")
+            mod.add_arguments(p)
+            p.set_defaults(func=mod.run)
+    for group, pkg, help_, dest, meta in (
+        ("bench", bench_pkg, "benchmarks that print median and p99 timings", "target", "TARGET"),
+        ("figures", figures_pkg, "reproduce the paper's figures as PNGs under docs/figures/",
+         "figure", "NAME"),
+    ):  # fmt: skip
+        g = sub.add_parser(group, help=help_)
+        gsub = g.add_subparsers(dest=dest, required=True, metavar=meta)
+        for name in _names(pkg):
+            h = _help_of(pkg, name)
+            p = gsub.add_parser(name, help=h, description=h)
+            if not wanted(group, name):
+                continue
+            mod = importlib.import_module(f"{pkg.__name__}.{name}")
+            if group == "bench":
+                p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
+                mod.add_arguments(p)
+                p.set_defaults(func=_run_bench, bench_module=mod)
+            else:
+                mod.add_arguments(p)
+                p.set_defaults(func=mod.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:  # commands that fly handle it themselves (they land first)
