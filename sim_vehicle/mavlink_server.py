@@ -36,6 +36,8 @@ from sim_vehicle.config import VehicleConfig
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
+from sim_vehicle.signing import ACCEPTED as SIG_ACCEPTED
+from sim_vehicle.signing import SignatureVerifier, signing_timestamp
 from sim_vehicle.simulation import TICK_US, Simulation
 from sim_vehicle.wind import ned_to_wind_from
 
@@ -59,6 +61,33 @@ CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
 )
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
+SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports (rate limit)
+
+
+class _VerifyingParser(mavlink.MAVLink):
+    """pymavlink's parser (framing, CRC) with its check_signature replaced by our verifier, which
+    checks the signature before it stores anything (sim_vehicle/signing.py)."""
+
+    def __init__(self, verifier: SignatureVerifier) -> None:
+        super().__init__(None, srcSystem=255, srcComponent=0)
+        self.verifier = verifier
+        self._signed_rejected = False
+
+    def check_signature(self, msgbuf, srcSystem, srcComponent) -> bool:  # noqa: N803
+        verdict = self.verifier.check(msgbuf, srcSystem, srcComponent, _signing_timestamp())
+        ok = verdict == SIG_ACCEPTED
+        self._signed_rejected = not ok
+        return ok
+
+    def allow_unsigned(self, mav, msg_id: int) -> bool:
+        """pymavlink asks this for unsigned frames and for signed ones that failed the check."""
+        if self._signed_rejected:  # already counted under its reason
+            self._signed_rejected = False
+            return False
+        if msg_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS:  # radios cannot sign (ArduPilot too)
+            return True
+        self.verifier.count_unsigned()
+        return False
 
 
 @dataclass
@@ -88,17 +117,21 @@ class VehicleServer:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(config.bind)
         self.sock.setblocking(False)
-        self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
-        self.parser.robust_parsing = True
-        self._link_ids = 0
-        if config.signing_key is not None:
+        self.verifier: SignatureVerifier | None = None
+        if config.signing_key is None:
+            self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
+        else:
+            self.verifier = SignatureVerifier(config.signing_key)
+            self.parser = _VerifyingParser(self.verifier)
             sg = self.parser.signing
             sg.secret_key = config.signing_key
             sg.sign_outgoing = False
             sg.timestamp = _signing_timestamp()
-            sg.allow_unsigned_callback = lambda mav, msg_id: (
-                msg_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS
-            )
+            sg.allow_unsigned_callback = self.parser.allow_unsigned
+        self.parser.robust_parsing = True
+        self._link_ids = 0
+        self._reported_rejects = 0
+        self._last_report_wall = -math.inf
         self.links: dict[tuple[str, int], Link] = {}
         for addr in config.outs:
             self._link(addr)
@@ -628,6 +661,19 @@ class VehicleServer:
         r, _, _ = select.select([self.sock], [], [], wait)
         if r:
             self._drain_socket()
+        self._report_signing(time.monotonic())
+
+    def _report_signing(self, now_wall_s: float) -> None:
+        """New signing rejections: a log line and a STATUSTEXT, at most once per period."""
+        v = self.verifier
+        if v is None or v.rejects.total() == self._reported_rejects:
+            return
+        if now_wall_s - self._last_report_wall < SIGNING_REPORT_PERIOD_S:
+            return
+        self._last_report_wall = now_wall_s
+        self._reported_rejects = v.rejects.total()
+        print(f"[{self.sim.t_s:9.2f} s] {v.summary()}", flush=True)
+        self._send_all(self.parser.statustext_encode(SEV_NOTICE, v.statustext().encode()))
 
     def run(self, should_stop: Callable[[], bool]) -> None:
         self.statustext(SEV_INFO, "sim_vehicle ArduCopter V4.5.7 (simulated)")
@@ -635,12 +681,14 @@ class VehicleServer:
             self.poll_once()
 
     def close(self) -> None:
+        if self.verifier is not None:  # the final counts, in the vehicle log
+            print(f"[{self.sim.t_s:9.2f} s] {self.verifier.summary()}", flush=True)
         self.sock.close()
 
 
 def _signing_timestamp() -> int:
     """MAVLink 2 signing timestamp: 10 us units since 2015-01-01 (wall clock, as required)."""
-    return int(max(time.time() - 1420070400, 0) * 100_000)
+    return signing_timestamp(time.time())
 
 
 def _nz(x: float) -> float:
