@@ -13,9 +13,10 @@ MAVLink C library (mavlink_helpers.h, mavlink_signature_check) does, in this ord
    accepted timestamp), as in the C library.
 
 The stream table holds at most `max_streams` entries (least recently used evicted). Only streams
-whose signature verified are stored, so forgers cannot fill it; a key holder inventing streams can,
-and then, so that an evicted stream cannot be replayed, a new stream must also be newer than the
-newest timestamp ever evicted.
+whose signature verified are stored, so forgers cannot fill it or touch it. A key holder inventing
+more than `max_streams` streams can evict a genuine stream; its packets of the last minute could
+then be replayed once as a "new" stream (the C library instead refuses new streams once its 16
+slots are full, which lets that key holder lock every new client out).
 """
 
 from __future__ import annotations
@@ -70,7 +71,6 @@ class SignatureVerifier:
         self._key = key
         self.max_streams = max_streams
         self._streams: OrderedDict[tuple[int, int, int], int] = OrderedDict()
-        self._newest_evicted = -1
         self.newest_accepted = 0
         self.rejects = RejectCounts()
         self.accepted = 0
@@ -101,12 +101,11 @@ class SignatureVerifier:
                 return OLD_TIMESTAMP
         else:
             receiver_ts = max(now_ts, self.newest_accepted)
-            if ts + NEW_STREAM_MAX_AGE < receiver_ts or ts <= self._newest_evicted:
+            if ts + NEW_STREAM_MAX_AGE < receiver_ts:
                 self.rejects.new_stream_too_old += 1
                 return NEW_STREAM_TOO_OLD
             if len(self._streams) >= self.max_streams:
-                _, evicted_ts = self._streams.popitem(last=False)
-                self._newest_evicted = max(self._newest_evicted, evicted_ts)
+                self._streams.popitem(last=False)
         self._streams[key] = ts
         self._streams.move_to_end(key)
         self.newest_accepted = max(self.newest_accepted, ts)
