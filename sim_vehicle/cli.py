@@ -18,6 +18,7 @@ from sim_vehicle.config import (
     parse_hostport,
     parse_param,
     parse_signing_key,
+    read_signing_key_file,
 )
 from sim_vehicle.params import PARAM_SPECS
 from sim_vehicle.simulation import PHYSICS_RATE_HZ
@@ -110,12 +111,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="instant (default): position and home from t = 0; arducopter: ArduCopter's measured "
         "cold start (home at 20 s, EKF using GPS and armable at 41.6 s of sim time)",
     )
-    p.add_argument(
+    keys = p.add_mutually_exclusive_group()
+    keys.add_argument(
+        "--signing-key-file",
+        metavar="FILE",
+        help="MAVLink 2 signing with the key in FILE (one line: 64 hex digits, or a passphrase "
+        "hashed with sha256, MAVProxy's convention); FILE must not be accessible by group or "
+        "others (chmod 600). The vehicle then signs what it sends and ignores unsigned or badly "
+        "signed messages (except RADIO_STATUS). Default: no signing",
+    )
+    keys.add_argument(
         "--signing-key",
         metavar="KEY",
-        help="MAVLink 2 signing: 64 hex digits, or a passphrase hashed with sha256 (MAVProxy's "
-        "convention). The vehicle then signs what it sends and ignores unsigned or badly signed "
-        "messages (except RADIO_STATUS). Default: no signing",
+        help="as --signing-key-file, with the key itself on the command line, where every local "
+        "user can read it (ps, /proc/PID/cmdline): prefer --signing-key-file",
     )
     return p
 
@@ -165,11 +174,19 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
         seed=_int(args.seed, "--seed", 0, 2**63 - 1),
         sysid=_int(args.sysid, "--sysid", 1, 255),
         lockstep_timeout_s=_float(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
-        signing_key=None if args.signing_key is None else parse_signing_key(args.signing_key),
+        signing_key=_signing_key(args),
         streams=args.streams,
         boot=args.boot,
         **kw,
     )
+
+
+def _signing_key(args: argparse.Namespace) -> bytes | None:
+    if args.signing_key_file is not None:
+        return read_signing_key_file(args.signing_key_file)
+    if args.signing_key is not None:
+        return parse_signing_key(args.signing_key)
+    return None
 
 
 def _glue_values(argv: list[str], value_flags: frozenset[str]) -> list[str]:
@@ -200,6 +217,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"sim-vehicle: error: {e}", file=sys.stderr)
         return 2
+    if args.signing_key is not None:
+        print(
+            "sim-vehicle: warning: --signing-key puts the key on the command line, visible to "
+            "other local users (ps, /proc/PID/cmdline); use --signing-key-file FILE (chmod 600)",
+            file=sys.stderr,
+        )
     from sim_vehicle.mavlink_server import VehicleServer
 
     try:
