@@ -155,37 +155,32 @@ def vehicle_params(m: Mission) -> list[str]:
     ``estimation.gps_stamp = "received"``: GPS_RAW_INT stamped on delivery, as ArduPilot does."""
     v, w, s = m.vehicle, m.wind, m.sensors
     stamp = [f"SIM_GPS1_STAMP={int(m.estimation.gps_stamp == 'received')}"]
-    if v.flavour == "arducopter":
-        return [
-            f"SIM_WIND_SPD={w.speed_mps}",
-            f"SIM_WIND_DIR={w.from_deg}",
-            f"SIM_WIND_TURB={w.turbulence_mps}",
-            f"SIM_GPS1_NOISE={s.gps_noise_m}",
-            f"SIM_GPS1_HZ={s.gps_rate_hz}",
-            f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
-            *stamp,
-            "SIM_GUID_SHAPE=1",
-            f"PSC_JERK_XY={m.control.jerk_mps3:g}",
-            "PSC_VELXY_P=2",  # ArduCopter's PID (copter.parm defaults)
-            "PSC_VELXY_I=1",
-            "ANGLE_MAX=3000",
-            f"SIM_DRAG_COEF={v.drag_per_s}",
-            f"SIM_VEL_MAX={v.command_limit_mps}",
-            f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
-            f"WPNAV_SPEED_UP={v.climb_mps * 100:g}",
-            "WPNAV_SPEED_DN=150",
-        ]
-    return [
+    common = [
         f"SIM_WIND_SPD={w.speed_mps}",
         f"SIM_WIND_DIR={w.from_deg}",
         f"SIM_WIND_TURB={w.turbulence_mps}",
         f"SIM_GPS1_NOISE={s.gps_noise_m}",
         f"SIM_GPS1_HZ={s.gps_rate_hz}",
         f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
-        f"PSC_VELXY_P={v.velocity_gain_per_s}",
         f"SIM_DRAG_COEF={v.drag_per_s}",
         f"SIM_VEL_MAX={v.command_limit_mps}",
         f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+    ]
+    if v.flavour == "arducopter":
+        return [
+            *common,
+            *stamp,
+            "SIM_GUID_SHAPE=1",
+            f"PSC_JERK_XY={m.control.jerk_mps3:g}",
+            "PSC_VELXY_P=2",  # ArduCopter's PID (copter.parm defaults)
+            "PSC_VELXY_I=1",
+            "ANGLE_MAX=3000",
+            f"WPNAV_SPEED_UP={v.climb_mps * 100:g}",
+            "WPNAV_SPEED_DN=150",
+        ]
+    return [
+        *common,
+        f"PSC_VELXY_P={v.velocity_gain_per_s}",
         *(stamp if m.estimation.gps_stamp == "received" else []),
     ]
 

@@ -145,11 +145,12 @@ def _starts(
     return out
 
 
-def _feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
+def feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
+    """Every exact constraint met to :data:`FEASIBILITY_TOL`."""
     return max(violations(problem, q, p).values()) <= FEASIBILITY_TOL
 
 
-def _pull_back(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
+def pull_back_m(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
     """With the vehicle's limits, a path that breaks them slightly (IPOPT stopped at its
     iteration limit) moved towards the feasible start ``q_ok`` just enough to meet them: the
     speed, force and end-point constraints are convex in the positions, so every mix
@@ -158,7 +159,7 @@ def _pull_back(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         qm = (1 - mid) * q + mid * q_ok
-        if _feasible(problem, qm, optimal_power_w(problem, qm)):
+        if feasible(problem, qm, optimal_power_w(problem, qm)):
             hi = mid
         else:
             lo = mid
@@ -170,17 +171,17 @@ def _joint_from(
 ) -> _Candidate:
     q, p, ok = joint_solve(problem, c.q, c.p, max_iter=max_iter)
     p = optimal_power_w(problem, q)
-    if problem.dynamic and not _feasible(problem, q, p):
+    if problem.dynamic and not feasible(problem, q, p):
         # IPOPT stopped at its iteration limit just outside the limits: the closest feasible
         # path (a convex projection, ~20 iterations, moves it by centimetres), else pull back
         qp, _ = project_m(problem, q, initial_m=q)
-        if _feasible(problem, qp, optimal_power_w(problem, qp)):
+        if feasible(problem, qp, optimal_power_w(problem, qp)):
             q = qp
-        elif _feasible(problem, c.q, c.p):
-            q = _pull_back(problem, q, c.q)
+        elif feasible(problem, c.q, c.p):
+            q = pull_back_m(problem, q, c.q)
         p = optimal_power_w(problem, q)
     f = objective_bps_hz(problem, q, p)
-    if not _feasible(problem, q, p) or f < c.history[-1]:
+    if not feasible(problem, q, p) or f < c.history[-1]:
         return c
     return _Candidate(q, p, (*c.history, f), method, c.start, ok)
 
@@ -242,7 +243,7 @@ def plan(
             c = _Candidate(ao.position_m, ao.power_w, ao.history, "ao", name, ao.converged)
             if method == "ao+joint":
                 c = _joint_from(problem, c, "ao+joint")
-        if _feasible(problem, c.q, c.p):
+        if feasible(problem, c.q, c.p):
             cands.append(c)
             say(f"  {name}: {method} -> {avg_secrecy(problem, c.q, c.p):.6f} bps/Hz")
     if not cands:  # cannot happen with feasible starts; keep a defined, feasible answer anyway

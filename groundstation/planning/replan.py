@@ -37,10 +37,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.planning.alternating import optimal_power_w
-from groundstation.planning.evaluate import avg_secrecy, violations
+from groundstation.planning.evaluate import avg_secrecy
 from groundstation.planning.feasibility import project_m, reaching_path_m
 from groundstation.planning.joint import joint_solve
-from groundstation.planning.planner import FEASIBILITY_TOL
+from groundstation.planning.planner import feasible, pull_back_m
 from groundstation.planning.problem import PlanError, PlanProblem
 
 __all__ = [
@@ -120,10 +120,6 @@ def remainder_problem(
     )
 
 
-def _feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
-    return max(violations(problem, q, p).values()) <= FEASIBILITY_TOL
-
-
 def _mission_avg(problem: PlanProblem, n_total: int, q: NDArray, p: NDArray) -> float:
     """Sum over these slots of ``max(min(R_ub, R_au) - R_ue, 0)``, divided by the mission's N."""
     m = problem.n_slots
@@ -141,23 +137,9 @@ def old_from_state(
     # reachability solve); from the old path itself (infeasible) it rarely converges
     init = reaching_path_m(rem) if rem.dynamic else None
     q, _ok = project_m(rem, q_old, initial_m=init)
-    if not _feasible(rem, q, np.zeros(rem.n_slots)):
+    if not feasible(rem, q, np.zeros(rem.n_slots)):
         return None, -math.inf
     return q, _mission_avg(rem, n_total, q, np.asarray(p_old_w, dtype=float))
-
-
-def _pull_back(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray[np.float64] | None:
-    """``(1 - s) q + s q_ok`` with the smallest s (bisection) that meets every constraint; the
-    speed, force and end constraints are convex in the positions and q_ok meets them."""
-    lo, hi = 0.0, 1.0
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        qm = (1 - mid) * q + mid * q_ok
-        if _feasible(problem, qm, optimal_power_w(problem, qm)):
-            hi = mid
-        else:
-            lo = mid
-    return (1 - hi) * q + hi * q_ok if hi < 1.0 else None
 
 
 def replan(
@@ -213,12 +195,10 @@ def replan(
     p_ws = optimal_power_w(rem, q_proj)
     q, _p, ok = joint_solve(rem, q_proj, p_ws, max_iter=max_iter)
     p = optimal_power_w(rem, q)
-    if not _feasible(rem, q, p):
-        q = _pull_back(rem, q, q_proj)
-        if q is None:  # the joint solve found nothing feasible: the projection itself
-            q = q_proj
+    if not feasible(rem, q, p):
+        q = pull_back_m(rem, q, q_proj)  # the projection itself if nothing nearer is feasible
         p = optimal_power_w(rem, q)
-    if not _feasible(rem, q, p):
+    if not feasible(rem, q, p):
         return keep("the new plan breaks a constraint", old)
     new = _mission_avg(rem, n, q, p)
     if not new >= old + min_gain_bps_hz:
