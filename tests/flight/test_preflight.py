@@ -131,3 +131,23 @@ def test_guided_waits_for_the_boot_mode_change_to_be_over(tmp_path):
     f.link._queue.append(codec.StatusText(severity=6, text="ArduPilot Ready"))
     assert f.fly().status is FlightStatus.COMPLETED
     assert f.link.first_sent_at_s("set_mode") < 0.5  # it said so: no wait
+
+
+def test_the_thrust_models_bound_is_checked_against_the_tilt_limit_not_wpnav_accel():
+    """planner.model = "thrust" bounds the specific force |a + k (v - w)|, which the tilt caps
+    (g tan(ANGLE_MAX)); WPNAV_ACCEL caps the kinematic acceleration ArduCopter's GUIDED shaping
+    allows, which binds the "accel" model."""
+    from groundstation.flight.limits import refusals
+
+    params = {"WPNAV_ACCEL": 800.0, "ANGLE_MAX": 4500.0}  # 8 m/s^2; g tan 45 deg = 9.81 m/s^2
+    base = dict(climb_mps=("vehicle.climb_mps", 5.0), dt_s=("control.dt_s", 0.1))
+    thrust = Envelope(accel_mps2=("planner.accel_max_mps2", 9.0), accel_is_specific_force=True,
+                      **base)  # fmt: skip
+    assert refusals(thrust, params) == []
+    accel = Envelope(accel_mps2=("planner.accel_max_mps2", 9.0), **base)
+    (line,) = refusals(accel, params)
+    assert line.startswith("planner.accel_max_mps2 = 9: above the vehicle's WPNAV_ACCEL = 800")
+    too_much = Envelope(accel_mps2=("planner.accel_max_mps2", 10.0), accel_is_specific_force=True,
+                        **base)  # fmt: skip
+    (line,) = refusals(too_much, params)
+    assert "above g tan(ANGLE_MAX) = 9.81 m/s^2" in line
