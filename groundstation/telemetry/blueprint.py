@@ -56,13 +56,13 @@ STYLES = {
     # the remainder of an applied in-flight replan (dashed look: the plan's orange, translucent)
     "map/plan/replan": ("strips2", {"colors": [ORANGE + [170]], "radii": 3.0, "draw_order": 21.0}),
     "map/gps/fixes": ("points2", {"colors": [GREY_BLUE], "radii": 1.5, "draw_order": 15.0}),
+    # only the UAV is labelled: the three points coincide when the flight tracks (labels would
+    # collide); the legend's colours name the reference (orange) and the estimate (magenta)
     "map/reference/position": (
-        "points2", {"colors": [ORANGE], "radii": 5.0, "labels": ["reference (plan)"],
-                    "show_labels": True, "draw_order": 40.0},
+        "points2", {"colors": [ORANGE], "radii": 5.0, "draw_order": 40.0},
     ),
     "map/estimate/position": (
-        "points2", {"colors": [MAGENTA], "radii": 4.0, "labels": ["estimate"],
-                    "show_labels": True, "draw_order": 41.0},
+        "points2", {"colors": [MAGENTA], "radii": 4.0, "draw_order": 41.0},
     ),
     "map/truth/position": (
         "points2", {"colors": [BLUE], "radii": 5.0, "labels": ["UAV (true)"],
