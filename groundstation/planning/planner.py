@@ -198,8 +198,8 @@ def plan(
     """Plan the trajectory and power that maximise the average secrecy rate.
 
     ``method`` is one of METHODS; ``starts`` a subset of START_KINDS: ``"hover"`` (fly to
-    each of the ``n_hover_starts`` best hover points, hover, fly on; default 2, or 1 with the
-    vehicle's limits), ``"straight"`` and
+    each of the ``n_hover_starts`` best hover points, hover, fly on; default 2, with the
+    vehicle's limits the second only if the first did not converge), ``"straight"`` and
     ``"dp"`` (the grid-DP global path, slower); ``progress(message)`` is called as the work goes on; ``clock`` (s) only
     measures ``solve_s``.
     """
@@ -208,10 +208,13 @@ def plan(
     bad = [k for k in starts if k not in START_KINDS]
     if bad or not starts:
         raise ValueError(f"starts={starts!r}: expected a non-empty subset of {START_KINDS}")
+    # With the vehicle's limits one joint solve takes ~300 IPOPT iterations (0.45 s CPU at
+    # N = 120): the second-best hover start is solved only when the best one did not converge
+    # (it found 2.4812 against 2.4460 bps/Hz with vmax 10 m/s, T = 120 s, thrust 9.8; a converged
+    # first start, as in the paper's scenario, has not been beaten: docs/planning.md).
+    lazy_second = n_hover_starts is None and problem.dynamic
     if n_hover_starts is None:
-        # with the vehicle's limits one joint solve takes ~300 IPOPT iterations (0.45 s CPU at
-        # N = 120) and the second-best hover start has never found a better plan (docs/planning.md)
-        n_hover_starts = 1 if problem.dynamic else 2
+        n_hover_starts = 2
     if n_hover_starts < 0:
         raise ValueError(f"n_hover_starts={n_hover_starts!r}: expected an integer >= 0")
     clock = clock or (lambda: math.nan)  # injected: the core reads no clock
@@ -221,6 +224,10 @@ def plan(
     runs = _starts(problem, tuple(starts), bound.lam, n_hover_starts)
     cands: list[_Candidate] = []
     for i, (name, q0) in enumerate(runs, 1):
+        if lazy_second and name.startswith("hover") and any(
+            c.converged for c in cands if c.start.startswith("hover")
+        ):
+            continue
         say(f"start {i}/{len(runs)}: {name}")
         if method == "joint":
             p0 = optimal_power_w(problem, q0)
