@@ -145,11 +145,12 @@ def _starts(
     return out
 
 
-def _feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
+def feasible(problem: PlanProblem, q: NDArray, p: NDArray) -> bool:
+    """Every exact constraint met to :data:`FEASIBILITY_TOL`."""
     return max(violations(problem, q, p).values()) <= FEASIBILITY_TOL
 
 
-def _pull_back(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
+def pull_back_m(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
     """With the vehicle's limits, a path that breaks them slightly (IPOPT stopped at its
     iteration limit) moved towards the feasible start ``q_ok`` just enough to meet them: the
     speed, force and end-point constraints are convex in the positions, so every mix
@@ -158,7 +159,7 @@ def _pull_back(problem: PlanProblem, q: NDArray, q_ok: NDArray) -> NDArray:
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         qm = (1 - mid) * q + mid * q_ok
-        if _feasible(problem, qm, optimal_power_w(problem, qm)):
+        if feasible(problem, qm, optimal_power_w(problem, qm)):
             hi = mid
         else:
             lo = mid
@@ -170,17 +171,17 @@ def _joint_from(
 ) -> _Candidate:
     q, p, ok = joint_solve(problem, c.q, c.p, max_iter=max_iter)
     p = optimal_power_w(problem, q)
-    if problem.dynamic and not _feasible(problem, q, p):
+    if problem.dynamic and not feasible(problem, q, p):
         # IPOPT stopped at its iteration limit just outside the limits: the closest feasible
         # path (a convex projection, ~20 iterations, moves it by centimetres), else pull back
         qp, _ = project_m(problem, q, initial_m=q)
-        if _feasible(problem, qp, optimal_power_w(problem, qp)):
+        if feasible(problem, qp, optimal_power_w(problem, qp)):
             q = qp
-        elif _feasible(problem, c.q, c.p):
-            q = _pull_back(problem, q, c.q)
+        elif feasible(problem, c.q, c.p):
+            q = pull_back_m(problem, q, c.q)
         p = optimal_power_w(problem, q)
     f = objective_bps_hz(problem, q, p)
-    if not _feasible(problem, q, p) or f < c.history[-1]:
+    if not feasible(problem, q, p) or f < c.history[-1]:
         return c
     return _Candidate(q, p, (*c.history, f), method, c.start, ok)
 
@@ -197,8 +198,8 @@ def plan(
     """Plan the trajectory and power that maximise the average secrecy rate.
 
     ``method`` is one of METHODS; ``starts`` a subset of START_KINDS: ``"hover"`` (fly to
-    each of the ``n_hover_starts`` best hover points, hover, fly on; default 2, or 1 with the
-    vehicle's limits), ``"straight"`` and
+    each of the ``n_hover_starts`` best hover points, hover, fly on; default 2, with the
+    vehicle's limits the second only if the first did not converge), ``"straight"`` and
     ``"dp"`` (the grid-DP global path, slower); ``progress(message)`` is called as the work goes on; ``clock`` (s) only
     measures ``solve_s``.
     """
@@ -207,10 +208,13 @@ def plan(
     bad = [k for k in starts if k not in START_KINDS]
     if bad or not starts:
         raise ValueError(f"starts={starts!r}: expected a non-empty subset of {START_KINDS}")
+    # With the vehicle's limits one joint solve takes ~300 IPOPT iterations (0.45 s CPU at
+    # N = 120): the second-best hover start is solved only when the best one did not converge
+    # (it found 2.4812 against 2.4460 bps/Hz with vmax 10 m/s, T = 120 s, thrust 9.8; a converged
+    # first start, as in the paper's scenario, has not been beaten: docs/planning.md).
+    lazy_second = n_hover_starts is None and problem.dynamic
     if n_hover_starts is None:
-        # with the vehicle's limits one joint solve takes ~300 IPOPT iterations (0.45 s CPU at
-        # N = 120) and the second-best hover start has never found a better plan (docs/planning.md)
-        n_hover_starts = 1 if problem.dynamic else 2
+        n_hover_starts = 2
     if n_hover_starts < 0:
         raise ValueError(f"n_hover_starts={n_hover_starts!r}: expected an integer >= 0")
     clock = clock or (lambda: math.nan)  # injected: the core reads no clock
@@ -220,6 +224,10 @@ def plan(
     runs = _starts(problem, tuple(starts), bound.lam, n_hover_starts)
     cands: list[_Candidate] = []
     for i, (name, q0) in enumerate(runs, 1):
+        if lazy_second and name.startswith("hover") and any(
+            c.converged for c in cands if c.start.startswith("hover")
+        ):
+            continue
         say(f"start {i}/{len(runs)}: {name}")
         if method == "joint":
             p0 = optimal_power_w(problem, q0)
@@ -242,7 +250,7 @@ def plan(
             c = _Candidate(ao.position_m, ao.power_w, ao.history, "ao", name, ao.converged)
             if method == "ao+joint":
                 c = _joint_from(problem, c, "ao+joint")
-        if _feasible(problem, c.q, c.p):
+        if feasible(problem, c.q, c.p):
             cands.append(c)
             say(f"  {name}: {method} -> {avg_secrecy(problem, c.q, c.p):.6f} bps/Hz")
     if not cands:  # cannot happen with feasible starts; keep a defined, feasible answer anyway
