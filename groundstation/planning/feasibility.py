@@ -22,6 +22,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from groundstation.planning.trajectory import TIGHT_IPOPT_OPTS
+
 if TYPE_CHECKING:
     from groundstation.planning.problem import PlanProblem
 
@@ -68,15 +70,6 @@ def _speed_rows(q: ca.SX, step2: ca.SX) -> ca.SX:
     return ca.sum2(dq**2) / step2
 
 
-_OPTS = {
-    "ipopt.print_level": 0,
-    "print_time": False,
-    "ipopt.sb": "yes",
-    "ipopt.max_iter": 200,
-    "ipopt.tol": 1e-10,
-    "ipopt.constr_viol_tol": 1e-10,
-    "ipopt.bound_relax_factor": 0.0,
-}
 
 
 @lru_cache(maxsize=32)
@@ -86,7 +79,7 @@ def _gap_solver(n: int, end_at_rest: bool) -> ca.Function:
     f = ca.sum2((q[n - 1, :] - par[0:2].T) ** 2)
     g = ca.vertcat(_speed_rows(q, par[2]), dynamic_rows(q, par[3:], end_at_rest=end_at_rest))
     nlp = {"x": ca.reshape(q, -1, 1), "p": par, "f": f, "g": g}
-    return ca.nlpsol("end_gap", "ipopt", nlp, _OPTS)
+    return ca.nlpsol("end_gap", "ipopt", nlp, TIGHT_IPOPT_OPTS)
 
 
 @lru_cache(maxsize=32)
@@ -102,7 +95,7 @@ def _projection_solver(n: int, end_at_rest: bool) -> ca.Function:
         "f": f,
         "g": g,
     }
-    return ca.nlpsol("project", "ipopt", nlp, _OPTS)
+    return ca.nlpsol("project", "ipopt", nlp, TIGHT_IPOPT_OPTS)
 
 
 def _n_rows(n: int, end_at_rest: bool) -> int:

@@ -70,19 +70,23 @@ def surrogate_function(n: int) -> ca.Function:
     return ca.Function("surrogate", [x, p], [f, g])
 
 
+TIGHT_IPOPT_OPTS = {
+    "ipopt.print_level": 0,
+    "print_time": False,
+    "ipopt.sb": "yes",
+    "ipopt.max_iter": 200,
+    "ipopt.tol": 1e-10,
+    "ipopt.constr_viol_tol": 1e-10,
+    "ipopt.bound_relax_factor": 0.0,
+}
+"""Quiet IPOPT, tight tolerances, bounds not relaxed: the convex subproblems (the SCA step here,
+the end-gap and projection solves in feasibility.py)."""
+
+
 @lru_cache(maxsize=16)
 def _solver(n: int) -> ca.Function:
     x, p, f, g = _surrogate(n)
-    opts = {
-        "ipopt.print_level": 0,
-        "print_time": False,
-        "ipopt.sb": "yes",
-        "ipopt.max_iter": 200,
-        "ipopt.tol": 1e-10,
-        "ipopt.constr_viol_tol": 1e-10,
-        "ipopt.bound_relax_factor": 0.0,
-    }
-    return ca.nlpsol("traj_sca", "ipopt", {"x": x, "p": p, "f": f, "g": g}, opts)
+    return ca.nlpsol("traj_sca", "ipopt", {"x": x, "p": p, "f": f, "g": g}, TIGHT_IPOPT_OPTS)
 
 
 def surrogate_parameters(problem: PlanProblem, q_ref_m: NDArray, power_w: NDArray) -> NDArray:
