@@ -53,6 +53,7 @@ def streams(s: Session, say: Say) -> None:
             group = codec.STREAM_GROUP.get(req.msg_id)
             if group is not None:
                 groups.setdefault(group, []).append(req)
+                s.group_fallback.add(req.msg_id)
             fallback.append(name)
     # One request per group, at the fastest rate any of its messages needs: a group request
     # resets the rate of every message in the group (ArduCopter SITL and sim_vehicle alike).

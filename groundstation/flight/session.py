@@ -104,6 +104,7 @@ class Session:
         self._interrupts_seen = 0
         self._full_truth = False  # a SIM_STATE (with altitude and velocity) has arrived
         self._watched: list[StreamRequest] = []  # required streams re-requested while silent
+        self.group_fallback: set = set()  # msg ids obtained by REQUEST_DATA_STREAM (pre-flight)
         self._last_request_s: dict[int, float] = {}
 
     # ---------------------------------------------------------------- receive
@@ -203,7 +204,7 @@ class Session:
         the fastest rate any watched message of that group needs."""
         self.link.request_message_interval(s.msg_id, s.interval_s)
         group = codec.STREAM_GROUP.get(s.msg_id)
-        if group is not None and self.log.streams.get(s.msg_id.name) == "data stream group":
+        if group is not None and s.msg_id in self.group_fallback:
             self.link.request_data_stream(group, group_rate_hz(group, [*self._watched, s]))
         self._last_request_s[s.msg_id] = self.t_s
 
