@@ -33,6 +33,7 @@ from sim_vehicle.autopilot import (
 from sim_vehicle.boot import READY_TEXT, BootTimeline
 from sim_vehicle.clock import ClockMode, FreeRunPacer, LockstepGate
 from sim_vehicle.config import VehicleConfig
+from sim_vehicle.impairment import ImpairmentParams, LinkImpairment, datagram_class
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
@@ -62,6 +63,10 @@ CAPABILITIES = (
 )
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
 SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports (rate limit)
+# Lockstep with an impaired link: radio datagrams wait for the vehicle's clock, which a lockstep
+# vehicle holds between SIM_STEPs. A ground station that waits this long (wall) without granting
+# time is waiting for an answer (a COMMAND_ACK, a first heartbeat): what is queued goes through.
+HELD_FLUSH_WALL_S = 0.3
 
 
 class _VerifyingParser(mavlink.MAVLink):
@@ -141,6 +146,14 @@ class VehicleServer:
         self._last_idle_hb_wall = -math.inf
         self._step_target_us = 0
         self.pacer.anchor(0, time.monotonic())
+        # Link impairment (SIM_LINK_*) and the lockstep step sequence (SIM_STEP param2).
+        link_seed = int(self.params["SIM_LINK_SEED"]) or config.seed
+        self.link_imp = LinkImpairment(ImpairmentParams.from_params(self.params), seed=link_seed)
+        self._last_step_seq = 0  # the last SIM_STEP sequence number executed
+        self._in_step = False
+        self.steps_executed = 0
+        self.steps_repeated = 0  # repeats of the last seq: re-ACKed, not stepped
+        self.setpoints_received = 0
 
     # ------------------------------------------------------------------ links and sending
     @property
@@ -165,15 +178,35 @@ class VehicleServer:
             self.links[addr] = link
         return link
 
-    def _send(self, link: Link, msg) -> None:
+    def _send(self, link: Link, msg, *, clock: bool = False) -> None:
         buf = msg.pack(link.mav)
         # pack() does not advance the sequence number (MAVLink.send() would): receivers count
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
+        imp = self.link_imp
+        if not imp.params.active and not len(imp.down):
+            self._sendto(buf, link.addr)
+        elif clock:  # the SIM_STEP ACK: lost or duplicated, never delayed
+            for _ in range(imp.down.clock_copies()):
+                self._sendto(buf, link.addr)
+        else:
+            imp.down.offer(self.sim.t_s, (buf, link.addr), msg.get_msgId())
+            self._flush_down(self.sim.t_s)
+
+    def _sendto(self, buf: bytes, addr) -> None:
         try:
-            self.sock.sendto(buf, link.addr)
+            self.sock.sendto(buf, addr)
         except OSError:
             pass  # nobody listening (ICMP refused) or unreachable: UDP is fire and forget
+
+    def _flush_down(self, t_s: float | None) -> None:
+        for buf, addr in self.link_imp.down.due(t_s):
+            self._sendto(buf, addr)
+
+    def _deliver_up(self, t_s: float | None) -> None:
+        if len(self.link_imp.up):
+            for data, addr in self.link_imp.up.due(t_s):
+                self._handle_datagram(data, addr)
 
     def _send_all(self, msg) -> None:
         for link in list(self.links.values()):
@@ -348,6 +381,7 @@ class VehicleServer:
     # ------------------------------------------------------------------ time advance
     def _tick_and_emit(self) -> None:
         t0 = self.sim.t_s
+        self._deliver_up(t0)  # impaired link: what has reached the vehicle by now
         self.sim.tick()
         self._flush_texts()
         for text in self.boot.events(t0, self.sim.t_s):
@@ -373,6 +407,8 @@ class VehicleServer:
                 if gps_msg is None:
                     gps_msg = self.build(S.GPS_RAW_INT)
                 self._send(link, gps_msg)
+        if len(self.link_imp.down):
+            self._flush_down(self.sim.t_s)
 
     def advance_to(self, t_target_us: int) -> None:
         """Run physics ticks (emitting due streams) until sim time reaches t_target_us."""
@@ -388,28 +424,42 @@ class VehicleServer:
                 return
             except OSError:  # ICMP port unreachable from a previous send
                 continue
-            try:
-                msgs = self.parser.parse_buffer(data) or []
-            except mavlink.MAVError:
+            imp = self.link_imp
+            if not imp.params.active and not len(imp.up):
+                self._handle_datagram(data, addr)
                 continue
-            for msg in msgs:
-                if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
-                    continue
-                if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
-                    continue
-                link = self._link(addr)
-                self.handle(msg, link)
+            cls = datagram_class(data)
+            if cls == "clock":  # SIM_STEP: lost or duplicated, never delayed
+                for _ in range(imp.up.clock_copies()):
+                    self._handle_datagram(data, addr)
+            else:
+                imp.up.offer(self.sim.t_s, (data, addr), cls)
+                self._deliver_up(self.sim.t_s)
+
+    def _handle_datagram(self, data: bytes, addr) -> None:
+        try:
+            msgs = self.parser.parse_buffer(data) or []
+        except mavlink.MAVError:
+            return
+        for msg in msgs:
+            if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
+                continue
+            if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
+                continue
+            link = self._link(addr)
+            self.handle(msg, link)
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
         return ts in (0, self.sysid)
 
-    def _ack(self, link: Link, msg, command: int, result: int) -> None:
+    def _ack(self, link: Link, msg, command: int, result: int, result_param2: int = 0) -> None:
         self._send(
             link,
             self.parser.command_ack_encode(
-                command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+                command, result, 0, result_param2, msg.get_srcSystem(), msg.get_srcComponent()
             ),
+            clock=command == MAV_CMD_SIM_STEP,
         )
 
     def handle(self, msg, link: Link) -> None:
@@ -461,6 +511,7 @@ class VehicleServer:
                 yaw_rad=msg.yaw,
                 yaw_rate_radps=msg.yaw_rate,
             )
+            self.setpoints_received += 1
             sp = decode_setpoint(req, p_ned_m=sim.state.p_ned_m, yaw_rad=sim.state.yaw_rad)
             ap.setpoint(sp, sim.t_s, sim.state)
         elif t == "PARAM_REQUEST_LIST":
@@ -491,7 +542,7 @@ class VehicleServer:
         result = UNSUPPORTED
         after: Callable[[], None] | None = None
         if cmd == MAV_CMD_SIM_STEP:
-            self._sim_step(msg, link, p[0])
+            self._sim_step(msg, link, p[0], p[1])
             return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             arm = p[0] > 0.5
@@ -562,20 +613,39 @@ class VehicleServer:
                 iv = codec.rate_hz_to_interval_us(msg.req_message_rate)
                 link.streams.set_interval(mid, iv, self.sim.t_us)
 
-    def _sim_step(self, msg, link: Link, dt_s: float) -> None:
+    def _sim_step(self, msg, link: Link, dt_s: float, seq_param: float = 0.0) -> None:
+        """SIM_STEP(param1 = dt, param2 = sequence number). A sequence number (an integer >= 1,
+        exact in float32 up to 2^24) that is not newer than the last one executed is a repeat
+        (the ground station's retry after a lost ACK, or a duplicate): re-ACKed with that
+        number in result_param2, not stepped. 0 (or none): step unconditionally (older clients)."""
+        seq = int(_nz(seq_param)) if math.isfinite(_nz(seq_param)) else 0
+        if self._in_step:  # never nested (a SIM_STEP that came through a delayed path)
+            return
         if self.clock != ClockMode.LOCKSTEP and self.gate.first_step_wall_s is None:
-            self._ack(link, msg, MAV_CMD_SIM_STEP, DENIED)
+            self._ack(link, msg, MAV_CMD_SIM_STEP, DENIED, seq)
             return
         if not (math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
-            self._ack(link, msg, MAV_CMD_SIM_STEP, DENIED)
+            self._ack(link, msg, MAV_CMD_SIM_STEP, DENIED, seq)
+            return
+        if seq > 0 and seq <= self._last_step_seq:
+            self.steps_repeated += 1
+            self.gate.stepped(time.monotonic())
+            self._ack(link, msg, MAV_CMD_SIM_STEP, ACCEPTED, seq)
             return
         if self.clock != ClockMode.LOCKSTEP:
             self.clock = ClockMode.LOCKSTEP
             self.statustext(SEV_NOTICE, "Lockstep resumed")
         self.gate.stepped(time.monotonic())
         self._step_target_us = max(self._step_target_us, self.sim.t_us) + codec.s_to_us(dt_s)
-        self.advance_to(self._step_target_us)
-        self._ack(link, msg, MAV_CMD_SIM_STEP, ACCEPTED)
+        self._in_step = True
+        try:
+            self.advance_to(self._step_target_us)
+        finally:
+            self._in_step = False
+        self.steps_executed += 1
+        if seq > 0:
+            self._last_step_seq = seq
+        self._ack(link, msg, MAV_CMD_SIM_STEP, ACCEPTED, seq)
 
     def _ftp_nak(self, link: Link, msg) -> None:
         """No MAVFTP server: NAK every request (FileNotFound for opens) so that clients such as
@@ -625,6 +695,8 @@ class VehicleServer:
         except ParamError as e:
             self.statustext(4, str(e)[:50])
         self.sim.params_changed()
+        if name.startswith("SIM_LINK_"):
+            self.link_imp.set_params(ImpairmentParams.from_params(self.params))
         if name == "SIM_SPEEDUP":
             self.pacer.set_speedup(self.params["SIM_SPEEDUP"])
             self.pacer.anchor(self.sim.t_us, time.monotonic())
@@ -648,6 +720,12 @@ class VehicleServer:
                 self._last_idle_hb_wall = now
                 hb = self.build(S.HEARTBEAT)
                 self._send_all(hb)
+            last = self.gate.last_step_wall_s
+            if (len(self.link_imp.up) or len(self.link_imp.down)) and (
+                last is None or now - last >= HELD_FLUSH_WALL_S
+            ):  # the clock is held and the ground station waits: let the queues through
+                self._deliver_up(None)
+                self._flush_down(None)
             wait = max_wait_s
         else:
             target = self.pacer.target_us(now)
@@ -675,6 +753,14 @@ class VehicleServer:
         print(f"[{self.sim.t_s:9.2f} s] {v.summary()}", flush=True)
         self._send_all(self.parser.statustext_encode(SEV_NOTICE, v.statustext().encode()))
 
+    def link_report(self) -> str:
+        """The vehicle log's last line about its link (tools/link_table.py reads it)."""
+        return (
+            f"link: setpoints received {self.setpoints_received}; lockstep steps executed "
+            f"{self.steps_executed}, repeats re-ACKed {self.steps_repeated}, last seq "
+            f"{self._last_step_seq}; {self.link_imp.summary()}"
+        )
+
     def run(self, should_stop: Callable[[], bool]) -> None:
         self.statustext(SEV_INFO, "sim_vehicle ArduCopter V4.5.7 (simulated)")
         while not should_stop():
@@ -683,6 +769,7 @@ class VehicleServer:
     def close(self) -> None:
         if self.verifier is not None:  # the final counts, in the vehicle log
             print(f"[{self.sim.t_s:9.2f} s] {self.verifier.summary()}", flush=True)
+        print(f"[{self.sim.t_s:9.2f} s] {self.link_report()}", flush=True)
         self.sock.close()
 
 

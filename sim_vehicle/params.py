@@ -137,6 +137,16 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _p("SIM_GPS1_DROP_S", 1.0, False, 0.0, 60.0, "s", "outage duration"),
     _p("SIM_GPS1_OUT_T", 0.0, False, 0.0, 1e6, "s", "scheduled outage start, sim time since boot"),
     _p("SIM_GPS1_OUT_S", 0.0, False, 0.0, 600.0, "s", "scheduled outage duration (0: none)"),
+    # Link impairment, both directions, per datagram (sim_vehicle/impairment.py; ArduPilot SITL
+    # has SIM_UART_LOSS and the per-port SIM_Sn_PKT_LOSS / SIM_Sn_DELAY).
+    _p("SIM_LINK_LOSS", 0.0, False, 0.0, 100.0, "%", "datagram loss, each direction"),
+    _p("SIM_LINK_LAT_MS", 0.0, False, 0.0, 5000.0, "ms", "one-way latency (sim time)"),
+    _p("SIM_LINK_JIT_MS", 0.0, False, 0.0, 5000.0, "ms", "extra one-way delay, uniform 0..JIT"),
+    _p("SIM_LINK_DUP", 0.0, False, 0.0, 100.0, "%", "datagrams delivered twice"),
+    _p("SIM_LINK_REORD", 0.0, False, 0.0, 100.0, "%", "datagrams held 50 ms (overtaken)"),
+    _p("SIM_LINK_OUT_T", 0.0, False, 0.0, 1e6, "s", "link blackout start, sim time since boot"),
+    _p("SIM_LINK_OUT_S", 0.0, False, 0.0, 3600.0, "s", "link blackout duration (0: none)"),
+    _p("SIM_LINK_SEED", 0, True, 0, 16777215, "", "impairment seed (0: from --seed)"),
 )
 
 SPECS_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in PARAM_SPECS}

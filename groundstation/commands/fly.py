@@ -297,6 +297,7 @@ def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None)
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
         "vehicle_limits": log.vehicle_limits,
+        "lockstep": {"steps": log.lockstep_steps, "step_retries": log.lockstep_retries},
     }
 
 

@@ -46,7 +46,8 @@ class FlightConfig:
     vmax_mps: float = 30.0
     altitude_gain_per_s: float = 0.8
     heartbeat_timeout_wall_s: float = 3.0  # without a vehicle heartbeat (MAVLink convention)
-    step_timeout_wall_s: float = 2.0  # lockstep: to wait for a SIM_STEP ACK
+    step_timeout_wall_s: float = 2.0  # lockstep: to wait for a SIM_STEP ACK (retries included)
+    step_retry_wall_s: float = 0.05  # lockstep: resend the same SIM_STEP (same seq) this often
     ack_timeout_wall_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
     connect_timeout_wall_s: float = 20.0  # for the first heartbeat
     # Cold start of ArduCopter SITL (wiped parameters): 3D fix ~12 s, pre-arm ~27 s, EKF on GPS

@@ -59,6 +59,8 @@ class FlightLog:
     ready_s: float | None = None  # vehicle time since first heard when it was ready to arm
     vehicle_limits: dict[str, float] = field(default_factory=dict)  # as read from the vehicle
     params_before: dict[str, float] = field(default_factory=dict)  # what to restore
+    lockstep_steps: int = 0  # SIM_STEPs acknowledged (lockstep): the vehicle's executed steps
+    lockstep_retries: int = 0  # SIM_STEPs sent again (same seq) after no ACK in time
 
 
 # The record type that each requested stream produces (for the silence watch).
@@ -106,6 +108,7 @@ class Session:
         self._watched: list[StreamRequest] = []  # required streams re-requested while silent
         self.group_fallback: set = set()  # msg ids obtained by REQUEST_DATA_STREAM (pre-flight)
         self._last_request_s: dict[int, float] = {}
+        self._step_seq = 0  # the last SIM_STEP sequence number sent (1, 2, ...)
 
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
@@ -131,6 +134,11 @@ class Session:
         v = self.view
         t = self.link.latest_t_s if self.link.latest_t_s is not None else self.t_s
         if isinstance(rec, codec.CommandAck):
+            if (
+                rec.command == codec.Cmd.SIM_STEP
+                and rec.result_param2 not in (0, self._step_seq)
+            ):
+                return  # the ACK of an earlier step (a duplicate, or a retry's second ACK)
             self._acks[rec.command] = rec
             return
         v.last_seen_s[type(rec).__name__] = self.t_s
@@ -235,18 +243,30 @@ class Session:
         self.check_interrupt()
         target = self.t_s + dt_s
         if self.cfg.pacing is Pacing.LOCKSTEP:
+            # SIM_STEP and its ACK are the simulator's clock: over a lossy link either may be
+            # lost. The same step (same seq) is sent again every step_retry_wall_s; the vehicle
+            # executes a seq once and re-ACKs repeats, so a lost ACK never steps it twice.
             self._acks.pop(codec.Cmd.SIM_STEP, None)
-            self.link.sim_step(dt_s)
-            deadline = self.clock() + self.cfg.step_timeout_wall_s
+            self._step_seq += 1
+            self.link.sim_step(dt_s, self._step_seq)
+            now = self.clock()
+            deadline = now + self.cfg.step_timeout_wall_s
+            resend_at = now + self.cfg.step_retry_wall_s
             while codec.Cmd.SIM_STEP not in self._acks:
-                if self.clock() > deadline:
+                now = self.clock()
+                if now > deadline:
                     raise FlightAborted(
                         FlightStatus.VEHICLE_LOST,
                         "the vehicle did not acknowledge SIM_STEP within "
                         f"{self.cfg.step_timeout_wall_s} s",
                     )
-                self.pump(0.05)
+                if now >= resend_at:
+                    self.link.sim_step(dt_s, self._step_seq)
+                    self.log.lockstep_retries += 1
+                    resend_at = now + self.cfg.step_retry_wall_s
+                self.pump(min(0.05, self.cfg.step_retry_wall_s))
             ack = self._acks.pop(codec.Cmd.SIM_STEP)
+            self.log.lockstep_steps += 1
             if ack.result != codec.AckResult.ACCEPTED:
                 raise FlightAborted(
                     FlightStatus.COMMAND_REJECTED,

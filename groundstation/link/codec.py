@@ -229,6 +229,7 @@ class LandedState:
 class CommandAck:
     command: int
     result: int
+    result_param2: int = 0  # SIM_STEP: the step's sequence number, echoed
 
     @property
     def result_name(self) -> str:
@@ -419,7 +420,11 @@ def decode(msg, latest_t_s: float | None, *, boot_s: float | None = None) -> Tel
     if kind == "EXTENDED_SYS_STATE":
         return LandedState(t_s=latest_t_s, landed_state=int(msg.landed_state))
     if kind == "COMMAND_ACK":
-        return CommandAck(command=int(msg.command), result=int(msg.result))
+        return CommandAck(
+            command=int(msg.command),
+            result=int(msg.result),
+            result_param2=int(getattr(msg, "result_param2", 0) or 0),
+        )
     if kind == "STATUSTEXT":
         return StatusText(severity=int(msg.severity), text=str(msg.text))
     return None

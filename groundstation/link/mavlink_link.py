@@ -161,9 +161,11 @@ class MavlinkLink:
     def land(self) -> None:
         self.command_long(codec.Cmd.NAV_LAND)
 
-    def sim_step(self, dt_s: float) -> None:
-        """Lockstep only: ask the simulated vehicle to advance its clock by ``dt_s``."""
-        self.command_long(codec.SIM_STEP_COMMAND, dt_s)
+    def sim_step(self, dt_s: float, seq: int = 0) -> None:
+        """Lockstep only: ask the simulated vehicle to advance its clock by ``dt_s``. ``seq``
+        (param2, >= 1) numbers the step: a repeat of the last one executed is re-ACKed (seq in
+        COMMAND_ACK.result_param2) without stepping again, so a lost ACK can be retried."""
+        self.command_long(codec.SIM_STEP_COMMAND, dt_s, seq)
 
     def send_velocity(self, t_s: float, v_ned_mps) -> None:
         """A velocity-only SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED frame, yaw ignored)."""

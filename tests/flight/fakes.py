@@ -52,6 +52,10 @@ class FakeLink:
         self.gps_fix_type = 3
         self.position_until_s = math.inf  # GLOBAL_POSITION_INT / GPS stop after this
         self.step_ack_until_s = math.inf  # SIM_STEP no longer ACKed after this (vehicle dies)
+        self.lose_steps: set[int] = set()  # seqs whose first SIM_STEP is lost
+        self.lose_acks: set[int] = set()  # seqs whose first SIM_STEP ACK is lost
+        self.last_step_seq = 0
+        self.steps_executed = 0
         self.mode_change_at_s: tuple[float, str] | None = None  # the pilot switches mode
         self.ekf_flags: int | None = None  # send EKF_STATUS_REPORT with these flags
         self.ekf_ready_at_s = 0.0  # ... and with EKF_FLIGHT_READY from this time
@@ -156,14 +160,27 @@ class FakeLink:
                 self.params[name] = float(value)
             self._queue.append(self._param(name))
 
-    def sim_step(self, dt_s: float) -> None:
+    def sim_step(self, dt_s: float, seq: int = 0) -> None:
+        """As sim_vehicle: a seq not newer than the last executed is re-ACKed, not stepped.
+        ``lose_steps`` / ``lose_acks``: seqs whose first SIM_STEP / first ACK is lost."""
         self.stats.sent["SIM_STEP"] += 1
         if self.t_s >= self.step_ack_until_s:
             return  # dead: no telemetry, no ACK
-        self.t_s = round(self.t_s + dt_s, 9)
-        self._physics(dt_s)
-        self._telemetry()
-        self._queue.append(codec.CommandAck(command=int(codec.Cmd.SIM_STEP), result=ACCEPTED))
+        if seq in self.lose_steps:
+            self.lose_steps.discard(seq)
+            return
+        if not (seq > 0 and seq <= self.last_step_seq):
+            self.t_s = round(self.t_s + dt_s, 9)
+            self._physics(dt_s)
+            self._telemetry()
+            self.steps_executed += 1
+            self.last_step_seq = max(self.last_step_seq, seq)
+        if seq in self.lose_acks:
+            self.lose_acks.discard(seq)
+            return
+        self._queue.append(
+            codec.CommandAck(command=int(codec.Cmd.SIM_STEP), result=ACCEPTED, result_param2=seq)
+        )
 
     # ---------------------------------------------------------------- the vehicle
     def _home_set(self) -> bool:
