@@ -236,6 +236,44 @@ class SensorsSection:
         "int", lambda n: 1 <= n <= 50, "a GPS rate in whole Hz within [1, 50]", 5
     )
     gps_lag_s: float = _num("a GPS latency in s within [0, 1]", lambda x: 0 <= x <= 1, 0.1)
+    # a scheduled GPS outage of the child vehicle (SIM_GPS1_OUT_T / SIM_GPS1_OUT_S)
+    gps_outage_start_s: float = _num(
+        "a GPS outage start in s of vehicle time since boot within [0, 1e6]",
+        lambda x: 0 <= x <= 1e6,
+        0.0,
+    )
+    gps_outage_s: float = _num(
+        "a GPS outage duration in s within [0, 600] (0: none)", lambda x: 0 <= x <= 600, 0.0
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class LinkSection:
+    """``[link]``: impairment of the child vehicle's MAVLink link, both directions (sim-vehicle's
+    SIM_LINK_* parameters; docs/links.md). All zero: a perfect loopback link."""
+
+    loss_pct: float = _num(
+        "a datagram loss in percent within [0, 100]", lambda x: 0 <= x <= 100, 0.0
+    )
+    latency_ms: float = _num(
+        "a one-way latency in ms within [0, 5000]", lambda x: 0 <= x <= 5000, 0.0
+    )
+    jitter_ms: float = _num("a jitter in ms within [0, 5000]", lambda x: 0 <= x <= 5000, 0.0)
+    dup_pct: float = _num("a duplication in percent within [0, 100]", lambda x: 0 <= x <= 100, 0.0)
+    reorder_pct: float = _num(
+        "a reordering in percent within [0, 100]", lambda x: 0 <= x <= 100, 0.0
+    )
+    outage_start_s: float = _num(
+        "a blackout start in s of vehicle time since boot within [0, 1e6]",
+        lambda x: 0 <= x <= 1e6,
+        0.0,
+    )
+    outage_s: float = _num(
+        "a blackout duration in s within [0, 3600] (0: none)", lambda x: 0 <= x <= 3600, 0.0
+    )
+    seed: int = _spec(
+        "int", lambda n: 0 <= n < 2**24, "an integer seed within [0, 2^24) (0: wind.seed)", 0
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -285,6 +323,7 @@ class Mission:
     estimation: EstimationSection = field(default_factory=EstimationSection)
     wind: WindSection = field(default_factory=WindSection)
     sensors: SensorsSection = field(default_factory=SensorsSection)
+    link: LinkSection = field(default_factory=LinkSection)
     autopilot_params: AutopilotParamsSection = field(default_factory=AutopilotParamsSection)
     source: str = ""
 
@@ -430,6 +469,7 @@ _SECTION_TYPES: dict[str, type] = {
     "estimation": EstimationSection,
     "wind": WindSection,
     "sensors": SensorsSection,
+    "link": LinkSection,
 }
 
 

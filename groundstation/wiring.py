@@ -165,6 +165,7 @@ def vehicle_params(m: Mission) -> list[str]:
         f"SIM_DRAG_COEF={v.drag_per_s}",
         f"SIM_VEL_MAX={v.command_limit_mps}",
         f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+        *link_params(m),
     ]
     if v.flavour == "arducopter":
         return [
@@ -183,6 +184,25 @@ def vehicle_params(m: Mission) -> list[str]:
         f"PSC_VELXY_P={v.velocity_gain_per_s}",
         *(stamp if m.estimation.gps_stamp == "received" else []),
     ]
+
+
+def link_params(m: Mission) -> list[str]:
+    """``[link]`` and the GPS outage -> sim-vehicle's SIM_LINK_* / SIM_GPS1_OUT_* (only those
+    set: a clean mission passes none)."""
+    ln, s = m.link, m.sensors
+    pairs = (
+        ("SIM_LINK_LOSS", ln.loss_pct),
+        ("SIM_LINK_LAT_MS", ln.latency_ms),
+        ("SIM_LINK_JIT_MS", ln.jitter_ms),
+        ("SIM_LINK_DUP", ln.dup_pct),
+        ("SIM_LINK_REORD", ln.reorder_pct),
+        ("SIM_LINK_OUT_T", ln.outage_start_s),
+        ("SIM_LINK_OUT_S", ln.outage_s),
+        ("SIM_LINK_SEED", ln.seed),
+        ("SIM_GPS1_OUT_T", s.gps_outage_start_s),
+        ("SIM_GPS1_OUT_S", s.gps_outage_s),
+    )
+    return [f"{name}={value:g}" for name, value in pairs if value]
 
 
 TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))

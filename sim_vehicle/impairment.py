@@ -87,7 +87,9 @@ class ImpairmentParams:
         )
 
     def blacked_out(self, t_s: float) -> bool:
-        return self.outage_s > 0 and self.outage_start_s <= t_s < self.outage_start_s + self.outage_s
+        return (
+            self.outage_s > 0 and self.outage_start_s <= t_s < self.outage_start_s + self.outage_s
+        )
 
 
 @dataclass

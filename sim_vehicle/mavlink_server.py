@@ -12,6 +12,7 @@ import select
 import socket
 import struct
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -67,6 +68,9 @@ SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports 
 # vehicle holds between SIM_STEPs. A ground station that waits this long (wall) without granting
 # time is waiting for an answer (a COMMAND_ACK, a first heartbeat): what is queued goes through.
 HELD_FLUSH_WALL_S = 0.3
+# The simulator's instrumentation, not radio traffic: the TRUE state and wind (ground truth for
+# the metrics, never for control) bypass the link impairment, so the metrics stay honest.
+INSTRUMENTATION_IDS = frozenset((S.SIM_STATE, S.WIND))
 
 
 class _VerifyingParser(mavlink.MAVLink):
@@ -153,7 +157,8 @@ class VehicleServer:
         self._in_step = False
         self.steps_executed = 0
         self.steps_repeated = 0  # repeats of the last seq: re-ACKed, not stepped
-        self.setpoints_received = 0
+        self.setpoints_received = 0  # distinct ones (_count_setpoint)
+        self._recent_setpoints: deque[int] = deque(maxlen=16)
 
     # ------------------------------------------------------------------ links and sending
     @property
@@ -184,7 +189,7 @@ class VehicleServer:
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
         imp = self.link_imp
-        if not imp.params.active and not len(imp.down):
+        if (not imp.params.active and not len(imp.down)) or msg.get_msgId() in INSTRUMENTATION_IDS:
             self._sendto(buf, link.addr)
         elif clock:  # the SIM_STEP ACK: lost or duplicated, never delayed
             for _ in range(imp.down.clock_copies()):
@@ -511,7 +516,7 @@ class VehicleServer:
                 yaw_rad=msg.yaw,
                 yaw_rate_radps=msg.yaw_rate,
             )
-            self.setpoints_received += 1
+            self._count_setpoint(int(msg.time_boot_ms))
             sp = decode_setpoint(req, p_ned_m=sim.state.p_ned_m, yaw_rad=sim.state.yaw_rad)
             ap.setpoint(sp, sim.t_s, sim.state)
         elif t == "PARAM_REQUEST_LIST":
@@ -752,6 +757,14 @@ class VehicleServer:
         self._reported_rejects = v.rejects.total()
         print(f"[{self.sim.t_s:9.2f} s] {v.summary()}", flush=True)
         self._send_all(self.parser.statustext_encode(SEV_NOTICE, v.statustext().encode()))
+
+    def _count_setpoint(self, time_boot_ms: int) -> None:
+        """Distinct setpoints received: copies of one (the same time_boot_ms, a ground station's
+        redundancy over a lossy link, or a duplicate) count once; time 0 always counts."""
+        if time_boot_ms and time_boot_ms in self._recent_setpoints:
+            return
+        self._recent_setpoints.append(time_boot_ms)
+        self.setpoints_received += 1
 
     def link_report(self) -> str:
         """The vehicle log's last line about its link (tools/link_table.py reads it)."""

@@ -91,7 +91,6 @@ class Estimate:
         )
 
 
-
 @dataclass(frozen=True)
 class _Snapshot:
     """Everything the filter is, at one time; restored to replay out-of-sequence events."""

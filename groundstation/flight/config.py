@@ -48,6 +48,14 @@ class FlightConfig:
     heartbeat_timeout_wall_s: float = 3.0  # without a vehicle heartbeat (MAVLink convention)
     step_timeout_wall_s: float = 2.0  # lockstep: to wait for a SIM_STEP ACK (retries included)
     step_retry_wall_s: float = 0.05  # lockstep: resend the same SIM_STEP (same seq) this often
+    # Over a lossy link (the vehicle's sequence numbers show loss) each setpoint goes out in
+    # copies until all copies are lost at most this often (Session.setpoint_copies).
+    setpoint_loss_goal: float = 0.01
+    max_setpoint_copies: int = 4
+    # Latency compensation: commands take effect command_delay_s (TIMESYNC, median of the last 5)
+    # after their stamp; the EKF and the MPC are told so. Below the minimum: 0 (a clean link).
+    min_command_delay_s: float = 0.02
+    max_command_delay_s: float = 2.0
     ack_timeout_wall_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
     connect_timeout_wall_s: float = 20.0  # for the first heartbeat
     # Cold start of ArduCopter SITL (wiped parameters): 3D fix ~12 s, pre-arm ~27 s, EKF on GPS

@@ -49,8 +49,17 @@ def fly_mission(
         t = s.t_s
         est = s.estimator.estimate(t)
         ref = reference_m(k)
+        # Latency compensation: this command takes effect delay_s later (Session, TIMESYNC), so
+        # the controller plans from the state predicted to then, on the reference of then.
+        delay_s = s.command_delay_s
+        k_ctl, est_ctl = k, est
+        if delay_s > 0:
+            k_ctl, est_ctl = k + round(delay_s / cfg.dt_s), s.estimator.estimate(t + delay_s)
         d = policy.decide(
-            t_s=t, mode=s.view.mode, estimate=est, command=lambda e, k=k: controller.command(k, e)
+            t_s=t,
+            mode=s.view.mode,
+            estimate=est_ctl,
+            command=lambda e, k=k_ctl: controller.command(k, e),
         )
         if d.abort is not None:
             raise FlightAborted(*d.abort)
@@ -58,8 +67,8 @@ def fly_mission(
             s.event("hold: no usable estimate (zero velocity)")
             if est is not None and len(log.events) < 200:
                 log.events.append(f"t={t:.1f} s: estimator degraded, holding")
-        s.link.send_velocity(t, d.v_cmd_ned_mps)
-        s.estimator.on_command(t, d.v_cmd_ned_mps)
+        s.send_setpoint(t, d.v_cmd_ned_mps)  # in copies over a lossy link
+        s.estimator.on_command(t + delay_s, d.v_cmd_ned_mps)
         controller.sent(d.v_cmd_ned_mps)
         _log_tick(s, k, n_ticks, t, ref, est, d)
         if replanner is not None and k < n_ticks:

@@ -109,6 +109,9 @@ class Session:
         self.group_fallback: set = set()  # msg ids obtained by REQUEST_DATA_STREAM (pre-flight)
         self._last_request_s: dict[int, float] = {}
         self._step_seq = 0  # the last SIM_STEP sequence number sent (1, 2, ...)
+        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> t_s when sent
+        self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
+        self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
@@ -133,11 +136,11 @@ class Session:
     def _handle(self, rec) -> None:
         v = self.view
         t = self.link.latest_t_s if self.link.latest_t_s is not None else self.t_s
+        if isinstance(rec, codec.TimeSync):
+            self._on_timesync(rec)
+            return
         if isinstance(rec, codec.CommandAck):
-            if (
-                rec.command == codec.Cmd.SIM_STEP
-                and rec.result_param2 not in (0, self._step_seq)
-            ):
+            if rec.command == codec.Cmd.SIM_STEP and rec.result_param2 not in (0, self._step_seq):
                 return  # the ACK of an earlier step (a duplicate, or a retry's second ACK)
             self._acks[rec.command] = rec
             return
@@ -191,12 +194,38 @@ class Session:
         if self.t_s - self._hb_sim_s >= 1.0 or now - self._hb_wall_s >= 1.0:
             self.link.send_heartbeat()
             self._hb_sim_s, self._hb_wall_s = self.t_s, now
+            self._send_timesync()
         if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
             if now - self.link.last_heartbeat_wall_s > self.cfg.heartbeat_timeout_wall_s:
                 raise FlightAborted(
                     FlightStatus.VEHICLE_LOST,
                     f"no heartbeat from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
                 )
+
+    # ---------------------------------------------------------------- latency
+    def _send_timesync(self) -> None:
+        """TIMESYNC with ts1 = our idea of the vehicle's clock now (``t_s``): the vehicle answers
+        with its clock when it handled it (tc1), so tc1 - ts1 is how much later than its stamp
+        a command we send now takes effect (uplink latency in lockstep; in real time also the
+        age of the telemetry our clock follows). Links without TIMESYNC: delay stays 0."""
+        send = getattr(self.link, "send_timesync", None)
+        if send is None:
+            return
+        ts1 = max(1, round(self.t_s * 1e9))
+        if len(self._timesync_sent) > 32:
+            self._timesync_sent.clear()
+        self._timesync_sent[ts1] = self.t_s
+        send(ts1)
+
+    def _on_timesync(self, rec: codec.TimeSync) -> None:
+        if rec.tc1_ns == 0 or self._timesync_sent.pop(rec.ts1_ns, None) is None:
+            return  # the vehicle's own request, or not an answer to ours
+        delay = (rec.tc1_ns - rec.ts1_ns) * 1e-9
+        if not (0.0 <= delay <= self.cfg.max_command_delay_s):
+            return
+        self._delays_s = [*self._delays_s[-4:], delay]
+        d = float(np.median(self._delays_s))
+        self.command_delay_s = d if d >= self.cfg.min_command_delay_s else 0.0
 
     # ---------------------------------------------------------------- streams
     def watch_streams(self, streams: list[StreamRequest]) -> None:
@@ -229,6 +258,27 @@ class Session:
                 self.request_stream(s)
 
     # ---------------------------------------------------------------- time
+    def send_setpoint(self, t_s: float, v_ned_mps) -> int:
+        """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent."""
+        n = self.setpoint_copies()
+        for _ in range(n):
+            self.link.send_velocity(t_s, v_ned_mps)
+        return n
+
+    def setpoint_copies(self) -> int:
+        """How many copies of each setpoint to send so that, at the datagram loss the vehicle's
+        own sequence numbers show (downlink; the uplink is taken to be as lossy), all are lost
+        at most ``setpoint_loss_goal`` of the time: p^n <= goal, n <= ``max_setpoint_copies``.
+        A lost setpoint is worse than a late one: the vehicle keeps the previous target while
+        the estimator's model flies the new one, and its velocity innovations get gated."""
+        st = self.link.stats
+        seen = st.lost + st.received_total
+        if st.lost <= 0 or seen < 50:
+            return 1
+        p = min(st.lost / seen, 0.95)
+        n = math.ceil(math.log(self.cfg.setpoint_loss_goal) / math.log(p))
+        return max(1, min(n, self.cfg.max_setpoint_copies))
+
     def request_interrupt(self) -> None:
         """From a signal handler: stop at the next step (see ``check_interrupt``)."""
         self._interrupts += 1

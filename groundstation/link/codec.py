@@ -237,6 +237,15 @@ class CommandAck:
 
 
 @dataclass(frozen=True, kw_only=True)
+class TimeSync:
+    """A TIMESYNC: a reply (``tc1_ns`` != 0) carries the vehicle's clock when it answered and
+    echoes our ``ts1_ns``; a request from the vehicle has ``tc1_ns`` 0."""
+
+    tc1_ns: int
+    ts1_ns: int
+
+
+@dataclass(frozen=True, kw_only=True)
 class StatusText:
     severity: int
     text: str
@@ -298,6 +307,7 @@ Telemetry = (
     | SysStatus
     | EkfStatus
     | ParamValue
+    | TimeSync
 )
 
 BOOT_MS_WRAP = 1 << 32  # time_boot_ms is a uint32: it wraps after 49.7 days
@@ -427,6 +437,8 @@ def decode(msg, latest_t_s: float | None, *, boot_s: float | None = None) -> Tel
         )
     if kind == "STATUSTEXT":
         return StatusText(severity=int(msg.severity), text=str(msg.text))
+    if kind == "TIMESYNC":
+        return TimeSync(tc1_ns=int(msg.tc1), ts1_ns=int(msg.ts1))
     return None
 
 

@@ -167,6 +167,11 @@ class MavlinkLink:
         COMMAND_ACK.result_param2) without stepping again, so a lost ACK can be retried."""
         self.command_long(codec.SIM_STEP_COMMAND, dt_s, seq)
 
+    def send_timesync(self, ts1_ns: int) -> None:
+        """A TIMESYNC request (tc1 = 0): the vehicle answers with its clock and echoes ts1."""
+        self._conn.mav.timesync_send(0, int(ts1_ns))
+        self.stats.sent["TIMESYNC"] += 1
+
     def send_velocity(self, t_s: float, v_ned_mps) -> None:
         """A velocity-only SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED frame, yaw ignored)."""
         self._conn.mav.set_position_target_local_ned_send(
