@@ -327,6 +327,9 @@ def fly_session(
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
+            if status is FlightStatus.VEHICLE_LOST and "no heartbeat" in reason:
+                reason = f"{reason}; {session.after_link_loss()}"  # what its failsafe did
+                say(reason)
             session.event(f"abort: {status.value}: {reason}")
             if status is FlightStatus.INTERRUPTED:
                 say("landing the vehicle (interrupt again to leave it to its failsafe)")

@@ -47,7 +47,10 @@ class FlightConfig:
     altitude_gain_per_s: float = 0.8
     heartbeat_timeout_wall_s: float = 3.0  # without a vehicle heartbeat (MAVLink convention)
     step_timeout_wall_s: float = 2.0  # lockstep: to wait for a SIM_STEP ACK (retries included)
-    step_retry_wall_s: float = 0.05  # lockstep: resend the same SIM_STEP (same seq) this often
+    step_retry_wall_s: float = 0.03  # lockstep: resend the same SIM_STEP (same seq) this often
+    # After the vehicle is lost (no heartbeat) in real time: keep listening this long (wall,
+    # divided by the speed-up) for the link to come back, and report what the vehicle did.
+    link_loss_watch_wall_s: float = 20.0
     # Over a lossy link (the vehicle's sequence numbers show loss) each setpoint goes out in
     # copies until all copies are lost at most this often (Session.setpoint_copies).
     setpoint_loss_goal: float = 0.01

@@ -202,6 +202,31 @@ class Session:
                     f"no heartbeat from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
                 )
 
+    def after_link_loss(self) -> str:
+        """After VEHICLE_LOST by heartbeat silence: listen (sending nothing) until the vehicle's
+        heartbeat returns or ``link_loss_watch_wall_s``; say what it was doing then (its own
+        failsafe: ArduCopter's FS_GCS_ENABLE acts after FS_GCS_TIMEOUT, 5 s by default)."""
+        lost_wall = self.link.last_heartbeat_wall_s
+        n_texts = len(self.view.status_texts)
+        end = self.clock() + self.cfg.link_loss_watch_wall_s / max(self.cfg.speedup, 1e-9)
+        while self.clock() < end:
+            for rec in self.link.poll(0.05):
+                self._handle(rec)
+            if self.link.last_heartbeat_wall_s != lost_wall and self.view.heartbeat is not None:
+                hb = self.view.heartbeat
+                gap = self.link.last_heartbeat_wall_s - (lost_wall or 0.0)
+                state = "CRITICAL (failsafe)" if hb.system_status == 5 else "not in failsafe"
+                texts = self.view.status_texts[n_texts:]
+                said = f", said {texts[-1]!r}" if texts else ""
+                return (
+                    f"the link came back after {gap:.1f} s (wall): the vehicle was in "
+                    f"{hb.mode_name}, {'armed' if hb.armed else 'disarmed'}, {state}{said}"
+                )
+        return (
+            f"the link did not come back within {self.cfg.link_loss_watch_wall_s:g} s: "
+            "the vehicle is left to its own failsafe"
+        )
+
     # ---------------------------------------------------------------- latency
     def _send_timesync(self) -> None:
         """TIMESYNC with ts1 = our idea of the vehicle's clock now (``t_s``): the vehicle answers

@@ -50,5 +50,6 @@ def test_steps_never_acknowledged_still_end_in_vehicle_lost(tmp_path):
     assert out.status is FlightStatus.VEHICLE_LOST
     assert "did not acknowledge SIM_STEP within 2.0 s" in out.reason
     assert f.clock.t - wall0 == pytest.approx(2.0, abs=0.2)
-    # retried every 0.05 s meanwhile, a bounded number of times
-    assert 30 <= f.log.lockstep_retries <= 41
+    # retried every step_retry_wall_s meanwhile, a bounded number of times
+    expected = f.cfg.step_timeout_wall_s / f.cfg.step_retry_wall_s
+    assert expected - 3 <= f.log.lockstep_retries <= expected + 1
