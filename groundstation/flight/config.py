@@ -55,6 +55,8 @@ class FlightConfig:
     # copies until all copies are lost at most this often (Session.setpoint_copies).
     setpoint_loss_goal: float = 0.01
     max_setpoint_copies: int = 4
+    command_fail_goal: float = 1e-3  # over a lossy link: tries per command (Session.command_tries)
+    max_command_tries: int = 16
     # Latency compensation: commands take effect command_delay_s (TIMESYNC, median of the last 5)
     # after their stamp; the EKF and the MPC are told so. Below the minimum: 0 (a clean link).
     min_command_delay_s: float = 0.02

@@ -296,13 +296,29 @@ class Session:
         at most ``setpoint_loss_goal`` of the time: p^n <= goal, n <= ``max_setpoint_copies``.
         A lost setpoint is worse than a late one: the vehicle keeps the previous target while
         the estimator's model flies the new one, and its velocity innovations get gated."""
-        st = self.link.stats
-        seen = st.lost + st.received_total
-        if st.lost <= 0 or seen < 50:
+        p = self.observed_loss()
+        if p <= 0:
             return 1
-        p = min(st.lost / seen, 0.95)
         n = math.ceil(math.log(self.cfg.setpoint_loss_goal) / math.log(p))
         return max(1, min(n, self.cfg.max_setpoint_copies))
+
+    def observed_loss(self) -> float:
+        """The share of the vehicle's messages missing from its sequence numbers (0 until 50
+        have been accounted for)."""
+        st = self.link.stats
+        seen = st.lost + st.received_total
+        return 0.0 if st.lost <= 0 or seen < 50 else min(st.lost / seen, 0.95)
+
+    def command_tries(self) -> int:
+        """Tries per command: 3 (MAVSDK's convention) on a clean link; over a lossy one enough
+        that a command and its ACK (both lost with the observed loss p) all fail at most
+        ``command_fail_goal`` of the time, up to ``max_command_tries``."""
+        p = self.observed_loss()
+        q = 1.0 - (1.0 - p) ** 2  # a round trip fails
+        if q <= 0:
+            return 3
+        n = math.ceil(math.log(self.cfg.command_fail_goal) / math.log(q))
+        return max(3, min(n, self.cfg.max_command_tries))
 
     def request_interrupt(self) -> None:
         """From a signal handler: stop at the next step (see ``check_interrupt``)."""
@@ -405,8 +421,10 @@ class Session:
         return None
 
     def command(self, what: str, send: Callable[[], None], command_id: int) -> None:
-        """Send a command and wait for its ACK (3 tries); anything but ACCEPTED aborts."""
-        for _ in range(3):
+        """Send a command and wait for its ACK (``command_tries``); anything but ACCEPTED
+        aborts."""
+        tries = self.command_tries()
+        for _ in range(tries):
             ack = self.command_result(send, command_id)
             if ack is None:
                 continue
@@ -415,4 +433,6 @@ class Session:
                 return
             hint = f" ({self.view.status_texts[-1]})" if self.view.status_texts else ""
             raise FlightAborted(FlightStatus.COMMAND_REJECTED, f"{what}: {ack.result_name}{hint}")
-        raise FlightAborted(FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after 3 tries")
+        raise FlightAborted(
+            FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after {tries} tries"
+        )

@@ -1,0 +1,43 @@
+"""The spine over a lossy, slow link (issue 13 item 3): `groundstation fly` with its sim-vehicle
+child, lockstep, `[link]` loss 20 % and latency 100 ms (sim-vehicle's SIM_LINK_*).
+
+Lockstep survives it: lost SIM_STEPs and lost ACKs are retried with the same sequence number and
+the vehicle executes each step once, so its step count equals the ground station's; the flown
+secrecy stays within 2 % of the clean flight's (the issue's goal).
+"""
+
+from __future__ import annotations
+
+import re
+
+from flying import fly
+
+# Clean lockstep flight of missions/paper.toml (tests/test_fly_loopback.py, README): flown
+# 2.7574 bps/Hz. This flight measured 2.7527 (99.83 % of it), RMSE 1.38 m, EKF 0.25 m.
+CLEAN_FLOWN_BPS_HZ = 2.7574
+LINK_RE = re.compile(
+    r"link: setpoints received (\d+); lockstep steps executed (\d+), repeats re-ACKed (\d+), "
+    r"last seq (\d+); link impairment: received offered (\d+), delivered (\d+), lost (\d+)"
+)
+
+
+def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_path):
+    r, run_dir, s = fly(
+        tmp_path, "--set", "link.loss_pct=20", "--set", "link.latency_ms=100", timeout=400
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
+    m = LINK_RE.findall((run_dir / "vehicle.log").read_text())
+    assert m, "no link report in vehicle.log"
+    received, executed, repeats, last_seq, up_offered, _, up_lost = map(int, m[-1])
+    # no double step, none skipped: every sequence number executed once, and as many steps as
+    # the ground station had acknowledged
+    assert executed == last_seq == s["lockstep"]["steps"], (m[-1], s["lockstep"])
+    # the loss was real and the retry exercised: lost ACKs were repeats, re-ACKed
+    assert repeats > 0 and s["lockstep"]["step_retries"] >= repeats
+    assert 0.15 < up_lost / up_offered < 0.25
+    # setpoints go out in copies over a lossy link: few are lost altogether (measured 3 of 622)
+    assert received >= 0.97 * s["setpoints_sent"], (received, s["setpoints_sent"])
+    # the goal: within 2 % of the clean flight's flown secrecy
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * CLEAN_FLOWN_BPS_HZ, s
+    assert s["tracking_rmse_m"] <= 1.38 * 1.5, s["tracking_rmse_m"]
