@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import re
 
-from flying import fly
+from flying import ROOT, fly
 
 # Clean lockstep flight of missions/paper.toml (tests/test_fly_loopback.py, README): flown
 # 2.7574 bps/Hz. This flight measured 2.7527 (99.83 % of it), RMSE 1.38 m, EKF 0.25 m.
@@ -41,3 +41,34 @@ def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_
     # the goal: within 2 % of the clean flight's flown secrecy
     assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * CLEAN_FLOWN_BPS_HZ, s
     assert s["tracking_rmse_m"] <= 1.38 * 1.5, s["tracking_rmse_m"]
+
+
+def test_the_link_section_maps_to_the_vehicle_and_bad_values_get_one_line():
+    import pytest
+
+    from groundstation.mission import MissionError, load_mission
+    from groundstation.wiring import vehicle_params
+
+    clean = load_mission(ROOT / "missions" / "paper.toml")
+    assert not [p for p in vehicle_params(clean) if p.startswith(("SIM_LINK", "SIM_GPS1_OUT"))]
+    m = load_mission(
+        ROOT / "missions" / "paper.toml",
+        [
+            "link.loss_pct=20", "link.latency_ms=100", "link.jitter_ms=5", "link.dup_pct=1",
+            "link.reorder_pct=2", "link.outage_start_s=40", "link.outage_s=10",
+            "sensors.gps_outage_start_s=45", "sensors.gps_outage_s=10",
+        ],
+    )  # fmt: skip
+    got = [p for p in vehicle_params(m) if p.startswith(("SIM_LINK", "SIM_GPS1_OUT"))]
+    assert got == [
+        "SIM_LINK_LOSS=20", "SIM_LINK_LAT_MS=100", "SIM_LINK_JIT_MS=5", "SIM_LINK_DUP=1",
+        "SIM_LINK_REORD=2", "SIM_LINK_OUT_T=40", "SIM_LINK_OUT_S=10",
+        "SIM_GPS1_OUT_T=45", "SIM_GPS1_OUT_S=10",
+    ]  # fmt: skip
+    with pytest.raises(MissionError) as e:
+        load_mission(ROOT / "missions" / "paper.toml", ["link.loss_pct=120"])
+    assert str(e.value) == (
+        "link.loss_pct = 120: expected a datagram loss in percent within [0, 100]"
+    )
+    with pytest.raises(MissionError, match=r"^link.latency: unknown key; expected one of"):
+        load_mission(ROOT / "missions" / "paper.toml", ["link.latency=5"])
