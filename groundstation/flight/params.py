@@ -18,7 +18,7 @@ def _same(a: float, b: float) -> bool:
 def _wait_s(s: Session) -> float:
     """Per try: twice the ACK wait (1 s with the child vehicle, 3 s with --connect, where a
     proxy's own parameter download or a telemetry backlog may share the link)."""
-    return 2.0 * s.cfg.ack_timeout_wall_s
+    return 2.0 * s.ack_timeout_s()  # slower links: 2.5 TIMESYNC round trips (Session)
 
 
 def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 8) -> dict[str, float]:

@@ -109,7 +109,8 @@ class Session:
         self.group_fallback: set = set()  # msg ids obtained by REQUEST_DATA_STREAM (pre-flight)
         self._last_request_s: dict[int, float] = {}
         self._step_seq = 0  # the last SIM_STEP sequence number sent (1, 2, ...)
-        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> t_s when sent
+        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
+        self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
@@ -239,12 +240,14 @@ class Session:
         ts1 = max(1, round(self.t_s * 1e9))
         if len(self._timesync_sent) > 32:
             self._timesync_sent.clear()
-        self._timesync_sent[ts1] = self.t_s
+        self._timesync_sent[ts1] = self.clock()
         send(ts1)
 
     def _on_timesync(self, rec: codec.TimeSync) -> None:
-        if rec.tc1_ns == 0 or self._timesync_sent.pop(rec.ts1_ns, None) is None:
+        sent_wall = None if rec.tc1_ns == 0 else self._timesync_sent.pop(rec.ts1_ns, None)
+        if sent_wall is None:
             return  # the vehicle's own request, or not an answer to ours
+        self._rtts_wall_s = [*self._rtts_wall_s[-4:], self.clock() - sent_wall]
         delay = (rec.tc1_ns - rec.ts1_ns) * 1e-9
         if not (0.0 <= delay <= self.cfg.max_command_delay_s):
             return
@@ -283,6 +286,14 @@ class Session:
                 self.request_stream(s)
 
     # ---------------------------------------------------------------- time
+    def ack_timeout_s(self) -> float:
+        """Wall time to wait for one COMMAND_ACK: ``ack_timeout_wall_s``, or 2.5 round trips
+        (TIMESYNC, median of the last 5) on a slower link, so that a late ACK is not taken
+        for the answer to the next try or the next command of the same id."""
+        if not self._rtts_wall_s:
+            return self.cfg.ack_timeout_wall_s
+        return max(self.cfg.ack_timeout_wall_s, 2.5 * float(np.median(self._rtts_wall_s)))
+
     def send_setpoint(self, t_s: float, v_ned_mps) -> int:
         """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent."""
         n = self.setpoint_copies()
@@ -409,13 +420,14 @@ class Session:
         """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came."""
         self._acks.pop(command_id, None)
         send()
-        deadline = self.clock() + self.cfg.ack_timeout_wall_s
+        wait_s = self.ack_timeout_s()
+        deadline = self.clock() + wait_s
         while self.clock() < deadline:
             self.pump(0.01)
             ack = self._acks.pop(command_id, None)
             if ack is not None:
                 if ack.result == codec.AckResult.IN_PROGRESS:
-                    deadline = self.clock() + self.cfg.ack_timeout_wall_s * 4
+                    deadline = self.clock() + wait_s * 4
                     continue
                 return ack
         return None
