@@ -193,7 +193,10 @@ class Session:
     def _keepalive(self) -> None:
         now = self.clock()
         if self.t_s - self._hb_sim_s >= 1.0 or now - self._hb_wall_s >= 1.0:
-            self.link.send_heartbeat()
+            # in copies over a lossy link, as setpoints: the vehicle's GCS failsafe counts
+            # heartbeats only (ArduCopter: FS_GCS_TIMEOUT, 5 s, without one)
+            for _ in range(self.setpoint_copies()):
+                self.link.send_heartbeat()
             self._hb_sim_s, self._hb_wall_s = self.t_s, now
             self._send_timesync()
         if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
