@@ -111,6 +111,7 @@ class Session:
         self._step_seq = 0  # the last SIM_STEP sequence number sent (1, 2, ...)
         self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
         self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
+        self._rtt_probed = False
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
@@ -293,9 +294,23 @@ class Session:
         """Wall time to wait for one COMMAND_ACK: ``ack_timeout_wall_s``, or 2.5 round trips
         (TIMESYNC, median of the last 5) on a slower link, so that a late ACK is not taken
         for the answer to the next try or the next command of the same id."""
+        if not self._rtts_wall_s and not self._rtt_probed:
+            self._probe_rtt()
         if not self._rtts_wall_s:
             return self.cfg.ack_timeout_wall_s
         return max(self.cfg.ack_timeout_wall_s, 2.5 * float(np.median(self._rtts_wall_s)))
+
+    def _probe_rtt(self) -> None:
+        """Before the first command: one TIMESYNC round trip (bounded by connect timeout / 4),
+        so that the first ACK waits already fit the link (none on links without TIMESYNC)."""
+        self._rtt_probed = True
+        if getattr(self.link, "send_timesync", None) is None:
+            return
+        self._send_timesync()
+        end = self.clock() + self.cfg.connect_timeout_wall_s / 4
+        while not self._rtts_wall_s and self.clock() < end:
+            for rec in self.link.poll(0.01):
+                self._handle(rec)
 
     def send_setpoint(self, t_s: float, v_ned_mps) -> int:
         """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent."""
