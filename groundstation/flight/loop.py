@@ -9,6 +9,7 @@ mid-air except FlightAborted, with a status (``seams.FlightStatus``).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
@@ -55,6 +56,8 @@ def fly_mission(
         k_ctl, est_ctl = k, est
         if delay_s > 0:
             k_ctl, est_ctl = k + round(delay_s / cfg.dt_s), s.estimator.estimate(t + delay_s)
+            if est_ctl is not None and est is not None:  # staleness: judged now, not then
+                est_ctl = dataclasses.replace(est_ctl, status=est.status)
         d = policy.decide(
             t_s=t,
             mode=s.view.mode,
