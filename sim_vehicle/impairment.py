@@ -102,6 +102,7 @@ class ChannelCounts:
     blacked_out: int = 0  # lost in the blackout
     duplicated: int = 0
     reordered: int = 0
+    exempt: int = 0  # instrumentation: delayed by the latency alone, never lost
     lost_by_class: Counter = field(default_factory=Counter)  # message id (or "clock") -> lost
 
     def line(self) -> str:
@@ -155,6 +156,12 @@ class Channel:
         if u_dup * 100.0 < p.dup_pct:
             self.counts.duplicated += 1
             self._push(t_s + p.latency_s + u_jit2 * p.jitter_s, payload)
+
+    def offer_latency_only(self, t_s: float, payload: Any) -> None:
+        """Instrumentation (the simulator's truth): never lost, delayed by the latency alone
+        (no jitter, so never reordered), to stay aligned with the telemetry it accompanies."""
+        self.counts.exempt += 1
+        self._push(t_s + self.params.latency_s, payload)
 
     def _push(self, at_s: float, payload: Any) -> None:
         heapq.heappush(self._queue, (at_s, self._n, payload))

@@ -69,7 +69,9 @@ SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports 
 # time is waiting for an answer (a COMMAND_ACK, a first heartbeat): what is queued goes through.
 HELD_FLUSH_WALL_S = 0.3
 # The simulator's instrumentation, not radio traffic: the TRUE state and wind (ground truth for
-# the metrics, never for control) bypass the link impairment, so the metrics stay honest.
+# the metrics, never for control) are never lost, so the metrics stay honest. Lockstep: not
+# delayed either (the ground station's clock is the vehicle's); free-running: delayed by the
+# latency alone, as the telemetry whose time the ground station's clock follows.
 INSTRUMENTATION_IDS = frozenset((S.SIM_STATE, S.WIND))
 
 
@@ -189,8 +191,14 @@ class VehicleServer:
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
         imp = self.link_imp
-        if (not imp.params.active and not len(imp.down)) or msg.get_msgId() in INSTRUMENTATION_IDS:
+        if not imp.params.active and not len(imp.down):
             self._sendto(buf, link.addr)
+        elif msg.get_msgId() in INSTRUMENTATION_IDS:
+            if self.clock == ClockMode.LOCKSTEP or imp.params.latency_s <= 0:
+                self._sendto(buf, link.addr)
+            else:
+                imp.down.offer_latency_only(self.sim.t_s, (buf, link.addr))
+                self._flush_down(self.sim.t_s)
         elif clock:  # the SIM_STEP ACK: lost or duplicated, never delayed
             for _ in range(imp.down.clock_copies()):
                 self._sendto(buf, link.addr)
