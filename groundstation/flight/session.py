@@ -112,6 +112,7 @@ class Session:
         self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
         self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
         self._rtt_probed = False
+        self._step_target_s: float | None = None  # lockstep: the clock a SIM_STEP waits for
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
@@ -241,7 +242,9 @@ class Session:
         send = getattr(self.link, "send_timesync", None)
         if send is None:
             return
-        ts1 = max(1, round(self.t_s * 1e9))
+        # lockstep, sent while a SIM_STEP is executed: the vehicle handles it after the step
+        now_s = self.t_s if self._step_target_s is None else self._step_target_s
+        ts1 = max(1, round(now_s * 1e9))
         if len(self._timesync_sent) > 32:
             self._timesync_sent.clear()
         self._timesync_sent[ts1] = self.clock()
@@ -372,9 +375,11 @@ class Session:
             now = self.clock()
             deadline = now + self.cfg.step_timeout_wall_s
             resend_at = now + self.cfg.step_retry_wall_s
+            self._step_target_s = target
             while codec.Cmd.SIM_STEP not in self._acks:
                 now = self.clock()
                 if now > deadline:
+                    self._step_target_s = None
                     raise FlightAborted(
                         FlightStatus.VEHICLE_LOST,
                         "the vehicle did not acknowledge SIM_STEP within "
@@ -385,6 +390,7 @@ class Session:
                     self.log.lockstep_retries += 1
                     resend_at = now + self.cfg.step_retry_wall_s
                 self.pump(min(0.05, self.cfg.step_retry_wall_s))
+            self._step_target_s = None
             ack = self._acks.pop(codec.Cmd.SIM_STEP)
             self.log.lockstep_steps += 1
             if ack.result != codec.AckResult.ACCEPTED:
