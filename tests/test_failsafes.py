@@ -63,7 +63,7 @@ def test_blackout_of_10_s_in_real_time_the_vehicle_lands_by_its_gcs_failsafe(tmp
     assert gs.returncode == 1, gs.stdout + gs.stderr
     assert s["status"] == "vehicle_lost", s
     assert s["mission_start_sim_s"] is not None and s["mission_start_sim_s"] < out_t, s
-    assert "no heartbeat from the vehicle" in s["reason"], s["reason"]
+    assert "no heartbeat (nor any message) from the vehicle" in s["reason"], s["reason"]
     assert "the link came back" in s["reason"] and "LAND" in s["reason"], s["reason"]
     assert "failsafe" in s["reason"], s["reason"]
     # the vehicle: GCS failsafe LAND FS_GCS_TIMEOUT (5 s) after the last heartbeat that got

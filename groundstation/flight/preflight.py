@@ -201,6 +201,7 @@ def takeoff(s: Session, say: Say) -> None:
         f"take off to {cfg.altitude_m:.0f} m",
         lambda: s.link.takeoff(cfg.altitude_m),
         codec.Cmd.NAV_TAKEOFF,
+        done=lambda: (s.view.rel_alt_m or 0.0) > 0.5,  # a lost ACK: the first try flies
     )
     say(f"taking off to {cfg.altitude_m:.0f} m")
     s.wait_until(

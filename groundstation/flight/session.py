@@ -112,13 +112,17 @@ class Session:
         self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
         self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
         self._rtt_probed = False
+        self._heard_wall_s = -math.inf  # wall time anything last came from the vehicle
         self._step_target_s: float | None = None  # lockstep: the clock a SIM_STEP waits for
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
-        for rec in self.link.poll(timeout_s):
+        recs = self.link.poll(timeout_s)
+        if recs:
+            self._heard_wall_s = self.clock()
+        for rec in recs:
             self._handle(rec)
         if self.link.latest_t_s is not None:
             if self.t_first_s is None:
@@ -202,10 +206,13 @@ class Session:
             self._hb_sim_s, self._hb_wall_s = self.t_s, now
             self._send_timesync()
         if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
-            if now - self.link.last_heartbeat_wall_s > self.cfg.heartbeat_timeout_wall_s:
+            # alive while anything at all comes: over a lossy link 1 Hz heartbeats alone miss
+            # 3 s in a row too often (40 % loss: 6 % of the time)
+            heard = max(self.link.last_heartbeat_wall_s, self._heard_wall_s)
+            if now - heard > self.cfg.heartbeat_timeout_wall_s:
                 raise FlightAborted(
                     FlightStatus.VEHICLE_LOST,
-                    f"no heartbeat from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
+                    f"no heartbeat (nor any message) from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
                 )
 
     def after_link_loss(self) -> str:
@@ -456,16 +463,27 @@ class Session:
                 return ack
         return None
 
-    def command(self, what: str, send: Callable[[], None], command_id: int) -> None:
+    def command(
+        self,
+        what: str,
+        send: Callable[[], None],
+        command_id: int,
+        *,
+        done: Callable[[], bool] | None = None,
+    ) -> None:
         """Send a command and wait for its ACK (``command_tries``); anything but ACCEPTED
-        aborts."""
+        aborts, except a retry's rejection when ``done()`` shows the command took effect (a
+        command that cannot be repeated, e.g. a take-off, whose first ACK was lost)."""
         tries = self.command_tries()
-        for _ in range(tries):
+        for i in range(tries):
             ack = self.command_result(send, command_id)
             if ack is None:
                 continue
             if ack.result == codec.AckResult.ACCEPTED:
                 self.log.events.append(f"{what}: accepted")
+                return
+            if i > 0 and done is not None and done():
+                self.log.events.append(f"{what}: done (a retry was {ack.result_name})")
                 return
             hint = f" ({self.view.status_texts[-1]})" if self.view.status_texts else ""
             raise FlightAborted(FlightStatus.COMMAND_REJECTED, f"{what}: {ack.result_name}{hint}")
