@@ -74,6 +74,9 @@ _RECORD_OF: dict[codec.MsgId, type] = {
 }
 
 
+_TRUTH = (codec.TrueState, codec.TrueWind)
+
+
 def group_rate_hz(group, requests) -> float:
     """The fastest rate (Hz) any of ``requests`` in data stream ``group`` needs."""
     return max(1.0 / r.interval_s for r in requests if codec.STREAM_GROUP.get(r.msg_id) == group)
@@ -120,8 +123,8 @@ class Session:
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
         recs = self.link.poll(timeout_s)
-        if recs:
-            self._heard_wall_s = self.clock()
+        if any(not isinstance(r, _TRUTH) for r in recs):  # the simulator's truth is no sign
+            self._heard_wall_s = self.clock()  # of a live link (sim_vehicle: never lost)
         for rec in recs:
             self._handle(rec)
         if self.link.latest_t_s is not None:
