@@ -67,10 +67,11 @@ def test_blackout_of_10_s_in_real_time_the_vehicle_lands_by_its_gcs_failsafe(tmp
     assert "the link came back" in s["reason"] and "LAND" in s["reason"], s["reason"]
     assert "failsafe" in s["reason"], s["reason"]
     # the vehicle: GCS failsafe LAND FS_GCS_TIMEOUT (5 s) after the last heartbeat that got
-    # through, which came 0-1 s before the blackout (1 Hz): 4-5 s into it (measured 4.22 s)
+    # through, which came 0-1 s before the blackout (1 Hz; later on a loaded machine): 4-5 s
+    # into it (measured 4.22 and 4.92 s); the bounds allow 0.5 s of heartbeat lateness
     fs = [t for t, text in lines if text == "GCS Failsafe: LAND"]
     assert len(fs) == 1, lines
-    assert out_t + 4.0 - 0.05 <= fs[0] <= out_t + 5.0 + 0.05, fs
+    assert out_t + 3.5 <= fs[0] <= out_t + 5.2, fs
     disarm = [t for t, text in lines if "disarm" in text.lower() and t > fs[0]]
     assert disarm, lines
     impaired = [text for _, text in lines if "link impairment" in text][-1]
