@@ -239,9 +239,10 @@ class VehicleProcess:
             self.cmd += ["--speedup", f"{speedup:g}"]
         if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)
             self.cmd += ["--streams", "requested", "--boot", "arducopter"]
-        if pacing is Pacing.LOCKSTEP and m.planner.replan:
+        if pacing is Pacing.LOCKSTEP and (m.planner.replan or m.link.loss_pct > 0):
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
-            # the vehicle's default 2 s without SIM_STEP before it falls back to real time
+            # the vehicle's default 2 s without SIM_STEP before it falls back to real time;
+            # over a lossy [link] the pre-flight's command retries wait as long (docs/links.md)
             self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
         for p in vehicle_params(m):
             self.cmd += ["--param", p]
