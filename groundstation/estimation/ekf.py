@@ -91,6 +91,7 @@ class Estimate:
         )
 
 
+
 @dataclass(frozen=True)
 class _Snapshot:
     """Everything the filter is, at one time; restored to replay out-of-sequence events."""
