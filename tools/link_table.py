@@ -97,7 +97,10 @@ def table(rows: list[dict]) -> str:
             else f"{100 * r['flown_bps_hz'] / ref:.2f} %"
         )
         sent, got = r["setpoints_sent"], r["setpoints_received"]
-        lost = "-" if got is None else f"{sent - got} of {sent} ({100 * (sent - got) / sent:.1f} %)"
+        lost = (
+            "-" if got is None or not sent
+            else f"{sent - got} of {sent} ({100 * (sent - got) / sent:.1f} %)"
+        )  # fmt: skip
         out.append(
             f"| {r['clock']} | {r['loss_pct']:g} | {r['latency_ms']:g} | {ok} "
             f"| {_f(r['tracking_rmse_m'], '.2f')} | {_f(r['flown_bps_hz'], '.4f')} | {rel} "
@@ -117,7 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="JSON of the rows (default: in log-dir)")
     ap.add_argument("--set", action="append", default=[], help="more mission overrides")
     ap.add_argument("--speedup", type=float, default=None, help="with --clock speedup")
+    ap.add_argument("--table", type=Path, default=None, help="only print the table of this JSON")
     a = ap.parse_args(argv)
+    if a.table is not None:
+        print(table(json.loads(a.table.read_text())))
+        return 0
     extra = [x for s in a.set for x in ("--set", s)]
     if a.speedup is not None:
         extra += ["--speedup", f"{a.speedup:g}"]
