@@ -43,51 +43,6 @@ def parse_home(text: str) -> Home:
         raise ValueError(f"--home {text!r}: {e}") from None
 
 
-def parse_signing_key(text: str) -> bytes:
-    """64 hex digits -> that 32-byte key; anything else is a passphrase -> sha256(passphrase),
-    as MAVProxy's `signing setup PASSPHRASE` does."""
-    import hashlib
-
-    if not text:
-        raise ValueError("--signing-key '': expected 64 hex digits or a non-empty passphrase")
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    return hashlib.sha256(text.encode()).digest()
-
-
-def read_signing_key_file(path: str) -> bytes:
-    """The key in FILE (64 hex digits or a passphrase, one line), refusing a file that group or
-    others may access, as ssh refuses such a private key. Errors never quote the file's content."""
-    import os
-    import stat
-
-    flag = f"--signing-key-file {path}"
-    try:
-        with open(path, "rb") as f:
-            mode = stat.S_IMODE(os.fstat(f.fileno()).st_mode)
-            if mode & 0o077:
-                raise ValueError(
-                    f"{flag}: permissions {mode:04o} are too open (group or others can access "
-                    "it); expected 0600 or stricter (chmod 600)"
-                )
-            raw = f.read(4097)
-    except OSError as e:
-        raise ValueError(f"{flag}: {e.strerror}") from None
-    if len(raw) > 4096:
-        raise ValueError(f"{flag}: longer than 4096 bytes; expected one line")
-    try:
-        text = raw.decode()
-    except UnicodeDecodeError:
-        raise ValueError(f"{flag}: not UTF-8 text; expected one line") from None
-    text = text.rstrip("\r\n")
-    if not text or "\n" in text:
-        raise ValueError(f"{flag}: expected one line: 64 hex digits or a non-empty passphrase")
-    return parse_signing_key(text)
-
-
 def parse_param(text: str) -> tuple[str, float]:
     """'NAME=VALUE' -> (NAME, value) validated against the parameter table."""
     name, sep, value = text.partition("=")

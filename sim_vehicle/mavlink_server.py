@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from mavlink_signing import SignatureVerifier, VerifyingHook, signing_timestamp
 from sim_vehicle import codec
 from sim_vehicle import streams as S
 from sim_vehicle.autopilot import (
@@ -36,8 +37,6 @@ from sim_vehicle.config import VehicleConfig
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
-from sim_vehicle.signing import ACCEPTED as SIG_ACCEPTED
-from sim_vehicle.signing import SignatureVerifier, signing_timestamp
 from sim_vehicle.simulation import TICK_US, Simulation
 from sim_vehicle.wind import ned_to_wind_from
 
@@ -62,32 +61,6 @@ CAPABILITIES = (
 )
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
 SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports (rate limit)
-
-
-class _VerifyingParser(mavlink.MAVLink):
-    """pymavlink's parser (framing, CRC) with its check_signature replaced by our verifier, which
-    checks the signature before it stores anything (sim_vehicle/signing.py)."""
-
-    def __init__(self, verifier: SignatureVerifier) -> None:
-        super().__init__(None, srcSystem=255, srcComponent=0)
-        self.verifier = verifier
-        self._signed_rejected = False
-
-    def check_signature(self, msgbuf, srcSystem, srcComponent) -> bool:  # noqa: N803
-        verdict = self.verifier.check(msgbuf, srcSystem, srcComponent, _signing_timestamp())
-        ok = verdict == SIG_ACCEPTED
-        self._signed_rejected = not ok
-        return ok
-
-    def allow_unsigned(self, mav, msg_id: int) -> bool:
-        """pymavlink asks this for unsigned frames and for signed ones that failed the check."""
-        if self._signed_rejected:  # already counted under its reason
-            self._signed_rejected = False
-            return False
-        if msg_id == mavlink.MAVLINK_MSG_ID_RADIO_STATUS:  # radios cannot sign (ArduPilot too)
-            return True
-        self.verifier.count_unsigned()
-        return False
 
 
 @dataclass
@@ -121,13 +94,10 @@ class VehicleServer:
         if config.signing_key is None:
             self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
         else:
+            # the shared verifier checks the signature before it stores anything (issue 13)
             self.verifier = SignatureVerifier(config.signing_key)
-            self.parser = _VerifyingParser(self.verifier)
-            sg = self.parser.signing
-            sg.secret_key = config.signing_key
-            sg.sign_outgoing = False
-            sg.timestamp = _signing_timestamp()
-            sg.allow_unsigned_callback = self.parser.allow_unsigned
+            self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
+            VerifyingHook(self.parser, self.verifier, config.signing_key, now_ts=_signing_timestamp)
         self.parser.robust_parsing = True
         self._link_ids = 0
         self._reported_rejects = 0

@@ -222,3 +222,30 @@ def test_core_reaches_no_io_layer_and_no_impure_helper(core):
         elif not _in(mod, CORES):
             bad += [f"{via}: {b}" for b in _forbidden(mod)]
     assert not bad, "\n".join(bad)
+
+
+SHARED_SIGNING = ROOT / "mavlink_signing"
+
+
+def test_shared_signing_package_imports_neither_process_nor_pymavlink():
+    """mavlink_signing is the one verifier both processes use (allowed for both): it must not
+    import groundstation, sim_vehicle or pymavlink (it works on pymavlink objects duck-typed)."""
+    files = sorted(SHARED_SIGNING.glob("*.py"))
+    assert files, "mavlink_signing/ not found: the rule would check nothing"
+    bad = []
+    for path in files:
+        name = f"mavlink_signing.{path.stem}".removesuffix(".__init__")
+        for line, imported in imports_of(path.read_text(), name, path.name == "__init__.py"):
+            if imported.split(".")[0] in {"groundstation", "sim_vehicle", "pymavlink"}:
+                bad.append(f"{path.name}:{line} imports {imported}")
+    assert not bad, bad
+
+
+def test_both_processes_use_the_shared_verifier():
+    assert any(
+        imported.split(".")[0] == "mavlink_signing"
+        for _, imported in _direct("groundstation.link.mavlink_link")
+    )
+    server = (ROOT / "sim_vehicle" / "mavlink_server.py").read_text()
+    assert "from mavlink_signing import" in server
+    assert not (ROOT / "sim_vehicle" / "signing.py").exists()  # no second copy

@@ -7,6 +7,19 @@ the link's statistics. Waiting, sequencing and failsafes belong to the flight lo
 Addresses are pymavlink's: ``udpin:127.0.0.1:0`` (listen on an ephemeral port: the vehicle sends to
 us), ``udpin:0.0.0.0:14550`` (a vehicle or MAVProxy sending to the usual GCS port),
 ``udpout:HOST:PORT``, ``tcp:HOST:PORT`` (ArduPilot SITL's 5760).
+
+Over UDP each datagram is parsed on its own (a truncated frame at its end is dropped, never
+spliced with the next datagram) and its source address is known: once the vehicle is identified
+(its first heartbeat), messages claiming its system id from another address are dropped, and
+the link sends only to the vehicle's address. Every decoded sample passes ``sanity`` first; what
+cannot be true is counted by reason (``stats.dropped``) and ignored.
+
+With a signing key (``signing_key``) everything sent is signed (link id ``GCS_LINK_ID``,
+timestamps from the wall clock, strictly increasing) and everything received is verified by the
+verifier the vehicle uses too (``mavlink_signing``): unsigned, badly signed, replayed and stale
+frames are counted by reason (``stats.signing_rejected``) and ignored. A key that cannot work is
+reported within a few seconds (``SigningMismatch``): the vehicle does not sign, every frame
+fails the check (a wrong key), or, without a key, the vehicle signs.
 """
 
 from __future__ import annotations
@@ -19,21 +32,46 @@ os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing; must precede the p
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2  # noqa: E402
 
-from . import codec  # noqa: E402
+from mavlink_signing import (  # noqa: E402
+    MAVLINK_IFLAG_SIGNED,
+    REJECT_REASONS,
+    SignatureVerifier,
+    VerifyingHook,
+)
+
+from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
+from . import codec, sanity  # noqa: E402
 from .stats import LinkStats  # noqa: E402
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER  # 190
+GCS_LINK_ID = 0  # the signing link id of what we send
+MAX_DATAGRAM_BYTES = 16 * 280  # 16 of the largest MAVLink 2 frames (signed, 255-byte payload)
+MISMATCH_AFTER_WALL_S = 2.0  # a signing mismatch is reported after this long with no good frame
+MISMATCH_MIN_FRAMES = 3
+FOREIGN_SOURCE = "foreign_source"
+OVERSIZED_DATAGRAM = "oversized_datagram"
+TRUNCATED_DATAGRAM = "truncated_datagram"
 
 
 class LinkError(OSError):
     """The link cannot be opened (bad address, port in use, ...)."""
 
 
+class SigningMismatch(FlightAborted):
+    """The two ends cannot talk: one signs and the other does not, or the keys differ. Nothing
+    trusted can be said to the vehicle: the flight ends as VEHICLE_LOST (no LAND sent)."""
+
+    def __init__(self, reason: str):
+        super().__init__(FlightStatus.VEHICLE_LOST, reason)
+
+
 class MavlinkLink:
     """One MAVLink 2 connection to one vehicle (the first autopilot whose heartbeat we hear)."""
 
-    def __init__(self, address: str, *, vehicle_sysid: int | None = None):
+    def __init__(
+        self, address: str, *, vehicle_sysid: int | None = None, signing_key: bytes | None = None
+    ):
         try:
             self._conn = mavutil.mavlink_connection(
                 address,
@@ -47,9 +85,24 @@ class MavlinkLink:
         self.address = address
         self.vehicle_sysid = vehicle_sysid
         self.vehicle_compid = 1
+        self.vehicle_addr: tuple[str, int] | None = None
         self.latest_t_s: float | None = None
+        self._latest_wall_s = 0.0
         self.stats = LinkStats()
         self.last_heartbeat_wall_s: float | None = None
+        # our own datagram reading for UDP (per-datagram parsing and source addresses)
+        self._udp = isinstance(self._conn, mavutil.mavudp)
+        self.verifier: SignatureVerifier | None = None
+        self._hook: VerifyingHook | None = None
+        self.signed_seen = 0  # signed frames from the vehicle while we have no key
+        self._first_reject_wall_s: float | None = None
+        if signing_key is not None:
+            self.stats.signed = True
+            self.verifier = SignatureVerifier(signing_key)
+            self._hook = VerifyingHook(
+                self._conn.mav, self.verifier, signing_key, sign_outgoing=True, link_id=GCS_LINK_ID
+            )
+            self._hook.wrap_send()
 
     # ---------------------------------------------------------------- receive
     @property
@@ -61,24 +114,59 @@ class MavlinkLink:
             return None
 
     def poll(self, timeout_s: float = 0.0) -> list[codec.Telemetry]:
-        """Everything that has arrived, decoded; waits up to ``timeout_s`` for the first message."""
+        """Everything that has arrived, decoded; waits up to ``timeout_s`` for the first message.
+        Raises ``SigningMismatch`` when signing cannot work (see the module's docstring)."""
         out: list[codec.Telemetry] = []
         deadline = time.monotonic() + timeout_s
         while True:
-            msg = self._conn.recv_match(blocking=False)
-            if msg is None:
+            batch = self._read()
+            if batch is None:
+                self._check_signing(time.monotonic())
                 if out or time.monotonic() >= deadline:
                     return out
                 self._conn.select(min(0.005, max(deadline - time.monotonic(), 0.0)))
                 continue
-            rec = self._accept(msg)
-            if rec is not None:
-                out.append(rec)
+            for msg, addr in batch:
+                rec = self._accept(msg, addr)
+                if rec is not None:
+                    out.append(rec)
 
-    def _accept(self, msg) -> codec.Telemetry | None:
+    def _read(self) -> list | None:
+        """The next datagram's messages (UDP) or the next message (TCP, serial), each with its
+        source address (None if unknown); None when nothing is waiting."""
+        if not self._udp:
+            msg = self._conn.recv_match(blocking=False)
+            return None if msg is None else [(msg, None)]
+        try:
+            data, addr = self._conn.port.recvfrom(65535)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError:  # ICMP port unreachable from an earlier send
+            return []
+        if len(data) > MAX_DATAGRAM_BYTES:
+            self.stats.dropped[OVERSIZED_DATAGRAM] += 1
+            return []
+        mav = self._conn.mav
+        try:
+            msgs = mav.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - hostile bytes must not end the flight; counted
+            msgs = []
+            self.stats.bad_frames += 1
+        if mav.buf_len() > 0:  # a frame cut short: never spliced with the next datagram
+            self.stats.dropped[TRUNCATED_DATAGRAM] += 1
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
+        for m in msgs:
+            self._conn.post_message(m)
+        return [(m, addr) for m in msgs]
+
+    def _drop(self, reason: str) -> None:
+        self.stats.dropped[reason] += 1
+
+    def _accept(self, msg, addr=None) -> codec.Telemetry | None:
         kind = msg.get_type()
         if kind == "BAD_DATA":
-            self.stats.bad_frames += 1
+            self.stats.bad_frames += 1  # corrupt, or (with a key) rejected by the verifier
             return None
         src = msg.get_srcSystem()
         if kind == "HEARTBEAT" and self.vehicle_sysid is None:
@@ -87,19 +175,84 @@ class MavlinkLink:
             self.vehicle_sysid, self.vehicle_compid = src, msg.get_srcComponent()
         if src != self.vehicle_sysid:
             return None
-        self.stats.received[kind] += 1
-        self.stats.received_ids[msg.get_msgId()] += 1
-        self.stats.lost = int(getattr(self._conn, "mav_loss", 0))
+        if addr is not None:
+            if self.vehicle_addr is None:
+                self._lock_vehicle_addr(addr)
+            elif addr != self.vehicle_addr:  # a second source claiming the vehicle's id
+                self._drop(FOREIGN_SOURCE)
+                return None
+        if self.verifier is None and _is_signed(msg):
+            self.signed_seen += 1
+        now = time.monotonic()
         t_boot_ms = getattr(msg, "time_boot_ms", None)
         boot_s = None
         if t_boot_ms is not None:
             boot_s = codec.unwrap_boot_ms(int(t_boot_ms), self.latest_t_s)
-            self.latest_t_s = boot_s
+            why = sanity.boot_time_implausible(boot_s, self.latest_t_s, now - self._latest_wall_s)
+            if why is not None:
+                self._drop(why)
+                return None
+        latest = self.latest_t_s
+        if boot_s is not None:
+            latest = boot_s if latest is None else max(latest, boot_s)
+        rec = codec.decode(msg, latest, boot_s=boot_s)
+        why = sanity.implausible(rec) or sanity.gps_time_implausible(rec, self.latest_t_s)
+        if why is not None:
+            self._drop(why)
+            return None
+        self.stats.received[kind] += 1
+        self.stats.received_ids[msg.get_msgId()] += 1
+        self.stats.lost = int(getattr(self._conn, "mav_loss", 0))
+        if latest != self.latest_t_s:
+            self.latest_t_s, self._latest_wall_s = latest, now
         if kind == "HEARTBEAT":
             if msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID:
                 return None
-            self.last_heartbeat_wall_s = time.monotonic()
-        return codec.decode(msg, self.latest_t_s, boot_s=boot_s)
+            self.last_heartbeat_wall_s = now
+        return rec
+
+    def _lock_vehicle_addr(self, addr: tuple[str, int]) -> None:
+        """From now on only this address speaks for the vehicle, and we send only to it."""
+        self.vehicle_addr = addr
+        conn = self._conn
+        if getattr(conn, "udp_server", False):
+            conn.clients = {addr}
+            conn.clients_last_alive = {addr: time.time()}
+
+    def _sync_signing_stats(self):
+        r = self.verifier.rejects
+        for reason in REJECT_REASONS:
+            self.stats.signing_rejected[reason] = getattr(r, reason)
+        self.stats.signing_accepted = self.verifier.accepted
+        return r
+
+    def _check_signing(self, now_wall_s: float) -> None:
+        """One clear line within a few seconds when signing cannot work (not a timeout)."""
+        if self.verifier is None:
+            if self.signed_seen >= MISMATCH_MIN_FRAMES:
+                raise SigningMismatch(
+                    f"the vehicle signs its messages ({self.signed_seen} signed packets seen): "
+                    "give --signing-key-file"
+                )
+            return
+        r = self._sync_signing_stats()
+        if self._first_reject_wall_s is None and r.total():
+            self._first_reject_wall_s = now_wall_s
+        if self.verifier.accepted or self._first_reject_wall_s is None:
+            return
+        if now_wall_s - self._first_reject_wall_s < MISMATCH_AFTER_WALL_S:
+            return
+        if r.total() < MISMATCH_MIN_FRAMES:
+            return
+        if r.bad_signature == 0 and r.unsigned > 0:
+            raise SigningMismatch(
+                f"the vehicle's telemetry is unsigned ({r.unsigned} unsigned packets, none "
+                "signed) but --signing-key-file was given"
+            )
+        if r.bad_signature > 0:
+            raise SigningMismatch(
+                f"every packet failed the signature check ({r.bad_signature} packets): wrong key?"
+            )
 
     # ---------------------------------------------------------------- send
     def _target(self) -> tuple[int, int]:
@@ -175,7 +328,14 @@ class MavlinkLink:
         self.stats.sent["SET_POSITION_TARGET_LOCAL_NED"] += 1
 
     def close(self) -> None:
+        if self.verifier is not None:
+            self._sync_signing_stats()
         try:
             self._conn.close()
         except OSError:
             pass
+
+
+def _is_signed(msg) -> bool:
+    header = getattr(msg, "_header", None)
+    return bool(header is not None and header.incompat_flags & MAVLINK_IFLAG_SIGNED)

@@ -15,6 +15,11 @@ class LinkStats:
     sent: Counter = field(default_factory=Counter)
     bad_frames: int = 0
     lost: int = 0  # messages missing from the vehicle's sequence numbers (pymavlink's mav_loss)
+    # telemetry that cannot be true (link/sanity.py), a second source, bad datagrams: by reason
+    dropped: Counter = field(default_factory=Counter)
+    signed: bool = False  # the link signs and verifies (a key was given)
+    signing_accepted: int = 0  # frames the verifier accepted
+    signing_rejected: Counter = field(default_factory=Counter)  # by mavlink_signing's reasons
 
     @property
     def received_total(self) -> int:

@@ -49,3 +49,11 @@ def test_sim_vehicle_never_imports_groundstation():
 def test_only_mavlink_server_and_bench_touch_pymavlink():
     users = {p.stem for p in PKG.glob("*.py") if "pymavlink" in _imports(p)}
     assert users <= {"mavlink_server", "bench"}, users
+
+
+def test_shared_signing_package_is_allowed_and_imports_no_process():
+    """mavlink_signing (top level) is shared with the ground station; it imports neither."""
+    shared = PKG.parent / "mavlink_signing"
+    for path in shared.glob("*.py"):
+        assert not _imports(path) & {"groundstation", "sim_vehicle", "pymavlink"}, path
+    assert "mavlink_signing" in _imports(PKG / "mavlink_server.py")

@@ -12,7 +12,7 @@ import time
 
 from sim_vehicle_harness import GUIDED, LAND, mavlink, running_vehicle
 
-from sim_vehicle.signing import (
+from mavlink_signing.verifier import (
     ACCEPTED,
     BAD_SIGNATURE,
     NEW_STREAM_MAX_AGE,

@@ -1,5 +1,7 @@
 """MAVLink 2 signature verification that resists forgery and replay (pure: no sockets, no pymavlink).
 
+Shared by both processes (sim_vehicle and groundstation import it; neither imports the other).
+
 pymavlink's generated `MAVLink.check_signature` stores a stream's timestamp *before* it compares
 the signature, so one forged packet that copies a client's (link id, system id, component id) with
 a large timestamp makes every later genuine packet "old" (issue 13). This verifier does what the

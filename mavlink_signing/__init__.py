@@ -1,0 +1,41 @@
+"""MAVLink 2 signing shared by both processes: the verifier (signature first, constant time,
+strictly increasing per-stream timestamps, the one-minute new-stream rule, a bounded stream
+table), the key and key-file handling, and the hook that puts the verifier into pymavlink.
+
+Pure except ``pymavlink_hook`` reading the wall clock; imports neither groundstation nor
+sim_vehicle (tests/test_imports.py, tests/sim_vehicle/test_vehicle_imports.py).
+"""
+
+from .keyfile import VISIBLE_KEY_WARNING, parse_signing_key, read_signing_key_file
+from .pymavlink_hook import MAVLINK_IFLAG_SIGNED, VerifyingHook, wall_signing_timestamp
+from .verifier import (
+    ACCEPTED,
+    BAD_SIGNATURE,
+    NEW_STREAM_TOO_OLD,
+    OLD_TIMESTAMP,
+    REJECT_REASONS,
+    UNSIGNED,
+    RejectCounts,
+    SignatureVerifier,
+    signature,
+    signing_timestamp,
+)
+
+__all__ = [
+    "ACCEPTED",
+    "BAD_SIGNATURE",
+    "MAVLINK_IFLAG_SIGNED",
+    "NEW_STREAM_TOO_OLD",
+    "OLD_TIMESTAMP",
+    "REJECT_REASONS",
+    "UNSIGNED",
+    "VISIBLE_KEY_WARNING",
+    "RejectCounts",
+    "SignatureVerifier",
+    "VerifyingHook",
+    "parse_signing_key",
+    "read_signing_key_file",
+    "signature",
+    "signing_timestamp",
+    "wall_signing_timestamp",
+]
