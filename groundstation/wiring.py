@@ -205,6 +205,7 @@ class VehicleProcess:
         pacing: Pacing,
         speedup: float,
         log_path: Path,
+        signing_key_file: Path | None = None,
     ):
         home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
         self.cmd = [
@@ -225,6 +226,8 @@ class VehicleProcess:
             self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
         for p in vehicle_params(m):
             self.cmd += ["--param", p]
+        if signing_key_file is not None:  # the file, never the key, on the child's command line
+            self.cmd += ["--signing-key-file", str(signing_key_file)]
         self.log_path = log_path
         self.proc: subprocess.Popen | None = None
         self.exit_code: int | None = None
