@@ -24,7 +24,9 @@ fails the check (a wrong key), or, without a key, the vehicle signs.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import socket
 import time
 
 os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing; must precede the pymavlink import
@@ -47,6 +49,7 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER  # 190
 GCS_LINK_ID = 0  # the signing link id of what we send
 MAX_DATAGRAM_BYTES = 16 * 280  # 16 of the largest MAVLink 2 frames (signed, 255-byte payload)
+UDP_RCVBUF_BYTES = 4 << 20  # Linux caps it at net.core.rmem_max (4 MiB here; 208 KiB default)
 MISMATCH_AFTER_WALL_S = 2.0  # a signing mismatch is reported after this long with no good frame
 MISMATCH_MIN_FRAMES = 3
 FOREIGN_SOURCE = "foreign_source"
@@ -92,6 +95,9 @@ class MavlinkLink:
         self.last_heartbeat_wall_s: float | None = None
         # our own datagram reading for UDP (per-datagram parsing and source addresses)
         self._udp = isinstance(self._conn, mavutil.mavudp)
+        if self._udp:  # a burst of junk must not push the vehicle's datagrams out of the buffer
+            with contextlib.suppress(OSError):
+                self._conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self.verifier: SignatureVerifier | None = None
         self._hook: VerifyingHook | None = None
         self.signed_seen = 0  # signed frames from the vehicle while we have no key
