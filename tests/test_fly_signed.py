@@ -68,6 +68,21 @@ def test_signed_mission_completes_and_every_command_is_signed(signed_flight):
     assert s["link_sent"] - 3 <= accepted <= s["link_sent"], (accepted, s["link_sent"])
 
 
+def test_the_recording_reproduces_the_signing_counts(signed_flight):
+    """summary.json's signing and drop counts are in the recording (its outcome): replay
+    gives the same."""
+    _, run_dir, s = signed_flight
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "replay", str(run_dir / "recording.rrd"), "--json"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    replayed = json.loads(r.stdout)
+    keys = [k for k in s if k.startswith(("signing_", "telemetry_dropped")) or k == "signed"]
+    assert len(keys) >= 5 + 15
+    assert {k: replayed.get(k) for k in keys} == {k: s[k] for k in keys}
+
+
 def test_signing_does_not_change_the_flight(signed_flight, paper_flight):
     """Lockstep is deterministic: the signed flight is the unsigned one, figure for figure."""
     _, _, signed = signed_flight

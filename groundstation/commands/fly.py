@@ -227,7 +227,9 @@ def _signing_key(args) -> bytes | None:
     from mavlink_signing import VISIBLE_KEY_WARNING, parse_signing_key, read_signing_key_file
 
     if args.signing_key_file is not None and args.signing_key is not None:
-        raise MissionError("--signing-key: expected either --signing-key-file or --signing-key")
+        raise MissionError(
+            "--signing-key-file and --signing-key both given: expected one of them"
+        )
     if args.signing_key_file is not None:
         return read_signing_key_file(args.signing_key_file)
     if args.signing_key is not None:
