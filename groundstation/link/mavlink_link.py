@@ -162,8 +162,6 @@ class MavlinkLink:
             self.stats.dropped[TRUNCATED_DATAGRAM] += 1
         mav.buf, mav.buf_index = bytearray(), 0
         mav.expected_length = mavlink2.HEADER_LEN_V1 + 2
-        for m in msgs:
-            self._conn.post_message(m)
         return [(m, addr) for m in msgs]
 
     def _drop(self, reason: str) -> None:
@@ -187,6 +185,9 @@ class MavlinkLink:
             elif addr != self.vehicle_addr:  # a second source claiming the vehicle's id
                 self._drop(FOREIGN_SOURCE)
                 return None
+            # pymavlink's bookkeeping (sequence gaps -> mav_loss) for the vehicle's frames only,
+            # so junk from elsewhere does not count as lost telemetry
+            self._conn.post_message(msg)
         if self.verifier is None and _is_signed(msg):
             self.signed_seen += 1
         now = time.monotonic()

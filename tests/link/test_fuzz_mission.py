@@ -206,5 +206,7 @@ def test_the_summary_counts_what_was_dropped(fuzzed_flight, paper_flight):
     assert s["telemetry_dropped_oversized_datagram"] > 100, drops
     assert s["telemetry_dropped_truncated_datagram"] > 1000, drops
     assert s["bad_frames"] > 1000, s["bad_frames"]
-    # the fuzzer's frames never count as the vehicle's telemetry
+    # the fuzzer's frames never count as the vehicle's telemetry, nor their sequence numbers
+    # as lost vehicle messages
     assert s["telemetry_received"] == pytest.approx(clean["telemetry_received"], rel=0.01)
+    assert s["link_lost"] == clean["link_lost"], (s["link_lost"], clean["link_lost"])
