@@ -8,6 +8,7 @@ sim_vehicle (tests/test_imports.py, tests/sim_vehicle/test_vehicle_imports.py).
 
 from .keyfile import VISIBLE_KEY_WARNING, parse_signing_key, read_signing_key_file
 from .pymavlink_hook import MAVLINK_IFLAG_SIGNED, VerifyingHook, wall_signing_timestamp
+from .timestamp_file import load_timestamp, save_timestamp
 from .verifier import (
     ACCEPTED,
     BAD_SIGNATURE,
@@ -35,6 +36,8 @@ __all__ = [
     "VerifyingHook",
     "parse_signing_key",
     "read_signing_key_file",
+    "load_timestamp",
+    "save_timestamp",
     "signature",
     "signing_timestamp",
     "wall_signing_timestamp",

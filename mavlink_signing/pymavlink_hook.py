@@ -44,6 +44,7 @@ class VerifyingHook:
         link_id: int = 0,
         now_ts: Callable[[], int] = wall_signing_timestamp,
         allow_unsigned_ids: frozenset[int] = frozenset({MAVLINK_MSG_ID_RADIO_STATUS}),
+        initial_timestamp: int = 0,
     ) -> None:
         self.verifier = verifier
         self._now_ts = now_ts
@@ -54,7 +55,7 @@ class VerifyingHook:
         sg.secret_key = key
         sg.sign_outgoing = sign_outgoing
         sg.link_id = link_id & 0xFF
-        sg.timestamp = now_ts()
+        sg.timestamp = max(now_ts(), initial_timestamp)  # e.g. the stored one (timestamp_file)
         sg.allow_unsigned_callback = self.allow_unsigned
         mav.check_signature = self.check_signature  # the instance attribute shadows the method
         self._mav = mav
@@ -78,10 +79,17 @@ class VerifyingHook:
         return False
 
     def stamp(self) -> None:
-        """Before a send: the next frame's timestamp follows the wall clock, strictly increasing
-        (pymavlink adds 1 per frame only)."""
+        """Before a send: the next frame's timestamp is the largest of the last + 1 (pymavlink
+        adds 1 per frame), the wall clock, and the newest timestamp accepted from the peer (the
+        spec's rule, which pymavlink's own check applies and the C library too: a peer whose
+        clock runs ahead of ours does not take our frames for a stale new stream)."""
         sg = self._mav.signing
-        sg.timestamp = max(sg.timestamp, self._now_ts())
+        sg.timestamp = max(sg.timestamp, self._now_ts(), self.verifier.newest_accepted)
+
+    @property
+    def timestamp(self) -> int:
+        """The next timestamp this object will sign with (what to store)."""
+        return self._mav.signing.timestamp
 
     def wrap_send(self) -> None:
         """Every ``mav.*_send(...)`` (they all go through ``mav.send``) is stamped first."""

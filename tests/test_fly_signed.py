@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from flying import ROOT, fly, fly_command, only_run, summary
 
-from mavlink_signing import REJECT_REASONS
+from mavlink_signing import REJECT_REASONS, load_timestamp, signing_timestamp
 
 KEY_HEX = "5a" * 16 + "c3" * 16
 OTHER_HEX = "11" * 32
@@ -48,11 +48,30 @@ def _vehicle_signing_line(run_dir: Path) -> tuple[int, int]:
 def signed_flight(tmp_path_factory):
     d = tmp_path_factory.mktemp("signed")
     key = _key_file(d, KEY_HEX)
-    return fly(d / "logs", "--signing-key-file", str(key), "--quiet")
+    started = signing_timestamp(time.time())
+    r, run_dir, s = fly(d / "logs", "--signing-key-file", str(key), "--quiet",
+                        "--signing-timestamp-file", str(d / "ts"))  # fmt: skip
+    return r, run_dir, s, (d / "ts", started)
+
+
+def test_the_signing_timestamp_is_kept_for_the_next_run(signed_flight):
+    *_, (ts_file, started) = signed_flight
+    assert ts_file.stat().st_mode & 0o777 == 0o600
+    # past every frame signed in the flight (at least one per frame sent, from the start)
+    _, _, s, _ = signed_flight
+    assert load_timestamp(ts_file) >= started + s["link_sent"]
+
+
+def test_signing_timestamp_file_without_a_key_is_refused(tmp_path):
+    r = subprocess.run(
+        fly_command(tmp_path / "logs", "--signing-timestamp-file", str(tmp_path / "ts")),
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert r.returncode == 2 and "only applies with --signing-key-file" in r.stderr, r.stderr
 
 
 def test_signed_mission_completes_and_every_command_is_signed(signed_flight):
-    r, run_dir, s = signed_flight
+    r, run_dir, s, _ = signed_flight
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
     assert s["signed"] is True
@@ -71,7 +90,7 @@ def test_signed_mission_completes_and_every_command_is_signed(signed_flight):
 def test_the_recording_reproduces_the_signing_counts(signed_flight):
     """summary.json's signing and drop counts are in the recording (its outcome): replay
     gives the same."""
-    _, run_dir, s = signed_flight
+    _, run_dir, s, _ = signed_flight
     r = subprocess.run(
         [sys.executable, "-m", "groundstation", "replay", str(run_dir / "recording.rrd"), "--json"],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
@@ -85,7 +104,7 @@ def test_the_recording_reproduces_the_signing_counts(signed_flight):
 
 def test_signing_does_not_change_the_flight(signed_flight, paper_flight):
     """Lockstep is deterministic: the signed flight is the unsigned one, figure for figure."""
-    _, _, signed = signed_flight
+    _, _, signed, _ = signed_flight
     _, _, plain = paper_flight
     assert plain["signed"] is False
     for k in ("tracking_rmse_m", "avg_secrecy_flown_bps_hz", "ekf_rmse_m", "setpoints_sent"):

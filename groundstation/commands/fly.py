@@ -81,6 +81,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "The child sim-vehicle gets the same file. Default: no signing",
     )
     p.add_argument(
+        "--signing-timestamp-file",
+        type=Path,
+        metavar="FILE",
+        help="with a signing key: keep the signing timestamp in FILE across runs (created 0600; "
+        "signing starts from max(wall clock, stored), as the MAVLink spec asks, so a clock set "
+        "back does not get our frames rejected as old). Default: start from the wall clock",
+    )
+    p.add_argument(
         "--signing-key",
         metavar="KEY",
         help="as --signing-key-file, with the key itself on the command line, where every local "
@@ -230,6 +238,13 @@ def _signing_key(args) -> bytes | None:
         raise MissionError(
             "--signing-key-file and --signing-key both given: expected one of them"
         )
+    if args.signing_timestamp_file is not None and (
+        args.signing_key_file is None and args.signing_key is None
+    ):
+        raise MissionError(
+            f"--signing-timestamp-file {str(args.signing_timestamp_file)!r}: only applies with "
+            "--signing-key-file or --signing-key"
+        )
     if args.signing_key_file is not None:
         return read_signing_key_file(args.signing_key_file)
     if args.signing_key is not None:
@@ -285,8 +300,9 @@ def run(args: argparse.Namespace) -> int:
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     try:
-        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0", signing_key=signing_key)
-    except LinkError as e:
+        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0", signing_key=signing_key,
+                           timestamp_file=args.signing_timestamp_file)  # fmt: skip
+    except (LinkError, ValueError) as e:
         return fail(e)
     with _child_key_file(args, signing_key) as key_file:
         vehicle = VehicleProcess(mission, frame, port=link.local_port, pacing=pacing,

@@ -39,6 +39,8 @@ from mavlink_signing import (  # noqa: E402
     REJECT_REASONS,
     SignatureVerifier,
     VerifyingHook,
+    load_timestamp,
+    save_timestamp,
 )
 
 from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
@@ -52,6 +54,7 @@ MAX_DATAGRAM_BYTES = 16 * 280  # 16 of the largest MAVLink 2 frames (signed, 255
 UDP_RCVBUF_BYTES = 4 << 20  # Linux caps it at net.core.rmem_max (4 MiB here; 208 KiB default)
 MISMATCH_AFTER_WALL_S = 2.0  # a signing mismatch is reported after this long with no good frame
 MISMATCH_MIN_FRAMES = 3
+TIMESTAMP_SAVE_PERIOD_S = 60.0  # the spec: store the signing timestamp at least once a minute
 FOREIGN_SOURCE = "foreign_source"
 OVERSIZED_DATAGRAM = "oversized_datagram"
 TRUNCATED_DATAGRAM = "truncated_datagram"
@@ -73,8 +76,16 @@ class MavlinkLink:
     """One MAVLink 2 connection to one vehicle (the first autopilot whose heartbeat we hear)."""
 
     def __init__(
-        self, address: str, *, vehicle_sysid: int | None = None, signing_key: bytes | None = None
+        self,
+        address: str,
+        *,
+        vehicle_sysid: int | None = None,
+        signing_key: bytes | None = None,
+        timestamp_file=None,
     ):
+        """``timestamp_file``: with a key, where the signing timestamp is kept across runs
+        (read at start: we sign from max(wall clock, stored); written every minute and at
+        close). A bad file raises ValueError naming it."""
         try:
             self._conn = mavutil.mavlink_connection(
                 address,
@@ -105,10 +116,14 @@ class MavlinkLink:
         if signing_key is not None:
             self.stats.signed = True
             self.verifier = SignatureVerifier(signing_key)
+            self._timestamp_file = timestamp_file
+            stored = 0 if timestamp_file is None else load_timestamp(timestamp_file)
             self._hook = VerifyingHook(
-                self._conn.mav, self.verifier, signing_key, sign_outgoing=True, link_id=GCS_LINK_ID
-            )
+                self._conn.mav, self.verifier, signing_key, sign_outgoing=True,
+                link_id=GCS_LINK_ID, initial_timestamp=stored,
+            )  # fmt: skip
             self._hook.wrap_send()
+            self._saved_wall_s = time.monotonic()
 
     # ---------------------------------------------------------------- receive
     @property
@@ -226,6 +241,13 @@ class MavlinkLink:
             conn.clients = {addr}
             conn.clients_last_alive = {addr: time.time()}
 
+    def _save_timestamp(self, now_wall_s: float) -> None:
+        self._saved_wall_s = now_wall_s
+        if self._timestamp_file is not None:
+            self._hook.stamp()
+            with contextlib.suppress(OSError):  # a full disk must not end the flight
+                save_timestamp(self._timestamp_file, self._hook.timestamp)
+
     def _sync_signing_stats(self):
         r = self.verifier.rejects
         for reason in REJECT_REASONS:
@@ -243,6 +265,8 @@ class MavlinkLink:
                 )
             return
         r = self._sync_signing_stats()
+        if now_wall_s - self._saved_wall_s >= TIMESTAMP_SAVE_PERIOD_S:
+            self._save_timestamp(now_wall_s)
         if self._first_reject_wall_s is None and r.total():
             self._first_reject_wall_s = now_wall_s
         if self.verifier.accepted or self._first_reject_wall_s is None:
@@ -337,6 +361,7 @@ class MavlinkLink:
     def close(self) -> None:
         if self.verifier is not None:
             self._sync_signing_stats()
+            self._save_timestamp(time.monotonic())
         try:
             self._conn.close()
         except OSError:

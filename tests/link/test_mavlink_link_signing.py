@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import socket
 import time
 
@@ -172,3 +173,96 @@ def test_unsigned_link_still_decodes_as_before():
     finally:
         v.sock.close()
         link.close()
+
+
+def test_signing_follows_a_peer_whose_clock_runs_ahead(signed_pair):
+    """The spec's rule: sign with max(own, newest accepted incoming) timestamps."""
+    link, v = signed_pair
+    v.mav.signing.timestamp = signing_timestamp(time.time() + 600.0)  # ten minutes ahead
+    v.heartbeat()
+    assert len(_poll(link, 1)) == 1
+    link.send_heartbeat()
+    f = v.sock.recvfrom(1024)[0]
+    assert int.from_bytes(f[-12:-6], "little") >= signing_timestamp(time.time() + 599.0)
+
+
+def test_timestamp_file_is_read_written_and_refused_when_garbage(tmp_path):
+    from mavlink_signing import load_timestamp
+
+    path = tmp_path / "ts"
+    ahead = signing_timestamp(time.time() + 3600.0)
+    path.write_text(f"{ahead}\n")
+    link = MavlinkLink("udpin:127.0.0.1:0", signing_key=KEY, timestamp_file=path)
+    v = SignedVehicle(link.local_port, KEY)
+    try:
+        v.heartbeat()
+        _poll(link, 1)
+        link.send_heartbeat()
+        link.send_heartbeat()
+        sent = [int.from_bytes(v.sock.recvfrom(1024)[0][-12:-6], "little") for _ in range(2)]
+        assert ahead <= sent[0] < sent[1]
+    finally:
+        v.sock.close()
+        link.close()
+    assert load_timestamp(path) > sent[1]  # the next one to use: never one already signed
+    assert path.stat().st_mode & 0o777 == 0o600
+    path.write_text("not a number\n")
+    with pytest.raises(ValueError, match=r"--signing-timestamp-file .*ts: 'not a number' is not"):
+        MavlinkLink("udpin:127.0.0.1:0", signing_key=KEY, timestamp_file=path)
+
+
+def test_stored_timestamp_keeps_a_restarted_ground_station_in_control(tmp_path):
+    """A real signed sim-vehicle remembers our stream's last timestamp. A ground station that
+    restarts with its clock behind that (here: the last run signed 10 min ahead) is rejected as
+    old without the file and accepted with it."""
+    import subprocess
+    import sys
+
+    from flying import ROOT
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    key_file = tmp_path / "key"
+    key_file.write_text(KEY.hex() + "\n")
+    key_file.chmod(0o600)
+    ts_file = tmp_path / "ts"
+    ts_file.write_text(f"{signing_timestamp(time.time() + 600.0)}\n")
+    log = open(tmp_path / "vehicle.log", "w")  # noqa: SIM115
+    vehicle = subprocess.Popen(
+        [sys.executable, "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}",
+         "--signing-key-file", str(key_file)],
+        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+
+    def guided_acked(timestamp_file) -> bool:
+        link = MavlinkLink(f"udpin:127.0.0.1:{port}", signing_key=KEY,
+                           timestamp_file=timestamp_file)  # fmt: skip
+        try:
+            deadline = time.monotonic() + 10
+            while link.last_heartbeat_wall_s is None and time.monotonic() < deadline:
+                link.poll(0.1)
+            assert link.last_heartbeat_wall_s is not None, "no heartbeat"
+            link.set_mode("GUIDED")
+            deadline = time.monotonic() + 1.5
+            while time.monotonic() < deadline:
+                for rec in link.poll(0.1):
+                    if isinstance(rec, codec.CommandAck) and rec.command == codec.Cmd.DO_SET_MODE:
+                        return rec.result == codec.AckResult.ACCEPTED
+            return False
+        finally:
+            link.close()
+
+    try:
+        assert guided_acked(ts_file)  # signs 10 min ahead; the vehicle now remembers that
+        assert not guided_acked(None)  # restarted from the wall clock: "old", ignored
+        assert guided_acked(ts_file)  # restarted from the stored timestamp: in control
+    finally:
+        vehicle.terminate()
+        vehicle.wait(timeout=10)
+        log.close()
+    # the vehicle's own count: the middle run's one frame (its DO_SET_MODE) rejected as old,
+    # the two others accepted, nothing else
+    final = (tmp_path / "vehicle.log").read_text().strip().splitlines()[-1]
+    assert re.search(r"2 accepted; rejected unsigned 0, bad signature 0, old timestamp 1,", final)
