@@ -235,9 +235,7 @@ def _signing_key(args) -> bytes | None:
     from mavlink_signing import VISIBLE_KEY_WARNING, parse_signing_key, read_signing_key_file
 
     if args.signing_key_file is not None and args.signing_key is not None:
-        raise MissionError(
-            "--signing-key-file and --signing-key both given: expected one of them"
-        )
+        raise MissionError("--signing-key-file and --signing-key both given: expected one of them")
     if args.signing_timestamp_file is not None and (
         args.signing_key_file is None and args.signing_key is None
     ):
@@ -366,7 +364,9 @@ def _link_facts(stats) -> dict:
     out: dict = {"signed": bool(getattr(stats, "signed", False))}
     if out["signed"]:
         out["signing_accepted"] = int(stats.signing_accepted)
-        out.update({f"signing_rejected_{r}": int(stats.signing_rejected[r]) for r in REJECT_REASONS})
+        out.update(
+            {f"signing_rejected_{r}": int(stats.signing_rejected[r]) for r in REJECT_REASONS}
+        )
     reasons = (*sanity.REASONS, mavlink_link.FOREIGN_SOURCE, mavlink_link.OVERSIZED_DATAGRAM,
                mavlink_link.TRUNCATED_DATAGRAM)  # fmt: skip
     out.update({f"telemetry_dropped_{r}": int(stats.dropped[r]) for r in reasons})

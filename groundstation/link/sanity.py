@@ -100,7 +100,9 @@ def implausible(rec) -> str | None:
             or (None if math.isnan(rec.heading_deg) or _finite(rec.heading_deg) else NON_FINITE)
         )
     if isinstance(rec, codec.GpsFix):
-        acc = [x for x in (rec.eph_m, rec.epv_m, rec.ground_speed_mps, rec.course_deg) if x is not None]
+        acc = [
+            x for x in (rec.eph_m, rec.epv_m, rec.ground_speed_mps, rec.course_deg) if x is not None
+        ]
         if not _finite(*acc):
             return NON_FINITE
         return (

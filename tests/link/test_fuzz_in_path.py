@@ -30,13 +30,14 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest
 from flying import PAPER, ROOT, fly_command, only_run, summary
 from pymavlink.dialects.v20 import ardupilotmega as mav2
-from .test_fuzz_mission import N_DATAGRAMS, SEED, datagrams
 
 from groundstation.flight import Pacing
 from groundstation.frames import LocalFrame
 from groundstation.link import sanity
 from groundstation.mission import load_mission
 from groundstation.wiring import VehicleProcess
+
+from .test_fuzz_mission import N_DATAGRAMS, SEED, datagrams
 
 KEY_HEX = "7e" * 32
 DETERMINISTIC = ("tracking_rmse_m", "avg_secrecy_flown_bps_hz", "ekf_rmse_m", "setpoints_sent")
@@ -177,6 +178,7 @@ def _fly_through_relay(tmp_path, junk=None, signed=False):
     try:
         with vehicle:
             if junk is not None:
+
                 def send_all():
                     while relay.forwarded < START_AFTER and gs.poll() is None:
                         time.sleep(0.01)

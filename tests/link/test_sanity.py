@@ -255,7 +255,10 @@ def test_other_records():
     wind = codec.TrueWind(t_s=1.0, wind_ned_mps=np.array([sanity.MAX_WIND_MPS + 1, 0, 0]))
     assert sanity.implausible(wind) == sanity.WIND
     assert sanity.implausible(codec.Home(lat_deg=900.0, lon_deg=0, alt_msl_m=0)) == sanity.LATITUDE
-    assert sanity.implausible(codec.ParamValue(name="X", value=math.nan, index=0, count=1)) == sanity.NON_FINITE
+    assert (
+        sanity.implausible(codec.ParamValue(name="X", value=math.nan, index=0, count=1))
+        == sanity.NON_FINITE
+    )
     assert sanity.implausible(codec.StatusText(severity=6, text="hello")) is None
 
 
