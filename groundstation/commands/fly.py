@@ -29,6 +29,7 @@ from ..wiring import (
     replanner_for,
 )
 from .common import add_mission_arguments, deferred_interrupt, fail
+from .signing import add_signing_arguments, child_key_file, link_facts, signing_key
 
 NAME = "fly"
 HELP = "fly a mission end to end over MAVLink (starts sim-vehicle unless --connect is given)"
@@ -72,28 +73,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--viewer", action="store_true", help="also stream the recording to a Rerun viewer"
     )
     p.add_argument("--quiet", action="store_true", help="print only the summary path and errors")
-    p.add_argument(
-        "--signing-key-file",
-        metavar="FILE",
-        help="MAVLink 2 signing with the key in FILE (one line: 64 hex digits, or a passphrase "
-        "hashed with sha256 as MAVProxy does; refused if group or others can read it: chmod "
-        "600): everything sent is signed, everything received must be signed with the key. "
-        "The child sim-vehicle gets the same file. Default: no signing",
-    )
-    p.add_argument(
-        "--signing-timestamp-file",
-        type=Path,
-        metavar="FILE",
-        help="with a signing key: keep the signing timestamp in FILE across runs (created 0600; "
-        "signing starts from max(wall clock, stored), as the MAVLink spec asks, so a clock set "
-        "back does not get our frames rejected as old). Default: start from the wall clock",
-    )
-    p.add_argument(
-        "--signing-key",
-        metavar="KEY",
-        help="as --signing-key-file, with the key itself on the command line, where every local "
-        "user can read it (ps, /proc/PID/cmdline): prefer --signing-key-file",
-    )
+    add_signing_arguments(p)
 
 
 @dataclass(frozen=True)
@@ -231,50 +211,12 @@ def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
     )  # fmt: skip
 
 
-def _signing_key(args) -> bytes | None:
-    from mavlink_signing import VISIBLE_KEY_WARNING, parse_signing_key, read_signing_key_file
-
-    if args.signing_key_file is not None and args.signing_key is not None:
-        raise MissionError("--signing-key-file and --signing-key both given: expected one of them")
-    if args.signing_timestamp_file is not None and (
-        args.signing_key_file is None and args.signing_key is None
-    ):
-        raise MissionError(
-            f"--signing-timestamp-file {str(args.signing_timestamp_file)!r}: only applies with "
-            "--signing-key-file or --signing-key"
-        )
-    if args.signing_key_file is not None:
-        return read_signing_key_file(args.signing_key_file)
-    if args.signing_key is not None:
-        key = parse_signing_key(args.signing_key)
-        print(f"groundstation: {VISIBLE_KEY_WARNING}", file=sys.stderr, flush=True)
-        return key
-    return None
-
-
-@contextlib.contextmanager
-def _child_key_file(args, key: bytes | None):
-    """The key file the child vehicle reads: the given one, or (with --signing-key) a private
-    temporary one (0600, removed after the flight), so the key is never on its command line."""
-    if key is None or args.signing_key_file is not None:
-        yield None if key is None else Path(args.signing_key_file)
-        return
-    import tempfile
-
-    with tempfile.TemporaryDirectory(prefix="gs-signing-") as d:
-        path = Path(d) / "key"
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "w") as f:
-            f.write(key.hex() + "\n")
-        yield path
-
-
 def run(args: argparse.Namespace) -> int:
     from ..link.mavlink_link import LinkError, MavlinkLink
 
     say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
     try:
-        signing_key = _signing_key(args)
+        key = signing_key(args)
         mission = load_mission(args.mission, args.set)
         pacing, speedup = _pacing(args, say)
         t_plan = time.monotonic()
@@ -298,20 +240,14 @@ def run(args: argparse.Namespace) -> int:
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     try:
-        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0", signing_key=signing_key,
+        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0", signing_key=key,
                            timestamp_file=args.signing_timestamp_file)  # fmt: skip
     except (LinkError, ValueError) as e:
         return fail(e)
-    with _child_key_file(args, signing_key) as key_file:
-        vehicle = VehicleProcess(mission, frame, port=link.local_port, pacing=pacing,
-                                 speedup=speedup, log_path=run_dir / "vehicle.log",
-                                 signing_key_file=key_file)  # fmt: skip
-        return _fly(args, mission, plan, frame, cfg, n_ticks, estimator, controller, pacing,
-                    run_dir, link, vehicle, say)  # fmt: skip
-
-
-def _fly(args, mission, plan, frame, cfg, n_ticks, estimator, controller, pacing, run_dir, link,
-         vehicle, say) -> int:  # fmt: skip
+    key_file, remove_key_file = child_key_file(args, None if args.connect else key)
+    vehicle = VehicleProcess(mission, frame, port=link.local_port, pacing=pacing,
+                             speedup=speedup, log_path=run_dir / "vehicle.log",
+                             signing_key_file=key_file)  # fmt: skip
     sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
                           viewer=args.viewer, say=sink_say)  # fmt: skip
@@ -326,7 +262,8 @@ def _fly(args, mission, plan, frame, cfg, n_ticks, estimator, controller, pacing
         stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
                        reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
                        flight=_flight_facts(log, cfg, vehicle.exit_code, replanner,
-                       link.stats)))  # fmt: skip
+                                            link.stats)))  # fmt: skip
+        stack.callback(remove_key_file)  # once the child has exited (unwound after it)
         if not args.connect:
             stack.enter_context(vehicle)
         stack.callback(link.close)
@@ -350,31 +287,6 @@ def _fly(args, mission, plan, frame, cfg, n_ticks, estimator, controller, pacing
     return out.status.exit_code
 
 
-def _link_facts(stats) -> dict:
-    """What the link dropped, by reason: MAVLink 2 signing's rejections (``signing_rejected_*``,
-    with a key) and telemetry that cannot be true or came from a second source
-    (``telemetry_dropped_*``, link/sanity.py). Zero counts are written too (a reader sees which
-    checks ran)."""
-    if stats is None:
-        return {}
-    from mavlink_signing import REJECT_REASONS
-
-    from ..link import mavlink_link, sanity
-
-    out: dict = {"signed": bool(getattr(stats, "signed", False))}
-    if out["signed"]:
-        out["signing_accepted"] = int(stats.signing_accepted)
-        out.update(
-            {f"signing_rejected_{r}": int(stats.signing_rejected[r]) for r in REJECT_REASONS}
-        )
-    reasons = (*sanity.REASONS, mavlink_link.FOREIGN_SOURCE, mavlink_link.OVERSIZED_DATAGRAM,
-               mavlink_link.TRUNCATED_DATAGRAM)  # fmt: skip
-    out.update({f"telemetry_dropped_{r}": int(stats.dropped[r]) for r in reasons})
-    out["telemetry_dropped"] = int(sum(stats.dropped.values()))
-    out["bad_frames"] = int(stats.bad_frames)
-    return out
-
-
 def _flight_facts(
     log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None, link_stats=None
 ) -> dict:
@@ -388,7 +300,7 @@ def _flight_facts(
     }  # fmt: skip
     return {
         **replans,
-        **_link_facts(link_stats),
+        **link_facts(link_stats),  # signing and dropped-telemetry counts (commands/signing.py)
         "clock": cfg.pacing.value,
         "landed": log.landed,
         "disarmed": log.disarmed,

@@ -58,6 +58,7 @@ TIMESTAMP_SAVE_PERIOD_S = 60.0  # the spec: store the signing timestamp at least
 FOREIGN_SOURCE = "foreign_source"
 OVERSIZED_DATAGRAM = "oversized_datagram"
 TRUNCATED_DATAGRAM = "truncated_datagram"
+DROP_REASONS = (FOREIGN_SOURCE, OVERSIZED_DATAGRAM, TRUNCATED_DATAGRAM)  # besides sanity's
 
 
 class LinkError(OSError):
