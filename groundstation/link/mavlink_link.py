@@ -15,7 +15,7 @@ the link sends only to the vehicle's address. Every decoded sample passes ``sani
 cannot be true is counted by reason (``stats.dropped``) and ignored.
 
 With a signing key (``signing_key``) everything sent is signed (link id ``GCS_LINK_ID``,
-timestamps from the wall clock, strictly increasing) and everything received is verified by the
+timestamps strictly increasing from the wall clock, or the vehicle's newest, or the stored one) and everything received is verified by the
 verifier the vehicle uses too (``mavlink_signing``): unsigned, badly signed, replayed and stale
 frames are counted by reason (``stats.signing_rejected``) and ignored. A key that cannot work is
 reported within a few seconds (``SigningMismatch``): the vehicle does not sign, every frame
@@ -87,6 +87,9 @@ class MavlinkLink:
         """``timestamp_file``: with a key, where the signing timestamp is kept across runs
         (read at start: we sign from max(wall clock, stored); written every minute and at
         close). A bad file raises ValueError naming it."""
+        stored_ts = 0
+        if signing_key is not None and timestamp_file is not None:
+            stored_ts = load_timestamp(timestamp_file)  # before anything is opened
         try:
             self._conn = mavutil.mavlink_connection(
                 address,
@@ -118,10 +121,9 @@ class MavlinkLink:
             self.stats.signed = True
             self.verifier = SignatureVerifier(signing_key)
             self._timestamp_file = timestamp_file
-            stored = 0 if timestamp_file is None else load_timestamp(timestamp_file)
             self._hook = VerifyingHook(
                 self._conn.mav, self.verifier, signing_key, sign_outgoing=True,
-                link_id=GCS_LINK_ID, initial_timestamp=stored,
+                link_id=GCS_LINK_ID, initial_timestamp=stored_ts,
             )  # fmt: skip
             self._hook.wrap_send()
             self._saved_wall_s = time.monotonic()
