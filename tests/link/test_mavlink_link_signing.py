@@ -266,3 +266,18 @@ def test_stored_timestamp_keeps_a_restarted_ground_station_in_control(tmp_path):
     # the two others accepted, nothing else
     final = (tmp_path / "vehicle.log").read_text().strip().splitlines()[-1]
     assert re.search(r"2 accepted; rejected unsigned 0, bad signature 0, old timestamp 1,", final)
+
+
+def test_a_new_stream_more_than_a_minute_old_is_rejected(signed_pair):
+    """A recorded frame replayed later on a stream the ground station has not seen (another
+    link id): its timestamp is two minutes behind our clock: new_stream_too_old."""
+    link, v = signed_pair
+    v.heartbeat()
+    assert len(_poll(link, 1)) == 1
+    old = SignedVehicle(link.local_port, KEY, link_id=9)
+    old.sock.close()
+    old.mav.signing.timestamp = signing_timestamp(time.time() - 120.0)
+    v.sock.sendto(bytes(old.mav.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0)
+                        .pack(old.mav)), v.dest)  # fmt: skip
+    assert _poll(link, 1, timeout_s=0.3) == []
+    assert _rejected(link) == {"new_stream_too_old": 1}
