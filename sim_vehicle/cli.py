@@ -10,7 +10,6 @@ import os
 import signal
 import sys
 
-from mavlink_signing import parse_signing_key, read_signing_key_file
 from sim_vehicle.clock import ClockMode
 from sim_vehicle.config import (
     DEFAULT_OUTS,
@@ -18,6 +17,8 @@ from sim_vehicle.config import (
     parse_home,
     parse_hostport,
     parse_param,
+    parse_signing_key,
+    read_signing_key_file,
 )
 from sim_vehicle.params import PARAM_SPECS
 from sim_vehicle.simulation import PHYSICS_RATE_HZ

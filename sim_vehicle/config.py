@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from mavlink_signing import parse_signing_key, read_signing_key_file  # noqa: F401 (cli's)
 from sim_vehicle.boot import BootTimeline
 from sim_vehicle.clock import ClockMode
 from sim_vehicle.geo import Home, paper_start_home
