@@ -264,7 +264,8 @@ def test_stored_timestamp_keeps_a_restarted_ground_station_in_control(tmp_path):
         log.close()
     # the vehicle's own count: the middle run's one frame (its DO_SET_MODE) rejected as old,
     # the two others accepted, nothing else
-    final = (tmp_path / "vehicle.log").read_text().strip().splitlines()[-1]
+    lines = (tmp_path / "vehicle.log").read_text().splitlines()
+    final = [line for line in lines if "signing:" in line][-1]  # its last signing line
     assert re.search(r"2 accepted; rejected unsigned 0, bad signature 0, old timestamp 1,", final)
 
 
