@@ -13,6 +13,15 @@ baseline: build the condensed QP and its constraints from scratch, set up OSQP, 
 (same settings, R3 reused). Times in microseconds. ``fallbacks`` counts steps whose command is
 not a converged solution (``early_stops`` of them: a feasible iterate at the iteration or time
 limit); ``tracking_rmse_m`` is the true position against the reference.
+
+Issue 14: most steps skip OSQP (``MpcConfig.shortcut``, a KKT-certified exact optimum), so the
+row also gives where each step's plan came from (``unconstrained_share``, ``active_set_share``,
+``osqp_share``: the share of steps that needed OSQP) and OSQP's iterations per step over all
+steps (``osqp_iterations_mean``, 0 for a skipped step); these do not depend on the machine's
+load. ``closed_*``: on the same state, in the same loop, the closed-form unconstrained step
+(``CondensedQp.unconstrained``, the command and ``predict``), the floor a step of this QP costs
+in Python; ``closed_ratio`` = median / closed median. ``--shortcut off`` times OSQP every step
+(the controller before issue 14).
 """
 
 from __future__ import annotations
@@ -59,6 +68,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="prediction model (lag: state [q; v; v_prev], demand rows up to 12 m/s^2; no naive "
         "baseline, its naive_* fields are NaN; --offset-free feeds the true wind)",
     )
+    parser.add_argument(
+        "--shortcut",
+        choices=("active_set", "unconstrained", "off"),
+        default="active_set",
+        help="how a step may skip OSQP (MpcConfig.shortcut; off = OSQP every step)",
+    )
 
 
 def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np.ndarray:
@@ -86,16 +101,24 @@ def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.n
 
 def _row(horizon: int, args, ref, wind) -> dict:
     lag = getattr(args, "model", "paper") == "lag"
+    shortcut = getattr(args, "shortcut", "active_set")
     if lag:  # as adapters.mpc_config_for sets it up for missions/paper.toml (1.5 x 8 m/s^2)
         config = MpcConfig(
-            horizon=horizon, model="lag", demand_max_mps2=12.0, accel_polygon_sides=16
+            horizon=horizon,
+            model="lag",
+            demand_max_mps2=12.0,
+            accel_polygon_sides=16,
+            shortcut=shortcut,
         )
     else:
-        config = MpcConfig(horizon=horizon)
+        config = MpcConfig(horizon=horizon, shortcut=shortcut)
     controller = MpcController(config)
+    qp, i_cmd = controller.qp, controller.qp.command_start
     vehicle = LagVehicle()
     p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
     wall_us, cpu_us, naive_us, iterations, err, osqp_us = [], [], [], [], [], []
+    closed_us, closed_cpu_us = [], []
+    paths: dict[str, int] = {"unconstrained": 0, "active_set": 0, "osqp": 0, "fallback": 0}
     fallbacks = early = 0
     for k in range(ref.n_samples - 1):
         if lag:
@@ -117,6 +140,17 @@ def _row(horizon: int, args, ref, wind) -> dict:
         osqp_us.append(sol.solve_s * 1e6)
         fallbacks += sol.fallback_used
         early += sol.status.stopped_early
+        paths[sol.path] += 1
+        c2 = time.thread_time_ns()
+        t2 = time.perf_counter_ns()
+        plan = qp.unconstrained(x_hat, window, d)
+        v_closed = x_hat[i_cmd : i_cmd + 2] + plan[0]
+        qp.predict(x_hat, plan, d)
+        t3 = time.perf_counter_ns()
+        c3 = time.thread_time_ns()
+        closed_us.append((t3 - t2) * 1e-3)
+        closed_cpu_us.append((c3 - c2) * 1e-3)
+        del v_closed
         if k % args.naive_every == 0 and not lag:
             t2 = time.perf_counter_ns()
             _naive_step(config, controller.r3, x_hat, window, d)
@@ -126,12 +160,23 @@ def _row(horizon: int, args, ref, wind) -> dict:
         err.append(float(np.linalg.norm(p - ref.p_m[k + 1])))
     wall, cpu, naive = np.array(wall_us), np.array(cpu_us), np.array(naive_us)
     outside = wall - np.array(osqp_us)  # everything but OSQP's own solve: the Python around it
+    closed, closed_cpu = np.array(closed_us), np.array(closed_cpu_us)
+    steps = len(wall)
     return {
         "horizon": horizon,
+        "shortcut": shortcut,
         "median_us": float(np.median(wall)),
         "p99_us": float(np.percentile(wall, 99)),
         "cpu_median_us": float(np.median(cpu)),
         "cpu_p99_us": float(np.percentile(cpu, 99)),
+        "closed_median_us": float(np.median(closed)),
+        "closed_p99_us": float(np.percentile(closed, 99)),
+        "closed_cpu_median_us": float(np.median(closed_cpu)),
+        "closed_ratio": float(np.median(wall) / np.median(closed)),
+        "unconstrained_share": paths["unconstrained"] / steps,
+        "active_set_share": paths["active_set"] / steps,
+        "osqp_share": (paths["osqp"] + paths["fallback"]) / steps,
+        "osqp_iterations_mean": float(np.mean(iterations)),
         "osqp_median_us": float(np.median(osqp_us)),
         "overhead_median_us": float(np.median(outside)),
         "overhead_p99_us": float(np.percentile(outside, 99)),

@@ -22,6 +22,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
+from groundstation.control.active_set import ActiveSetShortcut
 from groundstation.control.condensed import (
     CommandForm,
     CondensedQp,
@@ -43,6 +44,7 @@ from groundstation.control.osqp_backend import OsqpWorkspace
 
 MODELS = ("paper", "lag")
 DISTURBANCES = ("drift", "observed")
+SHORTCUTS = ("active_set", "unconstrained", "off")
 
 
 def _identity(n: int) -> tuple[tuple[float, ...], ...]:
@@ -98,6 +100,12 @@ class MpcConfig:
     The lag model's disturbance is always the EKF's wind. demand_max_mps2 (lag model only):
     bound on the acceleration the velocity loop is asked for, Kp (u - v), on every predicted
     step (see ``AccelerationRows``).
+
+    shortcut: how a step may skip OSQP (``active_set.ActiveSetShortcut``; the answer is then the
+    QP's exact optimum, proven by its KKT conditions): "active_set" (default: the unconstrained
+    optimum, or the previous step's active set shifted, with up to active_set_corrections
+    primal-dual corrections), "unconstrained" (only when the unconstrained optimum satisfies
+    every row) or "off" (OSQP every step, as before issue 14).
     """
 
     dt_s: float = 0.1
@@ -122,6 +130,8 @@ class MpcConfig:
     drag_per_s: float = 0.3
     disturbance: str = "drift"
     demand_max_mps2: float = 12.0
+    shortcut: str = "active_set"
+    active_set_corrections: int = 8
 
     def __post_init__(self) -> None:
         _positive("dt_s", self.dt_s)
@@ -160,6 +170,9 @@ class MpcConfig:
             raise ValueError(
                 f"disturbance: got {self.disturbance!r}, expected one of {DISTURBANCES}"
             )
+        if self.shortcut not in SHORTCUTS:
+            raise ValueError(f"shortcut: got {self.shortcut!r}, expected one of {SHORTCUTS}")
+        _positive("active_set_corrections", self.active_set_corrections, integer=True)
         _positive("velocity_gain_per_s", self.velocity_gain_per_s)
         _positive("demand_max_mps2", self.demand_max_mps2)
         if not (
@@ -259,6 +272,11 @@ _RESET_AFTER = frozenset(
 )
 
 
+# |y| above which a row of an OSQP solution counts as active in the next step's guess (only a
+# guess: the certificate decides). OSQP's y is exactly 0, up to rounding, on inactive rows.
+_ACTIVE_DUAL = 1e-7
+
+
 def map_osqp_status(status_val) -> SolveStatus:
     """SolveStatus for an OSQP status value; anything unexpected is SOLVER_ERROR."""
     try:
@@ -276,7 +294,10 @@ class MpcSolution(NamedTuple):
     then zeros). predicted (N1 + 1, nx): states of eq. (27) along that plan ([q; v_prev], or
     [q; v; v_prev] for the lag model). solve_s:
     OSQP's own run time of this step (0 when the solver was not called). iterations: ADMM
-    iterations. fallback_used: True when the plan is not the solver's.
+    iterations (0 when OSQP was not called). fallback_used: True when the plan is not the
+    solver's. path: where the plan came from: "unconstrained" (the closed-form optimum satisfied
+    every row), "active_set" (a KKT-certified active set, ``active_set``), "osqp", or
+    "fallback" (the clipped unconstrained step or braking).
     """
 
     status: SolveStatus
@@ -287,6 +308,7 @@ class MpcSolution(NamedTuple):
     solve_s: float
     iterations: int
     fallback_used: bool
+    path: str = "osqp"
 
 
 def osqp_settings(config: MpcConfig) -> dict:
@@ -468,9 +490,24 @@ class MpcController:
             np.hstack([qp.m - qp.f @ e0x, qp.f @ form.difference, qp.w])
         )
         self._pbuf = np.zeros(self._nx + 2 * n + 2)
+        # the plan dV = D V - E0 v_prev and the prediction in one product: [dV; Q] from the same
+        # [x_hat; V; d] (the plan's rows are exact: two +-1 terms, the rest exact zeros)
+        plan_map = np.hstack([-e0x, form.difference, np.zeros((2 * n, 2))])
+        self._out = np.ascontiguousarray(np.vstack([plan_map, self._pred]))
         self._dv_rows = cons.first_dv_rows
         self._dv_normals = cons.accel_normals
         self._dv_r = cons.dv_imposed_mps
+        # The certified shortcut (issue 14): the same P, A and linear map q = grad @ buf.
+        self._shortcut: ActiveSetShortcut | None = None
+        self._use_guess = config.shortcut == "active_set"
+        if config.shortcut != "off":
+            corrections = config.active_set_corrections if self._use_guess else 0
+            self._shortcut = ActiveSetShortcut(
+                2.0 * form.hessian, a.toarray(), self._grad, corrections
+            )
+        self._guess: np.ndarray | None = None  # signs of the last solution's active rows, shifted
+        self._pending_warm = None  # a certified solution OSQP has not been warm-started from
+        self._guess_shift = self._shift_y if config.warm_start_shift else slice(None)
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
         # limit: solve the all-zero problem once here so that the first real step is not.
         self._solver.solve()
@@ -488,6 +525,36 @@ class MpcController:
     def reset(self) -> None:
         """Forget the warm start (cold start next step); call when the reference changes."""
         self._solver.warm_start(x=np.zeros(self._n_u), y=np.zeros(self._n_rows))
+        self._guess = None
+        self._pending_warm = None
+
+    def _remember_osqp(self, v: np.ndarray, y: np.ndarray) -> None:
+        """After an OSQP solve: its active set is the next guess, its shifted solution OSQP's
+        warm start (as before issue 14)."""
+        if self._use_guess:
+            ys = y[self._guess_shift]
+            self._guess = np.sign(ys * (np.abs(ys) > _ACTIVE_DUAL)).astype(np.int8)
+        self._pending_warm = None
+        if self.config.warm_start_shift:
+            self._solver.warm_start(x=v[self._shift_x], y=y[self._shift_y])
+
+    def _remember_certified(self, cert) -> None:
+        """After a certified step: its active set is the next guess; its solution becomes
+        OSQP's warm start only if OSQP runs next (``_warm_start_pending``)."""
+        if self._use_guess:
+            self._guess = cert.sign[self._guess_shift] if cert.active else None
+        self._pending_warm = cert
+
+    def _warm_start_pending(self) -> None:
+        cert = self._pending_warm
+        if cert is None:
+            return
+        self._pending_warm = None
+        y = cert.dual(self._n_rows)
+        if self.config.warm_start_shift:
+            self._solver.warm_start(x=cert.v[self._shift_x], y=y[self._shift_y])
+        else:
+            self._solver.warm_start(x=cert.v, y=y)
 
     def _check_shapes(self, x_hat, ref_window, disturbance_mps):
         x = np.asarray(x_hat, dtype=float)
@@ -547,7 +614,6 @@ class MpcController:
         x = buf[self._sl_x].copy()
         c0 = self._c0
         v_prev = x[c0 : c0 + 2]
-        np.dot(self._grad, buf, out=self._q)
         offset = self._dv_normals @ v_prev
         self._l[self._dv_rows] = offset - self._dv_r
         self._u[self._dv_rows] = offset + self._dv_r
@@ -557,6 +623,21 @@ class MpcController:
                 c += self._acc.c_w @ d
             self._l[self._acc_rows] = -self._acc.bound - c
             self._u[self._acc_rows] = self._acc.bound - c
+        if self._shortcut is not None:
+            shortcut = self._shortcut
+            cert = shortcut.solve(shortcut.unconstrained(buf), self._l, self._u, self._guess)
+            if cert is not None:
+                # The certificate holds every row within [l, u]: the polygons tightened by the
+                # margins (3.7 mm/s by default, >> its 1e-9 on the active rows), so the exact
+                # polygon check below (for OSQP's answers) holds too; a test re-checks it.
+                path = "active_set" if cert.active else "unconstrained"
+                sol = self._commands_solution(
+                    x, cert.v, v_prev, None, SolveStatus.SOLVED, 0.0, 0, path
+                )
+                self._remember_certified(cert)
+                return sol
+        np.dot(self._grad, buf, out=self._q)
+        self._warm_start_pending()
         try:
             self._solver.update(q=self._q, l=self._l, u=self._u)
             res = self._solver.solve()
@@ -579,35 +660,44 @@ class MpcController:
         usable = status.usable
         early = status.stopped_early
         if feasible and (usable or (early and self.config.accept_feasible_iterate)):
-            pbuf = self._pbuf
-            pbuf[self._sl_x] = x
-            n2 = self._n_u
-            if plan is None:
-                pbuf[self._nx : self._nx + n2] = v
-                plan = v.reshape(-1, 2).copy()
-                plan[1:] -= plan[:-1].copy()
-                plan[0] -= v_prev
-            else:  # repaired: the commands of the scaled plan
-                pbuf[self._nx : self._nx + n2] = (v_prev + np.cumsum(plan, axis=0)).reshape(-1)
-            pbuf[self._nx + n2 :] = buf[self._sl_d]
-            predicted = (self._pred @ pbuf).reshape(-1, self._nx)
-            if self.config.warm_start_shift:  # last: res.x / res.y may be OSQP's own memory
-                self._solver.warm_start(x=v[self._shift_x], y=res.y[self._shift_y])
-            dv0 = plan[0].copy()
-            return MpcSolution(
-                status,
-                dv0,
-                v_prev + dv0,
-                plan,
-                predicted,
-                res.run_time_s,
-                res.iterations,
-                not usable,
+            sol = self._commands_solution(
+                x, v, v_prev, plan, status, res.run_time_s, res.iterations, "osqp"
             )
+            self._remember_osqp(v, res.y)  # last: res.x / res.y may be OSQP's own memory
+            return sol
         if usable:
             status = SolveStatus.CONSTRAINT_VIOLATION
         ref = buf[self._sl_ref].reshape(self._ref_shape).copy()
         return self._unconstrained_fallback(x, ref, d, status, res.run_time_s, res.iterations)
+
+    def _commands_solution(
+        self, x, v, v_prev, plan, status, solve_s, iterations, path
+    ) -> MpcSolution:
+        """The solution for the commands ``v`` (2N1,), or for a repaired ``plan`` (N1, 2)."""
+        pbuf = self._pbuf
+        pbuf[self._sl_x] = x
+        n2 = self._n_u
+        pbuf[self._nx + n2 :] = self._buf[self._sl_d]
+        if plan is None:
+            pbuf[self._nx : self._nx + n2] = v
+            out = self._out @ pbuf
+            plan = out[:n2].reshape(-1, 2)
+            predicted = out[n2:].reshape(-1, self._nx)
+        else:  # repaired: the commands of the scaled plan
+            pbuf[self._nx : self._nx + n2] = (v_prev + np.cumsum(plan, axis=0)).reshape(-1)
+            predicted = (self._pred @ pbuf).reshape(-1, self._nx)
+        dv0 = plan[0].copy()
+        return MpcSolution(
+            status,
+            dv0,
+            v_prev + dv0,
+            plan,
+            predicted,
+            solve_s,
+            iterations,
+            not status.usable,
+            path,
+        )
 
     def _plan_solution(self, x, d, dv, status, solve_s, iterations) -> MpcSolution:
         plan = np.zeros((self.config.horizon, 2))
@@ -621,6 +711,7 @@ class MpcController:
             solve_s=solve_s,
             iterations=iterations,
             fallback_used=True,
+            path="fallback",
         )
 
     def _unconstrained_fallback(self, x, ref, d, status, solve_s, iterations) -> MpcSolution:
@@ -650,6 +741,7 @@ class MpcController:
                 solve_s=0.0,
                 iterations=0,
                 fallback_used=True,
+                path="fallback",
             )
         self.reset()
         return solution
