@@ -70,6 +70,8 @@ class LocalFrame:
     lon_rad: float = field(init=False, repr=False, compare=False)
     ecef_m: np.ndarray = field(init=False, repr=False, compare=False)  # the origin, ECEF
     ecef_from_ned: np.ndarray = field(init=False, repr=False, compare=False)  # its NED axes
+    _rot: tuple = field(init=False, repr=False, compare=False)  # ecef_from_ned, 9 floats
+    _ecef0: tuple = field(init=False, repr=False, compare=False)  # ecef_m, 3 floats
 
     def __post_init__(self) -> None:
         lat, lon = math.radians(self.lat_deg), math.radians(self.lon_deg)
@@ -79,6 +81,8 @@ class LocalFrame:
         set_(self, "ecef_from_ned", ned_axes_in_ecef(lat, lon))
         xyz = pymap3d.geodetic2ecef(lat, lon, self.alt_m, WGS84, deg=False)
         set_(self, "ecef_m", np.array(xyz, dtype=float))
+        set_(self, "_rot", tuple(self.ecef_from_ned.ravel().tolist()))
+        set_(self, "_ecef0", tuple(self.ecef_m.tolist()))
 
     # ------------------------------------------------------------- arrays (pymap3d, degrees)
 
@@ -115,8 +119,19 @@ class LocalFrame:
     def ned_of_geodetic_rad(self, lat_rad: float, lon_rad: float, alt_m: float) -> np.ndarray:
         """(lat_rad, lon_rad, alt_m) -> NED metres: what pymap3d.geodetic2ned computes, with the
         origin's ECEF point and axes computed once."""
-        ecef_m = np.array(geodetic_to_ecef_m(lat_rad, lon_rad, alt_m))
-        return self.ecef_from_ned.T @ (ecef_m - self.ecef_m)
+        return np.array(self._ned_floats(lat_rad, lon_rad, alt_m))
+
+    def _ned_floats(self, lat_rad: float, lon_rad: float, alt_m: float):
+        """ned_of_geodetic_rad on floats (the EKF's hot path: no array per call)."""
+        x, y, z = geodetic_to_ecef_m(lat_rad, lon_rad, alt_m)
+        x0, y0, z0 = self._ecef0
+        dx, dy, dz = x - x0, y - y0, z - z0
+        r = self._rot  # rows: ECEF x, y, z; columns: north, east, down
+        return (
+            r[0] * dx + r[3] * dy + r[6] * dz,
+            r[1] * dx + r[4] * dy + r[7] * dz,
+            r[2] * dx + r[5] * dy + r[8] * dz,
+        )
 
     def to_geodetic_near_rad(
         self, p_ned_m: np.ndarray, seed_geo: tuple[float, float, float]
@@ -125,15 +140,19 @@ class LocalFrame:
 
         ``seed_geo`` (lat_rad, lon_rad, alt_m), e.g. the measured fix. Iterated until the NED
         residual is below NEWTON_TOL_M; quadratic convergence makes this one or two steps from a
-        seed within kilometres.
+        seed within kilometres. Floats throughout (about 3x faster than 3-vectors).
         """
         lat, lon, alt = seed_geo
+        pn, pe, pd = float(p_ned_m[0]), float(p_ned_m[1]), float(p_ned_m[2])
         for _ in range(_NEWTON_MAX_ITER):
-            r = p_ned_m - self.ned_of_geodetic_rad(lat, lon, alt)
-            if r @ r < NEWTON_TOL_M * NEWTON_TOL_M:
+            n, e, d = self._ned_floats(lat, lon, alt)
+            rn, re, rd = pn - n, pe - e, pd - d
+            if rn * rn + re * re + rd * rd < NEWTON_TOL_M * NEWTON_TOL_M:
                 return lat, lon, alt
-            step = self.geodetic_rad_per_ned(lat, lon, alt) @ r
-            lat, lon, alt = lat + float(step[0]), lon + float(step[1]), alt + float(step[2])
+            j = self._jacobian_floats(lat, lon, alt)
+            lat += j[0] * rn + j[1] * re + j[2] * rd
+            lon += j[3] * rn + j[4] * re + j[5] * rd
+            alt += j[6] * rn + j[7] * re + j[8] * rd
         raise ArithmeticError(f"ned2geodetic Newton did not converge for p_ned_m = {p_ned_m!r}")
 
     def geodetic_rad_per_ned(self, lat_rad: float, lon_rad: float, alt_m: float) -> np.ndarray:
@@ -142,6 +161,10 @@ class LocalFrame:
         Rows: north / (M + h), east / ((N + h) cos lat) and up at the point (ECEF), times the
         origin's NED axes.
         """
+        return np.array(self._jacobian_floats(lat_rad, lon_rad, alt_m)).reshape(3, 3)
+
+    def _jacobian_floats(self, lat_rad: float, lon_rad: float, alt_m: float):
+        """geodetic_rad_per_ned row-major as 9 floats."""
         sp, cp = math.sin(lat_rad), math.cos(lat_rad)
         sl, cl = math.sin(lon_rad), math.cos(lon_rad)
         w = math.sqrt(1.0 - _E2 * sp * sp)
@@ -149,11 +172,17 @@ class LocalFrame:
         m = n * (1.0 - _E2) / (w * w)
         kn = 1.0 / (m + alt_m)
         ke = 1.0 / ((n + alt_m) * cp)
-        rows = np.array(
-            [
-                [-sp * cl * kn, -sp * sl * kn, cp * kn],
-                [-sl * ke, cl * ke, 0.0],
-                [cp * cl, cp * sl, sp],
-            ]
+        rows = (
+            (-sp * cl * kn, -sp * sl * kn, cp * kn),
+            (-sl * ke, cl * ke, 0.0),
+            (cp * cl, cp * sl, sp),
         )
-        return rows @ self.ecef_from_ned
+        r = self._rot
+        out = []
+        for a0, a1, a2 in rows:  # (rows @ ecef_from_ned)
+            out += (
+                a0 * r[0] + a1 * r[3] + a2 * r[6],
+                a0 * r[1] + a1 * r[4] + a2 * r[7],
+                a0 * r[2] + a1 * r[5] + a2 * r[8],
+            )
+        return out

@@ -1,6 +1,7 @@
 """DriftEkf: the ground station's estimate of the vehicle's state from its noisy telemetry.
 
-A filterpy ``ExtendedKalmanFilter`` whose ``predict_x`` is overridden with the non-linear process
+An extended Kalman filter (``LeanKalman``: filterpy's ExtendedKalmanFilter equations, Joseph
+form, without its object; filterpy is the tests' reference) with the non-linear process
 model of ``process`` (the onboard velocity loop driven by the commands this ground station sent,
 with drag, wind drift and Dryden turbulence). Every time is the VEHICLE's sample time in seconds
 (GPS_RAW_INT.time_usec, the time a command takes effect): the filter keeps a short history of
@@ -16,9 +17,9 @@ import math
 from collections import deque
 from dataclasses import dataclass, replace
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 from scipy.linalg.lapack import dposv as _dposv
 
 from .config import EkfConfig
@@ -92,8 +93,7 @@ class Estimate:
 
 
 
-@dataclass(frozen=True)
-class _Snapshot:
+class _Snapshot(NamedTuple):
     """Everything the filter is, at one time; restored to replay out-of-sequence events."""
 
     t_s: float
@@ -136,8 +136,7 @@ class _Event:
     after: _Snapshot | None = None
 
 
-@dataclass(frozen=True)
-class _Fix:
+class _Fix(NamedTuple):
     t_us: int
     z: np.ndarray  # scaled geodetic position, then velocity
     geo_deg: tuple[float, float, float]
@@ -147,53 +146,53 @@ class _Fix:
 
 
 _VELOCITY_ROWS = {n: velocity_rows(n) for n in (0, 2, 3)}
+_F64 = np.dtype(float)
+# H of a fix with 0, 2 or 3 velocity components: the velocity rows, zero position rows
+_H_TEMPLATE = {3 + n: np.vstack([np.zeros((3, N_STATE)), rows]) for n, rows in _VELOCITY_ROWS.items()}
+_VELOCITY_STATE = {3: np.zeros(0, np.intp), 5: np.array([2, 3]), 6: np.array([2, 3, 9])}
 
 
-class _ProcessEkf(ExtendedKalmanFilter):
-    """filterpy's EKF with the non-linear process model: predict_x propagates f and sets F."""
+class LeanKalman:
+    """The EKF's two steps on fixed-size numpy arrays: the equations of filterpy's
+    ``ExtendedKalmanFilter.predict`` / ``update`` (Joseph form) without its object, copies and
+    generic inverse. Stateless: every call returns new arrays, the inputs are not modified.
 
-    def __init__(self) -> None:
-        super().__init__(dim_x=N_STATE, dim_z=3)
+    tests/estimation/test_kernel.py runs the whole DriftEkf on recorded inputs with a kernel
+    built on filterpy's own ``predict`` / ``update`` instead and finds the same estimates to
+    1e-12 (relative).
+    """
 
-    def predict_x(self, u=0) -> None:
-        """Non-linear propagation; sets F and Q, which filterpy's predict then uses for P."""
-        v_cmd_ne_mps, v_cmd_d_mps, dt_s, linear, cfg = u
-        self.x, self.F, self.Q = propagate(self.x, v_cmd_ne_mps, dt_s, cfg, linear, v_cmd_d_mps)
+    @staticmethod
+    def predict(x, p, propagate_fn):
+        """(x, P) after one interval: ``propagate_fn(x) -> (f(x), F, Q)``; P = F P F' + Q."""
+        x_new, f_mat, q_mat = propagate_fn(x)
+        return x_new, f_mat @ p @ f_mat.T + q_mat
 
-    def update(self, z, HJacobian, Hx, R=None, args=(), hx_args=(), residual=np.subtract):
-        """filterpy's EKF update, the same equations (Joseph form), leaner for a 3-6 row fix.
+    @staticmethod
+    def update(x, p, z, h_mat, z_pred, r_mat):
+        """(x, P, NIS) after fusing ``z`` with the linearisation ``z ~ z_pred + H (x' - x)``.
 
-        filterpy inverts S with scipy (input checks, ~30 us) and deep-copies z; here one
-        Cholesky solve (LAPACK dposv) gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P symmetric)
-        and the NIS
-        y^T S^-1 y (``self.nis``). ``self.SI`` is not formed (None). R must be given.
+        One Cholesky solve (LAPACK dposv) gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P
+        symmetric) and the NIS y' S^-1 y; P is updated in Joseph form.
         """
-        h_mat = HJacobian(self.x, *args)
-        p = self.P
         hp = h_mat @ p
-        self.S = hp @ h_mat.T + R
-        y = residual(z, Hx(self.x, *hx_args))
+        s_mat = hp @ h_mat.T + r_mat
+        y = z - z_pred  # the longitude wrap is already inside geodetic_to_z
         rhs = np.empty((y.size, p.shape[0] + 1))
         rhs[:, :-1] = hp
         rhs[:, -1] = y
-        _, sol, info = _dposv(self.S, rhs)  # Cholesky solve (S is SPD); LAPACK, no checks
+        _, sol, info = _dposv(s_mat, rhs)  # Cholesky solve (S is SPD); LAPACK, no checks
         if info != 0:  # not positive definite numerically: LU (raises if singular)
-            sol = np.linalg.solve(self.S, rhs)
+            sol = np.linalg.solve(s_mat, rhs)
         k = sol[:, :-1].T
         si_y = sol[:, -1]
-        self.y, self.K, self.SI = y, k, None
-        self.nis = float(y @ si_y)
-        self.x = self.x + p @ (h_mat.T @ si_y)
-        i_kh = self._I - k @ h_mat
-        self.P = i_kh @ p @ i_kh.T + k @ R @ k.T
-        self._log_likelihood = self._likelihood = self._mahalanobis = None
-        self.z = np.array(z, dtype=float)
-        self.x_post = self.x
-        self.P_post = self.P
+        x_new = x + p @ (h_mat.T @ si_y)
+        i_kh = _I_STATE - k @ h_mat
+        p_new = i_kh @ p @ i_kh.T + k @ r_mat @ k.T
+        return x_new, p_new, float(y @ si_y)
 
 
-def _residual(z: np.ndarray, z_pred: np.ndarray) -> np.ndarray:
-    return z - z_pred  # longitude wrap is already inside geodetic_to_z
+_I_STATE = np.eye(N_STATE)
 
 
 def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> None:
@@ -213,6 +212,8 @@ def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg:
 
 
 def _finite(name: str, value) -> float:
+    if type(value) is float and value - value == 0.0:  # the common case: a finite float
+        return value
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
         raise ValueError(f"{name} = {value!r}: expected a finite number")
     value = float(value)
@@ -222,6 +223,9 @@ def _finite(name: str, value) -> float:
 
 
 def _vector(name: str, value, sizes: tuple[int, ...]) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == _F64 and value.ndim == 1:
+        if value.size in sizes and math.isfinite(np.add.reduce(value)):  # the common case
+            return value
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 1 or arr.size not in sizes or not math.isfinite(arr.sum()):
         raise ValueError(f"{name} = {value!r}: expected a finite vector of length {sizes}")
@@ -242,14 +246,18 @@ class DriftEkf:
         origin_lat_deg: float,
         origin_lon_deg: float,
         origin_alt_m: float = 0.0,
+        *,
+        kernel=None,
     ) -> None:
+        """``kernel``: the predict / update equations (``LeanKalman`` unless given; the tests
+        pass one built on filterpy's ExtendedKalmanFilter as the reference)."""
         if not isinstance(config, EkfConfig):
             raise ValueError(f"config = {config!r}: expected an EkfConfig")
         self._cfg = config
         self._origin = GeodeticOrigin(
             lat_deg=origin_lat_deg, lon_deg=origin_lon_deg, alt_m=origin_alt_m
         )
-        self._kf = _ProcessEkf()
+        self._kernel = LeanKalman() if kernel is None else kernel
         self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._variants: dict[int, EkfConfig] = {}
         self._r_cache: dict[tuple[float, int], np.ndarray] = {}
@@ -415,11 +423,13 @@ class DriftEkf:
         cfg = self._cfg
         if cfg.turbulence_length_scale_m is None:
             return cfg, -1
-        if cfg.drift_gain == 0.0:  # no drift, no wind estimate: the air taken as still
-            airspeed = math.hypot(x[2], x[3])
-        else:
-            w_steady = wind_from_state(x, v_cmd_ne_mps, cfg) - x[6:8]
-            airspeed = math.hypot(x[2] - w_steady[0], x[3] - w_steady[1])
+        g = cfg.drift_gain
+        v_n, v_e, d_n, d_e, t_n, t_e = x[2:8].tolist()
+        if g == 0.0:  # no drift, no wind estimate: the air taken as still
+            airspeed = math.hypot(v_n, v_e)
+        else:  # the steady wind wind_from_state(x) - t, on floats (the same arithmetic)
+            c_n, c_e = v_cmd_ne_mps[0], v_cmd_ne_mps[1]
+            airspeed = math.hypot(v_n - (d_n / g + c_n - t_n), v_e - (d_e / g + c_e - t_e))
         bucket = int(round(airspeed / self._AIRSPEED_BUCKET_MPS))
         variant = self._variants.get(bucket)
         if variant is None:
@@ -441,21 +451,21 @@ class DriftEkf:
             self._cache[key] = hit
         return hit
 
-    def _predict_kf(self, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None, dt_s: float) -> None:
-        """filterpy predict of self._kf over dt_s (no-op for dt_s <= 0)."""
+    def _predict(
+        self, x, p, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None, dt_s: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(x, P) predicted over dt_s with the command held (x, P themselves for dt_s <= 0)."""
         if dt_s <= 0.0:
-            return
-        cfg, bucket = self._model_config(self._kf.x, v_cmd_ne_mps)
-        self._kf.predict(u=(v_cmd_ne_mps, v_cmd_d_mps, dt_s, self._linear(dt_s, cfg, bucket), cfg))
+            return x, p
+        cfg, bucket = self._model_config(x, v_cmd_ne_mps)
+        linear = self._linear(dt_s, cfg, bucket)
+        return self._kernel.predict(
+            x, p, lambda x0: propagate(x0, v_cmd_ne_mps, dt_s, cfg, linear, v_cmd_d_mps)
+        )
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        kf = self._kf
-        saved = (kf.x, kf.P, kf.F, kf.Q)
-        kf.x, kf.P = snap.x, snap.P  # not modified in place
-        self._predict_kf(snap.v_cmd_ne_mps, snap.v_cmd_d_mps, t_s - snap.t_s)
-        x, p = kf.x, 0.5 * (kf.P + kf.P.T)
-        kf.x, kf.P, kf.F, kf.Q = saved
-        return x, p
+        x, p = self._predict(snap.x, snap.P, snap.v_cmd_ne_mps, snap.v_cmd_d_mps, t_s - snap.t_s)
+        return x, 0.5 * (p + p.T)
 
     def _snapshot_at(self, t_s: float) -> _Snapshot:
         if t_s >= self._state.t_s:
@@ -508,15 +518,13 @@ class DriftEkf:
             if s.x is None:
                 x, p = None, None
             else:
-                self._kf.x, self._kf.P = s.x, s.P  # not modified in place
-                self._predict_kf(s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
+                x, p = self._predict(s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
                 if s.commanded:
-                    x = change_command(self._kf.x, s.v_cmd_ne_mps, v_new_ne_mps, self._cfg)
-                    p = self._kf.P
+                    x = change_command(x, s.v_cmd_ne_mps, v_new_ne_mps, self._cfg)
                 else:  # the first command: the vehicle was not flying our velocity loop
                     # (e.g. its own take-off controller holding position against the wind),
                     # so what the filter learnt of the drift is void: back to the wind prior
-                    x, p = self._kf.x.copy(), self._kf.P.copy()
+                    x, p = x.copy(), p.copy()
                     _set_wind_prior(x, p, v_new_ne_mps, self._cfg)
             new = s.commanded_at(event.t_s, x, p, v_new_ne_mps, v_new_d_mps)
         else:
@@ -532,27 +540,24 @@ class DriftEkf:
         gate = cfg.gate_threshold(dof)
         if s.x is None:
             return self._initialise(s, event, fix, gate)
-        kf = self._kf
-        kf.x, kf.P = s.x, s.P  # never modified in place: every step makes new arrays
-        self._predict_kf(s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
-        n_vel = dof - 3
-        z_pos, geo = h_position(kf.x, self._origin, seed_geo=fix.geo_rad)
-        h_mat = np.empty((dof, N_STATE))
-        h_mat[:3] = H_position(geo, self._origin)
-        h_mat[3:] = _VELOCITY_ROWS[n_vel]
+        # snapshots are never modified in place: every step makes new arrays
+        x_prior, p_prior = self._predict(
+            s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s
+        )
+        z_pos, geo = h_position(x_prior, self._origin, seed_geo=fix.geo_rad)
+        h_mat = _H_TEMPLATE[dof].copy()  # the velocity rows; position columns filled below
+        H_position(geo, self._origin, out=h_mat[:3])
         z_pred = np.empty(dof)
         z_pred[:3] = z_pos
-        z_pred[3:] = _VELOCITY_ROWS[n_vel] @ kf.x
-        x_prior, p_prior = kf.x, kf.P
-        kf.update(fix.z, lambda _x: h_mat, lambda _x: z_pred, R=fix.R, residual=_residual)
-        nis = kf.nis
+        z_pred[3:] = x_prior[_VELOCITY_STATE[dof]]
+        x_post, p_post, nis = self._kernel.update(x_prior, p_prior, fix.z, h_mat, z_pred, fix.R)
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)
             return s.gated_at(event.t_s, x_prior, p_prior), UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
-        new = s.fused_at(event.t_s, kf.x.copy(), 0.5 * (kf.P + kf.P.T), s.n_fixes + 1, nis)
+        new = s.fused_at(event.t_s, x_post, 0.5 * (p_post + p_post.T), s.n_fixes + 1, nis)
         return new, UpdateResult(
             t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
         )

@@ -77,19 +77,23 @@ def h_position(
     return geodetic_to_z(*geo, origin), geo
 
 
-def H_position(geo: tuple[float, float, float], origin: GeodeticOrigin) -> np.ndarray:
+_POSITION_COLUMNS = np.array([0, 1, 8])  # p_n, p_e, p_d in the state
+
+
+def H_position(
+    geo: tuple[float, float, float], origin: GeodeticOrigin, out: np.ndarray | None = None
+) -> np.ndarray:
     """3x10 Jacobian of h_position at the geodetic point ``geo`` = h's own (lat, lon, alt).
 
     d(lat) = north . dX / (M + h), d(lon) = east . dX / ((N + h) cos lat), d(alt) = up . dX,
     with dX = [north0, east0, down0] d(p_ned) the ECEF displacement; rows scaled as z.
+    ``out``: a (3, 10) array whose other columns are already zero, written in place.
     """
     jac = origin.geodetic_rad_per_ned(*geo)
     jac[0] *= origin.scale_lat_m_per_rad
     jac[1] *= origin.scale_lon_m_per_rad
-    h = np.zeros((3, N_STATE))
-    h[:, 0] = jac[:, 0]
-    h[:, 1] = jac[:, 1]
-    h[:, 8] = jac[:, 2]
+    h = np.zeros((3, N_STATE)) if out is None else out
+    h[:, _POSITION_COLUMNS] = jac
     return h
 
 
