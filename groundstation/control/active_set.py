@@ -88,6 +88,7 @@ class ActiveSetShortcut:
         self._empty = np.zeros(0)
         self.row_norms = np.linalg.norm(a, axis=1)
         self.parallel_pairs = _parallel_pairs(a, self.row_norms)
+        self.row_groups = _block_support_groups(a)
 
     def unconstrained(self, b: np.ndarray) -> np.ndarray:
         """``V_u = -P^-1 q`` for the input vector ``b`` (a new array)."""
@@ -110,7 +111,8 @@ class ActiveSetShortcut:
                 return Certified(v_u, _NO_ROWS, self._empty, np.zeros(self.m, np.int8), 0)
             if self.max_corrections == 0:
                 return None
-            sign = above.view(np.int8) - below.view(np.int8)
+            sign = np.zeros(self.m, dtype=np.int8)
+            self._add_violated(sign, av_u, l, u, above, below)
             corrections = 1
         else:
             sign = guess.copy()
@@ -148,8 +150,20 @@ class ActiveSetShortcut:
             corrections += 1
             previous = (sign.copy(), rows, wrong, av)
             sign[rows[wrong]] = 0
-            sign[above] = 1
-            sign[below] = -1
+            self._add_violated(sign, av, l, u, above, below)
+
+    def _add_violated(self, sign, av, l, u, above, below) -> None:
+        """Add the violated rows to the working set, at most one per group of rows on the same
+        commands (the most violated per unit row norm): a 2-vector command can hold at most two
+        facets, and the unconstrained optimum far outside a 16-gon violates several at once,
+        which would make the working set dependent."""
+        cand = np.flatnonzero(above | below)
+        if cand.size > 1:
+            excess = np.maximum(av[cand] - u[cand], l[cand] - av[cand]) / self.row_norms[cand]
+            cand = cand[np.argsort(-excess, kind="stable")]
+            _, first = np.unique(self.row_groups[cand], return_index=True)
+            cand = cand[first]
+        sign[cand] = np.where(above[cand], 1, -1)
 
     def _add_one(self, sign, rows, wrong, av, l, u) -> np.ndarray | None:
         """The cautious correction after a dependent working set: from the last independent
@@ -175,3 +189,12 @@ def _parallel_pairs(a: np.ndarray, norms: np.ndarray) -> np.ndarray:
     cos = np.abs(unit @ unit.T)
     i, j = np.nonzero(np.triu(cos > 1.0 - 1e-12, k=1))
     return np.column_stack([i, j]).astype(np.intp)
+
+
+def _block_support_groups(a: np.ndarray) -> np.ndarray:
+    """A group id per row of ``a``: rows touching the same 2-column blocks (the same commands
+    v_i) share one."""
+    touched = np.abs(a) > 0.0
+    blocks = touched.reshape(a.shape[0], -1, 2).any(axis=2)
+    _, groups = np.unique(blocks, axis=0, return_inverse=True)
+    return groups.reshape(-1).astype(np.intp)
