@@ -8,7 +8,7 @@ The QP OSQP is given every step (``mpc.MpcController``) is strictly convex::
 so a point that satisfies its KKT conditions is its unique optimum. For a working set ``W``
 of rows held at one of their bounds (``b_W``: ``u`` for rows with sign +1, ``l`` for -1) the
 equality-constrained optimum is closed form: with ``V_u = -P^-1 q`` (the unconstrained optimum)
-and ``M = A P^-1 A'`` (precomputed once),
+and ``M = A P^-1 A'`` (its rows W formed per step from ``A P^-1``, precomputed once),
 
     lambda_W = M_WW^-1 (A_W V_u - b_W),    V = V_u - P^-1 A_W' lambda_W,    A V = A V_u - M_:W lambda_W.
 
@@ -82,8 +82,6 @@ class ActiveSetShortcut:
         self.a = a
         self.unconstrained_gain = np.ascontiguousarray(-p_inv @ np.asarray(gain, dtype=float))
         self.a_p_inv = np.ascontiguousarray(a @ p_inv)  # A P^-1 (m, n): V = V_u - lam @ rows
-        m_full = self.a_p_inv @ a.T
-        self.m_mat = np.ascontiguousarray(0.5 * (m_full + m_full.T))  # A P^-1 A' (m, m)
         self.max_corrections = int(max_corrections)
         self._empty = np.zeros(0)
         self.row_norms = np.linalg.norm(a, axis=1)
@@ -116,16 +114,16 @@ class ActiveSetShortcut:
             corrections = 1
         else:
             sign = guess.copy()
-        m_mat = self.m_mat
+        a_p_inv, a_mat = self.a_p_inv, self.a
         previous = None  # (sign, av, wrong) of the last non-singular working set
         while True:
             rows = np.flatnonzero(sign)
             if rows.size == 0:  # every guessed row dropped: the unconstrained optimum again
                 return self.solve(v_u, l, u, None) if guess is not None else None
             s = sign[rows]
-            m_rows = m_mat[rows]  # (k, m); M is symmetric: M[:, W] lam = lam @ M[W]
+            ap_w = a_p_inv[rows]  # A_W P^-1 (k, n): M_WW = A_W P^-1 A_W', M_:W lam = A P^-1 A_W' lam
             b_w = np.where(s > 0, u[rows], l[rows])
-            _, lam, info = _dposv(m_rows[:, rows], av_u[rows] - b_w)
+            _, lam, info = _dposv(ap_w @ a_mat[rows].T, av_u[rows] - b_w)
             if info != 0:  # dependent working rows
                 if previous is None:  # the guess itself: start from the unconstrained optimum
                     return self.solve(v_u, l, u, None) if guess is not None else None
@@ -134,7 +132,8 @@ class ActiveSetShortcut:
                 if sign is None:
                     return None
                 continue
-            av = av_u - lam @ m_rows
+            shift = lam @ ap_w  # P^-1 A_W' lam (n,): V = V_u - shift
+            av = av_u - a_mat @ shift
             above = av > u
             below = av < l
             above[rows] = False
@@ -143,8 +142,7 @@ class ActiveSetShortcut:
             if not (above.any() or below.any() or wrong.any()):
                 if np.abs(av[rows] - b_w).max() > ACTIVE_TOL:  # ill-conditioned working set
                     return None
-                v = v_u - lam @ self.a_p_inv[rows]
-                return Certified(v, rows, lam, sign, corrections)
+                return Certified(v_u - shift, rows, lam, sign, corrections)
             if corrections >= self.max_corrections:
                 return None
             corrections += 1
@@ -161,8 +159,12 @@ class ActiveSetShortcut:
         if cand.size > 1:
             excess = np.maximum(av[cand] - u[cand], l[cand] - av[cand]) / self.row_norms[cand]
             cand = cand[np.argsort(-excess, kind="stable")]
-            _, first = np.unique(self.row_groups[cand], return_index=True)
-            cand = cand[first]
+            seen, keep = set(), []
+            for r, g in zip(cand.tolist(), self.row_groups[cand].tolist()):
+                if g not in seen:
+                    seen.add(g)
+                    keep.append(r)
+            cand = np.array(keep, dtype=np.intp)
         sign[cand] = np.where(above[cand], 1, -1)
 
     def _add_one(self, sign, rows, wrong, av, l, u) -> np.ndarray | None:
