@@ -20,10 +20,14 @@ multiplier convention is the same (``y > 0`` at an upper bound, ``< 0`` at a low
 ``y`` is a valid warm start for OSQP's dual.
 
 Starting from a guess (the previous step's active set shifted by one step; empty: the
-unconstrained optimum first), up to ``max_corrections`` primal-dual active-set corrections
-are tried: drop the rows whose multiplier has the wrong sign, add the rows the candidate
-violates (with the violated side). Nothing certified within that budget returns None: the
-caller runs OSQP. Pure numpy / LAPACK; no solver state.
+unconstrained optimum first), up to ``max_corrections`` active-set corrections are tried:
+drop the row whose multiplier is the most wrong-signed (per unit row norm), add the rows the
+candidate violates (with the violated side, one per group of rows on the same commands).
+Dropping every wrong-signed row at once (the textbook primal-dual step) made the working set
+collapse and refill over several corrections on the bench's braking stretches: measured on
+its loop, 9 steps needed 4 or more corrections or OSQP that way, 3 this way (none OSQP).
+Nothing certified within the budget returns None: the caller runs OSQP. Pure numpy / LAPACK;
+no solver state.
 """
 
 from __future__ import annotations
@@ -147,7 +151,8 @@ class ActiveSetShortcut:
                 return None
             corrections += 1
             previous = (sign.copy(), rows, wrong, av)
-            sign[rows[wrong]] = 0
+            if wrong.any():  # drop the most wrong-signed row only (per unit row norm)
+                sign[rows[int(np.argmin(lam * s / self.row_norms[rows]))]] = 0
             self._add_violated(sign, av, l, u, above, below)
 
     def _add_violated(self, sign, av, l, u, above, below) -> None:

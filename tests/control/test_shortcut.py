@@ -154,7 +154,7 @@ def test_osqp_runs_when_nothing_certifies():
 def test_closed_loop_steps_equal_the_exact_optimum_and_rarely_need_osqp():
     """The bench's loop (paper model, N1 = 20, linear reference, 5 m/s crosswind): every step
     re-solved by qpOASES on the same state. Measured: 31 % unconstrained, 69 % active set,
-    2 of 600 OSQP; the certified plans equal qpOASES's to 3.7e-12 m/s."""
+    none OSQP; the certified plans equal qpOASES's to 3.7e-12 m/s."""
     c = MpcController(MpcConfig(horizon=20))
     qpoases = _QpOases(c)
     t, p_plan = paper_like_plan(duration_s=60.0)
@@ -175,7 +175,7 @@ def test_closed_loop_steps_equal_the_exact_optimum_and_rarely_need_osqp():
         v_cmd = sol.v_cmd_mps
         p, v = vehicle.step(p, v, v_cmd, wind[k], 0.1)
     assert worst < 1e-9, worst  # measured 3.7e-12 m/s
-    assert paths["osqp"] + paths["fallback"] <= 6 and paths["active_set"] > 300, paths
+    assert paths["osqp"] + paths["fallback"] <= 3 and paths["active_set"] > 350, paths
 
 
 def test_off_is_osqp_every_step_and_the_setting_is_validated():
