@@ -107,19 +107,19 @@ class ActiveSetShortcut:
         av_u = self.a @ v_u
         corrections = 0
         if guess is None:
-            above = av_u > u
-            below = av_u < l
-            if not (above.any() or below.any()):  # zero tolerance
+            excess = np.maximum(av_u - u, l - av_u)  # > 0 exactly where a row is violated
+            if excess.max() <= 0.0:  # zero tolerance
                 return Certified(v_u, _NO_ROWS, self._empty, np.zeros(self.m, np.int8), 0)
             if self.max_corrections == 0:
                 return None
             sign = np.zeros(self.m, dtype=np.int8)
-            self._add_violated(sign, av_u, l, u, above, below)
+            self._add_violated(sign, av_u, u, excess)
             corrections = 1
+            owned = True
         else:
-            sign = guess.copy()
+            sign, owned = guess, False  # copied before the first change
         a_p_inv, a_mat = self.a_p_inv, self.a
-        previous = None  # (sign, av, wrong) of the last non-singular working set
+        previous = None  # (sign, rows, lam * s, av) of the last non-singular working set
         while True:
             rows = np.flatnonzero(sign)
             if rows.size == 0:  # every guessed row dropped: the unconstrained optimum again
@@ -138,41 +138,41 @@ class ActiveSetShortcut:
                 continue
             shift = lam @ ap_w  # P^-1 A_W' lam (n,): V = V_u - shift
             av = av_u - a_mat @ shift
-            above = av > u
-            below = av < l
-            above[rows] = False
-            below[rows] = False
-            wrong = lam * s < 0.0
-            if not (above.any() or below.any() or wrong.any()):
+            excess = np.maximum(av - u, l - av)
+            excess[rows] = -1.0  # the working rows: checked against their bound below
+            lam_s = lam * s  # >= 0 for the right sign
+            if excess.max() <= 0.0 and lam_s.min() >= 0.0:
                 if np.abs(av[rows] - b_w).max() > ACTIVE_TOL:  # ill-conditioned working set
                     return None
                 return Certified(v_u - shift, rows, lam, sign, corrections)
             if corrections >= self.max_corrections:
                 return None
             corrections += 1
-            previous = (sign.copy(), rows, wrong, av)
-            if wrong.any():  # drop the most wrong-signed row only (per unit row norm)
-                sign[rows[int(np.argmin(lam * s / self.row_norms[rows]))]] = 0
-            self._add_violated(sign, av, l, u, above, below)
+            if not owned:
+                sign, owned = sign.copy(), True
+            previous = (sign.copy(), rows, lam_s, av)
+            i_wrong = int(np.argmin(lam_s / self.row_norms[rows]))
+            if lam_s[i_wrong] < 0.0:  # drop the most wrong-signed row only (per unit norm)
+                sign[rows[i_wrong]] = 0
+            self._add_violated(sign, av, u, excess)
 
-    def _add_violated(self, sign, av, l, u, above, below) -> None:
-        """Add the violated rows to the working set, at most one per group of rows on the same
-        commands (the most violated per unit row norm): a 2-vector command can hold at most two
-        facets, and the unconstrained optimum far outside a 16-gon violates several at once,
-        which would make the working set dependent."""
-        cand = np.flatnonzero(above | below)
+    def _add_violated(self, sign, av, u, excess) -> None:
+        """Add the violated rows (``excess > 0``) to the working set, at most one per group of
+        rows on the same commands (the most violated per unit row norm): a 2-vector command can
+        hold at most two facets, and the unconstrained optimum far outside a 16-gon violates
+        several at once, which would make the working set dependent."""
+        cand = np.flatnonzero(excess > 0.0)
         if cand.size > 1:
-            excess = np.maximum(av[cand] - u[cand], l[cand] - av[cand]) / self.row_norms[cand]
-            cand = cand[np.argsort(-excess, kind="stable")]
+            cand = cand[np.argsort(-(excess[cand] / self.row_norms[cand]), kind="stable")]
             seen, keep = set(), []
             for r, g in zip(cand.tolist(), self.row_groups[cand].tolist()):
                 if g not in seen:
                     seen.add(g)
                     keep.append(r)
             cand = np.array(keep, dtype=np.intp)
-        sign[cand] = np.where(above[cand], 1, -1)
+        sign[cand] = np.where(av[cand] > u[cand], 1, -1)
 
-    def _add_one(self, sign, rows, wrong, av, l, u) -> np.ndarray | None:
+    def _add_one(self, sign, rows, lam_s, av, l, u) -> np.ndarray | None:
         """The cautious correction after a dependent working set: from the last independent
         one, drop the wrong-signed rows and add only the most violated row (per unit row norm),
         replacing any row parallel to it (parallel rows are one constraint with two bounds, e.g.
@@ -182,7 +182,7 @@ class ActiveSetShortcut:
         r = int(np.argmax(excess))
         if not excess[r] > 0.0:
             return None
-        sign[rows[wrong]] = 0
+        sign[rows[lam_s < 0.0]] = 0
         pairs = self.parallel_pairs
         if pairs.shape[0]:
             twins = np.concatenate([pairs[pairs[:, 0] == r, 1], pairs[pairs[:, 1] == r, 0]])
