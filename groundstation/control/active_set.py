@@ -125,7 +125,9 @@ class ActiveSetShortcut:
             if rows.size == 0:  # every guessed row dropped: the unconstrained optimum again
                 return self.solve(v_u, l, u, None) if guess is not None else None
             s = sign[rows]
-            ap_w = a_p_inv[rows]  # A_W P^-1 (k, n): M_WW = A_W P^-1 A_W', M_:W lam = A P^-1 A_W' lam
+            ap_w = a_p_inv[
+                rows
+            ]  # A_W P^-1 (k, n): M_WW = A_W P^-1 A_W', M_:W lam = A P^-1 A_W' lam
             b_w = np.where(s > 0, u[rows], l[rows])
             _, lam, info = _dposv(ap_w @ a_mat[rows].T, av_u[rows] - b_w)
             if info != 0:  # dependent working rows
@@ -165,7 +167,7 @@ class ActiveSetShortcut:
         if cand.size > 1:
             cand = cand[np.argsort(-(excess[cand] / self.row_norms[cand]), kind="stable")]
             seen, keep = set(), []
-            for r, g in zip(cand.tolist(), self.row_groups[cand].tolist()):
+            for r, g in zip(cand.tolist(), self.row_groups[cand].tolist(), strict=True):
                 if g not in seen:
                     seen.add(g)
                     keep.append(r)
@@ -189,6 +191,7 @@ class ActiveSetShortcut:
             sign[twins] = 0
         sign[r] = 1 if av[r] > u[r] else -1
         return sign
+
 
 def _parallel_pairs(a: np.ndarray, norms: np.ndarray) -> np.ndarray:
     """Index pairs (k, 2) of rows of ``a`` that are parallel (equal or opposite directions)."""

@@ -92,7 +92,6 @@ class Estimate:
         )
 
 
-
 class _Snapshot(NamedTuple):
     """Everything the filter is, at one time; restored to replay out-of-sequence events."""
 
@@ -148,7 +147,9 @@ class _Fix(NamedTuple):
 _VELOCITY_ROWS = {n: velocity_rows(n) for n in (0, 2, 3)}
 _F64 = np.dtype(float)
 # H of a fix with 0, 2 or 3 velocity components: the velocity rows, zero position rows
-_H_TEMPLATE = {3 + n: np.vstack([np.zeros((3, N_STATE)), rows]) for n, rows in _VELOCITY_ROWS.items()}
+_H_TEMPLATE = {
+    3 + n: np.vstack([np.zeros((3, N_STATE)), rows]) for n, rows in _VELOCITY_ROWS.items()
+}
 _VELOCITY_STATE = {3: np.zeros(0, np.intp), 5: np.array([2, 3]), 6: np.array([2, 3, 9])}
 
 
@@ -541,9 +542,7 @@ class DriftEkf:
         if s.x is None:
             return self._initialise(s, event, fix, gate)
         # snapshots are never modified in place: every step makes new arrays
-        x_prior, p_prior = self._predict(
-            s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s
-        )
+        x_prior, p_prior = self._predict(s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
         z_pos, geo = h_position(x_prior, self._origin, seed_geo=fix.geo_rad)
         h_mat = _H_TEMPLATE[dof].copy()  # the velocity rows; position columns filled below
         H_position(geo, self._origin, out=h_mat[:3])

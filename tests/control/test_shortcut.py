@@ -144,7 +144,9 @@ def test_osqp_runs_when_nothing_certifies():
         if a.path != "unconstrained":
             ran += 1
             assert a.iterations > 0
-            if a.status.usable and b.path == "active_set":  # OSQP's answer within its tolerance of the exact one
+            if (
+                a.status.usable and b.path == "active_set"
+            ):  # OSQP's answer within its tolerance of the exact one
                 np.testing.assert_allclose(a.dv_mps, b.dv_mps, atol=0.05)
         else:
             np.testing.assert_array_equal(a.dv_plan_mps, b.dv_plan_mps)
