@@ -69,11 +69,11 @@ def h_position(
     geodetic point, e.g. the measured fix): the frame's Newton inversion (~3 us, to
     frames.NEWTON_TOL_M). Both give the same point to well under 1 mm.
     """
-    p = np.array([float(x[0]), float(x[1]), float(x[8])])
+    p_n, p_e, p_d = float(x[0]), float(x[1]), float(x[8])
     if seed_geo is None:
-        geo = origin.to_geodetic_rad(p)
+        geo = origin.to_geodetic_rad(np.array([p_n, p_e, p_d]))
     else:
-        geo = origin.to_geodetic_near_rad(p, seed_geo)
+        geo = origin.to_geodetic_near_rad((p_n, p_e, p_d), seed_geo)  # floats throughout
     return geodetic_to_z(*geo, origin), geo
 
 
@@ -89,9 +89,15 @@ def H_position(
     with dX = [north0, east0, down0] d(p_ned) the ECEF displacement; rows scaled as z.
     ``out``: a (3, 10) array whose other columns are already zero, written in place.
     """
-    jac = origin.geodetic_rad_per_ned(*geo)
-    jac[0] *= origin.scale_lat_m_per_rad
-    jac[1] *= origin.scale_lon_m_per_rad
+    j = origin._jacobian_floats(*geo)  # geodetic_rad_per_ned, row-major floats
+    s_lat, s_lon = origin.scale_lat_m_per_rad, origin.scale_lon_m_per_rad
+    jac = np.array(
+        [
+            [j[0] * s_lat, j[1] * s_lat, j[2] * s_lat],
+            [j[3] * s_lon, j[4] * s_lon, j[5] * s_lon],
+            [j[6], j[7], j[8]],
+        ]
+    )
     h = np.zeros((3, N_STATE)) if out is None else out
     h[:, _POSITION_COLUMNS] = jac
     return h
