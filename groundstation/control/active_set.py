@@ -89,6 +89,7 @@ class ActiveSetShortcut:
         self.max_corrections = int(max_corrections)
         self._empty = np.zeros(0)
         self.row_norms = np.linalg.norm(a, axis=1)
+        self.inv_row_norms = 1.0 / np.where(self.row_norms > 0.0, self.row_norms, 1.0)
         self.parallel_pairs = _parallel_pairs(a, self.row_norms)
         self.row_groups = _block_support_groups(a)
 
@@ -119,7 +120,7 @@ class ActiveSetShortcut:
         else:
             sign, owned = guess, False  # copied before the first change
         a_p_inv, a_mat = self.a_p_inv, self.a
-        previous = None  # (sign, rows, lam * s, av) of the last non-singular working set
+        previous = None  # (rows, signs, lam * s, av) of the last non-singular working set
         while True:
             rows = np.flatnonzero(sign)
             if rows.size == 0:  # every guessed row dropped: the unconstrained optimum again
@@ -133,7 +134,10 @@ class ActiveSetShortcut:
             if info != 0:  # dependent working rows
                 if previous is None:  # the guess itself: start from the unconstrained optimum
                     return self.solve(v_u, l, u, None) if guess is not None else None
-                sign = self._add_one(*previous, l, u)
+                rows_p, s_p, lam_s_p, av_p = previous
+                sign = np.zeros(self.m, dtype=np.int8)
+                sign[rows_p] = s_p
+                sign = self._add_one(sign, rows_p, lam_s_p, av_p, l, u)
                 previous = None  # a second dependent set in a row: give up
                 if sign is None:
                     return None
@@ -152,7 +156,7 @@ class ActiveSetShortcut:
             corrections += 1
             if not owned:
                 sign, owned = sign.copy(), True
-            previous = (sign.copy(), rows, lam_s, av)
+            previous = (rows, s, lam_s, av)
             i_wrong = int(np.argmin(lam_s / self.row_norms[rows]))
             if lam_s[i_wrong] < 0.0:  # drop the most wrong-signed row only (per unit norm)
                 sign[rows[i_wrong]] = 0
@@ -165,13 +169,13 @@ class ActiveSetShortcut:
         several at once, which would make the working set dependent."""
         cand = np.flatnonzero(excess > 0.0)
         if cand.size > 1:
-            cand = cand[np.argsort(-(excess[cand] / self.row_norms[cand]), kind="stable")]
-            seen, keep = set(), []
-            for r, g in zip(cand.tolist(), self.row_groups[cand].tolist(), strict=True):
-                if g not in seen:
-                    seen.add(g)
-                    keep.append(r)
-            cand = np.array(keep, dtype=np.intp)
+            per_norm = (excess[cand] * self.inv_row_norms[cand]).tolist()
+            groups = self.row_groups[cand].tolist()
+            best: dict[int, tuple[float, int]] = {}
+            for r, e, g in zip(cand.tolist(), per_norm, groups, strict=True):
+                if g not in best or e > best[g][0]:
+                    best[g] = (e, r)
+            cand = np.array([r for _, r in best.values()], dtype=np.intp)
         sign[cand] = np.where(av[cand] > u[cand], 1, -1)
 
     def _add_one(self, sign, rows, lam_s, av, l, u) -> np.ndarray | None:
