@@ -466,6 +466,15 @@ class Session:
                 return ack
         return None
 
+    def _soon(self, cond: Callable[[], bool], wall_s: float) -> bool:
+        """``cond()`` within ``wall_s`` of wall time (pumping, not advancing the clock)."""
+        end = self.clock() + wall_s
+        while not cond():
+            if self.clock() >= end:
+                return False
+            self.pump(0.02)
+        return True
+
     def command(
         self,
         what: str,
@@ -485,7 +494,7 @@ class Session:
             if ack.result == codec.AckResult.ACCEPTED:
                 self.log.events.append(f"{what}: accepted")
                 return
-            if i > 0 and done is not None and done():
+            if i > 0 and done is not None and self._soon(done, self.ack_timeout_s() * 3):
                 self.log.events.append(f"{what}: done (a retry was {ack.result_name})")
                 return
             hint = f" ({self.view.status_texts[-1]})" if self.view.status_texts else ""
