@@ -309,6 +309,7 @@ def _flight_facts(
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
         "vehicle_limits": log.vehicle_limits,
+        "lockstep": {"steps": log.lockstep_steps, "step_retries": log.lockstep_retries},
     }
 
 

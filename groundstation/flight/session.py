@@ -59,6 +59,8 @@ class FlightLog:
     ready_s: float | None = None  # vehicle time since first heard when it was ready to arm
     vehicle_limits: dict[str, float] = field(default_factory=dict)  # as read from the vehicle
     params_before: dict[str, float] = field(default_factory=dict)  # what to restore
+    lockstep_steps: int = 0  # SIM_STEPs acknowledged (lockstep): the vehicle's executed steps
+    lockstep_retries: int = 0  # SIM_STEPs sent again (same seq) after no ACK in time
 
 
 # The record type that each requested stream produces (for the silence watch).
@@ -70,6 +72,9 @@ _RECORD_OF: dict[codec.MsgId, type] = {
     codec.MsgId.HOME_POSITION: codec.Home,
     codec.MsgId.EKF_STATUS_REPORT: codec.EkfStatus,
 }
+
+
+_TRUTH = (codec.TrueState, codec.TrueWind)
 
 
 def group_rate_hz(group, requests) -> float:
@@ -106,10 +111,21 @@ class Session:
         self._watched: list[StreamRequest] = []  # required streams re-requested while silent
         self.group_fallback: set = set()  # msg ids obtained by REQUEST_DATA_STREAM (pre-flight)
         self._last_request_s: dict[int, float] = {}
+        self._step_seq = 0  # the last SIM_STEP sequence number sent (1, 2, ...)
+        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
+        self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
+        self._rtt_probed = False
+        self._heard_wall_s = -math.inf  # wall time anything last came from the vehicle
+        self._step_target_s: float | None = None  # lockstep: the clock a SIM_STEP waits for
+        self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
+        self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
-        for rec in self.link.poll(timeout_s):
+        recs = self.link.poll(timeout_s)
+        if any(not isinstance(r, _TRUTH) for r in recs):  # the simulator's truth is no sign
+            self._heard_wall_s = self.clock()  # of a live link (sim_vehicle: never lost)
+        for rec in recs:
             self._handle(rec)
         if self.link.latest_t_s is not None:
             if self.t_first_s is None:
@@ -130,7 +146,12 @@ class Session:
     def _handle(self, rec) -> None:
         v = self.view
         t = self.link.latest_t_s if self.link.latest_t_s is not None else self.t_s
+        if isinstance(rec, codec.TimeSync):
+            self._on_timesync(rec)
+            return
         if isinstance(rec, codec.CommandAck):
+            if rec.command == codec.Cmd.SIM_STEP and rec.result_param2 not in (0, self._step_seq):
+                return  # the ACK of an earlier step (a duplicate, or a retry's second ACK)
             self._acks[rec.command] = rec
             return
         v.last_seen_s[type(rec).__name__] = self.t_s
@@ -181,14 +202,75 @@ class Session:
     def _keepalive(self) -> None:
         now = self.clock()
         if self.t_s - self._hb_sim_s >= 1.0 or now - self._hb_wall_s >= 1.0:
-            self.link.send_heartbeat()
+            # in copies over a lossy link, as setpoints: the vehicle's GCS failsafe counts
+            # heartbeats only (ArduCopter: FS_GCS_TIMEOUT, 5 s, without one)
+            for _ in range(self.setpoint_copies()):
+                self.link.send_heartbeat()
             self._hb_sim_s, self._hb_wall_s = self.t_s, now
+            self._send_timesync()
         if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
-            if now - self.link.last_heartbeat_wall_s > self.cfg.heartbeat_timeout_wall_s:
+            # alive while anything at all comes: over a lossy link 1 Hz heartbeats alone miss
+            # 3 s in a row too often (40 % loss: 6 % of the time)
+            heard = max(self.link.last_heartbeat_wall_s, self._heard_wall_s)
+            if now - heard > self.cfg.heartbeat_timeout_wall_s:
                 raise FlightAborted(
                     FlightStatus.VEHICLE_LOST,
-                    f"no heartbeat from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
+                    f"no heartbeat (nor any message) from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
                 )
+
+    def after_link_loss(self) -> str:
+        """After VEHICLE_LOST by heartbeat silence: listen (sending nothing) until the vehicle's
+        heartbeat returns or ``link_loss_watch_wall_s``; say what it was doing then (its own
+        failsafe: ArduCopter's FS_GCS_ENABLE acts after FS_GCS_TIMEOUT, 5 s by default)."""
+        lost_wall = self.link.last_heartbeat_wall_s
+        n_texts = len(self.view.status_texts)
+        end = self.clock() + self.cfg.link_loss_watch_wall_s / max(self.cfg.speedup, 1e-9)
+        while self.clock() < end:
+            for rec in self.link.poll(0.05):
+                self._handle(rec)
+            if self.link.last_heartbeat_wall_s != lost_wall and self.view.heartbeat is not None:
+                hb = self.view.heartbeat
+                gap = self.link.last_heartbeat_wall_s - (lost_wall or 0.0)
+                state = "CRITICAL (failsafe)" if hb.system_status == 5 else "not in failsafe"
+                texts = self.view.status_texts[n_texts:]
+                said = f", said {texts[-1]!r}" if texts else ""
+                return (
+                    f"the link came back after {gap:.1f} s (wall): the vehicle was in "
+                    f"{hb.mode_name}, {'armed' if hb.armed else 'disarmed'}, {state}{said}"
+                )
+        return (
+            f"the link did not come back within {self.cfg.link_loss_watch_wall_s:g} s: "
+            "the vehicle is left to its own failsafe"
+        )
+
+    # ---------------------------------------------------------------- latency
+    def _send_timesync(self) -> None:
+        """TIMESYNC with ts1 = our idea of the vehicle's clock now (``t_s``): the vehicle answers
+        with its clock when it handled it (tc1), so tc1 - ts1 is how much later than its stamp
+        a command we send now takes effect (uplink latency in lockstep; in real time also the
+        age of the telemetry our clock follows). Links without TIMESYNC: delay stays 0."""
+        send = getattr(self.link, "send_timesync", None)
+        if send is None:
+            return
+        # lockstep, sent while a SIM_STEP is executed: the vehicle handles it after the step
+        now_s = self.t_s if self._step_target_s is None else self._step_target_s
+        ts1 = max(1, round(now_s * 1e9))
+        if len(self._timesync_sent) > 32:
+            self._timesync_sent.clear()
+        self._timesync_sent[ts1] = self.clock()
+        send(ts1)
+
+    def _on_timesync(self, rec: codec.TimeSync) -> None:
+        sent_wall = None if rec.tc1_ns == 0 else self._timesync_sent.pop(rec.ts1_ns, None)
+        if sent_wall is None:
+            return  # the vehicle's own request, or not an answer to ours
+        self._rtts_wall_s = [*self._rtts_wall_s[-4:], self.clock() - sent_wall]
+        delay = (rec.tc1_ns - rec.ts1_ns) * 1e-9
+        if not (0.0 <= delay <= self.cfg.max_command_delay_s):
+            return
+        self._delays_s = [*self._delays_s[-4:], delay]
+        d = float(np.median(self._delays_s))
+        self.command_delay_s = d if d >= self.cfg.min_command_delay_s else 0.0
 
     # ---------------------------------------------------------------- streams
     def watch_streams(self, streams: list[StreamRequest]) -> None:
@@ -221,6 +303,65 @@ class Session:
                 self.request_stream(s)
 
     # ---------------------------------------------------------------- time
+    def ack_timeout_s(self) -> float:
+        """Wall time to wait for one COMMAND_ACK: ``ack_timeout_wall_s``, or 2.5 round trips
+        (TIMESYNC, median of the last 5) on a slower link, so that a late ACK is not taken
+        for the answer to the next try or the next command of the same id."""
+        if not self._rtts_wall_s and not self._rtt_probed:
+            self._probe_rtt()
+        if not self._rtts_wall_s:
+            return self.cfg.ack_timeout_wall_s
+        return max(self.cfg.ack_timeout_wall_s, 2.5 * float(np.median(self._rtts_wall_s)))
+
+    def _probe_rtt(self) -> None:
+        """Before the first command: one TIMESYNC round trip (bounded by connect timeout / 4),
+        so that the first ACK waits already fit the link (none on links without TIMESYNC)."""
+        self._rtt_probed = True
+        if getattr(self.link, "send_timesync", None) is None:
+            return
+        self._send_timesync()
+        end = self.clock() + self.cfg.connect_timeout_wall_s / 4
+        while not self._rtts_wall_s and self.clock() < end:
+            for rec in self.link.poll(0.01):
+                self._handle(rec)
+
+    def send_setpoint(self, t_s: float, v_ned_mps) -> int:
+        """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent."""
+        n = self.setpoint_copies()
+        for _ in range(n):
+            self.link.send_velocity(t_s, v_ned_mps)
+        return n
+
+    def setpoint_copies(self) -> int:
+        """How many copies of each setpoint to send so that, at the datagram loss the vehicle's
+        own sequence numbers show (downlink; the uplink is taken to be as lossy), all are lost
+        at most ``setpoint_loss_goal`` of the time: p^n <= goal, n <= ``max_setpoint_copies``.
+        A lost setpoint is worse than a late one: the vehicle keeps the previous target while
+        the estimator's model flies the new one, and its velocity innovations get gated."""
+        p = self.observed_loss()
+        if p <= 0:
+            return 1
+        n = math.ceil(math.log(self.cfg.setpoint_loss_goal) / math.log(p))
+        return max(1, min(n, self.cfg.max_setpoint_copies))
+
+    def observed_loss(self) -> float:
+        """The share of the vehicle's messages missing from its sequence numbers (0 until 50
+        have been accounted for)."""
+        st = self.link.stats
+        seen = st.lost + st.received_total
+        return 0.0 if st.lost <= 0 or seen < 50 else min(st.lost / seen, 0.95)
+
+    def command_tries(self) -> int:
+        """Tries per command: 3 (MAVSDK's convention) on a clean link; over a lossy one enough
+        that a command and its ACK (both lost with the observed loss p) all fail at most
+        ``command_fail_goal`` of the time, up to ``max_command_tries``."""
+        p = self.observed_loss()
+        q = 1.0 - (1.0 - p) ** 2  # a round trip fails
+        if q <= 0:
+            return 3
+        n = math.ceil(math.log(self.cfg.command_fail_goal) / math.log(q))
+        return max(3, min(n, self.cfg.max_command_tries))
+
     def request_interrupt(self) -> None:
         """From a signal handler: stop at the next step (see ``check_interrupt``)."""
         self._interrupts += 1
@@ -235,18 +376,33 @@ class Session:
         self.check_interrupt()
         target = self.t_s + dt_s
         if self.cfg.pacing is Pacing.LOCKSTEP:
+            # SIM_STEP and its ACK are the simulator's clock: over a lossy link either may be
+            # lost. The same step (same seq) is sent again every step_retry_wall_s; the vehicle
+            # executes a seq once and re-ACKs repeats, so a lost ACK never steps it twice.
             self._acks.pop(codec.Cmd.SIM_STEP, None)
-            self.link.sim_step(dt_s)
-            deadline = self.clock() + self.cfg.step_timeout_wall_s
+            self._step_seq += 1
+            self.link.sim_step(dt_s, self._step_seq)
+            now = self.clock()
+            deadline = now + self.cfg.step_timeout_wall_s
+            resend_at = now + self.cfg.step_retry_wall_s
+            self._step_target_s = target
             while codec.Cmd.SIM_STEP not in self._acks:
-                if self.clock() > deadline:
+                now = self.clock()
+                if now > deadline:
+                    self._step_target_s = None
                     raise FlightAborted(
                         FlightStatus.VEHICLE_LOST,
                         "the vehicle did not acknowledge SIM_STEP within "
                         f"{self.cfg.step_timeout_wall_s} s",
                     )
-                self.pump(0.05)
+                if now >= resend_at:
+                    self.link.sim_step(dt_s, self._step_seq)
+                    self.log.lockstep_retries += 1
+                    resend_at = now + self.cfg.step_retry_wall_s
+                self.pump(min(0.05, self.cfg.step_retry_wall_s))
+            self._step_target_s = None
             ack = self._acks.pop(codec.Cmd.SIM_STEP)
+            self.log.lockstep_steps += 1
             if ack.result != codec.AckResult.ACCEPTED:
                 raise FlightAborted(
                     FlightStatus.COMMAND_REJECTED,
@@ -298,26 +454,51 @@ class Session:
         """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came."""
         self._acks.pop(command_id, None)
         send()
-        deadline = self.clock() + self.cfg.ack_timeout_wall_s
+        wait_s = self.ack_timeout_s()
+        deadline = self.clock() + wait_s
         while self.clock() < deadline:
             self.pump(0.01)
             ack = self._acks.pop(command_id, None)
             if ack is not None:
                 if ack.result == codec.AckResult.IN_PROGRESS:
-                    deadline = self.clock() + self.cfg.ack_timeout_wall_s * 4
+                    deadline = self.clock() + wait_s * 4
                     continue
                 return ack
         return None
 
-    def command(self, what: str, send: Callable[[], None], command_id: int) -> None:
-        """Send a command and wait for its ACK (3 tries); anything but ACCEPTED aborts."""
-        for _ in range(3):
+    def _soon(self, cond: Callable[[], bool], wall_s: float) -> bool:
+        """``cond()`` within ``wall_s`` of wall time (pumping, not advancing the clock)."""
+        end = self.clock() + wall_s
+        while not cond():
+            if self.clock() >= end:
+                return False
+            self.pump(0.02)
+        return True
+
+    def command(
+        self,
+        what: str,
+        send: Callable[[], None],
+        command_id: int,
+        *,
+        done: Callable[[], bool] | None = None,
+    ) -> None:
+        """Send a command and wait for its ACK (``command_tries``); anything but ACCEPTED
+        aborts, except a retry's rejection when ``done()`` shows the command took effect (a
+        command that cannot be repeated, e.g. a take-off, whose first ACK was lost)."""
+        tries = self.command_tries()
+        for i in range(tries):
             ack = self.command_result(send, command_id)
             if ack is None:
                 continue
             if ack.result == codec.AckResult.ACCEPTED:
                 self.log.events.append(f"{what}: accepted")
                 return
+            if i > 0 and done is not None and self._soon(done, self.ack_timeout_s() * 3):
+                self.log.events.append(f"{what}: done (a retry was {ack.result_name})")
+                return
             hint = f" ({self.view.status_texts[-1]})" if self.view.status_texts else ""
             raise FlightAborted(FlightStatus.COMMAND_REJECTED, f"{what}: {ack.result_name}{hint}")
-        raise FlightAborted(FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after 3 tries")
+        raise FlightAborted(
+            FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after {tries} tries"
+        )

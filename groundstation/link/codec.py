@@ -229,10 +229,20 @@ class LandedState:
 class CommandAck:
     command: int
     result: int
+    result_param2: int = 0  # SIM_STEP: the step's sequence number, echoed
 
     @property
     def result_name(self) -> str:
         return ACK_RESULTS.get(self.result, str(self.result))
+
+
+@dataclass(frozen=True, kw_only=True)
+class TimeSync:
+    """A TIMESYNC: a reply (``tc1_ns`` != 0) carries the vehicle's clock when it answered and
+    echoes our ``ts1_ns``; a request from the vehicle has ``tc1_ns`` 0."""
+
+    tc1_ns: int
+    ts1_ns: int
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -297,6 +307,7 @@ Telemetry = (
     | SysStatus
     | EkfStatus
     | ParamValue
+    | TimeSync
 )
 
 BOOT_MS_WRAP = 1 << 32  # time_boot_ms is a uint32: it wraps after 49.7 days
@@ -419,9 +430,15 @@ def decode(msg, latest_t_s: float | None, *, boot_s: float | None = None) -> Tel
     if kind == "EXTENDED_SYS_STATE":
         return LandedState(t_s=latest_t_s, landed_state=int(msg.landed_state))
     if kind == "COMMAND_ACK":
-        return CommandAck(command=int(msg.command), result=int(msg.result))
+        return CommandAck(
+            command=int(msg.command),
+            result=int(msg.result),
+            result_param2=int(getattr(msg, "result_param2", 0) or 0),
+        )
     if kind == "STATUSTEXT":
         return StatusText(severity=int(msg.severity), text=str(msg.text))
+    if kind == "TIMESYNC":
+        return TimeSync(tc1_ns=int(msg.tc1), ts1_ns=int(msg.ts1))
     return None
 
 
