@@ -23,7 +23,7 @@ from . import bench as bench_pkg
 from . import commands as commands_pkg
 from . import figures as figures_pkg
 
-_COMMANDS = ("fly", "plan", "replay", "compare")
+_COMMANDS = ("fly", "plan", "replay", "compare", "sweep")
 
 
 def _names(pkg: ModuleType, names: tuple[str, ...] | None = None) -> tuple[str, ...]:

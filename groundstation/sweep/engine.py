@@ -1,0 +1,275 @@
+"""The sweep engine (the client side): which runs are still to fly, their plans, Dask, the
+progress, a stop that lands every flight, and the results table.
+
+Every run is a task on a Dask worker (:func:`runner.execute`: ``groundstation fly MISSION --set
+... --quiet`` with its child sim-vehicle, in ``OUT/runs/<run_id>/``). With ``plan = "shared"``
+the runs whose planning problems are equal fly one plan (``groundstation plan``, a task the runs
+depend on, in ``OUT/plans/``), as ``fly --plan`` does; ``"per_run"``: each flight plans itself.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import logging
+import os
+import signal
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import runner, table
+from .progress import Progress
+from .spec import RunSpec, SpecError
+
+ISOLATIONS = tuple(runner.STARTERS)
+OK = ("completed",)  # a run whose status is not one of these counts as failed
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def identity(run: RunSpec, mission_sha: str, plan_mode: str) -> dict:
+    return {**run.identity(), "mission_sha256": mission_sha, "plan_mode": plan_mode}
+
+
+def plan_key(run: RunSpec) -> tuple[str, tuple[str, ...]]:
+    """(hash of the planning problem, the overrides to plan with): runs with equal problems
+    share one plan. The problem is the planner's own input (``problem_from_mission``)."""
+    from ..mission import load_mission
+    from ..planning import problem_from_mission
+
+    sets = run.fly_sets() if run.plan_sets is None else run.plan_sets
+    try:
+        problem = problem_from_mission(load_mission(run.mission, sets))
+        text = repr(problem)
+    except ValueError as e:  # too short for its limits: the run fails with fly's own reason
+        text = f"error: {e}"
+    return hashlib.sha1(text.encode()).hexdigest()[:12], tuple(sets)
+
+
+# ------------------------------------------------------------------------------------ cluster
+@contextlib.contextmanager
+def client_for(workers: int | None = None, scheduler: str | None = None,
+               say: Callable[[str], None] = lambda _m: None) -> Iterator:  # fmt: skip
+    """A Dask client: a LocalCluster of ``workers`` processes (default: one per core), one
+    thread each, or the cluster at ``scheduler`` (tcp://HOST:PORT; waits for ``workers``).
+
+    The local workers start with SIGINT ignored (inherited): a terminal's Ctrl-C is the sweep's,
+    which stops the flights itself (they land) before the workers are shut down."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except OSError as e:
+            raise SpecError(f"--scheduler {scheduler!r}: no Dask scheduler answered ({e})") from None
+        try:
+            if workers:
+                client.wait_for_workers(workers, timeout=120)
+            say(f"sweep: scheduler {scheduler}, {len(client.scheduler_info()['workers'])} workers")
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    client = Client(cluster)
+    say(f"sweep: local cluster, {n} worker processes x 1 thread")
+    try:
+        yield client
+    finally:
+        with contextlib.suppress(Exception):
+            client.close()
+        with contextlib.suppress(Exception):
+            cluster.close()
+
+
+# ------------------------------------------------------------------------------------ the sweep
+class Stop:
+    """A stop request (Ctrl-C): the first stops the sweep (flights land), a second stops waiting
+    for them. ``request`` is safe in a signal handler."""
+
+    def __init__(self):
+        self.requests = 0
+
+    def request(self, *_args) -> None:
+        self.requests += 1
+
+    def is_set(self) -> bool:
+        return self.requests > 0
+
+    @property
+    def hard(self) -> bool:
+        return self.requests > 1
+
+
+@dataclass
+class SweepResult:
+    rows: list[dict]  # one per finished run, in the spec's order
+    flown: int  # finished in this session
+    skipped: int  # found finished
+    failed: int
+    total: int
+    interrupted: bool
+    table_paths: tuple[Path, Path] | None = None
+    started: list[dict] = field(default_factory=list)  # every row received (incl. interrupted)
+
+    @property
+    def complete(self) -> bool:
+        return len(self.rows) == self.total
+
+
+def pending_and_done(runs: Sequence[RunSpec], out_dir: Path, plan_mode: str,
+                     retry_failed: bool = False) -> tuple[list[RunSpec], dict[str, dict], dict]:  # fmt: skip
+    """(runs still to fly, {run_id: stored row}, {run_id: identity}) for a sweep in out_dir."""
+    shas: dict[Path, str] = {}
+    todo, done, ids = [], {}, {}
+    for r in runs:
+        sha = shas.setdefault(r.mission, _sha256(r.mission))
+        ids[r.run_id] = identity(r, sha, plan_mode)
+        row = runner.stored_result(out_dir / "runs" / r.run_id, ids[r.run_id])
+        if row is not None and not (retry_failed and row.get("status") not in OK):
+            done[r.run_id] = row
+        else:
+            todo.append(r)
+    return todo, done, ids
+
+
+def run_sweep(
+    runs: Sequence[RunSpec],
+    out_dir: Path,
+    client,
+    *,
+    timeout_s: float = 600.0,
+    plan_mode: str = "shared",
+    isolation: str = "fork",
+    retry_failed: bool = False,
+    stop: Stop | None = None,
+    progress_stream=sys.stderr,
+    say: Callable[[str], None] | None = None,
+    write_table: bool = True,
+) -> SweepResult:
+    """Fly every run not already finished in ``out_dir`` on ``client``'s workers, then write
+    ``out_dir/results.parquet`` and ``results.csv`` (every finished run, also after a stop)."""
+    from dask.distributed import Future  # noqa: F401 - the futures below
+
+    out_dir = Path(out_dir)
+    (out_dir / "runs").mkdir(parents=True, exist_ok=True)
+    stop = stop or Stop()
+    todo, stored, ids = pending_and_done(runs, out_dir, plan_mode, retry_failed)
+    quiet = progress_stream is None
+    progress = Progress(len(runs), skipped=len(stored),
+                        stream=open(os.devnull, "w") if quiet else progress_stream,  # noqa: SIM115
+                        bar=False if quiet else None)  # fmt: skip
+    say = say or progress.say
+    if stored:
+        say(f"sweep: {len(stored)} of {len(runs)} runs already done in {out_dir}, skipped")
+    sweep_id = uuid.uuid4().hex[:12]
+    plans = {}
+    futures = {}
+    try:
+        if plan_mode == "shared" and todo:
+            for r in todo:
+                key, sets = plan_key(r)
+                if key not in plans:
+                    ident = {"mission": str(r.mission), "mission_sha256": ids[r.run_id]["mission_sha256"],
+                             "plan_sets": list(sets)}  # fmt: skip
+                    argv = ["plan", str(r.mission), *(a for s in sets for a in ("--set", s))]
+                    plans[key] = client.submit(
+                        runner.make_plan, sweep_id, str(out_dir / "plans" / f"plan-{key}.json"),
+                        argv, identity=ident, timeout_s=timeout_s, isolation=isolation,
+                        key=f"plan-{key}-{sweep_id}", priority=len(todo) + 1, pure=False,
+                    )  # fmt: skip
+        for i, r in enumerate(todo):
+            argv = ["fly", str(r.mission), *(a for s in r.fly_sets() for a in ("--set", s)),
+                    "--log-dir", str(out_dir / "runs" / r.run_id), "--quiet"]  # fmt: skip
+            plan = plans[plan_key(r)[0]] if plans else None
+            futures[r.run_id] = client.submit(
+                runner.execute, sweep_id, str(out_dir / "runs" / r.run_id), argv,
+                identity=ids[r.run_id], columns=_columns(r), timeout_s=timeout_s,
+                isolation=isolation, plan=plan, key=f"fly-{r.run_id}-{sweep_id}",
+                priority=len(todo) - i, pure=False,
+            )  # fmt: skip
+        new = _collect(client, futures, progress, stop, sweep_id, say)
+    finally:
+        progress.close()
+    rows_by_id = {**stored, **{k: v for k, v in new.items() if v["status"] not in runner.NOT_FINAL}}
+    rows = [rows_by_id[r.run_id] for r in runs if r.run_id in rows_by_id]
+    result = SweepResult(
+        rows=rows,
+        flown=sum(1 for v in new.values() if v["status"] not in runner.NOT_FINAL),
+        skipped=len(stored),
+        failed=sum(1 for v in rows if v.get("status") not in OK),
+        total=len(runs),
+        interrupted=stop.is_set(),
+        started=list(new.values()),
+    )
+    if write_table and rows:
+        keys = [k for r in runs for k in _columns(r)]
+        result.table_paths = table.write(rows, out_dir, keys)
+    return result
+
+
+def _columns(r: RunSpec) -> dict:
+    """The run's override values and seed as table columns (dotted mission keys)."""
+    cols = {"seed": r.seed, **dict(r.columns)}
+    if r.name:
+        cols["name"] = r.name
+    return cols
+
+
+STOP_WAIT_S = runner.STOP_GRACE_S + 15.0
+
+
+def _collect(client, futures: dict, progress: Progress, stop: Stop, sweep_id: str,
+             say) -> dict[str, dict]:  # fmt: skip
+    """Wait for every run; on ``stop`` tell the workers to stop the sweep (flights land, queued
+    runs return at once) and wait for what is running, at most STOP_WAIT_S."""
+    rows: dict[str, dict] = {}
+    pending = dict(futures)
+    stop_at = None
+    while pending:
+        if stop.is_set() and stop_at is None:
+            stop_at = time.monotonic()
+            say("sweep: stopping: the running flights land, no new run starts (Ctrl-C again to "
+                "stop waiting)")  # fmt: skip
+            with contextlib.suppress(Exception):
+                client.run(runner.stop, sweep_id)
+        if stop_at is not None and (stop.hard
+                                    or time.monotonic() - stop_at > STOP_WAIT_S):  # fmt: skip
+            with contextlib.suppress(Exception):
+                client.run(runner.kill, sweep_id)
+            with contextlib.suppress(Exception):
+                client.cancel(list(pending.values()))
+            break
+        finished = [rid for rid, f in pending.items() if f.done()]
+        for rid in finished:
+            f = pending.pop(rid)
+            try:
+                row = f.result()
+            except Exception as e:  # noqa: BLE001 - a worker died, a bug: recorded, never fatal
+                row = {"run_id": rid, "status": "error", "reason": f"{type(e).__name__}: {e}"}
+            rows[rid] = row
+            if row["status"] not in runner.NOT_FINAL:
+                progress.update(failed=row["status"] not in OK)
+                if row["status"] not in OK:
+                    say(f"sweep: {rid}: {row['status']}: {row.get('reason', '')}")
+        if not finished:
+            time.sleep(0.1)
+    return rows
