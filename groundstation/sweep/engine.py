@@ -27,6 +27,7 @@ from .progress import Progress
 from .spec import RunSpec, SpecError
 
 ISOLATIONS = tuple(runner.STARTERS)
+PLAN_TIMEOUT_S = 600.0  # a plan is not a flight: the runs' --timeout does not apply
 OK = ("completed",)  # a run whose status is not one of these counts as failed
 
 
@@ -193,7 +194,7 @@ def run_sweep(
                     argv = ["plan", str(r.mission), *(a for s in sets for a in ("--set", s))]
                     plans[key] = client.submit(
                         runner.make_plan, sweep_id, str(out_dir / "plans" / f"plan-{key}.json"),
-                        argv, identity=ident, timeout_s=timeout_s, isolation=isolation,
+                        argv, identity=ident, timeout_s=max(timeout_s, PLAN_TIMEOUT_S), isolation=isolation,
                         key=f"plan-{key}-{sweep_id}", priority=len(todo) + 1, pure=False,
                     )  # fmt: skip
         for i, r in enumerate(todo):
