@@ -54,7 +54,27 @@ def plan_key(run: RunSpec) -> tuple[str, tuple[str, ...]]:
     return hashlib.sha1(text.encode()).hexdigest()[:12], tuple(sets)
 
 
+def plan_identity(mission: Path, mission_sha: str, sets) -> dict:
+    """What must match for a stored plan to be reused (``plans/plan-<key>.id.json``)."""
+    return {"mission": str(mission), "mission_sha256": mission_sha, "plan_sets": list(sets)}
+
+
+def plan_argv(mission: Path, sets) -> list[str]:
+    return ["plan", str(mission), *(a for s in sets for a in ("--set", s))]
+
+
 # ------------------------------------------------------------------------------------ cluster
+QUIET_CLUSTER = {
+    # An idle 2-worker LocalCluster used 14 % of a core with Dask's defaults (the workers'
+    # statistical profiler samples every 10 ms, the event-loop tick is 20 ms, memory monitors run
+    # every 100 ms) and 1.9 % with these (measured here, 10 s idle); a flight is seconds long.
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+}
+
+
 @contextlib.contextmanager
 def client_for(workers: int | None = None, scheduler: str | None = None,
                say: Callable[[str], None] = lambda _m: None) -> Iterator:  # fmt: skip
@@ -63,6 +83,7 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
 
     The local workers start with SIGINT ignored (inherited): a terminal's Ctrl-C is the sweep's,
     which stops the flights itself (they land) before the workers are shut down."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -79,26 +100,27 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-        )
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    client = Client(cluster)
-    say(f"sweep: local cluster, {n} worker processes x 1 thread")
-    try:
-        yield client
-    finally:
-        with contextlib.suppress(Exception):
-            client.close()
-        with contextlib.suppress(Exception):
-            cluster.close()
+    with dask.config.set(QUIET_CLUSTER):
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        client = Client(cluster)
+        say(f"sweep: local cluster, {n} worker processes x 1 thread")
+        try:
+            yield client
+        finally:
+            with contextlib.suppress(Exception):
+                client.close()
+            with contextlib.suppress(Exception):
+                cluster.close()
 
 
 # ------------------------------------------------------------------------------------ the sweep
@@ -165,6 +187,7 @@ def run_sweep(
     progress_stream=sys.stderr,
     say: Callable[[str], None] | None = None,
     write_table: bool = True,
+    plans_dir: Path | None = None,
 ) -> SweepResult:
     """Fly every run not already finished in ``out_dir`` on ``client``'s workers, then write
     ``out_dir/results.parquet`` and ``results.csv`` (every finished run, also after a stop)."""
@@ -173,6 +196,7 @@ def run_sweep(
     out_dir = Path(out_dir)
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     stop = stop or Stop()
+    plans_dir = out_dir / "plans" if plans_dir is None else Path(plans_dir)
     todo, stored, ids = pending_and_done(runs, out_dir, plan_mode, retry_failed)
     quiet = progress_stream is None
     progress = Progress(len(runs), skipped=len(stored),
@@ -189,12 +213,11 @@ def run_sweep(
             for r in todo:
                 key, sets = plan_key(r)
                 if key not in plans:
-                    ident = {"mission": str(r.mission), "mission_sha256": ids[r.run_id]["mission_sha256"],
-                             "plan_sets": list(sets)}  # fmt: skip
-                    argv = ["plan", str(r.mission), *(a for s in sets for a in ("--set", s))]
                     plans[key] = client.submit(
-                        runner.make_plan, sweep_id, str(out_dir / "plans" / f"plan-{key}.json"),
-                        argv, identity=ident, timeout_s=max(timeout_s, PLAN_TIMEOUT_S), isolation=isolation,
+                        runner.make_plan, sweep_id, str(plans_dir / f"plan-{key}.json"),
+                        plan_argv(r.mission, sets),
+                        identity=plan_identity(r.mission, ids[r.run_id]["mission_sha256"], sets),
+                        timeout_s=max(timeout_s, PLAN_TIMEOUT_S), isolation=isolation,
                         key=f"plan-{key}-{sweep_id}", priority=len(todo) + 1, pure=False,
                     )  # fmt: skip
         for i, r in enumerate(todo):

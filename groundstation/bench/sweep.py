@@ -1,0 +1,127 @@
+"""Benchmark of the sweep engine: ``groundstation bench sweep [--json]``.
+
+The same short sweep (missions/paper.toml as a 10 s mission at 20 m whose end is 141 m from the
+start: 47 s simulated per flight, real loopback lockstep flights with their sim-vehicle child and
+recording) on a LocalCluster of 1 and of 2 workers (processes, 1 thread each). Each cluster is
+started and its workers warmed (their flyserver has imported the ground station) before the
+clock starts, and every configuration flies one plan made beforehand, so ``missions_per_s`` is
+flights per wall second of the sweep itself. Per row: ``missions_per_s``, the median and p99 of
+one run's wall time (start to result, on its worker), the CPU time of every process of the
+sweep (user + sys: ``cpu_s``; of it the flights with their vehicles per mission, and the sweep's
+own overhead: client, scheduler, workers, flyservers) and the load average before and after; the 2-worker row also has ``scaling`` = its missions_per_s over the 1-worker row's.
+``--repeats R`` alternates the configurations R times (1, 2, 1, 2, ...), one row each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+HELP = "the sweep engine: missions per second with 1 and 2 Dask workers on the same short sweep"
+SHORT = ("mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mission", type=Path, default=ROOT / "missions" / "paper.toml")
+    parser.add_argument("--seeds", type=int, default=12, help="flights per configuration (default 12)")
+    parser.add_argument("--workers", default="1,2", help="comma list of worker counts (default 1,2)")
+    parser.add_argument("--repeats", type=int, default=1, help="rounds over the worker counts")
+    parser.add_argument("--isolation", choices=("fork", "subprocess"), default="fork",
+                        help="how a worker starts each flight (groundstation sweep --isolation)")  # fmt: skip
+
+
+def _tree_cpu_s() -> tuple[float, float]:
+    """(the sweep's own CPU s: this process, the workers and their flyservers; the flights' CPU s:
+    what those processes reaped, i.e. every finished flight with its vehicle), user + sys."""
+    import psutil
+
+    me = psutil.Process()
+    own = flights = 0.0
+    for p in [me, *me.children(recursive=True)]:
+        try:
+            t = p.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        own += t.user + t.system
+        flights += t.children_user + t.children_system
+    return own, flights
+
+
+def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path,
+            isolation: str = "fork") -> dict:  # fmt: skip
+    from groundstation.sweep import runner
+    from groundstation.sweep.engine import client_for, run_sweep
+    from groundstation.sweep.spec import RunSpec, run_id_of
+
+    runs = [
+        RunSpec(run_id=run_id_of("", {}, s, (*SHORT, f"wind.seed={s}")), mission=mission,
+                overrides=SHORT, seed=s)
+        for s in range(seeds)
+    ]  # fmt: skip
+    out = Path(tempfile.mkdtemp(prefix=f"w{workers}-", dir=work))
+    with client_for(workers) as client:
+        client.run(runner.warm)
+        load0 = os.getloadavg()
+        (own0, fl0), t0 = _tree_cpu_s(), time.monotonic()
+        res = run_sweep(runs, out, client, plan_mode="shared", isolation=isolation,
+                        progress_stream=None, plans_dir=plans_dir, write_table=False)  # fmt: skip
+        wall = time.monotonic() - t0
+        own1, fl1 = _tree_cpu_s()
+        own, flights = own1 - own0, fl1 - fl0
+        load1 = os.getloadavg()
+    walls = np.array([r["run_wall_s"] for r in res.rows if "run_wall_s" in r])
+    done = sum(r.get("status") == "completed" for r in res.rows)
+    return {
+        "workers": workers,
+        "isolation": isolation,
+        "missions": len(runs),
+        "completed": done,
+        "wall_s": round(wall, 3),
+        "missions_per_s": round(done / wall, 4),
+        "run_wall_median_s": round(float(np.median(walls)), 3) if len(walls) else None,
+        "run_wall_p99_s": round(float(np.percentile(walls, 99)), 3) if len(walls) else None,
+        "cpu_s": round(own + flights, 2),
+        "flight_cpu_s_per_mission": round(flights / max(done, 1), 3),
+        "sweep_overhead_cpu_s": round(own, 2),
+        "load_avg_1m_start": round(load0[0], 2),
+        "load_avg_1m_end": round(load1[0], 2),
+    }
+
+
+def run(args: argparse.Namespace) -> list[dict]:
+    from groundstation.sweep import runner
+    from groundstation.sweep.engine import _sha256, client_for, plan_argv, plan_identity, plan_key
+    from groundstation.sweep.spec import RunSpec, SpecError
+
+    counts = [int(w) for w in str(args.workers).split(",") if w.strip()]
+    if not counts or min(counts) < 1 or args.seeds < 1 or args.repeats < 1:
+        raise SpecError(f"--workers {args.workers!r} / --seeds {args.seeds} / --repeats "
+                        f"{args.repeats}: expected positive counts")  # fmt: skip
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench-sweep-") as d:
+        work = Path(d)
+        plans = work / "plans"
+        with client_for(1) as client:  # the one plan every configuration flies, made untimed
+            r0 = RunSpec(run_id="plan", mission=args.mission, overrides=SHORT, seed=0)
+            key, sets = plan_key(r0)
+            ident = plan_identity(args.mission, _sha256(args.mission), sets)
+            client.submit(runner.make_plan, "bench", str(plans / f"plan-{key}.json"),
+                          plan_argv(args.mission, sets), identity=ident, timeout_s=600,
+                          isolation=args.isolation, pure=False).result()  # fmt: skip
+        for _ in range(args.repeats):
+            for w in counts:
+                rows.append(measure(args.mission, args.seeds, w, work, plans, args.isolation))
+    one = [r["missions_per_s"] for r in rows if r["workers"] == 1]
+    if one:
+        base = float(np.median(one))
+        for r in rows:
+            if r["workers"] != 1:
+                r["scaling"] = round(r["missions_per_s"] / base, 3)
+    return rows
+
