@@ -29,8 +29,12 @@ SHORT = ("mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitud
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mission", type=Path, default=ROOT / "missions" / "paper.toml")
-    parser.add_argument("--seeds", type=int, default=12, help="flights per configuration (default 12)")
-    parser.add_argument("--workers", default="1,2", help="comma list of worker counts (default 1,2)")
+    parser.add_argument(
+        "--seeds", type=int, default=12, help="flights per configuration (default 12)"
+    )
+    parser.add_argument(
+        "--workers", default="1,2", help="comma list of worker counts (default 1,2)"
+    )
     parser.add_argument("--repeats", type=int, default=1, help="rounds over the worker counts")
     parser.add_argument("--isolation", choices=("fork", "subprocess"), default="fork",
                         help="how a worker starts each flight (groundstation sweep --isolation)")  # fmt: skip
@@ -124,4 +128,3 @@ def run(args: argparse.Namespace) -> list[dict]:
             if r["workers"] != 1:
                 r["scaling"] = round(r["missions_per_s"] / base, 3)
     return rows
-

@@ -9,6 +9,7 @@ were running land; the table of what finished is written; running it again conti
 from __future__ import annotations
 
 import argparse
+import contextlib
 import signal
 import sys
 from pathlib import Path
@@ -61,7 +62,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sweep.engine import Stop, client_for, run_sweep
+    from ..sweep.engine import Stop, client_for, pending_and_done, run_sweep
     from ..sweep.spec import SpecError, load_spec
 
     try:
@@ -76,8 +77,11 @@ def run(args: argparse.Namespace) -> int:
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     say(f"sweep: {len(spec.runs)} runs of {spec.mission} in {out}")
     stop = Stop()
+    retry = args.retry_failed
+    todo, _, _ = pending_and_done(spec.runs, Path(out), spec.plan, retry)
     try:
-        with client_for(args.workers, args.scheduler, say=say) as client:
+        with (client_for(args.workers, args.scheduler, say=say) if todo
+              else contextlib.nullcontext()) as client:  # fmt: skip
             previous = signal.signal(signal.SIGINT, stop.request)
             try:
                 res = run_sweep(
@@ -87,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
                     timeout_s=args.timeout or spec.timeout_s,
                     plan_mode=spec.plan,
                     isolation=args.isolation,
-                    retry_failed=args.retry_failed,
+                    retry_failed=retry,
                     stop=stop,
                     progress_stream=None if args.quiet else sys.stderr,
                 )
@@ -111,4 +115,3 @@ def run(args: argparse.Namespace) -> int:
             "to continue")  # fmt: skip
         return 130
     return 0 if not failed else 1
-

@@ -2,12 +2,14 @@
 per-run tracking MSE over wind seeds, N1 in {5, 10, 20}, T = 60 s), FROM RECORDED FLIGHTS, and the
 beyond-the-paper tables (offset-free disturbance, the lag model) on the same seeds.
 
-``groundstation figures mpc [--out-dir docs/figures] [--seeds 50] [--jobs 2]`` flies every run as
-a subprocess ``python -m groundstation fly missions/paper.toml --plan PLAN --set ... --log-dir DIR
---quiet`` (lockstep, the loopback simulator), ``--jobs`` at a time, then reads each run's
-recording back with ``replay.load`` + ``replay.flight_metrics``; nothing is re-simulated here.
-The plan of each duration is computed once (``groundstation plan``) so that every run flies the
-same reference. ``--runs-dir DIR`` keeps the runs and skips those already flown (resume).
+``groundstation figures mpc [--out-dir docs/figures] [--seeds 50] [--workers N]`` flies every run
+on the sweep engine (``groundstation.sweep``, Dask: ``groundstation fly missions/paper.toml --plan
+PLAN --set ... --quiet`` per run, lockstep, the loopback simulator; one local worker per core, or
+``--scheduler``), then reads each run's recording back with ``replay.load`` +
+``replay.flight_metrics``; nothing is re-simulated here. The plan of each duration is computed
+once (``groundstation plan``) so that every run flies the same reference. ``--runs-dir DIR`` is
+the sweep's directory: it keeps the runs (and results.parquet / .csv) and skips those already
+flown (resume; Ctrl-C lands the running flights and stops).
 
 Writes ``fig4_paths.png``, ``fig5_mse_cdf.png`` and ``fig5_beyond_cdf.png``, and prints the
 tables (markdown) on stdout; ``--groups`` selects what to fly. The paper's groups fly the paper's
@@ -22,11 +24,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
+import signal
 import sys
 import tempfile
-import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -160,50 +160,46 @@ def run_specs(groups, seeds, beyond_seeds=None) -> list[RunSpec]:
 
 
 # ------------------------------------------------------------------------------------ flying
-def _plan_file(mission: Path, duration_s: float, plan: str, work: Path) -> Path:
-    path = work / f"plan-{plan}-T{duration_s:g}.json"
-    if not path.is_file():
-        cmd = [
-            sys.executable,
-            "-m",
-            "groundstation",
-            "plan",
-            str(mission),
-            "--set",
-            f"mission.duration_s={duration_s:g}",
-            *(("--set", PAPER_PLAN[0]) if plan == "paper" else ()),
-            "--out",
-            str(path),
-            "--quiet",
-        ]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    return path
+def sweep_runs(specs, mission: Path):
+    """The figures' flights as sweep runs (``groundstation.sweep``): the same ``fly`` arguments
+    as before the sweep engine (the overrides in the same order, ``control.disturbance`` last),
+    and each plan made by ``groundstation plan MISSION --set mission.duration_s=T`` (plus
+    ``planner.accel_max_mps2=inf`` for the paper's plan), shared by every run of that duration
+    and plan."""
+    from groundstation.sweep.spec import RunSpec as SweepRun
+
+    runs = []
+    for spec in specs:
+        dist = () if spec.disturbance is None else (f"control.disturbance={spec.disturbance}",)
+        plan_sets = (f"mission.duration_s={spec.duration_s:g}",
+                     *(PAPER_PLAN if spec.plan == "paper" else ()))  # fmt: skip
+        runs.append(SweepRun(run_id=spec.key, mission=mission, overrides=(*spec.sets, *dist),
+                             plan_sets=plan_sets))  # fmt: skip
+    return runs
 
 
-def fly_one(spec: RunSpec, mission: Path, plan: Path, runs_dir: Path) -> Path:
-    """Fly ``spec`` (or find it flown already); returns the run's recording path."""
-    run_dir = runs_dir / spec.key
-    done = run_dir / "done.json"
-    if done.is_file():
-        rec = Path(json.loads(done.read_text())["recording"])
-        if rec.is_file():
-            return rec
-    run_dir.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "groundstation", "fly", str(mission), "--plan", str(plan)]
-    for s in spec.sets:
-        cmd += ["--set", s]
-    cmd += ["--log-dir", str(run_dir), "--quiet"]
-    if spec.disturbance is not None:
-        cmd += ["--set", f"control.disturbance={spec.disturbance}"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    lines = [ln for ln in res.stdout.splitlines() if ln.strip().endswith("summary.json")]
-    if not lines:
-        raise RuntimeError(
-            f"{spec.key}: fly exited {res.returncode} without a summary ({res.stderr.strip()[-400:]})"
-        )
-    rec = Path(lines[-1].strip()).parent / "recording.rrd"
-    done.write_text(json.dumps({"recording": str(rec), "returncode": res.returncode}))
-    return rec
+def fly_all(specs, *, mission: Path, runs_dir: Path, jobs: int | None = None, scheduler=None,
+            say=print, stop=None) -> list[RunResult]:  # fmt: skip
+    """Fly every run on the sweep engine (Dask: ``jobs`` local workers, or the cluster at
+    ``scheduler``; runs already flown in ``runs_dir`` are skipped) and read each run's
+    recording; runs without a summary are reported and left out."""
+    from groundstation.sweep.engine import client_for, run_sweep
+
+    with client_for(jobs, scheduler, say=say) as client:
+        res = run_sweep(sweep_runs(specs, mission), runs_dir, client, plan_mode="shared",
+                        stop=stop, progress_stream=sys.stderr)  # fmt: skip
+    by_id = {r["run_id"]: r for r in res.rows}
+    results: list[RunResult] = []
+    for spec in specs:
+        row = by_id.get(spec.key)
+        if row is None or not row.get("summary"):
+            if row is not None:
+                say(f"  {spec.key}: FAILED ({row.get('status')}: {row.get('reason')})")
+            continue
+        results.append(read_run(spec, Path(row["summary"]).parent / "recording.rrd"))
+    if res.interrupted:
+        raise KeyboardInterrupt
+    return results
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -236,37 +232,9 @@ def read_run(spec: RunSpec, recording: Path) -> RunResult:
         secrecy_flown_bps_hz=float(m["avg_secrecy_flown_bps_hz"]),
         secrecy_planned_bps_hz=float(m["avg_secrecy_planned_bps_hz"]),
         status=str(m["status"]),
-        truth_ne_m=truth,
+        truth_m=truth,
         reference_m=ref,
     )
-
-
-def fly_all(specs, *, mission: Path, runs_dir: Path, jobs: int, say=print) -> list[RunResult]:
-    """Fly (``jobs`` at a time) and read every run; failed runs are reported and left out."""
-    plans = {
-        (t, p): _plan_file(mission, t, p, runs_dir)
-        for t, p in {(s.duration_s, s.plan) for s in specs}
-    }
-    t0 = time.monotonic()
-    results: list[RunResult] = []
-    done = 0
-
-    def work(spec):
-        return read_run(spec, fly_one(spec, mission, plans[spec.duration_s, spec.plan], runs_dir))
-
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        futures = [(s, pool.submit(work, s)) for s in specs]
-        for spec, fut in futures:
-            try:
-                r = fut.result()
-                results.append(r)
-            except Exception as e:  # noqa: BLE001 - one failed run must not lose the others
-                say(f"  {spec.key}: FAILED ({e})")
-                continue
-            done += 1
-            if done % 10 == 0 or done == len(specs):
-                say(f"  {done}/{len(specs)} runs ({time.monotonic() - t0:.0f} s)")
-    return results
 
 
 # ------------------------------------------------------------------------------------ tables
@@ -515,7 +483,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="wind seeds 0..S-1 of the crosswind and lag groups (default: --seeds)",
     )
-    parser.add_argument("--jobs", type=int, default=2, help="flights in parallel (default 2)")
+    parser.add_argument(
+        "--jobs",
+        "--workers",
+        dest="jobs",
+        type=int,
+        default=None,
+        help="local Dask workers, one flight each at a time (default: one per core)",
+    )
+    parser.add_argument(
+        "--scheduler", default=None, metavar="tcp://HOST:PORT",
+        help="fly on this Dask cluster instead (docs/sweep.md)",
+    )  # fmt: skip
     parser.add_argument(
         "--groups",
         default=",".join(GROUPS),
@@ -525,7 +504,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--runs-dir",
         type=Path,
         default=None,
-        help="keep the runs here and skip those already flown (default: a temporary directory)",
+        help="the sweep's directory: keep the runs here and skip those already flown (default: a "
+        "temporary directory)",
     )
     parser.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
 
@@ -538,7 +518,7 @@ def run(args: argparse.Namespace) -> int:
             f"error: --groups {args.groups!r}: expected a comma list of {GROUPS}", file=sys.stderr
         )
         return 2
-    if args.seeds < 1 or args.jobs < 1:
+    if args.seeds < 1 or (args.jobs is not None and args.jobs < 1):
         print(f"error: --seeds {args.seeds} / --jobs {args.jobs}: expected >= 1", file=sys.stderr)
         return 2
     seeds = list(range(args.seeds))
@@ -553,10 +533,19 @@ def run(args: argparse.Namespace) -> int:
     else:
         runs_dir = args.runs_dir
         runs_dir.mkdir(parents=True, exist_ok=True)
-    say(f"{len(specs)} flights, {args.jobs} at a time, in {runs_dir}")
+    say(f"{len(specs)} flights in {runs_dir}")
+    from groundstation.sweep.engine import Stop
+
+    stop = Stop()
+    previous = signal.signal(signal.SIGINT, stop.request)
     try:
-        results = fly_all(specs, mission=args.mission, runs_dir=runs_dir, jobs=args.jobs, say=say)
+        results = fly_all(specs, mission=args.mission, runs_dir=runs_dir, jobs=args.jobs,
+                          scheduler=args.scheduler, say=say, stop=stop)  # fmt: skip
+    except KeyboardInterrupt:
+        say("stopped: run again with the same --runs-dir to continue")
+        return 130
     finally:
+        signal.signal(signal.SIGINT, previous)
         if tmp is not None:
             tmp.cleanup()
     args.out_dir.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import logging
 import os
 import signal
@@ -90,7 +89,9 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
         try:
             client = Client(scheduler, timeout="10s")
         except OSError as e:
-            raise SpecError(f"--scheduler {scheduler!r}: no Dask scheduler answered ({e})") from None
+            raise SpecError(
+                f"--scheduler {scheduler!r}: no Dask scheduler answered ({e})"
+            ) from None
         try:
             if workers:
                 client.wait_for_workers(workers, timeout=120)

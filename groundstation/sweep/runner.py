@@ -213,8 +213,15 @@ def _summary_path(log: Path, run_dir: Path, started_wall: float) -> Path | None:
     return max(found, key=lambda p: p.stat().st_mtime) if found else None
 
 
-def _run_command(sweep_id: str, key: str, argv: list[str], log: Path, timeout_s: float,
-                 isolation: str, poll_s: float = 0.05) -> tuple[int | None, float, bool]:
+def _run_command(
+    sweep_id: str,
+    key: str,
+    argv: list[str],
+    log: Path,
+    timeout_s: float,
+    isolation: str,
+    poll_s: float = 0.05,
+) -> tuple[int | None, float, bool]:
     """Run ``groundstation <argv>`` to its end: (exit code, wall s, timed out). At the time limit
     or a stop it gets SIGINT (a flight lands and writes its summary), SIGKILL (with its children)
     STOP_GRACE_S later."""
@@ -284,7 +291,9 @@ def execute(
         row.update(row_from_summary(json.loads(summary.read_text())))
         row["summary"] = str(summary)
         if timed_out:
-            row["reason"] = f"timeout after {timeout_s:g} s wall ({row.get('reason') or row['status']})"
+            row["reason"] = (
+                f"timeout after {timeout_s:g} s wall ({row.get('reason') or row['status']})"
+            )
             row["status"] = "timeout"
     elif timed_out:
         row.update(status="timeout", reason=f"timeout after {timeout_s:g} s wall, no summary")
@@ -303,8 +312,15 @@ def _write_result(rd: Path, row: dict) -> None:
     os.replace(tmp, rd / "result.json")
 
 
-def make_plan(sweep_id: str, plan_path: str, argv: list[str], *, identity: dict,
-              timeout_s: float, isolation: str = "fork") -> dict:
+def make_plan(
+    sweep_id: str,
+    plan_path: str,
+    argv: list[str],
+    *,
+    identity: dict,
+    timeout_s: float,
+    isolation: str = "fork",
+) -> dict:
     """``groundstation plan MISSION --set ... --out plan_path --quiet``, once: a plan whose
     ``.id.json`` matches is reused. {"plan": path} or {"error": reason}."""
     out = Path(plan_path)

@@ -143,7 +143,7 @@ def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _sets(where: str, value: Any) -> tuple[str, ...]:
     if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
-        raise SpecError(f"{where} = {value!r}: expected a list of \"section.key=value\" strings")
+        raise SpecError(f'{where} = {value!r}: expected a list of "section.key=value" strings')
     for s in value:
         try:
             parse_override(s)
@@ -193,7 +193,9 @@ def _runs(value: Any) -> list[tuple[str, tuple[str, ...]]]:
     for i, r in enumerate(value):
         unknown = sorted(set(r) - set(_RUN_KEYS))
         if unknown:
-            raise SpecError(f"runs[{i}].{unknown[0]}: unknown key; expected one of {', '.join(_RUN_KEYS)}")
+            raise SpecError(
+                f"runs[{i}].{unknown[0]}: unknown key; expected one of {', '.join(_RUN_KEYS)}"
+            )
         name = r.get("name", "")
         if not isinstance(name, str):
             raise SpecError(f"runs[{i}].name = {name!r}: expected a string")
@@ -245,7 +247,10 @@ def spec_from_dict(
     if out_dir is not None and (not isinstance(out_dir, str) or not out_dir):
         raise SpecError(f"out_dir = {out_dir!r}: expected a directory path")
     if seeds is not None:
-        for where, sets in [("set", base), *((f"runs[{i}].set", s) for i, (_, s) in enumerate(entries))]:
+        for where, sets in [
+            ("set", base),
+            *((f"runs[{i}].set", s) for i, (_, s) in enumerate(entries)),
+        ]:
             for s in sets:
                 if parse_override(s)[:2] == tuple(SEED_KEY.split(".")):
                     raise SpecError(f"{where}: {s!r}: the wind seed is set by `seeds`; expected "

@@ -53,7 +53,9 @@ def _kind(v: Any) -> str:
     return type(v).__name__
 
 
-def write(rows, out_dir: Path, override_keys: Iterable[str] = (), stem: str = "results") -> tuple[Path, Path]:
+def write(
+    rows, out_dir: Path, override_keys: Iterable[str] = (), stem: str = "results"
+) -> tuple[Path, Path]:
     """``out_dir/<stem>.parquet`` and ``<stem>.csv`` (written whole, then renamed into place)."""
     import os
 

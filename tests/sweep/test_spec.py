@@ -23,7 +23,7 @@ def test_grid_runs_and_seeds_are_the_cartesian_product():
             "set": ["mission.duration_s=20"],
             "seeds": 3,
             "grid": {"control.horizon": [5, 10], "wind": {"speed_mps": [0.0, 5.0]}},
-            "runs": [{"name": "a", "set": ["control.model=\"paper\""]}, {"name": "b"}],
+            "runs": [{"name": "a", "set": ['control.model="paper"']}, {"name": "b"}],
         }
     )
     assert len(spec.runs) == 2 * 2 * 2 * 3

@@ -54,7 +54,9 @@ def test_a_sweep_flies_what_fly_flies_and_records_a_failed_run_with_its_reason(t
     assert ok["status"] == "completed" and ok["seed"] == 1
     # the failed run: its plan is too short for 1 m/s^2; the reason is the planner's own line
     assert bad["status"] == "error"
-    assert bad["reason"].startswith("plan: exit code 2: error: mission.duration_s = 10.0: too short")
+    assert bad["reason"].startswith(
+        "plan: exit code 2: error: mission.duration_s = 10.0: too short"
+    )
 
     # the same flight by `groundstation fly MISSION --set ...` (which plans itself)
     sets = [*SHORT, "planner.accel_max_mps2=9.0", "wind.seed=1"]
@@ -139,5 +141,7 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
     assert (df["status"] == "completed").all(), df[["run_id", "status", "reason"]]
     for row in df.itertuples():  # every row is its run's summary
         s = json.loads(Path(row.summary).read_text())
-        assert row.tracking_rmse_m == s["tracking_rmse_m"] and s["config"]["wind"]["seed"] == row.seed
+        assert (
+            row.tracking_rmse_m == s["tracking_rmse_m"] and s["config"]["wind"]["seed"] == row.seed
+        )
     assert _ours(marker) == []
