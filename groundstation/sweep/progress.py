@@ -3,6 +3,7 @@ line at most every ``every_s`` seconds (and at the end)."""
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 
@@ -32,8 +33,10 @@ class Progress:
         if use_bar:
             from tqdm import tqdm
 
+            # a terminal that reports 0 x 0 (a pty without a size) hides tqdm's bar: fall back
+            size = shutil.get_terminal_size((100, 20))
             self._bar = tqdm(total=total, initial=skipped, file=self.stream, unit="run",
-                             dynamic_ncols=True, smoothing=0.1)  # fmt: skip
+                             ncols=min(size.columns, 120), nrows=size.lines, smoothing=0.1)  # fmt: skip
             self._bar.set_postfix_str(self._postfix())
 
     def eta_s(self) -> float | None:
