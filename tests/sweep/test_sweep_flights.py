@@ -145,3 +145,40 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
             row.tracking_rmse_m == s["tracking_rmse_m"] and s["config"]["wind"]["seed"] == row.seed
         )
     assert _ours(marker) == []
+
+
+def test_a_sweep_runs_on_an_existing_dask_cluster(tmp_path):
+    """`--scheduler tcp://HOST:PORT`: a `dask scheduler` and a `dask worker` of their own."""
+    dask = str(Path(sys.executable).with_name("dask"))
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(sched_file)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]  # fmt: skip
+    try:
+        t0 = time.monotonic()
+        while not sched_file.is_file() or not sched_file.read_text().strip():
+            assert time.monotonic() - t0 < 60 and procs[0].poll() is None
+            time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", "1", "--nthreads",
+                                       "1", "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
+        spec = _spec(tmp_path, "remote", "seeds = [0, 1]\n")
+        r = _sweep(spec, tmp_path / "out", "--scheduler", address, "--workers", "1")
+        assert r.returncode == 0, r.stderr
+        assert f"scheduler {address}, 1 workers" in r.stderr
+        df = pd.read_parquet(tmp_path / "out" / "results.parquet")
+        assert list(df["status"]) == ["completed", "completed"] and list(df["seed"]) == [0, 1]
+        r = _sweep(spec, tmp_path / "out", "--scheduler", "tcp://127.0.0.1:9")  # nothing to do
+        assert r.returncode == 0 and "2 of 2 runs already done" in r.stderr, r.stderr
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=30)
+    r = _sweep(spec, tmp_path / "gone", "--scheduler", "tcp://127.0.0.1:9")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert (
+        r.stderr.strip()
+        .splitlines()[-1]
+        .startswith("error: --scheduler 'tcp://127.0.0.1:9': no Dask scheduler answered")
+    )
