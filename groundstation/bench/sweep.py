@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -101,12 +102,13 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
 def run(args: argparse.Namespace) -> list[dict]:
     from groundstation.sweep import runner
     from groundstation.sweep.engine import _sha256, client_for, plan_argv, plan_identity, plan_key
-    from groundstation.sweep.spec import RunSpec, SpecError
+    from groundstation.sweep.spec import RunSpec
 
     counts = [int(w) for w in str(args.workers).split(",") if w.strip()]
     if not counts or min(counts) < 1 or args.seeds < 1 or args.repeats < 1:
-        raise SpecError(f"--workers {args.workers!r} / --seeds {args.seeds} / --repeats "
-                        f"{args.repeats}: expected positive counts")  # fmt: skip
+        print(f"error: --workers {args.workers!r} / --seeds {args.seeds} / --repeats "
+              f"{args.repeats}: expected positive counts", file=sys.stderr)  # fmt: skip
+        raise SystemExit(2)
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as d:
         work = Path(d)

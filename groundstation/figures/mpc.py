@@ -521,6 +521,13 @@ def run(args: argparse.Namespace) -> int:
     if args.seeds < 1 or (args.jobs is not None and args.jobs < 1):
         print(f"error: --seeds {args.seeds} / --jobs {args.jobs}: expected >= 1", file=sys.stderr)
         return 2
+    from groundstation.mission import MissionError, load_mission
+
+    try:
+        load_mission(args.mission)
+    except MissionError as e:
+        print(f"error: --mission: {e}", file=sys.stderr)
+        return 2
     seeds = list(range(args.seeds))
     beyond = None if args.beyond_seeds is None else list(range(max(args.beyond_seeds, 1)))
     specs = run_specs(groups, seeds, beyond)

@@ -72,6 +72,7 @@ def serve() -> int:
         if pid == 0:  # the flight: a process of its own
             rc = 1
             try:
+                answers.close()  # the worker sees EOF when the server goes, not when this does
                 os.setsid()
                 fd = os.open(req["log"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
                 os.dup2(fd, 1)
