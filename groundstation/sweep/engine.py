@@ -118,6 +118,8 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
         try:
             yield client
         finally:
+            with contextlib.suppress(Exception):  # flyservers first: no process outlives us
+                client.run(runner.shutdown)
             with contextlib.suppress(Exception):
                 client.close()
             with contextlib.suppress(Exception):
@@ -192,8 +194,6 @@ def run_sweep(
 ) -> SweepResult:
     """Fly every run not already finished in ``out_dir`` on ``client``'s workers, then write
     ``out_dir/results.parquet`` and ``results.csv`` (every finished run, also after a stop)."""
-    from dask.distributed import Future  # noqa: F401 - the futures below
-
     out_dir = Path(out_dir)
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     stop = stop or Stop()
@@ -210,21 +210,21 @@ def run_sweep(
     plans = {}
     futures = {}
     try:
-        if plan_mode == "shared" and todo:
-            for r in todo:
-                key, sets = plan_key(r)
-                if key not in plans:
-                    plans[key] = client.submit(
-                        runner.make_plan, sweep_id, str(plans_dir / f"plan-{key}.json"),
-                        plan_argv(r.mission, sets),
-                        identity=plan_identity(r.mission, ids[r.run_id]["mission_sha256"], sets),
-                        timeout_s=max(timeout_s, PLAN_TIMEOUT_S), isolation=isolation,
-                        key=f"plan-{key}-{sweep_id}", priority=len(todo) + 1, pure=False,
-                    )  # fmt: skip
+        keys = {r.run_id: plan_key(r) for r in todo} if plan_mode == "shared" else {}
+        for r in todo if keys else ():
+            key, sets = keys[r.run_id]
+            if key not in plans:
+                plans[key] = client.submit(
+                    runner.make_plan, sweep_id, str(plans_dir / f"plan-{key}.json"),
+                    plan_argv(r.mission, sets),
+                    identity=plan_identity(r.mission, ids[r.run_id]["mission_sha256"], sets),
+                    timeout_s=max(timeout_s, PLAN_TIMEOUT_S), isolation=isolation,
+                    key=f"plan-{key}-{sweep_id}", priority=len(todo) + 1, pure=False,
+                )  # fmt: skip
         for i, r in enumerate(todo):
             argv = ["fly", str(r.mission), *(a for s in r.fly_sets() for a in ("--set", s)),
                     "--log-dir", str(out_dir / "runs" / r.run_id), "--quiet"]  # fmt: skip
-            plan = plans[plan_key(r)[0]] if plans else None
+            plan = plans[keys[r.run_id][0]] if keys else None
             futures[r.run_id] = client.submit(
                 runner.execute, sweep_id, str(out_dir / "runs" / r.run_id), argv,
                 identity=ids[r.run_id], columns=_columns(r), timeout_s=timeout_s,
@@ -246,8 +246,7 @@ def run_sweep(
         started=list(new.values()),
     )
     if write_table and rows:
-        keys = [k for r in runs for k in _columns(r)]
-        result.table_paths = table.write(rows, out_dir, keys)
+        result.table_paths = table.write(rows, out_dir, [k for r in runs for k in _columns(r)])
     return result
 
 

@@ -136,6 +136,7 @@ class _Server:
             self.proc.wait(timeout=5)
         if self.proc.poll() is None:
             self.proc.kill()
+            self.proc.wait()
 
 
 def _server() -> _Server:
@@ -143,6 +144,14 @@ def _server() -> _Server:
     if _SERVER is None or not _SERVER.alive():
         _SERVER = _Server()
     return _SERVER
+
+
+def shutdown() -> None:
+    """Stop this worker's flyserver and wait for it (the sweep's end: nothing left running)."""
+    global _SERVER
+    if _SERVER is not None:
+        _SERVER.close()
+        _SERVER = None
 
 
 def warm() -> float:

@@ -125,7 +125,8 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "stopped; " in stderr, stderr
-    assert _ours(marker) == []  # no worker, flyserver, fly or sim-vehicle left behind
+    left = [" ".join(p.cmdline()) for p in _ours(marker)]
+    assert left == []  # no worker, flyserver, fly or sim-vehicle left behind
     finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("runs/*/result.json")}
     assert 4 <= len(finished) < 50
     first = pd.read_parquet(out / "results.parquet")
@@ -144,7 +145,7 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
         assert (
             row.tracking_rmse_m == s["tracking_rmse_m"] and s["config"]["wind"]["seed"] == row.seed
         )
-    assert _ours(marker) == []
+    assert [" ".join(p.cmdline()) for p in _ours(marker)] == []
 
 
 def test_a_sweep_runs_on_an_existing_dask_cluster(tmp_path):
