@@ -30,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mission", type=Path, default=Path("missions/paper.toml"), help="base scenario"
     )
     parser.add_argument("--lag-slots", type=int, default=6, help="how far behind the plan")
-    parser.add_argument("--repeats", type=int, default=3, help="timed replans per M after the first")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="timed replans per M after the first"
+    )
     parser.add_argument(
         "--from-slots", default="12,22,32,42,52,62,72,82,92", help="comma-separated first slots"
     )

@@ -79,27 +79,25 @@ def run(args: argparse.Namespace) -> int:
     stop = Stop()
     retry = args.retry_failed
     todo, _, _ = pending_and_done(spec.runs, Path(out), spec.plan, retry)
+    previous = signal.signal(signal.SIGINT, stop.request)  # also while the cluster starts
     try:
         with (client_for(args.workers, args.scheduler, say=say) if todo
               else contextlib.nullcontext()) as client:  # fmt: skip
-            previous = signal.signal(signal.SIGINT, stop.request)
-            try:
-                res = run_sweep(
-                    spec.runs,
-                    out,
-                    client,
-                    timeout_s=args.timeout or spec.timeout_s,
-                    plan_mode=spec.plan,
-                    isolation=args.isolation,
-                    retry_failed=retry,
-                    stop=stop,
-                    progress_stream=None if args.quiet else sys.stderr,
-                )
-            finally:
-                signal.signal(signal.SIGINT, signal.SIG_IGN)  # the cluster's shutdown is quiet
-        signal.signal(signal.SIGINT, previous)
+            res = run_sweep(
+                spec.runs,
+                out,
+                client,
+                timeout_s=args.timeout or spec.timeout_s,
+                plan_mode=spec.plan,
+                isolation=args.isolation,
+                retry_failed=retry,
+                stop=stop,
+                progress_stream=None if args.quiet else sys.stderr,
+            )
     except SpecError as e:
         return fail(e)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     failed = [r for r in res.rows if r.get("status") != "completed"]
     for r in failed[:20]:
         say(f"  failed: {r['run_id']}: {r.get('status')}: {r.get('reason', '')}")

@@ -143,8 +143,9 @@ class ArduCopterPlant:
             self._carry_s -= h
             self._queue.append(np.asarray(u_ne_mps, float))
             u = self._queue.pop(0)
-            self._vt, self._at = shape_step(self._vt, self._at, u, r.accel_max_mps2,
-                                            r.jerk_max_mps3, h)
+            self._vt, self._at = shape_step(
+                self._vt, self._at, u, r.accel_max_mps2, r.jerk_max_mps3, h
+            )
             sp = float(math.hypot(self._vt[0], self._vt[1]))
             if sp > lim:  # the target stops running ahead: no acceleration along it
                 self._vt = self._vt * (lim / sp)

@@ -204,7 +204,10 @@ class Replanner:
         p, v = self._state_at(k, tick, est, control)
         args = (self.problem, self.position_m.copy(), self.power_w.copy(), slot, p, v)
         fut = self._pool.submit(
-            self.solve, *args, clock=self.clock, catch_up_accel_mps2=self.catch_up_accel_mps2,
+            self.solve,
+            *args,
+            clock=self.clock,
+            catch_up_accel_mps2=self.catch_up_accel_mps2,
             min_gain_bps_hz=self.min_gain_bps_hz,
         )
         self._pending = (tick, fut)

@@ -70,8 +70,6 @@ def _speed_rows(q: ca.SX, step2: ca.SX) -> ca.SX:
     return ca.sum2(dq**2) / step2
 
 
-
-
 @lru_cache(maxsize=32)
 def _gap_solver(n: int, end_at_rest: bool) -> ca.Function:
     q = ca.SX.sym("q", n, 2)

@@ -141,9 +141,7 @@ def leg_m(
     """Points after a (excluded) to b (included), ``moves`` of them, on a feasible profile."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     u, dist, a_par, w_par = _along(problem, a, b)
-    v = _profile(
-        problem, dist, a_par, w_par, moves, end_at_rest=end_at_rest, objective=objective
-    )
+    v = _profile(problem, dist, a_par, w_par, moves, end_at_rest=end_at_rest, objective=objective)
     if v is None:
         return None
     s = np.cumsum(v) * problem.slot_s

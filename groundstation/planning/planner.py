@@ -224,8 +224,10 @@ def plan(
     runs = _starts(problem, tuple(starts), bound.lam, n_hover_starts)
     cands: list[_Candidate] = []
     for i, (name, q0) in enumerate(runs, 1):
-        if lazy_second and name.startswith("hover") and any(
-            c.converged for c in cands if c.start.startswith("hover")
+        if (
+            lazy_second
+            and name.startswith("hover")
+            and any(c.converged for c in cands if c.start.startswith("hover"))
         ):
             continue
         say(f"start {i}/{len(runs)}: {name}")

@@ -80,8 +80,8 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
     """A Dask client: a LocalCluster of ``workers`` processes (default: one per core), one
     thread each, or the cluster at ``scheduler`` (tcp://HOST:PORT; waits for ``workers``).
 
-    The local workers start with SIGINT ignored (inherited): a terminal's Ctrl-C is the sweep's,
-    which stops the flights itself (they land) before the workers are shut down."""
+    The local workers ignore SIGINT: a terminal's Ctrl-C is the sweep's, which stops the flights
+    itself (they land) before the workers are shut down."""
     import dask
     from dask.distributed import Client, LocalCluster
 
@@ -102,7 +102,13 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
         return
     n = workers or os.cpu_count() or 1
     with dask.config.set(QUIET_CLUSTER):
+        # SIGINT ignored while the cluster starts: its worker processes inherit that (a
+        # terminal's Ctrl-C reaches the whole process group; the sweep handles it: the flights
+        # land, then the workers are shut down), and the preload keeps it so for a worker
+        # started later. A Ctrl-C in these 1-3 s is lost (a blocked signal is not inherited by
+        # multiprocessing's spawned workers, an ignored one is).
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        cluster = client = None
         try:
             cluster = LocalCluster(
                 n_workers=n,
@@ -110,20 +116,22 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
                 processes=True,
                 dashboard_address=None,
                 silence_logs=logging.ERROR,
+                preload=["groundstation.sweep.workerinit"],
             )
-        finally:
+            client = Client(cluster)
             signal.signal(signal.SIGINT, previous)
-        client = Client(cluster)
-        say(f"sweep: local cluster, {n} worker processes x 1 thread")
-        try:
+            say(f"sweep: local cluster, {n} worker processes x 1 thread")
             yield client
         finally:
-            with contextlib.suppress(Exception):  # flyservers first: no process outlives us
-                client.run(runner.shutdown)
-            with contextlib.suppress(Exception):
-                client.close()
-            with contextlib.suppress(Exception):
-                cluster.close()
+            signal.signal(signal.SIGINT, previous)
+            if client is not None:
+                with contextlib.suppress(Exception):  # flyservers first: no process outlives us
+                    client.run(runner.shutdown)
+                with contextlib.suppress(Exception):
+                    client.close()
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close()
 
 
 # ------------------------------------------------------------------------------------ the sweep
@@ -210,6 +218,8 @@ def run_sweep(
     plans = {}
     futures = {}
     try:
+        if stop.is_set():  # stopped while the cluster started: nothing starts
+            todo = []
         keys = {r.run_id: plan_key(r) for r in todo} if plan_mode == "shared" else {}
         for r in todo if keys else ():
             key, sets = keys[r.run_id]

@@ -24,8 +24,8 @@ import traceback
 
 def _child_signals() -> None:
     """What a terminal gives a command: SIGINT raises KeyboardInterrupt (the flight installs its
-    own handler, lands and exits 130), SIGTERM the default. The sweep's parents ignore SIGINT
-    (a terminal's Ctrl-C is the sweep's to handle), and an ignored signal is inherited."""
+    own handler, lands and exits 130), SIGTERM the default. The sweep's local workers ignore
+    SIGINT (a terminal's Ctrl-C is the sweep's to handle), and an ignored signal is inherited."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 

@@ -277,10 +277,10 @@ def execute(
     ``plan`` = a :func:`make_plan` answer also ``--plan``) and return its row, also written to
     ``run_dir/result.json`` unless the run was stopped before it finished."""
     rd = Path(run_dir)
-    rd.mkdir(parents=True, exist_ok=True)
     base = {"run_id": rd.name, **columns, "run_dir": str(rd)}
     if stopped(sweep_id):
         return {**base, "status": "cancelled", "reason": "the sweep was stopped"}
+    rd.mkdir(parents=True, exist_ok=True)
     (rd / "run.json").write_text(json.dumps(identity, indent=2) + "\n")
     with contextlib.suppress(FileNotFoundError):
         (rd / "result.json").unlink()

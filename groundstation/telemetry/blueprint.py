@@ -228,9 +228,7 @@ def default_blueprint(
         eye_controls=eye_controls,
         overrides=world_trails,
     )
-    events = rrb.TextLogView(
-        name="Events", origin="/", contents=["/vehicle/**", "/control/status"]
-    )
+    events = rrb.TextLogView(name="Events", origin="/", contents=["/vehicle/**", "/control/status"])
     w = window_s
     right = rrb.Vertical(
         _plot(
