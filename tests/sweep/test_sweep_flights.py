@@ -104,6 +104,16 @@ def _ours(marker: str) -> list[psutil.Process]:
     return found
 
 
+def _cmdlines(marker: str) -> list[str]:
+    out = []
+    for p in _ours(marker):
+        try:
+            out.append(" ".join(p.cmdline()))
+        except (psutil.NoSuchProcess, psutil.ZombieProcess, psutil.AccessDenied):
+            continue
+    return out
+
+
 @pytest.mark.slow
 def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_path):
     spec = _spec(tmp_path, "fifty", "seeds = 50\n")
@@ -115,17 +125,19 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT, env=env)  # fmt: skip
     t0 = time.monotonic()
-    while len(list(out.glob("runs/*/result.json"))) < 4:
+
+    def flying() -> bool:  # a sim-vehicle of ours is up: the stop must land a running flight
+        return any("sim_vehicle" in cmd for cmd in _cmdlines(marker))
+
+    while len(list(out.glob("runs/*/result.json"))) < 4 or not flying():
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() - t0 < 300
-        time.sleep(0.2)
-    assert any(p.name().startswith("python") and "sim_vehicle" in " ".join(p.cmdline())
-               for p in _ours(marker))  # fmt: skip # flights are running: the stop lands them
+        time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "stopped; " in stderr, stderr
-    left = [" ".join(p.cmdline()) for p in _ours(marker)]
+    left = _cmdlines(marker)
     assert left == []  # no worker, flyserver, fly or sim-vehicle left behind
     finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("runs/*/result.json")}
     assert 4 <= len(finished) < 50
@@ -145,7 +157,7 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
         assert (
             row.tracking_rmse_m == s["tracking_rmse_m"] and s["config"]["wind"]["seed"] == row.seed
         )
-    assert [" ".join(p.cmdline()) for p in _ours(marker)] == []
+    assert _cmdlines(marker) == []
 
 
 def test_a_sweep_runs_on_an_existing_dask_cluster(tmp_path):
