@@ -15,6 +15,7 @@ process (the sweep's ``isolation = "subprocess"`` mode: a new interpreter per fl
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import signal
@@ -83,7 +84,8 @@ def serve() -> int:
                 os.close(devnull)
                 rc = run_command(req["argv"])
             finally:
-                try:
+                try:  # what an interpreter's exit runs (the command's atexit clean-ups)
+                    atexit._run_exitfuncs()
                     sys.stdout.flush()
                     sys.stderr.flush()
                 finally:
