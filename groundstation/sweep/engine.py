@@ -115,7 +115,7 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
                 threads_per_worker=1,
                 processes=True,
                 dashboard_address=None,
-                silence_logs=logging.ERROR,
+                silence_logs=logging.CRITICAL,  # a failed run is in its row; shutdown is quiet
                 preload=["groundstation.sweep.workerinit"],
             )
             client = Client(cluster)
