@@ -514,8 +514,9 @@ class VehicleServer:
             if msg.target_system in (0, self.sysid):
                 self._ftp_nak(link, msg)
         elif t == "TIMESYNC":
-            if msg.tc1 == 0:
-                self._send(link, self.parser.timesync_encode(sim.t_us * 1000, msg.ts1))
+            if msg.tc1 == 0:  # a request; tc1 = 0 would read as one, so never 0 (at boot)
+                tc1_ns = max(1, sim.t_us * 1000)
+                self._send(link, self.parser.timesync_encode(tc1_ns, msg.ts1))
         self._flush_texts()
 
     # ------------------------------------------------------------------ commands

@@ -234,3 +234,12 @@ def test_gps_loss_stops_position_messages_and_clears_health(vehicle):
     msgs = gcs.step(1.0)
     assert len(_of(msgs, "GLOBAL_POSITION_INT")) >= 8
     assert _of(msgs, "SYS_STATUS")[-1].onboard_control_sensors_health & 32
+
+
+def test_timesync_answer_at_boot_is_not_a_request():
+    # a lockstep vehicle that has not stepped is at sim time 0; an answer with tc1 = 0 would read
+    # as a request (MAVLink TIMESYNC) and the ground station's first round-trip probe waited 5 s
+    with running_vehicle() as (_, gcs):
+        gcs.mav.timesync_send(0, 42)
+        ts = gcs.wait("TIMESYNC", 2.0, cond=lambda m: m.ts1 == 42)
+        assert ts is not None and ts.tc1 > 0
