@@ -139,6 +139,44 @@ def clamp_velocity_command(v_cmd_ned_mps: np.ndarray, params: DynamicsParams) ->
     return v
 
 
+def _floats3(x) -> tuple[float, float, float] | None:
+    """A 3-vector as three Python floats (exactly its float64 values); None if not (3,)."""
+    v = x if isinstance(x, np.ndarray) and x.dtype == np.float64 else np.asarray(x, dtype=float)
+    if v.shape != (3,):
+        return None
+    a, b, c = v.tolist()
+    return a, b, c
+
+
+def _frozen3(a: float, b: float, c: float, name: str) -> np.ndarray:
+    """A read-only float64 3-vector, checked as ``VehicleState`` checks its fields."""
+    if not math.isfinite(a + b + c):  # the sum _vec3 checks, in numpy's order
+        raise ValueError(f"VehicleState.{name}={[a, b, c]!r}: expected 3 finite floats")
+    v = np.array((a, b, c))
+    v.setflags(write=False)
+    return v
+
+
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+_new_state = object.__new__
+_set = object.__setattr__
+
+
+def _state(p, v, yaw_rad: float, landed: bool, integ, a_cmd, yaw_rate_radps: float) -> VehicleState:
+    """A VehicleState from already checked parts (read-only float64 3-vectors, finite floats):
+    what ``VehicleState(...)`` builds, without re-validating and copying every field."""
+    s = _new_state(VehicleState)
+    _set(s, "p_ned_m", p)
+    _set(s, "v_ned_mps", v)
+    _set(s, "yaw_rad", yaw_rad)
+    _set(s, "landed", landed)
+    _set(s, "v_err_int_ned_m", integ)
+    _set(s, "a_cmd_ned_mps2", a_cmd)
+    _set(s, "yaw_rate_radps", yaw_rate_radps)
+    return s
+
+
 def step(
     state: VehicleState,
     v_cmd_ned_mps: np.ndarray,
@@ -155,7 +193,101 @@ def step(
     yaw_rate_cmd_radps (if given) wins over yaw_target_rad; with neither, yaw holds.
     motors_on False: no thrust (disarmed) - on the ground nothing moves, in the air it falls.
     Lift-off happens only with the motors on and an upward (negative down) command.
+
+    Written on floats, component by component (it runs 100 times per simulated second): the
+    same IEEE operations in the same order as the vector form in the module docstring, so the
+    same digits (tests/sim_vehicle/test_vehicle_dynamics.py checks it against that form).
     """
+    if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
+        raise ValueError(f"step dt_s={dt_s!r}: expected a float in (0, 1] s")
+    cmd, wind = _floats3(v_cmd_ned_mps), _floats3(wind_ned_mps)
+    if cmd is None or wind is None:
+        raise ValueError(
+            f"step v_cmd_ned_mps={v_cmd_ned_mps!r}, wind_ned_mps={wind_ned_mps!r}: expected (3,)"
+        )
+    c0, c1, c2 = cmd
+    w0, w1, w2 = wind
+    # clamp_velocity_command
+    h = math.hypot(c0, c1)
+    if h > params.v_xy_max_mps:
+        k = params.v_xy_max_mps / h
+        c0, c1 = c0 * k, c1 * k
+    c2 = min(max(c2, -params.v_up_max_mps), params.v_down_max_mps)
+
+    # Yaw (independent of contact, except that it holds on the ground when disarmed).
+    yaw, yaw_rate = state.yaw_rad, 0.0
+    if motors_on:
+        if yaw_rate_cmd_radps is not None:
+            yaw_rate = yaw_rate_cmd_radps
+        elif yaw_target_rad is not None:
+            yaw_rate = params.kp_yaw_per_s * wrap_pi(yaw_target_rad - state.yaw_rad)
+        lim = params.yaw_rate_max_radps
+        yaw_rate = min(max(yaw_rate, -lim), lim)
+        if state.landed:
+            yaw_rate = 0.0
+        yaw = wrap_pi(state.yaw_rad + yaw_rate * dt_s)
+    if not (isinstance(yaw_rate, int | float) and math.isfinite(yaw_rate) and math.isfinite(yaw)):
+        raise ValueError(f"VehicleState.yaw_rate_radps={yaw_rate!r}: expected a finite float")
+
+    if state.landed and not (motors_on and c2 < 0.0):
+        return _state(state.p_ned_m, _ZERO3, yaw, True, _ZERO3, _ZERO3, yaw_rate)
+
+    v0, v1, v2 = state.v_ned_mps.tolist()
+    kd = params.drag_per_s
+    if motors_on:
+        i0, i1, i2 = state.v_err_int_ned_m.tolist()
+        e0, e1, e2 = c0 - v0, c1 - v1, 0.0
+        n0, n1, n2 = i0 + e0 * dt_s, i1 + e1 * dt_s, i2 + e2 * dt_s
+        kp, ki = params.velocity_gain_per_s, params.ki_xy_per_s2
+        a0, a1, a2 = kp * e0 + ki * n0, kp * e1 + ki * n1, kp * e2 + ki * n2
+        a_max = params.accel_xy_max_mps2
+        a_h = math.hypot(a0, a1)
+        saturated = a_h > a_max
+        if saturated:
+            k = a_max / a_h
+            a0, a1 = a0 * k, a1 * k
+        az = params.vertical_velocity_gain_per_s * (c2 - v2)
+        a2 = min(max(az, -params.accel_z_max_mps2), params.accel_z_max_mps2)
+        acc0, acc1, acc2 = a0 - kd * (v0 - w0), a1 - kd * (v1 - w1), a2 - kd * (v2 - w2)
+        if saturated and ki > 0.0:  # anti-windup: do not integrate while saturated
+            integ = state.v_err_int_ned_m
+        else:
+            integ = (n0, n1, n2)
+        a_cmd = (a0, a1, a2)
+    else:
+        acc0, acc1, acc2 = 0.0 - kd * (v0 - w0), 0.0 - kd * (v1 - w1), G_MPS2 - kd * (v2 - w2)
+        integ = a_cmd = _ZERO3
+
+    vn0, vn1, vn2 = v0 + acc0 * dt_s, v1 + acc1 * dt_s, v2 + acc2 * dt_s
+    p0, p1, p2 = state.p_ned_m.tolist()
+    pn0, pn1, pn2 = p0 + vn0 * dt_s, p1 + vn1 * dt_s, p2 + vn2 * dt_s
+    if pn2 >= 0.0 and vn2 >= 0.0:
+        p_new = _frozen3(pn0, pn1, 0.0, "p_ned_m")
+        return _state(p_new, _ZERO3, yaw, True, _ZERO3, _ZERO3, yaw_rate)
+    return _state(
+        _frozen3(pn0, pn1, pn2, "p_ned_m"),
+        _frozen3(vn0, vn1, vn2, "v_ned_mps"),
+        yaw,
+        False,
+        integ if isinstance(integ, np.ndarray) else _frozen3(*integ, "v_err_int_ned_m"),
+        a_cmd if isinstance(a_cmd, np.ndarray) else _frozen3(*a_cmd, "a_cmd_ned_mps2"),
+        yaw_rate,
+    )
+
+
+def step_reference(
+    state: VehicleState,
+    v_cmd_ned_mps: np.ndarray,
+    wind_ned_mps: np.ndarray,
+    params: DynamicsParams,
+    dt_s: float,
+    *,
+    yaw_target_rad: float | None = None,
+    yaw_rate_cmd_radps: float | None = None,
+    motors_on: bool = True,
+) -> VehicleState:
+    """``step`` in its vector form (numpy arrays, every state validated): the specification the
+    float form is tested against, digit for digit."""
     if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
         raise ValueError(f"step dt_s={dt_s!r}: expected a float in (0, 1] s")
     v_cmd = clamp_velocity_command(v_cmd_ned_mps, params)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -50,9 +51,12 @@ class SteadyWind:
         _finite(self, "from_deg", -360.0, 360.0)
         _finite(self, "speed_down_mps", -50.0, 50.0)
 
-    @property
+    @cached_property
     def wind_ned_mps(self) -> np.ndarray:
-        return wind_from_to_ned(self.speed_mps, self.from_deg, self.speed_down_mps)
+        """The wind vector (read-only: computed once, shared by every sample)."""
+        v = wind_from_to_ned(self.speed_mps, self.from_deg, self.speed_down_mps)
+        v.setflags(write=False)
+        return v
 
     def sample(
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
@@ -129,6 +133,7 @@ class DrydenTurbulence:
         self._xv = tuple(float(z) for z in rng.standard_normal(2))
         self._xw = tuple(float(z) for z in rng.standard_normal(2))
         self._t_s: float | None = None
+        self._to_cs: tuple[float, float, float] | None = None  # mean_from_deg, cos, sin of "to"
 
     @staticmethod
     def _first_order(x: float, r: float, n: float) -> float:
@@ -156,31 +161,53 @@ class DrydenTurbulence:
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
     ) -> np.ndarray:
         """Turbulence velocity (NED m/s) at t_s for a vehicle at p_ned_m moving at v_ned_mps."""
+        return np.array(self.sample_floats(t_s, p_ned_m, v_ned_mps))
+
+    def sample_floats(
+        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
+    ) -> tuple[float, float, float]:
+        """``sample`` as three floats (the physics step's path: no array per component)."""
         if self.sigma_w_mps <= 0.0:
             self._t_s = t_s
-            return np.zeros(3)
+            return 0.0, 0.0, 0.0
         alt_m = max(-float(p_ned_m[2]), 0.0)
-        sc = dryden_low_altitude(alt_m, self.sigma_w_mps)
-        v = np.zeros(3) if v_ned_mps is None else np.asarray(v_ned_mps, float)
-        airspeed = max(float(np.linalg.norm(v - self.mean_wind_ned_mps)), self.v_min_mps)
+        s_uv, s_w, l_uv, l_w = _dryden_terms(alt_m, self.sigma_w_mps)
+        v = _ZERO3 if v_ned_mps is None else np.asarray(v_ned_mps, float)
+        rel = v - self.mean_wind_ned_mps
+        # np.linalg.norm of a 3-vector is sqrt(x . x), and x . x is BLAS ddot (fused multiply-adds
+        # here): the same dot keeps the same digits, a float sum of squares would not.
+        airspeed = max(math.sqrt(rel.dot(rel)), self.v_min_mps)
         if self._t_s is not None:
             dt = t_s - self._t_s
             if dt < 0:
                 raise ValueError(f"DrydenTurbulence.sample t_s={t_s!r}: went back from {self._t_s}")
             if dt > 0:
-                n = self._rng.standard_normal(5)
-                self._xu = self._first_order(self._xu, dt * airspeed / sc.l_u_m, float(n[0]))
-                n1, n2, n3, n4 = (float(z) for z in n[1:])
-                self._xv = self._second_order(self._xv, dt * airspeed / sc.l_v_m, n1, n2)
-                self._xw = self._second_order(self._xw, dt * airspeed / sc.l_w_m, n3, n4)
+                n0, n1, n2, n3, n4 = self._rng.standard_normal(5).tolist()
+                self._xu = self._first_order(self._xu, dt * airspeed / l_uv, n0)
+                self._xv = self._second_order(self._xv, dt * airspeed / l_uv, n1, n2)
+                self._xw = self._second_order(self._xw, dt * airspeed / l_w, n3, n4)
         self._t_s = t_s
-        u = sc.sigma_u_mps * self._xu
-        vv = sc.sigma_v_mps * 0.5 * (self._xv[0] + math.sqrt(3.0) * self._xv[1])
-        w = sc.sigma_w_mps * 0.5 * (self._xw[0] + math.sqrt(3.0) * self._xw[1])
+        u = s_uv * self._xu
+        vv = s_uv * 0.5 * (self._xv[0] + _SQRT3 * self._xv[1])
+        w = s_w * 0.5 * (self._xw[0] + _SQRT3 * self._xw[1])
         # u along the direction the wind blows TO, v to its right, w down.
-        to = math.radians(self.mean_from_deg + 180.0)
-        c, s = math.cos(to), math.sin(to)
-        return np.array([c * u - s * vv, s * u + c * vv, w])
+        if self._to_cs is None or self._to_cs[0] != self.mean_from_deg:
+            to = math.radians(self.mean_from_deg + 180.0)
+            self._to_cs = (self.mean_from_deg, math.cos(to), math.sin(to))
+        _, c, s = self._to_cs
+        return c * u - s * vv, s * u + c * vv, w
+
+
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
+_SQRT3 = math.sqrt(3.0)
+
+
+def _dryden_terms(alt_m: float, sigma_w_mps: float) -> tuple[float, float, float, float]:
+    """``dryden_low_altitude`` as (sigma_uv, sigma_w, L_uv, L_w), same digits, no dataclass."""
+    h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
+    den = 0.177 + 0.000823 * h_ft
+    return sigma_w_mps / den**0.4, sigma_w_mps, h_ft / den**1.2 / FT_PER_M, h_ft / FT_PER_M
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -251,11 +278,22 @@ class Gusts:
     def sample(
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
     ) -> np.ndarray:
+        return np.array(self.sample_floats(t_s, p_ned_m, v_ned_mps))
+
+    def sample_floats(
+        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
+    ) -> tuple[float, float, float]:
+        """``sample`` as three floats: the sum of ``GustEvent.value`` in event order (an event
+        outside its window adds nothing)."""
         self._generate_until(t_s)
-        out = np.zeros(3)
+        g0 = g1 = g2 = 0.0
         for e in self.events:
-            out += e.value(t_s)
-        return out
+            x = (t_s - e.start_s) / e.duration_s
+            if 0.0 <= x <= 1.0:
+                k = 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
+                p0, p1, p2 = e.peak_ned_mps
+                g0, g1, g2 = g0 + k * p0, g1 + k * p1, g2 + k * p2
+        return g0, g1, g2
 
 
 class CombinedWind:
@@ -296,11 +334,13 @@ class CombinedWind:
         elif self.tc_s <= 0.0:
             self._mean_ned_mps = target
         self._t_s = t_s
-        out = self._mean_ned_mps.copy()
+        o0, o1, o2 = self._mean_ned_mps.tolist()
         if self.turbulence is not None:
             self.turbulence.mean_wind_ned_mps = self._mean_ned_mps
             self.turbulence.mean_from_deg = self.steady.from_deg
-            out = out + self.turbulence.sample(t_s, p_ned_m, v_ned_mps)
+            t0, t1, t2 = self.turbulence.sample_floats(t_s, p_ned_m, v_ned_mps)
+            o0, o1, o2 = o0 + t0, o1 + t1, o2 + t2
         if self.gusts is not None:
-            out = out + self.gusts.sample(t_s, p_ned_m, v_ned_mps)
-        return out
+            g0, g1, g2 = self.gusts.sample_floats(t_s, p_ned_m, v_ned_mps)
+            o0, o1, o2 = o0 + g0, o1 + g1, o2 + g2
+        return np.array((o0, o1, o2))
