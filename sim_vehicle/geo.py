@@ -48,8 +48,18 @@ class _NedToGeodetic:
         self._2e = float(2 * e)
         self._a_over_b = a / b
         self._a2, self._b2 = a**2, b**2
+        self._memo: dict[tuple[float, float, float], tuple[float, float, float]] = {}
 
     def __call__(self, n: float, e: float, d: float) -> tuple[float, float, float]:
+        key = (n, e, d)
+        hit = self._memo.get(key)
+        if hit is None:  # a fix goes out in GPS_RAW_INT and twice in GLOBAL_POSITION_INT
+            if len(self._memo) >= 8:
+                self._memo.clear()
+            hit = self._memo[key] = self._convert(n, e, d)
+        return hit
+
+    def _convert(self, n: float, e: float, d: float) -> tuple[float, float, float]:
         up = -d
         t = self._clat * up - self._slat * n
         w = self._slat * up + self._clat * n

@@ -62,6 +62,10 @@ CAPABILITIES = (
 )
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
 SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports (rate limit)
+# Lockstep: the frames one received datagram causes (a SIM_STEP's telemetry and its ACK) go out
+# concatenated, up to this many bytes per datagram (under an Ethernet MTU), as ArduPilot packs
+# its UDP output: one send and one wake-up of the ground station per step instead of ~10.
+BATCH_MAX_BYTES = 1200
 
 
 class _VerifyingParser(mavlink.MAVLink):
@@ -140,6 +144,7 @@ class VehicleServer:
         self.gate = LockstepGate(config.lockstep_timeout_s)
         self._last_idle_hb_wall = -math.inf
         self._step_target_us = 0
+        self._batch: dict[tuple[str, int], list[bytes]] | None = None  # see BATCH_MAX_BYTES
         self.pacer.anchor(0, time.monotonic())
 
     # ------------------------------------------------------------------ links and sending
@@ -170,10 +175,27 @@ class VehicleServer:
         # pack() does not advance the sequence number (MAVLink.send() would): receivers count
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
+        if self._batch is not None:  # lockstep: coalesced, sent by _flush_batch
+            frames = self._batch.setdefault(link.addr, [])
+            frames.append(buf)
+            if sum(map(len, frames)) >= BATCH_MAX_BYTES:
+                self._sendto(b"".join(frames), link.addr)
+                frames.clear()
+            return
+        self._sendto(buf, link.addr)
+
+    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
         try:
-            self.sock.sendto(buf, link.addr)
+            self.sock.sendto(data, addr)
         except OSError:
             pass  # nobody listening (ICMP refused) or unreachable: UDP is fire and forget
+
+    def _flush_batch(self) -> None:
+        """Send what _send coalesced: one datagram per link (in order, so an ACK stays last)."""
+        batch, self._batch = self._batch, None
+        for addr, frames in (batch or {}).items():
+            if frames:
+                self._sendto(b"".join(frames), addr)
 
     def _send_all(self, msg) -> None:
         for link in list(self.links.values()):
@@ -392,13 +414,18 @@ class VehicleServer:
                 msgs = self.parser.parse_buffer(data) or []
             except mavlink.MAVError:
                 continue
-            for msg in msgs:
-                if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
-                    continue
-                if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
-                    continue
-                link = self._link(addr)
-                self.handle(msg, link)
+            if self.clock == ClockMode.LOCKSTEP:
+                self._batch = {}
+            try:
+                for msg in msgs:
+                    if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
+                        continue
+                    if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
+                        continue
+                    link = self._link(addr)
+                    self.handle(msg, link)
+            finally:
+                self._flush_batch()
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
