@@ -181,8 +181,13 @@ class MpcTracker:
         """The horizontal command the loop actually sent. If it is not this tracker's (the loop
         held at zero, or clipped it), the next step starts from the vehicle's estimated velocity:
         the command history no longer describes what the vehicle is doing."""
-        v = np.asarray(v_ned_mps, float)[:2]
-        self._resync = not np.allclose(v, self.v_prev, atol=1e-9)
+        v0, v1 = (float(x) for x in np.asarray(v_ned_mps, float)[:2])
+        p0, p1 = self.v_prev.tolist()
+        if math.isfinite(v0 + v1 + p0 + p1):  # np.allclose(v, v_prev, atol=1e-9), on floats
+            close = abs(v0 - p0) <= 1e-9 + 1e-5 * abs(p0) and abs(v1 - p1) <= 1e-9 + 1e-5 * abs(p1)
+        else:
+            close = bool(np.allclose((v0, v1), (p0, p1), atol=1e-9))
+        self._resync = not close
 
     def command(self, k: int, est: StateEstimate) -> ControlOutput:
         if self._resync and np.all(np.isfinite(est.v_ne_mps)):

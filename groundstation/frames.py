@@ -27,6 +27,8 @@ _A_M = float(WGS84.semimajor_axis)
 _B_M = float(WGS84.semiminor_axis)
 _E2 = 1.0 - (_B_M / _A_M) ** 2  # first eccentricity squared
 
+_np_radians, _np_cos, _np_sin, _np_hypot = np.radians, np.cos, np.sin, np.hypot
+
 NEWTON_TOL_M = 1e-4  # to_geodetic_near_rad stops when the NED residual is below this
 _NEWTON_MAX_ITER = 8
 
@@ -83,7 +85,12 @@ class LocalFrame:
     # ------------------------------------------------------------- arrays (pymap3d, degrees)
 
     def to_ned(self, lat_deg, lon_deg, alt_m) -> np.ndarray:
-        """Geodetic (deg, deg, m AMSL) -> NED metres; vectorised over equal-shaped inputs."""
+        """Geodetic (deg, deg, m AMSL) -> NED metres; vectorised over equal-shaped inputs.
+
+        One point given as floats (every telemetry record) takes ``_point_to_ned``: pymap3d's
+        geodetic2ned with the origin's terms computed once, the same digits."""
+        if type(lat_deg) is float and type(lon_deg) is float and type(alt_m) is float:
+            return np.array(self._point_to_ned(lat_deg, lon_deg, alt_m))
         n, e, d = pymap3d.geodetic2ned(
             lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m
         )
@@ -95,6 +102,32 @@ class LocalFrame:
         return np.stack(
             [np.asarray(lat, float), np.asarray(lon, float), np.asarray(alt, float)], axis=-1
         )
+
+    def _point_to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple:
+        """pymap3d.geodetic2ned for one point: geodetic2ecef of the point and of the origin, then
+        uvw2enu with the origin's rotation; the origin's terms cached, every operation as
+        pymap3d's (numpy's ufuncs: their SIMD sin/cos may differ from libm's in the last bit)."""
+        c = self.__dict__.get("_ned_terms")
+        if c is None:
+            lat0, lon0 = np.radians(self.lat_deg), np.radians(self.lon_deg)
+            x0, y0, z0 = pymap3d.geodetic2ecef(self.lat_deg, self.lon_deg, self.alt_m, WGS84)
+            c = (float(x0), float(y0), float(z0), float(np.cos(lat0)), float(np.sin(lat0)),
+                 float(np.cos(lon0)), float(np.sin(lon0)))  # fmt: skip
+            object.__setattr__(self, "_ned_terms", c)
+        x0, y0, z0, clat0, slat0, clon0, slon0 = c
+        a, b = WGS84.semimajor_axis, WGS84.semiminor_axis
+        lat, lon = _np_radians(lat_deg), _np_radians(lon_deg)
+        clat, slat = float(_np_cos(lat)), float(_np_sin(lat))
+        n_m = a**2 / float(_np_hypot(a * clat, b * slat))
+        x = (n_m + alt_m) * clat * float(_np_cos(lon))
+        y = (n_m + alt_m) * clat * float(_np_sin(lon))
+        z = (n_m * (b / a) ** 2 + alt_m) * slat
+        u, v, w = x - x0, y - y0, z - z0
+        t = clon0 * u + slon0 * v
+        east = -slon0 * u + clon0 * v
+        up = clat0 * t + slat0 * w
+        north = -slat0 * t + clat0 * w
+        return north, east, -up
 
     # ------------------------------------------------- one point (floats, radians, the EKF's)
 

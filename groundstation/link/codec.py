@@ -320,109 +320,157 @@ def decode(msg, latest_t_s: float | None, *, boot_s: float | None = None) -> Tel
     """A pymavlink message -> an SI record, or None for messages the ground station does not use.
 
     ``latest_t_s`` stamps messages without a time of their own; ``boot_s`` is this message's
-    ``time_boot_ms`` already unwrapped (``unwrap_boot_ms``), else ``time_boot_ms`` as sent."""
+    ``time_boot_ms`` already unwrapped (``unwrap_boot_ms``), else ``time_boot_ms`` as sent.
+    One dictionary look-up picks the decoder (every telemetry message passes here)."""
     kind = msg.get_type()
     if boot_s is None and hasattr(msg, "time_boot_ms"):
         boot_s = msg.time_boot_ms * 1e-3
-    if kind == "HEARTBEAT":
-        return Heartbeat(
-            t_s=latest_t_s,
-            armed=bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
-            custom_mode=int(msg.custom_mode),
-            base_mode=int(msg.base_mode),
-            system_status=int(msg.system_status),
-            autopilot=int(msg.autopilot),
-            vehicle_type=int(msg.type),
-        )
-    if kind == "GLOBAL_POSITION_INT":
-        return GlobalPosition(
-            t_s=boot_s,
-            lat_deg=msg.lat * 1e-7,
-            lon_deg=msg.lon * 1e-7,
-            alt_msl_m=msg.alt * 1e-3,
-            rel_alt_m=msg.relative_alt * 1e-3,
-            v_ned_mps=np.array([msg.vx, msg.vy, msg.vz], float) * 1e-2,
-            heading_deg=msg.hdg * 1e-2 if msg.hdg != 65535 else math.nan,
-        )
-    if kind == "LOCAL_POSITION_NED":
-        return LocalPosition(
-            t_s=boot_s,
-            p_ned_m=np.array([msg.x, msg.y, msg.z], float),
-            v_ned_mps=np.array([msg.vx, msg.vy, msg.vz], float),
-        )
-    if kind == "GPS_RAW_INT":
-        return GpsFix(
-            t_s=msg.time_usec * 1e-6,
-            fix_type=int(msg.fix_type),
-            lat_deg=msg.lat * 1e-7,
-            lon_deg=msg.lon * 1e-7,
-            alt_msl_m=msg.alt * 1e-3,
-            eph_m=_opt(msg.eph, 65535, 1e-2),
-            epv_m=_opt(msg.epv, 65535, 1e-2),
-            ground_speed_mps=_opt(msg.vel, 65535, 1e-2),
-            course_deg=_opt(msg.cog, 65535, 1e-2),
-            satellites=None if msg.satellites_visible == 255 else int(msg.satellites_visible),
-        )
-    if kind == "SIM_STATE":
-        lat, lon = msg.lat, msg.lon
-        if getattr(msg, "lat_int", 0) or getattr(msg, "lon_int", 0):
-            lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
-        return TrueState(
-            t_s=latest_t_s,
-            lat_deg=float(lat),
-            lon_deg=float(lon),
-            alt_msl_m=float(msg.alt),
-            v_ned_mps=np.array([msg.vn, msg.ve, msg.vd], float),
-        )
-    if kind == "SIMSTATE":
-        # ArduPilot SITL's truth: lat/lng in degE7, no altitude and no velocity (NaN here; the
-        # flight loop takes the altitude from GLOBAL_POSITION_INT).
-        return TrueState(
-            t_s=latest_t_s,
-            lat_deg=msg.lat * 1e-7,
-            lon_deg=msg.lng * 1e-7,
-            alt_msl_m=math.nan,
-            v_ned_mps=np.full(3, math.nan),
-        )
-    if kind == "SYS_STATUS":
-        return SysStatus(
-            t_s=latest_t_s,
-            present=int(msg.onboard_control_sensors_present),
-            enabled=int(msg.onboard_control_sensors_enabled),
-            health=int(msg.onboard_control_sensors_health),
-        )
-    if kind == "EKF_STATUS_REPORT":
-        return EkfStatus(t_s=latest_t_s, flags=int(msg.flags))
-    if kind == "PARAM_VALUE":
-        name = msg.param_id
-        if isinstance(name, bytes):
-            name = name.decode("ascii", "replace")
-        return ParamValue(
-            name=name.rstrip("\x00"),
-            value=float(msg.param_value),
-            index=int(msg.param_index),
-            count=int(msg.param_count),
-        )
-    if kind == "WIND":
-        # direction: where the wind comes FROM, deg; the air moves towards direction + 180.
-        towards = math.radians(msg.direction + 180.0)
-        return TrueWind(
-            t_s=latest_t_s,
-            wind_ned_mps=np.array(
-                [msg.speed * math.cos(towards), msg.speed * math.sin(towards), -msg.speed_z]
-            ),
-        )
-    if kind == "HOME_POSITION":
-        return Home(
-            lat_deg=msg.latitude * 1e-7, lon_deg=msg.longitude * 1e-7, alt_msl_m=msg.altitude * 1e-3
-        )
-    if kind == "EXTENDED_SYS_STATE":
-        return LandedState(t_s=latest_t_s, landed_state=int(msg.landed_state))
-    if kind == "COMMAND_ACK":
-        return CommandAck(command=int(msg.command), result=int(msg.result))
-    if kind == "STATUSTEXT":
-        return StatusText(severity=int(msg.severity), text=str(msg.text))
-    return None
+    f = _DECODERS.get(kind)
+    return None if f is None else f(msg, latest_t_s, boot_s)
+
+
+def _decode_heartbeat(msg, latest_t_s, boot_s):
+    return Heartbeat(
+        t_s=latest_t_s,
+        armed=bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+        custom_mode=int(msg.custom_mode),
+        base_mode=int(msg.base_mode),
+        system_status=int(msg.system_status),
+        autopilot=int(msg.autopilot),
+        vehicle_type=int(msg.type),
+    )
+
+
+def _decode_global_position_int(msg, latest_t_s, boot_s):
+    return GlobalPosition(
+        t_s=boot_s,
+        lat_deg=msg.lat * 1e-7,
+        lon_deg=msg.lon * 1e-7,
+        alt_msl_m=msg.alt * 1e-3,
+        rel_alt_m=msg.relative_alt * 1e-3,
+        v_ned_mps=np.array([msg.vx, msg.vy, msg.vz], float) * 1e-2,
+        heading_deg=msg.hdg * 1e-2 if msg.hdg != 65535 else math.nan,
+    )
+
+
+def _decode_local_position_ned(msg, latest_t_s, boot_s):
+    return LocalPosition(
+        t_s=boot_s,
+        p_ned_m=np.array([msg.x, msg.y, msg.z], float),
+        v_ned_mps=np.array([msg.vx, msg.vy, msg.vz], float),
+    )
+
+
+def _decode_gps_raw_int(msg, latest_t_s, boot_s):
+    return GpsFix(
+        t_s=msg.time_usec * 1e-6,
+        fix_type=int(msg.fix_type),
+        lat_deg=msg.lat * 1e-7,
+        lon_deg=msg.lon * 1e-7,
+        alt_msl_m=msg.alt * 1e-3,
+        eph_m=_opt(msg.eph, 65535, 1e-2),
+        epv_m=_opt(msg.epv, 65535, 1e-2),
+        ground_speed_mps=_opt(msg.vel, 65535, 1e-2),
+        course_deg=_opt(msg.cog, 65535, 1e-2),
+        satellites=None if msg.satellites_visible == 255 else int(msg.satellites_visible),
+    )
+
+
+def _decode_sim_state(msg, latest_t_s, boot_s):
+    lat, lon = msg.lat, msg.lon
+    if getattr(msg, "lat_int", 0) or getattr(msg, "lon_int", 0):
+        lat, lon = msg.lat_int * 1e-7, msg.lon_int * 1e-7
+    return TrueState(
+        t_s=latest_t_s,
+        lat_deg=float(lat),
+        lon_deg=float(lon),
+        alt_msl_m=float(msg.alt),
+        v_ned_mps=np.array([msg.vn, msg.ve, msg.vd], float),
+    )
+
+
+def _decode_simstate(msg, latest_t_s, boot_s):
+    # ArduPilot SITL's truth: lat/lng in degE7, no altitude and no velocity (NaN here; the
+    # flight loop takes the altitude from GLOBAL_POSITION_INT).
+    return TrueState(
+        t_s=latest_t_s,
+        lat_deg=msg.lat * 1e-7,
+        lon_deg=msg.lng * 1e-7,
+        alt_msl_m=math.nan,
+        v_ned_mps=np.full(3, math.nan),
+    )
+
+
+def _decode_sys_status(msg, latest_t_s, boot_s):
+    return SysStatus(
+        t_s=latest_t_s,
+        present=int(msg.onboard_control_sensors_present),
+        enabled=int(msg.onboard_control_sensors_enabled),
+        health=int(msg.onboard_control_sensors_health),
+    )
+
+
+def _decode_ekf_status_report(msg, latest_t_s, boot_s):
+    return EkfStatus(t_s=latest_t_s, flags=int(msg.flags))
+
+
+def _decode_param_value(msg, latest_t_s, boot_s):
+    name = msg.param_id
+    if isinstance(name, bytes):
+        name = name.decode("ascii", "replace")
+    return ParamValue(
+        name=name.rstrip("\x00"),
+        value=float(msg.param_value),
+        index=int(msg.param_index),
+        count=int(msg.param_count),
+    )
+
+
+def _decode_wind(msg, latest_t_s, boot_s):
+    # direction: where the wind comes FROM, deg; the air moves towards direction + 180.
+    towards = math.radians(msg.direction + 180.0)
+    return TrueWind(
+        t_s=latest_t_s,
+        wind_ned_mps=np.array(
+            [msg.speed * math.cos(towards), msg.speed * math.sin(towards), -msg.speed_z]
+        ),
+    )
+
+
+def _decode_home_position(msg, latest_t_s, boot_s):
+    return Home(
+        lat_deg=msg.latitude * 1e-7, lon_deg=msg.longitude * 1e-7, alt_msl_m=msg.altitude * 1e-3
+    )
+
+
+def _decode_extended_sys_state(msg, latest_t_s, boot_s):
+    return LandedState(t_s=latest_t_s, landed_state=int(msg.landed_state))
+
+
+def _decode_command_ack(msg, latest_t_s, boot_s):
+    return CommandAck(command=int(msg.command), result=int(msg.result))
+
+
+def _decode_statustext(msg, latest_t_s, boot_s):
+    return StatusText(severity=int(msg.severity), text=str(msg.text))
+
+
+_DECODERS = {
+    "HEARTBEAT": _decode_heartbeat,
+    "GLOBAL_POSITION_INT": _decode_global_position_int,
+    "LOCAL_POSITION_NED": _decode_local_position_ned,
+    "GPS_RAW_INT": _decode_gps_raw_int,
+    "SIM_STATE": _decode_sim_state,
+    "SIMSTATE": _decode_simstate,
+    "SYS_STATUS": _decode_sys_status,
+    "EKF_STATUS_REPORT": _decode_ekf_status_report,
+    "PARAM_VALUE": _decode_param_value,
+    "WIND": _decode_wind,
+    "HOME_POSITION": _decode_home_position,
+    "EXTENDED_SYS_STATE": _decode_extended_sys_state,
+    "COMMAND_ACK": _decode_command_ack,
+    "STATUSTEXT": _decode_statustext,
+}
 
 
 def velocity_setpoint_fields(t_s: float, v_ned_mps) -> dict:

@@ -11,7 +11,7 @@ they enter the sink: the live secrecy and NEES series are computed by the same f
 (:mod:`groundstation.metrics`) on the same numbers as replay, so they agree exactly.
 
 Logging is batched: rows are buffered per entity and sent with ``send_columns`` every
-``flush_every_wall_s`` of wall time (0.2 s) or ``flush_every_s`` of simulated time (5 s), whichever
+``flush_every_wall_s`` of wall time (0.2 s) or ``flush_every_s`` of simulated time (20 s), whichever
 comes first, so a flight costs a few columnar sends rather than thousands of ``log`` calls; the
 file sink streams to disk as it goes, so a killed flight leaves what was flushed. Every figure of
 ``summary.json`` is recomputed from the recording (``replay.flight_metrics``), so its inputs are
@@ -194,7 +194,7 @@ class RerunSink:
         *,
         recording_name: str,
         viewer: bool = False,
-        flush_every_s: float = 5.0,
+        flush_every_s: float = 20.0,
         flush_every_wall_s: float = 0.2,
         say=print,
     ):
@@ -703,24 +703,32 @@ class RerunSink:
             self._last_flush_wall_s = now
 
     @staticmethod
-    def _indexes(rows) -> list:
-        n = len(rows)
+    def _indexes(t_ns, wall_s, ks) -> list:
         idx = [
-            rr.TimeColumn(
-                "sim_time", duration=np.fromiter((r[0] for r in rows), np.int64, n).view("m8[ns]")
-            ),
-            rr.TimeColumn("wall_time", timestamp=np.fromiter((r[1] for r in rows), float, n)),
+            rr.TimeColumn("sim_time", duration=np.array(t_ns, np.int64).view("m8[ns]")),
+            rr.TimeColumn("wall_time", timestamp=np.array(wall_s, float)),
         ]
-        if rows[0][2] >= 0:
-            idx.append(rr.TimeColumn("tick", sequence=np.fromiter((r[2] for r in rows), int, n)))
+        if ks[0] >= 0:
+            idx.append(rr.TimeColumn("tick", sequence=np.array(ks, int)))
         return idx
+
+    @staticmethod
+    def _strips(v):
+        """Rows of strips as one (rows, points, dims) array when they all have the same shape
+        (a trail's 2-point segments, fixed-length paths): rerun's numpy path, ~10x cheaper than
+        its per-strip conversion of a list, with the same float32 points and the same rows."""
+        try:
+            a = np.asarray(v, float)
+        except ValueError:  # ragged: rows of different lengths
+            return v
+        return a if a.ndim == 3 else v
 
     _COLUMNS = {
         "scalar": lambda v: rr.Scalars.columns(scalars=np.asarray(v, float)),
         "points3": lambda v: rr.Points3D.columns(positions=np.asarray(v, float)),
         "points2": lambda v: rr.Points2D.columns(positions=np.asarray(v, float)),
-        "strips3": lambda v: rr.LineStrips3D.columns(strips=v),
-        "strips2": lambda v: rr.LineStrips2D.columns(strips=v),
+        "strips3": lambda v: rr.LineStrips3D.columns(strips=RerunSink._strips(v)),
+        "strips2": lambda v: rr.LineStrips2D.columns(strips=RerunSink._strips(v)),
     }
 
     def flush(self) -> None:
@@ -756,10 +764,11 @@ class RerunSink:
             self._tick_index.clear()
         for (entity, kind), rows in self._rows.items():
             if rows:
+                t_ns, wall_s, ks, values = zip(*rows)
                 self._rec.send_columns(
                     entity,
-                    indexes=self._indexes(rows),
-                    columns=self._COLUMNS[kind]([r[3] for r in rows]),
+                    indexes=self._indexes(t_ns, wall_s, ks),
+                    columns=self._COLUMNS[kind](list(values)),
                 )
                 rows.clear()
 
