@@ -219,6 +219,11 @@ class VehicleProcess:
             self.cmd += ["--speedup", f"{speedup:g}"]
         if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)
             self.cmd += ["--streams", "requested", "--boot", "arducopter"]
+        elif pacing is Pacing.LOCKSTEP:
+            # only the streams the pre-flight asks for: not ATTITUDE, LOCAL_POSITION_NED and
+            # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the
+            # flight is the same, docs/performance.md)
+            self.cmd += ["--streams", "requested"]
         if pacing is Pacing.LOCKSTEP and m.planner.replan:
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
             # the vehicle's default 2 s without SIM_STEP before it falls back to real time

@@ -1,6 +1,9 @@
 """`sim-vehicle`: a simulated ArduCopter (GUIDED) speaking MAVLink 2 over UDP.
 
 The only wiring point of sim_vehicle: parses flags into a VehicleConfig and runs the server.
+The parser needs only the parameter table and the clock's names, so ``sim-vehicle --help``
+imports neither numpy nor pymavlink (tests/sim_vehicle/test_vehicle_cli_clock.py checks it);
+the configuration and the server are imported once the flags are parsed.
 """
 
 from __future__ import annotations
@@ -10,18 +13,8 @@ import os
 import signal
 import sys
 
-from sim_vehicle.clock import ClockMode
-from sim_vehicle.config import (
-    DEFAULT_OUTS,
-    VehicleConfig,
-    parse_home,
-    parse_hostport,
-    parse_param,
-    parse_signing_key,
-    read_signing_key_file,
-)
+from sim_vehicle.clock import PHYSICS_RATE_HZ, ClockMode
 from sim_vehicle.params import PARAM_SPECS
-from sim_vehicle.simulation import PHYSICS_RATE_HZ
 
 
 class _Parser(argparse.ArgumentParser):
@@ -149,8 +142,16 @@ def _float(text: str, flag: str, lo: float, hi: float) -> float:
     return v
 
 
-def config_from_args(args: argparse.Namespace) -> VehicleConfig:
+def config_from_args(args: argparse.Namespace):
     """Validated VehicleConfig; ValueError with a one-line message naming the flag."""
+    from sim_vehicle.config import (
+        DEFAULT_OUTS,
+        VehicleConfig,
+        parse_home,
+        parse_hostport,
+        parse_param,
+    )
+
     try:
         clock = ClockMode(args.clock)
     except ValueError:
@@ -182,6 +183,8 @@ def config_from_args(args: argparse.Namespace) -> VehicleConfig:
 
 
 def _signing_key(args: argparse.Namespace) -> bytes | None:
+    from sim_vehicle.config import parse_signing_key, read_signing_key_file
+
     if args.signing_key_file is not None:
         return read_signing_key_file(args.signing_key_file)
     if args.signing_key is not None:

@@ -8,6 +8,8 @@ from __future__ import annotations
 import enum
 import math
 
+PHYSICS_RATE_HZ = 100  # the simulation's fixed tick rate (sim_vehicle.simulation runs on it)
+
 
 class ClockMode(enum.Enum):
     REALTIME = "realtime"

@@ -45,7 +45,12 @@ class DynamicsParams:
     kp_yaw_per_s: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("ki_xy_per_s2", "drag_per_s", "velocity_gain_per_s", "vertical_velocity_gain_per_s"):
+        for name in (
+            "ki_xy_per_s2",
+            "drag_per_s",
+            "velocity_gain_per_s",
+            "vertical_velocity_gain_per_s",
+        ):
             _check_pos(self, name, allow_zero=True)
         for name in (
             "accel_z_max_mps2",

@@ -12,13 +12,13 @@ import math
 import numpy as np
 
 from sim_vehicle.autopilot import Autopilot
+from sim_vehicle.clock import PHYSICS_RATE_HZ
 from sim_vehicle.dynamics import DynamicsParams, VehicleState, step
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
 from sim_vehicle.shaping import shape_horizontal
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
 
-PHYSICS_RATE_HZ = 100
 TICK_US = 1_000_000 // PHYSICS_RATE_HZ
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from groundstation.mission import load_mission
-from groundstation.planning import METHODS, plan, problem_from_mission
+from groundstation.planning import plan, problem_from_mission
 
 HELP = "planner: median and p99 wall time of a whole plan (all starts) versus duration"
 
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comma-separated durations in s (default 60,100,150,200,300)",
     )
     parser.add_argument("--repeats", type=int, default=5, help="timed plans per duration")
-    parser.add_argument("--method", choices=METHODS, default="joint")
+    parser.add_argument("--method", choices=("joint", "ao", "ao+joint"), default="joint")
     parser.add_argument(
         "--set",
         action="append",

@@ -1,4 +1,8 @@
-"""``groundstation fly MISSION``: plan, start (or connect to) the vehicle, fly, record, summarise."""
+"""``groundstation fly MISSION``: plan, start (or connect to) the vehicle, fly, record, summarise.
+
+Only what the parser needs is imported at the top (``fly --help`` answers without numpy); each
+step imports its parts when it runs, so the planning starts within about 0.3 s of launch
+(``groundstation bench cli``)."""
 
 from __future__ import annotations
 
@@ -11,24 +15,17 @@ import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..control.reference import resample_plan
-from ..flight import FlightConfig, FlightLog, FlightStatus, Pacing, Session
-from ..frames import LocalFrame
 from ..mission import Mission, MissionError, load_mission
-from ..wiring import (
-    CONTROLLERS,
-    ESTIMATORS,
-    SINKS,
-    Outcome,
-    VehicleProcess,
-    flight_config,
-    fly_session,
-    replanner_for,
-)
 from .common import add_mission_arguments, deferred_interrupt, fail
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ..flight import FlightConfig, FlightLog
+
+PACING_NAMES = ("lockstep", "realtime", "speedup")  # flight.Pacing's values (tests/test_cli.py)
 
 NAME = "fly"
 HELP = "fly a mission end to end over MAVLink (starts sim-vehicle unless --connect is given)"
@@ -50,7 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--clock",
-        choices=[c.value for c in Pacing],
+        choices=PACING_NAMES,
         default=None,
         help="lockstep (deterministic, as fast as the machine allows; the default with the "
         "child vehicle), realtime (the default with --connect) or speedup",
@@ -87,6 +84,8 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
     if plan_path is not None:
         try:
             d = json.loads(plan_path.read_text())
+            import numpy as np
+
             plan = Plan(
                 np.asarray(d["time_s"], float),
                 np.asarray(d["position_m"], float),
@@ -110,6 +109,8 @@ def _plan(mission: Mission, plan_path: Path | None) -> Plan:
             )
         _check_plan_within_limits(mission, plan, plan_path)
         return plan
+    import numpy as np
+
     from ..planning import plan as run_planner
     from ..planning import problem_from_mission
 
@@ -153,8 +154,10 @@ def _check_plan_within_limits(mission: Mission, plan: Plan, plan_path: Path) -> 
         )
 
 
-def _ref_state(reference, k: int) -> np.ndarray:
+def _ref_state(reference, k: int):
     """[p_n, p_e, v_n, v_e] of the reference at tick k (held at the end)."""
+    import numpy as np
+
     i = min(k, reference.n_samples - 1)
     return np.concatenate([reference.p_m[i], reference.v_mps[i]])
 
@@ -179,14 +182,15 @@ def _write_json_atomic(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def _pacing(args, say) -> tuple[Pacing, float]:
-    pacing = Pacing(args.clock or ("realtime" if args.connect else "lockstep"))
-    if args.speedup is not None and pacing is not Pacing.SPEEDUP:
+def _pacing(args, say) -> tuple[str, float]:
+    """The clock's name (a ``flight.Pacing`` value) and speed-up, checked before planning."""
+    pacing = args.clock or ("realtime" if args.connect else "lockstep")
+    if args.speedup is not None and pacing != "speedup":
         raise MissionError(f"--speedup {args.speedup}: only applies with --clock speedup")
-    speedup = 1.0 if pacing is Pacing.REALTIME else (args.speedup or 10.0)
-    if pacing is Pacing.SPEEDUP and not (0 < speedup <= 1000):
+    speedup = 1.0 if pacing == "realtime" else (args.speedup or 10.0)
+    if pacing == "speedup" and not (0 < speedup <= 1000):
         raise MissionError(f"--speedup {speedup}: expected a factor in (0, 1000]")
-    if pacing is Pacing.LOCKSTEP and args.connect:
+    if pacing == "lockstep" and args.connect:
         say("note: lockstep needs a vehicle that honours SIM_STEP (sim-vehicle --clock lockstep)")
     return pacing, speedup
 
@@ -210,8 +214,6 @@ def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..link.mavlink_link import LinkError, MavlinkLink
-
     say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
     try:
         mission = load_mission(args.mission, args.set)
@@ -223,6 +225,23 @@ def run(args: argparse.Namespace) -> int:
     say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
         f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
 
+    # the flight's parts, imported once the plan is there (the planning starts without them)
+    from ..control.reference import resample_plan
+    from ..flight import FlightLog, FlightStatus, Pacing, Session
+    from ..frames import LocalFrame
+    from ..link.mavlink_link import LinkError, MavlinkLink
+    from ..wiring import (
+        CONTROLLERS,
+        ESTIMATORS,
+        SINKS,
+        Outcome,
+        VehicleProcess,
+        flight_config,
+        fly_session,
+        replanner_for,
+    )
+
+    pacing = Pacing(pacing)
     o = mission.origin
     frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
     c = mission.control

@@ -16,11 +16,15 @@ import time
 from pathlib import Path
 
 from ..mission import MissionError, load_mission
-from ..planning import DEFAULT_STARTS, METHODS, START_KINDS, PlanError, plan, problem_from_mission
 from .common import add_mission_arguments, deferred_interrupt, fail
 
 NAME = "plan"
 HELP = "plan the secure trajectory and power schedule of a mission and write PLAN.json"
+# planning.planner's METHODS, START_KINDS and DEFAULT_STARTS, here so that `plan --help` does not
+# import the solvers (tests/test_cli.py checks they are the same)
+METHODS = ("joint", "ao", "ao+joint")
+START_KINDS = ("hover", "straight", "dp")
+DEFAULT_STARTS = ("hover", "straight")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,6 +52,8 @@ def _json_default(x: object) -> object:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..planning import PlanError, plan, problem_from_mission
+
     try:
         mission = load_mission(args.mission, args.set)
         problem = problem_from_mission(mission)
