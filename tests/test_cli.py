@@ -25,7 +25,9 @@ def test_top_level_help_imports_nothing_heavy():
 
 
 def test_the_chosen_command_is_imported_and_has_its_flags():
-    assert "numpy" in _imported_after("cli.build_parser(['fly', '--help'])")
+    # fly and plan import their parts when they run: their parsers need nothing heavy
+    assert _imported_after("cli.build_parser(['fly', '--help']).format_help()") == []
+    assert _imported_after("cli.build_parser(['plan', '--help']).format_help()") == []
     r = subprocess.run([sys.executable, "-m", "groundstation", "fly", "--help"],
                        capture_output=True, text=True, timeout=60)  # fmt: skip
     assert r.returncode == 0, r.stderr
@@ -58,3 +60,75 @@ def test_the_full_parser_still_knows_every_flag():
     assert args.func is not None and args.json
     args = p.parse_args(["fly", "missions/paper.toml", "--clock", "lockstep"])
     assert args.clock == "lockstep"
+
+
+def test_every_bench_and_figure_help_imports_nothing_heavy_and_is_the_modules_own():
+    """``bench X --help`` / ``figures X --help`` run only X's add_arguments (and its literal
+    constants): the same help text as the imported module's, without numpy & co."""
+    import argparse
+
+    for group, pkg in (("bench", bench), ("figures", figures)):
+        for name in cli._names(pkg):
+            code = f"cli.build_parser(['{group}', '{name}', '--help'])"
+            assert _imported_after(code) == [], (group, name)
+            stub = cli._ArgumentsOnly.of(pkg, name)
+            assert stub is not None, (group, name)
+            a, b = argparse.ArgumentParser(prog="x"), argparse.ArgumentParser(prog="x")
+            importlib.import_module(f"{pkg.__name__}.{name}").add_arguments(a)
+            stub.add_arguments(b)
+            assert a.format_help() == b.format_help(), (group, name)
+
+
+def test_help_stub_falls_back_when_add_arguments_needs_the_module(tmp_path, monkeypatch):
+    """An add_arguments that uses an imported name gets the module imported, as before."""
+    pkg = tmp_path / "fakepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "t.py").write_text(
+        "import argparse\nfrom fakepkg import other\nHELP = 'x'\n"
+        "def add_arguments(p):\n    p.add_argument('--n', default=other.N)\n"
+    )
+    (pkg / "other.py").write_text("N = 3\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    fake = importlib.import_module("fakepkg")
+    assert cli._ArgumentsOnly.of(fake, "t") is None
+
+
+def test_the_parsers_literal_choices_are_the_cores_own():
+    from groundstation.bench import plan as bench_plan
+    from groundstation.commands import fly, plan
+    from groundstation.flight import Pacing
+    from groundstation.planning import planner
+
+    assert set(fly.PACING_NAMES) == {p.value for p in Pacing}
+    assert plan.METHODS == planner.METHODS
+    assert plan.START_KINDS == planner.START_KINDS
+    assert plan.DEFAULT_STARTS == planner.DEFAULT_STARTS
+    import argparse
+
+    p = argparse.ArgumentParser()
+    bench_plan.add_arguments(p)
+    method = next(a for a in p._actions if a.dest == "method")
+    assert tuple(method.choices) == planner.METHODS
+
+
+def test_sim_vehicle_help_imports_neither_numpy_nor_pymavlink():
+    probe = (
+        "import sys\nfrom sim_vehicle import cli\ncli.build_parser().format_help()\n"
+        "print(sorted(m for m in ('numpy', 'pymavlink', 'pymap3d') if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
+
+
+def test_fly_reaches_planning_without_the_flight_stack(tmp_path):
+    """What ``fly`` imports before it plans (the planning starts within 0.5 s: bench cli)."""
+    missing = tmp_path / "missing.json"
+    code = (
+        "import sys\nfrom groundstation import cli\n"
+        f"rc = cli.main(['fly', 'missions/paper.toml', '--plan', {str(missing)!r}])\n"
+        "assert rc == 2, rc"
+    )
+    after = _imported_after(code)
+    assert not {"scipy", "casadi", "osqp", "rerun", "pymavlink", "filterpy"} & set(after), after
