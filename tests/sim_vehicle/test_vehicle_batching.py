@@ -68,6 +68,7 @@ def test_real_time_frames_are_one_per_datagram():
     proc = _vehicle(rx.getsockname()[1], "realtime")
     try:
         parser = mavlink.MAVLink(None)
+        rx.recvfrom(65535)  # up and streaming
         end = time.monotonic() + 1.0
         n = 0
         while time.monotonic() < end:
