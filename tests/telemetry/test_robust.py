@@ -96,7 +96,7 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
     rec = replay.load(rrd)
     ticks = rec["tick/k"]
     # What the kill lost, in the sink's own terms: the sink flushes every 0.2 s of wall time
-    # (or 5 s of simulated time), so the rows not on disk are those of the last flush interval
+    # (or 20 s of simulated time), so the rows not on disk are those of the last flush interval
     # plus the writer's latency. In wall time: the kill vs the wall stamp of the last row written
     # (any entity). Bound: 0.2 s + 0.8 s of margin for the writer thread and the scheduling of a
     # loaded 2-core machine (measured here, load average 8: 0.13 s).
@@ -105,7 +105,8 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
     assert 0.0 <= lost_wall_s <= 0.2 + 0.8, lost_wall_s
     # In simulated time, with the speed-up the vehicle actually ran at over the last ticks (not
     # the nominal one, which a loaded machine does not reach): the same bound times that rate,
-    # and never more than the 5 s simulated-time flush period.
+    # and never more than 5 s (at this speed-up the 0.2 s wall period binds, not the 20 s of
+    # simulated time).
     w, t = ticks.wall_s[-20:], ticks.t_s[-20:]
     rate = (t[-1] - t[0]) / (w[-1] - w[0])
     assert 0.0 < rate <= SPEEDUP * 1.2, rate
