@@ -165,20 +165,22 @@ def _frozen3(a: float, b: float, c: float, name: str) -> np.ndarray:
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
 _new_state = object.__new__
-_set = object.__setattr__
 
 
 def _state(p, v, yaw_rad: float, landed: bool, integ, a_cmd, yaw_rate_radps: float) -> VehicleState:
     """A VehicleState from already checked parts (read-only float64 3-vectors, finite floats):
-    what ``VehicleState(...)`` builds, without re-validating and copying every field."""
+    what ``VehicleState(...)`` builds, without re-validating and copying every field (its fields
+    written straight into the instance, as a frozen dataclass's __init__ does)."""
     s = _new_state(VehicleState)
-    _set(s, "p_ned_m", p)
-    _set(s, "v_ned_mps", v)
-    _set(s, "yaw_rad", yaw_rad)
-    _set(s, "landed", landed)
-    _set(s, "v_err_int_ned_m", integ)
-    _set(s, "a_cmd_ned_mps2", a_cmd)
-    _set(s, "yaw_rate_radps", yaw_rate_radps)
+    s.__dict__.update(
+        p_ned_m=p,
+        v_ned_mps=v,
+        yaw_rad=yaw_rad,
+        landed=landed,
+        v_err_int_ned_m=integ,
+        a_cmd_ned_mps2=a_cmd,
+        yaw_rate_radps=yaw_rate_radps,
+    )
     return s
 
 

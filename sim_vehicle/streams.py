@@ -55,6 +55,7 @@ class StreamSchedule:
         self._next_due_us: dict[int, int] = {m: 0 for m in STREAM_ORDER}
         self.last_sent_us: dict[int, int] = {}
         self._explicit: set[int] = set()  # ids whose interval a client has set
+        self._earliest_due_us = 0  # no periodic stream is due before this (due()'s early out)
 
     def set_interval(self, msg_id: int, interval_us: int, now_us: int) -> None:
         """interval_us: > 0 interval, 0 default, -1 stop. Raises ValueError for unknown ids."""
@@ -72,6 +73,7 @@ class StreamSchedule:
         self.intervals_us[msg_id] = iv
         if iv > 0:  # on the grid of multiples of the interval, strictly after now
             self._next_due_us[msg_id] = (now_us // iv + 1) * iv
+        self._earliest_due_us = self._earliest()
 
     def interval_us(self, msg_id: int) -> int:
         """Current interval (us), -1 if stopped, 0 if not a stream we send."""
@@ -79,6 +81,8 @@ class StreamSchedule:
 
     def due(self, now_us: int) -> list[int]:
         """Periodic messages due at now_us (GPS_RAW_INT excluded: it goes with fixes)."""
+        if now_us < self._earliest_due_us:  # nothing due (9 ticks in 10): skip the scan
+            return []
         out = []
         for m in STREAM_ORDER:
             iv = self.intervals_us[m]
@@ -88,7 +92,17 @@ class StreamSchedule:
                 out.append(m)
                 self._next_due_us[m] = (now_us // iv + 1) * iv
                 self.last_sent_us[m] = now_us
+        self._earliest_due_us = self._earliest()
         return out
+
+    def _earliest(self) -> int:
+        """The first time any periodic stream is due (a lower bound after a change)."""
+        due = [
+            self._next_due_us[m]
+            for m in STREAM_ORDER
+            if m != GPS_RAW_INT and self.intervals_us[m] > 0
+        ]
+        return min(due, default=1 << 62)
 
     def gps_due(self, now_us: int, tick_us: int) -> bool:
         """True if a newly delivered fix should go out as GPS_RAW_INT now: every fix by
