@@ -764,7 +764,7 @@ class RerunSink:
             self._tick_index.clear()
         for (entity, kind), rows in self._rows.items():
             if rows:
-                t_ns, wall_s, ks, values = zip(*rows)
+                t_ns, wall_s, ks, values = zip(*rows, strict=True)
                 self._rec.send_columns(
                     entity,
                     indexes=self._indexes(t_ns, wall_s, ks),

@@ -16,15 +16,12 @@ from sim_vehicle.wind import CombinedWind, DrydenTurbulence, GustEvent, Gusts, S
 
 
 def _same_state(a: VehicleState, b: VehicleState) -> bool:
-    return (
-        all(
-            np.array_equal(getattr(a, f), getattr(b, f))
-            and getattr(a, f).dtype == getattr(b, f).dtype
-            and not getattr(a, f).flags.writeable
-            for f in ("p_ned_m", "v_ned_mps", "v_err_int_ned_m", "a_cmd_ned_mps2")
-        )
-        and (a.yaw_rad, a.landed, a.yaw_rate_radps) == (b.yaw_rad, b.landed, b.yaw_rate_radps)
-    )
+    return all(
+        np.array_equal(getattr(a, f), getattr(b, f))
+        and getattr(a, f).dtype == getattr(b, f).dtype
+        and not getattr(a, f).flags.writeable
+        for f in ("p_ned_m", "v_ned_mps", "v_err_int_ned_m", "a_cmd_ned_mps2")
+    ) and (a.yaw_rad, a.landed, a.yaw_rate_radps) == (b.yaw_rad, b.landed, b.yaw_rate_radps)
 
 
 @pytest.mark.parametrize("ki", [0.0, 1.0])
@@ -161,6 +158,8 @@ def test_home_ned_to_geodetic_is_pymap3d_to_the_last_bit():
     for h in homes:
         for scale in (1.0, 1e2, 1e4, 1e6):
             for p in rng.normal(size=(800, 3)) * scale:
-                want = pymap3d.ned2geodetic(*(float(x) for x in p), h.lat_deg, h.lon_deg, h.alt_amsl_m)
+                want = pymap3d.ned2geodetic(
+                    *(float(x) for x in p), h.lat_deg, h.lon_deg, h.alt_amsl_m
+                )
                 assert h.ned_to_geodetic(p) == tuple(float(x) for x in want), (h, p)
                 assert h.ned_to_geodetic(p) == tuple(float(x) for x in want)  # memoised

@@ -15,7 +15,9 @@ def _arrow(columns) -> list:
 
 def test_equal_shaped_strips_give_the_same_columns_as_a_list():
     rng = np.random.default_rng(0)
-    trail = [[[float(a), float(b)], [float(c), float(d)]] for a, b, c, d in rng.normal(size=(50, 4))]
+    trail = [
+        [[float(a), float(b)], [float(c), float(d)]] for a, b, c, d in rng.normal(size=(50, 4))
+    ]
     paths = [rng.normal(size=(21, 2)) for _ in range(7)]
     paths3 = [rng.normal(size=(33, 3)) for _ in range(5)]
     for kind, rows, arch in (("strips2", trail, rr.LineStrips2D), ("strips2", paths, rr.LineStrips2D),
@@ -29,4 +31,6 @@ def test_equal_shaped_strips_give_the_same_columns_as_a_list():
 def test_ragged_strips_stay_a_list():
     rows = [np.zeros((3, 2)), np.zeros((4, 2))]
     assert RerunSink._strips(rows) is rows
-    assert _arrow(RerunSink._COLUMNS["strips2"](rows)) == _arrow(rr.LineStrips2D.columns(strips=rows))
+    assert _arrow(RerunSink._COLUMNS["strips2"](rows)) == _arrow(
+        rr.LineStrips2D.columns(strips=rows)
+    )
