@@ -175,23 +175,23 @@ class VehicleServer:
         # pack() does not advance the sequence number (MAVLink.send() would): receivers count
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
-        if self._batch is not None:  # lockstep: coalesced, sent by _flush_batch
-            frames = self._batch.setdefault(link.addr, [])
-            frames.append(buf)
-            if sum(map(len, frames)) >= BATCH_MAX_BYTES:
-                self._sendto(b"".join(frames), link.addr)
-                frames.clear()
-            return
         self._sendto(buf, link.addr)
 
-    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
+    def _sendto(self, buf: bytes, addr) -> None:
+        if self._batch is not None:  # lockstep: coalesced, sent by _flush_batch
+            frames = self._batch.setdefault(addr, [])
+            frames.append(buf)
+            if sum(map(len, frames)) < BATCH_MAX_BYTES:
+                return
+            buf = b"".join(frames)
+            frames.clear()
         try:
-            self.sock.sendto(data, addr)
+            self.sock.sendto(buf, addr)
         except OSError:
             pass  # nobody listening (ICMP refused) or unreachable: UDP is fire and forget
 
     def _flush_batch(self) -> None:
-        """Send what _send coalesced: one datagram per link (in order, so an ACK stays last)."""
+        """Send what _sendto coalesced: one datagram per address, in order (the ACK stays last)."""
         batch, self._batch = self._batch, None
         for addr, frames in (batch or {}).items():
             if frames:
