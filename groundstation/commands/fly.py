@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from ..mission import Mission, MissionError, load_mission
 from .common import add_mission_arguments, deferred_interrupt, fail
+from .signing import add_signing_arguments, child_key_file, link_facts, signing_key
 
 if TYPE_CHECKING:
     import numpy as np
@@ -69,6 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--viewer", action="store_true", help="also stream the recording to a Rerun viewer"
     )
     p.add_argument("--quiet", action="store_true", help="print only the summary path and errors")
+    add_signing_arguments(p)
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,7 @@ def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
 def run(args: argparse.Namespace) -> int:
     say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
     try:
+        key = signing_key(args)
         mission = load_mission(args.mission, args.set)
         pacing, speedup = _pacing(args, say)
         t_plan = time.monotonic()
@@ -256,11 +259,14 @@ def run(args: argparse.Namespace) -> int:
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     try:
-        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0")
-    except LinkError as e:
+        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0", signing_key=key,
+                           timestamp_file=args.signing_timestamp_file)  # fmt: skip
+    except (LinkError, ValueError) as e:
         return fail(e)
+    key_file, remove_key_file = child_key_file(args, None if args.connect else key)
     vehicle = VehicleProcess(mission, frame, port=link.local_port, pacing=pacing,
-                             speedup=speedup, log_path=run_dir / "vehicle.log")  # fmt: skip
+                             speedup=speedup, log_path=run_dir / "vehicle.log",
+                             signing_key_file=key_file)  # fmt: skip
     sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
                           viewer=args.viewer, say=sink_say)  # fmt: skip
@@ -274,7 +280,9 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
                        reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
-                       flight=_flight_facts(log, cfg, vehicle.exit_code, replanner)))  # fmt: skip
+                       flight=_flight_facts(log, cfg, vehicle.exit_code, replanner,
+                                            link.stats)))  # fmt: skip
+        stack.callback(remove_key_file)  # once the child has exited (unwound after it)
         if not args.connect:
             stack.enter_context(vehicle)
         stack.callback(link.close)
@@ -285,7 +293,8 @@ def run(args: argparse.Namespace) -> int:
         _write_json_atomic(run_dir / "flown_plan.json", _flown_plan(plan, replanner))
     summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
                        wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
-                       vehicle_rc=vehicle.exit_code, replanner=replanner)  # fmt: skip
+                       vehicle_rc=vehicle.exit_code, replanner=replanner,
+                       link_stats=link.stats)  # fmt: skip
     _write_json_atomic(run_dir / "summary.json", summary)
     say(
         f"{out.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
@@ -297,7 +306,9 @@ def run(args: argparse.Namespace) -> int:
     return out.status.exit_code
 
 
-def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None) -> dict:
+def _flight_facts(
+    log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None, link_stats=None
+) -> dict:
     """The keys of summary.json that only the loop knows; recorded at close (replay reads them).
     With replanning also the replans (the recording's ``plan/slots`` is the spliced plan, so the
     flown secrecy already uses the power actually flown)."""
@@ -308,6 +319,7 @@ def _flight_facts(log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None)
     }  # fmt: skip
     return {
         **replans,
+        **link_facts(link_stats),  # signing and dropped-telemetry counts (commands/signing.py)
         "clock": cfg.pacing.value,
         "landed": log.landed,
         "disarmed": log.disarmed,
@@ -357,6 +369,7 @@ def _summary(
     run_dir: Path,
     vehicle_rc,
     replanner=None,
+    link_stats=None,
 ) -> dict:
     """summary.json: every figure is recomputed FROM THE RECORDING (``replay.flight_metrics``)."""
     from ..telemetry.replay import flight_metrics, load
@@ -372,7 +385,7 @@ def _summary(
         "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
         "plan_method": plan.method,
         "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-        **_flight_facts(log, cfg, vehicle_rc, replanner),
+        **_flight_facts(log, cfg, vehicle_rc, replanner, link_stats),
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }
