@@ -72,6 +72,10 @@ HELD_FLUSH_WALL_S = 0.3
 # delayed either (the ground station's clock is the vehicle's); free-running: delayed by the
 # latency alone, as the telemetry whose time the ground station's clock follows.
 INSTRUMENTATION_IDS = frozenset((S.SIM_STATE, S.WIND))
+# Lockstep: the frames one received datagram causes (a SIM_STEP's telemetry and its ACK) go out
+# concatenated, up to this many bytes per datagram (under an Ethernet MTU), as ArduPilot packs
+# its UDP output: one send and one wake-up of the ground station per step instead of ~10.
+BATCH_MAX_BYTES = 1200
 
 
 @dataclass
@@ -121,6 +125,7 @@ class VehicleServer:
         self.gate = LockstepGate(config.lockstep_timeout_s)
         self._last_idle_hb_wall = -math.inf
         self._step_target_us = 0
+        self._batch: dict[tuple[str, int], list[bytes]] | None = None  # see BATCH_MAX_BYTES
         self.pacer.anchor(0, time.monotonic())
         # Link impairment (SIM_LINK_*) and the lockstep step sequence (SIM_STEP param2).
         link_seed = int(self.params["SIM_LINK_SEED"]) or config.seed
@@ -177,6 +182,13 @@ class VehicleServer:
             self._flush_down(self.sim.t_s)
 
     def _sendto(self, buf: bytes, addr) -> None:
+        if self._batch is not None:  # lockstep: coalesced, sent by _flush_batch
+            frames = self._batch.setdefault(addr, [])
+            frames.append(buf)
+            if sum(map(len, frames)) < BATCH_MAX_BYTES:
+                return
+            buf = b"".join(frames)
+            frames.clear()
         try:
             self.sock.sendto(buf, addr)
         except OSError:
@@ -190,6 +202,13 @@ class VehicleServer:
         if len(self.link_imp.up):
             for data, addr in self.link_imp.up.due(t_s):
                 self._handle_datagram(data, addr)
+
+    def _flush_batch(self) -> None:
+        """Send what _sendto coalesced: one datagram per address, in order (the ACK stays last)."""
+        batch, self._batch = self._batch, None
+        for addr, frames in (batch or {}).items():
+            if frames:
+                self._sendto(b"".join(frames), addr)
 
     def _send_all(self, msg) -> None:
         for link in list(self.links.values()):
@@ -424,13 +443,22 @@ class VehicleServer:
             msgs = self.parser.parse_buffer(data) or []
         except mavlink.MAVError:
             return
-        for msg in msgs:
-            if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
-                continue
-            if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
-                continue
-            link = self._link(addr)
-            self.handle(msg, link)
+        # lockstep on a clean link: what this datagram causes goes out as one (BATCH_MAX_BYTES);
+        # not over an impaired link, whose duplicated SIM_STEP ACKs must stay separate datagrams
+        batch = self.clock == ClockMode.LOCKSTEP and not self.link_imp.params.active
+        if batch:
+            self._batch = {}
+        try:
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
+                    continue
+                if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
+                    continue
+                link = self._link(addr)
+                self.handle(msg, link)
+        finally:
+            if batch:
+                self._flush_batch()
 
     def _for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
