@@ -71,12 +71,17 @@ def fly_mission(
             if est is not None and len(log.events) < 200:
                 log.events.append(f"t={t:.1f} s: estimator degraded, holding")
         s.send_setpoint(t, d.v_cmd_ned_mps)  # in copies over a lossy link
+        tick = _tick_record(s, k, n_ticks, t, ref, est, d)  # the link's counters before the step
+        # Pipelined: the vehicle steps while this tick is recorded and the replanner's hook
+        # runs; nothing in between reads the link, so the same messages are handled in the
+        # same order as with advance() at the end (docs/performance.md).
+        s.start_advance(cfg.dt_s)
         s.estimator.on_command(t + delay_s, d.v_cmd_ned_mps)
         controller.sent(d.v_cmd_ned_mps)
-        _log_tick(s, k, n_ticks, t, ref, est, d)
+        s.sink.on_tick(tick)
         if replanner is not None and k < n_ticks:
             replanner.on_tick(k, est, d.control)
-        s.advance(cfg.dt_s)
+        s.finish_advance()
         # The tick follows the vehicle's clock: a loop that fell behind a free-running vehicle
         # skips ticks instead of flying an ever later reference (in lockstep: exactly k + 1).
         k = max(k + 1, round((s.t_s - log.t0_s) / cfg.dt_s))
@@ -146,7 +151,7 @@ def _arrived(s: Session, end_ref, cfg: FlightConfig, k_after: int) -> bool:
     return done
 
 
-def _log_tick(
+def _tick_record(
     s: Session,
     k: int,
     n_ticks: int,
@@ -154,27 +159,25 @@ def _log_tick(
     ref,
     est: StateEstimate | None,
     d: TickDecision,
-) -> None:
+) -> TickRecord:
     log, v, stats = s.log, s.view, s.link.stats
     truth = v.truth_ned_m
-    s.sink.on_tick(
-        TickRecord(
-            k=k,
-            t_s=t,
-            t_mission_s=t - (log.t0_s or t),
-            in_mission=k < n_ticks,
-            ref=np.asarray(ref, float),
-            estimate=est,
-            control=d.control,
-            v_cmd_ned_mps=d.v_cmd_ned_mps,
-            altitude_m=s.cfg.altitude_m,
-            truth_ned_m=None if truth is None else truth.copy(),
-            truth_v_ned_mps=v.truth_v_ned_mps,
-            wind_ned_mps=v.wind_ned_mps,
-            link_received=stats.received_total,
-            link_sent=stats.sent_total,
-            link_lost=stats.lost,
-            wall_s=s.clock(),
-            held=d.held,
-        )
+    return TickRecord(
+        k=k,
+        t_s=t,
+        t_mission_s=t - (log.t0_s or t),
+        in_mission=k < n_ticks,
+        ref=np.asarray(ref, float),
+        estimate=est,
+        control=d.control,
+        v_cmd_ned_mps=d.v_cmd_ned_mps,
+        altitude_m=s.cfg.altitude_m,
+        truth_ned_m=None if truth is None else truth.copy(),
+        truth_v_ned_mps=v.truth_v_ned_mps,
+        wind_ned_mps=v.wind_ned_mps,
+        link_received=stats.received_total,
+        link_sent=stats.sent_total,
+        link_lost=stats.lost,
+        wall_s=s.clock(),
+        held=d.held,
     )

@@ -117,6 +117,7 @@ class Session:
         self._rtt_probed = False
         self._heard_wall_s = -math.inf  # wall time anything last came from the vehicle
         self._step_target_s: float | None = None  # lockstep: the clock a SIM_STEP waits for
+        self._step: tuple | None = None  # a started advance: (dt_s, target_s, sent wall or None)
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
 
@@ -373,8 +374,19 @@ class Session:
 
     def advance(self, dt_s: float) -> None:
         """Let the vehicle's clock run ``dt_s`` further, handling all telemetry meanwhile."""
+        self.start_advance(dt_s)
+        self.finish_advance()
+
+    def start_advance(self, dt_s: float) -> None:
+        """The first half of ``advance``: in lockstep, send the SIM_STEP. The vehicle steps
+        while the caller does work that neither reads the link nor needs the step's telemetry
+        (the recording, the replanner's hook); ``finish_advance`` then waits for it. Pipelined,
+        the two processes overlap, and the same messages are handled in the same order."""
+        if self._step is not None:  # left unfinished by an abort: its clock still counts
+            self.finish_advance()
         self.check_interrupt()
         target = self.t_s + dt_s
+        now = None
         if self.cfg.pacing is Pacing.LOCKSTEP:
             # SIM_STEP and its ACK are the simulator's clock: over a lossy link either may be
             # lost. The same step (same seq) is sent again every step_retry_wall_s; the vehicle
@@ -383,9 +395,22 @@ class Session:
             self._step_seq += 1
             self.link.sim_step(dt_s, self._step_seq)
             now = self.clock()
-            deadline = now + self.cfg.step_timeout_wall_s
-            resend_at = now + self.cfg.step_retry_wall_s
             self._step_target_s = target
+        self._step = (dt_s, target, now)
+
+    def finish_advance(self) -> None:
+        """The second half of ``advance``: wait for the step (lockstep: its ACK, resending the
+        same seq every ``step_retry_wall_s`` from the send; the ``step_timeout_wall_s`` counts
+        from here, so the caller's own work between the halves is not the vehicle's silence)."""
+        if self._step is None:
+            raise RuntimeError("finish_advance: no step started")
+        (dt_s, target, sent_wall), self._step = self._step, None
+        if self.cfg.pacing is Pacing.LOCKSTEP:
+            now = self.clock()
+            deadline = now + self.cfg.step_timeout_wall_s
+            resend_at = sent_wall + self.cfg.step_retry_wall_s
+            # what arrived while the caller worked is read before any resend is due
+            self.pump(0.0)
             while codec.Cmd.SIM_STEP not in self._acks:
                 now = self.clock()
                 if now > deadline:
