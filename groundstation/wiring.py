@@ -9,10 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import signal
-import subprocess
-import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -41,6 +38,12 @@ from .flight import (
 )
 from .frames import LocalFrame
 from .mission import Mission
+from .vehicle_child import (  # noqa: F401 - where they were
+    LOCKSTEP_TIMEOUT_REPLAN_S,
+    VehicleProcess,
+    link_params,
+    vehicle_params,
+)
 
 Say = Callable[[str], None]
 
@@ -145,148 +148,9 @@ def flight_config(m: Mission, pacing: Pacing, speedup: float, *, remote: bool) -
     )
 
 
-# ------------------------------------------------------------------------------ the vehicle child
-def vehicle_params(m: Mission) -> list[str]:
-    """Mission sections -> the simulated vehicle's parameters (ArduPilot SITL names).
-
-    ``vehicle.flavour = "arducopter"``: ArduCopter's GUIDED shaping and velocity PID and its
-    stock limits (the velocity_gain_per_s / drag_per_s of the mission describe the response the
-    ground station models, jerk / accel for ArduCopter, not the child's PID).
-    ``estimation.gps_stamp = "received"``: GPS_RAW_INT stamped on delivery, as ArduPilot does."""
-    v, w, s = m.vehicle, m.wind, m.sensors
-    stamp = [f"SIM_GPS1_STAMP={int(m.estimation.gps_stamp == 'received')}"]
-    common = [
-        f"SIM_WIND_SPD={w.speed_mps}",
-        f"SIM_WIND_DIR={w.from_deg}",
-        f"SIM_WIND_TURB={w.turbulence_mps}",
-        f"SIM_GPS1_NOISE={s.gps_noise_m}",
-        f"SIM_GPS1_HZ={s.gps_rate_hz}",
-        f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
-        f"SIM_DRAG_COEF={v.drag_per_s}",
-        f"SIM_VEL_MAX={v.command_limit_mps}",
-        f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
-        *link_params(m),
-    ]
-    if v.flavour == "arducopter":
-        return [
-            *common,
-            *stamp,
-            "SIM_GUID_SHAPE=1",
-            f"PSC_JERK_XY={m.control.jerk_mps3:g}",
-            "PSC_VELXY_P=2",  # ArduCopter's PID (copter.parm defaults)
-            "PSC_VELXY_I=1",
-            "ANGLE_MAX=3000",
-            f"WPNAV_SPEED_UP={v.climb_mps * 100:g}",
-            "WPNAV_SPEED_DN=150",
-        ]
-    return [
-        *common,
-        f"PSC_VELXY_P={v.velocity_gain_per_s}",
-        *(stamp if m.estimation.gps_stamp == "received" else []),
-    ]
-
-
-def link_params(m: Mission) -> list[str]:
-    """``[link]`` and the GPS outage -> sim-vehicle's SIM_LINK_* / SIM_GPS1_OUT_* (only those
-    set: a clean mission passes none)."""
-    ln, s = m.link, m.sensors
-    pairs = (
-        ("SIM_LINK_LOSS", ln.loss_pct),
-        ("SIM_LINK_LAT_MS", ln.latency_ms),
-        ("SIM_LINK_JIT_MS", ln.jitter_ms),
-        ("SIM_LINK_DUP", ln.dup_pct),
-        ("SIM_LINK_REORD", ln.reorder_pct),
-        ("SIM_LINK_OUT_T", ln.outage_start_s),
-        ("SIM_LINK_OUT_S", ln.outage_s),
-        ("SIM_LINK_SEED", ln.seed),
-        ("SIM_GPS1_OUT_T", s.gps_outage_start_s),
-        ("SIM_GPS1_OUT_S", s.gps_outage_s),
-    )
-    return [f"{name}={value:g}" for name, value in pairs if value]
-
-
 TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))
 """g tan(ANGLE_MAX) at ArduCopter's (and sim_vehicle's) default ANGLE_MAX = 45 deg: the most a
 vehicle chasing its reference accelerates; a replan must beat the old plan flown with it."""
-LOCKSTEP_TIMEOUT_REPLAN_S = 30.0
-"""The child vehicle's wall-time lockstep timeout when the mission replans (its default: 2 s)."""
-
-
-class VehicleProcess:
-    """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
-    (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
-
-    def __init__(
-        self,
-        m: Mission,
-        frame: LocalFrame,
-        *,
-        port: int,
-        pacing: Pacing,
-        speedup: float,
-        log_path: Path,
-        signing_key_file: Path | None = None,
-    ):
-        home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
-        self.cmd = [
-            sys.executable, "-m", "sim_vehicle",
-            "--out", f"127.0.0.1:{port}",
-            "--home", f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
-            "--clock", pacing.value,
-            "--seed", str(m.wind.seed),
-            "--exit-with-parent",
-        ]  # fmt: skip
-        if pacing is Pacing.SPEEDUP:
-            self.cmd += ["--speedup", f"{speedup:g}"]
-        if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)
-            self.cmd += ["--streams", "requested", "--boot", "arducopter"]
-        elif pacing is Pacing.LOCKSTEP:
-            # only the streams the pre-flight asks for: not ATTITUDE, LOCAL_POSITION_NED and
-            # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the
-            # flight is the same, docs/performance.md)
-            self.cmd += ["--streams", "requested"]
-        if pacing is Pacing.LOCKSTEP and (m.planner.replan or m.link.loss_pct > 0):
-            # the loop may wait for a replan at its splice tick (flight.replanning): longer than
-            # the vehicle's default 2 s without SIM_STEP before it falls back to real time;
-            # over a lossy [link] the pre-flight's command retries wait as long (docs/links.md)
-            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
-        for p in vehicle_params(m):
-            self.cmd += ["--param", p]
-        if signing_key_file is not None:  # the file, never the key, on the child's command line
-            self.cmd += ["--signing-key-file", str(signing_key_file)]
-        self.log_path = log_path
-        self.proc: subprocess.Popen | None = None
-        self.exit_code: int | None = None
-
-    def __enter__(self) -> VehicleProcess:
-        out = open(self.log_path, "w")  # noqa: SIM115 - handed to the child
-        # Its own session: a Ctrl-C in the terminal reaches the ground station, which lands it.
-        self.proc = subprocess.Popen(
-            self.cmd,
-            stdin=subprocess.DEVNULL,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )
-        out.close()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.exit_code = self.reap()
-
-    def reap(self) -> int | None:
-        proc = self.proc
-        if proc is None:
-            return None
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        return proc.returncode
 
 
 @contextlib.contextmanager

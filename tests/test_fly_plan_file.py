@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 
@@ -38,3 +39,37 @@ def test_the_papers_plan_is_refused_by_the_feasible_mission_and_flies_on_the_pap
     r, _, s = fly(logs, "--plan", str(plan), "--set", "planner.accel_max_mps2=inf", "--quiet")
     assert r.returncode == 0 and s["status"] == "completed", r.stdout + r.stderr
     assert abs(s["avg_secrecy_planned_bps_hz"] - 2.9398) < 1e-3
+
+
+def _processes_using(path) -> list[int]:
+    """Processes with an open file under ``path`` (the child vehicle's log is one)."""
+    from pathlib import Path
+
+    pids = []
+    for fd_dir in Path("/proc").glob("[0-9]*/fd"):
+        try:
+            if any(str(path) in os.readlink(fd) for fd in fd_dir.iterdir()):
+                pids.append(int(fd_dir.parent.name))
+        except OSError:
+            continue
+    return pids
+
+
+def test_a_refused_plan_stops_the_early_child_and_leaves_nothing(tmp_path):
+    """``fly`` starts its child vehicle before it plans (docs/performance.md): a plan refused
+    afterwards still ends in the one-line error, the child reaped, no run directory left."""
+    bad = tmp_path / "plan.json"
+    bad.write_text(json.dumps({"time_s": [0.0], "position_m": [[0.0, 0.0]], "power_w": [1.0],
+                               "avg_secrecy_bps_hz": 1.0}))  # fmt: skip
+    logs = tmp_path / "logs"
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--plan", str(bad),
+         "--log-dir", str(logs), "--quiet"],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+    assert r.returncode == 2, r.stdout + r.stderr
+    line = r.stderr.strip()
+    assert len(line.splitlines()) == 1 and "Traceback" not in line, line
+    assert "holds 1 slots, expected 120" in line
+    assert logs.is_dir() and not any(logs.iterdir())  # its run directory was made, then removed
+    assert _processes_using(logs) == []

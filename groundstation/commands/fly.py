@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -215,58 +216,100 @@ def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
     )  # fmt: skip
 
 
+def _start_child(
+    boot: contextlib.ExitStack,
+    args,
+    mission: Mission,
+    pacing: str,
+    speedup: float,
+    key: bytes | None,
+):
+    """The child vehicle, started before the plan is computed (it boots meanwhile and waits at
+    t = 0 for its first SIM_STEP; in real time it idles on the ground): its run directory, its
+    UDP port (a socket the link adopts later, so none of its messages is lost) and its key
+    file. ``boot`` undoes all of it, the run directory included, unless the flight starts."""
+    from ..frames import LocalFrame
+    from ..vehicle_child import VehicleProcess, reserve_udp_port
+
+    run_dir = new_run_dir(args.log_dir, mission.name)
+    flying = [False]  # set once the flight owns the run directory
+    boot.callback(lambda: flying[0] or shutil.rmtree(run_dir, ignore_errors=True))
+    sock = reserve_udp_port()
+    boot.callback(sock.close)
+    key_file, remove_key_file = child_key_file(args, key)
+    boot.callback(remove_key_file)  # once the child has exited (unwound after it)
+    o = mission.origin
+    frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
+    vehicle = VehicleProcess(mission, frame, port=sock.getsockname()[1], pacing=pacing,
+                             speedup=speedup, log_path=run_dir / "vehicle.log",
+                             signing_key_file=key_file)  # fmt: skip
+    boot.enter_context(vehicle)  # started now, reaped on exit
+    return run_dir, sock, vehicle, flying
+
+
 def run(args: argparse.Namespace) -> int:
     say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
     try:
         key = signing_key(args)
         mission = load_mission(args.mission, args.set)
         pacing, speedup = _pacing(args, say)
-        t_plan = time.monotonic()
-        plan = _plan(mission, args.plan)
     except (MissionError, ValueError) as e:
         return fail(e)
-    say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
-        f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
+    # Anything that stops fly before the flight (a plan refused, a core's check, Ctrl-C while
+    # planning) unwinds ``boot``: the early child reaped, its run directory removed.
+    with contextlib.ExitStack() as boot:
+        child = None if args.connect else _start_child(boot, args, mission, pacing, speedup, key)
+        try:
+            t_plan = time.monotonic()
+            plan = _plan(mission, args.plan)
+        except (MissionError, ValueError) as e:
+            return fail(e)
+        say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
+            f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
 
-    # the flight's parts, imported once the plan is there (the planning starts without them)
-    from ..control.reference import resample_plan
-    from ..flight import FlightLog, FlightStatus, Pacing, Session
-    from ..frames import LocalFrame
-    from ..link.mavlink_link import LinkError, MavlinkLink
-    from ..wiring import (
-        CONTROLLERS,
-        ESTIMATORS,
-        SINKS,
-        Outcome,
-        VehicleProcess,
-        flight_config,
-        fly_session,
-        replanner_for,
-    )
+        # the flight's parts, imported once the plan is there (the planning starts without them)
+        from ..control.reference import resample_plan
+        from ..flight import FlightLog, FlightStatus, Pacing, Session
+        from ..frames import LocalFrame
+        from ..link.mavlink_link import LinkError, MavlinkLink
+        from ..wiring import (
+            CONTROLLERS,
+            ESTIMATORS,
+            SINKS,
+            Outcome,
+            flight_config,
+            fly_session,
+            replanner_for,
+        )
 
-    pacing = Pacing(pacing)
-    o = mission.origin
-    frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-    c = mission.control
-    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
-    cfg = flight_config(mission, pacing, speedup, remote=bool(args.connect))
-    n_ticks = round(mission.mission.duration_s / c.dt_s)
-    try:  # a mission the loader accepts but a core's own checks refuse: still one line
-        estimator = ESTIMATORS[mission.estimation.method](mission, frame)
-        controller = CONTROLLERS[c.controller](mission, reference, pacing)
-    except ValueError as e:
-        return fail(e)
+        pacing = Pacing(pacing)
+        o = mission.origin
+        frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
+        c = mission.control
+        reference = resample_plan(plan.time_s, plan.position_m, c.dt_s,
+                                  interpolation=c.interpolation)  # fmt: skip
+        cfg = flight_config(mission, pacing, speedup, remote=bool(args.connect))
+        n_ticks = round(mission.mission.duration_s / c.dt_s)
+        try:  # a mission the loader accepts but a core's own checks refuse: still one line
+            estimator = ESTIMATORS[mission.estimation.method](mission, frame)
+            controller = CONTROLLERS[c.controller](mission, reference, pacing)
+        except ValueError as e:
+            return fail(e)
 
-    run_dir = new_run_dir(args.log_dir, mission.name)
-    try:
-        link = MavlinkLink(args.connect or "udpin:127.0.0.1:0", signing_key=key,
-                           timestamp_file=args.signing_timestamp_file)  # fmt: skip
-    except (LinkError, ValueError) as e:
-        return fail(e)
-    key_file, remove_key_file = child_key_file(args, None if args.connect else key)
-    vehicle = VehicleProcess(mission, frame, port=link.local_port, pacing=pacing,
-                             speedup=speedup, log_path=run_dir / "vehicle.log",
-                             signing_key_file=key_file)  # fmt: skip
+        if child is None:
+            run_dir, vehicle = new_run_dir(args.log_dir, mission.name), None
+            address, sock = args.connect, None
+        else:
+            run_dir, sock, vehicle, flying = child
+            address = f"udpin:127.0.0.1:{sock.getsockname()[1]}"
+        try:
+            link = MavlinkLink(address, signing_key=key, udp_socket=sock,
+                               timestamp_file=args.signing_timestamp_file)  # fmt: skip
+        except (LinkError, ValueError) as e:
+            return fail(e)
+        if child is not None:
+            flying[0] = True
+        flight = boot.pop_all()  # the child, its socket and key file: the flight's from now on
     sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
                           viewer=args.viewer, say=sink_say)  # fmt: skip
@@ -275,16 +318,19 @@ def run(args: argparse.Namespace) -> int:
     session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
     replanner = replanner_for(mission, plan, controller, session, pacing)
     out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
-    # Unwinds: link closed, child reaped, then the recording closed with the child's exit code
-    # and the flight's outcome (replay reproduces every key of summary.json from it).
+
+    def vehicle_rc():
+        return None if vehicle is None else vehicle.exit_code
+
+    # Unwinds: link closed, child reaped, its key file removed, then the recording closed with
+    # the child's exit code and the flight's outcome (replay reproduces every key of
+    # summary.json from it).
     with contextlib.ExitStack() as stack:
         stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
                        reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
-                       flight=_flight_facts(log, cfg, vehicle.exit_code, replanner,
+                       flight=_flight_facts(log, cfg, vehicle_rc(), replanner,
                                             link.stats)))  # fmt: skip
-        stack.callback(remove_key_file)  # once the child has exited (unwound after it)
-        if not args.connect:
-            stack.enter_context(vehicle)
+        stack.enter_context(flight)
         stack.callback(link.close)
         # the controller's reference: a replan splices a new one in (flight.replanning)
         out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
@@ -293,7 +339,7 @@ def run(args: argparse.Namespace) -> int:
         _write_json_atomic(run_dir / "flown_plan.json", _flown_plan(plan, replanner))
     summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
                        wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
-                       vehicle_rc=vehicle.exit_code, replanner=replanner,
+                       vehicle_rc=vehicle_rc(), replanner=replanner,
                        link_stats=link.stats)  # fmt: skip
     _write_json_atomic(run_dir / "summary.json", summary)
     say(

@@ -83,16 +83,18 @@ class MavlinkLink:
         vehicle_sysid: int | None = None,
         signing_key: bytes | None = None,
         timestamp_file=None,
+        udp_socket: socket.socket | None = None,
     ):
         """``timestamp_file``: with a key, where the signing timestamp is kept across runs
         (read at start: we sign from max(wall clock, stored); written every minute and at
-        close). A bad file raises ValueError naming it."""
+        close). A bad file raises ValueError naming it. ``udp_socket``: a bound UDP socket to
+        listen on instead of opening ``address`` (which then only names it)."""
         stored_ts = 0
         if signing_key is not None and timestamp_file is not None:
             stored_ts = load_timestamp(timestamp_file)  # before anything is opened
         try:
             self._conn = mavutil.mavlink_connection(
-                address,
+                address if udp_socket is None else "udpin:127.0.0.1:0",  # swapped below
                 source_system=GCS_SYSTEM_ID,
                 source_component=GCS_COMPONENT_ID,
                 dialect="ardupilotmega",
@@ -100,6 +102,13 @@ class MavlinkLink:
             )
         except (OSError, ValueError) as e:
             raise LinkError(f"--connect {address!r}: cannot open the link ({e})") from None
+        if udp_socket is not None:
+            # a port bound before the link (fly starts its child with it while it plans): what
+            # the child sent meanwhile waits in that socket's buffer, in order
+            own, self._conn.port = self._conn.port, udp_socket
+            udp_socket.setblocking(False)
+            self._conn.fd = udp_socket.fileno()
+            own.close()
         self.address = address
         self.vehicle_sysid = vehicle_sysid
         self.vehicle_compid = 1

@@ -99,3 +99,32 @@ def test_what_the_link_sends_is_what_the_spec_says(pair):
 def test_a_bad_address_is_a_link_error_naming_it():
     with pytest.raises(LinkError, match="--connect 'udpin:999.1.1.1:1'"):
         MavlinkLink("udpin:999.1.1.1:1")
+
+
+def test_an_adopted_socket_keeps_what_arrived_before_the_link_and_is_the_links_port():
+    """``fly`` starts its child on a port reserved before the link exists (vehicle_child): the
+    datagrams the child sends meanwhile (its first heartbeat) are read by the link, in order,
+    and the link answers from that same port."""
+    from groundstation.vehicle_child import reserve_udp_port
+
+    sock = reserve_udp_port()
+    port = sock.getsockname()[1]
+    peer = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                      source_component=1)  # fmt: skip
+    try:
+        peer.mav.heartbeat_send(2, 3, 1, 0, 3)  # before the link exists
+        peer.mav.global_position_int_send(1500, 10, 20, 30, 40, 0, 0, 0, 0)
+        time.sleep(0.05)
+        link = MavlinkLink(f"udpin:127.0.0.1:{port}", udp_socket=sock)
+        try:
+            assert link.local_port == port and link.address == f"udpin:127.0.0.1:{port}"
+            recs = poll_until(link, 2)
+            assert [type(r).__name__ for r in recs] == ["Heartbeat", "GlobalPosition"]
+            assert recs[1].t_s == pytest.approx(1.5)
+            link.send_heartbeat()  # back to the peer from the adopted port
+            assert recv(peer, "HEARTBEAT").get_srcSystem() != 1
+        finally:
+            link.close()
+        assert sock.fileno() == -1  # closed with the link
+    finally:
+        peer.close()
