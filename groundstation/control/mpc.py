@@ -503,11 +503,14 @@ class MpcController:
         if config.shortcut != "off":
             corrections = config.active_set_corrections if self._use_guess else 0
             self._shortcut = ActiveSetShortcut(
-                2.0 * form.hessian, a.toarray(), self._grad, corrections
+                2.0 * form.hessian,
+                a.toarray(),
+                self._grad,
+                corrections,
+                row_shift=self._shift_y if config.warm_start_shift else None,
             )
-        self._guess: np.ndarray | None = None  # signs of the last solution's active rows, shifted
+        self._guess: np.ndarray | None = None  # the last solution's active bounds, shifted
         self._pending_warm = None  # a certified solution OSQP has not been warm-started from
-        self._guess_shift = self._shift_y if config.warm_start_shift else slice(None)
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
         # limit: solve the all-zero problem once here so that the first real step is not.
         self._solver.solve()
@@ -532,8 +535,7 @@ class MpcController:
         """After an OSQP solve: its active set is the next guess, its shifted solution OSQP's
         warm start (as before issue 14)."""
         if self._use_guess:
-            ys = y[self._guess_shift]
-            self._guess = np.sign(ys * (np.abs(ys) > _ACTIVE_DUAL)).astype(np.int8)
+            self._guess = self._shortcut.guess_from_dual(y, _ACTIVE_DUAL)
         self._pending_warm = None
         if self.config.warm_start_shift:
             self._solver.warm_start(x=v[self._shift_x], y=y[self._shift_y])
@@ -542,7 +544,7 @@ class MpcController:
         """After a certified step: its active set is the next guess; its solution becomes
         OSQP's warm start only if OSQP runs next (``_warm_start_pending``)."""
         if self._use_guess:
-            self._guess = cert.sign[self._guess_shift] if cert.active else None
+            self._guess = self._shortcut.shifted(cert.bounds)
         self._pending_warm = cert
 
     def _warm_start_pending(self) -> None:

@@ -199,8 +199,12 @@ def test_iteration_and_time_limits_fall_back_to_the_clipped_unconstrained_step(o
 
 
 def test_a_feasible_early_iterate_is_used_and_flagged():
-    """A closed loop with a tight iteration budget: early iterates are used, all plans feasible."""
-    config = MpcConfig(horizon=10, max_iter=30, check_termination=1, time_limit_s=0.0)
+    """A closed loop with a tight iteration budget: early iterates are used, all plans feasible.
+    OSQP every step (shortcut off): with the shortcut only the few steps it cannot certify reach
+    OSQP, and how many of those stop early depends on the shortcut's rule, not on OSQP."""
+    config = MpcConfig(
+        horizon=10, max_iter=30, check_termination=1, time_limit_s=0.0, shortcut="off"
+    )
     c = MpcController(config)
     t_plan, p_plan = paper_like_plan(duration_s=20.0, hover_fraction=0.0, end_m=(300.0, 100.0))
     ref = resample_plan(t_plan, p_plan, 0.1)

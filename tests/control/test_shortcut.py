@@ -191,3 +191,28 @@ def test_off_is_osqp_every_step_and_the_setting_is_validated():
         MpcConfig(shortcut="fast")
     with pytest.raises(ValueError, match="active_set_corrections"):
         MpcConfig(active_set_corrections=-1)
+
+
+def test_dependent_working_sets_are_exchanged_and_the_answers_stay_exact():
+    """A fast straight dash (N1 = 10): working sets where a speed facet and the dv facets that sum
+    to it are all guessed active are dependent; the dual ratio test exchanges one bound and the
+    certified plans still equal qpOASES's. Measured: 33 dependent sets, 187 of 200 steps
+    certified, worst difference 9.1e-13 m/s."""
+    c = MpcController(MpcConfig(horizon=10, max_iter=30, check_termination=1, time_limit_s=0.0))
+    qpoases = _QpOases(c)
+    t_plan, p_plan = paper_like_plan(duration_s=20.0, hover_fraction=0.0, end_m=(300.0, 100.0))
+    ref = resample_plan(t_plan, p_plan, 0.1)
+    vehicle = LagVehicle()
+    p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
+    certified, worst = 0, 0.0
+    for k in range(ref.n_samples - 1):
+        x_hat, window = np.concatenate([p, v_cmd]), ref.window(k, 10)
+        sol = c.solve(x_hat, window)
+        if sol.path in ("unconstrained", "active_set"):
+            certified += 1
+            worst = max(worst, float(np.abs(sol.dv_plan_mps - qpoases(x_hat, window)).max()))
+        v_cmd = sol.v_cmd_mps
+        p, v = vehicle.step(p, v, v_cmd, np.zeros(2), 0.1)
+    assert c._shortcut.dependent >= 10, c._shortcut.dependent
+    assert worst < 1e-9, worst
+    assert certified >= 180, certified
