@@ -120,6 +120,8 @@ def _row(horizon: int, args, ref, wind) -> dict:
     closed_us, closed_cpu_us = [], []
     paths: dict[str, int] = {"unconstrained": 0, "active_set": 0, "osqp": 0, "fallback": 0}
     fallbacks = early = 0
+    shortcut_obj = controller._shortcut
+    evals_per_step: list[int] = []
     for k in range(ref.n_samples - 1):
         if lag:
             x_hat = np.concatenate([p, v, v_cmd])
@@ -129,11 +131,13 @@ def _row(horizon: int, args, ref, wind) -> dict:
             x_hat = np.concatenate([p, v_cmd])
             window = ref.window(k, horizon)
             d = v - v_cmd if args.offset_free else None
+        e0 = shortcut_obj.evaluations if shortcut_obj else 0
         c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
         sol = controller.solve(x_hat, window, d)
         t1 = time.perf_counter_ns()
         c1 = time.thread_time_ns()
+        evals_per_step.append((shortcut_obj.evaluations if shortcut_obj else 0) - e0)
         wall_us.append((t1 - t0) * 1e-3)
         cpu_us.append((c1 - c0) * 1e-3)
         iterations.append(sol.iterations)
@@ -189,6 +193,11 @@ def _row(horizon: int, args, ref, wind) -> dict:
         "early_stops": int(early),
         "steps": len(wall),
         "tracking_rmse_m": float(np.sqrt(np.mean(np.square(err)))),
+        # load-insensitive: working sets the shortcut evaluated per step (1 + corrections on a
+        # certified step; 0 for an unconstrained one), and how many were dependent
+        "shortcut_evaluations_mean": float(shortcut_obj.evaluations / steps) if shortcut_obj else 0.0,
+        "shortcut_evaluations_max": int(max(evals_per_step, default=0)),
+        "shortcut_dependent_sets": int(shortcut_obj.dependent) if shortcut_obj else 0,
     }
 
 
