@@ -167,7 +167,7 @@ class LeanKalman:
     def predict(x, p, propagate_fn):
         """(x, P) after one interval: ``propagate_fn(x) -> (f(x), F, Q)``; P = F P F' + Q."""
         x_new, f_mat, q_mat = propagate_fn(x)
-        return x_new, f_mat @ p @ f_mat.T + q_mat
+        return x_new, _dot(_dot(f_mat, p), f_mat.T) + q_mat
 
     @staticmethod
     def update(x, p, z, h_mat, z_pred, r_mat):
@@ -176,24 +176,25 @@ class LeanKalman:
         One Cholesky solve (LAPACK dposv) gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P
         symmetric) and the NIS y' S^-1 y; P is updated in Joseph form.
         """
-        hp = h_mat @ p
-        s_mat = hp @ h_mat.T + r_mat
-        y = z - z_pred  # the longitude wrap is already inside geodetic_to_z
-        rhs = np.empty((y.size, p.shape[0] + 1))
-        rhs[:, :-1] = hp
-        rhs[:, -1] = y
+        n = p.shape[0]
+        hp = _dot(h_mat, p)
+        s_mat = _dot(hp, h_mat.T) + r_mat
+        rhs = np.empty((z.size, n + 1))  # [H P, y]: one solve for the gain and the NIS
+        rhs[:, :n] = hp
+        np.subtract(z, z_pred, out=rhs[:, n])  # y; the longitude wrap is inside geodetic_to_z
         _, sol, info = _dposv(s_mat, rhs)  # Cholesky solve (S is SPD); LAPACK, no checks
         if info != 0:  # not positive definite numerically: LU (raises if singular)
             sol = np.linalg.solve(s_mat, rhs)
-        k = sol[:, :-1].T
-        si_y = sol[:, -1]
-        x_new = x + p @ (h_mat.T @ si_y)
-        i_kh = _I_STATE - k @ h_mat
-        p_new = i_kh @ p @ i_kh.T + k @ r_mat @ k.T
-        return x_new, p_new, float(y @ si_y)
+        k = sol[:, :n].T  # K = P H' S^-1 = (S^-1 H P)' (P symmetric)
+        y = rhs[:, n]
+        x_new = x + _dot(k, y)
+        i_kh = _I_STATE - _dot(k, h_mat)
+        p_new = _dot(_dot(i_kh, p), i_kh.T) + _dot(_dot(k, r_mat), k.T)
+        return x_new, p_new, float(_dot(y, sol[:, n]))
 
 
 _I_STATE = np.eye(N_STATE)
+_dot = np.dot  # for these tiny matrices about half the cost of the @ operator
 
 
 def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> None:
