@@ -165,6 +165,7 @@ def vehicle_params(m: Mission) -> list[str]:
         f"SIM_DRAG_COEF={v.drag_per_s}",
         f"SIM_VEL_MAX={v.command_limit_mps}",
         f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
+        *link_params(m),
     ]
     if v.flavour == "arducopter":
         return [
@@ -183,6 +184,25 @@ def vehicle_params(m: Mission) -> list[str]:
         f"PSC_VELXY_P={v.velocity_gain_per_s}",
         *(stamp if m.estimation.gps_stamp == "received" else []),
     ]
+
+
+def link_params(m: Mission) -> list[str]:
+    """``[link]`` and the GPS outage -> sim-vehicle's SIM_LINK_* / SIM_GPS1_OUT_* (only those
+    set: a clean mission passes none)."""
+    ln, s = m.link, m.sensors
+    pairs = (
+        ("SIM_LINK_LOSS", ln.loss_pct),
+        ("SIM_LINK_LAT_MS", ln.latency_ms),
+        ("SIM_LINK_JIT_MS", ln.jitter_ms),
+        ("SIM_LINK_DUP", ln.dup_pct),
+        ("SIM_LINK_REORD", ln.reorder_pct),
+        ("SIM_LINK_OUT_T", ln.outage_start_s),
+        ("SIM_LINK_OUT_S", ln.outage_s),
+        ("SIM_LINK_SEED", ln.seed),
+        ("SIM_GPS1_OUT_T", s.gps_outage_start_s),
+        ("SIM_GPS1_OUT_S", s.gps_outage_s),
+    )
+    return [f"{name}={value:g}" for name, value in pairs if value]
 
 
 TILT_ACCEL_MPS2 = 9.80665 * math.tan(math.radians(45.0))
@@ -220,9 +240,15 @@ class VehicleProcess:
             self.cmd += ["--speedup", f"{speedup:g}"]
         if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)
             self.cmd += ["--streams", "requested", "--boot", "arducopter"]
-        if pacing is Pacing.LOCKSTEP and m.planner.replan:
+        elif pacing is Pacing.LOCKSTEP:
+            # only the streams the pre-flight asks for: not ATTITUDE, LOCAL_POSITION_NED and
+            # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the
+            # flight is the same, docs/performance.md)
+            self.cmd += ["--streams", "requested"]
+        if pacing is Pacing.LOCKSTEP and (m.planner.replan or m.link.loss_pct > 0):
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
-            # the vehicle's default 2 s without SIM_STEP before it falls back to real time
+            # the vehicle's default 2 s without SIM_STEP before it falls back to real time;
+            # over a lossy [link] the pre-flight's command retries wait as long (docs/links.md)
             self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
         for p in vehicle_params(m):
             self.cmd += ["--param", p]
@@ -310,6 +336,9 @@ def fly_session(
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
+            if status is FlightStatus.VEHICLE_LOST and "no heartbeat" in reason:
+                reason = f"{reason}; {session.after_link_loss()}"  # what its failsafe did
+                say(reason)
             session.event(f"abort: {status.value}: {reason}")
             if status is FlightStatus.INTERRUPTED:
                 say("landing the vehicle (interrupt again to leave it to its failsafe)")
