@@ -140,3 +140,47 @@ def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
     # setpoints for 600 mission ticks; load average 8-10). Bounds: the worst + 30 % and - 0.02.
     assert s["tracking_rmse_m"] <= 10.5, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.92 * s["avg_secrecy_planned_bps_hz"]
+
+
+def _setup_signing(port: int, key: bytes) -> None:
+    """Give the SITL our key with SETUP_SIGNING over its (trusted, loopback) TCP link, as
+    MAVProxy's `signing setup` does; ArduPilot stores it and signs on every channel from then."""
+    import time
+
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255,
+                                   source_component=190, retries=30)  # fmt: skip
+    try:
+        assert m.wait_heartbeat(timeout=60) is not None, "no heartbeat from SITL"
+        stamp = int((time.time() - 1420070400) * 100_000)  # 10 us units since 2015-01-01
+        m.mav.setup_signing_send(m.target_system, m.target_component, key, stamp)
+        time.sleep(1.0)  # ArduPilot handles it on its next pass over the channel
+    finally:
+        m.close()
+
+
+def test_arducopter_sitl_flies_signed_and_refuses_an_unsigned_ground_station(sitl, tmp_path):
+    # issue 13: a signed mission on the real autopilot. Measured here (SITL 10x, load ~2): completed,
+    # 5590 signed frames accepted, 0 rejected, RMSE 1.53 m, flown 99.07 % of planned; unsigned: one
+    # line 0.1 s into the flight; a wrong key: one line after 2.0 s
+    port = sitl(INSTANCE + 2)
+    key = bytes(range(7, 39))
+    key_file = tmp_path / "key"
+    key_file.write_text(key.hex() + "\n")
+    key_file.chmod(0o600)
+    _setup_signing(port, key)
+    r, _, s = fly(tmp_path / "signed", "--connect", f"tcp:127.0.0.1:{port}",
+                  "--signing-key-file", str(key_file), mission=MISSION, timeout=240)  # fmt: skip
+    assert r.returncode == 0 and s["status"] == "completed", (s["reason"], r.stderr[-2000:])
+    assert s["signed"] and s["signing_accepted"] > 1000
+    rejected = {k: v for k, v in s.items() if k.startswith("signing_rejected_")}
+    assert rejected and not any(rejected.values()), rejected
+    assert s["tracking_rmse_m"] <= 3.0
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
+    r, _, s = fly(tmp_path / "unsigned", "--connect", f"tcp:127.0.0.1:{port}", mission=MISSION,
+                  timeout=120)  # fmt: skip
+    assert r.returncode == 1 and s["status"] == "vehicle_lost", s
+    assert "the vehicle signs its messages" in s["reason"] and "--signing-key-file" in s["reason"]
+    assert s["wall_s"] < 5.0, s["wall_s"]
