@@ -75,10 +75,12 @@ def fly_mission(
         # Pipelined: the vehicle steps while this tick is recorded and the replanner's hook
         # runs; nothing in between reads the link, so the same messages are handled in the
         # same order as with advance() at the end (docs/performance.md).
-        s.start_advance(cfg.dt_s)
-        s.estimator.on_command(t + delay_s, d.v_cmd_ned_mps)
-        controller.sent(d.v_cmd_ned_mps)
-        s.sink.on_tick(tick)
+        try:
+            s.start_advance(cfg.dt_s)  # raises only when interrupted (before the SIM_STEP)
+        finally:  # ... and this tick is still told and recorded, as before
+            s.estimator.on_command(t + delay_s, d.v_cmd_ned_mps)
+            controller.sent(d.v_cmd_ned_mps)
+            s.sink.on_tick(tick)
         if replanner is not None and k < n_ticks:
             replanner.on_tick(k, est, d.control)
         s.finish_advance()
