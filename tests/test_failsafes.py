@@ -91,7 +91,9 @@ def test_short_blackout_the_ground_station_holds_resumes_and_completes(tmp_path)
     assert "GCS Failsafe" not in vlog
     impaired = [ln for ln in vlog.splitlines() if "link impairment" in ln][-1]
     sent = re.search(r"sent offered \d+, delivered \d+, lost \d+, blackout (\d+)", impaired)
-    assert sent is not None and int(sent.group(1)) >= 90, impaired  # 2 s: ~50 messages/s
+    # 2 s of what the lockstep child sends (only the requested streams: about 20 messages/s;
+    # measured 40 blacked out); a floor of three quarters of that
+    assert sent is not None and int(sent.group(1)) >= 30, impaired
     assert any("holding" in e for e in s["events"]), s["events"]  # it held meanwhile
     # measured: flown 2.7575 bps/Hz, clean 2.7574; RMSE 0.86 m: within 2 %
     assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * 2.7574, s

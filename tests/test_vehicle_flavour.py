@@ -43,7 +43,10 @@ def test_arducopter_flavour_starts_the_child_like_arducopter():
 
 
 def test_the_paper_mission_child_and_ekf_are_unchanged():
-    assert "--streams" not in _cmd(PAPER) and "--boot" not in _cmd(PAPER)
+    # in lockstep the child streams only what the pre-flight requests (the loop reads nothing
+    # else: docs/performance.md), but it boots and shapes as sim_vehicle, not as ArduCopter
+    cmd = " ".join(_cmd(PAPER))
+    assert "--streams requested" in cmd and "--boot" not in cmd
     assert not [p for p in vehicle_params(PAPER) if p.startswith(("SIM_GPS1_STAMP", "SIM_GUID"))]
     cfg = ekf_config_for(PAPER)
     assert (cfg.gps_stamp_lag_s, cfg.command_delay_s, cfg.accel_noise_density_mps2_rthz) == (

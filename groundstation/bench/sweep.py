@@ -21,15 +21,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[2]
 HELP = "the sweep engine: missions per second with 1 and 2 Dask workers on the same short sweep"
 SHORT = ("mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--mission", type=Path, default=ROOT / "missions" / "paper.toml")
+    parser.add_argument("--mission", type=Path, default=None,
+                        help="mission file (default: the repository's missions/paper.toml)")  # fmt: skip
     parser.add_argument(
         "--seeds", type=int, default=12, help="flights per configuration (default 12)"
     )
@@ -60,6 +59,8 @@ def _tree_cpu_s() -> tuple[float, float]:
 
 def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path,
             isolation: str = "fork") -> dict:  # fmt: skip
+    import numpy as np
+
     from groundstation.sweep import runner
     from groundstation.sweep.engine import client_for, run_sweep
     from groundstation.sweep.spec import RunSpec, run_id_of
@@ -100,6 +101,11 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
 
 
 def run(args: argparse.Namespace) -> list[dict]:
+    import numpy as np
+
+    if args.mission is None:
+        args.mission = ROOT / "missions" / "paper.toml"
+
     from groundstation.sweep import runner
     from groundstation.sweep.engine import _sha256, client_for, plan_argv, plan_identity, plan_key
     from groundstation.sweep.spec import RunSpec
