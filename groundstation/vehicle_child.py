@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -163,11 +162,3 @@ class VehicleProcess:
                 proc.kill()
                 proc.wait()
         return proc.returncode
-
-
-def reserve_udp_port() -> socket.socket:
-    """A UDP socket bound to a free loopback port, for the child's ``--out`` before the link
-    exists (``MavlinkLink(..., udp_socket=)`` adopts it: nothing the child sends is lost)."""
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sock.bind(("127.0.0.1", 0))
-    return sock

@@ -229,7 +229,8 @@ def _start_child(
     UDP port (a socket the link adopts later, so none of its messages is lost) and its key
     file. ``boot`` undoes all of it, the run directory included, unless the flight starts."""
     from ..frames import LocalFrame
-    from ..vehicle_child import VehicleProcess, reserve_udp_port
+    from ..link.udp import reserve_udp_port
+    from ..vehicle_child import VehicleProcess
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     flying = [False]  # set once the flight owns the run directory

@@ -46,12 +46,12 @@ from mavlink_signing import (  # noqa: E402
 from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
 from . import codec, sanity  # noqa: E402
 from .stats import LinkStats  # noqa: E402
+from .udp import UDP_RCVBUF_BYTES  # noqa: E402
 
 GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER  # 190
 GCS_LINK_ID = 0  # the signing link id of what we send
 MAX_DATAGRAM_BYTES = 16 * 280  # 16 of the largest MAVLink 2 frames (signed, 255-byte payload)
-UDP_RCVBUF_BYTES = 4 << 20  # Linux caps it at net.core.rmem_max (4 MiB here; 208 KiB default)
 MISMATCH_AFTER_WALL_S = 2.0  # a signing mismatch is reported after this long with no good frame
 MISMATCH_MIN_FRAMES = 3
 TIMESTAMP_SAVE_PERIOD_S = 60.0  # the spec: store the signing timestamp at least once a minute

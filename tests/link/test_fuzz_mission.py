@@ -137,6 +137,7 @@ def _child_out_port(parent_pid: int, timeout_s: float = 30.0) -> int:
 @pytest.fixture(scope="module")
 def fuzzed_flight(tmp_path_factory):
     log_dir = tmp_path_factory.mktemp("fuzz") / "logs"
+    junk = list(datagrams(SEED, N_DATAGRAMS))  # made before the flight: it lasts ~2.5 s
     proc = subprocess.Popen(
         fly_command(log_dir, "--quiet"), cwd=ROOT, stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True,
@@ -144,13 +145,18 @@ def fuzzed_flight(tmp_path_factory):
     sent = {"n": 0, "flight_running_at_end": None}
     try:
         port = _child_out_port(proc.pid)
-        # the vehicle's first heartbeat identifies it (and its address) before the junk starts:
-        # on an unsigned link whoever speaks first as an autopilot is taken for the vehicle
-        time.sleep(1.0)
+        # fly starts its child before planning: wait for the flight itself (the recording is
+        # opened once the plan is there), so the junk arrives while the ground station reads.
+        # The vehicle's heartbeats, queued in the socket since it booted, come first and
+        # identify it (and its address): on an unsigned link whoever speaks first as an
+        # autopilot is taken for the vehicle
+        deadline = time.monotonic() + 120
+        while not list(log_dir.glob("*/recording.rrd")) and time.monotonic() < deadline:
+            time.sleep(0.01)
         fuzz = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
         def send_all():
-            for i, d in enumerate(datagrams(SEED, N_DATAGRAMS)):
+            for i, d in enumerate(junk):
                 try:
                     fuzz.sendto(d, ("127.0.0.1", port))
                 except OSError:
@@ -158,7 +164,7 @@ def fuzzed_flight(tmp_path_factory):
                 else:
                     sent["n"] += 1
                 if i % 50 == 49:
-                    time.sleep(0.005)  # spread over the flight (and do not overrun the buffer)
+                    time.sleep(0.002)  # spread over the flight (and do not overrun the buffer)
             sent["flight_running_at_end"] = proc.poll() is None
 
         t = threading.Thread(target=send_all, daemon=True)

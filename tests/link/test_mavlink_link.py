@@ -105,7 +105,7 @@ def test_an_adopted_socket_keeps_what_arrived_before_the_link_and_is_the_links_p
     """``fly`` starts its child on a port reserved before the link exists (vehicle_child): the
     datagrams the child sends meanwhile (its first heartbeat) are read by the link, in order,
     and the link answers from that same port."""
-    from groundstation.vehicle_child import reserve_udp_port
+    from groundstation.link.udp import reserve_udp_port
 
     sock = reserve_udp_port()
     port = sock.getsockname()[1]
