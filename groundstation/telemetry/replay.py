@@ -243,7 +243,9 @@ def flight_metrics(rec: Recording) -> dict:
             f"{SCHEMA_VERSION} (written by another version of the ground station)"
         )
     m = mission_of(rec)
-    if not rec.complete:
+    # a killed flight: the tail did not decode, or it decoded (the kill fell between two chunks)
+    # but the flight's outcome was never written; either way it may end inside a flush
+    if not rec.complete or rec.static.get("recording/outcome") is None:
         _trim_ticks(rec)
     slots = rec.static.get("plan/slots")
     if slots is None:
