@@ -184,8 +184,8 @@ def _fly_through_relay(tmp_path, junk=None, signed=False):
                         time.sleep(0.01)
                     for i, d in enumerate(junk):
                         sent["n"] += relay.inject(d)
-                        if i % 50 == 49:
-                            time.sleep(0.005)
+                        if i % 50 == 49:  # spread over the flight (made beforehand: the
+                            time.sleep(0.002)  # lockstep flight now lasts about 2-2.5 s)
                     sent["running_at_end"] = gs.poll() is None
 
                 threading.Thread(target=send_all, daemon=True).start()
@@ -207,7 +207,7 @@ def test_impossible_telemetry_in_the_path_is_dropped_and_changes_nothing(tmp_pat
     rc0, text0, clean, _ = clean_unsigned
     assert rc0 == 0 and clean["status"] == "completed", text0
     assert clean["telemetry_dropped"] == 0
-    rc, text, s, sent = _fly_through_relay(tmp_path, _impossible_telemetry(SEED, N_DATAGRAMS))
+    rc, text, s, sent = _fly_through_relay(tmp_path, list(_impossible_telemetry(SEED, N_DATAGRAMS)))
     assert rc == 0 and s["status"] == "completed" and s["landed"], (text, s["reason"])
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
     print({k: (s[k], clean[k]) for k in DETERMINISTIC})
@@ -230,7 +230,7 @@ def test_fuzz_in_the_path_of_a_signed_link_is_rejected_and_changes_nothing(tmp_p
     rc0, text0, clean, _ = _fly_through_relay(tmp_path_factory.mktemp("clean_signed"), signed=True)
     assert rc0 == 0 and clean["status"] == "completed", text0
     d = tmp_path_factory.mktemp("fuzz_signed")
-    rc, text, s, sent = _fly_through_relay(d, datagrams(SEED, N_DATAGRAMS), signed=True)
+    rc, text, s, sent = _fly_through_relay(d, list(datagrams(SEED, N_DATAGRAMS)), signed=True)
     assert rc == 0 and s["status"] == "completed" and s["landed"], (text, s["reason"])
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
     print({k: (s[k], clean[k]) for k in DETERMINISTIC})
