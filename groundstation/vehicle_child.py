@@ -76,8 +76,10 @@ def link_params(m: Mission) -> list[str]:
     return [f"{name}={value:g}" for name, value in pairs if value]
 
 
-LOCKSTEP_TIMEOUT_REPLAN_S = 30.0
-"""The child vehicle's wall-time lockstep timeout when the mission replans (its default: 2 s)."""
+LOCKSTEP_TIMEOUT_LONG_S = 30.0
+"""The child vehicle's wall-time lockstep timeout when the ground station may legitimately wait
+longer than the vehicle's default 2 s between SIM_STEPs: a replan at its splice tick, or command
+retries over a lossy ``[link]``."""
 
 
 class VehicleProcess:
@@ -118,7 +120,7 @@ class VehicleProcess:
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
             # the vehicle's default 2 s without SIM_STEP before it falls back to real time;
             # over a lossy [link] the pre-flight's command retries wait as long (docs/links.md)
-            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_REPLAN_S:g}"]
+            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_LONG_S:g}"]
         for p in vehicle_params(m):
             self.cmd += ["--param", p]
         if signing_key_file is not None:  # the file, never the key, on the child's command line

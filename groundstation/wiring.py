@@ -39,7 +39,7 @@ from .flight import (
 from .frames import LocalFrame
 from .mission import Mission
 from .vehicle_child import (  # noqa: F401 - where they were
-    LOCKSTEP_TIMEOUT_REPLAN_S,
+    LOCKSTEP_TIMEOUT_LONG_S,
     VehicleProcess,
     link_params,
     vehicle_params,

@@ -51,7 +51,7 @@ predicted gains flew worse than no replan (a splice costs a transient, and the p
 assumes the new plan flown exactly): measured, docs/planning.md."""
 WAIT_WALL_S = 25.0
 """Longest wall-time wait for a result in lockstep (below the child vehicle's lockstep timeout
-when replanning, ``wiring.LOCKSTEP_TIMEOUT_REPLAN_S``); a result later than that is dropped
+when replanning, ``wiring.LOCKSTEP_TIMEOUT_LONG_S``); a result later than that is dropped
 (an event says so): the flight goes on, no longer reproducible. A replan takes ~0.5 s of CPU,
 but up to 8 s of wall time was measured on this 2-core machine shared by 5 jobs."""
 _LEAD_SLOTS = 2
