@@ -16,7 +16,6 @@ process (the sweep's ``isolation = "subprocess"`` mode: a new interpreter per fl
 from __future__ import annotations
 
 import atexit
-import contextlib
 import json
 import os
 import signal
@@ -93,10 +92,6 @@ def serve() -> int:
                     os._exit(rc)
         answers.write(json.dumps({"pid": pid}) + "\n")
         _, status = os.waitpid(pid, 0)
-        # whatever the flight left in its session (a child vehicle it started before planning and
-        # had no time to reap when a stop's SIGINT came): never outlives its flight
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(pid, signal.SIGKILL)
         answers.write(json.dumps({"rc": os.waitstatus_to_exitcode(status)}) + "\n")
     return 0
 
