@@ -210,6 +210,25 @@ def datagram_class(data: bytes) -> int | str:
     return msg_id
 
 
+def split_frames(data: bytes) -> list[bytes]:
+    """A datagram of several whole MAVLink frames (a ground station's setpoint and SIM_STEP sent
+    as one) as one datagram per frame, so that each frame meets its own fate as when it came
+    alone; anything else (one frame, junk, a cut frame) stays one datagram."""
+    pieces, i, n = [], 0, len(data)
+    while i < n:
+        if data[i] == _MAGIC_V2 and n - i >= 10:
+            end = i + 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)  # + signature
+        elif data[i] == _MAGIC_V1 and n - i >= 6:
+            end = i + 8 + data[i + 1]
+        else:
+            return [data]
+        if end > n:
+            return [data]
+        pieces.append(data[i:end])
+        i = end
+    return pieces if len(pieces) > 1 else [data]
+
+
 class LinkImpairment:
     """Both directions of one vehicle's link: ``up`` (ground station -> vehicle, what it
     receives) and ``down`` (vehicle -> ground station, what it sends)."""

@@ -35,7 +35,12 @@ from sim_vehicle.autopilot import (
 from sim_vehicle.boot import READY_TEXT, BootTimeline
 from sim_vehicle.clock import ClockMode, FreeRunPacer, LockstepGate
 from sim_vehicle.config import VehicleConfig
-from sim_vehicle.impairment import ImpairmentParams, LinkImpairment, datagram_class
+from sim_vehicle.impairment import (
+    ImpairmentParams,
+    LinkImpairment,
+    datagram_class,
+    split_frames,
+)
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
@@ -430,13 +435,14 @@ class VehicleServer:
             if not imp.params.active and not len(imp.up):
                 self._handle_datagram(data, addr)
                 continue
-            cls = datagram_class(data)
-            if cls == "clock":  # SIM_STEP: lost or duplicated, never delayed
-                for _ in range(imp.up.clock_copies()):
-                    self._handle_datagram(data, addr)
-            else:
-                imp.up.offer(self.sim.t_s, (data, addr), cls)
-                self._deliver_up(self.sim.t_s)
+            for piece in split_frames(data):  # a setpoint sent with its SIM_STEP: apart
+                cls = datagram_class(piece)
+                if cls == "clock":  # SIM_STEP: lost or duplicated, never delayed
+                    for _ in range(imp.up.clock_copies()):
+                        self._handle_datagram(piece, addr)
+                else:
+                    imp.up.offer(self.sim.t_s, (piece, addr), cls)
+                    self._deliver_up(self.sim.t_s)
 
     def _handle_datagram(self, data: bytes, addr) -> None:
         try:

@@ -37,6 +37,13 @@ def fly_mission(
 ) -> None:
     """Fly the whole sequence; raises FlightAborted with a status on anything but success.
     ``replanner`` (``replanning.Replanner``): called once per mission tick after the command."""
+    try:
+        _fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
+    finally:  # what the last step's wait received, recorded (Session.drain_sink)
+        session.drain_sink()
+
+
+def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner) -> None:
     s, cfg, log = session, session.cfg, session.log
     preflight.run(s, say)
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
@@ -95,6 +102,13 @@ def fly_mission(
 def land_and_disarm(s: Session, *, wall_deadline: float | None = None) -> None:
     """LAND, wait for touch-down, disarm (or let the vehicle's auto-disarm do it), on the vehicle
     clock; ``wall_deadline`` (of the session's clock) bounds it in wall time too."""
+    try:
+        _land_and_disarm(s, wall_deadline=wall_deadline)
+    finally:  # the last step's records (Session.drain_sink)
+        s.drain_sink()
+
+
+def _land_and_disarm(s: Session, *, wall_deadline: float | None) -> None:
     cfg, log = s.cfg, s.log
 
     def until(cond, sim_timeout_s: float, what: str) -> None:

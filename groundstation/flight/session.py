@@ -120,6 +120,10 @@ class Session:
         self._step: tuple | None = None  # a started advance: (dt_s, target_s, sent wall or None)
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
+        # lockstep: the recording of what a step's wait received is deferred until the next
+        # SIM_STEP is out (drain_sink), so that the sink works while the vehicle steps
+        self._defer_sink = False
+        self._sink_pending: list[tuple] = []  # (sink method name, args), in call order
 
     # ---------------------------------------------------------------- receive
     def pump(self, timeout_s: float = 0.0) -> None:
@@ -142,7 +146,24 @@ class Session:
         return 0.0 if self.t_first_s is None else self.t_s - self.t_first_s
 
     def event(self, text: str) -> None:
-        self.sink.on_event(self.t_s, text)
+        self._to_sink("on_event", self.t_s, text)
+
+    def _to_sink(self, method: str, *args) -> None:
+        """Call the sink now, or (while a lockstep step's wait defers it) after the next SIM_STEP
+        has gone out; either way in the order of the calls."""
+        if self._defer_sink:
+            self._sink_pending.append((method, args))
+        else:
+            if self._sink_pending:
+                self.drain_sink()
+            getattr(self.sink, method)(*args)
+
+    def drain_sink(self) -> None:
+        """Hand the sink what was deferred (``finish_advance``), in order. ``start_advance`` does
+        it right after its SIM_STEP; the mission loop once more when it ends."""
+        pending, self._sink_pending = self._sink_pending, []
+        for method, args in pending:
+            getattr(self.sink, method)(*args)
 
     def _handle(self, rec) -> None:
         v = self.view
@@ -162,8 +183,8 @@ class Session:
                 v.heartbeat.armed,
                 v.heartbeat.custom_mode,
             ):
-                self.sink.on_event(
-                    t, f"mode {rec.mode_name}, {'armed' if rec.armed else 'disarmed'}"
+                self._to_sink(
+                    "on_event", t, f"mode {rec.mode_name}, {'armed' if rec.armed else 'disarmed'}"
                 )
             v.heartbeat = rec
         elif isinstance(rec, codec.GlobalPosition):
@@ -198,7 +219,7 @@ class Session:
         elif isinstance(rec, codec.ParamValue):
             v.params[rec.name] = rec.value
         self.estimator.on_record(rec, p_ned)
-        self.sink.on_record(t, rec, p_ned)
+        self._to_sink("on_record", t, rec, p_ned)
 
     def _keepalive(self) -> None:
         now = self.clock()
@@ -327,11 +348,22 @@ class Session:
                 self._handle(rec)
 
     def send_setpoint(self, t_s: float, v_ned_mps) -> int:
-        """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent."""
+        """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent.
+        In lockstep the frames wait for the step's SIM_STEP (``start_advance``) and go out with
+        it in one datagram: one send and one wake-up of the vehicle per step instead of two
+        (the vehicle handles them in the same order; over an impaired link it splits them)."""
         n = self.setpoint_copies()
+        hold = getattr(self.link, "hold_sends", None)
+        if hold is not None and self.cfg.pacing is Pacing.LOCKSTEP:
+            hold()
         for _ in range(n):
             self.link.send_velocity(t_s, v_ned_mps)
         return n
+
+    def _release_sends(self) -> None:
+        release = getattr(self.link, "release_sends", None)
+        if release is not None:
+            release()
 
     def setpoint_copies(self) -> int:
         """How many copies of each setpoint to send so that, at the datagram loss the vehicle's
@@ -384,7 +416,11 @@ class Session:
         the two processes overlap, and the same messages are handled in the same order."""
         if self._step is not None:  # left unfinished by an abort: its clock still counts
             self.finish_advance()
-        self.check_interrupt()
+        try:
+            self.check_interrupt()
+        except FlightAborted:  # a held setpoint still goes out, as it did before the step
+            self._release_sends()
+            raise
         target = self.t_s + dt_s
         now = None
         if self.cfg.pacing is Pacing.LOCKSTEP:
@@ -393,9 +429,13 @@ class Session:
             # executes a seq once and re-ACKs repeats, so a lost ACK never steps it twice.
             self._acks.pop(codec.Cmd.SIM_STEP, None)
             self._step_seq += 1
-            self.link.sim_step(dt_s, self._step_seq)
+            try:
+                self.link.sim_step(dt_s, self._step_seq)
+            finally:  # with the setpoint held before it, in one datagram
+                self._release_sends()
             now = self.clock()
             self._step_target_s = target
+            self.drain_sink()  # the last wait's records: recorded while the vehicle steps
         self._step = (dt_s, target, now)
 
     def finish_advance(self) -> None:
@@ -406,36 +446,14 @@ class Session:
             raise RuntimeError("finish_advance: no step started")
         (dt_s, target, sent_wall), self._step = self._step, None
         if self.cfg.pacing is Pacing.LOCKSTEP:
-            now = self.clock()
-            deadline = now + self.cfg.step_timeout_wall_s
-            resend_at = sent_wall + self.cfg.step_retry_wall_s
-            # what arrived while the caller worked is read before any resend is due
-            self.pump(0.0)
-            while codec.Cmd.SIM_STEP not in self._acks:
-                now = self.clock()
-                if now > deadline:
-                    self._step_target_s = None
-                    raise FlightAborted(
-                        FlightStatus.VEHICLE_LOST,
-                        "the vehicle did not acknowledge SIM_STEP within "
-                        f"{self.cfg.step_timeout_wall_s} s",
-                    )
-                if now >= resend_at:
-                    self.link.sim_step(dt_s, self._step_seq)
-                    self.log.lockstep_retries += 1
-                    resend_at = now + self.cfg.step_retry_wall_s
-                self.pump(min(0.05, self.cfg.step_retry_wall_s))
-            self._step_target_s = None
-            ack = self._acks.pop(codec.Cmd.SIM_STEP)
-            self.log.lockstep_steps += 1
-            if ack.result != codec.AckResult.ACCEPTED:
-                raise FlightAborted(
-                    FlightStatus.COMMAND_REJECTED,
-                    f"SIM_STEP rejected: {ack.result_name}"
-                    " (is the vehicle running with --clock lockstep?)",
-                )
-            self.t_s = target
-            self.pump(0.0)
+            self._defer_sink = True  # recorded after the next SIM_STEP (drain_sink)
+            try:
+                self._finish_lockstep(dt_s, target, sent_wall)
+            except BaseException:  # nothing received is lost to the recording
+                self._defer_sink = False
+                self.drain_sink()
+                raise
+            self._defer_sink = False
         else:
             # Wait for telemetry stamped at or after the target; never longer than the period
             # (scaled) plus slack, so a quiet link cannot stall the loop.
@@ -448,6 +466,38 @@ class Session:
                 self.t_s,
                 target if self.link.latest_t_s is None else max(target, self.link.latest_t_s),
             )
+
+    def _finish_lockstep(self, dt_s: float, target: float, sent_wall: float) -> None:
+        now = self.clock()
+        deadline = now + self.cfg.step_timeout_wall_s
+        resend_at = sent_wall + self.cfg.step_retry_wall_s
+        # what arrived while the caller worked is read before any resend is due
+        self.pump(0.0)
+        while codec.Cmd.SIM_STEP not in self._acks:
+            now = self.clock()
+            if now > deadline:
+                self._step_target_s = None
+                raise FlightAborted(
+                    FlightStatus.VEHICLE_LOST,
+                    "the vehicle did not acknowledge SIM_STEP within "
+                    f"{self.cfg.step_timeout_wall_s} s",
+                )
+            if now >= resend_at:
+                self.link.sim_step(dt_s, self._step_seq)
+                self.log.lockstep_retries += 1
+                resend_at = now + self.cfg.step_retry_wall_s
+            self.pump(min(0.05, self.cfg.step_retry_wall_s))
+        self._step_target_s = None
+        ack = self._acks.pop(codec.Cmd.SIM_STEP)
+        self.log.lockstep_steps += 1
+        if ack.result != codec.AckResult.ACCEPTED:
+            raise FlightAborted(
+                FlightStatus.COMMAND_REJECTED,
+                f"SIM_STEP rejected: {ack.result_name}"
+                " (is the vehicle running with --clock lockstep?)",
+            )
+        self.t_s = target
+        self.pump(0.0)
 
     def wait_until(
         self,

@@ -44,7 +44,7 @@ from mavlink_signing import (  # noqa: E402
 )
 
 from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
-from . import codec, sanity  # noqa: E402
+from . import codec, sanity, wire  # noqa: E402
 from .stats import LinkStats  # noqa: E402
 from .udp import UDP_RCVBUF_BYTES  # noqa: E402
 
@@ -122,10 +122,14 @@ class MavlinkLink:
         if self._udp:  # a burst of junk must not push the vehicle's datagrams out of the buffer
             with contextlib.suppress(OSError):
                 self._conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
+        self._held: _HeldFrames | None = None  # hold_sends
         self.verifier: SignatureVerifier | None = None
         self._hook: VerifyingHook | None = None
         self.signed_seen = 0  # signed frames from the vehicle while we have no key
         self._first_reject_wall_s: float | None = None
+        # clean unsigned datagrams are cut into frames without pymavlink's byte-stream parser
+        # (wire.py); with a key every frame goes through the verifier's pymavlink hook
+        self._frames = _frame_parser() if self._udp and signing_key is None else None
         if signing_key is not None:
             self.stats.signed = True
             self.verifier = SignatureVerifier(signing_key)
@@ -179,6 +183,10 @@ class MavlinkLink:
         if len(data) > MAX_DATAGRAM_BYTES:
             self.stats.dropped[OVERSIZED_DATAGRAM] += 1
             return []
+        if self._frames is not None:
+            msgs = self._frames.parse(data)
+            if msgs is not None:
+                return [(m, addr) for m in msgs]
         mav = self._conn.mav
         try:
             msgs = mav.parse_buffer(data) or []
@@ -214,7 +222,10 @@ class MavlinkLink:
                 return None
             # pymavlink's bookkeeping (sequence gaps -> mav_loss) for the vehicle's frames only,
             # so junk from elsewhere does not count as lost telemetry
-            self._conn.post_message(msg)
+            if isinstance(msg, wire.LightMessage):
+                self._count_sequence(msg)
+            else:
+                self._conn.post_message(msg)
         if self.verifier is None and _is_signed(msg):
             self.signed_seen += 1
         now = time.monotonic()
@@ -244,6 +255,22 @@ class MavlinkLink:
                 return None
             self.last_heartbeat_wall_s = now
         return rec
+
+    def _count_sequence(self, msg: wire.LightMessage) -> None:
+        """``mavfile.post_message``'s loss count for a frame parsed by ``wire`` (the same
+        ``last_seq`` and ``mav_loss``, so both paths count one sequence): a gap in a source's
+        sequence numbers is that many lost messages. (The rest of post_message keeps the latest
+        message of each type for pymavlink's own ``recv_match``, which this link does not use.)"""
+        conn = self._conn
+        src = (msg._src_system, msg._src_component)
+        if src == _RADIO_SOURCE:  # pymavlink: a SiK radio's own status, not the vehicle's
+            return
+        last = conn.last_seq.get(src, -1)
+        expected = (last + 1) % 256
+        if msg._seq != expected and last != -1:
+            conn.mav_loss += (msg._seq - expected) % 256
+        conn.last_seq[src] = msg._seq
+        conn.mav_count += 1
 
     def _lock_vehicle_addr(self, addr: tuple[str, int]) -> None:
         """From now on only this address speaks for the vehicle, and we send only to it."""
@@ -298,6 +325,25 @@ class MavlinkLink:
             )
 
     # ---------------------------------------------------------------- send
+    def hold_sends(self) -> None:
+        """Keep what is sent from now on (each frame packed, signed and numbered as it is sent)
+        until ``release_sends``, which sends it all in one datagram, frames in order: a lockstep
+        step's setpoint and its SIM_STEP as one. Any MAVLink parser reads a datagram as a byte
+        stream (pymavlink, ArduPilot); sim_vehicle over an impaired link splits it into its
+        frames first, so each still has its own fate. UDP only (elsewhere: sent at once)."""
+        if self._udp and self._held is None:
+            self._held = _HeldFrames()
+            self._conn.mav.file = self._held
+
+    def release_sends(self) -> None:
+        """Send what ``hold_sends`` kept, as one datagram (nothing if nothing was held)."""
+        held, self._held = self._held, None
+        if held is None:
+            return
+        self._conn.mav.file = self._conn
+        if held.frames:
+            self._conn.write(b"".join(held.frames))
+
     def _target(self) -> tuple[int, int]:
         return (self.vehicle_sysid or 1, self.vehicle_compid or 1)
 
@@ -385,6 +431,30 @@ class MavlinkLink:
             self._conn.close()
         except OSError:
             pass
+
+
+class _HeldFrames:
+    """Stands in for the connection as pymavlink's ``mav.file`` while sends are held."""
+
+    __slots__ = ("frames",)
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, buf) -> None:
+        self.frames.append(bytes(buf))
+
+
+_RADIO_SOURCE = (ord("3"), ord("D"))  # mavfile.post_message's radio_tuple
+_FRAME_PARSER: wire.FrameParser | None = None
+
+
+def _frame_parser() -> wire.FrameParser:
+    """One parser for the dialect (its tables are built once per process, ~1 ms)."""
+    global _FRAME_PARSER
+    if _FRAME_PARSER is None:
+        _FRAME_PARSER = wire.FrameParser(mavlink2.mavlink_map)
+    return _FRAME_PARSER
 
 
 def _is_signed(msg) -> bool:

@@ -52,17 +52,34 @@ REASONS = (
 
 
 def _finite(*xs) -> bool:
-    return all(math.isfinite(float(x)) for x in xs)
+    isfinite = math.isfinite
+    for x in xs:
+        if not isfinite(float(x)):
+            return False
+    return True
+
+
+def _floats(v) -> list[float]:
+    """Every element of ``v`` as a float (a decoded record's float64 vector: ``tolist``)."""
+    if type(v) is np.ndarray and v.dtype == np.float64:
+        return v.ravel().tolist()
+    return np.asarray(v, float).ravel().tolist()
 
 
 def _vec_ok(v, limit: float, reason: str, allow_nan: bool = False) -> str | None:
-    a = np.asarray(v, float)
-    if allow_nan and np.all(np.isnan(a)):
+    """What ``np.all(np.isnan(a))``, ``np.all(np.isfinite(a))`` and ``np.any(np.abs(a) > limit)``
+    say of ``a = np.asarray(v, float)``, on its elements as floats (a 3-vector: ~1 us instead of
+    ~8 us of numpy reductions, every position record)."""
+    xs = _floats(v)
+    if allow_nan and all(x != x for x in xs):
         return None
-    if not np.all(np.isfinite(a)):
-        return NON_FINITE
-    if np.any(np.abs(a) > limit):
-        return reason
+    isfinite = math.isfinite
+    for x in xs:
+        if not isfinite(x):
+            return NON_FINITE
+    for x in xs:
+        if abs(x) > limit:
+            return reason
     return None
 
 
