@@ -9,9 +9,9 @@ ArduPilot does not), so it can be cut at the frames' own lengths, each frame's C
 (~1.5 us per frame).
 
 Only clean datagrams take this path: every frame MAVLink 2, unsigned, no other incompat flag, a
-message whose fields are all scalars (no arrays, no strings), a good CRC, nothing before, between
-or after the frames. Anything else (junk, a cut frame, a signed frame, MAVLink 1, STATUSTEXT,
-PARAM_VALUE, ...) returns None and the caller parses the whole datagram with pymavlink as before,
+message of numbers (scalars or numeric arrays; no strings or byte arrays), a good CRC, nothing
+before, between or after the frames. Anything else (junk, a cut frame, a signed frame, MAVLink 1,
+STATUSTEXT, PARAM_VALUE, ...) returns None and the caller parses the whole datagram with pymavlink as before,
 so what is accepted, counted as bad or dropped does not change. The same payload bytes give the
 same field values as pymavlink's ``decode`` (zero-extended when MAVLink 2 trimmed trailing
 zeros, cut to the known length when a newer dialect sent extensions): tests/link/test_wire.py
@@ -72,21 +72,36 @@ class LightMessage:
         return f"{self._type} {{{fields}}}"
 
 
-def _light_class(name: str, msg_id: int, fieldnames: list[str], wire_names: list[str]) -> type:
-    """A LightMessage subclass whose ``_make(values, sysid, compid, seq)`` sets the fields from
-    the payload's unpacked values in wire order (one tuple assignment, like a dataclass's
-    generated ``__init__``)."""
+def _light_class(name: str, msg_id: int, mc) -> type:
+    """A LightMessage subclass for pymavlink message class ``mc`` whose ``_make(values, sysid,
+    compid, seq)`` sets the fields from the payload's unpacked values as pymavlink's ``decode``
+    does (field i from wire position ``orders[i]``; a numeric array as a list), in generated
+    code: for a message of scalars one tuple assignment, like a dataclass's ``__init__``."""
+    fieldnames = list(mc.fieldnames)
     cls = type(
         f"Light_{name}",
         (LightMessage,),
         {"__slots__": tuple(fieldnames), "_type": name, "_id": msg_id,
          "_fieldnames": tuple(fieldnames)},
     )  # fmt: skip
-    targets = ", ".join(f"m.{n}" for n in wire_names)
+    lengths, orders = list(mc.lengths), list(mc.orders)
+    if sum(lengths) == len(lengths):  # scalars: wire position j holds field i, orders[i] == j
+        wire = [""] * len(fieldnames)
+        for i, j in enumerate(orders):
+            wire[j] = fieldnames[i]
+        body = f"    {', '.join(f'm.{n}' for n in wire)}, = values\n"
+    else:  # pymavlink's decode: L = lengths[order], tip = sum(lengths[:order])
+        lines = []
+        for i, name_i in enumerate(fieldnames):
+            order = orders[i]
+            n, tip = lengths[order], sum(lengths[:order])
+            rhs = f"values[{tip}]" if n == 1 else f"list(values[{tip}:{tip + n}])"
+            lines.append(f"    m.{name_i} = {rhs}\n")
+        body = "".join(lines)
     src = (
         "def _make(values, sysid, compid, seq):\n"
         "    m = new(cls)\n"
-        f"    {targets}, = values\n"
+        f"{body}"
         "    m._src_system, m._src_component, m._seq = sysid, compid, seq\n"
         "    return m\n"
     )
@@ -107,14 +122,11 @@ class FrameParser:
 
     def _build(self, msg_id: int) -> tuple | None:
         mc = self._map.get(msg_id)
-        if mc is None or sum(mc.lengths) != len(mc.lengths) or "char" in mc.fieldtypes:
-            info = None  # unknown, or arrays and strings: pymavlink's decode
+        if mc is None or "s" in mc.unpacker.format:
+            info = None  # unknown, or strings and byte arrays (pymavlink strips their zeros)
         else:
             unpacker: struct.Struct = mc.unpacker
-            wire = [""] * len(mc.fieldnames)  # wire position j: fieldnames[i] with orders[i] == j
-            for i, j in enumerate(mc.orders):
-                wire[j] = mc.fieldnames[i]
-            light = _light_class(mc.msgname, msg_id, list(mc.fieldnames), wire)
+            light = _light_class(mc.msgname, msg_id, mc)
             info = (bytes((mc.crc_extra,)), unpacker.unpack, unpacker.size, light._make)
         self._info[msg_id] = info
         return info

@@ -29,12 +29,9 @@ _RANGES = {
 }
 
 
-def _scalar_classes():
-    return [
-        mc
-        for mc in mavlink2.mavlink_map.values()
-        if sum(mc.lengths) == len(mc.lengths) and "char" not in mc.fieldtypes
-    ]
+def _numeric_classes():
+    """Messages of numbers: scalars and numeric arrays (no strings, no byte arrays)."""
+    return [mc for mc in mavlink2.mavlink_map.values() if "s" not in mc.unpacker.format]
 
 
 def _random_value(rng: random.Random, ftype: str):
@@ -47,6 +44,14 @@ def _random_value(rng: random.Random, ftype: str):
     return rng.randint(lo, hi)
 
 
+def _value(rng: random.Random, mc, i: int):
+    """A random value of field i (a list for an array field)."""
+    n = mc.lengths[mc.orders[i]]
+    if n == 1:
+        return _random_value(rng, mc.fieldtypes[i])
+    return [_random_value(rng, mc.fieldtypes[i]) for _ in range(n)]
+
+
 def _pymavlink_parse(data: bytes):
     mav = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
     mav.robust_parsing = True
@@ -54,6 +59,8 @@ def _pymavlink_parse(data: bytes):
 
 
 def _same(a, b) -> bool:
+    if isinstance(a, list) and isinstance(b, list):  # a numeric array
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     if isinstance(a, float) and isinstance(b, float):
         return struct.pack("<d", a) == struct.pack("<d", b)  # NaN and -0.0 bit for bit
     return type(a) is type(b) and a == b
@@ -64,16 +71,18 @@ def _frames(rng: random.Random, classes, n: int, sysid: int = 1, compid: int = 1
     out = b""
     for _ in range(n):
         mc = rng.choice(classes)
-        msg = mc(*(_random_value(rng, t) for t in mc.fieldtypes))
+        msg = mc(*(_value(rng, mc, i) for i in range(len(mc.fieldnames))))
         out += msg.pack(sender)
         sender.seq = (sender.seq + 1) % 256
     return out
 
 
-def test_every_scalar_message_decodes_as_pymavlink_does():
+def test_every_numeric_message_decodes_as_pymavlink_does():
     rng = random.Random(14)
-    classes = _scalar_classes()
+    classes = _numeric_classes()
     assert len(classes) > 100
+    arrays = [mc.msgname for mc in classes if sum(mc.lengths) != len(mc.lengths)]
+    assert "HOME_POSITION" in arrays  # q: float[4]
     for mc in classes:  # each message alone, several times (random values, trimmed payloads)
         for _ in range(4):
             data = _frames(rng, [mc], 1)
@@ -90,7 +99,7 @@ def test_every_scalar_message_decodes_as_pymavlink_does():
 
 def test_datagrams_of_several_frames_keep_their_order():
     rng = random.Random(7)
-    classes = _scalar_classes()
+    classes = _numeric_classes()
     for _ in range(200):
         data = _frames(rng, classes, rng.randint(1, 8), sysid=rng.randint(1, 254))
         ours, theirs = PARSER.parse(data), _pymavlink_parse(data)
@@ -130,7 +139,7 @@ def test_anything_but_a_clean_datagram_is_left_to_pymavlink(mangle):
     assert PARSER.parse(mangle(good)) is None
 
 
-def test_messages_with_strings_or_arrays_are_left_to_pymavlink():
+def test_messages_with_strings_or_byte_arrays_are_left_to_pymavlink():
     sender = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
     text = sender.statustext_encode(6, b"hello").pack(sender)
     param = sender.param_value_encode(b"SIM_SPEEDUP", 1.0, 9, 10, 0).pack(sender)
