@@ -387,35 +387,34 @@ class VehicleServer:
 
     # ------------------------------------------------------------------ time advance
     def _tick_and_emit(self) -> None:
-        t0 = self.sim.t_s
-        self._deliver_up(t0)  # impaired link: what has reached the vehicle by now
-        self.sim.tick()
+        sim, boot = self.sim, self.boot
+        t0 = sim.t_s
+        if len(self.link_imp.up):
+            self._deliver_up(t0)  # impaired link: what has reached the vehicle by now
+        sim.tick()
         self._flush_texts()
-        for text in self.boot.events(t0, self.sim.t_s):
+        t1 = sim.t_s
+        for text in boot.events(t0, t1):
             self.statustext(SEV_INFO, text)
-            if text == READY_TEXT and not self.sim.autopilot.armed:  # ArduCopter's boot mode
-                self.sim.autopilot.set_mode(int(Mode.STABILIZE), self.sim.t_s, self.sim.state)
+            if text == READY_TEXT and not sim.autopilot.armed:  # ArduCopter's boot mode
+                sim.autopilot.set_mode(int(Mode.STABILIZE), t1, sim.state)
                 self._flush_texts()
-        if not self._home_announced and self.boot.origin_set(self.sim.t_s):
+        if not self._home_announced and boot.origin_set(t1):
             self._home_announced = True  # ArduPilot sends HOME_POSITION once home is set
             self._send_all(self.build(S.HOME_POSITION))
-        now = self.sim.t_us
+        now = sim.t_us
         gps_msg = None
         for link in list(self.links.values()):
             for m in link.streams.due(now):
                 msg = self.build(m)
                 if msg is not None:
                     self._send(link, msg)
-            if (
-                self.sim.new_fixes
-                and self.boot.gps_ok(self.sim.t_s)
-                and link.streams.gps_due(now, TICK_US)
-            ):
+            if sim.new_fixes and boot.gps_ok(t1) and link.streams.gps_due(now, TICK_US):
                 if gps_msg is None:
                     gps_msg = self.build(S.GPS_RAW_INT)
                 self._send(link, gps_msg)
         if len(self.link_imp.down):
-            self._flush_down(self.sim.t_s)
+            self._flush_down(t1)
 
     def advance_to(self, t_target_us: int) -> None:
         """Run physics ticks (emitting due streams) until sim time reaches t_target_us."""

@@ -14,6 +14,7 @@ from functools import cached_property
 import numpy as np
 
 FT_PER_M = 1.0 / 0.3048
+NORMALS_BLOCK = 200  # turbulence samples whose normals are drawn at once (2 s at 100 Hz)
 
 
 def _finite(obj: object, name: str, lo: float = -math.inf, hi: float = math.inf) -> None:
@@ -134,6 +135,20 @@ class DrydenTurbulence:
         self._xw = tuple(float(z) for z in rng.standard_normal(2))
         self._t_s: float | None = None
         self._to_cs: tuple[float, float, float] | None = None  # mean_from_deg, cos, sin of "to"
+        self._normals_block: list[float] = []  # drawn ahead (_normals)
+        self._normals_i = 0
+
+    def _normals(self) -> list[float]:
+        """The next 5 standard normals of the generator: drawn in blocks of NORMALS_BLOCK, which
+        gives the same numbers in the same order as ``standard_normal(5)`` per sample (a
+        Generator's normals are one sequence however they are requested; the generator is this
+        filter's alone, tests/sim_vehicle/test_vehicle_wind.py checks it)."""
+        i = self._normals_i
+        if i + 5 > len(self._normals_block):
+            self._normals_block = self._rng.standard_normal(NORMALS_BLOCK * 5).tolist()
+            i = 0
+        self._normals_i = i + 5
+        return self._normals_block[i : i + 5]
 
     @staticmethod
     def _first_order(x: float, r: float, n: float) -> float:
@@ -182,7 +197,7 @@ class DrydenTurbulence:
             if dt < 0:
                 raise ValueError(f"DrydenTurbulence.sample t_s={t_s!r}: went back from {self._t_s}")
             if dt > 0:
-                n0, n1, n2, n3, n4 = self._rng.standard_normal(5).tolist()
+                n0, n1, n2, n3, n4 = self._normals()
                 self._xu = self._first_order(self._xu, dt * airspeed / l_uv, n0)
                 self._xv = self._second_order(self._xv, dt * airspeed / l_uv, n1, n2)
                 self._xw = self._second_order(self._xw, dt * airspeed / l_w, n3, n4)

@@ -120,3 +120,15 @@ def test_combined_wind_lags_steady_changes_with_tc():
     cw.set_steady(SteadyWind(speed_mps=4.0, from_deg=180.0))  # from the south: towards north
     w = cw.sample(2.0, np.zeros(3))
     assert w[0] == pytest.approx(4.0 * (1.0 - math.exp(-1.0)), rel=1e-9)
+
+
+def test_dryden_normals_drawn_in_blocks_are_those_drawn_per_sample():
+    """The filter draws its normals NORMALS_BLOCK samples at a time: the same numbers, in the same
+    order, as one standard_normal(5) per sample (so the same wind digit for digit)."""
+    from sim_vehicle.wind import NORMALS_BLOCK
+
+    t = DrydenTurbulence(sigma_w_mps=0.5, rng=np.random.default_rng(3))
+    drawn = [t._normals() for _ in range(3 * NORMALS_BLOCK + 7)]
+    ref = np.random.default_rng(3)
+    ref.standard_normal(5)  # the stationary start: _xu, _xv, _xw (1 + 2 + 2)
+    assert drawn == [ref.standard_normal(5).tolist() for _ in range(len(drawn))]
