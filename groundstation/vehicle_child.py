@@ -11,6 +11,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .interrupts import deferred_interrupt
+
 if TYPE_CHECKING:
     from .frames import LocalFrame
     from .mission import Mission
@@ -105,7 +107,7 @@ class VehicleProcess:
             "--home", f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
             "--clock", clock,
             "--seed", str(m.wind.seed),
-            "--exit-with-parent",
+            "--exit-with-parent", "--parent-pid", str(os.getpid()),
         ]  # fmt: skip
         if clock == "speedup":
             self.cmd += ["--speedup", f"{speedup:g}"]
@@ -133,20 +135,30 @@ class VehicleProcess:
         return self.start()
 
     def start(self) -> VehicleProcess:
-        """Start the child (once: a child started early is only reaped on exit)."""
+        """Start the child (once: a child started early is only reaped on exit).
+
+        A Ctrl-C (SIGINT) that arrives while the child is being started is held until
+        ``self.proc`` is set, then the child is reaped and the interrupt raised: interrupted
+        inside ``Popen``, the child would run on with nothing left to reap it (in its own
+        session, nothing else signals it). So once this returns the caller owns a running
+        child, and if it raises there is none."""
         if self.proc is not None:
             return self
-        out = open(self.log_path, "w")  # noqa: SIM115 - handed to the child
-        # Its own session: a Ctrl-C in the terminal reaches the ground station, which lands it.
-        self.proc = subprocess.Popen(
-            self.cmd,
-            stdin=subprocess.DEVNULL,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-        )
-        out.close()
+        try:
+            with deferred_interrupt(), open(self.log_path, "w") as out:  # the child has a copy
+                # Its own session: a Ctrl-C in the terminal reaches the ground station, which
+                # lands it.
+                self.proc = subprocess.Popen(
+                    self.cmd,
+                    stdin=subprocess.DEVNULL,
+                    stdout=out,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                    env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                )
+        except KeyboardInterrupt:
+            self.exit_code = self.reap()
+            raise
         return self
 
     def __exit__(self, *exc) -> None:

@@ -91,6 +91,14 @@ def build_parser() -> argparse.ArgumentParser:
         "the ground (after its failsafe has landed it); `groundstation fly` starts its vehicle so",
     )
     p.add_argument(
+        "--parent-pid",
+        type=int,
+        metavar="PID",
+        help="with --exit-with-parent: the process to outlive no longer than that, named by its "
+        "starter (race-free: a parent gone before this process has started is still noticed); "
+        "default: the parent at start-up",
+    )
+    p.add_argument(
         "--streams",
         default="unasked",
         metavar="unasked|requested",
@@ -208,6 +216,7 @@ def _glue_values(argv: list[str], value_flags: frozenset[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    started_by = os.getppid()  # as early as can be (see parent_pid below)
     parser = build_parser()
     value_flags = frozenset(  # every flag that takes a value, from the parser itself
         opt for action in parser._actions if action.nargs != 0 for opt in action.option_strings
@@ -215,6 +224,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(
         _glue_values(list(sys.argv[1:] if argv is None else argv), value_flags)
     )
+    if args.parent_pid is not None and args.parent_pid <= 0:
+        print(f"sim-vehicle: error: --parent-pid {args.parent_pid}: expected a process id > 0",
+              file=sys.stderr)  # fmt: skip
+        return 2
     try:
         cfg = config_from_args(args)
     except ValueError as e:
@@ -246,7 +259,10 @@ def main(argv: list[str] | None = None) -> int:
         f"sim-vehicle: sysid {cfg.sysid} on udp {host}:{port} -> {outs}; clock {cfg.clock.value}",
         flush=True,
     )
-    parent_pid = os.getppid()
+    # The parent named by the starter when it can: read here, os.getppid() would already be the
+    # re-parented one (1) if the starter died during our start-up (about 0.2 s of imports), and
+    # the vehicle would then wait for its first SIM_STEP forever.
+    parent_pid = args.parent_pid if args.parent_pid is not None else started_by
 
     def _orphaned_and_safe() -> bool:
         """The parent is gone (we were re-parented) and the vehicle is disarmed on the ground."""

@@ -13,6 +13,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from flying import ROOT, fly_command, only_run, summary
 
 from groundstation.telemetry.replay import load
@@ -101,3 +102,42 @@ def test_ground_station_killed_the_vehicle_fails_safe_lands_and_exits(tmp_path):
     log = (only_run(tmp_path) / "vehicle.log").read_text()
     assert "realtime" in log.lower(), log  # the lockstep fallback was announced
     assert "land" in log.lower() and "disarm" in log.lower(), log
+
+
+
+def processes_tagged(tag: str) -> list[int]:
+    """Live processes whose environment holds ``FLY_TEST_TAG=tag``: a fly started with it and
+    the vehicle it started (which inherits its environment and runs in a session of its own, so
+    this finds it after fly is gone)."""
+    marker = f"FLY_TEST_TAG={tag}\0".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes()
+        except OSError:
+            continue
+        if marker in environ and _alive(int(entry.name)):
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.1, 0.2, 0.35, 0.5, 0.8, 1.5])
+def test_ctrl_c_at_any_moment_of_start_up_leaves_no_vehicle_behind(tmp_path, delay_s):
+    """fly starts its child vehicle before it plans: a Ctrl-C during the start, the planning or
+    the pre-flight ends fly with the child reaped (a sweep's stop sent one that CI caught left
+    running, waiting for its first SIM_STEP). The delays span the interpreter's start, the
+    child's Popen and the planning on this machine (`fly` starts planning 0.13-0.32 s in)."""
+    tag = f"{os.getpid()}-{delay_s}"
+    proc = subprocess.Popen(fly_command(tmp_path), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+                            env={**os.environ, "FLY_TEST_TAG": tag})  # fmt: skip
+    time.sleep(delay_s)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode in (130, -signal.SIGINT), out  # before Python's handler: killed by it
+    assert processes_tagged(tag) == [], f"a vehicle outlived fly: {out}"
+    for run_dir in tmp_path.iterdir():  # none, or a flight that started: interrupted, landed
+        s = summary(run_dir)
+        assert s["status"] == "interrupted" and s["vehicle_exit_code"] == 0, s

@@ -244,7 +244,8 @@ def _start_child(
     vehicle = VehicleProcess(mission, frame, port=sock.getsockname()[1], pacing=pacing,
                              speedup=speedup, log_path=run_dir / "vehicle.log",
                              signing_key_file=key_file)  # fmt: skip
-    boot.enter_context(vehicle)  # started now, reaped on exit
+    boot.push(vehicle)  # reaped on exit: registered before it starts, so no start goes unreaped
+    vehicle.start()
     return run_dir, sock, vehicle, flying
 
 
@@ -256,10 +257,15 @@ def run(args: argparse.Namespace) -> int:
         pacing, speedup = _pacing(args, say)
     except (MissionError, ValueError) as e:
         return fail(e)
-    # Anything that stops fly before the flight (a plan refused, a core's check, Ctrl-C while
-    # planning) unwinds ``boot``: the early child reaped, its run directory removed.
-    with contextlib.ExitStack() as boot:
-        child = None if args.connect else _start_child(boot, args, mission, pacing, speedup, key)
+    # One stack from the child's start to the recording's close, so that nothing that stops fly
+    # (a plan refused, a core's check, Ctrl-C at any point) leaves the child unreaped. It unwinds
+    # in this order: link closed, child reaped, its key file and socket closed, its run directory
+    # removed unless the flight started, then the recording closed with the child's exit code
+    # and the flight's outcome (replay reproduces every key of summary.json from it).
+    with contextlib.ExitStack() as stack:
+        close_recording: list = []  # the recording's close, once there is one: unwound last
+        stack.callback(lambda: close_recording and close_recording[0]())
+        child = None if args.connect else _start_child(stack, args, mission, pacing, speedup, key)
         try:
             t_plan = time.monotonic()
             plan = _plan(mission, args.plan)
@@ -308,31 +314,27 @@ def run(args: argparse.Namespace) -> int:
                                timestamp_file=args.signing_timestamp_file)  # fmt: skip
         except (LinkError, ValueError) as e:
             return fail(e)
+        stack.callback(link.close)  # before the child is reaped (unwound first)
         if child is not None:
-            flying[0] = True
-        flight = boot.pop_all()  # the child, its socket and key file: the flight's from now on
-    sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-    sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
-                          viewer=args.viewer, say=sink_say)  # fmt: skip
-    _log_scene(sink, mission, plan, args, n_ticks)
-    log = FlightLog()
-    session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
-    replanner = replanner_for(mission, plan, controller, session, pacing)
-    out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
+            flying[0] = True  # the run directory is the flight's from now on
 
-    def vehicle_rc():
-        return None if vehicle is None else vehicle.exit_code
+        sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+        sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
+                              viewer=args.viewer, say=sink_say)  # fmt: skip
+        log = FlightLog()
+        session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
+        out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
+        replanner = None
 
-    # Unwinds: link closed, child reaped, its key file removed, then the recording closed with
-    # the child's exit code and the flight's outcome (replay reproduces every key of
-    # summary.json from it).
-    with contextlib.ExitStack() as stack:
-        stack.callback(lambda: sink.close(link_stats=link.stats, status=out.status.value,
-                       reason=out.reason, wall_s=out.wall_s, sim_s=session.sim_elapsed_s,
-                       flight=_flight_facts(log, cfg, vehicle_rc(), replanner,
-                                            link.stats)))  # fmt: skip
-        stack.enter_context(flight)
-        stack.callback(link.close)
+        def vehicle_rc():
+            return None if vehicle is None else vehicle.exit_code
+
+        close_recording.append(lambda: sink.close(
+            link_stats=link.stats, status=out.status.value, reason=out.reason, wall_s=out.wall_s,
+            sim_s=session.sim_elapsed_s,
+            flight=_flight_facts(log, cfg, vehicle_rc(), replanner, link.stats)))  # fmt: skip
+        _log_scene(sink, mission, plan, args, n_ticks)
+        replanner = replanner_for(mission, plan, controller, session, pacing)
         # the controller's reference: a replan splices a new one in (flight.replanning)
         out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
                           n_ticks, run_dir=run_dir, say=say, replanner=replanner)  # fmt: skip
