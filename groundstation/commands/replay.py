@@ -86,22 +86,30 @@ def _serve(path: Path) -> int:
     except RuntimeError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    print(f"web viewer: {server.url}", flush=True)
-    print(
-        "(on 127.0.0.1 only: from another machine, forward both ports of the URL with ssh -L; "
-        "Ctrl-C stops)",
-        flush=True,
-    )
 
-    def _stop(*_):
-        raise KeyboardInterrupt
+    stopping: list[int] = []
 
+    def _stop(*_):  # the first SIGTERM stops the wait; any later one waits for the stop too
+        if not stopping:
+            stopping.append(1)
+            raise KeyboardInterrupt
+
+    # SIGTERM is handled from before the URL is printed (whoever reads the URL may stop us at
+    # once) until the viewer has been stopped (a SIGTERM then must not kill us with the viewer
+    # left running): CI saw exit -15 once under load.
     previous = signal.signal(signal.SIGTERM, _stop)
     try:
-        server.proc.wait()
+        print(f"web viewer: {server.url}", flush=True)
+        print(
+            "(on 127.0.0.1 only: from another machine, forward both ports of the URL with ssh -L; "
+            "Ctrl-C stops)",
+            flush=True,
+        )
+        rc = server.proc.wait()
+        print(f"error: the web viewer exited by itself (exit code {rc})", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        pass
+        return 0
     finally:
-        signal.signal(signal.SIGTERM, previous)
         server.stop()
-    return 0
+        signal.signal(signal.SIGTERM, previous)
