@@ -151,7 +151,10 @@ class FrameParser:
             if inf is None:
                 return None
             crc_extra, unpack, size, make = inf
-            if _crc(data[i + 1 : end - 2] + crc_extra, 0xFFFF) != data[end - 2] | data[end - 1] << 8:
+            if (
+                _crc(data[i + 1 : end - 2] + crc_extra, 0xFFFF)
+                != data[end - 2] | data[end - 1] << 8
+            ):
                 return None
             p0 = i + HEADER_LEN
             if ln >= size:

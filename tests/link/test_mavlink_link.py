@@ -128,3 +128,93 @@ def test_an_adopted_socket_keeps_what_arrived_before_the_link_and_is_the_links_p
         assert sock.fileno() == -1  # closed with the link
     finally:
         peer.close()
+
+
+def _frames_of(peer, msgs) -> bytes:
+    out = b""
+    for m in msgs:
+        out += m.pack(peer.mav)
+        peer.mav.seq = (peer.mav.seq + 1) % 256
+    return out
+
+
+def test_frame_parsed_and_pymavlink_parsed_datagrams_give_the_same_records_and_losses():
+    """The same datagrams through the frame parser (wire.py) and through pymavlink (a STATUSTEXT
+    in the datagram sends it there): the same records, and one sequence for the loss count."""
+    results = []
+    for with_text in (False, True):
+        link = MavlinkLink("udpin:127.0.0.1:0")
+        peer = mavutil.mavlink_connection(
+            f"udpout:127.0.0.1:{link.local_port}", source_system=1, source_component=1
+        )
+        try:
+            e = peer.mav
+            peer.write(_frames_of(peer, [e.heartbeat_encode(2, 3, 81, 4, 4, 3)]))
+            for k in range(20):
+                msgs = [
+                    e.global_position_int_encode(1000 + 100 * k, -353587547, 1491652300,
+                                                 684020, 100000, 12, -45, 6, 9000),
+                    e.gps_raw_int_encode((1000 + 100 * k) * 1000, 3, -353587547, 1491652300,
+                                         684020, 100, 150, 223, 9000, 10, 0, 0, 0, 0, 0, 0),
+                    e.home_position_encode(-353587547, 1491652300, 584020, 0, 0, 0,
+                                           [1, 0, 0, 0], 0, 0, 0, 0),
+                    e.command_ack_encode(31010, 0, 0, k + 1, 255, 190),
+                ]  # fmt: skip
+                if with_text:
+                    msgs.append(e.statustext_encode(6, b"hello"))
+                if k == 10:
+                    peer.mav.seq = (peer.mav.seq + 3) % 256  # three frames lost
+                peer.write(_frames_of(peer, msgs))
+            recs = poll_until(link, 1 + 20 * len(msgs))
+            through_pymavlink = link._conn.mav.total_packets_received
+            assert (through_pymavlink > 0) == with_text, through_pymavlink  # which path it took
+            results.append(([r for r in recs if not isinstance(r, codec.StatusText)],
+                            link.stats.lost))  # fmt: skip
+        finally:
+            link.close()
+            peer.close()
+    (fast, lost_fast), (slow, lost_slow) = results
+    assert len(fast) == 1 + 20 * 4
+    assert [_bits(r) for r in fast] == [_bits(r) for r in slow]
+    assert lost_fast == lost_slow == 3
+
+
+def _bits(rec) -> tuple:
+    """A record's type and fields, arrays as their bytes (equal means the same digits)."""
+    import dataclasses
+
+    import numpy as np
+
+    return (type(rec).__name__,) + tuple(
+        v.tobytes() if isinstance(v, np.ndarray) else v for v in dataclasses.asdict(rec).values()
+    )
+
+
+def test_held_sends_go_out_as_one_datagram_in_order(pair):
+    """A lockstep step's setpoint and SIM_STEP: one datagram, the frames in the order sent."""
+    import socket
+
+    link, _ = pair
+    vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    vehicle.bind(("127.0.0.1", 0))
+    vehicle.settimeout(2.0)
+    try:
+        hb = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
+        vehicle.sendto(hb.heartbeat_encode(2, 3, 81, 4, 4, 3).pack(hb),
+                       ("127.0.0.1", link.local_port))  # fmt: skip
+        assert [type(r).__name__ for r in poll_until(link, 1)] == ["Heartbeat"]
+        link.hold_sends()
+        link.send_velocity(12.3, [1.0, 2.0, 0.5])
+        link.sim_step(0.1, 7)
+        link.release_sends()
+        data, _ = vehicle.recvfrom(65535)
+        rx = mav2.MAVLink(None)
+        msgs = rx.parse_buffer(data)
+        assert [m.get_type() for m in msgs] == ["SET_POSITION_TARGET_LOCAL_NED", "COMMAND_LONG"]
+        assert msgs[1].command == codec.SIM_STEP_COMMAND and msgs[1].param2 == 7
+        assert msgs[1].get_seq() == (msgs[0].get_seq() + 1) % 256
+        link.sim_step(0.1, 8)  # not held: at once, alone
+        data, _ = vehicle.recvfrom(65535)
+        assert [m.get_type() for m in rx.parse_buffer(data)] == ["COMMAND_LONG"]
+    finally:
+        vehicle.close()

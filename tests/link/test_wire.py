@@ -113,7 +113,9 @@ def test_a_newer_dialects_longer_payload_is_cut_to_the_known_fields():
     mc = mavlink2.MAVLink_command_ack_message
     sender = mavlink2.MAVLink(None, srcSystem=1, srcComponent=1)
     payload = mc(31010, 0, 7, 123, 255, 190).pack(sender)[10:-2] + b"\x01\x02\x03"
-    header = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, 5, 1, 1, mc.id & 0xFFFF, mc.id >> 16)
+    header = struct.pack(
+        "<BBBBBBBHB", 0xFD, len(payload), 0, 0, 5, 1, 1, mc.id & 0xFFFF, mc.id >> 16
+    )
     crc = mavlink2.x25crc(header[1:] + payload + bytes((mc.crc_extra,))).crc
     data = header + payload + struct.pack("<H", crc)
     (a,), (b,) = PARSER.parse(data), _pymavlink_parse(data)

@@ -199,3 +199,30 @@ def test_an_impaired_vehicle_loses_about_the_share_of_telemetry_it_is_set_to():
     line = [ln for ln in out.decode().splitlines() if "link: setpoints received" in ln][-1]
     m = re.search(r"steps executed (\d+), repeats re-ACKed (\d+), last seq (\d+)", line)
     assert m is not None and int(m.group(1)) == 40 == int(m.group(3)), line
+
+
+def test_a_datagram_of_several_frames_is_split_into_its_frames():
+    """The ground station sends a step's setpoint and SIM_STEP in one datagram; over an impaired
+    link each frame gets its own fate as when it came alone (the clock class for the SIM_STEP)."""
+    import os
+
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+    from sim_vehicle.impairment import datagram_class, split_frames
+
+    gcs = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    sp = gcs.set_position_target_local_ned_encode(
+        100, 1, 1, 1, 3527, 0, 0, 0, 1.0, 2.0, 0.0, 0, 0, 0, 0, 0
+    ).pack(gcs)
+    step = gcs.command_long_encode(1, 1, 31010, 0, 0.1, 7, 0, 0, 0, 0, 0).pack(gcs)
+    pieces = split_frames(sp + step)
+    assert pieces == [sp, step]
+    assert [datagram_class(p) for p in pieces] == [84, "clock"]
+    assert split_frames(step) == [step]  # one frame: as it came
+    assert split_frames(sp + step[:-1]) == [sp + step[:-1]]  # a cut frame: one datagram
+    assert split_frames(b"\x00junk" + sp) == [b"\x00junk" + sp]
+    signer = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
+    signer.signing.secret_key, signer.signing.sign_outgoing = bytes(32), True
+    signed = signer.command_long_encode(1, 1, 31010, 0, 0.1, 8, 0, 0, 0, 0, 0).pack(signer)
+    assert split_frames(sp + signed) == [sp, signed]  # the signature's 13 bytes included
