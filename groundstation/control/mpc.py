@@ -472,11 +472,18 @@ class MpcController:
         # Hot path: one input buffer [x_hat; ref (row-major); d] and one matrix per product.
         nref = 4 * (n + 1)
         self._ref_shape = (n + 1, 4)
+        # [x_hat; d; 1; ref]: the constant 1 carries the shortcut's constant terms, and what
+        # the bounds and the outputs depend on comes first (the shortcut's b_lead)
         self._sl_x = slice(0, self._nx)
-        self._sl_ref = slice(self._nx, self._nx + nref)
-        self._sl_d = slice(self._nx + nref, self._nx + nref + 2)
-        self._buf = np.zeros(self._nx + nref + 2)
-        self._grad = np.ascontiguousarray(np.hstack([form.lin_x, -form.lin_ref, form.lin_d]))
+        self._sl_d = slice(self._nx, self._nx + 2)
+        self._one = self._nx + 2
+        self._sl_ref = slice(self._nx + 3, self._nx + 3 + nref)
+        self._buf = np.zeros(self._nx + 3 + nref)
+        self._buf[self._one] = 1.0
+        self._ref_view = self._buf[self._sl_ref].reshape(self._ref_shape)  # writes into buf
+        self._grad = np.ascontiguousarray(
+            np.hstack([form.lin_x, form.lin_d, np.zeros((2 * n, 1)), -form.lin_ref])
+        )
         # exact check on the commands V: facet values = check_matrix (D V - E0 v_prev) + ...
         e0 = np.zeros((2 * n, 2))
         e0[0:2] = np.eye(2)
@@ -502,13 +509,35 @@ class MpcController:
         self._use_guess = config.shortcut == "active_set"
         if config.shortcut != "off":
             corrections = config.active_set_corrections if self._use_guess else 0
+            lead = self._one + 1
+            # the bounds' centre moves with the input: the first dv facets with v_prev, the
+            # lag model's demand rows with the state and the wind
+            center = np.zeros((self._n_rows, lead))
+            center[self._dv_rows, self._c0 : self._c0 + 2] = cons.accel_normals
+            if self._acc is not None:
+                center[self._acc_rows, : self._nx] = -self._acc.c_z
+                center[self._acc_rows, self._sl_d] = -self._acc.c_w
+            # the outputs [dV; Q] = _out @ [x_hat; V; d], as functions of V and the input
+            n_out = self._out.shape[0]
+            output_b = np.zeros((n_out, lead))
+            output_b[:, self._sl_x] = self._out[:, : self._nx]
+            output_b[:, self._sl_d] = self._out[:, self._nx + 2 * n :]
             self._shortcut = ActiveSetShortcut(
                 2.0 * form.hessian,
                 a.toarray(),
                 self._grad,
                 corrections,
                 row_shift=self._shift_y if config.warm_start_shift else None,
+                l0=self._l,
+                u0=self._u,
+                center=center,
+                one=self._one,
+                output=self._out[:, self._nx : self._nx + 2 * n],
+                output_b=output_b,
             )
+            out = self._shortcut.out_slice
+            self._sc_plan = slice(out.start, out.start + 2 * n)
+            self._sc_pred = slice(out.start + 2 * n, out.stop)
         self._guess: np.ndarray | None = None  # the last solution's active bounds, shifted
         self._pending_warm = None  # a certified solution OSQP has not been warm-started from
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
@@ -597,7 +626,7 @@ class MpcController:
             if ref_window.shape != self._ref_shape or x_hat.shape != (self._nx,):
                 raise ValueError
             buf[self._sl_x] = x_hat
-            buf[self._sl_ref] = ref_window.reshape(-1)
+            self._ref_view[...] = ref_window
             if disturbance_mps is None:
                 buf[self._sl_d] = 0.0
                 d = None
@@ -613,6 +642,29 @@ class MpcController:
         if total - total != 0.0:  # NaN or inf somewhere in the input
             x = np.array(x_hat, dtype=float)
             return self._braking(x, None if d is None or not np.isfinite(d).all() else d)
+        if self._shortcut is not None:
+            cert = self._shortcut.solve(buf, self._guess)
+            if cert is not None:
+                # The certificate holds every row within [l, u]: the polygons tightened by the
+                # margins (3.7 mm/s by default, >> its 1e-9 on the active rows), so the exact
+                # polygon check below (for OSQP's answers) holds too; a test re-checks it.
+                full = cert.full
+                plan = full[self._sc_plan].reshape(-1, 2)
+                dv0 = plan[0].copy()
+                c0 = self._c0
+                sol = MpcSolution(
+                    SolveStatus.SOLVED,
+                    dv0,
+                    buf[c0 : c0 + 2] + dv0,
+                    plan,
+                    full[self._sc_pred].reshape(-1, self._nx),
+                    0.0,
+                    0,
+                    False,
+                    "active_set" if cert.bounds.size else "unconstrained",
+                )
+                self._remember_certified(cert)
+                return sol
         x = buf[self._sl_x].copy()
         c0 = self._c0
         v_prev = x[c0 : c0 + 2]
@@ -625,19 +677,6 @@ class MpcController:
                 c += self._acc.c_w @ d
             self._l[self._acc_rows] = -self._acc.bound - c
             self._u[self._acc_rows] = self._acc.bound - c
-        if self._shortcut is not None:
-            shortcut = self._shortcut
-            cert = shortcut.solve(shortcut.unconstrained(buf), self._l, self._u, self._guess)
-            if cert is not None:
-                # The certificate holds every row within [l, u]: the polygons tightened by the
-                # margins (3.7 mm/s by default, >> its 1e-9 on the active rows), so the exact
-                # polygon check below (for OSQP's answers) holds too; a test re-checks it.
-                path = "active_set" if cert.active else "unconstrained"
-                sol = self._commands_solution(
-                    x, cert.v, v_prev, None, SolveStatus.SOLVED, 0.0, 0, path
-                )
-                self._remember_certified(cert)
-                return sol
         np.dot(self._grad, buf, out=self._q)
         self._warm_start_pending()
         try:
