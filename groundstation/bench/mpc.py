@@ -10,7 +10,9 @@ warm-started OSQP solve, constraint check, extraction of the command and the pre
 the wall clock and on the thread's CPU clock (the machine is shared: wall-clock tails include
 preemption by other processes, the CPU clock does not), and, on the same state, the naive
 baseline: build the condensed QP and its constraints from scratch, set up OSQP, solve, extract
-(same settings, R3 reused). Times in microseconds. ``fallbacks`` counts steps whose command is
+(same settings, R3 reused), timed after the loop on the recorded states (``--naive-interleaved``:
+inside the loop, between the steps, as before issue 14; its milliseconds of QP building evict
+the caches, and every timed step after it then runs cold: 3-4x slower, see docs/control.md). Times in microseconds. ``fallbacks`` counts steps whose command is
 not a converged solution (``early_stops`` of them: a feasible iterate at the iteration or time
 limit); ``tracking_rmse_m`` is the true position against the reference.
 
@@ -60,6 +62,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--naive-every", type=int, default=1, help="time the naive baseline every K-th step"
+    )
+    parser.add_argument(
+        "--naive-interleaved",
+        action="store_true",
+        help="time the naive baseline inside the loop, between the controller's steps (before "
+        "issue 14: its ms of QP building evicts the caches, which then slows every timed step "
+        "3-4x); default: after the loop, on the same recorded states",
     )
     parser.add_argument(
         "--model",
@@ -122,6 +131,8 @@ def _row(horizon: int, args, ref, wind) -> dict:
     fallbacks = early = 0
     shortcut_obj = controller._shortcut
     evals_per_step: list[int] = []
+    interleaved = bool(getattr(args, "naive_interleaved", False))
+    naive_states: list[tuple] = []
     for k in range(ref.n_samples - 1):
         if lag:
             x_hat = np.concatenate([p, v, v_cmd])
@@ -156,12 +167,19 @@ def _row(horizon: int, args, ref, wind) -> dict:
         closed_cpu_us.append((c3 - c2) * 1e-3)
         del v_closed
         if k % args.naive_every == 0 and not lag:
-            t2 = time.perf_counter_ns()
-            _naive_step(config, controller.r3, x_hat, window, d)
-            naive_us.append((time.perf_counter_ns() - t2) * 1e-3)
+            if interleaved:
+                t2 = time.perf_counter_ns()
+                _naive_step(config, controller.r3, x_hat, window, d)
+                naive_us.append((time.perf_counter_ns() - t2) * 1e-3)
+            else:
+                naive_states.append((x_hat, window, d))
         v_cmd = sol.v_cmd_mps
         p, v = vehicle.step(p, v, v_cmd, wind[k], config.dt_s)
         err.append(float(np.linalg.norm(p - ref.p_m[k + 1])))
+    for x_hat, window, d in naive_states:  # the baseline on the same states, after the loop
+        t2 = time.perf_counter_ns()
+        _naive_step(config, controller.r3, x_hat, window, d)
+        naive_us.append((time.perf_counter_ns() - t2) * 1e-3)
     wall, cpu, naive = np.array(wall_us), np.array(cpu_us), np.array(naive_us)
     outside = wall - np.array(osqp_us)  # everything but OSQP's own solve: the Python around it
     closed, closed_cpu = np.array(closed_us), np.array(closed_cpu_us)
@@ -169,6 +187,7 @@ def _row(horizon: int, args, ref, wind) -> dict:
     return {
         "horizon": horizon,
         "shortcut": shortcut,
+        "naive_interleaved": interleaved,
         "median_us": float(np.median(wall)),
         "p99_us": float(np.percentile(wall, 99)),
         "cpu_median_us": float(np.median(cpu)),
@@ -195,7 +214,9 @@ def _row(horizon: int, args, ref, wind) -> dict:
         "tracking_rmse_m": float(np.sqrt(np.mean(np.square(err)))),
         # load-insensitive: working sets the shortcut evaluated per step (1 + corrections on a
         # certified step; 0 for an unconstrained one), and how many were dependent
-        "shortcut_evaluations_mean": float(shortcut_obj.evaluations / steps) if shortcut_obj else 0.0,
+        "shortcut_evaluations_mean": float(shortcut_obj.evaluations / steps)
+        if shortcut_obj
+        else 0.0,
         "shortcut_evaluations_max": int(max(evals_per_step, default=0)),
         "shortcut_dependent_sets": int(shortcut_obj.dependent) if shortcut_obj else 0,
     }

@@ -270,7 +270,7 @@ class ActiveSetShortcut:
             e.put(self.opposite.take(work), -1.0)  # not candidates to add
             add = self._violated(e)
             previous = (work, lam, e, add)
-            i = int(np.argmin(lam * self.inv_norms2[work]))
+            i = int((lam * self.inv_norms2.take(work)).argmin())
             if lam[i] < 0.0:  # drop the most wrong-signed bound only (per unit norm)
                 work = np.concatenate((work[:i], work[i + 1 :], add))
             else:
@@ -280,19 +280,27 @@ class ActiveSetShortcut:
 
     def _violated(self, e: np.ndarray) -> np.ndarray:
         """The violated bounds (``e > 0``), at most one per group of rows on the same commands
-        (the most violated per unit row norm): a 2-vector command can hold at most two facets,
-        and the unconstrained optimum far outside a 16-gon violates several at once, which
-        would make the working set dependent."""
+        (the most violated per unit row norm; ties: the lowest index), ordered by group: a
+        2-vector command can hold at most two facets, and the unconstrained optimum far outside
+        a 16-gon violates several at once, which would make the working set dependent."""
         cand = (e > 0.0).nonzero()[0]
         if cand.size <= 1:
             return cand
-        groups = self.groups2[cand]
-        order = np.lexsort((-(e[cand] * self.inv_norms2[cand]), groups))
-        ordered = groups[order]
-        first = np.empty(ordered.size, dtype=bool)
-        first[0] = True
-        np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
-        return cand[order[first]]
+        if cand.size > 32:  # vectorised (a far-off unconstrained optimum)
+            groups = self.groups2[cand]
+            order = np.lexsort((-(e[cand] * self.inv_norms2[cand]), groups))
+            ordered = groups[order]
+            first = np.empty(ordered.size, dtype=bool)
+            first[0] = True
+            np.not_equal(ordered[1:], ordered[:-1], out=first[1:])
+            return cand[order[first]]
+        best: dict[int, tuple[float, int]] = {}  # group -> (score, bound): a few candidates
+        scores = (e.take(cand) * self.inv_norms2.take(cand)).tolist()
+        for j, g, sc in zip(cand.tolist(), self.groups2.take(cand).tolist(), scores, strict=True):
+            held = best.get(g)
+            if held is None or sc > held[0]:
+                best[g] = (sc, j)
+        return np.array([best[g][1] for g in sorted(best)], dtype=np.intp)
 
     def _replace_dependent(self, work, lam, e, add) -> np.ndarray | None:
         """A working set after a dependent one: from the last independent ``work`` (multipliers
