@@ -24,7 +24,7 @@ from scipy.linalg.lapack import dposv as _dposv
 
 from .config import EkfConfig
 from .linear import linear_model
-from .measurement import GeodeticOrigin, H_position, R, geodetic_to_z, h_position, velocity_rows
+from .measurement import GeodeticOrigin, R, linearised_fix, measured_z
 from .process import propagate
 from .state import N_STATE, change_command, wind_from_state
 
@@ -43,9 +43,11 @@ class UpdateStatus(Enum):
     STALE = "stale"  # older than the history window: dropped
 
 
-@dataclass(frozen=True, kw_only=True)
-class UpdateResult:
-    """Outcome of one measurement. ``nis`` is y^T S^-1 y (NaN when no innovation was formed)."""
+class UpdateResult(NamedTuple):
+    """Outcome of one measurement. ``nis`` is y^T S^-1 y (NaN when no innovation was formed).
+
+    Immutable; a NamedTuple (issue 14: about half the construction cost of a frozen dataclass,
+    one per fix)."""
 
     t_s: float
     status: UpdateStatus
@@ -144,13 +146,7 @@ class _Fix(NamedTuple):
     R: np.ndarray
 
 
-_VELOCITY_ROWS = {n: velocity_rows(n) for n in (0, 2, 3)}
 _F64 = np.dtype(float)
-# H of a fix with 0, 2 or 3 velocity components: the velocity rows, zero position rows
-_H_TEMPLATE = {
-    3 + n: np.vstack([np.zeros((3, N_STATE)), rows]) for n, rows in _VELOCITY_ROWS.items()
-}
-_VELOCITY_STATE = {3: np.zeros(0, np.intp), 5: np.array([2, 3]), 6: np.array([2, 3, 9])}
 
 
 class LeanKalman:
@@ -226,7 +222,7 @@ def _finite(name: str, value) -> float:
 
 def _vector(name: str, value, sizes: tuple[int, ...]) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype == _F64 and value.ndim == 1:
-        if value.size in sizes and math.isfinite(np.add.reduce(value)):  # the common case
+        if value.size in sizes and math.isfinite(sum(value.tolist())):  # the common case
             return value
     arr = np.asarray(value, dtype=float)
     if arr.ndim != 1 or arr.size not in sizes or not math.isfinite(arr.sum()):
@@ -354,8 +350,7 @@ class DriftEkf:
             if sigma_h <= 0.0:
                 raise ValueError(f"eph_m = {eph_m!r}: expected a 1-sigma > 0 in metres")
         geo_rad = (math.radians(lat), math.radians(lon), alt)
-        z_pos = geodetic_to_z(*geo_rad, self._origin)
-        z = z_pos if vel is None else np.concatenate([z_pos, vel])
+        z = measured_z(geo_rad, self._origin, vel)
         r = self._r_cache.get((sigma_h, n_vel))
         if r is None:
             r = R(sigma_h, self._cfg.gps_vertical_sigma_m, self._cfg.gps_velocity_sigma_mps, n_vel)
@@ -500,10 +495,9 @@ class DriftEkf:
 
     def _prune(self) -> None:
         horizon = self._state.t_s - self._cfg.history_s
-        n = 0
-        while n < len(self._events) - 1 and self._events[n].t_s < horizon:
-            n += 1
-        if n:
+        # the events before the horizon (the times are sorted), keeping at least one
+        n = min(bisect.bisect_left(self._times, horizon), len(self._events) - 1)
+        if n > 0:
             self._base = self._events[n - 1].after
             for ev in self._events[:n]:
                 if ev.kind == "fix":
@@ -544,12 +538,7 @@ class DriftEkf:
             return self._initialise(s, event, fix, gate)
         # snapshots are never modified in place: every step makes new arrays
         x_prior, p_prior = self._predict(s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
-        z_pos, geo = h_position(x_prior, self._origin, seed_geo=fix.geo_rad)
-        h_mat = _H_TEMPLATE[dof].copy()  # the velocity rows; position columns filled below
-        H_position(geo, self._origin, out=h_mat[:3])
-        z_pred = np.empty(dof)
-        z_pred[:3] = z_pos
-        z_pred[3:] = x_prior[_VELOCITY_STATE[dof]]
+        z_pred, h_mat = linearised_fix(x_prior, self._origin, fix.geo_rad, dof - 3)
         x_post, p_post, nis = self._kernel.update(x_prior, p_prior, fix.z, h_mat, z_pred, fix.R)
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
@@ -557,7 +546,9 @@ class DriftEkf:
             return s.gated_at(event.t_s, x_prior, p_prior), UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
-        new = s.fused_at(event.t_s, x_post, 0.5 * (p_post + p_post.T), s.n_fixes + 1, nis)
+        np.add(p_post, p_post.T, out=p_post)  # symmetrised in place (p_post is new)
+        p_post *= 0.5
+        new = s.fused_at(event.t_s, x_post, p_post, s.n_fixes + 1, nis)
         return new, UpdateResult(
             t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
         )

@@ -58,6 +58,59 @@ def geodetic_to_z(
     )
 
 
+def _z_floats(
+    lat_rad: float, lon_rad: float, alt_m: float, origin: GeodeticOrigin
+) -> tuple[float, float, float]:
+    """geodetic_to_z on floats."""
+    return (
+        (lat_rad - origin.lat_rad) * origin.scale_lat_m_per_rad,
+        _wrap_pi(lon_rad - origin.lon_rad) * origin.scale_lon_m_per_rad,
+        alt_m,
+    )
+
+
+def measured_z(
+    geo_rad: tuple[float, float, float], origin: GeodeticOrigin, v_ned_mps: np.ndarray | None
+) -> np.ndarray:
+    """The measurement vector of a fix: ``geodetic_to_z`` then the velocity (one array)."""
+    z = _z_floats(*geo_rad, origin)
+    if v_ned_mps is None:
+        return np.array(z)
+    return np.array([*z, *v_ned_mps.tolist()])
+
+
+# H of a fix with 0, 2 or 3 velocity components: the velocity rows (state columns 2, 3, 9),
+# zero position rows (filled per fix)
+_H_TEMPLATE = {
+    n: np.vstack([np.zeros((3, N_STATE)), np.eye(N_STATE)[[2, 3, 9][:n]]]) for n in (0, 2, 3)
+}
+
+
+def linearised_fix(
+    x: np.ndarray,
+    origin: GeodeticOrigin,
+    seed_geo: tuple[float, float, float],
+    n_velocity: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(h(x), H(x)) of a fix with ``n_velocity`` (0, 2, 3) velocity components, on floats:
+    the same numbers as ``h_position``, ``H_position`` and ``velocity_rows`` (the Newton from
+    ``seed_geo``, the Jacobian at h's own point; tested equal), with two arrays per fix."""
+    xs = x.tolist()
+    geo = origin.to_geodetic_near_rad((xs[0], xs[1], xs[8]), seed_geo)
+    z = _z_floats(*geo, origin)
+    j = origin._jacobian_floats(*geo)
+    s_lat, s_lon = origin.scale_lat_m_per_rad, origin.scale_lon_m_per_rad
+    h = _H_TEMPLATE[n_velocity].copy()
+    h[0, 0], h[0, 1], h[0, 8] = j[0] * s_lat, j[1] * s_lat, j[2] * s_lat  # p_n, p_e, p_d
+    h[1, 0], h[1, 1], h[1, 8] = j[3] * s_lon, j[4] * s_lon, j[5] * s_lon
+    h[2, 0], h[2, 1], h[2, 8] = j[6], j[7], j[8]
+    if n_velocity == 0:
+        return np.array(z), h
+    if n_velocity == 2:
+        return np.array([*z, xs[2], xs[3]]), h
+    return np.array([*z, xs[2], xs[3], xs[9]]), h
+
+
 def h_position(
     x: np.ndarray,
     origin: GeodeticOrigin,

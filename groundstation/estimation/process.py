@@ -7,9 +7,11 @@ ends of the interval, else the clipped flow (``clipped``); the vertical channel 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .clipped import clipped_flow, is_saturated
+from .clipped import clipped_flow
 from .config import EkfConfig
 from .linear import linear_model
 from .vertical import vertical_flow
@@ -38,7 +40,13 @@ def propagate(
         linear = linear_model(dt_s, cfg)
     f_lin, b_lin, q_lin = linear
     x_lin = f_lin @ x + b_lin @ c
-    clipped = is_saturated(x[2:4], c, cfg) or is_saturated(x_lin[2:4], c, cfg)
+    # is_saturated at both ends, on floats (the same arithmetic)
+    c_n, c_e = c.tolist()
+    kp, a_max = cfg.velocity_gain_per_s, cfg.accel_max_mps2
+    clipped = (
+        kp * math.hypot(c_n - x.item(2), c_e - x.item(3)) > a_max
+        or kp * math.hypot(c_n - x_lin.item(2), c_e - x_lin.item(3)) > a_max
+    )
     if not clipped and v_cmd_d_mps is None:
         return x_lin, f_lin, q_lin
     f_full, q_full = f_lin.copy(), q_lin.copy()
