@@ -26,3 +26,18 @@ def test_bench_flies_the_lag_model_too():
     (row,) = bench_mpc.run(args)
     assert row["median_us"] > 0.0 and row["steps"] == 60
     assert row["naive_median_us"] != row["naive_median_us"]  # NaN: no naive baseline for lag
+
+
+def test_the_naive_baseline_is_timed_after_the_loop_unless_interleaved():
+    """Issue 14: the naive rebuild (ms of QP building) evicts the caches; it is timed on the
+    recorded states after the loop by default, between the steps with --naive-interleaved.
+    Both time it on the same states, and the loop itself is the same (same RMSE)."""
+    parser = argparse.ArgumentParser()
+    bench_mpc.add_arguments(parser)
+    base = ["--horizons", "5", "--duration-s", "6", "--naive-every", "3"]
+    after = bench_mpc.run(parser.parse_args(base))[0]
+    inside = bench_mpc.run(parser.parse_args([*base, "--naive-interleaved"]))[0]
+    assert after["naive_interleaved"] is False and inside["naive_interleaved"] is True
+    assert after["naive_median_us"] > 0.0 and inside["naive_median_us"] > 0.0
+    assert after["tracking_rmse_m"] == inside["tracking_rmse_m"]
+    assert after["steps"] == inside["steps"] == 60

@@ -216,3 +216,41 @@ def test_dependent_working_sets_are_exchanged_and_the_answers_stay_exact():
     assert c._shortcut.dependent >= 10, c._shortcut.dependent
     assert worst < 1e-9, worst
     assert certified >= 180, certified
+
+
+@pytest.mark.parametrize("model", ["paper", "lag"])
+def test_certified_plans_and_predictions_equal_the_models_own(model):
+    """Issue 14: a certified step's plan and prediction come out of the shortcut's one fused
+    product (and, with active bounds, one correction of it); they equal the plan rebuilt from
+    the commands (dV = D V - E0 v_prev) and CondensedQp.predict of that plan. Measured: plans
+    to 4.7e-14 / 6.2e-15 m/s, predictions to 1.1e-13 m (paper / lag, positions of hundreds
+    of m); bounds: 1e-11 m/s and 1e-9 m."""
+    kw = {"horizon": 20} if model == "paper" else {"horizon": 20, "model": "lag"}
+    c = MpcController(MpcConfig(**kw))
+    t, p_plan = paper_like_plan(duration_s=60.0)
+    ref = resample_plan(t, p_plan, 0.1)
+    rng = np.random.default_rng(3)
+    vehicle = LagVehicle()
+    p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
+    paths = {"unconstrained": 0, "active_set": 0, "osqp": 0, "fallback": 0}
+    worst_plan = worst_pred = 0.0
+    for k in range(ref.n_samples - 1):
+        wind = np.array([0.0, 4.0]) + rng.normal(size=2)
+        if model == "lag":
+            x_hat, window, d = np.concatenate([p, v, v_cmd]), ref.ground_window(k, 20), wind
+        else:
+            x_hat, window, d = np.concatenate([p, v_cmd]), ref.window(k, 20), None
+        sol = c.solve(x_hat, window, d)
+        paths[sol.path] += 1
+        if sol.path in ("unconstrained", "active_set"):
+            v_prev = x_hat[c.qp.command_start : c.qp.command_start + 2]
+            plan = c.form.increments(c._pending_warm.v, v_prev)
+            worst_plan = max(worst_plan, float(np.abs(sol.dv_plan_mps - plan).max()))
+            pred = c.qp.predict(x_hat, sol.dv_plan_mps, d)
+            worst_pred = max(worst_pred, float(np.abs(sol.predicted - pred).max()))
+            np.testing.assert_array_equal(sol.v_cmd_mps, v_prev + sol.dv_mps)
+        v_cmd = sol.v_cmd_mps
+        p, v = vehicle.step(p, v, v_cmd, wind, 0.1)
+    assert paths["unconstrained"] >= 20 and paths["active_set"] >= 20, paths
+    assert worst_plan < 1e-11, worst_plan
+    assert worst_pred < 1e-9, worst_pred

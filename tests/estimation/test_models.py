@@ -223,3 +223,32 @@ def test_linear_model_is_the_three_closed_forms_in_one_pass(dt_s):
     )
     np.testing.assert_allclose(q[:8, :8], np.kron(linear.process_noise_axis(dt_s, CFG), np.eye(2)))
     assert f[8, 9] == dt_s and f[8, 8] == f[9, 9] == 1.0
+
+
+@pytest.mark.parametrize("n_vel", [0, 2, 3])
+def test_linearised_fix_is_h_and_H_to_the_last_bit(n_vel):
+    """The EKF's hot path (issue 14: h and H of a fix on floats, in two arrays) gives exactly
+    the numbers of h_position (the Newton from the same seed), H_position and velocity_rows."""
+    rng = np.random.default_rng(n_vel)
+    for _ in range(20):
+        x = rng.normal(size=state.N_STATE) * 3.0
+        x[[0, 1, 8]] = rng.normal(size=3) * (2000.0, 2000.0, 50.0)
+        z_true, geo_true = measurement.h_position(x, ORIGIN)
+        seed = (geo_true[0] + rng.normal() * 3e-7, geo_true[1] + rng.normal() * 3e-7, geo_true[2])
+        z_pred, h_mat = measurement.linearised_fix(x, ORIGIN, seed, n_vel)
+        z_pos, geo = measurement.h_position(x, ORIGIN, seed_geo=seed)
+        expected_z = np.concatenate([z_pos, measurement.velocity_rows(n_vel) @ x])
+        expected_h = np.vstack(
+            [measurement.H_position(geo, ORIGIN), measurement.velocity_rows(n_vel)]
+        )
+        np.testing.assert_array_equal(z_pred, expected_z)
+        np.testing.assert_array_equal(h_mat, expected_h)
+        # and it is the exact h: the seed's Newton lands within its tolerance
+        np.testing.assert_allclose(z_pred[:3], z_true, atol=frames.NEWTON_TOL_M)
+        v = rng.normal(size=n_vel) if n_vel else None
+        geo_m = (geo_true[0], geo_true[1], geo_true[2])
+        z_m = measurement.measured_z(geo_m, ORIGIN, v)
+        expected_m = measurement.geodetic_to_z(*geo_m, ORIGIN)
+        if v is not None:
+            expected_m = np.concatenate([expected_m, v])
+        np.testing.assert_array_equal(z_m, expected_m)
