@@ -24,7 +24,7 @@ from scipy.linalg.lapack import dposv as _dposv
 
 from .config import EkfConfig
 from .linear import linear_model
-from .measurement import GeodeticOrigin, R, linearised_fix, measured_z
+from .measurement import GeodeticOrigin, Linearisation, R, linearised_fix, measured_z
 from .process import propagate
 from .state import N_STATE, change_command, wind_from_state
 
@@ -107,25 +107,29 @@ class _Snapshot(NamedTuple):
     n_gated: int
     t_last_fix_s: float
     nis: float
+    # the last fix's linearisation point (measurement.Linearisation): the next fix's Newton
+    # seed; None before the first fix after a (re)start
+    lin: Linearisation | None = None
 
     def commanded_at(self, t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps) -> _Snapshot:
         """After a command at t_s (x, P: the state there)."""
         return _Snapshot(
             t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps, True, self.n_fixes, self.n_gated,
-            self.t_last_fix_s, self.nis,
+            self.t_last_fix_s, self.nis, self.lin,
         )  # fmt: skip
 
-    def fused_at(self, t_s, x, P, n_fixes: int, nis: float) -> _Snapshot:
+    def fused_at(self, t_s, x, P, n_fixes: int, nis: float, lin=None) -> _Snapshot:
         """After a fix at t_s was fused (or (re)started the filter: n_fixes = 1)."""
         return _Snapshot(
-            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, n_fixes, 0, t_s, nis
-        )
+            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, n_fixes, 0, t_s, nis,
+            lin,
+        )  # fmt: skip
 
-    def gated_at(self, t_s, x, P) -> _Snapshot:
+    def gated_at(self, t_s, x, P, lin=None) -> _Snapshot:
         """After a fix at t_s was gated: the prior (x, P) kept, one more gated fix in a row."""
         return _Snapshot(
             t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, self.n_fixes,
-            self.n_gated + 1, self.t_last_fix_s, self.nis,
+            self.n_gated + 1, self.t_last_fix_s, self.nis, lin,
         )  # fmt: skip
 
 
@@ -538,17 +542,17 @@ class DriftEkf:
             return self._initialise(s, event, fix, gate)
         # snapshots are never modified in place: every step makes new arrays
         x_prior, p_prior = self._predict(s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
-        z_pred, h_mat = linearised_fix(x_prior, self._origin, fix.geo_rad, dof - 3)
+        z_pred, h_mat, lin = linearised_fix(x_prior, self._origin, fix.geo_rad, dof - 3, s.lin)
         x_post, p_post, nis = self._kernel.update(x_prior, p_prior, fix.z, h_mat, z_pred, fix.R)
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)
-            return s.gated_at(event.t_s, x_prior, p_prior), UpdateResult(
+            return s.gated_at(event.t_s, x_prior, p_prior, lin), UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
         np.add(p_post, p_post.T, out=p_post)  # symmetrised in place (p_post is new)
         p_post *= 0.5
-        new = s.fused_at(event.t_s, x_post, p_post, s.n_fixes + 1, nis)
+        new = s.fused_at(event.t_s, x_post, p_post, s.n_fixes + 1, nis, lin)
         return new, UpdateResult(
             t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
         )

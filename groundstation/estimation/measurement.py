@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
-from ..frames import LocalFrame, radii_of_curvature_m
+from ..frames import NEWTON_TOL_M, LocalFrame, radii_of_curvature_m
 from .state import N_STATE
 
 
@@ -86,17 +87,68 @@ _H_TEMPLATE = {
 }
 
 
+class Linearisation(NamedTuple):
+    """Where a fix's h was evaluated: the state's NED position (m), h's geodetic point
+    (lat_rad, lon_rad, alt_m) and its Jacobian d(geo)/d(p_ned) (9 floats, row-major)."""
+
+    p_ned_m: tuple[float, float, float]
+    geo: tuple[float, float, float]
+    jacobian: list[float]
+
+    def geodetic_of(
+        self, p_ned_m: tuple[float, float, float], origin: GeodeticOrigin
+    ) -> tuple[float, float, float] | None:
+        """h's geodetic point at ``p_ned_m`` from this nearby one, or None (too far: > 100 m).
+
+        This point moved by its Jacobian (the seed), then one chord-Newton step with the same
+        Jacobian from the seed's residual: one NED evaluation, no new Jacobian. The seed is
+        second-order accurate (~1e-7 m for a 1 m move) and the step leaves its error times the
+        Jacobian's relative change over the move (~1e-7 per metre): the NED residual is the
+        rounding of the ECEF round trip, ~1e-9 m (tests/estimation/test_models.py), where the
+        Newton from the measured fix 1 m off (frames.to_geodetic_near_rad) stops at 1e-7 to
+        1e-5 m. Used only when the seed's residual is under frames.NEWTON_TOL_M; else None
+        (the caller runs the Newton).
+        """
+        (n0, e0, d0), (lat, lon, alt), j = self.p_ned_m, self.geo, self.jacobian
+        pn, pe, pd = p_ned_m
+        dn, de, dd = pn - n0, pe - e0, pd - d0
+        if dn * dn + de * de + dd * dd > _SEED_RANGE_M**2:
+            return None
+        lat += j[0] * dn + j[1] * de + j[2] * dd
+        lon += j[3] * dn + j[4] * de + j[5] * dd
+        alt += j[6] * dn + j[7] * de + j[8] * dd
+        n, e, d = origin._ned_floats(lat, lon, alt)
+        rn, re, rd = pn - n, pe - e, pd - d
+        if rn * rn + re * re + rd * rd >= NEWTON_TOL_M * NEWTON_TOL_M:
+            return None
+        return (
+            lat + j[0] * rn + j[1] * re + j[2] * rd,
+            lon + j[3] * rn + j[4] * re + j[5] * rd,
+            alt + j[6] * rn + j[7] * re + j[8] * rd,
+        )
+
+
+_SEED_RANGE_M = 100.0
+
+
 def linearised_fix(
     x: np.ndarray,
     origin: GeodeticOrigin,
     seed_geo: tuple[float, float, float],
     n_velocity: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """(h(x), H(x)) of a fix with ``n_velocity`` (0, 2, 3) velocity components, on floats:
-    the same numbers as ``h_position``, ``H_position`` and ``velocity_rows`` (the Newton from
-    ``seed_geo``, the Jacobian at h's own point; tested equal), with two arrays per fix."""
+    near: Linearisation | None = None,
+) -> tuple[np.ndarray, np.ndarray, Linearisation]:
+    """(h(x), H(x), where) of a fix with ``n_velocity`` (0, 2, 3) velocity components, on
+    floats, in two arrays: the same numbers as ``h_position``, ``H_position`` and
+    ``velocity_rows`` (the Newton from ``seed_geo``, the Jacobian at h's own point; tested
+    equal). ``near``: the previous fix's linearisation; h's point then comes from it
+    (``Linearisation.geodetic_of``: one NED evaluation instead of the Newton's two and a
+    Jacobian), or from the Newton when it is too far."""
     xs = x.tolist()
-    geo = origin.to_geodetic_near_rad((xs[0], xs[1], xs[8]), seed_geo)
+    p = (xs[0], xs[1], xs[8])
+    geo = None if near is None else near.geodetic_of(p, origin)
+    if geo is None:
+        geo = origin.to_geodetic_near_rad(p, seed_geo)
     z = _z_floats(*geo, origin)
     j = origin._jacobian_floats(*geo)
     s_lat, s_lon = origin.scale_lat_m_per_rad, origin.scale_lon_m_per_rad
@@ -105,10 +157,12 @@ def linearised_fix(
     h[1, 0], h[1, 1], h[1, 8] = j[3] * s_lon, j[4] * s_lon, j[5] * s_lon
     h[2, 0], h[2, 1], h[2, 8] = j[6], j[7], j[8]
     if n_velocity == 0:
-        return np.array(z), h
-    if n_velocity == 2:
-        return np.array([*z, xs[2], xs[3]]), h
-    return np.array([*z, xs[2], xs[3], xs[9]]), h
+        z_pred = np.array(z)
+    elif n_velocity == 2:
+        z_pred = np.array([*z, xs[2], xs[3]])
+    else:
+        z_pred = np.array([*z, xs[2], xs[3], xs[9]])
+    return z_pred, h, Linearisation(p, geo, j)
 
 
 def h_position(

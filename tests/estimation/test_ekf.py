@@ -255,7 +255,8 @@ def _climb_then_stop(vertical_commands: bool) -> tuple[list, float]:
     dyn = DynamicsParams()
     gps = GpsSensor(GpsParams(), np.random.default_rng(5))
     cfg = EkfConfig(
-        vertical_velocity_gain_per_s=dyn.vertical_velocity_gain_per_s, vertical_accel_max_mps2=dyn.accel_z_max_mps2
+        vertical_velocity_gain_per_s=dyn.vertical_velocity_gain_per_s,
+        vertical_accel_max_mps2=dyn.accel_z_max_mps2,
     )
     ekf = DriftEkf(cfg, *ORIGIN)
     state = VehicleState(p_ned_m=np.array([0.0, 0.0, -30.0]), landed=False)
@@ -283,4 +284,3 @@ def test_vertical_commands_follow_the_end_of_a_climb():
     assert all(r.status is UpdateStatus.ACCEPTED for r in res3)
     assert err3 < 1.5  # within ~1 sigma of the 1.5 m vertical GPS noise
     assert err2 > 2.0 * err3
-

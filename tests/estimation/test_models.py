@@ -235,7 +235,7 @@ def test_linearised_fix_is_h_and_H_to_the_last_bit(n_vel):
         x[[0, 1, 8]] = rng.normal(size=3) * (2000.0, 2000.0, 50.0)
         z_true, geo_true = measurement.h_position(x, ORIGIN)
         seed = (geo_true[0] + rng.normal() * 3e-7, geo_true[1] + rng.normal() * 3e-7, geo_true[2])
-        z_pred, h_mat = measurement.linearised_fix(x, ORIGIN, seed, n_vel)
+        z_pred, h_mat, lin = measurement.linearised_fix(x, ORIGIN, seed, n_vel)
         z_pos, geo = measurement.h_position(x, ORIGIN, seed_geo=seed)
         expected_z = np.concatenate([z_pos, measurement.velocity_rows(n_vel) @ x])
         expected_h = np.vstack(
@@ -252,3 +252,36 @@ def test_linearised_fix_is_h_and_H_to_the_last_bit(n_vel):
         if v is not None:
             expected_m = np.concatenate([expected_m, v])
         np.testing.assert_array_equal(z_m, expected_m)
+
+
+def test_linearised_fix_near_the_last_one_is_exact_and_falls_back_far_away():
+    """The EKF's sequential fixes: h's point from the previous fix's linearisation (its
+    Jacobian: a seed and one chord step, one NED evaluation) is the exact NED -> geodetic
+    conversion: pymap3d's latitude to 1e-9 m, its NED residual under 1e-8 m (measured 0.7-1.2e-9
+    m, the rounding of the ECEF round trip; the Newton from a fix 1 m off leaves 1.3e-7 to 6e-5
+    m for these moves); H and z are those of that point; beyond 100 m from the last point the
+    Newton runs, the same as without it."""
+    x = np.zeros(state.N_STATE)
+    x[[0, 1, 8]] = (1200.0, -800.0, -50.0)
+    x[[2, 3, 9]] = (4.0, 1.0, -0.2)
+    _, _, lin = measurement.linearised_fix(x, ORIGIN, ORIGIN.to_geodetic_rad(x[[0, 1, 8]]), 3)
+    for move in ((1.0, 0.5, 0.0), (6.0, -2.0, 0.3), (20.0, 15.0, -1.0)):
+        x2 = x.copy()
+        x2[[0, 1, 8]] += move
+        p = tuple(x2[[0, 1, 8]])
+        z_pred, h_mat, lin2 = measurement.linearised_fix(x2, ORIGIN, lin.geo, 3, near=lin)
+        lat, lon, alt = pymap3d.ned2geodetic(*p, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+        np.testing.assert_allclose(
+            lin2.geo[:2], (math.radians(lat), math.radians(lon)), atol=1e-9 / 6.4e6
+        )
+        assert abs(lin2.geo[2] - alt) < 1e-6  # pymap3d's own altitude iteration
+        assert math.dist(ORIGIN._ned_floats(*lin2.geo), p) < 1e-8
+        np.testing.assert_array_equal(h_mat[:3], measurement.H_position(lin2.geo, ORIGIN))
+        np.testing.assert_array_equal(z_pred[:3], measurement.geodetic_to_z(*lin2.geo, ORIGIN))
+    far = x.copy()
+    far[0] += 150.0
+    seed = ORIGIN.to_geodetic_rad(far[[0, 1, 8]] + 2.0)
+    with_near = measurement.linearised_fix(far, ORIGIN, seed, 3, near=lin)
+    without = measurement.linearised_fix(far, ORIGIN, seed, 3)
+    np.testing.assert_array_equal(with_near[0], without[0])
+    np.testing.assert_array_equal(with_near[1], without[1])
