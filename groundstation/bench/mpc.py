@@ -29,6 +29,7 @@ in Python; ``closed_ratio`` = median / closed median. ``--shortcut off`` times O
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import numpy as np
@@ -84,6 +85,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="how a step may skip OSQP (MpcConfig.shortcut; off = OSQP every step)",
     )
 
+    def _seconds_at_least_zero(text: str) -> float:  # nested: --help builds alone (cli.py)
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value >= 0.0):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected seconds >= 0 (0 = no limit)")
+        return value
+
+    parser.add_argument(
+        "--time-limit-s",
+        type=_seconds_at_least_zero,
+        default=None,
+        metavar="S",
+        help="OSQP's wall-time limit per solve (MpcConfig.time_limit_s, default 0.01 as flown; "
+        "0 = none: the same steps whatever the machine's load)",
+    )
+
 
 def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np.ndarray:
     """Steady wind plus first-order Gauss-Markov turbulence (time constant 2 s), (n, 2) m/s."""
@@ -111,6 +130,8 @@ def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.n
 def _row(horizon: int, args, ref, wind) -> dict:
     lag = getattr(args, "model", "paper") == "lag"
     shortcut = getattr(args, "shortcut", "active_set")
+    t_lim = getattr(args, "time_limit_s", None)
+    limit = {} if t_lim is None else {"time_limit_s": t_lim}
     if lag:  # as adapters.mpc_config_for sets it up for missions/paper.toml (1.5 x 8 m/s^2)
         config = MpcConfig(
             horizon=horizon,
@@ -118,9 +139,10 @@ def _row(horizon: int, args, ref, wind) -> dict:
             demand_max_mps2=12.0,
             accel_polygon_sides=16,
             shortcut=shortcut,
+            **limit,
         )
     else:
-        config = MpcConfig(horizon=horizon, shortcut=shortcut)
+        config = MpcConfig(horizon=horizon, shortcut=shortcut, **limit)
     controller = MpcController(config)
     qp, i_cmd = controller.qp, controller.qp.command_start
     vehicle = LagVehicle()

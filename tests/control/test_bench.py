@@ -34,7 +34,8 @@ def test_the_naive_baseline_is_timed_after_the_loop_unless_interleaved():
     Both time it on the same states, and the loop itself is the same (same RMSE)."""
     parser = argparse.ArgumentParser()
     bench_mpc.add_arguments(parser)
-    base = ["--horizons", "5", "--duration-s", "6", "--naive-every", "3"]
+    # no OSQP time limit: a solve cut by it on a loaded machine would change the loop's path
+    base = ["--horizons", "5", "--duration-s", "6", "--naive-every", "3", "--time-limit-s", "0"]
     after = bench_mpc.run(parser.parse_args(base))[0]
     inside = bench_mpc.run(parser.parse_args([*base, "--naive-interleaved"]))[0]
     assert after["naive_interleaved"] is False and inside["naive_interleaved"] is True

@@ -181,7 +181,8 @@ def test_closed_loop_steps_equal_the_exact_optimum_and_rarely_need_osqp():
 
 
 def test_off_is_osqp_every_step_and_the_setting_is_validated():
-    c = MpcController(MpcConfig(horizon=5, shortcut="off"))
+    # no wall-time limit: a first solve cut by it on a loaded machine is a "fallback" (CI saw it)
+    c = MpcController(MpcConfig(horizon=5, shortcut="off", time_limit_s=0.0))
     rng = np.random.default_rng(1)
     for _ in range(5):
         x_hat, ref = random_feasible_instance(rng, c)
