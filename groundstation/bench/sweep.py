@@ -57,6 +57,18 @@ def _tree_cpu_s() -> tuple[float, float]:
     return own, flights
 
 
+def _machine_jiffies() -> tuple[int, int, int]:
+    """(busy, steal, total) clock ticks of the whole machine, every CPU (/proc/stat): busy is
+    user + nice + system + irq + softirq of every process, ours and the other sessions'."""
+    try:
+        with open("/proc/stat") as f:
+            v = [int(x) for x in f.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return 0, 0, 0
+    user, nice, system, _idle, _iowait, irq, softirq, steal = v
+    return user + nice + system + irq + softirq, steal, sum(v)
+
+
 def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path,
             isolation: str = "fork") -> dict:  # fmt: skip
     import numpy as np
@@ -74,15 +86,20 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
     with client_for(workers) as client:
         client.run(runner.warm)
         load0 = os.getloadavg()
-        (own0, fl0), t0 = _tree_cpu_s(), time.monotonic()
+        (own0, fl0), m0, t0 = _tree_cpu_s(), _machine_jiffies(), time.monotonic()
         res = run_sweep(runs, out, client, plan_mode="shared", isolation=isolation,
                         progress_stream=None, plans_dir=plans_dir, write_table=False)  # fmt: skip
         wall = time.monotonic() - t0
         own1, fl1 = _tree_cpu_s()
+        m1 = _machine_jiffies()
         own, flights = own1 - own0, fl1 - fl0
         load1 = os.getloadavg()
     walls = np.array([r["run_wall_s"] for r in res.rows if "run_wall_s" in r])
     done = sum(r.get("status") == "completed" for r in res.rows)
+    ncpu = os.cpu_count() or 1
+    ticks = max(m1[2] - m0[2], 1)
+    machine = (m1[0] - m0[0]) / ticks * ncpu  # cores busy, every process on the machine
+    ours = (own + flights) / wall
     return {
         "workers": workers,
         "isolation": isolation,
@@ -93,8 +110,16 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
         "run_wall_median_s": round(float(np.median(walls)), 3) if len(walls) else None,
         "run_wall_p99_s": round(float(np.percentile(walls, 99)), 3) if len(walls) else None,
         "cpu_s": round(own + flights, 2),
+        "cpu_s_per_mission": round((own + flights) / max(done, 1), 3),
         "flight_cpu_s_per_mission": round(flights / max(done, 1), 3),
         "sweep_overhead_cpu_s": round(own, 2),
+        "cores_busy": round(ours, 3),
+        # the run's flights were running this share of the time on each worker (the rest: a
+        # worker between two runs: Dask's hand-over, the run directory, the row)
+        "workers_busy": round(float(walls.sum()) / (wall * workers), 3) if len(walls) else None,
+        "machine_cores_busy": round(machine, 3),
+        "other_cores_busy": round(max(machine - ours, 0.0), 3),
+        "steal_cores": round((m1[1] - m0[1]) / ticks * ncpu, 3),
         "load_avg_1m_start": round(load0[0], 2),
         "load_avg_1m_end": round(load1[0], 2),
     }
@@ -129,10 +154,15 @@ def run(args: argparse.Namespace) -> list[dict]:
         for _ in range(args.repeats):
             for w in counts:
                 rows.append(measure(args.mission, args.seeds, w, work, plans, args.isolation))
-    one = [r["missions_per_s"] for r in rows if r["workers"] == 1]
+    one = [r for r in rows if r["workers"] == 1]
     if one:
-        base = float(np.median(one))
+        base = float(np.median([r["missions_per_s"] for r in one]))
+        # the CPU ceiling: w workers on n cores fly at most n / (CPU s per mission) missions/s,
+        # i.e. n / (cores one worker keeps busy) times one worker's rate, and never more than w
+        cores1 = float(np.median([r["cores_busy"] for r in one]))
+        ncpu = os.cpu_count() or 1
         for r in rows:
             if r["workers"] != 1:
                 r["scaling"] = round(r["missions_per_s"] / base, 3)
+                r["cpu_ceiling_scaling"] = round(min(r["workers"], ncpu / cores1), 3)
     return rows

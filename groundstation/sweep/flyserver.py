@@ -48,14 +48,32 @@ def run_command(argv: list[str]) -> int:
 
 
 def _warm() -> None:
-    """Import what a flight and a plan use, before any fork (no threads are started by these)."""
+    """Import what a flight and a plan use, before any fork: every module a flight imports
+    while it runs is imported once here instead of once per flight (tests/sweep/
+    test_sweep_imports.py flies one from a warm server and checks it imports nothing more).
+
+    pandas: pyarrow imports it the first time it converts a Python list (rerun's
+    ViewCoordinates, when the recording opens): 0.26 s of CPU in every flight otherwise. The
+    controller (OSQP) and the wiring: 0.05 s more."""
+    import osqp  # noqa: F401
+    import pandas  # noqa: F401
+    import pyarrow.pandas_compat  # noqa: F401
+    import pyarrow.vendored.version  # noqa: F401
+
+    import groundstation.adapters  # noqa: F401
     import groundstation.cli  # noqa: F401
     import groundstation.commands.fly  # noqa: F401
     import groundstation.commands.plan  # noqa: F401
+    import groundstation.control.arducopter  # noqa: F401
+    import groundstation.control.mpc  # noqa: F401
+    import groundstation.control.osqp_backend  # noqa: F401
+    import groundstation.control.reference  # noqa: F401
     import groundstation.link.mavlink_link  # noqa: F401
     import groundstation.planning  # noqa: F401
     import groundstation.telemetry.replay  # noqa: F401
     import groundstation.telemetry.rerun_sink  # noqa: F401
+    import groundstation.vehicle_child  # noqa: F401
+    import groundstation.wiring  # noqa: F401
 
 
 def serve() -> int:

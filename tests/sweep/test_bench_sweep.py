@@ -4,6 +4,7 @@ speed itself is the benchmark's to print, not a test's to assert)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -26,4 +27,14 @@ def test_bench_sweep_prints_a_row_per_worker_count():
         # a flight is two processes: the CPU time must at least be there, and is counted
         assert row["flight_cpu_s_per_mission"] > 0.5 and row["cpu_s"] > 1.0
         assert row["load_avg_1m_start"] >= 0
+        # every process of the sweep is counted, and ours are part of the machine's busy cores
+        assert row["cpu_s_per_mission"] >= row["flight_cpu_s_per_mission"]
+        assert abs(row["cores_busy"] - row["cpu_s"] / row["wall_s"]) < 0.01
+        assert 0 < row["workers_busy"] <= 1.0
+        # /proc/stat counts in clock ticks (10 ms): ours may exceed the machine's by that much
+        assert row["cores_busy"] <= row["machine_cores_busy"] + 0.1
+        assert row["machine_cores_busy"] <= os.cpu_count() + 0.05
     assert abs(rows[1]["scaling"] - rows[1]["missions_per_s"] / rows[0]["missions_per_s"]) < 2e-3
+    # the CPU ceiling of 2 workers: the cores over what one worker kept busy, at most 2
+    ncpu = os.cpu_count()
+    assert abs(rows[1]["cpu_ceiling_scaling"] - min(2, ncpu / rows[0]["cores_busy"])) < 2e-3

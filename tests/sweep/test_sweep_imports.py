@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 from test_imports import _in, _users_of  # tests/test_imports.py: the project's import rules
 
+ROOT = Path(__file__).resolve().parents[2]
 SWEEP_ONLY = ("dask", "distributed", "pandas", "pyarrow", "tqdm", "psutil")
 
 
@@ -32,3 +34,26 @@ def test_the_help_loads_no_dask():
     r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]"
+
+
+def test_a_flight_from_the_warm_flyserver_imports_nothing_more(tmp_path):
+    """Every module a sweep's flight imports is imported by the flyserver before it forks (each
+    import left to the flight is paid again by every flight: pandas alone was 0.26 s of CPU)."""
+    sets = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20"]
+    args = [a for s in sets for a in ("--set", s)]
+    plan = tmp_path / "plan.json"
+    r = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(ROOT / "missions" /
+                        "paper.toml"), *args, "--out", str(plan), "--quiet"],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    probe = (
+        "import sys\nfrom groundstation.sweep import flyserver\nflyserver._warm()\n"
+        "before = set(sys.modules)\n"
+        f"rc = flyserver.run_command(['fly', {str(ROOT / 'missions' / 'paper.toml')!r}, "
+        f"*{args!r}, '--log-dir', {str(tmp_path / 'logs')!r}, '--quiet', '--plan', {str(plan)!r}])\n"
+        "print(rc, sorted(set(sys.modules) - before), file=sys.stderr)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
+                       cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == "0 []", r.stderr[-2000:]
