@@ -84,6 +84,12 @@ longer than the vehicle's default 2 s between SIM_STEPs: a replan at its splice 
 retries over a lossy ``[link]``."""
 
 
+SPAWN = subprocess.Popen
+"""How the child is started (``subprocess.Popen``'s call and the part of its object used here:
+pid, poll, wait, send_signal, kill, returncode). A sweep's flyserver replaces it in each flight
+it forks with a fork of that warm process (groundstation/sweep/vehiclefork.py)."""
+
+
 class VehicleProcess:
     """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
     (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
@@ -148,7 +154,7 @@ class VehicleProcess:
             with deferred_interrupt(), open(self.log_path, "w") as out:  # the child has a copy
                 # Its own session: a Ctrl-C in the terminal reaches the ground station, which
                 # lands it.
-                self.proc = subprocess.Popen(
+                self.proc = SPAWN(
                     self.cmd,
                     stdin=subprocess.DEVNULL,
                     stdout=out,

@@ -6,6 +6,8 @@ Each sweep worker starts one (a plain child process, single-threaded), which imp
 FORKED child: a fresh process per flight (its own session, SIGINT handled as on a terminal, the
 command's own signal handlers in its main thread, stdout and stderr to ``log``) without paying the
 interpreter's start and the imports again (about 1.5-2 s of CPU per flight on this machine).
+The flight forks its child sim-vehicle the same way (:mod:`.vehiclefork`: about 0.25 s of CPU
+less per flight than a new interpreter for it).
 Answers, one JSON line each on stdout: ``{"pid": N}`` when the child starts, ``{"rc": N}`` when
 it has exited. EOF on stdin (the worker is gone) ends the server.
 
@@ -74,6 +76,10 @@ def _warm() -> None:
     import groundstation.telemetry.rerun_sink  # noqa: F401
     import groundstation.vehicle_child  # noqa: F401
     import groundstation.wiring  # noqa: F401
+    import sim_vehicle.cli  # noqa: F401 - for the flights' forked vehicles (vehiclefork)
+    import sim_vehicle.config  # noqa: F401
+    import sim_vehicle.mavlink_server  # noqa: F401
+    import sim_vehicle.simulation  # noqa: F401
 
 
 def serve() -> int:
@@ -100,6 +106,9 @@ def serve() -> int:
                 devnull = os.open(os.devnull, os.O_RDONLY)
                 os.dup2(devnull, 0)
                 os.close(devnull)
+                from . import vehiclefork
+
+                vehiclefork.install()  # the flight forks its vehicle too (vehiclefork.py)
                 rc = run_command(req["argv"])
             finally:
                 try:  # what an interpreter's exit runs (the command's atexit clean-ups)

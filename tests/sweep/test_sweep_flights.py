@@ -114,6 +114,13 @@ def _cmdlines(marker: str) -> list[str]:
     return out
 
 
+def _name(p: psutil.Process) -> str:
+    try:
+        return p.name()
+    except (psutil.NoSuchProcess, psutil.ZombieProcess, psutil.AccessDenied):
+        return ""
+
+
 @pytest.mark.slow
 def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_path):
     spec = _spec(tmp_path, "fifty", "seeds = 50\n")
@@ -127,7 +134,7 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
     t0 = time.monotonic()
 
     def flying() -> bool:  # a sim-vehicle of ours is up: the stop must land a running flight
-        return any("sim_vehicle" in cmd for cmd in _cmdlines(marker))
+        return any(_name(p) == "sim-vehicle" for p in _ours(marker))  # forked: by its name
 
     while len(list(out.glob("runs/*/result.json"))) < 4 or not flying():
         assert proc.poll() is None, proc.communicate()

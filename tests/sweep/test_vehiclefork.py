@@ -1,0 +1,137 @@
+"""A sweep flight's sim-vehicle is forked from the flight (groundstation/sweep/vehiclefork.py):
+a real vehicle process that behaves as the one ``subprocess.Popen`` starts, and a flight that is
+the same as ``groundstation fly``'s."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from groundstation.sweep import runner, vehiclefork
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSION = ROOT / "missions" / "paper.toml"
+SETS = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20",
+        "wind.seed=1"]  # fmt: skip
+# what depends on the wall clock: the loop's timing, TIMESYNC (sent in wall time), and the
+# HEARTBEATs the vehicle adds once per wall second while no SIM_STEP comes (sim_vehicle/clock.py
+# idle: during its boot, before the ground station's first step, on a loaded machine also later)
+WALL_KEYS = ("wall_s", "speedup", "telemetry_received", "loop_", "recording_", "TIMESYNC",
+             "HEARTBEAT")  # fmt: skip
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _children_cmdlines(pid: int) -> list[bytes]:
+    try:
+        kids = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+        return [Path(f"/proc/{k}/cmdline").read_bytes() for k in kids]
+    except OSError:
+        return []
+
+
+def _vehicle_cmd(port: int, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}", "--clock",
+            "realtime", *extra]  # fmt: skip
+
+
+def test_a_forked_vehicle_is_a_real_vehicle_in_its_own_session(tmp_path):
+    gs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gs.bind(("127.0.0.1", 0))
+    gs.settimeout(10)
+    log = tmp_path / "vehicle.log"
+    with open(log, "w") as out:
+        proc = vehiclefork.spawn(_vehicle_cmd(gs.getsockname()[1]), stdin=subprocess.DEVNULL,
+                                 stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+    try:
+        assert isinstance(proc, vehiclefork.ForkedVehicle)
+        # forked, not a new interpreter: its command line is this process's
+        assert b"sim_vehicle" not in Path(f"/proc/{proc.pid}/cmdline").read_bytes()
+        assert os.getsid(proc.pid) == proc.pid != os.getsid(0)
+        assert Path(f"/proc/{proc.pid}/comm").read_text().strip() == "sim-vehicle"  # for ps
+        data, _ = gs.recvfrom(4096)  # its heartbeat over real UDP (MAVLink 2 magic 0xFD)
+        assert data[0] == 0xFD
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=0.2)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)  # what VehicleProcess.reap sends: it stops cleanly
+        assert proc.wait(timeout=10) == 0 == proc.returncode
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        gs.close()
+    assert "sim-vehicle: sysid 1 on udp" in log.read_text()
+
+
+def test_a_forked_vehicle_with_a_bad_argument_exits_2_with_one_line(tmp_path):
+    log = tmp_path / "vehicle.log"
+    with open(log, "w") as out:
+        proc = vehiclefork.spawn(_vehicle_cmd(9, "--clock", "sideways"), stdin=subprocess.DEVNULL,
+                                 stdout=out, stderr=subprocess.STDOUT,
+                                 start_new_session=True)  # fmt: skip
+    assert proc.wait(timeout=30) == 2
+    text = log.read_text()
+    assert "--clock" in text and "Traceback" not in text
+
+
+def test_anything_else_is_started_by_popen(tmp_path):
+    proc = vehiclefork.spawn([sys.executable, "-c", "pass"], stdin=subprocess.DEVNULL,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)  # fmt: skip
+    assert isinstance(proc, subprocess.Popen)
+    assert proc.wait(timeout=30) == 0
+
+
+def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
+    """The same flight through the sweep's flyserver (the flight forked from it, its vehicle
+    forked from the flight) and through ``groundstation fly`` (new interpreters for both):
+    every figure of summary.json is equal but what depends on the wall clock."""
+    args = [a for s in SETS for a in ("--set", s)]
+    plan = tmp_path / "plan.json"
+    r = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(MISSION), *args,
+                        "--out", str(plan), "--quiet"], capture_output=True, text=True,
+                       timeout=300, cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    fly = ["fly", str(MISSION), *args, "--quiet", "--plan", str(plan)]
+    r = subprocess.run([sys.executable, "-m", "groundstation", *fly, "--log-dir",
+                        str(tmp_path / "fly")], capture_output=True, text=True, timeout=300,
+                       cwd=ROOT)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    server = runner._Server()
+    try:
+        log = tmp_path / "sweep.log"
+        pid = server.start([*fly, "--log-dir", str(tmp_path / "sweep")], log)
+        deadline = time.monotonic() + 300
+        ans, vehicle_cmdlines = None, []
+        while ans is None and time.monotonic() < deadline:
+            vehicle_cmdlines += _children_cmdlines(pid)
+            ans = server.read(timeout_s=0.01)
+        assert ans == {"rc": 0}, log.read_text()
+    finally:
+        server.close()
+    (a,) = (tmp_path / "fly").glob("*/summary.json")
+    (b,) = (tmp_path / "sweep").glob("*/summary.json")
+    fa, fb = _flat(json.loads(a.read_text())), _flat(json.loads(b.read_text()))
+    assert fa["status"] == "completed" and fa["vehicle_exit_code"] == 0
+    same = [k for k in fa if not any(w in k for w in WALL_KEYS)]
+    assert len(same) > 100 and set(fa) == set(fb)
+    assert {k: fb[k] for k in same} == {k: fa[k] for k in same}
+    # the sweep's vehicle was forked: never a `python -m sim_vehicle` command line
+    assert vehicle_cmdlines and not any(b"sim_vehicle" in c for c in vehicle_cmdlines)
