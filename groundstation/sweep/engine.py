@@ -304,6 +304,18 @@ def _collect(client, futures: dict, progress: Progress, stop: Stop, sweep_id: st
                 progress.update(failed=row["status"] not in OK)
                 if row["status"] not in OK:
                     say(f"sweep: {rid}: {row['status']}: {row.get('reason', '')}")
-        if not finished:
-            time.sleep(0.1)
+        if not finished and pending:
+            _wait_first(list(pending.values()), 0.1)
     return rows
+
+
+def _wait_first(futures: list, timeout_s: float) -> None:
+    """Until one of the futures is done, at most timeout_s (the loop checks for a stop at least
+    that often). Not a fixed sleep: the last run's row is taken at once (a 0.1 s sleep was 1 %
+    of the bench's 12-flight sweep)."""
+    from dask.distributed import wait
+
+    try:
+        wait(futures, timeout=timeout_s, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        pass
