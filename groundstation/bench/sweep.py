@@ -7,8 +7,13 @@ started and its workers warmed (their flyserver has imported the ground station)
 clock starts, and every configuration flies one plan made beforehand, so ``missions_per_s`` is
 flights per wall second of the sweep itself. Per row: ``missions_per_s``, the median and p99 of
 one run's wall time (start to result, on its worker), the CPU time of every process of the
-sweep (user + sys: ``cpu_s``; of it the flights with their vehicles per mission, and the sweep's
-own overhead: client, scheduler, workers, flyservers) and the load average before and after; the 2-worker row also has ``scaling`` = its missions_per_s over the 1-worker row's.
+sweep (user + sys: ``cpu_s``, ``cpu_s_per_mission``; of it the flights with their vehicles per
+mission, and the sweep's own overhead: client, scheduler, workers, flyservers), ``cores_busy``
+(``cpu_s`` / wall), ``workers_busy`` (the share of the window each worker had a flight running),
+the whole machine's busy cores and the other sessions' share of them (/proc/stat), and the load
+average before and after. The 2-worker rows also have ``scaling`` = their missions_per_s over the
+1-worker rows' median, and ``cpu_ceiling_scaling`` = min(workers, cores / the 1-worker rows'
+``cores_busy``): the most 2 workers can fly if they are CPU-bound (docs/sweep.md).
 ``--repeats R`` alternates the configurations R times (1, 2, 1, 2, ...), one row each.
 """
 
