@@ -17,6 +17,7 @@ import importlib
 import importlib.util
 import json
 import math
+import os
 import pkgutil
 import sys
 from pathlib import Path
@@ -25,6 +26,13 @@ from types import ModuleType
 from . import bench as bench_pkg
 from . import commands as commands_pkg
 from . import figures as figures_pkg
+
+# One BLAS thread unless the user says otherwise, set before numpy is first imported (every
+# command imports it lazily; the sweep's warm flyserver imports this module first): every matrix
+# here is small, and OpenBLAS's extra thread per core only costs start-up and spinning beside
+# the other process of a flight. Building the paper's MPC: 65-100 ms of CPU -> 16 ms
+# (docs/performance.md).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 _COMMANDS = ("fly", "plan", "replay", "compare", "sweep")
 

@@ -16,6 +16,11 @@ import sys
 from sim_vehicle.clock import PHYSICS_RATE_HZ, ClockMode
 from sim_vehicle.params import PARAM_SPECS
 
+# One BLAS thread unless the user says otherwise, before numpy is imported (after parsing):
+# the simulator's arrays are 3-vectors, and OpenBLAS's extra thread only costs start-up and
+# spinning beside the ground station (docs/performance.md).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2
