@@ -6,6 +6,8 @@ Each sweep worker starts one (a plain child process, single-threaded), which imp
 FORKED child: a fresh process per flight (its own session, SIGINT handled as on a terminal, the
 command's own signal handlers in its main thread, stdout and stderr to ``log``) without paying the
 interpreter's start and the imports again (about 1.5-2 s of CPU per flight on this machine).
+The flight forks its child sim-vehicle the same way (:mod:`.vehiclefork`: about 0.25 s of CPU
+less per flight than a new interpreter for it).
 Answers, one JSON line each on stdout: ``{"pid": N}`` when the child starts, ``{"rc": N}`` when
 it has exited. EOF on stdin (the worker is gone) ends the server.
 
@@ -48,14 +50,36 @@ def run_command(argv: list[str]) -> int:
 
 
 def _warm() -> None:
-    """Import what a flight and a plan use, before any fork (no threads are started by these)."""
+    """Import what a flight and a plan use, before any fork: every module a flight imports
+    while it runs is imported once here instead of once per flight (tests/sweep/
+    test_sweep_imports.py flies one from a warm server and checks it imports nothing more).
+
+    pandas: pyarrow imports it the first time it converts a Python list (rerun's
+    ViewCoordinates, when the recording opens): 0.26 s of CPU in every flight otherwise. The
+    controller (OSQP) and the wiring: 0.05 s more."""
+    import osqp  # noqa: F401
+    import pandas  # noqa: F401
+    import pyarrow.pandas_compat  # noqa: F401
+    import pyarrow.vendored.version  # noqa: F401
+
+    import groundstation.adapters  # noqa: F401
     import groundstation.cli  # noqa: F401
     import groundstation.commands.fly  # noqa: F401
     import groundstation.commands.plan  # noqa: F401
+    import groundstation.control.arducopter  # noqa: F401
+    import groundstation.control.mpc  # noqa: F401
+    import groundstation.control.osqp_backend  # noqa: F401
+    import groundstation.control.reference  # noqa: F401
     import groundstation.link.mavlink_link  # noqa: F401
     import groundstation.planning  # noqa: F401
     import groundstation.telemetry.replay  # noqa: F401
     import groundstation.telemetry.rerun_sink  # noqa: F401
+    import groundstation.vehicle_child  # noqa: F401
+    import groundstation.wiring  # noqa: F401
+    import sim_vehicle.cli  # noqa: F401 - for the flights' forked vehicles (vehiclefork)
+    import sim_vehicle.config  # noqa: F401
+    import sim_vehicle.mavlink_server  # noqa: F401
+    import sim_vehicle.simulation  # noqa: F401
 
 
 def serve() -> int:
@@ -82,6 +106,9 @@ def serve() -> int:
                 devnull = os.open(os.devnull, os.O_RDONLY)
                 os.dup2(devnull, 0)
                 os.close(devnull)
+                from . import vehiclefork
+
+                vehiclefork.install()  # the flight forks its vehicle too (vehiclefork.py)
                 rc = run_command(req["argv"])
             finally:
                 try:  # what an interpreter's exit runs (the command's atexit clean-ups)
