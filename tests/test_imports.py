@@ -178,9 +178,29 @@ def test_only_telemetry_imports_rerun():
     assert not outside, f"rerun imported outside groundstation/telemetry/: {sorted(outside)}"
 
 
+# The one exception: a sweep's launcher forks the vehicle program (sim_vehicle.cli.main) from its
+# warm process instead of starting `python -m sim_vehicle` (docs/sweep.md): still a process of its
+# own, sharing only the MAVLink wire.
+VEHICLE_LAUNCHER = "groundstation.sweep.vehiclefork"
+
+
 def test_groundstation_never_imports_sim_vehicle():
     """The vehicle is a separate process (tests/sim_vehicle checks the other direction)."""
-    assert not _users_of("sim_vehicle"), sorted(_users_of("sim_vehicle"))
+    users = {u for u in _users_of("sim_vehicle") if u.split(":")[0] != VEHICLE_LAUNCHER}
+    assert not users, sorted(users)
+
+
+def test_only_the_sweeps_flyserver_uses_the_vehicle_launcher():
+    """The launcher stays out of the ground station itself: fly, the loop and the link never
+    reach it, only the sweep's flyserver does (it installs it in each flight it forks)."""
+    launcher = VEHICLE_LAUNCHER.rsplit(".", 1)[1]
+    users = {
+        f"{name}:{line}"
+        for name in MODULES
+        for line, imported in _direct(name)
+        if (_internal(imported) or "").endswith(launcher) or imported.endswith(launcher)
+    }
+    assert {u.split(":")[0] for u in users} == {"groundstation.sweep.flyserver"}, sorted(users)
 
 
 CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))

@@ -76,10 +76,10 @@ def _warm() -> None:
     import groundstation.telemetry.rerun_sink  # noqa: F401
     import groundstation.vehicle_child  # noqa: F401
     import groundstation.wiring  # noqa: F401
-    import sim_vehicle.cli  # noqa: F401 - for the flights' forked vehicles (vehiclefork)
-    import sim_vehicle.config  # noqa: F401
-    import sim_vehicle.mavlink_server  # noqa: F401
-    import sim_vehicle.simulation  # noqa: F401
+
+    from . import vehiclefork
+
+    vehiclefork.warm()  # the vehicle program too, for the flights' forked vehicles
 
 
 def serve() -> int:

@@ -162,6 +162,18 @@ def spawn(cmd, **kwargs):
     return subprocess.Popen(cmd, **kwargs)
 
 
+def warm() -> None:
+    """Import the vehicle program (what ``python -m sim_vehicle`` imports once its flags are
+    parsed) into the warm flyserver, before it forks. This module is the one place in
+    ``groundstation`` that imports ``sim_vehicle`` (tests/test_imports.py): it runs the vehicle
+    program in a process of its own, as a new interpreter would; the two still share nothing
+    but the MAVLink wire."""
+    import sim_vehicle.cli  # noqa: F401
+    import sim_vehicle.config  # noqa: F401
+    import sim_vehicle.mavlink_server  # noqa: F401
+    import sim_vehicle.simulation  # noqa: F401
+
+
 def install() -> None:
     from groundstation import vehicle_child
 
