@@ -134,6 +134,22 @@ def _child_out_port(parent_pid: int, timeout_s: float = 30.0) -> int:
     raise AssertionError("the child sim-vehicle did not appear")
 
 
+def _socket_drops(port: int) -> int:
+    """The kernel's drop count of the loopback UDP socket bound to ``port`` (/proc/net/udp's
+    last column: datagrams refused because its receive buffer was full)."""
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        cols = line.split()
+        if int(cols[1].rpartition(":")[2], 16) == port:
+            return int(cols[-1])
+    return 0
+
+
+# The vehicle coalesces a lockstep step's frames into datagrams of about 1200 bytes
+# (sim_vehicle BATCH_MAX_BYTES, plus the frame that crosses it); its smallest frame, a HEARTBEAT,
+# is 21 bytes: at most 1200 // 21 + 1 frames lost with one refused datagram
+MAX_FRAMES_PER_DATAGRAM = 1200 // 21 + 1
+
+
 @pytest.fixture(scope="module")
 def fuzzed_flight(tmp_path_factory):
     log_dir = tmp_path_factory.mktemp("fuzz") / "logs"
@@ -166,6 +182,7 @@ def fuzzed_flight(tmp_path_factory):
                 if i % 50 == 49:
                     time.sleep(0.002)  # spread over the flight (and do not overrun the buffer)
             sent["flight_running_at_end"] = proc.poll() is None
+            sent["kernel_drops"] = _socket_drops(port)  # the flight still holds its socket
 
         t = threading.Thread(target=send_all, daemon=True)
         t.start()
@@ -202,7 +219,7 @@ def test_fuzzed_mission_flies_as_the_clean_one(fuzzed_flight, paper_flight):
 
 
 def test_the_summary_counts_what_was_dropped(fuzzed_flight, paper_flight):
-    _, _, s, _ = fuzzed_flight
+    _, _, s, sent = fuzzed_flight
     _, _, clean = paper_flight
     assert clean["telemetry_dropped"] == 0 and clean["bad_frames"] == 0  # nothing to drop
     # every kind of junk shows up under its reason (the figures are printed on failure)
@@ -215,4 +232,10 @@ def test_the_summary_counts_what_was_dropped(fuzzed_flight, paper_flight):
     # the fuzzer's frames never count as the vehicle's telemetry, nor their sequence numbers
     # as lost vehicle messages
     assert s["telemetry_received"] == pytest.approx(clean["telemetry_received"], rel=0.01)
-    assert s["link_lost"] == clean["link_lost"], (s["link_lost"], clean["link_lost"])
+    # as lost vehicle messages: on a machine so busy that the junk filled the ground station's
+    # 4 MiB receive buffer, the kernel may also have refused some of the vehicle's datagrams
+    # (really lost, each at most a step's frames); a fuzzer frame counted in the sequence would
+    # add ~128 per frame (random sequence numbers), thousands in all
+    extra = s["link_lost"] - clean["link_lost"]
+    assert 0 <= extra <= MAX_FRAMES_PER_DATAGRAM * sent["kernel_drops"], (
+        s["link_lost"], clean["link_lost"], sent["kernel_drops"])  # fmt: skip
