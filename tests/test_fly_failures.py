@@ -104,7 +104,6 @@ def test_ground_station_killed_the_vehicle_fails_safe_lands_and_exits(tmp_path):
     assert "land" in log.lower() and "disarm" in log.lower(), log
 
 
-
 def processes_tagged(tag: str) -> list[int]:
     """Live processes whose environment holds ``FLY_TEST_TAG=tag``: a fly started with it and
     the vehicle it started (which inherits its environment and runs in a session of its own, so

@@ -54,9 +54,21 @@ STREAMS_HZ = {  # message id -> sim-time rate (Hz)
     245: 2.0,  # EXTENDED_SYS_STATE
 }
 READ_PARAMS = (
-    "WPNAV_ACCEL", "WPNAV_SPEED", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN", "PSC_JERK_XY",
-    "ANGLE_MAX", "GUID_TIMEOUT", "LAND_SPEED", "LAND_SPEED_HIGH", "DISARM_DELAY",
-    "PSC_VELXY_P", "PSC_VELXY_I", "PSC_VELXY_D", "PSC_POSXY_P", "LOIT_SPEED",
+    "WPNAV_ACCEL",
+    "WPNAV_SPEED",
+    "WPNAV_SPEED_UP",
+    "WPNAV_SPEED_DN",
+    "PSC_JERK_XY",
+    "ANGLE_MAX",
+    "GUID_TIMEOUT",
+    "LAND_SPEED",
+    "LAND_SPEED_HIGH",
+    "DISARM_DELAY",
+    "PSC_VELXY_P",
+    "PSC_VELXY_I",
+    "PSC_VELXY_D",
+    "PSC_POSXY_P",
+    "LOIT_SPEED",
 )
 GUIDED, STABILIZE = 4, 0
 VEL_MASK = 3527
@@ -67,8 +79,16 @@ class Sitl:
 
     def __init__(self, instance: int, speedup: float, params: dict[str, float], workdir: Path):
         workdir.mkdir(parents=True, exist_ok=True)
-        cmd = [str(sitl_dir() / "run-arducopter"), "-s", str(speedup), "-w", "-I", str(instance),
-               "-d", str(workdir)]
+        cmd = [
+            str(sitl_dir() / "run-arducopter"),
+            "-s",
+            str(speedup),
+            "-w",
+            "-I",
+            str(instance),
+            "-d",
+            str(workdir),
+        ]
         if params:
             pfile = workdir / "extra.parm"
             pfile.write_text("".join(f"{k} {v:g}\n" for k, v in params.items()))
@@ -93,8 +113,9 @@ class Probe:
     """The MAVLink side: a pymavlink connection, sim time from the vehicle's own messages."""
 
     def __init__(self, port: int):
-        self.m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255,
-                                            source_component=190, autoreconnect=False)
+        self.m = mavutil.mavlink_connection(
+            f"tcp:127.0.0.1:{port}", source_system=255, source_component=190, autoreconnect=False
+        )
         self.t_s = 0.0  # latest sim time seen (time_boot_ms)
         self.mode: int | None = None
         self.armed = False
@@ -163,15 +184,21 @@ class Probe:
 
     def velocity(self, v_n: float, v_e: float) -> None:
         self.m.mav.set_position_target_local_ned_send(
-            int(self.t_s * 1e3), 1, 1, 1, VEL_MASK, 0, 0, 0, v_n, v_e, 0, 0, 0, 0, 0, 0)
+            int(self.t_s * 1e3), 1, 1, 1, VEL_MASK, 0, 0, 0, v_n, v_e, 0, 0, 0, 0, 0, 0
+        )
 
 
-def step_plan(sizes: list[float], hold_s: float, step_s: float) -> list[tuple[str, float, float, float]]:
+def step_plan(
+    sizes: list[float], hold_s: float, step_s: float
+) -> list[tuple[str, float, float, float]]:
     """(phase, duration s, v_n, v_e) after take-off: per size a step, a reversal and a stop."""
     plan = [("settle", hold_s, 0.0, 0.0)]
     for s in sizes:
-        plan += [(f"step{s:g}", step_s, s, 0.0), (f"rev{s:g}", step_s, -s, 0.0),
-                 (f"stop{s:g}", hold_s, 0.0, 0.0)]
+        plan += [
+            (f"step{s:g}", step_s, s, 0.0),
+            (f"rev{s:g}", step_s, -s, 0.0),
+            (f"stop{s:g}", hold_s, 0.0, 0.0),
+        ]
     plan += [("east5", step_s * 0.6, 0.0, 5.0), ("stopeast", hold_s, 0.0, 0.0)]
     return plan
 
@@ -236,7 +263,8 @@ def fly(a, params: dict[str, float], sitl: Sitl) -> int:
     pr.run_until(ready, 120.0, 240.0, every=ask_home)
     info["ekf_using_gps_s"] = pr.text_seen("is using GPS")
     info["gps_3d_fix_s"] = next(
-        (t for t, s in pr.texts if "GPS 1: detected" in s or "GPS 1: specified" in s), None)
+        (t for t, s in pr.texts if "GPS 1: detected" in s or "GPS 1: specified" in s), None
+    )
     # 4. GUIDED, arm, take off
     for _ in range(5):
         info["set_guided_ack"] = pr.command(176, 1, GUIDED)
@@ -276,10 +304,19 @@ def fly(a, params: dict[str, float], sitl: Sitl) -> int:
             state["next_send"] = pr.t_s + 0.1
         if pr.t_s >= state["next_log"] - 1e-6:
             ss = pr.last.get("SIMSTATE")
-            rows.append([round(msg.time_boot_ms / 1e3, 3), state["cmd"][0], state["cmd"][1],
-                         round(msg.vx, 4), round(msg.vy, 4),
-                         round(ss.pitch, 5) if ss else "", round(ss.roll, 5) if ss else "",
-                         round(-msg.z, 2), state["phase"]])
+            rows.append(
+                [
+                    round(msg.time_boot_ms / 1e3, 3),
+                    state["cmd"][0],
+                    state["cmd"][1],
+                    round(msg.vx, 4),
+                    round(msg.vy, 4),
+                    round(ss.pitch, 5) if ss else "",
+                    round(ss.roll, 5) if ss else "",
+                    round(-msg.z, 2),
+                    state["phase"],
+                ]
+            )
             state["next_log"] = round(msg.time_boot_ms / 1e3 + 0.1, 3)
 
     for phase, dur, vn, ve in step_plan([float(x) for x in a.sizes.split(",")], a.hold_s, a.step_s):
@@ -308,10 +345,14 @@ def fly(a, params: dict[str, float], sitl: Sitl) -> int:
     info["land_to_disarm_s"] = pr.t_s - t_land
     below = [(t, h) for t, h in alts if 2.0 < h < 8.0]
     if len(below) > 2:
-        info["land_speed_below_10m_mps"] = (below[0][1] - below[-1][1]) / (below[-1][0] - below[0][0])
+        info["land_speed_below_10m_mps"] = (below[0][1] - below[-1][1]) / (
+            below[-1][0] - below[0][0]
+        )
     above = [(t, h) for t, h in alts if 15.0 < h < a.alt_m - 3.0]
     if len(above) > 2:
-        info["land_speed_above_10m_mps"] = (above[0][1] - above[-1][1]) / (above[-1][0] - above[0][0])
+        info["land_speed_above_10m_mps"] = (above[0][1] - above[-1][1]) / (
+            above[-1][0] - above[0][0]
+        )
     touchdown = next((t for t, h in alts if h < 0.3), None)
     info["touchdown_to_disarm_s"] = pr.t_s - touchdown if touchdown else None
     info["mode_changes"] = list(pr.modes)
@@ -321,12 +362,24 @@ def fly(a, params: dict[str, float], sitl: Sitl) -> int:
     a.out.parent.mkdir(parents=True, exist_ok=True)
     with open(a.out.with_suffix(".csv"), "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["t_s", "u_n_mps", "u_e_mps", "v_n_mps", "v_e_mps", "pitch_rad", "roll_rad",
-                    "alt_m", "phase"])
+        w.writerow(
+            [
+                "t_s",
+                "u_n_mps",
+                "u_e_mps",
+                "v_n_mps",
+                "v_e_mps",
+                "pitch_rad",
+                "roll_rad",
+                "alt_m",
+                "phase",
+            ]
+        )
         w.writerows(rows)
     a.out.with_suffix(".json").write_text(json.dumps(info, indent=1, default=str) + "\n")
-    print(json.dumps({k: v for k, v in info.items() if k not in ("statustext", "acks")},
-                     default=str))
+    print(
+        json.dumps({k: v for k, v in info.items() if k not in ("statustext", "acks")}, default=str)
+    )
     return 0
 
 

@@ -46,8 +46,11 @@ def vehicle(meta, v, phase, **fit) -> ArduCopterResponse:
     p = meta["params"]
     top = float(np.abs(v[np.isin(phase, ("step30", "rev30")), 0]).max())
     return ArduCopterResponse(
-        accel_max_mps2=p["WPNAV_ACCEL"] / 100.0, jerk_max_mps3=p["PSC_JERK_XY"],
-        top_speed_mps=round(top, 1), **fit)
+        accel_max_mps2=p["WPNAV_ACCEL"] / 100.0,
+        jerk_max_mps3=p["PSC_JERK_XY"],
+        top_speed_mps=round(top, 1),
+        **fit,
+    )
 
 
 def rms(model: ArduCopterResponse, t, u, v, phase, group) -> float:
@@ -60,29 +63,51 @@ def main() -> int:
     data = {n: load(n) for n in RUNS}
 
     def cost(fit, group):
-        errs = [rms(vehicle(m, v, ph, **fit), t, u, v, ph, GROUPS[group]) ** 2
-                for t, u, v, ph, m in (data[n] for n in TRAIN_RUNS)]
+        errs = [
+            rms(vehicle(m, v, ph, **fit), t, u, v, ph, GROUPS[group]) ** 2
+            for t, u, v, ph, m in (data[n] for n in TRAIN_RUNS)
+        ]
         return float(np.sqrt(np.mean(errs)))
 
     opts = {"xatol": 1e-3, "fatol": 1e-4, "maxiter": 300}
-    res = minimize(lambda x: cost({"lag_s": max(x[0], 0.02), "delay_s": max(x[1], 0.0)}, "train"),
-                   [0.2, 0.1], method="Nelder-Mead", options=opts)
-    fit = {"lag_s": round(max(float(res.x[0]), 0.02), 3), "delay_s": round(max(float(res.x[1]), 0.0), 3)}
-    res2 = minimize(lambda x: cost({**fit, "windup_mps": max(x[0], 0.0)}, "top_speed"),
-                    [2.0], method="Nelder-Mead", options=opts)
+    res = minimize(
+        lambda x: cost({"lag_s": max(x[0], 0.02), "delay_s": max(x[1], 0.0)}, "train"),
+        [0.2, 0.1],
+        method="Nelder-Mead",
+        options=opts,
+    )
+    fit = {
+        "lag_s": round(max(float(res.x[0]), 0.02), 3),
+        "delay_s": round(max(float(res.x[1]), 0.0), 3),
+    }
+    res2 = minimize(
+        lambda x: cost({**fit, "windup_mps": max(x[0], 0.0)}, "top_speed"),
+        [2.0],
+        method="Nelder-Mead",
+        options=opts,
+    )
     fit["windup_mps"] = round(max(float(res2.x[0]), 0.0), 2)
-    out = {"fit": fit, "train_rms_mps": round(float(res.fun), 3),
-           "top_speed_rms_mps": round(float(res2.fun), 3), "runs": {}}
+    out = {
+        "fit": fit,
+        "train_rms_mps": round(float(res.fun), 3),
+        "top_speed_rms_mps": round(float(res2.fun), 3),
+        "runs": {},
+    }
     for n, (t, u, v, ph, m) in data.items():
         model = vehicle(m, v, ph, **fit)
-        first = ArduCopterResponse(**{**model.__dict__, "lag_s": 0.02, "delay_s": 0.0,
-                                      "windup_mps": 0.0})
+        first = ArduCopterResponse(
+            **{**model.__dict__, "lag_s": 0.02, "delay_s": 0.0, "windup_mps": 0.0}
+        )
         out["runs"][n] = {
-            "accel_max_mps2": model.accel_max_mps2, "jerk_max_mps3": model.jerk_max_mps3,
-            "top_speed_mps": model.top_speed_mps, "gain_per_s": model.gain_per_s,
+            "accel_max_mps2": model.accel_max_mps2,
+            "jerk_max_mps3": model.jerk_max_mps3,
+            "top_speed_mps": model.top_speed_mps,
+            "gain_per_s": model.gain_per_s,
             **{f"rms_{g}_mps": round(rms(model, t, u, v, ph, grp), 3) for g, grp in GROUPS.items()},
-            **{f"rms_{g}_shaper_only_mps": round(rms(first, t, u, v, ph, grp), 3)
-               for g, grp in GROUPS.items()},
+            **{
+                f"rms_{g}_shaper_only_mps": round(rms(first, t, u, v, ph, grp), 3)
+                for g, grp in GROUPS.items()
+            },
         }
     (DATA / "fit.json").write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out, indent=1))

@@ -93,8 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], help="extra mission overrides")
-    ap.add_argument("--outage-range", type=float, nargs=2, default=(3.0, 50.0),
-                    help="mission times (s) the outage start is drawn from, uniformly per seed")
+    ap.add_argument(
+        "--outage-range",
+        type=float,
+        nargs=2,
+        default=(3.0, 50.0),
+        help="mission times (s) the outage start is drawn from, uniformly per seed",
+    )
     args = ap.parse_args(argv)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     plan = args.out_dir / "plan.json"
@@ -123,11 +128,23 @@ def main(argv: list[str] | None = None) -> int:
               f"{b['flown_bps_hz']:.4f} | {d:+.4f} | {a['tracking_rmse_m']:.2f} | "
               f"{b['tracking_rmse_m']:.2f} | {b['replans_applied']}/{b['replans_requested']} |"
               + ("" if a["status"] == b["status"] == "completed" else f" {a['status']}/{b['status']}"))  # fmt: skip
-    off = np.array([by[(s, False)]["flown_bps_hz"] for s in range(args.first_seed, args.first_seed + args.seeds)])
-    on = np.array([by[(s, True)]["flown_bps_hz"] for s in range(args.first_seed, args.first_seed + args.seeds)])
+    off = np.array(
+        [
+            by[(s, False)]["flown_bps_hz"]
+            for s in range(args.first_seed, args.first_seed + args.seeds)
+        ]
+    )
+    on = np.array(
+        [
+            by[(s, True)]["flown_bps_hz"]
+            for s in range(args.first_seed, args.first_seed + args.seeds)
+        ]
+    )
     print(f"| mean | | {off.mean():.4f} | {on.mean():.4f} | {np.mean(diffs):+.4f} | | | |")
-    print(f"worst seed difference {min(diffs):+.4f}, best {max(diffs):+.4f}; "
-          f"on >= off in {sum(d >= -1e-9 for d in diffs)}/{len(diffs)} seeds")
+    print(
+        f"worst seed difference {min(diffs):+.4f}, best {max(diffs):+.4f}; "
+        f"on >= off in {sum(d >= -1e-9 for d in diffs)}/{len(diffs)} seeds"
+    )
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
     return 0

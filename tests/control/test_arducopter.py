@@ -43,7 +43,8 @@ def test_identified_model_matches_sitl_on_held_out_steps(name, top_speed):
     t, u, v, phase, meta = _load(name)
     p = meta["params"]
     model = ArduCopterResponse(
-        accel_max_mps2=p["WPNAV_ACCEL"] / 100.0, jerk_max_mps3=p["PSC_JERK_XY"],
+        accel_max_mps2=p["WPNAV_ACCEL"] / 100.0,
+        jerk_max_mps3=p["PSC_JERK_XY"],
         top_speed_mps=top_speed,
     )
     err = model.simulate(t, u, v[0]) - v
@@ -113,8 +114,13 @@ def test_linear_prediction_equals_an_ode_solve_of_the_shaper_linear_regime():
     for _ in range(15):
         du = rng.normal(size=2) * 0.3
         u = z[4:] + du
-        sol = solve_ivp(lambda _t, s, u=u: np.concatenate([s[2:], k * (u - s[2:])]), (0, dt),
-                        z[:4], rtol=1e-11, atol=1e-12)
+        sol = solve_ivp(
+            lambda _t, s, u=u: np.concatenate([s[2:], k * (u - s[2:])]),
+            (0, dt),
+            z[:4],
+            rtol=1e-11,
+            atol=1e-12,
+        )
         z = m.a @ z + m.b @ du
         assert np.allclose(z[:4], sol.y[:, -1], atol=1e-8)
         assert np.allclose(z[4:], u)
@@ -144,15 +150,23 @@ def test_arducopter_model_tracks_the_surrogate_better_than_the_sim_vehicle_lag_m
     t_plan, p_plan = paper_like_plan(duration_s=150.0, start_m=(0.0, 0.0))
     ref = resample_plan(t_plan, p_plan, dt, interpolation="pchip")
     resp = ArduCopterResponse(accel_max_mps2=5.0, jerk_max_mps3=5.0, top_speed_mps=15.2)
-    common = dict(dt_s=dt, horizon=20, vmax_mps=15.0, accel_max_mps2=5.0, time_limit_s=0.0,
-                  accel_polygon_sides=16)
+    common = dict(
+        dt_s=dt,
+        horizon=20,
+        vmax_mps=15.0,
+        accel_max_mps2=5.0,
+        time_limit_s=0.0,
+        accel_polygon_sides=16,
+    )
     ac = MpcController(MpcConfig(**common, **mpc_overrides(5.0, 5.0)))
     lag = MpcController(MpcConfig(**common, model="lag", demand_max_mps2=7.5))
     e_ac = _fly(ac, ref, ArduCopterPlant(resp, p0_ne_m=ref.p_m[0]), dt)
     e_lag = _fly(lag, ref, ArduCopterPlant(resp, p0_ne_m=ref.p_m[0]), dt)
     rmse_ac, rmse_lag = np.sqrt(np.mean(e_ac**2)), np.sqrt(np.mean(e_lag**2))
-    print(f"tracking RMSE arducopter {rmse_ac:.3f} m, lag(2, 0.3) {rmse_lag:.3f} m, "
-          f"max {e_ac.max():.3f} / {e_lag.max():.3f} m")
+    print(
+        f"tracking RMSE arducopter {rmse_ac:.3f} m, lag(2, 0.3) {rmse_lag:.3f} m, "
+        f"max {e_ac.max():.3f} / {e_lag.max():.3f} m"
+    )
     # measured 0.017 m vs 0.450 m (max 0.04 vs 0.86 m)
     assert rmse_ac < 0.05
     assert rmse_ac < 0.2 * rmse_lag
@@ -163,8 +177,9 @@ def test_mission_key_selects_the_arducopter_model():
     from groundstation.mission import MissionError, load_mission
 
     root = Path(__file__).resolve().parents[2]
-    m = load_mission(root / "missions" / "paper.toml",
-                     ["control.model=arducopter", "control.jerk_mps3=4"])
+    m = load_mission(
+        root / "missions" / "paper.toml", ["control.model=arducopter", "control.jerk_mps3=4"]
+    )
     cfg = mpc_config_for(m)
     assert cfg.model == "lag" and cfg.drag_per_s == 0.0
     assert cfg.velocity_gain_per_s == pytest.approx(4.0 / m.vehicle.accel_max_mps2)

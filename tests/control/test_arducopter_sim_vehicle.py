@@ -14,8 +14,14 @@ from sim_vehicle.setpoint import GuidedSetpoint, SetpointKind
 from sim_vehicle.simulation import PHYSICS_RATE_HZ, Simulation
 
 DT_S = 0.1
-ARDUCOPTER_LIKE = {"SIM_GUID_SHAPE": 1, "WPNAV_ACCEL": 500.0, "PSC_JERK_XY": 5.0,
-                   "ANGLE_MAX": 4500, "PSC_VELXY_I": 1.0, "SIM_GPS1_NOISE": 0.0}
+ARDUCOPTER_LIKE = {
+    "SIM_GUID_SHAPE": 1,
+    "WPNAV_ACCEL": 500.0,
+    "PSC_JERK_XY": 5.0,
+    "ANGLE_MAX": 4500,
+    "PSC_VELXY_I": 1.0,
+    "SIM_GPS1_NOISE": 0.0,
+}
 
 
 def _fly(controller, ref, params):
@@ -51,8 +57,14 @@ def test_arducopter_model_tracks_arducopter_like_sim_vehicle(duration_s, bound_m
     # / paper: 0.042 / 0.515 / 0.342 m and 0.095 / 0.786 / 0.787 m; bounds: measured + ~60 %
     t_plan, p_plan = paper_like_plan(duration_s=duration_s)
     ref = resample_plan(t_plan, p_plan, DT_S, interpolation="pchip")
-    common = dict(dt_s=DT_S, horizon=20, vmax_mps=30.0, accel_max_mps2=5.0, time_limit_s=0.0,
-                  accel_polygon_sides=16)
+    common = dict(
+        dt_s=DT_S,
+        horizon=20,
+        vmax_mps=30.0,
+        accel_max_mps2=5.0,
+        time_limit_s=0.0,
+        accel_polygon_sides=16,
+    )
     rmse = {}
     for name, extra in (
         ("arducopter", mpc_overrides(5.0, 5.0)),
@@ -62,7 +74,9 @@ def test_arducopter_model_tracks_arducopter_like_sim_vehicle(duration_s, bound_m
         cfg = MpcConfig(**{**common, **extra})
         e = _fly(MpcController(cfg), ref, ARDUCOPTER_LIKE)
         rmse[name] = float(np.sqrt(np.mean(e**2)))
-    print(f"{duration_s:.0f} s plan, tracking RMSE m: " +
-          ", ".join(f"{k} {v:.3f}" for k, v in rmse.items()))
+    print(
+        f"{duration_s:.0f} s plan, tracking RMSE m: "
+        + ", ".join(f"{k} {v:.3f}" for k, v in rmse.items())
+    )
     assert rmse["arducopter"] < bound_m
     assert rmse["arducopter"] < 0.5 * min(rmse["lag"], rmse["paper"])

@@ -108,8 +108,15 @@ def _feasible_plan(model: str, accel: float):
     from groundstation.planning.legs import hover_start_m
     from tests.planning.conftest import paper_problem
 
-    pr = paper_problem(60.0, 10.0, model=model, accel_max_mps2=accel, end_at_rest=True,
-                       drag_per_s=0.3, wind_ne_mps=(0.0, 3.0))
+    pr = paper_problem(
+        60.0,
+        10.0,
+        model=model,
+        accel_max_mps2=accel,
+        end_at_rest=True,
+        drag_per_s=0.3,
+        wind_ne_mps=(0.0, 3.0),
+    )
     q = hover_start_m(pr, (190.0, -20.0))
     return pr.time_s, q
 

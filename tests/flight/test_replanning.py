@@ -59,8 +59,20 @@ def test_fly_with_replanning_through_a_gps_outage(tmp_path):
                              log_path=tmp_path / "vehicle.log")  # fmt: skip
     vehicle.cmd += ["--param", f"SIM_GPS1_OUT_T={TAKEOFF_S + t_out}", "--param", "SIM_GPS1_OUT_S=5"]
     logs = tmp_path / "logs"
-    cmd = [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--connect",
-           f"udpin:127.0.0.1:{port}", "--clock", "lockstep", "--log-dir", str(logs), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "groundstation",
+        "fly",
+        str(PAPER),
+        "--connect",
+        f"udpin:127.0.0.1:{port}",
+        "--clock",
+        "lockstep",
+        "--log-dir",
+        str(logs),
+        "--quiet",
+    ]
     for s in sets:
         cmd += ["--set", s]
     with vehicle:

@@ -68,12 +68,24 @@ def test_bench_plan_rows(capsys):
 
 def test_figures_planner(tmp_path, capsys):
     rc = cli.main(
-        ["figures", "planner", "--out-dir", str(tmp_path), "--mission", MISSION, "--no-ao",
-         "--accels", "2.5,8"]
+        [
+            "figures",
+            "planner",
+            "--out-dir",
+            str(tmp_path),
+            "--mission",
+            MISSION,
+            "--no-ao",
+            "--accels",
+            "2.5,8",
+        ]
     )
     assert rc == 0
-    names = ("fig2_trajectories.png", "fig3_secrecy_vs_duration.png",
-             "fig3_cost_of_feasibility.png")
+    names = (
+        "fig2_trajectories.png",
+        "fig3_secrecy_vs_duration.png",
+        "fig3_cost_of_feasibility.png",
+    )
     for name in names:
         assert (tmp_path / name).stat().st_size > 10_000
     table = capsys.readouterr().out
@@ -93,8 +105,12 @@ def test_plan_json_carries_the_vehicle_limits(tmp_path, capsys):
     q = np.asarray(d["position_m"])
     v = np.diff(np.vstack([q[:1], q, q[-1:]]), axis=0) / 0.5  # v_0 = 0 and v_N = 0
     assert np.max(np.linalg.norm(np.diff(v, axis=0) / 0.5, axis=1)) <= 5.0 + 1e-6
-    assert cli.main(["plan", MISSION, "--set", "planner.accel_max_mps2=inf", "--out", str(out),
-                     "--quiet"]) == 0
+    assert (
+        cli.main(
+            ["plan", MISSION, "--set", "planner.accel_max_mps2=inf", "--out", str(out), "--quiet"]
+        )
+        == 0
+    )
     assert json.loads(out.read_text())["accel_max_mps2"] is None  # no limit: the paper's plan
 
 
@@ -105,7 +121,12 @@ def test_too_short_for_the_limits_is_one_line_naming_keys_and_shortest_duration(
     assert rc == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
-    for key in ("mission.duration_s", "planner.model", "planner.accel_max_mps2",
-                "planner.end_at_rest", ">= 61 s"):
+    for key in (
+        "mission.duration_s",
+        "planner.model",
+        "planner.accel_max_mps2",
+        "planner.end_at_rest",
+        ">= 61 s",
+    ):
         assert key in err[0], err[0]
     assert not (tmp_path / "p.json").exists()

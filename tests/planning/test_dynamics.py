@@ -49,8 +49,7 @@ def worst_violation(pr: PlanProblem, q, p) -> dict[str, float]:
     w = WIND if pr.model == "thrust" else (0.0, 0.0)
     for i in range(1, len(v)):
         f = [
-            (v[i][j] - v[i - 1][j]) / h + k * ((v[i][j] + v[i - 1][j]) / 2 - w[j])
-            for j in range(2)
+            (v[i][j] - v[i - 1][j]) / h + k * ((v[i][j] + v[i - 1][j]) / 2 - w[j]) for j in range(2)
         ]
         out["force"] = max(out["force"], math.hypot(*f) - A)
     h2 = pr.altitude_m**2
@@ -94,8 +93,11 @@ def test_the_default_limits_are_the_paper_problem():
     assert a.avg_secrecy_bps_hz == b.avg_secrecy_bps_hz == pytest.approx(2.9398, abs=1e-4)
     assert b.to_dict()["accel_max_mps2"] is None  # JSON has no inf: null = no limit
     # and that plan breaks the limits it ignores: 30 m/s from a hover in one slot
-    v = worst_violation(paper_problem(60.0, 10.0, **limits("accel", 8.0, False)),
-                        a.position_m.tolist(), a.power_w.tolist())
+    v = worst_violation(
+        paper_problem(60.0, 10.0, **limits("accel", 8.0, False)),
+        a.position_m.tolist(),
+        a.power_w.tolist(),
+    )
     assert v["force"] > 40.0
 
 
@@ -105,7 +107,9 @@ def _shortest_1d_rest_to_rest_s(dist, h, vmax, accel):
     for moves in range(1, 10_000):
         # the largest distance in `moves` moves from rest to rest: v_j = min(vmax, a h j,
         # a h (moves + 1 - j)) is the pointwise largest feasible velocity sequence
-        best = sum(min(vmax, accel * h * j, accel * h * (moves + 1 - j)) for j in range(1, moves + 1))
+        best = sum(
+            min(vmax, accel * h * j, accel * h * (moves + 1 - j)) for j in range(1, moves + 1)
+        )
         if best * h >= dist * (1 - 1e-9):
             return (moves + 1) * h
     raise AssertionError
@@ -120,8 +124,11 @@ def test_too_short_names_the_shortest_feasible_duration(accel):
     assert e.value.shortest_s == pytest.approx(want)
     assert f"duration_s >= {want:.6g} s" in str(e.value)
     r = plan(paper_problem(want, 10.0, **limits("accel", accel, True)))
-    v = worst_violation(paper_problem(want, 10.0, **limits("accel", accel, True)),
-                        r.position_m.tolist(), r.power_w.tolist())
+    v = worst_violation(
+        paper_problem(want, 10.0, **limits("accel", accel, True)),
+        r.position_m.tolist(),
+        r.power_w.tolist(),
+    )
     assert max(v.values()) <= TOL, v
 
 

@@ -89,17 +89,25 @@ def test_problem_from_mission_carries_the_vehicle_limits():
     assert pr.drag_per_s == m.vehicle.drag_per_s == 0.3
     # [wind] speed_mps = 3 from 270 deg: blowing towards the east
     np.testing.assert_allclose(pr.wind_ne_mps, (0.0, 3.0), atol=1e-12)
-    inf = problem_from_mission(load_mission(REPO / "missions" / "paper.toml",
-                                            ["planner.accel_max_mps2=inf"]))
+    inf = problem_from_mission(
+        load_mission(REPO / "missions" / "paper.toml", ["planner.accel_max_mps2=inf"])
+    )
     assert not inf.dynamic
 
 
 @pytest.mark.parametrize(
     "field, value",
-    [("model", "jerk"), ("accel_max_mps2", 0.0), ("accel_max_mps2", float("nan")),
-     ("end_at_rest", "yes"), ("drag_per_s", -1.0), ("wind_ne_mps", (1.0,))],
+    [
+        ("model", "jerk"),
+        ("accel_max_mps2", 0.0),
+        ("accel_max_mps2", float("nan")),
+        ("end_at_rest", "yes"),
+        ("drag_per_s", -1.0),
+        ("wind_ne_mps", (1.0,)),
+    ],
 )
 def test_bad_limits_name_the_field(field, value):
     with pytest.raises(PlanError, match=field):
-        PlanProblem(**{**PAPER, "duration_s": 60.0, "avg_power_w": 5.0, "accel_max_mps2": 8.0,
-                       field: value})
+        PlanProblem(
+            **{**PAPER, "duration_s": 60.0, "avg_power_w": 5.0, "accel_max_mps2": 8.0, field: value}
+        )

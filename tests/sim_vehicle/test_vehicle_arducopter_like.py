@@ -49,8 +49,11 @@ def test_arducopter_boot_timeline():
         for _ in range(7):
             got += gcs.step(1.0)
         assert not {"GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "HOME_POSITION"} & _types(got)
-        assert all(not m.onboard_control_sensors_health & PREARM
-                   for m in got if m.get_type() == "SYS_STATUS")
+        assert all(
+            not m.onboard_control_sensors_health & PREARM
+            for m in got
+            if m.get_type() == "SYS_STATUS"
+        )
         ack, _ = gcs.command(410)  # no home yet: FAILED, as ArduCopter
         assert ack.result == 4
         ack, before = gcs.command(400, 1)
@@ -80,8 +83,12 @@ def test_bad_flag_values_are_one_line_exit_2():
     import sys
 
     for flag, value in (("--streams", "some"), ("--boot", "slow")):
-        r = subprocess.run([sys.executable, "-m", "sim_vehicle", flag, value],
-                           capture_output=True, text=True, timeout=30)
+        r = subprocess.run(
+            [sys.executable, "-m", "sim_vehicle", flag, value],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         assert r.returncode == 2
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and flag in lines[0] and value in lines[0], r.stderr

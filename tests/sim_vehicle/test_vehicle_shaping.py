@@ -34,18 +34,26 @@ def _fly_step(params: dict, v_cmd_n: float, seconds: float):
 
 
 def test_shaped_step_matches_arducopter_sitl():
-    rows = [r for r in csv.DictReader(open(DATA / "accel500_angle4500.csv")) if r["phase"] == "step10"]
+    rows = [
+        r for r in csv.DictReader(open(DATA / "accel500_angle4500.csv")) if r["phase"] == "step10"
+    ]
     t_sitl = np.array([float(r["t_s"]) for r in rows])
     v_sitl = np.array([float(r["v_n_mps"]) for r in rows])
     t_sitl -= t_sitl[0]
-    params = {"SIM_GUID_SHAPE": 1, "WPNAV_ACCEL": 500.0, "PSC_JERK_XY": 5.0, "ANGLE_MAX": 4500,
-              "PSC_VELXY_I": 1.0}
+    params = {
+        "SIM_GUID_SHAPE": 1,
+        "WPNAV_ACCEL": 500.0,
+        "PSC_JERK_XY": 5.0,
+        "ANGLE_MAX": 4500,
+        "PSC_VELXY_I": 1.0,
+    }
     r = _fly_step(params, 10.0, t_sitl[-1] + 0.1)
     v_sim = np.interp(t_sitl, r[:, 0], r[:, 1])
     rms = float(np.sqrt(np.mean((v_sim - v_sitl) ** 2)))
     unshaped = _fly_step({"ANGLE_MAX": 4500, "PSC_VELXY_I": 1.0}, 10.0, t_sitl[-1] + 0.1)
-    rms_unshaped = float(np.sqrt(np.mean((np.interp(t_sitl, unshaped[:, 0], unshaped[:, 1])
-                                          - v_sitl) ** 2)))
+    rms_unshaped = float(
+        np.sqrt(np.mean((np.interp(t_sitl, unshaped[:, 0], unshaped[:, 1]) - v_sitl) ** 2))
+    )
     print(f"step 10 m/s vs SITL: shaped {rms:.3f} m/s, unshaped {rms_unshaped:.3f} m/s")
     assert rms < 0.5  # measured 0.43 m/s (unshaped 1.88)
     assert rms < 0.3 * rms_unshaped
