@@ -45,3 +45,12 @@ def only_run(log_dir: Path, context: str = "") -> Path:
 
 def summary(run_dir: Path) -> dict:
     return json.loads((run_dir / "summary.json").read_text())
+
+
+def alive(pid: int) -> bool:
+    """The process runs (a zombie does not: an orphan's zombie waits for init to reap it)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return False
+    return "\nState:\tZ" not in status

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from flying import ROOT, fly_command, only_run, summary
+from flying import ROOT, alive, fly_command, only_run, summary
 
 from groundstation.telemetry.replay import load
 
@@ -78,14 +78,6 @@ def test_vehicle_killed_mid_mission_is_noticed(tmp_path):
     load(only_run(tmp_path) / "recording.rrd")  # still readable
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/status").read_text()
-    except FileNotFoundError:
-        return False
-    return "\nState:\tZ" not in state  # an orphan's zombie waits for init to reap it
-
-
 def test_ground_station_killed_the_vehicle_fails_safe_lands_and_exits(tmp_path):
     """SIGKILL the ground station mid-mission: the lockstep vehicle falls back to real time, its
     GCS failsafe lands it, it auto-disarms, and it exits instead of lingering as an orphan."""
@@ -96,9 +88,9 @@ def test_ground_station_killed_the_vehicle_fails_safe_lands_and_exits(tmp_path):
     proc.kill()
     proc.wait()
     deadline = time.monotonic() + 90
-    while _alive(children[0]) and time.monotonic() < deadline:
+    while alive(children[0]) and time.monotonic() < deadline:
         time.sleep(0.5)
-    assert not _alive(children[0]), "the orphaned vehicle is still running"
+    assert not alive(children[0]), "the orphaned vehicle is still running"
     log = (only_run(tmp_path) / "vehicle.log").read_text()
     assert "realtime" in log.lower(), log  # the lockstep fallback was announced
     assert "land" in log.lower() and "disarm" in log.lower(), log
@@ -117,7 +109,7 @@ def processes_tagged(tag: str) -> list[int]:
             environ = (entry / "environ").read_bytes()
         except OSError:
             continue
-        if marker in environ and _alive(int(entry.name)):
+        if marker in environ and alive(int(entry.name)):
             found.append(int(entry.name))
     return found
 

@@ -7,9 +7,9 @@ import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
+from flying import alive
 
 STARTER = textwrap.dedent(
     """
@@ -25,14 +25,6 @@ STARTER = textwrap.dedent(
 )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except FileNotFoundError:
-        return False
-    return "\nState:\tZ" not in status  # an orphan's zombie waits for init to reap it
-
-
 def _start_orphan(*flags: str) -> int:
     r = subprocess.run([sys.executable, "-c", STARTER, *flags], capture_output=True, text=True,
                        timeout=30, check=True)  # fmt: skip
@@ -41,9 +33,9 @@ def _start_orphan(*flags: str) -> int:
 
 def _wait_gone(pid: int, timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
-    while _alive(pid) and time.monotonic() < deadline:
+    while alive(pid) and time.monotonic() < deadline:
         time.sleep(0.05)
-    return not _alive(pid)
+    return not alive(pid)
 
 
 def test_a_vehicle_whose_starter_died_before_it_started_exits():
