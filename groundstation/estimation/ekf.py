@@ -267,6 +267,8 @@ class DriftEkf:
         self._times: list[float] = []
         self._recent_fix_keys: deque[tuple] = deque(maxlen=32)
         self._fix_times_us: set[int] = set()
+        # (x, P, v_cmd_ne, v_cmd_d, dt_s, (x', P')) of the last prediction (see _predict)
+        self._last_predict: tuple | None = None
         self._restart(np.zeros(2))
 
     def _restart(
@@ -455,14 +457,32 @@ class DriftEkf:
     def _predict(
         self, x, p, v_cmd_ne_mps: np.ndarray, v_cmd_d_mps: float | None, dt_s: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(x, P) predicted over dt_s with the command held (x, P themselves for dt_s <= 0)."""
+        """(x, P) predicted over dt_s with the command held (x, P themselves for dt_s <= 0).
+
+        The last prediction is remembered with its inputs (the very objects: snapshots are never
+        modified in place, and neither are the arrays returned here): in flight each tick's
+        ``estimate(t)`` and the command stamped t that follows predict the same snapshot over
+        the same interval (issue 14: a quarter of the flight's predictions). The same inputs
+        give the same arrays, so the second one is served from here."""
         if dt_s <= 0.0:
             return x, p
+        m = self._last_predict
+        if (
+            m is not None
+            and m[0] is x
+            and m[1] is p
+            and m[2] is v_cmd_ne_mps
+            and m[3] == v_cmd_d_mps
+            and m[4] == dt_s
+        ):
+            return m[5]
         cfg, bucket = self._model_config(x, v_cmd_ne_mps)
         linear = self._linear(dt_s, cfg, bucket)
-        return self._kernel.predict(
+        out = self._kernel.predict(
             x, p, lambda x0: propagate(x0, v_cmd_ne_mps, dt_s, cfg, linear, v_cmd_d_mps)
         )
+        self._last_predict = (x, p, v_cmd_ne_mps, v_cmd_d_mps, dt_s, out)
+        return out
 
     def _predicted(self, snap: _Snapshot, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         x, p = self._predict(snap.x, snap.P, snap.v_cmd_ne_mps, snap.v_cmd_d_mps, t_s - snap.t_s)
