@@ -67,8 +67,23 @@ def vertical_flow(
     q_a = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
     c = float(v_cmd_d_mps)
     p, v, rem = float(p_d_m), float(v_d_mps), float(dt_s)
-    phi, q = np.eye(2), np.zeros((2, 2))
     clipped = abs(kz * (c - v)) > a_max
+    if not clipped:
+        rate, v_inf = kz + k, kz * c / (kz + k)
+        if not kz * abs(c - v_inf) > a_max:  # one unclipped piece over the whole interval
+            return _one_piece(p, v, rem, rate, v_inf, q_a)
+    return _pieces(p, v, c, rem, cfg)
+
+
+def _pieces(
+    p: float, v: float, c: float, rem: float, cfg: EkfConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """vertical_flow piece by piece (every case; the tests' reference for ``_one_piece``)."""
+    kz, k = cfg.vertical_velocity_gain_per_s, cfg.drag_per_s
+    a_max = cfg.vertical_accel_max_mps2
+    q_a = cfg.process_noise_scale * cfg.vertical_accel_noise_density_mps2_rthz**2
+    clipped = abs(kz * (c - v)) > a_max
+    phi, q = np.eye(2), np.zeros((2, 2))
     for i in range(4):  # clipped -> linear, or (|c| beyond the clipped steady state) the reverse
         if clipped:
             sign = math.copysign(1.0, c - v)
@@ -98,3 +113,30 @@ def vertical_flow(
             break
         clipped = not clipped
     return np.array([p, v]), phi, 0.5 * (q + q.T)
+
+
+def _one_piece(
+    p0: float, v0: float, t: float, rate: float, v_inf: float, q_a: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """vertical_flow's result when the loop stays unclipped for the whole interval (the common
+    case), on floats: the same operations as its loop's single pass. That pass computes
+    ``Phi = Phi_1 @ I`` and ``Q = Phi_1 @ 0 @ Phi_1' + Q_1``, which are Phi_1 and ``+0.0 + Q_1``
+    exactly (products by 1 and 0 and sums with +0 are exact; Phi_1's entries are >= 0, so the
+    zero products are +0), then ``0.5 (Q + Q')``. Bit-identical (tests/estimation/test_models.py);
+    1.6 us against 8.8 (issue 14: ~1800 calls per flight)."""
+    e = math.exp(-rate * t)
+    one_m_e = -math.expm1(-rate * t)
+    one_m_e2 = -math.expm1(-2.0 * rate * t)
+    r = one_m_e / rate
+    p = p0 + v_inf * t + (v0 - v_inf) * r
+    v = v_inf + (v0 - v_inf) * e
+    i_vv = one_m_e2 / (2.0 * rate)
+    i_pv = (r - i_vv) / rate
+    i_pp = (t - 2.0 * r + i_vv) / (rate * rate)
+    q_pp, q_pv, q_vv = 0.0 + q_a * i_pp, 0.0 + q_a * i_pv, 0.0 + q_a * i_vv
+    q_pp, q_pv, q_vv = 0.5 * (q_pp + q_pp), 0.5 * (q_pv + q_pv), 0.5 * (q_vv + q_vv)
+    return (
+        np.array([p, v]),
+        np.array([[1.0, r], [0.0, e]]),
+        np.array([[q_pp, q_pv], [q_pv, q_vv]]),
+    )

@@ -285,3 +285,40 @@ def test_linearised_fix_near_the_last_one_is_exact_and_falls_back_far_away():
     without = measurement.linearised_fix(far, ORIGIN, seed, 3)
     np.testing.assert_array_equal(with_near[0], without[0])
     np.testing.assert_array_equal(with_near[1], without[1])
+
+
+def _bits(a) -> bytes:
+    return np.ascontiguousarray(a, dtype=float).tobytes()
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        EkfConfig(),
+        EkfConfig(vertical_accel_noise_density_mps2_rthz=0.0),  # Q = 0: the sign of its zeros
+        EkfConfig(drag_per_s=0.0),
+    ],
+)
+def test_vertical_flow_in_one_piece_is_the_piecewise_loop_to_the_last_bit(cfg):
+    """vertical_flow's float path (one unclipped piece, the flight's common case) against the
+    piece-by-piece loop it skips (``vertical._pieces``), every output bit for bit, over random
+    states, commands and intervals (the flight's 0.1 / 0.2 s, its ~4e-13 s replays, longer)."""
+    from groundstation.estimation import vertical
+
+    rng = np.random.default_rng(14)
+    n_fast = 0
+    for _ in range(3000):
+        c = rng.uniform(-6.0, 6.0)
+        v0 = c + rng.uniform(-2.0, 2.0)  # the clip is at |c - v| = 1 m/s
+        dt = rng.choice([3.8e-13, 0.01, 0.1, 0.10000000000000142, 0.2, 0.5, 2.0, 7.0])
+        p0 = rng.uniform(-120.0, 0.0)
+        got = vertical.vertical_flow(p0, v0, c, dt, cfg)
+        want = vertical._pieces(float(p0), float(v0), float(c), float(dt), cfg)
+        for g, w in zip(got, want, strict=True):
+            assert g.shape == w.shape
+            assert _bits(g) == _bits(w), (p0, v0, c, dt)
+        kz, k = cfg.vertical_velocity_gain_per_s, cfg.drag_per_s
+        v_inf = kz * c / (kz + k)
+        a_max = cfg.vertical_accel_max_mps2
+        n_fast += abs(kz * (c - v0)) <= a_max and kz * abs(c - v_inf) <= a_max
+    assert 1000 < n_fast < 2000  # both paths exercised (1519 of 3000)
