@@ -156,6 +156,28 @@ class EkfConfig:
             )
         object.__setattr__(self, "_gate_thresholds", _gate_thresholds(p))
 
+    def scheduled_variant(self, turbulence_time_constant_s: float) -> EkfConfig:
+        """This config with a fixed turbulence correlation time (from
+        ``turbulence_time_constant_at``) and no length scale: what
+        ``dataclasses.replace(self, turbulence_time_constant_s=tau, turbulence_length_scale_m=None)``
+        gives, without re-running ``__post_init__``'s checks (13 us; the EKF makes one per
+        airspeed bucket, ~200 per flight). They cannot fail for such a tau: it is positive and
+        finite, 1/tau <= (Kp + k_drag) / 2 keeps the transition's check, and the gate's
+        probability (hence ``_gate_thresholds``) is this config's. Equal (``==``, ``hash``) to
+        replace's result (tests/estimation/test_metrics_and_boundaries.py)."""
+        tau = float(turbulence_time_constant_s)
+        if not (math.isfinite(tau) and tau >= 2.0 / self.response_rate_per_s):
+            raise ValueError(
+                f"turbulence_time_constant_s = {turbulence_time_constant_s!r}: expected a finite "
+                f"time >= 2 / (Kp + k_drag) = {2.0 / self.response_rate_per_s!r} s"
+            )
+        variant = object.__new__(EkfConfig)
+        d = variant.__dict__
+        d.update(self.__dict__)
+        d["turbulence_time_constant_s"] = tau
+        d["turbulence_length_scale_m"] = None
+        return variant
+
     def turbulence_time_constant_at(self, airspeed_mps: float) -> float:
         """Dryden correlation time L / V at an airspeed [s]; 1/tau kept <= (Kp + k_drag) / 2."""
         if self.turbulence_length_scale_m is None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from enum import Enum
 from typing import NamedTuple
 
@@ -437,7 +437,7 @@ class DriftEkf:
         variant = self._variants.get(bucket)
         if variant is None:
             tau = cfg.turbulence_time_constant_at(bucket * self._AIRSPEED_BUCKET_MPS)
-            variant = replace(cfg, turbulence_time_constant_s=tau, turbulence_length_scale_m=None)
+            variant = cfg.scheduled_variant(tau)  # == replace(cfg, ..., length scale None)
             self._variants[bucket] = variant
         return variant, bucket
 

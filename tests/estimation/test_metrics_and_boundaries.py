@@ -40,3 +40,23 @@ def test_bench_rows_have_median_and_p99():
         assert r["n"] == 30
         assert 0.0 < r["median_us"] <= r["p99_us"]
     assert isinstance(bench_ekf.HELP, str) and bench_ekf.HELP
+
+
+@pytest.mark.parametrize("airspeed_mps", [0.0, 0.5, 3.0, 7.3, 40.0])
+def test_scheduled_variant_is_replace_without_the_checks(airspeed_mps):
+    import dataclasses
+
+    from groundstation.estimation import EkfConfig
+
+    for cfg in (EkfConfig(), EkfConfig(drag_per_s=0.05, gate_probability=0.99)):
+        tau = cfg.turbulence_time_constant_at(airspeed_mps)
+        want = dataclasses.replace(
+            cfg, turbulence_time_constant_s=tau, turbulence_length_scale_m=None
+        )
+        got = cfg.scheduled_variant(tau)
+        assert type(got) is EkfConfig
+        assert got == want and hash(got) == hash(want)
+        assert got.__dict__ == want.__dict__  # _gate_thresholds included
+        assert got.turbulence_length_scale_m is None and got.turbulence_time_constant_s == tau
+    with pytest.raises(ValueError, match="turbulence_time_constant_s"):
+        EkfConfig().scheduled_variant(0.1)  # 1/tau beyond (Kp + k_drag) / 2
