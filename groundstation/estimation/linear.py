@@ -81,13 +81,29 @@ def transition_matrix_axis(dt_s: float, cfg: EkfConfig) -> np.ndarray:
     return _phi_axis(np.array([dt_s]), cfg)[0]
 
 
+_QUADRATURES: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+_QUADRATURES_MAX = 4096
+
+
 def _quadrature(dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Nodes and weights of the composite 6-point Gauss-Legendre rule on [0, dt_s]."""
+    """Nodes and weights of the composite 6-point Gauss-Legendre rule on [0, dt_s] (read-only
+    arrays, remembered by the exact dt_s: a pure function of it; a flight's intervals repeat)."""
+    hit = _QUADRATURES.get(dt_s)
+    if hit is None:
+        if len(_QUADRATURES) >= _QUADRATURES_MAX:
+            _QUADRATURES.clear()
+        hit = _QUADRATURES[dt_s] = _quadrature_of(dt_s)
+    return hit
+
+
+def _quadrature_of(dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     n_seg = max(1, math.ceil(dt_s / _QUAD_SEGMENT_S))
     h = dt_s / n_seg
     starts = np.arange(n_seg) * h
     s = (starts[:, None] + 0.5 * h * (_GL_NODES[None, :] + 1.0)).ravel()
-    return s, np.tile(0.5 * h * _GL_WEIGHTS, n_seg)
+    w = np.tile(0.5 * h * _GL_WEIGHTS, n_seg)
+    s.flags.writeable = w.flags.writeable = False
+    return s, w
 
 
 def _noise_integral(phi: np.ndarray, w: np.ndarray, cfg: EkfConfig) -> np.ndarray:

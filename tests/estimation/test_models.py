@@ -322,3 +322,18 @@ def test_vertical_flow_in_one_piece_is_the_piecewise_loop_to_the_last_bit(cfg):
         a_max = cfg.vertical_accel_max_mps2
         n_fast += abs(kz * (c - v0)) <= a_max and kz * abs(c - v_inf) <= a_max
     assert 1000 < n_fast < 2000  # both paths exercised (1519 of 3000)
+
+
+def test_clip_model_noise_is_kron_to_the_last_bit():
+    for cfg in (CFG, EkfConfig(), EkfConfig(drag_per_s=0.0, steady_wind_walk_mps_rts=0.0)):
+        want = np.kron(linear.noise_density_axis(cfg), np.eye(2))
+        got = clipped._clip_model(cfg).gq
+        assert _bits(got) == _bits(want)
+
+
+def test_quadrature_is_remembered_read_only_and_the_same():
+    for dt in (3.8e-13, 0.1, 0.10000000000000142, 0.6, 6.0):
+        s, w = linear._quadrature(dt)
+        s2, w2 = linear._quadrature_of(dt)
+        assert _bits(s) == _bits(s2) and _bits(w) == _bits(w2)
+        assert linear._quadrature(dt)[0] is s and not s.flags.writeable
