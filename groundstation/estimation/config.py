@@ -185,12 +185,15 @@ class EkfConfig:
         v = max(airspeed_mps, self.turbulence_min_airspeed_mps)
         return max(self.turbulence_length_scale_m / v, 2.0 / self.response_rate_per_s)
 
-    @property
+    # cached_property (the instance's __dict__, not a field: ==, hash and replace are as before):
+    # the EKF reads these a few thousand times per flight
+
+    @functools.cached_property
     def response_rate_per_s(self) -> float:
         """a = Kp + k_drag: the rate at which the ground velocity converges [1/s]."""
         return self.velocity_gain_per_s + self.drag_per_s
 
-    @property
+    @functools.cached_property
     def drift_gain(self) -> float:
         """g = k_drag / (Kp + k_drag): drift d = g (w - v_cmd) per m/s of wind minus command
         (0 without drag: no drift)."""
