@@ -58,7 +58,10 @@ def test_scheduled_variant_is_replace_without_the_checks(airspeed_mps):
         assert got == want and hash(got) == hash(want)
         names = [f.name for f in dataclasses.fields(EkfConfig)]  # _gate_thresholds included
         assert [getattr(got, n) for n in names] == [getattr(want, n) for n in names]
-        assert (got.drift_gain, got.response_rate_per_s) == (want.drift_gain, want.response_rate_per_s)
+        assert (got.drift_gain, got.response_rate_per_s) == (
+            want.drift_gain,
+            want.response_rate_per_s,
+        )
         assert got.turbulence_length_scale_m is None and got.turbulence_time_constant_s == tau
     with pytest.raises(ValueError, match="turbulence_time_constant_s"):
         EkfConfig().scheduled_variant(0.1)  # 1/tau beyond (Kp + k_drag) / 2
