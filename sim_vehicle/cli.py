@@ -9,6 +9,7 @@ the configuration and the server are imported once the flags are parsed.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import signal
 import sys
@@ -275,6 +276,11 @@ def main(argv: list[str] | None = None) -> int:
             return False
         return not server.sim.autopilot.armed and server.sim.state.landed
 
+    # what the imports and the set-up left, collected once and frozen out of the collector's
+    # sight: its full collections would walk them again through the whole flight (the ground
+    # station does the same, docs/performance.md)
+    gc.collect()
+    gc.freeze()
     try:
         server.run(lambda: stop["flag"] or _orphaned_and_safe())
     finally:

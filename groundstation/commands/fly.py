@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import os
 import shutil
@@ -335,6 +336,12 @@ def run(args: argparse.Namespace) -> int:
             flight=_flight_facts(log, cfg, vehicle_rc(), replanner, link.stats)))  # fmt: skip
         _log_scene(sink, mission, plan, args, n_ticks)
         replanner = replanner_for(mission, plan, controller, session, pacing)
+        # The imports and the set-up leave ~1e5 long-lived objects that every full collection
+        # would walk again: 0.2 s of a lockstep flight's ground station went to the collector
+        # (0.16 s in gen-2), 0.06 s with them collected once and frozen out of its sight
+        # (docs/performance.md). No number of the flight changes.
+        gc.collect()
+        gc.freeze()
         # the controller's reference: a replan splices a new one in (flight.replanning)
         out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
                           n_ticks, run_dir=run_dir, say=say, replanner=replanner)  # fmt: skip
