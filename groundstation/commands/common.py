@@ -6,8 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..interrupts import deferred_interrupt  # noqa: F401 - the commands' import point
-
 
 def add_mission_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(

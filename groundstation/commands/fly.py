@@ -19,8 +19,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ..interrupts import deferred_interrupt
 from ..mission import Mission, MissionError, load_mission
-from .common import add_mission_arguments, deferred_interrupt, fail
+from .common import add_mission_arguments, fail
 from .signing import add_signing_arguments, child_key_file, link_facts, signing_key
 
 if TYPE_CHECKING:
@@ -258,14 +259,13 @@ def run(args: argparse.Namespace) -> int:
         pacing, speedup = _pacing(args, say)
     except (MissionError, ValueError) as e:
         return fail(e)
-    # One stack from the child's start to the recording's close, so that nothing that stops fly
-    # (a plan refused, a core's check, Ctrl-C at any point) leaves the child unreaped. It unwinds
-    # in this order: link closed, child reaped, its key file and socket closed, its run directory
-    # removed unless the flight started, then the recording closed with the child's exit code
-    # and the flight's outcome (replay reproduces every key of summary.json from it).
-    with contextlib.ExitStack() as stack:
-        close_recording: list = []  # the recording's close, once there is one: unwound last
-        stack.callback(lambda: close_recording and close_recording[0]())
+    # Held from the child's start to the recording's close, so that nothing that stops fly (a
+    # plan refused, a core's check, Ctrl-C at any point) leaves the child unreaped. ``stack``
+    # unwinds first: link closed, child reaped, its key file and socket closed, its run directory
+    # removed unless the flight started; then ``recording``: the recording closed (once there is
+    # one) with the child's exit code and the flight's outcome (replay reproduces every key of
+    # summary.json from it).
+    with contextlib.ExitStack() as recording, contextlib.ExitStack() as stack:
         child = None if args.connect else _start_child(stack, args, mission, pacing, speedup, key)
         try:
             t_plan = time.monotonic()
@@ -330,7 +330,7 @@ def run(args: argparse.Namespace) -> int:
         def vehicle_rc():
             return None if vehicle is None else vehicle.exit_code
 
-        close_recording.append(lambda: sink.close(
+        recording.callback(lambda: sink.close(
             link_stats=link.stats, status=out.status.value, reason=out.reason, wall_s=out.wall_s,
             sim_s=session.sim_elapsed_s,
             flight=_flight_facts(log, cfg, vehicle_rc(), replanner, link.stats)))  # fmt: skip

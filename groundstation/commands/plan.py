@@ -15,8 +15,9 @@ import sys
 import time
 from pathlib import Path
 
+from ..interrupts import deferred_interrupt
 from ..mission import MissionError, load_mission
-from .common import add_mission_arguments, deferred_interrupt, fail
+from .common import add_mission_arguments, fail
 
 NAME = "plan"
 HELP = "plan the secure trajectory and power schedule of a mission and write PLAN.json"
