@@ -27,18 +27,27 @@ def _vertical_piece(
 ) -> tuple[float, float, np.ndarray, np.ndarray]:
     """Exact solution of p' = v, v' = rate (v_inf - v) + white noise (PSD q_a) over t seconds:
     (p, v, Phi (2x2), Q (2x2))."""
+    p, v, r, e, i_pp, i_pv, i_vv = _piece_terms(p0, v0, t, rate, v_inf)
+    phi = np.array([[1.0, r], [0.0, e]])
+    q = q_a * np.array([[i_pp, i_pv], [i_pv, i_vv]])
+    return p, v, phi, q
+
+
+def _piece_terms(
+    p0: float, v0: float, t: float, rate: float, v_inf: float
+) -> tuple[float, float, float, float, float, float, float]:
+    """The scalars of one unclipped piece: (p, v, r, e, i_pp, i_pv, i_vv), Phi = [[1, r], [0, e]]
+    and Q = q_a [[i_pp, i_pv], [i_pv, i_vv]]."""
     e = math.exp(-rate * t)
     one_m_e = -math.expm1(-rate * t)
     one_m_e2 = -math.expm1(-2.0 * rate * t)
     r = one_m_e / rate
     p = p0 + v_inf * t + (v0 - v_inf) * r
     v = v_inf + (v0 - v_inf) * e
-    phi = np.array([[1.0, r], [0.0, e]])
     i_vv = one_m_e2 / (2.0 * rate)  # int e^{-2 rate s} ds
     i_pv = (r - i_vv) / rate  # int (1 - e^{-rate s}) / rate * e^{-rate s} ds
     i_pp = (t - 2.0 * r + i_vv) / (rate * rate)
-    q = q_a * np.array([[i_pp, i_pv], [i_pv, i_vv]])
-    return p, v, phi, q
+    return p, v, r, e, i_pp, i_pv, i_vv
 
 
 def _vertical_constant_accel(
@@ -124,15 +133,7 @@ def _one_piece(
     exactly (products by 1 and 0 and sums with +0 are exact; Phi_1's entries are >= 0, so the
     zero products are +0), then ``0.5 (Q + Q')``. Bit-identical (tests/estimation/test_models.py);
     1.6 us against 8.8 (issue 14: ~1800 calls per flight)."""
-    e = math.exp(-rate * t)
-    one_m_e = -math.expm1(-rate * t)
-    one_m_e2 = -math.expm1(-2.0 * rate * t)
-    r = one_m_e / rate
-    p = p0 + v_inf * t + (v0 - v_inf) * r
-    v = v_inf + (v0 - v_inf) * e
-    i_vv = one_m_e2 / (2.0 * rate)
-    i_pv = (r - i_vv) / rate
-    i_pp = (t - 2.0 * r + i_vv) / (rate * rate)
+    p, v, r, e, i_pp, i_pv, i_vv = _piece_terms(p0, v0, t, rate, v_inf)
     q_pp, q_pv, q_vv = 0.0 + q_a * i_pp, 0.0 + q_a * i_pv, 0.0 + q_a * i_vv
     q_pp, q_pv, q_vv = 0.5 * (q_pp + q_pp), 0.5 * (q_pv + q_pv), 0.5 * (q_vv + q_vv)
     return (
