@@ -6,8 +6,9 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
-from flying import PAPER, ROOT, fly
+from flying import PAPER, ROOT, fly, fly_command
 
 
 def _plan(tmp_path, *sets: str):
@@ -20,15 +21,16 @@ def _plan(tmp_path, *sets: str):
     return out
 
 
+def _fly_quietly(logs, plan) -> subprocess.CompletedProcess:
+    return subprocess.run(fly_command(logs, "--plan", str(plan), "--quiet"), capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)  # fmt: skip
+
+
 def test_the_papers_plan_is_refused_by_the_feasible_mission_and_flies_on_the_papers(tmp_path):
     plan = _plan(tmp_path, "planner.accel_max_mps2=inf")  # the paper's problem: no limit
     assert json.loads(plan.read_text())["accel_max_mps2"] is None  # JSON's spelling of inf
     logs = tmp_path / "logs"
-    r = subprocess.run(
-        [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--plan", str(plan),
-         "--log-dir", str(logs), "--quiet"],
-        capture_output=True, text=True, timeout=120, cwd=ROOT,
-    )  # fmt: skip
+    r = _fly_quietly(logs, plan)
     assert r.returncode == 2, r.stdout + r.stderr
     line = r.stderr.strip()
     assert len(line.splitlines()) == 1 and "Traceback" not in line, line
@@ -43,8 +45,6 @@ def test_the_papers_plan_is_refused_by_the_feasible_mission_and_flies_on_the_pap
 
 def _processes_using(path) -> list[int]:
     """Processes with an open file under ``path`` (the child vehicle's log is one)."""
-    from pathlib import Path
-
     pids = []
     for fd_dir in Path("/proc").glob("[0-9]*/fd"):
         try:
@@ -62,11 +62,7 @@ def test_a_refused_plan_stops_the_early_child_and_leaves_nothing(tmp_path):
     bad.write_text(json.dumps({"time_s": [0.0], "position_m": [[0.0, 0.0]], "power_w": [1.0],
                                "avg_secrecy_bps_hz": 1.0}))  # fmt: skip
     logs = tmp_path / "logs"
-    r = subprocess.run(
-        [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--plan", str(bad),
-         "--log-dir", str(logs), "--quiet"],
-        capture_output=True, text=True, timeout=120, cwd=ROOT,
-    )  # fmt: skip
+    r = _fly_quietly(logs, bad)
     assert r.returncode == 2, r.stdout + r.stderr
     line = r.stderr.strip()
     assert len(line.splitlines()) == 1 and "Traceback" not in line, line

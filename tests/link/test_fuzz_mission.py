@@ -29,6 +29,7 @@ from flying import ROOT, fly_command, only_run, summary
 from pymavlink.dialects.v20 import ardupilotmega as mav2
 
 from groundstation.link.mavlink_link import MAX_DATAGRAM_BYTES
+from sim_vehicle.mavlink_server import BATCH_MAX_BYTES
 
 N_DATAGRAMS = 20_000
 SEED = 13
@@ -144,10 +145,10 @@ def _socket_drops(port: int) -> int:
     return 0
 
 
-# The vehicle coalesces a lockstep step's frames into datagrams of about 1200 bytes
-# (sim_vehicle BATCH_MAX_BYTES, plus the frame that crosses it); its smallest frame, a HEARTBEAT,
-# is 21 bytes: at most 1200 // 21 + 1 frames lost with one refused datagram
-MAX_FRAMES_PER_DATAGRAM = 1200 // 21 + 1
+# The vehicle coalesces a lockstep step's frames into datagrams of BATCH_MAX_BYTES (plus the
+# frame that crosses it); its smallest frame, a HEARTBEAT, is 21 bytes: at most this many frames
+# are lost with one refused datagram
+MAX_FRAMES_PER_DATAGRAM = BATCH_MAX_BYTES // 21 + 1
 
 
 @pytest.fixture(scope="module")
