@@ -7,11 +7,15 @@ agrees with the summary, and the tracking error is bounded.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from flying import ROOT, fly
 
 from groundstation.telemetry.replay import load
+
+LATENCY_WRITABLE = os.access("/dev/cpu_dma_latency", os.W_OK)  # groundstation/cpu_latency.py
 
 # Measured (lockstep, deterministic: the same on every run), missions/paper.toml with the
 # feasible planner's defaults: see the bounds in each test (the issue's, or the measured figure
@@ -63,9 +67,14 @@ def test_the_same_mission_and_seed_give_the_same_flight(paper_flight, tmp_path):
     flight-core refactor, `fly missions/paper.toml` gave the same tracking, EKF and secrecy
     figures to the last digit as after it; docs/architecture.md records both.)"""
     _, _, first = paper_flight
-    r, _, again = fly(tmp_path)
+    r, _, again = fly(tmp_path, "--no-cpu-latency-hold")  # and the wake-up request changes none
     assert r.returncode == 0, r.stdout + r.stderr
     assert {k: again[k] for k in DETERMINISTIC} == {k: first[k] for k in DETERMINISTIC}
+    assert again["cpu_latency_hold"] == "off"
+    if LATENCY_WRITABLE:
+        assert first["cpu_latency_hold"] == "held"
+    else:
+        assert first["cpu_latency_hold"].startswith("unavailable: /dev/cpu_dma_latency: ")
 
 
 def test_raw_gps_and_the_proportional_tracker_fly_the_mission(tmp_path):

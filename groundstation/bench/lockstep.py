@@ -39,6 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mission", type=Path, default=Path("missions/paper.toml"), help="mission to fly"
     )
+    parser.add_argument(
+        "--no-cpu-latency-hold",
+        action="store_true",
+        help="fly without the CPU wake-up latency request (fly --no-cpu-latency-hold)",
+    )
 
 
 def _p99(xs: list[float]) -> float:
@@ -51,7 +56,7 @@ def _gs(*args: str) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> list[dict]:
-    walls, speedups, cpus, loads, figures = [], [], [], [], []
+    walls, speedups, cpus, loads, figures, holds = [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as d:
         plan = Path(d) / "plan.json"
         r = subprocess.run(_gs("plan", str(args.mission), "--out", str(plan), "--quiet"),
@@ -63,7 +68,7 @@ def run(args: argparse.Namespace) -> list[dict]:
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             r = subprocess.run(
                 _gs("fly", str(args.mission), "--plan", str(plan), "--log-dir", str(log_dir),
-                    "--quiet"),
+                    "--quiet", *(["--no-cpu-latency-hold"] if args.no_cpu_latency_hold else [])),
                 cwd=ROOT, capture_output=True, text=True,
             )  # fmt: skip
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -75,6 +80,7 @@ def run(args: argparse.Namespace) -> list[dict]:
             cpus.append((after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime))
             loads.append(os.getloadavg()[0])
             figures.append({k: s[k] for k in FIGURES})
+            holds.append(s["cpu_latency_hold"])
     return [
         {
             "runs": args.runs,
@@ -86,6 +92,8 @@ def run(args: argparse.Namespace) -> list[dict]:
             "cpu_s_p99": _p99(cpus),
             "load_avg_1min": statistics.median(loads),
             "identical": all(f == figures[0] for f in figures),
+            # "held" in every run, or each distinct outcome (fly --cpu-latency-hold)
+            "cpu_latency_hold": "; ".join(sorted(set(holds))),
             **figures[0],
         }
     ]

@@ -19,6 +19,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .. import cpu_latency
 from ..interrupts import deferred_interrupt
 from ..mission import Mission, MissionError, load_mission
 from .common import add_mission_arguments, fail
@@ -71,6 +72,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--viewer", action="store_true", help="also stream the recording to a Rerun viewer"
+    )
+    p.add_argument(
+        "--cpu-latency-hold",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="in lockstep, hold a 0 us CPU wake-up latency request (Linux PM QoS, "
+        "/dev/cpu_dma_latency; needs write permission) while flying: idle cores answer the "
+        "other process's datagram at once (default: on; the summary's cpu_latency_hold says "
+        "what happened)",
     )
     p.add_argument("--quiet", action="store_true", help="print only the summary path and errors")
     add_signing_arguments(p)
@@ -330,10 +340,12 @@ def run(args: argparse.Namespace) -> int:
         def vehicle_rc():
             return None if vehicle is None else vehicle.exit_code
 
+        latency_hold = cpu_latency.OFF  # what the hold did (set when the flight starts)
         recording.callback(lambda: sink.close(
             link_stats=link.stats, status=out.status.value, reason=out.reason, wall_s=out.wall_s,
             sim_s=session.sim_elapsed_s,
-            flight=_flight_facts(log, cfg, vehicle_rc(), replanner, link.stats)))  # fmt: skip
+            flight=_flight_facts(log, cfg, vehicle_rc(), replanner, link.stats,
+                                 latency_hold)))  # fmt: skip
         _log_scene(sink, mission, plan, args, n_ticks)
         replanner = replanner_for(mission, plan, controller, session, pacing)
         # The imports and the set-up leave ~1e5 long-lived objects that every full collection
@@ -342,6 +354,10 @@ def run(args: argparse.Namespace) -> int:
         # (docs/performance.md). No number of the flight changes.
         gc.collect()
         gc.freeze()
+        # released when ``stack`` unwinds (or the process exits): docs/performance.md
+        latency_hold = stack.enter_context(
+            cpu_latency.hold(args.cpu_latency_hold and pacing is Pacing.LOCKSTEP)
+        )
         # the controller's reference: a replan splices a new one in (flight.replanning)
         out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
                           n_ticks, run_dir=run_dir, say=say, replanner=replanner)  # fmt: skip
@@ -350,7 +366,7 @@ def run(args: argparse.Namespace) -> int:
     summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
                        wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
                        vehicle_rc=vehicle_rc(), replanner=replanner,
-                       link_stats=link.stats)  # fmt: skip
+                       link_stats=link.stats, latency_hold=latency_hold)  # fmt: skip
     _write_json_atomic(run_dir / "summary.json", summary)
     say(
         f"{out.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
@@ -363,7 +379,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _flight_facts(
-    log: FlightLog, cfg: FlightConfig, vehicle_rc, replanner=None, link_stats=None
+    log: FlightLog,
+    cfg: FlightConfig,
+    vehicle_rc,
+    replanner=None,
+    link_stats=None,
+    latency_hold: str = "off",
 ) -> dict:
     """The keys of summary.json that only the loop knows; recorded at close (replay reads them).
     With replanning also the replans (the recording's ``plan/slots`` is the spliced plan, so the
@@ -377,6 +398,7 @@ def _flight_facts(
         **replans,
         **link_facts(link_stats),  # signing and dropped-telemetry counts (commands/signing.py)
         "clock": cfg.pacing.value,
+        "cpu_latency_hold": latency_hold,  # cpu_latency.hold: "held", "off" or "unavailable: .."
         "landed": log.landed,
         "disarmed": log.disarmed,
         "vehicle_exit_code": vehicle_rc,
@@ -427,6 +449,7 @@ def _summary(
     vehicle_rc,
     replanner=None,
     link_stats=None,
+    latency_hold: str = "off",
 ) -> dict:
     """summary.json: every figure is recomputed FROM THE RECORDING (``replay.flight_metrics``)."""
     from ..telemetry.replay import flight_metrics, load
@@ -442,7 +465,7 @@ def _summary(
         "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
         "plan_method": plan.method,
         "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-        **_flight_facts(log, cfg, vehicle_rc, replanner, link_stats),
+        **_flight_facts(log, cfg, vehicle_rc, replanner, link_stats, latency_hold),
         "recording": "recording.rrd",
         "config": m.to_dict(),
     }
