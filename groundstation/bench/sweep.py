@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=1, help="rounds over the worker counts")
     parser.add_argument("--isolation", choices=("fork", "subprocess"), default="fork",
                         help="how a worker starts each flight (groundstation sweep --isolation)")  # fmt: skip
+    parser.add_argument("--no-cpu-latency-hold", action="store_true",
+                        help="fly without the CPU wake-up latency request (groundstation sweep "
+                        "--no-cpu-latency-hold)")  # fmt: skip
 
 
 def _tree_cpu_s() -> tuple[float, float]:
@@ -75,7 +78,7 @@ def _machine_jiffies() -> tuple[int, int, int]:
 
 
 def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path,
-            isolation: str = "fork") -> dict:  # fmt: skip
+            isolation: str = "fork", fly_args: tuple[str, ...] = ()) -> dict:  # fmt: skip
     import numpy as np
 
     from groundstation.sweep import runner
@@ -93,7 +96,8 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
         load0 = os.getloadavg()
         (own0, fl0), m0, t0 = _tree_cpu_s(), _machine_jiffies(), time.monotonic()
         res = run_sweep(runs, out, client, plan_mode="shared", isolation=isolation,
-                        progress_stream=None, plans_dir=plans_dir, write_table=False)  # fmt: skip
+                        fly_args=fly_args, progress_stream=None, plans_dir=plans_dir,
+                        write_table=False)  # fmt: skip
         wall = time.monotonic() - t0
         own1, fl1 = _tree_cpu_s()
         m1 = _machine_jiffies()
@@ -108,6 +112,7 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
     return {
         "workers": workers,
         "isolation": isolation,
+        "cpu_latency_hold": "; ".join(sorted({str(r.get("cpu_latency_hold")) for r in res.rows})),
         "missions": len(runs),
         "completed": done,
         "wall_s": round(wall, 3),
@@ -146,6 +151,7 @@ def run(args: argparse.Namespace) -> list[dict]:
               f"{args.repeats}: expected positive counts", file=sys.stderr)  # fmt: skip
         raise SystemExit(2)
     rows = []
+    fly_args = ("--no-cpu-latency-hold",) if args.no_cpu_latency_hold else ()
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as d:
         work = Path(d)
         plans = work / "plans"
@@ -158,7 +164,8 @@ def run(args: argparse.Namespace) -> list[dict]:
                           isolation=args.isolation, pure=False).result()  # fmt: skip
         for _ in range(args.repeats):
             for w in counts:
-                rows.append(measure(args.mission, args.seeds, w, work, plans, args.isolation))
+                rows.append(measure(args.mission, args.seeds, w, work, plans, args.isolation,
+                                    fly_args))  # fmt: skip
     one = [r for r in rows if r["workers"] == 1]
     if one:
         base = float(np.median([r["missions_per_s"] for r in one]))

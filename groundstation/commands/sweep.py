@@ -55,6 +55,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--retry-failed", action="store_true", help="fly again the runs that finished but failed"
     )
     p.add_argument(
+        "--no-cpu-latency-hold",
+        action="store_true",
+        help="fly every run with fly --no-cpu-latency-hold (no CPU wake-up latency request)",
+    )
+    p.add_argument(
         "--timeout", type=float, default=None, metavar="S",
         help="wall-time limit of one run (default: the spec's timeout_s, else 600)",
     )  # fmt: skip
@@ -91,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
                 plan_mode=spec.plan,
                 isolation=args.isolation,
                 retry_failed=retry,
+                fly_args=("--no-cpu-latency-hold",) if args.no_cpu_latency_hold else (),
                 stop=stop,
                 progress_stream=None if args.quiet else sys.stderr,
             )

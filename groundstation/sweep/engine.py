@@ -194,6 +194,7 @@ def run_sweep(
     plan_mode: str = "shared",
     isolation: str = "fork",
     retry_failed: bool = False,
+    fly_args: Sequence[str] = (),
     stop: Stop | None = None,
     progress_stream=sys.stderr,
     say: Callable[[str], None] | None = None,
@@ -233,7 +234,8 @@ def run_sweep(
                 )  # fmt: skip
         for i, r in enumerate(todo):
             argv = ["fly", str(r.mission), *(a for s in r.fly_sets() for a in ("--set", s)),
-                    "--log-dir", str(out_dir / "runs" / r.run_id), "--quiet"]  # fmt: skip
+                    "--log-dir", str(out_dir / "runs" / r.run_id), "--quiet",
+                    *fly_args]  # fmt: skip
             plan = plans[keys[r.run_id][0]] if keys else None
             futures[r.run_id] = client.submit(
                 runner.execute, sweep_id, str(out_dir / "runs" / r.run_id), argv,

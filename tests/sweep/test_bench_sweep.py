@@ -27,6 +27,13 @@ def test_bench_sweep_prints_a_row_per_worker_count():
         # a flight is two processes: the CPU time must at least be there, and is counted
         assert row["flight_cpu_s_per_mission"] > 0.5 and row["cpu_s"] > 1.0
         assert row["load_avg_1m_start"] >= 0
+        # every flight held the CPU wake-up latency request, or says why not (cpu_latency.py)
+        writable = os.access("/dev/cpu_dma_latency", os.W_OK)
+        assert (
+            row["cpu_latency_hold"] == "held"
+            if writable
+            else "unavailable" in row["cpu_latency_hold"]
+        )
         # every process of the sweep is counted, and ours are part of the machine's busy cores
         assert row["cpu_s_per_mission"] >= row["flight_cpu_s_per_mission"]
         assert abs(row["cores_busy"] - row["cpu_s"] / row["wall_s"]) < 0.01

@@ -75,12 +75,14 @@ def test_a_sweep_flies_what_fly_flies_and_records_a_failed_run_with_its_reason(t
     assert (Path(ok["summary"]).parent / "recording.rrd").is_file()
 
     # a new interpreter per flight (--isolation subprocess) flies the same flight
+    # ... and so does one without the CPU wake-up latency request (fly --no-cpu-latency-hold)
     r2 = _sweep(_spec(tmp_path, "one", "seeds = [1]\n"), tmp_path / "sub", "--workers", "1",
-                "--isolation", "subprocess")  # fmt: skip
+                "--isolation", "subprocess", "--no-cpu-latency-hold")  # fmt: skip
     assert r2.returncode == 0, r2.stderr
     (row,) = pd.read_parquet(tmp_path / "sub" / "results.parquet").to_dict("records")
     for k in DETERMINISTIC:
         assert row[k] == direct[k], k
+    assert row["cpu_latency_hold"] == "off" and direct["cpu_latency_hold"] == ok["cpu_latency_hold"]
 
 
 def test_a_run_over_its_time_limit_is_recorded_and_the_sweep_goes_on(tmp_path):
