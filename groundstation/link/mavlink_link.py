@@ -42,9 +42,10 @@ from mavlink_signing import (  # noqa: E402
     load_timestamp,
     save_timestamp,
 )
+from mavlink_wire import FrameParser, LightMessage  # noqa: E402
 
 from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
-from . import codec, sanity, wire  # noqa: E402
+from . import codec, sanity  # noqa: E402
 from .stats import LinkStats  # noqa: E402
 from .udp import UDP_RCVBUF_BYTES  # noqa: E402
 
@@ -128,7 +129,7 @@ class MavlinkLink:
         self.signed_seen = 0  # signed frames from the vehicle while we have no key
         self._first_reject_wall_s: float | None = None
         # clean unsigned datagrams are cut into frames without pymavlink's byte-stream parser
-        # (wire.py); with a key every frame goes through the verifier's pymavlink hook
+        # (mavlink_wire); with a key every frame goes through the verifier's pymavlink hook
         self._frames = _frame_parser() if self._udp and signing_key is None else None
         if signing_key is not None:
             self.stats.signed = True
@@ -222,7 +223,7 @@ class MavlinkLink:
                 return None
             # pymavlink's bookkeeping (sequence gaps -> mav_loss) for the vehicle's frames only,
             # so junk from elsewhere does not count as lost telemetry
-            if isinstance(msg, wire.LightMessage):
+            if isinstance(msg, LightMessage):
                 self._count_sequence(msg)
             else:
                 self._conn.post_message(msg)
@@ -256,8 +257,8 @@ class MavlinkLink:
             self.last_heartbeat_wall_s = now
         return rec
 
-    def _count_sequence(self, msg: wire.LightMessage) -> None:
-        """``mavfile.post_message``'s loss count for a frame parsed by ``wire`` (the same
+    def _count_sequence(self, msg: LightMessage) -> None:
+        """``mavfile.post_message``'s loss count for a frame parsed by ``mavlink_wire`` (the same
         ``last_seq`` and ``mav_loss``, so both paths count one sequence): a gap in a source's
         sequence numbers is that many lost messages. (The rest of post_message keeps the latest
         message of each type for pymavlink's own ``recv_match``, which this link does not use.)"""
@@ -446,14 +447,14 @@ class _HeldFrames:
 
 
 _RADIO_SOURCE = (ord("3"), ord("D"))  # mavfile.post_message's radio_tuple
-_FRAME_PARSER: wire.FrameParser | None = None
+_FRAME_PARSER: FrameParser | None = None
 
 
-def _frame_parser() -> wire.FrameParser:
+def _frame_parser() -> FrameParser:
     """One parser for the dialect (its tables are built once per process, ~1 ms)."""
     global _FRAME_PARSER
     if _FRAME_PARSER is None:
-        _FRAME_PARSER = wire.FrameParser(mavlink2.mavlink_map)
+        _FRAME_PARSER = FrameParser(mavlink2.mavlink_map)
     return _FRAME_PARSER
 
 

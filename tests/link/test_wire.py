@@ -1,4 +1,4 @@
-"""The frame-by-frame parser (groundstation/link/wire.py) against pymavlink's own parser: the same
+"""The frame-by-frame parser (mavlink_wire/parse.py, shared by both processes) against pymavlink's own parser: the same
 fields with the same values for every scalar-only message of the dialect, and None (pymavlink's
 path) for anything that is not a clean datagram."""
 
@@ -14,7 +14,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from groundstation.link import wire
+import mavlink_wire as wire
 
 PARSER = wire.FrameParser(mavlink2.mavlink_map)
 _RANGES = {

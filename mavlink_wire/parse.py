@@ -1,12 +1,12 @@
 """MAVLink 2 datagrams parsed frame by frame, without pymavlink's per-byte parser.
 
 pymavlink's ``parse_buffer`` walks a datagram through its byte-stream state machine and builds a
-full message object per frame (~14 us per frame here); a lockstep flight receives ~5600 frames. A
-datagram from the vehicle is a sequence of whole frames (``sim_vehicle`` never splits one, as
-ArduPilot does not), so it can be cut at the frames' own lengths, each frame's CRC checked
-(``fastcrc``, the function pymavlink itself uses) and its payload unpacked with the message's own
-``struct`` format into a light message object with the same field names and values
-(~1.5 us per frame).
+full message object per frame (~14 us per frame here); in a lockstep flight the ground station
+receives ~5600 frames and the vehicle ~2600. A datagram of either side is a sequence of whole
+frames (neither splits one, as ArduPilot does not), so it can be cut at the frames' own lengths,
+each frame's CRC checked (``fastcrc``, the function pymavlink itself uses) and its payload
+unpacked with the message's own ``struct`` format into a light message object with the same
+field names and values (~1.5 us per frame).
 
 Only clean datagrams take this path: every frame MAVLink 2, unsigned, no other incompat flag, a
 message of numbers (scalars or numeric arrays; no strings or byte arrays), a good CRC, nothing
@@ -17,8 +17,9 @@ same field values as pymavlink's ``decode`` (zero-extended when MAVLink 2 trimme
 zeros, cut to the known length when a newer dialect sent extensions): tests/link/test_wire.py
 compares them field by field.
 
-Pure: no sockets, no pymavlink import (the dialect's message table is passed in by
-``mavlink_link``, the only importer of pymavlink).
+Pure: no sockets, no pymavlink import (the dialect's message table is passed in: by the ground
+station's ``groundstation/link/mavlink_link.py``, the only module there that imports pymavlink,
+and by the vehicle's ``sim_vehicle/mavlink_server.py``).
 """
 
 from __future__ import annotations
