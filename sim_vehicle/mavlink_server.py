@@ -3,11 +3,21 @@
 The only module of sim_vehicle that imports pymavlink and sockets. Sim time comes from the
 Simulation's tick counter; wall time (time.monotonic) only paces REALTIME/SPEEDUP and the
 lockstep fall-back.
+
+The wire without pymavlink's objects (``mavlink_wire``, shared with the ground station; the same
+bytes in and out): a clean unsigned datagram is cut into frames and unpacked into light messages
+(``FrameParser``), anything else goes through pymavlink's ``parse_buffer`` exactly as before
+(junk, cut frames, signed frames, strings, a vehicle with a signing key). What the vehicle sends
+is built as an ``Outgoing`` (the message id and the ``*_encode`` function's arguments) and packed
+by ``FramePacker`` on an unsigned link, by pymavlink's message class and ``pack`` on a signing
+one. ``VehicleServer(cfg, fast_wire=False)`` parses and packs every frame with pymavlink: the
+reference ``tests/sim_vehicle/test_vio_server.py`` compares the datagrams with.
 """
 
 from __future__ import annotations
 
 import math
+import resource
 import select
 import socket
 import struct
@@ -15,10 +25,12 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavlink_signing import SignatureVerifier, VerifyingHook, signing_timestamp
+from mavlink_wire import FramePacker, FrameParser
 from sim_vehicle import codec
 from sim_vehicle import streams as S
 from sim_vehicle.autopilot import (
@@ -83,6 +95,26 @@ INSTRUMENTATION_IDS = frozenset((S.SIM_STATE, S.WIND))
 BATCH_MAX_BYTES = 1200
 
 
+class Outgoing(NamedTuple):
+    """A message to send: its id and the fields as its pymavlink ``*_encode`` function takes
+    them (``mavlink.mavlink_map[msg_id](*fields)`` is the pymavlink message)."""
+
+    msg_id: int
+    fields: tuple
+
+    def get_msgId(self) -> int:  # noqa: N802 - pymavlink's name
+        return self.msg_id
+
+
+def _msg(msg_id: int, *fields) -> Outgoing:
+    return Outgoing(msg_id, fields)
+
+
+# The dialect's tables for the fast path are built once per process (lazily per message id).
+_PACKER = FramePacker(mavlink.mavlink_map)
+_PARSER = FrameParser(mavlink.mavlink_map)
+
+
 @dataclass
 class Link:
     """One remote endpoint: its own sequence numbers and stream rates, like an ArduPilot channel."""
@@ -95,7 +127,7 @@ class Link:
 class VehicleServer:
     """Runs one vehicle: call run(should_stop) or drive poll_once() yourself."""
 
-    def __init__(self, config: VehicleConfig) -> None:
+    def __init__(self, config: VehicleConfig, *, fast_wire: bool = True) -> None:
         self.cfg = config
         self.params = ParamStore(dict(config.params))
         if config.clock == ClockMode.SPEEDUP:
@@ -119,6 +151,11 @@ class VehicleServer:
             self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
             VerifyingHook(self.parser, self.verifier, config.signing_key, now_ts=_signing_timestamp)
         self.parser.robust_parsing = True
+        # mavlink_wire: clean unsigned datagrams without pymavlink's parser (never with a key:
+        # the verifier's hook sees every frame), unsigned frames packed without its objects
+        self._frames = _PARSER if fast_wire and config.signing_key is None else None
+        self._packer = _PACKER if fast_wire else None
+        self._batch_len: dict[tuple[str, int], int] = {}
         self._link_ids = 0
         self._reported_rejects = 0
         self._last_report_wall = -math.inf
@@ -165,15 +202,22 @@ class VehicleServer:
             self.links[addr] = link
         return link
 
-    def _send(self, link: Link, msg, *, clock: bool = False) -> None:
-        buf = msg.pack(link.mav)
+    def _pack(self, link: Link, msg: Outgoing) -> bytes:
+        """The frame pymavlink's ``pack`` gives (signed by pymavlink on a signing link)."""
+        mav = link.mav
+        if self._packer is None or mav.signing.sign_outgoing:
+            return mavlink.mavlink_map[msg.msg_id](*msg.fields).pack(mav)
+        return self._packer.frame(msg.msg_id, mav.seq, mav.srcSystem, mav.srcComponent, *msg.fields)
+
+    def _send(self, link: Link, msg: Outgoing, *, clock: bool = False) -> None:
+        buf = self._pack(link, msg)
         # pack() does not advance the sequence number (MAVLink.send() would): receivers count
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
         imp = self.link_imp
         if not imp.params.active and not len(imp.down):
             self._sendto(buf, link.addr)
-        elif msg.get_msgId() in INSTRUMENTATION_IDS:
+        elif msg.msg_id in INSTRUMENTATION_IDS:
             if self.clock == ClockMode.LOCKSTEP or imp.params.latency_s <= 0:
                 self._sendto(buf, link.addr)
             else:
@@ -183,17 +227,20 @@ class VehicleServer:
             for _ in range(imp.down.clock_copies()):
                 self._sendto(buf, link.addr)
         else:
-            imp.down.offer(self.sim.t_s, (buf, link.addr), msg.get_msgId())
+            imp.down.offer(self.sim.t_s, (buf, link.addr), msg.msg_id)
             self._flush_down(self.sim.t_s)
 
     def _sendto(self, buf: bytes, addr) -> None:
         if self._batch is not None:  # lockstep: coalesced, sent by _flush_batch
             frames = self._batch.setdefault(addr, [])
             frames.append(buf)
-            if sum(map(len, frames)) < BATCH_MAX_BYTES:
+            total = self._batch_len.get(addr, 0) + len(buf)  # sum(map(len, frames))
+            if total < BATCH_MAX_BYTES:
+                self._batch_len[addr] = total
                 return
             buf = b"".join(frames)
             frames.clear()
+            self._batch_len[addr] = 0
         try:
             self.sock.sendto(buf, addr)
         except OSError:
@@ -211,6 +258,7 @@ class VehicleServer:
     def _flush_batch(self) -> None:
         """Send what _sendto coalesced: one datagram per address, in order (the ACK stays last)."""
         batch, self._batch = self._batch, None
+        self._batch_len.clear()
         for addr, frames in (batch or {}).items():
             if frames:
                 self._sendto(b"".join(frames), addr)
@@ -221,7 +269,7 @@ class VehicleServer:
 
     def statustext(self, severity: int, text: str) -> None:
         """Send a STATUSTEXT to every endpoint and print it (the vehicle's console log)."""
-        self._send_all(self.parser.statustext_encode(severity, text.encode()[:50]))
+        self._send_all(_msg(mavlink.MAVLINK_MSG_ID_STATUSTEXT, severity, text.encode()[:50]))
         print(f"[{self.sim.t_s:9.2f} s] {text}", flush=True)
 
     def _flush_texts(self) -> None:
@@ -232,12 +280,13 @@ class VehicleServer:
     def _time_boot_ms(self) -> int:
         return codec.s_to_ms(self.sim.t_s)
 
-    def build(self, msg_id: int):
+    def build(self, msg_id: int) -> Outgoing | None:
         """Build a telemetry message of this id from the current sim state (None if n/a)."""
-        sim, ap, st, e = self.sim, self.sim.autopilot, self.sim.state, self.parser
+        sim, ap, st = self.sim, self.sim.autopilot, self.sim.state
         if msg_id == S.HEARTBEAT:
             fl = ap.flavour
-            return e.heartbeat_encode(
+            return _msg(
+                msg_id,
                 fl.mav_type,
                 fl.autopilot,
                 fl.base_mode(ap.mode, ap.armed),
@@ -252,9 +301,7 @@ class VehicleServer:
                 health &= ~SENSOR_GPS
             if not self.boot.ekf_ready(sim.t_s):
                 health &= ~SENSOR_PREARM
-            return e.sys_status_encode(
-                SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0
-            )
+            return _msg(msg_id, SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
         if msg_id == S.GPS_RAW_INT:
             fix = sim.latest_fix
             if fix is None or not self.boot.gps_ok(sim.t_s):
@@ -262,7 +309,8 @@ class VehicleServer:
             lat, lon, alt = self.home.ned_to_geodetic(fix.p_ned_m)
             vn, ve = float(fix.v_ned_mps[0]), float(fix.v_ned_mps[1])
             stamp_s = fix.t_available_s if self.params["SIM_GPS1_STAMP"] else fix.t_sample_s
-            return e.gps_raw_int_encode(
+            return _msg(
+                msg_id,
                 codec.s_to_us(stamp_s),
                 fix.fix_type,
                 codec.deg_to_e7(lat),
@@ -288,11 +336,12 @@ class VehicleServer:
                 return None  # no EKF origin yet
             p, v = fix.p_ned_m, fix.v_ned_mps
             if msg_id == S.LOCAL_POSITION_NED:
-                return e.local_position_ned_encode(
-                    self._time_boot_ms(), *(float(x) for x in p), *(float(x) for x in v)
+                return _msg(
+                    msg_id, self._time_boot_ms(), *(float(x) for x in p), *(float(x) for x in v)
                 )
             lat, lon, alt = self.home.ned_to_geodetic(p)
-            return e.global_position_int_encode(
+            return _msg(
+                msg_id,
                 self._time_boot_ms(),
                 codec.deg_to_e7(lat),
                 codec.deg_to_e7(lon),
@@ -303,16 +352,15 @@ class VehicleServer:
             )
         if msg_id == S.ATTITUDE:
             roll, pitch, yaw = st.attitude_rad()
-            return e.attitude_encode(
-                self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps
-            )
+            return _msg(msg_id, self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps)
         if msg_id == S.EXTENDED_SYS_STATE:
-            return e.extended_sys_state_encode(0, ap.landed_state(st))
+            return _msg(msg_id, 0, ap.landed_state(st))
         if msg_id == S.HOME_POSITION:
             if not self.boot.origin_set(sim.t_s):
                 return None
             h = self.home
-            return e.home_position_encode(
+            return _msg(
+                msg_id,
                 codec.deg_to_e7(h.lat_deg),
                 codec.deg_to_e7(h.lon_deg),
                 codec.m_to_mm(h.alt_amsl_m),
@@ -330,7 +378,8 @@ class VehicleServer:
             lat, lon, alt = self.home.ned_to_geodetic(st.p_ned_m)
             q = _euler_to_quat(roll, pitch, yaw)
             a = st.a_cmd_ned_mps2
-            return e.sim_state_encode(
+            return _msg(
+                msg_id,
                 *q,
                 roll,
                 pitch,
@@ -354,7 +403,8 @@ class VehicleServer:
             t = ap.target_echo(st)
             if t is None:
                 return None
-            return e.position_target_local_ned_encode(
+            return _msg(
+                msg_id,
                 self._time_boot_ms(),
                 1,
                 t.type_mask,
@@ -368,9 +418,10 @@ class VehicleServer:
             )
         if msg_id == S.WIND:
             direction, speed, down = ned_to_wind_from(sim.wind_ned_mps)
-            return e.wind_encode(direction, speed, down)
+            return _msg(msg_id, direction, speed, down)
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return e.autopilot_version_encode(
+            return _msg(
+                msg_id,
                 CAPABILITIES,
                 FLIGHT_SW_VERSION,
                 0,
@@ -444,10 +495,16 @@ class VehicleServer:
                     self._deliver_up(self.sim.t_s)
 
     def _handle_datagram(self, data: bytes, addr) -> None:
-        try:
-            msgs = self.parser.parse_buffer(data) or []
-        except mavlink.MAVError:
-            return
+        msgs = None
+        # a clean datagram frame by frame, when pymavlink's parser holds nothing (a cut frame
+        # from an earlier datagram would be spliced with this one's bytes: pymavlink's path)
+        if self._frames is not None and not self.parser.buf_len():
+            msgs = self._frames.parse(data)
+        if msgs is None:
+            try:
+                msgs = self.parser.parse_buffer(data) or []
+            except mavlink.MAVError:
+                return
         # lockstep on a clean link: what this datagram causes goes out as one (BATCH_MAX_BYTES);
         # not over an impaired link, whose duplicated SIM_STEP ACKs must stay separate datagrams
         batch = self.clock == ClockMode.LOCKSTEP and not self.link_imp.params.active
@@ -472,8 +529,14 @@ class VehicleServer:
     def _ack(self, link: Link, msg, command: int, result: int, result_param2: int = 0) -> None:
         self._send(
             link,
-            self.parser.command_ack_encode(
-                command, result, 0, result_param2, msg.get_srcSystem(), msg.get_srcComponent()
+            _msg(
+                mavlink.MAVLINK_MSG_ID_COMMAND_ACK,
+                command,
+                result,
+                0,
+                result_param2,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
             ),
             clock=command == MAV_CMD_SIM_STEP,
         )
@@ -549,7 +612,7 @@ class VehicleServer:
         elif t == "TIMESYNC":
             if msg.tc1 == 0:  # a request; tc1 = 0 would read as one, so never 0 (at boot)
                 tc1_ns = max(1, sim.t_us * 1000)
-                self._send(link, self.parser.timesync_encode(tc1_ns, msg.ts1))
+                self._send(link, _msg(mavlink.MAVLINK_MSG_ID_TIMESYNC, tc1_ns, msg.ts1))
         self._flush_texts()
 
     # ------------------------------------------------------------------ commands
@@ -590,7 +653,10 @@ class VehicleServer:
 
             def after() -> None:
                 self._send(
-                    link, self.parser.message_interval_encode(mid, link.streams.interval_us(mid))
+                    link,
+                    _msg(
+                        mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL, mid, link.streams.interval_us(mid)
+                    ),
                 )
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             mid = int(_nz(p[0]))
@@ -675,8 +741,12 @@ class VehicleServer:
         payload = list(data) + [0] * (251 - len(data))
         self._send(
             link,
-            self.parser.file_transfer_protocol_encode(
-                0, msg.get_srcSystem(), msg.get_srcComponent(), payload
+            _msg(
+                mavlink.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
+                0,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+                payload,
             ),
         )
 
@@ -685,8 +755,13 @@ class VehicleServer:
         spec = SPECS_BY_NAME[name]
         self._send(
             link,
-            self.parser.param_value_encode(
-                name.encode(), float(self.params[name]), spec.mav_type, len(self.params), index
+            _msg(
+                mavlink.MAVLINK_MSG_ID_PARAM_VALUE,
+                name.encode(),
+                float(self.params[name]),
+                spec.mav_type,
+                len(self.params),
+                index,
             ),
         )
 
@@ -768,7 +843,7 @@ class VehicleServer:
         self._last_report_wall = now_wall_s
         self._reported_rejects = v.rejects.total()
         print(f"[{self.sim.t_s:9.2f} s] {v.summary()}", flush=True)
-        self._send_all(self.parser.statustext_encode(SEV_NOTICE, v.statustext().encode()))
+        self._send_all(_msg(mavlink.MAVLINK_MSG_ID_STATUSTEXT, SEV_NOTICE, v.statustext().encode()))
 
     def _count_setpoint(self, time_boot_ms: int) -> None:
         """Distinct setpoints received: copies of one (the same time_boot_ms, a ground station's
@@ -795,6 +870,12 @@ class VehicleServer:
         if self.verifier is not None:  # the final counts, in the vehicle log
             print(f"[{self.sim.t_s:9.2f} s] {self.verifier.summary()}", flush=True)
         print(f"[{self.sim.t_s:9.2f} s] {self.link_report()}", flush=True)
+        ru = resource.getrusage(resource.RUSAGE_SELF)  # what a flight costs the vehicle
+        print(
+            f"[{self.sim.t_s:9.2f} s] cpu: user {ru.ru_utime:.3f} s, system {ru.ru_stime:.3f} s "
+            "(this process, start-up included)",
+            flush=True,
+        )
         self.sock.close()
 
 
