@@ -156,6 +156,8 @@ class VehicleServer:
         self._frames = _PARSER if fast_wire and config.signing_key is None else None
         self._packer = _PACKER if fast_wire else None
         self._batch_len: dict[tuple[str, int], int] = {}
+        self._imp_params: ImpairmentParams | None = None  # _impaired()'s memo
+        self._imp_active = False
         self._link_ids = 0
         self._reported_rejects = 0
         self._last_report_wall = -math.inf
@@ -202,6 +204,14 @@ class VehicleServer:
             self.links[addr] = link
         return link
 
+    def _impaired(self) -> bool:
+        """``link_imp.params.active`` (SIM_LINK_*), recomputed only when the (frozen) parameters
+        are replaced: it is asked for every frame sent."""
+        p = self.link_imp.params
+        if p is not self._imp_params:
+            self._imp_params, self._imp_active = p, p.active
+        return self._imp_active
+
     def _pack(self, link: Link, msg: Outgoing) -> bytes:
         """The frame pymavlink's ``pack`` gives (signed by pymavlink on a signing link)."""
         mav = link.mav
@@ -215,7 +225,7 @@ class VehicleServer:
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
         imp = self.link_imp
-        if not imp.params.active and not len(imp.down):
+        if not self._impaired() and not len(imp.down):
             self._sendto(buf, link.addr)
         elif msg.msg_id in INSTRUMENTATION_IDS:
             if self.clock == ClockMode.LOCKSTEP or imp.params.latency_s <= 0:
@@ -482,7 +492,7 @@ class VehicleServer:
             except OSError:  # ICMP port unreachable from a previous send
                 continue
             imp = self.link_imp
-            if not imp.params.active and not len(imp.up):
+            if not self._impaired() and not len(imp.up):
                 self._handle_datagram(data, addr)
                 continue
             for piece in split_frames(data):  # a setpoint sent with its SIM_STEP: apart
@@ -507,7 +517,7 @@ class VehicleServer:
                 return
         # lockstep on a clean link: what this datagram causes goes out as one (BATCH_MAX_BYTES);
         # not over an impaired link, whose duplicated SIM_STEP ACKs must stay separate datagrams
-        batch = self.clock == ClockMode.LOCKSTEP and not self.link_imp.params.active
+        batch = self.clock == ClockMode.LOCKSTEP and not self._impaired()
         if batch:
             self._batch = {}
         try:

@@ -1,0 +1,184 @@
+"""The vehicle's MAVLink I/O, pymavlink against mavlink_wire (print median and p99):
+`python -m sim_vehicle.bench_io`.
+
+1. parse: one lockstep step's datagram as the ground station sends it (SET_POSITION_TARGET_LOCAL_NED
+   + COMMAND_LONG SIM_STEP): pymavlink's ``parse_buffer`` against ``FrameParser.parse``.
+2. telemetry: one step's telemetry as a flight streams it (the 9 messages due at a 0.1 s tick,
+   the vehicle's own ``build``), packed by pymavlink (its message class and ``pack``, what the
+   ``*_encode`` + ``pack`` did) against ``FramePacker``.
+3. step: a whole lockstep step in ``VehicleServer._handle_datagram`` (parse, 10 physics ticks,
+   telemetry, one datagram out over loopback UDP) with ``fast_wire=False`` (pymavlink for every
+   frame) against the default; the physics is the same in both.
+
+The two sides of each row alternate in blocks, so a change in the machine's load hits both.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from mavlink_wire import FramePacker, FrameParser
+from sim_vehicle import streams as S
+from sim_vehicle.clock import ClockMode
+from sim_vehicle.config import VehicleConfig
+from sim_vehicle.mavlink_server import MAV_CMD_SIM_STEP, VehicleServer
+
+GUIDED = 4
+STEP_IDS = (S.SYS_STATUS, S.GLOBAL_POSITION_INT, S.LOCAL_POSITION_NED, S.ATTITUDE, S.SIM_STATE,
+            S.POSITION_TARGET_LOCAL_NED, S.GPS_RAW_INT, S.HEARTBEAT, S.WIND)  # fmt: skip
+
+
+def _report(name: str, samples_s: list[float]) -> float:
+    a = np.asarray(samples_s) * 1e6
+    med = float(np.median(a))
+    print(f"{name}: n={len(a)} median {med:.1f} us, p99 {np.percentile(a, 99):.1f} us")
+    return med
+
+
+def _alternate(fns: dict, n: int, block: int = 50) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {k: [] for k in fns}
+    clock = time.perf_counter
+    for _ in range(n // block):
+        for name, fn in fns.items():
+            s = out[name]
+            for _ in range(block):
+                t0 = clock()
+                fn()
+                s.append(clock() - t0)
+    return out
+
+
+class _Gcs:
+    def __init__(self) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.k = 0
+
+    def frame(self, msg) -> bytes:
+        buf = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return buf
+
+    def cmd(self, command: int, *p: float) -> bytes:
+        p = (*p, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
+        return self.frame(self.mav.command_long_encode(1, 1, command, 0, *p))
+
+    def step(self) -> bytes:
+        self.k += 1
+        sp = self.mav.set_position_target_local_ned_encode(
+            100 * self.k, 1, 1, 1, 0b0000_1111_1100_0111, 0, 0, 0, 4.0, -2.0, 0, 0, 0, 0, 0, 0
+        )
+        return self.frame(sp) + self.cmd(MAV_CMD_SIM_STEP, 0.1, self.k)
+
+
+def _flying(fast_wire: bool, sink: socket.socket) -> tuple[VehicleServer, _Gcs]:
+    cfg = VehicleConfig(outs=(sink.getsockname(),), clock=ClockMode.LOCKSTEP, seed=1)
+    server = VehicleServer(cfg, fast_wire=fast_wire)
+    g = _Gcs()
+    addr = sink.getsockname()
+    for data in (
+        g.cmd(176, 1, GUIDED),  # MAV_CMD_DO_SET_MODE
+        g.cmd(400, 1),  # arm
+        g.cmd(22, 0, 0, 0, 0, 0, 0, 30.0),  # take-off
+    ):
+        server._handle_datagram(data, addr)  # noqa: SLF001 - the step's work, without select
+    for _ in range(100):
+        server._handle_datagram(g.step(), addr)  # noqa: SLF001
+    _drain(sink)
+    return server, g
+
+
+def _drain(sink: socket.socket) -> None:
+    sink.setblocking(False)
+    try:
+        while True:
+            sink.recv(65535)
+    except BlockingIOError:
+        pass
+
+
+def bench_parse(n: int = 6000) -> None:
+    g = _Gcs()
+    data = g.step()
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
+    mav.robust_parsing = True
+    frames = FrameParser(mavlink.mavlink_map)
+    assert [m.get_type() for m in frames.parse(data)] == [
+        m.get_type() for m in mav.parse_buffer(data)
+    ]
+    r = _alternate({"pymavlink": lambda: mav.parse_buffer(data), "mavlink_wire": lambda: frames.parse(data)}, n)  # fmt: skip
+    a = _report("parse a step's datagram (2 frames), pymavlink parse_buffer", r["pymavlink"])
+    b = _report("parse a step's datagram (2 frames), mavlink_wire FrameParser", r["mavlink_wire"])
+    print(f"  -> {a / b:.1f}x")
+
+
+def bench_telemetry(n: int = 3000) -> None:
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    server, _ = _flying(True, sink)
+    link = next(iter(server.links.values()))
+    mav = link.mav
+    packer = FramePacker(mavlink.mavlink_map)
+    classes = mavlink.mavlink_map
+    build = server.build
+    ids = [m for m in STEP_IDS if build(m) is not None]
+
+    def pymavlink_step() -> None:
+        for m in ids:
+            out = build(m)
+            classes[out.msg_id](*out.fields).pack(mav)
+
+    def wire_step() -> None:
+        for m in ids:
+            out = build(m)
+            packer.frame(out.msg_id, mav.seq, mav.srcSystem, mav.srcComponent, *out.fields)
+
+    for m in ids:  # the same bytes (the tests check this for every message)
+        out = build(m)
+        assert classes[m](*out.fields).pack(mav) == packer.frame(m, mav.seq, 1, 1, *out.fields)
+    r = _alternate({"pymavlink": pymavlink_step, "mavlink_wire": wire_step}, n)
+    label = f"build + pack a step's telemetry ({len(ids)} messages)"
+    a = _report(f"{label}, pymavlink", r["pymavlink"])
+    b = _report(f"{label}, mavlink_wire", r["mavlink_wire"])
+    print(f"  -> {a / b:.1f}x, {(a - b) / len(ids):.1f} us per message")
+    server.close()
+    sink.close()
+
+
+def bench_step(n: int = 1500) -> None:
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    addr = sink.getsockname()
+    ref, g_ref = _flying(False, sink)
+    fast, g_fast = _flying(True, sink)
+    fns = {
+        "pymavlink": lambda: ref._handle_datagram(g_ref.step(), addr),  # noqa: SLF001
+        "mavlink_wire": lambda: fast._handle_datagram(g_fast.step(), addr),  # noqa: SLF001
+    }
+    out: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(n // 25):  # blocks of 25 steps each, the sink drained between blocks
+        for name, fn in fns.items():
+            r = _alternate({name: fn}, 25, block=25)
+            out[name] += r[name]
+            _drain(sink)
+    a = _report("lockstep step (_handle_datagram: parse, 10 ticks, telemetry, send), pymavlink", out["pymavlink"])  # fmt: skip
+    b = _report("lockstep step (_handle_datagram: parse, 10 ticks, telemetry, send), mavlink_wire", out["mavlink_wire"])  # fmt: skip
+    print(f"  -> {a - b:.1f} us less per step ({100 * (a - b) / a:.0f} %)")
+    assert ref.link_report() == fast.link_report()
+    ref.close()
+    fast.close()
+    sink.close()
+
+
+def main() -> None:
+    bench_parse()
+    bench_telemetry()
+    bench_step()
+
+
+if __name__ == "__main__":
+    main()
