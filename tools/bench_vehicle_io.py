@@ -1,5 +1,7 @@
 """The vehicle's MAVLink I/O, pymavlink against mavlink_wire (print median and p99):
-`python -m sim_vehicle.bench_io`.
+
+    .venv/bin/python tools/bench_vehicle_io.py               # 1-3 below, in process
+    .venv/bin/python tools/bench_vehicle_io.py --flights 10  # and 4
 
 1. parse: one lockstep step's datagram as the ground station sends it (SET_POSITION_TARGET_LOCAL_NED
    + COMMAND_LONG SIM_STEP): pymavlink's ``parse_buffer`` against ``FrameParser.parse``.
@@ -10,13 +12,26 @@
    telemetry, one datagram out over loopback UDP) with ``fast_wire=False`` (pymavlink for every
    frame) against the default; the physics is the same in both.
 
-The two sides of each row alternate in blocks, so a change in the machine's load hits both.
+4. flights: ``groundstation fly missions/paper.toml --plan PLAN --quiet`` N times (the plan made
+   once), the vehicle process's CPU from the last line of its log (``cpu: user .. s, system ..
+   s``, start-up included) and the flight's wall time and speed-up from summary.json.
+
+The two sides of rows 1-3 alternate in blocks, so a change in the machine's load hits both.
+(A script, not part of sim_vehicle: it uses pymavlink and the vehicle's internals.)
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import re
 import socket
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -174,10 +189,45 @@ def bench_step(n: int = 1500) -> None:
     sink.close()
 
 
+ROOT = Path(__file__).resolve().parent.parent
+_CPU = re.compile(r"cpu: user ([0-9.]+) s, system ([0-9.]+) s")
+
+
+def bench_flights(n: int) -> None:
+    gs = [sys.executable, "-m", "groundstation"]
+    with tempfile.TemporaryDirectory() as tmp:
+        plan = Path(tmp) / "plan.json"
+        subprocess.run([*gs, "plan", "missions/paper.toml", "--out", str(plan)], cwd=ROOT,
+                       check=True, capture_output=True)  # fmt: skip
+        cpu, wall, speed = [], [], []
+        for k in range(n):
+            out = subprocess.run(
+                [*gs, "fly", "missions/paper.toml", "--plan", str(plan), "--quiet",
+                 "--log-dir", str(Path(tmp) / f"f{k}")],
+                cwd=ROOT, check=True, capture_output=True, text=True,
+            ).stdout.strip().splitlines()[-1]  # fmt: skip
+            summary = json.loads(Path(out).read_text())
+            m = _CPU.findall((Path(out).parent / "vehicle.log").read_text())[-1]
+            cpu.append(float(m[0]) + float(m[1]))
+            wall.append(summary["wall_s"])
+            speed.append(summary["speedup"])
+        print(f"flights: n={n}, load average {os.getloadavg()[0]:.2f} at the end")
+        for name, xs, unit in (("vehicle process CPU", cpu, "s"), ("flight wall", wall, "s"),
+                               ("speed-up", speed, "x")):  # fmt: skip
+            a = np.asarray(xs)
+            print(f"  {name}: median {np.median(a):.3f} {unit}, p99 {np.percentile(a, 99):.3f} "
+                  f"{unit}, min {a.min():.3f}, max {a.max():.3f}")  # fmt: skip
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--flights", type=int, default=0, help="also fly N paper missions (4.)")
+    args = ap.parse_args()
     bench_parse()
     bench_telemetry()
     bench_step()
+    if args.flights:
+        bench_flights(args.flights)
 
 
 if __name__ == "__main__":
