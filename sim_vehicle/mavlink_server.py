@@ -346,9 +346,7 @@ class VehicleServer:
                 return None  # no EKF origin yet
             p, v = fix.p_ned_m, fix.v_ned_mps
             if msg_id == S.LOCAL_POSITION_NED:
-                return _msg(
-                    msg_id, self._time_boot_ms(), *(float(x) for x in p), *(float(x) for x in v)
-                )
+                return _msg(msg_id, self._time_boot_ms(), *_floats3(p), *_floats3(v))
             lat, lon, alt = self.home.ned_to_geodetic(p)
             return _msg(
                 msg_id,
@@ -357,7 +355,9 @@ class VehicleServer:
                 codec.deg_to_e7(lon),
                 codec.m_to_mm(alt),
                 codec.m_to_mm(-float(p[2])),
-                *(codec.mps_to_cmps(float(x)) for x in v),
+                codec.mps_to_cmps(float(v[0])),
+                codec.mps_to_cmps(float(v[1])),
+                codec.mps_to_cmps(float(v[2])),
                 codec.rad_to_cdeg_heading(st.yaw_rad),
             )
         if msg_id == S.ATTITUDE:
@@ -405,7 +405,7 @@ class VehicleServer:
                 alt,
                 0.0,
                 0.0,
-                *(float(x) for x in st.v_ned_mps),
+                *_floats3(st.v_ned_mps),
                 codec.deg_to_e7(lat),
                 codec.deg_to_e7(lon),
             )
@@ -418,8 +418,8 @@ class VehicleServer:
                 self._time_boot_ms(),
                 1,
                 t.type_mask,
-                *(float(x) for x in t.p_ned_m),
-                *(float(x) for x in t.v_ned_mps),
+                *_floats3(t.p_ned_m),
+                *_floats3(t.v_ned_mps),
                 0.0,
                 0.0,
                 0.0,
@@ -892,6 +892,11 @@ class VehicleServer:
 def _signing_timestamp() -> int:
     """MAVLink 2 signing timestamp: 10 us units since 2015-01-01 (wall clock, as required)."""
     return signing_timestamp(time.time())
+
+
+def _floats3(a) -> tuple[float, float, float]:
+    """A 3-vector's elements as Python floats (the values ``float(x) for x in a`` gives)."""
+    return float(a[0]), float(a[1]), float(a[2])
 
 
 def _nz(x: float) -> float:
