@@ -247,17 +247,23 @@ def test_core_reaches_no_io_layer_and_no_impure_helper(core):
 SHARED_SIGNING = ROOT / "mavlink_signing"
 
 
+def _shared_package_imports(pkg: Path, forbidden: set[str]) -> list[str]:
+    """The imports of a shared top-level package's modules that name a forbidden package."""
+    files = sorted(pkg.glob("*.py"))
+    assert files, f"{pkg.name}/ not found: the rule would check nothing"
+    bad = []
+    for path in files:
+        name = f"{pkg.name}.{path.stem}".removesuffix(".__init__")
+        for line, imported in imports_of(path.read_text(), name, path.name == "__init__.py"):
+            if imported.split(".")[0] in forbidden:
+                bad.append(f"{path.name}:{line} imports {imported}")
+    return bad
+
+
 def test_shared_signing_package_imports_neither_process_nor_pymavlink():
     """mavlink_signing is the one verifier both processes use (allowed for both): it must not
     import groundstation, sim_vehicle or pymavlink (it works on pymavlink objects duck-typed)."""
-    files = sorted(SHARED_SIGNING.glob("*.py"))
-    assert files, "mavlink_signing/ not found: the rule would check nothing"
-    bad = []
-    for path in files:
-        name = f"mavlink_signing.{path.stem}".removesuffix(".__init__")
-        for line, imported in imports_of(path.read_text(), name, path.name == "__init__.py"):
-            if imported.split(".")[0] in {"groundstation", "sim_vehicle", "pymavlink"}:
-                bad.append(f"{path.name}:{line} imports {imported}")
+    bad = _shared_package_imports(SHARED_SIGNING, {"groundstation", "sim_vehicle", "pymavlink"})
     assert not bad, bad
 
 
@@ -277,14 +283,8 @@ SHARED_WIRE = ROOT / "mavlink_wire"
 def test_shared_wire_package_imports_neither_process_nor_pymavlink():
     """mavlink_wire (the frame parser and packer both processes use) is pure: it must not import
     groundstation, sim_vehicle or pymavlink (the dialect's table is passed in), nor sockets."""
-    files = sorted(SHARED_WIRE.glob("*.py"))
-    assert files, "mavlink_wire/ not found: the rule would check nothing"
-    bad = []
-    for path in files:
-        name = f"mavlink_wire.{path.stem}".removesuffix(".__init__")
-        for line, imported in imports_of(path.read_text(), name, path.name == "__init__.py"):
-            if imported.split(".")[0] in {"groundstation", "sim_vehicle", "pymavlink", "socket"}:
-                bad.append(f"{path.name}:{line} imports {imported}")
+    forbidden = {"groundstation", "sim_vehicle", "pymavlink", "socket"}
+    bad = _shared_package_imports(SHARED_WIRE, forbidden)
     assert not bad, bad
 
 

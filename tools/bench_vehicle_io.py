@@ -68,25 +68,30 @@ def _alternate(fns: dict, n: int, block: int = 50) -> dict[str, list[float]]:
 
 
 class _Gcs:
+    """The ground station's datagrams: pymavlink's ``*_send`` (it numbers the frames) writing
+    into this object, one datagram per ``take``."""
+
     def __init__(self) -> None:
-        self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self._frames: list[bytes] = []
+        self.mav = mavlink.MAVLink(self, srcSystem=255, srcComponent=190)
         self.k = 0
 
-    def frame(self, msg) -> bytes:
-        buf = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) % 256
-        return buf
+    def write(self, buf) -> None:
+        self._frames.append(bytes(buf))
 
-    def cmd(self, command: int, *p: float) -> bytes:
-        p = (*p, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)[:7]
-        return self.frame(self.mav.command_long_encode(1, 1, command, 0, *p))
+    def take(self) -> bytes:
+        data = b"".join(self._frames)
+        self._frames.clear()
+        return data
 
     def step(self) -> bytes:
+        """A setpoint and its SIM_STEP in one datagram, as fly sends them in lockstep."""
         self.k += 1
-        sp = self.mav.set_position_target_local_ned_encode(
+        self.mav.set_position_target_local_ned_send(
             100 * self.k, 1, 1, 1, 0b0000_1111_1100_0111, 0, 0, 0, 4.0, -2.0, 0, 0, 0, 0, 0, 0
         )
-        return self.frame(sp) + self.cmd(MAV_CMD_SIM_STEP, 0.1, self.k)
+        self.mav.command_long_send(1, 1, MAV_CMD_SIM_STEP, 0, 0.1, self.k, 0, 0, 0, 0, 0)
+        return self.take()
 
 
 def _flying(fast_wire: bool, sink: socket.socket) -> tuple[VehicleServer, _Gcs]:
@@ -94,12 +99,9 @@ def _flying(fast_wire: bool, sink: socket.socket) -> tuple[VehicleServer, _Gcs]:
     server = VehicleServer(cfg, fast_wire=fast_wire)
     g = _Gcs()
     addr = sink.getsockname()
-    for data in (
-        g.cmd(176, 1, GUIDED),  # MAV_CMD_DO_SET_MODE
-        g.cmd(400, 1),  # arm
-        g.cmd(22, 0, 0, 0, 0, 0, 0, 30.0),  # take-off
-    ):
-        server._handle_datagram(data, addr)  # noqa: SLF001 - the step's work, without select
+    for command, p1, p2, p7 in ((176, 1, GUIDED, 0), (400, 1, 0, 0), (22, 0, 0, 30.0)):
+        g.mav.command_long_send(1, 1, command, 0, p1, p2, 0, 0, 0, 0, p7)  # mode, arm, take-off
+        server._handle_datagram(g.take(), addr)  # noqa: SLF001 - the step's work, no select
     for _ in range(100):
         server._handle_datagram(g.step(), addr)  # noqa: SLF001
     _drain(sink)

@@ -16,16 +16,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from mavlink_wire import FramePacker, FrameParser
 
 PACKER = FramePacker(mavlink.mavlink_map)
-_RANGES = {
-    "uint8_t": (0, 255),
-    "int8_t": (-128, 127),
-    "uint16_t": (0, 65535),
-    "int16_t": (-32768, 32767),
-    "uint32_t": (0, 2**32 - 1),
-    "int32_t": (-(2**31), 2**31 - 1),
-    "uint64_t": (0, 2**64 - 1),
-    "int64_t": (-(2**63), 2**63 - 1),
-}
 # What sim_vehicle/mavlink_server.py sends (streams, replies, texts, parameters, FTP NAKs).
 VEHICLE_SENDS = (
     "HEARTBEAT", "SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED",
@@ -43,8 +33,16 @@ def _scalar(rng: random.Random, ftype: str, zeros: float):
         return bytes((rng.randint(1, 127),))
     if rng.random() < zeros:
         return 0
-    lo, hi = _RANGES[ftype.replace("_mavlink_version", "")]
+    lo, hi = _int_range(ftype)
     return rng.choice([lo, hi, rng.randint(lo, hi)])
+
+
+def _int_range(ftype: str) -> tuple[int, int]:
+    """uint8_t -> (0, 255), int16_t -> (-32768, 32767), ... (uint8_t_mavlink_version too)."""
+    bits = int(ftype.removeprefix("u").removeprefix("int").split("_")[0])
+    if ftype.startswith("u"):
+        return 0, 2**bits - 1
+    return -(2 ** (bits - 1)), 2 ** (bits - 1) - 1
 
 
 def _fields(rng: random.Random, mc, zeros: float) -> list:
