@@ -358,6 +358,9 @@ def run(args: argparse.Namespace) -> int:
         latency_hold = stack.enter_context(
             cpu_latency.hold(args.cpu_latency_hold and pacing is Pacing.LOCKSTEP)
         )
+        if latency_hold.startswith("unavailable"):
+            say(f"CPU wake-up latency request {latency_hold} (lockstep runs slower without it; "
+                "--no-cpu-latency-hold silences this)")  # fmt: skip
         # the controller's reference: a replan splices a new one in (flight.replanning)
         out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
                           n_ticks, run_dir=run_dir, say=say, replanner=replanner)  # fmt: skip
