@@ -139,7 +139,7 @@ def _frames_of(peer, msgs) -> bytes:
 
 
 def test_frame_parsed_and_pymavlink_parsed_datagrams_give_the_same_records_and_losses():
-    """The same datagrams through the frame parser (wire.py) and through pymavlink (a STATUSTEXT
+    """The same datagrams through the frame parser (mavlink_wire/parse.py) and through pymavlink (a STATUSTEXT
     in the datagram sends it there): the same records, and one sequence for the loss count."""
     results = []
     for with_text in (False, True):
