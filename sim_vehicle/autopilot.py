@@ -2,6 +2,11 @@
 
 Pure: no sockets, no clocks; every call gets the simulated time t_s (s since boot) and the true
 vehicle state. Outputs are control commands for dynamics.step and STATUSTEXTs (drain_texts()).
+
+Written on floats (it runs at every physics tick): targets and holds are 3-tuples of floats, the
+tick is ``update_floats``; each component is computed with the same IEEE operations in the same
+order as the array code it replaced (tests/sim_vehicle/test_vtick_tick.py checks it against that
+code, tests/sim_vehicle/vtick_reference.py, digit for digit).
 """
 
 from __future__ import annotations
@@ -70,6 +75,33 @@ class TargetEcho:
     yaw_rate_radps: float
 
 
+Vec3 = tuple[float, float, float]
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+
+def _f3(x) -> Vec3:
+    """A 3-vector as three Python floats (exactly its float64 values)."""
+    a, b, c = np.asarray(x, dtype=float).tolist()
+    return a, b, c
+
+
+class _Params:
+    """The parameters the tick reads, taken from the store once per store version."""
+
+    def __init__(self, p: ParamStore) -> None:
+        self.store, self.version = p, p.version
+        self.fs_gcs_enable = int(p["FS_GCS_ENABLE"])
+        self.fs_gcs_timeout = p["FS_GCS_TIMEOUT"]
+        self.disarm_delay = p["DISARM_DELAY"]
+        self.guid_timeout = p["GUID_TIMEOUT"]
+        self.wpnav_accel = p["WPNAV_ACCEL"]
+        self.posxy_p = p["PSC_POSXY_P"]
+        self.posz_p = p["PSC_POSZ_P"]
+        self.wpnav_speed = p["WPNAV_SPEED"]
+        self.land_speed_high = p["LAND_SPEED_HIGH"] or p["WPNAV_SPEED_DN"]
+        self.land_speed = p["LAND_SPEED"]
+
+
 class Autopilot:
     """Mode/arming state machine with an ArduCopter flavour. Mutable; time passed in."""
 
@@ -83,17 +115,26 @@ class Autopilot:
         self._last_gcs_s: float | None = None
         self._landed_since_s: float | None = None
         self._guided = GuidedSub.IDLE
-        self._target_p: np.ndarray | None = None
-        self._target_v: np.ndarray | None = None
+        self._target_p: Vec3 | None = None
+        self._target_v: Vec3 | None = None
         self._target_v_t_s = 0.0
         self._yaw_target: float | None = None
         self._yaw_rate: float | None = None
-        self._hold_p: np.ndarray | None = None  # LOITER / LAND horizontal hold
+        self._hold_p: Vec3 | None = None  # LOITER / LAND horizontal hold
         self._rtl_phase = RtlPhase.CLIMB
         self._rtl_alt_m = 0.0
         self._timed_out = False
-        self._v_out = np.zeros(3)  # last velocity command (for WPNAV_ACCEL shaping)
+        self._v_out: Vec3 = _ZERO3  # last velocity command (for WPNAV_ACCEL shaping)
         self._t_last_s: float | None = None
+        self._p = _Params(params)
+
+    def _params(self) -> _Params:
+        """The tick's parameters (``self._p``, which the tick's helpers read), re-read whenever
+        the store changed."""
+        p = self._p
+        if p.version != self.params.version or p.store is not self.params:
+            p = self._p = _Params(self.params)
+        return p
 
     # ---------------------------------------------------------------- outputs
     def drain_texts(self) -> list[StatusText]:
@@ -118,16 +159,15 @@ class Autopilot:
             self._say(SEV_WARNING, f"Flight mode change failed: unknown mode {number}")
             return DENIED
         if mode != self.mode:  # like ArduCopter, re-selecting the current mode changes nothing
-            self._enter_mode(mode, t_s, state)
+            self._enter_mode(mode, _f3(state.p_ned_m), state.landed)
         return ACCEPTED
 
-    def _enter_mode(self, mode: Mode, t_s: float, state: VehicleState) -> None:
+    def _enter_mode(self, mode: Mode, p: Vec3, landed: bool) -> None:
         self.mode = mode
-        p = np.array(state.p_ned_m, dtype=float)
         self._yaw_target = None
         self._yaw_rate = None
         if mode == Mode.GUIDED:
-            if state.landed:
+            if landed:
                 self._guided = GuidedSub.IDLE
             else:  # hold where we are
                 self._guided = GuidedSub.POSITION
@@ -174,12 +214,13 @@ class Autopilot:
         if self.mode != Mode.GUIDED or not self.armed or not state.landed:
             return FAILED
         self._guided = GuidedSub.TAKEOFF
-        self._target_p = np.array([state.p_ned_m[0], state.p_ned_m[1], -alt_m])
+        p0, p1, _ = _f3(state.p_ned_m)
+        self._target_p = (p0, p1, float(-alt_m))
         self._say(SEV_INFO, f"Takeoff to {alt_m:.1f} m")
         return ACCEPTED
 
     def land(self, t_s: float, state: VehicleState) -> int:
-        self._enter_mode(Mode.LAND, t_s, state)
+        self._enter_mode(Mode.LAND, _f3(state.p_ned_m), state.landed)
         return ACCEPTED
 
     def setpoint(self, sp: GuidedSetpoint, t_s: float, state: VehicleState) -> str:
@@ -199,14 +240,14 @@ class Autopilot:
         self._yaw_rate = sp.yaw_rate_radps
         if sp.kind == SetpointKind.VELOCITY:
             self._guided = GuidedSub.VELOCITY
-            self._target_v = sp.v_ned_mps
+            self._target_v = _f3(sp.v_ned_mps)
         elif sp.kind == SetpointKind.POSITION:
             self._guided = GuidedSub.POSITION
-            self._target_p = sp.p_ned_m
+            self._target_p = _f3(sp.p_ned_m)
         else:
             self._guided = GuidedSub.POSVEL
-            self._target_p = sp.p_ned_m
-            self._target_v = sp.v_ned_mps
+            self._target_p = _f3(sp.p_ned_m)
+            self._target_v = _f3(sp.v_ned_mps)
         self._target_v_t_s = t_s
         self._timed_out = False
         return "accepted"
@@ -214,7 +255,7 @@ class Autopilot:
     def _stop(self, t_s: float) -> None:
         """Stop and hold: zero velocity target in GUIDED."""
         self._guided = GuidedSub.VELOCITY
-        self._target_v = np.zeros(3)
+        self._target_v = _ZERO3
         self._target_v_t_s = t_s
         self._yaw_target = self._yaw_rate = None
 
@@ -238,15 +279,15 @@ class Autopilot:
         if self.mode != Mode.GUIDED:
             return None
         mask = 0b111 << 6  # accelerations never used
-        p = self._target_p if self._target_p is not None else np.zeros(3)
-        v = np.zeros(3)
+        p = self._target_p if self._target_p is not None else _ZERO3
+        v = _ZERO3
         if self._guided in (GuidedSub.POSITION, GuidedSub.TAKEOFF, GuidedSub.IDLE):
             mask |= 0b111 << 3
         elif self._guided == GuidedSub.VELOCITY:
             mask |= 0b111
-            v = self._target_v if not self._timed_out else np.zeros(3)
+            v = self._target_v if not self._timed_out else _ZERO3
         else:
-            v = self._target_v if not self._timed_out else np.zeros(3)
+            v = self._target_v if not self._timed_out else _ZERO3
         if self._yaw_target is None:
             mask |= 1 << 10
         if self._yaw_rate is None:
@@ -260,126 +301,137 @@ class Autopilot:
         )
 
     # ---------------------------------------------------------------- the tick
-    def _pos_ctrl(self, target: np.ndarray, state: VehicleState, v_ff=None) -> np.ndarray:
+    def _pos_ctrl(self, target: Vec3, p: Vec3, v_ff: Vec3 | None = None) -> Vec3:
         """Position loop -> velocity command: P on position, limited to WPNAV speeds."""
-        e = np.asarray(target, float) - state.p_ned_m
-        v = np.array(
-            [
-                self.params["PSC_POSXY_P"] * e[0],
-                self.params["PSC_POSXY_P"] * e[1],
-                self.params["PSC_POSZ_P"] * e[2],
-            ]
+        pp = self._p
+        kxy = pp.posxy_p
+        v0, v1, v2 = (
+            kxy * (target[0] - p[0]),
+            kxy * (target[1] - p[1]),
+            pp.posz_p * (target[2] - p[2]),
         )
-        vmax = self.params["WPNAV_SPEED"] / 100.0
-        h = math.hypot(v[0], v[1])
+        vmax = pp.wpnav_speed / 100.0
+        h = math.hypot(v0, v1)
         if h > vmax:
-            v[:2] *= vmax / h
+            k = vmax / h
+            v0, v1 = v0 * k, v1 * k
         if v_ff is not None:
-            v = v + v_ff
-        return v
+            v0, v1, v2 = v0 + v_ff[0], v1 + v_ff[1], v2 + v_ff[2]
+        return v0, v1, v2
 
-    def _descent_rate_mps(self, state: VehicleState) -> float:
-        alt = -float(state.p_ned_m[2])
+    def _descent_rate_mps(self, p_d_m: float) -> float:
+        alt = -p_d_m
         if alt > LAND_HIGH_ALT_M:
-            high = self.params["LAND_SPEED_HIGH"] or self.params["WPNAV_SPEED_DN"]
-            return high / 100.0
-        return self.params["LAND_SPEED"] / 100.0
+            return self._p.land_speed_high / 100.0
+        return self._p.land_speed / 100.0
 
     def update(self, t_s: float, state: VehicleState) -> Control:
         """Run the autopilot at sim time t_s with the true state; returns the control."""
-        self._check_failsafes(t_s, state)
-        self._check_landed(t_s, state)
-        zero = np.zeros(3)
-        if not self.armed:
-            self._v_out, self._t_last_s = np.zeros(3), t_s
-            return Control(
-                v_cmd_ned_mps=zero, yaw_target_rad=None, yaw_rate_cmd_radps=None, motors_on=False
-            )
-        v_cmd = zero
-        yaw_t, yaw_r = self._yaw_target, self._yaw_rate
-        if self.mode == Mode.GUIDED:
-            v_cmd = self._guided_velocity(t_s, state)
-        elif self.mode == Mode.LOITER:
-            v_cmd = self._pos_ctrl(self._hold_p, state) if not state.landed else zero
-        elif self.mode == Mode.LAND:
-            v_cmd = self._land_velocity(state)
-        elif self.mode == Mode.RTL:
-            v_cmd = self._rtl_velocity(state)
-        # STABILIZE and BRAKE without pilot input: stop (zero velocity), hold altitude.
-        v_cmd = self._shape(v_cmd, t_s)
+        p0, p1, p2 = state.p_ned_m.tolist()
+        c0, c1, c2, yaw_t, yaw_r, motors_on = self.update_floats(t_s, p0, p1, p2, state.landed)
         return Control(
-            v_cmd_ned_mps=v_cmd, yaw_target_rad=yaw_t, yaw_rate_cmd_radps=yaw_r, motors_on=True
+            v_cmd_ned_mps=np.array((c0, c1, c2)),
+            yaw_target_rad=yaw_t,
+            yaw_rate_cmd_radps=yaw_r,
+            motors_on=motors_on,
         )
 
-    def _shape(self, v_cmd: np.ndarray, t_s: float) -> np.ndarray:
+    def update_floats(
+        self, t_s: float, p_n_m: float, p_e_m: float, p_d_m: float, landed: bool
+    ) -> tuple[float, float, float, float | None, float | None, bool]:
+        """``update`` on the true position's floats: (v_cmd n, e, d, yaw target, yaw rate,
+        motors on), the fields of its Control."""
+        self._params()  # self._p: the parameters of this tick
+        self._check_failsafes(t_s, p_n_m, p_e_m, p_d_m, landed)
+        self._check_landed(t_s, landed)
+        if not self.armed:
+            self._v_out, self._t_last_s = _ZERO3, t_s
+            return 0.0, 0.0, 0.0, None, None, False
+        p = (p_n_m, p_e_m, p_d_m)
+        v_cmd = _ZERO3
+        yaw_t, yaw_r = self._yaw_target, self._yaw_rate
+        mode = self.mode
+        if mode == Mode.GUIDED:
+            v_cmd = self._guided_velocity(t_s, p, landed)
+        elif mode == Mode.LOITER:
+            v_cmd = self._pos_ctrl(self._hold_p, p) if not landed else _ZERO3
+        elif mode == Mode.LAND:
+            v_cmd = self._land_velocity(p, landed)
+        elif mode == Mode.RTL:
+            v_cmd = self._rtl_velocity(p, landed)
+        # STABILIZE and BRAKE without pilot input: stop (zero velocity), hold altitude.
+        c0, c1, c2 = self._shape(v_cmd, t_s)
+        return c0, c1, c2, yaw_t, yaw_r, True
+
+    def _shape(self, v_cmd: Vec3, t_s: float) -> Vec3:
         """Limit how fast autopilot navigation changes the horizontal velocity command
         (WPNAV_ACCEL). GUIDED velocity setpoints pass unshaped: the GCS owns their dynamics."""
         dt = 0.0 if self._t_last_s is None else t_s - self._t_last_s
         self._t_last_s = t_s
         direct = self.mode == Mode.GUIDED and self._guided == GuidedSub.VELOCITY
         if not direct and dt > 0.0:
-            v_cmd = np.array(v_cmd, dtype=float)
-            dv = v_cmd[:2] - self._v_out[:2]
-            lim = self.params["WPNAV_ACCEL"] / 100.0 * dt
-            n = math.hypot(dv[0], dv[1])
+            c0, c1, c2 = v_cmd
+            o0, o1, _ = self._v_out
+            d0, d1 = c0 - o0, c1 - o1
+            lim = self._p.wpnav_accel / 100.0 * dt
+            n = math.hypot(d0, d1)
             if n > lim:
-                v_cmd[:2] = self._v_out[:2] + dv * (lim / n)
-        self._v_out = np.asarray(v_cmd, dtype=float)
+                k = lim / n
+                v_cmd = (o0 + d0 * k, o1 + d1 * k, c2)
+        self._v_out = v_cmd
         return v_cmd
 
-    def _guided_velocity(self, t_s: float, state: VehicleState) -> np.ndarray:
+    def _guided_velocity(self, t_s: float, p: Vec3, landed: bool) -> Vec3:
         sub = self._guided
-        if sub == GuidedSub.IDLE or state.landed and sub != GuidedSub.TAKEOFF:
-            return np.zeros(3)
+        if sub == GuidedSub.IDLE or landed and sub != GuidedSub.TAKEOFF:
+            return _ZERO3
         if sub == GuidedSub.TAKEOFF:
-            v = self._pos_ctrl(self._target_p, state)
-            if -state.p_ned_m[2] >= -self._target_p[2] - TAKEOFF_DONE_TOL_M:
+            v0, v1, v2 = self._pos_ctrl(self._target_p, p)
+            if -p[2] >= -self._target_p[2] - TAKEOFF_DONE_TOL_M:
                 self._guided = GuidedSub.POSITION
                 self._say(SEV_INFO, "Takeoff complete")
             else:  # climb at least gently so that the vehicle leaves the ground
-                v[2] = min(v[2], -0.5)
-            return v
-        timeout = self.params["GUID_TIMEOUT"]
+                v2 = min(v2, -0.5)
+            return v0, v1, v2
+        timeout = self._p.guid_timeout
         fresh = (t_s - self._target_v_t_s) <= timeout
         if sub in (GuidedSub.VELOCITY, GuidedSub.POSVEL) and not fresh and not self._timed_out:
             self._timed_out = True
             self._yaw_rate = None
         if sub == GuidedSub.VELOCITY:
-            return np.zeros(3) if self._timed_out else np.array(self._target_v, float)
+            return _ZERO3 if self._timed_out else self._target_v
         if sub == GuidedSub.POSITION:
-            return self._pos_ctrl(self._target_p, state)
+            return self._pos_ctrl(self._target_p, p)
         v_ff = None if self._timed_out else self._target_v
-        return self._pos_ctrl(self._target_p, state, v_ff)
+        return self._pos_ctrl(self._target_p, p, v_ff)
 
-    def _land_velocity(self, state: VehicleState) -> np.ndarray:
-        if state.landed:
-            return np.zeros(3)
-        v = self._pos_ctrl(np.array([self._hold_p[0], self._hold_p[1], state.p_ned_m[2]]), state)
-        v[2] = self._descent_rate_mps(state)
-        return v
+    def _land_velocity(self, p: Vec3, landed: bool) -> Vec3:
+        if landed:
+            return _ZERO3
+        v0, v1, _ = self._pos_ctrl((self._hold_p[0], self._hold_p[1], p[2]), p)
+        return v0, v1, self._descent_rate_mps(p[2])
 
-    def _rtl_velocity(self, state: VehicleState) -> np.ndarray:
-        if state.landed:
-            return np.zeros(3)
+    def _rtl_velocity(self, p: Vec3, landed: bool) -> Vec3:
+        if landed:
+            return _ZERO3
         if self._rtl_phase == RtlPhase.CLIMB:
-            target = np.array([self._hold_p[0], self._hold_p[1], -self._rtl_alt_m])
-            if -state.p_ned_m[2] >= self._rtl_alt_m - 0.5:
+            target = (self._hold_p[0], self._hold_p[1], -self._rtl_alt_m)
+            if -p[2] >= self._rtl_alt_m - 0.5:
                 self._rtl_phase = RtlPhase.RETURN
-            return self._pos_ctrl(target, state)
+            return self._pos_ctrl(target, p)
         if self._rtl_phase == RtlPhase.RETURN:
-            target = np.array([0.0, 0.0, -self._rtl_alt_m])
-            if math.hypot(state.p_ned_m[0], state.p_ned_m[1]) < RTL_ARRIVE_TOL_M:
+            target = (0.0, 0.0, -self._rtl_alt_m)
+            if math.hypot(p[0], p[1]) < RTL_ARRIVE_TOL_M:
                 self._rtl_phase = RtlPhase.LAND
-                self._hold_p = np.zeros(3)
-            return self._pos_ctrl(target, state)
-        v = self._pos_ctrl(np.array([0.0, 0.0, state.p_ned_m[2]]), state)
-        v[2] = self._descent_rate_mps(state)
-        return v
+                self._hold_p = _ZERO3
+            return self._pos_ctrl(target, p)
+        v0, v1, _ = self._pos_ctrl((0.0, 0.0, p[2]), p)
+        return v0, v1, self._descent_rate_mps(p[2])
 
-    def _check_landed(self, t_s: float, state: VehicleState) -> None:
+    def _check_landed(self, t_s: float, landed: bool) -> None:
         if not self.armed:
             return
-        if not state.landed:
+        if not landed:
             self._landed_since_s = None
             return
         if self._landed_since_s is None:
@@ -391,25 +443,28 @@ class Autopilot:
             return
         if self.mode == Mode.GUIDED and self._guided != GuidedSub.IDLE:
             self._guided = GuidedSub.IDLE  # touched down in GUIDED (e.g. descending velocity)
-        delay = self.params["DISARM_DELAY"]
+        delay = self._p.disarm_delay
         if delay > 0 and t_s - self._landed_since_s >= delay:
             self._disarm("Auto-disarm: landed")
 
-    def _check_failsafes(self, t_s: float, state: VehicleState) -> None:
-        enable = int(self.params["FS_GCS_ENABLE"])
+    def _check_failsafes(
+        self, t_s: float, p_n_m: float, p_e_m: float, p_d_m: float, landed: bool
+    ) -> None:
+        pp = self._p
+        enable = pp.fs_gcs_enable
         if enable == 0 or self._last_gcs_s is None or self.failsafe_gcs:
             return
-        if t_s - self._last_gcs_s <= self.params["FS_GCS_TIMEOUT"]:
+        if t_s - self._last_gcs_s <= pp.fs_gcs_timeout:
             return
         if not self.armed:
             return
         self.failsafe_gcs = True
-        if state.landed:
+        if landed:
             self._disarm("GCS Failsafe: disarming on ground")
             return
         if self.mode == Mode.LAND:
             self._say(SEV_CRITICAL, "GCS Failsafe: already landing")
             return
         action = Mode.RTL if enable in (1, 3, 6) else Mode.LAND
-        self._enter_mode(action, t_s, state)
+        self._enter_mode(action, (p_n_m, p_e_m, p_d_m), landed)
         self._say(SEV_CRITICAL, f"GCS Failsafe: {action.name}")

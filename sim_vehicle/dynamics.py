@@ -153,35 +153,71 @@ def _floats3(x) -> tuple[float, float, float] | None:
     return a, b, c
 
 
-def _frozen3(a: float, b: float, c: float, name: str) -> np.ndarray:
-    """A read-only float64 3-vector, checked as ``VehicleState`` checks its fields."""
-    if not math.isfinite(a + b + c):  # the sum _vec3 checks, in numpy's order
-        raise ValueError(f"VehicleState.{name}={[a, b, c]!r}: expected 3 finite floats")
+def _frozen3(a: float, b: float, c: float) -> np.ndarray:
+    """A read-only float64 3-vector."""
     v = np.array((a, b, c))
     v.setflags(write=False)
     return v
 
 
-_ZERO3 = np.zeros(3)
-_ZERO3.setflags(write=False)
 _new_state = object.__new__
 
+# A state as one flat tuple of 15 Python floats / bools, the physics tick's own form (no arrays):
+# (p_n, p_e, p_d, v_n, v_e, v_d, yaw, landed, int_n, int_e, int_d, acmd_n, acmd_e, acmd_d, yaw_rate)
+StateFloats = tuple
 
-def _state(p, v, yaw_rad: float, landed: bool, integ, a_cmd, yaw_rate_radps: float) -> VehicleState:
-    """A VehicleState from already checked parts (read-only float64 3-vectors, finite floats):
-    what ``VehicleState(...)`` builds, without re-validating and copying every field (its fields
-    written straight into the instance, as a frozen dataclass's __init__ does)."""
-    s = _new_state(VehicleState)
-    s.__dict__.update(
-        p_ned_m=p,
-        v_ned_mps=v,
-        yaw_rad=yaw_rad,
+
+def state_floats(state: VehicleState) -> StateFloats:
+    """A VehicleState as the flat tuple ``step_floats`` works on (exactly its float64 values)."""
+    p0, p1, p2 = state.p_ned_m.tolist()
+    v0, v1, v2 = state.v_ned_mps.tolist()
+    i0, i1, i2 = state.v_err_int_ned_m.tolist()
+    a0, a1, a2 = state.a_cmd_ned_mps2.tolist()
+    return (p0, p1, p2, v0, v1, v2, state.yaw_rad, state.landed,
+            i0, i1, i2, a0, a1, a2, state.yaw_rate_radps)  # fmt: skip
+
+
+def state_from_floats(s: StateFloats) -> VehicleState:
+    """The VehicleState of a flat tuple: its fields read-only float64 arrays, as
+    ``VehicleState(...)`` builds them, without re-validating (``step_floats`` checked them)."""
+    p0, p1, p2, v0, v1, v2, yaw, landed, i0, i1, i2, a0, a1, a2, yaw_rate = s
+    out = _new_state(VehicleState)
+    out.__dict__.update(
+        p_ned_m=_frozen3(p0, p1, p2),
+        v_ned_mps=_frozen3(v0, v1, v2),
+        yaw_rad=yaw,
         landed=landed,
-        v_err_int_ned_m=integ,
-        a_cmd_ned_mps2=a_cmd,
-        yaw_rate_radps=yaw_rate_radps,
+        v_err_int_ned_m=_frozen3(i0, i1, i2),
+        a_cmd_ned_mps2=_frozen3(a0, a1, a2),
+        yaw_rate_radps=yaw_rate,
     )
-    return s
+    return out
+
+
+def _check_finite3(a: float, b: float, c: float, name: str) -> None:
+    if not math.isfinite(a + b + c):  # the sum VehicleState checks, in numpy's order
+        raise ValueError(f"VehicleState.{name}={[a, b, c]!r}: expected 3 finite floats")
+
+
+def _gains(params: DynamicsParams) -> tuple[float, ...]:
+    """The parameters ``step_floats`` reads, computed once per (frozen) DynamicsParams."""
+    g = params.__dict__.get("_step_gains")
+    if g is None:
+        g = (
+            params.v_xy_max_mps,
+            params.v_up_max_mps,
+            params.v_down_max_mps,
+            params.kp_yaw_per_s,
+            params.yaw_rate_max_radps,
+            params.drag_per_s,
+            params.velocity_gain_per_s,
+            params.ki_xy_per_s2,
+            params.accel_xy_max_mps2,
+            params.vertical_velocity_gain_per_s,
+            params.accel_z_max_mps2,
+        )
+        params.__dict__["_step_gains"] = g  # a cache beside the frozen fields, not a field
+    return g
 
 
 def step(
@@ -201,9 +237,8 @@ def step(
     motors_on False: no thrust (disarmed) - on the ground nothing moves, in the air it falls.
     Lift-off happens only with the motors on and an upward (negative down) command.
 
-    Written on floats, component by component (it runs 100 times per simulated second): the
-    same IEEE operations in the same order as the vector form in the module docstring, so the
-    same digits (tests/sim_vehicle/test_vehicle_dynamics.py checks it against that form).
+    ``step_floats`` on the state's floats (tests/sim_vehicle/test_vehicle_float_paths.py checks
+    it against the vector form ``step_reference``, digit for digit).
     """
     if not (isinstance(dt_s, int | float) and math.isfinite(dt_s) and 0.0 < dt_s <= 1.0):
         raise ValueError(f"step dt_s={dt_s!r}: expected a float in (0, 1] s")
@@ -212,74 +247,95 @@ def step(
         raise ValueError(
             f"step v_cmd_ned_mps={v_cmd_ned_mps!r}, wind_ned_mps={wind_ned_mps!r}: expected (3,)"
         )
+    s = step_floats(
+        state_floats(state), cmd, wind, params, dt_s, yaw_target_rad, yaw_rate_cmd_radps, motors_on
+    )
+    return state_from_floats(s)
+
+
+def step_floats(
+    s: StateFloats,
+    cmd: tuple[float, float, float],
+    wind: tuple[float, float, float],
+    params: DynamicsParams,
+    dt_s: float,
+    yaw_target_rad: float | None,
+    yaw_rate_cmd_radps: float | None,
+    motors_on: bool,
+) -> StateFloats:
+    """``step`` on a flat state tuple, a command and a wind of three floats each (dt_s already
+    checked): the simulation's tick calls it directly.
+
+    Written component by component (it runs 100 times per simulated second): the same IEEE
+    operations in the same order as the vector form in the module docstring, so the same digits.
+    A landed state's velocity, integral and commanded acceleration are zeros.
+    """
+    p0, p1, p2, v0, v1, v2, yaw0, landed, i0, i1, i2, _, _, _, _ = s
     c0, c1, c2 = cmd
     w0, w1, w2 = wind
+    v_xy_max, v_up, v_down, kp_yaw, yaw_lim, kd, kp, ki, a_max, kz, az_max = _gains(params)
     # clamp_velocity_command
     h = math.hypot(c0, c1)
-    if h > params.v_xy_max_mps:
-        k = params.v_xy_max_mps / h
+    if h > v_xy_max:
+        k = v_xy_max / h
         c0, c1 = c0 * k, c1 * k
-    c2 = min(max(c2, -params.v_up_max_mps), params.v_down_max_mps)
+    c2 = min(max(c2, -v_up), v_down)
 
     # Yaw (independent of contact, except that it holds on the ground when disarmed).
-    yaw, yaw_rate = state.yaw_rad, 0.0
+    yaw, yaw_rate = yaw0, 0.0
     if motors_on:
         if yaw_rate_cmd_radps is not None:
             yaw_rate = yaw_rate_cmd_radps
         elif yaw_target_rad is not None:
-            yaw_rate = params.kp_yaw_per_s * wrap_pi(yaw_target_rad - state.yaw_rad)
-        lim = params.yaw_rate_max_radps
-        yaw_rate = min(max(yaw_rate, -lim), lim)
-        if state.landed:
+            yaw_rate = kp_yaw * wrap_pi(yaw_target_rad - yaw0)
+        yaw_rate = min(max(yaw_rate, -yaw_lim), yaw_lim)
+        if landed:
             yaw_rate = 0.0
-        yaw = wrap_pi(state.yaw_rad + yaw_rate * dt_s)
-    if not (isinstance(yaw_rate, int | float) and math.isfinite(yaw_rate) and math.isfinite(yaw)):
-        raise ValueError(f"VehicleState.yaw_rate_radps={yaw_rate!r}: expected a finite float")
+        yaw = wrap_pi(yaw0 + yaw_rate * dt_s)
+        if not (
+            isinstance(yaw_rate, int | float) and math.isfinite(yaw_rate) and math.isfinite(yaw)
+        ):
+            raise ValueError(f"VehicleState.yaw_rate_radps={yaw_rate!r}: expected a finite float")
 
-    if state.landed and not (motors_on and c2 < 0.0):
-        return _state(state.p_ned_m, _ZERO3, yaw, True, _ZERO3, _ZERO3, yaw_rate)
+    if landed and not (motors_on and c2 < 0.0):
+        return (p0, p1, p2, 0.0, 0.0, 0.0, yaw, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rate)
 
-    v0, v1, v2 = state.v_ned_mps.tolist()
-    kd = params.drag_per_s
     if motors_on:
-        i0, i1, i2 = state.v_err_int_ned_m.tolist()
         e0, e1, e2 = c0 - v0, c1 - v1, 0.0
         n0, n1, n2 = i0 + e0 * dt_s, i1 + e1 * dt_s, i2 + e2 * dt_s
-        kp, ki = params.velocity_gain_per_s, params.ki_xy_per_s2
         a0, a1, a2 = kp * e0 + ki * n0, kp * e1 + ki * n1, kp * e2 + ki * n2
-        a_max = params.accel_xy_max_mps2
         a_h = math.hypot(a0, a1)
         saturated = a_h > a_max
         if saturated:
             k = a_max / a_h
             a0, a1 = a0 * k, a1 * k
-        az = params.vertical_velocity_gain_per_s * (c2 - v2)
-        a2 = min(max(az, -params.accel_z_max_mps2), params.accel_z_max_mps2)
+        az = kz * (c2 - v2)
+        a2 = min(max(az, -az_max), az_max)
         acc0, acc1, acc2 = a0 - kd * (v0 - w0), a1 - kd * (v1 - w1), a2 - kd * (v2 - w2)
-        if saturated and ki > 0.0:  # anti-windup: do not integrate while saturated
-            integ = state.v_err_int_ned_m
-        else:
-            integ = (n0, n1, n2)
-        a_cmd = (a0, a1, a2)
+        if not (saturated and ki > 0.0):  # anti-windup: do not integrate while saturated
+            i0, i1, i2 = n0, n1, n2
     else:
         acc0, acc1, acc2 = 0.0 - kd * (v0 - w0), 0.0 - kd * (v1 - w1), G_MPS2 - kd * (v2 - w2)
-        integ = a_cmd = _ZERO3
+        i0 = i1 = i2 = a0 = a1 = a2 = 0.0
 
     vn0, vn1, vn2 = v0 + acc0 * dt_s, v1 + acc1 * dt_s, v2 + acc2 * dt_s
-    p0, p1, p2 = state.p_ned_m.tolist()
     pn0, pn1, pn2 = p0 + vn0 * dt_s, p1 + vn1 * dt_s, p2 + vn2 * dt_s
+    isfinite = math.isfinite
     if pn2 >= 0.0 and vn2 >= 0.0:
-        p_new = _frozen3(pn0, pn1, 0.0, "p_ned_m")
-        return _state(p_new, _ZERO3, yaw, True, _ZERO3, _ZERO3, yaw_rate)
-    return _state(
-        _frozen3(pn0, pn1, pn2, "p_ned_m"),
-        _frozen3(vn0, vn1, vn2, "v_ned_mps"),
-        yaw,
-        False,
-        integ if isinstance(integ, np.ndarray) else _frozen3(*integ, "v_err_int_ned_m"),
-        a_cmd if isinstance(a_cmd, np.ndarray) else _frozen3(*a_cmd, "a_cmd_ned_mps2"),
-        yaw_rate,
-    )
+        if not isfinite(pn0 + pn1 + 0.0):
+            _check_finite3(pn0, pn1, 0.0, "p_ned_m")
+        return (pn0, pn1, 0.0, 0.0, 0.0, 0.0, yaw, True, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rate)
+    if not (
+        isfinite(pn0 + pn1 + pn2)
+        and isfinite(vn0 + vn1 + vn2)
+        and isfinite(i0 + i1 + i2)
+        and isfinite(a0 + a1 + a2)
+    ):  # one line naming the first field that is not, as VehicleState would
+        _check_finite3(pn0, pn1, pn2, "p_ned_m")
+        _check_finite3(vn0, vn1, vn2, "v_ned_mps")
+        _check_finite3(i0, i1, i2, "v_err_int_ned_m")
+        _check_finite3(a0, a1, a2, "a_cmd_ned_mps2")
+    return (pn0, pn1, pn2, vn0, vn1, vn2, yaw, False, i0, i1, i2, a0, a1, a2, yaw_rate)
 
 
 def step_reference(

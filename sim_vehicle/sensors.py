@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_vehicle.dynamics import VehicleState
+from sim_vehicle.dynamics import StateFloats, VehicleState
 
 _EPS_S = 1e-9
 
@@ -114,23 +114,40 @@ class GpsSensor:
     def poll(self, t_s: float, state: VehicleState) -> list[GpsFix]:
         """Sample if a grid instant has come (state must be the true state at t_s); return the
         fixes whose delivery time has come, oldest first."""
-        p = self.params
+        if self._due(t_s):
+            self._pending.append(self._sample(t_s, state.p_ned_m, state.v_ned_mps))
+        return self._deliver(t_s)
+
+    def poll_floats(self, t_s: float, s: StateFloats) -> list[GpsFix]:
+        """``poll`` with the true state as ``dynamics.step_floats``' flat tuple."""
+        if self._due(t_s):
+            self._pending.append(self._sample(t_s, s[0:3], s[3:6]))
+        return self._deliver(t_s)
+
+    def _due(self, t_s: float) -> bool:
+        """Whether a fix is to be sampled at t_s (advances the grid; draws the dropout)."""
         due = False
         while self._next_sample_s(t_s) <= t_s + _EPS_S:
             self._k += 1  # grid instants passed since the last poll collapse into one sample
             due = True
+        if not due:
+            return False
+        p = self.params
         scheduled = p.outage_start_s <= t_s < p.outage_start_s + p.outage_s
-        if due and p.enabled and t_s >= self._outage_until_s and not scheduled:
+        if p.enabled and t_s >= self._outage_until_s and not scheduled:
             if p.dropout_prob > 0.0 and self._rng.random() < p.dropout_prob:
                 self._outage_until_s = t_s + p.dropout_s
-            else:
-                self._pending.append(self._sample(t_s, state))
+                return False
+            return True
+        return False
+
+    def _deliver(self, t_s: float) -> list[GpsFix]:
         out = []
         while self._pending and self._pending[0].t_available_s <= t_s + _EPS_S:
             out.append(self._pending.popleft())
         return out
 
-    def _sample(self, t_s: float, state: VehicleState) -> GpsFix:
+    def _sample(self, t_s: float, p_ned_m, v_ned_mps) -> GpsFix:
         p = self.params
         n = self._rng.standard_normal(6)
         sp = np.array([p.pos_sigma_h_m, p.pos_sigma_h_m, p.pos_sigma_v_m])
@@ -138,8 +155,8 @@ class GpsSensor:
         return GpsFix(
             t_sample_s=t_s,
             t_available_s=t_s + p.lag_s,
-            p_ned_m=state.p_ned_m + sp * n[:3],
-            v_ned_mps=state.v_ned_mps + sv * n[3:],
+            p_ned_m=np.asarray(p_ned_m, dtype=float) + sp * n[:3],
+            v_ned_mps=np.asarray(v_ned_mps, dtype=float) + sv * n[3:],
             fix_type=3,
             num_sats=p.num_sats,
             pos_sigma_h_m=p.pos_sigma_h_m,

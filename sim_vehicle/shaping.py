@@ -24,9 +24,12 @@ def _sqrt_shaped(error: float, gain_per_s: float, limit: float, dt_s: float) -> 
     return min(out, error / dt_s)
 
 
-def _limit(x: np.ndarray, radius: float) -> np.ndarray:
-    n = float(math.hypot(x[0], x[1]))
-    return x * (radius / n) if n > radius else x
+def _limit2(x0: float, x1: float, radius: float) -> tuple[float, float]:
+    n = math.hypot(x0, x1)
+    if n > radius:
+        k = radius / n
+        return x0 * k, x1 * k
+    return x0, x1
 
 
 def shape_horizontal(
@@ -38,11 +41,36 @@ def shape_horizontal(
     dt_s: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One step: (target velocity (2,), target acceleration (2,)) towards v_cmd (2,)."""
-    err = np.asarray(v_cmd, float) - v_target
-    n = float(math.hypot(err[0], err[1]))
-    a_des = np.zeros(2)
+    vt0, vt1 = np.asarray(v_target, float).tolist()[:2]
+    at0, at1 = np.asarray(a_target, float).tolist()[:2]
+    c0, c1 = np.asarray(v_cmd, float).tolist()[:2]
+    vt0, vt1, at0, at1 = shape_horizontal_floats(
+        vt0, vt1, at0, at1, c0, c1, accel_max_mps2, jerk_max_mps3, dt_s
+    )
+    return np.array((vt0, vt1)), np.array((at0, at1))
+
+
+def shape_horizontal_floats(
+    vt_n: float,
+    vt_e: float,
+    at_n: float,
+    at_e: float,
+    cmd_n: float,
+    cmd_e: float,
+    accel_max_mps2: float,
+    jerk_max_mps3: float,
+    dt_s: float,
+) -> tuple[float, float, float, float]:
+    """``shape_horizontal`` on floats: (target velocity n, e, target acceleration n, e) after one
+    step towards the command (n, e); component by component, the same operations in the same
+    order as the vector form (tests/sim_vehicle/test_vtick_tick.py checks it digit for digit)."""
+    e0, e1 = cmd_n - vt_n, cmd_e - vt_e
+    n = math.hypot(e0, e1)
+    d0 = d1 = 0.0
     if n > 0.0:
-        a_des = err * (_sqrt_shaped(n, jerk_max_mps3 / accel_max_mps2, jerk_max_mps3, dt_s) / n)
-    a_des = _limit(a_des, accel_max_mps2)
-    a_new = a_target + _limit(a_des - a_target, jerk_max_mps3 * dt_s)
-    return v_target + a_new * dt_s, a_new
+        k = _sqrt_shaped(n, jerk_max_mps3 / accel_max_mps2, jerk_max_mps3, dt_s) / n
+        d0, d1 = e0 * k, e1 * k
+    d0, d1 = _limit2(d0, d1, accel_max_mps2)
+    x0, x1 = _limit2(d0 - at_n, d1 - at_e, jerk_max_mps3 * dt_s)
+    a0, a1 = at_n + x0, at_e + x1
+    return vt_n + a0 * dt_s, vt_e + a1 * dt_s, a0, a1

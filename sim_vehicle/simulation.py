@@ -3,6 +3,11 @@
 Time is an integer tick count (PHYSICS_RATE_HZ) so that sim time is exact and reproducible.
 Other engineers can fly it in-process: build Simulation, call set_mode/arm/takeoff/setpoint via
 `autopilot`, and `tick()` it.
+
+The tick runs on floats: the true state is ``dynamics.step_floats``' flat tuple, the wind, the
+autopilot's command and the shaper are floats; ``state`` (a VehicleState of read-only arrays) and
+``wind_ned_mps`` are built from them when read, at most once per tick. Every number is the one the
+array code computed (tests/sim_vehicle/test_vtick_tick.py: digit for digit against that code).
 """
 
 from __future__ import annotations
@@ -13,13 +18,20 @@ import numpy as np
 
 from sim_vehicle.autopilot import Autopilot
 from sim_vehicle.clock import PHYSICS_RATE_HZ
-from sim_vehicle.dynamics import DynamicsParams, VehicleState, step
+from sim_vehicle.dynamics import (
+    DynamicsParams,
+    VehicleState,
+    state_floats,
+    state_from_floats,
+    step_floats,
+)
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
-from sim_vehicle.shaping import shape_horizontal
+from sim_vehicle.shaping import shape_horizontal_floats
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
 
 TICK_US = 1_000_000 // PHYSICS_RATE_HZ
+TICK_S = TICK_US * 1e-6
 
 
 def dynamics_params_from(params: ParamStore) -> DynamicsParams:
@@ -73,8 +85,8 @@ class Simulation:
         rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
         self.autopilot = Autopilot(params)
         self.state = VehicleState.on_ground(yaw_rad=yaw_rad)
-        self._v_target = np.zeros(2)  # SIM_GUID_SHAPE: shaped target velocity and acceleration
-        self._a_target = np.zeros(2)
+        self._vt = (0.0, 0.0)  # SIM_GUID_SHAPE: shaped target velocity and acceleration (n, e)
+        self._at = (0.0, 0.0)
         self.tick_count = 0
         self.wind = CombinedWind(
             steady=steady_wind_from(params),
@@ -97,6 +109,33 @@ class Simulation:
         self.new_fixes: list[GpsFix] = []
         self._version = -1
         self.params_changed()
+
+    @property
+    def state(self) -> VehicleState:
+        """The true state (built from the tick's floats when first read after a tick)."""
+        st = self._state
+        if st is None:
+            st = self._state = state_from_floats(self._s)
+        return st
+
+    @state.setter
+    def state(self, value: VehicleState) -> None:
+        self._s = state_floats(value)
+        self._state: VehicleState | None = value
+
+    @property
+    def wind_ned_mps(self) -> np.ndarray:
+        """The wind (NED m/s) the last tick flew in."""
+        w = self._wind
+        if w is None:
+            w = self._wind = np.array(self._wind3)
+        return w
+
+    @wind_ned_mps.setter
+    def wind_ned_mps(self, value: np.ndarray) -> None:
+        w0, w1, w2 = np.asarray(value, dtype=float).tolist()
+        self._wind3 = (w0, w1, w2)
+        self._wind: np.ndarray | None = None
 
     @property
     def t_us(self) -> int:
@@ -125,46 +164,42 @@ class Simulation:
             p["SIM_GUST_AMP"],
             p["SIM_GUST_DUR"],
         )
+        self._shape_off = p["SIM_GUID_SHAPE"] < 1
+        self._shape_accel_mps2 = p["WPNAV_ACCEL"] / 100.0
+        self._shape_jerk_mps3 = p["PSC_JERK_XY"]
 
-    def _shaped(self, v_cmd_ned_mps: np.ndarray, s: VehicleState, motors_on: bool) -> np.ndarray:
+    def _shaped(
+        self, c0: float, c1: float, c2: float, s: tuple, motors_on: bool
+    ) -> tuple[float, float, float]:
         """SIM_GUID_SHAPE = 1: the horizontal command through ArduCopter's shaper; the velocity
         loop is given target + acceleration / Kp, so that Kp (cmd - v) = a_t + Kp (v_t - v)."""
-        p = self.params
-        if p["SIM_GUID_SHAPE"] < 1 or s.landed or not motors_on:
-            self._v_target = s.v_ned_mps[:2].copy()
-            self._a_target = np.zeros(2)
-            return v_cmd_ned_mps
-        self._v_target, self._a_target = shape_horizontal(
-            self._v_target,
-            self._a_target,
-            np.asarray(v_cmd_ned_mps, float)[:2],
-            p["WPNAV_ACCEL"] / 100.0,
-            p["PSC_JERK_XY"],
-            TICK_US * 1e-6,
+        if self._shape_off or s[7] or not motors_on:  # s[7]: landed
+            self._vt = (s[3], s[4])
+            self._at = (0.0, 0.0)
+            return c0, c1, c2
+        (vt0, vt1), (at0, at1) = self._vt, self._at
+        vt0, vt1, at0, at1 = shape_horizontal_floats(
+            vt0, vt1, at0, at1, c0, c1, self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
         )
-        out = np.array(v_cmd_ned_mps, dtype=float)
-        out[:2] = self._v_target + self._a_target / max(self.dyn_params.velocity_gain_per_s, 1e-6)
-        return out
+        self._vt, self._at = (vt0, vt1), (at0, at1)
+        kp = max(self.dyn_params.velocity_gain_per_s, 1e-6)
+        return vt0 + at0 / kp, vt1 + at1 / kp, c2
 
     def tick(self) -> None:
         """Advance one physics step (1/PHYSICS_RATE_HZ s)."""
-        self.params_changed()
-        t = self.t_s
-        s = self.state
-        self.wind_ned_mps = self.wind.sample(t, s.p_ned_m, s.v_ned_mps)
-        c = self.autopilot.update(t, s)
-        v_cmd = self._shaped(c.v_cmd_ned_mps, s, c.motors_on)
-        self.state = step(
-            s,
-            v_cmd,
-            self.wind_ned_mps,
-            self.dyn_params,
-            TICK_US * 1e-6,
-            yaw_target_rad=c.yaw_target_rad,
-            yaw_rate_cmd_radps=c.yaw_rate_cmd_radps,
-            motors_on=c.motors_on,
+        if self._version != self.params.version:
+            self.params_changed()
+        t = self.tick_count * TICK_US * 1e-6  # t_s
+        s = self._s
+        wind = self.wind.sample_components(t, s[2], s[3], s[4], s[5])
+        c0, c1, c2, yaw_t, yaw_r, motors_on = self.autopilot.update_floats(
+            t, s[0], s[1], s[2], s[7]
         )
+        cmd = self._shaped(c0, c1, c2, s, motors_on)
+        self._s = s = step_floats(s, cmd, wind, self.dyn_params, TICK_S, yaw_t, yaw_r, motors_on)
+        self._state = None
+        self._wind3, self._wind = wind, None
         self.tick_count += 1
-        self.new_fixes = self.gps.poll(self.t_s, self.state)
+        self.new_fixes = self.gps.poll_floats(self.tick_count * TICK_US * 1e-6, s)
         if self.new_fixes:
             self.latest_fix = self.new_fixes[-1]

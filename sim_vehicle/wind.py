@@ -137,6 +137,9 @@ class DrydenTurbulence:
         self._to_cs: tuple[float, float, float] | None = None  # mean_from_deg, cos, sin of "to"
         self._normals_block: list[float] = []  # drawn ahead (_normals)
         self._normals_i = 0
+        self._rel = np.zeros(3)  # scratch: the air-relative velocity whose BLAS dot gives airspeed
+        self._terms_h_ft = self._terms_sigma = math.nan  # what _terms were computed for
+        self._terms = (0.0, 0.0, 0.0, 0.0)
 
     def _normals(self) -> list[float]:
         """The next 5 standard normals of the generator: drawn in blocks of NORMALS_BLOCK, which
@@ -159,9 +162,14 @@ class DrydenTurbulence:
     def _second_order(
         x: tuple[float, float], r: float, n1: float, n2: float
     ) -> tuple[float, float]:
+        return DrydenTurbulence._second_order_e(x, r, math.exp(-r), n1, n2)
+
+    @staticmethod
+    def _second_order_e(
+        x: tuple[float, float], r: float, e: float, n1: float, n2: float
+    ) -> tuple[float, float]:
         # Normalised critically damped filter: Phi = e^-r [[1+r, r], [-r, 1-r]], Q = I - Phi Phi^T,
-        # noise = chol(Q) n with the 2x2 Cholesky factor written out.
-        e = math.exp(-r)
+        # noise = chol(Q) n with the 2x2 Cholesky factor written out; e = exp(-r).
         a, b, c, d = e * (1.0 + r), e * r, -e * r, e * (1.0 - r)
         q11 = 1.0 - (a * a + b * b)
         q12 = -(a * c + b * d)
@@ -181,16 +189,38 @@ class DrydenTurbulence:
     def sample_floats(
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
     ) -> tuple[float, float, float]:
-        """``sample`` as three floats (the physics step's path: no array per component)."""
+        """``sample`` as three floats."""
+        v0, v1, v2 = (0.0, 0.0, 0.0) if v_ned_mps is None else np.asarray(v_ned_mps, float).tolist()
+        m0, m1, m2 = np.asarray(self.mean_wind_ned_mps, float).tolist()
+        return self.sample_components(t_s, float(p_ned_m[2]), v0, v1, v2, m0, m1, m2)
+
+    def sample_components(
+        self,
+        t_s: float,
+        p_d_m: float,
+        v_n_mps: float,
+        v_e_mps: float,
+        v_d_mps: float,
+        mean_n_mps: float,
+        mean_e_mps: float,
+        mean_d_mps: float,
+    ) -> tuple[float, float, float]:
+        """``sample`` on floats: the vehicle's down position and velocity and the mean wind (the
+        physics tick's path: no array per component; the same digits)."""
         if self.sigma_w_mps <= 0.0:
             self._t_s = t_s
             return 0.0, 0.0, 0.0
-        alt_m = max(-float(p_ned_m[2]), 0.0)
-        s_uv, s_w, l_uv, l_w = _dryden_terms(alt_m, self.sigma_w_mps)
-        v = _ZERO3 if v_ned_mps is None else np.asarray(v_ned_mps, float)
-        rel = v - self.mean_wind_ned_mps
+        alt_m = max(-p_d_m, 0.0)
+        h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
+        if h_ft != self._terms_h_ft or self.sigma_w_mps != self._terms_sigma:
+            self._terms_h_ft, self._terms_sigma = h_ft, self.sigma_w_mps  # else: the same terms
+            self._terms = _dryden_terms_ft(h_ft, self.sigma_w_mps)
+        s_uv, s_w, l_uv, l_w = self._terms
         # np.linalg.norm of a 3-vector is sqrt(x . x), and x . x is BLAS ddot (fused multiply-adds
-        # here): the same dot keeps the same digits, a float sum of squares would not.
+        # here): the same dot keeps the same digits, a float sum of squares would not. The
+        # elements are the float differences numpy's v - mean computed.
+        rel = self._rel
+        rel[0], rel[1], rel[2] = v_n_mps - mean_n_mps, v_e_mps - mean_e_mps, v_d_mps - mean_d_mps
         airspeed = max(math.sqrt(rel.dot(rel)), self.v_min_mps)
         if self._t_s is not None:
             dt = t_s - self._t_s
@@ -198,9 +228,12 @@ class DrydenTurbulence:
                 raise ValueError(f"DrydenTurbulence.sample t_s={t_s!r}: went back from {self._t_s}")
             if dt > 0:
                 n0, n1, n2, n3, n4 = self._normals()
-                self._xu = self._first_order(self._xu, dt * airspeed / l_uv, n0)
-                self._xv = self._second_order(self._xv, dt * airspeed / l_uv, n1, n2)
-                self._xw = self._second_order(self._xw, dt * airspeed / l_w, n3, n4)
+                r_uv = dt * airspeed / l_uv  # u and v share the rate, so exp(-r) once
+                e_uv = math.exp(-r_uv)
+                self._xu = e_uv * self._xu + math.sqrt(max(0.0, 1.0 - e_uv * e_uv)) * n0
+                self._xv = self._second_order_e(self._xv, r_uv, e_uv, n1, n2)
+                r_w = dt * airspeed / l_w
+                self._xw = self._second_order_e(self._xw, r_w, math.exp(-r_w), n3, n4)
         self._t_s = t_s
         u = s_uv * self._xu
         vv = s_uv * 0.5 * (self._xv[0] + _SQRT3 * self._xv[1])
@@ -213,14 +246,16 @@ class DrydenTurbulence:
         return c * u - s * vv, s * u + c * vv, w
 
 
-_ZERO3 = np.zeros(3)
-_ZERO3.setflags(write=False)
 _SQRT3 = math.sqrt(3.0)
 
 
 def _dryden_terms(alt_m: float, sigma_w_mps: float) -> tuple[float, float, float, float]:
     """``dryden_low_altitude`` as (sigma_uv, sigma_w, L_uv, L_w), same digits, no dataclass."""
-    h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
+    return _dryden_terms_ft(min(max(alt_m * FT_PER_M, 10.0), 1000.0), sigma_w_mps)
+
+
+def _dryden_terms_ft(h_ft: float, sigma_w_mps: float) -> tuple[float, float, float, float]:
+    """``_dryden_terms`` at the clamped altitude in ft."""
     den = 0.177 + 0.000823 * h_ft
     return sigma_w_mps / den**0.4, sigma_w_mps, h_ft / den**1.2 / FT_PER_M, h_ft / FT_PER_M
 
@@ -300,6 +335,8 @@ class Gusts:
     ) -> tuple[float, float, float]:
         """``sample`` as three floats: the sum of ``GustEvent.value`` in event order (an event
         outside its window adds nothing)."""
+        if not self.events and (self.rate_hz <= 0.0 or self._rng is None):
+            return 0.0, 0.0, 0.0  # _generate_until would do nothing, and no event adds
         self._generate_until(t_s)
         g0 = g1 = g2 = 0.0
         for e in self.events:
@@ -327,6 +364,8 @@ class CombinedWind:
         self.gusts = gusts
         self.tc_s = float(tc_s)
         self._mean_ned_mps = steady.wind_ned_mps
+        self._mean_of: np.ndarray | None = None  # the mean array whose floats _mean3 holds
+        self._mean3 = (0.0, 0.0, 0.0)
         self._t_s: float | None = None
 
     def set_steady(self, steady: SteadyWind) -> None:
@@ -342,20 +381,34 @@ class CombinedWind:
     def sample(
         self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
     ) -> np.ndarray:
+        v0, v1, v2 = (0.0, 0.0, 0.0) if v_ned_mps is None else np.asarray(v_ned_mps, float).tolist()
+        return np.array(self.sample_components(t_s, float(p_ned_m[2]), v0, v1, v2))
+
+    def sample_components(
+        self, t_s: float, p_d_m: float, v_n_mps: float, v_e_mps: float, v_d_mps: float
+    ) -> tuple[float, float, float]:
+        """``sample`` on floats (the vehicle's down position and velocity), as three floats: the
+        physics tick's path."""
         target = self.steady.wind_ned_mps
         if self._t_s is not None and self.tc_s > 0.0:
             a = math.exp(-max(t_s - self._t_s, 0.0) / self.tc_s)
-            self._mean_ned_mps = a * self._mean_ned_mps + (1.0 - a) * target
+            mean = a * self._mean_ned_mps + (1.0 - a) * target
+            mean.setflags(write=False)  # read-only, so that _mean3 stays its value
+            self._mean_ned_mps = mean
         elif self.tc_s <= 0.0:
             self._mean_ned_mps = target
         self._t_s = t_s
-        o0, o1, o2 = self._mean_ned_mps.tolist()
-        if self.turbulence is not None:
-            self.turbulence.mean_wind_ned_mps = self._mean_ned_mps
-            self.turbulence.mean_from_deg = self.steady.from_deg
-            t0, t1, t2 = self.turbulence.sample_floats(t_s, p_ned_m, v_ned_mps)
+        if self._mean_ned_mps is not self._mean_of:  # a new mean: its floats
+            self._mean_of = self._mean_ned_mps
+            self._mean3 = tuple(self._mean_ned_mps.tolist())
+        o0, o1, o2 = self._mean3
+        turb = self.turbulence
+        if turb is not None:
+            turb.mean_wind_ned_mps = self._mean_ned_mps
+            turb.mean_from_deg = self.steady.from_deg
+            t0, t1, t2 = turb.sample_components(t_s, p_d_m, v_n_mps, v_e_mps, v_d_mps, o0, o1, o2)
             o0, o1, o2 = o0 + t0, o1 + t1, o2 + t2
         if self.gusts is not None:
-            g0, g1, g2 = self.gusts.sample_floats(t_s, p_ned_m, v_ned_mps)
+            g0, g1, g2 = self.gusts.sample_floats(t_s, None)
             o0, o1, o2 = o0 + g0, o1 + g1, o2 + g2
-        return np.array((o0, o1, o2))
+        return o0, o1, o2
