@@ -118,6 +118,10 @@ class Pair:
         a, b = fn(self.new), fn(self.ref)
         assert a == b, (a, b)
 
+    def call(self, name: str, *args) -> None:
+        """autopilot.NAME(*args, t_s, state) on both, the answers compared."""
+        self.both(lambda s: getattr(s.autopilot, name)(*args, s.t_s, s.state))
+
     def tick(self, compare: bool) -> None:
         self.new.tick()
         self.ref.tick()
@@ -134,33 +138,32 @@ def _fly_random(seed: int, ticks: int) -> set:
     pair = Pair(params, seed=int(rng.integers(1000)), yaw_rad=float(rng.uniform(-3, 3)))
     hb_gap = 0
     for k in range(ticks):
-        t = pair.new.t_s
         if k % 100 == 0 and hb_gap <= 0:
             pair.both(lambda s: s.autopilot.gcs_heartbeat(s.t_s))
         hb_gap -= 1
         r = rng.random()
         if k == 20:
-            pair.both(lambda s: s.autopilot.set_mode(int(Mode.GUIDED), t, s.state))
+            pair.call("set_mode", int(Mode.GUIDED))
         elif k == 30 or (r < 0.004 and k > 30):
             force = bool(rng.random() < 0.3)
-            pair.both(lambda s: s.autopilot.arm(True, force, t, s.state))
+            pair.call("arm", True, force)
         elif k == 40 or (r < 0.008):
             alt = float(rng.uniform(3, 40))
-            pair.both(lambda s: s.autopilot.takeoff(alt, t, s.state))
+            pair.call("takeoff", alt)
         elif r < 0.012:
             mode = int(_pick(rng, MODES))
-            pair.both(lambda s: s.autopilot.set_mode(mode, t, s.state))
+            pair.call("set_mode", mode)
         elif r < 0.014:
-            pair.both(lambda s: s.autopilot.land(t, s.state))
+            pair.call("land")
         elif r < 0.016:
             force = bool(rng.random() < 0.5)
-            pair.both(lambda s: s.autopilot.arm(False, force, t, s.state))
+            pair.call("arm", False, force)
         elif r < 0.018:
             hb_gap = int(rng.integers(300, 900))  # long enough for the GCS failsafe (5 s)
         elif r < 0.020:
             name = _pick(rng, sorted(MID_FLIGHT))
             value = _pick(rng, MID_FLIGHT[name])
-            pair.both(lambda s: s.params.set(name, value))
+            pair.both(lambda s, name=name, value=value: s.params.set(name, value))
         elif r < 0.021:  # a teleport through the state setter
             st = VehicleState(
                 p_ned_m=np.r_[rng.normal(size=2) * 10, -abs(rng.normal() * 10) - 1],
@@ -210,15 +213,14 @@ def test_a_paper_like_flight_is_the_reference_digit_for_digit():
     pair = Pair(params, seed=1, yaw_rad=0.0)
     phase = []
     for k in range(16000):
-        t = pair.new.t_s
         if k % 100 == 0:
             pair.both(lambda s: s.autopilot.gcs_heartbeat(s.t_s))
         if k == 300:
-            pair.both(lambda s: s.autopilot.set_mode(int(Mode.GUIDED), t, s.state))
+            pair.call("set_mode", int(Mode.GUIDED))
         elif k == 400:
-            pair.both(lambda s: s.autopilot.arm(True, False, t, s.state))
+            pair.call("arm", True, False)
         elif k == 500:
-            pair.both(lambda s: s.autopilot.takeoff(100.0, t, s.state))
+            pair.call("takeoff", 100.0)
         elif 2700 <= k < 8700 and k % 10 == 0:
             tau = (k - 2700) / 6000.0
             req = SetpointRequest(
@@ -235,7 +237,7 @@ def test_a_paper_like_flight_is_the_reference_digit_for_digit():
 
             pair.both(send)
         elif k == 9000:
-            pair.both(lambda s: s.autopilot.land(t, s.state))
+            pair.call("land")
         pair.tick(compare=True)
         phase.append((pair.ref.autopilot.mode.name, pair.ref.state.landed))
     assert ("GUIDED", False) in phase and ("LAND", False) in phase

@@ -26,6 +26,7 @@ from sim_vehicle.setpoint import GuidedSetpoint, SetpointKind
 
 # ---------------------------------------- sim_vehicle/shaping.py at fa5ad4f
 
+
 def _sqrt_shaped(error: float, gain_per_s: float, limit: float, dt_s: float) -> float:
     linear = limit / gain_per_s**2
     if error > linear:
@@ -57,6 +58,7 @@ def shape_horizontal(
     a_des = _limit(a_des, accel_max_mps2)
     a_new = a_target + _limit(a_des - a_target, jerk_max_mps3 * dt_s)
     return v_target + a_new * dt_s, a_new
+
 
 # ---------------------------------------- sim_vehicle/wind.py at fa5ad4f
 
@@ -407,6 +409,7 @@ class CombinedWind:
             o0, o1, o2 = o0 + g0, o1 + g1, o2 + g2
         return np.array((o0, o1, o2))
 
+
 # ---------------------------------------- sim_vehicle/sensors.py at fa5ad4f
 
 _EPS_S = 1e-9
@@ -541,6 +544,7 @@ class GpsSensor:
             pos_sigma_v_m=p.pos_sigma_v_m,
             vel_sigma_h_mps=p.vel_sigma_h_mps,
         )
+
 
 # ---------------------------------------- sim_vehicle/autopilot.py at fa5ad4f
 
@@ -940,6 +944,7 @@ class Autopilot:
         action = Mode.RTL if enable in (1, 3, 6) else Mode.LAND
         self._enter_mode(action, t_s, state)
         self._say(SEV_CRITICAL, f"GCS Failsafe: {action.name}")
+
 
 # ---------------------------------------- sim_vehicle/simulation.py at fa5ad4f
 
