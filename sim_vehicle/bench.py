@@ -1,12 +1,18 @@
-"""Benchmarks (print median and p99): `python -m sim_vehicle.bench`.
+"""Benchmarks (print median and p99): `python -m sim_vehicle.bench [tick] [flight] [lockstep]`.
 
-1. Simulation.tick() in-process (100 Hz physics step with autopilot, Dryden wind and GPS).
-2. Lockstep over real UDP: SIM_STEP(0.1 s) round trip against a `python -m sim_vehicle` child,
+1. tick: Simulation.tick() in-process (100 Hz physics step with autopilot, Dryden wind, gusts and
+   GPS), GUIDED velocity at 20 m.
+2. flight: every tick of the vehicle's part of `groundstation fly missions/paper.toml`, in-process:
+   its parameters, boot, GUIDED, arm, take-off to 100 m, a 60 s velocity mission at 10 Hz, LAND
+   to disarm, the state read at 10 Hz as the MAVLink server does: 14 230 ticks, per tick median
+   and p99 and the CPU of the whole flight's ticks (process time), over several flights.
+3. lockstep: SIM_STEP(0.1 s) round trip over real UDP against a `python -m sim_vehicle` child,
    including every stream message it emits, and the resulting sim-time speed-up.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import subprocess
@@ -48,6 +54,73 @@ def bench_tick(n: int = 5000) -> None:
     _report("Simulation.tick (10 ms of sim time)", samples)
 
 
+PAPER_PARAMS = {  # what `groundstation fly missions/paper.toml` starts its vehicle with
+    "SIM_WIND_SPD": 3.0,
+    "SIM_WIND_DIR": 270.0,
+    "SIM_WIND_TURB": 0.5,
+    "SIM_GPS1_NOISE": 1.0,
+    "SIM_GPS1_HZ": 5,
+    "SIM_GPS1_LAG_MS": 100,
+    "SIM_DRAG_COEF": 0.3,
+    "SIM_VEL_MAX": 40.0,
+    "WPNAV_ACCEL": 800,
+    "PSC_VELXY_P": 2.0,
+}
+FLIGHT_TICKS = 14_230  # 142.3 s, the paper flight's vehicle time
+
+
+def _paper_flight() -> list[float]:
+    """One paper-like flight; returns each tick's wall time (s)."""
+    sim = Simulation(ParamStore(PAPER_PARAMS), seed=1)
+    ap = sim.autopilot
+    samples = []
+    clock = time.perf_counter
+    for k in range(FLIGHT_TICKS):
+        if k % 10 == 0:  # the server's 10 Hz: heartbeat, streams (they read the state)
+            st = sim.state
+            ap.gcs_heartbeat(sim.t_s)
+            if k == 300:
+                ap.set_mode(int(Mode.GUIDED), sim.t_s, st)
+            elif k == 400:
+                ap.arm(True, False, sim.t_s, st)
+            elif k == 500:
+                ap.takeoff(100.0, sim.t_s, st)
+            elif 2700 <= k < 8700:
+                tau = (k - 2700) / 6000.0
+                req = SetpointRequest(
+                    frame=1,
+                    type_mask=3527,
+                    vx_mps=30.0 * math.sin(math.pi * tau),
+                    vy_mps=-12.0 * math.cos(2 * math.pi * tau),
+                    vz_mps=-0.2 * (100.0 + float(st.p_ned_m[2])),
+                )
+                ap.setpoint(
+                    decode_setpoint(req, p_ned_m=st.p_ned_m, yaw_rad=st.yaw_rad), sim.t_s, st
+                )
+            elif k == 9000:
+                ap.land(sim.t_s, st)
+        t0 = clock()
+        sim.tick()
+        samples.append(clock() - t0)
+    if ap.armed or not sim.state.landed:
+        raise RuntimeError("bench flight: the vehicle did not land and disarm")
+    return samples
+
+
+def bench_flight(flights: int = 7) -> None:
+    samples, cpu = [], []
+    for _ in range(flights):
+        c0 = time.process_time()
+        samples += _paper_flight()
+        cpu.append(time.process_time() - c0)
+    _report(f"paper flight, Simulation.tick ({flights} flights of {FLIGHT_TICKS} ticks)", samples)
+    c = np.asarray(cpu)
+    print(
+        f"paper flight: CPU per flight (ticks, the script and the timer) median "
+        f"{np.median(c):.3f} s, p99 {np.percentile(c, 99):.3f} s"
+    )
+
+
 def bench_lockstep(steps: int = 300) -> None:
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -86,6 +159,11 @@ def bench_lockstep(steps: int = 300) -> None:
         rx.close()
 
 
+BENCHES = {"tick": bench_tick, "flight": bench_flight, "lockstep": bench_lockstep}
+
 if __name__ == "__main__":
-    bench_tick()
-    bench_lockstep()
+    for name in sys.argv[1:] or list(BENCHES):
+        if name not in BENCHES:
+            print(f"bench {name!r}: expected one of {', '.join(BENCHES)}", file=sys.stderr)
+            sys.exit(2)
+        BENCHES[name]()
