@@ -341,7 +341,8 @@ class Autopilot:
     ) -> tuple[float, float, float, float | None, float | None, bool]:
         """``update`` on the true position's floats: (v_cmd n, e, d, yaw target, yaw rate,
         motors on), the fields of its Control."""
-        self._params()  # self._p: the parameters of this tick
+        if self._p.version != self.params.version or self._p.store is not self.params:
+            self._params()  # self._p: the parameters of this tick
         self._check_failsafes(t_s, p_n_m, p_e_m, p_d_m, landed)
         self._check_landed(t_s, landed)
         if not self.armed:

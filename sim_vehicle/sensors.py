@@ -120,8 +120,12 @@ class GpsSensor:
 
     def poll_floats(self, t_s: float, s: StateFloats) -> list[GpsFix]:
         """``poll`` with the true state as ``dynamics.step_floats``' flat tuple."""
-        if self._due(t_s):
-            self._pending.append(self._sample(t_s, s[0:3], s[3:6]))
+        if self._k < 0 or self._k / self.params.rate_hz <= t_s + _EPS_S:  # else: not due
+            if self._due(t_s):
+                self._pending.append(self._sample(t_s, s[0:3], s[3:6]))
+        pending = self._pending
+        if not pending or pending[0].t_available_s > t_s + _EPS_S:
+            return []  # what _deliver gives
         return self._deliver(t_s)
 
     def _due(self, t_s: float) -> bool:

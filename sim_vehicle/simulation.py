@@ -145,7 +145,7 @@ class Simulation:
     @property
     def t_s(self) -> float:
         """Sim time since boot, s."""
-        return self.t_us * 1e-6
+        return self.tick_count * TICK_US * 1e-6  # t_us * 1e-6
 
     def params_changed(self) -> None:
         """Rebuild derived parameter objects if the store changed."""
