@@ -2,7 +2,10 @@
 as the specification the fast tick is checked against digit for digit (tests/sim_vehicle/
 test_vtick_tick.py): the autopilot, the wind, the GPS, the GUIDED shaper and the Simulation of
 that commit; the dynamics through ``step_reference`` (the vector form ``step`` was already
-checked against there). Only the imports were changed. Not a test module: nothing to collect."""
+checked against there). Only what the float tick rewrote is copied here, verbatim; the pieces
+that are the same at fa5ad4f and now (constants, parameter and fix types, the enums, the
+parameter readers, SteadyWind, the Dryden scales) are imported from sim_vehicle instead of
+copied. Not a test module: nothing to collect."""
 
 # ruff: noqa
 
@@ -22,18 +25,21 @@ from sim_vehicle.dynamics import step_reference as step
 from sim_vehicle.modes import ARDUCOPTER, Flavour, Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import GuidedSetpoint, SetpointKind
+from sim_vehicle.autopilot import (  # unchanged since fa5ad4f: imported, not copied
+    ACCEPTED, DENIED, FAILED, FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC, IN_PROGRESS, LAND_HIGH_ALT_M,
+    RTL_ARRIVE_TOL_M, SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, TAKEOFF_DONE_TOL_M,
+    TEMPORARILY_REJECTED, UNSUPPORTED, Control, GuidedSub, RtlPhase, StatusText, TargetEcho,
+)
+from sim_vehicle.sensors import _EPS_S, GpsFix, GpsParams
+from sim_vehicle.shaping import _sqrt_shaped
+from sim_vehicle.simulation import TICK_US, dynamics_params_from, gps_params_from, steady_wind_from
+from sim_vehicle.wind import (
+    _SQRT3, FT_PER_M, NORMALS_BLOCK, DrydenScales, GustEvent, SteadyWind, _finite,
+    dryden_low_altitude, ned_to_wind_from, wind_from_to_ned,
+)
 
 
 # ---------------------------------------- sim_vehicle/shaping.py at fa5ad4f
-
-
-def _sqrt_shaped(error: float, gain_per_s: float, limit: float, dt_s: float) -> float:
-    linear = limit / gain_per_s**2
-    if error > linear:
-        out = math.sqrt(2.0 * limit * (error - 0.5 * linear))
-    else:
-        out = error * gain_per_s
-    return min(out, error / dt_s)
 
 
 def _limit(x: np.ndarray, radius: float) -> np.ndarray:
@@ -61,88 +67,6 @@ def shape_horizontal(
 
 
 # ---------------------------------------- sim_vehicle/wind.py at fa5ad4f
-
-FT_PER_M = 1.0 / 0.3048
-NORMALS_BLOCK = 200  # turbulence samples whose normals are drawn at once (2 s at 100 Hz)
-
-
-def _finite(obj: object, name: str, lo: float = -math.inf, hi: float = math.inf) -> None:
-    v = getattr(obj, name)
-    if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
-        raise ValueError(
-            f"{type(obj).__name__}.{name}={v!r}: expected a finite number in [{lo}, {hi}]"
-        )
-
-
-def wind_from_to_ned(speed_mps: float, from_deg: float, speed_down_mps: float = 0.0) -> np.ndarray:
-    """Wind vector (NED m/s) from a speed and the direction it comes FROM (deg, 0 = north)."""
-    d = math.radians(from_deg)
-    return np.array([-speed_mps * math.cos(d), -speed_mps * math.sin(d), speed_down_mps])
-
-
-def ned_to_wind_from(wind_ned_mps: np.ndarray) -> tuple[float, float, float]:
-    """(direction it comes FROM deg in [0, 360), horizontal speed m/s, down speed m/s)."""
-    n, e, d = (float(x) for x in wind_ned_mps)
-    speed = math.hypot(n, e)
-    direction = math.degrees(math.atan2(-e, -n)) % 360.0 if speed > 0 else 0.0
-    return direction, speed, d
-
-
-@dataclass(frozen=True, kw_only=True)
-class SteadyWind:
-    """Constant wind: speed m/s, from_deg = direction it comes FROM, speed_down_mps vertical."""
-
-    speed_mps: float = 0.0
-    from_deg: float = 0.0
-    speed_down_mps: float = 0.0
-
-    def __post_init__(self) -> None:
-        _finite(self, "speed_mps", 0.0, 100.0)
-        _finite(self, "from_deg", -360.0, 360.0)
-        _finite(self, "speed_down_mps", -50.0, 50.0)
-
-    @cached_property
-    def wind_ned_mps(self) -> np.ndarray:
-        """The wind vector (read-only: computed once, shared by every sample)."""
-        v = wind_from_to_ned(self.speed_mps, self.from_deg, self.speed_down_mps)
-        v.setflags(write=False)
-        return v
-
-    def sample(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> np.ndarray:
-        return self.wind_ned_mps
-
-
-@dataclass(frozen=True, kw_only=True)
-class DrydenScales:
-    """MIL-F-8785C low-altitude intensities (m/s) and length scales (m) at one altitude."""
-
-    sigma_u_mps: float
-    sigma_v_mps: float
-    sigma_w_mps: float
-    l_u_m: float
-    l_v_m: float
-    l_w_m: float
-
-
-def dryden_low_altitude(alt_m: float, sigma_w_mps: float) -> DrydenScales:
-    """MIL-F-8785C low altitude (h in ft, clamped to 10..1000): L_w = h,
-    L_u = L_v = h / (0.177 + 0.000823 h)^1.2, sigma_w = 0.1 W20 (given here as sigma_w_mps),
-    sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4."""
-    h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
-    den = 0.177 + 0.000823 * h_ft
-    l_uv_ft = h_ft / den**1.2
-    sigma_w = sigma_w_mps
-    sigma_uv = sigma_w / den**0.4
-    return DrydenScales(
-        sigma_u_mps=sigma_uv,
-        sigma_v_mps=sigma_uv,
-        sigma_w_mps=sigma_w,
-        l_u_m=l_uv_ft / FT_PER_M,
-        l_v_m=l_uv_ft / FT_PER_M,
-        l_w_m=h_ft / FT_PER_M,
-    )
 
 
 class DrydenTurbulence:
@@ -264,7 +188,6 @@ class DrydenTurbulence:
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
-_SQRT3 = math.sqrt(3.0)
 
 
 def _dryden_terms(alt_m: float, sigma_w_mps: float) -> tuple[float, float, float, float]:
@@ -272,27 +195,6 @@ def _dryden_terms(alt_m: float, sigma_w_mps: float) -> tuple[float, float, float
     h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
     den = 0.177 + 0.000823 * h_ft
     return sigma_w_mps / den**0.4, sigma_w_mps, h_ft / den**1.2 / FT_PER_M, h_ft / FT_PER_M
-
-
-@dataclass(frozen=True, kw_only=True)
-class GustEvent:
-    """A full 1-cosine gust: wind(t) = amp/2 (1 - cos(2 pi (t - start)/duration)) on [start, +dur]."""
-
-    start_s: float
-    duration_s: float
-    peak_ned_mps: tuple[float, float, float]
-
-    def __post_init__(self) -> None:
-        _finite(self, "start_s", 0.0)
-        _finite(self, "duration_s", 1e-3, 1e4)
-        if len(self.peak_ned_mps) != 3 or not all(math.isfinite(x) for x in self.peak_ned_mps):
-            raise ValueError(f"GustEvent.peak_ned_mps={self.peak_ned_mps!r}: expected 3 floats")
-
-    def value(self, t_s: float) -> np.ndarray:
-        x = (t_s - self.start_s) / self.duration_s
-        if not 0.0 <= x <= 1.0:
-            return np.zeros(3)
-        return 0.5 * (1.0 - math.cos(2.0 * math.pi * x)) * np.asarray(self.peak_ned_mps)
 
 
 class Gusts:
@@ -412,81 +314,6 @@ class CombinedWind:
 
 # ---------------------------------------- sim_vehicle/sensors.py at fa5ad4f
 
-_EPS_S = 1e-9
-
-
-@dataclass(frozen=True, kw_only=True)
-class GpsParams:
-    """GPS noise sigmas (white Gaussian, per axis), rate, latency and dropouts.
-
-    pos_sigma_h_m (SIM_GPS1_NOISE), pos_sigma_v_m (SIM_GPS1_NOISE_Z), vel_sigma_h_mps
-    (SIM_GPS1_VNOISE), vel_sigma_v_mps (SIM_GPS1_VNOISEZ), rate_hz (SIM_GPS1_HZ), lag_s
-    (SIM_GPS1_LAG_MS / 1000), dropout_prob: chance per fix that an outage of dropout_s starts
-    (SIM_GPS1_DROP_P, SIM_GPS1_DROP_S), one scheduled outage: no fix sampled in
-    [outage_start_s, outage_start_s + outage_s) (SIM_GPS1_OUT_T, SIM_GPS1_OUT_S; 0 s: none), num_sats (SIM_GPS1_NUMSATS), enabled (not SIM_GPS1_DISABLE).
-    """
-
-    pos_sigma_h_m: float = 1.0
-    pos_sigma_v_m: float = 1.5
-    vel_sigma_h_mps: float = 0.1
-    vel_sigma_v_mps: float = 0.15
-    rate_hz: float = 5.0
-    lag_s: float = 0.1
-    dropout_prob: float = 0.0
-    dropout_s: float = 1.0
-    outage_start_s: float = 0.0
-    outage_s: float = 0.0
-    num_sats: int = 10
-    enabled: bool = True
-
-    def __post_init__(self) -> None:
-        for name, lo, hi in (
-            ("pos_sigma_h_m", 0.0, 1e3),
-            ("pos_sigma_v_m", 0.0, 1e3),
-            ("vel_sigma_h_mps", 0.0, 1e2),
-            ("vel_sigma_v_mps", 0.0, 1e2),
-            ("lag_s", 0.0, 10.0),
-            ("dropout_prob", 0.0, 1.0),
-            ("dropout_s", 0.0, 3600.0),
-            ("outage_start_s", 0.0, 1e7),
-            ("outage_s", 0.0, 3600.0),
-        ):
-            v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v) or not lo <= v <= hi:
-                raise ValueError(f"GpsParams.{name}={v!r}: expected a number in [{lo}, {hi}]")
-        if not (isinstance(self.rate_hz, int | float) and 0.1 <= self.rate_hz <= 100.0):
-            raise ValueError(f"GpsParams.rate_hz={self.rate_hz!r}: expected 0.1..100 Hz")
-        if not (isinstance(self.num_sats, int) and 0 <= self.num_sats <= 255):
-            raise ValueError(f"GpsParams.num_sats={self.num_sats!r}: expected an int 0..255")
-
-    @property
-    def cov_pos_ned_m2(self) -> np.ndarray:
-        """Diagonal position noise covariance (m^2), NED."""
-        return np.diag([self.pos_sigma_h_m**2, self.pos_sigma_h_m**2, self.pos_sigma_v_m**2])
-
-    @property
-    def cov_vel_ned_m2ps2(self) -> np.ndarray:
-        """Diagonal velocity noise covariance (m^2/s^2), NED."""
-        return np.diag([self.vel_sigma_h_mps**2, self.vel_sigma_h_mps**2, self.vel_sigma_v_mps**2])
-
-
-@dataclass(frozen=True, kw_only=True)
-class GpsFix:
-    """One fix: sampled at t_sample_s, delivered at t_available_s (s since boot, sim time).
-
-    p_ned_m / v_ned_mps: noisy NED position (from home) and velocity. fix_type 3 = 3D fix.
-    """
-
-    t_sample_s: float
-    t_available_s: float
-    p_ned_m: np.ndarray
-    v_ned_mps: np.ndarray
-    fix_type: int
-    num_sats: int
-    pos_sigma_h_m: float
-    pos_sigma_v_m: float
-    vel_sigma_h_mps: float
-
 
 class GpsSensor:
     """Produces GpsFix objects from true states; call poll() at every physics tick."""
@@ -549,56 +376,7 @@ class GpsSensor:
 # ---------------------------------------- sim_vehicle/autopilot.py at fa5ad4f
 
 # MAV_RESULT
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED, IN_PROGRESS = 0, 1, 2, 3, 4, 5
 # MAV_SEVERITY
-SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
-
-FORCE_ARM_MAGIC = 2989
-FORCE_DISARM_MAGIC = 21196
-LAND_HIGH_ALT_M = 10.0
-TAKEOFF_DONE_TOL_M = 0.2
-RTL_ARRIVE_TOL_M = 2.0
-
-
-class GuidedSub(enum.Enum):
-    IDLE = "idle"  # on the ground, waiting for take-off
-    TAKEOFF = "takeoff"
-    VELOCITY = "velocity"
-    POSITION = "position"
-    POSVEL = "posvel"
-
-
-class RtlPhase(enum.Enum):
-    CLIMB = "climb"
-    RETURN = "return"
-    LAND = "land"
-
-
-@dataclass(frozen=True, kw_only=True)
-class Control:
-    """What the vehicle's inner loops are asked to do this tick (NED m/s, rad, rad/s)."""
-
-    v_cmd_ned_mps: np.ndarray
-    yaw_target_rad: float | None
-    yaw_rate_cmd_radps: float | None
-    motors_on: bool
-
-
-@dataclass(frozen=True, kw_only=True)
-class StatusText:
-    severity: int
-    text: str
-
-
-@dataclass(frozen=True, kw_only=True)
-class TargetEcho:
-    """Active GUIDED target for POSITION_TARGET_LOCAL_NED (NaN-free; type_mask says what is used)."""
-
-    type_mask: int
-    p_ned_m: np.ndarray
-    v_ned_mps: np.ndarray
-    yaw_rad: float
-    yaw_rate_radps: float
 
 
 class Autopilot:
@@ -947,50 +725,6 @@ class Autopilot:
 
 
 # ---------------------------------------- sim_vehicle/simulation.py at fa5ad4f
-
-TICK_US = 1_000_000 // PHYSICS_RATE_HZ
-
-
-def dynamics_params_from(params: ParamStore) -> DynamicsParams:
-    """DynamicsParams from the parameter table."""
-    return DynamicsParams(
-        velocity_gain_per_s=params["PSC_VELXY_P"],
-        ki_xy_per_s2=params["PSC_VELXY_I"],
-        vertical_velocity_gain_per_s=params["PSC_VELZ_P"],
-        drag_per_s=params["SIM_DRAG_COEF"],
-        angle_max_rad=math.radians(params["ANGLE_MAX"] / 100.0),
-        accel_z_max_mps2=params["SIM_ACCZ_MAX"],
-        v_xy_max_mps=params["SIM_VEL_MAX"],
-        v_up_max_mps=params["WPNAV_SPEED_UP"] / 100.0,
-        v_down_max_mps=params["WPNAV_SPEED_DN"] / 100.0,
-        yaw_rate_max_radps=math.radians(params["SIM_YAWRATE_MAX"]),
-    )
-
-
-def gps_params_from(params: ParamStore) -> GpsParams:
-    """GpsParams from the SIM_GPS1_* parameters."""
-    return GpsParams(
-        pos_sigma_h_m=params["SIM_GPS1_NOISE"],
-        pos_sigma_v_m=params["SIM_GPS1_NOISE_Z"],
-        vel_sigma_h_mps=params["SIM_GPS1_VNOISE"],
-        vel_sigma_v_mps=params["SIM_GPS1_VNOISEZ"],
-        rate_hz=float(params["SIM_GPS1_HZ"]),
-        lag_s=params["SIM_GPS1_LAG_MS"] / 1000.0,
-        dropout_prob=params["SIM_GPS1_DROP_P"],
-        dropout_s=params["SIM_GPS1_DROP_S"],
-        outage_start_s=params["SIM_GPS1_OUT_T"],
-        outage_s=params["SIM_GPS1_OUT_S"],
-        num_sats=int(params["SIM_GPS1_NUMSATS"]),
-        enabled=params["SIM_GPS1_DISABLE"] == 0,
-    )
-
-
-def steady_wind_from(params: ParamStore) -> SteadyWind:
-    return SteadyWind(
-        speed_mps=params["SIM_WIND_SPD"],
-        from_deg=params["SIM_WIND_DIR"],
-        speed_down_mps=params["SIM_WIND_SPDZ"],
-    )
 
 
 class Simulation:
