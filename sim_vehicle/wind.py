@@ -155,8 +155,12 @@ class DrydenTurbulence:
 
     @staticmethod
     def _first_order(x: float, r: float, n: float) -> float:
-        a = math.exp(-r)
-        return a * x + math.sqrt(max(0.0, 1.0 - a * a)) * n
+        return DrydenTurbulence._first_order_e(x, math.exp(-r), n)
+
+    @staticmethod
+    def _first_order_e(x: float, e: float, n: float) -> float:
+        # Normalised first-order filter: x' = e x + sqrt(1 - e^2) n, e = exp(-r).
+        return e * x + math.sqrt(max(0.0, 1.0 - e * e)) * n
 
     @staticmethod
     def _second_order(
@@ -230,7 +234,7 @@ class DrydenTurbulence:
                 n0, n1, n2, n3, n4 = self._normals()
                 r_uv = dt * airspeed / l_uv  # u and v share the rate, so exp(-r) once
                 e_uv = math.exp(-r_uv)
-                self._xu = e_uv * self._xu + math.sqrt(max(0.0, 1.0 - e_uv * e_uv)) * n0
+                self._xu = self._first_order_e(self._xu, e_uv, n0)
                 self._xv = self._second_order_e(self._xv, r_uv, e_uv, n1, n2)
                 r_w = dt * airspeed / l_w
                 self._xw = self._second_order_e(self._xw, r_w, math.exp(-r_w), n3, n4)
