@@ -56,14 +56,3 @@ def hold(enabled: bool = True, latency_us: int = 0, device: str = DEVICE) -> Ite
         yield HELD
     finally:
         os.close(fd)  # the request ends with the descriptor
-
-
-def current_us(device: str = DEVICE) -> int | None:
-    """The latency bound in force now, us (the kernel's aggregate of every request; its default
-    2000 s when none is held); None where the device cannot be read."""
-    try:
-        with open(device, "rb") as f:
-            raw = f.read(4)
-    except OSError:
-        return None
-    return struct.unpack("=i", raw)[0] if len(raw) == 4 else None

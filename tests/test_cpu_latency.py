@@ -7,6 +7,7 @@ request is held, the value before once it is released.
 from __future__ import annotations
 
 import os
+import struct
 
 import pytest
 
@@ -15,30 +16,41 @@ from groundstation import cpu_latency
 WRITABLE = os.path.exists(cpu_latency.DEVICE) and os.access(cpu_latency.DEVICE, os.W_OK)
 
 
+def current_us() -> int | None:
+    """The bound in force now, us: the kernel's aggregate of every request (2000 s with none);
+    None where the device cannot be read."""
+    try:
+        with open(cpu_latency.DEVICE, "rb") as f:
+            raw = f.read(4)
+    except OSError:
+        return None
+    return struct.unpack("=i", raw)[0] if len(raw) == 4 else None
+
+
 @pytest.mark.skipif(not WRITABLE, reason="/dev/cpu_dma_latency is not writable here")
 def test_the_kernel_holds_the_request_while_the_block_runs_and_drops_it_after():
-    before = cpu_latency.current_us()
+    before = current_us()
     assert before is not None
     with cpu_latency.hold() as status:
         assert status == cpu_latency.HELD
-        assert cpu_latency.current_us() == 0
-    assert cpu_latency.current_us() == before
+        assert current_us() == 0
+    assert current_us() == before
 
 
 @pytest.mark.skipif(not WRITABLE, reason="/dev/cpu_dma_latency is not writable here")
 def test_an_exception_inside_the_block_still_releases_it():
-    before = cpu_latency.current_us()
+    before = current_us()
     with pytest.raises(KeyError), cpu_latency.hold():
-        assert cpu_latency.current_us() == 0
+        assert current_us() == 0
         raise KeyError("boom")
-    assert cpu_latency.current_us() == before
+    assert current_us() == before
 
 
 def test_off_asks_nothing():
-    before = cpu_latency.current_us()
+    before = current_us()
     with cpu_latency.hold(False) as status:
         assert status == cpu_latency.OFF
-        assert cpu_latency.current_us() == before
+        assert current_us() == before
 
 
 def test_a_device_that_cannot_be_opened_is_reported_and_the_block_still_runs(tmp_path):
