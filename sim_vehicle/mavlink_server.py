@@ -102,9 +102,6 @@ class Outgoing(NamedTuple):
     msg_id: int
     fields: tuple
 
-    def get_msgId(self) -> int:  # noqa: N802 - pymavlink's name
-        return self.msg_id
-
 
 def _msg(msg_id: int, *fields) -> Outgoing:
     return Outgoing(msg_id, fields)
