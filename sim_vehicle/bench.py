@@ -69,6 +69,21 @@ PAPER_PARAMS = {  # what `groundstation fly missions/paper.toml` starts its vehi
 FLIGHT_TICKS = 14_230  # 142.3 s, the paper flight's vehicle time
 
 
+def paper_setpoint(k: int, p_down_m: float) -> SetpointRequest | None:
+    """The paper-like flight's GUIDED velocity setpoint at tick ``k`` (every 10th tick of its 60 s
+    mission: up to 30 m/s, holding 100 m from the down position ``p_down_m``), else None."""
+    if not (2700 <= k < 8700 and k % 10 == 0):
+        return None
+    tau = (k - 2700) / 6000.0
+    return SetpointRequest(
+        frame=1,
+        type_mask=3527,
+        vx_mps=30.0 * math.sin(math.pi * tau),
+        vy_mps=-12.0 * math.cos(2 * math.pi * tau),
+        vz_mps=-0.2 * (100.0 + p_down_m),
+    )
+
+
 def _paper_flight() -> list[float]:
     """One paper-like flight; returns each tick's wall time (s)."""
     sim = Simulation(ParamStore(PAPER_PARAMS), seed=1)
@@ -85,15 +100,7 @@ def _paper_flight() -> list[float]:
                 ap.arm(True, False, sim.t_s, st)
             elif k == 500:
                 ap.takeoff(100.0, sim.t_s, st)
-            elif 2700 <= k < 8700:
-                tau = (k - 2700) / 6000.0
-                req = SetpointRequest(
-                    frame=1,
-                    type_mask=3527,
-                    vx_mps=30.0 * math.sin(math.pi * tau),
-                    vy_mps=-12.0 * math.cos(2 * math.pi * tau),
-                    vz_mps=-0.2 * (100.0 + float(st.p_ned_m[2])),
-                )
+            elif (req := paper_setpoint(k, float(st.p_ned_m[2]))) is not None:
                 ap.setpoint(
                     decode_setpoint(req, p_ned_m=st.p_ned_m, yaw_rad=st.yaw_rad), sim.t_s, st
                 )

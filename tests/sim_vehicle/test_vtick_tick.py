@@ -7,13 +7,12 @@ mode, texts and answers at every tick, compared by repr (so -0.0 and 0.0 differ)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import vtick_reference as ref
 
 from sim_vehicle.autopilot import Autopilot
+from sim_vehicle.bench import PAPER_PARAMS, paper_setpoint
 from sim_vehicle.dynamics import VehicleState
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import ParamStore
@@ -207,10 +206,7 @@ def test_random_flights_reach_every_mode_and_guided_sub_mode():
 def test_a_paper_like_flight_is_the_reference_digit_for_digit():
     """The flight `groundstation fly missions/paper.toml` gives its vehicle: its parameters,
     take-off to 100 m, a 60 s velocity mission at 10 Hz up to 30 m/s, LAND to disarm."""
-    params = {"SIM_WIND_SPD": 3.0, "SIM_WIND_DIR": 270.0, "SIM_WIND_TURB": 0.5,
-              "SIM_GPS1_NOISE": 1.0, "SIM_GPS1_HZ": 5, "SIM_GPS1_LAG_MS": 100,
-              "SIM_DRAG_COEF": 0.3, "SIM_VEL_MAX": 40.0, "WPNAV_ACCEL": 800}  # fmt: skip
-    pair = Pair(params, seed=1, yaw_rad=0.0)
+    pair = Pair(PAPER_PARAMS, seed=1, yaw_rad=0.0)
     phase = []
     for k in range(16000):
         if k % 100 == 0:
@@ -221,15 +217,7 @@ def test_a_paper_like_flight_is_the_reference_digit_for_digit():
             pair.call("arm", True, False)
         elif k == 500:
             pair.call("takeoff", 100.0)
-        elif 2700 <= k < 8700 and k % 10 == 0:
-            tau = (k - 2700) / 6000.0
-            req = SetpointRequest(
-                frame=1,
-                type_mask=3527,
-                vx_mps=30.0 * math.sin(math.pi * tau),
-                vy_mps=-12.0 * math.cos(2 * math.pi * tau),
-                vz_mps=-0.2 * (100.0 + float(pair.new.state.p_ned_m[2])),  # hold 100 m
-            )
+        elif (req := paper_setpoint(k, float(pair.new.state.p_ned_m[2]))) is not None:
 
             def send(s, req=req):
                 sp = decode_setpoint(req, p_ned_m=s.state.p_ned_m, yaw_rad=s.state.yaw_rad)
