@@ -26,16 +26,41 @@ from sim_vehicle.modes import ARDUCOPTER, Flavour, Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import GuidedSetpoint, SetpointKind
 from sim_vehicle.autopilot import (  # unchanged since fa5ad4f: imported, not copied
-    ACCEPTED, DENIED, FAILED, FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC, IN_PROGRESS, LAND_HIGH_ALT_M,
-    RTL_ARRIVE_TOL_M, SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, TAKEOFF_DONE_TOL_M,
-    TEMPORARILY_REJECTED, UNSUPPORTED, Control, GuidedSub, RtlPhase, StatusText, TargetEcho,
+    ACCEPTED,
+    DENIED,
+    FAILED,
+    FORCE_ARM_MAGIC,
+    FORCE_DISARM_MAGIC,
+    IN_PROGRESS,
+    LAND_HIGH_ALT_M,
+    RTL_ARRIVE_TOL_M,
+    SEV_CRITICAL,
+    SEV_INFO,
+    SEV_NOTICE,
+    SEV_WARNING,
+    TAKEOFF_DONE_TOL_M,
+    TEMPORARILY_REJECTED,
+    UNSUPPORTED,
+    Control,
+    GuidedSub,
+    RtlPhase,
+    StatusText,
+    TargetEcho,
 )
 from sim_vehicle.sensors import _EPS_S, GpsFix, GpsParams
 from sim_vehicle.shaping import _sqrt_shaped
 from sim_vehicle.simulation import TICK_US, dynamics_params_from, gps_params_from, steady_wind_from
 from sim_vehicle.wind import (
-    _SQRT3, FT_PER_M, NORMALS_BLOCK, DrydenScales, GustEvent, SteadyWind, _finite,
-    dryden_low_altitude, ned_to_wind_from, wind_from_to_ned,
+    _SQRT3,
+    FT_PER_M,
+    NORMALS_BLOCK,
+    DrydenScales,
+    GustEvent,
+    SteadyWind,
+    _finite,
+    dryden_low_altitude,
+    ned_to_wind_from,
+    wind_from_to_ned,
 )
 
 
