@@ -6,7 +6,9 @@ fresh process pair (the ground station and its child sim-vehicle) with the full 
 the median and p99 over the runs of the summary's ``wall_s``, the median and worst ``speedup`` (simulated seconds
 per wall second of the flight), the CPU time (user + system) of the whole command, the child
 vehicle included, and the load average; and the flight's figures, which must not change from run
-to run (lockstep is deterministic): ``identical`` says whether they did not.
+to run (lockstep is deterministic): ``identical`` says whether they did not. The flights hold the
+CPU wake-up latency request as ``fly`` does (``cpu_latency_hold`` says what they got);
+``--no-cpu-latency-hold`` flies without it.
 """
 
 from __future__ import annotations
