@@ -228,4 +228,12 @@ def fly_session(
         if status is not FlightStatus.VEHICLE_LOST:
             with contextlib.suppress(Exception):
                 restore_params(session, say=say)
+        if status is FlightStatus.COMPLETED:
+            try:  # a Ctrl-C after the loop's last step (landed, disarmed): reported, not lost
+                session.check_interrupt()
+            except FlightAborted as e:
+                status, reason = e.status, f"{e.reason} after the flight had landed"
+                say(f"flight aborted: {reason}")
+                with contextlib.suppress(Exception):
+                    session.event(f"abort: {status.value}: {reason}")
     return Outcome(status, reason, clock() - wall0)

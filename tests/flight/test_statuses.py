@@ -155,6 +155,27 @@ def test_interrupted_mid_mission_lands_the_vehicle(tmp_path):
     assert out.status.exit_code == 130
 
 
+def test_an_interrupt_after_the_last_step_is_reported_not_lost(tmp_path, monkeypatch):
+    """Ctrl-C once the vehicle has landed and disarmed (here: while the parameters are put back,
+    the loop's last words): no step is left to act on it, so fly_session reports it itself.
+    A flight now lasts ~1 s, so this window is no longer rare (CI caught a Ctrl-C dropped)."""
+    import groundstation.wiring as wiring
+
+    f = Flight(tmp_path)
+    restore = wiring.restore_params
+
+    def restore_then_ctrl_c(session, **kw):
+        restore(session, **kw)
+        session.request_interrupt()
+
+    monkeypatch.setattr(wiring, "restore_params", restore_then_ctrl_c)
+    out = f.fly()
+    assert out.status is FlightStatus.INTERRUPTED, out
+    assert out.reason == "interrupted by the user after the flight had landed"
+    assert f.log.landed and f.log.disarmed and not f.link.armed
+    assert f"abort: interrupted: {out.reason}" in f.sink.texts()
+
+
 def test_estimator_degraded_holds_then_aborts_after_the_hold_time_and_lands(tmp_path):
     f = Flight(tmp_path, degraded_hold_s=3.0)
     f.link.position_until_s = 6.0  # positions stop mid-mission
