@@ -114,17 +114,22 @@ def processes_tagged(tag: str) -> list[int]:
     return found
 
 
-@pytest.mark.parametrize("delay_s", [0.0, 0.1, 0.2, 0.35, 0.5, 0.8, 1.5])
+@pytest.mark.parametrize("delay_s", [0.0, 0.1, 0.2, 0.35, 0.5, 0.8, "take-off"])
 def test_ctrl_c_at_any_moment_of_start_up_leaves_no_vehicle_behind(tmp_path, delay_s):
     """fly starts its child vehicle before it plans: a Ctrl-C during the start, the planning or
     the pre-flight ends fly with the child reaped (a sweep's stop sent one that CI caught left
     running, waiting for its first SIM_STEP). The delays span the interpreter's start, the
-    child's Popen and the planning on this machine (`fly` starts planning 0.13-0.32 s in)."""
+    child's Popen and the planning on this machine (`fly` starts planning 0.13-0.32 s in); the
+    last case waits for the take-off line (a fixed 1.5 s used to land there, but the whole flight
+    now takes ~1 s after a ~1 s plan, so it could fall after the flight)."""
     tag = f"{os.getpid()}-{delay_s}"
     proc = subprocess.Popen(fly_command(tmp_path), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, cwd=ROOT,
                             env={**os.environ, "FLY_TEST_TAG": tag})  # fmt: skip
-    time.sleep(delay_s)
+    if delay_s == "take-off":
+        wait_for_line(proc, "taking off")
+    else:
+        time.sleep(delay_s)
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode in (130, -signal.SIGINT), out  # before Python's handler: killed by it
