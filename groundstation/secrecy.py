@@ -117,31 +117,15 @@ def secrecy_per_slot_bps_hz(rates: Rates, *, relay_limited: bool) -> NDArray[np.
 
 
 def avg_secrecy_bps_hz(
-    q_ne_m: ArrayLike,
-    power_w: ArrayLike,
-    *,
-    bs_power_w: float,
-    gamma0_per_w: float,
-    altitude_m: float,
-    bs_m: ArrayLike,
-    bob_m: ArrayLike,
-    eve_m: ArrayLike,
-    relay_limited: bool,
+    q_ne_m: ArrayLike, power_w: ArrayLike, *, relay_limited: bool, **scene: ArrayLike
 ) -> float:
-    """Average secrecy rate over the slots, bps/Hz.
+    """Average secrecy rate over the slots, bps/Hz; ``scene`` holds the keyword arguments of
+    :func:`rates_bps_hz` (``bs_power_w``, ``gamma0_per_w``, ``altitude_m``, ``bs_m``, ``bob_m``,
+    ``eve_m``).
 
     ``relay_limited=False``: mean of ``max(R_ub - R_ue, 0)`` (the planner's objective as
     reported; the plan itself satisfies ``R_ub <= R_au``). ``relay_limited=True``: mean of
     ``max(min(R_ub, R_au) - R_ue, 0)``, what a flown trajectory actually delivers.
     """
-    r = rates_bps_hz(
-        q_ne_m,
-        power_w=power_w,
-        bs_power_w=bs_power_w,
-        gamma0_per_w=gamma0_per_w,
-        altitude_m=altitude_m,
-        bs_m=bs_m,
-        bob_m=bob_m,
-        eve_m=eve_m,
-    )
+    r = rates_bps_hz(q_ne_m, power_w=power_w, **scene)
     return float(np.mean(secrecy_per_slot_bps_hz(r, relay_limited=relay_limited)))

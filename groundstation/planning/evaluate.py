@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 from groundstation.planning.dynamics import specific_force_mps2
 from groundstation.planning.problem import PlanProblem
-from groundstation.secrecy import Rates, avg_secrecy_bps_hz, rates_bps_hz
+from groundstation.secrecy import Rates, rates_bps_hz, secrecy_per_slot_bps_hz
 
 __all__ = ["avg_secrecy", "objective_bps_hz", "plan_rates", "violations"]
 
@@ -35,18 +35,10 @@ def objective_bps_hz(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> fl
 def avg_secrecy(
     problem: PlanProblem, q_m: NDArray, power_w: NDArray, *, relay_limited: bool = False
 ) -> float:
-    """Reported average secrecy rate, mean of ``max(R_ub - R_ue, 0)`` (bps/Hz)."""
-    return avg_secrecy_bps_hz(
-        q_m,
-        power_w,
-        bs_power_w=problem.bs_power_w,
-        gamma0_per_w=problem.gamma0_per_w,
-        altitude_m=problem.altitude_m,
-        bs_m=problem.bs_m,
-        bob_m=problem.bob_m,
-        eve_m=problem.eve_m,
-        relay_limited=relay_limited,
-    )
+    """Reported average secrecy rate, mean of ``max(R_ub - R_ue, 0)`` (bps/Hz); with
+    ``relay_limited`` of ``max(min(R_ub, R_au) - R_ue, 0)``."""
+    r = plan_rates(problem, q_m, power_w)
+    return float(np.mean(secrecy_per_slot_bps_hz(r, relay_limited=relay_limited)))
 
 
 def violations(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> dict[str, float]:
