@@ -1,12 +1,8 @@
 """ArduCopter-like autopilot logic: modes, arming, take-off, land, RTL, GUIDED targets, failsafes.
 
 Pure: no sockets, no clocks; every call gets the simulated time t_s (s since boot) and the true
-vehicle state. Outputs are control commands for dynamics.step and STATUSTEXTs (drain_texts()).
-
-Written on floats (it runs at every physics tick): targets and holds are 3-tuples of floats, the
-tick is ``update_floats``; each component is computed with the same IEEE operations in the same
-order as the array code it replaced (tests/sim_vehicle/test_vtick_tick.py checks it against that
-code, tests/sim_vehicle/vtick_reference.py, digit for digit).
+vehicle state. Outputs are control commands for dynamics.step (`update`, at every physics tick)
+and STATUSTEXTs (drain_texts()). Targets and holds are 3-tuples of floats (`dynamics.Vec3`).
 """
 
 from __future__ import annotations
@@ -14,10 +10,9 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-import numpy as np
-
-from sim_vehicle.dynamics import VehicleState
+from sim_vehicle.dynamics import ZERO3, Vec3, VehicleState, vec3
 from sim_vehicle.modes import ARDUCOPTER, Flavour, Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import GuidedSetpoint, SetpointKind
@@ -48,11 +43,10 @@ class RtlPhase(enum.Enum):
     LAND = "land"
 
 
-@dataclass(frozen=True, kw_only=True)
-class Control:
+class Control(NamedTuple):
     """What the vehicle's inner loops are asked to do this tick (NED m/s, rad, rad/s)."""
 
-    v_cmd_ned_mps: np.ndarray
+    v_cmd_ned_mps: Vec3
     yaw_target_rad: float | None
     yaw_rate_cmd_radps: float | None
     motors_on: bool
@@ -69,20 +63,10 @@ class TargetEcho:
     """Active GUIDED target for POSITION_TARGET_LOCAL_NED (NaN-free; type_mask says what is used)."""
 
     type_mask: int
-    p_ned_m: np.ndarray
-    v_ned_mps: np.ndarray
+    p_ned_m: Vec3
+    v_ned_mps: Vec3
     yaw_rad: float
     yaw_rate_radps: float
-
-
-Vec3 = tuple[float, float, float]
-_ZERO3: Vec3 = (0.0, 0.0, 0.0)
-
-
-def _f3(x) -> Vec3:
-    """A 3-vector as three Python floats (exactly its float64 values)."""
-    a, b, c = np.asarray(x, dtype=float).tolist()
-    return a, b, c
 
 
 class _Params:
@@ -124,17 +108,9 @@ class Autopilot:
         self._rtl_phase = RtlPhase.CLIMB
         self._rtl_alt_m = 0.0
         self._timed_out = False
-        self._v_out: Vec3 = _ZERO3  # last velocity command (for WPNAV_ACCEL shaping)
+        self._v_out: Vec3 = ZERO3  # last velocity command (for WPNAV_ACCEL shaping)
         self._t_last_s: float | None = None
         self._p = _Params(params)
-
-    def _params(self) -> _Params:
-        """The tick's parameters (``self._p``, which the tick's helpers read), re-read whenever
-        the store changed."""
-        p = self._p
-        if p.version != self.params.version or p.store is not self.params:
-            p = self._p = _Params(self.params)
-        return p
 
     # ---------------------------------------------------------------- outputs
     def drain_texts(self) -> list[StatusText]:
@@ -159,7 +135,7 @@ class Autopilot:
             self._say(SEV_WARNING, f"Flight mode change failed: unknown mode {number}")
             return DENIED
         if mode != self.mode:  # like ArduCopter, re-selecting the current mode changes nothing
-            self._enter_mode(mode, _f3(state.p_ned_m), state.landed)
+            self._enter_mode(mode, state.p_ned_m, state.landed)
         return ACCEPTED
 
     def _enter_mode(self, mode: Mode, p: Vec3, landed: bool) -> None:
@@ -214,13 +190,13 @@ class Autopilot:
         if self.mode != Mode.GUIDED or not self.armed or not state.landed:
             return FAILED
         self._guided = GuidedSub.TAKEOFF
-        p0, p1, _ = _f3(state.p_ned_m)
+        p0, p1, _ = state.p_ned_m
         self._target_p = (p0, p1, float(-alt_m))
         self._say(SEV_INFO, f"Takeoff to {alt_m:.1f} m")
         return ACCEPTED
 
     def land(self, t_s: float, state: VehicleState) -> int:
-        self._enter_mode(Mode.LAND, _f3(state.p_ned_m), state.landed)
+        self._enter_mode(Mode.LAND, state.p_ned_m, state.landed)
         return ACCEPTED
 
     def setpoint(self, sp: GuidedSetpoint, t_s: float, state: VehicleState) -> str:
@@ -240,14 +216,14 @@ class Autopilot:
         self._yaw_rate = sp.yaw_rate_radps
         if sp.kind == SetpointKind.VELOCITY:
             self._guided = GuidedSub.VELOCITY
-            self._target_v = _f3(sp.v_ned_mps)
+            self._target_v = vec3(sp.v_ned_mps, "v_ned_mps")
         elif sp.kind == SetpointKind.POSITION:
             self._guided = GuidedSub.POSITION
-            self._target_p = _f3(sp.p_ned_m)
+            self._target_p = vec3(sp.p_ned_m, "p_ned_m")
         else:
             self._guided = GuidedSub.POSVEL
-            self._target_p = _f3(sp.p_ned_m)
-            self._target_v = _f3(sp.v_ned_mps)
+            self._target_p = vec3(sp.p_ned_m, "p_ned_m")
+            self._target_v = vec3(sp.v_ned_mps, "v_ned_mps")
         self._target_v_t_s = t_s
         self._timed_out = False
         return "accepted"
@@ -255,7 +231,7 @@ class Autopilot:
     def _stop(self, t_s: float) -> None:
         """Stop and hold: zero velocity target in GUIDED."""
         self._guided = GuidedSub.VELOCITY
-        self._target_v = _ZERO3
+        self._target_v = ZERO3
         self._target_v_t_s = t_s
         self._yaw_target = self._yaw_rate = None
 
@@ -279,23 +255,23 @@ class Autopilot:
         if self.mode != Mode.GUIDED:
             return None
         mask = 0b111 << 6  # accelerations never used
-        p = self._target_p if self._target_p is not None else _ZERO3
-        v = _ZERO3
+        p = self._target_p if self._target_p is not None else ZERO3
+        v = ZERO3
         if self._guided in (GuidedSub.POSITION, GuidedSub.TAKEOFF, GuidedSub.IDLE):
             mask |= 0b111 << 3
         elif self._guided == GuidedSub.VELOCITY:
             mask |= 0b111
-            v = self._target_v if not self._timed_out else _ZERO3
+            v = self._target_v if not self._timed_out else ZERO3
         else:
-            v = self._target_v if not self._timed_out else _ZERO3
+            v = self._target_v if not self._timed_out else ZERO3
         if self._yaw_target is None:
             mask |= 1 << 10
         if self._yaw_rate is None:
             mask |= 1 << 11
         return TargetEcho(
             type_mask=mask,
-            p_ned_m=np.asarray(p, float),
-            v_ned_mps=np.asarray(v, float),
+            p_ned_m=p,
+            v_ned_mps=v,
             yaw_rad=self._yaw_target or 0.0,
             yaw_rate_radps=self._yaw_rate or 0.0,
         )
@@ -327,42 +303,27 @@ class Autopilot:
 
     def update(self, t_s: float, state: VehicleState) -> Control:
         """Run the autopilot at sim time t_s with the true state; returns the control."""
-        p0, p1, p2 = state.p_ned_m.tolist()
-        c0, c1, c2, yaw_t, yaw_r, motors_on = self.update_floats(t_s, p0, p1, p2, state.landed)
-        return Control(
-            v_cmd_ned_mps=np.array((c0, c1, c2)),
-            yaw_target_rad=yaw_t,
-            yaw_rate_cmd_radps=yaw_r,
-            motors_on=motors_on,
-        )
-
-    def update_floats(
-        self, t_s: float, p_n_m: float, p_e_m: float, p_d_m: float, landed: bool
-    ) -> tuple[float, float, float, float | None, float | None, bool]:
-        """``update`` on the true position's floats: (v_cmd n, e, d, yaw target, yaw rate,
-        motors on), the fields of its Control."""
         if self._p.version != self.params.version or self._p.store is not self.params:
-            self._params()  # self._p: the parameters of this tick
-        self._check_failsafes(t_s, p_n_m, p_e_m, p_d_m, landed)
+            self._p = _Params(self.params)  # the parameters the tick's helpers read
+        p, landed = state.p_ned_m, state.landed
+        self._check_failsafes(t_s, p, landed)
         self._check_landed(t_s, landed)
         if not self.armed:
-            self._v_out, self._t_last_s = _ZERO3, t_s
-            return 0.0, 0.0, 0.0, None, None, False
-        p = (p_n_m, p_e_m, p_d_m)
-        v_cmd = _ZERO3
-        yaw_t, yaw_r = self._yaw_target, self._yaw_rate
+            self._v_out, self._t_last_s = ZERO3, t_s
+            return Control(ZERO3, None, None, False)
+        v_cmd = ZERO3
+        yaw_target, yaw_rate = self._yaw_target, self._yaw_rate  # as this tick began
         mode = self.mode
         if mode == Mode.GUIDED:
             v_cmd = self._guided_velocity(t_s, p, landed)
         elif mode == Mode.LOITER:
-            v_cmd = self._pos_ctrl(self._hold_p, p) if not landed else _ZERO3
+            v_cmd = self._pos_ctrl(self._hold_p, p) if not landed else ZERO3
         elif mode == Mode.LAND:
             v_cmd = self._land_velocity(p, landed)
         elif mode == Mode.RTL:
             v_cmd = self._rtl_velocity(p, landed)
         # STABILIZE and BRAKE without pilot input: stop (zero velocity), hold altitude.
-        c0, c1, c2 = self._shape(v_cmd, t_s)
-        return c0, c1, c2, yaw_t, yaw_r, True
+        return Control(self._shape(v_cmd, t_s), yaw_target, yaw_rate, True)
 
     def _shape(self, v_cmd: Vec3, t_s: float) -> Vec3:
         """Limit how fast autopilot navigation changes the horizontal velocity command
@@ -385,7 +346,7 @@ class Autopilot:
     def _guided_velocity(self, t_s: float, p: Vec3, landed: bool) -> Vec3:
         sub = self._guided
         if sub == GuidedSub.IDLE or landed and sub != GuidedSub.TAKEOFF:
-            return _ZERO3
+            return ZERO3
         if sub == GuidedSub.TAKEOFF:
             v0, v1, v2 = self._pos_ctrl(self._target_p, p)
             if -p[2] >= -self._target_p[2] - TAKEOFF_DONE_TOL_M:
@@ -400,7 +361,7 @@ class Autopilot:
             self._timed_out = True
             self._yaw_rate = None
         if sub == GuidedSub.VELOCITY:
-            return _ZERO3 if self._timed_out else self._target_v
+            return ZERO3 if self._timed_out else self._target_v
         if sub == GuidedSub.POSITION:
             return self._pos_ctrl(self._target_p, p)
         v_ff = None if self._timed_out else self._target_v
@@ -408,13 +369,13 @@ class Autopilot:
 
     def _land_velocity(self, p: Vec3, landed: bool) -> Vec3:
         if landed:
-            return _ZERO3
+            return ZERO3
         v0, v1, _ = self._pos_ctrl((self._hold_p[0], self._hold_p[1], p[2]), p)
         return v0, v1, self._descent_rate_mps(p[2])
 
     def _rtl_velocity(self, p: Vec3, landed: bool) -> Vec3:
         if landed:
-            return _ZERO3
+            return ZERO3
         if self._rtl_phase == RtlPhase.CLIMB:
             target = (self._hold_p[0], self._hold_p[1], -self._rtl_alt_m)
             if -p[2] >= self._rtl_alt_m - 0.5:
@@ -424,7 +385,7 @@ class Autopilot:
             target = (0.0, 0.0, -self._rtl_alt_m)
             if math.hypot(p[0], p[1]) < RTL_ARRIVE_TOL_M:
                 self._rtl_phase = RtlPhase.LAND
-                self._hold_p = _ZERO3
+                self._hold_p = ZERO3
             return self._pos_ctrl(target, p)
         v0, v1, _ = self._pos_ctrl((0.0, 0.0, p[2]), p)
         return v0, v1, self._descent_rate_mps(p[2])
@@ -448,9 +409,7 @@ class Autopilot:
         if delay > 0 and t_s - self._landed_since_s >= delay:
             self._disarm("Auto-disarm: landed")
 
-    def _check_failsafes(
-        self, t_s: float, p_n_m: float, p_e_m: float, p_d_m: float, landed: bool
-    ) -> None:
+    def _check_failsafes(self, t_s: float, p: Vec3, landed: bool) -> None:
         pp = self._p
         enable = pp.fs_gcs_enable
         if enable == 0 or self._last_gcs_s is None or self.failsafe_gcs:
@@ -467,5 +426,5 @@ class Autopilot:
             self._say(SEV_CRITICAL, "GCS Failsafe: already landing")
             return
         action = Mode.RTL if enable in (1, 3, 6) else Mode.LAND
-        self._enter_mode(action, (p_n_m, p_e_m, p_d_m), landed)
+        self._enter_mode(action, p, landed)
         self._say(SEV_CRITICAL, f"GCS Failsafe: {action.name}")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_vehicle.dynamics import StateFloats, VehicleState
+from sim_vehicle.dynamics import Vec3, VehicleState
 
 _EPS_S = 1e-9
 
@@ -81,8 +81,8 @@ class GpsFix:
 
     t_sample_s: float
     t_available_s: float
-    p_ned_m: np.ndarray
-    v_ned_mps: np.ndarray
+    p_ned_m: Vec3
+    v_ned_mps: Vec3
     fix_type: int
     num_sats: int
     pos_sigma_h_m: float
@@ -106,36 +106,25 @@ class GpsSensor:
             self._k = -1  # re-anchored on next poll
         self.params = params
 
-    def _next_sample_s(self, t_s: float) -> float:
-        if self._k < 0:
-            self._k = math.ceil(t_s * self.params.rate_hz - _EPS_S)
-        return self._k / self.params.rate_hz
-
     def poll(self, t_s: float, state: VehicleState) -> list[GpsFix]:
         """Sample if a grid instant has come (state must be the true state at t_s); return the
         fixes whose delivery time has come, oldest first."""
         if self._due(t_s):
             self._pending.append(self._sample(t_s, state.p_ned_m, state.v_ned_mps))
-        return self._deliver(t_s)
-
-    def poll_floats(self, t_s: float, s: StateFloats) -> list[GpsFix]:
-        """``poll`` with the true state as ``dynamics.step_floats``' flat tuple."""
-        if self._k < 0 or self._k / self.params.rate_hz <= t_s + _EPS_S:  # else: not due
-            if self._due(t_s):
-                self._pending.append(self._sample(t_s, s[0:3], s[3:6]))
-        pending = self._pending
-        if not pending or pending[0].t_available_s > t_s + _EPS_S:
-            return []  # what _deliver gives
-        return self._deliver(t_s)
+        pending, out = self._pending, []
+        while pending and pending[0].t_available_s <= t_s + _EPS_S:
+            out.append(pending.popleft())
+        return out
 
     def _due(self, t_s: float) -> bool:
         """Whether a fix is to be sampled at t_s (advances the grid; draws the dropout)."""
-        due = False
-        while self._next_sample_s(t_s) <= t_s + _EPS_S:
-            self._k += 1  # grid instants passed since the last poll collapse into one sample
-            due = True
-        if not due:
+        rate = self.params.rate_hz
+        if self._k < 0:
+            self._k = math.ceil(t_s * rate - _EPS_S)
+        if self._k / rate > t_s + _EPS_S:
             return False
+        while self._k / rate <= t_s + _EPS_S:
+            self._k += 1  # grid instants passed since the last poll collapse into one sample
         p = self.params
         scheduled = p.outage_start_s <= t_s < p.outage_start_s + p.outage_s
         if p.enabled and t_s >= self._outage_until_s and not scheduled:
@@ -145,22 +134,16 @@ class GpsSensor:
             return True
         return False
 
-    def _deliver(self, t_s: float) -> list[GpsFix]:
-        out = []
-        while self._pending and self._pending[0].t_available_s <= t_s + _EPS_S:
-            out.append(self._pending.popleft())
-        return out
-
-    def _sample(self, t_s: float, p_ned_m, v_ned_mps) -> GpsFix:
+    def _sample(self, t_s: float, p_ned_m: Vec3, v_ned_mps: Vec3) -> GpsFix:
         p = self.params
-        n = self._rng.standard_normal(6)
-        sp = np.array([p.pos_sigma_h_m, p.pos_sigma_h_m, p.pos_sigma_v_m])
-        sv = np.array([p.vel_sigma_h_mps, p.vel_sigma_h_mps, p.vel_sigma_v_mps])
+        n0, n1, n2, n3, n4, n5 = self._rng.standard_normal(6).tolist()
+        (p0, p1, p2), (v0, v1, v2) = p_ned_m, v_ned_mps
+        s_ph, s_pv, s_vh, s_vv = p.pos_sigma_h_m, p.pos_sigma_v_m, p.vel_sigma_h_mps, p.vel_sigma_v_mps
         return GpsFix(
             t_sample_s=t_s,
             t_available_s=t_s + p.lag_s,
-            p_ned_m=np.asarray(p_ned_m, dtype=float) + sp * n[:3],
-            v_ned_mps=np.asarray(v_ned_mps, dtype=float) + sv * n[3:],
+            p_ned_m=(p0 + s_ph * n0, p1 + s_ph * n1, p2 + s_pv * n2),
+            v_ned_mps=(v0 + s_vh * n3, v1 + s_vh * n4, v2 + s_vv * n5),
             fix_type=3,
             num_sats=p.num_sats,
             pos_sigma_h_m=p.pos_sigma_h_m,

@@ -12,7 +12,7 @@ import enum
 import math
 from dataclasses import dataclass
 
-import numpy as np
+from sim_vehicle.dynamics import Vec3
 
 FRAME_LOCAL_NED = 1
 FRAME_LOCAL_OFFSET_NED = 7
@@ -68,8 +68,8 @@ class GuidedSetpoint:
     """
 
     kind: SetpointKind
-    p_ned_m: np.ndarray | None = None
-    v_ned_mps: np.ndarray | None = None
+    p_ned_m: Vec3 | None = None
+    v_ned_mps: Vec3 | None = None
     yaw_rad: float | None = None
     yaw_rate_radps: float | None = None
     reason: str = ""
@@ -84,7 +84,7 @@ def _finite_below(values: tuple[float, ...], limit: float) -> bool:
     return all(math.isfinite(v) and abs(v) <= limit for v in values)
 
 
-def decode_setpoint(req: SetpointRequest, *, p_ned_m: np.ndarray, yaw_rad: float) -> GuidedSetpoint:
+def decode_setpoint(req: SetpointRequest, *, p_ned_m: Vec3, yaw_rad: float) -> GuidedSetpoint:
     """Turn a request into a GuidedSetpoint given the vehicle's current position and yaw."""
     if req.frame not in SUPPORTED_FRAMES:
         return GuidedSetpoint(
@@ -107,9 +107,9 @@ def decode_setpoint(req: SetpointRequest, *, p_ned_m: np.ndarray, yaw_rad: float
         x, y = (req.x_m, req.y_m)
         if body:
             x, y = _rot_body_to_ned(x, y, yaw_rad)
-        p = np.array([x, y, req.z_m])
+        p = (float(x), float(y), float(req.z_m))
         if offset:
-            p = p + np.asarray(p_ned_m, dtype=float)
+            p = (p[0] + float(p_ned_m[0]), p[1] + float(p_ned_m[1]), p[2] + float(p_ned_m[2]))
     if not vel_ignore:
         vals = (req.vx_mps, req.vy_mps, req.vz_mps)
         if not _finite_below(vals, ABSURD_VELOCITY_MPS):
@@ -117,7 +117,7 @@ def decode_setpoint(req: SetpointRequest, *, p_ned_m: np.ndarray, yaw_rad: float
         vx, vy = req.vx_mps, req.vy_mps
         if body:
             vx, vy = _rot_body_to_ned(vx, vy, yaw_rad)
-        v = np.array([vx, vy, req.vz_mps])
+        v = (float(vx), float(vy), float(req.vz_mps))
 
     yaw = yaw_rate = None
     if not (m & YAW_IGNORE):

@@ -11,8 +11,14 @@ groundstation/control/arducopter.py (kept separate: the two packages do not impo
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
-import numpy as np
+
+class ShapedVelocity(NamedTuple):
+    """The shaper's state: the target velocity (north, east; m/s) and its acceleration (m/s^2)."""
+
+    v_ne_mps: tuple[float, float] = (0.0, 0.0)
+    a_ne_mps2: tuple[float, float] = (0.0, 0.0)
 
 
 def _sqrt_shaped(error: float, gain_per_s: float, limit: float, dt_s: float) -> float:
@@ -33,44 +39,21 @@ def _limit2(x0: float, x1: float, radius: float) -> tuple[float, float]:
 
 
 def shape_horizontal(
-    v_target: np.ndarray,
-    a_target: np.ndarray,
-    v_cmd: np.ndarray,
+    shaped: ShapedVelocity,
+    v_cmd_ne_mps: tuple[float, float],
     accel_max_mps2: float,
     jerk_max_mps3: float,
     dt_s: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """One step: (target velocity (2,), target acceleration (2,)) towards v_cmd (2,)."""
-    vt0, vt1 = np.asarray(v_target, float).tolist()[:2]
-    at0, at1 = np.asarray(a_target, float).tolist()[:2]
-    c0, c1 = np.asarray(v_cmd, float).tolist()[:2]
-    vt0, vt1, at0, at1 = shape_horizontal_floats(
-        vt0, vt1, at0, at1, c0, c1, accel_max_mps2, jerk_max_mps3, dt_s
-    )
-    return np.array((vt0, vt1)), np.array((at0, at1))
-
-
-def shape_horizontal_floats(
-    vt_n: float,
-    vt_e: float,
-    at_n: float,
-    at_e: float,
-    cmd_n: float,
-    cmd_e: float,
-    accel_max_mps2: float,
-    jerk_max_mps3: float,
-    dt_s: float,
-) -> tuple[float, float, float, float]:
-    """``shape_horizontal`` on floats: (target velocity n, e, target acceleration n, e) after one
-    step towards the command (n, e); component by component, the same operations in the same
-    order as the vector form (tests/sim_vehicle/test_vtick_tick.py checks it digit for digit)."""
-    e0, e1 = cmd_n - vt_n, cmd_e - vt_e
+) -> ShapedVelocity:
+    """One step of dt_s: the target velocity moved towards the command (north, east; m/s)."""
+    (vt0, vt1), (at0, at1) = shaped
+    e0, e1 = v_cmd_ne_mps[0] - vt0, v_cmd_ne_mps[1] - vt1
     n = math.hypot(e0, e1)
     d0 = d1 = 0.0
     if n > 0.0:
         k = _sqrt_shaped(n, jerk_max_mps3 / accel_max_mps2, jerk_max_mps3, dt_s) / n
         d0, d1 = e0 * k, e1 * k
     d0, d1 = _limit2(d0, d1, accel_max_mps2)
-    x0, x1 = _limit2(d0 - at_n, d1 - at_e, jerk_max_mps3 * dt_s)
-    a0, a1 = at_n + x0, at_e + x1
-    return vt_n + a0 * dt_s, vt_e + a1 * dt_s, a0, a1
+    x0, x1 = _limit2(d0 - at0, d1 - at1, jerk_max_mps3 * dt_s)
+    a0, a1 = at0 + x0, at1 + x1
+    return ShapedVelocity((vt0 + a0 * dt_s, vt1 + a1 * dt_s), (a0, a1))

@@ -2,12 +2,8 @@
 
 Time is an integer tick count (PHYSICS_RATE_HZ) so that sim time is exact and reproducible.
 Other engineers can fly it in-process: build Simulation, call set_mode/arm/takeoff/setpoint via
-`autopilot`, and `tick()` it.
-
-The tick runs on floats: the true state is ``dynamics.step_floats``' flat tuple, the wind, the
-autopilot's command and the shaper are floats; ``state`` (a VehicleState of read-only arrays) and
-``wind_ned_mps`` are built from them when read, at most once per tick. Every number is the one the
-array code computed (tests/sim_vehicle/test_vtick_tick.py: digit for digit against that code).
+`autopilot`, and `tick()` it. `state` (a `dynamics.VehicleState`) and `wind_ned_mps` are what the
+last tick left.
 """
 
 from __future__ import annotations
@@ -18,16 +14,10 @@ import numpy as np
 
 from sim_vehicle.autopilot import Autopilot
 from sim_vehicle.clock import PHYSICS_RATE_HZ
-from sim_vehicle.dynamics import (
-    DynamicsParams,
-    VehicleState,
-    state_floats,
-    state_from_floats,
-    step_floats,
-)
+from sim_vehicle.dynamics import ZERO3, DynamicsParams, Vec3, VehicleState, advance
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
-from sim_vehicle.shaping import shape_horizontal_floats
+from sim_vehicle.shaping import ShapedVelocity, shape_horizontal
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
 
 TICK_US = 1_000_000 // PHYSICS_RATE_HZ
@@ -85,8 +75,7 @@ class Simulation:
         rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
         self.autopilot = Autopilot(params)
         self.state = VehicleState.on_ground(yaw_rad=yaw_rad)
-        self._vt = (0.0, 0.0)  # SIM_GUID_SHAPE: shaped target velocity and acceleration (n, e)
-        self._at = (0.0, 0.0)
+        self._shaped = ShapedVelocity()  # SIM_GUID_SHAPE: ArduCopter's shaped target velocity
         self.tick_count = 0
         self.wind = CombinedWind(
             steady=steady_wind_from(params),
@@ -104,7 +93,7 @@ class Simulation:
             tc_s=params["SIM_WIND_TC"],
         )
         self.gps = GpsSensor(gps_params_from(params), rng_gps)
-        self.wind_ned_mps = np.zeros(3)
+        self.wind_ned_mps: Vec3 = ZERO3
         self.latest_fix: GpsFix | None = None
         self.new_fixes: list[GpsFix] = []
         self._version = -1
@@ -112,30 +101,12 @@ class Simulation:
 
     @property
     def state(self) -> VehicleState:
-        """The true state (built from the tick's floats when first read after a tick)."""
-        st = self._state
-        if st is None:
-            st = self._state = state_from_floats(self._s)
-        return st
+        """The true state after the last tick."""
+        return self._state
 
     @state.setter
     def state(self, value: VehicleState) -> None:
-        self._s = state_floats(value)
-        self._state: VehicleState | None = value
-
-    @property
-    def wind_ned_mps(self) -> np.ndarray:
-        """The wind (NED m/s) the last tick flew in."""
-        w = self._wind
-        if w is None:
-            w = self._wind = np.array(self._wind3)
-        return w
-
-    @wind_ned_mps.setter
-    def wind_ned_mps(self, value: np.ndarray) -> None:
-        w0, w1, w2 = np.asarray(value, dtype=float).tolist()
-        self._wind3 = (w0, w1, w2)
-        self._wind: np.ndarray | None = None
+        self._state = value.checked()
 
     @property
     def t_us(self) -> int:
@@ -164,42 +135,37 @@ class Simulation:
             p["SIM_GUST_AMP"],
             p["SIM_GUST_DUR"],
         )
-        self._shape_off = p["SIM_GUID_SHAPE"] < 1
+        self._shape_on = p["SIM_GUID_SHAPE"] >= 1
         self._shape_accel_mps2 = p["WPNAV_ACCEL"] / 100.0
         self._shape_jerk_mps3 = p["PSC_JERK_XY"]
 
-    def _shaped(
-        self, c0: float, c1: float, c2: float, s: tuple, motors_on: bool
-    ) -> tuple[float, float, float]:
+    def _shape(self, v_cmd: Vec3, state: VehicleState, motors_on: bool) -> Vec3:
         """SIM_GUID_SHAPE = 1: the horizontal command through ArduCopter's shaper; the velocity
         loop is given target + acceleration / Kp, so that Kp (cmd - v) = a_t + Kp (v_t - v)."""
-        if self._shape_off or s[7] or not motors_on:  # s[7]: landed
-            self._vt = (s[3], s[4])
-            self._at = (0.0, 0.0)
-            return c0, c1, c2
-        (vt0, vt1), (at0, at1) = self._vt, self._at
-        vt0, vt1, at0, at1 = shape_horizontal_floats(
-            vt0, vt1, at0, at1, c0, c1, self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
+        if not self._shape_on or state.landed or not motors_on:
+            self._shaped = ShapedVelocity(state.v_ned_mps[:2], (0.0, 0.0))
+            return v_cmd
+        sh = self._shaped = shape_horizontal(
+            self._shaped, v_cmd[:2], self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
         )
-        self._vt, self._at = (vt0, vt1), (at0, at1)
         kp = max(self.dyn_params.velocity_gain_per_s, 1e-6)
-        return vt0 + at0 / kp, vt1 + at1 / kp, c2
+        (vt0, vt1), (at0, at1) = sh
+        return vt0 + at0 / kp, vt1 + at1 / kp, v_cmd[2]
 
     def tick(self) -> None:
         """Advance one physics step (1/PHYSICS_RATE_HZ s)."""
         if self._version != self.params.version:
             self.params_changed()
         t = self.tick_count * TICK_US * 1e-6  # t_s
-        s = self._s
-        wind = self.wind.sample_components(t, s[2], s[3], s[4], s[5])
-        c0, c1, c2, yaw_t, yaw_r, motors_on = self.autopilot.update_floats(
-            t, s[0], s[1], s[2], s[7]
+        s = self._state
+        wind = self.wind.sample(t, s.p_ned_m, s.v_ned_mps)
+        v_cmd, yaw_target, yaw_rate, motors_on = self.autopilot.update(t, s)
+        v_cmd = self._shape(v_cmd, s, motors_on)
+        self._state = s = advance(
+            s, v_cmd, wind, self.dyn_params, TICK_S, yaw_target, yaw_rate, motors_on
         )
-        cmd = self._shaped(c0, c1, c2, s, motors_on)
-        self._s = s = step_floats(s, cmd, wind, self.dyn_params, TICK_S, yaw_t, yaw_r, motors_on)
-        self._state = None
-        self._wind3, self._wind = wind, None
+        self.wind_ned_mps = wind
         self.tick_count += 1
-        self.new_fixes = self.gps.poll_floats(self.tick_count * TICK_US * 1e-6, s)
+        self.new_fixes = self.gps.poll(self.tick_count * TICK_US * 1e-6, s)
         if self.new_fixes:
             self.latest_fix = self.new_fixes[-1]

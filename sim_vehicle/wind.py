@@ -1,8 +1,9 @@
 """Wind models: steady, Dryden turbulence (MIL-F-8785C, low altitude), discrete 1-cosine gusts.
 
 Every model has `sample(t_s, p_ned_m, v_ned_mps) -> wind_ned_mps` (NED, m/s, the air's velocity
-over ground). Stateful models (turbulence, random gusts) must be sampled at non-decreasing t_s and
-draw from the numpy Generator given at construction, so a seed reproduces the wind exactly.
+over ground; vectors are 3-tuples of floats, `dynamics.Vec3`). Stateful models (turbulence,
+random gusts) must be sampled at non-decreasing t_s and draw from the numpy Generator given at
+construction, so a seed reproduces the wind exactly.
 """
 
 from __future__ import annotations
@@ -10,11 +11,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
+from sim_vehicle.dynamics import ZERO3, Vec3, vec3
+
 FT_PER_M = 1.0 / 0.3048
 NORMALS_BLOCK = 200  # turbulence samples whose normals are drawn at once (2 s at 100 Hz)
+_SQRT3 = math.sqrt(3.0)
 
 
 def _finite(obj: object, name: str, lo: float = -math.inf, hi: float = math.inf) -> None:
@@ -25,13 +30,13 @@ def _finite(obj: object, name: str, lo: float = -math.inf, hi: float = math.inf)
         )
 
 
-def wind_from_to_ned(speed_mps: float, from_deg: float, speed_down_mps: float = 0.0) -> np.ndarray:
+def wind_from_to_ned(speed_mps: float, from_deg: float, speed_down_mps: float = 0.0) -> Vec3:
     """Wind vector (NED m/s) from a speed and the direction it comes FROM (deg, 0 = north)."""
     d = math.radians(from_deg)
-    return np.array([-speed_mps * math.cos(d), -speed_mps * math.sin(d), speed_down_mps])
+    return -speed_mps * math.cos(d), -speed_mps * math.sin(d), float(speed_down_mps)
 
 
-def ned_to_wind_from(wind_ned_mps: np.ndarray) -> tuple[float, float, float]:
+def ned_to_wind_from(wind_ned_mps: Vec3) -> tuple[float, float, float]:
     """(direction it comes FROM deg in [0, 360), horizontal speed m/s, down speed m/s)."""
     n, e, d = (float(x) for x in wind_ned_mps)
     speed = math.hypot(n, e)
@@ -53,20 +58,15 @@ class SteadyWind:
         _finite(self, "speed_down_mps", -50.0, 50.0)
 
     @cached_property
-    def wind_ned_mps(self) -> np.ndarray:
-        """The wind vector (read-only: computed once, shared by every sample)."""
-        v = wind_from_to_ned(self.speed_mps, self.from_deg, self.speed_down_mps)
-        v.setflags(write=False)
-        return v
+    def wind_ned_mps(self) -> Vec3:
+        """The wind vector (computed once)."""
+        return wind_from_to_ned(self.speed_mps, self.from_deg, self.speed_down_mps)
 
-    def sample(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> np.ndarray:
+    def sample(self, t_s: float, p_ned_m: Vec3, v_ned_mps: Vec3 | None = None) -> Vec3:
         return self.wind_ned_mps
 
 
-@dataclass(frozen=True, kw_only=True)
-class DrydenScales:
+class DrydenScales(NamedTuple):
     """MIL-F-8785C low-altitude intensities (m/s) and length scales (m) at one altitude."""
 
     sigma_u_mps: float
@@ -84,16 +84,36 @@ def dryden_low_altitude(alt_m: float, sigma_w_mps: float) -> DrydenScales:
     h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
     den = 0.177 + 0.000823 * h_ft
     l_uv_ft = h_ft / den**1.2
-    sigma_w = sigma_w_mps
-    sigma_uv = sigma_w / den**0.4
+    sigma_uv = sigma_w_mps / den**0.4
     return DrydenScales(
         sigma_u_mps=sigma_uv,
         sigma_v_mps=sigma_uv,
-        sigma_w_mps=sigma_w,
+        sigma_w_mps=sigma_w_mps,
         l_u_m=l_uv_ft / FT_PER_M,
         l_v_m=l_uv_ft / FT_PER_M,
         l_w_m=h_ft / FT_PER_M,
     )
+
+
+def _first_order(x: float, e: float, n: float) -> float:
+    """Normalised first-order filter step: x' = e x + sqrt(1 - e^2) n, e = exp(-dt/T)."""
+    return e * x + math.sqrt(max(0.0, 1.0 - e * e)) * n
+
+
+def _second_order(
+    x: tuple[float, float], r: float, e: float, n1: float, n2: float
+) -> tuple[float, float]:
+    """Normalised critically damped filter step, r = dt/T, e = exp(-r):
+    Phi = e [[1+r, r], [-r, 1-r]], Q = I - Phi Phi^T, noise = chol(Q) n (2x2 Cholesky written out)."""
+    a, b, c, d = e * (1.0 + r), e * r, -e * r, e * (1.0 - r)
+    q11 = 1.0 - (a * a + b * b)
+    q12 = -(a * c + b * d)
+    q22 = 1.0 - (c * c + d * d)
+    l11 = math.sqrt(max(q11, 0.0))
+    l21 = q12 / l11 if l11 > 1e-12 else 0.0
+    l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
+    x1, x2 = x
+    return a * x1 + b * x2 + l11 * n1, c * x1 + d * x2 + l21 * n1 + l22 * n2
 
 
 class DrydenTurbulence:
@@ -114,7 +134,7 @@ class DrydenTurbulence:
         rng: np.random.Generator,
         mean_from_deg: float = 0.0,
         v_min_mps: float = 1.0,
-        mean_wind_ned_mps: np.ndarray | None = None,
+        mean_wind_ned_mps: Vec3 = ZERO3,
     ) -> None:
         if not (math.isfinite(sigma_w_mps) and 0.0 <= sigma_w_mps <= 100.0):
             raise ValueError(
@@ -125,21 +145,19 @@ class DrydenTurbulence:
         self.sigma_w_mps = float(sigma_w_mps)
         self.mean_from_deg = float(mean_from_deg)
         self.v_min_mps = float(v_min_mps)
-        self.mean_wind_ned_mps = (
-            np.zeros(3) if mean_wind_ned_mps is None else np.asarray(mean_wind_ned_mps, float)
-        )
+        self.mean_wind_ned_mps = vec3(mean_wind_ned_mps, "mean_wind_ned_mps")
         self._rng = rng
         # Normalised states: u scalar, v and w two-vectors; started in the stationary law.
         self._xu = float(rng.standard_normal())
         self._xv = tuple(float(z) for z in rng.standard_normal(2))
         self._xw = tuple(float(z) for z in rng.standard_normal(2))
         self._t_s: float | None = None
-        self._to_cs: tuple[float, float, float] | None = None  # mean_from_deg, cos, sin of "to"
         self._normals_block: list[float] = []  # drawn ahead (_normals)
         self._normals_i = 0
-        self._rel = np.zeros(3)  # scratch: the air-relative velocity whose BLAS dot gives airspeed
-        self._terms_h_ft = self._terms_sigma = math.nan  # what _terms were computed for
-        self._terms = (0.0, 0.0, 0.0, 0.0)
+        self._scales_key = (math.nan, math.nan)  # (h_ft, sigma_w) that _scales is for
+        self._scales = dryden_low_altitude(0.0, 0.0)
+        self._to_key = math.nan  # mean_from_deg that _to_cs is for
+        self._to_cs = (1.0, 0.0)
 
     def _normals(self) -> list[float]:
         """The next 5 standard normals of the generator: drawn in blocks of NORMALS_BLOCK, which
@@ -153,115 +171,45 @@ class DrydenTurbulence:
         self._normals_i = i + 5
         return self._normals_block[i : i + 5]
 
-    @staticmethod
-    def _first_order(x: float, r: float, n: float) -> float:
-        return DrydenTurbulence._first_order_e(x, math.exp(-r), n)
-
-    @staticmethod
-    def _first_order_e(x: float, e: float, n: float) -> float:
-        # Normalised first-order filter: x' = e x + sqrt(1 - e^2) n, e = exp(-r).
-        return e * x + math.sqrt(max(0.0, 1.0 - e * e)) * n
-
-    @staticmethod
-    def _second_order(
-        x: tuple[float, float], r: float, n1: float, n2: float
-    ) -> tuple[float, float]:
-        return DrydenTurbulence._second_order_e(x, r, math.exp(-r), n1, n2)
-
-    @staticmethod
-    def _second_order_e(
-        x: tuple[float, float], r: float, e: float, n1: float, n2: float
-    ) -> tuple[float, float]:
-        # Normalised critically damped filter: Phi = e^-r [[1+r, r], [-r, 1-r]], Q = I - Phi Phi^T,
-        # noise = chol(Q) n with the 2x2 Cholesky factor written out; e = exp(-r).
-        a, b, c, d = e * (1.0 + r), e * r, -e * r, e * (1.0 - r)
-        q11 = 1.0 - (a * a + b * b)
-        q12 = -(a * c + b * d)
-        q22 = 1.0 - (c * c + d * d)
-        l11 = math.sqrt(max(q11, 0.0))
-        l21 = q12 / l11 if l11 > 1e-12 else 0.0
-        l22 = math.sqrt(max(q22 - l21 * l21, 0.0))
-        x1, x2 = x
-        return a * x1 + b * x2 + l11 * n1, c * x1 + d * x2 + l21 * n1 + l22 * n2
-
-    def sample(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> np.ndarray:
+    def sample(self, t_s: float, p_ned_m: Vec3, v_ned_mps: Vec3 | None = None) -> Vec3:
         """Turbulence velocity (NED m/s) at t_s for a vehicle at p_ned_m moving at v_ned_mps."""
-        return np.array(self.sample_floats(t_s, p_ned_m, v_ned_mps))
-
-    def sample_floats(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> tuple[float, float, float]:
-        """``sample`` as three floats."""
-        v0, v1, v2 = (0.0, 0.0, 0.0) if v_ned_mps is None else np.asarray(v_ned_mps, float).tolist()
-        m0, m1, m2 = np.asarray(self.mean_wind_ned_mps, float).tolist()
-        return self.sample_components(t_s, float(p_ned_m[2]), v0, v1, v2, m0, m1, m2)
-
-    def sample_components(
-        self,
-        t_s: float,
-        p_d_m: float,
-        v_n_mps: float,
-        v_e_mps: float,
-        v_d_mps: float,
-        mean_n_mps: float,
-        mean_e_mps: float,
-        mean_d_mps: float,
-    ) -> tuple[float, float, float]:
-        """``sample`` on floats: the vehicle's down position and velocity and the mean wind (the
-        physics tick's path: no array per component; the same digits)."""
         if self.sigma_w_mps <= 0.0:
             self._t_s = t_s
-            return 0.0, 0.0, 0.0
-        alt_m = max(-p_d_m, 0.0)
-        h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
-        if h_ft != self._terms_h_ft or self.sigma_w_mps != self._terms_sigma:
-            self._terms_h_ft, self._terms_sigma = h_ft, self.sigma_w_mps  # else: the same terms
-            self._terms = _dryden_terms_ft(h_ft, self.sigma_w_mps)
-        s_uv, s_w, l_uv, l_w = self._terms
-        # np.linalg.norm of a 3-vector is sqrt(x . x), and x . x is BLAS ddot (fused multiply-adds
-        # here): the same dot keeps the same digits, a float sum of squares would not. The
-        # elements are the float differences numpy's v - mean computed.
-        rel = self._rel
-        rel[0], rel[1], rel[2] = v_n_mps - mean_n_mps, v_e_mps - mean_e_mps, v_d_mps - mean_d_mps
-        airspeed = max(math.sqrt(rel.dot(rel)), self.v_min_mps)
+            return ZERO3
+        alt_m = max(-p_ned_m[2], 0.0)
+        key = (min(max(alt_m * FT_PER_M, 10.0), 1000.0), self.sigma_w_mps)
+        if key != self._scales_key:  # the scales change with altitude only between 10 and 1000 ft
+            self._scales_key, self._scales = key, dryden_low_altitude(alt_m, self.sigma_w_mps)
+        sc = self._scales
+        v0, v1, v2 = ZERO3 if v_ned_mps is None else v_ned_mps
+        m0, m1, m2 = self.mean_wind_ned_mps
+        # The airspeed as numpy's norm, sqrt of a BLAS dot (the digits the golden traces hold):
+        # at 100 Hz the v and w filters' Q = I - Phi Phi^T cancels to O(r^3), so one ulp of a
+        # differently rounded norm moves their noise gains by up to ~1e-5 relative.
+        rel = np.array((v0 - m0, v1 - m1, v2 - m2))
+        airspeed = max(math.sqrt(rel @ rel), self.v_min_mps)
         if self._t_s is not None:
             dt = t_s - self._t_s
             if dt < 0:
                 raise ValueError(f"DrydenTurbulence.sample t_s={t_s!r}: went back from {self._t_s}")
             if dt > 0:
                 n0, n1, n2, n3, n4 = self._normals()
-                r_uv = dt * airspeed / l_uv  # u and v share the rate, so exp(-r) once
+                r_uv = dt * airspeed / sc.l_u_m  # u and v share the length scale: exp(-r) once
                 e_uv = math.exp(-r_uv)
-                self._xu = self._first_order_e(self._xu, e_uv, n0)
-                self._xv = self._second_order_e(self._xv, r_uv, e_uv, n1, n2)
-                r_w = dt * airspeed / l_w
-                self._xw = self._second_order_e(self._xw, r_w, math.exp(-r_w), n3, n4)
+                self._xu = _first_order(self._xu, e_uv, n0)
+                self._xv = _second_order(self._xv, r_uv, e_uv, n1, n2)
+                r_w = dt * airspeed / sc.l_w_m
+                self._xw = _second_order(self._xw, r_w, math.exp(-r_w), n3, n4)
         self._t_s = t_s
-        u = s_uv * self._xu
-        vv = s_uv * 0.5 * (self._xv[0] + _SQRT3 * self._xv[1])
-        w = s_w * 0.5 * (self._xw[0] + _SQRT3 * self._xw[1])
+        u = sc.sigma_u_mps * self._xu
+        vv = sc.sigma_v_mps * 0.5 * (self._xv[0] + _SQRT3 * self._xv[1])
+        w = sc.sigma_w_mps * 0.5 * (self._xw[0] + _SQRT3 * self._xw[1])
         # u along the direction the wind blows TO, v to its right, w down.
-        if self._to_cs is None or self._to_cs[0] != self.mean_from_deg:
+        if self._to_key != self.mean_from_deg:
             to = math.radians(self.mean_from_deg + 180.0)
-            self._to_cs = (self.mean_from_deg, math.cos(to), math.sin(to))
-        _, c, s = self._to_cs
+            self._to_key, self._to_cs = self.mean_from_deg, (math.cos(to), math.sin(to))
+        c, s = self._to_cs
         return c * u - s * vv, s * u + c * vv, w
-
-
-_SQRT3 = math.sqrt(3.0)
-
-
-def _dryden_terms(alt_m: float, sigma_w_mps: float) -> tuple[float, float, float, float]:
-    """``dryden_low_altitude`` as (sigma_uv, sigma_w, L_uv, L_w), same digits, no dataclass."""
-    return _dryden_terms_ft(min(max(alt_m * FT_PER_M, 10.0), 1000.0), sigma_w_mps)
-
-
-def _dryden_terms_ft(h_ft: float, sigma_w_mps: float) -> tuple[float, float, float, float]:
-    """``_dryden_terms`` at the clamped altitude in ft."""
-    den = 0.177 + 0.000823 * h_ft
-    return sigma_w_mps / den**0.4, sigma_w_mps, h_ft / den**1.2 / FT_PER_M, h_ft / FT_PER_M
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -270,7 +218,7 @@ class GustEvent:
 
     start_s: float
     duration_s: float
-    peak_ned_mps: tuple[float, float, float]
+    peak_ned_mps: Vec3
 
     def __post_init__(self) -> None:
         _finite(self, "start_s", 0.0)
@@ -278,11 +226,13 @@ class GustEvent:
         if len(self.peak_ned_mps) != 3 or not all(math.isfinite(x) for x in self.peak_ned_mps):
             raise ValueError(f"GustEvent.peak_ned_mps={self.peak_ned_mps!r}: expected 3 floats")
 
-    def value(self, t_s: float) -> np.ndarray:
+    def value(self, t_s: float) -> Vec3:
         x = (t_s - self.start_s) / self.duration_s
         if not 0.0 <= x <= 1.0:
-            return np.zeros(3)
-        return 0.5 * (1.0 - math.cos(2.0 * math.pi * x)) * np.asarray(self.peak_ned_mps)
+            return ZERO3
+        k = 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
+        p0, p1, p2 = self.peak_ned_mps
+        return k * p0, k * p1, k * p2
 
 
 class Gusts:
@@ -329,26 +279,13 @@ class Gusts:
         horizon = t_s - 10.0 * max(self.duration_s, 1.0)
         self.events = [e for e in self.events if e.start_s + e.duration_s >= horizon]
 
-    def sample(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> np.ndarray:
-        return np.array(self.sample_floats(t_s, p_ned_m, v_ned_mps))
-
-    def sample_floats(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> tuple[float, float, float]:
-        """``sample`` as three floats: the sum of ``GustEvent.value`` in event order (an event
-        outside its window adds nothing)."""
-        if not self.events and (self.rate_hz <= 0.0 or self._rng is None):
-            return 0.0, 0.0, 0.0  # _generate_until would do nothing, and no event adds
+    def sample(self, t_s: float, p_ned_m: Vec3 | None = None, v_ned_mps: Vec3 | None = None) -> Vec3:
+        """The sum of the events' ``GustEvent.value`` at t_s, in event order."""
         self._generate_until(t_s)
         g0 = g1 = g2 = 0.0
         for e in self.events:
-            x = (t_s - e.start_s) / e.duration_s
-            if 0.0 <= x <= 1.0:
-                k = 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
-                p0, p1, p2 = e.peak_ned_mps
-                g0, g1, g2 = g0 + k * p0, g1 + k * p1, g2 + k * p2
+            x0, x1, x2 = e.value(t_s)
+            g0, g1, g2 = g0 + x0, g1 + x1, g2 + x2
         return g0, g1, g2
 
 
@@ -368,8 +305,6 @@ class CombinedWind:
         self.gusts = gusts
         self.tc_s = float(tc_s)
         self._mean_ned_mps = steady.wind_ned_mps
-        self._mean_of: np.ndarray | None = None  # the mean array whose floats _mean3 holds
-        self._mean3 = (0.0, 0.0, 0.0)
         self._t_s: float | None = None
 
     def set_steady(self, steady: SteadyWind) -> None:
@@ -379,40 +314,27 @@ class CombinedWind:
             self._mean_ned_mps = steady.wind_ned_mps
 
     @property
-    def mean_ned_mps(self) -> np.ndarray:
+    def mean_ned_mps(self) -> Vec3:
         return self._mean_ned_mps
 
-    def sample(
-        self, t_s: float, p_ned_m: np.ndarray, v_ned_mps: np.ndarray | None = None
-    ) -> np.ndarray:
-        v0, v1, v2 = (0.0, 0.0, 0.0) if v_ned_mps is None else np.asarray(v_ned_mps, float).tolist()
-        return np.array(self.sample_components(t_s, float(p_ned_m[2]), v0, v1, v2))
-
-    def sample_components(
-        self, t_s: float, p_d_m: float, v_n_mps: float, v_e_mps: float, v_d_mps: float
-    ) -> tuple[float, float, float]:
-        """``sample`` on floats (the vehicle's down position and velocity), as three floats: the
-        physics tick's path."""
+    def sample(self, t_s: float, p_ned_m: Vec3, v_ned_mps: Vec3 | None = None) -> Vec3:
         target = self.steady.wind_ned_mps
         if self._t_s is not None and self.tc_s > 0.0:
             a = math.exp(-max(t_s - self._t_s, 0.0) / self.tc_s)
-            mean = a * self._mean_ned_mps + (1.0 - a) * target
-            mean.setflags(write=False)  # read-only, so that _mean3 stays its value
-            self._mean_ned_mps = mean
+            b = 1.0 - a
+            (m0, m1, m2), (t0, t1, t2) = self._mean_ned_mps, target
+            self._mean_ned_mps = (a * m0 + b * t0, a * m1 + b * t1, a * m2 + b * t2)
         elif self.tc_s <= 0.0:
             self._mean_ned_mps = target
         self._t_s = t_s
-        if self._mean_ned_mps is not self._mean_of:  # a new mean: its floats
-            self._mean_of = self._mean_ned_mps
-            self._mean3 = tuple(self._mean_ned_mps.tolist())
-        o0, o1, o2 = self._mean3
+        o0, o1, o2 = self._mean_ned_mps
         turb = self.turbulence
         if turb is not None:
             turb.mean_wind_ned_mps = self._mean_ned_mps
             turb.mean_from_deg = self.steady.from_deg
-            t0, t1, t2 = turb.sample_components(t_s, p_d_m, v_n_mps, v_e_mps, v_d_mps, o0, o1, o2)
+            t0, t1, t2 = turb.sample(t_s, p_ned_m, v_ned_mps)
             o0, o1, o2 = o0 + t0, o1 + t1, o2 + t2
         if self.gusts is not None:
-            g0, g1, g2 = self.gusts.sample_floats(t_s, None)
+            g0, g1, g2 = self.gusts.sample(t_s)
             o0, o1, o2 = o0 + g0, o1 + g1, o2 + g2
         return o0, o1, o2
