@@ -158,6 +158,7 @@ class DrydenTurbulence:
         self._scales = dryden_low_altitude(0.0, 0.0)
         self._to_key = math.nan  # mean_from_deg that _to_cs is for
         self._to_cs = (1.0, 0.0)
+        self._rel = np.zeros(3)  # v - mean, for the airspeed
 
     def _normals(self) -> list[float]:
         """The next 5 standard normals of the generator: drawn in blocks of NORMALS_BLOCK, which
@@ -183,11 +184,13 @@ class DrydenTurbulence:
         sc = self._scales
         v0, v1, v2 = ZERO3 if v_ned_mps is None else v_ned_mps
         m0, m1, m2 = self.mean_wind_ned_mps
-        # The airspeed as numpy's norm, sqrt of a BLAS dot (the digits the golden traces hold):
-        # at 100 Hz the v and w filters' Q = I - Phi Phi^T cancels to O(r^3), so one ulp of a
-        # differently rounded norm moves their noise gains by up to ~1e-5 relative.
-        rel = np.array((v0 - m0, v1 - m1, v2 - m2))
-        airspeed = max(math.sqrt(rel @ rel), self.v_min_mps)
+        # The airspeed is numpy's norm of v - mean, the square root of a BLAS dot product, in a
+        # preallocated array. Its rounding matters: at 100 Hz the v and w filters' noise
+        # covariance Q = I - Phi Phi^T cancels to O(r^3), so a norm rounded otherwise (hypot)
+        # moves the wind by ~1e-6 m/s within seconds (the golden traces hold these digits).
+        rel = self._rel
+        rel[0], rel[1], rel[2] = v0 - m0, v1 - m1, v2 - m2
+        airspeed = max(math.sqrt(rel.dot(rel)), self.v_min_mps)
         if self._t_s is not None:
             dt = t_s - self._t_s
             if dt < 0:
@@ -284,8 +287,9 @@ class Gusts:
         self._generate_until(t_s)
         g0 = g1 = g2 = 0.0
         for e in self.events:
-            x0, x1, x2 = e.value(t_s)
-            g0, g1, g2 = g0 + x0, g1 + x1, g2 + x2
+            if e.start_s <= t_s <= e.start_s + e.duration_s:  # else it adds nothing
+                x0, x1, x2 = e.value(t_s)
+                g0, g1, g2 = g0 + x0, g1 + x1, g2 + x2
         return g0, g1, g2
 
 
