@@ -30,7 +30,7 @@ def run(sim: Simulation, seconds: float) -> None:
 
 def test_loiter_holds_with_the_closed_form_wind_offset():
     sim = airborne(SIM_WIND_SPD=4.0, SIM_WIND_DIR=270.0)  # blows towards +east
-    p0 = sim.state.p_ned_m.copy()
+    p0 = sim.state.p_ned_m
     sim.autopilot.set_mode(int(Mode.LOITER), sim.t_s, sim.state)
     run(sim, 30.0)
     # v = 0 needs Kp v_cmd + k w = 0, v_cmd = Kpos e  ->  e = -k w / (Kp Kpos), downwind offset.

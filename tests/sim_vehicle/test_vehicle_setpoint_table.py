@@ -18,7 +18,7 @@ from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
 
 YAW = math.radians(30.0)
-P_AIR = np.array([10.0, -5.0, -20.0])
+P_AIR = (10.0, -5.0, -20.0)
 PRIOR_V = np.array([1.0, 0.0, 0.0])  # velocity target before the setpoint under test
 
 FRAMES = (1, 7, 8, 9, 0, 6, 11)
@@ -56,7 +56,7 @@ def _request(frame: int, mask: int, values: str) -> SetpointRequest:
 
 def _vehicle(mode: Mode, armed: bool, landed: bool):
     ap = Autopilot(ParamStore())
-    ground = VehicleState(p_ned_m=np.zeros(3), yaw_rad=YAW, landed=True)
+    ground = VehicleState(p_ned_m=(0.0, 0.0, 0.0), yaw_rad=YAW, landed=True)
     air = VehicleState(p_ned_m=P_AIR, yaw_rad=YAW, landed=False)
     assert ap.set_mode(int(Mode.GUIDED), 0.0, ground) == 0
     assert ap.arm(True, False, 0.0, ground) == 0
@@ -142,8 +142,8 @@ def test_setpoint_table(mode):
 def test_position_targets_in_offset_and_body_frames():
     for frame, expected in (
         (1, [3.0, 1.0, -4.0]),
-        (7, P_AIR + [3.0, 1.0, -4.0]),
-        (8, P_AIR + [3 * math.cos(YAW) - math.sin(YAW), 3 * math.sin(YAW) + math.cos(YAW), -4.0]),
+        (7, np.add(P_AIR, [3.0, 1.0, -4.0])),
+        (8, np.add(P_AIR, [3 * math.cos(YAW) - math.sin(YAW), 3 * math.sin(YAW) + math.cos(YAW), -4])),
     ):
         sp = decode_setpoint(_request(frame, MASKS["pos"], "ok"), p_ned_m=P_AIR, yaw_rad=YAW)
         assert np.allclose(sp.p_ned_m, expected), frame

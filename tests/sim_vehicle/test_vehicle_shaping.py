@@ -1,13 +1,17 @@
 """SIM_GUID_SHAPE = 1: GUIDED velocity commands shaped as ArduCopter does, checked against the
-real ArduCopter SITL step test (tests/data/arducopter) and against the shaper's own limits."""
+real ArduCopter SITL step test (tests/data/arducopter), against the ground station's separate
+model of the same law (groundstation/control/arducopter.py) and against the shaper's own limits."""
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
 
+from groundstation.control.arducopter import shape_step
 from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import GuidedSetpoint, SetpointKind
+from sim_vehicle.shaping import ShapedVelocity, shape_horizontal
 from sim_vehicle.simulation import PHYSICS_RATE_HZ, Simulation
 
 DATA = Path(__file__).resolve().parent.parent / "data" / "arducopter"
@@ -57,3 +61,31 @@ def test_shaped_step_matches_arducopter_sitl():
     print(f"step 10 m/s vs SITL: shaped {rms:.3f} m/s, unshaped {rms_unshaped:.3f} m/s")
     assert rms < 0.5  # measured 0.43 m/s (unshaped 1.88)
     assert rms < 0.3 * rms_unshaped
+
+
+def test_shaper_is_the_ground_stations_model_of_the_law():
+    """Two implementations of shape_vel_accel_xy (vectors there, components here) agree."""
+    rng = np.random.default_rng(2)
+    for _ in range(5000):
+        vt, at, cmd = (rng.normal(size=2) * rng.choice([0.01, 1.0, 20.0]) for _ in range(3))
+        if rng.random() < 0.05:
+            cmd = vt.copy()  # no error
+        accel, jerk = float(rng.uniform(1, 10)), float(rng.uniform(0.5, 30))
+        dt = float(rng.choice([0.01, 0.1]))
+        want_v, want_a = shape_step(vt, at, cmd, accel, jerk, dt)
+        got = shape_horizontal(ShapedVelocity(tuple(vt), tuple(at)), tuple(cmd), accel, jerk, dt)
+        assert np.allclose(got.v_ne_mps, want_v, rtol=1e-12, atol=1e-12)
+        assert np.allclose(got.a_ne_mps2, want_a, rtol=1e-12, atol=1e-12)
+
+
+def test_shaper_respects_its_limits_and_reaches_the_command():
+    accel, jerk, dt = 5.0, 5.0, 0.01
+    sh, cmd = ShapedVelocity(), (10.0, -4.0)
+    prev_a = (0.0, 0.0)
+    for _ in range(3000):  # 30 s: the linear region's time constant is accel / jerk = 1 s
+        sh = shape_horizontal(sh, cmd, accel, jerk, dt)
+        assert math.hypot(*sh.a_ne_mps2) <= accel * (1 + 1e-12)
+        da = math.hypot(sh.a_ne_mps2[0] - prev_a[0], sh.a_ne_mps2[1] - prev_a[1])
+        assert da <= jerk * dt * (1 + 1e-12)
+        prev_a = sh.a_ne_mps2
+    assert np.allclose(sh.v_ne_mps, cmd, atol=1e-6) and np.allclose(sh.a_ne_mps2, 0.0, atol=1e-6)

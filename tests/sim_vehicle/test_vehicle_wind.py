@@ -88,12 +88,12 @@ def test_dryden_is_reproducible_and_off_at_zero():
 
     assert np.array_equal(run(1), run(1)) and not np.array_equal(run(1), run(2))
     off = DrydenTurbulence(sigma_w_mps=0.0, rng=np.random.default_rng(0))
-    assert np.all(off.sample(1.0, np.zeros(3), np.zeros(3)) == 0.0)
+    assert off.sample(1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) == (0.0, 0.0, 0.0)
 
 
 def test_one_minus_cosine_gust_shape():
     g = GustEvent(start_s=10.0, duration_s=4.0, peak_ned_mps=(2.0, -1.0, 0.0))
-    assert np.all(g.value(9.99) == 0.0) and np.all(g.value(14.01) == 0.0)
+    assert g.value(9.99) == (0.0, 0.0, 0.0) and g.value(14.01) == (0.0, 0.0, 0.0)
     assert np.allclose(g.value(12.0), [2.0, -1.0, 0.0])
     assert np.allclose(g.value(11.0), [1.0, -0.5, 0.0])
     ts = np.linspace(10.0, 14.0, 4001)

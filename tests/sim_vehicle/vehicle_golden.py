@@ -128,11 +128,11 @@ def _vel(vx: float, vy: float, vz: float = 0.0, *, mask: int = VEL, frame: int =
     return SetpointRequest(frame=frame, type_mask=mask, vx_mps=vx, vy_mps=vy, vz_mps=vz, **kw)
 
 
-def paper() -> Flight:
-    """The vehicle's part of `groundstation fly missions/paper.toml`: its parameters, take-off to
-    100 m, a 60 s velocity mission at 10 Hz up to 30 m/s in steady wind and Dryden turbulence,
-    LAND to disarm."""
-    f = Flight(PAPER_PARAMS, seed=1)
+def paper(**params: float) -> Flight:
+    """The vehicle's part of `groundstation fly missions/paper.toml`: its parameters (and any
+    given here), take-off to 100 m, a 60 s velocity mission at 10 Hz up to 30 m/s in steady wind
+    and Dryden turbulence, LAND to disarm."""
+    f = Flight({**PAPER_PARAMS, **params}, seed=1)
     for k in range(14_300):
         if k % 10 == 0:
             f.heartbeat()
