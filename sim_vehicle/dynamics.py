@@ -256,11 +256,3 @@ def advance(
         for name, x in named.items():
             _check_finite3(x, name)
     return VehicleState(p, v, yaw, False, integral, a_cmd, yaw_rate)
-
-
-def steady_velocity_ned_mps(v_cmd_ned_mps: Vec3, wind_ned_mps: Vec3, params: DynamicsParams) -> Vec3:
-    """Closed-form steady velocity without saturation and Ki = 0 (vertical: its own gain)."""
-    c0, c1, c2 = clamp_velocity_command(vec3(v_cmd_ned_mps), params)
-    w0, w1, w2 = vec3(wind_ned_mps)
-    k, g, g_z = params.drag_per_s, params.velocity_gain_per_s, params.vertical_velocity_gain_per_s
-    return (g * c0 + k * w0) / (g + k), (g * c1 + k * w1) / (g + k), (g_z * c2 + k * w2) / (g_z + k)

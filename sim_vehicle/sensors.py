@@ -138,7 +138,12 @@ class GpsSensor:
         p = self.params
         n0, n1, n2, n3, n4, n5 = self._rng.standard_normal(6).tolist()
         (p0, p1, p2), (v0, v1, v2) = p_ned_m, v_ned_mps
-        s_ph, s_pv, s_vh, s_vv = p.pos_sigma_h_m, p.pos_sigma_v_m, p.vel_sigma_h_mps, p.vel_sigma_v_mps
+        s_ph, s_pv, s_vh, s_vv = (
+            p.pos_sigma_h_m,
+            p.pos_sigma_v_m,
+            p.vel_sigma_h_mps,
+            p.vel_sigma_v_mps,
+        )
         return GpsFix(
             t_sample_s=t_s,
             t_available_s=t_s + p.lag_s,

@@ -282,7 +282,9 @@ class Gusts:
         horizon = t_s - 10.0 * max(self.duration_s, 1.0)
         self.events = [e for e in self.events if e.start_s + e.duration_s >= horizon]
 
-    def sample(self, t_s: float, p_ned_m: Vec3 | None = None, v_ned_mps: Vec3 | None = None) -> Vec3:
+    def sample(
+        self, t_s: float, p_ned_m: Vec3 | None = None, v_ned_mps: Vec3 | None = None
+    ) -> Vec3:
         """The sum of the events' ``GustEvent.value`` at t_s, in event order."""
         self._generate_until(t_s)
         g0 = g1 = g2 = 0.0
@@ -316,10 +318,6 @@ class CombinedWind:
         self.steady = steady
         if self.tc_s <= 0.0:
             self._mean_ned_mps = steady.wind_ned_mps
-
-    @property
-    def mean_ned_mps(self) -> Vec3:
-        return self._mean_ned_mps
 
     def sample(self, t_s: float, p_ned_m: Vec3, v_ned_mps: Vec3 | None = None) -> Vec3:
         target = self.steady.wind_ned_mps

@@ -1,4 +1,4 @@
-"""SIM_GPS1_STAMP (issue 12): GPS_RAW_INT stamped on delivery, as ArduPilot does (its time_usec
+"""SIM_GPS1_STAMP: GPS_RAW_INT stamped on delivery, as ArduPilot does (its time_usec
 is AP_GPS's last_fix_time_ms), instead of the fix's sample time."""
 
 from __future__ import annotations

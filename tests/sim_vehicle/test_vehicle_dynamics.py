@@ -114,8 +114,7 @@ def test_bad_inputs_are_rejected_with_names():
     with pytest.raises(ValueError, match=r"expected \(3,\)"):
         step(airborne(), np.zeros(2), np.zeros(3), DynamicsParams(), DT)
     with pytest.raises(ValueError, match="expected 3 finite floats"):  # the new state is not
-        step(airborne(), (1e308, 0.0, 0.0), (0.0, 0.0, 0.0), DynamicsParams(v_xy_max_mps=1e308),
-             DT)
+        step(airborne(), (1e308, 0.0, 0.0), (0.0, 0.0, 0.0), DynamicsParams(v_xy_max_mps=1e308), DT)
     with pytest.raises(ValueError, match="drag_per_s"):
         DynamicsParams(drag_per_s=-1.0)
     with pytest.raises(ValueError, match="angle_max_rad"):
@@ -134,8 +133,12 @@ def test_step_is_pure_and_gives_a_state_of_floats():
 
 def _continuous(params: DynamicsParams, v_cmd, wind):
     """The module docstring's model as an ODE in (p, v, integral), for scipy (no ground)."""
-    kp, ki, kz, kd = (params.velocity_gain_per_s, params.ki_xy_per_s2,
-                      params.vertical_velocity_gain_per_s, params.drag_per_s)
+    kp, ki, kz, kd = (
+        params.velocity_gain_per_s,
+        params.ki_xy_per_s2,
+        params.vertical_velocity_gain_per_s,
+        params.drag_per_s,
+    )
     c, w = np.asarray(v_cmd, float), np.asarray(wind, float)
 
     def f(_t, x):
@@ -155,8 +158,9 @@ def test_step_converges_to_the_dop853_solution_at_first_order(ki):
     v_cmd, wind, v0 = (3.0, -2.0, -0.4), (1.5, 2.5, 0.2), (0.5, 0.0, 0.0)
     t_end = 10.0
     x0 = np.r_[0.0, 0.0, -50.0, v0, 0.0, 0.0]
-    ref = solve_ivp(_continuous(params, v_cmd, wind), (0.0, t_end), x0, method="DOP853",
-                    rtol=1e-11, atol=1e-11).y[:, -1]
+    ref = solve_ivp(
+        _continuous(params, v_cmd, wind), (0.0, t_end), x0, method="DOP853", rtol=1e-11, atol=1e-11
+    ).y[:, -1]
     errors = []
     for dt in (0.01, 0.001):
         s = fly(airborne(v0), v_cmd, wind, params, t_end, dt=dt)

@@ -36,7 +36,9 @@ def test_flight_matches_its_golden_trace(name):
 
 def test_the_comparison_sees_a_slightly_changed_physics():
     """Teeth: the paper flight with 1 % more drag is not its golden trace."""
-    problems, _ = golden.compare(golden.load("paper"), golden.paper(SIM_DRAG_COEF=0.303).recording())
+    problems, _ = golden.compare(
+        golden.load("paper"), golden.paper(SIM_DRAG_COEF=0.303).recording()
+    )
     assert any(p.startswith("rows.v_n_mps") for p in problems), problems
 
 
@@ -50,8 +52,14 @@ def test_golden_flights_cover_the_modes_and_setpoint_kinds():
     assert {1, 2, 3, 4} <= set(guided[:, col["guided_sub"]].astype(int))
     for kind in ("VELOCITY", "POSITION", "POSVEL", "HOLD", "IGNORED"):
         assert any(t.startswith(f"setpoint {kind}") for t in texts), kind
-    for text in ("GCS Failsafe: RTL", "GCS Failsafe: LAND", "GCS Failsafe: disarming on ground",
-                 "GCS Failsafe Cleared", "Landed: disarming", "Auto-disarm: landed"):
+    for text in (
+        "GCS Failsafe: RTL",
+        "GCS Failsafe: LAND",
+        "GCS Failsafe: disarming on ground",
+        "GCS Failsafe Cleared",
+        "Landed: disarming",
+        "Auto-disarm: landed",
+    ):
         assert any(text in t for t in texts), text
     assert np.abs(rows[:, col["wind_e_mps"]]).max() > 1.0
 

@@ -31,7 +31,9 @@ def test_noise_is_white_gaussian_with_documented_sigmas():
     p = GpsParams()  # defaults: 1.0 m horizontal, 1.5 m vertical, 0.1 / 0.15 m/s
     fixes, truth = run(p, 2000.0, tick=0.05)
     dp = np.array([np.subtract(f.p_ned_m, truth[round(f.t_sample_s, 6)].p_ned_m) for _, f in fixes])
-    dv = np.array([np.subtract(f.v_ned_mps, truth[round(f.t_sample_s, 6)].v_ned_mps) for _, f in fixes])
+    dv = np.array(
+        [np.subtract(f.v_ned_mps, truth[round(f.t_sample_s, 6)].v_ned_mps) for _, f in fixes]
+    )
     assert len(fixes) == pytest.approx(5.0 * 2000.0, abs=2)
     assert np.allclose(dp.std(axis=0), [1.0, 1.0, 1.5], rtol=0.05)
     assert np.allclose(dv.std(axis=0), [0.1, 0.1, 0.15], rtol=0.05)

@@ -143,7 +143,12 @@ def test_position_targets_in_offset_and_body_frames():
     for frame, expected in (
         (1, [3.0, 1.0, -4.0]),
         (7, np.add(P_AIR, [3.0, 1.0, -4.0])),
-        (8, np.add(P_AIR, [3 * math.cos(YAW) - math.sin(YAW), 3 * math.sin(YAW) + math.cos(YAW), -4])),
+        (
+            8,
+            np.add(
+                P_AIR, [3 * math.cos(YAW) - math.sin(YAW), 3 * math.sin(YAW) + math.cos(YAW), -4]
+            ),
+        ),
     ):
         sp = decode_setpoint(_request(frame, MASKS["pos"], "ok"), p_ned_m=P_AIR, yaw_rad=YAW)
         assert np.allclose(sp.p_ned_m, expected), frame

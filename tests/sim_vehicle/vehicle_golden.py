@@ -35,16 +35,56 @@ STRIDE = 10  # state rows every 10 ticks (10 Hz, the rate the MAVLink server rea
 RTOL, ATOL = 1e-9, 1e-9  # relative, and absolute in m, m/s, rad (for values near zero)
 
 COLUMNS = (
-    "t_s", "p_n_m", "p_e_m", "p_d_m", "v_n_mps", "v_e_mps", "v_d_mps", "yaw_rad", "landed",
-    "int_n_m", "int_e_m", "int_d_m", "a_cmd_n_mps2", "a_cmd_e_mps2", "a_cmd_d_mps2",
-    "yaw_rate_radps", "roll_rad", "pitch_rad", "wind_n_mps", "wind_e_mps", "wind_d_mps",
-    "mode", "armed", "failsafe_gcs", "guided_sub", "landed_state", "target_mask",
-    "target_p_n_m", "target_p_e_m", "target_p_d_m", "target_v_n_mps", "target_v_e_mps",
-    "target_v_d_mps", "target_yaw_rad", "target_yaw_rate_radps",
-)  # fmt: skip
+    "t_s",
+    "p_n_m",
+    "p_e_m",
+    "p_d_m",
+    "v_n_mps",
+    "v_e_mps",
+    "v_d_mps",
+    "yaw_rad",
+    "landed",
+    "int_n_m",
+    "int_e_m",
+    "int_d_m",
+    "a_cmd_n_mps2",
+    "a_cmd_e_mps2",
+    "a_cmd_d_mps2",
+    "yaw_rate_radps",
+    "roll_rad",
+    "pitch_rad",
+    "wind_n_mps",
+    "wind_e_mps",
+    "wind_d_mps",
+    "mode",
+    "armed",
+    "failsafe_gcs",
+    "guided_sub",
+    "landed_state",
+    "target_mask",
+    "target_p_n_m",
+    "target_p_e_m",
+    "target_p_d_m",
+    "target_v_n_mps",
+    "target_v_e_mps",
+    "target_v_d_mps",
+    "target_yaw_rad",
+    "target_yaw_rate_radps",
+)
 DISCRETE = ("landed", "mode", "armed", "failsafe_gcs", "guided_sub", "landed_state", "target_mask")
-FIX_COLUMNS = ("tick", "t_sample_s", "t_available_s", "p_n_m", "p_e_m", "p_d_m",
-               "v_n_mps", "v_e_mps", "v_d_mps", "fix_type", "num_sats")  # fmt: skip
+FIX_COLUMNS = (
+    "tick",
+    "t_sample_s",
+    "t_available_s",
+    "p_n_m",
+    "p_e_m",
+    "p_d_m",
+    "v_n_mps",
+    "v_e_mps",
+    "v_d_mps",
+    "fix_type",
+    "num_sats",
+)
 SUBS = ("idle", "takeoff", "velocity", "position", "posvel")
 
 VEL, VEL_YAW, VEL_YAW_RATE, POS, POSVEL = 3527, 2503, 1479, 0xDF8, 0xDC0
@@ -90,8 +130,17 @@ class Flight:
         sim.tick()
         k = sim.tick_count
         for f in sim.new_fixes:
-            self.fixes.append([k, f.t_sample_s, f.t_available_s, *np.asarray(f.p_ned_m, float),
-                               *np.asarray(f.v_ned_mps, float), f.fix_type, f.num_sats])  # fmt: skip
+            self.fixes.append(
+                [
+                    k,
+                    f.t_sample_s,
+                    f.t_available_s,
+                    *np.asarray(f.p_ned_m, float),
+                    *np.asarray(f.v_ned_mps, float),
+                    f.fix_type,
+                    f.num_sats,
+                ]
+            )
         for t in sim.autopilot.drain_texts():
             self._event(f"text {t.severity} {t.text}")
         if k % STRIDE == 0:
@@ -103,15 +152,33 @@ class Flight:
         if te is None:
             target = [-1.0] + [0.0] * 8
         else:
-            target = [te.type_mask, *np.asarray(te.p_ned_m, float),
-                      *np.asarray(te.v_ned_mps, float), te.yaw_rad, te.yaw_rate_radps]  # fmt: skip
+            target = [
+                te.type_mask,
+                *np.asarray(te.p_ned_m, float),
+                *np.asarray(te.v_ned_mps, float),
+                te.yaw_rad,
+                te.yaw_rate_radps,
+            ]
         roll, pitch, _ = st.attitude_rad()
-        return [sim.t_s, *np.asarray(st.p_ned_m, float), *np.asarray(st.v_ned_mps, float),
-                st.yaw_rad, float(st.landed), *np.asarray(st.v_err_int_ned_m, float),
-                *np.asarray(st.a_cmd_ned_mps2, float), st.yaw_rate_radps, roll, pitch,
-                *np.asarray(sim.wind_ned_mps, float), float(int(ap.mode)), float(ap.armed),
-                float(ap.failsafe_gcs), float(SUBS.index(ap.guided_sub.value)),
-                float(ap.landed_state(st)), *target]  # fmt: skip
+        return [
+            sim.t_s,
+            *np.asarray(st.p_ned_m, float),
+            *np.asarray(st.v_ned_mps, float),
+            st.yaw_rad,
+            float(st.landed),
+            *np.asarray(st.v_err_int_ned_m, float),
+            *np.asarray(st.a_cmd_ned_mps2, float),
+            st.yaw_rate_radps,
+            roll,
+            pitch,
+            *np.asarray(sim.wind_ned_mps, float),
+            float(int(ap.mode)),
+            float(ap.armed),
+            float(ap.failsafe_gcs),
+            float(SUBS.index(ap.guided_sub.value)),
+            float(ap.landed_state(st)),
+            *target,
+        ]
 
     def recording(self) -> dict[str, np.ndarray]:
         return {
@@ -156,11 +223,21 @@ def guided() -> Flight:
     timeout, ArduCopter's command shaping, the I gain with a saturating tilt limit; gusty,
     turbulent wind; a 10 Hz GPS with lag and dropouts; LAND to disarm."""
     f = Flight(
-        {"SIM_WIND_SPD": 4.0, "SIM_WIND_DIR": 45.0, "SIM_WIND_TURB": 0.8, "SIM_GUST_RATE": 0.2,
-         "SIM_GUST_AMP": 3.0, "SIM_GUST_DUR": 1.5, "SIM_GPS1_HZ": 10, "SIM_GPS1_LAG_MS": 150,
-         "SIM_GPS1_DROP_P": 0.05, "FS_GCS_ENABLE": 0},
-        seed=7, yaw_rad=0.3,
-    )  # fmt: skip
+        {
+            "SIM_WIND_SPD": 4.0,
+            "SIM_WIND_DIR": 45.0,
+            "SIM_WIND_TURB": 0.8,
+            "SIM_GUST_RATE": 0.2,
+            "SIM_GUST_AMP": 3.0,
+            "SIM_GUST_DUR": 1.5,
+            "SIM_GPS1_HZ": 10,
+            "SIM_GPS1_LAG_MS": 150,
+            "SIM_GPS1_DROP_P": 0.05,
+            "FS_GCS_ENABLE": 0,
+        },
+        seed=7,
+        yaw_rad=0.3,
+    )
     nan = math.nan
     script: dict[int, Callable[[], None]] = {
         100: lambda: f.call("set_mode", int(Mode.GUIDED)),
@@ -193,8 +270,18 @@ def guided() -> Flight:
                 f.setpoint(_vel(3.0, 0.0, 0.3, mask=VEL_YAW_RATE, frame=8, yaw_rate_radps=0.5))
             elif 6200 <= k < 7000:
                 x = 0.02 * (k - 6200)
-                f.setpoint(SetpointRequest(frame=1, type_mask=POSVEL, x_m=x, y_m=-5.0, z_m=-18.0,
-                                           vx_mps=2.0, vy_mps=0.0, vz_mps=0.0))  # fmt: skip
+                f.setpoint(
+                    SetpointRequest(
+                        frame=1,
+                        type_mask=POSVEL,
+                        x_m=x,
+                        y_m=-5.0,
+                        z_m=-18.0,
+                        vx_mps=2.0,
+                        vy_mps=0.0,
+                        vz_mps=0.0,
+                    )
+                )
             elif 7500 <= k < 8500:
                 f.setpoint(_vel(6.0 if (k // 200) % 2 else -6.0, 3.0))
             elif 8500 <= k < 9500:
@@ -209,11 +296,19 @@ def modes_failsafes() -> Flight:
     (FS_GCS_ENABLE 5) and its disarm on the ground; steady wind changing with a lag, a GPS
     outage and a rate change mid-flight."""
     f = Flight(
-        {"FS_GCS_ENABLE": 1, "RTL_ALT_M": 15.0, "SIM_WIND_SPD": 2.0, "SIM_WIND_DIR": 200.0,
-         "SIM_WIND_TC": 2.0, "SIM_GPS1_OUT_T": 30.0, "SIM_GPS1_OUT_S": 3.0,
-         "WPNAV_SPEED": 500.0, "DISARM_DELAY": 2},
+        {
+            "FS_GCS_ENABLE": 1,
+            "RTL_ALT_M": 15.0,
+            "SIM_WIND_SPD": 2.0,
+            "SIM_WIND_DIR": 200.0,
+            "SIM_WIND_TC": 2.0,
+            "SIM_GPS1_OUT_T": 30.0,
+            "SIM_GPS1_OUT_S": 3.0,
+            "WPNAV_SPEED": 500.0,
+            "DISARM_DELAY": 2,
+        },
         seed=3,
-    )  # fmt: skip
+    )
     gaps = [(10_500, 13_000), (20_000, 24_000), (25_500, 27_000)]
     script: dict[int, Callable[[], None]] = {
         50: lambda: f.call("arm", True, False),  # STABILIZE, on the ground: auto-disarm after 2 s
@@ -276,9 +371,16 @@ PARAM_CHOICES = {
     "SIM_VEL_MAX": (40.0, 12.0),
     "SIM_DRAG_COEF": (0.3, 0.0),
 }
-MID_FLIGHT = {"SIM_WIND_SPD": (1.0, 6.0), "WPNAV_ACCEL": (300.0, 800.0), "SIM_GPS1_HZ": (5, 8),
-              "SIM_WIND_DIR": (90.0, 300.0), "SIM_GUID_SHAPE": (0, 1), "PSC_VELXY_P": (1.5, 2.5),
-              "SIM_WIND_TURB": (0.0, 1.0), "GUID_TIMEOUT": (0.5, 3.0)}  # fmt: skip
+MID_FLIGHT = {
+    "SIM_WIND_SPD": (1.0, 6.0),
+    "WPNAV_ACCEL": (300.0, 800.0),
+    "SIM_GPS1_HZ": (5, 8),
+    "SIM_WIND_DIR": (90.0, 300.0),
+    "SIM_GUID_SHAPE": (0, 1),
+    "PSC_VELXY_P": (1.5, 2.5),
+    "SIM_WIND_TURB": (0.0, 1.0),
+    "GUID_TIMEOUT": (0.5, 3.0),
+}
 MASKS = (VEL, VEL_YAW, VEL_YAW_RATE, POS, POSVEL, 0xFFF, 0xC3F)
 MODES = (Mode.GUIDED, Mode.LOITER, Mode.LAND, Mode.RTL, Mode.BRAKE, Mode.STABILIZE, 3)
 
@@ -403,12 +505,16 @@ def main(argv: list[str]) -> int:
         if write:
             DATA_DIR.mkdir(parents=True, exist_ok=True)
             np.savez_compressed(path_of(name), **rec)
-            print(f"{name}: wrote {path_of(name)} ({len(rec['rows'])} rows, "
-                  f"{len(rec['fixes'])} fixes, {len(rec['event_ticks'])} events)")  # fmt: skip
+            print(
+                f"{name}: wrote {path_of(name)} ({len(rec['rows'])} rows, "
+                f"{len(rec['fixes'])} fixes, {len(rec['event_ticks'])} events)"
+            )
             continue
         problems, worst = compare(load(name), rec)
-        print(f"{name}: {'OK' if not problems else 'DIFFERS'}, largest deviation {worst:.3g} "
-              f"(relative, ATOL {ATOL:g} for values near 0)")  # fmt: skip
+        print(
+            f"{name}: {'OK' if not problems else 'DIFFERS'}, largest deviation {worst:.3g} "
+            f"(relative, ATOL {ATOL:g} for values near 0)"
+        )
         for p in problems[:10]:
             print(f"  {p}")
         status |= bool(problems)
