@@ -75,7 +75,9 @@ class Simulation:
         rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
         self.autopilot = Autopilot(params)
         self.state = VehicleState.on_ground(yaw_rad=yaw_rad)
-        self._shaped = ShapedVelocity()  # SIM_GUID_SHAPE: ArduCopter's shaped target velocity
+        # SIM_GUID_SHAPE: ArduCopter's shaped target velocity (None: at rest at _shape_from's)
+        self._shaped: ShapedVelocity | None = ShapedVelocity()
+        self._shape_from = self.state
         self.tick_count = 0
         self.wind = CombinedWind(
             steady=steady_wind_from(params),
@@ -143,10 +145,13 @@ class Simulation:
         """SIM_GUID_SHAPE = 1: the horizontal command through ArduCopter's shaper; the velocity
         loop is given target + acceleration / Kp, so that Kp (cmd - v) = a_t + Kp (v_t - v)."""
         if not self._shape_on or state.landed or not motors_on:
-            self._shaped = ShapedVelocity(state.v_ned_mps[:2], (0.0, 0.0))
+            self._shaped, self._shape_from = None, state  # it restarts from this velocity, at rest
             return v_cmd
+        sh = self._shaped
+        if sh is None:
+            sh = ShapedVelocity(self._shape_from.v_ned_mps[:2], (0.0, 0.0))
         sh = self._shaped = shape_horizontal(
-            self._shaped, v_cmd[:2], self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
+            sh, v_cmd[:2], self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
         )
         kp = max(self.dyn_params.velocity_gain_per_s, 1e-6)
         (vt0, vt1), (at0, at1) = sh
