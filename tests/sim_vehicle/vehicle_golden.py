@@ -72,19 +72,7 @@ COLUMNS = (
     "target_yaw_rate_radps",
 )
 DISCRETE = ("landed", "mode", "armed", "failsafe_gcs", "guided_sub", "landed_state", "target_mask")
-FIX_COLUMNS = (
-    "tick",
-    "t_sample_s",
-    "t_available_s",
-    "p_n_m",
-    "p_e_m",
-    "p_d_m",
-    "v_n_mps",
-    "v_e_mps",
-    "v_d_mps",
-    "fix_type",
-    "num_sats",
-)
+FIX_COLUMNS = ("tick", "t_sample_s", "t_available_s", *COLUMNS[1:7], "fix_type", "num_sats")
 SUBS = ("idle", "takeoff", "velocity", "position", "posvel")
 
 VEL, VEL_YAW, VEL_YAW_RATE, POS, POSVEL = 3527, 2503, 1479, 0xDF8, 0xDC0
