@@ -16,7 +16,7 @@ from .control.arducopter import FITTED_DELAY_S, FITTED_LAG_S
 from .control.arducopter import mpc_overrides as arducopter_mpc_overrides
 from .control.mpc import MpcConfig, MpcController, SolveStatus
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
-from .flight import ControlOutput, StateEstimate
+from .flight import Controller, ControlOutput, StateEstimate
 from .frames import LocalFrame
 from .link import codec
 
@@ -58,7 +58,7 @@ class GpsPassthrough:
         )
 
 
-class ProportionalTracker:
+class ProportionalTracker(Controller):
     """Velocity feed-forward plus proportional position feedback: v = v_ref + kp (p_ref - p)."""
 
     def __init__(self, reference, *, kp_per_s: float):
@@ -130,7 +130,7 @@ class EkfEstimator:
         )
 
 
-class MpcTracker:
+class MpcTracker(Controller):
     """The tracking MPC (``control.MpcController``) on the reference, fed by the estimate.
 
     ``config.model == "paper"``: the paper's MPC, state ``[q; v_prev]`` (eq. 12), q from the

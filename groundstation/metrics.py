@@ -10,6 +10,8 @@ Frames: mission NED, horizontal ``[north, east]`` metres; times on the vehicle c
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import secrecy
@@ -124,3 +126,155 @@ def planned_secrecy_bps_hz(*, position_ne_m, power_w, radio, scene, altitude_m) 
         relay_limited=True,
         **_link_budget(radio, scene, altitude_m),
     )
+
+
+# ------------------------------------------------------------------------------ a flight's figures
+@dataclass(frozen=True, kw_only=True)
+class FlightSeries:
+    """What a flight's figures are computed from, as the recording stores it (times on the vehicle
+    clock rounded to integer nanoseconds): from the loop's records live, from the recording on
+    replay (``telemetry.replay``). One row per control tick for the ``tick_*`` arrays."""
+
+    tick_t_s: np.ndarray  # (K,)
+    tick_wall_s: np.ndarray  # (K,) the loop's wall clock at each tick
+    in_mission: np.ndarray  # (K,) bool
+    truth_ne_m: np.ndarray  # (K, 2) NaN where unknown
+    reference_ne_m: np.ndarray  # (K, 2)
+    estimate_ne_m: np.ndarray  # (K, 2) NaN where none
+    covariance_ne_m2: np.ndarray | None  # (K, 3) [P_nn, P_ne, P_ee], NaN rows where none
+    t0_s: float  # mission start (NaN if it never started)
+    track_t_s: np.ndarray  # (N,) the true track (SIM_STATE), the whole flight
+    track_ne_m: np.ndarray  # (N, 2)
+    plan_t_s: np.ndarray  # (M,) slot times from the mission start
+    plan_ne_m: np.ndarray  # (M, 2) the plan flown (replans spliced in)
+    plan_power_w: np.ndarray  # (M,)
+    telemetry_age_s: np.ndarray  # (J,) vehicle time from each position's stamp to its arrival
+
+
+def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
+    """The tracking, estimation and secrecy figures of summary.json.
+
+    Tracking over the mission's ticks (all ticks if none is in the mission): true vs reference
+    position; the estimate vs the truth (``estimate_rmse_m``); with a covariance also
+    ``ekf_rmse_m`` and the mean 2-D position NEES over the ticks where it is defined (NaN
+    otherwise); planned and flown average secrecy (bps/Hz, flown on the true track from the
+    mission start on); the telemetry age's median and 99th percentile (s).
+    """
+    in_mission = np.asarray(s.in_mission, bool)
+    sel = in_mission if np.any(in_mission) else np.ones(len(in_mission), bool)
+    truth, ref, est = s.truth_ne_m[sel], s.reference_ne_m[sel], s.estimate_ne_m[sel]
+    ekf_rmse = ekf_nees = float("nan")
+    if s.covariance_ne_m2 is not None:
+        nees = position_nees(est - truth, s.covariance_ne_m2[sel])
+        ok = np.isfinite(nees)
+        if np.any(ok):
+            ekf_rmse = tracking_rmse_m(est[ok], truth[ok])
+            ekf_nees = float(np.mean(nees[ok]))
+    flown = float("nan")
+    if np.isfinite(s.t0_s):
+        after = s.track_t_s >= s.t0_s
+        if np.sum(after) > 1:
+            flown = flown_secrecy_bps_hz(
+                truth_t_s=s.track_t_s[after],
+                truth_ne_m=s.track_ne_m[after],
+                slot_t_s=s.t0_s + s.plan_t_s,
+                power_w=s.plan_power_w,
+                radio=radio,
+                scene=scene,
+                altitude_m=altitude_m,
+            )
+    planned = planned_secrecy_bps_hz(
+        position_ne_m=s.plan_ne_m,
+        power_w=s.plan_power_w,
+        radio=radio,
+        scene=scene,
+        altitude_m=altitude_m,
+    )
+    age = s.telemetry_age_s[np.isfinite(s.telemetry_age_s)]
+    return {
+        "tracking_rmse_m": tracking_rmse_m(truth, ref),
+        "tracking_mse_m2": tracking_mse_m2(truth, ref),
+        "estimate_rmse_m": tracking_rmse_m(est, truth),
+        "ekf_rmse_m": ekf_rmse,
+        "ekf_nees_mean": ekf_nees,
+        "avg_secrecy_planned_bps_hz": planned,
+        "avg_secrecy_flown_bps_hz": flown,
+        "mission_start_sim_s": float(s.t0_s) if np.isfinite(s.t0_s) else None,
+        "mission_ticks": int(np.sum(in_mission)),
+        "setpoints_sent": len(in_mission),
+        "telemetry_age_median_s": float(np.median(age)) if len(age) else float("nan"),
+        "telemetry_age_p99_s": float(np.quantile(age, 0.99)) if len(age) else float("nan"),
+    }
+
+
+def _rounded(x, nd: int):
+    return None if x is None else (x if not np.isfinite(x) else round(float(x), nd))
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightOutcome:
+    """How the flight ended, as the loop and the recording sink saw it."""
+
+    status: str
+    reason: str
+    wall_s: float
+    sim_s: float  # vehicle time from the first message heard to the end
+    sink_cost_s: float  # wall time spent recording, all of the flight
+    sink_loop_cost_s: float  # ... from the first control tick to the last
+
+
+def timing_figures(tick_t_s, tick_wall_s, outcome: FlightOutcome | None) -> dict:
+    """The loop's pace (wall and vehicle seconds of its ticks, the tick period's median and 99th
+    percentile) and, with the outcome, the flight's and the recording's own cost."""
+    wall = np.asarray(tick_wall_s, float)
+    t = np.asarray(tick_t_s, float)
+    loop_wall = float(wall[-1] - wall[0]) if len(wall) > 1 else float("nan")
+    loop_sim = float(t[-1] - t[0]) if len(t) > 1 else float("nan")
+    period = np.diff(wall)
+    out = {
+        "loop_wall_s": _rounded(loop_wall, 6),
+        "loop_sim_s": _rounded(loop_sim, 6),
+        "loop_period_median_ms": _rounded(float(np.median(period)) * 1e3, 6)
+        if len(period)
+        else None,
+        "loop_period_p99_ms": _rounded(float(np.quantile(period, 0.99)) * 1e3, 6)
+        if len(period)
+        else None,
+        "recording_complete": outcome is not None,
+    }
+    if outcome is None:
+        return out
+    o = outcome
+    out.update(
+        {
+            "status": o.status,
+            "reason": o.reason,
+            "wall_s": _rounded(o.wall_s, 3),
+            "sim_s": _rounded(o.sim_s, 3),
+            "speedup": round(o.sim_s / o.wall_s, 2) if o.wall_s > 0 else None,
+            "recording_cost_s": _rounded(o.sink_cost_s, 6),
+            "recording_cost_fraction": _rounded(o.sink_cost_s / o.wall_s, 6)
+            if o.wall_s > 0
+            else None,
+            "recording_loop_cost_fraction": _rounded(o.sink_loop_cost_s / loop_wall, 6)
+            if loop_wall > 0
+            else None,
+        }
+    )
+    return out
+
+
+def link_figures(*, received: int, sent: int, lost: int, by_type: dict, span_s: float) -> dict:
+    """The link's counters, its loss ratio and each message type's rate over ``span_s`` of
+    vehicle time."""
+    ok = bool(span_s) and np.isfinite(span_s) and span_s > 0
+    return {
+        "telemetry_received": received,
+        "link_sent": sent,
+        "link_lost": lost,
+        "link_loss_ratio": (lost / (received + lost)) if received + lost else 0.0,
+        "received_by_type": dict(sorted(by_type.items())),
+        "link_rate_hz_by_type": {
+            k: (round(v / span_s, 3) if ok else None) for k, v in sorted(by_type.items())
+        },
+    }

@@ -1,5 +1,6 @@
 """The fly command's wiring: which estimator, controller and sink a mission names; the vehicle
-child process; signals; which outcomes land the vehicle. The one place that knows every part.
+child process, the link, the session; signals; which outcomes land the vehicle. The one place
+that knows every part (``build_flight`` puts them together).
 
 Registries are keyed by the mission's names (``estimation.method``, ``control.controller``) so a
 new implementation is one entry here, nothing in the loop.
@@ -9,26 +10,21 @@ from __future__ import annotations
 
 import contextlib
 import math
+import shutil
 import signal
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 
-from .adapters import (
-    EkfEstimator,
-    GpsPassthrough,
-    MpcTracker,
-    ProportionalTracker,
-    ekf_config_for,
-    mpc_config_for,
-)
 from .flight import (
     Controller,
     Estimator,
     FlightAborted,
     FlightConfig,
+    FlightLog,
     FlightStatus,
     Pacing,
     Session,
@@ -36,6 +32,7 @@ from .flight import (
     land_now,
     restore_params,
 )
+from .flight.records import FlightRecords, RecordingPair
 from .frames import LocalFrame
 from .mission import Mission
 from .vehicle_child import (  # noqa: F401 - where they were
@@ -47,21 +44,40 @@ from .vehicle_child import (  # noqa: F401 - where they were
 
 Say = Callable[[str], None]
 
+# The registries import their parts when they build them: the child vehicle starts (and boots
+# meanwhile) before the numerical cores are imported (scipy, osqp: seconds on a loaded machine).
+
+
+def _ekf(m: Mission, frame: LocalFrame) -> Estimator:
+    from .adapters import EkfEstimator, ekf_config_for
+
+    return EkfEstimator(frame, ekf_config_for(m))
+
+
+def _raw_gps(m: Mission, frame: LocalFrame) -> Estimator:
+    from .adapters import GpsPassthrough
+
+    return GpsPassthrough()
+
+
+def _mpc(m: Mission, reference, pacing: Pacing) -> Controller:
+    from .adapters import MpcTracker, mpc_config_for
+
+    config = mpc_config_for(m, deterministic=pacing is Pacing.LOCKSTEP)
+    return MpcTracker(reference, config, offset_free=m.control.offset_free)
+
+
+def _pid(m: Mission, reference, pacing: Pacing) -> Controller:
+    from .adapters import ProportionalTracker
+
+    return ProportionalTracker(reference, kp_per_s=m.control.kp_per_s)
+
+
 # estimation.method -> (mission, frame) -> Estimator
-ESTIMATORS: dict[str, Callable[[Mission, LocalFrame], Estimator]] = {
-    "ekf": lambda m, frame: EkfEstimator(frame, ekf_config_for(m)),
-    "raw": lambda m, frame: GpsPassthrough(),
-}
+ESTIMATORS: dict[str, Callable[[Mission, LocalFrame], Estimator]] = {"ekf": _ekf, "raw": _raw_gps}
 
 # control.controller -> (mission, reference, pacing) -> Controller
-CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {
-    "mpc": lambda m, ref, pacing: MpcTracker(
-        ref,
-        mpc_config_for(m, deterministic=pacing is Pacing.LOCKSTEP),
-        offset_free=m.control.offset_free,
-    ),
-    "pid": lambda m, ref, pacing: ProportionalTracker(ref, kp_per_s=m.control.kp_per_s),
-}
+CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {"mpc": _mpc, "pid": _pid}
 
 
 def replanner_for(m: Mission, plan, controller: Controller, session: Session, pacing: Pacing):
@@ -72,8 +88,6 @@ def replanner_for(m: Mission, plan, controller: Controller, session: Session, pa
     from .flight.replanning import Replanner
     from .planning import problem_from_mission
 
-    sink = session.sink
-    on_plan = getattr(sink, "on_plan", None)
 
     def event(text: str) -> None:
         session.event(text)
@@ -90,7 +104,7 @@ def replanner_for(m: Mission, plan, controller: Controller, session: Session, pa
         period_s=m.planner.replan_period_s,
         wait=pacing is Pacing.LOCKSTEP,
         event=event,
-        on_plan=None if on_plan is None else (lambda j, q, w: on_plan(session.t_s, j, q, w)),
+        on_plan=lambda j, q, w: session.sink.on_plan(session.t_s, j, q, w),
         clock=time.perf_counter,
         catch_up_accel_mps2=max(m.vehicle.accel_max_mps2, TILT_ACCEL_MPS2),
     )
@@ -237,3 +251,156 @@ def fly_session(
                 with contextlib.suppress(Exception):
                     session.event(f"abort: {status.value}: {reason}")
     return Outcome(status, reason, clock() - wall0)
+
+
+def new_run_dir(log_dir: Path, name: str) -> Path:
+    """``log_dir/<name>-<UTC timestamp>``, created exclusively: an existing run is never touched."""
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+    log_dir.mkdir(parents=True, exist_ok=True)
+    for i in range(1000):
+        d = log_dir / (f"{name}-{stamp}" if i == 0 else f"{name}-{stamp}-{i}")
+        try:
+            d.mkdir()
+            return d
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"{log_dir}: cannot create a fresh run directory for {name}")
+
+
+def mission_frame(m: Mission) -> LocalFrame:
+    o = m.origin
+    return LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
+
+
+@dataclass
+class Child:
+    """The child vehicle and what it was started with: the run directory (removed unless the
+    flight starts: ``flying``), the UDP socket the link adopts (so none of its messages is lost)."""
+
+    run_dir: Path
+    sock: object = None  # socket.socket
+    vehicle: VehicleProcess | None = None
+    flying: bool = False
+
+
+def start_child(
+    boot: contextlib.ExitStack,
+    m: Mission,
+    *,
+    log_dir: Path,
+    pacing: str,
+    speedup: float,
+    key_file: tuple[Path | None, Callable[[], None]],
+) -> Child:
+    """The child vehicle, started before the plan is computed (it boots meanwhile and waits at
+    t = 0 for its first SIM_STEP; in real time it idles on the ground). ``boot`` undoes all of
+    it, the run directory included, unless the flight starts; ``key_file``: the signing key
+    file the child reads and what removes it once the child has exited."""
+    from .link.udp import reserve_udp_port
+
+    child = Child(new_run_dir(log_dir, m.name))
+    boot.callback(lambda: child.flying or shutil.rmtree(child.run_dir, ignore_errors=True))
+    child.sock = reserve_udp_port()
+    boot.callback(child.sock.close)
+    path, remove_key_file = key_file
+    boot.callback(remove_key_file)  # once the child has exited (unwound after it)
+    run_dir = child.run_dir
+    child.vehicle = VehicleProcess(
+        m, mission_frame(m), port=child.sock.getsockname()[1], pacing=pacing, speedup=speedup,
+        log_path=run_dir / "vehicle.log", signing_key_file=path,
+    )  # fmt: skip
+    boot.push(child.vehicle)  # reaped on exit: registered before it starts, never unreaped
+    child.vehicle.start()
+    return child
+
+
+@dataclass
+class Flight:
+    """One flight's parts (``build_flight``) and, once flown, its outcome."""
+
+    mission: Mission
+    plan: object  # commands.fly.Plan: time_s, position_m, power_w, avg_secrecy_bps_hz, method
+    cfg: FlightConfig
+    session: Session
+    controller: Controller
+    link: object  # link.mavlink_link.MavlinkLink
+    recording: object  # the Sink with log_scene() and close() (SINKS)
+    records: FlightRecords
+    run_dir: Path
+    n_ticks: int
+    vehicle: VehicleProcess | None
+    replanner: object | None = None
+    outcome: Outcome = field(
+        default_factory=lambda: Outcome(
+            FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0
+        )
+    )
+    latency_hold: str = "off"  # cpu_latency.hold: "held", "off" or "unavailable: ..."
+
+    @property
+    def vehicle_exit_code(self) -> int | None:
+        return None if self.vehicle is None else self.vehicle.exit_code
+
+    def reference_state(self, k: int):
+        """[p_n, p_e, v_n, v_e] of the controller's reference at tick k (held at the end); a
+        replan splices a new reference in (flight.replanning)."""
+        import numpy as np
+
+        ref = self.controller.reference
+        i = min(k, ref.n_samples - 1)
+        return np.concatenate([ref.p_m[i], ref.v_mps[i]])
+
+
+def build_flight(
+    stack: contextlib.ExitStack,
+    m: Mission,
+    plan,
+    *,
+    pacing: Pacing,
+    speedup: float,
+    connect: str | None,
+    child: Child | None,
+    signing_key: bytes | None,
+    timestamp_file: Path | None,
+    log_dir: Path,
+    viewer: bool,
+    say: Say,
+) -> Flight:
+    """Every part of a flight: estimator, controller, link (closed by ``stack``), recording,
+    session, replanner. Raises ValueError (a core's own check of the mission) or
+    ``link.mavlink_link.LinkError`` (an OSError) in one line."""
+    from .control.reference import resample_plan
+    from .link.mavlink_link import MavlinkLink
+
+    frame = mission_frame(m)
+    c = m.control
+    reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
+    cfg = flight_config(m, pacing, speedup, remote=connect is not None)
+    estimator = ESTIMATORS[m.estimation.method](m, frame)
+    controller = CONTROLLERS[c.controller](m, reference, pacing)
+    if child is None:
+        run_dir, vehicle, address, sock = new_run_dir(log_dir, m.name), None, connect, None
+    else:
+        run_dir, vehicle, sock = child.run_dir, child.vehicle, child.sock
+        address = f"udpin:127.0.0.1:{sock.getsockname()[1]}"
+    link = MavlinkLink(
+        address, signing_key=signing_key, udp_socket=sock, timestamp_file=timestamp_file
+    )
+    stack.callback(link.close)  # before the child is reaped (unwound first)
+    if child is not None:
+        child.flying = True  # the run directory is the flight's from now on
+    recording = SINKS["rerun"](
+        run_dir / "recording.rrd", f"{m.name} {run_dir.name}", viewer=viewer, say=say
+    )
+    records = FlightRecords(plan.time_s, plan.position_m, plan.power_w)
+    session = Session(
+        link, cfg, frame, RecordingPair(recording, records), estimator, FlightLog(),
+        clock=time.monotonic,
+    )  # fmt: skip
+    flight = Flight(
+        mission=m, plan=plan, cfg=cfg, session=session, controller=controller, link=link,
+        recording=recording, records=records, run_dir=run_dir,
+        n_ticks=round(m.mission.duration_s / c.dt_s), vehicle=vehicle,
+    )  # fmt: skip
+    flight.replanner = replanner_for(m, plan, controller, session, pacing)
+    return flight

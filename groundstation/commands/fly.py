@@ -11,11 +11,9 @@ import contextlib
 import gc
 import json
 import os
-import shutil
 import sys
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,7 +26,7 @@ from .signing import add_signing_arguments, child_key_file, link_facts, signing_
 if TYPE_CHECKING:
     import numpy as np
 
-    from ..flight import FlightConfig, FlightLog
+    from ..wiring import Flight
 
 PACING_NAMES = ("lockstep", "realtime", "speedup")  # flight.Pacing's values (tests/test_cli.py)
 
@@ -95,7 +93,16 @@ class Plan:
     method: str
 
 
-def _plan(mission: Mission, plan_path: Path | None) -> Plan:
+def _plan(mission: Mission, plan_path: Path | None, say) -> Plan:
+    """The plan file's, or one computed now; says which (and how long the planning took)."""
+    t_plan = time.monotonic()
+    plan = _read_or_compute_plan(mission, plan_path)
+    say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
+        f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
+    return plan
+
+
+def _read_or_compute_plan(mission: Mission, plan_path: Path | None) -> Plan:
     if plan_path is not None:
         try:
             d = json.loads(plan_path.read_text())
@@ -169,28 +176,6 @@ def _check_plan_within_limits(mission: Mission, plan: Plan, plan_path: Path) -> 
         )
 
 
-def _ref_state(reference, k: int):
-    """[p_n, p_e, v_n, v_e] of the reference at tick k (held at the end)."""
-    import numpy as np
-
-    i = min(k, reference.n_samples - 1)
-    return np.concatenate([reference.p_m[i], reference.v_mps[i]])
-
-
-def new_run_dir(log_dir: Path, name: str) -> Path:
-    """``log_dir/<name>-<UTC timestamp>``, created exclusively: an existing run is never touched."""
-    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    log_dir.mkdir(parents=True, exist_ok=True)
-    for i in range(1000):
-        d = log_dir / (f"{name}-{stamp}" if i == 0 else f"{name}-{stamp}-{i}")
-        try:
-            d.mkdir()
-            return d
-        except FileExistsError:
-            continue
-    raise FileExistsError(f"{log_dir}: cannot create a fresh run directory for {name}")
-
-
 def _write_json_atomic(path: Path, data: dict) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(data, indent=2, allow_nan=True) + "\n")
@@ -228,39 +213,6 @@ def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
     )  # fmt: skip
 
 
-def _start_child(
-    boot: contextlib.ExitStack,
-    args,
-    mission: Mission,
-    pacing: str,
-    speedup: float,
-    key: bytes | None,
-):
-    """The child vehicle, started before the plan is computed (it boots meanwhile and waits at
-    t = 0 for its first SIM_STEP; in real time it idles on the ground): its run directory, its
-    UDP port (a socket the link adopts later, so none of its messages is lost) and its key
-    file. ``boot`` undoes all of it, the run directory included, unless the flight starts."""
-    from ..frames import LocalFrame
-    from ..link.udp import reserve_udp_port
-    from ..vehicle_child import VehicleProcess
-
-    run_dir = new_run_dir(args.log_dir, mission.name)
-    flying = [False]  # set once the flight owns the run directory
-    boot.callback(lambda: flying[0] or shutil.rmtree(run_dir, ignore_errors=True))
-    sock = reserve_udp_port()
-    boot.callback(sock.close)
-    key_file, remove_key_file = child_key_file(args, key)
-    boot.callback(remove_key_file)  # once the child has exited (unwound after it)
-    o = mission.origin
-    frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-    vehicle = VehicleProcess(mission, frame, port=sock.getsockname()[1], pacing=pacing,
-                             speedup=speedup, log_path=run_dir / "vehicle.log",
-                             signing_key_file=key_file)  # fmt: skip
-    boot.push(vehicle)  # reaped on exit: registered before it starts, so no start goes unreaped
-    vehicle.start()
-    return run_dir, sock, vehicle, flying
-
-
 def run(args: argparse.Namespace) -> int:
     say = (lambda _msg: None) if args.quiet else (lambda msg: print(msg, flush=True))
     try:
@@ -276,122 +228,90 @@ def run(args: argparse.Namespace) -> int:
     # one) with the child's exit code and the flight's outcome (replay reproduces every key of
     # summary.json from it).
     with contextlib.ExitStack() as recording, contextlib.ExitStack() as stack:
-        child = None if args.connect else _start_child(stack, args, mission, pacing, speedup, key)
+        child = None
+        if not args.connect:
+            from ..wiring import start_child
+
+            child = start_child(stack, mission, log_dir=args.log_dir, pacing=pacing,
+                                speedup=speedup, key_file=child_key_file(args, key))  # fmt: skip
         try:
-            t_plan = time.monotonic()
-            plan = _plan(mission, args.plan)
-        except (MissionError, ValueError) as e:
+            plan = _plan(mission, args.plan, say)
+            flight = _build(stack, mission, plan, args, pacing, speedup, child, key, say)
+        except (MissionError, ValueError, OSError) as e:  # OSError: the link's LinkError
             return fail(e)
-        say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
-            f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
+        recording.callback(_close_recording, flight)
+        _log_scene(flight.recording, mission, plan, args, flight.n_ticks)
+        _fly(flight, stack, args.cpu_latency_hold, say)
+    _write_results(flight, say)
+    return flight.outcome.status.exit_code
 
-        # the flight's parts, imported once the plan is there (the planning starts without them)
-        from ..control.reference import resample_plan
-        from ..flight import FlightLog, FlightStatus, Pacing, Session
-        from ..frames import LocalFrame
-        from ..link.mavlink_link import LinkError, MavlinkLink
-        from ..wiring import (
-            CONTROLLERS,
-            ESTIMATORS,
-            SINKS,
-            Outcome,
-            flight_config,
-            fly_session,
-            replanner_for,
-        )
 
-        pacing = Pacing(pacing)
-        o = mission.origin
-        frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-        c = mission.control
-        reference = resample_plan(plan.time_s, plan.position_m, c.dt_s,
-                                  interpolation=c.interpolation)  # fmt: skip
-        cfg = flight_config(mission, pacing, speedup, remote=bool(args.connect))
-        n_ticks = round(mission.mission.duration_s / c.dt_s)
-        try:  # a mission the loader accepts but a core's own checks refuse: still one line
-            estimator = ESTIMATORS[mission.estimation.method](mission, frame)
-            controller = CONTROLLERS[c.controller](mission, reference, pacing)
-        except ValueError as e:
-            return fail(e)
+def _build(stack, mission: Mission, plan: Plan, args, pacing: str, speedup: float, child, key, say):
+    """The flight's parts (``wiring.build_flight``), imported once the plan is there."""
+    from ..flight import Pacing
+    from ..wiring import build_flight
 
-        if child is None:
-            run_dir, vehicle = new_run_dir(args.log_dir, mission.name), None
-            address, sock = args.connect, None
-        else:
-            run_dir, sock, vehicle, flying = child
-            address = f"udpin:127.0.0.1:{sock.getsockname()[1]}"
-        try:
-            link = MavlinkLink(address, signing_key=key, udp_socket=sock,
-                               timestamp_file=args.signing_timestamp_file)  # fmt: skip
-        except (LinkError, ValueError) as e:
-            return fail(e)
-        stack.callback(link.close)  # before the child is reaped (unwound first)
-        if child is not None:
-            flying[0] = True  # the run directory is the flight's from now on
+    sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
+    return build_flight(
+        stack, mission, plan, pacing=Pacing(pacing), speedup=speedup, connect=args.connect,
+        child=child, signing_key=key, timestamp_file=args.signing_timestamp_file,
+        log_dir=args.log_dir, viewer=args.viewer, say=sink_say,
+    )  # fmt: skip
 
-        sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
-        sink = SINKS["rerun"](run_dir / "recording.rrd", f"{mission.name} {run_dir.name}",
-                              viewer=args.viewer, say=sink_say)  # fmt: skip
-        log = FlightLog()
-        session = Session(link, cfg, frame, sink, estimator, log, clock=time.monotonic)
-        out = Outcome(FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0)
-        replanner = None
 
-        def vehicle_rc():
-            return None if vehicle is None else vehicle.exit_code
+def _fly(flight: Flight, stack: contextlib.ExitStack, latency_hold: bool, say) -> None:
+    """Fly (``wiring.fly_session``) with the CPU wake-up latency request held in lockstep."""
+    from ..flight import Pacing
+    from ..wiring import fly_session
 
-        latency_hold = cpu_latency.OFF  # what the hold did (set when the flight starts)
-        recording.callback(lambda: sink.close(
-            link_stats=link.stats, status=out.status.value, reason=out.reason, wall_s=out.wall_s,
-            sim_s=session.sim_elapsed_s,
-            flight=_flight_facts(log, cfg, vehicle_rc(), replanner, link.stats,
-                                 latency_hold)))  # fmt: skip
-        _log_scene(sink, mission, plan, args, n_ticks)
-        replanner = replanner_for(mission, plan, controller, session, pacing)
-        # The imports and the set-up leave ~1e5 long-lived objects that every full collection
-        # would walk again: 0.2 s of a lockstep flight's ground station went to the collector
-        # (0.16 s in gen-2), 0.06 s with them collected once and frozen out of its sight
-        # (docs/performance.md). No number of the flight changes.
-        gc.collect()
-        gc.freeze()
-        # released when ``stack`` unwinds (or the process exits): docs/performance.md
-        latency_hold = stack.enter_context(
-            cpu_latency.hold(args.cpu_latency_hold and pacing is Pacing.LOCKSTEP)
-        )
-        if latency_hold.startswith("unavailable"):
-            say(f"CPU wake-up latency request {latency_hold} (lockstep runs slower without it; "
-                "--no-cpu-latency-hold silences this)")  # fmt: skip
-        # the controller's reference: a replan splices a new one in (flight.replanning)
-        out = fly_session(session, controller, lambda k: _ref_state(controller.reference, k),
-                          n_ticks, run_dir=run_dir, say=say, replanner=replanner)  # fmt: skip
-    if replanner is not None:
-        _write_json_atomic(run_dir / "flown_plan.json", _flown_plan(plan, replanner))
-    summary = _summary(mission, plan, log, cfg, status=out.status, reason=out.reason,
-                       wall_s=out.wall_s, sim_s=session.sim_elapsed_s, run_dir=run_dir,
-                       vehicle_rc=vehicle_rc(), replanner=replanner,
-                       link_stats=link.stats, latency_hold=latency_hold)  # fmt: skip
-    _write_json_atomic(run_dir / "summary.json", summary)
+    # The imports and the set-up leave ~1e5 long-lived objects that every full collection
+    # would walk again: 0.2 s of a lockstep flight's ground station went to the collector
+    # (0.16 s in gen-2), 0.06 s with them collected once and frozen out of its sight
+    # (docs/performance.md). No number of the flight changes.
+    gc.collect()
+    gc.freeze()
+    # released when ``stack`` unwinds (or the process exits): docs/performance.md
+    flight.latency_hold = stack.enter_context(
+        cpu_latency.hold(latency_hold and flight.cfg.pacing is Pacing.LOCKSTEP)
+    )
+    if flight.latency_hold.startswith("unavailable"):
+        say(f"CPU wake-up latency request {flight.latency_hold} (lockstep runs slower without "
+            "it; --no-cpu-latency-hold silences this)")  # fmt: skip
+    flight.outcome = fly_session(
+        flight.session, flight.controller, flight.reference_state, flight.n_ticks,
+        run_dir=flight.run_dir, say=say, replanner=flight.replanner,
+    )  # fmt: skip
+
+
+def _close_recording(flight: Flight) -> None:
+    out = flight.outcome
+    flight.recording.close(
+        link_stats=flight.link.stats, status=out.status.value, reason=out.reason,
+        wall_s=out.wall_s, sim_s=flight.session.steps.elapsed_s, flight=_flight_facts(flight),
+    )  # fmt: skip
+
+
+def _write_results(flight: Flight, say) -> None:
+    """flown_plan.json (with replanning), summary.json, and the summary's line."""
+    if flight.replanner is not None:
+        _write_json_atomic(flight.run_dir / "flown_plan.json", _flown_plan(flight))
+    summary = _summary(flight)
+    _write_json_atomic(flight.run_dir / "summary.json", summary)
     say(
-        f"{out.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, secrecy planned "
-        f"{summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
+        f"{flight.outcome.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, "
+        f"secrecy planned {summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
         f"{summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
         f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
     )
-    print(run_dir / "summary.json", flush=True)
-    return out.status.exit_code
+    print(flight.run_dir / "summary.json", flush=True)
 
 
-def _flight_facts(
-    log: FlightLog,
-    cfg: FlightConfig,
-    vehicle_rc,
-    replanner=None,
-    link_stats=None,
-    latency_hold: str = "off",
-) -> dict:
+def _flight_facts(flight: Flight) -> dict:
     """The keys of summary.json that only the loop knows; recorded at close (replay reads them).
     With replanning also the replans (the recording's ``plan/slots`` is the spliced plan, so the
-    flown secrecy already uses the power actually flown)."""
+    flown secrecy already uses the power actually flown); ``controller``: the controller's own
+    counters (``Controller.summary_counters``)."""
+    log, steps, replanner = flight.session.log, flight.session.steps, flight.replanner
     replans = {} if replanner is None else {
         "replans_requested": len(replanner.results),
         "replans_applied": len(replanner.applied),
@@ -399,25 +319,27 @@ def _flight_facts(
     }  # fmt: skip
     return {
         **replans,
-        **link_facts(link_stats),  # signing and dropped-telemetry counts (commands/signing.py)
-        "clock": cfg.pacing.value,
-        "cpu_latency_hold": latency_hold,  # cpu_latency.hold: "held", "off" or "unavailable: .."
+        **link_facts(flight.link.stats),  # signing and dropped-telemetry counts (signing.py)
+        "clock": flight.cfg.pacing.value,
+        "cpu_latency_hold": flight.latency_hold,
         "landed": log.landed,
         "disarmed": log.disarmed,
-        "vehicle_exit_code": vehicle_rc,
+        "vehicle_exit_code": flight.vehicle_exit_code,
         "events": log.events,
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
         "vehicle_limits": log.vehicle_limits,
-        "lockstep": {"steps": log.lockstep_steps, "step_retries": log.lockstep_retries},
+        "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
+        "controller": flight.controller.summary_counters(),
     }
 
 
-def _flown_plan(plan: Plan, replanner) -> dict:
+def _flown_plan(flight: Flight) -> dict:
     """flown_plan.json: the plan actually flown (the mission's plan with every applied replan
     spliced in) and each replan's outcome."""
+    replanner = flight.replanner
     return {
-        "time_s": plan.time_s.tolist(),
+        "time_s": flight.plan.time_s.tolist(),
         "position_m": replanner.position_m.tolist(),
         "power_w": replanner.power_w.tolist(),
         "replans": [
@@ -438,39 +360,33 @@ def _flown_plan(plan: Plan, replanner) -> dict:
     }
 
 
-def _summary(
-    m: Mission,
-    plan: Plan,
-    log: FlightLog,
-    cfg: FlightConfig,
-    *,
-    status,
-    reason,
-    wall_s,
-    sim_s,
-    run_dir: Path,
-    vehicle_rc,
-    replanner=None,
-    link_stats=None,
-    latency_hold: str = "off",
-) -> dict:
-    """summary.json: every figure is recomputed FROM THE RECORDING (``replay.flight_metrics``)."""
-    from ..telemetry.replay import flight_metrics, load
+def _summary(flight: Flight) -> dict:
+    """summary.json: every figure from the flight's own records (``flight.records``) by the
+    functions replay uses on the recording (``metrics.flight_figures`` and the others), so that
+    ``groundstation replay --json`` gives the same."""
+    from .. import metrics
 
-    figures = flight_metrics(load(run_dir / "recording.rrd"))
-    out = {
+    m, out, stats, rec = flight.mission, flight.outcome, flight.link.stats, flight.recording
+    series = flight.records.series()
+    sim_s = flight.session.steps.elapsed_s
+    outcome = metrics.FlightOutcome(
+        status=out.status.value, reason=out.reason, wall_s=out.wall_s, sim_s=sim_s,
+        sink_cost_s=rec.cost_s, sink_loop_cost_s=rec.loop_cost_to_last_tick_s,
+    )  # fmt: skip
+    return {
         "mission": m.name,
-        "status": status.value,
-        "reason": reason,
         "duration_s": m.mission.duration_s,
-        "wall_s": round(wall_s, 3),
-        "sim_s": round(sim_s, 3),
-        "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
-        "plan_method": plan.method,
-        "plan_avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-        **_flight_facts(log, cfg, vehicle_rc, replanner, link_stats, latency_hold),
+        "plan_method": flight.plan.method,
+        "plan_avg_secrecy_bps_hz": flight.plan.avg_secrecy_bps_hz,
+        **_flight_facts(flight),
         "recording": "recording.rrd",
         "config": m.to_dict(),
+        **metrics.flight_figures(
+            series, radio=m.radio, scene=m.scene, altitude_m=m.mission.altitude_m
+        ),
+        **metrics.link_figures(
+            received=stats.received_total, sent=sum(stats.sent.values()), lost=stats.lost,
+            by_type=dict(stats.received), span_s=sim_s,
+        ),  # fmt: skip
+        **metrics.timing_figures(series.tick_t_s, series.tick_wall_s, outcome),
     }
-    out.update(figures)
-    return out

@@ -1,10 +1,13 @@
 """The flight: a pure tick policy and named pre-flight steps over a Link protocol.
 
-- ``seams``: the types the loop exchanges (estimate, control output, tick record, statuses) and
+- ``types``: the types the loop exchanges (estimate, control output, tick record, statuses) and
   the protocols it is driven through (Estimator, Controller, Sink, Link).
 - ``config``: FlightConfig and the streams it asks for.
 - ``policy``: one control tick, pure (hold timer, speed clip, altitude loop, abort decisions).
-- ``session``: the link paced on the vehicle's clock; the wall clock is injected.
+- ``session``: the conversation with the vehicle, of parts with one job each: ``step_clock``
+  (the vehicle's clock: lockstep SIM_STEPs or real-time pacing), ``command_channel`` (ACKs,
+  retries, TIMESYNC), ``stream_watch`` (silent streams), ``telemetry_view`` (the latest
+  telemetry, told to the estimator and the recording); the wall clock is injected.
 - ``preflight``: connect, streams, home, ready, mode, arm, take-off.
 - ``loop``: the mission, settling, landing.
 The wiring (which estimator, controller and sink; the vehicle child process) is ``groundstation.
@@ -15,7 +18,8 @@ from .config import FlightConfig, StreamRequest, default_streams
 from .limits import Envelope
 from .loop import fly_mission, land_and_disarm, land_now, restore_params
 from .policy import TickDecision, TickPolicy, settled
-from .seams import (
+from .session import FlightLog, Session, VehicleView
+from .types import (
     Controller,
     ControlOutput,
     Estimator,
@@ -27,7 +31,6 @@ from .seams import (
     StateEstimate,
     TickRecord,
 )
-from .session import FlightLog, Session, VehicleView
 
 __all__ = [
     "ControlOutput",

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from ..link import codec
 from .limits import Envelope
-from .seams import Pacing
+from .types import Pacing
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1,10 +1,10 @@
 """The mission: the pre-flight steps, then one setpoint per control period along the reference
 (``policy.TickPolicy``), settling on the end point, LAND and disarm.
 
-The loop runs on the VEHICLE's clock (``Session.advance``): lockstep grants time with SIM_STEP,
+The loop runs on the VEHICLE's clock (``StepClock``): lockstep grants time with SIM_STEP,
 real time or speed-up waits for telemetry stamped that much later. So the same code flies a
 lockstep simulation in seconds, a free-running one, or a real autopilot. Nothing here raises
-mid-air except FlightAborted, with a status (``seams.FlightStatus``).
+mid-air except FlightAborted, with a status (``types.FlightStatus``).
 """
 
 from __future__ import annotations
@@ -15,13 +15,12 @@ from collections.abc import Callable
 import numpy as np
 
 from ..link import codec
-from . import params as prm
 from . import preflight
-from .config import FlightConfig
 from .limits import touchdown_timeout_s
+from .params import restore_saved
 from .policy import TickDecision, TickPolicy, settled
-from .seams import Controller, FlightAborted, FlightStatus, StateEstimate, TickRecord
 from .session import Session
+from .types import Controller, FlightAborted, FlightStatus, StateEstimate, TickRecord
 
 Say = Callable[[str], None]
 
@@ -39,99 +38,101 @@ def fly_mission(
     ``replanner`` (``replanning.Replanner``): called once per mission tick after the command."""
     try:
         _fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
-    finally:  # what the last step's wait received, recorded (Session.drain_sink)
-        session.drain_sink()
+    finally:  # what the last step's wait received, recorded
+        session.outlet.drain()
 
 
 def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner) -> None:
-    s, cfg, log = session, session.cfg, session.log
-    preflight.run(s, say)
+    cfg, log, steps, estimator = session.cfg, session.log, session.steps, session.estimator
+    preflight.run(session, say)
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
-    log.t0_s = s.t_s
-    s.event("mission start")
+    log.t0_s = steps.t_s
+    session.event("mission start")
     policy = TickPolicy(cfg)
     k = 0
-    while k < n_ticks or not _arrived(s, reference_m(k), cfg, k - n_ticks):
+    while k < n_ticks or not _arrived(session, reference_m(k), k - n_ticks):
         if k == n_ticks:
-            s.event("mission end: settling on the end point")
-        t = s.t_s
-        est = s.estimator.estimate(t)
+            session.event("mission end: settling on the end point")
+        t = steps.t_s
+        est = estimator.estimate(t)
         ref = reference_m(k)
-        # Latency compensation: this command takes effect delay_s later (Session, TIMESYNC), so
-        # the controller plans from the state predicted to then, on the reference of then.
-        delay_s = s.command_delay_s
+        # Latency compensation: this command takes effect delay_s later (TIMESYNC), so the
+        # controller plans from the state predicted to then, on the reference of then.
+        delay_s = session.commands.command_delay_s
         k_ctl, est_ctl = k, est
         if delay_s > 0:
-            k_ctl, est_ctl = k + round(delay_s / cfg.dt_s), s.estimator.estimate(t + delay_s)
+            k_ctl, est_ctl = k + round(delay_s / cfg.dt_s), estimator.estimate(t + delay_s)
             if est_ctl is not None and est is not None:  # staleness: judged now, not then
                 est_ctl = dataclasses.replace(est_ctl, status=est.status)
         d = policy.decide(
             t_s=t,
-            mode=s.view.mode,
+            mode=session.view.mode,
             estimate=est_ctl,
             command=lambda e, k=k_ctl: controller.command(k, e),
         )
         if d.abort is not None:
             raise FlightAborted(*d.abort)
         if d.hold_started:
-            s.event("hold: no usable estimate (zero velocity)")
+            session.event("hold: no usable estimate (zero velocity)")
             if est is not None and len(log.events) < 200:
                 log.events.append(f"t={t:.1f} s: estimator degraded, holding")
-        s.send_setpoint(t, d.v_cmd_ned_mps)  # in copies over a lossy link
-        tick = _tick_record(s, k, n_ticks, t, ref, est, d)  # the link's counters before the step
+        session.commands.send_setpoint(t, d.v_cmd_ned_mps)  # in copies over a lossy link
+        # the link's counters before the step
+        tick = _tick_record(session, k, n_ticks, t, ref, est, d)
         # Pipelined: the vehicle steps while this tick is recorded and the replanner's hook
         # runs; nothing in between reads the link, so the same messages are handled in the
         # same order as with advance() at the end (docs/performance.md).
         try:
-            s.start_advance(cfg.dt_s)  # raises only when interrupted (before the SIM_STEP)
+            steps.start(cfg.dt_s)  # raises only when interrupted (before the SIM_STEP)
         finally:  # ... and this tick is still told and recorded, as before
-            s.estimator.on_command(t + delay_s, d.v_cmd_ned_mps)
+            estimator.on_command(t + delay_s, d.v_cmd_ned_mps)
             controller.sent(d.v_cmd_ned_mps)
-            s.sink.on_tick(tick)
+            session.outlet.on_tick(tick)
         if replanner is not None and k < n_ticks:
             replanner.on_tick(k, est, d.control)
-        s.finish_advance()
+        steps.finish()
         # The tick follows the vehicle's clock: a loop that fell behind a free-running vehicle
         # skips ticks instead of flying an ever later reference (in lockstep: exactly k + 1).
-        k = max(k + 1, round((s.t_s - log.t0_s) / cfg.dt_s))
+        k = max(k + 1, round((steps.t_s - log.t0_s) / cfg.dt_s))
     say("mission flown: landing")
-    s.event("landing")
-    land_and_disarm(s)
+    session.event("landing")
+    land_and_disarm(session)
 
 
-def land_and_disarm(s: Session, *, wall_deadline: float | None = None) -> None:
+def land_and_disarm(session: Session, *, wall_deadline: float | None = None) -> None:
     """LAND, wait for touch-down, disarm (or let the vehicle's auto-disarm do it), on the vehicle
     clock; ``wall_deadline`` (of the session's clock) bounds it in wall time too."""
     try:
-        _land_and_disarm(s, wall_deadline=wall_deadline)
-    finally:  # the last step's records (Session.drain_sink)
-        s.drain_sink()
+        _land_and_disarm(session, wall_deadline=wall_deadline)
+    finally:  # the last step's records
+        session.outlet.drain()
 
 
-def _land_and_disarm(s: Session, *, wall_deadline: float | None) -> None:
-    cfg, log = s.cfg, s.log
+def _land_and_disarm(session: Session, *, wall_deadline: float | None) -> None:
+    cfg, log, steps, view = session.cfg, session.log, session.steps, session.view
+    commands, link = session.commands, session.link
 
     def until(cond, sim_timeout_s: float, what: str) -> None:
-        t_end = s.t_s + sim_timeout_s
+        t_end = steps.t_s + sim_timeout_s
         while not cond():
-            if s.t_s > t_end or (wall_deadline is not None and s.clock() > wall_deadline):
+            if steps.t_s > t_end or (wall_deadline is not None and session.clock() > wall_deadline):
                 raise FlightAborted(FlightStatus.TIMEOUT, f"timed out waiting for {what}")
-            s.advance(0.5)
+            steps.advance(0.5)
 
-    s.command("LAND", s.link.land, codec.Cmd.NAV_LAND)
-    s.estimator.on_autopilot(s.t_s)
+    commands.command("LAND", link.land, codec.Cmd.NAV_LAND)
+    session.estimator.on_autopilot(steps.t_s)
     until(
-        lambda: s.view.landed is not None and s.view.landed.on_ground,
+        lambda: view.landed is not None and view.landed.on_ground,
         touchdown_timeout_s(cfg.altitude_m, log.vehicle_limits),
         "touch-down",
     )
     log.landed = True
-    if s.view.heartbeat.armed:
+    if view.heartbeat.armed:
         try:
-            s.command("disarm", lambda: s.link.arm(False), codec.Cmd.COMPONENT_ARM_DISARM)
+            commands.command("disarm", lambda: link.arm(False), codec.Cmd.COMPONENT_ARM_DISARM)
         except FlightAborted as e:  # e.g. DENIED while the vehicle settles: it auto-disarms
             log.events.append(f"disarm: {e.reason}; waiting for the auto-disarm")
-    until(lambda: not s.view.heartbeat.armed, 15, "disarmed")
+    until(lambda: not view.heartbeat.armed, 15, "disarmed")
     log.disarmed = True
 
 
@@ -150,25 +151,25 @@ def restore_params(session: Session, *, say: Say = print) -> None:
     if not session.log.params_before:
         return
     try:
-        prm.restore(session, session.log.params_before)
+        restore_saved(session, session.log.params_before)
         session.log.params_before = {}
     except FlightAborted as e:
         say(f"could not restore the vehicle's parameters: {e.reason}")
 
 
-def _arrived(s: Session, end_ref, cfg: FlightConfig, k_after: int) -> bool:
-    done, timed_out = settled(
-        ticks_after=k_after, cfg=cfg, estimate=s.estimator.estimate(s.t_s), end_ref=end_ref
-    )
+def _arrived(session: Session, end_ref, k_after: int) -> bool:
+    cfg = session.cfg
+    estimate = session.estimator.estimate(session.t_s)
+    done, timed_out = settled(ticks_after=k_after, cfg=cfg, estimate=estimate, end_ref=end_ref)
     if timed_out:
-        s.log.events.append(
+        session.log.events.append(
             f"settle: not within {cfg.settle_tol_m} m of the end after {cfg.settle_timeout_s} s"
         )
     return done
 
 
 def _tick_record(
-    s: Session,
+    session: Session,
     k: int,
     n_ticks: int,
     t: float,
@@ -176,7 +177,7 @@ def _tick_record(
     est: StateEstimate | None,
     d: TickDecision,
 ) -> TickRecord:
-    log, v, stats = s.log, s.view, s.link.stats
+    log, v, stats = session.log, session.view, session.link.stats
     truth = v.truth_ned_m
     return TickRecord(
         k=k,
@@ -187,13 +188,13 @@ def _tick_record(
         estimate=est,
         control=d.control,
         v_cmd_ned_mps=d.v_cmd_ned_mps,
-        altitude_m=s.cfg.altitude_m,
+        altitude_m=session.cfg.altitude_m,
         truth_ned_m=None if truth is None else truth.copy(),
         truth_v_ned_mps=v.truth_v_ned_mps,
         wind_ned_mps=v.wind_ned_mps,
         link_received=stats.received_total,
         link_sent=stats.sent_total,
         link_lost=stats.lost,
-        wall_s=s.clock(),
+        wall_s=session.clock(),
         held=d.held,
     )

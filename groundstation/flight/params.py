@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import math
 
-from .seams import FlightAborted, FlightStatus
 from .session import Session
+from .types import FlightAborted, FlightStatus
 
 
 def _same(a: float, b: float) -> bool:
@@ -15,59 +15,59 @@ def _same(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-6)
 
 
-def _wait_s(s: Session) -> float:
+def _wait_s(session: Session) -> float:
     """Per try: twice the ACK wait (1 s with the child vehicle, 3 s with --connect, where a
     proxy's own parameter download or a telemetry backlog may share the link)."""
-    return 2.0 * s.ack_timeout_s()  # slower links: 2.5 TIMESYNC round trips (Session)
+    return 2.0 * session.commands.ack_timeout_s()  # slower links: 2.5 TIMESYNC round trips (CommandChannel)
 
 
-def read(s: Session, names: tuple[str, ...] | list[str], *, tries: int = 8) -> dict[str, float]:
+def read_params(session: Session, names: tuple[str, ...] | list[str], *, tries: int = 8) -> dict[str, float]:
     """The values of ``names`` the vehicle has. A name it does not know is left out: it says so
     (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or sends no PARAM_VALUE at all through
     two tries (any PARAM_VALUE, e.g. of MAVProxy's own download, means a busy channel: try on)."""
     want = list(names)
     for n in want:
-        s.view.params.pop(n, None)
-    n_texts = len(s.view.status_texts)
+        session.view.params.pop(n, None)
+    n_texts = len(session.view.status_texts)
     unknown: set[str] = set()
     silent_tries = 0
     for _ in range(tries):
-        missing = [n for n in want if n not in s.view.params and n not in unknown]
+        missing = [n for n in want if n not in session.view.params and n not in unknown]
         if not missing or silent_tries >= 2:
             break
         for n in missing:
-            s.link.param_read(n)
-        deadline = s.clock() + _wait_s(s)
-        seen_before = s.link.stats.received["PARAM_VALUE"]
+            session.link.param_read(n)
+        deadline = session.clock() + _wait_s(session)
+        seen_before = session.link.stats.received["PARAM_VALUE"]
         got_any = False
-        while s.clock() < deadline:
-            s.pump(0.01)
-            for text in s.view.status_texts[n_texts:]:
+        while session.clock() < deadline:
+            session.pump(0.01)
+            for text in session.view.status_texts[n_texts:]:
                 unknown |= {n for n in missing if text == f"Unknown parameter {n}"}
-            left = [n for n in missing if n not in s.view.params and n not in unknown]
+            left = [n for n in missing if n not in session.view.params and n not in unknown]
             got_any = (
                 got_any
                 or len(left) < len(missing)
-                or s.link.stats.received["PARAM_VALUE"] > seen_before
+                or session.link.stats.received["PARAM_VALUE"] > seen_before
             )
             if not left:
                 break
         silent_tries = 0 if got_any else silent_tries + 1
-    return {n: s.view.params[n] for n in want if n in s.view.params}
+    return {n: session.view.params[n] for n in want if n in session.view.params}
 
 
-def set_verified(s: Session, name: str, value: float, *, tries: int = 6) -> None:
+def set_verified(session: Session, name: str, value: float, *, tries: int = 6) -> None:
     """PARAM_SET, then wait for a PARAM_VALUE showing ``value``. Others may be reading the
     parameters at the same time (MAVProxy fetches all of them when it starts), so a PARAM_VALUE
     with the old value does not end the wait; only the deadline of the last try does."""
     got = None
     for _ in range(tries):
-        s.view.params.pop(name, None)
-        s.link.param_set(name, value)
-        deadline = s.clock() + _wait_s(s)
-        while s.clock() < deadline:
-            s.pump(0.01)
-            got = s.view.params.get(name, got)
+        session.view.params.pop(name, None)
+        session.link.param_set(name, value)
+        deadline = session.clock() + _wait_s(session)
+        while session.clock() < deadline:
+            session.pump(0.01)
+            got = session.view.params.get(name, got)
             if got is not None and _same(got, value):
                 return
     raise FlightAborted(
@@ -77,12 +77,12 @@ def set_verified(s: Session, name: str, value: float, *, tries: int = 6) -> None
     )
 
 
-def apply(s: Session, table: dict[str, float]) -> dict[str, float]:
-    """Set every parameter of ``table``; returns the values before (for ``restore``). Each change
+def apply_params(session: Session, table: dict[str, float]) -> dict[str, float]:
+    """Set every parameter of ``table``; returns the values before (for ``restore_saved``). Each change
     is an event in the recording."""
     if not table:
         return {}
-    before = read(s, list(table))
+    before = read_params(session, list(table))
     unknown = sorted(set(table) - set(before))
     if unknown:
         raise FlightAborted(
@@ -91,16 +91,16 @@ def apply(s: Session, table: dict[str, float]) -> dict[str, float]:
         )
     for name, value in table.items():
         if _same(before[name], value):
-            s.event(f"param {name}: {value:g} (already)")
+            session.event(f"param {name}: {value:g} (already)")
             continue
-        set_verified(s, name, value)
-        s.event(f"param {name}: {before[name]:g} -> {value:g}")
-        s.log.events.append(f"param {name}: {before[name]:g} -> {value:g}")
+        set_verified(session, name, value)
+        session.event(f"param {name}: {before[name]:g} -> {value:g}")
+        session.log.events.append(f"param {name}: {before[name]:g} -> {value:g}")
     return {n: v for n, v in before.items() if not _same(v, table[n])}
 
 
-def restore(s: Session, before: dict[str, float]) -> None:
+def restore_saved(session: Session, before: dict[str, float]) -> None:
     for name, value in before.items():
-        set_verified(s, name, value)
-        s.event(f"param {name}: restored {value:g}")
-        s.log.events.append(f"param {name}: restored {value:g}")
+        set_verified(session, name, value)
+        session.event(f"param {name}: restored {value:g}")
+        session.log.events.append(f"param {name}: restored {value:g}")

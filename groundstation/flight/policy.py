@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import FlightConfig
-from .seams import ControlOutput, FlightStatus, StateEstimate
+from .types import ControlOutput, FlightStatus, StateEstimate
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -32,7 +32,7 @@ import numpy as np
 from ..control.reference import Reference, resample_plan
 from ..planning.problem import PlanProblem
 from ..planning.replan import MIN_SLOTS, ReplanResult, replan
-from .seams import ControlOutput, StateEstimate
+from .types import ControlOutput, StateEstimate
 
 __all__ = ["MIN_GAIN_BPS_HZ", "REPLAN_LATENCY_S", "AppliedReplan", "Replanner", "splice_reference"]
 

@@ -44,7 +44,7 @@ from mavlink_signing import (  # noqa: E402
 )
 from mavlink_wire import FrameParser, LightMessage  # noqa: E402
 
-from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
+from ..flight.types import FlightAborted, FlightStatus  # noqa: E402
 from . import codec, sanity  # noqa: E402
 from .stats import LinkStats  # noqa: E402
 from .udp import UDP_RCVBUF_BYTES  # noqa: E402

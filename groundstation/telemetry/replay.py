@@ -227,14 +227,10 @@ def _trim_ticks(rec: Recording) -> None:
 
 
 def flight_metrics(rec: Recording) -> dict:
-    """Every figure of ``summary.json``, from the recording alone (definitions: ``metrics``).
-
-    Tracking over the mission's ticks (``tick/in_mission``): true vs reference position; the
-    estimate vs the truth (``estimate_rmse_m``); with a logged covariance also ``ekf_rmse_m`` and
-    the mean 2-D position NEES (NaN without one); planned and flown average secrecy (bps/Hz);
-    link counters, loss, rates per message type (Hz of vehicle time) and telemetry age (s);
-    timing (wall and vehicle seconds, the sink's own cost).
-    """
+    """Every figure of ``summary.json``, from the recording alone: the recorded series as
+    ``metrics.FlightSeries`` and the same functions the flight's own summary uses
+    (``metrics.flight_figures``, ``timing_figures``, ``link_figures``), then the keys the loop
+    recorded at close (clock, landing, events, ...)."""
     info = rec.static.get("mission/info", {})
     version = _one(info.get("schema_version"))
     if version != SCHEMA_VERSION:
@@ -250,73 +246,71 @@ def flight_metrics(rec: Recording) -> dict:
     slots = rec.static.get("plan/slots")
     if slots is None:
         raise RecordingError(f"recording {str(rec.path)!r}: no plan/slots")
-    plan_t = np.asarray(slots["time_s"], float)
-    plan_p = np.column_stack(
-        [np.asarray(slots["north_m"], float), np.asarray(slots["east_m"], float)]
+    outcome = _outcome(rec)
+    out = metrics.flight_figures(
+        _series(rec, slots), radio=m.radio, scene=m.scene, altitude_m=m.mission.altitude_m
     )
-    plan_w = np.asarray(slots["power_w"], float)
-    alt = m.mission.altitude_m
+    out.update(_link_metrics(rec, outcome))
+    ticks_t = rec["tick/k"].t_s if "tick/k" in rec.series else np.zeros(0)
+    out.update(metrics.timing_figures(ticks_t, _arr(rec, "tick/wall_s"), outcome))
+    if outcome is None:
+        out.update(
+            {
+                "status": "incomplete",
+                "reason": "the recording has no outcome (the flight was killed?)",
+                "sim_s": _round(rec.last_sim_time_s(), 3),
+            }
+        )
+    out.update(_flight(rec, m, slots))
+    return out
 
+
+def _series(rec: Recording, slots: dict) -> metrics.FlightSeries:
     in_mission = _arr(rec, "tick/in_mission") > 0.5
     n_ticks = len(in_mission)
-    sel = in_mission if np.any(in_mission) else np.ones(n_ticks, bool)
     for e in ("tick/truth_ne_m", "reference/position_ne_m", "estimate/position_ned_m"):
         if len(_arr(rec, e)) and len(rec[e].t_s) != n_ticks:
             raise RecordingError(
                 f"recording {str(rec.path)!r}: {e} has {len(rec[e].t_s)} rows for {n_ticks} "
                 "ticks: expected one per tick"
             )
-    truth = _arr(rec, "tick/truth_ne_m", 2)[sel]
-    ref = _arr(rec, "reference/position_ne_m", 2)[sel]
-    est = _arr(rec, "estimate/position_ned_m", 3)[sel, :2]
-
-    ekf_rmse = ekf_nees = math.nan
     cov3 = _arr(rec, "estimate/covariance_ne_m2", 3)
-    if len(cov3) == n_ticks:
-        nees = metrics.position_nees(est - truth, cov3[sel])  # the sink's metrics/nees, exactly
-        ok = np.isfinite(nees)
-        if np.any(ok):
-            ekf_rmse = metrics.tracking_rmse_m(est[ok], truth[ok])
-            ekf_nees = float(np.mean(nees[ok]))
-
     t0 = math.nan
     if "mission/t0_s" in rec.series and len(rec["mission/t0_s"].t_s):
         t0 = float(rec["mission/t0_s"].t_s[0])  # as the sink took it (integer ns of sim_time)
-    flown = math.nan
-    if math.isfinite(t0) and "truth/position_ned_m" in rec.series:
-        tt = rec["truth/position_ned_m"].t_s
-        after = tt >= t0
-        track = _arr(rec, "truth/position_ned_m", 3)[after, :2]
-        if len(track) > 1:
-            flown = metrics.flown_secrecy_bps_hz(
-                truth_t_s=tt[after],
-                truth_ne_m=track,
-                slot_t_s=t0 + plan_t,
-                power_w=plan_w,
-                radio=m.radio,
-                scene=m.scene,
-                altitude_m=alt,
-            )
-    planned = metrics.planned_secrecy_bps_hz(
-        position_ne_m=plan_p, power_w=plan_w, radio=m.radio, scene=m.scene, altitude_m=alt
+    has_track = "truth/position_ned_m" in rec.series
+    return metrics.FlightSeries(
+        tick_t_s=rec["tick/k"].t_s if "tick/k" in rec.series else np.zeros(0),
+        tick_wall_s=_arr(rec, "tick/wall_s"),
+        in_mission=in_mission,
+        truth_ne_m=_arr(rec, "tick/truth_ne_m", 2),
+        reference_ne_m=_arr(rec, "reference/position_ne_m", 2),
+        estimate_ne_m=_arr(rec, "estimate/position_ned_m", 3)[:, :2],
+        covariance_ne_m2=cov3 if len(cov3) == n_ticks else None,
+        t0_s=t0,
+        track_t_s=rec["truth/position_ned_m"].t_s if has_track else np.zeros(0),
+        track_ne_m=_arr(rec, "truth/position_ned_m", 3)[:, :2],
+        plan_t_s=np.asarray(slots["time_s"], float),
+        plan_ne_m=np.column_stack(
+            [np.asarray(slots["north_m"], float), np.asarray(slots["east_m"], float)]
+        ),
+        plan_power_w=np.asarray(slots["power_w"], float),
+        telemetry_age_s=_arr(rec, "link/telemetry_age_s"),
     )
 
-    out = {
-        "tracking_rmse_m": metrics.tracking_rmse_m(truth, ref),
-        "tracking_mse_m2": metrics.tracking_mse_m2(truth, ref),
-        "estimate_rmse_m": metrics.tracking_rmse_m(est, truth),
-        "ekf_rmse_m": ekf_rmse,
-        "ekf_nees_mean": ekf_nees,
-        "avg_secrecy_planned_bps_hz": planned,
-        "avg_secrecy_flown_bps_hz": flown,
-        "mission_start_sim_s": t0 if math.isfinite(t0) else None,
-        "mission_ticks": int(np.sum(in_mission)),
-        "setpoints_sent": n_ticks,
-    }
-    out.update(_link_metrics(rec))
-    out.update(_timing(rec))
-    out.update(_flight(rec, m, slots))
-    return out
+
+def _outcome(rec: Recording) -> metrics.FlightOutcome | None:
+    o = rec.static.get("recording/outcome")
+    if o is None:
+        return None
+    return metrics.FlightOutcome(
+        status=_one(o.get("status", "")) or "",
+        reason=_one(o.get("reason", "")) or "",
+        wall_s=float(_one(o["wall_s"])),
+        sim_s=float(_one(o["sim_s"])),
+        sink_cost_s=float(_one(o["sink_cost_s"])),
+        sink_loop_cost_s=float(_one(o.get("sink_loop_cost_s", math.nan))),
+    )
 
 
 def _flight(rec: Recording, m, slots: dict) -> dict:
@@ -337,7 +331,9 @@ def _flight(rec: Recording, m, slots: dict) -> dict:
     return out
 
 
-def _link_metrics(rec: Recording) -> dict:
+def _link_metrics(rec: Recording, outcome: metrics.FlightOutcome | None) -> dict:
+    """The link's final counters (a killed flight: the last tick's), rates over the flight's
+    vehicle time (a killed flight: the recording's span)."""
     final = rec.static.get("link/final")
     if final is not None:
         received = int(_one(final["received_total"]))
@@ -348,67 +344,12 @@ def _link_metrics(rec: Recording) -> dict:
         counters = _arr(rec, "link/counters", 3)
         received, sent, lost = (int(x) for x in counters[-1]) if len(counters) else (0, 0, 0)
         by_type = {}
-    span = rec.last_sim_time_s()
-    first = [s.t_s[0] for s in rec.series.values() if len(s.t_s) and np.isfinite(s.t_s[0])]
-    span = span - min(first) if first and math.isfinite(span) else math.nan
-    rates = {
-        k: (round(v / span, 3) if span and math.isfinite(span) and span > 0 else None)
-        for k, v in sorted(by_type.items())
-    }
-    age = _arr(rec, "link/telemetry_age_s")
-    age = age[np.isfinite(age)]
-    return {
-        "telemetry_received": received,
-        "link_sent": sent,
-        "link_lost": lost,
-        "link_loss_ratio": (lost / (received + lost)) if received + lost else 0.0,
-        "received_by_type": dict(sorted(by_type.items())),
-        "link_rate_hz_by_type": rates,
-        "telemetry_age_median_s": float(np.median(age)) if len(age) else math.nan,
-        "telemetry_age_p99_s": float(np.quantile(age, 0.99)) if len(age) else math.nan,
-    }
-
-
-def _timing(rec: Recording) -> dict:
-    o = rec.static.get("recording/outcome")
-    wall = _arr(rec, "tick/wall_s")
-    ticks_t = rec["tick/k"].t_s if "tick/k" in rec.series else np.zeros(0)
-    loop_wall = float(wall[-1] - wall[0]) if len(wall) > 1 else math.nan
-    loop_sim = float(ticks_t[-1] - ticks_t[0]) if len(ticks_t) > 1 else math.nan
-    period = np.diff(wall)
-    out = {
-        "loop_wall_s": _round(loop_wall, 6),
-        "loop_sim_s": _round(loop_sim, 6),
-        "loop_period_median_ms": _round(float(np.median(period)) * 1e3, 6) if len(period) else None,
-        "loop_period_p99_ms": _round(float(np.quantile(period, 0.99)) * 1e3, 6)
-        if len(period)
-        else None,
-        "recording_complete": o is not None,
-    }
-    if o is not None:
-        wall_s, sim_s = float(_one(o["wall_s"])), float(_one(o["sim_s"]))
-        cost = float(_one(o["sink_cost_s"]))
-        loop_cost = float(_one(o.get("sink_loop_cost_s", math.nan)))
-        out.update(
-            {
-                "status": _one(o.get("status", "")) or "",
-                "reason": _one(o.get("reason", "")) or "",
-                "wall_s": _round(wall_s, 3),
-                "sim_s": _round(sim_s, 3),
-                "speedup": round(sim_s / wall_s, 2) if wall_s > 0 else None,
-                "recording_cost_s": _round(cost, 6),
-                "recording_cost_fraction": _round(cost / wall_s, 6) if wall_s > 0 else None,
-                "recording_loop_cost_fraction": _round(loop_cost / loop_wall, 6)
-                if loop_wall > 0
-                else None,
-            }
-        )
+    if outcome is not None:
+        span = outcome.sim_s
     else:
-        out.update(
-            {
-                "status": "incomplete",
-                "reason": "the recording has no outcome (the flight was killed?)",
-                "sim_s": _round(rec.last_sim_time_s(), 3),
-            }
-        )
-    return out
+        span = rec.last_sim_time_s()
+        first = [s.t_s[0] for s in rec.series.values() if len(s.t_s) and np.isfinite(s.t_s[0])]
+        span = span - min(first) if first and math.isfinite(span) else math.nan
+    return metrics.link_figures(
+        received=received, sent=sent, lost=lost, by_type=by_type, span_s=span
+    )

@@ -254,6 +254,11 @@ class RerunSink:
         self.flush_count = 0
         self.closed = False
 
+    @property
+    def loop_cost_to_last_tick_s(self) -> float:
+        """Wall s spent inside the sink from the first control tick to the last."""
+        return self._loop_cost_at_last_tick_s
+
     def _charge(self, dt_s: float) -> None:
         self.cost_s += dt_s
         if self.ticks:

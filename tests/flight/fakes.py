@@ -160,6 +160,17 @@ class FakeLink:
                 self.params[name] = float(value)
             self._queue.append(self._param(name))
 
+    def send_timesync(self, ts1_ns: int) -> None:
+        """Answered at once with the vehicle's clock (as sim_vehicle: tc1 = its time)."""
+        self.stats.sent["TIMESYNC"] += 1
+        self._queue.append(codec.TimeSync(tc1_ns=max(1, round(self.t_s * 1e9)), ts1_ns=ts1_ns))
+
+    def hold_sends(self) -> None:
+        """Nothing to batch: every call is one message, delivered at once."""
+
+    def release_sends(self) -> None:
+        """Nothing held (``hold_sends``)."""
+
     def sim_step(self, dt_s: float, seq: int = 0) -> None:
         """As sim_vehicle: a seq not newer than the last executed is re-ACKed, not stepped.
         ``lose_steps`` / ``lose_acks``: seqs whose first SIM_STEP / first ACK is lost."""
@@ -287,6 +298,7 @@ class ListSink:
         self.records: list = []
         self.ticks: list = []
         self.events: list[tuple[float, str]] = []
+        self.plans: list[tuple[float, int]] = []  # (vehicle time, from slot) of each replan
 
     def on_record(self, t_s, rec, p_ned_m) -> None:
         self.records.append(rec)
@@ -296,6 +308,9 @@ class ListSink:
 
     def on_event(self, t_s, text) -> None:
         self.events.append((t_s, text))
+
+    def on_plan(self, t_s, from_slot, position_m, power_w) -> None:
+        self.plans.append((t_s, from_slot))
 
     def texts(self) -> list[str]:
         return [t for _, t in self.events]

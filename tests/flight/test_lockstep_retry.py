@@ -18,9 +18,9 @@ def test_lost_steps_and_lost_acks_are_retried_and_step_the_vehicle_once(tmp_path
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
     # every ACKed step executed exactly once: the vehicle's count is the ground station's
-    assert f.link.steps_executed == f.log.lockstep_steps == f.link.last_step_seq
+    assert f.link.steps_executed == f.session.steps.acked_steps == f.link.last_step_seq
     # one retry per lost datagram (each was lost once)
-    assert f.log.lockstep_retries == 8
+    assert f.session.steps.retries == 8
     # the vehicle's clock ran exactly as far as the ground station believes
     assert f.link.t_s == pytest.approx(f.session.t_s, abs=1e-9)
     assert np.allclose(np.diff([t.t_s for t in f.sink.ticks]), 0.1)
@@ -32,7 +32,7 @@ def test_a_retry_waits_step_retry_wall_s(tmp_path):
     wall0 = f.clock.t
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED
-    assert f.log.lockstep_retries == 1
+    assert f.session.steps.retries == 1
     # the fake wall clock passes only while the core waits: the one retry cost ~0.2 s
     clean = Flight(tmp_path / "clean", step_retry_wall_s=0.2)
     (tmp_path / "clean").mkdir()
@@ -52,4 +52,4 @@ def test_steps_never_acknowledged_still_end_in_vehicle_lost(tmp_path):
     assert f.clock.t - wall0 == pytest.approx(2.0, abs=0.2)
     # retried every step_retry_wall_s meanwhile, a bounded number of times
     expected = f.cfg.step_timeout_wall_s / f.cfg.step_retry_wall_s
-    assert expected - 3 <= f.log.lockstep_retries <= expected + 1
+    assert expected - 3 <= f.session.steps.retries <= expected + 1

@@ -75,8 +75,8 @@ def test_work_between_the_halves_is_neither_a_lost_step_nor_the_vehicles_silence
     out = fly_with(f, hook)
     assert out.status is FlightStatus.COMPLETED, out.reason
     assert hook.calls == N_TICKS
-    assert f.log.lockstep_retries == 0  # the ACK waiting in the buffer was read first
-    assert f.link.steps_executed == f.log.lockstep_steps == f.link.last_step_seq
+    assert f.session.steps.retries == 0  # the ACK waiting in the buffer was read first
+    assert f.link.steps_executed == f.session.steps.acked_steps == f.link.last_step_seq
 
 
 def test_a_step_lost_while_the_ground_station_works_is_still_resent(tmp_path):
@@ -85,8 +85,8 @@ def test_a_step_lost_while_the_ground_station_works_is_still_resent(tmp_path):
     f.link.lose_acks = {77}
     out = fly_with(f, _SlowHook(f.clock, 0.1))
     assert out.status is FlightStatus.COMPLETED, out.reason
-    assert f.log.lockstep_retries == 4  # one per lost datagram
-    assert f.link.steps_executed == f.log.lockstep_steps == f.link.last_step_seq
+    assert f.session.steps.retries == 4  # one per lost datagram
+    assert f.link.steps_executed == f.session.steps.acked_steps == f.link.last_step_seq
 
 
 def fly_with(f: Flight, hook):

@@ -1,5 +1,5 @@
-"""The flight loop's seams: what it exchanges with the estimator, the controller, the recording
-sink and the link, and how a flight ends. Types only: no I/O, no clock."""
+"""The flight's types: what the loop exchanges with the estimator, the controller, the recording
+sink and the link (the protocols they implement), and how a flight ends. No I/O, no clock."""
 
 from __future__ import annotations
 
@@ -94,6 +94,11 @@ class Controller(Protocol):
     def command(self, k: int, estimate: StateEstimate) -> ControlOutput: ...
     def sent(self, v_ned_mps: np.ndarray) -> None: ...  # what was actually sent (clipped, held)
 
+    def summary_counters(self) -> dict[str, int | float]:
+        """The controller's own counters for summary.json's ``controller`` entry (e.g. the MPC's
+        solver calls); none by default."""
+        return {}
+
 
 @dataclass(frozen=True, kw_only=True)
 class TickRecord:
@@ -156,3 +161,12 @@ class Link(Protocol):
     def request_home(self) -> None: ...
     def param_read(self, name: str) -> None: ...
     def param_set(self, name: str, value: float) -> None: ...
+    def send_timesync(self, ts1_ns: int) -> None:
+        """A TIMESYNC request stamped ``ts1_ns``; the vehicle echoes it with its own clock."""
+
+    def hold_sends(self) -> None:
+        """Keep what is sent from now on until ``release_sends`` (a link that cannot batch its
+        sends sends them at once)."""
+
+    def release_sends(self) -> None:
+        """Send what ``hold_sends`` kept, in order."""

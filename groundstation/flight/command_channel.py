@@ -1,0 +1,186 @@
+"""Commands and their COMMAND_ACKs, sized to the link: tries and setpoint copies follow the loss
+the vehicle's sequence numbers show, ACK waits follow the TIMESYNC round trip, and the TIMESYNC
+answers give the delay from a command's stamp to its effect (latency compensation).
+
+Waits are on the injected wall clock; ``pump`` (the session's receive loop) is what waiting does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from ..link import codec
+from .config import FlightConfig
+from .types import FlightAborted, FlightStatus, Link, Pacing
+
+Clock = Callable[[], float]
+Pump = Callable[[float], None]
+
+
+class CommandChannel:
+    def __init__(
+        self,
+        link: Link,
+        cfg: FlightConfig,
+        *,
+        clock: Clock,
+        vehicle_now_s: Callable[[], float],
+        pump: Pump,
+        events: list[str],
+        status_texts: list[str],
+    ):
+        self.link, self.cfg, self.clock, self.pump = link, cfg, clock, pump
+        self.vehicle_now_s = vehicle_now_s  # when the vehicle handles what is sent now
+        self.events = events  # the flight's own notes (FlightLog.events): each command's fate
+        self.status_texts = status_texts  # the vehicle's (the hint of a rejection)
+        self._acks: dict[int, codec.CommandAck] = {}
+        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
+        self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
+        self._rtt_probed = False
+        self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
+        self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
+
+    # ---------------------------------------------------------------- receive
+    def on_ack(self, rec: codec.CommandAck) -> None:
+        self._acks[rec.command] = rec
+
+    def on_timesync(self, rec: codec.TimeSync) -> None:
+        sent_wall = None if rec.tc1_ns == 0 else self._timesync_sent.pop(rec.ts1_ns, None)
+        if sent_wall is None:
+            return  # the vehicle's own request, or not an answer to ours
+        self._rtts_wall_s = [*self._rtts_wall_s[-4:], self.clock() - sent_wall]
+        delay = (rec.tc1_ns - rec.ts1_ns) * 1e-9
+        if not (0.0 <= delay <= self.cfg.max_command_delay_s):
+            return
+        self._delays_s = [*self._delays_s[-4:], delay]
+        d = float(np.median(self._delays_s))
+        self.command_delay_s = d if d >= self.cfg.min_command_delay_s else 0.0
+
+    # ---------------------------------------------------------------- latency
+    def send_timesync(self) -> None:
+        """TIMESYNC with ts1 = ``vehicle_now_s()``, the vehicle's clock when it handles it: the
+        vehicle answers with its clock then (tc1), so tc1 - ts1 is how much later than its stamp
+        a command we send now takes effect (uplink latency in lockstep; in real time also the
+        age of the telemetry our clock follows)."""
+        ts1 = max(1, round(self.vehicle_now_s() * 1e9))
+        if len(self._timesync_sent) > 32:
+            self._timesync_sent.clear()
+        self._timesync_sent[ts1] = self.clock()
+        self.link.send_timesync(ts1)
+
+    def ack_timeout_s(self) -> float:
+        """Wall time to wait for one COMMAND_ACK: ``ack_timeout_wall_s``, or 2.5 round trips
+        (TIMESYNC, median of the last 5) on a slower link, so that a late ACK is not taken
+        for the answer to the next try or the next command of the same id. Before the first
+        command one TIMESYNC round trip is measured (bounded by connect timeout / 4), so that
+        the first waits already fit the link."""
+        if not self._rtts_wall_s and not self._rtt_probed:
+            self._rtt_probed = True
+            self.send_timesync()
+            end = self.clock() + self.cfg.connect_timeout_wall_s / 4
+            while not self._rtts_wall_s and self.clock() < end:
+                self.pump(0.01)
+        if not self._rtts_wall_s:
+            return self.cfg.ack_timeout_wall_s
+        return max(self.cfg.ack_timeout_wall_s, 2.5 * float(np.median(self._rtts_wall_s)))
+
+    # ---------------------------------------------------------------- loss
+    def observed_loss(self) -> float:
+        """The share of the vehicle's messages missing from its sequence numbers (0 until 50
+        have been accounted for)."""
+        st = self.link.stats
+        seen = st.lost + st.received_total
+        return 0.0 if st.lost <= 0 or seen < 50 else min(st.lost / seen, 0.95)
+
+    def setpoint_copies(self) -> int:
+        """How many copies of each setpoint to send so that, at the datagram loss the vehicle's
+        own sequence numbers show (downlink; the uplink is taken to be as lossy), all are lost
+        at most ``setpoint_loss_goal`` of the time: p^n <= goal, n <= ``max_setpoint_copies``.
+        A lost setpoint is worse than a late one: the vehicle keeps the previous target while
+        the estimator's model flies the new one, and its velocity innovations get gated."""
+        p = self.observed_loss()
+        if p <= 0:
+            return 1
+        n = math.ceil(math.log(self.cfg.setpoint_loss_goal) / math.log(p))
+        return max(1, min(n, self.cfg.max_setpoint_copies))
+
+    def command_tries(self) -> int:
+        """Tries per command: 3 (MAVSDK's convention) on a clean link; over a lossy one enough
+        that a command and its ACK (both lost with the observed loss p) all fail at most
+        ``command_fail_goal`` of the time, up to ``max_command_tries``."""
+        p = self.observed_loss()
+        q = 1.0 - (1.0 - p) ** 2  # a round trip fails
+        if q <= 0:
+            return 3
+        n = math.ceil(math.log(self.cfg.command_fail_goal) / math.log(q))
+        return max(3, min(n, self.cfg.max_command_tries))
+
+    # ---------------------------------------------------------------- send
+    def send_setpoint(self, t_s: float, v_ned_mps) -> int:
+        """One velocity setpoint, sent ``setpoint_copies()`` times; returns the copies sent.
+        In lockstep the frames are held for the step's SIM_STEP (``StepClock.start``) and go
+        out with it in one datagram: one send and one wake-up of the vehicle per step instead
+        of two (the vehicle handles them in the same order; over an impaired link it splits
+        them)."""
+        n = self.setpoint_copies()
+        if self.cfg.pacing is Pacing.LOCKSTEP:
+            self.link.hold_sends()
+        for _ in range(n):
+            self.link.send_velocity(t_s, v_ned_mps)
+        return n
+
+    def result(self, send: Callable[[], None], command_id: int) -> codec.CommandAck | None:
+        """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came."""
+        self._acks.pop(command_id, None)
+        send()
+        wait_s = self.ack_timeout_s()
+        deadline = self.clock() + wait_s
+        while self.clock() < deadline:
+            self.pump(0.01)
+            ack = self._acks.pop(command_id, None)
+            if ack is not None:
+                if ack.result == codec.AckResult.IN_PROGRESS:
+                    deadline = self.clock() + wait_s * 4
+                    continue
+                return ack
+        return None
+
+    def _soon(self, cond: Callable[[], bool], wall_s: float) -> bool:
+        """``cond()`` within ``wall_s`` of wall time (pumping, not advancing the vehicle)."""
+        end = self.clock() + wall_s
+        while not cond():
+            if self.clock() >= end:
+                return False
+            self.pump(0.02)
+        return True
+
+    def command(
+        self,
+        what: str,
+        send: Callable[[], None],
+        command_id: int,
+        *,
+        done: Callable[[], bool] | None = None,
+    ) -> None:
+        """Send a command and wait for its ACK (``command_tries``); anything but ACCEPTED
+        aborts, except a retry's rejection when ``done()`` shows the command took effect (a
+        command that cannot be repeated, e.g. a take-off, whose first ACK was lost)."""
+        tries = self.command_tries()
+        for i in range(tries):
+            ack = self.result(send, command_id)
+            if ack is None:
+                continue
+            if ack.result == codec.AckResult.ACCEPTED:
+                self.events.append(f"{what}: accepted")
+                return
+            if i > 0 and done is not None and self._soon(done, self.ack_timeout_s() * 3):
+                self.events.append(f"{what}: done (a retry was {ack.result_name})")
+                return
+            hint = f" ({self.status_texts[-1]})" if self.status_texts else ""
+            raise FlightAborted(FlightStatus.COMMAND_REJECTED, f"{what}: {ack.result_name}{hint}")
+        raise FlightAborted(
+            FlightStatus.VEHICLE_LOST, f"{what}: no COMMAND_ACK after {tries} tries"
+        )

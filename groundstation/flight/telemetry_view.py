@@ -1,0 +1,136 @@
+"""The latest of each kind of telemetry, and its dispatch to the estimator and the recording.
+
+``TelemetryView.on_record`` takes one decoded record: it updates the ``VehicleView``, converts
+positions to the mission frame, and hands the record to the estimator and to the sink. The sink
+is reached through a ``RecordingOutlet``, which in lockstep holds what a step's wait received
+until the next SIM_STEP is out, so that the recording works while the vehicle steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+
+from ..frames import LocalFrame
+from ..link import codec
+from .types import Estimator, Sink, TickRecord
+
+
+@dataclass
+class VehicleView:
+    """The latest of each kind of telemetry, in SI (mission frame where converted)."""
+
+    heartbeat: codec.Heartbeat | None = None
+    home: codec.Home | None = None
+    gps: codec.GpsFix | None = None
+    global_pos: codec.GlobalPosition | None = None
+    landed: codec.LandedState | None = None
+    sys_status: codec.SysStatus | None = None
+    ekf: codec.EkfStatus | None = None
+    truth_ned_m: np.ndarray | None = None
+    truth_v_ned_mps: np.ndarray | None = None
+    wind_ned_mps: np.ndarray | None = None
+    status_texts: list[str] = field(default_factory=list)
+    params: dict[str, float] = field(default_factory=dict)
+    last_seen_s: dict[str, float] = field(default_factory=dict)  # record type -> vehicle time
+
+    @property
+    def mode(self) -> str | None:
+        return None if self.heartbeat is None else self.heartbeat.mode_name
+
+    @property
+    def rel_alt_m(self) -> float | None:
+        return None if self.global_pos is None else self.global_pos.rel_alt_m
+
+
+class RecordingOutlet:
+    """The sink, called now or (while ``deferring``) after the next SIM_STEP has gone out;
+    either way in the order of the calls."""
+
+    def __init__(self, sink: Sink):
+        self.sink = sink
+        self.deferring = False
+        self._pending: list[Callable[[], None]] = []
+
+    def _call(self, call: Callable[[], None]) -> None:
+        if self.deferring:
+            self._pending.append(call)
+        else:
+            self.drain()
+            call()
+
+    def on_record(self, t_s: float, rec, p_ned_m) -> None:
+        self._call(partial(self.sink.on_record, t_s, rec, p_ned_m))
+
+    def on_event(self, t_s: float, text: str) -> None:
+        self._call(partial(self.sink.on_event, t_s, text))
+
+    def on_tick(self, tick: TickRecord) -> None:
+        self._call(partial(self.sink.on_tick, tick))
+
+    def drain(self) -> None:
+        """Hand the sink what was held, in order."""
+        pending, self._pending = self._pending, []
+        for call in pending:
+            call()
+
+
+class TelemetryView:
+    """Keeps the ``VehicleView`` and tells the estimator and the recording of each record."""
+
+    def __init__(self, frame: LocalFrame, estimator: Estimator, outlet: RecordingOutlet):
+        self.frame, self.estimator, self.outlet = frame, estimator, outlet
+        self.view = VehicleView()
+        self._full_truth = False  # a SIM_STATE (with altitude and velocity) has arrived
+
+    def on_record(self, rec, *, t_rec_s: float, t_now_s: float) -> None:
+        """One telemetry record, received at vehicle time ``t_rec_s`` (the link's latest stamp)
+        while the flight's clock reads ``t_now_s``."""
+        v = self.view
+        v.last_seen_s[type(rec).__name__] = t_now_s
+        p_ned = None
+        if isinstance(rec, codec.Heartbeat):
+            if v.heartbeat is None or (rec.armed, rec.custom_mode) != (
+                v.heartbeat.armed,
+                v.heartbeat.custom_mode,
+            ):
+                armed = "armed" if rec.armed else "disarmed"
+                self.outlet.on_event(t_rec_s, f"mode {rec.mode_name}, {armed}")
+            v.heartbeat = rec
+        elif isinstance(rec, codec.GlobalPosition):
+            v.global_pos = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif isinstance(rec, codec.GpsFix):
+            v.gps = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif isinstance(rec, codec.TrueState):
+            alt = rec.alt_msl_m
+            if math.isfinite(alt):
+                self._full_truth = True
+            elif self._full_truth:
+                return  # SIMSTATE beside SIM_STATE (ArduPilot SITL sends both): keep the full one
+            else:  # SIMSTATE alone has no altitude: the vehicle's own
+                alt = v.global_pos.alt_msl_m if v.global_pos is not None else self.frame.alt_m
+            v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, alt)
+            v.truth_v_ned_mps = rec.v_ned_mps
+        elif isinstance(rec, codec.TrueWind):
+            v.wind_ned_mps = rec.wind_ned_mps
+        elif isinstance(rec, codec.Home):
+            v.home = rec
+            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif isinstance(rec, codec.LandedState):
+            v.landed = rec
+        elif isinstance(rec, codec.StatusText):
+            v.status_texts.append(rec.text)
+        elif isinstance(rec, codec.SysStatus):
+            v.sys_status = rec
+        elif isinstance(rec, codec.EkfStatus):
+            v.ekf = rec
+        elif isinstance(rec, codec.ParamValue):
+            v.params[rec.name] = rec.value
+        self.estimator.on_record(rec, p_ned)
+        self.outlet.on_record(t_rec_s, rec, p_ned)
