@@ -88,7 +88,6 @@ def replanner_for(m: Mission, plan, controller: Controller, session: Session, pa
     from .flight.replanning import Replanner
     from .planning import problem_from_mission
 
-
     def event(text: str) -> None:
         session.event(text)
         if len(session.log.events) < 200:
@@ -306,9 +305,14 @@ def start_child(
     boot.callback(remove_key_file)  # once the child has exited (unwound after it)
     run_dir = child.run_dir
     child.vehicle = VehicleProcess(
-        m, mission_frame(m), port=child.sock.getsockname()[1], pacing=pacing, speedup=speedup,
-        log_path=run_dir / "vehicle.log", signing_key_file=path,
-    )  # fmt: skip
+        m,
+        mission_frame(m),
+        port=child.sock.getsockname()[1],
+        pacing=pacing,
+        speedup=speedup,
+        log_path=run_dir / "vehicle.log",
+        signing_key_file=path,
+    )
     boot.push(child.vehicle)  # reaped on exit: registered before it starts, never unreaped
     child.vehicle.start()
     return child
@@ -394,13 +398,26 @@ def build_flight(
     )
     records = FlightRecords(plan.time_s, plan.position_m, plan.power_w)
     session = Session(
-        link, cfg, frame, RecordingPair(recording, records), estimator, FlightLog(),
+        link,
+        cfg,
+        frame,
+        RecordingPair(recording, records),
+        estimator,
+        FlightLog(),
         clock=time.monotonic,
-    )  # fmt: skip
+    )
     flight = Flight(
-        mission=m, plan=plan, cfg=cfg, session=session, controller=controller, link=link,
-        recording=recording, records=records, run_dir=run_dir,
-        n_ticks=round(m.mission.duration_s / c.dt_s), vehicle=vehicle,
-    )  # fmt: skip
+        mission=m,
+        plan=plan,
+        cfg=cfg,
+        session=session,
+        controller=controller,
+        link=link,
+        recording=recording,
+        records=records,
+        run_dir=run_dir,
+        n_ticks=round(m.mission.duration_s / c.dt_s),
+        vehicle=vehicle,
+    )
     flight.replanner = replanner_for(m, plan, controller, session, pacing)
     return flight

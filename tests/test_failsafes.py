@@ -39,18 +39,37 @@ def test_blackout_of_10_s_in_real_time_the_vehicle_lands_by_its_gcs_failsafe(tmp
     log_path = tmp_path / "vehicle.log"
     with open(log_path, "w") as log:
         vehicle = subprocess.Popen(
-            [sys.executable, "-u", "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}",
-             "--clock", "realtime", "--param", f"SIM_LINK_OUT_T={out_t:g}",
-             "--param", f"SIM_LINK_OUT_S={out_s:g}", "--param", "LAND_SPEED=200"],
-            stdout=log, stderr=subprocess.STDOUT, cwd=ROOT,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-u",
+                "-m",
+                "sim_vehicle",
+                "--out",
+                f"127.0.0.1:{port}",
+                "--clock",
+                "realtime",
+                "--param",
+                f"SIM_LINK_OUT_T={out_t:g}",
+                "--param",
+                f"SIM_LINK_OUT_S={out_s:g}",
+                "--param",
+                "LAND_SPEED=200",
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            cwd=ROOT,
+        )
     try:
         gs_dir = tmp_path / "gs"
         gs = subprocess.run(
-            fly_command(gs_dir, "--connect", f"udpin:127.0.0.1:{port}",
-                        "--set", "mission.altitude_m=15"),
-            capture_output=True, text=True, timeout=180, cwd=ROOT,
-        )  # fmt: skip
+            fly_command(
+                gs_dir, "--connect", f"udpin:127.0.0.1:{port}", "--set", "mission.altitude_m=15"
+            ),
+            capture_output=True,
+            text=True,
+            timeout=180,
+            cwd=ROOT,
+        )
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and "disarm" not in log_path.read_text().lower():
             time.sleep(0.5)
@@ -114,9 +133,13 @@ def test_gps_outage_of_10_s_holds_then_lands_after_degraded_hold_s(tmp_path):
 def test_gps_outage_of_10_s_with_a_longer_hold_resumes_and_completes(tmp_path):
     r, _, s = fly(
         tmp_path,
-        "--set", "sensors.gps_outage_start_s=45", "--set", "sensors.gps_outage_s=10",
-        "--set", "estimation.degraded_hold_s=15",
-    )  # fmt: skip
+        "--set",
+        "sensors.gps_outage_start_s=45",
+        "--set",
+        "sensors.gps_outage_s=10",
+        "--set",
+        "estimation.degraded_hold_s=15",
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s
     assert any("holding" in e for e in s["events"]), s["events"]

@@ -53,10 +53,23 @@ def sitl(tmp_path):
         work.mkdir()
         log = open(work / "sitl.log", "w")  # noqa: SIM115 - closed with the process
         proc = subprocess.Popen(
-            [str(SITL), "--model", "+", "--speedup", "10", *_defaults(), f"-I{instance}",
-             "--home", CMAC, "-w"],
-            cwd=work, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-        )  # fmt: skip
+            [
+                str(SITL),
+                "--model",
+                "+",
+                "--speedup",
+                "10",
+                *_defaults(),
+                f"-I{instance}",
+                "--home",
+                CMAC,
+                "-w",
+            ],
+            cwd=work,
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
         procs.append((proc, log))
         return port
 
@@ -87,8 +100,9 @@ def _check(r, s):
 
 def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
     port = sitl(INSTANCE)
-    r, _, s = fly(tmp_path / "logs", "--connect", f"tcp:127.0.0.1:{port}", mission=MISSION,
-                  timeout=240)  # fmt: skip
+    r, _, s = fly(
+        tmp_path / "logs", "--connect", f"tcp:127.0.0.1:{port}", mission=MISSION, timeout=240
+    )
     _check(r, s)
     # Issue 12's targets. Measured over TCP at 10x on this 2-core machine under load (load
     # average 7-9): with estimation.method "raw", RMSE 1.60 / 1.80 / 1.63 m, flown 0.990 / 0.988 /
@@ -106,24 +120,41 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
     assert not [e for e in s["events"] if "degraded" in e], s["events"]
 
 
-@pytest.mark.skipif(shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)
-                                 + os.pathsep + os.environ.get("PATH", "")) is None,
-                    reason="MAVProxy is not installed (pip install '.[interop]')")  # fmt: skip
+@pytest.mark.skipif(
+    shutil.which(
+        "mavproxy.py",
+        path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""),
+    )
+    is None,
+    reason="MAVProxy is not installed (pip install '.[interop]')",
+)
 def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
     port = sitl(INSTANCE + 1)
     udp = 14660 + INSTANCE
-    mavproxy = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent) + os.pathsep
-                            + os.environ.get("PATH", ""))  # fmt: skip
+    mavproxy = shutil.which(
+        "mavproxy.py",
+        path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""),
+    )
     work = tmp_path / "mavproxy"
     work.mkdir()
     proxy = subprocess.Popen(
-        [mavproxy, f"--master=tcp:127.0.0.1:{port}", f"--out=udp:127.0.0.1:{udp}",
-         "--streamrate=10", "--non-interactive", "--daemon"],
-        cwd=work, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+        [
+            mavproxy,
+            f"--master=tcp:127.0.0.1:{port}",
+            f"--out=udp:127.0.0.1:{udp}",
+            "--streamrate=10",
+            "--non-interactive",
+            "--daemon",
+        ],
+        cwd=work,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
-        r, _, s = fly(tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{udp}", mission=MISSION,
-                      timeout=240)  # fmt: skip
+        r, _, s = fly(
+            tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{udp}", mission=MISSION, timeout=240
+        )
     finally:
         proxy.terminate()
         try:
@@ -150,8 +181,9 @@ def _setup_signing(port: int, key: bytes) -> None:
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
-    m = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255,
-                                   source_component=190, retries=30)  # fmt: skip
+    m = mavutil.mavlink_connection(
+        f"tcp:127.0.0.1:{port}", source_system=255, source_component=190, retries=30
+    )
     try:
         assert m.wait_heartbeat(timeout=60) is not None, "no heartbeat from SITL"
         stamp = int((time.time() - 1420070400) * 100_000)  # 10 us units since 2015-01-01
@@ -171,16 +203,24 @@ def test_arducopter_sitl_flies_signed_and_refuses_an_unsigned_ground_station(sit
     key_file.write_text(key.hex() + "\n")
     key_file.chmod(0o600)
     _setup_signing(port, key)
-    r, _, s = fly(tmp_path / "signed", "--connect", f"tcp:127.0.0.1:{port}",
-                  "--signing-key-file", str(key_file), mission=MISSION, timeout=240)  # fmt: skip
+    r, _, s = fly(
+        tmp_path / "signed",
+        "--connect",
+        f"tcp:127.0.0.1:{port}",
+        "--signing-key-file",
+        str(key_file),
+        mission=MISSION,
+        timeout=240,
+    )
     assert r.returncode == 0 and s["status"] == "completed", (s["reason"], r.stderr[-2000:])
     assert s["signed"] and s["signing_accepted"] > 1000
     rejected = {k: v for k, v in s.items() if k.startswith("signing_rejected_")}
     assert rejected and not any(rejected.values()), rejected
     assert s["tracking_rmse_m"] <= 3.0
     assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
-    r, _, s = fly(tmp_path / "unsigned", "--connect", f"tcp:127.0.0.1:{port}", mission=MISSION,
-                  timeout=120)  # fmt: skip
+    r, _, s = fly(
+        tmp_path / "unsigned", "--connect", f"tcp:127.0.0.1:{port}", mission=MISSION, timeout=120
+    )
     assert r.returncode == 1 and s["status"] == "vehicle_lost", s
     assert "the vehicle signs its messages" in s["reason"] and "--signing-key-file" in s["reason"]
     assert s["wall_s"] < 5.0, s["wall_s"]

@@ -123,9 +123,14 @@ def test_ctrl_c_at_any_moment_of_start_up_leaves_no_vehicle_behind(tmp_path, del
     last case waits for the take-off line (a fixed 1.5 s used to land there, but the whole flight
     now takes ~1 s after a ~1 s plan, so it could fall after the flight)."""
     tag = f"{os.getpid()}-{delay_s}"
-    proc = subprocess.Popen(fly_command(tmp_path), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, cwd=ROOT,
-                            env={**os.environ, "FLY_TEST_TAG": tag})  # fmt: skip
+    proc = subprocess.Popen(
+        fly_command(tmp_path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "FLY_TEST_TAG": tag},
+    )
     if delay_s == "take-off":
         wait_for_line(proc, "taking off")
     else:

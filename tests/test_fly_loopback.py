@@ -56,10 +56,20 @@ def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
 
 # Figures of a flight that depend only on the mission and the seed (not on wall time).
 DETERMINISTIC = (
-    "status", "tracking_rmse_m", "ekf_rmse_m", "ekf_nees_mean", "avg_secrecy_planned_bps_hz",
-    "avg_secrecy_flown_bps_hz", "mission_start_sim_s", "mission_ticks", "setpoints_sent",
-    "sim_s", "landed", "disarmed", "events",
-)  # fmt: skip
+    "status",
+    "tracking_rmse_m",
+    "ekf_rmse_m",
+    "ekf_nees_mean",
+    "avg_secrecy_planned_bps_hz",
+    "avg_secrecy_flown_bps_hz",
+    "mission_start_sim_s",
+    "mission_ticks",
+    "setpoints_sent",
+    "sim_s",
+    "landed",
+    "disarmed",
+    "events",
+)
 
 
 def test_the_same_mission_and_seed_give_the_same_flight(paper_flight, tmp_path):

@@ -54,17 +54,29 @@ def test_the_link_section_maps_to_the_vehicle_and_bad_values_get_one_line():
     m = load_mission(
         ROOT / "missions" / "paper.toml",
         [
-            "link.loss_pct=20", "link.latency_ms=100", "link.jitter_ms=5", "link.dup_pct=1",
-            "link.reorder_pct=2", "link.outage_start_s=40", "link.outage_s=10",
-            "sensors.gps_outage_start_s=45", "sensors.gps_outage_s=10",
+            "link.loss_pct=20",
+            "link.latency_ms=100",
+            "link.jitter_ms=5",
+            "link.dup_pct=1",
+            "link.reorder_pct=2",
+            "link.outage_start_s=40",
+            "link.outage_s=10",
+            "sensors.gps_outage_start_s=45",
+            "sensors.gps_outage_s=10",
         ],
-    )  # fmt: skip
+    )
     got = [p for p in vehicle_params(m) if p.startswith(("SIM_LINK", "SIM_GPS1_OUT"))]
     assert got == [
-        "SIM_LINK_LOSS=20", "SIM_LINK_LAT_MS=100", "SIM_LINK_JIT_MS=5", "SIM_LINK_DUP=1",
-        "SIM_LINK_REORD=2", "SIM_LINK_OUT_T=40", "SIM_LINK_OUT_S=10",
-        "SIM_GPS1_OUT_T=45", "SIM_GPS1_OUT_S=10",
-    ]  # fmt: skip
+        "SIM_LINK_LOSS=20",
+        "SIM_LINK_LAT_MS=100",
+        "SIM_LINK_JIT_MS=5",
+        "SIM_LINK_DUP=1",
+        "SIM_LINK_REORD=2",
+        "SIM_LINK_OUT_T=40",
+        "SIM_LINK_OUT_S=10",
+        "SIM_GPS1_OUT_T=45",
+        "SIM_GPS1_OUT_S=10",
+    ]
     with pytest.raises(MissionError) as e:
         load_mission(ROOT / "missions" / "paper.toml", ["link.loss_pct=120"])
     assert str(e.value) == (

@@ -22,8 +22,13 @@ def _plan(tmp_path, *sets: str):
 
 
 def _fly_quietly(logs, plan) -> subprocess.CompletedProcess:
-    return subprocess.run(fly_command(logs, "--plan", str(plan), "--quiet"), capture_output=True,
-                          text=True, timeout=120, cwd=ROOT)  # fmt: skip
+    return subprocess.run(
+        fly_command(logs, "--plan", str(plan), "--quiet"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
 
 
 def test_the_papers_plan_is_refused_by_the_feasible_mission_and_flies_on_the_papers(tmp_path):
@@ -59,8 +64,16 @@ def test_a_refused_plan_stops_the_early_child_and_leaves_nothing(tmp_path):
     """``fly`` starts its child vehicle before it plans (docs/performance.md): a plan refused
     afterwards still ends in the one-line error, the child reaped, no run directory left."""
     bad = tmp_path / "plan.json"
-    bad.write_text(json.dumps({"time_s": [0.0], "position_m": [[0.0, 0.0]], "power_w": [1.0],
-                               "avg_secrecy_bps_hz": 1.0}))  # fmt: skip
+    bad.write_text(
+        json.dumps(
+            {
+                "time_s": [0.0],
+                "position_m": [[0.0, 0.0]],
+                "power_w": [1.0],
+                "avg_secrecy_bps_hz": 1.0,
+            }
+        )
+    )
     logs = tmp_path / "logs"
     r = _fly_quietly(logs, bad)
     assert r.returncode == 2, r.stdout + r.stderr

@@ -49,8 +49,14 @@ def signed_flight(tmp_path_factory):
     d = tmp_path_factory.mktemp("signed")
     key = _key_file(d, KEY_HEX)
     started = signing_timestamp(time.time())
-    r, run_dir, s = fly(d / "logs", "--signing-key-file", str(key), "--quiet",
-                        "--signing-timestamp-file", str(d / "ts"))  # fmt: skip
+    r, run_dir, s = fly(
+        d / "logs",
+        "--signing-key-file",
+        str(key),
+        "--quiet",
+        "--signing-timestamp-file",
+        str(d / "ts"),
+    )
     return r, run_dir, s, (d / "ts", started)
 
 
@@ -65,8 +71,11 @@ def test_the_signing_timestamp_is_kept_for_the_next_run(signed_flight):
 def test_signing_timestamp_file_without_a_key_is_refused(tmp_path):
     r = subprocess.run(
         fly_command(tmp_path / "logs", "--signing-timestamp-file", str(tmp_path / "ts")),
-        cwd=ROOT, capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "only applies with --signing-key-file" in r.stderr, r.stderr
 
 
@@ -93,8 +102,11 @@ def test_the_recording_reproduces_the_signing_counts(signed_flight):
     _, run_dir, s, _ = signed_flight
     r = subprocess.run(
         [sys.executable, "-m", "groundstation", "replay", str(run_dir / "recording.rrd"), "--json"],
-        cwd=ROOT, capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     replayed = json.loads(r.stdout)
     keys = [k for k in s if k.startswith(("signing_", "telemetry_dropped")) or k == "signed"]
@@ -155,8 +167,11 @@ def test_a_key_file_others_can_read_is_refused_with_one_line(tmp_path):
     key.chmod(0o644)
     r = subprocess.run(
         fly_command(tmp_path / "logs", "--signing-key-file", str(key)),
-        cwd=ROOT, capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "permissions 0644 are too open" in lines[0], r.stderr

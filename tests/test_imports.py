@@ -204,6 +204,10 @@ def test_only_the_sweeps_flyserver_uses_the_vehicle_launcher():
 
 
 CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))
+# Pure modules inside an I/O layer's package: the cores' forbidden imports are forbidden to them
+# too, directly and through every module they reach (their own package is reached by importing
+# them, so the I/O-layer rule cannot apply).
+PURE_IN_LAYERS = ["groundstation.flight.policy"]
 # Violations on main when this test was written: reported, not fixed here (other owners' files).
 KNOWN_VIOLATIONS: dict[str, str] = {}
 
@@ -224,7 +228,7 @@ def _forbidden(mod: str) -> list[str]:
     ]
 
 
-@pytest.mark.parametrize("core", [_core_param(n) for n in CORE_MODULES])
+@pytest.mark.parametrize("core", [_core_param(n) for n in [*CORE_MODULES, *PURE_IN_LAYERS]])
 def test_core_imports_no_sockets_clocks_rerun_pymavlink_subprocess(core):
     bad = _forbidden(core)
     assert not bad, "\n".join(bad)
@@ -241,6 +245,14 @@ def test_core_reaches_no_io_layer_and_no_impure_helper(core):
             bad.append(f"{via}: an I/O layer")
         elif not _in(mod, CORES):
             bad += [f"{via}: {b}" for b in _forbidden(mod)]
+    assert not bad, "\n".join(bad)
+
+
+@pytest.mark.parametrize("pure", PURE_IN_LAYERS)
+def test_pure_layer_module_reaches_no_forbidden_import(pure):
+    bad = []
+    for mod, chain in _closure(pure).items():
+        bad += [f"{' -> '.join(chain)}: {b}" for b in _forbidden(mod)]
     assert not bad, "\n".join(bad)
 
 

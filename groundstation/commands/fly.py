@@ -97,8 +97,10 @@ def _plan(mission: Mission, plan_path: Path | None, say) -> Plan:
     """The plan file's, or one computed now; says which (and how long the planning took)."""
     t_plan = time.monotonic()
     plan = _read_or_compute_plan(mission, plan_path)
-    say(f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
-        f"({time.monotonic() - t_plan:.2f} s)")  # fmt: skip
+    say(
+        f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
+        f"({time.monotonic() - t_plan:.2f} s)"
+    )
     return plan
 
 
@@ -198,8 +200,13 @@ def _pacing(args, say) -> tuple[str, float]:
 def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
     sc = mission.scene
     sink.log_scene(
-        nodes_m={"bs": sc.bs_m, "bob": sc.bob_m, "eve": sc.eve_m, "start": sc.start_m,
-                 "end": sc.end_m},
+        nodes_m={
+            "bs": sc.bs_m,
+            "bob": sc.bob_m,
+            "eve": sc.eve_m,
+            "start": sc.start_m,
+            "end": sc.end_m,
+        },
         altitude_m=mission.mission.altitude_m,
         plan_time_s=plan.time_s,
         plan_position_m=plan.position_m,
@@ -210,7 +217,7 @@ def _log_scene(sink, mission: Mission, plan: Plan, args, n_ticks: int) -> None:
         dt_s=mission.control.dt_s,
         plan_method=plan.method,
         plan_avg_secrecy_bps_hz=plan.avg_secrecy_bps_hz,
-    )  # fmt: skip
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -232,8 +239,14 @@ def run(args: argparse.Namespace) -> int:
         if not args.connect:
             from ..wiring import start_child
 
-            child = start_child(stack, mission, log_dir=args.log_dir, pacing=pacing,
-                                speedup=speedup, key_file=child_key_file(args, key))  # fmt: skip
+            child = start_child(
+                stack,
+                mission,
+                log_dir=args.log_dir,
+                pacing=pacing,
+                speedup=speedup,
+                key_file=child_key_file(args, key),
+            )
         try:
             plan = _plan(mission, args.plan, say)
             flight = _build(stack, mission, plan, args, pacing, speedup, child, key, say)
@@ -253,10 +266,19 @@ def _build(stack, mission: Mission, plan: Plan, args, pacing: str, speedup: floa
 
     sink_say = say if not args.quiet else (lambda m: print(m, file=sys.stderr, flush=True))
     return build_flight(
-        stack, mission, plan, pacing=Pacing(pacing), speedup=speedup, connect=args.connect,
-        child=child, signing_key=key, timestamp_file=args.signing_timestamp_file,
-        log_dir=args.log_dir, viewer=args.viewer, say=sink_say,
-    )  # fmt: skip
+        stack,
+        mission,
+        plan,
+        pacing=Pacing(pacing),
+        speedup=speedup,
+        connect=args.connect,
+        child=child,
+        signing_key=key,
+        timestamp_file=args.signing_timestamp_file,
+        log_dir=args.log_dir,
+        viewer=args.viewer,
+        say=sink_say,
+    )
 
 
 def _fly(flight: Flight, stack: contextlib.ExitStack, latency_hold: bool, say) -> None:
@@ -275,20 +297,31 @@ def _fly(flight: Flight, stack: contextlib.ExitStack, latency_hold: bool, say) -
         cpu_latency.hold(latency_hold and flight.cfg.pacing is Pacing.LOCKSTEP)
     )
     if flight.latency_hold.startswith("unavailable"):
-        say(f"CPU wake-up latency request {flight.latency_hold} (lockstep runs slower without "
-            "it; --no-cpu-latency-hold silences this)")  # fmt: skip
+        say(
+            f"CPU wake-up latency request {flight.latency_hold} (lockstep runs slower without "
+            "it; --no-cpu-latency-hold silences this)"
+        )
     flight.outcome = fly_session(
-        flight.session, flight.controller, flight.reference_state, flight.n_ticks,
-        run_dir=flight.run_dir, say=say, replanner=flight.replanner,
-    )  # fmt: skip
+        flight.session,
+        flight.controller,
+        flight.reference_state,
+        flight.n_ticks,
+        run_dir=flight.run_dir,
+        say=say,
+        replanner=flight.replanner,
+    )
 
 
 def _close_recording(flight: Flight) -> None:
     out = flight.outcome
     flight.recording.close(
-        link_stats=flight.link.stats, status=out.status.value, reason=out.reason,
-        wall_s=out.wall_s, sim_s=flight.session.steps.elapsed_s, flight=_flight_facts(flight),
-    )  # fmt: skip
+        link_stats=flight.link.stats,
+        status=out.status.value,
+        reason=out.reason,
+        wall_s=out.wall_s,
+        sim_s=flight.session.steps.elapsed_s,
+        flight=_flight_facts(flight),
+    )
 
 
 def _write_results(flight: Flight, say) -> None:
@@ -312,11 +345,15 @@ def _flight_facts(flight: Flight) -> dict:
     flown secrecy already uses the power actually flown); ``controller``: the controller's own
     counters (``Controller.summary_counters``)."""
     log, steps, replanner = flight.session.log, flight.session.steps, flight.replanner
-    replans = {} if replanner is None else {
-        "replans_requested": len(replanner.results),
-        "replans_applied": len(replanner.applied),
-        "flown_plan": "flown_plan.json",
-    }  # fmt: skip
+    replans = (
+        {}
+        if replanner is None
+        else {
+            "replans_requested": len(replanner.results),
+            "replans_applied": len(replanner.applied),
+            "flown_plan": "flown_plan.json",
+        }
+    )
     return {
         **replans,
         **link_facts(flight.link.stats),  # signing and dropped-telemetry counts (signing.py)
@@ -370,9 +407,13 @@ def _summary(flight: Flight) -> dict:
     series = flight.records.series()
     sim_s = flight.session.steps.elapsed_s
     outcome = metrics.FlightOutcome(
-        status=out.status.value, reason=out.reason, wall_s=out.wall_s, sim_s=sim_s,
-        sink_cost_s=rec.cost_s, sink_loop_cost_s=rec.loop_cost_to_last_tick_s,
-    )  # fmt: skip
+        status=out.status.value,
+        reason=out.reason,
+        wall_s=out.wall_s,
+        sim_s=sim_s,
+        sink_cost_s=rec.cost_s,
+        sink_loop_cost_s=rec.loop_cost_to_last_tick_s,
+    )
     return {
         "mission": m.name,
         "duration_s": m.mission.duration_s,
@@ -385,8 +426,11 @@ def _summary(flight: Flight) -> dict:
             series, radio=m.radio, scene=m.scene, altitude_m=m.mission.altitude_m
         ),
         **metrics.link_figures(
-            received=stats.received_total, sent=sum(stats.sent.values()), lost=stats.lost,
-            by_type=dict(stats.received), span_s=sim_s,
-        ),  # fmt: skip
+            received=stats.received_total,
+            sent=sum(stats.sent.values()),
+            lost=stats.lost,
+            by_type=dict(stats.received),
+            span_s=sim_s,
+        ),
         **metrics.timing_figures(series.tick_t_s, series.tick_wall_s, outcome),
     }

@@ -18,10 +18,14 @@ def _same(a: float, b: float) -> bool:
 def _wait_s(session: Session) -> float:
     """Per try: twice the ACK wait (1 s with the child vehicle, 3 s with --connect, where a
     proxy's own parameter download or a telemetry backlog may share the link)."""
-    return 2.0 * session.commands.ack_timeout_s()  # slower links: 2.5 TIMESYNC round trips (CommandChannel)
+    return (
+        2.0 * session.commands.ack_timeout_s()
+    )  # slower links: 2.5 TIMESYNC round trips (CommandChannel)
 
 
-def read_params(session: Session, names: tuple[str, ...] | list[str], *, tries: int = 8) -> dict[str, float]:
+def read_params(
+    session: Session, names: tuple[str, ...] | list[str], *, tries: int = 8
+) -> dict[str, float]:
     """The values of ``names`` the vehicle has. A name it does not know is left out: it says so
     (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or sends no PARAM_VALUE at all through
     two tries (any PARAM_VALUE, e.g. of MAVProxy's own download, means a busy channel: try on)."""

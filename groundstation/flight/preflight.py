@@ -138,10 +138,14 @@ def home(session: Session, say: Say) -> None:
         lacking = not_ready(session)
         return "home" + (f" ({lacking[0]})" if lacking else "")
 
-    session.steps.wait_until(has_home, sim_timeout_s=session.cfg.ready_timeout_s, what=what, say=say)
+    session.steps.wait_until(
+        has_home, sim_timeout_s=session.cfg.ready_timeout_s, what=what, say=say
+    )
     h = session.view.home
     p = session.frame.to_ned(h.lat_deg, h.lon_deg, h.alt_msl_m)
-    off_m = float(((p[0] - session.cfg.start_ne_m[0]) ** 2 + (p[1] - session.cfg.start_ne_m[1]) ** 2) ** 0.5)
+    off_m = float(
+        ((p[0] - session.cfg.start_ne_m[0]) ** 2 + (p[1] - session.cfg.start_ne_m[1]) ** 2) ** 0.5
+    )
     if off_m > session.cfg.home_tolerance_m:
         text = (
             f"warning: the vehicle's home is {off_m:.0f} m from the mission's scene.start_m: "
@@ -173,8 +177,12 @@ def mode(session: Session, say: Say) -> None:
         sim_timeout_s=session.cfg.boot_settle_s + 5.0,
         what="the vehicle's boot to finish",
     )
-    session.commands.command("mode GUIDED", lambda: session.link.set_mode("GUIDED"), codec.Cmd.DO_SET_MODE)
-    session.steps.wait_until(lambda: session.view.mode == "GUIDED", sim_timeout_s=3.5, what="GUIDED in the heartbeat")
+    session.commands.command(
+        "mode GUIDED", lambda: session.link.set_mode("GUIDED"), codec.Cmd.DO_SET_MODE
+    )
+    session.steps.wait_until(
+        lambda: session.view.mode == "GUIDED", sim_timeout_s=3.5, what="GUIDED in the heartbeat"
+    )
 
 
 def _still_guided(session: Session) -> None:

@@ -66,13 +66,22 @@ class Session:
         self.outlet = RecordingOutlet(sink)
         self.telemetry = TelemetryView(frame, estimator, self.outlet)
         self.steps = StepClock(
-            link, cfg, clock=clock, pump=self.pump, outlet=self.outlet,
+            link,
+            cfg,
+            clock=clock,
+            pump=self.pump,
+            outlet=self.outlet,
             before_step=self.check_interrupt,
-        )  # fmt: skip
+        )
         self.commands = CommandChannel(
-            link, cfg, clock=clock, vehicle_now_s=self.steps.vehicle_now_s, pump=self.pump,
-            events=log.events, status_texts=self.telemetry.view.status_texts,
-        )  # fmt: skip
+            link,
+            cfg,
+            clock=clock,
+            vehicle_now_s=self.steps.vehicle_now_s,
+            pump=self.pump,
+            events=log.events,
+            status_texts=self.telemetry.view.status_texts,
+        )
         self.streams = StreamWatch(link, cfg)
         self._hb_sim_s = -math.inf
         self._hb_wall_s = -math.inf

@@ -201,13 +201,27 @@ SCHEMA_VERSION = 2  # of rerun_sink's recordings (mission/info.schema_version)
 
 # The entities with exactly one row per control tick (rerun_sink's tick batch).
 TICK_ENTITIES = (
-    "tick/k", "tick/in_mission", "tick/wall_s", "tick/truth_ne_m", "reference/position_ne_m",
-    "reference/velocity_ne_mps", "estimate/position_ned_m", "estimate/velocity_ne_mps",
-    "estimate/covariance_ne_m2", "estimate/position_sigma_ne_m", "wind/estimated_ne_mps",
-    "metrics/tracking_error_m", "metrics/estimate_error_m", "metrics/nees",
-    "control/setpoint/v_north_mps", "control/setpoint/v_east_mps", "control/setpoint/v_down_mps",
-    "control/solve_s", "link/counters", "link/rate_hz",
-)  # fmt: skip
+    "tick/k",
+    "tick/in_mission",
+    "tick/wall_s",
+    "tick/truth_ne_m",
+    "reference/position_ne_m",
+    "reference/velocity_ne_mps",
+    "estimate/position_ned_m",
+    "estimate/velocity_ne_mps",
+    "estimate/covariance_ne_m2",
+    "estimate/position_sigma_ne_m",
+    "wind/estimated_ne_mps",
+    "metrics/tracking_error_m",
+    "metrics/estimate_error_m",
+    "metrics/nees",
+    "control/setpoint/v_north_mps",
+    "control/setpoint/v_east_mps",
+    "control/setpoint/v_down_mps",
+    "control/solve_s",
+    "link/counters",
+    "link/rate_hz",
+)
 
 
 def _trim_ticks(rec: Recording) -> None:

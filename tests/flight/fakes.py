@@ -237,28 +237,44 @@ class FakeLink:
             )
             q.append(
                 codec.Heartbeat(
-                    t_s=t, armed=self.armed, custom_mode=codec.COPTER_MODES[self.mode],
-                    base_mode=base, system_status=3, autopilot=3, vehicle_type=2,
+                    t_s=t,
+                    armed=self.armed,
+                    custom_mode=codec.COPTER_MODES[self.mode],
+                    base_mode=base,
+                    system_status=3,
+                    autopilot=3,
+                    vehicle_type=2,
                 )
-            )  # fmt: skip
+            )
         lat, lon, alt = self.frame.to_geodetic(*self.p_ned_m)
         if t <= self.position_until_s and self._home_set():
             if codec.MsgId.GLOBAL_POSITION_INT in s:
                 q.append(
                     codec.GlobalPosition(
-                        t_s=t, lat_deg=lat, lon_deg=lon, alt_msl_m=alt,
-                        rel_alt_m=-float(self.p_ned_m[2]), v_ned_mps=self.v_cmd.copy(),
+                        t_s=t,
+                        lat_deg=lat,
+                        lon_deg=lon,
+                        alt_msl_m=alt,
+                        rel_alt_m=-float(self.p_ned_m[2]),
+                        v_ned_mps=self.v_cmd.copy(),
                         heading_deg=0.0,
                     )
-                )  # fmt: skip
+                )
             if codec.MsgId.GPS_RAW_INT in s:
                 q.append(
                     codec.GpsFix(
-                        t_s=t, fix_type=self.gps_fix_type, lat_deg=lat, lon_deg=lon,
-                        alt_msl_m=alt, eph_m=1.0, epv_m=1.5, ground_speed_mps=0.0,
-                        course_deg=0.0, satellites=10,
+                        t_s=t,
+                        fix_type=self.gps_fix_type,
+                        lat_deg=lat,
+                        lon_deg=lon,
+                        alt_msl_m=alt,
+                        eph_m=1.0,
+                        epv_m=1.5,
+                        ground_speed_mps=0.0,
+                        course_deg=0.0,
+                        satellites=10,
                     )
-                )  # fmt: skip
+                )
         if codec.MsgId.EXTENDED_SYS_STATE in s:
             q.append(
                 codec.LandedState(

@@ -93,6 +93,12 @@ def fly_with(f: Flight, hook):
     from groundstation.wiring import fly_session
 
     return fly_session(
-        f.session, f.controller, f.ref.state, N_TICKS,
-        run_dir=f.tmp_path, say=f.lines.append, clock=f.clock, replanner=hook,
-    )  # fmt: skip
+        f.session,
+        f.controller,
+        f.ref.state,
+        N_TICKS,
+        run_dir=f.tmp_path,
+        say=f.lines.append,
+        clock=f.clock,
+        replanner=hook,
+    )

@@ -36,8 +36,11 @@ def test_the_tilt_limit_and_climb_and_timeout_are_checked_too(tmp_path):
     )
     out = f.fly()  # ... but g tan(30 deg) = 5.66 m/s^2 > 4: passes; so make the tilt bind
     assert out.status is FlightStatus.COMPLETED, out.reason
-    f = Flight(tmp_path, envelope=ENVELOPE, autopilot_params=(("WPNAV_ACCEL", 500.0),
-                                                             ("ANGLE_MAX", 1500.0)))  # fmt: skip
+    f = Flight(
+        tmp_path,
+        envelope=ENVELOPE,
+        autopilot_params=(("WPNAV_ACCEL", 500.0), ("ANGLE_MAX", 1500.0)),
+    )
     out = f.fly()
     assert out.status is FlightStatus.REFUSED
     assert out.reason.startswith("vehicle.accel_max_mps2 = 4: above g tan(ANGLE_MAX) = 2.63 m/s^2")
@@ -83,8 +86,9 @@ def test_streams_fall_back_to_request_data_stream_when_intervals_are_refused(tmp
     )
     assert f.log.streams["GLOBAL_POSITION_INT"] == "data stream group"
     assert f.log.streams["SIM_STATE"] == "not available"
-    assert any(ln.startswith("streams: REQUEST_DATA_STREAM for GLOBAL_POSITION_INT") for ln in
-               f.lines)  # fmt: skip
+    assert any(
+        ln.startswith("streams: REQUEST_DATA_STREAM for GLOBAL_POSITION_INT") for ln in f.lines
+    )
 
 
 def test_a_silent_stream_is_requested_again(tmp_path):
@@ -101,8 +105,11 @@ def test_a_silent_stream_is_requested_again(tmp_path):
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
     assert "stream GLOBAL_POSITION_INT silent: requested again" in f.sink.texts()
-    again = [t for (k, a), t in zip(link.sent, link.sent_at_s, strict=True)
-             if k == "interval" and a[0] == codec.MsgId.GLOBAL_POSITION_INT]  # fmt: skip
+    again = [
+        t
+        for (k, a), t in zip(link.sent, link.sent_at_s, strict=True)
+        if k == "interval" and a[0] == codec.MsgId.GLOBAL_POSITION_INT
+    ]
     assert len(again) == 2 and again[1] == pytest.approx(3.3, abs=0.15)  # silence 3 s + 2 x 0.1
 
 
@@ -141,13 +148,15 @@ def test_the_thrust_models_bound_is_checked_against_the_tilt_limit_not_wpnav_acc
 
     params = {"WPNAV_ACCEL": 800.0, "ANGLE_MAX": 4500.0}  # 8 m/s^2; g tan 45 deg = 9.81 m/s^2
     base = dict(climb_mps=("vehicle.climb_mps", 5.0), dt_s=("control.dt_s", 0.1))
-    thrust = Envelope(accel_mps2=("planner.accel_max_mps2", 9.0), accel_is_specific_force=True,
-                      **base)  # fmt: skip
+    thrust = Envelope(
+        accel_mps2=("planner.accel_max_mps2", 9.0), accel_is_specific_force=True, **base
+    )
     assert refusals(thrust, params) == []
     accel = Envelope(accel_mps2=("planner.accel_max_mps2", 9.0), **base)
     (line,) = refusals(accel, params)
     assert line.startswith("planner.accel_max_mps2 = 9: above the vehicle's WPNAV_ACCEL = 800")
-    too_much = Envelope(accel_mps2=("planner.accel_max_mps2", 10.0), accel_is_specific_force=True,
-                        **base)  # fmt: skip
+    too_much = Envelope(
+        accel_mps2=("planner.accel_max_mps2", 10.0), accel_is_specific_force=True, **base
+    )
     (line,) = refusals(too_much, params)
     assert "above g tan(ANGLE_MAX) = 9.81 m/s^2" in line

@@ -35,9 +35,15 @@ def test_splice_keeps_the_past_and_resamples_the_remainder(interpolation):
     q = np.column_stack([10.0 * t, np.zeros_like(t)])  # 10 m/s north
     ref = resample_plan(t, q, dt, interpolation=interpolation)
     new = np.column_stack([10.0 * t[8:] - 5.0, 2.0 * np.ones(12)])  # 5 m behind, 2 m east
-    out = splice_reference(ref, tick=40, slot_s=h, from_slot=8, position_m=new,
-                           initial_velocity_ne_mps=np.array([10.0, 0.0]),
-                           interpolation=interpolation)  # fmt: skip
+    out = splice_reference(
+        ref,
+        tick=40,
+        slot_s=h,
+        from_slot=8,
+        position_m=new,
+        initial_velocity_ne_mps=np.array([10.0, 0.0]),
+        interpolation=interpolation,
+    )
     assert out.n_samples == ref.n_samples
     assert np.array_equal(out.p_m[:40], ref.p_m[:40])
     assert np.allclose(out.p_m[40], new[0], atol=1e-9)  # the splice sample IS the state
@@ -49,14 +55,20 @@ def test_fly_with_replanning_through_a_gps_outage(tmp_path):
     # an outage while flying to the hover point (mission start at 26.9 s of sim time, measured)
     # with a plan at 8 m/s^2 arriving at rest, where replans won 0.01-0.04 bps/Hz (docs/planning.md)
     seed, t_out = 3, 6.0
-    sets = [f"wind.seed={seed}", "planner.replan=on", "estimation.degraded_hold_s=10",
-            "planner.accel_max_mps2=8", "planner.end_at_rest=true"]  # fmt: skip
+    sets = [
+        f"wind.seed={seed}",
+        "planner.replan=on",
+        "estimation.degraded_hold_s=10",
+        "planner.accel_max_mps2=8",
+        "planner.end_at_rest=true",
+    ]
     m = load_mission(PAPER, sets)
     o = m.origin
     frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
     port = free_udp_port()
-    vehicle = VehicleProcess(m, frame, port=port, pacing=Pacing.LOCKSTEP, speedup=1.0,
-                             log_path=tmp_path / "vehicle.log")  # fmt: skip
+    vehicle = VehicleProcess(
+        m, frame, port=port, pacing=Pacing.LOCKSTEP, speedup=1.0, log_path=tmp_path / "vehicle.log"
+    )
     vehicle.cmd += ["--param", f"SIM_GPS1_OUT_T={TAKEOFF_S + t_out}", "--param", "SIM_GPS1_OUT_S=5"]
     logs = tmp_path / "logs"
     cmd = [
@@ -97,8 +109,13 @@ def test_fly_with_replanning_through_a_gps_outage(tmp_path):
     for i, x in enumerate(applied):
         k = x["from_slot"]
         end = applied[i + 1]["from_slot"] if i + 1 < len(applied) else len(q)
-        rem = remainder_problem(problem, k, np.array(x["start_m"]),
-                                np.array(x["initial_velocity_ne_mps"]), float(np.sum(p[:k])))  # fmt: skip
+        rem = remainder_problem(
+            problem,
+            k,
+            np.array(x["start_m"]),
+            np.array(x["initial_velocity_ne_mps"]),
+            float(np.sum(p[:k])),
+        )
         rem = replace(rem, accel_max_mps2=x["accel_max_mps2"])
         # what was flown of it: slots k..end-1 (a later replan took over from there)
         assert np.array_equal(q[k], np.array(x["start_m"]))

@@ -38,9 +38,14 @@ class Flight:
 
     def fly(self):
         return fly_session(
-            self.session, self.controller, self.ref.state, N_TICKS,
-            run_dir=self.tmp_path, say=self.lines.append, clock=self.clock,
-        )  # fmt: skip
+            self.session,
+            self.controller,
+            self.ref.state,
+            N_TICKS,
+            run_dir=self.tmp_path,
+            say=self.lines.append,
+            clock=self.clock,
+        )
 
     def mission_ticks(self):
         return [t for t in self.sink.ticks if t.in_mission]
@@ -67,7 +72,7 @@ def test_completed_flies_the_reference_lands_and_disarms(tmp_path):
             "mode",
             "arm",
             "take-off",
-        )  # fmt: skip
+        )
     ]
     assert ev.index("mission start") < ev.index("mission end: settling on the end point")
     assert ev.index("mission end: settling on the end point") < ev.index("landing")

@@ -30,7 +30,8 @@ def rec(flight):
 
 
 def test_replay_json_reproduces_summary_exactly(flight):
-    """Every key of summary.json, from the recording alone, equal (not close)."""
+    """Every key of summary.json (computed from the flight's in-memory records), from the
+    recording alone, equal (not close): the two paths share the metric functions, not data."""
     run_dir, summary = flight
     r = groundstation("replay", str(run_dir / "recording.rrd"), "--json")
     assert r.returncode == 0, r.stderr
@@ -157,8 +158,10 @@ def test_rerun_verifies_the_file_and_its_blueprint(flight):
         pytest.skip("the rerun CLI is not installed beside this interpreter")
     r = subprocess.run(
         [str(exe), "rrd", "verify", str(flight[0] / "recording.rrd")],
-        capture_output=True, text=True, timeout=120,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0 and "verified without error" in r.stdout + r.stderr, r.stderr
 
 
