@@ -69,6 +69,7 @@ class FakeLink:
             "WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0, "LAND_SPEED": 50.0,
         }  # fmt: skip
         self.param_set_refused: set[str] = set()  # PARAM_SET echoes the old value
+        self.timesync_late_s = 0.0  # TIMESYNC answered this much later on the vehicle's clock
 
     # ---------------------------------------------------------------- Link: receive
     def poll(self, timeout_s: float = 0.0) -> list:
@@ -161,9 +162,11 @@ class FakeLink:
             self._queue.append(self._param(name))
 
     def send_timesync(self, ts1_ns: int) -> None:
-        """Answered at once with the vehicle's clock (as sim_vehicle: tc1 = its time)."""
+        """Answered at once with the vehicle's clock (as sim_vehicle: tc1 = its time), plus
+        ``timesync_late_s`` (an uplink that delays what the ground station sends)."""
         self.stats.sent["TIMESYNC"] += 1
-        self._queue.append(codec.TimeSync(tc1_ns=max(1, round(self.t_s * 1e9)), ts1_ns=ts1_ns))
+        tc1_ns = max(1, round((self.t_s + self.timesync_late_s) * 1e9))
+        self._queue.append(codec.TimeSync(tc1_ns=tc1_ns, ts1_ns=ts1_ns))
 
     def hold_sends(self) -> None:
         """Nothing to batch: every call is one message, delivered at once."""
