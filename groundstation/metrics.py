@@ -1,9 +1,11 @@
 """Flight metrics, pure: the figures of summary.json, ONE definition used live and on replay.
 
 The recording sink calls the per-slot and per-tick functions as the flight goes (for the live
-plots); ``telemetry.replay.flight_metrics`` calls the same functions on the recorded series (for
-summary.json). Both see the same numbers: the sink keeps its times as the recording stores them
-(integer nanoseconds, ``telemetry.rerun_sink``), so there is no second computation to keep equal.
+plots). ``flight_figures``, ``timing_figures`` and ``link_figures`` make summary.json's figures
+of a ``FlightSeries``: the fly command's from the flight's in-memory records
+(``flight.records``), ``telemetry.replay.flight_metrics``'s from the recorded series. All see the
+same numbers: times are kept as the recording stores them (integer nanoseconds), so there is no
+second computation to keep equal.
 
 Frames: mission NED, horizontal ``[north, east]`` metres; times on the vehicle clock (s).
 """
