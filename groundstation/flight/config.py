@@ -52,10 +52,12 @@ class FlightConfig:
     # divided by the speed-up) for the link to come back, and report what the vehicle did.
     link_loss_watch_wall_s: float = 20.0
     # Over a lossy link (the vehicle's sequence numbers show loss) each setpoint goes out in
-    # copies until all copies are lost at most this often (Session.setpoint_copies).
+    # copies until all copies are lost at most this often (CommandChannel.setpoint_copies).
     setpoint_loss_goal: float = 0.01
     max_setpoint_copies: int = 4
-    command_fail_goal: float = 1e-3  # over a lossy link: tries per command (Session.command_tries)
+    command_fail_goal: float = (
+        1e-3  # over a lossy link: tries per command (CommandChannel.command_tries)
+    )
     max_command_tries: int = 16
     # Latency compensation: commands take effect command_delay_s (TIMESYNC, median of the last 5)
     # after their stamp; the EKF and the MPC are told so. Below the minimum: 0 (a clean link).

@@ -135,8 +135,7 @@ class Sink(Protocol):
 
     def on_plan(self, t_s: float, from_slot: int, position_m: np.ndarray, power_w) -> None:
         """A replan was spliced in (``flight.replanning``): from slot ``from_slot`` on, the plan
-        flown is ``position_m`` (M, 2) mission NED m and ``power_w`` (M,) W. Optional: the
-        loop's replanner only calls it on a sink that has it."""
+        flown is ``position_m`` (M, 2) mission NED m and ``power_w`` (M,) W."""
 
 
 class Link(Protocol):

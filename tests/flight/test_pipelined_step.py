@@ -1,4 +1,4 @@
-"""The pipelined lockstep step (``Session.start_advance`` / ``finish_advance``): the mission
+"""The pipelined lockstep step (``StepClock.start`` / ``finish``): the mission
 loop sends SIM_STEP right after the setpoint and records the tick while the vehicle steps.
 Nothing may read the link in between (the same messages are then handled in the same order),
 the tick's record keeps the link counters of before the step, and the ground station's own work
