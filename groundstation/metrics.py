@@ -209,7 +209,8 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
     }
 
 
-def _rounded(x, nd: int):
+def rounded(x, nd: int):
+    """``x`` to ``nd`` decimals; None and non-finite values as they are."""
     return None if x is None else (x if not np.isfinite(x) else round(float(x), nd))
 
 
@@ -234,12 +235,12 @@ def timing_figures(tick_t_s, tick_wall_s, outcome: FlightOutcome | None) -> dict
     loop_sim = float(t[-1] - t[0]) if len(t) > 1 else float("nan")
     period = np.diff(wall)
     out = {
-        "loop_wall_s": _rounded(loop_wall, 6),
-        "loop_sim_s": _rounded(loop_sim, 6),
-        "loop_period_median_ms": _rounded(float(np.median(period)) * 1e3, 6)
+        "loop_wall_s": rounded(loop_wall, 6),
+        "loop_sim_s": rounded(loop_sim, 6),
+        "loop_period_median_ms": rounded(float(np.median(period)) * 1e3, 6)
         if len(period)
         else None,
-        "loop_period_p99_ms": _rounded(float(np.quantile(period, 0.99)) * 1e3, 6)
+        "loop_period_p99_ms": rounded(float(np.quantile(period, 0.99)) * 1e3, 6)
         if len(period)
         else None,
         "recording_complete": outcome is not None,
@@ -251,14 +252,14 @@ def timing_figures(tick_t_s, tick_wall_s, outcome: FlightOutcome | None) -> dict
         {
             "status": o.status,
             "reason": o.reason,
-            "wall_s": _rounded(o.wall_s, 3),
-            "sim_s": _rounded(o.sim_s, 3),
+            "wall_s": rounded(o.wall_s, 3),
+            "sim_s": rounded(o.sim_s, 3),
             "speedup": round(o.sim_s / o.wall_s, 2) if o.wall_s > 0 else None,
-            "recording_cost_s": _rounded(o.sink_cost_s, 6),
-            "recording_cost_fraction": _rounded(o.sink_cost_s / o.wall_s, 6)
+            "recording_cost_s": rounded(o.sink_cost_s, 6),
+            "recording_cost_fraction": rounded(o.sink_cost_s / o.wall_s, 6)
             if o.wall_s > 0
             else None,
-            "recording_loop_cost_fraction": _rounded(o.sink_loop_cost_s / loop_wall, 6)
+            "recording_loop_cost_fraction": rounded(o.sink_loop_cost_s / loop_wall, 6)
             if loop_wall > 0
             else None,
         }

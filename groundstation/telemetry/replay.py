@@ -193,10 +193,6 @@ def _arr(rec: Recording, entity: str, width: int | None = None) -> np.ndarray:
     return a if width is None else a.reshape(-1, width)
 
 
-def _round(x, nd: int):
-    return None if x is None else (x if not math.isfinite(x) else round(float(x), nd))
-
-
 SCHEMA_VERSION = 2  # of rerun_sink's recordings (mission/info.schema_version)
 
 # The entities with exactly one row per control tick (rerun_sink's tick batch).
@@ -272,7 +268,7 @@ def flight_metrics(rec: Recording) -> dict:
             {
                 "status": "incomplete",
                 "reason": "the recording has no outcome (the flight was killed?)",
-                "sim_s": _round(rec.last_sim_time_s(), 3),
+                "sim_s": metrics.rounded(rec.last_sim_time_s(), 3),
             }
         )
     out.update(_flight(rec, m, slots))
