@@ -10,6 +10,7 @@
   telemetry, told to the estimator and the recording); the wall clock is injected.
 - ``preflight``: connect, streams, home, ready, mode, arm, take-off.
 - ``loop``: the mission, settling, landing.
+- ``records``: what summary.json is computed from, kept in memory as the flight goes.
 The wiring (which estimator, controller and sink; the vehicle child process) is ``groundstation.
 wiring``.
 """
