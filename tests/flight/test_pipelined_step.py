@@ -72,7 +72,7 @@ def test_work_between_the_halves_is_neither_a_lost_step_nor_the_vehicles_silence
     f = Flight(tmp_path)
     # longer than step_retry_wall_s (0.03 s) and than step_timeout_wall_s (2 s)
     hook = _SlowHook(f.clock, 2.5 * f.cfg.step_timeout_wall_s)
-    out = fly_with(f, hook)
+    out = f.fly(replanner=hook)
     assert out.status is FlightStatus.COMPLETED, out.reason
     assert hook.calls == N_TICKS
     assert f.session.steps.retries == 0  # the ACK waiting in the buffer was read first
@@ -83,22 +83,7 @@ def test_a_step_lost_while_the_ground_station_works_is_still_resent(tmp_path):
     f = Flight(tmp_path)
     f.link.lose_steps = {40, 41, 200}
     f.link.lose_acks = {77}
-    out = fly_with(f, _SlowHook(f.clock, 0.1))
+    out = f.fly(replanner=_SlowHook(f.clock, 0.1))
     assert out.status is FlightStatus.COMPLETED, out.reason
     assert f.session.steps.retries == 4  # one per lost datagram
     assert f.link.steps_executed == f.session.steps.acked_steps == f.link.last_step_seq
-
-
-def fly_with(f: Flight, hook):
-    from groundstation.wiring import fly_session
-
-    return fly_session(
-        f.session,
-        f.controller,
-        f.ref.state,
-        N_TICKS,
-        run_dir=f.tmp_path,
-        say=f.lines.append,
-        clock=f.clock,
-        replanner=hook,
-    )

@@ -36,7 +36,8 @@ class Flight:
         self.lines: list[str] = []
         self.tmp_path = tmp_path
 
-    def fly(self):
+    def fly(self, replanner=None):
+        """The flight through fly_session; ``replanner``: a hook called at each mission tick."""
         return fly_session(
             self.session,
             self.controller,
@@ -45,6 +46,7 @@ class Flight:
             run_dir=self.tmp_path,
             say=self.lines.append,
             clock=self.clock,
+            replanner=replanner,
         )
 
     def mission_ticks(self):
