@@ -403,7 +403,7 @@ def _summary(flight: Flight) -> dict:
     ``groundstation replay --json`` gives the same."""
     from .. import metrics
 
-    m, out, stats, rec = flight.mission, flight.outcome, flight.link.stats, flight.recording
+    m, out, stats, sink = flight.mission, flight.outcome, flight.link.stats, flight.recording
     series = flight.records.series()
     sim_s = flight.session.steps.elapsed_s
     outcome = metrics.FlightOutcome(
@@ -411,8 +411,8 @@ def _summary(flight: Flight) -> dict:
         reason=out.reason,
         wall_s=out.wall_s,
         sim_s=sim_s,
-        sink_cost_s=rec.cost_s,
-        sink_loop_cost_s=rec.loop_cost_to_last_tick_s,
+        sink_cost_s=sink.cost_s,
+        sink_loop_cost_s=sink.loop_cost_to_last_tick_s,
     )
     return {
         "mission": m.name,
