@@ -56,10 +56,20 @@ def test_tracking_is_bounded_and_secrecy_is_close_to_plan(paper_flight):
 
 # Figures of a flight that depend only on the mission and the seed (not on wall time).
 DETERMINISTIC = (
-    "status", "tracking_rmse_m", "ekf_rmse_m", "ekf_nees_mean", "avg_secrecy_planned_bps_hz",
-    "avg_secrecy_flown_bps_hz", "mission_start_sim_s", "mission_ticks", "setpoints_sent",
-    "sim_s", "landed", "disarmed", "events",
-)  # fmt: skip
+    "status",
+    "tracking_rmse_m",
+    "ekf_rmse_m",
+    "ekf_nees_mean",
+    "avg_secrecy_planned_bps_hz",
+    "avg_secrecy_flown_bps_hz",
+    "mission_start_sim_s",
+    "mission_ticks",
+    "setpoints_sent",
+    "sim_s",
+    "landed",
+    "disarmed",
+    "events",
+)
 
 
 def test_the_same_mission_and_seed_give_the_same_flight(paper_flight, tmp_path):
@@ -111,7 +121,7 @@ def test_recording_reads_back_and_agrees_with_summary(paper_flight):
 
 
 def test_a_run_never_overwrites_another(tmp_path):
-    from groundstation.commands.fly import new_run_dir
+    from groundstation.wiring import new_run_dir
 
     a = new_run_dir(tmp_path, "paper")
     b = new_run_dir(tmp_path, "paper")

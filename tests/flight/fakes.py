@@ -69,6 +69,7 @@ class FakeLink:
             "WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0, "LAND_SPEED": 50.0,
         }  # fmt: skip
         self.param_set_refused: set[str] = set()  # PARAM_SET echoes the old value
+        self.timesync_late_s = 0.0  # TIMESYNC answered this much later on the vehicle's clock
 
     # ---------------------------------------------------------------- Link: receive
     def poll(self, timeout_s: float = 0.0) -> list:
@@ -160,6 +161,19 @@ class FakeLink:
                 self.params[name] = float(value)
             self._queue.append(self._param(name))
 
+    def send_timesync(self, ts1_ns: int) -> None:
+        """Answered at once with the vehicle's clock (as sim_vehicle: tc1 = its time), plus
+        ``timesync_late_s`` (an uplink that delays what the ground station sends)."""
+        self.stats.sent["TIMESYNC"] += 1
+        tc1_ns = max(1, round((self.t_s + self.timesync_late_s) * 1e9))
+        self._queue.append(codec.TimeSync(tc1_ns=tc1_ns, ts1_ns=ts1_ns))
+
+    def hold_sends(self) -> None:
+        """Nothing to batch: every call is one message, delivered at once."""
+
+    def release_sends(self) -> None:
+        """Nothing held (``hold_sends``)."""
+
     def sim_step(self, dt_s: float, seq: int = 0) -> None:
         """As sim_vehicle: a seq not newer than the last executed is re-ACKed, not stepped.
         ``lose_steps`` / ``lose_acks``: seqs whose first SIM_STEP / first ACK is lost."""
@@ -226,28 +240,44 @@ class FakeLink:
             )
             q.append(
                 codec.Heartbeat(
-                    t_s=t, armed=self.armed, custom_mode=codec.COPTER_MODES[self.mode],
-                    base_mode=base, system_status=3, autopilot=3, vehicle_type=2,
+                    t_s=t,
+                    armed=self.armed,
+                    custom_mode=codec.COPTER_MODES[self.mode],
+                    base_mode=base,
+                    system_status=3,
+                    autopilot=3,
+                    vehicle_type=2,
                 )
-            )  # fmt: skip
+            )
         lat, lon, alt = self.frame.to_geodetic(*self.p_ned_m)
         if t <= self.position_until_s and self._home_set():
             if codec.MsgId.GLOBAL_POSITION_INT in s:
                 q.append(
                     codec.GlobalPosition(
-                        t_s=t, lat_deg=lat, lon_deg=lon, alt_msl_m=alt,
-                        rel_alt_m=-float(self.p_ned_m[2]), v_ned_mps=self.v_cmd.copy(),
+                        t_s=t,
+                        lat_deg=lat,
+                        lon_deg=lon,
+                        alt_msl_m=alt,
+                        rel_alt_m=-float(self.p_ned_m[2]),
+                        v_ned_mps=self.v_cmd.copy(),
                         heading_deg=0.0,
                     )
-                )  # fmt: skip
+                )
             if codec.MsgId.GPS_RAW_INT in s:
                 q.append(
                     codec.GpsFix(
-                        t_s=t, fix_type=self.gps_fix_type, lat_deg=lat, lon_deg=lon,
-                        alt_msl_m=alt, eph_m=1.0, epv_m=1.5, ground_speed_mps=0.0,
-                        course_deg=0.0, satellites=10,
+                        t_s=t,
+                        fix_type=self.gps_fix_type,
+                        lat_deg=lat,
+                        lon_deg=lon,
+                        alt_msl_m=alt,
+                        eph_m=1.0,
+                        epv_m=1.5,
+                        ground_speed_mps=0.0,
+                        course_deg=0.0,
+                        satellites=10,
                     )
-                )  # fmt: skip
+                )
         if codec.MsgId.EXTENDED_SYS_STATE in s:
             q.append(
                 codec.LandedState(
@@ -287,6 +317,7 @@ class ListSink:
         self.records: list = []
         self.ticks: list = []
         self.events: list[tuple[float, str]] = []
+        self.plans: list[tuple[float, int]] = []  # (vehicle time, from slot) of each replan
 
     def on_record(self, t_s, rec, p_ned_m) -> None:
         self.records.append(rec)
@@ -296,6 +327,9 @@ class ListSink:
 
     def on_event(self, t_s, text) -> None:
         self.events.append((t_s, text))
+
+    def on_plan(self, t_s, from_slot, position_m, power_w) -> None:
+        self.plans.append((t_s, from_slot))
 
     def texts(self) -> list[str]:
         return [t for _, t in self.events]
