@@ -1,13 +1,14 @@
 """DriftEkf: the ground station's estimate of the vehicle's state from its noisy telemetry.
 
-An extended Kalman filter (``LeanKalman``: filterpy's ExtendedKalmanFilter equations, Joseph
-form, without its object; filterpy is the tests' reference) with the non-linear process
-model of ``process`` (the onboard velocity loop driven by the commands this ground station sent,
-with drag, wind drift and Dryden turbulence). Every time is the VEHICLE's sample time in seconds
-(GPS_RAW_INT.time_usec, the time a command takes effect): the filter keeps a short history of
-events (commands and fixes) with the state after each, so a late or out-of-order measurement or
-command is inserted at its time and the later events are replayed. Duplicated fixes (the same fix
-repeated by several messages) are recognised by their sample time or their values and ignored.
+An extended Kalman filter (filterpy's ``ExtendedKalmanFilter``: its predict, and its update in
+Joseph form) with the non-linear process model of ``process`` (the onboard velocity loop driven
+by the commands this ground station sent, with drag, wind drift and Dryden turbulence) and the
+non-linear geodetic GPS measurement of ``measurement``. Every time is the VEHICLE's sample time
+in seconds (GPS_RAW_INT.time_usec, the time a command takes effect): the filter keeps a short
+history of events (commands and fixes) with the state after each, so a late or out-of-order
+measurement or command is inserted at its time and the later events are replayed. Duplicated
+fixes (the same fix repeated by several messages) are recognised by their sample time or their
+values and ignored.
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ from enum import Enum
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg.lapack import dposv as _dposv
+from filterpy.kalman import ExtendedKalmanFilter
 
 from .config import EkfConfig
 from .linear import linear_model
-from .measurement import GeodeticOrigin, Linearisation, R, linearised_fix, measured_z
+from .measurement import GeodeticOrigin, LinearisedFix, R, linearise, measured_z
 from .process import propagate
 from .state import N_STATE, change_command, wind_from_state
 
@@ -46,8 +47,7 @@ class UpdateStatus(Enum):
 class UpdateResult(NamedTuple):
     """Outcome of one measurement. ``nis`` is y^T S^-1 y (NaN when no innovation was formed).
 
-    Immutable; a NamedTuple (issue 14: about half the construction cost of a frozen dataclass,
-    one per fix)."""
+    Immutable."""
 
     t_s: float
     status: UpdateStatus
@@ -107,30 +107,22 @@ class _Snapshot(NamedTuple):
     n_gated: int
     t_last_fix_s: float
     nis: float
-    # the last fix's linearisation point (measurement.Linearisation): the next fix's Newton
-    # seed; None before the first fix after a (re)start
-    lin: Linearisation | None = None
 
     def commanded_at(self, t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps) -> _Snapshot:
         """After a command at t_s (x, P: the state there)."""
-        return _Snapshot(
-            t_s, x, P, v_cmd_ne_mps, v_cmd_d_mps, True, self.n_fixes, self.n_gated,
-            self.t_last_fix_s, self.nis, self.lin,
-        )  # fmt: skip
+        return self._replace(
+            t_s=t_s, x=x, P=P, v_cmd_ne_mps=v_cmd_ne_mps, v_cmd_d_mps=v_cmd_d_mps, commanded=True
+        )
 
-    def fused_at(self, t_s, x, P, n_fixes: int, nis: float, lin=None) -> _Snapshot:
+    def fused_at(self, t_s, x, P, n_fixes: int, nis: float) -> _Snapshot:
         """After a fix at t_s was fused (or (re)started the filter: n_fixes = 1)."""
-        return _Snapshot(
-            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, n_fixes, 0, t_s, nis,
-            lin,
-        )  # fmt: skip
+        return self._replace(
+            t_s=t_s, x=x, P=P, n_fixes=n_fixes, n_gated=0, t_last_fix_s=t_s, nis=nis
+        )
 
-    def gated_at(self, t_s, x, P, lin=None) -> _Snapshot:
+    def gated_at(self, t_s, x, P) -> _Snapshot:
         """After a fix at t_s was gated: the prior (x, P) kept, one more gated fix in a row."""
-        return _Snapshot(
-            t_s, x, P, self.v_cmd_ne_mps, self.v_cmd_d_mps, self.commanded, self.n_fixes,
-            self.n_gated + 1, self.t_last_fix_s, self.nis, lin,
-        )  # fmt: skip
+        return self._replace(t_s=t_s, x=x, P=P, n_gated=self.n_gated + 1)
 
 
 @dataclass
@@ -153,48 +145,43 @@ class _Fix(NamedTuple):
 _F64 = np.dtype(float)
 
 
-class LeanKalman:
-    """The EKF's two steps on fixed-size numpy arrays: the equations of filterpy's
-    ``ExtendedKalmanFilter.predict`` / ``update`` (Joseph form) without its object, copies and
-    generic inverse. Stateless: every call returns new arrays, the inputs are not modified.
+class _Interval(NamedTuple):
+    """The control input of one prediction: the command held over dt_s, the model's config and
+    the unsaturated (F, B, Q) for dt_s (cached)."""
 
-    tests/estimation/test_kernel.py runs the whole DriftEkf on recorded inputs with a kernel
-    built on filterpy's own ``predict`` / ``update`` instead and finds the same estimates to
-    1e-12 (relative).
+    v_cmd_ne_mps: np.ndarray
+    v_cmd_d_mps: float | None
+    dt_s: float
+    cfg: EkfConfig
+    linear: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class DriftFilter(ExtendedKalmanFilter):
+    """filterpy's ExtendedKalmanFilter with the drift model's non-linear f.
+
+    ``predict(u)`` with u an ``_Interval``: ``predict_x`` (filterpy's hook for a non-linear
+    process) sets x = f(x) and the interval's F and Q (``process.propagate``), then filterpy
+    forms P = F P F' + Q. ``update`` is filterpy's, with the fix's ``LinearisedFix`` as the
+    argument of HJacobian and Hx (``fix_jacobian``, ``fix_prediction``). filterpy assigns new
+    arrays to x and P and never writes into the ones it was given, so the snapshots of the
+    history are set as they are.
     """
 
-    @staticmethod
-    def predict(x, p, propagate_fn):
-        """(x, P) after one interval: ``propagate_fn(x) -> (f(x), F, Q)``; P = F P F' + Q."""
-        x_new, f_mat, q_mat = propagate_fn(x)
-        return x_new, _dot(_dot(f_mat, p), f_mat.T) + q_mat
+    def __init__(self) -> None:
+        super().__init__(dim_x=N_STATE, dim_z=3)
 
-    @staticmethod
-    def update(x, p, z, h_mat, z_pred, r_mat):
-        """(x, P, NIS) after fusing ``z`` with the linearisation ``z ~ z_pred + H (x' - x)``.
-
-        One Cholesky solve (LAPACK dposv) gives S^-1 [H P, y], hence K = (S^-1 H P)^T (P
-        symmetric) and the NIS y' S^-1 y; P is updated in Joseph form.
-        """
-        n = p.shape[0]
-        hp = _dot(h_mat, p)
-        s_mat = _dot(hp, h_mat.T) + r_mat
-        rhs = np.empty((z.size, n + 1))  # [H P, y]: one solve for the gain and the NIS
-        rhs[:, :n] = hp
-        np.subtract(z, z_pred, out=rhs[:, n])  # y; the longitude wrap is inside geodetic_to_z
-        _, sol, info = _dposv(s_mat, rhs)  # Cholesky solve (S is SPD); LAPACK, no checks
-        if info != 0:  # not positive definite numerically: LU (raises if singular)
-            sol = np.linalg.solve(s_mat, rhs)
-        k = sol[:, :n].T  # K = P H' S^-1 = (S^-1 H P)' (P symmetric)
-        y = rhs[:, n]
-        x_new = x + _dot(k, y)
-        i_kh = _I_STATE - _dot(k, h_mat)
-        p_new = _dot(_dot(i_kh, p), i_kh.T) + _dot(_dot(k, r_mat), k.T)
-        return x_new, p_new, float(_dot(y, sol[:, n]))
+    def predict_x(self, u: _Interval) -> None:
+        self.x, self.F, self.Q = propagate(
+            self.x, u.v_cmd_ne_mps, u.dt_s, u.cfg, u.linear, u.v_cmd_d_mps
+        )
 
 
-_I_STATE = np.eye(N_STATE)
-_dot = np.dot  # for these tiny matrices about half the cost of the @ operator
+def fix_jacobian(_x: np.ndarray, lin: LinearisedFix) -> np.ndarray:
+    return lin.H
+
+
+def fix_prediction(_x: np.ndarray, lin: LinearisedFix) -> np.ndarray:
+    return lin.z_pred
 
 
 def _set_wind_prior(x: np.ndarray, p: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> None:
@@ -248,18 +235,14 @@ class DriftEkf:
         origin_lat_deg: float,
         origin_lon_deg: float,
         origin_alt_m: float = 0.0,
-        *,
-        kernel=None,
     ) -> None:
-        """``kernel``: the predict / update equations (``LeanKalman`` unless given; the tests
-        pass one built on filterpy's ExtendedKalmanFilter as the reference)."""
         if not isinstance(config, EkfConfig):
             raise ValueError(f"config = {config!r}: expected an EkfConfig")
         self._cfg = config
         self._origin = GeodeticOrigin(
             lat_deg=origin_lat_deg, lon_deg=origin_lon_deg, alt_m=origin_alt_m
         )
-        self._kernel = LeanKalman() if kernel is None else kernel
+        self._filter = DriftFilter()
         self._cache: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._variants: dict[int, EkfConfig] = {}
         self._r_cache: dict[tuple[float, int], np.ndarray] = {}
@@ -462,8 +445,7 @@ class DriftEkf:
         The last prediction is remembered with its inputs (the very objects: snapshots are never
         modified in place, and neither are the arrays returned here): in flight each tick's
         ``estimate(t)`` and the command stamped t that follows predict the same snapshot over
-        the same interval (issue 14: a quarter of the flight's predictions). The same inputs
-        give the same arrays, so the second one is served from here."""
+        the same interval (a quarter of the flight's predictions)."""
         if dt_s <= 0.0:
             return x, p
         m = self._last_predict
@@ -478,9 +460,10 @@ class DriftEkf:
             return m[5]
         cfg, bucket = self._model_config(x, v_cmd_ne_mps)
         linear = self._linear(dt_s, cfg, bucket)
-        out = self._kernel.predict(
-            x, p, lambda x0: propagate(x0, v_cmd_ne_mps, dt_s, cfg, linear, v_cmd_d_mps)
-        )
+        kf = self._filter
+        kf.x, kf.P = x, p
+        kf.predict(_Interval(v_cmd_ne_mps, v_cmd_d_mps, dt_s, cfg, linear))
+        out = (kf.x, kf.P)
         self._last_predict = (x, p, v_cmd_ne_mps, v_cmd_d_mps, dt_s, out)
         return out
 
@@ -562,17 +545,21 @@ class DriftEkf:
             return self._initialise(s, event, fix, gate)
         # snapshots are never modified in place: every step makes new arrays
         x_prior, p_prior = self._predict(s.x, s.P, s.v_cmd_ne_mps, s.v_cmd_d_mps, event.t_s - s.t_s)
-        z_pred, h_mat, lin = linearised_fix(x_prior, self._origin, fix.geo_rad, dof - 3, s.lin)
-        x_post, p_post, nis = self._kernel.update(x_prior, p_prior, fix.z, h_mat, z_pred, fix.R)
+        lin = linearise(x_prior, self._origin, dof - 3, fix.geo_rad)
+        kf = self._filter
+        kf.x, kf.P = x_prior, p_prior
+        kf.update(fix.z, fix_jacobian, fix_prediction, R=fix.R, args=(lin,), hx_args=(lin,))
+        nis = kf.mahalanobis**2  # y' S^-1 y
         if nis > gate:  # reject: back to the prior
             if s.n_gated + 1 >= cfg.reinit_after_gated:
                 return self._initialise(s, event, fix, gate, nis=nis)
-            return s.gated_at(event.t_s, x_prior, p_prior, lin), UpdateResult(
+            return s.gated_at(event.t_s, x_prior, p_prior), UpdateResult(
                 t_s=event.t_s, status=UpdateStatus.GATED, nis=nis, dof=dof, gate=gate
             )
-        np.add(p_post, p_post.T, out=p_post)  # symmetrised in place (p_post is new)
+        p_post = kf.P
+        np.add(p_post, p_post.T, out=p_post)  # symmetrised in place (filterpy's new array)
         p_post *= 0.5
-        new = s.fused_at(event.t_s, x_post, p_post, s.n_fixes + 1, nis, lin)
+        new = s.fused_at(event.t_s, kf.x, p_post, s.n_fixes + 1, nis)
         return new, UpdateResult(
             t_s=event.t_s, status=UpdateStatus.ACCEPTED, nis=nis, dof=dof, gate=gate
         )
