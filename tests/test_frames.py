@@ -1,5 +1,5 @@
-"""groundstation.frames against pymap3d, computed independently (its own functions, or finite
-differences of them): the float path the EKF uses must be the same geodesy as the array path."""
+"""The float geodesy (wgs84_ned, through groundstation.frames.LocalFrame) against pymap3d,
+computed independently (its own functions, or finite differences of them)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,8 @@ import math
 import numpy as np
 import pymap3d
 import pytest
-from pymap3d.ecef import enu2uvw
-from pymap3d.rcurve import meridian, transverse
 
-from groundstation import frames
+import wgs84_ned
 from groundstation.frames import LocalFrame
 
 CMAC = LocalFrame(lat_deg=-35.363261, lon_deg=149.165230, alt_m=584.0)
@@ -31,25 +29,8 @@ def test_geodetic_to_ecef_is_pymap3d(lat_deg, lon_deg, alt_m):
     lat, lon = math.radians(lat_deg), math.radians(lon_deg)
     ref = pymap3d.geodetic2ecef(lat, lon, alt_m, deg=False)
     np.testing.assert_allclose(
-        frames.geodetic_to_ecef_m(lat, lon, alt_m), ref, rtol=0, atol=2e-9
+        wgs84_ned.geodetic_to_ecef_m(lat, lon, alt_m), ref, rtol=0, atol=2e-9
     )  # measured 0: 2 ulp at 6.4e6 m
-
-
-@pytest.mark.parametrize("lat_deg", [-89.0, -35.36, 0.0, 45.0, 71.0])
-def test_radii_of_curvature_are_pymap3d(lat_deg):
-    m, n = frames.radii_of_curvature_m(math.radians(lat_deg))
-    # measured 2.2e-16 relative (1 ulp); 1e-15 allowed
-    assert m == pytest.approx(meridian(lat_deg), rel=1e-15)
-    assert n == pytest.approx(transverse(lat_deg), rel=1e-15)
-
-
-@pytest.mark.parametrize("lat_deg, lon_deg, alt_m", GEODETIC)
-def test_ned_axes_are_pymap3d_rotation(lat_deg, lon_deg, alt_m):
-    axes = frames.ned_axes_in_ecef(math.radians(lat_deg), math.radians(lon_deg))
-    for col, enu in enumerate([(0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0)]):  # N, E, D
-        np.testing.assert_allclose(
-            axes[:, col], enu2uvw(*enu, lat_deg, lon_deg), atol=1e-15
-        )  # measured 0
 
 
 @pytest.mark.parametrize("frame", FRAMES)
@@ -58,23 +39,30 @@ def test_float_path_is_pymap3d(frame, p_ned_m):
     o = frame
     lat_deg, lon_deg, alt_m = pymap3d.ned2geodetic(*p_ned_m, o.lat_deg, o.lon_deg, o.alt_m)
     want_rad = (math.radians(lat_deg), math.radians(lon_deg), alt_m)
-    # exact pymap3d in radians
-    np.testing.assert_allclose(
-        o.to_geodetic_rad(p_ned_m), want_rad, rtol=0, atol=1e-15
-    )  # measured 2.2e-16
-    # geodetic -> NED by the fixed rotation: pymap3d.geodetic2ned
-    ned = o.ned_of_geodetic_rad(*want_rad)
+    # NED -> geodetic (Newton from the origin, and from a seed ~30 m and 10 m off)
+    for seed in (None, (want_rad[0] + 5e-6, want_rad[1] - 3e-6, want_rad[2] + 10.0)):
+        got = o.ned.geodetic_of(*p_ned_m, seed)
+        np.testing.assert_allclose(got[:2], want_rad[:2], rtol=0, atol=1e-15)  # measured 4.4e-16
+        assert got[2] == pytest.approx(alt_m, abs=1e-8)  # measured 8.4e-10 m
+    # geodetic -> NED: pymap3d.geodetic2ned, and the frame's one-point path
+    ned = o.ned.ned_of(*want_rad)
     np.testing.assert_allclose(ned, p_ned_m, rtol=0, atol=1e-8)  # measured 1.8e-9 m
-    # Newton from a seed ~30 m and 10 m off lands on pymap3d's point (in metres: NED)
-    seed = (want_rad[0] + 5e-6, want_rad[1] - 3e-6, want_rad[2] + 10.0)
-    got = o.to_geodetic_near_rad(np.asarray(p_ned_m, float), seed)
-    back = pymap3d.geodetic2ned(
-        math.degrees(got[0]), math.degrees(got[1]), got[2], o.lat_deg, o.lon_deg, o.alt_m
-    )
-    assert np.linalg.norm(np.subtract(back, p_ned_m)) < frames.NEWTON_TOL_M
-    # the array path is pymap3d in degrees, both ways and vectorised
+    np.testing.assert_allclose(o.to_ned(lat_deg, lon_deg, alt_m), p_ned_m, rtol=0, atol=1e-8)
+    # the array path is pymap3d in degrees, both ways
     np.testing.assert_allclose(o.to_geodetic(*p_ned_m), (lat_deg, lon_deg, alt_m), atol=0)
-    np.testing.assert_allclose(o.to_ned(lat_deg, lon_deg, alt_m), p_ned_m, atol=1e-8)
+
+
+def test_newton_far_away_is_the_exact_inverse_of_pymap3d_geodetic2ned():
+    """100 km out and 50 km up, pymap3d's own ned2geodetic (You's closed form) is ~5e-5 m off;
+    the Newton's point goes back through pymap3d.geodetic2ned (exact) to its rounding."""
+    rng = np.random.default_rng(1)
+    o = CMAC
+    for p in rng.normal(size=(200, 3)) * (1e5, 1e5, 5e4):
+        lat, lon, alt = o.ned.geodetic_of(*p.tolist())
+        back = pymap3d.geodetic2ned(
+            math.degrees(lat), math.degrees(lon), alt, o.lat_deg, o.lon_deg, o.alt_m
+        )
+        assert math.dist(back, p) < 1e-8  # measured 4e-9 m
 
 
 def test_array_path_is_vectorised():
@@ -90,17 +78,27 @@ def test_array_path_is_vectorised():
 @pytest.mark.parametrize("p_ned_m", POINTS_NED_M)
 def test_geodetic_jacobian_equals_finite_differences_of_pymap3d(frame, p_ned_m):
     o = frame
-    geo = o.to_geodetic_rad(p_ned_m)
-    jac = o.geodetic_rad_per_ned(*geo)
+
+    def geodetic_rad(p):
+        lat, lon, alt = pymap3d.ned2geodetic(*p, o.lat_deg, o.lon_deg, o.alt_m)
+        return np.array([math.radians(lat), math.radians(lon), alt])
+
+    geo = geodetic_rad(p_ned_m)
+    jac = np.array(o.ned.geodetic_per_ned(*geo)).reshape(3, 3)
     eps = 1.0  # metres; central differences of pymap3d.ned2geodetic
     fd = np.empty((3, 3))
     for k in range(3):
         dp = np.zeros(3)
         dp[k] = eps
-        hi = np.array(o.to_geodetic_rad(np.add(p_ned_m, dp)))
-        lo = np.array(o.to_geodetic_rad(np.subtract(p_ned_m, dp)))
-        fd[:, k] = (hi - lo) / (2.0 * eps)
+        fd[:, k] = (geodetic_rad(np.add(p_ned_m, dp)) - geodetic_rad(np.subtract(p_ned_m, dp))) / (
+            2.0 * eps
+        )
     np.testing.assert_allclose(
         jac[:2], fd[:2], rtol=0, atol=2e-15
     )  # rad/m (entries ~1.6e-7); measured 2.3e-16
     np.testing.assert_allclose(jac[2], fd[2], rtol=0, atol=4e-9)  # m/m; measured 4.0e-10
+
+
+def test_origin_near_a_pole_is_rejected():
+    with pytest.raises(ValueError, match="latitude"):
+        LocalFrame(lat_deg=89.5, lon_deg=0.0, alt_m=0.0)

@@ -9,7 +9,6 @@ import pymap3d
 import pytest
 import scipy.linalg as sl
 
-from groundstation import frames
 from groundstation.estimation import EkfConfig, clipped, linear, measurement, process, state
 from groundstation.estimation.measurement import GeodeticOrigin
 
@@ -155,16 +154,17 @@ def test_change_command_keeps_the_wind():
 def test_h_is_pymap3d_geodetic_conversion(p_ned):
     x = np.zeros(state.N_STATE)
     x[0], x[1], x[8] = p_ned
-    z, geo = measurement.h_position(x, ORIGIN)
+    lin = measurement.linearise(x, ORIGIN)
     lat, lon, alt = pymap3d.ned2geodetic(*p_ned, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
-    np.testing.assert_allclose(geo, (math.radians(lat), math.radians(lon), alt), atol=1e-12)
-    # the Newton path from a seed 30 m away lands on the same point
-    seed = (geo[0] + 5e-6, geo[1] - 3e-6, geo[2] + 10.0)
-    z2, _ = measurement.h_position(x, ORIGIN, seed_geo=seed)
-    np.testing.assert_allclose(z2, z, atol=frames.NEWTON_TOL_M)
+    want = (math.radians(lat), math.radians(lon), alt)
+    np.testing.assert_allclose(lin.geo, want, rtol=0, atol=2e-9)  # measured 1.1e-16 rad, 5e-10 m
+    # from a seed 30 m away (the measured fix) the same point
+    seed = (want[0] + 5e-6, want[1] - 3e-6, want[2] + 10.0)
+    seeded = measurement.linearise(x, ORIGIN, seed_geo=seed)
+    np.testing.assert_allclose(seeded.z_pred, lin.z_pred, rtol=0, atol=1e-8)
     # the scaled measurement of the true fix equals the prediction
-    zm = measurement.geodetic_to_z(math.radians(lat), math.radians(lon), alt, ORIGIN)
-    np.testing.assert_allclose(zm, z, atol=1e-6)
+    zm = measurement.measured_z(want, ORIGIN, None)
+    np.testing.assert_allclose(zm, lin.z_pred, rtol=0, atol=1e-8)
 
 
 @pytest.mark.parametrize("n_vel", [0, 2, 3])
@@ -172,22 +172,34 @@ def test_measurement_jacobian_equals_finite_differences(n_vel):
     x = np.zeros(state.N_STATE)
     x[[0, 1, 8]] = (2500.0, -3100.0, -60.0)
     x[[2, 3, 9]] = (4.0, 1.0, -0.2)
-    jac = measurement.H(x, ORIGIN, n_vel)
-    fd = _fd_jacobian(lambda xx: measurement.h(xx, ORIGIN, n_vel), x, eps=1e-2)
-    np.testing.assert_allclose(jac, fd, atol=1e-7)
+    lin = measurement.linearise(x, ORIGIN, n_vel)
+    fd = _fd_jacobian(lambda xx: measurement.linearise(xx, ORIGIN, n_vel).z_pred, x, eps=1e-2)
+    np.testing.assert_allclose(lin.H, fd, atol=1e-7)
+    np.testing.assert_array_equal(lin.z_pred[3:], x[[2, 3, 9][:n_vel]])
     # genuinely non-linear: the Jacobian 10 km away differs from the one at the origin
     far = x.copy()
     far[0] += 1e4
-    assert np.abs(measurement.H(far, ORIGIN, n_vel)[:3, :] - jac[:3, :]).max() > 1e-4
+    assert np.abs(measurement.linearise(far, ORIGIN, n_vel).H[:3] - lin.H[:3]).max() > 1e-4
+    with pytest.raises(ValueError, match="n_velocity"):
+        measurement.linearise(x, ORIGIN, 1)
+
+
+def test_origin_scales_are_the_radii_of_curvature_at_the_origin():
+    """s_lat, s_lon: metres per radian of latitude and longitude at the origin, so the scaled
+    measurement of a point 1 m north or east of it is 1 m (to its curvature)."""
+    for d_ned, row in (((1.0, 0.0, 0.0), 0), ((0.0, 1.0, 0.0), 1)):
+        lat, lon, alt = pymap3d.ned2geodetic(*d_ned, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+        z = measurement.measured_z((math.radians(lat), math.radians(lon), alt), ORIGIN, None)
+        assert z[row] == pytest.approx(1.0, abs=1e-6)
 
 
 def test_longitude_wraps_at_the_antimeridian():
     o = GeodeticOrigin(lat_deg=10.0, lon_deg=179.9999, alt_m=0.0)
     x = np.zeros(state.N_STATE)
     x[1] = 50.0  # east, across the antimeridian
-    z, geo = measurement.h_position(x, o)
-    assert geo[1] < 0.0  # wrapped to -180..
-    assert z[1] == pytest.approx(50.0, abs=1e-3)
+    lin = measurement.linearise(x, o)
+    assert lin.geo[1] < 0.0  # wrapped to -180..
+    assert lin.z_pred[1] == pytest.approx(50.0, abs=1e-3)
 
 
 @pytest.mark.parametrize(
@@ -223,68 +235,6 @@ def test_linear_model_is_the_three_closed_forms_in_one_pass(dt_s):
     )
     np.testing.assert_allclose(q[:8, :8], np.kron(linear.process_noise_axis(dt_s, CFG), np.eye(2)))
     assert f[8, 9] == dt_s and f[8, 8] == f[9, 9] == 1.0
-
-
-@pytest.mark.parametrize("n_vel", [0, 2, 3])
-def test_linearised_fix_is_h_and_H_to_the_last_bit(n_vel):
-    """The EKF's hot path (issue 14: h and H of a fix on floats, in two arrays) gives exactly
-    the numbers of h_position (the Newton from the same seed), H_position and velocity_rows."""
-    rng = np.random.default_rng(n_vel)
-    for _ in range(20):
-        x = rng.normal(size=state.N_STATE) * 3.0
-        x[[0, 1, 8]] = rng.normal(size=3) * (2000.0, 2000.0, 50.0)
-        z_true, geo_true = measurement.h_position(x, ORIGIN)
-        seed = (geo_true[0] + rng.normal() * 3e-7, geo_true[1] + rng.normal() * 3e-7, geo_true[2])
-        z_pred, h_mat, lin = measurement.linearised_fix(x, ORIGIN, seed, n_vel)
-        z_pos, geo = measurement.h_position(x, ORIGIN, seed_geo=seed)
-        expected_z = np.concatenate([z_pos, measurement.velocity_rows(n_vel) @ x])
-        expected_h = np.vstack(
-            [measurement.H_position(geo, ORIGIN), measurement.velocity_rows(n_vel)]
-        )
-        np.testing.assert_array_equal(z_pred, expected_z)
-        np.testing.assert_array_equal(h_mat, expected_h)
-        # and it is the exact h: the seed's Newton lands within its tolerance
-        np.testing.assert_allclose(z_pred[:3], z_true, atol=frames.NEWTON_TOL_M)
-        v = rng.normal(size=n_vel) if n_vel else None
-        geo_m = (geo_true[0], geo_true[1], geo_true[2])
-        z_m = measurement.measured_z(geo_m, ORIGIN, v)
-        expected_m = measurement.geodetic_to_z(*geo_m, ORIGIN)
-        if v is not None:
-            expected_m = np.concatenate([expected_m, v])
-        np.testing.assert_array_equal(z_m, expected_m)
-
-
-def test_linearised_fix_near_the_last_one_is_exact_and_falls_back_far_away():
-    """The EKF's sequential fixes: h's point from the previous fix's linearisation (its
-    Jacobian: a seed and one chord step, one NED evaluation) is the exact NED -> geodetic
-    conversion: pymap3d's latitude to 1e-9 m, its NED residual under 1e-8 m (measured 0.7-1.2e-9
-    m, the rounding of the ECEF round trip; the Newton from a fix 1 m off leaves 1.3e-7 to 6e-5
-    m for these moves); H and z are those of that point; beyond 100 m from the last point the
-    Newton runs, the same as without it."""
-    x = np.zeros(state.N_STATE)
-    x[[0, 1, 8]] = (1200.0, -800.0, -50.0)
-    x[[2, 3, 9]] = (4.0, 1.0, -0.2)
-    _, _, lin = measurement.linearised_fix(x, ORIGIN, ORIGIN.to_geodetic_rad(x[[0, 1, 8]]), 3)
-    for move in ((1.0, 0.5, 0.0), (6.0, -2.0, 0.3), (20.0, 15.0, -1.0)):
-        x2 = x.copy()
-        x2[[0, 1, 8]] += move
-        p = tuple(x2[[0, 1, 8]])
-        z_pred, h_mat, lin2 = measurement.linearised_fix(x2, ORIGIN, lin.geo, 3, near=lin)
-        lat, lon, alt = pymap3d.ned2geodetic(*p, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
-        np.testing.assert_allclose(
-            lin2.geo[:2], (math.radians(lat), math.radians(lon)), atol=1e-9 / 6.4e6
-        )
-        assert abs(lin2.geo[2] - alt) < 1e-6  # pymap3d's own altitude iteration
-        assert math.dist(ORIGIN._ned_floats(*lin2.geo), p) < 1e-8
-        np.testing.assert_array_equal(h_mat[:3], measurement.H_position(lin2.geo, ORIGIN))
-        np.testing.assert_array_equal(z_pred[:3], measurement.geodetic_to_z(*lin2.geo, ORIGIN))
-    far = x.copy()
-    far[0] += 150.0
-    seed = ORIGIN.to_geodetic_rad(far[[0, 1, 8]] + 2.0)
-    with_near = measurement.linearised_fix(far, ORIGIN, seed, 3, near=lin)
-    without = measurement.linearised_fix(far, ORIGIN, seed, 3)
-    np.testing.assert_array_equal(with_near[0], without[0])
-    np.testing.assert_array_equal(with_near[1], without[1])
 
 
 def _bits(a) -> bytes:
