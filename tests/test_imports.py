@@ -296,3 +296,14 @@ def test_both_processes_use_the_shared_wire_package():
     server = (ROOT / "sim_vehicle" / "mavlink_server.py").read_text()
     assert "from mavlink_wire import" in server
     assert not (PKG / "link" / "wire.py").exists()  # moved, no second copy
+
+
+def test_shared_geodesy_package_is_pure_and_used_by_both_processes():
+    """wgs84_ned (the float geodesy of one point) imports neither process, pymavlink, sockets
+    nor clocks; the ground station's frames and the vehicle's home are built on it."""
+    bad = _shared_package_imports(ROOT / "wgs84_ned", FORBIDDEN_IN_CORES | {"groundstation"})
+    assert not bad, bad
+    assert any(
+        imported.split(".")[0] == "wgs84_ned" for _, imported in _direct("groundstation.frames")
+    )
+    assert "from wgs84_ned import" in (ROOT / "sim_vehicle" / "geo.py").read_text()

@@ -51,3 +51,27 @@ def test_ned_geodetic_round_trip_and_validation():
     assert (lat, lon) == pytest.approx((-35.0, 149.0)) and alt == pytest.approx(610.0)
     with pytest.raises(ValueError, match="lat_deg"):
         Home(lat_deg=91.0, lon_deg=0.0, alt_amsl_m=0.0)
+
+
+def test_home_ned_to_geodetic_is_pymap3d():
+    """Home's float geodesy (wgs84_ned) against pymap3d.ned2geodetic, out to 10 km and 1 km up
+    (beyond, pymap3d's own closed form drifts: tests/test_frames.py checks the round trip)."""
+    rng = np.random.default_rng(4)
+    homes = [
+        paper_start_home(),
+        Home(lat_deg=51.5, lon_deg=-0.12, alt_amsl_m=35.0),
+        Home(lat_deg=0.0, lon_deg=179.9, alt_amsl_m=0.0),
+        Home(lat_deg=-88.9, lon_deg=10.0, alt_amsl_m=2800.0),
+    ]
+    worst_deg, worst_m = 0.0, 0.0
+    for h in homes:
+        for scale in (1.0, 1e2, 1e4):
+            for p in rng.normal(size=(300, 3)) * (scale, scale, min(scale, 1e3)):
+                want = pymap3d.ned2geodetic(*p.tolist(), h.lat_deg, h.lon_deg, h.alt_amsl_m)
+                got = h.ned_to_geodetic(p)
+                assert all(type(v) is float for v in got)
+                worst_deg = max(worst_deg, abs(got[0] - want[0]), abs(got[1] - want[1]))
+                worst_m = max(worst_m, abs(got[2] - want[2]))
+    assert worst_deg < 1e-13 and worst_m < 1e-8  # measured 2.8e-14 deg, 2.5e-9 m
+    with pytest.raises(ValueError, match="lat_deg"):
+        Home(lat_deg=89.5, lon_deg=0.0, alt_amsl_m=0.0)  # the NED axes degenerate at a pole

@@ -1,17 +1,15 @@
-"""The physics step, the wind and home's geodetic conversion run on floats (issue 14): each is
-checked digit for digit against its vector form (the code before, kept as the specification) or
-against pymap3d itself, on random inputs that reach every branch."""
+"""The physics step and the wind run on floats (issue 14): each is checked digit for digit
+against its vector form (the code before, kept as the specification), on random inputs that
+reach every branch. (Home's geodetic conversion: tests/sim_vehicle/test_vehicle_codec_geo.py.)"""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-import pymap3d
 import pytest
 
 from sim_vehicle.dynamics import DynamicsParams, VehicleState, step, step_reference
-from sim_vehicle.geo import Home, paper_start_home
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, GustEvent, Gusts, SteadyWind
 
 
@@ -145,21 +143,3 @@ def test_wind_is_its_vector_form_digit_for_digit(tc_s):
         want = want + g
         assert np.array_equal(got, want), (k, got, want)
     assert len(fast.gusts.events) > 0
-
-
-def test_home_ned_to_geodetic_is_pymap3d_to_the_last_bit():
-    rng = np.random.default_rng(4)
-    homes = [
-        paper_start_home(),
-        Home(lat_deg=51.5, lon_deg=-0.12, alt_amsl_m=35.0),
-        Home(lat_deg=0.0, lon_deg=179.9, alt_amsl_m=0.0),
-        Home(lat_deg=-89.9, lon_deg=10.0, alt_amsl_m=2800.0),  # near the pole: fallback
-    ]
-    for h in homes:
-        for scale in (1.0, 1e2, 1e4, 1e6):
-            for p in rng.normal(size=(800, 3)) * scale:
-                want = pymap3d.ned2geodetic(
-                    *(float(x) for x in p), h.lat_deg, h.lon_deg, h.alt_amsl_m
-                )
-                assert h.ned_to_geodetic(p) == tuple(float(x) for x in want), (h, p)
-                assert h.ned_to_geodetic(p) == tuple(float(x) for x in want)  # memoised

@@ -51,6 +51,13 @@ def test_only_mavlink_server_and_bench_touch_pymavlink():
     assert users <= {"mavlink_server", "bench"}, users
 
 
+def test_shared_geodesy_package_imports_no_process():
+    """wgs84_ned (top level) is the float geodesy shared with the ground station."""
+    for path in (PKG.parent / "wgs84_ned").glob("*.py"):
+        assert not _imports(path) & {"groundstation", "sim_vehicle", "pymavlink"}, path
+    assert "wgs84_ned" in _imports(PKG / "geo.py")
+
+
 def test_shared_signing_package_is_allowed_and_imports_no_process():
     """mavlink_signing (top level) is shared with the ground station; it imports neither."""
     shared = PKG.parent / "mavlink_signing"
