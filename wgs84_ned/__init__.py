@@ -78,27 +78,29 @@ class NedFrame:
 
     def geodetic_per_ned(self, lat_rad: float, lon_rad: float, alt_m: float) -> tuple[float, ...]:
         """d(lat_rad, lon_rad, alt_m) / d(n, e, d in this frame) at a geodetic point: 9 floats,
-        row-major. Rows: the point's north / (M + h), east / ((N + h) cos lat) and up (ECEF),
-        times the origin's NED axes."""
+        row-major: the rows below times the origin's NED axes."""
         sp, cp = math.sin(lat_rad), math.cos(lat_rad)
         sl, cl = math.sin(lon_rad), math.cos(lon_rad)
         w = math.sqrt(1.0 - ECCENTRICITY_SQ * sp * sp)
         n = SEMIMAJOR_AXIS_M / w  # prime-vertical radius
         m = n * (1.0 - ECCENTRICITY_SQ) / (w * w)  # meridian radius
         kn, ke = 1.0 / (m + alt_m), 1.0 / ((n + alt_m) * cp)
+        # the point's north / (M + h), east / ((N + h) cos lat) and up, in ECEF
+        n0, n1, n2 = -sp * cl * kn, -sp * sl * kn, cp * kn
+        e0, e1 = -sl * ke, cl * ke
+        u0, u1, u2 = cp * cl, cp * sl, sp
         r = self._rot
-        out = []
-        for a0, a1, a2 in (
-            (-sp * cl * kn, -sp * sl * kn, cp * kn),
-            (-sl * ke, cl * ke, 0.0),
-            (cp * cl, cp * sl, sp),
-        ):
-            out += (
-                a0 * r[0] + a1 * r[3] + a2 * r[6],
-                a0 * r[1] + a1 * r[4] + a2 * r[7],
-                a0 * r[2] + a1 * r[5] + a2 * r[8],
-            )
-        return tuple(out)
+        return (
+            n0 * r[0] + n1 * r[3] + n2 * r[6],
+            n0 * r[1] + n1 * r[4] + n2 * r[7],
+            n0 * r[2] + n1 * r[5] + n2 * r[8],
+            e0 * r[0] + e1 * r[3],
+            e0 * r[1] + e1 * r[4],
+            e0 * r[2] + e1 * r[5],
+            u0 * r[0] + u1 * r[3] + u2 * r[6],
+            u0 * r[1] + u1 * r[4] + u2 * r[7],
+            u0 * r[2] + u1 * r[5] + u2 * r[8],
+        )
 
     def geodetic_of(
         self,

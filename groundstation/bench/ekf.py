@@ -2,9 +2,13 @@
 
 Rows: ``in_order`` (the fix arrives after the previous one: one predict, one update) and
 ``lagged`` (the fix arrives after the 10 Hz command that followed its sample time, as with
-the simulator's 100 ms GPS lag: the command is replayed after the update). Times are per fix,
-in microseconds, over ``--fixes`` fixes after ``--warmup`` ones: wall (perf_counter) and the
-thread's CPU time (thread_time, less sensitive to other processes on a loaded machine).
+the simulator's 100 ms GPS lag: the command is replayed after the update), each a whole
+``DriftEkf.update_gps``; then filterpy's own steps timed apart on the same fixes in order,
+``filterpy_predict`` (``DriftFilter.predict``: the process model's f, F, Q and P = F P F' + Q)
+and ``filterpy_update`` (``ExtendedKalmanFilter.update`` with the fix's linearisation, made
+outside the timed call). Times are per call, in microseconds, over ``--fixes`` fixes after
+``--warmup`` ones: wall (perf_counter) and the thread's CPU time (thread_time, less sensitive
+to other processes on a loaded machine).
 """
 
 from __future__ import annotations
@@ -16,6 +20,9 @@ import time
 import numpy as np
 
 from groundstation.estimation import DriftEkf, EkfConfig
+from groundstation.estimation.ekf import DriftFilter, Interval, fix_jacobian, fix_prediction
+from groundstation.estimation.linear import linear_model
+from groundstation.estimation.measurement import R, linearise, measured_z
 from groundstation.frames import LocalFrame
 
 HELP = "drift EKF: median and p99 of one predict + update (GPS fix with velocity)"
@@ -43,23 +50,71 @@ def _fixes(n: int, seed: int) -> list[tuple[float, float, float, float, np.ndarr
     return out
 
 
+class _Timer:
+    """Wall and thread-CPU time of the calls made inside ``with timer:`` blocks."""
+
+    def __init__(self) -> None:
+        self.wall_us: list[float] = []
+        self.cpu_us: list[float] = []
+
+    def __enter__(self) -> None:
+        self._c0 = time.thread_time_ns()
+        self._t0 = time.perf_counter_ns()
+
+    def __exit__(self, *_exc) -> None:
+        dt_ns = time.perf_counter_ns() - self._t0
+        dc_ns = time.thread_time_ns() - self._c0
+        self.wall_us.append(dt_ns * 1e-3)
+        self.cpu_us.append(dc_ns * 1e-3)
+
+    def row(self, name: str, warmup: int) -> dict:
+        return _row(name, self.wall_us[warmup:], self.cpu_us[warmup:])
+
+
 def _time_row(name: str, lag: bool, fixes, warmup: int) -> dict:
     ekf = DriftEkf(EkfConfig(), *_ORIGIN)
     v_cmd = np.array([5.0, 0.0])
-    times_us, cpu_us = [], []
+    timer = _Timer()
     ekf.command(0.0, v_cmd)
-    for i, (t, lat, lon, alt, v) in enumerate(fixes):
+    for t, lat, lon, alt, v in fixes:
         if lag:
             ekf.command(t + 0.1, v_cmd)
-        c0 = time.thread_time_ns()
-        t0 = time.perf_counter_ns()
-        ekf.update_gps(t, lat, lon, alt, v_ned_mps=v)
-        dt_ns = time.perf_counter_ns() - t0
-        dc_ns = time.thread_time_ns() - c0
-        if i >= warmup:
-            times_us.append(dt_ns * 1e-3)
-            cpu_us.append(dc_ns * 1e-3)
-    arr = np.array(times_us)
+        with timer:
+            ekf.update_gps(t, lat, lon, alt, v_ned_mps=v)
+    return timer.row(name, warmup)
+
+
+def _time_filterpy_steps(fixes, warmup: int) -> list[dict]:
+    """filterpy's predict and update of one DriftFilter stepped through the fixes in order,
+    from the state DriftEkf initialises from the first one."""
+    cfg = EkfConfig()
+    ekf = DriftEkf(cfg, *_ORIGIN)
+    v_cmd = np.array([5.0, 0.0])
+    ekf.command(0.0, v_cmd)
+    t_prev, lat, lon, alt, v = fixes[0]
+    ekf.update_gps(t_prev, lat, lon, alt, v_ned_mps=v)
+    est = ekf.estimate(t_prev)
+    kf = DriftFilter()
+    kf.x, kf.P = est.state, est.covariance
+    kf.x[6:8] = 0.0  # the turbulence (not reported by the estimate): its prior mean
+    r_mat = R(cfg.gps_horizontal_sigma_m, cfg.gps_vertical_sigma_m, cfg.gps_velocity_sigma_mps, 2)
+    predict, update = _Timer(), _Timer()
+    for t, lat, lon, alt, v in fixes[1:]:
+        dt_s = t - t_prev
+        u = Interval(v_cmd, None, dt_s, cfg, linear_model(dt_s, cfg))
+        with predict:
+            kf.predict(u)
+        geo = (math.radians(lat), math.radians(lon), alt)
+        z = measured_z(geo, ekf.origin, v)
+        lin = linearise(kf.x, ekf.origin, 2, geo)
+        with update:
+            kf.update(z, fix_jacobian, fix_prediction, R=r_mat, args=(lin,), hx_args=(lin,))
+        t_prev = t
+    return [predict.row("filterpy_predict", warmup), update.row("filterpy_update", warmup)]
+
+
+def _row(name: str, wall_us: list[float], cpu_us: list[float]) -> dict:
+    arr = np.array(wall_us)
     cpu = np.array(cpu_us)
     return {
         "name": name,
@@ -76,10 +131,11 @@ def run(args: argparse.Namespace) -> list[dict]:
     n = int(args.fixes) + int(args.warmup)
     if n <= int(args.warmup) or int(args.warmup) < 0:
         raise ValueError(f"--fixes = {args.fixes!r}: expected >= 1 (and --warmup >= 0)")
-    fixes = _fixes(n, int(args.seed))
+    fixes = _fixes(n + 1, int(args.seed))  # filterpy's steps start from the first fix
     rows = [
-        _time_row("in_order", False, fixes, int(args.warmup)),
-        _time_row("lagged", True, fixes, int(args.warmup)),
+        _time_row("in_order", False, fixes[:n], int(args.warmup)),
+        _time_row("lagged", True, fixes[:n], int(args.warmup)),
+        *_time_filterpy_steps(fixes, int(args.warmup)),
     ]
     for r in rows:
         if not math.isfinite(r["median_us"]):

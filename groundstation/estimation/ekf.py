@@ -145,7 +145,7 @@ class _Fix(NamedTuple):
 _F64 = np.dtype(float)
 
 
-class _Interval(NamedTuple):
+class Interval(NamedTuple):
     """The control input of one prediction: the command held over dt_s, the model's config and
     the unsaturated (F, B, Q) for dt_s (cached)."""
 
@@ -159,7 +159,7 @@ class _Interval(NamedTuple):
 class DriftFilter(ExtendedKalmanFilter):
     """filterpy's ExtendedKalmanFilter with the drift model's non-linear f.
 
-    ``predict(u)`` with u an ``_Interval``: ``predict_x`` (filterpy's hook for a non-linear
+    ``predict(u)`` with u an ``Interval``: ``predict_x`` (filterpy's hook for a non-linear
     process) sets x = f(x) and the interval's F and Q (``process.propagate``), then filterpy
     forms P = F P F' + Q. ``update`` is filterpy's, with the fix's ``LinearisedFix`` as the
     argument of HJacobian and Hx (``fix_jacobian``, ``fix_prediction``). filterpy assigns new
@@ -170,7 +170,7 @@ class DriftFilter(ExtendedKalmanFilter):
     def __init__(self) -> None:
         super().__init__(dim_x=N_STATE, dim_z=3)
 
-    def predict_x(self, u: _Interval) -> None:
+    def predict_x(self, u: Interval) -> None:
         self.x, self.F, self.Q = propagate(
             self.x, u.v_cmd_ne_mps, u.dt_s, u.cfg, u.linear, u.v_cmd_d_mps
         )
@@ -462,7 +462,7 @@ class DriftEkf:
         linear = self._linear(dt_s, cfg, bucket)
         kf = self._filter
         kf.x, kf.P = x, p
-        kf.predict(_Interval(v_cmd_ne_mps, v_cmd_d_mps, dt_s, cfg, linear))
+        kf.predict(Interval(v_cmd_ne_mps, v_cmd_d_mps, dt_s, cfg, linear))
         out = (kf.x, kf.P)
         self._last_predict = (x, p, v_cmd_ne_mps, v_cmd_d_mps, dt_s, out)
         return out

@@ -33,13 +33,15 @@ ORIGIN = (-35.36438756, 149.165230, 584.0)
 def test_no_drag_transition_is_the_first_order_loop(dt_s):
     """g = 0: v' = Kp (c - v), drift and turbulence decoupled (expm of that system)."""
     a = np.array([[0, 1, 0, 0], [0, -1.0, 1.0, 0], [0, 0, 0, 0], [0, 0, 0, -1 / 30.0]])
-    np.testing.assert_allclose(linear.transition_matrix_axis(dt_s, CFG), sl.expm(a * dt_s),
-                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        linear.transition_matrix_axis(dt_s, CFG), sl.expm(a * dt_s), atol=1e-12
+    )
     aug = np.zeros((5, 5))
     aug[:4, :4] = a
     aug[1, 4] = 1.0
-    np.testing.assert_allclose(linear._input_axis(dt_s, CFG), sl.expm(aug * dt_s)[:4, 4],
-                               atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        linear._input_axis(dt_s, CFG), sl.expm(aug * dt_s)[:4, 4], atol=1e-12
+    )
     q = linear.process_noise_axis(dt_s, CFG)
     assert q[2, 2] == 0.0 and q[0, 2] == 0.0  # no drift noise: the drift stays put
     assert q[1, 1] > 0.0  # the unmodelled acceleration
@@ -96,8 +98,9 @@ def test_hovering_noise_free_gps_repeats_are_fixes_not_duplicates():
     """ArduPilot SITL's GPS has no noise: hovering, every fix has the same values."""
     for by_value, expect in ((True, "duplicate"), (False, "accepted")):
         ekf = DriftEkf(replace(CFG, duplicate_by_value=by_value), *ORIGIN)
-        statuses = [ekf.update_gps(0.2 * k, ORIGIN[0], ORIGIN[1], 614.0).status.value
-                    for k in range(6)]  # fmt: skip
+        statuses = [
+            ekf.update_gps(0.2 * k, ORIGIN[0], ORIGIN[1], 614.0).status.value for k in range(6)
+        ]
         assert statuses[0] == "initialised" and set(statuses[1:]) == {expect}
 
 

@@ -49,10 +49,18 @@ def _replay(cfg: EkfConfig) -> dict:
         if kind == 0:
             est.on_command(t, np.array(x[1:])) if x is not None else est.on_autopilot(t)
             continue
-        rec = codec.GpsFix(t_s=x[0] * 1e-6, fix_type=x[1], lat_deg=x[2] * 1e-7,
-                           lon_deg=x[3] * 1e-7, alt_msl_m=x[4] * 1e-3, eph_m=None, epv_m=None,
-                           ground_speed_mps=x[5] * 1e-2, course_deg=x[6] * 1e-2,
-                           satellites=None)  # fmt: skip
+        rec = codec.GpsFix(
+            t_s=x[0] * 1e-6,
+            fix_type=x[1],
+            lat_deg=x[2] * 1e-7,
+            lon_deg=x[3] * 1e-7,
+            alt_msl_m=x[4] * 1e-3,
+            eph_m=None,
+            epv_m=None,
+            ground_speed_mps=x[5] * 1e-2,
+            course_deg=x[6] * 1e-2,
+            satellites=None,
+        )
         n_before = len(est.ekf._events)
         est.on_record(rec, None)
         if not (t_cmd0 + 2.0 <= t <= t_land) or len(est.ekf._events) == n_before:
@@ -95,8 +103,12 @@ def test_the_mission_ekf_is_consistent_on_arducopter_telemetry():
 def test_the_former_model_gates_arducopter_fixes():
     """Teeth: the EKF as it was (sim_vehicle's stamp and drag model, R from h_acc 0.3 m)."""
     v = MISSION.vehicle
-    before = EkfConfig(velocity_gain_per_s=v.velocity_gain_per_s, drag_per_s=0.05,
-                       turbulence_sigma_mps=0.05, gps_horizontal_sigma_m=0.3)  # fmt: skip
+    before = EkfConfig(
+        velocity_gain_per_s=v.velocity_gain_per_s,
+        drag_per_s=0.05,
+        turbulence_sigma_mps=0.05,
+        gps_horizontal_sigma_m=0.3,
+    )
     r = _replay(before)
     assert r["gated_fraction"] > 0.1 and r["nees_p"] > 20.0, r
     # and the mission's config with each fix fused at its stamp instead of its sample time

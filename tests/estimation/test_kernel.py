@@ -80,8 +80,12 @@ class ReferenceEkf:
         cfg = self.cfg
         geo = (math.radians(lat_deg), math.radians(lon_deg), alt_m)
         z = measured_z(geo, self.origin, v_ne)
-        r_mat = R(cfg.gps_horizontal_sigma_m, cfg.gps_vertical_sigma_m,
-                  cfg.gps_velocity_sigma_mps, len(v_ne))  # fmt: skip
+        r_mat = R(
+            cfg.gps_horizontal_sigma_m,
+            cfg.gps_vertical_sigma_m,
+            cfg.gps_velocity_sigma_mps,
+            len(v_ne),
+        )
         self._predict(t_s)
         if self.x is not None:
             lin = linearise(self.x, self.origin, len(v_ne), geo)
@@ -145,8 +149,9 @@ def _fly_both(ekf: DriftEkf, arrivals) -> int:
         est = ekf.estimate(ref.t_s)
         assert est.t_s == ref.t_s
         scale = max(1.0, float(np.abs(ref.x).max()))
-        got = np.concatenate([est.p_ne_m, est.v_ne_mps, est.drift_ne_mps, [est.p_down_m],
-                              [est.v_down_mps]])  # fmt: skip
+        got = np.concatenate(
+            [est.p_ne_m, est.v_ne_mps, est.drift_ne_mps, [est.p_down_m], [est.v_down_mps]]
+        )
         want = ref.x[[0, 1, 2, 3, 4, 5, 8, 9]]
         np.testing.assert_allclose(got, want, rtol=RTOL, atol=RTOL * scale, err_msg=str(k))
         p_ref = 0.5 * (ref.P + ref.P.T)

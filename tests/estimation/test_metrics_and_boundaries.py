@@ -35,7 +35,12 @@ def test_bench_rows_have_median_and_p99():
     p = argparse.ArgumentParser()
     bench_ekf.add_arguments(p)
     rows = bench_ekf.run(p.parse_args(["--fixes", "30", "--warmup", "5"]))
-    assert {r["name"] for r in rows} == {"in_order", "lagged"}
+    assert {r["name"] for r in rows} == {
+        "in_order",
+        "lagged",
+        "filterpy_predict",
+        "filterpy_update",
+    }
     for r in rows:
         assert r["n"] == 30
         assert 0.0 < r["median_us"] <= r["p99_us"]
