@@ -132,7 +132,7 @@ def _one_piece(
     ``Phi = Phi_1 @ I`` and ``Q = Phi_1 @ 0 @ Phi_1' + Q_1``, which are Phi_1 and ``+0.0 + Q_1``
     exactly (products by 1 and 0 and sums with +0 are exact; Phi_1's entries are >= 0, so the
     zero products are +0), then ``0.5 (Q + Q')``. Bit-identical (tests/estimation/test_models.py);
-    1.6 us against 8.8 (issue 14: ~1800 calls per flight)."""
+    1.6 us against 8.8 (~1800 calls per flight)."""
     p, v, r, e, i_pp, i_pv, i_vv = _piece_terms(p0, v0, t, rate, v_inf)
     q_pp, q_pv, q_vv = 0.0 + q_a * i_pp, 0.0 + q_a * i_pv, 0.0 + q_a * i_vv
     q_pp, q_pv, q_vv = 0.5 * (q_pp + q_pp), 0.5 * (q_pv + q_pv), 0.5 * (q_vv + q_vv)
