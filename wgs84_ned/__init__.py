@@ -2,9 +2,9 @@
 
 pymap3d is the geodesy everywhere else (arrays, the origin, one-off conversions); on one point
 its array-generic functions cost 12 us (geodetic2ned) and 140 us (ned2geodetic) a call here,
-against 1.1-2 us and 6 us below, and both processes convert one point per sample: the vehicle every GPS fix and position message (NED -> geodetic), the ground station
-every received position (geodetic -> NED) and the EKF every fix (NED -> geodetic and its
-Jacobian). This module is that conversion on floats, from pymap3d's WGS-84 ellipsoid:
+against 1.1-2 us and 6 us below, and both processes convert one point per sample: the
+vehicle every GPS fix and position message (NED -> geodetic), the ground station every
+received position (geodetic -> NED) and the EKF every fix (NED -> geodetic and its Jacobian). This module is that conversion on floats, from pymap3d's WGS-84 ellipsoid:
 
 * ``NedFrame.ned_of``: geodetic -> ECEF (the closed form), minus the origin's ECEF point,
   rotated into the origin's north-east-down axes;
