@@ -171,6 +171,21 @@ class MpcTracker:
         d = est.v_ne_mps - self.v_prev if self.observed else est.drift_ne_mps
         return d if np.all(np.isfinite(d)) else None
 
+    @property
+    def steps(self) -> int:
+        """MPC steps taken (commands computed)."""
+        return self.mpc.steps
+
+    @property
+    def osqp_solves(self) -> int:
+        """MPC steps solved by OSQP (every step but non-finite input, which brakes)."""
+        return self.mpc.osqp_solves
+
+    @property
+    def fallbacks(self) -> int:
+        """MPC steps whose command is not OSQP's converged plan (``MpcSolution.fallback_used``)."""
+        return self.mpc.fallbacks
+
     def set_reference(self, reference) -> None:
         """Fly another reference from the next command on (a replan spliced in); the solver's
         warm start belongs to the old one (``MpcController.reset``)."""

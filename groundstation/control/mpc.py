@@ -5,10 +5,13 @@ Per step ``MpcController.solve(x_hat, ref_window, disturbance_mps)``:
 previous control period, m/s), ``ref_window`` the reference states (N1 + 1, 4) from
 ``Reference.window(k, N1)``, ``disturbance_mps`` an optional known constant ground-velocity drift
 (m/s) for the offset-free variant. OSQP solves the QP in the commanded velocities (see
-``condensed.CommandForm``); per step only the linear term and the bounds of the first step's dv
-facets are updated, and the KKT factorisation is reused. The solver never raises on a bad solve: failures and timeouts
-return a flagged fallback (see ``MpcController.solve``). The controller is stateless apart from
-the solver's warm start, which ``reset()`` clears (call it when the reference is replaced).
+``condensed.CommandForm``), every step: OSQP is set up once (P and A do not change), and per
+step only the vectors are updated (the linear term, the bounds of the first step's dv facets and,
+for the lag model, of the demand rows), so the KKT factorisation is reused; the solve is
+warm-started from the previous solution shifted by one step. The solver never raises on a bad
+solve: failures, interruptions and timeouts return a flagged fallback (see
+``MpcController.solve``). The controller is stateless apart from the solver's warm start, which
+``reset()`` clears (call it when the reference is replaced), and its step counters.
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from groundstation.control.active_set import ActiveSetShortcut
 from groundstation.control.condensed import (
     CommandForm,
     CondensedQp,
@@ -40,11 +42,9 @@ from groundstation.control.model import (
     paper_prediction_model,
     terminal_weight,
 )
-from groundstation.control.osqp_backend import OsqpWorkspace
 
 MODELS = ("paper", "lag")
 DISTURBANCES = ("drift", "observed")
-SHORTCUTS = ("active_set", "unconstrained", "off")
 
 
 def _identity(n: int) -> tuple[tuple[float, ...], ...]:
@@ -85,8 +85,9 @@ class MpcConfig:
     speed_polygon_sides / accel_polygon_sides: sides of the inner polygons replacing the speed and
     dv discs (even, >= 4; 16 loses at most 1.9 % of the radius, 8 at most 7.6 %).
     time_limit_s: OSQP wall-time limit per solve (0 = none). max_iter, eps_abs, eps_rel,
-    check_termination, rho: OSQP settings. warm_start_shift: warm-start from the previous
-    solution shifted by one step (True) or from the previous solution as is (False).
+    check_termination, rho: OSQP settings (see ``osqp_settings``). warm_start_shift:
+    warm-start from the previous solution shifted by one step (True) or from the previous
+    solution as is (False).
     accept_feasible_iterate: at an iteration/time limit, use the last iterate if it passes the
     exact constraint check (flagged as a fallback). min_repair_scale: smallest shrink factor of
     ``feasible_scaling`` accepted to remove a tolerance-sized excess; below it, the fallback.
@@ -100,12 +101,6 @@ class MpcConfig:
     The lag model's disturbance is always the EKF's wind. demand_max_mps2 (lag model only):
     bound on the acceleration the velocity loop is asked for, Kp (u - v), on every predicted
     step (see ``AccelerationRows``).
-
-    shortcut: how a step may skip OSQP (``active_set.ActiveSetShortcut``; the answer is then the
-    QP's exact optimum, proven by its KKT conditions): "active_set" (default: the unconstrained
-    optimum, or the previous step's active set shifted, with up to active_set_corrections
-    primal-dual corrections), "unconstrained" (only when the unconstrained optimum satisfies
-    every row) or "off" (OSQP every step, as before issue 14).
     """
 
     dt_s: float = 0.1
@@ -130,8 +125,6 @@ class MpcConfig:
     drag_per_s: float = 0.3
     disturbance: str = "drift"
     demand_max_mps2: float = 12.0
-    shortcut: str = "active_set"
-    active_set_corrections: int = 8
 
     def __post_init__(self) -> None:
         _positive("dt_s", self.dt_s)
@@ -170,9 +163,6 @@ class MpcConfig:
             raise ValueError(
                 f"disturbance: got {self.disturbance!r}, expected one of {DISTURBANCES}"
             )
-        if self.shortcut not in SHORTCUTS:
-            raise ValueError(f"shortcut: got {self.shortcut!r}, expected one of {SHORTCUTS}")
-        _positive("active_set_corrections", self.active_set_corrections, integer=True)
         _positive("velocity_gain_per_s", self.velocity_gain_per_s)
         _positive("demand_max_mps2", self.demand_max_mps2)
         if not (
@@ -272,11 +262,6 @@ _RESET_AFTER = frozenset(
 )
 
 
-# |y| above which a row of an OSQP solution counts as active in the next step's guess (only a
-# guess: the certificate decides). OSQP's y is exactly 0, up to rounding, on inactive rows.
-_ACTIVE_DUAL = 1e-7
-
-
 def map_osqp_status(status_val) -> SolveStatus:
     """SolveStatus for an OSQP status value; anything unexpected is SOLVER_ERROR."""
     try:
@@ -292,12 +277,10 @@ class MpcSolution(NamedTuple):
     dv_mps (2,): increment to apply; v_cmd_mps (2,) = v_prev + dv_mps, the velocity setpoint to
     send and the v_prev of the next step. dv_plan_mps (N1, 2): the whole plan (fallback: dv_mps
     then zeros). predicted (N1 + 1, nx): states of eq. (27) along that plan ([q; v_prev], or
-    [q; v; v_prev] for the lag model). solve_s:
-    OSQP's own run time of this step (0 when the solver was not called). iterations: ADMM
-    iterations (0 when OSQP was not called). fallback_used: True when the plan is not the
-    solver's. path: where the plan came from: "unconstrained" (the closed-form optimum satisfied
-    every row), "active_set" (a KKT-certified active set, ``active_set``), "osqp", or
-    "fallback" (the clipped unconstrained step or braking).
+    [q; v; v_prev] for the lag model). solve_s: OSQP's own run time of this step (0 when OSQP
+    was not called: non-finite input). iterations: ADMM iterations (0 when OSQP was not
+    called). fallback_used: True when the plan is not OSQP's converged solution (a fallback, or
+    OSQP's last iterate at an iteration or time limit).
     """
 
     status: SolveStatus
@@ -308,11 +291,22 @@ class MpcSolution(NamedTuple):
     solve_s: float
     iterations: int
     fallback_used: bool
-    path: str = "osqp"
 
 
 def osqp_settings(config: MpcConfig) -> dict:
-    """OSQP settings used by the controller (deterministic: fixed rho-adaptation interval)."""
+    """OSQP settings used by the controller.
+
+    Warm-started from the previous solution shifted by one step (``MpcController.solve``).
+    rho adapts every 10 iterations (a fixed interval: OSQP's default interval depends on the
+    measured setup time, so a flight would depend on the machine's load; every rho change
+    refactorises the KKT matrix, which a warm-started step rarely needs). Termination is checked
+    every ``check_termination`` (5) iterations at eps_abs = eps_rel = 1e-4: on the bench's lag
+    flight a step takes about 15 iterations and its first command is within 5 mm/s of qpOASES's
+    exact optimum (see docs/control.md for the measured alternatives). No polishing: OSQP 1.1
+    prints a line to stdout on every polished solve without an active constraint, whatever
+    ``verbose`` says (osqp/osqp#785), and the exact constraint check already removes the
+    tolerance-sized excess the margins do not cover (``constraint_margins``).
+    """
     return {
         "verbose": False,
         "eps_abs": config.eps_abs,
@@ -433,9 +427,14 @@ def _clip_norm(x: np.ndarray, radius: float) -> np.ndarray:
 
 
 class MpcController:
-    """The tracking MPC; builds everything once in ``__init__`` (R3, QP, OSQP workspace)."""
+    """The tracking MPC; builds everything once in ``__init__`` (R3, QP, OSQP set up once).
 
-    def __init__(self, config: MpcConfig, *, fast_osqp: bool = True) -> None:
+    Counters over the controller's life (``reset`` keeps them): ``steps`` (calls of
+    ``solve``), ``osqp_solves`` (steps OSQP solved: all of them except non-finite input, which
+    brakes without a QP) and ``fallbacks`` (steps whose command is not OSQP's converged plan).
+    """
+
+    def __init__(self, config: MpcConfig) -> None:
         if not isinstance(config, MpcConfig):
             raise ValueError(f"config: got {type(config).__name__}, expected MpcConfig")
         self.config = config
@@ -446,8 +445,6 @@ class MpcController:
         self.constraints: CommandConstraints = cons
         self._nx, self._c0 = qp.state_dim, qp.command_start
         n = config.horizon
-        self._n_u = 2 * n
-        self._q = np.zeros(2 * n)
         self._l, self._u = cons.bounds(np.zeros(2))
         kv, kd = cons.speed_normals.shape[0], cons.accel_normals.shape[0]
         dual_blocks = [(n * kv, kv), (n * kd, kd)]
@@ -460,89 +457,18 @@ class MpcController:
             self._l = np.concatenate([self._l, np.full(n * kd, -self._acc.bound)])
             self._u = np.concatenate([self._u, np.full(n * kd, self._acc.bound)])
             dual_blocks.append((n * kd, kd))
-        self._n_rows = a.shape[0]
-        self._solver = OsqpWorkspace(
-            p_upper, self._q, a, self._l, self._u, osqp_settings(config), fast=fast_osqp
-        )
+        self._n_u, self._n_rows = 2 * n, a.shape[0]
+        self._solver = osqp.OSQP()
+        self._solver.setup(p_upper, np.zeros(2 * n), a, self._l, self._u, **osqp_settings(config))
         # Index maps that shift the primal V and the dual [speed; dv (; acceleration)] by one step.
         self._shift_x = self._shift_index([(2 * n, 2)])
         self._shift_y = self._shift_index(dual_blocks)
         self._fallback_radius_dv = cons.dv_imposed_mps
         self._fallback_radius_v = cons.vmax_imposed_mps
-        # Hot path: one input buffer [x_hat; ref (row-major); d] and one matrix per product.
-        nref = 4 * (n + 1)
-        self._ref_shape = (n + 1, 4)
-        # [x_hat; d; 1; ref]: the constant 1 carries the shortcut's constant terms, and what
-        # the bounds and the outputs depend on comes first (the shortcut's b_lead)
-        self._sl_x = slice(0, self._nx)
-        self._sl_d = slice(self._nx, self._nx + 2)
-        self._one = self._nx + 2
-        self._sl_ref = slice(self._nx + 3, self._nx + 3 + nref)
-        self._buf = np.zeros(self._nx + 3 + nref)
-        self._buf[self._one] = 1.0
-        self._ref_view = self._buf[self._sl_ref].reshape(self._ref_shape)  # writes into buf
-        self._grad = np.ascontiguousarray(
-            np.hstack([form.lin_x, form.lin_d, np.zeros((2 * n, 1)), -form.lin_ref])
-        )
-        # exact check on the commands V: facet values = check_matrix (D V - E0 v_prev) + ...
-        e0 = np.zeros((2 * n, 2))
-        e0[0:2] = np.eye(2)
-        self._check_v = np.ascontiguousarray(cons.check_matrix @ form.difference)
-        self._check_p = np.ascontiguousarray(cons.check_v_prev - cons.check_matrix @ e0)
-        self._check_bound = cons.check_bound
-        # predicted states from [x_hat; V; d]: Q = (M - F E0x) x + F D V + W d
-        e0x = np.zeros((2 * n, self._nx))
-        e0x[0:2, self._c0 : self._c0 + 2] = np.eye(2)
-        self._pred = np.ascontiguousarray(
-            np.hstack([qp.m - qp.f @ e0x, qp.f @ form.difference, qp.w])
-        )
-        self._pbuf = np.zeros(self._nx + 2 * n + 2)
-        # the plan dV = D V - E0 v_prev and the prediction in one product: [dV; Q] from the same
-        # [x_hat; V; d] (the plan's rows are exact: two +-1 terms, the rest exact zeros)
-        plan_map = np.hstack([-e0x, form.difference, np.zeros((2 * n, 2))])
-        self._out = np.ascontiguousarray(np.vstack([plan_map, self._pred]))
-        self._dv_rows = cons.first_dv_rows
-        self._dv_normals = cons.accel_normals
-        self._dv_r = cons.dv_imposed_mps
-        # The certified shortcut (issue 14): the same P, A and linear map q = grad @ buf.
-        self._shortcut: ActiveSetShortcut | None = None
-        self._use_guess = config.shortcut == "active_set"
-        if config.shortcut != "off":
-            corrections = config.active_set_corrections if self._use_guess else 0
-            lead = self._one + 1
-            # the bounds' centre moves with the input: the first dv facets with v_prev, the
-            # lag model's demand rows with the state and the wind
-            center = np.zeros((self._n_rows, lead))
-            center[self._dv_rows, self._c0 : self._c0 + 2] = cons.accel_normals
-            if self._acc is not None:
-                center[self._acc_rows, : self._nx] = -self._acc.c_z
-                center[self._acc_rows, self._sl_d] = -self._acc.c_w
-            # the outputs [dV; Q] = _out @ [x_hat; V; d], as functions of V and the input
-            n_out = self._out.shape[0]
-            output_b = np.zeros((n_out, lead))
-            output_b[:, self._sl_x] = self._out[:, : self._nx]
-            output_b[:, self._sl_d] = self._out[:, self._nx + 2 * n :]
-            self._shortcut = ActiveSetShortcut(
-                2.0 * form.hessian,
-                a.toarray(),
-                self._grad,
-                corrections,
-                row_shift=self._shift_y if config.warm_start_shift else None,
-                l0=self._l,
-                u0=self._u,
-                center=center,
-                one=self._one,
-                output=self._out[:, self._nx : self._nx + 2 * n],
-                output_b=output_b,
-            )
-            out = self._shortcut.out_slice
-            self._sc_plan = slice(out.start, out.start + 2 * n)
-            self._sc_pred = slice(out.start + 2 * n, out.stop)
-        self._guess: np.ndarray | None = None  # the last solution's active bounds, shifted
-        self._pending_warm = None  # a certified solution OSQP has not been warm-started from
+        self.steps = self.osqp_solves = self.fallbacks = 0
         # OSQP charges the setup (factorisation) time to the first solve's run time and time
         # limit: solve the all-zero problem once here so that the first real step is not.
-        self._solver.solve()
+        self._solver.solve(raise_error=False)
         self.reset()
 
     @staticmethod
@@ -557,35 +483,6 @@ class MpcController:
     def reset(self) -> None:
         """Forget the warm start (cold start next step); call when the reference changes."""
         self._solver.warm_start(x=np.zeros(self._n_u), y=np.zeros(self._n_rows))
-        self._guess = None
-        self._pending_warm = None
-
-    def _remember_osqp(self, v: np.ndarray, y: np.ndarray) -> None:
-        """After an OSQP solve: its active set is the next guess, its shifted solution OSQP's
-        warm start (as before issue 14)."""
-        if self._use_guess:
-            self._guess = self._shortcut.guess_from_dual(y, _ACTIVE_DUAL)
-        self._pending_warm = None
-        if self.config.warm_start_shift:
-            self._solver.warm_start(x=v[self._shift_x], y=y[self._shift_y])
-
-    def _remember_certified(self, cert) -> None:
-        """After a certified step: its active set is the next guess; its solution becomes
-        OSQP's warm start only if OSQP runs next (``_warm_start_pending``)."""
-        if self._use_guess:
-            self._guess = self._shortcut.shifted(cert.bounds)
-        self._pending_warm = cert
-
-    def _warm_start_pending(self) -> None:
-        cert = self._pending_warm
-        if cert is None:
-            return
-        self._pending_warm = None
-        y = cert.dual(self._n_rows)
-        if self.config.warm_start_shift:
-            self._solver.warm_start(x=cert.v[self._shift_x], y=y[self._shift_y])
-        else:
-            self._solver.warm_start(x=cert.v, y=y)
 
     def _check_shapes(self, x_hat, ref_window, disturbance_mps):
         x = np.asarray(x_hat, dtype=float)
@@ -607,138 +504,65 @@ class MpcController:
         return x, ref, d
 
     def solve(self, x_hat, ref_window, disturbance_mps=None) -> MpcSolution:
-        """One MPC step. Raises ValueError only for wrong shapes (a caller bug).
+        """One MPC step: OSQP on this step's linear term and bounds, warm-started. Raises
+        ValueError only for wrong shapes (a caller bug).
 
         Fallbacks (``fallback_used=True``): non-finite input -> braking (dv = -v_prev clipped to
-        the dv disc; v_cmd = 0 if v_prev itself is not finite); solver failure, timeout, or a
-        plan that fails the exact constraint check -> the unconstrained optimum's first step,
-        clipped to the dv disc and then to the speed disc (inscribed radii, so the polygons hold
-        whenever v_prev is inside them), followed by zeros. At an iteration or time limit the
-        last iterate is used instead when it passes the exact check (``accept_feasible_iterate``).
-        The warm start is cleared after non-finite input, solver errors and infeasibility.
-
-        Hot path: the inputs are copied into one preallocated buffer (shapes are compared, not
-        converted), a single reduction detects non-finite input, and the gradient, the exact
-        check and the prediction are one precomputed matrix-vector product each.
+        the dv disc; v_cmd = 0 if v_prev itself is not finite), without OSQP; solver failure,
+        interruption, timeout, or a plan that fails the exact constraint check -> the
+        unconstrained optimum's first step, clipped to the dv disc and then to the speed disc
+        (inscribed radii, so the polygons hold whenever v_prev is inside them), followed by
+        zeros. At an iteration or time limit the last iterate is used instead when it passes the
+        exact check (``accept_feasible_iterate``). The warm start is cleared after non-finite
+        input, solver errors and infeasibility.
         """
-        buf = self._buf
-        try:
-            if ref_window.shape != self._ref_shape or x_hat.shape != (self._nx,):
-                raise ValueError
-            buf[self._sl_x] = x_hat
-            self._ref_view[...] = ref_window
-            if disturbance_mps is None:
-                buf[self._sl_d] = 0.0
-                d = None
-            else:
-                if disturbance_mps.shape != (2,):
-                    raise ValueError
-                buf[self._sl_d] = disturbance_mps
-                d = buf[self._sl_d].copy()
-        except (ValueError, AttributeError, TypeError):
-            x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
-            return self.solve(x, ref, d)  # well-formed now (arrays of the right shapes)
-        total = float(np.add.reduce(buf))
-        if total - total != 0.0:  # NaN or inf somewhere in the input
-            x = np.array(x_hat, dtype=float)
-            return self._braking(x, None if d is None or not np.isfinite(d).all() else d)
-        if self._shortcut is not None:
-            cert = self._shortcut.solve(buf, self._guess)
-            if cert is not None:
-                # The certificate holds every row within [l, u]: the polygons tightened by the
-                # margins (3.7 mm/s by default, >> its 1e-9 on the active rows), so the exact
-                # polygon check below (for OSQP's answers) holds too; a test re-checks it.
-                full = cert.full
-                plan = full[self._sc_plan].reshape(-1, 2)
-                dv0 = plan[0].copy()
-                c0 = self._c0
-                sol = MpcSolution(
-                    SolveStatus.SOLVED,
-                    dv0,
-                    buf[c0 : c0 + 2] + dv0,
-                    plan,
-                    full[self._sc_pred].reshape(-1, self._nx),
-                    0.0,
-                    0,
-                    False,
-                    "active_set" if cert.bounds.size else "unconstrained",
-                )
-                self._remember_certified(cert)
-                return sol
-        x = buf[self._sl_x].copy()
+        x, ref, d = self._check_shapes(x_hat, ref_window, disturbance_mps)
+        self.steps += 1
+        finite = np.isfinite(x).all() and np.isfinite(ref).all()
+        if not finite or (d is not None and not np.isfinite(d).all()):
+            self.fallbacks += 1
+            return self._braking(x, d)
         c0 = self._c0
         v_prev = x[c0 : c0 + 2]
-        offset = self._dv_normals @ v_prev
-        self._l[self._dv_rows] = offset - self._dv_r
-        self._u[self._dv_rows] = offset + self._dv_r
+        self.constraints.shift_bounds(self._l, self._u, v_prev)
         if self._acc is not None:
             c = self._acc.c_z @ x
             if d is not None:
                 c += self._acc.c_w @ d
             self._l[self._acc_rows] = -self._acc.bound - c
             self._u[self._acc_rows] = self._acc.bound - c
-        np.dot(self._grad, buf, out=self._q)
-        self._warm_start_pending()
+        self.osqp_solves += 1
         try:
-            self._solver.update(q=self._q, l=self._l, u=self._u)
-            res = self._solver.solve()
-            status = _OSQP_STATUS.get(res.status_val, SolveStatus.SOLVER_ERROR)
+            self._solver.update(q=self.form.gradient(x, ref, d), l=self._l, u=self._u)
+            res = self._solver.solve(raise_error=False)
+            status = map_osqp_status(res.info.status_val)
         except Exception:  # noqa: BLE001 - a solver failure must never reach the flight loop
-            ref = buf[self._sl_ref].reshape(self._ref_shape).copy()
             return self._unconstrained_fallback(x, ref, d, SolveStatus.SOLVER_ERROR, 0.0, 0)
-        v = res.x
-        values = self._check_v @ v + self._check_p @ v_prev
-        excess = float((np.abs(values) - self._check_bound).max())
-        if excess > 0.0 or excess != excess:  # outside a polygon, or NaN
-            plan = self.form.increments(v, v_prev)
-            feasible = bool(np.isfinite(plan).all())
-            if feasible:
-                lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
-                plan = plan * lam if lam >= self.config.min_repair_scale else plan
-                feasible = self.constraints.violation(plan, v_prev) <= 0.0
-        else:
-            plan, feasible = None, True
-        usable = status.usable
-        early = status.stopped_early
-        if feasible and (usable or (early and self.config.accept_feasible_iterate)):
-            sol = self._commands_solution(
-                x, v, v_prev, plan, status, res.run_time_s, res.iterations, "osqp"
+        solve_s, iterations = float(res.info.run_time), int(res.info.iter)
+        plan = self.form.increments(res.x, v_prev)
+        feasible = bool(np.isfinite(plan).all())
+        if feasible and self.constraints.violation(plan, v_prev) > 0.0:
+            lam = self.constraints.feasible_scaling(plan, v_prev) * (1.0 - 1e-12)
+            plan = plan * lam if lam >= self.config.min_repair_scale else plan
+            feasible = self.constraints.violation(plan, v_prev) <= 0.0
+        early = status.stopped_early and self.config.accept_feasible_iterate
+        if feasible and (status.usable or early):
+            if self.config.warm_start_shift:
+                self._solver.warm_start(x=res.x[self._shift_x], y=res.y[self._shift_y])
+            self.fallbacks += not status.usable
+            return MpcSolution(
+                status=status,
+                dv_mps=plan[0].copy(),
+                v_cmd_mps=v_prev + plan[0],
+                dv_plan_mps=plan,
+                predicted=self.qp.predict(x, plan, d),
+                solve_s=solve_s,
+                iterations=iterations,
+                fallback_used=not status.usable,
             )
-            self._remember_osqp(v, res.y)  # last: res.x / res.y may be OSQP's own memory
-            return sol
-        if usable:
+        if status.usable:
             status = SolveStatus.CONSTRAINT_VIOLATION
-        ref = buf[self._sl_ref].reshape(self._ref_shape).copy()
-        return self._unconstrained_fallback(x, ref, d, status, res.run_time_s, res.iterations)
-
-    def _commands_solution(
-        self, x, v, v_prev, plan, status, solve_s, iterations, path
-    ) -> MpcSolution:
-        """The solution for the commands ``v`` (2N1,), or for a repaired ``plan`` (N1, 2)."""
-        pbuf = self._pbuf
-        pbuf[self._sl_x] = x
-        n2 = self._n_u
-        pbuf[self._nx + n2 :] = self._buf[self._sl_d]
-        if plan is None:
-            pbuf[self._nx : self._nx + n2] = v
-            out = self._out @ pbuf
-            plan = out[:n2].reshape(-1, 2)
-            predicted = out[n2:].reshape(-1, self._nx)
-        else:  # repaired: the commands of the scaled plan
-            pbuf[self._nx : self._nx + n2] = (v_prev + np.cumsum(plan, axis=0)).reshape(-1)
-            predicted = (self._pred @ pbuf).reshape(-1, self._nx)
-        dv0 = plan[0].copy()
-        return MpcSolution(
-            status,
-            dv0,
-            v_prev + dv0,
-            plan,
-            predicted,
-            solve_s,
-            iterations,
-            not status.usable,
-            path,
-        )
+        return self._unconstrained_fallback(x, ref, d, status, solve_s, iterations)
 
     def _plan_solution(self, x, d, dv, status, solve_s, iterations) -> MpcSolution:
         plan = np.zeros((self.config.horizon, 2))
@@ -752,7 +576,6 @@ class MpcController:
             solve_s=solve_s,
             iterations=iterations,
             fallback_used=True,
-            path="fallback",
         )
 
     def _unconstrained_fallback(self, x, ref, d, status, solve_s, iterations) -> MpcSolution:
@@ -762,6 +585,7 @@ class MpcController:
         dv = _clip_norm(v_cmd - v_prev, self._fallback_radius_dv)
         if status in _RESET_AFTER:
             self.reset()
+        self.fallbacks += 1
         return self._plan_solution(x, d, dv, status, solve_s, iterations)
 
     def _braking(self, x, d) -> MpcSolution:
@@ -782,7 +606,6 @@ class MpcController:
                 solve_s=0.0,
                 iterations=0,
                 fallback_used=True,
-                path="fallback",
             )
         self.reset()
         return solution

@@ -68,7 +68,6 @@ def _warm() -> None:
     import groundstation.commands.plan  # noqa: F401
     import groundstation.control.arducopter  # noqa: F401
     import groundstation.control.mpc  # noqa: F401
-    import groundstation.control.osqp_backend  # noqa: F401
     import groundstation.control.reference  # noqa: F401
     import groundstation.link.mavlink_link  # noqa: F401
     import groundstation.planning  # noqa: F401
