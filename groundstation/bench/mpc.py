@@ -5,25 +5,21 @@ resampled at 10 Hz by linear interpolation, flown by the lag vehicle of
 ``groundstation.control.plant`` (kp 2 1/s, drag 0.3 1/s, 5 m/s^2) in a 5 m/s crosswind with
 seeded first-order turbulence; the controller sees the true position (no estimator here).
 
-Per step and horizon N1 it times ``MpcController.solve`` (update of the linear term and bounds,
-warm-started OSQP solve, constraint check, extraction of the command and the predicted path) on
-the wall clock and on the thread's CPU clock (the machine is shared: wall-clock tails include
-preemption by other processes, the CPU clock does not), and, on the same state, the naive
+Every step is an OSQP solve. Per step and horizon N1 it times ``MpcController.solve`` (update
+of the linear term and bounds, warm-started OSQP solve, constraint check, extraction of the
+command and the predicted path) on the wall clock and on the thread's CPU clock (the machine is
+shared: wall-clock tails include preemption by other processes, the CPU clock does not), and
+reports OSQP's own run time per step (``osqp_median_us``, ``osqp_p99_us``: ``info.run_time``),
+the rest of the step (``overhead_*``: wall minus OSQP, the Python around it) and the totals over
+the flight (``total_step_ms``, ``total_osqp_ms``). On the same states it times the naive
 baseline: build the condensed QP and its constraints from scratch, set up OSQP, solve, extract
-(same settings, R3 reused), timed after the loop on the recorded states (``--naive-interleaved``:
-inside the loop, between the steps, as before issue 14; its milliseconds of QP building evict
-the caches, and every timed step after it then runs cold: 3-4x slower, see docs/control.md). Times in microseconds. ``fallbacks`` counts steps whose command is
-not a converged solution (``early_stops`` of them: a feasible iterate at the iteration or time
-limit); ``tracking_rmse_m`` is the true position against the reference.
-
-Issue 14: most steps skip OSQP (``MpcConfig.shortcut``, a KKT-certified exact optimum), so the
-row also gives where each step's plan came from (``unconstrained_share``, ``active_set_share``,
-``osqp_share``: the share of steps that needed OSQP) and OSQP's iterations per step over all
-steps (``osqp_iterations_mean``, 0 for a skipped step); these do not depend on the machine's
-load. ``closed_*``: on the same state, in the same loop, the closed-form unconstrained step
-(``CondensedQp.unconstrained``, the command and ``predict``), the floor a step of this QP costs
-in Python; ``closed_ratio`` = median / closed median. ``--shortcut off`` times OSQP every step
-(the controller before issue 14).
+(same settings, R3 reused), after the loop on the recorded states (``--naive-interleaved``:
+inside the loop, between the steps; its milliseconds of QP building evict the caches, and every
+timed step after it then runs cold). Times in microseconds unless named otherwise.
+``osqp_solves`` counts the steps OSQP solved, ``fallbacks`` the steps whose command is not a
+converged solution (``early_stops`` of them: a feasible iterate at the iteration or time
+limit); iterations and these counts do not depend on the machine's load (with
+``--time-limit-s 0``). ``tracking_rmse_m`` is the true position against the reference.
 """
 
 from __future__ import annotations
@@ -33,6 +29,7 @@ import math
 import time
 
 import numpy as np
+import osqp
 
 from groundstation.control.mpc import (
     MpcConfig,
@@ -40,7 +37,6 @@ from groundstation.control.mpc import (
     build_problem,
     osqp_settings,
 )
-from groundstation.control.osqp_backend import OsqpWorkspace
 from groundstation.control.plant import LagVehicle
 from groundstation.control.reference import resample_plan
 from groundstation.control.scenarios import paper_like_plan
@@ -67,9 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--naive-interleaved",
         action="store_true",
-        help="time the naive baseline inside the loop, between the controller's steps (before "
-        "issue 14: its ms of QP building evicts the caches, which then slows every timed step "
-        "3-4x); default: after the loop, on the same recorded states",
+        help="time the naive baseline inside the loop, between the controller's steps (its ms "
+        "of QP building evict the caches, which then slows every timed step); default: after "
+        "the loop, on the same recorded states",
     )
     parser.add_argument(
         "--model",
@@ -77,12 +73,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="paper",
         help="prediction model (lag: state [q; v; v_prev], demand rows up to 12 m/s^2; no naive "
         "baseline, its naive_* fields are NaN; --offset-free feeds the true wind)",
-    )
-    parser.add_argument(
-        "--shortcut",
-        choices=("active_set", "unconstrained", "off"),
-        default="active_set",
-        help="how a step may skip OSQP (MpcConfig.shortcut; off = OSQP every step)",
     )
 
     def _seconds_at_least_zero(text: str) -> float:  # nested: --help builds alone (cli.py)
@@ -120,39 +110,28 @@ def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.n
     """The baseline: the QP built and set up from scratch, solved cold; returns the command."""
     qp, form, cons, p_upper, a = build_problem(config, r3)
     l, u = cons.bounds(x_hat[2:])
-    q = form.gradient(x_hat, ref_window, d)
-    res = OsqpWorkspace(p_upper, q, a, l, u, osqp_settings(config)).solve()
-    plan = form.increments(res.x, x_hat[2:])
+    solver = osqp.OSQP()
+    solver.setup(p_upper, form.gradient(x_hat, ref_window, d), a, l, u, **osqp_settings(config))
+    plan = form.increments(solver.solve(raise_error=False).x, x_hat[2:])
     qp.predict(x_hat, plan, d)
     return x_hat[2:] + plan[0]
 
 
 def _row(horizon: int, args, ref, wind) -> dict:
     lag = getattr(args, "model", "paper") == "lag"
-    shortcut = getattr(args, "shortcut", "active_set")
     t_lim = getattr(args, "time_limit_s", None)
     limit = {} if t_lim is None else {"time_limit_s": t_lim}
     if lag:  # as adapters.mpc_config_for sets it up for missions/paper.toml (1.5 x 8 m/s^2)
         config = MpcConfig(
-            horizon=horizon,
-            model="lag",
-            demand_max_mps2=12.0,
-            accel_polygon_sides=16,
-            shortcut=shortcut,
-            **limit,
+            horizon=horizon, model="lag", demand_max_mps2=12.0, accel_polygon_sides=16, **limit
         )
     else:
-        config = MpcConfig(horizon=horizon, shortcut=shortcut, **limit)
+        config = MpcConfig(horizon=horizon, **limit)
     controller = MpcController(config)
-    qp, i_cmd = controller.qp, controller.qp.command_start
     vehicle = LagVehicle()
     p, v, v_cmd = ref.p_m[0].copy(), np.zeros(2), np.zeros(2)
     wall_us, cpu_us, naive_us, iterations, err, osqp_us = [], [], [], [], [], []
-    closed_us, closed_cpu_us = [], []
-    paths: dict[str, int] = {"unconstrained": 0, "active_set": 0, "osqp": 0, "fallback": 0}
-    fallbacks = early = 0
-    shortcut_obj = controller._shortcut
-    evals_per_step: list[int] = []
+    early = 0
     interleaved = bool(getattr(args, "naive_interleaved", False))
     naive_states: list[tuple] = []
     for k in range(ref.n_samples - 1):
@@ -164,30 +143,16 @@ def _row(horizon: int, args, ref, wind) -> dict:
             x_hat = np.concatenate([p, v_cmd])
             window = ref.window(k, horizon)
             d = v - v_cmd if args.offset_free else None
-        e0 = shortcut_obj.evaluations if shortcut_obj else 0
         c0 = time.thread_time_ns()
         t0 = time.perf_counter_ns()
         sol = controller.solve(x_hat, window, d)
         t1 = time.perf_counter_ns()
         c1 = time.thread_time_ns()
-        evals_per_step.append((shortcut_obj.evaluations if shortcut_obj else 0) - e0)
         wall_us.append((t1 - t0) * 1e-3)
         cpu_us.append((c1 - c0) * 1e-3)
         iterations.append(sol.iterations)
         osqp_us.append(sol.solve_s * 1e6)
-        fallbacks += sol.fallback_used
         early += sol.status.stopped_early
-        paths[sol.path] += 1
-        c2 = time.thread_time_ns()
-        t2 = time.perf_counter_ns()
-        plan = qp.unconstrained(x_hat, window, d)
-        v_closed = x_hat[i_cmd : i_cmd + 2] + plan[0]
-        qp.predict(x_hat, plan, d)
-        t3 = time.perf_counter_ns()
-        c3 = time.thread_time_ns()
-        closed_us.append((t3 - t2) * 1e-3)
-        closed_cpu_us.append((c3 - c2) * 1e-3)
-        del v_closed
         if k % args.naive_every == 0 and not lag:
             if interleaved:
                 t2 = time.perf_counter_ns()
@@ -202,45 +167,31 @@ def _row(horizon: int, args, ref, wind) -> dict:
         t2 = time.perf_counter_ns()
         _naive_step(config, controller.r3, x_hat, window, d)
         naive_us.append((time.perf_counter_ns() - t2) * 1e-3)
-    wall, cpu, naive = np.array(wall_us), np.array(cpu_us), np.array(naive_us)
-    outside = wall - np.array(osqp_us)  # everything but OSQP's own solve: the Python around it
-    closed, closed_cpu = np.array(closed_us), np.array(closed_cpu_us)
-    steps = len(wall)
+    wall, cpu, naive, osqp_run = map(np.array, (wall_us, cpu_us, naive_us, osqp_us))
+    outside = wall - osqp_run  # everything but OSQP's own solve: the Python around it
     return {
         "horizon": horizon,
-        "shortcut": shortcut,
         "naive_interleaved": interleaved,
         "median_us": float(np.median(wall)),
         "p99_us": float(np.percentile(wall, 99)),
         "cpu_median_us": float(np.median(cpu)),
         "cpu_p99_us": float(np.percentile(cpu, 99)),
-        "closed_median_us": float(np.median(closed)),
-        "closed_p99_us": float(np.percentile(closed, 99)),
-        "closed_cpu_median_us": float(np.median(closed_cpu)),
-        "closed_ratio": float(np.median(wall) / np.median(closed)),
-        "unconstrained_share": paths["unconstrained"] / steps,
-        "active_set_share": paths["active_set"] / steps,
-        "osqp_share": (paths["osqp"] + paths["fallback"]) / steps,
-        "osqp_iterations_mean": float(np.mean(iterations)),
-        "osqp_median_us": float(np.median(osqp_us)),
+        "osqp_median_us": float(np.median(osqp_run)),
+        "osqp_p99_us": float(np.percentile(osqp_run, 99)),
         "overhead_median_us": float(np.median(outside)),
         "overhead_p99_us": float(np.percentile(outside, 99)),
+        "total_step_ms": float(wall.sum() * 1e-3),
+        "total_osqp_ms": float(osqp_run.sum() * 1e-3),
         "naive_median_us": float(np.median(naive)) if len(naive) else float("nan"),
         "naive_p99_us": float(np.percentile(naive, 99)) if len(naive) else float("nan"),
         "speedup": float(np.median(naive) / np.median(wall)) if len(naive) else float("nan"),
         "iterations_median": float(np.median(iterations)),
         "iterations_p99": float(np.percentile(iterations, 99)),
-        "fallbacks": int(fallbacks),
+        "osqp_solves": controller.osqp_solves,
+        "fallbacks": controller.fallbacks,
         "early_stops": int(early),
         "steps": len(wall),
         "tracking_rmse_m": float(np.sqrt(np.mean(np.square(err)))),
-        # load-insensitive: working sets the shortcut evaluated per step (1 + corrections on a
-        # certified step; 0 for an unconstrained one), and how many were dependent
-        "shortcut_evaluations_mean": float(shortcut_obj.evaluations / steps)
-        if shortcut_obj
-        else 0.0,
-        "shortcut_evaluations_max": int(max(evals_per_step, default=0)),
-        "shortcut_dependent_sets": int(shortcut_obj.dependent) if shortcut_obj else 0,
     }
 
 

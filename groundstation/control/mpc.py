@@ -325,12 +325,17 @@ def constraint_margins(config: MpcConfig) -> tuple[float, float]:
     """Tightening (m/s) of the speed and dv facets that covers OSQP's primal tolerance.
 
     OSQP stops when every row of ``A V`` is within ``eps_prim = eps_abs + eps_rel * scale`` of
-    its bounds (unscaled residuals), ``scale = max(||A V||_inf, ||z||_inf)``, about the speed
-    bound. Each facet is one row of ``A V``, so a margin of ``eps_prim`` (10 % to spare) keeps a
-    converged solution inside the exact polygons; the exact check and ``feasible_scaling``
-    handle what is left (rounding, inaccurate solves).
+    its bounds (unscaled residuals), ``scale = max(||A V||_inf, ||z||_inf)`` over all rows: the
+    speed bound for the paper's model; with the lag model's demand rows, whose bounds are
+    centred on the free response's demand ``Kp v``, up to ``demand_max + Kp vmax``. Each facet
+    is one row of ``A V``, so a margin of ``eps_prim`` (10 % to spare) keeps a converged
+    solution inside the exact polygons; the exact check and ``feasible_scaling`` handle what is
+    left (rounding, inaccurate solves).
     """
-    eps_prim = config.eps_abs + config.eps_rel * max(config.vmax_mps, 1.0)
+    scale = max(config.vmax_mps, 1.0)
+    if config.model == "lag":
+        scale = max(scale, config.demand_max_mps2 + config.velocity_gain_per_s * config.vmax_mps)
+    eps_prim = config.eps_abs + config.eps_rel * scale
     return 1.1 * eps_prim, 1.1 * eps_prim
 
 
