@@ -137,16 +137,19 @@ def test_default_tolerances_are_close_to_the_exact_optimum():
         np.testing.assert_allclose(sol.dv_mps, plan_ref[0], atol=0.05)
 
 
-def test_fast_and_public_osqp_paths_agree_step_by_step():
+def test_two_controllers_fed_the_same_steps_give_the_same_answers_and_counts():
+    """Lockstep determinism: no wall-clock limit, a fixed rho-adaptation interval, so the same
+    inputs give the same OSQP iterates; every step is an OSQP solve, counted."""
     config = MpcConfig(horizon=10, vmax_mps=4.0, accel_max_mps2=3.0, time_limit_s=0.0)
-    fast, public = MpcController(config), MpcController(config, fast_osqp=False)
-    assert fast._solver.fast and not public._solver.fast
+    a_ctl, b_ctl = MpcController(config), MpcController(config)
     rng = np.random.default_rng(9)
     for _ in range(15):
-        x_hat, ref = random_feasible_instance(rng, fast)
-        a, b = fast.solve(x_hat, ref), public.solve(x_hat, ref)
-        assert a.status is b.status and a.iterations == b.iterations
+        x_hat, ref = random_feasible_instance(rng, a_ctl)
+        a, b = a_ctl.solve(x_hat, ref), b_ctl.solve(x_hat, ref)
+        assert a.status is b.status and a.iterations == b.iterations > 0
         np.testing.assert_array_equal(a.dv_plan_mps, b.dv_plan_mps)
+    assert a_ctl.steps == a_ctl.osqp_solves == 15
+    assert a_ctl.fallbacks == b_ctl.fallbacks
 
 
 def test_predicted_trajectory_is_the_plan_stepped_forward():
@@ -199,12 +202,8 @@ def test_iteration_and_time_limits_fall_back_to_the_clipped_unconstrained_step(o
 
 
 def test_a_feasible_early_iterate_is_used_and_flagged():
-    """A closed loop with a tight iteration budget: early iterates are used, all plans feasible.
-    OSQP every step (shortcut off): with the shortcut only the few steps it cannot certify reach
-    OSQP, and how many of those stop early depends on the shortcut's rule, not on OSQP."""
-    config = MpcConfig(
-        horizon=10, max_iter=30, check_termination=1, time_limit_s=0.0, shortcut="off"
-    )
+    """A closed loop with a tight iteration budget: early iterates are used, all plans feasible."""
+    config = MpcConfig(horizon=10, max_iter=30, check_termination=1, time_limit_s=0.0)
     c = MpcController(config)
     t_plan, p_plan = paper_like_plan(duration_s=20.0, hover_fraction=0.0, end_m=(300.0, 100.0))
     ref = resample_plan(t_plan, p_plan, 0.1)
