@@ -271,8 +271,7 @@ def map_osqp_status(status_val) -> SolveStatus:
 
 
 class MpcSolution(NamedTuple):
-    """Result of one MPC step (SI units, [north, east] frame); immutable (a NamedTuple: cheaper
-    to build than a frozen dataclass in the hot path).
+    """Result of one MPC step (SI units, [north, east] frame); immutable.
 
     dv_mps (2,): increment to apply; v_cmd_mps (2,) = v_prev + dv_mps, the velocity setpoint to
     send and the v_prev of the next step. dv_plan_mps (N1, 2): the whole plan (fallback: dv_mps
@@ -301,8 +300,9 @@ def osqp_settings(config: MpcConfig) -> dict:
     measured setup time, so a flight would depend on the machine's load; every rho change
     refactorises the KKT matrix, which a warm-started step rarely needs). Termination is checked
     every ``check_termination`` (5) iterations at eps_abs = eps_rel = 1e-4: on the bench's lag
-    flight a step takes about 15 iterations and its first command is within 5 mm/s of qpOASES's
-    exact optimum (see docs/control.md for the measured alternatives). No polishing: OSQP 1.1
+    flight a step takes a median 15 iterations and its first command is within 1 cm/s of
+    qpOASES's exact optimum (median 0.04 mm/s; tests/control/test_osqp_references.py). No
+    polishing: OSQP 1.1
     prints a line to stdout on every polished solve without an active constraint, whatever
     ``verbose`` says (osqp/osqp#785), and the exact constraint check already removes the
     tolerance-sized excess the margins do not cover (``constraint_margins``).
