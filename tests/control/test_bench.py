@@ -16,6 +16,10 @@ def test_bench_rows_have_the_documented_keys():
         assert row[key] > 0.0
     assert row["p99_us"] >= row["median_us"]
     assert row["steps"] == 60
+    # every step an OSQP solve; OSQP's own time is part of the step's
+    assert row["osqp_solves"] == 60 and row["iterations_median"] > 0
+    assert 0.0 < row["osqp_median_us"] <= row["osqp_p99_us"]
+    assert 0.0 < row["total_osqp_ms"] < row["total_step_ms"]
     assert isinstance(bench_mpc.HELP, str) and bench_mpc.HELP
 
 

@@ -68,6 +68,23 @@ def test_tracker_feeds_the_documented_state_reference_and_disturbance(
         assert d is None
     else:
         assert d == pytest.approx(want)
+    assert tr.steps == tr.osqp_solves == 2  # every MPC step an OSQP solve
+    assert tr.fallbacks == 0
+
+
+def test_the_tracker_counts_a_braking_step_as_a_fallback_without_osqp(monkeypatch):
+    tr, _, _ = _tracker(monkeypatch, model="paper", offset_free=False)
+    tr.command(0, EST)
+    lost = StateEstimate(
+        t_s=1.1,
+        p_ne_m=np.array([np.nan, 0.0]),
+        v_ne_mps=EST.v_ne_mps,
+        drift_ne_mps=EST.drift_ne_mps,
+        down_m=-100.0,
+    )
+    out = tr.command(1, lost)
+    assert out.status == "non_finite_input (fallback)"
+    assert (tr.steps, tr.osqp_solves, tr.fallbacks) == (2, 1, 1)
 
 
 def test_mpc_config_for_reads_the_model_and_the_vehicle(monkeypatch):
