@@ -186,6 +186,14 @@ class MpcTracker(Controller):
         """MPC steps whose command is not OSQP's converged plan (``MpcSolution.fallback_used``)."""
         return self.mpc.fallbacks
 
+    def summary_counters(self) -> dict[str, int | float]:
+        """``mpc_steps``, ``osqp_solves`` and ``mpc_fallbacks`` for summary.json."""
+        return {
+            "mpc_steps": self.steps,
+            "osqp_solves": self.osqp_solves,
+            "mpc_fallbacks": self.fallbacks,
+        }
+
     def set_reference(self, reference) -> None:
         """Fly another reference from the next command on (a replan spliced in); the solver's
         warm start belongs to the old one (``MpcController.reset``)."""
