@@ -4,14 +4,10 @@ The only module of sim_vehicle that imports pymavlink and sockets. Sim time come
 Simulation's tick counter; wall time (time.monotonic) only paces REALTIME/SPEEDUP and the
 lockstep fall-back.
 
-The wire without pymavlink's objects (``mavlink_wire``, shared with the ground station; the same
-bytes in and out): a clean unsigned datagram is cut into frames and unpacked into light messages
-(``FrameParser``), anything else goes through pymavlink's ``parse_buffer`` exactly as before
-(junk, cut frames, signed frames, strings, a vehicle with a signing key). What the vehicle sends
-is built as an ``Outgoing`` (the message id and the ``*_encode`` function's arguments) and packed
-by ``FramePacker`` on an unsigned link, by pymavlink's message class and ``pack`` on a signing
-one. ``VehicleServer(cfg, fast_wire=False)`` parses and packs every frame with pymavlink: the
-reference ``tests/sim_vehicle/test_vio_server.py`` compares the datagrams with.
+Both directions are pymavlink's: one ``MAVLink`` object parses what arrives (``parse_buffer``
+on each datagram, the signing verifier's hook on it with a key), and each link's own
+``MAVLink`` object packs what is sent to it (its sequence numbers, its signing link id): the
+builders return pymavlink message objects, ``msg.pack(link.mav)`` makes the frame.
 """
 
 from __future__ import annotations
@@ -25,14 +21,11 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from mavlink_signing import SignatureVerifier, VerifyingHook, signing_timestamp
-from mavlink_wire import FramePacker, FrameParser
 from sim_vehicle import codec
-from sim_vehicle import streams as S
 from sim_vehicle.autopilot import (
     ACCEPTED,
     DENIED,
@@ -57,20 +50,27 @@ from sim_vehicle.modes import Mode
 from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
 from sim_vehicle.simulation import TICK_US, Simulation
+from sim_vehicle.streams import StreamSchedule
 from sim_vehicle.wind import ned_to_wind_from
 
-MAV_CMD_SIM_STEP = 31010  # MAV_CMD_USER_1
-MAV_COMP_ID_AUTOPILOT1 = 1
-MAV_TYPE_GCS = 6
+MAV_CMD_SIM_STEP = mavlink.MAV_CMD_USER_1  # lockstep: advance the clock by param1 seconds
 MAX_CATCHUP_TICKS = 200
 GPS_STALE_S = 1.0  # a fix older than this: GPS unhealthy, no position messages
 FTP_OP_NAK = 129
 FTP_ERR_UNKNOWN_COMMAND = 7
 FTP_ERR_FILE_NOT_FOUND = 10
-SENSORS = 1 | 2 | 4 | 8 | 32 | 0x10000000  # gyro, accel, mag, baro, GPS, prearm check
-SENSOR_GPS = 32
-SENSOR_PREARM = 0x10000000
-SENSOR_GEOFENCE = 1 << 20  # healthy (no breach) though not present, as ArduPilot reports it
+SENSOR_GPS = mavlink.MAV_SYS_STATUS_SENSOR_GPS
+SENSOR_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | SENSOR_GPS
+    | SENSOR_PREARM
+)
+# healthy (no breach) though not present, as ArduPilot reports it
+SENSOR_GEOFENCE = mavlink.MAV_SYS_STATUS_GEOFENCE
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
@@ -88,28 +88,55 @@ HELD_FLUSH_WALL_S = 0.3
 # the metrics, never for control) are never lost, so the metrics stay honest. Lockstep: not
 # delayed either (the ground station's clock is the vehicle's); free-running: delayed by the
 # latency alone, as the telemetry whose time the ground station's clock follows.
-INSTRUMENTATION_IDS = frozenset((S.SIM_STATE, S.WIND))
+INSTRUMENTATION_IDS = frozenset((mavlink.MAVLINK_MSG_ID_SIM_STATE, mavlink.MAVLINK_MSG_ID_WIND))
 # Lockstep: the frames one received datagram causes (a SIM_STEP's telemetry and its ACK) go out
 # concatenated, up to this many bytes per datagram (under an Ethernet MTU), as ArduPilot packs
 # its UDP output: one send and one wake-up of the ground station per step instead of ~10.
 BATCH_MAX_BYTES = 1200
 
 
-class Outgoing(NamedTuple):
-    """A message to send: its id and the fields as its pymavlink ``*_encode`` function takes
-    them (``mavlink.mavlink_map[msg_id](*fields)`` is the pymavlink message)."""
+# The telemetry this vehicle streams and its default intervals (us), in the order one tick sends
+# them. GPS_RAW_INT goes with each GPS fix by default (StreamSchedule's per_fix_id).
+DEFAULT_INTERVALS_US: dict[int, int] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1_000_000,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 500_000,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 200_000,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100_000,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 100_000,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 100_000,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1_000_000,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 1_000_000,
+    mavlink.MAVLINK_MSG_ID_SIM_STATE: 100_000,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 100_000,
+    mavlink.MAVLINK_MSG_ID_WIND: 1_000_000,
+}
+# REQUEST_DATA_STREAM groups (ArduCopter's assignment, restricted to what we send).
+DATA_STREAM_GROUPS: dict[int, tuple[int, ...]] = {
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: (
+        mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+        mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+    ),
+    mavlink.MAV_DATA_STREAM_POSITION: (
+        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    ),
+    mavlink.MAV_DATA_STREAM_EXTRA1: (
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_SIM_STATE,
+    ),
+    mavlink.MAV_DATA_STREAM_EXTRA3: (
+        mavlink.MAVLINK_MSG_ID_WIND,
+        mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+    ),
+}
+DATA_STREAM_GROUPS[mavlink.MAV_DATA_STREAM_ALL] = tuple(
+    m for g in DATA_STREAM_GROUPS.values() for m in g
+)
 
-    msg_id: int
-    fields: tuple
 
-
-def _msg(msg_id: int, *fields) -> Outgoing:
-    return Outgoing(msg_id, fields)
-
-
-# The dialect's tables for the fast path are built once per process (lazily per message id).
-_PACKER = FramePacker(mavlink.mavlink_map)
-_PARSER = FrameParser(mavlink.mavlink_map)
+def _schedule() -> StreamSchedule:
+    return StreamSchedule(DEFAULT_INTERVALS_US, per_fix_id=mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
 
 
 @dataclass
@@ -118,13 +145,13 @@ class Link:
 
     addr: tuple[str, int]
     mav: mavlink.MAVLink
-    streams: S.StreamSchedule = field(default_factory=S.StreamSchedule)
+    streams: StreamSchedule = field(default_factory=_schedule)
 
 
 class VehicleServer:
     """Runs one vehicle: call run(should_stop) or drive poll_once() yourself."""
 
-    def __init__(self, config: VehicleConfig, *, fast_wire: bool = True) -> None:
+    def __init__(self, config: VehicleConfig) -> None:
         self.cfg = config
         self.params = ParamStore(dict(config.params))
         if config.clock == ClockMode.SPEEDUP:
@@ -148,10 +175,6 @@ class VehicleServer:
             self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
             VerifyingHook(self.parser, self.verifier, config.signing_key, now_ts=_signing_timestamp)
         self.parser.robust_parsing = True
-        # mavlink_wire: clean unsigned datagrams without pymavlink's parser (never with a key:
-        # the verifier's hook sees every frame), unsigned frames packed without its objects
-        self._frames = _PARSER if fast_wire and config.signing_key is None else None
-        self._packer = _PACKER if fast_wire else None
         self._batch_len: dict[tuple[str, int], int] = {}
         self._imp_params: ImpairmentParams | None = None  # _impaired()'s memo
         self._imp_active = False
@@ -186,7 +209,9 @@ class VehicleServer:
     def _link(self, addr: tuple[str, int]) -> Link:
         link = self.links.get(addr)
         if link is None:
-            mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=MAV_COMP_ID_AUTOPILOT1)
+            mav = mavlink.MAVLink(
+                None, srcSystem=self.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1
+            )
             if self.cfg.signing_key is not None:
                 mav.signing.secret_key = self.cfg.signing_key
                 mav.signing.sign_outgoing = True
@@ -196,8 +221,9 @@ class VehicleServer:
             link = Link(addr=addr, mav=mav)
             now = self.sim.t_us
             requested = self.cfg.streams == "requested"  # ArduCopter: nothing until asked
-            for m in S.STREAM_ORDER:
-                link.streams.set_interval(m, -1 if requested and m != S.HEARTBEAT else 0, now)
+            for m in DEFAULT_INTERVALS_US:
+                off = requested and m != mavlink.MAVLINK_MSG_ID_HEARTBEAT
+                link.streams.set_interval(m, -1 if off else 0, now)
             self.links[addr] = link
         return link
 
@@ -209,22 +235,15 @@ class VehicleServer:
             self._imp_params, self._imp_active = p, p.active
         return self._imp_active
 
-    def _pack(self, link: Link, msg: Outgoing) -> bytes:
-        """The frame pymavlink's ``pack`` gives (signed by pymavlink on a signing link)."""
-        mav = link.mav
-        if self._packer is None or mav.signing.sign_outgoing:
-            return mavlink.mavlink_map[msg.msg_id](*msg.fields).pack(mav)
-        return self._packer.frame(msg.msg_id, mav.seq, mav.srcSystem, mav.srcComponent, *msg.fields)
-
-    def _send(self, link: Link, msg: Outgoing, *, clock: bool = False) -> None:
-        buf = self._pack(link, msg)
+    def _send(self, link: Link, msg: mavlink.MAVLink_message, *, clock: bool = False) -> None:
+        buf = msg.pack(link.mav)  # signed by pymavlink on a signing link
         # pack() does not advance the sequence number (MAVLink.send() would): receivers count
         # gaps in it as lost messages.
         link.mav.seq = (link.mav.seq + 1) % 256
         imp = self.link_imp
         if not self._impaired() and not len(imp.down):
             self._sendto(buf, link.addr)
-        elif msg.msg_id in INSTRUMENTATION_IDS:
+        elif msg.id in INSTRUMENTATION_IDS:
             if self.clock == ClockMode.LOCKSTEP or imp.params.latency_s <= 0:
                 self._sendto(buf, link.addr)
             else:
@@ -234,7 +253,7 @@ class VehicleServer:
             for _ in range(imp.down.clock_copies()):
                 self._sendto(buf, link.addr)
         else:
-            imp.down.offer(self.sim.t_s, (buf, link.addr), msg.msg_id)
+            imp.down.offer(self.sim.t_s, (buf, link.addr), msg.id)
             self._flush_down(self.sim.t_s)
 
     def _sendto(self, buf: bytes, addr) -> None:
@@ -276,7 +295,7 @@ class VehicleServer:
 
     def statustext(self, severity: int, text: str) -> None:
         """Send a STATUSTEXT to every endpoint and print it (the vehicle's console log)."""
-        self._send_all(_msg(mavlink.MAVLINK_MSG_ID_STATUSTEXT, severity, text.encode()[:50]))
+        self._send_all(mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
         print(f"[{self.sim.t_s:9.2f} s] {text}", flush=True)
 
     def _flush_texts(self) -> None:
@@ -287,13 +306,12 @@ class VehicleServer:
     def _time_boot_ms(self) -> int:
         return codec.s_to_ms(self.sim.t_s)
 
-    def build(self, msg_id: int) -> Outgoing | None:
+    def build(self, msg_id: int) -> mavlink.MAVLink_message | None:
         """Build a telemetry message of this id from the current sim state (None if n/a)."""
         sim, ap, st = self.sim, self.sim.autopilot, self.sim.state
-        if msg_id == S.HEARTBEAT:
+        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
             fl = ap.flavour
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_heartbeat_message(
                 fl.mav_type,
                 fl.autopilot,
                 fl.base_mode(ap.mode, ap.armed),
@@ -301,23 +319,24 @@ class VehicleServer:
                 fl.system_status(airborne=not st.landed, failsafe=ap.failsafe_gcs),
                 3,
             )
-        if msg_id == S.SYS_STATUS:
+        if msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
             health = SENSORS | SENSOR_GEOFENCE
             fix = sim.latest_fix
             if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
                 health &= ~SENSOR_GPS
             if not self.boot.ekf_ready(sim.t_s):
                 health &= ~SENSOR_PREARM
-            return _msg(msg_id, SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0)
-        if msg_id == S.GPS_RAW_INT:
+            return mavlink.MAVLink_sys_status_message(
+                SENSORS, SENSORS, health, 100, 12600, -1, -1, 0, 0, 0, 0, 0, 0
+            )
+        if msg_id == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT:
             fix = sim.latest_fix
             if fix is None or not self.boot.gps_ok(sim.t_s):
                 return None
             lat, lon, alt = self.home.ned_to_geodetic(fix.p_ned_m)
             vn, ve = float(fix.v_ned_mps[0]), float(fix.v_ned_mps[1])
             stamp_s = fix.t_available_s if self.params["SIM_GPS1_STAMP"] else fix.t_sample_s
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_gps_raw_int_message(
                 codec.s_to_us(stamp_s),
                 fix.fix_type,
                 codec.deg_to_e7(lat),
@@ -335,18 +354,22 @@ class VehicleServer:
                 0,
                 0,
             )
-        if msg_id in (S.GLOBAL_POSITION_INT, S.LOCAL_POSITION_NED):
+        if msg_id in (
+            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        ):
             fix = sim.latest_fix
             if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
                 return None  # no estimator: no position without a recent fix
             if not self.boot.origin_set(sim.t_s):
                 return None  # no EKF origin yet
             p, v = fix.p_ned_m, fix.v_ned_mps
-            if msg_id == S.LOCAL_POSITION_NED:
-                return _msg(msg_id, self._time_boot_ms(), *_floats3(p), *_floats3(v))
+            if msg_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+                return mavlink.MAVLink_local_position_ned_message(
+                    self._time_boot_ms(), *_floats3(p), *_floats3(v)
+                )
             lat, lon, alt = self.home.ned_to_geodetic(p)
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_global_position_int_message(
                 self._time_boot_ms(),
                 codec.deg_to_e7(lat),
                 codec.deg_to_e7(lon),
@@ -357,17 +380,18 @@ class VehicleServer:
                 codec.mps_to_cmps(float(v[2])),
                 codec.rad_to_cdeg_heading(st.yaw_rad),
             )
-        if msg_id == S.ATTITUDE:
+        if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE:
             roll, pitch, yaw = st.attitude_rad()
-            return _msg(msg_id, self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps)
-        if msg_id == S.EXTENDED_SYS_STATE:
-            return _msg(msg_id, 0, ap.landed_state(st))
-        if msg_id == S.HOME_POSITION:
+            return mavlink.MAVLink_attitude_message(
+                self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps
+            )
+        if msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return mavlink.MAVLink_extended_sys_state_message(0, ap.landed_state(st))
+        if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
             if not self.boot.origin_set(sim.t_s):
                 return None
             h = self.home
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_home_position_message(
                 codec.deg_to_e7(h.lat_deg),
                 codec.deg_to_e7(h.lon_deg),
                 codec.m_to_mm(h.alt_amsl_m),
@@ -380,13 +404,12 @@ class VehicleServer:
                 0.0,
                 codec.s_to_us(sim.t_s),
             )
-        if msg_id == S.SIM_STATE:
+        if msg_id == mavlink.MAVLINK_MSG_ID_SIM_STATE:
             roll, pitch, yaw = st.attitude_rad()
             lat, lon, alt = self.home.ned_to_geodetic(st.p_ned_m)
             q = _euler_to_quat(roll, pitch, yaw)
             a = st.a_cmd_ned_mps2
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_sim_state_message(
                 *q,
                 roll,
                 pitch,
@@ -406,12 +429,11 @@ class VehicleServer:
                 codec.deg_to_e7(lat),
                 codec.deg_to_e7(lon),
             )
-        if msg_id == S.POSITION_TARGET_LOCAL_NED:
+        if msg_id == mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
             t = ap.target_echo(st)
             if t is None:
                 return None
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_position_target_local_ned_message(
                 self._time_boot_ms(),
                 1,
                 t.type_mask,
@@ -423,12 +445,11 @@ class VehicleServer:
                 t.yaw_rad,
                 t.yaw_rate_radps,
             )
-        if msg_id == S.WIND:
+        if msg_id == mavlink.MAVLINK_MSG_ID_WIND:
             direction, speed, down = ned_to_wind_from(sim.wind_ned_mps)
-            return _msg(msg_id, direction, speed, down)
+            return mavlink.MAVLink_wind_message(direction, speed, down)
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return _msg(
-                msg_id,
+            return mavlink.MAVLink_autopilot_version_message(
                 CAPABILITIES,
                 FLIGHT_SW_VERSION,
                 0,
@@ -459,7 +480,7 @@ class VehicleServer:
                 self._flush_texts()
         if not self._home_announced and boot.origin_set(t1):
             self._home_announced = True  # ArduPilot sends HOME_POSITION once home is set
-            self._send_all(self.build(S.HOME_POSITION))
+            self._send_all(self.build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
         now = sim.t_us
         gps_msg = None
         for link in list(self.links.values()):
@@ -469,7 +490,7 @@ class VehicleServer:
                     self._send(link, msg)
             if sim.new_fixes and boot.gps_ok(t1) and link.streams.gps_due(now, TICK_US):
                 if gps_msg is None:
-                    gps_msg = self.build(S.GPS_RAW_INT)
+                    gps_msg = self.build(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
                 self._send(link, gps_msg)
         if len(self.link_imp.down):
             self._flush_down(t1)
@@ -502,16 +523,10 @@ class VehicleServer:
                     self._deliver_up(self.sim.t_s)
 
     def _handle_datagram(self, data: bytes, addr) -> None:
-        msgs = None
-        # a clean datagram frame by frame, when pymavlink's parser holds nothing (a cut frame
-        # from an earlier datagram would be spliced with this one's bytes: pymavlink's path)
-        if self._frames is not None and not self.parser.buf_len():
-            msgs = self._frames.parse(data)
-        if msgs is None:
-            try:
-                msgs = self.parser.parse_buffer(data) or []
-            except mavlink.MAVError:
-                return
+        try:
+            msgs = self.parser.parse_buffer(data) or []
+        except mavlink.MAVError:
+            return
         # lockstep on a clean link: what this datagram causes goes out as one (BATCH_MAX_BYTES);
         # not over an impaired link, whose duplicated SIM_STEP ACKs must stay separate datagrams
         batch = self.clock == ClockMode.LOCKSTEP and not self._impaired()
@@ -521,7 +536,10 @@ class VehicleServer:
             for msg in msgs:
                 if msg.get_type() == "BAD_DATA":  # corrupt, or unsigned/badly signed
                     continue
-                if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
+                if (
+                    msg.get_srcSystem() == self.sysid
+                    and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
+                ):
                     continue
                 link = self._link(addr)
                 self.handle(msg, link)
@@ -536,8 +554,7 @@ class VehicleServer:
     def _ack(self, link: Link, msg, command: int, result: int, result_param2: int = 0) -> None:
         self._send(
             link,
-            _msg(
-                mavlink.MAVLINK_MSG_ID_COMMAND_ACK,
+            mavlink.MAVLink_command_ack_message(
                 command,
                 result,
                 0,
@@ -553,7 +570,7 @@ class VehicleServer:
         t = msg.get_type()
         sim, ap = self.sim, self.sim.autopilot
         if t == "HEARTBEAT":
-            if msg.get_srcSystem() != self.sysid and msg.type == MAV_TYPE_GCS:
+            if msg.get_srcSystem() != self.sysid and msg.type == mavlink.MAV_TYPE_GCS:
                 ap.gcs_heartbeat(sim.t_s)
         elif t in ("COMMAND_LONG", "COMMAND_INT"):
             if not self._for_us(msg):
@@ -619,7 +636,7 @@ class VehicleServer:
         elif t == "TIMESYNC":
             if msg.tc1 == 0:  # a request; tc1 = 0 would read as one, so never 0 (at boot)
                 tc1_ns = max(1, sim.t_us * 1000)
-                self._send(link, _msg(mavlink.MAVLINK_MSG_ID_TIMESYNC, tc1_ns, msg.ts1))
+                self._send(link, mavlink.MAVLink_timesync_message(tc1_ns, msg.ts1))
         self._flush_texts()
 
     # ------------------------------------------------------------------ commands
@@ -661,13 +678,11 @@ class VehicleServer:
             def after() -> None:
                 self._send(
                     link,
-                    _msg(
-                        mavlink.MAVLINK_MSG_ID_MESSAGE_INTERVAL, mid, link.streams.interval_us(mid)
-                    ),
+                    mavlink.MAVLink_message_interval_message(mid, link.streams.interval_us(mid)),
                 )
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             mid = int(_nz(p[0]))
-            if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION or mid in S.DEFAULT_INTERVALS_US:
+            if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION or mid in DEFAULT_INTERVALS_US:
                 out = self.build(mid)
                 result = ACCEPTED if out is not None else FAILED
                 if out is not None:
@@ -679,7 +694,7 @@ class VehicleServer:
             out = self.build(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
             after = lambda: self._send(link, out)  # noqa: E731
         elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION:
-            out = self.build(S.HOME_POSITION)
+            out = self.build(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
             result = FAILED if out is None else ACCEPTED  # ArduCopter: FAILED until home is set
             if out is not None:
                 after = lambda: self._send(link, out)  # noqa: E731
@@ -688,14 +703,14 @@ class VehicleServer:
             after()
 
     def _set_message_interval(self, link: Link, mid: int, interval_us: float) -> int:
-        if mid not in S.DEFAULT_INTERVALS_US:
+        if mid not in DEFAULT_INTERVALS_US:
             return DENIED
         iv = -1 if interval_us < 0 else int(interval_us)
         link.streams.set_interval(mid, iv, self.sim.t_us)
         return ACCEPTED
 
     def _request_data_stream(self, link: Link, msg) -> None:
-        group = S.DATA_STREAM_GROUPS.get(msg.req_stream_id, ())
+        group = DATA_STREAM_GROUPS.get(msg.req_stream_id, ())
         for mid in group:
             if msg.start_stop == 0 or msg.req_message_rate == 0:
                 link.streams.set_interval(mid, -1, self.sim.t_us)
@@ -748,8 +763,7 @@ class VehicleServer:
         payload = list(data) + [0] * (251 - len(data))
         self._send(
             link,
-            _msg(
-                mavlink.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL,
+            mavlink.MAVLink_file_transfer_protocol_message(
                 0,
                 msg.get_srcSystem(),
                 msg.get_srcComponent(),
@@ -762,8 +776,7 @@ class VehicleServer:
         spec = SPECS_BY_NAME[name]
         self._send(
             link,
-            _msg(
-                mavlink.MAVLINK_MSG_ID_PARAM_VALUE,
+            mavlink.MAVLink_param_value_message(
                 name.encode(),
                 float(self.params[name]),
                 spec.mav_type,
@@ -817,7 +830,7 @@ class VehicleServer:
                 )
             elif self.gate.idle(now) and now - self._last_idle_hb_wall >= 1.0:
                 self._last_idle_hb_wall = now
-                hb = self.build(S.HEARTBEAT)
+                hb = self.build(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
                 self._send_all(hb)
             last = self.gate.last_step_wall_s
             if (len(self.link_imp.up) or len(self.link_imp.down)) and (
@@ -850,7 +863,7 @@ class VehicleServer:
         self._last_report_wall = now_wall_s
         self._reported_rejects = v.rejects.total()
         print(f"[{self.sim.t_s:9.2f} s] {v.summary()}", flush=True)
-        self._send_all(_msg(mavlink.MAVLINK_MSG_ID_STATUSTEXT, SEV_NOTICE, v.statustext().encode()))
+        self._send_all(mavlink.MAVLink_statustext_message(SEV_NOTICE, v.statustext().encode()))
 
     def _count_setpoint(self, time_boot_ms: int) -> None:
         """Distinct setpoints received: copies of one (the same time_boot_ms, a ground station's

@@ -3,7 +3,8 @@
 Decoding takes a pymavlink message object (duck-typed: ``get_type()`` and its fields) and returns a
 frozen record in SI units (deg for geodetic angles, m, m/s, s). Times are the vehicle's clock in
 seconds since its boot (``t_s``); ``time_boot_ms`` and ``time_usec`` never leave this module.
-This module does not import pymavlink: ``mavlink_link`` is the only importer.
+The named numbers (message ids, commands, results, flags) are the dialect's own constants;
+``mavlink_link`` is the module that sends and receives.
 """
 
 from __future__ import annotations
@@ -13,55 +14,64 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 # ArduCopter flight modes (custom_mode numbers) and their names.
 COPTER_MODES: dict[str, int] = {
-    "STABILIZE": 0,
-    "GUIDED": 4,
-    "LOITER": 5,
-    "RTL": 6,
-    "LAND": 9,
-    "BRAKE": 17,
+    "STABILIZE": mavlink2.COPTER_MODE_STABILIZE,
+    "GUIDED": mavlink2.COPTER_MODE_GUIDED,
+    "LOITER": mavlink2.COPTER_MODE_LOITER,
+    "RTL": mavlink2.COPTER_MODE_RTL,
+    "LAND": mavlink2.COPTER_MODE_LAND,
+    "BRAKE": mavlink2.COPTER_MODE_BRAKE,
 }
 COPTER_MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
 
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
-MAV_MODE_FLAG_SAFETY_ARMED = 128
-MAV_FRAME_LOCAL_NED = 1
-# Velocity only: ignore position (bits 0-2), acceleration (6-8), yaw (10) and yaw rate (11).
-TYPE_MASK_VELOCITY_ONLY = 0b1101_1100_0111  # 3527
-MAV_LANDED_STATE_ON_GROUND = 1
-MAV_LANDED_STATE_IN_AIR = 2
-FORCE_ARM_MAGIC = 2989  # COMPONENT_ARM_DISARM param2: arm despite failing checks
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+MAV_FRAME_LOCAL_NED = mavlink2.MAV_FRAME_LOCAL_NED
+# Velocity only: ignore position, acceleration, yaw and yaw rate (3527).
+TYPE_MASK_VELOCITY_ONLY = (
+    mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+MAV_LANDED_STATE_ON_GROUND = mavlink2.MAV_LANDED_STATE_ON_GROUND
+MAV_LANDED_STATE_IN_AIR = mavlink2.MAV_LANDED_STATE_IN_AIR
+FORCE_ARM_MAGIC = 2989  # COMPONENT_ARM_DISARM param2: arm despite failing checks (ArduPilot)
 FORCE_DISARM_MAGIC = 21196  # ... disarm even in the air
-SIM_STEP_COMMAND = 31010  # MAV_CMD_USER_1: lockstep "advance simulated time by param1 seconds"
+SIM_STEP_COMMAND = mavlink2.MAV_CMD_USER_1  # lockstep: "advance simulated time by param1 s"
 
 
 class Cmd(IntEnum):
-    """MAV_CMD numbers the ground station sends (common.xml)."""
+    """MAV_CMD numbers the ground station sends."""
 
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    DO_SET_MODE = 176
-    COMPONENT_ARM_DISARM = 400
-    GET_HOME_POSITION = 410
-    SET_MESSAGE_INTERVAL = 511
-    REQUEST_MESSAGE = 512
+    NAV_LAND = mavlink2.MAV_CMD_NAV_LAND
+    NAV_TAKEOFF = mavlink2.MAV_CMD_NAV_TAKEOFF
+    DO_SET_MODE = mavlink2.MAV_CMD_DO_SET_MODE
+    COMPONENT_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+    GET_HOME_POSITION = mavlink2.MAV_CMD_GET_HOME_POSITION
+    SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
+    REQUEST_MESSAGE = mavlink2.MAV_CMD_REQUEST_MESSAGE
     SIM_STEP = SIM_STEP_COMMAND
 
 
 class AckResult(IntEnum):
     """MAV_RESULT of a COMMAND_ACK."""
 
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-    IN_PROGRESS = 5
-    CANCELLED = 6  # common.xml; missing from older pymavlink dialects
-    COMMAND_LONG_ONLY = 7
-    COMMAND_INT_ONLY = 8
+    ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = mavlink2.MAV_RESULT_DENIED
+    UNSUPPORTED = mavlink2.MAV_RESULT_UNSUPPORTED
+    FAILED = mavlink2.MAV_RESULT_FAILED
+    IN_PROGRESS = mavlink2.MAV_RESULT_IN_PROGRESS
+    COMMAND_LONG_ONLY = mavlink2.MAV_RESULT_COMMAND_LONG_ONLY
+    COMMAND_INT_ONLY = mavlink2.MAV_RESULT_COMMAND_INT_ONLY
 
 
 ACK_RESULTS = {r.value: r.name for r in AckResult}
@@ -70,29 +80,29 @@ ACK_RESULTS = {r.value: r.name for r in AckResult}
 class MsgId(IntEnum):
     """Message ids the ground station asks the vehicle to stream (common / ardupilotmega)."""
 
-    HEARTBEAT = 0
-    SYS_STATUS = 1
-    GPS_RAW_INT = 24
-    ATTITUDE = 30
-    LOCAL_POSITION_NED = 32
-    GLOBAL_POSITION_INT = 33
-    SIM_STATE = 108
-    SIMSTATE = 164  # ArduPilot SITL's truth (ardupilotmega)
-    WIND = 168  # ardupilotmega
-    EKF_STATUS_REPORT = 193  # ardupilotmega
-    HOME_POSITION = 242
-    EXTENDED_SYS_STATE = 245
+    HEARTBEAT = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
+    SYS_STATUS = mavlink2.MAVLINK_MSG_ID_SYS_STATUS
+    GPS_RAW_INT = mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT
+    ATTITUDE = mavlink2.MAVLINK_MSG_ID_ATTITUDE
+    LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+    GLOBAL_POSITION_INT = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    SIM_STATE = mavlink2.MAVLINK_MSG_ID_SIM_STATE
+    SIMSTATE = mavlink2.MAVLINK_MSG_ID_SIMSTATE  # ArduPilot SITL's truth
+    WIND = mavlink2.MAVLINK_MSG_ID_WIND
+    EKF_STATUS_REPORT = mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+    HOME_POSITION = mavlink2.MAVLINK_MSG_ID_HOME_POSITION
+    EXTENDED_SYS_STATE = mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 
 
 class DataStream(IntEnum):
     """MAV_DATA_STREAM groups for REQUEST_DATA_STREAM (the fallback; ArduPilot's grouping)."""
 
-    ALL = 0
-    EXTENDED_STATUS = 2  # SYS_STATUS, GPS_RAW_INT, ...
-    POSITION = 6  # GLOBAL_POSITION_INT, LOCAL_POSITION_NED
-    EXTRA1 = 10  # ATTITUDE, SIMSTATE
-    EXTRA2 = 11
-    EXTRA3 = 12  # WIND, EKF_STATUS_REPORT, ...
+    ALL = mavlink2.MAV_DATA_STREAM_ALL
+    EXTENDED_STATUS = mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS  # SYS_STATUS, GPS_RAW_INT, ...
+    POSITION = mavlink2.MAV_DATA_STREAM_POSITION  # GLOBAL_POSITION_INT, LOCAL_POSITION_NED
+    EXTRA1 = mavlink2.MAV_DATA_STREAM_EXTRA1  # ATTITUDE, SIMSTATE
+    EXTRA2 = mavlink2.MAV_DATA_STREAM_EXTRA2
+    EXTRA3 = mavlink2.MAV_DATA_STREAM_EXTRA3  # WIND, EKF_STATUS_REPORT, ...
 
 
 # The group each stream belongs to on ArduPilot (REQUEST_DATA_STREAM fallback).
@@ -111,19 +121,18 @@ STREAM_GROUP: dict[MsgId, DataStream] = {
 }
 
 # SYS_STATUS onboard_control_sensors_* bits the ground station reads.
-MAV_SYS_STATUS_SENSOR_GPS = 0x20
-MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+MAV_SYS_STATUS_SENSOR_GPS = mavlink2.MAV_SYS_STATUS_SENSOR_GPS
+MAV_SYS_STATUS_PREARM_CHECK = mavlink2.MAV_SYS_STATUS_PREARM_CHECK
 
 # EKF_STATUS_REPORT flags (ardupilotmega EKF_STATUS_FLAGS).
-EKF_ATTITUDE = 1
-EKF_VELOCITY_HORIZ = 2
-EKF_VELOCITY_VERT = 4
-EKF_POS_HORIZ_REL = 8
-EKF_POS_HORIZ_ABS = 16
-EKF_POS_VERT_ABS = 32
-EKF_CONST_POS_MODE = 128
-EKF_UNINITIALIZED = 1024
-EKF_GPS_GLITCHING = 32768
+EKF_ATTITUDE = mavlink2.EKF_ATTITUDE
+EKF_VELOCITY_HORIZ = mavlink2.EKF_VELOCITY_HORIZ
+EKF_VELOCITY_VERT = mavlink2.EKF_VELOCITY_VERT
+EKF_POS_HORIZ_ABS = mavlink2.EKF_POS_HORIZ_ABS
+EKF_POS_VERT_ABS = mavlink2.EKF_POS_VERT_ABS
+EKF_CONST_POS_MODE = mavlink2.EKF_CONST_POS_MODE
+EKF_UNINITIALIZED = mavlink2.EKF_UNINITIALIZED
+EKF_GPS_GLITCHING = mavlink2.EKF_GPS_GLITCHING
 # What "the EKF uses GPS" means for a GUIDED velocity flight: attitude, velocities and an absolute
 # horizontal and vertical position, not in constant-position mode (no GPS yet), no glitch.
 EKF_FLIGHT_READY = (
@@ -131,7 +140,7 @@ EKF_FLIGHT_READY = (
 )
 
 # MAV_PARAM_TYPE: REAL32 is what every numeric parameter may be sent as (ArduPilot casts).
-MAV_PARAM_TYPE_REAL32 = 9
+MAV_PARAM_TYPE_REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 
 
 @dataclass(frozen=True, kw_only=True)

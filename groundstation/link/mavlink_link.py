@@ -1,4 +1,5 @@
-"""The ground station's MAVLink 2 link: the only module that imports pymavlink.
+"""The ground station's MAVLink 2 link: with ``codec`` (named numbers), the only module that
+imports pymavlink.
 
 A thin adapter over ``pymavlink.mavutil``: it sends commands and setpoints, and turns whatever arrives
 into SI records (``codec.decode``), tracking the vehicle's clock (the latest ``time_boot_ms``) and
@@ -42,7 +43,6 @@ from mavlink_signing import (  # noqa: E402
     load_timestamp,
     save_timestamp,
 )
-from mavlink_wire import FrameParser, LightMessage  # noqa: E402
 
 from ..flight.seams import FlightAborted, FlightStatus  # noqa: E402
 from . import codec, sanity  # noqa: E402
@@ -128,9 +128,6 @@ class MavlinkLink:
         self._hook: VerifyingHook | None = None
         self.signed_seen = 0  # signed frames from the vehicle while we have no key
         self._first_reject_wall_s: float | None = None
-        # clean unsigned datagrams are cut into frames without pymavlink's byte-stream parser
-        # (mavlink_wire); with a key every frame goes through the verifier's pymavlink hook
-        self._frames = _frame_parser() if self._udp and signing_key is None else None
         if signing_key is not None:
             self.stats.signed = True
             self.verifier = SignatureVerifier(signing_key)
@@ -184,10 +181,6 @@ class MavlinkLink:
         if len(data) > MAX_DATAGRAM_BYTES:
             self.stats.dropped[OVERSIZED_DATAGRAM] += 1
             return []
-        if self._frames is not None:
-            msgs = self._frames.parse(data)
-            if msgs is not None:
-                return [(m, addr) for m in msgs]
         mav = self._conn.mav
         try:
             msgs = mav.parse_buffer(data) or []
@@ -223,10 +216,7 @@ class MavlinkLink:
                 return None
             # pymavlink's bookkeeping (sequence gaps -> mav_loss) for the vehicle's frames only,
             # so junk from elsewhere does not count as lost telemetry
-            if isinstance(msg, LightMessage):
-                self._count_sequence(msg)
-            else:
-                self._conn.post_message(msg)
+            self._conn.post_message(msg)
         if self.verifier is None and _is_signed(msg):
             self.signed_seen += 1
         now = time.monotonic()
@@ -256,22 +246,6 @@ class MavlinkLink:
                 return None
             self.last_heartbeat_wall_s = now
         return rec
-
-    def _count_sequence(self, msg: LightMessage) -> None:
-        """``mavfile.post_message``'s loss count for a frame parsed by ``mavlink_wire`` (the same
-        ``last_seq`` and ``mav_loss``, so both paths count one sequence): a gap in a source's
-        sequence numbers is that many lost messages. (The rest of post_message keeps the latest
-        message of each type for pymavlink's own ``recv_match``, which this link does not use.)"""
-        conn = self._conn
-        src = (msg._src_system, msg._src_component)
-        if src == _RADIO_SOURCE:  # pymavlink: a SiK radio's own status, not the vehicle's
-            return
-        last = conn.last_seq.get(src, -1)
-        expected = (last + 1) % 256
-        if msg._seq != expected and last != -1:
-            conn.mav_loss += (msg._seq - expected) % 256
-        conn.last_seq[src] = msg._seq
-        conn.mav_count += 1
 
     def _lock_vehicle_addr(self, addr: tuple[str, int]) -> None:
         """From now on only this address speaks for the vehicle, and we send only to it."""
@@ -444,18 +418,6 @@ class _HeldFrames:
 
     def write(self, buf) -> None:
         self.frames.append(bytes(buf))
-
-
-_RADIO_SOURCE = (ord("3"), ord("D"))  # mavfile.post_message's radio_tuple
-_FRAME_PARSER: FrameParser | None = None
-
-
-def _frame_parser() -> FrameParser:
-    """One parser for the dialect (its tables are built once per process, ~1 ms)."""
-    global _FRAME_PARSER
-    if _FRAME_PARSER is None:
-        _FRAME_PARSER = FrameParser(mavlink2.mavlink_map)
-    return _FRAME_PARSER
 
 
 def _is_signed(msg) -> bool:
