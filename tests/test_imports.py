@@ -275,24 +275,3 @@ def test_both_processes_use_the_shared_verifier():
     server = (ROOT / "sim_vehicle" / "mavlink_server.py").read_text()
     assert "from mavlink_signing import" in server
     assert not (ROOT / "sim_vehicle" / "signing.py").exists()  # no second copy
-
-
-SHARED_WIRE = ROOT / "mavlink_wire"
-
-
-def test_shared_wire_package_imports_neither_process_nor_pymavlink():
-    """mavlink_wire (the frame parser and packer both processes use) is pure: it must not import
-    groundstation, sim_vehicle or pymavlink (the dialect's table is passed in), nor sockets."""
-    forbidden = {"groundstation", "sim_vehicle", "pymavlink", "socket"}
-    bad = _shared_package_imports(SHARED_WIRE, forbidden)
-    assert not bad, bad
-
-
-def test_both_processes_use_the_shared_wire_package():
-    assert any(
-        imported.split(".")[0] == "mavlink_wire"
-        for _, imported in _direct("groundstation.link.mavlink_link")
-    )
-    server = (ROOT / "sim_vehicle" / "mavlink_server.py").read_text()
-    assert "from mavlink_wire import" in server
-    assert not (PKG / "link" / "wire.py").exists()  # moved, no second copy

@@ -128,6 +128,7 @@ class MavlinkLink:
         self._hook: VerifyingHook | None = None
         self.signed_seen = 0  # signed frames from the vehicle while we have no key
         self._first_reject_wall_s: float | None = None
+        self._last_seq: dict[int, int] = {}  # the vehicle's components' latest sequence numbers
         if signing_key is not None:
             self.stats.signed = True
             self.verifier = SignatureVerifier(signing_key)
@@ -214,9 +215,8 @@ class MavlinkLink:
             elif addr != self.vehicle_addr:  # a second source claiming the vehicle's id
                 self._drop(FOREIGN_SOURCE)
                 return None
-            # pymavlink's bookkeeping (sequence gaps -> mav_loss) for the vehicle's frames only,
-            # so junk from elsewhere does not count as lost telemetry
-            self._conn.post_message(msg)
+        # the vehicle's frames only, so junk from elsewhere does not count as lost telemetry
+        self._count_lost(msg)
         if self.verifier is None and _is_signed(msg):
             self.signed_seen += 1
         now = time.monotonic()
@@ -238,7 +238,6 @@ class MavlinkLink:
             return None
         self.stats.received[kind] += 1
         self.stats.received_ids[msg.get_msgId()] += 1
-        self.stats.lost = int(getattr(self._conn, "mav_loss", 0))
         if latest != self.latest_t_s:
             self.latest_t_s, self._latest_wall_s = latest, now
         if kind == "HEARTBEAT":
@@ -246,6 +245,15 @@ class MavlinkLink:
                 return None
             self.last_heartbeat_wall_s = now
         return rec
+
+    def _count_lost(self, msg) -> None:
+        """A gap in a vehicle component's sequence numbers is that many lost messages (the
+        count pymavlink's ``mavfile`` keeps as ``mav_loss``)."""
+        comp, seq = msg.get_srcComponent(), msg.get_seq()
+        last = self._last_seq.get(comp)
+        if last is not None:
+            self.stats.lost += (seq - last - 1) % 256
+        self._last_seq[comp] = seq
 
     def _lock_vehicle_addr(self, addr: tuple[str, int]) -> None:
         """From now on only this address speaks for the vehicle, and we send only to it."""
@@ -421,5 +429,4 @@ class _HeldFrames:
 
 
 def _is_signed(msg) -> bool:
-    header = getattr(msg, "_header", None)
-    return bool(header is not None and header.incompat_flags & MAVLINK_IFLAG_SIGNED)
+    return bool(msg.get_header().incompat_flags & MAVLINK_IFLAG_SIGNED)

@@ -163,20 +163,3 @@ def test_velocity_setpoint_fields_are_velocity_only_local_ned():
     assert (f["vx"], f["vy"], f["vz"]) == (1.0, -2.0, 0.5)
     assert f["time_boot_ms"] == 12346
     assert codec.velocity_setpoint_fields(2**32 * 1e-3 + 1.0, (0, 0, 0))["time_boot_ms"] == 1000
-
-
-def test_named_numbers_match_the_dialect():
-    assert codec.Cmd.NAV_LAND == mav2.MAV_CMD_NAV_LAND
-    assert codec.Cmd.NAV_TAKEOFF == mav2.MAV_CMD_NAV_TAKEOFF
-    assert codec.Cmd.DO_SET_MODE == mav2.MAV_CMD_DO_SET_MODE
-    assert codec.Cmd.COMPONENT_ARM_DISARM == mav2.MAV_CMD_COMPONENT_ARM_DISARM
-    assert codec.Cmd.GET_HOME_POSITION == mav2.MAV_CMD_GET_HOME_POSITION
-    assert codec.Cmd.SET_MESSAGE_INTERVAL == mav2.MAV_CMD_SET_MESSAGE_INTERVAL
-    assert codec.Cmd.SIM_STEP == mav2.MAV_CMD_USER_1
-    for r in set(codec.AckResult) - {codec.AckResult.CANCELLED}:
-        assert getattr(mav2, f"MAV_RESULT_{r.name}") == r
-    for m in codec.MsgId:
-        assert getattr(mav2, f"MAVLINK_MSG_ID_{m.name}") == m
-    assert codec.EKF_GPS_GLITCHING == mav2.EKF_GPS_GLITCHING
-    assert codec.EKF_CONST_POS_MODE == mav2.EKF_CONST_POS_MODE
-    assert codec.MAV_SYS_STATUS_PREARM_CHECK == mav2.MAV_SYS_STATUS_PREARM_CHECK

@@ -138,56 +138,53 @@ def _frames_of(peer, msgs) -> bytes:
     return out
 
 
-def test_frame_parsed_and_pymavlink_parsed_datagrams_give_the_same_records_and_losses():
-    """The same datagrams through the frame parser (mavlink_wire/parse.py) and through pymavlink (a STATUSTEXT
-    in the datagram sends it there): the same records, and one sequence for the loss count."""
-    results = []
-    for with_text in (False, True):
-        link = MavlinkLink("udpin:127.0.0.1:0")
-        peer = mavutil.mavlink_connection(
-            f"udpout:127.0.0.1:{link.local_port}", source_system=1, source_component=1
-        )
-        try:
-            e = peer.mav
-            peer.write(_frames_of(peer, [e.heartbeat_encode(2, 3, 81, 4, 4, 3)]))
-            for k in range(20):
-                msgs = [
-                    e.global_position_int_encode(1000 + 100 * k, -353587547, 1491652300,
-                                                 684020, 100000, 12, -45, 6, 9000),
-                    e.gps_raw_int_encode((1000 + 100 * k) * 1000, 3, -353587547, 1491652300,
-                                         684020, 100, 150, 223, 9000, 10, 0, 0, 0, 0, 0, 0),
-                    e.home_position_encode(-353587547, 1491652300, 584020, 0, 0, 0,
-                                           [1, 0, 0, 0], 0, 0, 0, 0),
-                    e.command_ack_encode(31010, 0, 0, k + 1, 255, 190),
-                ]  # fmt: skip
-                if with_text:
-                    msgs.append(e.statustext_encode(6, b"hello"))
-                if k == 10:
-                    peer.mav.seq = (peer.mav.seq + 3) % 256  # three frames lost
-                peer.write(_frames_of(peer, msgs))
-            recs = poll_until(link, 1 + 20 * len(msgs))
-            through_pymavlink = link._conn.mav.total_packets_received
-            assert (through_pymavlink > 0) == with_text, through_pymavlink  # which path it took
-            results.append(([r for r in recs if not isinstance(r, codec.StatusText)],
-                            link.stats.lost))  # fmt: skip
-        finally:
-            link.close()
-            peer.close()
-    (fast, lost_fast), (slow, lost_slow) = results
-    assert len(fast) == 1 + 20 * 4
-    assert [_bits(r) for r in fast] == [_bits(r) for r in slow]
-    assert lost_fast == lost_slow == 3
+def test_a_datagrams_frames_decode_in_order_and_a_sequence_gap_counts_as_lost(pair):
+    """Datagrams of several frames as the vehicle batches them (telemetry, a STATUSTEXT, the
+    step's ACK last): every frame becomes its record, in order; three frames missing from the
+    vehicle's sequence numbers are three lost."""
+    link, peer = pair
+    e = peer.mav
+    peer.write(_frames_of(peer, [e.heartbeat_encode(2, 3, 81, 4, 4, 3)]))
+    for k in range(20):
+        if k == 10:
+            peer.mav.seq = (peer.mav.seq + 3) % 256  # three frames lost
+        peer.write(_frames_of(peer, [
+            e.global_position_int_encode(1000 + 100 * k, -353587547, 1491652300, 684020,
+                                         100000, 12, -45, 6, 9000),
+            e.gps_raw_int_encode((1000 + 100 * k) * 1000, 3, -353587547, 1491652300, 684020,
+                                 100, 150, 223, 9000, 10),
+            e.statustext_encode(6, b"hello"),
+            e.command_ack_encode(31010, 0, 0, k + 1, 255, 190),
+        ]))  # fmt: skip
+    recs = poll_until(link, 1 + 20 * 4)
+    kinds = ["GlobalPosition", "GpsFix", "StatusText", "CommandAck"]
+    assert [type(r).__name__ for r in recs] == ["Heartbeat", *kinds * 20]
+    gpi = [r for r in recs if isinstance(r, codec.GlobalPosition)]
+    assert [r.t_s for r in gpi] == pytest.approx([1.0 + 0.1 * k for k in range(20)])
+    assert gpi[0].lat_deg == pytest.approx(-35.3587547) and gpi[0].heading_deg == 90.0
+    acks = [r for r in recs if isinstance(r, codec.CommandAck)]
+    assert [a.result_param2 for a in acks] == list(range(1, 21))
+    assert {r.text for r in recs if isinstance(r, codec.StatusText)} == {"hello"}
+    assert link.stats.lost == 3
+    assert link.stats.bad_frames == 0
 
 
-def _bits(rec) -> tuple:
-    """A record's type and fields, arrays as their bytes (equal means the same digits)."""
-    import dataclasses
-
-    import numpy as np
-
-    return (type(rec).__name__,) + tuple(
-        v.tobytes() if isinstance(v, np.ndarray) else v for v in dataclasses.asdict(rec).values()
-    )
+def test_a_frame_with_a_bad_crc_is_counted_and_dropped_and_its_neighbours_decode(pair):
+    link, peer = pair
+    e = peer.mav
+    peer.write(_frames_of(peer, [e.heartbeat_encode(2, 3, 81, 4, 4, 3)]))
+    assert [type(r).__name__ for r in poll_until(link, 1)] == ["Heartbeat"]
+    frames = [
+        e.global_position_int_encode(t_ms, 10, 20, 30, 40, 0, 0, 0, 0).pack(e)
+        for t_ms in (1000, 1100, 1200)
+    ]
+    bad = bytearray(frames[1])
+    bad[12] ^= 0xFF  # a payload byte: the CRC no longer matches
+    peer.write(frames[0] + bytes(bad) + frames[2])
+    recs = poll_until(link, 2)
+    assert [r.t_s for r in recs] == pytest.approx([1.0, 1.2])
+    assert link.stats.bad_frames == 1
+    assert link.stats.received["GLOBAL_POSITION_INT"] == 2
 
 
 def test_held_sends_go_out_as_one_datagram_in_order(pair):
