@@ -1,22 +1,18 @@
-"""The vehicle's MAVLink I/O, pymavlink against mavlink_wire (print median and p99):
+"""The vehicle's MAVLink I/O with pymavlink, per operation (print median and p99):
 
     .venv/bin/python tools/bench_vehicle_io.py               # 1-3 below, in process
     .venv/bin/python tools/bench_vehicle_io.py --flights 10  # and 4
 
 1. parse: one lockstep step's datagram as the ground station sends it (SET_POSITION_TARGET_LOCAL_NED
-   + COMMAND_LONG SIM_STEP): pymavlink's ``parse_buffer`` against ``FrameParser.parse``.
-2. telemetry: one step's telemetry as a flight streams it (the 9 messages due at a 0.1 s tick,
-   the vehicle's own ``build``), packed by pymavlink (its message class and ``pack``, what the
-   ``*_encode`` + ``pack`` did) against ``FramePacker``.
+   + COMMAND_LONG SIM_STEP) with pymavlink's ``parse_buffer``.
+2. telemetry: one message of each stream the vehicle sends (HEARTBEAT to WIND, built by
+   the vehicle's own ``build``), each packed with ``msg.pack(mav)``.
 3. step: a whole lockstep step in ``VehicleServer._handle_datagram`` (parse, 10 physics ticks,
-   telemetry, one datagram out over loopback UDP) with ``fast_wire=False`` (pymavlink for every
-   frame) against the default; the physics is the same in both.
-
+   telemetry, one datagram out over loopback UDP).
 4. flights: ``groundstation fly missions/paper.toml --plan PLAN --quiet`` N times (the plan made
    once), the vehicle process's CPU from the last line of its log (``cpu: user .. s, system ..
    s``, start-up included) and the flight's wall time and speed-up from summary.json.
 
-The two sides of rows 1-3 alternate in blocks, so a change in the machine's load hits both.
 (A script, not part of sim_vehicle: it uses pymavlink and the vehicle's internals.)
 """
 
@@ -36,15 +32,11 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from mavlink_wire import FramePacker, FrameParser
-from sim_vehicle import streams as S
 from sim_vehicle.clock import ClockMode
 from sim_vehicle.config import VehicleConfig
-from sim_vehicle.mavlink_server import MAV_CMD_SIM_STEP, VehicleServer
+from sim_vehicle.mavlink_server import DEFAULT_INTERVALS_US, MAV_CMD_SIM_STEP, VehicleServer
 
 GUIDED = 4
-STEP_IDS = (S.SYS_STATUS, S.GLOBAL_POSITION_INT, S.LOCAL_POSITION_NED, S.ATTITUDE, S.SIM_STATE,
-            S.POSITION_TARGET_LOCAL_NED, S.GPS_RAW_INT, S.HEARTBEAT, S.WIND)  # fmt: skip
 
 
 def _report(name: str, samples_s: list[float]) -> float:
@@ -54,16 +46,13 @@ def _report(name: str, samples_s: list[float]) -> float:
     return med
 
 
-def _alternate(fns: dict, n: int, block: int = 50) -> dict[str, list[float]]:
-    out: dict[str, list[float]] = {k: [] for k in fns}
+def _time(fn, n: int) -> list[float]:
     clock = time.perf_counter
-    for _ in range(n // block):
-        for name, fn in fns.items():
-            s = out[name]
-            for _ in range(block):
-                t0 = clock()
-                fn()
-                s.append(clock() - t0)
+    out = []
+    for _ in range(n):
+        t0 = clock()
+        fn()
+        out.append(clock() - t0)
     return out
 
 
@@ -94,9 +83,9 @@ class _Gcs:
         return self.take()
 
 
-def _flying(fast_wire: bool, sink: socket.socket) -> tuple[VehicleServer, _Gcs]:
+def _flying(sink: socket.socket) -> tuple[VehicleServer, _Gcs]:
     cfg = VehicleConfig(outs=(sink.getsockname(),), clock=ClockMode.LOCKSTEP, seed=1)
-    server = VehicleServer(cfg, fast_wire=fast_wire)
+    server = VehicleServer(cfg)
     g = _Gcs()
     addr = sink.getsockname()
     for command, p1, p2, p7 in ((176, 1, GUIDED, 0), (400, 1, 0, 0), (22, 0, 0, 30.0)):
@@ -118,49 +107,31 @@ def _drain(sink: socket.socket) -> None:
 
 
 def bench_parse(n: int = 6000) -> None:
-    g = _Gcs()
-    data = g.step()
+    data = _Gcs().step()
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
     mav.robust_parsing = True
-    frames = FrameParser(mavlink.mavlink_map)
-    assert [m.get_type() for m in frames.parse(data)] == [
-        m.get_type() for m in mav.parse_buffer(data)
+    assert [m.get_type() for m in mav.parse_buffer(data)] == [
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "COMMAND_LONG",
     ]
-    r = _alternate({"pymavlink": lambda: mav.parse_buffer(data), "mavlink_wire": lambda: frames.parse(data)}, n)  # fmt: skip
-    a = _report("parse a step's datagram (2 frames), pymavlink parse_buffer", r["pymavlink"])
-    b = _report("parse a step's datagram (2 frames), mavlink_wire FrameParser", r["mavlink_wire"])
-    print(f"  -> {a / b:.1f}x")
+    _report(
+        "parse a step's datagram (2 frames), parse_buffer", _time(lambda: mav.parse_buffer(data), n)
+    )
 
 
 def bench_telemetry(n: int = 3000) -> None:
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
-    server, _ = _flying(True, sink)
-    link = next(iter(server.links.values()))
-    mav = link.mav
-    packer = FramePacker(mavlink.mavlink_map)
-    classes = mavlink.mavlink_map
+    server, _ = _flying(sink)
+    mav = next(iter(server.links.values())).mav
     build = server.build
-    ids = [m for m in STEP_IDS if build(m) is not None]
+    ids = [m for m in DEFAULT_INTERVALS_US if build(m) is not None]
 
-    def pymavlink_step() -> None:
+    def step() -> None:
         for m in ids:
-            out = build(m)
-            classes[out.msg_id](*out.fields).pack(mav)
+            build(m).pack(mav)
 
-    def wire_step() -> None:
-        for m in ids:
-            out = build(m)
-            packer.frame(out.msg_id, mav.seq, mav.srcSystem, mav.srcComponent, *out.fields)
-
-    for m in ids:  # the same bytes (the tests check this for every message)
-        out = build(m)
-        assert classes[m](*out.fields).pack(mav) == packer.frame(m, mav.seq, 1, 1, *out.fields)
-    r = _alternate({"pymavlink": pymavlink_step, "mavlink_wire": wire_step}, n)
-    label = f"build + pack a step's telemetry ({len(ids)} messages)"
-    a = _report(f"{label}, pymavlink", r["pymavlink"])
-    b = _report(f"{label}, mavlink_wire", r["mavlink_wire"])
-    print(f"  -> {a / b:.1f}x, {(a - b) / len(ids):.1f} us per message")
+    _report(f"build + pack one of each stream ({len(ids)} messages)", _time(step, n))
     server.close()
     sink.close()
 
@@ -170,24 +141,13 @@ def bench_step(n: int = 1500) -> None:
     sink.bind(("127.0.0.1", 0))
     sink.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
     addr = sink.getsockname()
-    ref, g_ref = _flying(False, sink)
-    fast, g_fast = _flying(True, sink)
-    fns = {
-        "pymavlink": lambda: ref._handle_datagram(g_ref.step(), addr),  # noqa: SLF001
-        "mavlink_wire": lambda: fast._handle_datagram(g_fast.step(), addr),  # noqa: SLF001
-    }
-    out: dict[str, list[float]] = {k: [] for k in fns}
-    for _ in range(n // 25):  # blocks of 25 steps each, the sink drained between blocks
-        for name, fn in fns.items():
-            r = _alternate({name: fn}, 25, block=25)
-            out[name] += r[name]
-            _drain(sink)
-    a = _report("lockstep step (_handle_datagram: parse, 10 ticks, telemetry, send), pymavlink", out["pymavlink"])  # fmt: skip
-    b = _report("lockstep step (_handle_datagram: parse, 10 ticks, telemetry, send), mavlink_wire", out["mavlink_wire"])  # fmt: skip
-    print(f"  -> {a - b:.1f} us less per step ({100 * (a - b) / a:.0f} %)")
-    assert ref.link_report() == fast.link_report()
-    ref.close()
-    fast.close()
+    server, g = _flying(sink)
+    samples: list[float] = []
+    for _ in range(n // 25):  # blocks of 25 steps, the sink drained between blocks
+        samples += _time(lambda: server._handle_datagram(g.step(), addr), 25)  # noqa: SLF001
+        _drain(sink)
+    _report("lockstep step (_handle_datagram: parse, 10 ticks, telemetry, send)", samples)
+    server.close()
     sink.close()
 
 
