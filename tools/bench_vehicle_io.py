@@ -159,26 +159,50 @@ def bench_flights(n: int) -> None:
     gs = [sys.executable, "-m", "groundstation"]
     with tempfile.TemporaryDirectory() as tmp:
         plan = Path(tmp) / "plan.json"
-        subprocess.run([*gs, "plan", "missions/paper.toml", "--out", str(plan)], cwd=ROOT,
-                       check=True, capture_output=True)  # fmt: skip
+        subprocess.run(
+            [*gs, "plan", "missions/paper.toml", "--out", str(plan)],
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+        )
         cpu, wall, speed = [], [], []
         for k in range(n):
-            out = subprocess.run(
-                [*gs, "fly", "missions/paper.toml", "--plan", str(plan), "--quiet",
-                 "--log-dir", str(Path(tmp) / f"f{k}")],
-                cwd=ROOT, check=True, capture_output=True, text=True,
-            ).stdout.strip().splitlines()[-1]  # fmt: skip
+            out = (
+                subprocess.run(
+                    [
+                        *gs,
+                        "fly",
+                        "missions/paper.toml",
+                        "--plan",
+                        str(plan),
+                        "--quiet",
+                        "--log-dir",
+                        str(Path(tmp) / f"f{k}"),
+                    ],
+                    cwd=ROOT,
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                )
+                .stdout.strip()
+                .splitlines()[-1]
+            )
             summary = json.loads(Path(out).read_text())
             m = _CPU.findall((Path(out).parent / "vehicle.log").read_text())[-1]
             cpu.append(float(m[0]) + float(m[1]))
             wall.append(summary["wall_s"])
             speed.append(summary["speedup"])
         print(f"flights: n={n}, load average {os.getloadavg()[0]:.2f} at the end")
-        for name, xs, unit in (("vehicle process CPU", cpu, "s"), ("flight wall", wall, "s"),
-                               ("speed-up", speed, "x")):  # fmt: skip
+        for name, xs, unit in (
+            ("vehicle process CPU", cpu, "s"),
+            ("flight wall", wall, "s"),
+            ("speed-up", speed, "x"),
+        ):
             a = np.asarray(xs)
-            print(f"  {name}: median {np.median(a):.3f} {unit}, p99 {np.percentile(a, 99):.3f} "
-                  f"{unit}, min {a.min():.3f}, max {a.max():.3f}")  # fmt: skip
+            print(
+                f"  {name}: median {np.median(a):.3f} {unit}, p99 {np.percentile(a, 99):.3f} "
+                f"{unit}, min {a.min():.3f}, max {a.max():.3f}"
+            )
 
 
 def main() -> None:

@@ -62,15 +62,30 @@ def fly(tree: Path, out: Path, plan: Path | None) -> None:
         gs = [sys.executable, "-m", "groundstation"]
         if plan is None:
             plan = Path(site) / "plan.json"
-            subprocess.run([*gs, "plan", "missions/paper.toml", "--out", str(plan)], cwd=tree,
-                           check=True, capture_output=True)  # fmt: skip
+            subprocess.run(
+                [*gs, "plan", "missions/paper.toml", "--out", str(plan)],
+                cwd=tree,
+                check=True,
+                capture_output=True,
+            )
         for f in out.glob("*.bin"):  # the planner's sockets, if any
             f.unlink()
         subprocess.run(
-            [*gs, "fly", "missions/paper.toml", "--plan", str(plan), "--quiet",
-             "--log-dir", str(out / "logs")],
-            cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL,
-        )  # fmt: skip
+            [
+                *gs,
+                "fly",
+                "missions/paper.toml",
+                "--plan",
+                str(plan),
+                "--quiet",
+                "--log-dir",
+                str(out / "logs"),
+            ],
+            cwd=tree,
+            env=env,
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
 
 
 def _load(d: Path) -> dict[str, list[bytes]]:

@@ -134,9 +134,13 @@ class MavlinkLink:
             self.verifier = SignatureVerifier(signing_key)
             self._timestamp_file = timestamp_file
             self._hook = VerifyingHook(
-                self._conn.mav, self.verifier, signing_key, sign_outgoing=True,
-                link_id=GCS_LINK_ID, initial_timestamp=stored_ts,
-            )  # fmt: skip
+                self._conn.mav,
+                self.verifier,
+                signing_key,
+                sign_outgoing=True,
+                link_id=GCS_LINK_ID,
+                initial_timestamp=stored_ts,
+            )
             self._hook.wrap_send()
             self._saved_wall_s = time.monotonic()
 

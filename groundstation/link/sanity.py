@@ -46,9 +46,18 @@ TIME_BACKWARDS = "time_backwards"
 TIME_JUMP = "time_jump"
 GPS_TIME = "gps_time"
 REASONS = (
-    NON_FINITE, LATITUDE, LONGITUDE, ALTITUDE, SPEED, POSITION, WIND, ACCURACY,
-    TIME_BACKWARDS, TIME_JUMP, GPS_TIME,
-)  # fmt: skip
+    NON_FINITE,
+    LATITUDE,
+    LONGITUDE,
+    ALTITUDE,
+    SPEED,
+    POSITION,
+    WIND,
+    ACCURACY,
+    TIME_BACKWARDS,
+    TIME_JUMP,
+    GPS_TIME,
+)
 
 
 def _finite(*xs) -> bool:
@@ -125,9 +134,17 @@ def implausible(rec) -> str | None:
         return (
             _time(rec.t_s)
             or _geo(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
-            or (None if rec.ground_speed_mps is None or rec.ground_speed_mps <= MAX_SPEED_MPS else SPEED)
-            or (None if all(0 <= x <= MAX_ACCURACY_M for x in (rec.eph_m, rec.epv_m) if x is not None) else ACCURACY)
-        )  # fmt: skip
+            or (
+                None
+                if rec.ground_speed_mps is None or rec.ground_speed_mps <= MAX_SPEED_MPS
+                else SPEED
+            )
+            or (
+                None
+                if all(0 <= x <= MAX_ACCURACY_M for x in (rec.eph_m, rec.epv_m) if x is not None)
+                else ACCURACY
+            )
+        )
     if isinstance(rec, codec.LocalPosition):
         return (
             _time(rec.t_s)

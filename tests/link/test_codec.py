@@ -30,8 +30,13 @@ def wire(msg):
 
 def test_gps_raw_int_scalings_and_unknown_sentinels():
     known = codec.decode(
-        wire(_mav.gps_raw_int_encode(12_345_678, 3, -353621160, 1491668600, 584090, 121, 200,
-                                     1234, 9000, 10)), None)  # fmt: skip
+        wire(
+            _mav.gps_raw_int_encode(
+                12_345_678, 3, -353621160, 1491668600, 584090, 121, 200, 1234, 9000, 10
+            )
+        ),
+        None,
+    )
     assert known.t_s == pytest.approx(12.345678)
     assert (known.lat_deg, known.lon_deg) == pytest.approx((-35.3621160, 149.1668600), abs=1e-9)
     assert known.alt_msl_m == pytest.approx(584.09)
@@ -49,8 +54,13 @@ def test_gps_raw_int_scalings_and_unknown_sentinels():
 
 def test_global_position_int_scalings_and_unknown_heading():
     rec = codec.decode(
-        wire(_mav.global_position_int_encode(4_000, 473977420, 85455940, 500_250, 100_125,
-                                             150, -250, 75, 27_000)), None)  # fmt: skip
+        wire(
+            _mav.global_position_int_encode(
+                4_000, 473977420, 85455940, 500_250, 100_125, 150, -250, 75, 27_000
+            )
+        ),
+        None,
+    )
     assert rec.t_s == pytest.approx(4.0)
     assert (rec.lat_deg, rec.lon_deg) == pytest.approx((47.3977420, 8.5455940), abs=1e-9)
     assert (rec.alt_msl_m, rec.rel_alt_m) == pytest.approx((500.25, 100.125))
@@ -61,8 +71,31 @@ def test_global_position_int_scalings_and_unknown_heading():
 
 
 def _sim_state(lat, lon, lat_int, lon_int):
-    return _mav.sim_state_encode(1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, lat, lon, 584.5, 0, 0,
-                                 3.0, -4.0, 0.5, lat_int, lon_int)  # fmt: skip
+    return _mav.sim_state_encode(
+        1,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        lat,
+        lon,
+        584.5,
+        0,
+        0,
+        3.0,
+        -4.0,
+        0.5,
+        lat_int,
+        lon_int,
+    )
 
 
 def test_sim_state_prefers_the_integer_position_when_sent():
@@ -113,10 +146,12 @@ def test_heartbeat_ack_landed_status_text():
 
 def test_sys_status_prearm_and_ekf_flags():
     pre = codec.MAV_SYS_STATUS_PREARM_CHECK
-    ok = codec.decode(wire(_mav.sys_status_encode(pre | 1, pre | 1, pre | 1, 0, 0, 0, 0, 0, 0,
-                                                  0, 0, 0, 0)), 1.0)  # fmt: skip
-    failing = codec.decode(wire(_mav.sys_status_encode(pre, pre, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
-                                                       0)), 1.0)  # fmt: skip
+    ok = codec.decode(
+        wire(_mav.sys_status_encode(pre | 1, pre | 1, pre | 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)), 1.0
+    )
+    failing = codec.decode(
+        wire(_mav.sys_status_encode(pre, pre, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)), 1.0
+    )
     silent = codec.decode(wire(_mav.sys_status_encode(1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)), 1)
     assert ok.prearm_ok and not failing.prearm_ok and silent.prearm_ok
     assert not silent.prearm_reported
@@ -145,8 +180,11 @@ def test_time_boot_ms_unwraps_across_the_uint32_wrap():
     # a second wrap
     assert codec.unwrap_boot_ms(7, (2 * wrap - 3) * 1e-3) == pytest.approx((2 * wrap + 7) * 1e-3)
     # the unwrapped time reaches the record
-    rec = codec.decode(wire(_mav.global_position_int_encode(5, 0, 0, 0, 0, 0, 0, 0, 0)), None,
-                       boot_s=codec.unwrap_boot_ms(5, before))  # fmt: skip
+    rec = codec.decode(
+        wire(_mav.global_position_int_encode(5, 0, 0, 0, 0, 0, 0, 0, 0)),
+        None,
+        boot_s=codec.unwrap_boot_ms(5, before),
+    )
     assert rec.t_s == pytest.approx((wrap + 5) * 1e-3)
 
 
@@ -154,11 +192,16 @@ def test_velocity_setpoint_fields_are_velocity_only_local_ned():
     f = codec.velocity_setpoint_fields(12.3456, (1.0, -2.0, 0.5))
     assert f["coordinate_frame"] == mav2.MAV_FRAME_LOCAL_NED
     assert f["type_mask"] == 3527  # MAVLINK.md: velocity only
-    ignore = (mav2.POSITION_TARGET_TYPEMASK_X_IGNORE | mav2.POSITION_TARGET_TYPEMASK_Y_IGNORE
-              | mav2.POSITION_TARGET_TYPEMASK_Z_IGNORE | mav2.POSITION_TARGET_TYPEMASK_AX_IGNORE
-              | mav2.POSITION_TARGET_TYPEMASK_AY_IGNORE | mav2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
-              | mav2.POSITION_TARGET_TYPEMASK_YAW_IGNORE
-              | mav2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)  # fmt: skip
+    ignore = (
+        mav2.POSITION_TARGET_TYPEMASK_X_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_Y_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_Z_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_AX_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_AY_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+        | mav2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+    )
     assert f["type_mask"] == ignore
     assert (f["vx"], f["vy"], f["vz"]) == (1.0, -2.0, 0.5)
     assert f["time_boot_ms"] == 12346

@@ -110,26 +110,53 @@ def _impossible_telemetry(seed: int, n: int):
     def gpi():
         f = dict(t=1000, lat=lat, lon=lon, alt=0, vx=0)
         k = rng.choice(list(f))
-        f[k] = {"t": 2**32 - 1, "lat": rng.choice([big, -big]), "lon": big,
-                "alt": rng.choice([big, -big]), "vx": -30000}[k]  # fmt: skip
+        f[k] = {
+            "t": 2**32 - 1,
+            "lat": rng.choice([big, -big]),
+            "lon": big,
+            "alt": rng.choice([big, -big]),
+            "vx": -30000,
+        }[k]
         if k == "vx":  # 300 m/s: cm/s in int16
             f["vx"] = rng.choice([30000, -30000])
-        return m.global_position_int_encode(f["t"], f["lat"], f["lon"], f["alt"], 0, f["vx"], 0,
-                                            0, 0)  # fmt: skip
+        return m.global_position_int_encode(
+            f["t"], f["lat"], f["lon"], f["alt"], 0, f["vx"], 0, 0, 0
+        )
 
     def gps():
         if rng.random() < 0.5:  # stamped 10^6 s or more away from the vehicle's time
-            return m.gps_raw_int_encode(rng.choice([10**12, 2**63]), 3, lat, lon, 0, 100, 100, 0,
-                                        0, 10)  # fmt: skip
+            return m.gps_raw_int_encode(
+                rng.choice([10**12, 2**63]), 3, lat, lon, 0, 100, 100, 0, 0, 10
+            )
         return m.gps_raw_int_encode(1, 3, rng.choice([big, -big]), lon, 0, 100, 100, 0, 0, 10)
 
     def sim_state():
         f = dict(lat=30.0, lon=100.0, alt=100.0, vn=0.0)
         k = rng.choice(list(f))
         f[k] = rng.choice(bad_f + ([900.0] if k == "lat" else []))
-        return m.sim_state_encode(1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, lat=f["lat"],
-                                  lon=f["lon"], alt=f["alt"], std_dev_horz=0, std_dev_vert=0,
-                                  vn=f["vn"], ve=0, vd=0)  # fmt: skip
+        return m.sim_state_encode(
+            1,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            lat=f["lat"],
+            lon=f["lon"],
+            alt=f["alt"],
+            std_dev_horz=0,
+            std_dev_vert=0,
+            vn=f["vn"],
+            ve=0,
+            vd=0,
+        )
 
     def local():
         return m.local_position_ned_encode(1000, rng.choice(bad_f), 0, 0, 0, 0, 0)
@@ -167,14 +194,26 @@ def _fly_through_relay(tmp_path, junk=None, signed=False):
         key.write_text(KEY_HEX + "\n")
         key.chmod(0o600)
         key_args = ["--signing-key-file", str(key)]
-    vehicle = VehicleProcess(m, frame, port=relay.port, pacing=Pacing.LOCKSTEP, speedup=1.0,
-                             log_path=tmp_path / "vehicle.log",
-                             signing_key_file=key_args[1] if signed else None)  # fmt: skip
-    gcmd = fly_command(tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{gs_port}", "--clock",
-                       "lockstep", "--quiet", *key_args)  # fmt: skip
+    vehicle = VehicleProcess(
+        m,
+        frame,
+        port=relay.port,
+        pacing=Pacing.LOCKSTEP,
+        speedup=1.0,
+        log_path=tmp_path / "vehicle.log",
+        signing_key_file=key_args[1] if signed else None,
+    )
+    gcmd = fly_command(
+        tmp_path / "logs",
+        "--connect",
+        f"udpin:127.0.0.1:{gs_port}",
+        "--clock",
+        "lockstep",
+        "--quiet",
+        *key_args,
+    )
     sent = {"n": 0, "running_at_end": None}
-    gs = subprocess.Popen(gcmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                          text=True)  # fmt: skip
+    gs = subprocess.Popen(gcmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         with vehicle:
             if junk is not None:
@@ -212,12 +251,23 @@ def test_impossible_telemetry_in_the_path_is_dropped_and_changes_nothing(tmp_pat
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
     print({k: (s[k], clean[k]) for k in DETERMINISTIC})
     assert {k: s[k] for k in DETERMINISTIC} == {k: clean[k] for k in DETERMINISTIC}
-    drops = {k.removeprefix("telemetry_dropped_"): v for k, v in s.items()
-             if k.startswith("telemetry_dropped_") and v}  # fmt: skip
+    drops = {
+        k.removeprefix("telemetry_dropped_"): v
+        for k, v in s.items()
+        if k.startswith("telemetry_dropped_") and v
+    }
     print(drops, "bad frames", s["bad_frames"])
     # every sanity rule the junk breaks is counted under its own reason
-    for reason in (sanity.NON_FINITE, sanity.LATITUDE, sanity.ALTITUDE, sanity.SPEED,
-                   sanity.WIND, sanity.TIME_BACKWARDS, sanity.TIME_JUMP, sanity.GPS_TIME):  # fmt: skip
+    for reason in (
+        sanity.NON_FINITE,
+        sanity.LATITUDE,
+        sanity.ALTITUDE,
+        sanity.SPEED,
+        sanity.WIND,
+        sanity.TIME_BACKWARDS,
+        sanity.TIME_JUMP,
+        sanity.GPS_TIME,
+    ):
         assert drops.get(reason, 0) > 100, (reason, drops)
     assert drops.get("foreign_source", 0) == 0  # it came from the vehicle's address
     # all of it accounted for: each datagram is dropped once (a cut one as truncated; a

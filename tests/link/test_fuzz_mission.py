@@ -38,8 +38,29 @@ TEMPLATES = [
     lambda m: m.heartbeat_encode(2, 3, 1, 4, 4),
     lambda m: m.global_position_int_encode(1000, 300000000, 1000000000, 100000, 50000, 0, 0, 0, 0),
     lambda m: m.gps_raw_int_encode(1000000, 3, 300000000, 1000000000, 100000, 100, 100, 0, 0, 10),
-    lambda m: m.sim_state_encode(1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, lat=30.0, lon=100.0,
-                                 alt=100.0, std_dev_horz=0, std_dev_vert=0, vn=0, ve=0, vd=0),
+    lambda m: m.sim_state_encode(
+        1,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        lat=30.0,
+        lon=100.0,
+        alt=100.0,
+        std_dev_horz=0,
+        std_dev_vert=0,
+        vn=0,
+        ve=0,
+        vd=0,
+    ),
     lambda m: m.local_position_ned_encode(1000, 1.0, 2.0, -3.0, 0, 0, 0),
     lambda m: m.command_ack_encode(31010, 0, 0, 0, 255, 190),
     lambda m: m.command_ack_encode(176, 0, 0, 0, 255, 190),
@@ -51,7 +72,7 @@ TEMPLATES = [
     lambda m: m.statustext_encode(6, b"PreArm: fuzz"),
     lambda m: m.wind_encode(0.0, 5.0, 0.0),
     lambda m: m.attitude_encode(1000, 0, 0, 0, 0, 0, 0),
-]  # fmt: skip
+]
 INT_LIMITS = {
     "int8_t": (-(2**7), 2**7 - 1), "uint8_t": (0, 2**8 - 1),
     "int16_t": (-(2**15), 2**15 - 1), "uint16_t": (0, 2**16 - 1),
@@ -156,9 +177,12 @@ def fuzzed_flight(tmp_path_factory):
     log_dir = tmp_path_factory.mktemp("fuzz") / "logs"
     junk = list(datagrams(SEED, N_DATAGRAMS))  # made before the flight: it lasts ~2.5 s
     proc = subprocess.Popen(
-        fly_command(log_dir, "--quiet"), cwd=ROOT, stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        fly_command(log_dir, "--quiet"),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     sent = {"n": 0, "flight_running_at_end": None}
     try:
         port = _child_out_port(proc.pid)
@@ -211,11 +235,23 @@ def test_fuzzed_mission_flies_as_the_clean_one(fuzzed_flight, paper_flight):
     such as a delayed ACK could in principle differ)."""
     _, _, s, _ = fuzzed_flight
     _, _, clean = paper_flight
-    print({k: (s[k], clean[k]) for k in ("tracking_rmse_m", "avg_secrecy_flown_bps_hz",
-           "ekf_rmse_m", "setpoints_sent", "telemetry_received", "wall_s")})  # fmt: skip
+    print(
+        {
+            k: (s[k], clean[k])
+            for k in (
+                "tracking_rmse_m",
+                "avg_secrecy_flown_bps_hz",
+                "ekf_rmse_m",
+                "setpoints_sent",
+                "telemetry_received",
+                "wall_s",
+            )
+        }
+    )
     assert s["tracking_rmse_m"] == pytest.approx(clean["tracking_rmse_m"], rel=0.01)
-    assert s["avg_secrecy_flown_bps_hz"] == pytest.approx(clean["avg_secrecy_flown_bps_hz"],
-                                                          rel=0.01)  # fmt: skip
+    assert s["avg_secrecy_flown_bps_hz"] == pytest.approx(
+        clean["avg_secrecy_flown_bps_hz"], rel=0.01
+    )
     assert s["ekf_rmse_m"] == pytest.approx(clean["ekf_rmse_m"], rel=0.01)
 
 
@@ -239,4 +275,7 @@ def test_the_summary_counts_what_was_dropped(fuzzed_flight, paper_flight):
     # add ~128 per frame (random sequence numbers), thousands in all
     extra = s["link_lost"] - clean["link_lost"]
     assert 0 <= extra <= MAX_FRAMES_PER_DATAGRAM * sent["kernel_drops"], (
-        s["link_lost"], clean["link_lost"], sent["kernel_drops"])  # fmt: skip
+        s["link_lost"],
+        clean["link_lost"],
+        sent["kernel_drops"],
+    )

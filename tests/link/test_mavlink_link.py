@@ -47,8 +47,9 @@ def test_only_the_vehicle_is_heard_and_its_clock_unwraps(pair):
     )
     peer.mav.heartbeat_send(2, 3, 1, 0, 3)
     other_vehicle = mav2.MAVLink(None, srcSystem=7, srcComponent=1)
-    peer.write(other_vehicle.global_position_int_encode(1, 0, 0, 0, 0, 0, 0, 0, 0)
-               .pack(other_vehicle))  # fmt: skip
+    peer.write(
+        other_vehicle.global_position_int_encode(1, 0, 0, 0, 0, 0, 0, 0, 0).pack(other_vehicle)
+    )
     wrap = 2**32
     peer.mav.global_position_int_send(wrap - 50, 10, 20, 30, 40, 0, 0, 0, 0)
     peer.mav.global_position_int_send(30, 10, 20, 30, 40, 0, 0, 0, 0)
@@ -109,8 +110,9 @@ def test_an_adopted_socket_keeps_what_arrived_before_the_link_and_is_the_links_p
 
     sock = reserve_udp_port()
     port = sock.getsockname()[1]
-    peer = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
-                                      source_component=1)  # fmt: skip
+    peer = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", source_system=1, source_component=1
+    )
     try:
         peer.mav.heartbeat_send(2, 3, 1, 0, 3)  # before the link exists
         peer.mav.global_position_int_send(1500, 10, 20, 30, 40, 0, 0, 0, 0)
@@ -148,14 +150,30 @@ def test_a_datagrams_frames_decode_in_order_and_a_sequence_gap_counts_as_lost(pa
     for k in range(20):
         if k == 10:
             peer.mav.seq = (peer.mav.seq + 3) % 256  # three frames lost
-        peer.write(_frames_of(peer, [
-            e.global_position_int_encode(1000 + 100 * k, -353587547, 1491652300, 684020,
-                                         100000, 12, -45, 6, 9000),
-            e.gps_raw_int_encode((1000 + 100 * k) * 1000, 3, -353587547, 1491652300, 684020,
-                                 100, 150, 223, 9000, 10),
-            e.statustext_encode(6, b"hello"),
-            e.command_ack_encode(31010, 0, 0, k + 1, 255, 190),
-        ]))  # fmt: skip
+        peer.write(
+            _frames_of(
+                peer,
+                [
+                    e.global_position_int_encode(
+                        1000 + 100 * k, -353587547, 1491652300, 684020, 100000, 12, -45, 6, 9000
+                    ),
+                    e.gps_raw_int_encode(
+                        (1000 + 100 * k) * 1000,
+                        3,
+                        -353587547,
+                        1491652300,
+                        684020,
+                        100,
+                        150,
+                        223,
+                        9000,
+                        10,
+                    ),
+                    e.statustext_encode(6, b"hello"),
+                    e.command_ack_encode(31010, 0, 0, k + 1, 255, 190),
+                ],
+            )
+        )
     recs = poll_until(link, 1 + 20 * 4)
     kinds = ["GlobalPosition", "GpsFix", "StatusText", "CommandAck"]
     assert [type(r).__name__ for r in recs] == ["Heartbeat", *kinds * 20]
@@ -197,8 +215,9 @@ def test_held_sends_go_out_as_one_datagram_in_order(pair):
     vehicle.settimeout(2.0)
     try:
         hb = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
-        vehicle.sendto(hb.heartbeat_encode(2, 3, 81, 4, 4, 3).pack(hb),
-                       ("127.0.0.1", link.local_port))  # fmt: skip
+        vehicle.sendto(
+            hb.heartbeat_encode(2, 3, 81, 4, 4, 3).pack(hb), ("127.0.0.1", link.local_port)
+        )
         assert [type(r).__name__ for r in poll_until(link, 1)] == ["Heartbeat"]
         link.hold_sends()
         link.send_velocity(12.3, [1.0, 2.0, 0.5])

@@ -84,12 +84,16 @@ def test_signed_telemetry_accepted_and_unsigned_wrong_key_replay_rejected(signed
     first = v.gpi(1000)
     assert [type(r).__name__ for r in _poll(link, 2)] == ["Heartbeat", "GlobalPosition"]
     unsigned = mav2.MAVLink(None, srcSystem=1, srcComponent=1)
-    v.sock.sendto(bytes(unsigned.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0)
-                        .pack(unsigned)), v.dest)  # fmt: skip
+    v.sock.sendto(
+        bytes(unsigned.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0).pack(unsigned)),
+        v.dest,
+    )
     wrong = SignedVehicle(link.local_port, WRONG, link_id=3)
     wrong.sock.close()
-    v.sock.sendto(bytes(wrong.mav.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0)
-                        .pack(wrong.mav)), v.dest)  # fmt: skip
+    v.sock.sendto(
+        bytes(wrong.mav.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0).pack(wrong.mav)),
+        v.dest,
+    )
     v.sock.sendto(first, v.dest)  # the same bytes again
     assert _poll(link, 1, timeout_s=0.3) == []
     assert _rejected(link) == {"unsigned": 1, "bad_signature": 1, "old_timestamp": 1}
@@ -231,14 +235,25 @@ def test_stored_timestamp_keeps_a_restarted_ground_station_in_control(tmp_path):
     ts_file.write_text(f"{signing_timestamp(time.time() + 600.0)}\n")
     log = open(tmp_path / "vehicle.log", "w")  # noqa: SIM115
     vehicle = subprocess.Popen(
-        [sys.executable, "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}",
-         "--signing-key-file", str(key_file)],
-        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "sim_vehicle",
+            "--out",
+            f"127.0.0.1:{port}",
+            "--signing-key-file",
+            str(key_file),
+        ],
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
 
     def guided_acked(timestamp_file) -> bool:
-        link = MavlinkLink(f"udpin:127.0.0.1:{port}", signing_key=KEY,
-                           timestamp_file=timestamp_file)  # fmt: skip
+        link = MavlinkLink(
+            f"udpin:127.0.0.1:{port}", signing_key=KEY, timestamp_file=timestamp_file
+        )
         try:
             deadline = time.monotonic() + 10
             while link.last_heartbeat_wall_s is None and time.monotonic() < deadline:
@@ -278,7 +293,9 @@ def test_a_new_stream_more_than_a_minute_old_is_rejected(signed_pair):
     old = SignedVehicle(link.local_port, KEY, link_id=9)
     old.sock.close()
     old.mav.signing.timestamp = signing_timestamp(time.time() - 120.0)
-    v.sock.sendto(bytes(old.mav.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0)
-                        .pack(old.mav)), v.dest)  # fmt: skip
+    v.sock.sendto(
+        bytes(old.mav.global_position_int_encode(1100, 0, 0, 0, 0, 0, 0, 0, 0).pack(old.mav)),
+        v.dest,
+    )
     assert _poll(link, 1, timeout_s=0.3) == []
     assert _rejected(link) == {"new_stream_too_old": 1}

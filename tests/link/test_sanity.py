@@ -32,8 +32,29 @@ LAT, LON = 30.0, 100.0  # degrees; any plausible place
 
 
 def _sim_state(v, lat=LAT, lon=LON, alt=100.0, vn=0.0):
-    return v.mav.sim_state_encode(1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, lat=lat, lon=lon,
-                                  alt=alt, std_dev_horz=0, std_dev_vert=0, vn=vn, ve=0, vd=0)  # fmt: skip
+    return v.mav.sim_state_encode(
+        1,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        lat=lat,
+        lon=lon,
+        alt=alt,
+        std_dev_horz=0,
+        std_dev_vert=0,
+        vn=vn,
+        ve=0,
+        vd=0,
+    )
 
 
 class Vehicle:
@@ -117,8 +138,9 @@ def test_latitude_900_deg(link_and_vehicle):
 
 def test_latitude_out_of_range_in_gps_raw_int(link_and_vehicle):
     link, v = link_and_vehicle  # int32 degE7 holds up to 214.7 deg
-    v.send(v.mav.gps_raw_int_encode(1_050_000, 3, 2_000_000_000, int(LON * 1e7), 0, 100, 100,
-                                    0, 0, 10))  # fmt: skip
+    v.send(
+        v.mav.gps_raw_int_encode(1_050_000, 3, 2_000_000_000, int(LON * 1e7), 0, 100, 100, 0, 0, 10)
+    )
     _only_genuine_after(link, v, sanity.LATITUDE)
 
 
@@ -161,8 +183,11 @@ def test_time_jumping_far_ahead_cannot_make_genuine_messages_old(link_and_vehicl
 
 def test_gps_fix_stamped_far_from_the_vehicle_clock(link_and_vehicle):
     link, v = link_and_vehicle
-    v.send(v.mav.gps_raw_int_encode(900_000_000, 3, int(LAT * 1e7), int(LON * 1e7), 100_000,
-                                    100, 100, 0, 0, 10))  # 900 s vs 1 s  # fmt: skip
+    v.send(
+        v.mav.gps_raw_int_encode(
+            900_000_000, 3, int(LAT * 1e7), int(LON * 1e7), 100_000, 100, 100, 0, 0, 10
+        )
+    )  # 900 s vs 1 s
     _only_genuine_after(link, v, sanity.GPS_TIME)
 
 
@@ -195,16 +220,24 @@ def test_several_frames_in_one_datagram_all_decode(link_and_vehicle):
     """Not every multi-frame datagram is oversized: ArduPilot packs frames into one datagram."""
     link, v = link_and_vehicle
     e = v.mav.global_position_int_encode
-    buf = b"".join(e(1100 + i, int(LAT * 1e7), int(LON * 1e7), 0, 0, 0, 0, 0, 0).pack(v.mav)
-                   for i in range(5))  # fmt: skip
+    buf = b"".join(
+        e(1100 + i, int(LAT * 1e7), int(LON * 1e7), 0, 0, 0, 0, 0, 0).pack(v.mav) for i in range(5)
+    )
     v.raw(buf)
     assert len(_poll(link, 5)) == 5 and not link.stats.dropped
 
 
 # ------------------------------------------------------------------------ the pure rules
 def _gpi(**kw):
-    base = dict(t_s=1.0, lat_deg=LAT, lon_deg=LON, alt_msl_m=100.0, rel_alt_m=50.0,
-                v_ned_mps=np.zeros(3), heading_deg=math.nan)  # fmt: skip
+    base = dict(
+        t_s=1.0,
+        lat_deg=LAT,
+        lon_deg=LON,
+        alt_msl_m=100.0,
+        rel_alt_m=50.0,
+        v_ned_mps=np.zeros(3),
+        heading_deg=math.nan,
+    )
     return codec.GlobalPosition(**{**base, **kw})
 
 
@@ -231,26 +264,48 @@ def test_global_position_rules(kw, reason):
 
 
 def test_simstate_nan_altitude_and_velocity_pass_but_not_infinities():
-    ok = codec.TrueState(t_s=1.0, lat_deg=LAT, lon_deg=LON, alt_msl_m=math.nan,
-                         v_ned_mps=np.full(3, math.nan))  # fmt: skip
+    ok = codec.TrueState(
+        t_s=1.0, lat_deg=LAT, lon_deg=LON, alt_msl_m=math.nan, v_ned_mps=np.full(3, math.nan)
+    )
     assert sanity.implausible(ok) is None  # ArduPilot's SIMSTATE has neither
-    bad = codec.TrueState(t_s=1.0, lat_deg=LAT, lon_deg=LON, alt_msl_m=math.inf,
-                          v_ned_mps=np.zeros(3))  # fmt: skip
+    bad = codec.TrueState(
+        t_s=1.0, lat_deg=LAT, lon_deg=LON, alt_msl_m=math.inf, v_ned_mps=np.zeros(3)
+    )
     assert sanity.implausible(bad) == sanity.NON_FINITE
-    assert sanity.implausible(codec.TrueState(t_s=1.0, lat_deg=LAT, lon_deg=LON, alt_msl_m=1.0,
-                              v_ned_mps=np.array([0, math.nan, 0]))) == sanity.NON_FINITE  # fmt: skip
+    assert (
+        sanity.implausible(
+            codec.TrueState(
+                t_s=1.0,
+                lat_deg=LAT,
+                lon_deg=LON,
+                alt_msl_m=1.0,
+                v_ned_mps=np.array([0, math.nan, 0]),
+            )
+        )
+        == sanity.NON_FINITE
+    )
 
 
 def test_other_records():
-    fix = codec.GpsFix(t_s=1.0, fix_type=3, lat_deg=LAT, lon_deg=LON, alt_msl_m=100.0,
-                       eph_m=None, epv_m=None, ground_speed_mps=None, course_deg=None,
-                       satellites=None)  # fmt: skip
+    fix = codec.GpsFix(
+        t_s=1.0,
+        fix_type=3,
+        lat_deg=LAT,
+        lon_deg=LON,
+        alt_msl_m=100.0,
+        eph_m=None,
+        epv_m=None,
+        ground_speed_mps=None,
+        course_deg=None,
+        satellites=None,
+    )
     assert sanity.implausible(fix) is None
     assert sanity.gps_time_implausible(fix, latest_t_s=1.0) is None
     assert sanity.gps_time_implausible(fix, latest_t_s=1.0 + sanity.GPS_TIME_BEHIND_S + 0.1)
     assert sanity.gps_time_implausible(fix, latest_t_s=None) is None
-    lp = codec.LocalPosition(t_s=1.0, p_ned_m=np.array([sanity.MAX_LOCAL_M * 2, 0, 0]),
-                             v_ned_mps=np.zeros(3))  # fmt: skip
+    lp = codec.LocalPosition(
+        t_s=1.0, p_ned_m=np.array([sanity.MAX_LOCAL_M * 2, 0, 0]), v_ned_mps=np.zeros(3)
+    )
     assert sanity.implausible(lp) == sanity.POSITION
     wind = codec.TrueWind(t_s=1.0, wind_ned_mps=np.array([sanity.MAX_WIND_MPS + 1, 0, 0]))
     assert sanity.implausible(wind) == sanity.WIND
