@@ -8,7 +8,8 @@
   through any groundstation module they import (the closure is followed), and none of the I/O
   layers (link, telemetry, flight, commands, adapters, wiring, cli).
 
-Every import counts, also one inside a function (a lazy import is still a dependency).
+Every import counts, also one inside a function (a lazy import is still a dependency); only
+those under ``if TYPE_CHECKING:`` (annotations, never run) do not.
 sim_vehicle's own rules are tests/sim_vehicle/test_vehicle_imports.py.
 """
 
@@ -48,6 +49,29 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+def _is_type_checking(node: ast.AST) -> bool:
+    """``if TYPE_CHECKING:`` (or ``typing.TYPE_CHECKING``): imports for annotations only."""
+    if not isinstance(node, ast.If):
+        return False
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node of ``tree`` but the bodies of ``if TYPE_CHECKING:`` blocks (never run)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if _is_type_checking(child):
+                todo.extend(child.orelse)
+            else:
+                todo.append(child)
+
+
 def imports_of(source: str, module: str, is_package: bool = False) -> list[tuple[int, str]]:
     """(line, absolute dotted name) of every import in ``source``, relative ones resolved.
 
@@ -56,7 +80,7 @@ def imports_of(source: str, module: str, is_package: bool = False) -> list[tuple
     """
     package = module if is_package else module.rpartition(".")[0]
     out = []
-    for node in ast.walk(ast.parse(source)):
+    for node in _runtime_nodes(ast.parse(source)):
         if isinstance(node, ast.Import):
             out += [(node.lineno, alias.name) for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -110,8 +134,10 @@ def _users_of(external: str) -> set[str]:
     return users
 
 
-def _closure(start: str) -> dict[str, list[str]]:
-    """Every groundstation module reachable from ``start`` -> one import chain to it."""
+def _closure(start: str, packages: bool = True) -> dict[str, list[str]]:
+    """Every groundstation module reachable from ``start`` -> one import chain to it; with
+    ``packages=False`` only through the imports written, not the package ``__init__`` each
+    import runs."""
     chains = {start: [start]}
     todo = [start]
     while todo:
@@ -122,6 +148,7 @@ def _closure(start: str) -> dict[str, list[str]]:
                 continue
             # importing groundstation.a.b runs groundstation.a's __init__ too
             parents = [target.rsplit(".", k)[0] for k in range(target.count("."), 0, -1)]
+            parents = parents if packages else []
             for mod in [*parents, target]:
                 if mod in MODULES and mod not in chains:
                     chains[mod] = [*chains[name][:-1], f"{name}:{line}", mod]
@@ -205,8 +232,8 @@ def test_only_the_sweeps_flyserver_uses_the_vehicle_launcher():
 
 CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))
 # Pure modules inside an I/O layer's package: the cores' forbidden imports are forbidden to them
-# too, directly and through every module they reach (their own package is reached by importing
-# them, so the I/O-layer rule cannot apply).
+# too, directly and through every module their imports name (importing them also runs their
+# layer's package __init__, which is I/O: that edge is not followed).
 PURE_IN_LAYERS = ["groundstation.flight.policy"]
 # Violations on main when this test was written: reported, not fixed here (other owners' files).
 KNOWN_VIOLATIONS: dict[str, str] = {}
@@ -251,7 +278,7 @@ def test_core_reaches_no_io_layer_and_no_impure_helper(core):
 @pytest.mark.parametrize("pure", PURE_IN_LAYERS)
 def test_pure_layer_module_reaches_no_forbidden_import(pure):
     bad = []
-    for mod, chain in _closure(pure).items():
+    for mod, chain in _closure(pure, packages=False).items():
         bad += [f"{' -> '.join(chain)}: {b}" for b in _forbidden(mod)]
     assert not bad, "\n".join(bad)
 

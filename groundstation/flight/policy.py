@@ -12,11 +12,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .config import FlightConfig
 from .types import ControlOutput, FlightStatus, StateEstimate
+
+if TYPE_CHECKING:  # annotations only (the config's stream table names the codec's message ids)
+    from .config import FlightConfig
 
 
 @dataclass(frozen=True, kw_only=True)

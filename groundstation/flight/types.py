@@ -5,12 +5,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from ..link import codec
 from ..link.stats import LinkStats
+
+if TYPE_CHECKING:  # annotations only: the decoded records (the codec imports pymavlink)
+    from ..link import codec
 
 
 class Pacing(Enum):
