@@ -1,8 +1,10 @@
 """Command line: ``groundstation <command> ...``, each command in its own module, imported only
 when it is the one run (the start-up reads the help texts from the sources).
 
-``bench TARGET --help`` and ``figures NAME --help`` run only the target's ``add_arguments`` (with
-its literal constants), not its imports (``_ArgumentsOnly``).
+A command module imports only light modules at its top (the standard library, argparse, small
+project modules) and its heavy dependencies (numpy, casadi, osqp, rerun, matplotlib, ...) in the
+functions that run it, so ``--help`` of any command, bench target or figure imports the module
+and answers at once (``groundstation bench cli``).
 
 Commands live in ``groundstation/commands/<name>.py`` (``NAME``, ``HELP``, ``add_arguments``,
 ``run``); ``bench`` and ``figures`` dispatch to ``groundstation/bench/<target>.py`` and
@@ -28,7 +30,7 @@ from . import commands as commands_pkg
 from . import figures as figures_pkg
 
 # One BLAS thread unless the user says otherwise, set before numpy is first imported (every
-# command imports it lazily; the sweep's warm flyserver imports this module first): every matrix
+# command imports it lazily; a sweep worker's forkserver preloads this module first): every matrix
 # here is small, and OpenBLAS's extra thread per core only costs start-up and spinning beside
 # the other process of a flight. Building the paper's MPC: 65-100 ms of CPU -> 16 ms
 # (docs/performance.md).
@@ -55,60 +57,6 @@ def _help_of(pkg: ModuleType, name: str) -> str:
         ):
             return str(ast.literal_eval(node.value))
     return ""
-
-
-_STUB_STDLIB = frozenset({"__future__", "argparse", "math", "pathlib", "sys", "os", "json", "time"})
-
-
-class _ArgumentsOnly:
-    """A module's ``add_arguments`` without importing the module: the function and the module's
-    literal constants (and its standard-library imports) executed alone. For ``bench TARGET
-    --help`` and ``figures NAME --help``, which only print the flags; running a target imports
-    the module itself. ``None`` from :meth:`of` when the function needs anything else (a
-    NameError while adding the arguments): then the module is imported as before."""
-
-    def __init__(self, add_arguments):
-        self.add_arguments = add_arguments
-
-    def run(self, args: argparse.Namespace):  # --help exits while parsing: never reached
-        raise RuntimeError("_ArgumentsOnly only builds a parser for --help")
-
-    @classmethod
-    def of(cls, pkg: ModuleType, name: str) -> _ArgumentsOnly | None:
-        spec = importlib.util.find_spec(f"{pkg.__name__}.{name}")
-        tree = ast.parse(Path(spec.origin).read_text())
-        body: list[ast.stmt] = []
-        for node in tree.body:
-            if isinstance(node, ast.FunctionDef) and node.name == "add_arguments":
-                body.append(node)
-            elif isinstance(node, ast.Assign):
-                try:
-                    ast.literal_eval(node.value)
-                except ValueError:
-                    continue
-                body.append(node)
-            elif isinstance(node, ast.Import | ast.ImportFrom):
-                roots = (
-                    [a.name.split(".")[0] for a in node.names]
-                    if isinstance(node, ast.Import)
-                    else [(node.module or "").split(".")[0] if node.level == 0 else ""]
-                )
-                if all(r in _STUB_STDLIB for r in roots):
-                    body.append(node)
-        ns: dict = {"__name__": spec.name}
-        exec(compile(ast.Module(body=body, type_ignores=[]), spec.origin, "exec"), ns)
-        fn = ns.get("add_arguments")
-        if fn is None:
-            return None
-        try:
-            fn(argparse.ArgumentParser(add_help=False))
-        except NameError:  # it uses something the module imports or computes
-            return None
-        return cls(fn)
-
-
-def _wants_help(argv: list[str] | None) -> bool:
-    return argv is not None and any(a in ("-h", "--help") for a in argv)
 
 
 def _chosen(argv: list[str]) -> list[str]:
@@ -173,9 +121,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
             p = gsub.add_parser(name, help=h, description=h)
             if not wanted(group, name):
                 continue
-            mod = _ArgumentsOnly.of(pkg, name) if _wants_help(argv) else None
-            if mod is None:
-                mod = importlib.import_module(f"{pkg.__name__}.{name}")
+            mod = importlib.import_module(f"{pkg.__name__}.{name}")
             if group == "bench":
                 p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
                 mod.add_arguments(p)

@@ -1,15 +1,25 @@
 """``sim-vehicle`` as the flight's child process: its command line from the mission, started
 and reaped. Standard library only (with the mission and the frame): ``fly`` starts the child
-before it plans, so that the vehicle boots while the plan is computed."""
+before it plans, so that the vehicle boots while the plan is computed.
+
+How the child is started is the caller's choice (``VehicleProcess(..., starter=...)``, ``fly
+--vehicle-start``): :func:`start_subprocess`, a new interpreter running ``python -m
+sim_vehicle`` (the default), or :class:`ForkedVehicle`, the same program
+(``sim_vehicle.cli.main``) in a child forked from this process by ``multiprocessing``, for a
+process that has the vehicle program imported already (a sweep's flight, forked from its
+worker's preloaded forkserver: groundstation/sweep/runner.py). Either way the vehicle is a
+process of its own, a child of the flight, in its own session."""
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
 import os
 import signal
 import subprocess
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Protocol
 
 from .interrupts import deferred_interrupt
 
@@ -84,15 +94,103 @@ longer than the vehicle's default 2 s between SIM_STEPs: a replan at its splice 
 retries over a lossy ``[link]``."""
 
 
-SPAWN = subprocess.Popen
-"""How the child is started (``subprocess.Popen``'s call and the part of its object used here:
-pid, poll, wait, send_signal, kill, returncode). A sweep's flyserver replaces it in each flight
-it forks with a fork of that warm process (groundstation/sweep/vehiclefork.py)."""
+VEHICLE_PROGRAM = (sys.executable, "-m", "sim_vehicle")
+"""The start of the child's command line; its flags follow."""
+
+VEHICLE_MODULES = ("sim_vehicle.cli", "sim_vehicle.config", "sim_vehicle.mavlink_server",
+                   "sim_vehicle.simulation")  # fmt: skip
+"""What ``sim_vehicle.cli.main`` imports once its flags are parsed: the modules a process
+preloads to fork vehicles warm (the sweep's forkserver)."""
+
+
+class Child(Protocol):
+    """The part of ``subprocess.Popen``'s object that :class:`VehicleProcess` uses."""
+
+    pid: int
+    returncode: int | None
+
+    def poll(self) -> int | None: ...
+    def wait(self, timeout: float | None = None) -> int: ...
+    def send_signal(self, sig: int) -> None: ...
+    def kill(self) -> None: ...
+
+
+class VehicleStarter(Protocol):
+    def __call__(self, cmd: list[str], log: IO) -> Child: ...
+
+
+def start_subprocess(cmd: list[str], log: IO) -> subprocess.Popen:
+    """``cmd`` as a new interpreter, in its own session (a Ctrl-C in the terminal reaches the
+    ground station, which lands it), stdin from /dev/null, stdout and stderr to ``log``."""
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+
+
+class ForkedVehicle:
+    """``cmd`` (``VEHICLE_PROGRAM`` + flags) as ``sim_vehicle.cli.main(flags)`` in a child that
+    ``multiprocessing``'s fork context forks from this process: what :func:`start_subprocess`
+    gives the child (its own session, stdin from /dev/null, stdout and stderr to ``log``, SIGINT
+    and SIGTERM as a fresh interpreter has them), without a new interpreter's start and imports
+    when this process has imported ``VEHICLE_MODULES``. Its ``--parent-pid`` is this process,
+    its parent, as with ``Popen``."""
+
+    def __init__(self, cmd: list[str], log: IO):
+        if tuple(cmd[: len(VEHICLE_PROGRAM)]) != VEHICLE_PROGRAM:
+            raise ValueError(f"not the vehicle program: {cmd[:3]}")
+        self.args = list(cmd)
+        flags = self.args[len(VEHICLE_PROGRAM) :]
+        self.process = multiprocessing.get_context("fork").Process(
+            target=_run_forked_vehicle, args=(flags, log.fileno()), name="sim-vehicle"
+        )
+        self.process.start()
+        self.pid = self.process.pid
+
+    @property
+    def returncode(self) -> int | None:
+        return self.process.exitcode
+
+    def poll(self) -> int | None:
+        return self.process.exitcode
+
+    def wait(self, timeout: float | None = None) -> int:
+        self.process.join(timeout)
+        if self.process.exitcode is None:
+            raise subprocess.TimeoutExpired(self.args, timeout)
+        return self.process.exitcode
+
+    def send_signal(self, sig: int) -> None:
+        if self.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, sig)
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+
+def _run_forked_vehicle(flags: list[str], log_fd: int) -> None:
+    """The forked child: set up as a new interpreter would be, then the vehicle program."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # the flight may hold it deferred
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.setsid()
+    with contextlib.suppress(OSError):  # ps and top show it as the vehicle (Linux)
+        Path("/proc/self/comm").write_text("sim-vehicle")
+    os.dup2(log_fd, 1)
+    os.dup2(log_fd, 2)
+    sys.stdout.reconfigure(line_buffering=True)  # as PYTHONUNBUFFERED for the new interpreter
+    from sim_vehicle.cli import main
+
+    sys.exit(main(flags))
+
+
+VEHICLE_STARTERS: dict[str, VehicleStarter] = {"subprocess": start_subprocess,
+                                               "fork": ForkedVehicle}  # fmt: skip
+"""``fly --vehicle-start``'s choices."""
 
 
 class VehicleProcess:
-    """``sim-vehicle`` as a child process for one flight: started on entry, reaped on exit
-    (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
+    """``sim-vehicle`` as a child process for one flight: started on entry (by ``starter``),
+    reaped on exit (SIGINT, then SIGKILL after 5 s); ``exit_code`` afterwards."""
 
     def __init__(
         self,
@@ -104,11 +202,12 @@ class VehicleProcess:
         speedup: float,
         log_path: Path,
         signing_key_file: Path | None = None,
+        starter: VehicleStarter = start_subprocess,
     ):
         clock = getattr(pacing, "value", pacing)  # a flight.Pacing or its name
         home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
         self.cmd = [
-            sys.executable, "-m", "sim_vehicle",
+            *VEHICLE_PROGRAM,
             "--out", f"127.0.0.1:{port}",
             "--home", f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
             "--clock", clock,
@@ -134,7 +233,8 @@ class VehicleProcess:
         if signing_key_file is not None:  # the file, never the key, on the child's command line
             self.cmd += ["--signing-key-file", str(signing_key_file)]
         self.log_path = log_path
-        self.proc: subprocess.Popen | None = None
+        self.starter = starter
+        self.proc: Child | None = None
         self.exit_code: int | None = None
 
     def __enter__(self) -> VehicleProcess:
@@ -152,16 +252,7 @@ class VehicleProcess:
             return self
         try:
             with deferred_interrupt(), open(self.log_path, "w") as out:  # the child has a copy
-                # Its own session: a Ctrl-C in the terminal reaches the ground station, which
-                # lands it.
-                self.proc = SPAWN(
-                    self.cmd,
-                    stdin=subprocess.DEVNULL,
-                    stdout=out,
-                    stderr=subprocess.STDOUT,
-                    start_new_session=True,
-                    env={**os.environ, "PYTHONUNBUFFERED": "1"},
-                )
+                self.proc = self.starter(self.cmd, out)
         except KeyboardInterrupt:
             self.exit_code = self.reap()
             raise

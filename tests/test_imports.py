@@ -178,10 +178,11 @@ def test_only_telemetry_imports_rerun():
     assert not outside, f"rerun imported outside groundstation/telemetry/: {sorted(outside)}"
 
 
-# The one exception: a sweep's launcher forks the vehicle program (sim_vehicle.cli.main) from its
-# warm process instead of starting `python -m sim_vehicle` (docs/sweep.md): still a process of its
-# own, sharing only the MAVLink wire.
-VEHICLE_LAUNCHER = "groundstation.sweep.vehiclefork"
+# The one exception: the vehicle launcher can run the vehicle program (sim_vehicle.cli.main) in a
+# child it forks (``fly --vehicle-start fork``, a sweep's flights) instead of starting `python -m
+# sim_vehicle`: still a process of its own, sharing only the MAVLink wire.
+VEHICLE_LAUNCHER = "groundstation.vehicle_child"
+FORKED_VEHICLE_MAIN = "_run_forked_vehicle"
 
 
 def test_groundstation_never_imports_sim_vehicle():
@@ -190,17 +191,31 @@ def test_groundstation_never_imports_sim_vehicle():
     assert not users, sorted(users)
 
 
-def test_only_the_sweeps_flyserver_uses_the_vehicle_launcher():
-    """The launcher stays out of the ground station itself: fly, the loop and the link never
-    reach it, only the sweep's flyserver does (it installs it in each flight it forks)."""
-    launcher = VEHICLE_LAUNCHER.rsplit(".", 1)[1]
-    users = {
-        f"{name}:{line}"
-        for name in MODULES
-        for line, imported in _direct(name)
-        if (_internal(imported) or "").endswith(launcher) or imported.endswith(launcher)
-    }
-    assert {u.split(":")[0] for u in users} == {"groundstation.sweep.flyserver"}, sorted(users)
+def test_the_launcher_imports_the_vehicle_only_in_the_forked_vehicle():
+    """The launcher's import of sim_vehicle runs only in the vehicle's own process (the function
+    its forked child runs), never in the ground station's."""
+    tree = ast.parse(MODULES[VEHICLE_LAUNCHER].read_text())
+    inside = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef) and node.name == FORKED_VEHICLE_MAIN:
+            inside |= {id(n) for n in ast.walk(node)}
+    found = [
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Import | ast.ImportFrom)
+        and any(name.split(".")[0] == "sim_vehicle" for _, name in imports_of(ast.unparse(n), ""))
+    ]
+    assert found, "the launcher imports no sim_vehicle: the rule would check nothing"
+    assert all(id(n) in inside for n in found), [ast.unparse(n) for n in found]
+
+
+def test_the_vehicle_modules_to_preload_exist():
+    """``vehicle_child.VEHICLE_MODULES`` (what a sweep's forkserver preloads by name) are modules
+    of the vehicle program."""
+    from groundstation.vehicle_child import VEHICLE_MODULES
+
+    for name in VEHICLE_MODULES:
+        assert (ROOT / (name.replace(".", "/") + ".py")).is_file(), name
 
 
 CORE_MODULES = sorted(name for name in MODULES if _in(name, CORES))

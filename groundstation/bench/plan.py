@@ -15,11 +15,6 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
-from groundstation.mission import load_mission
-from groundstation.planning import plan, problem_from_mission
-
 HELP = "planner: median and p99 wall time of a whole plan (all starts) versus duration"
 
 
@@ -44,6 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> list[dict]:
+    import numpy as np
+
+    from groundstation.mission import load_mission
+    from groundstation.planning import plan, problem_from_mission
+
     rows = []
     for d in (float(x) for x in args.durations.split(",")):
         mission = load_mission(args.mission, [*args.set, f"mission.duration_s={d}"])

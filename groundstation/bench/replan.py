@@ -15,12 +15,6 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
-from groundstation.mission import load_mission
-from groundstation.planning import plan, problem_from_mission
-from groundstation.planning.replan import replan
-
 HELP = "replanning: median and p99 wall time of one replan of the rest of the mission"
 TILT_MPS2 = 9.80665  # g tan(45 deg), as groundstation.wiring.TILT_ACCEL_MPS2
 
@@ -39,6 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> list[dict]:
+    import numpy as np
+
+    from groundstation.mission import load_mission
+    from groundstation.planning import plan, problem_from_mission
+    from groundstation.planning.replan import replan
+
     problem = problem_from_mission(load_mission(args.mission))
     base = plan(problem)
     q, p, h = base.position_m, base.power_w, problem.slot_s

@@ -15,13 +15,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
-from groundstation.flight import ControlOutput, StateEstimate, TickRecord
-from groundstation.link import codec
-from groundstation.mission import load_mission
-from groundstation.telemetry.rerun_sink import RerunSink
-
 ROOT = Path(__file__).resolve().parents[2]
 HELP = "the recording sink: median and p99 wall time per tick and per flush (synthetic flight)"
 
@@ -37,6 +30,13 @@ def run(args: argparse.Namespace) -> list[dict]:
 
 
 def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
+    import numpy as np
+
+    from groundstation.flight import ControlOutput, StateEstimate, TickRecord
+    from groundstation.link import codec
+    from groundstation.mission import load_mission
+    from groundstation.telemetry.rerun_sink import RerunSink
+
     rng = np.random.default_rng(seed)
     m = load_mission(ROOT / "missions" / "paper.toml")
     with tempfile.TemporaryDirectory() as d:

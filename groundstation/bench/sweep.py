@@ -3,12 +3,12 @@
 The same short sweep (missions/paper.toml as a 10 s mission at 20 m whose end is 141 m from the
 start: 47 s simulated per flight, real loopback lockstep flights with their sim-vehicle child and
 recording) on a LocalCluster of 1 and of 2 workers (processes, 1 thread each). Each cluster is
-started and its workers warmed (their flyserver has imported the ground station) before the
+started and its workers warmed (their forkserver has imported the ground station) before the
 clock starts, and every configuration flies one plan made beforehand, so ``missions_per_s`` is
 flights per wall second of the sweep itself. Per row: ``missions_per_s``, the median and p99 of
 one run's wall time (start to result, on its worker), the CPU time of every process of the
 sweep (user + sys: ``cpu_s``, ``cpu_s_per_mission``; of it the flights with their vehicles per
-mission, and the sweep's own overhead: client, scheduler, workers, flyservers), ``cores_busy``
+mission, and the sweep's own overhead: client, scheduler, workers, forkservers), ``cores_busy``
 (``cpu_s`` / wall), ``workers_busy`` (the share of the window each worker had a flight running),
 the whole machine's busy cores and the other sessions' share of them (/proc/stat), and the load
 average before and after. The 2-worker rows also have ``scaling`` = their missions_per_s over the
@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _tree_cpu_s() -> tuple[float, float]:
-    """(the sweep's own CPU s: this process, the workers and their flyservers; the flights' CPU s:
+    """(the sweep's own CPU s: this process, the workers and their forkservers; the flights' CPU s:
     what those processes reaped, i.e. every finished flight with its vehicle), user + sys."""
     import psutil
 

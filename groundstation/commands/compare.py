@@ -66,12 +66,10 @@ def table(fa: dict, fb: dict, names: tuple[str, str]) -> str:
 
 def overlay_png(ra, rb, names: tuple[str, str], out: Path) -> None:
     """Top-down tracks with the scene, tracking error and flown secrecy per slot, both flights."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from ..figures import pyplot
     from ..telemetry.replay import mission_of
+
+    plt = pyplot()
 
     fig, ax = plt.subplots(1, 3, figsize=(16, 5))
     m = mission_of(ra)

@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from ..flight import FlightConfig, FlightLog
 
 PACING_NAMES = ("lockstep", "realtime", "speedup")  # flight.Pacing's values (tests/test_cli.py)
+VEHICLE_STARTS = ("subprocess", "fork")  # vehicle_child.VEHICLE_STARTERS' keys (tests/test_cli.py)
 
 NAME = "fly"
 HELP = "fly a mission end to end over MAVLink (starts sim-vehicle unless --connect is given)"
@@ -83,6 +84,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "what happened)",
     )
     p.add_argument("--quiet", action="store_true", help="print only the summary path and errors")
+    p.add_argument(
+        "--vehicle-start",
+        choices=VEHICLE_STARTS,
+        default="subprocess",
+        help="how the child sim-vehicle starts: subprocess (default: a new interpreter) or fork "
+        "(forked from this process, for one that has imported the vehicle program: a sweep's)",
+    )
     add_signing_arguments(p)
 
 
@@ -242,7 +250,7 @@ def _start_child(
     file. ``boot`` undoes all of it, the run directory included, unless the flight starts."""
     from ..frames import LocalFrame
     from ..link.udp import reserve_udp_port
-    from ..vehicle_child import VehicleProcess
+    from ..vehicle_child import VEHICLE_STARTERS, VehicleProcess
 
     run_dir = new_run_dir(args.log_dir, mission.name)
     flying = [False]  # set once the flight owns the run directory
@@ -255,7 +263,8 @@ def _start_child(
     frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
     vehicle = VehicleProcess(mission, frame, port=sock.getsockname()[1], pacing=pacing,
                              speedup=speedup, log_path=run_dir / "vehicle.log",
-                             signing_key_file=key_file)  # fmt: skip
+                             signing_key_file=key_file,
+                             starter=VEHICLE_STARTERS[args.vehicle_start])  # fmt: skip
     boot.push(vehicle)  # reaped on exit: registered before it starts, so no start goes unreaped
     vehicle.start()
     return run_dir, sock, vehicle, flying

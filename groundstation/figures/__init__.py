@@ -1,1 +1,12 @@
-"""Figure reproductions: one module per figure family (HELP, add_arguments, run)."""
+"""The paper's figures: ``groundstation figures NAME``, one module per figure set."""
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (PNG files, no display), imported by the function
+    that draws: ``figures NAME --help`` imports neither matplotlib nor numpy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt

@@ -29,12 +29,12 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+from . import pyplot
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+if TYPE_CHECKING:
+    import numpy as np
 
 HELP = (
     "fly the paper's Fig. 4 / Fig. 5 MPC runs (and the beyond-the-paper variants) in lockstep, "
@@ -216,6 +216,8 @@ class RunResult:
 
 def read_run(spec: RunSpec, recording: Path) -> RunResult:
     """Every number of a run from its recording (``replay.load`` + ``replay.flight_metrics``)."""
+    import numpy as np
+
     from groundstation.telemetry.replay import flight_metrics, load
 
     rec = load(recording)
@@ -239,12 +241,16 @@ def read_run(spec: RunSpec, recording: Path) -> RunResult:
 
 # ------------------------------------------------------------------------------------ tables
 def _pct(x, q):
+    import numpy as np
+
     return float(np.percentile(x, q)) if len(x) else math.nan
 
 
 def summary_rows(results, select, key) -> list[dict]:
     """Rows per ``key(run)`` over the runs where ``select(run)``: MSE percentiles (m^2) and the
     flown secrecy (bps/Hz)."""
+    import numpy as np
+
     sel: dict[str, list[RunResult]] = {}
     for r in results:
         if select(r):
@@ -333,6 +339,8 @@ def _draw_paths(ax, r: RunResult, m, title: str) -> None:
 
 
 def _fig4(results, out: Path, mission_path: Path) -> None:
+    plt = pyplot()
+
     from groundstation.mission import load_mission
 
     m = load_mission(mission_path)
@@ -357,6 +365,8 @@ def _fig4(results, out: Path, mission_path: Path) -> None:
 def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
     """Fig. 4 with the mission's own controller: the paper's plan (top) against the feasible
     plan (bottom), T = 60 and 100 s."""
+    plt = pyplot()
+
     from groundstation.mission import load_mission
 
     m = load_mission(mission_path)
@@ -388,6 +398,10 @@ def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
 
 def _fig5_feasible(results, out: Path) -> None:
     """The per-run tracking MSE and flown secrecy over wind seeds, both plans, T = 60 s."""
+    import numpy as np
+
+    plt = pyplot()
+
     fig, (ax_mse, ax_sec) = plt.subplots(1, 2, figsize=(13, 5))
     for plan in PLANS:
         rs = [
@@ -419,11 +433,17 @@ def _fig5_feasible(results, out: Path) -> None:
 
 
 def _cdf(ax, values, label, **kw):
+    import numpy as np
+
     x = np.sort(np.asarray(values, float))
     ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=label, **kw)
 
 
 def _fig5(results, out: Path) -> None:
+    import numpy as np
+
+    plt = pyplot()
+
     fig, ax = plt.subplots(figsize=(7, 5))
     for n in HORIZONS:
         mse = [r.mse_m2 for r in results if _is_fig5(r) and r.spec.horizon == n]
@@ -445,6 +465,10 @@ def _lag_baseline(r: RunResult, seeds) -> bool:
 
 
 def _fig5_beyond(results, out: Path, seeds) -> None:
+    import numpy as np
+
+    plt = pyplot()
+
     groups = [
         (g, t)
         for g, t in (

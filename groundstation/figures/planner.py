@@ -14,22 +14,12 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+from . import pyplot
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from groundstation.mission import MissionError, load_mission  # noqa: E402
-from groundstation.planning import (  # noqa: E402
-    PlanError,
-    PlanProblem,
-    PlanResult,
-    plan,
-    problem_from_mission,
-)
-from groundstation.planning.evaluate import plan_rates  # noqa: E402
+if TYPE_CHECKING:
+    from groundstation.planning import PlanProblem, PlanResult
 
 HELP = "reproduce the paper's Fig. 2 and Fig. 3 (planner) as PNGs, print the table of values"
 
@@ -71,6 +61,11 @@ def _scene(ax, problem: PlanProblem) -> None:
 
 def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
     """One plan: trajectory with the scene, and power and per-slot rates over time."""
+    import numpy as np
+
+    from groundstation.planning.evaluate import plan_rates
+
+    plt = pyplot()
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5))
     q = result.position_m
     ax0.plot(q[:, 0], q[:, 1], "-", color="tab:purple", lw=1.5, label="plan")
@@ -96,6 +91,9 @@ def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from groundstation.mission import MissionError
+    from groundstation.planning import PlanError
+
     try:
         return _run(args)
     except (MissionError, PlanError) as e:
@@ -104,6 +102,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from groundstation.mission import load_mission
+    from groundstation.planning import plan, problem_from_mission
+
+    plt = pyplot()
     # the paper's problem: no vehicle limits (planner.accel_max_mps2 = inf)
     base = load_mission(args.mission, [_PAPER])
 
@@ -217,7 +221,10 @@ def _run(args: argparse.Namespace) -> int:
 
 def _cost_of_feasibility(args: argparse.Namespace, accels: tuple[float, ...], path: Path) -> None:
     """Planned secrecy against planner.accel_max_mps2 (the mission's wind and drag)."""
-    from groundstation.planning import TooShortError
+    from groundstation.mission import load_mission
+    from groundstation.planning import TooShortError, plan, problem_from_mission
+
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(8, 5.5))
     table = []

@@ -25,7 +25,7 @@ from . import runner, table
 from .progress import Progress
 from .spec import RunSpec, SpecError
 
-ISOLATIONS = tuple(runner.STARTERS)
+ISOLATIONS = runner.ISOLATIONS
 PLAN_TIMEOUT_S = 600.0  # a plan is not a flight: the runs' --timeout does not apply
 OK = ("completed",)  # a run whose status is not one of these counts as failed
 
@@ -125,8 +125,6 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
         finally:
             signal.signal(signal.SIGINT, previous)
             if client is not None:
-                with contextlib.suppress(Exception):  # flyservers first: no process outlives us
-                    client.run(runner.shutdown)
                 with contextlib.suppress(Exception):
                     client.close()
             if cluster is not None:

@@ -1,11 +1,13 @@
 """One sweep run on a worker: ``groundstation fly MISSION --set ... --quiet`` in its run directory,
 with a wall-time limit, a stop that lands the vehicle, and one result row.
 
-Two ways to start the command (``isolation``): ``"fork"`` (default) asks this worker's warm
-:mod:`~groundstation.sweep.flyserver` to fork a child that runs ``cli.main(argv)``; ``"subprocess"``
-starts a new interpreter per run. Both run the same function (``groundstation.cli.main``) with
-the same arguments in a process of its own (its own session: a terminal's Ctrl-C reaches only the
-sweep, which stops the runs one by one).
+Two ways to start the command (``isolation``), both ``multiprocessing`` contexts running the
+same function (:func:`run_command`: ``groundstation.cli.main(argv)``) in a process of its own (its
+own session: a terminal's Ctrl-C reaches only the sweep, which stops the runs one by one):
+``"fork"`` (default) forks it from this worker's forkserver, which has imported what a flight
+uses (``PRELOAD``, ground station and vehicle program) once, and the flight forks its vehicle in
+turn (``fly --vehicle-start fork``): about 1.5-2 s of CPU less per flight than new interpreters;
+``"subprocess"`` spawns a new interpreter per run, whose vehicle is ``python -m sim_vehicle``.
 
 The run directory ``OUT/runs/<run_id>/`` holds ``run.json`` (the run's identity: mission,
 overrides, seed, plan), ``fly.log`` (the command's output), ``result.json`` (the row, written
@@ -16,15 +18,15 @@ from __future__ import annotations
 
 import contextlib
 import json
+import multiprocessing
 import os
-import select
 import signal
-import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
+from ..vehicle_child import VEHICLE_MODULES
 from .table import row_from_summary
 
 STOP_GRACE_S = 30.0  # after SIGINT (fly lands in lockstep within about 1 s), then SIGKILL
@@ -33,7 +35,6 @@ NOT_FINAL = ("interrupted", "cancelled")
 _lock = threading.Lock()
 _running: dict[str, tuple[str, int]] = {}  # run key -> (sweep id, pid)
 _stopped: set[str] = set()  # sweep ids asked to stop on this worker
-_SERVER: _Server | None = None
 
 
 # ------------------------------------------------------------------------------------ stopping
@@ -79,125 +80,90 @@ def _kill_tree(pid: int) -> None:
 
 
 # ------------------------------------------------------------------------------------ starters
-class _Server:
-    """This worker's warm flyserver (started on first use, restarted if it died)."""
-
-    def __init__(self):
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "groundstation.sweep.flyserver"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-            env=env,
-            text=True,
-            bufsize=1,
-        )
-        self._buf = ""
-        ready = self.read(timeout_s=120.0)
-        if ready is None or "ready" not in ready:
-            self.close()
-            raise RuntimeError("the sweep's flyserver did not start")
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def read(self, timeout_s: float) -> dict | None:
-        """One answer line, or None after timeout_s (or at EOF)."""
-        fd = self.proc.stdout.fileno()
-        deadline = time.monotonic() + timeout_s
-        while "\n" not in self._buf:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return None
-            r, _, _ = select.select([fd], [], [], left)
-            if not r:
-                return None
-            chunk = os.read(fd, 65536).decode()
-            if not chunk:
-                return None
-            self._buf += chunk
-        line, self._buf = self._buf.split("\n", 1)
-        return json.loads(line)
-
-    def start(self, argv: list[str], log: Path) -> int:
-        self.proc.stdin.write(json.dumps({"argv": argv, "log": str(log)}) + "\n")
-        self.proc.stdin.flush()
-        ans = self.read(timeout_s=30.0)
-        if ans is None or "pid" not in ans:
-            raise RuntimeError("the sweep's flyserver did not start the run")
-        return int(ans["pid"])
-
-    def close(self) -> None:
-        with contextlib.suppress(Exception):
-            self.proc.stdin.close()
-        with contextlib.suppress(Exception):
-            self.proc.wait(timeout=5)
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
+PRELOAD = (
+    "groundstation.cli",  # first: it sets OPENBLAS_NUM_THREADS before numpy is imported
+    # pyarrow imports pandas the first time it converts a Python list (rerun's ViewCoordinates,
+    # when the recording opens): 0.26 s of CPU in every flight otherwise
+    "pandas",
+    "pyarrow.pandas_compat",
+    "pyarrow.vendored.version",
+    "osqp",
+    "groundstation.adapters",
+    "groundstation.commands.fly",
+    "groundstation.commands.plan",
+    "groundstation.control.arducopter",
+    "groundstation.control.mpc",
+    "groundstation.control.osqp_backend",
+    "groundstation.control.reference",
+    "groundstation.link.mavlink_link",
+    "groundstation.planning",
+    "groundstation.telemetry.replay",
+    "groundstation.telemetry.rerun_sink",
+    "groundstation.wiring",
+    *VEHICLE_MODULES,  # the flights fork their vehicles (fly --vehicle-start fork)
+)
+"""What a flight and a plan import, imported once per worker by its forkserver before it forks
+each of them (tests/sweep/test_sweep_imports.py checks a flight imports nothing more)."""
 
 
-def _server() -> _Server:
-    global _SERVER
-    if _SERVER is None or not _SERVER.alive():
-        _SERVER = _Server()
-    return _SERVER
+ISOLATIONS = ("fork", "subprocess")
 
 
-def shutdown() -> None:
-    """Stop this worker's flyserver and wait for it (the sweep's end: nothing left running)."""
-    global _SERVER
-    if _SERVER is not None:
-        _SERVER.close()
-        _SERVER = None
+def _context(isolation: str):
+    """The multiprocessing context that starts each command: "fork" forks it from this worker's
+    forkserver, a single-threaded process that imports ``PRELOAD`` once (when it starts, on first
+    use); "subprocess" spawns a new interpreter per command."""
+    if isolation == "subprocess":
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(PRELOAD))  # effective until the forkserver has started
+    return context
+
+
+def run_command(argv: list[str], log: str) -> None:
+    """``groundstation <argv>`` in the process of its own that a context started: its own
+    session, stdout and stderr to ``log``, SIGINT as on a terminal (the flight lands and exits
+    130; the sweep's local workers ignore SIGINT, and an ignored signal is inherited), the
+    command's exit code as the process's."""
+    os.setsid()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    sys.stdout.reconfigure(line_buffering=True)
+    from groundstation import cli
+
+    try:
+        rc = int(cli.main(argv) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr, flush=True)
+        rc = 130
+    sys.exit(rc)
+
+
+class _Command:
+    """``run_command(argv, log)`` as a process started by the ``isolation``'s context."""
+
+    def __init__(self, isolation: str, argv: list[str], log: Path):
+        self.process = _context(isolation).Process(target=run_command, args=(argv, str(log)))
+        self.process.start()
+        self.pid = self.process.pid
+
+    def wait(self, timeout_s: float) -> int | None:
+        self.process.join(timeout_s)
+        return self.process.exitcode
 
 
 def warm() -> float:
-    """Start this worker's flyserver now (the bench times warm workers); returns its start (s)."""
+    """Start this worker's forkserver now (it imports ``PRELOAD`` before its first fork): the
+    bench times warm workers. Returns how long that took (s)."""
     t0 = time.monotonic()
-    _server()
+    process = _context("fork").Process(target=int)  # a no-op: the server's start is the work
+    process.start()
+    process.join()
     return time.monotonic() - t0
-
-
-class _Forked:
-    def __init__(self, argv: list[str], log: Path):
-        self.server = _server()
-        self.pid = self.server.start(argv, log)
-        self.rc: int | None = None
-
-    def wait(self, timeout_s: float) -> int | None:
-        if self.rc is None:
-            ans = self.server.read(timeout_s)
-            if ans is not None:
-                self.rc = int(ans["rc"])
-            elif not self.server.alive():
-                self.rc = -9
-        return self.rc
-
-
-class _Subprocess:
-    def __init__(self, argv: list[str], log: Path):
-        with open(log, "w") as out:
-            self.proc = subprocess.Popen(
-                [sys.executable, "-m", "groundstation.sweep.flyserver", "--once", *argv],
-                stdin=subprocess.DEVNULL,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-                env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            )
-        self.pid = self.proc.pid
-
-    def wait(self, timeout_s: float) -> int | None:
-        try:
-            return self.proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            return None
-
-
-STARTERS = {"fork": _Forked, "subprocess": _Subprocess}
 
 
 # ------------------------------------------------------------------------------------ one run
@@ -235,7 +201,7 @@ def _run_command(
     or a stop it gets SIGINT (a flight lands and writes its summary), SIGKILL (with its children)
     STOP_GRACE_S later."""
     t0 = time.monotonic()
-    cmd = STARTERS[isolation](list(argv), log)
+    cmd = _Command(isolation, list(argv), log)
     with _lock:
         _running[key] = (sweep_id, cmd.pid)
     timed_out = False
@@ -290,6 +256,8 @@ def execute(
         return row
     if plan is not None:
         argv = [*argv, "--plan", plan["plan"]]
+    if isolation == "fork":  # the flight has the vehicle program imported: it forks its vehicle
+        argv = [*argv, "--vehicle-start", "fork"]
     log = rd / "fly.log"
     wall0 = time.time()
     rc, wall, timed_out = _run_command(sweep_id, f"{sweep_id}/{rd.name}", argv, log, timeout_s,

@@ -1,5 +1,6 @@
 """``--exit-with-parent --parent-pid PID``: a vehicle whose starter is gone, even before the
-vehicle itself has started, exits once it is disarmed on the ground (real processes)."""
+vehicle itself has started, exits once it is disarmed on the ground (real processes), whether
+the starter ran ``python -m sim_vehicle`` or forked the vehicle program."""
 
 from __future__ import annotations
 
@@ -25,8 +26,24 @@ STARTER = textwrap.dedent(
 )
 
 
-def _start_orphan(*flags: str) -> int:
-    r = subprocess.run([sys.executable, "-c", STARTER, *flags], capture_output=True, text=True,
+# the same starter forking the vehicle program (``fly --vehicle-start fork``, a sweep's flights)
+FORKING_STARTER = textwrap.dedent(
+    """
+    import os, sys
+    from groundstation.vehicle_child import VEHICLE_PROGRAM, ForkedVehicle
+    cmd = [*VEHICLE_PROGRAM, "--out", "127.0.0.1:9", "--clock", "lockstep", "--exit-with-parent",
+           *sys.argv[1:]]
+    cmd = [c.replace("{starter}", str(os.getpid())) for c in cmd]
+    with open(os.devnull, "w") as log:
+        v = ForkedVehicle(cmd, log)
+    print(v.pid, flush=True)
+    os._exit(0)  # at once: before the vehicle has set itself up
+    """
+)
+
+
+def _start_orphan(*flags: str, starter: str = STARTER) -> int:
+    r = subprocess.run([sys.executable, "-c", starter, *flags], capture_output=True, text=True,
                        timeout=30, check=True)  # fmt: skip
     return int(r.stdout)
 
@@ -38,8 +55,9 @@ def _wait_gone(pid: int, timeout_s: float) -> bool:
     return not alive(pid)
 
 
-def test_a_vehicle_whose_starter_died_before_it_started_exits():
-    pid = _start_orphan("--parent-pid", "{starter}")
+@pytest.mark.parametrize("starter", [STARTER, FORKING_STARTER], ids=["popen", "forked"])
+def test_a_vehicle_whose_starter_died_before_it_started_exits(starter):
+    pid = _start_orphan("--parent-pid", "{starter}", starter=starter)
     try:
         # the vehicle's start-up (~0.2-0.5 s) plus its 0.05 s poll; it never got a SIM_STEP
         assert _wait_gone(pid, 15.0), "the orphaned vehicle is still running"

@@ -4,11 +4,14 @@ command line)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 from test_imports import _in, _users_of  # tests/test_imports.py: the project's import rules
+
+from groundstation.sweep import runner
 
 ROOT = Path(__file__).resolve().parents[2]
 SWEEP_ONLY = ("dask", "distributed", "pandas", "pyarrow", "tqdm", "psutil")
@@ -36,24 +39,36 @@ def test_the_help_loads_no_dask():
     assert r.stdout.strip() == "[]"
 
 
-def test_a_flight_from_the_warm_flyserver_imports_nothing_more(tmp_path):
-    """Every module a sweep's flight imports is imported by the flyserver before it forks (each
-    import left to the flight is paid again by every flight: pandas alone was 0.26 s of CPU)."""
+def _modules_a_command_imports(argv: list[str], log: str, out: str) -> None:
+    """In a process of the sweep's forkserver: run the command as a sweep does, then write its
+    exit code and the modules it imported beyond what the forkserver had preloaded."""
+    before = set(sys.modules)
+    try:
+        runner.run_command(argv, log)
+    except SystemExit as e:
+        rc = e.code
+    Path(out).write_text(json.dumps({"rc": rc, "new": sorted(set(sys.modules) - before)}))
+
+
+def test_a_flight_from_the_warm_forkserver_imports_nothing_more(tmp_path):
+    """Every module a sweep's flight imports is preloaded by the worker's forkserver before it
+    forks (each import left to the flight is paid again by every flight: pandas alone was 0.26 s
+    of CPU)."""
     sets = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20"]
     args = [a for s in sets for a in ("--set", s)]
+    mission = str(ROOT / "missions" / "paper.toml")
     plan = tmp_path / "plan.json"
-    r = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(ROOT / "missions" /
-                        "paper.toml"), *args, "--out", str(plan), "--quiet"],
-                       capture_output=True, text=True, timeout=300, cwd=ROOT)  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    probe = (
-        "import sys\nfrom groundstation.sweep import flyserver\nflyserver._warm()\n"
-        "before = set(sys.modules)\n"
-        f"rc = flyserver.run_command(['fly', {str(ROOT / 'missions' / 'paper.toml')!r}, "
-        f"*{args!r}, '--log-dir', {str(tmp_path / 'logs')!r}, '--quiet', '--plan', {str(plan)!r}])\n"
-        "print(rc, sorted(set(sys.modules) - before), file=sys.stderr)\n"
-    )
-    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
+    r = subprocess.run([sys.executable, "-m", "groundstation", "plan", mission, *args, "--out",
+                        str(plan), "--quiet"], capture_output=True, text=True, timeout=300,
                        cwd=ROOT)  # fmt: skip
     assert r.returncode == 0, r.stderr
-    assert r.stderr.strip().splitlines()[-1] == "0 []", r.stderr[-2000:]
+    argv = ["fly", mission, *args, "--log-dir", str(tmp_path / "logs"), "--quiet", "--plan",
+            str(plan), "--vehicle-start", "fork"]  # fmt: skip
+    out, log = tmp_path / "imports.json", tmp_path / "fly.log"
+    probe = runner._context("fork").Process(
+        target=_modules_a_command_imports, args=(argv, str(log), str(out))
+    )
+    probe.start()
+    probe.join(300)
+    assert probe.exitcode == 0, log.read_text()
+    assert json.loads(out.read_text()) == {"rc": 0, "new": []}, log.read_text()[-2000:]

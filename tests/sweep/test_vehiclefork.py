@@ -1,6 +1,6 @@
-"""A sweep flight's sim-vehicle is forked from the flight (groundstation/sweep/vehiclefork.py):
-a real vehicle process that behaves as the one ``subprocess.Popen`` starts, and a flight that is
-the same as ``groundstation fly``'s."""
+"""A sweep flight's sim-vehicle is forked from the flight (``fly --vehicle-start fork``:
+``vehicle_child.ForkedVehicle``): a real vehicle process that behaves as the one
+``subprocess.Popen`` starts, and a flight that is the same as ``groundstation fly``'s."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from groundstation.sweep import runner, vehiclefork
+from groundstation.sweep import runner
+from groundstation.vehicle_child import VEHICLE_PROGRAM, ForkedVehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "paper.toml"
@@ -46,9 +47,13 @@ def _children_cmdlines(pid: int) -> list[bytes]:
         return []
 
 
+def _parent_of(pid: int) -> int:
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    return int(stat.rpartition(")")[2].split()[1])
+
+
 def _vehicle_cmd(port: int, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}", "--clock",
-            "realtime", *extra]  # fmt: skip
+    return [*VEHICLE_PROGRAM, "--out", f"127.0.0.1:{port}", "--clock", "realtime", *extra]
 
 
 def test_a_forked_vehicle_is_a_real_vehicle_in_its_own_session(tmp_path):
@@ -57,17 +62,15 @@ def test_a_forked_vehicle_is_a_real_vehicle_in_its_own_session(tmp_path):
     gs.settimeout(10)
     log = tmp_path / "vehicle.log"
     with open(log, "w") as out:
-        proc = vehiclefork.spawn(_vehicle_cmd(gs.getsockname()[1]), stdin=subprocess.DEVNULL,
-                                 stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
-                                 env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+        proc = ForkedVehicle(_vehicle_cmd(gs.getsockname()[1]), out)
     try:
-        assert isinstance(proc, vehiclefork.ForkedVehicle)
-        # forked, not a new interpreter: its command line is this process's
+        # forked, not a new interpreter: its command line is this process's; it is our child
         assert b"sim_vehicle" not in Path(f"/proc/{proc.pid}/cmdline").read_bytes()
+        assert _parent_of(proc.pid) == os.getpid()
         assert os.getsid(proc.pid) == proc.pid != os.getsid(0)
-        assert Path(f"/proc/{proc.pid}/comm").read_text().strip() == "sim-vehicle"  # for ps
         data, _ = gs.recvfrom(4096)  # its heartbeat over real UDP (MAVLink 2 magic 0xFD)
         assert data[0] == 0xFD
+        assert Path(f"/proc/{proc.pid}/comm").read_text().strip() == "sim-vehicle"  # for ps
         with pytest.raises(subprocess.TimeoutExpired):
             proc.wait(timeout=0.2)
         assert proc.poll() is None
@@ -84,25 +87,22 @@ def test_a_forked_vehicle_is_a_real_vehicle_in_its_own_session(tmp_path):
 def test_a_forked_vehicle_with_a_bad_argument_exits_2_with_one_line(tmp_path):
     log = tmp_path / "vehicle.log"
     with open(log, "w") as out:
-        proc = vehiclefork.spawn(_vehicle_cmd(9, "--clock", "sideways"), stdin=subprocess.DEVNULL,
-                                 stdout=out, stderr=subprocess.STDOUT,
-                                 start_new_session=True)  # fmt: skip
+        proc = ForkedVehicle(_vehicle_cmd(9, "--clock", "sideways"), out)
     assert proc.wait(timeout=30) == 2
     text = log.read_text()
     assert "--clock" in text and "Traceback" not in text
 
 
-def test_anything_else_is_started_by_popen(tmp_path):
-    proc = vehiclefork.spawn([sys.executable, "-c", "pass"], stdin=subprocess.DEVNULL,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)  # fmt: skip
-    assert isinstance(proc, subprocess.Popen)
-    assert proc.wait(timeout=30) == 0
+def test_only_the_vehicle_program_is_forked(tmp_path):
+    with open(tmp_path / "log", "w") as out, pytest.raises(ValueError, match="vehicle program"):
+        ForkedVehicle([sys.executable, "-c", "pass"], out)
 
 
 def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
-    """The same flight through the sweep's flyserver (the flight forked from it, its vehicle
-    forked from the flight) and through ``groundstation fly`` (new interpreters for both):
-    every figure of summary.json is equal but what depends on the wall clock."""
+    """The same flight as a sweep flies it (the flight forked from the worker's preloaded
+    forkserver, its vehicle forked from the flight) and through ``groundstation fly`` (new
+    interpreters for both): every figure of summary.json is equal but what depends on the wall
+    clock."""
     args = [a for s in SETS for a in ("--set", s)]
     plan = tmp_path / "plan.json"
     r = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(MISSION), *args,
@@ -114,18 +114,16 @@ def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
                         str(tmp_path / "fly")], capture_output=True, text=True, timeout=300,
                        cwd=ROOT)  # fmt: skip
     assert r.returncode == 0, r.stderr
-    server = runner._Server()
-    try:
-        log = tmp_path / "sweep.log"
-        pid = server.start([*fly, "--log-dir", str(tmp_path / "sweep")], log)
-        deadline = time.monotonic() + 300
-        ans, vehicle_cmdlines = None, []
-        while ans is None and time.monotonic() < deadline:
-            vehicle_cmdlines += _children_cmdlines(pid)
-            ans = server.read(timeout_s=0.01)
-        assert ans == {"rc": 0}, log.read_text()
-    finally:
-        server.close()
+    log = tmp_path / "sweep.log"
+    flight = runner._Command(
+        "fork", [*fly, "--log-dir", str(tmp_path / "sweep"), "--vehicle-start", "fork"], log
+    )
+    deadline = time.monotonic() + 300
+    rc, vehicle_cmdlines = None, []
+    while rc is None and time.monotonic() < deadline:
+        vehicle_cmdlines += _children_cmdlines(flight.pid)
+        rc = flight.wait(0.01)
+    assert rc == 0, log.read_text()
     (a,) = (tmp_path / "fly").glob("*/summary.json")
     (b,) = (tmp_path / "sweep").glob("*/summary.json")
     fa, fb = _flat(json.loads(a.read_text())), _flat(json.loads(b.read_text()))
