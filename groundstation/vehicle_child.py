@@ -140,10 +140,15 @@ class ForkedVehicle:
             raise ValueError(f"not the vehicle program: {cmd[:3]}")
         self.args = list(cmd)
         flags = self.args[len(VEHICLE_PROGRAM) :]
-        self.process = multiprocessing.get_context("fork").Process(
-            target=_run_forked_vehicle, args=(flags, log.fileno()), name="sim-vehicle"
+        context = multiprocessing.get_context("fork")
+        ready, child_ready = context.Pipe(duplex=False)
+        self.process = context.Process(
+            target=_run_forked_vehicle, args=(flags, log.fileno(), child_ready), name="sim-vehicle"
         )
         self.process.start()
+        child_ready.close()
+        with contextlib.suppress(EOFError), ready:  # as Popen: back once it has its session
+            ready.recv()
         self.pid = self.process.pid
 
     @property
@@ -168,16 +173,26 @@ class ForkedVehicle:
         self.send_signal(signal.SIGKILL)
 
 
-def _run_forked_vehicle(flags: list[str], log_fd: int) -> None:
-    """The forked child: set up as a new interpreter would be, then the vehicle program."""
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # the flight may hold it deferred
+def as_new_process(log_fd: int) -> None:
+    """Set up a forked child as ``start_subprocess`` starts one: its own session, SIGINT and
+    SIGTERM as a fresh interpreter has them (the parent may hold SIGINT deferred, or ignore it),
+    stdout and stderr (line-buffered) to ``log_fd``; stdin is /dev/null (``multiprocessing``)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     os.setsid()
-    with contextlib.suppress(OSError):  # ps and top show it as the vehicle (Linux)
-        Path("/proc/self/comm").write_text("sim-vehicle")
     os.dup2(log_fd, 1)
     os.dup2(log_fd, 2)
-    sys.stdout.reconfigure(line_buffering=True)  # as PYTHONUNBUFFERED for the new interpreter
+    sys.stdout = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115 - the process's own
+    sys.stderr = open(2, "w", buffering=1, closefd=False, errors="backslashreplace")  # noqa: SIM115
+
+
+def _run_forked_vehicle(flags: list[str], log_fd: int, ready) -> None:
+    """The forked child: set up as a new interpreter would be, then the vehicle program."""
+    as_new_process(log_fd)
+    with contextlib.suppress(OSError):  # ps and top show it as the vehicle (Linux)
+        Path("/proc/self/comm").write_text("sim-vehicle")
+    ready.send(True)
+    ready.close()
     from sim_vehicle.cli import main
 
     sys.exit(main(flags))

@@ -26,7 +26,7 @@ import threading
 import time
 from pathlib import Path
 
-from ..vehicle_child import VEHICLE_MODULES
+from ..vehicle_child import VEHICLE_MODULES, as_new_process
 from .table import row_from_summary
 
 STOP_GRACE_S = 30.0  # after SIGINT (fly lands in lockstep within about 1 s), then SIGKILL
@@ -125,14 +125,9 @@ def run_command(argv: list[str], log: str) -> None:
     session, stdout and stderr to ``log``, SIGINT as on a terminal (the flight lands and exits
     130; the sweep's local workers ignore SIGINT, and an ignored signal is inherited), the
     command's exit code as the process's."""
-    os.setsid()
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    os.dup2(fd, 1)
-    os.dup2(fd, 2)
+    as_new_process(fd)
     os.close(fd)
-    sys.stdout.reconfigure(line_buffering=True)
     from groundstation import cli
 
     try:

@@ -65,7 +65,10 @@ def test_a_forked_vehicle_is_a_real_vehicle_in_its_own_session(tmp_path):
         proc = ForkedVehicle(_vehicle_cmd(gs.getsockname()[1]), out)
     try:
         # forked, not a new interpreter: its command line is this process's; it is our child
-        assert b"sim_vehicle" not in Path(f"/proc/{proc.pid}/cmdline").read_bytes()
+        assert (
+            Path(f"/proc/{proc.pid}/cmdline").read_bytes()
+            == Path("/proc/self/cmdline").read_bytes()
+        )
         assert _parent_of(proc.pid) == os.getpid()
         assert os.getsid(proc.pid) == proc.pid != os.getsid(0)
         data, _ = gs.recvfrom(4096)  # its heartbeat over real UDP (MAVLink 2 magic 0xFD)
@@ -132,4 +135,4 @@ def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
     assert len(same) > 100 and set(fa) == set(fb)
     assert {k: fb[k] for k in same} == {k: fa[k] for k in same}
     # the sweep's vehicle was forked: never a `python -m sim_vehicle` command line
-    assert vehicle_cmdlines and not any(b"sim_vehicle" in c for c in vehicle_cmdlines)
+    assert vehicle_cmdlines and not any(b"-m\x00sim_vehicle" in c for c in vehicle_cmdlines)
