@@ -63,7 +63,7 @@ def plan_argv(mission: Path, sets) -> list[str]:
 
 
 # ------------------------------------------------------------------------------------ cluster
-QUIET_CLUSTER = {
+LOCAL_CLUSTER_CONFIG = {
     # An idle 2-worker LocalCluster used 14 % of a core with Dask's defaults (the workers'
     # statistical profiler samples every 10 ms, the event-loop tick is 20 ms, memory monitors run
     # every 100 ms) and 1.9 % with these (measured here, 10 s idle); a flight is seconds long.
@@ -71,6 +71,9 @@ QUIET_CLUSTER = {
     "distributed.admin.tick.interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
+    # each run is a multiprocessing child of its worker (runner.py), which a daemonic process may
+    # not have; the nanny still stops its worker, and the runs' vehicles exit with their flights
+    "distributed.worker.daemon": False,
 }
 
 
@@ -101,7 +104,7 @@ def client_for(workers: int | None = None, scheduler: str | None = None,
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    with dask.config.set(QUIET_CLUSTER):
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
         # SIGINT ignored while the cluster starts: its worker processes inherit that (a
         # terminal's Ctrl-C reaches the whole process group; the sweep handles it: the flights
         # land, then the workers are shut down), and the preload keeps it so for a worker

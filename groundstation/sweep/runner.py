@@ -100,7 +100,9 @@ PRELOAD = (
     "groundstation.telemetry.replay",
     "groundstation.telemetry.rerun_sink",
     "groundstation.wiring",
-    *VEHICLE_MODULES,  # the flights fork their vehicles (fly --vehicle-start fork)
+    # the flights fork their vehicles (fly --vehicle-start fork)
+    "multiprocessing.popen_fork",
+    *VEHICLE_MODULES,
 )
 """What a flight and a plan import, imported once per worker by its forkserver before it forks
 each of them (tests/sweep/test_sweep_imports.py checks a flight imports nothing more)."""
