@@ -109,6 +109,11 @@ each of them (tests/sweep/test_sweep_imports.py checks a flight imports nothing 
 
 
 ISOLATIONS = ("fork", "subprocess")
+DAEMONIC_WORKER = (
+    "this Dask worker is a daemonic process (a nanny's default), which may not start the runs' "
+    "processes: start the workers with DASK_DISTRIBUTED__WORKER__DAEMON=False in their "
+    "environment (or dask worker --no-nanny)"
+)
 
 
 def _context(isolation: str):
@@ -144,6 +149,8 @@ class _Command:
     """``run_command(argv, log)`` as a process started by the ``isolation``'s context."""
 
     def __init__(self, isolation: str, argv: list[str], log: Path):
+        if multiprocessing.current_process().daemon:
+            raise RuntimeError(DAEMONIC_WORKER)
         self.process = _context(isolation).Process(target=run_command, args=(argv, str(log)))
         self.process.start()
         self.pid = self.process.pid

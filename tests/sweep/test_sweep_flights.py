@@ -182,10 +182,18 @@ def test_a_sweep_runs_on_an_existing_dask_cluster(tmp_path):
             assert time.monotonic() - t0 < 60 and procs[0].poll() is None
             time.sleep(0.2)
         address = json.loads(sched_file.read_text())["address"]
-        procs.append(subprocess.Popen([dask, "worker", address, "--nworkers", "1", "--nthreads",
-                                       "1", "--no-dashboard"],
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))  # fmt: skip
         spec = _spec(tmp_path, "remote", "seeds = [0, 1]\n")
+        # a nanny's worker is daemonic by default: it cannot start the runs' processes
+        worker = [dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"]
+        procs.append(subprocess.Popen(worker, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        r = _sweep(spec, tmp_path / "daemonic", "--scheduler", address, "--workers", "1")
+        assert r.returncode == 1 and "DASK_DISTRIBUTED__WORKER__DAEMON=False" in r.stderr, r.stderr
+        daemonic = procs.pop()
+        daemonic.terminate()
+        daemonic.wait(timeout=30)
+        env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+        procs.append(subprocess.Popen(worker, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                      env=env))  # fmt: skip
         r = _sweep(spec, tmp_path / "out", "--scheduler", address, "--workers", "1")
         assert r.returncode == 0, r.stderr
         assert f"scheduler {address}, 1 workers" in r.stderr
