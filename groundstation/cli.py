@@ -94,19 +94,25 @@ def _run_bench(args: argparse.Namespace) -> int:
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The whole command line; only the modules of the command ``argv`` names are imported (all
-    of them with ``argv=None``)."""
+    of them with ``argv=None``), and only the help texts it can print are read."""
     words = None if argv is None else _chosen(argv)
 
     def wanted(*path: str) -> bool:
         return words is None or words[: len(path)] == list(path)
 
+    def entry(sub, pkg: ModuleType, name: str, *parent: str):
+        """(parser, module or None): the chosen module imported, with its own HELP; the others
+        with the HELP from their source where their parent's listing can show it."""
+        mod = importlib.import_module(f"{pkg.__name__}.{name}") if wanted(*parent, name) else None
+        listed = words is None or words == list(parent)
+        h = mod.HELP if mod is not None else _help_of(pkg, name) if listed else None
+        return sub.add_parser(name, help=h, description=h), mod
+
     parser = argparse.ArgumentParser(prog="groundstation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in _COMMANDS:
-        help_ = _help_of(commands_pkg, name)
-        p = sub.add_parser(name, help=help_, description=help_)
-        if wanted(name):
-            mod = importlib.import_module(f"{commands_pkg.__name__}.{name}")
+        p, mod = entry(sub, commands_pkg, name)
+        if mod is not None:
             mod.add_arguments(p)
             p.set_defaults(func=mod.run)
     for group, pkg, help_, dest, meta in (
@@ -116,12 +122,10 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     ):  # fmt: skip
         g = sub.add_parser(group, help=help_)
         gsub = g.add_subparsers(dest=dest, required=True, metavar=meta)
-        for name in _names(pkg):
-            h = _help_of(pkg, name)
-            p = gsub.add_parser(name, help=h, description=h)
-            if not wanted(group, name):
+        for name in _names(pkg) if wanted(group) else ():
+            p, mod = entry(gsub, pkg, name, group)
+            if mod is None:
                 continue
-            mod = importlib.import_module(f"{pkg.__name__}.{name}")
             if group == "bench":
                 p.add_argument("--json", action="store_true", help="print the rows as a JSON list")
                 mod.add_arguments(p)
