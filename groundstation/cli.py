@@ -117,9 +117,14 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
             p.set_defaults(func=mod.run)
     for group, pkg, help_, dest, meta in (
         ("bench", bench_pkg, "benchmarks that print median and p99 timings", "target", "TARGET"),
-        ("figures", figures_pkg, "reproduce the paper's figures as PNGs under docs/figures/",
-         "figure", "NAME"),
-    ):  # fmt: skip
+        (
+            "figures",
+            figures_pkg,
+            "reproduce the paper's figures as PNGs under docs/figures/",
+            "figure",
+            "NAME",
+        ),
+    ):
         g = sub.add_parser(group, help=help_)
         gsub = g.add_subparsers(dest=dest, required=True, metavar=meta)
         for name in _names(pkg) if wanted(group) else ():

@@ -97,8 +97,12 @@ retries over a lossy ``[link]``."""
 VEHICLE_PROGRAM = (sys.executable, "-m", "sim_vehicle")
 """The start of the child's command line; its flags follow."""
 
-VEHICLE_MODULES = ("sim_vehicle.cli", "sim_vehicle.config", "sim_vehicle.mavlink_server",
-                   "sim_vehicle.simulation")  # fmt: skip
+VEHICLE_MODULES = (
+    "sim_vehicle.cli",
+    "sim_vehicle.config",
+    "sim_vehicle.mavlink_server",
+    "sim_vehicle.simulation",
+)
 """What ``sim_vehicle.cli.main`` imports once its flags are parsed: the modules a process
 preloads to fork vehicles warm (the sweep's forkserver)."""
 
@@ -122,9 +126,14 @@ class VehicleStarter(Protocol):
 def start_subprocess(cmd: list[str], log: IO) -> subprocess.Popen:
     """``cmd`` as a new interpreter, in its own session (a Ctrl-C in the terminal reaches the
     ground station, which lands it), stdin from /dev/null, stdout and stderr to ``log``."""
-    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+    return subprocess.Popen(
+        cmd,
+        stdin=subprocess.DEVNULL,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
 
 
 class ForkedVehicle:
@@ -198,8 +207,10 @@ def _run_forked_vehicle(flags: list[str], log_fd: int, ready) -> None:
     sys.exit(main(flags))
 
 
-VEHICLE_STARTERS: dict[str, VehicleStarter] = {"subprocess": start_subprocess,
-                                               "fork": ForkedVehicle}  # fmt: skip
+VEHICLE_STARTERS: dict[str, VehicleStarter] = {
+    "subprocess": start_subprocess,
+    "fork": ForkedVehicle,
+}
 """``fly --vehicle-start``'s choices."""
 
 
@@ -223,12 +234,18 @@ class VehicleProcess:
         home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
         self.cmd = [
             *VEHICLE_PROGRAM,
-            "--out", f"127.0.0.1:{port}",
-            "--home", f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
-            "--clock", clock,
-            "--seed", str(m.wind.seed),
-            "--exit-with-parent", "--parent-pid", str(os.getpid()),
-        ]  # fmt: skip
+            "--out",
+            f"127.0.0.1:{port}",
+            "--home",
+            f"{home[0]:.9f},{home[1]:.9f},{home[2]:.3f},0",
+            "--clock",
+            clock,
+            "--seed",
+            str(m.wind.seed),
+            "--exit-with-parent",
+            "--parent-pid",
+            str(os.getpid()),
+        ]
         if clock == "speedup":
             self.cmd += ["--speedup", f"{speedup:g}"]
         if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)

@@ -45,8 +45,12 @@ def test_the_chosen_command_is_imported_and_has_its_flags():
     # fly and plan import their parts when they run: their parsers need nothing heavy
     assert _imported_after("cli.build_parser(['fly', '--help']).format_help()") == []
     assert _imported_after("cli.build_parser(['plan', '--help']).format_help()") == []
-    r = subprocess.run([sys.executable, "-m", "groundstation", "fly", "--help"],
-                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "fly", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
     for flag in ("--connect", "--plan", "--clock", "--set"):
         assert flag in r.stdout
@@ -60,13 +64,21 @@ def test_help_texts_from_the_sources_are_the_modules_own():
 
 
 def test_help_lists_every_command_and_exits_0():
-    r = subprocess.run([sys.executable, "-m", "groundstation", "--help"], capture_output=True,
-                       text=True, timeout=60)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 0, r.stderr
     for name in (*cli._COMMANDS, "bench", "figures"):
         assert f"    {name}" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "groundstation", "bench", "--help"],
-                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "bench", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     for name in cli._names(bench):
         assert f"    {name}" in r.stdout
 
@@ -105,8 +117,12 @@ def test_every_bench_and_figure_help_is_the_modules_own():
             mod = importlib.import_module(f"{pkg.__name__}.{name}")
             own = argparse.ArgumentParser(add_help=False)
             mod.add_arguments(own)
-            r = subprocess.run([sys.executable, "-m", "groundstation", group, name, "--help"],
-                               capture_output=True, text=True, timeout=60)  # fmt: skip
+            r = subprocess.run(
+                [sys.executable, "-m", "groundstation", group, name, "--help"],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
             assert r.returncode == 0, r.stderr
             for action in own._actions:
                 for flag in action.option_strings:

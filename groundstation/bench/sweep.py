@@ -32,8 +32,12 @@ SHORT = ("mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitud
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--mission", type=Path, default=None,
-                        help="mission file (default: the repository's missions/paper.toml)")  # fmt: skip
+    parser.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        help="mission file (default: the repository's missions/paper.toml)",
+    )
     parser.add_argument(
         "--seeds", type=int, default=12, help="flights per configuration (default 12)"
     )
@@ -41,11 +45,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", default="1,2", help="comma list of worker counts (default 1,2)"
     )
     parser.add_argument("--repeats", type=int, default=1, help="rounds over the worker counts")
-    parser.add_argument("--isolation", choices=("fork", "subprocess"), default="fork",
-                        help="how a worker starts each flight (groundstation sweep --isolation)")  # fmt: skip
-    parser.add_argument("--no-cpu-latency-hold", action="store_true",
-                        help="fly without the CPU wake-up latency request (groundstation sweep "
-                        "--no-cpu-latency-hold)")  # fmt: skip
+    parser.add_argument(
+        "--isolation",
+        choices=("fork", "subprocess"),
+        default="fork",
+        help="how a worker starts each flight (groundstation sweep --isolation)",
+    )
+    parser.add_argument(
+        "--no-cpu-latency-hold",
+        action="store_true",
+        help="fly without the CPU wake-up latency request (groundstation sweep "
+        "--no-cpu-latency-hold)",
+    )
 
 
 def _tree_cpu_s() -> tuple[float, float]:
@@ -77,8 +88,15 @@ def _machine_jiffies() -> tuple[int, int, int]:
     return user + nice + system + irq + softirq, steal, sum(v)
 
 
-def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path,
-            isolation: str = "fork", fly_args: tuple[str, ...] = ()) -> dict:  # fmt: skip
+def measure(
+    mission: Path,
+    seeds: int,
+    workers: int,
+    work: Path,
+    plans_dir: Path,
+    isolation: str = "fork",
+    fly_args: tuple[str, ...] = (),
+) -> dict:
     import numpy as np
 
     from groundstation.sweep import runner
@@ -86,18 +104,30 @@ def measure(mission: Path, seeds: int, workers: int, work: Path, plans_dir: Path
     from groundstation.sweep.spec import RunSpec, run_id_of
 
     runs = [
-        RunSpec(run_id=run_id_of("", {}, s, (*SHORT, f"wind.seed={s}")), mission=mission,
-                overrides=SHORT, seed=s)
+        RunSpec(
+            run_id=run_id_of("", {}, s, (*SHORT, f"wind.seed={s}")),
+            mission=mission,
+            overrides=SHORT,
+            seed=s,
+        )
         for s in range(seeds)
-    ]  # fmt: skip
+    ]
     out = Path(tempfile.mkdtemp(prefix=f"w{workers}-", dir=work))
     with client_for(workers) as client:
         client.run(runner.warm)
         load0 = os.getloadavg()
         (own0, fl0), m0, t0 = _tree_cpu_s(), _machine_jiffies(), time.monotonic()
-        res = run_sweep(runs, out, client, plan_mode="shared", isolation=isolation,
-                        fly_args=fly_args, progress_stream=None, plans_dir=plans_dir,
-                        write_table=False)  # fmt: skip
+        res = run_sweep(
+            runs,
+            out,
+            client,
+            plan_mode="shared",
+            isolation=isolation,
+            fly_args=fly_args,
+            progress_stream=None,
+            plans_dir=plans_dir,
+            write_table=False,
+        )
         wall = time.monotonic() - t0
         own1, fl1 = _tree_cpu_s()
         m1 = _machine_jiffies()
@@ -147,8 +177,11 @@ def run(args: argparse.Namespace) -> list[dict]:
 
     counts = [int(w) for w in str(args.workers).split(",") if w.strip()]
     if not counts or min(counts) < 1 or args.seeds < 1 or args.repeats < 1:
-        print(f"error: --workers {args.workers!r} / --seeds {args.seeds} / --repeats "
-              f"{args.repeats}: expected positive counts", file=sys.stderr)  # fmt: skip
+        print(
+            f"error: --workers {args.workers!r} / --seeds {args.seeds} / --repeats "
+            f"{args.repeats}: expected positive counts",
+            file=sys.stderr,
+        )
         raise SystemExit(2)
     rows = []
     fly_args = ("--no-cpu-latency-hold",) if args.no_cpu_latency_hold else ()
@@ -159,13 +192,21 @@ def run(args: argparse.Namespace) -> list[dict]:
             r0 = RunSpec(run_id="plan", mission=args.mission, overrides=SHORT, seed=0)
             key, sets = plan_key(r0)
             ident = plan_identity(args.mission, _sha256(args.mission), sets)
-            client.submit(runner.make_plan, "bench", str(plans / f"plan-{key}.json"),
-                          plan_argv(args.mission, sets), identity=ident, timeout_s=600,
-                          isolation=args.isolation, pure=False).result()  # fmt: skip
+            client.submit(
+                runner.make_plan,
+                "bench",
+                str(plans / f"plan-{key}.json"),
+                plan_argv(args.mission, sets),
+                identity=ident,
+                timeout_s=600,
+                isolation=args.isolation,
+                pure=False,
+            ).result()
         for _ in range(args.repeats):
             for w in counts:
-                rows.append(measure(args.mission, args.seeds, w, work, plans, args.isolation,
-                                    fly_args))  # fmt: skip
+                rows.append(
+                    measure(args.mission, args.seeds, w, work, plans, args.isolation, fly_args)
+                )
     one = [r for r in rows if r["workers"] == 1]
     if one:
         base = float(np.median([r["missions_per_s"] for r in one]))

@@ -60,9 +60,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="fly every run with fly --no-cpu-latency-hold (no CPU wake-up latency request)",
     )
     p.add_argument(
-        "--timeout", type=float, default=None, metavar="S",
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="S",
         help="wall-time limit of one run (default: the spec's timeout_s, else 600)",
-    )  # fmt: skip
+    )
     p.add_argument("--quiet", action="store_true", help="no progress, only the result lines")
 
 
@@ -86,8 +89,9 @@ def run(args: argparse.Namespace) -> int:
     todo, _, _ = pending_and_done(spec.runs, Path(out), spec.plan, retry)
     previous = signal.signal(signal.SIGINT, stop.request)  # also while the cluster starts
     try:
-        with (client_for(args.workers, args.scheduler, say=say) if todo
-              else contextlib.nullcontext()) as client:  # fmt: skip
+        with (
+            client_for(args.workers, args.scheduler, say=say) if todo else contextlib.nullcontext()
+        ) as client:
             res = run_sweep(
                 spec.runs,
                 out,
@@ -111,11 +115,15 @@ def run(args: argparse.Namespace) -> int:
         say(f"  ... and {len(failed) - 20} more (the table has every reason)")
     if res.table_paths:
         pq, csv = res.table_paths
-        say(f"sweep: {len(res.rows)} of {res.total} runs in the table ({res.flown} flown now, "
-            f"{res.skipped} skipped, {res.failed} failed): {pq}, {csv}")  # fmt: skip
+        say(
+            f"sweep: {len(res.rows)} of {res.total} runs in the table ({res.flown} flown now, "
+            f"{res.skipped} skipped, {res.failed} failed): {pq}, {csv}"
+        )
         print(pq, flush=True)
     if res.interrupted:
-        say(f"sweep: stopped; {res.total - len(res.rows)} runs left: run the same command again "
-            "to continue")  # fmt: skip
+        say(
+            f"sweep: stopped; {res.total - len(res.rows)} runs left: run the same command again "
+            "to continue"
+        )
         return 130
     return 0 if not failed else 1

@@ -171,23 +171,42 @@ def sweep_runs(specs, mission: Path):
     runs = []
     for spec in specs:
         dist = () if spec.disturbance is None else (f"control.disturbance={spec.disturbance}",)
-        plan_sets = (f"mission.duration_s={spec.duration_s:g}",
-                     *(PAPER_PLAN if spec.plan == "paper" else ()))  # fmt: skip
-        runs.append(SweepRun(run_id=spec.key, mission=mission, overrides=(*spec.sets, *dist),
-                             plan_sets=plan_sets))  # fmt: skip
+        plan_sets = (
+            f"mission.duration_s={spec.duration_s:g}",
+            *(PAPER_PLAN if spec.plan == "paper" else ()),
+        )
+        runs.append(
+            SweepRun(
+                run_id=spec.key, mission=mission, overrides=(*spec.sets, *dist), plan_sets=plan_sets
+            )
+        )
     return runs
 
 
-def fly_all(specs, *, mission: Path, runs_dir: Path, jobs: int | None = None, scheduler=None,
-            say=print, stop=None) -> list[RunResult]:  # fmt: skip
+def fly_all(
+    specs,
+    *,
+    mission: Path,
+    runs_dir: Path,
+    jobs: int | None = None,
+    scheduler=None,
+    say=print,
+    stop=None,
+) -> list[RunResult]:
     """Fly every run on the sweep engine (Dask: ``jobs`` local workers, or the cluster at
     ``scheduler``; runs already flown in ``runs_dir`` are skipped) and read each run's
     recording; runs without a summary are reported and left out."""
     from groundstation.sweep.engine import client_for, run_sweep
 
     with client_for(jobs, scheduler, say=say) as client:
-        res = run_sweep(sweep_runs(specs, mission), runs_dir, client, plan_mode="shared",
-                        stop=stop, progress_stream=sys.stderr)  # fmt: skip
+        res = run_sweep(
+            sweep_runs(specs, mission),
+            runs_dir,
+            client,
+            plan_mode="shared",
+            stop=stop,
+            progress_stream=sys.stderr,
+        )
     by_id = {r["run_id"]: r for r in res.rows}
     results: list[RunResult] = []
     for spec in specs:
@@ -405,9 +424,10 @@ def _fig5_feasible(results, out: Path) -> None:
     fig, (ax_mse, ax_sec) = plt.subplots(1, 2, figsize=(13, 5))
     for plan in PLANS:
         rs = [
-            r for r in results
+            r
+            for r in results
             if r.spec.group == "feasible" and r.spec.plan == plan and r.spec.duration_s == 60.0
-        ]  # fmt: skip
+        ]
         if not rs:
             continue
         mse = [r.mse_m2 for r in rs]
@@ -516,9 +536,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="local Dask workers, one flight each at a time (default: one per core)",
     )
     parser.add_argument(
-        "--scheduler", default=None, metavar="tcp://HOST:PORT",
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
         help="fly on this Dask cluster instead (docs/sweep.md)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--groups",
         default=",".join(GROUPS),
@@ -570,8 +592,15 @@ def run(args: argparse.Namespace) -> int:
     stop = Stop()
     previous = signal.signal(signal.SIGINT, stop.request)
     try:
-        results = fly_all(specs, mission=args.mission, runs_dir=runs_dir, jobs=args.jobs,
-                          scheduler=args.scheduler, say=say, stop=stop)  # fmt: skip
+        results = fly_all(
+            specs,
+            mission=args.mission,
+            runs_dir=runs_dir,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            say=say,
+            stop=stop,
+        )
     except KeyboardInterrupt:
         say("stopped: run again with the same --runs-dir to continue")
         return 130

@@ -78,8 +78,11 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 @contextlib.contextmanager
-def client_for(workers: int | None = None, scheduler: str | None = None,
-               say: Callable[[str], None] = lambda _m: None) -> Iterator:  # fmt: skip
+def client_for(
+    workers: int | None = None,
+    scheduler: str | None = None,
+    say: Callable[[str], None] = lambda _m: None,
+) -> Iterator:
     """A Dask client: a LocalCluster of ``workers`` processes (default: one per core), one
     thread each, or the cluster at ``scheduler`` (tcp://HOST:PORT; waits for ``workers``).
 
@@ -170,8 +173,9 @@ class SweepResult:
         return len(self.rows) == self.total
 
 
-def pending_and_done(runs: Sequence[RunSpec], out_dir: Path, plan_mode: str,
-                     retry_failed: bool = False) -> tuple[list[RunSpec], dict[str, dict], dict]:  # fmt: skip
+def pending_and_done(
+    runs: Sequence[RunSpec], out_dir: Path, plan_mode: str, retry_failed: bool = False
+) -> tuple[list[RunSpec], dict[str, dict], dict]:
     """(runs still to fly, {run_id: stored row}, {run_id: identity}) for a sweep in out_dir."""
     shas: dict[Path, str] = {}
     todo, done, ids = [], {}, {}
@@ -210,9 +214,12 @@ def run_sweep(
     plans_dir = out_dir / "plans" if plans_dir is None else Path(plans_dir)
     todo, stored, ids = pending_and_done(runs, out_dir, plan_mode, retry_failed)
     quiet = progress_stream is None
-    progress = Progress(len(runs), skipped=len(stored),
-                        stream=open(os.devnull, "w") if quiet else progress_stream,  # noqa: SIM115
-                        bar=False if quiet else None)  # fmt: skip
+    progress = Progress(
+        len(runs),
+        skipped=len(stored),
+        stream=open(os.devnull, "w") if quiet else progress_stream,  # noqa: SIM115
+        bar=False if quiet else None,
+    )
     say = say or progress.say
     if stored:
         say(f"sweep: {len(stored)} of {len(runs)} runs already done in {out_dir}, skipped")
@@ -227,23 +234,42 @@ def run_sweep(
             key, sets = keys[r.run_id]
             if key not in plans:
                 plans[key] = client.submit(
-                    runner.make_plan, sweep_id, str(plans_dir / f"plan-{key}.json"),
+                    runner.make_plan,
+                    sweep_id,
+                    str(plans_dir / f"plan-{key}.json"),
                     plan_argv(r.mission, sets),
                     identity=plan_identity(r.mission, ids[r.run_id]["mission_sha256"], sets),
-                    timeout_s=max(timeout_s, PLAN_TIMEOUT_S), isolation=isolation,
-                    key=f"plan-{key}-{sweep_id}", priority=len(todo) + 1, pure=False,
-                )  # fmt: skip
+                    timeout_s=max(timeout_s, PLAN_TIMEOUT_S),
+                    isolation=isolation,
+                    key=f"plan-{key}-{sweep_id}",
+                    priority=len(todo) + 1,
+                    pure=False,
+                )
         for i, r in enumerate(todo):
-            argv = ["fly", str(r.mission), *(a for s in r.fly_sets() for a in ("--set", s)),
-                    "--log-dir", str(out_dir / "runs" / r.run_id), "--quiet",
-                    *fly_args]  # fmt: skip
+            argv = [
+                "fly",
+                str(r.mission),
+                *(a for s in r.fly_sets() for a in ("--set", s)),
+                "--log-dir",
+                str(out_dir / "runs" / r.run_id),
+                "--quiet",
+                *fly_args,
+            ]
             plan = plans[keys[r.run_id][0]] if keys else None
             futures[r.run_id] = client.submit(
-                runner.execute, sweep_id, str(out_dir / "runs" / r.run_id), argv,
-                identity=ids[r.run_id], columns=_columns(r), timeout_s=timeout_s,
-                isolation=isolation, plan=plan, key=f"fly-{r.run_id}-{sweep_id}",
-                priority=len(todo) - i, pure=False,
-            )  # fmt: skip
+                runner.execute,
+                sweep_id,
+                str(out_dir / "runs" / r.run_id),
+                argv,
+                identity=ids[r.run_id],
+                columns=_columns(r),
+                timeout_s=timeout_s,
+                isolation=isolation,
+                plan=plan,
+                key=f"fly-{r.run_id}-{sweep_id}",
+                priority=len(todo) - i,
+                pure=False,
+            )
         new = _collect(client, futures, progress, stop, sweep_id, say)
     finally:
         progress.close()
@@ -274,8 +300,9 @@ def _columns(r: RunSpec) -> dict:
 STOP_WAIT_S = runner.STOP_GRACE_S + 15.0
 
 
-def _collect(client, futures: dict, progress: Progress, stop: Stop, sweep_id: str,
-             say) -> dict[str, dict]:  # fmt: skip
+def _collect(
+    client, futures: dict, progress: Progress, stop: Stop, sweep_id: str, say
+) -> dict[str, dict]:
     """Wait for every run; on ``stop`` tell the workers to stop the sweep (flights land, queued
     runs return at once) and wait for what is running, at most STOP_WAIT_S."""
     rows: dict[str, dict] = {}
@@ -284,12 +311,13 @@ def _collect(client, futures: dict, progress: Progress, stop: Stop, sweep_id: st
     while pending:
         if stop.is_set() and stop_at is None:
             stop_at = time.monotonic()
-            say("sweep: stopping: the running flights land, no new run starts (Ctrl-C again to "
-                "stop waiting)")  # fmt: skip
+            say(
+                "sweep: stopping: the running flights land, no new run starts (Ctrl-C again to "
+                "stop waiting)"
+            )
             with contextlib.suppress(Exception):
                 client.run(runner.stop, sweep_id)
-        if stop_at is not None and (stop.hard
-                                    or time.monotonic() - stop_at > STOP_WAIT_S):  # fmt: skip
+        if stop_at is not None and (stop.hard or time.monotonic() - stop_at > STOP_WAIT_S):
             with contextlib.suppress(Exception):
                 client.run(runner.kill, sweep_id)
             with contextlib.suppress(Exception):

@@ -18,8 +18,16 @@ def _eta(seconds: float | None) -> str:
 
 
 class Progress:
-    def __init__(self, total: int, skipped: int = 0, *, stream=None, every_s: float = 5.0,
-                 bar: bool | None = None, clock=time.monotonic):  # fmt: skip
+    def __init__(
+        self,
+        total: int,
+        skipped: int = 0,
+        *,
+        stream=None,
+        every_s: float = 5.0,
+        bar: bool | None = None,
+        clock=time.monotonic,
+    ):
         self.total, self.skipped = total, skipped
         self.done = skipped  # finished runs (skipped ones included)
         self.failed = 0
@@ -35,8 +43,15 @@ class Progress:
 
             # a terminal that reports 0 x 0 (a pty without a size) hides tqdm's bar: fall back
             size = shutil.get_terminal_size((100, 20))
-            self._bar = tqdm(total=total, initial=skipped, file=self.stream, unit="run",
-                             ncols=min(size.columns, 120), nrows=size.lines, smoothing=0.1)  # fmt: skip
+            self._bar = tqdm(
+                total=total,
+                initial=skipped,
+                file=self.stream,
+                unit="run",
+                ncols=min(size.columns, 120),
+                nrows=size.lines,
+                smoothing=0.1,
+            )
             self._bar.set_postfix_str(self._postfix())
 
     def eta_s(self) -> float | None:
@@ -49,9 +64,11 @@ class Progress:
         return f"failed {self.failed}" + (f", skipped {self.skipped}" if self.skipped else "")
 
     def line(self) -> str:
-        return (f"sweep: {self.done}/{self.total} runs done, {self.failed} failed"
-                + (f", {self.skipped} skipped (already done)" if self.skipped else "")
-                + f", ETA {_eta(self.eta_s())}")  # fmt: skip
+        return (
+            f"sweep: {self.done}/{self.total} runs done, {self.failed} failed"
+            + (f", {self.skipped} skipped (already done)" if self.skipped else "")
+            + f", ETA {_eta(self.eta_s())}"
+        )
 
     def update(self, failed: bool) -> None:
         self.done += 1

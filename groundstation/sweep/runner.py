@@ -264,8 +264,9 @@ def execute(
         argv = [*argv, "--vehicle-start", "fork"]
     log = rd / "fly.log"
     wall0 = time.time()
-    rc, wall, timed_out = _run_command(sweep_id, f"{sweep_id}/{rd.name}", argv, log, timeout_s,
-                                       isolation)  # fmt: skip
+    rc, wall, timed_out = _run_command(
+        sweep_id, f"{sweep_id}/{rd.name}", argv, log, timeout_s, isolation
+    )
     summary = _summary_path(log, rd, wall0)
     row = {**base, "exit_code": rc, "run_wall_s": round(wall, 3), "worker_pid": os.getpid()}
     if summary is not None:
@@ -313,9 +314,14 @@ def make_plan(
         return {"error": "the sweep was stopped"}
     out.parent.mkdir(parents=True, exist_ok=True)
     log = out.with_suffix(".log")
-    rc, _, timed_out = _run_command(sweep_id, f"{sweep_id}/{out.name}",
-                                    [*argv, "--out", str(out), "--quiet"], log, timeout_s,
-                                    isolation)  # fmt: skip
+    rc, _, timed_out = _run_command(
+        sweep_id,
+        f"{sweep_id}/{out.name}",
+        [*argv, "--out", str(out), "--quiet"],
+        log,
+        timeout_s,
+        isolation,
+    )
     if rc == 0 and out.is_file():
         ident.write_text(json.dumps(identity, indent=2) + "\n")
         return {"plan": str(out)}

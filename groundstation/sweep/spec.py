@@ -253,8 +253,10 @@ def spec_from_dict(
         ]:
             for s in sets:
                 if parse_override(s)[:2] == tuple(SEED_KEY.split(".")):
-                    raise SpecError(f"{where}: {s!r}: the wind seed is set by `seeds`; expected "
-                                    "no wind.seed override with seeds")  # fmt: skip
+                    raise SpecError(
+                        f"{where}: {s!r}: the wind seed is set by `seeds`; expected "
+                        "no wind.seed override with seeds"
+                    )
 
     runs = []
     keys = list(grid)

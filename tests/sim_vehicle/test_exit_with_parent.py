@@ -43,8 +43,13 @@ FORKING_STARTER = textwrap.dedent(
 
 
 def _start_orphan(*flags: str, starter: str = STARTER) -> int:
-    r = subprocess.run([sys.executable, "-c", starter, *flags], capture_output=True, text=True,
-                       timeout=30, check=True)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-c", starter, *flags],
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=True,
+    )
     return int(r.stdout)
 
 
@@ -69,8 +74,18 @@ def test_a_vehicle_whose_starter_lives_keeps_running():
     """The check's other side: the starter named and alive (this test process), so it runs."""
     import os
 
-    cmd = [sys.executable, "-m", "sim_vehicle", "--out", "127.0.0.1:9", "--clock", "lockstep",
-           "--exit-with-parent", "--parent-pid", str(os.getpid())]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "sim_vehicle",
+        "--out",
+        "127.0.0.1:9",
+        "--clock",
+        "lockstep",
+        "--exit-with-parent",
+        "--parent-pid",
+        str(os.getpid()),
+    ]
     v = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         assert "sim-vehicle: sysid" in v.stdout.readline()  # it has started
@@ -83,7 +98,11 @@ def test_a_vehicle_whose_starter_lives_keeps_running():
 
 @pytest.mark.parametrize("bad", ["0", "-3"])
 def test_a_parent_pid_that_cannot_be_one_is_refused_in_one_line(bad):
-    r = subprocess.run([sys.executable, "-m", "sim_vehicle", "--exit-with-parent",
-                        f"--parent-pid={bad}"], capture_output=True, text=True, timeout=30)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "sim_vehicle", "--exit-with-parent", f"--parent-pid={bad}"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
     assert r.returncode == 2
     assert r.stderr.strip() == f"sim-vehicle: error: --parent-pid {bad}: expected a process id > 0"

@@ -15,8 +15,11 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_bench_sweep_prints_a_row_per_worker_count():
     r = subprocess.run(
         [sys.executable, "-m", "groundstation", "bench", "sweep", "--seeds", "2", "--json"],
-        capture_output=True, text=True, timeout=600, cwd=ROOT,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)
     assert [row["workers"] for row in rows] == [1, 2]

@@ -28,8 +28,10 @@ def test_grid_runs_and_seeds_are_the_cartesian_product():
     )
     assert len(spec.runs) == 2 * 2 * 2 * 3
     assert len({r.run_id for r in spec.runs}) == len(spec.runs)
-    combos = {(r.name, r.columns["control.horizon"], r.columns["wind.speed_mps"], r.seed)
-              for r in spec.runs}  # fmt: skip
+    combos = {
+        (r.name, r.columns["control.horizon"], r.columns["wind.speed_mps"], r.seed)
+        for r in spec.runs
+    }
     assert len(combos) == 24 and {c[3] for c in combos} == {0, 1, 2}
     for r in spec.runs:
         sets = r.fly_sets()
@@ -47,8 +49,9 @@ def test_seeds_as_a_list_and_no_seeds_keep_the_missions_own():
     assert only.seed is None and only.fly_sets() == ()
 
 
-@pytest.mark.parametrize("value", [5, -2, 1.5, math.inf, -math.inf, True, "paper", "a \"b\"",
-                                   [1.0, 2.0], [400.0, -100.5]])  # fmt: skip
+@pytest.mark.parametrize(
+    "value", [5, -2, 1.5, math.inf, -math.inf, True, "paper", 'a "b"', [1.0, 2.0], [400.0, -100.5]]
+)
 def test_toml_values_read_back_as_the_same_value(value):
     _, _, back = parse_override(f"x.y={toml_value(value)}")
     assert back == (list(value) if isinstance(value, list) else value)
@@ -66,20 +69,35 @@ BAD = [
     ({"mission": "/nope/x.toml"}, "mission = '/nope/x.toml': not found"),
     ({"mission": PAPER, "seeds": 0}, "seeds = 0: expected a count"),
     ({"mission": PAPER, "seeds": [1, -1]}, "seeds = [1, -1]: expected a count"),
-    ({"mission": PAPER, "grid": {"control.horizon": 5}}, "grid.control.horizon = 5: expected a non-empty list"),
-    ({"mission": PAPER, "grid": {"control.horizon": [10, "x"]}},
-     "grid.control.horizon = [10, 'x']: control.horizon = 'x': expected"),
-    ({"mission": PAPER, "grid": {"control.horizonx": [1]}},
-     "grid.control.horizonx = [1]: control.horizonx: unknown key; expected one of"),
-    ({"mission": PAPER, "set": ["wind.speed_mps"]}, "set: --set 'wind.speed_mps': expected KEY=VALUE"),
-    ({"mission": PAPER, "set": ["wind.speed_mps=99"]}, "wind.speed_mps = 99: expected a steady wind"),
+    (
+        {"mission": PAPER, "grid": {"control.horizon": 5}},
+        "grid.control.horizon = 5: expected a non-empty list",
+    ),
+    (
+        {"mission": PAPER, "grid": {"control.horizon": [10, "x"]}},
+        "grid.control.horizon = [10, 'x']: control.horizon = 'x': expected",
+    ),
+    (
+        {"mission": PAPER, "grid": {"control.horizonx": [1]}},
+        "grid.control.horizonx = [1]: control.horizonx: unknown key; expected one of",
+    ),
+    (
+        {"mission": PAPER, "set": ["wind.speed_mps"]},
+        "set: --set 'wind.speed_mps': expected KEY=VALUE",
+    ),
+    (
+        {"mission": PAPER, "set": ["wind.speed_mps=99"]},
+        "wind.speed_mps = 99: expected a steady wind",
+    ),
     ({"mission": PAPER, "seeds": 2, "set": ["wind.seed=4"]}, "the wind seed is set by `seeds`"),
     ({"mission": PAPER, "runs": [{"name": "a", "sets": []}]}, "runs[0].sets: unknown key"),
-    ({"mission": PAPER, "runs": [{"name": "a", "set": ["control.horizon=0"]}]},
-     "runs 'a': control.horizon = 0: expected"),
+    (
+        {"mission": PAPER, "runs": [{"name": "a", "set": ["control.horizon=0"]}]},
+        "runs 'a': control.horizon = 0: expected",
+    ),
     ({"mission": PAPER, "timeout_s": -1}, "timeout_s = -1: expected a wall-time limit"),
     ({"mission": PAPER, "plan": "once"}, "plan = 'once': expected one of 'shared', 'per_run'"),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize(("data", "message"), BAD)
@@ -92,14 +110,24 @@ def test_a_bad_spec_is_one_line_naming_the_field_the_value_and_what_was_expected
 def test_the_command_says_it_in_one_line_with_exit_2(tmp_path):
     spec = tmp_path / "bad.toml"
     spec.write_text(f'mission = "{PAPER}"\n[grid]\n"control.horizon" = [10, "x"]\n')
-    r = subprocess.run([sys.executable, "-m", "groundstation", "sweep", str(spec)],
-                       capture_output=True, text=True, timeout=120, cwd=tmp_path)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "sweep", str(spec)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     assert lines[0].startswith(f"error: {spec}: grid.control.horizon = [10, 'x']: ")
     assert not (tmp_path / "logs").exists()  # nothing flown, nothing created
     spec.write_text("mission = [\n")
-    r = subprocess.run([sys.executable, "-m", "groundstation", "sweep", str(spec)],
-                       capture_output=True, text=True, timeout=120, cwd=tmp_path)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", "sweep", str(spec)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert r.returncode == 2 and "not valid TOML" in r.stderr and len(r.stderr.splitlines()) == 1

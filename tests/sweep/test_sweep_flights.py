@@ -23,10 +23,19 @@ PAPER = ROOT / "missions" / "paper.toml"
 SHORT = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20"]
 # Figures of a flight that depend only on the mission and the seed (tests/test_fly_loopback.py)
 DETERMINISTIC = (
-    "status", "tracking_rmse_m", "ekf_rmse_m", "ekf_nees_mean", "avg_secrecy_planned_bps_hz",
-    "avg_secrecy_flown_bps_hz", "mission_start_sim_s", "mission_ticks", "setpoints_sent",
-    "sim_s", "landed", "disarmed",
-)  # fmt: skip
+    "status",
+    "tracking_rmse_m",
+    "ekf_rmse_m",
+    "ekf_nees_mean",
+    "avg_secrecy_planned_bps_hz",
+    "avg_secrecy_flown_bps_hz",
+    "mission_start_sim_s",
+    "mission_ticks",
+    "setpoints_sent",
+    "sim_s",
+    "landed",
+    "disarmed",
+)
 
 
 def _spec(tmp_path: Path, name: str, body: str) -> Path:
@@ -38,8 +47,12 @@ def _spec(tmp_path: Path, name: str, body: str) -> Path:
 def _sweep(spec: Path, out: Path, *extra: str, env=None, timeout=600):
     return subprocess.run(
         [sys.executable, "-m", "groundstation", "sweep", str(spec), "--out", str(out), *extra],
-        capture_output=True, text=True, timeout=timeout, cwd=ROOT, env=env,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env=env,
+    )
 
 
 def test_a_sweep_flies_what_fly_flies_and_records_a_failed_run_with_its_reason(tmp_path):
@@ -61,10 +74,22 @@ def test_a_sweep_flies_what_fly_flies_and_records_a_failed_run_with_its_reason(t
     # the same flight by `groundstation fly MISSION --set ...` (which plans itself)
     sets = [*SHORT, "planner.accel_max_mps2=9.0", "wind.seed=1"]
     f = subprocess.run(
-        [sys.executable, "-m", "groundstation", "fly", str(PAPER),
-         *(a for s in sets for a in ("--set", s)), "--log-dir", str(tmp_path / "fly"), "--quiet"],
-        capture_output=True, text=True, timeout=300, cwd=ROOT,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "fly",
+            str(PAPER),
+            *(a for s in sets for a in ("--set", s)),
+            "--log-dir",
+            str(tmp_path / "fly"),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert f.returncode == 0, f.stderr
     direct = json.loads(Path(f.stdout.strip().splitlines()[-1]).read_text())
     swept = json.loads(Path(ok["summary"]).read_text())
@@ -76,8 +101,15 @@ def test_a_sweep_flies_what_fly_flies_and_records_a_failed_run_with_its_reason(t
 
     # a new interpreter per flight (--isolation subprocess) flies the same flight
     # ... and so does one without the CPU wake-up latency request (fly --no-cpu-latency-hold)
-    r2 = _sweep(_spec(tmp_path, "one", "seeds = [1]\n"), tmp_path / "sub", "--workers", "1",
-                "--isolation", "subprocess", "--no-cpu-latency-hold")  # fmt: skip
+    r2 = _sweep(
+        _spec(tmp_path, "one", "seeds = [1]\n"),
+        tmp_path / "sub",
+        "--workers",
+        "1",
+        "--isolation",
+        "subprocess",
+        "--no-cpu-latency-hold",
+    )
     assert r2.returncode == 0, r2.stderr
     (row,) = pd.read_parquet(tmp_path / "sub" / "results.parquet").to_dict("records")
     for k in DETERMINISTIC:
@@ -129,10 +161,20 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
     out = tmp_path / "out"
     marker = uuid.uuid4().hex
     env = {**os.environ, "SWEEP_TEST_MARK": marker}
-    cmd = [sys.executable, "-m", "groundstation", "sweep", str(spec), "--out", str(out),
-           "--workers", "2"]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=ROOT, env=env)  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "groundstation",
+        "sweep",
+        str(spec),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=env
+    )
     t0 = time.monotonic()
 
     def flying() -> bool:  # a sim-vehicle of ours is up: the stop must land a running flight
@@ -173,9 +215,23 @@ def test_a_sweep_runs_on_an_existing_dask_cluster(tmp_path):
     """`--scheduler tcp://HOST:PORT`: a `dask scheduler` and a `dask worker` of their own."""
     dask = str(Path(sys.executable).with_name("dask"))
     sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", str(sched_file)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]  # fmt: skip
+    procs = [
+        subprocess.Popen(
+            [
+                dask,
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(sched_file),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
         t0 = time.monotonic()
         while not sched_file.is_file() or not sched_file.read_text().strip():
@@ -192,8 +248,9 @@ def test_a_sweep_runs_on_an_existing_dask_cluster(tmp_path):
         daemonic.terminate()
         daemonic.wait(timeout=30)
         env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
-        procs.append(subprocess.Popen(worker, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                      env=env))  # fmt: skip
+        procs.append(
+            subprocess.Popen(worker, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        )
         r = _sweep(spec, tmp_path / "out", "--scheduler", address, "--workers", "1")
         assert r.returncode == 0, r.stderr
         assert f"scheduler {address}, 1 workers" in r.stderr

@@ -58,12 +58,36 @@ def test_a_flight_from_the_warm_forkserver_imports_nothing_more(tmp_path):
     args = [a for s in sets for a in ("--set", s)]
     mission = str(ROOT / "missions" / "paper.toml")
     plan = tmp_path / "plan.json"
-    r = subprocess.run([sys.executable, "-m", "groundstation", "plan", mission, *args, "--out",
-                        str(plan), "--quiet"], capture_output=True, text=True, timeout=300,
-                       cwd=ROOT)  # fmt: skip
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "plan",
+            mission,
+            *args,
+            "--out",
+            str(plan),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
-    argv = ["fly", mission, *args, "--log-dir", str(tmp_path / "logs"), "--quiet", "--plan",
-            str(plan), "--vehicle-start", "fork"]  # fmt: skip
+    argv = [
+        "fly",
+        mission,
+        *args,
+        "--log-dir",
+        str(tmp_path / "logs"),
+        "--quiet",
+        "--plan",
+        str(plan),
+        "--vehicle-start",
+        "fork",
+    ]
     out, log = tmp_path / "imports.json", tmp_path / "fly.log"
     probe = runner._context("fork").Process(
         target=_modules_a_command_imports, args=(argv, str(log), str(out))

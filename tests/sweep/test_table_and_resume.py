@@ -19,12 +19,25 @@ PAPER = ROOT / "missions" / "paper.toml"
 
 
 def test_the_table_keeps_scalars_orders_columns_and_reads_back_the_same(tmp_path):
-    summary = {"status": "completed", "reason": "", "tracking_rmse_m": 0.5, "setpoints_sent": 120,
-               "landed": True, "speedup": None, "events": ["a"], "config": {"x": 1}}  # fmt: skip
+    summary = {
+        "status": "completed",
+        "reason": "",
+        "tracking_rmse_m": 0.5,
+        "setpoints_sent": 120,
+        "landed": True,
+        "speedup": None,
+        "events": ["a"],
+        "config": {"x": 1},
+    }
     row = {"run_id": "r1", "seed": 3, "control.horizon": 10, **table.row_from_summary(summary)}
     assert "events" not in row and "config" not in row  # lists and tables stay in summary.json
-    failed = {"run_id": "r2", "seed": 4, "control.horizon": "x", "status": "error",
-              "reason": "exit code 2: error: ..."}  # fmt: skip
+    failed = {
+        "run_id": "r2",
+        "seed": 4,
+        "control.horizon": "x",
+        "status": "error",
+        "reason": "exit code 2: error: ...",
+    }
     pq, csv = table.write([row, failed], tmp_path, ["control.horizon"])
     df, back = pd.read_parquet(pq), pd.read_csv(csv, keep_default_na=False)
     assert list(df.columns[:5]) == ["run_id", "seed", "status", "reason", "control.horizon"]
@@ -51,16 +64,17 @@ def test_a_run_is_skipped_only_when_it_finished_with_the_same_identity(tmp_path)
     _finish(tmp_path / "runs" / spec.runs[0].run_id, ids[0], "completed")
     _finish(tmp_path / "runs" / spec.runs[1].run_id, ids[1], "timeout")  # failed, but finished
     _finish(tmp_path / "runs" / spec.runs[2].run_id, ids[2], "interrupted")  # stopped: fly again
-    _finish(tmp_path / "runs" / spec.runs[3].run_id, {**ids[3], "mission_sha256": "other"},
-            "completed")  # fmt: skip # the mission file changed since
+    changed = {**ids[3], "mission_sha256": "other"}  # the mission file changed since
+    _finish(tmp_path / "runs" / spec.runs[3].run_id, changed, "completed")
     todo, done, _ = pending_and_done(spec.runs, tmp_path, "shared")
     assert sorted(done) == sorted(r.run_id for r in spec.runs[:2])
     assert [r.run_id for r in todo] == [r.run_id for r in spec.runs[2:]]
     todo, done, _ = pending_and_done(spec.runs, tmp_path, "shared", retry_failed=True)
     assert list(done) == [spec.runs[0].run_id]
     # a stored summary that has gone: fly again
-    Path(json.loads((tmp_path / "runs" / spec.runs[0].run_id / "result.json").read_text())
-         ["summary"]).unlink()  # fmt: skip
+    Path(
+        json.loads((tmp_path / "runs" / spec.runs[0].run_id / "result.json").read_text())["summary"]
+    ).unlink()
     assert runner.stored_result(tmp_path / "runs" / spec.runs[0].run_id, ids[0]) is None
 
 

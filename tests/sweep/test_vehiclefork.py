@@ -20,13 +20,24 @@ from groundstation.vehicle_child import VEHICLE_PROGRAM, ForkedVehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "paper.toml"
-SETS = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20",
-        "wind.seed=1"]  # fmt: skip
+SETS = [
+    "mission.duration_s=10",
+    "scene.end_m=[400.0, 100.0]",
+    "mission.altitude_m=20",
+    "wind.seed=1",
+]
 # what depends on the wall clock: the loop's timing, TIMESYNC (sent in wall time), and the
 # HEARTBEATs the vehicle adds once per wall second while no SIM_STEP comes (sim_vehicle/clock.py
 # idle: during its boot, before the ground station's first step, on a loaded machine also later)
-WALL_KEYS = ("wall_s", "speedup", "telemetry_received", "loop_", "recording_", "TIMESYNC",
-             "HEARTBEAT")  # fmt: skip
+WALL_KEYS = (
+    "wall_s",
+    "speedup",
+    "telemetry_received",
+    "loop_",
+    "recording_",
+    "TIMESYNC",
+    "HEARTBEAT",
+)
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -108,14 +119,32 @@ def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
     clock."""
     args = [a for s in SETS for a in ("--set", s)]
     plan = tmp_path / "plan.json"
-    r = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(MISSION), *args,
-                        "--out", str(plan), "--quiet"], capture_output=True, text=True,
-                       timeout=300, cwd=ROOT)  # fmt: skip
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "plan",
+            str(MISSION),
+            *args,
+            "--out",
+            str(plan),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     fly = ["fly", str(MISSION), *args, "--quiet", "--plan", str(plan)]
-    r = subprocess.run([sys.executable, "-m", "groundstation", *fly, "--log-dir",
-                        str(tmp_path / "fly")], capture_output=True, text=True, timeout=300,
-                       cwd=ROOT)  # fmt: skip
+    r = subprocess.run(
+        [sys.executable, "-m", "groundstation", *fly, "--log-dir", str(tmp_path / "fly")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     log = tmp_path / "sweep.log"
     flight = runner._Command(
