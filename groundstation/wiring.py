@@ -35,12 +35,7 @@ from .flight import (
 from .flight.records import FlightRecords, RecordingPair
 from .frames import LocalFrame
 from .mission import Mission
-from .vehicle_child import (  # noqa: F401 - where they were
-    LOCKSTEP_TIMEOUT_LONG_S,
-    VehicleProcess,
-    link_params,
-    vehicle_params,
-)
+from .vehicle_child import VEHICLE_STARTERS, VehicleProcess
 
 Say = Callable[[str], None]
 
@@ -290,11 +285,13 @@ def start_child(
     pacing: str,
     speedup: float,
     key_file: tuple[Path | None, Callable[[], None]],
+    vehicle_start: str = "subprocess",
 ) -> Child:
     """The child vehicle, started before the plan is computed (it boots meanwhile and waits at
     t = 0 for its first SIM_STEP; in real time it idles on the ground). ``boot`` undoes all of
     it, the run directory included, unless the flight starts; ``key_file``: the signing key
-    file the child reads and what removes it once the child has exited."""
+    file the child reads and what removes it once the child has exited; ``vehicle_start``: a
+    key of ``vehicle_child.VEHICLE_STARTERS`` (a new interpreter, or a fork of this process)."""
     from .link.udp import reserve_udp_port
 
     child = Child(new_run_dir(log_dir, m.name))
@@ -312,6 +309,7 @@ def start_child(
         speedup=speedup,
         log_path=run_dir / "vehicle.log",
         signing_key_file=path,
+        starter=VEHICLE_STARTERS[vehicle_start],
     )
     boot.push(child.vehicle)  # reaped on exit: registered before it starts, never unreaped
     child.vehicle.start()

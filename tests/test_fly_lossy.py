@@ -47,7 +47,7 @@ def test_the_link_section_maps_to_the_vehicle_and_bad_values_get_one_line():
     import pytest
 
     from groundstation.mission import MissionError, load_mission
-    from groundstation.wiring import vehicle_params
+    from groundstation.vehicle_child import vehicle_params
 
     clean = load_mission(ROOT / "missions" / "paper.toml")
     assert not [p for p in vehicle_params(clean) if p.startswith(("SIM_LINK", "SIM_GPS1_OUT"))]

@@ -11,7 +11,7 @@ from groundstation.adapters import ekf_config_for
 from groundstation.flight import Pacing
 from groundstation.frames import LocalFrame
 from groundstation.mission import MissionError, load_mission
-from groundstation.wiring import VehicleProcess, vehicle_params
+from groundstation.vehicle_child import VehicleProcess, vehicle_params
 
 ROOT = Path(__file__).resolve().parents[1]
 ARDUCOPTER = load_mission(ROOT / "missions" / "arducopter.toml")

@@ -26,7 +26,7 @@ import numpy as np
 from groundstation.flight import Pacing
 from groundstation.frames import LocalFrame
 from groundstation.mission import load_mission
-from groundstation.wiring import VehicleProcess
+from groundstation.vehicle_child import VehicleProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 GUSTS = ("SIM_GUST_RATE=0.1", "SIM_GUST_AMP=6", "SIM_GUST_DUR=3")

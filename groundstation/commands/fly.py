@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from ..wiring import Flight
 
 PACING_NAMES = ("lockstep", "realtime", "speedup")  # flight.Pacing's values (tests/test_cli.py)
+VEHICLE_STARTS = ("subprocess", "fork")  # vehicle_child.VEHICLE_STARTERS' keys (tests/test_cli.py)
 
 NAME = "fly"
 HELP = "fly a mission end to end over MAVLink (starts sim-vehicle unless --connect is given)"
@@ -81,6 +82,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "what happened)",
     )
     p.add_argument("--quiet", action="store_true", help="print only the summary path and errors")
+    p.add_argument(
+        "--vehicle-start",
+        choices=VEHICLE_STARTS,
+        default="subprocess",
+        help="how the child sim-vehicle starts: subprocess (default: a new interpreter) or fork "
+        "(forked from this process, for one that has imported the vehicle program: a sweep's)",
+    )
     add_signing_arguments(p)
 
 
@@ -246,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
                 pacing=pacing,
                 speedup=speedup,
                 key_file=child_key_file(args, key),
+                vehicle_start=args.vehicle_start,
             )
         try:
             plan = _plan(mission, args.plan, say)

@@ -29,12 +29,12 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+from . import pyplot
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+if TYPE_CHECKING:
+    import numpy as np
 
 HELP = (
     "fly the paper's Fig. 4 / Fig. 5 MPC runs (and the beyond-the-paper variants) in lockstep, "
@@ -171,23 +171,42 @@ def sweep_runs(specs, mission: Path):
     runs = []
     for spec in specs:
         dist = () if spec.disturbance is None else (f"control.disturbance={spec.disturbance}",)
-        plan_sets = (f"mission.duration_s={spec.duration_s:g}",
-                     *(PAPER_PLAN if spec.plan == "paper" else ()))  # fmt: skip
-        runs.append(SweepRun(run_id=spec.key, mission=mission, overrides=(*spec.sets, *dist),
-                             plan_sets=plan_sets))  # fmt: skip
+        plan_sets = (
+            f"mission.duration_s={spec.duration_s:g}",
+            *(PAPER_PLAN if spec.plan == "paper" else ()),
+        )
+        runs.append(
+            SweepRun(
+                run_id=spec.key, mission=mission, overrides=(*spec.sets, *dist), plan_sets=plan_sets
+            )
+        )
     return runs
 
 
-def fly_all(specs, *, mission: Path, runs_dir: Path, jobs: int | None = None, scheduler=None,
-            say=print, stop=None) -> list[RunResult]:  # fmt: skip
+def fly_all(
+    specs,
+    *,
+    mission: Path,
+    runs_dir: Path,
+    jobs: int | None = None,
+    scheduler=None,
+    say=print,
+    stop=None,
+) -> list[RunResult]:
     """Fly every run on the sweep engine (Dask: ``jobs`` local workers, or the cluster at
     ``scheduler``; runs already flown in ``runs_dir`` are skipped) and read each run's
     recording; runs without a summary are reported and left out."""
     from groundstation.sweep.engine import client_for, run_sweep
 
     with client_for(jobs, scheduler, say=say) as client:
-        res = run_sweep(sweep_runs(specs, mission), runs_dir, client, plan_mode="shared",
-                        stop=stop, progress_stream=sys.stderr)  # fmt: skip
+        res = run_sweep(
+            sweep_runs(specs, mission),
+            runs_dir,
+            client,
+            plan_mode="shared",
+            stop=stop,
+            progress_stream=sys.stderr,
+        )
     by_id = {r["run_id"]: r for r in res.rows}
     results: list[RunResult] = []
     for spec in specs:
@@ -216,6 +235,8 @@ class RunResult:
 
 def read_run(spec: RunSpec, recording: Path) -> RunResult:
     """Every number of a run from its recording (``replay.load`` + ``replay.flight_metrics``)."""
+    import numpy as np
+
     from groundstation.telemetry.replay import flight_metrics, load
 
     rec = load(recording)
@@ -239,12 +260,16 @@ def read_run(spec: RunSpec, recording: Path) -> RunResult:
 
 # ------------------------------------------------------------------------------------ tables
 def _pct(x, q):
+    import numpy as np
+
     return float(np.percentile(x, q)) if len(x) else math.nan
 
 
 def summary_rows(results, select, key) -> list[dict]:
     """Rows per ``key(run)`` over the runs where ``select(run)``: MSE percentiles (m^2) and the
     flown secrecy (bps/Hz)."""
+    import numpy as np
+
     sel: dict[str, list[RunResult]] = {}
     for r in results:
         if select(r):
@@ -333,6 +358,8 @@ def _draw_paths(ax, r: RunResult, m, title: str) -> None:
 
 
 def _fig4(results, out: Path, mission_path: Path) -> None:
+    plt = pyplot()
+
     from groundstation.mission import load_mission
 
     m = load_mission(mission_path)
@@ -357,6 +384,8 @@ def _fig4(results, out: Path, mission_path: Path) -> None:
 def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
     """Fig. 4 with the mission's own controller: the paper's plan (top) against the feasible
     plan (bottom), T = 60 and 100 s."""
+    plt = pyplot()
+
     from groundstation.mission import load_mission
 
     m = load_mission(mission_path)
@@ -388,12 +417,17 @@ def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
 
 def _fig5_feasible(results, out: Path) -> None:
     """The per-run tracking MSE and flown secrecy over wind seeds, both plans, T = 60 s."""
+    import numpy as np
+
+    plt = pyplot()
+
     fig, (ax_mse, ax_sec) = plt.subplots(1, 2, figsize=(13, 5))
     for plan in PLANS:
         rs = [
-            r for r in results
+            r
+            for r in results
             if r.spec.group == "feasible" and r.spec.plan == plan and r.spec.duration_s == 60.0
-        ]  # fmt: skip
+        ]
         if not rs:
             continue
         mse = [r.mse_m2 for r in rs]
@@ -419,11 +453,17 @@ def _fig5_feasible(results, out: Path) -> None:
 
 
 def _cdf(ax, values, label, **kw):
+    import numpy as np
+
     x = np.sort(np.asarray(values, float))
     ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=label, **kw)
 
 
 def _fig5(results, out: Path) -> None:
+    import numpy as np
+
+    plt = pyplot()
+
     fig, ax = plt.subplots(figsize=(7, 5))
     for n in HORIZONS:
         mse = [r.mse_m2 for r in results if _is_fig5(r) and r.spec.horizon == n]
@@ -445,6 +485,10 @@ def _lag_baseline(r: RunResult, seeds) -> bool:
 
 
 def _fig5_beyond(results, out: Path, seeds) -> None:
+    import numpy as np
+
+    plt = pyplot()
+
     groups = [
         (g, t)
         for g, t in (
@@ -492,9 +536,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="local Dask workers, one flight each at a time (default: one per core)",
     )
     parser.add_argument(
-        "--scheduler", default=None, metavar="tcp://HOST:PORT",
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
         help="fly on this Dask cluster instead (docs/sweep.md)",
-    )  # fmt: skip
+    )
     parser.add_argument(
         "--groups",
         default=",".join(GROUPS),
@@ -546,8 +592,15 @@ def run(args: argparse.Namespace) -> int:
     stop = Stop()
     previous = signal.signal(signal.SIGINT, stop.request)
     try:
-        results = fly_all(specs, mission=args.mission, runs_dir=runs_dir, jobs=args.jobs,
-                          scheduler=args.scheduler, say=say, stop=stop)  # fmt: skip
+        results = fly_all(
+            specs,
+            mission=args.mission,
+            runs_dir=runs_dir,
+            jobs=args.jobs,
+            scheduler=args.scheduler,
+            say=say,
+            stop=stop,
+        )
     except KeyboardInterrupt:
         say("stopped: run again with the same --runs-dir to continue")
         return 130

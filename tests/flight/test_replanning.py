@@ -19,7 +19,7 @@ from groundstation.mission import load_mission
 from groundstation.planning import problem_from_mission
 from groundstation.planning.evaluate import violations
 from groundstation.planning.replan import remainder_problem
-from groundstation.wiring import VehicleProcess
+from groundstation.vehicle_child import VehicleProcess
 from tests.flying import PAPER, ROOT, only_run
 from tools.replan_sweep import free_udp_port
 

@@ -2,7 +2,7 @@
 rule cannot drop it and the parser, the sanity checks and the verifier must.
 
 A UDP relay on loopback stands between a lockstep sim-vehicle (started with the command
-`fly` gives its child, `wiring.VehicleProcess`) and `groundstation fly --connect`; a thread
+`fly` gives its child, `vehicle_child.VehicleProcess`) and `groundstation fly --connect`; a thread
 sends junk to the ground station from the relay's socket while the mission flies.
 
 - unsigned: 20,000 frames of the telemetry the ground station reads, each with at least one
@@ -35,7 +35,7 @@ from groundstation.flight import Pacing
 from groundstation.frames import LocalFrame
 from groundstation.link import sanity
 from groundstation.mission import load_mission
-from groundstation.wiring import VehicleProcess
+from groundstation.vehicle_child import VehicleProcess
 
 from .test_fuzz_mission import N_DATAGRAMS, SEED, datagrams
 
