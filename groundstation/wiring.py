@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import contextlib
 import math
-import shutil
 import signal
 import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from pathlib import Path
 
 from .flight import (
@@ -35,7 +33,7 @@ from .flight import (
 from .flight.records import FlightRecords, RecordingPair
 from .frames import LocalFrame
 from .mission import Mission
-from .vehicle_child import VEHICLE_STARTERS, VehicleProcess
+from .vehicle_child import ChildVehicle, VehicleProcess, mission_frame, new_run_dir
 
 Say = Callable[[str], None]
 
@@ -247,75 +245,6 @@ def fly_session(
     return Outcome(status, reason, clock() - wall0)
 
 
-def new_run_dir(log_dir: Path, name: str) -> Path:
-    """``log_dir/<name>-<UTC timestamp>``, created exclusively: an existing run is never touched."""
-    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
-    log_dir.mkdir(parents=True, exist_ok=True)
-    for i in range(1000):
-        d = log_dir / (f"{name}-{stamp}" if i == 0 else f"{name}-{stamp}-{i}")
-        try:
-            d.mkdir()
-            return d
-        except FileExistsError:
-            continue
-    raise FileExistsError(f"{log_dir}: cannot create a fresh run directory for {name}")
-
-
-def mission_frame(m: Mission) -> LocalFrame:
-    o = m.origin
-    return LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-
-
-@dataclass
-class Child:
-    """The child vehicle and what it was started with: the run directory (removed unless the
-    flight starts: ``flying``), the UDP socket the link adopts (so none of its messages is lost)."""
-
-    run_dir: Path
-    sock: object = None  # socket.socket
-    vehicle: VehicleProcess | None = None
-    flying: bool = False
-
-
-def start_child(
-    boot: contextlib.ExitStack,
-    m: Mission,
-    *,
-    log_dir: Path,
-    pacing: str,
-    speedup: float,
-    key_file: tuple[Path | None, Callable[[], None]],
-    vehicle_start: str = "subprocess",
-) -> Child:
-    """The child vehicle, started before the plan is computed (it boots meanwhile and waits at
-    t = 0 for its first SIM_STEP; in real time it idles on the ground). ``boot`` undoes all of
-    it, the run directory included, unless the flight starts; ``key_file``: the signing key
-    file the child reads and what removes it once the child has exited; ``vehicle_start``: a
-    key of ``vehicle_child.VEHICLE_STARTERS`` (a new interpreter, or a fork of this process)."""
-    from .link.udp import reserve_udp_port
-
-    child = Child(new_run_dir(log_dir, m.name))
-    boot.callback(lambda: child.flying or shutil.rmtree(child.run_dir, ignore_errors=True))
-    child.sock = reserve_udp_port()
-    boot.callback(child.sock.close)
-    path, remove_key_file = key_file
-    boot.callback(remove_key_file)  # once the child has exited (unwound after it)
-    run_dir = child.run_dir
-    child.vehicle = VehicleProcess(
-        m,
-        mission_frame(m),
-        port=child.sock.getsockname()[1],
-        pacing=pacing,
-        speedup=speedup,
-        log_path=run_dir / "vehicle.log",
-        signing_key_file=path,
-        starter=VEHICLE_STARTERS[vehicle_start],
-    )
-    boot.push(child.vehicle)  # reaped on exit: registered before it starts, never unreaped
-    child.vehicle.start()
-    return child
-
-
 @dataclass
 class Flight:
     """One flight's parts (``build_flight``) and, once flown, its outcome."""
@@ -361,7 +290,7 @@ def build_flight(
     pacing: Pacing,
     speedup: float,
     connect: str | None,
-    child: Child | None,
+    child: ChildVehicle | None,
     signing_key: bytes | None,
     timestamp_file: Path | None,
     log_dir: Path,

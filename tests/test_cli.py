@@ -91,15 +91,10 @@ def test_the_full_parser_still_knows_every_flag():
     assert args.clock == "lockstep"
 
 
-# bench targets owned elsewhere that still import numpy & co. at their top
-HEAVY_AT_TOP = {("bench", "ekf"), ("bench", "mpc")}
-
-
 def _help_targets():
     for group, pkg in (("bench", bench), ("figures", figures)):
         for name in cli._names(pkg):
-            mark = pytest.mark.xfail(strict=True, reason="imports its heavy parts at its top")
-            yield pytest.param(group, name, marks=[mark] if (group, name) in HEAVY_AT_TOP else [])
+            yield pytest.param(group, name)
 
 
 @pytest.mark.parametrize(("group", "name"), list(_help_targets()))

@@ -121,7 +121,7 @@ def test_recording_reads_back_and_agrees_with_summary(paper_flight):
 
 
 def test_a_run_never_overwrites_another(tmp_path):
-    from groundstation.wiring import new_run_dir
+    from groundstation.vehicle_child import new_run_dir
 
     a = new_run_dir(tmp_path, "paper")
     b = new_run_dir(tmp_path, "paper")

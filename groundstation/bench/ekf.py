@@ -16,19 +16,14 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from groundstation.estimation import DriftEkf, EkfConfig
-from groundstation.estimation.ekf import DriftFilter, Interval, fix_jacobian, fix_prediction
-from groundstation.estimation.linear import linear_model
-from groundstation.estimation.measurement import R, linearise, measured_z
-from groundstation.frames import LocalFrame
+if TYPE_CHECKING:  # the numerical imports are made by the functions that run (fast --help)
+    import numpy as np
 
 HELP = "drift EKF: median and p99 of one predict + update (GPS fix with velocity)"
 
 _ORIGIN = (-35.363261, 149.165230, 584.0)
-_FRAME = LocalFrame(lat_deg=_ORIGIN[0], lon_deg=_ORIGIN[1], alt_m=_ORIGIN[2])
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,12 +34,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _fixes(n: int, seed: int) -> list[tuple[float, float, float, float, np.ndarray]]:
     """Noisy fixes of a vehicle flying 5 m/s north at 30 m, 5 Hz."""
+    import numpy as np
+
+    from groundstation.frames import LocalFrame
+
+    frame = LocalFrame(lat_deg=_ORIGIN[0], lon_deg=_ORIGIN[1], alt_m=_ORIGIN[2])
     rng = np.random.default_rng(seed)
     out = []
     for k in range(n):
         t = 0.2 * k
         p = np.array([5.0 * t, 0.0, -30.0]) + rng.normal(0.0, [1.0, 1.0, 1.5])
-        lat, lon, alt = _FRAME.to_geodetic(p[0], p[1], p[2])
+        lat, lon, alt = frame.to_geodetic(p[0], p[1], p[2])
         v = np.array([5.0, 0.0]) + rng.normal(0.0, 0.1, 2)
         out.append((t, float(lat), float(lon), float(alt), v))
     return out
@@ -72,6 +72,10 @@ class _Timer:
 
 
 def _time_row(name: str, lag: bool, fixes, warmup: int) -> dict:
+    import numpy as np
+
+    from groundstation.estimation import DriftEkf, EkfConfig
+
     ekf = DriftEkf(EkfConfig(), *_ORIGIN)
     v_cmd = np.array([5.0, 0.0])
     timer = _Timer()
@@ -87,6 +91,13 @@ def _time_row(name: str, lag: bool, fixes, warmup: int) -> dict:
 def _time_filterpy_steps(fixes, warmup: int) -> list[dict]:
     """filterpy's predict and update of one DriftFilter stepped through the fixes in order,
     from the state DriftEkf initialises from the first one."""
+    import numpy as np
+
+    from groundstation.estimation import DriftEkf, EkfConfig
+    from groundstation.estimation.ekf import DriftFilter, Interval, fix_jacobian, fix_prediction
+    from groundstation.estimation.linear import linear_model
+    from groundstation.estimation.measurement import R, linearise, measured_z
+
     cfg = EkfConfig()
     ekf = DriftEkf(cfg, *_ORIGIN)
     v_cmd = np.array([5.0, 0.0])
@@ -114,6 +125,8 @@ def _time_filterpy_steps(fixes, warmup: int) -> list[dict]:
 
 
 def _row(name: str, wall_us: list[float], cpu_us: list[float]) -> dict:
+    import numpy as np
+
     arr = np.array(wall_us)
     cpu = np.array(cpu_us)
     return {

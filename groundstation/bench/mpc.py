@@ -27,19 +27,12 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from typing import TYPE_CHECKING
 
-import numpy as np
-import osqp
+if TYPE_CHECKING:  # the numerical imports are made by the functions that run (fast --help)
+    import numpy as np
 
-from groundstation.control.mpc import (
-    MpcConfig,
-    MpcController,
-    build_problem,
-    osqp_settings,
-)
-from groundstation.control.plant import LagVehicle
-from groundstation.control.reference import resample_plan
-from groundstation.control.scenarios import paper_like_plan
+    from groundstation.control.mpc import MpcConfig
 
 HELP = "tracking MPC: median and p99 per step (warm OSQP) vs naive rebuild, N1 in 5/10/20/30"
 
@@ -75,7 +68,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "baseline, its naive_* fields are NaN; --offset-free feeds the true wind)",
     )
 
-    def _seconds_at_least_zero(text: str) -> float:  # nested: --help builds alone (cli.py)
+    def _seconds_at_least_zero(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
@@ -96,6 +89,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np.ndarray:
     """Steady wind plus first-order Gauss-Markov turbulence (time constant 2 s), (n, 2) m/s."""
+    import numpy as np
+
     rng = np.random.default_rng(seed)
     a = np.exp(-dt_s / 2.0)
     w = np.zeros((n, 2))
@@ -108,6 +103,10 @@ def _wind_series(n: int, dt_s: float, mean_mps, std_mps: float, seed: int) -> np
 
 def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.ndarray:
     """The baseline: the QP built and set up from scratch, solved cold; returns the command."""
+    import osqp
+
+    from groundstation.control.mpc import build_problem, osqp_settings
+
     qp, form, cons, p_upper, a = build_problem(config, r3)
     l, u = cons.bounds(x_hat[2:])
     solver = osqp.OSQP()
@@ -118,6 +117,11 @@ def _naive_step(config: MpcConfig, r3: np.ndarray, x_hat, ref_window, d) -> np.n
 
 
 def _row(horizon: int, args, ref, wind) -> dict:
+    import numpy as np
+
+    from groundstation.control.mpc import MpcConfig, MpcController
+    from groundstation.control.plant import LagVehicle
+
     lag = getattr(args, "model", "paper") == "lag"
     t_lim = getattr(args, "time_limit_s", None)
     limit = {} if t_lim is None else {"time_limit_s": t_lim}
@@ -197,6 +201,12 @@ def _row(horizon: int, args, ref, wind) -> dict:
 
 def run(args: argparse.Namespace) -> list[dict]:
     """One row per horizon (see the module docstring)."""
+    import numpy as np
+
+    from groundstation.control.mpc import MpcConfig
+    from groundstation.control.reference import resample_plan
+    from groundstation.control.scenarios import paper_like_plan
+
     if args.naive_every < 1:
         raise ValueError(f"--naive-every: got {args.naive_every!r}, expected an integer >= 1")
     dt_s = MpcConfig().dt_s

@@ -245,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as recording, contextlib.ExitStack() as stack:
         child = None
         if not args.connect:
-            from ..wiring import start_child
+            from ..vehicle_child import start_child
 
             child = start_child(
                 stack,
