@@ -1,6 +1,6 @@
-"""The ground station's import rules, read from the source with ast (relative imports resolved).
+"""The project's import rules, read from the source with ast (relative imports resolved).
 
-- groundstation never imports sim_vehicle (tests/sim_vehicle checks the other direction);
+- groundstation never imports sim_vehicle but for the forked vehicle, nor sim_vehicle groundstation;
 - only groundstation/link/ imports pymavlink;
 - only groundstation/telemetry/ imports rerun;
 - the numerical cores (planning, control, estimation, secrecy, metrics, frames) import no
@@ -10,12 +10,14 @@
 
 Every import counts, also one inside a function (a lazy import is still a dependency); only
 those under ``if TYPE_CHECKING:`` (annotations, never run) do not.
-sim_vehicle's own rules are tests/sim_vehicle/test_vehicle_imports.py.
+sim_vehicle's rules, the shared packages' and the sweep's libraries are at the end.
 """
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -38,6 +40,7 @@ FORBIDDEN_IN_CORES = {
     "rerun",
     "pymavlink",
     "sim_vehicle",
+    "threading",
 }
 
 
@@ -340,3 +343,74 @@ def test_shared_geodesy_package_is_pure_and_used_by_both_processes():
         imported.split(".")[0] == "wgs84_ned" for _, imported in _direct("groundstation.frames")
     )
     assert "from wgs84_ned import" in (ROOT / "sim_vehicle" / "geo.py").read_text()
+
+
+# ------------------------------------------------------------------------ the sweep's libraries
+
+SWEEP_ONLY = ("dask", "distributed", "pandas", "pyarrow", "tqdm", "psutil")
+
+
+def test_only_the_sweep_package_imports_dask_pandas_and_pyarrow():
+    users = {lib: _users_of(lib) for lib in SWEEP_ONLY}
+    assert users["dask"] and users["pandas"], "the rule would check nothing"
+    outside = {u for us in users.values() for u in us if not _in(u.partition(":")[0], ["sweep"])}
+    # bench/sweep.py measures the sweep's processes with psutil
+    assert outside <= {u for u in users["psutil"] if u.startswith("groundstation.bench.sweep:")}, (
+        outside
+    )
+
+
+def test_the_help_loads_no_dask():
+    probe = (
+        "import sys\nfrom groundstation import cli\n"
+        "cli.build_parser(['--help']).format_help()\n"
+        "cli.build_parser(['sweep', '--help']).format_help()\n"
+        f"print(sorted(m for m in {SWEEP_ONLY!r} if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------------------ sim_vehicle's
+
+VEHICLE_PKG = ROOT / "sim_vehicle"
+VEHICLE_CORES = (
+    "dynamics",
+    "wind",
+    "sensors",
+    "autopilot",
+    "setpoint",
+    "modes",
+    "simulation",
+    "params",
+    "streams",
+    "clock",
+    "geo",
+    "codec",
+)
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    """The top-level package of every absolute import in ``path`` (TYPE_CHECKING ones aside)."""
+    return {
+        name.split(".")[0]
+        for _, name in imports_of(path.read_text(), "sim_vehicle.x")
+        if not name.startswith("sim_vehicle")
+    }
+
+
+def test_vehicle_cores_import_no_sockets_clocks_rerun_or_pymavlink():
+    for name in VEHICLE_CORES:
+        bad = _top_level_imports(VEHICLE_PKG / f"{name}.py") & FORBIDDEN_IN_CORES
+        assert not bad, f"sim_vehicle/{name}.py imports {bad}"
+
+
+def test_sim_vehicle_never_imports_groundstation():
+    for path in VEHICLE_PKG.glob("*.py"):
+        assert "groundstation" not in _top_level_imports(path), path
+
+
+def test_only_the_vehicles_mavlink_server_and_bench_import_pymavlink():
+    users = {p.stem for p in VEHICLE_PKG.glob("*.py") if "pymavlink" in _top_level_imports(p)}
+    assert "mavlink_server" in users and users <= {"mavlink_server", "bench"}, users

@@ -13,7 +13,7 @@ from groundstation.frames import LocalFrame
 from groundstation.mission import MissionError, load_mission
 from groundstation.vehicle_child import VehicleProcess, vehicle_params
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ARDUCOPTER = load_mission(ROOT / "missions" / "arducopter.toml")
 PAPER = load_mission(ROOT / "missions" / "paper.toml")
 

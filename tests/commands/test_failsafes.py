@@ -23,7 +23,7 @@ from pathlib import Path
 
 from flying import ROOT, fly, fly_command, only_run, summary
 
-sys.path.insert(0, str(Path(__file__).resolve().parent / "sim_vehicle"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sim_vehicle"))
 from sim_vehicle_harness import free_udp_port  # noqa: E402
 
 STAMP = re.compile(r"^\[\s*([0-9.]+) s\] (.*)$")

@@ -165,3 +165,62 @@ def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
     assert {k: fb[k] for k in same} == {k: fa[k] for k in same}
     # the sweep's vehicle was forked: never a `python -m sim_vehicle` command line
     assert vehicle_cmdlines and not any(b"-m\x00sim_vehicle" in c for c in vehicle_cmdlines)
+
+
+def _modules_a_command_imports(argv: list[str], log: str, out: str) -> None:
+    """In a process of the sweep's forkserver: run the command as a sweep does, then write its
+    exit code and the modules it imported beyond what the forkserver had preloaded."""
+    before = set(sys.modules)
+    try:
+        runner.run_command(argv, log)
+    except SystemExit as e:
+        rc = e.code
+    Path(out).write_text(json.dumps({"rc": rc, "new": sorted(set(sys.modules) - before)}))
+
+
+def test_a_flight_from_the_warm_forkserver_imports_nothing_more(tmp_path):
+    """Every module a sweep's flight imports is preloaded by the worker's forkserver before it
+    forks (each import left to the flight is paid again by every flight: pandas alone was 0.26 s
+    of CPU)."""
+    sets = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20"]
+    args = [a for s in sets for a in ("--set", s)]
+    mission = str(ROOT / "missions" / "paper.toml")
+    plan = tmp_path / "plan.json"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "plan",
+            mission,
+            *args,
+            "--out",
+            str(plan),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+    assert r.returncode == 0, r.stderr
+    argv = [
+        "fly",
+        mission,
+        *args,
+        "--log-dir",
+        str(tmp_path / "logs"),
+        "--quiet",
+        "--plan",
+        str(plan),
+        "--vehicle-start",
+        "fork",
+    ]
+    out, log = tmp_path / "imports.json", tmp_path / "fly.log"
+    probe = runner._context("fork").Process(
+        target=_modules_a_command_imports, args=(argv, str(log), str(out))
+    )
+    probe.start()
+    probe.join(300)
+    assert probe.exitcode == 0, log.read_text()
+    assert json.loads(out.read_text()) == {"rc": 0, "new": []}, log.read_text()[-2000:]
