@@ -81,13 +81,21 @@ class Cdp:
         to_browser_r, from_browser_w = ends
         # Chromium reads commands on fd 3 and writes answers on fd 4: a shell puts the pipe
         # ends there (bash: dash takes no fd above 9; exec: the shell is replaced by chromium, the pid stays ours).
-        cmd = [exe, *CHROMIUM_FLAGS, f"--window-size={size[0]},{size[1]}",
-               f"--user-data-dir={user_dir}", "about:blank"]  # fmt: skip
+        cmd = [
+            exe,
+            *CHROMIUM_FLAGS,
+            f"--window-size={size[0]},{size[1]}",
+            f"--user-data-dir={user_dir}",
+            "about:blank",
+        ]
         self.proc = subprocess.Popen(
             ["/bin/bash", "-c", f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w}', "bash", *cmd],
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            pass_fds=(to_browser_r, from_browser_w), start_new_session=True,
-        )  # fmt: skip
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            pass_fds=(to_browser_r, from_browser_w),
+            start_new_session=True,
+        )
         os.close(to_browser_r)
         os.close(from_browser_w)
         self._buf = b""
@@ -105,8 +113,14 @@ class Cdp:
         msg, self._buf = self._buf.split(b"\0", 1)
         return json.loads(msg)
 
-    def call(self, method: str, params: dict | None = None, *, timeout_s: float = 60.0,
-             browser: bool = False) -> dict:  # fmt: skip
+    def call(
+        self,
+        method: str,
+        params: dict | None = None,
+        *,
+        timeout_s: float = 60.0,
+        browser: bool = False,
+    ) -> dict:
         self._id += 1
         msg = {"id": self._id, "method": method, "params": params or {}}
         if self.session and not browser:
@@ -153,10 +167,17 @@ class Cdp:
 TIME_BAR_1600 = (294.0, 1392.0, 986.0)
 
 
-def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), zoom: int = 0,
-               zoom_at: tuple[float, float] | None = None,
-               when_fraction: float | None = None,
-               clicks: list[tuple[float, float]] = ()) -> Path:  # fmt: skip
+def screenshot(
+    url: str,
+    out: Path,
+    *,
+    wait_s: float = 30.0,
+    size=(1600, 1000),
+    zoom: int = 0,
+    zoom_at: tuple[float, float] | None = None,
+    when_fraction: float | None = None,
+    clicks: list[tuple[float, float]] = (),
+) -> Path:
     """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, save a PNG to ``out``.
 
     ``clicks``: page pixels to click first (a view's tab: the 3D view's is at 423,50);
@@ -173,14 +194,18 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
         try:
             cdp.attach_page()
             cdp.call("Page.enable")
-            cdp.call("Emulation.setDeviceMetricsOverride",
-                     {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False})  # fmt: skip
+            cdp.call(
+                "Emulation.setDeviceMetricsOverride",
+                {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False},
+            )
             cdp.call("Page.navigate", {"url": url})
             time.sleep(wait_s)
             for cx, cy in clicks:  # e.g. a view's tab
                 for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
-                    cdp.call("Input.dispatchMouseEvent",
-                             {"type": kind, "x": cx, "y": cy, "button": "left", "clickCount": 1})  # fmt: skip
+                    cdp.call(
+                        "Input.dispatchMouseEvent",
+                        {"type": kind, "x": cx, "y": cy, "button": "left", "clickCount": 1},
+                    )
                 time.sleep(4.0)
             if when_fraction is not None:
                 x0, x1, y = (v * size[0] / 1600 for v in TIME_BAR_1600)
@@ -188,8 +213,10 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                 x = x0 + min(max(when_fraction, 0.0), 1.0) * (x1 - x0)
                 for _ in range(2):  # twice: a page still busy loading may miss the first click
                     for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
-                        cdp.call("Input.dispatchMouseEvent",
-                                 {"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1})  # fmt: skip
+                        cdp.call(
+                            "Input.dispatchMouseEvent",
+                            {"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1},
+                        )
                     time.sleep(4.0)
             if zoom:
                 x, y = zoom_at or (size[0] * 0.3, size[1] * 0.4)
@@ -205,7 +232,7 @@ def screenshot(url: str, out: Path, *, wait_s: float = 30.0, size=(1600, 1000), 
                             "modifiers": 2,
                             "deltaY": -50 if zoom > 0 else 50,
                         },
-                    )  # fmt: skip (Ctrl: zoom, not pan)
+                    )  # Ctrl: zoom, not pan
                     time.sleep(0.3)
                 # the pointer off the map: no hover tooltip in the picture
                 cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": 5, "y": 5})
@@ -327,8 +354,16 @@ def main(argv: list[str] | None = None) -> int:
     server = serve(args.recording)
     url = server.url
     try:
-        screenshot(url, args.out, wait_s=args.wait_s, size=size, zoom=args.zoom, zoom_at=zoom_at,
-                   when_fraction=fraction, clicks=clicks)  # fmt: skip
+        screenshot(
+            url,
+            args.out,
+            wait_s=args.wait_s,
+            size=size,
+            zoom=args.zoom,
+            zoom_at=zoom_at,
+            when_fraction=fraction,
+            clicks=clicks,
+        )
     finally:
         server.stop()
     stats = pixel_stats(args.out)

@@ -231,8 +231,10 @@ def main(argv: list[str] | None = None) -> int:
         _glue_values(list(sys.argv[1:] if argv is None else argv), value_flags)
     )
     if args.parent_pid is not None and args.parent_pid <= 0:
-        print(f"sim-vehicle: error: --parent-pid {args.parent_pid}: expected a process id > 0",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"sim-vehicle: error: --parent-pid {args.parent_pid}: expected a process id > 0",
+            file=sys.stderr,
+        )
         return 2
     try:
         cfg = config_from_args(args)

@@ -12,8 +12,12 @@ from groundstation.frames import LocalFrame
 def test_one_point_to_ned_is_pymap3d():
     rng = np.random.default_rng(2)
     worst = 0.0
-    for lat0, lon0, h0 in [(-35.363261, 149.16523, 584.0), (51.5, -0.1, 10.0), (0.0, 179.9, 0.0),
-                           (-88.5, 10.0, 3000.0)]:  # fmt: skip
+    for lat0, lon0, h0 in [
+        (-35.363261, 149.16523, 584.0),
+        (51.5, -0.1, 10.0),
+        (0.0, 179.9, 0.0),
+        (-88.5, 10.0, 3000.0),
+    ]:
         f = LocalFrame(lat_deg=lat0, lon_deg=lon0, alt_m=h0)
         for sc in (1e-6, 1e-3, 1e-1):
             lats = np.clip(lat0 + rng.normal(size=300) * sc, -90, 90).tolist()

@@ -33,15 +33,32 @@ def fly(clock: str, loss: float, latency: float, log_dir: Path, extra: list[str]
     run_root = log_dir / f"{clock}-loss{loss:g}-lat{latency:g}"
     run_root.mkdir(parents=True, exist_ok=True)
     cmd = [
-        sys.executable, "-m", "groundstation", "fly", str(ROOT / "missions" / "paper.toml"),
-        "--log-dir", str(run_root), "--clock", clock, "--quiet",
-        "--set", f"link.loss_pct={loss:g}", "--set", f"link.latency_ms={latency:g}", *extra,
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "groundstation",
+        "fly",
+        str(ROOT / "missions" / "paper.toml"),
+        "--log-dir",
+        str(run_root),
+        "--clock",
+        clock,
+        "--quiet",
+        "--set",
+        f"link.loss_pct={loss:g}",
+        "--set",
+        f"link.latency_ms={latency:g}",
+        *extra,
+    ]
     t0 = time.monotonic()
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     runs = sorted(p for p in run_root.iterdir() if p.is_dir())
-    row = {"clock": clock, "loss_pct": loss, "latency_ms": latency, "exit": r.returncode,
-           "command_wall_s": round(time.monotonic() - t0, 1)}  # fmt: skip
+    row = {
+        "clock": clock,
+        "loss_pct": loss,
+        "latency_ms": latency,
+        "exit": r.returncode,
+        "command_wall_s": round(time.monotonic() - t0, 1),
+    }
     if not runs or not (runs[-1] / "summary.json").exists():
         row["error"] = (r.stdout + r.stderr)[-500:]
         return row
@@ -85,8 +102,10 @@ def table(rows: list[dict]) -> str:
     ]
     for r in rows:
         if "status" not in r:
-            out.append(f"| {r['clock']} | {r['loss_pct']:g} | {r['latency_ms']:g} | no summary "
-                       "| - | - | - | - | - | - | - |")  # fmt: skip
+            out.append(
+                f"| {r['clock']} | {r['loss_pct']:g} | {r['latency_ms']:g} | no summary "
+                "| - | - | - | - | - | - | - |"
+            )
             continue
         done = r["status"] == "completed" and r["landed"] and r["disarmed"]
         ok = "yes" if done else f"no ({r['status']})"
@@ -98,9 +117,10 @@ def table(rows: list[dict]) -> str:
         )
         sent, got = r["setpoints_sent"], r["setpoints_received"]
         lost = (
-            "-" if got is None or not sent
+            "-"
+            if got is None or not sent
             else f"{sent - got} of {sent} ({100 * (sent - got) / sent:.1f} %)"
-        )  # fmt: skip
+        )
         out.append(
             f"| {r['clock']} | {r['loss_pct']:g} | {r['latency_ms']:g} | {ok} "
             f"| {_f(r['tracking_rmse_m'], '.2f')} | {_f(r['flown_bps_hz'], '.4f')} | {rel} "
@@ -111,8 +131,12 @@ def table(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--clock", nargs="+", default=["lockstep", "realtime"],
-                    choices=["lockstep", "realtime", "speedup"])  # fmt: skip
+    ap.add_argument(
+        "--clock",
+        nargs="+",
+        default=["lockstep", "realtime"],
+        choices=["lockstep", "realtime", "speedup"],
+    )
     ap.add_argument("--loss", nargs="+", type=float, default=[0, 5, 20, 40])
     ap.add_argument("--latency", nargs="+", type=float, default=[0, 100, 300])
     ap.add_argument("--jobs", type=int, default=2, help="flights at once (default 2)")

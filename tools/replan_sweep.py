@@ -41,9 +41,14 @@ def free_udp_port() -> int:
 
 
 def fly_one(
-    mission: Path, plan: Path, seed: int, replan: bool, out: Path, extra: list[str],
+    mission: Path,
+    plan: Path,
+    seed: int,
+    replan: bool,
+    out: Path,
+    extra: list[str],
     outage_range: tuple[float, float] = (3.0, 50.0),
-):  # fmt: skip
+):
     sets = [f"wind.seed={seed}", f"planner.replan={'on' if replan else 'off'}", *extra]
     m = load_mission(mission, sets)
     t_out = float(np.random.default_rng(seed).uniform(*outage_range))  # mission time of the outage
@@ -52,13 +57,27 @@ def fly_one(
     log_dir = out / f"seed{seed}-{'on' if replan else 'off'}"
     log_dir.mkdir(parents=True, exist_ok=True)
     port = free_udp_port()
-    vehicle = VehicleProcess(m, frame, port=port, pacing=Pacing.LOCKSTEP, speedup=1.0,
-                             log_path=log_dir / "vehicle.log")  # fmt: skip
+    vehicle = VehicleProcess(
+        m, frame, port=port, pacing=Pacing.LOCKSTEP, speedup=1.0, log_path=log_dir / "vehicle.log"
+    )
     for p in (*GUSTS, f"SIM_GPS1_OUT_T={TAKEOFF_S + t_out:.3f}", f"SIM_GPS1_OUT_S={OUTAGE_S}"):
         vehicle.cmd += ["--param", p]
-    cmd = [sys.executable, "-m", "groundstation", "fly", str(mission), "--plan", str(plan),
-           "--connect", f"udpin:127.0.0.1:{port}", "--clock", "lockstep", "--log-dir",
-           str(log_dir), "--quiet"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "groundstation",
+        "fly",
+        str(mission),
+        "--plan",
+        str(plan),
+        "--connect",
+        f"udpin:127.0.0.1:{port}",
+        "--clock",
+        "lockstep",
+        "--log-dir",
+        str(log_dir),
+        "--quiet",
+    ]
     for s in sets:
         cmd += ["--set", s]
     with vehicle:
@@ -108,26 +127,37 @@ def main(argv: list[str] | None = None) -> int:
         for s in args.set:
             cmd += ["--set", s]
         subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
-    jobs = [(seed, rp) for seed in range(args.first_seed, args.first_seed + args.seeds)
-            for rp in (False, True)]  # fmt: skip
+    jobs = [
+        (seed, rp)
+        for seed in range(args.first_seed, args.first_seed + args.seeds)
+        for rp in (False, True)
+    ]
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(
-            lambda j: fly_one(args.mission, plan, j[0], j[1], args.out_dir, args.set,
-                              tuple(args.outage_range)), jobs
-        ))  # fmt: skip
+        rows = list(
+            pool.map(
+                lambda j: fly_one(
+                    args.mission, plan, j[0], j[1], args.out_dir, args.set, tuple(args.outage_range)
+                ),
+                jobs,
+            )
+        )
     by = {(r["seed"], r["replan"]): r for r in rows}
-    print("| seed | outage at (s) | flown off | flown on | on - off | RMSE off (m) | RMSE on (m) "
-          "| replans applied/requested |")  # fmt: skip
+    print(
+        "| seed | outage at (s) | flown off | flown on | on - off | RMSE off (m) | RMSE on (m) "
+        "| replans applied/requested |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     diffs = []
     for seed in range(args.first_seed, args.first_seed + args.seeds):
         a, b = by[(seed, False)], by[(seed, True)]
         d = b["flown_bps_hz"] - a["flown_bps_hz"]
         diffs.append(d)
-        print(f"| {seed} | {a['outage_mission_s']:.1f} | {a['flown_bps_hz']:.4f} | "
-              f"{b['flown_bps_hz']:.4f} | {d:+.4f} | {a['tracking_rmse_m']:.2f} | "
-              f"{b['tracking_rmse_m']:.2f} | {b['replans_applied']}/{b['replans_requested']} |"
-              + ("" if a["status"] == b["status"] == "completed" else f" {a['status']}/{b['status']}"))  # fmt: skip
+        print(
+            f"| {seed} | {a['outage_mission_s']:.1f} | {a['flown_bps_hz']:.4f} | "
+            f"{b['flown_bps_hz']:.4f} | {d:+.4f} | {a['tracking_rmse_m']:.2f} | "
+            f"{b['tracking_rmse_m']:.2f} | {b['replans_applied']}/{b['replans_requested']} |"
+            + ("" if a["status"] == b["status"] == "completed" else f" {a['status']}/{b['status']}")
+        )
     off = np.array(
         [
             by[(s, False)]["flown_bps_hz"]

@@ -61,18 +61,32 @@ def run(args: argparse.Namespace) -> list[dict]:
     walls, speedups, cpus, loads, figures, holds = [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as d:
         plan = Path(d) / "plan.json"
-        r = subprocess.run(_gs("plan", str(args.mission), "--out", str(plan), "--quiet"),
-                           cwd=ROOT, capture_output=True, text=True)  # fmt: skip
+        r = subprocess.run(
+            _gs("plan", str(args.mission), "--out", str(plan), "--quiet"),
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
         if r.returncode != 0:
             raise RuntimeError(f"plan: {r.stderr.strip()}")
         for i in range(args.runs):
             log_dir = Path(d) / f"run{i}"
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             r = subprocess.run(
-                _gs("fly", str(args.mission), "--plan", str(plan), "--log-dir", str(log_dir),
-                    "--quiet", *(["--no-cpu-latency-hold"] if args.no_cpu_latency_hold else [])),
-                cwd=ROOT, capture_output=True, text=True,
-            )  # fmt: skip
+                _gs(
+                    "fly",
+                    str(args.mission),
+                    "--plan",
+                    str(plan),
+                    "--log-dir",
+                    str(log_dir),
+                    "--quiet",
+                    *(["--no-cpu-latency-hold"] if args.no_cpu_latency_hold else []),
+                ),
+                cwd=ROOT,
+                capture_output=True,
+                text=True,
+            )
             after = resource.getrusage(resource.RUSAGE_CHILDREN)
             if r.returncode != 0:
                 raise RuntimeError(f"fly: exit {r.returncode}: {r.stderr.strip()[-300:]}")

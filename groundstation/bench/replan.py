@@ -48,8 +48,9 @@ def run(args: argparse.Namespace) -> list[dict]:
         state = (q[j] + np.array([3.0, 0.0]), (q[j] - q[j - 1]) / h)
 
         def once(k=k, state=state):
-            return replan(problem, q, p, k, *state, catch_up_accel_mps2=TILT_MPS2,
-                          clock=time.perf_counter)  # fmt: skip
+            return replan(
+                problem, q, p, k, *state, catch_up_accel_mps2=TILT_MPS2, clock=time.perf_counter
+            )
 
         t0 = time.perf_counter()
         r = once()

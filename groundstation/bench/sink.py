@@ -68,29 +68,47 @@ def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
             sink.on_record(
                 t,
                 codec.GlobalPosition(
-                    t_s=t, lat_deg=0, lon_deg=0, alt_msl_m=0, rel_alt_m=100.0,
-                    v_ned_mps=np.ones(3), heading_deg=0.0,
+                    t_s=t,
+                    lat_deg=0,
+                    lon_deg=0,
+                    alt_msl_m=0,
+                    rel_alt_m=100.0,
+                    v_ned_mps=np.ones(3),
+                    heading_deg=0.0,
                 ),
                 p,
-            )  # fmt: skip
+            )
             if k % 2 == 0:
                 sink.on_record(
                     t,
                     codec.GpsFix(
-                        t_s=t, fix_type=3, lat_deg=0, lon_deg=0, alt_msl_m=0, eph_m=1.0,
-                        epv_m=1.0, ground_speed_mps=1.0, course_deg=0.0, satellites=10,
+                        t_s=t,
+                        fix_type=3,
+                        lat_deg=0,
+                        lon_deg=0,
+                        alt_msl_m=0,
+                        eph_m=1.0,
+                        epv_m=1.0,
+                        ground_speed_mps=1.0,
+                        course_deg=0.0,
+                        satellites=10,
                     ),
                     p,
-                )  # fmt: skip
+                )
             if k % 10 == 0:
                 sink.on_record(
                     t,
                     codec.Heartbeat(
-                        t_s=t, armed=True, custom_mode=4, base_mode=0, system_status=4,
-                        autopilot=3, vehicle_type=2,
+                        t_s=t,
+                        armed=True,
+                        custom_mode=4,
+                        base_mode=0,
+                        system_status=4,
+                        autopilot=3,
+                        vehicle_type=2,
                     ),
                     None,
-                )  # fmt: skip
+                )
                 sink.on_record(t, codec.TrueWind(t_s=t, wind_ned_mps=np.ones(3)), None)
             est = StateEstimate(
                 t_s=t,
@@ -105,12 +123,24 @@ def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
             )
             sink.on_tick(
                 TickRecord(
-                    k=k, t_s=t, t_mission_s=t - t0, in_mission=True, ref=np.r_[p[:2], 1.0, 1.0],
-                    estimate=est, control=out, v_cmd_ned_mps=np.ones(3), altitude_m=100.0,
-                    truth_ned_m=p, truth_v_ned_mps=np.ones(3), wind_ned_mps=np.ones(3),
-                    link_received=k * 10, link_sent=k, link_lost=0, wall_s=time.monotonic(),
+                    k=k,
+                    t_s=t,
+                    t_mission_s=t - t0,
+                    in_mission=True,
+                    ref=np.r_[p[:2], 1.0, 1.0],
+                    estimate=est,
+                    control=out,
+                    v_cmd_ned_mps=np.ones(3),
+                    altitude_m=100.0,
+                    truth_ned_m=p,
+                    truth_v_ned_mps=np.ones(3),
+                    wind_ned_mps=np.ones(3),
+                    link_received=k * 10,
+                    link_sent=k,
+                    link_lost=0,
+                    wall_s=time.monotonic(),
                 )
-            )  # fmt: skip
+            )
             dt = time.perf_counter() - w0
             per_tick.append(dt)
             if sink.flush_count != f0:

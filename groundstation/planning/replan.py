@@ -174,10 +174,18 @@ def replan(
 
     def keep(reason: str, old: float = math.nan, new: float = math.nan, ok: bool = False):
         return ReplanResult(
-            from_slot=k, position_m=q_old, power_w=p_old, accepted=False, reason=reason,
-            old_bps_hz=old, new_bps_hz=new, solve_s=clock() - t0, converged=ok,
-            initial_velocity_ne_mps=v0, accel_max_mps2=accel,
-        )  # fmt: skip
+            from_slot=k,
+            position_m=q_old,
+            power_w=p_old,
+            accepted=False,
+            reason=reason,
+            old_bps_hz=old,
+            new_bps_hz=new,
+            solve_s=clock() - t0,
+            converged=ok,
+            initial_velocity_ne_mps=v0,
+            accel_max_mps2=accel,
+        )
 
     if n - k < MIN_SLOTS:
         return keep(f"only {n - k} slots left (< {MIN_SLOTS})")
@@ -204,8 +212,15 @@ def replan(
     if not new >= old + min_gain_bps_hz:
         return keep(f"no gain ({new - old:+.2e} bps/Hz)", old, new, ok)
     return ReplanResult(
-        from_slot=k, position_m=q, power_w=p, accepted=True,
+        from_slot=k,
+        position_m=q,
+        power_w=p,
+        accepted=True,
         reason=f"{'converged' if ok else 'iteration cap'}, gain {new - old:+.4f} bps/Hz",
-        old_bps_hz=old, new_bps_hz=new, solve_s=clock() - t0, converged=ok,
-        initial_velocity_ne_mps=v0, accel_max_mps2=accel,
-    )  # fmt: skip
+        old_bps_hz=old,
+        new_bps_hz=new,
+        solve_s=clock() - t0,
+        converged=ok,
+        initial_velocity_ne_mps=v0,
+        accel_max_mps2=accel,
+    )

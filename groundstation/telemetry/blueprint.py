@@ -50,7 +50,8 @@ STYLES = {
     "map/truth/path": ("strips2", {"colors": [BLUE + [110]], "radii": 1.0, "draw_order": 12.0}),
     "map/estimate/trail": ("strips2", {"colors": [MAGENTA], "radii": 1.0, "draw_order": 24.0}),
     "map/estimate/covariance_2sigma": (
-        "strips2", {"colors": [MAGENTA + [140]], "radii": 0.8, "draw_order": 25.0},
+        "strips2",
+        {"colors": [MAGENTA + [140]], "radii": 0.8, "draw_order": 25.0},
     ),
     "map/control/predicted_path": ("strips2", {"colors": [CYAN], "radii": 2.5, "draw_order": 26.0}),
     # the remainder of an applied in-flight replan (dashed look: the plan's orange, translucent)
@@ -59,14 +60,22 @@ STYLES = {
     # only the UAV is labelled: the three points coincide when the flight tracks (labels would
     # collide); the legend's colours name the reference (orange) and the estimate (magenta)
     "map/reference/position": (
-        "points2", {"colors": [ORANGE], "radii": 5.0, "draw_order": 40.0},
+        "points2",
+        {"colors": [ORANGE], "radii": 5.0, "draw_order": 40.0},
     ),
     "map/estimate/position": (
-        "points2", {"colors": [MAGENTA], "radii": 4.0, "draw_order": 41.0},
+        "points2",
+        {"colors": [MAGENTA], "radii": 4.0, "draw_order": 41.0},
     ),
     "map/truth/position": (
-        "points2", {"colors": [BLUE], "radii": 5.0, "labels": ["UAV (true)"],
-                    "show_labels": True, "draw_order": 42.0},
+        "points2",
+        {
+            "colors": [BLUE],
+            "radii": 5.0,
+            "labels": ["UAV (true)"],
+            "show_labels": True,
+            "draw_order": 42.0,
+        },
     ),
     "world/truth/position": ("points3", {"colors": [BLUE], "radii": 1.5}),
     "world/estimate/position": ("points3", {"colors": [MAGENTA], "radii": 1.2}),
@@ -76,7 +85,7 @@ STYLES = {
     "world/control/predicted_path": ("strips3", {"colors": [CYAN], "radii": 2.0}),
     "world/plan/replan": ("strips3", {"colors": [ORANGE + [170]], "radii": 2.0}),
     "world/estimate/covariance_2sigma": ("strips3", {"colors": [MAGENTA], "radii": 0.8}),
-}  # fmt: skip
+}
 TRAILS = ("/map/truth/trail", "/map/estimate/trail")
 RECENT = {"/map/gps/fixes": 10.0}  # entity -> seconds of history shown
 
@@ -84,9 +93,11 @@ RECENT = {"/map/gps/fixes": 10.0}  # entity -> seconds of history shown
 def entity_styles():
     """(entity, archetype) of :data:`STYLES`, to log statically once per recording."""
     kinds = {
-        "strips2": rr.LineStrips2D, "points2": rr.Points2D,
-        "strips3": rr.LineStrips3D, "points3": rr.Points3D,
-    }  # fmt: skip
+        "strips2": rr.LineStrips2D,
+        "points2": rr.Points2D,
+        "strips3": rr.LineStrips3D,
+        "points3": rr.Points3D,
+    }
     for entity, (kind, kw) in STYLES.items():
         kw = dict(kw)
         kw["radii"] = ui(kw["radii"])
@@ -111,7 +122,9 @@ SERIES: dict[str, tuple[list[str], list[list[int]], list[bool] | None]] = {
     "secrecy/flown_bps_hz": (["flown (true position)"], [BLUE], None),  # wide: under planned
     "metrics/nees": (["NEES (2-D position; 2 expected)"], [MAGENTA], None),
     "estimate/position_sigma_ne_m": (
-        ["sigma north (EKF)", "sigma east (EKF)"], [MAGENTA, [120, 0, 110]], None,
+        ["sigma north (EKF)", "sigma east (EKF)"],
+        [MAGENTA, [120, 0, 110]],
+        None,
     ),
     "wind/true_ned_mps": (
         ["true wind north", "true wind east", "true wind down"],
@@ -119,7 +132,9 @@ SERIES: dict[str, tuple[list[str], list[list[int]], list[bool] | None]] = {
         [True, True, False],
     ),
     "wind/estimated_ne_mps": (
-        ["estimated drift north", "estimated drift east"], [MAGENTA, [120, 0, 110]], None,
+        ["estimated drift north", "estimated drift east"],
+        [MAGENTA, [120, 0, 110]],
+        None,
     ),
     "truth/velocity_ned_mps": (
         ["true velocity north", "true velocity east", "true velocity down"],
@@ -130,7 +145,9 @@ SERIES: dict[str, tuple[list[str], list[list[int]], list[bool] | None]] = {
     "control/setpoint/v_east_mps": (["setpoint east"], [[170, 90, 0]], None),
     "control/setpoint/v_down_mps": (["setpoint down"], [[240, 200, 120]], None),
     "link/rate_hz": (
-        ["received (msg/s)", "sent (msg/s)", "lost (msg/s)"], [BLUE, ORANGE, RED], None,
+        ["received (msg/s)", "sent (msg/s)", "lost (msg/s)"],
+        [BLUE, ORANGE, RED],
+        None,
     ),
     "link/telemetry_age_s": (["telemetry age"], [BLUE], None),
     "vehicle/armed": (["armed (0/1)"], [RED], None),
@@ -140,15 +157,25 @@ SERIES: dict[str, tuple[list[str], list[list[int]], list[bool] | None]] = {
     "truth/position_ned_m": (["true north", "true east", "true down"], [BLUE, BLUE, BLUE], None),
     "tick/truth_ne_m": (["true north", "true east"], [BLUE, BLUE], None),
     "reference/position_ne_m": (["reference north", "reference east"], [ORANGE, ORANGE], None),
-    "reference/velocity_ne_mps": (["reference v north", "reference v east"], [ORANGE, ORANGE], None),
+    "reference/velocity_ne_mps": (
+        ["reference v north", "reference v east"],
+        [ORANGE, ORANGE],
+        None,
+    ),
     "estimate/position_ned_m": (
-        ["estimated north", "estimated east", "estimated down"], [MAGENTA] * 3, None,
+        ["estimated north", "estimated east", "estimated down"],
+        [MAGENTA] * 3,
+        None,
     ),
     "estimate/velocity_ne_mps": (["estimated v north", "estimated v east"], [MAGENTA] * 2, None),
     "estimate/covariance_ne_m2": (["P_nn", "P_ne", "P_ee"], [MAGENTA] * 3, None),
     "telemetry/gps/fix_type_satellites": (["fix type", "satellites"], [DARK, GREY_BLUE], None),
-    "link/counters": (["received (total)", "sent (total)", "lost (total)"], [BLUE, ORANGE, RED], None),
-}  # fmt: skip
+    "link/counters": (
+        ["received (total)", "sent (total)", "lost (total)"],
+        [BLUE, ORANGE, RED],
+        None,
+    ),
+}
 
 
 WIDTHS = {"secrecy/flown_bps_hz": 4.0, "metrics/tracking_error_m": 2.0}  # px; others 1.5
@@ -201,8 +228,10 @@ def default_blueprint(
         (e0, e1), (n0, n1) = bounds_en_m
         bounds = rrb.VisualBounds2D(x_range=[e0, e1], y_range=[-n1, -n0])
     trail = rrb.VisibleTimeRange(
-        "sim_time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
-    )  # fmt: skip
+        "sim_time",
+        start=rrb.TimeRangeBoundary.infinite(),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
     overrides = {path: trail for path in TRAILS}
     for path, span_s in RECENT.items():
         overrides[path] = rrb.VisibleTimeRange(
@@ -215,7 +244,7 @@ def default_blueprint(
     if eye is not None:
         eye_controls = rrb.EyeControls3D(
             kind=rrb.Eye3DKind.Orbital, position=eye[0], look_target=eye[1], eye_up=[0.0, 0.0, -1.0]
-        )  # fmt: skip
+        )
     map_view = rrb.Spatial2DView(
         name="Map, top-down, north up (x: east m, y: south m)",
         origin="/map",
@@ -258,7 +287,7 @@ def default_blueprint(
                     "/control/setpoint/v_east_mps",
                 ],
                 window=w,
-            ),  # fmt: skip
+            ),
             _plot("Link message rates (Hz)", ["/link/rate_hz"], window=w),
             _plot("Telemetry age (s)", ["/link/telemetry_age_s"], window=w),
             _plot(

@@ -137,9 +137,12 @@ def optimized_copy(path: Path, exe: str) -> Path | None:
     fd, tmp = tempfile.mkstemp(prefix="replay-web-", suffix=".rrd")
     with os.fdopen(fd, "wb") as out:
         r = subprocess.run(
-            [exe, "rrd", "optimize", str(path)], stdout=out, stderr=subprocess.DEVNULL,
-            timeout=120, check=False,
-        )  # fmt: skip
+            [exe, "rrd", "optimize", str(path)],
+            stdout=out,
+            stderr=subprocess.DEVNULL,
+            timeout=120,
+            check=False,
+        )
     if r.returncode != 0 or os.path.getsize(tmp) == 0:
         os.unlink(tmp)
         return None
@@ -191,10 +194,21 @@ def serve_web(
     grpc_port = grpc_port or _free_port()
     err = tempfile.TemporaryFile()
     proc = subprocess.Popen(
-        [exe, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web_port),
-         "--port", str(grpc_port), str(copy or path)],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err,
-    )  # fmt: skip
+        [
+            exe,
+            "--serve-web",
+            "--bind",
+            "127.0.0.1",
+            "--web-viewer-port",
+            str(web_port),
+            "--port",
+            str(grpc_port),
+            str(copy or path),
+        ],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=err,
+    )
     server = WebServer(proc, web_url(web_port, grpc_port), copy)
     deadline = time.monotonic() + timeout_s
     while not (_listening(web_port) and _listening(grpc_port)):

@@ -21,8 +21,9 @@ PAPER = load_mission(ROOT / "missions" / "paper.toml")
 def _cmd(m) -> list[str]:
     o = m.origin
     frame = LocalFrame(lat_deg=o.lat_deg, lon_deg=o.lon_deg, alt_m=o.alt_m)
-    return VehicleProcess(m, frame, port=14650, pacing=Pacing.LOCKSTEP, speedup=1.0,
-                          log_path=Path("/dev/null")).cmd  # fmt: skip
+    return VehicleProcess(
+        m, frame, port=14650, pacing=Pacing.LOCKSTEP, speedup=1.0, log_path=Path("/dev/null")
+    ).cmd
 
 
 def test_arducopter_flavour_starts_the_child_like_arducopter():
@@ -39,7 +40,7 @@ def test_arducopter_flavour_starts_the_child_like_arducopter():
         "SIM_GPS1_STAMP=1",
         "SIM_GPS1_NOISE=0.0",
     ):
-        assert p in params, (p, params)  # fmt: skip
+        assert p in params, (p, params)
 
 
 def test_the_paper_mission_child_and_ekf_are_unchanged():

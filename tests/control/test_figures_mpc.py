@@ -80,9 +80,15 @@ def test_the_papers_groups_fly_the_papers_plan_and_the_feasible_group_both():
         assert paper_plan == (s.plan == "paper"), s.key
     feas = [s for s in specs if s.group == "feasible"]
     assert {(s.plan, s.duration_s) for s in feas} == {
-        ("paper", 60.0), ("paper", 100.0), ("feasible", 60.0), ("feasible", 100.0)
-    }  # fmt: skip
+        ("paper", 60.0),
+        ("paper", 100.0),
+        ("feasible", 60.0),
+        ("feasible", 100.0),
+    }
     assert len([s for s in feas if s.duration_s == 60.0]) == 4  # 2 seeds x 2 plans
-    assert all(s.variant == "default" and not any(x.startswith("control.") for x in s.sets
-               if not x.startswith("control.horizon")) for s in feas)  # fmt: skip
+    assert all(
+        s.variant == "default"
+        and not any(x.startswith("control.") for x in s.sets if not x.startswith("control.horizon"))
+        for s in feas
+    )
     assert len({s.key for s in specs}) == len(specs)

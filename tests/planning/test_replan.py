@@ -81,8 +81,14 @@ def test_initial_velocity_enters_the_first_force_row(paper):
     f1 = np.linalg.norm(a1 + k * (0.5 * ((q[1] - q[0]) / h + np.asarray(v0)) - w))
     from groundstation.planning.dynamics import specific_force_mps2
 
-    f = specific_force_mps2(q, h, end_at_rest=dyn.end_at_rest, drag_per_s=k, wind_ne_mps=tuple(w),
-                            initial_velocity_ne_mps=v0)  # fmt: skip
+    f = specific_force_mps2(
+        q,
+        h,
+        end_at_rest=dyn.end_at_rest,
+        drag_per_s=k,
+        wind_ne_mps=tuple(w),
+        initial_velocity_ne_mps=v0,
+    )
     assert np.linalg.norm(f[0]) == pytest.approx(f1, rel=1e-12)
     assert violations(dyn, q, p)["force_mps2"] == 0.0
 

@@ -36,10 +36,19 @@ def test_the_flight_is_rendered(flight, tmp_path):
 
     out = tmp_path / "flight.png"
     r = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "viewer_screenshot.py"),
-         str(flight[0] / "recording.rrd"), str(out), "--wait-s", str(WAIT_S), "--json"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+        [
+            sys.executable,
+            str(ROOT / "scripts" / "viewer_screenshot.py"),
+            str(flight[0] / "recording.rrd"),
+            str(out),
+            "--wait-s",
+            str(WAIT_S),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     stats = json.loads(r.stdout)
     assert stats["rendered"] is True, stats

@@ -60,8 +60,22 @@ def _children(pid: int) -> list[int]:
 
 
 def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
-    cmd = [sys.executable, "-m", "groundstation", "fly", str(PAPER), "--log-dir", str(tmp_path),
-           "--clock", "speedup", "--speedup", str(SPEEDUP), "--set", "mission.altitude_m=20", "--quiet"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "groundstation",
+        "fly",
+        str(PAPER),
+        "--log-dir",
+        str(tmp_path),
+        "--clock",
+        "speedup",
+        "--speedup",
+        str(SPEEDUP),
+        "--set",
+        "mission.altitude_m=20",
+        "--quiet",
+    ]
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
     )

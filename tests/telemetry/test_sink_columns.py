@@ -20,8 +20,11 @@ def test_equal_shaped_strips_give_the_same_columns_as_a_list():
     ]
     paths = [rng.normal(size=(21, 2)) for _ in range(7)]
     paths3 = [rng.normal(size=(33, 3)) for _ in range(5)]
-    for kind, rows, arch in (("strips2", trail, rr.LineStrips2D), ("strips2", paths, rr.LineStrips2D),
-                             ("strips3", paths3, rr.LineStrips3D)):  # fmt: skip
+    for kind, rows, arch in (
+        ("strips2", trail, rr.LineStrips2D),
+        ("strips2", paths, rr.LineStrips2D),
+        ("strips3", paths3, rr.LineStrips3D),
+    ):
         fast = RerunSink._COLUMNS[kind](list(rows))
         slow = arch.columns(strips=list(rows))
         assert _arrow(fast) == _arrow(slow)

@@ -34,11 +34,15 @@ def test_per_slot_secrecy_averages_to_the_planned_metric():
     total = 0.0
     for qi, pi in zip(q, p, strict=True):
         r = secrecy.rates_bps_hz(
-            qi[None], power_w=pi, bs_power_w=MISSION.radio.bs_power_w,
+            qi[None],
+            power_w=pi,
+            bs_power_w=MISSION.radio.bs_power_w,
             gamma0_per_w=secrecy.gamma0_per_w(MISSION.radio.ref_gain_db, MISSION.radio.noise_dbm),
-            altitude_m=100.0, bs_m=MISSION.scene.bs_m, bob_m=MISSION.scene.bob_m,
+            altitude_m=100.0,
+            bs_m=MISSION.scene.bs_m,
+            bob_m=MISSION.scene.bob_m,
             eve_m=MISSION.scene.eve_m,
-        )  # fmt: skip
+        )
         total += max(min(float(r.r_ub[0]), float(r.r_au[0])) - float(r.r_ue[0]), 0.0)
     assert avg == pytest.approx(total / len(q), rel=1e-12)
     q[3] = np.nan
@@ -114,8 +118,9 @@ def test_flown_secrecy_counts_unknown_slots_as_zero_and_interpolates():
 
 def test_position_nees_against_a_hand_computed_value():
     # e = (1, 2), P = [[4, 1], [1, 2]]: P^-1 = [[2, -1], [-1, 4]] / 7, e^T P^-1 e = (2 - 4 + 16) / 7
-    out = metrics.position_nees([[1.0, 2.0], [1.0, np.nan], [1.0, 2.0]],
-                                [[4.0, 1.0, 2.0], [4.0, 1.0, 2.0], [1.0, 2.0, 1.0]])  # fmt: skip
+    out = metrics.position_nees(
+        [[1.0, 2.0], [1.0, np.nan], [1.0, 2.0]], [[4.0, 1.0, 2.0], [4.0, 1.0, 2.0], [1.0, 2.0, 1.0]]
+    )
     assert out[0] == pytest.approx(14.0 / 7.0, rel=1e-12)
     assert np.isnan(out[1]) and np.isnan(out[2])  # unknown error; not positive definite
 
@@ -128,9 +133,11 @@ def test_a_file_cut_inside_a_flush_keeps_whole_ticks():
     short = replay.Series(t_s=np.arange(7.0), values=list(range(7)), wall_s=np.arange(7.0))
     other = replay.Series(t_s=np.arange(12.0), values=list(range(12)))  # not a tick entity
     rec = replay.Recording(
-        path=Path("x.rrd"), application_id="a", complete=False,
+        path=Path("x.rrd"),
+        application_id="a",
+        complete=False,
         series={"tick/k": long, "tick/in_mission": short, "truth/position_ned_m": other},
-    )  # fmt: skip
+    )
     replay._trim_ticks(rec)
     assert len(rec["tick/k"].t_s) == 7 and rec["tick/k"].values == list(range(7))
     assert len(rec["tick/k"].wall_s) == 7

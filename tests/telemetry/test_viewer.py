@@ -50,10 +50,14 @@ def test_no_viewer_and_no_display_fails_soft(tmp_path, monkeypatch):
 def test_streams_to_a_listening_viewer(tmp_path, monkeypatch):
     port = _free_port()
     server = subprocess.Popen(
-        [sys.executable, "-c",
-         f"import rerun as rr, time; rr.init('srv'); rr.serve_grpc(grpc_port={port}); time.sleep(60)"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-c",
+            f"import rerun as rr, time; rr.init('srv'); rr.serve_grpc(grpc_port={port}); time.sleep(60)",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 20
         while not rerun_sink._viewer_listening(port):
@@ -77,9 +81,13 @@ GROUNDSTATION = Path(sys.executable).with_name("groundstation")  # the console s
 def _replay(*args, env, timeout=60):
     """``groundstation replay`` run by path, with exactly ``env`` (no venv on PATH)."""
     return subprocess.run(
-        [str(GROUNDSTATION), "replay", *args], capture_output=True, text=True, env=env,
-        timeout=timeout, cwd=ROOT,
-    )  # fmt: skip
+        [str(GROUNDSTATION), "replay", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=timeout,
+        cwd=ROOT,
+    )
 
 
 def _bare_env(**extra) -> dict:
@@ -101,10 +109,15 @@ def small_recording(tmp_path_factory):
     sink = RerunSink(path, recording_name="view test", say=lambda _m: None)
     sink.log_scene(
         nodes_m={"bs": m.scene.bs_m, "bob": m.scene.bob_m, "eve": m.scene.eve_m},
-        altitude_m=100.0, plan_time_s=np.arange(3) * 0.5,
-        plan_position_m=np.array([[200.0, 0.0]] * 3), plan_power_w=np.ones(3),
-        mission_toml="", mission=m, n_ticks=600, dt_s=0.1,
-    )  # fmt: skip
+        altitude_m=100.0,
+        plan_time_s=np.arange(3) * 0.5,
+        plan_position_m=np.array([[200.0, 0.0]] * 3),
+        plan_power_w=np.ones(3),
+        mission_toml="",
+        mission=m,
+        n_ticks=600,
+        dt_s=0.1,
+    )
     sink.close(status="completed", wall_s=1.0, sim_s=0.0)
     return path
 
@@ -140,8 +153,9 @@ def test_view_opens_the_viewer_on_a_display(small_recording, tmp_path):
     n = 150 + os.getpid() % 50
     xvfb = subprocess.Popen(
         ["Xvfb", f":{n}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-    )  # fmt: skip
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     pid = None
     try:
         deadline = time.monotonic() + 10
@@ -166,8 +180,12 @@ def test_view_opens_the_viewer_on_a_display(small_recording, tmp_path):
 def test_web_serves_the_viewer_and_prints_the_url(small_recording):
     proc = subprocess.Popen(
         [str(GROUNDSTATION), "replay", str(small_recording), "--web"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_bare_env(), cwd=ROOT,
-    )  # fmt: skip
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_bare_env(),
+        cwd=ROOT,
+    )
     try:
         url = None
         deadline = time.monotonic() + 60
