@@ -172,12 +172,12 @@ def replan(
     v0 = tuple(float(x) for x in np.asarray(v_ne_mps, dtype=float))
     accel = problem.accel_max_mps2
 
-    def keep(reason: str, old: float = math.nan, new: float = math.nan, ok: bool = False):
+    def result(q_m, p_w, accepted: bool, reason: str, old: float, new: float, ok: bool):
         return ReplanResult(
             from_slot=k,
-            position_m=q_old,
-            power_w=p_old,
-            accepted=False,
+            position_m=q_m,
+            power_w=p_w,
+            accepted=accepted,
             reason=reason,
             old_bps_hz=old,
             new_bps_hz=new,
@@ -186,6 +186,9 @@ def replan(
             initial_velocity_ne_mps=v0,
             accel_max_mps2=accel,
         )
+
+    def keep(reason: str, old: float = math.nan, new: float = math.nan, ok: bool = False):
+        return result(q_old, p_old, False, reason, old, new, ok)
 
     if n - k < MIN_SLOTS:
         return keep(f"only {n - k} slots left (< {MIN_SLOTS})")
@@ -211,16 +214,5 @@ def replan(
     new = _mission_avg(rem, n, q, p)
     if not new >= old + min_gain_bps_hz:
         return keep(f"no gain ({new - old:+.2e} bps/Hz)", old, new, ok)
-    return ReplanResult(
-        from_slot=k,
-        position_m=q,
-        power_w=p,
-        accepted=True,
-        reason=f"{'converged' if ok else 'iteration cap'}, gain {new - old:+.4f} bps/Hz",
-        old_bps_hz=old,
-        new_bps_hz=new,
-        solve_s=clock() - t0,
-        converged=ok,
-        initial_velocity_ne_mps=v0,
-        accel_max_mps2=accel,
-    )
+    reason = f"{'converged' if ok else 'iteration cap'}, gain {new - old:+.4f} bps/Hz"
+    return result(q, p, True, reason, old, new, ok)
