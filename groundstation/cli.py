@@ -149,6 +149,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # commands that fly handle it themselves (they land first)
         print("interrupted", file=sys.stderr)
         return 130
+    except ImportError as e:  # a C extension's initialisation cut short by Ctrl-C
+        if not isinstance(e.__cause__, KeyboardInterrupt):
+            raise
+        print("interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -17,3 +17,58 @@ def paper_flight(tmp_path_factory):
     """(completed process, run_dir, summary) of ONE lockstep flight of missions/paper.toml per
     session: every test that only reads a default flight shares it."""
     return fly(tmp_path_factory.mktemp("paper_flight"))
+
+
+# The modules whose tests fly: they start sim-vehicle, a ground station, ArduPilot SITL or a
+# third-party client as processes and fly (parts of) missions. With every test that reads the
+# session's paper flight they carry the ``flight`` marker: ``pytest -m 'not flight'`` is the
+# edit-test loop (the numerical cores, the protocol units, the import rules, the command line).
+TESTS = Path(__file__).resolve().parent
+FLIGHT_MODULES = frozenset(
+    {
+        "commands/test_failsafes.py",
+        "commands/test_fly_arducopter.py",
+        "commands/test_fly_connect.py",
+        "commands/test_fly_failures.py",
+        "commands/test_fly_loopback.py",
+        "commands/test_fly_lossy.py",
+        "commands/test_fly_plan_file.py",
+        "commands/test_fly_signed.py",
+        "commands/test_vehicle_flavour.py",
+        "control/test_arducopter_sim_vehicle.py",
+        "flight/test_replanning.py",
+        "link/test_fuzz_in_path.py",
+        "link/test_fuzz_mission.py",
+        "link/test_mavlink_link_signing.py",
+        "sim_vehicle/test_exit_with_parent.py",
+        "sim_vehicle/test_gps_stamp.py",
+        "sim_vehicle/test_vehicle_arducopter_like.py",
+        "sim_vehicle/test_vehicle_batching.py",
+        "sim_vehicle/test_vehicle_cli_clock.py",
+        "sim_vehicle/test_vehicle_flight.py",
+        "sim_vehicle/test_vehicle_impairment.py",
+        "sim_vehicle/test_vehicle_interop.py",
+        "sim_vehicle/test_vehicle_protocol.py",
+        "sim_vehicle/test_vehicle_sequence.py",
+        "sim_vehicle/test_vehicle_setup_signing.py",
+        "sim_vehicle/test_vehicle_signing.py",
+        "sim_vehicle/test_vehicle_signing_attacks.py",
+        "sim_vehicle/test_vehicle_spine_flight.py",
+        "sweep/test_bench_sweep.py",
+        "sweep/test_forked_vehicle.py",
+        "sweep/test_sweep_flights.py",
+        "telemetry/test_browser.py",
+        "telemetry/test_robust.py",
+        "telemetry/test_viewer.py",
+    }
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    unknown = {m for m in FLIGHT_MODULES if not (TESTS / m).is_file()}
+    if unknown:
+        raise pytest.UsageError(f"tests/conftest.py FLIGHT_MODULES: no such file {sorted(unknown)}")
+    for item in items:
+        module = Path(str(item.fspath)).relative_to(TESTS).as_posix()
+        if module in FLIGHT_MODULES or "paper_flight" in item.fixturenames:
+            item.add_marker(pytest.mark.flight)

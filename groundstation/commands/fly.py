@@ -143,10 +143,10 @@ def _read_or_compute_plan(mission: Mission, plan_path: Path | None) -> Plan:
         return plan
     import numpy as np
 
-    from ..planning import plan as run_planner
-    from ..planning import problem_from_mission
+    with deferred_interrupt():  # the planner's imports (scipy, casadi) and its solves
+        from ..planning import plan as run_planner
+        from ..planning import problem_from_mission
 
-    with deferred_interrupt():
         res = run_planner(problem_from_mission(mission), clock=time.perf_counter)
     return Plan(
         np.asarray(res.time_s),

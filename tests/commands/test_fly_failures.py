@@ -137,7 +137,11 @@ def test_ctrl_c_at_any_moment_of_start_up_leaves_no_vehicle_behind(tmp_path, del
         time.sleep(delay_s)
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=120)
-    assert proc.returncode in (130, -signal.SIGINT), out  # before Python's handler: killed by it
+    # 130, or killed by SIGINT before Python's handler is in place; or, on a loaded machine, cut
+    # short while Python itself starts (a fatal error of the interpreter's start: no code of ours
+    # has run yet, so there is no vehicle)
+    in_interpreter_start = proc.returncode == 1 and "Fatal Python error: init_" in out
+    assert proc.returncode in (130, -signal.SIGINT) or in_interpreter_start, out
     assert processes_tagged(tag) == [], f"a vehicle outlived fly: {out}"
     for run_dir in tmp_path.iterdir():  # none, or a flight that started: interrupted, landed
         s = summary(run_dir)
