@@ -8,6 +8,8 @@ import pytest
 from groundstation.estimation import rmse
 from tests.estimation.harness import Scenario, config_for, consistency, run_filter, simulate
 
+pytestmark = pytest.mark.slow  # Monte-Carlo runs of the filter
+
 N_RUNS = 50
 SCENARIO = Scenario()
 

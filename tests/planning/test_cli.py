@@ -66,6 +66,7 @@ def test_bench_plan_rows(capsys):
     assert rows[0]["median_s"] > 0 and rows[0]["p99_s"] >= rows[0]["median_s"]
 
 
+@pytest.mark.slow
 def test_figures_planner(tmp_path, capsys):
     rc = cli.main(
         [

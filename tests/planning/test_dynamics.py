@@ -189,6 +189,7 @@ def _random_starts_best(pr: PlanProblem, seed: int, count: int) -> float:
     return best
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("model", "accel", "rest"), [("thrust", 8.0, True), ("accel", 5.0, False)])
 def test_plan_reaches_the_best_of_random_starts(model, accel, rest):
     pr = paper_problem(60.0, 10.0, **limits(model, accel, rest))

@@ -36,6 +36,7 @@ def _reference(pr: PlanProblem, seed: int) -> tuple[float, float]:
     return best, v_dp
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("duration_s", [60.0, 70.0, 80.0, 90.0, 100.0])
 def test_paper_cases_reach_reference_and_are_feasible(duration_s):
     ref, v_dp = _reference(paper_problem(duration_s, 5.0), seed=int(duration_s))
