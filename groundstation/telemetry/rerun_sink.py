@@ -11,9 +11,11 @@ they enter the sink: the live secrecy and NEES series are computed by the same f
 (:mod:`groundstation.metrics`) on the same numbers as replay, so they agree exactly.
 
 Logging is batched: rows are buffered per entity and sent with ``send_columns`` every
-``flush_every_wall_s`` of wall time (0.2 s) or ``flush_every_s`` of simulated time (20 s), whichever
-comes first, so a flight costs a few columnar sends rather than thousands of ``log`` calls; the
-file sink streams to disk as it goes, so a killed flight leaves what was flushed. Every figure of
+``flush_every_wall_s`` of wall time (1 s for a file; 0.2 s with a live viewer, which shows what
+was sent) or ``flush_every_s`` of simulated time (20 s), whichever comes first, so a flight costs
+a few columnar sends rather than thousands of ``log`` calls (a send costs about the same for one
+row as for a hundred: fewer, larger flushes are cheaper); the file sink streams to disk as it
+goes, so a killed flight leaves what was flushed. Every figure of
 ``summary.json`` is recomputed from the recording (``replay.flight_metrics``), so its inputs are
 logged as float64 Scalars (points are float32 and are for display only).
 """
@@ -195,7 +197,7 @@ class RerunSink:
         recording_name: str,
         viewer: bool = False,
         flush_every_s: float = 20.0,
-        flush_every_wall_s: float = 0.2,
+        flush_every_wall_s: float | None = None,
         say=print,
     ):
         path = Path(path)
@@ -226,6 +228,8 @@ class RerunSink:
         self._nees_inputs: list[tuple[float, float]] = []  # estimate - truth, per buffered tick
         self._tick_vals: dict[str, list] = defaultdict(list)
         self._flush_every_s = flush_every_s
+        if flush_every_wall_s is None:
+            flush_every_wall_s = 0.2 if self.viewer else 1.0
         self._flush_every_wall_s = flush_every_wall_s
         self._last_flush_t_s = -math.inf
         self._last_flush_wall_s = time.monotonic()
