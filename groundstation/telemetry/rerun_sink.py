@@ -12,9 +12,9 @@ they enter the sink: the live secrecy and NEES series are computed by the same f
 
 Logging is batched: rows are buffered per entity and sent with ``send_columns`` every
 ``flush_every_wall_s`` of wall time (1 s for a file; 0.2 s with a live viewer, which shows what
-was sent) or ``flush_every_s`` of simulated time (20 s), whichever comes first, so a flight costs
-a few columnar sends rather than thousands of ``log`` calls (a send costs about the same for one
-row as for a hundred: fewer, larger flushes are cheaper); the file sink streams to disk as it
+was sent) or ``flush_every_s`` of simulated time (60 s), whichever comes first, so a flight costs
+a few columnar sends rather than thousands of ``log`` calls (each send has a fixed cost, about
+0.25 ms per entity: fewer, larger flushes are cheaper); the file sink streams to disk as it
 goes, so a killed flight leaves what was flushed. Every figure of
 ``summary.json`` is recomputed from the recording (``replay.flight_metrics``), so its inputs are
 logged as float64 Scalars (points are float32 and are for display only).
@@ -196,7 +196,7 @@ class RerunSink:
         *,
         recording_name: str,
         viewer: bool = False,
-        flush_every_s: float = 20.0,
+        flush_every_s: float = 60.0,
         flush_every_wall_s: float | None = None,
         say=print,
     ):
