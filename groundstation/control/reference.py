@@ -57,6 +57,14 @@ class Reference:
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "p_m", p)
         object.__setattr__(self, "v_mps", v)
+        # ground_window's rows [p_j; g_j] for every sample, made once (a window is then one take)
+        last = t.shape[0] - 1
+        g = 0.5 * (v[np.maximum(np.arange(last + 1) - 1, 0)] + v)
+        if last > 0:
+            g[last] = v[last]  # the held end point: 0 for a resampled plan
+        ground = np.hstack([p, g])
+        ground.setflags(write=False)
+        object.__setattr__(self, "_ground_rows", ground)
 
     @property
     def n_samples(self) -> int:
@@ -93,13 +101,7 @@ class Reference:
         held point's ``v_last`` (0 for a resampled plan)."""
         if k < 0 or n < 0:
             raise ValueError(f"ground_window: got k={k!r}, n={n!r}, expected both >= 0")
-        last = self.n_samples - 1
-        idx = np.minimum(np.arange(k, k + n + 1), last)
-        prev = np.maximum(idx - 1, 0)
-        g = 0.5 * (self.v_mps[prev] + self.v_mps[idx])
-        if last > 0:
-            g[idx == last] = self.v_mps[last]  # the held end point: 0 for a resampled plan
-        return np.hstack([self.p_m[idx], g])
+        return self._ground_rows[np.minimum(np.arange(k, k + n + 1), self.n_samples - 1)]
 
 
 def _slot_average(t_plan: np.ndarray, p_plan: np.ndarray, t: np.ndarray) -> np.ndarray:
