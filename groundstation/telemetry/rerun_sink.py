@@ -39,6 +39,9 @@ from .replay import SCHEMA_VERSION
 from .viewer import find_rerun, has_display
 
 VIEWER_PORT = 9876
+FLUSH_EVERY_WALL_S = 1.0  # wall s between flushes when only a file is written
+VIEWER_FLUSH_EVERY_WALL_S = 0.2  # ... with a live viewer, which shows what was sent
+FLUSH_EVERY_S = 60.0  # simulated s between flushes
 
 # Documented entity paths -> archetype (the schema test checks every one exists with this type).
 SCHEMA: dict[str, str] = {
@@ -196,7 +199,7 @@ class RerunSink:
         *,
         recording_name: str,
         viewer: bool = False,
-        flush_every_s: float = 60.0,
+        flush_every_s: float = FLUSH_EVERY_S,
         flush_every_wall_s: float | None = None,
         say=print,
     ):
@@ -229,7 +232,7 @@ class RerunSink:
         self._tick_vals: dict[str, list] = defaultdict(list)
         self._flush_every_s = flush_every_s
         if flush_every_wall_s is None:
-            flush_every_wall_s = 0.2 if self.viewer else 1.0
+            flush_every_wall_s = VIEWER_FLUSH_EVERY_WALL_S if self.viewer else FLUSH_EVERY_WALL_S
         self._flush_every_wall_s = flush_every_wall_s
         self._last_flush_t_s = -math.inf
         self._last_flush_wall_s = time.monotonic()

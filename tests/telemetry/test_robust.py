@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from groundstation.cli import main
-from groundstation.telemetry import replay
+from groundstation.telemetry import replay, rerun_sink
 
 from .conftest import PAPER, ROOT, groundstation
 
@@ -95,22 +95,23 @@ def test_sigkill_mid_mission_leaves_a_readable_recording(tmp_path):
                 pass
     rec = replay.load(rrd)
     ticks = rec["tick/k"]
-    # What the kill lost, in the sink's own terms: the sink flushes every 0.2 s of wall time
-    # (or 20 s of simulated time), so the rows not on disk are those of the last flush interval
-    # plus the writer's latency. In wall time: the kill vs the wall stamp of the last row written
-    # (any entity). Bound: 0.2 s + 0.8 s of margin for the writer thread and the scheduling of a
-    # loaded 2-core machine (measured here, load average 8: 0.13 s).
+    # What the kill lost, in the sink's own terms: the sink flushes every FLUSH_EVERY_WALL_S of
+    # wall time (or FLUSH_EVERY_S of simulated time), so the rows not on disk are those of the
+    # last flush interval plus the writer's latency. In wall time: the kill vs the wall stamp of
+    # the last row written (any entity). Bound: the interval + 0.8 s of margin for the writer
+    # thread and the scheduling of a loaded 2-core machine (measured, load average 8: 0.13 s).
     last_wall = max(float(np.nanmax(x.wall_s)) for x in rec.series.values() if _has_wall(x))
     lost_wall_s = t_kill - last_wall
-    assert 0.0 <= lost_wall_s <= 0.2 + 0.8, lost_wall_s
+    bound_wall_s = rerun_sink.FLUSH_EVERY_WALL_S + 0.8
+    assert 0.0 <= lost_wall_s <= bound_wall_s, lost_wall_s
     # In simulated time, with the speed-up the vehicle actually ran at over the last ticks (not
     # the nominal one, which a loaded machine does not reach): the same bound times that rate,
-    # and never more than 5 s (at this speed-up the 0.2 s wall period binds, not the 20 s of
-    # simulated time).
+    # and never more than the simulated-time period (at this speed-up the wall period binds).
     w, t = ticks.wall_s[-20:], ticks.t_s[-20:]
     rate = (t[-1] - t[0]) / (w[-1] - w[0])
     assert 0.0 < rate <= SPEEDUP * 1.2, rate
-    assert lost_wall_s * rate <= min((0.2 + 0.8) * rate, 5.0), (lost_wall_s, rate)
+    lost_sim_s = lost_wall_s * rate
+    assert lost_sim_s <= min(bound_wall_s * rate, rerun_sink.FLUSH_EVERY_S), (lost_wall_s, rate)
     print(
         f"lost {lost_wall_s:.3f} s of wall time, {lost_wall_s * rate:.2f} s simulated at {rate:.2f}x"
     )
