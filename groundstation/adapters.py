@@ -1,4 +1,4 @@
-"""Adapters from the numerical cores to the flight loop's seams (``flight.Estimator``/``Controller``).
+"""Adapters from the numerical cores to the flight loop's protocols (``flight.Estimator``/``Controller``).
 
 The cores (``estimation``, ``control``) know nothing of MAVLink records or of the flight loop; these
 thin classes feed them the decoded telemetry and turn their results into ``StateEstimate`` and

@@ -189,7 +189,7 @@ def test_a_50_seed_sweep_resumes_after_ctrl_c_and_writes_its_whole_table(tmp_pat
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "stopped; " in stderr, stderr
     left = _cmdlines(marker)
-    assert left == []  # no worker, flyserver, fly or sim-vehicle left behind
+    assert left == []  # no worker, forkserver, fly or sim-vehicle left behind
     finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("runs/*/result.json")}
     assert 4 <= len(finished) < 50
     first = pd.read_parquet(out / "results.parquet")
