@@ -70,10 +70,7 @@ class CondensedQp:
         self, x_hat: np.ndarray, q_ref: np.ndarray, disturbance_mps: np.ndarray | None = None
     ) -> np.ndarray:
         """``E'`` (2N1,) of eq. (34) (with the offset-free terms when ``d`` is given)."""
-        g = self.lin_x @ x_hat - self.lin_ref @ np.asarray(q_ref).reshape(-1)
-        if disturbance_mps is not None:
-            g = g + self.lin_d @ disturbance_mps
-        return g
+        return _linear_term(self, x_hat, q_ref, disturbance_mps)
 
     def unconstrained(
         self, x_hat: np.ndarray, q_ref: np.ndarray, disturbance_mps: np.ndarray | None = None
@@ -177,10 +174,7 @@ class CommandForm:
         self, x_hat: np.ndarray, q_ref: np.ndarray, disturbance_mps: np.ndarray | None = None
     ) -> np.ndarray:
         """Linear term (2N1,) of the cost in V (the counterpart of ``E'``)."""
-        g = self.lin_x @ x_hat - self.lin_ref @ np.asarray(q_ref).reshape(-1)
-        if disturbance_mps is not None:
-            g = g + self.lin_d @ disturbance_mps
-        return g
+        return _linear_term(self, x_hat, q_ref, disturbance_mps)
 
     def increments(self, commands: np.ndarray, v_prev_mps: np.ndarray) -> np.ndarray:
         """``dV`` as a plan (N1, 2) from the commands ``V`` (2N1,) and ``v_prev`` (2,)."""
@@ -208,3 +202,11 @@ def command_form(qp: CondensedQp) -> CommandForm:
         lin_ref=dt @ qp.lin_ref,
         lin_d=dt @ qp.lin_d,
     )
+
+
+def _linear_term(form, x_hat: np.ndarray, q_ref: np.ndarray, disturbance_mps) -> np.ndarray:
+    """The cost's linear term ``lin_x x_hat - lin_ref q_ref (+ lin_d d)`` of a condensed form."""
+    g = form.lin_x @ x_hat - form.lin_ref @ np.asarray(q_ref).reshape(-1)
+    if disturbance_mps is not None:
+        g = g + form.lin_d @ disturbance_mps
+    return g
