@@ -31,9 +31,8 @@ FIGURES = (
     "avg_secrecy_flown_bps_hz",
     "ekf_rmse_m",
     "mission_ticks",
-    "telemetry_received",
     "sim_s",
-)
+)  # what lockstep makes deterministic (telemetry_received is not: wall-clock heartbeats count)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

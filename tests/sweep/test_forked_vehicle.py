@@ -40,6 +40,15 @@ WALL_KEYS = (
 )
 
 
+def _plan(tmp_path: Path, args: list[str]) -> Path:
+    """``groundstation plan`` of the short mission with ``args``; the plan file."""
+    plan = tmp_path / "plan.json"
+    cmd = [sys.executable, "-m", "groundstation", "plan", str(MISSION), *args, "--out", str(plan)]
+    r = subprocess.run([*cmd, "--quiet"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    return plan
+
+
 def _flat(d: dict, prefix: str = "") -> dict:
     out = {}
     for k, v in d.items():
@@ -118,25 +127,7 @@ def test_a_sweep_flight_with_its_forked_vehicle_is_the_same_as_fly(tmp_path):
     interpreters for both): every figure of summary.json is equal but what depends on the wall
     clock."""
     args = [a for s in SETS for a in ("--set", s)]
-    plan = tmp_path / "plan.json"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "groundstation",
-            "plan",
-            str(MISSION),
-            *args,
-            "--out",
-            str(plan),
-            "--quiet",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
-    )
-    assert r.returncode == 0, r.stderr
+    plan = _plan(tmp_path, args)
     fly = ["fly", str(MISSION), *args, "--quiet", "--plan", str(plan)]
     r = subprocess.run(
         [sys.executable, "-m", "groundstation", *fly, "--log-dir", str(tmp_path / "fly")],
@@ -185,25 +176,7 @@ def test_a_flight_from_the_warm_forkserver_imports_nothing_more(tmp_path):
     sets = ["mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20"]
     args = [a for s in sets for a in ("--set", s)]
     mission = str(ROOT / "missions" / "paper.toml")
-    plan = tmp_path / "plan.json"
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "groundstation",
-            "plan",
-            mission,
-            *args,
-            "--out",
-            str(plan),
-            "--quiet",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
-    )
-    assert r.returncode == 0, r.stderr
+    plan = _plan(tmp_path, args)
     argv = [
         "fly",
         mission,
