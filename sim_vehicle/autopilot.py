@@ -1,4 +1,7 @@
-"""ArduCopter-like autopilot logic: modes, arming, take-off, land, RTL, GUIDED targets, failsafes.
+"""Autopilot logic: modes, arming, take-off, land, RTL, GUIDED/OFFBOARD targets, failsafes.
+
+ArduCopter's by default; the flavour (modes.py) says where PX4's rules differ (take-off through
+AUTO.TAKEOFF, OFFBOARD's setpoint stream and its loss failsafe, the mode after disarming).
 
 Pure: no sockets, no clocks; every call gets the simulated time t_s (s since boot) and the true
 vehicle state. Outputs are control commands for dynamics.step (`update`, at every physics tick)
@@ -27,6 +30,9 @@ FORCE_DISARM_MAGIC = 21196
 LAND_HIGH_ALT_M = 10.0
 TAKEOFF_DONE_TOL_M = 0.2
 RTL_ARRIVE_TOL_M = 2.0
+# PX4: the offboard-loss action (COM_OBL_RC_ACT) follows "Failsafe activated" by about 1 s
+# (measured on the SITL: POSCTL 1.96 s after the last setpoint with COM_OF_LOSS_T = 1 s)
+PX4_FAILSAFE_ACTION_DELAY_S = 1.0
 
 
 class GuidedSub(enum.Enum):
@@ -84,6 +90,13 @@ class _Params:
         self.wpnav_speed = p["WPNAV_SPEED"]
         self.land_speed_high = p["LAND_SPEED_HIGH"] or p["WPNAV_SPEED_DN"]
         self.land_speed = p["LAND_SPEED"]
+        # PX4's (params of the PX4 flavour only; ArduCopter's values where it has none)
+        self.land_alt1 = p.lookup("MPC_LAND_ALT1", LAND_HIGH_ALT_M)
+        self.land_alt2 = p.lookup("MPC_LAND_ALT2", LAND_HIGH_ALT_M)
+        self.tko_speed = p.lookup("MPC_TKO_SPEED", p["WPNAV_SPEED_UP"] / 100.0)
+        self.of_loss_t = p.lookup("COM_OF_LOSS_T", math.inf)
+        self.obl_act = int(p.lookup("COM_OBL_RC_ACT", 0))
+        self.disarm_land_s = p.lookup("COM_DISARM_LAND", 0.0)  # ArduCopter: at touchdown
 
 
 class Autopilot:
@@ -95,6 +108,10 @@ class Autopilot:
         self.mode: Mode = flavour.boot_mode
         self.armed = False
         self.failsafe_gcs = False
+        self.failsafe_offboard = False  # PX4: OFFBOARD setpoints lost (COM_OF_LOSS_T)
+        self._user_mode: Mode | None = None  # the mode last selected by a client
+        self._last_sp: GuidedSetpoint | None = None  # PX4's offboard signal: the latest setpoint
+        self._last_sp_t_s = -math.inf
         self._texts: list[StatusText] = []
         self._last_gcs_s: float | None = None
         self._landed_since_s: float | None = None
@@ -120,6 +137,23 @@ class Autopilot:
     def _say(self, severity: int, text: str) -> None:
         self._texts.append(StatusText(severity=severity, text=text[:50]))
 
+    @property
+    def failsafe(self) -> bool:
+        """A failsafe is active (HEARTBEAT system_status CRITICAL)."""
+        return self.failsafe_gcs or self.failsafe_offboard
+
+    def prearm_ok(self, t_s: float) -> bool:
+        """The mode allows arming now (PX4 reports system_status UNINIT otherwise): not OFFBOARD
+        without its setpoints."""
+        fl = self.flavour
+        return not (fl.offboard_stream and self.mode == Mode.GUIDED and not self.armed) or (
+            self.offboard_signal(t_s)
+        )
+
+    def offboard_signal(self, t_s: float) -> bool:
+        """PX4: a setpoint arrived within COM_OF_LOSS_T."""
+        return t_s - self._last_sp_t_s <= self._p.of_loss_t
+
     # ---------------------------------------------------------------- inputs
     def gcs_heartbeat(self, t_s: float) -> None:
         """A heartbeat (or lockstep step) from a ground station arrived at sim time t_s."""
@@ -134,8 +168,17 @@ class Autopilot:
         if mode is None:
             self._say(SEV_WARNING, f"Flight mode change failed: unknown mode {number}")
             return DENIED
+        fl = self.flavour
+        if fl.offboard_stream and mode == Mode.GUIDED and mode != self.mode and self.armed:
+            if not self.offboard_signal(t_s):  # PX4: OFFBOARD needs its setpoints first
+                self._say(SEV_CRITICAL, "Switching to Offboard is currently not available")
+                return TEMPORARILY_REJECTED
+        self._user_mode = mode
+        self.failsafe_offboard = False  # a client's mode change takes over from the failsafe
         if mode != self.mode:  # like ArduCopter, re-selecting the current mode changes nothing
             self._enter_mode(mode, state.p_ned_m, state.landed)
+            if fl.offboard_stream and mode == Mode.GUIDED and self._last_sp is not None:
+                self._apply_setpoint(self._last_sp, self._last_sp_t_s, state)  # at once
         return ACCEPTED
 
     def _enter_mode(self, mode: Mode, p: Vec3, landed: bool) -> None:
@@ -148,7 +191,7 @@ class Autopilot:
             else:  # hold where we are
                 self._guided = GuidedSub.POSITION
                 self._target_p = p
-        elif mode in (Mode.LOITER, Mode.LAND):
+        elif mode in (Mode.LOITER, Mode.LAND, Mode.POSHOLD, Mode.TAKEOFF):
             self._hold_p = p
         elif mode == Mode.RTL:
             self._rtl_phase = RtlPhase.CLIMB
@@ -165,6 +208,10 @@ class Autopilot:
                 return FAILED
             if not force and not state.landed:
                 return FAILED
+            if self.flavour.offboard_stream and self.mode == Mode.GUIDED:
+                if not force and not self.offboard_signal(t_s):  # PX4: OFFBOARD without setpoints
+                    self._say(SEV_CRITICAL, self.flavour.prearm_text)
+                    return TEMPORARILY_REJECTED
             self.armed = True
             self._landed_since_s = t_s if state.landed else None
             self._say(SEV_INFO, "Arming motors")
@@ -182,11 +229,20 @@ class Autopilot:
         self._guided = GuidedSub.IDLE
         self._landed_since_s = None
         self._say(SEV_INFO, why)
+        if self.flavour.return_to_user_mode and self._user_mode is not None:
+            self.mode = self._user_mode  # PX4: back to the mode last selected
 
     def takeoff(self, alt_m: float, t_s: float, state: VehicleState) -> int:
         """NAV_TAKEOFF: alt_m above home. FAILED unless GUIDED, armed and landed."""
         if not (math.isfinite(alt_m) and 0.0 < alt_m <= 1000.0):
             return DENIED
+        if self.flavour.takeoff_mode is not None:  # PX4: AUTO.TAKEOFF, armed or not
+            if not state.landed:
+                return FAILED
+            p0, p1, _ = state.p_ned_m
+            self._enter_mode(self.flavour.takeoff_mode, (p0, p1, float(-alt_m)), True)
+            self._say(SEV_INFO, f"Takeoff to {alt_m:.1f} m")
+            return ACCEPTED
         if self.mode != Mode.GUIDED or not self.armed or not state.landed:
             return FAILED
         self._guided = GuidedSub.TAKEOFF
@@ -196,14 +252,20 @@ class Autopilot:
         return ACCEPTED
 
     def land(self, t_s: float, state: VehicleState) -> int:
+        self.failsafe_offboard = False  # a client's LAND takes over from the failsafe
         self._enter_mode(Mode.LAND, state.p_ned_m, state.landed)
         return ACCEPTED
 
     def setpoint(self, sp: GuidedSetpoint, t_s: float, state: VehicleState) -> str:
         """Apply a decoded SET_POSITION_TARGET_LOCAL_NED. Returns what happened:
         'ignored-mode', 'ignored-landed', 'ignored', 'hold' or 'accepted'."""
+        if self.flavour.offboard_stream and sp.kind != SetpointKind.IGNORED:
+            self._last_sp, self._last_sp_t_s = sp, t_s  # PX4's offboard signal, in any mode
         if self.mode != Mode.GUIDED:
             return "ignored-mode"
+        return self._apply_setpoint(sp, t_s, state)
+
+    def _apply_setpoint(self, sp: GuidedSetpoint, t_s: float, state: VehicleState) -> str:
         if not self.armed or state.landed or self._guided == GuidedSub.IDLE:
             return "ignored-landed"
         if sp.kind == SetpointKind.IGNORED:
@@ -245,6 +307,8 @@ class Autopilot:
         if state.landed:
             return 1
         if self.mode == Mode.GUIDED and self._guided == GuidedSub.TAKEOFF:
+            return 3
+        if self.mode == Mode.TAKEOFF:
             return 3
         if self.mode == Mode.LAND or (self.mode == Mode.RTL and self._rtl_phase == RtlPhase.LAND):
             return 4
@@ -296,10 +360,16 @@ class Autopilot:
         return v0, v1, v2
 
     def _descent_rate_mps(self, p_d_m: float) -> float:
+        """Above alt1 the high rate, at or below alt2 LAND_SPEED, linear between (PX4's
+        MPC_LAND_ALT1/2; ArduCopter's step at 10 m is alt1 = alt2 = 10)."""
+        pp = self._p
         alt = -p_d_m
-        if alt > LAND_HIGH_ALT_M:
-            return self._p.land_speed_high / 100.0
-        return self._p.land_speed / 100.0
+        if alt > pp.land_alt1:
+            return pp.land_speed_high / 100.0
+        if alt <= pp.land_alt2:
+            return pp.land_speed / 100.0
+        hi, lo = pp.land_speed_high / 100.0, pp.land_speed / 100.0
+        return lo + (hi - lo) * (alt - pp.land_alt2) / (pp.land_alt1 - pp.land_alt2)
 
     def update(self, t_s: float, state: VehicleState) -> Control:
         """Run the autopilot at sim time t_s with the true state; returns the control."""
@@ -316,8 +386,10 @@ class Autopilot:
         mode = self.mode
         if mode == Mode.GUIDED:
             v_cmd = self._guided_velocity(t_s, p, landed)
-        elif mode == Mode.LOITER:
+        elif mode == Mode.LOITER or mode == Mode.POSHOLD:
             v_cmd = self._pos_ctrl(self._hold_p, p) if not landed else ZERO3
+        elif mode == Mode.TAKEOFF:
+            v_cmd = self._takeoff_velocity(p)
         elif mode == Mode.LAND:
             v_cmd = self._land_velocity(p, landed)
         elif mode == Mode.RTL:
@@ -367,6 +439,16 @@ class Autopilot:
         v_ff = None if self._timed_out else self._target_v
         return self._pos_ctrl(self._target_p, p, v_ff)
 
+    def _takeoff_velocity(self, p: Vec3) -> Vec3:
+        """PX4 AUTO.TAKEOFF: climb to the target over the take-off point (at most MPC_TKO_SPEED),
+        then AUTO.LOITER there."""
+        target = self._hold_p
+        v0, v1, v2 = self._pos_ctrl(target, p)
+        if -p[2] >= -target[2] - TAKEOFF_DONE_TOL_M:
+            self._enter_mode(Mode.LOITER, target, False)
+            return v0, v1, v2
+        return v0, v1, min(max(v2, -self._p.tko_speed), -0.5)
+
     def _land_velocity(self, p: Vec3, landed: bool) -> Vec3:
         if landed:
             return ZERO3
@@ -396,12 +478,19 @@ class Autopilot:
         if not landed:
             self._landed_since_s = None
             return
+        landing = self.mode == Mode.LAND or self.mode == Mode.RTL
+        delay_land = self._p.disarm_land_s  # PX4's COM_DISARM_LAND; ArduCopter: at touchdown
         if self._landed_since_s is None:
             self._landed_since_s = t_s
-            if self.mode == Mode.LAND or self.mode == Mode.RTL:
+            if landing and delay_land <= 0.0:
                 self._disarm("Landed: disarming")
                 return
+        if landing and delay_land > 0.0 and t_s - self._landed_since_s >= delay_land:
+            self._disarm("Landed: disarming")
+            return
         if self.mode == Mode.GUIDED and self._guided == GuidedSub.TAKEOFF:
+            return
+        if self.mode == Mode.TAKEOFF:
             return
         if self.mode == Mode.GUIDED and self._guided != GuidedSub.IDLE:
             self._guided = GuidedSub.IDLE  # touched down in GUIDED (e.g. descending velocity)
@@ -409,8 +498,23 @@ class Autopilot:
         if delay > 0 and t_s - self._landed_since_s >= delay:
             self._disarm("Auto-disarm: landed")
 
+    def _check_offboard_loss(self, t_s: float, p: Vec3, landed: bool) -> None:
+        """PX4: OFFBOARD, armed and flying, no setpoint for COM_OF_LOSS_T -> COM_OBL_RC_ACT
+        (0-2 position hold, 3 RTL, 4 LAND, 5 Hold), system_status CRITICAL until a client
+        selects a mode (commander's failsafe framework, src/modules/commander/failsafe/)."""
+        if self.mode != Mode.GUIDED or not self.armed or landed:
+            return
+        if t_s - self._last_sp_t_s <= self._p.of_loss_t + PX4_FAILSAFE_ACTION_DELAY_S:
+            return
+        self.failsafe_offboard = True
+        action = {3: Mode.RTL, 4: Mode.LAND, 5: Mode.LOITER}.get(self._p.obl_act, Mode.POSHOLD)
+        self._enter_mode(action, p, landed)
+        self._say(SEV_CRITICAL, "Failsafe activated: no offboard signal")
+
     def _check_failsafes(self, t_s: float, p: Vec3, landed: bool) -> None:
         pp = self._p
+        if self.flavour.offboard_stream:
+            self._check_offboard_loss(t_s, p, landed)
         enable = pp.fs_gcs_enable
         if enable == 0 or self._last_gcs_s is None or self.failsafe_gcs:
             return

@@ -16,6 +16,7 @@ import sys
 
 from sim_vehicle.clock import PHYSICS_RATE_HZ, ClockMode
 from sim_vehicle.params import PARAM_SPECS
+from sim_vehicle.px4_params import PX4_SPECS
 
 # One BLAS thread unless the user says otherwise, before numpy is imported (after parsing):
 # the simulator's arrays are 3-vectors, and OpenBLAS's extra thread only costs start-up and
@@ -30,7 +31,13 @@ class _Parser(argparse.ArgumentParser):
 
 def _param_help() -> str:
     lines = [f"  {s.name:<17} {s.default:g} {s.unit:<6} {s.doc}" for s in PARAM_SPECS]
-    return "parameters (--param NAME=VALUE, PARAM_SET at run time):\n" + "\n".join(lines)
+    px4 = [f"  {s.name:<17} {s.default:g} {s.unit:<6} {s.doc}" for s in PX4_SPECS]
+    return (
+        "parameters (--param NAME=VALUE, PARAM_SET at run time):\n"
+        + "\n".join(lines)
+        + "\n\n--flavour px4: PX4's names for these (and the SIM_WIND/GUST/GPS1/LINK ones):\n"
+        + "\n".join(px4)
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         metavar="HOST:PORT",
         help="send streams to this endpoint (repeatable; default 127.0.0.1:14550 and "
-        "127.0.0.1:14540, like udpout)",
+        "127.0.0.1:14540, like udpout; --flavour px4: 127.0.0.1:14540, PX4's API link)",
     )
     p.add_argument(
         "--bind",
@@ -113,10 +120,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--boot",
-        default="instant",
-        metavar="instant|arducopter",
-        help="instant (default): position and home from t = 0; arducopter: ArduCopter's measured "
-        "cold start (home at 20 s, EKF using GPS and armable at 41.6 s of sim time)",
+        metavar="instant|arducopter|px4",
+        help="instant (default; --flavour px4: px4): position and home from t = 0; arducopter: "
+        "ArduCopter's measured cold start (home at 20 s, EKF using GPS and armable at 41.6 s of "
+        "sim time); px4: PX4 SITL's (home at 2.2 s, armable at 4.5 s)",
+    )
+    p.add_argument(
+        "--flavour",
+        default="arducopter",
+        metavar="arducopter|px4",
+        help="arducopter (default): ArduCopter's heartbeat, modes (GUIDED) and parameters; px4: "
+        "PX4's (autopilot 12, main/sub custom modes, AUTO.TAKEOFF/LOITER/LAND, OFFBOARD with its "
+        "setpoint stream and COM_OF_LOSS_T failsafe, MPC_*/COM_*/MIS_* parameters, PX4's API-link "
+        "streams and its OFFBOARD velocity response; no signing)",
     )
     keys = p.add_mutually_exclusive_group()
     keys.add_argument(
@@ -159,7 +175,9 @@ def _float(text: str, flag: str, lo: float, hi: float) -> float:
 def config_from_args(args: argparse.Namespace):
     """Validated VehicleConfig; ValueError with a one-line message naming the flag."""
     from sim_vehicle.config import (
-        DEFAULT_OUTS,
+        DEFAULT_BOOT_BY_FLAVOUR,
+        DEFAULT_OUTS_BY_FLAVOUR,
+        FLAVOURS,
         VehicleConfig,
         parse_home,
         parse_hostport,
@@ -175,7 +193,13 @@ def config_from_args(args: argparse.Namespace):
     kw = {}
     if args.home is not None:
         kw["home"] = parse_home(args.home)
-    outs = tuple(parse_hostport(o, "--out") for o in args.out) if args.out else DEFAULT_OUTS
+    flavour = args.flavour
+    if flavour not in FLAVOURS:
+        raise ValueError(f"--flavour {flavour!r}: expected one of {', '.join(FLAVOURS)}")
+    if args.out:
+        outs = tuple(parse_hostport(o, "--out") for o in args.out)
+    else:
+        outs = DEFAULT_OUTS_BY_FLAVOUR[flavour]
     for host, port in outs:
         if port == 0:
             raise ValueError(f"--out {host}:{port}: expected a port 1..65535")
@@ -185,13 +209,14 @@ def config_from_args(args: argparse.Namespace):
         bind=parse_hostport(args.bind, "--bind"),
         clock=clock,
         speedup=speedup if clock == ClockMode.SPEEDUP else 1.0,
-        params=tuple(parse_param(p) for p in args.param),
+        params=tuple(parse_param(p, flavour) for p in args.param),
         seed=_int(args.seed, "--seed", 0, 2**63 - 1),
         sysid=_int(args.sysid, "--sysid", 1, 255),
         lockstep_timeout_s=_float(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
         signing_key=_signing_key(args),
         streams=args.streams,
-        boot=args.boot,
+        boot=args.boot if args.boot is not None else DEFAULT_BOOT_BY_FLAVOUR[flavour],
+        flavour=flavour,
         **kw,
     )
 

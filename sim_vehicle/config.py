@@ -9,10 +9,23 @@ from mavlink_signing import parse_signing_key, read_signing_key_file  # noqa: F4
 from sim_vehicle.boot import BootTimeline
 from sim_vehicle.clock import ClockMode
 from sim_vehicle.geo import Home, paper_start_home
-from sim_vehicle.params import validate_param
+from sim_vehicle.params import SPECS_BY_NAME, ParamSpec, validate_param
+from sim_vehicle.px4_params import PX4_VIEW
 
 STREAM_POLICIES = ("unasked", "requested")
 DEFAULT_OUTS: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+FLAVOURS = ("arducopter", "px4")
+# PX4's API link sends to 14540 (its GCS link's 14550 is left to real PX4 instances)
+DEFAULT_OUTS_BY_FLAVOUR = {"arducopter": DEFAULT_OUTS, "px4": (("127.0.0.1", 14540),)}
+DEFAULT_BOOT_BY_FLAVOUR = {"arducopter": "instant", "px4": "px4"}
+PX4_SIGNING_REFUSED = "PX4 does not support MAVLink signing (no SETUP_SIGNING, never signs)"
+
+
+def param_specs(flavour: str) -> dict[str, ParamSpec]:
+    """The parameters a flavour's vehicle knows, by name."""
+    if flavour == "px4":
+        return {s.name: s for s in PX4_VIEW.specs}
+    return SPECS_BY_NAME
 
 
 def parse_hostport(text: str, flag: str) -> tuple[str, int]:
@@ -44,13 +57,13 @@ def parse_home(text: str) -> Home:
         raise ValueError(f"--home {text!r}: {e}") from None
 
 
-def parse_param(text: str) -> tuple[str, float]:
-    """'NAME=VALUE' -> (NAME, value) validated against the parameter table."""
+def parse_param(text: str, flavour: str = "arducopter") -> tuple[str, float]:
+    """'NAME=VALUE' -> (NAME, value) validated against the flavour's parameter table."""
     name, sep, value = text.partition("=")
     if not sep or not name:
         raise ValueError(f"--param {text!r}: expected NAME=VALUE, e.g. SIM_WIND_SPD=5")
     try:
-        return name, validate_param(name, value)
+        return name, validate_param(name, value, param_specs(flavour))
     except ValueError as e:
         raise ValueError(f"--param {text!r}: {e}") from None
 
@@ -72,7 +85,8 @@ class VehicleConfig:
     # ArduCopter-like behaviours a ground station can notice (docs/vehicle.md); the defaults
     # keep what ground stations that do not request streams rely on.
     streams: str = "unasked"  # "requested": nothing but HEARTBEAT until a client asks
-    boot: str = "instant"  # "arducopter": the measured cold-start timeline (boot.py)
+    boot: str = "instant"  # "arducopter" / "px4": a measured cold-start timeline (boot.py)
+    flavour: str = "arducopter"  # "px4": PX4's identity, modes, parameters, streams (modes.py)
 
     def __post_init__(self) -> None:
         if self.signing_key is not None and (
@@ -91,8 +105,13 @@ class VehicleConfig:
             raise ValueError(
                 f"--lockstep-timeout {self.lockstep_timeout_s!r}: expected seconds in [0.1, 3600]"
             )
+        if self.flavour not in FLAVOURS:
+            raise ValueError(f"--flavour {self.flavour!r}: expected one of {', '.join(FLAVOURS)}")
+        if self.flavour == "px4" and self.signing_key is not None:
+            raise ValueError(f"--flavour px4 with a signing key: {PX4_SIGNING_REFUSED}")
+        specs = param_specs(self.flavour)
         for name, value in self.params:
-            validate_param(name, value)
+            validate_param(name, value, specs)
         if self.streams not in STREAM_POLICIES:
             raise ValueError(
                 f"--streams {self.streams!r}: expected one of {', '.join(STREAM_POLICIES)}"

@@ -46,8 +46,9 @@ from sim_vehicle.impairment import (
     datagram_class,
     split_frames,
 )
-from sim_vehicle.modes import Mode
-from sim_vehicle.params import SPECS_BY_NAME, ParamError, ParamStore
+from sim_vehicle.modes import FLAVOURS, Mode
+from sim_vehicle.params import ParamError, ParamStore
+from sim_vehicle.px4_params import PX4_VIEW
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
 from sim_vehicle.simulation import TICK_US, Simulation
 from sim_vehicle.streams import StreamSchedule
@@ -79,6 +80,7 @@ CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
 )
 FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (7 << 8) | 255  # 4.5.7 official
+PX4_FLIGHT_SW_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | 0  # v1.16.0-dev
 SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports (rate limit)
 # Lockstep with an impaired link: radio datagrams wait for the vehicle's clock, which a lockstep
 # vehicle holds between SIM_STEPs. A ground station that waits this long (wall) without granting
@@ -135,8 +137,31 @@ DATA_STREAM_GROUPS[mavlink.MAV_DATA_STREAM_ALL] = tuple(
 )
 
 
-def _schedule() -> StreamSchedule:
-    return StreamSchedule(DEFAULT_INTERVALS_US, per_fix_id=mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
+# PX4's API link ("onboard" mode, src/modules/mavlink/mavlink_main.cpp
+# configure_streams_to_default), restricted to what this vehicle builds; measured on the SITL at
+# speed-up 1 (tools/px4_sequence.py). GPS_RAW_INT on its own grid (8 Hz), not per fix. No truth
+# message: PX4 carries it only on SIH's display link.
+PX4_INTERVALS_US: dict[int, int] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1_000_000,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 200_000,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 200_000,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 125_000,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 20_000,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 33_333,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 10_000,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 20_000,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 100_000,
+    mavlink.MAVLINK_MSG_ID_ALTITUDE: 100_000,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 100_000,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2_500_000,
+}
+NO_PER_FIX = -1  # a message id that never exists: every stream on its grid
+
+
+def _schedule(intervals_us: dict[int, int] = DEFAULT_INTERVALS_US) -> StreamSchedule:
+    gps = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
+    per_fix = gps if intervals_us is DEFAULT_INTERVALS_US else NO_PER_FIX
+    return StreamSchedule(intervals_us, per_fix_id=per_fix)
 
 
 @dataclass
@@ -153,11 +178,19 @@ class VehicleServer:
 
     def __init__(self, config: VehicleConfig) -> None:
         self.cfg = config
-        self.params = ParamStore(dict(config.params))
+        self.flavour = FLAVOURS[config.flavour]
+        px4 = config.flavour == "px4"
+        self._intervals = PX4_INTERVALS_US if px4 else DEFAULT_INTERVALS_US
+        self._per_fix = not px4  # GPS_RAW_INT with each fix (ArduCopter) or on its grid (PX4)
+        self._sw_version = PX4_FLIGHT_SW_VERSION if px4 else FLIGHT_SW_VERSION
+        self.params = ParamStore(dict(config.params), view=PX4_VIEW if px4 else None)
         if config.clock == ClockMode.SPEEDUP:
             self.params.set("SIM_SPEEDUP", config.speedup)
         self.sim = Simulation(
-            self.params, seed=config.seed, yaw_rad=math.radians(config.home.heading_deg)
+            self.params,
+            seed=config.seed,
+            yaw_rad=math.radians(config.home.heading_deg),
+            flavour=self.flavour,
         )
         self.home = config.home
         self.boot = BootTimeline.named(config.boot)
@@ -218,10 +251,10 @@ class VehicleServer:
                 mav.signing.link_id = self._link_ids & 0xFF
                 mav.signing.timestamp = _signing_timestamp()
                 self._link_ids += 1
-            link = Link(addr=addr, mav=mav)
+            link = Link(addr=addr, mav=mav, streams=_schedule(self._intervals))
             now = self.sim.t_us
             requested = self.cfg.streams == "requested"  # ArduCopter: nothing until asked
-            for m in DEFAULT_INTERVALS_US:
+            for m in self._intervals:
                 off = requested and m != mavlink.MAVLINK_MSG_ID_HEARTBEAT
                 link.streams.set_interval(m, -1 if off else 0, now)
             self.links[addr] = link
@@ -315,8 +348,13 @@ class VehicleServer:
                 fl.mav_type,
                 fl.autopilot,
                 fl.base_mode(ap.mode, ap.armed),
-                int(ap.mode),
-                fl.system_status(airborne=not st.landed, failsafe=ap.failsafe_gcs),
+                fl.number(ap.mode),
+                fl.system_status(
+                    airborne=not st.landed,
+                    failsafe=ap.failsafe,
+                    armed=ap.armed,
+                    ready=self.boot.ekf_ready(sim.t_s) and ap.prearm_ok(sim.t_s),
+                ),
                 3,
             )
         if msg_id == mavlink.MAVLINK_MSG_ID_SYS_STATUS:
@@ -385,6 +423,25 @@ class VehicleServer:
             return mavlink.MAVLink_attitude_message(
                 self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps
             )
+        if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            q = _euler_to_quat(*st.attitude_rad())
+            return mavlink.MAVLink_attitude_quaternion_message(
+                self._time_boot_ms(), *q, 0.0, 0.0, st.yaw_rate_radps, [0.0] * 4
+            )
+        if msg_id in (mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_ALTITUDE):
+            fix = sim.latest_fix
+            if fix is None or sim.t_s - fix.t_available_s > GPS_STALE_S:
+                return None
+            alt_rel = -float(fix.p_ned_m[2])
+            alt_amsl = self.home.alt_amsl_m + alt_rel
+            if msg_id == mavlink.MAVLINK_MSG_ID_ALTITUDE:
+                return mavlink.MAVLink_altitude_message(
+                    codec.s_to_us(sim.t_s), alt_amsl, alt_amsl, alt_rel, alt_rel, math.nan, math.nan
+                )
+            vn, ve, vd = _floats3(fix.v_ned_mps)
+            gs = math.hypot(vn, ve)
+            hdg = round(math.degrees(st.yaw_rad)) % 360
+            return mavlink.MAVLink_vfr_hud_message(gs, gs, hdg, 0, alt_amsl, -vd)
         if msg_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
             return mavlink.MAVLink_extended_sys_state_message(0, ap.landed_state(st))
         if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
@@ -451,7 +508,7 @@ class VehicleServer:
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return mavlink.MAVLink_autopilot_version_message(
                 CAPABILITIES,
-                FLIGHT_SW_VERSION,
+                self._sw_version,
                 0,
                 0,
                 0,
@@ -476,7 +533,8 @@ class VehicleServer:
         for text in boot.events(t0, t1):
             self.statustext(SEV_INFO, text)
             if text == READY_TEXT and not sim.autopilot.armed:  # ArduCopter's boot mode
-                sim.autopilot.set_mode(int(Mode.STABILIZE), t1, sim.state)
+                ap = sim.autopilot
+                ap.set_mode(ap.flavour.number(ap.flavour.boot_mode), t1, sim.state)
                 self._flush_texts()
         if not self._home_announced and boot.origin_set(t1):
             self._home_announced = True  # ArduPilot sends HOME_POSITION once home is set
@@ -488,7 +546,12 @@ class VehicleServer:
                 msg = self.build(m)
                 if msg is not None:
                     self._send(link, msg)
-            if sim.new_fixes and boot.gps_ok(t1) and link.streams.gps_due(now, TICK_US):
+            if (
+                self._per_fix
+                and sim.new_fixes
+                and boot.gps_ok(t1)
+                and link.streams.gps_due(now, TICK_US)
+            ):
                 if gps_msg is None:
                     gps_msg = self.build(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
                 self._send(link, gps_msg)
@@ -653,22 +716,23 @@ class VehicleServer:
             force = int(_nz(p[1])) in (FORCE_ARM_MAGIC, FORCE_DISARM_MAGIC)
             if arm and not force and not ap.armed and not self.boot.ekf_ready(now):
                 result = FAILED
-                self.statustext(SEV_CRITICAL, "PreArm: Need Position Estimate")
+                self.statustext(SEV_CRITICAL, ap.flavour.prearm_text)
             else:
                 result = ap.arm(arm, force, now, st)
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not int(_nz(p[0])) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 result = DENIED
             else:
-                result = ap.set_mode(int(_nz(p[1])), now, st)
+                number = ap.flavour.number_from_command(_nz(p[1]), _nz(p[2]))
+                result = ap.set_mode(number, now, st)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            result = ap.takeoff(float(_nz(p[6])), now, st)
+            result = ap.takeoff(self._takeoff_alt_m(p[6]), now, st)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
             result = ap.land(now, st)
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            result = ap.set_mode(int(Mode.RTL), now, st)
+            result = ap.set_mode(ap.flavour.number(Mode.RTL), now, st)
         elif cmd == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
-            result = ap.set_mode(int(Mode.LOITER), now, st)
+            result = ap.set_mode(ap.flavour.number(Mode.LOITER), now, st)
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._set_message_interval(link, int(_nz(p[0])), _nz(p[1]))
         elif cmd == mavlink.MAV_CMD_GET_MESSAGE_INTERVAL:
@@ -682,7 +746,7 @@ class VehicleServer:
                 )
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             mid = int(_nz(p[0]))
-            if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION or mid in DEFAULT_INTERVALS_US:
+            if mid == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION or mid in self._intervals:
                 out = self.build(mid)
                 result = ACCEPTED if out is not None else FAILED
                 if out is not None:
@@ -702,8 +766,17 @@ class VehicleServer:
         if after is not None:
             after()
 
+    def _takeoff_alt_m(self, param7: float) -> float:
+        """NAV_TAKEOFF param7 -> altitude above home: ArduCopter's is relative; PX4's is AMSL,
+        NaN meaning MIS_TAKEOFF_ALT (navigator's takeoff.cpp)."""
+        if self.flavour.takeoff_mode is None:
+            return float(_nz(param7))
+        if param7 is None or math.isnan(param7):
+            return self.params["MIS_TAKEOFF_ALT"]
+        return float(param7) - self.home.alt_amsl_m
+
     def _set_message_interval(self, link: Link, mid: int, interval_us: float) -> int:
-        if mid not in DEFAULT_INTERVALS_US:
+        if mid not in self._intervals:
             return DENIED
         iv = -1 if interval_us < 0 else int(interval_us)
         link.streams.set_interval(mid, iv, self.sim.t_us)
@@ -711,7 +784,7 @@ class VehicleServer:
 
     def _request_data_stream(self, link: Link, msg) -> None:
         group = DATA_STREAM_GROUPS.get(msg.req_stream_id, ())
-        for mid in group:
+        for mid in (m for m in group if m in self._intervals):
             if msg.start_stop == 0 or msg.req_message_rate == 0:
                 link.streams.set_interval(mid, -1, self.sim.t_us)
             else:
@@ -773,7 +846,7 @@ class VehicleServer:
 
     # ------------------------------------------------------------------ parameters
     def _send_param(self, link: Link, name: str, index: int) -> None:
-        spec = SPECS_BY_NAME[name]
+        spec = self.params.spec(name)
         self._send(
             link,
             mavlink.MAVLink_param_value_message(
@@ -882,7 +955,10 @@ class VehicleServer:
         )
 
     def run(self, should_stop: Callable[[], bool]) -> None:
-        self.statustext(SEV_INFO, "sim_vehicle ArduCopter V4.5.7 (simulated)")
+        if self.cfg.flavour == "px4":
+            self.statustext(SEV_INFO, "sim_vehicle PX4 v1.16 (simulated)")
+        else:
+            self.statustext(SEV_INFO, "sim_vehicle ArduCopter V4.5.7 (simulated)")
         while not should_stop():
             self.poll_once()
 

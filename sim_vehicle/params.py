@@ -7,7 +7,7 @@ store is the only mutable holder of values; cores get frozen parameter objects b
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 MAV_PARAM_TYPE_INT32 = 6
@@ -156,9 +156,11 @@ class ParamError(ValueError):
     """Unknown parameter name or out-of-range value."""
 
 
-def validate_param(name: str, value: float) -> float:
+def validate_param(
+    name: str, value: float, specs_by_name: Mapping[str, ParamSpec] = SPECS_BY_NAME
+) -> float:
     """Return the value as stored (ints rounded), or raise ParamError naming name/value/range."""
-    spec = SPECS_BY_NAME.get(name)
+    spec = specs_by_name.get(name)
     if spec is None:
         raise ParamError(f"parameter {name!r}: unknown name (see `sim-vehicle --help`)")
     try:
@@ -178,14 +180,45 @@ def validate_param(name: str, value: float) -> float:
     return v
 
 
-class ParamStore:
-    """Current parameter values (validated). Index order is PARAM_SPECS order."""
+@dataclass(frozen=True, kw_only=True)
+class ParamView:
+    """The parameters an autopilot flavour shows on the wire, over the internal table.
 
-    def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
+    ``specs`` are the names a client reads and sets (PARAM_REQUEST_LIST order); ``derive(name,
+    value)`` gives the internal parameters (PARAM_SPECS names, read by the cores) that a visible
+    value sets; ``fixed`` are internal values the flavour pins."""
+
+    specs: tuple[ParamSpec, ...]
+    derive: Callable[[str, float], Mapping[str, float]]
+    fixed: Mapping[str, float]
+
+
+class ParamStore:
+    """Current parameter values (validated). Index order is the visible table's order: PARAM_SPECS,
+    or a flavour's ``ParamView`` (whose values set internal PARAM_SPECS values through it)."""
+
+    def __init__(
+        self, overrides: Mapping[str, float] | None = None, *, view: ParamView | None = None
+    ) -> None:
         self._values: dict[str, float] = {s.name: float(s.default) for s in PARAM_SPECS}
+        self._view = view
+        self._specs = PARAM_SPECS if view is None else view.specs
+        self._by_name = SPECS_BY_NAME if view is None else {s.name: s for s in view.specs}
+        self._index = {s.name: i for i, s in enumerate(self._specs)}
+        if view is not None:
+            for name, value in view.fixed.items():
+                self._values[name] = validate_param(name, value)
+            for spec in view.specs:
+                self._values[spec.name] = float(spec.default)
+                self._derive(spec.name, float(spec.default))
         self.version = 0  # bumps on every change, so users can cache derived objects
         for name, value in (overrides or {}).items():
             self.set(name, value)
+
+    def _derive(self, name: str, value: float) -> None:
+        if self._view is not None:
+            for iname, ivalue in self._view.derive(name, value).items():
+                self._values[iname] = validate_param(iname, ivalue)
 
     def __getitem__(self, name: str) -> float:
         return self._values[name]
@@ -194,23 +227,33 @@ class ParamStore:
         """Value of a known parameter (KeyError for unknown names)."""
         return self._values[name]
 
+    def lookup(self, name: str, default: float) -> float:
+        """Value of a parameter this table may not have (another flavour's), else default."""
+        return self._values.get(name, default)
+
+    def spec(self, name: str) -> ParamSpec:
+        """The visible parameter's spec (KeyError for unknown names)."""
+        return self._by_name[name]
+
+    def validate(self, name: str, value: float) -> float:
+        """validate_param against the visible table."""
+        return validate_param(name, value, self._by_name)
+
     def set(self, name: str, value: float) -> float:
         """Validate and set; returns the stored value. Raises ParamError."""
-        v = validate_param(name, value)
+        v = self.validate(name, value)
         if self._values[name] != v:
             self._values[name] = v
+            self._derive(name, v)
             self.version += 1
         return v
 
     def names(self) -> Iterable[str]:
-        return (s.name for s in PARAM_SPECS)
+        return (s.name for s in self._specs)
 
     def index_of(self, name: str) -> int:
-        """Index of a known name in PARAM_SPECS order; -1 if unknown."""
-        for i, s in enumerate(PARAM_SPECS):
-            if s.name == name:
-                return i
-        return -1
+        """Index of a known name in the visible table's order; -1 if unknown."""
+        return self._index.get(name, -1)
 
     def __len__(self) -> int:
-        return len(PARAM_SPECS)
+        return len(self._specs)

@@ -15,6 +15,7 @@ import numpy as np
 from sim_vehicle.autopilot import Autopilot
 from sim_vehicle.clock import PHYSICS_RATE_HZ
 from sim_vehicle.dynamics import ZERO3, DynamicsParams, Vec3, VehicleState, advance
+from sim_vehicle.modes import ARDUCOPTER, Flavour
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
 from sim_vehicle.shaping import ShapedVelocity, shape_horizontal
@@ -69,11 +70,18 @@ def steady_wind_from(params: ParamStore) -> SteadyWind:
 class Simulation:
     """One vehicle. `params` is shared with the autopilot; call `params_changed()` after a set."""
 
-    def __init__(self, params: ParamStore, *, seed: int = 0, yaw_rad: float = 0.0) -> None:
+    def __init__(
+        self,
+        params: ParamStore,
+        *,
+        seed: int = 0,
+        yaw_rad: float = 0.0,
+        flavour: Flavour = ARDUCOPTER,
+    ) -> None:
         self.params = params
         ss = np.random.SeedSequence(seed)
         rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
-        self.autopilot = Autopilot(params)
+        self.autopilot = Autopilot(params, flavour=flavour)
         self.state = VehicleState.on_ground(yaw_rad=yaw_rad)
         # SIM_GUID_SHAPE: ArduCopter's shaped target velocity (None: at rest at _shape_from's)
         self._shaped: ShapedVelocity | None = ShapedVelocity()

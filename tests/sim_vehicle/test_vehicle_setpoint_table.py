@@ -13,7 +13,7 @@ import pytest
 
 from sim_vehicle.autopilot import Autopilot
 from sim_vehicle.dynamics import VehicleState
-from sim_vehicle.modes import Mode
+from sim_vehicle.modes import ARDUCOPTER, Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
 
@@ -106,14 +106,15 @@ def _oracle(mode, armed, landed, frame, mask, values):
     return "accepted", None
 
 
-CASES = list(itertools.product(list(Mode), (False, True), (False, True), FRAMES, MASKS, VALUES))
+AC_MODES = sorted(ARDUCOPTER.numbers)  # the ArduCopter flavour's modes
+CASES = list(itertools.product(AC_MODES, (False, True), (False, True), FRAMES, MASKS, VALUES))
 
 
 def test_table_size():
     assert len(CASES) == 6 * 2 * 2 * 7 * 10 * 3
 
 
-@pytest.mark.parametrize("mode", list(Mode), ids=lambda m: m.name)
+@pytest.mark.parametrize("mode", AC_MODES, ids=lambda m: m.name)
 def test_setpoint_table(mode):
     for m, armed, landed, frame, mask_name, values in CASES:
         if m != mode:
