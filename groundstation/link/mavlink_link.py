@@ -205,6 +205,8 @@ class MavlinkLink:
         kind = msg.get_type()
         if kind == "BAD_DATA":
             self.stats.bad_frames += 1  # corrupt, or (with a key) rejected by the verifier
+            if self.verifier is not None and self.vehicle_sysid is None:
+                _refuse_px4_signing(msg)
             return None
         src = msg.get_srcSystem()
         if kind == "HEARTBEAT" and self.vehicle_sysid is None:
@@ -430,6 +432,22 @@ class _HeldFrames:
 
     def write(self, buf) -> None:
         self.frames.append(bytes(buf))
+
+
+def _refuse_px4_signing(bad) -> None:
+    """A signed link to PX4 cannot work: it never signs and has no SETUP_SIGNING (its MAVLink
+    module, src/modules/mavlink/). The verifier's rejected frame, parsed without a key: a PX4
+    HEARTBEAT ends the connection in one line at once instead of the generic mismatch later."""
+    try:
+        frames = mavlink2.MAVLink(None).parse_buffer(bytes(bad.data)) or []
+    except mavlink2.MAVError:
+        return
+    for m in frames:
+        if m.get_type() == "HEARTBEAT" and m.autopilot == mavlink2.MAV_AUTOPILOT_PX4:
+            raise SigningMismatch(
+                "the vehicle is PX4 (HEARTBEAT autopilot 12), which does not support MAVLink "
+                "signing: fly it without --signing-key-file"
+            )
 
 
 def _is_signed(msg) -> bool:
