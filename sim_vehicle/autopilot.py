@@ -94,6 +94,7 @@ class _Params:
         self.land_alt1 = p.lookup("MPC_LAND_ALT1", LAND_HIGH_ALT_M)
         self.land_alt2 = p.lookup("MPC_LAND_ALT2", LAND_HIGH_ALT_M)
         self.tko_speed = p.lookup("MPC_TKO_SPEED", p["WPNAV_SPEED_UP"] / 100.0)
+        self.tko_ramp_s = p.lookup("MPC_TKO_RAMP_T", 0.0)
         self.of_loss_t = p.lookup("COM_OF_LOSS_T", math.inf)
         self.obl_act = int(p.lookup("COM_OBL_RC_ACT", 0))
         self.disarm_land_s = p.lookup("COM_DISARM_LAND", 0.0)  # ArduCopter: at touchdown
@@ -112,6 +113,7 @@ class Autopilot:
         self._user_mode: Mode | None = None  # the mode last selected by a client
         self._last_sp: GuidedSetpoint | None = None  # PX4's offboard signal: the latest setpoint
         self._last_sp_t_s = -math.inf
+        self._takeoff_t0_s: float | None = None  # PX4 AUTO.TAKEOFF: when the climb began
         self._texts: list[StatusText] = []
         self._last_gcs_s: float | None = None
         self._landed_since_s: float | None = None
@@ -183,6 +185,7 @@ class Autopilot:
 
     def _enter_mode(self, mode: Mode, p: Vec3, landed: bool) -> None:
         self.mode = mode
+        self._takeoff_t0_s = None
         self._yaw_target = None
         self._yaw_rate = None
         if mode == Mode.GUIDED:
@@ -389,7 +392,7 @@ class Autopilot:
         elif mode == Mode.LOITER or mode == Mode.POSHOLD:
             v_cmd = self._pos_ctrl(self._hold_p, p) if not landed else ZERO3
         elif mode == Mode.TAKEOFF:
-            v_cmd = self._takeoff_velocity(p)
+            v_cmd = self._takeoff_velocity(t_s, p)
         elif mode == Mode.LAND:
             v_cmd = self._land_velocity(p, landed)
         elif mode == Mode.RTL:
@@ -439,15 +442,20 @@ class Autopilot:
         v_ff = None if self._timed_out else self._target_v
         return self._pos_ctrl(self._target_p, p, v_ff)
 
-    def _takeoff_velocity(self, p: Vec3) -> Vec3:
-        """PX4 AUTO.TAKEOFF: climb to the target over the take-off point (at most MPC_TKO_SPEED),
-        then AUTO.LOITER there."""
+    def _takeoff_velocity(self, t_s: float, p: Vec3) -> Vec3:
+        """PX4 AUTO.TAKEOFF: climb to the target over the take-off point at up to MPC_TKO_SPEED,
+        that limit ramped up from 0 over MPC_TKO_RAMP_T (FlightTaskAuto's take-off ramp), then
+        AUTO.LOITER there."""
+        if self._takeoff_t0_s is None:
+            self._takeoff_t0_s = t_s
         target = self._hold_p
         v0, v1, v2 = self._pos_ctrl(target, p)
         if -p[2] >= -target[2] - TAKEOFF_DONE_TOL_M:
             self._enter_mode(Mode.LOITER, target, False)
             return v0, v1, v2
-        return v0, v1, min(max(v2, -self._p.tko_speed), -0.5)
+        pp = self._p
+        ramp = 1.0 if pp.tko_ramp_s <= 0.0 else min((t_s - self._takeoff_t0_s) / pp.tko_ramp_s, 1.0)
+        return v0, v1, min(max(v2, -pp.tko_speed * ramp), -0.5)
 
     def _land_velocity(self, p: Vec3, landed: bool) -> Vec3:
         if landed:

@@ -49,6 +49,7 @@ from sim_vehicle.impairment import (
 from sim_vehicle.modes import FLAVOURS, Mode
 from sim_vehicle.params import ParamError, ParamStore
 from sim_vehicle.px4_params import PX4_VIEW
+from sim_vehicle.px4_response import Px4VelocityResponse
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
 from sim_vehicle.simulation import TICK_US, Simulation
 from sim_vehicle.streams import StreamSchedule
@@ -191,6 +192,7 @@ class VehicleServer:
             seed=config.seed,
             yaw_rad=math.radians(config.home.heading_deg),
             flavour=self.flavour,
+            response=Px4VelocityResponse(self.params) if px4 else None,
         )
         self.home = config.home
         self.boot = BootTimeline.named(config.boot)

@@ -10,9 +10,10 @@ src/modules/simulation/simulator_sih/sih_params.c), checked on the real SITL
 multiplies COM_OF_LOSS_T by its speed-up so that its wall-time timer counts sim time, which the
 simulator does directly.
 
-The OFFBOARD velocity response is the internal velocity loop with PX4's gains (MPC_XY_VEL_P_ACC,
-MPC_XY_VEL_I_ACC), SIH's linear drag (SIH_KDV per SIH_MASS 1 kg) and the tilt limit
-(MPC_TILTMAX_AIR): the top speed is the drag at the tilt limit, g tan(45 deg) / 1 = 9.8 m/s.
+The horizontal velocity response is PX4's velocity loop (px4_response.py: MPC_XY_VEL_P_ACC,
+MPC_XY_VEL_I_ACC, MPC_TILTMAX_AIR, MPC_XY_VEL_MAX, the identified lag SIM_PX4_ATT_TC) on the
+dynamics with SIH's linear drag (SIH_KDV on SIH's 1 kg): the top speed is the drag at the tilt
+limit, g tan(45 deg) / 1 = 9.8 m/s.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ PX4_SPECS: tuple[ParamSpec, ...] = (
     _p("MPC_Z_V_AUTO_UP", 3.0, False, 0.5, 8.0, "m/s", "AUTO climb rate"),
     _p("MPC_Z_V_AUTO_DN", 1.5, False, 0.5, 4.0, "m/s", "AUTO descent rate"),
     _p("MPC_TKO_SPEED", 1.5, False, 1.0, 5.0, "m/s", "take-off climb rate"),
+    _p("MPC_TKO_RAMP_T", 3.0, False, 0.0, 10.0, "s", "take-off climb-rate ramp time"),
     _p("MPC_LAND_SPEED", 0.7, False, 0.3, 2.0, "m/s", "landing descent rate below MPC_LAND_ALT2"),
     _p("MPC_LAND_ALT1", 10.0, False, 0.0, 122.0, "m", "slow down landing descent below this"),
     _p("MPC_LAND_ALT2", 5.0, False, 0.0, 122.0, "m", "land at MPC_LAND_SPEED below this"),
@@ -57,6 +59,15 @@ PX4_SPECS: tuple[ParamSpec, ...] = (
     _p("COM_DISARM_PRFLT", 10.0, False, 0.0, 127.0, "s", "disarm if not taken off (0: never)"),
     _p("COM_DISARM_LAND", 2.0, False, 0.0, 20.0, "s", "disarm this long after landing"),
     _p("SIH_KDV", 1.0, False, 0.0, 5.0, "N/(m/s)", "SIH linear drag on its 1 kg quadrotor"),
+    _p(
+        "SIM_PX4_ATT_TC",
+        0.43,
+        False,
+        0.0,
+        5.0,
+        "s",
+        "lag of the horizontal acceleration behind PX4's velocity loop (identified; ours)",
+    ),
 )
 
 # The simulator's own parameters shown beside PX4's (wind, GPS, link, clock, limits PX4 lacks);
@@ -71,13 +82,20 @@ _SHARED = tuple(
 # Internal values the PX4 flavour pins: OFFBOARD setpoints are not shaped; no ArduCopter
 # GUID_TIMEOUT stop (the offboard-loss failsafe acts first); no data-link failsafe
 # (NAV_DLL_ACT = 0 on the SITL).
-PX4_FIXED: Mapping[str, float] = {"SIM_GUID_SHAPE": 0, "GUID_TIMEOUT": 60.0, "FS_GCS_ENABLE": 0}
+# PX4's velocity loop runs in px4_response.py, which drives the dynamics' P loop (gain 1, no I
+# term, no speed clamp of its own: MPC_XY_VEL_MAX is applied there).
+PX4_FIXED: Mapping[str, float] = {
+    "SIM_GUID_SHAPE": 0,
+    "GUID_TIMEOUT": 60.0,
+    "FS_GCS_ENABLE": 0,
+    "PSC_VELXY_P": 1.0,
+    "PSC_VELXY_I": 0.0,
+    "SIM_VEL_MAX": 100.0,
+}
 
 
 def derive(name: str, value: float) -> Mapping[str, float]:
     """The internal parameters one PX4 value sets (unit conversions in this one place)."""
-    if name == "MPC_XY_VEL_MAX":
-        return {"SIM_VEL_MAX": max(value, 1.0)}
     if name == "MPC_XY_CRUISE":
         return {"WPNAV_SPEED": value * 100.0}
     if name == "MPC_ACC_HOR":
@@ -96,10 +114,6 @@ def derive(name: str, value: float) -> Mapping[str, float]:
         return {"PSC_POSXY_P": value}
     if name == "MPC_Z_P":
         return {"PSC_POSZ_P": value}
-    if name == "MPC_XY_VEL_P_ACC":
-        return {"PSC_VELXY_P": value}
-    if name == "MPC_XY_VEL_I_ACC":
-        return {"PSC_VELXY_I": min(value, 20.0)}
     if name == "MPC_Z_VEL_P_ACC":
         return {"PSC_VELZ_P": value}
     if name == "COM_DISARM_PRFLT":

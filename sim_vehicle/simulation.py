@@ -77,7 +77,12 @@ class Simulation:
         seed: int = 0,
         yaw_rad: float = 0.0,
         flavour: Flavour = ARDUCOPTER,
+        response=None,
     ) -> None:
+        """``response``: an autopilot's own horizontal velocity loop between the autopilot and
+        the dynamics (``command(v_cmd, state, motors_on, dt_s, kp_loop) -> v_cmd``), as
+        px4_response.Px4VelocityResponse; None: the dynamics' loop alone (ArduCopter)."""
+        self._response = response
         self.params = params
         ss = np.random.SeedSequence(seed)
         rng_turb, rng_gust, rng_gps = (np.random.default_rng(s) for s in ss.spawn(3))
@@ -174,6 +179,10 @@ class Simulation:
         wind = self.wind.sample(t, s.p_ned_m, s.v_ned_mps)
         v_cmd, yaw_target, yaw_rate, motors_on = self.autopilot.update(t, s)
         v_cmd = self._shape(v_cmd, s, motors_on)
+        if self._response is not None:
+            v_cmd = self._response.command(
+                v_cmd, s, motors_on, TICK_S, self.dyn_params.velocity_gain_per_s
+            )
         self._state = s = advance(
             s, v_cmd, wind, self.dyn_params, TICK_S, yaw_target, yaw_rate, motors_on
         )

@@ -75,12 +75,20 @@ def mode_name(custom_mode: int) -> str:
 class Target:
     """The vehicle under test, started here and killed by its PID."""
 
-    def __init__(self, kind: str, instance: int, speedup: float, px4_dir: Path) -> None:
+    def __init__(
+        self, kind: str, instance: int, speedup: float, px4_dir: Path, params: dict[str, float]
+    ) -> None:
         self.kind, self.pid, self.proc = kind, None, None
         listen, send = 14580 + instance, 14540 + instance
         if kind == "px4":
+            extra = []
+            if params:
+                pfile = tempfile.NamedTemporaryFile("w", suffix=".params", delete=False)
+                pfile.write("".join(f"{k} {v:g}\n" for k, v in params.items()))
+                pfile.close()
+                extra = ["-p", pfile.name]
             out = subprocess.run(
-                [str(px4_dir / "run-px4"), "-s", f"{speedup:g}", "-w", "-I", str(instance)],
+                [str(px4_dir / "run-px4"), "-s", f"{speedup:g}", "-w", "-I", str(instance), *extra],
                 capture_output=True,
                 text=True,
                 timeout=30,
@@ -92,7 +100,8 @@ class Target:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "sim_vehicle", "--flavour", "px4", "--clock", "speedup",
                  "--speedup", f"{speedup:g}", "--bind", f"127.0.0.1:{listen}",
-                 "--out", f"127.0.0.1:{send}", "--sysid", str(instance + 1)],
+                 "--out", f"127.0.0.1:{send}", "--sysid", str(instance + 1),
+                 *(f"--param={k}={v:g}" for k, v in params.items())],
                 stdout=self.log,
                 stderr=subprocess.STDOUT,
                 cwd=REPO,
@@ -251,9 +260,9 @@ class Session:
         return every
 
 
-def run(kind: str, instance: int, speedup: float, px4_dir: Path) -> dict:
-    target = Target(kind, instance, speedup, px4_dir)
-    out: dict = {"target": kind, "speedup": speedup}
+def run(kind: str, instance: int, speedup: float, px4_dir: Path, params: dict) -> dict:
+    target = Target(kind, instance, speedup, px4_dir, params)
+    out: dict = {"target": kind, "speedup": speedup, "set_params": params}
     try:
         s = Session(target, sysid=instance + 1)
         s._tx()
@@ -411,6 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--instance", type=int, default=4)
     ap.add_argument("--speedup", type=float, default=1.0)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--table", nargs=2, type=Path, metavar=("REAL", "SIM"))
     a = ap.parse_args(argv)
     if a.table:
@@ -420,7 +430,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.target is None or a.json is None:
         ap.error("--target and --json, or --table REAL SIM")
     px4_dir = Path(os.environ.get("PX4_SITL", DEFAULT_PX4))
-    out = run(a.target, a.instance, a.speedup, px4_dir)
+    params = {k: float(v) for k, _, v in (p.partition("=") for p in a.param)}
+    out = run(a.target, a.instance, a.speedup, px4_dir, params)
     tmp = a.json.with_suffix(".tmp")
     tmp.write_text(json.dumps(out, indent=1))
     tmp.replace(a.json)
