@@ -100,13 +100,23 @@ def _fly_steps(steps: np.ndarray, params: dict | None = None) -> np.ndarray:
     return np.interp(t, np.arange(1, len(out) + 1) * 0.01, out)
 
 
-def test_offboard_velocity_response_matches_the_real_sitl_step_test():
-    steps = np.array([(s[0], s[1], s[2]) for s in json.loads(DATA.read_text())["steps"]])
-    v = _fly_steps(steps)
+@pytest.mark.parametrize(
+    ("record", "params", "rms_max"),
+    [
+        ("sequence_real.json", {}, 0.25),  # the identification run: 0.19 m/s
+        # held out: MPC_TILTMAX_AIR 60, MPC_XY_VEL_MAX 20 (top speed 16.9 m/s): 0.29 m/s
+        ("sequence_real_tilt60.json", {"MPC_TILTMAX_AIR": 60.0, "MPC_XY_VEL_MAX": 20.0}, 0.35),
+    ],
+)
+def test_offboard_velocity_response_matches_the_real_sitl_step_test(record, params, rms_max):
+    rec = json.loads((DATA.parent / record).read_text())
+    assert rec["set_params"] == params
+    steps = np.array([(s[0], s[1], s[2]) for s in rec["steps"]])
+    v = _fly_steps(steps, params)
     rms = math.sqrt(float(np.mean((v - steps[:, 2]) ** 2)))
-    assert rms < 0.25, rms  # identified: 0.19 m/s (PX4's nominal gains without the lag: 0.73)
+    assert rms < rms_max, rms  # PX4's nominal gains without the lag: 0.73 m/s on the first
     thirty = steps[:, 1] == 30.0
-    assert v[thirty].max() == pytest.approx(steps[thirty, 2].max(), rel=0.02)  # 9.87 m/s
+    assert v[thirty].max() == pytest.approx(steps[thirty, 2].max(), rel=0.02)  # 9.87, 16.87 m/s
     five = np.flatnonzero(steps[:, 1] == 5.0)[-1]
     # 4.39 m/s after 10 s at 5 m/s on the SITL; the model: 4.61 (its integrator is faster)
     assert abs(v[five] - steps[five, 2]) < 0.3
