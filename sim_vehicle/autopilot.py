@@ -30,9 +30,6 @@ FORCE_DISARM_MAGIC = 21196
 LAND_HIGH_ALT_M = 10.0
 TAKEOFF_DONE_TOL_M = 0.2
 RTL_ARRIVE_TOL_M = 2.0
-# PX4: the offboard-loss action (COM_OBL_RC_ACT) follows "Failsafe activated" by about 1 s
-# (measured on the SITL: POSCTL 1.96 s after the last setpoint with COM_OF_LOSS_T = 1 s)
-PX4_FAILSAFE_ACTION_DELAY_S = 1.0
 
 
 class GuidedSub(enum.Enum):
@@ -512,7 +509,7 @@ class Autopilot:
         selects a mode (commander's failsafe framework, src/modules/commander/failsafe/)."""
         if self.mode != Mode.GUIDED or not self.armed or landed:
             return
-        if t_s - self._last_sp_t_s <= self._p.of_loss_t + PX4_FAILSAFE_ACTION_DELAY_S:
+        if self.offboard_signal(t_s):  # the SITL: POSCTL within 1.0 s of the last setpoint
             return
         self.failsafe_offboard = True
         action = {3: Mode.RTL, 4: Mode.LAND, 5: Mode.LOITER}.get(self._p.obl_act, Mode.POSHOLD)

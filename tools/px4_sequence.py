@@ -11,7 +11,8 @@ sends to 14540+N), and drives it with pymavlink as a ground station on the API l
 
 The sequence (times are the vehicle's own, from time_boot_ms, so speed-up does not matter):
 identity and system_status until ready; the streams that arrive unasked over 5 s on the ground;
-parameters read; OFFBOARD disarmed without setpoints, arming in it, Hold, arming, NAV_TAKEOFF
+the fastest streams lowered (SET_MESSAGE_INTERVAL, so that this client keeps up with what it
+reads; the sim refuses the ids it does not send); parameters read; OFFBOARD disarmed without setpoints, arming in it, Hold, arming, NAV_TAKEOFF
 (AMSL home + 20 m) with the modes that follow, OFFBOARD in the air without setpoints, setpoints
 at 10 Hz then OFFBOARD, velocity steps north (5 m/s for 10 s, 30 m/s for 8 s, 0 for 6 s), the
 setpoints stopped (setpoint-loss failsafe: mode and system_status), LAND until disarmed, the mode
@@ -62,6 +63,18 @@ READ_PARAMS = (
     "MPC_XY_VEL_I_ACC",
     "MPC_XY_P",
 )
+
+
+LOWER_STREAMS_US = {  # message id -> interval after the rates are measured
+    30: 100_000,  # ATTITUDE
+    31: 100_000,  # ATTITUDE_QUATERNION
+    33: 100_000,  # GLOBAL_POSITION_INT
+    105: 1_000_000,  # HIGHRES_IMU
+    331: 1_000_000,  # ODOMETRY
+    36: 1_000_000,  # SERVO_OUTPUT_RAW
+    132: 1_000_000,  # DISTANCE_SENSOR
+    83: 1_000_000,  # ATTITUDE_TARGET
+}
 
 
 def mode_name(custom_mode: int) -> str:
@@ -274,6 +287,11 @@ def run(kind: str, instance: int, speedup: float, px4_dir: Path, params: dict) -
         s.wait_time(5.0)
         span = s.t_s - t0
         out["rates_hz"] = {k: round(v / span, 1) for k, v in sorted(s.counts.items())}
+        # lower the fastest streams (both vehicles alike) so that this Python client never
+        # lags behind what it receives: its clock is the vehicle's time it has read
+        for mid, us in LOWER_STREAMS_US.items():
+            s.command(f"SET_MESSAGE_INTERVAL {mid}", 511, float(mid), float(us))
+        s.acks = []
         for name in READ_PARAMS:
             s._tx().param_request_read_send(s.sysid, 1, name.encode(), -1)
             s.pump(0.05)

@@ -104,6 +104,7 @@ def _fly_steps(steps: np.ndarray, params: dict | None = None) -> np.ndarray:
     ("record", "params", "rms_max"),
     [
         ("sequence_real.json", {}, 0.25),  # the identification run: 0.19 m/s
+        ("sequence_real_2.json", {}, 0.25),  # held out: another run of the same sequence
         # held out: MPC_TILTMAX_AIR 60, MPC_XY_VEL_MAX 20 (top speed 16.9 m/s): 0.29 m/s
         ("sequence_real_tilt60.json", {"MPC_TILTMAX_AIR": 60.0, "MPC_XY_VEL_MAX": 20.0}, 0.35),
     ],
@@ -189,11 +190,13 @@ def test_px4_sequence_over_udp(px4_vehicle):
     assert gcs.command(176, 1, 6, 0)[0].result == 0
     msgs = _run(gcs, 1.0, setpoint_v=2.0)
     assert (_hb(msgs).custom_mode, _hb(msgs).base_mode) == (OFFBOARD, 0x91)
-    msgs = _run(gcs, 1.8)  # setpoints stop: still OFFBOARD at 1.8 s (COM_OF_LOSS_T 1 s + 1 s)
-    assert _hb(msgs).custom_mode == OFFBOARD
+    steps = 0  # setpoints stop: the failsafe after COM_OF_LOSS_T (1 s; the SITL within 1.0 s)
+    while not any(m.get_type() == "STATUSTEXT" and "Failsafe" in m.text for m in gcs.step(0.1)):
+        steps += 1
+        assert steps < 30
+    assert steps in (9, 10)  # 1.0 s after the last setpoint, which came 0-0.1 s into its step
     msgs = _run(gcs, 1.2)
     assert (_hb(msgs).custom_mode, _hb(msgs).system_status) == (POSCTL, 5)
-    assert any(m.get_type() == "STATUSTEXT" and "Failsafe" in m.text for m in msgs)
     assert gcs.command(21)[0].result == 0
     msgs = _run(gcs, 1.0)
     assert (_hb(msgs).custom_mode, _hb(msgs).system_status) == (LAND_MODE, 4)
