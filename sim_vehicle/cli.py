@@ -134,6 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
         "setpoint stream and COM_OF_LOSS_T failsafe, MPC_*/COM_*/MIS_* parameters, PX4's API-link "
         "streams and its OFFBOARD velocity response; no signing)",
     )
+    p.add_argument(
+        "--sih-out",
+        metavar="HOST:PORT",
+        help="--flavour px4: send the true state as HIL_STATE_QUATERNION at 25 Hz to this "
+        "endpoint, as PX4 SITL's SIH display link does (to 127.0.0.1:19410+N); default: none",
+    )
     keys = p.add_mutually_exclusive_group()
     keys.add_argument(
         "--signing-key-file",
@@ -217,6 +223,7 @@ def config_from_args(args: argparse.Namespace):
         streams=args.streams,
         boot=args.boot if args.boot is not None else DEFAULT_BOOT_BY_FLAVOUR[flavour],
         flavour=flavour,
+        sih_out=parse_hostport(args.sih_out, "--sih-out") if args.sih_out else None,
         **kw,
     )
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+from sim_vehicle.dynamics import G_MPS2
+
 
 def deg_to_e7(deg: float) -> int:
     """Degrees -> int degE7 (rounded)."""
@@ -73,3 +75,8 @@ def interval_us_to_rate_hz(interval_us: int) -> float:
 def rate_hz_to_interval_us(rate_hz: float) -> int:
     """Rate in Hz -> interval in us; rate <= 0 means stopped (-1)."""
     return -1 if rate_hz <= 0 else int(round(1e6 / rate_hz))
+
+
+def mps2_to_mg(a_mps2: float) -> int:
+    """m/s^2 -> int milli-g (HIL_STATE_QUATERNION's accelerations)."""
+    return int(round(a_mps2 / G_MPS2 * 1000.0))

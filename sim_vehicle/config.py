@@ -87,6 +87,8 @@ class VehicleConfig:
     streams: str = "unasked"  # "requested": nothing but HEARTBEAT until a client asks
     boot: str = "instant"  # "arducopter" / "px4": a measured cold-start timeline (boot.py)
     flavour: str = "arducopter"  # "px4": PX4's identity, modes, parameters, streams (modes.py)
+    # PX4's SIH display link: HIL_STATE_QUATERNION (the true state) at 25 Hz to this endpoint
+    sih_out: tuple[str, int] | None = None
 
     def __post_init__(self) -> None:
         if self.signing_key is not None and (
@@ -109,6 +111,8 @@ class VehicleConfig:
             raise ValueError(f"--flavour {self.flavour!r}: expected one of {', '.join(FLAVOURS)}")
         if self.flavour == "px4" and self.signing_key is not None:
             raise ValueError(f"--flavour px4 with a signing key: {PX4_SIGNING_REFUSED}")
+        if self.sih_out is not None and self.flavour != "px4":
+            raise ValueError("--sih-out: expected --flavour px4 (PX4's SIH display link)")
         specs = param_specs(self.flavour)
         for name, value in self.params:
             validate_param(name, value, specs)

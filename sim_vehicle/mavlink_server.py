@@ -157,6 +157,9 @@ PX4_INTERVALS_US: dict[int, int] = {
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2_500_000,
 }
 NO_PER_FIX = -1  # a message id that never exists: every stream on its grid
+# PX4 SITL's SIH display link (src/modules/simulation/simulator_sih/sih.cpp): the simulated
+# truth as HIL_STATE_QUATERNION at 25 Hz, on its own link, to nobody else
+SIH_DISPLAY_INTERVALS_US: dict[int, int] = {mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: 40_000}
 
 
 def _schedule(intervals_us: dict[int, int] = DEFAULT_INTERVALS_US) -> StreamSchedule:
@@ -219,6 +222,13 @@ class VehicleServer:
         self.links: dict[tuple[str, int], Link] = {}
         for addr in config.outs:
             self._link(addr)
+        self.display: Link | None = None  # PX4's SIH display link (--sih-out), truth only
+        if config.sih_out is not None:
+            mav = mavlink.MAVLink(
+                None, srcSystem=self.sysid, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1
+            )
+            sched = StreamSchedule(SIH_DISPLAY_INTERVALS_US, per_fix_id=NO_PER_FIX)
+            self.display = Link(addr=config.sih_out, mav=mav, streams=sched)
         self.clock = config.clock
         self.pacer = FreeRunPacer(self.params["SIM_SPEEDUP"])
         self.gate = LockstepGate(config.lockstep_timeout_s)
@@ -425,6 +435,29 @@ class VehicleServer:
             return mavlink.MAVLink_attitude_message(
                 self._time_boot_ms(), roll, pitch, yaw, 0.0, 0.0, st.yaw_rate_radps
             )
+        if msg_id == mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:  # TRUE state, SIH's units
+            roll, pitch, _ = st.attitude_rad()
+            lat, lon, alt = self.home.ned_to_geodetic(st.p_ned_m)
+            vn, ve, vd = _floats3(st.v_ned_mps)
+            a = st.a_cmd_ned_mps2
+            return mavlink.MAVLink_hil_state_quaternion_message(
+                codec.s_to_us(sim.t_s),
+                list(_euler_to_quat(roll, pitch, st.yaw_rad)),
+                0.0,
+                0.0,
+                st.yaw_rate_radps,
+                codec.deg_to_e7(lat),
+                codec.deg_to_e7(lon),
+                codec.m_to_mm(alt),
+                codec.mps_to_cmps(vn),
+                codec.mps_to_cmps(ve),
+                codec.mps_to_cmps(vd),
+                codec.mps_to_cmps(math.hypot(vn, ve)),
+                codec.mps_to_cmps(math.hypot(vn, ve)),
+                codec.mps2_to_mg(float(a[0])),
+                codec.mps2_to_mg(float(a[1])),
+                codec.mps2_to_mg(float(a[2]) - codec.G_MPS2),
+            )
         if msg_id == mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
             q = _euler_to_quat(*st.attitude_rad())
             return mavlink.MAVLink_attitude_quaternion_message(
@@ -557,6 +590,10 @@ class VehicleServer:
                 if gps_msg is None:
                     gps_msg = self.build(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)
                 self._send(link, gps_msg)
+        if self.display is not None:  # instrumentation: never impaired
+            for m in self.display.streams.due(now):
+                self._sendto(self.build(m).pack(self.display.mav), self.display.addr)
+                self.display.mav.seq = (self.display.mav.seq + 1) % 256
         if len(self.link_imp.down):
             self._flush_down(t1)
 

@@ -8,6 +8,7 @@ The expected values are the real PX4 SITL's, measured by tools/px4_sequence.py
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import subprocess
@@ -250,5 +251,37 @@ def test_ground_station_refuses_a_signed_link_to_px4_in_one_line():
                 link.poll(0.1)
     finally:
         link.close()
+        proc.terminate()
+        proc.wait(10)
+
+
+def test_sih_display_link_carries_the_truth_at_25_hz():
+    """--sih-out: HIL_STATE_QUATERNION (the true state) at 25 Hz to its own endpoint, and nothing
+    else there, as PX4 SITL's SIH display link (to 19410+N)."""
+    port, port_sih = free_udp_port(), free_udp_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim_vehicle", "--flavour", "px4", "--clock", "lockstep",
+         "--out", f"127.0.0.1:{port}", "--sih-out", f"127.0.0.1:{port_sih}",
+         "--lockstep-timeout", "600"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    gcs, sih = Gcs(port), Gcs(port_sih)
+    try:
+        assert gcs.wait("HEARTBEAT", 10.0) is not None
+        for _ in range(10):
+            gcs.step(0.1)
+        got = []
+        while (m := sih.recv(0.3)) is not None:
+            got.append(m)
+        assert {m.get_type() for m in got} == {"HIL_STATE_QUATERNION"}
+        t_us = [m.time_usec for m in got]
+        assert len(t_us) >= 25 and all(
+            b - a == 40_000 for a, b in itertools.pairwise(t_us[1:])
+        )  # 1st: the 1st tick
+        assert all(m.alt == got[0].alt and m.vz == 0 for m in got)  # at rest on the ground
+    finally:
+        gcs.close()
+        sih.close()
         proc.terminate()
         proc.wait(10)
