@@ -169,6 +169,7 @@ def test_mavsdk_flies_sim_vehicle_px4_flavour():
         assert veh.wait(10) == 0
 
 
+@pytest.mark.slow  # a real SITL, as tests/commands/test_fly_arducopter.py
 @pytest.mark.skipif(
     not (RUN_PX4.is_file() and os.access(RUN_PX4, os.X_OK)),
     reason=f"no PX4 SITL at {PX4_DIR} (set PX4_SITL; README: Flying PX4 SITL)",
