@@ -49,8 +49,6 @@ def vehicle_params(m: Mission) -> list[str]:
         f"SIM_GPS1_NOISE={s.gps_noise_m}",
         f"SIM_GPS1_HZ={s.gps_rate_hz}",
         f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
-        f"SIM_DRAG_COEF={v.drag_per_s}",
-        f"SIM_VEL_MAX={v.command_limit_mps}",
         f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
         *link_params(m),
     ]
@@ -63,11 +61,22 @@ def vehicle_params(m: Mission) -> list[str]:
             "PSC_VELXY_P=2",  # ArduCopter's PID (copter.parm defaults)
             "PSC_VELXY_I=1",
             "ANGLE_MAX=3000",
+            # ArduPilot SITL's frame drag (SIM_Frame.cpp's default model fitted as linear +
+            # quadratic per body axis; docs/vehicle.md "ArduCopter flavour in the wind") and its
+            # square-law wind profile below 60 m
+            "SIM_DRAG_COEF=0.264",
+            "SIM_DRAG_QUAD=0.0276",
+            "SIM_WIND_T=0",
+            "SIM_ACCLIM_XT=1",  # ArduCopter's limit_accel_xy and AC_PID_2D anti-windup
+            "WP_YAW_BEHAVIOR=2",  # faces the direction of travel (ArduCopter's default)
+            "SIM_VEL_MAX=50",  # ArduCopter clamps no GUIDED velocity: its frame limits it
             f"WPNAV_SPEED_UP={v.climb_mps * 100:g}",
             "WPNAV_SPEED_DN=150",
         ]
     return [
         *common,
+        f"SIM_DRAG_COEF={v.drag_per_s}",
+        f"SIM_VEL_MAX={v.command_limit_mps}",
         f"PSC_VELXY_P={v.velocity_gain_per_s}",
         *(stamp if m.estimation.gps_stamp == "received" else []),
     ]

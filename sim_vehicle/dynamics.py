@@ -5,7 +5,11 @@ Frame: local NED in m with its origin at home; the ground is the plane down = 0.
 
 Horizontal (per unit mass, semi-implicit Euler at dt_s):
     a_cmd = Kp (v_cmd - v) + Ki * integral(v_cmd - v),  |a_cmd| <= g tan(angle_max)
-    a     = a_cmd - k_drag (v - wind)
+      (scaled, integrator frozen while saturated; or, with arducopter_accel_limit, ArduCopter's
+      limit_accel_xy and AC_PID_2D integrator: see `limit_accel_xy`)
+    a     = a_cmd - k_drag (v - wind) - k_quad R(yaw) [|b_x| b_x, |b_y| b_y]
+with b = R(yaw)^T (v - wind) the air-relative velocity in the heading's axes: the quadratic term
+(SIM_DRAG_QUAD, 0 by default) is ArduPilot SITL's frame drag per body axis (see `frame_drag`).
 Vertical: a_cmd_z = clip(Kp_z (v_cmd_d - v_d), +-accel_z_max), a_z = a_cmd_z - k_drag (v_d - wind_d).
 Steady state without saturation and Ki = 0: v = (Kp v_cmd + k_drag wind) / (Kp + k_drag).
 
@@ -41,6 +45,8 @@ class DynamicsParams:
     ki_xy_per_s2: float = 0.0  # PSC_VELXY_I
     vertical_velocity_gain_per_s: float = 5.0  # PSC_VELZ_P
     drag_per_s: float = 0.3  # SIM_DRAG_COEF
+    drag_quad_per_m: float = 0.0  # SIM_DRAG_QUAD: quadratic drag per body axis, horizontal
+    arducopter_accel_limit: bool = False  # SIM_ACCLIM_XT: ArduCopter's cross-track-first limit
     angle_max_rad: float = math.radians(45.0)  # ANGLE_MAX
     accel_z_max_mps2: float = 5.0  # SIM_ACCZ_MAX
     v_xy_max_mps: float = 30.0  # SIM_VEL_MAX
@@ -54,6 +60,7 @@ class DynamicsParams:
         for name in (
             "ki_xy_per_s2",
             "drag_per_s",
+            "drag_quad_per_m",
             "velocity_gain_per_s",
             "vertical_velocity_gain_per_s",
         ):
@@ -151,6 +158,41 @@ def clamp_velocity_command(v_cmd_ned_mps: Vec3, params: DynamicsParams) -> Vec3:
     return c0, c1, min(max(c2, -params.v_up_max_mps), params.v_down_max_mps)
 
 
+def limit_accel_xy(
+    dir_n: float, dir_e: float, a_n: float, a_e: float, a_max: float
+) -> tuple[float, float]:
+    """An acceleration (north, east) longer than a_max limited as ArduCopter limits its target
+    (limit_accel_xy, libraries/AP_Math/control.cpp): the part across the direction of travel
+    (dir_n, dir_e: the velocity target) is kept first, the rest along it fills what is left; with
+    no direction, the vector is scaled."""
+    d = math.hypot(dir_n, dir_e)
+    if d == 0.0:
+        k = a_max / math.hypot(a_n, a_e)
+        return a_n * k, a_e * k
+    un, ue = dir_n / d, dir_e / d
+    along = un * a_n + ue * a_e
+    xn, xe = a_n - un * along, a_e - ue * along
+    x = math.hypot(xn, xe)
+    if x >= a_max:
+        return xn * a_max / x, xe * a_max / x
+    room = math.sqrt(max(a_max * a_max - x * x, 0.0))
+    along = min(max(along, -room), room)
+    return xn + un * along, xe + ue * along
+
+
+def quad_drag_ne(
+    air_n_mps: float, air_e_mps: float, yaw_rad: float, k_quad_per_m: float
+) -> tuple[float, float]:
+    """The quadratic drag per unit mass (north, east; m/s^2, opposing the air-relative velocity),
+    k |b| b on each horizontal body axis of the heading yaw_rad, as ArduPilot SITL's
+    Frame::calculate_forces applies areaCd/2 rho v^2 per body axis (libraries/SITL/SIM_Frame.cpp).
+    """
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    bx, by = c * air_n_mps + s * air_e_mps, -s * air_n_mps + c * air_e_mps
+    qx, qy = k_quad_per_m * abs(bx) * bx, k_quad_per_m * abs(by) * by
+    return c * qx - s * qy, s * qx + c * qy
+
+
 def step(
     state: VehicleState,
     v_cmd_ned_mps: Vec3,
@@ -232,17 +274,29 @@ def advance(
         a_h = math.hypot(a0, a1)
         a_max = params.accel_xy_max_mps2
         saturated = a_h > a_max
-        if saturated:
+        if params.arducopter_accel_limit:
+            u0, u1 = a0, a1  # the unlimited demand: ArduCopter's _limit_vector
+            if saturated:
+                a0, a1 = limit_accel_xy(c0, c1, a0, a1, a_max)
+                if e0 * u0 + e1 * u1 > 0.0:  # AC_PID_2D::update_i: no growth into the limit
+                    r_old, r_new = math.hypot(i0, i1), math.hypot(n0, n1)
+                    if r_new > r_old:
+                        n0, n1 = n0 * r_old / r_new, n1 * r_old / r_new
+            i0, i1 = n0, n1
+        elif saturated:
             k = a_max / a_h
             a0, a1 = a0 * k, a1 * k
         az_max = params.accel_z_max_mps2
         a2 = min(max(params.vertical_velocity_gain_per_s * (c2 - v2), -az_max), az_max)
         acc0, acc1, acc2 = a0 - kd * (v0 - w0), a1 - kd * (v1 - w1), a2 - kd * (v2 - w2)
-        if not (saturated and ki > 0.0):  # anti-windup: do not integrate while saturated
-            i0, i1 = n0, n1
+        if not params.arducopter_accel_limit and not (saturated and ki > 0.0):
+            i0, i1 = n0, n1  # anti-windup: do not integrate while saturated
     else:
         acc0, acc1, acc2 = 0.0 - kd * (v0 - w0), 0.0 - kd * (v1 - w1), G_MPS2 - kd * (v2 - w2)
         i0 = i1 = i2 = a0 = a1 = a2 = 0.0
+    if params.drag_quad_per_m > 0.0:  # the frame's drag (0 by default: that path is unchanged)
+        q0, q1 = quad_drag_ne(v0 - w0, v1 - w1, yaw0, params.drag_quad_per_m)
+        acc0, acc1 = acc0 - q0, acc1 - q1
 
     v = (v0 + acc0 * dt_s, v1 + acc1 * dt_s, v2 + acc2 * dt_s)
     p = (p0 + v[0] * dt_s, p1 + v[1] * dt_s, p2 + v[2] * dt_s)

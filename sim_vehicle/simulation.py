@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 
-from sim_vehicle.autopilot import Autopilot
+from sim_vehicle.autopilot import Autopilot, GuidedSub
 from sim_vehicle.clock import PHYSICS_RATE_HZ
 from sim_vehicle.dynamics import ZERO3, DynamicsParams, Vec3, VehicleState, advance
+from sim_vehicle.modes import Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
 from sim_vehicle.shaping import ShapedVelocity, shape_horizontal
@@ -31,6 +32,8 @@ def dynamics_params_from(params: ParamStore) -> DynamicsParams:
         ki_xy_per_s2=params["PSC_VELXY_I"],
         vertical_velocity_gain_per_s=params["PSC_VELZ_P"],
         drag_per_s=params["SIM_DRAG_COEF"],
+        drag_quad_per_m=params["SIM_DRAG_QUAD"],
+        arducopter_accel_limit=params["SIM_ACCLIM_XT"] >= 1,
         angle_max_rad=math.radians(params["ANGLE_MAX"] / 100.0),
         accel_z_max_mps2=params["SIM_ACCZ_MAX"],
         v_xy_max_mps=params["SIM_VEL_MAX"],
@@ -66,6 +69,11 @@ def steady_wind_from(params: ParamStore) -> SteadyWind:
     )
 
 
+def wind_profile_alt_from(params: ParamStore) -> float | None:
+    """SIM_WIND_T 0: ArduPilot SITL's square-law profile below SIM_WIND_T_ALT; 1: none."""
+    return params["SIM_WIND_T_ALT"] if params["SIM_WIND_T"] == 0 else None
+
+
 class Simulation:
     """One vehicle. `params` is shared with the autopilot; call `params_changed()` after a set."""
 
@@ -93,6 +101,7 @@ class Simulation:
                 rng=rng_gust,
             ),
             tc_s=params["SIM_WIND_TC"],
+            profile_alt_m=wind_profile_alt_from(params),
         )
         self.gps = GpsSensor(gps_params_from(params), rng_gps)
         self.wind_ned_mps: Vec3 = ZERO3
@@ -129,6 +138,7 @@ class Simulation:
         self.dyn_params = dynamics_params_from(p)
         self.gps.set_params(gps_params_from(p))
         self.wind.tc_s = p["SIM_WIND_TC"]
+        self.wind.profile_alt_m = wind_profile_alt_from(p)
         self.wind.set_steady(steady_wind_from(p))
         self.wind.turbulence.sigma_w_mps = p["SIM_WIND_TURB"]
         g = self.wind.gusts
@@ -140,6 +150,8 @@ class Simulation:
         self._shape_on = p["SIM_GUID_SHAPE"] >= 1
         self._shape_accel_mps2 = p["WPNAV_ACCEL"] / 100.0
         self._shape_jerk_mps3 = p["PSC_JERK_XY"]
+        self._yaw_follows = p["WP_YAW_BEHAVIOR"] >= 1
+        self._yaw_follow_min_mps = 0.05 * p["WPNAV_SPEED"] / 100.0
 
     def _shape(self, v_cmd: Vec3, state: VehicleState, motors_on: bool) -> Vec3:
         """SIM_GUID_SHAPE = 1: the horizontal command through ArduCopter's shaper; the velocity
@@ -157,6 +169,18 @@ class Simulation:
         (vt0, vt1), (at0, at1) = sh
         return vt0 + at0 / kp, vt1 + at1 / kp, v_cmd[2]
 
+    def _travel_yaw(self) -> float | None:
+        """WP_YAW_BEHAVIOR >= 1 in GUIDED velocity control without a yaw: ArduCopter faces the
+        direction of its target velocity once it exceeds 5 % of WPNAV_SPEED
+        (AC_PosControl::calculate_yaw_and_rate_yaw, the yaw of AutoYaw's LOOK_AT_NEXT_WP)."""
+        ap, sh = self.autopilot, self._shaped
+        if sh is None or ap.mode != Mode.GUIDED or ap.guided_sub != GuidedSub.VELOCITY:
+            return None
+        vt0, vt1 = sh.v_ne_mps
+        if math.hypot(vt0, vt1) <= self._yaw_follow_min_mps:
+            return None
+        return math.atan2(vt1, vt0)
+
     def tick(self) -> None:
         """Advance one physics step (1/PHYSICS_RATE_HZ s)."""
         if self._version != self.params.version:
@@ -166,6 +190,8 @@ class Simulation:
         wind = self.wind.sample(t, s.p_ned_m, s.v_ned_mps)
         v_cmd, yaw_target, yaw_rate, motors_on = self.autopilot.update(t, s)
         v_cmd = self._shape(v_cmd, s, motors_on)
+        if self._yaw_follows and yaw_target is None and yaw_rate is None:
+            yaw_target = self._travel_yaw()
         self._state = s = advance(
             s, v_cmd, wind, self.dyn_params, TICK_S, yaw_target, yaw_rate, motors_on
         )

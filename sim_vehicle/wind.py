@@ -295,8 +295,21 @@ class Gusts:
         return g0, g1, g2
 
 
+def profile_scale(alt_m: float, full_alt_m: float) -> float:
+    """ArduPilot SITL's square-law wind profile (SIM_WIND_T = 0): below full_alt_m
+    (SIM_WIND_T_ALT) the steady wind is scaled by sqrt(alt / full_alt_m), 0 at or below the
+    ground (SITL_State update_wind, libraries/SITL)."""
+    if alt_m >= full_alt_m:
+        return 1.0
+    return math.sqrt(max(alt_m / full_alt_m, 0.0))
+
+
 class CombinedWind:
-    """Sum of models; the steady part can change with a first-order lag of time constant tc_s."""
+    """Sum of models; the steady part can change with a first-order lag of time constant tc_s.
+
+    profile_alt_m: None (default) for a steady wind at every altitude; a number for ArduPilot
+    SITL's square-law profile below that altitude above home (`profile_scale`), applied to the
+    steady part only as SITL does."""
 
     def __init__(
         self,
@@ -305,11 +318,13 @@ class CombinedWind:
         turbulence: DrydenTurbulence | None = None,
         gusts: Gusts | None = None,
         tc_s: float = 0.0,
+        profile_alt_m: float | None = None,
     ) -> None:
         self.steady = steady
         self.turbulence = turbulence
         self.gusts = gusts
         self.tc_s = float(tc_s)
+        self.profile_alt_m = profile_alt_m
         self._mean_ned_mps = steady.wind_ned_mps
         self._t_s: float | None = None
 
@@ -330,6 +345,9 @@ class CombinedWind:
             self._mean_ned_mps = target
         self._t_s = t_s
         o0, o1, o2 = self._mean_ned_mps
+        if self.profile_alt_m is not None:
+            k = profile_scale(-p_ned_m[2], self.profile_alt_m)
+            o0, o1, o2 = o0 * k, o1 * k, o2 * k
         turb = self.turbulence
         if turb is not None:
             turb.mean_wind_ned_mps = self._mean_ned_mps

@@ -112,9 +112,11 @@ def sitl_dir() -> Path:
 class Probe:
     """The MAVLink side: a pymavlink connection, sim time from the vehicle's own messages."""
 
-    def __init__(self, port: int):
+    def __init__(self, port: int | str):
+        """port: SITL's TCP port on loopback, or any pymavlink address (``udpin:HOST:PORT``)."""
+        address = port if isinstance(port, str) else f"tcp:127.0.0.1:{port}"
         self.m = mavutil.mavlink_connection(
-            f"tcp:127.0.0.1:{port}", source_system=255, source_component=190, autoreconnect=False
+            address, source_system=255, source_component=190, autoreconnect=False
         )
         self.t_s = 0.0  # latest sim time seen (time_boot_ms)
         self.mode: int | None = None
