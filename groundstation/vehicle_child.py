@@ -67,7 +67,7 @@ def vehicle_params(m: Mission) -> list[str]:
             "SIM_DRAG_COEF=0.264",
             "SIM_DRAG_QUAD=0.0276",
             "SIM_WIND_T=0",
-            "SIM_ACCLIM_XT=1",  # ArduCopter's limit_accel_xy and AC_PID_2D anti-windup
+            "SIM_PSC_AC=1",  # ArduCopter's limit_accel_xy and AC_PID_2D anti-windup
             "WP_YAW_BEHAVIOR=2",  # faces the direction of travel (ArduCopter's default)
             "SIM_VEL_MAX=50",  # ArduCopter clamps no GUIDED velocity: its frame limits it
             f"WPNAV_SPEED_UP={v.climb_mps * 100:g}",

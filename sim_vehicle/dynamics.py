@@ -46,7 +46,7 @@ class DynamicsParams:
     vertical_velocity_gain_per_s: float = 5.0  # PSC_VELZ_P
     drag_per_s: float = 0.3  # SIM_DRAG_COEF
     drag_quad_per_m: float = 0.0  # SIM_DRAG_QUAD: quadratic drag per body axis, horizontal
-    arducopter_accel_limit: bool = False  # SIM_ACCLIM_XT: ArduCopter's cross-track-first limit
+    arducopter_accel_limit: bool = False  # SIM_PSC_AC: ArduCopter's cross-track-first limit
     angle_max_rad: float = math.radians(45.0)  # ANGLE_MAX
     accel_z_max_mps2: float = 5.0  # SIM_ACCZ_MAX
     v_xy_max_mps: float = 30.0  # SIM_VEL_MAX

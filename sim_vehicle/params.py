@@ -124,14 +124,14 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
         "SITL's frame drag; 0: linear drag only)",
     ),
     _p(
-        "SIM_ACCLIM_XT",
+        "SIM_PSC_AC",
         0,
         True,
         0,
         1,
         "",
-        "tilt limit: 0 scales the demand, no integration while limited; 1 as ArduCopter "
-        "(cross-track first, integrator may not grow into the limit)",
+        "1: ArduCopter's AC_PosControl in shaped GUIDED velocity control (a position target, the "
+        "tilt limit cross-track first, its integrator's anti-windup); 0: the plain loop",
     ),
     _p("SIM_VEL_MAX", 30.0, False, 1.0, 100.0, "m/s", "vehicle horizontal speed limit"),
     _p("SIM_ACCZ_MAX", 5.0, False, 0.5, 30.0, "m/s^2", "vertical acceleration limit"),

@@ -57,3 +57,44 @@ def shape_horizontal(
     x0, x1 = _limit2(d0 - at0, d1 - at1, jerk_max_mps3 * dt_s)
     a0, a1 = at0 + x0, at1 + x1
     return ShapedVelocity((vt0 + a0 * dt_s, vt1 + a1 * dt_s), (a0, a1))
+
+
+def hold_at_limit(
+    prev: ShapedVelocity,
+    new: ShapedVelocity,
+    p_target_ne_m: tuple[float, float],
+    p_ne_m: tuple[float, float],
+    v_ne_mps: tuple[float, float],
+    limit_ne: tuple[float, float],
+    kp_pos_per_s: float,
+    dt_s: float,
+) -> tuple[ShapedVelocity, tuple[float, float]]:
+    """ArduCopter's GUIDED velocity control keeps a position target moving with the shaped
+    velocity, and while the vehicle is at its tilt limit neither moves further where that would
+    grow the error along the limit (update_pos_vel_accel_xy / update_vel_accel_xy in
+    libraries/AP_Math/control.cpp, called by AC_PosControl::input_vel_accel_NE).
+
+    prev / new: the shaper's state before and after this step (`shape_horizontal`);
+    p_target_ne_m: the position target; p_ne_m, v_ne_mps: the vehicle's; limit_ne: the limited
+    acceleration demand (zeros when not limited). Returns the shaper's state (its velocity held
+    where limited) and the new position target; the velocity target the loop follows is
+    v + kp_pos_per_s (p_target - p)."""
+    (vt0, vt1), (at0, at1) = prev
+    l0, l1 = limit_ne
+    limited = l0 != 0.0 or l1 != 0.0
+    pe0, pe1 = p_target_ne_m[0] - p_ne_m[0], p_target_ne_m[1] - p_ne_m[1]
+    dp0, dp1 = vt0 * dt_s + 0.5 * at0 * dt_s * dt_s, vt1 * dt_s + 0.5 * at1 * dt_s * dt_s
+    if limited and dp0 * l0 + dp1 * l1 > 0.0 and pe0 * l0 + pe1 * l1 > 0.0:
+        dp0 = dp1 = 0.0
+    ve0 = vt0 + kp_pos_per_s * pe0 - v_ne_mps[0]
+    ve1 = vt1 + kp_pos_per_s * pe1 - v_ne_mps[1]
+    (nv0, nv1), a = new
+    dv0, dv1 = nv0 - vt0, nv1 - vt1
+    if (
+        limited
+        and dv0 * l0 + dv1 * l1 > 0.0
+        and ve0 * l0 + ve1 * l1 > 0.0
+        and vt0 * l0 + vt1 * l1 >= 0.0
+    ):
+        nv0, nv1 = vt0, vt1
+    return ShapedVelocity((nv0, nv1), a), (p_target_ne_m[0] + dp0, p_target_ne_m[1] + dp1)

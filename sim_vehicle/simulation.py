@@ -18,7 +18,7 @@ from sim_vehicle.dynamics import ZERO3, DynamicsParams, Vec3, VehicleState, adva
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
-from sim_vehicle.shaping import ShapedVelocity, shape_horizontal
+from sim_vehicle.shaping import ShapedVelocity, hold_at_limit, shape_horizontal
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
 
 TICK_US = 1_000_000 // PHYSICS_RATE_HZ
@@ -33,7 +33,7 @@ def dynamics_params_from(params: ParamStore) -> DynamicsParams:
         vertical_velocity_gain_per_s=params["PSC_VELZ_P"],
         drag_per_s=params["SIM_DRAG_COEF"],
         drag_quad_per_m=params["SIM_DRAG_QUAD"],
-        arducopter_accel_limit=params["SIM_ACCLIM_XT"] >= 1,
+        arducopter_accel_limit=params["SIM_PSC_AC"] >= 1,
         angle_max_rad=math.radians(params["ANGLE_MAX"] / 100.0),
         accel_z_max_mps2=params["SIM_ACCZ_MAX"],
         v_xy_max_mps=params["SIM_VEL_MAX"],
@@ -86,6 +86,7 @@ class Simulation:
         # SIM_GUID_SHAPE: ArduCopter's shaped target velocity (None: at rest at _shape_from's)
         self._shaped: ShapedVelocity | None = ShapedVelocity()
         self._shape_from = self.state
+        self._p_target_ne_m: tuple[float, float] | None = None  # SIM_PSC_AC's position target
         self.tick_count = 0
         self.wind = CombinedWind(
             steady=steady_wind_from(params),
@@ -151,6 +152,8 @@ class Simulation:
         self._shape_accel_mps2 = p["WPNAV_ACCEL"] / 100.0
         self._shape_jerk_mps3 = p["PSC_JERK_XY"]
         self._yaw_follows = p["WP_YAW_BEHAVIOR"] >= 1
+        self._psc_ac = p["SIM_PSC_AC"] >= 1
+        self._kp_pos_per_s = p["PSC_POSXY_P"]
         self._yaw_follow_min_mps = 0.05 * p["WPNAV_SPEED"] / 100.0
 
     def _shape(self, v_cmd: Vec3, state: VehicleState, motors_on: bool) -> Vec3:
@@ -158,16 +161,42 @@ class Simulation:
         loop is given target + acceleration / Kp, so that Kp (cmd - v) = a_t + Kp (v_t - v)."""
         if not self._shape_on or state.landed or not motors_on:
             self._shaped, self._shape_from = None, state  # it restarts from this velocity, at rest
+            self._p_target_ne_m = None
             return v_cmd
-        sh = self._shaped
-        if sh is None:
-            sh = ShapedVelocity(self._shape_from.v_ned_mps[:2], (0.0, 0.0))
+        prev = self._shaped
+        if prev is None:
+            prev = ShapedVelocity(self._shape_from.v_ned_mps[:2], (0.0, 0.0))
         sh = self._shaped = shape_horizontal(
-            sh, v_cmd[:2], self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
+            prev, v_cmd[:2], self._shape_accel_mps2, self._shape_jerk_mps3, TICK_S
         )
         kp = max(self.dyn_params.velocity_gain_per_s, 1e-6)
+        if self._psc_ac:
+            return self._position_stabilised(prev, sh, state, kp, v_cmd[2])
         (vt0, vt1), (at0, at1) = sh
         return vt0 + at0 / kp, vt1 + at1 / kp, v_cmd[2]
+
+    def _position_stabilised(
+        self, prev: ShapedVelocity, sh: ShapedVelocity, state: VehicleState, kp: float, c2: float
+    ) -> Vec3:
+        """SIM_PSC_AC = 1 in GUIDED velocity control: ArduCopter's position target moving with
+        the shaped velocity (GUID_OPTIONS 0 stabilises position), held where the tilt limit
+        binds (`shaping.hold_at_limit`); elsewhere the target follows the vehicle."""
+        ap, p, v = self.autopilot, state.p_ned_m[:2], state.v_ned_mps[:2]
+        pt = self._p_target_ne_m
+        if pt is None or ap.mode != Mode.GUIDED or ap.guided_sub != GuidedSub.VELOCITY:
+            pt = (p[0], p[1])
+        a0, a1 = state.a_cmd_ned_mps2[:2]
+        at_limit = math.hypot(a0, a1) >= self.dyn_params.accel_xy_max_mps2 * (1.0 - 1e-9)
+        limit = (a0, a1) if at_limit else (0.0, 0.0)
+        sh, pt = hold_at_limit(prev, sh, pt, p, v, limit, self._kp_pos_per_s, TICK_S)
+        self._shaped, self._p_target_ne_m = sh, pt
+        (vt0, vt1), (at0, at1) = sh
+        kpos = self._kp_pos_per_s
+        return (
+            vt0 + kpos * (pt[0] - p[0]) + at0 / kp,
+            vt1 + kpos * (pt[1] - p[1]) + at1 / kp,
+            c2,
+        )
 
     def _travel_yaw(self) -> float | None:
         """WP_YAW_BEHAVIOR >= 1 in GUIDED velocity control without a yaw: ArduCopter faces the

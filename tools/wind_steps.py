@@ -119,7 +119,8 @@ def set_param(pr: Probe, name: str, value: float) -> None:
 
 def fly(address: str, a, plan) -> list[list]:
     pr = Probe(address)
-    pr.run_until(lambda: pr.t_s > 3.0, 30.0, 120.0)
+    w0 = time.monotonic()  # sim-vehicle asked for nothing sends only HEARTBEAT: no sim time yet
+    pr.run_until(lambda: "HEARTBEAT" in pr.seen and time.monotonic() - w0 > 3.0, 30.0, 120.0)
     for mid, hz in STREAMS_HZ.items():
         pr.command(511, mid, 1e6 / hz, wait_s=2.0)
     pr.command(511, 32, 1e5, wait_s=2.0)  # LOCAL_POSITION_NED at 10 Hz on both
