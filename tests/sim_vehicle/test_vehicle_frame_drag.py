@@ -1,6 +1,7 @@
 """The ArduCopter flavour's frame drag and wind profile (dynamics.quad_drag_ne, wind.profile_scale)
-against closed forms: the tilt-limited top airspeed in still air, into, across and with the wind;
-the per-body-axis drag against a rotation matrix; SITL's square-law wind profile."""
+against closed forms: the tilt-limited top airspeed in still air, into and with the wind; the
+per-body-axis drag against a rotation matrix; SITL's square-law wind profile. Across the wind:
+tests/sim_vehicle/test_vehicle_flavour_wind.py (it needs the GUIDED position target)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 from sim_vehicle.dynamics import G_MPS2, DynamicsParams, VehicleState, quad_drag_ne, step
 from sim_vehicle.params import ParamStore
@@ -66,19 +66,6 @@ def test_headwind_and_tailwind_shift_the_top_ground_speed_by_the_wind(wind_mps):
     assert into.v_ned_mps[0] == pytest.approx(v_top - wind_mps, rel=5e-3)
     down = hold((30.0, 0.0, 0.0), wind_from_to_ned(wind_mps, 180.0))
     assert down.v_ned_mps[0] == pytest.approx(v_top + wind_mps, rel=5e-3)
-
-
-@pytest.mark.parametrize("wind_mps", [4.0, 8.0])
-def test_crosswind_top_ground_speed_against_the_closed_form(wind_mps):
-    # north at ground speed V, wind from the east: air velocity (V, W) on the body axes (yaw 0);
-    # the thrust must cancel c1 b + c2 |b| b on both axes within g tan(30 deg)
-    def excess(v):
-        return math.hypot(C1 * v + C2 * v * v, C1 * wind_mps + C2 * wind_mps**2) - A_MAX
-
-    v_cross = brentq(excess, 0.0, 20.0)
-    s = hold((30.0, 0.0, 0.0), wind_from_to_ned(wind_mps, 90.0), seconds=60.0)
-    assert s.v_ned_mps[0] == pytest.approx(v_cross, rel=5e-3)
-    assert abs(s.v_ned_mps[1]) < 0.05  # the integrator holds the track across the wind
 
 
 def test_below_the_limit_the_integrator_leaves_no_offset_in_wind():
