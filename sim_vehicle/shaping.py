@@ -68,6 +68,7 @@ def hold_at_limit(
     limit_ne: tuple[float, float],
     kp_pos_per_s: float,
     dt_s: float,
+    error_max_m: float = math.inf,
 ) -> tuple[ShapedVelocity, tuple[float, float]]:
     """ArduCopter's GUIDED velocity control keeps a position target moving with the shaped
     velocity, and while the vehicle is at its tilt limit neither moves further where that would
@@ -78,7 +79,8 @@ def hold_at_limit(
     p_target_ne_m: the position target; p_ne_m, v_ne_mps: the vehicle's; limit_ne: the limited
     acceleration demand (zeros when not limited). Returns the shaper's state (its velocity held
     where limited) and the new position target; the velocity target the loop follows is
-    v + kp_pos_per_s (p_target - p)."""
+    v + kp_pos_per_s (p_target - p). The target stays within error_max_m of the vehicle (AC_P_2D
+    limits its error and moves the target back, libraries/AC_PID/AC_P_2D.cpp)."""
     (vt0, vt1), (at0, at1) = prev
     l0, l1 = limit_ne
     limited = l0 != 0.0 or l1 != 0.0
@@ -97,4 +99,20 @@ def hold_at_limit(
         and vt0 * l0 + vt1 * l1 >= 0.0
     ):
         nv0, nv1 = vt0, vt1
-    return ShapedVelocity((nv0, nv1), a), (p_target_ne_m[0] + dp0, p_target_ne_m[1] + dp1)
+    pe0, pe1 = pe0 + dp0, pe1 + dp1
+    n = math.hypot(pe0, pe1)
+    if n > error_max_m:
+        pe0, pe1 = pe0 * error_max_m / n, pe1 * error_max_m / n
+    return ShapedVelocity((nv0, nv1), a), (p_ne_m[0] + pe0, p_ne_m[1] + pe1)
+
+
+def position_error_max_m(speed_max_mps: float, accel_max_mps2: float, kp_per_s: float) -> float:
+    """The largest position error of ArduCopter's horizontal position P controller: the error at
+    which its square-root controller of gain kp_per_s, acceleration accel_max_mps2, asks for
+    speed_max_mps (inv_sqrt_controller, libraries/AP_Math/control.cpp; the limits GUIDED sets
+    with set_correction_speed_accel_NE: WPNAV_SPEED, WPNAV_ACCEL)."""
+    if kp_per_s <= 0.0:
+        return speed_max_mps * speed_max_mps / (2.0 * accel_max_mps2)
+    if speed_max_mps <= accel_max_mps2 / kp_per_s:
+        return speed_max_mps / kp_per_s
+    return speed_max_mps**2 / (2.0 * accel_max_mps2) + accel_max_mps2 / (2.0 * kp_per_s**2)

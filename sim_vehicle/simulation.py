@@ -18,7 +18,12 @@ from sim_vehicle.dynamics import ZERO3, DynamicsParams, Vec3, VehicleState, adva
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.sensors import GpsFix, GpsParams, GpsSensor
-from sim_vehicle.shaping import ShapedVelocity, hold_at_limit, shape_horizontal
+from sim_vehicle.shaping import (
+    ShapedVelocity,
+    hold_at_limit,
+    position_error_max_m,
+    shape_horizontal,
+)
 from sim_vehicle.wind import CombinedWind, DrydenTurbulence, Gusts, SteadyWind
 
 TICK_US = 1_000_000 // PHYSICS_RATE_HZ
@@ -154,6 +159,9 @@ class Simulation:
         self._yaw_follows = p["WP_YAW_BEHAVIOR"] >= 1
         self._psc_ac = p["SIM_PSC_AC"] >= 1
         self._kp_pos_per_s = p["PSC_POSXY_P"]
+        self._pos_error_max_m = position_error_max_m(
+            p["WPNAV_SPEED"] / 100.0, p["WPNAV_ACCEL"] / 100.0, p["PSC_POSXY_P"]
+        )
         self._yaw_follow_min_mps = 0.05 * p["WPNAV_SPEED"] / 100.0
 
     def _shape(self, v_cmd: Vec3, state: VehicleState, motors_on: bool) -> Vec3:
@@ -188,7 +196,9 @@ class Simulation:
         a0, a1 = state.a_cmd_ned_mps2[:2]
         at_limit = math.hypot(a0, a1) >= self.dyn_params.accel_xy_max_mps2 * (1.0 - 1e-9)
         limit = (a0, a1) if at_limit else (0.0, 0.0)
-        sh, pt = hold_at_limit(prev, sh, pt, p, v, limit, self._kp_pos_per_s, TICK_S)
+        sh, pt = hold_at_limit(
+            prev, sh, pt, p, v, limit, self._kp_pos_per_s, TICK_S, self._pos_error_max_m
+        )
         self._shaped, self._p_target_ne_m = sh, pt
         (vt0, vt1), (at0, at1) = sh
         kpos = self._kp_pos_per_s

@@ -57,7 +57,9 @@ def fly_steps(params: dict[str, float], plan, alt_m: float = 70.0) -> list[list]
                 ap.gcs_heartbeat(sim.t_s)
                 req = SetpointRequest(frame=1, type_mask=VEL_MASK, vx_mps=un, vy_mps=ue)
                 st = sim.state
-                ap.setpoint(decode_setpoint(req, p_ned_m=st.p_ned_m, yaw_rad=st.yaw_rad), sim.t_s, st)
+                ap.setpoint(
+                    decode_setpoint(req, p_ned_m=st.p_ned_m, yaw_rad=st.yaw_rad), sim.t_s, st
+                )
             sim.tick()
             k += 1
             if k % 10 == 0:

@@ -8,7 +8,14 @@ import csv
 import math
 
 import pytest
-from flavour_steps import SITL_TABLE, flavour_params, fly_steps, relative_error, step_plan, summarise
+from flavour_steps import (
+    SITL_TABLE,
+    flavour_params,
+    fly_steps,
+    relative_error,
+    step_plan,
+    summarise,
+)
 from scipy.optimize import brentq
 from sim_vehicle_harness import GUIDED, mavlink, running_vehicle
 

@@ -12,6 +12,7 @@ import pytest
 
 from sim_vehicle.dynamics import G_MPS2, DynamicsParams, VehicleState, quad_drag_ne, step
 from sim_vehicle.params import ParamStore
+from sim_vehicle.shaping import ShapedVelocity, hold_at_limit, position_error_max_m
 from sim_vehicle.simulation import Simulation, dynamics_params_from
 from sim_vehicle.wind import profile_scale, wind_from_to_ned
 
@@ -93,3 +94,22 @@ def test_square_law_wind_profile_as_arducopter_sitl():
     sim.params.set("SIM_WIND_T", 1)  # at run time, as a PARAM_SET does
     sim.tick()
     assert sim.wind_ned_mps[1] == pytest.approx(-8.0)
+
+
+def test_position_target_leash_and_hold_at_the_limit():
+    # inv_sqrt_controller: 10 m/s at 5 m/s^2 with gain 1: 10^2 / (2 5) + 5 / 2 = 12.5 m
+    assert position_error_max_m(10.0, 5.0, 1.0) == pytest.approx(12.5)
+    assert position_error_max_m(2.0, 5.0, 1.0) == pytest.approx(2.0)  # linear: v / kp
+    prev = ShapedVelocity((10.0, 0.0), (1.0, 0.0))
+    new = ShapedVelocity((10.01, 0.0), (1.0, 0.0))
+    # not limited: the target moves v dt + a dt^2 / 2, the velocity as shaped
+    sh, pt = hold_at_limit(prev, new, (2.0, 0.0), (0.0, 0.0), (9.0, 0.0), (0.0, 0.0), 1.0, 0.01)
+    assert pt == pytest.approx((2.0 + 0.1 + 0.5e-4, 0.0)) and sh == new
+    # limited north with the target ahead: neither moves on
+    sh, pt = hold_at_limit(prev, new, (2.0, 0.0), (0.0, 0.0), (9.0, 0.0), (5.6, 0.0), 1.0, 0.01)
+    assert pt == (2.0, 0.0) and sh.v_ne_mps == (10.0, 0.0)
+    # the leash: the target is pulled back to error_max from the vehicle
+    _, pt = hold_at_limit(
+        prev, new, (30.0, 0.0), (0.0, 0.0), (9.0, 0.0), (0.0, 0.0), 1.0, 0.01, 12.5
+    )
+    assert pt == pytest.approx((12.5, 0.0))

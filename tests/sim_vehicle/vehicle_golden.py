@@ -334,6 +334,66 @@ def modes_failsafes() -> Flight:
     return f
 
 
+ARDUCOPTER_FLAVOUR = {  # the physics groundstation/vehicle_child.py gives vehicle.flavour "arducopter"
+    "SIM_GUID_SHAPE": 1,
+    "PSC_JERK_XY": 5.0,
+    "WPNAV_ACCEL": 500.0,
+    "PSC_VELXY_P": 2.0,
+    "PSC_VELXY_I": 1.0,
+    "ANGLE_MAX": 3000,
+    "SIM_DRAG_COEF": 0.264,
+    "SIM_DRAG_QUAD": 0.0276,
+    "SIM_WIND_T": 0,
+    "SIM_PSC_AC": 1,
+    "WP_YAW_BEHAVIOR": 2,
+    "SIM_VEL_MAX": 50.0,
+    "WPNAV_SPEED_UP": 250.0,
+    "WPNAV_SPEED_DN": 150.0,
+    "SIM_GPS1_STAMP": 1,
+}
+
+
+def arducopter_wind() -> Flight:
+    """The ArduCopter flavour in the wind: take-off to 30 m (below SIM_WIND_T_ALT: the square-law
+    profile), wind set in flight (4 m/s from 120 deg, then 8 m/s from 0 deg with turbulence), 20
+    m/s steps into, across and with it (the tilt limit, the frame drag, the position target held
+    at the limit, the yaw along the travel), a climb, a velocity with a yaw, LAND."""
+    f = Flight(ARDUCOPTER_FLAVOUR, seed=5, yaw_rad=-0.1)
+    script: dict[int, Callable[[], None]] = {
+        100: lambda: f.call("set_mode", int(Mode.GUIDED)),
+        150: lambda: f.call("arm", True, False),
+        200: lambda: f.call("takeoff", 30.0),
+        1600: lambda: (f.set_param("SIM_WIND_DIR", 120.0), f.set_param("SIM_WIND_SPD", 4.0)),
+        4400: lambda: (
+            f.set_param("SIM_WIND_DIR", 0.0),
+            f.set_param("SIM_WIND_SPD", 8.0),
+            f.set_param("SIM_WIND_TURB", 1.0),
+        ),
+        8300: lambda: f.call("land"),
+    }
+    legs = (  # (first tick, last tick, north, east, down) at 10 Hz
+        (1800, 2600, -10.0, 17.3, 0.0),  # into 4 m/s from 120 deg
+        (2600, 3400, 10.0, -17.3, 0.0),  # with it
+        (3400, 4200, 17.3, 10.0, -1.0),  # across it, climbing
+        (4600, 5600, 20.0, 0.0, 0.0),  # into 8 m/s from 0 deg
+        (5600, 6600, 0.0, 20.0, 0.0),  # across
+        (6600, 7600, -20.0, 0.0, 0.0),  # with
+    )
+    for k in range(10_500):
+        if k % 10 == 0:
+            f.heartbeat()
+        if k in script:
+            script[k]()
+        elif k % 10 == 0:
+            for k0, k1, vn, ve, vd in legs:
+                if k0 <= k < k1:
+                    f.setpoint(_vel(vn, ve, vd))
+            if 7600 <= k < 8200:
+                f.setpoint(_vel(3.0, 3.0, mask=VEL_YAW, yaw_rad=2.0))
+        f.tick()
+    return f
+
+
 PARAM_CHOICES = {
     "SIM_GUID_SHAPE": (0, 0, 1),
     "PSC_VELXY_I": (0.0, 1.0),
@@ -443,6 +503,7 @@ FLIGHTS: dict[str, Callable[[], Flight]] = {
     "paper": paper,
     "guided": guided,
     "modes_failsafes": modes_failsafes,
+    "arducopter_wind": arducopter_wind,
     **{f"random_{s}": (lambda s=s: random_flight(s)) for s in (0, 3, 11, 14)},
 }
 
