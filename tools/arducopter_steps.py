@@ -181,6 +181,20 @@ class Probe:
             return None
         return next(a[2] for a in self.acks[n:] if a[1] == cmd)
 
+    def wait_ekf_and_home(self, timeout_sim_s: float, wall_cap_s: float) -> None:
+        """Until "EKF3 IMU0 is using GPS" and a HOME_POSITION, asking for home every 2 s."""
+        asked = [-1e9]
+
+        def ask_home(_msg) -> None:
+            if self.t_s - asked[0] > 2.0:
+                self.m.mav.command_long_send(1, 1, 410, 0, 0, 0, 0, 0, 0, 0, 0)
+                asked[0] = self.t_s
+
+        def ready() -> bool:
+            return self.text_seen("is using GPS") is not None and "HOME_POSITION" in self.seen
+
+        self.run_until(ready, timeout_sim_s, wall_cap_s, every=ask_home)
+
     def text_seen(self, needle: str) -> float | None:
         return next((t for t, s in self.texts if needle in s), None)
 
@@ -252,17 +266,7 @@ def fly(a, params: dict[str, float], sitl: Sitl) -> int:
     info["takeoff_ack_not_guided"] = pr.command(22, 0, 0, 0, 0, 0, 0, 10.0)
     info["mode_before_guided"] = pr.mode
 
-    def ready() -> bool:
-        return pr.text_seen("is using GPS") is not None and "HOME_POSITION" in pr.seen
-
-    n_home = [0.0]
-
-    def ask_home(_msg) -> None:
-        if pr.t_s - n_home[0] > 2.0:
-            pr.m.mav.command_long_send(1, 1, 410, 0, 0, 0, 0, 0, 0, 0, 0)
-            n_home[0] = pr.t_s
-
-    pr.run_until(ready, 120.0, 240.0, every=ask_home)
+    pr.wait_ekf_and_home(120.0, 240.0)
     info["ekf_using_gps_s"] = pr.text_seen("is using GPS")
     info["gps_3d_fix_s"] = next(
         (t for t, s in pr.texts if "GPS 1: detected" in s or "GPS 1: specified" in s), None

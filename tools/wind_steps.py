@@ -125,17 +125,7 @@ def fly(address: str, a, plan) -> list[list]:
         pr.command(511, mid, 1e6 / hz, wait_s=2.0)
     pr.command(511, 32, 1e5, wait_s=2.0)  # LOCAL_POSITION_NED at 10 Hz on both
 
-    def ready() -> bool:
-        return pr.text_seen("is using GPS") is not None and "HOME_POSITION" in pr.seen
-
-    asked = [0.0]
-
-    def ask_home(_msg) -> None:
-        if pr.t_s - asked[0] > 2.0:
-            pr.m.mav.command_long_send(1, 1, 410, 0, 0, 0, 0, 0, 0, 0, 0)
-            asked[0] = pr.t_s
-
-    pr.run_until(ready, 150.0, 400.0, every=ask_home)
+    pr.wait_ekf_and_home(150.0, 400.0)
     for name, value in (("SIM_WIND_TURB", 0.0), ("SIM_WIND_SPD", 0.0), ("SIM_WIND_DIR", 0.0)):
         set_param(pr, name, value)
     for name, value in a.set:
