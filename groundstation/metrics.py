@@ -60,24 +60,31 @@ def positions_at(t_query_s, t_s, p_ne_m) -> np.ndarray:
     return np.column_stack([np.interp(tq, t, p[:, i], left=np.nan, right=np.nan) for i in range(2)])
 
 
-def _link_budget(radio, scene, altitude_m: float) -> dict:
-    """The secrecy functions' radio and geometry arguments from the mission's sections."""
+def _link_budget(radio, scene, altitude_m: float, worst_case: bool = False) -> dict:
+    """The secrecy functions' radio and geometry arguments from the mission's sections: every
+    eavesdropper (``scene.eve``) at its centre, or with ``worst_case`` at its disc's worst point
+    (one known Eve: the paper's rates to the bit)."""
+    discs = getattr(scene, "eve", ()) or ()
+    eves = [(d.position_m, d.radius_m if worst_case else 0.0) for d in discs]
     return {
         "bs_power_w": radio.bs_power_w,
         "gamma0_per_w": secrecy.gamma0_per_w(radio.ref_gain_db, radio.noise_dbm),
         "altitude_m": altitude_m,
         "bs_m": scene.bs_m,
         "bob_m": scene.bob_m,
-        "eve_m": scene.eve_m,
+        "eves": eves or [(scene.eve_m, 0.0)],
     }
 
 
-def slot_secrecy_bps_hz(q_ne_m, power_w, *, radio, scene, altitude_m: float) -> np.ndarray:
+def slot_secrecy_bps_hz(
+    q_ne_m, power_w, *, radio, scene, altitude_m: float, worst_case: bool = False
+) -> np.ndarray:
     """Relay-limited secrecy rate of each slot, ``max(min(R_ub, R_au) - R_ue, 0)`` [bps/Hz].
 
     ``q_ne_m`` (N, 2) positions, ``power_w`` (N,) the UAV power; ``radio`` and ``scene`` are the
     mission's sections, ``altitude_m`` the flight height. Rows of ``q_ne_m`` that are not finite
-    (unknown position) give NaN.
+    (unknown position) give NaN. ``R_ue`` is the worst eavesdropper's at its centre, or with
+    ``worst_case`` at the worst point of its disc (``secrecy.worst_case_rates_bps_hz``).
     """
     q = np.asarray(q_ne_m, float).reshape(-1, 2)
     p = np.asarray(power_w, float).reshape(-1)
@@ -86,15 +93,15 @@ def slot_secrecy_bps_hz(q_ne_m, power_w, *, radio, scene, altitude_m: float) -> 
     out = np.full(len(q), np.nan)
     known = np.all(np.isfinite(q), axis=1)
     if np.any(known):
-        rates = secrecy.rates_bps_hz(
-            q[known], power_w=p[known], **_link_budget(radio, scene, altitude_m)
+        rates = secrecy.worst_case_rates_bps_hz(
+            q[known], power_w=p[known], **_link_budget(radio, scene, altitude_m, worst_case)
         )
         out[known] = secrecy.secrecy_per_slot_bps_hz(rates, relay_limited=True)
     return out
 
 
 def flown_secrecy_per_slot_bps_hz(
-    *, truth_t_s, truth_ne_m, slot_t_s, power_w, radio, scene, altitude_m
+    *, truth_t_s, truth_ne_m, slot_t_s, power_w, radio, scene, altitude_m, worst_case=False
 ) -> np.ndarray:
     """Secrecy of each slot at the TRUE position (interpolated at the slot time), planned power.
 
@@ -103,7 +110,9 @@ def flown_secrecy_per_slot_bps_hz(
     track from the mission start on).
     """
     q = positions_at(slot_t_s, truth_t_s, truth_ne_m)
-    return slot_secrecy_bps_hz(q, power_w, radio=radio, scene=scene, altitude_m=altitude_m)
+    return slot_secrecy_bps_hz(
+        q, power_w, radio=radio, scene=scene, altitude_m=altitude_m, worst_case=worst_case
+    )
 
 
 def average_secrecy_bps_hz(per_slot_bps_hz) -> float:
@@ -120,13 +129,15 @@ def flown_secrecy_bps_hz(**kw) -> float:
     return average_secrecy_bps_hz(flown_secrecy_per_slot_bps_hz(**kw))
 
 
-def planned_secrecy_bps_hz(*, position_ne_m, power_w, radio, scene, altitude_m) -> float:
+def planned_secrecy_bps_hz(
+    *, position_ne_m, power_w, radio, scene, altitude_m, worst_case: bool = False
+) -> float:
     """The same relay-limited average secrecy rate, at the planned positions."""
-    return secrecy.avg_secrecy_bps_hz(
+    return secrecy.avg_worst_case_secrecy_bps_hz(
         np.asarray(position_ne_m, float),
         np.asarray(power_w, float),
         relay_limited=True,
-        **_link_budget(radio, scene, altitude_m),
+        **_link_budget(radio, scene, altitude_m, worst_case),
     )
 
 
@@ -192,6 +203,7 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
         scene=scene,
         altitude_m=altitude_m,
     )
+    worst = _worst_case_figures(s, radio=radio, scene=scene, altitude_m=altitude_m)
     age = s.telemetry_age_s[np.isfinite(s.telemetry_age_s)]
     return {
         "tracking_rmse_m": tracking_rmse_m(truth, ref),
@@ -201,11 +213,34 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
         "ekf_nees_mean": ekf_nees,
         "avg_secrecy_planned_bps_hz": planned,
         "avg_secrecy_flown_bps_hz": flown,
+        **worst,
         "mission_start_sim_s": float(s.t0_s) if np.isfinite(s.t0_s) else None,
         "mission_ticks": int(np.sum(in_mission)),
         "setpoints_sent": len(in_mission),
         "telemetry_age_median_s": float(np.median(age)) if len(age) else float("nan"),
         "telemetry_age_p99_s": float(np.quantile(age, 0.99)) if len(age) else float("nan"),
+    }
+
+
+def _worst_case_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
+    """Planned and flown average secrecy against every eavesdropper at the worst point of its
+    disc (``scene.eve``; equal to the nominal figures when every radius is 0)."""
+    kw = {"radio": radio, "scene": scene, "altitude_m": altitude_m, "worst_case": True}
+    flown = float("nan")
+    if np.isfinite(s.t0_s):
+        after = s.track_t_s >= s.t0_s
+        if np.sum(after) > 1:
+            flown = flown_secrecy_bps_hz(
+                truth_t_s=s.track_t_s[after],
+                truth_ne_m=s.track_ne_m[after],
+                slot_t_s=s.t0_s + s.plan_t_s,
+                power_w=s.plan_power_w,
+                **kw,
+            )
+    planned = planned_secrecy_bps_hz(position_ne_m=s.plan_ne_m, power_w=s.plan_power_w, **kw)
+    return {
+        "avg_secrecy_worst_case_planned_bps_hz": planned,
+        "avg_secrecy_worst_case_flown_bps_hz": flown,
     }
 
 

@@ -83,10 +83,26 @@ class OriginSection:
 
 
 @dataclass(frozen=True, kw_only=True)
+class EveDisc:
+    """One eavesdropper known to a disc on the ground: centre ``position_m`` [north, east] m,
+    ``radius_m`` >= 0 (0: a known point)."""
+
+    position_m: tuple[float, float]
+    radius_m: float = 0.0
+
+
+_EVE_EXPECT = "a list of [[scene.eve]] tables, each with position_m = [north, east] and radius_m"
+
+
+@dataclass(frozen=True, kw_only=True)
 class SceneSection:
+    """``eve_m`` (one known eavesdropper) or ``[[scene.eve]]`` entries (several, each known to a
+    disc); after loading both are set: ``eve`` holds every disc, ``eve_m`` the first centre."""
+
     bs_m: tuple[float, float] = _point()
     bob_m: tuple[float, float] = _point()
-    eve_m: tuple[float, float] = _point()
+    eve_m: tuple[float, float] | None = _point(None)
+    eve: tuple[EveDisc, ...] = _spec("eves", None, _EVE_EXPECT, ())
     start_m: tuple[float, float] = _point()
     end_m: tuple[float, float] = _point()
 
@@ -127,6 +143,14 @@ class PlannerSection:
     replan: bool = _spec("switch", None, "'on' or 'off' (or true/false): replan in flight", False)
     replan_period_s: float = _num(
         "a replanning period in seconds within [1, 600]", lambda x: 1 <= x <= 600, 5.0
+    )
+    # None: "worst_case" when any [[scene.eve]] radius_m > 0, else "nominal" (_check_eves)
+    objective: str | None = _spec(
+        "str",
+        lambda s: s in ("nominal", "worst_case"),
+        "one of 'nominal' (plan for the eavesdroppers' centre points), 'worst_case' (for the "
+        "worst point of each disc)",
+        None,
     )
 
 
@@ -381,11 +405,47 @@ def _coerce(key: str, value: Any, meta: Mapping[str, Any]) -> Any:
         out = tuple(number(x) for x in value)
         if not all(math.isfinite(x) for x in out) or (kind == "vec2" and len(out) != 2):
             raise fail()
+    elif kind == "eves":
+        return _eves(key, value)
     else:  # pragma: no cover - a declaration bug
         raise AssertionError(kind)
     if check is not None and not check(out):
         raise fail()
     return out
+
+
+def _eves(key: str, value: Any) -> tuple[EveDisc, ...]:
+    """``[[scene.eve]]`` entries -> discs; each entry's keys checked as a section's."""
+    if not isinstance(value, list | tuple):
+        raise MissionError(f"{key} = {value!r}: expected {_EVE_EXPECT}")
+    if not value:
+        raise MissionError(
+            f"{key} = []: expected at least one [[scene.eve]] entry with position_m and radius_m"
+        )
+    out = []
+    for i, entry in enumerate(value):
+        name = f"{key}[{i}]"
+        if not isinstance(entry, Mapping):
+            raise MissionError(f"{name} = {entry!r}: expected a table with position_m, radius_m")
+        unknown = sorted(set(entry) - {"position_m", "radius_m"})
+        if unknown:
+            raise MissionError(f"{name}.{unknown[0]}: unknown key; expected position_m, radius_m")
+        if "position_m" not in entry:
+            raise MissionError(f"{name}.position_m: missing; expected [north, east] in metres")
+        pos = _coerce(f"{name}.position_m", entry["position_m"], _EVE_FIELDS["position_m"])
+        radius = _coerce(f"{name}.radius_m", entry.get("radius_m", 0.0), _EVE_FIELDS["radius_m"])
+        out.append(EveDisc(position_m=pos, radius_m=radius))
+    return tuple(out)
+
+
+_EVE_FIELDS = {
+    "position_m": {"kind": "vec2", "check": None, "expect": "[north, east] in metres"},
+    "radius_m": {
+        "kind": "float",
+        "check": lambda r: 0 <= r < math.inf,
+        "expect": "a radius in metres >= 0 (0: a known point)",
+    },
+}
 
 
 def _build_section(cls: type, name: str, table: Any) -> Any:
@@ -453,6 +513,7 @@ def mission_from_dict(
         elif f.default_factory is dataclasses.MISSING:
             raise MissionError(f"[{name}]: missing section")
     mission = Mission(**built, source=source)
+    mission = _check_eves(mission)
     mission = _check_planner(mission)
     _check_scene(mission)
     return mission
@@ -471,6 +532,36 @@ _SECTION_TYPES: dict[str, type] = {
     "sensors": SensorsSection,
     "link": LinkSection,
 }
+
+
+def _check_eves(m: Mission) -> Mission:
+    """``scene.eve_m`` or ``[[scene.eve]]`` (not both, not neither) -> both set; no disc may
+    cover Bob (no secrecy is possible there). ``planner.objective`` defaults to "worst_case"
+    when any radius is positive."""
+    sc = m.scene
+    if sc.eve_m is not None and sc.eve:
+        raise MissionError(
+            "scene.eve_m and [[scene.eve]]: both given; expected one of them (scene.eve_m is one "
+            "[[scene.eve]] entry with radius_m = 0)"
+        )
+    if sc.eve_m is None and not sc.eve:
+        raise MissionError(
+            "scene.eve_m: missing; expected [north, east] in metres (or [[scene.eve]] entries)"
+        )
+    eve = sc.eve or (EveDisc(position_m=sc.eve_m, radius_m=0.0),)
+    for i, disc in enumerate(eve):
+        gap = math.dist(disc.position_m, sc.bob_m)
+        if disc.radius_m > 0 and gap <= disc.radius_m:
+            raise MissionError(
+                f"scene.eve[{i}].radius_m = {disc.radius_m!r}: the disc covers scene.bob_m = "
+                f"{list(sc.bob_m)} ({gap:.1f} m from its centre); expected a radius < {gap:.1f} m"
+            )
+    sc = dataclasses.replace(sc, eve=eve, eve_m=eve[0].position_m)
+    pl = m.planner
+    if pl.objective is None:
+        robust = any(d.radius_m > 0 for d in eve)
+        pl = dataclasses.replace(pl, objective="worst_case" if robust else "nominal")
+    return dataclasses.replace(m, scene=sc, planner=pl)
 
 
 def _check_planner(m: Mission) -> Mission:

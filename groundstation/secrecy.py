@@ -7,6 +7,8 @@ altitude ``H`` (metres above the ground nodes). All rates are in bps/Hz, per tim
 - Free-space LoS gains: ``h = rho0 / (H^2 + ||q - node||^2)``.
 - ``R_au = log2(1 + p0 gamma0 / d_au^2)`` (BS -> UAV), ``R_ub``, ``R_ue`` likewise with the UAV
   power ``p_n`` towards Bob and Eve.
+- Eavesdroppers known only to a region: each is a disc ``(centre_m, radius_m)`` on the ground;
+  :func:`worst_case_rates_bps_hz` gives ``R_ue`` at the worst eavesdropper at its worst point.
 """
 
 from __future__ import annotations
@@ -20,9 +22,13 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "Rates",
     "avg_secrecy_bps_hz",
+    "avg_worst_case_secrecy_bps_hz",
     "gamma0_per_w",
     "rates_bps_hz",
     "secrecy_per_slot_bps_hz",
+    "worst_case_rates_bps_hz",
+    "worst_eve_distance2_m2",
+    "worst_eve_points_m",
 ]
 
 
@@ -128,4 +134,114 @@ def avg_secrecy_bps_hz(
     ``max(min(R_ub, R_au) - R_ue, 0)``, what a flown trajectory actually delivers.
     """
     r = rates_bps_hz(q_ne_m, power_w=power_w, **scene)
+    return float(np.mean(secrecy_per_slot_bps_hz(r, relay_limited=relay_limited)))
+
+
+Disc = tuple[ArrayLike, float]
+"""An eavesdropper known to a disc on the ground: ``(centre (north, east) m, radius m >= 0)``."""
+
+
+def _discs(eves: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    try:
+        items = list(eves)  # type: ignore[call-overload]
+    except TypeError:
+        raise ValueError(f"eves={eves!r}: expected a list of (centre_m, radius_m) discs") from None
+    if not items:
+        raise ValueError("eves=[]: expected at least one (centre_m, radius_m) disc")
+    centres, radii = [], []
+    for i, item in enumerate(items):
+        try:
+            c, r = item
+            r = float(r)
+        except (TypeError, ValueError):
+            raise ValueError(f"eves[{i}]={item!r}: expected a (centre_m, radius_m) pair") from None
+        centres.append(_node(f"eves[{i}].centre_m", c))
+        if not (math.isfinite(r) and r >= 0):
+            raise ValueError(f"eves[{i}].radius_m={r!r}: expected a finite radius >= 0 m")
+        radii.append(r)
+    return np.array(centres), np.array(radii)
+
+
+def worst_eve_distance2_m2(q_ne_m: ArrayLike, eves: object) -> NDArray[np.float64]:
+    """Squared horizontal distance (m^2) from each UAV position to the worst point of each disc,
+    shape (N, K): ``max(||q - c_k|| - r_k, 0)^2``.
+
+    **Why the nearest point is the worst.** With the line-of-sight gain ``rho0 / (H^2 + d^2)``
+    Eve's rate ``log2(1 + p gamma0 / (H^2 + d^2))`` is strictly decreasing in her horizontal
+    distance ``d`` to the UAV's ground projection ``q`` (for any power ``p > 0``; for ``p = 0``
+    every point gives 0), so the worst point of a disc is the one that minimises ``d``. For a
+    point ``e = c + rho u`` of the disc (``0 <= rho <= r``, ``|u| = 1``) the triangle inequality
+    gives ``|q - e| >= |q - c| - rho >= |q - c| - r``, with equality at ``u = (q - c) / |q - c|``
+    and ``rho = r``: the disc's point on the segment from its centre towards ``q``, at distance
+    ``|q - c| - r``. When ``q`` is over the disc (``|q - c| <= r``) ``e = q`` itself is in the disc
+    and ``d = 0``. Hence ``d_min = max(|q - c| - r, 0)``; the worst point does not depend on the
+    power, so the same point is worst for every ``p`` (and the worst of several discs is the one
+    with the smallest ``d_min``). A radius of 0 is the known point, computed as
+    ``||q - c||^2`` exactly (the nominal rates to the bit).
+    """
+    q = _points(q_ne_m)
+    centres, radii = _discs(eves)
+    out = np.empty((q.shape[0], len(radii)))
+    for k, (c, r) in enumerate(zip(centres, radii, strict=True)):
+        s2 = np.sum((q - c) ** 2, axis=1)
+        out[:, k] = s2 if r == 0.0 else np.maximum(np.sqrt(s2) - r, 0.0) ** 2
+    return out
+
+
+def worst_eve_points_m(q_ne_m: ArrayLike, eves: object) -> NDArray[np.float64]:
+    """The worst point of each disc for each UAV position, (N, K, 2) [north, east] m: the disc
+    point nearest ``q`` (``q`` itself when it is over the disc; derivation in
+    :func:`worst_eve_distance2_m2`)."""
+    q = _points(q_ne_m)
+    centres, radii = _discs(eves)
+    out = np.empty((q.shape[0], len(radii), 2))
+    for k, (c, r) in enumerate(zip(centres, radii, strict=True)):
+        v = q - c
+        s = np.linalg.norm(v, axis=1)
+        scale = np.where(s > r, r / np.where(s > 0, s, 1.0), 1.0)
+        out[:, k] = c + v * scale[:, None]
+    return out
+
+
+def worst_case_rates_bps_hz(
+    q_ne_m: ArrayLike,
+    *,
+    power_w: ArrayLike,
+    bs_power_w: float,
+    gamma0_per_w: float,
+    altitude_m: float,
+    bs_m: ArrayLike,
+    bob_m: ArrayLike,
+    eves: object,
+) -> Rates:
+    """Rates of eqs. (4)-(6) per slot with ``r_ue`` the WORST eavesdropper's at its WORST point:
+    ``R_ue,n = max_k log2(1 + p_n gamma0 / (H^2 + max(||q_n - c_k|| - r_k, 0)^2))``.
+
+    ``eves`` is a non-empty list of ``(centre (north, east) m, radius m >= 0)`` discs; the other
+    arguments are those of :func:`rates_bps_hz`. With one disc of radius 0 this equals
+    :func:`rates_bps_hz` with ``eve_m`` its centre, to the bit. The per-slot worst-case secrecy
+    is :func:`secrecy_per_slot_bps_hz` of these rates (``relay_limited`` as there).
+    """
+    r = rates_bps_hz(
+        q_ne_m,
+        power_w=power_w,
+        bs_power_w=bs_power_w,
+        gamma0_per_w=gamma0_per_w,
+        altitude_m=altitude_m,
+        bs_m=bs_m,
+        bob_m=bob_m,
+        eve_m=bob_m,  # replaced below
+    )
+    d2 = worst_eve_distance2_m2(q_ne_m, eves)
+    p = np.broadcast_to(np.asarray(power_w, dtype=float), (d2.shape[0],))
+    d_ue = altitude_m * altitude_m + np.min(d2, axis=1)
+    return Rates(r_au=r.r_au, r_ub=r.r_ub, r_ue=np.log2(1.0 + p * gamma0_per_w / d_ue))
+
+
+def avg_worst_case_secrecy_bps_hz(
+    q_ne_m: ArrayLike, power_w: ArrayLike, *, relay_limited: bool, **scene: object
+) -> float:
+    """Average over the slots of the worst-case secrecy rate, bps/Hz: ``scene`` holds the keyword
+    arguments of :func:`worst_case_rates_bps_hz` (``eves`` instead of ``eve_m``)."""
+    r = worst_case_rates_bps_hz(q_ne_m, power_w=power_w, **scene)  # type: ignore[arg-type]
     return float(np.mean(secrecy_per_slot_bps_hz(r, relay_limited=relay_limited)))

@@ -128,3 +128,84 @@ def test_flown_and_per_slot_secrecy_by_hand():
     assert flown == pytest.approx(sum(want) / 4, rel=1e-14)
     with pytest.raises(ValueError, match="power_w"):
         metrics.slot_secrecy_bps_hz(q, p[:2], radio=radio, scene=scene, altitude_m=100.0)
+
+
+# ------------------------------------------------------------------ worst case over discs
+from groundstation.secrecy import (  # noqa: E402
+    avg_worst_case_secrecy_bps_hz,
+    worst_case_rates_bps_hz,
+    worst_eve_distance2_m2,
+    worst_eve_points_m,
+)
+
+_DISCS = [((400.0, 300.0), 25.0), ((150.0, -100.0), 10.0), ((300.0, 150.0), 50.0)]
+_WC = {k: v for k, v in SCENE.items() if k != "eve_m"}
+
+
+def _disc_samples(centre, radius, n_r=120, n_phi=720):
+    """A dense polar grid of the disc, boundary included (independent of the closed form)."""
+    rho = np.linspace(0.0, radius, n_r)
+    phi = np.linspace(0.0, 2 * np.pi, n_phi, endpoint=False)
+    rr, pp = np.meshgrid(rho, phi)
+    return np.column_stack([centre[0] + (rr * np.cos(pp)).ravel(), centre[1] + (rr * np.sin(pp)).ravel()])
+
+
+def test_worst_case_rate_matches_dense_disc_sampling():
+    rng = np.random.default_rng(7)
+    # UAV positions far from, near and over every disc (over the disc: the worst distance is 0)
+    q = np.vstack(
+        [rng.uniform([-100, -300], [600, 500], size=(12, 2)), [[400.0, 300.0], [405.0, 310.0]],
+         [[150.0, -95.0], [300.0, 200.0]]]
+    )
+    p = rng.uniform(0.1, 10.0, size=len(q))
+    r = worst_case_rates_bps_hz(q, power_w=p, eves=_DISCS, **_WC)
+    for n in range(len(q)):
+        worst = -np.inf
+        for c, rad in _DISCS:
+            pts = _disc_samples(c, rad)
+            d2 = SCENE["altitude_m"] ** 2 + np.sum((pts - q[n]) ** 2, axis=1)
+            worst = max(worst, float(np.max(np.log2(1 + p[n] * SCENE["gamma0_per_w"] / d2))))
+        # the sampled worst is below the true worst, by the grid's spacing at most
+        assert worst <= r.r_ue[n] + 1e-12
+        assert r.r_ue[n] - worst < 2e-4 * max(1.0, r.r_ue[n])
+
+
+def test_worst_point_is_in_the_disc_and_nearest():
+    q = np.array([[0.0, 0.0], [400.0, 290.0], [500.0, 300.0]])
+    pts = worst_eve_points_m(q, _DISCS[:1])[:, 0]
+    c, rad = _DISCS[0]
+    assert np.all(np.linalg.norm(pts - c, axis=1) <= rad + 1e-9)
+    np.testing.assert_allclose(pts[1], q[1])  # over the disc: the point under the UAV
+    np.testing.assert_allclose(pts[2], [425.0, 300.0])
+    d2 = worst_eve_distance2_m2(q, _DISCS[:1])[:, 0]
+    np.testing.assert_allclose(d2, np.sum((pts - q) ** 2, axis=1), atol=1e-9)
+    assert d2[1] == 0.0 and d2[2] == pytest.approx(75.0**2)
+
+
+def test_radius_zero_is_the_nominal_rate_to_the_bit():
+    q = np.random.default_rng(1).uniform(-200, 600, size=(50, 2))
+    p = np.linspace(0, 10, 50)
+    a = rates_bps_hz(q, power_w=p, **SCENE)
+    b = worst_case_rates_bps_hz(q, power_w=p, eves=[(SCENE["eve_m"], 0.0)], **_WC)
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
+    assert avg_worst_case_secrecy_bps_hz(
+        q, p, relay_limited=True, eves=[(SCENE["eve_m"], 0.0)], **_WC
+    ) == avg_secrecy_bps_hz(q, p, relay_limited=True, **SCENE)
+
+
+def test_worst_case_never_above_nominal_and_worst_of_several():
+    q = np.random.default_rng(2).uniform(-200, 600, size=(40, 2))
+    nominal = avg_secrecy_bps_hz(q, 1.0, relay_limited=True, **SCENE)
+    one = avg_worst_case_secrecy_bps_hz(q, 1.0, relay_limited=True, eves=_DISCS[:1], **_WC)
+    two = avg_worst_case_secrecy_bps_hz(q, 1.0, relay_limited=True, eves=_DISCS[:2], **_WC)
+    assert two <= one <= nominal
+
+
+@pytest.mark.parametrize(
+    "eves, field",
+    [([], "eves=\\[\\]"), ([((0.0, 0.0), -1.0)], "radius_m"), ([((0.0, math.nan), 1.0)], "centre")],
+)
+def test_worst_case_bad_discs(eves, field):
+    with pytest.raises(ValueError, match=field):
+        worst_case_rates_bps_hz([[0.0, 0.0]], power_w=1.0, eves=eves, **_WC)

@@ -7,14 +7,18 @@ from numpy.typing import NDArray
 
 from groundstation.planning.dynamics import specific_force_mps2
 from groundstation.planning.problem import PlanProblem
-from groundstation.secrecy import Rates, rates_bps_hz, secrecy_per_slot_bps_hz
+from groundstation.secrecy import Rates, secrecy_per_slot_bps_hz, worst_case_rates_bps_hz
 
 __all__ = ["avg_secrecy", "objective_bps_hz", "plan_rates", "violations"]
 
 
-def plan_rates(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> Rates:
-    """Exact rates (bps/Hz) of eqs. (4)-(6) for the plan."""
-    return rates_bps_hz(
+def plan_rates(
+    problem: PlanProblem, q_m: NDArray, power_w: NDArray, *, discs: tuple | None = None
+) -> Rates:
+    """Exact rates (bps/Hz) of eqs. (4)-(6) for the plan, ``R_ue`` the worst eavesdropper's at
+    its worst point of ``discs`` (default the objective's, ``problem.discs``; one known Eve: the
+    paper's rates to the bit)."""
+    return worst_case_rates_bps_hz(
         q_m,
         power_w=power_w,
         bs_power_w=problem.bs_power_w,
@@ -22,7 +26,7 @@ def plan_rates(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> Rates:
         altitude_m=problem.altitude_m,
         bs_m=problem.bs_m,
         bob_m=problem.bob_m,
-        eve_m=problem.eve_m,
+        eves=problem.discs if discs is None else discs,
     )
 
 
@@ -33,11 +37,16 @@ def objective_bps_hz(problem: PlanProblem, q_m: NDArray, power_w: NDArray) -> fl
 
 
 def avg_secrecy(
-    problem: PlanProblem, q_m: NDArray, power_w: NDArray, *, relay_limited: bool = False
+    problem: PlanProblem,
+    q_m: NDArray,
+    power_w: NDArray,
+    *,
+    relay_limited: bool = False,
+    discs: tuple | None = None,
 ) -> float:
     """Reported average secrecy rate, mean of ``max(R_ub - R_ue, 0)`` (bps/Hz); with
-    ``relay_limited`` of ``max(min(R_ub, R_au) - R_ue, 0)``."""
-    r = plan_rates(problem, q_m, power_w)
+    ``relay_limited`` of ``max(min(R_ub, R_au) - R_ue, 0)``; ``discs`` as in :func:`plan_rates`."""
+    r = plan_rates(problem, q_m, power_w, discs=discs)
     return float(np.mean(secrecy_per_slot_bps_hz(r, relay_limited=relay_limited)))
 
 

@@ -34,7 +34,7 @@ from groundstation.planning.feasibility import project_m, reaching_path_m
 from groundstation.planning.grid_dp import grid_dp_path_m
 from groundstation.planning.joint import joint_solve
 from groundstation.planning.legs import hover_start_m, straight_start_m
-from groundstation.planning.problem import PlanProblem
+from groundstation.planning.problem import PlanError, PlanProblem
 from groundstation.planning.starts import hover_candidates_m, hover_path_m
 
 __all__ = ["DEFAULT_STARTS", "FEASIBILITY_TOL", "METHODS", "START_KINDS", "PlanResult", "plan"]
@@ -61,9 +61,12 @@ class PlanResult:
     """A plan in the paper frame: ``time_s`` (N,) slot start times, ``position_m`` (N, 2)
     [north, east] m at altitude ``problem.altitude_m``, ``power_w`` (N,) UAV power.
 
-    ``avg_secrecy_bps_hz`` is the exact mean of ``max(R_ub - R_ue, 0)``; ``objective_history``
-    the exact objective (mean of ``R_ub - R_ue``, bps/Hz) after each iteration of the winning
-    run (non-decreasing); ``method`` and ``start`` name the winner; ``baselines`` holds the
+    ``avg_secrecy_bps_hz`` is the exact mean of ``max(R_ub - R_ue, 0)`` with Eve at the centre
+    points (the worst of them with several), ``avg_worst_case_secrecy_bps_hz`` the same against
+    each eavesdropper's worst point of its disc (equal with every radius 0); ``objective`` what
+    the plan maximised (``"nominal"``: the centres, ``"worst_case"``: the discs);
+    ``objective_history`` the exact objective (mean of ``R_ub - R_ue``, bps/Hz) after each
+    iteration of the winning run (non-decreasing); ``method`` and ``start`` name the winner; ``baselines`` holds the
     baselines' average secrecy (bps/Hz); ``status`` is ``"converged"`` or ``"not_converged"``
     (the plan is feasible either way); ``solve_s`` the wall time of ``plan`` (s).
     """
@@ -81,6 +84,8 @@ class PlanResult:
     model: str = "accel"
     accel_max_mps2: float = float("inf")
     end_at_rest: bool = False
+    objective: str = "nominal"
+    avg_worst_case_secrecy_bps_hz: float = float("nan")
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the documented PLAN.json keys."""
@@ -99,6 +104,8 @@ class PlanResult:
             "model": self.model,
             "accel_max_mps2": self.accel_max_mps2 if math.isfinite(self.accel_max_mps2) else None,
             "end_at_rest": self.end_at_rest,
+            "objective": self.objective,
+            "avg_worst_case_secrecy_bps_hz": self.avg_worst_case_secrecy_bps_hz,
         }
 
 
@@ -205,6 +212,11 @@ def plan(
     """
     if method not in METHODS:
         raise ValueError(f"method={method!r}: expected one of {', '.join(METHODS)}")
+    if method != "joint" and not problem.single_eve:
+        raise PlanError(
+            f"method={method!r}: the paper's AO plans against one known eavesdropper; expected "
+            "method='joint' with several eavesdroppers or a radius > 0 (objective='worst_case')"
+        )
     bad = [k for k in starts if k not in START_KINDS]
     if bad or not starts:
         raise ValueError(f"starts={starts!r}: expected a non-empty subset of {START_KINDS}")
@@ -276,7 +288,7 @@ def plan(
         time_s=problem.time_s,
         position_m=best.q,
         power_w=best.p,
-        avg_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p),
+        avg_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p, discs=_centres(problem)),
         objective_history=best.history,
         method=best.method,
         start=best.start,
@@ -286,4 +298,10 @@ def plan(
         model=problem.model,
         accel_max_mps2=problem.accel_max_mps2,
         end_at_rest=problem.end_at_rest,
+        objective=problem.objective,
+        avg_worst_case_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p, discs=problem.eves),
     )
+
+
+def _centres(problem: PlanProblem) -> tuple:
+    return tuple((c, 0.0) for c, _ in problem.eves)

@@ -15,6 +15,10 @@ Conventions (the paper's gaps filled):
   optionally arriving at rest (``end_at_rest``), per slot ``model = "accel"``
   (``|a_n| <= accel_max_mps2``) or ``"thrust"`` (``|a_n + drag_per_s (v_mean - wind)| <=
   accel_max_mps2``). ``accel_max_mps2 = inf`` (the default) is the paper's problem unchanged.
+- Eavesdroppers known only to a region: ``eves`` holds discs ``(centre_m, radius_m)`` (empty:
+  the one known point ``eve_m``). ``objective = "worst_case"`` plans against each disc's worst
+  point (``secrecy.worst_eve_distance2_m2``), ``"nominal"`` against the centres only. With
+  several eavesdroppers the rate to Eve in a slot is the largest of theirs.
 - Replanning in flight (``replan.py``): ``initial_velocity_ne_mps`` replaces ``v_0 = 0`` by the
   vehicle's velocity at the start (north, east) m/s; the default ``(0, 0)`` is "from rest".
 """
@@ -28,9 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PlanError", "PlanProblem", "TooShortError", "problem_from_mission"]
+__all__ = ["OBJECTIVES", "PlanError", "PlanProblem", "TooShortError", "problem_from_mission"]
 
 Point = tuple[float, float]
+OBJECTIVES = ("nominal", "worst_case")
 
 
 class PlanError(ValueError):
@@ -89,8 +94,11 @@ class PlanProblem:
     drag_per_s: float = 0.0
     wind_ne_mps: Point = (0.0, 0.0)
     initial_velocity_ne_mps: Point = (0.0, 0.0)
+    eves: tuple[tuple[Point, float], ...] = ()
+    objective: str = "nominal"
 
     def __post_init__(self) -> None:
+        self._check_eves()
         names = ("start_m", "end_m", "bs_m", "bob_m", "eve_m", "wind_ne_mps")
         for name in (*names, "initial_velocity_ne_mps"):
             object.__setattr__(self, name, _point(name, getattr(self, name)))
@@ -134,6 +142,52 @@ class PlanProblem:
             )
         if self.dynamic:
             self._check_reachable(n, n_min=math.ceil(dist / self.step_m / (1.0 - 1e-9)) + 1)
+
+    def _check_eves(self) -> None:
+        """``eves`` empty: the one known point ``eve_m``; else discs whose first centre is
+        ``eve_m``, radii >= 0, none covering Bob (no secrecy is possible there)."""
+        if self.objective not in OBJECTIVES:
+            raise PlanError(f"objective={self.objective!r}: expected one of {', '.join(OBJECTIVES)}")
+        eve = _point("eve_m", self.eve_m)
+        bob = _point("bob_m", self.bob_m)
+        discs = []
+        try:
+            items = list(self.eves)
+        except TypeError:
+            raise PlanError(f"eves={self.eves!r}: expected a list of (centre_m, radius_m)") from None
+        for i, item in enumerate(items):
+            try:
+                c, r = item
+                r = float(r)
+            except (TypeError, ValueError):
+                raise PlanError(f"eves[{i}]={item!r}: expected a (centre_m, radius_m) pair") from None
+            c = _point(f"eves[{i}].centre_m", c)
+            if not (math.isfinite(r) and r >= 0):
+                raise PlanError(f"eves[{i}].radius_m={r!r}: expected a finite radius >= 0 m")
+            if r > 0 and math.dist(c, bob) <= r:
+                raise PlanError(
+                    f"eves[{i}].radius_m={r!r}: the disc around {c} covers Bob at {bob}; expected "
+                    f"a radius < {math.dist(c, bob):.6g} m (the distance to Bob)"
+                )
+            discs.append((c, r))
+        if not discs:
+            discs = [(eve, 0.0)]
+        elif discs[0][0] != eve:
+            raise PlanError(f"eve_m={eve}: expected the first disc's centre {discs[0][0]}")
+        object.__setattr__(self, "eves", tuple(discs))
+
+    @property
+    def discs(self) -> tuple[tuple[Point, float], ...]:
+        """The eavesdroppers the objective plans against: ``eves`` with their radii
+        (``"worst_case"``) or their centres only (``"nominal"``, radius 0)."""
+        if self.objective == "worst_case":
+            return self.eves
+        return tuple((c, 0.0) for c, _ in self.eves)
+
+    @property
+    def single_eve(self) -> bool:
+        """One eavesdropper at a known point: the paper's problem (13) exactly."""
+        return len(self.discs) == 1 and self.discs[0][1] == 0.0
 
     def _check_dynamics(self) -> None:
         from groundstation.planning.dynamics import MODELS
@@ -244,10 +298,13 @@ class PlanProblem:
         ``cap_w = min(p0 d_ub^2 / d_au^2, peak)`` in W (the largest power allowed by (13b) and the
         peak limit).
         """
+        from groundstation.secrecy import worst_eve_distance2_m2
+
         q = np.asarray(q_m, dtype=float)
         h2 = self.altitude_m**2
         d_ub = h2 + np.sum((q - np.asarray(self.bob_m)) ** 2, axis=1)
-        d_ue = h2 + np.sum((q - np.asarray(self.eve_m)) ** 2, axis=1)
+        # the worst eavesdropper of the objective (the one known point: ||q - eve||^2 exactly)
+        d_ue = h2 + np.min(worst_eve_distance2_m2(q, self.discs), axis=1)
         d_au = h2 + np.sum((q - np.asarray(self.bs_m)) ** 2, axis=1)
         cap = np.minimum(self.bs_power_w * d_ub / d_au, self.peak_power_w)
         return self.gamma0_per_w / d_ub, self.gamma0_per_w / d_ue, cap
@@ -300,4 +357,6 @@ def _problem(mission: Any) -> PlanProblem:
         end_at_rest=pl.end_at_rest,
         drag_per_s=mission.vehicle.drag_per_s,
         wind_ne_mps=wind_ne_mps(mission.wind.speed_mps, mission.wind.from_deg),
+        eves=tuple((e.position_m, e.radius_m) for e in scene.eve),
+        objective=pl.objective,
     )

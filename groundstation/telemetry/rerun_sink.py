@@ -58,6 +58,8 @@ SCHEMA: dict[str, str] = {
     "map/scene/eve": "Points2D",
     "map/scene/start": "Points2D",
     "map/scene/end": "Points2D",
+    "map/scene/eve_discs": "LineStrips2D",  # each eavesdropper's disc of possible positions
+    "world/scene/eve_discs": "LineStrips3D",
     "map/plan/path": "LineStrips2D",
     "map/legend": "LineStrips2D",
     "mission/toml": "TextDocument",
@@ -312,6 +314,8 @@ class RerunSink:
                 ),
                 static=True,
             )
+        if mission is not None:
+            self._log_eve_discs(mission.scene)
         pos = np.asarray(plan_position_m, float).reshape(-1, 2)
         path = np.column_stack([pos, np.full(len(pos), -altitude_m)])
         self._rec.log(
@@ -412,6 +416,39 @@ class RerunSink:
             "world/plan/replan", t_s, np.column_stack([rem, np.full(len(rem), -self._altitude_m)])
         )
         self._charge(time.perf_counter() - t_cpu)
+
+    def _log_eve_discs(self, scene) -> None:
+        """Each eavesdropper's disc of possible positions on the ground (``scene.eve``), a circle
+        on the map and in 3D, labelled; a radius-0 suspect (a known point) is a point; the
+        first one's centre is also ``*/scene/eve``."""
+        strips, labels, strips3 = [], [], []
+        for i, disc in enumerate(scene.eve):
+            n0, e0 = disc.position_m
+            phi = np.linspace(0.0, 2.0 * np.pi, 65)
+            ring = np.column_stack(
+                [n0 + disc.radius_m * np.cos(phi), e0 + disc.radius_m * np.sin(phi)]
+            )
+            strips.append([blueprint.en_of(n, e) for n, e in ring])
+            strips3.append(np.column_stack([ring, np.zeros(len(ring))]))
+            labels.append(f"Eve {i + 1} (within {disc.radius_m:g} m)")
+        red = blueprint.NODE_STYLE["eve"][1]
+        self._rec.log(
+            "map/scene/eve_discs",
+            rr.LineStrips2D(
+                strips,
+                colors=[red] * len(strips),
+                radii=blueprint.ui(1.5),
+                labels=labels,
+                show_labels=True,
+                draw_order=29.0,
+            ),
+            static=True,
+        )
+        self._rec.log(
+            "world/scene/eve_discs",
+            rr.LineStrips3D(strips3, colors=[red] * len(strips3), radii=blueprint.ui(1.5)),
+            static=True,
+        )
 
     def _fit_views(self, nodes_m, plan_m, altitude_m: float) -> None:
         """The map's bounds (every node and the plan, 12 % margin, a legend strip) and 3D eye."""
