@@ -178,7 +178,7 @@ def test_eve_entries_load_and_default_to_worst_case():
     m = load_mission(UNCERTAIN)
     assert [(e.position_m, e.radius_m) for e in m.scene.eve] == [
         ((400.0, 300.0), 25.0),
-        ((150.0, -100.0), 10.0),
+        ((170.0, -40.0), 10.0),
     ]
     assert m.scene.eve_m == (400.0, 300.0)  # the first centre, for what draws one Eve
     assert m.planner.objective == "worst_case"
@@ -190,10 +190,19 @@ def test_eve_entries_load_and_default_to_worst_case():
 @pytest.mark.parametrize(
     "override, fragments",
     [
-        ("scene.eve=[{position_m = [400, 300], radius_m = -5}]", ["scene.eve[0].radius_m = -5", ">= 0"]),
-        ("scene.eve=[{position_m = [210, 0], radius_m = 20}]", ["scene.eve[0].radius_m = 20", "covers", "bob_m"]),
+        (
+            "scene.eve=[{position_m = [400, 300], radius_m = -5}]",
+            ["scene.eve[0].radius_m = -5", ">= 0"],
+        ),
+        (
+            "scene.eve=[{position_m = [210, 0], radius_m = 20}]",
+            ["scene.eve[0].radius_m = 20", "covers", "bob_m"],
+        ),
         ("scene.eve=[]", ["scene.eve = []", "at least one"]),
-        ("scene.eve=[{position_m = [1, 2], radius_m = 1, height_m = 3}]", ["scene.eve[0].height_m", "unknown key"]),
+        (
+            "scene.eve=[{position_m = [1, 2], radius_m = 1, height_m = 3}]",
+            ["scene.eve[0].height_m", "unknown key"],
+        ),
         ("scene.eve=[{radius_m = 1}]", ["scene.eve[0].position_m: missing"]),
         ("scene.eve=[{position_m = [1], radius_m = 1}]", ["scene.eve[0].position_m"]),
         ("scene.eve_m=[1, 2]", ["scene.eve_m and [[scene.eve]]", "one of them"]),
@@ -217,9 +226,20 @@ def test_bad_eve_entries(override, fragments):
 )
 def test_plan_cli_bad_eve_one_line_exit_2(tmp_path, override, fragment):
     r = subprocess.run(
-        [sys.executable, "-m", "groundstation", "plan", str(UNCERTAIN), "--set", override,
-         "--out", str(tmp_path / "plan.json")],
-        capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "plan",
+            str(UNCERTAIN),
+            "--set",
+            override,
+            "--out",
+            str(tmp_path / "plan.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert r.returncode == 2
     assert fragment in r.stderr and "Traceback" not in r.stderr

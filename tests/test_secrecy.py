@@ -147,15 +147,20 @@ def _disc_samples(centre, radius, n_r=120, n_phi=720):
     rho = np.linspace(0.0, radius, n_r)
     phi = np.linspace(0.0, 2 * np.pi, n_phi, endpoint=False)
     rr, pp = np.meshgrid(rho, phi)
-    return np.column_stack([centre[0] + (rr * np.cos(pp)).ravel(), centre[1] + (rr * np.sin(pp)).ravel()])
+    return np.column_stack(
+        [centre[0] + (rr * np.cos(pp)).ravel(), centre[1] + (rr * np.sin(pp)).ravel()]
+    )
 
 
 def test_worst_case_rate_matches_dense_disc_sampling():
     rng = np.random.default_rng(7)
     # UAV positions far from, near and over every disc (over the disc: the worst distance is 0)
     q = np.vstack(
-        [rng.uniform([-100, -300], [600, 500], size=(12, 2)), [[400.0, 300.0], [405.0, 310.0]],
-         [[150.0, -95.0], [300.0, 200.0]]]
+        [
+            rng.uniform([-100, -300], [600, 500], size=(12, 2)),
+            [[400.0, 300.0], [405.0, 310.0]],
+            [[150.0, -95.0], [300.0, 200.0]],
+        ]
     )
     p = rng.uniform(0.1, 10.0, size=len(q))
     r = worst_case_rates_bps_hz(q, power_w=p, eves=_DISCS, **_WC)

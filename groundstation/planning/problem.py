@@ -147,20 +147,26 @@ class PlanProblem:
         """``eves`` empty: the one known point ``eve_m``; else discs whose first centre is
         ``eve_m``, radii >= 0, none covering Bob (no secrecy is possible there)."""
         if self.objective not in OBJECTIVES:
-            raise PlanError(f"objective={self.objective!r}: expected one of {', '.join(OBJECTIVES)}")
+            raise PlanError(
+                f"objective={self.objective!r}: expected one of {', '.join(OBJECTIVES)}"
+            )
         eve = _point("eve_m", self.eve_m)
         bob = _point("bob_m", self.bob_m)
         discs = []
         try:
             items = list(self.eves)
         except TypeError:
-            raise PlanError(f"eves={self.eves!r}: expected a list of (centre_m, radius_m)") from None
+            raise PlanError(
+                f"eves={self.eves!r}: expected a list of (centre_m, radius_m)"
+            ) from None
         for i, item in enumerate(items):
             try:
                 c, r = item
                 r = float(r)
             except (TypeError, ValueError):
-                raise PlanError(f"eves[{i}]={item!r}: expected a (centre_m, radius_m) pair") from None
+                raise PlanError(
+                    f"eves[{i}]={item!r}: expected a (centre_m, radius_m) pair"
+                ) from None
             c = _point(f"eves[{i}].centre_m", c)
             if not (math.isfinite(r) and r >= 0):
                 raise PlanError(f"eves[{i}].radius_m={r!r}: expected a finite radius >= 0 m")
