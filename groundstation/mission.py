@@ -539,10 +539,11 @@ def _check_eves(m: Mission) -> Mission:
     cover Bob (no secrecy is possible there). ``planner.objective`` defaults to "worst_case"
     when any radius is positive."""
     sc = m.scene
-    if sc.eve_m is not None and sc.eve:
+    # both: only as Mission.to_dict() writes them (eve_m the first centre), e.g. on replay
+    if sc.eve_m is not None and sc.eve and sc.eve_m != sc.eve[0].position_m:
         raise MissionError(
-            "scene.eve_m and [[scene.eve]]: both given; expected one of them (scene.eve_m is one "
-            "[[scene.eve]] entry with radius_m = 0)"
+            f"scene.eve_m = {list(sc.eve_m)} and [[scene.eve]]: both given; expected one of them "
+            "(scene.eve_m is one [[scene.eve]] entry with radius_m = 0)"
         )
     if sc.eve_m is None and not sc.eve:
         raise MissionError(

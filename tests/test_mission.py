@@ -205,7 +205,7 @@ def test_eve_entries_load_and_default_to_worst_case():
         ),
         ("scene.eve=[{radius_m = 1}]", ["scene.eve[0].position_m: missing"]),
         ("scene.eve=[{position_m = [1], radius_m = 1}]", ["scene.eve[0].position_m"]),
-        ("scene.eve_m=[1, 2]", ["scene.eve_m and [[scene.eve]]", "one of them"]),
+        ("scene.eve_m=[1, 2]", ["scene.eve_m = [1.0, 2.0] and [[scene.eve]]", "one of them"]),
         ("planner.objective=robust", ["planner.objective = 'robust'", "worst_case"]),
     ],
 )

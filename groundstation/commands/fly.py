@@ -343,7 +343,13 @@ def _write_results(flight: Flight, say) -> None:
         f"{flight.outcome.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, "
         f"secrecy planned {summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
         f"{summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
-        f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
+        + (  # eavesdroppers known only to discs: the worst case beside (docs/planning.md)
+            f"worst case planned {summary['avg_secrecy_worst_case_planned_bps_hz']:.4f} / flown "
+            f"{summary['avg_secrecy_worst_case_flown_bps_hz']:.4f} bps/Hz, "
+            if any(d.radius_m > 0 for d in flight.mission.scene.eve)
+            else ""
+        )
+        + f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
     )
     print(flight.run_dir / "summary.json", flush=True)
 

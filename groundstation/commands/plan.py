@@ -91,8 +91,13 @@ def run(args: argparse.Namespace) -> int:
     except OSError as e:
         return fail(e)
     b = result.baselines
+    worst = (  # eavesdroppers known only to discs: what the plan guarantees (docs/planning.md)
+        f"worst case {result.avg_worst_case_secrecy_bps_hz:.4f} bps/Hz, at the centres "
+        if any(r > 0 for _, r in problem.eves)
+        else ""
+    )
     print(
-        f"{mission.name}: average secrecy {result.avg_secrecy_bps_hz:.4f} bps/Hz "
+        f"{mission.name}: average secrecy {worst}{result.avg_secrecy_bps_hz:.4f} bps/Hz "
         f"({result.method}, start {result.start}, {result.status}, {result.solve_s:.2f} s); "
         f"straight flight {b['straight_equal_power']:.4f}, hover bound "
         f"{b['hover_upper_bound']:.4f}; wrote {args.out}"
