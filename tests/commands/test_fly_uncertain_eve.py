@@ -10,7 +10,6 @@ import subprocess
 import sys
 
 import pytest
-
 from flying import ROOT, fly
 
 pytestmark = pytest.mark.flight
