@@ -7,6 +7,13 @@ limits, ``planner.accel_max_mps2 = inf``) and, beyond the paper (issue 10),
 ``fig3_cost_of_feasibility.png``: the planned secrecy against the vehicle's acceleration bound
 for both models, T = 60 and 100 s, end free and at rest; it prints the tables (markdown) on
 stdout.
+
+Beyond the paper, eavesdroppers known only to discs (``--only robust`` draws just these):
+``fig_robust_trajectories.png`` (the nominal and the robust plan of the paper's problem with Eve
+known to 50 m, and with the two suspects of ``missions/paper-uncertain-eve.toml``) and
+``fig_robust_worst_case_vs_radius.png`` (the worst-case average secrecy against Eve's radius,
+robust vs nominal), and the table of robust vs nominal plans (worst case, Monte-Carlo mean and 5th
+percentile over 1000 draws of every suspect uniform in its disc).
 """
 
 from __future__ import annotations
@@ -36,6 +43,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mission", type=Path, default=Path("missions/paper.toml"), help="base scenario"
     )
     parser.add_argument("--no-ao", action="store_true", help="skip the paper's AO curve (faster)")
+    parser.add_argument(
+        "--only",
+        choices=("all", "paper", "robust"),
+        default="all",
+        help="draw only the paper's figures, or only those of eavesdroppers known to discs",
+    )
+    parser.add_argument(
+        "--robust-mission",
+        type=Path,
+        default=Path("missions/paper-uncertain-eve.toml"),
+        help="the scenario with eavesdroppers known to discs ([[scene.eve]])",
+    )
     parser.add_argument(
         "--accels",
         default=",".join(str(a) for a in _ACCELS),
@@ -102,6 +121,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.only in ("all", "robust"):
+        from groundstation.figures._robust_eve import robust_figures
+
+        robust_figures(args.robust_mission, args.out_dir, _scene)
+    if args.only == "robust":
+        return 0
     import numpy as np
 
     from groundstation.mission import load_mission

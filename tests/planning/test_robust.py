@@ -139,3 +139,20 @@ def test_bad_eavesdroppers():
         paper_problem(objective="robust")
     with pytest.raises(PlanError, match="method='ao'"):
         plan(paper_problem(eves=((EVE, 5.0),), objective="worst_case"), method="ao")
+
+
+def test_monte_carlo_draws_lie_in_the_discs_and_never_beat_the_worst_case(nominal):
+    from groundstation.planning.robustness import draw_eves_m, robustness
+
+    pr = paper_problem(60.0, 10.0, eves=((EVE, 25.0), SECOND), objective="worst_case")
+    rng = np.random.default_rng(3)
+    eves = draw_eves_m(pr, 2000, rng)
+    for k, (c, r) in enumerate(pr.eves):
+        d = np.linalg.norm(eves[:, k] - c, axis=1)
+        assert np.max(d) <= r
+        # uniform by area: the fraction within half the radius is 1/4
+        assert np.mean(d <= r / 2) == pytest.approx(0.25, abs=0.03)
+    q, p = nominal.position_m, nominal.power_w
+    rb = robustness(pr, q, p, eves[:200])
+    assert rb.worst_case_bps_hz <= rb.mc_p5_bps_hz <= rb.mc_mean_bps_hz
+    assert rb.worst_case_bps_hz == pytest.approx(sampled_worst_case_bps_hz(pr, q, p), abs=2e-4)
