@@ -79,6 +79,8 @@ def test_figures_planner(tmp_path, capsys):
             "--no-ao",
             "--accels",
             "2.5,8",
+            "--robust-mission",
+            str(REPO / "missions" / "paper-uncertain-eve.toml"),
         ]
     )
     assert rc == 0
@@ -86,6 +88,8 @@ def test_figures_planner(tmp_path, capsys):
         "fig2_trajectories.png",
         "fig3_secrecy_vs_duration.png",
         "fig3_cost_of_feasibility.png",
+        "fig_robust_trajectories.png",
+        "fig_robust_worst_case_vs_radius.png",
     )
     for name in names:
         assert (tmp_path / name).stat().st_size > 10_000
@@ -94,6 +98,8 @@ def test_figures_planner(tmp_path, capsys):
     # the paper's figures keep the paper's problem (no vehicle limits): 2.9398 bps/Hz at 60 s
     assert "| 60 | 10 | 2.9398 |" in table
     assert "| 60 | thrust | at rest | 2.5 | too short | - |" in table
+    # eavesdroppers in discs: at radius 0 the robust plan is the nominal one (docs/planning.md)
+    assert "| Eve within 0 m | 2.9398 | 2.9398 | +0.00 % |" in table
 
 
 def test_plan_json_carries_the_vehicle_limits(tmp_path, capsys):
