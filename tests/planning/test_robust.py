@@ -156,3 +156,42 @@ def test_monte_carlo_draws_lie_in_the_discs_and_never_beat_the_worst_case(nomina
     rb = robustness(pr, q, p, eves[:200])
     assert rb.worst_case_bps_hz <= rb.mc_p5_bps_hz <= rb.mc_mean_bps_hz
     assert rb.worst_case_bps_hz == pytest.approx(sampled_worst_case_bps_hz(pr, q, p), abs=2e-4)
+
+
+def test_plan_json_and_line_carry_the_worst_case(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "plan.json"
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "groundstation",
+            "plan",
+            str(root / "missions" / "paper-uncertain-eve.toml"),
+            "--set",
+            "planner.accel_max_mps2=inf",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    assert d["objective"] == "worst_case"
+    assert 0 < d["avg_worst_case_secrecy_bps_hz"] < d["avg_secrecy_bps_hz"]
+    assert f"worst case {d['avg_worst_case_secrecy_bps_hz']:.4f} bps/Hz" in r.stdout
+
+
+def test_a_replan_keeps_the_eavesdroppers_and_the_objective():
+    from groundstation.planning.replan import remainder_problem
+
+    pr = paper_problem(60.0, 10.0, eves=((EVE, 25.0), SECOND), objective="worst_case")
+    rest = remainder_problem(pr, 40, np.array([300.0, 0.0]), np.zeros(2), used_power_w=10.0)
+    assert rest.eves == pr.eves and rest.objective == "worst_case"
