@@ -14,6 +14,7 @@ candidate that fails is discarded), and ``avg_secrecy_bps_hz`` is always re-eval
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -273,6 +274,8 @@ def plan(
         cands.append(
             _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", "straight", False)
         )
+    if problem.objective == "worst_case" and problem.discs != _centres(problem):
+        cands.extend(_nominal_candidate(problem, method, starts, n_hover_starts, say))
     best = max(cands, key=lambda c: c.history[-1])
     baselines = {
         "straight_equal_power": straight_equal_power(problem).avg_secrecy_bps_hz,
@@ -305,3 +308,31 @@ def plan(
 
 def _centres(problem: PlanProblem) -> tuple:
     return tuple((c, 0.0) for c, _ in problem.eves)
+
+
+def _nominal_candidate(
+    problem: PlanProblem,
+    method: str,
+    starts: tuple[str, ...],
+    n_hover_starts: int | None,
+    say: Progress,
+) -> list[_Candidate]:
+    """The nominal plan (planned for the centre points) with the worst case's optimal power: a
+    candidate of the worst-case plan, so that the robust plan is never worse in the worst case
+    than the nominal one. For a fixed path the water-filling maximises the worst-case objective
+    (``PlanProblem.channel``), and the clipped worst case of the nominal power is at most that of
+    the same power with the slots it loses switched off, a feasible power."""
+    say("the nominal plan (the eavesdroppers' centre points) as a candidate")
+    nominal = plan(
+        dataclasses.replace(problem, objective="nominal"),
+        method=method,
+        starts=starts,
+        n_hover_starts=n_hover_starts,
+    )
+    q = nominal.position_m
+    p = optimal_power_w(problem, q)
+    if not feasible(problem, q, p):
+        return []
+    f = objective_bps_hz(problem, q, p)
+    converged = nominal.status == "converged"
+    return [_Candidate(q, p, (f,), "nominal", f"nominal/{nominal.start}", converged)]
