@@ -14,6 +14,7 @@ candidate that fails is discarded), and ``avg_secrecy_bps_hz`` is always re-eval
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ from groundstation.planning.feasibility import project_m, reaching_path_m
 from groundstation.planning.grid_dp import grid_dp_path_m
 from groundstation.planning.joint import joint_solve
 from groundstation.planning.legs import hover_start_m, straight_start_m
-from groundstation.planning.problem import PlanProblem
+from groundstation.planning.problem import PlanError, PlanProblem
 from groundstation.planning.starts import hover_candidates_m, hover_path_m
 
 __all__ = ["DEFAULT_STARTS", "FEASIBILITY_TOL", "METHODS", "START_KINDS", "PlanResult", "plan"]
@@ -61,9 +62,12 @@ class PlanResult:
     """A plan in the paper frame: ``time_s`` (N,) slot start times, ``position_m`` (N, 2)
     [north, east] m at altitude ``problem.altitude_m``, ``power_w`` (N,) UAV power.
 
-    ``avg_secrecy_bps_hz`` is the exact mean of ``max(R_ub - R_ue, 0)``; ``objective_history``
-    the exact objective (mean of ``R_ub - R_ue``, bps/Hz) after each iteration of the winning
-    run (non-decreasing); ``method`` and ``start`` name the winner; ``baselines`` holds the
+    ``avg_secrecy_bps_hz`` is the exact mean of ``max(R_ub - R_ue, 0)`` with Eve at the centre
+    points (the worst of them with several), ``avg_worst_case_secrecy_bps_hz`` the same against
+    each eavesdropper's worst point of its disc (equal with every radius 0); ``objective`` what
+    the plan maximised (``"nominal"``: the centres, ``"worst_case"``: the discs);
+    ``objective_history`` the exact objective (mean of ``R_ub - R_ue``, bps/Hz) after each
+    iteration of the winning run (non-decreasing); ``method`` and ``start`` name the winner; ``baselines`` holds the
     baselines' average secrecy (bps/Hz); ``status`` is ``"converged"`` or ``"not_converged"``
     (the plan is feasible either way); ``solve_s`` the wall time of ``plan`` (s).
     """
@@ -81,6 +85,8 @@ class PlanResult:
     model: str = "accel"
     accel_max_mps2: float = float("inf")
     end_at_rest: bool = False
+    objective: str = "nominal"
+    avg_worst_case_secrecy_bps_hz: float = float("nan")
 
     def to_dict(self) -> dict:
         """JSON-ready dict with the documented PLAN.json keys."""
@@ -99,6 +105,8 @@ class PlanResult:
             "model": self.model,
             "accel_max_mps2": self.accel_max_mps2 if math.isfinite(self.accel_max_mps2) else None,
             "end_at_rest": self.end_at_rest,
+            "objective": self.objective,
+            "avg_worst_case_secrecy_bps_hz": self.avg_worst_case_secrecy_bps_hz,
         }
 
 
@@ -205,6 +213,11 @@ def plan(
     """
     if method not in METHODS:
         raise ValueError(f"method={method!r}: expected one of {', '.join(METHODS)}")
+    if method != "joint" and not problem.single_eve:
+        raise PlanError(
+            f"method={method!r}: the paper's AO plans against one known eavesdropper; expected "
+            "method='joint' with several eavesdroppers or a radius > 0 (objective='worst_case')"
+        )
     bad = [k for k in starts if k not in START_KINDS]
     if bad or not starts:
         raise ValueError(f"starts={starts!r}: expected a non-empty subset of {START_KINDS}")
@@ -261,6 +274,8 @@ def plan(
         cands.append(
             _Candidate(q0, p0, (objective_bps_hz(problem, q0, p0),), "start", "straight", False)
         )
+    if problem.objective == "worst_case" and problem.discs != _centres(problem):
+        cands.extend(_nominal_candidate(problem, method, starts, n_hover_starts, say))
     best = max(cands, key=lambda c: c.history[-1])
     baselines = {
         "straight_equal_power": straight_equal_power(problem).avg_secrecy_bps_hz,
@@ -276,7 +291,7 @@ def plan(
         time_s=problem.time_s,
         position_m=best.q,
         power_w=best.p,
-        avg_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p),
+        avg_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p, discs=_centres(problem)),
         objective_history=best.history,
         method=best.method,
         start=best.start,
@@ -286,4 +301,38 @@ def plan(
         model=problem.model,
         accel_max_mps2=problem.accel_max_mps2,
         end_at_rest=problem.end_at_rest,
+        objective=problem.objective,
+        avg_worst_case_secrecy_bps_hz=avg_secrecy(problem, best.q, best.p, discs=problem.eves),
     )
+
+
+def _centres(problem: PlanProblem) -> tuple:
+    return tuple((c, 0.0) for c, _ in problem.eves)
+
+
+def _nominal_candidate(
+    problem: PlanProblem,
+    method: str,
+    starts: tuple[str, ...],
+    n_hover_starts: int | None,
+    say: Progress,
+) -> list[_Candidate]:
+    """The nominal plan (planned for the centre points) with the worst case's optimal power: a
+    candidate of the worst-case plan, so that the robust plan is never worse in the worst case
+    than the nominal one. For a fixed path the water-filling maximises the worst-case objective
+    (``PlanProblem.channel``), and the clipped worst case of the nominal power is at most that of
+    the same power with the slots it loses switched off, a feasible power."""
+    say("the nominal plan (the eavesdroppers' centre points) as a candidate")
+    nominal = plan(
+        dataclasses.replace(problem, objective="nominal"),
+        method=method,
+        starts=starts,
+        n_hover_starts=n_hover_starts,
+    )
+    q = nominal.position_m
+    p = optimal_power_w(problem, q)
+    if not feasible(problem, q, p):
+        return []
+    f = objective_bps_hz(problem, q, p)
+    converged = nominal.status == "converged"
+    return [_Candidate(q, p, (f,), "nominal", f"nominal/{nominal.start}", converged)]
