@@ -1,4 +1,5 @@
-"""Lockstep flight speed: ``groundstation bench lockstep [--runs N] [--mission M] [--json]``.
+"""Lockstep flight speed: ``groundstation bench lockstep [--runs N] [--mission M] [--set K=V]
+[--json]``.
 
 Plans the mission once (``groundstation plan``), then flies it ``--runs`` times with that plan
 (``groundstation fly MISSION --plan PLAN.json``: the planner's time is not in the figures), each a
@@ -8,7 +9,8 @@ per wall second of the flight), the CPU time (user + system) of the whole comman
 vehicle included, and the load average; and the flight's figures, which must not change from run
 to run (lockstep is deterministic): ``identical`` says whether they did not. The flights hold the
 CPU wake-up latency request as ``fly`` does (``cpu_latency_hold`` says what they got);
-``--no-cpu-latency-hold`` flies without it.
+``--no-cpu-latency-hold`` flies without it. ``--set KEY=VALUE`` (repeatable) is passed to every
+``plan`` and ``fly`` (``--set link.loss_pct=20 --set link.latency_ms=100``: the lossy link).
 """
 
 from __future__ import annotations
@@ -41,6 +43,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--mission", type=Path, default=Path("missions/paper.toml"), help="mission to fly"
     )
     parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a mission key for plan and fly, e.g. --set link.loss_pct=20 (repeatable)",
+    )
+    parser.add_argument(
         "--no-cpu-latency-hold",
         action="store_true",
         help="fly without the CPU wake-up latency request (fly --no-cpu-latency-hold)",
@@ -58,10 +67,11 @@ def _gs(*args: str) -> list[str]:
 
 def run(args: argparse.Namespace) -> list[dict]:
     walls, speedups, cpus, loads, figures, holds = [], [], [], [], [], []
+    sets = [a for kv in args.set for a in ("--set", kv)]
     with tempfile.TemporaryDirectory() as d:
         plan = Path(d) / "plan.json"
         r = subprocess.run(
-            _gs("plan", str(args.mission), "--out", str(plan), "--quiet"),
+            _gs("plan", str(args.mission), *sets, "--out", str(plan), "--quiet"),
             cwd=ROOT,
             capture_output=True,
             text=True,
@@ -80,6 +90,7 @@ def run(args: argparse.Namespace) -> list[dict]:
                     "--log-dir",
                     str(log_dir),
                     "--quiet",
+                    *sets,
                     *(["--no-cpu-latency-hold"] if args.no_cpu_latency_hold else []),
                 ),
                 cwd=ROOT,

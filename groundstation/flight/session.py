@@ -72,6 +72,7 @@ class Session:
             pump=self.pump,
             outlet=self.outlet,
             before_step=self.check_interrupt,
+            copies=lambda: self.commands.setpoint_copies(),
         )
         self.commands = CommandChannel(
             link,

@@ -1,14 +1,19 @@
 """The flight's clock: the VEHICLE's time, advanced step by step.
 
-Lockstep: each step is a SIM_STEP with a sequence number, sent again (same number) every
-``step_retry_wall_s`` until its ACK; the vehicle executes a number once and re-ACKs repeats, so a
-lost ACK never steps it twice. Real time or speed-up: a step waits for telemetry stamped that
+Lockstep: each step is a SIM_STEP with a sequence number, sent again (same number) until its
+ACK; the vehicle executes a number once and re-ACKs repeats, so a lost ACK never steps it twice.
+Over a lossy link each SIM_STEP goes out in as many copies as the setpoints (``copies``, sized to
+the loss the vehicle's sequence numbers show): the vehicle executes the first to arrive and
+re-ACKs the others, so a step waits for a resend only when every copy or every ACK is lost.
+How long a resend waits is what the link's measured step round trips say (``RoundTrips``): a
+few times the slowest recent one, never more than ``step_retry_wall_s``. Real time or speed-up: a step waits for telemetry stamped that
 much later. A step has two halves (``start``, ``finish``): the caller works in between (the
 recording, the replanner's hook) while the vehicle steps.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -16,6 +21,34 @@ from ..link import codec
 from .config import FlightConfig
 from .telemetry_view import RecordingOutlet
 from .types import FlightAborted, FlightStatus, Link, Pacing
+
+# A SIM_STEP resend waits RETRY_RTT_FACTOR times the slowest of the last RETRY_WINDOW step round
+# trips (send to ACK, first tries only, of steps of the same length): a resend too early costs
+# one datagram and a re-ACK (the vehicle executes a sequence number once), one too late costs
+# the whole wait. Each further resend of the same step waits twice as long (a vehicle that died
+# is not flooded). Until RETRY_MIN_SAMPLES are known, and never beyond, ``step_retry_wall_s``.
+RETRY_RTT_FACTOR = 3.0
+RETRY_WINDOW = 16
+RETRY_MIN_SAMPLES = 4
+RETRY_FLOOR_WALL_S = 0.001  # below this, the resend would race the vehicle's own step
+
+
+class RoundTrips:
+    """Recent SIM_STEP round trips (wall s), per step length, and the resend wait they give."""
+
+    def __init__(self, ceiling_wall_s: float):
+        self.ceiling_wall_s = ceiling_wall_s
+        self._recent: dict[float, deque[float]] = {}
+
+    def add(self, dt_s: float, rtt_wall_s: float) -> None:
+        self._recent.setdefault(dt_s, deque(maxlen=RETRY_WINDOW)).append(rtt_wall_s)
+
+    def resend_after_s(self, dt_s: float) -> float:
+        recent = self._recent.get(dt_s)
+        if recent is None or len(recent) < RETRY_MIN_SAMPLES:
+            return self.ceiling_wall_s
+        wait = max(RETRY_FLOOR_WALL_S, RETRY_RTT_FACTOR * max(recent))
+        return min(self.ceiling_wall_s, wait)
 
 
 @dataclass(frozen=True)
@@ -35,14 +68,17 @@ class StepClock:
         pump: Callable[[float], None],
         outlet: RecordingOutlet,
         before_step: Callable[[], None],
+        copies: Callable[[], int] = lambda: 1,
     ):
         self.link, self.cfg, self.clock, self.pump = link, cfg, clock, pump
         self.outlet = outlet  # lockstep: a step's records are recorded after the next SIM_STEP
         self.before_step = before_step  # raises to stop before a step (an interrupt)
+        self.copies = copies  # how many copies of each SIM_STEP to send (the link's loss)
         self.t_s = 0.0  # the vehicle's clock as far as we know it
         self.t_first_s: float | None = None  # the vehicle's clock when we first heard it
         self.acked_steps = 0  # SIM_STEPs acknowledged (lockstep): the vehicle's executed steps
         self.retries = 0  # SIM_STEPs sent again (same seq) after no ACK in time
+        self.round_trips = RoundTrips(cfg.step_retry_wall_s)
         self._seq = 0  # the last SIM_STEP sequence number sent (1, 2, ...)
         self._ack: codec.CommandAck | None = None
         self._target_s: float | None = None  # lockstep: the clock a SIM_STEP waits for
@@ -98,7 +134,8 @@ class StepClock:
             self._ack = None
             self._seq += 1
             try:
-                self.link.sim_step(dt_s, self._seq)
+                for _ in range(self.copies()):
+                    self.link.sim_step(dt_s, self._seq)
             finally:  # with the setpoint held before it, in one datagram
                 self.link.release_sends()
             sent_wall = self.clock()
@@ -108,8 +145,9 @@ class StepClock:
 
     def finish(self) -> None:
         """The second half of ``advance``: wait for the step (lockstep: its ACK, resending the
-        same seq every ``step_retry_wall_s`` from the send; the ``step_timeout_wall_s`` counts
-        from here, so the caller's own work between the halves is not the vehicle's silence)."""
+        same seq when the measured round trip says it is lost, ``RoundTrips``; the
+        ``step_timeout_wall_s`` counts from here, so the caller's own work between the halves is
+        not the vehicle's silence)."""
         if self._step is None:
             raise RuntimeError("StepClock.finish: no step started")
         step, self._step = self._step, None
@@ -140,7 +178,9 @@ class StepClock:
     def _finish_lockstep(self, step: _Step) -> None:
         cfg = self.cfg
         deadline = self.clock() + cfg.step_timeout_wall_s
-        resend_at = step.sent_wall_s + cfg.step_retry_wall_s
+        wait_s = self.round_trips.resend_after_s(step.dt_s)
+        resend_at = step.sent_wall_s + wait_s
+        tries = 1
         # what arrived while the caller worked is read before any resend is due
         self.pump(0.0)
         while self._ack is None:
@@ -154,8 +194,12 @@ class StepClock:
             if now >= resend_at:
                 self.link.sim_step(step.dt_s, self._seq)
                 self.retries += 1
-                resend_at = now + cfg.step_retry_wall_s
-            self.pump(min(0.05, cfg.step_retry_wall_s))
+                tries += 1
+                wait_s = min(2.0 * wait_s, cfg.step_retry_wall_s)
+                resend_at = now + wait_s
+            self.pump(min(0.05, max(resend_at - now, 0.0)))
+        if tries == 1:  # a clean round trip: what the next resend waits for
+            self.round_trips.add(step.dt_s, self.clock() - step.sent_wall_s)
         self._target_s = None
         ack, self._ack = self._ack, None
         self.acked_steps += 1
