@@ -64,11 +64,30 @@ FLIGHT_MODULES = frozenset(
 )
 
 
+# The suite runs in parallel (pytest-xdist, ``-n 4 --dist loadgroup`` in pyproject's addopts):
+# while one worker's realtime flight sleeps on its vehicle's clock, the others compute. Every test
+# takes its own ports (bound to 0, or picked free), directories (tmp_path) and processes; what
+# cannot be shared between two tests at once runs in one group, one test after the other, on one
+# worker: the SITL instances (fixed instance numbers, so fixed TCP ports), the Rerun viewer (its
+# fixed web and gRPC ports), and the tests that read the session's one paper flight (flown once).
+XDIST_GROUPS: dict[str, frozenset[str]] = {
+    "sitl": frozenset({"commands/test_fly_arducopter.py"}),
+    "viewer": frozenset({"telemetry/test_viewer.py", "telemetry/test_browser.py"}),
+}
+PAPER_FLIGHT_GROUP = "paper_flight"
+
+
 def pytest_collection_modifyitems(config, items):
-    unknown = {m for m in FLIGHT_MODULES if not (TESTS / m).is_file()}
+    listed = FLIGHT_MODULES.union(*XDIST_GROUPS.values())
+    unknown = {m for m in listed if not (TESTS / m).is_file()}
     if unknown:
-        raise pytest.UsageError(f"tests/conftest.py FLIGHT_MODULES: no such file {sorted(unknown)}")
+        raise pytest.UsageError(f"tests/conftest.py: no such test module {sorted(unknown)}")
     for item in items:
         module = Path(str(item.fspath)).relative_to(TESTS).as_posix()
         if module in FLIGHT_MODULES or "paper_flight" in item.fixturenames:
             item.add_marker(pytest.mark.flight)
+        groups = [g for g, modules in XDIST_GROUPS.items() if module in modules]
+        if "paper_flight" in item.fixturenames:
+            groups.append(PAPER_FLIGHT_GROUP)
+        for g in groups:
+            item.add_marker(pytest.mark.xdist_group(g))
