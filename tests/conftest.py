@@ -86,8 +86,9 @@ def pytest_collection_modifyitems(config, items):
         module = Path(str(item.fspath)).relative_to(TESTS).as_posix()
         if module in FLIGHT_MODULES or "paper_flight" in item.fixturenames:
             item.add_marker(pytest.mark.flight)
-        groups = [g for g, modules in XDIST_GROUPS.items() if module in modules]
-        if "paper_flight" in item.fixturenames:
-            groups.append(PAPER_FLIGHT_GROUP)
-        for g in groups:
-            item.add_marker(pytest.mark.xdist_group(g))
+        # one group per test (xdist joins two groups' names into a third): a module's first
+        group = next((g for g, modules in XDIST_GROUPS.items() if module in modules), None)
+        if group is None and "paper_flight" in item.fixturenames:
+            group = PAPER_FLIGHT_GROUP
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
