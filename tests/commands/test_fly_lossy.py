@@ -33,8 +33,9 @@ def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_
     # no double step, none skipped: every sequence number executed once, and as many steps as
     # the ground station had acknowledged
     assert executed == last_seq == s["lockstep"]["steps"], (m[-1], s["lockstep"])
-    # the loss was real and the retry exercised: lost ACKs were repeats, re-ACKed
-    assert repeats > 0 and s["lockstep"]["step_retries"] >= repeats
+    # the loss was real and the retry exercised: the SIM_STEP's copies (one per setpoint copy)
+    # and the retries after lost ACKs were repeats, re-ACKed without stepping
+    assert repeats > s["lockstep"]["step_retries"] > 0
     assert 0.15 < up_lost / up_offered < 0.25
     # setpoints go out in copies over a lossy link: few are lost altogether (measured 3 of 622)
     assert received >= 0.97 * s["setpoints_sent"], (received, s["setpoints_sent"])
