@@ -128,6 +128,16 @@ class PlannerSection:
     replan_period_s: float = _num(
         "a replanning period in seconds within [1, 600]", lambda x: 1 <= x <= 600, 5.0
     )
+    # What the planner knows of [wind]: "announced", the mission's wind (the operator's forecast,
+    # also the child vehicle's); "learned", nothing before take-off: the child vehicle flies in
+    # [wind] but the first plan is for still air, and the ground station learns the wind in a
+    # hover at the start and plans again in it (flight/wind_step.py, docs/control.md).
+    wind: str = _spec(
+        "str",
+        lambda s: s in ("announced", "learned"),
+        "one of 'announced' (plan in [wind]), 'learned' (learn the wind in a hover, then plan)",
+        "announced",
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

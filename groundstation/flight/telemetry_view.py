@@ -34,6 +34,7 @@ class VehicleView:
     truth_ned_m: np.ndarray | None = None
     truth_v_ned_mps: np.ndarray | None = None
     wind_ned_mps: np.ndarray | None = None
+    attitude: codec.Attitude | None = None
     status_texts: list[str] = field(default_factory=list)
     params: dict[str, float] = field(default_factory=dict)
     last_seen_s: dict[str, float] = field(default_factory=dict)  # record type -> vehicle time
@@ -119,6 +120,8 @@ class TelemetryView:
             v.truth_v_ned_mps = rec.v_ned_mps
         elif isinstance(rec, codec.TrueWind):
             v.wind_ned_mps = rec.wind_ned_mps
+        elif isinstance(rec, codec.Attitude):
+            v.attitude = rec
         elif isinstance(rec, codec.Home):
             v.home = rec
             p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)

@@ -218,6 +218,16 @@ class TrueWind:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Attitude:
+    """ATTITUDE: roll, pitch, yaw (rad, ZYX Euler in NED), at the vehicle's ``t_s``."""
+
+    t_s: float | None
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True, kw_only=True)
 class Home:
     lat_deg: float
     lon_deg: float
@@ -309,6 +319,7 @@ Telemetry = (
     | GpsFix
     | TrueState
     | TrueWind
+    | Attitude
     | Home
     | LandedState
     | CommandAck
@@ -457,6 +468,12 @@ def _decode_wind(msg, latest_t_s, boot_s):
     )
 
 
+def _decode_attitude(msg, latest_t_s, boot_s):
+    return Attitude(
+        t_s=latest_t_s, roll_rad=float(msg.roll), pitch_rad=float(msg.pitch), yaw_rad=float(msg.yaw)
+    )
+
+
 def _decode_home_position(msg, latest_t_s, boot_s):
     return Home(
         lat_deg=msg.latitude * 1e-7, lon_deg=msg.longitude * 1e-7, alt_msl_m=msg.altitude * 1e-3
@@ -494,6 +511,7 @@ _DECODERS = {
     "EKF_STATUS_REPORT": _decode_ekf_status_report,
     "PARAM_VALUE": _decode_param_value,
     "WIND": _decode_wind,
+    "ATTITUDE": _decode_attitude,
     "HOME_POSITION": _decode_home_position,
     "EXTENDED_SYS_STATE": _decode_extended_sys_state,
     "COMMAND_ACK": _decode_command_ack,

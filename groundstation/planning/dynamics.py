@@ -12,14 +12,47 @@ Per slot n >= 1 (n = 1..N-1, and n = N if ``end_at_rest``), ``a_n = (v_n - v_{n-
 
 Both are one formula: the "accel" model is the "thrust" model with ``k_drag = 0`` (then the wind
 drops out). ``accel_max = inf`` removes the rows: the paper's problem.
+
+The wind envelope of a tilt-limited multirotor (``wind_envelope``): its thrust is at most
+``g tan(tilt_max)`` horizontally, its frame's drag ``D(|v - w|)`` acts on the AIR-relative
+velocity (``estimation.wind.DragLaw``), so its top air speed is ``V = D^-1(g tan(tilt_max))``
+(ArduCopter SITL: 10.3 m/s at ANGLE_MAX 30 deg, 15.2 m/s at 45 deg). Along a unit direction
+``u`` its top GROUND speed in the wind ``w`` is the largest ``s`` with ``|s u - w| <= V``::
+
+    s(u) = u.w + sqrt(V^2 - |w|^2 + (u.w)^2)          (|w| < V)
+
+least into the wind, ``V - |w|``. The "accel" model's plan keeps ``|v| <= min(vmax, f V - |w|)``
+(``f = AIRSPEED_MARGIN``: an air speed with thrust left to correct) in every direction: the
+air speed then never exceeds ``f V`` (nor the still-air plan's ``vmax``), so the drag never
+takes more of the tilt than in still air at that speed. Its acceleration bound is at most what
+the tilt leaves at a hover in that wind, ``g tan(tilt_max) - D(|w|)``. In still air both bounds
+are the mission's own (``vmax <= f V`` and ``accel_max <= g tan(tilt_max)``). The "thrust" model
+already carries the drag against the wind in its rows: only its wind is replaced.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MODELS", "extended_positions_m", "slot_velocities_mps", "specific_force_mps2"]
+from groundstation.estimation.wind import G_MPS2, DragLaw
+
+__all__ = [
+    "AIRSPEED_MARGIN",
+    "ARDUCOPTER_SITL_DRAG",
+    "MODELS",
+    "WindEnvelope",
+    "extended_positions_m",
+    "ground_speed_limit_mps",
+    "problem_in_wind",
+    "slot_velocities_mps",
+    "specific_force_mps2",
+    "wind_envelope",
+]
 
 MODELS = ("accel", "thrust")
 
@@ -69,3 +102,73 @@ def specific_force_mps2(
         return a
     mean_v = 0.5 * (v[1:] + v[:-1])
     return a + drag_per_s * (mean_v - np.asarray(wind_ne_mps, dtype=float))
+
+
+ARDUCOPTER_SITL_DRAG = DragLaw(linear_per_s=0.3485, quadratic_per_m=0.01953)
+"""ArduCopter SITL's quad frame (ArduPilot master 2025-07): the law through its two measured top
+speeds in still air, 10.3 m/s at ANGLE_MAX 30 deg (g tan 30 = 5.66 m/s^2) and 15.2 m/s at 45 deg
+(9.81 m/s^2), ../shared/ardupilot-sitl/README.md item 5. SITL's frame model has a momentum drag
+(linear) and a quadratic drag term (libraries/SITL/SIM_Frame.cpp)."""
+
+AIRSPEED_MARGIN = 0.9
+"""The "accel" model's plan keeps the air speed below this fraction of the top air speed, so the
+vehicle has thrust left to correct (the drag at 0.9 V takes ~85 % of the tilt)."""
+
+
+@dataclass(frozen=True)
+class WindEnvelope:
+    """What the plan may ask in a wind: ground speed and acceleration bounds (isotropic), the
+    top air speed they come from, and the wind (north, east) m/s."""
+
+    vmax_mps: float
+    accel_max_mps2: float
+    airspeed_max_mps: float
+    wind_ne_mps: tuple[float, float]
+
+
+def ground_speed_limit_mps(direction_ne, wind_ne_mps, airspeed_max_mps: float) -> float:
+    """The top ground speed along ``direction_ne`` (any non-zero vector) in the wind: the largest
+    ``s >= 0`` with ``|s u - w| <= V`` (module docstring); 0 if even a hover needs more air speed."""
+    u = np.asarray(direction_ne, dtype=float)
+    u = u / float(np.hypot(*u))
+    w = np.asarray(wind_ne_mps, dtype=float)
+    uw, w2, v2 = float(u @ w), float(w @ w), float(airspeed_max_mps) ** 2
+    disc = v2 - w2 + uw * uw
+    if w2 >= v2 or disc < 0:
+        return 0.0
+    return max(0.0, uw + math.sqrt(disc))
+
+
+def wind_envelope(
+    *,
+    vmax_mps: float,
+    accel_max_mps2: float,
+    wind_ne_mps,
+    drag: DragLaw,
+    tilt_max_rad: float,
+    airspeed_margin: float = AIRSPEED_MARGIN,
+) -> WindEnvelope:
+    """The "accel" model's bounds in the wind (module docstring): ``min(vmax, f V - |w|)`` and
+    ``min(accel_max, g tan(tilt_max) - D(|w|))``, never below 0."""
+    tilt_accel = G_MPS2 * math.tan(tilt_max_rad)
+    v_air = drag.top_airspeed_mps(tilt_max_rad)
+    w = float(np.hypot(*np.asarray(wind_ne_mps, dtype=float)))
+    return WindEnvelope(
+        vmax_mps=max(0.0, min(vmax_mps, airspeed_margin * v_air - w)),
+        accel_max_mps2=max(0.0, min(accel_max_mps2, tilt_accel - drag.accel_mps2(w))),
+        airspeed_max_mps=v_air,
+        wind_ne_mps=(float(wind_ne_mps[0]), float(wind_ne_mps[1])),
+    )
+
+
+def problem_in_wind(problem, wind_ne_mps, envelope: WindEnvelope | None = None):
+    """``problem`` (a ``PlanProblem``) planned in the wind: its wind replaced (the "thrust"
+    model's force rows use it) and, with an ``envelope`` ("accel" model), its speed and
+    acceleration bounds lowered to the envelope's. Raises the problem's own ``PlanError`` (a
+    ``TooShortError`` when the end is out of reach in that wind)."""
+    w = (float(wind_ne_mps[0]), float(wind_ne_mps[1]))
+    changes: dict = {"wind_ne_mps": w}
+    if envelope is not None:
+        changes["vmax_mps"] = min(problem.vmax_mps, envelope.vmax_mps)
+        changes["accel_max_mps2"] = min(problem.accel_max_mps2, envelope.accel_max_mps2)
+    return dataclasses.replace(problem, **changes)

@@ -299,5 +299,10 @@ def _problem(mission: Any) -> PlanProblem:
         accel_max_mps2=pl.accel_max_mps2,
         end_at_rest=pl.end_at_rest,
         drag_per_s=mission.vehicle.drag_per_s,
-        wind_ne_mps=wind_ne_mps(mission.wind.speed_mps, mission.wind.from_deg),
+        # planner.wind = "learned": the plan knows no wind before the flight (flight/wind_step.py)
+        wind_ne_mps=(
+            wind_ne_mps(mission.wind.speed_mps, mission.wind.from_deg)
+            if getattr(pl, "wind", "announced") == "announced"
+            else (0.0, 0.0)
+        ),
     )

@@ -1,0 +1,206 @@
+"""The steady wind from a hover, pure: what a multirotor's attitude and ground velocity say.
+
+A multirotor holding a (nearly) steady ground velocity ``v`` in a steady wind ``w`` tilts its
+thrust against the drag on its AIR-relative velocity ``v_air = v - w``. Its horizontal specific
+force (thrust per unit mass) is, from its attitude (roll phi, pitch theta, yaw psi; ZYX Euler,
+NED) and vertical balance ``T cos(theta) cos(phi) = g``::
+
+    f_n = -g (cos psi sin theta cos phi + sin psi sin phi) / (cos theta cos phi)
+    f_e = -g (sin psi sin theta cos phi - cos psi sin phi) / (cos theta cos phi)
+
+and with the ground acceleration ``a`` (0 at a hover) ``f - a = D(|v_air|) v_air / |v_air|``,
+``D`` the frame's drag law (m/s^2 against air speed). So::
+
+    v_air = D^-1(|f - a|) (f - a) / |f - a|,      w = v - v_air.
+
+``DragLaw`` is ``D(s) = linear_per_s s + quadratic_per_m s^2`` (sim_vehicle: linear,
+``SIM_DRAG_COEF``; ArduCopter SITL's frame: both terms, ``dynamics.ARDUCOPTER_SITL_DRAG``).
+``HoverWind`` averages the per-sample winds of a hover (the turbulence and the attitude noise
+average out; ``sigma_ne_mps`` is the mean's standard error). The EKF's own wind estimate
+(``estimation.DriftEkf``, where the vehicle's velocity loop has no integrator, as sim_vehicle's
+default) goes into the same average as a sample source of its own.
+
+Directions: ``from_deg`` is where the wind comes FROM (meteorological), the vector is where the
+air moves TO (north, east) m/s, as ``planning.problem.wind_ne_mps``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "G_MPS2",
+    "DragLaw",
+    "HoverWind",
+    "WindEstimate",
+    "air_velocity_ne_mps",
+    "specific_force_ne_mps2",
+    "speed_from_deg",
+    "wind_from_hover_ne_mps",
+]
+
+G_MPS2 = 9.80665
+
+
+@dataclass(frozen=True)
+class DragLaw:
+    """``D(s) = linear_per_s s + quadratic_per_m s^2``: the horizontal drag deceleration (m/s^2)
+    of the frame at air speed ``s`` (m/s)."""
+
+    linear_per_s: float
+    quadratic_per_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("linear_per_s", "quadratic_per_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"DragLaw.{name}={v!r}: expected a finite number >= 0")
+        if self.linear_per_s == 0 and self.quadratic_per_m == 0:
+            raise ValueError("DragLaw: expected linear_per_s or quadratic_per_m > 0 (no drag)")
+
+    def accel_mps2(self, airspeed_mps: float) -> float:
+        """``D(s)``, m/s^2."""
+        s = float(airspeed_mps)
+        return self.linear_per_s * s + self.quadratic_per_m * s * s
+
+    def airspeed_mps(self, accel_mps2: float) -> float:
+        """``D^-1(a)`` for ``a >= 0``: the air speed whose drag is ``a`` (the positive root)."""
+        a, c1, c2 = float(accel_mps2), self.linear_per_s, self.quadratic_per_m
+        if c2 == 0.0:
+            return a / c1
+        if a <= 0.0:
+            return 0.0
+        return 2.0 * a / (c1 + math.sqrt(c1 * c1 + 4.0 * c2 * a))  # no cancellation at a ~ 0
+
+    def top_airspeed_mps(self, tilt_max_rad: float) -> float:
+        """The air speed at which the drag takes the whole tilt-limited thrust ``g tan(tilt)``:
+        the vehicle's top speed in still air."""
+        return self.airspeed_mps(G_MPS2 * math.tan(tilt_max_rad))
+
+
+def specific_force_ne_mps2(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """The horizontal thrust per unit mass (north, east) m/s^2 of a vehicle at this attitude
+    whose thrust balances gravity vertically (module docstring)."""
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    k = -G_MPS2 / (cp * cr)
+    return np.array([k * (cy * sp * cr + sy * sr), k * (sy * sp * cr - cy * sr)])
+
+
+def air_velocity_ne_mps(force_ne_mps2, drag: DragLaw) -> np.ndarray:
+    """The air-relative velocity whose drag the net force ``force_ne_mps2`` (thrust minus the
+    ground acceleration) balances: along it, at ``D^-1(|force|)``."""
+    f = np.asarray(force_ne_mps2, dtype=float)
+    mag = float(np.hypot(*f))
+    if mag == 0.0:
+        return np.zeros(2)
+    return f * (drag.airspeed_mps(mag) / mag)
+
+
+def wind_from_hover_ne_mps(
+    roll_rad: float,
+    pitch_rad: float,
+    yaw_rad: float,
+    v_ne_mps,
+    drag: DragLaw,
+    a_ne_mps2=(0.0, 0.0),
+) -> np.ndarray:
+    """The wind (north, east) m/s of one attitude sample at ground velocity ``v_ne_mps`` and
+    ground acceleration ``a_ne_mps2``: ``w = v - v_air`` (module docstring)."""
+    f = specific_force_ne_mps2(roll_rad, pitch_rad, yaw_rad) - np.asarray(a_ne_mps2, float)
+    return np.asarray(v_ne_mps, dtype=float) - air_velocity_ne_mps(f, drag)
+
+
+def speed_from_deg(wind_ne_mps) -> tuple[float, float]:
+    """(speed m/s, the direction it comes FROM in degrees [0, 360)) of a (north, east) wind."""
+    n, e = (float(x) for x in wind_ne_mps)
+    speed = math.hypot(n, e)
+    return speed, (math.degrees(math.atan2(-e, -n)) % 360.0 if speed > 0 else 0.0)
+
+
+@dataclass(frozen=True)
+class WindEstimate:
+    """The mean wind of a hover (north, east) m/s, its standard error per axis, the samples."""
+
+    wind_ne_mps: tuple[float, float]
+    sigma_ne_mps: tuple[float, float]
+    n_samples: int
+    source: str  # "attitude" or "ekf"
+
+    @property
+    def speed_mps(self) -> float:
+        return speed_from_deg(self.wind_ne_mps)[0]
+
+    @property
+    def from_deg(self) -> float:
+        return speed_from_deg(self.wind_ne_mps)[1]
+
+    def moved_from(self, other: WindEstimate | None, tol_mps: float) -> bool:
+        """Whether this estimate differs from ``other`` by more than ``tol_mps`` (vector)."""
+        if other is None:
+            return True
+        d = np.subtract(self.wind_ne_mps, other.wind_ne_mps)
+        return float(np.hypot(*d)) > tol_mps
+
+    def as_dict(self) -> dict:
+        return {
+            "wind_ne_mps": [round(x, 4) for x in self.wind_ne_mps],
+            "speed_mps": round(self.speed_mps, 4),
+            "from_deg": round(self.from_deg, 2),
+            "sigma_ne_mps": [round(x, 4) for x in self.sigma_ne_mps],
+            "n_samples": self.n_samples,
+            "source": self.source,
+        }
+
+
+@dataclass
+class HoverWind:
+    """Per-sample winds of a hover, averaged (``estimate``). Samples while the vehicle is not
+    steady (ground speed above ``max_speed_mps``) are skipped: the model assumes a balance."""
+
+    drag: DragLaw
+    max_speed_mps: float = 1.0
+    _samples: dict[str, list[np.ndarray]] = field(
+        default_factory=lambda: {"attitude": [], "ekf": []}
+    )
+
+    def add_attitude(self, roll_rad: float, pitch_rad: float, yaw_rad: float, v_ne_mps) -> bool:
+        """One attitude sample at ground velocity ``v_ne_mps``; False if skipped."""
+        v = np.asarray(v_ne_mps, dtype=float)
+        vals = (roll_rad, pitch_rad, yaw_rad, *v)
+        if not all(math.isfinite(x) for x in vals) or float(np.hypot(*v)) > self.max_speed_mps:
+            return False
+        self._samples["attitude"].append(
+            wind_from_hover_ne_mps(roll_rad, pitch_rad, yaw_rad, v, self.drag)
+        )
+        return True
+
+    def add_ekf(self, wind_ne_mps) -> bool:
+        """One of the EKF's own wind estimates (``StateEstimate``'s); False if not finite."""
+        w = np.asarray(wind_ne_mps, dtype=float)
+        if not np.all(np.isfinite(w)):
+            return False
+        self._samples["ekf"].append(w.copy())
+        return True
+
+    def count(self, source: str) -> int:
+        return len(self._samples[source])
+
+    def estimate(self, source: str = "attitude") -> WindEstimate | None:
+        """The mean of ``source``'s samples and its standard error; None without 2 samples."""
+        s = self._samples[source]
+        if len(s) < 2:
+            return None
+        a = np.vstack(s)
+        mean = a.mean(axis=0)
+        sigma = a.std(axis=0, ddof=1) / math.sqrt(len(a))
+        return WindEstimate(
+            wind_ne_mps=(float(mean[0]), float(mean[1])),
+            sigma_ne_mps=(float(sigma[0]), float(sigma[1])),
+            n_samples=len(a),
+            source=source,
+        )

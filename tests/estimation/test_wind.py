@@ -1,0 +1,123 @@
+"""The hover wind estimator (estimation/wind.py) against closed forms and synthetic truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from groundstation.estimation.wind import (
+    G_MPS2,
+    DragLaw,
+    HoverWind,
+    air_velocity_ne_mps,
+    specific_force_ne_mps2,
+    speed_from_deg,
+    wind_from_hover_ne_mps,
+)
+from groundstation.planning.dynamics import ARDUCOPTER_SITL_DRAG
+from groundstation.planning.problem import wind_ne_mps
+
+LAWS = [DragLaw(0.3), ARDUCOPTER_SITL_DRAG, DragLaw(0.0, 0.05)]
+
+
+def _attitude_for(force_ne, yaw_rad):
+    """(roll, pitch) whose thrust gives the horizontal specific force ``force_ne`` at yaw."""
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    f_fwd = c * force_ne[0] + s * force_ne[1]
+    f_right = -s * force_ne[0] + c * force_ne[1]
+    pitch = -math.atan(f_fwd / G_MPS2)
+    roll = math.atan(f_right * math.cos(pitch) / G_MPS2)
+    return roll, pitch
+
+
+@pytest.mark.parametrize("roll,pitch,yaw", [(0.1, -0.2, 0.0), (-0.3, 0.25, 2.0), (0.05, 0.4, -2.7)])
+def test_specific_force_matches_a_rotation_matrix(roll, pitch, yaw):
+    # independent: scipy's ZYX rotation of the body's thrust axis (-z), scaled to hold g
+    d = Rotation.from_euler("ZYX", [yaw, pitch, roll]).apply([0.0, 0.0, -1.0])
+    expected = G_MPS2 * d[:2] / (-d[2])
+    assert np.allclose(specific_force_ne_mps2(roll, pitch, yaw), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_drag_law_inverse(law):
+    for a in (0.0, 1e-9, 0.3, 2.0, 5.66, 9.8):
+        assert law.accel_mps2(law.airspeed_mps(a)) == pytest.approx(a, rel=1e-12, abs=1e-15)
+
+
+def test_arducopter_sitl_top_speeds():
+    # the two measured top speeds the law was fitted through (../shared/ardupilot-sitl/README.md)
+    assert ARDUCOPTER_SITL_DRAG.top_airspeed_mps(math.radians(30)) == pytest.approx(10.3, abs=0.02)
+    assert ARDUCOPTER_SITL_DRAG.top_airspeed_mps(math.radians(45)) == pytest.approx(15.2, abs=0.02)
+
+
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("speed,from_deg", [(0.5, 0.0), (4.0, 120.0), (8.0, 250.0), (12.0, 33.0)])
+@pytest.mark.parametrize("yaw", [0.0, 1.3, -2.9])
+def test_hover_attitude_gives_the_wind(law, speed, from_deg, yaw):
+    w = np.array(wind_ne_mps(speed, from_deg))
+    # the hover's balance: thrust = -drag on v_air = -w, i.e. D(|w|) against the wind
+    force = -law.accel_mps2(speed) * w / speed
+    roll, pitch = _attitude_for(force, yaw)
+    assert np.allclose(specific_force_ne_mps2(roll, pitch, yaw), force, atol=1e-9)
+    assert np.allclose(wind_from_hover_ne_mps(roll, pitch, yaw, (0, 0), law), w, atol=1e-9)
+
+
+def test_moving_and_accelerating_sample():
+    law, w = ARDUCOPTER_SITL_DRAG, np.array([-2.0, 3.0])
+    v, a = np.array([1.5, -0.5]), np.array([0.4, 0.2])
+    v_air = v - w
+    force = a + law.accel_mps2(np.hypot(*v_air)) * v_air / np.hypot(*v_air)
+    roll, pitch = _attitude_for(force, 0.7)
+    assert np.allclose(wind_from_hover_ne_mps(roll, pitch, 0.7, v, law, a), w, atol=1e-9)
+    assert np.allclose(air_velocity_ne_mps(force - a, law), v_air, atol=1e-9)
+    assert np.array_equal(air_velocity_ne_mps((0.0, 0.0), law), np.zeros(2))
+
+
+def test_speed_from_deg_inverts_the_planners_wind():
+    for speed, deg in [(4.0, 120.0), (8.0, 0.0), (1.0, 359.0), (3.0, 270.0)]:
+        s, d = speed_from_deg(wind_ne_mps(speed, deg))
+        assert s == pytest.approx(speed)
+        assert (d - deg + 180) % 360 - 180 == pytest.approx(0.0, abs=1e-9)
+    assert speed_from_deg((0.0, 0.0)) == (0.0, 0.0)
+
+
+def test_hover_average_in_turbulence_is_within_its_error():
+    rng = np.random.default_rng(3)
+    law, w = ARDUCOPTER_SITL_DRAG, np.array(wind_ne_mps(4.0, 120.0))
+    est = HoverWind(law)
+    for _ in range(400):
+        gust = w + rng.normal(0.0, 1.0, 2)  # 1 m/s turbulence
+        s = float(np.hypot(*gust))
+        roll, pitch = _attitude_for(-law.accel_mps2(s) * gust / s, 0.3)
+        drift = rng.normal(0.0, 0.1, 2)  # the position loop's small motions
+        assert est.add_attitude(roll + rng.normal(0, 0.002), pitch, 0.3, drift)
+    e = est.estimate()
+    assert e.n_samples == 400 and e.source == "attitude"
+    err = np.subtract(e.wind_ne_mps, w)
+    # the drag law is convex: gusts bias the mean of D^-1 a little; within 0.15 m/s and 5 sigma
+    assert np.all(np.abs(err) < np.maximum(5 * np.array(e.sigma_ne_mps), 0.15))
+    assert e.speed_mps == pytest.approx(4.0, abs=0.2)
+    assert abs(e.from_deg - 120.0) < 3.0
+    assert not e.moved_from(e, 0.1) and e.moved_from(None, 0.1)
+
+
+def test_hover_skips_what_it_cannot_use():
+    est = HoverWind(DragLaw(0.3), max_speed_mps=1.0)
+    assert not est.add_attitude(0.1, 0.1, 0.0, (2.0, 0.0))  # moving: not a hover
+    assert not est.add_attitude(math.nan, 0.1, 0.0, (0.0, 0.0))
+    assert not est.add_ekf((math.nan, 1.0))
+    assert est.add_attitude(0.1, 0.1, 0.0, (0.0, 0.0))
+    assert est.estimate() is None  # one sample: no error bar
+    assert est.add_ekf((1.0, 2.0)) and est.add_ekf((1.2, 2.2))
+    e = est.estimate("ekf")
+    assert e.wind_ne_mps == pytest.approx((1.1, 2.1))
+    assert e.sigma_ne_mps == pytest.approx((0.1, 0.1))
+
+
+@pytest.mark.parametrize("args", [(-0.1, 0.0), (math.nan, 0.0), (0.0, 0.0), (0.1, math.inf)])
+def test_drag_law_rejects_bad_coefficients(args):
+    with pytest.raises(ValueError, match="DragLaw"):
+        DragLaw(*args)

@@ -1,0 +1,103 @@
+"""The wind envelope of the planner's vehicle model (planning/dynamics.py) against dense sampling
+and closed forms."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from groundstation.estimation.wind import G_MPS2, DragLaw
+from groundstation.planning.dynamics import (
+    AIRSPEED_MARGIN,
+    ARDUCOPTER_SITL_DRAG,
+    ground_speed_limit_mps,
+    problem_in_wind,
+    wind_envelope,
+)
+from groundstation.planning.problem import PlanProblem, wind_ne_mps
+
+TILT30 = math.radians(30.0)
+
+
+@pytest.mark.parametrize("wind", [(0.0, 0.0), (3.0, -2.0), (-7.0, 1.0)])
+@pytest.mark.parametrize("deg", [0.0, 45.0, 137.0, 200.0, 300.0])
+def test_ground_speed_limit_against_dense_sampling(wind, deg):
+    v_air = 10.3
+    u = np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+    s = np.linspace(0.0, 25.0, 250_001)
+    ok = np.hypot(s * u[0] - wind[0], s * u[1] - wind[1]) <= v_air
+    assert ground_speed_limit_mps(u * 3.0, wind, v_air) == pytest.approx(s[ok].max(), abs=2e-4)
+
+
+def test_ground_speed_into_and_with_the_wind():
+    w = wind_ne_mps(4.0, 0.0)  # from the north: blowing south
+    assert ground_speed_limit_mps((1, 0), w, 10.3) == pytest.approx(6.3)  # into it
+    assert ground_speed_limit_mps((-1, 0), w, 10.3) == pytest.approx(14.3)  # with it
+    assert ground_speed_limit_mps((0, 1), w, 10.3) == pytest.approx(math.sqrt(10.3**2 - 16))
+    assert ground_speed_limit_mps((1, 0), (0, 11.0), 10.3) == 0.0  # cannot even hover
+
+
+@pytest.mark.parametrize("speed", [0.0, 1.0, 4.0, 8.0])
+def test_envelope_is_the_worst_direction(speed):
+    w = wind_ne_mps(speed, 120.0)
+    env = wind_envelope(
+        vmax_mps=8.0,
+        accel_max_mps2=4.0,
+        wind_ne_mps=w,
+        drag=ARDUCOPTER_SITL_DRAG,
+        tilt_max_rad=TILT30,
+    )
+    v_air = ARDUCOPTER_SITL_DRAG.top_airspeed_mps(TILT30)
+    angles = np.linspace(0, 2 * math.pi, 3601)
+    worst = min(
+        ground_speed_limit_mps((math.cos(a), math.sin(a)), w, AIRSPEED_MARGIN * v_air)
+        for a in angles
+    )
+    assert env.vmax_mps == pytest.approx(min(8.0, worst), abs=1e-4)
+    # the acceleration the tilt leaves at a hover in that wind, dense check of the drag
+    tilt_left = G_MPS2 * math.tan(TILT30) - ARDUCOPTER_SITL_DRAG.accel_mps2(speed)
+    assert env.accel_max_mps2 == pytest.approx(min(4.0, tilt_left))
+    if speed == 0.0:  # still air: the mission's own bounds
+        assert (env.vmax_mps, env.accel_max_mps2) == (8.0, 4.0)
+    if speed == 4.0:  # 0.9 * 10.3 - 4
+        assert env.vmax_mps == pytest.approx(0.9 * 10.30 - 4.0, abs=0.02)
+
+
+def test_plan_problem_in_wind():
+    p = PlanProblem(
+        start_m=(0, 0),
+        end_m=(100, 0),
+        bs_m=(0, 50),
+        bob_m=(50, 0),
+        eve_m=(100, 50),
+        altitude_m=30,
+        duration_s=40,
+        slot_s=0.5,
+        vmax_mps=8,
+        gamma0_per_w=1e7,
+        bs_power_w=10,
+        avg_power_w=10,
+        model="accel",
+        accel_max_mps2=4.0,
+        end_at_rest=True,
+    )
+    w = wind_ne_mps(4.0, 0.0)
+    env = wind_envelope(
+        vmax_mps=8.0,
+        accel_max_mps2=4.0,
+        wind_ne_mps=w,
+        drag=ARDUCOPTER_SITL_DRAG,
+        tilt_max_rad=TILT30,
+    )
+    q = problem_in_wind(p, w, env)
+    assert q.wind_ne_mps == pytest.approx(w)
+    assert q.vmax_mps == pytest.approx(env.vmax_mps) and q.vmax_mps < 8.0
+    assert q.accel_max_mps2 == pytest.approx(env.accel_max_mps2)
+    assert problem_in_wind(p, w).vmax_mps == 8.0  # no envelope: only the wind
+
+
+def test_linear_law_top_speed_closed_form():
+    law = DragLaw(0.3)
+    assert law.top_airspeed_mps(math.radians(45)) == pytest.approx(G_MPS2 / 0.3)
