@@ -259,7 +259,9 @@ class VehicleProcess:
             # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the
             # flight is the same, docs/performance.md)
             self.cmd += ["--streams", "requested"]
-        if clock == "lockstep" and (m.planner.replan or m.link.loss_pct > 0):
+        if clock == "lockstep" and (
+            m.planner.replan or m.link.loss_pct > 0 or m.planner.wind == "learned"
+        ):
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
             # the vehicle's default 2 s without SIM_STEP before it falls back to real time;
             # over a lossy [link] the pre-flight's command retries wait as long (docs/links.md)

@@ -261,6 +261,7 @@ class Flight:
     n_ticks: int
     vehicle: VehicleProcess | None
     replanner: object | None = None
+    wind: object | None = None  # flight.wind_step.WindLearner (planner.wind = "learned")
     outcome: Outcome = field(
         default_factory=lambda: Outcome(
             FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0
@@ -347,4 +348,28 @@ def build_flight(
         vehicle=vehicle,
     )
     flight.replanner = replanner_for(m, plan, controller, session, pacing)
+    flight.wind = wind_learner_for(m, flight)
     return flight
+
+
+def wind_learner_for(m: Mission, flight: Flight):
+    """``planner.wind = "learned"``: the pre-flight wind step (``flight.wind_step``), whose new
+    plan replaces the reference, the recorded plan and the replanner's problem; else None."""
+    if m.planner.wind != "learned":
+        return None
+    from .control.reference import resample_plan
+    from .flight.wind_step import WindLearner
+    from .planning import problem_from_mission
+
+    session, c = flight.session, m.control
+
+    def apply(problem, res) -> None:
+        ref = resample_plan(res.time_s, res.position_m, c.dt_s, interpolation=c.interpolation)
+        flight.controller.set_reference(ref)
+        session.sink.on_plan(session.t_s, 0, res.position_m, res.power_w)
+        if flight.replanner is not None:
+            flight.replanner.set_plan(problem, res.position_m, res.power_w)
+
+    learner = WindLearner(m, problem_from_mission(m), apply=apply)
+    session.extra_steps.append(("wind", learner))
+    return learner

@@ -377,6 +377,7 @@ def _flight_facts(flight: Flight) -> dict:
         "vehicle_limits": log.vehicle_limits,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
         "controller": flight.controller.summary_counters(),
+        **({} if flight.wind is None else {"wind": flight.wind.facts()}),  # flight/wind_step.py
     }
 
 

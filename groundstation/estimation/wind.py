@@ -16,9 +16,9 @@ and with the ground acceleration ``a`` (0 at a hover) ``f - a = D(|v_air|) v_air
 ``DragLaw`` is ``D(s) = linear_per_s s + quadratic_per_m s^2`` (sim_vehicle: linear,
 ``SIM_DRAG_COEF``; ArduCopter SITL's frame: both terms, ``dynamics.ARDUCOPTER_SITL_DRAG``).
 ``HoverWind`` averages the per-sample winds of a hover (the turbulence and the attitude noise
-average out; ``sigma_ne_mps`` is the mean's standard error). The EKF's own wind estimate
-(``estimation.DriftEkf``, where the vehicle's velocity loop has no integrator, as sim_vehicle's
-default) goes into the same average as a sample source of its own.
+average out; ``sigma_ne_mps`` is the mean's standard error). The attitude, not the ground
+station's EKF drift: ArduCopter's velocity loop integrates the wind away (no drift at a hover),
+its tilt does not.
 
 Directions: ``from_deg`` is where the wind comes FROM (meteorological), the vector is where the
 air moves TO (north, east) m/s, as ``planning.problem.wind_ne_mps``.
@@ -129,7 +129,7 @@ class WindEstimate:
     wind_ne_mps: tuple[float, float]
     sigma_ne_mps: tuple[float, float]
     n_samples: int
-    source: str  # "attitude" or "ekf"
+    source: str  # "attitude"
 
     @property
     def speed_mps(self) -> float:
@@ -164,9 +164,7 @@ class HoverWind:
 
     drag: DragLaw
     max_speed_mps: float = 1.0
-    _samples: dict[str, list[np.ndarray]] = field(
-        default_factory=lambda: {"attitude": [], "ekf": []}
-    )
+    _samples: dict[str, list[np.ndarray]] = field(default_factory=lambda: {"attitude": []})
 
     def add_attitude(self, roll_rad: float, pitch_rad: float, yaw_rad: float, v_ne_mps) -> bool:
         """One attitude sample at ground velocity ``v_ne_mps``; False if skipped."""
@@ -177,14 +175,6 @@ class HoverWind:
         self._samples["attitude"].append(
             wind_from_hover_ne_mps(roll_rad, pitch_rad, yaw_rad, v, self.drag)
         )
-        return True
-
-    def add_ekf(self, wind_ne_mps) -> bool:
-        """One of the EKF's own wind estimates (``StateEstimate``'s); False if not finite."""
-        w = np.asarray(wind_ne_mps, dtype=float)
-        if not np.all(np.isfinite(w)):
-            return False
-        self._samples["ekf"].append(w.copy())
         return True
 
     def count(self, source: str) -> int:

@@ -234,6 +234,7 @@ STEPS: tuple[tuple[str, Callable[[Session, Say], None]], ...] = (
 
 
 def run(session: Session, say: Say, steps=STEPS) -> None:
-    for name, step in steps:
+    """The steps, then the flight's own (``Session.extra_steps``, e.g. ``wind_step``)."""
+    for name, step in (*steps, *session.extra_steps):
         step(session, say)
         session.event(f"pre-flight: {name} done")

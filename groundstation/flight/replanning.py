@@ -188,6 +188,15 @@ class Replanner:
                 self._held = False
                 self.next_request_s = t_mission + self.period_s
 
+    def set_plan(self, problem: PlanProblem, position_m: np.ndarray, power_w: np.ndarray) -> None:
+        """Replan from now on in ``problem`` (e.g. the wind learnt before the mission,
+        ``flight.wind_step``), the plan flown being ``position_m`` / ``power_w``; a replan in
+        progress (of the old problem) is dropped."""
+        self.problem = problem
+        self.position_m = np.array(position_m, float)
+        self.power_w = np.array(power_w, float)
+        self._pending = None
+
     def close(self) -> None:
         """Stop: a running replan is left to finish in its thread, its result dropped."""
         self._pending = None

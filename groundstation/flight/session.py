@@ -63,6 +63,8 @@ class Session:
     ):
         self.link, self.cfg, self.frame, self.log, self.clock = link, cfg, frame, log, clock
         self.estimator = estimator
+        # pre-flight steps of this flight after preflight.STEPS: (name, step(session, say))
+        self.extra_steps: list[tuple[str, Callable]] = []
         self.outlet = RecordingOutlet(sink)
         self.telemetry = TelemetryView(frame, estimator, self.outlet)
         self.steps = StepClock(

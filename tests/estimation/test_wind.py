@@ -108,13 +108,13 @@ def test_hover_skips_what_it_cannot_use():
     est = HoverWind(DragLaw(0.3), max_speed_mps=1.0)
     assert not est.add_attitude(0.1, 0.1, 0.0, (2.0, 0.0))  # moving: not a hover
     assert not est.add_attitude(math.nan, 0.1, 0.0, (0.0, 0.0))
-    assert not est.add_ekf((math.nan, 1.0))
     assert est.add_attitude(0.1, 0.1, 0.0, (0.0, 0.0))
     assert est.estimate() is None  # one sample: no error bar
-    assert est.add_ekf((1.0, 2.0)) and est.add_ekf((1.2, 2.2))
-    e = est.estimate("ekf")
-    assert e.wind_ne_mps == pytest.approx((1.1, 2.1))
-    assert e.sigma_ne_mps == pytest.approx((0.1, 0.1))
+    assert est.add_attitude(0.1, 0.1, 0.0, (0.2, 0.0)) and est.count("attitude") == 2
+    e = est.estimate()
+    w0 = wind_from_hover_ne_mps(0.1, 0.1, 0.0, (0, 0), DragLaw(0.3))
+    assert e.wind_ne_mps == pytest.approx((w0[0] + 0.1, w0[1]))  # the mean
+    assert e.sigma_ne_mps == pytest.approx((0.1, 0.0), abs=1e-12)
 
 
 @pytest.mark.parametrize("args", [(-0.1, 0.0), (math.nan, 0.0), (0.0, 0.0), (0.1, math.inf)])

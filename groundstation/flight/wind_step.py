@@ -1,0 +1,197 @@
+"""The pre-flight wind step (``planner.wind = "learned"``): learn the steady wind in a hover at
+the start, then plan the flown trajectory in it.
+
+After the take-off the vehicle holds its position by itself (GUIDED with no setpoint: ArduCopter
+and sim_vehicle alike). For ``HOVER_S`` of vehicle time the step samples its ATTITUDE (asked for
+at ``ATTITUDE_INTERVAL_S`` during the hover only) and the estimate's ground velocity, skipping the
+first ``SETTLE_S`` (the end of the climb); ``estimation.wind.HoverWind`` turns each sample into a
+wind through the frame's drag law (``drag_law_for``) and averages them. A wind above
+``MIN_WIND_MPS`` (and above 3 standard errors) is planned in: the "accel" model within the wind
+envelope (``planning.dynamics.wind_envelope``, the tilt limit read from ANGLE_MAX), the "thrust"
+model with the wind in its force rows. The new plan replaces the reference before the mission
+starts, is recorded as a plan from slot 0 (``Sink.on_plan``) and becomes the replanner's problem.
+A wind the plan cannot meet in time (the end out of reach) keeps the first plan, and says so.
+
+The truth, where the vehicle has it: its SIM_WIND_SPD / SIM_WIND_DIR parameters (ArduCopter SITL
+and sim_vehicle; a real vehicle has none). ``WindLearner.facts`` is what summary.json reports.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..estimation.wind import DragLaw, HoverWind, WindEstimate
+from ..link import codec
+from .params import read_params
+from .session import Session
+
+Say = Callable[[str], None]
+
+HOVER_S = 20.0
+"""Vehicle time of the hover (s): 170 attitude samples after the settling at 10 Hz."""
+SETTLE_S = 3.0
+"""The first seconds of the hover, not sampled: the vehicle finishes its climb and its position
+loop takes up the wind."""
+ATTITUDE_INTERVAL_S = 0.1
+MIN_WIND_MPS = 0.5
+"""A learned wind below this (or within 3 standard errors of still air) keeps the first plan."""
+DEFAULT_TILT_MAX_DEG = 30.0  # ArduCopter's ANGLE_MAX default 3000 cdeg, when not read
+TRUTH_PARAMS = ("SIM_WIND_SPD", "SIM_WIND_DIR")
+
+
+def drag_law_for(mission) -> DragLaw:
+    """The frame's drag law: ArduCopter SITL's quad for the "arducopter" flavour (and a vehicle
+    flown with it, ``--connect``), sim_vehicle's linear ``vehicle.drag_per_s`` otherwise."""
+    from ..planning.dynamics import ARDUCOPTER_SITL_DRAG
+
+    if mission.vehicle.flavour == "arducopter":
+        return ARDUCOPTER_SITL_DRAG
+    return DragLaw(linear_per_s=mission.vehicle.drag_per_s)
+
+
+class WindLearner:
+    """The step (``__call__(session, say)``) and what it learnt (``facts``). ``problem``: the
+    first plan's ``PlanProblem``; ``apply(problem, result)``: fly a new plan (a ``PlanResult``)
+    from the mission start on; ``plan``: the planner (``planning.plan``)."""
+
+    def __init__(
+        self,
+        mission,
+        problem,
+        *,
+        apply: Callable[[object, object], None],
+        plan: Callable | None = None,
+        hover_s: float = HOVER_S,
+        settle_s: float = SETTLE_S,
+    ):
+        self.mission, self.problem, self.apply = mission, problem, apply
+        self.plan, self.hover_s, self.settle_s = plan, hover_s, settle_s
+        self.estimate: WindEstimate | None = None
+        self.truth_ne_mps: tuple[float, float] | None = None
+        self.outcome = "not run"
+        self.wind_message_ne_mps: tuple[float, float] | None = None
+        self._angle_max_cdeg = 100 * DEFAULT_TILT_MAX_DEG
+
+    # ------------------------------------------------------------------------- the step
+    def __call__(self, session: Session, say: Say) -> None:
+        hover = HoverWind(drag_law_for(self.mission))
+        self._angle_max_cdeg = session.log.vehicle_limits.get(
+            "ANGLE_MAX", 100 * DEFAULT_TILT_MAX_DEG
+        )
+        link, steps, view = session.link, session.steps, session.view
+        link.request_message_interval(codec.MsgId.ATTITUDE, ATTITUDE_INTERVAL_S)
+        t0, last, said = steps.t_s, None, []
+        try:
+            while steps.t_s - t0 < self.hover_s:
+                steps.advance(ATTITUDE_INTERVAL_S)
+                att = view.attitude
+                if att is None or att is last or steps.t_s - t0 < self.settle_s:
+                    continue
+                last = att
+                est = session.estimator.estimate(steps.t_s)
+                if est is not None and est.status == "ok":
+                    hover.add_attitude(att.roll_rad, att.pitch_rad, att.yaw_rad, est.v_ne_mps)
+                if view.wind_ned_mps is not None:
+                    said.append(np.asarray(view.wind_ned_mps[:2], float))
+        finally:
+            link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # back to not streaming
+        self.estimate = hover.estimate()
+        self.wind_message_ne_mps = None if not said else tuple(np.mean(said, axis=0).tolist())
+        self.truth_ne_mps = _truth(session)
+        text = self._learnt_text()
+        say(text)
+        session.event(text)
+        self.outcome = self._plan_in_wind(say)
+        session.event(f"wind: {self.outcome}")
+        session.log.events.append(f"{text}; {self.outcome}")
+
+    def _learnt_text(self) -> str:
+        e = self.estimate
+        if e is None:
+            return "wind: no hover attitude (ATTITUDE not streamed): planned in still air"
+        text = (
+            f"wind learnt: {e.speed_mps:.2f} m/s from {e.from_deg:.0f} deg "
+            f"(+-{math.hypot(*e.sigma_ne_mps):.2f} m/s, {e.n_samples} samples)"
+        )
+        if self.truth_ne_mps is not None:
+            truth = WindEstimate(self.truth_ne_mps, (0.0, 0.0), 0, "truth")
+            err = math.dist(e.wind_ne_mps, self.truth_ne_mps)
+            text += f"; true {truth.speed_mps:.2f} m/s from {truth.from_deg:.0f} deg, error {err:.2f} m/s"
+        return text
+
+    def _plan_in_wind(self, say: Say) -> str:
+        e = self.estimate
+        if e is None:
+            return "the first plan kept"
+        if e.speed_mps < max(MIN_WIND_MPS, 3.0 * math.hypot(*e.sigma_ne_mps)):
+            return f"below {MIN_WIND_MPS:g} m/s (or its error): the first plan kept"
+        from ..planning import PlanError
+        from ..planning.dynamics import problem_in_wind
+
+        try:
+            problem = problem_in_wind(self.problem, e.wind_ne_mps, self._envelope(e))
+            t = time.perf_counter()
+            res = self._planner()(problem, clock=time.perf_counter)
+        except PlanError as err:
+            return f"no plan in that wind ({err}): the first plan kept"
+        self.problem = problem
+        self.apply(problem, res)
+        out = (
+            f"planned in it: vmax {problem.vmax_mps:.2f} m/s, accel_max "
+            f"{problem.accel_max_mps2:.2f} m/s^2, average secrecy {res.avg_secrecy_bps_hz:.4f} "
+            f"bps/Hz ({time.perf_counter() - t:.2f} s)"
+        )
+        say(f"wind: {out}")
+        return out
+
+    def _envelope(self, e: WindEstimate):
+        if self.problem.model != "accel":
+            return None  # the "thrust" model's rows carry the drag against the wind
+        from ..planning.dynamics import wind_envelope
+
+        return wind_envelope(
+            vmax_mps=self.problem.vmax_mps,
+            accel_max_mps2=self.problem.accel_max_mps2,
+            wind_ne_mps=e.wind_ne_mps,
+            drag=drag_law_for(self.mission),
+            tilt_max_rad=math.radians(self._angle_max_cdeg / 100.0),
+        )
+
+    def _planner(self):
+        if self.plan is not None:
+            return self.plan
+        from ..planning import plan
+
+        return plan
+
+    def facts(self) -> dict:
+        """summary.json's ``wind``: the estimate, the truth and their difference, the outcome."""
+        e, truth = self.estimate, self.truth_ne_mps
+        out: dict = {"planner_wind": "learned", "outcome": self.outcome}
+        out["estimated"] = None if e is None else e.as_dict()
+        if truth is None:
+            out["true"], out["true_unavailable"] = None, "the vehicle has no SIM_WIND_SPD/DIR"
+        else:
+            out["true"] = WindEstimate(truth, (0.0, 0.0), 0, "SIM_WIND_SPD/DIR").as_dict()
+        out["error_mps"] = (
+            None if e is None or truth is None else round(math.dist(e.wind_ne_mps, truth), 4)
+        )
+        # what the vehicle's WIND message said over the hover: sim_vehicle's is the wind it flies
+        # in (gusts included), ArduPilot's its own EKF's estimate
+        w = self.wind_message_ne_mps
+        out["wind_message_mean_ne_mps"] = None if w is None else [round(x, 4) for x in w]
+        return out
+
+
+def _truth(session: Session) -> tuple[float, float] | None:
+    """The simulator's steady wind (north, east) m/s from its parameters, or None."""
+    values = read_params(session, TRUTH_PARAMS)
+    if not all(n in values for n in TRUTH_PARAMS):
+        return None
+    from ..planning.problem import wind_ne_mps
+
+    return wind_ne_mps(values["SIM_WIND_SPD"], values["SIM_WIND_DIR"])  # DIR: where it comes FROM
