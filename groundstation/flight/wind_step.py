@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -41,6 +42,7 @@ MIN_WIND_MPS = 0.5
 """A learned wind below this (or within 3 standard errors of still air) keeps the first plan."""
 DEFAULT_TILT_MAX_DEG = 30.0  # ArduCopter's ANGLE_MAX default 3000 cdeg, when not read
 TRUTH_PARAMS = ("SIM_WIND_SPD", "SIM_WIND_DIR")
+PROFILE_PARAMS = ("SIM_WIND_T", "SIM_WIND_T_ALT")  # ArduPilot SITL only
 
 
 def drag_law_for(mission) -> DragLaw:
@@ -105,7 +107,7 @@ class WindLearner:
         text = self._learnt_text()
         say(text)
         session.event(text)
-        self.outcome = self._plan_in_wind(say)
+        self.outcome = self._plan_in_wind(session, say)
         session.event(f"wind: {self.outcome}")
         session.log.events.append(f"{text}; {self.outcome}")
 
@@ -123,7 +125,7 @@ class WindLearner:
             text += f"; true {truth.speed_mps:.2f} m/s from {truth.from_deg:.0f} deg, error {err:.2f} m/s"
         return text
 
-    def _plan_in_wind(self, say: Say) -> str:
+    def _plan_in_wind(self, session: Session, say: Say) -> str:
         e = self.estimate
         if e is None:
             return "the first plan kept"
@@ -135,7 +137,7 @@ class WindLearner:
         try:
             problem = problem_in_wind(self.problem, e.wind_ne_mps, self._envelope(e))
             t = time.perf_counter()
-            res = self._planner()(problem, clock=time.perf_counter)
+            res = self._solve(session, problem)
         except PlanError as err:
             return f"no plan in that wind ({err}): the first plan kept"
         self.problem = problem
@@ -147,6 +149,16 @@ class WindLearner:
         )
         say(f"wind: {out}")
         return out
+
+    def _solve(self, session: Session, problem):
+        """The planner's result. Lockstep: the vehicle waits (deterministic). Real time: the
+        vehicle hovers by itself meanwhile, and the link is served (its telemetry and the
+        ground station's heartbeats never back up)."""
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="wind-plan") as pool:
+            fut = pool.submit(self._planner(), problem, clock=time.perf_counter)
+            while not session.steps.lockstep and not fut.done():
+                session.steps.advance(ATTITUDE_INTERVAL_S)
+            return fut.result()
 
     def _envelope(self, e: WindEstimate):
         if self.problem.model != "accel":
@@ -188,10 +200,23 @@ class WindLearner:
 
 
 def _truth(session: Session) -> tuple[float, float] | None:
-    """The simulator's steady wind (north, east) m/s from its parameters, or None."""
-    values = read_params(session, TRUTH_PARAMS)
+    """The simulator's steady wind (north, east) m/s at the mission's altitude from its
+    parameters, or None. ArduPilot SITL scales SIM_WIND_SPD with height below SIM_WIND_T_ALT
+    when SIM_WIND_T = 0 ("square law": ``sqrt(h / SIM_WIND_T_ALT)``,
+    libraries/SITL/SIM_Aircraft.cpp ``update_wind``); sim_vehicle has no profile."""
+    values = read_params(session, (*TRUTH_PARAMS, *PROFILE_PARAMS))
     if not all(n in values for n in TRUTH_PARAMS):
         return None
     from ..planning.problem import wind_ne_mps
 
-    return wind_ne_mps(values["SIM_WIND_SPD"], values["SIM_WIND_DIR"])  # DIR: where it comes FROM
+    speed = values["SIM_WIND_SPD"] * profile_factor(
+        session.cfg.altitude_m, values.get("SIM_WIND_T"), values.get("SIM_WIND_T_ALT")
+    )
+    return wind_ne_mps(speed, values["SIM_WIND_DIR"])  # DIR: where it comes FROM
+
+
+def profile_factor(altitude_m: float, wind_type: float | None, ref_alt_m: float | None) -> float:
+    """ArduPilot SITL's steady wind at ``altitude_m`` over SIM_WIND_SPD (``_truth``)."""
+    if wind_type is None or ref_alt_m is None or round(wind_type) != 0 or ref_alt_m <= 0:
+        return 1.0
+    return math.sqrt(max(altitude_m, 0.0) / ref_alt_m) if altitude_m < ref_alt_m else 1.0

@@ -104,11 +104,13 @@ def specific_force_mps2(
     return a + drag_per_s * (mean_v - np.asarray(wind_ne_mps, dtype=float))
 
 
-ARDUCOPTER_SITL_DRAG = DragLaw(linear_per_s=0.3485, quadratic_per_m=0.01953)
-"""ArduCopter SITL's quad frame (ArduPilot master 2025-07): the law through its two measured top
-speeds in still air, 10.3 m/s at ANGLE_MAX 30 deg (g tan 30 = 5.66 m/s^2) and 15.2 m/s at 45 deg
-(9.81 m/s^2), ../shared/ardupilot-sitl/README.md item 5. SITL's frame model has a momentum drag
-(linear) and a quadratic drag term (libraries/SITL/SIM_Frame.cpp)."""
+ARDUCOPTER_SITL_DRAG = DragLaw(linear_per_s=0.2498, quadratic_per_m=0.02910)
+"""ArduCopter SITL's quad frame (ArduPilot master 2025-07): the law through its still-air top
+speed 10.3 m/s at ANGLE_MAX 30 deg (g tan 30 = 5.66 m/s^2, ../shared/ardupilot-sitl/README.md
+item 5) and its hover tilt in SIM_WIND_SPD 4 at 30 m (2.83 m/s there with SITL's square-law
+profile below SIM_WIND_T_ALT 60 m): 0.94 m/s^2 at 2.83 m/s (measured, docs/control.md). It
+gives 14.6 m/s at 45 deg where SITL flies 15.2 m/s (4 % low: conservative). SITL's frame has a
+momentum (linear) and a quadratic drag term (libraries/SITL/SIM_Frame.cpp)."""
 
 AIRSPEED_MARGIN = 0.9
 """The "accel" model's plan keeps the air speed below this fraction of the top air speed, so the

@@ -47,10 +47,12 @@ def test_drag_law_inverse(law):
         assert law.accel_mps2(law.airspeed_mps(a)) == pytest.approx(a, rel=1e-12, abs=1e-15)
 
 
-def test_arducopter_sitl_top_speeds():
-    # the two measured top speeds the law was fitted through (../shared/ardupilot-sitl/README.md)
-    assert ARDUCOPTER_SITL_DRAG.top_airspeed_mps(math.radians(30)) == pytest.approx(10.3, abs=0.02)
-    assert ARDUCOPTER_SITL_DRAG.top_airspeed_mps(math.radians(45)) == pytest.approx(15.2, abs=0.02)
+def test_arducopter_sitl_drag_through_its_measured_points():
+    # the still-air top speed (../shared/ardupilot-sitl/README.md) and the hover in 2.83 m/s
+    law = ARDUCOPTER_SITL_DRAG
+    assert law.top_airspeed_mps(math.radians(30)) == pytest.approx(10.3, abs=0.02)
+    assert law.accel_mps2(2.83) == pytest.approx(0.94, abs=0.005)
+    assert law.top_airspeed_mps(math.radians(45)) == pytest.approx(15.2, rel=0.05)
 
 
 @pytest.mark.parametrize("law", LAWS)

@@ -101,3 +101,20 @@ def test_plan_problem_in_wind():
 def test_linear_law_top_speed_closed_form():
     law = DragLaw(0.3)
     assert law.top_airspeed_mps(math.radians(45)) == pytest.approx(G_MPS2 / 0.3)
+
+
+def test_learned_wind_is_not_told_to_the_first_plan():
+    from pathlib import Path
+
+    from groundstation.mission import MissionError, load_mission
+    from groundstation.planning.problem import problem_from_mission
+
+    path = Path(__file__).resolve().parents[2] / "missions" / "paper.toml"
+    windy = ["wind.speed_mps=8", "wind.from_deg=120"]
+    told = problem_from_mission(load_mission(path, overrides=windy))
+    assert told.wind_ne_mps == pytest.approx(wind_ne_mps(8.0, 120.0))
+    learned = load_mission(path, overrides=[*windy, "planner.wind=learned"])
+    assert learned.wind.speed_mps == 8.0  # the child vehicle still flies in it
+    assert problem_from_mission(learned).wind_ne_mps == (0.0, 0.0)
+    with pytest.raises(MissionError, match=r"planner\.wind = 'guessed': expected one of"):
+        load_mission(path, overrides=["planner.wind=guessed"])
