@@ -98,6 +98,10 @@ longer than the vehicle's default 2 s between SIM_STEPs: a replan at its splice 
 retries over a lossy ``[link]``."""
 
 
+LOCKSTEP_TIMEOUT_PLAN_S = 300.0
+"""The child vehicle's lockstep timeout while the ground station plans the whole mission in the
+wind it learnt before the mission (``planner.wind = "learned"``)."""
+
 VEHICLE_PROGRAM = (sys.executable, "-m", "sim_vehicle")
 """The start of the child's command line; its flags follow."""
 
@@ -259,9 +263,11 @@ class VehicleProcess:
             # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the
             # flight is the same, docs/performance.md)
             self.cmd += ["--streams", "requested"]
-        if clock == "lockstep" and (
-            m.planner.replan or m.link.loss_pct > 0 or m.planner.wind == "learned"
-        ):
+        if clock == "lockstep" and m.planner.wind == "learned":
+            # the loop waits for the plan in the learned wind (flight/wind_step.py): a full
+            # plan, up to ~90 s of wall time on a loaded 2-core machine
+            self.cmd += ["--lockstep-timeout", f"{LOCKSTEP_TIMEOUT_PLAN_S:g}"]
+        elif clock == "lockstep" and (m.planner.replan or m.link.loss_pct > 0):
             # the loop may wait for a replan at its splice tick (flight.replanning): longer than
             # the vehicle's default 2 s without SIM_STEP before it falls back to real time;
             # over a lossy [link] the pre-flight's command retries wait as long (docs/links.md)

@@ -19,9 +19,10 @@ and sim_vehicle; a real vehicle has none). ``WindLearner.facts`` is what summary
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -151,14 +152,23 @@ class WindLearner:
         return out
 
     def _solve(self, session: Session, problem):
-        """The planner's result. Lockstep: the vehicle waits (deterministic). Real time: the
-        vehicle hovers by itself meanwhile, and the link is served (its telemetry and the
-        ground station's heartbeats never back up)."""
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="wind-plan") as pool:
-            fut = pool.submit(self._planner(), problem, clock=time.perf_counter)
-            while not session.steps.lockstep and not fut.done():
+        """The planner's result (raises ``PlanError``). Lockstep: solved here, the vehicle waits
+        (deterministic). Real time: solved in a forked process (casadi holds the GIL through a
+        solve, which would starve the link for as long), while the vehicle hovers by itself and
+        the link is served (its telemetry and the ground station's heartbeats never back up)."""
+        if session.steps.lockstep:
+            return self._planner()(problem, clock=time.perf_counter)
+        from ..planning import PlanError
+
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+            fut = pool.submit(_plan_or_error, self._planner(), problem)
+            while not fut.done():
                 session.steps.advance(ATTITUDE_INTERVAL_S)
-            return fut.result()
+            res, error = fut.result()
+        if error is not None:
+            raise PlanError(error)
+        return res
 
     def _envelope(self, e: WindEstimate):
         if self.problem.model != "accel":
@@ -197,6 +207,17 @@ class WindLearner:
         w = self.wind_message_ne_mps
         out["wind_message_mean_ne_mps"] = None if w is None else [round(x, 4) for x in w]
         return out
+
+
+def _plan_or_error(planner, problem):
+    """In the planning process: (result, None), or (None, the PlanError's message): a
+    ``TooShortError`` does not survive pickling (its constructor takes two arguments)."""
+    from ..planning import PlanError
+
+    try:
+        return planner(problem, clock=time.perf_counter), None
+    except PlanError as e:
+        return None, str(e)
 
 
 def _truth(session: Session) -> tuple[float, float] | None:

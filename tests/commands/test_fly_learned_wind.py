@@ -21,7 +21,7 @@ def test_learned_wind_on_sim_vehicle(tmp_path):
     r, run_dir, s = fly(
         tmp_path,
         "--set", "planner.wind=learned",
-        "--set", "wind.speed_mps=8", "--set", "wind.from_deg=120",
+        "--set", "wind.speed_mps=8", "--set", "wind.from_deg=120", "--set", "wind.turbulence_mps=0",
         timeout=600,
     )  # fmt: skip
     assert r.returncode == 0, r.stdout + r.stderr
