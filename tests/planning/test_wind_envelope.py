@@ -118,3 +118,13 @@ def test_learned_wind_is_not_told_to_the_first_plan():
     assert problem_from_mission(learned).wind_ne_mps == (0.0, 0.0)
     with pytest.raises(MissionError, match=r"planner\.wind = 'guessed': expected one of"):
         load_mission(path, overrides=["planner.wind=guessed"])
+
+
+def test_sitl_wind_profile_factor():
+    from groundstation.flight.wind_step import profile_factor
+
+    # ArduPilot SITL's square law below SIM_WIND_T_ALT (SIM_WIND_T = 0): 4 m/s is 2.83 at 30 m
+    assert 4.0 * profile_factor(30.0, 0.0, 60.0) == pytest.approx(2.8284, abs=1e-4)
+    assert profile_factor(90.0, 0.0, 60.0) == 1.0  # above the reference height
+    assert profile_factor(30.0, 1.0, 60.0) == 1.0  # SIM_WIND_T = 1: no profile
+    assert profile_factor(30.0, None, None) == 1.0  # sim_vehicle: no such parameters
