@@ -374,6 +374,7 @@ def _flight_facts(flight: Flight) -> dict:
         "events": log.events,
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
+        "link": flight.link.stats.per_direction(),
         "vehicle_limits": log.vehicle_limits,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
         "controller": flight.controller.summary_counters(),

@@ -46,6 +46,7 @@ from mavlink_signing import (  # noqa: E402
 
 from ..flight.types import FlightAborted, FlightStatus  # noqa: E402
 from . import codec, sanity  # noqa: E402
+from .sequence import SequenceTracker  # noqa: E402
 from .stats import LinkStats  # noqa: E402
 from .udp import UDP_RCVBUF_BYTES  # noqa: E402
 
@@ -128,7 +129,7 @@ class MavlinkLink:
         self._hook: VerifyingHook | None = None
         self.signed_seen = 0  # signed frames from the vehicle while we have no key
         self._first_reject_wall_s: float | None = None
-        self._last_seq: dict[int, int] = {}  # the vehicle's components' latest sequence numbers
+        self._sequence = SequenceTracker()  # the vehicle's frames: lost, duplicated, reordered
         if signing_key is not None:
             self.stats.signed = True
             self.verifier = SignatureVerifier(signing_key)
@@ -220,7 +221,8 @@ class MavlinkLink:
                 self._drop(FOREIGN_SOURCE)
                 return None
         # the vehicle's frames only, so junk from elsewhere does not count as lost telemetry
-        self._count_lost(msg)
+        if not self._count_sequence(msg):
+            return None  # a duplicate frame: the same message again (counted)
         if self.verifier is None and _is_signed(msg):
             self.signed_seen += 1
         now = time.monotonic()
@@ -250,14 +252,15 @@ class MavlinkLink:
             self.last_heartbeat_wall_s = now
         return rec
 
-    def _count_lost(self, msg) -> None:
-        """A gap in a vehicle component's sequence numbers is that many lost messages (the
-        count pymavlink's ``mavfile`` keeps as ``mav_loss``)."""
-        comp, seq = msg.get_srcComponent(), msg.get_seq()
-        last = self._last_seq.get(comp)
-        if last is not None:
-            self.stats.lost += (seq - last - 1) % 256
-        self._last_seq[comp] = seq
+    def _count_sequence(self, msg) -> bool:
+        """Count the frame by its sender's sequence number (``sequence``: lost, duplicated,
+        reordered per system and component); False for a duplicate."""
+        st, sysid = self.stats, msg.get_srcSystem()
+        kind = self._sequence.on_frame(sysid, msg.get_srcComponent(), msg.get_seq(), msg.get_crc())
+        c = self._sequence.counts(sysid)
+        st.frames_received, st.lost = c.received, c.lost
+        st.duplicated, st.reordered = c.duplicated, c.reordered
+        return kind != "duplicate"
 
     def _lock_vehicle_addr(self, addr: tuple[str, int]) -> None:
         """From now on only this address speaks for the vehicle, and we send only to it."""

@@ -14,7 +14,11 @@ class LinkStats:
     received_ids: Counter = field(default_factory=Counter)  # the same, by message id
     sent: Counter = field(default_factory=Counter)
     bad_frames: int = 0
-    lost: int = 0  # messages missing from the vehicle's sequence numbers (pymavlink's mav_loss)
+    # The vehicle's frames by their sequence numbers, per (system, component) (``sequence``):
+    frames_received: int = 0  # distinct frames (a duplicate counted once)
+    lost: int = 0  # missing from the sequence numbers, late arrivals not counted
+    duplicated: int = 0  # a frame number seen again (dropped before decoding)
+    reordered: int = 0  # a frame that came after a newer one of the same sender
     # telemetry that cannot be true (link/sanity.py), a second source, bad datagrams: by reason
     dropped: Counter = field(default_factory=Counter)
     signed: bool = False  # the link signs and verifies (a key was given)
@@ -28,3 +32,18 @@ class LinkStats:
     @property
     def sent_total(self) -> int:
         return sum(self.sent.values())
+
+    def per_direction(self) -> dict:
+        """summary.json's ``link``: what the vehicle sent us as its sequence numbers tell it
+        (``down``), and what we sent (``up``: the vehicle's own counts are in its log)."""
+        seen = self.frames_received + self.lost
+        return {
+            "down": {
+                "received": self.frames_received,
+                "lost": self.lost,
+                "duplicated": self.duplicated,
+                "reordered": self.reordered,
+                "loss_ratio": round(self.lost / seen, 6) if seen else 0.0,
+            },
+            "up": {"sent": self.sent_total},
+        }
