@@ -374,6 +374,8 @@ def _flight_facts(flight: Flight) -> dict:
         "events": log.events,
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
+        "streams_unavailable": dict(flight.session.streams.unavailable),
+        "streams_rerequested": dict(flight.session.streams.rerequested),
         "link": flight.link.stats.per_direction(),
         "vehicle_limits": log.vehicle_limits,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},

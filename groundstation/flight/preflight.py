@@ -36,8 +36,8 @@ def connect(session: Session, say: Say) -> None:
 
 def streams(session: Session, say: Say) -> None:
     """SET_MESSAGE_INTERVAL for each message the loop needs; where the vehicle refuses or does
-    not answer, REQUEST_DATA_STREAM for its group. Required streams are re-requested later
-    whenever they fall silent (``StreamWatch``)."""
+    not answer, REQUEST_DATA_STREAM for its group. Then each must arrive, asked again until it
+    does, and is re-requested later whenever it falls silent (``StreamWatch``)."""
     fallback: list[str] = []
     groups: dict = {}  # data stream group -> the required requests it must carry
     for req in session.cfg.streams:
@@ -45,6 +45,7 @@ def streams(session: Session, say: Say) -> None:
             lambda req=req: session.link.request_message_interval(req.msg_id, req.interval_s),
             codec.Cmd.SET_MESSAGE_INTERVAL,
         )
+        session.streams.on_answer(req, ack)
         name = req.msg_id.name
         if ack is not None and ack.result == codec.AckResult.ACCEPTED:
             session.log.streams[name] = f"interval {req.interval_s:g} s"
@@ -62,7 +63,7 @@ def streams(session: Session, say: Say) -> None:
         session.link.request_data_stream(group, group_rate_hz(group, reqs))
     if fallback:
         say(f"streams: REQUEST_DATA_STREAM for {', '.join(fallback)}")
-    session.streams.watch([r for r in session.cfg.streams if r.required], session.t_s)
+    session.streams.confirm(session, say)  # each arrives, or is asked again (stream_watch)
     if session.cfg.quiet_other_streams:
         _quiet_others(session)
 

@@ -1,15 +1,29 @@
-"""The streams the loop needs, asked for again while they stay silent."""
+"""The streams the loop needs: confirmed by their arrival before the flight, asked for again while
+they stay silent during it, each re-request counted.
+
+A SET_MESSAGE_INTERVAL (or its COMMAND_ACK) can be lost; an ACCEPTED interval says nothing about
+the stream itself. So the pre-flight (``confirm``) waits for each requested stream's first
+message and asks again, round after round, until it comes: a required stream that never comes
+ends the flight with its name; an optional one (the simulator's truth, WIND, the EKF report) is
+"not available" with the reason (refused, or asked N times and never came), and every figure
+that needs it says so. A stream that arrived is watched for the rest of the flight.
+"""
 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 from ..link import codec
 from .config import FlightConfig, StreamRequest
-from .types import Link
+from .types import FlightAborted, FlightStatus, Link
 
-# The record type that each requested stream produces (for the silence watch).
+if TYPE_CHECKING:
+    from .session import Session
+
+# The record type that each requested stream produces (arrival and silence are seen by it).
 _RECORD_OF: dict[codec.MsgId, type] = {
     codec.MsgId.GLOBAL_POSITION_INT: codec.GlobalPosition,
     codec.MsgId.GPS_RAW_INT: codec.GpsFix,
@@ -17,7 +31,21 @@ _RECORD_OF: dict[codec.MsgId, type] = {
     codec.MsgId.EXTENDED_SYS_STATE: codec.LandedState,
     codec.MsgId.HOME_POSITION: codec.Home,
     codec.MsgId.EKF_STATUS_REPORT: codec.EkfStatus,
+    codec.MsgId.SIM_STATE: codec.TrueState,
+    codec.MsgId.SIMSTATE: codec.TrueState,
+    codec.MsgId.WIND: codec.TrueWind,
 }
+# Streamed only once the vehicle has what they carry (HOME_POSITION once home is set: the home
+# step asks for it): not waited for here, nor watched.
+_NOT_CONFIRMED = frozenset({codec.MsgId.HOME_POSITION})
+# Positions: a vehicle may stream none before it has one (PX4 before a global position; the
+# home and ready steps wait for it and name it): missing at the end of the confirmation while
+# the vehicle has no home yet, they stay watched (asked again while silent) instead of aborting.
+_NEED_POSITION = frozenset({codec.MsgId.GLOBAL_POSITION_INT, codec.MsgId.GPS_RAW_INT})
+# A SET_MESSAGE_INTERVAL answer that is final: the vehicle does not have that stream.
+_REFUSALS = frozenset({codec.AckResult.DENIED, codec.AckResult.UNSUPPORTED, codec.AckResult.FAILED})
+CONFIRM_ROUNDS = 6  # requests per stream before it counts as not coming
+CONFIRM_ROUND_MIN_S = 1.0  # vehicle time per round at least (and 3 intervals of the slowest)
 
 
 def group_rate_hz(group, requests) -> float:
@@ -25,16 +53,117 @@ def group_rate_hz(group, requests) -> float:
     return max(1.0 / r.interval_s for r in requests if codec.STREAM_GROUP.get(r.msg_id) == group)
 
 
+def _answer_text(ack: codec.CommandAck | None) -> str:
+    return "no answer" if ack is None else ack.result_name
+
+
 class StreamWatch:
-    """Re-requests each watched stream once it has been silent for ``stream_silence_s`` plus
-    two of its intervals (and as long since it was last asked for)."""
+    """Confirms the requested streams (``confirm``), then re-requests each watched stream once it
+    has been silent for ``stream_silence_s`` plus two of its intervals (and as long since it was
+    last asked for)."""
 
     def __init__(self, link: Link, cfg: FlightConfig):
         self.link, self.cfg = link, cfg
         self.watched: list[StreamRequest] = []
         self.group_fallback: set = set()  # msg ids obtained by REQUEST_DATA_STREAM (pre-flight)
+        self.answers: dict[codec.MsgId, codec.CommandAck | None] = {}  # first interval answer
+        self.requests: Counter = Counter()  # message name -> requests sent (pre-flight included)
+        self.rerequested: Counter = Counter()  # message name -> re-requests during the flight
+        self.unavailable: dict[str, str] = {}  # message name -> why it never came
         self._last_request_s: dict[int, float] = {}
 
+    # ---------------------------------------------------------------- pre-flight
+    def on_answer(self, req: StreamRequest, ack: codec.CommandAck | None) -> None:
+        """The answer to the streams step's first SET_MESSAGE_INTERVAL for ``req``."""
+        self.answers[req.msg_id] = ack
+        self.requests[req.msg_id.name] += 1
+
+    def refused(self, req: StreamRequest) -> bool:
+        """The vehicle said it has no such stream (and no group fallback was asked for it)."""
+        ack = self.answers.get(req.msg_id)
+        return ack is not None and ack.result in _REFUSALS and req.msg_id not in self.group_fallback
+
+    def confirm(self, session: Session, say: Callable[[str], None]) -> None:
+        """Wait for each requested stream's first message, advancing the vehicle's clock, and ask
+        again each round for those still missing (``CONFIRM_ROUNDS`` rounds of
+        ``CONFIRM_ROUND_MIN_S`` or three intervals of vehicle time; free-running at least one
+        ACK wait of wall time too: a proxy's backlog delays a stream by wall seconds). A required stream
+        that never comes: TIMEOUT naming it. Then every stream that came is watched."""
+        log = session.log.streams
+        since: dict[str, float] = {}
+        pending: list[StreamRequest] = []
+        for req in session.cfg.streams:
+            name = req.msg_id.name
+            if req.msg_id in _NOT_CONFIRMED:
+                continue
+            if self.refused(req):
+                self.unavailable[name] = f"refused ({_answer_text(self.answers[req.msg_id])})"
+                continue
+            since[name] = session.t_s
+            pending.append(req)
+
+        def missing() -> list[StreamRequest]:
+            seen = session.view.last_seen_s
+            return [
+                r
+                for r in pending
+                if seen.get(_RECORD_OF[r.msg_id].__name__, -math.inf) < since[r.msg_id.name]
+            ]
+
+        t_start = session.t_s
+        for rnd in range(CONFIRM_ROUNDS):
+            left = missing()
+            if not left:
+                break
+            if rnd > 0:
+                for r in left:
+                    self.request(r, session.t_s)
+                    self.requests[r.msg_id.name] += 1
+            round_s = max(CONFIRM_ROUND_MIN_S, 3 * max(r.interval_s for r in left))
+            t_end = session.t_s + round_s
+            # free-running (a real autopilot, maybe behind a proxy) also one ACK wait of wall
+            # time: a proxy's backlog delays a stream by wall seconds, whatever the vehicle's
+            wall_end = (
+                -math.inf
+                if session.steps.lockstep
+                else (session.clock() + session.commands.ack_timeout_s())
+            )
+            while missing() and (session.t_s < t_end or session.clock() < wall_end):
+                session.steps.advance(0.1)
+        left = missing()
+        waited_s = session.t_s - t_start
+        later = []  # positions not yet there, watched on
+        for r in left:
+            name = r.msg_id.name
+            n = self.requests[name]
+            why = (
+                f"asked {n} times ({_answer_text(self.answers.get(r.msg_id))} to the first), "
+                f"nothing came in {waited_s:.1f} s"
+            )
+            if r.required and r.msg_id in _NEED_POSITION and session.view.home is None:
+                later.append(r)
+            elif r.required:
+                raise FlightAborted(FlightStatus.TIMEOUT, f"streams: {name} never arrived: {why}")
+            else:
+                self.unavailable[name] = why
+        left = [r for r in left if r not in later]
+        for r in pending:
+            name = r.msg_id.name
+            if r in left:
+                continue
+            if not log.get(name, "").startswith(("interval", "data stream")):
+                log[name] = f"interval {r.interval_s:g} s"  # its ACK was lost, the stream came
+            if self.requests[name] > 1:
+                log[name] += f" (asked {self.requests[name]} times)"
+        for name in self.unavailable:
+            log[name] = "not available"  # why: ``unavailable`` (summary.json streams_unavailable)
+        if left:
+            say("streams: not available: " + ", ".join(r.msg_id.name for r in left))
+        # watched from the first request: a stream that came once and stopped is asked again
+        # ``stream_silence_s`` after that, as during the flight
+        self.watch([r for r in pending if r not in left], t_start)
+
+    # ---------------------------------------------------------------- during the flight
     def watch(self, streams: list[StreamRequest], t_s: float) -> None:
         """From vehicle time ``t_s`` on, re-request each of ``streams`` while it stays silent."""
         self.watched = list(streams)
@@ -63,4 +192,5 @@ class StreamWatch:
             last_req = self._last_request_s.get(s.msg_id, -math.inf)
             if t_s - seen > quiet and t_s - last_req > quiet:
                 event(f"stream {s.msg_id.name} silent: requested again")
+                self.rerequested[s.msg_id.name] += 1
                 self.request(s, t_s)

@@ -302,6 +302,8 @@ class FakeLink:
                     t_s=t, lat_deg=lat, lon_deg=lon, alt_msl_m=alt, v_ned_mps=self.v_cmd.copy()
                 )
             )
+        if codec.MsgId.WIND in s:  # still air (as sim_vehicle's WIND stream, every step here)
+            q.append(codec.TrueWind(t_s=t, wind_ned_mps=np.zeros(3)))
 
     def first_sent_at_s(self, kind: str) -> float:
         return self.sent_at_s[self.sent_kinds().index(kind)]
