@@ -193,7 +193,7 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
         altitude_m=altitude_m,
     )
     age = s.telemetry_age_s[np.isfinite(s.telemetry_age_s)]
-    return {
+    figures = {
         "tracking_rmse_m": tracking_rmse_m(truth, ref),
         "tracking_mse_m2": tracking_mse_m2(truth, ref),
         "estimate_rmse_m": tracking_rmse_m(est, truth),
@@ -207,11 +207,65 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
         "telemetry_age_median_s": float(np.median(age)) if len(age) else float("nan"),
         "telemetry_age_p99_s": float(np.quantile(age, 0.99)) if len(age) else float("nan"),
     }
+    return with_reasons(figures, _why_unavailable(s, sel))
+
+
+# ------------------------------------------------------------------------------ unavailable figures
+_NO_TRUTH = "no true position (SIM_STATE / SIMSTATE) received during the mission"
+
+
+def _why_unavailable(s: FlightSeries, sel) -> dict[str, str]:
+    """Why each figure that may be undefined would be, from the series alone (so that the
+    summary and a replay give the same reason)."""
+    truth = s.truth_ne_m[sel]
+    has_truth = bool(np.any(np.all(np.isfinite(truth), axis=1)))
+    est_ok = bool(np.any(np.all(np.isfinite(s.estimate_ne_m[sel]), axis=1)))
+    ekf = (
+        _NO_TRUTH
+        if not has_truth
+        else "the estimator gives no covariance"
+        if s.covariance_ne_m2 is None
+        else "no tick with a finite estimate, covariance and truth"
+    )
+    if not np.isfinite(s.t0_s):
+        flown = "the mission did not start"
+    elif np.sum(s.track_t_s >= s.t0_s) <= 1:
+        flown = "no true track (SIM_STATE / SIMSTATE) after the mission start"
+    else:
+        flown = "no slot of the plan within the true track"
+    no_tick = "no control tick"
+    return {
+        "tracking_rmse_m": _NO_TRUTH if len(truth) else no_tick,
+        "tracking_mse_m2": _NO_TRUTH if len(truth) else no_tick,
+        "estimate_rmse_m": _NO_TRUTH
+        if not has_truth
+        else "no estimate during the mission"
+        if not est_ok
+        else "no tick with both an estimate and the truth",
+        "ekf_rmse_m": ekf,
+        "ekf_nees_mean": ekf,
+        "avg_secrecy_flown_bps_hz": flown,
+        "telemetry_age_median_s": "no GLOBAL_POSITION_INT received",
+        "telemetry_age_p99_s": "no GLOBAL_POSITION_INT received",
+    }
+
+
+def with_reasons(figures: dict, why: dict[str, str]) -> dict:
+    """``figures`` with every non-finite number as None and, beside it, ``<name>_unavailable``:
+    the reason (summary.json never says NaN)."""
+    out = {}
+    for k, v in figures.items():
+        if isinstance(v, float) and not np.isfinite(v):
+            out[k] = None
+            out[f"{k}_unavailable"] = why.get(k, "not computable from this flight's records")
+        else:
+            out[k] = v
+    return out
 
 
 def rounded(x, nd: int):
-    """``x`` to ``nd`` decimals; None and non-finite values as they are."""
-    return None if x is None else (x if not np.isfinite(x) else round(float(x), nd))
+    """``x`` to ``nd`` decimals; None for None and non-finite values (never NaN in a summary)."""
+    return None if x is None or not np.isfinite(x) else round(float(x), nd)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -46,9 +46,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _fmt(v) -> str:
     if v is None:
-        return "-"
+        return "unavailable"
     if isinstance(v, float):
-        return "nan" if not math.isfinite(v) else f"{v:.6g}"
+        return "unavailable" if not math.isfinite(v) else f"{v:.6g}"
     return str(v)
 
 

@@ -339,13 +339,35 @@ def _write_results(flight: Flight, say) -> None:
         _write_json_atomic(flight.run_dir / "flown_plan.json", _flown_plan(flight))
     summary = _summary(flight)
     _write_json_atomic(flight.run_dir / "summary.json", summary)
-    say(
-        f"{flight.outcome.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, "
-        f"secrecy planned {summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
-        f"{summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
-        f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
-    )
+    say(result_line(flight.outcome.status.value, summary))
     print(flight.run_dir / "summary.json", flush=True)
+
+
+def _figure(summary: dict, key: str, fmt: str, unit: str) -> str:
+    """One figure of the result line, or why it is unavailable (``<key>_unavailable``)."""
+    v = summary.get(key)
+    if v is None:
+        return f"unavailable ({summary.get(key + '_unavailable', 'not computed')})"
+    return f"{v:{fmt}}{unit}"
+
+
+def result_line(status: str, summary: dict) -> str:
+    """The one line ``fly`` prints at the end; an unavailable figure says why."""
+    unavailable = [
+        k.removesuffix("_unavailable")
+        for k in summary
+        if k.endswith("_unavailable")
+        and k.removesuffix("_unavailable") not in ("tracking_rmse_m", "avg_secrecy_flown_bps_hz")
+    ]
+    speed = summary.get("speedup")
+    return (
+        f"{status}: tracking RMSE {_figure(summary, 'tracking_rmse_m', '.2f', ' m')}, "
+        f"secrecy planned {_figure(summary, 'avg_secrecy_planned_bps_hz', '.4f', '')} / flown "
+        f"{_figure(summary, 'avg_secrecy_flown_bps_hz', '.4f', ' bps/Hz')}, "
+        f"{summary.get('wall_s') or 0.0:.1f} s wall"
+        + (f" ({speed:.1f}x)" if speed is not None else "")
+        + (f"; also unavailable: {', '.join(unavailable)}" if unavailable else "")
+    )
 
 
 def _flight_facts(flight: Flight) -> dict:

@@ -34,8 +34,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _fmt(v) -> str:
+    if v is None:
+        return "unavailable"
     if isinstance(v, float):
-        return "nan" if not math.isfinite(v) else f"{v:.6g}"
+        return "unavailable" if not math.isfinite(v) else f"{v:.6g}"
     if isinstance(v, dict):
         return ", ".join(f"{k}={_fmt(x)}" for k, x in v.items()) or "-"
     return str(v)

@@ -85,7 +85,9 @@ def test_a_flight_that_never_reached_its_mission_still_has_figures(tmp_path):
     f = replay.flight_metrics(replay.load(tmp_path / "r.rrd"))
     assert f["status"] == "vehicle_lost" and f["reason"] == "no heartbeat"
     assert f["setpoints_sent"] == 0 and f["mission_ticks"] == 0
-    assert math.isnan(f["tracking_rmse_m"]) and math.isnan(f["avg_secrecy_flown_bps_hz"])
+    assert f["tracking_rmse_m"] is None and f["avg_secrecy_flown_bps_hz"] is None
+    assert f["tracking_rmse_m_unavailable"] == "no control tick"
+    assert f["avg_secrecy_flown_bps_hz_unavailable"] == "the mission did not start"
     assert f["avg_secrecy_planned_bps_hz"] == pytest.approx(
         metrics.planned_secrecy_bps_hz(
             position_ne_m=np.array([[200.0, 0.0]] * 3),

@@ -1,0 +1,95 @@
+"""The streams step confirms each stream by its arrival (groundstation/flight/stream_watch.py),
+against a FakeLink that loses requests: a lost request is made again until the stream comes, a
+required stream that never comes ends the flight naming it, an optional one is unavailable with
+the reason, and every figure that needs it is null with that reason."""
+
+from __future__ import annotations
+
+from fakes import FakeLink
+from test_statuses import Flight
+
+from groundstation.flight import FlightStatus
+from groundstation.link import codec
+
+
+def _lose_first(link: FakeLink, msg_id: int, n: int = 1) -> list[float]:
+    """The first ``n`` SET_MESSAGE_INTERVAL of ``msg_id`` lost on the way (no ACK, no stream);
+    returns the vehicle times of every request of it."""
+    inner, times = link.request_message_interval, []
+    link.streaming.discard(int(msg_id))
+
+    def lossy(mid, interval_s):
+        if mid == msg_id:
+            times.append(link.t_s)
+            if len(times) <= n:
+                link._note("interval", int(mid), interval_s)  # sent, never arrives
+                return
+        inner(mid, interval_s)
+
+    link.request_message_interval = lossy
+    return times
+
+
+def test_a_lost_truth_request_is_made_again_until_the_truth_streams(tmp_path):
+    f = Flight(tmp_path)
+    times = _lose_first(f.link, codec.MsgId.SIM_STATE, n=2)
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    # asked three times, one round (1 s of vehicle time) apart; then it came
+    assert len(times) == 3 and times[1] - times[0] >= 1.0 and times[2] - times[1] >= 1.0
+    assert f.log.streams["SIM_STATE"] == "interval 0.1 s (asked 3 times)"
+    assert "SIM_STATE" not in f.session.streams.unavailable
+    # the truth reached every mission tick
+    assert all(t.truth_ned_m is not None for t in f.mission_ticks())
+
+
+def test_a_required_stream_that_never_comes_ends_the_flight_naming_it(tmp_path):
+    f = Flight(tmp_path)
+    times = _lose_first(f.link, codec.MsgId.SYS_STATUS, n=100)
+    groups = []
+    f.link.request_data_stream = lambda g, r: groups.append(g)  # the group requests lost too
+    out = f.fly()
+    assert out.status is FlightStatus.TIMEOUT
+    assert out.reason.startswith("streams: SYS_STATUS never arrived: asked 6 times (no answer")
+    assert len(times) == 6  # with its group each time (no answer: the fallback)
+    assert groups.count(codec.STREAM_GROUP[codec.MsgId.SYS_STATUS]) == 6
+    assert "arm" not in f.link.sent_kinds()
+
+
+def test_an_optional_stream_that_never_comes_is_unavailable_with_the_reason(tmp_path):
+    f = Flight(tmp_path)
+    _lose_first(f.link, codec.MsgId.SIM_STATE, n=100)
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    why = f.session.streams.unavailable["SIM_STATE"]
+    assert why.startswith("asked 6 times (no answer to the first), nothing came in")
+    assert f.log.streams["SIM_STATE"] == "not available"
+    # (SIMSTATE too: this vehicle accepts it and sends only SIM_STATE's truth)
+    assert "streams: not available: SIM_STATE, SIMSTATE" in f.lines
+
+
+def test_a_refused_stream_is_not_asked_again(tmp_path):
+    f = Flight(tmp_path)  # the FakeLink refuses EKF_STATUS_REPORT (DENIED) as sim_vehicle does
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    asks = [a for k, a in f.link.sent if k == "interval" and a[0] == codec.MsgId.EKF_STATUS_REPORT]
+    assert len(asks) == 1
+    assert f.session.streams.unavailable["EKF_STATUS_REPORT"] == "refused (DENIED)"
+
+
+def test_a_watched_truth_stream_that_stops_is_requested_again_and_counted(tmp_path):
+    f = Flight(tmp_path)
+    link = f.link
+    inner = link.sim_step
+
+    def step(dt_s, seq=0):  # the truth stops once, 10 s into the flight
+        if link.t_s >= 10.0 and not getattr(link, "_stopped", False):
+            link._stopped = True
+            link.streaming.discard(int(codec.MsgId.SIM_STATE))
+        inner(dt_s, seq)
+
+    link.sim_step = step
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    assert f.session.streams.rerequested["SIM_STATE"] == 1
+    assert "stream SIM_STATE silent: requested again" in f.sink.texts()
