@@ -74,10 +74,7 @@ def test_without_the_truth_the_figures_that_need_it_are_null_with_the_reason():
 
 def test_with_the_truth_every_figure_is_a_number_and_no_reason_is_given():
     f = _figures(_series(truth=True))
-    assert (
-        f["tracking_rmse_m"] == np.float64(0.3 * np.sqrt(2))
-        or abs(f["tracking_rmse_m"] - 0.3 * np.sqrt(2)) < 1e-12
-    )
+    assert abs(f["tracking_rmse_m"] - 0.3 * np.sqrt(2)) < 1e-12  # 0.3 m off in both axes
     assert abs(f["ekf_rmse_m"] - 0.2 * np.sqrt(2)) < 1e-12  # estimate 0.1 off, truth 0.3
     assert not [k for k in f if k.endswith("_unavailable")]
     assert "also unavailable" not in result_line("completed", {**f, "wall_s": 2.0, "speedup": 30.0})
