@@ -38,7 +38,8 @@ class CommandChannel:
         self.status_texts = status_texts  # the vehicle's (the hint of a rejection)
         self._acks: dict[int, codec.CommandAck] = {}
         self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
-        self._rtts_wall_s: list[float] = []  # recent TIMESYNC round trips (wall)
+        self._rtts_wall_s: list[float] = []  # recent round trips (wall): TIMESYNC, ACKs, params
+        self._asked_wall_s: dict[int, float] = {}  # command id -> first send of its exchange
         self._rtt_probed = False
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
@@ -46,12 +47,21 @@ class CommandChannel:
     # ---------------------------------------------------------------- receive
     def on_ack(self, rec: codec.CommandAck) -> None:
         self._acks[rec.command] = rec
+        asked = self._asked_wall_s.pop(rec.command, None)
+        if asked is not None:  # late or not: how long this link holds an answer
+            self.observe_round_trip(self.clock() - asked)
+
+    def observe_round_trip(self, wall_s: float) -> None:
+        """A request's answer came ``wall_s`` after its first send (an ACK, a PARAM_VALUE, a
+        TIMESYNC): the ACK waits follow the last five (a proxy's backlog holds answers for
+        seconds on a loaded machine)."""
+        self._rtts_wall_s = [*self._rtts_wall_s[-4:], wall_s]
 
     def on_timesync(self, rec: codec.TimeSync) -> None:
         sent_wall = None if rec.tc1_ns == 0 else self._timesync_sent.pop(rec.ts1_ns, None)
         if sent_wall is None:
             return  # the vehicle's own request, or not an answer to ours
-        self._rtts_wall_s = [*self._rtts_wall_s[-4:], self.clock() - sent_wall]
+        self.observe_round_trip(self.clock() - sent_wall)
         delay = (rec.tc1_ns - rec.ts1_ns) * 1e-9
         if not (0.0 <= delay <= self.cfg.max_command_delay_s):
             return
@@ -73,7 +83,8 @@ class CommandChannel:
 
     def ack_timeout_s(self) -> float:
         """Wall time to wait for one COMMAND_ACK: ``ack_timeout_wall_s``, or 2.5 round trips
-        (TIMESYNC, median of the last 5) on a slower link, so that a late ACK is not taken
+        (median of the last 5: TIMESYNC answers, COMMAND_ACKs and PARAM_VALUEs, each from the
+        first send of its exchange, late ones included) on a slower link, so that a late ACK is not taken
         for the answer to the next try or the next command of the same id. Before the first
         command one TIMESYNC round trip is measured (bounded by connect timeout / 4), so that
         the first waits already fit the link."""
@@ -132,9 +143,14 @@ class CommandChannel:
             self.link.send_velocity(t_s, v_ned_mps)
         return n
 
-    def result(self, send: Callable[[], None], command_id: int) -> codec.CommandAck | None:
-        """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came."""
+    def result(
+        self, send: Callable[[], None], command_id: int, *, retry: bool = False
+    ) -> codec.CommandAck | None:
+        """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came.
+        ``retry``: the same request again (its round trip counts from the first send)."""
         self._acks.pop(command_id, None)
+        if not retry or command_id not in self._asked_wall_s:
+            self._asked_wall_s[command_id] = self.clock()  # until an ACK of it comes
         send()
         wait_s = self.ack_timeout_s()
         deadline = self.clock() + wait_s
@@ -170,7 +186,7 @@ class CommandChannel:
         command that cannot be repeated, e.g. a take-off, whose first ACK was lost)."""
         tries = self.command_tries()
         for i in range(tries):
-            ack = self.result(send, command_id)
+            ack = self.result(send, command_id, retry=i > 0)
             if ack is None:
                 continue
             if ack.result == codec.AckResult.ACCEPTED:

@@ -17,10 +17,9 @@ def _same(a: float, b: float) -> bool:
 
 def _wait_s(session: Session) -> float:
     """Per try: twice the ACK wait (1 s with the child vehicle, 3 s with --connect, where a
-    proxy's own parameter download or a telemetry backlog may share the link)."""
-    return (
-        2.0 * session.commands.ack_timeout_s()
-    )  # slower links: 2.5 TIMESYNC round trips (CommandChannel)
+    proxy's own parameter download or a telemetry backlog may share the link; on a slower
+    link 2.5 of the round trips seen, PARAM_VALUEs included: CommandChannel.ack_timeout_s)."""
+    return 2.0 * session.commands.ack_timeout_s()
 
 
 def read_params(
@@ -35,12 +34,14 @@ def read_params(
     n_texts = len(session.view.status_texts)
     unknown: set[str] = set()
     silent_tries = 0
+    first_sent = 0.0  # wall time of the first request (a round trip counts from it)
     for _ in range(tries):
         missing = [n for n in want if n not in session.view.params and n not in unknown]
         if not missing or silent_tries >= 2:
             break
         for n in missing:
             session.link.param_read(n)
+        first_sent = first_sent or session.clock()
         deadline = session.clock() + _wait_s(session)
         seen_before = session.link.stats.received["PARAM_VALUE"]
         got_any = False
@@ -49,6 +50,8 @@ def read_params(
             for text in session.view.status_texts[n_texts:]:
                 unknown |= {n for n in missing if text == f"Unknown parameter {n}"}
             left = [n for n in missing if n not in session.view.params and n not in unknown]
+            if len(left) < len(missing) and not got_any:
+                session.commands.observe_round_trip(session.clock() - first_sent)
             got_any = (
                 got_any
                 or len(left) < len(missing)
@@ -65,14 +68,16 @@ def set_verified(session: Session, name: str, value: float, *, tries: int = 6) -
     parameters at the same time (MAVProxy fetches all of them when it starts), so a PARAM_VALUE
     with the old value does not end the wait; only the deadline of the last try does."""
     got = None
+    first_sent = session.clock()
     for _ in range(tries):
         session.view.params.pop(name, None)
         session.link.param_set(name, value)
-        deadline = session.clock() + _wait_s(session)
+        deadline = session.clock() + _wait_s(session)  # follows the round trips seen so far
         while session.clock() < deadline:
             session.pump(0.01)
             got = session.view.params.get(name, got)
             if got is not None and _same(got, value):
+                session.commands.observe_round_trip(session.clock() - first_sent)
                 return
     raise FlightAborted(
         FlightStatus.COMMAND_REJECTED,

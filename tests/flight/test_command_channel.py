@@ -6,9 +6,11 @@ from __future__ import annotations
 import math
 
 import pytest
+from fakes import FakeLink
 from test_statuses import Flight
 
 from groundstation.flight import FlightStatus
+from groundstation.link import codec
 
 
 class RecordingEstimatorCalls:
@@ -73,3 +75,70 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
     assert commands.setpoint_copies() == min(copies, cfg.max_setpoint_copies)
     assert commands.command_tries() == max(3, min(tries, cfg.max_command_tries))
     assert math.isfinite(commands.ack_timeout_s())
+
+
+class BackloggedLink(FakeLink):
+    """A FakeLink behind a proxy's backlog: every answer to a request (COMMAND_ACK other than
+    SIM_STEP's, TIMESYNC, PARAM_VALUE) reaches the ground station ``hold_wall_s`` of wall
+    time after it was sent; the rest of the telemetry as usual."""
+
+    def __init__(self, clock, hold_wall_s: float, *, timesync: bool = True):
+        super().__init__(clock)
+        self.hold_wall_s, self.timesync = hold_wall_s, timesync
+        self._held: list[tuple[float, object]] = []
+
+    @staticmethod
+    def _is_answer(rec) -> bool:
+        if isinstance(rec, codec.CommandAck):
+            return rec.command != codec.Cmd.SIM_STEP
+        return isinstance(rec, codec.TimeSync | codec.ParamValue)
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        if self.latest_t_s is None:
+            self._telemetry()
+        if not self.timesync:
+            kept = [r for r in self._queue if not isinstance(r, codec.TimeSync)]
+            self._queue.clear()
+            self._queue.extend(kept)
+        answers = [r for r in self._queue if self._is_answer(r)]
+        rest = [r for r in self._queue if not self._is_answer(r)]
+        self._queue.clear()
+        self._held += [(self.clock.t + self.hold_wall_s, r) for r in answers]
+        due = [r for t, r in self._held if t <= self.clock.t]
+        self._held = [(t, r) for t, r in self._held if t > self.clock.t]
+        self._queue.extend(rest + due)
+        return super().poll(timeout_s)
+
+
+def test_answers_held_for_seconds_are_waited_for_and_nothing_is_refused(tmp_path):
+    """2 s of backlog on every answer: the first TIMESYNC round trip (2 s) sets the waits to
+    2.5 round trips, so every command, parameter read and PARAM_SET is confirmed at its first
+    try (with 0.5 s waits and 3 tries every command would be lost; the parameter unknown)."""
+    f = Flight(tmp_path, autopilot_params=(("WPNAV_ACCEL", 500.0),))
+    f.link = f.session.link = BackloggedLink(f.clock, hold_wall_s=2.0)
+    f.session.commands.link = f.session.steps.link = f.session.streams.link = f.link
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    assert f.link.params["WPNAV_ACCEL"] == 250.0  # set, verified, then restored
+    assert "param WPNAV_ACCEL: 250 -> 500" in f.log.events
+    assert f.session.commands.ack_timeout_s() == pytest.approx(2.5 * 2.0, abs=0.1)
+    kinds = f.link.sent_kinds()
+    for k in ("set_mode", "arm", "takeoff", "land"):
+        assert kinds.count(k) == 1, (k, kinds.count(k))  # confirmed at the first try
+    assert kinds.count("param_set") == 2  # the set and the restore, once each
+
+
+def test_without_timesync_the_acks_own_round_trips_set_the_waits(tmp_path):
+    """A vehicle that does not answer TIMESYNC, answers held 1.2 s: the first command needs its
+    retries (0.5 s waits), its late ACK is a 1.2 s round trip, and from then on the waits are
+    3 s: every later command and PARAM_SET is confirmed at its first try."""
+    f = Flight(tmp_path, autopilot_params=(("WPNAV_ACCEL", 500.0),))
+    f.link = f.session.link = BackloggedLink(f.clock, hold_wall_s=1.2, timesync=False)
+    f.session.commands.link = f.session.steps.link = f.session.streams.link = f.link
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    assert f.session.commands.ack_timeout_s() == pytest.approx(2.5 * 1.2, abs=0.1)
+    kinds = f.link.sent_kinds()
+    for k in ("arm", "takeoff", "land"):
+        assert kinds.count(k) == 1, (k, kinds.count(k))
+    assert kinds.count("param_set") == 2 and f.link.params["WPNAV_ACCEL"] == 250.0
