@@ -44,6 +44,7 @@ _NOT_CONFIRMED = frozenset({codec.MsgId.HOME_POSITION})
 _NEED_POSITION = frozenset({codec.MsgId.GLOBAL_POSITION_INT, codec.MsgId.GPS_RAW_INT})
 # A SET_MESSAGE_INTERVAL answer that is final: the vehicle does not have that stream.
 _REFUSALS = frozenset({codec.AckResult.DENIED, codec.AckResult.UNSUPPORTED, codec.AckResult.FAILED})
+RESTOP_EVERY_S = 10.0  # vehicle time: an unwanted stream that came back is stopped again this often
 CONFIRM_ROUNDS = 6  # requests per stream before it counts as not coming
 CONFIRM_ROUND_MIN_S = 1.0  # vehicle time per round at least (and 3 intervals of the slowest)
 
@@ -71,6 +72,9 @@ class StreamWatch:
         self.rerequested: Counter = Counter()  # message name -> re-requests during the flight
         self.unavailable: dict[str, str] = {}  # message name -> why it never came
         self._last_request_s: dict[int, float] = {}
+        self.restopped: Counter = Counter()  # unwanted message id -> stopped again (in flight)
+        self._other_counts: dict[int, int] | None = None  # received_ids when last looked
+        self._last_stop_s: dict[int, float] = {}
 
     # ---------------------------------------------------------------- pre-flight
     def on_answer(self, req: StreamRequest, ack: codec.CommandAck | None) -> None:
@@ -181,8 +185,41 @@ class StreamWatch:
             self.link.request_data_stream(group, group_rate_hz(group, [*self.watched, s]))
         self._last_request_s[s.msg_id] = t_s
 
+    def quiet_others(self, t_s: float, event: Callable[[str], None]) -> None:
+        """With ``quiet_other_streams``: the streams the loop does not use that came back since
+        the last look are stopped again (SET_MESSAGE_INTERVAL -1, each at most every
+        ``RESTOP_EVERY_S``). MAVProxy repeats its ``--streamrate`` REQUEST_DATA_STREAM for
+        every group every 15 s of wall time (``set_stream_rates``, ``msg_period`` 1/15 Hz in
+        MAVProxy/mavproxy.py), which turns on again what the streams step stopped: at SITL's
+        10x about 3000 messages a second that the ground station would otherwise parse."""
+        if not self.cfg.quiet_other_streams:
+            return
+        from .preflight import _KEEP_IDS  # the link's own traffic (never stopped)
+
+        ids = self.link.stats.received_ids
+        if self._other_counts is None:
+            self._other_counts = dict(ids)
+            return
+        wanted = {int(r.msg_id) for r in self.cfg.streams} | _KEEP_IDS
+        back = [
+            m
+            for m, n in ids.items()
+            if m not in wanted
+            and n > self._other_counts.get(m, 0)
+            and t_s - self._last_stop_s.get(m, -math.inf) >= RESTOP_EVERY_S
+        ]
+        self._other_counts = dict(ids)
+        for m in sorted(back):
+            self.link.request_message_interval(m, -1)
+            self._last_stop_s[m] = t_s
+            self.restopped[m] += 1
+        if back:
+            event(f"streams: {len(back)} the loop does not use came back: stopped again")
+
     def check(self, t_s: float, last_seen_s: Mapping[str, float], event: Callable[[str], None]):
-        """Re-request the watched streams silent at vehicle time ``t_s`` (one event each)."""
+        """Re-request the watched streams silent at vehicle time ``t_s`` (one event each), and
+        stop again the unwanted ones that came back (``quiet_others``)."""
+        self.quiet_others(t_s, event)
         for s in self.watched:
             rec_type = _RECORD_OF.get(s.msg_id)
             if rec_type is None:

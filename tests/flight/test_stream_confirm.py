@@ -93,3 +93,46 @@ def test_a_watched_truth_stream_that_stops_is_requested_again_and_counted(tmp_pa
     assert out.status is FlightStatus.COMPLETED, out.reason
     assert f.session.streams.rerequested["SIM_STATE"] == 1
     assert "stream SIM_STATE silent: requested again" in f.sink.texts()
+
+
+class ProxiedLink(FakeLink):
+    """Behind a proxy that turns every stream on again every 15 s (MAVProxy's --streamrate:
+    REQUEST_DATA_STREAM for all groups every 15 s): VFR_HUD (74), which the loop does not use,
+    arrives whenever it is on."""
+
+    VFR_HUD = 74
+
+    def __init__(self, clock):
+        super().__init__(clock)
+        self.vfr_on, self._next_flood_s = True, 0.0
+
+    def request_message_interval(self, msg_id, interval_s):
+        super().request_message_interval(msg_id, interval_s)
+        if msg_id == self.VFR_HUD and interval_s < 0:
+            self.vfr_on = False
+
+    def poll(self, timeout_s=0.0):
+        if self.t_s >= self._next_flood_s:
+            self.vfr_on, self._next_flood_s = True, self._next_flood_s + 15.0
+        out = super().poll(timeout_s)
+        if self.vfr_on and out:
+            self.stats.received_ids[self.VFR_HUD] += 1
+        return out
+
+
+def test_streams_a_proxy_turns_on_again_are_stopped_again(tmp_path):
+    f = Flight(tmp_path, quiet_other_streams=True)
+    f.link = f.session.link = ProxiedLink(f.clock)
+    f.session.commands.link = f.session.steps.link = f.session.streams.link = f.link
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    stops = [
+        t
+        for (k, a), t in zip(f.link.sent, f.link.sent_at_s, strict=True)
+        if k == "interval" and a == (ProxiedLink.VFR_HUD, -1)
+    ]
+    flights_s = f.link.t_s
+    # once per flood (every 15 s of the vehicle's clock), soon after it
+    assert len(stops) >= int(flights_s // 15) >= 2, (stops, flights_s)
+    assert all(t % 15.0 < 1.0 for t in stops[1:]), stops
+    assert f.session.streams.restopped[ProxiedLink.VFR_HUD] >= len(stops) - 1
