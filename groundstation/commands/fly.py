@@ -353,11 +353,11 @@ def _figure(summary: dict, key: str, fmt: str, unit: str) -> str:
 
 def result_line(status: str, summary: dict) -> str:
     """The one line ``fly`` prints at the end; an unavailable figure says why."""
+    shown = ("tracking_rmse_m", "avg_secrecy_planned_bps_hz", "avg_secrecy_flown_bps_hz")
     unavailable = [
-        k.removesuffix("_unavailable")
-        for k in summary
-        if k.endswith("_unavailable")
-        and k.removesuffix("_unavailable") not in ("tracking_rmse_m", "avg_secrecy_flown_bps_hz")
+        k
+        for k, v in summary.items()
+        if v is None and f"{k}_unavailable" in summary and k not in shown
     ]
     speed = summary.get("speedup")
     return (

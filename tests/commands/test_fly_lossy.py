@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from flying import ROOT, fly
 
 # Clean lockstep flight of missions/paper.toml (tests/test_fly_loopback.py, README): flown
@@ -19,11 +20,26 @@ LINK_RE = re.compile(
     r"link: setpoints received (\d+); lockstep steps executed (\d+), repeats re-ACKed (\d+), "
     r"last seq (\d+); link impairment: received offered (\d+), delivered (\d+), lost (\d+)"
 )
+# the vehicle's own counts of what it sent (the downlink): sim_vehicle/impairment.py
+SENT_RE = re.compile(
+    r"; sent offered (\d+), delivered (\d+), lost (\d+), blackout (\d+), duplicated (\d+), "
+    r"reordered (\d+)"
+)
 
 
-def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_path):
+# seed 7: its first SIM_STATE request was lost and never made again, so no truth came and the
+# figures were NaN under "completed"; the streams step now asks again until it comes
+@pytest.mark.parametrize("seed", [0, 7])
+def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_path, seed):
     r, run_dir, s = fly(
-        tmp_path, "--set", "link.loss_pct=20", "--set", "link.latency_ms=100", timeout=400
+        tmp_path,
+        "--set",
+        "link.loss_pct=20",
+        "--set",
+        "link.latency_ms=100",
+        "--set",
+        f"wind.seed={seed}",
+        timeout=400,
     )
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
@@ -41,10 +57,22 @@ def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_
     # the goal: within 2 % of the clean flight's flown secrecy
     assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * CLEAN_FLOWN_BPS_HZ, s
     assert s["tracking_rmse_m"] <= 1.38 * 1.5, s["tracking_rmse_m"]
+    assert not [k for k in s if k.endswith("_unavailable") and k != "streams_unavailable"], s
+    assert s["streams"]["SIM_STATE"].startswith("interval")
+    # the ground station's loss count (sequence gaps) against the vehicle's own count of the
+    # datagrams it lost sending: equal but for the few lost before the ground station knew the
+    # vehicle or after it closed (measured: 1311 against 1310)
+    (sent_m,) = SENT_RE.findall((run_dir / "vehicle.log").read_text())[-1:]
+    _, _, v_lost, v_blackout, v_dup, _ = map(int, sent_m)
+    down = s["link"]["down"]
+    assert abs(down["lost"] - (v_lost + v_blackout)) <= 5, (down, sent_m)
+    assert down["duplicated"] == v_dup == 0
+    assert 0.1 < down["loss_ratio"] < 0.25 and s["link_loss_ratio"] == pytest.approx(
+        down["lost"] / (down["lost"] + s["telemetry_received"]), rel=0.02
+    )
 
 
 def test_the_link_section_maps_to_the_vehicle_and_bad_values_get_one_line():
-    import pytest
 
     from groundstation.mission import MissionError, load_mission
     from groundstation.vehicle_child import vehicle_params
