@@ -130,9 +130,11 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
 )
 @pytest.mark.xfail(
     strict=False,
-    reason="known: through MAVProxy's --streamrate flood the ground station's pymavlink receive "
-    "path falls behind (telemetry ~10 s late), so readiness is seen after the 180 s bound "
-    "(measured 221 s of vehicle time; README, 'What does not work yet')",
+    reason="known on a loaded machine: MAVProxy itself falls behind SITL's every-group output at "
+    "10x (2.3 MB waiting in its TCP receive queue, the ground station's commands unread in its UDP "
+    "queue, SITL at 0.5-0.9x), so answers and telemetry come seconds late and the pre-flight "
+    "times out; the ground station stops the streams it does not use, again after each of "
+    "MAVProxy's 15 s --streamrate repeats (README, 'What does not work yet')",
 )
 def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
     port = sitl(INSTANCE + 1)
