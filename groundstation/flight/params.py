@@ -27,17 +27,22 @@ def read_params(
 ) -> dict[str, float]:
     """The values of ``names`` the vehicle has. A name it does not know is left out: it says so
     (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or sends no PARAM_VALUE at all through
-    two tries (any PARAM_VALUE, e.g. of MAVProxy's own download, means a busy channel: try on)."""
+    ``command_tries() - 1`` tries (at least two; any PARAM_VALUE, e.g. of MAVProxy's own
+    download, means a busy channel: try on)."""
     want = list(names)
     for n in want:
         session.view.params.pop(n, None)
     n_texts = len(session.view.status_texts)
     unknown: set[str] = set()
     silent_tries = 0
+    # silent tries before a name counts as unknown: as many as a command gets over this link
+    # (3 on a clean one; at 10 % loss both ways 5), so a lost request or answer is not taken
+    # for a parameter the vehicle does not have
+    silent_limit = max(2, session.commands.command_tries() - 1)
     first_sent = 0.0  # wall time of the first request (a round trip counts from it)
-    for _ in range(tries):
+    for _ in range(max(tries, silent_limit + 1)):
         missing = [n for n in want if n not in session.view.params and n not in unknown]
-        if not missing or silent_tries >= 2:
+        if not missing or silent_tries >= silent_limit:
             break
         for n in missing:
             session.link.param_read(n)
@@ -69,7 +74,7 @@ def set_verified(session: Session, name: str, value: float, *, tries: int = 6) -
     with the old value does not end the wait; only the deadline of the last try does."""
     got = None
     first_sent = session.clock()
-    for _ in range(tries):
+    for _ in range(max(tries, session.commands.command_tries())):
         session.view.params.pop(name, None)
         session.link.param_set(name, value)
         deadline = session.clock() + _wait_s(session)  # follows the round trips seen so far

@@ -1,0 +1,116 @@
+"""`fly --connect` through MAVProxy to a sim-vehicle whose own link loses 10 % of its datagrams
+both ways and delays them 50 ms: the parameter exchange (PARAM_REQUEST_READ, PARAM_SET read
+back, restored), every COMMAND_LONG and the stream requests get through by their retries and
+waits that follow the round trips seen; the loss MAVProxy passes on shows in the sequence
+numbers of the vehicle's frames (MAVProxy forwards them as they are)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from flying import fly
+
+SPEEDUP = 5
+MAVPROXY = shutil.which(
+    "mavproxy.py", path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+)
+
+pytestmark = [
+    pytest.mark.flight,
+    pytest.mark.skipif(
+        MAVPROXY is None, reason="MAVProxy is not installed (pip install '.[interop]')"
+    ),
+]
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
+    vehicle_port, gs_port = _free_udp_port(), _free_udp_port()  # never 14550 (PX4 SITLs send there)
+    vehicle = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sim_vehicle",
+            "--out",
+            f"127.0.0.1:{vehicle_port}",
+            "--clock",
+            "speedup",
+            "--speedup",
+            str(SPEEDUP),
+            "--param",
+            "SIM_VEL_MAX=40",
+            "--param",
+            "SIM_LINK_LOSS=10",
+            "--param",
+            "SIM_LINK_LAT_MS=50",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    work = tmp_path / "mavproxy"
+    work.mkdir()
+    proxy = subprocess.Popen(
+        [
+            MAVPROXY,
+            f"--master=udpin:127.0.0.1:{vehicle_port}",
+            f"--out=udp:127.0.0.1:{gs_port}",
+            "--streamrate=10",
+            "--non-interactive",
+            "--daemon",
+        ],
+        cwd=work,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        r, _, s = fly(
+            tmp_path / "logs",
+            "--connect",
+            f"udpin:127.0.0.1:{gs_port}",
+            "--clock",
+            "speedup",
+            "--speedup",
+            str(SPEEDUP),
+            "--set",
+            "autopilot_params.WPNAV_ACCEL=800",
+            timeout=400,
+        )
+    finally:
+        _stop(proxy)
+        _stop(vehicle)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
+    # the parameter exchange through the proxy over the lossy link: set, verified, restored
+    assert "param WPNAV_ACCEL: 250 -> 800" in s["events"]
+    assert "param WPNAV_ACCEL: restored 250" in s["events"]
+    # every stream the loop uses came (the truth included), none unavailable but those the
+    # vehicle refuses
+    assert s["streams"]["SIM_STATE"].startswith("interval"), s["streams"]
+    assert set(s["streams_unavailable"]) <= {"EKF_STATUS_REPORT", "SIMSTATE"}, s
+    assert s["tracking_rmse_m"] is not None and s["avg_secrecy_flown_bps_hz"] is not None
+    # the vehicle's 10 % shows in its frames' sequence numbers (its truth is never lost, so a
+    # little less), nothing duplicated
+    down = s["link"]["down"]
+    assert 0.03 < down["loss_ratio"] < 0.15, down
+    assert down["duplicated"] == 0
