@@ -46,9 +46,11 @@ def _stop(proc: subprocess.Popen) -> None:
 
 @pytest.mark.xfail(
     strict=False,
-    reason="not yet seen to pass on this machine: at load average 20-24 MAVProxy stalled 18 s "
-    "mid pre-flight (VEHICLE_LOST by the 3 s heartbeat timeout); the run before found the "
-    "parameter read's two-silent-tries rule (fixed: params.read_params)",
+    reason="not yet seen to pass on this machine: three runs at load 7-24 lost the vehicle "
+    "right after planning, the link back after 18-30 s of wall time; with --connect the ground "
+    "station binds its UDP port only after planning (wiring.build), so MAVProxy's sends meet a "
+    "closed port meanwhile; the run before found the parameter read's two-silent-tries rule "
+    "(fixed: params.read_params)",
 )
 def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
     vehicle_port, gs_port = _free_udp_port(), _free_udp_port()  # never 14550 (PX4 SITLs send there)
