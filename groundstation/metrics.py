@@ -183,29 +183,11 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
         if np.any(ok):
             ekf_rmse = tracking_rmse_m(est[ok], truth[ok])
             ekf_nees = float(np.mean(nees[ok]))
-    flown = float("nan")
-    if np.isfinite(s.t0_s):
-        after = s.track_t_s >= s.t0_s
-        if np.sum(after) > 1:
-            flown = flown_secrecy_bps_hz(
-                truth_t_s=s.track_t_s[after],
-                truth_ne_m=s.track_ne_m[after],
-                slot_t_s=s.t0_s + s.plan_t_s,
-                power_w=s.plan_power_w,
-                radio=radio,
-                scene=scene,
-                altitude_m=altitude_m,
-            )
-    planned = planned_secrecy_bps_hz(
-        position_ne_m=s.plan_ne_m,
-        power_w=s.plan_power_w,
-        radio=radio,
-        scene=scene,
-        altitude_m=altitude_m,
-    )
-    worst = _worst_case_figures(s, radio=radio, scene=scene, altitude_m=altitude_m)
+    kw = {"radio": radio, "scene": scene, "altitude_m": altitude_m}
+    planned, flown = _secrecy_figures(s, **kw)
+    worst_planned, worst_flown = _secrecy_figures(s, **kw, worst_case=True)
     age = s.telemetry_age_s[np.isfinite(s.telemetry_age_s)]
-    return {
+    figures = {
         "tracking_rmse_m": tracking_rmse_m(truth, ref),
         "tracking_mse_m2": tracking_mse_m2(truth, ref),
         "estimate_rmse_m": tracking_rmse_m(est, truth),
@@ -213,19 +195,79 @@ def flight_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
         "ekf_nees_mean": ekf_nees,
         "avg_secrecy_planned_bps_hz": planned,
         "avg_secrecy_flown_bps_hz": flown,
-        **worst,
+        # every eavesdropper at the worst point of its disc (equal when every radius is 0)
+        "avg_secrecy_worst_case_planned_bps_hz": worst_planned,
+        "avg_secrecy_worst_case_flown_bps_hz": worst_flown,
         "mission_start_sim_s": float(s.t0_s) if np.isfinite(s.t0_s) else None,
         "mission_ticks": int(np.sum(in_mission)),
         "setpoints_sent": len(in_mission),
         "telemetry_age_median_s": float(np.median(age)) if len(age) else float("nan"),
         "telemetry_age_p99_s": float(np.quantile(age, 0.99)) if len(age) else float("nan"),
     }
+    return with_reasons(figures, _why_unavailable(s, sel))
 
 
-def _worst_case_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> dict:
-    """Planned and flown average secrecy against every eavesdropper at the worst point of its
-    disc (``scene.eve``; equal to the nominal figures when every radius is 0)."""
-    kw = {"radio": radio, "scene": scene, "altitude_m": altitude_m, "worst_case": True}
+# ------------------------------------------------------------------------------ unavailable figures
+_NO_TRUTH = "no true position (SIM_STATE / SIMSTATE) received during the mission"
+
+
+def _why_unavailable(s: FlightSeries, sel) -> dict[str, str]:
+    """Why each figure that may be undefined would be, from the series alone (so that the
+    summary and a replay give the same reason)."""
+    truth = s.truth_ne_m[sel]
+    has_truth = bool(np.any(np.all(np.isfinite(truth), axis=1)))
+    est_ok = bool(np.any(np.all(np.isfinite(s.estimate_ne_m[sel]), axis=1)))
+    ekf = (
+        _NO_TRUTH
+        if not has_truth
+        else "the estimator gives no covariance"
+        if s.covariance_ne_m2 is None
+        else "no tick with a finite estimate, covariance and truth"
+    )
+    if not np.isfinite(s.t0_s):
+        flown = "the mission did not start"
+    elif np.sum(s.track_t_s >= s.t0_s) <= 1:
+        flown = "no true track (SIM_STATE / SIMSTATE) after the mission start"
+    else:
+        flown = "no slot of the plan within the true track"
+    no_tick = "no control tick"
+    return {
+        "tracking_rmse_m": _NO_TRUTH if len(truth) else no_tick,
+        "tracking_mse_m2": _NO_TRUTH if len(truth) else no_tick,
+        "estimate_rmse_m": _NO_TRUTH
+        if not has_truth
+        else "no estimate during the mission"
+        if not est_ok
+        else "no tick with both an estimate and the truth",
+        "ekf_rmse_m": ekf,
+        "ekf_nees_mean": ekf,
+        "avg_secrecy_flown_bps_hz": flown,
+        "avg_secrecy_worst_case_flown_bps_hz": flown,
+        "telemetry_age_median_s": "no GLOBAL_POSITION_INT received",
+        "telemetry_age_p99_s": "no GLOBAL_POSITION_INT received",
+    }
+
+
+def with_reasons(figures: dict, why: dict[str, str]) -> dict:
+    """``figures`` with every non-finite number as None and, beside it, ``<name>_unavailable``:
+    the reason (summary.json never says NaN)."""
+    out = {}
+    for k, v in figures.items():
+        if isinstance(v, float) and not np.isfinite(v):
+            out[k] = None
+            out[f"{k}_unavailable"] = why.get(k, "not computable from this flight's records")
+        else:
+            out[k] = v
+    return out
+
+
+def _secrecy_figures(
+    s: FlightSeries, *, radio, scene, altitude_m: float, worst_case: bool = False
+) -> tuple[float, float]:
+    """Planned and flown average secrecy (bps/Hz; flown on the true track from the mission start
+    on, NaN without one); ``worst_case``: against every eavesdropper at the worst point of its
+    disc (``scene.eve``)."""
+    kw = {"radio": radio, "scene": scene, "altitude_m": altitude_m, "worst_case": worst_case}
     flown = float("nan")
     if np.isfinite(s.t0_s):
         after = s.track_t_s >= s.t0_s
@@ -238,15 +280,12 @@ def _worst_case_figures(s: FlightSeries, *, radio, scene, altitude_m: float) -> 
                 **kw,
             )
     planned = planned_secrecy_bps_hz(position_ne_m=s.plan_ne_m, power_w=s.plan_power_w, **kw)
-    return {
-        "avg_secrecy_worst_case_planned_bps_hz": planned,
-        "avg_secrecy_worst_case_flown_bps_hz": flown,
-    }
+    return planned, flown
 
 
 def rounded(x, nd: int):
-    """``x`` to ``nd`` decimals; None and non-finite values as they are."""
-    return None if x is None else (x if not np.isfinite(x) else round(float(x), nd))
+    """``x`` to ``nd`` decimals; None for None and non-finite values (never NaN in a summary)."""
+    return None if x is None or not np.isfinite(x) else round(float(x), nd)
 
 
 @dataclass(frozen=True, kw_only=True)

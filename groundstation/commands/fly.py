@@ -339,19 +339,45 @@ def _write_results(flight: Flight, say) -> None:
         _write_json_atomic(flight.run_dir / "flown_plan.json", _flown_plan(flight))
     summary = _summary(flight)
     _write_json_atomic(flight.run_dir / "summary.json", summary)
-    say(
-        f"{flight.outcome.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, "
-        f"secrecy planned {summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
-        f"{summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
-        + (  # eavesdroppers known only to discs: the worst case beside (docs/planning.md)
-            f"worst case planned {summary['avg_secrecy_worst_case_planned_bps_hz']:.4f} / flown "
-            f"{summary['avg_secrecy_worst_case_flown_bps_hz']:.4f} bps/Hz, "
-            if any(d.radius_m > 0 for d in flight.mission.scene.eve)
+    # eavesdroppers known only to discs: the worst case beside the nominal (docs/planning.md)
+    worst_case = any(d.radius_m > 0 for d in flight.mission.scene.eve)
+    say(result_line(flight.outcome.status.value, summary, worst_case=worst_case))
+    print(flight.run_dir / "summary.json", flush=True)
+
+
+def _figure(summary: dict, key: str, fmt: str, unit: str) -> str:
+    """One figure of the result line, or why it is unavailable (``<key>_unavailable``)."""
+    v = summary.get(key)
+    if v is None:
+        return f"unavailable ({summary.get(key + '_unavailable', 'not computed')})"
+    return f"{v:{fmt}}{unit}"
+
+
+def result_line(status: str, summary: dict, *, worst_case: bool = False) -> str:
+    """The one line ``fly`` prints at the end; an unavailable figure says why. ``worst_case``:
+    the worst-case secrecy over the eavesdroppers' discs too."""
+    shown = ("tracking_rmse_m", "avg_secrecy_planned_bps_hz", "avg_secrecy_flown_bps_hz")
+    unavailable = [
+        k
+        for k, v in summary.items()
+        if v is None and f"{k}_unavailable" in summary and k not in shown
+    ]
+    speed = summary.get("speedup")
+    return (
+        f"{status}: tracking RMSE {_figure(summary, 'tracking_rmse_m', '.2f', ' m')}, "
+        f"secrecy planned {_figure(summary, 'avg_secrecy_planned_bps_hz', '.4f', '')} / flown "
+        f"{_figure(summary, 'avg_secrecy_flown_bps_hz', '.4f', ' bps/Hz')}, "
+        + (
+            "worst case planned "
+            f"{_figure(summary, 'avg_secrecy_worst_case_planned_bps_hz', '.4f', '')} / flown "
+            f"{_figure(summary, 'avg_secrecy_worst_case_flown_bps_hz', '.4f', ' bps/Hz')}, "
+            if worst_case
             else ""
         )
-        + f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
+        + f"{summary.get('wall_s') or 0.0:.1f} s wall"
+        + (f" ({speed:.1f}x)" if speed is not None else "")
+        + (f"; also unavailable: {', '.join(unavailable)}" if unavailable else "")
     )
-    print(flight.run_dir / "summary.json", flush=True)
 
 
 def _flight_facts(flight: Flight) -> dict:
@@ -380,6 +406,9 @@ def _flight_facts(flight: Flight) -> dict:
         "events": log.events,
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
+        "streams_unavailable": dict(flight.session.streams.unavailable),
+        "streams_rerequested": dict(flight.session.streams.rerequested),
+        "link": flight.link.stats.per_direction(),
         "vehicle_limits": log.vehicle_limits,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
         "controller": flight.controller.summary_counters(),

@@ -17,10 +17,9 @@ def _same(a: float, b: float) -> bool:
 
 def _wait_s(session: Session) -> float:
     """Per try: twice the ACK wait (1 s with the child vehicle, 3 s with --connect, where a
-    proxy's own parameter download or a telemetry backlog may share the link)."""
-    return (
-        2.0 * session.commands.ack_timeout_s()
-    )  # slower links: 2.5 TIMESYNC round trips (CommandChannel)
+    proxy's own parameter download or a telemetry backlog may share the link; on a slower
+    link 2.5 of the round trips seen, PARAM_VALUEs included: CommandChannel.ack_timeout_s)."""
+    return 2.0 * session.commands.ack_timeout_s()
 
 
 def read_params(
@@ -28,19 +27,26 @@ def read_params(
 ) -> dict[str, float]:
     """The values of ``names`` the vehicle has. A name it does not know is left out: it says so
     (sim_vehicle's STATUSTEXT "Unknown parameter NAME") or sends no PARAM_VALUE at all through
-    two tries (any PARAM_VALUE, e.g. of MAVProxy's own download, means a busy channel: try on)."""
+    ``command_tries() - 1`` tries (at least two; any PARAM_VALUE, e.g. of MAVProxy's own
+    download, means a busy channel: try on)."""
     want = list(names)
     for n in want:
         session.view.params.pop(n, None)
     n_texts = len(session.view.status_texts)
     unknown: set[str] = set()
     silent_tries = 0
-    for _ in range(tries):
+    # silent tries before a name counts as unknown: as many as a command gets over this link
+    # (3 on a clean one; at 10 % loss both ways 5), so a lost request or answer is not taken
+    # for a parameter the vehicle does not have
+    silent_limit = max(2, session.commands.command_tries() - 1)
+    first_sent = 0.0  # wall time of the first request (a round trip counts from it)
+    for _ in range(max(tries, silent_limit + 1)):
         missing = [n for n in want if n not in session.view.params and n not in unknown]
-        if not missing or silent_tries >= 2:
+        if not missing or silent_tries >= silent_limit:
             break
         for n in missing:
             session.link.param_read(n)
+        first_sent = first_sent or session.clock()
         deadline = session.clock() + _wait_s(session)
         seen_before = session.link.stats.received["PARAM_VALUE"]
         got_any = False
@@ -49,6 +55,8 @@ def read_params(
             for text in session.view.status_texts[n_texts:]:
                 unknown |= {n for n in missing if text == f"Unknown parameter {n}"}
             left = [n for n in missing if n not in session.view.params and n not in unknown]
+            if len(left) < len(missing) and not got_any:
+                session.commands.observe_round_trip(session.clock() - first_sent)
             got_any = (
                 got_any
                 or len(left) < len(missing)
@@ -65,14 +73,16 @@ def set_verified(session: Session, name: str, value: float, *, tries: int = 6) -
     parameters at the same time (MAVProxy fetches all of them when it starts), so a PARAM_VALUE
     with the old value does not end the wait; only the deadline of the last try does."""
     got = None
-    for _ in range(tries):
+    first_sent = session.clock()
+    for _ in range(max(tries, session.commands.command_tries())):
         session.view.params.pop(name, None)
         session.link.param_set(name, value)
-        deadline = session.clock() + _wait_s(session)
+        deadline = session.clock() + _wait_s(session)  # follows the round trips seen so far
         while session.clock() < deadline:
             session.pump(0.01)
             got = session.view.params.get(name, got)
             if got is not None and _same(got, value):
+                session.commands.observe_round_trip(session.clock() - first_sent)
                 return
     raise FlightAborted(
         FlightStatus.COMMAND_REJECTED,
