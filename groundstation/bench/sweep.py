@@ -15,6 +15,8 @@ average before and after. The 2-worker rows also have ``scaling`` = their missio
 1-worker rows' median, and ``cpu_ceiling_scaling`` = min(workers, cores / the 1-worker rows'
 ``cores_busy``): the most 2 workers can fly if they are CPU-bound (docs/sweep.md).
 ``--repeats R`` alternates the configurations R times (1, 2, 1, 2, ...), one row each.
+``--files dask``: each run's files come back to the sweep's directory through Dask (as on a remote
+cluster) instead of being written there by the local workers.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 HELP = "the sweep engine: missions per second with 1 and 2 Dask workers on the same short sweep"
 SHORT = ("mission.duration_s=10", "scene.end_m=[400.0, 100.0]", "mission.altitude_m=20")
+FILES = ("shared", "dask")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,6 +53,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("fork", "subprocess"),
         default="fork",
         help="how a worker starts each flight (groundstation sweep --isolation)",
+    )
+    parser.add_argument(
+        "--files",
+        choices=FILES,
+        default="shared",
+        help="how each run's files reach the sweep's directory: shared (default: the local "
+        "workers write them there) or dask (returned through Dask as a remote cluster's are)",
     )
     parser.add_argument(
         "--no-cpu-latency-hold",
@@ -96,6 +106,7 @@ def measure(
     plans_dir: Path,
     isolation: str = "fork",
     fly_args: tuple[str, ...] = (),
+    files: str = "shared",
 ) -> dict:
     import numpy as np
 
@@ -127,6 +138,7 @@ def measure(
             progress_stream=None,
             plans_dir=plans_dir,
             write_table=False,
+            shared=files == "shared",
         )
         wall = time.monotonic() - t0
         own1, fl1 = _tree_cpu_s()
@@ -142,6 +154,7 @@ def measure(
     return {
         "workers": workers,
         "isolation": isolation,
+        "files": files,
         "cpu_latency_hold": "; ".join(sorted({str(r.get("cpu_latency_hold")) for r in res.rows})),
         "missions": len(runs),
         "completed": done,
@@ -171,9 +184,10 @@ def run(args: argparse.Namespace) -> list[dict]:
     if args.mission is None:
         args.mission = ROOT / "missions" / "paper.toml"
 
-    from groundstation.sweep import runner
-    from groundstation.sweep.engine import _sha256, client_for, plan_argv, plan_identity, plan_key
+    from groundstation.sweep import rundir, runner
+    from groundstation.sweep.engine import client_for, plan_identity, plan_key
     from groundstation.sweep.spec import RunSpec
+    from groundstation.sweep.transfer import MissionData
 
     counts = [int(w) for w in str(args.workers).split(",") if w.strip()]
     if not counts or min(counts) < 1 or args.seeds < 1 or args.repeats < 1:
@@ -191,21 +205,31 @@ def run(args: argparse.Namespace) -> list[dict]:
         with client_for(1) as client:  # the one plan every configuration flies, made untimed
             r0 = RunSpec(run_id="plan", mission=args.mission, overrides=SHORT, seed=0)
             key, sets = plan_key(r0)
-            ident = plan_identity(args.mission, _sha256(args.mission), sets)
-            client.submit(
+            mission = MissionData.read(args.mission)
+            answer = client.submit(
                 runner.make_plan,
                 "bench",
-                str(plans / f"plan-{key}.json"),
-                plan_argv(args.mission, sets),
-                identity=ident,
+                mission,
+                list(sets),
                 timeout_s=600,
                 isolation=args.isolation,
                 pure=False,
             ).result()
+            ident = plan_identity(args.mission, mission.sha256, sets)
+            rundir.store_plan(plans, key, ident, answer)
         for _ in range(args.repeats):
             for w in counts:
                 rows.append(
-                    measure(args.mission, args.seeds, w, work, plans, args.isolation, fly_args)
+                    measure(
+                        args.mission,
+                        args.seeds,
+                        w,
+                        work,
+                        plans,
+                        args.isolation,
+                        fly_args,
+                        args.files,
+                    )
                 )
     one = [r for r in rows if r["workers"] == 1]
     if one:

@@ -41,8 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler",
         metavar="tcp://HOST:PORT",
-        help="run on this existing Dask cluster (its workers need this package and the sweep's "
-        "directory at the same path) instead of a local one",
+        help="run on this existing Dask cluster instead of a local one (its workers need this "
+        "package; each run's files come back to --out through Dask, docs/sweep.md)",
     )
     p.add_argument(
         "--isolation",
@@ -79,9 +79,14 @@ def run(args: argparse.Namespace) -> int:
             raise SpecError(f"--workers {args.workers}: expected a number of workers >= 1")
         if args.timeout is not None and not args.timeout > 0:
             raise SpecError(f"--timeout {args.timeout}: expected a wall-time limit in s > 0")
+        if spec.shared_dir and args.out and args.out.resolve() != spec.shared_dir.resolve():
+            raise SpecError(
+                f"--out {str(args.out)!r}: the spec's shared_dir {str(spec.shared_dir)!r} is the "
+                "sweep's directory (its workers write there); expected no --out or the same"
+            )
     except SpecError as e:
         return fail(e)
-    out = args.out or spec.out_dir or Path("logs") / "sweeps" / args.spec.stem
+    out = args.out or spec.shared_dir or spec.out_dir or Path("logs") / "sweeps" / args.spec.stem
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     say(f"sweep: {len(spec.runs)} runs of {spec.mission} in {out}")
     stop = Stop()
@@ -103,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
                 fly_args=("--no-cpu-latency-hold",) if args.no_cpu_latency_hold else (),
                 stop=stop,
                 progress_stream=None if args.quiet else sys.stderr,
+                # a local cluster's workers write into OUT; a remote one's too when the spec
+                # names the directory they share, else their runs come back through Dask
+                shared=True if spec.shared_dir else None,
             )
     except SpecError as e:
         return fail(e)

@@ -2,9 +2,13 @@
 progress, a stop that lands every flight, and the results table.
 
 Every run is a task on a Dask worker (:func:`runner.execute`: ``groundstation fly MISSION --set
-... --quiet`` with its child sim-vehicle, in ``OUT/runs/<run_id>/``). With ``plan = "shared"``
-the runs whose planning problems are equal fly one plan (``groundstation plan``, a task the runs
-depend on, in ``OUT/plans/``), as ``fly --plan`` does; ``"per_run"``: each flight plans itself.
+... --quiet`` with its child sim-vehicle). A task carries what its run needs as data (the mission's
+text, the plan's), and its run's directory ends up in ``OUT/runs/<run_id>/`` on the client: the
+worker writes it there when it sees ``OUT`` at the same path (a local cluster's workers, or a
+shared directory the spec names), else returns its files through Dask and the client writes them
+(:mod:`.rundir`). With ``plan = "shared"`` the runs whose planning problems are equal fly one plan
+(``groundstation plan``, a task the runs depend on, kept in ``OUT/plans/``), as ``fly --plan``
+does; ``"per_run"``: each flight plans itself.
 """
 
 from __future__ import annotations
@@ -21,17 +25,26 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import runner, table
+from . import rundir, runner, table
 from .progress import Progress
 from .spec import RunSpec, SpecError
+from .transfer import MissionData
 
 ISOLATIONS = runner.ISOLATIONS
 PLAN_TIMEOUT_S = 600.0  # a plan is not a flight: the runs' --timeout does not apply
 OK = ("completed",)  # a run whose status is not one of these counts as failed
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+NOT_FINAL = rundir.NOT_FINAL
+
+
+def read_missions(runs: Sequence[RunSpec]) -> dict[Path, MissionData]:
+    """Each mission file the runs fly, read once on the client: the tasks carry its text."""
+    out: dict[Path, MissionData] = {}
+    for r in runs:
+        if r.mission not in out:
+            out[r.mission] = MissionData.read(r.mission)
+    return out
 
 
 def identity(run: RunSpec, mission_sha: str, plan_mode: str) -> dict:
@@ -58,11 +71,8 @@ def plan_identity(mission: Path, mission_sha: str, sets) -> dict:
     return {"mission": str(mission), "mission_sha256": mission_sha, "plan_sets": list(sets)}
 
 
-def plan_argv(mission: Path, sets) -> list[str]:
-    return ["plan", str(mission), *(a for s in sets for a in ("--set", s))]
-
-
 # ------------------------------------------------------------------------------------ cluster
+WORKERS_TIMEOUT_S = 120.0  # --scheduler: how long to wait for the workers asked for
 LOCAL_CLUSTER_CONFIG = {
     # An idle 2-worker LocalCluster used 14 % of a core with Dask's defaults (the workers'
     # statistical profiler samples every 10 ms, the event-loop tick is 20 ms, memory monitors run
@@ -99,8 +109,13 @@ def client_for(
                 f"--scheduler {scheduler!r}: no Dask scheduler answered ({e})"
             ) from None
         try:
-            if workers:
-                client.wait_for_workers(workers, timeout=120)
+            try:  # at least one: the runs would wait for ever on a cluster without workers
+                client.wait_for_workers(workers or 1, timeout=WORKERS_TIMEOUT_S)
+            except TimeoutError:
+                raise SpecError(
+                    f"--scheduler {scheduler!r}: {len(client.scheduler_info()['workers'])} "
+                    f"workers after {WORKERS_TIMEOUT_S:g} s; expected {workers or 1}"
+                ) from None
             say(f"sweep: scheduler {scheduler}, {len(client.scheduler_info()['workers'])} workers")
             yield client
         finally:
@@ -174,20 +189,31 @@ class SweepResult:
 
 
 def pending_and_done(
-    runs: Sequence[RunSpec], out_dir: Path, plan_mode: str, retry_failed: bool = False
+    runs: Sequence[RunSpec],
+    out_dir: Path,
+    plan_mode: str,
+    retry_failed: bool = False,
+    missions: dict[Path, MissionData] | None = None,
 ) -> tuple[list[RunSpec], dict[str, dict], dict]:
     """(runs still to fly, {run_id: stored row}, {run_id: identity}) for a sweep in out_dir."""
-    shas: dict[Path, str] = {}
+    missions = read_missions(runs) if missions is None else missions
     todo, done, ids = [], {}, {}
     for r in runs:
-        sha = shas.setdefault(r.mission, _sha256(r.mission))
-        ids[r.run_id] = identity(r, sha, plan_mode)
-        row = runner.stored_result(out_dir / "runs" / r.run_id, ids[r.run_id])
+        ids[r.run_id] = identity(r, missions[r.mission].sha256, plan_mode)
+        row = rundir.stored_result(out_dir / "runs" / r.run_id, ids[r.run_id])
         if row is not None and not (retry_failed and row.get("status") not in OK):
             done[r.run_id] = row
         else:
             todo.append(r)
     return todo, done, ids
+
+
+def workers_share(client) -> bool:
+    """Whether ``client``'s workers see the client's files at the same paths: a LocalCluster
+    this process started (its workers are its own processes, on this machine)."""
+    from dask.distributed import LocalCluster
+
+    return isinstance(getattr(client, "cluster", None), LocalCluster)
 
 
 def run_sweep(
@@ -205,14 +231,22 @@ def run_sweep(
     say: Callable[[str], None] | None = None,
     write_table: bool = True,
     plans_dir: Path | None = None,
+    shared: bool | None = None,
 ) -> SweepResult:
     """Fly every run not already finished in ``out_dir`` on ``client``'s workers, then write
-    ``out_dir/results.parquet`` and ``results.csv`` (every finished run, also after a stop)."""
+    ``out_dir/results.parquet`` and ``results.csv`` (every finished run, also after a stop).
+
+    ``shared``: the workers see ``out_dir`` at the same path and write the run directories there
+    themselves; False: each run's files come back through Dask and are written here; None
+    (default): shared for a LocalCluster this process started (:func:`workers_share`), else not.
+    """
     out_dir = Path(out_dir)
     (out_dir / "runs").mkdir(parents=True, exist_ok=True)
     stop = stop or Stop()
+    shared = workers_share(client) if shared is None and client is not None else bool(shared)
     plans_dir = out_dir / "plans" if plans_dir is None else Path(plans_dir)
-    todo, stored, ids = pending_and_done(runs, out_dir, plan_mode, retry_failed)
+    missions = read_missions(runs)
+    todo, stored, ids = pending_and_done(runs, out_dir, plan_mode, retry_failed, missions)
     quiet = progress_stream is None
     progress = Progress(
         len(runs),
@@ -224,7 +258,8 @@ def run_sweep(
     if stored:
         say(f"sweep: {len(stored)} of {len(runs)} runs already done in {out_dir}, skipped")
     sweep_id = uuid.uuid4().hex[:12]
-    plans = {}
+    plans: dict[str, object] = {}  # plan key -> a stored plan (data) or the task making it
+    making: dict[str, tuple[object, dict]] = {}  # plan key -> (its task, its identity)
     futures = {}
     try:
         if stop.is_set():  # stopped while the cluster started: nothing starts
@@ -232,52 +267,56 @@ def run_sweep(
         keys = {r.run_id: plan_key(r) for r in todo} if plan_mode == "shared" else {}
         for r in todo if keys else ():
             key, sets = keys[r.run_id]
-            if key not in plans:
+            if key in plans:
+                continue
+            ident = plan_identity(r.mission, ids[r.run_id]["mission_sha256"], sets)
+            plans[key] = rundir.stored_plan(plans_dir, key, ident)
+            if plans[key] is None:
                 plans[key] = client.submit(
                     runner.make_plan,
                     sweep_id,
-                    str(plans_dir / f"plan-{key}.json"),
-                    plan_argv(r.mission, sets),
-                    identity=plan_identity(r.mission, ids[r.run_id]["mission_sha256"], sets),
+                    missions[r.mission],
+                    list(sets),
                     timeout_s=max(timeout_s, PLAN_TIMEOUT_S),
                     isolation=isolation,
                     key=f"plan-{key}-{sweep_id}",
                     priority=len(todo) + 1,
                     pure=False,
                 )
+                making[key] = (plans[key], ident)
         for i, r in enumerate(todo):
-            argv = [
-                "fly",
-                str(r.mission),
-                *(a for s in r.fly_sets() for a in ("--set", s)),
-                "--log-dir",
-                str(out_dir / "runs" / r.run_id),
-                "--quiet",
-                *fly_args,
-            ]
-            plan = plans[keys[r.run_id][0]] if keys else None
+            rundir.forget_result(out_dir / "runs" / r.run_id)
             futures[r.run_id] = client.submit(
                 runner.execute,
                 sweep_id,
-                str(out_dir / "runs" / r.run_id),
-                argv,
-                identity=ids[r.run_id],
+                r.run_id,
+                missions[r.mission],
+                list(r.fly_sets()),
                 columns=_columns(r),
                 timeout_s=timeout_s,
                 isolation=isolation,
-                plan=plan,
+                plan=plans[keys[r.run_id][0]] if keys else None,
+                fly_args=tuple(fly_args),
+                shared_dir=str(out_dir.resolve()) if shared else None,
                 key=f"fly-{r.run_id}-{sweep_id}",
                 priority=len(todo) - i,
                 pure=False,
             )
-        new = _collect(client, futures, progress, stop, sweep_id, say)
+
+        def land(row: dict) -> dict:
+            return rundir.land(row, out_dir / "runs" / row["run_id"], ids[row["run_id"]])
+
+        def keep_plan(key: str, ident: dict, answer: dict) -> None:
+            rundir.store_plan(plans_dir, key, ident, answer)
+
+        new = _collect(client, futures, making, progress, stop, sweep_id, say, land, keep_plan)
     finally:
         progress.close()
-    rows_by_id = {**stored, **{k: v for k, v in new.items() if v["status"] not in runner.NOT_FINAL}}
+    rows_by_id = {**stored, **{k: v for k, v in new.items() if v["status"] not in NOT_FINAL}}
     rows = [rows_by_id[r.run_id] for r in runs if r.run_id in rows_by_id]
     result = SweepResult(
         rows=rows,
-        flown=sum(1 for v in new.values() if v["status"] not in runner.NOT_FINAL),
+        flown=sum(1 for v in new.values() if v["status"] not in NOT_FINAL),
         skipped=len(stored),
         failed=sum(1 for v in rows if v.get("status") not in OK),
         total=len(runs),
@@ -301,12 +340,23 @@ STOP_WAIT_S = runner.STOP_GRACE_S + 15.0
 
 
 def _collect(
-    client, futures: dict, progress: Progress, stop: Stop, sweep_id: str, say
+    client,
+    futures: dict,
+    plans: dict,
+    progress: Progress,
+    stop: Stop,
+    sweep_id: str,
+    say,
+    land: Callable[[dict], dict],
+    keep_plan: Callable[[str, dict, dict], None],
 ) -> dict[str, dict]:
-    """Wait for every run; on ``stop`` tell the workers to stop the sweep (flights land, queued
-    runs return at once) and wait for what is running, at most STOP_WAIT_S."""
+    """Wait for every run, landing each row as it comes (``land``: its files written under the
+    sweep's directory) and keeping each plan made (``keep_plan``); on ``stop`` tell the workers
+    to stop the sweep (flights land, queued runs return at once) and wait for what is running,
+    at most STOP_WAIT_S. ``futures`` and ``plans`` are emptied as they finish: a finished task is
+    released at once (its row, files included, no longer held on its worker)."""
     rows: dict[str, dict] = {}
-    pending = dict(futures)
+    pending = futures
     stop_at = None
     while pending:
         if stop.is_set() and stop_at is None:
@@ -323,20 +373,28 @@ def _collect(
             with contextlib.suppress(Exception):
                 client.cancel(list(pending.values()))
             break
+        for key in [k for k, (f, _) in plans.items() if f.done()]:
+            f, ident = plans.pop(key)
+            try:
+                answer = f.result()
+            except Exception:  # noqa: BLE001 - a lost plan: its runs say why
+                continue
+            keep_plan(key, ident, answer)
         finished = [rid for rid, f in pending.items() if f.done()]
         for rid in finished:
             f = pending.pop(rid)
             try:
-                row = f.result()
+                row = land(f.result())
             except Exception as e:  # noqa: BLE001 - a worker died, a bug: recorded, never fatal
                 row = {"run_id": rid, "status": "error", "reason": f"{type(e).__name__}: {e}"}
+            f.release()
             rows[rid] = row
-            if row["status"] not in runner.NOT_FINAL:
+            if row["status"] not in NOT_FINAL:
                 progress.update(failed=row["status"] not in OK)
                 if row["status"] not in OK:
                     say(f"sweep: {rid}: {row['status']}: {row.get('reason', '')}")
         if not finished and pending:
-            _wait_first(list(pending.values()), 0.1)
+            _wait_first([*pending.values(), *(f for f, _ in plans.values())], 0.1)
     return rows
 
 

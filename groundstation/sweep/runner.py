@@ -1,5 +1,5 @@
-"""One sweep run on a worker: ``groundstation fly MISSION --set ... --quiet`` in its run directory,
-with a wall-time limit, a stop that lands the vehicle, and one result row.
+"""One sweep run on a worker: ``groundstation fly MISSION --set ... --quiet`` with a wall-time
+limit, a stop that lands the vehicle, and one result row.
 
 Two ways to start the command (``isolation``), both ``multiprocessing`` contexts running the
 same function (:func:`run_command`: ``groundstation.cli.main(argv)``) in a process of its own (its
@@ -9,9 +9,12 @@ uses (``PRELOAD``, ground station and vehicle program) once, and the flight fork
 turn (``fly --vehicle-start fork``): about 1.5-2 s of CPU less per flight than new interpreters;
 ``"subprocess"`` spawns a new interpreter per run, whose vehicle is ``python -m sim_vehicle``.
 
-The run directory ``OUT/runs/<run_id>/`` holds ``run.json`` (the run's identity: mission,
-overrides, seed, plan), ``fly.log`` (the command's output), ``result.json`` (the row, written
-last) and fly's own ``<mission>-<UTC stamp>/`` (summary.json, recording.rrd, vehicle.log).
+A task carries what its run needs as data (the mission's text, the plan's, the overrides) and
+needs nothing of the client's disk: the worker writes the mission and the plan into a temporary
+directory of its own and flies from there. The run's files (``fly.log`` and fly's own
+``<mission>-<UTC stamp>/``: summary.json, recording.rrd, vehicle.log) are written into the
+sweep's directory directly when the worker sees it at the client's path (``shared_dir``), else
+returned with the row (``files``); the client lands them under its ``--out`` (:mod:`.rundir`).
 """
 
 from __future__ import annotations
@@ -21,16 +24,18 @@ import json
 import multiprocessing
 import os
 import signal
+import socket
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
 
 from ..vehicle_child import VEHICLE_MODULES, as_new_process
 from .table import row_from_summary
+from .transfer import MissionData, collect_files
 
 STOP_GRACE_S = 30.0  # after SIGINT (fly lands in lockstep within about 1 s), then SIGKILL
-NOT_FINAL = ("interrupted", "cancelled")
 
 _lock = threading.Lock()
 _running: dict[str, tuple[str, int]] = {}  # run key -> (sweep id, pid)
@@ -232,115 +237,110 @@ def _run_command(
     return rc, time.monotonic() - t0, timed_out
 
 
+def _set_args(sets) -> list[str]:
+    return [a for s in sets for a in ("--set", s)]
+
+
 def execute(
     sweep_id: str,
-    run_dir: str,
-    argv: list[str],
+    run_id: str,
+    mission: MissionData,
+    sets: list[str],
     *,
-    identity: dict,
     columns: dict,
     timeout_s: float,
     isolation: str = "fork",
     plan: dict | None = None,
+    fly_args: tuple[str, ...] = (),
+    shared_dir: str | None = None,
 ) -> dict:
-    """Fly ``groundstation <argv>`` (``fly MISSION --set ... --log-dir run_dir --quiet``; with
-    ``plan`` = a :func:`make_plan` answer also ``--plan``) and return its row, also written to
-    ``run_dir/result.json`` unless the run was stopped before it finished."""
-    rd = Path(run_dir)
-    base = {"run_id": rd.name, **columns, "run_dir": str(rd)}
+    """Fly ``groundstation fly MISSION --set <sets> --quiet [--plan PLAN]`` and return its row.
+
+    Everything the run needs comes with the task: ``mission`` (the file's text), ``plan`` (a
+    :func:`make_plan` answer: the plan's JSON text), the overrides. The worker writes them to a
+    directory of its own (its temporary directory) and flies from there, so it may run anywhere,
+    in any working directory. The run's directory is ``<shared_dir>/runs/<run_id>/`` when the
+    client and this worker see ``shared_dir`` at the same path; otherwise it is made in the
+    temporary directory and comes back in the row as ``files`` ({relative path: bytes}: fly.log,
+    fly's ``<mission>-<stamp>/``), which the client writes under its ``--out``. The row's
+    ``summary`` is relative to the run's directory."""
+    base = {"run_id": run_id, **columns}
     if stopped(sweep_id):
         return {**base, "status": "cancelled", "reason": "the sweep was stopped"}
-    rd.mkdir(parents=True, exist_ok=True)
-    (rd / "run.json").write_text(json.dumps(identity, indent=2) + "\n")
-    with contextlib.suppress(FileNotFoundError):
-        (rd / "result.json").unlink()
     if plan is not None and "error" in plan:
-        row = {**base, "status": "error", "reason": f"plan: {plan['error']}"}
-        _write_result(rd, row)
-        return row
-    if plan is not None:
-        argv = [*argv, "--plan", plan["plan"]]
-    if isolation == "fork":  # the flight has the vehicle program imported: it forks its vehicle
-        argv = [*argv, "--vehicle-start", "fork"]
-    log = rd / "fly.log"
-    wall0 = time.time()
-    rc, wall, timed_out = _run_command(
-        sweep_id, f"{sweep_id}/{rd.name}", argv, log, timeout_s, isolation
-    )
+        return {**base, "status": "error", "reason": f"plan: {plan['error']}"}
+    with tempfile.TemporaryDirectory(prefix=f"gs-sweep-{run_id[:40]}-") as tmp:
+        work = Path(tmp)
+        argv = ["fly", str(mission.write(work)), *_set_args(sets)]
+        if plan is not None:
+            (work / "plan.json").write_text(plan["plan_json"])
+            argv += ["--plan", str(work / "plan.json")]
+        rd = work / run_id if shared_dir is None else Path(shared_dir) / "runs" / run_id
+        rd.mkdir(parents=True, exist_ok=True)
+        argv += ["--log-dir", str(rd), "--quiet", *fly_args]
+        if isolation == "fork":  # the flight has the vehicle program imported: it forks its vehicle
+            argv.append("--vehicle-start")
+            argv.append("fork")
+        log = rd / "fly.log"
+        wall0 = time.time()
+        rc, wall, timed_out = _run_command(
+            sweep_id, f"{sweep_id}/{run_id}", argv, log, timeout_s, isolation
+        )
+        row = {**base, **_outcome(log, rd, wall0, rc, timed_out, timeout_s, sweep_id)}
+        row.update(
+            exit_code=rc,
+            run_wall_s=round(wall, 3),
+            worker_pid=os.getpid(),
+            worker_host=socket.gethostname(),
+        )
+        if shared_dir is None:
+            row["files"] = collect_files(rd)
+    return row
+
+
+def _outcome(
+    log: Path, rd: Path, wall0: float, rc, timed_out: bool, timeout_s: float, sweep_id: str
+) -> dict:
+    """The row's status and figures: the summary's (``summary`` relative to ``rd``) when fly
+    wrote one, else why not."""
     summary = _summary_path(log, rd, wall0)
-    row = {**base, "exit_code": rc, "run_wall_s": round(wall, 3), "worker_pid": os.getpid()}
     if summary is not None:
-        row.update(row_from_summary(json.loads(summary.read_text())))
-        row["summary"] = str(summary)
+        row = row_from_summary(json.loads(summary.read_text()))
+        row["summary"] = summary.relative_to(rd).as_posix()
         if timed_out:
             row["reason"] = (
                 f"timeout after {timeout_s:g} s wall ({row.get('reason') or row['status']})"
             )
             row["status"] = "timeout"
-    elif timed_out:
-        row.update(status="timeout", reason=f"timeout after {timeout_s:g} s wall, no summary")
-    elif rc == 130 or stopped(sweep_id):
-        row.update(status="interrupted", reason="the sweep was stopped")
-    else:
-        row.update(status="error", reason=_reason_from_log(log, rc))
-    if row["status"] not in NOT_FINAL:
-        _write_result(rd, row)
-    return row
-
-
-def _write_result(rd: Path, row: dict) -> None:
-    tmp = rd / "result.json.tmp"
-    tmp.write_text(json.dumps(row, indent=2, default=str, allow_nan=True) + "\n")
-    os.replace(tmp, rd / "result.json")
+        return row
+    if timed_out:
+        return {"status": "timeout", "reason": f"timeout after {timeout_s:g} s wall, no summary"}
+    if rc == 130 or stopped(sweep_id):
+        return {"status": "interrupted", "reason": "the sweep was stopped"}
+    return {"status": "error", "reason": _reason_from_log(log, rc)}
 
 
 def make_plan(
     sweep_id: str,
-    plan_path: str,
-    argv: list[str],
+    mission: MissionData,
+    sets: list[str],
     *,
-    identity: dict,
     timeout_s: float,
     isolation: str = "fork",
 ) -> dict:
-    """``groundstation plan MISSION --set ... --out plan_path --quiet``, once: a plan whose
-    ``.id.json`` matches is reused. {"plan": path} or {"error": reason}."""
-    out = Path(plan_path)
-    ident = out.with_suffix(".id.json")
-    with contextlib.suppress(OSError, ValueError):
-        if out.is_file() and json.loads(ident.read_text()) == identity:
-            return {"plan": str(out)}
+    """``groundstation plan MISSION --set <sets> --quiet`` in a temporary directory of this
+    worker: {"plan_json": the plan's text, "log": the command's output} or {"error": reason}."""
     if stopped(sweep_id):
         return {"error": "the sweep was stopped"}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    log = out.with_suffix(".log")
-    rc, _, timed_out = _run_command(
-        sweep_id,
-        f"{sweep_id}/{out.name}",
-        [*argv, "--out", str(out), "--quiet"],
-        log,
-        timeout_s,
-        isolation,
-    )
-    if rc == 0 and out.is_file():
-        ident.write_text(json.dumps(identity, indent=2) + "\n")
-        return {"plan": str(out)}
-    if timed_out:
-        return {"error": f"timeout after {timeout_s:g} s wall"}
-    return {"error": _reason_from_log(log, rc)}
-
-
-def stored_result(run_dir: Path, identity: dict) -> dict | None:
-    """The stored row of a finished run whose identity matches, else None (fly it)."""
-    try:
-        if json.loads((run_dir / "run.json").read_text()) != identity:
-            return None
-        row = json.loads((run_dir / "result.json").read_text())
-    except (OSError, ValueError):
-        return None
-    if row.get("status") in NOT_FINAL:
-        return None
-    s = row.get("summary")
-    if s is not None and not Path(s).is_file():
-        return None
-    return row
+    with tempfile.TemporaryDirectory(prefix="gs-sweep-plan-") as tmp:
+        work = Path(tmp)
+        out, log = work / "plan.json", work / "plan.log"
+        argv = ["plan", str(mission.write(work)), *_set_args(sets), "--out", str(out), "--quiet"]
+        rc, _, timed_out = _run_command(
+            sweep_id, f"{sweep_id}/{work.name}", argv, log, timeout_s, isolation
+        )
+        if rc == 0 and out.is_file():
+            return {"plan_json": out.read_text(), "log": log.read_text(errors="replace")}
+        if timed_out:
+            return {"error": f"timeout after {timeout_s:g} s wall"}
+        return {"error": _reason_from_log(log, rc)}

@@ -8,6 +8,8 @@ override sets, and wind seeds::
     seeds = 5                            # wind.seed = 0..4; or a list [1, 7, 9]
     timeout_s = 600                      # wall-time limit of one flight
     plan = "shared"                      # plan once per distinct planning problem; "per_run"
+    out_dir = "../logs/sweeps/x"         # the sweep's directory (default logs/sweeps/<spec>)
+    shared_dir = "/nfs/sweeps/x"         # or: one every worker sees at this path (writes there)
 
     [grid]                               # every combination (dotted keys, quoted or nested)
     "control.horizon" = [5, 10, 20]
@@ -41,7 +43,7 @@ from ..mission import MissionError, load_mission, parse_override
 SEED_KEY = "wind.seed"
 PLAN_MODES = ("shared", "per_run")
 DEFAULT_TIMEOUT_S = 600.0
-_KEYS = ("mission", "set", "seeds", "grid", "runs", "timeout_s", "plan", "out_dir")
+_KEYS = ("mission", "set", "seeds", "grid", "runs", "timeout_s", "plan", "out_dir", "shared_dir")
 _RUN_KEYS = ("name", "set")
 
 
@@ -85,6 +87,9 @@ class SweepSpec:
     timeout_s: float = DEFAULT_TIMEOUT_S
     plan: str = "shared"
     out_dir: Path | None = None
+    # the sweep's directory on a file system every worker sees at this same path: the workers
+    # write their runs there (else a remote cluster's runs come back to the client through Dask)
+    shared_dir: Path | None = None
 
 
 # ------------------------------------------------------------------------------------- values
@@ -246,6 +251,16 @@ def spec_from_dict(
     out_dir = data.get("out_dir")
     if out_dir is not None and (not isinstance(out_dir, str) or not out_dir):
         raise SpecError(f"out_dir = {out_dir!r}: expected a directory path")
+    shared_dir = data.get("shared_dir")
+    if shared_dir is not None and (not isinstance(shared_dir, str) or not shared_dir):
+        raise SpecError(
+            f"shared_dir = {shared_dir!r}: expected the path of a directory every worker sees"
+        )
+    if shared_dir is not None and out_dir is not None:
+        raise SpecError(
+            f"shared_dir = {shared_dir!r}: the shared directory is the sweep's directory; "
+            f"expected no out_dir beside it (out_dir = {out_dir!r})"
+        )
     if seeds is not None:
         for where, sets in [
             ("set", base),
@@ -284,6 +299,7 @@ def spec_from_dict(
         timeout_s=float(timeout),
         plan=plan,
         out_dir=None if out_dir is None else _join(base_dir, out_dir),
+        shared_dir=None if shared_dir is None else _join(base_dir, shared_dir),
     )
     if validate:
         validate_runs(spec.runs, grid=grid)

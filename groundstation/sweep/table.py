@@ -10,7 +10,7 @@ from typing import Any
 
 # first columns, in this order (the rest: overrides, then summary figures, alphabetically)
 LEAD = ("run_id", "seed", "status", "reason")
-TAIL = ("exit_code", "run_wall_s", "worker_pid", "run_dir", "summary")
+TAIL = ("exit_code", "run_wall_s", "worker_pid", "worker_host", "run_dir", "summary")
 
 
 def _scalar(v: Any) -> bool:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from groundstation.figures.mpc import run_specs, sweep_runs
-from groundstation.sweep import runner, table
+from groundstation.sweep import rundir, table
 from groundstation.sweep.engine import identity, pending_and_done
 from groundstation.sweep.spec import spec_from_dict
 
@@ -75,7 +75,7 @@ def test_a_run_is_skipped_only_when_it_finished_with_the_same_identity(tmp_path)
     Path(
         json.loads((tmp_path / "runs" / spec.runs[0].run_id / "result.json").read_text())["summary"]
     ).unlink()
-    assert runner.stored_result(tmp_path / "runs" / spec.runs[0].run_id, ids[0]) is None
+    assert rundir.stored_result(tmp_path / "runs" / spec.runs[0].run_id, ids[0]) is None
 
 
 def test_the_figures_fly_the_same_arguments_as_before_the_sweep_engine():
