@@ -56,6 +56,7 @@ FLIGHT_MODULES = frozenset(
         "sim_vehicle/test_vehicle_spine_flight.py",
         "sweep/test_bench_sweep.py",
         "sweep/test_forked_vehicle.py",
+        "sweep/test_remote_cluster.py",
         "sweep/test_sweep_flights.py",
         "telemetry/test_browser.py",
         "telemetry/test_robust.py",

@@ -261,6 +261,7 @@ def run_sweep(
     plans: dict[str, object] = {}  # plan key -> a stored plan (data) or the task making it
     making: dict[str, tuple[object, dict]] = {}  # plan key -> (its task, its identity)
     futures = {}
+    runs_dir = out_dir.resolve() / "runs"
     try:
         if stop.is_set():  # stopped while the cluster started: nothing starts
             todo = []
@@ -297,14 +298,14 @@ def run_sweep(
                 isolation=isolation,
                 plan=plans[keys[r.run_id][0]] if keys else None,
                 fly_args=tuple(fly_args),
-                shared_dir=str(out_dir.resolve()) if shared else None,
+                shared_dir=str(runs_dir.parent) if shared else None,
                 key=f"fly-{r.run_id}-{sweep_id}",
                 priority=len(todo) - i,
                 pure=False,
             )
 
-        def land(row: dict) -> dict:
-            return rundir.land(row, out_dir / "runs" / row["run_id"], ids[row["run_id"]])
+        def land(row: dict) -> dict:  # the row's paths absolute: the table is read anywhere
+            return rundir.land(row, runs_dir / row["run_id"], ids[row["run_id"]])
 
         def keep_plan(key: str, ident: dict, answer: dict) -> None:
             rundir.store_plan(plans_dir, key, ident, answer)

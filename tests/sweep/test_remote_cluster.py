@@ -75,11 +75,12 @@ def _tree_pids(proc: subprocess.Popen) -> set[int]:
 
 def _runs(out: Path) -> dict[str, dict]:
     """run_id -> its row, from the table; each row's files checked to be under ``out``."""
+    out = out.resolve()
     df = pd.read_parquet(out / "results.parquet")
     rows = {r["run_id"]: r for r in df.to_dict("records")}
     for rid, row in rows.items():
         run_dir = out / "runs" / rid
-        assert Path(row["run_dir"]) == run_dir.resolve() or Path(row["run_dir"]) == run_dir
+        assert Path(row["run_dir"]) == run_dir  # absolute: the client's --out
         summary = Path(row["summary"])
         assert summary.is_file() and summary.parent.parent == Path(row["run_dir"])
         assert (summary.parent / "recording.rrd").stat().st_size > 10_000
