@@ -26,9 +26,11 @@ SETS = [
     "mission.altitude_m=20",
     "wind.seed=1",
 ]
-# what depends on the wall clock: the loop's timing, TIMESYNC (sent in wall time), and the
+# what depends on the wall clock: the loop's timing, TIMESYNC (sent in wall time), the
 # HEARTBEATs the vehicle adds once per wall second while no SIM_STEP comes (sim_vehicle/clock.py
-# idle: during its boot, before the ground station's first step, on a loaded machine also later)
+# idle: during its boot, before the ground station's first step, on a loaded machine also later),
+# and the SIM_STEPs resent when an answer takes longer than the resend wait in wall time (a loaded
+# machine): each adds a frame sent and a COMMAND_ACK, never a step of the simulation
 WALL_KEYS = (
     "wall_s",
     "speedup",
@@ -37,6 +39,9 @@ WALL_KEYS = (
     "recording_",
     "TIMESYNC",
     "HEARTBEAT",
+    "step_retries",
+    "link_sent",
+    "COMMAND_ACK",
 )
 
 
