@@ -286,7 +286,7 @@ def run_sweep(
                 )
                 making[key] = (plans[key], ident)
         for i, r in enumerate(todo):
-            rundir.forget_result(out_dir / "runs" / r.run_id)
+            rundir.forget_result(runs_dir / r.run_id)
             futures[r.run_id] = client.submit(
                 runner.execute,
                 sweep_id,
