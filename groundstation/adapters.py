@@ -15,6 +15,8 @@ import numpy as np
 from .control.arducopter import FITTED_DELAY_S, FITTED_LAG_S
 from .control.arducopter import mpc_overrides as arducopter_mpc_overrides
 from .control.mpc import MpcConfig, MpcController, SolveStatus
+from .control.px4 import FITTED_DELAY_S as PX4_DELAY_S
+from .control.px4 import mpc_overrides as px4_mpc_overrides
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
 from .flight import Controller, ControlOutput, StateEstimate
 from .frames import LocalFrame
@@ -285,6 +287,14 @@ def ekf_config_for(mission) -> EkfConfig:
             duplicate_by_value=False,  # ArduPilot: a repeated fix repeats its stamp too
             **common,
         )
+    if mission.control.model == "px4":  # control/px4.py: PX4's OFFBOARD velocity response
+        px4 = px4_mpc_overrides(mission.vehicle.accel_max_mps2)
+        return EkfConfig(
+            velocity_gain_per_s=px4["velocity_gain_per_s"],
+            drag_per_s=px4["drag_per_s"],
+            command_delay_s=PX4_DELAY_S,
+            **common,
+        )
     return EkfConfig(
         velocity_gain_per_s=mission.vehicle.velocity_gain_per_s,
         drag_per_s=mission.vehicle.drag_per_s,
@@ -313,6 +323,8 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     }
     if c.model == "arducopter":  # the lag model with ArduCopter's shaper (control/arducopter.py)
         model = arducopter_mpc_overrides(v.accel_max_mps2, c.jerk_mps3)
+    if c.model == "px4":  # the lag model with PX4's identified response (control/px4.py)
+        model = px4_mpc_overrides(accel)
     return MpcConfig(
         **extra,
         **model,

@@ -143,11 +143,13 @@ class VehicleSection:
     # How the simulated vehicle (the child sim-vehicle, not --connect) behaves: "sim_vehicle", its
     # defaults; "arducopter", like ArduCopter SITL where a ground station notices (wiring.py:
     # --streams requested, --boot arducopter, GUIDED shaping SIM_GUID_SHAPE with PSC_JERK_XY =
-    # control.jerk_mps3, PSC_VELXY_P 2 / I 1, ANGLE_MAX 3000, WPNAV_SPEED_UP/DN; docs/vehicle.md).
+    # control.jerk_mps3, PSC_VELXY_P 2 / I 1, ANGLE_MAX 3000, WPNAV_SPEED_UP/DN; docs/vehicle.md);
+    # "px4", like PX4 SITL (sim-vehicle --flavour px4, PX4's parameter names).
     flavour: str = _spec(
         "str",
-        lambda s: s in ("sim_vehicle", "arducopter"),
-        "one of 'sim_vehicle' (its defaults), 'arducopter' (the child behaves like ArduCopter SITL)",
+        lambda s: s in ("sim_vehicle", "arducopter", "px4"),
+        "one of 'sim_vehicle' (its defaults), 'arducopter' (the child behaves like ArduCopter SITL),"
+        " 'px4' (the child behaves like PX4 SITL)",
         "sim_vehicle",
     )
 
@@ -174,9 +176,10 @@ class ControlSection:
     offset_free: bool = _spec("bool", None, "true or false", True)
     model: str = _spec(
         "str",
-        lambda s: s in ("paper", "lag", "arducopter"),
+        lambda s: s in ("paper", "lag", "arducopter", "px4"),
         "one of 'paper' (the paper's kinematic MPC), 'lag' (with the vehicle's velocity response),"
-        " 'arducopter' (ArduCopter's GUIDED shaping: gain jerk_mps3 / vehicle.accel_max_mps2)",
+        " 'arducopter' (ArduCopter's GUIDED shaping: gain jerk_mps3 / vehicle.accel_max_mps2),"
+        " 'px4' (PX4's OFFBOARD velocity response, identified on PX4 SITL)",
         "paper",
     )
     jerk_mps3: float = _pos(

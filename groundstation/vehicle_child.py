@@ -39,10 +39,13 @@ def vehicle_params(m: Mission) -> list[str]:
     ``vehicle.flavour = "arducopter"``: ArduCopter's GUIDED shaping and velocity PID and its
     stock limits (the velocity_gain_per_s / drag_per_s of the mission describe the response the
     ground station models, jerk / accel for ArduCopter, not the child's PID).
+    ``vehicle.flavour = "px4"``: the simulator's parameters (SIM_*) and PX4's names for the
+    limits it flies by (MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_Z_VEL_MAX_UP at the mission's values;
+    the child runs ``--flavour px4``, ``VehicleProcess``).
     ``estimation.gps_stamp = "received"``: GPS_RAW_INT stamped on delivery, as ArduPilot does."""
     v, w, s = m.vehicle, m.wind, m.sensors
     stamp = [f"SIM_GPS1_STAMP={int(m.estimation.gps_stamp == 'received')}"]
-    common = [
+    environment = [
         f"SIM_WIND_SPD={w.speed_mps}",
         f"SIM_WIND_DIR={w.from_deg}",
         f"SIM_WIND_TURB={w.turbulence_mps}",
@@ -51,9 +54,17 @@ def vehicle_params(m: Mission) -> list[str]:
         f"SIM_GPS1_LAG_MS={round(s.gps_lag_s * 1e3)}",
         f"SIM_DRAG_COEF={v.drag_per_s}",
         f"SIM_VEL_MAX={v.command_limit_mps}",
-        f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}",
-        *link_params(m),
     ]
+    if v.flavour == "px4":
+        return [
+            *environment,
+            *link_params(m),
+            *(stamp if m.estimation.gps_stamp == "received" else []),
+            f"MPC_XY_VEL_MAX={v.command_limit_mps:g}",
+            "MPC_TILTMAX_AIR=45",  # PX4's default
+            f"MPC_Z_VEL_MAX_UP={max(v.climb_mps, 3.0):g}",  # PX4's default 3 m/s, or the climb
+        ]
+    common = [*environment, f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}", *link_params(m)]
     if v.flavour == "arducopter":
         return [
             *common,
@@ -254,6 +265,8 @@ class VehicleProcess:
             self.cmd += ["--speedup", f"{speedup:g}"]
         if m.vehicle.flavour == "arducopter":  # what a ground station notices (docs/vehicle.md)
             self.cmd += ["--streams", "requested", "--boot", "arducopter"]
+        elif m.vehicle.flavour == "px4":  # PX4's heartbeat, modes, streams (docs/vehicle.md)
+            self.cmd += ["--flavour", "px4"]
         elif clock == "lockstep":
             # only the streams the pre-flight asks for: not ATTITUDE, LOCAL_POSITION_NED and
             # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the

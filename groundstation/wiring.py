@@ -129,6 +129,7 @@ def envelope_for(m: Mission):
         accel_is_specific_force=specific_force,
         climb_mps=("vehicle.climb_mps", m.vehicle.climb_mps),
         dt_s=("control.dt_s", m.control.dt_s),
+        speed_mps=("vehicle.command_limit_mps", m.vehicle.command_limit_mps),
     )
 
 

@@ -340,12 +340,16 @@ def _write_results(flight: Flight, say) -> None:
     summary = _summary(flight)
     _write_json_atomic(flight.run_dir / "summary.json", summary)
     say(
-        f"{flight.outcome.status.value}: tracking RMSE {summary['tracking_rmse_m']:.2f} m, "
+        f"{flight.outcome.status.value}: tracking RMSE {_fmt(summary['tracking_rmse_m'], 2)} m, "
         f"secrecy planned {summary['avg_secrecy_planned_bps_hz']:.4f} / flown "
-        f"{summary['avg_secrecy_flown_bps_hz']:.4f} bps/Hz, "
+        f"{_fmt(summary['avg_secrecy_flown_bps_hz'], 4)} bps/Hz, "
         f"{summary['wall_s']:.1f} s wall ({summary['speedup']:.1f}x)"
     )
     print(flight.run_dir / "summary.json", flush=True)
+
+
+def _fmt(x, nd: int) -> str:
+    return "unavailable (no truth)" if x is None else f"{x:.{nd}f}"
 
 
 def _flight_facts(flight: Flight) -> dict:
@@ -375,6 +379,7 @@ def _flight_facts(flight: Flight) -> dict:
         "ready_s": None if log.ready_s is None else round(log.ready_s, 3),
         "streams": log.streams,
         "vehicle_limits": log.vehicle_limits,
+        "truth_source": log.truth_source,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
         "controller": flight.controller.summary_counters(),
     }
@@ -423,7 +428,7 @@ def _summary(flight: Flight) -> dict:
         sink_cost_s=sink.cost_s,
         sink_loop_cost_s=sink.loop_cost_to_last_tick_s,
     )
-    return {
+    figures = {
         "mission": m.name,
         "duration_s": m.mission.duration_s,
         "plan_method": flight.plan.method,
@@ -443,3 +448,32 @@ def _summary(flight: Flight) -> dict:
         ),
         **metrics.timing_figures(series.tick_t_s, series.tick_wall_s, outcome),
     }
+    return _without_truth(flight, figures)
+
+
+# The figures that need the simulator's truth: null, not NaN, when there is none.
+_TRUTH_FIGURES = (
+    "tracking_rmse_m",
+    "tracking_mse_m2",
+    "estimate_rmse_m",
+    "ekf_rmse_m",
+    "ekf_nees_mean",
+    "avg_secrecy_flown_bps_hz",
+)
+
+
+def _without_truth(flight: Flight, summary: dict) -> dict:
+    """Where no truth arrived at all, each truth figure is null and ``truth_unavailable`` says
+    why (the autopilot's reason, e.g. PX4's SIH display port taken, else that the vehicle sent
+    none)."""
+    import numpy as np
+
+    truth = flight.records.series().track_ne_m
+    if len(truth) and bool(np.isfinite(truth).all(axis=1).any()):
+        summary["truth_unavailable"] = None
+        return summary
+    summary.update(dict.fromkeys(_TRUTH_FIGURES))
+    summary["truth_unavailable"] = flight.session.log.truth_unavailable or (
+        "no truth from the vehicle (SIM_STATE / SIMSTATE) nor from a simulator link"
+    )
+    return summary

@@ -16,7 +16,6 @@ import numpy as np
 
 from ..link import codec
 from . import preflight
-from .limits import touchdown_timeout_s
 from .params import restore_saved
 from .policy import TickDecision, TickPolicy, settled
 from .session import Session
@@ -48,7 +47,7 @@ def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner) -
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
     log.t0_s = steps.t_s
     session.event("mission start")
-    policy = TickPolicy(cfg)
+    policy = TickPolicy(cfg, flight_mode=session.autopilot.flight_mode)
     k = 0
     while k < n_ticks or not _arrived(session, reference_m(k), k - n_ticks):
         if k == n_ticks:
@@ -71,12 +70,16 @@ def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner) -
             command=lambda e, k=k_ctl: controller.command(k, e),
         )
         if d.abort is not None:
-            raise FlightAborted(*d.abort)
+            status, reason = d.abort
+            if status is FlightStatus.MODE_CHANGED:  # the vehicle's failsafe, if it says so
+                note = session.autopilot.failsafe_note(session)
+                reason = f"{reason}; {note}" if note else reason
+            raise FlightAborted(status, reason)
         if d.hold_started:
             session.event("hold: no usable estimate (zero velocity)")
             if est is not None and len(log.events) < 200:
                 log.events.append(f"t={t:.1f} s: estimator degraded, holding")
-        session.commands.send_setpoint(t, d.v_cmd_ned_mps)  # in copies over a lossy link
+        session.send_setpoint(t, d.v_cmd_ned_mps)  # in copies over a lossy link
         # the link's counters before the step
         tick = _tick_record(session, k, n_ticks, t, ref, est, d)
         # Pipelined: the vehicle steps while this tick is recorded and the replanner's hook
@@ -119,11 +122,11 @@ def _land_and_disarm(session: Session, *, wall_deadline: float | None) -> None:
                 raise FlightAborted(FlightStatus.TIMEOUT, f"timed out waiting for {what}")
             steps.advance(0.5)
 
-    commands.command("LAND", link.land, codec.Cmd.NAV_LAND)
+    session.autopilot.land(session)
     session.estimator.on_autopilot(steps.t_s)
     until(
         lambda: view.landed is not None and view.landed.on_ground,
-        touchdown_timeout_s(cfg.altitude_m, log.vehicle_limits),
+        session.autopilot.touchdown_timeout_s(cfg.altitude_m, log.vehicle_limits),
         "touch-down",
     )
     log.landed = True

@@ -1,7 +1,7 @@
 """The per-tick policy, pure: (tick, time, mode, estimate, reference) -> the setpoint to send,
 the hold timer, and whether to abort. No link, no clock, no recording.
 
-- The vehicle out of GUIDED -> abort MODE_CHANGED (the pilot has it).
+- The vehicle out of its flight mode (GUIDED; PX4: OFFBOARD) -> abort MODE_CHANGED (the pilot has it).
 - No usable estimate (none yet, or "degraded": fixes stopped) -> hold (zero horizontal velocity);
   still none after ``degraded_hold_s`` -> abort ESTIMATOR_DEGRADED (the caller lands).
 - Otherwise the controller's command, clipped to ``vmax_mps``; the altitude by a proportional loop
@@ -34,8 +34,9 @@ class TickDecision:
 class TickPolicy:
     """Holds the one piece of state across ticks: since when the estimate has been unusable."""
 
-    def __init__(self, cfg: FlightConfig):
+    def __init__(self, cfg: FlightConfig, *, flight_mode: str = "GUIDED"):
         self.cfg = cfg
+        self.flight_mode = flight_mode  # the autopilot's (flight.autopilots)
         self.degraded_since_s: float | None = None
 
     def decide(
@@ -47,8 +48,10 @@ class TickPolicy:
         command: Callable[[StateEstimate], ControlOutput],
     ) -> TickDecision:
         cfg = self.cfg
-        if mode != "GUIDED":
-            return _abort(FlightStatus.MODE_CHANGED, f"the vehicle left GUIDED (now {mode})")
+        if mode != self.flight_mode:
+            return _abort(
+                FlightStatus.MODE_CHANGED, f"the vehicle left {self.flight_mode} (now {mode})"
+            )
         hold_started = False
         if estimate is None or estimate.status == "degraded":
             if self.degraded_since_s is None:

@@ -1,20 +1,22 @@
-"""The pre-flight sequence, as named steps: connect, streams, home, ready, mode, arm, take-off.
+"""The pre-flight sequence, as named steps: connect, streams, params, limits, home, ready, mode,
+arm, take-off, control. One set of steps for every autopilot; what differs (the streams, the
+limits, readiness, the modes, the take-off, how the flight mode is entered) is the autopilot
+object's (``flight.autopilots``), chosen from the first heartbeat.
 
 Each step is a function of the session that returns when its condition holds, or raises
 FlightAborted with a status. What a real GCS does with ArduPilot, measured against ArduCopter
 SITL (../shared/ardupilot-sitl/README.md): it streams nothing until asked, sets home only once its
-EKF uses GPS (~42 s after a cold start), and changes its own mode at boot.
+EKF uses GPS (~42 s after a cold start), and changes its own mode at boot. PX4 SITL
+(../shared/px4-sitl/README.md) streams on its own, arms in Hold and flies OFFBOARD.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..link import codec
-from .limits import LIMIT_PARAMS, refusals
+from .autopilots.select import for_autopilot
 from .params import apply_params, read_params
 from .session import Session
-from .stream_watch import group_rate_hz
 from .types import FlightAborted, FlightStatus
 
 Say = Callable[[str], None]
@@ -31,39 +33,17 @@ def connect(session: Session, say: Say) -> None:
             )
         session.check_interrupt()
         session.pump(0.2)
-    say(f"vehicle: {session.view.mode}, {'armed' if session.view.heartbeat.armed else 'disarmed'}")
+    session.autopilot = ap = for_autopilot(session.view.heartbeat.autopilot)
+    ap.on_connect(session)
+    armed = "armed" if session.view.heartbeat.armed else "disarmed"
+    say(f"vehicle: {ap.name}, {session.view.mode}, {armed}")
 
 
 def streams(session: Session, say: Say) -> None:
-    """SET_MESSAGE_INTERVAL for each message the loop needs; where the vehicle refuses or does
-    not answer, REQUEST_DATA_STREAM for its group. Required streams are re-requested later
-    whenever they fall silent (``StreamWatch``)."""
-    fallback: list[str] = []
-    groups: dict = {}  # data stream group -> the required requests it must carry
-    for req in session.cfg.streams:
-        ack = session.commands.result(
-            lambda req=req: session.link.request_message_interval(req.msg_id, req.interval_s),
-            codec.Cmd.SET_MESSAGE_INTERVAL,
-        )
-        name = req.msg_id.name
-        if ack is not None and ack.result == codec.AckResult.ACCEPTED:
-            session.log.streams[name] = f"interval {req.interval_s:g} s"
-            continue
-        session.log.streams[name] = "not available" if not req.required else "data stream group"
-        if req.required:
-            group = codec.STREAM_GROUP.get(req.msg_id)
-            if group is not None:
-                groups.setdefault(group, []).append(req)
-                session.streams.group_fallback.add(req.msg_id)
-            fallback.append(name)
-    # One request per group, at the fastest rate any of its messages needs: a group request
-    # resets the rate of every message in the group (ArduCopter SITL and sim_vehicle alike).
-    for group, reqs in groups.items():
-        session.link.request_data_stream(group, group_rate_hz(group, reqs))
-    if fallback:
-        say(f"streams: REQUEST_DATA_STREAM for {', '.join(fallback)}")
-    session.streams.watch([r for r in session.cfg.streams if r.required], session.t_s)
-    if session.cfg.quiet_other_streams:
+    """The streams the loop needs, the autopilot's way; then, with ``--connect`` or where the
+    autopilot streams unasked, the ones it does not use are stopped."""
+    session.autopilot.streams(session, say)
+    if session.cfg.quiet_other_streams or session.autopilot.quiet_unused_streams:
         _quiet_others(session)
 
 
@@ -93,35 +73,20 @@ def params(session: Session, say: Say) -> None:
 
 
 def limits(session: Session, say: Say) -> None:
-    """Read the limits that shape GUIDED velocity control; refuse a mission that exceeds them."""
-    session.log.vehicle_limits = read_params(session, LIMIT_PARAMS)
+    """Read the limits that shape the autopilot's velocity control; refuse a mission that
+    exceeds them."""
+    ap = session.autopilot
+    session.log.vehicle_limits = read_params(session, ap.limit_params)
     if session.cfg.envelope is None:
         return
-    lines = refusals(session.cfg.envelope, session.log.vehicle_limits)
+    lines = ap.refusals(session.cfg.envelope, session.log.vehicle_limits)
     if lines:
         raise FlightAborted(FlightStatus.REFUSED, lines[0])
 
 
-def _asked(session: Session, msg: codec.MsgId) -> bool:
-    return session.log.streams.get(msg.name, "").startswith("interval")
-
-
 def not_ready(session: Session) -> list[str]:
-    """What the vehicle still lacks before it can arm and fly GUIDED, in the order it comes."""
-    v, out = session.view, []
-    if v.gps is None or v.gps.fix_type < 3:
-        out.append("a 3D GPS fix")
-    if (v.ekf is not None or _asked(session, codec.MsgId.EKF_STATUS_REPORT)) and not (
-        v.ekf is not None and v.ekf.uses_gps
-    ):
-        out.append("the EKF to use GPS")
-    if (v.sys_status is not None and not v.sys_status.prearm_ok) or (
-        v.sys_status is None and _asked(session, codec.MsgId.SYS_STATUS)
-    ):
-        out.append("the pre-arm checks")
-    if v.global_pos is None:
-        out.append("a position (GLOBAL_POSITION_INT)")
-    return out
+    """What the vehicle still lacks before it can arm, in the order it comes (the autopilot's)."""
+    return session.autopilot.not_ready(session)
 
 
 def home(session: Session, say: Say) -> None:
@@ -157,7 +122,8 @@ def home(session: Session, say: Say) -> None:
 
 
 def ready(session: Session, say: Say) -> None:
-    """GPS fix, the EKF on GPS (EKF_STATUS_REPORT), the pre-arm checks (SYS_STATUS), a position."""
+    """Until the autopilot's readiness holds (ArduPilot: GPS fix, the EKF on GPS, the pre-arm
+    checks, a position; PX4: GPS fix, EKF2's position, STANDBY, the pre-arm checks)."""
     session.steps.wait_until(
         lambda: not not_ready(session),
         sim_timeout_s=session.cfg.ready_timeout_s,
@@ -168,56 +134,24 @@ def ready(session: Session, say: Say) -> None:
 
 
 def mode(session: Session, say: Say) -> None:
-    """GUIDED, once the vehicle's own boot mode change is over; confirmed in the heartbeat."""
-    session.steps.wait_until(
-        lambda: (
-            (session.link.latest_t_s or 0.0) >= session.cfg.boot_settle_s
-            or any("Ready" in t for t in session.view.status_texts)
-        ),
-        sim_timeout_s=session.cfg.boot_settle_s + 5.0,
-        what="the vehicle's boot to finish",
-    )
-    session.commands.command(
-        "mode GUIDED", lambda: session.link.set_mode("GUIDED"), codec.Cmd.DO_SET_MODE
-    )
-    session.steps.wait_until(
-        lambda: session.view.mode == "GUIDED", sim_timeout_s=3.5, what="GUIDED in the heartbeat"
-    )
-
-
-def _still_guided(session: Session) -> None:
-    if session.view.mode != "GUIDED":
-        raise FlightAborted(
-            FlightStatus.MODE_CHANGED,
-            f"the vehicle left GUIDED before take-off (now {session.view.mode})",
-        )
+    """The mode the autopilot arms in (GUIDED; PX4: Hold), confirmed in the heartbeat."""
+    session.autopilot.select_mode(session, say)
 
 
 def arm(session: Session, say: Say) -> None:
-    session.commands.command("arm", lambda: session.link.arm(True), codec.Cmd.COMPONENT_ARM_DISARM)
-
-    def armed() -> bool:
-        _still_guided(session)
-        return session.view.heartbeat.armed
-
-    session.steps.wait_until(armed, sim_timeout_s=3.5, what="armed in the heartbeat")
+    """Arm, the autopilot's way (confirmed in the heartbeat, or by the ACK where the take-off
+    must follow at once)."""
+    session.autopilot.arm(session)
 
 
 def takeoff(session: Session, say: Say) -> None:
-    cfg = session.cfg
-    _still_guided(session)
-    session.commands.command(
-        f"take off to {cfg.altitude_m:.0f} m",
-        lambda: session.link.takeoff(cfg.altitude_m),
-        codec.Cmd.NAV_TAKEOFF,
-        done=lambda: (session.view.rel_alt_m or 0.0) > 0.5,  # a lost ACK: the first try flies
-    )
-    say(f"taking off to {cfg.altitude_m:.0f} m")
-    session.steps.wait_until(
-        lambda: (session.view.rel_alt_m or 0.0) >= cfg.altitude_m - 1.5,
-        sim_timeout_s=cfg.altitude_m / cfg.climb_mps * 4 + 20,
-        what="take-off altitude",
-    )
+    session.autopilot.takeoff(session, say)
+
+
+def control(session: Session, say: Say) -> None:
+    """The mode the mission is flown in, entered the autopilot's way (GUIDED: already; PX4:
+    OFFBOARD once setpoints stream)."""
+    session.autopilot.enter_flight_mode(session, say)
 
 
 STEPS: tuple[tuple[str, Callable[[Session, Say], None]], ...] = (
@@ -230,6 +164,7 @@ STEPS: tuple[tuple[str, Callable[[Session, Say], None]], ...] = (
     ("mode", mode),
     ("arm", arm),
     ("take-off", takeoff),
+    ("control", control),
 )
 
 

@@ -20,6 +20,9 @@ from dataclasses import dataclass, field
 
 from ..frames import LocalFrame
 from ..link import codec
+from .autopilots.ardupilot import ARDUPILOT
+from .autopilots.base import Autopilot
+from .autopilots.modes import mode_name
 from .command_channel import CommandChannel
 from .config import FlightConfig
 from .step_clock import StepClock
@@ -42,6 +45,8 @@ class FlightLog:
     ready_s: float | None = None  # vehicle time since first heard when it was ready to arm
     vehicle_limits: dict[str, float] = field(default_factory=dict)  # as read from the vehicle
     params_before: dict[str, float] = field(default_factory=dict)  # what to restore
+    truth_source: str | None = None  # where the simulator's truth came from, if not the link
+    truth_unavailable: str | None = None  # why there is no truth, where that is known
 
 
 _TRUTH = (codec.TrueState, codec.TrueWind)
@@ -83,6 +88,12 @@ class Session:
             status_texts=self.telemetry.view.status_texts,
         )
         self.streams = StreamWatch(link, cfg)
+        # the autopilot's way (flight.autopilots), chosen from its first heartbeat (preflight)
+        self.autopilot: Autopilot = ARDUPILOT
+        self.truth = None  # a second source of the simulator's truth (PX4: SIH display link)
+        self._stream_setpoints = False
+        self._sp_wall_s = self._sp_t_s = -math.inf
+        self._sp_v: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._hb_sim_s = -math.inf
         self._hb_wall_s = -math.inf
         self._heard_wall_s = -math.inf  # wall time anything last came from the vehicle
@@ -114,6 +125,9 @@ class Session:
             self._heard_wall_s = self.clock()  # of a live link (sim_vehicle: never lost)
         for rec in recs:
             self._route(rec)
+        if self.truth is not None:
+            for rec in self.truth.poll():
+                self._route(rec)
         if self.link.latest_t_s is not None:
             self.steps.on_heard(self.link.latest_t_s)
         self._keepalive()
@@ -141,6 +155,8 @@ class Session:
                 self.link.send_heartbeat()
             self._hb_sim_s, self._hb_wall_s = self.t_s, now
             self.commands.send_timesync()
+        if self._stream_setpoints:
+            self._keep_setpoints(now)
         if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
             # alive while anything at all comes: over a lossy link 1 Hz heartbeats alone miss
             # 3 s in a row too often (40 % loss: 6 % of the time)
@@ -150,6 +166,37 @@ class Session:
                     FlightStatus.VEHICLE_LOST,
                     f"no heartbeat (nor any message) from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",
                 )
+
+    # ---------------------------------------------------------------- setpoints
+    # a wait with the setpoint stream on resends the last setpoint after this long without one
+    SETPOINT_KEEPALIVE_WALL_S = 0.1
+    SETPOINT_KEEPALIVE_S = 0.25  # ... or this long of vehicle time (4 Hz)
+
+    def send_setpoint(self, t_s: float, v_ned_mps) -> None:
+        """The loop's velocity setpoint (``CommandChannel.send_setpoint``), remembered for the
+        setpoint stream."""
+        self.commands.send_setpoint(t_s, v_ned_mps)
+        self._sp_v = tuple(float(x) for x in v_ned_mps)
+        self._sp_wall_s, self._sp_t_s = self.clock(), self.t_s
+
+    def start_setpoint_stream(self) -> None:
+        """From now on no wait goes without velocity setpoints: after
+        ``SETPOINT_KEEPALIVE_WALL_S`` of wall time or ``SETPOINT_KEEPALIVE_S`` of vehicle time
+        without one, every pump sends the last one again (zero velocity before the loop's
+        first). PX4 refuses OFFBOARD until setpoints stream, and leaves it COM_OF_LOSS_T after
+        they stop (PX4 asks for more than 2 Hz)."""
+        self._stream_setpoints = True
+
+    def stop_setpoint_stream(self) -> None:
+        self._stream_setpoints = False
+
+    def _keep_setpoints(self, now: float) -> None:
+        if (
+            now - self._sp_wall_s >= self.SETPOINT_KEEPALIVE_WALL_S
+            or self.t_s - self._sp_t_s >= self.SETPOINT_KEEPALIVE_S
+        ):
+            self.link.send_velocity(self.t_s, self._sp_v)
+            self._sp_wall_s, self._sp_t_s = now, self.t_s
 
     def after_link_loss(self) -> str:
         """After VEHICLE_LOST by heartbeat silence: listen (sending nothing) until the vehicle's
@@ -169,7 +216,7 @@ class Session:
                 said = f", said {texts[-1]!r}" if texts else ""
                 return (
                     f"the link came back after {gap:.1f} s (wall): the vehicle was in "
-                    f"{hb.mode_name}, {'armed' if hb.armed else 'disarmed'}, {state}{said}"
+                    f"{mode_name(hb)}, {'armed' if hb.armed else 'disarmed'}, {state}{said}"
                 )
         return (
             f"the link did not come back within {self.cfg.link_loss_watch_wall_s:g} s: "

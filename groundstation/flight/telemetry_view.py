@@ -17,6 +17,7 @@ import numpy as np
 
 from ..frames import LocalFrame
 from ..link import codec
+from .autopilots.modes import mode_name
 from .types import Estimator, Sink, TickRecord
 
 
@@ -40,7 +41,7 @@ class VehicleView:
 
     @property
     def mode(self) -> str | None:
-        return None if self.heartbeat is None else self.heartbeat.mode_name
+        return None if self.heartbeat is None else mode_name(self.heartbeat)
 
     @property
     def rel_alt_m(self) -> float | None:
@@ -99,7 +100,7 @@ class TelemetryView:
                 v.heartbeat.custom_mode,
             ):
                 armed = "armed" if rec.armed else "disarmed"
-                self.outlet.on_event(t_rec_s, f"mode {rec.mode_name}, {armed}")
+                self.outlet.on_event(t_rec_s, f"mode {mode_name(rec)}, {armed}")
             v.heartbeat = rec
         elif isinstance(rec, codec.GlobalPosition):
             v.global_pos = rec

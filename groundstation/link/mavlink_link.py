@@ -53,6 +53,10 @@ GCS_SYSTEM_ID = 255
 GCS_COMPONENT_ID = mavlink2.MAV_COMP_ID_MISSIONPLANNER  # 190
 GCS_LINK_ID = 0  # the signing link id of what we send
 MAX_DATAGRAM_BYTES = 16 * 280  # 16 of the largest MAVLink 2 frames (signed, 255-byte payload)
+# One poll reads at most this many datagrams: a vehicle that streams faster than this process
+# decodes (PX4 SITL at speed-up 10 sends ~4000 messages per wall second unasked) must not keep
+# poll from returning, or nothing could be sent to quiet it.
+MAX_DATAGRAMS_PER_POLL = 256
 MISMATCH_AFTER_WALL_S = 2.0  # a signing mismatch is reported after this long with no good frame
 MISMATCH_MIN_FRAMES = 3
 TIMESTAMP_SAVE_PERIOD_S = 60.0  # the spec: store the signing timestamp at least once a minute
@@ -154,11 +158,13 @@ class MavlinkLink:
             return None
 
     def poll(self, timeout_s: float = 0.0) -> list[codec.Telemetry]:
-        """Everything that has arrived, decoded; waits up to ``timeout_s`` for the first message.
+        """What has arrived (at most ``MAX_DATAGRAMS_PER_POLL`` datagrams), decoded; waits up to
+        ``timeout_s`` for the first message.
         Raises ``SigningMismatch`` when signing cannot work (see the module's docstring)."""
         out: list[codec.Telemetry] = []
         deadline = time.monotonic() + timeout_s
-        while True:
+        datagrams = 0
+        while datagrams < MAX_DATAGRAMS_PER_POLL:
             batch = self._read()
             if batch is None:
                 self._check_signing(time.monotonic())
@@ -166,10 +172,13 @@ class MavlinkLink:
                     return out
                 self._conn.select(min(0.005, max(deadline - time.monotonic(), 0.0)))
                 continue
+            datagrams += 1
             for msg, addr in batch:
                 rec = self._accept(msg, addr)
                 if rec is not None:
                     out.append(rec)
+        self._check_signing(time.monotonic())
+        return out
 
     def _read(self) -> list | None:
         """The next datagram's messages (UDP) or the next message (TCP, serial), each with its

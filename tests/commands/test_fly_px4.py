@@ -1,0 +1,116 @@
+"""Fly missions/px4.toml against the real PX4 SITL (SIH quadrotor) in OFFBOARD, at speed-up 10,
+over PX4's API link; and a mission over PX4's limits refused in one line.
+
+The PX4 build comes from the environment variable PX4_SITL (a folder with ``run-px4``, as
+../shared/px4-sitl/), else ../shared/px4-sitl/ beside the repository's parent folder; without
+it the tests skip and say why. PX4's SITL build: README "Flying PX4 SITL". Each test starts its
+own instance on a free instance number (its API link 14580+N / 14540+N and SIH display link
+19410+N free) and kills it.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+from pathlib import Path
+
+import pytest
+from flying import ROOT, fly
+
+PX4_DIR = Path(os.environ.get("PX4_SITL", ROOT.parent / "shared" / "px4-sitl"))
+RUN_PX4 = PX4_DIR / "run-px4"
+MISSION = ROOT / "missions" / "px4.toml"
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not (RUN_PX4.is_file() and os.access(RUN_PX4, os.X_OK)),
+        reason=f"no PX4 SITL at {PX4_DIR} (set PX4_SITL; README: Flying PX4 SITL)",
+    ),
+]
+
+
+def _udp_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _free_instance() -> int:
+    """An instance number none of whose ports is taken (PX4 binds 14580+N, the client 14540+N,
+    the truth listener 19410+N) and with no PX4 lock file in use."""
+    for n in range(20, 60):
+        ports = (14580 + n, 14540 + n, 19410 + n, 18570 + n, 19450 + n)
+        if all(_udp_free(p) for p in ports) and not Path(f"/tmp/px4_lock-{n}").exists():
+            return n
+    pytest.skip("no free PX4 SITL instance number in 20-59")
+
+
+@pytest.fixture
+def px4(tmp_path):
+    """A fresh PX4 SITL (wiped parameters) at 10x; yields its instance number."""
+    pids: list[int] = []
+
+    def start() -> int:
+        n = _free_instance()
+        out = subprocess.run(
+            [str(RUN_PX4), "-s", "10", "-w", "-I", str(n), "-d", str(tmp_path / f"px4-{n}")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert out.returncode == 0, out.stdout + out.stderr
+        pids.append(int(out.stdout.split()[-1]))
+        return n
+
+    yield start
+    for pid in pids:
+        try:
+            os.kill(pid, 15)
+        except ProcessLookupError:
+            pass
+
+
+def test_px4_sitl_flies_the_mission_in_offboard(px4, tmp_path):
+    n = px4()
+    r, _, s = fly(
+        tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{14540 + n}", mission=MISSION, timeout=300
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
+    assert any(e.startswith("mode OFFBOARD: accepted") for e in s["events"]), s["events"]
+    assert "LAND: accepted" in s["events"]
+    # PX4's stock limits, read from the vehicle (MPC_XY_VEL_MAX 12 m/s, MPC_TILTMAX_AIR 45 deg)
+    assert s["vehicle_limits"]["MPC_XY_VEL_MAX"] == 12.0
+    assert s["vehicle_limits"]["MPC_TILTMAX_AIR"] == 45.0
+    # the needed streams arrive, at the loop's rates asked for
+    assert "measured" in s["streams"]["GLOBAL_POSITION_INT"], s["streams"]
+    # the truth from SIH's display link
+    assert s["truth_source"].startswith("PX4 SIH display link"), s.get("truth_unavailable")
+    assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
+
+
+def test_px4_refuses_a_mission_over_its_limits(px4, tmp_path):
+    n = px4()
+    r, _, s = fly(
+        tmp_path / "logs",
+        "--connect",
+        f"udpin:127.0.0.1:{14540 + n}",
+        "--set",
+        "vehicle.command_limit_mps=15",
+        mission=MISSION,
+        timeout=300,
+    )
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert s["status"] == "refused"
+    assert s["reason"] == (
+        "vehicle.command_limit_mps = 15: above the vehicle's MPC_XY_VEL_MAX = 12 m/s; lower it "
+        "or set autopilot_params.MPC_XY_VEL_MAX"
+    )
+    assert s["reason"] in r.stdout + r.stderr
+    assert not s["events"] or "arm: accepted" not in s["events"]
