@@ -168,6 +168,10 @@ class Link(Protocol):
     def send_timesync(self, ts1_ns: int) -> None:
         """A TIMESYNC request stamped ``ts1_ns``; the vehicle echoes it with its own clock."""
 
+    def discard_pending(self) -> int:
+        """Drop what is waiting to be received, unread (a backlog of stale telemetry); returns
+        how many datagrams (a link that cannot: 0)."""
+
     def hold_sends(self) -> None:
         """Keep what is sent from now on until ``release_sends`` (a link that cannot batch its
         sends sends them at once)."""

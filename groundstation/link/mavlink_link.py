@@ -180,6 +180,23 @@ class MavlinkLink:
         self._check_signing(time.monotonic())
         return out
 
+    def discard_pending(self) -> int:
+        """Drop every datagram waiting in the socket, unparsed; returns how many. For a vehicle
+        that streamed faster than this process decodes before it was quieted (PX4 SITL at
+        speed-up 10): what waits is seconds old, and the answers to what we send next would
+        queue behind it. UDP only (0 elsewhere)."""
+        if not self._udp:
+            return 0
+        n = 0
+        while True:
+            try:
+                self._conn.port.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return n
+            except OSError:
+                return n
+            n += 1
+
     def _read(self) -> list | None:
         """The next datagram's messages (UDP) or the next message (TCP, serial), each with its
         source address (None if unknown); None when nothing is waiting."""

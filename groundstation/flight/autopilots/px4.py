@@ -32,6 +32,7 @@ TAKEOFF = "TAKEOFF"  # AUTO.TAKEOFF
 SETPOINTS_BEFORE_OFFBOARD_S = 1.0
 OFFBOARD_TRIES = 4
 LISTEN_WALL_S = 1.0
+DRAIN_AFTER_WALL_S = 0.05
 TAKEOFF_TRIES = 3  # the streams step: how long to listen for what arrives unasked
 
 
@@ -91,6 +92,14 @@ class Px4:
                 session.link.request_message_interval(req.msg_id, req.interval_s)
         for msg_id in px4.UNUSED_FAST_STREAMS:
             session.link.request_message_interval(msg_id, -1)
+        # What waits in the socket was sent before that, at full rate: seconds old on a loaded
+        # machine, and every answer would queue behind it. Dropped, once PX4 has had the
+        # requests (a few ms; its streams then slow to the rates asked).
+        end = session.clock() + DRAIN_AFTER_WALL_S
+        while session.clock() < end:
+            pass
+        dropped = session.link.discard_pending()
+        session.log.events.append(f"connect: {dropped} datagrams of the unasked streams dropped")
         sysid = getattr(session.link, "vehicle_sysid", None) or 1
         port = px4.truth_port(sysid)
         try:
