@@ -2,9 +2,8 @@
 
 Starts ``run-px4 -s SPEEDUP -w -I N`` (../shared/px4-sitl, or $PX4_SITL), takes off to 20 m in
 Hold, streams zero-velocity setpoints, enters OFFBOARD, then flies steps of the north velocity
-setpoint (0 -> U for HOLD_S, then back to 0) and records the simulator's truth (SIH display link,
-HIL_STATE_QUATERNION on udp 19410+N, stamped with the API link's latest time_boot_ms: SIH
-leaves its time_usec 0). For each step it fits a first-order lag with dead time,
+setpoint (0 -> U for HOLD_S, then back to 0) and records GLOBAL_POSITION_INT's velocity (EKF2's,
+50 Hz, stamped time_boot_ms; SIH's truth on its display link carries no time: time_usec 0). For each step it fits a first-order lag with dead time,
 v(t) = v0 + (v_end - v0) (1 - exp(-(t - delay) / tau)), to the truth's north velocity by least
 squares over a grid (dense in delay, closed form in nothing: scipy-free), and prints the table
 docs/vehicle.md shows:
@@ -19,7 +18,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -47,10 +45,6 @@ class Px4:
             check=True,
         )
         self.pid = int(out.stdout.split()[-1])
-        self.truth = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.truth.bind(("127.0.0.1", 19410 + instance))
-        self.truth.setblocking(False)
-        self.tmav = mavutil.mavlink.MAVLink(None)
         self.m = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{14540 + instance}", source_system=255, source_component=190
         )
@@ -59,7 +53,7 @@ class Px4:
         self.alt_m = None
         self.mode = None
         self._hb = 0.0
-        self.t_boot_s = 0.0  # the vehicle's clock (API link); HIL_STATE_QUATERNION's is 0
+        self.t_boot_s = 0.0  # the vehicle's clock (API link)
         # the streams this script does not use (at 10x thousands per wall second)
         for msg_id in (30, 31, 32, 36, 74, 83, 85, 105, 132, 141, 230, 231, 241, 245, 331):
             self.cmd(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
@@ -76,7 +70,7 @@ class Px4:
                 self._hb = now
             if v_sp is not None:
                 self.setpoint(v_sp)
-            for _ in range(500):  # bounded: the truth socket is read too
+            for _ in range(500):  # bounded: the setpoints go out between
                 msg = self.m.recv_match(blocking=False)
                 if msg is None:
                     break
@@ -85,20 +79,13 @@ class Px4:
                     self.t_boot_s = max(self.t_boot_s, msg.time_boot_ms * 1e-3)
                 if t == "GLOBAL_POSITION_INT":
                     self.alt_m = msg.relative_alt * 1e-3
+                    self.samples.append(
+                        (msg.time_boot_ms * 1e-3, msg.vx * 1e-2, msg.vy * 1e-2, msg.vz * 1e-2)
+                    )
                 elif t in ("COMMAND_ACK", "STATUSTEXT") and os.environ.get("PX4_STEPS_DEBUG"):
                     print(msg, file=sys.stderr)
                 elif t == "HEARTBEAT" and msg.autopilot == 12:
                     self.mode = mavutil.interpret_px4_mode(msg.base_mode, msg.custom_mode)
-            while True:
-                try:
-                    data = self.truth.recv(65535)
-                except BlockingIOError:
-                    break
-                for msg in self.tmav.parse_buffer(data) or []:
-                    if msg.get_type() == "HIL_STATE_QUATERNION":
-                        self.samples.append(
-                            (self.t_boot_s, msg.vx * 1e-2, msg.vy * 1e-2, msg.vz * 1e-2)
-                        )
             if now >= end:
                 return
             time.sleep(0.005)
@@ -160,6 +147,19 @@ def main() -> int:
     try:
         s = a.speedup
         v.pump(1.0)
+        v.m.mav.command_long_send(  # GLOBAL_POSITION_INT at 50 Hz (PX4's default; asked)
+            v.m.target_system,
+            1,
+            mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+            0,
+            33,
+            20000,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
         home_alt = None
         while home_alt is None:
             m = v.m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=2)
@@ -195,11 +195,22 @@ def main() -> int:
                 end = t_step + a.hold_s
                 while v.t_s() < end:
                     v.pump(0.01, v_sp=(v1, 0, 0))
+                if v.mode != "OFFBOARD":
+                    print(
+                        f"left OFFBOARD ({v.mode}) during the step {v0:g} -> {v1:g}",
+                        file=sys.stderr,
+                    )
+                    return 1
                 d = np.array([r for r in v.samples if t_step <= r[0] <= end])
+                if os.environ.get("PX4_STEPS_DEBUG"):
+                    print(len(d), d[:3, :2].tolist(), d[-3:, :2].tolist(), file=sys.stderr)
                 t, vn = d[:, 0], d[:, 1]
                 v_end = float(np.mean(vn[t > end - 1.0]))
                 delay, tau, rms = fit_step(t, vn, t_step, vn[0], v_end)
-                acc = np.diff(vn) / np.diff(t)
+                # acceleration over 0.5 s windows (the README's measure)
+                tw = np.arange(t[0], t[-1] - 0.5, 0.1)
+                vw = np.interp(tw, t, vn)
+                acc = (np.interp(tw + 0.5, t, vn) - vw) / 0.5
                 rows.append((v0, v1, v_end, delay, tau, rms, float(np.max(np.abs(acc)))))
         print(
             "| step (m/s) | final (m/s) | dead time (s) | time constant (s) | fit RMS (m/s) "

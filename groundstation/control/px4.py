@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import math
 
-# Fitted by tools/px4_steps.py on PX4 SITL (SIH quadx, -s 10), steps of 2, 5 and 8 m/s north
-# (docs/vehicle.md, "PX4's velocity response").
-FITTED_TAU_S = 0.50  # first-order time constant of the ground velocity
-FITTED_DELAY_S = 0.30  # dead time from the setpoint to the first response
-FITTED_STEADY_RATIO = 0.8  # v / v_setpoint a few seconds after a step (the integrator's lag)
+# Fitted by tools/px4_steps.py on PX4 SITL (SIH quadx, -s 10) on the 0 -> 2 m/s north step of two
+# runs (tau 0.94 / 0.92 s, dead time 0.03 / 0.08 s, 1.75 / 1.81 m/s after 8 s; docs/vehicle.md,
+# "PX4's velocity response"); the README's 5 m/s step gives the same ratio (4.4 m/s after 10 s).
+FITTED_TAU_S = 0.93  # first-order time constant of the ground velocity
+FITTED_DELAY_S = 0.05  # dead time from the setpoint to the first response
+FITTED_STEADY_RATIO = 0.89  # v / v_setpoint 8 s after a step (the integrator still catching up)
 # The tilt limit's acceleration g tan(MPC_TILTMAX_AIR = 45 deg) less SIH's drag at speed: at most
 # 3.4 m/s^2 measured at 5 m/s (../shared/px4-sitl/README.md, item 9).
 PX4_ACCEL_AT_SPEED_MPS2 = 3.4

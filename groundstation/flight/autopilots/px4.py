@@ -171,30 +171,37 @@ class Px4:
         )
 
     def takeoff(self, session: Session, say: Say) -> None:
-        """MAV_CMD_NAV_TAKEOFF, param7 = home's AMSL altitude + the mission's, param4-6 NaN
-        (with latitude and longitude 0 it stays in AUTO.TAKEOFF on the ground until the
-        pre-flight auto-disarm, observed); AUTO.TAKEOFF climbs, then AUTO.LOITER holds there.
-        Armed, PX4 disarms after COM_DISARM_PRFLT (10 s of vehicle time, 1 s of wall time at
-        speed-up 10) without a take-off: a ground station starved of CPU that long finds it
-        disarmed, and arms and takes off again (up to ``TAKEOFF_TRIES`` times)."""
+        """MAV_CMD_NAV_TAKEOFF, param7 = home's AMSL altitude + the mission's, param4-6 NaN;
+        AUTO.TAKEOFF climbs, then AUTO.LOITER holds there. Armed, PX4 disarms after
+        COM_DISARM_PRFLT (10 s of vehicle time, 1 s of wall time at speed-up 10) unless it has
+        taken off: on a loaded machine it sometimes stayed on the ground in AUTO.TAKEOFF until
+        then ("Disarmed by auto preflight disarming"); the ground station then selects Hold,
+        sends the take-off first (PX4 accepts it disarmed: AUTO.TAKEOFF) and arms in it, up
+        to ``TAKEOFF_TRIES`` times in all."""
         cfg = session.cfg
         amsl_m = session.view.home.alt_msl_m + cfg.altitude_m
-        for attempt in range(TAKEOFF_TRIES):
-            if attempt:
-                session.log.events.append("take-off: disarmed before it climbed; again")
-                self.select_mode(session, say)
-                self.arm(session)
-            self.check_armable_mode(session)
-            n_texts = len(session.view.status_texts)
+
+        def take_off() -> None:
             session.commands.command(
                 f"take off to {cfg.altitude_m:.0f} m ({amsl_m:.1f} m AMSL)",
-                # yaw, latitude, longitude NaN: "here, as it is"; PX4 reads 0, 0 as a place
+                # yaw, latitude, longitude NaN: "here, as it is" (as MAVSDK sends it)
                 lambda: session.link.command_long(
                     codec.Cmd.NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, amsl_m
                 ),
                 codec.Cmd.NAV_TAKEOFF,
                 done=lambda: (session.view.rel_alt_m or 0.0) > 0.5,
             )
+
+        for attempt in range(TAKEOFF_TRIES):
+            n_texts = len(session.view.status_texts)
+            if attempt:  # AUTO.TAKEOFF first, then arm: it climbs as it arms
+                session.log.events.append("take-off: disarmed before it climbed; again")
+                self.select_mode(session, say)
+                take_off()
+                self.arm(session)
+            else:
+                self.check_armable_mode(session)
+                take_off()
             say(f"taking off to {cfg.altitude_m:.0f} m")
 
             def disarmed(n_texts=n_texts) -> bool:
