@@ -88,7 +88,7 @@ def test_px4_sitl_flies_the_mission_in_offboard(px4, tmp_path):
     assert s["vehicle_limits"]["MPC_XY_VEL_MAX"] == 12.0
     assert s["vehicle_limits"]["MPC_TILTMAX_AIR"] == 45.0
     # the needed streams arrive, at the loop's rates asked for
-    assert "measured" in s["streams"]["GLOBAL_POSITION_INT"], s["streams"]
+    assert "arrived in" in s["streams"]["GLOBAL_POSITION_INT"], s["streams"]
     # the truth from SIH's display link
     assert s["truth_source"].startswith("PX4 SIH display link"), s.get("truth_unavailable")
     assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]

@@ -67,7 +67,8 @@ class Px4:
                 continue
             if n:
                 session.log.streams[name] = (
-                    f"interval {req.interval_s:g} s asked, {n / span_s:.1f} Hz measured"
+                    f"interval {req.interval_s:g} s asked; {n} arrived in {span_s:.1f} s of "
+                    "vehicle time"
                 )
                 continue
             missing.append(name)
