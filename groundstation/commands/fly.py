@@ -380,6 +380,7 @@ def _flight_facts(flight: Flight) -> dict:
         "streams": log.streams,
         "vehicle_limits": log.vehicle_limits,
         "truth_source": log.truth_source,
+        "truth_unavailable": log.truth_unavailable,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
         "controller": flight.controller.summary_counters(),
     }
@@ -470,7 +471,6 @@ def _without_truth(flight: Flight, summary: dict) -> dict:
 
     truth = flight.records.series().track_ne_m
     if len(truth) and bool(np.isfinite(truth).all(axis=1).any()):
-        summary["truth_unavailable"] = None
         return summary
     summary.update(dict.fromkeys(_TRUTH_FIGURES))
     summary["truth_unavailable"] = flight.session.log.truth_unavailable or (
