@@ -41,13 +41,14 @@ def _udp_free(port: int) -> bool:
 
 
 def _free_instance() -> int:
-    """An instance number none of whose ports is taken (PX4 binds 14580+N, the client 14540+N,
-    the truth listener 19410+N) and with no PX4 lock file in use."""
-    for n in range(20, 60):
+    """An instance number none of whose ports is taken (PX4 binds 14580+N, 18570+N and 19450+N,
+    the ground station 14540+N and the truth listener 19410+N). Only 0-9: from 10 on PX4's
+    start-up script sends the API link to 14549 whatever the instance (observed)."""
+    for n in (9, 8, 7, 6, 5, 4, 3, 2, 1):
         ports = (14580 + n, 14540 + n, 19410 + n, 18570 + n, 19450 + n)
-        if all(_udp_free(p) for p in ports) and not Path(f"/tmp/px4_lock-{n}").exists():
+        if all(_udp_free(p) for p in ports):
             return n
-    pytest.skip("no free PX4 SITL instance number in 20-59")
+    pytest.skip("no free PX4 SITL instance number in 1-9")
 
 
 @pytest.fixture
