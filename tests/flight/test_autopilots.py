@@ -11,8 +11,11 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 import pytest
+from fakes import FRAME, FakeClock, FakeLink, ListSink
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from groundstation.adapters import GpsPassthrough
+from groundstation.flight import FlightConfig, FlightLog, Pacing, Session
 from groundstation.flight.autopilots.ardupilot import ARDUPILOT
 from groundstation.flight.autopilots.modes import mode_name
 from groundstation.flight.autopilots.px4 import PX4
@@ -161,3 +164,46 @@ def test_px4_touchdown_timeout_from_its_landing_speeds():
     assert px4_touchdown_timeout_s(20.0, STOCK) == pytest.approx(expected)
     # measured: 25-26 s from 20 m to "Landing detected" (../shared/px4-sitl/README.md, item 10)
     assert px4_touchdown_timeout_s(20.0, STOCK) > 26.0
+
+
+def test_the_setpoint_stream_repeats_the_last_setpoint_through_waits_until_stopped():
+    clock = FakeClock()
+    link = FakeLink(clock)
+    s = Session(
+        link,
+        FlightConfig(pacing=Pacing.REALTIME),
+        FRAME,
+        ListSink(),
+        GpsPassthrough(),
+        FlightLog(),
+        clock=clock,
+    )
+
+    def velocities() -> list:
+        return [a for k, a in link.sent if k == "velocity"]
+
+    def wait(wall_s: float) -> None:  # a wait of the session: 10 ms pumps of wall time
+        for _ in range(round(wall_s / 0.01)):
+            clock.t += 0.01
+            s.pump(0.0)
+
+    wait(1.0)
+    assert velocities() == []  # no stream before it is started
+    s.start_setpoint_stream()
+    wait(1.0)
+    first = velocities()
+    # every 0.1 s of wall time at least (the vehicle's clock does not move here): 10 in 1 s,
+    # zero velocity before any setpoint of the loop's
+    assert 9 <= len(first) <= 11, len(first)
+    assert all(v[1] == (0.0, 0.0, 0.0) for v in first)
+    s.send_setpoint(s.t_s, (3.0, -1.0, 0.5))  # the loop's
+    n = len(velocities())
+    wait(0.05)
+    assert len(velocities()) == n  # fresh: nothing repeated yet
+    wait(1.0)
+    repeated = velocities()[n:]
+    assert 9 <= len(repeated) <= 11 and all(v[1] == (3.0, -1.0, 0.5) for v in repeated)
+    s.stop_setpoint_stream()
+    n = len(velocities())
+    wait(1.0)
+    assert len(velocities()) == n
