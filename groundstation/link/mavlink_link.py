@@ -184,18 +184,21 @@ class MavlinkLink:
         """Drop every datagram waiting in the socket, unparsed; returns how many. For a vehicle
         that streamed faster than this process decodes before it was quieted (PX4 SITL at
         speed-up 10): what waits is seconds old, and the answers to what we send next would
-        queue behind it. UDP only (0 elsewhere)."""
+        queue behind it. The vehicle's clock then jumps forwards by what was dropped, faster
+        than ``sanity.boot_time_implausible`` allows for the wall time since the last stamp:
+        the next stamp is taken as it comes, as the first one is. UDP only (0 elsewhere)."""
         if not self._udp:
             return 0
         n = 0
         while True:
             try:
                 self._conn.port.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                return n
-            except OSError:
-                return n
+            except (BlockingIOError, InterruptedError, OSError):
+                break
             n += 1
+        if n:
+            self._latest_wall_s = 0.0  # as before the first stamp: any forward jump is plausible
+        return n
 
     def _read(self) -> list | None:
         """The next datagram's messages (UDP) or the next message (TCP, serial), each with its
