@@ -44,7 +44,7 @@ def _free_instance() -> int:
     """An instance number none of whose ports is taken (PX4 binds 14580+N, 18570+N and 19450+N,
     the ground station 14540+N and the truth listener 19410+N). Only 0-9: from 10 on PX4's
     start-up script sends the API link to 14549 whatever the instance (observed)."""
-    for n in (9, 8, 7, 6, 5, 4, 3, 2, 1):
+    for n in (3, 2, 1, 4, 5, 6, 7, 8, 9):
         ports = (14580 + n, 14540 + n, 19410 + n, 18570 + n, 19450 + n)
         if all(_udp_free(p) for p in ports):
             return n
