@@ -120,8 +120,8 @@ def test_px4_sitl_flies_the_mission_in_offboard(offboard_flight):
 @pytest.mark.xfail(
     strict=False,
     reason="known: at speed-up 10 the loop's tick (19 ms of wall time, load 7-12) is slower than "
-    "PX4's 10 ms control period, it skips ticks and OSQP hits its time limit: RMSE 24-27 m, "
-    "flown 0.85-0.90 of planned (README, 'What falls short')",
+    "PX4's 10 ms control period, it skips ticks and OSQP hits its time limit: RMSE 24-29 m, "
+    "flown 0.73-0.90 of planned (README, 'What falls short')",
 )
 def test_px4_sitl_tracks_the_plan(offboard_flight):
     _, s = offboard_flight
