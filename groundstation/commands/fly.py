@@ -410,6 +410,8 @@ def _flight_facts(flight: Flight) -> dict:
         "streams_rerequested": dict(flight.session.streams.rerequested),
         "link": flight.link.stats.per_direction(),
         "vehicle_limits": log.vehicle_limits,
+        "truth_source": log.truth_source,
+        "truth_unavailable": log.truth_unavailable,
         "lockstep": {"steps": steps.acked_steps, "step_retries": steps.retries},
         "controller": flight.controller.summary_counters(),
         **({} if flight.wind is None else {"wind": flight.wind.facts()}),  # flight/wind_step.py
@@ -459,7 +461,7 @@ def _summary(flight: Flight) -> dict:
         sink_cost_s=sink.cost_s,
         sink_loop_cost_s=sink.loop_cost_to_last_tick_s,
     )
-    return {
+    figures = {
         "mission": m.name,
         "duration_s": m.mission.duration_s,
         "plan_method": flight.plan.method,
@@ -479,3 +481,31 @@ def _summary(flight: Flight) -> dict:
         ),
         **metrics.timing_figures(series.tick_t_s, series.tick_wall_s, outcome),
     }
+    return _without_truth(flight, figures)
+
+
+# The figures that need the simulator's truth: null, not NaN, when there is none.
+_TRUTH_FIGURES = (
+    "tracking_rmse_m",
+    "tracking_mse_m2",
+    "estimate_rmse_m",
+    "ekf_rmse_m",
+    "ekf_nees_mean",
+    "avg_secrecy_flown_bps_hz",
+)
+
+
+def _without_truth(flight: Flight, summary: dict) -> dict:
+    """Where no truth arrived at all, each truth figure is null and ``truth_unavailable`` says
+    why (the autopilot's reason, e.g. PX4's SIH display port taken, else that the vehicle sent
+    none)."""
+    import numpy as np
+
+    truth = flight.records.series().track_ne_m
+    if len(truth) and bool(np.isfinite(truth).all(axis=1).any()):
+        return summary
+    summary.update(dict.fromkeys(_TRUTH_FIGURES))
+    summary["truth_unavailable"] = flight.session.log.truth_unavailable or (
+        "no truth from the vehicle (SIM_STATE / SIMSTATE) nor from a simulator link"
+    )
+    return summary

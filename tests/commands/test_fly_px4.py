@@ -1,0 +1,150 @@
+"""Fly missions/px4.toml against the real PX4 SITL (SIH quadrotor) in OFFBOARD, at speed-up 10,
+over PX4's API link; and a mission over PX4's limits refused in one line.
+
+The PX4 build comes from the environment variable PX4_SITL (a folder with ``run-px4``, as
+../shared/px4-sitl/), else ../shared/px4-sitl/ beside the repository's parent folder; without
+it the tests skip and say why. PX4's SITL build: README "Flying PX4 SITL". Each test starts its
+own instance on a free instance number (its API link 14580+N / 14540+N and SIH display link
+19410+N free) and kills it.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+from pathlib import Path
+
+import pytest
+from flying import ROOT, fly
+
+PX4_DIR = Path(os.environ.get("PX4_SITL", ROOT.parent / "shared" / "px4-sitl"))
+RUN_PX4 = PX4_DIR / "run-px4"
+MISSION = ROOT / "missions" / "px4.toml"
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not (RUN_PX4.is_file() and os.access(RUN_PX4, os.X_OK)),
+        reason=f"no PX4 SITL at {PX4_DIR} (set PX4_SITL; README: Flying PX4 SITL)",
+    ),
+]
+
+
+def _udp_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _free_instance() -> int:
+    """An instance number none of whose ports is taken (PX4 binds 14580+N, 18570+N and 19450+N,
+    the ground station 14540+N and the truth listener 19410+N). Only 0-9: from 10 on PX4's
+    start-up script sends the API link to 14549 whatever the instance (observed)."""
+    for n in (3, 2, 1, 4, 5, 6, 7, 8, 9):
+        ports = (14580 + n, 14540 + n, 19410 + n, 18570 + n, 19450 + n)
+        if all(_udp_free(p) for p in ports):
+            return n
+    pytest.skip("no free PX4 SITL instance number in 1-9")
+
+
+class _Px4:
+    """Starts fresh PX4 SITLs (wiped parameters) at 10x and kills them at close."""
+
+    def __init__(self, work: Path):
+        self.work, self.pids = work, []
+
+    def start(self) -> int:
+        n = _free_instance()
+        out = subprocess.run(
+            [str(RUN_PX4), "-s", "10", "-w", "-I", str(n), "-d", str(self.work / f"px4-{n}")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert out.returncode == 0, out.stdout + out.stderr
+        self.pids.append(int(out.stdout.split()[-1]))
+        return n
+
+    def close(self) -> None:
+        for pid in self.pids:
+            try:
+                os.kill(pid, 15)
+            except ProcessLookupError:
+                pass
+
+
+@pytest.fixture
+def px4(tmp_path):
+    """A fresh PX4 SITL at 10x; yields its starter (the instance number)."""
+    p = _Px4(tmp_path)
+    yield p.start
+    p.close()
+
+
+@pytest.fixture(scope="module")
+def offboard_flight(tmp_path_factory):
+    """One flight of missions/px4.toml on its own PX4 SITL: (completed process, summary)."""
+    work = tmp_path_factory.mktemp("px4_flight")
+    p = _Px4(work)
+    try:
+        n = p.start()
+        r, _, s = fly(
+            work / "logs", "--connect", f"udpin:127.0.0.1:{14540 + n}", mission=MISSION, timeout=300
+        )
+    finally:
+        p.close()
+    return r, s
+
+
+def test_px4_sitl_flies_the_mission_in_offboard(offboard_flight):
+    r, s = offboard_flight
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
+    assert any(e.startswith("mode OFFBOARD: accepted") for e in s["events"]), s["events"]
+    assert "LAND: accepted" in s["events"]
+    # PX4's stock limits, read from the vehicle (MPC_XY_VEL_MAX 12 m/s, MPC_TILTMAX_AIR 45 deg)
+    assert s["vehicle_limits"]["MPC_XY_VEL_MAX"] == 12.0
+    assert s["vehicle_limits"]["MPC_TILTMAX_AIR"] == 45.0
+    # the needed streams arrive, at the loop's rates asked for
+    assert "arrived in" in s["streams"]["GLOBAL_POSITION_INT"], s["streams"]
+    # the truth from SIH's display link, and our EKF against it
+    assert s["truth_source"].startswith("PX4 SIH display link"), s.get("truth_unavailable")
+    assert s["truth_unavailable"] is None
+    assert s["estimate_rmse_m"] <= 1.0, s["estimate_rmse_m"]  # measured 0.29 / 0.48 m
+
+
+@pytest.mark.xfail(
+    strict=False,
+    reason="known: at speed-up 10 the loop's tick (19 ms of wall time, load 7-12) is slower than "
+    "PX4's 10 ms control period, it skips ticks and OSQP hits its time limit: RMSE 24-29 m, "
+    "flown 0.73-0.90 of planned (README, 'What falls short')",
+)
+def test_px4_sitl_tracks_the_plan(offboard_flight):
+    _, s = offboard_flight
+    assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
+
+
+def test_px4_refuses_a_mission_over_its_limits(px4, tmp_path):
+    n = px4()
+    r, _, s = fly(
+        tmp_path / "logs",
+        "--connect",
+        f"udpin:127.0.0.1:{14540 + n}",
+        "--set",
+        "vehicle.command_limit_mps=15",
+        mission=MISSION,
+        timeout=300,
+    )
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert s["status"] == "refused"
+    assert s["reason"] == (
+        "vehicle.command_limit_mps = 15: above the vehicle's MPC_XY_VEL_MAX = 12 m/s; lower it "
+        "or set autopilot_params.MPC_XY_VEL_MAX"
+    )
+    assert s["reason"] in r.stdout + r.stderr
+    assert not s["events"] or "arm: accepted" not in s["events"]
