@@ -356,7 +356,14 @@ def _figure(summary: dict, key: str, fmt: str, unit: str) -> str:
 def result_line(status: str, summary: dict, *, worst_case: bool = False) -> str:
     """The one line ``fly`` prints at the end; an unavailable figure says why. ``worst_case``:
     the worst-case secrecy over the eavesdroppers' discs too."""
-    shown = ("tracking_rmse_m", "avg_secrecy_planned_bps_hz", "avg_secrecy_flown_bps_hz")
+    # the worst-case secrecy is either shown or, every radius 0, the nominal one again
+    shown = (
+        "tracking_rmse_m",
+        "avg_secrecy_planned_bps_hz",
+        "avg_secrecy_flown_bps_hz",
+        "avg_secrecy_worst_case_planned_bps_hz",
+        "avg_secrecy_worst_case_flown_bps_hz",
+    )
     unavailable = [
         k
         for k, v in summary.items()
