@@ -20,7 +20,9 @@ EST = StateEstimate(
 
 def _tracker(monkeypatch, *, model, offset_free, disturbance="drift"):
     ref = resample_plan(np.array([0.0, 1.0, 2.0]), np.array([[0, 0], [5, 0], [10, 0.0]]), 0.1)
-    cfg = MpcConfig(horizon=5, model=model, disturbance=disturbance)
+    # no wall-time limit: what is checked is what the MPC is fed, not how fast a loaded
+    # machine solves (a first solve past 10 ms would fall back)
+    cfg = MpcConfig(horizon=5, model=model, disturbance=disturbance, time_limit_s=0.0)
     tr = MpcTracker(ref, cfg, offset_free=offset_free)
     seen = []
     real = tr.mpc.solve
