@@ -40,7 +40,7 @@ def vehicle_params(m: Mission) -> list[str]:
     stock limits (the velocity_gain_per_s / drag_per_s of the mission describe the response the
     ground station models, jerk / accel for ArduCopter, not the child's PID).
     ``vehicle.flavour = "px4"``: the simulator's parameters (SIM_*) and PX4's names for the
-    limits it flies by (MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_Z_VEL_MAX_UP at the mission's values;
+    limits it flies by (MPC_XY_VEL_MAX, MPC_TILTMAX_AIR, MPC_Z_V_AUTO_UP at the mission's values;
     the child runs ``--flavour px4``, ``VehicleProcess``).
     ``estimation.gps_stamp = "received"``: GPS_RAW_INT stamped on delivery, as ArduPilot does."""
     v, w, s = m.vehicle, m.wind, m.sensors
@@ -55,14 +55,12 @@ def vehicle_params(m: Mission) -> list[str]:
     ]
     if v.flavour == "px4":
         return [
-            *environment,
-            f"SIM_DRAG_COEF={v.drag_per_s}",
-            f"SIM_VEL_MAX={v.command_limit_mps}",
+            *environment,  # the frame's drag is PX4's own (SIH_KDV), as on the SITL
             *link_params(m),
             *(stamp if m.estimation.gps_stamp == "received" else []),
             f"MPC_XY_VEL_MAX={v.command_limit_mps:g}",
             "MPC_TILTMAX_AIR=45",  # PX4's default
-            f"MPC_Z_VEL_MAX_UP={max(v.climb_mps, 3.0):g}",  # PX4's default 3 m/s, or the climb
+            f"MPC_Z_V_AUTO_UP={max(v.climb_mps, 3.0):g}",  # PX4's default 3 m/s, or the climb
         ]
     common = [*environment, f"WPNAV_ACCEL={v.accel_max_mps2 * 100:g}", *link_params(m)]
     if v.flavour == "arducopter":
@@ -259,6 +257,7 @@ class VehicleProcess:
         log_path: Path,
         signing_key_file: Path | None = None,
         starter: VehicleStarter = start_subprocess,
+        sih_port: int | None = None,
     ):
         clock = getattr(pacing, "value", pacing)  # a flight.Pacing or its name
         home = frame.to_geodetic(m.scene.start_m[0], m.scene.start_m[1], 0.0)
@@ -282,6 +281,8 @@ class VehicleProcess:
             self.cmd += ["--streams", "requested", "--boot", "arducopter"]
         elif m.vehicle.flavour == "px4":  # PX4's heartbeat, modes, streams (docs/vehicle.md)
             self.cmd += ["--flavour", "px4"]
+            if sih_port is not None:
+                self.cmd += ["--sih-out", f"127.0.0.1:{sih_port}"]
         elif clock == "lockstep":
             # only the streams the pre-flight asks for: not ATTITUDE, LOCAL_POSITION_NED and
             # POSITION_TARGET_LOCAL_NED, which the loop never reads (40 % of the messages; the
@@ -374,6 +375,7 @@ class ChildVehicle:
     sock: object = None  # socket.socket
     vehicle: VehicleProcess | None = None
     flying: bool = False
+    truth_port: int | None = None  # the PX4 flavour's SIH display link (``--sih-out``)
 
 
 def start_child(
@@ -400,6 +402,10 @@ def start_child(
     path, remove_key_file = key_file
     boot.callback(remove_key_file)  # once the child has exited (unwound after it)
     run_dir = child.run_dir
+    if m.vehicle.flavour == "px4":  # its truth on a link of its own, as PX4 SITL's SIH
+        probe = reserve_udp_port()
+        child.truth_port = probe.getsockname()[1]
+        probe.close()  # the ground station's truth listener binds it (flight/autopilots/px4.py)
     child.vehicle = VehicleProcess(
         m,
         mission_frame(m),
@@ -409,6 +415,7 @@ def start_child(
         log_path=run_dir / "vehicle.log",
         signing_key_file=path,
         starter=VEHICLE_STARTERS[vehicle_start],
+        sih_port=child.truth_port,
     )
     boot.push(child.vehicle)  # reaped on exit: registered before it starts, never unreaped
     child.vehicle.start()

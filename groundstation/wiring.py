@@ -14,7 +14,7 @@ import signal
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .flight import (
@@ -309,6 +309,8 @@ def build_flight(
     c = m.control
     reference = resample_plan(plan.time_s, plan.position_m, c.dt_s, interpolation=c.interpolation)
     cfg = flight_config(m, pacing, speedup, remote=connect is not None)
+    if child is not None and child.truth_port is not None:
+        cfg = replace(cfg, truth_port=child.truth_port)
     estimator = ESTIMATORS[m.estimation.method](m, frame)
     controller = CONTROLLERS[c.controller](m, reference, pacing)
     if child is None:

@@ -78,6 +78,9 @@ class FlightConfig:
     # through MAVProxy --streamrate=10 they are ~3000 messages/s with SITL at 10x.
     quiet_other_streams: bool = False
     autopilot_params: tuple[tuple[str, float], ...] = ()  # set before, restored after
+    # where a simulator's truth link arrives (PX4 SIH's display link): None, the autopilot's own
+    # port (PX4 SITL: 19410 + instance); the child vehicle's is a free port (``--sih-out``)
+    truth_port: int | None = None
     envelope: Envelope | None = None  # the mission's demands, checked against the vehicle
     start_ne_m: tuple[float, float] = (0.0, 0.0)  # where the plan starts (the expected home)
     home_tolerance_m: float = 20.0  # a home farther than this from it is reported

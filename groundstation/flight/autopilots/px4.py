@@ -102,7 +102,7 @@ class Px4:
         dropped = session.link.discard_pending()
         session.log.events.append(f"connect: {dropped} datagrams of the unasked streams dropped")
         sysid = getattr(session.link, "vehicle_sysid", None) or 1
-        port = px4.truth_port(sysid)
+        port = session.cfg.truth_port or px4.truth_port(sysid)
         try:
             session.truth = px4.TruthListener(port)
         except OSError as e:
