@@ -15,6 +15,7 @@ import numpy as np
 from .control.arducopter import FITTED_DELAY_S, FITTED_LAG_S
 from .control.arducopter import mpc_overrides as arducopter_mpc_overrides
 from .control.mpc import MpcConfig, MpcController, SolveStatus
+from .control.px4 import EKF_ACCEL_NOISE_MPS2_RTHZ as PX4_ACCEL_NOISE_MPS2_RTHZ
 from .control.px4 import FITTED_DELAY_S as PX4_DELAY_S
 from .control.px4 import mpc_overrides as px4_mpc_overrides
 from .estimation import DriftEkf, EkfConfig, EstimatorStatus
@@ -293,6 +294,7 @@ def ekf_config_for(mission) -> EkfConfig:
             velocity_gain_per_s=px4["velocity_gain_per_s"],
             drag_per_s=px4["drag_per_s"],
             command_delay_s=PX4_DELAY_S,
+            accel_noise_density_mps2_rthz=PX4_ACCEL_NOISE_MPS2_RTHZ,
             **common,
         )
     return EkfConfig(

@@ -26,6 +26,13 @@ FITTED_STEADY_RATIO = 0.89  # v / v_setpoint 8 s after a step (the integrator st
 # The tilt limit's acceleration g tan(MPC_TILTMAX_AIR = 45 deg) less SIH's drag at speed: at most
 # 3.4 m/s^2 measured at 5 m/s (../shared/px4-sitl/README.md, item 9).
 PX4_ACCEL_AT_SPEED_MPS2 = 3.4
+# The EKF's unmodelled horizontal acceleration (white, per axis) for this model: the first-order
+# fit leaves out PX4's PID (its integrator and derivative), the attitude loop's lag and the tilt
+# limit, so that without it the filter trusts its prediction over SIH's fixes and gates them
+# (at speed and after every change of command: NIS 10-70 on 5 dof) until it holds for want of
+# an estimate. With it every fix of a missions/px4.toml flight is accepted (docs/vehicle.md,
+# "PX4's velocity response"); the same value as control.model = "arducopter" uses.
+EKF_ACCEL_NOISE_MPS2_RTHZ = 1.0
 
 
 def mpc_overrides(accel_max_mps2: float) -> dict[str, float | str]:
