@@ -40,15 +40,16 @@ def _udp_free(port: int) -> bool:
     return True
 
 
-def _free_instance() -> int:
-    """An instance number none of whose ports is taken (PX4 binds 14580+N, 18570+N and 19450+N,
+def _free_instances() -> list[int]:
+    """Instance numbers none of whose ports is taken (PX4 binds 14580+N, 18570+N and 19450+N,
     the ground station 14540+N and the truth listener 19410+N). Only 0-9: from 10 on PX4's
     start-up script sends the API link to 14549 whatever the instance (observed)."""
+    out = []
     for n in (3, 2, 1, 4, 5, 6, 7, 8, 9):
         ports = (14580 + n, 14540 + n, 19410 + n, 18570 + n, 19450 + n)
         if all(_udp_free(p) for p in ports):
-            return n
-    pytest.skip("no free PX4 SITL instance number in 1-9")
+            out.append(n)
+    return out
 
 
 class _Px4:
@@ -58,16 +59,23 @@ class _Px4:
         self.work, self.pids = work, []
 
     def start(self) -> int:
-        n = _free_instance()
-        out = subprocess.run(
-            [str(RUN_PX4), "-s", "10", "-w", "-I", str(n), "-d", str(self.work / f"px4-{n}")],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert out.returncode == 0, out.stdout + out.stderr
-        self.pids.append(int(out.stdout.split()[-1]))
-        return n
+        """The first free instance that starts: a test in another worker may take the same
+        number between the port check and PX4's start ("PX4 server already running for
+        instance N"), so the next one is tried."""
+        tried = []
+        for n in _free_instances():
+            out = subprocess.run(
+                [str(RUN_PX4), "-s", "10", "-w", "-I", str(n), "-d", str(self.work / f"px4-{n}")],
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            if out.returncode == 0:
+                self.pids.append(int(out.stdout.split()[-1]))
+                return n
+            assert "already running" in out.stdout + out.stderr, out.stdout + out.stderr
+            tried.append(n)
+        pytest.skip(f"no free PX4 SITL instance number in 1-9 (taken: {tried})")
 
     def close(self) -> None:
         for pid in self.pids:
