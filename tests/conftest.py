@@ -73,6 +73,8 @@ FLIGHT_MODULES = frozenset(
 # fixed web and gRPC ports), and the tests that read the session's one paper flight (flown once).
 XDIST_GROUPS: dict[str, frozenset[str]] = {
     "sitl": frozenset({"commands/test_fly_arducopter.py"}),
+    # one PX4 flight at a time, and the module's one OFFBOARD flight flown once for its two tests
+    "px4_sitl": frozenset({"commands/test_fly_px4.py"}),
     "viewer": frozenset({"telemetry/test_viewer.py", "telemetry/test_browser.py"}),
 }
 PAPER_FLIGHT_GROUP = "paper_flight"
