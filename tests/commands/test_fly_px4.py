@@ -125,13 +125,8 @@ def test_px4_sitl_flies_the_mission_in_offboard(offboard_flight):
     assert s["estimate_rmse_m"] <= 1.0, s["estimate_rmse_m"]  # measured 0.29 / 0.48 m
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known: at speed-up 10 the loop's tick (19 ms of wall time, load 7-12) is slower than "
-    "PX4's 10 ms control period, it skips ticks and OSQP hits its time limit: RMSE 24-29 m, "
-    "flown 0.73-0.90 of planned (README, 'What falls short')",
-)
 def test_px4_sitl_tracks_the_plan(offboard_flight):
+    # measured at load average 11-12: RMSE 2.88 / 2.49 m, flown 0.981 / 0.984 of planned
     _, s = offboard_flight
     assert s["tracking_rmse_m"] <= 3.0, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.97 * s["avg_secrecy_planned_bps_hz"]
