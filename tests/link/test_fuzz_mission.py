@@ -268,7 +268,14 @@ def test_the_summary_counts_what_was_dropped(fuzzed_flight, paper_flight):
     assert s["bad_frames"] > 1000, s["bad_frames"]
     # the fuzzer's frames never count as the vehicle's telemetry, nor their sequence numbers
     # as lost vehicle messages
-    assert s["telemetry_received"] == pytest.approx(clean["telemetry_received"], rel=0.01)
+    # (per message type the clean flight received: under the flood an ACK of the streams step
+    # may come too late, and the group request that replaces it also turns on the group's
+    # LOCAL_POSITION_NED, real telemetry of the vehicle)
+    rates, clean_rates = s["link_rate_hz_by_type"], clean["link_rate_hz_by_type"]
+    for name, hz in clean_rates.items():
+        if name not in ("COMMAND_ACK", "HEARTBEAT"):  # per command sent / per wall second
+            assert rates.get(name) == pytest.approx(hz, rel=0.01), (name, rates, clean_rates)
+    assert set(rates) - set(clean_rates) <= {"LOCAL_POSITION_NED"}, (rates, clean_rates)
     # as lost vehicle messages: on a machine so busy that the junk filled the ground station's
     # 4 MiB receive buffer, the kernel may also have refused some of the vehicle's datagrams
     # (really lost, each at most a step's frames); a fuzzer frame counted in the sequence would
