@@ -97,7 +97,8 @@ def test_raw_gps_and_the_proportional_tracker_fly_the_mission(tmp_path):
     assert s["tracking_rmse_m"] <= 1.20 * 5.38, s["tracking_rmse_m"]
     ratio = s["avg_secrecy_flown_bps_hz"] / s["avg_secrecy_planned_bps_hz"]
     assert ratio >= 0.9896 - 0.005, ratio
-    assert s["ekf_rmse_m"] != s["ekf_rmse_m"]  # NaN: no EKF ran (GpsPassthrough has no covariance)
+    # unavailable, with why: no EKF ran (GpsPassthrough has no covariance)
+    assert s["ekf_rmse_m"] is None and "covariance" in s["ekf_rmse_m_unavailable"]
 
 
 def test_recording_reads_back_and_agrees_with_summary(paper_flight):

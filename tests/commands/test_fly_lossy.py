@@ -58,7 +58,9 @@ def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_
     # the goal: within 2 % of the clean flight's flown secrecy
     assert s["avg_secrecy_flown_bps_hz"] >= 0.98 * CLEAN_FLOWN_BPS_HZ, s
     assert s["tracking_rmse_m"] <= 1.38 * 1.5, s["tracking_rmse_m"]
-    assert not [k for k in s if k.endswith("_unavailable") and k != "streams_unavailable"], s
+    assert not [
+        k for k in s if k.endswith("_unavailable") and k != "streams_unavailable" and s[k]
+    ], s
     assert s["streams"]["SIM_STATE"].startswith("interval")
     # the ground station's loss count (sequence gaps) against the vehicle's own count of the
     # datagrams it lost sending: equal but for the few lost before the ground station knew the
