@@ -72,10 +72,18 @@ FLIGHT_MODULES = frozenset(
 # worker: the SITL instances (fixed instance numbers, so fixed TCP ports), the Rerun viewer (its
 # fixed web and gRPC ports), and the tests that read the session's one paper flight (flown once).
 XDIST_GROUPS: dict[str, frozenset[str]] = {
-    "sitl": frozenset({"commands/test_fly_arducopter.py"}),
-    # one PX4 flight at a time, and the module's one OFFBOARD flight flown once for its two tests
-    "px4_sitl": frozenset({"commands/test_fly_px4.py"}),
-    "viewer": frozenset({"telemetry/test_viewer.py", "telemetry/test_browser.py"}),
+    # one real autopilot at a time (each takes a core at speed-up 10: beside each other and the
+    # other workers' flights, PX4's 1 s offboard-loss failsafe fired), the PX4 module's one
+    # OFFBOARD flight flown once for its two tests, and the viewer's fixed ports and browser
+    # render on the same worker, one after another
+    "sitl": frozenset(
+        {
+            "commands/test_fly_arducopter.py",
+            "commands/test_fly_px4.py",
+            "telemetry/test_viewer.py",
+            "telemetry/test_browser.py",
+        }
+    ),
 }
 PAPER_FLIGHT_GROUP = "paper_flight"
 

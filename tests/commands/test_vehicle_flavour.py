@@ -65,7 +65,7 @@ def test_arducopter_ekf_gets_the_mpc_model_and_the_gps_lag():
     assert not cfg.duplicate_by_value
 
 
-@pytest.mark.parametrize("key", ["vehicle.flavour=px4", "estimation.gps_stamp=arrival"])
+@pytest.mark.parametrize("key", ["vehicle.flavour=ardupilot", "estimation.gps_stamp=arrival"])
 def test_bad_values_name_the_key(key):
     with pytest.raises(MissionError, match=key.split("=")[0].split(".")[1]):
         load_mission(ROOT / "missions" / "arducopter.toml", [key])

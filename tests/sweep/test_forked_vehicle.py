@@ -40,6 +40,8 @@ WALL_KEYS = (
     "TIMESYNC",
     "HEARTBEAT",
     "step_retries",
+    "link.down.received",  # the wall-clock heartbeats among them
+    "link.up.sent",
     "link_sent",
     "COMMAND_ACK",
 )

@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
@@ -93,9 +94,10 @@ def _runs(out: Path) -> dict[str, dict]:
 def test_a_sweep_on_workers_started_elsewhere_lands_every_run_under_out(tmp_path):
     project = _project(tmp_path)
     cluster_dir = tmp_path / "cluster"  # the cluster's working directory: none of the project
-    worker_tmp = tmp_path / "worker-tmp"  # the workers' own disk (TMPDIR)
+    # the workers' own disk (TMPDIR): short, a forkserver's AF_UNIX socket path lives there
+    # (at most 107 bytes; pytest's tmp_path under an xdist worker is longer)
+    worker_tmp = Path(tempfile.mkdtemp(prefix="dw-", dir="/tmp"))
     cluster_dir.mkdir()
-    worker_tmp.mkdir()
     marker = uuid.uuid4().hex
     env = {**os.environ, **QUIET_DASK, "SWEEP_TEST_MARK": marker, "TMPDIR": str(worker_tmp)}
     env.pop("PYTHONPATH", None)  # the workers import the installed package, nothing of ours
@@ -143,6 +145,7 @@ def test_a_sweep_on_workers_started_elsewhere_lands_every_run_under_out(tmp_path
         for p in reversed(procs):
             p.terminate()
             p.wait(timeout=30)
+        shutil.rmtree(worker_tmp, ignore_errors=True)
     t0 = time.monotonic()
     while _cmdlines(marker) and time.monotonic() - t0 < 30:  # workers, forkservers: gone
         time.sleep(0.2)
