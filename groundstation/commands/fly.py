@@ -488,31 +488,4 @@ def _summary(flight: Flight) -> dict:
         ),
         **metrics.timing_figures(series.tick_t_s, series.tick_wall_s, outcome),
     }
-    return _without_truth(flight, figures)
-
-
-# The figures that need the simulator's truth: null, not NaN, when there is none.
-_TRUTH_FIGURES = (
-    "tracking_rmse_m",
-    "tracking_mse_m2",
-    "estimate_rmse_m",
-    "ekf_rmse_m",
-    "ekf_nees_mean",
-    "avg_secrecy_flown_bps_hz",
-)
-
-
-def _without_truth(flight: Flight, summary: dict) -> dict:
-    """Where no truth arrived at all, each truth figure is null and ``truth_unavailable`` says
-    why (the autopilot's reason, e.g. PX4's SIH display port taken, else that the vehicle sent
-    none)."""
-    import numpy as np
-
-    truth = flight.records.series().track_ne_m
-    if len(truth) and bool(np.isfinite(truth).all(axis=1).any()):
-        return summary
-    summary.update(dict.fromkeys(_TRUTH_FIGURES))
-    summary["truth_unavailable"] = flight.session.log.truth_unavailable or (
-        "no truth from the vehicle (SIM_STATE / SIMSTATE) nor from a simulator link"
-    )
-    return summary
+    return figures
