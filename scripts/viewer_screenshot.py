@@ -2,7 +2,7 @@
 """Serve a flight recording in Rerun's web viewer and screenshot it with headless Chromium.
 
     python scripts/viewer_screenshot.py RECORDING.rrd OUT.png [--when SIM_S] [--zoom N]
-                                        [--wait-s 30] [--size 1600x1000] [--json]
+                                        [--wait-s 180] [--size 1600x1000] [--json]
 
 What it does, with nothing but what is installed (no download at run time):
 
@@ -12,8 +12,10 @@ What it does, with nothing but what is installed (no download at run time):
    --use-angle=swiftshader --enable-unsafe-swiftshader``) and drives it over the DevTools
    protocol on a pipe (``--remote-debugging-pipe``: JSON messages on file descriptors 3 and 4,
    so no websocket client is needed);
-3. opens the viewer URL, waits ``--wait-s`` seconds of real time (the viewer is WebAssembly
-   rendered on the CPU: 20-40 s), optionally clicks the time bar at ``--when`` (moves the time
+3. opens the viewer URL and waits until the recording is drawn and the drawing has settled
+   (a screenshot every few seconds, judged by :func:`rendered`, until two in a row agree), at
+   most ``--wait-s`` seconds of real time (the viewer is WebAssembly rendered on the CPU: 20-40 s
+   on a quiet 2-core machine, over a minute under load), optionally clicks the time bar at ``--when`` (moves the time
    cursor; the viewer opens at the end of the data) and scrolls the mouse wheel ``--zoom``
    notches over the map, and saves a PNG of the page;
 4. prints (``--json``) the pixel statistics that :func:`rendered` judges the screenshot by.
@@ -167,22 +169,61 @@ class Cdp:
 TIME_BAR_1600 = (294.0, 1392.0, 986.0)
 
 
+POLL_S = 3.0  # between the screenshots that judge whether the page is drawn
+SETTLED_REL = 0.05  # two screenshots in a row whose coloured shares differ by less: settled
+
+
+def _capture(cdp: Cdp) -> bytes:
+    return base64.b64decode(
+        cdp.call("Page.captureScreenshot", {"format": "png"}, timeout_s=120)["data"]
+    )
+
+
+def _settled(a: dict, b: dict) -> bool:
+    """Whether two screenshots' statistics agree (the drawing no longer grows)."""
+    for region in ("map", "plots"):
+        x, y = a[region]["saturated"], b[region]["saturated"]
+        if abs(x - y) > SETTLED_REL * max(x, y, 1e-9):
+            return False
+    return True
+
+
+def wait_until_drawn(cdp: Cdp, wait_s: float) -> tuple[bytes, dict]:
+    """Screenshots every ``POLL_S`` until one is :func:`rendered` and agrees with the one before.
+
+    Returns the last screenshot and its statistics: drawn and settled, or whatever the page
+    shows after ``wait_s`` seconds (the caller judges it).
+    """
+    deadline = time.monotonic() + wait_s
+    before = None
+    while True:
+        time.sleep(min(POLL_S, max(0.0, deadline - time.monotonic())))
+        png = _capture(cdp)
+        stats = pixel_stats(png)
+        if rendered(stats)[0] and before is not None and _settled(before, stats):
+            return png, stats
+        before = stats if rendered(stats)[0] else None
+        if time.monotonic() >= deadline:
+            return png, stats
+
+
 def screenshot(
     url: str,
     out: Path,
     *,
-    wait_s: float = 30.0,
+    wait_s: float = 180.0,
     size=(1600, 1000),
     zoom: int = 0,
     zoom_at: tuple[float, float] | None = None,
     when_fraction: float | None = None,
     clicks: list[tuple[float, float]] = (),
 ) -> Path:
-    """Open ``url`` in headless Chromium, wait ``wait_s`` real seconds, save a PNG to ``out``.
+    """Open ``url`` in headless Chromium, wait until it is drawn, save a PNG to ``out``.
 
-    ``clicks``: page pixels to click first (a view's tab: the 3D view's is at 423,50);
-    ``when_fraction``: click the time bar at this fraction of the recording's time range (moves
-    the time cursor there); ``zoom``: mouse-wheel notches in (> 0) or out at ``zoom_at``.
+    Waits with :func:`wait_until_drawn`, at most ``wait_s`` real seconds, then: ``clicks``:
+    page pixels to click (a view's tab: the 3D view's is at 423,50); ``when_fraction``: click
+    the time bar at this fraction of the recording's time range (moves the time cursor there);
+    ``zoom``: mouse-wheel notches in (> 0) or out at ``zoom_at``.
     """
     exe = find_chromium()
     if exe is None:
@@ -199,7 +240,8 @@ def screenshot(
                 {"width": size[0], "height": size[1], "deviceScaleFactor": 1, "mobile": False},
             )
             cdp.call("Page.navigate", {"url": url})
-            time.sleep(wait_s)
+            png, _ = wait_until_drawn(cdp, wait_s)
+            acted = bool(clicks) or when_fraction is not None or bool(zoom)
             for cx, cy in clicks:  # e.g. a view's tab
                 for kind in ("mouseMoved", "mousePressed", "mouseReleased"):
                     cdp.call(
@@ -237,16 +279,17 @@ def screenshot(
                 # the pointer off the map: no hover tooltip in the picture
                 cdp.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": 5, "y": 5})
                 time.sleep(5.0)
-            png = cdp.call("Page.captureScreenshot", {"format": "png"}, timeout_s=120)["data"]
+            if acted:
+                png = _capture(cdp)
         finally:
             cdp.close()
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_bytes(base64.b64decode(png))
+    out.write_bytes(png)
     return out
 
 
 # ------------------------------------------------------------------------------- the judgement
-def pixel_stats(png: Path) -> dict:
+def pixel_stats(png: Path | bytes) -> dict:
     """Per-region statistics of a screenshot: distinct colours and the share of non-background.
 
     Regions are fractions of the page: the map (left 60 %, below the top bar and above the time
@@ -255,7 +298,10 @@ def pixel_stats(png: Path) -> dict:
     import numpy as np
     from PIL import Image
 
-    img = np.asarray(Image.open(png).convert("RGB"), dtype=np.int16)
+    import io
+
+    src = io.BytesIO(png) if isinstance(png, bytes) else png
+    img = np.asarray(Image.open(src).convert("RGB"), dtype=np.int16)
     h, w, _ = img.shape
     bg = np.median(img.reshape(-1, 3), axis=0)  # the viewer's dark panel colour dominates
 
@@ -332,7 +378,9 @@ def main(argv: list[str] | None = None) -> int:
         metavar="X,Y",
         help="click this page pixel after loading (repeatable; 3D tab: 423,50)",
     )
-    p.add_argument("--wait-s", type=float, default=30.0)
+    p.add_argument(
+        "--wait-s", type=float, default=180.0, help="at most this long for the page to be drawn"
+    )
     p.add_argument("--size", type=str, default="1600x1000")
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)

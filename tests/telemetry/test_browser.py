@@ -26,7 +26,7 @@ pytestmark = pytest.mark.skipif(
     shot.find_chromium() is None,
     reason="chromium is not installed (apt-get install -y chromium): no browser to render in",
 )
-WAIT_S = 35.0  # the compacted paper flight is drawn in full after ~25 s on a loaded 2-core machine
+WAIT_S = 180.0  # at most: drawn in ~25 s on a quiet 2-core machine, over 35 s beside 3 flights
 
 
 def test_the_flight_is_rendered(flight, tmp_path):
