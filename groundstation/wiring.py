@@ -139,7 +139,7 @@ def flight_config(m: Mission, pacing: Pacing, speedup: float, *, remote: bool) -
     from .flight import default_streams
 
     return FlightConfig(
-        ack_timeout_wall_s=1.5 if remote else 0.5,
+        ack_timeout_s=1.5 if remote else 0.5,
         quiet_other_streams=remote,
         autopilot_params=m.autopilot_params.values,
         envelope=envelope_for(m),

@@ -2,7 +2,9 @@
 the vehicle's sequence numbers show, ACK waits follow the TIMESYNC round trip, and the TIMESYNC
 answers give the delay from a command's stamp to its effect (latency compensation).
 
-Waits are on the injected wall clock; ``pump`` (the session's receive loop) is what waiting does.
+Waits are on the injected answer clock (``Session.answer_now_s``, ``Session.await_answer``): in
+lockstep the vehicle's clock, stepped while waiting, since a link's latency is vehicle time and a
+vehicle whose clock stands still never answers across it; otherwise the wall clock, pumping.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from .config import FlightConfig
 from .types import FlightAborted, FlightStatus, Link, Pacing
 
 Clock = Callable[[], float]
-Pump = Callable[[float], None]
+Wait = Callable[[float], None]
 
 
 class CommandChannel:
@@ -28,18 +30,18 @@ class CommandChannel:
         *,
         clock: Clock,
         vehicle_now_s: Callable[[], float],
-        pump: Pump,
+        wait: Wait,
         events: list[str],
         status_texts: list[str],
     ):
-        self.link, self.cfg, self.clock, self.pump = link, cfg, clock, pump
+        self.link, self.cfg, self.clock, self.wait = link, cfg, clock, wait
         self.vehicle_now_s = vehicle_now_s  # when the vehicle handles what is sent now
         self.events = events  # the flight's own notes (FlightLog.events): each command's fate
         self.status_texts = status_texts  # the vehicle's (the hint of a rejection)
         self._acks: dict[int, codec.CommandAck] = {}
-        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> wall time when sent
-        self._rtts_wall_s: list[float] = []  # recent round trips (wall): TIMESYNC, ACKs, params
-        self._asked_wall_s: dict[int, float] = {}  # command id -> first send of its exchange
+        self._timesync_sent: dict[int, float] = {}  # ts1 (ns) -> answer clock when sent
+        self._rtts_s: list[float] = []  # recent round trips (answer clock): TIMESYNC, ACKs, params
+        self._asked_s: dict[int, float] = {}  # command id -> first send of its exchange
         self._rtt_probed = False
         self._delays_s: list[float] = []  # recent command delays (TIMESYNC), newest last
         self.command_delay_s = 0.0  # vehicle time from a command's stamp to its effect
@@ -47,21 +49,21 @@ class CommandChannel:
     # ---------------------------------------------------------------- receive
     def on_ack(self, rec: codec.CommandAck) -> None:
         self._acks[rec.command] = rec
-        asked = self._asked_wall_s.pop(rec.command, None)
+        asked = self._asked_s.pop(rec.command, None)
         if asked is not None:  # late or not: how long this link holds an answer
             self.observe_round_trip(self.clock() - asked)
 
-    def observe_round_trip(self, wall_s: float) -> None:
-        """A request's answer came ``wall_s`` after its first send (an ACK, a PARAM_VALUE, a
-        TIMESYNC): the ACK waits follow the last five (a proxy's backlog holds answers for
-        seconds on a loaded machine)."""
-        self._rtts_wall_s = [*self._rtts_wall_s[-4:], wall_s]
+    def observe_round_trip(self, rtt_s: float) -> None:
+        """A request's answer came ``rtt_s`` after its first send (an ACK, a PARAM_VALUE, a
+        TIMESYNC; answer clock): the ACK waits follow the last five (a proxy's backlog holds
+        answers for seconds on a loaded machine)."""
+        self._rtts_s = [*self._rtts_s[-4:], rtt_s]
 
     def on_timesync(self, rec: codec.TimeSync) -> None:
-        sent_wall = None if rec.tc1_ns == 0 else self._timesync_sent.pop(rec.ts1_ns, None)
-        if sent_wall is None:
+        sent = None if rec.tc1_ns == 0 else self._timesync_sent.pop(rec.ts1_ns, None)
+        if sent is None:
             return  # the vehicle's own request, or not an answer to ours
-        self.observe_round_trip(self.clock() - sent_wall)
+        self.observe_round_trip(self.clock() - sent)
         delay = (rec.tc1_ns - rec.ts1_ns) * 1e-9
         if not (0.0 <= delay <= self.cfg.max_command_delay_s):
             return
@@ -82,21 +84,21 @@ class CommandChannel:
         self.link.send_timesync(ts1)
 
     def ack_timeout_s(self) -> float:
-        """Wall time to wait for one COMMAND_ACK: ``ack_timeout_wall_s``, or 2.5 round trips
+        """How long to wait for one COMMAND_ACK (answer clock): ``cfg.ack_timeout_s``, or 2.5 round trips
         (median of the last 5: TIMESYNC answers, COMMAND_ACKs and PARAM_VALUEs, each from the
         first send of its exchange, late ones included) on a slower link, so that a late ACK is not taken
         for the answer to the next try or the next command of the same id. Before the first
         command one TIMESYNC round trip is measured (bounded by connect timeout / 4), so that
         the first waits already fit the link."""
-        if not self._rtts_wall_s and not self._rtt_probed:
+        if not self._rtts_s and not self._rtt_probed:
             self._rtt_probed = True
             self.send_timesync()
             end = self.clock() + self.cfg.connect_timeout_wall_s / 4
-            while not self._rtts_wall_s and self.clock() < end:
-                self.pump(0.01)
-        if not self._rtts_wall_s:
-            return self.cfg.ack_timeout_wall_s
-        return max(self.cfg.ack_timeout_wall_s, 2.5 * float(np.median(self._rtts_wall_s)))
+            while not self._rtts_s and self.clock() < end:
+                self.wait(0.01)
+        if not self._rtts_s:
+            return self.cfg.ack_timeout_s
+        return max(self.cfg.ack_timeout_s, 2.5 * float(np.median(self._rtts_s)))
 
     # ---------------------------------------------------------------- loss
     def observed_loss(self) -> float:
@@ -149,13 +151,13 @@ class CommandChannel:
         """Send once, wait for the final ACK (IN_PROGRESS extends the wait); None if none came.
         ``retry``: the same request again (its round trip counts from the first send)."""
         self._acks.pop(command_id, None)
-        if not retry or command_id not in self._asked_wall_s:
-            self._asked_wall_s[command_id] = self.clock()  # until an ACK of it comes
+        if not retry or command_id not in self._asked_s:
+            self._asked_s[command_id] = self.clock()  # until an ACK of it comes
         send()
         wait_s = self.ack_timeout_s()
         deadline = self.clock() + wait_s
         while self.clock() < deadline:
-            self.pump(0.01)
+            self.wait(0.01)
             ack = self._acks.pop(command_id, None)
             if ack is not None:
                 if ack.result == codec.AckResult.IN_PROGRESS:
@@ -164,13 +166,13 @@ class CommandChannel:
                 return ack
         return None
 
-    def _soon(self, cond: Callable[[], bool], wall_s: float) -> bool:
-        """``cond()`` within ``wall_s`` of wall time (pumping, not advancing the vehicle)."""
-        end = self.clock() + wall_s
+    def _soon(self, cond: Callable[[], bool], within_s: float) -> bool:
+        """``cond()`` within ``within_s`` (answer clock)."""
+        end = self.clock() + within_s
         while not cond():
             if self.clock() >= end:
                 return False
-            self.pump(0.02)
+            self.wait(0.02)
         return True
 
     def command(

@@ -63,7 +63,9 @@ class FlightConfig:
     # after their stamp; the EKF and the MPC are told so. Below the minimum: 0 (a clean link).
     min_command_delay_s: float = 0.02
     max_command_delay_s: float = 2.0
-    ack_timeout_wall_s: float = 0.5  # per try, MAVSDK's convention; 3 tries
+    # per try, MAVSDK's convention; 3 tries. On the answer clock (Session.answer_now_s): the
+    # vehicle's seconds in lockstep, wall seconds otherwise
+    ack_timeout_s: float = 0.5
     connect_timeout_wall_s: float = 20.0  # for the first heartbeat
     # Cold start of ArduCopter SITL (wiped parameters): 3D fix ~12 s, pre-arm ~27 s, EKF on GPS
     # and home ~42 s of vehicle time (../shared/ardupilot-sitl/README.md); measured 15-135 s here

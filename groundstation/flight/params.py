@@ -1,6 +1,6 @@
 """Parameters over the session: read (PARAM_REQUEST_READ), set and verify (PARAM_SET, read back
-in PARAM_VALUE), restore. Waits are bounded in wall time; the vehicle's clock is not advanced,
-so reading parameters never changes a lockstep flight."""
+in PARAM_VALUE), restore. Waits are on the session's answer clock (``Session.answer_now_s``: the
+vehicle's in lockstep, stepped while waiting; the wall clock otherwise)."""
 
 from __future__ import annotations
 
@@ -35,28 +35,30 @@ def read_params(
     n_texts = len(session.view.status_texts)
     unknown: set[str] = set()
     silent_tries = 0
+    n_sent = 0
     # silent tries before a name counts as unknown: as many as a command gets over this link
     # (3 on a clean one; at 10 % loss both ways 5), so a lost request or answer is not taken
     # for a parameter the vehicle does not have
     silent_limit = max(2, session.commands.command_tries() - 1)
-    first_sent = 0.0  # wall time of the first request (a round trip counts from it)
+    first_sent = 0.0  # answer clock at the first request (a round trip counts from it)
     for _ in range(max(tries, silent_limit + 1)):
         missing = [n for n in want if n not in session.view.params and n not in unknown]
         if not missing or silent_tries >= silent_limit:
             break
         for n in missing:
             session.link.param_read(n)
-        first_sent = first_sent or session.clock()
-        deadline = session.clock() + _wait_s(session)
+        first_sent = first_sent if n_sent else session.answer_now_s()
+        n_sent += 1
+        deadline = session.answer_now_s() + _wait_s(session)
         seen_before = session.link.stats.received["PARAM_VALUE"]
         got_any = False
-        while session.clock() < deadline:
-            session.pump(0.01)
+        while session.answer_now_s() < deadline:
+            session.await_answer(0.01)
             for text in session.view.status_texts[n_texts:]:
                 unknown |= {n for n in missing if text == f"Unknown parameter {n}"}
             left = [n for n in missing if n not in session.view.params and n not in unknown]
             if len(left) < len(missing) and not got_any:
-                session.commands.observe_round_trip(session.clock() - first_sent)
+                session.commands.observe_round_trip(session.answer_now_s() - first_sent)
             got_any = (
                 got_any
                 or len(left) < len(missing)
@@ -73,16 +75,16 @@ def set_verified(session: Session, name: str, value: float, *, tries: int = 6) -
     parameters at the same time (MAVProxy fetches all of them when it starts), so a PARAM_VALUE
     with the old value does not end the wait; only the deadline of the last try does."""
     got = None
-    first_sent = session.clock()
+    first_sent = session.answer_now_s()
     for _ in range(max(tries, session.commands.command_tries())):
         session.view.params.pop(name, None)
         session.link.param_set(name, value)
-        deadline = session.clock() + _wait_s(session)  # follows the round trips seen so far
-        while session.clock() < deadline:
-            session.pump(0.01)
+        deadline = session.answer_now_s() + _wait_s(session)  # follows the round trips seen so far
+        while session.answer_now_s() < deadline:
+            session.await_answer(0.01)
             got = session.view.params.get(name, got)
             if got is not None and _same(got, value):
-                session.commands.observe_round_trip(session.clock() - first_sent)
+                session.commands.observe_round_trip(session.answer_now_s() - first_sent)
                 return
     raise FlightAborted(
         FlightStatus.COMMAND_REJECTED,

@@ -84,9 +84,9 @@ class Session:
         self.commands = CommandChannel(
             link,
             cfg,
-            clock=clock,
+            clock=self.answer_now_s,
             vehicle_now_s=self.steps.vehicle_now_s,
-            pump=self.pump,
+            wait=self.await_answer,
             events=log.events,
             status_texts=self.telemetry.view.status_texts,
         )
@@ -115,6 +115,25 @@ class Session:
     def t_s(self) -> float:
         """The vehicle's clock as far as we know it."""
         return self.steps.t_s
+
+    # ---------------------------------------------------------------- the answer clock
+    # Lockstep: a wait for an answer steps the vehicle this long at a time (one physics tick)
+    ANSWER_STEP_S = 0.1
+
+    def answer_now_s(self) -> float:
+        """The clock an answer (an ACK, a PARAM_VALUE, a TIMESYNC) is awaited on: in lockstep the
+        vehicle's, since a link's latency is vehicle time and a vehicle whose clock stands still
+        never answers across it; otherwise the wall clock."""
+        return self.steps.t_s if self.steps.lockstep else self.clock()
+
+    def await_answer(self, dt_s: float) -> None:
+        """Let up to ``dt_s`` pass on the answer clock, handling what arrives: in lockstep step the
+        vehicle (at least ``ANSWER_STEP_S``: an answer is looked for after each whole step, so a
+        lockstep flight stays deterministic), otherwise pump."""
+        if self.steps.lockstep:
+            self.steps.advance(max(dt_s, self.ANSWER_STEP_S))
+        else:
+            self.pump(dt_s)
 
     def event(self, text: str) -> None:
         """A flight event in the recording, at the vehicle's time now."""

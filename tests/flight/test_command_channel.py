@@ -79,12 +79,13 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
 
 class BackloggedLink(FakeLink):
     """A FakeLink behind a proxy's backlog: every answer to a request (COMMAND_ACK other than
-    SIM_STEP's, TIMESYNC, PARAM_VALUE) reaches the ground station ``hold_wall_s`` of wall
-    time after it was sent; the rest of the telemetry as usual."""
+    SIM_STEP's, TIMESYNC, PARAM_VALUE) reaches the ground station ``hold_s`` after it was sent,
+    on the vehicle's clock (lockstep: the answer clock, Session.answer_now_s); the rest of the
+    telemetry as usual."""
 
-    def __init__(self, clock, hold_wall_s: float, *, timesync: bool = True):
+    def __init__(self, clock, hold_s: float, *, timesync: bool = True):
         super().__init__(clock)
-        self.hold_wall_s, self.timesync = hold_wall_s, timesync
+        self.hold_s, self.timesync = hold_s, timesync
         self._held: list[tuple[float, object]] = []
 
     @staticmethod
@@ -103,9 +104,9 @@ class BackloggedLink(FakeLink):
         answers = [r for r in self._queue if self._is_answer(r)]
         rest = [r for r in self._queue if not self._is_answer(r)]
         self._queue.clear()
-        self._held += [(self.clock.t + self.hold_wall_s, r) for r in answers]
-        due = [r for t, r in self._held if t <= self.clock.t]
-        self._held = [(t, r) for t, r in self._held if t > self.clock.t]
+        self._held += [(self.t_s + self.hold_s, r) for r in answers]
+        due = [r for t, r in self._held if t <= self.t_s + 1e-9]
+        self._held = [(t, r) for t, r in self._held if t > self.t_s + 1e-9]
         self._queue.extend(rest + due)
         return super().poll(timeout_s)
 
@@ -115,7 +116,7 @@ def test_answers_held_for_seconds_are_waited_for_and_nothing_is_refused(tmp_path
     2.5 round trips, so every command, parameter read and PARAM_SET is confirmed at its first
     try (with 0.5 s waits and 3 tries every command would be lost; the parameter unknown)."""
     f = Flight(tmp_path, autopilot_params=(("WPNAV_ACCEL", 500.0),))
-    f.link = f.session.link = BackloggedLink(f.clock, hold_wall_s=2.0)
+    f.link = f.session.link = BackloggedLink(f.clock, hold_s=2.0)
     f.session.commands.link = f.session.steps.link = f.session.streams.link = f.link
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
@@ -133,7 +134,7 @@ def test_without_timesync_the_acks_own_round_trips_set_the_waits(tmp_path):
     retries (0.5 s waits), its late ACK is a 1.2 s round trip, and from then on the waits are
     3 s: every later command and PARAM_SET is confirmed at its first try."""
     f = Flight(tmp_path, autopilot_params=(("WPNAV_ACCEL", 500.0),))
-    f.link = f.session.link = BackloggedLink(f.clock, hold_wall_s=1.2, timesync=False)
+    f.link = f.session.link = BackloggedLink(f.clock, hold_s=1.2, timesync=False)
     f.session.commands.link = f.session.steps.link = f.session.streams.link = f.link
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason

@@ -104,20 +104,24 @@ def test_a_silent_stream_is_requested_again(tmp_path):
     link.request_message_interval = forgetful
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
-    assert "stream GLOBAL_POSITION_INT silent: requested again" in f.sink.texts()
-    again = [
-        t
+    assert f.log.streams["GLOBAL_POSITION_INT"] == "interval 0.1 s (asked 2 times)"
+    asked = [
+        (t, a[0])
         for (k, a), t in zip(link.sent, link.sent_at_s, strict=True)
-        if k == "interval" and a[0] == codec.MsgId.GLOBAL_POSITION_INT
+        if k == "interval" and a[1] > 0
     ]
-    assert len(again) == 2 and again[1] == pytest.approx(3.3, abs=0.15)  # silence 3 s + 2 x 0.1
+    again = [t for t, m in asked if m == codec.MsgId.GLOBAL_POSITION_INT]
+    # asked again after one confirmation round: 3 x the slowest interval asked for (1 s) after
+    # the last first request (each request waits for its ACK: one step of the vehicle's clock)
+    last_first = max(t for t, m in asked if t < again[1])
+    assert len(again) == 2 and again[1] == pytest.approx(last_first + 3.0 + 0.1, abs=0.15)
 
 
 def test_ready_waits_for_the_ekf_and_the_prearm_checks_with_progress_lines(tmp_path):
     f = Flight(tmp_path)
     f.link.ekf_flags = codec.EKF_ATTITUDE | codec.EKF_CONST_POS_MODE  # no GPS yet
     f.link.ekf_ready_at_s = 23.0
-    f.link.prearm_ok_at_s = 31.0
+    f.link.prearm_ok_at_s = 33.0  # the ready step starts at ~1.2 s (the streams' ACKs take steps)
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
     waits = [ln for ln in f.lines if ln.startswith("waiting for")]
@@ -126,8 +130,8 @@ def test_ready_waits_for_the_ekf_and_the_prearm_checks_with_progress_lines(tmp_p
         "waiting for the EKF to use GPS: 20 s",
         "waiting for the pre-arm checks: 30 s",
     ]
-    assert f.log.ready_s == pytest.approx(31.0, abs=0.15)
-    assert f.link.first_sent_at_s("arm") >= 31.0
+    assert f.log.ready_s == pytest.approx(33.0, abs=0.15)
+    assert f.link.first_sent_at_s("arm") >= 33.0
 
 
 def test_guided_waits_for_the_boot_mode_change_to_be_over(tmp_path):
@@ -137,7 +141,8 @@ def test_guided_waits_for_the_boot_mode_change_to_be_over(tmp_path):
     f = Flight(tmp_path)
     f.link._queue.append(codec.StatusText(severity=6, text="ArduPilot Ready"))
     assert f.fly().status is FlightStatus.COMPLETED
-    assert f.link.first_sent_at_s("set_mode") < 0.5  # it said so: no wait
+    # it said so: no wait beyond the pre-flight's own exchanges (each ACK: one step)
+    assert f.link.first_sent_at_s("set_mode") < 3.0 - 1.0
 
 
 def test_the_thrust_models_bound_is_checked_against_the_tilt_limit_not_wpnav_accel():

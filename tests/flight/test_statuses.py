@@ -27,7 +27,7 @@ class Flight:
         self.link = FakeLink(self.clock)
         self.sink = ListSink()
         self.log = FlightLog()
-        self.cfg = FlightConfig(pacing=Pacing.LOCKSTEP, altitude_m=20.0, **cfg)
+        self.cfg = FlightConfig(**{"pacing": Pacing.LOCKSTEP, "altitude_m": 20.0, **cfg})
         self.session = Session(
             self.link, self.cfg, FRAME, self.sink, GpsPassthrough(), self.log, clock=self.clock
         )

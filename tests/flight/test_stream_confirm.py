@@ -132,7 +132,9 @@ def test_streams_a_proxy_turns_on_again_are_stopped_again(tmp_path):
         if k == "interval" and a == (ProxiedLink.VFR_HUD, -1)
     ]
     flights_s = f.link.t_s
-    # once per flood (every 15 s of the vehicle's clock), soon after it
+    # once per flood (every 15 s of the vehicle's clock), soon after it; the first flood (at 0 s)
+    # is stopped by the watch and by the streams step's own stop at its end (~1.1 s)
     assert len(stops) >= int(flights_s // 15) >= 2, (stops, flights_s)
-    assert all(t % 15.0 < 1.0 for t in stops[1:]), stops
+    assert all(t < 2.0 for t in stops if t < 15.0), stops
+    assert all(t % 15.0 < 1.0 for t in stops if t >= 15.0), stops
     assert f.session.streams.restopped[ProxiedLink.VFR_HUD] >= len(stops) - 1
