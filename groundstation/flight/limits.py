@@ -1,5 +1,6 @@
-"""The vehicle's limits that shape its velocity control against the mission's, pure; one check
-per autopilot (``arducopter_refusals``, ``px4_refusals``), chosen by ``flight.autopilots``.
+"""The vehicle's limits that shape its velocity control against the mission's, pure: one table
+per autopilot (``ARDUCOPTER``, ``PX4``: which parameter is which limit, in which unit) and one
+check (``refusals``), chosen by ``flight.autopilots``.
 
 ArduCopter in GUIDED velocity control (mode_guided.cpp, ``pva_control_start``) shapes the
 horizontal command with WPNAV_ACCEL and PSC_JERK_XY and tilts at most ANGLE_MAX; it takes off at
@@ -42,51 +43,105 @@ class Envelope:
     speed_mps: tuple[str, float] | None = None
 
 
-def arducopter_refusals(env: Envelope, params: dict[str, float]) -> list[str]:
-    """One line per ArduCopter limit the mission exceeds (empty: flyable)."""
+@dataclass(frozen=True, kw_only=True)
+class Param:
+    """One limit parameter as the autopilot stores it: its name, its unit, the SI unit and the
+    factor to it (ArduCopter: cm/s -> m/s is 0.01), and the default where it is not read."""
+
+    name: str
+    unit: str
+    si_unit: str
+    to_si: float = 1.0
+    default: float | None = None
+
+    def si(self, params: dict[str, float]) -> float | None:
+        v = params.get(self.name, self.default)
+        return None if v is None else v * self.to_si
+
+    def shown(self, params: dict[str, float]) -> str:
+        p = params[self.name]
+        si = f" ({p * self.to_si:g} {self.si_unit})" if self.to_si != 1.0 else ""
+        return f"the vehicle's {self.name} = {p:g} {self.unit}{si}"
+
+
+@dataclass(frozen=True, kw_only=True)
+class Limits:
+    """One autopilot's limits that shape its velocity control: what binds the mission (the tilt,
+    a kinematic acceleration, a horizontal speed, the climb, the setpoint timeout) and its
+    descent speeds (above 10 m and below, for the touch-down timeout). ``None``: nothing binds."""
+
+    read: tuple[str, ...]  # what the ground station reads (PARAM_REQUEST_READ)
+    tilt: Param  # the tilt limit: acceleration <= g tan(tilt)
+    accel: Param | None  # the kinematic acceleration limit of the velocity control
+    speed: Param | None  # the horizontal speed the setpoint is clipped to
+    climb: Param
+    setpoint_timeout: Param
+    descent_high: Param
+    descent_low: Param
+
+
+def refusals(env: Envelope, params: dict[str, float], lim: Limits) -> list[str]:
+    """One line per limit of ``lim`` the mission exceeds (empty: flyable); a limit not read
+    (absent from ``params``) is not checked."""
     out = []
     key, accel = env.accel_mps2
-    wpnav_binds = not env.accel_is_specific_force
-    if wpnav_binds and "WPNAV_ACCEL" in params and accel > params["WPNAV_ACCEL"] / 100.0 + 1e-9:
-        p = params["WPNAV_ACCEL"]
-        out.append(
-            f"{key} = {accel:g}: above the vehicle's WPNAV_ACCEL = {p:g} cm/s^2 "
-            f"({p / 100:g} m/s^2); lower it or set autopilot_params.WPNAV_ACCEL"
-        )
-    if "ANGLE_MAX" in params:
-        p = params["ANGLE_MAX"]
-        tilt_accel = G_MPS2 * math.tan(math.radians(p / 100.0))
+    a = lim.accel
+    if a is not None and not env.accel_is_specific_force and a.name in params:
+        if accel > a.si(params) + 1e-9:
+            out.append(
+                f"{key} = {accel:g}: above {a.shown(params)}; lower it or set "
+                f"autopilot_params.{a.name}"
+            )
+    t = lim.tilt
+    if t.name in params:
+        tilt_accel = G_MPS2 * math.tan(math.radians(t.si(params)))
         if accel > tilt_accel + 1e-9:
             out.append(
-                f"{key} = {accel:g}: above g tan(ANGLE_MAX) = {tilt_accel:.2f} m/s^2 at the "
-                f"vehicle's ANGLE_MAX = {p:g} cdeg; lower it or set autopilot_params.ANGLE_MAX"
+                f"{key} = {accel:g}: above g tan({t.name}) = {tilt_accel:.2f} m/s^2 at "
+                f"{t.shown(params)}; lower it or set autopilot_params.{t.name}"
+            )
+    v = lim.speed
+    if v is not None and env.speed_mps is not None and v.name in params:
+        key, speed = env.speed_mps
+        if speed > v.si(params) + 1e-9:
+            out.append(
+                f"{key} = {speed:g}: above {v.shown(params)}; lower it or set "
+                f"autopilot_params.{v.name}"
             )
     key, climb = env.climb_mps
-    if "WPNAV_SPEED_UP" in params and climb > params["WPNAV_SPEED_UP"] / 100.0 + 1e-9:
-        p = params["WPNAV_SPEED_UP"]
-        out.append(
-            f"{key} = {climb:g}: above the vehicle's WPNAV_SPEED_UP = {p:g} cm/s ({p / 100:g} m/s)"
-        )
+    c = lim.climb
+    if c.name in params and climb > c.si(params) + 1e-9:
+        out.append(f"{key} = {climb:g}: above {c.shown(params)}")
     key, dt = env.dt_s
-    if "GUID_TIMEOUT" in params and 3 * dt > params["GUID_TIMEOUT"]:
+    st = lim.setpoint_timeout
+    if st.name in params and 3 * dt > st.si(params):
         out.append(
-            f"{key} = {dt:g}: the vehicle's GUID_TIMEOUT = {params['GUID_TIMEOUT']:g} s needs "
-            "setpoints at least three times as often"
+            f"{key} = {dt:g}: {st.shown(params)} needs setpoints at least three times as often"
         )
     return out
 
 
-LIMIT_PARAMS = ARDUCOPTER_LIMIT_PARAMS
-refusals = arducopter_refusals
-
-
-def touchdown_timeout_s(altitude_m: float, params: dict[str, float]) -> float:
-    """Vehicle seconds LAND may take from ``altitude_m``: WPNAV_SPEED_DN above 10 m, LAND_SPEED
-    below (ArduCopter's defaults 1.5 and 0.5 m/s where not read), doubled, plus 30 s."""
-    high = params.get("WPNAV_SPEED_DN", 150.0) / 100.0
-    low = params.get("LAND_SPEED", 50.0) / 100.0
+def touchdown_timeout_s(altitude_m: float, params: dict[str, float], lim: Limits) -> float:
+    """Vehicle seconds a LAND may take from ``altitude_m``: the high descent speed above 10 m,
+    the low one below (the autopilot's defaults where not read), doubled, plus 30 s."""
+    high = lim.descent_high.si(params)
+    low = lim.descent_low.si(params)
     t = max(altitude_m - 10.0, 0.0) / max(high, 0.1) + min(altitude_m, 10.0) / max(low, 0.1)
     return 2.0 * t + 30.0
+
+
+ARDUCOPTER = Limits(
+    read=ARDUCOPTER_LIMIT_PARAMS,
+    tilt=Param(name="ANGLE_MAX", unit="cdeg", si_unit="deg", to_si=0.01),
+    accel=Param(name="WPNAV_ACCEL", unit="cm/s^2", si_unit="m/s^2", to_si=0.01),
+    speed=None,
+    climb=Param(name="WPNAV_SPEED_UP", unit="cm/s", si_unit="m/s", to_si=0.01),
+    setpoint_timeout=Param(name="GUID_TIMEOUT", unit="s", si_unit="s"),
+    descent_high=Param(
+        name="WPNAV_SPEED_DN", unit="cm/s", si_unit="m/s", to_si=0.01, default=150.0
+    ),
+    descent_low=Param(name="LAND_SPEED", unit="cm/s", si_unit="m/s", to_si=0.01, default=50.0),
+)
 
 
 # PX4 (multicopter position control, src/modules/mc_pos_control/multicopter_position_control_params.c;
@@ -107,47 +162,13 @@ PX4_LIMIT_PARAMS = (
 )
 
 
-def px4_refusals(env: Envelope, params: dict[str, float]) -> list[str]:
-    """One line per PX4 limit the mission exceeds (empty: flyable)."""
-    out = []
-    key, accel = env.accel_mps2
-    if "MPC_TILTMAX_AIR" in params:
-        p = params["MPC_TILTMAX_AIR"]
-        tilt_accel = G_MPS2 * math.tan(math.radians(p))
-        if accel > tilt_accel + 1e-9:
-            out.append(
-                f"{key} = {accel:g}: above g tan(MPC_TILTMAX_AIR) = {tilt_accel:.2f} m/s^2 at the "
-                f"vehicle's MPC_TILTMAX_AIR = {p:g} deg; lower it or set "
-                "autopilot_params.MPC_TILTMAX_AIR"
-            )
-    if env.speed_mps is not None and "MPC_XY_VEL_MAX" in params:
-        key, speed = env.speed_mps
-        p = params["MPC_XY_VEL_MAX"]
-        if speed > p + 1e-9:
-            out.append(
-                f"{key} = {speed:g}: above the vehicle's MPC_XY_VEL_MAX = {p:g} m/s; lower it or "
-                "set autopilot_params.MPC_XY_VEL_MAX"
-            )
-    key, climb = env.climb_mps
-    if "MPC_Z_VEL_MAX_UP" in params and climb > params["MPC_Z_VEL_MAX_UP"] + 1e-9:
-        out.append(
-            f"{key} = {climb:g}: above the vehicle's MPC_Z_VEL_MAX_UP = "
-            f"{params['MPC_Z_VEL_MAX_UP']:g} m/s"
-        )
-    key, dt = env.dt_s
-    if "COM_OF_LOSS_T" in params and 3 * dt > params["COM_OF_LOSS_T"]:
-        out.append(
-            f"{key} = {dt:g}: the vehicle's COM_OF_LOSS_T = {params['COM_OF_LOSS_T']:g} s needs "
-            "setpoints at least three times as often"
-        )
-    return out
-
-
-def px4_touchdown_timeout_s(altitude_m: float, params: dict[str, float]) -> float:
-    """Vehicle seconds PX4's AUTO.LAND may take from ``altitude_m``: MPC_Z_V_AUTO_DN above 10 m
-    (MPC_LAND_ALT1), MPC_LAND_SPEED below (PX4's defaults 1.5 and 0.7 m/s where not read),
-    doubled, plus 30 s."""
-    high = params.get("MPC_Z_V_AUTO_DN", 1.5)
-    low = params.get("MPC_LAND_SPEED", 0.7)
-    t = max(altitude_m - 10.0, 0.0) / max(high, 0.1) + min(altitude_m, 10.0) / max(low, 0.1)
-    return 2.0 * t + 30.0
+PX4 = Limits(
+    read=PX4_LIMIT_PARAMS,
+    tilt=Param(name="MPC_TILTMAX_AIR", unit="deg", si_unit="deg"),
+    accel=None,
+    speed=Param(name="MPC_XY_VEL_MAX", unit="m/s", si_unit="m/s"),
+    climb=Param(name="MPC_Z_VEL_MAX_UP", unit="m/s", si_unit="m/s"),
+    setpoint_timeout=Param(name="COM_OF_LOSS_T", unit="s", si_unit="s"),
+    descent_high=Param(name="MPC_Z_V_AUTO_DN", unit="m/s", si_unit="m/s", default=1.5),
+    descent_low=Param(name="MPC_LAND_SPEED", unit="m/s", si_unit="m/s", default=0.7),
+)

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..link import codec
 from . import preflight
+from .limits import touchdown_timeout_s
 from .params import restore_saved
 from .policy import TickDecision, TickPolicy, settled
 from .session import Session
@@ -126,7 +127,7 @@ def _land_and_disarm(session: Session, *, wall_deadline: float | None) -> None:
     session.estimator.on_autopilot(steps.t_s)
     until(
         lambda: view.landed is not None and view.landed.on_ground,
-        session.autopilot.touchdown_timeout_s(cfg.altitude_m, log.vehicle_limits),
+        touchdown_timeout_s(cfg.altitude_m, log.vehicle_limits, session.autopilot.limits),
         "touch-down",
     )
     log.landed = True

@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from .autopilots.select import for_autopilot
+from .limits import refusals
 from .params import apply_params, read_params
 from .session import Session
 from .types import FlightAborted, FlightStatus
@@ -76,10 +77,10 @@ def limits(session: Session, say: Say) -> None:
     """Read the limits that shape the autopilot's velocity control; refuse a mission that
     exceeds them."""
     ap = session.autopilot
-    session.log.vehicle_limits = read_params(session, ap.limit_params)
+    session.log.vehicle_limits = read_params(session, ap.limits.read)
     if session.cfg.envelope is None:
         return
-    lines = ap.refusals(session.cfg.envelope, session.log.vehicle_limits)
+    lines = refusals(session.cfg.envelope, session.log.vehicle_limits, ap.limits)
     if lines:
         raise FlightAborted(FlightStatus.REFUSED, lines[0])
 

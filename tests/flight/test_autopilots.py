@@ -15,16 +15,12 @@ from fakes import FRAME, FakeClock, FakeLink, ListSink
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from groundstation.adapters import GpsPassthrough
-from groundstation.flight import FlightConfig, FlightLog, Pacing, Session
+from groundstation.flight import FlightConfig, FlightLog, Pacing, Session, limits
 from groundstation.flight.autopilots.ardupilot import ARDUPILOT
 from groundstation.flight.autopilots.modes import mode_name
 from groundstation.flight.autopilots.px4 import PX4
 from groundstation.flight.autopilots.select import for_autopilot
-from groundstation.flight.limits import (
-    Envelope,
-    px4_refusals,
-    px4_touchdown_timeout_s,
-)
+from groundstation.flight.limits import Envelope
 from groundstation.link import codec, px4
 
 
@@ -68,7 +64,7 @@ def test_the_autopilot_object_is_chosen_from_the_heartbeat():
     assert for_autopilot(mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA) is ARDUPILOT
     assert for_autopilot(mavlink2.MAV_AUTOPILOT_GENERIC) is ARDUPILOT
     assert PX4.flight_mode == "OFFBOARD" and ARDUPILOT.flight_mode == "GUIDED"
-    assert "MPC_XY_VEL_MAX" in PX4.limit_params and "WPNAV_ACCEL" in ARDUPILOT.limit_params
+    assert "MPC_XY_VEL_MAX" in PX4.limits.read and "WPNAV_ACCEL" in ARDUPILOT.limits.read
 
 
 def _hil_state(lat_deg, lon_deg, alt_m, v_ned_mps) -> bytes:
@@ -139,31 +135,36 @@ def _env(accel=4.0, speed=10.0, climb=2.5, dt=0.1) -> Envelope:
 
 
 def test_px4_limits_pass_the_mission_and_refuse_each_excess_in_one_line():
-    assert px4_refusals(_env(), STOCK) == []
+    assert limits.refusals(_env(), STOCK, limits.PX4) == []
     g_tan45 = 9.80665 * math.tan(math.radians(45.0))  # 9.80665 (to rounding)
-    assert px4_refusals(_env(accel=g_tan45 - 1e-6), STOCK) == []
-    (line,) = px4_refusals(_env(accel=10.0), STOCK)
+    assert limits.refusals(_env(accel=g_tan45 - 1e-6), STOCK, limits.PX4) == []
+    (line,) = limits.refusals(_env(accel=10.0), STOCK, limits.PX4)
     assert line.startswith("vehicle.accel_max_mps2 = 10: above g tan(MPC_TILTMAX_AIR) = 9.81")
-    (line,) = px4_refusals(_env(speed=15.0), STOCK)
+    (line,) = limits.refusals(_env(speed=15.0), STOCK, limits.PX4)
     assert line == (
         "vehicle.command_limit_mps = 15: above the vehicle's MPC_XY_VEL_MAX = 12 m/s; lower it "
         "or set autopilot_params.MPC_XY_VEL_MAX"
     )
-    assert px4_refusals(_env(speed=12.0), STOCK) == []
-    (line,) = px4_refusals(_env(climb=3.5), STOCK)
+    assert limits.refusals(_env(speed=12.0), STOCK, limits.PX4) == []
+    (line,) = limits.refusals(_env(climb=3.5), STOCK, limits.PX4)
     assert "MPC_Z_VEL_MAX_UP = 3 m/s" in line
-    (line,) = px4_refusals(_env(dt=4.0), STOCK)
+    (line,) = limits.refusals(_env(dt=4.0), STOCK, limits.PX4)
     assert "COM_OF_LOSS_T = 10 s" in line
-    assert px4_refusals(_env(accel=20.0, speed=20.0, climb=9.0, dt=5.0), {}) == []  # unread
-    assert len(px4_refusals(_env(accel=20.0, speed=20.0, climb=9.0, dt=5.0), STOCK)) == 4
+    assert (
+        limits.refusals(_env(accel=20.0, speed=20.0, climb=9.0, dt=5.0), {}, limits.PX4) == []
+    )  # unread
+    assert (
+        len(limits.refusals(_env(accel=20.0, speed=20.0, climb=9.0, dt=5.0), STOCK, limits.PX4))
+        == 4
+    )
 
 
 def test_px4_touchdown_timeout_from_its_landing_speeds():
     # 20 m: 10 m at MPC_Z_V_AUTO_DN 1.5 m/s + 10 m at MPC_LAND_SPEED 0.7 m/s, doubled, + 30 s
     expected = 2.0 * (10.0 / 1.5 + 10.0 / 0.7) + 30.0
-    assert px4_touchdown_timeout_s(20.0, STOCK) == pytest.approx(expected)
+    assert limits.touchdown_timeout_s(20.0, STOCK, limits.PX4) == pytest.approx(expected)
     # measured: 25-26 s from 20 m to "Landing detected" (../shared/px4-sitl/README.md, item 10)
-    assert px4_touchdown_timeout_s(20.0, STOCK) > 26.0
+    assert limits.touchdown_timeout_s(20.0, STOCK, limits.PX4) > 26.0
 
 
 def test_the_setpoint_stream_repeats_the_last_setpoint_through_waits_until_stopped():

@@ -149,19 +149,19 @@ def test_the_thrust_models_bound_is_checked_against_the_tilt_limit_not_wpnav_acc
     """planner.model = "thrust" bounds the specific force |a + k (v - w)|, which the tilt caps
     (g tan(ANGLE_MAX)); WPNAV_ACCEL caps the kinematic acceleration ArduCopter's GUIDED shaping
     allows, which binds the "accel" model."""
-    from groundstation.flight.limits import refusals
+    from groundstation.flight.limits import ARDUCOPTER, refusals
 
     params = {"WPNAV_ACCEL": 800.0, "ANGLE_MAX": 4500.0}  # 8 m/s^2; g tan 45 deg = 9.81 m/s^2
     base = dict(climb_mps=("vehicle.climb_mps", 5.0), dt_s=("control.dt_s", 0.1))
     thrust = Envelope(
         accel_mps2=("planner.accel_max_mps2", 9.0), accel_is_specific_force=True, **base
     )
-    assert refusals(thrust, params) == []
+    assert refusals(thrust, params, ARDUCOPTER) == []
     accel = Envelope(accel_mps2=("planner.accel_max_mps2", 9.0), **base)
-    (line,) = refusals(accel, params)
+    (line,) = refusals(accel, params, ARDUCOPTER)
     assert line.startswith("planner.accel_max_mps2 = 9: above the vehicle's WPNAV_ACCEL = 800")
     too_much = Envelope(
         accel_mps2=("planner.accel_max_mps2", 10.0), accel_is_specific_force=True, **base
     )
-    (line,) = refusals(too_much, params)
+    (line,) = refusals(too_much, params, ARDUCOPTER)
     assert "above g tan(ANGLE_MAX) = 9.81 m/s^2" in line

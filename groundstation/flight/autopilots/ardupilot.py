@@ -8,13 +8,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from ...link import codec
-from .. import limits
+from ..limits import ARDUCOPTER as ARDUCOPTER_LIMITS
 from ..stream_watch import group_rate_hz
 from ..types import FlightAborted, FlightStatus
 from .base import Say
 
 if TYPE_CHECKING:
-    from ..limits import Envelope
     from ..session import Session
 
 
@@ -25,7 +24,7 @@ def _asked(session: Session, msg: codec.MsgId) -> bool:
 class ArduPilot:
     name = "ArduPilot"
     flight_mode = "GUIDED"
-    limit_params = limits.ARDUCOPTER_LIMIT_PARAMS
+    limits = ARDUCOPTER_LIMITS
     quiet_unused_streams = False  # it streams only what was asked for (MAVProxy aside)
 
     def streams(self, session: Session, say: Say) -> None:
@@ -62,9 +61,6 @@ class ArduPilot:
     def on_connect(self, session: Session) -> None:
         """Nothing to open: ArduPilot SITL's truth (SIMSTATE) and sim_vehicle's (SIM_STATE)
         stream on the same link when asked."""
-
-    def refusals(self, env: Envelope, params: dict[str, float]) -> list[str]:
-        return limits.arducopter_refusals(env, params)
 
     def not_ready(self, session: Session) -> list[str]:
         v, out = session.view, []
@@ -144,9 +140,6 @@ class ArduPilot:
 
     def failsafe_note(self, session: Session) -> str:
         return f"said {session.view.status_texts[-1]!r}" if session.view.status_texts else ""
-
-    def touchdown_timeout_s(self, altitude_m: float, params: dict[str, float]) -> float:
-        return limits.touchdown_timeout_s(altitude_m, params)
 
 
 ARDUPILOT = ArduPilot()

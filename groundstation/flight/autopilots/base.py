@@ -6,7 +6,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
-    from ..limits import Envelope
+    from ..limits import Limits
     from ..session import Session
 
 Say = Callable[[str], None]
@@ -17,7 +17,7 @@ class Autopilot(Protocol):
 
     name: str  # "ArduPilot", "PX4"
     flight_mode: str  # the mode the mission is flown in (the heartbeat's name): GUIDED, OFFBOARD
-    limit_params: tuple[str, ...]  # read in the limits step (absent ones are not checked)
+    limits: Limits  # its limit parameters (read in the limits step; flight.limits checks them)
     quiet_unused_streams: bool  # stop the streams the loop does not use, whatever the link
 
     def on_connect(self, session: Session) -> None:
@@ -26,9 +26,6 @@ class Autopilot(Protocol):
 
     def streams(self, session: Session, say: Say) -> None:
         """Obtain the streams the loop needs (asked for, or checked to arrive on their own)."""
-
-    def refusals(self, env: Envelope, params: dict[str, float]) -> list[str]:
-        """One line per limit of this autopilot the mission exceeds (pure)."""
 
     def not_ready(self, session: Session) -> list[str]:
         """What the vehicle still lacks before it can arm, in the order it comes."""
@@ -53,6 +50,3 @@ class Autopilot(Protocol):
 
     def failsafe_note(self, session: Session) -> str:
         """What the vehicle said of itself when it left the flight mode (for the reason)."""
-
-    def touchdown_timeout_s(self, altitude_m: float, params: dict[str, float]) -> float:
-        """Vehicle seconds the landing may take from ``altitude_m``."""

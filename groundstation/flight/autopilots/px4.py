@@ -15,12 +15,11 @@ import math
 from typing import TYPE_CHECKING
 
 from ...link import codec, px4
-from .. import limits
+from ..limits import PX4 as PX4_LIMITS
 from ..types import FlightAborted, FlightStatus
 from .base import Say
 
 if TYPE_CHECKING:
-    from ..limits import Envelope
     from ..session import Session
 
 MAV_STATE_STANDBY = 3
@@ -39,7 +38,7 @@ TAKEOFF_TRIES = 3  # the streams step: how long to listen for what arrives unask
 class Px4:
     name = "PX4"
     flight_mode = "OFFBOARD"
-    limit_params = limits.PX4_LIMIT_PARAMS
+    limits = PX4_LIMITS
     # ATTITUDE at 100 Hz, HIGHRES_IMU, ODOMETRY, ... unasked: at speed-up 10 thousands of
     # messages per wall second the loop does not use, so they are stopped
     quiet_unused_streams = True
@@ -111,8 +110,6 @@ class Px4:
         session.log.truth_source = f"PX4 SIH display link, udp 127.0.0.1:{port}"
 
     # ---------------------------------------------------------------- limits, readiness
-    def refusals(self, env: Envelope, params: dict[str, float]) -> list[str]:
-        return limits.px4_refusals(env, params)
 
     def not_ready(self, session: Session) -> list[str]:
         v, out = session.view, []
@@ -268,9 +265,6 @@ class Px4:
         """AUTO.LAND (MAV_CMD_NAV_LAND); the setpoint stream ends with it."""
         session.commands.command("LAND", session.link.land, codec.Cmd.NAV_LAND)
         session.stop_setpoint_stream()
-
-    def touchdown_timeout_s(self, altitude_m: float, params: dict[str, float]) -> float:
-        return limits.px4_touchdown_timeout_s(altitude_m, params)
 
     def failsafe_note(self, session: Session) -> str:
         """What the vehicle says of a mode change out of OFFBOARD: its failsafe state and last
