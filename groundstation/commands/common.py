@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -27,3 +28,15 @@ def fail(error: BaseException, code: int = 2) -> int:
     """A user mistake: one clear line on stderr, no traceback."""
     print(f"error: {error}", file=sys.stderr, flush=True)
     return code
+
+
+def format_figure(v) -> str:
+    """A summary figure as the commands print it: ``unavailable`` for null or non-finite, 6
+    significant digits, a dict as ``key=value, ...``."""
+    if v is None:
+        return "unavailable"
+    if isinstance(v, float):
+        return "unavailable" if not math.isfinite(v) else f"{v:.6g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}={format_figure(x)}" for k, x in v.items()) or "-"
+    return str(v)

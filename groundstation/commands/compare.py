@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
-from .common import fail
+from .common import fail, format_figure
 
 NAME = "compare"
 HELP = "compare two flight recordings: a table of their figures and an overlay plot (PNG)"
@@ -44,14 +43,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _fmt(v) -> str:
-    if v is None:
-        return "unavailable"
-    if isinstance(v, float):
-        return "unavailable" if not math.isfinite(v) else f"{v:.6g}"
-    return str(v)
-
-
 def table(fa: dict, fb: dict, names: tuple[str, str]) -> str:
     """The figures of two flights, one per line, with B - A for numbers."""
     lines = [f"{'figure':<28} {names[0]:>16} {names[1]:>16} {'B - A':>12}"]
@@ -59,8 +50,8 @@ def table(fa: dict, fb: dict, names: tuple[str, str]) -> str:
         a, b = fa.get(k), fb.get(k)
         d = ""
         if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
-            d = _fmt(float(b) - float(a))
-        lines.append(f"{k:<28} {_fmt(a):>16} {_fmt(b):>16} {d:>12}")
+            d = format_figure(float(b) - float(a))
+        lines.append(f"{k:<28} {format_figure(a):>16} {format_figure(b):>16} {d:>12}")
     return "\n".join(lines)
 
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
-from .common import fail
+from .common import fail, format_figure
 
 NAME = "replay"
 HELP = "recompute a flight's summary figures from its recording alone (--json, --view, --web)"
@@ -33,16 +32,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _fmt(v) -> str:
-    if v is None:
-        return "unavailable"
-    if isinstance(v, float):
-        return "unavailable" if not math.isfinite(v) else f"{v:.6g}"
-    if isinstance(v, dict):
-        return ", ".join(f"{k}={_fmt(x)}" for k, x in v.items()) or "-"
-    return str(v)
-
-
 def _json_default(x):
     return str(x)
 
@@ -64,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
             )
         width = max(len(k) for k in figures)
         for k, v in figures.items():
-            print(f"{k:<{width}}  {_fmt(v)}")
+            print(f"{k:<{width}}  {format_figure(v)}")
     if args.view:
         from ..telemetry.viewer import open_native
 
