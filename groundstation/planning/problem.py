@@ -71,6 +71,17 @@ def _positive(name: str, value: object, unit: str) -> float:
     return v
 
 
+def _limit(name: str, value, unit: str) -> float:
+    """A limit: a number > 0, ``inf`` for none."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        x = math.nan
+    if math.isnan(x) or x <= 0:
+        raise PlanError(f"{name}={value!r}: expected a number > 0 {unit} (inf for no limit)")
+    return x
+
+
 @dataclass(frozen=True, kw_only=True)
 class PlanProblem:
     """One planning problem; all lengths in metres (paper frame), times in s, powers in W."""
@@ -113,15 +124,7 @@ class PlanProblem:
         }
         for name, unit in units.items():
             object.__setattr__(self, name, _positive(name, getattr(self, name), unit))
-        try:
-            peak = float(self.peak_power_w)
-        except (TypeError, ValueError):
-            peak = math.nan
-        if math.isnan(peak) or peak <= 0:
-            raise PlanError(
-                f"peak_power_w={self.peak_power_w!r}: expected a number > 0 W (inf for no limit)"
-            )
-        object.__setattr__(self, "peak_power_w", peak)
+        object.__setattr__(self, "peak_power_w", _limit("peak_power_w", self.peak_power_w, "W"))
         self._check_dynamics()
         ratio = self.duration_s / self.slot_s
         n = round(ratio)
@@ -200,15 +203,7 @@ class PlanProblem:
 
         if self.model not in MODELS:
             raise PlanError(f"model={self.model!r}: expected one of {', '.join(MODELS)}")
-        try:
-            a = float(self.accel_max_mps2)
-        except (TypeError, ValueError):
-            a = math.nan
-        if math.isnan(a) or a <= 0:
-            raise PlanError(
-                f"accel_max_mps2={self.accel_max_mps2!r}: expected a number > 0 m/s^2 "
-                "(inf for no limit)"
-            )
+        a = _limit("accel_max_mps2", self.accel_max_mps2, "m/s^2")
         object.__setattr__(self, "accel_max_mps2", a)
         if not isinstance(self.end_at_rest, bool):
             raise PlanError(f"end_at_rest={self.end_at_rest!r}: expected true or false")
