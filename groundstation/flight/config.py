@@ -55,9 +55,9 @@ class FlightConfig:
     # copies until all copies are lost at most this often (CommandChannel.setpoint_copies).
     setpoint_loss_goal: float = 0.01
     max_setpoint_copies: int = 4
-    command_fail_goal: float = (
-        1e-3  # over a lossy link: tries per command (CommandChannel.command_tries)
-    )
+    # over a lossy link: tries per command until all fail at most this often
+    # (CommandChannel.command_tries): a flight has about 20 commands, so ~2e-4 per flight
+    command_fail_goal: float = 1e-5
     max_command_tries: int = 16
     # Latency compensation: commands take effect command_delay_s (TIMESYNC, median of the last 5)
     # after their stamp; the EKF and the MPC are told so. Below the minimum: 0 (a clean link).

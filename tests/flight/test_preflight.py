@@ -4,7 +4,7 @@ and restored, the limits refusal, readiness with progress lines, and the boot mo
 from __future__ import annotations
 
 import pytest
-from fakes import FakeLink
+from fakes import ACCEPTED, FakeLink
 from test_statuses import Flight
 
 from groundstation.flight import Envelope, FlightStatus
@@ -89,6 +89,47 @@ def test_streams_fall_back_to_request_data_stream_when_intervals_are_refused(tmp
     assert any(
         ln.startswith("streams: REQUEST_DATA_STREAM for GLOBAL_POSITION_INT") for ln in f.lines
     )
+
+
+def test_a_group_fallback_keeps_the_rate_of_the_groups_accepted_intervals(tmp_path):
+    """SYS_STATUS's interval refused, GPS_RAW_INT's (same group, 5 Hz) accepted: the group
+    request that SYS_STATUS falls back to resets GPS_RAW_INT too, so it asks for 5 Hz, not
+    SYS_STATUS's 2 Hz (at 2 Hz the estimator starves over a lossy link)."""
+    f = Flight(tmp_path)
+    link: FakeLink = f.link
+    inner = link.request_message_interval
+
+    def picky(msg_id, interval_s):
+        link.interval_result = (
+            codec.AckResult.UNSUPPORTED if msg_id == codec.MsgId.SYS_STATUS else ACCEPTED
+        )
+        inner(msg_id, interval_s)
+
+    link.request_message_interval = picky
+    assert f.fly().status is FlightStatus.COMPLETED
+    requests = [a for k, a in link.sent if k == "data_stream"]
+    assert requests[0] == (int(codec.DataStream.EXTENDED_STATUS), 5.0)
+    assert f.log.streams["GPS_RAW_INT"] == "interval 0.2 s"
+    assert f.log.streams["SYS_STATUS"] == "data stream group"
+
+
+def test_a_lost_interval_answer_is_asked_again_not_taken_for_a_refusal(tmp_path):
+    f = Flight(tmp_path)
+    link: FakeLink = f.link
+    inner = link.request_message_interval
+    unanswered = {codec.MsgId.GLOBAL_POSITION_INT}
+
+    def lossy(msg_id, interval_s):  # the first answer for GLOBAL_POSITION_INT is lost
+        link.interval_result = None if msg_id in unanswered else ACCEPTED
+        unanswered.discard(msg_id)
+        inner(msg_id, interval_s)
+
+    link.request_message_interval = lossy
+    assert f.fly().status is FlightStatus.COMPLETED
+    asked = [a[0] for k, a in link.sent if k == "interval" and a[1] > 0]
+    assert asked.count(codec.MsgId.GLOBAL_POSITION_INT) == 2
+    assert not [a for k, a in link.sent if k == "data_stream"]
+    assert f.log.streams["GLOBAL_POSITION_INT"] == "interval 0.1 s"
 
 
 def test_a_silent_stream_is_requested_again(tmp_path):

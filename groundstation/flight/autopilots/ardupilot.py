@@ -32,12 +32,19 @@ class ArduPilot:
         does not answer, REQUEST_DATA_STREAM for its group. Then each must arrive, asked again
         until it does, and is re-requested later whenever it falls silent (``StreamWatch``)."""
         fallback: list[str] = []
-        groups: dict = {}  # data stream group -> the required requests it must carry
+        groups: dict = {}  # data stream group -> the required requests that fell back to it
         for req in session.cfg.streams:
-            ack = session.commands.result(
-                lambda req=req: session.link.request_message_interval(req.msg_id, req.interval_s),
-                codec.Cmd.SET_MESSAGE_INTERVAL,
-            )
+            ack = None
+            for i in range(session.commands.command_tries()):  # a lost answer is no refusal
+                ack = session.commands.result(
+                    lambda req=req: session.link.request_message_interval(
+                        req.msg_id, req.interval_s
+                    ),
+                    codec.Cmd.SET_MESSAGE_INTERVAL,
+                    retry=i > 0,
+                )
+                if ack is not None:
+                    break
             session.streams.on_answer(req, ack)
             name = req.msg_id.name
             if ack is not None and ack.result == codec.AckResult.ACCEPTED:
@@ -50,10 +57,11 @@ class ArduPilot:
                     groups.setdefault(group, []).append(req)
                     session.streams.group_fallback.add(req.msg_id)
                 fallback.append(name)
-        # One request per group, at the fastest rate any of its messages needs: a group request
-        # resets the rate of every message in the group (ArduCopter SITL and sim_vehicle alike).
-        for group, reqs in groups.items():
-            session.link.request_data_stream(group, group_rate_hz(group, reqs))
+        # One request per group, at the fastest rate any of the loop's messages in it needs (not
+        # only the refused ones): a group request resets the rate of every message in the group
+        # (ArduCopter SITL and sim_vehicle alike), those set by an accepted interval included.
+        for group in groups:
+            session.link.request_data_stream(group, group_rate_hz(group, session.cfg.streams))
         if fallback:
             say(f"streams: REQUEST_DATA_STREAM for {', '.join(fallback)}")
         session.streams.confirm(session, say)  # each arrives, or is asked again (stream_watch)
