@@ -77,10 +77,11 @@ class StreamWatch:
         self._last_stop_s: dict[int, float] = {}
 
     # ---------------------------------------------------------------- pre-flight
-    def on_answer(self, req: StreamRequest, ack: codec.CommandAck | None) -> None:
-        """The answer to the streams step's first SET_MESSAGE_INTERVAL for ``req``."""
+    def on_answer(self, req: StreamRequest, ack: codec.CommandAck | None, sent: int = 1) -> None:
+        """The answer to the streams step's SET_MESSAGE_INTERVAL for ``req`` (``sent`` times:
+        the tries until one was answered, or all of them)."""
         self.answers[req.msg_id] = ack
-        self.requests[req.msg_id.name] += 1
+        self.requests[req.msg_id.name] += sent
 
     def refused(self, req: StreamRequest) -> bool:
         """The vehicle said it has no such stream (and no group fallback was asked for it)."""

@@ -129,7 +129,7 @@ def test_a_lost_interval_answer_is_asked_again_not_taken_for_a_refusal(tmp_path)
     asked = [a[0] for k, a in link.sent if k == "interval" and a[1] > 0]
     assert asked.count(codec.MsgId.GLOBAL_POSITION_INT) == 2
     assert not [a for k, a in link.sent if k == "data_stream"]
-    assert f.log.streams["GLOBAL_POSITION_INT"] == "interval 0.1 s"
+    assert f.log.streams["GLOBAL_POSITION_INT"] == "interval 0.1 s (asked 2 times)"
 
 
 def test_a_silent_stream_is_requested_again(tmp_path):

@@ -35,8 +35,10 @@ def test_a_lost_truth_request_is_made_again_until_the_truth_streams(tmp_path):
     times = _lose_first(f.link, codec.MsgId.SIM_STATE, n=2)
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
-    # asked three times, one round (1 s of vehicle time) apart; then it came
-    assert len(times) == 3 and times[1] - times[0] >= 1.0 and times[2] - times[1] >= 1.0
+    # asked three times, each after the last one's ACK wait (0.5 s of vehicle time: no answer
+    # is no refusal); then it came
+    wait_s = f.cfg.ack_timeout_s
+    assert len(times) == 3 and all(b - a >= wait_s for a, b in zip(times, times[1:], strict=False))
     assert f.log.streams["SIM_STATE"] == "interval 0.1 s (asked 3 times)"
     assert "SIM_STATE" not in f.session.streams.unavailable
     # the truth reached every mission tick
@@ -50,8 +52,10 @@ def test_a_required_stream_that_never_comes_ends_the_flight_naming_it(tmp_path):
     f.link.request_data_stream = lambda g, r: groups.append(g)  # the group requests lost too
     out = f.fly()
     assert out.status is FlightStatus.TIMEOUT
-    assert out.reason.startswith("streams: SYS_STATUS never arrived: asked 6 times (no answer")
-    assert len(times) == 6  # with its group each time (no answer: the fallback)
+    # the streams step's 3 tries (none answered: the group fallback), then 5 more rounds, each
+    # with its group
+    assert out.reason.startswith("streams: SYS_STATUS never arrived: asked 8 times (no answer")
+    assert len(times) == 3 + 5
     assert groups.count(codec.STREAM_GROUP[codec.MsgId.SYS_STATUS]) == 6
     assert "arm" not in f.link.sent_kinds()
 
@@ -62,7 +66,7 @@ def test_an_optional_stream_that_never_comes_is_unavailable_with_the_reason(tmp_
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
     why = f.session.streams.unavailable["SIM_STATE"]
-    assert why.startswith("asked 6 times (no answer to the first), nothing came in")
+    assert why.startswith("asked 8 times (no answer to the first), nothing came in")  # 3 + 5
     assert f.log.streams["SIM_STATE"] == "not available"
     # (SIMSTATE too: this vehicle accepts it and sends only SIM_STATE's truth)
     assert "streams: not available: SIM_STATE, SIMSTATE" in f.lines

@@ -34,7 +34,7 @@ class ArduPilot:
         fallback: list[str] = []
         groups: dict = {}  # data stream group -> the required requests that fell back to it
         for req in session.cfg.streams:
-            ack = None
+            ack, sent = None, 0
             for i in range(session.commands.command_tries()):  # a lost answer is no refusal
                 ack = session.commands.result(
                     lambda req=req: session.link.request_message_interval(
@@ -43,9 +43,10 @@ class ArduPilot:
                     codec.Cmd.SET_MESSAGE_INTERVAL,
                     retry=i > 0,
                 )
+                sent += 1
                 if ack is not None:
                     break
-            session.streams.on_answer(req, ack)
+            session.streams.on_answer(req, ack, sent)
             name = req.msg_id.name
             if ack is not None and ack.result == codec.AckResult.ACCEPTED:
                 session.log.streams[name] = f"interval {req.interval_s:g} s"
