@@ -13,7 +13,7 @@ What it does, with nothing but what is installed (no download at run time):
    protocol on a pipe (``--remote-debugging-pipe``: JSON messages on file descriptors 3 and 4,
    so no websocket client is needed);
 3. opens the viewer URL and waits until the recording is drawn and the drawing has settled
-   (a screenshot every few seconds, judged by :func:`rendered`, until two in a row agree), at
+   (a screenshot every few seconds, judged by :func:`rendered`, until three in a row agree), at
    most ``--wait-s`` seconds of real time (the viewer is WebAssembly rendered on the CPU: 20-40 s
    on a quiet 2-core machine, over a minute under load), optionally clicks the time bar at ``--when`` (moves the time
    cursor; the viewer opens at the end of the data) and scrolls the mouse wheel ``--zoom``
@@ -170,7 +170,8 @@ TIME_BAR_1600 = (294.0, 1392.0, 986.0)
 
 
 POLL_S = 3.0  # between the screenshots that judge whether the page is drawn
-SETTLED_REL = 0.05  # two screenshots in a row whose coloured shares differ by less: settled
+SETTLED_SHOTS = 3  # this many rendered screenshots in a row (6 s) whose coloured shares...
+SETTLED_REL = 0.05  # ... differ by less than this: the drawing has settled (no longer grows)
 
 
 def _capture(cdp: Cdp) -> bytes:
@@ -179,31 +180,30 @@ def _capture(cdp: Cdp) -> bytes:
     )
 
 
-def _settled(a: dict, b: dict) -> bool:
-    """Whether two screenshots' statistics agree (the drawing no longer grows)."""
+def _settled(shots: list[dict]) -> bool:
+    """Whether the last ``SETTLED_SHOTS`` screenshots' statistics agree (a viewer that loads a
+    recording in pieces pauses between them: two agreeing shots are not enough under load)."""
+    if len(shots) < SETTLED_SHOTS:
+        return False
     for region in ("map", "plots"):
-        x, y = a[region]["saturated"], b[region]["saturated"]
-        if abs(x - y) > SETTLED_REL * max(x, y, 1e-9):
+        xs = [st[region]["saturated"] for st in shots[-SETTLED_SHOTS:]]
+        if max(xs) - min(xs) > SETTLED_REL * max(max(xs), 1e-9):
             return False
     return True
 
 
 def wait_until_drawn(cdp: Cdp, wait_s: float) -> tuple[bytes, dict]:
-    """Screenshots every ``POLL_S`` until one is :func:`rendered` and agrees with the one before.
-
-    Returns the last screenshot and its statistics: drawn and settled, or whatever the page
-    shows after ``wait_s`` seconds (the caller judges it).
-    """
+    """Screenshots every ``POLL_S`` until ``SETTLED_SHOTS`` in a row are :func:`rendered` and
+    agree. Returns the last screenshot and its statistics: drawn and settled, or whatever the
+    page shows after ``wait_s`` seconds (the caller judges it)."""
     deadline = time.monotonic() + wait_s
-    before = None
+    shots: list[dict] = []  # the rendered ones in a row
     while True:
         time.sleep(min(POLL_S, max(0.0, deadline - time.monotonic())))
         png = _capture(cdp)
         stats = pixel_stats(png)
-        if rendered(stats)[0] and before is not None and _settled(before, stats):
-            return png, stats
-        before = stats if rendered(stats)[0] else None
-        if time.monotonic() >= deadline:
+        shots = [*shots, stats] if rendered(stats)[0] else []
+        if _settled(shots) or time.monotonic() >= deadline:
             return png, stats
 
 
@@ -295,10 +295,10 @@ def pixel_stats(png: Path | bytes) -> dict:
     Regions are fractions of the page: the map (left 60 %, below the top bar and above the time
     panel) and the plots column (right 40 %).
     """
+    import io
+
     import numpy as np
     from PIL import Image
-
-    import io
 
     src = io.BytesIO(png) if isinstance(png, bytes) else png
     img = np.asarray(Image.open(src).convert("RGB"), dtype=np.int16)
