@@ -73,17 +73,12 @@ FLIGHT_MODULES = frozenset(
 # fixed web and gRPC ports), and the tests that read the session's one paper flight (flown once).
 XDIST_GROUPS: dict[str, frozenset[str]] = {
     # one real autopilot at a time (each takes a core at speed-up 10: beside each other and the
-    # other workers' flights, PX4's 1 s offboard-loss failsafe fired), the PX4 module's one
-    # OFFBOARD flight flown once for its two tests, and the viewer's fixed ports and browser
-    # render on the same worker, one after another
-    "sitl": frozenset(
-        {
-            "commands/test_fly_arducopter.py",
-            "commands/test_fly_px4.py",
-            "telemetry/test_viewer.py",
-            "telemetry/test_browser.py",
-        }
-    ),
+    # other workers' flights, PX4's 1 s offboard-loss failsafe fired), and the PX4 module's one
+    # OFFBOARD flight flown once for its two tests
+    "sitl": frozenset({"commands/test_fly_arducopter.py", "commands/test_fly_px4.py"}),
+    # the viewer's fixed ports, and the browser's render, one after another on another worker
+    # (beside the autopilots they made the one group the suite's critical path)
+    "viewer": frozenset({"telemetry/test_viewer.py", "telemetry/test_browser.py"}),
 }
 PAPER_FLIGHT_GROUP = "paper_flight"
 
