@@ -19,30 +19,6 @@ import numpy as np
 from . import secrecy
 from .estimation.metrics import nees as _nees
 
-TRUTH_MAX_AGE_S = 0.5  # an older truth sample is not carried forward (a stream has stopped)
-
-
-def truth_at(t_s, p_ned_m, v_ned_mps, t_truth_s) -> np.ndarray | None:
-    """The simulator's truth at vehicle time ``t_s``, from its latest sample (position
-    ``p_ned_m`` and velocity ``v_ned_mps`` at ``t_truth_s``), carried forward at that velocity.
-
-    The truth streams on its own schedule (SIM_STATE at 10 Hz, PX4 SIH's at 25 Hz), so the
-    sample a tick sees is up to one stream period older than the tick (at 26 m/s, 0.04 s is 1 m
-    of tracking "error" nobody flew); over that period the velocity's change (a few m/s^2)
-    moves the point by centimetres. Without a velocity (ArduPilot's SIMSTATE), a time, or within
-    ``TRUTH_MAX_AGE_S``: the sample as it is. ``None`` without a sample. A copy, always.
-    """
-    if p_ned_m is None:
-        return None
-    p = np.array(p_ned_m, dtype=float)
-    if v_ned_mps is None or t_truth_s is None:
-        return p
-    age_s = t_s - t_truth_s
-    v = np.asarray(v_ned_mps, dtype=float)
-    if 0.0 < age_s <= TRUTH_MAX_AGE_S and np.all(np.isfinite(v)):
-        p += v * age_s
-    return p
-
 
 def tracking_rmse_m(truth_ne_m, reference_ne_m) -> float:
     """RMS horizontal distance between the true and reference positions at the same instants."""

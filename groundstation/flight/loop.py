@@ -15,7 +15,6 @@ from collections.abc import Callable
 import numpy as np
 
 from ..link import codec
-from ..metrics import truth_at
 from . import preflight
 from .limits import touchdown_timeout_s
 from .params import restore_saved
@@ -183,7 +182,7 @@ def _tick_record(
     d: TickDecision,
 ) -> TickRecord:
     log, v, stats = session.log, session.view, session.link.stats
-    truth = truth_at(t, v.truth_ned_m, v.truth_v_ned_mps, v.truth_t_s)
+    truth = v.truth_ned_m
     return TickRecord(
         k=k,
         t_s=t,
@@ -194,7 +193,7 @@ def _tick_record(
         control=d.control,
         v_cmd_ned_mps=d.v_cmd_ned_mps,
         altitude_m=session.cfg.altitude_m,
-        truth_ned_m=truth,
+        truth_ned_m=None if truth is None else truth.copy(),
         truth_v_ned_mps=v.truth_v_ned_mps,
         wind_ned_mps=v.wind_ned_mps,
         link_received=stats.received_total,

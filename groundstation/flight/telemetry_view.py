@@ -34,7 +34,6 @@ class VehicleView:
     ekf: codec.EkfStatus | None = None
     truth_ned_m: np.ndarray | None = None
     truth_v_ned_mps: np.ndarray | None = None
-    truth_t_s: float | None = None  # the truth's vehicle time (its stamp, else when it came)
     wind_ned_mps: np.ndarray | None = None
     attitude: codec.Attitude | None = None
     status_texts: list[str] = field(default_factory=list)
@@ -120,7 +119,6 @@ class TelemetryView:
                 alt = v.global_pos.alt_msl_m if v.global_pos is not None else self.frame.alt_m
             v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, alt)
             v.truth_v_ned_mps = rec.v_ned_mps
-            v.truth_t_s = rec.t_s if rec.t_s is not None else t_rec_s
         elif isinstance(rec, codec.TrueWind):
             v.wind_ned_mps = rec.wind_ned_mps
         elif isinstance(rec, codec.Attitude):
