@@ -77,22 +77,24 @@ class DrydenScales(NamedTuple):
     l_w_m: float
 
 
+def _low_altitude_h_ft(alt_m: float) -> float:
+    """The MIL-F-8785C low-altitude model's altitude in ft, clamped to 10..1000."""
+    return min(max(alt_m * FT_PER_M, 10.0), 1000.0)
+
+
+def _scales_at_h_ft(h_ft: float, sigma_w_mps: float) -> tuple[float, ...]:
+    """``DrydenScales`` at a clamped altitude in ft, as a plain tuple (the turbulence's tick)."""
+    den = 0.177 + 0.000823 * h_ft
+    l_uv_m = h_ft / den**1.2 / FT_PER_M
+    sigma_uv = sigma_w_mps / den**0.4
+    return sigma_uv, sigma_uv, sigma_w_mps, l_uv_m, l_uv_m, h_ft / FT_PER_M
+
+
 def dryden_low_altitude(alt_m: float, sigma_w_mps: float) -> DrydenScales:
     """MIL-F-8785C low altitude (h in ft, clamped to 10..1000): L_w = h,
     L_u = L_v = h / (0.177 + 0.000823 h)^1.2, sigma_w = 0.1 W20 (given here as sigma_w_mps),
     sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4."""
-    h_ft = min(max(alt_m * FT_PER_M, 10.0), 1000.0)
-    den = 0.177 + 0.000823 * h_ft
-    l_uv_ft = h_ft / den**1.2
-    sigma_uv = sigma_w_mps / den**0.4
-    return DrydenScales(
-        sigma_u_mps=sigma_uv,
-        sigma_v_mps=sigma_uv,
-        sigma_w_mps=sigma_w_mps,
-        l_u_m=l_uv_ft / FT_PER_M,
-        l_v_m=l_uv_ft / FT_PER_M,
-        l_w_m=h_ft / FT_PER_M,
-    )
+    return DrydenScales(*_scales_at_h_ft(_low_altitude_h_ft(alt_m), sigma_w_mps))
 
 
 def _first_order(x: float, e: float, n: float) -> float:
@@ -154,11 +156,10 @@ class DrydenTurbulence:
         self._t_s: float | None = None
         self._normals_block: list[float] = []  # drawn ahead (_normals)
         self._normals_i = 0
-        self._scales_key = (math.nan, math.nan)  # (h_ft, sigma_w) that _scales is for
-        self._scales = dryden_low_altitude(0.0, 0.0)
+        self._scales_h_ft = self._scales_sigma_w = math.nan  # what _scales is for
+        self._scales = _scales_at_h_ft(10.0, 0.0)  # DrydenScales' fields, a plain tuple
         self._to_key = math.nan  # mean_from_deg that _to_cs is for
         self._to_cs = (1.0, 0.0)
-        self._rel = np.zeros(3)  # v - mean, for the airspeed
 
     def _normals(self) -> list[float]:
         """The next 5 standard normals of the generator: drawn in blocks of NORMALS_BLOCK, which
@@ -173,40 +174,46 @@ class DrydenTurbulence:
         return self._normals_block[i : i + 5]
 
     def sample(self, t_s: float, p_ned_m: Vec3, v_ned_mps: Vec3 | None = None) -> Vec3:
-        """Turbulence velocity (NED m/s) at t_s for a vehicle at p_ned_m moving at v_ned_mps."""
-        if self.sigma_w_mps <= 0.0:
+        """Turbulence velocity (NED m/s) at t_s for a vehicle at p_ned_m moving at v_ned_mps.
+
+        Called on every physics tick: plain float arithmetic, the scales recomputed only when
+        the altitude (between 10 and 1000 ft) or the intensity changed."""
+        sigma_w = self.sigma_w_mps
+        if sigma_w <= 0.0:
             self._t_s = t_s
             return ZERO3
-        alt_m = max(-p_ned_m[2], 0.0)
-        key = (min(max(alt_m * FT_PER_M, 10.0), 1000.0), self.sigma_w_mps)
-        if key != self._scales_key:  # the scales change with altitude only between 10 and 1000 ft
-            self._scales_key, self._scales = key, dryden_low_altitude(alt_m, self.sigma_w_mps)
-        sc = self._scales
+        h_ft = _low_altitude_h_ft(max(-p_ned_m[2], 0.0))
+        if h_ft != self._scales_h_ft or sigma_w != self._scales_sigma_w:
+            self._scales_h_ft, self._scales_sigma_w = h_ft, sigma_w
+            self._scales = _scales_at_h_ft(h_ft, sigma_w)
+        s_u, s_v, s_w, l_uv, _, l_w = self._scales
         v0, v1, v2 = ZERO3 if v_ned_mps is None else v_ned_mps
         m0, m1, m2 = self.mean_wind_ned_mps
-        # The airspeed is numpy's norm of v - mean, the square root of a BLAS dot product, in a
-        # preallocated array. Its rounding matters: at 100 Hz the v and w filters' noise
-        # covariance Q = I - Phi Phi^T cancels to O(r^3), so a norm rounded otherwise (hypot)
-        # moves the wind by ~1e-6 m/s within seconds (the golden traces hold these digits).
-        rel = self._rel
-        rel[0], rel[1], rel[2] = v0 - m0, v1 - m1, v2 - m2
-        airspeed = max(math.sqrt(rel.dot(rel)), self.v_min_mps)
+        # The airspeed |v - mean| as the square root of the squares summed in order (what
+        # numpy's dot product of the 3-vector gives here). Its rounding matters: at 100 Hz the
+        # v and w filters' noise covariance Q = I - Phi Phi^T cancels to O(r^3), so a norm
+        # rounded otherwise (hypot) moves the wind by ~1e-6 m/s within seconds (the golden
+        # traces hold these digits).
+        r0, r1, r2 = v0 - m0, v1 - m1, v2 - m2
+        airspeed = max(math.sqrt(r0 * r0 + r1 * r1 + r2 * r2), self.v_min_mps)
         if self._t_s is not None:
             dt = t_s - self._t_s
             if dt < 0:
                 raise ValueError(f"DrydenTurbulence.sample t_s={t_s!r}: went back from {self._t_s}")
             if dt > 0:
                 n0, n1, n2, n3, n4 = self._normals()
-                r_uv = dt * airspeed / sc.l_u_m  # u and v share the length scale: exp(-r) once
+                r_uv = dt * airspeed / l_uv  # u and v share the length scale: exp(-r) once
                 e_uv = math.exp(-r_uv)
                 self._xu = _first_order(self._xu, e_uv, n0)
                 self._xv = _second_order(self._xv, r_uv, e_uv, n1, n2)
-                r_w = dt * airspeed / sc.l_w_m
+                r_w = dt * airspeed / l_w
                 self._xw = _second_order(self._xw, r_w, math.exp(-r_w), n3, n4)
         self._t_s = t_s
-        u = sc.sigma_u_mps * self._xu
-        vv = sc.sigma_v_mps * 0.5 * (self._xv[0] + _SQRT3 * self._xv[1])
-        w = sc.sigma_w_mps * 0.5 * (self._xw[0] + _SQRT3 * self._xw[1])
+        xv0, xv1 = self._xv
+        xw0, xw1 = self._xw
+        u = s_u * self._xu
+        vv = s_v * 0.5 * (xv0 + _SQRT3 * xv1)
+        w = s_w * 0.5 * (xw0 + _SQRT3 * xw1)
         # u along the direction the wind blows TO, v to its right, w down.
         if self._to_key != self.mean_from_deg:
             to = math.radians(self.mean_from_deg + 180.0)
