@@ -174,10 +174,13 @@ class MavlinkLink:
                 self._conn.select(min(0.005, max(deadline - time.monotonic(), 0.0)))
                 continue
             datagrams += 1
-            for msg, addr in batch:
-                rec = self._accept(msg, addr)
-                if rec is not None:
-                    out.append(rec)
+            try:
+                for msg, addr in batch:
+                    rec = self._accept(msg, addr)
+                    if rec is not None:
+                        out.append(rec)
+            finally:  # the datagram's frames in the counters, once per datagram
+                self._sync_sequence_stats()
         self._check_signing(time.monotonic())
         return out
 
@@ -285,13 +288,20 @@ class MavlinkLink:
 
     def _count_sequence(self, msg) -> bool:
         """Count the frame by its sender's sequence number (``sequence``: lost, duplicated,
-        reordered per system and component); False for a duplicate."""
-        st, sysid = self.stats, msg.get_srcSystem()
-        kind = self._sequence.on_frame(sysid, msg.get_srcComponent(), msg.get_seq(), msg.get_crc())
-        c = self._sequence.counts(sysid)
+        reordered per system and component); False for a duplicate. The stats follow in
+        ``_sync_sequence_stats``, after each datagram."""
+        kind = self._sequence.on_frame(
+            msg.get_srcSystem(), msg.get_srcComponent(), msg.get_seq(), msg.get_crc()
+        )
+        return kind != "duplicate"
+
+    def _sync_sequence_stats(self) -> None:
+        """The vehicle's sequence counts (summed over its components) into ``stats``."""
+        if self.vehicle_sysid is None:
+            return
+        st, c = self.stats, self._sequence.counts(self.vehicle_sysid)
         st.frames_received, st.lost = c.received, c.lost
         st.duplicated, st.reordered = c.duplicated, c.reordered
-        return kind != "duplicate"
 
     def _lock_vehicle_addr(self, addr: tuple[str, int]) -> None:
         """From now on only this address speaks for the vehicle, and we send only to it."""
