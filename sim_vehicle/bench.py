@@ -8,6 +8,9 @@
    and p99 and the CPU of the whole flight's ticks (process time), over several flights.
 3. lockstep: SIM_STEP(0.1 s) round trip over real UDP against a `python -m sim_vehicle` child,
    including every stream message it emits, and the resulting sim-time speed-up.
+4. parts: the two largest parts of a tick, per call, on the inputs of one paper flight (recorded
+   from its ticks, then replayed): the wind model's sample (a fresh `CombinedWind` built as the
+   simulation builds it, which must give the flight's winds again) and `dynamics.advance`.
 """
 
 from __future__ import annotations
@@ -21,10 +24,11 @@ import time
 
 import numpy as np
 
+from sim_vehicle.dynamics import advance
 from sim_vehicle.modes import Mode
 from sim_vehicle.params import ParamStore
 from sim_vehicle.setpoint import SetpointRequest, decode_setpoint
-from sim_vehicle.simulation import Simulation
+from sim_vehicle.simulation import TICK_S, Simulation
 
 
 def _report(name: str, samples_s: list[float]) -> None:
@@ -84,9 +88,9 @@ def paper_setpoint(k: int, p_down_m: float) -> SetpointRequest | None:
     )
 
 
-def _paper_flight() -> list[float]:
-    """One paper-like flight; returns each tick's wall time (s)."""
-    sim = Simulation(ParamStore(PAPER_PARAMS), seed=1)
+def _paper_flight(sim: Simulation | None = None) -> list[float]:
+    """One paper-like flight (of ``sim``, default a fresh one); returns each tick's wall time (s)."""
+    sim = Simulation(ParamStore(PAPER_PARAMS), seed=1) if sim is None else sim
     ap = sim.autopilot
     samples = []
     clock = time.perf_counter
@@ -166,7 +170,50 @@ def bench_lockstep(steps: int = 300) -> None:
         rx.close()
 
 
-BENCHES = {"tick": bench_tick, "flight": bench_flight, "lockstep": bench_lockstep}
+class _RecordingSimulation(Simulation):
+    """A Simulation that keeps the inputs of every tick's wind sample and dynamics step."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.inputs: list[tuple] = []
+
+    def tick(self) -> None:
+        t_s, before = self.t_s, self.state
+        super().tick()
+        self.inputs.append((t_s, before, self.wind_ned_mps))
+
+
+def bench_parts() -> None:
+    params = ParamStore(PAPER_PARAMS)
+    sim = _RecordingSimulation(params, seed=1)
+    _paper_flight(sim)
+    wind = Simulation(params, seed=1).wind  # fresh: the same seed, the same draws
+    clock = time.perf_counter
+    wind_s, winds = [], []
+    for t_s, state, _ in sim.inputs:
+        t0 = clock()
+        w = wind.sample(t_s, state.p_ned_m, state.v_ned_mps)
+        wind_s.append(clock() - t0)
+        winds.append(w)
+    if winds != [w for _, _, w in sim.inputs]:
+        raise RuntimeError("bench parts: the replayed wind differs from the flight's")
+    dyn, cmd = sim.dyn_params, (10.0, -5.0, -0.5)  # a command that keeps the vehicle flying
+    advance_s = []
+    for _, state, w in sim.inputs:
+        t0 = clock()
+        advance(state, cmd, w, dyn, TICK_S, None, None, True)
+        advance_s.append(clock() - t0)
+    n = len(sim.inputs)
+    _report(f"paper flight, wind sample (steady, Dryden, gusts; {n} ticks)", wind_s)
+    _report(f"paper flight, dynamics.advance ({n} ticks)", advance_s)
+
+
+BENCHES = {
+    "tick": bench_tick,
+    "flight": bench_flight,
+    "lockstep": bench_lockstep,
+    "parts": bench_parts,
+}
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or list(BENCHES):
