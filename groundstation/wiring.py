@@ -293,6 +293,7 @@ def build_flight(
     speedup: float,
     connect: str | None,
     child: ChildVehicle | None,
+    connect_socket=None,
     signing_key: bytes | None,
     timestamp_file: Path | None,
     log_dir: Path,
@@ -300,7 +301,9 @@ def build_flight(
     say: Say,
 ) -> Flight:
     """Every part of a flight: estimator, controller, link (closed by ``stack``), recording,
-    session, replanner. Raises ValueError (a core's own check of the mission) or
+    session, replanner. ``connect_socket``: the socket ``connect`` names, already bound
+    (``link.udp.bind_listening_address``, before planning), or None; the child's is
+    ``child.sock``: the link adopts either. Raises ValueError (a core's own check of the mission) or
     ``link.mavlink_link.LinkError`` (an OSError) in one line."""
     from .control.reference import resample_plan
     from .link.mavlink_link import MavlinkLink
@@ -314,7 +317,8 @@ def build_flight(
     estimator = ESTIMATORS[m.estimation.method](m, frame)
     controller = CONTROLLERS[c.controller](m, reference, pacing)
     if child is None:
-        run_dir, vehicle, address, sock = new_run_dir(log_dir, m.name), None, connect, None
+        run_dir, vehicle, address = new_run_dir(log_dir, m.name), None, connect
+        sock = connect_socket
     else:
         run_dir, vehicle, sock = child.run_dir, child.vehicle, child.sock
         address = f"udpin:127.0.0.1:{sock.getsockname()[1]}"

@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "missions" / "paper.toml"
+MAVPROXY = shutil.which(
+    "mavproxy.py", path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
+)
+"""MAVProxy's script (the venv's first: pip install '.[interop]'), or None."""
 
 
 def fly_command(log_dir: Path, *extra: str, mission: Path = PAPER) -> list[str]:
@@ -54,3 +61,40 @@ def alive(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return "\nState:\tZ" not in status
+
+
+def stop(proc: subprocess.Popen, wait_s: float = 10.0) -> None:
+    """SIGTERM, then SIGKILL after ``wait_s``; reaped either way."""
+    proc.terminate()
+    try:
+        proc.wait(wait_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+@contextlib.contextmanager
+def mavproxy(work: Path, master: str, out: str, *options: str):
+    """MAVProxy (``MAVPROXY``) between ``master`` and ``out`` as a ground station would run it
+    unattended (``--non-interactive --daemon``), in the new directory ``work`` (its logs, and
+    its own output in mavproxy.log there); yields the process, stopped on exit."""
+    work.mkdir()
+    with open(work / "mavproxy.log", "w") as log:
+        proc = subprocess.Popen(
+            [
+                MAVPROXY,
+                f"--master={master}",
+                f"--out={out}",
+                *options,
+                "--non-interactive",
+                "--daemon",
+            ],
+            cwd=work,
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+        try:
+            yield proc
+        finally:
+            stop(proc)

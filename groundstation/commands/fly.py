@@ -243,8 +243,19 @@ def run(args: argparse.Namespace) -> int:
     # one) with the child's exit code and the flight's outcome (replay reproduces every key of
     # summary.json from it).
     with contextlib.ExitStack() as recording, contextlib.ExitStack() as stack:
-        child = None
-        if not args.connect:
+        child = sock = None
+        if args.connect:
+            # a listening --connect is bound now, before planning: what MAVProxy or the vehicle
+            # sends meanwhile waits in its buffer (the link adopts it) instead of being refused
+            from ..link.udp import bind_listening_address
+
+            try:
+                sock = bind_listening_address(args.connect)
+            except OSError as e:
+                return fail(e)
+            if sock is not None:
+                stack.callback(sock.close)
+        else:
             from ..vehicle_child import start_child
 
             child = start_child(
@@ -258,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
             )
         try:
             plan = _plan(mission, args.plan, say)
-            flight = _build(stack, mission, plan, args, pacing, speedup, child, key, say)
+            flight = _build(stack, mission, plan, args, pacing, speedup, child, sock, key, say)
         except (MissionError, ValueError, OSError) as e:  # OSError: the link's LinkError
             return fail(e)
         recording.callback(_close_recording, flight)
@@ -268,7 +279,9 @@ def run(args: argparse.Namespace) -> int:
     return flight.outcome.status.exit_code
 
 
-def _build(stack, mission: Mission, plan: Plan, args, pacing: str, speedup: float, child, key, say):
+def _build(
+    stack, mission: Mission, plan: Plan, args, pacing: str, speedup: float, child, sock, key, say
+):
     """The flight's parts (``wiring.build_flight``), imported once the plan is there."""
     from ..flight import Pacing
     from ..wiring import build_flight
@@ -281,6 +294,7 @@ def _build(stack, mission: Mission, plan: Plan, args, pacing: str, speedup: floa
         pacing=Pacing(pacing),
         speedup=speedup,
         connect=args.connect,
+        connect_socket=sock,
         child=child,
         signing_key=key,
         timestamp_file=args.signing_timestamp_file,

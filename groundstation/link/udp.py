@@ -18,3 +18,34 @@ def reserve_udp_port() -> socket.socket:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
     sock.bind(("127.0.0.1", 0))
     return sock
+
+
+def bind_listening_address(address: str) -> socket.socket | None:
+    """For ``--connect udpin:HOST:PORT`` (or pymavlink's ``udp:``, which also listens): the UDP
+    socket bound to it now, with the link's receive buffer, for ``MavlinkLink(...,
+    udp_socket=)`` to adopt once the plan is computed; None for any other address (TCP, serial,
+    ``udpout:``: nothing arrives before we send). Bound before planning so that what a sender
+    already running (MAVProxy's ``--out``, a vehicle) sends meanwhile waits in the buffer instead
+    of meeting a closed port (ICMP port unreachable, which MAVProxy's output counts as an
+    error). Raises OSError with one line naming the address."""
+    for prefix in ("udpin:", "udp:"):
+        if address.startswith(prefix):
+            break
+    else:
+        return None
+    host, sep, port = address[len(prefix) :].rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise OSError(
+            f"--connect {address!r}: cannot open the link (expected {prefix}HOST:PORT, "
+            "PORT 0-65535)"
+        )
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        # as pymavlink's own udpin (mavutil.mavudp): SO_REUSEADDR, then bind
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
+        sock.bind((host, int(port)))
+    except OSError as e:
+        sock.close()
+        raise OSError(f"--connect {address!r}: cannot open the link ({e})") from None
+    return sock

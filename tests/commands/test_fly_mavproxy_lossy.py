@@ -6,20 +6,14 @@ numbers of the vehicle's frames (MAVProxy forwards them as they are)."""
 
 from __future__ import annotations
 
-import os
-import shutil
 import socket
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-from flying import fly
+from flying import MAVPROXY, fly, mavproxy, stop
 
 SPEEDUP = 5
-MAVPROXY = shutil.which(
-    "mavproxy.py", path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", "")
-)
 
 pytestmark = [
     pytest.mark.flight,
@@ -35,15 +29,6 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-
-
 @pytest.mark.xfail(
     strict=False,
     reason="not yet seen to pass on this machine: three runs at load 7-24 lost the vehicle "
@@ -54,6 +39,7 @@ def _stop(proc: subprocess.Popen) -> None:
 )
 def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
     vehicle_port, gs_port = _free_udp_port(), _free_udp_port()  # never 14550 (PX4 SITLs send there)
+    vehicle_log = open(tmp_path / "vehicle.log", "w")  # noqa: SIM115 - closed with the process
     vehicle = subprocess.Popen(
         [
             sys.executable,
@@ -72,41 +58,31 @@ def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
             "--param",
             "SIM_LINK_LAT_MS=50",
         ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    work = tmp_path / "mavproxy"
-    work.mkdir()
-    proxy = subprocess.Popen(
-        [
-            MAVPROXY,
-            f"--master=udpin:127.0.0.1:{vehicle_port}",
-            f"--out=udp:127.0.0.1:{gs_port}",
-            "--streamrate=10",
-            "--non-interactive",
-            "--daemon",
-        ],
-        cwd=work,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stdout=vehicle_log,
+        stderr=subprocess.STDOUT,
     )
     try:
-        r, _, s = fly(
-            tmp_path / "logs",
-            "--connect",
-            f"udpin:127.0.0.1:{gs_port}",
-            "--clock",
-            "speedup",
-            "--speedup",
-            str(SPEEDUP),
-            "--set",
-            "autopilot_params.WPNAV_ACCEL=800",
-            timeout=400,
-        )
+        with mavproxy(
+            tmp_path / "mavproxy",
+            f"udpin:127.0.0.1:{vehicle_port}",
+            f"udp:127.0.0.1:{gs_port}",
+            "--streamrate=10",
+        ):
+            r, _, s = fly(
+                tmp_path / "logs",
+                "--connect",
+                f"udpin:127.0.0.1:{gs_port}",
+                "--clock",
+                "speedup",
+                "--speedup",
+                str(SPEEDUP),
+                "--set",
+                "autopilot_params.WPNAV_ACCEL=800",
+                timeout=400,
+            )
     finally:
-        _stop(proxy)
-        _stop(vehicle)
+        stop(vehicle)
+        vehicle_log.close()
     assert r.returncode == 0, r.stdout + r.stderr
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
     # the parameter exchange through the proxy over the lossy link: set, verified, restored
