@@ -10,14 +10,12 @@ ARDUPILOT_SITL_INSTANCE (default 4: TCP 5800) and the next one for the MAVProxy 
 from __future__ import annotations
 
 import os
-import shutil
 import socket
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from flying import ROOT, fly
+from flying import MAVPROXY, ROOT, fly, mavproxy
 
 SITL = Path(
     os.environ.get("ARDUPILOT_SITL", ROOT.parent / "shared" / "ardupilot-sitl" / "arducopter")
@@ -122,58 +120,60 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
     assert not [e for e in s["events"] if "degraded" in e], s["events"]
 
 
-@pytest.mark.skipif(
-    shutil.which(
-        "mavproxy.py",
-        path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""),
-    )
-    is None,
-    reason="MAVProxy is not installed (pip install '.[interop]')",
+@pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install '.[interop]')")
+# MAVProxy's --streamrate: 10, as a user runs it (REQUEST_DATA_STREAM for every group, again every
+# 15 s of wall time); -1, MAVProxy asks for nothing (set_stream_rates in MAVProxy/mavproxy.py) and
+# the ground station's SET_MESSAGE_INTERVALs are all SITL is asked. MAVProxy never forwards an
+# --out client's REQUEST_DATA_STREAM (its mavfwd_rate setting, off by default), so the ground
+# station's data-stream-group fallback does not reach SITL through it.
+@pytest.mark.parametrize(
+    "streamrate",
+    [
+        pytest.param(
+            -1,
+            id="streamrate-off",
+            marks=pytest.mark.xfail(
+                strict=False,
+                reason="known on a loaded machine (load average 10-15, 2 cores): every stream "
+                "confirmed by interval, the pre-flight ready in 7-13 s, but 1 of 4 runs within "
+                "the bounds: tracking RMSE 9.7 / 22.8 / 13.4 m, the loop starved (144 and 61 "
+                "of 600 mission ticks, MPC fallbacks 71 of 246 and 57 of 83; the same SITL over "
+                "direct TCP or UDP at that load: 2.7 / 2.1 m, 405 / 406 ticks), and one refused "
+                "at the parameter step (PARAM_VALUE 16-34 s of wall time after the "
+                "PARAM_REQUEST_READ in MAVProxy's tlog)",
+            ),
+        ),
+        pytest.param(
+            10,
+            id="streamrate-10",
+            marks=pytest.mark.xfail(
+                strict=False,
+                reason="known on a loaded machine: MAVProxy itself falls behind SITL's "
+                "every-group output at 10x (2.3 MB waiting in its TCP receive queue, the ground "
+                "station's commands unread in its UDP queue: in MAVProxy's tlog the first "
+                "SET_MESSAGE_INTERVAL's COMMAND_ACK 5.5 s late and most of the ground station's "
+                "later commands never read), so answers and telemetry come seconds late and the "
+                "pre-flight times out (load 5-8: EXTENDED_SYS_STATE never arrived, asked 6 "
+                "times)",
+            ),
+        ),
+    ],
 )
-@pytest.mark.xfail(
-    strict=False,
-    reason="known on a loaded machine: MAVProxy itself falls behind SITL's every-group output at "
-    "10x (2.3 MB waiting in its TCP receive queue, the ground station's commands unread in its UDP "
-    "queue, SITL at 0.5-0.9x), so answers and telemetry come seconds late and the pre-flight "
-    "times out; the ground station stops the streams it does not use, again after each of "
-    "MAVProxy's 15 s --streamrate repeats (README, 'What does not work yet')",
-)
-def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
+def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path, streamrate):
     port = sitl(INSTANCE + 1)
     udp = 14660 + INSTANCE
-    mavproxy = shutil.which(
-        "mavproxy.py",
-        path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""),
-    )
-    work = tmp_path / "mavproxy"
-    work.mkdir()
-    proxy = subprocess.Popen(
-        [
-            mavproxy,
-            f"--master=tcp:127.0.0.1:{port}",
-            f"--out=udp:127.0.0.1:{udp}",
-            "--streamrate=10",
-            "--non-interactive",
-            "--daemon",
-        ],
-        cwd=work,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
+    with mavproxy(
+        tmp_path / "mavproxy",
+        f"tcp:127.0.0.1:{port}",
+        f"udp:127.0.0.1:{udp}",
+        f"--streamrate={streamrate}",
+    ):
         r, _, s = fly(
             tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{udp}", mission=MISSION, timeout=240
         )
-    finally:
-        proxy.terminate()
-        try:
-            proxy.wait(10)
-        except subprocess.TimeoutExpired:
-            proxy.kill()
-            proxy.wait()
     _check(r, s)
-    assert s["streams"]["stopped"]  # MAVProxy's groups the loop does not use, stopped one by one
+    if streamrate > 0:  # MAVProxy's groups the loop does not use, stopped one by one
+        assert s["streams"]["stopped"]
     # Through MAVProxy --streamrate=10 every group arrives (about 3000 messages/s at 10x); before
     # the ground station stopped the ones it does not use it measured RMSE 66.5 / 5.0 m (telemetry
     # up to 10 s late on this loaded machine); after, five runs: 2.92 / 2.40 / 2.54 / 8.07 / 5.73 m,

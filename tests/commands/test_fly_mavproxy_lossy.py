@@ -29,14 +29,10 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="not yet seen to pass on this machine: three runs at load 7-24 lost the vehicle "
-    "right after planning, the link back after 18-30 s of wall time; with --connect the ground "
-    "station binds its UDP port only after planning (wiring.build), so MAVProxy's sends meet a "
-    "closed port meanwhile; the run before found the parameter read's two-silent-tries rule "
-    "(fixed: params.read_params)",
-)
+# Measured here: 5 of 5 runs pass at load average 3-11 (38-43 s of wall time for the flight, the
+# test 44-56 s); down loss_ratio 0.063-0.066. The tracking is not this test's subject: RMSE 19-78
+# m through MAVProxy on that link (the same link direct: 14 m), the MPC falling back on 62-193
+# of ~500 steps and the estimator holding 6-10 times.
 def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
     vehicle_port, gs_port = _free_udp_port(), _free_udp_port()  # never 14550 (PX4 SITLs send there)
     vehicle_log = open(tmp_path / "vehicle.log", "w")  # noqa: SIM115 - closed with the process
