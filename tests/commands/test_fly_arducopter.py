@@ -4,7 +4,8 @@ MAVProxy, at SITL speed-up 10 (the vehicle's clock; the ground station paces its
 The SITL binary comes from the environment variable ARDUPILOT_SITL, else
 ../shared/ardupilot-sitl/arducopter relative to the repository root; without it the tests skip
 and say why. ArduPilot's SITL build: README "Flying ArduPilot SITL". Ports: instance
-ARDUPILOT_SITL_INSTANCE (default 4: TCP 5800) and the next one for the MAVProxy test.
+ARDUPILOT_SITL_INSTANCE (default 4: TCP 5800) and the next one for the MAVProxy tests (one after
+the other).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from flying import MAVPROXY, ROOT, fly, mavproxy
+from flying import MAVPROXY, ROOT, fly, mavproxy, stop
 
 SITL = Path(
     os.environ.get("ARDUPILOT_SITL", ROOT.parent / "shared" / "ardupilot-sitl" / "arducopter")
@@ -74,12 +75,7 @@ def sitl(tmp_path):
     procs: list = []
     yield start
     for proc, log in procs:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop(proc)
         log.close()
 
 
@@ -123,9 +119,8 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
 @pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install '.[interop]')")
 # MAVProxy's --streamrate: 10, as a user runs it (REQUEST_DATA_STREAM for every group, again every
 # 15 s of wall time); -1, MAVProxy asks for nothing (set_stream_rates in MAVProxy/mavproxy.py) and
-# the ground station's SET_MESSAGE_INTERVALs are all SITL is asked. MAVProxy never forwards an
-# --out client's REQUEST_DATA_STREAM (its mavfwd_rate setting, off by default), so the ground
-# station's data-stream-group fallback does not reach SITL through it.
+# the ground station's SET_MESSAGE_INTERVALs are all SITL is asked (docs/links.md, "Through
+# MAVProxy").
 @pytest.mark.parametrize(
     "streamrate",
     [
@@ -134,13 +129,12 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
             id="streamrate-off",
             marks=pytest.mark.xfail(
                 strict=False,
-                reason="known on a loaded machine (load average 10-15, 2 cores): every stream "
-                "confirmed by interval, the pre-flight ready in 7-13 s, but 1 of 4 runs within "
-                "the bounds: tracking RMSE 9.7 / 22.8 / 13.4 m, the loop starved (144 and 61 "
-                "of 600 mission ticks, MPC fallbacks 71 of 246 and 57 of 83; the same SITL over "
-                "direct TCP or UDP at that load: 2.7 / 2.1 m, 405 / 406 ticks), and one refused "
-                "at the parameter step (PARAM_VALUE 16-34 s of wall time after the "
-                "PARAM_REQUEST_READ in MAVProxy's tlog)",
+                reason="known on a loaded machine (load average 10-16, 2 cores): every stream "
+                "confirmed by interval, but 1 of 5 runs within the bounds: tracking RMSE 9.7 / "
+                "22.8 / 13.4 m with the loop starved (296, 144 and 61 of 600 mission ticks; SITL "
+                "over direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks), two refused at the "
+                "parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after the "
+                "PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
             ),
         ),
         pytest.param(
@@ -150,11 +144,10 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
                 strict=False,
                 reason="known on a loaded machine: MAVProxy itself falls behind SITL's "
                 "every-group output at 10x (2.3 MB waiting in its TCP receive queue, the ground "
-                "station's commands unread in its UDP queue: in MAVProxy's tlog the first "
-                "SET_MESSAGE_INTERVAL's COMMAND_ACK 5.5 s late and most of the ground station's "
-                "later commands never read), so answers and telemetry come seconds late and the "
-                "pre-flight times out (load 5-8: EXTENDED_SYS_STATE never arrived, asked 6 "
-                "times)",
+                "station's commands unread in its UDP queue; at load 5-8 SITL's answer to the "
+                "first SET_MESSAGE_INTERVAL reached MAVProxy 5.5 s after it), so answers and "
+                "telemetry come seconds late and the pre-flight times out (EXTENDED_SYS_STATE "
+                "never arrived, asked 6 times)",
             ),
         ),
     ],

@@ -11,16 +11,10 @@ import threading
 import time
 
 import pytest
-from flying import fly_command
+from flying import fly_command, free_udp_port
 
 PLAN_LINE = "plan: "  # fly's line once the plan is computed (commands/fly.py _plan)
 SHORT = ("--set", "mission.duration_s=25")  # 50 slots: a planning of seconds, not tens
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _bound(port: int) -> bool:
@@ -37,7 +31,7 @@ def _bound(port: int) -> bool:
 def test_the_listening_port_is_bound_before_the_plan_and_nothing_sent_meanwhile_is_refused(
     tmp_path,
 ):
-    port = _free_udp_port()
+    port = free_udp_port()
     proc = subprocess.Popen(
         fly_command(tmp_path, "--connect", f"udpin:127.0.0.1:{port}", *SHORT),
         stdout=subprocess.PIPE,

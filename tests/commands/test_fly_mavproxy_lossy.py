@@ -6,12 +6,11 @@ numbers of the vehicle's frames (MAVProxy forwards them as they are)."""
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 
 import pytest
-from flying import MAVPROXY, fly, mavproxy, stop
+from flying import MAVPROXY, fly, free_udp_port, mavproxy, stop
 
 SPEEDUP = 5
 
@@ -23,18 +22,12 @@ pytestmark = [
 ]
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-# Measured here: 5 of 5 runs pass at load average 3-11 (38-43 s of wall time for the flight, the
+# Measured here: 4 of 4 runs pass at load average 3-11 (38-43 s of wall time for the flight, the
 # test 44-56 s); down loss_ratio 0.063-0.066. The tracking is not this test's subject: RMSE 19-78
 # m through MAVProxy on that link (the same link direct: 14 m), the MPC falling back on 62-193
 # of ~500 steps and the estimator holding 6-10 times.
 def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
-    vehicle_port, gs_port = _free_udp_port(), _free_udp_port()  # never 14550 (PX4 SITLs send there)
+    vehicle_port, gs_port = free_udp_port(), free_udp_port()  # never 14550 (PX4 SITLs send there)
     vehicle_log = open(tmp_path / "vehicle.log", "w")  # noqa: SIM115 - closed with the process
     vehicle = subprocess.Popen(
         [
