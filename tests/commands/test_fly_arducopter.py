@@ -129,12 +129,13 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
             id="streamrate-off",
             marks=pytest.mark.xfail(
                 strict=False,
-                reason="known on a loaded machine (load average 10-16, 2 cores): every stream "
-                "confirmed by interval, but 1 of 5 runs within the bounds: tracking RMSE 9.7 / "
-                "22.8 / 13.4 m with the loop starved (296, 144 and 61 of 600 mission ticks; SITL "
-                "over direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks), two refused at the "
-                "parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after the "
-                "PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
+                reason="passes at load average 6-11 (3 of 3 runs of this test: RMSE 9.7 / 4.5 / 3.0 "
+                "m, 97-98 % of planned but the first 95 %), not reliably under more (2 cores): "
+                "by hand at load 10-16, RMSE 22.8 m with the loop starved (144 of 600 mission "
+                "ticks; SITL over direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 "
+                "ticks) and two refused at the parameter step (SITL's PARAM_VALUE reached "
+                "MAVProxy 16-34 s after the PARAM_REQUEST_READ in one of them: docs/links.md, "
+                "'Through MAVProxy')",
             ),
         ),
         pytest.param(
