@@ -129,13 +129,12 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
             id="streamrate-off",
             marks=pytest.mark.xfail(
                 strict=False,
-                reason="passes at load average 6-11 (3 of 3 runs of this test: RMSE 9.7 / 4.5 / 3.0 "
-                "m, 97-98 % of planned but the first 95 %), not reliably under more (2 cores): "
-                "by hand at load 10-16, RMSE 22.8 m with the loop starved (144 of 600 mission "
-                "ticks; SITL over direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 "
-                "ticks) and two refused at the parameter step (SITL's PARAM_VALUE reached "
-                "MAVProxy 16-34 s after the PARAM_REQUEST_READ in one of them: docs/links.md, "
-                "'Through MAVProxy')",
+                reason="passes at load average 6-11 (4 of 4 runs of this test: RMSE 9.7 / 4.5 / 3.0 / "
+                "2.6 m, 95-98 % of planned), not reliably under more (2 cores): by hand at load "
+                "10-16, RMSE 22.8 m with the loop starved (144 of 600 mission ticks; SITL over "
+                "direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks) and two "
+                "refused at the parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after "
+                "the PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
             ),
         ),
         pytest.param(
@@ -148,7 +147,8 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
                 "station's commands unread in its UDP queue; at load 5-8 SITL's answer to the "
                 "first SET_MESSAGE_INTERVAL reached MAVProxy 5.5 s after it), so answers and "
                 "telemetry come seconds late and the pre-flight times out (EXTENDED_SYS_STATE "
-                "never arrived, asked 6 times)",
+                "never arrived, asked 6 times); at load 6, completed but RMSE 20.8 m, ready at "
+                "91 s of vehicle time (--streamrate=-1 at that load: 2.6 m, ready at 12 s)",
             ),
         ),
     ],
