@@ -22,12 +22,12 @@ pytestmark = [
 ]
 
 
-# The tracking is not this test's subject: RMSE 19-78 m through MAVProxy on that link (the same
+# The tracking is not this test's subject: RMSE 19-117 m through MAVProxy on that link (the same
 # link direct: 14 m), the MPC falling back on 62-193 of ~500 steps, the estimator holding 6-10
 # times.
 @pytest.mark.xfail(
     strict=False,
-    reason="passes at load average 3-10 (4 of 4 runs, the flight 38-43 s of wall time), not under "
+    reason="passes at load average 3-11 (5 of 5 runs, the flight 38-43 s of wall time), not under "
     "more: at load 11-15 the flight ended estimator_degraded (no usable position for 5 s) with "
     "20 % of the vehicle's frames lost in MAVProxy's own tlog against its link's 10 % (MAVProxy "
     "behind the vehicle's every-group output at 5x); with --streamrate=-1 at load 10, 2 of 3 "
