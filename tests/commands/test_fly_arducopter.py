@@ -4,20 +4,19 @@ MAVProxy, at SITL speed-up 10 (the vehicle's clock; the ground station paces its
 The SITL binary comes from the environment variable ARDUPILOT_SITL, else
 ../shared/ardupilot-sitl/arducopter relative to the repository root; without it the tests skip
 and say why. ArduPilot's SITL build: README "Flying ArduPilot SITL". Ports: instance
-ARDUPILOT_SITL_INSTANCE (default 4: TCP 5800) and the next one for the MAVProxy test.
+ARDUPILOT_SITL_INSTANCE (default 4: TCP 5800) and the next one for the MAVProxy tests (one after
+the other).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import socket
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-from flying import ROOT, fly
+from flying import MAVPROXY, ROOT, fly, mavproxy, stop
 
 SITL = Path(
     os.environ.get("ARDUPILOT_SITL", ROOT.parent / "shared" / "ardupilot-sitl" / "arducopter")
@@ -76,12 +75,7 @@ def sitl(tmp_path):
     procs: list = []
     yield start
     for proc, log in procs:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop(proc)
         log.close()
 
 
@@ -122,58 +116,58 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
     assert not [e for e in s["events"] if "degraded" in e], s["events"]
 
 
-@pytest.mark.skipif(
-    shutil.which(
-        "mavproxy.py",
-        path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""),
-    )
-    is None,
-    reason="MAVProxy is not installed (pip install '.[interop]')",
+@pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install '.[interop]')")
+# MAVProxy's --streamrate: 10, as a user runs it (REQUEST_DATA_STREAM for every group, again every
+# 15 s of wall time); -1, MAVProxy asks for nothing (set_stream_rates in MAVProxy/mavproxy.py) and
+# the ground station's SET_MESSAGE_INTERVALs are all SITL is asked (docs/links.md, "Through
+# MAVProxy").
+@pytest.mark.parametrize(
+    "streamrate",
+    [
+        pytest.param(
+            -1,
+            id="streamrate-off",
+            marks=pytest.mark.xfail(
+                strict=False,
+                reason="passes at load average 6-11 (4 of 4 runs of this test: RMSE 9.7 / 4.5 / 3.0 / "
+                "2.6 m, 95-98 % of planned), not reliably under more (2 cores): by hand at load "
+                "10-16, RMSE 22.8 m with the loop starved (144 of 600 mission ticks; SITL over "
+                "direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks) and two "
+                "refused at the parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after "
+                "the PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
+            ),
+        ),
+        pytest.param(
+            10,
+            id="streamrate-10",
+            marks=pytest.mark.xfail(
+                strict=False,
+                reason="known on a loaded machine: MAVProxy itself falls behind SITL's "
+                "every-group output at 10x (2.3 MB waiting in its TCP receive queue, the ground "
+                "station's commands unread in its UDP queue; at load 5-8 SITL's answer to the "
+                "first SET_MESSAGE_INTERVAL reached MAVProxy 5.5 s after it), so answers and "
+                "telemetry come seconds late and the pre-flight times out (EXTENDED_SYS_STATE "
+                "never arrived, asked 6 times); at load 6, completed but RMSE 20.8 m, ready at "
+                "91 s of vehicle time (--streamrate=-1 at that load: 2.6 m, ready at 12 s)",
+            ),
+        ),
+    ],
 )
-@pytest.mark.xfail(
-    strict=False,
-    reason="known on a loaded machine: MAVProxy itself falls behind SITL's every-group output at "
-    "10x (2.3 MB waiting in its TCP receive queue, the ground station's commands unread in its UDP "
-    "queue, SITL at 0.5-0.9x), so answers and telemetry come seconds late and the pre-flight "
-    "times out; the ground station stops the streams it does not use, again after each of "
-    "MAVProxy's 15 s --streamrate repeats (README, 'What does not work yet')",
-)
-def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
+def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path, streamrate):
     port = sitl(INSTANCE + 1)
     udp = 14660 + INSTANCE
-    mavproxy = shutil.which(
-        "mavproxy.py",
-        path=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""),
-    )
-    work = tmp_path / "mavproxy"
-    work.mkdir()
-    proxy = subprocess.Popen(
-        [
-            mavproxy,
-            f"--master=tcp:127.0.0.1:{port}",
-            f"--out=udp:127.0.0.1:{udp}",
-            "--streamrate=10",
-            "--non-interactive",
-            "--daemon",
-        ],
-        cwd=work,
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
+    with mavproxy(
+        tmp_path / "mavproxy",
+        f"tcp:127.0.0.1:{port}",
+        f"udp:127.0.0.1:{udp}",
+        f"--streamrate={streamrate}",
+    ):
         r, _, s = fly(
             tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{udp}", mission=MISSION, timeout=240
         )
-    finally:
-        proxy.terminate()
-        try:
-            proxy.wait(10)
-        except subprocess.TimeoutExpired:
-            proxy.kill()
-            proxy.wait()
     _check(r, s)
-    assert s["streams"]["stopped"]  # MAVProxy's groups the loop does not use, stopped one by one
+    if streamrate > 0:  # MAVProxy's groups the loop does not use, stopped one by one
+        assert s["streams"]["stopped"]
     # Through MAVProxy --streamrate=10 every group arrives (about 3000 messages/s at 10x); before
     # the ground station stopped the ones it does not use it measured RMSE 66.5 / 5.0 m (telemetry
     # up to 10 s late on this loaded machine); after, five runs: 2.92 / 2.40 / 2.54 / 8.07 / 5.73 m,
