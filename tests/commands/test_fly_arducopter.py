@@ -117,10 +117,11 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
 
 
 @pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install '.[interop]')")
-# MAVProxy's --streamrate: 10, as a user runs it (REQUEST_DATA_STREAM for every group, again every
-# 15 s of wall time); -1, MAVProxy asks for nothing (set_stream_rates in MAVProxy/mavproxy.py) and
-# the ground station's SET_MESSAGE_INTERVALs are all SITL is asked (docs/links.md, "Through
-# MAVProxy").
+# MAVProxy's --streamrate -1, the README's: MAVProxy asks for nothing (set_stream_rates in
+# MAVProxy/mavproxy.py) and the ground station's SET_MESSAGE_INTERVALs are all SITL is asked.
+# With --streamrate=10 (every group, again every 15 s of wall time) MAVProxy falls behind SITL's
+# output at 10x on this machine (docs/links.md, "Through MAVProxy"): measured, not a test (each
+# run takes 200 s of the suite's longest chain).
 @pytest.mark.parametrize(
     "streamrate",
     [
@@ -135,20 +136,6 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
                 "direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks) and two "
                 "refused at the parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after "
                 "the PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
-            ),
-        ),
-        pytest.param(
-            10,
-            id="streamrate-10",
-            marks=pytest.mark.xfail(
-                strict=False,
-                reason="known on a loaded machine: MAVProxy itself falls behind SITL's "
-                "every-group output at 10x (2.3 MB waiting in its TCP receive queue, the ground "
-                "station's commands unread in its UDP queue; at load 5-8 SITL's answer to the "
-                "first SET_MESSAGE_INTERVAL reached MAVProxy 5.5 s after it), so answers and "
-                "telemetry come seconds late and the pre-flight times out (EXTENDED_SYS_STATE "
-                "never arrived, asked 6 times); at load 6, completed but RMSE 20.8 m, ready at "
-                "91 s of vehicle time (--streamrate=-1 at that load: 2.6 m, ready at 12 s)",
             ),
         ),
     ],
