@@ -162,6 +162,11 @@ class PlannerSection:
         "one of 'announced' (plan in [wind]), 'learned' (learn the wind in a hover, then plan)",
         "announced",
     )
+    # with "learned": the in-flight estimate's move (m/s) from the plan's wind that replans the
+    # rest of the mission in the new wind (flight/wind_watch.py); inf: never
+    wind_replan_mps: float = _spec(
+        "float", lambda x: x > 0, "a wind change in m/s > 0 (inf: no wind replans)", 1.0
+    )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -262,6 +267,17 @@ class WindSection:
         "a turbulence intensity in m/s within [0, 10]", lambda x: 0 <= x <= 10, 0.0
     )
     seed: int = _spec("int", lambda n: 0 <= n < 2**31, "an integer seed within [0, 2^31)", 0)
+    # a step of the child vehicle's steady wind at this mission time (0: none): the ground
+    # station sets its SIM_WIND_SPD / SIM_WIND_DIR then (flight/wind_change.py)
+    change_at_s: float = _num(
+        "a mission time in s within [0, 3600] (0: no change)", lambda x: 0 <= x <= 3600, 0.0
+    )
+    change_speed_mps: float = _num(
+        "a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0
+    )
+    change_from_deg: float = _num(
+        "the direction the wind comes FROM, degrees within [0, 360]", lambda x: 0 <= x <= 360, 0.0
+    )
 
 
 @dataclass(frozen=True, kw_only=True)

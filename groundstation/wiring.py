@@ -74,9 +74,10 @@ CONTROLLERS: dict[str, Callable[[Mission, object, Pacing], Controller]] = {"mpc"
 
 
 def replanner_for(m: Mission, plan, controller: Controller, session: Session, pacing: Pacing):
-    """The flight's replanner (``planner.replan = "on"``), or None. Lockstep waits for each result
-    at its splice tick (deterministic); real time splices it when it is ready."""
-    if not m.planner.replan:
+    """The flight's replanner (``planner.replan = "on"``, or the wind replans of a learned wind:
+    ``wind_replans``), or None. Lockstep waits for each result at its splice tick
+    (deterministic); real time splices it when it is ready."""
+    if not (m.planner.replan or wind_replans(m)):
         return None
     from .flight.replanning import Replanner
     from .planning import problem_from_mission
@@ -93,13 +94,18 @@ def replanner_for(m: Mission, plan, controller: Controller, session: Session, pa
         controller=controller,
         dt_s=m.control.dt_s,
         interpolation=m.control.interpolation,
-        period_s=m.planner.replan_period_s,
+        period_s=m.planner.replan_period_s if m.planner.replan else math.inf,
         wait=pacing is Pacing.LOCKSTEP,
         event=event,
         on_plan=lambda j, q, w: session.sink.on_plan(session.t_s, j, q, w),
         clock=time.perf_counter,
         catch_up_accel_mps2=max(m.vehicle.accel_max_mps2, TILT_ACCEL_MPS2),
     )
+
+
+def wind_replans(m: Mission) -> bool:
+    """The learned wind is estimated in flight and the rest replanned when it moves."""
+    return m.planner.wind == "learned" and math.isfinite(m.planner.wind_replan_mps)
 
 
 def _rerun_sink(path: Path, name: str, *, viewer: bool, say: Say):
@@ -193,6 +199,7 @@ def fly_session(
     say: Say,
     clock: Callable[[], float] = time.monotonic,
     replanner=None,
+    hooks=(),
 ) -> Outcome:
     """Fly; on an abort whose status says so (``FlightStatus.lands_vehicle``) land the vehicle;
     a bug of ours is written to run_dir/error.txt after landing."""
@@ -203,7 +210,15 @@ def fly_session(
     with interrupts_to(session):
         try:
             session.pump(0.0)
-            fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
+            fly_mission(
+                session,
+                controller,
+                reference_m,
+                n_ticks,
+                say=say,
+                replanner=replanner,
+                hooks=hooks,
+            )
         except FlightAborted as e:
             status, reason = e.status, e.reason
             say(f"flight aborted: {reason}")
@@ -263,6 +278,7 @@ class Flight:
     vehicle: VehicleProcess | None
     replanner: object | None = None
     wind: object | None = None  # flight.wind_step.WindLearner (planner.wind = "learned")
+    hooks: list = field(default_factory=list)  # per-tick hooks (flight.wind_change.WindChange)
     outcome: Outcome = field(
         default_factory=lambda: Outcome(
             FlightStatus.INTERNAL_ERROR, "the flight loop did not return", 0.0
@@ -352,6 +368,19 @@ def build_flight(
     )
     flight.replanner = replanner_for(m, plan, controller, session, pacing)
     flight.wind = wind_learner_for(m, flight)
+    if m.wind.change_at_s > 0 and child is not None:  # the simulated truth's wind step
+        from .flight.wind_change import WindChange
+
+        w = m.wind
+        flight.hooks.append(
+            WindChange(
+                session,
+                at_s=w.change_at_s,
+                speed_mps=w.change_speed_mps,
+                from_deg=w.change_from_deg,
+                dt_s=c.dt_s,
+            )
+        )
     return flight
 
 
@@ -374,5 +403,13 @@ def wind_learner_for(m: Mission, flight: Flight):
             flight.replanner.set_plan(problem, res.position_m, res.power_w)
 
     learner = WindLearner(m, problem_from_mission(m), apply=apply)
+    if wind_replans(m) and flight.replanner is not None:
+        from .flight.wind_watch import WindWatch
+
+        learner.keep_attitude = True
+        learner.watch = WindWatch(
+            learner, session, threshold_mps=m.planner.wind_replan_mps, dt_s=c.dt_s
+        )
+        flight.replanner.wind_watch = learner.watch
     session.extra_steps.append(("wind", learner))
     return learner

@@ -318,6 +318,7 @@ def _fly(flight: Flight, stack: contextlib.ExitStack, latency_hold: bool, say) -
         run_dir=flight.run_dir,
         say=say,
         replanner=flight.replanner,
+        hooks=flight.hooks,
     )
 
 
@@ -399,6 +400,7 @@ def _flight_facts(flight: Flight) -> dict:
         else {
             "replans_requested": len(replanner.results),
             "replans_applied": len(replanner.applied),
+            "wind_replans_applied": sum(a.cause == "wind" for a in replanner.applied),
             "flown_plan": "flown_plan.json",
         }
     )
@@ -436,6 +438,7 @@ def _flown_plan(flight: Flight) -> dict:
         "replans": [
             {
                 "from_slot": r.from_slot,
+                "cause": cause,  # "periodic" or "wind"
                 "accepted": r.accepted,
                 "reason": r.reason,
                 "old_bps_hz": r.old_bps_hz,
@@ -446,7 +449,7 @@ def _flown_plan(flight: Flight) -> dict:
                 "initial_velocity_ne_mps": list(r.initial_velocity_ne_mps),
                 "accel_max_mps2": r.accel_max_mps2,
             }
-            for r in replanner.results
+            for r, cause in zip(replanner.results, replanner.causes, strict=True)
         ],
     }
 

@@ -20,6 +20,13 @@ average out; ``sigma_ne_mps`` is the mean's standard error). The attitude, not t
 station's EKF drift: ArduCopter's velocity loop integrates the wind away (no drift at a hover),
 its tilt does not.
 
+In flight (``FlightWind``) the same balance holds with the ground acceleration ``a`` no longer 0:
+each attitude sample is paired with the acceleration of the estimate's velocity over
+``accel_span_s`` centred on it (a central difference: the sample is ``accel_span_s / 2`` late),
+and the per-sample winds of the last ``window_s`` are averaged. The window is long enough to
+average the attitude noise and the vehicle's manoeuvres, short enough to follow a change of
+the steady wind within it.
+
 Directions: ``from_deg`` is where the wind comes FROM (meteorological), the vector is where the
 air moves TO (north, east) m/s, as ``planning.problem.wind_ne_mps``.
 """
@@ -27,6 +34,7 @@ air moves TO (north, east) m/s, as ``planning.problem.wind_ne_mps``.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,8 +42,10 @@ import numpy as np
 __all__ = [
     "G_MPS2",
     "DragLaw",
+    "FlightWind",
     "HoverWind",
     "WindEstimate",
+    "mean_of",
     "air_velocity_ne_mps",
     "specific_force_ne_mps2",
     "speed_from_deg",
@@ -130,6 +140,9 @@ class WindEstimate:
     sigma_ne_mps: tuple[float, float]
     n_samples: int
     source: str  # "attitude"
+    gust_mps: float = 0.0
+    """The samples' own spread about the mean (m/s, ``hypot`` of the per-axis standard
+    deviations): the gusts (and attitude noise) the vehicle met while sampling."""
 
     @property
     def speed_mps(self) -> float:
@@ -154,7 +167,25 @@ class WindEstimate:
             "sigma_ne_mps": [round(x, 4) for x in self.sigma_ne_mps],
             "n_samples": self.n_samples,
             "source": self.source,
+            "gust_mps": round(self.gust_mps, 4),
         }
+
+
+def mean_of(samples, source: str) -> WindEstimate | None:
+    """The mean of per-sample winds (n, 2), its standard error and spread; None below 2."""
+    if len(samples) < 2:
+        return None
+    a = np.vstack(samples)
+    mean = a.mean(axis=0)
+    std = a.std(axis=0, ddof=1)
+    sigma = std / math.sqrt(len(a))
+    return WindEstimate(
+        wind_ne_mps=(float(mean[0]), float(mean[1])),
+        sigma_ne_mps=(float(sigma[0]), float(sigma[1])),
+        n_samples=len(a),
+        source=source,
+        gust_mps=float(np.hypot(*std)),
+    )
 
 
 @dataclass
@@ -182,15 +213,51 @@ class HoverWind:
 
     def estimate(self, source: str = "attitude") -> WindEstimate | None:
         """The mean of ``source``'s samples and its standard error; None without 2 samples."""
-        s = self._samples[source]
-        if len(s) < 2:
-            return None
-        a = np.vstack(s)
-        mean = a.mean(axis=0)
-        sigma = a.std(axis=0, ddof=1) / math.sqrt(len(a))
-        return WindEstimate(
-            wind_ne_mps=(float(mean[0]), float(mean[1])),
-            sigma_ne_mps=(float(sigma[0]), float(sigma[1])),
-            n_samples=len(a),
-            source=source,
-        )
+        return mean_of(self._samples[source], source)
+
+
+@dataclass
+class FlightWind:
+    """Per-sample winds in flight (module docstring), averaged over the last ``window_s``
+    (``estimate``). ``add`` takes one attitude sample with the estimate's ground velocity at the
+    same time; the acceleration is the velocity's central difference over ``accel_span_s``, so
+    a sample's wind is known ``accel_span_s / 2`` after it. Non-finite samples are skipped."""
+
+    drag: DragLaw
+    window_s: float = 15.0
+    accel_span_s: float = 1.0
+    _pending: deque = field(default_factory=deque)  # (t, roll, pitch, yaw, v) not yet centred
+    _winds: deque = field(default_factory=deque)  # (t, wind)
+
+    def __post_init__(self) -> None:
+        for name in ("window_s", "accel_span_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"FlightWind.{name}={v!r}: expected a finite number > 0")
+
+    def add(self, t_s: float, roll_rad: float, pitch_rad: float, yaw_rad: float, v_ne_mps) -> None:
+        v = np.asarray(v_ne_mps, dtype=float)
+        if not all(math.isfinite(x) for x in (t_s, roll_rad, pitch_rad, yaw_rad, *v)):
+            return
+        q = self._pending
+        q.append((float(t_s), roll_rad, pitch_rad, yaw_rad, v))
+        half = 0.5 * self.accel_span_s
+        while len(q) >= 3 and q[-1][0] - q[0][0] >= self.accel_span_s - 1e-9:
+            t_mid = q[0][0] + half
+            i = min(range(1, len(q) - 1), key=lambda j: abs(q[j][0] - t_mid))
+            t, roll, pitch, yaw, v_mid = q[i]
+            a = (q[-1][4] - q[0][4]) / (q[-1][0] - q[0][0])
+            w = wind_from_hover_ne_mps(roll, pitch, yaw, v_mid, self.drag, a_ne_mps2=a)
+            self._winds.append((t, w))
+            q.popleft()
+        while self._winds and self._winds[-1][0] - self._winds[0][0] > self.window_s + 1e-9:
+            self._winds.popleft()
+
+    def span_s(self) -> float:
+        """The time the window's samples cover (s)."""
+        w = self._winds
+        return 0.0 if len(w) < 2 else w[-1][0] - w[0][0]
+
+    def estimate(self) -> WindEstimate | None:
+        """The window's mean wind and its standard error; None without 2 samples."""
+        return mean_of([w for _, w in self._winds], "attitude in flight")

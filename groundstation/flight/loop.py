@@ -32,16 +32,20 @@ def fly_mission(
     *,
     say: Say = print,
     replanner=None,
+    hooks=(),
 ) -> None:
     """Fly the whole sequence; raises FlightAborted with a status on anything but success.
-    ``replanner`` (``replanning.Replanner``): called once per mission tick after the command."""
+    ``replanner`` (``replanning.Replanner``) and each of ``hooks`` (``on_tick(k, estimate,
+    control)``, e.g. ``wind_change.WindChange``): called once per mission tick after the command."""
     try:
-        _fly_mission(session, controller, reference_m, n_ticks, say=say, replanner=replanner)
+        _fly_mission(
+            session, controller, reference_m, n_ticks, say=say, replanner=replanner, hooks=hooks
+        )
     finally:  # what the last step's wait received, recorded
         session.outlet.drain()
 
 
-def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner) -> None:
+def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner, hooks) -> None:
     cfg, log, steps, estimator = session.cfg, session.log, session.steps, session.estimator
     preflight.run(session, say)
     say(f"flying the mission: {n_ticks * cfg.dt_s:.0f} s")
@@ -93,6 +97,8 @@ def _fly_mission(session, controller, reference_m, n_ticks, *, say, replanner) -
             session.outlet.on_tick(tick)
         if replanner is not None and k < n_ticks:
             replanner.on_tick(k, est, d.control)
+        for hook in hooks if k < n_ticks else ():
+            hook.on_tick(k, est, d.control)
         steps.finish()
         # The tick follows the vehicle's clock: a loop that fell behind a free-running vehicle
         # skips ticks instead of flying an ever later reference (in lockstep: exactly k + 1).

@@ -14,6 +14,13 @@ control tick, after the tick's command; the numerical work is ``planning.replan.
   Lockstep (``wait=True``): the loop waits for the result at tick ``S - 1`` if it is not ready,
   so a flight stays deterministic whatever the machine's load. Real time (``wait=False``): it is
   spliced at the first tick after it is ready (from the next tick on).
+- A wind replan (``wind_watch``, ``flight.wind_watch.WindWatch``): every tick the watch
+  takes a sample; when nothing is pending and ``wind_watch.due(k)`` gives a new problem (the
+  mission's problem in a wind estimate that moved from the one the plan was made for), the rest
+  of the mission is replanned in it at once, whatever the period and the deviation, within the
+  new problem's own bounds (no catch-up bound: the wind's envelope is the limit) and accepted
+  whenever it is feasible (the old remainder was planned for another wind). The new problem is
+  the replanner's from then on (periodic replans plan in it too).
 - A replan that is kept (no gain, infeasible, unreachable) changes nothing; either way the sink
   gets an event ``"replan at t=... s: ..."``, and an applied one ``on_plan`` (the flown plan:
   slots ``from_slot..`` replaced), if the sink has that method.
@@ -65,6 +72,7 @@ class AppliedReplan:
 
     tick: int
     result: ReplanResult
+    cause: str = "periodic"  # or "wind"
 
 
 def splice_reference(
@@ -130,6 +138,7 @@ class Replanner:
         catch_up_accel_mps2: float | None = None,
         min_gain_bps_hz: float = MIN_GAIN_BPS_HZ,
         solve: Callable[..., ReplanResult] = replan,
+        wind_watch=None,
     ):
         ratio = problem.slot_s / dt_s
         if abs(ratio - round(ratio)) > 1e-9:
@@ -151,8 +160,10 @@ class Replanner:
         self.next_request_s = period_s
         self.applied: list[AppliedReplan] = []
         self.results: list[ReplanResult] = []
+        self.causes: list[str] = []  # per result: "periodic" or "wind"
+        self.wind_watch = wind_watch
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="replan")
-        self._pending: tuple[int, Future] | None = None  # (splice tick, result)
+        self._pending: tuple[int, Future, str] | None = None  # (splice tick, result, cause)
 
     # ------------------------------------------------------------------------------ per tick
     def on_tick(
@@ -163,7 +174,7 @@ class Replanner:
     ) -> None:
         """After tick k's command: splice a result due at tick k + 1, then maybe request one."""
         if self._pending is not None:
-            tick, fut = self._pending
+            tick, fut, cause = self._pending
             if k + 1 >= tick and self.wait and not fut.done():
                 futures_wait([fut], timeout=WAIT_WALL_S)
                 if not fut.done():
@@ -176,10 +187,18 @@ class Replanner:
                 except Exception as e:  # noqa: BLE001 - a failed replan keeps the current plan
                     self.event(f"replan failed: {type(e).__name__}: {e}")
                 else:
-                    self._apply(max(tick, k + 1), res)
+                    self._apply(max(tick, k + 1), res, cause)
         usable = estimate is not None and estimate.status == "ok"
         self._held = self._held or not usable
         t_mission = k * self.dt_s
+        watch = self.wind_watch
+        if watch is not None:
+            watch.sample(k, estimate)
+            if self._pending is None and usable:
+                problem = watch.due(k)
+                if problem is not None:
+                    self.problem = problem
+                    self._request(k, estimate, control, cause="wind")
         if self._pending is None and usable and t_mission >= self.next_request_s - 1e-9:
             ref = self.controller.reference
             p_ref = ref.p_m[min(k, ref.n_samples - 1)]
@@ -203,7 +222,9 @@ class Replanner:
         self._pool.shutdown(wait=False, cancel_futures=True)
 
     # ------------------------------------------------------------------------------ internals
-    def _request(self, k: int, est: StateEstimate, control: ControlOutput | None) -> bool:
+    def _request(
+        self, k: int, est: StateEstimate, control: ControlOutput | None, cause: str = "periodic"
+    ) -> bool:
         h = self.problem.slot_s
         slot = math.ceil((k * self.dt_s + self.latency_s) / h - 1e-9)
         if slot > self.problem.n_slots - MIN_SLOTS:
@@ -212,14 +233,15 @@ class Replanner:
         tick = slot * self.ticks_per_slot
         p, v = self._state_at(k, tick, est, control)
         args = (self.problem, self.position_m.copy(), self.power_w.copy(), slot, p, v)
+        wind = cause == "wind"
         fut = self._pool.submit(
             self.solve,
             *args,
             clock=self.clock,
-            catch_up_accel_mps2=self.catch_up_accel_mps2,
-            min_gain_bps_hz=self.min_gain_bps_hz,
+            catch_up_accel_mps2=None if wind else self.catch_up_accel_mps2,
+            min_gain_bps_hz=-math.inf if wind else self.min_gain_bps_hz,
         )
-        self._pending = (tick, fut)
+        self._pending = (tick, fut, cause)
         return True
 
     def _state_at(
@@ -235,9 +257,11 @@ class Replanner:
         v = np.asarray(est.v_ne_mps, float)
         return np.asarray(est.p_ne_m, float) + lead * v, v.copy()
 
-    def _apply(self, tick: int, res: ReplanResult) -> None:
+    def _apply(self, tick: int, res: ReplanResult, cause: str = "periodic") -> None:
         self.results.append(res)
-        when = f"replan at t={res.from_slot * self.problem.slot_s:.1f} s"
+        self.causes.append(cause)
+        what = "wind replan" if cause == "wind" else "replan"
+        when = f"{what} at t={res.from_slot * self.problem.slot_s:.1f} s"
         if not res.accepted:
             self.event(f"{when}: kept the current plan ({res.reason}; {res.solve_s:.2f} s)")
             return
@@ -255,7 +279,7 @@ class Replanner:
         ctl.set_reference(ref)
         self.position_m[res.from_slot :] = res.position_m
         self.power_w[res.from_slot :] = res.power_w
-        self.applied.append(AppliedReplan(tick, res))
+        self.applied.append(AppliedReplan(tick, res, cause))
         p0 = res.position_m[0]
         self.event(
             f"{when}: slots {res.from_slot}..{self.problem.n_slots - 1} from "

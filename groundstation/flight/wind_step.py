@@ -78,6 +78,10 @@ class WindLearner:
         self.outcome = "not run"
         self.wind_message_ne_mps: tuple[float, float] | None = None
         self._angle_max_cdeg = 100 * DEFAULT_TILT_MAX_DEG
+        self.first_problem = problem  # the mission's own (still air): every wind's plan from it
+        self.planned_wind_ne_mps: tuple[float, float] = (0.0, 0.0)  # what the plan flies for
+        self.keep_attitude = False  # ATTITUDE kept streaming after the hover (a WindWatch)
+        self.watch = None  # wind_watch.WindWatch, set by the wiring
 
     # ------------------------------------------------------------------------- the step
     def __call__(self, session: Session, say: Say) -> None:
@@ -101,7 +105,8 @@ class WindLearner:
                 if view.wind_ned_mps is not None:
                     said.append(np.asarray(view.wind_ned_mps[:2], float))
         finally:
-            link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # back to not streaming
+            if not self.keep_attitude:  # else the in-flight estimate uses it (WindWatch)
+                link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # not streaming
         self.estimate = hover.estimate()
         self.wind_message_ne_mps = None if not said else tuple(np.mean(said, axis=0).tolist())
         self.truth_ne_mps = _truth(session)
@@ -133,15 +138,15 @@ class WindLearner:
         if e.speed_mps < max(MIN_WIND_MPS, 3.0 * math.hypot(*e.sigma_ne_mps)):
             return f"below {MIN_WIND_MPS:g} m/s (or its error): the first plan kept"
         from ..planning import PlanError
-        from ..planning.dynamics import problem_in_wind
 
         try:
-            problem = problem_in_wind(self.problem, e.wind_ne_mps, self._envelope(e))
+            problem = self.problem_for(e)
             t = time.perf_counter()
             res = self._solve(session, problem)
         except PlanError as err:
             return f"no plan in that wind ({err}): the first plan kept"
         self.problem = problem
+        self.planned_wind_ne_mps = e.wind_ne_mps
         self.apply(problem, res)
         out = (
             f"planned in it: vmax {problem.vmax_mps:.2f} m/s, accel_max "
@@ -170,17 +175,28 @@ class WindLearner:
             raise PlanError(error)
         return res
 
+    def problem_for(self, e: WindEstimate):
+        """The mission's problem in the wind ``e``: its wind replaced and, for the "accel"
+        model, its bounds lowered to the wind's envelope (from the still-air problem, so a
+        wind that drops raises them again). Raises ``PlanError``."""
+        from ..planning.dynamics import problem_in_wind
+
+        return problem_in_wind(
+            self.first_problem, e.wind_ne_mps, self._envelope(e), gust_mps=e.gust_mps
+        )
+
     def _envelope(self, e: WindEstimate):
-        if self.problem.model != "accel":
+        if self.first_problem.model != "accel":
             return None  # the "thrust" model's rows carry the drag against the wind
         from ..planning.dynamics import wind_envelope
 
         return wind_envelope(
-            vmax_mps=self.problem.vmax_mps,
-            accel_max_mps2=self.problem.accel_max_mps2,
+            vmax_mps=self.first_problem.vmax_mps,
+            accel_max_mps2=self.first_problem.accel_max_mps2,
             wind_ne_mps=e.wind_ne_mps,
             drag=drag_law_for(self.mission),
             tilt_max_rad=math.radians(self._angle_max_cdeg / 100.0),
+            gust_mps=e.gust_mps,
         )
 
     def _planner(self):
@@ -206,6 +222,8 @@ class WindLearner:
         # in (gusts included), ArduPilot's its own EKF's estimate
         w = self.wind_message_ne_mps
         out["wind_message_mean_ne_mps"] = None if w is None else [round(x, 4) for x in w]
+        if self.watch is not None:
+            out["in_flight"] = self.watch.facts()
         return out
 
 

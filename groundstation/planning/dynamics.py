@@ -28,6 +28,11 @@ takes more of the tilt than in still air at that speed. Its acceleration bound i
 the tilt leaves at a hover in that wind, ``g tan(tilt_max) - D(|w|)``. In still air both bounds
 are the mission's own (``vmax <= f V`` and ``accel_max <= g tan(tilt_max)``). The "thrust" model
 already carries the drag against the wind in its rows: only its wind is replaced.
+
+Gusts (``gust_mps``, the spread of the wind samples the estimate averaged): the vehicle meets the
+steady wind plus gusts of about that size, so the envelope is taken for a wind of
+``|w| + GUST_MARGIN gust`` (the "accel" model), and the "thrust" model's bound is lowered by the
+drag of the gust, ``k_drag GUST_MARGIN gust`` (its rows carry the steady wind only).
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from groundstation.estimation.wind import G_MPS2, DragLaw
 __all__ = [
     "AIRSPEED_MARGIN",
     "ARDUCOPTER_SITL_DRAG",
+    "GUST_MARGIN",
     "MODELS",
     "WindEnvelope",
     "extended_positions_m",
@@ -112,6 +118,9 @@ profile below SIM_WIND_T_ALT 60 m): 0.94 m/s^2 at 2.83 m/s (measured, docs/contr
 gives 14.6 m/s at 45 deg where SITL flies 15.2 m/s (4 % low: conservative). SITL's frame has a
 momentum (linear) and a quadratic drag term (libraries/SITL/SIM_Frame.cpp)."""
 
+GUST_MARGIN = 1.0
+"""How many of the samples' spreads (``gust_mps``) the plan keeps in hand against the gusts."""
+
 AIRSPEED_MARGIN = 0.9
 """The "accel" model's plan keeps the air speed below this fraction of the top air speed, so the
 vehicle has thrust left to correct (the drag at 0.9 V takes ~85 % of the tilt)."""
@@ -149,12 +158,15 @@ def wind_envelope(
     drag: DragLaw,
     tilt_max_rad: float,
     airspeed_margin: float = AIRSPEED_MARGIN,
+    gust_mps: float = 0.0,
+    gust_margin: float = GUST_MARGIN,
 ) -> WindEnvelope:
-    """The "accel" model's bounds in the wind (module docstring): ``min(vmax, f V - |w|)`` and
-    ``min(accel_max, g tan(tilt_max) - D(|w|))``, never below 0."""
+    """The "accel" model's bounds in the wind (module docstring): ``min(vmax, f V - W)`` and
+    ``min(accel_max, g tan(tilt_max) - D(W))`` with ``W = |w| + gust_margin gust_mps``, never
+    below 0."""
     tilt_accel = G_MPS2 * math.tan(tilt_max_rad)
     v_air = drag.top_airspeed_mps(tilt_max_rad)
-    w = float(np.hypot(*np.asarray(wind_ne_mps, dtype=float)))
+    w = float(np.hypot(*np.asarray(wind_ne_mps, dtype=float))) + gust_margin * float(gust_mps)
     return WindEnvelope(
         vmax_mps=max(0.0, min(vmax_mps, airspeed_margin * v_air - w)),
         accel_max_mps2=max(0.0, min(accel_max_mps2, tilt_accel - drag.accel_mps2(w))),
@@ -163,14 +175,25 @@ def wind_envelope(
     )
 
 
-def problem_in_wind(problem, wind_ne_mps, envelope: WindEnvelope | None = None):
+def problem_in_wind(
+    problem,
+    wind_ne_mps,
+    envelope: WindEnvelope | None = None,
+    *,
+    gust_mps: float = 0.0,
+    gust_margin: float = GUST_MARGIN,
+):
     """``problem`` (a ``PlanProblem``) planned in the wind: its wind replaced (the "thrust"
     model's force rows use it) and, with an ``envelope`` ("accel" model), its speed and
-    acceleration bounds lowered to the envelope's. Raises the problem's own ``PlanError`` (a
-    ``TooShortError`` when the end is out of reach in that wind)."""
+    acceleration bounds lowered to the envelope's; without one, a "thrust" problem's bound
+    lowered by the gust's drag ``drag_per_s gust_margin gust_mps``. Raises the problem's own
+    ``PlanError`` (a ``TooShortError`` when the end is out of reach in that wind)."""
     w = (float(wind_ne_mps[0]), float(wind_ne_mps[1]))
     changes: dict = {"wind_ne_mps": w}
     if envelope is not None:
         changes["vmax_mps"] = min(problem.vmax_mps, envelope.vmax_mps)
         changes["accel_max_mps2"] = min(problem.accel_max_mps2, envelope.accel_max_mps2)
+    elif problem.model == "thrust" and math.isfinite(problem.accel_max_mps2):
+        gust_accel = problem.drag_per_s * gust_margin * float(gust_mps)
+        changes["accel_max_mps2"] = problem.accel_max_mps2 - gust_accel
     return dataclasses.replace(problem, **changes)
