@@ -195,7 +195,7 @@ class Replanner:
         if watch is not None:
             watch.sample(k, estimate)
             if self._pending is None and usable:
-                problem = watch.due(k)
+                problem = watch.due(k, estimate, self._slot_for(k))
                 if problem is not None:
                     self.problem = problem
                     self._request(k, estimate, control, cause="wind")
@@ -225,8 +225,7 @@ class Replanner:
     def _request(
         self, k: int, est: StateEstimate, control: ControlOutput | None, cause: str = "periodic"
     ) -> bool:
-        h = self.problem.slot_s
-        slot = math.ceil((k * self.dt_s + self.latency_s) / h - 1e-9)
+        slot = self._slot_for(k)
         if slot > self.problem.n_slots - MIN_SLOTS:
             self.next_request_s = math.inf  # too close to the end: no more replans
             return False
@@ -243,6 +242,10 @@ class Replanner:
         )
         self._pending = (tick, fut, cause)
         return True
+
+    def _slot_for(self, k: int) -> int:
+        """The first slot a replan requested at tick k can start at (``latency_s`` later)."""
+        return math.ceil((k * self.dt_s + self.latency_s) / self.problem.slot_s - 1e-9)
 
     def _state_at(
         self, k: int, tick: int, est: StateEstimate, control: ControlOutput | None

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..estimation.wind import DragLaw, HoverWind, WindEstimate
 from ..link import codec
+from ..planning.dynamics import AIRSPEED_MARGIN, GUST_MARGIN
 from .params import read_params
 from .session import Session
 
@@ -42,6 +43,9 @@ ATTITUDE_INTERVAL_S = 0.1
 MIN_WIND_MPS = 0.5
 """A learned wind below this (or within 3 standard errors of still air) keeps the first plan."""
 DEFAULT_TILT_MAX_DEG = 30.0  # ArduCopter's ANGLE_MAX default 3000 cdeg, when not read
+MARGINS = ((GUST_MARGIN, AIRSPEED_MARGIN), (0.0, AIRSPEED_MARGIN), (0.0, 1.0))
+"""(gust allowance, air-speed margin) tried in turn (``planning.dynamics``): a wind whose
+margins leave the end out of reach is planned with less of them, to the vehicle's top air speed."""
 TRUTH_PARAMS = ("SIM_WIND_SPD", "SIM_WIND_DIR")
 PROFILE_PARAMS = ("SIM_WIND_T", "SIM_WIND_T_ALT")  # ArduPilot SITL only
 
@@ -175,17 +179,34 @@ class WindLearner:
             raise PlanError(error)
         return res
 
-    def problem_for(self, e: WindEstimate):
+    def problem_for(self, e: WindEstimate, reaches=None):
         """The mission's problem in the wind ``e``: its wind replaced and, for the "accel"
         model, its bounds lowered to the wind's envelope (from the still-air problem, so a
-        wind that drops raises them again). Raises ``PlanError``."""
+        wind that drops raises them again), with the first of ``MARGINS`` whose problem exists
+        and, given ``reaches(problem)``, reaches the end in time: the gust allowance is given
+        up first, then the air-speed margin. Raises ``PlanError`` (the last margins' own)."""
+        from ..planning import PlanError
         from ..planning.dynamics import problem_in_wind
 
-        return problem_in_wind(
-            self.first_problem, e.wind_ne_mps, self._envelope(e), gust_mps=e.gust_mps
-        )
+        error: PlanError | None = None
+        for gust_margin, airspeed_margin in MARGINS:
+            try:
+                problem = problem_in_wind(
+                    self.first_problem,
+                    e.wind_ne_mps,
+                    self._envelope(e, gust_margin, airspeed_margin),
+                    gust_mps=e.gust_mps,
+                    gust_margin=gust_margin,
+                )
+            except PlanError as err:
+                error = err
+                continue
+            if reaches is None or reaches(problem):
+                return problem
+            error = PlanError(f"the end is out of reach at vmax {problem.vmax_mps:.2f} m/s")
+        raise error
 
-    def _envelope(self, e: WindEstimate):
+    def _envelope(self, e: WindEstimate, gust_margin: float, airspeed_margin: float):
         if self.first_problem.model != "accel":
             return None  # the "thrust" model's rows carry the drag against the wind
         from ..planning.dynamics import wind_envelope
@@ -197,6 +218,8 @@ class WindLearner:
             drag=drag_law_for(self.mission),
             tilt_max_rad=math.radians(self._angle_max_cdeg / 100.0),
             gust_mps=e.gust_mps,
+            gust_margin=gust_margin,
+            airspeed_margin=airspeed_margin,
         )
 
     def _planner(self):

@@ -14,6 +14,8 @@ vehicle's WIND message said then)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..estimation.wind import FlightWind, WindEstimate
@@ -23,7 +25,7 @@ __all__ = ["MIN_INTERVAL_S", "WINDOW_S", "WindWatch"]
 WINDOW_S = 15.0
 """The in-flight estimate's window (s of vehicle time): 150 attitude samples at 10 Hz, several
 of the plan's manoeuvres; a step of the steady wind is fully in it after as long."""
-MIN_INTERVAL_S = 10.0
+MIN_INTERVAL_S = 5.0
 """Least mission time between two wind replans (s): a gust that moves the window's mean back
 and forth does not replan every tick."""
 
@@ -66,7 +68,9 @@ class WindWatch:
     def estimate(self) -> WindEstimate | None:
         return self.wind.estimate()
 
-    def due(self, k: int):
+    def due(self, k: int, estimate, from_slot: int):
+        """A problem in the new wind for a replan from ``from_slot`` (the vehicle now at
+        ``estimate``), or None."""
         if self.wind.span_s() < 0.9 * self.window_s:
             return None
         if self._last_k is not None and (k - self._last_k) * self.dt_s < self.min_interval_s:
@@ -91,8 +95,14 @@ class WindWatch:
             if said is None
             else [round(float(x), 4) for x in np.asarray(said)[:2]],
         }
+        p_ne = np.asarray(estimate.p_ne_m, float)
+
+        def reaches(problem) -> bool:  # the remainder's own check (PlanProblem's, from here)
+            left = problem.n_slots - from_slot
+            return math.dist(p_ne, problem.end_m) <= problem.vmax_mps * problem.slot_s * (left - 1)
+
         try:
-            problem = self.learner.problem_for(e)
+            problem = self.learner.problem_for(e, reaches)
         except PlanError as err:
             entry["outcome"] = f"no problem in that wind ({err})"
             self.requests.append(entry)

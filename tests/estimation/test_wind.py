@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from groundstation.estimation.wind import (
     G_MPS2,
     DragLaw,
+    FlightWind,
     HoverWind,
     air_velocity_ne_mps,
     specific_force_ne_mps2,
@@ -123,3 +124,80 @@ def test_hover_skips_what_it_cannot_use():
 def test_drag_law_rejects_bad_coefficients(args):
     with pytest.raises(ValueError, match="DragLaw"):
         DragLaw(*args)
+
+
+# ----------------------------------------------------------------------------- in flight
+def _flight_samples(law, wind_of_t, t_end_s=40.0, dt_s=0.1, yaw_of_t=lambda t: 0.5):
+    """A manoeuvring flight: v(t) closed form (two sinusoids, up to 6 m/s and 2.4 m/s^2), the
+    thrust that balances its acceleration and the drag on its air velocity, as attitudes."""
+    for t in np.arange(0.0, t_end_s, dt_s):
+        v = np.array([6.0 * math.sin(0.4 * t), 4.0 * math.cos(0.3 * t)])
+        a = np.array([2.4 * math.cos(0.4 * t), -1.2 * math.sin(0.3 * t)])
+        v_air = v - np.asarray(wind_of_t(t))
+        s = float(np.hypot(*v_air))
+        force = a + law.accel_mps2(s) * v_air / s
+        yaw = yaw_of_t(t)
+        roll, pitch = _attitude_for(force, yaw)
+        yield t, roll, pitch, yaw, v
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_flight_wind_recovers_a_steady_wind_while_manoeuvring(law):
+    w = np.array(wind_ne_mps(5.0, 300.0))
+    est = FlightWind(law, window_s=15.0, accel_span_s=1.0)
+    assert est.estimate() is None
+    for sample in _flight_samples(law, lambda t: w, yaw_of_t=lambda t: 0.1 * t):
+        est.add(*sample)
+    e = est.estimate()
+    # the central difference over 1 s of these sinusoids is within (0.4 s)^2/6 * 2.4 m/s^2
+    # = 0.064 m/s^2 of the acceleration: a few cm/s of wind
+    assert math.dist(e.wind_ne_mps, w) < 0.1, e
+    assert est.span_s() == pytest.approx(15.0, abs=0.11)
+    assert e.n_samples == pytest.approx(151, abs=1) and e.source == "attitude in flight"
+    assert e.gust_mps < 0.1  # every sample right, not only their mean
+    # ignoring the acceleration (the hover's assumption): each sample off by up to metres/s
+    hover_only = [
+        wind_from_hover_ne_mps(r, p, y, v, law)
+        for _, r, p, y, v in _flight_samples(law, lambda t: w)
+    ]
+    assert max(math.dist(x, w) for x in hover_only) > 1.0
+
+
+def test_flight_wind_follows_a_step_within_its_window():
+    law = DragLaw(0.3)
+    w0, w1 = np.array(wind_ne_mps(2.0, 0.0)), np.array(wind_ne_mps(6.0, 120.0))
+    est = FlightWind(law, window_s=10.0)
+    estimates = {}
+    for sample in _flight_samples(law, lambda t: w0 if t < 20.0 else w1):
+        est.add(*sample)
+        estimates[round(sample[0], 1)] = est.estimate()
+    assert math.dist(estimates[19.0].wind_ne_mps, w0) < 0.05
+    mid = estimates[25.5].wind_ne_mps  # about half the window in the new wind
+    assert math.dist(mid, 0.5 * (w0 + w1)) < 0.6
+    assert math.dist(estimates[31.0].wind_ne_mps, w1) < 0.05  # the window all after the step
+
+
+def test_flight_wind_skips_non_finite_samples_and_rejects_a_bad_window():
+    est = FlightWind(DragLaw(0.3))
+    est.add(0.0, math.nan, 0.0, 0.0, (0.0, 0.0))
+    est.add(0.1, 0.0, 0.0, 0.0, (math.inf, 0.0))
+    assert est.estimate() is None and est.span_s() == 0.0
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="FlightWind.window_s"):
+            FlightWind(DragLaw(0.3), window_s=bad)
+
+
+def test_spread_of_the_samples_is_their_standard_deviation():
+    rng = np.random.default_rng(5)
+    law, w = DragLaw(0.3), np.array([3.0, -1.0])
+    est = HoverWind(law)
+    winds = w + rng.normal(0.0, [0.8, 0.6], size=(2000, 2))
+    for g in winds:
+        s = float(np.hypot(*g))
+        roll, pitch = _attitude_for(-law.accel_mps2(s) * g / s, 0.0)
+        est.add_attitude(roll, pitch, 0.0, (0.0, 0.0))
+    e = est.estimate()
+    # independent: numpy's per-axis standard deviation of the winds fed in
+    assert e.gust_mps == pytest.approx(float(np.hypot(*winds.std(axis=0, ddof=1))), rel=1e-6)
+    assert e.gust_mps == pytest.approx(1.0, abs=0.05)
+    assert e.as_dict()["gust_mps"] == round(e.gust_mps, 4)
