@@ -211,6 +211,10 @@ class HoverWind:
     def count(self, source: str) -> int:
         return len(self._samples[source])
 
+    def samples(self, source: str = "attitude") -> list[np.ndarray]:
+        """``source``'s per-sample winds, in order (copies)."""
+        return [w.copy() for w in self._samples[source]]
+
     def estimate(self, source: str = "attitude") -> WindEstimate | None:
         """The mean of ``source``'s samples and its standard error; None without 2 samples."""
         return mean_of(self._samples[source], source)
@@ -228,6 +232,8 @@ class FlightWind:
     accel_span_s: float = 1.0
     _pending: deque = field(default_factory=deque)  # (t, roll, pitch, yaw, v) not yet centred
     _winds: deque = field(default_factory=deque)  # (t, wind)
+    _sum: np.ndarray = field(default_factory=lambda: np.zeros(2))  # every sample's, for the
+    _n: int = 0  # long mean (``long_mean_ne_mps``)
 
     def __post_init__(self) -> None:
         for name in ("window_s", "accel_span_s"):
@@ -249,9 +255,21 @@ class FlightWind:
             a = (q[-1][4] - q[0][4]) / (q[-1][0] - q[0][0])
             w = wind_from_hover_ne_mps(roll, pitch, yaw, v_mid, self.drag, a_ne_mps2=a)
             self._winds.append((t, w))
+            self._sum, self._n = self._sum + w, self._n + 1
             q.popleft()
         while self._winds and self._winds[-1][0] - self._winds[0][0] > self.window_s + 1e-9:
             self._winds.popleft()
+
+    def seed(self, winds) -> None:
+        """Earlier per-sample winds (e.g. the hover's) into the long mean only."""
+        for w in winds:
+            w = np.asarray(w, dtype=float)
+            if np.all(np.isfinite(w)):
+                self._sum, self._n = self._sum + w, self._n + 1
+
+    def long_mean_ne_mps(self) -> np.ndarray | None:
+        """The mean of every sample so far (the seed's included), or None without one."""
+        return None if self._n == 0 else self._sum / self._n
 
     def span_s(self) -> float:
         """The time the window's samples cover (s)."""

@@ -6,7 +6,7 @@ and sim_vehicle alike). For ``HOVER_S`` of vehicle time the step samples its ATT
 at ``ATTITUDE_INTERVAL_S`` during the hover only) and the estimate's ground velocity, skipping the
 first ``SETTLE_S`` (the end of the climb); ``estimation.wind.HoverWind`` turns each sample into a
 wind through the frame's drag law (``drag_law_for``) and averages them. A wind above
-``MIN_WIND_MPS`` (and above 3 standard errors) is planned in: the "accel" model within the wind
+``MIN_WIND_MPS`` (and above 3 standard errors), or gusts above it, is planned in: the "accel" model within the wind
 envelope (``planning.dynamics.wind_envelope``, the tilt limit read from ANGLE_MAX), the "thrust"
 model with the wind in its force rows. The new plan replaces the reference before the mission
 starts, is recorded as a plan from slot 0 (``Sink.on_plan``) and becomes the replanner's problem.
@@ -18,6 +18,7 @@ and sim_vehicle; a real vehicle has none). ``WindLearner.facts`` is what summary
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import time
@@ -86,10 +87,11 @@ class WindLearner:
         self.planned_wind_ne_mps: tuple[float, float] = (0.0, 0.0)  # what the plan flies for
         self.keep_attitude = False  # ATTITUDE kept streaming after the hover (a WindWatch)
         self.watch = None  # wind_watch.WindWatch, set by the wiring
+        self.hover: HoverWind | None = None  # the hover's samples, once it ran
 
     # ------------------------------------------------------------------------- the step
     def __call__(self, session: Session, say: Say) -> None:
-        hover = HoverWind(drag_law_for(self.mission))
+        hover = self.hover = HoverWind(drag_law_for(self.mission))
         self._angle_max_cdeg = session.log.vehicle_limits.get(
             "ANGLE_MAX", 100 * DEFAULT_TILT_MAX_DEG
         )
@@ -139,8 +141,11 @@ class WindLearner:
         e = self.estimate
         if e is None:
             return "the first plan kept"
-        if e.speed_mps < max(MIN_WIND_MPS, 3.0 * math.hypot(*e.sigma_ne_mps)):
-            return f"below {MIN_WIND_MPS:g} m/s (or its error): the first plan kept"
+        calm = e.speed_mps < max(MIN_WIND_MPS, 3.0 * math.hypot(*e.sigma_ne_mps))
+        if calm and GUST_MARGIN * e.gust_mps < MIN_WIND_MPS:
+            return f"below {MIN_WIND_MPS:g} m/s (or its error), no gusts: the first plan kept"
+        if calm:  # no steady wind to speak of, but gusts: planned in still air with them
+            e = dataclasses.replace(e, wind_ne_mps=(0.0, 0.0))
         from ..planning import PlanError
 
         try:

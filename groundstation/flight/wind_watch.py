@@ -14,6 +14,7 @@ vehicle's WIND message said then)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -56,6 +57,7 @@ class WindWatch:
         self.requests: list[dict] = []
         self._last_att = None
         self._last_k: int | None = None
+        self._seeded = False  # the hover's samples in the long mean
 
     def sample(self, k: int, estimate) -> None:
         att = self.session.view.attitude
@@ -78,6 +80,9 @@ class WindWatch:
         e = self.wind.estimate()
         if e is None:
             return None
+        if not self._seeded and self.learner.hover is not None:
+            self.wind.seed(self.learner.hover.samples())
+            self._seeded = True
         planned = np.asarray(self.learner.planned_wind_ne_mps, float)
         moved = float(np.hypot(*(np.asarray(e.wind_ne_mps) - planned)))
         if moved <= self.threshold_mps:
@@ -101,8 +106,15 @@ class WindWatch:
             left = problem.n_slots - from_slot
             return math.dist(p_ne, problem.end_m) <= problem.vmax_mps * problem.slot_s * (left - 1)
 
+        # a lull is not planned as calmer air: the gust allowance also covers how far the
+        # window's mean is below the mean since the hover
+        long = self.wind.long_mean_ne_mps()
+        deficit = 0.0 if long is None else max(0.0, float(np.hypot(*long)) - e.speed_mps)
+        e_plan = dataclasses.replace(e, gust_mps=e.gust_mps + deficit)
+        entry["long_mean_ne_mps"] = None if long is None else [round(float(x), 4) for x in long]
+        entry["gust_allowance_mps"] = round(e_plan.gust_mps, 4)
         try:
-            problem = self.learner.problem_for(e, reaches)
+            problem = self.learner.problem_for(e_plan, reaches)
         except PlanError as err:
             entry["outcome"] = f"no problem in that wind ({err})"
             self.requests.append(entry)
