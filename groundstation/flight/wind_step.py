@@ -10,7 +10,10 @@ wind through the frame's drag law (``drag_law_for``) and averages them. A wind a
 envelope (``planning.dynamics.wind_envelope``, the tilt limit read from ANGLE_MAX), the "thrust"
 model with the wind in its force rows. The new plan replaces the reference before the mission
 starts, is recorded as a plan from slot 0 (``Sink.on_plan``) and becomes the replanner's problem.
-A wind the plan cannot meet in time (the end out of reach) keeps the first plan, and says so.
+The plan keeps the hover's gusts in hand (``WindEstimate.gust_mps``, ``planning.dynamics.
+GUST_MARGIN``); margins that leave the end out of reach are given up in turn (``MARGINS``). A wind
+the plan cannot meet in time even so keeps the first plan, and says so. With wind replans on
+(``planner.wind_replan_mps``), ATTITUDE keeps streaming after the hover for ``wind_watch.WindWatch``.
 
 The truth, where the vehicle has it: its SIM_WIND_SPD / SIM_WIND_DIR parameters (ArduCopter SITL
 and sim_vehicle; a real vehicle has none). ``WindLearner.facts`` is what summary.json reports.

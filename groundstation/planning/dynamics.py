@@ -118,7 +118,7 @@ profile below SIM_WIND_T_ALT 60 m): 0.94 m/s^2 at 2.83 m/s (measured, docs/contr
 gives 14.6 m/s at 45 deg where SITL flies 15.2 m/s (4 % low: conservative). SITL's frame has a
 momentum (linear) and a quadratic drag term (libraries/SITL/SIM_Frame.cpp)."""
 
-GUST_MARGIN = 1.5
+GUST_MARGIN = 2.0
 """How many of the samples' spreads (``gust_mps``) the plan keeps in hand against the gusts: a
 gust along the worst direction stays within about two standard deviations of the samples."""
 
