@@ -6,11 +6,14 @@ and sim_vehicle alike). For ``HOVER_S`` of vehicle time the step samples its ATT
 at ``ATTITUDE_INTERVAL_S`` during the hover only) and the estimate's ground velocity, skipping the
 first ``SETTLE_S`` (the end of the climb); ``estimation.wind.HoverWind`` turns each sample into a
 wind through the frame's drag law (``drag_law_for``) and averages them. A wind above
-``MIN_WIND_MPS`` (and above 3 standard errors) is planned in: the "accel" model within the wind
+``MIN_WIND_MPS`` (and above 3 standard errors), or gusts above it, is planned in: the "accel" model within the wind
 envelope (``planning.dynamics.wind_envelope``, the tilt limit read from ANGLE_MAX), the "thrust"
 model with the wind in its force rows. The new plan replaces the reference before the mission
 starts, is recorded as a plan from slot 0 (``Sink.on_plan``) and becomes the replanner's problem.
-A wind the plan cannot meet in time (the end out of reach) keeps the first plan, and says so.
+The plan keeps the hover's gusts in hand (``WindEstimate.gust_mps``, ``planning.dynamics.
+GUST_MARGIN``); margins that leave the end out of reach are given up in turn (``MARGINS``). A wind
+the plan cannot meet in time even so keeps the first plan, and says so. With wind replans on
+(``planner.wind_replan_mps``), ATTITUDE keeps streaming after the hover for ``wind_watch.WindWatch``.
 
 The truth, where the vehicle has it: its SIM_WIND_SPD / SIM_WIND_DIR parameters (ArduCopter SITL
 and sim_vehicle; a real vehicle has none). ``WindLearner.facts`` is what summary.json reports.
@@ -18,6 +21,7 @@ and sim_vehicle; a real vehicle has none). ``WindLearner.facts`` is what summary
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import time
@@ -28,6 +32,7 @@ import numpy as np
 
 from ..estimation.wind import DragLaw, HoverWind, WindEstimate
 from ..link import codec
+from ..planning.dynamics import AIRSPEED_MARGIN, GUST_MARGIN
 from .params import read_params
 from .session import Session
 
@@ -42,6 +47,9 @@ ATTITUDE_INTERVAL_S = 0.1
 MIN_WIND_MPS = 0.5
 """A learned wind below this (or within 3 standard errors of still air) keeps the first plan."""
 DEFAULT_TILT_MAX_DEG = 30.0  # ArduCopter's ANGLE_MAX default 3000 cdeg, when not read
+MARGINS = ((GUST_MARGIN, AIRSPEED_MARGIN), (0.0, AIRSPEED_MARGIN), (0.0, 1.0))
+"""(gust allowance, air-speed margin) tried in turn (``planning.dynamics``): a wind whose
+margins leave the end out of reach is planned with less of them, to the vehicle's top air speed."""
 TRUTH_PARAMS = ("SIM_WIND_SPD", "SIM_WIND_DIR")
 PROFILE_PARAMS = ("SIM_WIND_T", "SIM_WIND_T_ALT")  # ArduPilot SITL only
 
@@ -78,10 +86,15 @@ class WindLearner:
         self.outcome = "not run"
         self.wind_message_ne_mps: tuple[float, float] | None = None
         self._angle_max_cdeg = 100 * DEFAULT_TILT_MAX_DEG
+        self.first_problem = problem  # the mission's own (still air): every wind's plan from it
+        self.planned_wind_ne_mps: tuple[float, float] = (0.0, 0.0)  # what the plan flies for
+        self.keep_attitude = False  # ATTITUDE kept streaming after the hover (a WindWatch)
+        self.watch = None  # wind_watch.WindWatch, set by the wiring
+        self.hover: HoverWind | None = None  # the hover's samples, once it ran
 
     # ------------------------------------------------------------------------- the step
     def __call__(self, session: Session, say: Say) -> None:
-        hover = HoverWind(drag_law_for(self.mission))
+        hover = self.hover = HoverWind(drag_law_for(self.mission))
         self._angle_max_cdeg = session.log.vehicle_limits.get(
             "ANGLE_MAX", 100 * DEFAULT_TILT_MAX_DEG
         )
@@ -101,7 +114,8 @@ class WindLearner:
                 if view.wind_ned_mps is not None:
                     said.append(np.asarray(view.wind_ned_mps[:2], float))
         finally:
-            link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # back to not streaming
+            if not self.keep_attitude:  # else the in-flight estimate uses it (WindWatch)
+                link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # not streaming
         self.estimate = hover.estimate()
         self.wind_message_ne_mps = None if not said else tuple(np.mean(said, axis=0).tolist())
         self.truth_ne_mps = _truth(session)
@@ -130,18 +144,21 @@ class WindLearner:
         e = self.estimate
         if e is None:
             return "the first plan kept"
-        if e.speed_mps < max(MIN_WIND_MPS, 3.0 * math.hypot(*e.sigma_ne_mps)):
-            return f"below {MIN_WIND_MPS:g} m/s (or its error): the first plan kept"
+        calm = e.speed_mps < max(MIN_WIND_MPS, 3.0 * math.hypot(*e.sigma_ne_mps))
+        if calm and GUST_MARGIN * e.gust_mps < MIN_WIND_MPS:
+            return f"below {MIN_WIND_MPS:g} m/s (or its error), no gusts: the first plan kept"
+        if calm:  # no steady wind to speak of, but gusts: planned in still air with them
+            e = dataclasses.replace(e, wind_ne_mps=(0.0, 0.0))
         from ..planning import PlanError
-        from ..planning.dynamics import problem_in_wind
 
         try:
-            problem = problem_in_wind(self.problem, e.wind_ne_mps, self._envelope(e))
+            problem = self.problem_for(e)
             t = time.perf_counter()
             res = self._solve(session, problem)
         except PlanError as err:
             return f"no plan in that wind ({err}): the first plan kept"
         self.problem = problem
+        self.planned_wind_ne_mps = e.wind_ne_mps
         self.apply(problem, res)
         out = (
             f"planned in it: vmax {problem.vmax_mps:.2f} m/s, accel_max "
@@ -170,17 +187,47 @@ class WindLearner:
             raise PlanError(error)
         return res
 
-    def _envelope(self, e: WindEstimate):
-        if self.problem.model != "accel":
+    def problem_for(self, e: WindEstimate, reaches=None):
+        """The mission's problem in the wind ``e``: its wind replaced and, for the "accel"
+        model, its bounds lowered to the wind's envelope (from the still-air problem, so a
+        wind that drops raises them again), with the first of ``MARGINS`` whose problem exists
+        and, given ``reaches(problem)``, reaches the end in time: the gust allowance is given
+        up first, then the air-speed margin. Raises ``PlanError`` (the last margins' own)."""
+        from ..planning import PlanError
+        from ..planning.dynamics import problem_in_wind
+
+        error: PlanError | None = None
+        for gust_margin, airspeed_margin in MARGINS:
+            try:
+                problem = problem_in_wind(
+                    self.first_problem,
+                    e.wind_ne_mps,
+                    self._envelope(e, gust_margin, airspeed_margin),
+                    gust_mps=e.gust_mps,
+                    gust_margin=gust_margin,
+                )
+            except PlanError as err:
+                error = err
+                continue
+            if reaches is None or reaches(problem):
+                return problem
+            error = PlanError(f"the end is out of reach at vmax {problem.vmax_mps:.2f} m/s")
+        raise error
+
+    def _envelope(self, e: WindEstimate, gust_margin: float, airspeed_margin: float):
+        if self.first_problem.model != "accel":
             return None  # the "thrust" model's rows carry the drag against the wind
         from ..planning.dynamics import wind_envelope
 
         return wind_envelope(
-            vmax_mps=self.problem.vmax_mps,
-            accel_max_mps2=self.problem.accel_max_mps2,
+            vmax_mps=self.first_problem.vmax_mps,
+            accel_max_mps2=self.first_problem.accel_max_mps2,
             wind_ne_mps=e.wind_ne_mps,
             drag=drag_law_for(self.mission),
             tilt_max_rad=math.radians(self._angle_max_cdeg / 100.0),
+            gust_mps=e.gust_mps,
+            gust_margin=gust_margin,
+            airspeed_margin=airspeed_margin,
         )
 
     def _planner(self):
@@ -206,6 +253,8 @@ class WindLearner:
         # in (gusts included), ArduPilot's its own EKF's estimate
         w = self.wind_message_ne_mps
         out["wind_message_mean_ne_mps"] = None if w is None else [round(x, 4) for x in w]
+        if self.watch is not None:
+            out["in_flight"] = self.watch.facts()
         return out
 
 
