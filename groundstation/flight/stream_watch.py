@@ -75,6 +75,7 @@ class StreamWatch:
         self.restopped: Counter = Counter()  # unwanted message id -> stopped again (in flight)
         self._other_counts: dict[int, int] | None = None  # received_ids when last looked
         self._last_stop_s: dict[int, float] = {}
+        self.also_wanted: set[int] = set()  # streams a step asked for itself (never stopped)
 
     # ---------------------------------------------------------------- pre-flight
     def on_answer(self, req: StreamRequest, ack: codec.CommandAck | None, sent: int = 1) -> None:
@@ -201,7 +202,7 @@ class StreamWatch:
         if self._other_counts is None:
             self._other_counts = dict(ids)
             return
-        wanted = {int(r.msg_id) for r in self.cfg.streams} | _KEEP_IDS
+        wanted = {int(r.msg_id) for r in self.cfg.streams} | _KEEP_IDS | self.also_wanted
         back = [
             m
             for m, n in ids.items()

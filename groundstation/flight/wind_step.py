@@ -99,6 +99,8 @@ class WindLearner:
             "ANGLE_MAX", 100 * DEFAULT_TILT_MAX_DEG
         )
         link, steps, view = session.link, session.steps, session.view
+        # asked for here, so not one the streams step's quiet-others rule stops again (--connect)
+        session.streams.also_wanted.add(int(codec.MsgId.ATTITUDE))
         link.request_message_interval(codec.MsgId.ATTITUDE, ATTITUDE_INTERVAL_S)
         t0, last, said = steps.t_s, None, []
         try:
@@ -116,6 +118,7 @@ class WindLearner:
         finally:
             if not self.keep_attitude:  # else the in-flight estimate uses it (WindWatch)
                 link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # not streaming
+                session.streams.also_wanted.discard(int(codec.MsgId.ATTITUDE))
         self.estimate = hover.estimate()
         self.wind_message_ne_mps = None if not said else tuple(np.mean(said, axis=0).tolist())
         self.truth_ne_mps = _truth(session)

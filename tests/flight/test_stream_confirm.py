@@ -142,3 +142,28 @@ def test_streams_a_proxy_turns_on_again_are_stopped_again(tmp_path):
     assert all(t < 2.0 for t in stops if t < 15.0), stops
     assert all(t % 15.0 < 1.0 for t in stops if t >= 15.0), stops
     assert f.session.streams.restopped[ProxiedLink.VFR_HUD] >= len(stops) - 1
+
+
+def test_a_stream_a_step_asked_for_itself_is_not_stopped_as_unwanted():
+    """The wind hover asks for ATTITUDE itself; with --connect (quiet_other_streams) the watch
+    stops the streams the loop does not use that came back, but not that one."""
+    from fakes import FakeClock
+
+    from groundstation.flight import FlightConfig, Pacing
+    from groundstation.flight.stream_watch import StreamWatch
+
+    link = FakeLink(FakeClock())
+    watch = StreamWatch(link, FlightConfig(pacing=Pacing.REALTIME, quiet_other_streams=True))
+    events = []
+    watch.quiet_others(0.0, events.append)  # the counts when first looked
+    attitude, vfr_hud = int(codec.MsgId.ATTITUDE), 74
+    watch.also_wanted.add(attitude)
+    link.stats.received_ids[attitude] += 10
+    link.stats.received_ids[vfr_hud] += 10
+    watch.quiet_others(1.0, events.append)
+    stopped = [a[0] for k, a in link.sent if k == "interval" and a[1] == -1]
+    assert stopped == [vfr_hud]
+    watch.also_wanted.discard(attitude)  # the step is over: unwanted again
+    link.stats.received_ids[attitude] += 10
+    watch.quiet_others(2.0, events.append)
+    assert [a[0] for k, a in link.sent if k == "interval" and a[1] == -1] == [vfr_hud, attitude]
