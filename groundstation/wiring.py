@@ -335,6 +335,10 @@ def build_flight(
     if child is None:
         run_dir, vehicle, address = new_run_dir(log_dir, m.name), None, connect
         sock = connect_socket
+        if sock is not None:
+            from .link.udp import drain_stale
+
+            drain_stale(sock)  # the planning's queue: stale, not the flight's first telemetry
     else:
         run_dir, vehicle, sock = child.run_dir, child.vehicle, child.sock
         address = f"udpin:127.0.0.1:{sock.getsockname()[1]}"

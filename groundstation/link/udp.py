@@ -49,3 +49,21 @@ def bind_listening_address(address: str) -> socket.socket | None:
         sock.close()
         raise OSError(f"--connect {address!r}: cannot open the link ({e})") from None
     return sock
+
+
+def drain_stale(sock: socket.socket) -> int:
+    """Discard what waits in a socket bound before planning (``bind_listening_address``): a real-
+    time flight starts from telemetry sent now, not seconds of it queued while the plan was
+    computed (read as fresh, it would move the flight's first vehicle time back by the planning's
+    length). The sender keeps sending, so nothing the link needs is lost. Returns how many
+    datagrams were dropped."""
+    sock.setblocking(False)
+    n = 0
+    while True:
+        try:
+            sock.recv(65535)
+        except (BlockingIOError, InterruptedError):
+            return n
+        except OSError:  # an ICMP error queued on the socket: read past it
+            pass
+        n += 1

@@ -271,10 +271,20 @@ def test_the_summary_counts_what_was_dropped(fuzzed_flight, paper_flight):
     # (per message type the clean flight received: under the flood an ACK of the streams step
     # may come too late, and the group request that replaces it also turns on the group's
     # LOCAL_POSITION_NED, real telemetry of the vehicle)
+    # (a SET_MESSAGE_INTERVAL whose answer the flood lost, the kernel's buffer full, is tried
+    # again an ACK wait, 0.5 s of the vehicle's clock, later: a stream may start up to four
+    # tries, 2 s, later than in the clean flight)
     rates, clean_rates = s["link_rate_hz_by_type"], clean["link_rate_hz_by_type"]
+    late_start_s = 4 * 0.5
     for name, hz in clean_rates.items():
-        if name not in ("COMMAND_ACK", "HEARTBEAT"):  # per command sent / per wall second
-            assert rates.get(name) == pytest.approx(hz, rel=0.01), (name, rates, clean_rates)
+        # answers to what the ground station sends (a command, a TIMESYNC) / per wall second
+        if name not in ("COMMAND_ACK", "TIMESYNC", "HEARTBEAT"):
+            late = hz * late_start_s / s["sim_s"]
+            assert rates.get(name) == pytest.approx(hz, rel=0.01, abs=late), (
+                name,
+                rates,
+                clean_rates,
+            )
     assert set(rates) - set(clean_rates) <= {"LOCAL_POSITION_NED"}, (rates, clean_rates)
     # as lost vehicle messages: on a machine so busy that the junk filled the ground station's
     # 4 MiB receive buffer, the kernel may also have refused some of the vehicle's datagrams
