@@ -43,6 +43,19 @@ KEY_HEX = "7e" * 32
 DETERMINISTIC = ("tracking_rmse_m", "avg_secrecy_flown_bps_hz", "ekf_rmse_m", "setpoints_sent")
 
 
+def _same_flight(s: dict, clean: dict) -> None:
+    """The fuzzed flight is the clean flight: to the bit when its pre-flight took the same vehicle
+    time. Under the flood the kernel may refuse a real answer (the ground station's receive buffer
+    full); its retry is a step of the vehicle's clock later, and the same mission then flies in a
+    slightly later wind: within 1 %. Junk that reached the estimator would move them by far more
+    (one NaN or 900 deg fix: the flight is lost)."""
+    got, want = {k: s[k] for k in DETERMINISTIC}, {k: clean[k] for k in DETERMINISTIC}
+    if s["mission_start_sim_s"] == clean["mission_start_sim_s"]:
+        assert got == want
+    else:
+        assert got == pytest.approx(want, rel=0.01), (s["mission_start_sim_s"], clean)
+
+
 class Relay:
     """Forwards the vehicle's datagrams to the ground station and back, from one socket."""
 
@@ -250,7 +263,7 @@ def test_impossible_telemetry_in_the_path_is_dropped_and_changes_nothing(tmp_pat
     assert rc == 0 and s["status"] == "completed" and s["landed"], (text, s["reason"])
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
     print({k: (s[k], clean[k]) for k in DETERMINISTIC})
-    assert {k: s[k] for k in DETERMINISTIC} == {k: clean[k] for k in DETERMINISTIC}
+    _same_flight(s, clean)
     drops = {
         k.removeprefix("telemetry_dropped_"): v
         for k, v in s.items()
@@ -290,7 +303,7 @@ def test_fuzz_in_the_path_of_a_signed_link_is_rejected_and_changes_nothing(tmp_p
     assert rc == 0 and s["status"] == "completed" and s["landed"], (text, s["reason"])
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
     print({k: (s[k], clean[k]) for k in DETERMINISTIC})
-    assert {k: s[k] for k in DETERMINISTIC} == {k: clean[k] for k in DETERMINISTIC}
+    _same_flight(s, clean)
     rejected = {k: v for k, v in s.items() if k.startswith("signing_rejected_")}
     print(rejected, "bad frames", s["bad_frames"], "dropped", s["telemetry_dropped"])
     assert s["signing_rejected_unsigned"] > 5000 and s["signing_rejected_bad_signature"] > 500

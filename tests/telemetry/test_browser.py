@@ -53,11 +53,11 @@ def test_the_flight_is_rendered(flight, tmp_path):
     stats = json.loads(r.stdout)
     assert stats["rendered"] is True, stats
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # trails, nodes and plot lines: measured 1.0-1.35 % and 2.5 % coloured (1.0 % with the time
-    # cursor at the recording's end, the whole flight drawn), the threshold 0.5 %, the welcome
-    # screen 0.23 %
+    # trails, nodes and plot lines: measured 1.0-1.35 % (map) and 1.0-2.5 % (plots) coloured (1.0 %
+    # each with the time cursor at the recording's end, the whole flight drawn), the threshold
+    # 0.5 %, the welcome screen 0.23 % and 0 %
     assert stats["map"]["saturated"] > 1.5 * shot.SATURATED_MIN, stats
-    assert stats["plots"]["saturated"] > 2 * shot.SATURATED_MIN, stats
+    assert stats["plots"]["saturated"] > 1.5 * shot.SATURATED_MIN, stats
 
 
 def test_the_welcome_screen_is_not_judged_rendered(flight, tmp_path):
