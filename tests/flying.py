@@ -71,6 +71,17 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def free_running_vehicle(port: int, speedup: float, *params: str, log=subprocess.DEVNULL):
+    """``sim-vehicle`` on its own, free-running at ``speedup``, sending to 127.0.0.1:``port``, with
+    ``SIM_VEL_MAX=40`` and each of ``params`` (``NAME=VALUE``): a vehicle the ground station did
+    not start (``--connect``). The caller stops it (``stop``)."""
+    cmd = [sys.executable, "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}"]
+    cmd += ["--clock", "speedup", "--speedup", str(speedup)]
+    for p in ("SIM_VEL_MAX=40", *params):
+        cmd += ["--param", p]
+    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+
+
 def stop(proc: subprocess.Popen, wait_s: float = 10.0) -> None:
     """SIGTERM, then SIGKILL after ``wait_s``; reaped either way."""
     proc.terminate()

@@ -122,44 +122,30 @@ def test_arducopter_sitl_flies_the_mission_over_tcp(sitl, tmp_path):
 # With --streamrate=10 (every group, again every 15 s of wall time) MAVProxy falls behind SITL's
 # output at 10x on this machine (docs/links.md, "Through MAVProxy"): measured, not a test (each
 # run takes 200 s of the suite's longest chain).
-@pytest.mark.parametrize(
-    "streamrate",
-    [
-        pytest.param(
-            -1,
-            id="streamrate-off",
-            marks=pytest.mark.xfail(
-                strict=False,
-                reason="passes at load average 6-11 (4 of 4 runs of this test: RMSE 9.7 / 4.5 / 3.0 / "
-                "2.6 m, 95-98 % of planned), not reliably under more (2 cores): by hand at load "
-                "10-16, RMSE 22.8 m with the loop starved (144 of 600 mission ticks; SITL over "
-                "direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks) and two "
-                "refused at the parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after "
-                "the PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
-            ),
-        ),
-    ],
+@pytest.mark.xfail(
+    strict=False,
+    reason="passes at load average 6-11 (4 of 4 runs of this test: RMSE 9.7 / 4.5 / 3.0 / "
+    "2.6 m, 95-98 % of planned), not reliably under more (2 cores): by hand at load "
+    "10-16, RMSE 22.8 m with the loop starved (144 of 600 mission ticks; SITL over "
+    "direct UDP at that load: 2.1 / 7.0 / 17.3 m, 406 / 88 / 64 ticks) and two "
+    "refused at the parameter step (SITL's PARAM_VALUE reached MAVProxy 16-34 s after "
+    "the PARAM_REQUEST_READ in one of them: docs/links.md, 'Through MAVProxy')",
 )
-def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path, streamrate):
+def test_arducopter_sitl_flies_the_mission_through_mavproxy(sitl, tmp_path):
     port = sitl(INSTANCE + 1)
     udp = 14660 + INSTANCE
     with mavproxy(
         tmp_path / "mavproxy",
         f"tcp:127.0.0.1:{port}",
         f"udp:127.0.0.1:{udp}",
-        f"--streamrate={streamrate}",
+        "--streamrate=-1",
     ):
         r, _, s = fly(
             tmp_path / "logs", "--connect", f"udpin:127.0.0.1:{udp}", mission=MISSION, timeout=240
         )
     _check(r, s)
-    if streamrate > 0:  # MAVProxy's groups the loop does not use, stopped one by one
-        assert s["streams"]["stopped"]
-    # Through MAVProxy --streamrate=10 every group arrives (about 3000 messages/s at 10x); before
-    # the ground station stopped the ones it does not use it measured RMSE 66.5 / 5.0 m (telemetry
-    # up to 10 s late on this loaded machine); after, five runs: 2.92 / 2.40 / 2.54 / 8.07 / 5.73 m,
-    # flown 0.983 / 0.984 / 0.980 / 0.941 / 0.955 (the 8.07: the loop starved of CPU, 377
-    # setpoints for 600 mission ticks; load average 8-10). Bounds: the worst + 30 % and - 0.02.
+    # measured with --streamrate=-1 at load 6-11: RMSE 9.7 / 4.5 / 3.0 / 2.6 m, 95-98 % of planned
+    # (the 9.7: the loop short of CPU). Bounds: the worst + 8 % and 0.92.
     assert s["tracking_rmse_m"] <= 10.5, s["tracking_rmse_m"]
     assert s["avg_secrecy_flown_bps_hz"] >= 0.92 * s["avg_secrecy_planned_bps_hz"]
 

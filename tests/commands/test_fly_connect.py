@@ -6,40 +6,14 @@ it paces itself on the vehicle's telemetry time. The vehicle runs at 5x real tim
 
 from __future__ import annotations
 
-import socket
-import subprocess
-import sys
-
-from flying import fly
+from flying import fly, free_running_vehicle, free_udp_port, stop
 
 SPEEDUP = 5
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
     port = free_udp_port()
-    vehicle = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sim_vehicle",
-            "--out",
-            f"127.0.0.1:{port}",
-            "--clock",
-            "speedup",
-            "--speedup",
-            str(SPEEDUP),
-            "--param",
-            "SIM_VEL_MAX=40",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    vehicle = free_running_vehicle(port, SPEEDUP)
     try:
         r, _, s = fly(
             tmp_path,
@@ -72,5 +46,4 @@ def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
         assert s["tracking_rmse_m"] < 150
         assert vehicle.poll() is None  # a vehicle we did not start is left running
     finally:
-        vehicle.terminate()
-        vehicle.wait(10)
+        stop(vehicle)

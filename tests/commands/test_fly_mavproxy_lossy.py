@@ -6,11 +6,8 @@ numbers of the vehicle's frames (MAVProxy forwards them as they are)."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
-from flying import MAVPROXY, fly, free_udp_port, mavproxy, stop
+from flying import MAVPROXY, fly, free_running_vehicle, free_udp_port, mavproxy, stop
 
 SPEEDUP = 5
 
@@ -36,26 +33,8 @@ pytestmark = [
 def test_fly_through_mavproxy_over_a_lossy_vehicle_link(tmp_path):
     vehicle_port, gs_port = free_udp_port(), free_udp_port()  # never 14550 (PX4 SITLs send there)
     vehicle_log = open(tmp_path / "vehicle.log", "w")  # noqa: SIM115 - closed with the process
-    vehicle = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sim_vehicle",
-            "--out",
-            f"127.0.0.1:{vehicle_port}",
-            "--clock",
-            "speedup",
-            "--speedup",
-            str(SPEEDUP),
-            "--param",
-            "SIM_VEL_MAX=40",
-            "--param",
-            "SIM_LINK_LOSS=10",
-            "--param",
-            "SIM_LINK_LAT_MS=50",
-        ],
-        stdout=vehicle_log,
-        stderr=subprocess.STDOUT,
+    vehicle = free_running_vehicle(
+        vehicle_port, SPEEDUP, "SIM_LINK_LOSS=10", "SIM_LINK_LAT_MS=50", log=vehicle_log
     )
     try:
         with mavproxy(
