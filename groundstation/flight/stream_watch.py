@@ -75,7 +75,7 @@ class StreamWatch:
         self.restopped: Counter = Counter()  # unwanted message id -> stopped again (in flight)
         self._other_counts: dict[int, int] | None = None  # received_ids when last looked
         self._last_stop_s: dict[int, float] = {}
-        self.also_wanted: set[int] = set()  # streams a step asked for itself (never stopped)
+        self.also_wanted: set[int] = set()  # streams a step asked for (``ask``): never stopped
 
     # ---------------------------------------------------------------- pre-flight
     def on_answer(self, req: StreamRequest, ack: codec.CommandAck | None, sent: int = 1) -> None:
@@ -186,6 +186,17 @@ class StreamWatch:
         if group is not None and s.msg_id in self.group_fallback:
             self.link.request_data_stream(group, group_rate_hz(group, [*self.watched, s]))
         self._last_request_s[s.msg_id] = t_s
+
+    def ask(self, msg_id: codec.MsgId, interval_s: float) -> None:
+        """A stream a step needs beyond the loop's (the wind hover's ATTITUDE): asked for, and
+        never taken for one the loop does not use (``quiet_others``) until ``unask``."""
+        self.also_wanted.add(int(msg_id))
+        self.link.request_message_interval(msg_id, interval_s)
+
+    def unask(self, msg_id: codec.MsgId) -> None:
+        """The step is done with ``msg_id``: stopped, and unwanted again."""
+        self.link.request_message_interval(msg_id, -1)
+        self.also_wanted.discard(int(msg_id))
 
     def quiet_others(self, t_s: float, event: Callable[[str], None]) -> None:
         """With ``quiet_other_streams``: the streams the loop does not use that came back since

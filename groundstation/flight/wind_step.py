@@ -98,10 +98,8 @@ class WindLearner:
         self._angle_max_cdeg = session.log.vehicle_limits.get(
             "ANGLE_MAX", 100 * DEFAULT_TILT_MAX_DEG
         )
-        link, steps, view = session.link, session.steps, session.view
-        # asked for here, so not one the streams step's quiet-others rule stops again (--connect)
-        session.streams.also_wanted.add(int(codec.MsgId.ATTITUDE))
-        link.request_message_interval(codec.MsgId.ATTITUDE, ATTITUDE_INTERVAL_S)
+        steps, view = session.steps, session.view
+        session.streams.ask(codec.MsgId.ATTITUDE, ATTITUDE_INTERVAL_S)
         t0, last, said = steps.t_s, None, []
         try:
             while steps.t_s - t0 < self.hover_s:
@@ -117,8 +115,7 @@ class WindLearner:
                     said.append(np.asarray(view.wind_ned_mps[:2], float))
         finally:
             if not self.keep_attitude:  # else the in-flight estimate uses it (WindWatch)
-                link.request_message_interval(codec.MsgId.ATTITUDE, -1)  # not streaming
-                session.streams.also_wanted.discard(int(codec.MsgId.ATTITUDE))
+                session.streams.unask(codec.MsgId.ATTITUDE)
         self.estimate = hover.estimate()
         self.wind_message_ne_mps = None if not said else tuple(np.mean(said, axis=0).tolist())
         self.truth_ne_mps = _truth(session)

@@ -157,13 +157,19 @@ def test_a_stream_a_step_asked_for_itself_is_not_stopped_as_unwanted():
     events = []
     watch.quiet_others(0.0, events.append)  # the counts when first looked
     attitude, vfr_hud = int(codec.MsgId.ATTITUDE), 74
-    watch.also_wanted.add(attitude)
+    watch.ask(codec.MsgId.ATTITUDE, 0.1)
     link.stats.received_ids[attitude] += 10
     link.stats.received_ids[vfr_hud] += 10
     watch.quiet_others(1.0, events.append)
     stopped = [a[0] for k, a in link.sent if k == "interval" and a[1] == -1]
     assert stopped == [vfr_hud]
-    watch.also_wanted.discard(attitude)  # the step is over: unwanted again
+    assert ("interval", (attitude, 0.1)) in link.sent
+    watch.unask(codec.MsgId.ATTITUDE)  # the step is over: stopped, unwanted again
     link.stats.received_ids[attitude] += 10
     watch.quiet_others(2.0, events.append)
-    assert [a[0] for k, a in link.sent if k == "interval" and a[1] == -1] == [vfr_hud, attitude]
+    # the unask's own stop, then the rule's when it came back
+    assert [a[0] for k, a in link.sent if k == "interval" and a[1] == -1] == [
+        vfr_hud,
+        attitude,
+        attitude,
+    ]
