@@ -35,20 +35,19 @@ def read_params(
     n_texts = len(session.view.status_texts)
     unknown: set[str] = set()
     silent_tries = 0
-    n_sent = 0
     # silent tries before a name counts as unknown: as many as a command gets over this link
     # (3 on a clean one; at 10 % loss both ways 5), so a lost request or answer is not taken
     # for a parameter the vehicle does not have
     silent_limit = max(2, session.commands.command_tries() - 1)
-    first_sent = 0.0  # answer clock at the first request (a round trip counts from it)
+    first_sent: float | None = None  # answer clock at the first request (round trips count from it)
     for _ in range(max(tries, silent_limit + 1)):
         missing = [n for n in want if n not in session.view.params and n not in unknown]
         if not missing or silent_tries >= silent_limit:
             break
         for n in missing:
             session.link.param_read(n)
-        first_sent = first_sent if n_sent else session.answer_now_s()
-        n_sent += 1
+        if first_sent is None:
+            first_sent = session.answer_now_s()
         deadline = session.answer_now_s() + _wait_s(session)
         seen_before = session.link.stats.received["PARAM_VALUE"]
         got_any = False
