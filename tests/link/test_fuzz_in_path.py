@@ -37,7 +37,7 @@ from groundstation.link import sanity
 from groundstation.mission import load_mission
 from groundstation.vehicle_child import VehicleProcess
 
-from .test_fuzz_mission import N_DATAGRAMS, SEED, datagrams
+from .test_fuzz_mission import N_DATAGRAMS, SEED, datagrams, socket_drops
 
 KEY_HEX = "7e" * 32
 DETERMINISTIC = ("tracking_rmse_m", "avg_secrecy_flown_bps_hz", "ekf_rmse_m", "setpoints_sent")
@@ -225,7 +225,7 @@ def _fly_through_relay(tmp_path, junk=None, signed=False):
         "--quiet",
         *key_args,
     )
-    sent = {"n": 0, "running_at_end": None}
+    sent = {"n": 0, "running_at_end": None, "kernel_drops": 0}
     gs = subprocess.Popen(gcmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         with vehicle:
@@ -239,6 +239,7 @@ def _fly_through_relay(tmp_path, junk=None, signed=False):
                         if i % 50 == 49:  # spread over the flight (made beforehand: the
                             time.sleep(0.002)  # lockstep flight now lasts about 2-2.5 s)
                     sent["running_at_end"] = gs.poll() is None
+                    sent["kernel_drops"] = socket_drops(gs_port)  # its socket still open
 
                 threading.Thread(target=send_all, daemon=True).start()
             out, err = gs.communicate(timeout=600)
@@ -283,10 +284,15 @@ def test_impossible_telemetry_in_the_path_is_dropped_and_changes_nothing(tmp_pat
     ):
         assert drops.get(reason, 0) > 100, (reason, drops)
     assert drops.get("foreign_source", 0) == 0  # it came from the vehicle's address
-    # all of it accounted for: each datagram is dropped once (a cut one as truncated; a
-    # corrupted one as a bad frame, or, where the flip hit a value, by sanity; measured 98.6 %:
-    # a flip in the system id makes the rest another system's, ignored without a count)
-    assert s["telemetry_dropped"] + s["bad_frames"] == pytest.approx(N_DATAGRAMS, rel=0.02)
+    # all of it accounted for: each datagram that reached the ground station is dropped once (a
+    # cut one as truncated; a corrupted one as a bad frame, or, where the flip hit a value, by
+    # sanity; measured 98.6 %: a flip in the system id makes the rest another system's, ignored
+    # without a count). On a busy machine the kernel refuses some when the ground station's
+    # receive buffer is full (16,527 of 20,000 reached it in one CI run): those never reached
+    # it, and the kernel counts them.
+    accounted = s["telemetry_dropped"] + s["bad_frames"]
+    assert accounted <= N_DATAGRAMS, (accounted, sent)
+    assert accounted + sent["kernel_drops"] >= 0.98 * N_DATAGRAMS, (accounted, sent)
 
 
 @pytest.mark.xfail(

@@ -156,7 +156,7 @@ def _child_out_port(parent_pid: int, timeout_s: float = 30.0) -> int:
     raise AssertionError("the child sim-vehicle did not appear")
 
 
-def _socket_drops(port: int) -> int:
+def socket_drops(port: int) -> int:
     """The kernel's drop count of the loopback UDP socket bound to ``port`` (/proc/net/udp's
     last column: datagrams refused because its receive buffer was full)."""
     for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
@@ -207,7 +207,7 @@ def fuzzed_flight(tmp_path_factory):
                 if i % 50 == 49:
                     time.sleep(0.002)  # spread over the flight (and do not overrun the buffer)
             sent["flight_running_at_end"] = proc.poll() is None
-            sent["kernel_drops"] = _socket_drops(port)  # the flight still holds its socket
+            sent["kernel_drops"] = socket_drops(port)  # the flight still holds its socket
 
         t = threading.Thread(target=send_all, daemon=True)
         t.start()
