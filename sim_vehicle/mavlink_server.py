@@ -615,23 +615,37 @@ class VehicleServer:
             if not self._impaired() and not len(imp.up):
                 self._handle_datagram(data, addr)
                 continue
-            for piece in split_frames(data):  # a setpoint sent with its SIM_STEP: apart
-                cls = datagram_class(piece)
-                if cls == "clock":  # SIM_STEP: lost or duplicated, never delayed
-                    for _ in range(imp.up.clock_copies()):
-                        self._handle_datagram(piece, addr)
-                else:
-                    imp.up.offer(self.sim.t_s, (piece, addr), cls)
-                    self._deliver_up(self.sim.t_s)
+            # each frame its own fate; in lockstep what they cause is coalesced as on a clean
+            # link: the step's telemetry that got through and its ACK in one datagram, sent as
+            # soon as the step is executed, then the re-ACKs of the SIM_STEP's other copies
+            batch = self.clock == ClockMode.LOCKSTEP and self._batch is None
+            if batch:
+                self._batch = {}
+            try:
+                for piece in split_frames(data):  # a setpoint sent with its SIM_STEP: apart
+                    cls = datagram_class(piece)
+                    if cls == "clock":  # SIM_STEP: lost or duplicated, never delayed
+                        for _ in range(imp.up.clock_copies()):
+                            executed = self.steps_executed
+                            self._handle_datagram(piece, addr)
+                            if batch and self.steps_executed != executed:
+                                self._flush_batch()
+                                self._batch = {}
+                    else:
+                        imp.up.offer(self.sim.t_s, (piece, addr), cls)
+                        self._deliver_up(self.sim.t_s)
+            finally:
+                if batch:
+                    self._flush_batch()
 
     def _handle_datagram(self, data: bytes, addr) -> None:
         try:
             msgs = self.parser.parse_buffer(data) or []
         except mavlink.MAVError:
             return
-        # lockstep on a clean link: what this datagram causes goes out as one (BATCH_MAX_BYTES);
-        # not over an impaired link, whose duplicated SIM_STEP ACKs must stay separate datagrams
-        batch = self.clock == ClockMode.LOCKSTEP and not self._impaired()
+        # lockstep: what this datagram causes goes out as one (BATCH_MAX_BYTES), unless it is a
+        # frame of an impaired link's datagram, batched whole (_drain_socket)
+        batch = self.clock == ClockMode.LOCKSTEP and self._batch is None
         if batch:
             self._batch = {}
         try:

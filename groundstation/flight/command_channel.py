@@ -120,16 +120,29 @@ class CommandChannel:
         n = math.ceil(math.log(self.cfg.setpoint_loss_goal) / math.log(p))
         return max(1, min(n, self.cfg.max_setpoint_copies))
 
+    def step_copies(self) -> int:
+        """How many copies of each lockstep SIM_STEP to send: the vehicle executes the first to
+        arrive and ACKs every copy, so a step waits for a resend only when each copy or its ACK
+        is lost (q = 1 - (1 - p)^2 per copy, p the observed loss): q^n <= ``step_resend_goal``,
+        n <= ``max_step_copies``. A copy costs a frame in the step's one datagram and a re-ACK;
+        a resend costs the wait before it (StepClock)."""
+        return self._tries(self.cfg.step_resend_goal, 1, self.cfg.max_step_copies)
+
+    def _tries(self, goal: float, at_least: int, at_most: int) -> int:
+        """The fewest round trips that all fail at most ``goal`` of the time, each failing
+        when the request or its answer is lost (the observed loss p each way)."""
+        p = self.observed_loss()
+        q = 1.0 - (1.0 - p) ** 2
+        if q <= 0:
+            return at_least
+        n = math.ceil(math.log(goal) / math.log(q))
+        return max(at_least, min(n, at_most))
+
     def command_tries(self) -> int:
         """Tries per command: 3 (MAVSDK's convention) on a clean link; over a lossy one enough
         that a command and its ACK (both lost with the observed loss p) all fail at most
         ``command_fail_goal`` of the time, up to ``max_command_tries``."""
-        p = self.observed_loss()
-        q = 1.0 - (1.0 - p) ** 2  # a round trip fails
-        if q <= 0:
-            return 3
-        n = math.ceil(math.log(self.cfg.command_fail_goal) / math.log(q))
-        return max(3, min(n, self.cfg.max_command_tries))
+        return self._tries(self.cfg.command_fail_goal, 3, self.cfg.max_command_tries)
 
     # ---------------------------------------------------------------- send
     def send_setpoint(self, t_s: float, v_ned_mps) -> int:

@@ -55,6 +55,10 @@ class FlightConfig:
     # copies until all copies are lost at most this often (CommandChannel.setpoint_copies).
     setpoint_loss_goal: float = 0.01
     max_setpoint_copies: int = 4
+    # Lockstep over a lossy link: each SIM_STEP in copies until a step waits for a resend (every
+    # copy or its ACK lost) at most this often (CommandChannel.step_copies)
+    step_resend_goal: float = 1e-2
+    max_step_copies: int = 8
     # over a lossy link: tries per command until all fail at most this often
     # (CommandChannel.command_tries): a flight has about 20 commands, so ~2e-4 per flight
     command_fail_goal: float = 1e-5

@@ -79,7 +79,7 @@ class Session:
             pump=self.pump,
             outlet=self.outlet,
             before_step=self.check_interrupt,
-            copies=lambda: self.commands.setpoint_copies(),
+            copies=lambda: self.commands.step_copies(),
         )
         self.commands = CommandChannel(
             link,

@@ -2,12 +2,13 @@
 
 Lockstep: each step is a SIM_STEP with a sequence number, sent again (same number) until its
 ACK; the vehicle executes a number once and re-ACKs repeats, so a lost ACK never steps it twice.
-Over a lossy link each SIM_STEP goes out in as many copies as the setpoints (``copies``, sized to
-the loss the vehicle's sequence numbers show): the vehicle executes the first to arrive and
-re-ACKs the others, so a step waits for a resend only when every copy or every ACK is lost.
-How long a resend waits is what the link's measured step round trips say (``RoundTrips``): a
-few times the slowest recent one, never more than ``step_retry_wall_s``. Real time or speed-up: a step waits for telemetry stamped that
-much later. A step has two halves (``start``, ``finish``): the caller works in between (the
+Over a lossy link each SIM_STEP, and each resend of it, goes out in copies in one datagram
+(``copies``: ``CommandChannel.step_copies``, sized to the loss the vehicle's sequence numbers
+show): the vehicle executes the first to arrive and ACKs every copy, so a step waits for a
+resend only when each copy or its ACK is lost. How long a resend waits is what the link's
+measured step round trips say (``RoundTrips``): a few times the slowest recent one, never more
+than ``step_retry_wall_s``. Real time or speed-up: a step waits for telemetry stamped that much
+later. A step has two halves (``start``, ``finish``): the caller works in between (the
 recording, the replanner's hook) while the vehicle steps.
 """
 
@@ -191,8 +192,13 @@ class StepClock:
                     FlightStatus.VEHICLE_LOST,
                     f"the vehicle did not acknowledge SIM_STEP within {cfg.step_timeout_wall_s} s",
                 )
-            if now >= resend_at:
-                self.link.sim_step(step.dt_s, self._seq)
+            if now >= resend_at:  # in as many copies as the first send, in one datagram
+                self.link.hold_sends()
+                try:
+                    for _ in range(self.copies()):
+                        self.link.sim_step(step.dt_s, self._seq)
+                finally:
+                    self.link.release_sends()
                 self.retries += 1
                 tries += 1
                 wait_s = min(2.0 * wait_s, cfg.step_retry_wall_s)

@@ -53,6 +53,7 @@ class FakeLink:
         self.position_until_s = math.inf  # GLOBAL_POSITION_INT / GPS stop after this
         self.step_ack_until_s = math.inf  # SIM_STEP no longer ACKed after this (vehicle dies)
         self.lose_steps: set[int] = set()  # seqs whose first SIM_STEP is lost
+        self.lose_step_sends: dict[int, int] = {}  # seq -> how many of its SIM_STEPs are lost
         self.lose_acks: set[int] = set()  # seqs whose first SIM_STEP ACK is lost
         self.last_step_seq = 0
         self.steps_executed = 0
@@ -176,12 +177,16 @@ class FakeLink:
 
     def sim_step(self, dt_s: float, seq: int = 0) -> None:
         """As sim_vehicle: a seq not newer than the last executed is re-ACKed, not stepped.
-        ``lose_steps`` / ``lose_acks``: seqs whose first SIM_STEP / first ACK is lost."""
+        ``lose_steps`` / ``lose_acks``: seqs whose first SIM_STEP / first ACK is lost;
+        ``lose_step_sends``: how many of a seq's SIM_STEPs are lost."""
         self.stats.sent["SIM_STEP"] += 1
         if self.t_s >= self.step_ack_until_s:
             return  # dead: no telemetry, no ACK
         if seq in self.lose_steps:
             self.lose_steps.discard(seq)
+            return
+        if self.lose_step_sends.get(seq, 0) > 0:
+            self.lose_step_sends[seq] -= 1
             return
         if not (seq > 0 and seq <= self.last_step_seq):
             self.t_s = round(self.t_s + dt_s, 9)

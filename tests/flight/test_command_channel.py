@@ -66,14 +66,18 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
     assert commands.observed_loss() == pytest.approx(loss)
     cfg = f.cfg
     if loss == 0.0:
-        assert (commands.setpoint_copies(), commands.command_tries()) == (1, 3)
+        assert commands.setpoint_copies() == commands.step_copies() == 1
+        assert commands.command_tries() == 3
         return
-    # the smallest n with loss^n <= goal (copies), with (1 - (1 - loss)^2)^n <= goal (tries)
+    # the smallest n with loss^n <= goal (copies), with (1 - (1 - loss)^2)^n <= goal (tries,
+    # SIM_STEP copies: a copy fails when it or its ACK is lost)
     copies = next(n for n in range(1, 99) if loss**n <= cfg.setpoint_loss_goal)
     round_trip = 1 - (1 - loss) ** 2
     tries = next(n for n in range(1, 99) if round_trip**n <= cfg.command_fail_goal)
+    step_copies = next(n for n in range(1, 99) if round_trip**n <= cfg.step_resend_goal)
     assert commands.setpoint_copies() == min(copies, cfg.max_setpoint_copies)
     assert commands.command_tries() == max(3, min(tries, cfg.max_command_tries))
+    assert commands.step_copies() == min(step_copies, cfg.max_step_copies)
     assert math.isfinite(commands.ack_timeout_s())
 
 

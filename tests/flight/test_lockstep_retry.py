@@ -116,13 +116,25 @@ def test_before_any_round_trip_is_measured_a_retry_waits_step_retry_wall_s(tmp_p
 def test_over_a_lossy_link_each_sim_step_goes_out_in_copies_and_steps_once(tmp_path):
     f = Flight(tmp_path)
     f.link.stats.lost = 10**6  # the vehicle's sequence numbers show heavy loss
-    copies = f.session.commands.setpoint_copies()
-    assert copies == f.cfg.max_setpoint_copies > 1
+    copies = f.session.commands.step_copies()
+    assert copies == f.cfg.max_step_copies > 1
     f.link.lose_steps = {5, 40}  # a lost copy is covered by the next copy: no retry
     out = f.fly()
     assert out.status is FlightStatus.COMPLETED, out.reason
     assert f.session.steps.retries == 0
     assert f.link.stats.sent["SIM_STEP"] == copies * f.session.steps.acked_steps
+    assert f.link.steps_executed == f.session.steps.acked_steps == f.link.last_step_seq
+
+
+def test_a_step_whose_every_copy_is_lost_is_resent_in_as_many_copies(tmp_path):
+    f = Flight(tmp_path)
+    f.link.stats.lost = 10**6
+    copies = f.session.commands.step_copies()
+    f.link.lose_step_sends = {5: copies, 40: copies + 1}  # 40: one copy of its resend lost too
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    assert f.session.steps.retries == 2  # each one resend, of `copies` SIM_STEPs
+    assert f.link.stats.sent["SIM_STEP"] == copies * (f.session.steps.acked_steps + 2)
     assert f.link.steps_executed == f.session.steps.acked_steps == f.link.last_step_seq
 
 

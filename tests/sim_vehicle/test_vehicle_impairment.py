@@ -226,3 +226,52 @@ def test_a_datagram_of_several_frames_is_split_into_its_frames():
     signer.signing.secret_key, signer.signing.sign_outgoing = bytes(32), True
     signed = signer.command_long_encode(1, 1, 31010, 0, 0.1, 8, 0, 0, 0, 0, 0).pack(signer)
     assert split_frames(sp + signed) == [sp, signed]  # the signature's 13 bytes included
+
+
+def test_over_an_impaired_link_a_steps_ack_goes_out_at_once_and_the_re_acks_after_it():
+    """Lockstep over an impaired link: the telemetry the step let through and its ACK leave in
+    one datagram as soon as the step is executed, before the vehicle turns to the SIM_STEP's
+    other copies; their re-ACKs follow in one datagram of their own."""
+    import socket
+    import subprocess
+    import sys
+
+    from sim_vehicle_harness import free_udp_port
+
+    port = free_udp_port()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", port))
+    sock.settimeout(10.0)
+    cmd = [sys.executable, "-m", "sim_vehicle", "--out", f"127.0.0.1:{port}", "--clock"]
+    cmd += ["lockstep", "--param", "SIM_LINK_LAT_MS=100"]  # impaired; nothing lost
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    parser = mavlink.MAVLink(None)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+
+    def frames(data: bytes) -> list:
+        return [m for m in parser.parse_buffer(data) or [] if m.get_type() != "BAD_DATA"]
+
+    try:
+        _, vehicle = sock.recvfrom(65535)  # its first heartbeat: where it listens
+        copies = 4
+        step = b"".join(
+            gcs.command_long_encode(1, 1, SIM_STEP, 0, 0.5, 1, 0, 0, 0, 0, 0).pack(gcs)
+            for _ in range(copies)
+        )
+        sock.sendto(step, vehicle)
+        with_acks = []
+        while sum(len(d) for d in with_acks) < copies:
+            msgs = frames(sock.recvfrom(65535)[0])
+            acks = [m for m in msgs if m.get_type() == "COMMAND_ACK" and m.command == SIM_STEP]
+            if acks:
+                with_acks.append(acks)
+                if len(with_acks) == 1:
+                    first = msgs
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        sock.close()
+    assert [len(a) for a in with_acks] == [1, copies - 1]
+    assert first[-1].get_type() == "COMMAND_ACK" and first[-1].result_param2 == 1
+    assert any(m.get_type() == "GLOBAL_POSITION_INT" for m in first)  # the step's telemetry
+    assert all(a.result_param2 == 1 for a in with_acks[1])
