@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+# A suite started in the background of a non-interactive shell (`pytest &`) inherits SIGINT
+# ignored, and every process it starts would too (Python keeps an inherited SIG_IGN): the tests
+# that press Ctrl-C on fly, a sweep or sim-vehicle need its default, as in a terminal. A handler
+# of ours is reset to the default in the processes we start.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 from flying import fly  # noqa: E402
 

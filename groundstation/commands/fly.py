@@ -243,31 +243,8 @@ def run(args: argparse.Namespace) -> int:
     # one) with the child's exit code and the flight's outcome (replay reproduces every key of
     # summary.json from it).
     with contextlib.ExitStack() as recording, contextlib.ExitStack() as stack:
-        child = sock = None
-        if args.connect:
-            # a listening --connect is bound now, before planning: what MAVProxy or the vehicle
-            # sends meanwhile waits in its buffer (the link adopts it) instead of being refused
-            from ..link.udp import bind_listening_address
-
-            try:
-                sock = bind_listening_address(args.connect)
-            except OSError as e:
-                return fail(e)
-            if sock is not None:
-                stack.callback(sock.close)
-        else:
-            from ..vehicle_child import start_child
-
-            child = start_child(
-                stack,
-                mission,
-                log_dir=args.log_dir,
-                pacing=pacing,
-                speedup=speedup,
-                key_file=child_key_file(args, key),
-                vehicle_start=args.vehicle_start,
-            )
         try:
+            child, sock = _vehicle_end(stack, mission, args, pacing, speedup, key)
             plan = _plan(mission, args.plan, say)
             flight = _build(stack, mission, plan, args, pacing, speedup, child, sock, key, say)
         except (MissionError, ValueError, OSError) as e:  # OSError: the link's LinkError
@@ -277,6 +254,32 @@ def run(args: argparse.Namespace) -> int:
         _fly(flight, stack, args.cpu_latency_hold, say)
     _write_results(flight, say)
     return flight.outcome.status.exit_code
+
+
+def _vehicle_end(stack, mission: Mission, args, pacing: str, speedup: float, key):
+    """(child, socket), started before planning: without --connect the child sim-vehicle (it
+    boots while the plan is computed); with a listening --connect its port, bound now, so that
+    what MAVProxy or the vehicle sends meanwhile waits in its buffer (the link adopts it)
+    instead of being refused. Each is closed when ``stack`` unwinds."""
+    if args.connect:
+        from ..link.udp import bind_listening_address
+
+        sock = bind_listening_address(args.connect)
+        if sock is not None:
+            stack.callback(sock.close)
+        return None, sock
+    from ..vehicle_child import start_child
+
+    child = start_child(
+        stack,
+        mission,
+        log_dir=args.log_dir,
+        pacing=pacing,
+        speedup=speedup,
+        key_file=child_key_file(args, key),
+        vehicle_start=args.vehicle_start,
+    )
+    return child, None
 
 
 def _build(
