@@ -62,11 +62,6 @@ def s_to_us(t_s: float) -> int:
     return int(round(t_s * 1e6))
 
 
-def us_to_s(t_us: int) -> float:
-    """Microseconds -> seconds."""
-    return t_us * 1e-6
-
-
 def interval_us_to_rate_hz(interval_us: int) -> float:
     """MAVLink message interval in us -> rate in Hz (0 for 'stopped')."""
     return 0.0 if interval_us <= 0 else 1e6 / interval_us

@@ -66,11 +66,6 @@ class GpsParams:
         """Diagonal position noise covariance (m^2), NED."""
         return np.diag([self.pos_sigma_h_m**2, self.pos_sigma_h_m**2, self.pos_sigma_v_m**2])
 
-    @property
-    def cov_vel_ned_m2ps2(self) -> np.ndarray:
-        """Diagonal velocity noise covariance (m^2/s^2), NED."""
-        return np.diag([self.vel_sigma_h_mps**2, self.vel_sigma_h_mps**2, self.vel_sigma_v_mps**2])
-
 
 @dataclass(frozen=True, kw_only=True)
 class GpsFix:

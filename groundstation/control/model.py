@@ -34,12 +34,6 @@ def augmented_model(dt_s: float) -> tuple[np.ndarray, np.ndarray]:
     return a_hat, b_hat
 
 
-def disturbance_input(dt_s: float, disturbance_mps: np.ndarray) -> np.ndarray:
-    """Per-step affine term ``w = [dt d; 0]`` (4,) that a constant drift ``d`` (m/s) adds to (10)."""
-    d = np.asarray(disturbance_mps, dtype=float).reshape(2)
-    return np.concatenate([dt_s * d, np.zeros(2)])
-
-
 def step(
     x_hat: np.ndarray,
     dv_mps: np.ndarray,
