@@ -311,7 +311,7 @@ def mpc_config_for(mission, *, deterministic: bool = False) -> MpcConfig:
     disturbance signal is ``control.disturbance`` ("drift", the default, or "observed")."""
     c, v = mission.control, mission.vehicle
     extra: dict = {"time_limit_s": 0.0} if deterministic else {}
-    # the planner's bound when it has one (issue 10: the MPC flies the plan's own limit)
+    # the planner's bound when it has one: the MPC flies the plan's own limit
     accel = mission.planner.accel_max_mps2
     accel = accel if math.isfinite(accel) else v.accel_max_mps2
     model = {

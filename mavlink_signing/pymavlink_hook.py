@@ -4,7 +4,7 @@ pymavlink's generated ``MAVLink.decode`` calls ``self.check_signature(msgbuf, sr
 srcComponent)`` for a signed frame when ``signing.secret_key`` is set, and
 ``signing.allow_unsigned_callback(mav, msg_id)`` for an unsigned frame or one whose check failed.
 Its own ``check_signature`` stores the stream's timestamp before it compares the signature (the
-forged-timestamp lockout of issue 13); ``VerifyingHook`` replaces it on the instance with the
+forged-timestamp lockout); ``VerifyingHook`` replaces it on the instance with the
 shared verifier, and counts an unsigned frame once (not again after a failed signature).
 
 Used by sim_vehicle/mavlink_server.py (receive only) and groundstation/link/mavlink_link.py

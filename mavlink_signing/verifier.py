@@ -4,7 +4,7 @@ Shared by both processes (sim_vehicle and groundstation import it; neither impor
 
 pymavlink's generated `MAVLink.check_signature` stores a stream's timestamp *before* it compares
 the signature, so one forged packet that copies a client's (link id, system id, component id) with
-a large timestamp makes every later genuine packet "old" (issue 13). This verifier does what the
+a large timestamp makes every later genuine packet "old". This verifier does what the
 MAVLink C library (mavlink_helpers.h, mavlink_signature_check) does, in this order:
 
 1. the signature (first 6 bytes of sha256(key + header + payload + crc + link id + timestamp)),

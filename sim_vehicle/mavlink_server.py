@@ -208,7 +208,7 @@ class VehicleServer:
         if config.signing_key is None:
             self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
         else:
-            # the shared verifier checks the signature before it stores anything (issue 13)
+            # the shared verifier checks the signature before it stores anything (mavlink_signing)
             self.verifier = SignatureVerifier(config.signing_key)
             self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=0)
             VerifyingHook(self.parser, self.verifier, config.signing_key, now_ts=_signing_timestamp)

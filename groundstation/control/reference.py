@@ -138,7 +138,7 @@ def resample_plan(time_s, position_m, dt_s: float, *, interpolation: str = "line
     per slot; ``"pchip"``: shape-preserving cubic per axis, continuous velocity) and held at the
     end point after it. Velocities are ``(p_{k+1} - p_k) / dt_s``, 0 at the last sample.
 
-    ``"slot_average"`` (for plans within the vehicle's limits, issue 10; uniform slots): the
+    ``"slot_average"`` (for plans within the vehicle's limits; uniform slots): the
     path averaged over one slot (``_slot_average``), whose acceleration between samples is a
     mean of the plan's own accelerations ``a_n``, so it never exceeds the plan's bound (linear
     interpolation jumps the velocity at every slot, pchip overshoots it near a hover). The

@@ -15,7 +15,7 @@ Writes ``fig4_paths.png``, ``fig5_mse_cdf.png`` and ``fig5_beyond_cdf.png``, and
 tables (markdown) on stdout; ``--groups`` selects what to fly. The paper's groups fly the paper's
 plan (``planner.accel_max_mps2 = inf``: no acceleration limit, as in the paper); the ``feasible``
 group flies the mission's default controller on both the paper's plan and the mission's own
-dynamically feasible plan (issue 10), T = 60 and 100 s, and writes ``fig4_feasible_paths.png``
+dynamically feasible plan, T = 60 and 100 s, and writes ``fig4_feasible_paths.png``
 and ``fig5_feasible_cdf.png``.
 """
 

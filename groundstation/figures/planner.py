@@ -3,7 +3,7 @@ versus duration for 5 W and 10 W against straight flight), and the plot of one p
 
 ``groundstation figures planner [--out-dir docs/figures]`` writes
 ``fig2_trajectories.png`` and ``fig3_secrecy_vs_duration.png`` (the paper's problem: no vehicle
-limits, ``planner.accel_max_mps2 = inf``) and, beyond the paper (issue 10),
+limits, ``planner.accel_max_mps2 = inf``) and, beyond the paper,
 ``fig3_cost_of_feasibility.png``: the planned secrecy against the vehicle's acceleration bound
 for both models, T = 60 and 100 s, end free and at rest; it prints the tables (markdown) on
 stdout.

@@ -2,8 +2,8 @@
 
 Pure (no sockets, no clock, no pymavlink): ``groundstation/link/mavlink_link.py`` calls it where
 decoded samples enter, counts the drops by reason (``LinkStats.dropped``) and ignores them, so a
-broken or hostile value never reaches the session, the EKF or the recording (issue 13, item 4:
-one latitude of 900 deg used to abort the flight as an internal error in the EKF's own check).
+broken or hostile value never reaches the session, the EKF or the recording (one latitude of
+900 deg would otherwise abort the flight as an internal error in the EKF's own check).
 
 The bounds are physical, far outside anything this ground station flies, and named: a plausible
 but wrong value (a fix 50 m off) passes here and is the EKF's to gate (its chi-square innovation

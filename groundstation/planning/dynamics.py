@@ -1,4 +1,4 @@
-"""The vehicle's limits on a plan: slot velocities and the two acceleration models (issue 10).
+"""The vehicle's limits on a plan: slot velocities and the two acceleration models.
 
 Slot velocities ``v_n = (q_{n+1} - q_n) / slot_s`` for n = 1..N-1 (positions ``q_1..q_N``), with
 ``v_0 = 0`` (the vehicle hovers at the start after take-off; a replan in flight passes the

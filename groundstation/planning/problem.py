@@ -11,7 +11,7 @@ Conventions (the paper's gaps filled):
   ``(1/N) sum p_n <= avg_power_w`` and the optional peak ``p_n <= peak_power_w`` (``inf``: none).
 - Information causality ``R_ub,n <= R_au,n`` (13b), equivalently
   ``p_n <= p0 (H^2 + ||q_n - bob||^2) / (H^2 + ||q_n - bs||^2)``.
-- Beyond the paper (issue 10), the vehicle's limits (``dynamics.py``): from rest (``v_0 = 0``),
+- Beyond the paper, the vehicle's limits (``dynamics.py``): from rest (``v_0 = 0``),
   optionally arriving at rest (``end_at_rest``), per slot ``model = "accel"``
   (``|a_n| <= accel_max_mps2``) or ``"thrust"`` (``|a_n + drag_per_s (v_mean - wind)| <=
   accel_max_mps2``). ``accel_max_mps2 = inf`` (the default) is the paper's problem unchanged.

@@ -1,4 +1,4 @@
-"""Replanning the rest of a mission in flight (issue 10, item 5), pure.
+"""Replanning the rest of a mission in flight, pure.
 
 The mission's slot grid stays fixed (slot n at ``t_n = n slot_s`` from the mission start, the
 grid the flown-secrecy metric uses). A replan from slot ``k`` (0-based) takes the vehicle's
