@@ -255,14 +255,20 @@ class EstimationSection:
     )
 
 
-@dataclass(frozen=True, kw_only=True)
-class WindSection:
-    speed_mps: float = _num(
-        "a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0
-    )
-    from_deg: float = _num(
+def _wind_speed():
+    return _num("a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0)
+
+
+def _wind_from():
+    return _num(
         "the direction the wind comes FROM, degrees within [0, 360]", lambda x: 0 <= x <= 360, 0.0
     )
+
+
+@dataclass(frozen=True, kw_only=True)
+class WindSection:
+    speed_mps: float = _wind_speed()
+    from_deg: float = _wind_from()
     turbulence_mps: float = _num(
         "a turbulence intensity in m/s within [0, 10]", lambda x: 0 <= x <= 10, 0.0
     )
@@ -272,12 +278,8 @@ class WindSection:
     change_at_s: float = _num(
         "a mission time in s within [0, 3600] (0: no change)", lambda x: 0 <= x <= 3600, 0.0
     )
-    change_speed_mps: float = _num(
-        "a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0
-    )
-    change_from_deg: float = _num(
-        "the direction the wind comes FROM, degrees within [0, 360]", lambda x: 0 <= x <= 360, 0.0
-    )
+    change_speed_mps: float = _wind_speed()
+    change_from_deg: float = _wind_from()
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -15,7 +15,6 @@ vehicle's WIND message said then)."""
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 
@@ -102,9 +101,8 @@ class WindWatch:
         }
         p_ne = np.asarray(estimate.p_ne_m, float)
 
-        def reaches(problem) -> bool:  # the remainder's own check (PlanProblem's, from here)
-            left = problem.n_slots - from_slot
-            return math.dist(p_ne, problem.end_m) <= problem.vmax_mps * problem.slot_s * (left - 1)
+        def reaches(problem) -> bool:  # the remainder's speed check, from here
+            return problem.within_speed_reach(p_ne, problem.n_slots - from_slot)
 
         # a lull is not planned as calmer air: the gust allowance also covers how far the
         # window's mean is below the mean since the hover

@@ -135,7 +135,7 @@ class PlanProblem:
             )
         dist = math.dist(self.start_m, self.end_m)
         reach = (n - 1) * self.step_m
-        if dist > reach * (1.0 - 1e-9):
+        if not self.within_speed_reach(self.start_m, n):
             n_min = math.ceil(dist / self.step_m / (1.0 - 1e-9)) + 1
             raise TooShortError(
                 f"duration_s={self.duration_s!r}: the end {self.end_m} is {dist:.1f} m from the "
@@ -281,6 +281,11 @@ class PlanProblem:
     def step_m(self) -> float:
         """Largest move per slot, ``vmax_mps * slot_s`` (m)."""
         return self.vmax_mps * self.slot_s
+
+    def within_speed_reach(self, start_m, n_slots: int) -> bool:
+        """The end within ``vmax_mps * slot_s * (n_slots - 1)`` of ``start_m``: the speed
+        bound's check of this problem (``n_slots`` from its start) or of a remainder of it."""
+        return math.dist(start_m, self.end_m) <= (n_slots - 1) * self.step_m * (1.0 - 1e-9)
 
     @property
     def budget_w(self) -> float:

@@ -24,6 +24,18 @@ from groundstation.planning.problem import PlanProblem, wind_ne_mps
 TILT30 = math.radians(30.0)
 
 
+def _sitl_envelope(w, **kw):
+    """The envelope of ArduCopter SITL's frame at 30 deg, 8 m/s and 4 m/s^2, in wind ``w``."""
+    return wind_envelope(
+        vmax_mps=8.0,
+        accel_max_mps2=4.0,
+        wind_ne_mps=w,
+        drag=ARDUCOPTER_SITL_DRAG,
+        tilt_max_rad=TILT30,
+        **kw,
+    )
+
+
 def _worst_ground_speed(w, v_air: float) -> float:
     """Independent: the least top ground speed over 3601 directions in the steady wind ``w``."""
     return min(
@@ -53,13 +65,7 @@ def test_ground_speed_into_and_with_the_wind():
 @pytest.mark.parametrize("speed", [0.0, 1.0, 4.0, 8.0])
 def test_envelope_is_the_worst_direction(speed):
     w = wind_ne_mps(speed, 120.0)
-    env = wind_envelope(
-        vmax_mps=8.0,
-        accel_max_mps2=4.0,
-        wind_ne_mps=w,
-        drag=ARDUCOPTER_SITL_DRAG,
-        tilt_max_rad=TILT30,
-    )
+    env = _sitl_envelope(w)
     v_air = ARDUCOPTER_SITL_DRAG.top_airspeed_mps(TILT30)
     worst = _worst_ground_speed(w, AIRSPEED_MARGIN * v_air)
     assert env.vmax_mps == pytest.approx(min(8.0, worst), abs=1e-4)
@@ -91,13 +97,7 @@ def test_plan_problem_in_wind():
         end_at_rest=True,
     )
     w = wind_ne_mps(4.0, 0.0)
-    env = wind_envelope(
-        vmax_mps=8.0,
-        accel_max_mps2=4.0,
-        wind_ne_mps=w,
-        drag=ARDUCOPTER_SITL_DRAG,
-        tilt_max_rad=TILT30,
-    )
+    env = _sitl_envelope(w)
     q = problem_in_wind(p, w, env)
     assert q.wind_ne_mps == pytest.approx(w)
     assert q.vmax_mps == pytest.approx(env.vmax_mps) and q.vmax_mps < 8.0
@@ -140,14 +140,7 @@ def test_sitl_wind_profile_factor():
 @pytest.mark.parametrize("speed,gust", [(0.0, 1.0), (3.3, 1.6), (5.0, 0.5)])
 def test_a_gusty_wind_is_planned_as_the_stronger_wind(speed, gust):
     w = np.array(wind_ne_mps(speed, 120.0))
-    env = wind_envelope(
-        vmax_mps=8.0,
-        accel_max_mps2=4.0,
-        wind_ne_mps=w,
-        drag=ARDUCOPTER_SITL_DRAG,
-        tilt_max_rad=TILT30,
-        gust_mps=gust,
-    )
+    env = _sitl_envelope(w, gust_mps=gust)
     # independent: the worst direction's top ground speed (dense) in a steady wind stronger by
     # GUST_MARGIN gusts, at 0.9 of the top air speed
     strong = (speed + GUST_MARGIN * gust) * np.array([math.cos(2.0), math.sin(2.0)])
@@ -157,10 +150,7 @@ def test_a_gusty_wind_is_planned_as_the_stronger_wind(speed, gust):
         speed + GUST_MARGIN * gust
     )
     assert env.accel_max_mps2 == pytest.approx(min(4.0, tilt_left))
-    calm = wind_envelope(
-        vmax_mps=8.0, accel_max_mps2=4.0, wind_ne_mps=w, drag=ARDUCOPTER_SITL_DRAG,
-        tilt_max_rad=TILT30,
-    )  # fmt: skip
+    calm = _sitl_envelope(w)
     assert env.vmax_mps <= calm.vmax_mps and env.accel_max_mps2 <= calm.accel_max_mps2
 
 
