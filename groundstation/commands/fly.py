@@ -259,8 +259,9 @@ def run(args: argparse.Namespace) -> int:
 def _vehicle_end(stack, mission: Mission, args, pacing: str, speedup: float, key):
     """(child, socket), started before planning: without --connect the child sim-vehicle (it
     boots while the plan is computed); with a listening --connect its port, bound now, so that
-    what MAVProxy or the vehicle sends meanwhile waits in its buffer (the link adopts it)
-    instead of being refused. Each is closed when ``stack`` unwinds."""
+    what MAVProxy or the vehicle sends meanwhile meets an open port, not an ICMP refusal (the
+    queue is discarded before the flight: ``link.udp.drain_stale``). Each is closed when
+    ``stack`` unwinds."""
     if args.connect:
         from ..link.udp import bind_listening_address
 

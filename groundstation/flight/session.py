@@ -117,7 +117,7 @@ class Session:
         return self.steps.t_s
 
     # ---------------------------------------------------------------- the answer clock
-    # Lockstep: a wait for an answer steps the vehicle this long at a time (one physics tick)
+    # Lockstep: a wait for an answer steps the vehicle this long at a time (one control period)
     ANSWER_STEP_S = 0.1
 
     def answer_now_s(self) -> float:

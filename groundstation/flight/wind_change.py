@@ -1,7 +1,9 @@
 """A step of the simulated vehicle's steady wind mid-mission (``wind.change_at_s``): at that
 mission time the ground station sets the child vehicle's SIM_WIND_SPD and SIM_WIND_DIR by
 PARAM_SET (the vehicle's own parameters, as an operator or a test would on ArduPilot SITL). It is
-the simulated truth, like ``[wind]``: the planner is not told."""
+the simulated truth, like ``[wind]``: the planner is not told. Sent once and not read back (a
+tick hook must not wait): over a lossy ``[link]`` the step can be lost, and the event says only
+that it was sent."""
 
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ class WindChange:
         link.param_set("SIM_WIND_DIR", self.from_deg)
         link.param_set("SIM_WIND_SPD", self.speed_mps)
         self.session.event(
-            f"wind changed (simulated truth): SIM_WIND_SPD {self.speed_mps:g} m/s, "
+            f"wind change sent (simulated truth): SIM_WIND_SPD {self.speed_mps:g} m/s, "
             f"SIM_WIND_DIR {self.from_deg:g} deg"
         )
         self.session.log.events.append(
