@@ -13,7 +13,10 @@ SPEEDUP = 5
 
 def test_fly_connect_to_a_running_vehicle_at_speedup(tmp_path):
     port = free_udp_port()
-    vehicle = free_running_vehicle(port, SPEEDUP)
+    # its GCS failsafe at 25 s of its time (5 s of wall time): at 5x ArduCopter's default 5 s is
+    # 1 s of wall time, and a loaded CI machine once held the ground station that long (GCS
+    # failsafe, LAND). This test is about pacing; the failsafes have their own (test_failsafes)
+    vehicle = free_running_vehicle(port, SPEEDUP, "FS_GCS_TIMEOUT=25")
     try:
         r, _, s = fly(
             tmp_path,
