@@ -363,7 +363,7 @@ class RerunSink:
         )
         self._update_planned_secrecy()
         self._fit_views(nodes_m, pos, altitude_m)
-        self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
+        self._show_live()
         self._charge(time.perf_counter() - t_cpu)
 
     def _log_plan_slots(self) -> None:
@@ -482,6 +482,18 @@ class RerunSink:
         c = [(n0 + n1) / 2, (e0 + e1) / 2, -altitude_m / 2]
         # from the south-west, above: every node and the flight level in frame
         self._eye = ([c[0] - 1.1 * span, c[1] - 0.9 * span, -0.9 * span - altitude_m], c)
+
+    def _show_live(self) -> None:
+        """Send the layout known now to a live viewer (the map once the scene is known, the plots'
+        window once the mission starts).
+
+        Only with a live viewer: the blueprints go to the file too, and a viewer loading a file
+        re-activates all of its blueprints when the stream ends, in no fixed order (rerun-io/rerun
+        issue 5584; seen here as a web viewer showing the first layout, its plots following the
+        cursor past the flight's data). A file-only recording holds one blueprint, sent at close.
+        """
+        if self.viewer:
+            self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
 
     def blueprint(self):
         """The blueprint for what is known now (scene bounds; the mission window once started)."""
@@ -657,7 +669,7 @@ class RerunSink:
         self.scalar("mission/t0_s", t0, t0)
         if self._plan_t_s is not None:
             self._slot_t_s = t0 + self._plan_t_s
-        self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
+        self._show_live()
 
     def _reached_slots(self, t_end_s: float, *, final: bool = False) -> None:
         """Log the planned and flown secrecy of the slots the flight has now reached.
@@ -876,8 +888,8 @@ class RerunSink:
                 rr.LineStrips2D([[blueprint.en_of(n, e) for n, e in self._truth_ne]]),
                 static=True,
             )
-        if self._t0_ns is not None:  # the final mission window, settling included
-            self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
+        # the final layout (the mission window, settling included): a file's only blueprint
+        self._rec.send_blueprint(self.blueprint(), make_active=True, make_default=True)
         self._rec.flush(timeout_sec=10.0)
         self._rec.disconnect()
         self.closed = True

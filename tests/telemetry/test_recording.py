@@ -146,7 +146,8 @@ def test_blueprint_is_saved_with_the_recording(flight):
     import rerun.chunk as rrc
 
     reader = rrc.RrdReader(str(flight[0] / "recording.rrd"))
-    assert reader.blueprints(), "no blueprint store in the recording"
+    # one: a viewer re-activates every blueprint of a file when it has loaded it, in no fixed order
+    assert len(reader.blueprints()) == 1, reader.blueprints()
     entities = {c.entity_path for c in reader.stream(store=reader.blueprints()[0])}
     assert any("view" in e.lower() or "container" in e.lower() for e in entities), entities
 
