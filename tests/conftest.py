@@ -20,6 +20,24 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 from flying import fly  # noqa: E402
 
 
+def pytest_configure(config):
+    """One plan cache for the whole run (every xdist worker inherits it; groundstation.plan_cache),
+    empty at its start: each planning problem is planned through `fly` once per run, and the
+    user's own cache is left alone."""
+    import os
+    import tempfile
+
+    if not hasattr(config, "workerinput") and "GROUNDSTATION_PLAN_CACHE" not in os.environ:
+        config._plan_cache = tempfile.TemporaryDirectory(prefix="pytest-plan-cache-")
+        os.environ["GROUNDSTATION_PLAN_CACHE"] = config._plan_cache.name
+
+
+def pytest_unconfigure(config):
+    cache = getattr(config, "_plan_cache", None)
+    if cache is not None:
+        cache.cleanup()
+
+
 @pytest.fixture(scope="session")
 def paper_flight(tmp_path_factory):
     """(completed process, run_dir, summary) of ONE lockstep flight of missions/paper.toml per

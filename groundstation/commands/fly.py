@@ -70,6 +70,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="fly a plan written by `groundstation plan` instead of planning now",
     )
     p.add_argument(
+        "--plan-cache",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="reuse the plan of an identical planning problem planned before, and keep this "
+        "one (default: on; $GROUNDSTATION_PLAN_CACHE, default ~/.cache/groundstation/plans)",
+    )
+    p.add_argument(
         "--viewer", action="store_true", help="also stream the recording to a Rerun viewer"
     )
     p.add_argument(
@@ -101,60 +108,93 @@ class Plan:
     method: str
 
 
-def _plan(mission: Mission, plan_path: Path | None, say) -> Plan:
-    """The plan file's, or one computed now; says which (and how long the planning took)."""
+def _plan(mission: Mission, plan_path: Path | None, use_cache: bool, say) -> Plan:
+    """The plan file's, the plan cache's or one computed now; says which (and how long the
+    planning took)."""
     t_plan = time.monotonic()
-    plan = _read_or_compute_plan(mission, plan_path)
+    plan, cached_solve_s = _read_or_compute_plan(mission, plan_path, use_cache)
+    took = f"{time.monotonic() - t_plan:.2f} s"
+    if cached_solve_s is not None:
+        took += f", from the plan cache: planned before in {cached_solve_s:.2f} s"
     say(
-        f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz "
-        f"({time.monotonic() - t_plan:.2f} s)"
+        f"plan: {plan.method}, planned average secrecy {plan.avg_secrecy_bps_hz:.4f} bps/Hz ({took})"
     )
     return plan
 
 
-def _read_or_compute_plan(mission: Mission, plan_path: Path | None) -> Plan:
+def _read_or_compute_plan(
+    mission: Mission, plan_path: Path | None, use_cache: bool
+) -> tuple[Plan, float | None]:
+    """(the plan, its original solve time when it came from the plan cache, else None)."""
     if plan_path is not None:
-        try:
-            d = json.loads(plan_path.read_text())
-            import numpy as np
-
-            plan = Plan(
-                np.asarray(d["time_s"], float),
-                np.asarray(d["position_m"], float),
-                np.asarray(d["power_w"], float),
-                float(d["avg_secrecy_bps_hz"]),
-                str(d.get("method", "file")),
-            )
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            raise MissionError(
-                f"--plan {str(plan_path)!r}: not a readable PLAN.json ({e})"
-            ) from None
-        n = round(mission.mission.duration_s / mission.planner.slot_s)
-        if (
-            plan.position_m.shape != (n, 2)
-            or plan.time_s.shape != (n,)
-            or plan.power_w.shape != (n,)
-        ):
-            raise MissionError(
-                f"--plan {str(plan_path)!r}: holds {len(plan.time_s)} slots, expected {n} "
-                "for this mission (duration_s / slot_s)"
-            )
-        _check_plan_within_limits(mission, plan, plan_path)
-        return plan
+        return _read_plan_file(mission, plan_path), None
     import numpy as np
+
+    from .. import plan_cache
 
     with deferred_interrupt():  # the planner's imports (scipy, casadi) and its solves
         from ..planning import plan as run_planner
         from ..planning import problem_from_mission
 
-        res = run_planner(problem_from_mission(mission), clock=time.perf_counter)
-    return Plan(
+        problem = problem_from_mission(mission)
+        cache_key = plan_cache.key(problem) if use_cache else None
+        hit = plan_cache.load(cache_key) if cache_key else None
+        if hit is not None:
+            return Plan(
+                np.asarray(hit["time_s"], float),
+                np.asarray(hit["position_m"], float),
+                np.asarray(hit["power_w"], float),
+                float(hit["avg_secrecy_bps_hz"]),
+                str(hit["method"]),
+            ), float(hit["solve_s"])
+        t0 = time.perf_counter()
+        res = run_planner(problem, clock=time.perf_counter)
+        solve_s = time.perf_counter() - t0
+    plan = Plan(
         np.asarray(res.time_s),
         np.asarray(res.position_m),
         np.asarray(res.power_w),
         float(res.avg_secrecy_bps_hz),
         f"{res.method}/{res.start}",
     )
+    if cache_key:
+        plan_cache.store(
+            cache_key,
+            {
+                "time_s": plan.time_s.tolist(),
+                "position_m": plan.position_m.tolist(),
+                "power_w": plan.power_w.tolist(),
+                "avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
+                "method": plan.method,
+                "solve_s": solve_s,
+            },
+        )
+    return plan, None
+
+
+def _read_plan_file(mission: Mission, plan_path: Path) -> Plan:
+    """A PLAN.json of `groundstation plan`, checked against this mission (slots, limits)."""
+    try:
+        d = json.loads(plan_path.read_text())
+        import numpy as np
+
+        plan = Plan(
+            np.asarray(d["time_s"], float),
+            np.asarray(d["position_m"], float),
+            np.asarray(d["power_w"], float),
+            float(d["avg_secrecy_bps_hz"]),
+            str(d.get("method", "file")),
+        )
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise MissionError(f"--plan {str(plan_path)!r}: not a readable PLAN.json ({e})") from None
+    n = round(mission.mission.duration_s / mission.planner.slot_s)
+    if plan.position_m.shape != (n, 2) or plan.time_s.shape != (n,) or plan.power_w.shape != (n,):
+        raise MissionError(
+            f"--plan {str(plan_path)!r}: holds {len(plan.time_s)} slots, expected {n} "
+            "for this mission (duration_s / slot_s)"
+        )
+    _check_plan_within_limits(mission, plan, plan_path)
+    return plan
 
 
 def _check_plan_within_limits(mission: Mission, plan: Plan, plan_path: Path) -> None:
@@ -245,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as recording, contextlib.ExitStack() as stack:
         try:
             child, sock = _vehicle_end(stack, mission, args, pacing, speedup, key)
-            plan = _plan(mission, args.plan, say)
+            plan = _plan(mission, args.plan, args.plan_cache, say)
             flight = _build(stack, mission, plan, args, pacing, speedup, child, sock, key, say)
         except (MissionError, ValueError, OSError) as e:  # OSError: the link's LinkError
             return fail(e)

@@ -14,7 +14,7 @@ import pytest
 from flying import fly_command, free_udp_port
 
 PLAN_LINE = "plan: "  # fly's line once the plan is computed (commands/fly.py _plan)
-SHORT = ("--set", "mission.duration_s=25")  # 50 slots: a planning of seconds, not tens
+SHORT = ("--set", "mission.duration_s=25", "--no-plan-cache")  # 50 slots, planned: seconds
 
 
 def _bound(port: int) -> bool:

@@ -124,7 +124,7 @@ def test_ctrl_c_at_any_moment_of_start_up_leaves_no_vehicle_behind(tmp_path, del
     now takes ~1 s after a ~1 s plan, so it could fall after the flight)."""
     tag = f"{os.getpid()}-{delay_s}"
     proc = subprocess.Popen(
-        fly_command(tmp_path),
+        fly_command(tmp_path, "--no-plan-cache"),  # the delays fall in a planning
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,

@@ -82,3 +82,36 @@ def test_a_refused_plan_stops_the_early_child_and_leaves_nothing(tmp_path):
     assert "holds 1 slots, expected 120" in line
     assert logs.is_dir() and not any(logs.iterdir())  # its run directory was made, then removed
     assert _processes_using(logs) == []
+
+
+def test_a_mission_flown_again_flies_its_cached_plan_and_the_same_flight(tmp_path):
+    """The second flight of the same planning problem (another link: not part of it) takes the
+    plan from the cache and flies what the first flew; ``--no-plan-cache`` plans anew."""
+    cache = tmp_path / "plans"
+    env = {**os.environ, "GROUNDSTATION_PLAN_CACHE": str(cache)}
+
+    def flight(logs, *extra):
+        r = subprocess.run(
+            fly_command(tmp_path / logs, *extra),
+            capture_output=True,
+            text=True,
+            timeout=240,
+            cwd=ROOT,
+            env=env,
+        )
+        assert r.returncode == 0, r.stdout + r.stderr
+        (run,) = (tmp_path / logs).iterdir()
+        plan_line = next(ln for ln in r.stdout.splitlines() if ln.startswith("plan: "))
+        return plan_line, json.loads((run / "summary.json").read_text())
+
+    line1, s1 = flight("first")
+    (entry,) = cache.glob("*.json")
+    line2, s2 = flight("again", "--set", "link.latency_ms=0")
+    assert "from the plan cache" not in line1 and "from the plan cache" in line2, (line1, line2)
+    assert entry.stat().st_size > 0 and list(cache.glob("*.json")) == [entry]
+    for k in ("plan_method", "plan_avg_secrecy_bps_hz", "tracking_rmse_m", "ekf_rmse_m"):
+        assert s2[k] == s1[k], k
+    written = entry.stat().st_mtime_ns
+    line3, s3 = flight("anew", "--no-plan-cache")
+    assert "from the plan cache" not in line3 and s3["tracking_rmse_m"] == s1["tracking_rmse_m"]
+    assert entry.stat().st_mtime_ns == written  # neither read nor written
