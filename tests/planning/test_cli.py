@@ -66,14 +66,13 @@ def test_bench_plan_rows(capsys):
     assert rows[0]["median_s"] > 0 and rows[0]["p99_s"] >= rows[0]["median_s"]
 
 
-@pytest.mark.slow
-def test_figures_planner(tmp_path, capsys):
-    rc = cli.main(
+def _figures_planner(out_dir, only: str) -> int:
+    return cli.main(
         [
             "figures",
             "planner",
             "--out-dir",
-            str(tmp_path),
+            str(out_dir),
             "--mission",
             MISSION,
             "--no-ao",
@@ -81,23 +80,42 @@ def test_figures_planner(tmp_path, capsys):
             "2.5,8",
             "--robust-mission",
             str(REPO / "missions" / "paper-uncertain-eve.toml"),
+            "--only",
+            only,
         ]
     )
-    assert rc == 0
+
+
+# Two tests, the paper's figures and the discs', so that two workers draw them side by side (one
+# took 200 s of a loaded suite, its longest test, often its last)
+@pytest.mark.slow
+def test_figures_planner_paper(tmp_path, capsys):
+    assert _figures_planner(tmp_path, "paper") == 0
     names = (
         "fig2_trajectories.png",
         "fig3_secrecy_vs_duration.png",
         "fig3_cost_of_feasibility.png",
-        "fig_robust_trajectories.png",
-        "fig_robust_worst_case_vs_radius.png",
     )
     for name in names:
         assert (tmp_path / name).stat().st_size > 10_000
+    assert not list(tmp_path.glob("fig_robust_*"))
     table = capsys.readouterr().out
-    assert table.count("\n| ") >= 10 + 16
+    rows = [ln for ln in table.splitlines() if ln.startswith("| ")]
+    assert len(rows) == 2 + 10 + 16, rows  # two headers; 5 durations x 2 powers; 16 limit cases
     # the paper's figures keep the paper's problem (no vehicle limits): 2.9398 bps/Hz at 60 s
     assert "| 60 | 10 | 2.9398 |" in table
     assert "| 60 | thrust | at rest | 2.5 | too short | - |" in table
+
+
+@pytest.mark.slow
+def test_figures_planner_robust(tmp_path, capsys):
+    assert _figures_planner(tmp_path, "robust") == 0
+    for name in ("fig_robust_trajectories.png", "fig_robust_worst_case_vs_radius.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert not list(tmp_path.glob("fig2_*")) and not list(tmp_path.glob("fig3_*"))
+    table = capsys.readouterr().out
+    rows = [ln for ln in table.splitlines() if ln.startswith("| ")]
+    assert len(rows) == 1 + 10, rows  # a header; 4 radii x 2 layouts, three suspects, the mission
     # eavesdroppers in discs: at radius 0 the robust plan is the nominal one (docs/planning.md)
     assert "| Eve within 0 m | 2.9398 | 2.9398 | +0.00 % |" in table
 
