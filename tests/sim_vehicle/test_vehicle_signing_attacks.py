@@ -97,20 +97,26 @@ def test_replay_and_cross_link_replay_rejected():
         _signed_gcs(gcs)
         assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED)[0] is not None
         vehicle = next(iter(gcs.conn.clients))
+        # Streams of the client's (sysid, compid) on links other than its own: pymavlink numbers
+        # a process's signed links 0, 1, 2, ... (mavutil's global_link_id), so the client's link
+        # depends on the tests this process ran before; on the attacker's link, the attacker's
+        # first packet would make the client's next one old (the client's stream, not a replay)
+        ours = gcs.mav.signing.link_id
+        attacker_link, other_link_id, unseen_link = [n for n in range(1, 5) if n != ours][:3]
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", 0))
-        genuine = _set_mode(_packer(KEY, 3, signing_timestamp(time.time())), LAND)
+        genuine = _set_mode(_packer(KEY, attacker_link, signing_timestamp(time.time())), LAND)
         sock.sendto(genuine, vehicle)  # first use: accepted
         acks = _acks(sock, 1.0)
         assert len(acks) == 1 and acks[0].result == mavlink.MAV_RESULT_ACCEPTED
         sock.sendto(genuine, vehicle)  # the same bytes again: old timestamp
         other_link = bytearray(genuine)
-        other_link[-13] = 4  # link id is inside the signature
+        other_link[-13] = other_link_id  # link id is inside the signature
         sock.sendto(bytes(other_link), vehicle)
         assert _acks(sock, 1.0) == []
         # A replay of a week-old genuine packet on a stream never seen: too old for a new stream.
         week_old = signing_timestamp(time.time() - 7 * 24 * 3600)
-        sock.sendto(_set_mode(_packer(KEY, 9, week_old), LAND), vehicle)
+        sock.sendto(_set_mode(_packer(KEY, unseen_link, week_old), LAND), vehicle)
         assert _acks(sock, 1.0) == []
         ack, _ = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED)
         assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
