@@ -36,11 +36,6 @@ def accel_command_mps2(
     return u
 
 
-def is_saturated(v_ne_mps: np.ndarray, v_cmd_ne_mps: np.ndarray, cfg: EkfConfig) -> bool:
-    du = v_cmd_ne_mps - v_ne_mps
-    return cfg.velocity_gain_per_s * math.hypot(du[0], du[1]) > cfg.accel_max_mps2
-
-
 @dataclass(frozen=True)
 class _ClipModel:
     """Constants of the clipped horizontal loop for one config (see clipped_flow)."""

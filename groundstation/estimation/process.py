@@ -40,7 +40,7 @@ def propagate(
         linear = linear_model(dt_s, cfg)
     f_lin, b_lin, q_lin = linear
     x_lin = f_lin @ x + b_lin @ c
-    # is_saturated at both ends, on floats (the same arithmetic)
+    # the clip at either end: |Kp (v_cmd - v)| > a_max at the start and at the linear end
     c_n, c_e = c.tolist()
     kp, a_max = cfg.velocity_gain_per_s, cfg.accel_max_mps2
     clipped = (
