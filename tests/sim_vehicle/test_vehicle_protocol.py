@@ -168,6 +168,10 @@ def test_sim_step_rejects_bad_dt(vehicle):
 
 def test_streams_carry_sim_time_and_units(vehicle):
     _, gcs = vehicle
+    # A step first: the module's vehicle may be fresh (xdist spreads this module's tests over its
+    # workers, each with its own), and a fresh one's position streams start with its first GPS
+    # fix delivered (GLOBAL_POSITION_INT from t = 0.3 s: 8 in the first 1 s step, not 10)
+    gcs.step(1.0)
     msgs = gcs.step(1.0)
     gpi, sim = _of(msgs, "GLOBAL_POSITION_INT"), _of(msgs, "SIM_STATE")
     t0 = gpi[0].time_boot_ms
