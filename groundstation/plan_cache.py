@@ -71,7 +71,8 @@ def key(problem: object) -> str:
 
 def load(cache_key: str) -> dict | None:
     """The stored plan of ``cache_key``: {"time_s", "position_m", "power_w" (lists of floats),
-    "avg_secrecy_bps_hz", "method", "solve_s"}, or None (no cache, no entry, an unreadable one)."""
+    "avg_secrecy_bps_hz", "method", "solve_s"} (``commands.fly.Plan.to_dict`` and the planner's
+    solve time), or None (no cache, no entry, an unreadable one)."""
     root = cache_dir()
     if root is None:
         return None

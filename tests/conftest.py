@@ -28,14 +28,17 @@ def pytest_configure(config):
     import tempfile
 
     if not hasattr(config, "workerinput") and "GROUNDSTATION_PLAN_CACHE" not in os.environ:
-        config._plan_cache = tempfile.TemporaryDirectory(prefix="pytest-plan-cache-")
-        os.environ["GROUNDSTATION_PLAN_CACHE"] = config._plan_cache.name
+        config.stash[_PLAN_CACHE] = tempfile.TemporaryDirectory(prefix="pytest-plan-cache-")
+        os.environ["GROUNDSTATION_PLAN_CACHE"] = config.stash[_PLAN_CACHE].name
 
 
 def pytest_unconfigure(config):
-    cache = getattr(config, "_plan_cache", None)
+    cache = config.stash.get(_PLAN_CACHE, None)
     if cache is not None:
         cache.cleanup()
+
+
+_PLAN_CACHE = pytest.StashKey()
 
 
 @pytest.fixture(scope="session")

@@ -41,7 +41,7 @@ def test_the_key_is_the_planning_problem():
     base = plan_cache.key(_problem())
     assert plan_cache.key(_problem()) == base  # the same mission: the same key
     # what the planner does not see leaves it alone ...
-    assert plan_cache.key(_problem("link.loss_pct=20", "wind.seed=7", "control.dt_s=0.1")) == base
+    assert plan_cache.key(_problem("link.loss_pct=20", "wind.seed=7", "control.dt_s=0.05")) == base
     # ... every field it does see moves it, down to the last bit of a float
     p = _problem()
     nudged = dataclasses.replace(p, bs_power_w=np.nextafter(p.bs_power_w, np.inf))

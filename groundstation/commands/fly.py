@@ -107,6 +107,30 @@ class Plan:
     avg_secrecy_bps_hz: float
     method: str
 
+    @classmethod
+    def from_dict(cls, d: dict, *, method: str = "file") -> Plan:
+        """From a PLAN.json's or a plan cache entry's fields (KeyError, TypeError, ValueError
+        when one is missing or not numbers)."""
+        import numpy as np
+
+        return cls(
+            np.asarray(d["time_s"], float),
+            np.asarray(d["position_m"], float),
+            np.asarray(d["power_w"], float),
+            float(d["avg_secrecy_bps_hz"]),
+            str(d.get("method", method)),
+        )
+
+    def to_dict(self) -> dict:
+        """The fields :meth:`from_dict` reads, as lists of floats (exact in JSON)."""
+        return {
+            "time_s": self.time_s.tolist(),
+            "position_m": self.position_m.tolist(),
+            "power_w": self.power_w.tolist(),
+            "avg_secrecy_bps_hz": self.avg_secrecy_bps_hz,
+            "method": self.method,
+        }
+
 
 def _plan(mission: Mission, plan_path: Path | None, use_cache: bool, say) -> Plan:
     """The plan file's, the plan cache's or one computed now; says which (and how long the
@@ -140,16 +164,8 @@ def _read_or_compute_plan(
         cache_key = plan_cache.key(problem) if use_cache else None
         hit = plan_cache.load(cache_key) if cache_key else None
         if hit is not None:
-            return Plan(
-                np.asarray(hit["time_s"], float),
-                np.asarray(hit["position_m"], float),
-                np.asarray(hit["power_w"], float),
-                float(hit["avg_secrecy_bps_hz"]),
-                str(hit["method"]),
-            ), float(hit["solve_s"])
-        t0 = time.perf_counter()
+            return Plan.from_dict(hit), float(hit["solve_s"])
         res = run_planner(problem, clock=time.perf_counter)
-        solve_s = time.perf_counter() - t0
     plan = Plan(
         np.asarray(res.time_s),
         np.asarray(res.position_m),
@@ -158,33 +174,14 @@ def _read_or_compute_plan(
         f"{res.method}/{res.start}",
     )
     if cache_key:
-        plan_cache.store(
-            cache_key,
-            {
-                "time_s": plan.time_s.tolist(),
-                "position_m": plan.position_m.tolist(),
-                "power_w": plan.power_w.tolist(),
-                "avg_secrecy_bps_hz": plan.avg_secrecy_bps_hz,
-                "method": plan.method,
-                "solve_s": solve_s,
-            },
-        )
+        plan_cache.store(cache_key, {**plan.to_dict(), "solve_s": res.solve_s})
     return plan, None
 
 
 def _read_plan_file(mission: Mission, plan_path: Path) -> Plan:
     """A PLAN.json of `groundstation plan`, checked against this mission (slots, limits)."""
     try:
-        d = json.loads(plan_path.read_text())
-        import numpy as np
-
-        plan = Plan(
-            np.asarray(d["time_s"], float),
-            np.asarray(d["position_m"], float),
-            np.asarray(d["power_w"], float),
-            float(d["avg_secrecy_bps_hz"]),
-            str(d.get("method", "file")),
-        )
+        plan = Plan.from_dict(json.loads(plan_path.read_text()))
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise MissionError(f"--plan {str(plan_path)!r}: not a readable PLAN.json ({e})") from None
     n = round(mission.mission.duration_s / mission.planner.slot_s)

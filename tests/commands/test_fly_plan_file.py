@@ -85,8 +85,9 @@ def test_a_refused_plan_stops_the_early_child_and_leaves_nothing(tmp_path):
 
 
 def test_a_mission_flown_again_flies_its_cached_plan_and_the_same_flight(tmp_path):
-    """The second flight of the same planning problem (another link: not part of it) takes the
-    plan from the cache and flies what the first flew; ``--no-plan-cache`` plans anew."""
+    """The second flight of the same mission takes the plan from the cache and flies what the
+    first flew; ``--no-plan-cache`` plans anew (the keys that leave the plan alone: the unit
+    tests of tests/test_plan_cache.py)."""
     cache = tmp_path / "plans"
     env = {**os.environ, "GROUNDSTATION_PLAN_CACHE": str(cache)}
 
@@ -106,7 +107,7 @@ def test_a_mission_flown_again_flies_its_cached_plan_and_the_same_flight(tmp_pat
 
     line1, s1 = flight("first")
     (entry,) = cache.glob("*.json")
-    line2, s2 = flight("again", "--set", "link.latency_ms=0")
+    line2, s2 = flight("again")
     assert "from the plan cache" not in line1 and "from the plan cache" in line2, (line1, line2)
     assert entry.stat().st_size > 0 and list(cache.glob("*.json")) == [entry]
     for k in ("plan_method", "plan_avg_secrecy_bps_hz", "tracking_rmse_m", "ekf_rmse_m"):
