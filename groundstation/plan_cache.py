@@ -70,9 +70,9 @@ def key(problem: object) -> str:
 
 
 def load(cache_key: str) -> dict | None:
-    """The stored plan of ``cache_key``: {"time_s", "position_m", "power_w" (lists of floats),
-    "avg_secrecy_bps_hz", "method", "solve_s"} (``commands.fly.Plan.to_dict`` and the planner's
-    solve time), or None (no cache, no entry, an unreadable one)."""
+    """The stored plan of ``cache_key``, a PLAN.json's fields (``PlanResult.to_dict``: at least
+    "time_s", "position_m", "power_w" as lists of floats, "avg_secrecy_bps_hz", "method",
+    "solve_s"), or None (no cache, no entry, an unreadable one)."""
     root = cache_dir()
     if root is None:
         return None
@@ -93,20 +93,26 @@ def load(cache_key: str) -> dict | None:
 
 
 def store(cache_key: str, plan: dict) -> Path | None:
-    """Keep ``plan`` (the fields :func:`load` returns) under ``cache_key``; the file, or None when
-    there is no cache or it cannot be written. Evicts the oldest entries beyond MAX_ENTRIES."""
+    """Keep ``plan`` (a PLAN.json's fields, as :func:`load` returns them) under ``cache_key``;
+    the file, or None when there is no cache or it cannot be written (nor a value be written as
+    JSON). Evicts the least recently used entries beyond MAX_ENTRIES."""
     root = cache_dir()
     if root is None:
         return None
     try:
         root.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=root, prefix=".plan-", suffix=".tmp")
+    except OSError:
+        return None
+    try:
         with os.fdopen(fd, "w") as f:
             json.dump({"key": cache_key, "plan": plan}, f, allow_nan=True)
         path = root / f"{cache_key}.json"
         os.replace(tmp, path)
         _evict(root)
-    except OSError:
+    except (OSError, TypeError, ValueError):
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
         return None
     return path
 

@@ -85,6 +85,9 @@ def test_the_cache_can_be_turned_off_and_a_read_only_one_is_skipped(tmp_path, mo
     blocked.write_text("")
     monkeypatch.setenv(plan_cache.ENV, str(blocked / "plans"))  # cannot be made
     assert plan_cache.store(k, _entry()) is None and plan_cache.load(k) is None
+    monkeypatch.setenv(plan_cache.ENV, str(tmp_path / "plans"))
+    assert plan_cache.store(k, {**_entry(), "solve_s": object()}) is None  # not JSON: skipped
+    assert list((tmp_path / "plans").iterdir()) == []  # and no temporary file left behind
     monkeypatch.delenv(plan_cache.ENV)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert plan_cache.cache_dir() == tmp_path / "xdg" / "groundstation" / "plans"

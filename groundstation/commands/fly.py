@@ -109,8 +109,8 @@ class Plan:
 
     @classmethod
     def from_dict(cls, d: dict, *, method: str = "file") -> Plan:
-        """From a PLAN.json's or a plan cache entry's fields (KeyError, TypeError, ValueError
-        when one is missing or not numbers)."""
+        """From a PLAN.json's fields (``PlanResult.to_dict``; a plan cache entry is one): KeyError,
+        TypeError or ValueError when one is missing or not numbers."""
         import numpy as np
 
         return cls(
@@ -120,16 +120,6 @@ class Plan:
             float(d["avg_secrecy_bps_hz"]),
             str(d.get("method", method)),
         )
-
-    def to_dict(self) -> dict:
-        """The fields :meth:`from_dict` reads, as lists of floats (exact in JSON)."""
-        return {
-            "time_s": self.time_s.tolist(),
-            "position_m": self.position_m.tolist(),
-            "power_w": self.power_w.tolist(),
-            "avg_secrecy_bps_hz": self.avg_secrecy_bps_hz,
-            "method": self.method,
-        }
 
 
 def _plan(mission: Mission, plan_path: Path | None, use_cache: bool, say) -> Plan:
@@ -152,7 +142,6 @@ def _read_or_compute_plan(
     """(the plan, its original solve time when it came from the plan cache, else None)."""
     if plan_path is not None:
         return _read_plan_file(mission, plan_path), None
-    import numpy as np
 
     from .. import plan_cache
 
@@ -166,16 +155,11 @@ def _read_or_compute_plan(
         if hit is not None:
             return Plan.from_dict(hit), float(hit["solve_s"])
         res = run_planner(problem, clock=time.perf_counter)
-    plan = Plan(
-        np.asarray(res.time_s),
-        np.asarray(res.position_m),
-        np.asarray(res.power_w),
-        float(res.avg_secrecy_bps_hz),
-        f"{res.method}/{res.start}",
-    )
+    # the PLAN.json `groundstation plan` writes, its method naming the start that won
+    planned = {**res.to_dict(), "method": f"{res.method}/{res.start}"}
     if cache_key:
-        plan_cache.store(cache_key, {**plan.to_dict(), "solve_s": res.solve_s})
-    return plan, None
+        plan_cache.store(cache_key, planned)
+    return Plan.from_dict(planned), None
 
 
 def _read_plan_file(mission: Mission, plan_path: Path) -> Plan:
