@@ -174,28 +174,12 @@ class MpcTracker(Controller):
         d = est.v_ne_mps - self.v_prev if self.observed else est.drift_ne_mps
         return d if np.all(np.isfinite(d)) else None
 
-    @property
-    def steps(self) -> int:
-        """MPC steps taken (commands computed)."""
-        return self.mpc.steps
-
-    @property
-    def osqp_solves(self) -> int:
-        """MPC steps solved by OSQP (every step but non-finite input, which brakes)."""
-        return self.mpc.osqp_solves
-
-    @property
-    def fallbacks(self) -> int:
-        """MPC steps whose command is not OSQP's converged plan (``MpcSolution.fallback_used``)."""
-        return self.mpc.fallbacks
-
     def summary_counters(self) -> dict[str, int | float]:
-        """``mpc_steps``, ``osqp_solves`` and ``mpc_fallbacks`` for summary.json."""
-        return {
-            "mpc_steps": self.steps,
-            "osqp_solves": self.osqp_solves,
-            "mpc_fallbacks": self.fallbacks,
-        }
+        """``mpc_steps`` (commands computed), ``osqp_solves`` (every step but non-finite input,
+        which brakes) and ``mpc_fallbacks`` (steps whose command is not OSQP's converged plan,
+        ``MpcSolution.fallback_used``) for summary.json."""
+        m = self.mpc
+        return {"mpc_steps": m.steps, "osqp_solves": m.osqp_solves, "mpc_fallbacks": m.fallbacks}
 
     def set_reference(self, reference) -> None:
         """Fly another reference from the next command on (a replan spliced in); the solver's

@@ -60,6 +60,13 @@ def _num(
     return _spec("float", check, expect, default)
 
 
+def _one_of(choices: dict[str, str], default: Any = dataclasses.MISSING):
+    """A string field that takes one of ``choices`` (each with what it means, or "")."""
+    names = tuple(choices)
+    expect = ", ".join(f"'{c}' ({d})" if d else f"'{c}'" for c, d in choices.items())
+    return _spec("str", lambda s: s in names, "one of " + expect, default)
+
+
 def _point(default: Any = dataclasses.MISSING):
     return _spec("vec2", None, "[north, east] in metres: a list of 2 finite numbers", default)
 
@@ -123,10 +130,8 @@ class RadioSection:
 @dataclass(frozen=True, kw_only=True)
 class PlannerSection:
     slot_s: float = _pos("a planning slot in seconds > 0")
-    model: str = _spec(
-        "str",
-        lambda s: s in ("accel", "thrust"),
-        "one of 'accel' (|dv/dt| <= accel_max), 'thrust' (|dv/dt + drag (v - wind)| <= accel_max)",
+    model: str = _one_of(
+        {"accel": "|dv/dt| <= accel_max", "thrust": "|dv/dt + drag (v - wind)| <= accel_max"},
         "thrust",
     )
     # None: vehicle.accel_max_mps2 (resolved in _check_planner); inf: the paper's plan unchanged
@@ -145,21 +150,19 @@ class PlannerSection:
         "a replanning period in seconds within [1, 600]", lambda x: 1 <= x <= 600, 5.0
     )
     # None: "worst_case" when any [[scene.eve]] radius_m > 0, else "nominal" (_check_eves)
-    objective: str | None = _spec(
-        "str",
-        lambda s: s in ("nominal", "worst_case"),
-        "one of 'nominal' (plan for the eavesdroppers' centre points), 'worst_case' (for the "
-        "worst point of each disc)",
+    objective: str | None = _one_of(
+        {
+            "nominal": "plan for the eavesdroppers' centre points",
+            "worst_case": "for the worst point of each disc",
+        },
         None,
     )
     # What the planner knows of [wind]: "announced", the mission's wind (the operator's forecast,
     # also the child vehicle's); "learned", nothing before take-off: the child vehicle flies in
     # [wind] but the first plan is for still air, and the ground station learns the wind in a
     # hover at the start and plans again in it (flight/wind_step.py, docs/control.md).
-    wind: str = _spec(
-        "str",
-        lambda s: s in ("announced", "learned"),
-        "one of 'announced' (plan in [wind]), 'learned' (learn the wind in a hover, then plan)",
+    wind: str = _one_of(
+        {"announced": "plan in [wind]", "learned": "learn the wind in a hover, then plan"},
         "announced",
     )
     # with "learned": the in-flight estimate's move (m/s) from the plan's wind that replans the
@@ -184,18 +187,19 @@ class VehicleSection:
     # --streams requested, --boot arducopter, GUIDED shaping SIM_GUID_SHAPE with PSC_JERK_XY =
     # control.jerk_mps3, PSC_VELXY_P 2 / I 1, ANGLE_MAX 3000, WPNAV_SPEED_UP/DN; docs/vehicle.md);
     # "px4", like PX4 SITL (sim-vehicle --flavour px4, PX4's parameter names).
-    flavour: str = _spec(
-        "str",
-        lambda s: s in ("sim_vehicle", "arducopter", "px4"),
-        "one of 'sim_vehicle' (its defaults), 'arducopter' (the child behaves like ArduCopter SITL),"
-        " 'px4' (the child behaves like PX4 SITL)",
+    flavour: str = _one_of(
+        {
+            "sim_vehicle": "its defaults",
+            "arducopter": "the child behaves like ArduCopter SITL",
+            "px4": "the child behaves like PX4 SITL",
+        },
         "sim_vehicle",
     )
 
 
 @dataclass(frozen=True, kw_only=True)
 class ControlSection:
-    controller: str = _spec("str", lambda s: s in ("mpc", "pid"), "one of 'mpc', 'pid'", "mpc")
+    controller: str = _one_of({"mpc": "", "pid": ""}, "mpc")
     dt_s: float = _pos("a control period in seconds > 0", 0.1)
     horizon: int = _spec(
         "int", lambda n: 1 <= n <= 200, "an MPC horizon N1 in steps within [1, 200]", 20
@@ -213,44 +217,37 @@ class ControlSection:
         (1.0, 1.0),
     )
     offset_free: bool = _spec("bool", None, "true or false", True)
-    model: str = _spec(
-        "str",
-        lambda s: s in ("paper", "lag", "arducopter", "px4"),
-        "one of 'paper' (the paper's kinematic MPC), 'lag' (with the vehicle's velocity response),"
-        " 'arducopter' (ArduCopter's GUIDED shaping: gain jerk_mps3 / vehicle.accel_max_mps2),"
-        " 'px4' (PX4's OFFBOARD velocity response, identified on PX4 SITL)",
+    model: str = _one_of(
+        {
+            "paper": "the paper's kinematic MPC",
+            "lag": "with the vehicle's velocity response",
+            "arducopter": "ArduCopter's GUIDED shaping: gain jerk_mps3 / vehicle.accel_max_mps2",
+            "px4": "PX4's OFFBOARD velocity response, identified on PX4 SITL",
+        },
         "paper",
     )
     jerk_mps3: float = _pos(
         "the vehicle's horizontal jerk limit in m/s^3 > 0 (PSC_JERK_XY; model 'arducopter')", 5.0
     )
-    disturbance: str = _spec(
-        "str",
-        lambda s: s in ("drift", "observed"),
-        "one of 'drift' (the EKF's wind drift), 'observed' (estimated velocity minus command)",
-        "drift",
+    disturbance: str = _one_of(
+        {"drift": "the EKF's wind drift", "observed": "estimated velocity minus command"}, "drift"
     )
-    interpolation: str = _spec(
-        "str",
-        lambda s: s in ("linear", "pchip", "slot_average"),
-        "one of 'linear', 'pchip', 'slot_average'",
-        "pchip",
-    )
+    interpolation: str = _one_of({"linear": "", "pchip": "", "slot_average": ""}, "pchip")
     kp_per_s: float = _pos("a proportional gain in 1/s > 0 (pid controller)", 0.8)
 
 
 @dataclass(frozen=True, kw_only=True)
 class EstimationSection:
-    method: str = _spec("str", lambda s: s in ("ekf", "raw"), "one of 'ekf', 'raw'", "ekf")
+    method: str = _one_of({"ekf": "", "raw": ""}, "ekf")
     degraded_hold_s: float = _pos("seconds to hold without fixes before landing > 0", 5.0)
     # What GPS_RAW_INT.time_usec means: "sample", the fix's sample time (sim_vehicle); "received",
     # when the autopilot received the fix, sensors.gps_lag_s after its sample (ArduPilot: it
     # sends AP_GPS's last_fix_time_ms). The EKF fuses each fix at its sample time.
-    gps_stamp: str = _spec(
-        "str",
-        lambda s: s in ("sample", "received"),
-        "one of 'sample' (GPS_RAW_INT.time_usec is the fix's sample time, sim_vehicle), "
-        "'received' (the time the autopilot received it, sensors.gps_lag_s later: ArduPilot)",
+    gps_stamp: str = _one_of(
+        {
+            "sample": "GPS_RAW_INT.time_usec is the fix's sample time, sim_vehicle",
+            "received": "the time the autopilot received it, sensors.gps_lag_s later: ArduPilot",
+        },
         "sample",
     )
 

@@ -55,8 +55,9 @@ class Control(NamedTuple):
     motors_on: bool
 
 
-@dataclass(frozen=True, kw_only=True)
-class StatusText:
+class StatusText(NamedTuple):
+    """A STATUSTEXT to send: MAV_SEVERITY and at most 50 characters."""
+
     severity: int
     text: str
 

@@ -158,23 +158,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _int(text: str, flag: str, lo: int, hi: int) -> int:
+def _number(text: str, flag: str, lo: float, hi: float, *, integer: bool = False) -> int | float:
+    """``text`` as an int (``integer``) or a float within [lo, hi]; ValueError naming the flag."""
+    expected = f"an integer {lo}..{hi}" if integer else f"a number in [{lo:g}, {hi:g}]"
     try:
-        v = int(text)
+        v = int(text) if integer else float(text)
     except ValueError:
-        raise ValueError(f"{flag} {text!r}: expected an integer {lo}..{hi}") from None
-    if not lo <= v <= hi:
-        raise ValueError(f"{flag} {text!r}: expected an integer {lo}..{hi}")
-    return v
-
-
-def _float(text: str, flag: str, lo: float, hi: float) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise ValueError(f"{flag} {text!r}: expected a number in [{lo:g}, {hi:g}]") from None
+        raise ValueError(f"{flag} {text!r}: expected {expected}") from None
     if not lo <= v <= hi:  # also rejects NaN
-        raise ValueError(f"{flag} {text!r}: expected a number in [{lo:g}, {hi:g}]")
+        raise ValueError(f"{flag} {text!r}: expected {expected}")
     return v
 
 
@@ -209,16 +201,16 @@ def config_from_args(args: argparse.Namespace):
     for host, port in outs:
         if port == 0:
             raise ValueError(f"--out {host}:{port}: expected a port 1..65535")
-    speedup = _float(args.speedup, "--speedup", 0.01, 1000.0)
+    speedup = _number(args.speedup, "--speedup", 0.01, 1000.0)
     return VehicleConfig(
         outs=outs,
         bind=parse_hostport(args.bind, "--bind"),
         clock=clock,
         speedup=speedup if clock == ClockMode.SPEEDUP else 1.0,
         params=tuple(parse_param(p, flavour) for p in args.param),
-        seed=_int(args.seed, "--seed", 0, 2**63 - 1),
-        sysid=_int(args.sysid, "--sysid", 1, 255),
-        lockstep_timeout_s=_float(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
+        seed=_number(args.seed, "--seed", 0, 2**63 - 1, integer=True),
+        sysid=_number(args.sysid, "--sysid", 1, 255, integer=True),
+        lockstep_timeout_s=_number(args.lockstep_timeout, "--lockstep-timeout", 0.1, 3600.0),
         signing_key=_signing_key(args),
         streams=args.streams,
         boot=args.boot if args.boot is not None else DEFAULT_BOOT_BY_FLAVOUR[flavour],

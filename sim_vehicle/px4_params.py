@@ -20,55 +20,36 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from sim_vehicle.params import PARAM_SPECS, ParamSpec, ParamView
+from sim_vehicle.params import PARAM_SPECS, ParamView, param
 
-
-def _p(name, default, is_int, lo, hi, unit, doc) -> ParamSpec:
-    return ParamSpec(name=name, default=default, is_int=is_int, lo=lo, hi=hi, unit=unit, doc=doc)
-
-
-PX4_SPECS: tuple[ParamSpec, ...] = (
-    _p("MPC_XY_VEL_MAX", 12.0, False, 0.0, 20.0, "m/s", "maximum horizontal velocity"),
-    _p("MPC_XY_CRUISE", 5.0, False, 3.0, 20.0, "m/s", "horizontal speed of AUTO navigation"),
-    _p("MPC_ACC_HOR", 3.0, False, 2.0, 15.0, "m/s^2", "acceleration of AUTO navigation"),
-    _p("MPC_JERK_AUTO", 4.0, False, 1.0, 80.0, "m/s^3", "jerk of AUTO navigation"),
-    _p("MPC_TILTMAX_AIR", 45.0, False, 20.0, 89.0, "deg", "maximum tilt in the air"),
-    _p("MPC_Z_V_AUTO_UP", 3.0, False, 0.5, 8.0, "m/s", "AUTO climb rate"),
-    _p("MPC_Z_V_AUTO_DN", 1.5, False, 0.5, 4.0, "m/s", "AUTO descent rate"),
-    _p("MPC_TKO_SPEED", 1.5, False, 1.0, 5.0, "m/s", "take-off climb rate"),
-    _p("MPC_TKO_RAMP_T", 3.0, False, 0.0, 10.0, "s", "take-off climb-rate ramp time"),
-    _p("MPC_LAND_SPEED", 0.7, False, 0.3, 2.0, "m/s", "landing descent rate below MPC_LAND_ALT2"),
-    _p("MPC_LAND_ALT1", 10.0, False, 0.0, 122.0, "m", "slow down landing descent below this"),
-    _p("MPC_LAND_ALT2", 5.0, False, 0.0, 122.0, "m", "land at MPC_LAND_SPEED below this"),
-    _p("MPC_XY_P", 0.95, False, 0.0, 2.0, "1/s", "horizontal position loop gain"),
-    _p("MPC_Z_P", 1.0, False, 0.0, 1.5, "1/s", "vertical position loop gain"),
-    _p("MPC_XY_VEL_P_ACC", 1.8, False, 1.2, 5.0, "1/s", "horizontal velocity loop P gain"),
-    _p("MPC_XY_VEL_I_ACC", 0.4, False, 0.0, 60.0, "1/s^2", "horizontal velocity loop I gain"),
-    _p("MPC_Z_VEL_P_ACC", 4.0, False, 2.0, 15.0, "1/s", "vertical velocity loop P gain"),
-    _p("MIS_TAKEOFF_ALT", 2.5, False, 0.0, 1000.0, "m", "take-off altitude when param7 is NaN"),
-    _p("COM_OF_LOSS_T", 1.0, False, 0.0, 60.0, "s", "offboard setpoint loss timeout (sim time)"),
-    _p(
-        "COM_OBL_RC_ACT",
-        0,
-        True,
-        0,
-        5,
-        "",
-        "offboard loss action: 0/1/2 position hold (POSCTL), 3 RTL, 4 LAND, 5 Hold",
-    ),
-    _p("COM_DISARM_PRFLT", 10.0, False, 0.0, 127.0, "s", "disarm if not taken off (0: never)"),
-    _p("COM_DISARM_LAND", 2.0, False, 0.0, 20.0, "s", "disarm this long after landing"),
-    _p("SIH_KDV", 1.0, False, 0.0, 5.0, "N/(m/s)", "SIH linear drag on its 1 kg quadrotor"),
-    _p(
-        "SIM_PX4_ATT_TC",
-        0.43,
-        False,
-        0.0,
-        5.0,
-        "s",
-        "lag of the horizontal acceleration behind PX4's velocity loop (identified; ours)",
-    ),
+# fmt: off
+PX4_SPECS = (
+    param("MPC_XY_VEL_MAX",   12.0, False, 0.0,  20.0,   "m/s",     "maximum horizontal velocity"),
+    param("MPC_XY_CRUISE",    5.0,  False, 3.0,  20.0,   "m/s",     "horizontal speed of AUTO navigation"),
+    param("MPC_ACC_HOR",      3.0,  False, 2.0,  15.0,   "m/s^2",   "acceleration of AUTO navigation"),
+    param("MPC_JERK_AUTO",    4.0,  False, 1.0,  80.0,   "m/s^3",   "jerk of AUTO navigation"),
+    param("MPC_TILTMAX_AIR",  45.0, False, 20.0, 89.0,   "deg",     "maximum tilt in the air"),
+    param("MPC_Z_V_AUTO_UP",  3.0,  False, 0.5,  8.0,    "m/s",     "AUTO climb rate"),
+    param("MPC_Z_V_AUTO_DN",  1.5,  False, 0.5,  4.0,    "m/s",     "AUTO descent rate"),
+    param("MPC_TKO_SPEED",    1.5,  False, 1.0,  5.0,    "m/s",     "take-off climb rate"),
+    param("MPC_TKO_RAMP_T",   3.0,  False, 0.0,  10.0,   "s",       "take-off climb-rate ramp time"),
+    param("MPC_LAND_SPEED",   0.7,  False, 0.3,  2.0,    "m/s",     "landing descent rate below MPC_LAND_ALT2"),
+    param("MPC_LAND_ALT1",    10.0, False, 0.0,  122.0,  "m",       "slow down landing descent below this"),
+    param("MPC_LAND_ALT2",    5.0,  False, 0.0,  122.0,  "m",       "land at MPC_LAND_SPEED below this"),
+    param("MPC_XY_P",         0.95, False, 0.0,  2.0,    "1/s",     "horizontal position loop gain"),
+    param("MPC_Z_P",          1.0,  False, 0.0,  1.5,    "1/s",     "vertical position loop gain"),
+    param("MPC_XY_VEL_P_ACC", 1.8,  False, 1.2,  5.0,    "1/s",     "horizontal velocity loop P gain"),
+    param("MPC_XY_VEL_I_ACC", 0.4,  False, 0.0,  60.0,   "1/s^2",   "horizontal velocity loop I gain"),
+    param("MPC_Z_VEL_P_ACC",  4.0,  False, 2.0,  15.0,   "1/s",     "vertical velocity loop P gain"),
+    param("MIS_TAKEOFF_ALT",  2.5,  False, 0.0,  1000.0, "m",       "take-off altitude when param7 is NaN"),
+    param("COM_OF_LOSS_T",    1.0,  False, 0.0,  60.0,   "s",       "offboard setpoint loss timeout (sim time)"),
+    param("COM_OBL_RC_ACT",   0,    True,  0,    5,      "",        "offboard loss action: 0/1/2 position hold (POSCTL), 3 RTL, 4 LAND, 5 Hold"),
+    param("COM_DISARM_PRFLT", 10.0, False, 0.0,  127.0,  "s",       "disarm if not taken off (0: never)"),
+    param("COM_DISARM_LAND",  2.0,  False, 0.0,  20.0,   "s",       "disarm this long after landing"),
+    param("SIH_KDV",          1.0,  False, 0.0,  5.0,    "N/(m/s)", "SIH linear drag on its 1 kg quadrotor"),
+    param("SIM_PX4_ATT_TC",   0.43, False, 0.0,  5.0,    "s",       "lag of the horizontal acceleration behind PX4's velocity loop (identified; ours)"),
 )
+# fmt: on
 
 # The simulator's own parameters shown beside PX4's (wind, GPS, link, clock, limits PX4 lacks);
 # the rest of the internal table is set through PX4's names or pinned below.

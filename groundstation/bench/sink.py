@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,6 +54,31 @@ def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
             n_ticks=n_ticks,
             dt_s=0.1,
         )
+        ones = np.ones(3)
+        position = codec.GlobalPosition(
+            t_s=0, lat_deg=0, lon_deg=0, alt_msl_m=0, rel_alt_m=100, v_ned_mps=ones, heading_deg=0
+        )
+        fix = codec.GpsFix(
+            t_s=0,
+            fix_type=3,
+            lat_deg=0,
+            lon_deg=0,
+            alt_msl_m=0,
+            eph_m=1,
+            epv_m=1,
+            ground_speed_mps=1,
+            course_deg=0,
+            satellites=10,
+        )
+        heartbeat = codec.Heartbeat(
+            t_s=0,
+            armed=True,
+            custom_mode=4,
+            base_mode=0,
+            system_status=4,
+            autopilot=3,
+            vehicle_type=2,
+        )
         per_tick, flushes = [], []
         t0 = 10.0
         for k in range(n_ticks):
@@ -60,56 +86,14 @@ def measure(n_ticks: int = 3000, seed: int = 0) -> dict:
             f0 = sink.flush_count
             w0 = time.perf_counter()
             p = np.array([200.0 + k * 0.1, 100.0, -100.0])
-            sink.on_record(
-                t,
-                codec.TrueState(t_s=t, lat_deg=0, lon_deg=0, alt_msl_m=0, v_ned_mps=np.ones(3)),
-                p,
-            )
-            sink.on_record(
-                t,
-                codec.GlobalPosition(
-                    t_s=t,
-                    lat_deg=0,
-                    lon_deg=0,
-                    alt_msl_m=0,
-                    rel_alt_m=100.0,
-                    v_ned_mps=np.ones(3),
-                    heading_deg=0.0,
-                ),
-                p,
-            )
+            truth = codec.TrueState(t_s=t, lat_deg=0, lon_deg=0, alt_msl_m=0, v_ned_mps=ones)
+            sink.on_record(t, truth, p)
+            sink.on_record(t, replace(position, t_s=t), p)
             if k % 2 == 0:
-                sink.on_record(
-                    t,
-                    codec.GpsFix(
-                        t_s=t,
-                        fix_type=3,
-                        lat_deg=0,
-                        lon_deg=0,
-                        alt_msl_m=0,
-                        eph_m=1.0,
-                        epv_m=1.0,
-                        ground_speed_mps=1.0,
-                        course_deg=0.0,
-                        satellites=10,
-                    ),
-                    p,
-                )
+                sink.on_record(t, replace(fix, t_s=t), p)
             if k % 10 == 0:
-                sink.on_record(
-                    t,
-                    codec.Heartbeat(
-                        t_s=t,
-                        armed=True,
-                        custom_mode=4,
-                        base_mode=0,
-                        system_status=4,
-                        autopilot=3,
-                        vehicle_type=2,
-                    ),
-                    None,
-                )
-                sink.on_record(t, codec.TrueWind(t_s=t, wind_ned_mps=np.ones(3)), None)
+                sink.on_record(t, replace(heartbeat, t_s=t), None)
+                sink.on_record(t, codec.TrueWind(t_s=t, wind_ned_mps=ones), None)
             est = StateEstimate(
                 t_s=t,
                 p_ne_m=p[:2] + rng.normal(size=2),

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from . import pyplot
+from . import pyplot, save
 
 RADII_M = (0.0, 10.0, 25.0, 50.0)
 THIRD = ((150.0, 250.0), 15.0)
@@ -94,9 +94,7 @@ def robust_figures(mission_path: Path, out_dir: Path, draw_scene: Callable) -> N
         draw_scene(ax, problem)
         ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=2)
         ax.set_title(label + " (dots every 10 s)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out_dir / "fig_robust_trajectories.png", dpi=130)
-    plt.close(fig)
+    save(fig, out_dir / "fig_robust_trajectories.png", dpi=130)
 
     # worst case against Eve's radius, robust vs nominal, one suspect and two; and the gain
     fig, (ax0, ax1, ax2) = plt.subplots(1, 3, figsize=(15, 4.6))
@@ -120,9 +118,7 @@ def robust_figures(mission_path: Path, out_dir: Path, draw_scene: Callable) -> N
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("The secrecy a plan can guarantee (the paper's problem, T = 60 s)", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(out_dir / "fig_robust_worst_case_vs_radius.png", dpi=130)
-    plt.close(fig)
+    save(fig, out_dir / "fig_robust_worst_case_vs_radius.png", dpi=130)
 
     print(
         "\n| eavesdroppers | worst case: nominal plan | robust plan | gain | Monte-Carlo mean: "

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import pyplot
+from . import pyplot, save
 
 if TYPE_CHECKING:
     import numpy as np
@@ -376,9 +376,7 @@ def _fig4(results, out: Path, mission_path: Path) -> None:
     for ax, (t, r) in zip(axes[0], sorted(picks.items()), strict=True):
         _draw_paths(ax, r, m, f"T = {t:.0f} s, N1 = 20, seed {r.spec.seed}")
     fig.suptitle("Fig. 4: the paper's MPC, reference against flown path (lockstep loopback)")
-    fig.tight_layout()
-    fig.savefig(out / "fig4_paths.png", dpi=120)
-    plt.close(fig)
+    save(fig, out / "fig4_paths.png", dpi=120)
 
 
 def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
@@ -410,9 +408,7 @@ def _fig4_feasible(results, out: Path, mission_path: Path) -> None:
         "Fig. 4 flown: the paper's plan (top, no acceleration limit) against the mission's\n"
         "feasible plan (bottom); the mission's controller (lag MPC + EKF), lockstep loopback"
     )
-    fig.tight_layout()
-    fig.savefig(out / "fig4_feasible_paths.png", dpi=110)
-    plt.close(fig)
+    save(fig, out / "fig4_feasible_paths.png", dpi=110)
 
 
 def _fig5_feasible(results, out: Path) -> None:
@@ -447,9 +443,7 @@ def _fig5_feasible(results, out: Path) -> None:
         ax.grid(True, alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.suptitle("The paper's plan against the feasible plan: N1 = 20, T = 60 s, wind seeds")
-    fig.tight_layout()
-    fig.savefig(out / "fig5_feasible_cdf.png", dpi=120)
-    plt.close(fig)
+    save(fig, out / "fig5_feasible_cdf.png", dpi=120)
 
 
 def _cdf(ax, values, label, **kw):
@@ -474,9 +468,7 @@ def _fig5(results, out: Path) -> None:
     ax.set_title("Fig. 5: the paper's MPC, T = 60 s, wind seeds (lockstep loopback)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig5_mse_cdf.png", dpi=120)
-    plt.close(fig)
+    save(fig, out / "fig5_mse_cdf.png", dpi=120)
 
 
 def _lag_baseline(r: RunResult, seeds) -> bool:
@@ -511,9 +503,7 @@ def _fig5_beyond(results, out: Path, seeds) -> None:
         ax.grid(True, alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.suptitle("Beyond the paper: offset-free disturbance and the lag model (same seeds)")
-    fig.tight_layout()
-    fig.savefig(out / "fig5_beyond_cdf.png", dpi=120)
-    plt.close(fig)
+    save(fig, out / "fig5_beyond_cdf.png", dpi=120)
 
 
 # ------------------------------------------------------------------------------------ command

@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import pyplot
+from . import pyplot, save
 
 if TYPE_CHECKING:
     from groundstation.planning import PlanProblem, PlanResult
@@ -103,10 +103,8 @@ def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
     h1, l1 = ax1b.get_legend_handles_labels()
     ax1.legend(h0 + h1, l0 + l1, loc="upper left", fontsize=8)
     ax1.grid(True, alpha=0.3)
-    fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save(fig, path, dpi=120)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -178,9 +176,7 @@ def _run(args: argparse.Namespace) -> int:
     axd.set_title("The paths coincide; longer missions hover longer")
     axd.grid(True, alpha=0.3)
     axd.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(args.out_dir / "fig2_trajectories.png", dpi=130)
-    plt.close(fig)
+    save(fig, args.out_dir / "fig2_trajectories.png", dpi=130)
 
     # Fig. 3: average secrecy versus duration
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -216,9 +212,7 @@ def _run(args: argparse.Namespace) -> int:
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Average secrecy rate versus duration")
-    fig.tight_layout()
-    fig.savefig(args.out_dir / "fig3_secrecy_vs_duration.png", dpi=130)
-    plt.close(fig)
+    save(fig, args.out_dir / "fig3_secrecy_vs_duration.png", dpi=130)
 
     print(
         "| T (s) | P (W) | proposed | paper AO | straight, equal power | straight, opt. power"
@@ -293,9 +287,7 @@ def _cost_of_feasibility(args: argparse.Namespace, accels: tuple[float, ...], pa
     ax.set_title("The cost of feasibility: plans from rest within the vehicle's limits")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncols=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
+    save(fig, path, dpi=130)
     print("\n| T (s) | model | end | accel_max (m/s^2) | planned | % of no limit |")
     print("|---|---|---|---|---|---|")
     for d, model, rest, a, v, free in table:

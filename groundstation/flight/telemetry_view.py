@@ -81,6 +81,20 @@ class RecordingOutlet:
             call()
 
 
+# The records the view keeps only the latest of, and the view's field for each; those with a
+# geodetic position are also placed in the mission's NED frame.
+_LATEST = {
+    codec.GlobalPosition: "global_pos",
+    codec.GpsFix: "gps",
+    codec.Home: "home",
+    codec.Attitude: "attitude",
+    codec.LandedState: "landed",
+    codec.SysStatus: "sys_status",
+    codec.EkfStatus: "ekf",
+}
+_GEODETIC = (codec.GlobalPosition, codec.GpsFix, codec.Home)
+
+
 class TelemetryView:
     """Keeps the ``VehicleView`` and tells the estimator and the recording of each record."""
 
@@ -95,7 +109,13 @@ class TelemetryView:
         v = self.view
         v.last_seen_s[type(rec).__name__] = t_now_s
         p_ned = None
-        if isinstance(rec, codec.Heartbeat):
+        kind = type(rec)
+        latest = _LATEST.get(kind)
+        if latest is not None:
+            setattr(v, latest, rec)
+            if kind in _GEODETIC:
+                p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
+        elif kind is codec.Heartbeat:
             if v.heartbeat is None or (rec.armed, rec.custom_mode) != (
                 v.heartbeat.armed,
                 v.heartbeat.custom_mode,
@@ -103,13 +123,7 @@ class TelemetryView:
                 armed = "armed" if rec.armed else "disarmed"
                 self.outlet.on_event(t_rec_s, f"mode {mode_name(rec)}, {armed}")
             v.heartbeat = rec
-        elif isinstance(rec, codec.GlobalPosition):
-            v.global_pos = rec
-            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
-        elif isinstance(rec, codec.GpsFix):
-            v.gps = rec
-            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
-        elif isinstance(rec, codec.TrueState):
+        elif kind is codec.TrueState:
             alt = rec.alt_msl_m
             if math.isfinite(alt):
                 self._full_truth = True
@@ -119,22 +133,11 @@ class TelemetryView:
                 alt = v.global_pos.alt_msl_m if v.global_pos is not None else self.frame.alt_m
             v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, alt)
             v.truth_v_ned_mps = rec.v_ned_mps
-        elif isinstance(rec, codec.TrueWind):
+        elif kind is codec.TrueWind:
             v.wind_ned_mps = rec.wind_ned_mps
-        elif isinstance(rec, codec.Attitude):
-            v.attitude = rec
-        elif isinstance(rec, codec.Home):
-            v.home = rec
-            p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, rec.alt_msl_m)
-        elif isinstance(rec, codec.LandedState):
-            v.landed = rec
-        elif isinstance(rec, codec.StatusText):
+        elif kind is codec.StatusText:
             v.status_texts.append(rec.text)
-        elif isinstance(rec, codec.SysStatus):
-            v.sys_status = rec
-        elif isinstance(rec, codec.EkfStatus):
-            v.ekf = rec
-        elif isinstance(rec, codec.ParamValue):
+        elif kind is codec.ParamValue:
             v.params[rec.name] = rec.value
         self.estimator.on_record(rec, p_ned)
         self.outlet.on_record(t_rec_s, rec, p_ned)

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import socket
 import time
 from collections import defaultdict, deque
 from pathlib import Path
@@ -36,7 +35,7 @@ from .. import metrics
 from ..link import codec
 from . import APPLICATION_ID, blueprint, slots
 from .replay import SCHEMA_VERSION
-from .viewer import find_rerun, has_display
+from .viewer import find_rerun, has_display, listening
 
 VIEWER_PORT = 9876
 FLUSH_EVERY_WALL_S = 1.0  # wall s between flushes when only a file is written
@@ -154,18 +153,10 @@ def _ned3(p) -> list[float]:
     return [float(p[0]), float(p[1]), float(p[2]) if len(p) > 2 else 0.0]
 
 
-def _viewer_listening(port: int) -> bool:
-    try:
-        with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-            return True
-    except OSError:
-        return False
-
-
 def _viewer_sink(say) -> object | None:
     """A gRPC sink to a running viewer, or to one spawned now; None (and one line) if neither."""
     url = f"rerun+http://127.0.0.1:{VIEWER_PORT}/proxy"
-    if _viewer_listening(VIEWER_PORT):
+    if listening(VIEWER_PORT):
         say(f"viewer: streaming to the viewer at 127.0.0.1:{VIEWER_PORT}")
         return rr.GrpcSink(url)
     if not has_display():

@@ -112,7 +112,8 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _listening(port: int) -> bool:
+def listening(port: int) -> bool:
+    """Whether something accepts TCP connections on the loopback ``port``."""
     try:
         with socket.create_connection(("127.0.0.1", port), timeout=0.2):
             return True
@@ -211,7 +212,7 @@ def serve_web(
     )
     server = WebServer(proc, web_url(web_port, grpc_port), copy)
     deadline = time.monotonic() + timeout_s
-    while not (_listening(web_port) and _listening(grpc_port)):
+    while not (listening(web_port) and listening(grpc_port)):
         if proc.poll() is not None or time.monotonic() > deadline:
             server.stop()
             err.seek(0)

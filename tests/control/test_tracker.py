@@ -70,8 +70,8 @@ def test_tracker_feeds_the_documented_state_reference_and_disturbance(
         assert d is None
     else:
         assert d == pytest.approx(want)
-    assert tr.steps == tr.osqp_solves == 2  # every MPC step an OSQP solve
-    assert tr.fallbacks == 0
+    assert tr.mpc.steps == tr.mpc.osqp_solves == 2  # every MPC step an OSQP solve
+    assert tr.mpc.fallbacks == 0
 
 
 def test_the_tracker_counts_a_braking_step_as_a_fallback_without_osqp(monkeypatch):
@@ -86,7 +86,7 @@ def test_the_tracker_counts_a_braking_step_as_a_fallback_without_osqp(monkeypatc
     )
     out = tr.command(1, lost)
     assert out.status == "non_finite_input (fallback)"
-    assert (tr.steps, tr.osqp_solves, tr.fallbacks) == (2, 1, 1)
+    assert (tr.mpc.steps, tr.mpc.osqp_solves, tr.mpc.fallbacks) == (2, 1, 1)
 
 
 def test_mpc_config_for_reads_the_model_and_the_vehicle(monkeypatch):

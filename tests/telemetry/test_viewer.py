@@ -60,7 +60,7 @@ def test_streams_to_a_listening_viewer(tmp_path, monkeypatch):
     )
     try:
         deadline = time.monotonic() + 20
-        while not rerun_sink._viewer_listening(port):
+        while not viewer.listening(port):
             if time.monotonic() > deadline or server.poll() is not None:
                 pytest.skip("could not start a local Rerun gRPC server")
             time.sleep(0.2)
@@ -198,10 +198,10 @@ def test_web_serves_the_viewer_and_prints_the_url(small_recording):
         page = urllib.request.urlopen(url, timeout=10).read().decode()
         assert "Rerun" in page and "wasm" in page.lower()  # the bundled viewer's page
         grpc_port = int(url.rsplit("%3A", 1)[1].split("%2F", 1)[0])
-        assert rerun_sink._viewer_listening(grpc_port)  # the proxy holding the recording
+        assert viewer.listening(grpc_port)  # the proxy holding the recording
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=20) == 0
-        assert not rerun_sink._viewer_listening(grpc_port)  # and the server is gone
+        assert not viewer.listening(grpc_port)  # and the server is gone
     finally:
         if proc.poll() is None:
             proc.kill()
