@@ -96,6 +96,37 @@ def _profile(
     return np.asarray(res.x[:m], dtype=float)
 
 
+def _reach_m(
+    problem: PlanProblem, a_par: float, w_par: float, moves: int, *, end_at_rest: bool
+) -> float | None:
+    """The longest distance (m) ``moves`` moves from rest can cover under the bounds of
+    :func:`_profile`, or None where the closed form does not hold.
+
+    Each force row bounds ``alpha v_{j+1} - beta v_j`` (``alpha = 1/h + k/2``, ``beta = 1/h -
+    k/2``). With ``beta > 0`` and rest itself feasible (``|k w_par| <= amax``) every row bounds a
+    velocity by an increasing function of its neighbour, so the feasible profiles are closed under
+    the element-wise maximum and the greatest one covers the longest distance: the top speed
+    after a forward pass (the most acceleration from rest, capped at vmax) and a backward pass
+    (the most braking that still stops in time, with ``end_at_rest``), the two passes of a
+    time-optimal velocity profile. Every distance from 0 up to it is feasible (the profiles are a
+    convex set holding rest). Checked against the LP in tests/planning/test_legs.py."""
+    h, k = problem.slot_s, problem.force_drag_per_s
+    amax = a_par * (1 - _REL_MARGIN)
+    vmax = problem.vmax_mps * (1 - _REL_MARGIN)
+    alpha, beta = 1 / h + k / 2, 1 / h - k / 2
+    f_hi, f_lo = k * w_par + amax, k * w_par - amax
+    if beta <= 0 or f_lo > 0 or f_hi < 0:
+        return None
+    u = [0.0] * (moves + 1)  # u[0]: at rest
+    for j in range(moves):
+        u[j + 1] = min(vmax, (f_hi + beta * u[j]) / alpha)
+    nxt = 0.0 if end_at_rest else math.inf
+    for j in range(moves, 0, -1):
+        u[j] = min(u[j], (alpha * nxt - f_lo) / beta)
+        nxt = u[j]
+    return h * math.fsum(u)
+
+
 def fewest_moves(
     problem: PlanProblem, a: NDArray, b: NDArray, *, end_at_rest: bool, limit: int
 ) -> int | None:
@@ -107,10 +138,13 @@ def fewest_moves(
         return None
 
     def ok(m: int) -> bool:
-        return (
-            _profile(problem, dist, a_par, w_par, m, end_at_rest=end_at_rest, objective="early")
-            is not None
+        reach = _reach_m(problem, a_par, w_par, m, end_at_rest=end_at_rest)
+        if reach is not None:
+            return dist <= reach
+        profile = _profile(
+            problem, dist, a_par, w_par, m, end_at_rest=end_at_rest, objective="early"
         )
+        return profile is not None
 
     lo = max(1, math.ceil(dist / problem.step_m * (1 - 1e-9)))
     if lo > limit:
