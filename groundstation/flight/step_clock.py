@@ -224,11 +224,12 @@ class StepClock:
         *,
         sim_timeout_s: float,
         what: str | Callable[[], str],
-        step_s: float = 0.1,
+        step_s: float | Callable[[], float] = 0.1,
         say: Callable[[str], None] | None = None,
     ) -> None:
-        """Advance until ``cond()``; TIMEOUT after ``sim_timeout_s`` of vehicle time. With ``say``,
-        a progress line "waiting for WHAT: N s" every ``progress_every_s``."""
+        """Advance until ``cond()`` in steps of ``step_s`` (or of what it returns before each
+        step); TIMEOUT after ``sim_timeout_s`` of vehicle time. With ``say``, a progress line
+        "waiting for WHAT: N s" every ``progress_every_s``."""
         t_start = self.t_s
         t_end = t_start + sim_timeout_s
         next_say = t_start + self.cfg.progress_every_s
@@ -242,4 +243,4 @@ class StepClock:
             if say is not None and self.t_s >= next_say:
                 say(f"waiting for {text}: {self.t_s - t_start:.0f} s")
                 next_say += self.cfg.progress_every_s
-            self.advance(step_s)
+            self.advance(step_s() if callable(step_s) else step_s)

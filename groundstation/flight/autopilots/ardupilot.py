@@ -11,7 +11,7 @@ from ...link import codec
 from ..limits import ARDUCOPTER as ARDUCOPTER_LIMITS
 from ..stream_watch import group_rate_hz
 from ..types import FlightAborted, FlightStatus
-from .base import Say
+from .base import Say, climb_step_s
 
 if TYPE_CHECKING:
     from ..session import Session
@@ -134,10 +134,12 @@ class ArduPilot:
             done=lambda: (session.view.rel_alt_m or 0.0) > 0.5,  # a lost ACK: the first try flies
         )
         say(f"taking off to {cfg.altitude_m:.0f} m")
+        target_m = cfg.altitude_m - 1.5
         session.steps.wait_until(
-            lambda: (session.view.rel_alt_m or 0.0) >= cfg.altitude_m - 1.5,
+            lambda: (session.view.rel_alt_m or 0.0) >= target_m,
             sim_timeout_s=cfg.altitude_m / cfg.climb_mps * 4 + 20,
             what="take-off altitude",
+            step_s=lambda: climb_step_s(session, target_m),
         )
 
     def enter_flight_mode(self, session: Session, say: Say) -> None:

@@ -11,6 +11,23 @@ if TYPE_CHECKING:
 
 Say = Callable[[str], None]
 
+# A take-off wait steps this far while the vehicle is more than a second of climb below the
+# take-off altitude, then at the control period: it ends on the step it would end on in control
+# periods throughout (the coarse steps are whole control periods), in about a quarter of the
+# lockstep round trips of the climb.
+CLIMB_STEP_S = 0.5
+
+
+def climb_step_s(session: Session, target_rel_alt_m: float) -> float:
+    """The next step of a wait for the climb to ``target_rel_alt_m`` above home."""
+    view, cfg = session.view, session.cfg
+    rel_alt_m = view.rel_alt_m or 0.0
+    v_up_mps = 0.0 if view.global_pos is None else -float(view.global_pos.v_ned_mps[2])
+    one_second_m = max(cfg.climb_mps, v_up_mps)
+    if target_rel_alt_m - rel_alt_m <= one_second_m:
+        return cfg.dt_s
+    return cfg.dt_s * max(1, round(CLIMB_STEP_S / cfg.dt_s))
+
 
 class Autopilot(Protocol):
     """One autopilot's way through the same pre-flight steps and the same loop."""

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from ...link import codec, px4
 from ..limits import PX4 as PX4_LIMITS
 from ..types import FlightAborted, FlightStatus
-from .base import Say
+from .base import Say, climb_step_s
 
 if TYPE_CHECKING:
     from ..session import Session
@@ -178,6 +178,7 @@ class Px4:
         to ``TAKEOFF_TRIES`` times in all."""
         cfg = session.cfg
         amsl_m = session.view.home.alt_msl_m + cfg.altitude_m
+        target_m = cfg.altitude_m - 1.5  # there: within 1.5 m
 
         def take_off() -> None:
             session.commands.command(
@@ -211,13 +212,14 @@ class Px4:
                 if disarmed():
                     return True
                 self.check_armable_mode(session)
-                high = (session.view.rel_alt_m or 0.0) >= cfg.altitude_m - 1.5
+                high = (session.view.rel_alt_m or 0.0) >= target_m
                 return high and session.view.mode == HOLD
 
             session.steps.wait_until(
                 there,
                 sim_timeout_s=cfg.altitude_m / cfg.climb_mps * 4 + 20,
                 what="take-off altitude and Hold",
+                step_s=lambda: climb_step_s(session, target_m),
             )
             if not disarmed():
                 return
