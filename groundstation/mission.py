@@ -67,6 +67,11 @@ def _one_of(choices: dict[str, str], default: Any = dataclasses.MISSING):
     return _spec("str", lambda s: s in names, "one of " + expect, default)
 
 
+def _within(expect: str, lo: float, hi: float, default: Any = dataclasses.MISSING):
+    """A number in [lo, hi] (NaN is not)."""
+    return _spec("float", lambda x: lo <= x <= hi, expect, default)
+
+
 def _point(default: Any = dataclasses.MISSING):
     return _spec("vec2", None, "[north, east] in metres: a list of 2 finite numbers", default)
 
@@ -82,11 +87,9 @@ class MissionSection:
 
 @dataclass(frozen=True, kw_only=True)
 class OriginSection:
-    lat_deg: float = _num("a latitude in degrees within [-90, 90]", lambda x: -90 <= x <= 90)
-    lon_deg: float = _num("a longitude in degrees within [-180, 180]", lambda x: -180 <= x <= 180)
-    alt_m: float = _num(
-        "a ground altitude AMSL in metres within [-500, 9000]", lambda x: -500 <= x <= 9000
-    )
+    lat_deg: float = _within("a latitude in degrees within [-90, 90]", -90, 90)
+    lon_deg: float = _within("a longitude in degrees within [-180, 180]", -180, 180)
+    alt_m: float = _within("a ground altitude AMSL in metres within [-500, 9000]", -500, 9000)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -146,9 +149,7 @@ class PlannerSection:
     end_at_rest: bool = _spec("bool", None, "true or false (arrive at the end at rest)", False)
     # replanning in flight (docs/planning.md "Replanning in flight"); "on"/"off" or true/false
     replan: bool = _spec("switch", None, "'on' or 'off' (or true/false): replan in flight", False)
-    replan_period_s: float = _num(
-        "a replanning period in seconds within [1, 600]", lambda x: 1 <= x <= 600, 5.0
-    )
+    replan_period_s: float = _within("a replanning period in seconds within [1, 600]", 1, 600, 5.0)
     # None: "worst_case" when any [[scene.eve]] radius_m > 0, else "nominal" (_check_eves)
     objective: str | None = _one_of(
         {
@@ -253,27 +254,23 @@ class EstimationSection:
 
 
 def _wind_speed():
-    return _num("a steady wind speed in m/s within [0, 30]", lambda x: 0 <= x <= 30, 0.0)
+    return _within("a steady wind speed in m/s within [0, 30]", 0, 30, 0.0)
 
 
 def _wind_from():
-    return _num(
-        "the direction the wind comes FROM, degrees within [0, 360]", lambda x: 0 <= x <= 360, 0.0
-    )
+    return _within("the direction the wind comes FROM, degrees within [0, 360]", 0, 360, 0.0)
 
 
 @dataclass(frozen=True, kw_only=True)
 class WindSection:
     speed_mps: float = _wind_speed()
     from_deg: float = _wind_from()
-    turbulence_mps: float = _num(
-        "a turbulence intensity in m/s within [0, 10]", lambda x: 0 <= x <= 10, 0.0
-    )
+    turbulence_mps: float = _within("a turbulence intensity in m/s within [0, 10]", 0, 10, 0.0)
     seed: int = _spec("int", lambda n: 0 <= n < 2**31, "an integer seed within [0, 2^31)", 0)
     # a step of the child vehicle's steady wind at this mission time (0: none): the ground
     # station sets its SIM_WIND_SPD / SIM_WIND_DIR then (flight/wind_change.py)
-    change_at_s: float = _num(
-        "a mission time in s within [0, 3600] (0: no change)", lambda x: 0 <= x <= 3600, 0.0
+    change_at_s: float = _within(
+        "a mission time in s within [0, 3600] (0: no change)", 0, 3600, 0.0
     )
     change_speed_mps: float = _wind_speed()
     change_from_deg: float = _wind_from()
@@ -281,21 +278,17 @@ class WindSection:
 
 @dataclass(frozen=True, kw_only=True)
 class SensorsSection:
-    gps_noise_m: float = _num(
-        "a GPS horizontal noise sigma in m within [0, 50]", lambda x: 0 <= x <= 50, 1.0
-    )
+    gps_noise_m: float = _within("a GPS horizontal noise sigma in m within [0, 50]", 0, 50, 1.0)
     gps_rate_hz: int = _spec(
         "int", lambda n: 1 <= n <= 50, "a GPS rate in whole Hz within [1, 50]", 5
     )
-    gps_lag_s: float = _num("a GPS latency in s within [0, 1]", lambda x: 0 <= x <= 1, 0.1)
+    gps_lag_s: float = _within("a GPS latency in s within [0, 1]", 0, 1, 0.1)
     # a scheduled GPS outage of the child vehicle (SIM_GPS1_OUT_T / SIM_GPS1_OUT_S)
-    gps_outage_start_s: float = _num(
-        "a GPS outage start in s of vehicle time since boot within [0, 1e6]",
-        lambda x: 0 <= x <= 1e6,
-        0.0,
+    gps_outage_start_s: float = _within(
+        "a GPS outage start in s of vehicle time since boot within [0, 1e6]", 0, 1e6, 0.0
     )
-    gps_outage_s: float = _num(
-        "a GPS outage duration in s within [0, 600] (0: none)", lambda x: 0 <= x <= 600, 0.0
+    gps_outage_s: float = _within(
+        "a GPS outage duration in s within [0, 600] (0: none)", 0, 600, 0.0
     )
 
 
@@ -304,25 +297,15 @@ class LinkSection:
     """``[link]``: impairment of the child vehicle's MAVLink link, both directions (sim-vehicle's
     SIM_LINK_* parameters; docs/links.md). All zero: a perfect loopback link."""
 
-    loss_pct: float = _num(
-        "a datagram loss in percent within [0, 100]", lambda x: 0 <= x <= 100, 0.0
+    loss_pct: float = _within("a datagram loss in percent within [0, 100]", 0, 100, 0.0)
+    latency_ms: float = _within("a one-way latency in ms within [0, 5000]", 0, 5000, 0.0)
+    jitter_ms: float = _within("a jitter in ms within [0, 5000]", 0, 5000, 0.0)
+    dup_pct: float = _within("a duplication in percent within [0, 100]", 0, 100, 0.0)
+    reorder_pct: float = _within("a reordering in percent within [0, 100]", 0, 100, 0.0)
+    outage_start_s: float = _within(
+        "a blackout start in s of vehicle time since boot within [0, 1e6]", 0, 1e6, 0.0
     )
-    latency_ms: float = _num(
-        "a one-way latency in ms within [0, 5000]", lambda x: 0 <= x <= 5000, 0.0
-    )
-    jitter_ms: float = _num("a jitter in ms within [0, 5000]", lambda x: 0 <= x <= 5000, 0.0)
-    dup_pct: float = _num("a duplication in percent within [0, 100]", lambda x: 0 <= x <= 100, 0.0)
-    reorder_pct: float = _num(
-        "a reordering in percent within [0, 100]", lambda x: 0 <= x <= 100, 0.0
-    )
-    outage_start_s: float = _num(
-        "a blackout start in s of vehicle time since boot within [0, 1e6]",
-        lambda x: 0 <= x <= 1e6,
-        0.0,
-    )
-    outage_s: float = _num(
-        "a blackout duration in s within [0, 3600] (0: none)", lambda x: 0 <= x <= 3600, 0.0
-    )
+    outage_s: float = _within("a blackout duration in s within [0, 3600] (0: none)", 0, 3600, 0.0)
     seed: int = _spec(
         "int", lambda n: 0 <= n < 2**24, "an integer seed within [0, 2^24) (0: wind.seed)", 0
     )
