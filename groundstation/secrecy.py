@@ -141,25 +141,32 @@ Disc = tuple[ArrayLike, float]
 """An eavesdropper known to a disc on the ground: ``(centre (north, east) m, radius m >= 0)``."""
 
 
-def _discs(eves: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def disc_list(eves: object) -> list[tuple[tuple[float, float], float]]:
+    """``eves`` as ``((north, east) m, radius m)`` floats, possibly none; ValueError naming the
+    item that is not a disc with a finite centre and a finite radius >= 0."""
     try:
         items = list(eves)  # type: ignore[call-overload]
     except TypeError:
         raise ValueError(f"eves={eves!r}: expected a list of (centre_m, radius_m) discs") from None
-    if not items:
-        raise ValueError("eves=[]: expected at least one (centre_m, radius_m) disc")
-    centres, radii = [], []
+    discs = []
     for i, item in enumerate(items):
         try:
             c, r = item
             r = float(r)
         except (TypeError, ValueError):
             raise ValueError(f"eves[{i}]={item!r}: expected a (centre_m, radius_m) pair") from None
-        centres.append(_node(f"eves[{i}].centre_m", c))
+        north, east = _node(f"eves[{i}].centre_m", c)
         if not (math.isfinite(r) and r >= 0):
             raise ValueError(f"eves[{i}].radius_m={r!r}: expected a finite radius >= 0 m")
-        radii.append(r)
-    return np.array(centres), np.array(radii)
+        discs.append(((float(north), float(east)), r))
+    return discs
+
+
+def _discs(eves: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    discs = disc_list(eves)
+    if not discs:
+        raise ValueError("eves=[]: expected at least one (centre_m, radius_m) disc")
+    return np.array([c for c, _ in discs]), np.array([r for _, r in discs])
 
 
 def worst_eve_distance2_m2(q_ne_m: ArrayLike, eves: object) -> NDArray[np.float64]:

@@ -25,6 +25,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ..commands.common import add_set_argument
+
 HELP = "lockstep flight: median and p99 of wall time, speed-up and CPU per flight (paper mission)"
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,13 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--mission", type=Path, default=Path("missions/paper.toml"), help="mission to fly"
     )
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a mission key for plan and fly, e.g. --set link.loss_pct=20 (repeatable)",
-    )
+    add_set_argument(parser, "override a mission key for plan and fly, e.g. --set link.loss_pct=20")
     parser.add_argument(
         "--no-cpu-latency-hold",
         action="store_true",

@@ -15,6 +15,8 @@ import argparse
 import time
 from pathlib import Path
 
+from ..commands.common import add_set_argument
+
 HELP = "planner: median and p99 wall time of a whole plan (all starts) versus duration"
 
 
@@ -29,13 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--repeats", type=int, default=5, help="timed plans per duration")
     parser.add_argument("--method", choices=("joint", "ao", "ao+joint"), default="joint")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="mission override, e.g. planner.accel_max_mps2=inf (repeatable)",
-    )
+    add_set_argument(parser, "mission override, e.g. planner.accel_max_mps2=inf")
 
 
 def run(args: argparse.Namespace) -> list[dict]:

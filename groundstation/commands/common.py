@@ -15,12 +15,13 @@ def add_mission_arguments(p: argparse.ArgumentParser) -> None:
         metavar="MISSION",
         help="mission file (TOML), e.g. missions/paper.toml",
     )
+    add_set_argument(p, "override a mission key by its dotted name, e.g. --set wind.speed_mps=5")
+
+
+def add_set_argument(p: argparse.ArgumentParser, help: str) -> None:
+    """``--set KEY=VALUE``, repeatable: mission overrides (``groundstation.mission``)."""
     p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a mission key by its dotted name, e.g. --set wind.speed_mps=5 (repeatable)",
+        "--set", action="append", default=[], metavar="KEY=VALUE", help=help + " (repeatable)"
     )
 
 

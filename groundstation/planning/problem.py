@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from groundstation.secrecy import disc_list, gamma0_per_w
+
 __all__ = ["OBJECTIVES", "PlanError", "PlanProblem", "TooShortError", "problem_from_mission"]
 
 Point = tuple[float, float]
@@ -155,30 +157,16 @@ class PlanProblem:
             )
         eve = _point("eve_m", self.eve_m)
         bob = _point("bob_m", self.bob_m)
-        discs = []
         try:
-            items = list(self.eves)
-        except TypeError:
-            raise PlanError(
-                f"eves={self.eves!r}: expected a list of (centre_m, radius_m)"
-            ) from None
-        for i, item in enumerate(items):
-            try:
-                c, r = item
-                r = float(r)
-            except (TypeError, ValueError):
-                raise PlanError(
-                    f"eves[{i}]={item!r}: expected a (centre_m, radius_m) pair"
-                ) from None
-            c = _point(f"eves[{i}].centre_m", c)
-            if not (math.isfinite(r) and r >= 0):
-                raise PlanError(f"eves[{i}].radius_m={r!r}: expected a finite radius >= 0 m")
+            discs = disc_list(self.eves)
+        except ValueError as e:
+            raise PlanError(str(e)) from None
+        for i, (c, r) in enumerate(discs):
             if r > 0 and math.dist(c, bob) <= r:
                 raise PlanError(
                     f"eves[{i}].radius_m={r!r}: the disc around {c} covers Bob at {bob}; expected "
                     f"a radius < {math.dist(c, bob):.6g} m (the distance to Bob)"
                 )
-            discs.append((c, r))
         if not discs:
             discs = [(eve, 0.0)]
         elif discs[0][0] != eve:
@@ -341,8 +329,6 @@ def wind_ne_mps(speed_mps: float, from_deg: float) -> Point:
 
 
 def _problem(mission: Any) -> PlanProblem:
-    from groundstation.secrecy import gamma0_per_w
-
     scene, radio, pl = mission.scene, mission.radio, mission.planner
 
     def same(section: Any, *names: str) -> dict[str, Any]:  # the fields PlanProblem names alike
