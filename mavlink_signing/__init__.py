@@ -6,7 +6,12 @@ Pure except ``pymavlink_hook`` reading the wall clock; imports neither groundsta
 sim_vehicle (tests/test_imports.py, tests/sim_vehicle/test_vehicle_imports.py).
 """
 
-from .keyfile import VISIBLE_KEY_WARNING, parse_signing_key, read_signing_key_file
+from .keyfile import (
+    KEY_ON_COMMAND_LINE_HELP,
+    VISIBLE_KEY_WARNING,
+    parse_signing_key,
+    read_signing_key_file,
+)
 from .pymavlink_hook import MAVLINK_IFLAG_SIGNED, VerifyingHook, wall_signing_timestamp
 from .timestamp_file import load_timestamp, save_timestamp
 from .verifier import (
@@ -30,6 +35,7 @@ __all__ = [
     "OLD_TIMESTAMP",
     "REJECT_REASONS",
     "UNSIGNED",
+    "KEY_ON_COMMAND_LINE_HELP",
     "VISIBLE_KEY_WARNING",
     "RejectCounts",
     "SignatureVerifier",

@@ -57,3 +57,8 @@ VISIBLE_KEY_WARNING = (
     "warning: --signing-key puts the key on the command line, visible to other local users "
     "(ps, /proc/PID/cmdline); use --signing-key-file FILE (chmod 600)"
 )
+# The --signing-key flag's help, the same in both programs.
+KEY_ON_COMMAND_LINE_HELP = (
+    "as --signing-key-file, with the key itself on the command line, where every local user can "
+    "read it (ps, /proc/PID/cmdline): prefer --signing-key-file"
+)

@@ -140,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="--flavour px4: send the true state as HIL_STATE_QUATERNION at 25 Hz to this "
         "endpoint, as PX4 SITL's SIH display link does (to 127.0.0.1:19410+N); default: none",
     )
+    from mavlink_signing import KEY_ON_COMMAND_LINE_HELP
+
     keys = p.add_mutually_exclusive_group()
     keys.add_argument(
         "--signing-key-file",
@@ -152,8 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     keys.add_argument(
         "--signing-key",
         metavar="KEY",
-        help="as --signing-key-file, with the key itself on the command line, where every local "
-        "user can read it (ps, /proc/PID/cmdline): prefer --signing-key-file",
+        help=KEY_ON_COMMAND_LINE_HELP,
     )
     return p
 

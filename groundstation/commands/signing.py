@@ -17,6 +17,8 @@ from ..mission import MissionError
 
 
 def add_signing_arguments(p: argparse.ArgumentParser) -> None:
+    from mavlink_signing import KEY_ON_COMMAND_LINE_HELP
+
     p.add_argument(
         "--signing-key-file",
         metavar="FILE",
@@ -28,8 +30,7 @@ def add_signing_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--signing-key",
         metavar="KEY",
-        help="as --signing-key-file, with the key itself on the command line, where every local "
-        "user can read it (ps, /proc/PID/cmdline): prefer --signing-key-file",
+        help=KEY_ON_COMMAND_LINE_HELP,
     )
     p.add_argument(
         "--signing-timestamp-file",

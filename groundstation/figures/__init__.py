@@ -17,3 +17,18 @@ def save(fig, path, *, dpi: int) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     pyplot().close(fig)
+
+
+_NODE_STYLES = {"BS": "ks", "Bob": "g^", "Eve": "rv", "start": "bo", "end": "b*"}
+
+
+def draw_scene(ax, nodes_m: dict) -> None:
+    """A map panel's ground nodes (``{"BS": (north, east), "Bob": ..., "Eve": ..., "start": ...,
+    "end": ...}``, any of them) in the paper's frame: x = north drawn to the right, y = east, as in
+    the paper; equal scales, a light grid."""
+    for name, pt in nodes_m.items():
+        ax.plot(pt[0], pt[1], _NODE_STYLES[name], ms=9, label=name)
+    ax.set_xlabel("x = north (m)")
+    ax.set_ylabel("y = east (m)")
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import pyplot, save
+from . import draw_scene, pyplot, save
 
 if TYPE_CHECKING:
     import numpy as np
@@ -339,21 +339,12 @@ def _draw_paths(ax, r: RunResult, m, title: str) -> None:
         label="reference",
     )
     ax.plot(r.truth_m[:, 0], r.truth_m[:, 1], "--", color="k", lw=1.2, label="flown (truth)")
-    for name, pt, style in (
-        ("BS", m.scene.bs_m, "ks"),
-        ("Bob", m.scene.bob_m, "g^"),
-        ("Eve", m.scene.eve_m, "rv"),
-    ):
-        ax.plot(pt[0], pt[1], style, ms=9, label=name)
+    draw_scene(ax, {"BS": m.scene.bs_m, "Bob": m.scene.bob_m, "Eve": m.scene.eve_m})
     ax.set_title(
         f"{title}: MSE {r.mse_m2:.1f} m^2\n"
         f"secrecy planned {r.secrecy_planned_bps_hz:.3f} / flown "
         f"{r.secrecy_flown_bps_hz:.3f} bps/Hz"
     )
-    ax.set_xlabel("x = north (m)")
-    ax.set_ylabel("y = east (m)")
-    ax.set_aspect("equal")
-    ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
 
 

@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import pyplot, save
+from . import draw_scene, pyplot, save
 
 if TYPE_CHECKING:
     from groundstation.planning import PlanProblem, PlanResult
@@ -63,19 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _scene(ax, problem: PlanProblem) -> None:
-    for name, pt, style in (
-        ("BS", problem.bs_m, "ks"),
-        ("Bob", problem.bob_m, "g^"),
-        ("Eve", problem.eve_m, "rv"),
-        ("start", problem.start_m, "bo"),
-        ("end", problem.end_m, "b*"),
-    ):
-        # paper frame: x = north, y = east; drawn with x to the right as in the paper
-        ax.plot(pt[0], pt[1], style, ms=9, label=name)
-    ax.set_xlabel("x = north (m)")
-    ax.set_ylabel("y = east (m)")
-    ax.set_aspect("equal")
-    ax.grid(True, alpha=0.3)
+    p = problem
+    nodes = {"BS": p.bs_m, "Bob": p.bob_m, "Eve": p.eve_m, "start": p.start_m, "end": p.end_m}
+    draw_scene(ax, nodes)
 
 
 def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:

@@ -22,7 +22,8 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from groundstation.planning.trajectory import TIGHT_IPOPT_OPTS
+from groundstation.planning.trajectory import POSITION_SCALE_M as _L
+from groundstation.planning.trajectory import TIGHT_IPOPT_OPTS, fixed_ends
 
 if TYPE_CHECKING:
     from groundstation.planning.problem import PlanProblem
@@ -36,7 +37,6 @@ __all__ = [
     "shortest_n_slots",
 ]
 
-_L = 100.0  # position scale, m
 MARGIN = 1e-7
 """Relative margin on the squared bounds, so that IPOPT's tolerance stays inside them."""
 N_DYN_PARAMS = 6
@@ -118,13 +118,10 @@ def _closest_to_end(problem: PlanProblem, n_slots: int | None) -> tuple[float, N
     n = problem.n_slots if n_slots is None else n_slots
     if n < 2:
         return math.dist(problem.start_m, problem.end_m), np.array([problem.start_m], float)
-    s = np.asarray(problem.start_m) / _L
     par = np.concatenate(
         [np.asarray(problem.end_m) / _L, [(problem.step_m / _L) ** 2], dynamic_params(problem)]
     )
-    lbq = np.full((n, 2), -np.inf)
-    ubq = np.full((n, 2), np.inf)
-    lbq[0] = ubq[0] = s
+    lbq, ubq = fixed_ends(problem, n, end=False)
     x0 = _coasting_m(problem, n) / _L  # hovering at the start (from rest): feasible
     ubg = np.full(_n_rows(n, problem.end_at_rest), 1.0 - MARGIN)
     sol = _gap_solver(n, problem.end_at_rest)(
@@ -189,10 +186,7 @@ def project_m(
     par = np.concatenate(
         [t.ravel(order="F"), [(problem.step_m / _L) ** 2], dynamic_params(problem)]
     )
-    lbq = np.full((n, 2), -np.inf)
-    ubq = np.full((n, 2), np.inf)
-    lbq[0] = ubq[0] = s
-    lbq[-1] = ubq[-1] = e
+    lbq, ubq = fixed_ends(problem, n)
     x0 = (t if initial_m is None else np.asarray(initial_m, dtype=float) / _L).copy()
     x0[0], x0[-1] = s, e
     solver = _projection_solver(n, problem.end_at_rest)

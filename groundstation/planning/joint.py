@@ -26,10 +26,11 @@ from numpy.typing import NDArray
 
 from groundstation.planning.feasibility import N_DYN_PARAMS, dynamic_params, dynamic_rows
 from groundstation.planning.problem import PlanProblem
+from groundstation.planning.trajectory import POSITION_SCALE_M as _L
+from groundstation.planning.trajectory import fixed_ends
 
 __all__ = ["joint_solve"]
 
-_L = 100.0  # position scale, m
 _SPEED_MARGIN = 1e-7  # relative margin on the squared step so IPOPT's tolerance stays inside
 DYNAMIC_MARGIN = 1e-5
 """With the vehicle's limits: relative margin on the squared speed and force bounds (5e-6 of the
@@ -134,10 +135,7 @@ def joint_solve(
     if problem.dynamic:
         rows = "rest" if problem.end_at_rest else "free"
         par = np.concatenate([par, dynamic_params(problem)])
-    lbq = np.full((n, 2), -np.inf)
-    ubq = np.full((n, 2), np.inf)
-    for k, pt in ((0, problem.start_m), (n - 1, problem.end_m)):
-        lbq[k] = ubq[k] = np.asarray(pt) / _L
+    lbq, ubq = fixed_ends(problem, n)
     lbx = np.concatenate([lbq.ravel(order="F"), np.zeros(n)])
     ubx = np.concatenate([ubq.ravel(order="F"), np.full(n, problem.peak_power_w / ps)])
     q0 = np.asarray(q_m, dtype=float) / _L

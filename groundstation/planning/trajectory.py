@@ -30,7 +30,19 @@ from groundstation.planning.problem import PlanProblem
 
 __all__ = ["surrogate_function", "surrogate_parameters", "trajectory_sca_step"]
 
-_L = 100.0  # position scale, m
+_L = POSITION_SCALE_M = 100.0  # the solvers' position unit, m
+
+
+def fixed_ends(problem: PlanProblem, n: int, *, end: bool = True) -> tuple[NDArray, NDArray]:
+    """Bounds (n, 2) of the scaled positions: the start (and the end) fixed, the rest free."""
+    lbq = np.full((n, 2), -np.inf)
+    ubq = np.full((n, 2), np.inf)
+    lbq[0] = ubq[0] = np.asarray(problem.start_m) / _L
+    if end:
+        lbq[-1] = ubq[-1] = np.asarray(problem.end_m) / _L
+    return lbq, ubq
+
+
 _SPEED_MARGIN = 1e-7
 
 
@@ -117,10 +129,7 @@ def trajectory_sca_step(
     n = problem.n_slots
     qr = np.asarray(q_ref_m, dtype=float) / _L
     p = np.asarray(power_w, dtype=float)
-    lbq = np.full((n, 2), -np.inf)
-    ubq = np.full((n, 2), np.inf)
-    for k, pt in ((0, problem.start_m), (n - 1, problem.end_m)):
-        lbq[k] = ubq[k] = np.asarray(pt) / _L
+    lbq, ubq = fixed_ends(problem, n)
     th0 = np.sum((qr - np.asarray(problem.eve_m) / _L) ** 2, axis=1)
     x0 = np.concatenate([qr.ravel(order="F"), th0])
     lbx = np.concatenate([lbq.ravel(order="F"), np.zeros(n)])
