@@ -715,21 +715,7 @@ class VehicleServer:
         elif t == "SET_POSITION_TARGET_LOCAL_NED":
             if not self._for_us(msg):
                 return
-            req = SetpointRequest(
-                frame=msg.coordinate_frame,
-                type_mask=msg.type_mask,
-                x_m=msg.x,
-                y_m=msg.y,
-                z_m=msg.z,
-                vx_mps=msg.vx,
-                vy_mps=msg.vy,
-                vz_mps=msg.vz,
-                afx_mps2=msg.afx,
-                afy_mps2=msg.afy,
-                afz_mps2=msg.afz,
-                yaw_rad=msg.yaw,
-                yaw_rate_radps=msg.yaw_rate,
-            )
+            req = SetpointRequest.from_message(msg)
             self._count_setpoint(int(msg.time_boot_ms))
             sp = decode_setpoint(req, p_ned_m=sim.state.p_ned_m, yaw_rad=sim.state.yaw_rad)
             ap.setpoint(sp, sim.t_s, sim.state)

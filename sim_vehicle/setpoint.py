@@ -58,6 +58,23 @@ class SetpointRequest:
     yaw_rad: float = 0.0
     yaw_rate_radps: float = 0.0
 
+    @classmethod
+    def from_message(cls, msg) -> SetpointRequest:
+        """From a SET_POSITION_TARGET_LOCAL_NED (pymavlink's message: its fields are SI, NED)."""
+        return cls(**{ours: getattr(msg, wire) for wire, ours in _WIRE_FIELDS.items()})
+
+
+# SET_POSITION_TARGET_LOCAL_NED's field names -> SetpointRequest's.
+_WIRE_FIELDS = (
+    {"coordinate_frame": "frame", "type_mask": "type_mask"}
+    | {
+        wire: wire + unit
+        for unit, wires in (("_m", "x y z"), ("_mps", "vx vy vz"), ("_mps2", "afx afy afz"))
+        for wire in wires.split()
+    }
+    | {"yaw": "yaw_rad", "yaw_rate": "yaw_rate_radps"}
+)
+
 
 @dataclass(frozen=True, kw_only=True)
 class GuidedSetpoint:
