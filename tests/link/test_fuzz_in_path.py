@@ -43,17 +43,19 @@ KEY_HEX = "7e" * 32
 DETERMINISTIC = ("tracking_rmse_m", "avg_secrecy_flown_bps_hz", "ekf_rmse_m", "setpoints_sent")
 
 
-def _same_flight(s: dict, clean: dict) -> None:
-    """The fuzzed flight is the clean flight: to the bit when its pre-flight took the same vehicle
-    time. Under the flood the kernel may refuse a real answer (the ground station's receive buffer
-    full); its retry is a step of the vehicle's clock later, and the same mission then flies in a
-    slightly later wind: within 1 %. Junk that reached the estimator would move them by far more
-    (one NaN or 900 deg fix: the flight is lost)."""
+def _same_flight(s: dict, clean: dict, kernel_drops: int) -> None:
+    """The fuzzed flight is the clean flight: to the bit when the kernel refused nothing and its
+    pre-flight took the same vehicle time. Under the flood the kernel may refuse datagrams (the
+    ground station's receive buffer full), a real one among the junk: a step's telemetry is then
+    lost with its ACK (the resent SIM_STEP is ACKed again, its telemetry is not sent again), or an
+    answer is retried a step of the vehicle's clock later and the same mission flies in a
+    slightly later wind: within 1 % either way. Junk that reached the estimator would move them
+    by far more (one NaN or 900 deg fix: the flight is lost)."""
     got, want = {k: s[k] for k in DETERMINISTIC}, {k: clean[k] for k in DETERMINISTIC}
-    if s["mission_start_sim_s"] == clean["mission_start_sim_s"]:
+    if kernel_drops == 0 and s["mission_start_sim_s"] == clean["mission_start_sim_s"]:
         assert got == want
     else:
-        assert got == pytest.approx(want, rel=0.01), (s["mission_start_sim_s"], clean)
+        assert got == pytest.approx(want, rel=0.01), (kernel_drops, s["mission_start_sim_s"], clean)
 
 
 class Relay:
@@ -263,8 +265,8 @@ def test_impossible_telemetry_in_the_path_is_dropped_and_changes_nothing(tmp_pat
     rc, text, s, sent = _fly_through_relay(tmp_path, list(_impossible_telemetry(SEED, N_DATAGRAMS)))
     assert rc == 0 and s["status"] == "completed" and s["landed"], (text, s["reason"])
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
-    print({k: (s[k], clean[k]) for k in DETERMINISTIC})
-    _same_flight(s, clean)
+    print({k: (s[k], clean[k]) for k in DETERMINISTIC}, "kernel drops", sent["kernel_drops"])
+    _same_flight(s, clean, sent["kernel_drops"])
     drops = {
         k.removeprefix("telemetry_dropped_"): v
         for k, v in s.items()
@@ -309,7 +311,7 @@ def test_fuzz_in_the_path_of_a_signed_link_is_rejected_and_changes_nothing(tmp_p
     assert rc == 0 and s["status"] == "completed" and s["landed"], (text, s["reason"])
     assert sent["n"] == N_DATAGRAMS and sent["running_at_end"], sent
     print({k: (s[k], clean[k]) for k in DETERMINISTIC})
-    _same_flight(s, clean)
+    _same_flight(s, clean, sent["kernel_drops"])
     rejected = {k: v for k, v in s.items() if k.startswith("signing_rejected_")}
     print(rejected, "bad frames", s["bad_frames"], "dropped", s["telemetry_dropped"])
     assert s["signing_rejected_unsigned"] > 5000 and s["signing_rejected_bad_signature"] > 500
