@@ -14,7 +14,7 @@ altitude ``H`` (metres above the ground nodes). All rates are in bps/Hz, per tim
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -210,22 +210,39 @@ def worst_eve_points_m(q_ne_m: ArrayLike, eves: object) -> NDArray[np.float64]:
     return out
 
 
-def worst_case_rates_bps_hz(q_ne_m: ArrayLike, *, eves: object, **channel: Any) -> Rates:
+def worst_case_rates_bps_hz(
+    q_ne_m: ArrayLike,
+    *,
+    power_w: ArrayLike,
+    bs_power_w: float,
+    gamma0_per_w: float,
+    altitude_m: float,
+    bs_m: ArrayLike,
+    bob_m: ArrayLike,
+    eves: object,
+) -> Rates:
     """Rates of eqs. (4)-(6) per slot with ``r_ue`` the WORST eavesdropper's at its WORST point:
     ``R_ue,n = max_k log2(1 + p_n gamma0 / (H^2 + max(||q_n - c_k|| - r_k, 0)^2))``.
 
-    ``eves`` is a non-empty list of ``(centre (north, east) m, radius m >= 0)`` discs; ``channel``
-    the other keyword arguments of :func:`rates_bps_hz` (all but ``eve_m``). With one disc of
-    radius 0 this equals :func:`rates_bps_hz` with ``eve_m`` its centre, to the bit. The per-slot
-    worst-case secrecy is :func:`secrecy_per_slot_bps_hz` of these rates (``relay_limited`` as
-    there).
+    ``eves`` is a non-empty list of ``(centre (north, east) m, radius m >= 0)`` discs; the other
+    arguments are those of :func:`rates_bps_hz`. With one disc of radius 0 this equals
+    :func:`rates_bps_hz` with ``eve_m`` its centre, to the bit. The per-slot worst-case secrecy
+    is :func:`secrecy_per_slot_bps_hz` of these rates (``relay_limited`` as there).
     """
-    r = rates_bps_hz(q_ne_m, eve_m=channel.get("bob_m"), **channel)  # r_ue replaced below
+    r = rates_bps_hz(
+        q_ne_m,
+        power_w=power_w,
+        bs_power_w=bs_power_w,
+        gamma0_per_w=gamma0_per_w,
+        altitude_m=altitude_m,
+        bs_m=bs_m,
+        bob_m=bob_m,
+        eve_m=bob_m,  # replaced below
+    )
     d2 = worst_eve_distance2_m2(q_ne_m, eves)
-    p = np.broadcast_to(np.asarray(channel["power_w"], dtype=float), (d2.shape[0],))
-    h = channel["altitude_m"]
-    d_ue = h * h + np.min(d2, axis=1)
-    return Rates(r_au=r.r_au, r_ub=r.r_ub, r_ue=np.log2(1.0 + p * channel["gamma0_per_w"] / d_ue))
+    p = np.broadcast_to(np.asarray(power_w, dtype=float), (d2.shape[0],))
+    d_ue = altitude_m * altitude_m + np.min(d2, axis=1)
+    return Rates(r_au=r.r_au, r_ub=r.r_ub, r_ue=np.log2(1.0 + p * gamma0_per_w / d_ue))
 
 
 def avg_worst_case_secrecy_bps_hz(

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from sim_vehicle.params import PARAM_SPECS, ParamView, param
+from sim_vehicle.params import PARAM_SPECS, ParamSpec, ParamView, param
 
 # fmt: off
-PX4_SPECS = (
+PX4_SPECS: tuple[ParamSpec, ...] = (
     param("MPC_XY_VEL_MAX",   12.0, False, 0.0,  20.0,   "m/s",     "maximum horizontal velocity"),
     param("MPC_XY_CRUISE",    5.0,  False, 3.0,  20.0,   "m/s",     "horizontal speed of AUTO navigation"),
     param("MPC_ACC_HOR",      3.0,  False, 2.0,  15.0,   "m/s^2",   "acceleration of AUTO navigation"),

@@ -64,16 +64,16 @@ class SetpointRequest:
         return cls(**{ours: getattr(msg, wire) for wire, ours in _WIRE_FIELDS.items()})
 
 
-# SET_POSITION_TARGET_LOCAL_NED's field names -> SetpointRequest's.
-_WIRE_FIELDS = (
-    {"coordinate_frame": "frame", "type_mask": "type_mask"}
-    | {
-        wire: wire + unit
-        for unit, wires in (("_m", "x y z"), ("_mps", "vx vy vz"), ("_mps2", "afx afy afz"))
-        for wire in wires.split()
-    }
-    | {"yaw": "yaw_rad", "yaw_rate": "yaw_rate_radps"}
-)
+# SET_POSITION_TARGET_LOCAL_NED's field names -> SetpointRequest's (the units in the names).
+# fmt: off
+_WIRE_FIELDS = {
+    "coordinate_frame": "frame", "type_mask": "type_mask",
+    "x": "x_m",        "y": "y_m",        "z": "z_m",
+    "vx": "vx_mps",    "vy": "vy_mps",    "vz": "vz_mps",
+    "afx": "afx_mps2", "afy": "afy_mps2", "afz": "afz_mps2",
+    "yaw": "yaw_rad",  "yaw_rate": "yaw_rate_radps",
+}
+# fmt: on
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -330,19 +330,24 @@ def wind_ne_mps(speed_mps: float, from_deg: float) -> Point:
 
 def _problem(mission: Any) -> PlanProblem:
     scene, radio, pl = mission.scene, mission.radio, mission.planner
-
-    def same(section: Any, *names: str) -> dict[str, Any]:  # the fields PlanProblem names alike
-        return {n: getattr(section, n) for n in names}
-
     return PlanProblem(
-        **same(scene, "start_m", "end_m", "bs_m", "bob_m", "eve_m"),
-        **same(mission.mission, "altitude_m", "duration_s"),
-        **same(pl, "slot_s", "model", "accel_max_mps2", "end_at_rest", "objective"),
-        **same(mission.vehicle, "vmax_mps", "drag_per_s"),
+        start_m=scene.start_m,
+        end_m=scene.end_m,
+        bs_m=scene.bs_m,
+        bob_m=scene.bob_m,
+        eve_m=scene.eve_m,
+        altitude_m=mission.mission.altitude_m,
+        duration_s=mission.mission.duration_s,
+        slot_s=mission.planner.slot_s,
+        vmax_mps=mission.vehicle.vmax_mps,
         gamma0_per_w=gamma0_per_w(radio.ref_gain_db, radio.noise_dbm),
         bs_power_w=radio.bs_power_w,
         avg_power_w=radio.uav_avg_power_w,
         peak_power_w=radio.uav_peak_power_w,
+        model=pl.model,
+        accel_max_mps2=pl.accel_max_mps2,
+        end_at_rest=pl.end_at_rest,
+        drag_per_s=mission.vehicle.drag_per_s,
         # planner.wind = "learned": the plan knows no wind before the flight (flight/wind_step.py)
         wind_ne_mps=(
             wind_ne_mps(mission.wind.speed_mps, mission.wind.from_deg)
@@ -350,4 +355,5 @@ def _problem(mission: Any) -> PlanProblem:
             else (0.0, 0.0)
         ),
         eves=tuple((e.position_m, e.radius_m) for e in scene.eve),
+        objective=pl.objective,
     )
