@@ -1,11 +1,12 @@
-"""Straight legs the vehicle can fly from rest (``dynamics.py``), by linear programming.
+"""Straight legs the vehicle can fly from rest (``dynamics.py``): a closed form and small LPs.
 
 Along a straight leg of direction u the model's force splits into the part along u and the
 constant part across it, ``-k w_perp`` ("thrust" model; 0 for "accel"), so a 1-D profile with
 ``|a + k (v_mean - w_par)| <= A_par = sqrt(A^2 - (k w_perp)^2)`` and ``|v| <= vmax`` is feasible
-in 2-D. Each 1-D profile is a small LP (scipy's HiGHS): the fewest moves that cover a leg, and a
-profile for a given number of moves. Used to build feasible starts for the joint solve (fly to a
-hover point as fast as the vehicle can, hover, leave just in time) and a fast sufficient test of
+in 2-D. The fewest moves that cover a leg come from the longest distance n moves can cover, in
+closed form (``_reach_m``: the greatest feasible profile); a profile for a given number of moves
+is a small LP (scipy's HiGHS). Used to build feasible starts for the joint solve (fly to a hover
+point as fast as the vehicle can, hover, leave just in time) and a fast sufficient test of
 reachability.
 """
 
