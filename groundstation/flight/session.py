@@ -100,6 +100,8 @@ class Session:
         self._hb_sim_s = -math.inf
         self._hb_wall_s = -math.inf
         self._heard_wall_s = -math.inf  # wall time anything last came from the vehicle
+        self._listened_wall_s = -math.inf  # wall time the last poll of the link ended
+        self._listening_since_wall_s = -math.inf  # ... and listening resumed after a hold-up
         self._interrupts = 0
         self._interrupts_seen = 0
 
@@ -140,11 +142,19 @@ class Session:
         self.outlet.on_event(self.t_s, text)
 
     # ---------------------------------------------------------------- receive
+    # A pump this long (wall) after the previous one's end: this process, or the whole machine,
+    # was held up and did not listen; the vehicle's silence is counted again from here
+    NOT_LISTENING_WALL_S = 1.0
+
     def pump(self, timeout_s: float = 0.0) -> None:
         """Read what the link has (waiting up to ``timeout_s``), route it, keep the link alive."""
+        start = self.clock()
+        if start - self._listened_wall_s > self.NOT_LISTENING_WALL_S:
+            self._listening_since_wall_s = start
         recs = self.link.poll(timeout_s)
+        self._listened_wall_s = self.clock()
         if any(not isinstance(r, _TRUTH) for r in recs):  # the simulator's truth is no sign
-            self._heard_wall_s = self.clock()  # of a live link (sim_vehicle: never lost)
+            self._heard_wall_s = self._listened_wall_s  # of a live link (sim_vehicle: never lost)
         for rec in recs:
             self._route(rec)
         if self.truth is not None:
@@ -181,9 +191,14 @@ class Session:
             self._keep_setpoints(now)
         if self.cfg.pacing is not Pacing.LOCKSTEP and self.link.last_heartbeat_wall_s is not None:
             # alive while anything at all comes: over a lossy link 1 Hz heartbeats alone miss
-            # 3 s in a row too often (40 % loss: 6 % of the time)
-            heard = max(self.link.last_heartbeat_wall_s, self._heard_wall_s)
-            if now - heard > self.cfg.heartbeat_timeout_wall_s:
+            # 3 s in a row too often (40 % loss: 6 % of the time). Silence is what this process
+            # heard while it listened: from its last poll's end back to the latest message, or
+            # to when it listened again after being held up (a machine that holds both
+            # processes for seconds wakes this one first: the vehicle has not sent yet)
+            heard = max(
+                self.link.last_heartbeat_wall_s, self._heard_wall_s, self._listening_since_wall_s
+            )
+            if self._listened_wall_s - heard > self.cfg.heartbeat_timeout_wall_s:
                 raise FlightAborted(
                     FlightStatus.VEHICLE_LOST,
                     f"no heartbeat (nor any message) from the vehicle for {self.cfg.heartbeat_timeout_wall_s} s",

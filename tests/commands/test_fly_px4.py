@@ -53,10 +53,14 @@ def _free_instances() -> list[int]:
 
 
 class _Px4:
-    """Starts fresh PX4 SITLs (wiped parameters) at 10x and kills them at close."""
+    """Starts fresh PX4 SITLs (wiped parameters) at 10x and kills them at close. Without PX4's
+    own flight log (SDLOG_MODE -1): SITL logs from boot, 25 MB per 10 s of wall time at 10x,
+    a tenth of the core PX4 takes (measured: 1025 against 912 CPU ticks in 10 s)."""
 
     def __init__(self, work: Path):
         self.work, self.pids = work, []
+        self.params = work / "px4.params"
+        self.params.write_text("SDLOG_MODE -1\n")
 
     def start(self) -> int:
         """The first free instance that starts: a test in another worker may take the same
@@ -65,7 +69,18 @@ class _Px4:
         tried = []
         for n in _free_instances():
             out = subprocess.run(
-                [str(RUN_PX4), "-s", "10", "-w", "-I", str(n), "-d", str(self.work / f"px4-{n}")],
+                [
+                    str(RUN_PX4),
+                    "-s",
+                    "10",
+                    "-w",
+                    "-I",
+                    str(n),
+                    "-d",
+                    str(self.work / f"px4-{n}"),
+                    "-p",
+                    str(self.params),
+                ],
                 capture_output=True,
                 text=True,
                 timeout=60,
@@ -101,7 +116,17 @@ def offboard_flight(tmp_path_factory):
     try:
         n = p.start()
         r, _, s = fly(
-            work / "logs", "--connect", f"udpin:127.0.0.1:{14540 + n}", mission=MISSION, timeout=300
+            work / "logs",
+            "--connect",
+            f"udpin:127.0.0.1:{14540 + n}",
+            # PX4's offboard-loss failsafe at 50 s of its time (5 s of wall time): at -s 10 rcS
+            # sets COM_OF_LOSS_T to 10 s, 1 s of wall time, and a loaded CI machine once held the
+            # ground station that long ("Failsafe activated", POSCTL). This flight is about
+            # flying OFFBOARD; the ground station restores the parameter after it.
+            "--set",
+            "autopilot_params.COM_OF_LOSS_T=50",
+            mission=MISSION,
+            timeout=300,
         )
     finally:
         p.close()
@@ -114,6 +139,8 @@ def test_px4_sitl_flies_the_mission_in_offboard(offboard_flight):
     assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
     assert any(e.startswith("mode OFFBOARD: accepted") for e in s["events"]), s["events"]
     assert "LAND: accepted" in s["events"]
+    assert "param COM_OF_LOSS_T: 10 -> 50" in s["events"], s["events"]
+    assert "param COM_OF_LOSS_T: restored 10" in s["events"], s["events"]
     # PX4's stock limits, read from the vehicle (MPC_XY_VEL_MAX 12 m/s, MPC_TILTMAX_AIR 45 deg)
     assert s["vehicle_limits"]["MPC_XY_VEL_MAX"] == 12.0
     assert s["vehicle_limits"]["MPC_TILTMAX_AIR"] == 45.0

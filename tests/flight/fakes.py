@@ -46,6 +46,7 @@ class FakeLink:
         self._queue: deque = deque()
         # ---- knobs
         self.heartbeats = True  # False: silent from the start (connect fails)
+        self.silent = False  # True: nothing at all arrives any more (the vehicle is gone)
         self.ack: dict[int, int | None] = {}  # command -> result (None: never ACK); else ACCEPTED
         self.home_after_s = 0.0  # home (and GPS) available from this vehicle time
         self.home_never = False
@@ -76,6 +77,8 @@ class FakeLink:
     def poll(self, timeout_s: float = 0.0) -> list:
         if self.latest_t_s is None:  # a lockstep vehicle announces itself before the first step
             self._telemetry()
+        if self.silent:
+            self._queue.clear()
         if not self._queue:
             self.clock.t += timeout_s
             return []

@@ -3,6 +3,7 @@ choice of the autopilot object from the heartbeat."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import socket
@@ -208,3 +209,22 @@ def test_the_setpoint_stream_repeats_the_last_setpoint_through_waits_until_stopp
     n = len(velocities())
     wait(1.0)
     assert len(velocities()) == n
+
+
+def test_px4_disarmed_before_the_climb_is_known_from_its_text_or_a_later_heartbeat():
+    from groundstation.flight.autopilots.px4 import HEARTBEAT_AFTER_S, disarmed_on_the_ground
+
+    def hb(t_s, armed):
+        return dataclasses.replace(_hb(px4.MAV_AUTOPILOT_PX4, 0x03040000), t_s=t_s, armed=armed)
+
+    told_s = 100.0
+    later = told_s + HEARTBEAT_AFTER_S
+    # PX4's text (observed: "Disarmed by auto preflight disarming\t") is enough
+    assert disarmed_on_the_ground(["Disarmed by auto preflight disarming\t"], None, told_s)
+    # without it: a heartbeat late enough after the take-off that says disarmed
+    assert disarmed_on_the_ground([], hb(later, False), told_s)
+    # not one sent before PX4 could have said armed, nor an armed one, nor one with no time
+    assert not disarmed_on_the_ground([], hb(later - 0.1, False), told_s)
+    assert not disarmed_on_the_ground([], hb(later + 5.0, True), told_s)
+    assert not disarmed_on_the_ground([], hb(None, False), told_s)
+    assert not disarmed_on_the_ground(["Armed by external command"], None, told_s)

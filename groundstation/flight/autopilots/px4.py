@@ -33,6 +33,22 @@ OFFBOARD_TRIES = 4
 LISTEN_WALL_S = 1.0
 DRAIN_AFTER_WALL_S = 0.05
 TAKEOFF_TRIES = 3  # the streams step: how long to listen for what arrives unasked
+# a heartbeat this long (vehicle time) after the arming and the take-off says how they are now
+# (1 Hz heartbeats; the receiver stamps one with its latest vehicle time)
+HEARTBEAT_AFTER_S = 1.5
+
+
+def disarmed_on_the_ground(
+    texts: list[str], heartbeat: codec.Heartbeat | None, told_s: float
+) -> bool:
+    """PX4 disarmed before it climbed: it said so in ``texts`` (its STATUSTEXTs since the
+    take-off was sent), or ``heartbeat`` (the latest) came ``HEARTBEAT_AFTER_S`` or more of
+    vehicle time after ``told_s`` (when it was armed and told to take off) and says disarmed."""
+    if any("auto preflight disarm" in t for t in texts):
+        return True
+    if heartbeat is None or heartbeat.t_s is None:
+        return False
+    return heartbeat.t_s >= told_s + HEARTBEAT_AFTER_S and not heartbeat.armed
 
 
 class Px4:
@@ -175,7 +191,10 @@ class Px4:
         taken off: on a loaded machine it sometimes stayed on the ground in AUTO.TAKEOFF until
         then ("Disarmed by auto preflight disarming"); the ground station then selects Hold,
         sends the take-off first (PX4 accepts it disarmed: AUTO.TAKEOFF) and arms in it, up
-        to ``TAKEOFF_TRIES`` times in all."""
+        to ``TAKEOFF_TRIES`` times in all. It knows PX4 disarmed from its STATUSTEXT or from a
+        heartbeat that says disarmed ``HEARTBEAT_AFTER_S`` after the take-off was accepted: the
+        text is lost when a slow ground station's socket overflows, and comes before the
+        take-off command when the ground station took over 1 s (wall) to send it."""
         cfg = session.cfg
         amsl_m = session.view.home.alt_msl_m + cfg.altitude_m
         target_m = cfg.altitude_m - 1.5  # there: within 1.5 m
@@ -202,11 +221,11 @@ class Px4:
                 self.check_armable_mode(session)
                 take_off()
             say(f"taking off to {cfg.altitude_m:.0f} m")
+            told_s = session.t_s  # armed and told to take off by now
 
-            def disarmed(n_texts=n_texts) -> bool:
-                return any(
-                    "auto preflight disarm" in t for t in session.view.status_texts[n_texts:]
-                )
+            def disarmed(n_texts=n_texts, told_s=told_s) -> bool:
+                v = session.view
+                return disarmed_on_the_ground(v.status_texts[n_texts:], v.heartbeat, told_s)
 
             def there() -> bool:
                 if disarmed():
