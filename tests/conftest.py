@@ -111,8 +111,14 @@ FLIGHT_MODULES = frozenset(
 XDIST_GROUPS: dict[str, frozenset[str]] = {
     # one real autopilot at a time (each takes a core at speed-up 10: beside each other and the
     # other workers' flights, PX4's 1 s offboard-loss failsafe fired), and the PX4 module's one
-    # OFFBOARD flight flown once for its two tests
-    "sitl": frozenset({"commands/test_fly_arducopter.py", "commands/test_fly_px4.py"}),
+    # OFFBOARD flight flown once for its two tests; MAVSDK's flight of the real PX4 among them
+    "sitl": frozenset(
+        {
+            "commands/test_fly_arducopter.py",
+            "commands/test_fly_px4.py",
+            "sim_vehicle/test_px4_mavsdk.py",
+        }
+    ),
     # the viewer's fixed ports, and the browser's render, one after another on another worker
     # (beside the autopilots they made the one group the suite's critical path)
     "viewer": frozenset({"telemetry/test_viewer.py", "telemetry/test_browser.py"}),
