@@ -30,9 +30,9 @@ TAKEOFF = "TAKEOFF"  # AUTO.TAKEOFF
 # stream this long (vehicle time) before the first request.
 SETPOINTS_BEFORE_OFFBOARD_S = 1.0
 OFFBOARD_TRIES = 4
-LISTEN_WALL_S = 1.0
-DRAIN_AFTER_WALL_S = 0.05
-TAKEOFF_TRIES = 3  # the streams step: how long to listen for what arrives unasked
+LISTEN_WALL_S = 1.0  # the streams step: how long to listen for what arrives unasked
+DRAIN_AFTER_WALL_S = 0.05  # on_connect: how long PX4 has the stream requests before the drain
+TAKEOFF_TRIES = 3
 # a heartbeat this long (vehicle time) after the arming and the take-off says how they are now
 # (1 Hz heartbeats; the receiver stamps one with its latest vehicle time)
 HEARTBEAT_AFTER_S = 1.5
