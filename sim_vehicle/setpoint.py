@@ -61,19 +61,21 @@ class SetpointRequest:
     @classmethod
     def from_message(cls, msg) -> SetpointRequest:
         """From a SET_POSITION_TARGET_LOCAL_NED (pymavlink's message: its fields are SI, NED)."""
-        return cls(**{ours: getattr(msg, wire) for wire, ours in _WIRE_FIELDS.items()})
-
-
-# SET_POSITION_TARGET_LOCAL_NED's field names -> SetpointRequest's (the units in the names).
-# fmt: off
-_WIRE_FIELDS = {
-    "coordinate_frame": "frame", "type_mask": "type_mask",
-    "x": "x_m",        "y": "y_m",        "z": "z_m",
-    "vx": "vx_mps",    "vy": "vy_mps",    "vz": "vz_mps",
-    "afx": "afx_mps2", "afy": "afy_mps2", "afz": "afz_mps2",
-    "yaw": "yaw_rad",  "yaw_rate": "yaw_rate_radps",
-}
-# fmt: on
+        return cls(
+            frame=msg.coordinate_frame,
+            type_mask=msg.type_mask,
+            x_m=msg.x,
+            y_m=msg.y,
+            z_m=msg.z,
+            vx_mps=msg.vx,
+            vy_mps=msg.vy,
+            vz_mps=msg.vz,
+            afx_mps2=msg.afx,
+            afy_mps2=msg.afy,
+            afz_mps2=msg.afz,
+            yaw_rad=msg.yaw,
+            yaw_rate_radps=msg.yaw_rate,
+        )
 
 
 @dataclass(frozen=True, kw_only=True)

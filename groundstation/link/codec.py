@@ -16,18 +16,14 @@ from enum import IntEnum
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-
-def _dialect_enum(name: str, prefix: str, members: str, **extra: int) -> type[IntEnum]:
-    """An IntEnum of the dialect's constants ``prefix + member``, named as the dialect names them
-    without the prefix."""
-    values = {m: getattr(mavlink2, prefix + m) for m in members.split()}
-    return IntEnum(name, values | extra, module=__name__)
-
-
 # ArduCopter flight modes (custom_mode numbers) and their names.
 COPTER_MODES: dict[str, int] = {
-    m: getattr(mavlink2, "COPTER_MODE_" + m)
-    for m in "STABILIZE GUIDED LOITER RTL LAND BRAKE".split()
+    "STABILIZE": mavlink2.COPTER_MODE_STABILIZE,
+    "GUIDED": mavlink2.COPTER_MODE_GUIDED,
+    "LOITER": mavlink2.COPTER_MODE_LOITER,
+    "RTL": mavlink2.COPTER_MODE_RTL,
+    "LAND": mavlink2.COPTER_MODE_LAND,
+    "BRAKE": mavlink2.COPTER_MODE_BRAKE,
 }
 COPTER_MODE_NAMES = {v: k for k, v in COPTER_MODES.items()}
 
@@ -35,9 +31,15 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
 MAV_FRAME_LOCAL_NED = mavlink2.MAV_FRAME_LOCAL_NED
 # Velocity only: ignore position, acceleration, yaw and yaw rate (3527).
-TYPE_MASK_VELOCITY_ONLY = sum(
-    getattr(mavlink2, f"POSITION_TARGET_TYPEMASK_{axis}_IGNORE")
-    for axis in ("X", "Y", "Z", "AX", "AY", "AZ", "YAW", "YAW_RATE")
+TYPE_MASK_VELOCITY_ONLY = (
+    mavlink2.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink2.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 )
 MAV_LANDED_STATE_ON_GROUND = mavlink2.MAV_LANDED_STATE_ON_GROUND
 MAV_LANDED_STATE_IN_AIR = mavlink2.MAV_LANDED_STATE_IN_AIR
@@ -45,34 +47,63 @@ FORCE_ARM_MAGIC = 2989  # COMPONENT_ARM_DISARM param2: arm despite failing check
 FORCE_DISARM_MAGIC = 21196  # ... disarm even in the air
 SIM_STEP_COMMAND = mavlink2.MAV_CMD_USER_1  # lockstep: "advance simulated time by param1 s"
 
-# MAV_CMD numbers the ground station sends.
-Cmd = _dialect_enum(
-    "Cmd",
-    "MAV_CMD_",
-    "NAV_LAND NAV_TAKEOFF DO_SET_MODE COMPONENT_ARM_DISARM GET_HOME_POSITION "
-    "SET_MESSAGE_INTERVAL REQUEST_MESSAGE",
-    SIM_STEP=SIM_STEP_COMMAND,
-)
-# MAV_RESULT of a COMMAND_ACK.
-AckResult = _dialect_enum(
-    "AckResult",
-    "MAV_RESULT_",
-    "ACCEPTED TEMPORARILY_REJECTED DENIED UNSUPPORTED FAILED IN_PROGRESS COMMAND_LONG_ONLY "
-    "COMMAND_INT_ONLY",
-)
+
+class Cmd(IntEnum):
+    """MAV_CMD numbers the ground station sends."""
+
+    NAV_LAND = mavlink2.MAV_CMD_NAV_LAND
+    NAV_TAKEOFF = mavlink2.MAV_CMD_NAV_TAKEOFF
+    DO_SET_MODE = mavlink2.MAV_CMD_DO_SET_MODE
+    COMPONENT_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+    GET_HOME_POSITION = mavlink2.MAV_CMD_GET_HOME_POSITION
+    SET_MESSAGE_INTERVAL = mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL
+    REQUEST_MESSAGE = mavlink2.MAV_CMD_REQUEST_MESSAGE
+    SIM_STEP = SIM_STEP_COMMAND
+
+
+class AckResult(IntEnum):
+    """MAV_RESULT of a COMMAND_ACK."""
+
+    ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = mavlink2.MAV_RESULT_DENIED
+    UNSUPPORTED = mavlink2.MAV_RESULT_UNSUPPORTED
+    FAILED = mavlink2.MAV_RESULT_FAILED
+    IN_PROGRESS = mavlink2.MAV_RESULT_IN_PROGRESS
+    COMMAND_LONG_ONLY = mavlink2.MAV_RESULT_COMMAND_LONG_ONLY
+    COMMAND_INT_ONLY = mavlink2.MAV_RESULT_COMMAND_INT_ONLY
+
+
 ACK_RESULTS = {r.value: r.name for r in AckResult}
-# Message ids the ground station asks the vehicle to stream (common / ardupilotmega; SIMSTATE is
-# ArduPilot SITL's truth).
-MsgId = _dialect_enum(
-    "MsgId",
-    "MAVLINK_MSG_ID_",
-    "HEARTBEAT SYS_STATUS GPS_RAW_INT ATTITUDE LOCAL_POSITION_NED GLOBAL_POSITION_INT SIM_STATE "
-    "SIMSTATE WIND EKF_STATUS_REPORT HOME_POSITION EXTENDED_SYS_STATE",
-)
-# MAV_DATA_STREAM groups for REQUEST_DATA_STREAM (the fallback; ArduPilot's grouping).
-DataStream = _dialect_enum(
-    "DataStream", "MAV_DATA_STREAM_", "ALL EXTENDED_STATUS POSITION EXTRA1 EXTRA2 EXTRA3"
-)
+
+
+class MsgId(IntEnum):
+    """Message ids the ground station asks the vehicle to stream (common / ardupilotmega)."""
+
+    HEARTBEAT = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
+    SYS_STATUS = mavlink2.MAVLINK_MSG_ID_SYS_STATUS
+    GPS_RAW_INT = mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT
+    ATTITUDE = mavlink2.MAVLINK_MSG_ID_ATTITUDE
+    LOCAL_POSITION_NED = mavlink2.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+    GLOBAL_POSITION_INT = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    SIM_STATE = mavlink2.MAVLINK_MSG_ID_SIM_STATE
+    SIMSTATE = mavlink2.MAVLINK_MSG_ID_SIMSTATE  # ArduPilot SITL's truth
+    WIND = mavlink2.MAVLINK_MSG_ID_WIND
+    EKF_STATUS_REPORT = mavlink2.MAVLINK_MSG_ID_EKF_STATUS_REPORT
+    HOME_POSITION = mavlink2.MAVLINK_MSG_ID_HOME_POSITION
+    EXTENDED_SYS_STATE = mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+
+
+class DataStream(IntEnum):
+    """MAV_DATA_STREAM groups for REQUEST_DATA_STREAM (the fallback; ArduPilot's grouping)."""
+
+    ALL = mavlink2.MAV_DATA_STREAM_ALL
+    EXTENDED_STATUS = mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS  # SYS_STATUS, GPS_RAW_INT, ...
+    POSITION = mavlink2.MAV_DATA_STREAM_POSITION  # GLOBAL_POSITION_INT, LOCAL_POSITION_NED
+    EXTRA1 = mavlink2.MAV_DATA_STREAM_EXTRA1  # ATTITUDE, SIMSTATE
+    EXTRA2 = mavlink2.MAV_DATA_STREAM_EXTRA2
+    EXTRA3 = mavlink2.MAV_DATA_STREAM_EXTRA3  # WIND, EKF_STATUS_REPORT, ...
+
 
 # The group each stream belongs to on ArduPilot (REQUEST_DATA_STREAM fallback).
 STREAM_GROUP: dict[MsgId, DataStream] = {
@@ -492,12 +523,19 @@ _DECODERS = {
 def velocity_setpoint_fields(t_s: float, v_ned_mps) -> dict:
     """SET_POSITION_TARGET_LOCAL_NED fields for a velocity-only setpoint in LOCAL_NED."""
     vn, ve, vd = (float(x) for x in v_ned_mps)
-    ignored = dict.fromkeys(("x", "y", "z", "afx", "afy", "afz", "yaw", "yaw_rate"), 0.0)
-    return ignored | dict(
+    return dict(
         time_boot_ms=int(round(max(t_s, 0.0) * 1e3)) & 0xFFFFFFFF,
         coordinate_frame=MAV_FRAME_LOCAL_NED,
         type_mask=TYPE_MASK_VELOCITY_ONLY,
+        x=0.0,
+        y=0.0,
+        z=0.0,
         vx=vn,
         vy=ve,
         vz=vd,
+        afx=0.0,
+        afy=0.0,
+        afz=0.0,
+        yaw=0.0,
+        yaw_rate=0.0,
     )
