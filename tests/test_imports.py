@@ -27,7 +27,7 @@ import groundstation
 PKG = Path(groundstation.__file__).parent
 ROOT = PKG.parent
 
-CORES = ("planning", "control", "estimation", "secrecy", "metrics", "frames")
+CORES = ("planning", "control", "estimation", "secrecy", "metrics", "frames", "drag")
 IO_LAYERS = ("link", "telemetry", "flight", "commands", "adapters", "wiring", "cli", "__main__")
 FORBIDDEN_IN_CORES = {
     "socket",

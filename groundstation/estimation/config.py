@@ -11,14 +11,13 @@ import functools
 import math
 from dataclasses import dataclass, field
 
+from scipy.stats import chi2
+
 
 @functools.lru_cache(maxsize=64)
 def _gate_thresholds(probability: float) -> tuple[float, ...]:
     """Chi-square quantiles at ``probability`` for 1..6 dof (cached: chi2.ppf costs ~1 ms and
-    the filter derives a config per airspeed bucket). scipy.stats is imported here: it takes
-    0.8-1.3 s, and ``plan`` reaches this module (the wind model) without ever gating a fix."""
-    from scipy.stats import chi2
-
+    the filter derives a config per airspeed bucket)."""
     return tuple(float(chi2.ppf(probability, dof)) for dof in range(1, 7))
 
 

@@ -13,7 +13,7 @@ and with the ground acceleration ``a`` (0 at a hover) ``f - a = D(|v_air|) v_air
 
     v_air = D^-1(|f - a|) (f - a) / |f - a|,      w = v - v_air.
 
-``DragLaw`` is ``D(s) = linear_per_s s + quadratic_per_m s^2`` (sim_vehicle: linear,
+``drag.DragLaw`` is ``D(s) = linear_per_s s + quadratic_per_m s^2`` (sim_vehicle: linear,
 ``SIM_DRAG_COEF``; ArduCopter SITL's frame: both terms, ``dynamics.ARDUCOPTER_SITL_DRAG``).
 ``HoverWind`` averages the per-sample winds of a hover (the turbulence and the attitude noise
 average out; ``sigma_ne_mps`` is the mean's standard error). The attitude, not the ground
@@ -39,9 +39,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..drag import G_MPS2, DragLaw
+
 __all__ = [
-    "G_MPS2",
-    "DragLaw",
     "FlightWind",
     "HoverWind",
     "WindEstimate",
@@ -51,44 +51,6 @@ __all__ = [
     "speed_from_deg",
     "wind_from_hover_ne_mps",
 ]
-
-G_MPS2 = 9.80665
-
-
-@dataclass(frozen=True)
-class DragLaw:
-    """``D(s) = linear_per_s s + quadratic_per_m s^2``: the horizontal drag deceleration (m/s^2)
-    of the frame at air speed ``s`` (m/s)."""
-
-    linear_per_s: float
-    quadratic_per_m: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("linear_per_s", "quadratic_per_m"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"DragLaw.{name}={v!r}: expected a finite number >= 0")
-        if self.linear_per_s == 0 and self.quadratic_per_m == 0:
-            raise ValueError("DragLaw: expected linear_per_s or quadratic_per_m > 0 (no drag)")
-
-    def accel_mps2(self, airspeed_mps: float) -> float:
-        """``D(s)``, m/s^2."""
-        s = float(airspeed_mps)
-        return self.linear_per_s * s + self.quadratic_per_m * s * s
-
-    def airspeed_mps(self, accel_mps2: float) -> float:
-        """``D^-1(a)`` for ``a >= 0``: the air speed whose drag is ``a`` (the positive root)."""
-        a, c1, c2 = float(accel_mps2), self.linear_per_s, self.quadratic_per_m
-        if c2 == 0.0:
-            return a / c1
-        if a <= 0.0:
-            return 0.0
-        return 2.0 * a / (c1 + math.sqrt(c1 * c1 + 4.0 * c2 * a))  # no cancellation at a ~ 0
-
-    def top_airspeed_mps(self, tilt_max_rad: float) -> float:
-        """The air speed at which the drag takes the whole tilt-limited thrust ``g tan(tilt)``:
-        the vehicle's top speed in still air."""
-        return self.airspeed_mps(G_MPS2 * math.tan(tilt_max_rad))
 
 
 def specific_force_ne_mps2(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-G_MPS2 = 9.80665
+from ..drag import G_MPS2
 
 # What the ground station reads (PARAM_REQUEST_READ); absent ones are not checked.
 ARDUCOPTER_LIMIT_PARAMS = (

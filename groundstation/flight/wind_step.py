@@ -30,7 +30,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from ..estimation.wind import DragLaw, HoverWind, WindEstimate
+from ..drag import DragLaw
+from ..estimation.wind import HoverWind, WindEstimate
 from ..link import codec
 from ..planning.dynamics import AIRSPEED_MARGIN, GUST_MARGIN
 from .params import read_params

@@ -15,7 +15,7 @@ drops out). ``accel_max = inf`` removes the rows: the paper's problem.
 
 The wind envelope of a tilt-limited multirotor (``wind_envelope``): its thrust is at most
 ``g tan(tilt_max)`` horizontally, its frame's drag ``D(|v - w|)`` acts on the AIR-relative
-velocity (``estimation.wind.DragLaw``), so its top air speed is ``V = D^-1(g tan(tilt_max))``
+velocity (``drag.DragLaw``), so its top air speed is ``V = D^-1(g tan(tilt_max))``
 (ArduCopter SITL: 10.3 m/s at ANGLE_MAX 30 deg, 15.2 m/s at 45 deg). Along a unit direction
 ``u`` its top GROUND speed in the wind ``w`` is the largest ``s`` with ``|s u - w| <= V``::
 
@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from groundstation.estimation.wind import G_MPS2, DragLaw
+from groundstation.drag import G_MPS2, DragLaw
 
 __all__ = [
     "AIRSPEED_MARGIN",

@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from groundstation.drag import G_MPS2, DragLaw
 from groundstation.estimation.wind import (
-    G_MPS2,
-    DragLaw,
     FlightWind,
     HoverWind,
     air_velocity_ne_mps,

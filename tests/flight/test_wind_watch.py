@@ -9,7 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from groundstation.estimation.wind import G_MPS2, HoverWind
+from groundstation.drag import G_MPS2
+from groundstation.estimation.wind import HoverWind
 from groundstation.flight.types import StateEstimate
 from groundstation.flight.wind_step import WindLearner, drag_law_for
 from groundstation.flight.wind_watch import MIN_INTERVAL_S, WINDOW_S, WindWatch

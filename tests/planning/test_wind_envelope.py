@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from groundstation.estimation.wind import G_MPS2, DragLaw
+from groundstation.drag import G_MPS2, DragLaw
 from groundstation.planning.dynamics import (
     AIRSPEED_MARGIN,
     ARDUCOPTER_SITL_DRAG,
