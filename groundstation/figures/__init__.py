@@ -32,3 +32,11 @@ def draw_scene(ax, nodes_m: dict) -> None:
     ax.set_ylabel("y = east (m)")
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.3)
+
+
+def draw_problem(ax, problem) -> None:
+    """:func:`draw_scene` of a planning problem's nodes (``planning.PlanProblem``)."""
+    p = problem
+    draw_scene(
+        ax, {"BS": p.bs_m, "Bob": p.bob_m, "Eve": p.eve_m, "start": p.start_m, "end": p.end_m}
+    )

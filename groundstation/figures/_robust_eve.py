@@ -6,10 +6,9 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
-from . import pyplot, save
+from . import draw_problem, pyplot, save
 
 RADII_M = (0.0, 10.0, 25.0, 50.0)
 THIRD = ((150.0, 250.0), 15.0)
@@ -44,7 +43,7 @@ def _discs(ax, eves) -> None:
             ax.plot(c[0], c[1], "v", color="tab:red", mfc="none", ms=8)
 
 
-def robust_figures(mission_path: Path, out_dir: Path, draw_scene: Callable) -> None:
+def robust_figures(mission_path: Path, out_dir: Path) -> None:
     """Plan every case, draw the two figures into ``out_dir``, print the table on stdout."""
     from groundstation.mission import load_mission
     from groundstation.planning import problem_from_mission
@@ -91,7 +90,7 @@ def robust_figures(mission_path: Path, out_dir: Path, draw_scene: Callable) -> N
                 label=f"{name}: worst case {fig_rb.worst_case_bps_hz:.3f} bps/Hz",
             )
             ax.plot(q[::20, 0], q[::20, 1], ".", color=line.get_color(), ms=5)
-        draw_scene(ax, problem)
+        draw_problem(ax, problem)
         ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncols=2)
         ax.set_title(label + " (dots every 10 s)", fontsize=10)
     save(fig, out_dir / "fig_robust_trajectories.png", dpi=130)

@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import draw_scene, pyplot, save
+from . import draw_problem, pyplot, save
 
 if TYPE_CHECKING:
     from groundstation.planning import PlanProblem, PlanResult
@@ -62,12 +62,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _scene(ax, problem: PlanProblem) -> None:
-    p = problem
-    nodes = {"BS": p.bs_m, "Bob": p.bob_m, "Eve": p.eve_m, "start": p.start_m, "end": p.end_m}
-    draw_scene(ax, nodes)
-
-
 def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
     """One plan: trajectory with the scene, and power and per-slot rates over time."""
     import numpy as np
@@ -79,7 +73,7 @@ def plot_plan(problem: PlanProblem, result: PlanResult, path: Path) -> None:
     q = result.position_m
     ax0.plot(q[:, 0], q[:, 1], "-", color="tab:purple", lw=1.5, label="plan")
     ax0.plot(q[:, 0], q[:, 1], ".", color="tab:purple", ms=3)
-    _scene(ax0, problem)
+    draw_problem(ax0, problem)
     ax0.legend(fontsize=8)
     ax0.set_title(f"{result.avg_secrecy_bps_hz:.3f} bps/Hz ({result.method}, {result.start})")
     r = plan_rates(problem, q, result.power_w)
@@ -112,7 +106,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.only in ("all", "robust"):
         from groundstation.figures._robust_eve import robust_figures
 
-        robust_figures(args.robust_mission, args.out_dir, _scene)
+        robust_figures(args.robust_mission, args.out_dir)
     if args.only == "robust":
         return 0
     import numpy as np
@@ -158,7 +152,7 @@ def _run(args: argparse.Namespace) -> int:
             color=line.get_color(),
             label=f"T = {d:.0f} s",
         )
-    _scene(ax, problem(_DURATIONS[0], p_fig2))
+    draw_problem(ax, problem(_DURATIONS[0], p_fig2))
     ax.legend(fontsize=8, ncols=2)
     ax.set_title(f"Optimised trajectories, P = {p_fig2:.0f} W average (dots every 10 s)")
     axd.set_xlabel("t (s)")
