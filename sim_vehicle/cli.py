@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 
+from mavlink_signing import KEY_ON_COMMAND_LINE_HELP
 from sim_vehicle.clock import PHYSICS_RATE_HZ, ClockMode
 from sim_vehicle.params import PARAM_SPECS
 from sim_vehicle.px4_params import PX4_SPECS
@@ -140,8 +141,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="--flavour px4: send the true state as HIL_STATE_QUATERNION at 25 Hz to this "
         "endpoint, as PX4 SITL's SIH display link does (to 127.0.0.1:19410+N); default: none",
     )
-    from mavlink_signing import KEY_ON_COMMAND_LINE_HELP
-
     keys = p.add_mutually_exclusive_group()
     keys.add_argument(
         "--signing-key-file",

@@ -193,7 +193,7 @@ class Px4:
         sends the take-off first (PX4 accepts it disarmed: AUTO.TAKEOFF) and arms in it, up
         to ``TAKEOFF_TRIES`` times in all. It knows PX4 disarmed from its STATUSTEXT or from a
         heartbeat that says disarmed ``HEARTBEAT_AFTER_S`` after the take-off was accepted: the
-        text is lost when a slow ground station's socket overflows, and comes before the
+        text can be lost when a slow ground station's socket overflows, or come before the
         take-off command when the ground station took over 1 s (wall) to send it."""
         cfg = session.cfg
         amsl_m = session.view.home.alt_msl_m + cfg.altitude_m
