@@ -188,7 +188,7 @@ def _tick_record(
     d: TickDecision,
 ) -> TickRecord:
     log, v, stats = session.log, session.view, session.link.stats
-    truth = v.truth_ned_m
+    truth, truth_v = v.take_truth()
     return TickRecord(
         k=k,
         t_s=t,
@@ -200,7 +200,7 @@ def _tick_record(
         v_cmd_ned_mps=d.v_cmd_ned_mps,
         altitude_m=session.cfg.altitude_m,
         truth_ned_m=None if truth is None else truth.copy(),
-        truth_v_ned_mps=v.truth_v_ned_mps,
+        truth_v_ned_mps=truth_v,
         wind_ned_mps=v.wind_ned_mps,
         link_received=stats.received_total,
         link_sent=stats.sent_total,

@@ -34,6 +34,7 @@ class VehicleView:
     ekf: codec.EkfStatus | None = None
     truth_ned_m: np.ndarray | None = None
     truth_v_ned_mps: np.ndarray | None = None
+    truth_new: bool = False  # a truth has arrived since the last take_truth()
     wind_ned_mps: np.ndarray | None = None
     attitude: codec.Attitude | None = None
     status_texts: list[str] = field(default_factory=list)
@@ -47,6 +48,18 @@ class VehicleView:
     @property
     def rel_alt_m(self) -> float | None:
         return None if self.global_pos is None else self.global_pos.rel_alt_m
+
+    def take_truth(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The truth (position, velocity) for a control tick: the latest if one arrived since the
+        previous take, else (None, None). The simulator's truth carries no time of its own (SIM_STATE
+        has no timestamp), so an older one would be compared with the tick's reference and
+        estimate as if the vehicle were still there: one 0.1 s period of flight (3 m at 30 m/s)
+        counted as error for a truth lost on the way (the ground station's receive buffer full).
+        A tick without one is not scored (NaN in the metrics)."""
+        if not self.truth_new:
+            return None, None
+        self.truth_new = False
+        return self.truth_ned_m, self.truth_v_ned_mps
 
 
 class RecordingOutlet:
@@ -133,6 +146,7 @@ class TelemetryView:
                 alt = v.global_pos.alt_msl_m if v.global_pos is not None else self.frame.alt_m
             v.truth_ned_m = p_ned = self.frame.to_ned(rec.lat_deg, rec.lon_deg, alt)
             v.truth_v_ned_mps = rec.v_ned_mps
+            v.truth_new = True
         elif kind is codec.TrueWind:
             v.wind_ned_mps = rec.wind_ned_mps
         elif kind is codec.StatusText:

@@ -115,7 +115,7 @@ class TickRecord:
     control: ControlOutput | None
     v_cmd_ned_mps: np.ndarray  # (3,) the setpoint sent
     altitude_m: float
-    truth_ned_m: np.ndarray | None  # latest SIM_STATE (metrics only)
+    truth_ned_m: np.ndarray | None  # the SIM_STATE since the previous tick (metrics only), or None
     truth_v_ned_mps: np.ndarray | None
     wind_ned_mps: np.ndarray | None  # latest true wind (WIND), metrics only
     link_received: int  # messages received from the vehicle so far
