@@ -138,6 +138,22 @@ class CommandChannel:
         n = math.ceil(math.log(goal) / math.log(q))
         return max(at_least, min(n, at_most))
 
+    HEARTBEAT_PERIOD_S = 1.0  # ArduPilot's and PX4's HEARTBEAT: 1 Hz
+    CONFIRM_WAIT_S = 3.5  # on a clean link: three heartbeats and a half
+
+    def confirm_wait_s(self) -> float:
+        """How long (vehicle time) to wait for a command's effect to show in the heartbeat (the
+        mode, armed): ``CONFIRM_WAIT_S``, or over a lossy link enough heartbeat periods that every
+        heartbeat is lost at most ``command_fail_goal`` of the time (p^n <= goal, n <=
+        ``max_command_tries``), as the command's own tries are sized. The wait ends with the first
+        heartbeat that shows it, so a longer one costs nothing when the heartbeats come."""
+        p = self.observed_loss()
+        if p <= 0:
+            return self.CONFIRM_WAIT_S
+        n = math.ceil(math.log(self.cfg.command_fail_goal) / math.log(p))
+        n = min(n, self.cfg.max_command_tries)
+        return max(self.CONFIRM_WAIT_S, (n + 0.5) * self.HEARTBEAT_PERIOD_S)
+
     def command_tries(self) -> int:
         """Tries per command: 3 (MAVSDK's convention) on a clean link; over a lossy one enough
         that a command and its ACK (both lost with the observed loss p) all fail at most

@@ -180,7 +180,13 @@ class Session:
 
     def _keepalive(self) -> None:
         now = self.clock()
-        if self.t_s - self._hb_sim_s >= 1.0 or now - self._hb_wall_s >= 1.0:
+        # every second of the vehicle's time, and in real time of the wall clock too (a vehicle
+        # clock that stalls). Never by the wall clock in lockstep, where the vehicle's clock stands
+        # still between steps anyway: over an impaired link a frame's fate is drawn by its message
+        # id and count, so a heartbeat and a TIMESYNC sent when the machine happened to be slow
+        # would shift the fates of all that follow, and TIMESYNC answers size the ACK waits
+        wall_due = not self.steps.lockstep and now - self._hb_wall_s >= 1.0
+        if self.t_s - self._hb_sim_s >= 1.0 or wall_due:
             # in copies over a lossy link, as setpoints: the vehicle's GCS failsafe counts
             # heartbeats only (ArduCopter: FS_GCS_TIMEOUT, 5 s, without one)
             for _ in range(self.commands.setpoint_copies()):
@@ -217,10 +223,9 @@ class Session:
         self._sp_wall_s, self._sp_t_s = self.clock(), self.t_s
 
     def start_setpoint_stream(self) -> None:
-        """From now on no wait goes without velocity setpoints: after
-        ``SETPOINT_KEEPALIVE_WALL_S`` of wall time or ``SETPOINT_KEEPALIVE_S`` of vehicle time
-        without one, every pump sends the last one again (zero velocity before the loop's
-        first). PX4 refuses OFFBOARD until setpoints stream, and leaves it COM_OF_LOSS_T after
+        """From now on no wait goes without velocity setpoints: after ``SETPOINT_KEEPALIVE_S`` of
+        vehicle time (or, in real time, ``SETPOINT_KEEPALIVE_WALL_S`` of wall time) without one,
+        every pump sends the last one again (zero velocity before the loop's first). PX4 refuses OFFBOARD until setpoints stream, and leaves it COM_OF_LOSS_T after
         they stop (PX4 asks for more than 2 Hz)."""
         self._stream_setpoints = True
 
@@ -228,10 +233,10 @@ class Session:
         self._stream_setpoints = False
 
     def _keep_setpoints(self, now: float) -> None:
-        if (
-            now - self._sp_wall_s >= self.SETPOINT_KEEPALIVE_WALL_S
-            or self.t_s - self._sp_t_s >= self.SETPOINT_KEEPALIVE_S
-        ):
+        wall_due = (
+            not self.steps.lockstep and now - self._sp_wall_s >= self.SETPOINT_KEEPALIVE_WALL_S
+        )
+        if wall_due or self.t_s - self._sp_t_s >= self.SETPOINT_KEEPALIVE_S:  # as _keepalive
             self.link.send_velocity(self.t_s, self._sp_v)
             self._sp_wall_s, self._sp_t_s = now, self.t_s
 

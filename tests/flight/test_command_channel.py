@@ -68,6 +68,7 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
     if loss == 0.0:
         assert commands.setpoint_copies() == commands.step_copies() == 1
         assert commands.command_tries() == 3
+        assert commands.confirm_wait_s() == 3.5
         return
     # the smallest n with loss^n <= goal (copies), with (1 - (1 - loss)^2)^n <= goal (tries,
     # SIM_STEP copies: a copy fails when it or its ACK is lost)
@@ -79,6 +80,10 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
     assert commands.command_tries() == max(3, min(tries, cfg.max_command_tries))
     assert commands.step_copies() == min(step_copies, cfg.max_step_copies)
     assert math.isfinite(commands.ack_timeout_s())
+    # a heartbeat confirmation waits for enough 1 Hz heartbeats that all are lost at most the
+    # command goal of the time: 15 %: 7 (7.5 s), 40 %: 13 (13.5 s)
+    beats = next(n for n in range(1, 99) if loss**n <= cfg.command_fail_goal)
+    assert commands.confirm_wait_s() == max(3.5, min(beats, cfg.max_command_tries) + 0.5)
 
 
 class BackloggedLink(FakeLink):
@@ -147,3 +152,40 @@ def test_without_timesync_the_acks_own_round_trips_set_the_waits(tmp_path):
     for k in ("arm", "takeoff", "land"):
         assert kinds.count(k) == 1, (k, kinds.count(k))
     assert kinds.count("param_set") == 2 and f.link.params["WPNAV_ACCEL"] == 250.0
+
+
+class HeartbeatsLostAfterModeLink(FakeLink):
+    """A FakeLink whose heartbeats are lost for ``lost_s`` of vehicle time after the mode
+    command (one run of bad luck at 40 % loss: 0.4^5 = 1 % of 5 s windows), its other telemetry
+    showing 40 % loss in the sequence numbers."""
+
+    def __init__(self, clock, lost_s: float):
+        super().__init__(clock)
+        self.lost_s, self.mode_at_s = lost_s, None
+
+    def set_mode(self, name: str) -> None:
+        if self.mode_at_s is None:
+            self.mode_at_s = self.t_s
+        super().set_mode(name)
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        if self.mode_at_s is not None and self.t_s < self.mode_at_s + self.lost_s:
+            kept = [r for r in self._queue if not isinstance(r, codec.Heartbeat)]
+            self._queue.clear()
+            self._queue.extend(kept)
+        out = super().poll(timeout_s)
+        st = self.stats
+        st.lost = round(st.received_total * 0.4 / 0.6)
+        return out
+
+
+def test_a_run_of_lost_heartbeats_after_a_mode_change_is_waited_out_at_the_loss_seen(tmp_path):
+    """5 s without a heartbeat after GUIDED was accepted: on a clean link's 3.5 s wait the flight
+    would time out "waiting for GUIDED in the heartbeat"; at the 40 % loss the sequence numbers
+    show, the wait covers 13 heartbeats (13.5 s) and the flight goes on."""
+    f = Flight(tmp_path)
+    f.link = f.session.link = HeartbeatsLostAfterModeLink(f.clock, lost_s=5.0)
+    f.session.commands.link = f.session.steps.link = f.session.streams.link = f.link
+    out = f.fly()
+    assert out.status is FlightStatus.COMPLETED, out.reason
+    assert "mode GUIDED: accepted" in f.log.events

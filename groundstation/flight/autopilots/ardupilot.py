@@ -101,7 +101,9 @@ class ArduPilot:
             "mode GUIDED", lambda: session.link.set_mode("GUIDED"), codec.Cmd.DO_SET_MODE
         )
         session.steps.wait_until(
-            lambda: session.view.mode == "GUIDED", sim_timeout_s=3.5, what="GUIDED in the heartbeat"
+            lambda: session.view.mode == "GUIDED",
+            sim_timeout_s=session.commands.confirm_wait_s(),
+            what="GUIDED in the heartbeat",
         )
 
     def check_armable_mode(self, session: Session) -> None:
@@ -121,7 +123,9 @@ class ArduPilot:
             self.check_armable_mode(session)
             return session.view.heartbeat.armed
 
-        session.steps.wait_until(armed, sim_timeout_s=3.5, what="armed in the heartbeat")
+        session.steps.wait_until(
+            armed, sim_timeout_s=session.commands.confirm_wait_s(), what="armed in the heartbeat"
+        )
 
     def takeoff(self, session: Session, say: Say) -> None:
         """MAV_CMD_NAV_TAKEOFF in GUIDED, param7 the altitude above home."""

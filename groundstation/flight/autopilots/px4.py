@@ -164,7 +164,9 @@ class Px4:
             codec.Cmd.DO_SET_MODE,
         )
         session.steps.wait_until(
-            lambda: session.view.mode == HOLD, sim_timeout_s=3.5, what="Hold in the heartbeat"
+            lambda: session.view.mode == HOLD,
+            sim_timeout_s=session.commands.confirm_wait_s(),
+            what="Hold in the heartbeat",
         )
 
     def check_armable_mode(self, session: Session) -> None:
@@ -278,7 +280,7 @@ class Px4:
         )
         session.steps.wait_until(
             lambda: session.view.mode == "OFFBOARD",
-            sim_timeout_s=3.5,
+            sim_timeout_s=session.commands.confirm_wait_s(),
             what="OFFBOARD in the heartbeat",
         )
 
