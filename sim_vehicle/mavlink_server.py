@@ -280,7 +280,12 @@ class VehicleServer:
             self._imp_params, self._imp_active = p, p.active
         return self._imp_active
 
-    def _send(self, link: Link, msg: mavlink.MAVLink_message, *, clock: bool = False) -> None:
+    def _send(
+        self, link: Link, msg: mavlink.MAVLink_message, *, clock: bool = False, fate: str = ""
+    ) -> None:
+        """``fate``: the impairment's class for the frame's draws when not its message id (a
+        frame sent by the wall clock must not shift the fates of its id's frames sent by the
+        vehicle's)."""
         buf = msg.pack(link.mav)  # signed by pymavlink on a signing link
         # pack() does not advance the sequence number (MAVLink.send() would): receivers count
         # gaps in it as lost messages.
@@ -298,7 +303,7 @@ class VehicleServer:
             for _ in range(imp.down.clock_copies()):
                 self._sendto(buf, link.addr)
         else:
-            imp.down.offer(self.sim.t_s, (buf, link.addr), msg.id)
+            imp.down.offer(self.sim.t_s, (buf, link.addr), fate or msg.id)
             self._flush_down(self.sim.t_s)
 
     def _sendto(self, buf: bytes, addr) -> None:
@@ -334,9 +339,9 @@ class VehicleServer:
             if frames:
                 self._sendto(b"".join(frames), addr)
 
-    def _send_all(self, msg) -> None:
+    def _send_all(self, msg, *, fate: str = "") -> None:
         for link in list(self.links.values()):
-            self._send(link, msg)
+            self._send(link, msg, fate=fate)
 
     def statustext(self, severity: int, text: str) -> None:
         """Send a STATUSTEXT to every endpoint and print it (the vehicle's console log)."""
@@ -943,7 +948,7 @@ class VehicleServer:
             elif self.gate.idle(now) and now - self._last_idle_hb_wall >= 1.0:
                 self._last_idle_hb_wall = now
                 hb = self.build(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
-                self._send_all(hb)
+                self._send_all(hb, fate="idle heartbeat")  # by the wall clock: a class apart
             last = self.gate.last_step_wall_s
             if (len(self.link_imp.up) or len(self.link_imp.down)) and (
                 last is None or now - last >= HELD_FLUSH_WALL_S
