@@ -86,6 +86,10 @@ SIGNING_REPORT_PERIOD_S = 5.0  # wall seconds between signing-rejection reports 
 # Lockstep with an impaired link: radio datagrams wait for the vehicle's clock, which a lockstep
 # vehicle holds between SIM_STEPs. A ground station that waits this long (wall) without granting
 # time is waiting for an answer (a COMMAND_ACK, a first heartbeat): what is queued goes through.
+# The vehicle's frames go at once before the first step (a ground station that has not heard the
+# vehicle cannot step it); the ground station's only once they have waited that long, so that
+# what it sends just before its first SIM_STEP takes effect on the vehicle's clock, not at a
+# moment of the wall's choosing (its first TIMESYNC answered at boot would read a round trip of 0).
 HELD_FLUSH_WALL_S = 0.3
 # The simulator's instrumentation, not radio traffic: the TRUE state and wind (ground truth for
 # the metrics, never for control) are never lost, so the metrics stay honest. Lockstep: not
@@ -233,6 +237,7 @@ class VehicleServer:
         self.pacer = FreeRunPacer(self.params["SIM_SPEEDUP"])
         self.gate = LockstepGate(config.lockstep_timeout_s)
         self._last_idle_hb_wall = -math.inf
+        self._up_held_since_wall: float | None = None  # since when the uplink queue holds frames
         self._step_target_us = 0
         self._batch: dict[tuple[str, int], list[bytes]] | None = None  # see BATCH_MAX_BYTES
         self.pacer.anchor(0, time.monotonic())
@@ -330,6 +335,8 @@ class VehicleServer:
         if len(self.link_imp.up):
             for data, addr in self.link_imp.up.due(t_s):
                 self._handle_datagram(data, addr)
+            if not len(self.link_imp.up):
+                self._up_held_since_wall = None
 
     def _flush_batch(self) -> None:
         """Send what _sendto coalesced: one datagram per address, in order (the ACK stays last)."""
@@ -637,6 +644,8 @@ class VehicleServer:
                                 self._flush_batch()
                                 self._batch = {}
                     else:
+                        if not len(imp.up):
+                            self._up_held_since_wall = time.monotonic()
                         imp.up.offer(self.sim.t_s, (piece, addr), cls)
                         self._deliver_up(self.sim.t_s)
             finally:
@@ -950,11 +959,13 @@ class VehicleServer:
                 hb = self.build(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
                 self._send_all(hb, fate="idle heartbeat")  # by the wall clock: a class apart
             last = self.gate.last_step_wall_s
-            if (len(self.link_imp.up) or len(self.link_imp.down)) and (
-                last is None or now - last >= HELD_FLUSH_WALL_S
-            ):  # the clock is held and the ground station waits: let the queues through
-                self._deliver_up(None)
+            held = last is None or now - last >= HELD_FLUSH_WALL_S  # the clock is held
+            if held and len(self.link_imp.down):  # and the ground station waits: let it through
                 self._flush_down(None)
+            since = self._up_held_since_wall
+            if held and len(self.link_imp.up) and since is not None:
+                if now - since >= HELD_FLUSH_WALL_S:
+                    self._deliver_up(None)
             wait = max_wait_s
         else:
             target = self.pacer.target_us(now)

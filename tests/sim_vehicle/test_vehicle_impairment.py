@@ -11,6 +11,7 @@ import math
 import os
 import re
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -275,3 +276,19 @@ def test_over_an_impaired_link_a_steps_ack_goes_out_at_once_and_the_re_acks_afte
     assert first[-1].get_type() == "COMMAND_ACK" and first[-1].result_param2 == 1
     assert any(m.get_type() == "GLOBAL_POSITION_INT" for m in first)  # the step's telemetry
     assert all(a.result_param2 == 1 for a in with_acks[1])
+
+
+def test_before_the_first_step_a_delayed_request_waits_for_the_vehicles_clock():
+    """Over a 300 ms link a TIMESYNC sent just before the first SIM_STEP is handled when the
+    vehicle's clock reaches 0.3 s (tc1), not at boot whenever the vehicle happened to read its
+    socket first; one the ground station leaves waiting without a step still gets through."""
+    with running_vehicle("--param", "SIM_LINK_LAT_MS=300") as (proc, gcs):
+        gcs.mav.timesync_send(0, 111)
+        time.sleep(0.1)  # the vehicle reads it before the step arrives (< HELD_FLUSH_WALL_S)
+        for k in range(1, 5):
+            _step(gcs, 0.1, k)
+        ans = gcs.wait("TIMESYNC", 2.0, cond=lambda m: m.ts1 == 111 and m.tc1 != 0)
+        assert ans is not None and ans.tc1 == 300_000_000, ans
+        gcs.mav.timesync_send(0, 222)  # no step follows: the vehicle lets it through
+        ans = gcs.wait("TIMESYNC", 3.0, cond=lambda m: m.ts1 == 222 and m.tc1 != 0)
+        assert ans is not None and ans.tc1 == 400_000_000, ans
