@@ -588,16 +588,22 @@ class VehicleServer:
             self._send_all(self.build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
         now = sim.t_us
         gps_msg = None
+        # GPS_RAW_INT with each fix (ArduCopter; PX4: on its grid), and again at a faster asked
+        # rate while the fix is the GPS's latest (not through an outage)
+        fix_iv_us = round(1e6 / self.params["SIM_GPS1_HZ"])
+        fix = sim.latest_fix
+        fresh_fix = self._per_fix and fix is not None and t1 - fix.t_available_s < fix_iv_us * 1e-6
         for link in list(self.links.values()):
             for m in link.streams.due(now):
                 msg = self.build(m)
                 if msg is not None:
                     self._send(link, msg)
             if (
-                self._per_fix
-                and sim.new_fixes
+                fresh_fix
                 and boot.gps_ok(t1)
-                and link.streams.gps_due(now, TICK_US)
+                and link.streams.gps_due(
+                    now, TICK_US, new_fix=bool(sim.new_fixes), fix_interval_us=fix_iv_us
+                )
             ):
                 if gps_msg is None:
                     gps_msg = self.build(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT)

@@ -74,18 +74,24 @@ class StreamSchedule:
         ]
         return min(due, default=1 << 62)
 
-    def gps_due(self, now_us: int, tick_us: int) -> bool:
-        """True if a newly delivered fix should go out (as ``per_fix_id``) now: every fix by
-        default; at most one per interval once a client has set one."""
+    def gps_due(self, now_us: int, tick_us: int, *, new_fix: bool, fix_interval_us: int) -> bool:
+        """True if ``per_fix_id`` should go out now (built from the latest fix): every new fix by
+        default; once a client has set an interval, at most one per interval, and where that
+        interval is shorter than the fix period also the latest fix again once it has passed, as
+        ArduCopter streams GPS_RAW_INT at the asked rate (asked for 10 Hz with a 5 Hz GPS, SITL
+        sends each fix twice, the same time_usec: measured). A ground station over a lossy link
+        asks for its fixes in copies so."""
         m = self._per_fix_id
         iv = self.intervals_us[m]
         if iv <= 0:
             return False
-        if m not in self._explicit:
-            self.last_sent_us[m] = now_us
-            return True
         last = self.last_sent_us.get(m)
-        if last is not None and now_us - last < iv - tick_us // 2:
-            return False
-        self.last_sent_us[m] = now_us
-        return True
+        if m not in self._explicit:
+            send = new_fix
+        else:
+            due = last is None or now_us - last >= iv - tick_us // 2
+            faster = iv < fix_interval_us
+            send = (due or faster) if new_fix else (faster and due and last is not None)
+        if send:
+            self.last_sent_us[m] = now_us
+        return send

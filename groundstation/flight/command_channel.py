@@ -108,17 +108,27 @@ class CommandChannel:
         seen = st.lost + st.received_total
         return 0.0 if st.lost <= 0 or seen < 50 else min(st.lost / seen, 0.95)
 
+    def _copies(self, goal: float, at_most: int) -> int:
+        """The fewest copies that are all lost at most ``goal`` of the time at the observed
+        loss p (one way): p^n <= goal, 1 <= n <= ``at_most``."""
+        p = self.observed_loss()
+        if p <= 0:
+            return 1
+        n = math.ceil(math.log(goal) / math.log(p))
+        return max(1, min(n, at_most))
+
+    def fix_copies(self) -> int:
+        """How many copies of each GPS fix to ask the vehicle for over this link (downlink loss,
+        ``fix_loss_goal``, at most ``max_fix_copies``)."""
+        return self._copies(self.cfg.fix_loss_goal, self.cfg.max_fix_copies)
+
     def setpoint_copies(self) -> int:
         """How many copies of each setpoint to send so that, at the datagram loss the vehicle's
         own sequence numbers show (downlink; the uplink is taken to be as lossy), all are lost
         at most ``setpoint_loss_goal`` of the time: p^n <= goal, n <= ``max_setpoint_copies``.
         A lost setpoint is worse than a late one: the vehicle keeps the previous target while
         the estimator's model flies the new one, and its velocity innovations get gated."""
-        p = self.observed_loss()
-        if p <= 0:
-            return 1
-        n = math.ceil(math.log(self.cfg.setpoint_loss_goal) / math.log(p))
-        return max(1, min(n, self.cfg.max_setpoint_copies))
+        return self._copies(self.cfg.setpoint_loss_goal, self.cfg.max_setpoint_copies)
 
     def step_copies(self) -> int:
         """How many copies of each lockstep SIM_STEP to send: the vehicle executes the first to

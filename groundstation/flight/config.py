@@ -55,6 +55,12 @@ class FlightConfig:
     # copies until all copies are lost at most this often (CommandChannel.setpoint_copies).
     setpoint_loss_goal: float = 0.01
     max_setpoint_copies: int = 4
+    # Over a lossy link the fixes in copies too: GPS_RAW_INT asked for at n times the GPS rate
+    # (the autopilot repeats its latest fix), all n lost at most this often
+    # (CommandChannel.fix_copies). Three fixes lost in a row at 300 ms latency leave the EKF a
+    # second without one: "degraded", and the loop holds.
+    fix_loss_goal: float = 0.01
+    max_fix_copies: int = 3
     # Lockstep over a lossy link: each SIM_STEP in copies until a step waits for a resend (every
     # copy or its ACK lost) at most this often (CommandChannel.step_copies)
     step_resend_goal: float = 1e-2

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from ..link import codec
 from .autopilots.select import for_autopilot
 from .limits import refusals
 from .params import apply_params, read_params
@@ -149,6 +150,39 @@ def takeoff(session: Session, say: Say) -> None:
     session.autopilot.takeoff(session, say)
 
 
+def fixes(session: Session, say: Say) -> None:
+    """Over a lossy link, each GPS fix in copies: GPS_RAW_INT asked for at ``fix_copies`` times
+    its rate, sized to the loss the vehicle's sequence numbers have shown since the connection
+    (the climb included). ArduCopter streams GPS_RAW_INT at the asked rate, repeating its latest
+    fix (SITL asked for 10 Hz with its 5 Hz GPS sends each twice, the same time_usec); the EKF
+    fuses each fix once. An autopilot that sends only new fixes (PX4) sends what it sent. A
+    refusal leaves one of each."""
+    n = session.commands.fix_copies()
+    req = session.streams.own_interval(codec.MsgId.GPS_RAW_INT)
+    if n <= 1 or req is None:
+        return
+    interval_s = req.interval_s / n
+    ack = None
+    for i in range(session.commands.command_tries()):
+        ack = session.commands.result(
+            lambda: session.link.request_message_interval(req.msg_id, interval_s),
+            codec.Cmd.SET_MESSAGE_INTERVAL,
+            retry=i > 0,
+        )
+        if ack is not None:
+            break
+    loss = f"{session.commands.observed_loss():.0%} of the telemetry lost"
+    if ack is None or ack.result != codec.AckResult.ACCEPTED:
+        answer = "no answer" if ack is None else ack.result_name
+        session.event(f"fixes: {n} copies of each asked for ({loss}): {answer}, one each")
+        return
+    session.streams.set_interval(req.msg_id, interval_s)
+    session.log.streams[req.msg_id.name] += f"; {n} copies of each fix in flight"
+    text = f"fixes: {n} copies of each ({loss}): GPS_RAW_INT every {interval_s:.3g} s"
+    session.event(text)
+    say(text)
+
+
 def control(session: Session, say: Say) -> None:
     """The mode the mission is flown in, entered the autopilot's way (GUIDED: already; PX4:
     OFFBOARD once setpoints stream)."""
@@ -165,6 +199,7 @@ STEPS: tuple[tuple[str, Callable[[Session, Say], None]], ...] = (
     ("mode", mode),
     ("arm", arm),
     ("take-off", takeoff),
+    ("fixes", fixes),
     ("control", control),
 )
 

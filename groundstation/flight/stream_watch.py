@@ -11,6 +11,7 @@ that needs it says so. A stream that arrived is watched for the rest of the flig
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -175,6 +176,21 @@ class StreamWatch:
         self.watched = list(streams)
         for s in streams:
             self._last_request_s[s.msg_id] = t_s
+
+    def own_interval(self, msg_id: codec.MsgId) -> StreamRequest | None:
+        """The watched request for ``msg_id`` where it streams at an interval of its own (not by
+        its data stream group), else None."""
+        for s in self.watched:
+            if s.msg_id == msg_id and msg_id not in self.group_fallback:
+                return s
+        return None
+
+    def set_interval(self, msg_id: codec.MsgId, interval_s: float) -> None:
+        """A watched stream now streams at ``interval_s``: re-requests keep that rate."""
+        self.watched = [
+            dataclasses.replace(s, interval_s=interval_s) if s.msg_id == msg_id else s
+            for s in self.watched
+        ]
 
     def request(self, s: StreamRequest, t_s: float) -> None:
         """Ask again for a stream: SET_MESSAGE_INTERVAL, and its data stream group only where the

@@ -14,7 +14,7 @@ import pytest
 from flying import ROOT, fly
 
 # Clean lockstep flight of missions/paper.toml (tests/test_fly_loopback.py, README): flown
-# 2.7574 bps/Hz; seed 0 flies 2.7556 over this link (99.93 %), seed 7 2.7496 (99.72 %).
+# 2.7574 bps/Hz; seed 0 flies 2.7538 over this link (99.87 %), seed 7 2.7497 (99.72 %).
 CLEAN_FLOWN_BPS_HZ = 2.7574
 LINK_RE = re.compile(
     r"link: setpoints received (\d+); lockstep steps executed (\d+), repeats re-ACKed (\d+), "
@@ -27,12 +27,9 @@ SENT_RE = re.compile(
 )
 
 
-# Tracking RMSE of each seed's flight, measured on a quiet machine: seed 0 0.78 m, seed 7 1.85 m
-# (2.10 m in a run beside heavy load: a lossy lockstep flight is not always bit-identical from
-# run to run; a likely cause, not yet established, is that the copies and tries follow the loss
-# the vehicle's sequence numbers show, which also count frames the wall clock drives, such as
-# the re-ACKs of SIM_STEPs resent early). Bound: 1.5 times the quiet figure.
-RMSE_M_BY_SEED = {0: 0.78, 7: 1.85}
+# Tracking RMSE of each seed's flight (lockstep: the same on a quiet or a loaded machine): seed 0
+# 0.80 m, seed 7 1.85 m. Bound: 1.5 times that.
+RMSE_M_BY_SEED = {0: 0.80, 7: 1.85}
 
 
 # seed 7: its first SIM_STATE request was lost and never made again, so no truth came and the
@@ -81,6 +78,24 @@ def test_lockstep_at_20_pct_loss_and_100_ms_completes_and_never_steps_twice(tmp_
     assert 0.1 < down["loss_ratio"] < 0.25 and s["link_loss_ratio"] == pytest.approx(
         down["lost"] / (down["lost"] + s["telemetry_received"]), rel=0.02
     )
+
+
+def test_at_40_pct_loss_and_300_ms_the_fixes_come_in_copies_and_the_loop_never_holds(tmp_path):
+    """Three fixes lost in a row leave the EKF a second without one at 300 ms latency (degraded:
+    the loop holds, and at 26 m/s a hold costs metres). Over this link the ground station asks for
+    each fix three times (GPS_RAW_INT at 15 Hz, the vehicle repeating its 5 Hz fixes as
+    ArduCopter does): one fix in 16 is lost instead of 2 in 5. Measured: 1.54 m, 99.53 % of the
+    clean flight's secrecy, no hold; one of each fix: 32.7 m, 93.8 %, 17 holds."""
+    r, run_dir, s = fly(
+        tmp_path, "--set", "link.loss_pct=40", "--set", "link.latency_ms=300", timeout=400
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert s["status"] == "completed" and s["landed"] and s["disarmed"], s["reason"]
+    assert s["streams"]["GPS_RAW_INT"].endswith("3 copies of each fix in flight"), s["streams"]
+    assert "fixes: 3 copies of each" in r.stdout
+    assert not [e for e in s["events"] if "estimator degraded" in e], s["events"]
+    assert s["tracking_rmse_m"] <= 2.0, s["tracking_rmse_m"]
+    assert s["avg_secrecy_flown_bps_hz"] >= 0.99 * CLEAN_FLOWN_BPS_HZ, s
 
 
 def test_the_link_section_maps_to_the_vehicle_and_bad_values_get_one_line():

@@ -67,6 +67,7 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
     cfg = f.cfg
     if loss == 0.0:
         assert commands.setpoint_copies() == commands.step_copies() == 1
+        assert commands.fix_copies() == 1
         assert commands.command_tries() == 3
         assert commands.confirm_wait_s() == 3.5
         return
@@ -77,6 +78,8 @@ def test_tries_and_copies_follow_the_observed_loss(tmp_path, loss):
     tries = next(n for n in range(1, 99) if round_trip**n <= cfg.command_fail_goal)
     step_copies = next(n for n in range(1, 99) if round_trip**n <= cfg.step_resend_goal)
     assert commands.setpoint_copies() == min(copies, cfg.max_setpoint_copies)
+    fix_copies = next(n for n in range(1, 99) if loss**n <= cfg.fix_loss_goal)
+    assert commands.fix_copies() == min(fix_copies, cfg.max_fix_copies)  # 15 %: 3, 40 %: 3
     assert commands.command_tries() == max(3, min(tries, cfg.max_command_tries))
     assert commands.step_copies() == min(step_copies, cfg.max_step_copies)
     assert math.isfinite(commands.ack_timeout_s())

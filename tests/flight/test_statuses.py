@@ -74,6 +74,7 @@ def test_completed_flies_the_reference_lands_and_disarms(tmp_path):
             "mode",
             "arm",
             "take-off",
+            "fixes",
             "control",
         )
     ]

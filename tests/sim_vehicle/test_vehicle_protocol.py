@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import Counter
 
 import pytest
 from sim_vehicle_harness import GUIDED, LAND, SIM_STEP, mavlink, running_vehicle
@@ -198,7 +199,7 @@ def test_realtime_vehicle_denies_sim_step():
         assert a is not None and b is not None and c is not None
 
 
-def test_gps_raw_int_one_per_fix_at_any_rate():
+def test_gps_raw_int_one_per_fix_at_the_gps_rate_or_slower():
     with running_vehicle("--param", "SIM_GPS1_HZ=10", "--param", "SIM_GPS1_LAG_MS=0") as (_, gcs):
         msgs = gcs.step(1.0)
         raw = _of(msgs, "GPS_RAW_INT")
@@ -206,6 +207,27 @@ def test_gps_raw_int_one_per_fix_at_any_rate():
         assert [r.time_usec for r in raw] == [100_000 * k for k in range(1, 11)]
         gcs.command(A.MAV_CMD_SET_MESSAGE_INTERVAL, A.MAVLINK_MSG_ID_GPS_RAW_INT, 500_000)
         assert len(_of(gcs.step(1.0), "GPS_RAW_INT")) == 2
+
+
+def test_gps_raw_int_asked_faster_than_the_gps_repeats_each_fix():
+    """As ArduCopter SITL: asked for 10 Hz with a 5 Hz GPS it sends each fix twice (the same
+    time_usec); 15 Hz three times; and repeats nothing once the GPS stops."""
+    with running_vehicle("--param", "SIM_GPS1_LAG_MS=0") as (_, gcs):
+        gcs.step(0.5)
+        for interval_us, copies in ((100_000, 2), (66_667, 3)):
+            gcs.command(A.MAV_CMD_SET_MESSAGE_INTERVAL, A.MAVLINK_MSG_ID_GPS_RAW_INT, interval_us)
+            gcs.step(0.4)
+            msgs = gcs.step(1.0) + gcs.step(1.0)
+            stamps = [r.time_usec for r in _of(msgs, "GPS_RAW_INT")]
+            counts = Counter(stamps)
+            inner = sorted(counts)[1:-1]  # the window's edges may hold part of a fix's copies
+            assert sorted(stamps) == stamps and len(inner) >= 8, stamps
+            assert all(counts[t] == copies for t in inner), (interval_us, stamps)
+            assert {b - a for a, b in zip(inner[:-1], inner[1:], strict=True)} == {200_000}
+        gcs.mav.param_set_send(1, 1, b"SIM_GPS1_DISABLE", 1, A.MAV_PARAM_TYPE_INT32)
+        gcs.wait("PARAM_VALUE", 2.0, cond=lambda m: m.param_id == "SIM_GPS1_DISABLE")
+        gcs.step(0.5)
+        assert _of(gcs.step(1.0), "GPS_RAW_INT") == []
 
 
 def test_mavftp_requests_are_nakked(vehicle):
