@@ -144,7 +144,8 @@ DATA_STREAM_GROUPS[mavlink.MAV_DATA_STREAM_ALL] = tuple(
 
 # PX4's API link ("onboard" mode, src/modules/mavlink/mavlink_main.cpp
 # configure_streams_to_default), restricted to what this vehicle builds; measured on the SITL at
-# speed-up 1 (tools/px4_sequence.py). GPS_RAW_INT on its own grid (8 Hz), not per fix. No truth
+# speed-up 1 (tools/px4_sequence.py). GPS_RAW_INT with each new fix, never repeated (PX4's
+# stream sends on a sensor_gps update; 8 Hz with missions/px4.toml's 8 Hz GPS). No truth
 # message: PX4 carries it only on SIH's display link.
 PX4_INTERVALS_US: dict[int, int] = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1_000_000,
@@ -167,9 +168,13 @@ SIH_DISPLAY_INTERVALS_US: dict[int, int] = {mavlink.MAVLINK_MSG_ID_HIL_STATE_QUA
 
 
 def _schedule(intervals_us: dict[int, int] = DEFAULT_INTERVALS_US) -> StreamSchedule:
-    gps = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
-    per_fix = gps if intervals_us is DEFAULT_INTERVALS_US else NO_PER_FIX
-    return StreamSchedule(intervals_us, per_fix_id=per_fix)
+    # GPS_RAW_INT with each fix; asked faster than the GPS, ArduCopter repeats its latest fix
+    # and PX4 does not
+    return StreamSchedule(
+        intervals_us,
+        per_fix_id=mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+        repeat_fix=intervals_us is DEFAULT_INTERVALS_US,
+    )
 
 
 @dataclass
@@ -189,7 +194,6 @@ class VehicleServer:
         self.flavour = FLAVOURS[config.flavour]
         px4 = config.flavour == "px4"
         self._intervals = PX4_INTERVALS_US if px4 else DEFAULT_INTERVALS_US
-        self._per_fix = not px4  # GPS_RAW_INT with each fix (ArduCopter) or on its grid (PX4)
         self._sw_version = PX4_FLIGHT_SW_VERSION if px4 else FLIGHT_SW_VERSION
         self.params = ParamStore(dict(config.params), view=PX4_VIEW if px4 else None)
         if config.clock == ClockMode.SPEEDUP:
@@ -588,11 +592,11 @@ class VehicleServer:
             self._send_all(self.build(mavlink.MAVLINK_MSG_ID_HOME_POSITION))
         now = sim.t_us
         gps_msg = None
-        # GPS_RAW_INT with each fix (ArduCopter; PX4: on its grid), and again at a faster asked
-        # rate while the fix is the GPS's latest (not through an outage)
+        # GPS_RAW_INT with each fix, and (ArduCopter) again at a faster asked rate while the fix
+        # is the GPS's latest (not through an outage)
         fix_iv_us = round(1e6 / self.params["SIM_GPS1_HZ"])
         fix = sim.latest_fix
-        fresh_fix = self._per_fix and fix is not None and t1 - fix.t_available_s < fix_iv_us * 1e-6
+        fresh_fix = fix is not None and t1 - fix.t_available_s < fix_iv_us * 1e-6
         for link in list(self.links.values()):
             for m in link.streams.due(now):
                 msg = self.build(m)

@@ -17,10 +17,13 @@ MIN_INTERVAL_US = 10_000  # the physics tick
 class StreamSchedule:
     """Intervals (us; -1 = stopped) and next due times for one link."""
 
-    def __init__(self, default_intervals_us: Mapping[int, int], per_fix_id: int) -> None:
+    def __init__(
+        self, default_intervals_us: Mapping[int, int], per_fix_id: int, *, repeat_fix: bool = True
+    ) -> None:
         self._defaults_us = dict(default_intervals_us)
         self._order = tuple(self._defaults_us)
         self._per_fix_id = per_fix_id
+        self._repeat_fix = repeat_fix  # asked faster than the GPS: the latest fix again (gps_due)
         self.intervals_us: dict[int, int] = dict(self._defaults_us)
         self._next_due_us: dict[int, int] = {m: 0 for m in self._order}
         self.last_sent_us: dict[int, int] = {}
@@ -76,11 +79,13 @@ class StreamSchedule:
 
     def gps_due(self, now_us: int, tick_us: int, *, new_fix: bool, fix_interval_us: int) -> bool:
         """True if ``per_fix_id`` should go out now (built from the latest fix): every new fix by
-        default; once a client has set an interval, at most one per interval, and where that
-        interval is shorter than the fix period also the latest fix again once it has passed, as
-        ArduCopter streams GPS_RAW_INT at the asked rate (asked for 10 Hz with a 5 Hz GPS, SITL
-        sends each fix twice, the same time_usec: measured). A ground station over a lossy link
-        asks for its fixes in copies so."""
+        default; once a client has set an interval, at most one per interval, and with
+        ``repeat_fix`` where that interval is shorter than the fix period also the latest fix
+        again once it has passed. ArduCopter streams GPS_RAW_INT at the asked rate (its SITL asked
+        for 10 Hz with a 5 Hz GPS sends each fix twice, the same time_usec: measured); PX4 sends
+        only new fixes (asked for 20 Hz, its SITL sends its ~10 Hz fixes once each: measured;
+        src/modules/mavlink/streams/GPS_RAW_INT.hpp). A ground station over a lossy link asks
+        for its fixes in copies so."""
         m = self._per_fix_id
         iv = self.intervals_us[m]
         if iv <= 0:
@@ -90,7 +95,7 @@ class StreamSchedule:
             send = new_fix
         else:
             due = last is None or now_us - last >= iv - tick_us // 2
-            faster = iv < fix_interval_us
+            faster = self._repeat_fix and iv < fix_interval_us
             send = (due or faster) if new_fix else (faster and due and last is not None)
         if send:
             self.last_sent_us[m] = now_us

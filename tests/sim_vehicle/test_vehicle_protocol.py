@@ -230,6 +230,22 @@ def test_gps_raw_int_asked_faster_than_the_gps_repeats_each_fix():
         assert _of(gcs.step(1.0), "GPS_RAW_INT") == []
 
 
+def test_px4_flavour_sends_each_fix_once_at_any_asked_rate():
+    """As PX4 (its SITL asked for 20 Hz sends its fixes once each: measured; PX4's stream sends
+    on a sensor_gps update): an 8 Hz GPS gives 8 GPS_RAW_INT a second, default or asked 20 Hz."""
+    extra = ("--flavour", "px4", "--param", "SIM_GPS1_HZ=8", "--param", "SIM_GPS1_LAG_MS=0")
+    with running_vehicle(*extra) as (_, gcs):
+        gcs.step(0.5)
+        for interval_us in (0, 50_000):
+            if interval_us:
+                gcs.command(
+                    A.MAV_CMD_SET_MESSAGE_INTERVAL, A.MAVLINK_MSG_ID_GPS_RAW_INT, interval_us
+                )
+            gcs.step(0.5)
+            stamps = [r.time_usec for r in _of(gcs.step(1.0) + gcs.step(1.0), "GPS_RAW_INT")]
+            assert len(stamps) == len(set(stamps)) == 16, (interval_us, stamps)
+
+
 def test_mavftp_requests_are_nakked(vehicle):
     import struct
 
