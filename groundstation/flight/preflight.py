@@ -155,11 +155,11 @@ def fixes(session: Session, say: Say) -> None:
     its rate, sized to the loss the vehicle's sequence numbers have shown since the connection
     (the climb included). ArduCopter streams GPS_RAW_INT at the asked rate, repeating its latest
     fix (SITL asked for 10 Hz with its 5 Hz GPS sends each twice, the same time_usec); the EKF
-    fuses each fix once. An autopilot that sends only new fixes (PX4) sends what it sent. A
-    refusal leaves one of each."""
+    fuses each fix once. An autopilot that sends only new fixes (PX4) is not asked. A refusal
+    leaves one of each."""
     n = session.commands.fix_copies()
     req = session.streams.own_interval(codec.MsgId.GPS_RAW_INT)
-    if n <= 1 or req is None:
+    if n <= 1 or req is None or not session.autopilot.repeats_fixes:
         return
     interval_s = req.interval_s / n
     ack = None

@@ -26,6 +26,7 @@ class ArduPilot:
     flight_mode = "GUIDED"
     limits = ARDUCOPTER_LIMITS
     quiet_unused_streams = False  # it streams only what was asked for (MAVProxy aside)
+    repeats_fixes = True  # its SITL asked for 10 Hz with a 5 Hz GPS sends each fix twice
 
     def streams(self, session: Session, say: Say) -> None:
         """SET_MESSAGE_INTERVAL for each message the loop needs; where the vehicle refuses or

@@ -36,6 +36,9 @@ class Autopilot(Protocol):
     flight_mode: str  # the mode the mission is flown in (the heartbeat's name): GUIDED, OFFBOARD
     limits: Limits  # its limit parameters (read in the limits step; flight.limits checks them)
     quiet_unused_streams: bool  # stop the streams the loop does not use, whatever the link
+    # GPS_RAW_INT asked for faster than its GPS repeats the latest fix (ArduPilot), or sends
+    # only new fixes (PX4): over a lossy link the fixes step asks for copies only of the first
+    repeats_fixes: bool
 
     def on_connect(self, session: Session) -> None:
         """Right after the first heartbeat: what the autopilot needs at once (PX4: its fast

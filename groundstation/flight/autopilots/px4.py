@@ -58,6 +58,9 @@ class Px4:
     # ATTITUDE at 100 Hz, HIGHRES_IMU, ODOMETRY, ... unasked: at speed-up 10 thousands of
     # messages per wall second the loop does not use, so they are stopped
     quiet_unused_streams = True
+    # its GPS_RAW_INT stream sends on a sensor_gps update (src/modules/mavlink/streams/
+    # GPS_RAW_INT.hpp): asked for 20 Hz, its SITL sends each fix once (measured)
+    repeats_fixes = False
 
     # ---------------------------------------------------------------- streams
     def streams(self, session: Session, say: Say) -> None:
