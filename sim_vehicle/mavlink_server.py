@@ -972,10 +972,9 @@ class VehicleServer:
             held = last is None or now - last >= HELD_FLUSH_WALL_S  # the clock is held
             if held and len(self.link_imp.down):  # and the ground station waits: let it through
                 self._flush_down(None)
-            since = self._up_held_since_wall
-            if held and len(self.link_imp.up) and since is not None:
-                if now - since >= HELD_FLUSH_WALL_S:
-                    self._deliver_up(None)
+            since = self._up_held_since_wall  # the ground station's own: once they waited too
+            if held and since is not None and now - since >= HELD_FLUSH_WALL_S:
+                self._deliver_up(None)
             wait = max_wait_s
         else:
             target = self.pacer.target_us(now)

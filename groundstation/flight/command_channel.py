@@ -157,12 +157,8 @@ class CommandChannel:
         heartbeat is lost at most ``command_fail_goal`` of the time (p^n <= goal, n <=
         ``max_command_tries``), as the command's own tries are sized. The wait ends with the first
         heartbeat that shows it, so a longer one costs nothing when the heartbeats come."""
-        p = self.observed_loss()
-        if p <= 0:
-            return self.CONFIRM_WAIT_S
-        n = math.ceil(math.log(self.cfg.command_fail_goal) / math.log(p))
-        n = min(n, self.cfg.max_command_tries)
-        return max(self.CONFIRM_WAIT_S, (n + 0.5) * self.HEARTBEAT_PERIOD_S)
+        beats = self._copies(self.cfg.command_fail_goal, self.cfg.max_command_tries)
+        return max(self.CONFIRM_WAIT_S, (beats + 0.5) * self.HEARTBEAT_PERIOD_S)
 
     def command_tries(self) -> int:
         """Tries per command: 3 (MAVSDK's convention) on a clean link; over a lossy one enough
@@ -204,6 +200,20 @@ class CommandChannel:
                     continue
                 return ack
         return None
+
+    def answered(
+        self, send: Callable[[], None], command_id: int
+    ) -> tuple[codec.CommandAck | None, int]:
+        """Send until an answer comes, up to ``command_tries`` times (a lost answer is no
+        refusal); returns the final ACK (None if none came) and the sends it took. Unlike
+        ``command``, any answer is the caller's to judge."""
+        ack, sent = None, 0
+        for i in range(self.command_tries()):
+            ack = self.result(send, command_id, retry=i > 0)
+            sent += 1
+            if ack is not None:
+                break
+        return ack, sent
 
     def _soon(self, cond: Callable[[], bool], within_s: float) -> bool:
         """``cond()`` within ``within_s`` (answer clock)."""

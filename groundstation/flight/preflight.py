@@ -162,15 +162,10 @@ def fixes(session: Session, say: Say) -> None:
     if n <= 1 or req is None or not session.autopilot.repeats_fixes:
         return
     interval_s = req.interval_s / n
-    ack = None
-    for i in range(session.commands.command_tries()):
-        ack = session.commands.result(
-            lambda: session.link.request_message_interval(req.msg_id, interval_s),
-            codec.Cmd.SET_MESSAGE_INTERVAL,
-            retry=i > 0,
-        )
-        if ack is not None:
-            break
+    ack, _ = session.commands.answered(
+        lambda: session.link.request_message_interval(req.msg_id, interval_s),
+        codec.Cmd.SET_MESSAGE_INTERVAL,
+    )
     loss = f"{session.commands.observed_loss():.0%} of the telemetry lost"
     if ack is None or ack.result != codec.AckResult.ACCEPTED:
         answer = "no answer" if ack is None else ack.result_name

@@ -185,8 +185,7 @@ class Session:
         # still between steps anyway: over an impaired link a frame's fate is drawn by its message
         # id and count, so a heartbeat and a TIMESYNC sent when the machine happened to be slow
         # would shift the fates of all that follow, and TIMESYNC answers size the ACK waits
-        wall_due = not self.steps.lockstep and now - self._hb_wall_s >= 1.0
-        if self.t_s - self._hb_sim_s >= 1.0 or wall_due:
+        if self._due(now, self._hb_sim_s, self._hb_wall_s, 1.0, 1.0):
             # in copies over a lossy link, as setpoints: the vehicle's GCS failsafe counts
             # heartbeats only (ArduCopter: FS_GCS_TIMEOUT, 5 s, without one)
             for _ in range(self.commands.setpoint_copies()):
@@ -225,18 +224,25 @@ class Session:
     def start_setpoint_stream(self) -> None:
         """From now on no wait goes without velocity setpoints: after ``SETPOINT_KEEPALIVE_S`` of
         vehicle time (or, in real time, ``SETPOINT_KEEPALIVE_WALL_S`` of wall time) without one,
-        every pump sends the last one again (zero velocity before the loop's first). PX4 refuses OFFBOARD until setpoints stream, and leaves it COM_OF_LOSS_T after
-        they stop (PX4 asks for more than 2 Hz)."""
+        every pump sends the last one again (zero velocity before the loop's first). PX4 refuses
+        OFFBOARD until setpoints stream, and leaves it COM_OF_LOSS_T after they stop (PX4 asks
+        for more than 2 Hz)."""
         self._stream_setpoints = True
 
     def stop_setpoint_stream(self) -> None:
         self._stream_setpoints = False
 
+    def _due(self, now: float, sim_s: float, wall_s: float, period_s: float, wall_period_s: float):
+        """A keep-alive last sent at vehicle time ``sim_s`` (wall ``wall_s``) is due again: after
+        ``period_s`` of the vehicle's time, or in real time ``wall_period_s`` of the wall's
+        (``_keepalive`` says why never by the wall clock in lockstep)."""
+        if self.t_s - sim_s >= period_s:
+            return True
+        return not self.steps.lockstep and now - wall_s >= wall_period_s
+
     def _keep_setpoints(self, now: float) -> None:
-        wall_due = (
-            not self.steps.lockstep and now - self._sp_wall_s >= self.SETPOINT_KEEPALIVE_WALL_S
-        )
-        if wall_due or self.t_s - self._sp_t_s >= self.SETPOINT_KEEPALIVE_S:  # as _keepalive
+        keep_s, keep_wall_s = self.SETPOINT_KEEPALIVE_S, self.SETPOINT_KEEPALIVE_WALL_S
+        if self._due(now, self._sp_t_s, self._sp_wall_s, keep_s, keep_wall_s):
             self.link.send_velocity(self.t_s, self._sp_v)
             self._sp_wall_s, self._sp_t_s = now, self.t_s
 

@@ -100,7 +100,7 @@ def test_at_40_pct_loss_and_300_ms_the_fixes_come_in_copies_and_the_loop_never_h
 
 def test_px4_is_asked_for_no_copies_of_its_fixes(tmp_path):
     """PX4 sends only new fixes (its SITL asked for 20 Hz sends each once), so over the same
-    link the ground station asks it for none; the flight completes (measured 1.23 m, 99.86 %)."""
+    link the ground station asks it for none; the flight completes (measured 1.28 m, 99.83 %, one hold)."""
     r, _, s = fly(
         tmp_path,
         "--set",

@@ -35,18 +35,10 @@ class ArduPilot:
         fallback: list[str] = []
         groups: dict = {}  # data stream group -> the required requests that fell back to it
         for req in session.cfg.streams:
-            ack, sent = None, 0
-            for i in range(session.commands.command_tries()):  # a lost answer is no refusal
-                ack = session.commands.result(
-                    lambda req=req: session.link.request_message_interval(
-                        req.msg_id, req.interval_s
-                    ),
-                    codec.Cmd.SET_MESSAGE_INTERVAL,
-                    retry=i > 0,
-                )
-                sent += 1
-                if ack is not None:
-                    break
+            ack, sent = session.commands.answered(
+                lambda req=req: session.link.request_message_interval(req.msg_id, req.interval_s),
+                codec.Cmd.SET_MESSAGE_INTERVAL,
+            )
             session.streams.on_answer(req, ack, sent)
             name = req.msg_id.name
             if ack is not None and ack.result == codec.AckResult.ACCEPTED:
